@@ -1,0 +1,391 @@
+//! Structural analysis of a design: which rows decide which unknowns, level by level
+//! (DESIGN.md §2, "Levels"), and the closed-form pattern that solves each block.
+//!
+//! Level 1 is the tracked rows: their unknowns are the inputs they contain and the sacrificed
+//! states appearing in them (which take their references, paper step (v)). Each next level is the
+//! rows of the sacrificed states just decided; a row that contains an undetermined input has those
+//! inputs as unknowns and uses measured values for every state, a row without one would decide
+//! further sacrificed references. Within a level, rows and unknowns form an incidence graph; its
+//! connected components are the blocks (levels give the block-triangular order). Each block is
+//! then matched against the pattern library; a block no pattern matches is where the numeric
+//! fallback goes.
+
+use crate::expr::{Arena, Func, Node, NodeId, VarId};
+use crate::model::Model;
+use std::fmt;
+
+/// An unknown of the `A u = b` system.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Unknown {
+    /// Input `j`.
+    Input(usize),
+    /// The reference of sacrificed state `i` (`z̄_ez`).
+    Sacrificed(usize),
+}
+
+/// A closed-form solution of one block.
+#[derive(Clone, Debug)]
+pub enum Solution {
+    /// Polar pair: `c·s·cos q + d1 = b1`, `c·s·sin q + d2 = b2` →
+    /// `q = atan2(b2 − d2, b1 − d1)` (sign of `c` applied, branch nearest the measured `q`),
+    /// `s = ((b1 − d1) cos q + (b2 − d2) sin q) / c` (paper eqs. (27)–(28)).
+    PolarPair {
+        /// Row with `cos q`.
+        cos_row: usize,
+        /// Row with `sin q`.
+        sin_row: usize,
+        /// The magnitude unknown `s`.
+        magnitude: Unknown,
+        /// The sacrificed state whose reference is the angle `q`.
+        angle: usize,
+        /// `c`, free of `s` and `q`.
+        coef: NodeId,
+        /// `d1`, free of `s` and `q`.
+        cos_offset: NodeId,
+        /// `d2`, free of `s` and `q`.
+        sin_offset: NodeId,
+    },
+    /// Linear in one unknown: `a·s + d = b` → `s = (b − d)/a`, guarded for `a ≈ 0`.
+    Linear {
+        /// The row.
+        row: usize,
+        /// The unknown.
+        unknown: Unknown,
+        /// `a`, free of the unknown.
+        coef: NodeId,
+        /// `d`, free of the unknown.
+        offset: NodeId,
+    },
+}
+
+impl Solution {
+    /// The pattern's name, as used in explanations and generated comments.
+    pub fn pattern_name(&self) -> &'static str {
+        match self {
+            Solution::PolarPair { .. } => "polar pair",
+            Solution::Linear { .. } => "linear in one unknown",
+        }
+    }
+}
+
+/// One block of a level.
+#[derive(Clone, Debug)]
+pub struct Block {
+    /// Rows (state indices) of the block.
+    pub rows: Vec<usize>,
+    /// Unknowns decided by the block.
+    pub unknowns: Vec<Unknown>,
+    /// How the block is solved.
+    pub solution: Solution,
+}
+
+/// One level of the derivation.
+#[derive(Clone, Debug)]
+pub struct Level {
+    /// The blocks, solvable in order.
+    pub blocks: Vec<Block>,
+}
+
+/// The derived structure of a controller.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    /// Levels in solution order.
+    pub levels: Vec<Level>,
+    /// Sacrificed states whose reference is decided, in the order they are decided.
+    pub decided: Vec<usize>,
+    /// Sacrificed states no level decides (internal dynamics: measured values are used).
+    pub internal: Vec<usize>,
+}
+
+/// Why a plan cannot be derived (the message names what is not supported).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AnalysisError(pub String);
+
+impl fmt::Display for AnalysisError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+struct Ctx<'a> {
+    model: &'a Model,
+    arena: &'a mut Arena,
+}
+
+impl Ctx<'_> {
+    fn var_of(&self, u: Unknown) -> VarId {
+        match u {
+            Unknown::Input(j) => self.model.input_vars[j],
+            Unknown::Sacrificed(i) => self.model.state_vars[i],
+        }
+    }
+
+    fn name_of(&self, u: Unknown) -> String {
+        match u {
+            Unknown::Input(j) => format!("input `{}`", self.model.inputs[j]),
+            Unknown::Sacrificed(i) => format!("sacrificed `{}`", self.model.states[i]),
+        }
+    }
+
+    fn row_name(&self, r: usize) -> String {
+        format!("der({})", self.model.states[r])
+    }
+}
+
+/// Derives the level/block plan of a model with a design. The arena is extended with the
+/// coefficient expressions of the solutions.
+pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisError> {
+    let design = model.design.as_ref().expect("derive_plan needs a design");
+    let mut ctx = Ctx { model, arena };
+    let mut known_inputs = vec![false; model.inputs.len()];
+    let mut decided = vec![false; model.states.len()];
+    let is_sacrificed = |i: usize| design.sacrificed.contains(&i);
+    let mut levels = Vec::new();
+    let mut decided_order = Vec::new();
+    let mut rows: Vec<usize> = design.tracked.clone();
+    let mut level_no = 1;
+    while known_inputs.iter().any(|k| !k) {
+        if rows.is_empty() {
+            let missing: Vec<String> = (0..model.inputs.len())
+                .filter(|&j| !known_inputs[j])
+                .map(|j| format!("`{}`", model.inputs[j]))
+                .collect();
+            return Err(AnalysisError(format!(
+                "input(s) {} are not determined: no row reachable from the tracked states contains them",
+                missing.join(", ")
+            )));
+        }
+        // Unknowns of each row.
+        let mut row_unknowns: Vec<Vec<Unknown>> = Vec::new();
+        for &r in &rows {
+            let e = model.rhs[r];
+            let inputs: Vec<Unknown> = (0..model.inputs.len())
+                .filter(|&j| !known_inputs[j] && ctx.arena.as_const(model.g[r][j]) != Some(0.0))
+                .map(Unknown::Input)
+                .collect();
+            let vars = ctx.arena.vars_of(e);
+            let sacrificed: Vec<Unknown> = (0..model.states.len())
+                .filter(|&i| is_sacrificed(i) && !decided[i] && vars.contains(&model.state_vars[i]))
+                .map(Unknown::Sacrificed)
+                .collect();
+            let mut u = inputs.clone();
+            if level_no == 1 {
+                u.extend(sacrificed);
+            } else if inputs.is_empty() {
+                if let Some(Unknown::Sacrificed(s)) = sacrificed.first() {
+                    return Err(AnalysisError(format!(
+                        "cascaded levels are not supported yet: the row `{}` (level {level_no}) contains no input, \
+                         so it would decide the reference of another sacrificed state (`{}`)",
+                        ctx.row_name(r),
+                        model.states[*s]
+                    )));
+                }
+                return Err(AnalysisError(format!(
+                    "the row `{}` (level {level_no}) contains neither an undetermined input nor an undecided \
+                     sacrificed state, so its sacrificed reference cannot be honoured",
+                    ctx.row_name(r)
+                )));
+            }
+            if u.is_empty() {
+                return Err(AnalysisError(format!(
+                    "the tracked row `{}` contains no input and no sacrificed state: it cannot be steered",
+                    ctx.row_name(r)
+                )));
+            }
+            row_unknowns.push(u);
+        }
+        let components = connected_blocks(&row_unknowns);
+        let mut blocks = Vec::new();
+        let mut newly_decided = Vec::new();
+        for comp in components {
+            let block_rows: Vec<usize> = comp.iter().map(|&k| rows[k]).collect();
+            let mut unknowns: Vec<Unknown> = comp.iter().flat_map(|&k| row_unknowns[k].iter().copied()).collect();
+            unknowns.sort();
+            unknowns.dedup();
+            let solution = solve_block(&mut ctx, &block_rows, &unknowns)?;
+            for &u in &unknowns {
+                match u {
+                    Unknown::Input(j) => known_inputs[j] = true,
+                    Unknown::Sacrificed(i) => {
+                        decided[i] = true;
+                        newly_decided.push(i);
+                    }
+                }
+            }
+            blocks.push(Block { rows: block_rows, unknowns, solution });
+        }
+        levels.push(Level { blocks });
+        newly_decided.sort();
+        decided_order.extend(newly_decided.iter().copied());
+        rows = newly_decided;
+        level_no += 1;
+    }
+    if !rows.is_empty() {
+        // The last level decided sacrificed references whose rows were never used: those rows
+        // contain no undetermined input, so the references could not be honoured.
+        let names: Vec<String> = rows.iter().map(|&r| format!("`{}`", model.states[r])).collect();
+        return Err(AnalysisError(format!(
+            "the references of sacrificed state(s) {} are decided but no input is left to steer them; \
+             such structures are not supported yet",
+            names.join(", ")
+        )));
+    }
+    let internal = design.sacrificed.iter().copied().filter(|&i| !decided[i]).collect();
+    Ok(Plan { levels, decided: decided_order, internal })
+}
+
+/// Connected components of the row × unknown incidence graph, rows in their given order.
+fn connected_blocks(row_unknowns: &[Vec<Unknown>]) -> Vec<Vec<usize>> {
+    let n = row_unknowns.len();
+    let mut comp = vec![usize::MAX; n];
+    let mut out = Vec::new();
+    for start in 0..n {
+        if comp[start] != usize::MAX {
+            continue;
+        }
+        let id = out.len();
+        let mut members = vec![start];
+        comp[start] = id;
+        let mut k = 0;
+        while k < members.len() {
+            let r = members[k];
+            for other in 0..n {
+                if comp[other] == usize::MAX && row_unknowns[other].iter().any(|u| row_unknowns[r].contains(u)) {
+                    comp[other] = id;
+                    members.push(other);
+                }
+            }
+            k += 1;
+        }
+        members.sort();
+        out.push(members);
+    }
+    out
+}
+
+/// A closed-form pattern: returns a solution when it matches the block.
+type Pattern = fn(&mut Ctx<'_>, &[usize], &[Unknown]) -> Option<Solution>;
+
+/// The pattern library, tried in order.
+const PATTERNS: &[Pattern] = &[linear_in_one_unknown, polar_pair];
+
+fn solve_block(ctx: &mut Ctx<'_>, rows: &[usize], unknowns: &[Unknown]) -> Result<Solution, AnalysisError> {
+    let describe = |ctx: &Ctx<'_>| {
+        let r: Vec<String> = rows.iter().map(|&r| format!("`{}`", ctx.row_name(r))).collect();
+        let u: Vec<String> = unknowns.iter().map(|&u| ctx.name_of(u)).collect();
+        (r.join(", "), u.join(", "))
+    };
+    if rows.len() != unknowns.len() {
+        let (r, u) = describe(ctx);
+        return Err(AnalysisError(format!(
+            "the block of rows {r} has {} row(s) but {} unknown(s) ({u}); non-square blocks need the \
+             least-squares fallback, which is not supported yet",
+            rows.len(),
+            unknowns.len()
+        )));
+    }
+    for pattern in PATTERNS {
+        if let Some(sol) = pattern(ctx, rows, unknowns) {
+            return Ok(sol);
+        }
+    }
+    // The numeric fallback (damped Gauss–Newton on the block) belongs here.
+    let (r, u) = describe(ctx);
+    Err(AnalysisError(format!(
+        "no closed-form pattern (linear in one unknown, polar pair) matches the block of rows {r} in \
+         unknowns {u}; the numeric fallback is not supported yet"
+    )))
+}
+
+/// `a·s + d = b` with `a`, `d` free of `s`.
+fn linear_in_one_unknown(ctx: &mut Ctx<'_>, rows: &[usize], unknowns: &[Unknown]) -> Option<Solution> {
+    let (&[row], &[unknown]) = (rows, unknowns) else { return None };
+    let e = ctx.model.rhs[row];
+    let v = ctx.var_of(unknown);
+    let (coef, offset) = linear_split(ctx.arena, e, v)?;
+    if ctx.arena.as_const(coef) == Some(0.0) {
+        return None;
+    }
+    Some(Solution::Linear { row, unknown, coef, offset })
+}
+
+/// Splits `e = a·v + d`; `None` when `e` is not linear in `v`.
+fn linear_split(arena: &mut Arena, e: NodeId, v: VarId) -> Option<(NodeId, NodeId)> {
+    let a = arena.derivative(e, v);
+    if arena.depends_on(a, v) {
+        return None;
+    }
+    let zero = arena.constant(0.0);
+    let d = arena.substitute(e, &|w| (w == v).then_some(zero));
+    Some((a, d))
+}
+
+/// `c·s·cos q + d1 = b1`, `c·s·sin q + d2 = b2`.
+fn polar_pair(ctx: &mut Ctx<'_>, rows: &[usize], unknowns: &[Unknown]) -> Option<Solution> {
+    let (&[r1, r2], &[u1, u2]) = (rows, unknowns) else { return None };
+    for (magnitude, angle) in [(u1, u2), (u2, u1)] {
+        let Unknown::Sacrificed(q_state) = angle else { continue };
+        let s = ctx.var_of(magnitude);
+        let q = ctx.var_of(angle);
+        for (cos_row, sin_row) in [(r1, r2), (r2, r1)] {
+            let Some((a1, d1)) = linear_split(ctx.arena, ctx.model.rhs[cos_row], s) else { continue };
+            let Some((a2, d2)) = linear_split(ctx.arena, ctx.model.rhs[sin_row], s) else { continue };
+            if ctx.arena.depends_on(d1, q) || ctx.arena.depends_on(d2, q) {
+                continue;
+            }
+            let qn = ctx.arena.var(q);
+            let cos_q = ctx.arena.call(Func::Cos, qn);
+            let sin_q = ctx.arena.call(Func::Sin, qn);
+            let Some(c1) = remove_factor(ctx.arena, a1, cos_q) else { continue };
+            let Some(c2) = remove_factor(ctx.arena, a2, sin_q) else { continue };
+            if c1 != c2 || ctx.arena.depends_on(c1, q) || ctx.arena.depends_on(c1, s) {
+                continue;
+            }
+            return Some(Solution::PolarPair {
+                cos_row,
+                sin_row,
+                magnitude,
+                angle: q_state,
+                coef: c1,
+                cos_offset: d1,
+                sin_offset: d2,
+            });
+        }
+    }
+    None
+}
+
+/// Writes a product as a constant times a list of non-constant factors.
+fn factors(arena: &Arena, e: NodeId, coeff: &mut f64, out: &mut Vec<NodeId>) {
+    match arena.node(e) {
+        Node::Mul(a, b) => {
+            factors(arena, a, coeff, out);
+            factors(arena, b, coeff, out);
+        }
+        Node::Neg(a) => {
+            *coeff = -*coeff;
+            factors(arena, a, coeff, out);
+        }
+        Node::Const(bits) => *coeff *= f64::from_bits(bits),
+        _ => out.push(e),
+    }
+}
+
+/// `e / target` when `target` is exactly one factor of the product `e`, rebuilt canonically
+/// (factors sorted by id) so that equal cofactors are the same node.
+fn remove_factor(arena: &mut Arena, e: NodeId, target: NodeId) -> Option<NodeId> {
+    let mut coeff = 1.0;
+    let mut list = Vec::new();
+    factors(arena, e, &mut coeff, &mut list);
+    let pos = list.iter().position(|&f| f == target)?;
+    list.remove(pos);
+    if list.contains(&target) {
+        return None;
+    }
+    list.sort();
+    let mut acc = arena.constant(coeff);
+    for f in list {
+        acc = arena.mul(acc, f);
+    }
+    Some(acc)
+}

@@ -1,0 +1,469 @@
+//! The checked model: names resolved, right-hand sides lowered into the arena and split into
+//! `f(x) + g(x) u` (paper eq. (1)). Built once from the syntax tree; later stages only read it.
+
+use crate::expr::{Arena, Func, NodeId, VarId};
+use crate::parse::{Ast, BinOp, Errors, ModelSyntax, SpanRange};
+use proc_macro2::Span;
+use std::collections::HashMap;
+use syn::{Attribute, Ident, Visibility};
+
+/// How the continuous plant is discretised for the controller design (DESIGN.md §2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Discretization {
+    /// Forward Euler, paper eq. (19).
+    Euler,
+}
+
+/// Default order of the sacrificed-reference extrapolation, paper eq. (30).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ExtrapolationOrder {
+    /// `z̄_ez,n+1 = z̄_ez,n`.
+    Zero,
+    /// `z̄_ez,n+1 = 2 z̄_ez,n − z̄_ez,n−1`.
+    First,
+    /// The second-order formula of (30).
+    Second,
+}
+
+/// What the controller is designed for: which states are tracked and which sacrificed.
+#[derive(Clone, Debug)]
+pub struct DesignSpec {
+    /// Indices of tracked states, in the order the user listed them (the reference's order).
+    pub tracked: Vec<usize>,
+    /// Indices of sacrificed states.
+    pub sacrificed: Vec<usize>,
+    /// The discretisation rule.
+    pub discretization: Discretization,
+    /// The default extrapolation order.
+    pub extrapolation: ExtrapolationOrder,
+}
+
+/// A checked `labc_model!` declaration.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// Attributes (doc comments) given on the struct.
+    pub attrs: Vec<Attribute>,
+    /// Visibility of the generated items.
+    pub vis: Visibility,
+    /// The model type's name.
+    pub name: Ident,
+    /// The expression arena holding every expression of the model.
+    pub arena: Arena,
+    /// State names, in declaration order.
+    pub states: Vec<Ident>,
+    /// Input names.
+    pub inputs: Vec<Ident>,
+    /// Parameter names.
+    pub params: Vec<Ident>,
+    /// Arena variable of each state.
+    pub state_vars: Vec<VarId>,
+    /// Arena variable of each input.
+    pub input_vars: Vec<VarId>,
+    /// Arena variable of each parameter.
+    pub param_vars: Vec<VarId>,
+    /// `ẋ_i` as written, per state.
+    pub rhs: Vec<NodeId>,
+    /// Drift `f_i(x)`, per state.
+    pub f: Vec<NodeId>,
+    /// Input matrix `g_ij(x)`, `g[state][input]`.
+    pub g: Vec<Vec<NodeId>>,
+    /// The controller design, when `tracked` is given.
+    pub design: Option<DesignSpec>,
+}
+
+/// What a name refers to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum NameKind {
+    State(usize),
+    Input(usize),
+    Param(usize),
+}
+
+impl NameKind {
+    fn describe(self) -> &'static str {
+        match self {
+            NameKind::State(_) => "state",
+            NameKind::Input(_) => "input",
+            NameKind::Param(_) => "parameter",
+        }
+    }
+}
+
+/// Checks a parsed declaration and builds the model, reporting every problem found.
+pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
+    let mut errors = Errors::default();
+    let mut arena = Arena::new();
+    let mut names: HashMap<String, (NameKind, Span)> = HashMap::new();
+
+    let ModelSyntax { attrs, vis, name, params, states, inputs, dynamics, tracked, sacrificed, .. } = syntax.clone();
+    let call_site = name.span();
+    let (states, inputs) = match (states, inputs) {
+        (Some((sspan, states)), Some((ispan, inputs))) => {
+            if states.is_empty() {
+                errors.push(syn::Error::new(sspan, "a model needs at least one state"));
+            }
+            if inputs.is_empty() {
+                errors.push(syn::Error::new(ispan, "a model needs at least one input"));
+            }
+            (states, inputs)
+        }
+        (states, inputs) => {
+            if states.is_none() {
+                errors.push(syn::Error::new(call_site, "missing section `states { … }`"));
+            }
+            if inputs.is_none() {
+                errors.push(syn::Error::new(call_site, "missing section `inputs { … }`"));
+            }
+            (states.map(|s| s.1).unwrap_or_default(), inputs.map(|s| s.1).unwrap_or_default())
+        }
+    };
+    let params = params.unwrap_or_default();
+
+    let mut declare = |list: &[Ident], kind: fn(usize) -> NameKind, arena: &mut Arena, errors: &mut Errors| {
+        let mut vars = Vec::new();
+        for (i, id) in list.iter().enumerate() {
+            let key = id.to_string();
+            let k = kind(i);
+            if let Some((prev, _)) = names.get(&key) {
+                errors.push(syn::Error::new(
+                    id.span(),
+                    format!("`{key}` is declared twice (already a {})", prev.describe()),
+                ));
+            } else {
+                names.insert(key.clone(), (k, id.span()));
+            }
+            vars.push(arena.new_var(key));
+        }
+        vars
+    };
+    let state_vars = declare(&states, NameKind::State, &mut arena, &mut errors);
+    let input_vars = declare(&inputs, NameKind::Input, &mut arena, &mut errors);
+    let param_vars = declare(&params, NameKind::Param, &mut arena, &mut errors);
+    let lookup: HashMap<String, NameKind> = names.iter().map(|(k, (v, _))| (k.clone(), *v)).collect();
+
+    // Dynamics: one equation per state.
+    let mut rhs: Vec<Option<NodeId>> = vec![None; states.len()];
+    let (dyn_span, equations) = dynamics.unwrap_or_else(|| {
+        errors.push(syn::Error::new(call_site, "missing section `dynamics { der(state) = …; }`"));
+        (call_site, Vec::new())
+    });
+    let vars = Vars { lookup: &lookup, state_vars: &state_vars, input_vars: &input_vars, param_vars: &param_vars };
+    for eq in &equations {
+        let key = eq.state.to_string();
+        let idx = match lookup.get(&key) {
+            Some(NameKind::State(i)) => *i,
+            Some(other) => {
+                errors.push(syn::Error::new(
+                    eq.state.span(),
+                    format!("`der({key})`: `{key}` is a {}, not a state", other.describe()),
+                ));
+                continue;
+            }
+            None => {
+                errors.push(syn::Error::new(eq.state.span(), format!("`der({key})`: `{key}` is not a declared state")));
+                continue;
+            }
+        };
+        if rhs[idx].is_some() {
+            errors.push(eq.span.error(format!("`der({key})` is given twice")));
+            continue;
+        }
+        let mut culprit: Option<(SpanRange, String)> = None;
+        match lower(&mut arena, &eq.rhs, &vars, &mut culprit) {
+            Ok(node) => {
+                if let Some((span, input)) = culprit {
+                    errors.push(span.error(format!(
+                        "the dynamics must be affine in the inputs (ẋ = f(x) + g(x) u): this term of `der({key})` is not affine in input `{input}`"
+                    )));
+                } else {
+                    rhs[idx] = Some(node);
+                }
+            }
+            Err(e) => errors.push(e),
+        }
+    }
+    for (i, s) in states.iter().enumerate() {
+        if rhs[i].is_none() && !equations.iter().any(|e| e.state == *s) {
+            errors.push(syn::Error::new(dyn_span, format!("missing equation `der({s}) = …;` for state `{s}`")));
+        }
+    }
+
+    // Tracked / sacrificed.
+    let state_index = |id: &Ident, what: &str, errors: &mut Errors| -> Option<usize> {
+        match lookup.get(&id.to_string()) {
+            Some(NameKind::State(i)) => Some(*i),
+            Some(other) => {
+                errors.push(syn::Error::new(
+                    id.span(),
+                    format!("`{id}` is a {}; only states can be {what}", other.describe()),
+                ));
+                None
+            }
+            None => {
+                errors.push(syn::Error::new(id.span(), format!("`{id}` is not a declared state")));
+                None
+            }
+        }
+    };
+    let design = match tracked {
+        None => {
+            for setting in [&syntax.discretization, &syntax.integral, &syntax.extrapolation].into_iter().flatten() {
+                errors.push(syn::Error::new(
+                    setting.key.span(),
+                    format!("`{}` needs a controller design: add `tracked {{ … }}` and `sacrificed {{ … }}`", setting.key),
+                ));
+            }
+            if let Some((span, _)) = &sacrificed {
+                errors.push(syn::Error::new(*span, "`sacrificed` needs `tracked { … }` too"));
+            }
+            None
+        }
+        Some((tracked_span, tracked_list)) => {
+            let mut role: Vec<Option<&'static str>> = vec![None; states.len()];
+            let mut tracked = Vec::new();
+            for id in &tracked_list {
+                if let Some(i) = state_index(id, "tracked", &mut errors) {
+                    if role[i].is_some() {
+                        errors.push(syn::Error::new(id.span(), format!("`{id}` is listed twice in `tracked`")));
+                    }
+                    role[i] = Some("tracked");
+                    tracked.push(i);
+                }
+            }
+            let mut sacrificed_idx = Vec::new();
+            for id in sacrificed.as_ref().map(|(_, l)| l.as_slice()).unwrap_or(&[]) {
+                if let Some(i) = state_index(id, "sacrificed", &mut errors) {
+                    match role[i] {
+                        Some("tracked") => errors.push(syn::Error::new(
+                            id.span(),
+                            format!("`{id}` is both tracked and sacrificed; a state is one or the other"),
+                        )),
+                        Some(_) => errors.push(syn::Error::new(id.span(), format!("`{id}` is listed twice in `sacrificed`"))),
+                        None => {}
+                    }
+                    role[i] = Some("sacrificed");
+                    sacrificed_idx.push(i);
+                }
+            }
+            if tracked_list.is_empty() {
+                errors.push(syn::Error::new(tracked_span, "`tracked` must name at least one state"));
+            }
+            if tracked.len() > inputs.len() && !inputs.is_empty() {
+                errors.push(syn::Error::new(
+                    tracked_span,
+                    format!(
+                        "{} states are tracked but the model has only {} input(s); at most one tracked state per input",
+                        tracked.len(),
+                        inputs.len()
+                    ),
+                ));
+            }
+            if errors.is_empty() {
+                let unassigned: Vec<String> =
+                    (0..states.len()).filter(|&i| role[i].is_none()).map(|i| format!("`{}`", states[i])).collect();
+                if !unassigned.is_empty() {
+                    let span = sacrificed.as_ref().map_or(tracked_span, |(s, _)| *s);
+                    errors.push(syn::Error::new(
+                        span,
+                        format!(
+                            "every state must be tracked or sacrificed; not assigned: {}",
+                            unassigned.join(", ")
+                        ),
+                    ));
+                }
+            }
+            let discretization = match &syntax.discretization {
+                None => Discretization::Euler,
+                Some(s) => match s.value.as_str() {
+                    "euler" => Discretization::Euler,
+                    "trapezoidal" | "exact" | "continuous" => {
+                        errors.push(syn::Error::new(
+                            s.value_span,
+                            format!("discretization `{}` is not supported yet; this version derives `euler` controllers", s.value),
+                        ));
+                        Discretization::Euler
+                    }
+                    other => {
+                        errors.push(syn::Error::new(
+                            s.value_span,
+                            format!("unknown discretization `{other}`; expected one of: euler, trapezoidal, exact, continuous"),
+                        ));
+                        Discretization::Euler
+                    }
+                },
+            };
+            if let Some(s) = &syntax.integral {
+                match s.value.parse::<u32>() {
+                    Ok(0) => {}
+                    Ok(n) => errors.push(syn::Error::new(
+                        s.value_span,
+                        format!("integral action of order {n} is not supported yet; use `integral = 0;`"),
+                    )),
+                    Err(_) => errors.push(syn::Error::new(
+                        s.value_span,
+                        format!("`integral` takes a non-negative integer order, found `{}`", s.value),
+                    )),
+                }
+            }
+            let extrapolation = match &syntax.extrapolation {
+                None => ExtrapolationOrder::Zero,
+                Some(s) => match s.value.as_str() {
+                    "zero" | "0" => ExtrapolationOrder::Zero,
+                    "first" | "1" => ExtrapolationOrder::First,
+                    "second" | "2" => ExtrapolationOrder::Second,
+                    other => {
+                        errors.push(syn::Error::new(
+                            s.value_span,
+                            format!("unknown extrapolation `{other}`; expected one of: zero, first, second"),
+                        ));
+                        ExtrapolationOrder::Zero
+                    }
+                },
+            };
+            Some(DesignSpec { tracked, sacrificed: sacrificed_idx, discretization, extrapolation })
+        }
+    };
+
+    if !errors.is_empty() {
+        return errors.finish(unreachable_model());
+    }
+    let rhs: Vec<NodeId> = rhs.into_iter().map(|r| r.expect("checked above")).collect();
+    let (f, g) = split_affine(&mut arena, &rhs, &input_vars);
+    Ok(Model {
+        attrs,
+        vis,
+        name,
+        arena,
+        states,
+        inputs,
+        params,
+        state_vars,
+        input_vars,
+        param_vars,
+        rhs,
+        f,
+        g,
+        design,
+    })
+}
+
+/// Never built: `Errors::finish` returns the errors instead.
+fn unreachable_model() -> Model {
+    Model {
+        attrs: vec![],
+        vis: Visibility::Inherited,
+        name: Ident::new("unused", Span::call_site()),
+        arena: Arena::new(),
+        states: vec![],
+        inputs: vec![],
+        params: vec![],
+        state_vars: vec![],
+        input_vars: vec![],
+        param_vars: vec![],
+        rhs: vec![],
+        f: vec![],
+        g: vec![],
+        design: None,
+    }
+}
+
+/// Splits each right-hand side into drift `f = rhs|_{u=0}` and columns `g_j = ∂rhs/∂u_j`.
+/// The caller has checked that every `∂rhs/∂u_j` is free of inputs (affinity).
+fn split_affine(arena: &mut Arena, rhs: &[NodeId], input_vars: &[VarId]) -> (Vec<NodeId>, Vec<Vec<NodeId>>) {
+    let zero = arena.constant(0.0);
+    let is_input = |v: VarId| input_vars.contains(&v);
+    let mut f = Vec::new();
+    let mut g = Vec::new();
+    for &e in rhs {
+        f.push(arena.substitute(e, &|v| is_input(v).then_some(zero)));
+        g.push(input_vars.iter().map(|&u| arena.derivative(e, u)).collect());
+    }
+    (f, g)
+}
+
+struct Vars<'a> {
+    lookup: &'a HashMap<String, NameKind>,
+    state_vars: &'a [VarId],
+    input_vars: &'a [VarId],
+    param_vars: &'a [VarId],
+}
+
+/// Whether `e` is affine in every input: each `∂e/∂u_j` is free of inputs. Returns the first
+/// input it is not affine in.
+fn non_affine_input(arena: &mut Arena, e: NodeId, input_vars: &[VarId]) -> Option<VarId> {
+    let is_input = |v: VarId| input_vars.contains(&v);
+    if !arena.depends_on_any(e, &is_input) {
+        return None;
+    }
+    input_vars.iter().copied().find(|&u| {
+        let d = arena.derivative(e, u);
+        arena.depends_on_any(d, &is_input)
+    })
+}
+
+/// Lowers a user expression into the arena. The innermost sub-expression that is not affine in
+/// the inputs (while its operands are) is recorded in `culprit`, so errors point at it.
+fn lower(arena: &mut Arena, ast: &Ast, vars: &Vars<'_>, culprit: &mut Option<(SpanRange, String)>) -> syn::Result<NodeId> {
+    let node = match ast {
+        Ast::Num(v, _) => return Ok(arena.constant(*v)),
+        Ast::Name(id) => {
+            return match vars.lookup.get(&id.to_string()) {
+                Some(NameKind::State(i)) => Ok(arena.var(vars.state_vars[*i])),
+                Some(NameKind::Input(i)) => Ok(arena.var(vars.input_vars[*i])),
+                Some(NameKind::Param(i)) => Ok(arena.var(vars.param_vars[*i])),
+                None => Err(syn::Error::new(
+                    id.span(),
+                    format!("unknown name `{id}`: not a declared state, input or parameter"),
+                )),
+            };
+        }
+        Ast::Neg(e, _) => {
+            let a = lower(arena, e, vars, culprit)?;
+            arena.neg(a)
+        }
+        Ast::Binary(op, l, r, _) => {
+            let a = lower(arena, l, vars, culprit)?;
+            let b = lower(arena, r, vars, culprit)?;
+            match op {
+                BinOp::Add => arena.add(a, b),
+                BinOp::Sub => arena.sub(a, b),
+                BinOp::Mul => arena.mul(a, b),
+                BinOp::Div => arena.div(a, b),
+            }
+        }
+        Ast::Pow(b, n, _) => {
+            let a = lower(arena, b, vars, culprit)?;
+            arena.powi(a, *n)
+        }
+        Ast::Call(fname, args, span) => {
+            let name = fname.to_string();
+            let mut lowered = Vec::new();
+            for a in args {
+                lowered.push(lower(arena, a, vars, culprit)?);
+            }
+            if name == "atan2" {
+                if lowered.len() != 2 {
+                    return Err(span.error(format!("`atan2` takes 2 arguments (y, x), found {}", lowered.len())));
+                }
+                arena.atan2(lowered[0], lowered[1])
+            } else if let Some(f) = Func::from_name(&name) {
+                if lowered.len() != 1 {
+                    return Err(span.error(format!("`{name}` takes 1 argument, found {}", lowered.len())));
+                }
+                arena.call(f, lowered[0])
+            } else {
+                let known: Vec<&str> = Func::ALL.iter().map(|f| f.name()).chain(["atan2"]).collect();
+                return Err(syn::Error::new(
+                    fname.span(),
+                    format!("unknown function `{name}`; expected one of: {}", known.join(", ")),
+                ));
+            }
+        }
+    };
+    if culprit.is_none() {
+        if let Some(u) = non_affine_input(arena, node, vars.input_vars) {
+            *culprit = Some((ast.span(), arena.var_name(u).to_string()));
+        }
+    }
+    Ok(node)
+}

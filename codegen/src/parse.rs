@@ -1,0 +1,512 @@
+//! Parsing of the `labc_model!` body into a syntax tree that keeps the user's spans.
+//!
+//! The grammar is in DESIGN.md §7. Sections may come in any order after the struct
+//! declaration; every problem found is collected and reported together.
+
+use proc_macro2::{Delimiter, Span, TokenStream, TokenTree};
+use syn::parse::{ParseStream, Parser};
+use syn::{Attribute, Ident, Token, Visibility};
+
+/// A span range (first and last token) so that errors underline a whole sub-expression on stable.
+#[derive(Clone, Copy, Debug)]
+pub struct SpanRange {
+    /// First token.
+    pub start: Span,
+    /// Last token.
+    pub end: Span,
+}
+
+impl SpanRange {
+    /// A range of one token.
+    pub fn single(span: Span) -> Self {
+        SpanRange { start: span, end: span }
+    }
+
+    /// A range from `self`'s start to `other`'s end.
+    pub fn to(self, other: SpanRange) -> Self {
+        SpanRange { start: self.start, end: other.end }
+    }
+
+    /// A `syn::Error` covering the range.
+    pub fn error(self, msg: impl std::fmt::Display) -> syn::Error {
+        let a = TokenTree::Ident(Ident::new("a", self.start));
+        let b = TokenTree::Ident(Ident::new("b", self.end));
+        let ts: TokenStream = [a, b].into_iter().collect();
+        syn::Error::new_spanned(ts, msg)
+    }
+}
+
+/// A binary operator of the expression language.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[allow(missing_docs)]
+pub enum BinOp {
+    Add,
+    Sub,
+    Mul,
+    Div,
+}
+
+/// An expression as written by the user.
+#[derive(Clone, Debug)]
+pub enum Ast {
+    /// A floating-point or integer literal.
+    Num(f64, SpanRange),
+    /// A name (state, input or parameter).
+    Name(Ident),
+    /// Unary minus.
+    Neg(Box<Ast>, SpanRange),
+    /// `a op b`.
+    Binary(BinOp, Box<Ast>, Box<Ast>, SpanRange),
+    /// `a ^ n` with an integer exponent.
+    Pow(Box<Ast>, i32, SpanRange),
+    /// `f(args…)`.
+    Call(Ident, Vec<Ast>, SpanRange),
+}
+
+impl Ast {
+    /// The source range of the expression.
+    pub fn span(&self) -> SpanRange {
+        match self {
+            Ast::Name(id) => SpanRange::single(id.span()),
+            Ast::Num(_, s) | Ast::Neg(_, s) | Ast::Binary(_, _, _, s) | Ast::Pow(_, _, s) | Ast::Call(_, _, s) => *s,
+        }
+    }
+}
+
+/// `der(name) = expr;`
+#[derive(Clone, Debug)]
+pub struct Equation {
+    /// The state whose derivative is given.
+    pub state: Ident,
+    /// The right-hand side.
+    pub rhs: Ast,
+    /// The whole equation, for errors about it.
+    pub span: SpanRange,
+}
+
+/// A `key = value;` setting.
+#[derive(Clone, Debug)]
+pub struct Setting {
+    /// The key.
+    pub key: Ident,
+    /// The value: an identifier or an integer literal, as written.
+    pub value: String,
+    /// Where the value is.
+    pub value_span: Span,
+}
+
+/// The parsed body of one `labc_model!` invocation.
+#[derive(Clone, Debug)]
+pub struct ModelSyntax {
+    /// Attributes (doc comments) on the struct.
+    pub attrs: Vec<Attribute>,
+    /// Visibility of the generated types.
+    pub vis: Visibility,
+    /// The model's name.
+    pub name: Ident,
+    /// `params { … }`.
+    pub params: Option<Vec<Ident>>,
+    /// `states { … }`.
+    pub states: Option<(Span, Vec<Ident>)>,
+    /// `inputs { … }`.
+    pub inputs: Option<(Span, Vec<Ident>)>,
+    /// `dynamics { … }`.
+    pub dynamics: Option<(Span, Vec<Equation>)>,
+    /// `tracked { … }`.
+    pub tracked: Option<(Span, Vec<Ident>)>,
+    /// `sacrificed { … }`.
+    pub sacrificed: Option<(Span, Vec<Ident>)>,
+    /// `discretization = …;`
+    pub discretization: Option<Setting>,
+    /// `integral = …;`
+    pub integral: Option<Setting>,
+    /// `extrapolation = …;`
+    pub extrapolation: Option<Setting>,
+}
+
+/// Collects several errors into one `syn::Error` (they are all reported).
+#[derive(Default)]
+pub struct Errors(Option<syn::Error>);
+
+impl Errors {
+    /// Adds an error.
+    pub fn push(&mut self, e: syn::Error) {
+        match &mut self.0 {
+            Some(all) => all.combine(e),
+            None => self.0 = Some(e),
+        }
+    }
+
+    /// Whether any error was pushed.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_none()
+    }
+
+    /// `Err` with every error, or `Ok(value)`.
+    pub fn finish<T>(self, value: T) -> syn::Result<T> {
+        match self.0 {
+            Some(e) => Err(e),
+            None => Ok(value),
+        }
+    }
+}
+
+const SECTIONS: &str = "params, states, inputs, dynamics, tracked, sacrificed, discretization, integral, extrapolation";
+
+/// Parses the macro input.
+pub fn parse_model(tokens: TokenStream) -> syn::Result<ModelSyntax> {
+    (|input: ParseStream| parse_body(input)).parse2(tokens)
+}
+
+fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
+    let attrs = input.call(Attribute::parse_outer)?;
+    let vis: Visibility = input.parse()?;
+    input.parse::<Token![struct]>()?;
+    let name: Ident = input.parse()?;
+    input.parse::<Token![;]>()?;
+    let mut m = ModelSyntax {
+        attrs,
+        vis,
+        name,
+        params: None,
+        states: None,
+        inputs: None,
+        dynamics: None,
+        tracked: None,
+        sacrificed: None,
+        discretization: None,
+        integral: None,
+        extrapolation: None,
+    };
+    let mut errors = Errors::default();
+    while !input.is_empty() {
+        let key: Ident = input.call(syn::ext::IdentExt::parse_any)?;
+        let k = key.to_string();
+        if input.peek(Token![=]) {
+            input.parse::<Token![=]>()?;
+            let tt: TokenTree = input.parse()?;
+            input.parse::<Token![;]>()?;
+            let setting = Setting { key: key.clone(), value: tt.to_string(), value_span: tt.span() };
+            let slot = match k.as_str() {
+                "discretization" => &mut m.discretization,
+                "integral" => &mut m.integral,
+                "extrapolation" => &mut m.extrapolation,
+                _ => {
+                    errors.push(syn::Error::new(
+                        key.span(),
+                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation"),
+                    ));
+                    continue;
+                }
+            };
+            if slot.is_some() {
+                errors.push(syn::Error::new(key.span(), format!("`{k}` is given twice")));
+            }
+            *slot = Some(setting);
+            continue;
+        }
+        let content;
+        syn::braced!(content in input);
+        let span = key.span();
+        match k.as_str() {
+            "params" | "states" | "inputs" | "tracked" | "sacrificed" => {
+                let list = content.parse_terminated(Ident::parse_any_ident, Token![,])?;
+                let list: Vec<Ident> = list.into_iter().collect();
+                let dup = match k.as_str() {
+                    "params" => m.params.replace(list).is_some(),
+                    "states" => m.states.replace((span, list)).is_some(),
+                    "inputs" => m.inputs.replace((span, list)).is_some(),
+                    "tracked" => m.tracked.replace((span, list)).is_some(),
+                    _ => m.sacrificed.replace((span, list)).is_some(),
+                };
+                if dup {
+                    errors.push(syn::Error::new(span, format!("section `{k}` is given twice")));
+                }
+            }
+            "dynamics" => {
+                let eqs = parse_equations(&content, &mut errors)?;
+                if m.dynamics.replace((span, eqs)).is_some() {
+                    errors.push(syn::Error::new(span, "section `dynamics` is given twice"));
+                }
+            }
+            _ => {
+                // Skip the unknown section's content so that the rest is still checked.
+                let _: TokenStream = content.parse()?;
+                errors.push(syn::Error::new(span, format!("unknown section `{k}`; expected one of: {SECTIONS}")));
+            }
+        }
+    }
+    errors.finish(m)
+}
+
+trait ParseAnyIdent {
+    fn parse_any_ident(input: ParseStream) -> syn::Result<Ident>;
+}
+
+impl ParseAnyIdent for Ident {
+    fn parse_any_ident(input: ParseStream) -> syn::Result<Ident> {
+        input.call(syn::ext::IdentExt::parse_any)
+    }
+}
+
+fn parse_equations(input: ParseStream, errors: &mut Errors) -> syn::Result<Vec<Equation>> {
+    let mut eqs = Vec::new();
+    while !input.is_empty() {
+        let der: Ident = input.call(syn::ext::IdentExt::parse_any)?;
+        if der != "der" {
+            return Err(syn::Error::new(der.span(), "expected an equation `der(state) = expression;`"));
+        }
+        let inner;
+        syn::parenthesized!(inner in input);
+        let state: Ident = inner.call(syn::ext::IdentExt::parse_any)?;
+        if !inner.is_empty() {
+            return Err(inner.error("expected one state name inside `der(…)`"));
+        }
+        input.parse::<Token![=]>()?;
+        let mut tokens = Vec::new();
+        while !input.is_empty() && !input.peek(Token![;]) {
+            tokens.push(input.parse::<TokenTree>()?);
+        }
+        let semi = input.parse::<Token![;]>()?;
+        let span = SpanRange { start: der.span(), end: semi.span };
+        if tokens.is_empty() {
+            errors.push(span.error(format!("the equation for `der({state})` has no right-hand side")));
+            continue;
+        }
+        match parse_expr(&tokens) {
+            Ok(rhs) => eqs.push(Equation { state, rhs, span }),
+            Err(e) => errors.push(e),
+        }
+    }
+    Ok(eqs)
+}
+
+/// Parses an expression from a token list (Pratt parser: `+ −` < `* /` < unary `−` < `^`).
+pub fn parse_expr(tokens: &[TokenTree]) -> syn::Result<Ast> {
+    let mut p = ExprParser { tokens, pos: 0 };
+    let e = p.expr(0)?;
+    if let Some(t) = p.peek() {
+        return Err(syn::Error::new(t.span(), format!("unexpected `{t}` in expression")));
+    }
+    Ok(e)
+}
+
+struct ExprParser<'a> {
+    tokens: &'a [TokenTree],
+    pos: usize,
+}
+
+impl ExprParser<'_> {
+    fn peek(&self) -> Option<&TokenTree> {
+        self.tokens.get(self.pos)
+    }
+
+    fn last_span(&self) -> Span {
+        self.tokens.get(self.pos.saturating_sub(1)).map_or_else(Span::call_site, TokenTree::span)
+    }
+
+    fn peek_op(&self) -> Option<char> {
+        match self.peek() {
+            Some(TokenTree::Punct(p)) => Some(p.as_char()),
+            _ => None,
+        }
+    }
+
+    fn expr(&mut self, min_prec: u8) -> syn::Result<Ast> {
+        let mut lhs = self.unary()?;
+        loop {
+            let (op, prec) = match self.peek_op() {
+                Some('+') => (BinOp::Add, 1),
+                Some('-') => (BinOp::Sub, 1),
+                Some('*') => (BinOp::Mul, 2),
+                Some('/') => (BinOp::Div, 2),
+                Some(c) if c != '^' => {
+                    let t = self.peek().expect("peeked");
+                    return Err(syn::Error::new(
+                        t.span(),
+                        format!("unsupported operator `{c}`; expressions use + - * / ^ and function calls"),
+                    ));
+                }
+                _ => break,
+            };
+            if prec < min_prec {
+                break;
+            }
+            self.pos += 1;
+            let rhs = self.expr(prec + 1)?;
+            let span = lhs.span().to(rhs.span());
+            lhs = Ast::Binary(op, Box::new(lhs), Box::new(rhs), span);
+        }
+        Ok(lhs)
+    }
+
+    fn unary(&mut self) -> syn::Result<Ast> {
+        if self.peek_op() == Some('-') {
+            let start = self.peek().expect("peeked").span();
+            self.pos += 1;
+            let inner = self.unary()?;
+            let span = SpanRange::single(start).to(inner.span());
+            return Ok(Ast::Neg(Box::new(inner), span));
+        }
+        let base = self.primary()?;
+        if self.peek_op() == Some('^') {
+            self.pos += 1;
+            let (n, end) = self.integer_exponent()?;
+            let span = base.span().to(SpanRange::single(end));
+            return Ok(Ast::Pow(Box::new(base), n, span));
+        }
+        Ok(base)
+    }
+
+    fn integer_exponent(&mut self) -> syn::Result<(i32, Span)> {
+        let mut sign = 1i64;
+        let mut tokens: Vec<TokenTree> = Vec::new();
+        match self.peek().cloned() {
+            Some(TokenTree::Group(g)) if g.delimiter() == Delimiter::Parenthesis => {
+                self.pos += 1;
+                tokens.extend(g.stream());
+                let span = g.span();
+                let mut it = tokens.iter();
+                let mut tok = it.next();
+                if let Some(TokenTree::Punct(p)) = tok {
+                    if p.as_char() == '-' {
+                        sign = -1;
+                        tok = it.next();
+                    }
+                }
+                let lit = match (tok, it.next()) {
+                    (Some(TokenTree::Literal(l)), None) => l.to_string(),
+                    _ => return Err(syn::Error::new(span, "the exponent of `^` must be an integer")),
+                };
+                let n = parse_int(&lit).ok_or_else(|| syn::Error::new(span, "the exponent of `^` must be an integer"))?;
+                Ok(((sign * n).clamp(i32::MIN as i64, i32::MAX as i64) as i32, span))
+            }
+            Some(TokenTree::Punct(p)) if p.as_char() == '-' => {
+                self.pos += 1;
+                let (n, span) = self.integer_exponent()?;
+                Ok((-n, span))
+            }
+            Some(TokenTree::Literal(l)) => {
+                self.pos += 1;
+                let n = parse_int(&l.to_string())
+                    .ok_or_else(|| syn::Error::new(l.span(), "the exponent of `^` must be an integer"))?;
+                Ok((n.clamp(i32::MIN as i64, i32::MAX as i64) as i32, l.span()))
+            }
+            Some(t) => Err(syn::Error::new(t.span(), "the exponent of `^` must be an integer")),
+            None => Err(syn::Error::new(self.last_span(), "missing exponent after `^`")),
+        }
+    }
+
+    fn primary(&mut self) -> syn::Result<Ast> {
+        let Some(tok) = self.peek().cloned() else {
+            return Err(syn::Error::new(self.last_span(), "expected an expression"));
+        };
+        self.pos += 1;
+        match tok {
+            TokenTree::Literal(l) => {
+                let text = l.to_string();
+                let value = parse_float(&text)
+                    .ok_or_else(|| syn::Error::new(l.span(), format!("`{text}` is not a number")))?;
+                Ok(Ast::Num(value, SpanRange::single(l.span())))
+            }
+            TokenTree::Ident(id) => {
+                if let Some(TokenTree::Group(g)) = self.peek().cloned() {
+                    if g.delimiter() == Delimiter::Parenthesis {
+                        self.pos += 1;
+                        let args = split_args(g.stream())?;
+                        let span = SpanRange::single(id.span()).to(SpanRange::single(g.span()));
+                        if args.is_empty() {
+                            return Err(syn::Error::new(g.span(), format!("`{id}` needs an argument")));
+                        }
+                        return Ok(Ast::Call(id, args, span));
+                    }
+                }
+                Ok(Ast::Name(id))
+            }
+            TokenTree::Group(g) if g.delimiter() == Delimiter::Parenthesis => {
+                let inner: Vec<TokenTree> = g.stream().into_iter().collect();
+                if inner.is_empty() {
+                    return Err(syn::Error::new(g.span(), "empty parentheses"));
+                }
+                let e = parse_expr(&inner)?;
+                // Keep the parentheses in the span so errors underline what the user wrote.
+                Ok(match e {
+                    Ast::Name(id) => Ast::Name(id),
+                    other => other,
+                })
+            }
+            other => Err(syn::Error::new(other.span(), format!("unexpected `{other}` in expression"))),
+        }
+    }
+}
+
+fn split_args(stream: TokenStream) -> syn::Result<Vec<Ast>> {
+    let mut args = Vec::new();
+    let mut cur: Vec<TokenTree> = Vec::new();
+    for t in stream {
+        if let TokenTree::Punct(p) = &t {
+            if p.as_char() == ',' {
+                args.push(parse_expr(&cur)?);
+                cur.clear();
+                continue;
+            }
+        }
+        cur.push(t);
+    }
+    if !cur.is_empty() {
+        args.push(parse_expr(&cur)?);
+    }
+    Ok(args)
+}
+
+fn parse_int(text: &str) -> Option<i64> {
+    let t = text.replace('_', "");
+    let t = t.strip_suffix("i32").or_else(|| t.strip_suffix("i64")).unwrap_or(&t).to_string();
+    t.parse().ok()
+}
+
+fn parse_float(text: &str) -> Option<f64> {
+    let t = text.replace('_', "");
+    let t = t.strip_suffix("f64").or_else(|| t.strip_suffix("f32")).unwrap_or(&t);
+    t.parse::<f64>().ok().filter(|v| v.is_finite())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use quote::quote;
+
+    fn parse(ts: TokenStream) -> Ast {
+        let v: Vec<TokenTree> = ts.into_iter().collect();
+        parse_expr(&v).unwrap()
+    }
+
+    fn show(a: &Ast) -> String {
+        match a {
+            Ast::Num(v, _) => format!("{v}"),
+            Ast::Name(n) => n.to_string(),
+            Ast::Neg(e, _) => format!("(-{})", show(e)),
+            Ast::Binary(op, l, r, _) => format!("({} {op:?} {})", show(l), show(r)),
+            Ast::Pow(b, n, _) => format!("({}^{n})", show(b)),
+            Ast::Call(f, args, _) => format!("{f}({})", args.iter().map(show).collect::<Vec<_>>().join(",")),
+        }
+    }
+
+    #[test]
+    fn precedence_is_mathematical() {
+        assert_eq!(show(&parse(quote!(a * b ^ 2 + c))), "((a Mul (b^2)) Add c)");
+        assert_eq!(show(&parse(quote!(-x ^ 2))), "(-(x^2))");
+        assert_eq!(show(&parse(quote!(a - b - c))), "((a Sub b) Sub c)");
+        assert_eq!(show(&parse(quote!(a / b * c))), "((a Div b) Mul c)");
+        assert_eq!(show(&parse(quote!(x ^ -1))), "(x^-1)");
+        assert_eq!(show(&parse(quote!(atan2(y, x + 1.5)))), "atan2(y,(x Add 1.5))");
+    }
+
+    #[test]
+    fn rejects_bad_expressions() {
+        for ts in [quote!(a ^ 1.5), quote!(a % b), quote!(a +), quote!(x ^ y)] {
+            let v: Vec<TokenTree> = ts.into_iter().collect();
+            assert!(parse_expr(&v).is_err());
+        }
+    }
+}

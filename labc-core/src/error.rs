@@ -1,0 +1,77 @@
+//! Errors of controller construction and of a controller step.
+
+use core::fmt;
+
+/// A controller cannot be built with the given settings.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DesignError {
+    /// A discrete-time gain outside `[0, 1)` (or NaN); paper step (4) of §4.
+    GainOutOfRange {
+        /// The state the gain belongs to.
+        state: &'static str,
+        /// The rejected value.
+        value: f64,
+    },
+    /// A gain of a hand-written controller that must be finite and positive.
+    InvalidGain {
+        /// The gain's name.
+        name: &'static str,
+        /// The rejected value.
+        value: f64,
+    },
+    /// The sampling period is not a finite positive number.
+    InvalidPeriod(f64),
+}
+
+impl fmt::Display for DesignError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DesignError::GainOutOfRange { state, value } => write!(
+                f,
+                "gain of `{state}` is {value}; discrete-time LABC gains must lie in [0, 1) (0 is deadbeat)"
+            ),
+            DesignError::InvalidGain { name, value } => {
+                write!(f, "gain `{name}` is {value}; it must be finite and positive")
+            }
+            DesignError::InvalidPeriod(t) => write!(f, "sampling period {t} must be finite and positive"),
+        }
+    }
+}
+
+impl std::error::Error for DesignError {}
+
+/// A controller step could not produce a command; the controller's memory is left unchanged.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepError {
+    /// A measured value or a reference is NaN or infinite.
+    NonFinite {
+        /// What was non-finite: `"state"`, `"reference"`, `"reference (next)"`, ….
+        what: &'static str,
+        /// The name of the quantity.
+        name: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// The pivot of a row (the coefficient of its unknown) vanished at this state.
+    Singular {
+        /// The row, e.g. `der(theta)`.
+        row: &'static str,
+    },
+    /// The computed command was not finite (an overflow); nothing is output.
+    NonFiniteCommand {
+        /// The input whose command overflowed.
+        input: &'static str,
+    },
+}
+
+impl fmt::Display for StepError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StepError::NonFinite { what, name, value } => write!(f, "{what} `{name}` is {value}"),
+            StepError::Singular { row } => write!(f, "row `{row}` is singular at this state (its pivot is zero)"),
+            StepError::NonFiniteCommand { input } => write!(f, "the command for `{input}` is not finite"),
+        }
+    }
+}
+
+impl std::error::Error for StepError {}

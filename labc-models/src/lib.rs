@@ -1,0 +1,14 @@
+//! The paper's plants and controllers: the Pioneer kinematic model with its Euler LABC
+//! controller C2, the Pioneer dynamic model (14) used as the realistic true plant, and the
+//! literature controller C8 (Kanayama et al. 1990).
+
+// Generated code names `::labc::__private_v0`; inside the workspace the runtime crate plays `labc`.
+extern crate labc_core as labc;
+
+pub mod kanayama;
+pub mod pioneer;
+
+pub use kanayama::{Kanayama, KanayamaGains};
+pub use pioneer::{
+    DynamicPreset, PioneerDynamic, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains, COMMAND_LIMITS,
+};

@@ -1,0 +1,91 @@
+//! The Pioneer mobile robot: kinematic model (7) with the Euler LABC controller C2
+//! (eqs. (24)–(28)), and the dynamic model (14) with its identified parameter sets.
+
+use labc_macros::labc_model;
+
+labc_model! {
+    /// Pioneer kinematic unicycle, paper eq. (7): `ẋ = V cos θ, ẏ = V sin θ, θ̇ = W`.
+    ///
+    /// Its controller [`PioneerKinematicController`] is the paper's C2: Euler discretisation (24),
+    /// `θ_ez` from the exact-solution condition (27), `V, W` by least squares (28).
+    pub struct PioneerKinematic;
+    params { }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    discretization = euler;
+    integral = 0;
+    extrapolation = zero;
+}
+
+labc_model! {
+    /// Pioneer dynamic model, paper eq. (14) (De La Cruz & Carelli 2008; Martins et al. 2008).
+    ///
+    /// The inputs `vc, wc` are the velocity *commands* sent to the robot's internal speed loop and
+    /// `v, w` its actual velocities, so this is the realistic true plant for every kinematic
+    /// controller. Identified parameter sets are in [`DynamicPreset`].
+    pub struct PioneerDynamic;
+    params { a1, a2, a3, a4, a5, a6 }
+    states { x, y, theta, v, w }
+    inputs { vc, wc }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+        der(v) = a3 / a1 * w^2 - a4 / a1 * v + vc / a1;
+        der(w) = -a5 / a2 * v * w - a6 / a2 * w + wc / a2;
+    }
+}
+
+/// The Pioneer's command limits `(|V| ≤ 0.75 m/s, |W| ≤ 1.745 rad/s)`.
+pub const COMMAND_LIMITS: [f64; 2] = [0.75, 1.745];
+
+/// Identified parameter sets `(a1 … a6)` of the dynamic model (14).
+///
+/// No identified set of the Pioneer 3-AT (the robot of the paper's experiments) is public; the
+/// 3-DX-with-laser set is the default.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum DynamicPreset {
+    /// Pioneer 3-DX with laser (default).
+    #[default]
+    P3dxLaser,
+    /// Pioneer 3-DX without laser.
+    P3dx,
+    /// Pioneer 2 with onboard PC.
+    Pioneer2Pc,
+}
+
+impl DynamicPreset {
+    /// Every preset.
+    pub const ALL: [DynamicPreset; 3] = [DynamicPreset::P3dxLaser, DynamicPreset::P3dx, DynamicPreset::Pioneer2Pc];
+
+    /// The name used in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            DynamicPreset::P3dxLaser => "p3dx-laser",
+            DynamicPreset::P3dx => "p3dx",
+            DynamicPreset::Pioneer2Pc => "pioneer2-pc",
+        }
+    }
+
+    /// Looks a preset up by name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|p| p.name() == name)
+    }
+
+    /// The identified parameters.
+    pub fn model(self) -> PioneerDynamic {
+        let [a1, a2, a3, a4, a5, a6] = match self {
+            DynamicPreset::P3dxLaser => [0.2604, 0.2509, -0.000499, 0.9965, 0.00263, 1.0768],
+            DynamicPreset::P3dx => [0.5338, 0.2168, -0.0134, 0.9560, -0.0843, 1.0590],
+            DynamicPreset::Pioneer2Pc => [0.3037, 0.2768, -0.0004018, 0.9835, 0.003818, 1.0725],
+        };
+        PioneerDynamic { a1, a2, a3, a4, a5, a6 }
+    }
+}
