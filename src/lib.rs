@@ -1,1 +1,41 @@
-//! stub
+//! labc: trajectory-tracking controllers by the linear-algebra-based controller (LABC) method.
+//!
+//! Declare an affine-in-control plant with [`labc_model!`]; the macro derives the discrete-time
+//! LABC controller at compile time. Run it against a simulated true plant with the harness in
+//! [`core::harness`], or from the command line (`labc run scenario.toml`).
+//!
+//! ```
+//! labc::labc_model! {
+//!     /// A unicycle with unusual names.
+//!     pub struct Cart;
+//!     params { }
+//!     states { px, py, heading }
+//!     inputs { speed, turn }
+//!     dynamics {
+//!         der(px) = speed * cos(heading);
+//!         der(py) = speed * sin(heading);
+//!         der(heading) = turn;
+//!     }
+//!     tracked { px, py }
+//!     sacrificed { heading }
+//!     discretization = euler;
+//! }
+//!
+//! let mut c = CartController::new(Cart::default(), CartGains::uniform(0.8), 0.1,
+//!     labc::Extrapolation::Zero).unwrap();
+//! let u = c.step(&[0.0, 0.0, 0.0], &[0.0, 0.0], &[0.1, 0.0]).unwrap();
+//! assert!((u[0] - 1.0).abs() < 1e-12 && u[1].abs() < 1e-12);
+//! ```
+
+extern crate self as labc;
+
+pub mod scenario;
+
+pub use labc_codegen as codegen;
+pub use labc_core as core;
+pub use labc_core::{Controller, DesignError, Extrapolation, Model, StepError};
+pub use labc_macros::labc_model;
+pub use labc_models as models;
+
+#[doc(hidden)]
+pub use labc_core::__private_v0;

@@ -1,1 +1,391 @@
-//! todo
+//! The simulation harness: a true plant integrated by classical RK4 with commands held over each
+//! sampling period, a controller fed by name-matched measurements, command disturbances and
+//! saturation, and a recorded trace.
+
+use crate::csv_io::Table;
+use crate::model::{Controller, Model, Reference, StepInput};
+use crate::trajectory::Trajectory;
+use std::fmt;
+use std::time::Instant;
+
+/// An additive disturbance on one plant input, applied before saturation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Disturbance {
+    /// Index of the plant input it acts on.
+    pub input: usize,
+    /// Its shape in time.
+    pub shape: DisturbanceShape,
+}
+
+/// A disturbance as a function of time.
+#[derive(Clone, Debug, PartialEq)]
+pub enum DisturbanceShape {
+    /// `value` for `start ≤ t < end`, 0 otherwise.
+    Pulse {
+        /// Size.
+        value: f64,
+        /// Start time.
+        start: f64,
+        /// End time (exclusive).
+        end: f64,
+    },
+    /// `amplitude · sin(ω t + φ)` for `start ≤ t < end`.
+    Sine {
+        /// Amplitude.
+        amplitude: f64,
+        /// ω in rad/s.
+        omega: f64,
+        /// Phase φ.
+        phase: f64,
+        /// Start time.
+        start: f64,
+        /// End time (exclusive).
+        end: f64,
+    },
+}
+
+impl DisturbanceShape {
+    /// The disturbance at time `t`.
+    pub fn value(&self, t: f64) -> f64 {
+        match *self {
+            DisturbanceShape::Pulse { value, start, end } => {
+                if (start..end).contains(&t) {
+                    value
+                } else {
+                    0.0
+                }
+            }
+            DisturbanceShape::Sine { amplitude, omega, phase, start, end } => {
+                if (start..end).contains(&t) {
+                    amplitude * (omega * t + phase).sin()
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+}
+
+/// Settings of one simulation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SimConfig {
+    /// Simulated time span (s); `round(duration / T)` samples are taken.
+    pub duration: f64,
+    /// RK4 substeps per sampling period.
+    pub substeps: usize,
+    /// Symmetric limit `|u_j| ≤ L_j` per plant input (`None`: unlimited).
+    pub limits: Vec<Option<f64>>,
+    /// Command disturbances.
+    pub disturbances: Vec<Disturbance>,
+}
+
+/// A simulation could not be set up or was stopped.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SimError {
+    /// The plant does not measure a state the controller needs.
+    MissingMeasurement {
+        /// The controller's state name.
+        name: String,
+        /// What the plant has.
+        plant_states: Vec<String>,
+    },
+    /// Controller and plant disagree on the number of inputs.
+    InputCount {
+        /// Controller commands.
+        controller: usize,
+        /// Plant inputs.
+        plant: usize,
+    },
+    /// Reference and controller disagree on the number of tracked states.
+    ReferenceDim {
+        /// Tracked states.
+        tracked: usize,
+        /// Reference components.
+        reference: usize,
+    },
+    /// A setting is invalid.
+    Config(String),
+    /// The controller returned an error.
+    Controller {
+        /// Sample time.
+        time: f64,
+        /// The error.
+        error: crate::StepError,
+    },
+    /// The plant state became non-finite (the simulation diverged).
+    Diverged {
+        /// Sample time.
+        time: f64,
+    },
+}
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SimError::MissingMeasurement { name, plant_states } => write!(
+                f,
+                "the controller needs the measured state `{name}`, but the plant has only: {}",
+                plant_states.join(", ")
+            ),
+            SimError::InputCount { controller, plant } => {
+                write!(f, "the controller outputs {controller} command(s) but the plant has {plant} input(s)")
+            }
+            SimError::ReferenceDim { tracked, reference } => write!(
+                f,
+                "the controller tracks {tracked} state(s) but the reference has {reference} component(s)"
+            ),
+            SimError::Config(m) => f.write_str(m),
+            SimError::Controller { time, error } => write!(f, "controller failed at t = {time}: {error}"),
+            SimError::Diverged { time } => write!(f, "the plant state became non-finite at t = {time}"),
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+/// Everything recorded at each sample `t_n`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trace {
+    /// Plant state names.
+    pub state_names: Vec<String>,
+    /// Tracked state names.
+    pub tracked_names: Vec<String>,
+    /// Controller command names.
+    pub command_names: Vec<String>,
+    /// Plant input names.
+    pub plant_input_names: Vec<String>,
+    /// Sample times.
+    pub time: Vec<f64>,
+    /// Plant states `x_n`.
+    pub states: Vec<Vec<f64>>,
+    /// Tracked references `z_ref,n`.
+    pub reference: Vec<Vec<f64>>,
+    /// Plant's values of the tracked states.
+    pub tracked: Vec<Vec<f64>>,
+    /// Controller commands `u_n`.
+    pub commands: Vec<Vec<f64>>,
+    /// Inputs applied to the plant (after disturbance and saturation).
+    pub applied: Vec<Vec<f64>>,
+    /// Whether any applied input was clipped.
+    pub saturated: Vec<bool>,
+    /// Wall-clock seconds of each controller step (not written to CSV: not reproducible).
+    pub step_seconds: Vec<f64>,
+}
+
+impl Trace {
+    /// The trace as a table: `t`, plant states, `<tracked>_ref`, `<command>_cmd`, plant inputs.
+    pub fn to_table(&self) -> Table {
+        let mut columns = vec!["t".to_string()];
+        columns.extend(self.state_names.iter().cloned());
+        columns.extend(self.tracked_names.iter().map(|n| format!("{n}_ref")));
+        columns.extend(self.command_names.iter().map(|n| format!("{n}_cmd")));
+        columns.extend(self.plant_input_names.iter().cloned());
+        let rows = (0..self.time.len())
+            .map(|n| {
+                let mut r = vec![self.time[n]];
+                r.extend(&self.states[n]);
+                r.extend(&self.reference[n]);
+                r.extend(&self.commands[n]);
+                r.extend(&self.applied[n]);
+                r
+            })
+            .collect();
+        Table { columns, rows }
+    }
+}
+
+/// One classical RK4 step of length `h` with the input held.
+pub fn rk4_step(model: &dyn Model, x: &mut [f64], u: &[f64], h: f64, scratch: &mut Rk4Scratch) {
+    let n = x.len();
+    let Rk4Scratch { k1, k2, k3, k4, tmp } = scratch;
+    model.derivative(x, u, k1);
+    for i in 0..n {
+        tmp[i] = x[i] + 0.5 * h * k1[i];
+    }
+    model.derivative(tmp, u, k2);
+    for i in 0..n {
+        tmp[i] = x[i] + 0.5 * h * k2[i];
+    }
+    model.derivative(tmp, u, k3);
+    for i in 0..n {
+        tmp[i] = x[i] + h * k3[i];
+    }
+    model.derivative(tmp, u, k4);
+    for i in 0..n {
+        x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    }
+}
+
+/// Work buffers of [`rk4_step`].
+#[derive(Clone, Debug)]
+pub struct Rk4Scratch {
+    k1: Vec<f64>,
+    k2: Vec<f64>,
+    k3: Vec<f64>,
+    k4: Vec<f64>,
+    tmp: Vec<f64>,
+}
+
+impl Rk4Scratch {
+    /// Buffers for a state of dimension `n`.
+    pub fn new(n: usize) -> Self {
+        Rk4Scratch { k1: vec![0.0; n], k2: vec![0.0; n], k3: vec![0.0; n], k4: vec![0.0; n], tmp: vec![0.0; n] }
+    }
+}
+
+/// Integrates the plant over one period `t` with `substeps` RK4 steps and the input held.
+pub fn integrate_period(model: &dyn Model, x: &mut [f64], u: &[f64], t: f64, substeps: usize, scratch: &mut Rk4Scratch) {
+    let h = t / substeps as f64;
+    for _ in 0..substeps {
+        rk4_step(model, x, u, h, scratch);
+    }
+}
+
+/// Runs `controller` against the true plant `plant` from `x0`, tracking `reference`.
+///
+/// The controller's states are read from the plant's states of the same names; its input names,
+/// when the plant has states of those names (the dynamic robot's `v, w`), are handed over as
+/// measured inputs. Commands map to plant inputs by position.
+///
+/// # Errors
+/// [`SimError`] for mismatched names or sizes, bad settings, a controller error or divergence.
+pub fn simulate(
+    plant: &dyn Model,
+    x0: &[f64],
+    controller: &mut dyn Controller,
+    reference: &dyn Trajectory,
+    config: &SimConfig,
+) -> Result<Trace, SimError> {
+    let plant_states = plant.state_names();
+    let plant_inputs = plant.input_names();
+    if x0.len() != plant_states.len() {
+        return Err(SimError::Config(format!(
+            "initial state has {} values but the plant has {} states",
+            x0.len(),
+            plant_states.len()
+        )));
+    }
+    if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
+        return Err(SimError::Config(format!("initial `{}` is not finite", plant_states[i])));
+    }
+    let period = controller.period();
+    if !(config.duration.is_finite() && config.duration > 0.0) {
+        return Err(SimError::Config(format!("duration {} must be finite and positive", config.duration)));
+    }
+    if config.substeps == 0 {
+        return Err(SimError::Config("substeps must be at least 1".into()));
+    }
+    if config.limits.len() != plant_inputs.len() {
+        return Err(SimError::Config(format!("{} limits given for {} plant inputs", config.limits.len(), plant_inputs.len())));
+    }
+    if let Some(l) = config.limits.iter().flatten().find(|l| !(l.is_finite() && **l >= 0.0)) {
+        return Err(SimError::Config(format!("limit {l} must be finite and non-negative")));
+    }
+    if let Some(d) = config.disturbances.iter().find(|d| d.input >= plant_inputs.len()) {
+        return Err(SimError::Config(format!("disturbance on input {} but the plant has {}", d.input, plant_inputs.len())));
+    }
+    let find = |name: &str| plant_states.iter().position(|s| *s == name);
+    let state_map: Vec<usize> = controller
+        .state_names()
+        .iter()
+        .map(|n| {
+            find(n).ok_or_else(|| SimError::MissingMeasurement {
+                name: n.to_string(),
+                plant_states: plant_states.iter().map(|s| s.to_string()).collect(),
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let input_map: Option<Vec<usize>> = controller.input_names().iter().map(|n| find(n)).collect();
+    let tracked_map: Vec<usize> = controller
+        .tracked_names()
+        .iter()
+        .map(|n| {
+            find(n).ok_or_else(|| SimError::MissingMeasurement {
+                name: n.to_string(),
+                plant_states: plant_states.iter().map(|s| s.to_string()).collect(),
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let nc = controller.input_names().len();
+    if nc != plant_inputs.len() {
+        return Err(SimError::InputCount { controller: nc, plant: plant_inputs.len() });
+    }
+    let nt = tracked_map.len();
+    if reference.dim() != nt {
+        return Err(SimError::ReferenceDim { tracked: nt, reference: reference.dim() });
+    }
+
+    let samples = (config.duration / period).round() as usize;
+    let mut trace = Trace {
+        state_names: plant_states.iter().map(|s| s.to_string()).collect(),
+        tracked_names: controller.tracked_names().iter().map(|s| s.to_string()).collect(),
+        command_names: controller.input_names().iter().map(|s| s.to_string()).collect(),
+        plant_input_names: plant_inputs.iter().map(|s| s.to_string()).collect(),
+        time: Vec::with_capacity(samples),
+        states: Vec::with_capacity(samples),
+        reference: Vec::with_capacity(samples),
+        tracked: Vec::with_capacity(samples),
+        commands: Vec::with_capacity(samples),
+        applied: Vec::with_capacity(samples),
+        saturated: Vec::with_capacity(samples),
+        step_seconds: Vec::with_capacity(samples),
+    };
+    let mut x = x0.to_vec();
+    let mut meas = vec![0.0; state_map.len()];
+    let mut meas_u = vec![0.0; nc];
+    let (mut r_now, mut r_next, mut r_rate, mut r_acc) = (vec![0.0; nt], vec![0.0; nt], vec![0.0; nt], vec![0.0; nt]);
+    let (mut scratch_v, mut scratch_a) = (vec![0.0; nt], vec![0.0; nt]);
+    let mut command = vec![0.0; nc];
+    let mut applied = vec![0.0; nc];
+    let mut rk = Rk4Scratch::new(x.len());
+    controller.reset();
+    for n in 0..samples {
+        let t = n as f64 * period;
+        for (m, &i) in meas.iter_mut().zip(&state_map) {
+            *m = x[i];
+        }
+        if let Some(map) = &input_map {
+            for (m, &i) in meas_u.iter_mut().zip(map) {
+                *m = x[i];
+            }
+        }
+        reference.sample(t, &mut r_now, &mut r_rate, &mut r_acc);
+        reference.sample(t + period, &mut r_next, &mut scratch_v, &mut scratch_a);
+        let input = StepInput {
+            time: t,
+            state: &meas,
+            measured_inputs: input_map.as_ref().map(|_| meas_u.as_slice()),
+            reference: Reference { now: &r_now, next: &r_next, rate: &r_rate, accel: &r_acc },
+        };
+        let started = Instant::now();
+        controller.step(&input, &mut command).map_err(|error| SimError::Controller { time: t, error })?;
+        let elapsed = started.elapsed().as_secs_f64();
+        let mut clipped = false;
+        for j in 0..nc {
+            let mut u = command[j];
+            for d in config.disturbances.iter().filter(|d| d.input == j) {
+                u += d.shape.value(t);
+            }
+            if let Some(l) = config.limits[j] {
+                if u.abs() > l {
+                    clipped = true;
+                    u = u.clamp(-l, l);
+                }
+            }
+            applied[j] = u;
+        }
+        trace.time.push(t);
+        trace.states.push(x.clone());
+        trace.reference.push(r_now.clone());
+        trace.tracked.push(tracked_map.iter().map(|&i| x[i]).collect());
+        trace.commands.push(command.clone());
+        trace.applied.push(applied.clone());
+        trace.saturated.push(clipped);
+        trace.step_seconds.push(elapsed);
+        integrate_period(plant, &mut x, &applied, period, config.substeps, &mut rk);
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(SimError::Diverged { time: t + period });
+        }
+    }
+    Ok(trace)
+}
