@@ -1,1 +1,534 @@
-//! Scenario files (todo).
+//! Scenario files: the true plant, the reference, disturbances, limits, duration and the
+//! controllers to compare, as TOML. The format is documented in README.md ("Scenario files")
+//! and exemplified under `scenarios/`.
+//!
+//! Everything is validated and every simulation run in memory before any file is written, so a
+//! bad file or a failing run leaves the output folder as it was.
+
+use labc_core::csv_io::write_atomic;
+use labc_core::harness::{simulate, Disturbance, DisturbanceShape, SimConfig, Trace};
+use labc_core::metrics::{compute, Metrics};
+use labc_core::trajectory::{Planar, Sampled, Trajectory};
+use labc_core::{Controller, Extrapolation, Model};
+use labc_models::{
+    DynamicPreset, Kanayama, KanayamaGains, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains,
+    COMMAND_LIMITS,
+};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// A scenario could not be loaded or run. The message names the file, the key and the problem.
+#[derive(Debug)]
+pub struct ScenarioError(pub String);
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+/// The file as written.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Name (defaults to the file stem).
+    pub name: Option<String>,
+    /// Sampling period T (s).
+    pub period: f64,
+    /// Simulated time (s).
+    pub duration: f64,
+    /// RK4 substeps per period (default 10).
+    #[serde(default = "default_substeps")]
+    pub substeps: usize,
+    /// Start of the "after settling" cost window (s, default 10).
+    #[serde(default = "default_settle")]
+    pub settle_time: f64,
+    /// The true plant.
+    pub plant: PlantSpec,
+    /// The reference trajectory.
+    pub reference: ReferenceSpec,
+    /// Command disturbances.
+    #[serde(default)]
+    pub disturbance: Vec<DisturbanceSpec>,
+    /// Controllers to run.
+    pub controller: Vec<ControllerSpec>,
+}
+
+fn default_substeps() -> usize {
+    10
+}
+
+fn default_settle() -> f64 {
+    10.0
+}
+
+/// `[plant]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantSpec {
+    /// `pioneer-dynamic` or `pioneer-kinematic`.
+    pub model: String,
+    /// Parameter preset of `pioneer-dynamic` (default `p3dx-laser`).
+    pub preset: Option<String>,
+    /// Initial state by name; unnamed states start at 0.
+    #[serde(default)]
+    pub initial: BTreeMap<String, f64>,
+    /// Symmetric input limits by plant-input name; when absent, the plant's nominal limits.
+    pub limits: Option<BTreeMap<String, f64>>,
+}
+
+/// `[reference]`.
+#[derive(Debug, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ReferenceSpec {
+    /// `x = cx + ax sin(ωt)`, `y = cy + ay sin(2ωt)`.
+    Eight {
+        /// Default `[1, -1]`.
+        center: Option<[f64; 2]>,
+        /// Default `[2, 1]`.
+        amplitude: Option<[f64; 2]>,
+        /// Default 2π/60.
+        omega: Option<f64>,
+    },
+    /// `x = x0 + v t`, `y = y0 + a sin(ωt)`.
+    Sine {
+        /// Default `[1, 1]`.
+        start: Option<[f64; 2]>,
+        /// Default 0.5.
+        speed: Option<f64>,
+        /// Default 1.
+        amplitude: Option<f64>,
+        /// Default 0.3.
+        omega: Option<f64>,
+    },
+    /// A circle.
+    Circle {
+        /// Centre.
+        center: [f64; 2],
+        /// Radius.
+        radius: f64,
+        /// Angular rate (rad/s).
+        omega: f64,
+        /// Phase (default 0).
+        phase: Option<f64>,
+    },
+    /// A straight line.
+    Line {
+        /// Start point.
+        start: [f64; 2],
+        /// Velocity.
+        velocity: [f64; 2],
+    },
+    /// Lemniscate of Bernoulli.
+    Lemniscate {
+        /// Centre.
+        center: [f64; 2],
+        /// Half-width.
+        size: f64,
+        /// Rate (rad/s).
+        omega: f64,
+    },
+    /// Samples from a CSV file (`t,x,y`), relative to the scenario file.
+    Csv {
+        /// The file.
+        path: PathBuf,
+    },
+}
+
+/// `[[disturbance]]`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DisturbanceSpec {
+    /// Plant input name.
+    pub input: String,
+    /// `pulse` (default) or `sine`.
+    #[serde(default = "default_pulse")]
+    pub kind: String,
+    /// Pulse value.
+    pub value: Option<f64>,
+    /// Sine amplitude.
+    pub amplitude: Option<f64>,
+    /// Sine rate.
+    pub omega: Option<f64>,
+    /// Sine phase.
+    pub phase: Option<f64>,
+    /// Start time (default 0).
+    pub start: Option<f64>,
+    /// End time (default: forever).
+    pub end: Option<f64>,
+}
+
+fn default_pulse() -> String {
+    "pulse".into()
+}
+
+/// `[[controller]]`.
+#[derive(Debug, Deserialize)]
+#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ControllerSpec {
+    /// C2: the Euler LABC controller generated from `PioneerKinematic`.
+    LabcC2 {
+        /// Output name (file `<name>.csv`).
+        name: String,
+        /// One gain for every state.
+        gain: Option<f64>,
+        /// Per-state gains `{ x, y, theta }`.
+        gains: Option<C2Gains>,
+        /// `zero` (default), `first` or `second`.
+        extrapolation: Option<String>,
+    },
+    /// C8: Kanayama et al. 1990.
+    Kanayama {
+        /// Output name.
+        name: String,
+        /// `kx` (default 3).
+        kx: Option<f64>,
+        /// `ky` (default 9).
+        ky: Option<f64>,
+        /// `ktheta` (default 6).
+        ktheta: Option<f64>,
+    },
+}
+
+impl ControllerSpec {
+    fn name(&self) -> &str {
+        match self {
+            ControllerSpec::LabcC2 { name, .. } | ControllerSpec::Kanayama { name, .. } => name,
+        }
+    }
+}
+
+/// Per-state gains of C2.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct C2Gains {
+    /// Gain of x.
+    pub x: f64,
+    /// Gain of y.
+    pub y: f64,
+    /// Gain of θ.
+    pub theta: f64,
+}
+
+/// The outcome of one controller.
+pub struct RunResult {
+    /// Controller name.
+    pub name: String,
+    /// The recorded trace.
+    pub trace: Trace,
+    /// Its metrics.
+    pub metrics: Metrics,
+}
+
+/// A loaded, validated scenario.
+pub struct Scenario {
+    /// Scenario name.
+    pub name: String,
+    file: ScenarioFile,
+    path: PathBuf,
+    plant: Box<dyn Model>,
+    x0: Vec<f64>,
+    reference: Box<dyn Trajectory>,
+    config: SimConfig,
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    ///
+    /// # Errors
+    /// Syntax errors, unknown keys, missing fields, wrong types, unknown models, presets, inputs
+    /// or controller kinds, invalid values; each message starts with the file's path.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError(format!("{}: {e}", path.display())))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and validates scenario text; `path` is used for messages and relative paths.
+    ///
+    /// # Errors
+    /// As [`Scenario::load`].
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        let err = |key: &str, msg: String| ScenarioError(format!("{}: `{key}`: {msg}", path.display()));
+        let file: ScenarioFile =
+            toml::from_str(text).map_err(|e| ScenarioError(format!("{}: {}", path.display(), e.to_string().trim_end())))?;
+        let name = file
+            .name
+            .clone()
+            .or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()))
+            .unwrap_or_else(|| "scenario".into());
+        positive(&file.period).map_err(|m| err("period", m))?;
+        positive(&file.duration).map_err(|m| err("duration", m))?;
+        if file.substeps == 0 {
+            return Err(err("substeps", "must be at least 1".into()));
+        }
+        if !file.settle_time.is_finite() {
+            return Err(err("settle_time", "must be finite".into()));
+        }
+
+        let (plant, default_limits): (Box<dyn Model>, Vec<Option<f64>>) = match file.plant.model.as_str() {
+            "pioneer-dynamic" => {
+                let preset = match &file.plant.preset {
+                    None => DynamicPreset::default(),
+                    Some(p) => DynamicPreset::from_name(p).ok_or_else(|| {
+                        let known: Vec<&str> = DynamicPreset::ALL.iter().map(|p| p.name()).collect();
+                        err("plant.preset", format!("unknown preset `{p}`; expected one of: {}", known.join(", ")))
+                    })?,
+                };
+                (Box::new(preset.model()), COMMAND_LIMITS.iter().map(|&l| Some(l)).collect())
+            }
+            "pioneer-kinematic" => {
+                if file.plant.preset.is_some() {
+                    return Err(err("plant.preset", "`pioneer-kinematic` has no parameter presets".into()));
+                }
+                (Box::new(PioneerKinematic {}), COMMAND_LIMITS.iter().map(|&l| Some(l)).collect())
+            }
+            other => {
+                return Err(err(
+                    "plant.model",
+                    format!("unknown plant `{other}`; expected one of: pioneer-dynamic, pioneer-kinematic"),
+                ))
+            }
+        };
+        let states = plant.state_names();
+        let inputs = plant.input_names();
+        let mut x0 = vec![0.0; states.len()];
+        for (k, v) in &file.plant.initial {
+            let i = states.iter().position(|s| s == k).ok_or_else(|| {
+                err(&format!("plant.initial.{k}"), format!("the plant has no state `{k}`; its states are: {}", states.join(", ")))
+            })?;
+            if !v.is_finite() {
+                return Err(err(&format!("plant.initial.{k}"), "must be finite".into()));
+            }
+            x0[i] = *v;
+        }
+        let input_index = |key: &str, name: &str| {
+            inputs.iter().position(|s| *s == name).ok_or_else(|| {
+                err(key, format!("the plant has no input `{name}`; its inputs are: {}", inputs.join(", ")))
+            })
+        };
+        let limits = match &file.plant.limits {
+            None => default_limits,
+            Some(map) => {
+                let mut l = vec![None; inputs.len()];
+                for (k, v) in map {
+                    let key = format!("plant.limits.{k}");
+                    let j = input_index(&key, k)?;
+                    if !(v.is_finite() && *v >= 0.0) {
+                        return Err(err(&key, format!("{v} must be finite and non-negative")));
+                    }
+                    l[j] = Some(*v);
+                }
+                l
+            }
+        };
+        let mut disturbances = Vec::new();
+        for (n, d) in file.disturbance.iter().enumerate() {
+            let key = |f: &str| format!("disturbance[{n}].{f}");
+            let input = input_index(&key("input"), &d.input)?;
+            let start = d.start.unwrap_or(0.0);
+            let end = d.end.unwrap_or(f64::INFINITY);
+            let need = |v: Option<f64>, f: &str| {
+                v.filter(|v| v.is_finite())
+                    .ok_or_else(|| err(&key(f), format!("a `{}` disturbance needs a finite `{f}`", d.kind)))
+            };
+            let shape = match d.kind.as_str() {
+                "pulse" => DisturbanceShape::Pulse { value: need(d.value, "value")?, start, end },
+                "sine" => DisturbanceShape::Sine {
+                    amplitude: need(d.amplitude, "amplitude")?,
+                    omega: need(d.omega, "omega")?,
+                    phase: d.phase.unwrap_or(0.0),
+                    start,
+                    end,
+                },
+                other => return Err(err(&key("kind"), format!("unknown disturbance kind `{other}`; expected pulse or sine"))),
+            };
+            disturbances.push(Disturbance { input, shape });
+        }
+        let reference: Box<dyn Trajectory> = match &file.reference {
+            ReferenceSpec::Eight { center, amplitude, omega } => {
+                let Planar::Eight { center: c0, amplitude: a0, omega: w0 } = Planar::paper_eight() else { unreachable!() };
+                Box::new(Planar::Eight {
+                    center: center.unwrap_or(c0),
+                    amplitude: amplitude.unwrap_or(a0),
+                    omega: omega.unwrap_or(w0),
+                })
+            }
+            ReferenceSpec::Sine { start, speed, amplitude, omega } => {
+                let Planar::Sine { start: s0, speed: v0, amplitude: a0, omega: w0 } = Planar::paper_sine() else { unreachable!() };
+                Box::new(Planar::Sine {
+                    start: start.unwrap_or(s0),
+                    speed: speed.unwrap_or(v0),
+                    amplitude: amplitude.unwrap_or(a0),
+                    omega: omega.unwrap_or(w0),
+                })
+            }
+            ReferenceSpec::Circle { center, radius, omega, phase } => {
+                Box::new(Planar::Circle { center: *center, radius: *radius, omega: *omega, phase: phase.unwrap_or(0.0) })
+            }
+            ReferenceSpec::Line { start, velocity } => Box::new(Planar::Line { start: *start, velocity: *velocity }),
+            ReferenceSpec::Lemniscate { center, size, omega } => {
+                Box::new(Planar::Lemniscate { center: *center, size: *size, omega: *omega })
+            }
+            ReferenceSpec::Csv { path: rel } => {
+                let full = path.parent().unwrap_or(Path::new(".")).join(rel);
+                Box::new(Sampled::from_csv(&full).map_err(|e| err("reference.path", e.0))?)
+            }
+        };
+        if file.controller.is_empty() {
+            return Err(err("controller", "at least one `[[controller]]` is needed".into()));
+        }
+        let mut seen = std::collections::HashSet::new();
+        for (n, c) in file.controller.iter().enumerate() {
+            let key = format!("controller[{n}].name");
+            let nm = c.name();
+            if nm.is_empty() || !nm.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_') {
+                return Err(err(&key, format!("`{nm}` must be non-empty and use only letters, digits, `-` and `_`")));
+            }
+            if nm == "summary" || !seen.insert(nm.to_string()) {
+                return Err(err(&key, format!("`{nm}` is used twice or reserved (`summary`)")));
+            }
+        }
+        let scenario = Scenario {
+            name,
+            path: path.to_path_buf(),
+            plant,
+            x0,
+            reference,
+            config: SimConfig { duration: file.duration, substeps: file.substeps, limits, disturbances },
+            file,
+        };
+        // Build every controller now so that bad gains are reported before anything runs.
+        for n in 0..scenario.file.controller.len() {
+            scenario.build_controller(n)?;
+        }
+        Ok(scenario)
+    }
+
+    fn build_controller(&self, n: usize) -> Result<Box<dyn Controller>, ScenarioError> {
+        let t = self.file.period;
+        let err = |key: &str, msg: String| ScenarioError(format!("{}: `controller[{n}].{key}`: {msg}", self.path.display()));
+        Ok(match &self.file.controller[n] {
+            ControllerSpec::LabcC2 { gain, gains, extrapolation, .. } => {
+                let g = match (gain, gains) {
+                    (Some(k), None) => PioneerKinematicGains::uniform(*k),
+                    (None, Some(g)) => PioneerKinematicGains { x: g.x, y: g.y, theta: g.theta },
+                    (Some(_), Some(_)) => return Err(err("gains", "give either `gain` or `gains`, not both".into())),
+                    (None, None) => return Err(err("gains", "missing: give `gain = k` or `gains = { x, y, theta }`".into())),
+                };
+                let ext = match extrapolation {
+                    None => PioneerKinematicController::DEFAULT_EXTRAPOLATION,
+                    Some(e) => Extrapolation::from_name(e).ok_or_else(|| {
+                        err("extrapolation", format!("unknown order `{e}`; expected zero, first or second"))
+                    })?,
+                };
+                Box::new(PioneerKinematicController::new(PioneerKinematic {}, g, t, ext).map_err(|e| err("gains", e.to_string()))?)
+            }
+            ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
+                let d = KanayamaGains::default();
+                let g = KanayamaGains { kx: kx.unwrap_or(d.kx), ky: ky.unwrap_or(d.ky), ktheta: ktheta.unwrap_or(d.ktheta) };
+                Box::new(Kanayama::new(g, t).map_err(|e| err("gains", e.to_string()))?)
+            }
+        })
+    }
+
+    /// Runs every controller.
+    ///
+    /// # Errors
+    /// The first controller whose simulation fails, by name.
+    pub fn run(&self) -> Result<Vec<RunResult>, ScenarioError> {
+        let mut out = Vec::new();
+        for (n, spec) in self.file.controller.iter().enumerate() {
+            let mut c = self.build_controller(n)?;
+            let trace = simulate(self.plant.as_ref(), &self.x0, c.as_mut(), self.reference.as_ref(), &self.config)
+                .map_err(|e| ScenarioError(format!("{}: controller `{}`: {e}", self.path.display(), spec.name())))?;
+            let metrics = compute(&trace, self.file.period, self.file.settle_time);
+            out.push(RunResult { name: spec.name().to_string(), trace, metrics });
+        }
+        Ok(out)
+    }
+
+    /// Runs the scenario and writes `<controller>.csv`, `summary.csv` and `summary.md` to `out`.
+    ///
+    /// # Errors
+    /// A failing run (nothing is written then) or an I/O error.
+    pub fn run_and_write(&self, out: &Path) -> Result<Vec<RunResult>, ScenarioError> {
+        let results = self.run()?;
+        std::fs::create_dir_all(out).map_err(|e| ScenarioError(format!("{}: {e}", out.display())))?;
+        let io = |e: labc_core::csv_io::CsvError| ScenarioError(e.0);
+        for r in &results {
+            r.trace.to_table().write(&out.join(format!("{}.csv", r.name))).map_err(io)?;
+        }
+        write_atomic(&out.join("summary.csv"), summary_csv(&results).as_bytes()).map_err(io)?;
+        write_atomic(&out.join("summary.md"), self.summary_md(&results).as_bytes()).map_err(io)?;
+        Ok(results)
+    }
+
+    fn summary_md(&self, results: &[RunResult]) -> String {
+        let f = &self.file;
+        let mut s = format!(
+            "# Scenario `{}`\n\nFile `{}`; plant `{}`{}; T = {} s, {} s, {} RK4 substeps per period.\n\n",
+            self.name,
+            self.path.display(),
+            f.plant.model,
+            f.plant.preset.as_ref().map(|p| format!(" (preset `{p}`)")).unwrap_or_default(),
+            f.period,
+            f.duration,
+            f.substeps
+        );
+        s.push_str(&format!(
+            "| controller | cost (45) | cost t ≥ {} s | max error (m) | effort | saturated | mean step (µs) |\n|---|---:|---:|---:|---:|---:|---:|\n",
+            f.settle_time
+        ));
+        for r in results {
+            let m = &r.metrics;
+            s.push_str(&format!(
+                "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.1} % | {:.2} |\n",
+                r.name,
+                m.cost,
+                m.cost_after_settle,
+                m.max_error,
+                m.effort,
+                100.0 * m.saturated_fraction,
+                m.mean_step_seconds * 1e6
+            ));
+        }
+        s.push_str("\nCost (45) is Σ ½ (e_x² + e_y²) over all samples; step times are wall-clock and vary between runs.\n");
+        s
+    }
+}
+
+fn positive(v: &f64) -> Result<(), String> {
+    if v.is_finite() && *v > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{v} must be finite and positive"))
+    }
+}
+
+/// `summary.csv`: one row per controller.
+pub fn summary_csv(results: &[RunResult]) -> String {
+    let mut header = vec!["controller".to_string(), "cost".into(), "cost_after_settle".into()];
+    if let Some(r) = results.first() {
+        for n in &r.trace.tracked_names {
+            header.push(format!("iae_{n}"));
+        }
+        for n in &r.trace.tracked_names {
+            header.push(format!("ise_{n}"));
+        }
+    }
+    header.extend(["max_error", "effort", "saturated_fraction", "mean_step_us"].map(String::from));
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(&header).expect("memory");
+    for r in results {
+        let m = &r.metrics;
+        let mut row = vec![r.name.clone(), format!("{:?}", m.cost), format!("{:?}", m.cost_after_settle)];
+        row.extend(m.iae.iter().chain(&m.ise).map(|v| format!("{v:?}")));
+        row.extend([m.max_error, m.effort, m.saturated_fraction, m.mean_step_seconds * 1e6].map(|v| format!("{v:?}")));
+        w.write_record(&row).expect("memory");
+    }
+    String::from_utf8(w.into_inner().expect("memory")).expect("utf-8")
+}
