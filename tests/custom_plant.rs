@@ -1,0 +1,55 @@
+//! A plant declared with names the shipped models do not use compiles and tracks.
+
+use labc::core::harness::{simulate, SimConfig};
+use labc::core::trajectory::Planar;
+use labc::Extrapolation;
+
+labc::labc_model! {
+    /// A cart with a drift on its heading rate and a parameter.
+    pub struct Cart;
+    params { gain }
+    states { px, py, heading }
+    inputs { speed, turn }
+    dynamics {
+        der(px) = gain * speed * cos(heading);
+        der(py) = gain * speed * sin(heading);
+        der(heading) = 2.0 * turn - 0.1 * heading;
+    }
+    tracked { px, py }
+    sacrificed { heading }
+    discretization = euler;
+    integral = 0;
+    extrapolation = first;
+}
+
+#[test]
+fn custom_plant_tracks_a_circle_on_its_own_model() {
+    let model = Cart { gain: 1.5 };
+    assert_eq!(Cart::STATE_NAMES, ["px", "py", "heading"]);
+    assert_eq!(Cart::INPUT_NAMES, ["speed", "turn"]);
+    assert_eq!(CartController::DEFAULT_EXTRAPOLATION, Extrapolation::First);
+    let mut c = CartController::new(model, CartGains { px: 0.7, py: 0.7, heading: 0.5 }, 0.05, CartController::DEFAULT_EXTRAPOLATION).unwrap();
+    let config = SimConfig { duration: 40.0, substeps: 20, limits: vec![None, None], disturbances: vec![] };
+    let circle = Planar::Circle { center: [0.0, 0.0], radius: 1.5, omega: 0.3, phase: 0.0 };
+    let trace = simulate(&model, &[0.5, -0.5, 0.0], &mut c, &circle, &config).unwrap();
+    assert_eq!(trace.state_names, ["px", "py", "heading"]);
+    let last = trace.time.len() - 1;
+    let e = (trace.reference[last][0] - trace.states[last][0]).hypot(trace.reference[last][1] - trace.states[last][1]);
+    // RK4 plant vs Euler design: a small residual, far below the 1 m initial error.
+    assert!(e < 0.01, "final error {e}");
+}
+
+#[test]
+fn model_split_into_f_and_g() {
+    let m = Cart { gain: 2.0 };
+    let x = [0.1, 0.2, 0.3];
+    assert_eq!(m.drift(&x), [0.0, 0.0, -0.1 * 0.3]);
+    let g = m.input_matrix(&x);
+    assert_eq!(g, [[2.0 * 0.3f64.cos(), 0.0], [2.0 * 0.3f64.sin(), 0.0], [0.0, 2.0]]);
+    let u = [0.4, -0.5];
+    let dx = m.derivative(&x, &u);
+    for i in 0..3 {
+        let affine = m.drift(&x)[i] + g[i][0] * u[0] + g[i][1] * u[1];
+        assert!((dx[i] - affine).abs() < 1e-15);
+    }
+}

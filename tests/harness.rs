@@ -1,0 +1,81 @@
+//! The harness: RK4 against an analytic solution, name-matched measurements, saturation,
+//! disturbances and the CSV trace.
+
+use labc::core::csv_io::Table;
+use labc::core::harness::{integrate_period, simulate, Disturbance, DisturbanceShape, Rk4Scratch, SimConfig, SimError};
+use labc::core::trajectory::Planar;
+use labc::models::{DynamicPreset, Kanayama, KanayamaGains, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains};
+use labc::{Extrapolation, Model};
+
+/// The unicycle with constant V, W moves on a circular arc:
+/// `x = x0 + V/W (sin(θ0 + W t) − sin θ0)`, `y = y0 − V/W (cos(θ0 + W t) − cos θ0)`.
+fn arc(s0: [f64; 3], v: f64, w: f64, t: f64) -> [f64; 3] {
+    let th = s0[2] + w * t;
+    [s0[0] + v / w * (th.sin() - s0[2].sin()), s0[1] - v / w * (th.cos() - s0[2].cos()), th]
+}
+
+#[test]
+fn rk4_matches_the_arc_with_fourth_order_convergence() {
+    let plant = PioneerKinematic {};
+    let s0 = [0.3, -0.2, 0.4];
+    let (v, w, t) = (0.8, 1.3, 2.0);
+    let exact = arc(s0, v, w, t);
+    let err = |substeps: usize| {
+        let mut x = s0.to_vec();
+        integrate_period(&plant, &mut x, &[v, w], t, substeps, &mut Rk4Scratch::new(3));
+        (0..3).map(|i| (x[i] - exact[i]).abs()).fold(0.0, f64::max)
+    };
+    let (e4, e8, e16) = (err(4), err(8), err(16));
+    assert!(e16 < 1e-6, "{e16}");
+    for ratio in [e4 / e8, e8 / e16] {
+        assert!((13.0..19.0).contains(&ratio), "halving h should divide the error by ~16, got {ratio}");
+    }
+}
+
+#[test]
+fn kinematic_controller_reads_pose_from_the_dynamic_plant_and_limits_apply() {
+    let plant = DynamicPreset::P3dxLaser.model();
+    assert_eq!(plant.state_names(), ["x", "y", "theta", "v", "w"]);
+    let mut c = PioneerKinematicController::new(PioneerKinematic {}, PioneerKinematicGains::uniform(0.9), 0.1, Extrapolation::Zero).unwrap();
+    let config = SimConfig {
+        duration: 20.0,
+        substeps: 10,
+        limits: vec![Some(0.75), Some(1.745)],
+        disturbances: vec![Disturbance { input: 0, shape: DisturbanceShape::Pulse { value: 0.1, start: 5.0, end: 6.0 } }],
+    };
+    let trace = simulate(&plant, &[0.0; 5], &mut c, &Planar::paper_eight(), &config).unwrap();
+    assert_eq!(trace.time.len(), 200);
+    for n in 0..trace.time.len() {
+        assert!(trace.applied[n][0].abs() <= 0.75 && trace.applied[n][1].abs() <= 1.745);
+        let t = trace.time[n];
+        let d = if (5.0..6.0).contains(&t) { 0.1 } else { 0.0 };
+        let expected = (trace.commands[n][0] + d).clamp(-0.75, 0.75);
+        assert_eq!(trace.applied[n][0], expected, "at t = {t}");
+    }
+    // The first command saturates (1.4 m initial error).
+    assert!(trace.saturated[0]);
+    // The robot ends up close to the reference.
+    let last = trace.time.len() - 1;
+    let e = (trace.reference[last][0] - trace.states[last][0]).hypot(trace.reference[last][1] - trace.states[last][1]);
+    assert!(e < 0.05, "final error {e}");
+    // The CSV has one column per state, reference and command, named after the models' names.
+    let table = trace.to_table();
+    assert_eq!(
+        table.columns,
+        ["t", "x", "y", "theta", "v", "w", "x_ref", "y_ref", "v_cmd", "w_cmd", "vc", "wc"]
+    );
+    let back = Table::from_csv_str(&table.to_csv_string()).unwrap();
+    assert_eq!(back, table);
+}
+
+#[test]
+fn mismatched_plant_and_controller_are_reported() {
+    let plant = PioneerKinematic {};
+    let mut c = Kanayama::new(KanayamaGains::default(), 0.1).unwrap();
+    let config = SimConfig { duration: 1.0, substeps: 1, limits: vec![None], disturbances: vec![] };
+    let e = simulate(&plant, &[0.0; 3], &mut c, &Planar::paper_eight(), &config).unwrap_err();
+    assert!(matches!(e, SimError::Config(_)), "{e:?}");
+    let config = SimConfig { duration: 1.0, substeps: 1, limits: vec![None, None], disturbances: vec![] };
+    let e = simulate(&plant, &[f64::NAN, 0.0, 0.0], &mut c, &Planar::paper_eight(), &config).unwrap_err();
+    assert!(e.to_string().contains("not finite"), "{e}");
+}
