@@ -82,9 +82,9 @@ enum NameKind {
 impl NameKind {
     fn describe(self) -> &'static str {
         match self {
-            NameKind::State(_) => "state",
-            NameKind::Input(_) => "input",
-            NameKind::Param(_) => "parameter",
+            NameKind::State(_) => "a state",
+            NameKind::Input(_) => "an input",
+            NameKind::Param(_) => "a parameter",
         }
     }
 }
@@ -127,7 +127,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             if let Some((prev, _)) = names.get(&key) {
                 errors.push(syn::Error::new(
                     id.span(),
-                    format!("`{key}` is declared twice (already a {})", prev.describe()),
+                    format!("`{key}` is declared twice (already {})", prev.describe()),
                 ));
             } else {
                 names.insert(key.clone(), (k, id.span()));
@@ -155,7 +155,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             Some(other) => {
                 errors.push(syn::Error::new(
                     eq.state.span(),
-                    format!("`der({key})`: `{key}` is a {}, not a state", other.describe()),
+                    format!("`der({key})`: `{key}` is {}, not a state", other.describe()),
                 ));
                 continue;
             }
@@ -195,7 +195,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             Some(other) => {
                 errors.push(syn::Error::new(
                     id.span(),
-                    format!("`{id}` is a {}; only states can be {what}", other.describe()),
+                    format!("`{id}` is {}; only states can be {what}", other.describe()),
                 ));
                 None
             }

@@ -1,0 +1,16 @@
+// a state both tracked and sacrificed
+labc::labc_model! {
+    pub struct Robot;
+    params { }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta, y }
+}
+
+fn main() {}

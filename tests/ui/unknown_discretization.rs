@@ -1,0 +1,17 @@
+// a discretisation that does not exist
+labc::labc_model! {
+    pub struct Robot;
+    params { }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    discretization = runge_kutta;
+}
+
+fn main() {}
