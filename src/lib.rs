@@ -39,3 +39,8 @@ pub use labc_models as models;
 
 #[doc(hidden)]
 pub use labc_core::__private_v0;
+
+/// The README's examples are compiled and run as doctests.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

@@ -6,7 +6,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "labc", version, about = "Linear-algebra-based trajectory-tracking controllers")]
+#[command(
+    name = "labc",
+    version,
+    about = "Linear-algebra-based trajectory-tracking controllers"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

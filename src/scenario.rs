@@ -11,8 +11,8 @@ use labc_core::metrics::{compute, Metrics};
 use labc_core::trajectory::{Planar, Sampled, Trajectory};
 use labc_core::{Controller, Extrapolation, Model};
 use labc_models::{
-    DynamicPreset, Kanayama, KanayamaGains, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains,
-    COMMAND_LIMITS,
+    DynamicPreset, Kanayama, KanayamaGains, PioneerKinematic, PioneerKinematicController,
+    PioneerKinematicGains, COMMAND_LIMITS,
 };
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -243,7 +243,8 @@ impl Scenario {
     /// Syntax errors, unknown keys, missing fields, wrong types, unknown models, presets, inputs
     /// or controller kinds, invalid values; each message starts with the file's path.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError(format!("{}: {e}", path.display())))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ScenarioError(format!("{}: {e}", path.display())))?;
         Self::parse(&text, path)
     }
 
@@ -252,9 +253,11 @@ impl Scenario {
     /// # Errors
     /// As [`Scenario::load`].
     pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
-        let err = |key: &str, msg: String| ScenarioError(format!("{}: `{key}`: {msg}", path.display()));
-        let file: ScenarioFile =
-            toml::from_str(text).map_err(|e| ScenarioError(format!("{}: {}", path.display(), e.to_string().trim_end())))?;
+        let err =
+            |key: &str, msg: String| ScenarioError(format!("{}: `{key}`: {msg}", path.display()));
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| {
+            ScenarioError(format!("{}: {}", path.display(), e.to_string().trim_end()))
+        })?;
         let name = file
             .name
             .clone()
@@ -269,36 +272,61 @@ impl Scenario {
             return Err(err("settle_time", "must be finite".into()));
         }
 
-        let (plant, default_limits): (Box<dyn Model>, Vec<Option<f64>>) = match file.plant.model.as_str() {
-            "pioneer-dynamic" => {
-                let preset = match &file.plant.preset {
-                    None => DynamicPreset::default(),
-                    Some(p) => DynamicPreset::from_name(p).ok_or_else(|| {
-                        let known: Vec<&str> = DynamicPreset::ALL.iter().map(|p| p.name()).collect();
-                        err("plant.preset", format!("unknown preset `{p}`; expected one of: {}", known.join(", ")))
-                    })?,
-                };
-                (Box::new(preset.model()), COMMAND_LIMITS.iter().map(|&l| Some(l)).collect())
-            }
-            "pioneer-kinematic" => {
-                if file.plant.preset.is_some() {
-                    return Err(err("plant.preset", "`pioneer-kinematic` has no parameter presets".into()));
+        let (plant, default_limits): (Box<dyn Model>, Vec<Option<f64>>) =
+            match file.plant.model.as_str() {
+                "pioneer-dynamic" => {
+                    let preset = match &file.plant.preset {
+                        None => DynamicPreset::default(),
+                        Some(p) => DynamicPreset::from_name(p).ok_or_else(|| {
+                            let known: Vec<&str> =
+                                DynamicPreset::ALL.iter().map(|p| p.name()).collect();
+                            err(
+                                "plant.preset",
+                                format!(
+                                    "unknown preset `{p}`; expected one of: {}",
+                                    known.join(", ")
+                                ),
+                            )
+                        })?,
+                    };
+                    (
+                        Box::new(preset.model()),
+                        COMMAND_LIMITS.iter().map(|&l| Some(l)).collect(),
+                    )
                 }
-                (Box::new(PioneerKinematic {}), COMMAND_LIMITS.iter().map(|&l| Some(l)).collect())
-            }
-            other => {
-                return Err(err(
-                    "plant.model",
-                    format!("unknown plant `{other}`; expected one of: pioneer-dynamic, pioneer-kinematic"),
-                ))
-            }
-        };
+                "pioneer-kinematic" => {
+                    if file.plant.preset.is_some() {
+                        return Err(err(
+                            "plant.preset",
+                            "`pioneer-kinematic` has no parameter presets".into(),
+                        ));
+                    }
+                    (
+                        Box::new(PioneerKinematic {}),
+                        COMMAND_LIMITS.iter().map(|&l| Some(l)).collect(),
+                    )
+                }
+                other => {
+                    return Err(err(
+                        "plant.model",
+                        format!(
+                    "unknown plant `{other}`; expected one of: pioneer-dynamic, pioneer-kinematic"
+                ),
+                    ))
+                }
+            };
         let states = plant.state_names();
         let inputs = plant.input_names();
         let mut x0 = vec![0.0; states.len()];
         for (k, v) in &file.plant.initial {
             let i = states.iter().position(|s| s == k).ok_or_else(|| {
-                err(&format!("plant.initial.{k}"), format!("the plant has no state `{k}`; its states are: {}", states.join(", ")))
+                err(
+                    &format!("plant.initial.{k}"),
+                    format!(
+                        "the plant has no state `{k}`; its states are: {}",
+                        states.join(", ")
+                    ),
+                )
             })?;
             if !v.is_finite() {
                 return Err(err(&format!("plant.initial.{k}"), "must be finite".into()));
@@ -307,7 +335,13 @@ impl Scenario {
         }
         let input_index = |key: &str, name: &str| {
             inputs.iter().position(|s| *s == name).ok_or_else(|| {
-                err(key, format!("the plant has no input `{name}`; its inputs are: {}", inputs.join(", ")))
+                err(
+                    key,
+                    format!(
+                        "the plant has no input `{name}`; its inputs are: {}",
+                        inputs.join(", ")
+                    ),
+                )
             })
         };
         let limits = match &file.plant.limits {
@@ -332,11 +366,19 @@ impl Scenario {
             let start = d.start.unwrap_or(0.0);
             let end = d.end.unwrap_or(f64::INFINITY);
             let need = |v: Option<f64>, f: &str| {
-                v.filter(|v| v.is_finite())
-                    .ok_or_else(|| err(&key(f), format!("a `{}` disturbance needs a finite `{f}`", d.kind)))
+                v.filter(|v| v.is_finite()).ok_or_else(|| {
+                    err(
+                        &key(f),
+                        format!("a `{}` disturbance needs a finite `{f}`", d.kind),
+                    )
+                })
             };
             let shape = match d.kind.as_str() {
-                "pulse" => DisturbanceShape::Pulse { value: need(d.value, "value")?, start, end },
+                "pulse" => DisturbanceShape::Pulse {
+                    value: need(d.value, "value")?,
+                    start,
+                    end,
+                },
                 "sine" => DisturbanceShape::Sine {
                     amplitude: need(d.amplitude, "amplitude")?,
                     omega: need(d.omega, "omega")?,
@@ -344,21 +386,50 @@ impl Scenario {
                     start,
                     end,
                 },
-                other => return Err(err(&key("kind"), format!("unknown disturbance kind `{other}`; expected pulse or sine"))),
+                other => {
+                    return Err(err(
+                        &key("kind"),
+                        format!("unknown disturbance kind `{other}`; expected pulse or sine"),
+                    ))
+                }
             };
             disturbances.push(Disturbance { input, shape });
         }
         let reference: Box<dyn Trajectory> = match &file.reference {
-            ReferenceSpec::Eight { center, amplitude, omega } => {
-                let Planar::Eight { center: c0, amplitude: a0, omega: w0 } = Planar::paper_eight() else { unreachable!() };
+            ReferenceSpec::Eight {
+                center,
+                amplitude,
+                omega,
+            } => {
+                let Planar::Eight {
+                    center: c0,
+                    amplitude: a0,
+                    omega: w0,
+                } = Planar::paper_eight()
+                else {
+                    unreachable!()
+                };
                 Box::new(Planar::Eight {
                     center: center.unwrap_or(c0),
                     amplitude: amplitude.unwrap_or(a0),
                     omega: omega.unwrap_or(w0),
                 })
             }
-            ReferenceSpec::Sine { start, speed, amplitude, omega } => {
-                let Planar::Sine { start: s0, speed: v0, amplitude: a0, omega: w0 } = Planar::paper_sine() else { unreachable!() };
+            ReferenceSpec::Sine {
+                start,
+                speed,
+                amplitude,
+                omega,
+            } => {
+                let Planar::Sine {
+                    start: s0,
+                    speed: v0,
+                    amplitude: a0,
+                    omega: w0,
+                } = Planar::paper_sine()
+                else {
+                    unreachable!()
+                };
                 Box::new(Planar::Sine {
                     start: start.unwrap_or(s0),
                     speed: speed.unwrap_or(v0),
@@ -366,30 +437,60 @@ impl Scenario {
                     omega: omega.unwrap_or(w0),
                 })
             }
-            ReferenceSpec::Circle { center, radius, omega, phase } => {
-                Box::new(Planar::Circle { center: *center, radius: *radius, omega: *omega, phase: phase.unwrap_or(0.0) })
-            }
-            ReferenceSpec::Line { start, velocity } => Box::new(Planar::Line { start: *start, velocity: *velocity }),
-            ReferenceSpec::Lemniscate { center, size, omega } => {
-                Box::new(Planar::Lemniscate { center: *center, size: *size, omega: *omega })
-            }
+            ReferenceSpec::Circle {
+                center,
+                radius,
+                omega,
+                phase,
+            } => Box::new(Planar::Circle {
+                center: *center,
+                radius: *radius,
+                omega: *omega,
+                phase: phase.unwrap_or(0.0),
+            }),
+            ReferenceSpec::Line { start, velocity } => Box::new(Planar::Line {
+                start: *start,
+                velocity: *velocity,
+            }),
+            ReferenceSpec::Lemniscate {
+                center,
+                size,
+                omega,
+            } => Box::new(Planar::Lemniscate {
+                center: *center,
+                size: *size,
+                omega: *omega,
+            }),
             ReferenceSpec::Csv { path: rel } => {
                 let full = path.parent().unwrap_or(Path::new(".")).join(rel);
                 Box::new(Sampled::from_csv(&full).map_err(|e| err("reference.path", e.0))?)
             }
         };
         if file.controller.is_empty() {
-            return Err(err("controller", "at least one `[[controller]]` is needed".into()));
+            return Err(err(
+                "controller",
+                "at least one `[[controller]]` is needed".into(),
+            ));
         }
         let mut seen = std::collections::HashSet::new();
         for (n, c) in file.controller.iter().enumerate() {
             let key = format!("controller[{n}].name");
             let nm = c.name();
-            if nm.is_empty() || !nm.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_') {
-                return Err(err(&key, format!("`{nm}` must be non-empty and use only letters, digits, `-` and `_`")));
+            if nm.is_empty()
+                || !nm
+                    .chars()
+                    .all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
+            {
+                return Err(err(
+                    &key,
+                    format!("`{nm}` must be non-empty and use only letters, digits, `-` and `_`"),
+                ));
             }
             if nm == "summary" || !seen.insert(nm.to_string()) {
-                return Err(err(&key, format!("`{nm}` is used twice or reserved (`summary`)")));
+                return Err(err(
+                    &key,
+                    format!("`{nm}` is used twice or reserved (`summary`)"),
+                ));
             }
         }
         let scenario = Scenario {
@@ -398,7 +499,12 @@ impl Scenario {
             plant,
             x0,
             reference,
-            config: SimConfig { duration: file.duration, substeps: file.substeps, limits, disturbances },
+            config: SimConfig {
+                duration: file.duration,
+                substeps: file.substeps,
+                limits,
+                disturbances,
+            },
             file,
         };
         // Build every controller now so that bad gains are reported before anything runs.
@@ -410,26 +516,60 @@ impl Scenario {
 
     fn build_controller(&self, n: usize) -> Result<Box<dyn Controller>, ScenarioError> {
         let t = self.file.period;
-        let err = |key: &str, msg: String| ScenarioError(format!("{}: `controller[{n}].{key}`: {msg}", self.path.display()));
+        let err = |key: &str, msg: String| {
+            ScenarioError(format!(
+                "{}: `controller[{n}].{key}`: {msg}",
+                self.path.display()
+            ))
+        };
         Ok(match &self.file.controller[n] {
-            ControllerSpec::LabcC2 { gain, gains, extrapolation, .. } => {
+            ControllerSpec::LabcC2 {
+                gain,
+                gains,
+                extrapolation,
+                ..
+            } => {
                 let g = match (gain, gains) {
                     (Some(k), None) => PioneerKinematicGains::uniform(*k),
-                    (None, Some(g)) => PioneerKinematicGains { x: g.x, y: g.y, theta: g.theta },
-                    (Some(_), Some(_)) => return Err(err("gains", "give either `gain` or `gains`, not both".into())),
-                    (None, None) => return Err(err("gains", "missing: give `gain = k` or `gains = { x, y, theta }`".into())),
+                    (None, Some(g)) => PioneerKinematicGains {
+                        x: g.x,
+                        y: g.y,
+                        theta: g.theta,
+                    },
+                    (Some(_), Some(_)) => {
+                        return Err(err(
+                            "gains",
+                            "give either `gain` or `gains`, not both".into(),
+                        ))
+                    }
+                    (None, None) => {
+                        return Err(err(
+                            "gains",
+                            "missing: give `gain = k` or `gains = { x, y, theta }`".into(),
+                        ))
+                    }
                 };
                 let ext = match extrapolation {
                     None => PioneerKinematicController::DEFAULT_EXTRAPOLATION,
                     Some(e) => Extrapolation::from_name(e).ok_or_else(|| {
-                        err("extrapolation", format!("unknown order `{e}`; expected zero, first or second"))
+                        err(
+                            "extrapolation",
+                            format!("unknown order `{e}`; expected zero, first or second"),
+                        )
                     })?,
                 };
-                Box::new(PioneerKinematicController::new(PioneerKinematic {}, g, t, ext).map_err(|e| err("gains", e.to_string()))?)
+                Box::new(
+                    PioneerKinematicController::new(PioneerKinematic {}, g, t, ext)
+                        .map_err(|e| err("gains", e.to_string()))?,
+                )
             }
             ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
                 let d = KanayamaGains::default();
-                let g = KanayamaGains { kx: kx.unwrap_or(d.kx), ky: ky.unwrap_or(d.ky), ktheta: ktheta.unwrap_or(d.ktheta) };
+                let g = KanayamaGains {
+                    kx: kx.unwrap_or(d.kx),
+                    ky: ky.unwrap_or(d.ky),
+                    ktheta: ktheta.unwrap_or(d.ktheta),
+                };
                 Box::new(Kanayama::new(g, t).map_err(|e| err("gains", e.to_string()))?)
             }
         })
@@ -443,10 +583,26 @@ impl Scenario {
         let mut out = Vec::new();
         for (n, spec) in self.file.controller.iter().enumerate() {
             let mut c = self.build_controller(n)?;
-            let trace = simulate(self.plant.as_ref(), &self.x0, c.as_mut(), self.reference.as_ref(), &self.config)
-                .map_err(|e| ScenarioError(format!("{}: controller `{}`: {e}", self.path.display(), spec.name())))?;
+            let trace = simulate(
+                self.plant.as_ref(),
+                &self.x0,
+                c.as_mut(),
+                self.reference.as_ref(),
+                &self.config,
+            )
+            .map_err(|e| {
+                ScenarioError(format!(
+                    "{}: controller `{}`: {e}",
+                    self.path.display(),
+                    spec.name()
+                ))
+            })?;
             let metrics = compute(&trace, self.file.period, self.file.settle_time);
-            out.push(RunResult { name: spec.name().to_string(), trace, metrics });
+            out.push(RunResult {
+                name: spec.name().to_string(),
+                trace,
+                metrics,
+            });
         }
         Ok(out)
     }
@@ -457,13 +613,21 @@ impl Scenario {
     /// A failing run (nothing is written then) or an I/O error.
     pub fn run_and_write(&self, out: &Path) -> Result<Vec<RunResult>, ScenarioError> {
         let results = self.run()?;
-        std::fs::create_dir_all(out).map_err(|e| ScenarioError(format!("{}: {e}", out.display())))?;
+        std::fs::create_dir_all(out)
+            .map_err(|e| ScenarioError(format!("{}: {e}", out.display())))?;
         let io = |e: labc_core::csv_io::CsvError| ScenarioError(e.0);
         for r in &results {
-            r.trace.to_table().write(&out.join(format!("{}.csv", r.name))).map_err(io)?;
+            r.trace
+                .to_table()
+                .write(&out.join(format!("{}.csv", r.name)))
+                .map_err(io)?;
         }
         write_atomic(&out.join("summary.csv"), summary_csv(&results).as_bytes()).map_err(io)?;
-        write_atomic(&out.join("summary.md"), self.summary_md(&results).as_bytes()).map_err(io)?;
+        write_atomic(
+            &out.join("summary.md"),
+            self.summary_md(&results).as_bytes(),
+        )
+        .map_err(io)?;
         Ok(results)
     }
 
@@ -511,7 +675,11 @@ fn positive(v: &f64) -> Result<(), String> {
 
 /// `summary.csv`: one row per controller.
 pub fn summary_csv(results: &[RunResult]) -> String {
-    let mut header = vec!["controller".to_string(), "cost".into(), "cost_after_settle".into()];
+    let mut header = vec![
+        "controller".to_string(),
+        "cost".into(),
+        "cost_after_settle".into(),
+    ];
     if let Some(r) = results.first() {
         for n in &r.trace.tracked_names {
             header.push(format!("iae_{n}"));
@@ -525,9 +693,21 @@ pub fn summary_csv(results: &[RunResult]) -> String {
     w.write_record(&header).expect("memory");
     for r in results {
         let m = &r.metrics;
-        let mut row = vec![r.name.clone(), format!("{:?}", m.cost), format!("{:?}", m.cost_after_settle)];
+        let mut row = vec![
+            r.name.clone(),
+            format!("{:?}", m.cost),
+            format!("{:?}", m.cost_after_settle),
+        ];
         row.extend(m.iae.iter().chain(&m.ise).map(|v| format!("{v:?}")));
-        row.extend([m.max_error, m.effort, m.saturated_fraction, m.mean_step_seconds * 1e6].map(|v| format!("{v:?}")));
+        row.extend(
+            [
+                m.max_error,
+                m.effort,
+                m.saturated_fraction,
+                m.mean_step_seconds * 1e6,
+            ]
+            .map(|v| format!("{v:?}")),
+        );
         w.write_record(&row).expect("memory");
     }
     String::from_utf8(w.into_inner().expect("memory")).expect("utf-8")

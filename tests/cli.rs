@@ -12,7 +12,10 @@ fn temp_dir(tag: &str) -> PathBuf {
 }
 
 fn labc(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_labc")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_labc"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 const GOOD: &str = r#"
@@ -38,7 +41,12 @@ fn a_good_scenario_writes_traces_and_a_summary_whose_cost_matches_the_traces() {
     let file = dir.join("s.toml");
     std::fs::write(&file, GOOD).unwrap();
     let out = dir.join("out");
-    let o = labc(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = labc(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let mut rdr = csv::Reader::from_reader(summary.as_bytes());
@@ -48,15 +56,23 @@ fn a_good_scenario_writes_traces_and_a_summary_whose_cost_matches_the_traces() {
         let rec = rec.unwrap();
         let name = &rec[0];
         let cost: f64 = rec[1].parse().unwrap();
-        let trace = Table::from_csv_str(&std::fs::read_to_string(out.join(format!("{name}.csv"))).unwrap()).unwrap();
+        let trace =
+            Table::from_csv_str(&std::fs::read_to_string(out.join(format!("{name}.csv"))).unwrap())
+                .unwrap();
         assert_eq!(trace.rows.len(), 120);
         let col = |n: &str| trace.columns.iter().position(|c| c == n).unwrap();
         let (x, y, xr, yr) = (col("x"), col("y"), col("x_ref"), col("y_ref"));
         // Paper eq. (45), recomputed from the written trace.
-        let c45: f64 = trace.rows.iter().map(|r| 0.5 * ((r[xr] - r[x]).powi(2) + (r[yr] - r[y]).powi(2))).sum();
+        let c45: f64 = trace
+            .rows
+            .iter()
+            .map(|r| 0.5 * ((r[xr] - r[x]).powi(2) + (r[yr] - r[y]).powi(2)))
+            .sum();
         assert!((c45 - cost).abs() < 1e-9 * c45, "{name}: {c45} vs {cost}");
     }
-    assert!(std::fs::read_to_string(out.join("summary.md")).unwrap().contains("| C2 |"));
+    assert!(std::fs::read_to_string(out.join("summary.md"))
+        .unwrap()
+        .contains("| C2 |"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -65,32 +81,83 @@ fn expect_failure(tag: &str, text: &str, needles: &[&str]) {
     let file = dir.join("bad.toml");
     std::fs::write(&file, text).unwrap();
     let out = dir.join("out");
-    let o = labc(&["run", file.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = labc(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "{tag}: expected failure");
     assert!(err.contains("bad.toml"), "{tag}: no file name in: {err}");
     for n in needles {
         assert!(err.contains(n), "{tag}: `{n}` not in: {err}");
     }
-    assert!(!Path::new(&out).exists(), "{tag}: output written despite the error");
+    assert!(
+        !Path::new(&out).exists(),
+        "{tag}: output written despite the error"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn bad_files_fail_with_the_file_the_key_and_the_problem_and_write_nothing() {
     expect_failure("syntax", "period = = 0.1", &["line 1"]);
-    expect_failure("unknown-key", &GOOD.replace("duration = 12.0", "duration = 12.0\nspeed = 3"), &["unknown field `speed`"]);
-    expect_failure("missing", &GOOD.replace("period = 0.1", ""), &["missing field `period`"]);
-    expect_failure("type", &GOOD.replace("duration = 12.0", "duration = \"long\""), &["duration", "invalid type"]);
-    expect_failure("controller", &GOOD.replace("kind = \"kanayama\"", "kind = \"pid\""), &["unknown variant `pid`"]);
-    expect_failure("preset", &GOOD.replace("preset = \"p3dx\"", "preset = \"p3at\""), &["plant.preset", "p3at"]);
-    expect_failure("gain", &GOOD.replace("x = 0.9", "x = 1.5"), &["controller[0].gains", "[0, 1)"]);
-    expect_failure("limit", &GOOD.replace("preset = \"p3dx\"", "limits = { thrust = 1.0 }"), &["plant.limits.thrust", "vc, wc"]);
-    expect_failure("period", &GOOD.replace("period = 0.1", "period = -0.1"), &["`period`", "positive"]);
-    expect_failure("dup", &GOOD.replace("name = \"C8\"", "name = \"C2\""), &["controller[1].name"]);
-    expect_failure("csv", &GOOD.replace("kind = \"eight\"", "kind = \"csv\"\npath = \"nope.csv\""), &["reference.path", "nope.csv"]);
+    expect_failure(
+        "unknown-key",
+        &GOOD.replace("duration = 12.0", "duration = 12.0\nspeed = 3"),
+        &["unknown field `speed`"],
+    );
+    expect_failure(
+        "missing",
+        &GOOD.replace("period = 0.1", ""),
+        &["missing field `period`"],
+    );
+    expect_failure(
+        "type",
+        &GOOD.replace("duration = 12.0", "duration = \"long\""),
+        &["duration", "invalid type"],
+    );
+    expect_failure(
+        "controller",
+        &GOOD.replace("kind = \"kanayama\"", "kind = \"pid\""),
+        &["unknown variant `pid`"],
+    );
+    expect_failure(
+        "preset",
+        &GOOD.replace("preset = \"p3dx\"", "preset = \"p3at\""),
+        &["plant.preset", "p3at"],
+    );
+    expect_failure(
+        "gain",
+        &GOOD.replace("x = 0.9", "x = 1.5"),
+        &["controller[0].gains", "[0, 1)"],
+    );
+    expect_failure(
+        "limit",
+        &GOOD.replace("preset = \"p3dx\"", "limits = { thrust = 1.0 }"),
+        &["plant.limits.thrust", "vc, wc"],
+    );
+    expect_failure(
+        "period",
+        &GOOD.replace("period = 0.1", "period = -0.1"),
+        &["`period`", "positive"],
+    );
+    expect_failure(
+        "dup",
+        &GOOD.replace("name = \"C8\"", "name = \"C2\""),
+        &["controller[1].name"],
+    );
+    expect_failure(
+        "csv",
+        &GOOD.replace("kind = \"eight\"", "kind = \"csv\"\npath = \"nope.csv\""),
+        &["reference.path", "nope.csv"],
+    );
     let o = labc(&["run", "/nonexistent/file.toml"]);
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("/nonexistent/file.toml"));
+    assert!(
+        !o.status.success()
+            && String::from_utf8_lossy(&o.stderr).contains("/nonexistent/file.toml")
+    );
 }
 
 #[test]
@@ -105,11 +172,19 @@ fn a_csv_reference_relative_to_the_scenario_is_tracked() {
     let scenario = GOOD.replace("kind = \"eight\"", "kind = \"csv\"\npath = \"ref.csv\"");
     std::fs::write(dir.join("s.toml"), scenario).unwrap();
     let out = dir.join("out");
-    let o = labc(&["run", dir.join("s.toml").to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = labc(&[
+        "run",
+        dir.join("s.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let trace = Table::from_csv_str(&std::fs::read_to_string(out.join("C2.csv")).unwrap()).unwrap();
     let last = trace.rows.last().unwrap();
     let t = last[0];
-    assert!((last[6] - 0.2 * t).abs() < 1e-9, "x_ref column is the spline of the samples");
+    assert!(
+        (last[6] - 0.2 * t).abs() < 1e-9,
+        "x_ref column is the spline of the samples"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -28,13 +28,34 @@ fn custom_plant_tracks_a_circle_on_its_own_model() {
     assert_eq!(Cart::STATE_NAMES, ["px", "py", "heading"]);
     assert_eq!(Cart::INPUT_NAMES, ["speed", "turn"]);
     assert_eq!(CartController::DEFAULT_EXTRAPOLATION, Extrapolation::First);
-    let mut c = CartController::new(model, CartGains { px: 0.7, py: 0.7, heading: 0.5 }, 0.05, CartController::DEFAULT_EXTRAPOLATION).unwrap();
-    let config = SimConfig { duration: 40.0, substeps: 20, limits: vec![None, None], disturbances: vec![] };
-    let circle = Planar::Circle { center: [0.0, 0.0], radius: 1.5, omega: 0.3, phase: 0.0 };
+    let mut c = CartController::new(
+        model,
+        CartGains {
+            px: 0.7,
+            py: 0.7,
+            heading: 0.5,
+        },
+        0.05,
+        CartController::DEFAULT_EXTRAPOLATION,
+    )
+    .unwrap();
+    let config = SimConfig {
+        duration: 40.0,
+        substeps: 20,
+        limits: vec![None, None],
+        disturbances: vec![],
+    };
+    let circle = Planar::Circle {
+        center: [0.0, 0.0],
+        radius: 1.5,
+        omega: 0.3,
+        phase: 0.0,
+    };
     let trace = simulate(&model, &[0.5, -0.5, 0.0], &mut c, &circle, &config).unwrap();
     assert_eq!(trace.state_names, ["px", "py", "heading"]);
     let last = trace.time.len() - 1;
-    let e = (trace.reference[last][0] - trace.states[last][0]).hypot(trace.reference[last][1] - trace.states[last][1]);
+    let e = (trace.reference[last][0] - trace.states[last][0])
+        .hypot(trace.reference[last][1] - trace.states[last][1]);
     // RK4 plant vs Euler design: a small residual, far below the 1 m initial error.
     assert!(e < 0.01, "final error {e}");
 }
@@ -45,7 +66,14 @@ fn model_split_into_f_and_g() {
     let x = [0.1, 0.2, 0.3];
     assert_eq!(m.drift(&x), [0.0, 0.0, -0.1 * 0.3]);
     let g = m.input_matrix(&x);
-    assert_eq!(g, [[2.0 * 0.3f64.cos(), 0.0], [2.0 * 0.3f64.sin(), 0.0], [0.0, 2.0]]);
+    assert_eq!(
+        g,
+        [
+            [2.0 * 0.3f64.cos(), 0.0],
+            [2.0 * 0.3f64.sin(), 0.0],
+            [0.0, 2.0]
+        ]
+    );
     let u = [0.4, -0.5];
     let dx = m.derivative(&x, &u);
     for i in 0..3 {

@@ -2,16 +2,25 @@
 //! disturbances and the CSV trace.
 
 use labc::core::csv_io::Table;
-use labc::core::harness::{integrate_period, simulate, Disturbance, DisturbanceShape, Rk4Scratch, SimConfig, SimError};
+use labc::core::harness::{
+    integrate_period, simulate, Disturbance, DisturbanceShape, Rk4Scratch, SimConfig, SimError,
+};
 use labc::core::trajectory::Planar;
-use labc::models::{DynamicPreset, Kanayama, KanayamaGains, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains};
+use labc::models::{
+    DynamicPreset, Kanayama, KanayamaGains, PioneerKinematic, PioneerKinematicController,
+    PioneerKinematicGains,
+};
 use labc::{Extrapolation, Model};
 
 /// The unicycle with constant V, W moves on a circular arc:
 /// `x = x0 + V/W (sin(θ0 + W t) − sin θ0)`, `y = y0 − V/W (cos(θ0 + W t) − cos θ0)`.
 fn arc(s0: [f64; 3], v: f64, w: f64, t: f64) -> [f64; 3] {
     let th = s0[2] + w * t;
-    [s0[0] + v / w * (th.sin() - s0[2].sin()), s0[1] - v / w * (th.cos() - s0[2].cos()), th]
+    [
+        s0[0] + v / w * (th.sin() - s0[2].sin()),
+        s0[1] - v / w * (th.cos() - s0[2].cos()),
+        th,
+    ]
 }
 
 #[test]
@@ -22,13 +31,23 @@ fn rk4_matches_the_arc_with_fourth_order_convergence() {
     let exact = arc(s0, v, w, t);
     let err = |substeps: usize| {
         let mut x = s0.to_vec();
-        integrate_period(&plant, &mut x, &[v, w], t, substeps, &mut Rk4Scratch::new(3));
+        integrate_period(
+            &plant,
+            &mut x,
+            &[v, w],
+            t,
+            substeps,
+            &mut Rk4Scratch::new(3),
+        );
         (0..3).map(|i| (x[i] - exact[i]).abs()).fold(0.0, f64::max)
     };
     let (e4, e8, e16) = (err(4), err(8), err(16));
     assert!(e16 < 1e-6, "{e16}");
     for ratio in [e4 / e8, e8 / e16] {
-        assert!((13.0..19.0).contains(&ratio), "halving h should divide the error by ~16, got {ratio}");
+        assert!(
+            (13.0..19.0).contains(&ratio),
+            "halving h should divide the error by ~16, got {ratio}"
+        );
     }
 }
 
@@ -36,12 +55,25 @@ fn rk4_matches_the_arc_with_fourth_order_convergence() {
 fn kinematic_controller_reads_pose_from_the_dynamic_plant_and_limits_apply() {
     let plant = DynamicPreset::P3dxLaser.model();
     assert_eq!(plant.state_names(), ["x", "y", "theta", "v", "w"]);
-    let mut c = PioneerKinematicController::new(PioneerKinematic {}, PioneerKinematicGains::uniform(0.9), 0.1, Extrapolation::Zero).unwrap();
+    let mut c = PioneerKinematicController::new(
+        PioneerKinematic {},
+        PioneerKinematicGains::uniform(0.9),
+        0.1,
+        Extrapolation::Zero,
+    )
+    .unwrap();
     let config = SimConfig {
         duration: 20.0,
         substeps: 10,
         limits: vec![Some(0.75), Some(1.745)],
-        disturbances: vec![Disturbance { input: 0, shape: DisturbanceShape::Pulse { value: 0.1, start: 5.0, end: 6.0 } }],
+        disturbances: vec![Disturbance {
+            input: 0,
+            shape: DisturbanceShape::Pulse {
+                value: 0.1,
+                start: 5.0,
+                end: 6.0,
+            },
+        }],
     };
     let trace = simulate(&plant, &[0.0; 5], &mut c, &Planar::paper_eight(), &config).unwrap();
     assert_eq!(trace.time.len(), 200);
@@ -56,7 +88,8 @@ fn kinematic_controller_reads_pose_from_the_dynamic_plant_and_limits_apply() {
     assert!(trace.saturated[0]);
     // The robot ends up close to the reference.
     let last = trace.time.len() - 1;
-    let e = (trace.reference[last][0] - trace.states[last][0]).hypot(trace.reference[last][1] - trace.states[last][1]);
+    let e = (trace.reference[last][0] - trace.states[last][0])
+        .hypot(trace.reference[last][1] - trace.states[last][1]);
     assert!(e < 0.05, "final error {e}");
     // The CSV has one column per state, reference and command, named after the models' names.
     let table = trace.to_table();
@@ -72,10 +105,27 @@ fn kinematic_controller_reads_pose_from_the_dynamic_plant_and_limits_apply() {
 fn mismatched_plant_and_controller_are_reported() {
     let plant = PioneerKinematic {};
     let mut c = Kanayama::new(KanayamaGains::default(), 0.1).unwrap();
-    let config = SimConfig { duration: 1.0, substeps: 1, limits: vec![None], disturbances: vec![] };
+    let config = SimConfig {
+        duration: 1.0,
+        substeps: 1,
+        limits: vec![None],
+        disturbances: vec![],
+    };
     let e = simulate(&plant, &[0.0; 3], &mut c, &Planar::paper_eight(), &config).unwrap_err();
     assert!(matches!(e, SimError::Config(_)), "{e:?}");
-    let config = SimConfig { duration: 1.0, substeps: 1, limits: vec![None, None], disturbances: vec![] };
-    let e = simulate(&plant, &[f64::NAN, 0.0, 0.0], &mut c, &Planar::paper_eight(), &config).unwrap_err();
+    let config = SimConfig {
+        duration: 1.0,
+        substeps: 1,
+        limits: vec![None, None],
+        disturbances: vec![],
+    };
+    let e = simulate(
+        &plant,
+        &[f64::NAN, 0.0, 0.0],
+        &mut c,
+        &Planar::paper_eight(),
+        &config,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("not finite"), "{e}");
 }

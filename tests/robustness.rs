@@ -5,22 +5,43 @@ use labc::{DesignError, Extrapolation, StepError};
 use std::f64::consts::PI;
 
 fn controller(k: f64) -> Result<PioneerKinematicController, DesignError> {
-    PioneerKinematicController::new(PioneerKinematic {}, PioneerKinematicGains::uniform(k), 0.1, Extrapolation::First)
+    PioneerKinematicController::new(
+        PioneerKinematic {},
+        PioneerKinematicGains::uniform(k),
+        0.1,
+        Extrapolation::First,
+    )
 }
 
 #[test]
 fn gains_outside_zero_one_are_rejected_and_zero_is_accepted() {
     for bad in [1.0, 1.5, -0.2, f64::NAN] {
         let e = controller(bad).unwrap_err();
-        assert!(matches!(e, DesignError::GainOutOfRange { .. }), "{bad}: {e:?}");
+        assert!(
+            matches!(e, DesignError::GainOutOfRange { .. }),
+            "{bad}: {e:?}"
+        );
     }
     assert!(controller(0.0).is_ok());
     let mut g = PioneerKinematicGains::uniform(0.5);
     g.theta = 1.0;
-    let e = PioneerKinematicController::new(PioneerKinematic {}, g, 0.1, Extrapolation::Zero).unwrap_err();
-    assert_eq!(e, DesignError::GainOutOfRange { state: "theta", value: 1.0 });
+    let e = PioneerKinematicController::new(PioneerKinematic {}, g, 0.1, Extrapolation::Zero)
+        .unwrap_err();
+    assert_eq!(
+        e,
+        DesignError::GainOutOfRange {
+            state: "theta",
+            value: 1.0
+        }
+    );
     for t in [0.0, -0.1, f64::NAN, f64::INFINITY] {
-        assert!(PioneerKinematicController::new(PioneerKinematic {}, PioneerKinematicGains::uniform(0.5), t, Extrapolation::Zero).is_err());
+        assert!(PioneerKinematicController::new(
+            PioneerKinematic {},
+            PioneerKinematicGains::uniform(0.5),
+            t,
+            Extrapolation::Zero
+        )
+        .is_err());
     }
 }
 
@@ -29,16 +50,37 @@ fn non_finite_state_or_reference_is_an_error_and_leaves_memory_unchanged() {
     let mut c = controller(0.5).unwrap();
     c.step(&[0.0, 0.0, 0.0], &[1.0, 0.0], &[1.1, 0.05]).unwrap();
     let before = c.sacrificed_reference();
-    for s in [[f64::NAN, 0.0, 0.0], [0.0, f64::INFINITY, 0.0], [0.0, 0.0, f64::NEG_INFINITY]] {
-        assert!(matches!(c.step(&s, &[1.0, 0.0], &[1.1, 0.0]), Err(StepError::NonFinite { what: "state", .. })));
+    for s in [
+        [f64::NAN, 0.0, 0.0],
+        [0.0, f64::INFINITY, 0.0],
+        [0.0, 0.0, f64::NEG_INFINITY],
+    ] {
+        assert!(matches!(
+            c.step(&s, &[1.0, 0.0], &[1.1, 0.0]),
+            Err(StepError::NonFinite { what: "state", .. })
+        ));
     }
-    assert!(matches!(c.step(&[0.0; 3], &[f64::NAN, 0.0], &[1.1, 0.0]), Err(StepError::NonFinite { what: "reference", .. })));
-    assert!(matches!(c.step(&[0.0; 3], &[1.0, 0.0], &[1.1, f64::INFINITY]), Err(StepError::NonFinite { .. })));
+    assert!(matches!(
+        c.step(&[0.0; 3], &[f64::NAN, 0.0], &[1.1, 0.0]),
+        Err(StepError::NonFinite {
+            what: "reference",
+            ..
+        })
+    ));
+    assert!(matches!(
+        c.step(&[0.0; 3], &[1.0, 0.0], &[1.1, f64::INFINITY]),
+        Err(StepError::NonFinite { .. })
+    ));
     assert_eq!(c.sacrificed_reference(), before);
     // The next good step continues from the same memory as a fresh controller with one step.
     let mut fresh = controller(0.5).unwrap();
-    fresh.step(&[0.0, 0.0, 0.0], &[1.0, 0.0], &[1.1, 0.05]).unwrap();
-    assert_eq!(c.step(&[0.1, 0.0, 0.2], &[1.1, 0.05], &[1.2, 0.1]), fresh.step(&[0.1, 0.0, 0.2], &[1.1, 0.05], &[1.2, 0.1]));
+    fresh
+        .step(&[0.0, 0.0, 0.0], &[1.0, 0.0], &[1.1, 0.05])
+        .unwrap();
+    assert_eq!(
+        c.step(&[0.1, 0.0, 0.2], &[1.1, 0.05], &[1.2, 0.1]),
+        fresh.step(&[0.1, 0.0, 0.2], &[1.1, 0.05], &[1.2, 0.1])
+    );
 }
 
 #[test]
@@ -81,7 +123,9 @@ fn robot_exactly_on_a_stationary_reference_gets_a_finite_command() {
     let mut c = controller(0.5).unwrap();
     c.step(&[0.0, 0.0, 0.0], &[0.0, 0.0], &[0.1, 0.1]).unwrap();
     let held = c.sacrificed_reference()[0];
-    let u = c.step(&[0.05, 0.05, 0.2 + 2.0 * PI], &[0.05, 0.05], &[0.05, 0.05]).unwrap();
+    let u = c
+        .step(&[0.05, 0.05, 0.2 + 2.0 * PI], &[0.05, 0.05], &[0.05, 0.05])
+        .unwrap();
     assert!(u.iter().all(|v| v.is_finite()));
     assert!((c.sacrificed_reference()[0] - (held + 2.0 * PI)).abs() < 1e-12);
 }

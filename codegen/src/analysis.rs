@@ -199,7 +199,10 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
         let mut newly_decided = Vec::new();
         for comp in components {
             let block_rows: Vec<usize> = comp.iter().map(|&k| rows[k]).collect();
-            let mut unknowns: Vec<Unknown> = comp.iter().flat_map(|&k| row_unknowns[k].iter().copied()).collect();
+            let mut unknowns: Vec<Unknown> = comp
+                .iter()
+                .flat_map(|&k| row_unknowns[k].iter().copied())
+                .collect();
             unknowns.sort();
             unknowns.dedup();
             let solution = solve_block(&mut ctx, &block_rows, &unknowns)?;
@@ -212,7 +215,11 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
                     }
                 }
             }
-            blocks.push(Block { rows: block_rows, unknowns, solution });
+            blocks.push(Block {
+                rows: block_rows,
+                unknowns,
+                solution,
+            });
         }
         levels.push(Level { blocks });
         newly_decided.sort();
@@ -223,15 +230,27 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
     if !rows.is_empty() {
         // The last level decided sacrificed references whose rows were never used: those rows
         // contain no undetermined input, so the references could not be honoured.
-        let names: Vec<String> = rows.iter().map(|&r| format!("`{}`", model.states[r])).collect();
+        let names: Vec<String> = rows
+            .iter()
+            .map(|&r| format!("`{}`", model.states[r]))
+            .collect();
         return Err(AnalysisError(format!(
             "the references of sacrificed state(s) {} are decided but no input is left to steer them; \
              such structures are not supported yet",
             names.join(", ")
         )));
     }
-    let internal = design.sacrificed.iter().copied().filter(|&i| !decided[i]).collect();
-    Ok(Plan { levels, decided: decided_order, internal })
+    let internal = design
+        .sacrificed
+        .iter()
+        .copied()
+        .filter(|&i| !decided[i])
+        .collect();
+    Ok(Plan {
+        levels,
+        decided: decided_order,
+        internal,
+    })
 }
 
 /// Connected components of the row × unknown incidence graph, rows in their given order.
@@ -250,7 +269,11 @@ fn connected_blocks(row_unknowns: &[Vec<Unknown>]) -> Vec<Vec<usize>> {
         while k < members.len() {
             let r = members[k];
             for other in 0..n {
-                if comp[other] == usize::MAX && row_unknowns[other].iter().any(|u| row_unknowns[r].contains(u)) {
+                if comp[other] == usize::MAX
+                    && row_unknowns[other]
+                        .iter()
+                        .any(|u| row_unknowns[r].contains(u))
+                {
                     comp[other] = id;
                     members.push(other);
                 }
@@ -269,9 +292,16 @@ type Pattern = fn(&mut Ctx<'_>, &[usize], &[Unknown]) -> Option<Solution>;
 /// The pattern library, tried in order.
 const PATTERNS: &[Pattern] = &[linear_in_one_unknown, polar_pair];
 
-fn solve_block(ctx: &mut Ctx<'_>, rows: &[usize], unknowns: &[Unknown]) -> Result<Solution, AnalysisError> {
+fn solve_block(
+    ctx: &mut Ctx<'_>,
+    rows: &[usize],
+    unknowns: &[Unknown],
+) -> Result<Solution, AnalysisError> {
     let describe = |ctx: &Ctx<'_>| {
-        let r: Vec<String> = rows.iter().map(|&r| format!("`{}`", ctx.row_name(r))).collect();
+        let r: Vec<String> = rows
+            .iter()
+            .map(|&r| format!("`{}`", ctx.row_name(r)))
+            .collect();
         let u: Vec<String> = unknowns.iter().map(|&u| ctx.name_of(u)).collect();
         (r.join(", "), u.join(", "))
     };
@@ -298,15 +328,26 @@ fn solve_block(ctx: &mut Ctx<'_>, rows: &[usize], unknowns: &[Unknown]) -> Resul
 }
 
 /// `a·s + d = b` with `a`, `d` free of `s`.
-fn linear_in_one_unknown(ctx: &mut Ctx<'_>, rows: &[usize], unknowns: &[Unknown]) -> Option<Solution> {
-    let (&[row], &[unknown]) = (rows, unknowns) else { return None };
+fn linear_in_one_unknown(
+    ctx: &mut Ctx<'_>,
+    rows: &[usize],
+    unknowns: &[Unknown],
+) -> Option<Solution> {
+    let (&[row], &[unknown]) = (rows, unknowns) else {
+        return None;
+    };
     let e = ctx.model.rhs[row];
     let v = ctx.var_of(unknown);
     let (coef, offset) = linear_split(ctx.arena, e, v)?;
     if ctx.arena.as_const(coef) == Some(0.0) {
         return None;
     }
-    Some(Solution::Linear { row, unknown, coef, offset })
+    Some(Solution::Linear {
+        row,
+        unknown,
+        coef,
+        offset,
+    })
 }
 
 /// Splits `e = a·v + d`; `None` when `e` is not linear in `v`.
@@ -322,22 +363,34 @@ fn linear_split(arena: &mut Arena, e: NodeId, v: VarId) -> Option<(NodeId, NodeI
 
 /// `c·s·cos q + d1 = b1`, `c·s·sin q + d2 = b2`.
 fn polar_pair(ctx: &mut Ctx<'_>, rows: &[usize], unknowns: &[Unknown]) -> Option<Solution> {
-    let (&[r1, r2], &[u1, u2]) = (rows, unknowns) else { return None };
+    let (&[r1, r2], &[u1, u2]) = (rows, unknowns) else {
+        return None;
+    };
     for (magnitude, angle) in [(u1, u2), (u2, u1)] {
-        let Unknown::Sacrificed(q_state) = angle else { continue };
+        let Unknown::Sacrificed(q_state) = angle else {
+            continue;
+        };
         let s = ctx.var_of(magnitude);
         let q = ctx.var_of(angle);
         for (cos_row, sin_row) in [(r1, r2), (r2, r1)] {
-            let Some((a1, d1)) = linear_split(ctx.arena, ctx.model.rhs[cos_row], s) else { continue };
-            let Some((a2, d2)) = linear_split(ctx.arena, ctx.model.rhs[sin_row], s) else { continue };
+            let Some((a1, d1)) = linear_split(ctx.arena, ctx.model.rhs[cos_row], s) else {
+                continue;
+            };
+            let Some((a2, d2)) = linear_split(ctx.arena, ctx.model.rhs[sin_row], s) else {
+                continue;
+            };
             if ctx.arena.depends_on(d1, q) || ctx.arena.depends_on(d2, q) {
                 continue;
             }
             let qn = ctx.arena.var(q);
             let cos_q = ctx.arena.call(Func::Cos, qn);
             let sin_q = ctx.arena.call(Func::Sin, qn);
-            let Some(c1) = remove_factor(ctx.arena, a1, cos_q) else { continue };
-            let Some(c2) = remove_factor(ctx.arena, a2, sin_q) else { continue };
+            let Some(c1) = remove_factor(ctx.arena, a1, cos_q) else {
+                continue;
+            };
+            let Some(c2) = remove_factor(ctx.arena, a2, sin_q) else {
+                continue;
+            };
             if c1 != c2 || ctx.arena.depends_on(c1, q) || ctx.arena.depends_on(c1, s) {
                 continue;
             }

@@ -11,7 +11,12 @@ impl Arena {
         self.derivative_memo(e, v, &mut memo)
     }
 
-    fn derivative_memo(&mut self, e: NodeId, v: VarId, memo: &mut HashMap<NodeId, NodeId>) -> NodeId {
+    fn derivative_memo(
+        &mut self,
+        e: NodeId,
+        v: VarId,
+        memo: &mut HashMap<NodeId, NodeId>,
+    ) -> NodeId {
         if let Some(&d) = memo.get(&e) {
             return d;
         }
@@ -22,7 +27,10 @@ impl Arena {
                 Node::Const(_) => self.constant(0.0),
                 Node::Var(w) => self.constant(if w == v { 1.0 } else { 0.0 }),
                 Node::Add(a, b) => {
-                    let (da, db) = (self.derivative_memo(a, v, memo), self.derivative_memo(b, v, memo));
+                    let (da, db) = (
+                        self.derivative_memo(a, v, memo),
+                        self.derivative_memo(b, v, memo),
+                    );
                     self.add(da, db)
                 }
                 Node::Neg(a) => {
@@ -45,7 +53,13 @@ impl Arena {
     }
 
     /// Product rule: `(a b)' = a' b + a b'`.
-    fn d_mul(&mut self, a: NodeId, b: NodeId, v: VarId, memo: &mut HashMap<NodeId, NodeId>) -> NodeId {
+    fn d_mul(
+        &mut self,
+        a: NodeId,
+        b: NodeId,
+        v: VarId,
+        memo: &mut HashMap<NodeId, NodeId>,
+    ) -> NodeId {
         let da = self.derivative_memo(a, v, memo);
         let db = self.derivative_memo(b, v, memo);
         let l = self.mul(da, b);
@@ -54,7 +68,13 @@ impl Arena {
     }
 
     /// Quotient rule: `(a / b)' = a' / b − a b' / b²`.
-    fn d_div(&mut self, a: NodeId, b: NodeId, v: VarId, memo: &mut HashMap<NodeId, NodeId>) -> NodeId {
+    fn d_div(
+        &mut self,
+        a: NodeId,
+        b: NodeId,
+        v: VarId,
+        memo: &mut HashMap<NodeId, NodeId>,
+    ) -> NodeId {
         let da = self.derivative_memo(a, v, memo);
         let db = self.derivative_memo(b, v, memo);
         let l = self.div(da, b);
@@ -65,7 +85,13 @@ impl Arena {
     }
 
     /// Power rule: `(a^n)' = n a^(n−1) a'`.
-    fn d_powi(&mut self, a: NodeId, n: i32, v: VarId, memo: &mut HashMap<NodeId, NodeId>) -> NodeId {
+    fn d_powi(
+        &mut self,
+        a: NodeId,
+        n: i32,
+        v: VarId,
+        memo: &mut HashMap<NodeId, NodeId>,
+    ) -> NodeId {
         let da = self.derivative_memo(a, v, memo);
         let c = self.constant(n as f64);
         let p = self.powi(a, n - 1);
@@ -127,7 +153,13 @@ impl Arena {
     }
 
     /// `atan2(y, x)' = (x y' − y x') / (x² + y²)`.
-    fn d_atan2(&mut self, y: NodeId, x: NodeId, v: VarId, memo: &mut HashMap<NodeId, NodeId>) -> NodeId {
+    fn d_atan2(
+        &mut self,
+        y: NodeId,
+        x: NodeId,
+        v: VarId,
+        memo: &mut HashMap<NodeId, NodeId>,
+    ) -> NodeId {
         let dy = self.derivative_memo(y, v, memo);
         let dx = self.derivative_memo(x, v, memo);
         let l = self.mul(x, dy);
@@ -155,7 +187,11 @@ mod tests {
             let h = 1e-6;
             let fd = (a.eval(e, &[p + h]) - a.eval(e, &[p - h])) / (2.0 * h);
             let sym = a.eval(d, &[p]);
-            assert!((fd - sym).abs() < 1e-6 * (1.0 + sym.abs()), "at {p}: {fd} vs {sym} for {}", a.display(d));
+            assert!(
+                (fd - sym).abs() < 1e-6 * (1.0 + sym.abs()),
+                "at {p}: {fd} vs {sym} for {}",
+                a.display(d)
+            );
         }
     }
 

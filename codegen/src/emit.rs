@@ -29,7 +29,12 @@ pub struct ExprEmitter<'a> {
 impl<'a> ExprEmitter<'a> {
     /// An emitter whose variables are written as `names[var]`. `roots` are every expression the
     /// function will emit, used to find shared sub-expressions.
-    pub fn new(arena: &'a Arena, names: HashMap<VarId, TokenStream>, roots: &[NodeId], prefix: &'static str) -> Self {
+    pub fn new(
+        arena: &'a Arena,
+        names: HashMap<VarId, TokenStream>,
+        roots: &[NodeId],
+        prefix: &'static str,
+    ) -> Self {
         let mut uses: HashMap<NodeId, usize> = HashMap::new();
         let mut visited = std::collections::HashSet::new();
         let mut stack: Vec<NodeId> = roots.to_vec();
@@ -45,7 +50,14 @@ impl<'a> ExprEmitter<'a> {
                 stack.push(c);
             }
         }
-        ExprEmitter { arena, names, uses, bound: HashMap::new(), lets: Vec::new(), prefix }
+        ExprEmitter {
+            arena,
+            names,
+            uses,
+            bound: HashMap::new(),
+            lets: Vec::new(),
+            prefix,
+        }
     }
 
     /// Binds a variable's tokens (e.g. an input once it is solved).
@@ -90,7 +102,10 @@ impl<'a> ExprEmitter<'a> {
             }
             Node::Var(v) => match self.names.get(&v) {
                 Some(t) => t.clone(),
-                None => panic!("variable `{}` has no binding in generated code", self.arena.var_name(v)),
+                None => panic!(
+                    "variable `{}` has no binding in generated code",
+                    self.arena.var_name(v)
+                ),
             },
             Node::Add(a, b) => {
                 let (a, b) = (self.expr(a), self.expr(b));
@@ -144,11 +159,27 @@ pub fn emit_model(model: &Model, plan: Option<(&Plan, &Arena)>) -> TokenStream {
     let attrs = &model.attrs;
     let nx = model.states.len();
     let nu = model.inputs.len();
-    let state_strs: Vec<Literal> = model.states.iter().map(|s| lit_str(&s.to_string())).collect();
-    let input_strs: Vec<Literal> = model.inputs.iter().map(|s| lit_str(&s.to_string())).collect();
-    let param_strs: Vec<Literal> = model.params.iter().map(|s| lit_str(&s.to_string())).collect();
+    let state_strs: Vec<Literal> = model
+        .states
+        .iter()
+        .map(|s| lit_str(&s.to_string()))
+        .collect();
+    let input_strs: Vec<Literal> = model
+        .inputs
+        .iter()
+        .map(|s| lit_str(&s.to_string()))
+        .collect();
+    let param_strs: Vec<Literal> = model
+        .params
+        .iter()
+        .map(|s| lit_str(&s.to_string()))
+        .collect();
     let params = &model.params;
-    let param_docs: Vec<String> = model.params.iter().map(|p| format!("Parameter `{p}`.")).collect();
+    let param_docs: Vec<String> = model
+        .params
+        .iter()
+        .map(|p| format!("Parameter `{p}`."))
+        .collect();
 
     let mut names = HashMap::new();
     for (i, &v) in model.state_vars.iter().enumerate() {
@@ -169,7 +200,10 @@ pub fn emit_model(model: &Model, plan: Option<(&Plan, &Arena)>) -> TokenStream {
     let (f_lets, f_exprs) = body(&model.f, &names);
     let g_flat: Vec<NodeId> = model.g.iter().flatten().copied().collect();
     let (g_lets, g_exprs) = body(&g_flat, &names);
-    let g_rows: Vec<TokenStream> = g_exprs.chunks(nu.max(1)).map(|row| quote!([#(#row),*])).collect();
+    let g_rows: Vec<TokenStream> = g_exprs
+        .chunks(nu.max(1))
+        .map(|row| quote!([#(#row),*]))
+        .collect();
     let (d_lets, d_exprs) = body(&model.rhs, &names);
 
     let doc_equations: Vec<String> = model
@@ -267,20 +301,48 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
     let nd = plan.decided.len();
 
     // Gains: one per tracked and sacrificed state, in declaration order of the design lists.
-    let gain_states: Vec<usize> = design.tracked.iter().chain(&design.sacrificed).copied().collect();
+    let gain_states: Vec<usize> = design
+        .tracked
+        .iter()
+        .chain(&design.sacrificed)
+        .copied()
+        .collect();
     let gain_fields: Vec<&Ident> = gain_states.iter().map(|&i| &model.states[i]).collect();
-    let gain_strs: Vec<Literal> = gain_fields.iter().map(|f| lit_str(&f.to_string())).collect();
+    let gain_strs: Vec<Literal> = gain_fields
+        .iter()
+        .map(|f| lit_str(&f.to_string()))
+        .collect();
     let gain_docs: Vec<String> = gain_states
         .iter()
         .map(|&i| {
-            let role = if design.tracked.contains(&i) { "tracked" } else { "sacrificed" };
+            let role = if design.tracked.contains(&i) {
+                "tracked"
+            } else {
+                "sacrificed"
+            };
             format!("Gain `k` of {role} state `{}`, in [0, 1).", model.states[i])
         })
         .collect();
-    let tracked_strs: Vec<Literal> = design.tracked.iter().map(|&i| lit_str(&model.states[i].to_string())).collect();
-    let decided_strs: Vec<Literal> = plan.decided.iter().map(|&i| lit_str(&model.states[i].to_string())).collect();
-    let state_strs: Vec<Literal> = model.states.iter().map(|s| lit_str(&s.to_string())).collect();
-    let input_strs: Vec<Literal> = model.inputs.iter().map(|s| lit_str(&s.to_string())).collect();
+    let tracked_strs: Vec<Literal> = design
+        .tracked
+        .iter()
+        .map(|&i| lit_str(&model.states[i].to_string()))
+        .collect();
+    let decided_strs: Vec<Literal> = plan
+        .decided
+        .iter()
+        .map(|&i| lit_str(&model.states[i].to_string()))
+        .collect();
+    let state_strs: Vec<Literal> = model
+        .states
+        .iter()
+        .map(|s| lit_str(&s.to_string()))
+        .collect();
+    let input_strs: Vec<Literal> = model
+        .inputs
+        .iter()
+        .map(|s| lit_str(&s.to_string()))
+        .collect();
 
     // Local names in `step`.
     let s_ident = |i: usize| format_ident!("s_{}", model.states[i]);
@@ -305,9 +367,12 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
     for level in &plan.levels {
         for block in &level.blocks {
             match &block.solution {
-                Solution::PolarPair { coef, cos_offset, sin_offset, .. } => {
-                    roots.extend([*coef, *cos_offset, *sin_offset])
-                }
+                Solution::PolarPair {
+                    coef,
+                    cos_offset,
+                    sin_offset,
+                    ..
+                } => roots.extend([*coef, *cos_offset, *sin_offset]),
                 Solution::Linear { coef, offset, .. } => roots.extend([*coef, *offset]),
             }
         }
@@ -343,7 +408,15 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
         for block in &level.blocks {
             let comment = format!("level {lvl}, pattern: {}", block.solution.pattern_name());
             match &block.solution {
-                Solution::PolarPair { cos_row, sin_row, magnitude, angle, coef, cos_offset, sin_offset } => {
+                Solution::PolarPair {
+                    cos_row,
+                    sin_row,
+                    magnitude,
+                    angle,
+                    coef,
+                    cos_offset,
+                    sin_offset,
+                } => {
                     is_angle[*angle] = true;
                     let c = em.expr(*coef);
                     let d1 = em.expr(*cos_offset);
@@ -355,7 +428,9 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                     let qs = s_ident(*angle);
                     let hist = decided_pos(*angle);
                     let (mag_ident, bind) = solved_ident(*magnitude, &u_ident, &ez_ident);
-                    if let Some((v, tokens)) = bind.map(|j| (model.input_vars[j], quote!(#mag_ident))) {
+                    if let Some((v, tokens)) =
+                        bind.map(|j| (model.input_vars[j], quote!(#mag_ident)))
+                    {
                         em.name_var(v, tokens);
                     }
                     body.push(quote! {
@@ -371,7 +446,12 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                         let #mag_ident = p1 * #q.cos() + p2 * #q.sin();
                     });
                 }
-                Solution::Linear { row, unknown, coef, offset } => {
+                Solution::Linear {
+                    row,
+                    unknown,
+                    coef,
+                    offset,
+                } => {
                     let a = em.expr(*coef);
                     let d = em.expr(*offset);
                     let lets = em.take_lets();
@@ -435,12 +515,21 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
     let internal_doc = if plan.internal.is_empty() {
         String::new()
     } else {
-        let n: Vec<String> = plan.internal.iter().map(|&i| format!("`{}`", model.states[i])).collect();
-        format!("Internal dynamics (measured values used): {}.", n.join(", "))
+        let n: Vec<String> = plan
+            .internal
+            .iter()
+            .map(|&i| format!("`{}`", model.states[i]))
+            .collect();
+        format!(
+            "Internal dynamics (measured values used): {}.",
+            n.join(", ")
+        )
     };
     let explain = crate::explain::explain(model, plan, arena);
     let explain_lines: Vec<&str> = explain.lines().collect();
-    let ctrl_doc = format!("Discrete-time (Euler) LABC tracking controller for [`{name}`], derived by `labc_model!`.");
+    let ctrl_doc = format!(
+        "Discrete-time (Euler) LABC tracking controller for [`{name}`], derived by `labc_model!`."
+    );
     let gains_doc = format!("Gains of [`{ctrl}`]: one per tracked and sacrificed state, each in [0, 1) (paper eq. (21)).");
 
     quote! {

@@ -10,12 +10,22 @@ use std::fmt::Write;
 pub fn explain(model: &Model, plan: &Plan, arena: &Arena) -> String {
     let design = model.design.as_ref().expect("explain needs a design");
     let mut out = String::new();
-    let names = |list: &[usize]| list.iter().map(|&i| model.states[i].to_string()).collect::<Vec<_>>().join(", ");
+    let names = |list: &[usize]| {
+        list.iter()
+            .map(|&i| model.states[i].to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
     let _ = writeln!(out, "model {}: ẋ = f(x) + g(x) u", model.name);
     for (i, s) in model.states.iter().enumerate() {
         let _ = writeln!(out, "  der({s}) = {}", arena.display(model.rhs[i]));
     }
-    let _ = writeln!(out, "tracked: {}; sacrificed: {}", names(&design.tracked), names(&design.sacrificed));
+    let _ = writeln!(
+        out,
+        "tracked: {}; sacrificed: {}",
+        names(&design.tracked),
+        names(&design.sacrificed)
+    );
     let _ = writeln!(
         out,
         "discretisation: Euler, x_(n+1) = x_n + T (f(x_n) + g(x_n) u_n)  (19); each row: rhs = (x_des,n+1 - x_n) / T  (21)"
@@ -27,7 +37,11 @@ pub fn explain(model: &Model, plan: &Plan, arena: &Arena) -> String {
     for (l, level) in plan.levels.iter().enumerate() {
         let _ = writeln!(out, "level {}:", l + 1);
         for block in &level.blocks {
-            let rows: Vec<String> = block.rows.iter().map(|&r| format!("der({})", model.states[r])).collect();
+            let rows: Vec<String> = block
+                .rows
+                .iter()
+                .map(|&r| format!("der({})", model.states[r]))
+                .collect();
             let unknowns: Vec<String> = block.unknowns.iter().map(|&u| unk(u)).collect();
             let _ = writeln!(
                 out,
@@ -37,7 +51,15 @@ pub fn explain(model: &Model, plan: &Plan, arena: &Arena) -> String {
                 block.solution.pattern_name()
             );
             match &block.solution {
-                Solution::PolarPair { cos_row, sin_row, magnitude, angle, coef, cos_offset, sin_offset } => {
+                Solution::PolarPair {
+                    cos_row,
+                    sin_row,
+                    magnitude,
+                    angle,
+                    coef,
+                    cos_offset,
+                    sin_offset,
+                } => {
                     let (s, q) = (unk(*magnitude), model.states[*angle].to_string());
                     let _ = writeln!(
                         out,
@@ -57,7 +79,12 @@ pub fn explain(model: &Model, plan: &Plan, arena: &Arena) -> String {
                         model.states[*cos_row], model.states[*sin_row]
                     );
                 }
-                Solution::Linear { row, unknown, coef, offset } => {
+                Solution::Linear {
+                    row,
+                    unknown,
+                    coef,
+                    offset,
+                } => {
                     let _ = writeln!(
                         out,
                         "    {} = (b_{} - ({})) / ({})",
@@ -72,13 +99,21 @@ pub fn explain(model: &Model, plan: &Plan, arena: &Arena) -> String {
         for block in &level.blocks {
             for u in &block.unknowns {
                 if let Unknown::Sacrificed(i) = u {
-                    let _ = writeln!(out, "    {0}_ez,n+1 extrapolated from past {0}_ez  (30)", model.states[*i]);
+                    let _ = writeln!(
+                        out,
+                        "    {0}_ez,n+1 extrapolated from past {0}_ez  (30)",
+                        model.states[*i]
+                    );
                 }
             }
         }
     }
     if !plan.internal.is_empty() {
-        let _ = writeln!(out, "internal dynamics (measured): {}", names(&plan.internal));
+        let _ = writeln!(
+            out,
+            "internal dynamics (measured): {}",
+            names(&plan.internal)
+        );
     }
     out
 }

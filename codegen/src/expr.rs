@@ -414,19 +414,31 @@ impl Arena {
             Node::Const(_) => id,
             Node::Var(v) => map(v).unwrap_or(id),
             Node::Add(a, b) => {
-                let (a, b) = (self.substitute_memo(a, map, memo), self.substitute_memo(b, map, memo));
+                let (a, b) = (
+                    self.substitute_memo(a, map, memo),
+                    self.substitute_memo(b, map, memo),
+                );
                 self.add(a, b)
             }
             Node::Mul(a, b) => {
-                let (a, b) = (self.substitute_memo(a, map, memo), self.substitute_memo(b, map, memo));
+                let (a, b) = (
+                    self.substitute_memo(a, map, memo),
+                    self.substitute_memo(b, map, memo),
+                );
                 self.mul(a, b)
             }
             Node::Div(a, b) => {
-                let (a, b) = (self.substitute_memo(a, map, memo), self.substitute_memo(b, map, memo));
+                let (a, b) = (
+                    self.substitute_memo(a, map, memo),
+                    self.substitute_memo(b, map, memo),
+                );
                 self.div(a, b)
             }
             Node::Atan2(a, b) => {
-                let (a, b) = (self.substitute_memo(a, map, memo), self.substitute_memo(b, map, memo));
+                let (a, b) = (
+                    self.substitute_memo(a, map, memo),
+                    self.substitute_memo(b, map, memo),
+                );
                 self.atan2(a, b)
             }
             Node::Neg(a) => {

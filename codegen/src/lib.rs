@@ -40,7 +40,10 @@ pub fn derive(tokens: TokenStream) -> syn::Result<Derived> {
                 Ok(plan) => Some((plan, arena)),
                 Err(e) => {
                     let span = span.unwrap_or_else(|| model.name.span());
-                    return Err(syn::Error::new(span, format!("cannot derive the controller: {e}")));
+                    return Err(syn::Error::new(
+                        span,
+                        format!("cannot derive the controller: {e}"),
+                    ));
                 }
             }
         }

@@ -95,7 +95,18 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
     let mut arena = Arena::new();
     let mut names: HashMap<String, (NameKind, Span)> = HashMap::new();
 
-    let ModelSyntax { attrs, vis, name, params, states, inputs, dynamics, tracked, sacrificed, .. } = syntax.clone();
+    let ModelSyntax {
+        attrs,
+        vis,
+        name,
+        params,
+        states,
+        inputs,
+        dynamics,
+        tracked,
+        sacrificed,
+        ..
+    } = syntax.clone();
     let call_site = name.span();
     let (states, inputs) = match (states, inputs) {
         (Some((sspan, states)), Some((ispan, inputs))) => {
@@ -114,40 +125,53 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             if inputs.is_none() {
                 errors.push(syn::Error::new(call_site, "missing section `inputs { … }`"));
             }
-            (states.map(|s| s.1).unwrap_or_default(), inputs.map(|s| s.1).unwrap_or_default())
+            (
+                states.map(|s| s.1).unwrap_or_default(),
+                inputs.map(|s| s.1).unwrap_or_default(),
+            )
         }
     };
     let params = params.unwrap_or_default();
 
-    let mut declare = |list: &[Ident], kind: fn(usize) -> NameKind, arena: &mut Arena, errors: &mut Errors| {
-        let mut vars = Vec::new();
-        for (i, id) in list.iter().enumerate() {
-            let key = id.to_string();
-            let k = kind(i);
-            if let Some((prev, _)) = names.get(&key) {
-                errors.push(syn::Error::new(
-                    id.span(),
-                    format!("`{key}` is declared twice (already {})", prev.describe()),
-                ));
-            } else {
-                names.insert(key.clone(), (k, id.span()));
+    let mut declare =
+        |list: &[Ident], kind: fn(usize) -> NameKind, arena: &mut Arena, errors: &mut Errors| {
+            let mut vars = Vec::new();
+            for (i, id) in list.iter().enumerate() {
+                let key = id.to_string();
+                let k = kind(i);
+                if let Some((prev, _)) = names.get(&key) {
+                    errors.push(syn::Error::new(
+                        id.span(),
+                        format!("`{key}` is declared twice (already {})", prev.describe()),
+                    ));
+                } else {
+                    names.insert(key.clone(), (k, id.span()));
+                }
+                vars.push(arena.new_var(key));
             }
-            vars.push(arena.new_var(key));
-        }
-        vars
-    };
+            vars
+        };
     let state_vars = declare(&states, NameKind::State, &mut arena, &mut errors);
     let input_vars = declare(&inputs, NameKind::Input, &mut arena, &mut errors);
     let param_vars = declare(&params, NameKind::Param, &mut arena, &mut errors);
-    let lookup: HashMap<String, NameKind> = names.iter().map(|(k, (v, _))| (k.clone(), *v)).collect();
+    let lookup: HashMap<String, NameKind> =
+        names.iter().map(|(k, (v, _))| (k.clone(), *v)).collect();
 
     // Dynamics: one equation per state.
     let mut rhs: Vec<Option<NodeId>> = vec![None; states.len()];
     let (dyn_span, equations) = dynamics.unwrap_or_else(|| {
-        errors.push(syn::Error::new(call_site, "missing section `dynamics { der(state) = …; }`"));
+        errors.push(syn::Error::new(
+            call_site,
+            "missing section `dynamics { der(state) = …; }`",
+        ));
         (call_site, Vec::new())
     });
-    let vars = Vars { lookup: &lookup, state_vars: &state_vars, input_vars: &input_vars, param_vars: &param_vars };
+    let vars = Vars {
+        lookup: &lookup,
+        state_vars: &state_vars,
+        input_vars: &input_vars,
+        param_vars: &param_vars,
+    };
     for eq in &equations {
         let key = eq.state.to_string();
         let idx = match lookup.get(&key) {
@@ -160,7 +184,10 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 continue;
             }
             None => {
-                errors.push(syn::Error::new(eq.state.span(), format!("`der({key})`: `{key}` is not a declared state")));
+                errors.push(syn::Error::new(
+                    eq.state.span(),
+                    format!("`der({key})`: `{key}` is not a declared state"),
+                ));
                 continue;
             }
         };
@@ -184,7 +211,10 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
     }
     for (i, s) in states.iter().enumerate() {
         if rhs[i].is_none() && !equations.iter().any(|e| e.state == *s) {
-            errors.push(syn::Error::new(dyn_span, format!("missing equation `der({s}) = …;` for state `{s}`")));
+            errors.push(syn::Error::new(
+                dyn_span,
+                format!("missing equation `der({s}) = …;` for state `{s}`"),
+            ));
         }
     }
 
@@ -200,21 +230,34 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 None
             }
             None => {
-                errors.push(syn::Error::new(id.span(), format!("`{id}` is not a declared state")));
+                errors.push(syn::Error::new(
+                    id.span(),
+                    format!("`{id}` is not a declared state"),
+                ));
                 None
             }
         }
     };
     let design = match tracked {
         None => {
-            for setting in [&syntax.discretization, &syntax.integral, &syntax.extrapolation].into_iter().flatten() {
+            for setting in [
+                &syntax.discretization,
+                &syntax.integral,
+                &syntax.extrapolation,
+            ]
+            .into_iter()
+            .flatten()
+            {
                 errors.push(syn::Error::new(
                     setting.key.span(),
                     format!("`{}` needs a controller design: add `tracked {{ … }}` and `sacrificed {{ … }}`", setting.key),
                 ));
             }
             if let Some((span, _)) = &sacrificed {
-                errors.push(syn::Error::new(*span, "`sacrificed` needs `tracked { … }` too"));
+                errors.push(syn::Error::new(
+                    *span,
+                    "`sacrificed` needs `tracked { … }` too",
+                ));
             }
             None
         }
@@ -224,14 +267,21 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             for id in &tracked_list {
                 if let Some(i) = state_index(id, "tracked", &mut errors) {
                     if role[i].is_some() {
-                        errors.push(syn::Error::new(id.span(), format!("`{id}` is listed twice in `tracked`")));
+                        errors.push(syn::Error::new(
+                            id.span(),
+                            format!("`{id}` is listed twice in `tracked`"),
+                        ));
                     }
                     role[i] = Some("tracked");
                     tracked.push(i);
                 }
             }
             let mut sacrificed_idx = Vec::new();
-            for id in sacrificed.as_ref().map(|(_, l)| l.as_slice()).unwrap_or(&[]) {
+            for id in sacrificed
+                .as_ref()
+                .map(|(_, l)| l.as_slice())
+                .unwrap_or(&[])
+            {
                 if let Some(i) = state_index(id, "sacrificed", &mut errors) {
                     match role[i] {
                         Some("tracked") => errors.push(syn::Error::new(
@@ -246,7 +296,10 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 }
             }
             if tracked_list.is_empty() {
-                errors.push(syn::Error::new(tracked_span, "`tracked` must name at least one state"));
+                errors.push(syn::Error::new(
+                    tracked_span,
+                    "`tracked` must name at least one state",
+                ));
             }
             if tracked.len() > inputs.len() && !inputs.is_empty() {
                 errors.push(syn::Error::new(
@@ -259,8 +312,10 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 ));
             }
             if errors.is_empty() {
-                let unassigned: Vec<String> =
-                    (0..states.len()).filter(|&i| role[i].is_none()).map(|i| format!("`{}`", states[i])).collect();
+                let unassigned: Vec<String> = (0..states.len())
+                    .filter(|&i| role[i].is_none())
+                    .map(|i| format!("`{}`", states[i]))
+                    .collect();
                 if !unassigned.is_empty() {
                     let span = sacrificed.as_ref().map_or(tracked_span, |(s, _)| *s);
                     errors.push(syn::Error::new(
@@ -320,7 +375,12 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                     }
                 },
             };
-            Some(DesignSpec { tracked, sacrificed: sacrificed_idx, discretization, extrapolation })
+            Some(DesignSpec {
+                tracked,
+                sacrificed: sacrificed_idx,
+                discretization,
+                extrapolation,
+            })
         }
     };
 
@@ -369,7 +429,11 @@ fn unreachable_model() -> Model {
 
 /// Splits each right-hand side into drift `f = rhs|_{u=0}` and columns `g_j = ∂rhs/∂u_j`.
 /// The caller has checked that every `∂rhs/∂u_j` is free of inputs (affinity).
-fn split_affine(arena: &mut Arena, rhs: &[NodeId], input_vars: &[VarId]) -> (Vec<NodeId>, Vec<Vec<NodeId>>) {
+fn split_affine(
+    arena: &mut Arena,
+    rhs: &[NodeId],
+    input_vars: &[VarId],
+) -> (Vec<NodeId>, Vec<Vec<NodeId>>) {
     let zero = arena.constant(0.0);
     let is_input = |v: VarId| input_vars.contains(&v);
     let mut f = Vec::new();
@@ -403,7 +467,12 @@ fn non_affine_input(arena: &mut Arena, e: NodeId, input_vars: &[VarId]) -> Optio
 
 /// Lowers a user expression into the arena. The innermost sub-expression that is not affine in
 /// the inputs (while its operands are) is recorded in `culprit`, so errors point at it.
-fn lower(arena: &mut Arena, ast: &Ast, vars: &Vars<'_>, culprit: &mut Option<(SpanRange, String)>) -> syn::Result<NodeId> {
+fn lower(
+    arena: &mut Arena,
+    ast: &Ast,
+    vars: &Vars<'_>,
+    culprit: &mut Option<(SpanRange, String)>,
+) -> syn::Result<NodeId> {
     let node = match ast {
         Ast::Num(v, _) => return Ok(arena.constant(*v)),
         Ast::Name(id) => {
@@ -443,19 +512,32 @@ fn lower(arena: &mut Arena, ast: &Ast, vars: &Vars<'_>, culprit: &mut Option<(Sp
             }
             if name == "atan2" {
                 if lowered.len() != 2 {
-                    return Err(span.error(format!("`atan2` takes 2 arguments (y, x), found {}", lowered.len())));
+                    return Err(span.error(format!(
+                        "`atan2` takes 2 arguments (y, x), found {}",
+                        lowered.len()
+                    )));
                 }
                 arena.atan2(lowered[0], lowered[1])
             } else if let Some(f) = Func::from_name(&name) {
                 if lowered.len() != 1 {
-                    return Err(span.error(format!("`{name}` takes 1 argument, found {}", lowered.len())));
+                    return Err(span.error(format!(
+                        "`{name}` takes 1 argument, found {}",
+                        lowered.len()
+                    )));
                 }
                 arena.call(f, lowered[0])
             } else {
-                let known: Vec<&str> = Func::ALL.iter().map(|f| f.name()).chain(["atan2"]).collect();
+                let known: Vec<&str> = Func::ALL
+                    .iter()
+                    .map(|f| f.name())
+                    .chain(["atan2"])
+                    .collect();
                 return Err(syn::Error::new(
                     fname.span(),
-                    format!("unknown function `{name}`; expected one of: {}", known.join(", ")),
+                    format!(
+                        "unknown function `{name}`; expected one of: {}",
+                        known.join(", ")
+                    ),
                 ));
             }
         }

@@ -19,12 +19,18 @@ pub struct SpanRange {
 impl SpanRange {
     /// A range of one token.
     pub fn single(span: Span) -> Self {
-        SpanRange { start: span, end: span }
+        SpanRange {
+            start: span,
+            end: span,
+        }
     }
 
     /// A range from `self`'s start to `other`'s end.
     pub fn to(self, other: SpanRange) -> Self {
-        SpanRange { start: self.start, end: other.end }
+        SpanRange {
+            start: self.start,
+            end: other.end,
+        }
     }
 
     /// A `syn::Error` covering the range.
@@ -68,7 +74,11 @@ impl Ast {
     pub fn span(&self) -> SpanRange {
         match self {
             Ast::Name(id) => SpanRange::single(id.span()),
-            Ast::Num(_, s) | Ast::Neg(_, s) | Ast::Binary(_, _, _, s) | Ast::Pow(_, _, s) | Ast::Call(_, _, s) => *s,
+            Ast::Num(_, s)
+            | Ast::Neg(_, s)
+            | Ast::Binary(_, _, _, s)
+            | Ast::Pow(_, _, s)
+            | Ast::Call(_, _, s) => *s,
         }
     }
 }
@@ -186,7 +196,11 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
             input.parse::<Token![=]>()?;
             let tt: TokenTree = input.parse()?;
             input.parse::<Token![;]>()?;
-            let setting = Setting { key: key.clone(), value: tt.to_string(), value_span: tt.span() };
+            let setting = Setting {
+                key: key.clone(),
+                value: tt.to_string(),
+                value_span: tt.span(),
+            };
             let slot = match k.as_str() {
                 "discretization" => &mut m.discretization,
                 "integral" => &mut m.integral,
@@ -220,7 +234,10 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                     _ => m.sacrificed.replace((span, list)).is_some(),
                 };
                 if dup {
-                    errors.push(syn::Error::new(span, format!("section `{k}` is given twice")));
+                    errors.push(syn::Error::new(
+                        span,
+                        format!("section `{k}` is given twice"),
+                    ));
                 }
             }
             "dynamics" => {
@@ -232,7 +249,10 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
             _ => {
                 // Skip the unknown section's content so that the rest is still checked.
                 let _: TokenStream = content.parse()?;
-                errors.push(syn::Error::new(span, format!("unknown section `{k}`; expected one of: {SECTIONS}")));
+                errors.push(syn::Error::new(
+                    span,
+                    format!("unknown section `{k}`; expected one of: {SECTIONS}"),
+                ));
             }
         }
     }
@@ -254,7 +274,10 @@ fn parse_equations(input: ParseStream, errors: &mut Errors) -> syn::Result<Vec<E
     while !input.is_empty() {
         let der: Ident = input.call(syn::ext::IdentExt::parse_any)?;
         if der != "der" {
-            return Err(syn::Error::new(der.span(), "expected an equation `der(state) = expression;`"));
+            return Err(syn::Error::new(
+                der.span(),
+                "expected an equation `der(state) = expression;`",
+            ));
         }
         let inner;
         syn::parenthesized!(inner in input);
@@ -268,9 +291,14 @@ fn parse_equations(input: ParseStream, errors: &mut Errors) -> syn::Result<Vec<E
             tokens.push(input.parse::<TokenTree>()?);
         }
         let semi = input.parse::<Token![;]>()?;
-        let span = SpanRange { start: der.span(), end: semi.span };
+        let span = SpanRange {
+            start: der.span(),
+            end: semi.span,
+        };
         if tokens.is_empty() {
-            errors.push(span.error(format!("the equation for `der({state})` has no right-hand side")));
+            errors.push(span.error(format!(
+                "the equation for `der({state})` has no right-hand side"
+            )));
             continue;
         }
         match parse_expr(&tokens) {
@@ -286,7 +314,10 @@ pub fn parse_expr(tokens: &[TokenTree]) -> syn::Result<Ast> {
     let mut p = ExprParser { tokens, pos: 0 };
     let e = p.expr(0)?;
     if let Some(t) = p.peek() {
-        return Err(syn::Error::new(t.span(), format!("unexpected `{t}` in expression")));
+        return Err(syn::Error::new(
+            t.span(),
+            format!("unexpected `{t}` in expression"),
+        ));
     }
     Ok(e)
 }
@@ -302,7 +333,9 @@ impl ExprParser<'_> {
     }
 
     fn last_span(&self) -> Span {
-        self.tokens.get(self.pos.saturating_sub(1)).map_or_else(Span::call_site, TokenTree::span)
+        self.tokens
+            .get(self.pos.saturating_sub(1))
+            .map_or_else(Span::call_site, TokenTree::span)
     }
 
     fn peek_op(&self) -> Option<char> {
@@ -376,10 +409,20 @@ impl ExprParser<'_> {
                 }
                 let lit = match (tok, it.next()) {
                     (Some(TokenTree::Literal(l)), None) => l.to_string(),
-                    _ => return Err(syn::Error::new(span, "the exponent of `^` must be an integer")),
+                    _ => {
+                        return Err(syn::Error::new(
+                            span,
+                            "the exponent of `^` must be an integer",
+                        ))
+                    }
                 };
-                let n = parse_int(&lit).ok_or_else(|| syn::Error::new(span, "the exponent of `^` must be an integer"))?;
-                Ok(((sign * n).clamp(i32::MIN as i64, i32::MAX as i64) as i32, span))
+                let n = parse_int(&lit).ok_or_else(|| {
+                    syn::Error::new(span, "the exponent of `^` must be an integer")
+                })?;
+                Ok((
+                    (sign * n).clamp(i32::MIN as i64, i32::MAX as i64) as i32,
+                    span,
+                ))
             }
             Some(TokenTree::Punct(p)) if p.as_char() == '-' => {
                 self.pos += 1;
@@ -388,12 +431,19 @@ impl ExprParser<'_> {
             }
             Some(TokenTree::Literal(l)) => {
                 self.pos += 1;
-                let n = parse_int(&l.to_string())
-                    .ok_or_else(|| syn::Error::new(l.span(), "the exponent of `^` must be an integer"))?;
+                let n = parse_int(&l.to_string()).ok_or_else(|| {
+                    syn::Error::new(l.span(), "the exponent of `^` must be an integer")
+                })?;
                 Ok((n.clamp(i32::MIN as i64, i32::MAX as i64) as i32, l.span()))
             }
-            Some(t) => Err(syn::Error::new(t.span(), "the exponent of `^` must be an integer")),
-            None => Err(syn::Error::new(self.last_span(), "missing exponent after `^`")),
+            Some(t) => Err(syn::Error::new(
+                t.span(),
+                "the exponent of `^` must be an integer",
+            )),
+            None => Err(syn::Error::new(
+                self.last_span(),
+                "missing exponent after `^`",
+            )),
         }
     }
 
@@ -405,8 +455,9 @@ impl ExprParser<'_> {
         match tok {
             TokenTree::Literal(l) => {
                 let text = l.to_string();
-                let value = parse_float(&text)
-                    .ok_or_else(|| syn::Error::new(l.span(), format!("`{text}` is not a number")))?;
+                let value = parse_float(&text).ok_or_else(|| {
+                    syn::Error::new(l.span(), format!("`{text}` is not a number"))
+                })?;
                 Ok(Ast::Num(value, SpanRange::single(l.span())))
             }
             TokenTree::Ident(id) => {
@@ -416,7 +467,10 @@ impl ExprParser<'_> {
                         let args = split_args(g.stream())?;
                         let span = SpanRange::single(id.span()).to(SpanRange::single(g.span()));
                         if args.is_empty() {
-                            return Err(syn::Error::new(g.span(), format!("`{id}` needs an argument")));
+                            return Err(syn::Error::new(
+                                g.span(),
+                                format!("`{id}` needs an argument"),
+                            ));
                         }
                         return Ok(Ast::Call(id, args, span));
                     }
@@ -435,7 +489,10 @@ impl ExprParser<'_> {
                     other => other,
                 })
             }
-            other => Err(syn::Error::new(other.span(), format!("unexpected `{other}` in expression"))),
+            other => Err(syn::Error::new(
+                other.span(),
+                format!("unexpected `{other}` in expression"),
+            )),
         }
     }
 }
@@ -461,13 +518,20 @@ fn split_args(stream: TokenStream) -> syn::Result<Vec<Ast>> {
 
 fn parse_int(text: &str) -> Option<i64> {
     let t = text.replace('_', "");
-    let t = t.strip_suffix("i32").or_else(|| t.strip_suffix("i64")).unwrap_or(&t).to_string();
+    let t = t
+        .strip_suffix("i32")
+        .or_else(|| t.strip_suffix("i64"))
+        .unwrap_or(&t)
+        .to_string();
     t.parse().ok()
 }
 
 fn parse_float(text: &str) -> Option<f64> {
     let t = text.replace('_', "");
-    let t = t.strip_suffix("f64").or_else(|| t.strip_suffix("f32")).unwrap_or(&t);
+    let t = t
+        .strip_suffix("f64")
+        .or_else(|| t.strip_suffix("f32"))
+        .unwrap_or(&t);
     t.parse::<f64>().ok().filter(|v| v.is_finite())
 }
 
@@ -488,7 +552,10 @@ mod tests {
             Ast::Neg(e, _) => format!("(-{})", show(e)),
             Ast::Binary(op, l, r, _) => format!("({} {op:?} {})", show(l), show(r)),
             Ast::Pow(b, n, _) => format!("({}^{n})", show(b)),
-            Ast::Call(f, args, _) => format!("{f}({})", args.iter().map(show).collect::<Vec<_>>().join(",")),
+            Ast::Call(f, args, _) => format!(
+                "{f}({})",
+                args.iter().map(show).collect::<Vec<_>>().join(",")
+            ),
         }
     }
 
@@ -499,12 +566,15 @@ mod tests {
         assert_eq!(show(&parse(quote!(a - b - c))), "((a Sub b) Sub c)");
         assert_eq!(show(&parse(quote!(a / b * c))), "((a Div b) Mul c)");
         assert_eq!(show(&parse(quote!(x ^ -1))), "(x^-1)");
-        assert_eq!(show(&parse(quote!(atan2(y, x + 1.5)))), "atan2(y,(x Add 1.5))");
+        assert_eq!(
+            show(&parse(quote!(atan2(y, x + 1.5)))),
+            "atan2(y,(x Add 1.5))"
+        );
     }
 
     #[test]
     fn rejects_bad_expressions() {
-        for ts in [quote!(a ^ 1.5), quote!(a % b), quote!(a +), quote!(x ^ y)] {
+        for ts in [quote!(a ^ 1.5), quote!(a % b), quote!(a+), quote!(x ^ y)] {
             let v: Vec<TokenTree> = ts.into_iter().collect();
             assert!(parse_expr(&v).is_err());
         }

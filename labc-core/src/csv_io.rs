@@ -30,7 +30,8 @@ impl Table {
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(&self.columns).expect("writing to memory");
         for row in &self.rows {
-            w.write_record(row.iter().map(|v| format!("{v:?}"))).expect("writing to memory");
+            w.write_record(row.iter().map(|v| format!("{v:?}")))
+                .expect("writing to memory");
         }
         String::from_utf8(w.into_inner().expect("writing to memory")).expect("CSV is UTF-8")
     }
@@ -40,9 +41,15 @@ impl Table {
     /// # Errors
     /// A cell that is not a number, or a row of the wrong width; the message names row and column.
     pub fn from_csv_str(text: &str) -> Result<Self, CsvError> {
-        let mut r = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
-        let columns: Vec<String> =
-            r.headers().map_err(|e| CsvError(e.to_string()))?.iter().map(str::to_string).collect();
+        let mut r = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_reader(text.as_bytes());
+        let columns: Vec<String> = r
+            .headers()
+            .map_err(|e| CsvError(e.to_string()))?
+            .iter()
+            .map(str::to_string)
+            .collect();
         let mut rows = Vec::new();
         for (i, rec) in r.records().enumerate() {
             let rec = rec.map_err(|e| CsvError(e.to_string()))?;
@@ -50,7 +57,13 @@ impl Table {
                 .iter()
                 .enumerate()
                 .map(|(j, cell)| {
-                    cell.parse().map_err(|_| CsvError(format!("row {}, column `{}`: `{cell}` is not a number", i + 2, columns[j])))
+                    cell.parse().map_err(|_| {
+                        CsvError(format!(
+                            "row {}, column `{}`: `{cell}` is not a number",
+                            i + 2,
+                            columns[j]
+                        ))
+                    })
                 })
                 .collect();
             rows.push(row?);
@@ -89,7 +102,10 @@ mod tests {
     fn round_trip_is_exact() {
         let t = Table {
             columns: vec!["t".into(), "x".into(), "x_ref".into()],
-            rows: vec![vec![0.0, 0.1 + 0.2, -1e-300], vec![0.1, std::f64::consts::PI, 12345.678901234567]],
+            rows: vec![
+                vec![0.0, 0.1 + 0.2, -1e-300],
+                vec![0.1, std::f64::consts::PI, 12345.678901234567],
+            ],
         };
         let back = Table::from_csv_str(&t.to_csv_string()).unwrap();
         assert_eq!(back, t);
@@ -97,7 +113,10 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("a.csv");
         t.write(&p).unwrap();
-        assert_eq!(Table::from_csv_str(&std::fs::read_to_string(&p).unwrap()).unwrap(), t);
+        assert_eq!(
+            Table::from_csv_str(&std::fs::read_to_string(&p).unwrap()).unwrap(),
+            t
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -68,8 +68,13 @@ impl fmt::Display for StepError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             StepError::NonFinite { what, name, value } => write!(f, "{what} `{name}` is {value}"),
-            StepError::Singular { row } => write!(f, "row `{row}` is singular at this state (its pivot is zero)"),
-            StepError::NonFiniteCommand { input } => write!(f, "the command for `{input}` is not finite"),
+            StepError::Singular { row } => write!(
+                f,
+                "row `{row}` is singular at this state (its pivot is zero)"
+            ),
+            StepError::NonFiniteCommand { input } => {
+                write!(f, "the command for `{input}` is not finite")
+            }
         }
     }
 }

@@ -39,7 +39,10 @@ pub struct History {
 impl History {
     /// An empty history.
     pub const fn new() -> Self {
-        History { values: [0.0; 2], len: 0 }
+        History {
+            values: [0.0; 2],
+            len: 0,
+        }
     }
 
     /// The most recent value, if any.

@@ -55,7 +55,13 @@ impl DisturbanceShape {
                     0.0
                 }
             }
-            DisturbanceShape::Sine { amplitude, omega, phase, start, end } => {
+            DisturbanceShape::Sine {
+                amplitude,
+                omega,
+                phase,
+                start,
+                end,
+            } => {
                 if (start..end).contains(&t) {
                     amplitude * (omega * t + phase).sin()
                 } else {
@@ -197,7 +203,13 @@ impl Trace {
 /// One classical RK4 step of length `h` with the input held.
 pub fn rk4_step(model: &dyn Model, x: &mut [f64], u: &[f64], h: f64, scratch: &mut Rk4Scratch) {
     let n = x.len();
-    let Rk4Scratch { k1, k2, k3, k4, tmp } = scratch;
+    let Rk4Scratch {
+        k1,
+        k2,
+        k3,
+        k4,
+        tmp,
+    } = scratch;
     model.derivative(x, u, k1);
     for i in 0..n {
         tmp[i] = x[i] + 0.5 * h * k1[i];
@@ -229,12 +241,25 @@ pub struct Rk4Scratch {
 impl Rk4Scratch {
     /// Buffers for a state of dimension `n`.
     pub fn new(n: usize) -> Self {
-        Rk4Scratch { k1: vec![0.0; n], k2: vec![0.0; n], k3: vec![0.0; n], k4: vec![0.0; n], tmp: vec![0.0; n] }
+        Rk4Scratch {
+            k1: vec![0.0; n],
+            k2: vec![0.0; n],
+            k3: vec![0.0; n],
+            k4: vec![0.0; n],
+            tmp: vec![0.0; n],
+        }
     }
 }
 
 /// Integrates the plant over one period `t` with `substeps` RK4 steps and the input held.
-pub fn integrate_period(model: &dyn Model, x: &mut [f64], u: &[f64], t: f64, substeps: usize, scratch: &mut Rk4Scratch) {
+pub fn integrate_period(
+    model: &dyn Model,
+    x: &mut [f64],
+    u: &[f64],
+    t: f64,
+    substeps: usize,
+    scratch: &mut Rk4Scratch,
+) {
     let h = t / substeps as f64;
     for _ in 0..substeps {
         rk4_step(model, x, u, h, scratch);
@@ -266,23 +291,48 @@ pub fn simulate(
         )));
     }
     if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
-        return Err(SimError::Config(format!("initial `{}` is not finite", plant_states[i])));
+        return Err(SimError::Config(format!(
+            "initial `{}` is not finite",
+            plant_states[i]
+        )));
     }
     let period = controller.period();
     if !(config.duration.is_finite() && config.duration > 0.0) {
-        return Err(SimError::Config(format!("duration {} must be finite and positive", config.duration)));
+        return Err(SimError::Config(format!(
+            "duration {} must be finite and positive",
+            config.duration
+        )));
     }
     if config.substeps == 0 {
         return Err(SimError::Config("substeps must be at least 1".into()));
     }
     if config.limits.len() != plant_inputs.len() {
-        return Err(SimError::Config(format!("{} limits given for {} plant inputs", config.limits.len(), plant_inputs.len())));
+        return Err(SimError::Config(format!(
+            "{} limits given for {} plant inputs",
+            config.limits.len(),
+            plant_inputs.len()
+        )));
     }
-    if let Some(l) = config.limits.iter().flatten().find(|l| !(l.is_finite() && **l >= 0.0)) {
-        return Err(SimError::Config(format!("limit {l} must be finite and non-negative")));
+    if let Some(l) = config
+        .limits
+        .iter()
+        .flatten()
+        .find(|l| !(l.is_finite() && **l >= 0.0))
+    {
+        return Err(SimError::Config(format!(
+            "limit {l} must be finite and non-negative"
+        )));
     }
-    if let Some(d) = config.disturbances.iter().find(|d| d.input >= plant_inputs.len()) {
-        return Err(SimError::Config(format!("disturbance on input {} but the plant has {}", d.input, plant_inputs.len())));
+    if let Some(d) = config
+        .disturbances
+        .iter()
+        .find(|d| d.input >= plant_inputs.len())
+    {
+        return Err(SimError::Config(format!(
+            "disturbance on input {} but the plant has {}",
+            d.input,
+            plant_inputs.len()
+        )));
     }
     let find = |name: &str| plant_states.iter().position(|s| *s == name);
     let state_map: Vec<usize> = controller
@@ -308,18 +358,32 @@ pub fn simulate(
         .collect::<Result<_, _>>()?;
     let nc = controller.input_names().len();
     if nc != plant_inputs.len() {
-        return Err(SimError::InputCount { controller: nc, plant: plant_inputs.len() });
+        return Err(SimError::InputCount {
+            controller: nc,
+            plant: plant_inputs.len(),
+        });
     }
     let nt = tracked_map.len();
     if reference.dim() != nt {
-        return Err(SimError::ReferenceDim { tracked: nt, reference: reference.dim() });
+        return Err(SimError::ReferenceDim {
+            tracked: nt,
+            reference: reference.dim(),
+        });
     }
 
     let samples = (config.duration / period).round() as usize;
     let mut trace = Trace {
         state_names: plant_states.iter().map(|s| s.to_string()).collect(),
-        tracked_names: controller.tracked_names().iter().map(|s| s.to_string()).collect(),
-        command_names: controller.input_names().iter().map(|s| s.to_string()).collect(),
+        tracked_names: controller
+            .tracked_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        command_names: controller
+            .input_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
         plant_input_names: plant_inputs.iter().map(|s| s.to_string()).collect(),
         time: Vec::with_capacity(samples),
         states: Vec::with_capacity(samples),
@@ -333,7 +397,8 @@ pub fn simulate(
     let mut x = x0.to_vec();
     let mut meas = vec![0.0; state_map.len()];
     let mut meas_u = vec![0.0; nc];
-    let (mut r_now, mut r_next, mut r_rate, mut r_acc) = (vec![0.0; nt], vec![0.0; nt], vec![0.0; nt], vec![0.0; nt]);
+    let (mut r_now, mut r_next, mut r_rate, mut r_acc) =
+        (vec![0.0; nt], vec![0.0; nt], vec![0.0; nt], vec![0.0; nt]);
     let (mut scratch_v, mut scratch_a) = (vec![0.0; nt], vec![0.0; nt]);
     let mut command = vec![0.0; nc];
     let mut applied = vec![0.0; nc];
@@ -355,10 +420,17 @@ pub fn simulate(
             time: t,
             state: &meas,
             measured_inputs: input_map.as_ref().map(|_| meas_u.as_slice()),
-            reference: Reference { now: &r_now, next: &r_next, rate: &r_rate, accel: &r_acc },
+            reference: Reference {
+                now: &r_now,
+                next: &r_next,
+                rate: &r_rate,
+                accel: &r_acc,
+            },
         };
         let started = Instant::now();
-        controller.step(&input, &mut command).map_err(|error| SimError::Controller { time: t, error })?;
+        controller
+            .step(&input, &mut command)
+            .map_err(|error| SimError::Controller { time: t, error })?;
         let elapsed = started.elapsed().as_secs_f64();
         let mut clipped = false;
         for j in 0..nc {
@@ -377,7 +449,9 @@ pub fn simulate(
         trace.time.push(t);
         trace.states.push(x.clone());
         trace.reference.push(r_now.clone());
-        trace.tracked.push(tracked_map.iter().map(|&i| x[i]).collect());
+        trace
+            .tracked
+            .push(tracked_map.iter().map(|&i| x[i]).collect());
         trace.commands.push(command.clone());
         trace.applied.push(applied.clone());
         trace.saturated.push(clipped);

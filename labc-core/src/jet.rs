@@ -17,7 +17,11 @@ pub struct Jet {
 impl Jet {
     /// The independent variable `t` (derivative 1).
     pub fn time(t: f64) -> Self {
-        Jet { v: t, d: 1.0, dd: 0.0 }
+        Jet {
+            v: t,
+            d: 1.0,
+            dd: 0.0,
+        }
     }
 
     /// A constant.
@@ -27,7 +31,11 @@ impl Jet {
 
     /// Applies a scalar function with derivatives `(g(v), g'(v), g''(v))` by the chain rule.
     fn chain(self, g: f64, g1: f64, g2: f64) -> Self {
-        Jet { v: g, d: g1 * self.d, dd: g2 * self.d * self.d + g1 * self.dd }
+        Jet {
+            v: g,
+            d: g1 * self.d,
+            dd: g2 * self.d * self.d + g1 * self.dd,
+        }
     }
 
     /// `sin`.
@@ -52,7 +60,11 @@ impl Jet {
 impl Add for Jet {
     type Output = Jet;
     fn add(self, o: Jet) -> Jet {
-        Jet { v: self.v + o.v, d: self.d + o.d, dd: self.dd + o.dd }
+        Jet {
+            v: self.v + o.v,
+            d: self.d + o.d,
+            dd: self.dd + o.dd,
+        }
     }
 }
 
@@ -66,33 +78,50 @@ impl Sub for Jet {
 impl Neg for Jet {
     type Output = Jet;
     fn neg(self) -> Jet {
-        Jet { v: -self.v, d: -self.d, dd: -self.dd }
+        Jet {
+            v: -self.v,
+            d: -self.d,
+            dd: -self.dd,
+        }
     }
 }
 
 impl Mul for Jet {
     type Output = Jet;
     fn mul(self, o: Jet) -> Jet {
-        Jet { v: self.v * o.v, d: self.d * o.v + self.v * o.d, dd: self.dd * o.v + 2.0 * self.d * o.d + self.v * o.dd }
+        Jet {
+            v: self.v * o.v,
+            d: self.d * o.v + self.v * o.d,
+            dd: self.dd * o.v + 2.0 * self.d * o.d + self.v * o.dd,
+        }
     }
 }
 
 impl Mul<Jet> for f64 {
     type Output = Jet;
     fn mul(self, o: Jet) -> Jet {
-        Jet { v: self * o.v, d: self * o.d, dd: self * o.dd }
+        Jet {
+            v: self * o.v,
+            d: self * o.d,
+            dd: self * o.dd,
+        }
     }
 }
 
 impl Add<f64> for Jet {
     type Output = Jet;
     fn add(self, c: f64) -> Jet {
-        Jet { v: self.v + c, ..self }
+        Jet {
+            v: self.v + c,
+            ..self
+        }
     }
 }
 
 impl Div for Jet {
     type Output = Jet;
+    // The quotient rule, as the product with the reciprocal's jet.
+    #[allow(clippy::suspicious_arithmetic_impl)]
     fn div(self, o: Jet) -> Jet {
         self * o.recip()
     }

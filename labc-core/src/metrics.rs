@@ -55,7 +55,11 @@ pub fn compute(trace: &Trace, period: f64, settle_time: f64) -> Metrics {
         }
         m.max_error = m.max_error.max(sq.sqrt());
         if k > 0 {
-            m.effort += trace.commands[k].iter().zip(&trace.commands[k - 1]).map(|(a, b)| (a - b) * (a - b)).sum::<f64>();
+            m.effort += trace.commands[k]
+                .iter()
+                .zip(&trace.commands[k - 1])
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>();
         }
     }
     if n > 0 {

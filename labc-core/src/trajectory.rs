@@ -74,35 +74,68 @@ pub enum Planar {
 impl Planar {
     /// The paper's eight-shaped reference (DESIGN.md §5).
     pub fn paper_eight() -> Self {
-        Planar::Eight { center: [1.0, -1.0], amplitude: [2.0, 1.0], omega: std::f64::consts::TAU / 60.0 }
+        Planar::Eight {
+            center: [1.0, -1.0],
+            amplitude: [2.0, 1.0],
+            omega: std::f64::consts::TAU / 60.0,
+        }
     }
 
     /// The paper's sinusoidal reference (DESIGN.md §5).
     pub fn paper_sine() -> Self {
-        Planar::Sine { start: [1.0, 1.0], speed: 0.5, amplitude: 1.0, omega: 0.3 }
+        Planar::Sine {
+            start: [1.0, 1.0],
+            speed: 0.5,
+            amplitude: 1.0,
+            omega: 0.3,
+        }
     }
 
     /// The curve as jets in `t`.
     pub fn jet(&self, t: f64) -> [Jet; 2] {
         let t = Jet::time(t);
         match *self {
-            Planar::Eight { center, amplitude, omega } => [
+            Planar::Eight {
+                center,
+                amplitude,
+                omega,
+            } => [
                 amplitude[0] * (omega * t).sin() + center[0],
                 amplitude[1] * (2.0 * omega * t).sin() + center[1],
             ],
-            Planar::Sine { start, speed, amplitude, omega } => {
-                [speed * t + start[0], amplitude * (omega * t).sin() + start[1]]
-            }
-            Planar::Circle { center, radius, omega, phase } => {
+            Planar::Sine {
+                start,
+                speed,
+                amplitude,
+                omega,
+            } => [
+                speed * t + start[0],
+                amplitude * (omega * t).sin() + start[1],
+            ],
+            Planar::Circle {
+                center,
+                radius,
+                omega,
+                phase,
+            } => {
                 let a = omega * t + phase;
                 [radius * a.cos() + center[0], radius * a.sin() + center[1]]
             }
-            Planar::Line { start, velocity } => [velocity[0] * t + start[0], velocity[1] * t + start[1]],
-            Planar::Lemniscate { center, size, omega } => {
+            Planar::Line { start, velocity } => {
+                [velocity[0] * t + start[0], velocity[1] * t + start[1]]
+            }
+            Planar::Lemniscate {
+                center,
+                size,
+                omega,
+            } => {
                 let s = omega * t;
                 let (sn, cs) = (s.sin(), s.cos());
                 let den = sn * sn + 1.0;
-                [(size * cs) / den + center[0], (size * (sn * cs)) / den + center[1]]
+                [
+                    (size * cs) / den + center[0],
+                    (size * (sn * cs)) / den + center[1],
+                ]
             }
         }
     }
@@ -152,9 +185,16 @@ impl Sampled {
     /// # Errors
     /// Fewer than 2 samples, non-increasing or non-finite times, non-finite values, or a column
     /// whose length differs from the times'.
-    pub fn new(names: Vec<String>, t: Vec<f64>, values: Vec<Vec<f64>>) -> Result<Self, SampledError> {
+    pub fn new(
+        names: Vec<String>,
+        t: Vec<f64>,
+        values: Vec<Vec<f64>>,
+    ) -> Result<Self, SampledError> {
         if t.len() < 2 {
-            return Err(SampledError(format!("a sampled reference needs at least 2 samples, found {}", t.len())));
+            return Err(SampledError(format!(
+                "a sampled reference needs at least 2 samples, found {}",
+                t.len()
+            )));
         }
         for (k, w) in t.windows(2).enumerate() {
             if !(w[0].is_finite() && w[1].is_finite() && w[1] > w[0]) {
@@ -172,10 +212,17 @@ impl Sampled {
         let mut columns = Vec::new();
         for (name, col) in names.iter().zip(values) {
             if col.len() != t.len() {
-                return Err(SampledError(format!("column `{name}` has {} values for {} times", col.len(), t.len())));
+                return Err(SampledError(format!(
+                    "column `{name}` has {} values for {} times",
+                    col.len(),
+                    t.len()
+                )));
             }
             if let Some(k) = col.iter().position(|v| !v.is_finite()) {
-                return Err(SampledError(format!("column `{name}` sample {} is not finite", k + 1)));
+                return Err(SampledError(format!(
+                    "column `{name}` sample {} is not finite",
+                    k + 1
+                )));
             }
             let m = natural_spline(&t, &col);
             columns.push((col, m));
@@ -190,19 +237,33 @@ impl Sampled {
     /// [`Sampled::new`] rejects the samples. Messages name the file, row and column.
     pub fn from_csv(path: &Path) -> Result<Self, SampledError> {
         let ctx = |e: String| SampledError(format!("{}: {e}", path.display()));
-        let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_path(path).map_err(|e| ctx(e.to_string()))?;
-        let headers: Vec<String> = rdr.headers().map_err(|e| ctx(e.to_string()))?.iter().map(str::to_string).collect();
+        let mut rdr = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_path(path)
+            .map_err(|e| ctx(e.to_string()))?;
+        let headers: Vec<String> = rdr
+            .headers()
+            .map_err(|e| ctx(e.to_string()))?
+            .iter()
+            .map(str::to_string)
+            .collect();
         if headers.first().map(String::as_str) != Some("t") || headers.len() < 2 {
-            return Err(ctx("the header must be `t` followed by one column per tracked state".into()));
+            return Err(ctx(
+                "the header must be `t` followed by one column per tracked state".into(),
+            ));
         }
         let mut t = Vec::new();
         let mut values = vec![Vec::new(); headers.len() - 1];
         for (row, rec) in rdr.records().enumerate() {
             let rec = rec.map_err(|e| ctx(e.to_string()))?;
             for (col, cell) in rec.iter().enumerate() {
-                let v: f64 = cell
-                    .parse()
-                    .map_err(|_| ctx(format!("row {}, column `{}`: `{cell}` is not a number", row + 2, headers[col])))?;
+                let v: f64 = cell.parse().map_err(|_| {
+                    ctx(format!(
+                        "row {}, column `{}`: `{cell}` is not a number",
+                        row + 2,
+                        headers[col]
+                    ))
+                })?;
                 if col == 0 {
                     t.push(v);
                 } else {
@@ -258,8 +319,11 @@ impl Trajectory for Sampled {
             let h = self.t[k + 1] - self.t[k];
             let a = (self.t[k + 1] - t) / h;
             let b = (t - self.t[k]) / h;
-            pos[i] = a * y[k] + b * y[k + 1] + ((a * a * a - a) * m[k] + (b * b * b - b) * m[k + 1]) * h * h / 6.0;
-            vel[i] = (y[k + 1] - y[k]) / h + (-(3.0 * a * a - 1.0) * m[k] + (3.0 * b * b - 1.0) * m[k + 1]) * h / 6.0;
+            pos[i] = a * y[k]
+                + b * y[k + 1]
+                + ((a * a * a - a) * m[k] + (b * b * b - b) * m[k + 1]) * h * h / 6.0;
+            vel[i] = (y[k + 1] - y[k]) / h
+                + (-(3.0 * a * a - 1.0) * m[k] + (3.0 * b * b - 1.0) * m[k + 1]) * h / 6.0;
             acc[i] = a * m[k] + b * m[k + 1];
         }
     }
@@ -280,8 +344,14 @@ mod tests {
         traj.sample(t + h, &mut pp, &mut vp, &mut scratch);
         traj.sample(t - h, &mut pm, &mut vm, &mut scratch);
         for i in 0..n {
-            assert!((v[i] - (pp[i] - pm[i]) / (2.0 * h)).abs() < 1e-6, "velocity {i} at {t}");
-            assert!((a[i] - (vp[i] - vm[i]) / (2.0 * h)).abs() < 1e-5, "acceleration {i} at {t}");
+            assert!(
+                (v[i] - (pp[i] - pm[i]) / (2.0 * h)).abs() < 1e-6,
+                "velocity {i} at {t}"
+            );
+            assert!(
+                (a[i] - (vp[i] - vm[i]) / (2.0 * h)).abs() < 1e-5,
+                "acceleration {i} at {t}"
+            );
         }
     }
 
@@ -290,9 +360,21 @@ mod tests {
         let all = [
             Planar::paper_eight(),
             Planar::paper_sine(),
-            Planar::Circle { center: [1.0, 2.0], radius: 1.5, omega: 0.4, phase: 0.3 },
-            Planar::Line { start: [0.0, 1.0], velocity: [0.3, -0.2] },
-            Planar::Lemniscate { center: [0.0, 0.0], size: 2.0, omega: 0.2 },
+            Planar::Circle {
+                center: [1.0, 2.0],
+                radius: 1.5,
+                omega: 0.4,
+                phase: 0.3,
+            },
+            Planar::Line {
+                start: [0.0, 1.0],
+                velocity: [0.3, -0.2],
+            },
+            Planar::Lemniscate {
+                center: [0.0, 0.0],
+                size: 2.0,
+                omega: 0.2,
+            },
         ];
         for traj in &all {
             for t in [0.0, 1.3, 17.2, 44.0] {
@@ -313,7 +395,11 @@ mod tests {
         let s = Sampled::new(vec!["x".into(), "y".into()], t, vec![line, sine]).unwrap();
         let (mut p, mut v, mut a) = ([0.0; 2], [0.0; 2], [0.0; 2]);
         s.sample(3.33, &mut p, &mut v, &mut a);
-        assert!((p[0] - (1.0 + 0.5 * 3.33)).abs() < 1e-12 && (v[0] - 0.5).abs() < 1e-12 && a[0].abs() < 1e-10);
+        assert!(
+            (p[0] - (1.0 + 0.5 * 3.33)).abs() < 1e-12
+                && (v[0] - 0.5).abs() < 1e-12
+                && a[0].abs() < 1e-10
+        );
         assert!((p[1] - 3.33f64.sin()).abs() < 1e-4 && (v[1] - 3.33f64.cos()).abs() < 1e-3);
         check_derivatives(&s, 4.51);
     }

@@ -24,7 +24,11 @@ impl Default for KanayamaGains {
     /// `k_x = 3, k_y = 9, k_θ = 6` (critically damped heading/cross-track pair, `k_θ = 2√k_y`),
     /// chosen for T = 0.1 s; not tuned by the fair-comparison procedure yet.
     fn default() -> Self {
-        KanayamaGains { kx: 3.0, ky: 9.0, ktheta: 6.0 }
+        KanayamaGains {
+            kx: 3.0,
+            ky: 9.0,
+            ktheta: 6.0,
+        }
     }
 }
 
@@ -59,7 +63,13 @@ impl Kanayama {
     ///
     /// # Errors
     /// [`StepError::NonFinite`] when an input is not finite.
-    pub fn command(&self, pose: [f64; 3], r: [f64; 2], r_dot: [f64; 2], r_ddot: [f64; 2]) -> Result<[f64; 2], StepError> {
+    pub fn command(
+        &self,
+        pose: [f64; 3],
+        r: [f64; 2],
+        r_dot: [f64; 2],
+        r_ddot: [f64; 2],
+    ) -> Result<[f64; 2], StepError> {
         let checks = [
             ("state", "x", pose[0]),
             ("state", "y", pose[1]),
@@ -81,7 +91,10 @@ impl Kanayama {
         let v_r = speed2.sqrt();
         // A stopped reference has no heading: hold the robot's and do not turn.
         let (theta_r, w_r) = if v_r > 1e-9 {
-            (r_dot[1].atan2(r_dot[0]), (r_dot[0] * r_ddot[1] - r_dot[1] * r_ddot[0]) / speed2)
+            (
+                r_dot[1].atan2(r_dot[0]),
+                (r_dot[0] * r_ddot[1] - r_dot[1] * r_ddot[0]) / speed2,
+            )
         } else {
             (theta, 0.0)
         };
@@ -114,7 +127,12 @@ impl Controller for Kanayama {
     fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
         let s = input.state;
         let r = input.reference;
-        let u = self.command([s[0], s[1], s[2]], [r.now[0], r.now[1]], [r.rate[0], r.rate[1]], [r.accel[0], r.accel[1]])?;
+        let u = self.command(
+            [s[0], s[1], s[2]],
+            [r.now[0], r.now[1]],
+            [r.rate[0], r.rate[1]],
+            [r.accel[0], r.accel[1]],
+        )?;
         command.copy_from_slice(&u);
         Ok(())
     }
@@ -127,21 +145,48 @@ mod tests {
     #[test]
     fn on_a_straight_reference_with_zero_error_commands_the_reference_velocity() {
         let k = Kanayama::new(KanayamaGains::default(), 0.1).unwrap();
-        let u = k.command([1.0, 2.0, 0.0], [1.0, 2.0], [0.5, 0.0], [0.0, 0.0]).unwrap();
+        let u = k
+            .command([1.0, 2.0, 0.0], [1.0, 2.0], [0.5, 0.0], [0.0, 0.0])
+            .unwrap();
         assert!((u[0] - 0.5).abs() < 1e-15 && u[1].abs() < 1e-15);
         // Body-frame lateral error to the left turns left.
-        let u = k.command([0.0, 0.0, 0.0], [0.0, 0.1], [0.5, 0.0], [0.0, 0.0]).unwrap();
+        let u = k
+            .command([0.0, 0.0, 0.0], [0.0, 0.1], [0.5, 0.0], [0.0, 0.0])
+            .unwrap();
         assert!((u[1] - 0.5 * 9.0 * 0.1).abs() < 1e-12);
         // On a circle of radius 2 at 0.5 m/s, w_r = 0.25 rad/s.
-        let u = k.command([2.0, 0.0, std::f64::consts::FRAC_PI_2], [2.0, 0.0], [0.0, 0.5], [-0.125, 0.0]).unwrap();
+        let u = k
+            .command(
+                [2.0, 0.0, std::f64::consts::FRAC_PI_2],
+                [2.0, 0.0],
+                [0.0, 0.5],
+                [-0.125, 0.0],
+            )
+            .unwrap();
         assert!((u[1] - 0.25).abs() < 1e-12 && (u[0] - 0.5).abs() < 1e-12);
     }
 
     #[test]
     fn rejects_bad_gains_and_inputs() {
-        assert!(Kanayama::new(KanayamaGains { kx: -1.0, ..Default::default() }, 0.1).is_err());
-        assert!(Kanayama::new(KanayamaGains { ky: f64::NAN, ..Default::default() }, 0.1).is_err());
+        assert!(Kanayama::new(
+            KanayamaGains {
+                kx: -1.0,
+                ..Default::default()
+            },
+            0.1
+        )
+        .is_err());
+        assert!(Kanayama::new(
+            KanayamaGains {
+                ky: f64::NAN,
+                ..Default::default()
+            },
+            0.1
+        )
+        .is_err());
         let k = Kanayama::new(KanayamaGains::default(), 0.1).unwrap();
-        assert!(k.command([f64::NAN, 0.0, 0.0], [0.0; 2], [0.0; 2], [0.0; 2]).is_err());
+        assert!(k
+            .command([f64::NAN, 0.0, 0.0], [0.0; 2], [0.0; 2], [0.0; 2])
+            .is_err());
     }
 }

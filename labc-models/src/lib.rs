@@ -10,5 +10,6 @@ pub mod pioneer;
 
 pub use kanayama::{Kanayama, KanayamaGains};
 pub use pioneer::{
-    DynamicPreset, PioneerDynamic, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains, COMMAND_LIMITS,
+    DynamicPreset, PioneerDynamic, PioneerKinematic, PioneerKinematicController,
+    PioneerKinematicGains, COMMAND_LIMITS,
 };

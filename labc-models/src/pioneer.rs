@@ -63,7 +63,11 @@ pub enum DynamicPreset {
 
 impl DynamicPreset {
     /// Every preset.
-    pub const ALL: [DynamicPreset; 3] = [DynamicPreset::P3dxLaser, DynamicPreset::P3dx, DynamicPreset::Pioneer2Pc];
+    pub const ALL: [DynamicPreset; 3] = [
+        DynamicPreset::P3dxLaser,
+        DynamicPreset::P3dx,
+        DynamicPreset::Pioneer2Pc,
+    ];
 
     /// The name used in scenario files.
     pub fn name(self) -> &'static str {
@@ -86,6 +90,13 @@ impl DynamicPreset {
             DynamicPreset::P3dx => [0.5338, 0.2168, -0.0134, 0.9560, -0.0843, 1.0590],
             DynamicPreset::Pioneer2Pc => [0.3037, 0.2768, -0.0004018, 0.9835, 0.003818, 1.0725],
         };
-        PioneerDynamic { a1, a2, a3, a4, a5, a6 }
+        PioneerDynamic {
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+        }
     }
 }
