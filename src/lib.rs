@@ -27,6 +27,8 @@
 //! assert!((u[0] - 1.0).abs() < 1e-12 && u[1].abs() < 1e-12);
 //! ```
 
+#![forbid(unsafe_code)]
+
 extern crate self as labc;
 
 pub mod scenario;

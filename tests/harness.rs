@@ -129,3 +129,87 @@ fn mismatched_plant_and_controller_are_reported() {
     .unwrap_err();
     assert!(e.to_string().contains("not finite"), "{e}");
 }
+
+/// Records what the harness hands over.
+struct Probe {
+    seen: Vec<(Vec<f64>, Option<Vec<f64>>)>,
+}
+
+impl labc::Controller for Probe {
+    fn state_names(&self) -> &'static [&'static str] {
+        &["theta", "x"]
+    }
+    fn input_names(&self) -> &'static [&'static str] {
+        &["v", "w"]
+    }
+    fn tracked_names(&self) -> &'static [&'static str] {
+        &["x", "y"]
+    }
+    fn period(&self) -> f64 {
+        0.1
+    }
+    fn reset(&mut self) {}
+    fn step(
+        &mut self,
+        input: &labc::core::StepInput<'_>,
+        command: &mut [f64],
+    ) -> Result<(), labc::StepError> {
+        self.seen.push((
+            input.state.to_vec(),
+            input.measured_inputs.map(|m| m.to_vec()),
+        ));
+        command.copy_from_slice(&[0.3, 0.2]);
+        Ok(())
+    }
+}
+
+#[test]
+fn measurements_are_matched_by_name_and_inputs_measured_when_the_plant_has_them() {
+    let config = SimConfig {
+        duration: 0.5,
+        substeps: 4,
+        limits: vec![None, None],
+        disturbances: vec![],
+    };
+    let dynamic = DynamicPreset::P3dx.model();
+    let mut p = Probe { seen: vec![] };
+    let trace = simulate(
+        &dynamic,
+        &[1.0, 2.0, 0.5, 0.0, 0.0],
+        &mut p,
+        &Planar::paper_eight(),
+        &config,
+    )
+    .unwrap();
+    for (n, (state, inputs)) in p.seen.iter().enumerate() {
+        let x = &trace.states[n];
+        assert_eq!(
+            state,
+            &vec![x[2], x[0]],
+            "theta, x in the controller's order"
+        );
+        assert_eq!(
+            inputs.as_ref().unwrap(),
+            &vec![x[3], x[4]],
+            "the robot's v, w as measured inputs"
+        );
+    }
+    assert!(
+        p.seen[4].1.as_ref().unwrap()[0] > 0.0,
+        "the speed loop responds to the command"
+    );
+    let kinematic = PioneerKinematic {};
+    let mut p = Probe { seen: vec![] };
+    simulate(
+        &kinematic,
+        &[0.0; 3],
+        &mut p,
+        &Planar::paper_eight(),
+        &config,
+    )
+    .unwrap();
+    assert!(
+        p.seen.iter().all(|(_, m)| m.is_none()),
+        "the kinematic plant has no v, w states"
+    );
+}

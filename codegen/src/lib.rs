@@ -5,6 +5,8 @@
 //! Data flows one way: tokens → [`parse`] → [`model::check`] (arena, affine split) →
 //! [`analysis::derive_plan`] → [`emit`].
 
+#![forbid(unsafe_code)]
+
 pub mod analysis;
 mod diff;
 pub mod emit;

@@ -1,6 +1,8 @@
 //! labc runtime: the model and controller traits, the sacrificed-reference machinery that
 //! generated controllers call, reference trajectories, the simulation harness and metrics.
 
+#![forbid(unsafe_code)]
+
 pub mod angle;
 pub mod csv_io;
 pub mod error;

@@ -1,5 +1,7 @@
 //! The `labc_model!` procedural macro: a thin shim over `labc-codegen`.
 
+#![forbid(unsafe_code)]
+
 use proc_macro::TokenStream;
 
 /// Declares an affine-in-control plant `ẋ = f(x) + g(x) u` and, when `tracked`/`sacrificed` are

@@ -2,6 +2,8 @@
 //! controller C2, the Pioneer dynamic model (14) used as the realistic true plant, and the
 //! literature controller C8 (Kanayama et al. 1990).
 
+#![forbid(unsafe_code)]
+
 // Generated code names `::labc::__private_v0`; inside the workspace the runtime crate plays `labc`.
 extern crate labc_core as labc;
 

@@ -1,0 +1,158 @@
+//! The derivation engine on its own: plan structure, affine split, CSE in emission.
+
+use labc_codegen::analysis::{Solution, Unknown};
+use labc_codegen::emit::ExprEmitter;
+use labc_codegen::expr::{Arena, Func};
+use quote::quote;
+use std::collections::HashMap;
+
+fn unicycle_like(extra: proc_macro2::TokenStream) -> proc_macro2::TokenStream {
+    quote! {
+        pub struct U;
+        params { }
+        states { x, y, theta }
+        inputs { v, w }
+        dynamics {
+            der(x) = v * cos(theta);
+            der(y) = v * sin(theta);
+            der(theta) = w;
+        }
+        #extra
+    }
+}
+
+#[test]
+fn unicycle_plan_is_polar_pair_then_linear() {
+    let d =
+        labc_codegen::derive(unicycle_like(quote!(tracked { x, y } sacrificed { theta }))).unwrap();
+    let (plan, _) = d.plan.unwrap();
+    assert_eq!(plan.levels.len(), 2);
+    assert_eq!(plan.decided, vec![2]);
+    assert!(plan.internal.is_empty());
+    let b1 = &plan.levels[0].blocks[0];
+    assert_eq!(b1.rows, vec![0, 1]);
+    match &b1.solution {
+        Solution::PolarPair {
+            cos_row,
+            sin_row,
+            magnitude,
+            angle,
+            ..
+        } => {
+            assert_eq!(
+                (*cos_row, *sin_row, *magnitude, *angle),
+                (0, 1, Unknown::Input(0), 2)
+            );
+        }
+        other => panic!("expected a polar pair, got {other:?}"),
+    }
+    let b2 = &plan.levels[1].blocks[0];
+    assert!(matches!(
+        b2.solution,
+        Solution::Linear {
+            row: 2,
+            unknown: Unknown::Input(1),
+            ..
+        }
+    ));
+}
+
+#[test]
+fn rows_given_in_the_other_order_and_scaled_still_match_the_polar_pair() {
+    let src = quote! {
+        pub struct U;
+        params { r }
+        states { heading, east, north }
+        inputs { turn, speed }
+        dynamics {
+            der(heading) = turn / r;
+            der(east) = -(r * speed) * cos(heading) * 2.0;
+            der(north) = sin(heading) * speed * r * (-2.0) + 0.5;
+        }
+        tracked { north, east }
+        sacrificed { heading }
+    };
+    let d = labc_codegen::derive(src).unwrap();
+    let (plan, arena) = d.plan.unwrap();
+    match &plan.levels[0].blocks[0].solution {
+        Solution::PolarPair {
+            cos_row,
+            sin_row,
+            coef,
+            sin_offset,
+            ..
+        } => {
+            assert_eq!((*cos_row, *sin_row), (1, 2));
+            // c = −2 r, d2 = 0.5: check numerically at r = 3.
+            assert_eq!(arena.eval(*coef, &[0.0, 0.0, 0.0, 0.0, 0.0, 3.0]), -6.0);
+            assert_eq!(arena.as_const(*sin_offset), Some(0.5));
+        }
+        other => panic!("expected a polar pair, got {other:?}"),
+    }
+}
+
+#[test]
+fn affine_split_separates_drift_and_input_columns() {
+    let src = quote! {
+        pub struct P;
+        params { a }
+        states { s, q }
+        inputs { u1, u2 }
+        dynamics {
+            der(s) = -a * s + (1.0 + q^2) * u1 - u2 / a;
+            der(q) = sin(s) * u2;
+        }
+    };
+    let d = labc_codegen::derive(src).unwrap();
+    let m = &d.model;
+    let vals = [0.7, -0.4, 0.0, 0.0, 2.0]; // s, q, u1, u2, a
+    let ar = &m.arena;
+    assert!((ar.eval(m.f[0], &vals) - (-2.0 * 0.7)).abs() < 1e-15);
+    assert!((ar.eval(m.g[0][0], &vals) - (1.0 + 0.16)).abs() < 1e-15);
+    assert!((ar.eval(m.g[0][1], &vals) + 0.5).abs() < 1e-15);
+    assert_eq!(ar.as_const(m.f[1]), Some(0.0));
+    assert_eq!(ar.as_const(m.g[1][0]), Some(0.0));
+    assert!((ar.eval(m.g[1][1], &vals) - 0.7f64.sin()).abs() < 1e-15);
+    assert!(d.plan.is_none(), "no tracked states: model only");
+}
+
+#[test]
+fn shared_subexpressions_become_one_let() {
+    let mut a = Arena::new();
+    let xv = a.new_var("x");
+    let yv = a.new_var("y");
+    let (x, y) = (a.var(xv), a.var(yv));
+    let s = a.call(Func::Sin, x);
+    let p = a.mul(s, y);
+    let e1 = a.add(p, s);
+    let e2 = a.div(s, y);
+    let names = HashMap::from([(xv, quote!(x)), (yv, quote!(y))]);
+    let mut em = ExprEmitter::new(&a, names, &[e1, e2], "t");
+    let t1 = em.expr(e1).to_string();
+    let t2 = em.expr(e2).to_string();
+    let lets: Vec<String> = em.take_lets().iter().map(|t| t.to_string()).collect();
+    assert_eq!(lets.len(), 1, "{lets:?}");
+    assert!(lets[0].contains("sin"));
+    assert!(!t1.contains("sin") && !t2.contains("sin"), "{t1} / {t2}");
+}
+
+#[test]
+fn the_dynamic_robot_is_rejected_as_a_cascade_not_misderived() {
+    let src = quote! {
+        pub struct D;
+        params { a1, a2 }
+        states { x, y, theta, v, w }
+        inputs { vc, wc }
+        dynamics {
+            der(x) = v * cos(theta);
+            der(y) = v * sin(theta);
+            der(theta) = w;
+            der(v) = (vc - v) / a1;
+            der(w) = (wc - w) / a2;
+        }
+        tracked { x, y }
+        sacrificed { theta, v, w }
+    };
+    let e = labc_codegen::derive(src).err().unwrap().to_string();
+    assert!(e.contains("cascaded levels are not supported yet"), "{e}");
+}
