@@ -81,3 +81,44 @@ fn model_split_into_f_and_g() {
         assert!((dx[i] - affine).abs() < 1e-15);
     }
 }
+
+#[test]
+fn a_negative_pivot_still_tracks_and_a_zero_pivot_is_an_error() {
+    // c = gain < 0: the cart drives "backwards" along its heading; the polar pair divides by c.
+    let model = Cart { gain: -1.5 };
+    let mut c = CartController::new(
+        model,
+        CartGains::uniform(0.6),
+        0.05,
+        labc::Extrapolation::First,
+    )
+    .unwrap();
+    let config = SimConfig {
+        duration: 40.0,
+        substeps: 20,
+        limits: vec![None, None],
+        disturbances: vec![],
+    };
+    let circle = Planar::Circle {
+        center: [0.0, 0.0],
+        radius: 1.5,
+        omega: 0.3,
+        phase: 0.0,
+    };
+    let trace = simulate(&model, &[0.5, -0.5, 0.0], &mut c, &circle, &config).unwrap();
+    let last = trace.time.len() - 1;
+    let e = (trace.reference[last][0] - trace.states[last][0])
+        .hypot(trace.reference[last][1] - trace.states[last][1]);
+    assert!(e < 0.01, "final error {e}");
+    let mut c = CartController::new(
+        Cart { gain: 0.0 },
+        CartGains::uniform(0.6),
+        0.05,
+        labc::Extrapolation::Zero,
+    )
+    .unwrap();
+    assert_eq!(
+        c.step(&[0.0; 3], &[1.0, 0.0], &[1.0, 0.1]),
+        Err(labc::StepError::Singular { row: "der(px)" })
+    );
+}

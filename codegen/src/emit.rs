@@ -353,6 +353,9 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
     let k_ident = |i: usize| format_ident!("k_{}", model.states[i]);
     let decided_pos = |i: usize| plan.decided.iter().position(|&d| d == i).expect("decided");
 
+    // The solution formulas are built in a copy of the arena, with each row's right-hand side
+    // `b_row` as a variable, so that simplification removes `− 0`, `/ 1` and constant guards.
+    let mut arena = arena.clone();
     let mut names = HashMap::new();
     for (i, &v) in model.state_vars.iter().enumerate() {
         let id = s_ident(i);
@@ -362,28 +365,96 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
         let id = format_ident!("p_{}", p);
         names.insert(v, quote!(#id));
     }
-    // Inputs are bound when solved.
+    let mut b_nodes: HashMap<usize, NodeId> = HashMap::new();
+    for level in &plan.levels {
+        for block in &level.blocks {
+            for &r in &block.rows {
+                let v = arena.new_var(format!("b_{}", model.states[r]));
+                let id = b_ident(r);
+                names.insert(v, quote!(#id));
+                b_nodes.insert(r, arena.var(v));
+            }
+        }
+    }
+    /// What one block computes, as arena nodes.
+    enum Formula {
+        /// `p1 = (b1 − d1)/c`, `p2 = (b2 − d2)/c`, guarded on `c` when it is not a constant.
+        Polar {
+            guard: Option<NodeId>,
+            p1: NodeId,
+            p2: NodeId,
+        },
+        /// `s = (b − d)/a`, guarded on `a` when it is not a constant.
+        Linear {
+            guard: Option<NodeId>,
+            value: NodeId,
+        },
+    }
+    let mut formulas = Vec::new();
     let mut roots = Vec::new();
     for level in &plan.levels {
         for block in &level.blocks {
-            match &block.solution {
+            let f = match &block.solution {
                 Solution::PolarPair {
+                    cos_row,
+                    sin_row,
                     coef,
                     cos_offset,
                     sin_offset,
                     ..
-                } => roots.extend([*coef, *cos_offset, *sin_offset]),
-                Solution::Linear { coef, offset, .. } => roots.extend([*coef, *offset]),
+                } => {
+                    let n1 = arena.sub(b_nodes[cos_row], *cos_offset);
+                    let n2 = arena.sub(b_nodes[sin_row], *sin_offset);
+                    let p1 = arena.div(n1, *coef);
+                    let p2 = arena.div(n2, *coef);
+                    Formula::Polar {
+                        guard: arena.as_const(*coef).is_none().then_some(*coef),
+                        p1,
+                        p2,
+                    }
+                }
+                Solution::Linear {
+                    row, coef, offset, ..
+                } => {
+                    let n = arena.sub(b_nodes[row], *offset);
+                    let value = arena.div(n, *coef);
+                    Formula::Linear {
+                        guard: arena.as_const(*coef).is_none().then_some(*coef),
+                        value,
+                    }
+                }
+            };
+            match &f {
+                Formula::Polar { guard, p1, p2 } => {
+                    roots.extend(guard.iter().copied().chain([*p1, *p2]))
+                }
+                Formula::Linear { guard, value } => {
+                    roots.extend(guard.iter().copied().chain([*value]))
+                }
             }
+            formulas.push(f);
         }
     }
-    let mut em = ExprEmitter::new(arena, names, &roots, "t");
+    let mut em = ExprEmitter::new(&arena, names, &roots, "t");
+    let guard_tokens =
+        |em: &mut ExprEmitter<'_>, guard: Option<NodeId>, row: usize| -> TokenStream {
+            let Some(g) = guard else {
+                return TokenStream::new();
+            };
+            let g = em.expr(g);
+            let row_str = lit_str(&format!("der({})", model.states[row]));
+            quote! {
+                if !((#g).abs() > #rt::PIVOT_EPS) {
+                    return #rt::Result::Err(#rt::StepError::Singular { row: #row_str });
+                }
+            }
+        };
 
     let mut body = Vec::new();
+    let mut formulas = formulas.into_iter();
     // Which sacrificed states are angles (decided as the angle of a polar pair).
     let mut is_angle = vec![false; nx];
-    for (lvl_no, level) in plan.levels.iter().enumerate() {
-        let lvl = lvl_no + 1;
+    for level in &plan.levels {
         // Right-hand sides b of this level's rows (Euler, paper eq. (21)).
         for block in &level.blocks {
             for &r in &block.rows {
@@ -391,9 +462,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                 let s = s_ident(r);
                 let k = k_ident(r);
                 if let Some(pos) = design.tracked.iter().position(|&t| t == r) {
-                    let doc = format!("level {lvl}: tracked row der({}), z_{{n+1}} = z_ref,n+1 - k (z_ref,n - z_n)", model.states[r]);
                     body.push(quote! {
-                        #[doc = #doc]
                         let #b = (reference_next[#pos] - #k * (reference_now[#pos] - #s) - #s) / period;
                     });
                 } else {
@@ -406,71 +475,56 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
             }
         }
         for block in &level.blocks {
-            let comment = format!("level {lvl}, pattern: {}", block.solution.pattern_name());
-            match &block.solution {
-                Solution::PolarPair {
-                    cos_row,
-                    sin_row,
-                    magnitude,
-                    angle,
-                    coef,
-                    cos_offset,
-                    sin_offset,
-                } => {
+            let formula = formulas.next().expect("one formula per block");
+            match (&block.solution, formula) {
+                (
+                    Solution::PolarPair {
+                        cos_row,
+                        magnitude,
+                        angle,
+                        ..
+                    },
+                    Formula::Polar { guard, p1, p2 },
+                ) => {
                     is_angle[*angle] = true;
-                    let c = em.expr(*coef);
-                    let d1 = em.expr(*cos_offset);
-                    let d2 = em.expr(*sin_offset);
+                    let guard = guard_tokens(&mut em, guard, *cos_row);
+                    let pre = em.take_lets();
+                    let (p1, p2) = (em.expr(p1), em.expr(p2));
                     let lets = em.take_lets();
-                    let (b1, b2) = (b_ident(*cos_row), b_ident(*sin_row));
-                    let row_str = lit_str(&format!("der({})", model.states[*cos_row]));
                     let q = ez_ident(*angle);
                     let qs = s_ident(*angle);
                     let hist = decided_pos(*angle);
                     let (mag_ident, bind) = solved_ident(*magnitude, &u_ident, &ez_ident);
-                    if let Some((v, tokens)) =
-                        bind.map(|j| (model.input_vars[j], quote!(#mag_ident)))
-                    {
-                        em.name_var(v, tokens);
+                    if let Some(j) = bind {
+                        em.name_var(model.input_vars[j], quote!(#mag_ident));
                     }
                     body.push(quote! {
-                        #[doc = #comment]
+                        #(#pre)*
+                        #guard
                         #(#lets)*
-                        let c: f64 = #c;
-                        if !(c.abs() > #rt::PIVOT_EPS) {
-                            return #rt::Result::Err(#rt::StepError::Singular { row: #row_str });
-                        }
-                        let p1 = (#b1 - #d1) / c;
-                        let p2 = (#b2 - #d2) / c;
+                        let p1: f64 = #p1;
+                        let p2: f64 = #p2;
                         let #q = #rt::polar_angle(p1, p2, #qs, self.history[#hist].last());
                         let #mag_ident = p1 * #q.cos() + p2 * #q.sin();
                     });
                 }
-                Solution::Linear {
-                    row,
-                    unknown,
-                    coef,
-                    offset,
-                } => {
-                    let a = em.expr(*coef);
-                    let d = em.expr(*offset);
+                (Solution::Linear { row, unknown, .. }, Formula::Linear { guard, value }) => {
+                    let guard = guard_tokens(&mut em, guard, *row);
+                    let pre = em.take_lets();
+                    let value = em.expr(value);
                     let lets = em.take_lets();
-                    let b = b_ident(*row);
-                    let row_str = lit_str(&format!("der({})", model.states[*row]));
                     let (out, bind) = solved_ident(*unknown, &u_ident, &ez_ident);
                     if let Some(j) = bind {
                         em.name_var(model.input_vars[j], quote!(#out));
                     }
                     body.push(quote! {
-                        #[doc = #comment]
+                        #(#pre)*
+                        #guard
                         #(#lets)*
-                        let a: f64 = #a;
-                        if !(a.abs() > #rt::PIVOT_EPS) {
-                            return #rt::Result::Err(#rt::StepError::Singular { row: #row_str });
-                        }
-                        let #out = (#b - #d) / a;
+                        let #out: f64 = #value;
                     });
                 }
+                _ => unreachable!("formulas are built from the same solutions"),
             }
         }
         // Extrapolate the sacrificed references decided at this level, paper eq. (30).
@@ -525,7 +579,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
             n.join(", ")
         )
     };
-    let explain = crate::explain::explain(model, plan, arena);
+    let explain = crate::explain::explain(model, plan, &arena);
     let explain_lines: Vec<&str> = explain.lines().collect();
     let ctrl_doc = format!(
         "Discrete-time (Euler) LABC tracking controller for [`{name}`], derived by `labc_model!`."
