@@ -631,7 +631,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
             /// Builds the controller.
             ///
             /// # Errors
-            /// [`DesignError`](#rt::DesignError) when a gain is outside `[0, 1)` (or NaN) or the
+            /// `DesignError` when a gain is outside `[0, 1)` (or NaN) or the
             /// period is not finite and positive.
             pub fn new(
                 model: #name,
@@ -688,7 +688,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
             /// references `z_ref,n`, `z_ref,n+1`. Allocation-free.
             ///
             /// # Errors
-            /// [`StepError`](#rt::StepError) when an input is not finite or a pivot vanishes; the
+            /// `StepError` when an input is not finite or a pivot vanishes; the
             /// controller's memory is then unchanged.
             pub fn step(
                 &mut self,

@@ -36,6 +36,14 @@ pub fn explain(model: &Model, plan: &Plan, arena: &Arena) -> String {
     };
     for (l, level) in plan.levels.iter().enumerate() {
         let _ = writeln!(out, "level {}:", l + 1);
+        for &r in level.blocks.iter().flat_map(|b| &b.rows) {
+            let z = &model.states[r];
+            if design.tracked.contains(&r) {
+                let _ = writeln!(out, "  b_{z} = ({z}_ref,n+1 - k_{z} ({z}_ref,n - {z}_n) - {z}_n) / T  (26)");
+            } else {
+                let _ = writeln!(out, "  b_{z} = ({z}_ez,n+1 - k_{z} ({z}_ez,n - {z}_n) - {z}_n) / T  (26)");
+            }
+        }
         for block in &level.blocks {
             let rows: Vec<String> = block
                 .rows
