@@ -26,11 +26,29 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Explain the derivation of every `labc_model!` in a Rust source file, step by step.
+    Derive {
+        /// A Rust source file containing `labc_model! { … }` items.
+        file: PathBuf,
+        /// Only the model of this name.
+        #[arg(long)]
+        model: Option<String>,
+    },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Derive { file, model } => match derive(&file, model.as_deref()) {
+            Ok(text) => {
+                print!("{text}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Command::Run { scenario, out } => {
             let result = Scenario::load(&scenario).and_then(|s| {
                 let out = out.unwrap_or_else(|| PathBuf::from("out").join(&s.name));
@@ -55,4 +73,34 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+fn derive(file: &std::path::Path, only: Option<&str>) -> Result<String, String> {
+    let source = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let models = labc::codegen::explain_source(&source).map_err(|e| {
+        e.lines()
+            .map(|l| format!("{}:{l}", file.display()))
+            .collect::<Vec<_>>()
+            .join("\n")
+    })?;
+    let picked: Vec<_> = models
+        .iter()
+        .filter(|m| only.is_none_or(|n| m.name == n))
+        .collect();
+    if picked.is_empty() {
+        let names: Vec<&str> = models.iter().map(|m| m.name.as_str()).collect();
+        return Err(match only {
+            Some(n) => format!(
+                "{}: no model `{n}`; found: {}",
+                file.display(),
+                names.join(", ")
+            ),
+            None => format!("{}: no `labc_model!` found", file.display()),
+        });
+    }
+    Ok(picked
+        .iter()
+        .map(|m| m.text.as_str())
+        .collect::<Vec<_>>()
+        .join("\n"))
 }

@@ -188,3 +188,36 @@ fn a_csv_reference_relative_to_the_scenario_is_tracked() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn derive_explains_the_shipped_models_and_locates_errors() {
+    let o = labc(&[
+        "derive",
+        "labc-models/src/pioneer.rs",
+        "--model",
+        "PioneerKinematic",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "level 1:",
+        "polar pair",
+        "(27)",
+        "level 2:",
+        "linear in one unknown",
+        "w = (b_theta",
+    ] {
+        assert!(text.contains(needle), "`{needle}` not in:\n{text}");
+    }
+    assert!(!text.contains("PioneerDynamic"));
+    let o = labc(&["derive", "labc-models/src/pioneer.rs", "--model", "Nope"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("found: PioneerKinematic, PioneerDynamic"));
+    let o = labc(&["derive", "tests/ui/unknown_name.rs"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("tests/ui/unknown_name.rs:8:18: unknown name `speed`"),
+        "{err}"
+    );
+}

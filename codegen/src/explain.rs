@@ -5,6 +5,28 @@ use crate::expr::Arena;
 use crate::model::Model;
 use std::fmt::Write;
 
+/// Describes a model declared without a controller design: its rows, split into `f + g u`.
+pub fn explain_model(model: &Model) -> String {
+    let arena = &model.arena;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "model {}: ẋ = f(x) + g(x) u (no controller declared)",
+        model.name
+    );
+    for (i, s) in model.states.iter().enumerate() {
+        let _ = write!(out, "  der({s}) = {}", arena.display(model.rhs[i]));
+        let _ = write!(out, "    f = {}", arena.display(model.f[i]));
+        for (j, u) in model.inputs.iter().enumerate() {
+            if arena.as_const(model.g[i][j]) != Some(0.0) {
+                let _ = write!(out, ", g[{u}] = {}", arena.display(model.g[i][j]));
+            }
+        }
+        let _ = writeln!(out);
+    }
+    out
+}
+
 /// Describes the derivation step by step: the model rows, the levels, the blocks and the pattern
 /// that solves each.
 pub fn explain(model: &Model, plan: &Plan, arena: &Arena) -> String {
@@ -39,9 +61,15 @@ pub fn explain(model: &Model, plan: &Plan, arena: &Arena) -> String {
         for &r in level.blocks.iter().flat_map(|b| &b.rows) {
             let z = &model.states[r];
             if design.tracked.contains(&r) {
-                let _ = writeln!(out, "  b_{z} = ({z}_ref,n+1 - k_{z} ({z}_ref,n - {z}_n) - {z}_n) / T  (26)");
+                let _ = writeln!(
+                    out,
+                    "  b_{z} = ({z}_ref,n+1 - k_{z} ({z}_ref,n - {z}_n) - {z}_n) / T  (26)"
+                );
             } else {
-                let _ = writeln!(out, "  b_{z} = ({z}_ez,n+1 - k_{z} ({z}_ez,n - {z}_n) - {z}_n) / T  (26)");
+                let _ = writeln!(
+                    out,
+                    "  b_{z} = ({z}_ez,n+1 - k_{z} ({z}_ez,n - {z}_n) - {z}_n) / T  (26)"
+                );
             }
         }
         for block in &level.blocks {

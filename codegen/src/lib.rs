@@ -80,3 +80,68 @@ fn stub_for(tokens: &TokenStream) -> TokenStream {
     }
     TokenStream::new()
 }
+
+/// One `labc_model!` found in a source file, explained.
+pub struct Explained {
+    /// The model's name.
+    pub name: String,
+    /// The derivation, or the model rows when no controller is declared.
+    pub text: String,
+}
+
+/// Finds every `labc_model! { … }` item in Rust source (also inside inline modules) and explains
+/// its derivation.
+///
+/// # Errors
+/// A message with `line:column` when the file does not parse or a model is rejected.
+pub fn explain_source(source: &str) -> Result<Vec<Explained>, String> {
+    let file = syn::parse_file(source).map_err(|e| located(&e))?;
+    let mut macros = Vec::new();
+    collect_models(&file.items, &mut macros);
+    let mut out = Vec::new();
+    for tokens in macros {
+        let d = derive(tokens).map_err(|e| located(&e))?;
+        let text = match &d.plan {
+            Some((plan, arena)) => explain::explain(&d.model, plan, arena),
+            None => explain::explain_model(&d.model),
+        };
+        out.push(Explained {
+            name: d.model.name.to_string(),
+            text,
+        });
+    }
+    Ok(out)
+}
+
+fn collect_models(items: &[syn::Item], out: &mut Vec<TokenStream>) {
+    for item in items {
+        match item {
+            syn::Item::Macro(m)
+                if m.mac
+                    .path
+                    .segments
+                    .last()
+                    .is_some_and(|s| s.ident == "labc_model") =>
+            {
+                out.push(m.mac.tokens.clone());
+            }
+            syn::Item::Mod(m) => {
+                if let Some((_, items)) = &m.content {
+                    collect_models(items, out);
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Every message of a (combined) error with its `line:column`.
+fn located(e: &syn::Error) -> String {
+    e.into_iter()
+        .map(|e| {
+            let start = e.span().start();
+            format!("{}:{}: {e}", start.line, start.column + 1)
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
