@@ -22,6 +22,27 @@ labc::labc_model! {
     extrapolation = first;
 }
 
+/// Final tracking error of `controller` on a circle, simulated on its own model by RK4.
+fn final_error_on_circle(model: Cart, controller: &mut CartController) -> f64 {
+    let config = SimConfig {
+        duration: 40.0,
+        substeps: 20,
+        limits: vec![None, None],
+        disturbances: vec![],
+    };
+    let circle = Planar::Circle {
+        center: [0.0, 0.0],
+        radius: 1.5,
+        omega: 0.3,
+        phase: 0.0,
+    };
+    let trace = simulate(&model, &[0.5, -0.5, 0.0], controller, &circle, &config).unwrap();
+    assert_eq!(trace.state_names, ["px", "py", "heading"]);
+    let last = trace.time.len() - 1;
+    (trace.reference[last][0] - trace.states[last][0])
+        .hypot(trace.reference[last][1] - trace.states[last][1])
+}
+
 #[test]
 fn custom_plant_tracks_a_circle_on_its_own_model() {
     let model = Cart { gain: 1.5 };
@@ -39,23 +60,7 @@ fn custom_plant_tracks_a_circle_on_its_own_model() {
         CartController::DEFAULT_EXTRAPOLATION,
     )
     .unwrap();
-    let config = SimConfig {
-        duration: 40.0,
-        substeps: 20,
-        limits: vec![None, None],
-        disturbances: vec![],
-    };
-    let circle = Planar::Circle {
-        center: [0.0, 0.0],
-        radius: 1.5,
-        omega: 0.3,
-        phase: 0.0,
-    };
-    let trace = simulate(&model, &[0.5, -0.5, 0.0], &mut c, &circle, &config).unwrap();
-    assert_eq!(trace.state_names, ["px", "py", "heading"]);
-    let last = trace.time.len() - 1;
-    let e = (trace.reference[last][0] - trace.states[last][0])
-        .hypot(trace.reference[last][1] - trace.states[last][1]);
+    let e = final_error_on_circle(model, &mut c);
     // RK4 plant vs Euler design: a small residual, far below the 1 m initial error.
     assert!(e < 0.01, "final error {e}");
 }
@@ -93,22 +98,7 @@ fn a_negative_pivot_still_tracks_and_a_zero_pivot_is_an_error() {
         labc::Extrapolation::First,
     )
     .unwrap();
-    let config = SimConfig {
-        duration: 40.0,
-        substeps: 20,
-        limits: vec![None, None],
-        disturbances: vec![],
-    };
-    let circle = Planar::Circle {
-        center: [0.0, 0.0],
-        radius: 1.5,
-        omega: 0.3,
-        phase: 0.0,
-    };
-    let trace = simulate(&model, &[0.5, -0.5, 0.0], &mut c, &circle, &config).unwrap();
-    let last = trace.time.len() - 1;
-    let e = (trace.reference[last][0] - trace.states[last][0])
-        .hypot(trace.reference[last][1] - trace.states[last][1]);
+    let e = final_error_on_circle(model, &mut c);
     assert!(e < 0.01, "final error {e}");
     let mut c = CartController::new(
         Cart { gain: 0.0 },

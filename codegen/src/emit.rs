@@ -151,6 +151,11 @@ fn lit_str(s: &str) -> Literal {
     Literal::string(s)
 }
 
+/// String literals of a list of names.
+fn name_lits<'a>(names: impl IntoIterator<Item = &'a Ident>) -> Vec<Literal> {
+    names.into_iter().map(|n| lit_str(&n.to_string())).collect()
+}
+
 /// The complete expansion of a checked model (and its controller, when a design is given).
 pub fn emit_model(model: &Model, plan: Option<(&Plan, &Arena)>) -> TokenStream {
     let rt = rt();
@@ -159,21 +164,9 @@ pub fn emit_model(model: &Model, plan: Option<(&Plan, &Arena)>) -> TokenStream {
     let attrs = &model.attrs;
     let nx = model.states.len();
     let nu = model.inputs.len();
-    let state_strs: Vec<Literal> = model
-        .states
-        .iter()
-        .map(|s| lit_str(&s.to_string()))
-        .collect();
-    let input_strs: Vec<Literal> = model
-        .inputs
-        .iter()
-        .map(|s| lit_str(&s.to_string()))
-        .collect();
-    let param_strs: Vec<Literal> = model
-        .params
-        .iter()
-        .map(|s| lit_str(&s.to_string()))
-        .collect();
+    let state_strs = name_lits(&model.states);
+    let input_strs = name_lits(&model.inputs);
+    let param_strs = name_lits(&model.params);
     let params = &model.params;
     let param_docs: Vec<String> = model
         .params
@@ -333,17 +326,6 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
         .iter()
         .map(|&i| lit_str(&model.states[i].to_string()))
         .collect();
-    let state_strs: Vec<Literal> = model
-        .states
-        .iter()
-        .map(|s| lit_str(&s.to_string()))
-        .collect();
-    let input_strs: Vec<Literal> = model
-        .inputs
-        .iter()
-        .map(|s| lit_str(&s.to_string()))
-        .collect();
-
     // Local names in `step`.
     let s_ident = |i: usize| format_ident!("s_{}", model.states[i]);
     let u_ident = |j: usize| format_ident!("u_{}", model.inputs[j]);
@@ -698,7 +680,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
             ) -> #rt::Result<[f64; #nu], #rt::StepError> {
                 for (i, v) in state.iter().enumerate() {
                     if !v.is_finite() {
-                        return Err(#rt::StepError::NonFinite { what: "state", name: [#(#state_strs),*][i], value: *v });
+                        return Err(#rt::StepError::NonFinite { what: "state", name: #name::STATE_NAMES[i], value: *v });
                     }
                 }
                 for i in 0..#nt {
@@ -717,7 +699,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                 let command = [#(#u_idents),*];
                 for (j, v) in command.iter().enumerate() {
                     if !v.is_finite() {
-                        return Err(#rt::StepError::NonFiniteCommand { input: [#(#input_strs),*][j] });
+                        return Err(#rt::StepError::NonFiniteCommand { input: #name::INPUT_NAMES[j] });
                     }
                 }
                 let now = [#(#decided_ez),*];

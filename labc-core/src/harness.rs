@@ -335,27 +335,21 @@ pub fn simulate(
         )));
     }
     let find = |name: &str| plant_states.iter().position(|s| *s == name);
-    let state_map: Vec<usize> = controller
-        .state_names()
-        .iter()
-        .map(|n| {
-            find(n).ok_or_else(|| SimError::MissingMeasurement {
-                name: n.to_string(),
-                plant_states: plant_states.iter().map(|s| s.to_string()).collect(),
+    let required = |names: &[&str]| -> Result<Vec<usize>, SimError> {
+        names
+            .iter()
+            .map(|n| {
+                find(n).ok_or_else(|| SimError::MissingMeasurement {
+                    name: n.to_string(),
+                    plant_states: plant_states.iter().map(|s| s.to_string()).collect(),
+                })
             })
-        })
-        .collect::<Result<_, _>>()?;
+            .collect()
+    };
+    let state_map = required(controller.state_names())?;
+    let tracked_map = required(controller.tracked_names())?;
+    // Measured inputs are handed over only when the plant has every one of them.
     let input_map: Option<Vec<usize>> = controller.input_names().iter().map(|n| find(n)).collect();
-    let tracked_map: Vec<usize> = controller
-        .tracked_names()
-        .iter()
-        .map(|n| {
-            find(n).ok_or_else(|| SimError::MissingMeasurement {
-                name: n.to_string(),
-                plant_states: plant_states.iter().map(|s| s.to_string()).collect(),
-            })
-        })
-        .collect::<Result<_, _>>()?;
     let nc = controller.input_names().len();
     if nc != plant_inputs.len() {
         return Err(SimError::InputCount {
