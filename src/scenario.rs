@@ -195,6 +195,40 @@ pub enum ControllerSpec {
 }
 
 impl ControllerSpec {
+    /// The controller's kind and the settings it runs with, for reports.
+    fn describe(&self) -> String {
+        let opt = |v: &Option<f64>, d: f64| v.map_or(format!("{d} (default)"), |v| v.to_string());
+        match self {
+            ControllerSpec::LabcC2 {
+                gain,
+                gains,
+                extrapolation,
+                ..
+            } => {
+                let g = match (gain, gains) {
+                    (Some(k), _) => format!("k = {k} for x, y, theta"),
+                    (None, Some(g)) => {
+                        format!("k_x = {}, k_y = {}, k_theta = {}", g.x, g.y, g.theta)
+                    }
+                    (None, None) => "no gains".into(),
+                };
+                format!(
+                    "LABC Euler C2, eqs. (24)–(28): {g}; extrapolation {}",
+                    extrapolation.as_deref().unwrap_or("zero (default)")
+                )
+            }
+            ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
+                let d = KanayamaGains::default();
+                format!(
+                    "Kanayama et al. 1990 (C8): kx = {}, ky = {}, ktheta = {}",
+                    opt(kx, d.kx),
+                    opt(ky, d.ky),
+                    opt(ktheta, d.ktheta)
+                )
+            }
+        }
+    }
+
     fn name(&self) -> &str {
         match self {
             ControllerSpec::LabcC2 { name, .. } | ControllerSpec::Kanayama { name, .. } => name,
@@ -659,6 +693,10 @@ impl Scenario {
                 100.0 * m.saturated_fraction,
                 m.mean_step_seconds * 1e6
             ));
+        }
+        s.push_str("\nControllers (gains as given in the scenario file; not tuned by a common procedure yet):\n\n");
+        for c in &f.controller {
+            s.push_str(&format!("- `{}`: {}\n", c.name(), c.describe()));
         }
         s.push_str("\nCost (45) is Σ ½ (e_x² + e_y²) over all samples; step times are wall-clock and vary between runs.\n");
         s

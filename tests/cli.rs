@@ -221,3 +221,12 @@ fn derive_explains_the_shipped_models_and_locates_errors() {
         "{err}"
     );
 }
+
+#[test]
+fn an_absurd_sample_count_is_an_error_not_an_abort() {
+    expect_failure(
+        "samples",
+        &GOOD.replace("duration = 12.0", "duration = 1e15"),
+        &["samples"],
+    );
+}

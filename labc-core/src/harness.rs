@@ -200,6 +200,11 @@ impl Trace {
     }
 }
 
+/// Most samples one simulation records (the trace is kept in memory).
+pub const MAX_SAMPLES: usize = 10_000_000;
+/// Most RK4 substeps per sampling period.
+pub const MAX_SUBSTEPS: usize = 100_000;
+
 /// One classical RK4 step of length `h` with the input held.
 pub fn rk4_step(model: &dyn Model, x: &mut [f64], u: &[f64], h: f64, scratch: &mut Rk4Scratch) {
     let n = x.len();
@@ -365,7 +370,14 @@ pub fn simulate(
         });
     }
 
-    let samples = (config.duration / period).round() as usize;
+    let samples = (config.duration / period).round();
+    if samples > MAX_SAMPLES as f64 || config.substeps > MAX_SUBSTEPS {
+        return Err(SimError::Config(format!(
+            "{samples} samples of {} substeps is beyond what one run records (at most {MAX_SAMPLES} samples and {MAX_SUBSTEPS} substeps)",
+            config.substeps
+        )));
+    }
+    let samples = samples as usize;
     let mut trace = Trace {
         state_names: plant_states.iter().map(|s| s.to_string()).collect(),
         tracked_names: controller
