@@ -40,10 +40,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Derive { file, model } => match derive(&file, model.as_deref()) {
-            Ok(text) => {
-                print!("{text}");
-                ExitCode::SUCCESS
-            }
+            Ok(text) => print_out(&text),
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::FAILURE
@@ -57,14 +54,15 @@ fn main() -> ExitCode {
             });
             match result {
                 Ok((out, results)) => {
+                    let mut text = String::new();
                     for r in &results {
-                        println!(
-                            "{:<12} cost (45) = {:>10.4}   after settling = {:>8.4}   max error = {:.4} m",
+                        text.push_str(&format!(
+                            "{:<12} cost (45) = {:>10.4}   after settling = {:>8.4}   max error = {:.4} m\n",
                             r.name, r.metrics.cost, r.metrics.cost_after_settle, r.metrics.max_error
-                        );
+                        ));
                     }
-                    println!("wrote {}", out.display());
-                    ExitCode::SUCCESS
+                    text.push_str(&format!("wrote {}\n", out.display()));
+                    print_out(&text)
                 }
                 Err(e) => {
                     eprintln!("error: {e}");
@@ -103,4 +101,17 @@ fn derive(file: &std::path::Path, only: Option<&str>) -> Result<String, String> 
         .map(|m| m.text.as_str())
         .collect::<Vec<_>>()
         .join("\n"))
+}
+
+/// Prints to stdout; a closed pipe (`labc … | head`) is not an error.
+fn print_out(text: &str) -> ExitCode {
+    use std::io::Write;
+    match std::io::stdout().write_all(text.as_bytes()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: writing to stdout: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }
