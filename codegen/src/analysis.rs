@@ -6,10 +6,13 @@
 //! rows of the sacrificed states just decided; a row that contains an undetermined input has those
 //! inputs as unknowns and uses measured values for every state, a row without one would decide
 //! further sacrificed references. Within a level, rows and unknowns form an incidence graph; its
-//! connected components are the blocks (levels give the block-triangular order). Each block is
-//! then matched against the pattern library; a block no pattern matches is where the numeric
-//! fallback goes.
+//! block-triangular decomposition ([`crate::blt`]: a perfect matching, then strongly connected
+//! components) gives the blocks in solution order. A block that decides an input uses measured
+//! values for every other state (as the paper's (18) does); a block that decides only sacrificed
+//! references takes the references already decided in this level. Each block is then matched
+//! against the pattern library; a block no pattern matches is where the numeric fallback goes.
 
+use crate::blt::{block_triangular, BltError};
 use crate::expr::{Arena, Func, Node, NodeId, VarId};
 use crate::model::Model;
 use std::fmt;
@@ -95,6 +98,9 @@ pub struct Plan {
     pub decided: Vec<usize>,
     /// Sacrificed states no level decides (internal dynamics: measured values are used).
     pub internal: Vec<usize>,
+    /// Arena variables standing for `z̄_ez,n` of a sacrificed state in the blocks of the level that
+    /// decides it, after the block deciding it (there the reference, not the measurement, holds).
+    pub reference_vars: Vec<(usize, VarId)>,
 }
 
 /// Why a plan cannot be derived (the message names what is not supported).
@@ -110,6 +116,7 @@ impl fmt::Display for AnalysisError {
 struct Ctx<'a> {
     model: &'a Model,
     arena: &'a mut Arena,
+    reference_vars: Vec<(usize, VarId)>,
 }
 
 impl Ctx<'_> {
@@ -136,7 +143,11 @@ impl Ctx<'_> {
 /// coefficient expressions of the solutions.
 pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisError> {
     let design = model.design.as_ref().expect("derive_plan needs a design");
-    let mut ctx = Ctx { model, arena };
+    let mut ctx = Ctx {
+        model,
+        arena,
+        reference_vars: Vec::new(),
+    };
     let mut known_inputs = vec![false; model.inputs.len()];
     let mut decided = vec![false; model.states.len()];
     let is_sacrificed = |i: usize| design.sacrificed.contains(&i);
@@ -194,24 +205,62 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
             }
             row_unknowns.push(u);
         }
-        let components = connected_blocks(&row_unknowns);
+        // Block-triangular order of the level: rows × unknowns, a perfect matching, SCCs.
+        let mut level_unknowns: Vec<Unknown> = row_unknowns.iter().flatten().copied().collect();
+        level_unknowns.sort();
+        level_unknowns.dedup();
+        let adj: Vec<Vec<usize>> = row_unknowns
+            .iter()
+            .map(|us| {
+                us.iter()
+                    .map(|u| level_unknowns.binary_search(u).expect("listed"))
+                    .collect()
+            })
+            .collect();
+        let blt = block_triangular(&adj, level_unknowns.len())
+            .map_err(|e| level_structure_error(&ctx, level_no, &rows, &level_unknowns, &e))?;
         let mut blocks = Vec::new();
         let mut newly_decided = Vec::new();
-        for comp in components {
+        // References decided by earlier blocks of this level, by state.
+        let mut in_level: Vec<(usize, NodeId)> = Vec::new();
+        for comp in &blt.blocks {
             let block_rows: Vec<usize> = comp.iter().map(|&k| rows[k]).collect();
             let mut unknowns: Vec<Unknown> = comp
                 .iter()
-                .flat_map(|&k| row_unknowns[k].iter().copied())
+                .map(|&k| level_unknowns[blt.matched[k]])
                 .collect();
             unknowns.sort();
-            unknowns.dedup();
-            let solution = solve_block(&mut ctx, &block_rows, &unknowns)?;
+            // A block that decides an input uses measured values for everything else (paper
+            // (18)); a block that only decides sacrificed references relates references, so a
+            // sacrificed state decided by an earlier block of this level takes its reference.
+            let decides_input = unknowns.iter().any(|u| matches!(u, Unknown::Input(_)));
+            let map: Vec<(VarId, NodeId)> = if decides_input {
+                Vec::new()
+            } else {
+                in_level
+                    .iter()
+                    .map(|&(i, n)| (model.state_vars[i], n))
+                    .collect()
+            };
+            let exprs: Vec<NodeId> = block_rows
+                .iter()
+                .map(|&r| {
+                    ctx.arena.substitute(model.rhs[r], &|v| {
+                        map.iter().find(|m| m.0 == v).map(|m| m.1)
+                    })
+                })
+                .collect();
+            let solution = solve_block(&mut ctx, &block_rows, &exprs, &unknowns)?;
             for &u in &unknowns {
                 match u {
                     Unknown::Input(j) => known_inputs[j] = true,
                     Unknown::Sacrificed(i) => {
                         decided[i] = true;
                         newly_decided.push(i);
+                        let v = ctx.arena.new_var(format!("{}_ez", model.states[i]));
+                        ctx.reference_vars.push((i, v));
+                        let node = ctx.arena.var(v);
+                        in_level.push((i, node));
                     }
                 }
             }
@@ -250,44 +299,50 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
         levels,
         decided: decided_order,
         internal,
+        reference_vars: ctx.reference_vars,
     })
 }
 
-/// Connected components of the row × unknown incidence graph, rows in their given order.
-fn connected_blocks(row_unknowns: &[Vec<Unknown>]) -> Vec<Vec<usize>> {
-    let n = row_unknowns.len();
-    let mut comp = vec![usize::MAX; n];
-    let mut out = Vec::new();
-    for start in 0..n {
-        if comp[start] != usize::MAX {
-            continue;
+/// The message for a level without a block-triangular form.
+fn level_structure_error(
+    ctx: &Ctx<'_>,
+    level: usize,
+    rows: &[usize],
+    unknowns: &[Unknown],
+    e: &BltError,
+) -> AnalysisError {
+    let r: Vec<String> = rows
+        .iter()
+        .map(|&r| format!("`{}`", ctx.row_name(r)))
+        .collect();
+    let u: Vec<String> = unknowns.iter().map(|&u| ctx.name_of(u)).collect();
+    match e {
+        BltError::NotSquare { .. } => AnalysisError(format!(
+            "level {level} has {} row(s) ({}) but {} unknown(s) ({}); non-square systems need the \
+             least-squares fallback, which is not supported yet",
+            rows.len(),
+            r.join(", "),
+            unknowns.len(),
+            u.join(", ")
+        )),
+        BltError::Singular { unmatched_rows } => {
+            let bad: Vec<String> = unmatched_rows
+                .iter()
+                .map(|&k| format!("`{}`", ctx.row_name(rows[k])))
+                .collect();
+            AnalysisError(format!(
+                "level {level} is structurally singular: the rows {} cannot each decide a different one of \
+                 the unknowns ({}); left without an unknown: {}",
+                r.join(", "),
+                u.join(", "),
+                bad.join(", ")
+            ))
         }
-        let id = out.len();
-        let mut members = vec![start];
-        comp[start] = id;
-        let mut k = 0;
-        while k < members.len() {
-            let r = members[k];
-            for other in 0..n {
-                if comp[other] == usize::MAX
-                    && row_unknowns[other]
-                        .iter()
-                        .any(|u| row_unknowns[r].contains(u))
-                {
-                    comp[other] = id;
-                    members.push(other);
-                }
-            }
-            k += 1;
-        }
-        members.sort();
-        out.push(members);
     }
-    out
 }
 
 /// A closed-form pattern: returns a solution when it matches the block.
-type Pattern = fn(&mut Ctx<'_>, &[usize], &[Unknown]) -> Option<Solution>;
+type Pattern = fn(&mut Ctx<'_>, &[usize], &[NodeId], &[Unknown]) -> Option<Solution>;
 
 /// The pattern library, tried in order.
 const PATTERNS: &[Pattern] = &[linear_in_one_unknown, polar_pair];
@@ -295,6 +350,7 @@ const PATTERNS: &[Pattern] = &[linear_in_one_unknown, polar_pair];
 fn solve_block(
     ctx: &mut Ctx<'_>,
     rows: &[usize],
+    exprs: &[NodeId],
     unknowns: &[Unknown],
 ) -> Result<Solution, AnalysisError> {
     let describe = |ctx: &Ctx<'_>| {
@@ -305,17 +361,9 @@ fn solve_block(
         let u: Vec<String> = unknowns.iter().map(|&u| ctx.name_of(u)).collect();
         (r.join(", "), u.join(", "))
     };
-    if rows.len() != unknowns.len() {
-        let (r, u) = describe(ctx);
-        return Err(AnalysisError(format!(
-            "the block of rows {r} has {} row(s) but {} unknown(s) ({u}); non-square blocks need the \
-             least-squares fallback, which is not supported yet",
-            rows.len(),
-            unknowns.len()
-        )));
-    }
+    debug_assert_eq!(rows.len(), unknowns.len(), "BLT blocks are square");
     for pattern in PATTERNS {
-        if let Some(sol) = pattern(ctx, rows, unknowns) {
+        if let Some(sol) = pattern(ctx, rows, exprs, unknowns) {
             return Ok(sol);
         }
     }
@@ -331,12 +379,12 @@ fn solve_block(
 fn linear_in_one_unknown(
     ctx: &mut Ctx<'_>,
     rows: &[usize],
+    exprs: &[NodeId],
     unknowns: &[Unknown],
 ) -> Option<Solution> {
-    let (&[row], &[unknown]) = (rows, unknowns) else {
+    let (&[row], &[e], &[unknown]) = (rows, exprs, unknowns) else {
         return None;
     };
-    let e = ctx.model.rhs[row];
     let v = ctx.var_of(unknown);
     let (coef, offset) = linear_split(ctx.arena, e, v)?;
     if ctx.arena.as_const(coef) == Some(0.0) {
@@ -362,8 +410,13 @@ fn linear_split(arena: &mut Arena, e: NodeId, v: VarId) -> Option<(NodeId, NodeI
 }
 
 /// `c·s·cos q + d1 = b1`, `c·s·sin q + d2 = b2`.
-fn polar_pair(ctx: &mut Ctx<'_>, rows: &[usize], unknowns: &[Unknown]) -> Option<Solution> {
-    let (&[r1, r2], &[u1, u2]) = (rows, unknowns) else {
+fn polar_pair(
+    ctx: &mut Ctx<'_>,
+    rows: &[usize],
+    exprs: &[NodeId],
+    unknowns: &[Unknown],
+) -> Option<Solution> {
+    let (&[r1, r2], &[e1, e2], &[u1, u2]) = (rows, exprs, unknowns) else {
         return None;
     };
     for (magnitude, angle) in [(u1, u2), (u2, u1)] {
@@ -372,11 +425,11 @@ fn polar_pair(ctx: &mut Ctx<'_>, rows: &[usize], unknowns: &[Unknown]) -> Option
         };
         let s = ctx.var_of(magnitude);
         let q = ctx.var_of(angle);
-        for (cos_row, sin_row) in [(r1, r2), (r2, r1)] {
-            let Some((a1, d1)) = linear_split(ctx.arena, ctx.model.rhs[cos_row], s) else {
+        for ((cos_row, cos_e), (sin_row, sin_e)) in [((r1, e1), (r2, e2)), ((r2, e2), (r1, e1))] {
+            let Some((a1, d1)) = linear_split(ctx.arena, cos_e, s) else {
                 continue;
             };
-            let Some((a2, d2)) = linear_split(ctx.arena, ctx.model.rhs[sin_row], s) else {
+            let Some((a2, d2)) = linear_split(ctx.arena, sin_e, s) else {
                 continue;
             };
             if ctx.arena.depends_on(d1, q) || ctx.arena.depends_on(d2, q) {

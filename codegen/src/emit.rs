@@ -347,6 +347,10 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
         let id = format_ident!("p_{}", p);
         names.insert(v, quote!(#id));
     }
+    for &(i, v) in &plan.reference_vars {
+        let id = ez_ident(i);
+        names.insert(v, quote!(#id));
+    }
     let mut b_nodes: HashMap<usize, NodeId> = HashMap::new();
     for level in &plan.levels {
         for block in &level.blocks {

@@ -8,6 +8,7 @@
 #![forbid(unsafe_code)]
 
 pub mod analysis;
+pub mod blt;
 mod diff;
 pub mod emit;
 pub mod explain;
