@@ -8,7 +8,7 @@
 use labc_core::csv_io::write_atomic;
 use labc_core::harness::{simulate, Disturbance, DisturbanceShape, SimConfig, Trace};
 use labc_core::metrics::{compute, Metrics};
-use labc_core::trajectory::{Planar, Sampled, Trajectory};
+use labc_core::trajectory::{paper, Planar, Sampled, Trajectory};
 use labc_core::{Controller, Extrapolation, Model};
 use labc_models::{
     DynamicPreset, Kanayama, KanayamaGains, PioneerKinematic, PioneerKinematicController,
@@ -434,43 +434,22 @@ impl Scenario {
                 center,
                 amplitude,
                 omega,
-            } => {
-                let Planar::Eight {
-                    center: c0,
-                    amplitude: a0,
-                    omega: w0,
-                } = Planar::paper_eight()
-                else {
-                    unreachable!()
-                };
-                Box::new(Planar::Eight {
-                    center: center.unwrap_or(c0),
-                    amplitude: amplitude.unwrap_or(a0),
-                    omega: omega.unwrap_or(w0),
-                })
-            }
+            } => Box::new(Planar::Eight {
+                center: center.unwrap_or(paper::EIGHT_CENTER),
+                amplitude: amplitude.unwrap_or(paper::EIGHT_AMPLITUDE),
+                omega: omega.unwrap_or(paper::EIGHT_OMEGA),
+            }),
             ReferenceSpec::Sine {
                 start,
                 speed,
                 amplitude,
                 omega,
-            } => {
-                let Planar::Sine {
-                    start: s0,
-                    speed: v0,
-                    amplitude: a0,
-                    omega: w0,
-                } = Planar::paper_sine()
-                else {
-                    unreachable!()
-                };
-                Box::new(Planar::Sine {
-                    start: start.unwrap_or(s0),
-                    speed: speed.unwrap_or(v0),
-                    amplitude: amplitude.unwrap_or(a0),
-                    omega: omega.unwrap_or(w0),
-                })
-            }
+            } => Box::new(Planar::Sine {
+                start: start.unwrap_or(paper::SINE_START),
+                speed: speed.unwrap_or(paper::SINE_SPEED),
+                amplitude: amplitude.unwrap_or(paper::SINE_AMPLITUDE),
+                omega: omega.unwrap_or(paper::SINE_OMEGA),
+            }),
             ReferenceSpec::Circle {
                 center,
                 radius,

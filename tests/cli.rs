@@ -100,59 +100,78 @@ fn expect_failure(tag: &str, text: &str, needles: &[&str]) {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// (tag, text replaced in GOOD, replacement, what the message must contain).
+const BAD: &[(&str, &str, &str, &[&str])] = &[
+    (
+        "unknown-key",
+        "duration = 12.0",
+        "duration = 12.0\nspeed = 3",
+        &["unknown field `speed`"],
+    ),
+    ("missing", "period = 0.1", "", &["missing field `period`"]),
+    (
+        "type",
+        "duration = 12.0",
+        "duration = \"long\"",
+        &["duration", "invalid type"],
+    ),
+    (
+        "controller",
+        "kind = \"kanayama\"",
+        "kind = \"pid\"",
+        &["unknown variant `pid`"],
+    ),
+    (
+        "preset",
+        "preset = \"p3dx\"",
+        "preset = \"p3at\"",
+        &["plant.preset", "p3at"],
+    ),
+    (
+        "gain",
+        "x = 0.9",
+        "x = 1.5",
+        &["controller[0].gains", "[0, 1)"],
+    ),
+    (
+        "limit",
+        "preset = \"p3dx\"",
+        "limits = { thrust = 1.0 }",
+        &["plant.limits.thrust", "vc, wc"],
+    ),
+    (
+        "period",
+        "period = 0.1",
+        "period = -0.1",
+        &["`period`", "positive"],
+    ),
+    (
+        "dup",
+        "name = \"C8\"",
+        "name = \"C2\"",
+        &["controller[1].name"],
+    ),
+    (
+        "csv",
+        "kind = \"eight\"",
+        "kind = \"csv\"\npath = \"nope.csv\"",
+        &["reference.path", "nope.csv"],
+    ),
+    (
+        "samples",
+        "duration = 12.0",
+        "duration = 1e15",
+        &["samples"],
+    ),
+];
+
 #[test]
 fn bad_files_fail_with_the_file_the_key_and_the_problem_and_write_nothing() {
     expect_failure("syntax", "period = = 0.1", &["line 1"]);
-    expect_failure(
-        "unknown-key",
-        &GOOD.replace("duration = 12.0", "duration = 12.0\nspeed = 3"),
-        &["unknown field `speed`"],
-    );
-    expect_failure(
-        "missing",
-        &GOOD.replace("period = 0.1", ""),
-        &["missing field `period`"],
-    );
-    expect_failure(
-        "type",
-        &GOOD.replace("duration = 12.0", "duration = \"long\""),
-        &["duration", "invalid type"],
-    );
-    expect_failure(
-        "controller",
-        &GOOD.replace("kind = \"kanayama\"", "kind = \"pid\""),
-        &["unknown variant `pid`"],
-    );
-    expect_failure(
-        "preset",
-        &GOOD.replace("preset = \"p3dx\"", "preset = \"p3at\""),
-        &["plant.preset", "p3at"],
-    );
-    expect_failure(
-        "gain",
-        &GOOD.replace("x = 0.9", "x = 1.5"),
-        &["controller[0].gains", "[0, 1)"],
-    );
-    expect_failure(
-        "limit",
-        &GOOD.replace("preset = \"p3dx\"", "limits = { thrust = 1.0 }"),
-        &["plant.limits.thrust", "vc, wc"],
-    );
-    expect_failure(
-        "period",
-        &GOOD.replace("period = 0.1", "period = -0.1"),
-        &["`period`", "positive"],
-    );
-    expect_failure(
-        "dup",
-        &GOOD.replace("name = \"C8\"", "name = \"C2\""),
-        &["controller[1].name"],
-    );
-    expect_failure(
-        "csv",
-        &GOOD.replace("kind = \"eight\"", "kind = \"csv\"\npath = \"nope.csv\""),
-        &["reference.path", "nope.csv"],
-    );
+    for (tag, from, to, needles) in BAD {
+        assert!(GOOD.contains(from), "{tag}: the test's template changed");
+        expect_failure(tag, &GOOD.replacen(from, to, 1), needles);
+    }
     let o = labc(&["run", "/nonexistent/file.toml"]);
     assert!(
         !o.status.success()
@@ -219,14 +238,5 @@ fn derive_explains_the_shipped_models_and_locates_errors() {
     assert!(
         err.contains("tests/ui/unknown_name.rs:8:18: unknown name `speed`"),
         "{err}"
-    );
-}
-
-#[test]
-fn an_absurd_sample_count_is_an_error_not_an_abort() {
-    expect_failure(
-        "samples",
-        &GOOD.replace("duration = 12.0", "duration = 1e15"),
-        &["samples"],
     );
 }

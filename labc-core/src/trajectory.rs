@@ -17,6 +17,24 @@ pub trait Trajectory {
     fn sample(&self, t: f64, pos: &mut [f64], vel: &mut [f64], acc: &mut [f64]);
 }
 
+/// The paper's reference parameters (DESIGN.md §5).
+pub mod paper {
+    /// Centre of the eight.
+    pub const EIGHT_CENTER: [f64; 2] = [1.0, -1.0];
+    /// Amplitudes `(ax, ay)` of the eight.
+    pub const EIGHT_AMPLITUDE: [f64; 2] = [2.0, 1.0];
+    /// ω of the eight, 2π/60 rad/s (one lap a minute).
+    pub const EIGHT_OMEGA: f64 = std::f64::consts::TAU / 60.0;
+    /// Start `(x0, y0)` of the sine.
+    pub const SINE_START: [f64; 2] = [1.0, 1.0];
+    /// Forward speed of the sine (m/s).
+    pub const SINE_SPEED: f64 = 0.5;
+    /// Amplitude of the sine (m).
+    pub const SINE_AMPLITUDE: f64 = 1.0;
+    /// ω of the sine (rad/s).
+    pub const SINE_OMEGA: f64 = 0.3;
+}
+
 /// Planar reference curves `(x_ref(t), y_ref(t))`.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Planar {
@@ -75,19 +93,19 @@ impl Planar {
     /// The paper's eight-shaped reference (DESIGN.md §5).
     pub fn paper_eight() -> Self {
         Planar::Eight {
-            center: [1.0, -1.0],
-            amplitude: [2.0, 1.0],
-            omega: std::f64::consts::TAU / 60.0,
+            center: paper::EIGHT_CENTER,
+            amplitude: paper::EIGHT_AMPLITUDE,
+            omega: paper::EIGHT_OMEGA,
         }
     }
 
     /// The paper's sinusoidal reference (DESIGN.md §5).
     pub fn paper_sine() -> Self {
         Planar::Sine {
-            start: [1.0, 1.0],
-            speed: 0.5,
-            amplitude: 1.0,
-            omega: 0.3,
+            start: paper::SINE_START,
+            speed: paper::SINE_SPEED,
+            amplitude: paper::SINE_AMPLITUDE,
+            omega: paper::SINE_OMEGA,
         }
     }
 
