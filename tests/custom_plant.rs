@@ -112,3 +112,23 @@ fn a_negative_pivot_still_tracks_and_a_zero_pivot_is_an_error() {
         Err(labc::StepError::Singular { row: "der(px)" })
     );
 }
+
+#[test]
+fn a_non_finite_parameter_is_rejected_at_construction() {
+    let e = CartController::new(
+        Cart { gain: f64::NAN },
+        CartGains::uniform(0.5),
+        0.1,
+        Extrapolation::Zero,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            labc::DesignError::NonFiniteParameter { name: "gain", .. }
+        ),
+        "{e:?}"
+    );
+    let m: &dyn labc::Model = &Cart { gain: 1.0 };
+    assert_eq!((m.state_dim(), m.input_dim()), (3, 2));
+}

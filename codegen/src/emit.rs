@@ -326,6 +326,9 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
         .iter()
         .map(|&i| lit_str(&model.states[i].to_string()))
         .collect();
+    let param_strs = name_lits(&model.params);
+    let params = &model.params;
+
     // Local names in `step`.
     let s_ident = |i: usize| format_ident!("s_{}", model.states[i]);
     let u_ident = |j: usize| format_ident!("u_{}", model.inputs[j]);
@@ -617,8 +620,8 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
             /// Builds the controller.
             ///
             /// # Errors
-            /// `DesignError` when a gain is outside `[0, 1)` (or NaN) or the
-            /// period is not finite and positive.
+            /// `DesignError` when a gain is outside `[0, 1)` (or NaN), a model parameter is not
+            /// finite, or the period is not finite and positive.
             pub fn new(
                 model: #name,
                 gains: #gains_ty,
@@ -626,6 +629,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                 extrapolation: #rt::Extrapolation,
             ) -> #rt::Result<Self, #rt::DesignError> {
                 #( #rt::check_gain(#gain_strs, gains.#gain_fields)?; )*
+                #( #rt::check_parameter(#param_strs, model.#params)?; )*
                 #rt::check_period(period)?;
                 Ok(Self {
                     model,

@@ -21,6 +21,13 @@ pub enum DesignError {
     },
     /// The sampling period is not a finite positive number.
     InvalidPeriod(f64),
+    /// A parameter of the design model is NaN or infinite.
+    NonFiniteParameter {
+        /// The parameter's name.
+        name: &'static str,
+        /// The value.
+        value: f64,
+    },
 }
 
 impl fmt::Display for DesignError {
@@ -34,6 +41,9 @@ impl fmt::Display for DesignError {
                 write!(f, "gain `{name}` is {value}; it must be finite and positive")
             }
             DesignError::InvalidPeriod(t) => write!(f, "sampling period {t} must be finite and positive"),
+            DesignError::NonFiniteParameter { name, value } => {
+                write!(f, "model parameter `{name}` is {value}; parameters must be finite")
+            }
         }
     }
 }

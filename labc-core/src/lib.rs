@@ -24,7 +24,9 @@ pub mod __private_v0 {
     pub use crate::angle::{polar_angle, unwrap_near};
     pub use crate::error::{DesignError, StepError};
     pub use crate::extrapolation::{Extrapolation, History};
-    pub use crate::model::{check_gain, check_period, Controller, Model, StepInput};
+    pub use crate::model::{
+        check_gain, check_parameter, check_period, Controller, Model, StepInput,
+    };
     pub use core::result::Result;
 
     /// Smallest magnitude a pivot (`a` of `a·s = b`, `c` of a polar pair) may have.

@@ -13,6 +13,14 @@ pub trait Model {
     fn state_names(&self) -> &'static [&'static str];
     /// Input names, in the order of the input vector.
     fn input_names(&self) -> &'static [&'static str];
+    /// Number of states `r`.
+    fn state_dim(&self) -> usize {
+        self.state_names().len()
+    }
+    /// Number of inputs `m`.
+    fn input_dim(&self) -> usize {
+        self.input_names().len()
+    }
     /// Drift `f(x)`.
     fn drift(&self, x: &[f64], f: &mut [f64]);
     /// Input matrix `g(x)`, row-major (`g[i * nu + j] = ∂ẋ_i/∂u_j`).
@@ -81,6 +89,18 @@ pub fn check_gain(state: &'static str, value: f64) -> Result<f64, DesignError> {
         Ok(value)
     } else {
         Err(DesignError::GainOutOfRange { state, value })
+    }
+}
+
+/// Checks a model parameter: finite.
+///
+/// # Errors
+/// [`DesignError::NonFiniteParameter`] otherwise.
+pub fn check_parameter(name: &'static str, value: f64) -> Result<f64, DesignError> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(DesignError::NonFiniteParameter { name, value })
     }
 }
 
