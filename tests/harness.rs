@@ -132,7 +132,8 @@ fn mismatched_plant_and_controller_are_reported() {
 
 /// Records what the harness hands over.
 struct Probe {
-    seen: Vec<(Vec<f64>, Option<Vec<f64>>)>,
+    inputs: &'static [&'static str],
+    seen: Vec<(Vec<f64>, Vec<Option<f64>>)>,
 }
 
 impl labc::Controller for Probe {
@@ -140,7 +141,7 @@ impl labc::Controller for Probe {
         &["theta", "x"]
     }
     fn input_names(&self) -> &'static [&'static str] {
-        &["v", "w"]
+        self.inputs
     }
     fn tracked_names(&self) -> &'static [&'static str] {
         &["x", "y"]
@@ -154,10 +155,8 @@ impl labc::Controller for Probe {
         input: &labc::core::StepInput<'_>,
         command: &mut [f64],
     ) -> Result<(), labc::StepError> {
-        self.seen.push((
-            input.state.to_vec(),
-            input.measured_inputs.map(|m| m.to_vec()),
-        ));
+        self.seen
+            .push((input.state.to_vec(), input.measured_inputs.to_vec()));
         command.copy_from_slice(&[0.3, 0.2]);
         Ok(())
     }
@@ -172,7 +171,10 @@ fn measurements_are_matched_by_name_and_inputs_measured_when_the_plant_has_them(
         disturbances: vec![],
     };
     let dynamic = DynamicPreset::P3dx.model();
-    let mut p = Probe { seen: vec![] };
+    let mut p = Probe {
+        inputs: &["v", "w"],
+        seen: vec![],
+    };
     let trace = simulate(
         &dynamic,
         &[1.0, 2.0, 0.5, 0.0, 0.0],
@@ -189,17 +191,20 @@ fn measurements_are_matched_by_name_and_inputs_measured_when_the_plant_has_them(
             "theta, x in the controller's order"
         );
         assert_eq!(
-            inputs.as_ref().unwrap(),
-            &vec![x[3], x[4]],
+            inputs,
+            &vec![Some(x[3]), Some(x[4])],
             "the robot's v, w as measured inputs"
         );
     }
     assert!(
-        p.seen[4].1.as_ref().unwrap()[0] > 0.0,
+        p.seen[4].1[0].unwrap() > 0.0,
         "the speed loop responds to the command"
     );
     let kinematic = PioneerKinematic {};
-    let mut p = Probe { seen: vec![] };
+    let mut p = Probe {
+        inputs: &["v", "w"],
+        seen: vec![],
+    };
     simulate(
         &kinematic,
         &[0.0; 3],
@@ -209,7 +214,25 @@ fn measurements_are_matched_by_name_and_inputs_measured_when_the_plant_has_them(
     )
     .unwrap();
     assert!(
-        p.seen.iter().all(|(_, m)| m.is_none()),
+        p.seen.iter().all(|(_, m)| m == &vec![None, None]),
         "the kinematic plant has no v, w states"
     );
+    // Each input is matched on its own.
+    let mut p = Probe {
+        inputs: &["turn", "v"],
+        seen: vec![],
+    };
+    let trace = simulate(
+        &dynamic,
+        &[0.0, 0.0, 0.0, 0.2, 0.0],
+        &mut p,
+        &Planar::paper_eight(),
+        &config,
+    )
+    .unwrap();
+    assert!(p
+        .seen
+        .iter()
+        .enumerate()
+        .all(|(n, (_, m))| m == &vec![None, Some(trace.states[n][3])]));
 }

@@ -353,8 +353,8 @@ pub fn simulate(
     };
     let state_map = required(controller.state_names())?;
     let tracked_map = required(controller.tracked_names())?;
-    // Measured inputs are handed over only when the plant has every one of them.
-    let input_map: Option<Vec<usize>> = controller.input_names().iter().map(|n| find(n)).collect();
+    // Each of the controller's inputs that the plant measures as a state (the robot's v, w).
+    let input_map: Vec<Option<usize>> = controller.input_names().iter().map(|n| find(n)).collect();
     let nc = controller.input_names().len();
     if nc != plant_inputs.len() {
         return Err(SimError::InputCount {
@@ -402,7 +402,7 @@ pub fn simulate(
     };
     let mut x = x0.to_vec();
     let mut meas = vec![0.0; state_map.len()];
-    let mut meas_u = vec![0.0; nc];
+    let mut meas_u: Vec<Option<f64>> = vec![None; nc];
     let (mut r_now, mut r_next, mut r_rate, mut r_acc) =
         (vec![0.0; nt], vec![0.0; nt], vec![0.0; nt], vec![0.0; nt]);
     let (mut scratch_v, mut scratch_a) = (vec![0.0; nt], vec![0.0; nt]);
@@ -415,17 +415,15 @@ pub fn simulate(
         for (m, &i) in meas.iter_mut().zip(&state_map) {
             *m = x[i];
         }
-        if let Some(map) = &input_map {
-            for (m, &i) in meas_u.iter_mut().zip(map) {
-                *m = x[i];
-            }
+        for (m, i) in meas_u.iter_mut().zip(&input_map) {
+            *m = i.map(|i| x[i]);
         }
         reference.sample(t, &mut r_now, &mut r_rate, &mut r_acc);
         reference.sample(t + period, &mut r_next, &mut scratch_v, &mut scratch_a);
         let input = StepInput {
             time: t,
             state: &meas,
-            measured_inputs: input_map.as_ref().map(|_| meas_u.as_slice()),
+            measured_inputs: &meas_u,
             reference: Reference {
                 now: &r_now,
                 next: &r_next,

@@ -50,9 +50,9 @@ pub struct StepInput<'a> {
     pub time: f64,
     /// Measured values of the controller model's states, in its order.
     pub state: &'a [f64],
-    /// Measured values of the controller model's inputs (e.g. the robot's actual velocities),
-    /// when the plant measures all of them.
-    pub measured_inputs: Option<&'a [f64]>,
+    /// Measured values of the controller model's inputs (e.g. the robot's actual velocities
+    /// `v, w`), in its input order: `Some` for each input the plant measures as a state.
+    pub measured_inputs: &'a [Option<f64>],
     /// The references.
     pub reference: Reference<'a>,
 }
