@@ -322,6 +322,9 @@ pub fn parse_expr(tokens: &[TokenTree]) -> syn::Result<Ast> {
     Ok(e)
 }
 
+/// Largest exponent magnitude accepted after `^`.
+pub const MAX_EXPONENT: u32 = 64;
+
 struct ExprParser<'a> {
     tokens: &'a [TokenTree],
     pos: usize,
@@ -385,13 +388,32 @@ impl ExprParser<'_> {
         if self.peek_op() == Some('^') {
             self.pos += 1;
             let (n, end) = self.integer_exponent()?;
+            if self.peek_op() == Some('^') {
+                let t = self.peek().expect("peeked");
+                return Err(syn::Error::new(
+                    t.span(),
+                    "chained `^` is ambiguous; write `(a^m)^n`",
+                ));
+            }
             let span = base.span().to(SpanRange::single(end));
             return Ok(Ast::Pow(Box::new(base), n, span));
         }
         Ok(base)
     }
 
+    /// The exponent after `^`, at most [`MAX_EXPONENT`] in magnitude.
     fn integer_exponent(&mut self) -> syn::Result<(i32, Span)> {
+        let (n, span) = self.integer_exponent_unbounded()?;
+        if n.unsigned_abs() > MAX_EXPONENT {
+            return Err(syn::Error::new(
+                span,
+                format!("the exponent {n} is too large; at most ±{MAX_EXPONENT}"),
+            ));
+        }
+        Ok((n, span))
+    }
+
+    fn integer_exponent_unbounded(&mut self) -> syn::Result<(i32, Span)> {
         let mut sign = 1i64;
         let mut tokens: Vec<TokenTree> = Vec::new();
         match self.peek().cloned() {
@@ -426,8 +448,8 @@ impl ExprParser<'_> {
             }
             Some(TokenTree::Punct(p)) if p.as_char() == '-' => {
                 self.pos += 1;
-                let (n, span) = self.integer_exponent()?;
-                Ok((-n, span))
+                let (n, span) = self.integer_exponent_unbounded()?;
+                Ok((n.saturating_neg(), span))
             }
             Some(TokenTree::Literal(l)) => {
                 self.pos += 1;
