@@ -155,3 +155,37 @@ fn an_input_free_row_relates_references_decided_in_its_level() {
         x = next;
     }
 }
+
+labc::labc_model! {
+    /// `z` is sacrificed but no row decides it: internal dynamics, measured only, no gain.
+    pub struct WithInternal;
+    params { }
+    states { a, b, z }
+    inputs { u1, u2 }
+    dynamics {
+        der(a) = u1 + z;
+        der(b) = u2 - a;
+        der(z) = -z + a;
+    }
+    tracked { a, b }
+    sacrificed { z }
+}
+
+#[test]
+fn internal_dynamics_are_measured_and_have_no_gain() {
+    // `WithInternalGains` has exactly the tracked states' fields (a `z` field would not compile here).
+    let gains = WithInternalGains { a: 0.5, b: 0.2 };
+    let mut c =
+        WithInternalController::new(WithInternal {}, gains, 0.1, Extrapolation::Zero).unwrap();
+    assert!(WithInternalController::SACRIFICED_NAMES.is_empty());
+    let mut x = [1.0, -1.0, 3.0];
+    for n in 0..50 {
+        let (r, rn) = (reference(n, 0.1), reference(n + 1, 0.1));
+        let u = c.step(&x, &r, &rn).unwrap();
+        let d = WithInternal {}.derivative(&x, &u);
+        let next = [x[0] + 0.1 * d[0], x[1] + 0.1 * d[1], x[2] + 0.1 * d[2]];
+        assert!(((rn[0] - next[0]) - 0.5 * (r[0] - x[0])).abs() < 1e-12);
+        assert!(((rn[1] - next[1]) - 0.2 * (r[1] - x[1])).abs() < 1e-12);
+        x = next;
+    }
+}

@@ -293,18 +293,21 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
     let nt = design.tracked.len();
     let nd = plan.decided.len();
 
-    // Gains: one per tracked and sacrificed state, in declaration order of the design lists.
+    // Gains: one per tracked state and per sacrificed state whose reference is decided (internal
+    // dynamics have no reference to approach), in the design lists' order.
     let gain_states: Vec<usize> = design
         .tracked
         .iter()
-        .chain(&design.sacrificed)
+        .chain(
+            design
+                .sacrificed
+                .iter()
+                .filter(|i| plan.decided.contains(i)),
+        )
         .copied()
         .collect();
     let gain_fields: Vec<&Ident> = gain_states.iter().map(|&i| &model.states[i]).collect();
-    let gain_strs: Vec<Literal> = gain_fields
-        .iter()
-        .map(|f| lit_str(&f.to_string()))
-        .collect();
+    let gain_strs = name_lits(gain_fields.iter().copied());
     let gain_docs: Vec<String> = gain_states
         .iter()
         .map(|&i| {
@@ -316,16 +319,8 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
             format!("Gain `k` of {role} state `{}`, in [0, 1).", model.states[i])
         })
         .collect();
-    let tracked_strs: Vec<Literal> = design
-        .tracked
-        .iter()
-        .map(|&i| lit_str(&model.states[i].to_string()))
-        .collect();
-    let decided_strs: Vec<Literal> = plan
-        .decided
-        .iter()
-        .map(|&i| lit_str(&model.states[i].to_string()))
-        .collect();
+    let tracked_strs = name_lits(design.tracked.iter().map(|&i| &model.states[i]));
+    let decided_strs = name_lits(plan.decided.iter().map(|&i| &model.states[i]));
     let param_strs = name_lits(&model.params);
     let params = &model.params;
 
