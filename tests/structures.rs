@@ -157,15 +157,15 @@ fn an_input_free_row_relates_references_decided_in_its_level() {
 }
 
 labc::labc_model! {
-    /// `z` is sacrificed but no row decides it: internal dynamics, measured only, no gain.
+    /// `z` is sacrificed but no tracked row contains it, so no level decides it: internal dynamics.
     pub struct WithInternal;
     params { }
     states { a, b, z }
     inputs { u1, u2 }
     dynamics {
-        der(a) = u1 + z;
-        der(b) = u2 - a;
-        der(z) = -z + a;
+        der(a) = u1 - a;
+        der(b) = u2 + a;
+        der(z) = -z + a * b;
     }
     tracked { a, b }
     sacrificed { z }
