@@ -47,7 +47,7 @@ fn main() -> ExitCode {
             }
         },
         Command::Run { scenario, out } => {
-            let result = Scenario::load(&scenario).and_then(|s| {
+            let result = Scenario::load(&scenario).and_then(|mut s| {
                 let out = out.unwrap_or_else(|| PathBuf::from("out").join(&s.name));
                 let results = s.run_and_write(&out)?;
                 Ok((out, results))

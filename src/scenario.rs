@@ -268,6 +268,8 @@ pub struct Scenario {
     x0: Vec<f64>,
     reference: Box<dyn Trajectory>,
     config: SimConfig,
+    /// One built controller per `[[controller]]`, in file order.
+    controllers: Vec<Box<dyn Controller>>,
 }
 
 impl Scenario {
@@ -506,7 +508,14 @@ impl Scenario {
                 ));
             }
         }
-        let scenario = Scenario {
+        // Build every controller now so that bad gains are reported before anything runs.
+        let controllers = file
+            .controller
+            .iter()
+            .enumerate()
+            .map(|(n, spec)| build_controller(spec, n, file.period, path))
+            .collect::<Result<_, _>>()?;
+        Ok(Scenario {
             name,
             path: path.to_path_buf(),
             plant,
@@ -519,72 +528,7 @@ impl Scenario {
                 disturbances,
             },
             file,
-        };
-        // Build every controller now so that bad gains are reported before anything runs.
-        for n in 0..scenario.file.controller.len() {
-            scenario.build_controller(n)?;
-        }
-        Ok(scenario)
-    }
-
-    fn build_controller(&self, n: usize) -> Result<Box<dyn Controller>, ScenarioError> {
-        let t = self.file.period;
-        let err = |key: &str, msg: String| {
-            ScenarioError(format!(
-                "{}: `controller[{n}].{key}`: {msg}",
-                self.path.display()
-            ))
-        };
-        Ok(match &self.file.controller[n] {
-            ControllerSpec::LabcC2 {
-                gain,
-                gains,
-                extrapolation,
-                ..
-            } => {
-                let g = match (gain, gains) {
-                    (Some(k), None) => PioneerKinematicGains::uniform(*k),
-                    (None, Some(g)) => PioneerKinematicGains {
-                        x: g.x,
-                        y: g.y,
-                        theta: g.theta,
-                    },
-                    (Some(_), Some(_)) => {
-                        return Err(err(
-                            "gains",
-                            "give either `gain` or `gains`, not both".into(),
-                        ))
-                    }
-                    (None, None) => {
-                        return Err(err(
-                            "gains",
-                            "missing: give `gain = k` or `gains = { x, y, theta }`".into(),
-                        ))
-                    }
-                };
-                let ext = match extrapolation {
-                    None => PioneerKinematicController::DEFAULT_EXTRAPOLATION,
-                    Some(e) => Extrapolation::from_name(e).ok_or_else(|| {
-                        err(
-                            "extrapolation",
-                            format!("unknown order `{e}`; expected zero, first or second"),
-                        )
-                    })?,
-                };
-                Box::new(
-                    PioneerKinematicController::new(PioneerKinematic {}, g, t, ext)
-                        .map_err(|e| err("gains", e.to_string()))?,
-                )
-            }
-            ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
-                let d = KanayamaGains::default();
-                let g = KanayamaGains {
-                    kx: kx.unwrap_or(d.kx),
-                    ky: ky.unwrap_or(d.ky),
-                    ktheta: ktheta.unwrap_or(d.ktheta),
-                };
-                Box::new(Kanayama::new(g, t).map_err(|e| err("gains", e.to_string()))?)
-            }
+            controllers,
         })
     }
 
@@ -592,10 +536,9 @@ impl Scenario {
     ///
     /// # Errors
     /// The first controller whose simulation fails, by name.
-    pub fn run(&self) -> Result<Vec<RunResult>, ScenarioError> {
+    pub fn run(&mut self) -> Result<Vec<RunResult>, ScenarioError> {
         let mut out = Vec::new();
-        for (n, spec) in self.file.controller.iter().enumerate() {
-            let mut c = self.build_controller(n)?;
+        for (spec, c) in self.file.controller.iter().zip(&mut self.controllers) {
             let trace = simulate(
                 self.plant.as_ref(),
                 &self.x0,
@@ -624,7 +567,7 @@ impl Scenario {
     ///
     /// # Errors
     /// A failing run (nothing is written then) or an I/O error.
-    pub fn run_and_write(&self, out: &Path) -> Result<Vec<RunResult>, ScenarioError> {
+    pub fn run_and_write(&mut self, out: &Path) -> Result<Vec<RunResult>, ScenarioError> {
         let results = self.run()?;
         std::fs::create_dir_all(out)
             .map_err(|e| ScenarioError(format!("{}: {e}", out.display())))?;
@@ -680,6 +623,72 @@ impl Scenario {
         s.push_str("\nCost (45) is Σ ½ (e_x² + e_y²) over all samples; step times are wall-clock and vary between runs.\n");
         s
     }
+}
+
+/// Builds the `n`-th controller of a scenario file.
+fn build_controller(
+    spec: &ControllerSpec,
+    n: usize,
+    t: f64,
+    path: &Path,
+) -> Result<Box<dyn Controller>, ScenarioError> {
+    let err = |key: &str, msg: String| {
+        ScenarioError(format!(
+            "{}: `controller[{n}].{key}`: {msg}",
+            path.display()
+        ))
+    };
+    Ok(match spec {
+        ControllerSpec::LabcC2 {
+            gain,
+            gains,
+            extrapolation,
+            ..
+        } => {
+            let g = match (gain, gains) {
+                (Some(k), None) => PioneerKinematicGains::uniform(*k),
+                (None, Some(g)) => PioneerKinematicGains {
+                    x: g.x,
+                    y: g.y,
+                    theta: g.theta,
+                },
+                (Some(_), Some(_)) => {
+                    return Err(err(
+                        "gains",
+                        "give either `gain` or `gains`, not both".into(),
+                    ))
+                }
+                (None, None) => {
+                    return Err(err(
+                        "gains",
+                        "missing: give `gain = k` or `gains = { x, y, theta }`".into(),
+                    ))
+                }
+            };
+            let ext = match extrapolation {
+                None => PioneerKinematicController::DEFAULT_EXTRAPOLATION,
+                Some(e) => Extrapolation::from_name(e).ok_or_else(|| {
+                    err(
+                        "extrapolation",
+                        format!("unknown order `{e}`; expected zero, first or second"),
+                    )
+                })?,
+            };
+            Box::new(
+                PioneerKinematicController::new(PioneerKinematic {}, g, t, ext)
+                    .map_err(|e| err("gains", e.to_string()))?,
+            )
+        }
+        ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
+            let d = KanayamaGains::default();
+            let g = KanayamaGains {
+                kx: kx.unwrap_or(d.kx),
+                ky: ky.unwrap_or(d.ky),
+                ktheta: ktheta.unwrap_or(d.ktheta),
+            };
+            Box::new(Kanayama::new(g, t).map_err(|e| err("gains", e.to_string()))?)
+        }
+    })
 }
 
 fn positive(v: &f64) -> Result<(), String> {

@@ -18,6 +18,20 @@ fn labc(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// Writes `text` to `dir/file_name` and runs `labc run` on it with `--out dir/out`.
+fn run_scenario(dir: &Path, file_name: &str, text: &str) -> (std::process::Output, PathBuf) {
+    let file = dir.join(file_name);
+    std::fs::write(&file, text).unwrap();
+    let out = dir.join("out");
+    let o = labc(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    (o, out)
+}
+
 const GOOD: &str = r#"
 period = 0.1
 duration = 12.0
@@ -38,15 +52,7 @@ kind = "kanayama"
 #[test]
 fn a_good_scenario_writes_traces_and_a_summary_whose_cost_matches_the_traces() {
     let dir = temp_dir("good");
-    let file = dir.join("s.toml");
-    std::fs::write(&file, GOOD).unwrap();
-    let out = dir.join("out");
-    let o = labc(&[
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (o, out) = run_scenario(&dir, "s.toml", GOOD);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let mut rdr = csv::Reader::from_reader(summary.as_bytes());
@@ -78,15 +84,7 @@ fn a_good_scenario_writes_traces_and_a_summary_whose_cost_matches_the_traces() {
 
 fn expect_failure(tag: &str, text: &str, needles: &[&str]) {
     let dir = temp_dir(tag);
-    let file = dir.join("bad.toml");
-    std::fs::write(&file, text).unwrap();
-    let out = dir.join("out");
-    let o = labc(&[
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (o, out) = run_scenario(&dir, "bad.toml", text);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "{tag}: expected failure");
     assert!(err.contains("bad.toml"), "{tag}: no file name in: {err}");
@@ -189,20 +187,14 @@ fn a_csv_reference_relative_to_the_scenario_is_tracked() {
     }
     std::fs::write(dir.join("ref.csv"), text).unwrap();
     let scenario = GOOD.replace("kind = \"eight\"", "kind = \"csv\"\npath = \"ref.csv\"");
-    std::fs::write(dir.join("s.toml"), scenario).unwrap();
-    let out = dir.join("out");
-    let o = labc(&[
-        "run",
-        dir.join("s.toml").to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (o, out) = run_scenario(&dir, "s.toml", &scenario);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let trace = Table::from_csv_str(&std::fs::read_to_string(out.join("C2.csv")).unwrap()).unwrap();
     let last = trace.rows.last().unwrap();
+    let x_ref = trace.columns.iter().position(|c| c == "x_ref").unwrap();
     let t = last[0];
     assert!(
-        (last[6] - 0.2 * t).abs() < 1e-9,
+        (last[x_ref] - 0.2 * t).abs() < 1e-9,
         "x_ref column is the spline of the samples"
     );
     std::fs::remove_dir_all(&dir).unwrap();

@@ -132,3 +132,40 @@ fn a_non_finite_parameter_is_rejected_at_construction() {
     let m: &dyn labc::Model = &Cart { gain: 1.0 };
     assert_eq!((m.state_dim(), m.input_dim()), (3, 2));
 }
+
+/// Generated code must not pick up a user's own `Ok`, `Err` or `Result` in scope.
+mod hygiene {
+    #[allow(dead_code)]
+    enum Shadow {
+        Ok,
+        Err,
+    }
+    #[allow(unused_imports)]
+    use Shadow::{Err, Ok};
+    #[allow(dead_code)]
+    type Result = ();
+
+    labc::labc_model! {
+        /// A line follower.
+        pub struct Shadowed;
+        params { }
+        states { x }
+        inputs { u }
+        dynamics { der(x) = u; }
+        tracked { x }
+        sacrificed { }
+    }
+}
+
+#[test]
+fn generated_code_is_hygienic() {
+    let mut c = hygiene::ShadowedController::new(
+        hygiene::Shadowed {},
+        hygiene::ShadowedGains { x: 0.5 },
+        0.1,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    // x_{n+1} = x_n + T u = z_ref,n+1 − k (z_ref,n − x_n): u = (1 − 0.5·1 − 0)/0.1.
+    assert_eq!(c.step(&[0.0], &[1.0], &[1.0]).unwrap(), [5.0]);
+}

@@ -23,18 +23,12 @@ pub struct ExprEmitter<'a> {
     uses: HashMap<NodeId, usize>,
     bound: HashMap<NodeId, Ident>,
     lets: Vec<TokenStream>,
-    prefix: &'static str,
 }
 
 impl<'a> ExprEmitter<'a> {
     /// An emitter whose variables are written as `names[var]`. `roots` are every expression the
     /// function will emit, used to find shared sub-expressions.
-    pub fn new(
-        arena: &'a Arena,
-        names: HashMap<VarId, TokenStream>,
-        roots: &[NodeId],
-        prefix: &'static str,
-    ) -> Self {
+    pub fn new(arena: &'a Arena, names: HashMap<VarId, TokenStream>, roots: &[NodeId]) -> Self {
         let mut uses: HashMap<NodeId, usize> = HashMap::new();
         let mut visited = std::collections::HashSet::new();
         let mut stack: Vec<NodeId> = roots.to_vec();
@@ -56,7 +50,6 @@ impl<'a> ExprEmitter<'a> {
             uses,
             bound: HashMap::new(),
             lets: Vec::new(),
-            prefix,
         }
     }
 
@@ -81,7 +74,7 @@ impl<'a> ExprEmitter<'a> {
         }
         let tokens = self.expr_inline(id);
         if !self.is_leaf(id) && self.uses.get(&id).copied().unwrap_or(0) > 1 {
-            let name = format_ident!("{}{}", self.prefix, self.bound.len());
+            let name = format_ident!("t{}", self.bound.len());
             self.lets.push(quote!(let #name: f64 = #tokens;));
             self.bound.insert(id, name.clone());
             return quote!(#name);
@@ -186,7 +179,7 @@ pub fn emit_model(model: &Model, plan: Option<(&Plan, &Arena)>) -> TokenStream {
     }
     let arena = &model.arena;
     let body = |roots: &[NodeId], names: &HashMap<VarId, TokenStream>| {
-        let mut e = ExprEmitter::new(arena, names.clone(), roots, "t");
+        let mut e = ExprEmitter::new(arena, names.clone(), roots);
         let exprs: Vec<TokenStream> = roots.iter().map(|&r| e.expr(r)).collect();
         (e.take_lets(), exprs)
     };
@@ -360,79 +353,81 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
             }
         }
     }
-    /// What one block computes, as arena nodes.
+    /// What one block computes, as arena nodes, with what `step` needs to bind the results.
     enum Formula {
-        /// `p1 = (b1 − d1)/c`, `p2 = (b2 − d2)/c`, guarded on `c` when it is not a constant.
+        /// `p1 = (b1 − d1)/c`, `p2 = (b2 − d2)/c`; the angle and magnitude follow at run time.
         Polar {
-            guard: Option<NodeId>,
             p1: NodeId,
             p2: NodeId,
+            magnitude: Unknown,
+            angle: usize,
         },
-        /// `s = (b − d)/a`, guarded on `a` when it is not a constant.
-        Linear {
-            guard: Option<NodeId>,
-            value: NodeId,
-        },
+        /// `s = (b − d)/a`.
+        Linear { value: NodeId, unknown: Unknown },
     }
-    let mut formulas = Vec::new();
+    // Per block: the pivot to guard (when it is not a constant) with its row, and the formula.
+    let mut formulas: Vec<(Option<(NodeId, usize)>, Formula)> = Vec::new();
     let mut roots = Vec::new();
-    for level in &plan.levels {
-        for block in &level.blocks {
-            let f = match &block.solution {
-                Solution::PolarPair {
-                    cos_row,
-                    sin_row,
-                    coef,
-                    cos_offset,
-                    sin_offset,
-                    ..
-                } => {
-                    let n1 = arena.sub(b_nodes[cos_row], *cos_offset);
-                    let n2 = arena.sub(b_nodes[sin_row], *sin_offset);
-                    let p1 = arena.div(n1, *coef);
-                    let p2 = arena.div(n2, *coef);
-                    Formula::Polar {
-                        guard: arena.as_const(*coef).is_none().then_some(*coef),
-                        p1,
-                        p2,
-                    }
-                }
-                Solution::Linear {
-                    row, coef, offset, ..
-                } => {
-                    let n = arena.sub(b_nodes[row], *offset);
-                    let value = arena.div(n, *coef);
-                    Formula::Linear {
-                        guard: arena.as_const(*coef).is_none().then_some(*coef),
-                        value,
-                    }
-                }
-            };
-            match &f {
-                Formula::Polar { guard, p1, p2 } => {
-                    roots.extend(guard.iter().copied().chain([*p1, *p2]))
-                }
-                Formula::Linear { guard, value } => {
-                    roots.extend(guard.iter().copied().chain([*value]))
-                }
+    for block in plan.levels.iter().flat_map(|l| &l.blocks) {
+        let (pivot, row, formula) = match &block.solution {
+            Solution::PolarPair {
+                cos_row,
+                sin_row,
+                magnitude,
+                angle,
+                coef,
+                cos_offset,
+                sin_offset,
+            } => {
+                let n1 = arena.sub(b_nodes[cos_row], *cos_offset);
+                let n2 = arena.sub(b_nodes[sin_row], *sin_offset);
+                let p1 = arena.div(n1, *coef);
+                let p2 = arena.div(n2, *coef);
+                roots.extend([p1, p2]);
+                let f = Formula::Polar {
+                    p1,
+                    p2,
+                    magnitude: *magnitude,
+                    angle: *angle,
+                };
+                (*coef, *cos_row, f)
             }
-            formulas.push(f);
-        }
-    }
-    let mut em = ExprEmitter::new(&arena, names, &roots, "t");
-    let guard_tokens =
-        |em: &mut ExprEmitter<'_>, guard: Option<NodeId>, row: usize| -> TokenStream {
-            let Some(g) = guard else {
-                return TokenStream::new();
-            };
-            let g = em.expr(g);
-            let row_str = lit_str(&format!("der({})", model.states[row]));
-            quote! {
-                if !((#g).abs() > #rt::PIVOT_EPS) {
-                    return #rt::Result::Err(#rt::StepError::Singular { row: #row_str });
-                }
+            Solution::Linear {
+                row,
+                unknown,
+                coef,
+                offset,
+            } => {
+                let n = arena.sub(b_nodes[row], *offset);
+                let value = arena.div(n, *coef);
+                roots.push(value);
+                (
+                    *coef,
+                    *row,
+                    Formula::Linear {
+                        value,
+                        unknown: *unknown,
+                    },
+                )
             }
         };
+        let guard = arena.as_const(pivot).is_none().then_some((pivot, row));
+        roots.extend(guard.map(|g| g.0));
+        formulas.push((guard, formula));
+    }
+    let mut em = ExprEmitter::new(&arena, names, &roots);
+    let guard_tokens = |em: &mut ExprEmitter<'_>, guard: Option<(NodeId, usize)>| -> TokenStream {
+        let Some((g, row)) = guard else {
+            return TokenStream::new();
+        };
+        let g = em.expr(g);
+        let row_str = lit_str(&format!("der({})", model.states[row]));
+        quote! {
+            if !((#g).abs() > #rt::PIVOT_EPS) {
+                return #rt::Result::Err(#rt::StepError::Singular { row: #row_str });
+            }
+        }
+    };
 
     let mut body = Vec::new();
     let mut formulas = formulas.into_iter();
@@ -458,27 +453,23 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                 }
             }
         }
-        for block in &level.blocks {
-            let formula = formulas.next().expect("one formula per block");
-            match (&block.solution, formula) {
-                (
-                    Solution::PolarPair {
-                        cos_row,
-                        magnitude,
-                        angle,
-                        ..
-                    },
-                    Formula::Polar { guard, p1, p2 },
-                ) => {
-                    is_angle[*angle] = true;
-                    let guard = guard_tokens(&mut em, guard, *cos_row);
-                    let pre = em.take_lets();
+        for (guard, formula) in formulas.by_ref().take(level.blocks.len()) {
+            let guard = guard_tokens(&mut em, guard);
+            let pre = em.take_lets();
+            match formula {
+                Formula::Polar {
+                    p1,
+                    p2,
+                    magnitude,
+                    angle,
+                } => {
+                    is_angle[angle] = true;
                     let (p1, p2) = (em.expr(p1), em.expr(p2));
                     let lets = em.take_lets();
-                    let q = ez_ident(*angle);
-                    let qs = s_ident(*angle);
-                    let hist = decided_pos(*angle);
-                    let (mag_ident, bind) = solved_ident(*magnitude, &u_ident, &ez_ident);
+                    let q = ez_ident(angle);
+                    let qs = s_ident(angle);
+                    let hist = decided_pos(angle);
+                    let (mag_ident, bind) = solved_ident(magnitude, &u_ident, &ez_ident);
                     if let Some(j) = bind {
                         em.name_var(model.input_vars[j], quote!(#mag_ident));
                     }
@@ -492,12 +483,10 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                         let #mag_ident = p1 * #q.cos() + p2 * #q.sin();
                     });
                 }
-                (Solution::Linear { row, unknown, .. }, Formula::Linear { guard, value }) => {
-                    let guard = guard_tokens(&mut em, guard, *row);
-                    let pre = em.take_lets();
+                Formula::Linear { value, unknown } => {
                     let value = em.expr(value);
                     let lets = em.take_lets();
-                    let (out, bind) = solved_ident(*unknown, &u_ident, &ez_ident);
+                    let (out, bind) = solved_ident(unknown, &u_ident, &ez_ident);
                     if let Some(j) = bind {
                         em.name_var(model.input_vars[j], quote!(#out));
                     }
@@ -508,7 +497,6 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                         let #out: f64 = #value;
                     });
                 }
-                _ => unreachable!("formulas are built from the same solutions"),
             }
         }
         // Extrapolate the sacrificed references decided at this level, paper eq. (30).
@@ -626,7 +614,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                 #( #rt::check_gain(#gain_strs, gains.#gain_fields)?; )*
                 #( #rt::check_parameter(#param_strs, model.#params)?; )*
                 #rt::check_period(period)?;
-                Ok(Self {
+                #rt::Result::Ok(Self {
                     model,
                     gains,
                     period,
@@ -683,15 +671,15 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
             ) -> #rt::Result<[f64; #nu], #rt::StepError> {
                 for (i, v) in state.iter().enumerate() {
                     if !v.is_finite() {
-                        return Err(#rt::StepError::NonFinite { what: "state", name: #name::STATE_NAMES[i], value: *v });
+                        return #rt::Result::Err(#rt::StepError::NonFinite { what: "state", name: #name::STATE_NAMES[i], value: *v });
                     }
                 }
                 for i in 0..#nt {
                     if !reference_now[i].is_finite() {
-                        return Err(#rt::StepError::NonFinite { what: "reference", name: Self::TRACKED_NAMES[i], value: reference_now[i] });
+                        return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference", name: Self::TRACKED_NAMES[i], value: reference_now[i] });
                     }
                     if !reference_next[i].is_finite() {
-                        return Err(#rt::StepError::NonFinite { what: "reference (next)", name: Self::TRACKED_NAMES[i], value: reference_next[i] });
+                        return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference (next)", name: Self::TRACKED_NAMES[i], value: reference_next[i] });
                     }
                 }
                 let period = self.period;
@@ -702,7 +690,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                 let command = [#(#u_idents),*];
                 for (j, v) in command.iter().enumerate() {
                     if !v.is_finite() {
-                        return Err(#rt::StepError::NonFiniteCommand { input: #name::INPUT_NAMES[j] });
+                        return #rt::Result::Err(#rt::StepError::NonFiniteCommand { input: #name::INPUT_NAMES[j] });
                     }
                 }
                 let now = [#(#decided_ez),*];
@@ -712,7 +700,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                 }
                 self.last_now = now;
                 self.last_next = next;
-                Ok(command)
+                #rt::Result::Ok(command)
             }
         }
 
@@ -738,7 +726,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                 let next: &[f64; #nt] = input.reference.next.try_into().expect("reference slice has the wrong length");
                 let u = #ctrl::step(self, state, now, next)?;
                 command.copy_from_slice(&u);
-                Ok(())
+                #rt::Result::Ok(())
             }
         }
     }

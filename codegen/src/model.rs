@@ -384,9 +384,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         }
     };
 
-    if !errors.is_empty() {
-        return errors.finish(unreachable_model());
-    }
+    errors.finish(())?;
     let rhs: Vec<NodeId> = rhs.into_iter().map(|r| r.expect("checked above")).collect();
     let (f, g) = split_affine(&mut arena, &rhs, &input_vars);
     Ok(Model {
@@ -405,26 +403,6 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         g,
         design,
     })
-}
-
-/// Never built: `Errors::finish` returns the errors instead.
-fn unreachable_model() -> Model {
-    Model {
-        attrs: vec![],
-        vis: Visibility::Inherited,
-        name: Ident::new("unused", Span::call_site()),
-        arena: Arena::new(),
-        states: vec![],
-        inputs: vec![],
-        params: vec![],
-        state_vars: vec![],
-        input_vars: vec![],
-        param_vars: vec![],
-        rhs: vec![],
-        f: vec![],
-        g: vec![],
-        design: None,
-    }
 }
 
 /// Splits each right-hand side into drift `f = rhs|_{u=0}` and columns `g_j = ∂rhs/∂u_j`.

@@ -4,6 +4,7 @@
 //! declaration; every problem found is collected and reported together.
 
 use proc_macro2::{Delimiter, Span, TokenStream, TokenTree};
+use syn::ext::IdentExt;
 use syn::parse::{ParseStream, Parser};
 use syn::{Attribute, Ident, Token, Visibility};
 
@@ -190,7 +191,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
     };
     let mut errors = Errors::default();
     while !input.is_empty() {
-        let key: Ident = input.call(syn::ext::IdentExt::parse_any)?;
+        let key: Ident = input.call(Ident::parse_any)?;
         let k = key.to_string();
         if input.peek(Token![=]) {
             input.parse::<Token![=]>()?;
@@ -224,7 +225,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         let span = key.span();
         match k.as_str() {
             "params" | "states" | "inputs" | "tracked" | "sacrificed" => {
-                let list = content.parse_terminated(Ident::parse_any_ident, Token![,])?;
+                let list = content.parse_terminated(Ident::parse_any, Token![,])?;
                 let list: Vec<Ident> = list.into_iter().collect();
                 let dup = match k.as_str() {
                     "params" => m.params.replace(list).is_some(),
@@ -259,20 +260,10 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
     errors.finish(m)
 }
 
-trait ParseAnyIdent {
-    fn parse_any_ident(input: ParseStream) -> syn::Result<Ident>;
-}
-
-impl ParseAnyIdent for Ident {
-    fn parse_any_ident(input: ParseStream) -> syn::Result<Ident> {
-        input.call(syn::ext::IdentExt::parse_any)
-    }
-}
-
 fn parse_equations(input: ParseStream, errors: &mut Errors) -> syn::Result<Vec<Equation>> {
     let mut eqs = Vec::new();
     while !input.is_empty() {
-        let der: Ident = input.call(syn::ext::IdentExt::parse_any)?;
+        let der: Ident = input.call(Ident::parse_any)?;
         if der != "der" {
             return Err(syn::Error::new(
                 der.span(),
@@ -281,7 +272,7 @@ fn parse_equations(input: ParseStream, errors: &mut Errors) -> syn::Result<Vec<E
         }
         let inner;
         syn::parenthesized!(inner in input);
-        let state: Ident = inner.call(syn::ext::IdentExt::parse_any)?;
+        let state: Ident = inner.call(Ident::parse_any)?;
         if !inner.is_empty() {
             return Err(inner.error("expected one state name inside `der(…)`"));
         }
@@ -504,12 +495,7 @@ impl ExprParser<'_> {
                 if inner.is_empty() {
                     return Err(syn::Error::new(g.span(), "empty parentheses"));
                 }
-                let e = parse_expr(&inner)?;
-                // Keep the parentheses in the span so errors underline what the user wrote.
-                Ok(match e {
-                    Ast::Name(id) => Ast::Name(id),
-                    other => other,
-                })
+                parse_expr(&inner)
             }
             other => Err(syn::Error::new(
                 other.span(),

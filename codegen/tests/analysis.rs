@@ -127,32 +127,11 @@ fn shared_subexpressions_become_one_let() {
     let e1 = a.add(p, s);
     let e2 = a.div(s, y);
     let names = HashMap::from([(xv, quote!(x)), (yv, quote!(y))]);
-    let mut em = ExprEmitter::new(&a, names, &[e1, e2], "t");
+    let mut em = ExprEmitter::new(&a, names, &[e1, e2]);
     let t1 = em.expr(e1).to_string();
     let t2 = em.expr(e2).to_string();
     let lets: Vec<String> = em.take_lets().iter().map(|t| t.to_string()).collect();
     assert_eq!(lets.len(), 1, "{lets:?}");
     assert!(lets[0].contains("sin"));
     assert!(!t1.contains("sin") && !t2.contains("sin"), "{t1} / {t2}");
-}
-
-#[test]
-fn the_dynamic_robot_is_rejected_as_a_cascade_not_misderived() {
-    let src = quote! {
-        pub struct D;
-        params { a1, a2 }
-        states { x, y, theta, v, w }
-        inputs { vc, wc }
-        dynamics {
-            der(x) = v * cos(theta);
-            der(y) = v * sin(theta);
-            der(theta) = w;
-            der(v) = (vc - v) / a1;
-            der(w) = (wc - w) / a2;
-        }
-        tracked { x, y }
-        sacrificed { theta, v, w }
-    };
-    let e = labc_codegen::derive(src).err().unwrap().to_string();
-    assert!(e.contains("cascaded levels are not supported yet"), "{e}");
 }

@@ -166,8 +166,8 @@ pub struct Trace {
     pub states: Vec<Vec<f64>>,
     /// Tracked references `z_ref,n`.
     pub reference: Vec<Vec<f64>>,
-    /// Plant's values of the tracked states.
-    pub tracked: Vec<Vec<f64>>,
+    /// Index in the plant state of each tracked state (`states[n][tracked_index[i]]` is `z_i,n`).
+    pub tracked_index: Vec<usize>,
     /// Controller commands `u_n`.
     pub commands: Vec<Vec<f64>>,
     /// Inputs applied to the plant (after disturbance and saturation).
@@ -391,10 +391,10 @@ pub fn simulate(
             .map(|s| s.to_string())
             .collect(),
         plant_input_names: plant_inputs.iter().map(|s| s.to_string()).collect(),
+        tracked_index: tracked_map,
         time: Vec::with_capacity(samples),
         states: Vec::with_capacity(samples),
         reference: Vec::with_capacity(samples),
-        tracked: Vec::with_capacity(samples),
         commands: Vec::with_capacity(samples),
         applied: Vec::with_capacity(samples),
         saturated: Vec::with_capacity(samples),
@@ -453,9 +453,6 @@ pub fn simulate(
         trace.time.push(t);
         trace.states.push(x.clone());
         trace.reference.push(r_now.clone());
-        trace
-            .tracked
-            .push(tracked_map.iter().map(|&i| x[i]).collect());
         trace.commands.push(command.clone());
         trace.applied.push(applied.clone());
         trace.saturated.push(clipped);

@@ -44,7 +44,7 @@ pub fn compute(trace: &Trace, period: f64, settle_time: f64) -> Metrics {
     for k in 0..n {
         let mut sq = 0.0;
         for i in 0..nt {
-            let e = trace.reference[k][i] - trace.tracked[k][i];
+            let e = trace.reference[k][i] - trace.states[k][trace.tracked_index[i]];
             sq += e * e;
             m.iae[i] += e.abs() * period;
             m.ise[i] += e * e * period;
@@ -78,14 +78,19 @@ mod tests {
     fn hand_computed_series() {
         let v = |r: &[f64]| r.to_vec();
         let trace = Trace {
-            state_names: vec!["x".into(), "y".into()],
+            // The tracked states are the plant's 1st and 3rd; the 2nd must not enter the errors.
+            state_names: vec!["x".into(), "v".into(), "y".into()],
             tracked_names: vec!["x".into(), "y".into()],
             command_names: vec!["u".into()],
             plant_input_names: vec!["u".into()],
             time: vec![0.0, 0.5, 1.0],
-            states: vec![v(&[0.0, 0.0]), v(&[1.0, 1.0]), v(&[2.0, 2.0])],
+            tracked_index: vec![0, 2],
+            states: vec![
+                v(&[0.0, 9.0, 0.0]),
+                v(&[1.0, 9.0, 1.0]),
+                v(&[2.0, 9.0, 2.0]),
+            ],
             reference: vec![v(&[3.0, 4.0]), v(&[1.0, 0.0]), v(&[2.0, 2.5])],
-            tracked: vec![v(&[0.0, 0.0]), v(&[1.0, 1.0]), v(&[2.0, 2.0])],
             commands: vec![v(&[1.0]), v(&[3.0]), v(&[0.0])],
             applied: vec![v(&[1.0]), v(&[2.0]), v(&[0.0])],
             saturated: vec![false, true, false],
