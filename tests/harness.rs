@@ -102,43 +102,86 @@ fn kinematic_controller_reads_pose_from_the_dynamic_plant_and_limits_apply() {
 }
 
 #[test]
-fn mismatched_plant_and_controller_are_reported() {
+fn bad_settings_and_mismatched_plant_and_controller_are_reported() {
     let plant = PioneerKinematic {};
+    let eight = Planar::paper_eight();
+    let config = |limits: Vec<Option<f64>>| SimConfig {
+        duration: 1.0,
+        substeps: 1,
+        limits,
+        disturbances: vec![],
+    };
     let mut c = Kanayama::new(KanayamaGains::default(), 0.1).unwrap();
-    let config = SimConfig {
-        duration: 1.0,
-        substeps: 1,
-        limits: vec![None],
-        disturbances: vec![],
-    };
-    let e = simulate(&plant, &[0.0; 3], &mut c, &Planar::paper_eight(), &config).unwrap_err();
+    // One limit for a two-input plant; a non-finite initial state.
+    let e = simulate(&plant, &[0.0; 3], &mut c, &eight, &config(vec![None])).unwrap_err();
     assert!(matches!(e, SimError::Config(_)), "{e:?}");
-    let config = SimConfig {
-        duration: 1.0,
-        substeps: 1,
-        limits: vec![None, None],
-        disturbances: vec![],
-    };
     let e = simulate(
         &plant,
         &[f64::NAN, 0.0, 0.0],
         &mut c,
-        &Planar::paper_eight(),
-        &config,
+        &eight,
+        &config(vec![None, None]),
     )
     .unwrap_err();
     assert!(e.to_string().contains("not finite"), "{e}");
+    // A measured state the plant does not have.
+    let mut p = Probe {
+        states: &["x", "heading"],
+        inputs: &["v", "w"],
+        seen: vec![],
+    };
+    let e = simulate(&plant, &[0.0; 3], &mut p, &eight, &config(vec![None, None])).unwrap_err();
+    assert!(
+        matches!(&e, SimError::MissingMeasurement { name, .. } if name == "heading"),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("x, y, theta"), "{e}");
+    // Three commands for two plant inputs.
+    let mut p = Probe {
+        states: &["x"],
+        inputs: &["v", "w", "z"],
+        seen: vec![],
+    };
+    let e = simulate(&plant, &[0.0; 3], &mut p, &eight, &config(vec![None, None])).unwrap_err();
+    assert_eq!(
+        e,
+        SimError::InputCount {
+            controller: 3,
+            plant: 2
+        }
+    );
+    // A one-component reference for two tracked states.
+    let line = labc::core::trajectory::Sampled::new(
+        vec!["x".into()],
+        vec![0.0, 1.0],
+        vec![vec![0.0, 1.0]],
+    )
+    .unwrap();
+    let mut p = Probe {
+        states: &["x"],
+        inputs: &["v", "w"],
+        seen: vec![],
+    };
+    let e = simulate(&plant, &[0.0; 3], &mut p, &line, &config(vec![None, None])).unwrap_err();
+    assert_eq!(
+        e,
+        SimError::ReferenceDim {
+            tracked: 2,
+            reference: 1
+        }
+    );
 }
 
 /// Records what the harness hands over.
 struct Probe {
+    states: &'static [&'static str],
     inputs: &'static [&'static str],
     seen: Vec<(Vec<f64>, Vec<Option<f64>>)>,
 }
 
 impl labc::Controller for Probe {
     fn state_names(&self) -> &'static [&'static str] {
-        &["theta", "x"]
+        self.states
     }
     fn input_names(&self) -> &'static [&'static str] {
         self.inputs
@@ -172,6 +215,7 @@ fn measurements_are_matched_by_name_and_inputs_measured_when_the_plant_has_them(
     };
     let dynamic = DynamicPreset::P3dx.model();
     let mut p = Probe {
+        states: &["theta", "x"],
         inputs: &["v", "w"],
         seen: vec![],
     };
@@ -202,6 +246,7 @@ fn measurements_are_matched_by_name_and_inputs_measured_when_the_plant_has_them(
     );
     let kinematic = PioneerKinematic {};
     let mut p = Probe {
+        states: &["theta", "x"],
         inputs: &["v", "w"],
         seen: vec![],
     };
@@ -219,6 +264,7 @@ fn measurements_are_matched_by_name_and_inputs_measured_when_the_plant_has_them(
     );
     // Each input is matched on its own.
     let mut p = Probe {
+        states: &["theta", "x"],
         inputs: &["turn", "v"],
         seen: vec![],
     };
