@@ -216,7 +216,8 @@ fn derive_explains_the_shipped_models_and_locates_errors() {
         "(27)",
         "level 2:",
         "linear in one unknown",
-        "w = (b_theta",
+        "w = b_theta",
+        "theta_ez = atan2(p2_theta, p1_theta)",
     ] {
         assert!(text.contains(needle), "`{needle}` not in:\n{text}");
     }

@@ -1,5 +1,5 @@
 //! Structural analysis of a design: which rows decide which unknowns, level by level
-//! (DESIGN.md §2, "Levels"), and the closed-form pattern that solves each block.
+//! and the closed-form pattern that solves each block.
 //!
 //! Level 1 is the tracked rows: their unknowns are the inputs they contain and the sacrificed
 //! states appearing in them (which take their references, paper step (v)). Each next level is the
@@ -15,7 +15,6 @@
 use crate::blt::{block_triangular, BltError};
 use crate::expr::{Arena, Func, Node, NodeId, VarId};
 use crate::model::Model;
-use std::fmt;
 
 /// An unknown of the `A u = b` system.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -103,13 +102,173 @@ pub struct Plan {
     pub reference_vars: Vec<(usize, VarId)>,
 }
 
-/// Why a plan cannot be derived (the message names what is not supported).
+/// Why a plan cannot be derived. Each variant names the rows (state indices) and unknowns
+/// involved, so that the error can be shown on the `der(…)` rows it is about
+/// ([`AnalysisError::rows`]) with a message naming the real obstacle ([`AnalysisError::message`]).
 #[derive(Clone, Debug, PartialEq)]
-pub struct AnalysisError(pub String);
+pub enum AnalysisError {
+    /// No row reachable from the tracked states contains these inputs.
+    UndeterminedInputs {
+        /// The inputs.
+        inputs: Vec<usize>,
+        /// The rows of the last level examined.
+        rows: Vec<usize>,
+    },
+    /// A row of level ≥ 2 holds no input, only further sacrificed states (a cascade).
+    Cascade {
+        /// The level.
+        level: usize,
+        /// The row.
+        row: usize,
+        /// The sacrificed state it would decide.
+        sacrificed: usize,
+    },
+    /// A row of level ≥ 2 holds neither an undetermined input nor an undecided sacrificed state.
+    NothingToSteer {
+        /// The level.
+        level: usize,
+        /// The row.
+        row: usize,
+    },
+    /// A tracked row holds no input and no sacrificed state.
+    TrackedUnsteerable {
+        /// The row.
+        row: usize,
+    },
+    /// A level has more or fewer unknowns than rows.
+    NotSquare {
+        /// The level.
+        level: usize,
+        /// Its rows.
+        rows: Vec<usize>,
+        /// Its unknowns.
+        unknowns: Vec<Unknown>,
+    },
+    /// A level's rows cannot each decide a different unknown.
+    Singular {
+        /// The level.
+        level: usize,
+        /// Its rows.
+        rows: Vec<usize>,
+        /// Its unknowns.
+        unknowns: Vec<Unknown>,
+        /// The rows left without an unknown.
+        unmatched: Vec<usize>,
+    },
+    /// No closed-form pattern solves a block.
+    NoPattern {
+        /// The block's rows.
+        rows: Vec<usize>,
+        /// The block's unknowns.
+        unknowns: Vec<Unknown>,
+    },
+    /// Sacrificed references are decided but no input is left to steer them.
+    Unsteered {
+        /// The sacrificed states.
+        states: Vec<usize>,
+    },
+}
 
-impl fmt::Display for AnalysisError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
+impl AnalysisError {
+    /// The rows the error is about, where it is shown.
+    pub fn rows(&self) -> Vec<usize> {
+        match self {
+            AnalysisError::UndeterminedInputs { rows, .. }
+            | AnalysisError::NotSquare { rows, .. }
+            | AnalysisError::NoPattern { rows, .. } => rows.clone(),
+            AnalysisError::Singular { unmatched, .. } => unmatched.clone(),
+            AnalysisError::Cascade { row, .. }
+            | AnalysisError::NothingToSteer { row, .. }
+            | AnalysisError::TrackedUnsteerable { row } => vec![*row],
+            AnalysisError::Unsteered { states } => states.clone(),
+        }
+    }
+
+    /// The message, with the model's names.
+    pub fn message(&self, model: &Model) -> String {
+        let row = |r: &usize| format!("`der({})`", model.states[*r]);
+        let rows = |rs: &[usize]| rs.iter().map(row).collect::<Vec<_>>().join(", ");
+        let unk = |us: &[Unknown]| {
+            us.iter()
+                .map(|&u| match u {
+                    Unknown::Input(j) => format!("input `{}`", model.inputs[j]),
+                    Unknown::Sacrificed(i) => format!("sacrificed `{}`", model.states[i]),
+                })
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        match self {
+            AnalysisError::UndeterminedInputs { inputs, .. } => {
+                let names: Vec<String> = inputs
+                    .iter()
+                    .map(|&j| format!("`{}`", model.inputs[j]))
+                    .collect();
+                format!(
+                    "input(s) {} are not determined: no row reachable from the tracked states contains them",
+                    names.join(", ")
+                )
+            }
+            AnalysisError::Cascade {
+                level,
+                row: r,
+                sacrificed,
+            } => format!(
+                "cascaded levels are not supported yet: the row {} (level {level}) contains no input, \
+                 so it would decide the reference of another sacrificed state (`{}`)",
+                row(r),
+                model.states[*sacrificed]
+            ),
+            AnalysisError::NothingToSteer { level, row: r } => format!(
+                "the row {} (level {level}) contains neither an undetermined input nor an undecided \
+                 sacrificed state, so its sacrificed reference cannot be honoured",
+                row(r)
+            ),
+            AnalysisError::TrackedUnsteerable { row: r } => format!(
+                "the tracked row {} contains no input and no sacrificed state: it cannot be steered",
+                row(r)
+            ),
+            AnalysisError::NotSquare {
+                level,
+                rows: rs,
+                unknowns,
+            } => format!(
+                "level {level} has {} row(s) ({}) but {} unknown(s) ({}); non-square systems need the \
+                 least-squares fallback, which is not supported yet",
+                rs.len(),
+                rows(rs),
+                unknowns.len(),
+                unk(unknowns)
+            ),
+            AnalysisError::Singular {
+                level,
+                rows: rs,
+                unknowns,
+                unmatched,
+            } => format!(
+                "level {level} is structurally singular: the rows {} cannot each decide a different one of \
+                 the unknowns ({}); left without an unknown: {}",
+                rows(rs),
+                unk(unknowns),
+                rows(unmatched)
+            ),
+            AnalysisError::NoPattern { rows: rs, unknowns } => format!(
+                "no closed-form pattern (linear in one unknown, polar pair) matches the block of rows {} in \
+                 unknowns {}; the numeric fallback is not supported yet",
+                rows(rs),
+                unk(unknowns)
+            ),
+            AnalysisError::Unsteered { states } => {
+                let names: Vec<String> = states
+                    .iter()
+                    .map(|&r| format!("`{}`", model.states[r]))
+                    .collect();
+                format!(
+                    "the references of sacrificed state(s) {} are decided but no input is left to steer them; \
+                     such structures are not supported yet",
+                    names.join(", ")
+                )
+            }
+        }
     }
 }
 
@@ -125,17 +284,6 @@ impl Ctx<'_> {
             Unknown::Input(j) => self.model.input_vars[j],
             Unknown::Sacrificed(i) => self.model.state_vars[i],
         }
-    }
-
-    fn name_of(&self, u: Unknown) -> String {
-        match u {
-            Unknown::Input(j) => format!("input `{}`", self.model.inputs[j]),
-            Unknown::Sacrificed(i) => format!("sacrificed `{}`", self.model.states[i]),
-        }
-    }
-
-    fn row_name(&self, r: usize) -> String {
-        format!("der({})", self.model.states[r])
     }
 }
 
@@ -155,16 +303,15 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
     let mut decided_order = Vec::new();
     let mut rows: Vec<usize> = design.tracked.clone();
     let mut level_no = 1;
+    let mut last_rows: Vec<usize> = Vec::new();
     while known_inputs.iter().any(|k| !k) {
         if rows.is_empty() {
-            let missing: Vec<String> = (0..model.inputs.len())
-                .filter(|&j| !known_inputs[j])
-                .map(|j| format!("`{}`", model.inputs[j]))
-                .collect();
-            return Err(AnalysisError(format!(
-                "input(s) {} are not determined: no row reachable from the tracked states contains them",
-                missing.join(", ")
-            )));
+            return Err(AnalysisError::UndeterminedInputs {
+                inputs: (0..model.inputs.len())
+                    .filter(|&j| !known_inputs[j])
+                    .collect(),
+                rows: last_rows.clone(),
+            });
         }
         // Unknowns of each row.
         let mut row_unknowns: Vec<Vec<Unknown>> = Vec::new();
@@ -184,24 +331,19 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
                 u.extend(sacrificed);
             } else if inputs.is_empty() {
                 if let Some(Unknown::Sacrificed(s)) = sacrificed.first() {
-                    return Err(AnalysisError(format!(
-                        "cascaded levels are not supported yet: the row `{}` (level {level_no}) contains no input, \
-                         so it would decide the reference of another sacrificed state (`{}`)",
-                        ctx.row_name(r),
-                        model.states[*s]
-                    )));
+                    return Err(AnalysisError::Cascade {
+                        level: level_no,
+                        row: r,
+                        sacrificed: *s,
+                    });
                 }
-                return Err(AnalysisError(format!(
-                    "the row `{}` (level {level_no}) contains neither an undetermined input nor an undecided \
-                     sacrificed state, so its sacrificed reference cannot be honoured",
-                    ctx.row_name(r)
-                )));
+                return Err(AnalysisError::NothingToSteer {
+                    level: level_no,
+                    row: r,
+                });
             }
             if u.is_empty() {
-                return Err(AnalysisError(format!(
-                    "the tracked row `{}` contains no input and no sacrificed state: it cannot be steered",
-                    ctx.row_name(r)
-                )));
+                return Err(AnalysisError::TrackedUnsteerable { row: r });
             }
             row_unknowns.push(u);
         }
@@ -218,7 +360,7 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
             })
             .collect();
         let blt = block_triangular(&adj, level_unknowns.len())
-            .map_err(|e| level_structure_error(&ctx, level_no, &rows, &level_unknowns, &e))?;
+            .map_err(|e| level_structure_error(level_no, &rows, &level_unknowns, &e))?;
         let mut blocks = Vec::new();
         let mut newly_decided = Vec::new();
         // References decided by earlier blocks of this level, by state.
@@ -273,21 +415,13 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
         levels.push(Level { blocks });
         newly_decided.sort();
         decided_order.extend(newly_decided.iter().copied());
-        rows = newly_decided;
+        last_rows = std::mem::replace(&mut rows, newly_decided);
         level_no += 1;
     }
     if !rows.is_empty() {
         // The last level decided sacrificed references whose rows were never used: those rows
         // contain no undetermined input, so the references could not be honoured.
-        let names: Vec<String> = rows
-            .iter()
-            .map(|&r| format!("`{}`", model.states[r]))
-            .collect();
-        return Err(AnalysisError(format!(
-            "the references of sacrificed state(s) {} are decided but no input is left to steer them; \
-             such structures are not supported yet",
-            names.join(", ")
-        )));
+        return Err(AnalysisError::Unsteered { states: rows });
     }
     let internal = design
         .sacrificed
@@ -303,41 +437,25 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
     })
 }
 
-/// The message for a level without a block-triangular form.
+/// The error for a level without a block-triangular form.
 fn level_structure_error(
-    ctx: &Ctx<'_>,
     level: usize,
     rows: &[usize],
     unknowns: &[Unknown],
     e: &BltError,
 ) -> AnalysisError {
-    let r: Vec<String> = rows
-        .iter()
-        .map(|&r| format!("`{}`", ctx.row_name(r)))
-        .collect();
-    let u: Vec<String> = unknowns.iter().map(|&u| ctx.name_of(u)).collect();
     match e {
-        BltError::NotSquare { .. } => AnalysisError(format!(
-            "level {level} has {} row(s) ({}) but {} unknown(s) ({}); non-square systems need the \
-             least-squares fallback, which is not supported yet",
-            rows.len(),
-            r.join(", "),
-            unknowns.len(),
-            u.join(", ")
-        )),
-        BltError::Singular { unmatched_rows } => {
-            let bad: Vec<String> = unmatched_rows
-                .iter()
-                .map(|&k| format!("`{}`", ctx.row_name(rows[k])))
-                .collect();
-            AnalysisError(format!(
-                "level {level} is structurally singular: the rows {} cannot each decide a different one of \
-                 the unknowns ({}); left without an unknown: {}",
-                r.join(", "),
-                u.join(", "),
-                bad.join(", ")
-            ))
-        }
+        BltError::NotSquare { .. } => AnalysisError::NotSquare {
+            level,
+            rows: rows.to_vec(),
+            unknowns: unknowns.to_vec(),
+        },
+        BltError::Singular { unmatched_rows } => AnalysisError::Singular {
+            level,
+            rows: rows.to_vec(),
+            unknowns: unknowns.to_vec(),
+            unmatched: unmatched_rows.iter().map(|&k| rows[k]).collect(),
+        },
     }
 }
 
@@ -353,14 +471,6 @@ fn solve_block(
     exprs: &[NodeId],
     unknowns: &[Unknown],
 ) -> Result<Solution, AnalysisError> {
-    let describe = |ctx: &Ctx<'_>| {
-        let r: Vec<String> = rows
-            .iter()
-            .map(|&r| format!("`{}`", ctx.row_name(r)))
-            .collect();
-        let u: Vec<String> = unknowns.iter().map(|&u| ctx.name_of(u)).collect();
-        (r.join(", "), u.join(", "))
-    };
     debug_assert_eq!(rows.len(), unknowns.len(), "BLT blocks are square");
     for pattern in PATTERNS {
         if let Some(sol) = pattern(ctx, rows, exprs, unknowns) {
@@ -368,11 +478,10 @@ fn solve_block(
         }
     }
     // The numeric fallback (damped Gauss–Newton on the block) belongs here.
-    let (r, u) = describe(ctx);
-    Err(AnalysisError(format!(
-        "no closed-form pattern (linear in one unknown, polar pair) matches the block of rows {r} in \
-         unknowns {u}; the numeric fallback is not supported yet"
-    )))
+    Err(AnalysisError::NoPattern {
+        rows: rows.to_vec(),
+        unknowns: unknowns.to_vec(),
+    })
 }
 
 /// `a·s + d = b` with `a`, `d` free of `s`.

@@ -1,20 +1,19 @@
-//! Emission of Rust tokens: the model type, and the controller derived from a [`Plan`].
+//! The token renderer: the model type, and the controller rendered from its lowered
+//! [`Program`].
 //!
-//! Expressions are emitted from the arena; a node used more than once among the roots of one
-//! function becomes a single `let` (common sub-expression elimination falls out of hash-consing).
-//! Generated code names only `::labc::__private_v0`.
+//! The model's own functions (drift, input matrix, derivative) are emitted from the arena; a node
+//! used more than once among the roots of one function becomes a single `let` (common
+//! sub-expression elimination falls out of hash-consing). The controller's `step` is the program's
+//! statements, one after the other. Generated code names only the runtime's `__private_v0`
+//! module (under `::labc` unless the model says `crate = path;`).
 
-use crate::analysis::{Plan, Solution, Unknown};
+use crate::analysis::Plan;
 use crate::expr::{Arena, Func, Node, NodeId, VarId};
+use crate::lower::{use_counts, Local, Operand, Program, Role, StmtKind};
 use crate::model::{ExtrapolationOrder, Model};
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 use std::collections::HashMap;
-
-/// The runtime path generated code refers to.
-fn rt() -> TokenStream {
-    quote!(::labc::__private_v0)
-}
 
 /// Emits expressions of one arena into `let` statements and inline expressions.
 pub struct ExprEmitter<'a> {
@@ -29,25 +28,10 @@ impl<'a> ExprEmitter<'a> {
     /// An emitter whose variables are written as `names[var]`. `roots` are every expression the
     /// function will emit, used to find shared sub-expressions.
     pub fn new(arena: &'a Arena, names: HashMap<VarId, TokenStream>, roots: &[NodeId]) -> Self {
-        let mut uses: HashMap<NodeId, usize> = HashMap::new();
-        let mut visited = std::collections::HashSet::new();
-        let mut stack: Vec<NodeId> = roots.to_vec();
-        for &r in roots {
-            *uses.entry(r).or_default() += 1;
-        }
-        while let Some(n) = stack.pop() {
-            if !visited.insert(n) {
-                continue;
-            }
-            for c in arena.children(n) {
-                *uses.entry(c).or_default() += 1;
-                stack.push(c);
-            }
-        }
         ExprEmitter {
             arena,
             names,
-            uses,
+            uses: use_counts(arena, roots),
             bound: HashMap::new(),
             lets: Vec::new(),
         }
@@ -83,52 +67,69 @@ impl<'a> ExprEmitter<'a> {
     }
 
     fn expr_inline(&mut self, id: NodeId) -> TokenStream {
-        match self.arena.node(id) {
-            Node::Const(bits) => {
-                let v = f64::from_bits(bits);
-                let lit = Literal::f64_suffixed(v.abs());
-                if v < 0.0 {
-                    quote!((-#lit))
-                } else {
-                    quote!(#lit)
-                }
-            }
-            Node::Var(v) => match self.names.get(&v) {
+        let arena = self.arena;
+        let names = self.names.clone();
+        node_tokens(
+            arena,
+            id,
+            &mut |c| self.expr(c),
+            &mut |v| match names.get(&v) {
                 Some(t) => t.clone(),
                 None => panic!(
                     "variable `{}` has no binding in generated code",
-                    self.arena.var_name(v)
+                    arena.var_name(v)
                 ),
             },
-            Node::Add(a, b) => {
-                let (a, b) = (self.expr(a), self.expr(b));
-                quote!((#a + #b))
+        )
+    }
+}
+
+/// The tokens of one node; its children are rendered by `child`, its variables by `var`.
+fn node_tokens(
+    arena: &Arena,
+    id: NodeId,
+    child: &mut dyn FnMut(NodeId) -> TokenStream,
+    var: &mut dyn FnMut(VarId) -> TokenStream,
+) -> TokenStream {
+    match arena.node(id) {
+        Node::Const(bits) => {
+            let v = f64::from_bits(bits);
+            let lit = Literal::f64_suffixed(v.abs());
+            if v < 0.0 {
+                quote!((-#lit))
+            } else {
+                quote!(#lit)
             }
-            Node::Mul(a, b) => {
-                let (a, b) = (self.expr(a), self.expr(b));
-                quote!((#a * #b))
-            }
-            Node::Div(a, b) => {
-                let (a, b) = (self.expr(a), self.expr(b));
-                quote!((#a / #b))
-            }
-            Node::Neg(a) => {
-                let a = self.expr(a);
-                quote!((-#a))
-            }
-            Node::Powi(a, n) => {
-                let a = self.expr(a);
-                quote!(#a.powi(#n))
-            }
-            Node::Atan2(y, x) => {
-                let (y, x) = (self.expr(y), self.expr(x));
-                quote!(#y.atan2(#x))
-            }
-            Node::Call(f, a) => {
-                let a = self.expr(a);
-                let m = Ident::new(method(f), Span::call_site());
-                quote!(#a.#m())
-            }
+        }
+        Node::Var(v) => var(v),
+        Node::Add(a, b) => {
+            let (a, b) = (child(a), child(b));
+            quote!((#a + #b))
+        }
+        Node::Mul(a, b) => {
+            let (a, b) = (child(a), child(b));
+            quote!((#a * #b))
+        }
+        Node::Div(a, b) => {
+            let (a, b) = (child(a), child(b));
+            quote!((#a / #b))
+        }
+        Node::Neg(a) => {
+            let a = child(a);
+            quote!((-#a))
+        }
+        Node::Powi(a, n) => {
+            let a = child(a);
+            quote!(#a.powi(#n))
+        }
+        Node::Atan2(y, x) => {
+            let (y, x) = (child(y), child(x));
+            quote!(#y.atan2(#x))
+        }
+        Node::Call(f, a) => {
+            let a = child(a);
+            let m = Ident::new(method(f), Span::call_site());
+            quote!(#a.#m())
         }
     }
 }
@@ -149,9 +150,13 @@ fn name_lits<'a>(names: impl IntoIterator<Item = &'a Ident>) -> Vec<Literal> {
     names.into_iter().map(|n| lit_str(&n.to_string())).collect()
 }
 
-/// The complete expansion of a checked model (and its controller, when a design is given).
-pub fn emit_model(model: &Model, plan: Option<(&Plan, &Arena)>) -> TokenStream {
-    let rt = rt();
+/// The complete expansion of a checked model, and its controller when a design was lowered.
+pub fn emit_model(
+    model: &Model,
+    controller: Option<(&Plan, &Program)>,
+    opts: RenderOptions,
+) -> TokenStream {
+    let rt = model.runtime();
     let name = &model.name;
     let vis = &model.vis;
     let attrs = &model.attrs;
@@ -200,7 +205,7 @@ pub fn emit_model(model: &Model, plan: Option<(&Plan, &Arena)>) -> TokenStream {
         .collect();
     let model_doc = format!("Plant model generated by `labc_model!` (states: {nx}, inputs: {nu}).");
 
-    let controller = plan.map(|(plan, parena)| emit_controller(model, plan, parena));
+    let controller = controller.map(|(plan, p)| emit_controller(model, plan, p, opts));
 
     quote! {
         #(#attrs)*
@@ -252,19 +257,19 @@ pub fn emit_model(model: &Model, plan: Option<(&Plan, &Arena)>) -> TokenStream {
                 &Self::INPUT_NAMES
             }
             fn drift(&self, x: &[f64], f: &mut [f64]) {
-                let x: &[f64; #nx] = x.try_into().expect("state slice has the wrong length");
+                let x = #rt::as_array::<#nx>(x, "state");
                 f.copy_from_slice(&#name::drift(self, x));
             }
             fn input_matrix(&self, x: &[f64], g: &mut [f64]) {
-                let x: &[f64; #nx] = x.try_into().expect("state slice has the wrong length");
+                let x = #rt::as_array::<#nx>(x, "state");
                 assert_eq!(g.len(), #nx * #nu, "input-matrix slice has the wrong length");
                 for (row, out) in #name::input_matrix(self, x).iter().zip(g.chunks_mut(#nu)) {
                     out.copy_from_slice(row);
                 }
             }
             fn derivative(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
-                let x: &[f64; #nx] = x.try_into().expect("state slice has the wrong length");
-                let u: &[f64; #nu] = u.try_into().expect("input slice has the wrong length");
+                let x = #rt::as_array::<#nx>(x, "state");
+                let u = #rt::as_array::<#nu>(u, "input");
                 dx.copy_from_slice(&#name::derivative(self, x, u));
             }
         }
@@ -273,10 +278,167 @@ pub fn emit_model(model: &Model, plan: Option<(&Plan, &Arena)>) -> TokenStream {
     }
 }
 
-/// Emits the gains struct and the controller type for a derived Euler plan.
-fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
-    let rt = rt();
-    let design = model.design.as_ref().expect("plan implies design");
+/// How a program is rendered to tokens.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RenderOptions {
+    /// Put each statement group's provenance before it as a `__labc_note!("…");` marker, which
+    /// the source renderer turns into a `//` comment (the macro leaves this off).
+    pub notes: bool,
+}
+
+/// The identifier of a local: built from its role and index only, never from a user's name, so
+/// generated locals cannot collide with each other or with any name in the model. Every prefix
+/// is followed by digits alone (`rn0` cannot be read as `r` followed by anything), and the
+/// identifiers carry mixed-site hygiene in the macro's expansion.
+pub fn local_ident(p: &Program, l: Local) -> Ident {
+    let name = match p.role(l) {
+        Role::State(i) => format!("x{i}"),
+        Role::RefNow(i) => format!("r{i}"),
+        Role::RefNext(i) => format!("rn{i}"),
+        Role::Period => "dt".to_string(),
+        Role::Gain(i) => format!("k{i}"),
+        Role::Target(i) => format!("b{i}"),
+        Role::SacrificedNow(i) => format!("ez{i}"),
+        Role::SacrificedNext(i) => format!("ezn{i}"),
+        Role::Input(j) => format!("u{j}"),
+        Role::Polar { angle, which } => format!("p{which}q{angle}"),
+        Role::Temp(n) => format!("t{n}"),
+    };
+    Ident::new(&name, Span::mixed_site())
+}
+
+/// An expression of the program: locals by their identifiers, parameters as fields of the model.
+fn program_expr(p: &Program, model: &Model, id: NodeId) -> TokenStream {
+    node_tokens(
+        &p.arena,
+        id,
+        &mut |c| program_expr(p, model, c),
+        &mut |v| match p.operand(v) {
+            Operand::Local(l) => {
+                let id = local_ident(p, l);
+                quote!(#id)
+            }
+            Operand::Param(i) => {
+                let f = &model.params[i];
+                quote!(self.model.#f)
+            }
+        },
+    )
+}
+
+/// The body of `step`: one group of tokens per statement of the program.
+fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream> {
+    let rt = model.runtime();
+    let design = model.design.as_ref().expect("a program implies a design");
+    let nt = design.tracked.len();
+    let mut out = Vec::new();
+    let mut last_note = String::new();
+    for s in &p.stmts {
+        if opts.notes {
+            let text = crate::explain::provenance_text(&s.provenance);
+            if text != last_note {
+                let lit = lit_str(&text);
+                out.push(quote!(__labc_note!(#lit);));
+                last_note = text;
+            }
+        }
+        let l = |l: &Local| local_ident(p, *l);
+        out.push(match &s.kind {
+            StmtKind::ReadState(ls) => {
+                let ls: Vec<Ident> = ls.iter().map(l).collect();
+                quote! {
+                    for (i, v) in state.iter().enumerate() {
+                        if !v.is_finite() {
+                            return #rt::Result::Err(#rt::StepError::NonFinite { what: "state", name: Self::STATE_NAMES[i], value: *v });
+                        }
+                    }
+                    let [#(#ls),*] = *state;
+                }
+            }
+            StmtKind::ReadReferences { now, next } => {
+                let now: Vec<Ident> = now.iter().map(l).collect();
+                let next: Vec<Ident> = next.iter().map(l).collect();
+                quote! {
+                    for i in 0..#nt {
+                        if !reference_now[i].is_finite() {
+                            return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference", name: Self::TRACKED_NAMES[i], value: reference_now[i] });
+                        }
+                        if !reference_next[i].is_finite() {
+                            return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference (next)", name: Self::TRACKED_NAMES[i], value: reference_next[i] });
+                        }
+                    }
+                    let [#(#now),*] = *reference_now;
+                    let [#(#next),*] = *reference_next;
+                }
+            }
+            StmtKind::Period(t) => {
+                let t = l(t);
+                quote!(let #t: f64 = self.period;)
+            }
+            StmtKind::Gain { local, state } => {
+                let k = l(local);
+                let f = &model.states[*state];
+                quote!(let #k: f64 = self.gains.#f;)
+            }
+            StmtKind::Let { local, expr } => {
+                let v = l(local);
+                let e = program_expr(p, model, *expr);
+                quote!(let #v: f64 = #e;)
+            }
+            StmtKind::Guard { pivot, row } => {
+                let g = program_expr(p, model, *pivot);
+                let row = lit_str(&format!("der({})", model.states[*row]));
+                quote! {
+                    if !((#g).abs() > #rt::PIVOT_EPS) {
+                        return #rt::Result::Err(#rt::StepError::Singular { row: #row });
+                    }
+                }
+            }
+            StmtKind::PolarAngle {
+                local,
+                p1,
+                p2,
+                measured,
+                slot,
+            } => {
+                let (q, p1, p2, m) = (l(local), l(p1), l(p2), l(measured));
+                quote!(let #q: f64 = #rt::polar_angle(#p1, #p2, #m, self.history[#slot].last());)
+            }
+            StmtKind::Extrapolate { local, now, slot } => {
+                let (n, z) = (l(local), l(now));
+                let angle = p.memory[*slot].angle;
+                quote!(let #n: f64 = self.history[#slot].extrapolate(#z, self.extrapolation, #angle);)
+            }
+            StmtKind::Command(us) => {
+                let us: Vec<Ident> = us.iter().map(l).collect();
+                quote! {
+                    let command: [f64; Self::NU] = [#(#us),*];
+                    for (j, v) in command.iter().enumerate() {
+                        if !v.is_finite() {
+                            return #rt::Result::Err(#rt::StepError::NonFiniteCommand { input: Self::INPUT_NAMES[j] });
+                        }
+                    }
+                }
+            }
+            StmtKind::Remember => {
+                let now: Vec<Ident> = p.memory.iter().map(|m| l(&m.now)).collect();
+                let next: Vec<Ident> = p.memory.iter().map(|m| l(&m.next)).collect();
+                let slots = 0..p.memory.len();
+                quote! {
+                    #( self.history[#slots].push(#now); )*
+                    self.last_now = [#(#now),*];
+                    self.last_next = [#(#next),*];
+                }
+            }
+        });
+    }
+    out
+}
+
+/// Emits the gains struct and the controller type rendered from the program.
+fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions) -> TokenStream {
+    let rt = model.runtime();
+    let design = model.design.as_ref().expect("a program implies a design");
     let name = &model.name;
     let vis = &model.vis;
     let ctrl = format_ident!("{}Controller", name);
@@ -284,24 +446,12 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
     let nx = model.states.len();
     let nu = model.inputs.len();
     let nt = design.tracked.len();
-    let nd = plan.decided.len();
+    let nd = p.memory.len();
 
-    // Gains: one per tracked state and per sacrificed state whose reference is decided (internal
-    // dynamics have no reference to approach), in the design lists' order.
-    let gain_states: Vec<usize> = design
-        .tracked
-        .iter()
-        .chain(
-            design
-                .sacrificed
-                .iter()
-                .filter(|i| plan.decided.contains(i)),
-        )
-        .copied()
-        .collect();
-    let gain_fields: Vec<&Ident> = gain_states.iter().map(|&i| &model.states[i]).collect();
+    let gain_fields: Vec<&Ident> = p.gain_states.iter().map(|&i| &model.states[i]).collect();
     let gain_strs = name_lits(gain_fields.iter().copied());
-    let gain_docs: Vec<String> = gain_states
+    let gain_docs: Vec<String> = p
+        .gain_states
         .iter()
         .map(|&i| {
             let role = if design.tracked.contains(&i) {
@@ -313,235 +463,20 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
         })
         .collect();
     let tracked_strs = name_lits(design.tracked.iter().map(|&i| &model.states[i]));
-    let decided_strs = name_lits(plan.decided.iter().map(|&i| &model.states[i]));
+    let decided_strs = name_lits(p.memory.iter().map(|m| &model.states[m.state]));
     let param_strs = name_lits(&model.params);
     let params = &model.params;
+    let body = step_body(model, p, opts);
 
-    // Local names in `step`.
-    let s_ident = |i: usize| format_ident!("s_{}", model.states[i]);
-    let u_ident = |j: usize| format_ident!("u_{}", model.inputs[j]);
-    let ez_ident = |i: usize| format_ident!("ez_{}", model.states[i]);
-    let ez_next_ident = |i: usize| format_ident!("ez_next_{}", model.states[i]);
-    let b_ident = |i: usize| format_ident!("b_{}", model.states[i]);
-    let k_ident = |i: usize| format_ident!("k_{}", model.states[i]);
-    let decided_pos = |i: usize| plan.decided.iter().position(|&d| d == i).expect("decided");
-
-    // The solution formulas are built in a copy of the arena, with each row's right-hand side
-    // `b_row` as a variable, so that simplification removes `− 0`, `/ 1` and constant guards.
-    let mut arena = arena.clone();
-    let mut names = HashMap::new();
-    for (i, &v) in model.state_vars.iter().enumerate() {
-        let id = s_ident(i);
-        names.insert(v, quote!(#id));
-    }
-    for (p, &v) in model.params.iter().zip(&model.param_vars) {
-        let id = format_ident!("p_{}", p);
-        names.insert(v, quote!(#id));
-    }
-    for &(i, v) in &plan.reference_vars {
-        let id = ez_ident(i);
-        names.insert(v, quote!(#id));
-    }
-    let mut b_nodes: HashMap<usize, NodeId> = HashMap::new();
-    for level in &plan.levels {
-        for block in &level.blocks {
-            for &r in &block.rows {
-                let v = arena.new_var(format!("b_{}", model.states[r]));
-                let id = b_ident(r);
-                names.insert(v, quote!(#id));
-                b_nodes.insert(r, arena.var(v));
-            }
-        }
-    }
-    /// What one block computes, as arena nodes, with what `step` needs to bind the results.
-    enum Formula {
-        /// `p1 = (b1 − d1)/c`, `p2 = (b2 − d2)/c`; the angle and magnitude follow at run time.
-        Polar {
-            p1: NodeId,
-            p2: NodeId,
-            magnitude: Unknown,
-            angle: usize,
-        },
-        /// `s = (b − d)/a`.
-        Linear { value: NodeId, unknown: Unknown },
-    }
-    // Per block: the pivot to guard (when it is not a constant) with its row, and the formula.
-    let mut formulas: Vec<(Option<(NodeId, usize)>, Formula)> = Vec::new();
-    let mut roots = Vec::new();
-    for block in plan.levels.iter().flat_map(|l| &l.blocks) {
-        let (pivot, row, formula) = match &block.solution {
-            Solution::PolarPair {
-                cos_row,
-                sin_row,
-                magnitude,
-                angle,
-                coef,
-                cos_offset,
-                sin_offset,
-            } => {
-                let n1 = arena.sub(b_nodes[cos_row], *cos_offset);
-                let n2 = arena.sub(b_nodes[sin_row], *sin_offset);
-                let p1 = arena.div(n1, *coef);
-                let p2 = arena.div(n2, *coef);
-                roots.extend([p1, p2]);
-                let f = Formula::Polar {
-                    p1,
-                    p2,
-                    magnitude: *magnitude,
-                    angle: *angle,
-                };
-                (*coef, *cos_row, f)
-            }
-            Solution::Linear {
-                row,
-                unknown,
-                coef,
-                offset,
-            } => {
-                let n = arena.sub(b_nodes[row], *offset);
-                let value = arena.div(n, *coef);
-                roots.push(value);
-                (
-                    *coef,
-                    *row,
-                    Formula::Linear {
-                        value,
-                        unknown: *unknown,
-                    },
-                )
-            }
-        };
-        let guard = arena.as_const(pivot).is_none().then_some((pivot, row));
-        roots.extend(guard.map(|g| g.0));
-        formulas.push((guard, formula));
-    }
-    let mut em = ExprEmitter::new(&arena, names, &roots);
-    let guard_tokens = |em: &mut ExprEmitter<'_>, guard: Option<(NodeId, usize)>| -> TokenStream {
-        let Some((g, row)) = guard else {
-            return TokenStream::new();
-        };
-        let g = em.expr(g);
-        let row_str = lit_str(&format!("der({})", model.states[row]));
-        quote! {
-            if !((#g).abs() > #rt::PIVOT_EPS) {
-                return #rt::Result::Err(#rt::StepError::Singular { row: #row_str });
-            }
-        }
-    };
-
-    let mut body = Vec::new();
-    let mut formulas = formulas.into_iter();
-    // Which sacrificed states are angles (decided as the angle of a polar pair).
-    let mut is_angle = vec![false; nx];
-    for level in &plan.levels {
-        // Right-hand sides b of this level's rows (Euler, paper eq. (21)).
-        for block in &level.blocks {
-            for &r in &block.rows {
-                let b = b_ident(r);
-                let s = s_ident(r);
-                let k = k_ident(r);
-                if let Some(pos) = design.tracked.iter().position(|&t| t == r) {
-                    body.push(quote! {
-                        let #b = (reference_next[#pos] - #k * (reference_now[#pos] - #s) - #s) / period;
-                    });
-                } else {
-                    let ez = ez_ident(r);
-                    let ezn = ez_next_ident(r);
-                    body.push(quote! {
-                        let #b = (#ezn - #k * (#ez - #s) - #s) / period;
-                    });
-                }
-            }
-        }
-        for (guard, formula) in formulas.by_ref().take(level.blocks.len()) {
-            let guard = guard_tokens(&mut em, guard);
-            let pre = em.take_lets();
-            match formula {
-                Formula::Polar {
-                    p1,
-                    p2,
-                    magnitude,
-                    angle,
-                } => {
-                    is_angle[angle] = true;
-                    let (p1, p2) = (em.expr(p1), em.expr(p2));
-                    let lets = em.take_lets();
-                    let q = ez_ident(angle);
-                    let qs = s_ident(angle);
-                    let hist = decided_pos(angle);
-                    let (mag_ident, bind) = solved_ident(magnitude, &u_ident, &ez_ident);
-                    if let Some(j) = bind {
-                        em.name_var(model.input_vars[j], quote!(#mag_ident));
-                    }
-                    body.push(quote! {
-                        #(#pre)*
-                        #guard
-                        #(#lets)*
-                        let p1: f64 = #p1;
-                        let p2: f64 = #p2;
-                        let #q = #rt::polar_angle(p1, p2, #qs, self.history[#hist].last());
-                        let #mag_ident = p1 * #q.cos() + p2 * #q.sin();
-                    });
-                }
-                Formula::Linear { value, unknown } => {
-                    let value = em.expr(value);
-                    let lets = em.take_lets();
-                    let (out, bind) = solved_ident(unknown, &u_ident, &ez_ident);
-                    if let Some(j) = bind {
-                        em.name_var(model.input_vars[j], quote!(#out));
-                    }
-                    body.push(quote! {
-                        #(#pre)*
-                        #guard
-                        #(#lets)*
-                        let #out: f64 = #value;
-                    });
-                }
-            }
-        }
-        // Extrapolate the sacrificed references decided at this level, paper eq. (30).
-        for block in &level.blocks {
-            for u in &block.unknowns {
-                if let Unknown::Sacrificed(i) = *u {
-                    let (ez, ezn) = (ez_ident(i), ez_next_ident(i));
-                    let hist = decided_pos(i);
-                    let angle = is_angle[i];
-                    body.push(quote! {
-                        let #ezn = self.history[#hist].extrapolate(#ez, self.extrapolation, #angle);
-                    });
-                }
-            }
-        }
-    }
-    let decided_ez: Vec<Ident> = plan.decided.iter().map(|&i| ez_ident(i)).collect();
-    let decided_ezn: Vec<Ident> = plan.decided.iter().map(|&i| ez_next_ident(i)).collect();
-    let u_idents: Vec<Ident> = (0..nu).map(u_ident).collect();
-    let s_idents: Vec<Ident> = (0..nx).map(s_ident).collect();
-    let k_bind: Vec<TokenStream> = gain_states
-        .iter()
-        .map(|&i| {
-            let k = k_ident(i);
-            let f = &model.states[i];
-            quote!(let #k = self.gains.#f;)
-        })
-        .collect();
-    let p_bind: Vec<TokenStream> = model
-        .params
-        .iter()
-        .map(|p| {
-            let id = format_ident!("p_{}", p);
-            quote!(let #id = self.model.#p;)
-        })
-        .collect();
-    let default_extrapolation = match design.extrapolation {
+    let default_extrapolation = match p.extrapolation {
         ExtrapolationOrder::Zero => quote!(#rt::Extrapolation::Zero),
         ExtrapolationOrder::First => quote!(#rt::Extrapolation::First),
         ExtrapolationOrder::Second => quote!(#rt::Extrapolation::Second),
     };
-    let internal_doc = if plan.internal.is_empty() {
+    let internal_doc = if p.internal.is_empty() {
         String::new()
     } else {
-        let n: Vec<String> = plan
+        let n: Vec<String> = p
             .internal
             .iter()
             .map(|&i| format!("`{}`", model.states[i]))
@@ -551,12 +486,13 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
             n.join(", ")
         )
     };
-    let explain = crate::explain::explain(model, plan, &arena);
+    let explain = crate::explain::explain(model, plan, p);
     let explain_lines: Vec<&str> = explain.lines().collect();
     let ctrl_doc = format!(
-        "Discrete-time (Euler) LABC tracking controller for [`{name}`], derived by `labc_model!`."
+        "Discrete-time ({}) LABC tracking controller for [`{name}`], derived by `labc_model!`.",
+        p.discretization
     );
-    let gains_doc = format!("Gains of [`{ctrl}`]: one per tracked and sacrificed state, each in [0, 1) (paper eq. (21)).");
+    let gains_doc = format!("Gains of [`{ctrl}`]: one per tracked and decided sacrificed state, each in [0, 1) (paper eq. (21)).");
 
     quote! {
         #[doc = #gains_doc]
@@ -593,6 +529,14 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
 
         #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
         impl #ctrl {
+            /// Number of states of the design model.
+            pub const NX: usize = #nx;
+            /// Number of inputs (the command's length).
+            pub const NU: usize = #nu;
+            /// State names, in state-vector order.
+            pub const STATE_NAMES: [&'static str; #nx] = #name::STATE_NAMES;
+            /// Input names, in command order.
+            pub const INPUT_NAMES: [&'static str; #nu] = #name::INPUT_NAMES;
             /// Tracked state names, in the order of the references.
             pub const TRACKED_NAMES: [&'static str; #nt] = [#(#tracked_strs),*];
             /// Sacrificed states whose references the controller decides, in decision order.
@@ -669,37 +613,7 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                 reference_now: &[f64; #nt],
                 reference_next: &[f64; #nt],
             ) -> #rt::Result<[f64; #nu], #rt::StepError> {
-                for (i, v) in state.iter().enumerate() {
-                    if !v.is_finite() {
-                        return #rt::Result::Err(#rt::StepError::NonFinite { what: "state", name: #name::STATE_NAMES[i], value: *v });
-                    }
-                }
-                for i in 0..#nt {
-                    if !reference_now[i].is_finite() {
-                        return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference", name: Self::TRACKED_NAMES[i], value: reference_now[i] });
-                    }
-                    if !reference_next[i].is_finite() {
-                        return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference (next)", name: Self::TRACKED_NAMES[i], value: reference_next[i] });
-                    }
-                }
-                let period = self.period;
-                let [#(#s_idents),*] = *state;
-                #(#k_bind)*
-                #(#p_bind)*
                 #(#body)*
-                let command = [#(#u_idents),*];
-                for (j, v) in command.iter().enumerate() {
-                    if !v.is_finite() {
-                        return #rt::Result::Err(#rt::StepError::NonFiniteCommand { input: #name::INPUT_NAMES[j] });
-                    }
-                }
-                let now = [#(#decided_ez),*];
-                let next = [#(#decided_ezn),*];
-                for i in 0..#nd {
-                    self.history[i].push(now[i]);
-                }
-                self.last_now = now;
-                self.last_next = next;
                 #rt::Result::Ok(command)
             }
         }
@@ -721,25 +635,13 @@ fn emit_controller(model: &Model, plan: &Plan, arena: &Arena) -> TokenStream {
                 #ctrl::reset(self)
             }
             fn step(&mut self, input: &#rt::StepInput<'_>, command: &mut [f64]) -> #rt::Result<(), #rt::StepError> {
-                let state: &[f64; #nx] = input.state.try_into().expect("state slice has the wrong length");
-                let now: &[f64; #nt] = input.reference.now.try_into().expect("reference slice has the wrong length");
-                let next: &[f64; #nt] = input.reference.next.try_into().expect("reference slice has the wrong length");
+                let state = #rt::as_array::<#nx>(input.state, "state");
+                let now = #rt::as_array::<#nt>(input.reference.now, "reference");
+                let next = #rt::as_array::<#nt>(input.reference.next, "reference (next)");
                 let u = #ctrl::step(self, state, now, next)?;
                 command.copy_from_slice(&u);
                 #rt::Result::Ok(())
             }
         }
-    }
-}
-
-/// The local a solved unknown is bound to, and the input index when it is an input.
-fn solved_ident(
-    u: Unknown,
-    u_ident: &dyn Fn(usize) -> Ident,
-    ez_ident: &dyn Fn(usize) -> Ident,
-) -> (Ident, Option<usize>) {
-    match u {
-        Unknown::Input(j) => (u_ident(j), Some(j)),
-        Unknown::Sacrificed(i) => (ez_ident(i), None),
     }
 }

@@ -1,7 +1,9 @@
-//! A human-readable account of a derivation, in the style of the paper's worked examples.
+//! The text renderer: a human-readable account of a derivation, in the style of the paper's worked
+//! examples, written from the same controller [`Program`] that the token and source renderers
+//! emit. Each statement of the program is one line, with its simplified formula.
 
-use crate::analysis::{Plan, Solution, Unknown};
-use crate::expr::Arena;
+use crate::analysis::{Plan, Unknown};
+use crate::lower::{Local, Program, Provenance, Role, StmtKind};
 use crate::model::Model;
 use std::fmt::Write;
 
@@ -27,10 +29,96 @@ pub fn explain_model(model: &Model) -> String {
     out
 }
 
-/// Describes the derivation step by step: the model rows, the levels, the blocks and the pattern
-/// that solves each.
-pub fn explain(model: &Model, plan: &Plan, arena: &Arena) -> String {
+/// A statement's provenance in one line: `level 1 · block 1 · polar pair · (27)`.
+pub fn provenance_text(p: &Provenance) -> String {
+    let mut parts = Vec::new();
+    if let Some(l) = p.level {
+        parts.push(format!("level {l}"));
+    }
+    if let Some(b) = p.block {
+        parts.push(format!("block {b}"));
+    }
+    if !p.note.is_empty() {
+        parts.push(p.note.clone());
+    }
+    if let Some(e) = p.equation {
+        parts.push(e.to_string());
+    }
+    parts.join(" · ")
+}
+
+/// The display name of a local (as in the paper: `theta_ez`, `b_x`, `k_x`, `x_ref,n+1`).
+pub fn local_name(p: &Program, l: Local) -> String {
+    p.arena.var_name(p.locals[l.0 as usize].var).to_string()
+}
+
+/// One line per statement of the program: `lhs = formula`, or what the statement checks.
+pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Provenance)> {
+    let name = |l: &Local| local_name(p, *l);
+    let list = |ls: &[Local]| ls.iter().map(name).collect::<Vec<_>>().join(", ");
+    p.stmts
+        .iter()
+        .map(|s| {
+            let text = match &s.kind {
+                StmtKind::ReadState(ls) => format!("[{}] = x_n (each finite)", list(ls)),
+                StmtKind::ReadReferences { now, next } => format!(
+                    "[{}] = z_ref,n; [{}] = z_ref,n+1 (each finite)",
+                    list(now),
+                    list(next)
+                ),
+                StmtKind::Period(l) => format!("{} = period", name(l)),
+                StmtKind::Gain { local, state } => {
+                    format!("{} = gains.{}", name(local), model.states[*state])
+                }
+                StmtKind::Let { local, expr } => {
+                    format!("{} = {}", name(local), p.arena.display(*expr))
+                }
+                StmtKind::Guard { pivot, row } => format!(
+                    "check |{}| > 1e-12, else the row der({}) is singular",
+                    p.arena.display(*pivot),
+                    model.states[*row]
+                ),
+                StmtKind::PolarAngle {
+                    local,
+                    p1,
+                    p2,
+                    measured,
+                    ..
+                } => format!(
+                    "{} = atan2({}, {}) on the branch nearest {} (held while ({}, {}) ≈ 0)",
+                    name(local),
+                    name(p2),
+                    name(p1),
+                    name(measured),
+                    name(p1),
+                    name(p2)
+                ),
+                StmtKind::Extrapolate { local, now, .. } => {
+                    let angle = matches!(p.role(*now), Role::SacrificedNow(i) if p.memory.iter().any(|m| m.state == i && m.angle));
+                    format!(
+                        "{} = extrapolate({}) from its past values{}",
+                        name(local),
+                        name(now),
+                        if angle { ", differences wrapped" } else { "" }
+                    )
+                }
+                StmtKind::Command(us) => format!("u_n = [{}] (each finite)", list(us)),
+                StmtKind::Remember => {
+                    let ms: Vec<String> = p.memory.iter().map(|m| name(&m.now)).collect();
+                    format!("remember [{}]", ms.join(", "))
+                }
+            };
+            (text, &s.provenance)
+        })
+        .collect()
+}
+
+/// Describes the derivation step by step: the model rows, the levels and blocks of the plan, and
+/// every statement of the lowered program with its simplified formula and provenance.
+pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
     let design = model.design.as_ref().expect("explain needs a design");
+    let rule = crate::discretize::rule(design.discretization);
+    let arena = &model.arena;
     let mut out = String::new();
     let names = |list: &[usize]| {
         list.iter()
@@ -50,106 +138,58 @@ pub fn explain(model: &Model, plan: &Plan, arena: &Arena) -> String {
     );
     let _ = writeln!(
         out,
-        "discretisation: Euler, x_(n+1) = x_n + T (f(x_n) + g(x_n) u_n)  (19); each row: rhs = (x_des,n+1 - x_n) / T  (21)"
+        "discretisation: {}, {}; each row: {}  {}",
+        rule.name, rule.plant, rule.target_text, rule.equation
     );
     let unk = |u: Unknown| match u {
         Unknown::Input(j) => format!("{}", model.inputs[j]),
         Unknown::Sacrificed(i) => format!("{}_ez", model.states[i]),
     };
-    for (l, level) in plan.levels.iter().enumerate() {
-        let _ = writeln!(out, "level {}:", l + 1);
-        for &r in level.blocks.iter().flat_map(|b| &b.rows) {
-            let z = &model.states[r];
-            if design.tracked.contains(&r) {
+    // `None` until the first statement; then the level of the group being written.
+    let mut group: Option<Option<usize>> = None;
+    let mut level = None;
+    let mut block = None;
+    let mut seen_level = false;
+    for (text, prov) in statement_lines(model, p) {
+        if group != Some(prov.level) {
+            group = Some(prov.level);
+            level = prov.level;
+            block = None;
+            match level {
+                Some(l) => {
+                    seen_level = true;
+                    let _ = writeln!(out, "level {l}:");
+                }
+                None => {
+                    let head = if seen_level { "finish:" } else { "start:" };
+                    let _ = writeln!(out, "{head}");
+                }
+            }
+        }
+        if prov.block != block {
+            block = prov.block;
+            if let (Some(l), Some(b)) = (level, block) {
+                let blk = &plan.levels[l - 1].blocks[b - 1];
+                let rows: Vec<String> = blk
+                    .rows
+                    .iter()
+                    .map(|&r| format!("der({})", model.states[r]))
+                    .collect();
+                let unknowns: Vec<String> = blk.unknowns.iter().map(|&u| unk(u)).collect();
                 let _ = writeln!(
                     out,
-                    "  b_{z} = ({z}_ref,n+1 - k_{z} ({z}_ref,n - {z}_n) - {z}_n) / T  (26)"
-                );
-            } else {
-                let _ = writeln!(
-                    out,
-                    "  b_{z} = ({z}_ez,n+1 - k_{z} ({z}_ez,n - {z}_n) - {z}_n) / T  (26)"
+                    "  block {b}: rows [{}], unknowns [{}]: {}",
+                    rows.join(", "),
+                    unknowns.join(", "),
+                    blk.solution.pattern_name()
                 );
             }
         }
-        for block in &level.blocks {
-            let rows: Vec<String> = block
-                .rows
-                .iter()
-                .map(|&r| format!("der({})", model.states[r]))
-                .collect();
-            let unknowns: Vec<String> = block.unknowns.iter().map(|&u| unk(u)).collect();
-            let _ = writeln!(
-                out,
-                "  block rows [{}], unknowns [{}]: {}",
-                rows.join(", "),
-                unknowns.join(", "),
-                block.solution.pattern_name()
-            );
-            match &block.solution {
-                Solution::PolarPair {
-                    cos_row,
-                    sin_row,
-                    magnitude,
-                    angle,
-                    coef,
-                    cos_offset,
-                    sin_offset,
-                } => {
-                    let (s, q) = (unk(*magnitude), model.states[*angle].to_string());
-                    let _ = writeln!(
-                        out,
-                        "    c = {}, d1 = {}, d2 = {}",
-                        arena.display(*coef),
-                        arena.display(*cos_offset),
-                        arena.display(*sin_offset)
-                    );
-                    let _ = writeln!(
-                        out,
-                        "    {q}_ez = atan2((b_{} - d2)/c, (b_{} - d1)/c), branch nearest measured {q}  (27)",
-                        model.states[*sin_row], model.states[*cos_row]
-                    );
-                    let _ = writeln!(
-                        out,
-                        "    {s} = ((b_{} - d1) cos {q}_ez + (b_{} - d2) sin {q}_ez) / c  (28)",
-                        model.states[*cos_row], model.states[*sin_row]
-                    );
-                }
-                Solution::Linear {
-                    row,
-                    unknown,
-                    coef,
-                    offset,
-                } => {
-                    let _ = writeln!(
-                        out,
-                        "    {} = (b_{} - ({})) / ({})",
-                        unk(*unknown),
-                        model.states[*row],
-                        arena.display(*offset),
-                        arena.display(*coef)
-                    );
-                }
-            }
-        }
-        for block in &level.blocks {
-            for u in &block.unknowns {
-                if let Unknown::Sacrificed(i) = u {
-                    let _ = writeln!(
-                        out,
-                        "    {0}_ez,n+1 extrapolated from past {0}_ez  (30)",
-                        model.states[*i]
-                    );
-                }
-            }
-        }
+        let eq = prov.equation.map(|e| format!("  {e}")).unwrap_or_default();
+        let _ = writeln!(out, "    {text}{eq}");
     }
-    if !plan.internal.is_empty() {
-        let _ = writeln!(
-            out,
-            "internal dynamics (measured): {}",
-            names(&plan.internal)
-        );
+    if !p.internal.is_empty() {
+        let _ = writeln!(out, "internal dynamics (measured): {}", names(&p.internal));
     }
     out
 }

@@ -168,6 +168,12 @@ impl Arena {
         self.nodes.is_empty()
     }
 
+    /// Interns `node` as it is, without simplification (used to rewrite expressions in terms of
+    /// named sub-expressions without changing their shape).
+    pub(crate) fn raw(&mut self, node: Node) -> NodeId {
+        self.intern(node)
+    }
+
     fn intern(&mut self, node: Node) -> NodeId {
         if let Some(&id) = self.index.get(&node) {
             return id;

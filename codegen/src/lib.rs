@@ -1,57 +1,92 @@
 //! The labc derivation engine, a plain library: it parses a `labc_model!` body, checks it,
-//! builds the expression IR, derives the controller's level/block plan and emits Rust tokens.
-//! The proc macro, the CLI and build scripts all call it.
+//! builds the expression IR, derives the controller's level/block plan, lowers it into one
+//! controller program and renders that program. The proc macro, the CLI and build scripts all
+//! call it.
 //!
 //! Data flows one way: tokens → [`parse`] → [`model::check`] (arena, affine split) →
-//! [`analysis::derive_plan`] → [`emit`].
+//! [`analysis::derive_plan`] (levels, blocks, patterns) → [`lower::lower`] (each row's target for
+//! the discretisation, [`discretize`], then the typed statements of one step) → three renderers
+//! of the same program: tokens for the macro ([`emit`]), text for `labc derive` ([`explain`]) and
+//! formatted Rust source ([`generate_source`]).
 
 #![forbid(unsafe_code)]
 
 pub mod analysis;
 pub mod blt;
 mod diff;
+pub mod discretize;
 pub mod emit;
 pub mod explain;
 pub mod expr;
+pub mod lower;
 pub mod model;
 pub mod parse;
+mod source;
+
+pub use source::{generate_source, SourceError};
 
 use proc_macro2::TokenStream;
 use quote::quote;
+
+/// A derived controller: the plan of levels and blocks, and the program lowered from it.
+pub struct Controller {
+    /// The levels and blocks.
+    pub plan: analysis::Plan,
+    /// The controller program every output renders.
+    pub program: lower::Program,
+}
 
 /// Everything derived from one declaration.
 pub struct Derived {
     /// The checked model.
     pub model: model::Model,
-    /// The plan and the arena its expressions live in, when the model declares a design.
-    pub plan: Option<(analysis::Plan, expr::Arena)>,
+    /// The controller, when the model declares a design.
+    pub controller: Option<Controller>,
 }
 
-/// Parses, checks and analyses a `labc_model!` body.
+/// Parses, checks, analyses and lowers a `labc_model!` body.
 ///
 /// # Errors
-/// Every problem found, each on the user's span, combined into one `syn::Error`.
+/// Every problem found, each on the user's span, combined into one `syn::Error`. A derivation
+/// that fails is reported on the `der(…)` rows involved (or the inputs no row reaches).
 pub fn derive(tokens: TokenStream) -> syn::Result<Derived> {
     let syntax = parse::parse_model(tokens)?;
-    let span = syntax.tracked.as_ref().map(|(s, _)| *s);
     let model = model::check(syntax)?;
-    let plan = match &model.design {
+    let controller = match &model.design {
         None => None,
         Some(_) => {
             let mut arena = model.arena.clone();
             match analysis::derive_plan(&model, &mut arena) {
-                Ok(plan) => Some((plan, arena)),
-                Err(e) => {
-                    let span = span.unwrap_or_else(|| model.name.span());
-                    return Err(syn::Error::new(
-                        span,
-                        format!("cannot derive the controller: {e}"),
-                    ));
+                Ok(plan) => {
+                    let program = lower::lower(&model, &plan, &arena);
+                    Some(Controller { plan, program })
                 }
+                Err(e) => return Err(analysis_error(&model, &e)),
             }
         }
     };
-    Ok(Derived { model, plan })
+    Ok(Derived { model, controller })
+}
+
+/// A derivation error on the rows (or input names) it is about: the full message on the first,
+/// a pointer to it on the others.
+fn analysis_error(model: &model::Model, e: &analysis::AnalysisError) -> syn::Error {
+    let message = format!("cannot derive the controller: {}", e.message(model));
+    let mut spans: Vec<parse::SpanRange> = match e {
+        analysis::AnalysisError::UndeterminedInputs { inputs, .. } => inputs
+            .iter()
+            .map(|&j| parse::SpanRange::single(model.inputs[j].span()))
+            .collect(),
+        _ => e.rows().iter().map(|&r| model.row_spans[r]).collect(),
+    };
+    if spans.is_empty() {
+        spans.push(parse::SpanRange::single(model.name.span()));
+    }
+    let mut err = spans[0].error(&message);
+    for s in &spans[1..] {
+        err.combine(s.error("... and this row is part of the same problem"));
+    }
+    err
 }
 
 /// The macro expansion: the generated items, or the errors plus a minimal stub of the model type
@@ -59,7 +94,11 @@ pub fn derive(tokens: TokenStream) -> syn::Result<Derived> {
 pub fn expand(tokens: TokenStream) -> TokenStream {
     let stub = stub_for(&tokens);
     match derive(tokens) {
-        Ok(d) => emit::emit_model(&d.model, d.plan.as_ref().map(|(p, a)| (p, a))),
+        Ok(d) => emit::emit_model(
+            &d.model,
+            d.controller.as_ref().map(|c| (&c.plan, &c.program)),
+            emit::RenderOptions::default(),
+        ),
         Err(e) => {
             let err = e.to_compile_error();
             quote!(#err #stub)
@@ -96,14 +135,11 @@ pub struct Explained {
 /// # Errors
 /// A message with `line:column` when the file does not parse or a model is rejected.
 pub fn explain_source(source: &str) -> Result<Vec<Explained>, String> {
-    let file = syn::parse_file(source).map_err(|e| located(&e))?;
-    let mut macros = Vec::new();
-    collect_models(&file.items, &mut macros);
     let mut out = Vec::new();
-    for tokens in macros {
+    for tokens in find_models(source)? {
         let d = derive(tokens).map_err(|e| located(&e))?;
-        let text = match &d.plan {
-            Some((plan, arena)) => explain::explain(&d.model, plan, arena),
+        let text = match &d.controller {
+            Some(c) => explain::explain(&d.model, &c.plan, &c.program),
             None => explain::explain_model(&d.model),
         };
         out.push(Explained {
@@ -112,6 +148,14 @@ pub fn explain_source(source: &str) -> Result<Vec<Explained>, String> {
         });
     }
     Ok(out)
+}
+
+/// The bodies of every `labc_model!` item of a Rust source file.
+fn find_models(source: &str) -> Result<Vec<TokenStream>, String> {
+    let file = syn::parse_file(source).map_err(|e| located(&e))?;
+    let mut macros = Vec::new();
+    collect_models(&file.items, &mut macros);
+    Ok(macros)
 }
 
 fn collect_models(items: &[syn::Item], out: &mut Vec<TokenStream>) {

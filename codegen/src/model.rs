@@ -7,7 +7,7 @@ use proc_macro2::Span;
 use std::collections::HashMap;
 use syn::{Attribute, Ident, Visibility};
 
-/// How the continuous plant is discretised for the controller design (DESIGN.md §2).
+/// How the continuous plant is discretised for the controller design.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Discretization {
     /// Forward Euler, paper eq. (19).
@@ -69,6 +69,20 @@ pub struct Model {
     pub g: Vec<Vec<NodeId>>,
     /// The controller design, when `tracked` is given.
     pub design: Option<DesignSpec>,
+    /// The span of each state's `der(…) = …;` row, for errors about it.
+    pub row_spans: Vec<SpanRange>,
+    /// The path of the labc runtime crate (`crate = path;`), `::labc` when not given.
+    pub krate: Option<syn::Path>,
+}
+
+impl Model {
+    /// The runtime module generated code refers to: `<crate>::__private_v0`.
+    pub fn runtime(&self) -> proc_macro2::TokenStream {
+        match &self.krate {
+            Some(path) => quote::quote!(#path::__private_v0),
+            None => quote::quote!(::labc::__private_v0),
+        }
+    }
 }
 
 /// What a name refers to.
@@ -87,6 +101,20 @@ impl NameKind {
             NameKind::Param(_) => "a parameter",
         }
     }
+}
+
+/// Every word that Rust reserves in some edition (strict, reserved and weak-but-unusable), plus
+/// raw identifiers and `_`: none can be a struct field in every edition.
+fn is_keyword(name: &str) -> bool {
+    const KEYWORDS: &[&str] = &[
+        "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn",
+        "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref",
+        "return", "self", "Self", "static", "struct", "super", "trait", "true", "type", "unsafe",
+        "use", "where", "while", "async", "await", "dyn", "abstract", "become", "box", "do",
+        "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try",
+        "gen", "_",
+    ];
+    KEYWORDS.contains(&name) || name.starts_with("r#")
 }
 
 /// Checks a parsed declaration and builds the model, reporting every problem found.
@@ -139,6 +167,16 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             for (i, id) in list.iter().enumerate() {
                 let key = id.to_string();
                 let k = kind(i);
+                if is_keyword(&key) {
+                    errors.push(syn::Error::new(
+                        id.span(),
+                        format!(
+                            "`{key}` is a Rust keyword and cannot name {} (the generated code uses \
+                             names as fields); choose another name",
+                            k.describe()
+                        ),
+                    ));
+                }
                 if let Some((prev, _)) = names.get(&key) {
                     errors.push(syn::Error::new(
                         id.span(),
@@ -159,6 +197,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
 
     // Dynamics: one equation per state.
     let mut rhs: Vec<Option<NodeId>> = vec![None; states.len()];
+    let mut row_spans: Vec<SpanRange> = vec![SpanRange::single(call_site); states.len()];
     let (dyn_span, equations) = dynamics.unwrap_or_else(|| {
         errors.push(syn::Error::new(
             call_site,
@@ -204,6 +243,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                     )));
                 } else {
                     rhs[idx] = Some(node);
+                    row_spans[idx] = eq.span;
                 }
             }
             Err(e) => errors.push(e),
@@ -402,6 +442,8 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         f,
         g,
         design,
+        row_spans,
+        krate: syntax.krate.clone(),
     })
 }
 

@@ -1,7 +1,7 @@
 //! Parsing of the `labc_model!` body into a syntax tree that keeps the user's spans.
 //!
-//! The grammar is in DESIGN.md §7. Sections may come in any order after the struct
-//! declaration; every problem found is collected and reported together.
+//! The grammar is documented on the `labc_model!` macro. Sections may come in any order after the
+//! struct declaration; every problem found is collected and reported together.
 
 use proc_macro2::{Delimiter, Span, TokenStream, TokenTree};
 use syn::ext::IdentExt;
@@ -133,6 +133,8 @@ pub struct ModelSyntax {
     pub integral: Option<Setting>,
     /// `extrapolation = …;`
     pub extrapolation: Option<Setting>,
+    /// `crate = path;`: where generated code finds the labc runtime (default `::labc`).
+    pub krate: Option<syn::Path>,
 }
 
 /// Collects several errors into one `syn::Error` (they are all reported).
@@ -188,11 +190,21 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         discretization: None,
         integral: None,
         extrapolation: None,
+        krate: None,
     };
     let mut errors = Errors::default();
     while !input.is_empty() {
         let key: Ident = input.call(Ident::parse_any)?;
         let k = key.to_string();
+        if k == "crate" && input.peek(Token![=]) {
+            input.parse::<Token![=]>()?;
+            let path = input.call(syn::Path::parse_mod_style)?;
+            input.parse::<Token![;]>()?;
+            if m.krate.replace(path).is_some() {
+                errors.push(syn::Error::new(key.span(), "`crate` is given twice"));
+            }
+            continue;
+        }
         if input.peek(Token![=]) {
             input.parse::<Token![=]>()?;
             let tt: TokenTree = input.parse()?;
@@ -209,7 +221,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                 _ => {
                     errors.push(syn::Error::new(
                         key.span(),
-                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation"),
+                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, crate"),
                     ));
                     continue;
                 }

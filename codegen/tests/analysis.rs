@@ -25,7 +25,7 @@ fn unicycle_like(extra: proc_macro2::TokenStream) -> proc_macro2::TokenStream {
 fn unicycle_plan_is_polar_pair_then_linear() {
     let d =
         labc_codegen::derive(unicycle_like(quote!(tracked { x, y } sacrificed { theta }))).unwrap();
-    let (plan, _) = d.plan.unwrap();
+    let plan = d.controller.unwrap().plan;
     assert_eq!(plan.levels.len(), 2);
     assert_eq!(plan.decided, vec![2]);
     assert!(plan.internal.is_empty());
@@ -73,7 +73,8 @@ fn rows_given_in_the_other_order_and_scaled_still_match_the_polar_pair() {
         sacrificed { heading }
     };
     let d = labc_codegen::derive(src).unwrap();
-    let (plan, arena) = d.plan.unwrap();
+    let c = d.controller.unwrap();
+    let (plan, arena) = (c.plan, c.program.arena);
     match &plan.levels[0].blocks[0].solution {
         Solution::PolarPair {
             cos_row,
@@ -113,7 +114,7 @@ fn affine_split_separates_drift_and_input_columns() {
     assert_eq!(ar.as_const(m.f[1]), Some(0.0));
     assert_eq!(ar.as_const(m.g[1][0]), Some(0.0));
     assert!((ar.eval(m.g[1][1], &vals) - 0.7f64.sin()).abs() < 1e-15);
-    assert!(d.plan.is_none(), "no tracked states: model only");
+    assert!(d.controller.is_none(), "no tracked states: model only");
 }
 
 #[test]

@@ -29,6 +29,16 @@ pub mod __private_v0 {
     };
     pub use core::result::Result;
 
+    /// `slice` as an array of `N` values. Panics when its length is not `N`: trait callers must
+    /// pass slices of the controller's dimensions (programming misuse).
+    #[inline]
+    pub fn as_array<'a, const N: usize>(slice: &'a [f64], what: &str) -> &'a [f64; N] {
+        match slice.try_into() {
+            Ok(a) => a,
+            Err(_) => panic!("{what} slice has {} values, expected {N}", slice.len()),
+        }
+    }
+
     /// Smallest magnitude a pivot (`a` of `a·s = b`, `c` of a polar pair) may have.
     pub const PIVOT_EPS: f64 = 1e-12;
 }

@@ -1,0 +1,759 @@
+//! Lowering: a derived [`Plan`] plus the declared discretisation become one [`Program`], the
+//! ordered list of typed statements that one controller step executes.
+//!
+//! Every output renders this one program: tokens for the macro ([`crate::emit`]), text for
+//! `labc derive` ([`crate::explain`]) and formatted source ([`crate::source`]). A statement knows
+//! where it comes from ([`Provenance`]: level, block, pattern, the paper's equation), and the
+//! controller's memory is declared by the program ([`Program::memory`]), not by the renderers.
+//!
+//! Generated locals are [`Local`]s: numbered, with a role. Renderers name them from the role and
+//! the index alone (`x0`, `b2`, `t5`, …), never from a user's name, so no user name can collide
+//! with them.
+//!
+//! Shared sub-expressions are found once, here: any non-trivial node used by more than one
+//! statement (or twice in one) becomes a [`StmtKind::Let`] of a temporary, placed before its first
+//! use, and later expressions refer to the temporary.
+
+use crate::analysis::{Plan, Solution, Unknown};
+use crate::discretize::{self, RowVars};
+use crate::expr::{Arena, Node, NodeId, VarId};
+use crate::model::{ExtrapolationOrder, Model};
+use std::collections::{HashMap, HashSet};
+
+/// A local value of the controller step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Local(pub u32);
+
+/// What a local holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// The measured state `x_n`, component `i`.
+    State(usize),
+    /// The tracked reference `z_ref,n` at position `pos` of the reference vector.
+    RefNow(usize),
+    /// The tracked reference `z_ref,n+1`.
+    RefNext(usize),
+    /// The sampling period `T`.
+    Period,
+    /// The gain of state `i`.
+    Gain(usize),
+    /// The right-hand side `b` of the row of state `i`.
+    Target(usize),
+    /// The sacrificed reference `z̄_ez,n` of state `i`.
+    SacrificedNow(usize),
+    /// The extrapolated sacrificed reference `z̄_ez,n+1` of state `i`.
+    SacrificedNext(usize),
+    /// Input `j` of the command.
+    Input(usize),
+    /// `(b1 − d1)/c` (`which = 1`) or `(b2 − d2)/c` (`which = 2`) of the polar pair whose angle
+    /// is state `angle`.
+    Polar {
+        /// The angle's state.
+        angle: usize,
+        /// 1 or 2.
+        which: u8,
+    },
+    /// A shared sub-expression, numbered in order of definition.
+    Temp(usize),
+}
+
+/// A local's role and the arena variable that stands for it in expressions.
+#[derive(Clone, Copy, Debug)]
+pub struct LocalInfo {
+    /// What it holds.
+    pub role: Role,
+    /// Its variable in [`Program::arena`].
+    pub var: VarId,
+}
+
+/// What an arena variable of a statement's expression denotes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Operand {
+    /// A local of the step.
+    Local(Local),
+    /// Model parameter `p` (an index into [`Model::params`]).
+    Param(usize),
+}
+
+/// Where a statement comes from.
+#[derive(Clone, Debug, Default)]
+pub struct Provenance {
+    /// The level (1-based), when the statement belongs to one.
+    pub level: Option<usize>,
+    /// The block within the level (1-based).
+    pub block: Option<usize>,
+    /// What the statement does, in words (the pattern's name for a block's statements).
+    pub note: String,
+    /// The paper's equation, when there is one.
+    pub equation: Option<&'static str>,
+}
+
+/// A slot of the controller's memory: the history of one decided sacrificed reference.
+#[derive(Clone, Copy, Debug)]
+pub struct MemorySlot {
+    /// The sacrificed state.
+    pub state: usize,
+    /// Whether the reference is an angle (differences are wrapped when extrapolating).
+    pub angle: bool,
+    /// The local holding `z̄_ez,n` at the end of the step.
+    pub now: Local,
+    /// The local holding `z̄_ez,n+1`.
+    pub next: Local,
+}
+
+/// One statement of the step.
+#[derive(Clone, Debug)]
+pub enum StmtKind {
+    /// Read the measured state into locals (rejecting non-finite values).
+    ReadState(Vec<Local>),
+    /// Read the tracked references `z_ref,n` and `z_ref,n+1` (rejecting non-finite values).
+    ReadReferences {
+        /// `z_ref,n`, per tracked state.
+        now: Vec<Local>,
+        /// `z_ref,n+1`, per tracked state.
+        next: Vec<Local>,
+    },
+    /// Bind the sampling period.
+    Period(Local),
+    /// Bind the gain of state `state`.
+    Gain {
+        /// The local.
+        local: Local,
+        /// The state whose gain it is.
+        state: usize,
+    },
+    /// `local = expr`.
+    Let {
+        /// The local defined.
+        local: Local,
+        /// Its value.
+        expr: NodeId,
+    },
+    /// Fail the step with a singular-row error unless `|pivot| > PIVOT_EPS`.
+    Guard {
+        /// The pivot expression.
+        pivot: NodeId,
+        /// The row whose pivot it is.
+        row: usize,
+    },
+    /// `local = atan2(p2, p1)` on the branch nearest the measured angle; when `(p1, p2)` is
+    /// numerically zero the previous reference (memory slot `slot`) is held (paper eq. (27)).
+    PolarAngle {
+        /// The angle reference defined.
+        local: Local,
+        /// `p1`.
+        p1: Local,
+        /// `p2`.
+        p2: Local,
+        /// The measured angle.
+        measured: Local,
+        /// The memory slot of the angle's history.
+        slot: usize,
+    },
+    /// `local = z̄_ez,n+1` extrapolated from `now` and memory slot `slot` (paper eq. (30)).
+    Extrapolate {
+        /// The next reference defined.
+        local: Local,
+        /// `z̄_ez,n`.
+        now: Local,
+        /// The memory slot.
+        slot: usize,
+    },
+    /// The command `u_n` (rejected when not finite).
+    Command(Vec<Local>),
+    /// Store the decided references in the memory (only once the step has succeeded).
+    Remember,
+}
+
+/// A statement with its provenance.
+#[derive(Clone, Debug)]
+pub struct Stmt {
+    /// What it does.
+    pub kind: StmtKind,
+    /// Where it comes from.
+    pub provenance: Provenance,
+}
+
+/// One controller step as an ordered list of statements, with the arena its expressions live in.
+#[derive(Clone, Debug)]
+pub struct Program {
+    /// The arena of every expression of the statements. Its variables are locals or parameters
+    /// ([`Program::operand`]).
+    pub arena: Arena,
+    /// Every local, indexed by [`Local`].
+    pub locals: Vec<LocalInfo>,
+    /// The statements, in execution order.
+    pub stmts: Vec<Stmt>,
+    /// The controller's memory: one slot per decided sacrificed reference, in decision order.
+    pub memory: Vec<MemorySlot>,
+    /// The states that have a gain: the tracked states, then the decided sacrificed states, in the
+    /// design's order.
+    pub gain_states: Vec<usize>,
+    /// Sacrificed states left as internal dynamics (their measured values are used).
+    pub internal: Vec<usize>,
+    /// The default extrapolation order.
+    pub extrapolation: ExtrapolationOrder,
+    /// The discretisation rule's name.
+    pub discretization: &'static str,
+    operands: HashMap<VarId, Operand>,
+}
+
+impl Program {
+    /// What an expression variable denotes. Panics for a variable that is neither a local nor a
+    /// parameter (a lowering bug).
+    pub fn operand(&self, v: VarId) -> Operand {
+        match self.operands.get(&v) {
+            Some(o) => *o,
+            None => panic!(
+                "variable `{}` has no binding in the controller program",
+                self.arena.var_name(v)
+            ),
+        }
+    }
+
+    /// The role of a local.
+    pub fn role(&self, l: Local) -> Role {
+        self.locals[l.0 as usize].role
+    }
+
+    /// The locals a statement defines.
+    pub fn defined(&self, s: &Stmt) -> Vec<Local> {
+        match &s.kind {
+            StmtKind::ReadState(ls) => ls.clone(),
+            StmtKind::ReadReferences { now, next } => now.iter().chain(next).copied().collect(),
+            StmtKind::Period(l)
+            | StmtKind::Gain { local: l, .. }
+            | StmtKind::Let { local: l, .. }
+            | StmtKind::PolarAngle { local: l, .. }
+            | StmtKind::Extrapolate { local: l, .. } => vec![*l],
+            StmtKind::Guard { .. } | StmtKind::Command(_) | StmtKind::Remember => Vec::new(),
+        }
+    }
+}
+
+struct Lowering<'a> {
+    model: &'a Model,
+    arena: Arena,
+    locals: Vec<LocalInfo>,
+    operands: HashMap<VarId, Operand>,
+    stmts: Vec<Stmt>,
+    by_role: HashMap<RoleKey, Local>,
+}
+
+/// Roles that are looked up after creation.
+#[derive(Clone, Copy, PartialEq, Eq, Hash)]
+enum RoleKey {
+    State(usize),
+    Gain(usize),
+    Now(usize),
+    Next(usize),
+    Input(usize),
+    RefNow(usize),
+    RefNext(usize),
+}
+
+impl Lowering<'_> {
+    fn local(&mut self, role: Role, display: String) -> Local {
+        let var = self.arena.new_var(display);
+        let l = Local(self.locals.len() as u32);
+        self.locals.push(LocalInfo { role, var });
+        self.operands.insert(var, Operand::Local(l));
+        l
+    }
+
+    fn node(&mut self, l: Local) -> NodeId {
+        let v = self.locals[l.0 as usize].var;
+        self.arena.var(v)
+    }
+
+    fn push(&mut self, kind: StmtKind, provenance: Provenance) {
+        self.stmts.push(Stmt { kind, provenance });
+    }
+
+    fn lookup(&self, key: RoleKey) -> Local {
+        self.by_role[&key]
+    }
+
+    /// The local an unknown is solved into (created on first use).
+    fn unknown_local(&mut self, u: Unknown) -> Local {
+        let m = self.model;
+        match u {
+            Unknown::Input(j) => {
+                if let Some(&l) = self.by_role.get(&RoleKey::Input(j)) {
+                    return l;
+                }
+                let l = self.local(Role::Input(j), m.inputs[j].to_string());
+                self.by_role.insert(RoleKey::Input(j), l);
+                // Rows of later levels refer to the solved input through its model variable.
+                self.operands.insert(m.input_vars[j], Operand::Local(l));
+                l
+            }
+            Unknown::Sacrificed(i) => self.now_local(i),
+        }
+    }
+
+    fn now_local(&mut self, i: usize) -> Local {
+        if let Some(&l) = self.by_role.get(&RoleKey::Now(i)) {
+            return l;
+        }
+        let l = self.local(
+            Role::SacrificedNow(i),
+            format!("{}_ez", self.model.states[i]),
+        );
+        self.by_role.insert(RoleKey::Now(i), l);
+        l
+    }
+}
+
+fn at(
+    level: usize,
+    block: Option<usize>,
+    note: impl Into<String>,
+    eq: Option<&'static str>,
+) -> Provenance {
+    Provenance {
+        level: Some(level),
+        block,
+        note: note.into(),
+        equation: eq,
+    }
+}
+
+fn note(note: impl Into<String>, eq: Option<&'static str>) -> Provenance {
+    Provenance {
+        level: None,
+        block: None,
+        note: note.into(),
+        equation: eq,
+    }
+}
+
+/// Lowers a derived plan of `model` (whose coefficient expressions live in `plan_arena`) into the
+/// controller program.
+pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
+    let design = model.design.as_ref().expect("lowering needs a design");
+    let rule = discretize::rule(design.discretization);
+    let mut lw = Lowering {
+        model,
+        arena: plan_arena.clone(),
+        locals: Vec::new(),
+        operands: HashMap::new(),
+        stmts: Vec::new(),
+        by_role: HashMap::new(),
+    };
+    for (p, &v) in model.param_vars.iter().enumerate() {
+        lw.operands.insert(v, Operand::Param(p));
+    }
+
+    // Entry: measured state, references, period.
+    let states: Vec<Local> = (0..model.states.len())
+        .map(|i| {
+            let l = lw.local(Role::State(i), model.states[i].to_string());
+            lw.operands.insert(model.state_vars[i], Operand::Local(l));
+            lw.by_role.insert(RoleKey::State(i), l);
+            l
+        })
+        .collect();
+    lw.push(
+        StmtKind::ReadState(states),
+        note("read the measured state x_n", None),
+    );
+    let mut now = Vec::new();
+    let mut next = Vec::new();
+    for (pos, &t) in design.tracked.iter().enumerate() {
+        let s = &model.states[t];
+        let (a, b) = (
+            lw.local(Role::RefNow(pos), format!("{s}_ref,n")),
+            lw.local(Role::RefNext(pos), format!("{s}_ref,n+1")),
+        );
+        lw.by_role.insert(RoleKey::RefNow(pos), a);
+        lw.by_role.insert(RoleKey::RefNext(pos), b);
+        now.push(a);
+        next.push(b);
+    }
+    lw.push(
+        StmtKind::ReadReferences { now, next },
+        note("read the tracked references z_ref,n and z_ref,n+1", None),
+    );
+    let period = lw.local(Role::Period, "T".into());
+    lw.push(StmtKind::Period(period), note("the sampling period", None));
+
+    // Gains: tracked states and decided sacrificed states, in state order.
+    let gain_states: Vec<usize> = design
+        .tracked
+        .iter()
+        .chain(
+            design
+                .sacrificed
+                .iter()
+                .filter(|i| plan.decided.contains(i)),
+        )
+        .copied()
+        .collect();
+    for &i in &gain_states {
+        let l = lw.local(Role::Gain(i), format!("k_{}", model.states[i]));
+        lw.by_role.insert(RoleKey::Gain(i), l);
+        lw.push(
+            StmtKind::Gain { local: l, state: i },
+            note(format!("gain of `{}`", model.states[i]), Some("(21)")),
+        );
+    }
+    // The references decided inside a level are arena variables of the analysis.
+    for &(i, v) in &plan.reference_vars {
+        let l = lw.now_local(i);
+        lw.operands.insert(v, Operand::Local(l));
+    }
+
+    let mut memory: Vec<MemorySlot> = Vec::new();
+    let slot_of = |i: usize| {
+        plan.decided
+            .iter()
+            .position(|&d| d == i)
+            .expect("a decided state")
+    };
+    let mut angle_of = vec![false; model.states.len()];
+    for (li, level) in plan.levels.iter().enumerate() {
+        let lv = li + 1;
+        // Each row's target b for the discretisation.
+        let mut b_node: HashMap<usize, NodeId> = HashMap::new();
+        for &r in level.blocks.iter().flat_map(|b| &b.rows) {
+            let measured = lw.node(lw.lookup(RoleKey::State(r)));
+            let gain = lw.node(lw.lookup(RoleKey::Gain(r)));
+            let (now, next) = match design.tracked.iter().position(|&t| t == r) {
+                Some(pos) => {
+                    let now = lw.lookup(RoleKey::RefNow(pos));
+                    let next = lw.lookup(RoleKey::RefNext(pos));
+                    (lw.node(now), lw.node(next))
+                }
+                None => {
+                    let now = lw.lookup(RoleKey::Now(r));
+                    let next = lw.lookup(RoleKey::Next(r));
+                    (lw.node(now), lw.node(next))
+                }
+            };
+            let period = lw.node(period);
+            let vars = RowVars {
+                measured,
+                now,
+                next,
+                gain,
+                period,
+            };
+            let expr = (rule.target)(&mut lw.arena, &vars);
+            let b = lw.local(Role::Target(r), format!("b_{}", model.states[r]));
+            let node = lw.node(b);
+            b_node.insert(r, node);
+            lw.push(
+                StmtKind::Let { local: b, expr },
+                at(
+                    lv,
+                    None,
+                    format!("target of row der({}), {}", model.states[r], rule.name),
+                    Some(rule.equation),
+                ),
+            );
+        }
+        // Each block by its pattern.
+        for (bi, block) in level.blocks.iter().enumerate() {
+            let prov = |eq| at(lv, Some(bi + 1), block.solution.pattern_name(), eq);
+            match &block.solution {
+                Solution::PolarPair {
+                    cos_row,
+                    sin_row,
+                    magnitude,
+                    angle,
+                    coef,
+                    cos_offset,
+                    sin_offset,
+                } => {
+                    if lw.arena.as_const(*coef).is_none() {
+                        lw.push(
+                            StmtKind::Guard {
+                                pivot: *coef,
+                                row: *cos_row,
+                            },
+                            prov(None),
+                        );
+                    }
+                    let n1 = lw.arena.sub(b_node[cos_row], *cos_offset);
+                    let n2 = lw.arena.sub(b_node[sin_row], *sin_offset);
+                    let e1 = lw.arena.div(n1, *coef);
+                    let e2 = lw.arena.div(n2, *coef);
+                    let p1 = lw.local(
+                        Role::Polar {
+                            angle: *angle,
+                            which: 1,
+                        },
+                        format!("p1_{}", model.states[*angle]),
+                    );
+                    let p2 = lw.local(
+                        Role::Polar {
+                            angle: *angle,
+                            which: 2,
+                        },
+                        format!("p2_{}", model.states[*angle]),
+                    );
+                    lw.push(
+                        StmtKind::Let {
+                            local: p1,
+                            expr: e1,
+                        },
+                        prov(Some("(27)")),
+                    );
+                    lw.push(
+                        StmtKind::Let {
+                            local: p2,
+                            expr: e2,
+                        },
+                        prov(Some("(27)")),
+                    );
+                    angle_of[*angle] = true;
+                    let q = lw.now_local(*angle);
+                    let measured = lw.lookup(RoleKey::State(*angle));
+                    lw.push(
+                        StmtKind::PolarAngle {
+                            local: q,
+                            p1,
+                            p2,
+                            measured,
+                            slot: slot_of(*angle),
+                        },
+                        prov(Some("(27)")),
+                    );
+                    let qn = lw.node(q);
+                    let cos_q = lw.arena.call(crate::expr::Func::Cos, qn);
+                    let sin_q = lw.arena.call(crate::expr::Func::Sin, qn);
+                    let (p1n, p2n) = (lw.node(p1), lw.node(p2));
+                    let a = lw.arena.raw(Node::Mul(p1n, cos_q));
+                    let b = lw.arena.raw(Node::Mul(p2n, sin_q));
+                    let s = lw.arena.raw(Node::Add(a, b));
+                    let out = lw.unknown_local(*magnitude);
+                    lw.push(
+                        StmtKind::Let {
+                            local: out,
+                            expr: s,
+                        },
+                        prov(Some("(28)")),
+                    );
+                }
+                Solution::Linear {
+                    row,
+                    unknown,
+                    coef,
+                    offset,
+                } => {
+                    if lw.arena.as_const(*coef).is_none() {
+                        lw.push(
+                            StmtKind::Guard {
+                                pivot: *coef,
+                                row: *row,
+                            },
+                            prov(None),
+                        );
+                    }
+                    let n = lw.arena.sub(b_node[row], *offset);
+                    let value = lw.arena.div(n, *coef);
+                    let out = lw.unknown_local(*unknown);
+                    lw.push(
+                        StmtKind::Let {
+                            local: out,
+                            expr: value,
+                        },
+                        prov(None),
+                    );
+                }
+            }
+        }
+        // Extrapolate the references decided at this level to n + 1.
+        for (bi, block) in level.blocks.iter().enumerate() {
+            for u in &block.unknowns {
+                if let Unknown::Sacrificed(i) = *u {
+                    let now = lw.now_local(i);
+                    let next = lw.local(
+                        Role::SacrificedNext(i),
+                        format!("{}_ez,n+1", model.states[i]),
+                    );
+                    lw.by_role.insert(RoleKey::Next(i), next);
+                    let slot = slot_of(i);
+                    memory.push(MemorySlot {
+                        state: i,
+                        angle: angle_of[i],
+                        now,
+                        next,
+                    });
+                    lw.push(
+                        StmtKind::Extrapolate {
+                            local: next,
+                            now,
+                            slot,
+                        },
+                        at(lv, Some(bi + 1), "extrapolation", Some("(30)")),
+                    );
+                }
+            }
+        }
+    }
+    memory.sort_by_key(|m| slot_of(m.state));
+    let command: Vec<Local> = (0..model.inputs.len())
+        .map(|j| lw.lookup(RoleKey::Input(j)))
+        .collect();
+    lw.push(StmtKind::Command(command), note("the command u_n", None));
+    lw.push(
+        StmtKind::Remember,
+        note("remember the decided references", Some("(30)")),
+    );
+    let mut program = Program {
+        arena: lw.arena,
+        locals: lw.locals,
+        stmts: lw.stmts,
+        memory,
+        gain_states,
+        internal: plan.internal.clone(),
+        extrapolation: design.extrapolation,
+        discretization: rule.name,
+        operands: lw.operands,
+    };
+    share_subexpressions(&mut program);
+    program
+}
+
+/// The expressions a statement reads.
+fn exprs_mut(kind: &mut StmtKind) -> Option<&mut NodeId> {
+    match kind {
+        StmtKind::Let { expr, .. } => Some(expr),
+        StmtKind::Guard { pivot, .. } => Some(pivot),
+        _ => None,
+    }
+}
+
+/// Common sub-expressions over the whole program: every non-leaf node reached more than once
+/// from the statements' expressions becomes a `Let` of a temporary before its first use.
+fn share_subexpressions(p: &mut Program) {
+    let roots: Vec<NodeId> = p
+        .stmts
+        .iter_mut()
+        .filter_map(|s| exprs_mut(&mut s.kind).map(|e| *e))
+        .collect();
+    let uses = use_counts(&p.arena, &roots);
+    let mut bound: HashMap<NodeId, NodeId> = HashMap::new();
+    let mut out = Vec::with_capacity(p.stmts.len());
+    let mut temps = 0;
+    for mut s in std::mem::take(&mut p.stmts) {
+        if exprs_mut(&mut s.kind).is_some() {
+            let mut lets = Vec::new();
+            let root = *exprs_mut(&mut s.kind).expect("has an expression");
+            // A `Let`'s own value is its local; a guard's pivot is shared like any node.
+            let defines = match &s.kind {
+                StmtKind::Let { local, .. } => Some(*local),
+                _ => None,
+            };
+            let e = exprs_mut(&mut s.kind).expect("has an expression");
+            *e = rewrite(
+                p,
+                root,
+                defines.is_some(),
+                &uses,
+                &mut bound,
+                &mut lets,
+                &mut temps,
+            );
+            if let Some(l) = defines {
+                let var = p.locals[l.0 as usize].var;
+                let node = p.arena.var(var);
+                bound.entry(root).or_insert(node);
+            }
+            for (local, expr) in lets {
+                out.push(Stmt {
+                    kind: StmtKind::Let { local, expr },
+                    provenance: Provenance {
+                        note: "shared sub-expression".into(),
+                        equation: None,
+                        ..s.provenance.clone()
+                    },
+                });
+            }
+        }
+        out.push(s);
+    }
+    p.stmts = out;
+}
+
+/// How often each node is reached from `roots`, counting a node's children once per node.
+pub(crate) fn use_counts(arena: &Arena, roots: &[NodeId]) -> HashMap<NodeId, usize> {
+    let mut uses: HashMap<NodeId, usize> = HashMap::new();
+    let mut visited = HashSet::new();
+    let mut stack: Vec<NodeId> = roots.to_vec();
+    for &r in roots {
+        *uses.entry(r).or_default() += 1;
+    }
+    while let Some(n) = stack.pop() {
+        if !visited.insert(n) {
+            continue;
+        }
+        for c in arena.children(n) {
+            *uses.entry(c).or_default() += 1;
+            stack.push(c);
+        }
+    }
+    uses
+}
+
+/// `id` with every shared node replaced by its temporary; new temporaries are appended to
+/// `lets` in dependency order.
+fn rewrite(
+    p: &mut Program,
+    id: NodeId,
+    is_root: bool,
+    uses: &HashMap<NodeId, usize>,
+    bound: &mut HashMap<NodeId, NodeId>,
+    lets: &mut Vec<(Local, NodeId)>,
+    temps: &mut usize,
+) -> NodeId {
+    if let Some(&t) = bound.get(&id) {
+        return t;
+    }
+    let node = p.arena.node(id);
+    let rebuilt = match node {
+        Node::Const(_) | Node::Var(_) => return id,
+        Node::Add(a, b) | Node::Mul(a, b) | Node::Div(a, b) | Node::Atan2(a, b) => {
+            let a2 = rewrite(p, a, false, uses, bound, lets, temps);
+            let b2 = rewrite(p, b, false, uses, bound, lets, temps);
+            p.arena.raw(match node {
+                Node::Add(..) => Node::Add(a2, b2),
+                Node::Mul(..) => Node::Mul(a2, b2),
+                Node::Div(..) => Node::Div(a2, b2),
+                _ => Node::Atan2(a2, b2),
+            })
+        }
+        Node::Neg(a) => {
+            let a2 = rewrite(p, a, false, uses, bound, lets, temps);
+            p.arena.raw(Node::Neg(a2))
+        }
+        Node::Powi(a, n) => {
+            let a2 = rewrite(p, a, false, uses, bound, lets, temps);
+            p.arena.raw(Node::Powi(a2, n))
+        }
+        Node::Call(f, a) => {
+            let a2 = rewrite(p, a, false, uses, bound, lets, temps);
+            p.arena.raw(Node::Call(f, a2))
+        }
+    };
+    // A negated leaf costs nothing to repeat and reads better inline.
+    let trivial =
+        matches!(node, Node::Neg(a) if matches!(p.arena.node(a), Node::Var(_) | Node::Const(_)));
+    if !is_root && !trivial && uses.get(&id).copied().unwrap_or(0) > 1 {
+        let var = p.arena.new_var(format!("t{}", *temps));
+        let l = Local(p.locals.len() as u32);
+        p.locals.push(LocalInfo {
+            role: Role::Temp(*temps),
+            var,
+        });
+        p.operands.insert(var, Operand::Local(l));
+        *temps += 1;
+        lets.push((l, rebuilt));
+        let t = p.arena.var(var);
+        bound.insert(id, t);
+        return t;
+    }
+    rebuilt
+}
