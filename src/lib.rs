@@ -31,6 +31,7 @@
 
 extern crate self as labc;
 
+#[cfg(feature = "cli")]
 pub mod scenario;
 
 pub use labc_codegen as codegen;

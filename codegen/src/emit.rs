@@ -102,10 +102,17 @@ fn node_tokens(
             }
         }
         Node::Var(v) => var(v),
-        Node::Add(a, b) => {
-            let (a, b) = (child(a), child(b));
-            quote!((#a + #b))
-        }
+        // `a + (−b)` is written `a − b`: the same IEEE operation, to the bit.
+        Node::Add(a, b) => match arena.node(b) {
+            Node::Neg(nb) => {
+                let (a, b) = (child(a), child(nb));
+                quote!((#a - #b))
+            }
+            _ => {
+                let (a, b) = (child(a), child(b));
+                quote!((#a + #b))
+            }
+        },
         Node::Mul(a, b) => {
             let (a, b) = (child(a), child(b));
             quote!((#a * #b))
@@ -213,6 +220,7 @@ pub fn emit_model(
         #[doc = #model_doc]
         #(#[doc = #doc_equations])*
         #[derive(Clone, Copy, Debug, Default, PartialEq)]
+        #[allow(non_snake_case)]
         #vis struct #name {
             #( #[doc = #param_docs] pub #params: f64, )*
         }
@@ -497,6 +505,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     quote! {
         #[doc = #gains_doc]
         #[derive(Clone, Copy, Debug, PartialEq)]
+        #[allow(non_snake_case)]
         #vis struct #gains_ty {
             #( #[doc = #gain_docs] pub #gain_fields: f64, )*
         }

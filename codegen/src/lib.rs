@@ -150,8 +150,12 @@ pub fn explain_source(source: &str) -> Result<Vec<Explained>, String> {
     Ok(out)
 }
 
-/// The bodies of every `labc_model!` item of a Rust source file.
-fn find_models(source: &str) -> Result<Vec<TokenStream>, String> {
+/// The bodies of every `labc_model!` item of a Rust source file (also inside inline modules), in
+/// order, each ready for [`derive`].
+///
+/// # Errors
+/// A message with `line:column` when the file does not parse.
+pub fn find_models(source: &str) -> Result<Vec<TokenStream>, String> {
     let file = syn::parse_file(source).map_err(|e| located(&e))?;
     let mut macros = Vec::new();
     collect_models(&file.items, &mut macros);

@@ -103,9 +103,10 @@ impl NameKind {
     }
 }
 
-/// Every word that Rust reserves in some edition (strict, reserved and weak-but-unusable), plus
-/// raw identifiers and `_`: none can be a struct field in every edition.
-fn is_keyword(name: &str) -> bool {
+/// Why a name cannot be used: every word that Rust reserves in some edition (strict and reserved
+/// keywords), `_`, and raw identifiers (`r#type`), which would name a different field than the
+/// name a user reads in messages and tables.
+fn unusable_name(name: &str) -> Option<&'static str> {
     const KEYWORDS: &[&str] = &[
         "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn",
         "for", "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref",
@@ -114,7 +115,13 @@ fn is_keyword(name: &str) -> bool {
         "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try",
         "gen", "_",
     ];
-    KEYWORDS.contains(&name) || name.starts_with("r#")
+    if name.starts_with("r#") {
+        Some("is a raw identifier")
+    } else if KEYWORDS.contains(&name) {
+        Some("is a Rust keyword")
+    } else {
+        None
+    }
 }
 
 /// Checks a parsed declaration and builds the model, reporting every problem found.
@@ -167,12 +174,12 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             for (i, id) in list.iter().enumerate() {
                 let key = id.to_string();
                 let k = kind(i);
-                if is_keyword(&key) {
+                if let Some(why) = unusable_name(&key) {
                     errors.push(syn::Error::new(
                         id.span(),
                         format!(
-                            "`{key}` is a Rust keyword and cannot name {} (the generated code uses \
-                             names as fields); choose another name",
+                            "`{key}` {why} and cannot name {} (names become fields and identifiers \
+                             of the generated code); choose another name",
                             k.describe()
                         ),
                     ));

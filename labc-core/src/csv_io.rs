@@ -1,4 +1,5 @@
-//! CSV tables: a header of column names and rows of numbers, written atomically.
+//! CSV tables: a header of column names and rows of numbers, written atomically. Reading and
+//! writing CSV needs the `csv` feature; the table itself does not.
 
 use std::fmt;
 use std::path::Path;
@@ -24,6 +25,7 @@ impl fmt::Display for CsvError {
 
 impl std::error::Error for CsvError {}
 
+#[cfg(feature = "csv")]
 impl Table {
     /// The CSV text (shortest round-trip representation of each number).
     pub fn to_csv_string(&self) -> String {
@@ -94,7 +96,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CsvError> {
     })
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "csv"))]
 mod tests {
     use super::*;
 

@@ -4,6 +4,7 @@
 
 use crate::jet::Jet;
 use std::fmt;
+#[cfg(feature = "csv")]
 use std::path::Path;
 
 /// A reference `z_ref(t)` for the tracked states, with derivatives.
@@ -248,11 +249,12 @@ impl Sampled {
         Ok(Sampled { names, t, columns })
     }
 
-    /// Reads `t,<name>,…` columns from a CSV file with a header row.
+    /// Reads `t,<name>,…` columns from a CSV file with a header row (feature `csv`).
     ///
     /// # Errors
     /// The file cannot be read, has no `t` column first, a cell is not a number, or
     /// [`Sampled::new`] rejects the samples. Messages name the file, row and column.
+    #[cfg(feature = "csv")]
     pub fn from_csv(path: &Path) -> Result<Self, SampledError> {
         let ctx = |e: String| SampledError(format!("{}: {e}", path.display()));
         let mut rdr = csv::ReaderBuilder::new()

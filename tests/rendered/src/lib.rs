@@ -1,0 +1,89 @@
+//! The source rendering of a model (`labc_codegen::generate_source`) is the same controller as the
+//! macro's expansion: every model in labc-models, the root tests and the examples is compiled both
+//! ways (see `build.rs`), and each test steps the two on the same random inputs and requires
+//! identical results, to the bit.
+
+#![allow(missing_docs, dead_code, clippy::all)]
+
+use labc::core::{Reference, StepInput};
+use labc::{Controller, Model};
+
+include!(concat!(env!("OUT_DIR"), "/models.rs"));
+
+/// A deterministic pseudo-random sequence.
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    /// The next value in [-1, 1).
+    pub fn unit(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// The two models' derivatives agree to the bit on random states and inputs.
+pub fn same_model(a: &dyn Model, b: &dyn Model, nx: usize, nu: usize, rng: &mut Lcg) {
+    assert_eq!(a.state_names(), b.state_names());
+    assert_eq!(a.input_names(), b.input_names());
+    for _ in 0..50 {
+        let x: Vec<f64> = (0..nx).map(|_| 2.0 * rng.unit()).collect();
+        let u: Vec<f64> = (0..nu).map(|_| 2.0 * rng.unit()).collect();
+        let (mut da, mut db) = (vec![0.0; nx], vec![0.0; nx]);
+        a.derivative(&x, &u, &mut da);
+        b.derivative(&x, &u, &mut db);
+        assert_eq!(bits(&da), bits(&db), "derivative at x = {x:?}, u = {u:?}");
+    }
+}
+
+/// The two controllers give identical commands (or identical errors) over 300 random steps,
+/// including non-finite measurements now and then.
+pub fn same_controller(
+    a: &mut dyn Controller,
+    b: &mut dyn Controller,
+    nx: usize,
+    nt: usize,
+    nu: usize,
+    rng: &mut Lcg,
+) {
+    assert_eq!(a.tracked_names(), b.tracked_names());
+    let zeros = vec![0.0; nt];
+    let mut ok = 0;
+    for n in 0..300 {
+        let mut state: Vec<f64> = (0..nx).map(|_| 2.0 * rng.unit()).collect();
+        if n % 37 == 5 {
+            state[n % nx] = f64::NAN;
+        }
+        let now: Vec<f64> = (0..nt).map(|_| 2.0 * rng.unit()).collect();
+        let next: Vec<f64> = now.iter().map(|r| r + 0.1 * rng.unit()).collect();
+        let input = StepInput {
+            time: n as f64 * 0.1,
+            state: &state,
+            measured_inputs: &[],
+            reference: Reference {
+                now: &now,
+                next: &next,
+                rate: &zeros,
+                accel: &zeros,
+            },
+        };
+        let (mut ua, mut ub) = (vec![0.0; nu], vec![0.0; nu]);
+        let (ra, rb) = (a.step(&input, &mut ua), b.step(&input, &mut ub));
+        // Errors compare by their text: a NaN they carry is not equal to itself.
+        assert_eq!(format!("{ra:?}"), format!("{rb:?}"), "step {n}");
+        assert_eq!(bits(&ua), bits(&ub), "step {n}: {ua:?} vs {ub:?}");
+        ok += usize::from(ra.is_ok());
+    }
+    assert!(ok > 250, "only {ok} of 300 steps succeeded");
+}
+
+#[cfg(test)]
+mod checks {
+    include!(concat!(env!("OUT_DIR"), "/checks.rs"));
+}
