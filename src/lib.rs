@@ -36,9 +36,18 @@ pub mod scenario;
 
 pub use labc_codegen as codegen;
 pub use labc_core as core;
-pub use labc_core::{Controller, DesignError, Extrapolation, Model, StepError};
+pub use labc_core::{
+    Controller, DesignError, Extrapolation, Model, Reference, StepError, StepInput,
+};
 pub use labc_macros::labc_model;
 pub use labc_models as models;
+
+/// What a user of generated controllers writes: `use labc::prelude::*;`.
+pub mod prelude {
+    pub use crate::{
+        labc_model, Controller, DesignError, Extrapolation, Model, Reference, StepError, StepInput,
+    };
+}
 
 #[doc(hidden)]
 pub use labc_core::__private_v0;

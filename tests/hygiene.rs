@@ -2,8 +2,7 @@
 //! and index only, so renaming a state never changes the controller, and names that are prefixes
 //! of generated names, Rust prelude items or crate names compile and behave like any other.
 
-use labc::core::{Reference, StepInput};
-use labc::{Controller, Extrapolation};
+use labc::prelude::*;
 
 labc::labc_model! {
     /// The plant whose `next_x` once collided with the extrapolated reference of `x`.
@@ -203,4 +202,44 @@ fn adversarial_names_give_the_plain_controller() {
         PlainController::new(Plain {}, PlainGains::uniform(k), t, Extrapolation::Second).unwrap();
     same_commands(&mut plain, &mut p, 3, 2);
     assert_eq!(PreludeController::STATE_NAMES, ["Ok", "Result", "f64"]);
+}
+
+/// The runtime reached through a path of the user's own (`crate = path;`), as a crate that
+/// re-exports labc would do.
+mod reexport {
+    pub mod runtime {
+        pub use labc::*;
+    }
+
+    labc::labc_model! {
+        /// The unicycle, its generated code naming `crate::reexport::runtime`.
+        pub struct Elsewhere;
+        params { }
+        states { x, y, theta }
+        inputs { v, w }
+        dynamics {
+            der(x) = v * cos(theta);
+            der(y) = v * sin(theta);
+            der(theta) = w;
+        }
+        tracked { x, y }
+        sacrificed { theta }
+        crate = crate::reexport::runtime;
+    }
+}
+
+#[test]
+fn the_runtime_path_can_be_chosen() {
+    use reexport::{Elsewhere, ElsewhereController, ElsewhereGains};
+    let (t, k) = (0.1, 0.8);
+    let mut a = ElsewhereController::new(
+        Elsewhere {},
+        ElsewhereGains::uniform(k),
+        t,
+        Extrapolation::First,
+    )
+    .unwrap();
+    let mut b =
+        PlainController::new(Plain {}, PlainGains::uniform(k), t, Extrapolation::First).unwrap();
+    same_commands(&mut a, &mut b, 3, 2);
 }

@@ -18,7 +18,7 @@ pub trait Trajectory {
     fn sample(&self, t: f64, pos: &mut [f64], vel: &mut [f64], acc: &mut [f64]);
 }
 
-/// The paper's reference parameters (DESIGN.md §5).
+/// The reference parameters of the paper's experiments (the eight and the sine of its §6.1 and §6.2).
 pub mod paper {
     /// Centre of the eight.
     pub const EIGHT_CENTER: [f64; 2] = [1.0, -1.0];
@@ -91,7 +91,7 @@ pub enum Planar {
 }
 
 impl Planar {
-    /// The paper's eight-shaped reference (DESIGN.md §5).
+    /// The paper's eight-shaped reference: `x = 1 + 2 sin(ωt)`, `y = −1 + sin(2ωt)`, ω = 2π/60.
     pub fn paper_eight() -> Self {
         Planar::Eight {
             center: paper::EIGHT_CENTER,
@@ -100,7 +100,7 @@ impl Planar {
         }
     }
 
-    /// The paper's sinusoidal reference (DESIGN.md §5).
+    /// The paper's sinusoidal reference: `x = 1 + 0.5 t`, `y = 1 + sin(0.3 t)`.
     pub fn paper_sine() -> Self {
         Planar::Sine {
             start: paper::SINE_START,

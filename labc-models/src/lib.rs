@@ -4,9 +4,6 @@
 
 #![forbid(unsafe_code)]
 
-// Generated code names `::labc::__private_v0`; inside the workspace the runtime crate plays `labc`.
-extern crate labc_core as labc;
-
 pub mod kanayama;
 pub mod pioneer;
 

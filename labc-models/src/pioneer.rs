@@ -22,6 +22,7 @@ labc_model! {
     discretization = euler;
     integral = 0;
     extrapolation = zero;
+    crate = ::labc_core;
 }
 
 labc_model! {
@@ -41,6 +42,7 @@ labc_model! {
         der(v) = a3 / a1 * w^2 - a4 / a1 * v + vc / a1;
         der(w) = -a5 / a2 * v * w - a6 / a2 * w + wc / a2;
     }
+    crate = ::labc_core;
 }
 
 /// The Pioneer's command limits `(|V| ≤ 0.75 m/s, |W| ≤ 1.745 rad/s)`.

@@ -10,6 +10,14 @@ use labc::{Controller, Model};
 
 include!(concat!(env!("OUT_DIR"), "/models.rs"));
 
+/// The runtime path that `tests/hygiene.rs` gives its `Elsewhere` model (`crate = path;`).
+pub mod reexport {
+    /// The labc facade under another name.
+    pub mod runtime {
+        pub use labc::*;
+    }
+}
+
 /// A deterministic pseudo-random sequence.
 pub struct Lcg(pub u64);
 
