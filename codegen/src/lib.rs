@@ -151,7 +151,7 @@ pub fn explain_source(source: &str) -> Result<Vec<Explained>, String> {
 }
 
 /// The bodies of every `labc_model!` item of a Rust source file (also inside inline modules), in
-/// order, each ready for [`derive`].
+/// order, each ready for [`derive()`].
 ///
 /// # Errors
 /// A message with `line:column` when the file does not parse.

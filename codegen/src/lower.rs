@@ -2,7 +2,7 @@
 //! ordered list of typed statements that one controller step executes.
 //!
 //! Every output renders this one program: tokens for the macro ([`crate::emit`]), text for
-//! `labc derive` ([`crate::explain`]) and formatted source ([`crate::source`]). A statement knows
+//! `labc derive` ([`crate::explain`]) and formatted source ([`crate::generate_source`]). A statement knows
 //! where it comes from ([`Provenance`]: level, block, pattern, the paper's equation), and the
 //! controller's memory is declared by the program ([`Program::memory`]), not by the renderers.
 //!

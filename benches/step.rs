@@ -1,0 +1,259 @@
+//! One controller step of C2 (the kinematic unicycle's Euler LABC law, paper eqs. (26)–(28)):
+//!
+//! - `generated`: the controller `labc_model!` generates (`PioneerKinematicController::step`);
+//! - `hand_written`: the same equations written by hand with the same semantics (finite checks on
+//!   every input and on the command, the angle on the branch nearest the measured heading, the
+//!   previous reference held when the angle is undetermined, first-order extrapolation with wrapped
+//!   differences, the history updated only on success);
+//! - `floor`: the arithmetic alone (two targets, one atan2, one sin_cos, one extrapolation), no
+//!   checks and no branch logic.
+//!
+//! Each iteration steps through 1024 states sampled along a noisy run on the eight. After divan's
+//! table, the same three are timed interleaved and printed as ratios to `hand_written`.
+
+use labc::models::{PioneerKinematic, PioneerKinematicController, PioneerKinematicGains};
+use labc::{Extrapolation, StepError};
+use std::f64::consts::{PI, TAU};
+use std::hint::black_box;
+use std::time::Instant;
+
+const T: f64 = 0.1;
+const K: f64 = 0.9;
+const N: usize = 1024;
+
+struct Sample {
+    state: [f64; 3],
+    now: [f64; 2],
+    next: [f64; 2],
+}
+
+fn eight(t: f64) -> [f64; 2] {
+    let w = TAU / 60.0;
+    [1.0 + 2.0 * (w * t).sin(), -1.0 + (2.0 * w * t).sin()]
+}
+
+/// States along the eight with a slowly wound heading (several turns, so that branch
+/// unwrapping matters) and a little deterministic noise.
+fn samples() -> Vec<Sample> {
+    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    let mut noise = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    (0..N)
+        .map(|n| {
+            let t = n as f64 * T;
+            let p = eight(t);
+            let q = eight(t + T);
+            let heading = (q[1] - p[1]).atan2(q[0] - p[0]) + 4.0 * TAU * (n as f64 / N as f64);
+            Sample {
+                state: [
+                    p[0] + 0.05 * noise(),
+                    p[1] + 0.05 * noise(),
+                    heading + 0.1 * noise(),
+                ],
+                now: p,
+                next: q,
+            }
+        })
+        .collect()
+}
+
+/// C2 by hand, with the generated controller's semantics.
+struct HandC2 {
+    k: [f64; 3],
+    last: [f64; 2],
+    len: u8,
+}
+
+const NAMES: [&str; 3] = ["x", "y", "theta"];
+const TRACKED: [&str; 2] = ["x", "y"];
+
+impl HandC2 {
+    fn new() -> Self {
+        HandC2 {
+            k: [K; 3],
+            last: [0.0; 2],
+            len: 0,
+        }
+    }
+
+    #[inline(never)]
+    fn step(&mut self, x: &[f64; 3], r: &[f64; 2], rn: &[f64; 2]) -> Result<[f64; 2], StepError> {
+        for i in 0..3 {
+            if !x[i].is_finite() {
+                return Err(StepError::NonFinite {
+                    what: "state",
+                    name: NAMES[i],
+                    value: x[i],
+                });
+            }
+        }
+        for i in 0..2 {
+            if !r[i].is_finite() {
+                return Err(StepError::NonFinite {
+                    what: "reference",
+                    name: TRACKED[i],
+                    value: r[i],
+                });
+            }
+            if !rn[i].is_finite() {
+                return Err(StepError::NonFinite {
+                    what: "reference (next)",
+                    name: TRACKED[i],
+                    value: rn[i],
+                });
+            }
+        }
+        let bx = (rn[0] - self.k[0] * (r[0] - x[0]) - x[0]) / T;
+        let by = (rn[1] - self.k[1] * (r[1] - x[1]) - x[1]) / T;
+        let near = |a: f64, m: f64| {
+            let d = a - m;
+            if d.abs() < PI {
+                a
+            } else {
+                m + (d - TAU * (d / TAU).round())
+            }
+        };
+        let q = if bx * bx + by * by > 1e-24 {
+            near(by.atan2(bx), x[2])
+        } else if self.len > 0 {
+            near(self.last[0], x[2])
+        } else {
+            x[2]
+        };
+        let (s, c) = q.sin_cos();
+        let v = bx * c + by * s;
+        let q_next = if self.len > 0 {
+            let d = q - self.last[0];
+            q + (d - TAU * (d / TAU).round())
+        } else {
+            q
+        };
+        let w = (q_next - self.k[2] * (q - x[2]) - x[2]) / T;
+        if !v.is_finite() {
+            return Err(StepError::NonFiniteCommand { input: "v" });
+        }
+        if !w.is_finite() {
+            return Err(StepError::NonFiniteCommand { input: "w" });
+        }
+        self.last = [q, self.last[0]];
+        self.len = (self.len + 1).min(2);
+        Ok([v, w])
+    }
+}
+
+/// The arithmetic of C2 alone.
+#[inline(never)]
+fn floor(x: &[f64; 3], r: &[f64; 2], rn: &[f64; 2], last: f64) -> [f64; 2] {
+    let bx = (rn[0] - K * (r[0] - x[0]) - x[0]) / T;
+    let by = (rn[1] - K * (r[1] - x[1]) - x[1]) / T;
+    let q = by.atan2(bx);
+    let (s, c) = q.sin_cos();
+    let q_next = 2.0 * q - last;
+    [bx * c + by * s, (q_next - K * (q - x[2]) - x[2]) / T]
+}
+
+fn generated() -> PioneerKinematicController {
+    PioneerKinematicController::new(
+        PioneerKinematic {},
+        PioneerKinematicGains::uniform(K),
+        T,
+        Extrapolation::First,
+    )
+    .expect("valid design")
+}
+
+fn run_generated(c: &mut PioneerKinematicController, s: &[Sample]) -> f64 {
+    let mut acc = 0.0;
+    for x in s {
+        let u = c
+            .step(black_box(&x.state), &x.now, &x.next)
+            .unwrap_or([0.0; 2]);
+        acc += u[0] + u[1];
+    }
+    acc
+}
+
+fn run_hand(c: &mut HandC2, s: &[Sample]) -> f64 {
+    let mut acc = 0.0;
+    for x in s {
+        let u = c
+            .step(black_box(&x.state), &x.now, &x.next)
+            .unwrap_or([0.0; 2]);
+        acc += u[0] + u[1];
+    }
+    acc
+}
+
+fn run_floor(s: &[Sample]) -> f64 {
+    let mut acc = 0.0;
+    let mut last = 0.0;
+    for x in s {
+        let u = floor(black_box(&x.state), &x.now, &x.next, last);
+        last = u[1];
+        acc += u[0] + u[1];
+    }
+    acc
+}
+
+#[divan::bench(name = "c2_generated_1024_steps")]
+fn bench_generated(b: divan::Bencher) {
+    let s = samples();
+    let mut c = generated();
+    b.bench_local(|| run_generated(&mut c, &s));
+}
+
+#[divan::bench(name = "c2_hand_written_1024_steps")]
+fn bench_hand(b: divan::Bencher) {
+    let s = samples();
+    let mut c = HandC2::new();
+    b.bench_local(|| run_hand(&mut c, &s));
+}
+
+#[divan::bench(name = "c2_floor_1024_steps")]
+fn bench_floor(b: divan::Bencher) {
+    let s = samples();
+    b.bench_local(|| run_floor(&s));
+}
+
+/// Best-of-`rounds` time of `f`, in ns per step.
+fn best(rounds: usize, mut f: impl FnMut() -> f64) -> f64 {
+    let mut best = f64::INFINITY;
+    for _ in 0..rounds {
+        let t0 = Instant::now();
+        black_box(f());
+        best = best.min(t0.elapsed().as_secs_f64() * 1e9 / N as f64);
+    }
+    best
+}
+
+fn main() {
+    // The two forms agree before they are timed.
+    let s = samples();
+    let (mut g, mut h) = (generated(), HandC2::new());
+    for x in &s {
+        let a = g.step(&x.state, &x.now, &x.next).unwrap();
+        let b = h.step(&x.state, &x.now, &x.next).unwrap();
+        assert!(
+            (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+            "{a:?} vs {b:?}"
+        );
+    }
+    divan::main();
+    // Interleaved rounds, so that clock drift and frequency scaling hit all three alike.
+    let (mut tg, mut th, mut tf) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for _ in 0..50 {
+        tg = tg.min(best(20, || run_generated(&mut g, &s)));
+        th = th.min(best(20, || run_hand(&mut h, &s)));
+        tf = tf.min(best(20, || run_floor(&s)));
+    }
+    println!("\nC2 step, best of 1000 rounds of 1024 steps (ns per step, ratio to hand-written):");
+    println!("| form | ns/step | ratio |");
+    println!("|---|---:|---:|");
+    for (name, t) in [("generated", tg), ("hand-written", th), ("floor", tf)] {
+        println!("| {name} | {t:.2} | {:.3} |", t / th);
+    }
+}
