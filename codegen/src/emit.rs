@@ -16,7 +16,7 @@ use quote::{format_ident, quote};
 use std::collections::HashMap;
 
 /// Emits expressions of one arena into `let` statements and inline expressions.
-pub struct ExprEmitter<'a> {
+pub(crate) struct ExprEmitter<'a> {
     arena: &'a Arena,
     names: HashMap<VarId, TokenStream>,
     uses: HashMap<NodeId, usize>,
@@ -27,7 +27,11 @@ pub struct ExprEmitter<'a> {
 impl<'a> ExprEmitter<'a> {
     /// An emitter whose variables are written as `names[var]`. `roots` are every expression the
     /// function will emit, used to find shared sub-expressions.
-    pub fn new(arena: &'a Arena, names: HashMap<VarId, TokenStream>, roots: &[NodeId]) -> Self {
+    pub(crate) fn new(
+        arena: &'a Arena,
+        names: HashMap<VarId, TokenStream>,
+        roots: &[NodeId],
+    ) -> Self {
         ExprEmitter {
             arena,
             names,
@@ -37,13 +41,8 @@ impl<'a> ExprEmitter<'a> {
         }
     }
 
-    /// Binds a variable's tokens (e.g. an input once it is solved).
-    pub fn name_var(&mut self, v: VarId, tokens: TokenStream) {
-        self.names.insert(v, tokens);
-    }
-
     /// The `let` statements emitted since the last call.
-    pub fn take_lets(&mut self) -> Vec<TokenStream> {
+    pub(crate) fn take_lets(&mut self) -> Vec<TokenStream> {
         std::mem::take(&mut self.lets)
     }
 
@@ -52,7 +51,7 @@ impl<'a> ExprEmitter<'a> {
     }
 
     /// The expression for `id`; shared sub-expressions are bound to `let`s (see [`Self::take_lets`]).
-    pub fn expr(&mut self, id: NodeId) -> TokenStream {
+    pub(crate) fn expr(&mut self, id: NodeId) -> TokenStream {
         if let Some(name) = self.bound.get(&id) {
             return quote!(#name);
         }
@@ -158,7 +157,7 @@ fn name_lits<'a>(names: impl IntoIterator<Item = &'a Ident>) -> Vec<Literal> {
 }
 
 /// The complete expansion of a checked model, and its controller when a design was lowered.
-pub fn emit_model(
+pub(crate) fn emit_model(
     model: &Model,
     controller: Option<(&Plan, &Program)>,
     opts: RenderOptions,
@@ -288,10 +287,10 @@ pub fn emit_model(
 
 /// How a program is rendered to tokens.
 #[derive(Clone, Copy, Debug, Default)]
-pub struct RenderOptions {
+pub(crate) struct RenderOptions {
     /// Put each statement group's provenance before it as a `__labc_note!("…");` marker, which
     /// the source renderer turns into a `//` comment (the macro leaves this off).
-    pub notes: bool,
+    pub(crate) notes: bool,
 }
 
 /// The identifier of a local: built from its role and index only, never from a user's name, so
@@ -652,5 +651,31 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 #rt::Result::Ok(())
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expr::{Arena, Func};
+
+    #[test]
+    fn shared_subexpressions_become_one_let() {
+        let mut a = Arena::new();
+        let xv = a.new_var("x");
+        let yv = a.new_var("y");
+        let (x, y) = (a.var(xv), a.var(yv));
+        let s = a.call(Func::Sin, x);
+        let p = a.mul(s, y);
+        let e1 = a.add(p, s);
+        let e2 = a.div(s, y);
+        let names = HashMap::from([(xv, quote!(x)), (yv, quote!(y))]);
+        let mut em = ExprEmitter::new(&a, names, &[e1, e2]);
+        let t1 = em.expr(e1).to_string();
+        let t2 = em.expr(e2).to_string();
+        let lets: Vec<String> = em.take_lets().iter().map(|t| t.to_string()).collect();
+        assert_eq!(lets.len(), 1, "{lets:?}");
+        assert!(lets[0].contains("sin"));
+        assert!(!t1.contains("sin") && !t2.contains("sin"), "{t1} / {t2}");
     }
 }

@@ -5,24 +5,29 @@
 //!
 //! Data flows one way: tokens → [`parse`] → [`model::check`] (arena, affine split) →
 //! [`analysis::derive_plan`] (levels, blocks, patterns) → [`lower::lower`] (each row's target for
-//! the discretisation, [`discretize`], then the typed statements of one step) → three renderers
-//! of the same program: tokens for the macro ([`emit`]), text for `labc derive` ([`explain`]) and
-//! formatted Rust source ([`generate_source`]).
+//! the discretisation, then the typed statements of one step) → three renderers
+//! of the same program: tokens for the macro ([`expand`], [`emit`]), text for `labc derive`
+//! ([`explain_source`], [`explain`]) and formatted Rust source ([`generate_source`]).
+//!
+//! The public surface is what the macro, the CLI and build scripts use: [`expand`], [`derive`],
+//! [`find_models`], [`explain_source`], [`generate_source`], and the data they hand out (the
+//! checked [`model::Model`], the [`analysis::Plan`], the [`lower::Program`] and its arena).
 
 #![forbid(unsafe_code)]
 
 pub mod analysis;
-pub mod blt;
+mod blt;
 mod diff;
-pub mod discretize;
+mod discretize;
 pub mod emit;
 pub mod explain;
 pub mod expr;
 pub mod lower;
 pub mod model;
-pub mod parse;
+mod parse;
 mod source;
 
+pub use parse::SpanRange;
 pub use source::{generate_source, SourceError};
 
 use proc_macro2::TokenStream;

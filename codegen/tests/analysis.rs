@@ -1,10 +1,7 @@
 //! The derivation engine on its own: plan structure, affine split, CSE in emission.
 
 use labc_codegen::analysis::{Solution, Unknown};
-use labc_codegen::emit::ExprEmitter;
-use labc_codegen::expr::{Arena, Func};
 use quote::quote;
-use std::collections::HashMap;
 
 fn unicycle_like(extra: proc_macro2::TokenStream) -> proc_macro2::TokenStream {
     quote! {
@@ -115,24 +112,4 @@ fn affine_split_separates_drift_and_input_columns() {
     assert_eq!(ar.as_const(m.g[1][0]), Some(0.0));
     assert!((ar.eval(m.g[1][1], &vals) - 0.7f64.sin()).abs() < 1e-15);
     assert!(d.controller.is_none(), "no tracked states: model only");
-}
-
-#[test]
-fn shared_subexpressions_become_one_let() {
-    let mut a = Arena::new();
-    let xv = a.new_var("x");
-    let yv = a.new_var("y");
-    let (x, y) = (a.var(xv), a.var(yv));
-    let s = a.call(Func::Sin, x);
-    let p = a.mul(s, y);
-    let e1 = a.add(p, s);
-    let e2 = a.div(s, y);
-    let names = HashMap::from([(xv, quote!(x)), (yv, quote!(y))]);
-    let mut em = ExprEmitter::new(&a, names, &[e1, e2]);
-    let t1 = em.expr(e1).to_string();
-    let t2 = em.expr(e2).to_string();
-    let lets: Vec<String> = em.take_lets().iter().map(|t| t.to_string()).collect();
-    assert_eq!(lets.len(), 1, "{lets:?}");
-    assert!(lets[0].contains("sin"));
-    assert!(!t1.contains("sin") && !t2.contains("sin"), "{t1} / {t2}");
 }

@@ -1,0 +1,167 @@
+//! The three renderers show one program: the standalone source defines exactly the locals the
+//! explanation lists, in the same order, and guards exactly the pivots it checks.
+
+use labc_codegen::emit::local_ident;
+use labc_codegen::explain::{explain, local_name};
+use labc_codegen::{derive, find_models, generate_source};
+use std::collections::HashMap;
+
+const FILES: &[(&str, &str)] = &[
+    ("pioneer", include_str!("../../labc-models/src/pioneer.rs")),
+    ("structures", include_str!("../../tests/structures.rs")),
+    ("hygiene", include_str!("../../tests/hygiene.rs")),
+    ("custom", include_str!("../../tests/custom_plant.rs")),
+];
+
+/// The `step` function of `name`'s controller in a rendered file.
+fn step_body<'a>(source: &'a str, name: &str) -> &'a str {
+    let imp = source
+        .find(&format!("impl {name}Controller {{"))
+        .unwrap_or_else(|| panic!("no impl of {name}Controller"));
+    let rest = &source[imp..];
+    let start = rest.find("pub fn step(").expect("a step function");
+    let end = rest[start..].find("\n    }\n").expect("end of step");
+    &rest[start..start + end]
+}
+
+/// Names bound by `let` in rendered source, in order (`let [a, b] = …` gives both).
+fn source_lets(body: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for line in body.lines() {
+        let Some(rest) = line.trim_start().strip_prefix("let ") else {
+            continue;
+        };
+        if let Some(list) = rest.strip_prefix('[') {
+            let list = &list[..list.find(']').unwrap()];
+            out.extend(list.split(',').map(|s| s.trim().to_string()));
+        } else {
+            let end = rest.find([':', ' ']).unwrap();
+            out.push(rest[..end].to_string());
+        }
+    }
+    out
+}
+
+/// Names the explanation's statement lines define, in order.
+fn explained_defs(text: &str) -> (Vec<String>, usize) {
+    let mut defs = Vec::new();
+    let mut checks = 0;
+    for line in text.lines().filter(|l| l.starts_with("    ")) {
+        let line = line.trim();
+        if line.starts_with("check |") {
+            checks += 1;
+            continue;
+        }
+        for part in line.split("; ") {
+            let Some((lhs, _)) = part.split_once(" = ") else {
+                continue;
+            };
+            if lhs.starts_with("u_n") {
+                continue; // the command, not a definition
+            }
+            match lhs.strip_prefix('[') {
+                Some(list) => {
+                    defs.extend(list.trim_end_matches(']').split(", ").map(str::to_string))
+                }
+                None => defs.push(lhs.to_string()),
+            }
+        }
+    }
+    (defs, checks)
+}
+
+#[test]
+fn source_and_explanation_show_the_same_statements() {
+    let mut controllers = 0;
+    for (file, text) in FILES {
+        let source = generate_source(text).unwrap();
+        for body in find_models(text).unwrap() {
+            let d = derive(body).unwrap();
+            let Some(c) = &d.controller else { continue };
+            controllers += 1;
+            let p = &c.program;
+            let names: HashMap<String, String> = (0..p.locals.len() as u32)
+                .map(|i| {
+                    let l = labc_codegen::lower::Local(i);
+                    (local_ident(p, l).to_string(), local_name(p, l))
+                })
+                .collect();
+            let step = step_body(&source, &d.model.name.to_string());
+            // Loop variables and the command array are not program locals.
+            let from_source: Vec<String> = source_lets(step)
+                .into_iter()
+                .filter(|n| n != "command")
+                .map(|n| {
+                    names
+                        .get(&n)
+                        .cloned()
+                        .unwrap_or_else(|| panic!("{file}: `{n}` is not a local"))
+                })
+                .collect();
+            let text = explain(&d.model, &c.plan, p);
+            let (from_text, checks) = explained_defs(&text);
+            assert_eq!(
+                from_source, from_text,
+                "{file}: {}\n{text}\n{step}",
+                d.model.name
+            );
+            assert_eq!(
+                step.matches("PIVOT_EPS").count(),
+                checks,
+                "{file}: {}",
+                d.model.name
+            );
+            // Every statement of the program is on exactly one line of the explanation.
+            let lines = text.lines().filter(|l| l.starts_with("    ")).count();
+            assert_eq!(lines, p.stmts.len(), "{file}: {}", d.model.name);
+        }
+    }
+    assert!(controllers >= 8, "{controllers}");
+}
+
+#[test]
+fn a_parameter_pivot_is_guarded_in_every_rendering() {
+    let text = "labc_model! {
+        pub struct Scaled;
+        params { g }
+        states { x, y, theta }
+        inputs { v, w }
+        dynamics {
+            der(x) = g * v * cos(theta);
+            der(y) = g * v * sin(theta);
+            der(theta) = w;
+        }
+        tracked { x, y }
+        sacrificed { theta }
+    }";
+    let d = derive(find_models(text).unwrap().remove(0)).unwrap();
+    let c = d.controller.as_ref().unwrap();
+    let explanation = explain(&d.model, &c.plan, &c.program);
+    assert!(
+        explanation.contains("check |g| > 1e-12, else the row der(x) is singular"),
+        "{explanation}"
+    );
+    assert!(explanation.contains("p1_theta = b_x / g"), "{explanation}");
+    let source = generate_source(text).unwrap();
+    let step = step_body(&source, "Scaled");
+    assert!(
+        step.contains("if !((self.model.g).abs() > ::labc::__private_v0::PIVOT_EPS)"),
+        "{step}"
+    );
+    assert!(step.contains("// level 1 · block 1 · polar pair"), "{step}");
+    assert!(source.starts_with("// @generated by labc"));
+}
+
+#[test]
+fn source_errors_are_located() {
+    let e = generate_source(
+        "labc_model! { pub struct A; states { x } inputs { u } dynamics { der(x) = u * q; } }",
+    )
+    .unwrap_err();
+    assert!(e.0.starts_with("1:"), "{e}");
+    assert!(e.0.contains("unknown name `q`"), "{e}");
+    let e = generate_source("fn main() {}").unwrap_err();
+    assert!(e.0.contains("no `labc_model!`"), "{e}");
+    let e = generate_source("fn main( {}").unwrap_err();
+    assert!(e.0.starts_with("1:"), "{e}");
+}
