@@ -14,9 +14,9 @@
 //! statement (or twice in one) becomes a [`StmtKind::Let`] of a temporary, placed before its first
 //! use, and later expressions refer to the temporary.
 
-use crate::analysis::{Plan, Solution, Unknown};
-use crate::discretize::{self, RowVars};
-use crate::expr::{Arena, Node, NodeId, VarId};
+use crate::analysis::{Block, Level, Plan, Solution, Unknown};
+use crate::discretize::{self, RowVars, Rule};
+use crate::expr::{Arena, Func, Node, NodeId, VarId};
 use crate::model::{ExtrapolationOrder, Model};
 use std::collections::{HashMap, HashSet};
 
@@ -25,7 +25,7 @@ use std::collections::{HashMap, HashSet};
 pub struct Local(pub u32);
 
 /// What a local holds.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Role {
     /// The measured state `x_n`, component `i`.
     State(usize),
@@ -233,23 +233,16 @@ impl Program {
 
 struct Lowering<'a> {
     model: &'a Model,
+    plan: &'a Plan,
     arena: Arena,
     locals: Vec<LocalInfo>,
     operands: HashMap<VarId, Operand>,
     stmts: Vec<Stmt>,
-    by_role: HashMap<RoleKey, Local>,
-}
-
-/// Roles that are looked up after creation.
-#[derive(Clone, Copy, PartialEq, Eq, Hash)]
-enum RoleKey {
-    State(usize),
-    Gain(usize),
-    Now(usize),
-    Next(usize),
-    Input(usize),
-    RefNow(usize),
-    RefNext(usize),
+    /// Every local but the temporaries, by role.
+    by_role: HashMap<Role, Local>,
+    memory: Vec<MemorySlot>,
+    /// Which sacrificed states are decided as the angle of a polar pair.
+    is_angle: Vec<bool>,
 }
 
 impl Lowering<'_> {
@@ -258,6 +251,7 @@ impl Lowering<'_> {
         let l = Local(self.locals.len() as u32);
         self.locals.push(LocalInfo { role, var });
         self.operands.insert(var, Operand::Local(l));
+        self.by_role.insert(role, l);
         l
     }
 
@@ -270,22 +264,37 @@ impl Lowering<'_> {
         self.stmts.push(Stmt { kind, provenance });
     }
 
-    fn lookup(&self, key: RoleKey) -> Local {
-        self.by_role[&key]
+    /// The local of a role created earlier (a lowering bug otherwise).
+    fn get(&self, role: Role) -> Local {
+        match self.by_role.get(&role) {
+            Some(&l) => l,
+            None => panic!("no local for {role:?} yet"),
+        }
+    }
+
+    fn state_name(&self, i: usize) -> String {
+        self.model.states[i].to_string()
+    }
+
+    /// The memory slot of a decided sacrificed state (its position in decision order).
+    fn slot(&self, i: usize) -> usize {
+        match self.plan.decided.iter().position(|&d| d == i) {
+            Some(s) => s,
+            None => panic!("state {i} is not decided"),
+        }
     }
 
     /// The local an unknown is solved into (created on first use).
     fn unknown_local(&mut self, u: Unknown) -> Local {
-        let m = self.model;
         match u {
             Unknown::Input(j) => {
-                if let Some(&l) = self.by_role.get(&RoleKey::Input(j)) {
+                if let Some(&l) = self.by_role.get(&Role::Input(j)) {
                     return l;
                 }
-                let l = self.local(Role::Input(j), m.inputs[j].to_string());
-                self.by_role.insert(RoleKey::Input(j), l);
+                let l = self.local(Role::Input(j), self.model.inputs[j].to_string());
                 // Rows of later levels refer to the solved input through its model variable.
-                self.operands.insert(m.input_vars[j], Operand::Local(l));
+                self.operands
+                    .insert(self.model.input_vars[j], Operand::Local(l));
                 l
             }
             Unknown::Sacrificed(i) => self.now_local(i),
@@ -293,15 +302,215 @@ impl Lowering<'_> {
     }
 
     fn now_local(&mut self, i: usize) -> Local {
-        if let Some(&l) = self.by_role.get(&RoleKey::Now(i)) {
+        if let Some(&l) = self.by_role.get(&Role::SacrificedNow(i)) {
             return l;
         }
-        let l = self.local(
-            Role::SacrificedNow(i),
-            format!("{}_ez", self.model.states[i]),
+        self.local(Role::SacrificedNow(i), format!("{}_ez", self.state_name(i)))
+    }
+
+    /// Reads the measured state, the tracked references and the period.
+    fn entry(&mut self) {
+        let m = self.model;
+        let design = m.design.as_ref().expect("lowering needs a design");
+        for (p, &v) in m.param_vars.iter().enumerate() {
+            self.operands.insert(v, Operand::Param(p));
+        }
+        let states: Vec<Local> = (0..m.states.len())
+            .map(|i| {
+                let l = self.local(Role::State(i), self.state_name(i));
+                self.operands.insert(m.state_vars[i], Operand::Local(l));
+                l
+            })
+            .collect();
+        self.push(
+            StmtKind::ReadState(states),
+            note("read the measured state x_n", None),
         );
-        self.by_role.insert(RoleKey::Now(i), l);
-        l
+        let mut now = Vec::new();
+        let mut next = Vec::new();
+        for (pos, &t) in design.tracked.iter().enumerate() {
+            let s = self.state_name(t);
+            now.push(self.local(Role::RefNow(pos), format!("{s}_ref,n")));
+            next.push(self.local(Role::RefNext(pos), format!("{s}_ref,n+1")));
+        }
+        self.push(
+            StmtKind::ReadReferences { now, next },
+            note("read the tracked references z_ref,n and z_ref,n+1", None),
+        );
+        let period = self.local(Role::Period, "T".into());
+        self.push(StmtKind::Period(period), note("the sampling period", None));
+        // The references decided inside a level are arena variables of the analysis.
+        for &(i, v) in &self.plan.reference_vars {
+            let l = self.now_local(i);
+            self.operands.insert(v, Operand::Local(l));
+        }
+    }
+
+    /// Binds the gains: the tracked states, then the decided sacrificed states.
+    fn gains(&mut self, gain_states: &[usize]) {
+        for &i in gain_states {
+            let l = self.local(Role::Gain(i), format!("k_{}", self.state_name(i)));
+            self.push(
+                StmtKind::Gain { local: l, state: i },
+                note(format!("gain of `{}`", self.state_name(i)), Some("(21)")),
+            );
+        }
+    }
+
+    /// The target `b` of every row of a level, for the discretisation rule.
+    fn row_targets(&mut self, lv: usize, level: &Level, rule: &Rule) -> HashMap<usize, NodeId> {
+        let design = self.model.design.as_ref().expect("lowering needs a design");
+        let mut b_node = HashMap::new();
+        for &r in level.blocks.iter().flat_map(|b| &b.rows) {
+            let (now, next) = match design.tracked.iter().position(|&t| t == r) {
+                Some(pos) => (self.get(Role::RefNow(pos)), self.get(Role::RefNext(pos))),
+                None => (
+                    self.get(Role::SacrificedNow(r)),
+                    self.get(Role::SacrificedNext(r)),
+                ),
+            };
+            let vars = RowVars {
+                measured: self.node(self.get(Role::State(r))),
+                now: self.node(now),
+                next: self.node(next),
+                gain: self.node(self.get(Role::Gain(r))),
+                period: self.node(self.get(Role::Period)),
+            };
+            let expr = (rule.target)(&mut self.arena, &vars);
+            let b = self.local(Role::Target(r), format!("b_{}", self.state_name(r)));
+            let node = self.node(b);
+            b_node.insert(r, node);
+            self.push(
+                StmtKind::Let { local: b, expr },
+                at(
+                    lv,
+                    None,
+                    format!("target of row der({}), {}", self.state_name(r), rule.name),
+                    Some(rule.equation),
+                ),
+            );
+        }
+        b_node
+    }
+
+    /// A guard on a pivot that is not a constant.
+    fn guard(&mut self, pivot: NodeId, row: usize, prov: Provenance) {
+        if self.arena.as_const(pivot).is_none() {
+            self.push(StmtKind::Guard { pivot, row }, prov);
+        }
+    }
+
+    /// The statements of one block, by its pattern.
+    fn block(&mut self, lv: usize, bi: usize, block: &Block, b_node: &HashMap<usize, NodeId>) {
+        let prov = |eq| at(lv, Some(bi + 1), block.solution.pattern_name(), eq);
+        match &block.solution {
+            Solution::PolarPair {
+                cos_row,
+                sin_row,
+                magnitude,
+                angle,
+                coef,
+                cos_offset,
+                sin_offset,
+            } => {
+                self.guard(*coef, *cos_row, prov(None));
+                let part = |lw: &mut Self, which: u8, row: usize, offset: NodeId| {
+                    let n = lw.arena.sub(b_node[&row], offset);
+                    let expr = lw.arena.div(n, *coef);
+                    let name = format!("p{which}_{}", lw.state_name(*angle));
+                    let l = lw.local(
+                        Role::Polar {
+                            angle: *angle,
+                            which,
+                        },
+                        name,
+                    );
+                    lw.push(StmtKind::Let { local: l, expr }, prov(Some("(27)")));
+                    l
+                };
+                let p1 = part(self, 1, *cos_row, *cos_offset);
+                let p2 = part(self, 2, *sin_row, *sin_offset);
+                self.is_angle[*angle] = true;
+                let q = self.now_local(*angle);
+                let measured = self.get(Role::State(*angle));
+                let slot = self.slot(*angle);
+                self.push(
+                    StmtKind::PolarAngle {
+                        local: q,
+                        p1,
+                        p2,
+                        measured,
+                        slot,
+                    },
+                    prov(Some("(27)")),
+                );
+                // s = p1 cos q + p2 sin q, in this order of operations.
+                let qn = self.node(q);
+                let cos_q = self.arena.call(Func::Cos, qn);
+                let sin_q = self.arena.call(Func::Sin, qn);
+                let (p1n, p2n) = (self.node(p1), self.node(p2));
+                let a = self.arena.raw(Node::Mul(p1n, cos_q));
+                let b = self.arena.raw(Node::Mul(p2n, sin_q));
+                let expr = self.arena.raw(Node::Add(a, b));
+                let local = self.unknown_local(*magnitude);
+                self.push(StmtKind::Let { local, expr }, prov(Some("(28)")));
+            }
+            Solution::Linear {
+                row,
+                unknown,
+                coef,
+                offset,
+            } => {
+                self.guard(*coef, *row, prov(None));
+                let n = self.arena.sub(b_node[row], *offset);
+                let expr = self.arena.div(n, *coef);
+                let local = self.unknown_local(*unknown);
+                self.push(StmtKind::Let { local, expr }, prov(None));
+            }
+        }
+    }
+
+    /// Extrapolates each reference a level decided to `n + 1`, and declares its memory slot.
+    fn extrapolations(&mut self, lv: usize, level: &Level) {
+        for (bi, block) in level.blocks.iter().enumerate() {
+            for u in &block.unknowns {
+                let Unknown::Sacrificed(i) = *u else {
+                    continue;
+                };
+                let now = self.now_local(i);
+                let next = self.local(
+                    Role::SacrificedNext(i),
+                    format!("{}_ez,n+1", self.state_name(i)),
+                );
+                let slot = self.slot(i);
+                self.memory.push(MemorySlot {
+                    state: i,
+                    angle: self.is_angle[i],
+                    now,
+                    next,
+                });
+                self.push(
+                    StmtKind::Extrapolate {
+                        local: next,
+                        now,
+                        slot,
+                    },
+                    at(lv, Some(bi + 1), "extrapolation", Some("(30)")),
+                );
+            }
+        }
+    }
+
+    /// The command, then the memory update.
+    fn exit(&mut self) {
+        let command: Vec<Local> = (0..self.model.inputs.len())
+            .map(|j| self.get(Role::Input(j)))
+            .collect();
+        self.push(StmtKind::Command(command), note("the command u_n", None));
+        self.push(
+            StmtKind::Remember,
+            note("remember the decided references", Some("(30)")),
+        );
     }
 }
 
@@ -329,56 +538,25 @@ fn note(note: impl Into<String>, eq: Option<&'static str>) -> Provenance {
 }
 
 /// Lowers a derived plan of `model` (whose coefficient expressions live in `plan_arena`) into the
-/// controller program.
+/// controller program: entry (measurements, references, period, gains), then per level the row
+/// targets of the discretisation, each block by its pattern and the extrapolation of the
+/// references it decided, then the command and the memory update; finally shared
+/// sub-expressions become temporaries.
 pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
     let design = model.design.as_ref().expect("lowering needs a design");
     let rule = discretize::rule(design.discretization);
     let mut lw = Lowering {
         model,
+        plan,
         arena: plan_arena.clone(),
         locals: Vec::new(),
         operands: HashMap::new(),
         stmts: Vec::new(),
         by_role: HashMap::new(),
+        memory: Vec::new(),
+        is_angle: vec![false; model.states.len()],
     };
-    for (p, &v) in model.param_vars.iter().enumerate() {
-        lw.operands.insert(v, Operand::Param(p));
-    }
-
-    // Entry: measured state, references, period.
-    let states: Vec<Local> = (0..model.states.len())
-        .map(|i| {
-            let l = lw.local(Role::State(i), model.states[i].to_string());
-            lw.operands.insert(model.state_vars[i], Operand::Local(l));
-            lw.by_role.insert(RoleKey::State(i), l);
-            l
-        })
-        .collect();
-    lw.push(
-        StmtKind::ReadState(states),
-        note("read the measured state x_n", None),
-    );
-    let mut now = Vec::new();
-    let mut next = Vec::new();
-    for (pos, &t) in design.tracked.iter().enumerate() {
-        let s = &model.states[t];
-        let (a, b) = (
-            lw.local(Role::RefNow(pos), format!("{s}_ref,n")),
-            lw.local(Role::RefNext(pos), format!("{s}_ref,n+1")),
-        );
-        lw.by_role.insert(RoleKey::RefNow(pos), a);
-        lw.by_role.insert(RoleKey::RefNext(pos), b);
-        now.push(a);
-        next.push(b);
-    }
-    lw.push(
-        StmtKind::ReadReferences { now, next },
-        note("read the tracked references z_ref,n and z_ref,n+1", None),
-    );
-    let period = lw.local(Role::Period, "T".into());
-    lw.push(StmtKind::Period(period), note("the sampling period", None));
-
-    // Gains: tracked states and decided sacrificed states, in state order.
+    lw.entry();
     let gain_states: Vec<usize> = design
         .tracked
         .iter()
@@ -390,218 +568,22 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         )
         .copied()
         .collect();
-    for &i in &gain_states {
-        let l = lw.local(Role::Gain(i), format!("k_{}", model.states[i]));
-        lw.by_role.insert(RoleKey::Gain(i), l);
-        lw.push(
-            StmtKind::Gain { local: l, state: i },
-            note(format!("gain of `{}`", model.states[i]), Some("(21)")),
-        );
+    lw.gains(&gain_states);
+    for (li, level) in plan.levels.iter().enumerate() {
+        let b_node = lw.row_targets(li + 1, level, rule);
+        for (bi, block) in level.blocks.iter().enumerate() {
+            lw.block(li + 1, bi, block, &b_node);
+        }
+        lw.extrapolations(li + 1, level);
     }
-    // The references decided inside a level are arena variables of the analysis.
-    for &(i, v) in &plan.reference_vars {
-        let l = lw.now_local(i);
-        lw.operands.insert(v, Operand::Local(l));
-    }
-
-    let mut memory: Vec<MemorySlot> = Vec::new();
-    let slot_of = |i: usize| {
+    lw.exit();
+    let mut memory = lw.memory;
+    memory.sort_by_key(|m| {
         plan.decided
             .iter()
-            .position(|&d| d == i)
-            .expect("a decided state")
-    };
-    let mut angle_of = vec![false; model.states.len()];
-    for (li, level) in plan.levels.iter().enumerate() {
-        let lv = li + 1;
-        // Each row's target b for the discretisation.
-        let mut b_node: HashMap<usize, NodeId> = HashMap::new();
-        for &r in level.blocks.iter().flat_map(|b| &b.rows) {
-            let measured = lw.node(lw.lookup(RoleKey::State(r)));
-            let gain = lw.node(lw.lookup(RoleKey::Gain(r)));
-            let (now, next) = match design.tracked.iter().position(|&t| t == r) {
-                Some(pos) => {
-                    let now = lw.lookup(RoleKey::RefNow(pos));
-                    let next = lw.lookup(RoleKey::RefNext(pos));
-                    (lw.node(now), lw.node(next))
-                }
-                None => {
-                    let now = lw.lookup(RoleKey::Now(r));
-                    let next = lw.lookup(RoleKey::Next(r));
-                    (lw.node(now), lw.node(next))
-                }
-            };
-            let period = lw.node(period);
-            let vars = RowVars {
-                measured,
-                now,
-                next,
-                gain,
-                period,
-            };
-            let expr = (rule.target)(&mut lw.arena, &vars);
-            let b = lw.local(Role::Target(r), format!("b_{}", model.states[r]));
-            let node = lw.node(b);
-            b_node.insert(r, node);
-            lw.push(
-                StmtKind::Let { local: b, expr },
-                at(
-                    lv,
-                    None,
-                    format!("target of row der({}), {}", model.states[r], rule.name),
-                    Some(rule.equation),
-                ),
-            );
-        }
-        // Each block by its pattern.
-        for (bi, block) in level.blocks.iter().enumerate() {
-            let prov = |eq| at(lv, Some(bi + 1), block.solution.pattern_name(), eq);
-            match &block.solution {
-                Solution::PolarPair {
-                    cos_row,
-                    sin_row,
-                    magnitude,
-                    angle,
-                    coef,
-                    cos_offset,
-                    sin_offset,
-                } => {
-                    if lw.arena.as_const(*coef).is_none() {
-                        lw.push(
-                            StmtKind::Guard {
-                                pivot: *coef,
-                                row: *cos_row,
-                            },
-                            prov(None),
-                        );
-                    }
-                    let n1 = lw.arena.sub(b_node[cos_row], *cos_offset);
-                    let n2 = lw.arena.sub(b_node[sin_row], *sin_offset);
-                    let e1 = lw.arena.div(n1, *coef);
-                    let e2 = lw.arena.div(n2, *coef);
-                    let p1 = lw.local(
-                        Role::Polar {
-                            angle: *angle,
-                            which: 1,
-                        },
-                        format!("p1_{}", model.states[*angle]),
-                    );
-                    let p2 = lw.local(
-                        Role::Polar {
-                            angle: *angle,
-                            which: 2,
-                        },
-                        format!("p2_{}", model.states[*angle]),
-                    );
-                    lw.push(
-                        StmtKind::Let {
-                            local: p1,
-                            expr: e1,
-                        },
-                        prov(Some("(27)")),
-                    );
-                    lw.push(
-                        StmtKind::Let {
-                            local: p2,
-                            expr: e2,
-                        },
-                        prov(Some("(27)")),
-                    );
-                    angle_of[*angle] = true;
-                    let q = lw.now_local(*angle);
-                    let measured = lw.lookup(RoleKey::State(*angle));
-                    lw.push(
-                        StmtKind::PolarAngle {
-                            local: q,
-                            p1,
-                            p2,
-                            measured,
-                            slot: slot_of(*angle),
-                        },
-                        prov(Some("(27)")),
-                    );
-                    let qn = lw.node(q);
-                    let cos_q = lw.arena.call(crate::expr::Func::Cos, qn);
-                    let sin_q = lw.arena.call(crate::expr::Func::Sin, qn);
-                    let (p1n, p2n) = (lw.node(p1), lw.node(p2));
-                    let a = lw.arena.raw(Node::Mul(p1n, cos_q));
-                    let b = lw.arena.raw(Node::Mul(p2n, sin_q));
-                    let s = lw.arena.raw(Node::Add(a, b));
-                    let out = lw.unknown_local(*magnitude);
-                    lw.push(
-                        StmtKind::Let {
-                            local: out,
-                            expr: s,
-                        },
-                        prov(Some("(28)")),
-                    );
-                }
-                Solution::Linear {
-                    row,
-                    unknown,
-                    coef,
-                    offset,
-                } => {
-                    if lw.arena.as_const(*coef).is_none() {
-                        lw.push(
-                            StmtKind::Guard {
-                                pivot: *coef,
-                                row: *row,
-                            },
-                            prov(None),
-                        );
-                    }
-                    let n = lw.arena.sub(b_node[row], *offset);
-                    let value = lw.arena.div(n, *coef);
-                    let out = lw.unknown_local(*unknown);
-                    lw.push(
-                        StmtKind::Let {
-                            local: out,
-                            expr: value,
-                        },
-                        prov(None),
-                    );
-                }
-            }
-        }
-        // Extrapolate the references decided at this level to n + 1.
-        for (bi, block) in level.blocks.iter().enumerate() {
-            for u in &block.unknowns {
-                if let Unknown::Sacrificed(i) = *u {
-                    let now = lw.now_local(i);
-                    let next = lw.local(
-                        Role::SacrificedNext(i),
-                        format!("{}_ez,n+1", model.states[i]),
-                    );
-                    lw.by_role.insert(RoleKey::Next(i), next);
-                    let slot = slot_of(i);
-                    memory.push(MemorySlot {
-                        state: i,
-                        angle: angle_of[i],
-                        now,
-                        next,
-                    });
-                    lw.push(
-                        StmtKind::Extrapolate {
-                            local: next,
-                            now,
-                            slot,
-                        },
-                        at(lv, Some(bi + 1), "extrapolation", Some("(30)")),
-                    );
-                }
-            }
-        }
-    }
-    memory.sort_by_key(|m| slot_of(m.state));
-    let command: Vec<Local> = (0..model.inputs.len())
-        .map(|j| lw.lookup(RoleKey::Input(j)))
-        .collect();
-    lw.push(StmtKind::Command(command), note("the command u_n", None));
-    lw.push(
-        StmtKind::Remember,
-        note("remember the decided references", Some("(30)")),
-    );
+            .position(|&d| d == m.state)
+            .unwrap_or(usize::MAX)
+    });
     let mut program = Program {
         arena: lw.arena,
         locals: lw.locals,
