@@ -124,7 +124,8 @@ fn unusable_name(name: &str) -> Option<&'static str> {
     }
 }
 
-/// Checks a parsed declaration and builds the model, reporting every problem found.
+/// Checks a parsed declaration and builds the model, reporting every problem found: the
+/// sections and names, then the dynamics (lowered into the arena), then the design.
 pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
     let mut errors = Errors::default();
     let mut arena = Arena::new();
@@ -140,8 +141,11 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         dynamics,
         tracked,
         sacrificed,
-        ..
-    } = syntax.clone();
+        discretization,
+        integral,
+        extrapolation,
+        krate,
+    } = syntax;
     let call_site = name.span();
     let (states, inputs) = match (states, inputs) {
         (Some((sspan, states)), Some((ispan, inputs))) => {
@@ -202,99 +206,22 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
     let lookup: HashMap<String, NameKind> =
         names.iter().map(|(k, (v, _))| (k.clone(), *v)).collect();
 
-    // Dynamics: one equation per state.
-    let mut rhs: Vec<Option<NodeId>> = vec![None; states.len()];
-    let mut row_spans: Vec<SpanRange> = vec![SpanRange::single(call_site); states.len()];
-    let (dyn_span, equations) = dynamics.unwrap_or_else(|| {
-        errors.push(syn::Error::new(
-            call_site,
-            "missing section `dynamics { der(state) = …; }`",
-        ));
-        (call_site, Vec::new())
-    });
     let vars = Vars {
         lookup: &lookup,
         state_vars: &state_vars,
         input_vars: &input_vars,
         param_vars: &param_vars,
     };
-    for eq in &equations {
-        let key = eq.state.to_string();
-        let idx = match lookup.get(&key) {
-            Some(NameKind::State(i)) => *i,
-            Some(other) => {
-                errors.push(syn::Error::new(
-                    eq.state.span(),
-                    format!("`der({key})`: `{key}` is {}, not a state", other.describe()),
-                ));
-                continue;
-            }
-            None => {
-                errors.push(syn::Error::new(
-                    eq.state.span(),
-                    format!("`der({key})`: `{key}` is not a declared state"),
-                ));
-                continue;
-            }
-        };
-        if rhs[idx].is_some() {
-            errors.push(eq.span.error(format!("`der({key})` is given twice")));
-            continue;
-        }
-        let mut culprit: Option<(SpanRange, String)> = None;
-        match lower(&mut arena, &eq.rhs, &vars, &mut culprit) {
-            Ok(node) => {
-                if let Some((span, input)) = culprit {
-                    errors.push(span.error(format!(
-                        "the dynamics must be affine in the inputs (ẋ = f(x) + g(x) u): this term of `der({key})` is not affine in input `{input}`"
-                    )));
-                } else {
-                    rhs[idx] = Some(node);
-                    row_spans[idx] = eq.span;
-                }
-            }
-            Err(e) => errors.push(e),
-        }
-    }
-    for (i, s) in states.iter().enumerate() {
-        if rhs[i].is_none() && !equations.iter().any(|e| e.state == *s) {
-            errors.push(syn::Error::new(
-                dyn_span,
-                format!("missing equation `der({s}) = …;` for state `{s}`"),
-            ));
-        }
-    }
-
-    // Tracked / sacrificed.
-    let state_index = |id: &Ident, what: &str, errors: &mut Errors| -> Option<usize> {
-        match lookup.get(&id.to_string()) {
-            Some(NameKind::State(i)) => Some(*i),
-            Some(other) => {
-                errors.push(syn::Error::new(
-                    id.span(),
-                    format!("`{id}` is {}; only states can be {what}", other.describe()),
-                ));
-                None
-            }
-            None => {
-                errors.push(syn::Error::new(
-                    id.span(),
-                    format!("`{id}` is not a declared state"),
-                ));
-                None
-            }
-        }
+    let (rhs, row_spans) =
+        check_dynamics(dynamics, &states, &vars, call_site, &mut arena, &mut errors);
+    let settings = Settings {
+        discretization,
+        integral,
+        extrapolation,
     };
     let design = match tracked {
         None => {
-            for setting in [
-                &syntax.discretization,
-                &syntax.integral,
-                &syntax.extrapolation,
-            ]
-            .into_iter()
-            .flatten()
-            {
+            for setting in settings.all() {
                 errors.push(syn::Error::new(
                     setting.key.span(),
                     format!("`{}` needs a controller design: add `tracked {{ … }}` and `sacrificed {{ … }}`", setting.key),
@@ -308,123 +235,19 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             }
             None
         }
-        Some((tracked_span, tracked_list)) => {
-            let mut role: Vec<Option<&'static str>> = vec![None; states.len()];
-            let mut tracked = Vec::new();
-            for id in &tracked_list {
-                if let Some(i) = state_index(id, "tracked", &mut errors) {
-                    if role[i].is_some() {
-                        errors.push(syn::Error::new(
-                            id.span(),
-                            format!("`{id}` is listed twice in `tracked`"),
-                        ));
-                    }
-                    role[i] = Some("tracked");
-                    tracked.push(i);
-                }
-            }
-            let mut sacrificed_idx = Vec::new();
-            for id in sacrificed
-                .as_ref()
-                .map(|(_, l)| l.as_slice())
-                .unwrap_or(&[])
-            {
-                if let Some(i) = state_index(id, "sacrificed", &mut errors) {
-                    match role[i] {
-                        Some("tracked") => errors.push(syn::Error::new(
-                            id.span(),
-                            format!("`{id}` is both tracked and sacrificed; a state is one or the other"),
-                        )),
-                        Some(_) => errors.push(syn::Error::new(id.span(), format!("`{id}` is listed twice in `sacrificed`"))),
-                        None => {}
-                    }
-                    role[i] = Some("sacrificed");
-                    sacrificed_idx.push(i);
-                }
-            }
-            if tracked_list.is_empty() {
-                errors.push(syn::Error::new(
-                    tracked_span,
-                    "`tracked` must name at least one state",
-                ));
-            }
-            if tracked.len() > inputs.len() && !inputs.is_empty() {
-                errors.push(syn::Error::new(
-                    tracked_span,
-                    format!(
-                        "{} states are tracked but the model has only {} input(s); at most one tracked state per input",
-                        tracked.len(),
-                        inputs.len()
-                    ),
-                ));
-            }
-            if errors.is_empty() {
-                let unassigned: Vec<String> = (0..states.len())
-                    .filter(|&i| role[i].is_none())
-                    .map(|i| format!("`{}`", states[i]))
-                    .collect();
-                if !unassigned.is_empty() {
-                    let span = sacrificed.as_ref().map_or(tracked_span, |(s, _)| *s);
-                    errors.push(syn::Error::new(
-                        span,
-                        format!(
-                            "every state must be tracked or sacrificed; not assigned: {}",
-                            unassigned.join(", ")
-                        ),
-                    ));
-                }
-            }
-            let discretization = match &syntax.discretization {
-                None => Discretization::Euler,
-                Some(s) => match s.value.as_str() {
-                    "euler" => Discretization::Euler,
-                    "trapezoidal" | "exact" | "continuous" => {
-                        errors.push(syn::Error::new(
-                            s.value_span,
-                            format!("discretization `{}` is not supported yet; this version derives `euler` controllers", s.value),
-                        ));
-                        Discretization::Euler
-                    }
-                    other => {
-                        errors.push(syn::Error::new(
-                            s.value_span,
-                            format!("unknown discretization `{other}`; expected one of: euler, trapezoidal, exact, continuous"),
-                        ));
-                        Discretization::Euler
-                    }
-                },
-            };
-            if let Some(s) = &syntax.integral {
-                match s.value.parse::<u32>() {
-                    Ok(0) => {}
-                    Ok(n) => errors.push(syn::Error::new(
-                        s.value_span,
-                        format!("integral action of order {n} is not supported yet; use `integral = 0;`"),
-                    )),
-                    Err(_) => errors.push(syn::Error::new(
-                        s.value_span,
-                        format!("`integral` takes a non-negative integer order, found `{}`", s.value),
-                    )),
-                }
-            }
-            let extrapolation = match &syntax.extrapolation {
-                None => ExtrapolationOrder::Zero,
-                Some(s) => match s.value.as_str() {
-                    "zero" | "0" => ExtrapolationOrder::Zero,
-                    "first" | "1" => ExtrapolationOrder::First,
-                    "second" | "2" => ExtrapolationOrder::Second,
-                    other => {
-                        errors.push(syn::Error::new(
-                            s.value_span,
-                            format!("unknown extrapolation `{other}`; expected one of: zero, first, second"),
-                        ));
-                        ExtrapolationOrder::Zero
-                    }
-                },
-            };
+        Some(tracked) => {
+            let (tracked, sacrificed) = check_roles(
+                tracked,
+                sacrificed,
+                &states,
+                inputs.len(),
+                &lookup,
+                &mut errors,
+            );
+            let (discretization, extrapolation) = settings.check(&mut errors);
             Some(DesignSpec {
                 tracked,
-                sacrificed: sacrificed_idx,
+                sacrificed,
                 discretization,
                 extrapolation,
             })
@@ -450,8 +273,253 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         g,
         design,
         row_spans,
-        krate: syntax.krate.clone(),
+        krate,
     })
+}
+
+/// Lowers one `der(state) = …;` row per state into the arena: the right-hand sides and the rows'
+/// spans (every state has both once the errors are empty).
+fn check_dynamics(
+    dynamics: Option<(Span, Vec<crate::parse::Equation>)>,
+    states: &[Ident],
+    vars: &Vars<'_>,
+    call_site: Span,
+    arena: &mut Arena,
+    errors: &mut Errors,
+) -> (Vec<Option<NodeId>>, Vec<SpanRange>) {
+    let lookup = vars.lookup;
+    let mut rhs: Vec<Option<NodeId>> = vec![None; states.len()];
+    let mut row_spans: Vec<SpanRange> = vec![SpanRange::single(call_site); states.len()];
+    let (dyn_span, equations) = dynamics.unwrap_or_else(|| {
+        errors.push(syn::Error::new(
+            call_site,
+            "missing section `dynamics { der(state) = …; }`",
+        ));
+        (call_site, Vec::new())
+    });
+    for eq in &equations {
+        let key = eq.state.to_string();
+        let idx = match lookup.get(&key) {
+            Some(NameKind::State(i)) => *i,
+            Some(other) => {
+                errors.push(syn::Error::new(
+                    eq.state.span(),
+                    format!("`der({key})`: `{key}` is {}, not a state", other.describe()),
+                ));
+                continue;
+            }
+            None => {
+                errors.push(syn::Error::new(
+                    eq.state.span(),
+                    format!("`der({key})`: `{key}` is not a declared state"),
+                ));
+                continue;
+            }
+        };
+        if rhs[idx].is_some() {
+            errors.push(eq.span.error(format!("`der({key})` is given twice")));
+            continue;
+        }
+        let mut culprit: Option<(SpanRange, String)> = None;
+        match lower(arena, &eq.rhs, vars, &mut culprit) {
+            Ok(node) => {
+                if let Some((span, input)) = culprit {
+                    errors.push(span.error(format!(
+                        "the dynamics must be affine in the inputs (ẋ = f(x) + g(x) u): this term of `der({key})` is not affine in input `{input}`"
+                    )));
+                } else {
+                    rhs[idx] = Some(node);
+                    row_spans[idx] = eq.span;
+                }
+            }
+            Err(e) => errors.push(e),
+        }
+    }
+    for (i, s) in states.iter().enumerate() {
+        if rhs[i].is_none() && !equations.iter().any(|e| e.state == *s) {
+            errors.push(syn::Error::new(
+                dyn_span,
+                format!("missing equation `der({s}) = …;` for state `{s}`"),
+            ));
+        }
+    }
+
+    (rhs, row_spans)
+}
+
+/// The tracked and sacrificed states: each a declared state, listed once, in one role; every state
+/// assigned; at most one tracked state per input.
+fn check_roles(
+    (tracked_span, tracked_list): (Span, Vec<Ident>),
+    sacrificed: Option<(Span, Vec<Ident>)>,
+    states: &[Ident],
+    n_inputs: usize,
+    lookup: &HashMap<String, NameKind>,
+    errors: &mut Errors,
+) -> (Vec<usize>, Vec<usize>) {
+    let state_index = |id: &Ident, what: &str, errors: &mut Errors| -> Option<usize> {
+        match lookup.get(&id.to_string()) {
+            Some(NameKind::State(i)) => Some(*i),
+            Some(other) => {
+                errors.push(syn::Error::new(
+                    id.span(),
+                    format!("`{id}` is {}; only states can be {what}", other.describe()),
+                ));
+                None
+            }
+            None => {
+                errors.push(syn::Error::new(
+                    id.span(),
+                    format!("`{id}` is not a declared state"),
+                ));
+                None
+            }
+        }
+    };
+    let mut role: Vec<Option<&'static str>> = vec![None; states.len()];
+    let mut tracked = Vec::new();
+    for id in &tracked_list {
+        if let Some(i) = state_index(id, "tracked", errors) {
+            if role[i].is_some() {
+                errors.push(syn::Error::new(
+                    id.span(),
+                    format!("`{id}` is listed twice in `tracked`"),
+                ));
+            }
+            role[i] = Some("tracked");
+            tracked.push(i);
+        }
+    }
+    let mut sacrificed_idx = Vec::new();
+    for id in sacrificed
+        .as_ref()
+        .map(|(_, l)| l.as_slice())
+        .unwrap_or(&[])
+    {
+        if let Some(i) = state_index(id, "sacrificed", errors) {
+            match role[i] {
+                Some("tracked") => errors.push(syn::Error::new(
+                    id.span(),
+                    format!("`{id}` is both tracked and sacrificed; a state is one or the other"),
+                )),
+                Some(_) => errors.push(syn::Error::new(
+                    id.span(),
+                    format!("`{id}` is listed twice in `sacrificed`"),
+                )),
+                None => {}
+            }
+            role[i] = Some("sacrificed");
+            sacrificed_idx.push(i);
+        }
+    }
+    if tracked_list.is_empty() {
+        errors.push(syn::Error::new(
+            tracked_span,
+            "`tracked` must name at least one state",
+        ));
+    }
+    if tracked.len() > n_inputs && n_inputs > 0 {
+        errors.push(syn::Error::new(
+            tracked_span,
+            format!(
+                "{} states are tracked but the model has only {} input(s); at most one tracked state per input",
+                tracked.len(),
+                n_inputs
+            ),
+        ));
+    }
+    if errors.is_empty() {
+        let unassigned: Vec<String> = (0..states.len())
+            .filter(|&i| role[i].is_none())
+            .map(|i| format!("`{}`", states[i]))
+            .collect();
+        if !unassigned.is_empty() {
+            let span = sacrificed.as_ref().map_or(tracked_span, |(s, _)| *s);
+            errors.push(syn::Error::new(
+                span,
+                format!(
+                    "every state must be tracked or sacrificed; not assigned: {}",
+                    unassigned.join(", ")
+                ),
+            ));
+        }
+    }
+    (tracked, sacrificed_idx)
+}
+
+/// The design's `key = value;` settings.
+struct Settings {
+    discretization: Option<crate::parse::Setting>,
+    integral: Option<crate::parse::Setting>,
+    extrapolation: Option<crate::parse::Setting>,
+}
+
+impl Settings {
+    fn all(&self) -> impl Iterator<Item = &crate::parse::Setting> {
+        [&self.discretization, &self.integral, &self.extrapolation]
+            .into_iter()
+            .flatten()
+    }
+
+    /// The discretisation and the extrapolation order; integral action must be 0 for now.
+    fn check(&self, errors: &mut Errors) -> (Discretization, ExtrapolationOrder) {
+        let discretization = match &self.discretization {
+            None => Discretization::Euler,
+            Some(s) => match s.value.as_str() {
+                "euler" => Discretization::Euler,
+                "trapezoidal" | "exact" | "continuous" => {
+                    errors.push(syn::Error::new(
+                        s.value_span,
+                        format!("discretization `{}` is not supported yet; this version derives `euler` controllers", s.value),
+                    ));
+                    Discretization::Euler
+                }
+                other => {
+                    errors.push(syn::Error::new(
+                        s.value_span,
+                        format!("unknown discretization `{other}`; expected one of: euler, trapezoidal, exact, continuous"),
+                    ));
+                    Discretization::Euler
+                }
+            },
+        };
+        if let Some(s) = &self.integral {
+            match s.value.parse::<u32>() {
+                Ok(0) => {}
+                Ok(n) => errors.push(syn::Error::new(
+                    s.value_span,
+                    format!(
+                        "integral action of order {n} is not supported yet; use `integral = 0;`"
+                    ),
+                )),
+                Err(_) => errors.push(syn::Error::new(
+                    s.value_span,
+                    format!(
+                        "`integral` takes a non-negative integer order, found `{}`",
+                        s.value
+                    ),
+                )),
+            }
+        }
+        let extrapolation = match &self.extrapolation {
+            None => ExtrapolationOrder::Zero,
+            Some(s) => {
+                match s.value.as_str() {
+                    "zero" | "0" => ExtrapolationOrder::Zero,
+                    "first" | "1" => ExtrapolationOrder::First,
+                    "second" | "2" => ExtrapolationOrder::Second,
+                    other => {
+                        errors.push(syn::Error::new(
+                        s.value_span,
+                        format!("unknown extrapolation `{other}`; expected one of: zero, first, second"),
+                    ));
+                        ExtrapolationOrder::Zero
+                    }
+                }
+            }
+        };
+        (discretization, extrapolation)
+    }
 }
 
 /// Splits each right-hand side into drift `f = rhs|_{u=0}` and columns `g_j = ∂rhs/∂u_j`.
