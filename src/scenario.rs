@@ -70,15 +70,88 @@ fn default_settle() -> f64 {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSpec {
-    /// `pioneer-dynamic` or `pioneer-kinematic`.
-    pub model: String,
+    /// The plant model.
+    pub model: PlantModel,
     /// Parameter preset of `pioneer-dynamic` (default `p3dx-laser`).
-    pub preset: Option<String>,
+    pub preset: Option<PresetName>,
     /// Initial state by name; unnamed states start at 0.
     #[serde(default)]
     pub initial: BTreeMap<String, f64>,
     /// Symmetric input limits by plant-input name; when absent, the plant's nominal limits.
     pub limits: Option<BTreeMap<String, f64>>,
+}
+
+/// `plant.model`.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlantModel {
+    /// The Pioneer dynamic model (14): the realistic plant for kinematic controllers.
+    PioneerDynamic,
+    /// The Pioneer kinematic unicycle (7).
+    PioneerKinematic,
+}
+
+impl PlantModel {
+    /// Its name in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantModel::PioneerDynamic => "pioneer-dynamic",
+            PlantModel::PioneerKinematic => "pioneer-kinematic",
+        }
+    }
+}
+
+/// `plant.preset`: an identified parameter set of the dynamic model (no 3-AT set is public).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum PresetName {
+    /// Pioneer 3-DX with laser.
+    P3dxLaser,
+    /// Pioneer 3-DX without laser.
+    P3dx,
+    /// Pioneer 2 with onboard PC.
+    Pioneer2Pc,
+}
+
+impl PresetName {
+    /// The parameter set.
+    pub fn preset(self) -> DynamicPreset {
+        match self {
+            PresetName::P3dxLaser => DynamicPreset::P3dxLaser,
+            PresetName::P3dx => DynamicPreset::P3dx,
+            PresetName::Pioneer2Pc => DynamicPreset::Pioneer2Pc,
+        }
+    }
+}
+
+/// `extrapolation` of a LABC controller, paper eq. (30).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExtrapolationName {
+    /// Order 0.
+    Zero,
+    /// Order 1.
+    First,
+    /// Order 2.
+    Second,
+}
+
+impl ExtrapolationName {
+    fn order(self) -> Extrapolation {
+        match self {
+            ExtrapolationName::Zero => Extrapolation::Zero,
+            ExtrapolationName::First => Extrapolation::First,
+            ExtrapolationName::Second => Extrapolation::Second,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            ExtrapolationName::Zero => "zero",
+            ExtrapolationName::First => "first",
+            ExtrapolationName::Second => "second",
+        }
+    }
 }
 
 /// `[reference]`.
@@ -145,9 +218,9 @@ pub enum ReferenceSpec {
 pub struct DisturbanceSpec {
     /// Plant input name.
     pub input: String,
-    /// `pulse` (default) or `sine`.
-    #[serde(default = "default_pulse")]
-    pub kind: String,
+    /// The shape (default `pulse`).
+    #[serde(default)]
+    pub kind: DisturbanceKind,
     /// Pulse value.
     pub value: Option<f64>,
     /// Sine amplitude.
@@ -162,8 +235,24 @@ pub struct DisturbanceSpec {
     pub end: Option<f64>,
 }
 
-fn default_pulse() -> String {
-    "pulse".into()
+/// `disturbance.kind`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum DisturbanceKind {
+    /// `value` on `[start, end)`.
+    #[default]
+    Pulse,
+    /// `amplitude · sin(omega · t + phase)` on `[start, end)`.
+    Sine,
+}
+
+impl DisturbanceKind {
+    fn name(self) -> &'static str {
+        match self {
+            DisturbanceKind::Pulse => "pulse",
+            DisturbanceKind::Sine => "sine",
+        }
+    }
 }
 
 /// `[[controller]]`.
@@ -179,7 +268,7 @@ pub enum ControllerSpec {
         /// Per-state gains `{ x, y, theta }`.
         gains: Option<C2Gains>,
         /// `zero` (default), `first` or `second`.
-        extrapolation: Option<String>,
+        extrapolation: Option<ExtrapolationName>,
     },
     /// C8: Kanayama et al. 1990.
     Kanayama {
@@ -214,7 +303,7 @@ impl ControllerSpec {
                 };
                 format!(
                     "LABC Euler C2, eqs. (24)–(28): {g}; extrapolation {}",
-                    extrapolation.as_deref().unwrap_or("zero (default)")
+                    extrapolation.map_or("zero (default)", ExtrapolationName::name)
                 )
             }
             ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
@@ -248,116 +337,62 @@ pub struct C2Gains {
     pub theta: f64,
 }
 
-/// The outcome of one controller.
-pub struct RunResult {
-    /// Controller name.
-    pub name: String,
-    /// The recorded trace.
-    pub trace: Trace,
-    /// Its metrics.
-    pub metrics: Metrics,
+/// The steps of [`Scenario::parse`], each reporting errors as `file: `key`: problem`.
+struct Ctx<'a> {
+    path: &'a Path,
 }
 
-/// A loaded, validated scenario.
-pub struct Scenario {
-    /// Scenario name.
-    pub name: String,
-    file: ScenarioFile,
-    path: PathBuf,
-    plant: Box<dyn Model>,
-    x0: Vec<f64>,
-    reference: Box<dyn Trajectory>,
-    config: SimConfig,
-    /// One built controller per `[[controller]]`, in file order.
-    controllers: Vec<Box<dyn Controller>>,
-}
-
-impl Scenario {
-    /// Reads and validates a scenario file.
-    ///
-    /// # Errors
-    /// Syntax errors, unknown keys, missing fields, wrong types, unknown models, presets, inputs
-    /// or controller kinds, invalid values; each message starts with the file's path.
-    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ScenarioError(format!("{}: {e}", path.display())))?;
-        Self::parse(&text, path)
+impl Ctx<'_> {
+    fn err(&self, key: &str, msg: String) -> ScenarioError {
+        ScenarioError(format!("{}: `{key}`: {msg}", self.path.display()))
     }
 
-    /// Parses and validates scenario text; `path` is used for messages and relative paths.
-    ///
-    /// # Errors
-    /// As [`Scenario::load`].
-    pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
-        let err =
-            |key: &str, msg: String| ScenarioError(format!("{}: `{key}`: {msg}", path.display()));
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| {
-            ScenarioError(format!("{}: {}", path.display(), e.to_string().trim_end()))
-        })?;
-        let name = file
-            .name
-            .clone()
-            .or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()))
-            .unwrap_or_else(|| "scenario".into());
-        positive(&file.period).map_err(|m| err("period", m))?;
-        positive(&file.duration).map_err(|m| err("duration", m))?;
+    fn check_timing(&self, file: &ScenarioFile) -> Result<(), ScenarioError> {
+        positive(&file.period).map_err(|m| self.err("period", m))?;
+        positive(&file.duration).map_err(|m| self.err("duration", m))?;
         if file.substeps == 0 {
-            return Err(err("substeps", "must be at least 1".into()));
+            return Err(self.err("substeps", "must be at least 1".into()));
         }
         if !file.settle_time.is_finite() {
-            return Err(err("settle_time", "must be finite".into()));
+            return Err(self.err("settle_time", "must be finite".into()));
         }
+        Ok(())
+    }
 
-        let (plant, default_limits): (Box<dyn Model>, Vec<Option<f64>>) =
-            match file.plant.model.as_str() {
-                "pioneer-dynamic" => {
-                    let preset = match &file.plant.preset {
-                        None => DynamicPreset::default(),
-                        Some(p) => DynamicPreset::from_name(p).ok_or_else(|| {
-                            let known: Vec<&str> =
-                                DynamicPreset::ALL.iter().map(|p| p.name()).collect();
-                            err(
-                                "plant.preset",
-                                format!(
-                                    "unknown preset `{p}`; expected one of: {}",
-                                    known.join(", ")
-                                ),
-                            )
-                        })?,
-                    };
-                    (
-                        Box::new(preset.model()),
-                        COMMAND_LIMITS.iter().map(|&l| Some(l)).collect(),
-                    )
+    /// The plant and its nominal input limits.
+    fn plant(&self, spec: &PlantSpec) -> Result<(Box<dyn Model>, Vec<Option<f64>>), ScenarioError> {
+        let nominal = COMMAND_LIMITS.iter().map(|&l| Some(l)).collect();
+        match spec.model {
+            PlantModel::PioneerDynamic => {
+                let preset = spec
+                    .preset
+                    .map_or(DynamicPreset::default(), PresetName::preset);
+                Ok((Box::new(preset.model()), nominal))
+            }
+            PlantModel::PioneerKinematic => {
+                if spec.preset.is_some() {
+                    return Err(self.err(
+                        "plant.preset",
+                        "`pioneer-kinematic` has no parameter presets".into(),
+                    ));
                 }
-                "pioneer-kinematic" => {
-                    if file.plant.preset.is_some() {
-                        return Err(err(
-                            "plant.preset",
-                            "`pioneer-kinematic` has no parameter presets".into(),
-                        ));
-                    }
-                    (
-                        Box::new(PioneerKinematic {}),
-                        COMMAND_LIMITS.iter().map(|&l| Some(l)).collect(),
-                    )
-                }
-                other => {
-                    return Err(err(
-                        "plant.model",
-                        format!(
-                    "unknown plant `{other}`; expected one of: pioneer-dynamic, pioneer-kinematic"
-                ),
-                    ))
-                }
-            };
+                Ok((Box::new(PioneerKinematic {}), nominal))
+            }
+        }
+    }
+
+    fn initial_state(
+        &self,
+        plant: &dyn Model,
+        initial: &BTreeMap<String, f64>,
+    ) -> Result<Vec<f64>, ScenarioError> {
         let states = plant.state_names();
-        let inputs = plant.input_names();
         let mut x0 = vec![0.0; states.len()];
-        for (k, v) in &file.plant.initial {
+        for (k, v) in initial {
+            let key = format!("plant.initial.{k}");
             let i = states.iter().position(|s| s == k).ok_or_else(|| {
-                err(
-                    &format!("plant.initial.{k}"),
+                self.err(
+                    &key,
                     format!(
                         "the plant has no state `{k}`; its states are: {}",
                         states.join(", ")
@@ -365,73 +400,85 @@ impl Scenario {
                 )
             })?;
             if !v.is_finite() {
-                return Err(err(&format!("plant.initial.{k}"), "must be finite".into()));
+                return Err(self.err(&key, "must be finite".into()));
             }
             x0[i] = *v;
         }
-        let input_index = |key: &str, name: &str| {
-            inputs.iter().position(|s| *s == name).ok_or_else(|| {
-                err(
-                    key,
-                    format!(
-                        "the plant has no input `{name}`; its inputs are: {}",
-                        inputs.join(", ")
-                    ),
+        Ok(x0)
+    }
+
+    fn input_index(
+        &self,
+        plant: &dyn Model,
+        key: &str,
+        name: &str,
+    ) -> Result<usize, ScenarioError> {
+        let inputs = plant.input_names();
+        inputs.iter().position(|s| *s == name).ok_or_else(|| {
+            self.err(
+                key,
+                format!(
+                    "the plant has no input `{name}`; its inputs are: {}",
+                    inputs.join(", ")
+                ),
+            )
+        })
+    }
+
+    fn limits(
+        &self,
+        plant: &dyn Model,
+        map: &BTreeMap<String, f64>,
+    ) -> Result<Vec<Option<f64>>, ScenarioError> {
+        let mut l = vec![None; plant.input_names().len()];
+        for (k, v) in map {
+            let key = format!("plant.limits.{k}");
+            let j = self.input_index(plant, &key, k)?;
+            if !(v.is_finite() && *v >= 0.0) {
+                return Err(self.err(&key, format!("{v} must be finite and non-negative")));
+            }
+            l[j] = Some(*v);
+        }
+        Ok(l)
+    }
+
+    fn disturbance(
+        &self,
+        plant: &dyn Model,
+        n: usize,
+        d: &DisturbanceSpec,
+    ) -> Result<Disturbance, ScenarioError> {
+        let key = |f: &str| format!("disturbance[{n}].{f}");
+        let input = self.input_index(plant, &key("input"), &d.input)?;
+        let start = d.start.unwrap_or(0.0);
+        let end = d.end.unwrap_or(f64::INFINITY);
+        let need = |v: Option<f64>, f: &str| {
+            v.filter(|v| v.is_finite()).ok_or_else(|| {
+                self.err(
+                    &key(f),
+                    format!("a `{}` disturbance needs a finite `{f}`", d.kind.name()),
                 )
             })
         };
-        let limits = match &file.plant.limits {
-            None => default_limits,
-            Some(map) => {
-                let mut l = vec![None; inputs.len()];
-                for (k, v) in map {
-                    let key = format!("plant.limits.{k}");
-                    let j = input_index(&key, k)?;
-                    if !(v.is_finite() && *v >= 0.0) {
-                        return Err(err(&key, format!("{v} must be finite and non-negative")));
-                    }
-                    l[j] = Some(*v);
-                }
-                l
-            }
+        let shape = match d.kind {
+            DisturbanceKind::Pulse => DisturbanceShape::Pulse {
+                value: need(d.value, "value")?,
+                start,
+                end,
+            },
+            DisturbanceKind::Sine => DisturbanceShape::Sine {
+                amplitude: need(d.amplitude, "amplitude")?,
+                omega: need(d.omega, "omega")?,
+                phase: d.phase.unwrap_or(0.0),
+                start,
+                end,
+            },
         };
-        let mut disturbances = Vec::new();
-        for (n, d) in file.disturbance.iter().enumerate() {
-            let key = |f: &str| format!("disturbance[{n}].{f}");
-            let input = input_index(&key("input"), &d.input)?;
-            let start = d.start.unwrap_or(0.0);
-            let end = d.end.unwrap_or(f64::INFINITY);
-            let need = |v: Option<f64>, f: &str| {
-                v.filter(|v| v.is_finite()).ok_or_else(|| {
-                    err(
-                        &key(f),
-                        format!("a `{}` disturbance needs a finite `{f}`", d.kind),
-                    )
-                })
-            };
-            let shape = match d.kind.as_str() {
-                "pulse" => DisturbanceShape::Pulse {
-                    value: need(d.value, "value")?,
-                    start,
-                    end,
-                },
-                "sine" => DisturbanceShape::Sine {
-                    amplitude: need(d.amplitude, "amplitude")?,
-                    omega: need(d.omega, "omega")?,
-                    phase: d.phase.unwrap_or(0.0),
-                    start,
-                    end,
-                },
-                other => {
-                    return Err(err(
-                        &key("kind"),
-                        format!("unknown disturbance kind `{other}`; expected pulse or sine"),
-                    ))
-                }
-            };
-            disturbances.push(Disturbance { input, shape });
-        }
-        let reference: Box<dyn Trajectory> = match &file.reference {
+        Ok(Disturbance { input, shape })
+    }
+
+    fn reference(&self, spec: &ReferenceSpec) -> Result<Box<dyn Trajectory>, ScenarioError> {
+        Ok(match spec {
             ReferenceSpec::Eight {
                 center,
                 amplitude,
@@ -477,18 +524,21 @@ impl Scenario {
                 omega: *omega,
             }),
             ReferenceSpec::Csv { path: rel } => {
-                let full = path.parent().unwrap_or(Path::new(".")).join(rel);
-                Box::new(Sampled::from_csv(&full).map_err(|e| err("reference.path", e.0))?)
+                let full = self.path.parent().unwrap_or(Path::new(".")).join(rel);
+                Box::new(Sampled::from_csv(&full).map_err(|e| self.err("reference.path", e.0))?)
             }
-        };
-        if file.controller.is_empty() {
-            return Err(err(
+        })
+    }
+
+    fn check_controller_names(&self, controllers: &[ControllerSpec]) -> Result<(), ScenarioError> {
+        if controllers.is_empty() {
+            return Err(self.err(
                 "controller",
                 "at least one `[[controller]]` is needed".into(),
             ));
         }
         let mut seen = std::collections::HashSet::new();
-        for (n, c) in file.controller.iter().enumerate() {
+        for (n, c) in controllers.iter().enumerate() {
             let key = format!("controller[{n}].name");
             let nm = c.name();
             if nm.is_empty()
@@ -496,18 +546,87 @@ impl Scenario {
                     .chars()
                     .all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
             {
-                return Err(err(
+                return Err(self.err(
                     &key,
                     format!("`{nm}` must be non-empty and use only letters, digits, `-` and `_`"),
                 ));
             }
             if nm == "summary" || !seen.insert(nm.to_string()) {
-                return Err(err(
+                return Err(self.err(
                     &key,
                     format!("`{nm}` is used twice or reserved (`summary`)"),
                 ));
             }
         }
+        Ok(())
+    }
+}
+
+/// The outcome of one controller.
+pub struct RunResult {
+    /// Controller name.
+    pub name: String,
+    /// The recorded trace.
+    pub trace: Trace,
+    /// Its metrics.
+    pub metrics: Metrics,
+}
+
+/// A loaded, validated scenario.
+pub struct Scenario {
+    /// Scenario name.
+    pub name: String,
+    file: ScenarioFile,
+    path: PathBuf,
+    plant: Box<dyn Model>,
+    x0: Vec<f64>,
+    reference: Box<dyn Trajectory>,
+    config: SimConfig,
+    /// One built controller per `[[controller]]`, in file order.
+    controllers: Vec<Box<dyn Controller>>,
+}
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    ///
+    /// # Errors
+    /// Syntax errors, unknown keys, missing fields, wrong types, unknown models, presets, inputs
+    /// or controller kinds, invalid values; each message starts with the file's path.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ScenarioError(format!("{}: {e}", path.display())))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and validates scenario text; `path` is used for messages and relative paths.
+    ///
+    /// # Errors
+    /// As [`Scenario::load`].
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| {
+            ScenarioError(format!("{}: {}", path.display(), e.to_string().trim_end()))
+        })?;
+        let cx = Ctx { path };
+        let name = file
+            .name
+            .clone()
+            .or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()))
+            .unwrap_or_else(|| "scenario".into());
+        cx.check_timing(&file)?;
+        let (plant, default_limits) = cx.plant(&file.plant)?;
+        let x0 = cx.initial_state(plant.as_ref(), &file.plant.initial)?;
+        let limits = match &file.plant.limits {
+            None => default_limits,
+            Some(map) => cx.limits(plant.as_ref(), map)?,
+        };
+        let disturbances = file
+            .disturbance
+            .iter()
+            .enumerate()
+            .map(|(n, d)| cx.disturbance(plant.as_ref(), n, d))
+            .collect::<Result<_, _>>()?;
+        let reference = cx.reference(&file.reference)?;
+        cx.check_controller_names(&file.controller)?;
         // Build every controller now so that bad gains are reported before anything runs.
         let controllers = file
             .controller
@@ -593,8 +712,11 @@ impl Scenario {
             "# Scenario `{}`\n\nFile `{}`; plant `{}`{}; T = {} s, {} s, {} RK4 substeps per period.\n\n",
             self.name,
             self.path.display(),
-            f.plant.model,
-            f.plant.preset.as_ref().map(|p| format!(" (preset `{p}`)")).unwrap_or_default(),
+            f.plant.model.name(),
+            f.plant
+                .preset
+                .map(|p| format!(" (preset `{}`)", p.preset().name()))
+                .unwrap_or_default(),
             f.period,
             f.duration,
             f.substeps
@@ -665,15 +787,10 @@ fn build_controller(
                     ))
                 }
             };
-            let ext = match extrapolation {
-                None => PioneerKinematicController::DEFAULT_EXTRAPOLATION,
-                Some(e) => Extrapolation::from_name(e).ok_or_else(|| {
-                    err(
-                        "extrapolation",
-                        format!("unknown order `{e}`; expected zero, first or second"),
-                    )
-                })?,
-            };
+            let ext = extrapolation.map_or(
+                PioneerKinematicController::DEFAULT_EXTRAPOLATION,
+                ExtrapolationName::order,
+            );
             Box::new(
                 PioneerKinematicController::new(PioneerKinematic {}, g, t, ext)
                     .map_err(|e| err("gains", e.to_string()))?,

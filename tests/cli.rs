@@ -123,7 +123,7 @@ const BAD: &[(&str, &str, &str, &[&str])] = &[
         "preset",
         "preset = \"p3dx\"",
         "preset = \"p3at\"",
-        &["plant.preset", "p3at"],
+        &["unknown variant `p3at`", "p3dx-laser", "preset = \"p3at\""],
     ),
     (
         "gain",
@@ -154,6 +154,36 @@ const BAD: &[(&str, &str, &str, &[&str])] = &[
         "kind = \"eight\"",
         "kind = \"csv\"\npath = \"nope.csv\"",
         &["reference.path", "nope.csv"],
+    ),
+    (
+        "plant",
+        "model = \"pioneer-dynamic\"",
+        "model = \"rover\"",
+        &["unknown variant `rover`", "pioneer-kinematic"],
+    ),
+    (
+        "kinematic-preset",
+        "model = \"pioneer-dynamic\"",
+        "model = \"pioneer-kinematic\"",
+        &["plant.preset", "no parameter presets"],
+    ),
+    (
+        "disturbance",
+        "[reference]",
+        "[[disturbance]]\ninput = \"vc\"\nkind = \"step\"\n[reference]",
+        &["unknown variant `step`", "pulse"],
+    ),
+    (
+        "disturbance-value",
+        "[reference]",
+        "[[disturbance]]\ninput = \"vc\"\n[reference]",
+        &["disturbance[0].value", "`pulse` disturbance"],
+    ),
+    (
+        "extrapolation",
+        "kind = \"labc-c2\"",
+        "kind = \"labc-c2\"\nextrapolation = \"third\"",
+        &["unknown variant `third`", "second"],
     ),
     (
         "samples",
