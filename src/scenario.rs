@@ -337,6 +337,9 @@ pub struct C2Gains {
     pub theta: f64,
 }
 
+/// A plant and its nominal symmetric input limits (`None`: unlimited).
+type PlantAndLimits = (Box<dyn Model>, Vec<Option<f64>>);
+
 /// The steps of [`Scenario::parse`], each reporting errors as `file: `key`: problem`.
 struct Ctx<'a> {
     path: &'a Path,
@@ -360,7 +363,7 @@ impl Ctx<'_> {
     }
 
     /// The plant and its nominal input limits.
-    fn plant(&self, spec: &PlantSpec) -> Result<(Box<dyn Model>, Vec<Option<f64>>), ScenarioError> {
+    fn plant(&self, spec: &PlantSpec) -> Result<PlantAndLimits, ScenarioError> {
         let nominal = COMMAND_LIMITS.iter().map(|&l| Some(l)).collect();
         match spec.model {
             PlantModel::PioneerDynamic => {

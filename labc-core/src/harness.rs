@@ -179,6 +179,30 @@ pub struct Trace {
 }
 
 impl Trace {
+    /// An empty trace with room for `samples` samples.
+    fn empty(
+        plant: &dyn Model,
+        controller: &dyn Controller,
+        tracked_index: Vec<usize>,
+        samples: usize,
+    ) -> Self {
+        let owned = |names: &[&str]| names.iter().map(|s| s.to_string()).collect();
+        Trace {
+            state_names: owned(plant.state_names()),
+            tracked_names: owned(controller.tracked_names()),
+            command_names: owned(controller.input_names()),
+            plant_input_names: owned(plant.input_names()),
+            tracked_index,
+            time: Vec::with_capacity(samples),
+            states: Vec::with_capacity(samples),
+            reference: Vec::with_capacity(samples),
+            commands: Vec::with_capacity(samples),
+            applied: Vec::with_capacity(samples),
+            saturated: Vec::with_capacity(samples),
+            step_seconds: Vec::with_capacity(samples),
+        }
+    }
+
     /// The trace as a table: `t`, plant states, `<tracked>_ref`, `<command>_cmd`, plant inputs.
     pub fn to_table(&self) -> Table {
         let mut columns = vec!["t".to_string()];
@@ -286,122 +310,13 @@ pub fn simulate(
     reference: &dyn Trajectory,
     config: &SimConfig,
 ) -> Result<Trace, SimError> {
-    let plant_states = plant.state_names();
-    let plant_inputs = plant.input_names();
-    if x0.len() != plant_states.len() {
-        return Err(SimError::Config(format!(
-            "initial state has {} values but the plant has {} states",
-            x0.len(),
-            plant_states.len()
-        )));
-    }
-    if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
-        return Err(SimError::Config(format!(
-            "initial `{}` is not finite",
-            plant_states[i]
-        )));
-    }
     let period = controller.period();
-    if !(config.duration.is_finite() && config.duration > 0.0) {
-        return Err(SimError::Config(format!(
-            "duration {} must be finite and positive",
-            config.duration
-        )));
-    }
-    if config.substeps == 0 {
-        return Err(SimError::Config("substeps must be at least 1".into()));
-    }
-    if config.limits.len() != plant_inputs.len() {
-        return Err(SimError::Config(format!(
-            "{} limits given for {} plant inputs",
-            config.limits.len(),
-            plant_inputs.len()
-        )));
-    }
-    if let Some(l) = config
-        .limits
-        .iter()
-        .flatten()
-        .find(|l| !(l.is_finite() && **l >= 0.0))
-    {
-        return Err(SimError::Config(format!(
-            "limit {l} must be finite and non-negative"
-        )));
-    }
-    if let Some(d) = config
-        .disturbances
-        .iter()
-        .find(|d| d.input >= plant_inputs.len())
-    {
-        return Err(SimError::Config(format!(
-            "disturbance on input {} but the plant has {}",
-            d.input,
-            plant_inputs.len()
-        )));
-    }
-    let find = |name: &str| plant_states.iter().position(|s| *s == name);
-    let required = |names: &[&str]| -> Result<Vec<usize>, SimError> {
-        names
-            .iter()
-            .map(|n| {
-                find(n).ok_or_else(|| SimError::MissingMeasurement {
-                    name: n.to_string(),
-                    plant_states: plant_states.iter().map(|s| s.to_string()).collect(),
-                })
-            })
-            .collect()
-    };
-    let state_map = required(controller.state_names())?;
-    let tracked_map = required(controller.tracked_names())?;
-    // Each of the controller's inputs that the plant measures as a state (the robot's v, w).
-    let input_map: Vec<Option<usize>> = controller.input_names().iter().map(|n| find(n)).collect();
-    let nc = controller.input_names().len();
-    if nc != plant_inputs.len() {
-        return Err(SimError::InputCount {
-            controller: nc,
-            plant: plant_inputs.len(),
-        });
-    }
-    let nt = tracked_map.len();
-    if reference.dim() != nt {
-        return Err(SimError::ReferenceDim {
-            tracked: nt,
-            reference: reference.dim(),
-        });
-    }
-
-    let samples = (config.duration / period).round();
-    if samples > MAX_SAMPLES as f64 || config.substeps > MAX_SUBSTEPS {
-        return Err(SimError::Config(format!(
-            "{samples} samples of {} substeps is beyond what one run records (at most {MAX_SAMPLES} samples and {MAX_SUBSTEPS} substeps)",
-            config.substeps
-        )));
-    }
-    let samples = samples as usize;
-    let mut trace = Trace {
-        state_names: plant_states.iter().map(|s| s.to_string()).collect(),
-        tracked_names: controller
-            .tracked_names()
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-        command_names: controller
-            .input_names()
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-        plant_input_names: plant_inputs.iter().map(|s| s.to_string()).collect(),
-        tracked_index: tracked_map,
-        time: Vec::with_capacity(samples),
-        states: Vec::with_capacity(samples),
-        reference: Vec::with_capacity(samples),
-        commands: Vec::with_capacity(samples),
-        applied: Vec::with_capacity(samples),
-        saturated: Vec::with_capacity(samples),
-        step_seconds: Vec::with_capacity(samples),
-    };
+    let samples = check_config(plant, x0, config, period)?;
+    let wiring = Wiring::new(plant, controller, reference)?;
+    let (nc, nt) = (wiring.inputs.len(), wiring.tracked.len());
+    let mut trace = Trace::empty(plant, controller, wiring.tracked.clone(), samples);
     let mut x = x0.to_vec();
-    let mut meas = vec![0.0; state_map.len()];
+    let mut meas = vec![0.0; wiring.states.len()];
     let mut meas_u: Vec<Option<f64>> = vec![None; nc];
     let (mut r_now, mut r_next, mut r_rate, mut r_acc) =
         (vec![0.0; nt], vec![0.0; nt], vec![0.0; nt], vec![0.0; nt]);
@@ -412,10 +327,10 @@ pub fn simulate(
     controller.reset();
     for n in 0..samples {
         let t = n as f64 * period;
-        for (m, &i) in meas.iter_mut().zip(&state_map) {
+        for (m, &i) in meas.iter_mut().zip(&wiring.states) {
             *m = x[i];
         }
-        for (m, i) in meas_u.iter_mut().zip(&input_map) {
+        for (m, i) in meas_u.iter_mut().zip(&wiring.inputs) {
             *m = i.map(|i| x[i]);
         }
         reference.sample(t, &mut r_now, &mut r_rate, &mut r_acc);
@@ -436,20 +351,7 @@ pub fn simulate(
             .step(&input, &mut command)
             .map_err(|error| SimError::Controller { time: t, error })?;
         let elapsed = started.elapsed().as_secs_f64();
-        let mut clipped = false;
-        for j in 0..nc {
-            let mut u = command[j];
-            for d in config.disturbances.iter().filter(|d| d.input == j) {
-                u += d.shape.value(t);
-            }
-            if let Some(l) = config.limits[j] {
-                if u.abs() > l {
-                    clipped = true;
-                    u = u.clamp(-l, l);
-                }
-            }
-            applied[j] = u;
-        }
+        let clipped = apply_command(config, t, &command, &mut applied);
         trace.time.push(t);
         trace.states.push(x.clone());
         trace.reference.push(r_now.clone());
@@ -463,4 +365,141 @@ pub fn simulate(
         }
     }
     Ok(trace)
+}
+
+/// Checks the initial state and the configuration against the plant; the number of samples.
+fn check_config(
+    plant: &dyn Model,
+    x0: &[f64],
+    config: &SimConfig,
+    period: f64,
+) -> Result<usize, SimError> {
+    let plant_states = plant.state_names();
+    let plant_inputs = plant.input_names();
+    let bad = |m: String| Err(SimError::Config(m));
+    if x0.len() != plant_states.len() {
+        return bad(format!(
+            "initial state has {} values but the plant has {} states",
+            x0.len(),
+            plant_states.len()
+        ));
+    }
+    if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
+        return bad(format!("initial `{}` is not finite", plant_states[i]));
+    }
+    if !(config.duration.is_finite() && config.duration > 0.0) {
+        return bad(format!(
+            "duration {} must be finite and positive",
+            config.duration
+        ));
+    }
+    if config.substeps == 0 {
+        return bad("substeps must be at least 1".into());
+    }
+    if config.limits.len() != plant_inputs.len() {
+        return bad(format!(
+            "{} limits given for {} plant inputs",
+            config.limits.len(),
+            plant_inputs.len()
+        ));
+    }
+    if let Some(l) = config
+        .limits
+        .iter()
+        .flatten()
+        .find(|l| !(l.is_finite() && **l >= 0.0))
+    {
+        return bad(format!("limit {l} must be finite and non-negative"));
+    }
+    if let Some(d) = config
+        .disturbances
+        .iter()
+        .find(|d| d.input >= plant_inputs.len())
+    {
+        return bad(format!(
+            "disturbance on input {} but the plant has {}",
+            d.input,
+            plant_inputs.len()
+        ));
+    }
+    let samples = (config.duration / period).round();
+    if samples > MAX_SAMPLES as f64 || config.substeps > MAX_SUBSTEPS {
+        return bad(format!(
+            "{samples} samples of {} substeps is beyond what one run records (at most {MAX_SAMPLES} samples and {MAX_SUBSTEPS} substeps)",
+            config.substeps
+        ));
+    }
+    Ok(samples as usize)
+}
+
+/// Where the controller's quantities are in the plant's state, matched by name.
+struct Wiring {
+    /// Plant state index of each controller state.
+    states: Vec<usize>,
+    /// Plant state index of each tracked state.
+    tracked: Vec<usize>,
+    /// For each controller input, the plant state that measures it, if any (the robot's v, w).
+    inputs: Vec<Option<usize>>,
+}
+
+impl Wiring {
+    fn new(
+        plant: &dyn Model,
+        controller: &dyn Controller,
+        reference: &dyn Trajectory,
+    ) -> Result<Self, SimError> {
+        let plant_states = plant.state_names();
+        let find = |name: &str| plant_states.iter().position(|s| *s == name);
+        let required = |names: &[&str]| -> Result<Vec<usize>, SimError> {
+            names
+                .iter()
+                .map(|n| {
+                    find(n).ok_or_else(|| SimError::MissingMeasurement {
+                        name: n.to_string(),
+                        plant_states: plant_states.iter().map(|s| s.to_string()).collect(),
+                    })
+                })
+                .collect()
+        };
+        let states = required(controller.state_names())?;
+        let tracked = required(controller.tracked_names())?;
+        let inputs: Vec<Option<usize>> = controller.input_names().iter().map(|n| find(n)).collect();
+        if inputs.len() != plant.input_names().len() {
+            return Err(SimError::InputCount {
+                controller: inputs.len(),
+                plant: plant.input_names().len(),
+            });
+        }
+        if reference.dim() != tracked.len() {
+            return Err(SimError::ReferenceDim {
+                tracked: tracked.len(),
+                reference: reference.dim(),
+            });
+        }
+        Ok(Wiring {
+            states,
+            tracked,
+            inputs,
+        })
+    }
+}
+
+/// The plant inputs for a command: disturbances added, then the limits applied. True when a
+/// limit clipped an input.
+fn apply_command(config: &SimConfig, t: f64, command: &[f64], applied: &mut [f64]) -> bool {
+    let mut clipped = false;
+    for (j, (&c, out)) in command.iter().zip(applied.iter_mut()).enumerate() {
+        let mut u = c;
+        for d in config.disturbances.iter().filter(|d| d.input == j) {
+            u += d.shape.value(t);
+        }
+        if let Some(l) = config.limits[j] {
+            if u.abs() > l {
+                clipped = true;
+                u = u.clamp(-l, l);
+            }
+        }
+        *out = u;
+    }
+    clipped
 }
