@@ -289,65 +289,130 @@ impl Ctx<'_> {
 
 /// Derives the level/block plan of a model with a design. The arena is extended with the
 /// coefficient expressions of the solutions.
+///
+/// Level by level: the unknowns of each row ([`Derivation::row_unknowns`]), then the level's
+/// blocks in block-triangular order, each solved by a pattern ([`Derivation::solve_level`]); the
+/// sacrificed states a level decides give the rows of the next, until every input is determined.
 pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisError> {
     let design = model.design.as_ref().expect("derive_plan needs a design");
-    let mut ctx = Ctx {
-        model,
-        arena,
-        reference_vars: Vec::new(),
+    let mut d = Derivation {
+        ctx: Ctx {
+            model,
+            arena,
+            reference_vars: Vec::new(),
+        },
+        known_inputs: vec![false; model.inputs.len()],
+        decided: vec![false; model.states.len()],
+        sacrificed: &design.sacrificed,
     };
-    let mut known_inputs = vec![false; model.inputs.len()];
-    let mut decided = vec![false; model.states.len()];
-    let is_sacrificed = |i: usize| design.sacrificed.contains(&i);
     let mut levels = Vec::new();
     let mut decided_order = Vec::new();
     let mut rows: Vec<usize> = design.tracked.clone();
-    let mut level_no = 1;
     let mut last_rows: Vec<usize> = Vec::new();
-    while known_inputs.iter().any(|k| !k) {
+    while d.known_inputs.iter().any(|k| !k) {
         if rows.is_empty() {
             return Err(AnalysisError::UndeterminedInputs {
                 inputs: (0..model.inputs.len())
-                    .filter(|&j| !known_inputs[j])
+                    .filter(|&j| !d.known_inputs[j])
                     .collect(),
-                rows: last_rows.clone(),
+                rows: last_rows,
             });
         }
-        // Unknowns of each row.
-        let mut row_unknowns: Vec<Vec<Unknown>> = Vec::new();
-        for &r in &rows {
-            let e = model.rhs[r];
+        let level_no = levels.len() + 1;
+        let row_unknowns = d.row_unknowns(level_no, &rows)?;
+        let (level, mut newly_decided) = d.solve_level(level_no, &rows, &row_unknowns)?;
+        levels.push(level);
+        newly_decided.sort();
+        decided_order.extend(newly_decided.iter().copied());
+        last_rows = std::mem::replace(&mut rows, newly_decided);
+    }
+    if !rows.is_empty() {
+        // The last level decided sacrificed references whose rows were never used: those rows
+        // contain no undetermined input, so the references could not be honoured.
+        return Err(AnalysisError::Unsteered { states: rows });
+    }
+    let internal = design
+        .sacrificed
+        .iter()
+        .copied()
+        .filter(|&i| !d.decided[i])
+        .collect();
+    Ok(Plan {
+        levels,
+        decided: decided_order,
+        internal,
+        reference_vars: d.ctx.reference_vars,
+    })
+}
+
+/// The state of a derivation between levels.
+struct Derivation<'a> {
+    ctx: Ctx<'a>,
+    /// Inputs decided by an earlier block.
+    known_inputs: Vec<bool>,
+    /// Sacrificed states whose reference an earlier block decided.
+    decided: Vec<bool>,
+    /// The design's sacrificed states.
+    sacrificed: &'a [usize],
+}
+
+impl Derivation<'_> {
+    /// The unknowns of each row of a level: its undetermined inputs, and at level 1 also the
+    /// undecided sacrificed states it contains. A row of a later level must contain an input.
+    fn row_unknowns(
+        &self,
+        level: usize,
+        rows: &[usize],
+    ) -> Result<Vec<Vec<Unknown>>, AnalysisError> {
+        let model = self.ctx.model;
+        let mut out = Vec::new();
+        for &r in rows {
             let inputs: Vec<Unknown> = (0..model.inputs.len())
-                .filter(|&j| !known_inputs[j] && ctx.arena.as_const(model.g[r][j]) != Some(0.0))
+                .filter(|&j| {
+                    !self.known_inputs[j] && self.ctx.arena.as_const(model.g[r][j]) != Some(0.0)
+                })
                 .map(Unknown::Input)
                 .collect();
-            let vars = ctx.arena.vars_of(e);
+            let vars = self.ctx.arena.vars_of(model.rhs[r]);
             let sacrificed: Vec<Unknown> = (0..model.states.len())
-                .filter(|&i| is_sacrificed(i) && !decided[i] && vars.contains(&model.state_vars[i]))
+                .filter(|&i| {
+                    self.sacrificed.contains(&i)
+                        && !self.decided[i]
+                        && vars.contains(&model.state_vars[i])
+                })
                 .map(Unknown::Sacrificed)
                 .collect();
             let mut u = inputs.clone();
-            if level_no == 1 {
+            if level == 1 {
                 u.extend(sacrificed);
             } else if inputs.is_empty() {
                 if let Some(Unknown::Sacrificed(s)) = sacrificed.first() {
                     return Err(AnalysisError::Cascade {
-                        level: level_no,
+                        level,
                         row: r,
                         sacrificed: *s,
                     });
                 }
-                return Err(AnalysisError::NothingToSteer {
-                    level: level_no,
-                    row: r,
-                });
+                return Err(AnalysisError::NothingToSteer { level, row: r });
             }
             if u.is_empty() {
                 return Err(AnalysisError::TrackedUnsteerable { row: r });
             }
-            row_unknowns.push(u);
+            out.push(u);
         }
-        // Block-triangular order of the level: rows × unknowns, a perfect matching, SCCs.
+        Ok(out)
+    }
+
+    /// The blocks of a level in block-triangular order (rows × unknowns, a perfect matching,
+    /// strongly connected components), each solved by a pattern; and the sacrificed states the
+    /// level decided.
+    fn solve_level(
+        &mut self,
+        level: usize,
+        rows: &[usize],
+        row_unknowns: &[Vec<Unknown>],
+    ) -> Result<(Level, Vec<usize>), AnalysisError> {
+        let model = self.ctx.model;
         let mut level_unknowns: Vec<Unknown> = row_unknowns.iter().flatten().copied().collect();
         level_unknowns.sort();
         level_unknowns.dedup();
@@ -360,7 +425,7 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
             })
             .collect();
         let blt = block_triangular(&adj, level_unknowns.len())
-            .map_err(|e| level_structure_error(level_no, &rows, &level_unknowns, &e))?;
+            .map_err(|e| level_structure_error(level, rows, &level_unknowns, &e))?;
         let mut blocks = Vec::new();
         let mut newly_decided = Vec::new();
         // References decided by earlier blocks of this level, by state.
@@ -387,21 +452,21 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
             let exprs: Vec<NodeId> = block_rows
                 .iter()
                 .map(|&r| {
-                    ctx.arena.substitute(model.rhs[r], &|v| {
+                    self.ctx.arena.substitute(model.rhs[r], &|v| {
                         map.iter().find(|m| m.0 == v).map(|m| m.1)
                     })
                 })
                 .collect();
-            let solution = solve_block(&mut ctx, &block_rows, &exprs, &unknowns)?;
+            let solution = solve_block(&mut self.ctx, &block_rows, &exprs, &unknowns)?;
             for &u in &unknowns {
                 match u {
-                    Unknown::Input(j) => known_inputs[j] = true,
+                    Unknown::Input(j) => self.known_inputs[j] = true,
                     Unknown::Sacrificed(i) => {
-                        decided[i] = true;
+                        self.decided[i] = true;
                         newly_decided.push(i);
-                        let v = ctx.arena.new_var(format!("{}_ez", model.states[i]));
-                        ctx.reference_vars.push((i, v));
-                        let node = ctx.arena.var(v);
+                        let v = self.ctx.arena.new_var(format!("{}_ez", model.states[i]));
+                        self.ctx.reference_vars.push((i, v));
+                        let node = self.ctx.arena.var(v);
                         in_level.push((i, node));
                     }
                 }
@@ -412,29 +477,8 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
                 solution,
             });
         }
-        levels.push(Level { blocks });
-        newly_decided.sort();
-        decided_order.extend(newly_decided.iter().copied());
-        last_rows = std::mem::replace(&mut rows, newly_decided);
-        level_no += 1;
+        Ok((Level { blocks }, newly_decided))
     }
-    if !rows.is_empty() {
-        // The last level decided sacrificed references whose rows were never used: those rows
-        // contain no undetermined input, so the references could not be honoured.
-        return Err(AnalysisError::Unsteered { states: rows });
-    }
-    let internal = design
-        .sacrificed
-        .iter()
-        .copied()
-        .filter(|&i| !decided[i])
-        .collect();
-    Ok(Plan {
-        levels,
-        decided: decided_order,
-        internal,
-        reference_vars: ctx.reference_vars,
-    })
 }
 
 /// The error for a level without a block-triangular form.
