@@ -9,7 +9,7 @@
 
 use crate::analysis::Plan;
 use crate::expr::{Arena, Func, Node, NodeId, VarId};
-use crate::lower::{use_counts, Local, Operand, Program, Role, StmtKind};
+use crate::lower::{use_counts, Local, Program, Role, StmtKind};
 use crate::model::{ExtrapolationOrder, Model};
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
@@ -303,6 +303,7 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::RefNow(i) => format!("r{i}"),
         Role::RefNext(i) => format!("rn{i}"),
         Role::Period => "dt".to_string(),
+        Role::Param(i) => format!("m{i}"),
         Role::Gain(i) => format!("k{i}"),
         Role::Target(i) => format!("b{i}"),
         Role::SacrificedNow(i) => format!("ez{i}"),
@@ -314,23 +315,12 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
     Ident::new(&name, Span::mixed_site())
 }
 
-/// An expression of the program: locals by their identifiers, parameters as fields of the model.
-fn program_expr(p: &Program, model: &Model, id: NodeId) -> TokenStream {
-    node_tokens(
-        &p.arena,
-        id,
-        &mut |c| program_expr(p, model, c),
-        &mut |v| match p.operand(v) {
-            Operand::Local(l) => {
-                let id = local_ident(p, l);
-                quote!(#id)
-            }
-            Operand::Param(i) => {
-                let f = &model.params[i];
-                quote!(self.model.#f)
-            }
-        },
-    )
+/// An expression of the program, its variables written as the locals' identifiers.
+fn program_expr(p: &Program, id: NodeId) -> TokenStream {
+    node_tokens(&p.arena, id, &mut |c| program_expr(p, c), &mut |v| {
+        let id = local_ident(p, p.local_of(v));
+        quote!(#id)
+    })
 }
 
 /// The body of `step`: one group of tokens per statement of the program.
@@ -382,6 +372,11 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 let t = l(t);
                 quote!(let #t: f64 = self.period;)
             }
+            StmtKind::Param { local, param } => {
+                let m = l(local);
+                let f = &model.params[*param];
+                quote!(let #m: f64 = self.model.#f;)
+            }
             StmtKind::Gain { local, state } => {
                 let k = l(local);
                 let f = &model.states[*state];
@@ -389,11 +384,11 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
             }
             StmtKind::Let { local, expr } => {
                 let v = l(local);
-                let e = program_expr(p, model, *expr);
+                let e = program_expr(p, *expr);
                 quote!(let #v: f64 = #e;)
             }
             StmtKind::Guard { pivot, row } => {
-                let g = program_expr(p, model, *pivot);
+                let g = program_expr(p, *pivot);
                 let row = lit_str(&format!("der({})", model.states[*row]));
                 quote! {
                     if !((#g).abs() > #rt::PIVOT_EPS) {

@@ -67,6 +67,9 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     list(next)
                 ),
                 StmtKind::Period(l) => format!("{} = period", name(l)),
+                StmtKind::Param { local, param } => {
+                    format!("{} = model.{}", name(local), model.params[*param])
+                }
                 StmtKind::Gain { local, state } => {
                     format!("{} = gains.{}", name(local), model.states[*state])
                 }

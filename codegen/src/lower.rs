@@ -35,6 +35,8 @@ pub enum Role {
     RefNext(usize),
     /// The sampling period `T`.
     Period,
+    /// Model parameter `p` (an index into the model's parameters).
+    Param(usize),
     /// The gain of state `i`.
     Gain(usize),
     /// The right-hand side `b` of the row of state `i`.
@@ -64,15 +66,6 @@ pub struct LocalInfo {
     pub role: Role,
     /// Its variable in [`Program::arena`].
     pub var: VarId,
-}
-
-/// What an arena variable of a statement's expression denotes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Operand {
-    /// A local of the step.
-    Local(Local),
-    /// Model parameter `p` (an index into [`Model::params`]).
-    Param(usize),
 }
 
 /// Where a statement comes from.
@@ -115,6 +108,13 @@ pub enum StmtKind {
     },
     /// Bind the sampling period.
     Period(Local),
+    /// Bind model parameter `param` (only parameters the step uses are bound).
+    Param {
+        /// The local.
+        local: Local,
+        /// The parameter's index.
+        param: usize,
+    },
     /// Bind the gain of state `state`.
     Gain {
         /// The local.
@@ -195,13 +195,13 @@ pub struct Program {
     pub extrapolation: ExtrapolationOrder,
     /// The discretisation rule's name.
     pub discretization: &'static str,
-    operands: HashMap<VarId, Operand>,
+    operands: HashMap<VarId, Local>,
 }
 
 impl Program {
-    /// What an expression variable denotes. Panics for a variable that is neither a local nor a
-    /// parameter (a lowering bug).
-    pub fn operand(&self, v: VarId) -> Operand {
+    /// The local an expression variable stands for. Panics for a variable that is not a local
+    /// (a lowering bug).
+    pub fn local_of(&self, v: VarId) -> Local {
         match self.operands.get(&v) {
             Some(o) => *o,
             None => panic!(
@@ -222,6 +222,7 @@ impl Program {
             StmtKind::ReadState(ls) => ls.clone(),
             StmtKind::ReadReferences { now, next } => now.iter().chain(next).copied().collect(),
             StmtKind::Period(l)
+            | StmtKind::Param { local: l, .. }
             | StmtKind::Gain { local: l, .. }
             | StmtKind::Let { local: l, .. }
             | StmtKind::PolarAngle { local: l, .. }
@@ -236,7 +237,7 @@ struct Lowering<'a> {
     plan: &'a Plan,
     arena: Arena,
     locals: Vec<LocalInfo>,
-    operands: HashMap<VarId, Operand>,
+    operands: HashMap<VarId, Local>,
     stmts: Vec<Stmt>,
     /// Every local but the temporaries, by role.
     by_role: HashMap<Role, Local>,
@@ -250,7 +251,7 @@ impl Lowering<'_> {
         let var = self.arena.new_var(display);
         let l = Local(self.locals.len() as u32);
         self.locals.push(LocalInfo { role, var });
-        self.operands.insert(var, Operand::Local(l));
+        self.operands.insert(var, l);
         self.by_role.insert(role, l);
         l
     }
@@ -293,8 +294,7 @@ impl Lowering<'_> {
                 }
                 let l = self.local(Role::Input(j), self.model.inputs[j].to_string());
                 // Rows of later levels refer to the solved input through its model variable.
-                self.operands
-                    .insert(self.model.input_vars[j], Operand::Local(l));
+                self.operands.insert(self.model.input_vars[j], l);
                 l
             }
             Unknown::Sacrificed(i) => self.now_local(i),
@@ -312,13 +312,10 @@ impl Lowering<'_> {
     fn entry(&mut self) {
         let m = self.model;
         let design = m.design.as_ref().expect("lowering needs a design");
-        for (p, &v) in m.param_vars.iter().enumerate() {
-            self.operands.insert(v, Operand::Param(p));
-        }
         let states: Vec<Local> = (0..m.states.len())
             .map(|i| {
                 let l = self.local(Role::State(i), self.state_name(i));
-                self.operands.insert(m.state_vars[i], Operand::Local(l));
+                self.operands.insert(m.state_vars[i], l);
                 l
             })
             .collect();
@@ -342,7 +339,7 @@ impl Lowering<'_> {
         // The references decided inside a level are arena variables of the analysis.
         for &(i, v) in &self.plan.reference_vars {
             let l = self.now_local(i);
-            self.operands.insert(v, Operand::Local(l));
+            self.operands.insert(v, l);
         }
     }
 
@@ -501,6 +498,39 @@ impl Lowering<'_> {
         }
     }
 
+    /// Binds each parameter that a statement's expression uses, right after the period. The
+    /// local keeps the parameter's own arena variable, so no expression changes.
+    fn bind_parameters(&mut self) {
+        let mut used = HashSet::new();
+        for s in &mut self.stmts {
+            if let Some(e) = exprs_mut(&mut s.kind) {
+                used.extend(self.arena.vars_of(*e));
+            }
+        }
+        let at = self
+            .stmts
+            .iter()
+            .position(|s| matches!(s.kind, StmtKind::Period(_)))
+            .map_or(0, |i| i + 1);
+        let mut bound = Vec::new();
+        for (p, &var) in self.model.param_vars.iter().enumerate() {
+            if !used.contains(&var) {
+                continue;
+            }
+            let local = Local(self.locals.len() as u32);
+            self.locals.push(LocalInfo {
+                role: Role::Param(p),
+                var,
+            });
+            self.operands.insert(var, local);
+            bound.push(Stmt {
+                kind: StmtKind::Param { local, param: p },
+                provenance: note(format!("model parameter `{}`", self.model.params[p]), None),
+            });
+        }
+        self.stmts.splice(at..at, bound);
+    }
+
     /// The command, then the memory update.
     fn exit(&mut self) {
         let command: Vec<Local> = (0..self.model.inputs.len())
@@ -577,6 +607,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         lw.extrapolations(li + 1, level);
     }
     lw.exit();
+    lw.bind_parameters();
     let mut memory = lw.memory;
     memory.sort_by_key(|m| {
         plan.decided
@@ -730,7 +761,7 @@ fn rewrite(
             role: Role::Temp(*temps),
             var,
         });
-        p.operands.insert(var, Operand::Local(l));
+        p.operands.insert(var, l);
         *temps += 1;
         lets.push((l, rebuilt));
         let t = p.arena.var(var);

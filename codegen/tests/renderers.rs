@@ -144,8 +144,9 @@ fn a_parameter_pivot_is_guarded_in_every_rendering() {
     assert!(explanation.contains("p1_theta = b_x / g"), "{explanation}");
     let source = generate_source(text).unwrap();
     let step = step_body(&source, "Scaled");
+    assert!(step.contains("let m0: f64 = self.model.g;"), "{step}");
     assert!(
-        step.contains("if !((self.model.g).abs() > ::labc::__private_v0::PIVOT_EPS)"),
+        step.contains("if !((m0).abs() > ::labc::__private_v0::PIVOT_EPS)"),
         "{step}"
     );
     assert!(step.contains("// level 1 · block 1 · polar pair"), "{step}");
