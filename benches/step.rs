@@ -166,37 +166,37 @@ fn generated() -> PioneerKinematicController {
     .expect("valid design")
 }
 
+/// Steps through the samples with `step`, summing the commands so that nothing is optimised away.
+fn run(s: &[Sample], mut step: impl FnMut(&Sample) -> [f64; 2]) -> f64 {
+    s.iter()
+        .map(|x| {
+            let u = step(x);
+            u[0] + u[1]
+        })
+        .sum()
+}
+
 fn run_generated(c: &mut PioneerKinematicController, s: &[Sample]) -> f64 {
-    let mut acc = 0.0;
-    for x in s {
-        let u = c
-            .step(black_box(&x.state), &x.now, &x.next)
-            .unwrap_or([0.0; 2]);
-        acc += u[0] + u[1];
-    }
-    acc
+    run(s, |x| {
+        c.step(black_box(&x.state), &x.now, &x.next)
+            .unwrap_or([0.0; 2])
+    })
 }
 
 fn run_hand(c: &mut HandC2, s: &[Sample]) -> f64 {
-    let mut acc = 0.0;
-    for x in s {
-        let u = c
-            .step(black_box(&x.state), &x.now, &x.next)
-            .unwrap_or([0.0; 2]);
-        acc += u[0] + u[1];
-    }
-    acc
+    run(s, |x| {
+        c.step(black_box(&x.state), &x.now, &x.next)
+            .unwrap_or([0.0; 2])
+    })
 }
 
 fn run_floor(s: &[Sample]) -> f64 {
-    let mut acc = 0.0;
     let mut last = 0.0;
-    for x in s {
+    run(s, |x| {
         let u = floor(black_box(&x.state), &x.now, &x.next, last);
         last = u[1];
-        acc += u[0] + u[1];
-    }
-    acc
+        u
+    })
 }
 
 #[divan::bench(name = "c2_generated_1024_steps")]
