@@ -46,11 +46,13 @@ impl History {
     }
 
     /// The most recent value, if any.
+    #[inline]
     pub fn last(&self) -> Option<f64> {
         (self.len > 0).then_some(self.values[0])
     }
 
     /// Records `z̄_ez,n` once the step has succeeded.
+    #[inline]
     pub fn push(&mut self, value: f64) {
         self.values[1] = self.values[0];
         self.values[0] = value;
@@ -58,11 +60,13 @@ impl History {
     }
 
     /// Forgets every value.
+    #[inline]
     pub fn clear(&mut self) {
         self.len = 0;
     }
 
     /// `z̄_ez,n+1` from `z̄_ez,n = now` and the stored past values, eq. (30).
+    #[inline]
     pub fn extrapolate(&self, now: f64, order: Extrapolation, angle: bool) -> f64 {
         let diff = |a: f64, b: f64| if angle { wrap_pi(a - b) } else { a - b };
         let available = match order {
