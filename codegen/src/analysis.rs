@@ -13,8 +13,9 @@
 //! against the pattern library; a block no pattern matches is where the numeric fallback goes.
 
 use crate::blt::{block_triangular, BltError};
-use crate::expr::{Arena, Func, Node, NodeId, VarId};
+use crate::expr::{Arena, NodeId, VarId};
 use crate::model::Model;
+use crate::patterns::solve_block;
 
 /// An unknown of the `A u = b` system.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -25,27 +26,48 @@ pub enum Unknown {
     Sacrificed(usize),
 }
 
-/// A closed-form solution of one block.
+/// A closed-form solution of one block. Each variant is one pattern of [`crate::patterns`].
 #[derive(Clone, Debug)]
 pub enum Solution {
-    /// Polar pair: `c·s·cos q + d1 = b1`, `c·s·sin q + d2 = b2` →
-    /// `q = atan2(b2 − d2, b1 − d1)` (sign of `c` applied, branch nearest the measured `q`),
-    /// `s = ((b1 − d1) cos q + (b2 − d2) sin q) / c` (paper eqs. (27)–(28)).
+    /// Polar pair: `c·s·M·[cos q; sin q] + d = b` for the block's two rows, with `M` a constant
+    /// orthogonal matrix (any arrangement of signs, a swap of the rows or a fixed rotation) and `c`,
+    /// `d` free of `s` and `q`. Then `p = Mᵀ (b − d) / c`, `q = atan2(p2, p1)` on the branch
+    /// nearest the measured `q`, and `s = p1 cos q + p2 sin q` (paper eqs. (27)–(28)).
     PolarPair {
-        /// Row with `cos q`.
-        cos_row: usize,
-        /// Row with `sin q`.
-        sin_row: usize,
+        /// The two rows, in the order of `M`'s rows.
+        rows: [usize; 2],
         /// The magnitude unknown `s`.
         magnitude: Unknown,
         /// The sacrificed state whose reference is the angle `q`.
         angle: usize,
-        /// `c`, free of `s` and `q`.
+        /// `c`.
         coef: NodeId,
-        /// `d1`, free of `s` and `q`.
-        cos_offset: NodeId,
-        /// `d2`, free of `s` and `q`.
-        sin_offset: NodeId,
+        /// `d`, per row.
+        offsets: [NodeId; 2],
+        /// `Mᵀ`.
+        rotation: [[f64; 2]; 2],
+    },
+    /// Rotation with a known offset: `c·M·R(q)·[s + a; w] + d = b`, with `R(q)` the rotation by
+    /// `q` and `w`, `a` known (the vessel: sway velocity `w = v` measured). Then
+    /// `p = Mᵀ (b − d) / c`, `s + a = √(|p|² − w²)` (forward), `q = atan2(p2, p1) − atan2(w, s + a)`;
+    /// when `|p| < |w|` there is no exact solution and the least-squares best `s + a = 0` is used.
+    RotationOffset {
+        /// The two rows, in the order of `M`'s rows.
+        rows: [usize; 2],
+        /// The unknown `s`.
+        magnitude: Unknown,
+        /// The sacrificed state whose reference is `q`.
+        angle: usize,
+        /// `c`.
+        coef: NodeId,
+        /// `d`, per row.
+        offsets: [NodeId; 2],
+        /// `Mᵀ`.
+        rotation: [[f64; 2]; 2],
+        /// `a`, free of `s` and `q`.
+        shift: NodeId,
+        /// `w`, free of `s` and `q`.
+        lateral: NodeId,
     },
     /// Linear in one unknown: `a·s + d = b` → `s = (b − d)/a`, guarded for `a ≈ 0`.
     Linear {
@@ -58,6 +80,32 @@ pub enum Solution {
         /// `d`, free of the unknown.
         offset: NodeId,
     },
+    /// A square block linear in its unknowns: `A(x) s + d = b`, solved by the closed-form inverse
+    /// (2×2 or 3×3, Cramer's rule) with the determinant guarded.
+    LinearSystem {
+        /// The rows.
+        rows: Vec<usize>,
+        /// The unknowns, in the order of `A`'s columns.
+        unknowns: Vec<Unknown>,
+        /// `A`, by row.
+        matrix: Vec<Vec<NodeId>>,
+        /// `d`, per row.
+        offsets: Vec<NodeId>,
+    },
+    /// An invertible scalar function of one unknown: `a·h(s) + d = b` → `s = h⁻¹((b − d)/a)`, its
+    /// domain checked at run time.
+    Scalar {
+        /// The row.
+        row: usize,
+        /// The unknown.
+        unknown: Unknown,
+        /// `h`.
+        func: ScalarFunc,
+        /// `a`.
+        coef: NodeId,
+        /// `d`.
+        offset: NodeId,
+    },
 }
 
 impl Solution {
@@ -65,11 +113,36 @@ impl Solution {
     pub fn pattern_name(&self) -> &'static str {
         match self {
             Solution::PolarPair { .. } => "polar pair",
+            Solution::RotationOffset { .. } => "rotation with a known offset",
             Solution::Linear { .. } => "linear in one unknown",
+            Solution::LinearSystem { .. } => "linear system",
+            Solution::Scalar { .. } => "invertible scalar function",
         }
     }
 }
 
+/// The functions the scalar pattern inverts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScalarFunc {
+    /// `tan s`, inverted by `atan` on the branch nearest the measured `s` (a period of π).
+    Tan,
+    /// `atan s`, inverted by `tan` on (−π/2, π/2).
+    Atan,
+    /// `sin s`, inverted by `asin` on [−1, 1].
+    Sin,
+    /// `asin s`, inverted by `sin` on [−π/2, π/2].
+    Asin,
+    /// `exp s`, inverted by `ln` on (0, ∞).
+    Exp,
+    /// `ln s`, inverted by `exp`.
+    Ln,
+    /// `sinh s`, inverted by `asinh`.
+    Sinh,
+    /// `tanh s`, inverted by `atanh` on (−1, 1).
+    Tanh,
+    /// `s^n` with `n` odd, inverted by the real `n`-th root.
+    OddPower(i32),
+}
 /// One block of a level.
 #[derive(Clone, Debug)]
 pub struct Block {
@@ -95,7 +168,8 @@ pub struct Plan {
     pub levels: Vec<Level>,
     /// Sacrificed states whose reference is decided, in the order they are decided.
     pub decided: Vec<usize>,
-    /// Sacrificed states no level decides (internal dynamics: measured values are used).
+    /// States no level decides (internal dynamics: measured values are used): sacrificed states
+    /// no level needed, and the states declared `internal`.
     pub internal: Vec<usize>,
     /// Arena variables standing for `z̄_ez,n` of a sacrificed state in the blocks of the level that
     /// decides it, after the block deciding it (there the reference, not the measurement, holds).
@@ -114,14 +188,16 @@ pub enum AnalysisError {
         /// The rows of the last level examined.
         rows: Vec<usize>,
     },
-    /// A row of level ≥ 2 holds no input, only further sacrificed states (a cascade).
-    Cascade {
+    /// A level's inputs and undecided sacrificed states are fewer than its rows.
+    TooFewUnknowns {
         /// The level.
         level: usize,
-        /// The row.
-        row: usize,
-        /// The sacrificed state it would decide.
-        sacrificed: usize,
+        /// Its rows.
+        rows: Vec<usize>,
+        /// Every unknown it could have.
+        unknowns: Vec<Unknown>,
+        /// States declared `internal` that appear in its rows.
+        internal: Vec<usize>,
     },
     /// A row of level ≥ 2 holds neither an undetermined input nor an undecided sacrificed state.
     NothingToSteer {
@@ -175,10 +251,10 @@ impl AnalysisError {
         match self {
             AnalysisError::UndeterminedInputs { rows, .. }
             | AnalysisError::NotSquare { rows, .. }
+            | AnalysisError::TooFewUnknowns { rows, .. }
             | AnalysisError::NoPattern { rows, .. } => rows.clone(),
             AnalysisError::Singular { unmatched, .. } => unmatched.clone(),
-            AnalysisError::Cascade { row, .. }
-            | AnalysisError::NothingToSteer { row, .. }
+            AnalysisError::NothingToSteer { row, .. }
             | AnalysisError::TrackedUnsteerable { row } => vec![*row],
             AnalysisError::Unsteered { states } => states.clone(),
         }
@@ -208,16 +284,34 @@ impl AnalysisError {
                     names.join(", ")
                 )
             }
-            AnalysisError::Cascade {
+            AnalysisError::TooFewUnknowns {
                 level,
-                row: r,
-                sacrificed,
-            } => format!(
-                "cascaded levels are not supported yet: the row {} (level {level}) contains no input, \
-                 so it would decide the reference of another sacrificed state (`{}`)",
-                row(r),
-                model.states[*sacrificed]
-            ),
+                rows: rs,
+                unknowns,
+                internal,
+            } => {
+                let because = if internal.is_empty() {
+                    String::new()
+                } else {
+                    let names: Vec<String> = internal
+                        .iter()
+                        .map(|&i| format!("`{}`", model.states[i]))
+                        .collect();
+                    format!(
+                        "; {} appear(s) in these rows but {} declared `internal`",
+                        names.join(", "),
+                        if internal.len() == 1 { "is" } else { "are" }
+                    )
+                };
+                format!(
+                    "level {level} has {} row(s) ({}) but only {} unknown(s) ({}), so it has no exact \
+                     solution{because}",
+                    rs.len(),
+                    rows(rs),
+                    unknowns.len(),
+                    unk(unknowns)
+                )
+            }
             AnalysisError::NothingToSteer { level, row: r } => format!(
                 "the row {} (level {level}) contains neither an undetermined input nor an undecided \
                  sacrificed state, so its sacrificed reference cannot be honoured",
@@ -252,7 +346,7 @@ impl AnalysisError {
                 rows(unmatched)
             ),
             AnalysisError::NoPattern { rows: rs, unknowns } => format!(
-                "no closed-form pattern (linear in one unknown, polar pair) matches the block of rows {} in \
+                "no closed-form pattern (linear in one unknown, linear system, invertible scalar function, polar pair, rotation with a known offset) matches the block of rows {} in \
                  unknowns {}; the numeric fallback is not supported yet",
                 rows(rs),
                 unk(unknowns)
@@ -272,14 +366,16 @@ impl AnalysisError {
     }
 }
 
-struct Ctx<'a> {
-    model: &'a Model,
-    arena: &'a mut Arena,
+/// What the patterns see of a derivation: the model and the arena they extend.
+pub(crate) struct Ctx<'a> {
+    pub(crate) model: &'a Model,
+    pub(crate) arena: &'a mut Arena,
     reference_vars: Vec<(usize, VarId)>,
 }
 
 impl Ctx<'_> {
-    fn var_of(&self, u: Unknown) -> VarId {
+    /// The arena variable of an unknown.
+    pub(crate) fn var_of(&self, u: Unknown) -> VarId {
         match u {
             Unknown::Input(j) => self.model.input_vars[j],
             Unknown::Sacrificed(i) => self.model.state_vars[i],
@@ -290,7 +386,7 @@ impl Ctx<'_> {
 /// Derives the level/block plan of a model with a design. The arena is extended with the
 /// coefficient expressions of the solutions.
 ///
-/// Level by level: the unknowns of each row ([`Derivation::row_unknowns`]), then the level's
+/// Level by level: the unknowns of each row ([`Derivation::choose_unknowns`]), then the level's
 /// blocks in block-triangular order, each solved by a pattern ([`Derivation::solve_level`]); the
 /// sacrificed states a level decides give the rows of the next, until every input is determined.
 pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisError> {
@@ -304,6 +400,8 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
         known_inputs: vec![false; model.inputs.len()],
         decided: vec![false; model.states.len()],
         sacrificed: &design.sacrificed,
+        internal: &design.internal,
+        reach: input_reach(model, &design.sacrificed),
     };
     let mut levels = Vec::new();
     let mut decided_order = Vec::new();
@@ -319,7 +417,7 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
             });
         }
         let level_no = levels.len() + 1;
-        let row_unknowns = d.row_unknowns(level_no, &rows)?;
+        let row_unknowns = d.choose_unknowns(level_no, &rows)?;
         let (level, mut newly_decided) = d.solve_level(level_no, &rows, &row_unknowns)?;
         levels.push(level);
         newly_decided.sort();
@@ -331,12 +429,14 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
         // contain no undetermined input, so the references could not be honoured.
         return Err(AnalysisError::Unsteered { states: rows });
     }
-    let internal = design
+    let mut internal: Vec<usize> = design
         .sacrificed
         .iter()
+        .chain(&design.internal)
         .copied()
         .filter(|&i| !d.decided[i])
         .collect();
+    internal.sort();
     Ok(Plan {
         levels,
         decided: decided_order,
@@ -354,53 +454,220 @@ struct Derivation<'a> {
     decided: Vec<bool>,
     /// The design's sacrificed states.
     sacrificed: &'a [usize],
+    /// The design's internal states.
+    internal: &'a [usize],
+    /// Per state, in how many levels its own row reaches an input ([`input_reach`]).
+    reach: Vec<usize>,
+}
+
+/// At most this many choices of sacrificed unknowns are tried for one level.
+const MAX_CHOICES: usize = 10_000;
+
+/// The row × unknown incidence as indices into `unknowns`.
+fn incidence(per_row: &[Vec<Unknown>], unknowns: &[Unknown]) -> Vec<Vec<usize>> {
+    per_row
+        .iter()
+        .map(|us| {
+            us.iter()
+                .map(|u| match unknowns.iter().position(|v| v == u) {
+                    Some(k) => k,
+                    None => panic!("unknown {u:?} is not listed"),
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// For each state, in how many levels its own row reaches an input: 1 when the row contains an
+/// input, else one more than the best sacrificed state in it; `usize::MAX` when it never does.
+fn input_reach(model: &Model, sacrificed: &[usize]) -> Vec<usize> {
+    let n = model.states.len();
+    let mut reach = vec![usize::MAX; n];
+    for (i, r) in reach.iter_mut().enumerate() {
+        if model.g[i]
+            .iter()
+            .any(|&g| model.arena.as_const(g) != Some(0.0))
+        {
+            *r = 1;
+        }
+    }
+    // Bellman–Ford style relaxation; at most n rounds.
+    for _ in 0..n {
+        let mut changed = false;
+        for i in 0..n {
+            let vars = model.arena.vars_of(model.rhs[i]);
+            let best = sacrificed
+                .iter()
+                .filter(|&&s| s != i && vars.contains(&model.state_vars[s]))
+                .map(|&s| reach[s])
+                .min()
+                .unwrap_or(usize::MAX);
+            if best != usize::MAX && best + 1 < reach[i] {
+                reach[i] = best + 1;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    reach
+}
+
+/// The `k`-subsets of `0..n` in lexicographic order (so the most preferred candidates first).
+struct Combinations {
+    n: usize,
+    current: Option<Vec<usize>>,
+}
+
+impl Combinations {
+    fn new(n: usize, k: usize) -> Self {
+        Combinations {
+            n,
+            current: (k <= n).then(|| (0..k).collect()),
+        }
+    }
+}
+
+impl Iterator for Combinations {
+    type Item = Vec<usize>;
+
+    fn next(&mut self) -> Option<Vec<usize>> {
+        let out = self.current.clone()?;
+        let k = out.len();
+        let mut c = out.clone();
+        // Advance: the rightmost index that can move, then reset the ones after it.
+        let mut i = k;
+        loop {
+            if i == 0 {
+                self.current = None;
+                break;
+            }
+            i -= 1;
+            if c[i] < self.n - k + i {
+                c[i] += 1;
+                for j in i + 1..k {
+                    c[j] = c[j - 1] + 1;
+                }
+                self.current = Some(c);
+                break;
+            }
+        }
+        Some(out)
+    }
 }
 
 impl Derivation<'_> {
-    /// The unknowns of each row of a level: its undetermined inputs, and at level 1 also the
-    /// undecided sacrificed states it contains. A row of a later level must contain an input.
-    fn row_unknowns(
+    /// The unknowns of a level and, per row, those it contains. Every undetermined input of the
+    /// level's rows is an unknown; sacrificed states are added only as far as the inputs alone
+    /// cannot give a square, structurally nonsingular system, preferring those whose own row
+    /// reaches an input in the fewest levels (then declaration order). A sacrificed state of the
+    /// rows that is not chosen takes its measured value here.
+    fn choose_unknowns(
         &self,
         level: usize,
         rows: &[usize],
     ) -> Result<Vec<Vec<Unknown>>, AnalysisError> {
         let model = self.ctx.model;
-        let mut out = Vec::new();
+        let mut inputs: Vec<usize> = Vec::new();
+        let mut candidates: Vec<usize> = Vec::new();
+        let mut internal_seen: Vec<usize> = Vec::new();
         for &r in rows {
-            let inputs: Vec<Unknown> = (0..model.inputs.len())
+            let row_inputs: Vec<usize> = (0..model.inputs.len())
                 .filter(|&j| {
                     !self.known_inputs[j] && self.ctx.arena.as_const(model.g[r][j]) != Some(0.0)
                 })
-                .map(Unknown::Input)
                 .collect();
+            let row_sacrificed = self.undecided_in(r);
+            if row_inputs.is_empty() && row_sacrificed.is_empty() {
+                return Err(if level == 1 {
+                    AnalysisError::TrackedUnsteerable { row: r }
+                } else {
+                    AnalysisError::NothingToSteer { level, row: r }
+                });
+            }
+            inputs.extend(row_inputs);
+            candidates.extend(row_sacrificed);
             let vars = self.ctx.arena.vars_of(model.rhs[r]);
-            let sacrificed: Vec<Unknown> = (0..model.states.len())
-                .filter(|&i| {
-                    self.sacrificed.contains(&i)
-                        && !self.decided[i]
-                        && vars.contains(&model.state_vars[i])
-                })
-                .map(Unknown::Sacrificed)
-                .collect();
-            let mut u = inputs.clone();
-            if level == 1 {
-                u.extend(sacrificed);
-            } else if inputs.is_empty() {
-                if let Some(Unknown::Sacrificed(s)) = sacrificed.first() {
-                    return Err(AnalysisError::Cascade {
-                        level,
-                        row: r,
-                        sacrificed: *s,
-                    });
-                }
-                return Err(AnalysisError::NothingToSteer { level, row: r });
-            }
-            if u.is_empty() {
-                return Err(AnalysisError::TrackedUnsteerable { row: r });
-            }
-            out.push(u);
+            internal_seen.extend(
+                self.internal
+                    .iter()
+                    .copied()
+                    .filter(|&i| vars.contains(&model.state_vars[i])),
+            );
         }
-        Ok(out)
+        for list in [&mut inputs, &mut candidates, &mut internal_seen] {
+            list.sort();
+            list.dedup();
+        }
+        candidates.sort_by_key(|&i| (self.reach[i], i));
+        let all_unknowns = |chosen: &[usize]| -> Vec<Unknown> {
+            inputs
+                .iter()
+                .map(|&j| Unknown::Input(j))
+                .chain(chosen.iter().map(|&i| Unknown::Sacrificed(i)))
+                .collect()
+        };
+        if inputs.len() > rows.len() {
+            return Err(AnalysisError::NotSquare {
+                level,
+                rows: rows.to_vec(),
+                unknowns: all_unknowns(&[]),
+            });
+        }
+        let need = rows.len() - inputs.len();
+        if need > candidates.len() {
+            return Err(AnalysisError::TooFewUnknowns {
+                level,
+                rows: rows.to_vec(),
+                unknowns: all_unknowns(&candidates),
+                internal: internal_seen,
+            });
+        }
+        let mut first_failure = None;
+        for chosen in Combinations::new(candidates.len(), need).take(MAX_CHOICES) {
+            let chosen: Vec<usize> = chosen.iter().map(|&k| candidates[k]).collect();
+            let unknowns = all_unknowns(&chosen);
+            let per_row: Vec<Vec<Unknown>> = rows
+                .iter()
+                .map(|&r| {
+                    unknowns
+                        .iter()
+                        .copied()
+                        .filter(|&u| self.appears(r, u))
+                        .collect()
+                })
+                .collect();
+            let adj = incidence(&per_row, &unknowns);
+            match block_triangular(&adj, unknowns.len()) {
+                Ok(_) => return Ok(per_row),
+                Err(e) => {
+                    first_failure
+                        .get_or_insert_with(|| level_structure_error(level, rows, &unknowns, &e));
+                }
+            }
+        }
+        Err(first_failure.expect("at least one choice was tried"))
+    }
+
+    /// Undecided sacrificed states (not internal) in the row of state `r`.
+    fn undecided_in(&self, r: usize) -> Vec<usize> {
+        let model = self.ctx.model;
+        let vars = self.ctx.arena.vars_of(model.rhs[r]);
+        self.sacrificed
+            .iter()
+            .copied()
+            .filter(|&i| !self.decided[i] && vars.contains(&model.state_vars[i]))
+            .collect()
+    }
+
+    /// Whether unknown `u` appears in the row of state `r`.
+    fn appears(&self, r: usize, u: Unknown) -> bool {
+        let model = self.ctx.model;
+        match u {
+            Unknown::Input(j) => self.ctx.arena.as_const(model.g[r][j]) != Some(0.0),
+            Unknown::Sacrificed(i) => self.ctx.arena.depends_on(model.rhs[r], model.state_vars[i]),
+        }
     }
 
     /// The blocks of a level in block-triangular order (rows × unknowns, a perfect matching,
@@ -416,14 +683,7 @@ impl Derivation<'_> {
         let mut level_unknowns: Vec<Unknown> = row_unknowns.iter().flatten().copied().collect();
         level_unknowns.sort();
         level_unknowns.dedup();
-        let adj: Vec<Vec<usize>> = row_unknowns
-            .iter()
-            .map(|us| {
-                us.iter()
-                    .map(|u| level_unknowns.binary_search(u).expect("listed"))
-                    .collect()
-            })
-            .collect();
+        let adj = incidence(row_unknowns, &level_unknowns);
         let blt = block_triangular(&adj, level_unknowns.len())
             .map_err(|e| level_structure_error(level, rows, &level_unknowns, &e))?;
         let mut blocks = Vec::new();
@@ -501,150 +761,4 @@ fn level_structure_error(
             unmatched: unmatched_rows.iter().map(|&k| rows[k]).collect(),
         },
     }
-}
-
-/// A closed-form pattern: returns a solution when it matches the block.
-type Pattern = fn(&mut Ctx<'_>, &[usize], &[NodeId], &[Unknown]) -> Option<Solution>;
-
-/// The pattern library, tried in order.
-const PATTERNS: &[Pattern] = &[linear_in_one_unknown, polar_pair];
-
-fn solve_block(
-    ctx: &mut Ctx<'_>,
-    rows: &[usize],
-    exprs: &[NodeId],
-    unknowns: &[Unknown],
-) -> Result<Solution, AnalysisError> {
-    debug_assert_eq!(rows.len(), unknowns.len(), "BLT blocks are square");
-    for pattern in PATTERNS {
-        if let Some(sol) = pattern(ctx, rows, exprs, unknowns) {
-            return Ok(sol);
-        }
-    }
-    // The numeric fallback (damped Gauss–Newton on the block) belongs here.
-    Err(AnalysisError::NoPattern {
-        rows: rows.to_vec(),
-        unknowns: unknowns.to_vec(),
-    })
-}
-
-/// `a·s + d = b` with `a`, `d` free of `s`.
-fn linear_in_one_unknown(
-    ctx: &mut Ctx<'_>,
-    rows: &[usize],
-    exprs: &[NodeId],
-    unknowns: &[Unknown],
-) -> Option<Solution> {
-    let (&[row], &[e], &[unknown]) = (rows, exprs, unknowns) else {
-        return None;
-    };
-    let v = ctx.var_of(unknown);
-    let (coef, offset) = linear_split(ctx.arena, e, v)?;
-    if ctx.arena.as_const(coef) == Some(0.0) {
-        return None;
-    }
-    Some(Solution::Linear {
-        row,
-        unknown,
-        coef,
-        offset,
-    })
-}
-
-/// Splits `e = a·v + d`; `None` when `e` is not linear in `v`.
-fn linear_split(arena: &mut Arena, e: NodeId, v: VarId) -> Option<(NodeId, NodeId)> {
-    let a = arena.derivative(e, v);
-    if arena.depends_on(a, v) {
-        return None;
-    }
-    let zero = arena.constant(0.0);
-    let d = arena.substitute(e, &|w| (w == v).then_some(zero));
-    Some((a, d))
-}
-
-/// `c·s·cos q + d1 = b1`, `c·s·sin q + d2 = b2`.
-fn polar_pair(
-    ctx: &mut Ctx<'_>,
-    rows: &[usize],
-    exprs: &[NodeId],
-    unknowns: &[Unknown],
-) -> Option<Solution> {
-    let (&[r1, r2], &[e1, e2], &[u1, u2]) = (rows, exprs, unknowns) else {
-        return None;
-    };
-    for (magnitude, angle) in [(u1, u2), (u2, u1)] {
-        let Unknown::Sacrificed(q_state) = angle else {
-            continue;
-        };
-        let s = ctx.var_of(magnitude);
-        let q = ctx.var_of(angle);
-        for ((cos_row, cos_e), (sin_row, sin_e)) in [((r1, e1), (r2, e2)), ((r2, e2), (r1, e1))] {
-            let Some((a1, d1)) = linear_split(ctx.arena, cos_e, s) else {
-                continue;
-            };
-            let Some((a2, d2)) = linear_split(ctx.arena, sin_e, s) else {
-                continue;
-            };
-            if ctx.arena.depends_on(d1, q) || ctx.arena.depends_on(d2, q) {
-                continue;
-            }
-            let qn = ctx.arena.var(q);
-            let cos_q = ctx.arena.call(Func::Cos, qn);
-            let sin_q = ctx.arena.call(Func::Sin, qn);
-            let Some(c1) = remove_factor(ctx.arena, a1, cos_q) else {
-                continue;
-            };
-            let Some(c2) = remove_factor(ctx.arena, a2, sin_q) else {
-                continue;
-            };
-            if c1 != c2 || ctx.arena.depends_on(c1, q) || ctx.arena.depends_on(c1, s) {
-                continue;
-            }
-            return Some(Solution::PolarPair {
-                cos_row,
-                sin_row,
-                magnitude,
-                angle: q_state,
-                coef: c1,
-                cos_offset: d1,
-                sin_offset: d2,
-            });
-        }
-    }
-    None
-}
-
-/// Writes a product as a constant times a list of non-constant factors.
-fn factors(arena: &Arena, e: NodeId, coeff: &mut f64, out: &mut Vec<NodeId>) {
-    match arena.node(e) {
-        Node::Mul(a, b) => {
-            factors(arena, a, coeff, out);
-            factors(arena, b, coeff, out);
-        }
-        Node::Neg(a) => {
-            *coeff = -*coeff;
-            factors(arena, a, coeff, out);
-        }
-        Node::Const(bits) => *coeff *= f64::from_bits(bits),
-        _ => out.push(e),
-    }
-}
-
-/// `e / target` when `target` is exactly one factor of the product `e`, rebuilt canonically
-/// (factors sorted by id) so that equal cofactors are the same node.
-fn remove_factor(arena: &mut Arena, e: NodeId, target: NodeId) -> Option<NodeId> {
-    let mut coeff = 1.0;
-    let mut list = Vec::new();
-    factors(arena, e, &mut coeff, &mut list);
-    let pos = list.iter().position(|&f| f == target)?;
-    list.remove(pos);
-    if list.contains(&target) {
-        return None;
-    }
-    list.sort();
-    let mut acc = arena.constant(coeff);
-    for f in list {
-        acc = arena.mul(acc, f);
-    }
-    Some(acc)
 }

@@ -7,7 +7,7 @@
 //! statements, one after the other. Generated code names only the runtime's `__private_v0`
 //! module (under `::labc` unless the model says `crate = path;`).
 
-use crate::analysis::Plan;
+use crate::analysis::{Plan, ScalarFunc};
 use crate::expr::{Arena, Func, Node, NodeId, VarId};
 use crate::lower::{use_counts, Local, Program, Role, StmtKind};
 use crate::model::{ExtrapolationOrder, Model};
@@ -310,6 +310,10 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::SacrificedNext(i) => format!("ezn{i}"),
         Role::Input(j) => format!("u{j}"),
         Role::Polar { angle, which } => format!("p{which}q{angle}"),
+        Role::Lateral(i) => format!("lat{i}"),
+        Role::Shifted(i) => format!("sh{i}"),
+        Role::Det(i) => format!("det{i}"),
+        Role::ScalarArg(i) => format!("y{i}"),
         Role::Temp(n) => format!("t{n}"),
     };
     Ident::new(&name, Span::mixed_site())
@@ -406,6 +410,43 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 let (q, p1, p2, m) = (l(local), l(p1), l(p2), l(measured));
                 quote!(let #q: f64 = #rt::polar_angle(#p1, #p2, #m, self.history[#slot].last());)
             }
+            StmtKind::RotationOffset {
+                angle,
+                magnitude,
+                p1,
+                p2,
+                lateral,
+                measured,
+                slot,
+            } => {
+                let (q, m, p1, p2, w, x) =
+                    (l(angle), l(magnitude), l(p1), l(p2), l(lateral), l(measured));
+                quote!(let (#q, #m): (f64, f64) = #rt::rotation_offset(#p1, #p2, #w, #x, self.history[#slot].last());)
+            }
+            StmtKind::Invert {
+                local,
+                func,
+                arg,
+                measured,
+                row,
+            } => {
+                let (v, a) = (l(local), l(arg));
+                let h = inverse_tokens(&rt, *func);
+                let m = match measured {
+                    Some(m) => {
+                        let m = l(m);
+                        quote!(#rt::Option::Some(#m))
+                    }
+                    None => quote!(#rt::Option::None),
+                };
+                let row = lit_str(&format!("der({})", model.states[*row]));
+                quote! {
+                    let #v: f64 = match #rt::invert(#h, #a, #m) {
+                        #rt::Option::Some(v) => v,
+                        #rt::Option::None => return #rt::Result::Err(#rt::StepError::OutOfRange { row: #row }),
+                    };
+                }
+            }
             StmtKind::Extrapolate { local, now, slot } => {
                 let (n, z) = (l(local), l(now));
                 let angle = p.memory[*slot].angle;
@@ -435,6 +476,21 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
         });
     }
     out
+}
+
+/// The runtime's name of an inverted function.
+fn inverse_tokens(rt: &TokenStream, f: ScalarFunc) -> TokenStream {
+    match f {
+        ScalarFunc::Tan => quote!(#rt::Inverse::Tan),
+        ScalarFunc::Atan => quote!(#rt::Inverse::Atan),
+        ScalarFunc::Sin => quote!(#rt::Inverse::Sin),
+        ScalarFunc::Asin => quote!(#rt::Inverse::Asin),
+        ScalarFunc::Exp => quote!(#rt::Inverse::Exp),
+        ScalarFunc::Ln => quote!(#rt::Inverse::Ln),
+        ScalarFunc::Sinh => quote!(#rt::Inverse::Sinh),
+        ScalarFunc::Tanh => quote!(#rt::Inverse::Tanh),
+        ScalarFunc::OddPower(n) => quote!(#rt::Inverse::OddPower(#n)),
+    }
 }
 
 /// Emits the gains struct and the controller type rendered from the program.

@@ -2,7 +2,7 @@
 //! examples, written from the same controller [`Program`] that the token and source renderers
 //! emit. Each statement of the program is one line, with its simplified formula.
 
-use crate::analysis::{Plan, Unknown};
+use crate::analysis::{Plan, ScalarFunc, Unknown};
 use crate::lower::{Local, Program, Provenance, Role, StmtKind};
 use crate::model::Model;
 use std::fmt::Write;
@@ -96,6 +96,35 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     name(p1),
                     name(p2)
                 ),
+                StmtKind::RotationOffset {
+                    angle,
+                    magnitude,
+                    p1,
+                    p2,
+                    lateral,
+                    measured,
+                    ..
+                } => format!(
+                    "[{q}, {s}] = [atan2({p2}, {p1}) - atan2({w}, {s}), sqrt({p1}^2 + {p2}^2 - {w}^2)] on the branch nearest {m} ({s} = 0 when |p| < |{w}|: least squares)",
+                    q = name(angle),
+                    s = name(magnitude),
+                    p1 = name(p1),
+                    p2 = name(p2),
+                    w = name(lateral),
+                    m = name(measured)
+                ),
+                StmtKind::Invert {
+                    local,
+                    func,
+                    arg,
+                    row,
+                    ..
+                } => format!(
+                    "{} = {} (else the row der({}) has no exact solution)",
+                    name(local),
+                    inverse_text(*func, &name(arg)),
+                    model.states[*row]
+                ),
                 StmtKind::Extrapolate { local, now, .. } => {
                     let angle = matches!(p.role(*now), Role::SacrificedNow(i) if p.memory.iter().any(|m| m.state == i && m.angle));
                     format!(
@@ -114,6 +143,21 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
             (text, &s.provenance)
         })
         .collect()
+}
+
+/// `h⁻¹(arg)` with its domain.
+fn inverse_text(f: ScalarFunc, arg: &str) -> String {
+    match f {
+        ScalarFunc::Tan => format!("atan({arg}) + k π nearest the measured value"),
+        ScalarFunc::Atan => format!("tan({arg}) for |{arg}| < π/2"),
+        ScalarFunc::Sin => format!("asin({arg}) for |{arg}| ≤ 1"),
+        ScalarFunc::Asin => format!("sin({arg}) for |{arg}| ≤ π/2"),
+        ScalarFunc::Exp => format!("ln({arg}) for {arg} > 0"),
+        ScalarFunc::Ln => format!("exp({arg})"),
+        ScalarFunc::Sinh => format!("asinh({arg})"),
+        ScalarFunc::Tanh => format!("atanh({arg}) for |{arg}| < 1"),
+        ScalarFunc::OddPower(n) => format!("{arg}^(1/{n})"),
+    }
 }
 
 /// Describes the derivation step by step: the model rows, the levels and blocks of the plan, and
@@ -170,6 +214,9 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
             }
         }
         if prov.block != block {
+            if block.is_some() && prov.block.is_none() {
+                let _ = writeln!(out, "  references for the next level:");
+            }
             block = prov.block;
             if let (Some(l), Some(b)) = (level, block) {
                 let blk = &plan.levels[l - 1].blocks[b - 1];

@@ -148,6 +148,11 @@ impl Arena {
         VarId(self.var_names.len() as u32 - 1)
     }
 
+    /// How many variables have been declared.
+    pub fn var_count(&self) -> usize {
+        self.var_names.len()
+    }
+
     /// The display name of a variable.
     pub fn var_name(&self, v: VarId) -> &str {
         &self.var_names[v.0 as usize]

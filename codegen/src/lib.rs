@@ -25,6 +25,7 @@ pub mod expr;
 pub mod lower;
 pub mod model;
 mod parse;
+mod patterns;
 mod source;
 
 pub use parse::SpanRange;

@@ -14,7 +14,7 @@
 //! statement (or twice in one) becomes a [`StmtKind::Let`] of a temporary, placed before its first
 //! use, and later expressions refer to the temporary.
 
-use crate::analysis::{Block, Level, Plan, Solution, Unknown};
+use crate::analysis::{Block, Level, Plan, ScalarFunc, Solution, Unknown};
 use crate::discretize::{self, RowVars, Rule};
 use crate::expr::{Arena, Func, Node, NodeId, VarId};
 use crate::model::{ExtrapolationOrder, Model};
@@ -55,6 +55,14 @@ pub enum Role {
         /// 1 or 2.
         which: u8,
     },
+    /// The known lateral component `w` of the rotation with offset whose angle is state `i`.
+    Lateral(usize),
+    /// `s + a` of the rotation with offset whose angle is state `i`.
+    Shifted(usize),
+    /// The determinant of the linear block whose first row is state `i`'s.
+    Det(usize),
+    /// The argument `(b − d)/a` of the inverted function in the row of state `i`.
+    ScalarArg(usize),
     /// A shared sub-expression, numbered in order of definition.
     Temp(usize),
 }
@@ -150,6 +158,38 @@ pub enum StmtKind {
         /// The memory slot of the angle's history.
         slot: usize,
     },
+    /// `(angle, magnitude) = rotation_offset(p1, p2, w, measured, previous)`: the angle and the
+    /// forward magnitude `√(|p|² − w²)` of a rotation with a known offset (0 when `|p| < |w|`,
+    /// the least-squares best), the angle on the branch nearest the measured one.
+    RotationOffset {
+        /// The angle reference defined.
+        angle: Local,
+        /// The magnitude defined.
+        magnitude: Local,
+        /// `p1`.
+        p1: Local,
+        /// `p2`.
+        p2: Local,
+        /// `w`.
+        lateral: Local,
+        /// The measured angle.
+        measured: Local,
+        /// The memory slot of the angle's history.
+        slot: usize,
+    },
+    /// `local = h⁻¹(arg)`, or a step error when `arg` is outside the range of `h`.
+    Invert {
+        /// The unknown defined.
+        local: Local,
+        /// `h`.
+        func: ScalarFunc,
+        /// The argument.
+        arg: Local,
+        /// The unknown's measured value, for the branch of periodic inverses.
+        measured: Option<Local>,
+        /// The row, for the error.
+        row: usize,
+    },
     /// `local = z̄_ez,n+1` extrapolated from `now` and memory slot `slot` (paper eq. (30)).
     Extrapolate {
         /// The next reference defined.
@@ -226,11 +266,18 @@ impl Program {
             | StmtKind::Gain { local: l, .. }
             | StmtKind::Let { local: l, .. }
             | StmtKind::PolarAngle { local: l, .. }
+            | StmtKind::Invert { local: l, .. }
             | StmtKind::Extrapolate { local: l, .. } => vec![*l],
+            StmtKind::RotationOffset {
+                angle, magnitude, ..
+            } => vec![*angle, *magnitude],
             StmtKind::Guard { .. } | StmtKind::Command(_) | StmtKind::Remember => Vec::new(),
         }
     }
 }
+
+/// The angle's state, the rows, `d`, `Mᵀ` and `c` of a polar pair or rotation with offset.
+type PairParts = (usize, [usize; 2], [NodeId; 2], [[f64; 2]; 2], NodeId);
 
 struct Lowering<'a> {
     model: &'a Model,
@@ -397,36 +444,53 @@ impl Lowering<'_> {
         }
     }
 
+    /// `p = Mᵀ (b − d) / c` of a polar pair or a rotation with offset, as two lets.
+    fn rotated_targets(
+        &mut self,
+        (angle, rows, offsets, rotation, coef): PairParts,
+        b_node: &HashMap<usize, NodeId>,
+        prov: &dyn Fn(Option<&'static str>) -> Provenance,
+    ) -> [Local; 2] {
+        let diffs = [
+            self.arena.sub(b_node[&rows[0]], offsets[0]),
+            self.arena.sub(b_node[&rows[1]], offsets[1]),
+        ];
+        let mut out = [Local(0); 2];
+        for (i, slot) in out.iter_mut().enumerate() {
+            let mut acc = self.arena.constant(0.0);
+            for (j, &d) in diffs.iter().enumerate() {
+                let w = self.arena.constant(rotation[i][j]);
+                let t = self.arena.mul(w, d);
+                acc = self.arena.add(acc, t);
+            }
+            let expr = self.arena.div(acc, coef);
+            let which = i as u8 + 1;
+            let name = format!("p{which}_{}", self.state_name(angle));
+            let l = self.local(Role::Polar { angle, which }, name);
+            self.push(StmtKind::Let { local: l, expr }, prov(Some("(27)")));
+            *slot = l;
+        }
+        out
+    }
+
     /// The statements of one block, by its pattern.
     fn block(&mut self, lv: usize, bi: usize, block: &Block, b_node: &HashMap<usize, NodeId>) {
         let prov = |eq| at(lv, Some(bi + 1), block.solution.pattern_name(), eq);
         match &block.solution {
             Solution::PolarPair {
-                cos_row,
-                sin_row,
+                rows,
                 magnitude,
                 angle,
                 coef,
-                cos_offset,
-                sin_offset,
+                offsets,
+                rotation,
             } => {
-                self.guard(*coef, *cos_row, prov(None));
-                let part = |lw: &mut Self, which: u8, row: usize, offset: NodeId| {
-                    let n = lw.arena.sub(b_node[&row], offset);
-                    let expr = lw.arena.div(n, *coef);
-                    let name = format!("p{which}_{}", lw.state_name(*angle));
-                    let l = lw.local(
-                        Role::Polar {
-                            angle: *angle,
-                            which,
-                        },
-                        name,
-                    );
-                    lw.push(StmtKind::Let { local: l, expr }, prov(Some("(27)")));
-                    l
-                };
-                let p1 = part(self, 1, *cos_row, *cos_offset);
-                let p2 = part(self, 2, *sin_row, *sin_offset);
+                self.guard(*coef, rows[0], prov(None));
+                let [p1, p2] = self.rotated_targets(
+                    (*angle, *rows, *offsets, *rotation, *coef),
+                    b_node,
+                    &prov,
+                );
                 self.is_angle[*angle] = true;
                 let q = self.now_local(*angle);
                 let measured = self.get(Role::State(*angle));
@@ -452,6 +516,65 @@ impl Lowering<'_> {
                 let local = self.unknown_local(*magnitude);
                 self.push(StmtKind::Let { local, expr }, prov(Some("(28)")));
             }
+            Solution::RotationOffset {
+                rows,
+                magnitude,
+                angle,
+                coef,
+                offsets,
+                rotation,
+                shift,
+                lateral,
+            } => {
+                self.guard(*coef, rows[0], prov(None));
+                let [p1, p2] = self.rotated_targets(
+                    (*angle, *rows, *offsets, *rotation, *coef),
+                    b_node,
+                    &prov,
+                );
+                let w = self.local(
+                    Role::Lateral(*angle),
+                    format!("w_{}", self.state_name(*angle)),
+                );
+                self.push(
+                    StmtKind::Let {
+                        local: w,
+                        expr: *lateral,
+                    },
+                    prov(None),
+                );
+                self.is_angle[*angle] = true;
+                let q = self.now_local(*angle);
+                let measured = self.get(Role::State(*angle));
+                let slot = self.slot(*angle);
+                let unshifted = self.arena.as_const(*shift) == Some(0.0);
+                let raw = if unshifted {
+                    self.unknown_local(*magnitude)
+                } else {
+                    self.local(
+                        Role::Shifted(*angle),
+                        format!("s_{}", self.state_name(*angle)),
+                    )
+                };
+                self.push(
+                    StmtKind::RotationOffset {
+                        angle: q,
+                        magnitude: raw,
+                        p1,
+                        p2,
+                        lateral: w,
+                        measured,
+                        slot,
+                    },
+                    prov(None),
+                );
+                if !unshifted {
+                    let rn = self.node(raw);
+                    let expr = self.arena.sub(rn, *shift);
+                    let local = self.unknown_local(*magnitude);
+                    self.push(StmtKind::Let { local, expr }, prov(None));
+                }
+            }
             Solution::Linear {
                 row,
                 unknown,
@@ -464,12 +587,85 @@ impl Lowering<'_> {
                 let local = self.unknown_local(*unknown);
                 self.push(StmtKind::Let { local, expr }, prov(None));
             }
+            Solution::LinearSystem {
+                rows,
+                unknowns,
+                matrix,
+                offsets,
+            } => {
+                let det = crate::patterns::determinant(&mut self.arena, matrix);
+                let det_local = self.local(
+                    Role::Det(rows[0]),
+                    format!("det_{}", self.state_name(rows[0])),
+                );
+                self.push(
+                    StmtKind::Let {
+                        local: det_local,
+                        expr: det,
+                    },
+                    prov(None),
+                );
+                let det_node = self.node(det_local);
+                self.guard(det_node, rows[0], prov(None));
+                let rhs: Vec<NodeId> = rows
+                    .iter()
+                    .zip(offsets)
+                    .map(|(r, &d)| self.arena.sub(b_node[r], d))
+                    .collect();
+                // Cramer's rule: column j replaced by the right-hand side.
+                for (j, &u) in unknowns.iter().enumerate() {
+                    let replaced: Vec<Vec<NodeId>> = matrix
+                        .iter()
+                        .zip(&rhs)
+                        .map(|(row, &r)| {
+                            let mut row = row.clone();
+                            row[j] = r;
+                            row
+                        })
+                        .collect();
+                    let num = crate::patterns::determinant(&mut self.arena, &replaced);
+                    let expr = self.arena.div(num, det_node);
+                    let local = self.unknown_local(u);
+                    self.push(StmtKind::Let { local, expr }, prov(None));
+                }
+            }
+            Solution::Scalar {
+                row,
+                unknown,
+                func,
+                coef,
+                offset,
+            } => {
+                self.guard(*coef, *row, prov(None));
+                let n = self.arena.sub(b_node[row], *offset);
+                let expr = self.arena.div(n, *coef);
+                let arg = self.local(
+                    Role::ScalarArg(*row),
+                    format!("h_{}", self.state_name(*row)),
+                );
+                self.push(StmtKind::Let { local: arg, expr }, prov(None));
+                let measured = match unknown {
+                    Unknown::Sacrificed(i) => Some(self.get(Role::State(*i))),
+                    Unknown::Input(_) => None,
+                };
+                let local = self.unknown_local(*unknown);
+                self.push(
+                    StmtKind::Invert {
+                        local,
+                        func: *func,
+                        arg,
+                        measured,
+                        row: *row,
+                    },
+                    prov(None),
+                );
+            }
         }
     }
 
     /// Extrapolates each reference a level decided to `n + 1`, and declares its memory slot.
     fn extrapolations(&mut self, lv: usize, level: &Level) {
-        for (bi, block) in level.blocks.iter().enumerate() {
+        for block in &level.blocks {
             for u in &block.unknowns {
                 let Unknown::Sacrificed(i) = *u else {
                     continue;
@@ -492,7 +688,12 @@ impl Lowering<'_> {
                         now,
                         slot,
                     },
-                    at(lv, Some(bi + 1), "extrapolation", Some("(30)")),
+                    at(
+                        lv,
+                        None,
+                        format!("extrapolation of `{}_ez`", self.state_name(i)),
+                        Some("(30)"),
+                    ),
                 );
             }
         }
@@ -670,7 +871,10 @@ fn share_subexpressions(p: &mut Program) {
                 &mut lets,
                 &mut temps,
             );
-            if let Some(l) = defines {
+            // Later uses of a `Let`'s value read its local, unless the value is a bare variable or
+            // constant (then the original reads better and costs the same).
+            let leaf = matches!(p.arena.node(root), Node::Var(_) | Node::Const(_));
+            if let (Some(l), false) = (defines, leaf) {
                 let var = p.locals[l.0 as usize].var;
                 let node = p.arena.var(var);
                 bound.entry(root).or_insert(node);

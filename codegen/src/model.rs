@@ -30,8 +30,10 @@ pub enum ExtrapolationOrder {
 pub struct DesignSpec {
     /// Indices of tracked states, in the order the user listed them (the reference's order).
     pub tracked: Vec<usize>,
-    /// Indices of sacrificed states.
+    /// Indices of sacrificed states (their references may be decided by the derivation).
     pub sacrificed: Vec<usize>,
+    /// Indices of states declared `internal`: never decided, their measured values are used.
+    pub internal: Vec<usize>,
     /// The discretisation rule.
     pub discretization: Discretization,
     /// The default extrapolation order.
@@ -141,6 +143,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         dynamics,
         tracked,
         sacrificed,
+        internal,
         discretization,
         integral,
         extrapolation,
@@ -227,18 +230,21 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                     format!("`{}` needs a controller design: add `tracked {{ … }}` and `sacrificed {{ … }}`", setting.key),
                 ));
             }
-            if let Some((span, _)) = &sacrificed {
-                errors.push(syn::Error::new(
-                    *span,
-                    "`sacrificed` needs `tracked { … }` too",
-                ));
+            for (section, what) in [(&sacrificed, "sacrificed"), (&internal, "internal")] {
+                if let Some((span, _)) = section {
+                    errors.push(syn::Error::new(
+                        *span,
+                        format!("`{what}` needs `tracked {{ … }}` too"),
+                    ));
+                }
             }
             None
         }
         Some(tracked) => {
-            let (tracked, sacrificed) = check_roles(
+            let roles = check_roles(
                 tracked,
                 sacrificed,
+                internal,
                 &states,
                 inputs.len(),
                 &lookup,
@@ -246,8 +252,9 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             );
             let (discretization, extrapolation) = settings.check(&mut errors);
             Some(DesignSpec {
-                tracked,
-                sacrificed,
+                tracked: roles.tracked,
+                sacrificed: roles.sacrificed,
+                internal: roles.internal,
                 discretization,
                 extrapolation,
             })
@@ -347,16 +354,17 @@ fn check_dynamics(
     (rhs, row_spans)
 }
 
-/// The tracked and sacrificed states: each a declared state, listed once, in one role; every state
-/// assigned; at most one tracked state per input.
+/// The tracked, sacrificed and internal states: each a declared state, listed once, in one role;
+/// every state assigned; at most one tracked state per input.
 fn check_roles(
     (tracked_span, tracked_list): (Span, Vec<Ident>),
     sacrificed: Option<(Span, Vec<Ident>)>,
+    internal: Option<(Span, Vec<Ident>)>,
     states: &[Ident],
     n_inputs: usize,
     lookup: &HashMap<String, NameKind>,
     errors: &mut Errors,
-) -> (Vec<usize>, Vec<usize>) {
+) -> Roles {
     let state_index = |id: &Ident, what: &str, errors: &mut Errors| -> Option<usize> {
         match lookup.get(&id.to_string()) {
             Some(NameKind::State(i)) => Some(*i),
@@ -390,28 +398,29 @@ fn check_roles(
             tracked.push(i);
         }
     }
-    let mut sacrificed_idx = Vec::new();
-    for id in sacrificed
-        .as_ref()
-        .map(|(_, l)| l.as_slice())
-        .unwrap_or(&[])
-    {
-        if let Some(i) = state_index(id, "sacrificed", errors) {
-            match role[i] {
-                Some("tracked") => errors.push(syn::Error::new(
-                    id.span(),
-                    format!("`{id}` is both tracked and sacrificed; a state is one or the other"),
-                )),
-                Some(_) => errors.push(syn::Error::new(
-                    id.span(),
-                    format!("`{id}` is listed twice in `sacrificed`"),
-                )),
-                None => {}
+    let mut other_role = |list: &Option<(Span, Vec<Ident>)>, what: &'static str| {
+        let mut out = Vec::new();
+        for id in list.as_ref().map(|(_, l)| l.as_slice()).unwrap_or(&[]) {
+            if let Some(i) = state_index(id, what, errors) {
+                match role[i] {
+                    Some(r) if r == what => errors.push(syn::Error::new(
+                        id.span(),
+                        format!("`{id}` is listed twice in `{what}`"),
+                    )),
+                    Some(r) => errors.push(syn::Error::new(
+                        id.span(),
+                        format!("`{id}` is both {r} and {what}; a state has one role"),
+                    )),
+                    None => {}
+                }
+                role[i] = Some(what);
+                out.push(i);
             }
-            role[i] = Some("sacrificed");
-            sacrificed_idx.push(i);
         }
-    }
+        out
+    };
+    let sacrificed_idx = other_role(&sacrificed, "sacrificed");
+    let internal_idx = other_role(&internal, "internal");
     if tracked_list.is_empty() {
         errors.push(syn::Error::new(
             tracked_span,
@@ -438,13 +447,24 @@ fn check_roles(
             errors.push(syn::Error::new(
                 span,
                 format!(
-                    "every state must be tracked or sacrificed; not assigned: {}",
+                    "every state must be tracked, sacrificed or internal; not assigned: {}",
                     unassigned.join(", ")
                 ),
             ));
         }
     }
-    (tracked, sacrificed_idx)
+    Roles {
+        tracked,
+        sacrificed: sacrificed_idx,
+        internal: internal_idx,
+    }
+}
+
+/// The states' roles in a design.
+struct Roles {
+    tracked: Vec<usize>,
+    sacrificed: Vec<usize>,
+    internal: Vec<usize>,
 }
 
 /// The design's `key = value;` settings.

@@ -127,6 +127,8 @@ pub struct ModelSyntax {
     pub tracked: Option<(Span, Vec<Ident>)>,
     /// `sacrificed { … }`.
     pub sacrificed: Option<(Span, Vec<Ident>)>,
+    /// `internal { … }`: sacrificed states forced to be internal dynamics.
+    pub internal: Option<(Span, Vec<Ident>)>,
     /// `discretization = …;`
     pub discretization: Option<Setting>,
     /// `integral = …;`
@@ -164,7 +166,8 @@ impl Errors {
     }
 }
 
-const SECTIONS: &str = "params, states, inputs, dynamics, tracked, sacrificed, discretization, integral, extrapolation";
+const SECTIONS: &str =
+    "params, states, inputs, dynamics, tracked, sacrificed, internal, discretization, integral, extrapolation";
 
 /// Parses the macro input.
 pub fn parse_model(tokens: TokenStream) -> syn::Result<ModelSyntax> {
@@ -187,6 +190,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         dynamics: None,
         tracked: None,
         sacrificed: None,
+        internal: None,
         discretization: None,
         integral: None,
         extrapolation: None,
@@ -236,7 +240,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         syn::braced!(content in input);
         let span = key.span();
         match k.as_str() {
-            "params" | "states" | "inputs" | "tracked" | "sacrificed" => {
+            "params" | "states" | "inputs" | "tracked" | "sacrificed" | "internal" => {
                 let list = content.parse_terminated(Ident::parse_any, Token![,])?;
                 let list: Vec<Ident> = list.into_iter().collect();
                 let dup = match k.as_str() {
@@ -244,6 +248,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                     "states" => m.states.replace((span, list)).is_some(),
                     "inputs" => m.inputs.replace((span, list)).is_some(),
                     "tracked" => m.tracked.replace((span, list)).is_some(),
+                    "internal" => m.internal.replace((span, list)).is_some(),
                     _ => m.sacrificed.replace((span, list)).is_some(),
                 };
                 if dup {

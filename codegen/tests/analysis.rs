@@ -30,16 +30,14 @@ fn unicycle_plan_is_polar_pair_then_linear() {
     assert_eq!(b1.rows, vec![0, 1]);
     match &b1.solution {
         Solution::PolarPair {
-            cos_row,
-            sin_row,
+            rows,
             magnitude,
             angle,
+            rotation,
             ..
         } => {
-            assert_eq!(
-                (*cos_row, *sin_row, *magnitude, *angle),
-                (0, 1, Unknown::Input(0), 2)
-            );
+            assert_eq!((*rows, *magnitude, *angle), ([0, 1], Unknown::Input(0), 2));
+            assert_eq!(*rotation, [[1.0, 0.0], [0.0, 1.0]]);
         }
         other => panic!("expected a polar pair, got {other:?}"),
     }
@@ -74,16 +72,26 @@ fn rows_given_in_the_other_order_and_scaled_still_match_the_polar_pair() {
     let (plan, arena) = (c.plan, c.program.arena);
     match &plan.levels[0].blocks[0].solution {
         Solution::PolarPair {
-            cos_row,
-            sin_row,
+            rows,
             coef,
-            sin_offset,
+            offsets,
+            rotation,
             ..
         } => {
-            assert_eq!((*cos_row, *sin_row), (1, 2));
-            // c = −2 r, d2 = 0.5: check numerically at r = 3.
-            assert_eq!(arena.eval(*coef, &[0.0, 0.0, 0.0, 0.0, 0.0, 3.0]), -6.0);
-            assert_eq!(arena.as_const(*sin_offset), Some(0.5));
+            // p = Mᵀ (b − d) / c must be ((b_east − 0)/(−2r), (b_north − 0.5)/(−2r)) at r = 3.
+            let c = arena.eval(*coef, &[0.0, 0.0, 0.0, 0.0, 0.0, 3.0]);
+            let b = |row: usize| if row == 1 { 1.5 } else { -0.7 };
+            let d: Vec<f64> = offsets.iter().map(|&o| arena.eval(o, &[0.0; 8])).collect();
+            let p: Vec<f64> = (0..2)
+                .map(|i| {
+                    (0..2)
+                        .map(|j| rotation[i][j] * (b(rows[j]) - d[j]))
+                        .sum::<f64>()
+                        / c
+                })
+                .collect();
+            assert!((p[0] - 1.5 / -6.0).abs() < 1e-15, "{p:?}");
+            assert!((p[1] - (-0.7 - 0.5) / -6.0).abs() < 1e-15, "{p:?}");
         }
         other => panic!("expected a polar pair, got {other:?}"),
     }

@@ -67,6 +67,12 @@ pub enum StepError {
         /// The row, e.g. `der(theta)`.
         row: &'static str,
     },
+    /// A row has no exact solution at this state: the value its function must take is outside
+    /// the function's range (e.g. `sin s = 1.5`).
+    OutOfRange {
+        /// The row, e.g. `der(theta)`.
+        row: &'static str,
+    },
     /// The computed command was not finite (an overflow); nothing is output.
     NonFiniteCommand {
         /// The input whose command overflowed.
@@ -81,6 +87,10 @@ impl fmt::Display for StepError {
             StepError::Singular { row } => write!(
                 f,
                 "row `{row}` is singular at this state (its pivot is zero)"
+            ),
+            StepError::OutOfRange { row } => write!(
+                f,
+                "row `{row}` has no exact solution at this state (outside its function's range)"
             ),
             StepError::NonFiniteCommand { input } => {
                 write!(f, "the command for `{input}` is not finite")

@@ -21,12 +21,13 @@ pub use model::{Controller, Model, Reference, StepInput};
 /// release, and the macro always names the version it was built with.
 #[doc(hidden)]
 pub mod __private_v0 {
-    pub use crate::angle::{polar_angle, unwrap_near};
+    pub use crate::angle::{invert, polar_angle, rotation_offset, unwrap_near, Inverse};
     pub use crate::error::{DesignError, StepError};
     pub use crate::extrapolation::{Extrapolation, History};
     pub use crate::model::{
         check_gain, check_parameter, check_period, Controller, Model, StepInput,
     };
+    pub use core::option::Option;
     pub use core::result::Result;
 
     /// `slice` as an array of `N` values. Panics when its length is not `N`: trait callers must

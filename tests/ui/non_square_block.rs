@@ -1,13 +1,13 @@
-// more unknowns than rows in a block (needs the least-squares fallback)
+// more inputs than rows in a level (an over-actuated level needs the minimum-norm solution)
 labc::labc_model! {
     pub struct Robot;
     params { }
     states { x, y, theta }
-    inputs { v, w }
+    inputs { v, w, s }
     dynamics {
-        der(x) = v * cos(theta) + w;
-        der(y) = v * sin(theta);
-        der(theta) = w;
+        der(x) = v * cos(theta) + s;
+        der(y) = v * sin(theta) + w;
+        der(theta) = w + s;
     }
     tracked { x, y }
     sacrificed { theta }
