@@ -8,6 +8,8 @@ use std::collections::HashMap;
 
 const FILES: &[(&str, &str)] = &[
     ("pioneer", include_str!("../../labc-models/src/pioneer.rs")),
+    ("vessel", include_str!("../../labc-models/src/vessel.rs")),
+    ("cascades", include_str!("../../tests/cascades.rs")),
     ("structures", include_str!("../../tests/structures.rs")),
     ("hygiene", include_str!("../../tests/hygiene.rs")),
     ("custom", include_str!("../../tests/custom_plant.rs")),
@@ -31,8 +33,8 @@ fn source_lets(body: &str) -> Vec<String> {
         let Some(rest) = line.trim_start().strip_prefix("let ") else {
             continue;
         };
-        if let Some(list) = rest.strip_prefix('[') {
-            let list = &list[..list.find(']').unwrap()];
+        if let Some(list) = rest.strip_prefix('[').or_else(|| rest.strip_prefix('(')) {
+            let list = &list[..list.find([']', ')']).unwrap()];
             out.extend(list.split(',').map(|s| s.trim().to_string()));
         } else {
             let end = rest.find([':', ' ']).unwrap();

@@ -1,5 +1,6 @@
 //! The Pioneer mobile robot: kinematic model (7) with the Euler LABC controller C2
-//! (eqs. (24)–(28)), and the dynamic model (14) with its identified parameter sets.
+//! (eqs. (24)–(28)), and the dynamic model (14) with its identified parameter sets and its own
+//! Euler LABC controller.
 
 use labc_macros::labc_model;
 
@@ -31,6 +32,12 @@ labc_model! {
     /// The inputs `vc, wc` are the velocity *commands* sent to the robot's internal speed loop and
     /// `v, w` its actual velocities, so this is the realistic true plant for every kinematic
     /// controller. Identified parameter sets are in [`DynamicPreset`].
+    ///
+    /// As a design model its controller [`PioneerDynamicController`] is the Euler form of the
+    /// paper's dynamic-model design ((15)–(18) are its continuous-time version, C4), derived in
+    /// three levels: the x, y rows hold no input and decide `θ_ez` and `V_ez` (polar pair, (17));
+    /// then the θ row decides `W_ez` and the v row, with the measured `W`, decides `vc`; then the w
+    /// row decides `wc` (18).
     pub struct PioneerDynamic;
     params { a1, a2, a3, a4, a5, a6 }
     states { x, y, theta, v, w }
@@ -42,6 +49,10 @@ labc_model! {
         der(v) = a3 / a1 * w^2 - a4 / a1 * v + vc / a1;
         der(w) = -a5 / a2 * v * w - a6 / a2 * w + wc / a2;
     }
+    tracked { x, y }
+    sacrificed { theta, v, w }
+    discretization = euler;
+    extrapolation = zero;
     crate = ::labc_core;
 }
 

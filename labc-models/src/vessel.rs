@@ -1,0 +1,52 @@
+//! A 3-DOF surface vessel (underactuated: no sway force), with its Euler LABC controller.
+
+use labc_macros::labc_model;
+
+labc_model! {
+    /// Surface vessel, body-frame velocities `u` (surge), `v` (sway), `r` (yaw rate), heading `ψ`:
+    /// `ẋ = u cos ψ − v sin ψ`, `ẏ = u sin ψ + v cos ψ`, `ψ̇ = r`,
+    /// `u̇ = (m22 v r − d11 u + τu)/m11`, `v̇ = (−m11 u r − d22 v)/m22`,
+    /// `ṙ = ((m11 − m22) u v − d33 r + τr)/m33`. [`Vessel::NOMINAL`] holds a typical model ship.
+    ///
+    /// Its controller [`VesselController`] tracks x, y. Level 1: the x, y rows hold no input and,
+    /// with the measured sway `v` as a known offset, decide `ψ_ez` and `u_ez` (rotation with a
+    /// known offset: `u_ez = √(|b|² − v²)`, `ψ_ez = atan2(b_y, b_x) − atan2(v, u_ez)`; when
+    /// `|b| < |v|` no exact solution exists and the least-squares best `u_ez = 0` is used).
+    /// Level 2: the ψ row decides `r_ez`, the u row decides `τu`. Level 3: the r row decides `τr`.
+    /// The sway `v` is internal dynamics: no input reaches it except through states already used.
+    pub struct Vessel;
+    params { m11, m22, m33, d11, d22, d33 }
+    states { x, y, psi, u, v, r }
+    inputs { tau_u, tau_r }
+    dynamics {
+        der(x) = u * cos(psi) - v * sin(psi);
+        der(y) = u * sin(psi) + v * cos(psi);
+        der(psi) = r;
+        der(u) = (m22 * v * r - d11 * u + tau_u) / m11;
+        der(v) = (-m11 * u * r - d22 * v) / m22;
+        der(r) = ((m11 - m22) * u * v - d33 * r + tau_r) / m33;
+    }
+    tracked { x, y }
+    sacrificed { psi, u, r }
+    internal { v }
+    discretization = euler;
+    extrapolation = zero;
+    crate = ::labc_core;
+}
+
+impl Vessel {
+    /// A model ship: m11 = 200 kg, m22 = 250 kg, m33 = 80 kg·m², d11 = 70 kg/s, d22 = 100 kg/s,
+    /// d33 = 50 kg·m²/s.
+    pub const NOMINAL: Vessel = Vessel {
+        m11: 200.0,
+        m22: 250.0,
+        m33: 80.0,
+        d11: 70.0,
+        d22: 100.0,
+        d33: 50.0,
+    };
+}
+
+/// Actuator limits `(|τu| ≤ 400 N, |τr| ≤ 200 N·m)`: an assumption for a ship of
+/// [`Vessel::NOMINAL`]'s size, not an identified value.
+pub const VESSEL_LIMITS: [f64; 2] = [400.0, 200.0];

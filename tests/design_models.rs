@@ -1,0 +1,163 @@
+//! The dynamic Pioneer's and the vessel's generated controllers equal their hand-derived Euler
+//! LABC laws, written out here level by level, on random states and references (with history:
+//! first-order extrapolation over many steps).
+
+use labc::core::angle::{unwrap_near, wrap_pi};
+use labc::models::{
+    DynamicPreset, PioneerDynamicController, PioneerDynamicGains, Vessel, VesselController,
+    VesselGains,
+};
+use labc::Extrapolation;
+
+struct Lcg(u64);
+
+impl Lcg {
+    fn unit(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+/// First-order extrapolation (30), wrapped for angles, order 0 at the first step.
+fn extrapolate(now: f64, prev: Option<f64>, angle: bool) -> f64 {
+    match prev {
+        None => now,
+        Some(p) => now + if angle { wrap_pi(now - p) } else { now - p },
+    }
+}
+
+/// `(z_next − k (z_now − z) − z) / T`, paper eq. (21).
+fn target(next: f64, now: f64, z: f64, k: f64, t: f64) -> f64 {
+    (next - k * (now - z) - z) / t
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()))
+}
+
+#[test]
+fn dynamic_pioneer_is_its_hand_derived_law() {
+    let p = DynamicPreset::P3dxLaser.model();
+    let (t, k) = (0.1, [0.8, 0.7, 0.6, 0.5, 0.4]);
+    let gains = PioneerDynamicGains {
+        x: k[0],
+        y: k[1],
+        theta: k[2],
+        v: k[3],
+        w: k[4],
+    };
+    let mut c = PioneerDynamicController::new(p, gains, t, Extrapolation::First).unwrap();
+    assert_eq!(
+        PioneerDynamicController::SACRIFICED_NAMES,
+        ["theta", "v", "w"]
+    );
+    let mut rng = Lcg(11);
+    let mut prev: Option<[f64; 3]> = None;
+    for n in 0..500 {
+        let s = [
+            3.0 * rng.unit(),
+            3.0 * rng.unit(),
+            10.0 * rng.unit(),
+            rng.unit(),
+            rng.unit(),
+        ];
+        let r = [3.0 * rng.unit(), 3.0 * rng.unit()];
+        let rn = [r[0] + 0.1 * rng.unit(), r[1] + 0.1 * rng.unit()];
+        let u = c.step(&s, &r, &rn).unwrap();
+        // Level 1: V_ez cos θ_ez = b_x, V_ez sin θ_ez = b_y (17).
+        let bx = target(rn[0], r[0], s[0], k[0], t);
+        let by = target(rn[1], r[1], s[1], k[1], t);
+        let th = unwrap_near(by.atan2(bx), s[2]);
+        let v_ez = bx * th.cos() + by * th.sin();
+        let (th_n, v_n) = (
+            extrapolate(th, prev.map(|p| p[0]), true),
+            extrapolate(v_ez, prev.map(|p| p[1]), false),
+        );
+        // Level 2: W_ez from the θ row; vc from the v row with the measured w (18).
+        let w_ez = target(th_n, th, s[2], k[2], t);
+        let bv = target(v_n, v_ez, s[3], k[3], t);
+        let vc = p.a1 * bv - p.a3 * s[4] * s[4] + p.a4 * s[3];
+        // Level 3: wc from the w row.
+        let w_n = extrapolate(w_ez, prev.map(|p| p[2]), false);
+        let bw = target(w_n, w_ez, s[4], k[4], t);
+        let wc = p.a2 * bw + p.a5 * s[3] * s[4] + p.a6 * s[4];
+        assert!(
+            close(u[0], vc) && close(u[1], wc),
+            "step {n}: {u:?} vs {:?}",
+            [vc, wc]
+        );
+        let z = c.sacrificed_reference();
+        assert!(
+            close(z[0], th) && close(z[1], v_ez) && close(z[2], w_ez),
+            "step {n}"
+        );
+        prev = Some([th, v_ez, w_ez]);
+    }
+}
+
+#[test]
+fn vessel_is_its_hand_derived_law() {
+    let m = Vessel::NOMINAL;
+    let (t, k) = (0.1, [0.9, 0.85, 0.8, 0.7, 0.6]);
+    let gains = VesselGains {
+        x: k[0],
+        y: k[1],
+        psi: k[2],
+        u: k[3],
+        r: k[4],
+    };
+    let mut c = VesselController::new(m, gains, t, Extrapolation::First).unwrap();
+    assert_eq!(VesselController::SACRIFICED_NAMES, ["psi", "u", "r"]);
+    let mut rng = Lcg(5);
+    let mut prev: Option<[f64; 3]> = None;
+    let mut no_exact = 0;
+    for n in 0..500 {
+        // Sway up to 3 m/s, so that |b| < |v| happens now and then.
+        let s = [
+            5.0 * rng.unit(),
+            5.0 * rng.unit(),
+            10.0 * rng.unit(),
+            2.0 * rng.unit(),
+            3.0 * rng.unit(),
+            rng.unit(),
+        ];
+        let r = [s[0] + 0.3 * rng.unit(), s[1] + 0.3 * rng.unit()];
+        let rn = [r[0] + 0.2 * rng.unit(), r[1] + 0.2 * rng.unit()];
+        let u = c.step(&s, &r, &rn).unwrap();
+        // Level 1: R(ψ_ez) [u_ez; v] = b with the measured sway v.
+        let bx = target(rn[0], r[0], s[0], k[0], t);
+        let by = target(rn[1], r[1], s[1], k[1], t);
+        let (b2, v2) = (bx * bx + by * by, s[4] * s[4]);
+        let u_ez = if b2 > v2 { (b2 - v2).sqrt() } else { 0.0 };
+        no_exact += usize::from(b2 <= v2);
+        let psi = unwrap_near(by.atan2(bx) - s[4].atan2(u_ez), s[2]);
+        if b2 > v2 {
+            // The exact solution reproduces b.
+            let ex = u_ez * psi.cos() - s[4] * psi.sin();
+            let ey = u_ez * psi.sin() + s[4] * psi.cos();
+            assert!(close(ex, bx) && close(ey, by), "step {n}");
+        }
+        let (psi_n, u_n) = (
+            extrapolate(psi, prev.map(|p| p[0]), true),
+            extrapolate(u_ez, prev.map(|p| p[1]), false),
+        );
+        // Level 2: r_ez from the ψ row; τu from the u row (measured v, r).
+        let r_ez = target(psi_n, psi, s[2], k[2], t);
+        let bu = target(u_n, u_ez, s[3], k[3], t);
+        let tau_u = m.m11 * bu - m.m22 * s[4] * s[5] + m.d11 * s[3];
+        // Level 3: τr from the r row (measured u, v).
+        let r_n = extrapolate(r_ez, prev.map(|p| p[2]), false);
+        let br = target(r_n, r_ez, s[5], k[4], t);
+        let tau_r = m.m33 * br - (m.m11 - m.m22) * s[3] * s[4] + m.d33 * s[5];
+        assert!(
+            close(u[0], tau_u) && close(u[1], tau_r),
+            "step {n}: {u:?} vs {:?}",
+            [tau_u, tau_r]
+        );
+        prev = Some([psi, u_ez, r_ez]);
+    }
+    assert!(no_exact > 0, "the test never met |b| < |v|");
+}
