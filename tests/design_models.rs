@@ -161,3 +161,50 @@ fn vessel_is_its_hand_derived_law() {
     }
     assert!(no_exact > 0, "the test never met |b| < |v|");
 }
+
+labc::labc_model! {
+    /// The unicycle with `A` of the least-squares step at the measured heading, eq. (13).
+    pub struct Measured;
+    params { }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    least_squares = measured;
+}
+
+#[test]
+fn least_squares_at_the_measured_angle_projects_on_the_heading() {
+    let (t, k) = (0.1, 0.6);
+    let mut c = MeasuredController::new(
+        Measured {},
+        MeasuredGains::uniform(k),
+        t,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    let mut rng = Lcg(3);
+    for n in 0..200 {
+        let s = [2.0 * rng.unit(), 2.0 * rng.unit(), 8.0 * rng.unit()];
+        let r = [2.0 * rng.unit(), 2.0 * rng.unit()];
+        let rn = [r[0] + 0.1, r[1] - 0.05];
+        c.reset();
+        let u = c.step(&s, &r, &rn).unwrap();
+        let bx = target(rn[0], r[0], s[0], k, t);
+        let by = target(rn[1], r[1], s[1], k, t);
+        let th = unwrap_near(by.atan2(bx), s[2]);
+        // (13): V = b_x cos θ + b_y sin θ at the measured θ; W from the θ row as in C2.
+        let v = bx * s[2].cos() + by * s[2].sin();
+        let w = target(th, th, s[2], k, t);
+        assert!(
+            close(u[0], v) && close(u[1], w),
+            "step {n}: {u:?} vs {:?}",
+            [v, w]
+        );
+    }
+}

@@ -17,7 +17,7 @@
 use crate::analysis::{Block, Level, Plan, ScalarFunc, Solution, Unknown};
 use crate::discretize::{self, RowVars, Rule};
 use crate::expr::{Arena, Func, Node, NodeId, VarId};
-use crate::model::{ExtrapolationOrder, Model};
+use crate::model::{ExtrapolationOrder, LeastSquaresAt, Model};
 use std::collections::{HashMap, HashSet};
 
 /// A local value of the controller step.
@@ -505,8 +505,14 @@ impl Lowering<'_> {
                     },
                     prov(Some("(27)")),
                 );
-                // s = p1 cos q + p2 sin q, in this order of operations.
-                let qn = self.node(q);
+                // s = p1 cos q + p2 sin q, in this order of operations, with q the reference (28)
+                // or the measured angle (13).
+                let design = self.model.design.as_ref().expect("lowering needs a design");
+                let (at, eq) = match design.least_squares {
+                    LeastSquaresAt::Reference => (q, "(28)"),
+                    LeastSquaresAt::Measured => (measured, "(13)"),
+                };
+                let qn = self.node(at);
                 let cos_q = self.arena.call(Func::Cos, qn);
                 let sin_q = self.arena.call(Func::Sin, qn);
                 let (p1n, p2n) = (self.node(p1), self.node(p2));
@@ -514,7 +520,7 @@ impl Lowering<'_> {
                 let b = self.arena.raw(Node::Mul(p2n, sin_q));
                 let expr = self.arena.raw(Node::Add(a, b));
                 let local = self.unknown_local(*magnitude);
-                self.push(StmtKind::Let { local, expr }, prov(Some("(28)")));
+                self.push(StmtKind::Let { local, expr }, prov(Some(eq)));
             }
             Solution::RotationOffset {
                 rows,

@@ -38,6 +38,20 @@ pub struct DesignSpec {
     pub discretization: Discretization,
     /// The default extrapolation order.
     pub extrapolation: ExtrapolationOrder,
+    /// Where the least-squares step of a polar pair evaluates `A`.
+    pub least_squares: LeastSquaresAt,
+}
+
+/// Where the least-squares step evaluates `A` once a sacrificed angle is decided
+/// (`least_squares = reference | measured;`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LeastSquaresAt {
+    /// At the sacrificed reference, as in paper eq. (28): `s = p1 cos q_ez + p2 sin q_ez = |p|`
+    /// (the default).
+    Reference,
+    /// At the measured angle, as in paper eq. (13): `s = p1 cos q + p2 sin q`, the projection of
+    /// the desired step on the direction the plant has now.
+    Measured,
 }
 
 /// A checked `labc_model!` declaration.
@@ -147,6 +161,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         discretization,
         integral,
         extrapolation,
+        least_squares,
         krate,
     } = syntax;
     let call_site = name.span();
@@ -221,6 +236,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         discretization,
         integral,
         extrapolation,
+        least_squares,
     };
     let design = match tracked {
         None => {
@@ -250,8 +266,9 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 &lookup,
                 &mut errors,
             );
-            let (discretization, extrapolation) = settings.check(&mut errors);
+            let (discretization, extrapolation, least_squares) = settings.check(&mut errors);
             Some(DesignSpec {
+                least_squares,
                 tracked: roles.tracked,
                 sacrificed: roles.sacrificed,
                 internal: roles.internal,
@@ -472,17 +489,24 @@ struct Settings {
     discretization: Option<crate::parse::Setting>,
     integral: Option<crate::parse::Setting>,
     extrapolation: Option<crate::parse::Setting>,
+    least_squares: Option<crate::parse::Setting>,
 }
 
 impl Settings {
     fn all(&self) -> impl Iterator<Item = &crate::parse::Setting> {
-        [&self.discretization, &self.integral, &self.extrapolation]
-            .into_iter()
-            .flatten()
+        [
+            &self.discretization,
+            &self.integral,
+            &self.extrapolation,
+            &self.least_squares,
+        ]
+        .into_iter()
+        .flatten()
     }
 
-    /// The discretisation and the extrapolation order; integral action must be 0 for now.
-    fn check(&self, errors: &mut Errors) -> (Discretization, ExtrapolationOrder) {
+    /// The discretisation, the extrapolation order and where the least-squares step evaluates
+    /// `A`; integral action must be 0 for now.
+    fn check(&self, errors: &mut Errors) -> (Discretization, ExtrapolationOrder, LeastSquaresAt) {
         let discretization = match &self.discretization {
             None => Discretization::Euler,
             Some(s) => match s.value.as_str() {
@@ -538,7 +562,23 @@ impl Settings {
                 }
             }
         };
-        (discretization, extrapolation)
+        let least_squares = match &self.least_squares {
+            None => LeastSquaresAt::Reference,
+            Some(s) => match s.value.as_str() {
+                "reference" => LeastSquaresAt::Reference,
+                "measured" => LeastSquaresAt::Measured,
+                other => {
+                    errors.push(syn::Error::new(
+                        s.value_span,
+                        format!(
+                            "unknown least_squares `{other}`; expected reference (paper (28)) or measured (paper (13))"
+                        ),
+                    ));
+                    LeastSquaresAt::Reference
+                }
+            },
+        };
+        (discretization, extrapolation, least_squares)
     }
 }
 

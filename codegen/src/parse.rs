@@ -135,6 +135,8 @@ pub struct ModelSyntax {
     pub integral: Option<Setting>,
     /// `extrapolation = …;`
     pub extrapolation: Option<Setting>,
+    /// `least_squares = …;`
+    pub least_squares: Option<Setting>,
     /// `crate = path;`: where generated code finds the labc runtime (default `::labc`).
     pub krate: Option<syn::Path>,
 }
@@ -167,7 +169,7 @@ impl Errors {
 }
 
 const SECTIONS: &str =
-    "params, states, inputs, dynamics, tracked, sacrificed, internal, discretization, integral, extrapolation";
+    "params, states, inputs, dynamics, tracked, sacrificed, internal, discretization, integral, extrapolation, least_squares";
 
 /// Parses the macro input.
 pub fn parse_model(tokens: TokenStream) -> syn::Result<ModelSyntax> {
@@ -194,6 +196,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         discretization: None,
         integral: None,
         extrapolation: None,
+        least_squares: None,
         krate: None,
     };
     let mut errors = Errors::default();
@@ -222,10 +225,11 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                 "discretization" => &mut m.discretization,
                 "integral" => &mut m.integral,
                 "extrapolation" => &mut m.extrapolation,
+                "least_squares" => &mut m.least_squares,
                 _ => {
                     errors.push(syn::Error::new(
                         key.span(),
-                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, crate"),
+                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, crate"),
                     ));
                     continue;
                 }
