@@ -6,13 +6,16 @@
 //! bad file or a failing run leaves the output folder as it was.
 
 use labc_core::csv_io::write_atomic;
-use labc_core::harness::{simulate, Disturbance, DisturbanceShape, SimConfig, Trace};
+use labc_core::harness::{
+    simulate, Disturbance, DisturbanceShape, DisturbanceTarget, SimConfig, Trace,
+};
 use labc_core::metrics::{compute, Metrics};
 use labc_core::trajectory::{paper, Planar, Sampled, Trajectory};
 use labc_core::{Controller, Extrapolation, Model};
 use labc_models::{
-    DynamicPreset, Kanayama, KanayamaGains, PioneerKinematic, PioneerKinematicController,
-    PioneerKinematicGains, COMMAND_LIMITS,
+    DynamicPreset, Kanayama, KanayamaGains, PioneerDynamicController, PioneerDynamicGains,
+    PioneerKinematic, PioneerKinematicController, PioneerKinematicGains, Vessel, VesselController,
+    VesselGains, COMMAND_LIMITS, VESSEL_LIMITS,
 };
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -89,6 +92,8 @@ pub enum PlantModel {
     PioneerDynamic,
     /// The Pioneer kinematic unicycle (7).
     PioneerKinematic,
+    /// The surface vessel with its nominal parameters and actuator limits.
+    Vessel,
 }
 
 impl PlantModel {
@@ -97,6 +102,7 @@ impl PlantModel {
         match self {
             PlantModel::PioneerDynamic => "pioneer-dynamic",
             PlantModel::PioneerKinematic => "pioneer-kinematic",
+            PlantModel::Vessel => "vessel",
         }
     }
 }
@@ -216,8 +222,10 @@ pub enum ReferenceSpec {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DisturbanceSpec {
-    /// Plant input name.
-    pub input: String,
+    /// Plant input name (added to the command before the limits).
+    pub input: Option<String>,
+    /// Plant state name (added to its derivative: a force per unit mass, a current's velocity).
+    pub state: Option<String>,
     /// The shape (default `pulse`).
     #[serde(default)]
     pub kind: DisturbanceKind,
@@ -265,8 +273,30 @@ pub enum ControllerSpec {
         name: String,
         /// One gain for every state.
         gain: Option<f64>,
-        /// Per-state gains `{ x, y, theta }`.
-        gains: Option<C2Gains>,
+        /// Per-state gains by state name (`{ x = 0.9, y = 0.9, theta = 0.8 }`).
+        gains: Option<BTreeMap<String, f64>>,
+        /// `zero` (default), `first` or `second`.
+        extrapolation: Option<ExtrapolationName>,
+    },
+    /// The Euler LABC controller generated from the dynamic Pioneer model (14).
+    LabcDynamic {
+        /// Output name.
+        name: String,
+        /// One gain for every state.
+        gain: Option<f64>,
+        /// Per-state gains `{ x, y, theta, v, w }`.
+        gains: Option<BTreeMap<String, f64>>,
+        /// `zero` (default), `first` or `second`.
+        extrapolation: Option<ExtrapolationName>,
+    },
+    /// The Euler LABC controller generated from the surface vessel.
+    LabcVessel {
+        /// Output name.
+        name: String,
+        /// One gain for every state.
+        gain: Option<f64>,
+        /// Per-state gains `{ x, y, psi, u, r }`.
+        gains: Option<BTreeMap<String, f64>>,
         /// `zero` (default), `first` or `second`.
         extrapolation: Option<ExtrapolationName>,
     },
@@ -283,29 +313,109 @@ pub enum ControllerSpec {
     },
 }
 
+/// The settings of a generated LABC controller, as written in its `[[controller]]`.
+struct LabcSpec<'a> {
+    gain: Option<f64>,
+    gains: &'a Option<BTreeMap<String, f64>>,
+    extrapolation: Option<ExtrapolationName>,
+}
+
+impl LabcSpec<'_> {
+    /// The gains in `names` order.
+    fn gains<const N: usize>(&self, names: [&str; N]) -> Result<[f64; N], String> {
+        match (self.gain, self.gains) {
+            (Some(k), None) => Ok([k; N]),
+            (None, Some(map)) => {
+                if let Some(bad) = map.keys().find(|k| !names.contains(&k.as_str())) {
+                    return Err(format!(
+                        "unknown gain `{bad}`; the gains are: {}",
+                        names.join(", ")
+                    ));
+                }
+                let mut out = [0.0; N];
+                for (o, n) in out.iter_mut().zip(names) {
+                    *o = *map.get(n).ok_or_else(|| {
+                        format!("missing gain `{n}`; the gains are: {}", names.join(", "))
+                    })?;
+                }
+                Ok(out)
+            }
+            (Some(_), Some(_)) => Err("give either `gain` or `gains`, not both".into()),
+            (None, None) => Err(format!(
+                "missing: give `gain = k` or `gains = {{ {} }}`",
+                names.join(", ")
+            )),
+        }
+    }
+
+    fn order(&self, default: Extrapolation) -> Extrapolation {
+        self.extrapolation.map_or(default, ExtrapolationName::order)
+    }
+
+    fn describe(&self, what: &str) -> String {
+        let g = match (self.gain, self.gains) {
+            (Some(k), _) => format!("k = {k} for every state"),
+            (None, Some(g)) => g
+                .iter()
+                .map(|(n, k)| format!("k_{n} = {k}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            (None, None) => "no gains".into(),
+        };
+        format!(
+            "{what}: {g}; extrapolation {}",
+            self.extrapolation
+                .map_or("zero (default)", ExtrapolationName::name)
+        )
+    }
+}
+
 impl ControllerSpec {
-    /// The controller's kind and the settings it runs with, for reports.
-    fn describe(&self) -> String {
-        let opt = |v: &Option<f64>, d: f64| v.map_or(format!("{d} (default)"), |v| v.to_string());
-        match self {
+    /// The LABC settings and what the controller is, for the generated kinds.
+    fn labc(&self) -> Option<(LabcSpec<'_>, &'static str)> {
+        let (gain, gains, extrapolation, what) = match self {
             ControllerSpec::LabcC2 {
                 gain,
                 gains,
                 extrapolation,
                 ..
-            } => {
-                let g = match (gain, gains) {
-                    (Some(k), _) => format!("k = {k} for x, y, theta"),
-                    (None, Some(g)) => {
-                        format!("k_x = {}, k_y = {}, k_theta = {}", g.x, g.y, g.theta)
-                    }
-                    (None, None) => "no gains".into(),
-                };
-                format!(
-                    "LABC Euler C2, eqs. (24)–(28): {g}; extrapolation {}",
-                    extrapolation.map_or("zero (default)", ExtrapolationName::name)
-                )
-            }
+            } => (gain, gains, extrapolation, "LABC Euler C2, eqs. (24)–(28)"),
+            ControllerSpec::LabcDynamic {
+                gain,
+                gains,
+                extrapolation,
+                ..
+            } => (
+                gain,
+                gains,
+                extrapolation,
+                "LABC Euler, dynamic Pioneer (14)",
+            ),
+            ControllerSpec::LabcVessel {
+                gain,
+                gains,
+                extrapolation,
+                ..
+            } => (gain, gains, extrapolation, "LABC Euler, surface vessel"),
+            ControllerSpec::Kanayama { .. } => return None,
+        };
+        Some((
+            LabcSpec {
+                gain: *gain,
+                gains,
+                extrapolation: *extrapolation,
+            },
+            what,
+        ))
+    }
+
+    /// The controller's kind and the settings it runs with, for reports.
+    fn describe(&self) -> String {
+        let opt = |v: &Option<f64>, d: f64| v.map_or(format!("{d} (default)"), |v| v.to_string());
+        if let Some((labc, what)) = self.labc() {
+            return labc.describe(what);
+        }
+        match self {
             ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
                 let d = KanayamaGains::default();
                 format!(
@@ -315,26 +425,18 @@ impl ControllerSpec {
                     opt(ktheta, d.ktheta)
                 )
             }
+            _ => unreachable!("the generated kinds are described above"),
         }
     }
 
     fn name(&self) -> &str {
         match self {
-            ControllerSpec::LabcC2 { name, .. } | ControllerSpec::Kanayama { name, .. } => name,
+            ControllerSpec::LabcC2 { name, .. }
+            | ControllerSpec::LabcDynamic { name, .. }
+            | ControllerSpec::LabcVessel { name, .. }
+            | ControllerSpec::Kanayama { name, .. } => name,
         }
     }
-}
-
-/// Per-state gains of C2.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct C2Gains {
-    /// Gain of x.
-    pub x: f64,
-    /// Gain of y.
-    pub y: f64,
-    /// Gain of θ.
-    pub theta: f64,
 }
 
 /// A plant and its nominal symmetric input limits (`None`: unlimited).
@@ -372,14 +474,20 @@ impl Ctx<'_> {
                     .map_or(DynamicPreset::default(), PresetName::preset);
                 Ok((Box::new(preset.model()), nominal))
             }
-            PlantModel::PioneerKinematic => {
+            PlantModel::PioneerKinematic | PlantModel::Vessel => {
                 if spec.preset.is_some() {
                     return Err(self.err(
                         "plant.preset",
-                        "`pioneer-kinematic` has no parameter presets".into(),
+                        format!("`{}` has no parameter presets", spec.model.name()),
                     ));
                 }
-                Ok((Box::new(PioneerKinematic {}), nominal))
+                Ok(match spec.model {
+                    PlantModel::Vessel => (
+                        Box::new(Vessel::NOMINAL),
+                        VESSEL_LIMITS.iter().map(|&l| Some(l)).collect(),
+                    ),
+                    _ => (Box::new(PioneerKinematic {}), nominal),
+                })
             }
         }
     }
@@ -452,7 +560,30 @@ impl Ctx<'_> {
         d: &DisturbanceSpec,
     ) -> Result<Disturbance, ScenarioError> {
         let key = |f: &str| format!("disturbance[{n}].{f}");
-        let input = self.input_index(plant, &key("input"), &d.input)?;
+        let target =
+            match (&d.input, &d.state) {
+                (Some(name), None) => {
+                    DisturbanceTarget::Input(self.input_index(plant, &key("input"), name)?)
+                }
+                (None, Some(name)) => {
+                    let states = plant.state_names();
+                    let i = states.iter().position(|s| s == name).ok_or_else(|| {
+                        self.err(
+                            &key("state"),
+                            format!(
+                                "the plant has no state `{name}`; its states are: {}",
+                                states.join(", ")
+                            ),
+                        )
+                    })?;
+                    DisturbanceTarget::State(i)
+                }
+                _ => return Err(self.err(
+                    &key("input"),
+                    "give exactly one of `input` (a plant input) or `state` (a state's derivative)"
+                        .into(),
+                )),
+            };
         let start = d.start.unwrap_or(0.0);
         let end = d.end.unwrap_or(f64::INFINITY);
         let need = |v: Option<f64>, f: &str| {
@@ -477,7 +608,7 @@ impl Ctx<'_> {
                 end,
             },
         };
-        Ok(Disturbance { input, shape })
+        Ok(Disturbance { target, shape })
     }
 
     fn reference(&self, spec: &ReferenceSpec) -> Result<Box<dyn Trajectory>, ScenarioError> {
@@ -763,41 +894,37 @@ fn build_controller(
             path.display()
         ))
     };
+    let built = |e: labc_core::DesignError| err("gains", e.to_string());
+    let labc = spec.labc().map(|(l, _)| l);
+    let labc = || labc.as_ref().expect("a generated kind");
     Ok(match spec {
-        ControllerSpec::LabcC2 {
-            gain,
-            gains,
-            extrapolation,
-            ..
-        } => {
-            let g = match (gain, gains) {
-                (Some(k), None) => PioneerKinematicGains::uniform(*k),
-                (None, Some(g)) => PioneerKinematicGains {
-                    x: g.x,
-                    y: g.y,
-                    theta: g.theta,
-                },
-                (Some(_), Some(_)) => {
-                    return Err(err(
-                        "gains",
-                        "give either `gain` or `gains`, not both".into(),
-                    ))
-                }
-                (None, None) => {
-                    return Err(err(
-                        "gains",
-                        "missing: give `gain = k` or `gains = { x, y, theta }`".into(),
-                    ))
-                }
-            };
-            let ext = extrapolation.map_or(
-                PioneerKinematicController::DEFAULT_EXTRAPOLATION,
-                ExtrapolationName::order,
+        ControllerSpec::LabcC2 { .. } => {
+            let l = labc();
+            let g = PioneerKinematicGains::from_array(
+                l.gains(PioneerKinematicGains::NAMES)
+                    .map_err(|m| err("gains", m))?,
             );
+            let ext = l.order(PioneerKinematicController::DEFAULT_EXTRAPOLATION);
             Box::new(
-                PioneerKinematicController::new(PioneerKinematic {}, g, t, ext)
-                    .map_err(|e| err("gains", e.to_string()))?,
+                PioneerKinematicController::new(PioneerKinematic {}, g, t, ext).map_err(built)?,
             )
+        }
+        ControllerSpec::LabcDynamic { .. } => {
+            let l = labc();
+            let g = PioneerDynamicGains::from_array(
+                l.gains(PioneerDynamicGains::NAMES)
+                    .map_err(|m| err("gains", m))?,
+            );
+            let ext = l.order(PioneerDynamicController::DEFAULT_EXTRAPOLATION);
+            let model = DynamicPreset::default().model();
+            Box::new(PioneerDynamicController::new(model, g, t, ext).map_err(built)?)
+        }
+        ControllerSpec::LabcVessel { .. } => {
+            let l = labc();
+            let g =
+                VesselGains::from_array(l.gains(VesselGains::NAMES).map_err(|m| err("gains", m))?);
+            let ext = l.order(VesselController::DEFAULT_EXTRAPOLATION);
+            Box::new(VesselController::new(Vessel::NOMINAL, g, t, ext).map_err(built)?)
         }
         ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
             let d = KanayamaGains::default();

@@ -180,6 +180,34 @@ const BAD: &[(&str, &str, &str, &[&str])] = &[
         &["disturbance[0].value", "`pulse` disturbance"],
     ),
     (
+        "disturbance-target",
+        "[reference]",
+        "[[disturbance]]\ninput = \"vc\"\nstate = \"v\"\nvalue = 1.0\n[reference]",
+        &["disturbance[0].input", "exactly one"],
+    ),
+    (
+        "disturbance-state",
+        "[reference]",
+        "[[disturbance]]\nstate = \"sway\"\nvalue = 1.0\n[reference]",
+        &["disturbance[0].state", "x, y, theta, v, w"],
+    ),
+    (
+        "gain-name",
+        "gains = { x = 0.9, y = 0.8, theta = 0.7 }",
+        "gains = { x = 0.9, y = 0.8, heading = 0.7 }",
+        &[
+            "controller[0].gains",
+            "unknown gain `heading`",
+            "x, y, theta",
+        ],
+    ),
+    (
+        "gain-missing",
+        "gains = { x = 0.9, y = 0.8, theta = 0.7 }",
+        "gains = { x = 0.9, y = 0.8 }",
+        &["controller[0].gains", "missing gain `theta`"],
+    ),
+    (
         "extrapolation",
         "kind = \"labc-c2\"",
         "kind = \"labc-c2\"\nextrapolation = \"third\"",

@@ -3,7 +3,8 @@
 
 use labc::core::csv_io::Table;
 use labc::core::harness::{
-    integrate_period, simulate, Disturbance, DisturbanceShape, Rk4Scratch, SimConfig, SimError,
+    integrate_period, simulate, Disturbance, DisturbanceShape, DisturbanceTarget, Rk4Scratch,
+    SimConfig, SimError,
 };
 use labc::core::trajectory::Planar;
 use labc::models::{
@@ -67,7 +68,7 @@ fn kinematic_controller_reads_pose_from_the_dynamic_plant_and_limits_apply() {
         substeps: 10,
         limits: vec![Some(0.75), Some(1.745)],
         disturbances: vec![Disturbance {
-            input: 0,
+            target: DisturbanceTarget::Input(0),
             shape: DisturbanceShape::Pulse {
                 value: 0.1,
                 start: 5.0,
@@ -281,4 +282,121 @@ fn measurements_are_matched_by_name_and_inputs_measured_when_the_plant_has_them(
         .iter()
         .enumerate()
         .all(|(n, (_, m))| m == &vec![None, Some(trace.states[n][3])]));
+}
+
+labc::labc_model! {
+    /// `ẋ = u`, `ẏ = 0`: a plant whose state disturbances have closed-form effects.
+    pub struct Drifting;
+    params { }
+    states { x, y }
+    inputs { u }
+    dynamics {
+        der(x) = u;
+        der(y) = 0.0 * u;
+    }
+}
+
+/// Always commands zero.
+struct Idle;
+
+impl labc::Controller for Idle {
+    fn state_names(&self) -> &'static [&'static str] {
+        &["x"]
+    }
+    fn input_names(&self) -> &'static [&'static str] {
+        &["u"]
+    }
+    fn tracked_names(&self) -> &'static [&'static str] {
+        &["x"]
+    }
+    fn period(&self) -> f64 {
+        0.1
+    }
+    fn reset(&mut self) {}
+    fn step(
+        &mut self,
+        _: &labc::StepInput<'_>,
+        command: &mut [f64],
+    ) -> Result<(), labc::StepError> {
+        command[0] = 0.0;
+        Ok(())
+    }
+}
+
+#[test]
+fn state_disturbances_act_on_the_derivatives() {
+    // A pulse of 2 on ẋ for 1 s moves x by exactly 2; a sine on ẏ integrates to
+    // (1 − cos ωt)/ω, up to the hold over each 0.01 s substep.
+    let config = SimConfig {
+        duration: 3.0,
+        substeps: 10,
+        limits: vec![None],
+        disturbances: vec![
+            Disturbance {
+                target: DisturbanceTarget::State(0),
+                shape: DisturbanceShape::Pulse {
+                    value: 2.0,
+                    start: 0.0,
+                    end: 1.0,
+                },
+            },
+            Disturbance {
+                target: DisturbanceTarget::State(1),
+                shape: DisturbanceShape::Sine {
+                    amplitude: 1.0,
+                    omega: 2.0,
+                    phase: 0.0,
+                    start: 0.0,
+                    end: f64::INFINITY,
+                },
+            },
+        ],
+    };
+    let reference = Planar::Line {
+        start: [0.0, 0.0],
+        velocity: [0.0, 0.0],
+    };
+    let trace = simulate(
+        &Drifting {},
+        &[0.0, 0.0],
+        &mut Idle,
+        &OneAxis(reference.clone()),
+        &config,
+    )
+    .unwrap();
+    let last = trace.states.last().unwrap();
+    // The last recorded state is at t = 2.9 s.
+    assert!((last[0] - 2.0).abs() < 1e-12, "{last:?}");
+    let t: f64 = 2.9;
+    let want = (1.0 - (2.0 * t).cos()) / 2.0;
+    assert!((last[1] - want).abs() < 0.02, "{} vs {want}", last[1]);
+    // A state out of range is a configuration error.
+    let mut bad = config.clone();
+    bad.disturbances[0].target = DisturbanceTarget::State(7);
+    assert!(matches!(
+        simulate(
+            &Drifting {},
+            &[0.0, 0.0],
+            &mut Idle,
+            &OneAxis(reference),
+            &bad
+        ),
+        Err(SimError::Config(_))
+    ));
+}
+
+/// The x component of a planar reference.
+struct OneAxis(Planar);
+
+impl labc::core::trajectory::Trajectory for OneAxis {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn sample(&self, t: f64, pos: &mut [f64], vel: &mut [f64], acc: &mut [f64]) {
+        let (mut p, mut v, mut a) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        self.0.sample(t, &mut p, &mut v, &mut a);
+        pos[0] = p[0];
+        vel[0] = v[0];
+        acc[0] = a[0];
+    }
 }

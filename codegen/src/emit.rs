@@ -508,6 +508,8 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
 
     let gain_fields: Vec<&Ident> = p.gain_states.iter().map(|&i| &model.states[i]).collect();
     let gain_strs = name_lits(gain_fields.iter().copied());
+    let ng = gain_fields.len();
+    let gain_idx = 0..ng;
     let gain_docs: Vec<String> = p
         .gain_states
         .iter()
@@ -561,9 +563,22 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
         }
 
         impl #gains_ty {
+            /// The gains' names (their states), in field order.
+            pub const NAMES: [&'static str; #ng] = [#(#gain_strs),*];
+
             /// The same gain `k` for every state.
             pub const fn uniform(k: f64) -> Self {
                 Self { #(#gain_fields: k),* }
+            }
+
+            /// The gains in [`Self::NAMES`] order.
+            pub const fn from_array(k: [f64; #ng]) -> Self {
+                Self { #(#gain_fields: k[#gain_idx]),* }
+            }
+
+            /// The gains in [`Self::NAMES`] order.
+            pub const fn to_array(&self) -> [f64; #ng] {
+                [#(self.#gain_fields),*]
             }
         }
 

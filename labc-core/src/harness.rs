@@ -8,13 +8,24 @@ use crate::trajectory::Trajectory;
 use std::fmt;
 use std::time::Instant;
 
-/// An additive disturbance on one plant input, applied before saturation.
+/// An additive disturbance on one plant input (applied before saturation) or on one state's
+/// derivative (a force per unit mass, a current's velocity).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Disturbance {
-    /// Index of the plant input it acts on.
-    pub input: usize,
+    /// What it acts on.
+    pub target: DisturbanceTarget,
     /// Its shape in time.
     pub shape: DisturbanceShape,
+}
+
+/// What a [`Disturbance`] is added to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DisturbanceTarget {
+    /// Plant input `j`, added to the command before the limits; held over the period.
+    Input(usize),
+    /// The derivative of plant state `i`: `ẋ_i = f_i(x) + g_i(x) u + d(t)`, evaluated at the start
+    /// of each RK4 substep and held over it.
+    State(usize),
 }
 
 /// A disturbance as a function of time.
@@ -295,6 +306,73 @@ pub fn integrate_period(
     }
 }
 
+/// A plant with constant additive terms on its state derivatives.
+struct Disturbed<'a> {
+    plant: &'a dyn Model,
+    extra: &'a [f64],
+}
+
+impl Model for Disturbed<'_> {
+    fn state_names(&self) -> &'static [&'static str] {
+        self.plant.state_names()
+    }
+    fn input_names(&self) -> &'static [&'static str] {
+        self.plant.input_names()
+    }
+    fn drift(&self, x: &[f64], f: &mut [f64]) {
+        self.plant.drift(x, f);
+        for (f, e) in f.iter_mut().zip(self.extra) {
+            *f += e;
+        }
+    }
+    fn input_matrix(&self, x: &[f64], g: &mut [f64]) {
+        self.plant.input_matrix(x, g);
+    }
+    fn derivative(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        self.plant.derivative(x, u, dx);
+        for (d, e) in dx.iter_mut().zip(self.extra) {
+            *d += e;
+        }
+    }
+}
+
+/// One sampling period from `t`, with the state disturbances of `config` (if any) held over each
+/// substep.
+fn integrate_disturbed(
+    plant: &dyn Model,
+    x: &mut [f64],
+    u: &[f64],
+    t: f64,
+    period: f64,
+    config: &SimConfig,
+    rk: &mut Rk4Scratch,
+) {
+    let on_states = config
+        .disturbances
+        .iter()
+        .any(|d| matches!(d.target, DisturbanceTarget::State(_)));
+    if !on_states {
+        integrate_period(plant, x, u, period, config.substeps, rk);
+        return;
+    }
+    let h = period / config.substeps as f64;
+    let mut extra = vec![0.0; x.len()];
+    for s in 0..config.substeps {
+        let ts = t + s as f64 * h;
+        extra.iter_mut().for_each(|e| *e = 0.0);
+        for d in &config.disturbances {
+            if let DisturbanceTarget::State(i) = d.target {
+                extra[i] += d.shape.value(ts);
+            }
+        }
+        let model = Disturbed {
+            plant,
+            extra: &extra,
+        };
+        rk4_step(&model, x, u, h, rk);
+    }
+}
+
 /// Runs `controller` against the true plant `plant` from `x0`, tracking `reference`.
 ///
 /// The controller's states are read from the plant's states of the same names; its input names,
@@ -359,7 +437,7 @@ pub fn simulate(
         trace.applied.push(applied.clone());
         trace.saturated.push(clipped);
         trace.step_seconds.push(elapsed);
-        integrate_period(plant, &mut x, &applied, period, config.substeps, &mut rk);
+        integrate_disturbed(plant, &mut x, &applied, t, period, config, &mut rk);
         if x.iter().any(|v| !v.is_finite()) {
             return Err(SimError::Diverged { time: t + period });
         }
@@ -411,16 +489,22 @@ fn check_config(
     {
         return bad(format!("limit {l} must be finite and non-negative"));
     }
-    if let Some(d) = config
-        .disturbances
-        .iter()
-        .find(|d| d.input >= plant_inputs.len())
-    {
-        return bad(format!(
-            "disturbance on input {} but the plant has {}",
-            d.input,
-            plant_inputs.len()
-        ));
+    for d in &config.disturbances {
+        match d.target {
+            DisturbanceTarget::Input(j) if j >= plant_inputs.len() => {
+                return bad(format!(
+                    "disturbance on input {j} but the plant has {}",
+                    plant_inputs.len()
+                ));
+            }
+            DisturbanceTarget::State(i) if i >= plant_states.len() => {
+                return bad(format!(
+                    "disturbance on state {i} but the plant has {}",
+                    plant_states.len()
+                ));
+            }
+            _ => {}
+        }
     }
     let samples = (config.duration / period).round();
     if samples > MAX_SAMPLES as f64 || config.substeps > MAX_SUBSTEPS {
@@ -490,7 +574,11 @@ fn apply_command(config: &SimConfig, t: f64, command: &[f64], applied: &mut [f64
     let mut clipped = false;
     for (j, (&c, out)) in command.iter().zip(applied.iter_mut()).enumerate() {
         let mut u = c;
-        for d in config.disturbances.iter().filter(|d| d.input == j) {
+        for d in config
+            .disturbances
+            .iter()
+            .filter(|d| d.target == DisturbanceTarget::Input(j))
+        {
             u += d.shape.value(t);
         }
         if let Some(l) = config.limits[j] {

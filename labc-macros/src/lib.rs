@@ -23,10 +23,12 @@ use proc_macro::TokenStream;
 ///         der(theta) = w;
 ///     }
 ///     tracked { x, y }                 // optional: the controller design (at most one per input)
-///     sacrificed { theta }             // every state not tracked
+///     sacrificed { theta }             // the states whose references may be decided
 ///     discretization = euler;          // optional, default euler (the only one derived so far)
 ///     integral = 0;                    // optional, integral action (only 0 so far)
+///     internal { }                     // optional: sacrificed-like states never decided
 ///     extrapolation = zero;            // optional: zero | first | second, paper eq. (30)
+///     least_squares = reference;       // optional: reference (28) | measured (13)
 ///     crate = ::labc;                  // optional: the path of the labc runtime, for crates
 ///                                      // that reach it under another name (e.g. `::labc_core`)
 /// }
@@ -55,16 +57,31 @@ use proc_macro::TokenStream;
 ///
 /// The rows are discretised (Euler, paper eq. (19)) and each asks the next value
 /// `z_des,n+1 = z_ref,n+1 − k (z_ref,n − z_n)` (eq. (21)), so every row reads `A u = b`. Level 1 is
-/// the tracked rows: their unknowns are the inputs and the sacrificed states that appear in them.
-/// Each next level is the rows of the sacrificed states just decided, aimed at their decided
-/// references (extrapolated to `n + 1` by eq. (30)). Within a level the rows and unknowns are put in
-/// block-triangular order (a matching, then strongly connected components), and each block is
-/// solved in closed form by a pattern: *linear in one unknown* (`a·s + d = b`, guarded for
-/// `a ≈ 0`) or *polar pair* (`c·s·cos q + d1 = b1`, `c·s·sin q + d2 = b2`: `q = atan2`, on the
-/// branch nearest the measured angle, eqs. (27)–(28)). A sacrificed state no level decides is
-/// internal dynamics (its measured value is used). Structures this version cannot derive yet
-/// (cascaded input-free rows at level ≥ 2, non-square or structurally singular levels, blocks no
-/// pattern matches) are compile errors on the `der(…)` rows involved.
+/// the tracked rows; each next level is the rows of the sacrificed states just decided, aimed at
+/// their decided references (extrapolated to `n + 1` by eq. (30)). In a level, every undetermined
+/// input of its rows is an unknown; sacrificed states become unknowns only as far as the inputs
+/// alone cannot give a square, structurally nonsingular system, preferring those whose own row
+/// reaches an input in the fewest levels (then declaration order). A row without an input decides
+/// references of the sacrificed states in it (cascades may be uneven). A sacrificed state no level
+/// needs, and every state listed in `internal { … }`, is internal dynamics: its measured value is
+/// used. Within a level the rows and unknowns are put in block-triangular order (a matching, then
+/// strongly connected components). A block that decides an input uses measured values for every
+/// other state (paper (18)); a block deciding only references uses the references decided before
+/// it in the level. Each block is solved in closed form by a pattern:
+///
+/// - *linear in one unknown*: `a·s + d = b`, guarded for `a ≈ 0`;
+/// - *linear system* (2×2, 3×3): `A(x) s + d = b` by Cramer's rule, the determinant guarded;
+/// - *invertible scalar function*: `a·h(s) + d = b`, `h` among tan, atan, sin, asin, exp, ln, sinh,
+///   tanh and odd powers of the unknown itself; out of range is a `StepError::OutOfRange`;
+/// - *polar pair*: `c·s·M·[cos q; sin q] + d = b` with `M` constant orthogonal (signs, a swap, a
+///   fixed rotation): `q = atan2` on the branch nearest the measured angle, eqs. (27)–(28);
+/// - *rotation with a known offset*: `c·M·R(q)·[s + a; w] + d = b` with `w` known (the vessel's
+///   sway): `s + a = √(|p|² − w²)`, the least-squares best `0` when `|p| < |w|`.
+///
+/// `least_squares = measured;` evaluates the polar pair's magnitude at the measured angle (paper
+/// (13)) instead of the reference (28). Structures this version cannot derive (non-square or
+/// structurally singular levels, levels that internal dynamics leave without an exact solution,
+/// blocks no pattern matches) are compile errors on the `der(…)` rows involved.
 ///
 /// The same derivation is available as text (`labc derive FILE.rs`) and as formatted source
 /// (`labc_codegen::generate_source`).
