@@ -560,9 +560,10 @@ impl Iterator for Combinations {
 impl Derivation<'_> {
     /// The unknowns of a level and, per row, those it contains. Every undetermined input of the
     /// level's rows is an unknown; sacrificed states are added only as far as the inputs alone
-    /// cannot give a square, structurally nonsingular system, preferring those whose own row
-    /// reaches an input in the fewest levels (then declaration order). A sacrificed state of the
-    /// rows that is not chosen takes its measured value here.
+    /// cannot give a square, structurally nonsingular system, preferring states that appear only
+    /// outside functions of bounded range (so that any target has a solution), then those whose
+    /// own row reaches an input in the fewest levels, then declaration order. A sacrificed state
+    /// of the rows that is not chosen takes its measured value here.
     fn choose_unknowns(
         &self,
         level: usize,
@@ -600,7 +601,12 @@ impl Derivation<'_> {
             list.sort();
             list.dedup();
         }
-        candidates.sort_by_key(|&i| (self.reach[i], i));
+        // Preference: a state that appears only outside bounded functions (solvable for any
+        // target), then the fewest levels to an input, then declaration order.
+        let bounded: Vec<bool> = (0..model.states.len())
+            .map(|i| rows.iter().any(|&r| self.inside_bounded(model.rhs[r], i)))
+            .collect();
+        candidates.sort_by_key(|&i| (bounded[i], self.reach[i], i));
         let all_unknowns = |chosen: &[usize]| -> Vec<Unknown> {
             inputs
                 .iter()
@@ -648,6 +654,32 @@ impl Derivation<'_> {
             }
         }
         Err(first_failure.expect("at least one choice was tried"))
+    }
+
+    /// Whether state `i` appears in `e` inside a function of bounded range (sin, cos, tanh, atan,
+    /// …), where solving for it needs a range-restricted inverse.
+    fn inside_bounded(&self, e: NodeId, i: usize) -> bool {
+        use crate::expr::{Func, Node};
+        let arena = &*self.ctx.arena;
+        let v = self.ctx.model.state_vars[i];
+        let mut stack = vec![e];
+        let mut seen = std::collections::HashSet::new();
+        while let Some(n) = stack.pop() {
+            if !seen.insert(n) {
+                continue;
+            }
+            match arena.node(n) {
+                Node::Call(
+                    Func::Sin | Func::Cos | Func::Tanh | Func::Atan | Func::Asin | Func::Acos,
+                    a,
+                ) if arena.depends_on(a, v) => return true,
+                Node::Atan2(a, b) if arena.depends_on(a, v) || arena.depends_on(b, v) => {
+                    return true
+                }
+                _ => stack.extend(arena.children(n)),
+            }
+        }
+        false
     }
 
     /// Undecided sacrificed states (not internal) in the row of state `r`.

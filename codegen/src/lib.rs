@@ -22,6 +22,7 @@ mod discretize;
 pub mod emit;
 pub mod explain;
 pub mod expr;
+pub mod interpret;
 pub mod lower;
 pub mod model;
 mod parse;

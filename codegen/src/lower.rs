@@ -251,6 +251,19 @@ impl Program {
         }
     }
 
+    /// For each local, every arena variable that stands for it in expressions (its own, and the
+    /// model's variable of the state, input or parameter it holds).
+    pub fn aliases(&self) -> Vec<Vec<VarId>> {
+        let mut out = vec![Vec::new(); self.locals.len()];
+        for (&v, l) in &self.operands {
+            out[l.0 as usize].push(v);
+        }
+        for a in &mut out {
+            a.sort();
+        }
+        out
+    }
+
     /// The role of a local.
     pub fn role(&self, l: Local) -> Role {
         self.locals[l.0 as usize].role

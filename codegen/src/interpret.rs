@@ -1,0 +1,281 @@
+//! An interpreter of the controller [`Program`]: the same statements the token and source
+//! renderers emit, executed directly on the program's arena. It runs a derived controller
+//! without compiling it (property tests over generated plants use it; plants read at run time
+//! will too), with the runtime's own angle, inverse and extrapolation functions, so it computes
+//! what the generated code computes.
+
+use crate::analysis::ScalarFunc;
+use crate::lower::{Program, StmtKind};
+use crate::model::{ExtrapolationOrder, Model};
+use labc_core::angle::{invert, polar_angle, rotation_offset, Inverse};
+use labc_core::{Extrapolation, History};
+
+/// A derived controller executed by interpretation.
+#[derive(Clone, Debug)]
+pub struct Interpreter<'a> {
+    model: &'a Model,
+    program: &'a Program,
+    params: Vec<f64>,
+    gains: Vec<f64>,
+    period: f64,
+    extrapolation: Extrapolation,
+    history: Vec<History>,
+    last_now: Vec<f64>,
+    last_next: Vec<f64>,
+    values: Vec<f64>,
+    aliases: Vec<Vec<crate::expr::VarId>>,
+}
+
+impl<'a> Interpreter<'a> {
+    /// A controller for `program` (derived from `model`) with the model's parameters (in
+    /// declaration order), the gains (in [`Program::gain_states`] order), the period and the
+    /// extrapolation order (the model's default when `None`).
+    ///
+    /// # Errors
+    /// A message naming the gain, parameter or period that the generated `new` would reject, or
+    /// the slice whose length is wrong.
+    pub fn new(
+        model: &'a Model,
+        program: &'a Program,
+        params: &[f64],
+        gains: &[f64],
+        period: f64,
+        extrapolation: Option<Extrapolation>,
+    ) -> Result<Self, String> {
+        if params.len() != model.params.len() || gains.len() != program.gain_states.len() {
+            return Err(format!(
+                "{} parameters and {} gains expected, {} and {} given",
+                model.params.len(),
+                program.gain_states.len(),
+                params.len(),
+                gains.len()
+            ));
+        }
+        for (&i, &k) in program.gain_states.iter().zip(gains) {
+            if !(0.0..1.0).contains(&k) {
+                return Err(format!(
+                    "gain of `{}` is {k}; discrete-time LABC gains must lie in [0, 1)",
+                    model.states[i]
+                ));
+            }
+        }
+        if let Some((p, v)) = model
+            .params
+            .iter()
+            .zip(params)
+            .find(|(_, v)| !v.is_finite())
+        {
+            return Err(format!(
+                "model parameter `{p}` is {v}; parameters must be finite"
+            ));
+        }
+        if !(period.is_finite() && period > 0.0) {
+            return Err(format!(
+                "sampling period {period} must be finite and positive"
+            ));
+        }
+        let default = match program.extrapolation {
+            ExtrapolationOrder::Zero => Extrapolation::Zero,
+            ExtrapolationOrder::First => Extrapolation::First,
+            ExtrapolationOrder::Second => Extrapolation::Second,
+        };
+        let nd = program.memory.len();
+        Ok(Interpreter {
+            model,
+            program,
+            params: params.to_vec(),
+            gains: gains.to_vec(),
+            period,
+            extrapolation: extrapolation.unwrap_or(default),
+            history: vec![History::new(); nd],
+            last_now: vec![0.0; nd],
+            last_next: vec![0.0; nd],
+            values: vec![0.0; program.arena.var_count()],
+            aliases: program.aliases(),
+        })
+    }
+
+    /// The decided references `z̄_ez,n` of the last successful step, in memory-slot order.
+    pub fn sacrificed_reference(&self) -> &[f64] {
+        &self.last_now
+    }
+
+    /// The extrapolated `z̄_ez,n+1` of the last successful step.
+    pub fn sacrificed_reference_next(&self) -> &[f64] {
+        &self.last_next
+    }
+
+    /// Forgets the memory.
+    pub fn reset(&mut self) {
+        self.history.iter_mut().for_each(History::clear);
+    }
+
+    /// One step: the command from the measured state and the tracked references.
+    ///
+    /// # Errors
+    /// A message for a non-finite input, a vanishing pivot, a value outside a function's range
+    /// or a non-finite command (the cases where the generated step returns a `StepError`); the
+    /// memory is then unchanged.
+    ///
+    /// # Panics
+    /// When a slice's length does not match the model.
+    pub fn step(&mut self, state: &[f64], now: &[f64], next: &[f64]) -> Result<Vec<f64>, String> {
+        let aliases = std::mem::take(&mut self.aliases);
+        let out = self.run(&aliases, state, now, next);
+        self.aliases = aliases;
+        out
+    }
+
+    fn run(
+        &mut self,
+        aliases: &[Vec<crate::expr::VarId>],
+        state: &[f64],
+        now: &[f64],
+        next: &[f64],
+    ) -> Result<Vec<f64>, String> {
+        let p = self.program;
+        let m = self.model;
+        let mut command = Vec::new();
+        let set = |values: &mut Vec<f64>, l: crate::lower::Local, v: f64| {
+            for var in &aliases[l.0 as usize] {
+                values[var.0 as usize] = v;
+            }
+        };
+        for s in &p.stmts {
+            match &s.kind {
+                StmtKind::ReadState(ls) => {
+                    assert_eq!(state.len(), ls.len(), "state slice has the wrong length");
+                    for ((&l, &v), name) in ls.iter().zip(state).zip(&m.states) {
+                        if !v.is_finite() {
+                            return Err(format!("state `{name}` is {v}"));
+                        }
+                        set(&mut self.values, l, v);
+                    }
+                }
+                StmtKind::ReadReferences { now: ln, next: lx } => {
+                    assert_eq!(now.len(), ln.len(), "reference slice has the wrong length");
+                    assert_eq!(next.len(), lx.len(), "reference slice has the wrong length");
+                    for (ls, vs) in [(ln, now), (lx, next)] {
+                        for (&l, &v) in ls.iter().zip(vs) {
+                            if !v.is_finite() {
+                                return Err(format!("a reference is {v}"));
+                            }
+                            set(&mut self.values, l, v);
+                        }
+                    }
+                }
+                StmtKind::Period(l) => set(&mut self.values, *l, self.period),
+                StmtKind::Param { local, param } => {
+                    set(&mut self.values, *local, self.params[*param])
+                }
+                StmtKind::Gain { local, state } => {
+                    let k = p
+                        .gain_states
+                        .iter()
+                        .position(|g| g == state)
+                        .map(|i| self.gains[i])
+                        .expect("a gain of the program");
+                    set(&mut self.values, *local, k);
+                }
+                StmtKind::Let { local, expr } => {
+                    let v = p.arena.eval(*expr, &self.values);
+                    set(&mut self.values, *local, v);
+                }
+                StmtKind::Guard { pivot, row } => {
+                    let v = p.arena.eval(*pivot, &self.values);
+                    // NaN fails the test too.
+                    if v.abs().partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
+                        != Some(std::cmp::Ordering::Greater)
+                    {
+                        return Err(format!("row `der({})` is singular", m.states[*row]));
+                    }
+                }
+                StmtKind::PolarAngle {
+                    local,
+                    p1,
+                    p2,
+                    measured,
+                    slot,
+                } => {
+                    let get = |l: &crate::lower::Local| self.value(*l);
+                    let q =
+                        polar_angle(get(p1), get(p2), get(measured), self.history[*slot].last());
+                    set(&mut self.values, *local, q);
+                }
+                StmtKind::RotationOffset {
+                    angle,
+                    magnitude,
+                    p1,
+                    p2,
+                    lateral,
+                    measured,
+                    slot,
+                } => {
+                    let get = |l: &crate::lower::Local| self.value(*l);
+                    let (q, s) = rotation_offset(
+                        get(p1),
+                        get(p2),
+                        get(lateral),
+                        get(measured),
+                        self.history[*slot].last(),
+                    );
+                    set(&mut self.values, *angle, q);
+                    set(&mut self.values, *magnitude, s);
+                }
+                StmtKind::Invert {
+                    local,
+                    func,
+                    arg,
+                    measured,
+                    row,
+                } => {
+                    let y = self.value(*arg);
+                    let at = measured.map(|l| self.value(l));
+                    let v = invert(inverse(*func), y, at).ok_or_else(|| {
+                        format!("row `der({})` has no exact solution", m.states[*row])
+                    })?;
+                    set(&mut self.values, *local, v);
+                }
+                StmtKind::Extrapolate { local, now, slot } => {
+                    let z = self.value(*now);
+                    let angle = p.memory[*slot].angle;
+                    let v = self.history[*slot].extrapolate(z, self.extrapolation, angle);
+                    set(&mut self.values, *local, v);
+                }
+                StmtKind::Command(us) => {
+                    command = us.iter().map(|&l| self.value(l)).collect();
+                    if let Some(j) = command.iter().position(|v| !v.is_finite()) {
+                        return Err(format!("the command for `{}` is not finite", m.inputs[j]));
+                    }
+                }
+                StmtKind::Remember => {
+                    for (i, slot) in p.memory.iter().enumerate() {
+                        let (now, next) = (self.value(slot.now), self.value(slot.next));
+                        self.history[i].push(now);
+                        self.last_now[i] = now;
+                        self.last_next[i] = next;
+                    }
+                }
+            }
+        }
+        Ok(command)
+    }
+
+    fn value(&self, l: crate::lower::Local) -> f64 {
+        self.values[self.program.locals[l.0 as usize].var.0 as usize]
+    }
+}
+
+fn inverse(f: ScalarFunc) -> Inverse {
+    match f {
+        ScalarFunc::Tan => Inverse::Tan,
+        ScalarFunc::Atan => Inverse::Atan,
+        ScalarFunc::Sin => Inverse::Sin,
+        ScalarFunc::Asin => Inverse::Asin,
+        ScalarFunc::Exp => Inverse::Exp,
+        ScalarFunc::Ln => Inverse::Ln,
+        ScalarFunc::Sinh => Inverse::Sinh,
+        ScalarFunc::Tanh => Inverse::Tanh,
+        ScalarFunc::OddPower(n) => Inverse::OddPower(n),
+    }
+}

@@ -1,0 +1,260 @@
+//! Randomly generated affine plants (chains of depth 1–4 from each tracked state to an input,
+//! trigonometric and polynomial couplings, an optional polar head, random names): each either
+//! derives, and then every row of its plan satisfies its design equation at every step, or is
+//! rejected with a located error. Derived controllers are run by the program interpreter (which
+//! equals the compiled controllers: `tests/interpreter.rs`).
+
+use labc::codegen::analysis::Unknown;
+use labc::codegen::interpret::Interpreter;
+use labc::codegen::{derive, Derived};
+use proptest::prelude::*;
+
+struct Lcg(u64);
+
+impl Lcg {
+    fn next(&mut self) -> u64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        self.0 >> 11
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+    fn unit(&mut self) -> f64 {
+        (self.next() as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+const NAMES: &[&str] = &[
+    "x0", "ez1", "b0", "rn0", "velocity", "q_3", "Ok", "heading", "k0", "t1", "u9", "state", "dt",
+    "p1q0", "sway", "omega", "alpha", "beta", "gamma", "delta", "rho", "z", "w2", "m0", "lat1",
+    "det0", "sh2", "y3", "v_ez", "core",
+];
+
+/// One random plant as `labc_model!` source.
+fn plant(seed: u64) -> String {
+    let mut r = Lcg(seed);
+    let m = 1 + r.below(3);
+    let polar = m >= 2 && r.below(3) == 0;
+    // Chains: state names per chain, the last row holding the chain's input.
+    let mut pool: Vec<&str> = NAMES.to_vec();
+    let mut take = |r: &mut Lcg| pool.remove(r.below(pool.len()));
+    let mut chains: Vec<Vec<String>> = Vec::new();
+    let inputs: Vec<String> = (0..m).map(|j| format!("in{j}")).collect();
+    for _ in 0..m {
+        let depth = 1 + r.below(4);
+        chains.push((0..depth).map(|_| take(&mut r).to_string()).collect());
+    }
+    let mut rows: Vec<(String, String)> = Vec::new();
+    let all: Vec<String> = chains.iter().flatten().cloned().collect();
+    let mut tracked: Vec<String> = chains.iter().map(|c| c[0].clone()).collect();
+    let mut sacrificed: Vec<String> = chains.iter().flat_map(|c| c[1..].to_vec()).collect();
+    let pick = |r: &mut Lcg| all[r.below(all.len())].clone();
+    let coef = |r: &mut Lcg| -> String {
+        match r.below(5) {
+            0 => "2.0".into(),
+            1 => "(-1.5)".into(),
+            2 => format!("(1.5 + sin({}))", pick(r)),
+            3 => format!("(2.0 + {}^2)", pick(r)),
+            _ => "p0".into(),
+        }
+    };
+    let drift = |r: &mut Lcg, own: &str| -> String {
+        match r.below(5) {
+            0 => String::new(),
+            1 => format!(" + 0.3 * sin({})", pick(r)),
+            2 => format!(" + 0.2 * {} * {}", pick(r), pick(r)),
+            3 => format!(" + 0.1 * cos({}) * {}", pick(r), pick(r)),
+            _ => format!(" - 0.5 * {own}"),
+        }
+    };
+    for (i, c) in chains.iter().enumerate() {
+        for (j, s) in c.iter().enumerate() {
+            let next = if j + 1 < c.len() {
+                c[j + 1].clone()
+            } else {
+                inputs[i].clone()
+            };
+            let d = drift(&mut r, s);
+            rows.push((s.clone(), format!("{} * {next}{d}", coef(&mut r))));
+        }
+    }
+    if polar {
+        // The first two tracked rows become s·cos q, s·sin q, s and q heading chains of their own.
+        let (s, q) = (take(&mut r).to_string(), take(&mut r).to_string());
+        let (z1, z2) = (tracked[0].clone(), tracked[1].clone());
+        let (c1, c2) = (chains[0].get(1).cloned(), chains[1].get(1).cloned());
+        rows.retain(|(n, _)| *n != z1 && *n != z2);
+        rows.push((z1.clone(), format!("{s} * cos({q})")));
+        rows.push((z2.clone(), format!("{s} * sin({q})")));
+        rows.push((
+            s.clone(),
+            c1.map_or(inputs[0].clone(), |n| format!("2.0 * {n}")),
+        ));
+        rows.push((
+            q.clone(),
+            c2.map_or(inputs[1].clone(), |n| format!("(-1.0) * {n}")),
+        ));
+        sacrificed.extend([s, q]);
+    }
+    tracked.sort_by_key(|t| all.iter().position(|a| a == t));
+    let states: Vec<String> = rows.iter().map(|(n, _)| n.clone()).collect();
+    let dynamics: String = rows
+        .iter()
+        .map(|(n, e)| format!("        der({n}) = {e};\n"))
+        .collect();
+    let src = format!(
+        "labc_model! {{\n    pub struct Random;\n    params {{ p0 }}\n    states {{ {} }}\n    inputs {{ {} }}\n    dynamics {{\n{dynamics}    }}\n    tracked {{ {} }}\n    sacrificed {{ {} }}\n    extrapolation = first;\n}}\n",
+        states.join(", "),
+        inputs.join(", "),
+        tracked.join(", "),
+        sacrificed.join(", ")
+    );
+    src
+}
+
+/// Steps the derived controller on random states and references and checks every row of the
+/// plan: `x_r + T f_r(x̃, u) = ref_r,n+1 − k_r (ref_r,n − x_r)`, with `x̃` the measured state
+/// but for the block's own sacrificed unknowns (and, in a block deciding no input, the references
+/// decided earlier in its level), which take their references. Returns how many of the 60 steps
+/// gave a command.
+fn check_identities(d: &Derived, seed: u64) -> usize {
+    let c = d.controller.as_ref().expect("a design");
+    let (model, plan, program) = (&d.model, &c.plan, &c.program);
+    let design = model.design.as_ref().unwrap();
+    let t = 0.1;
+    let mut r = Lcg(seed ^ 0x5555);
+    let gains: Vec<f64> = program
+        .gain_states
+        .iter()
+        .map(|_| 0.2 + 0.7 * r.unit().abs())
+        .collect();
+    let p0 = 0.8 + 0.5 * r.unit().abs();
+    let mut ctl = Interpreter::new(model, program, &[p0], &gains, t, None).unwrap();
+    let gain = |i: usize| gains[program.gain_states.iter().position(|&g| g == i).unwrap()];
+    let slot = |i: usize| program.memory.iter().position(|m| m.state == i).unwrap();
+    let nx = model.states.len();
+    let mut checked = 0;
+    let mut commands = 0;
+    for n in 0..60 {
+        let x: Vec<f64> = (0..nx).map(|_| 1.5 * r.unit()).collect();
+        let now: Vec<f64> = design.tracked.iter().map(|_| 1.5 * r.unit()).collect();
+        let next: Vec<f64> = now.iter().map(|v| v + 0.1 * r.unit()).collect();
+        let u = match ctl.step(&x, &now, &next) {
+            Ok(u) => u,
+            Err(e) => {
+                // A vanishing pivot or a target outside a function's range at this random
+                // state: a clear error, never a command.
+                assert!(
+                    e.contains("singular") || e.contains("no exact solution"),
+                    "{e}"
+                );
+                continue;
+            }
+        };
+        assert!(u.iter().all(|v| v.is_finite()));
+        commands += 1;
+        let (z, zn) = (
+            ctl.sacrificed_reference().to_vec(),
+            ctl.sacrificed_reference_next().to_vec(),
+        );
+        let mut vals = vec![0.0; model.arena.var_count()];
+        for level in &plan.levels {
+            let mut in_level: Vec<usize> = Vec::new();
+            for block in &level.blocks {
+                let decides_input = block
+                    .unknowns
+                    .iter()
+                    .any(|u| matches!(u, Unknown::Input(_)));
+                let mut xt = x.clone();
+                for u in &block.unknowns {
+                    if let Unknown::Sacrificed(i) = *u {
+                        xt[i] = z[slot(i)];
+                    }
+                }
+                if !decides_input {
+                    for &i in &in_level {
+                        xt[i] = z[slot(i)];
+                    }
+                }
+                for (i, &v) in model.state_vars.iter().enumerate() {
+                    vals[v.0 as usize] = xt[i];
+                }
+                for (j, &v) in model.input_vars.iter().enumerate() {
+                    vals[v.0 as usize] = u[j];
+                }
+                vals[model.param_vars[0].0 as usize] = p0;
+                for &row in &block.rows {
+                    let (rn, rc) = match design.tracked.iter().position(|&tr| tr == row) {
+                        Some(pos) => (next[pos], now[pos]),
+                        None => (zn[slot(row)], z[slot(row)]),
+                    };
+                    let want = rn - gain(row) * (rc - x[row]);
+                    let got = x[row] + t * model.arena.eval(model.rhs[row], &vals);
+                    assert!(
+                        (got - want).abs() <= 1e-8 * (1.0 + want.abs()),
+                        "step {n}, row der({}): {got} vs {want}",
+                        model.states[row]
+                    );
+                    checked += 1;
+                }
+                for u in &block.unknowns {
+                    if let Unknown::Sacrificed(i) = *u {
+                        in_level.push(i);
+                    }
+                }
+            }
+        }
+    }
+    assert!(commands == 0 || checked > 0);
+    commands
+}
+
+/// The number of steps (of 60) that gave a command, or the rejection.
+fn outcome(seed: u64) -> Result<usize, String> {
+    let src = plant(seed);
+    let body = labc::codegen::find_models(&src).unwrap().remove(0);
+    match derive(body) {
+        Ok(d) => Ok(check_identities(&d, seed)),
+        Err(e) => {
+            let msg = e.to_string();
+            // A rejection is located and says what is missing.
+            assert!(!msg.is_empty() && e.span().start().line > 0, "{src}\n{msg}");
+            Err(msg)
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+    #[test]
+    fn random_plants_derive_and_hold_their_identities_or_are_rejected(seed in any::<u64>()) {
+        let _ = outcome(seed);
+    }
+}
+
+#[test]
+fn most_random_plants_derive() {
+    let (mut derived, mut mostly_commanding) = (0, 0);
+    let mut errors = Vec::new();
+    for seed in 0..200 {
+        match outcome(seed) {
+            Ok(commands) => {
+                derived += 1;
+                mostly_commanding += usize::from(commands >= 30);
+            }
+            Err(e) => errors.push(e),
+        }
+    }
+    let first: Vec<&String> = errors.iter().take(3).collect();
+    assert!(
+        derived >= 120,
+        "only {derived} of 200 derived; first errors: {first:?}"
+    );
+    assert!(
+        mostly_commanding * 10 >= derived * 8,
+        "{mostly_commanding} of {derived} derived controllers commanded at most random states"
+    );
+}
