@@ -145,10 +145,12 @@ fn check_identities(d: &Derived, seed: u64) -> usize {
         let u = match ctl.step(&x, &now, &next) {
             Ok(u) => u,
             Err(e) => {
-                // A vanishing pivot or a target outside a function's range at this random
-                // state: a clear error, never a command.
+                // A vanishing pivot, a target outside a function's range or a numeric block
+                // with no solution near this random state: a clear error, never a command.
                 assert!(
-                    e.contains("singular") || e.contains("no exact solution"),
+                    e.contains("singular")
+                        || e.contains("no exact solution")
+                        || e.contains("did not converge"),
                     "{e}"
                 );
                 continue;

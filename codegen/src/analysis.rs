@@ -92,6 +92,19 @@ pub enum Solution {
         /// `d`, per row.
         offsets: Vec<NodeId>,
     },
+    /// The numeric fallback: `e(s) = b` solved by Levenberg–Marquardt with the symbolic Jacobian,
+    /// sacrificed unknowns started at their measured values (the solution nearest them), inputs
+    /// warm-started from the previous step's solution; non-convergence is a step error.
+    Numeric {
+        /// The rows.
+        rows: Vec<usize>,
+        /// The unknowns.
+        unknowns: Vec<Unknown>,
+        /// `e_i`, per row, in terms of the unknowns' variables.
+        exprs: Vec<NodeId>,
+        /// `∂e_i/∂s_j`.
+        jacobian: Vec<Vec<NodeId>>,
+    },
     /// An invertible scalar function of one unknown: `a·h(s) + d = b` → `s = h⁻¹((b − d)/a)`, its
     /// domain checked at run time.
     Scalar {
@@ -117,6 +130,7 @@ impl Solution {
             Solution::Linear { .. } => "linear in one unknown",
             Solution::LinearSystem { .. } => "linear system",
             Solution::Scalar { .. } => "invertible scalar function",
+            Solution::Numeric { .. } => "numeric (Levenberg–Marquardt)",
         }
     }
 }
@@ -347,7 +361,7 @@ impl AnalysisError {
             ),
             AnalysisError::NoPattern { rows: rs, unknowns } => format!(
                 "no closed-form pattern (linear in one unknown, linear system, invertible scalar function, polar pair, rotation with a known offset) matches the block of rows {} in \
-                 unknowns {}; the numeric fallback is not supported yet",
+                 unknowns {}, and the numeric fallback cannot solve it (an unknown has no effect on the rows)",
                 rows(rs),
                 unk(unknowns)
             ),
@@ -402,6 +416,7 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
         sacrificed: &design.sacrificed,
         internal: &design.internal,
         reach: input_reach(model, &design.sacrificed),
+        numeric_only: design.solve == crate::model::SolveWith::Numeric,
     };
     let mut levels = Vec::new();
     let mut decided_order = Vec::new();
@@ -458,6 +473,8 @@ struct Derivation<'a> {
     internal: &'a [usize],
     /// Per state, in how many levels its own row reaches an input ([`input_reach`]).
     reach: Vec<usize>,
+    /// Every block by the numeric fallback (`solve = numeric;`).
+    numeric_only: bool,
 }
 
 /// At most this many choices of sacrificed unknowns are tried for one level.
@@ -749,7 +766,13 @@ impl Derivation<'_> {
                     })
                 })
                 .collect();
-            let solution = solve_block(&mut self.ctx, &block_rows, &exprs, &unknowns)?;
+            let solution = solve_block(
+                &mut self.ctx,
+                &block_rows,
+                &exprs,
+                &unknowns,
+                self.numeric_only,
+            )?;
             for &u in &unknowns {
                 match u {
                     Unknown::Input(j) => self.known_inputs[j] = true,

@@ -447,6 +447,56 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     };
                 }
             }
+            StmtKind::Newton {
+                unknowns,
+                residuals,
+                jacobian,
+                start,
+                offset,
+                row,
+            } => {
+                let n = unknowns.len();
+                let us: Vec<Ident> = unknowns.iter().map(l).collect();
+                let idx: Vec<usize> = (0..n).collect();
+                let warm: Vec<usize> = (0..n).map(|k| offset + k).collect();
+                // Sacrificed unknowns start at their measured values (the branch nearest them),
+                // inputs at the previous solution (0 at the first step).
+                let first: Vec<TokenStream> = start
+                    .iter()
+                    .zip(&warm)
+                    .map(|(s, w)| match s {
+                        Some(m) => {
+                            let m = l(m);
+                            quote!(#m)
+                        }
+                        None => quote!(if self.warm_valid { self.warm[#w] } else { 0.0 }),
+                    })
+                    .collect();
+                let r: Vec<TokenStream> = residuals.iter().map(|&e| program_expr(p, e)).collect();
+                let j: Vec<TokenStream> = jacobian
+                    .iter()
+                    .map(|row| {
+                        let row: Vec<TokenStream> = row.iter().map(|&e| program_expr(p, e)).collect();
+                        quote!([#(#row),*])
+                    })
+                    .collect();
+                let row = lit_str(&format!("der({})", model.states[*row]));
+                quote! {
+                    let start: [f64; #n] = [#(#first),*];
+                    let solved: [f64; #n] = match #rt::levenberg_marquardt::<#n>(
+                        start,
+                        |z: &[f64; #n]| {
+                            #( let #us: f64 = z[#idx]; )*
+                            ([#(#r),*], [#(#j),*])
+                        },
+                        #rt::SolveOptions::DEFAULT,
+                    ) {
+                        #rt::Result::Ok(z) => z,
+                        #rt::Result::Err(_) => return #rt::Result::Err(#rt::StepError::NoConvergence { row: #row }),
+                    };
+                    #( let #us: f64 = solved[#idx]; )*
+                }
+            }
             StmtKind::Extrapolate { local, now, slot } => {
                 let (n, z) = (l(local), l(now));
                 let angle = p.memory[*slot].angle;
@@ -467,10 +517,31 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 let now: Vec<Ident> = p.memory.iter().map(|m| l(&m.now)).collect();
                 let next: Vec<Ident> = p.memory.iter().map(|m| l(&m.next)).collect();
                 let slots = 0..p.memory.len();
+                let warm: Vec<(usize, Ident)> = p
+                    .stmts
+                    .iter()
+                    .filter_map(|s| match &s.kind {
+                        StmtKind::Newton {
+                            unknowns, offset, ..
+                        } => Some(
+                            unknowns
+                                .iter()
+                                .enumerate()
+                                .map(|(k, u)| (offset + k, l(u)))
+                                .collect::<Vec<_>>(),
+                        ),
+                        _ => None,
+                    })
+                    .flatten()
+                    .collect();
+                let (wi, wv): (Vec<usize>, Vec<Ident>) = warm.into_iter().unzip();
+                let valid = (!wi.is_empty()).then(|| quote!(self.warm_valid = true;));
                 quote! {
                     #( self.history[#slots].push(#now); )*
                     self.last_now = [#(#now),*];
                     self.last_next = [#(#next),*];
+                    #( self.warm[#wi] = #wv; )*
+                    #valid
                 }
             }
         });
@@ -505,6 +576,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     let nu = model.inputs.len();
     let nt = design.tracked.len();
     let nd = p.memory.len();
+    let nw = p.warm;
 
     let gain_fields: Vec<&Ident> = p.gain_states.iter().map(|&i| &model.states[i]).collect();
     let gain_strs = name_lits(gain_fields.iter().copied());
@@ -599,6 +671,8 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             history: [#rt::History; #nd],
             last_now: [f64; #nd],
             last_next: [f64; #nd],
+            warm: [f64; #nw],
+            warm_valid: bool,
         }
 
         #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
@@ -640,6 +714,8 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     history: [#rt::History::new(); #nd],
                     last_now: [0.0; #nd],
                     last_next: [0.0; #nd],
+                    warm: [0.0; #nw],
+                    warm_valid: false,
                 })
             }
 
@@ -668,11 +744,12 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 self.last_next
             }
 
-            /// Forgets the sacrificed-reference history.
+            /// Forgets the sacrificed-reference history (and the numeric blocks' last solutions).
             pub fn reset(&mut self) {
                 for h in &mut self.history {
                     h.clear();
                 }
+                self.warm_valid = false;
             }
 
             /// One control step: the command `u_n` from the measured state `x_n` and the tracked

@@ -125,6 +125,27 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     inverse_text(*func, &name(arg)),
                     model.states[*row]
                 ),
+                StmtKind::Newton {
+                    unknowns,
+                    residuals,
+                    start,
+                    ..
+                } => {
+                    let first: Vec<String> = start
+                        .iter()
+                        .map(|s| s.as_ref().map_or("previous".to_string(), name))
+                        .collect();
+                    let r: Vec<String> = residuals
+                        .iter()
+                        .map(|&e| p.arena.display(e).to_string())
+                        .collect();
+                    format!(
+                        "[{}] solve [{}] = 0 by Levenberg–Marquardt with the symbolic Jacobian, from [{}] (inputs from the previous solution, 0 at first); no convergence is a step error",
+                        list(unknowns),
+                        r.join(", "),
+                        first.join(", ")
+                    )
+                }
                 StmtKind::Extrapolate { local, now, .. } => {
                     let angle = matches!(p.role(*now), Role::SacrificedNow(i) if p.memory.iter().any(|m| m.state == i && m.angle));
                     format!(
@@ -137,7 +158,12 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                 StmtKind::Command(us) => format!("u_n = [{}] (each finite)", list(us)),
                 StmtKind::Remember => {
                     let ms: Vec<String> = p.memory.iter().map(|m| name(&m.now)).collect();
-                    format!("remember [{}]", ms.join(", "))
+                    let warm = if p.warm > 0 {
+                        " and the numeric blocks' solutions"
+                    } else {
+                        ""
+                    };
+                    format!("remember [{}]{warm}", ms.join(", "))
                 }
             };
             (text, &s.provenance)

@@ -8,6 +8,7 @@ use crate::analysis::ScalarFunc;
 use crate::lower::{Program, StmtKind};
 use crate::model::{ExtrapolationOrder, Model};
 use labc_core::angle::{invert, polar_angle, rotation_offset, Inverse};
+use labc_core::solve::{levenberg_marquardt, SolveOptions};
 use labc_core::{Extrapolation, History};
 
 /// A derived controller executed by interpretation.
@@ -24,6 +25,8 @@ pub struct Interpreter<'a> {
     last_next: Vec<f64>,
     values: Vec<f64>,
     aliases: Vec<Vec<crate::expr::VarId>>,
+    warm: Vec<f64>,
+    warm_valid: bool,
 }
 
 impl<'a> Interpreter<'a> {
@@ -92,6 +95,8 @@ impl<'a> Interpreter<'a> {
             last_next: vec![0.0; nd],
             values: vec![0.0; program.arena.var_count()],
             aliases: program.aliases(),
+            warm: vec![0.0; program.warm],
+            warm_valid: false,
         })
     }
 
@@ -108,6 +113,7 @@ impl<'a> Interpreter<'a> {
     /// Forgets the memory.
     pub fn reset(&mut self) {
         self.history.iter_mut().for_each(History::clear);
+        self.warm_valid = false;
     }
 
     /// One step: the command from the measured state and the tracked references.
@@ -236,6 +242,49 @@ impl<'a> Interpreter<'a> {
                     })?;
                     set(&mut self.values, *local, v);
                 }
+                StmtKind::Newton {
+                    unknowns,
+                    residuals,
+                    jacobian,
+                    start,
+                    offset,
+                    row,
+                } => {
+                    let z0: Vec<f64> = start
+                        .iter()
+                        .enumerate()
+                        .map(|(k, s)| match s {
+                            Some(l) => self.value(*l),
+                            None if self.warm_valid => self.warm[offset + k],
+                            None => 0.0,
+                        })
+                        .collect();
+                    let base = self.values.clone();
+                    let eval = |z: &[f64]| {
+                        let mut vals = base.clone();
+                        for (&u, &v) in unknowns.iter().zip(z) {
+                            for var in &aliases[u.0 as usize] {
+                                vals[var.0 as usize] = v;
+                            }
+                        }
+                        let r: Vec<f64> =
+                            residuals.iter().map(|&e| p.arena.eval(e, &vals)).collect();
+                        let j: Vec<Vec<f64>> = jacobian
+                            .iter()
+                            .map(|row| row.iter().map(|&e| p.arena.eval(e, &vals)).collect())
+                            .collect();
+                        (r, j)
+                    };
+                    let solved = solve_dyn(&z0, &eval)?.ok_or_else(|| {
+                        format!(
+                            "the numeric solve of the block of row `der({})` did not converge",
+                            m.states[*row]
+                        )
+                    })?;
+                    for (&u, v) in unknowns.iter().zip(solved) {
+                        set(&mut self.values, u, v);
+                    }
+                }
                 StmtKind::Extrapolate { local, now, slot } => {
                     let z = self.value(*now);
                     let angle = p.memory[*slot].angle;
@@ -255,6 +304,17 @@ impl<'a> Interpreter<'a> {
                         self.last_now[i] = now;
                         self.last_next[i] = next;
                     }
+                    for s in &p.stmts {
+                        if let StmtKind::Newton {
+                            unknowns, offset, ..
+                        } = &s.kind
+                        {
+                            for (k, &u) in unknowns.iter().enumerate() {
+                                self.warm[offset + k] = self.value(u);
+                            }
+                            self.warm_valid = true;
+                        }
+                    }
                 }
             }
         }
@@ -264,6 +324,42 @@ impl<'a> Interpreter<'a> {
     fn value(&self, l: crate::lower::Local) -> f64 {
         self.values[self.program.locals[l.0 as usize].var.0 as usize]
     }
+}
+
+/// Residuals and Jacobian of a numeric block at a point.
+type Residuals<'f> = &'f dyn Fn(&[f64]) -> (Vec<f64>, Vec<Vec<f64>>);
+
+/// The runtime's fixed-size solve for a block of runtime size (up to 6 unknowns).
+fn solve_dyn(z0: &[f64], f: Residuals<'_>) -> Result<Option<Vec<f64>>, String> {
+    fn fixed<const N: usize>(z0: &[f64], f: Residuals<'_>) -> Option<Vec<f64>>
+    where
+        nalgebra::Const<N>:
+            nalgebra::ToTypenum + nalgebra::DimMin<nalgebra::Const<N>, Output = nalgebra::Const<N>>,
+    {
+        let start: [f64; N] = z0.try_into().ok()?;
+        let g = |z: &[f64; N]| {
+            let (r, j) = f(z);
+            let r: [f64; N] = std::array::from_fn(|i| r[i]);
+            let j: [[f64; N]; N] = std::array::from_fn(|i| std::array::from_fn(|k| j[i][k]));
+            (r, j)
+        };
+        levenberg_marquardt(start, g, SolveOptions::DEFAULT)
+            .ok()
+            .map(|z| z.to_vec())
+    }
+    Ok(match z0.len() {
+        1 => fixed::<1>(z0, f),
+        2 => fixed::<2>(z0, f),
+        3 => fixed::<3>(z0, f),
+        4 => fixed::<4>(z0, f),
+        5 => fixed::<5>(z0, f),
+        6 => fixed::<6>(z0, f),
+        n => {
+            return Err(format!(
+                "the interpreter solves numeric blocks of at most 6 unknowns, not {n}"
+            ))
+        }
+    })
 }
 
 fn inverse(f: ScalarFunc) -> Inverse {

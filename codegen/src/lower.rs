@@ -190,6 +190,24 @@ pub enum StmtKind {
         /// The row, for the error.
         row: usize,
     },
+    /// The numeric fallback: `unknowns` solved from `residuals = 0` by Levenberg–Marquardt with
+    /// the symbolic `jacobian`, sacrificed unknowns started at their measured values (`start`, so
+    /// the solution is the one nearest them) and inputs at the block's previous solution (memory
+    /// `warm[offset..]`, 0 at the first step); non-convergence fails the step.
+    Newton {
+        /// The unknowns defined, in the order of the Jacobian's columns.
+        unknowns: Vec<Local>,
+        /// `e_i − b_i`, in terms of the unknowns' locals.
+        residuals: Vec<NodeId>,
+        /// `∂r_i/∂z_j`.
+        jacobian: Vec<Vec<NodeId>>,
+        /// Per unknown, the measured value it starts from, or `None` for an input (warm start).
+        start: Vec<Option<Local>>,
+        /// Where the block's solution is kept in the warm-start memory.
+        offset: usize,
+        /// The block's first row, for the error.
+        row: usize,
+    },
     /// `local = z̄_ez,n+1` extrapolated from `now` and memory slot `slot` (paper eq. (30)).
     Extrapolate {
         /// The next reference defined.
@@ -226,6 +244,8 @@ pub struct Program {
     pub stmts: Vec<Stmt>,
     /// The controller's memory: one slot per decided sacrificed reference, in decision order.
     pub memory: Vec<MemorySlot>,
+    /// The size of the warm-start memory of the numeric blocks (their last solutions).
+    pub warm: usize,
     /// The states that have a gain: the tracked states, then the decided sacrificed states, in the
     /// design's order.
     pub gain_states: Vec<usize>,
@@ -284,6 +304,7 @@ impl Program {
             StmtKind::RotationOffset {
                 angle, magnitude, ..
             } => vec![*angle, *magnitude],
+            StmtKind::Newton { unknowns, .. } => unknowns.clone(),
             StmtKind::Guard { .. } | StmtKind::Command(_) | StmtKind::Remember => Vec::new(),
         }
     }
@@ -302,6 +323,8 @@ struct Lowering<'a> {
     /// Every local but the temporaries, by role.
     by_role: HashMap<Role, Local>,
     memory: Vec<MemorySlot>,
+    /// The size of the warm-start memory so far.
+    warm: usize,
     /// Which sacrificed states are decided as the angle of a polar pair.
     is_angle: Vec<bool>,
 }
@@ -648,6 +671,61 @@ impl Lowering<'_> {
                     self.push(StmtKind::Let { local, expr }, prov(None));
                 }
             }
+            Solution::Numeric {
+                rows,
+                unknowns,
+                exprs,
+                jacobian,
+            } => {
+                // The unknowns' locals; a sacrificed unknown's state variable in the block's
+                // expressions stands for its reference.
+                let locals: Vec<Local> = unknowns.iter().map(|&u| self.unknown_local(u)).collect();
+                let subst: Vec<(VarId, NodeId)> = unknowns
+                    .iter()
+                    .zip(&locals)
+                    .filter_map(|(u, &l)| match u {
+                        Unknown::Sacrificed(i) => Some((self.model.state_vars[*i], l)),
+                        Unknown::Input(_) => None,
+                    })
+                    .map(|(v, l)| (v, self.node(l)))
+                    .collect();
+                let sub = |lw: &mut Self, e: NodeId| {
+                    lw.arena
+                        .substitute(e, &|v| subst.iter().find(|s| s.0 == v).map(|s| s.1))
+                };
+                let residuals: Vec<NodeId> = exprs
+                    .iter()
+                    .zip(rows)
+                    .map(|(&e, r)| {
+                        let e = sub(self, e);
+                        self.arena.sub(e, b_node[r])
+                    })
+                    .collect();
+                let jacobian: Vec<Vec<NodeId>> = jacobian
+                    .iter()
+                    .map(|row| row.iter().map(|&e| sub(self, e)).collect())
+                    .collect();
+                let start: Vec<Option<Local>> = unknowns
+                    .iter()
+                    .map(|u| match u {
+                        Unknown::Sacrificed(i) => Some(self.get(Role::State(*i))),
+                        Unknown::Input(_) => None,
+                    })
+                    .collect();
+                let offset = self.warm;
+                self.warm += locals.len();
+                self.push(
+                    StmtKind::Newton {
+                        unknowns: locals,
+                        residuals,
+                        jacobian,
+                        start,
+                        offset,
+                        row: rows[0],
+                    },
+                    prov(None),
+                );
+            }
             Solution::Scalar {
                 row,
                 unknown,
@@ -722,9 +800,9 @@ impl Lowering<'_> {
     /// local keeps the parameter's own arena variable, so no expression changes.
     fn bind_parameters(&mut self) {
         let mut used = HashSet::new();
-        for s in &mut self.stmts {
-            if let Some(e) = exprs_mut(&mut s.kind) {
-                used.extend(self.arena.vars_of(*e));
+        for s in &self.stmts {
+            for e in read_exprs(&s.kind) {
+                used.extend(self.arena.vars_of(e));
             }
         }
         let at = self
@@ -804,6 +882,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         stmts: Vec::new(),
         by_role: HashMap::new(),
         memory: Vec::new(),
+        warm: 0,
         is_angle: vec![false; model.states.len()],
     };
     lw.entry();
@@ -840,6 +919,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         locals: lw.locals,
         stmts: lw.stmts,
         memory,
+        warm: lw.warm,
         gain_states,
         internal: plan.internal.clone(),
         extrapolation: design.extrapolation,
@@ -850,7 +930,26 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
     program
 }
 
-/// The expressions a statement reads.
+/// Every expression a statement reads.
+pub(crate) fn read_exprs(kind: &StmtKind) -> Vec<NodeId> {
+    match kind {
+        StmtKind::Let { expr, .. } => vec![*expr],
+        StmtKind::Guard { pivot, .. } => vec![*pivot],
+        StmtKind::Newton {
+            residuals,
+            jacobian,
+            ..
+        } => residuals
+            .iter()
+            .chain(jacobian.iter().flatten())
+            .copied()
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// The expressions of a statement that take part in sharing (a numeric block's are evaluated
+/// inside its iteration and stay as they are).
 fn exprs_mut(kind: &mut StmtKind) -> Option<&mut NodeId> {
     match kind {
         StmtKind::Let { expr, .. } => Some(expr),

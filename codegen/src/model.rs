@@ -40,6 +40,17 @@ pub struct DesignSpec {
     pub extrapolation: ExtrapolationOrder,
     /// Where the least-squares step of a polar pair evaluates `A`.
     pub least_squares: LeastSquaresAt,
+    /// How blocks are solved.
+    pub solve: SolveWith,
+}
+
+/// How the blocks of a design are solved (`solve = closed_form | numeric;`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolveWith {
+    /// By a closed-form pattern where one matches, else numerically (the default).
+    ClosedForm,
+    /// Every block by the numeric fallback (to compare it with the closed forms).
+    Numeric,
 }
 
 /// Where the least-squares step evaluates `A` once a sacrificed angle is decided
@@ -162,6 +173,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         integral,
         extrapolation,
         least_squares,
+        solve,
         krate,
     } = syntax;
     let call_site = name.span();
@@ -237,6 +249,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         integral,
         extrapolation,
         least_squares,
+        solve,
     };
     let design = match tracked {
         None => {
@@ -267,8 +280,10 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 &mut errors,
             );
             let (discretization, extrapolation, least_squares) = settings.check(&mut errors);
+            let solve = settings.solve(&mut errors);
             Some(DesignSpec {
                 least_squares,
+                solve,
                 tracked: roles.tracked,
                 sacrificed: roles.sacrificed,
                 internal: roles.internal,
@@ -490,6 +505,7 @@ struct Settings {
     integral: Option<crate::parse::Setting>,
     extrapolation: Option<crate::parse::Setting>,
     least_squares: Option<crate::parse::Setting>,
+    solve: Option<crate::parse::Setting>,
 }
 
 impl Settings {
@@ -499,9 +515,28 @@ impl Settings {
             &self.integral,
             &self.extrapolation,
             &self.least_squares,
+            &self.solve,
         ]
         .into_iter()
         .flatten()
+    }
+
+    /// `solve = closed_form | numeric;`.
+    fn solve(&self, errors: &mut Errors) -> SolveWith {
+        match &self.solve {
+            None => SolveWith::ClosedForm,
+            Some(s) => match s.value.as_str() {
+                "closed_form" => SolveWith::ClosedForm,
+                "numeric" => SolveWith::Numeric,
+                other => {
+                    errors.push(syn::Error::new(
+                        s.value_span,
+                        format!("unknown solve `{other}`; expected closed_form or numeric"),
+                    ));
+                    SolveWith::ClosedForm
+                }
+            },
+        }
     }
 
     /// The discretisation, the extrapolation order and where the least-squares step evaluates

@@ -137,6 +137,8 @@ pub struct ModelSyntax {
     pub extrapolation: Option<Setting>,
     /// `least_squares = …;`
     pub least_squares: Option<Setting>,
+    /// `solve = …;`
+    pub solve: Option<Setting>,
     /// `crate = path;`: where generated code finds the labc runtime (default `::labc`).
     pub krate: Option<syn::Path>,
 }
@@ -169,7 +171,7 @@ impl Errors {
 }
 
 const SECTIONS: &str =
-    "params, states, inputs, dynamics, tracked, sacrificed, internal, discretization, integral, extrapolation, least_squares";
+    "params, states, inputs, dynamics, tracked, sacrificed, internal, discretization, integral, extrapolation, least_squares, solve";
 
 /// Parses the macro input.
 pub fn parse_model(tokens: TokenStream) -> syn::Result<ModelSyntax> {
@@ -197,6 +199,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         integral: None,
         extrapolation: None,
         least_squares: None,
+        solve: None,
         krate: None,
     };
     let mut errors = Errors::default();
@@ -226,10 +229,11 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                 "integral" => &mut m.integral,
                 "extrapolation" => &mut m.extrapolation,
                 "least_squares" => &mut m.least_squares,
+                "solve" => &mut m.solve,
                 _ => {
                     errors.push(syn::Error::new(
                         key.span(),
-                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, crate"),
+                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, solve, crate"),
                     ));
                     continue;
                 }

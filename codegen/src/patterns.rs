@@ -29,17 +29,51 @@ pub(crate) fn solve_block(
     rows: &[usize],
     exprs: &[NodeId],
     unknowns: &[Unknown],
+    numeric_only: bool,
 ) -> Result<Solution, AnalysisError> {
     debug_assert_eq!(rows.len(), unknowns.len(), "BLT blocks are square");
-    for pattern in PATTERNS {
-        if let Some(sol) = pattern(ctx, rows, exprs, unknowns) {
-            return Ok(sol);
+    if !numeric_only {
+        for pattern in PATTERNS {
+            if let Some(sol) = pattern(ctx, rows, exprs, unknowns) {
+                return Ok(sol);
+            }
         }
     }
-    // The numeric fallback (damped Gauss–Newton on the block) belongs here.
+    if let Some(sol) = numeric(ctx, rows, exprs, unknowns) {
+        return Ok(sol);
+    }
     Err(AnalysisError::NoPattern {
         rows: rows.to_vec(),
         unknowns: unknowns.to_vec(),
+    })
+}
+
+/// The numeric fallback: any block whose every unknown affects some row (a Jacobian column not
+/// identically zero).
+fn numeric(
+    ctx: &mut Ctx<'_>,
+    rows: &[usize],
+    exprs: &[NodeId],
+    unknowns: &[Unknown],
+) -> Option<Solution> {
+    let vars: Vec<VarId> = unknowns.iter().map(|&u| ctx.var_of(u)).collect();
+    let jacobian: Vec<Vec<NodeId>> = exprs
+        .iter()
+        .map(|&e| vars.iter().map(|&v| ctx.arena.derivative(e, v)).collect())
+        .collect();
+    for j in 0..vars.len() {
+        if jacobian
+            .iter()
+            .all(|row| identically_zero(ctx.arena, row[j]))
+        {
+            return None;
+        }
+    }
+    Some(Solution::Numeric {
+        rows: rows.to_vec(),
+        unknowns: unknowns.to_vec(),
+        exprs: exprs.to_vec(),
+        jacobian,
     })
 }
 

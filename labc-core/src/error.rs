@@ -73,6 +73,12 @@ pub enum StepError {
         /// The row, e.g. `der(theta)`.
         row: &'static str,
     },
+    /// The numeric solve of a block did not converge: the block has no exact solution near the
+    /// previous one (or a value was not finite).
+    NoConvergence {
+        /// The block's first row, e.g. `der(a)`.
+        row: &'static str,
+    },
     /// The computed command was not finite (an overflow); nothing is output.
     NonFiniteCommand {
         /// The input whose command overflowed.
@@ -91,6 +97,10 @@ impl fmt::Display for StepError {
             StepError::OutOfRange { row } => write!(
                 f,
                 "row `{row}` has no exact solution at this state (outside its function's range)"
+            ),
+            StepError::NoConvergence { row } => write!(
+                f,
+                "the numeric solve of the block of row `{row}` did not converge"
             ),
             StepError::NonFiniteCommand { input } => {
                 write!(f, "the command for `{input}` is not finite")

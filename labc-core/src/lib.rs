@@ -11,6 +11,7 @@ pub mod harness;
 pub mod jet;
 pub mod metrics;
 pub mod model;
+pub mod solve;
 pub mod trajectory;
 
 pub use error::{DesignError, StepError};
@@ -27,6 +28,7 @@ pub mod __private_v0 {
     pub use crate::model::{
         check_gain, check_parameter, check_period, Controller, Model, StepInput,
     };
+    pub use crate::solve::{levenberg_marquardt, SolveOptions};
     pub use core::option::Option;
     pub use core::result::Result;
 

@@ -1,16 +1,15 @@
-// a square block that no closed-form pattern matches (needs the numeric fallback)
+// the sacrificed unknown has no effect on its row (sin² + cos² = 1): nothing can solve for it
 labc::labc_model! {
     pub struct Robot;
     params { }
-    states { x, y, theta }
-    inputs { v, w }
+    states { a, s }
+    inputs { u }
     dynamics {
-        der(x) = v * cos(theta) + 0.1 * v;
-        der(y) = v * sin(theta);
-        der(theta) = w;
+        der(a) = sin(s)^2 + cos(s)^2;
+        der(s) = u;
     }
-    tracked { x, y }
-    sacrificed { theta }
+    tracked { a }
+    sacrificed { s }
 }
 
 fn main() {}

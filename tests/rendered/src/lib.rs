@@ -51,7 +51,7 @@ pub fn same_model(a: &dyn Model, b: &dyn Model, nx: usize, nu: usize, rng: &mut 
 }
 
 /// The two controllers give identical commands (or identical errors) over 300 random steps,
-/// including non-finite measurements now and then.
+/// including non-finite measurements now and then (at least a third must succeed).
 pub fn same_controller(
     a: &mut dyn Controller,
     b: &mut dyn Controller,
@@ -88,7 +88,9 @@ pub fn same_controller(
         assert_eq!(bits(&ua), bits(&ub), "step {n}: {ua:?} vs {ub:?}");
         ok += usize::from(ra.is_ok());
     }
-    assert!(ok > 250, "only {ok} of 300 steps succeeded");
+    // Not vacuous: most models command at nearly every random state, a few (a block with no
+    // solution for some targets) at fewer.
+    assert!(ok >= 100, "only {ok} of 300 steps succeeded");
 }
 
 #[cfg(test)]

@@ -1,0 +1,139 @@
+//! The numeric fallback for a block no closed-form pattern solves: a damped Gauss–Newton
+//! (Levenberg–Marquardt) iteration on the block's residuals with their symbolic Jacobian, in
+//! fixed sizes (no allocation).
+
+use nalgebra::{Const, DimMin, SMatrix, SVector, ToTypenum};
+
+/// Iteration limits and tolerances of [`levenberg_marquardt`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveOptions {
+    /// At most this many Jacobian evaluations.
+    pub max_iterations: usize,
+    /// Converged when `max |r_i| ≤ tolerance · (1 + max |r_i(z0)|)`.
+    pub tolerance: f64,
+}
+
+impl SolveOptions {
+    /// 60 iterations, relative tolerance 1e-12.
+    pub const DEFAULT: SolveOptions = SolveOptions {
+        max_iterations: 60,
+        tolerance: 1e-12,
+    };
+}
+
+/// Why the iteration stopped without a solution.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SolveFailure {
+    /// The iteration limit was reached; the smallest residual norm found.
+    NoConvergence {
+        /// `max |r_i|` at the best point found.
+        residual: f64,
+    },
+    /// A residual or Jacobian entry was not finite.
+    NonFinite,
+}
+
+fn norm<const N: usize>(r: &[f64; N]) -> f64 {
+    r.iter().fold(0.0_f64, |m, v| m.max(v.abs()))
+}
+
+/// Solves `r(z) = 0` for `N` unknowns from `z0`. `f` returns the residuals and the Jacobian
+/// `J[i][j] = ∂r_i/∂z_j` at a point. Each iteration solves `(JᵀJ + λ D) δ = −Jᵀ r`
+/// (`D` the diagonal of `JᵀJ`, floored at 1e-12), accepts the step when the residual shrinks
+/// (then `λ /= 3`) and otherwise raises `λ` fourfold; a square nonsingular `J` makes it Newton's
+/// method near the solution.
+///
+/// # Errors
+/// [`SolveFailure`] when the tolerance is not met within the iteration limit (the block has no
+/// exact solution near `z0`) or a value is not finite.
+pub fn levenberg_marquardt<const N: usize>(
+    z0: [f64; N],
+    f: impl Fn(&[f64; N]) -> ([f64; N], [[f64; N]; N]),
+    opts: SolveOptions,
+) -> Result<[f64; N], SolveFailure>
+where
+    Const<N>: ToTypenum + DimMin<Const<N>, Output = Const<N>>,
+{
+    let finite = |r: &[f64; N], j: &[[f64; N]; N]| {
+        r.iter().all(|v| v.is_finite()) && j.iter().flatten().all(|v| v.is_finite())
+    };
+    let mut z = z0;
+    let (mut r, mut j) = f(&z);
+    if !finite(&r, &j) {
+        return Err(SolveFailure::NonFinite);
+    }
+    let tol = opts.tolerance * (1.0 + norm(&r));
+    let mut lambda = 1e-3;
+    for _ in 0..opts.max_iterations {
+        if norm(&r) <= tol {
+            return Ok(z);
+        }
+        let jm = SMatrix::<f64, N, N>::from_fn(|a, b| j[a][b]);
+        let rv = SVector::<f64, N>::from_fn(|a, _| r[a]);
+        let jtj = jm.transpose() * jm;
+        let g = jm.transpose() * rv;
+        let mut accepted = false;
+        for _ in 0..8 {
+            let mut a = jtj;
+            for k in 0..N {
+                a[(k, k)] += lambda * jtj[(k, k)].max(1e-12);
+            }
+            let Some(delta) = a.lu().solve(&(-g)) else {
+                lambda *= 4.0;
+                continue;
+            };
+            let mut trial = z;
+            for (t, d) in trial.iter_mut().zip(delta.iter()) {
+                *t += d;
+            }
+            let (rt, jt) = f(&trial);
+            if finite(&rt, &jt) && norm(&rt) < norm(&r) {
+                z = trial;
+                r = rt;
+                j = jt;
+                lambda = (lambda / 3.0).max(1e-12);
+                accepted = true;
+                break;
+            }
+            lambda *= 4.0;
+        }
+        if !accepted {
+            break;
+        }
+    }
+    if norm(&r) <= tol {
+        Ok(z)
+    } else {
+        Err(SolveFailure::NoConvergence { residual: norm(&r) })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solves_a_nonlinear_pair_and_reports_an_unsolvable_one() {
+        // z0 + 0.3 sin z0 = 1.2, z0 z1 = 0.5.
+        let f = |z: &[f64; 2]| {
+            (
+                [z[0] + 0.3 * z[0].sin() - 1.2, z[0] * z[1] - 0.5],
+                [[1.0 + 0.3 * z[0].cos(), 0.0], [z[1], z[0]]],
+            )
+        };
+        let z = levenberg_marquardt([0.0, 0.0], f, SolveOptions::DEFAULT).unwrap();
+        assert!((z[0] + 0.3 * z[0].sin() - 1.2).abs() < 1e-12);
+        assert!((z[0] * z[1] - 0.5).abs() < 1e-12);
+        // s² + 1 = 0.5 has no real solution.
+        let g = |z: &[f64; 1]| ([z[0] * z[0] + 1.0 - 0.5], [[2.0 * z[0]]]);
+        assert!(matches!(
+            levenberg_marquardt([0.7], g, SolveOptions::DEFAULT),
+            Err(SolveFailure::NoConvergence { .. })
+        ));
+        let h = |_: &[f64; 1]| ([f64::NAN], [[1.0]]);
+        assert_eq!(
+            levenberg_marquardt([0.0], h, SolveOptions::DEFAULT),
+            Err(SolveFailure::NonFinite)
+        );
+    }
+}
