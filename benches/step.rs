@@ -10,8 +10,31 @@
 //!
 //! Each iteration steps through 1024 states sampled along a noisy run on the eight. After divan's
 //! table, the same three are timed interleaved and printed as ratios to `hand_written`.
+//!
+//! A second table times the generated step of C2, the dynamic Pioneer, the vessel and a plant
+//! only the numeric fallback solves against the runtime-sized generic LABC path
+//! (`labc::core::generic`, `u = A⁺ b` assembled from the `Model` trait and solved by faer) on
+//! the same plant and the same inputs.
 
-use labc::models::{PioneerKinematic, PioneerKinematicController, PioneerKinematicGains};
+labc::labc_model! {
+    /// A block with no closed form: `der(a) = s + 0.3 sin s`.
+    pub struct Kinked;
+    params { c }
+    states { a, s }
+    inputs { u }
+    dynamics {
+        der(a) = s + c * sin(s);
+        der(s) = u;
+    }
+    tracked { a }
+    sacrificed { s }
+}
+
+use labc::core::generic::GenericLabc;
+use labc::models::{
+    DynamicPreset, PioneerDynamic, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
+    PioneerKinematicController, PioneerKinematicGains, Vessel, VesselController, VesselGains,
+};
 use labc::{Extrapolation, StepError};
 use std::f64::consts::{PI, TAU};
 use std::hint::black_box;
@@ -256,4 +279,107 @@ fn main() {
     for (name, t) in [("generated", tg), ("hand-written", th), ("floor", tf)] {
         println!("| {name} | {t:.2} | {:.3} |", t / th);
     }
+    generic_table();
+}
+
+/// `n` pseudo-random `(state, now, next)` triples of the given sizes around `scale`.
+fn inputs(n: usize, nx: usize, nt: usize, scale: f64) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> {
+    let mut seed = 0x1234_5678_9abc_def1_u64;
+    let mut rnd = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    (0..n)
+        .map(|_| {
+            let x: Vec<f64> = (0..nx).map(|_| scale * rnd()).collect();
+            let r: Vec<f64> = (0..nt).map(|_| x[0] + scale * 0.1 * rnd()).collect();
+            let rn: Vec<f64> = r.iter().map(|v| v + 0.05 * rnd()).collect();
+            (x, r, rn)
+        })
+        .collect()
+}
+
+/// ns per step of the generated controller (through its array API) and of the generic path.
+fn versus<const NX: usize, const NT: usize, const NU: usize>(
+    mut step: impl FnMut(&[f64; NX], &[f64; NT], &[f64; NT]) -> Result<[f64; NU], StepError>,
+    generic: &mut GenericLabc<'_>,
+    scale: f64,
+) -> (f64, f64) {
+    let data = inputs(256, NX, NT, scale);
+    let arrays: Vec<([f64; NX], [f64; NT], [f64; NT])> = data
+        .iter()
+        .map(|(x, r, rn)| {
+            (
+                x.as_slice().try_into().unwrap(),
+                r.as_slice().try_into().unwrap(),
+                rn.as_slice().try_into().unwrap(),
+            )
+        })
+        .collect();
+    let per = |total: f64| total / data.len() as f64 * N as f64;
+    let (mut tg, mut tn) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..30 {
+        tg = tg.min(per(best(10, || {
+            arrays
+                .iter()
+                .map(|(x, r, rn)| step(black_box(x), r, rn).map_or(0.0, |u| u[0]))
+                .sum()
+        })));
+        tn = tn.min(per(best(3, || {
+            data.iter()
+                .map(|(x, r, rn)| generic.step(black_box(x), r, rn).map_or(0.0, |u| u[0]))
+                .sum()
+        })));
+    }
+    (tg, tn)
+}
+
+fn generic_table() {
+    println!("\nGenerated step against the generic runtime path on the same plant (ns per step):");
+    println!("| plant | generated | generic | generic / generated |");
+    println!("|---|---:|---:|---:|");
+    let row =
+        |name: &str, (g, n): (f64, f64)| println!("| {name} | {g:.1} | {n:.1} | {:.1}× |", n / g);
+
+    let kin = PioneerKinematic {};
+    let mut c = generated();
+    let mut g = GenericLabc::new(&kin, &[0, 1], &[K, K], T).unwrap();
+    row(
+        "C2 (kinematic unicycle)",
+        versus(|x, r, rn| c.step(x, r, rn), &mut g, 2.0),
+    );
+
+    let dynm: PioneerDynamic = DynamicPreset::P3dxLaser.model();
+    let mut c = PioneerDynamicController::new(
+        dynm,
+        PioneerDynamicGains::uniform(0.5),
+        T,
+        Extrapolation::First,
+    )
+    .unwrap();
+    let mut g = GenericLabc::new(&dynm, &[0, 1], &[0.5, 0.5], T).unwrap();
+    row(
+        "dynamic Pioneer (14)",
+        versus(|x, r, rn| c.step(x, r, rn), &mut g, 1.0),
+    );
+
+    let v = Vessel::NOMINAL;
+    let mut c =
+        VesselController::new(v, VesselGains::uniform(0.95), T, Extrapolation::First).unwrap();
+    let mut g = GenericLabc::new(&v, &[0, 1], &[0.95, 0.95], T).unwrap();
+    row(
+        "surface vessel",
+        versus(|x, r, rn| c.step(x, r, rn), &mut g, 1.0),
+    );
+
+    let kk = Kinked { c: 0.3 };
+    let mut c =
+        KinkedController::new(kk, KinkedGains::uniform(0.6), T, Extrapolation::Zero).unwrap();
+    let mut g = GenericLabc::new(&kk, &[0], &[0.6], T).unwrap();
+    row(
+        "numeric fallback (s + 0.3 sin s)",
+        versus(|x, r, rn| c.step(x, r, rn), &mut g, 1.0),
+    );
 }

@@ -416,3 +416,61 @@ fn fully_actuated_plants_shrink_every_error_by_exactly_k() {
         Err(StepError::Singular { .. })
     ));
 }
+
+/// Where the tracked rows are square and nonsingular in the inputs, the generated controller is
+/// the generic runtime LABC step (`u = A⁺ b` from the model at run time).
+#[test]
+fn square_input_plants_equal_the_generic_runtime_path() {
+    use labc::core::generic::GenericLabc;
+    fn compare<C: Controller>(c: &mut C, model: &dyn Model, tracked: &[usize], gains: &[f64]) {
+        let mut g = GenericLabc::new(model, tracked, gains, T).unwrap();
+        let mut seed = 99u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 4.0 - 2.0
+        };
+        let nu = model.input_names().len();
+        for n in 0..200 {
+            let x: Vec<f64> = (0..model.state_names().len()).map(|_| rnd()).collect();
+            let r: Vec<f64> = tracked.iter().map(|_| rnd()).collect();
+            let rn: Vec<f64> = r.iter().map(|v| v + 0.1 * rnd()).collect();
+            let zeros = vec![0.0; r.len()];
+            let input = StepInput {
+                time: 0.0,
+                state: &x,
+                measured_inputs: &[],
+                reference: Reference {
+                    now: &r,
+                    next: &rn,
+                    rate: &zeros,
+                    accel: &zeros,
+                },
+            };
+            let mut u = vec![0.0; nu];
+            c.step(&input, &mut u).unwrap();
+            let v = g.step(&x, &r, &rn).unwrap();
+            for (a, b) in u.iter().zip(&v) {
+                assert!(
+                    (a - b).abs() <= 1e-10 * (1.0 + a.abs()),
+                    "step {n}: {u:?} vs {v:?}"
+                );
+            }
+        }
+    }
+    let k = [0.6, 0.3];
+    let m = PointAhead { a: 0.2 };
+    let mut c =
+        PointAheadController::new(m, PointAheadGains::from_array(k), T, Extrapolation::Zero)
+            .unwrap();
+    compare(&mut c, &m, &[0, 1], &k);
+    let k = [0.5, 0.2, 0.7];
+    let m = Omni {};
+    let mut c = OmniController::new(m, OmniGains::from_array(k), T, Extrapolation::Zero).unwrap();
+    compare(&mut c, &m, &[0, 1, 2], &k);
+    let m = Cyclic { c: 0.7 };
+    let mut c =
+        CyclicController::new(m, CyclicGains::from_array(k), T, Extrapolation::Zero).unwrap();
+    compare(&mut c, &m, &[0, 1, 2], &k);
+}

@@ -208,3 +208,43 @@ fn least_squares_at_the_measured_angle_projects_on_the_heading() {
         );
     }
 }
+
+#[test]
+fn special_situations_give_finite_commands() {
+    // On the reference and at rest; a reference at rest ahead; a reversal (reference behind).
+    let p = DynamicPreset::P3dxLaser.model();
+    let mut d = PioneerDynamicController::new(
+        p,
+        PioneerDynamicGains::uniform(0.5),
+        0.1,
+        Extrapolation::First,
+    )
+    .unwrap();
+    let mut v = VesselController::new(
+        Vessel::NOMINAL,
+        VesselGains::uniform(0.9),
+        0.1,
+        Extrapolation::First,
+    )
+    .unwrap();
+    let cases: [([f64; 2], [f64; 2]); 3] = [
+        ([0.0, 0.0], [0.0, 0.0]),
+        ([1.0, 0.0], [1.0, 0.0]),
+        ([-0.5, 0.0], [-0.6, 0.0]),
+    ];
+    for (r, rn) in cases {
+        for _ in 0..3 {
+            let u = d.step(&[0.0; 5], &r, &rn).unwrap();
+            assert!(u.iter().all(|v| v.is_finite()), "{u:?}");
+            let z = d.sacrificed_reference();
+            assert!(z.iter().all(|v| v.is_finite()) && z[0].abs() <= std::f64::consts::PI + 1e-12);
+            let u = v.step(&[0.0, 0.0, 0.0, 0.0, 0.3, 0.0], &r, &rn).unwrap();
+            assert!(u.iter().all(|v| v.is_finite()), "{u:?}");
+        }
+    }
+    // At rest on the reference the heading reference holds the measured heading.
+    d.reset();
+    d.step(&[0.0, 0.0, 0.7, 0.0, 0.0], &[0.0, 0.0], &[0.0, 0.0])
+        .unwrap();
+    assert_eq!(d.sacrificed_reference()[0], 0.7);
+}

@@ -1,7 +1,11 @@
-//! A generated controller step allocates nothing (counted by a global allocator).
+//! A generated controller step allocates nothing (counted by a global allocator): C2, the dynamic
+//! Pioneer, the vessel (rotation with an offset) and a numeric-fallback block.
 #![allow(unsafe_code)] // the counting allocator
 
-use labc::models::{PioneerKinematic, PioneerKinematicController, PioneerKinematicGains};
+use labc::models::{
+    DynamicPreset, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
+    PioneerKinematicController, PioneerKinematicGains, Vessel, VesselController, VesselGains,
+};
 use labc::Extrapolation;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -51,4 +55,77 @@ fn step_does_not_allocate() {
     let after = ALLOCATIONS.load(Ordering::SeqCst);
     assert!(sum.is_finite());
     assert_eq!(after - before, 0, "the controller step allocated");
+    every_kind_of_generated_step_does_not_allocate();
+}
+
+labc::labc_model! {
+    /// A block only the numeric fallback solves.
+    pub struct Kinked;
+    params { }
+    states { a, s }
+    inputs { u }
+    dynamics {
+        der(a) = s + 0.3 * sin(s);
+        der(s) = u;
+    }
+    tracked { a }
+    sacrificed { s }
+}
+
+/// Steps with states and references that vary, and once with a NaN, counting allocations.
+fn allocations<const NX: usize, const NT: usize, const NU: usize>(
+    mut step: impl FnMut(&[f64; NX], &[f64; NT], &[f64; NT]) -> Result<[f64; NU], labc::StepError>,
+) -> usize {
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let mut ok = 0;
+    for n in 0..500 {
+        let t = n as f64 * 0.1;
+        let x: [f64; NX] = std::array::from_fn(|i| (t + i as f64).sin());
+        let r: [f64; NT] = std::array::from_fn(|i| (0.5 * t + i as f64).cos());
+        let rn: [f64; NT] = std::array::from_fn(|i| r[i] + 0.01);
+        ok += usize::from(step(&x, &r, &rn).is_ok());
+        let mut bad = x;
+        bad[0] = f64::NAN;
+        assert!(step(&bad, &r, &rn).is_err());
+    }
+    assert!(ok > 400, "{ok}");
+    ALLOCATIONS.load(Ordering::SeqCst) - before
+}
+
+/// Part of [`step_does_not_allocate`]: one test, since the counter is process-wide and tests run
+/// in parallel.
+fn every_kind_of_generated_step_does_not_allocate() {
+    let p = DynamicPreset::P3dxLaser.model();
+    let mut d = PioneerDynamicController::new(
+        p,
+        PioneerDynamicGains::uniform(0.5),
+        0.1,
+        Extrapolation::First,
+    )
+    .unwrap();
+    assert_eq!(
+        allocations(|x, r, rn| d.step(x, r, rn)),
+        0,
+        "dynamic Pioneer"
+    );
+    let mut v = VesselController::new(
+        Vessel::NOMINAL,
+        VesselGains::uniform(0.9),
+        0.1,
+        Extrapolation::Second,
+    )
+    .unwrap();
+    assert_eq!(allocations(|x, r, rn| v.step(x, r, rn)), 0, "vessel");
+    let mut k = KinkedController::new(
+        Kinked {},
+        KinkedGains::uniform(0.6),
+        0.1,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    assert_eq!(
+        allocations(|x, r, rn| k.step(x, r, rn)),
+        0,
+        "numeric fallback"
+    );
 }

@@ -7,6 +7,7 @@ pub mod angle;
 pub mod csv_io;
 pub mod error;
 pub mod extrapolation;
+pub mod generic;
 pub mod harness;
 pub mod jet;
 pub mod metrics;

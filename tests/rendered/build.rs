@@ -72,6 +72,8 @@ fn main() {
                         let mut b = crate::#module::by_source::#ctrl::new(mb, crate::#module::by_source::#gains::uniform(k), 0.1, order).unwrap();
                         crate::same_controller(&mut a, &mut b, #nx, #nt, #nu, &mut rng);
                     }
+                    let mut a = crate::#module::by_macro::#ctrl::new(ma, crate::#module::by_macro::#gains::uniform(0.5), 0.1, labc::Extrapolation::Second).unwrap();
+                    crate::robust(&mut a, #nx, #nt, #nu, &mut rng);
                 }
             });
             let idx: Vec<usize> = (0..np).collect();

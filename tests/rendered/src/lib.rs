@@ -93,6 +93,56 @@ pub fn same_controller(
     assert!(ok >= 100, "only {ok} of 300 steps succeeded");
 }
 
+/// A value for the robustness run: ordinary, extreme, subnormal, zero, and now and then NaN or
+/// infinite.
+fn wild(rng: &mut Lcg) -> f64 {
+    let u = rng.unit();
+    match (rng.unit().abs() * 20.0) as u32 {
+        0 => f64::NAN,
+        1 => f64::INFINITY * u.signum(),
+        2 => 1e300 * u,
+        3 => 1e-310 * u,
+        4 => 0.0,
+        5 => 1e8 * u,
+        _ => 3.0 * u,
+    }
+}
+
+/// A million steps of wild inputs: every `Ok` command is finite, non-finite inputs are `Err`, and
+/// nothing panics.
+pub fn robust(c: &mut dyn Controller, nx: usize, nt: usize, nu: usize, rng: &mut Lcg) {
+    let zeros = vec![0.0; nt];
+    let (mut state, mut now, mut next) = (vec![0.0; nx], vec![0.0; nt], vec![0.0; nt]);
+    let mut u = vec![0.0; nu];
+    for n in 0..1_000_000 {
+        state.iter_mut().for_each(|v| *v = wild(rng));
+        now.iter_mut().for_each(|v| *v = wild(rng));
+        next.iter_mut().for_each(|v| *v = wild(rng));
+        let input = StepInput {
+            time: 0.0,
+            state: &state,
+            measured_inputs: &[],
+            reference: Reference {
+                now: &now,
+                next: &next,
+                rate: &zeros,
+                accel: &zeros,
+            },
+        };
+        let finite = state.iter().chain(&now).chain(&next).all(|v| v.is_finite());
+        match c.step(&input, &mut u) {
+            Ok(()) => {
+                assert!(finite, "step {n}: a command from non-finite inputs");
+                assert!(u.iter().all(|v| v.is_finite()), "step {n}: {u:?}");
+            }
+            Err(_) => {}
+        }
+        if n % 1000 == 0 {
+            c.reset();
+        }
+    }
+}
+
 #[cfg(test)]
 mod checks {
     include!(concat!(env!("OUT_DIR"), "/checks.rs"));
