@@ -6,7 +6,7 @@
 //! rows of the sacrificed states just decided; a row that contains an undetermined input has those
 //! inputs as unknowns and uses measured values for every state, a row without one would decide
 //! further sacrificed references. Within a level, rows and unknowns form an incidence graph; its
-//! block-triangular decomposition ([`crate::blt`]: a perfect matching, then strongly connected
+//! block-triangular decomposition (a perfect matching, then strongly connected
 //! components) gives the blocks in solution order. A block that decides an input uses measured
 //! values for every other state (as the paper's (18) does); a block that decides only sacrificed
 //! references takes the references already decided in this level. Each block is then matched
@@ -26,7 +26,7 @@ pub enum Unknown {
     Sacrificed(usize),
 }
 
-/// A closed-form solution of one block. Each variant is one pattern of [`crate::patterns`].
+/// How one block is solved: each variant is one pattern of the library, or the numeric fallback.
 #[derive(Clone, Debug)]
 pub enum Solution {
     /// Polar pair: `c·s·M·[cos q; sin q] + d = b` for the block's two rows, with `M` a constant
@@ -400,8 +400,8 @@ impl Ctx<'_> {
 /// Derives the level/block plan of a model with a design. The arena is extended with the
 /// coefficient expressions of the solutions.
 ///
-/// Level by level: the unknowns of each row ([`Derivation::choose_unknowns`]), then the level's
-/// blocks in block-triangular order, each solved by a pattern ([`Derivation::solve_level`]); the
+/// Level by level: the unknowns of each row (inputs first, sacrificed states as needed), then the level's
+/// blocks in block-triangular order, each solved by a pattern (block-triangular order, a pattern per block); the
 /// sacrificed states a level decides give the rows of the next, until every input is determined.
 pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisError> {
     let design = model.design.as_ref().expect("derive_plan needs a design");

@@ -3,13 +3,13 @@
 //! controller program and renders that program. The proc macro, the CLI and build scripts all
 //! call it.
 //!
-//! Data flows one way: tokens → [`parse`] → [`model::check`] (arena, affine split) →
+//! Data flows one way: tokens → parse → [`model::check`] (arena, affine split) →
 //! [`analysis::derive_plan`] (levels, blocks, patterns) → [`lower::lower`] (each row's target for
 //! the discretisation, then the typed statements of one step) → three renderers
 //! of the same program: tokens for the macro ([`expand`], [`emit`]), text for `labc derive`
 //! ([`explain_source`], [`explain`]) and formatted Rust source ([`generate_source`]).
 //!
-//! The public surface is what the macro, the CLI and build scripts use: [`expand`], [`derive`],
+//! The public surface is what the macro, the CLI and build scripts use: [`expand`], [`derive()`],
 //! [`find_models`], [`explain_source`], [`generate_source`], and the data they hand out (the
 //! checked [`model::Model`], the [`analysis::Plan`], the [`lower::Program`] and its arena).
 

@@ -235,8 +235,8 @@ pub struct Stmt {
 /// One controller step as an ordered list of statements, with the arena its expressions live in.
 #[derive(Clone, Debug)]
 pub struct Program {
-    /// The arena of every expression of the statements. Its variables are locals or parameters
-    /// ([`Program::operand`]).
+    /// The arena of every expression of the statements. Each of its variables stands for a local
+    /// ([`Program::local_of`]).
     pub arena: Arena,
     /// Every local, indexed by [`Local`].
     pub locals: Vec<LocalInfo>,

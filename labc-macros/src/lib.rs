@@ -29,6 +29,7 @@ use proc_macro::TokenStream;
 ///     internal { }                     // optional: sacrificed-like states never decided
 ///     extrapolation = zero;            // optional: zero | first | second, paper eq. (30)
 ///     least_squares = reference;       // optional: reference (28) | measured (13)
+///     solve = closed_form;             // optional: closed_form (numeric where none) | numeric
 ///     crate = ::labc;                  // optional: the path of the labc runtime, for crates
 ///                                      // that reach it under another name (e.g. `::labc_core`)
 /// }
@@ -78,10 +79,13 @@ use proc_macro::TokenStream;
 /// - *rotation with a known offset*: `c·M·R(q)·[s + a; w] + d = b` with `w` known (the vessel's
 ///   sway): `s + a = √(|p|² − w²)`, the least-squares best `0` when `|p| < |w|`.
 ///
+/// Any other block is solved numerically (Levenberg–Marquardt on its symbolic Jacobian, sacrificed
+/// unknowns started at their measured values, inputs at the previous solution; no convergence is
+/// a `StepError::NoConvergence`); `solve = numeric;` does so for every block.
 /// `least_squares = measured;` evaluates the polar pair's magnitude at the measured angle (paper
 /// (13)) instead of the reference (28). Structures this version cannot derive (non-square or
 /// structurally singular levels, levels that internal dynamics leave without an exact solution,
-/// blocks no pattern matches) are compile errors on the `der(…)` rows involved.
+/// blocks an unknown has no effect on) are compile errors on the `der(…)` rows involved.
 ///
 /// The same derivation is available as text (`labc derive FILE.rs`) and as formatted source
 /// (`labc_codegen::generate_source`).

@@ -3,7 +3,7 @@
 //! ways (see `build.rs`), and each test steps the two on the same random inputs and requires
 //! identical results, to the bit.
 
-#![allow(missing_docs, dead_code, clippy::all)]
+#![allow(missing_docs, dead_code, clippy::all, rustdoc::broken_intra_doc_links)]
 
 use labc::core::{Reference, StepInput};
 use labc::{Controller, Model};
