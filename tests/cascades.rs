@@ -474,3 +474,49 @@ fn square_input_plants_equal_the_generic_runtime_path() {
         CyclicController::new(m, CyclicGains::from_array(k), T, Extrapolation::Zero).unwrap();
     compare(&mut c, &m, &[0, 1, 2], &k);
 }
+
+labc::labc_model! {
+    /// A mecanum base: four wheel speeds for three body velocities, an over-actuated level
+    /// solved by the minimum-norm least squares.
+    pub struct Mecanum;
+    params { r, l }
+    states { x, y, theta }
+    inputs { w1, w2, w3, w4 }
+    dynamics {
+        der(x) = r / 4.0 * ((w1 + w2 + w3 + w4) * cos(theta) - (-w1 + w2 + w3 - w4) * sin(theta));
+        der(y) = r / 4.0 * ((w1 + w2 + w3 + w4) * sin(theta) + (-w1 + w2 + w3 - w4) * cos(theta));
+        der(theta) = r / (4.0 * l) * (-w1 + w2 - w3 + w4);
+    }
+    tracked { x, y, theta }
+    sacrificed { }
+}
+
+#[test]
+fn an_over_actuated_level_takes_the_minimum_norm_command() {
+    let model = Mecanum { r: 0.05, l: 0.3 };
+    let k = [0.5, 0.6, 0.7];
+    let mut c =
+        MecanumController::new(model, MecanumGains::from_array(k), T, Extrapolation::Zero).unwrap();
+    let reference = |t: f64| vec![0.5 * t, 0.2 * (0.5 * t).sin(), 0.1 * t];
+    let err = run(
+        &mut c,
+        &model,
+        &[0.3, -0.2, 0.1],
+        &[0, 1, 2],
+        reference,
+        200,
+        |_, x, r, rn, u, next| {
+            for i in 0..3 {
+                assert!(((rn[i] - next[i]) - k[i] * (r[i] - x[i])).abs() < 1e-10);
+            }
+            // Minimum norm: the command has no component in the null space of the wheel map,
+            // which is (1, 1, −1, −1) for this geometry.
+            let null = (u[0] + u[1] - u[2] - u[3]) / 2.0;
+            assert!(
+                null.abs() < 1e-9 * (1.0 + u.iter().map(|v| v.abs()).sum::<f64>()),
+                "{u:?}"
+            );
+        },
+    );
+    assert!(err < 1e-6, "{err}");
+}

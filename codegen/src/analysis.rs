@@ -92,6 +92,19 @@ pub enum Solution {
         /// `d`, per row.
         offsets: Vec<NodeId>,
     },
+    /// A non-square level linear in its unknowns (more inputs than rows, or more rows than
+    /// unknowns): `A(x) s + d = b` by the minimum-norm least-squares solution `s = A⁺ (b − d)`
+    /// (a fixed-size SVD, singular values below 1e-10 times the largest treated as zero).
+    LeastSquares {
+        /// The rows.
+        rows: Vec<usize>,
+        /// The unknowns, in the order of `A`'s columns.
+        unknowns: Vec<Unknown>,
+        /// `A`, by row.
+        matrix: Vec<Vec<NodeId>>,
+        /// `d`, per row.
+        offsets: Vec<NodeId>,
+    },
     /// The numeric fallback: `e(s) = b` solved by Levenberg–Marquardt with the symbolic Jacobian,
     /// sacrificed unknowns started at their measured values (the solution nearest them), inputs
     /// warm-started from the previous step's solution; non-convergence is a step error.
@@ -131,6 +144,7 @@ impl Solution {
             Solution::LinearSystem { .. } => "linear system",
             Solution::Scalar { .. } => "invertible scalar function",
             Solution::Numeric { .. } => "numeric (Levenberg–Marquardt)",
+            Solution::LeastSquares { .. } => "least squares (A⁺ b)",
         }
     }
 }
@@ -319,7 +333,7 @@ impl AnalysisError {
                 };
                 format!(
                     "level {level} has {} row(s) ({}) but only {} unknown(s) ({}), so it has no exact \
-                     solution{because}",
+                     solution (nor a least-squares one: it is not linear in them){because}",
                     rs.len(),
                     rows(rs),
                     unknowns.len(),
@@ -340,12 +354,13 @@ impl AnalysisError {
                 rows: rs,
                 unknowns,
             } => format!(
-                "level {level} has {} row(s) ({}) but {} unknown(s) ({}); non-square systems need the \
-                 least-squares fallback, which is not supported yet",
+                "level {level} has {} row(s) ({}) but {} unknown(s) ({}); a non-square level is solved \
+                 by least squares only when it is linear in its unknowns and has at most {} of each",
                 rs.len(),
                 rows(rs),
                 unknowns.len(),
-                unk(unknowns)
+                unk(unknowns),
+                labc_core::solve::MAX_LEAST_SQUARES
             ),
             AnalysisError::Singular {
                 level,
@@ -432,8 +447,13 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
             });
         }
         let level_no = levels.len() + 1;
-        let row_unknowns = d.choose_unknowns(level_no, &rows)?;
-        let (level, mut newly_decided) = d.solve_level(level_no, &rows, &row_unknowns)?;
+        let (level, mut newly_decided) = match d.choose_unknowns(level_no, &rows) {
+            Ok(row_unknowns) => d.solve_level(level_no, &rows, &row_unknowns)?,
+            Err(e @ (AnalysisError::NotSquare { .. } | AnalysisError::TooFewUnknowns { .. })) => {
+                d.least_squares_level(&rows, &e).ok_or(e)?
+            }
+            Err(e) => return Err(e),
+        };
         levels.push(level);
         newly_decided.sort();
         decided_order.extend(newly_decided.iter().copied());
@@ -671,6 +691,73 @@ impl Derivation<'_> {
             }
         }
         Err(first_failure.expect("at least one choice was tried"))
+    }
+
+    /// A non-square level as one least-squares block, when its rows are linear in all its
+    /// unknowns (those listed by the error) and it has at most six rows and unknowns.
+    fn least_squares_level(
+        &mut self,
+        rows: &[usize],
+        e: &AnalysisError,
+    ) -> Option<(Level, Vec<usize>)> {
+        let unknowns = match e {
+            AnalysisError::NotSquare { unknowns, .. }
+            | AnalysisError::TooFewUnknowns { unknowns, .. } => unknowns.clone(),
+            _ => return None,
+        };
+        let max = labc_core::solve::MAX_LEAST_SQUARES;
+        if unknowns.is_empty() || rows.len() > max || unknowns.len() > max {
+            return None;
+        }
+        let model = self.ctx.model;
+        let vars: Vec<VarId> = unknowns.iter().map(|&u| self.ctx.var_of(u)).collect();
+        let zero = self.ctx.arena.constant(0.0);
+        let mut matrix = Vec::new();
+        let mut offsets = Vec::new();
+        for &r in rows {
+            let e = model.rhs[r];
+            let mut row = Vec::new();
+            for &v in &vars {
+                let a = self.ctx.arena.derivative(e, v);
+                if vars.iter().any(|&w| self.ctx.arena.depends_on(a, w)) {
+                    return None;
+                }
+                row.push(a);
+            }
+            offsets.push(
+                self.ctx
+                    .arena
+                    .substitute(e, &|w| vars.contains(&w).then_some(zero)),
+            );
+            matrix.push(row);
+        }
+        let mut newly_decided = Vec::new();
+        for &u in &unknowns {
+            match u {
+                Unknown::Input(j) => self.known_inputs[j] = true,
+                Unknown::Sacrificed(i) => {
+                    self.decided[i] = true;
+                    newly_decided.push(i);
+                }
+            }
+        }
+        let solution = Solution::LeastSquares {
+            rows: rows.to_vec(),
+            unknowns: unknowns.clone(),
+            matrix,
+            offsets,
+        };
+        let block = Block {
+            rows: rows.to_vec(),
+            unknowns,
+            solution,
+        };
+        Some((
+            Level {
+                blocks: vec![block],
+            },
+            newly_decided,
+        ))
     }
 
     /// Whether state `i` appears in `e` inside a function of bounded range (sin, cos, tanh, atan,

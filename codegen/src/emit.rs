@@ -497,6 +497,32 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     #( let #us: f64 = solved[#idx]; )*
                 }
             }
+            StmtKind::LeastSquares {
+                unknowns,
+                matrix,
+                rhs,
+                row,
+            } => {
+                let (nr, nc) = (rhs.len(), unknowns.len());
+                let us: Vec<Ident> = unknowns.iter().map(l).collect();
+                let idx: Vec<usize> = (0..nc).collect();
+                let a: Vec<TokenStream> = matrix
+                    .iter()
+                    .map(|row| {
+                        let row: Vec<TokenStream> = row.iter().map(|&e| program_expr(p, e)).collect();
+                        quote!([#(#row),*])
+                    })
+                    .collect();
+                let b: Vec<TokenStream> = rhs.iter().map(|&e| program_expr(p, e)).collect();
+                let row = lit_str(&format!("der({})", model.states[*row]));
+                quote! {
+                    let solved: [f64; #nc] = match #rt::least_squares::<#nr, #nc>([#(#a),*], [#(#b),*]) {
+                        #rt::Option::Some(z) => z,
+                        #rt::Option::None => return #rt::Result::Err(#rt::StepError::Singular { row: #row }),
+                    };
+                    #( let #us: f64 = solved[#idx]; )*
+                }
+            }
             StmtKind::Extrapolate { local, now, slot } => {
                 let (n, z) = (l(local), l(now));
                 let angle = p.memory[*slot].angle;

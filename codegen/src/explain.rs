@@ -146,6 +146,28 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                         first.join(", ")
                     )
                 }
+                StmtKind::LeastSquares {
+                    unknowns,
+                    matrix,
+                    rhs,
+                    ..
+                } => {
+                    let a: Vec<String> = matrix
+                        .iter()
+                        .map(|row| {
+                            let r: Vec<String> =
+                                row.iter().map(|&e| p.arena.display(e).to_string()).collect();
+                            format!("[{}]", r.join(", "))
+                        })
+                        .collect();
+                    let b: Vec<String> = rhs.iter().map(|&e| p.arena.display(e).to_string()).collect();
+                    format!(
+                        "[{}] = A⁺ b (minimum-norm least squares), A = [{}], b = [{}]",
+                        list(unknowns),
+                        a.join(", "),
+                        b.join(", ")
+                    )
+                }
                 StmtKind::Extrapolate { local, now, .. } => {
                     let angle = matches!(p.role(*now), Role::SacrificedNow(i) if p.memory.iter().any(|m| m.state == i && m.angle));
                     format!(

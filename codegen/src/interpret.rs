@@ -8,7 +8,7 @@ use crate::analysis::ScalarFunc;
 use crate::lower::{Program, StmtKind};
 use crate::model::{ExtrapolationOrder, Model};
 use labc_core::angle::{invert, polar_angle, rotation_offset, Inverse};
-use labc_core::solve::{levenberg_marquardt, SolveOptions};
+use labc_core::solve::{least_squares_slices, levenberg_marquardt, SolveOptions};
 use labc_core::{Extrapolation, History};
 
 /// A derived controller executed by interpretation.
@@ -282,6 +282,26 @@ impl<'a> Interpreter<'a> {
                         )
                     })?;
                     for (&u, v) in unknowns.iter().zip(solved) {
+                        set(&mut self.values, u, v);
+                    }
+                }
+                StmtKind::LeastSquares {
+                    unknowns,
+                    matrix,
+                    rhs,
+                    row,
+                } => {
+                    let a: Vec<f64> = matrix
+                        .iter()
+                        .flatten()
+                        .map(|&e| p.arena.eval(e, &self.values))
+                        .collect();
+                    let b: Vec<f64> = rhs.iter().map(|&e| p.arena.eval(e, &self.values)).collect();
+                    let mut out = vec![0.0; unknowns.len()];
+                    if !least_squares_slices(&a, b.len(), out.len(), &b, &mut out) {
+                        return Err(format!("row `der({})` is singular", m.states[*row]));
+                    }
+                    for (&u, v) in unknowns.iter().zip(out) {
                         set(&mut self.values, u, v);
                     }
                 }

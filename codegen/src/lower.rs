@@ -208,6 +208,18 @@ pub enum StmtKind {
         /// The block's first row, for the error.
         row: usize,
     },
+    /// `unknowns = A⁺ rhs`, the minimum-norm least-squares solution (a step error when `A` is zero
+    /// or not finite).
+    LeastSquares {
+        /// The unknowns defined, in the order of `A`'s columns.
+        unknowns: Vec<Local>,
+        /// `A`, by row.
+        matrix: Vec<Vec<NodeId>>,
+        /// `b − d`, per row.
+        rhs: Vec<NodeId>,
+        /// The first row, for the error.
+        row: usize,
+    },
     /// `local = z̄_ez,n+1` extrapolated from `now` and memory slot `slot` (paper eq. (30)).
     Extrapolate {
         /// The next reference defined.
@@ -304,7 +316,9 @@ impl Program {
             StmtKind::RotationOffset {
                 angle, magnitude, ..
             } => vec![*angle, *magnitude],
-            StmtKind::Newton { unknowns, .. } => unknowns.clone(),
+            StmtKind::Newton { unknowns, .. } | StmtKind::LeastSquares { unknowns, .. } => {
+                unknowns.clone()
+            }
             StmtKind::Guard { .. } | StmtKind::Command(_) | StmtKind::Remember => Vec::new(),
         }
     }
@@ -671,6 +685,28 @@ impl Lowering<'_> {
                     self.push(StmtKind::Let { local, expr }, prov(None));
                 }
             }
+            Solution::LeastSquares {
+                rows,
+                unknowns,
+                matrix,
+                offsets,
+            } => {
+                let rhs: Vec<NodeId> = rows
+                    .iter()
+                    .zip(offsets)
+                    .map(|(r, &d)| self.arena.sub(b_node[r], d))
+                    .collect();
+                let locals: Vec<Local> = unknowns.iter().map(|&u| self.unknown_local(u)).collect();
+                self.push(
+                    StmtKind::LeastSquares {
+                        unknowns: locals,
+                        matrix: matrix.clone(),
+                        rhs,
+                        row: rows[0],
+                    },
+                    prov(None),
+                );
+            }
             Solution::Numeric {
                 rows,
                 unknowns,
@@ -944,6 +980,9 @@ pub(crate) fn read_exprs(kind: &StmtKind) -> Vec<NodeId> {
             .chain(jacobian.iter().flatten())
             .copied()
             .collect(),
+        StmtKind::LeastSquares { matrix, rhs, .. } => {
+            matrix.iter().flatten().chain(rhs).copied().collect()
+        }
         _ => Vec::new(),
     }
 }

@@ -89,10 +89,10 @@ fn source_and_explanation_show_the_same_statements() {
                 })
                 .collect();
             let step = step_body(&source, &d.model.name.to_string());
-            // Loop variables and the command array are not program locals.
+            // Loop variables, the command array and a solver's result array are not program locals.
             let from_source: Vec<String> = source_lets(step)
                 .into_iter()
-                .filter(|n| n != "command")
+                .filter(|n| !["command", "solved", "start"].contains(&n.as_str()))
                 .map(|n| {
                     names
                         .get(&n)

@@ -29,7 +29,7 @@ pub mod __private_v0 {
     pub use crate::model::{
         check_gain, check_parameter, check_period, Controller, Model, StepInput,
     };
-    pub use crate::solve::{levenberg_marquardt, SolveOptions};
+    pub use crate::solve::{least_squares, levenberg_marquardt, SolveOptions};
     pub use core::option::Option;
     pub use core::result::Result;
 

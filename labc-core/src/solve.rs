@@ -33,6 +33,68 @@ pub enum SolveFailure {
     NonFinite,
 }
 
+/// The largest system [`least_squares`] solves: rows and unknowns each at most this.
+pub const MAX_LEAST_SQUARES: usize = 6;
+
+/// Relative rank tolerance of [`least_squares`]: singular values below it times the largest are
+/// treated as zero.
+pub const LEAST_SQUARES_RANK_TOLERANCE: f64 = 1e-10;
+
+/// The minimum-norm least-squares solution `u = A⁺ b` of a non-square (or square) system with at
+/// most [`MAX_LEAST_SQUARES`] rows and unknowns, by an SVD of fixed size (the system padded with
+/// zeros), singular values below [`LEAST_SQUARES_RANK_TOLERANCE`] times the largest treated as
+/// zero. `None` when an entry is not finite or `A` is zero.
+///
+/// # Panics
+/// When `R` or `C` exceeds [`MAX_LEAST_SQUARES`] (generated code never asks for more).
+pub fn least_squares<const R: usize, const C: usize>(
+    a: [[f64; C]; R],
+    b: [f64; R],
+) -> Option<[f64; C]> {
+    let mut out = [0.0; C];
+    least_squares_slices(a.as_flattened(), R, C, &b, &mut out).then_some(out)
+}
+
+/// [`least_squares`] on slices: `a` row-major `rows × cols`, the solution written to `out`;
+/// false when there is none. No allocation.
+///
+/// # Panics
+/// When a size exceeds [`MAX_LEAST_SQUARES`] or a slice's length does not match.
+pub fn least_squares_slices(
+    a: &[f64],
+    rows: usize,
+    cols: usize,
+    b: &[f64],
+    out: &mut [f64],
+) -> bool {
+    const M: usize = MAX_LEAST_SQUARES;
+    assert!(rows <= M && cols <= M, "least squares of at most {M}×{M}");
+    assert!(a.len() == rows * cols && b.len() == rows && out.len() == cols);
+    if a.iter().chain(b).any(|v| !v.is_finite()) {
+        return false;
+    }
+    let am = SMatrix::<f64, M, M>::from_fn(|i, j| {
+        if i < rows && j < cols {
+            a[i * cols + j]
+        } else {
+            0.0
+        }
+    });
+    let bm = SVector::<f64, M>::from_fn(|i, _| if i < rows { b[i] } else { 0.0 });
+    let svd = am.svd(true, true);
+    let smax = svd.singular_values.max();
+    if smax <= 0.0 {
+        return false;
+    }
+    let Ok(x) = svd.solve(&bm, LEAST_SQUARES_RANK_TOLERANCE * smax) else {
+        return false;
+    };
+    for (o, v) in out.iter_mut().zip(x.iter()) {
+        *o = *v;
+    }
+    out.iter().all(|v| v.is_finite())
+}
+
 fn norm<const N: usize>(r: &[f64; N]) -> f64 {
     r.iter().fold(0.0_f64, |m, v| m.max(v.abs()))
 }
@@ -111,6 +173,21 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn least_squares_is_the_pseudo_inverse() {
+        // Over-actuated: u1 + u2 = 2 → the minimum-norm (1, 1).
+        let u = least_squares::<1, 2>([[1.0, 1.0]], [2.0]).unwrap();
+        assert!((u[0] - 1.0).abs() < 1e-12 && (u[1] - 1.0).abs() < 1e-12);
+        // Over-determined: u = 1, u = 3 → 2.
+        let u = least_squares::<2, 1>([[1.0], [1.0]], [1.0, 3.0]).unwrap();
+        assert!((u[0] - 2.0).abs() < 1e-12);
+        // Rank-deficient 2×2: the minimum-norm solution of u1 + u2 = 4, 2u1 + 2u2 = 8.
+        let u = least_squares::<2, 2>([[1.0, 1.0], [2.0, 2.0]], [4.0, 8.0]).unwrap();
+        assert!((u[0] - 2.0).abs() < 1e-12 && (u[1] - 2.0).abs() < 1e-12);
+        assert_eq!(least_squares::<1, 1>([[0.0]], [1.0]), None);
+        assert_eq!(least_squares::<1, 1>([[f64::NAN]], [1.0]), None);
+    }
 
     #[test]
     fn solves_a_nonlinear_pair_and_reports_an_unsolvable_one() {

@@ -1,16 +1,14 @@
-// more inputs than rows in a level (an over-actuated level needs the minimum-norm solution)
+// more inputs than rows, beyond the least-squares solve's size (at most 6 unknowns)
 labc::labc_model! {
-    pub struct Robot;
+    pub struct Wide;
     params { }
-    states { x, y, theta }
-    inputs { v, w, s }
+    states { x }
+    inputs { u1, u2, u3, u4, u5, u6, u7 }
     dynamics {
-        der(x) = v * cos(theta) + s;
-        der(y) = v * sin(theta) + w;
-        der(theta) = w + s;
+        der(x) = u1 + u2 + u3 + u4 + u5 + u6 + u7;
     }
-    tracked { x, y }
-    sacrificed { theta }
+    tracked { x }
+    sacrificed { }
 }
 
 fn main() {}
