@@ -83,9 +83,10 @@ use proc_macro::TokenStream;
 /// unknowns started at their measured values, inputs at the previous solution; no convergence is
 /// a `StepError::NoConvergence`); `solve = numeric;` does so for every block.
 /// `least_squares = measured;` evaluates the polar pair's magnitude at the measured angle (paper
-/// (13)) instead of the reference (28). Structures this version cannot derive (non-square or
-/// structurally singular levels, levels that internal dynamics leave without an exact solution,
-/// blocks an unknown has no effect on) are compile errors on the `der(…)` rows involved.
+/// (13)) instead of the reference (28). A non-square level linear in its unknowns (an
+/// over-actuated base) takes the minimum-norm least-squares solution `A⁺ b`. Structures this
+/// version cannot derive (other non-square or structurally singular levels, blocks an unknown has
+/// no effect on) are compile errors on the `der(…)` rows involved.
 ///
 /// The same derivation is available as text (`labc derive FILE.rs`) and as formatted source
 /// (`labc_codegen::generate_source`).
