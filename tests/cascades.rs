@@ -520,3 +520,103 @@ fn an_over_actuated_level_takes_the_minimum_norm_command() {
     );
     assert!(err < 1e-6, "{err}");
 }
+
+/// The dynamic Pioneer and the vessel on their own perfect Euler models: the rows with an input
+/// contract exactly against their extrapolated references, and both track a line to 1e-6. (On
+/// this unconstrained model the dynamic robot's per-step cascade needs uniform gains of about 0.8
+/// or more with first-order extrapolation; 0.5 diverges, 0.7 leaves a residual.)
+#[test]
+fn dynamic_pioneer_and_vessel_track_on_their_perfect_models() {
+    use labc::models::{
+        DynamicPreset, PioneerDynamicController, PioneerDynamicGains, Vessel, VesselController,
+        VesselGains,
+    };
+    let p = DynamicPreset::P3dxLaser.model();
+    let k = 0.85;
+    let mut c =
+        PioneerDynamicController::new(p, PioneerDynamicGains::uniform(k), T, Extrapolation::First)
+            .unwrap();
+    let x0 = [0.0, 0.0, 0.0, 0.0, 0.0];
+    let err = run(
+        &mut c,
+        &p,
+        &x0,
+        &[0, 1],
+        line,
+        1500,
+        |c, x, r, rn, _, next| {
+            let (z, zn) = (c.sacrificed_reference(), c.sacrificed_reference_next());
+            // Level 1 at the references: x + T V_ez cos θ_ez = x_ref,n+1 − k (x_ref,n − x).
+            for (i, trig) in [(0, z[0].cos()), (1, z[0].sin())] {
+                let d = x[i] + T * z[1] * trig - (rn[i] - k * (r[i] - x[i]));
+                assert!(d.abs() < 1e-12, "{d} {z:?} {x:?} {r:?} {rn:?}");
+            }
+            // The v and w rows hold the inputs: exact contraction.
+            let lhs = (zn[1] - next[3]) - k * (z[1] - x[3]);
+            assert!(
+                lhs.abs() < 1e-12 * (1.0 + z[1].abs() / T),
+                "{lhs} {z:?} {zn:?} {x:?}"
+            );
+            assert!(((zn[2] - next[4]) - k * (z[2] - x[4])).abs() < 1e-12);
+        },
+    );
+    assert!(err < 1e-6, "dynamic Pioneer: {err}");
+
+    let v = Vessel::NOMINAL;
+    let k = 0.95;
+    let mut c = VesselController::new(v, VesselGains::uniform(k), T, Extrapolation::First).unwrap();
+    let x0 = [-1.0, -2.0, 0.0, 0.0, 0.0, 0.0];
+    let err = run(
+        &mut c,
+        &v,
+        &x0,
+        &[0, 1],
+        line,
+        10000,
+        |c, x, _, _, _, next| {
+            let (z, zn) = (c.sacrificed_reference(), c.sacrificed_reference_next());
+            assert!(((zn[1] - next[3]) - k * (z[1] - x[3])).abs() < 1e-9);
+            assert!(((zn[2] - next[5]) - k * (z[2] - x[5])).abs() < 1e-9);
+        },
+    );
+    assert!(err < 1e-6, "vessel: {err}");
+}
+
+labc::labc_model! {
+    /// Four rows coupled in a cycle: one 4×4 linear block (solved by the fixed-size SVD).
+    pub struct Cyclic4;
+    params { c }
+    states { a, b, e, f }
+    inputs { u1, u2, u3, u4 }
+    dynamics {
+        der(a) = u1 + c * u2;
+        der(b) = u2 + c * u3;
+        der(e) = u3 + c * u4;
+        der(f) = u4 + c * u1 + sin(a);
+    }
+    tracked { a, b, e, f }
+    sacrificed { }
+}
+
+#[test]
+fn a_four_by_four_linear_block_shrinks_every_error_by_exactly_k() {
+    let k = [0.5, 0.2, 0.7, 0.4];
+    let model = Cyclic4 { c: 0.6 };
+    let mut c =
+        Cyclic4Controller::new(model, Cyclic4Gains::from_array(k), T, Extrapolation::Zero).unwrap();
+    let reference = |t: f64| vec![(0.3 * t).sin(), (0.2 * t).cos(), 0.1 * t, 1.0];
+    let err = run(
+        &mut c,
+        &model,
+        &[1.0, 2.0, 3.0, -1.0],
+        &[0, 1, 2, 3],
+        reference,
+        200,
+        |_, x, r, rn, _, next| {
+            for i in 0..4 {
+                assert!(((rn[i] - next[i]) - k[i] * (r[i] - x[i])).abs() < 1e-10);
+            }
+        },
+    );
+    assert!(err < 1e-6, "{err}");
+}

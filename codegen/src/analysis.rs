@@ -81,7 +81,8 @@ pub enum Solution {
         offset: NodeId,
     },
     /// A square block linear in its unknowns: `A(x) s + d = b`, solved by the closed-form inverse
-    /// (2×2 or 3×3, Cramer's rule) with the determinant guarded.
+    /// (2×2 or 3×3, Cramer's rule) with the determinant guarded, or (4×4 to 6×6) by the
+    /// fixed-size SVD of the least-squares solve.
     LinearSystem {
         /// The rows.
         rows: Vec<usize>,

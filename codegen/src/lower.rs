@@ -648,6 +648,28 @@ impl Lowering<'_> {
                 unknowns,
                 matrix,
                 offsets,
+            } if rows.len() > 3 => {
+                let rhs: Vec<NodeId> = rows
+                    .iter()
+                    .zip(offsets)
+                    .map(|(r, &d)| self.arena.sub(b_node[r], d))
+                    .collect();
+                let locals: Vec<Local> = unknowns.iter().map(|&u| self.unknown_local(u)).collect();
+                self.push(
+                    StmtKind::LeastSquares {
+                        unknowns: locals,
+                        matrix: matrix.clone(),
+                        rhs,
+                        row: rows[0],
+                    },
+                    prov(None),
+                );
+            }
+            Solution::LinearSystem {
+                rows,
+                unknowns,
+                matrix,
+                offsets,
             } => {
                 let det = crate::patterns::determinant(&mut self.arena, matrix);
                 let det_local = self.local(

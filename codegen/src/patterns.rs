@@ -100,8 +100,8 @@ fn linear_in_one_unknown(
     })
 }
 
-/// `A(x) s + d = b` for a 2×2 or 3×3 block, `A` and `d` free of the unknowns and `A` not
-/// identically singular.
+/// `A(x) s + d = b` for a block of 2 to 6 rows, `A` and `d` free of the unknowns and (up to 3×3,
+/// where the determinant is expanded) `A` not identically singular.
 fn linear_system(
     ctx: &mut Ctx<'_>,
     rows: &[usize],
@@ -109,7 +109,7 @@ fn linear_system(
     unknowns: &[Unknown],
 ) -> Option<Solution> {
     let n = rows.len();
-    if !(2..=3).contains(&n) {
+    if !(2..=labc_core::solve::MAX_LEAST_SQUARES).contains(&n) {
         return None;
     }
     let vars: Vec<VarId> = unknowns.iter().map(|&u| ctx.var_of(u)).collect();
@@ -131,9 +131,11 @@ fn linear_system(
         matrix.push(row);
         offsets.push(d);
     }
-    let det = determinant(ctx.arena, &matrix);
-    if ctx.arena.as_const(det) == Some(0.0) || identically_zero(ctx.arena, det) {
-        return None;
+    if n <= 3 {
+        let det = determinant(ctx.arena, &matrix);
+        if ctx.arena.as_const(det) == Some(0.0) || identically_zero(ctx.arena, det) {
+            return None;
+        }
     }
     Some(Solution::LinearSystem {
         rows: rows.to_vec(),
