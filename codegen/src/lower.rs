@@ -523,6 +523,33 @@ impl Lowering<'_> {
         out
     }
 
+    /// `unknowns = A⁺ (b − d)` as one statement.
+    fn least_squares(
+        &mut self,
+        rows: &[usize],
+        unknowns: &[Unknown],
+        matrix: &[Vec<NodeId>],
+        offsets: &[NodeId],
+        b_node: &HashMap<usize, NodeId>,
+        prov: Provenance,
+    ) {
+        let rhs: Vec<NodeId> = rows
+            .iter()
+            .zip(offsets)
+            .map(|(r, &d)| self.arena.sub(b_node[r], d))
+            .collect();
+        let locals: Vec<Local> = unknowns.iter().map(|&u| self.unknown_local(u)).collect();
+        self.push(
+            StmtKind::LeastSquares {
+                unknowns: locals,
+                matrix: matrix.to_vec(),
+                rhs,
+                row: rows[0],
+            },
+            prov,
+        );
+    }
+
     /// The statements of one block, by its pattern.
     fn block(&mut self, lv: usize, bi: usize, block: &Block, b_node: &HashMap<usize, NodeId>) {
         let prov = |eq| at(lv, Some(bi + 1), block.solution.pattern_name(), eq);
@@ -649,21 +676,7 @@ impl Lowering<'_> {
                 matrix,
                 offsets,
             } if rows.len() > 3 => {
-                let rhs: Vec<NodeId> = rows
-                    .iter()
-                    .zip(offsets)
-                    .map(|(r, &d)| self.arena.sub(b_node[r], d))
-                    .collect();
-                let locals: Vec<Local> = unknowns.iter().map(|&u| self.unknown_local(u)).collect();
-                self.push(
-                    StmtKind::LeastSquares {
-                        unknowns: locals,
-                        matrix: matrix.clone(),
-                        rhs,
-                        row: rows[0],
-                    },
-                    prov(None),
-                );
+                self.least_squares(rows, unknowns, matrix, offsets, b_node, prov(None));
             }
             Solution::LinearSystem {
                 rows,
@@ -713,21 +726,7 @@ impl Lowering<'_> {
                 matrix,
                 offsets,
             } => {
-                let rhs: Vec<NodeId> = rows
-                    .iter()
-                    .zip(offsets)
-                    .map(|(r, &d)| self.arena.sub(b_node[r], d))
-                    .collect();
-                let locals: Vec<Local> = unknowns.iter().map(|&u| self.unknown_local(u)).collect();
-                self.push(
-                    StmtKind::LeastSquares {
-                        unknowns: locals,
-                        matrix: matrix.clone(),
-                        rhs,
-                        row: rows[0],
-                    },
-                    prov(None),
-                );
+                self.least_squares(rows, unknowns, matrix, offsets, b_node, prov(None));
             }
             Solution::Numeric {
                 rows,

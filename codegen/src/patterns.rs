@@ -231,16 +231,30 @@ fn scalar_function(
     })
 }
 
-/// `c·s·M·[cos q; sin q] + d = b` (see [`Solution::PolarPair`]).
-fn polar_pair(
+/// What the two pair patterns share: for each way of reading the block's two unknowns as a
+/// magnitude `s` and a sacrificed angle `q`, the rows split as `a_i s + d_i` with
+/// `a = c·M·[cos q; sin q]`.
+struct PairSplit {
+    rows: [usize; 2],
+    magnitude: Unknown,
+    angle: usize,
+    s: VarId,
+    q: VarId,
+    offsets: [NodeId; 2],
+    coef: NodeId,
+    rotation: [[f64; 2]; 2],
+}
+
+fn pair_splits(
     ctx: &mut Ctx<'_>,
     rows: &[usize],
     exprs: &[NodeId],
     unknowns: &[Unknown],
-) -> Option<Solution> {
+) -> Vec<PairSplit> {
     let (&[r1, r2], &[e1, e2], &[u1, u2]) = (rows, exprs, unknowns) else {
-        return None;
+        return Vec::new();
     };
+    let mut out = Vec::new();
     for (magnitude, angle) in [(u1, u2), (u2, u1)] {
         let Unknown::Sacrificed(q_state) = angle else {
             continue;
@@ -251,25 +265,44 @@ fn polar_pair(
         else {
             continue;
         };
-        if [d1, d2].iter().any(|&d| ctx.arena.depends_on(d, q)) {
-            continue;
-        }
         let Some((coef, rotation)) = trig_matrix(ctx.arena, [a1, a2], q) else {
             continue;
         };
-        if ctx.arena.depends_on(coef, s) {
-            continue;
-        }
-        return Some(Solution::PolarPair {
+        out.push(PairSplit {
             rows: [r1, r2],
             magnitude,
             angle: q_state,
-            coef,
+            s,
+            q,
             offsets: [d1, d2],
+            coef,
             rotation,
         });
     }
-    None
+    out
+}
+
+/// `c·s·M·[cos q; sin q] + d = b` (see [`Solution::PolarPair`]).
+fn polar_pair(
+    ctx: &mut Ctx<'_>,
+    rows: &[usize],
+    exprs: &[NodeId],
+    unknowns: &[Unknown],
+) -> Option<Solution> {
+    pair_splits(ctx, rows, exprs, unknowns)
+        .into_iter()
+        .find(|p| {
+            !p.offsets.iter().any(|&d| ctx.arena.depends_on(d, p.q))
+                && !ctx.arena.depends_on(p.coef, p.s)
+        })
+        .map(|p| Solution::PolarPair {
+            rows: p.rows,
+            magnitude: p.magnitude,
+            angle: p.angle,
+            coef: p.coef,
+            offsets: p.offsets,
+            rotation: p.rotation,
+        })
 }
 
 /// `c·M·R(q)·[s + a; w] + d = b` (see [`Solution::RotationOffset`]).
@@ -279,22 +312,17 @@ fn rotation_offset(
     exprs: &[NodeId],
     unknowns: &[Unknown],
 ) -> Option<Solution> {
-    let (&[r1, r2], &[e1, e2], &[u1, u2]) = (rows, exprs, unknowns) else {
-        return None;
-    };
-    for (magnitude, angle) in [(u1, u2), (u2, u1)] {
-        let Unknown::Sacrificed(q_state) = angle else {
-            continue;
-        };
-        let (s, q) = (ctx.var_of(magnitude), ctx.var_of(angle));
-        let Some(((a1, d1), (a2, d2))) =
-            linear_split(ctx.arena, e1, s).zip(linear_split(ctx.arena, e2, s))
-        else {
-            continue;
-        };
-        let Some((coef, rotation)) = trig_matrix(ctx.arena, [a1, a2], q) else {
-            continue;
-        };
+    for split in pair_splits(ctx, rows, exprs, unknowns) {
+        let PairSplit {
+            rows: [r1, r2],
+            magnitude,
+            angle: q_state,
+            s,
+            q,
+            offsets: [d1, d2],
+            coef,
+            rotation,
+        } = split;
         // d_i = P_i cos q + Q_i sin q + f_i.
         let Some(((p1, q1, f1), (p2, q2, f2))) =
             trig_affine(ctx.arena, d1, q).zip(trig_affine(ctx.arena, d2, q))
