@@ -138,8 +138,10 @@ pub enum ExtrapolationName {
     Zero,
     /// Order 1.
     First,
-    /// Order 2.
+    /// Order 2, the paper's (30).
     Second,
+    /// The exact quadratic extrapolation.
+    Quadratic,
 }
 
 impl ExtrapolationName {
@@ -148,6 +150,7 @@ impl ExtrapolationName {
             ExtrapolationName::Zero => Extrapolation::Zero,
             ExtrapolationName::First => Extrapolation::First,
             ExtrapolationName::Second => Extrapolation::Second,
+            ExtrapolationName::Quadratic => Extrapolation::Quadratic,
         }
     }
 
@@ -156,6 +159,7 @@ impl ExtrapolationName {
             ExtrapolationName::Zero => "zero",
             ExtrapolationName::First => "first",
             ExtrapolationName::Second => "second",
+            ExtrapolationName::Quadratic => "quadratic",
         }
     }
 }

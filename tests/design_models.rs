@@ -248,3 +248,52 @@ fn special_situations_give_finite_commands() {
         .unwrap();
     assert_eq!(d.sacrificed_reference()[0], 0.7);
 }
+
+/// On the kinematic robot's perfect Euler model, the steady-state error on the eight shrinks with
+/// the extrapolation order, the exact quadratic one lowest.
+#[test]
+fn exact_quadratic_extrapolation_has_the_lowest_floor_on_the_eight() {
+    use labc::core::trajectory::{Planar, Trajectory};
+    use labc::models::{PioneerKinematic, PioneerKinematicController, PioneerKinematicGains};
+    let eight = Planar::paper_eight();
+    let floor = |order: Extrapolation| {
+        let model = PioneerKinematic {};
+        let mut c =
+            PioneerKinematicController::new(model, PioneerKinematicGains::uniform(0.8), 0.1, order)
+                .unwrap();
+        let (mut p, mut v, mut a) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        let mut x = [1.0, -1.0, 0.4];
+        let mut worst: f64 = 0.0;
+        for n in 0..1200 {
+            let t = n as f64 * 0.1;
+            eight.sample(t, &mut p, &mut v, &mut a);
+            let r = p;
+            eight.sample(t + 0.1, &mut p, &mut v, &mut a);
+            let u = c.step(&x, &r, &p).unwrap();
+            let d = model.derivative(&x, &u);
+            for i in 0..3 {
+                x[i] += 0.1 * d[i];
+            }
+            if n >= 600 {
+                worst = worst.max(((x[0] - p[0]).powi(2) + (x[1] - p[1]).powi(2)).sqrt());
+            }
+        }
+        worst
+    };
+    let (z, f, s, q) = (
+        floor(Extrapolation::Zero),
+        floor(Extrapolation::First),
+        floor(Extrapolation::Second),
+        floor(Extrapolation::Quadratic),
+    );
+    assert!(
+        q < s && s < f && f < z,
+        "zero {z:.2e}, first {f:.2e}, second {s:.2e}, quadratic {q:.2e}"
+    );
+    // Measured: zero 1.2e-2, first 3.0e-4, second 1.5e-4 (the paper's Taylor step halves the
+    // first-order error), quadratic 2.1e-5.
+    assert!(
+        s < 0.6 * f && 4.0 * q < s,
+        "zero {z:.2e}, first {f:.2e}, second {s:.2e}, quadratic {q:.2e}"
+    );
+}

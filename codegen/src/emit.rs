@@ -630,6 +630,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
         ExtrapolationOrder::Zero => quote!(#rt::Extrapolation::Zero),
         ExtrapolationOrder::First => quote!(#rt::Extrapolation::First),
         ExtrapolationOrder::Second => quote!(#rt::Extrapolation::Second),
+        ExtrapolationOrder::Quadratic => quote!(#rt::Extrapolation::Quadratic),
     };
     let internal_doc = if p.internal.is_empty() {
         String::new()

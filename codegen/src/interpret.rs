@@ -81,6 +81,7 @@ impl<'a> Interpreter<'a> {
             ExtrapolationOrder::Zero => Extrapolation::Zero,
             ExtrapolationOrder::First => Extrapolation::First,
             ExtrapolationOrder::Second => Extrapolation::Second,
+            ExtrapolationOrder::Quadratic => Extrapolation::Quadratic,
         };
         let nd = program.memory.len();
         Ok(Interpreter {

@@ -23,6 +23,8 @@ pub enum ExtrapolationOrder {
     First,
     /// The second-order formula of (30).
     Second,
+    /// The exact quadratic extrapolation `3 z_n − 3 z_{n−1} + z_{n−2}`.
+    Quadratic,
 }
 
 /// What the controller is designed for: which states are tracked and which sacrificed.
@@ -582,20 +584,19 @@ impl Settings {
         }
         let extrapolation = match &self.extrapolation {
             None => ExtrapolationOrder::Zero,
-            Some(s) => {
-                match s.value.as_str() {
-                    "zero" | "0" => ExtrapolationOrder::Zero,
-                    "first" | "1" => ExtrapolationOrder::First,
-                    "second" | "2" => ExtrapolationOrder::Second,
-                    other => {
-                        errors.push(syn::Error::new(
+            Some(s) => match s.value.as_str() {
+                "zero" | "0" => ExtrapolationOrder::Zero,
+                "first" | "1" => ExtrapolationOrder::First,
+                "second" | "2" => ExtrapolationOrder::Second,
+                "quadratic" => ExtrapolationOrder::Quadratic,
+                other => {
+                    errors.push(syn::Error::new(
                         s.value_span,
-                        format!("unknown extrapolation `{other}`; expected one of: zero, first, second"),
+                        format!("unknown extrapolation `{other}`; expected one of: zero, first, second, quadratic"),
                     ));
-                        ExtrapolationOrder::Zero
-                    }
+                    ExtrapolationOrder::Zero
                 }
-            }
+            },
         };
         let least_squares = match &self.least_squares {
             None => LeastSquaresAt::Reference,

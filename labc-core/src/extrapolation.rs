@@ -10,8 +10,13 @@ pub enum Extrapolation {
     Zero,
     /// `z̄_ez,n+1 = 2 z̄_ez,n − z̄_ez,n−1`, eq. (23).
     First,
-    /// `z̄_ez,n+1 = z̄_ez,n + Δ_n + (Δ_n − Δ_{n−1})/2`, the last line of (30).
+    /// `z̄_ez,n+1 = z̄_ez,n + Δ_n + (Δ_n − Δ_{n−1})/2`, the last line of (30) (a Taylor step
+    /// with backward differences: it halves the first-order error but is not exact for
+    /// quadratic sequences).
     Second,
+    /// `z̄_ez,n+1 = 3 z̄_ez,n − 3 z̄_ez,n−1 + z̄_ez,n−2`, the exact extrapolation of a quadratic
+    /// sequence (`z_n + Δ_n + (Δ_n − Δ_{n−1})`).
+    Quadratic,
 }
 
 impl Extrapolation {
@@ -21,6 +26,7 @@ impl Extrapolation {
             "zero" | "0" => Some(Extrapolation::Zero),
             "first" | "1" => Some(Extrapolation::First),
             "second" | "2" => Some(Extrapolation::Second),
+            "quadratic" => Some(Extrapolation::Quadratic),
             _ => None,
         }
     }
@@ -72,7 +78,7 @@ impl History {
         let available = match order {
             Extrapolation::Zero => 0,
             Extrapolation::First => 1,
-            Extrapolation::Second => 2,
+            Extrapolation::Second | Extrapolation::Quadratic => 2,
         }
         .min(self.len);
         match available {
@@ -81,7 +87,11 @@ impl History {
             _ => {
                 let d1 = diff(now, self.values[0]);
                 let d0 = diff(self.values[0], self.values[1]);
-                now + d1 + (d1 - d0) / 2.0
+                if order == Extrapolation::Quadratic {
+                    now + d1 + (d1 - d0)
+                } else {
+                    now + d1 + (d1 - d0) / 2.0
+                }
             }
         }
     }
@@ -103,6 +113,19 @@ mod tests {
         assert_eq!(h.extrapolate(4.0, Extrapolation::Second, false), 6.5);
         assert_eq!(h.extrapolate(4.0, Extrapolation::First, false), 6.0);
         assert_eq!(h.extrapolate(4.0, Extrapolation::Zero, false), 4.0);
+    }
+
+    #[test]
+    fn quadratic_extrapolation_is_exact_for_quadratics() {
+        let z = |n: f64| 0.3 * n * n - 1.2 * n + 0.7;
+        let mut h = History::new();
+        h.push(z(0.0));
+        h.push(z(1.0));
+        let next = h.extrapolate(z(2.0), Extrapolation::Quadratic, false);
+        assert!((next - z(3.0)).abs() < 1e-12, "{next} vs {}", z(3.0));
+        // The paper's second order is not exact here.
+        let second = h.extrapolate(z(2.0), Extrapolation::Second, false);
+        assert!((second - z(3.0)).abs() > 0.1);
     }
 
     #[test]

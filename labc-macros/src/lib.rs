@@ -27,7 +27,7 @@ use proc_macro::TokenStream;
 ///     discretization = euler;          // optional, default euler (the only one derived so far)
 ///     integral = 0;                    // optional, integral action (only 0 so far)
 ///     internal { }                     // optional: sacrificed-like states never decided
-///     extrapolation = zero;            // optional: zero | first | second, paper eq. (30)
+///     extrapolation = zero;            // optional: zero | first | second (30) | quadratic
 ///     least_squares = reference;       // optional: reference (28) | measured (13)
 ///     solve = closed_form;             // optional: closed_form (numeric where none) | numeric
 ///     crate = ::labc;                  // optional: the path of the labc runtime, for crates
