@@ -314,6 +314,8 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::Shifted(i) => format!("sh{i}"),
         Role::Det(i) => format!("det{i}"),
         Role::ScalarArg(i) => format!("y{i}"),
+        Role::IntegralGain(i) => format!("ki{i}"),
+        Role::Integral(i) => format!("int{i}"),
         Role::Temp(n) => format!("t{n}"),
     };
     Ident::new(&name, Span::mixed_site())
@@ -380,6 +382,23 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 let m = l(local);
                 let f = &model.params[*param];
                 quote!(let #m: f64 = self.model.#f;)
+            }
+            StmtKind::IntegralGain { local, pos } => {
+                let k = l(local);
+                quote!(let #k: f64 = self.integral.ki[#pos];)
+            }
+            StmtKind::Integrate { local, error, pos } => {
+                let u = l(local);
+                let e = program_expr(p, *error);
+                quote! {
+                    let #u: f64 = #rt::integrate(
+                        self.integrator[#pos],
+                        #e,
+                        self.period,
+                        self.integral.window,
+                        self.integral.limit,
+                    );
+                }
             }
             StmtKind::Gain { local, state } => {
                 let k = l(local);
@@ -562,17 +581,99 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     .collect();
                 let (wi, wv): (Vec<usize>, Vec<Ident>) = warm.into_iter().unzip();
                 let valid = (!wi.is_empty()).then(|| quote!(self.warm_valid = true;));
+                let ints: Vec<Ident> = p.integrators.iter().map(l).collect();
+                let integrators = (!ints.is_empty()).then(|| quote!(self.integrator = [#(#ints),*];));
                 quote! {
                     #( self.history[#slots].push(#now); )*
                     self.last_now = [#(#now),*];
                     self.last_next = [#(#next),*];
                     #( self.warm[#wi] = #wv; )*
                     #valid
+                    #integrators
                 }
             }
         });
     }
     out
+}
+
+/// The integral-action pieces of a controller (empty without integral action): the gains type,
+/// the fields, their initial values, the reset and the setter that validates the poles.
+fn integral_parts(
+    model: &Model,
+    p: &Program,
+    ctrl: &Ident,
+) -> (
+    TokenStream,
+    TokenStream,
+    TokenStream,
+    TokenStream,
+    TokenStream,
+) {
+    if p.integrators.is_empty() {
+        return Default::default();
+    }
+    let rt = model.runtime();
+    let design = model.design.as_ref().expect("a program implies a design");
+    let nt = design.tracked.len();
+    let vis = &model.vis;
+    let ty = format_ident!("{}IntegralGains", model.name);
+    let tracked_fields: Vec<&Ident> = design.tracked.iter().map(|&i| &model.states[i]).collect();
+    let idx = 0..nt;
+    let doc = format!(
+        "Integral action of [`{ctrl}`], paper eq. (37): `K_I` per tracked state (in \
+         `TRACKED_NAMES` order) and the anti-windup: the integral is frozen while the tracked error \
+         exceeds `window` and clamped to `±limit`."
+    );
+    let items = quote! {
+        #[doc = #doc]
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        #vis struct #ty {
+            /// `K_I` per tracked state.
+            pub ki: [f64; #nt],
+            /// The integral only accumulates while `|e| ≤ window`.
+            pub window: f64,
+            /// `|U| ≤ limit`.
+            pub limit: f64,
+        }
+
+        impl #ty {
+            /// The same `K_I` for every tracked state, integrating while `|e| ≤ window`, no clamp.
+            pub const fn uniform(ki: f64, window: f64) -> Self {
+                Self { ki: [ki; #nt], window, limit: f64::INFINITY }
+            }
+        }
+    };
+    let fields = quote! {
+        integral: #ty,
+        integrator: [f64; #nt],
+    };
+    let init = quote! {
+        integral: #ty { ki: [0.0; #nt], window: f64::INFINITY, limit: f64::INFINITY },
+        integrator: [0.0; #nt],
+    };
+    let reset = quote!(self.integrator = [0.0; #nt];);
+    let setter = quote! {
+        /// Sets the integral action (off until set: every `K_I` 0) and clears the integrators.
+        ///
+        /// # Errors
+        /// `DesignError` when a `K_I` puts an error pole of `z² − (1 + k − K_I T) z + k` outside
+        /// the unit circle, or `window` or `limit` is not positive.
+        pub fn set_integral(&mut self, integral: #ty) -> #rt::Result<(), #rt::DesignError> {
+            #( #rt::check_integral(Self::TRACKED_NAMES[#idx], self.gains.#tracked_fields, integral.ki[#idx], self.period)?; )*
+            #rt::check_anti_windup("window", integral.window)?;
+            #rt::check_anti_windup("limit", integral.limit)?;
+            self.integral = integral;
+            self.integrator = [0.0; #nt];
+            #rt::Result::Ok(())
+        }
+
+        /// The integrators `U_n`.
+        pub fn integrator(&self) -> [f64; #nt] {
+            self.integrator
+        }
+    };
+    (fields, items, init, reset, setter)
 }
 
 /// The runtime's name of an inverted function.
@@ -625,6 +726,8 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     let param_strs = name_lits(&model.params);
     let params = &model.params;
     let body = step_body(model, p, opts);
+    let (integral_fields, integral_items, integral_init, integral_reset, integral_setter) =
+        integral_parts(model, p, &ctrl);
 
     let default_extrapolation = match p.extrapolation {
         ExtrapolationOrder::Zero => quote!(#rt::Extrapolation::Zero),
@@ -700,7 +803,10 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             last_next: [f64; #nd],
             warm: [f64; #nw],
             warm_valid: bool,
+            #integral_fields
         }
+
+        #integral_items
 
         #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
         impl #ctrl {
@@ -743,6 +849,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     last_next: [0.0; #nd],
                     warm: [0.0; #nw],
                     warm_valid: false,
+                    #integral_init
                 })
             }
 
@@ -777,7 +884,10 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     h.clear();
                 }
                 self.warm_valid = false;
+                #integral_reset
             }
+
+            #integral_setter
 
             /// One control step: the command `u_n` from the measured state `x_n` and the tracked
             /// references `z_ref,n`, `z_ref,n+1`. Allocation-free.

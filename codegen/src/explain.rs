@@ -70,6 +70,15 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                 StmtKind::Param { local, param } => {
                     format!("{} = model.{}", name(local), model.params[*param])
                 }
+                StmtKind::IntegralGain { local, pos } => {
+                    format!("{} = integral.ki[{pos}]", name(local))
+                }
+                StmtKind::Integrate { local, error, .. } => format!(
+                    "{} = U_n + T ({}) while |{}| ≤ window (else U_n), clamped to ±limit",
+                    name(local),
+                    p.arena.display(*error),
+                    p.arena.display(*error)
+                ),
                 StmtKind::Gain { local, state } => {
                     format!("{} = gains.{}", name(local), model.states[*state])
                 }

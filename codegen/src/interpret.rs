@@ -27,6 +27,8 @@ pub struct Interpreter<'a> {
     aliases: Vec<Vec<crate::expr::VarId>>,
     warm: Vec<f64>,
     warm_valid: bool,
+    integral: (Vec<f64>, f64, f64),
+    integrator: Vec<f64>,
 }
 
 impl<'a> Interpreter<'a> {
@@ -98,6 +100,12 @@ impl<'a> Interpreter<'a> {
             aliases: program.aliases(),
             warm: vec![0.0; program.warm],
             warm_valid: false,
+            integral: (
+                vec![0.0; program.integrators.len()],
+                f64::INFINITY,
+                f64::INFINITY,
+            ),
+            integrator: vec![0.0; program.integrators.len()],
         })
     }
 
@@ -115,6 +123,45 @@ impl<'a> Interpreter<'a> {
     pub fn reset(&mut self) {
         self.history.iter_mut().for_each(History::clear);
         self.warm_valid = false;
+        self.integrator.iter_mut().for_each(|u| *u = 0.0);
+    }
+
+    /// Sets the integral action: `K_I` per tracked state, the window and the limit of the
+    /// anti-windup (as the generated `set_integral`), and clears the integrators.
+    ///
+    /// # Errors
+    /// A message when the design has no integral action, a `K_I` puts an error pole outside the
+    /// unit circle, or `window` or `limit` is not positive.
+    pub fn set_integral(&mut self, ki: &[f64], window: f64, limit: f64) -> Result<(), String> {
+        let design = self
+            .model
+            .design
+            .as_ref()
+            .expect("a program implies a design");
+        if ki.len() != self.integrator.len() || self.integrator.is_empty() {
+            return Err(format!(
+                "{} integral gains given; the design has {}",
+                ki.len(),
+                self.integrator.len()
+            ));
+        }
+        for (pos, &k_i) in ki.iter().enumerate() {
+            let state = design.tracked[pos];
+            let g = self.program.gain_states.iter().position(|&s| s == state);
+            let k = g.map_or(0.0, |g| self.gains[g]);
+            labc_core::model::check_integral("", k, k_i, self.period).map_err(|_| {
+                format!(
+                    "integral gain {k_i} of `{}` puts an error pole outside the unit circle",
+                    self.model.states[state]
+                )
+            })?;
+        }
+        if !(window > 0.0 && limit > 0.0) {
+            return Err("anti-windup window and limit must be positive".into());
+        }
+        self.integral = (ki.to_vec(), window, limit);
+        self.integrator.iter_mut().for_each(|u| *u = 0.0);
+        Ok(())
     }
 
     /// One step: the command from the measured state and the tracked references.
@@ -174,6 +221,21 @@ impl<'a> Interpreter<'a> {
                 StmtKind::Period(l) => set(&mut self.values, *l, self.period),
                 StmtKind::Param { local, param } => {
                     set(&mut self.values, *local, self.params[*param])
+                }
+                StmtKind::IntegralGain { local, pos } => {
+                    set(&mut self.values, *local, self.integral.0[*pos])
+                }
+                StmtKind::Integrate { local, error, pos } => {
+                    let e = p.arena.eval(*error, &self.values);
+                    let (_, window, limit) = self.integral;
+                    let u = labc_core::model::integrate(
+                        self.integrator[*pos],
+                        e,
+                        self.period,
+                        window,
+                        limit,
+                    );
+                    set(&mut self.values, *local, u);
                 }
                 StmtKind::Gain { local, state } => {
                     let k = p
@@ -324,6 +386,9 @@ impl<'a> Interpreter<'a> {
                         self.history[i].push(now);
                         self.last_now[i] = now;
                         self.last_next[i] = next;
+                    }
+                    for (pos, &u) in p.integrators.iter().enumerate() {
+                        self.integrator[pos] = self.value(u);
                     }
                     for s in &p.stmts {
                         if let StmtKind::Newton {

@@ -63,6 +63,10 @@ pub enum Role {
     Det(usize),
     /// The argument `(b − d)/a` of the inverted function in the row of state `i`.
     ScalarArg(usize),
+    /// The integral gain `K_I` of the tracked state at position `pos`.
+    IntegralGain(usize),
+    /// `U_n+1`, the integral of the tracked error at position `pos` (paper eq. (37)).
+    Integral(usize),
     /// A shared sub-expression, numbered in order of definition.
     Temp(usize),
 }
@@ -220,6 +224,23 @@ pub enum StmtKind {
         /// The first row, for the error.
         row: usize,
     },
+    /// Bind the integral gain `K_I` of the tracked state at position `pos`.
+    IntegralGain {
+        /// The local.
+        local: Local,
+        /// The tracked position.
+        pos: usize,
+    },
+    /// `local = U_n+1 = U_n + T e_n` for the tracked state at position `pos`, with anti-windup:
+    /// the sum is frozen while `|e_n|` exceeds the window and clamped to the limit.
+    Integrate {
+        /// `U_n+1`.
+        local: Local,
+        /// `e_n = z_ref,n − z_n`.
+        error: NodeId,
+        /// The tracked position (the integrator's memory slot).
+        pos: usize,
+    },
     /// `local = z̄_ez,n+1` extrapolated from `now` and memory slot `slot` (paper eq. (30)).
     Extrapolate {
         /// The next reference defined.
@@ -258,6 +279,8 @@ pub struct Program {
     pub memory: Vec<MemorySlot>,
     /// The size of the warm-start memory of the numeric blocks (their last solutions).
     pub warm: usize,
+    /// The integrators of integral action: one per tracked state, or none.
+    pub integrators: Vec<Local>,
     /// The states that have a gain: the tracked states, then the decided sacrificed states, in the
     /// design's order.
     pub gain_states: Vec<usize>,
@@ -307,6 +330,8 @@ impl Program {
             StmtKind::ReadState(ls) => ls.clone(),
             StmtKind::ReadReferences { now, next } => now.iter().chain(next).copied().collect(),
             StmtKind::Period(l)
+            | StmtKind::IntegralGain { local: l, .. }
+            | StmtKind::Integrate { local: l, .. }
             | StmtKind::Param { local: l, .. }
             | StmtKind::Gain { local: l, .. }
             | StmtKind::Let { local: l, .. }
@@ -339,6 +364,8 @@ struct Lowering<'a> {
     memory: Vec<MemorySlot>,
     /// The size of the warm-start memory so far.
     warm: usize,
+    /// `U_n+1` per tracked state, when the design has integral action.
+    integrators: Vec<Local>,
     /// Which sacrificed states are decided as the angle of a polar pair.
     is_angle: Vec<bool>,
 }
@@ -451,22 +478,62 @@ impl Lowering<'_> {
         }
     }
 
+    /// Integral action, paper eq. (37): per tracked state its gain `K_I` and the updated sum
+    /// `U_n+1`; the row's target then aims at `z_ref,n+1 + K_I U_n+1`.
+    fn integral_action(&mut self) {
+        let design = self.model.design.as_ref().expect("lowering needs a design");
+        for (pos, &t) in design.tracked.iter().enumerate() {
+            let name = self.state_name(t);
+            let ki = self.local(Role::IntegralGain(pos), format!("ki_{name}"));
+            self.push(
+                StmtKind::IntegralGain { local: ki, pos },
+                note(format!("integral gain of `{name}`"), Some("(37)")),
+            );
+            let r = self.node(self.get(Role::RefNow(pos)));
+            let x = self.node(self.get(Role::State(t)));
+            let error = self.arena.sub(r, x);
+            let u = self.local(Role::Integral(pos), format!("U_{name}"));
+            self.push(
+                StmtKind::Integrate {
+                    local: u,
+                    error,
+                    pos,
+                },
+                note(format!("integral of the error of `{name}`"), Some("(37)")),
+            );
+            self.integrators.push(u);
+        }
+    }
+
     /// The target `b` of every row of a level, for the discretisation rule.
     fn row_targets(&mut self, lv: usize, level: &Level, rule: &Rule) -> HashMap<usize, NodeId> {
         let design = self.model.design.as_ref().expect("lowering needs a design");
         let mut b_node = HashMap::new();
         for &r in level.blocks.iter().flat_map(|b| &b.rows) {
             let (now, next) = match design.tracked.iter().position(|&t| t == r) {
-                Some(pos) => (self.get(Role::RefNow(pos)), self.get(Role::RefNext(pos))),
+                Some(pos) => {
+                    let next = self.node(self.get(Role::RefNext(pos)));
+                    // With integral action the row aims at z_ref,n+1 + K_I U_n+1 (37).
+                    let next = match self.by_role.get(&Role::Integral(pos)).copied() {
+                        Some(u) => {
+                            let (ki, u) =
+                                (self.node(self.get(Role::IntegralGain(pos))), self.node(u));
+                            let push = self.arena.mul(ki, u);
+                            self.arena.add(next, push)
+                        }
+                        None => next,
+                    };
+                    (self.node(self.get(Role::RefNow(pos))), next)
+                }
                 None => (
-                    self.get(Role::SacrificedNow(r)),
-                    self.get(Role::SacrificedNext(r)),
+                    self.node(self.get(Role::SacrificedNow(r))),
+                    self.node(self.get(Role::SacrificedNext(r))),
                 ),
             };
             let vars = RowVars {
                 measured: self.node(self.get(Role::State(r))),
-                now: self.node(now),
-                next: self.node(next),
+                now,
+                next,
                 gain: self.node(self.get(Role::Gain(r))),
                 period: self.node(self.get(Role::Period)),
             };
@@ -940,6 +1007,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         by_role: HashMap::new(),
         memory: Vec::new(),
         warm: 0,
+        integrators: Vec::new(),
         is_angle: vec![false; model.states.len()],
     };
     lw.entry();
@@ -955,6 +1023,9 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         .copied()
         .collect();
     lw.gains(&gain_states);
+    if design.integral > 0 {
+        lw.integral_action();
+    }
     for (li, level) in plan.levels.iter().enumerate() {
         let b_node = lw.row_targets(li + 1, level, rule);
         for (bi, block) in level.blocks.iter().enumerate() {
@@ -977,6 +1048,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         stmts: lw.stmts,
         memory,
         warm: lw.warm,
+        integrators: lw.integrators,
         gain_states,
         internal: plan.internal.clone(),
         extrapolation: design.extrapolation,
@@ -990,7 +1062,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
 /// Every expression a statement reads.
 pub(crate) fn read_exprs(kind: &StmtKind) -> Vec<NodeId> {
     match kind {
-        StmtKind::Let { expr, .. } => vec![*expr],
+        StmtKind::Let { expr, .. } | StmtKind::Integrate { error: expr, .. } => vec![*expr],
         StmtKind::Guard { pivot, .. } => vec![*pivot],
         StmtKind::Newton {
             residuals,

@@ -44,6 +44,8 @@ pub struct DesignSpec {
     pub least_squares: LeastSquaresAt,
     /// How blocks are solved.
     pub solve: SolveWith,
+    /// The order of integral action on the tracked states (0 or 1), paper eq. (37).
+    pub integral: u32,
 }
 
 /// How the blocks of a design are solved (`solve = closed_form | numeric;`).
@@ -283,7 +285,13 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             );
             let (discretization, extrapolation, least_squares) = settings.check(&mut errors);
             let solve = settings.solve(&mut errors);
+            let integral = settings
+                .integral
+                .as_ref()
+                .and_then(|s| s.value.parse::<u32>().ok())
+                .unwrap_or(0);
             Some(DesignSpec {
+                integral,
                 least_squares,
                 solve,
                 tracked: roles.tracked,
@@ -542,7 +550,7 @@ impl Settings {
     }
 
     /// The discretisation, the extrapolation order and where the least-squares step evaluates
-    /// `A`; integral action must be 0 for now.
+    /// `A`; integral action must be of order 0 or 1 for now.
     fn check(&self, errors: &mut Errors) -> (Discretization, ExtrapolationOrder, LeastSquaresAt) {
         let discretization = match &self.discretization {
             None => Discretization::Euler,
@@ -566,11 +574,11 @@ impl Settings {
         };
         if let Some(s) = &self.integral {
             match s.value.parse::<u32>() {
-                Ok(0) => {}
+                Ok(0 | 1) => {}
                 Ok(n) => errors.push(syn::Error::new(
                     s.value_span,
                     format!(
-                        "integral action of order {n} is not supported yet; use `integral = 0;`"
+                        "integral action of order {n} is not supported yet; use `integral = 0;` or `integral = 1;`"
                     ),
                 )),
                 Err(_) => errors.push(syn::Error::new(

@@ -19,6 +19,23 @@ pub enum DesignError {
         /// The rejected value.
         value: f64,
     },
+    /// An integral gain that makes the error poles of `z² − (1 + k − K_I T) z + k` leave the unit
+    /// circle (paper eq. (37)): it must satisfy `0 ≤ K_I T < 2 (1 + k)`.
+    UnstableIntegral {
+        /// The tracked state.
+        state: &'static str,
+        /// Its gain `k`.
+        gain: f64,
+        /// The rejected `K_I`.
+        integral: f64,
+    },
+    /// An anti-windup setting that is not positive (NaN included).
+    InvalidAntiWindup {
+        /// `window` or `limit`.
+        name: &'static str,
+        /// The value.
+        value: f64,
+    },
     /// The sampling period is not a finite positive number.
     InvalidPeriod(f64),
     /// A parameter of the design model is NaN or infinite.
@@ -41,6 +58,14 @@ impl fmt::Display for DesignError {
                 write!(f, "gain `{name}` is {value}; it must be finite and positive")
             }
             DesignError::InvalidPeriod(t) => write!(f, "sampling period {t} must be finite and positive"),
+            DesignError::UnstableIntegral { state, gain, integral } => write!(
+                f,
+                "integral gain {integral} of `{state}` (with k = {gain}) puts an error pole of \
+                 z² − (1 + k − K_I T) z + k outside the unit circle; it needs 0 ≤ K_I T < 2 (1 + k)"
+            ),
+            DesignError::InvalidAntiWindup { name, value } => {
+                write!(f, "anti-windup `{name}` is {value}; it must be positive")
+            }
             DesignError::NonFiniteParameter { name, value } => {
                 write!(f, "model parameter `{name}` is {value}; parameters must be finite")
             }

@@ -104,6 +104,53 @@ pub fn check_parameter(name: &'static str, value: f64) -> Result<f64, DesignErro
     }
 }
 
+/// Checks an integral gain against its state's gain `k` and the period: the error poles, the
+/// roots of `z² − (1 + k − K_I T) z + k` (paper eq. (37)), lie inside the unit circle (Jury:
+/// `0 < K_I T < 2 (1 + k)`), or `K_I = 0` (no integral action).
+///
+/// # Errors
+/// [`DesignError::UnstableIntegral`] otherwise (NaN included).
+pub fn check_integral(
+    state: &'static str,
+    gain: f64,
+    integral: f64,
+    period: f64,
+) -> Result<f64, DesignError> {
+    if integral == 0.0 || (integral > 0.0 && integral * period < 2.0 * (1.0 + gain)) {
+        Ok(integral)
+    } else {
+        Err(DesignError::UnstableIntegral {
+            state,
+            gain,
+            integral,
+        })
+    }
+}
+
+/// Checks an anti-windup setting: positive (infinity allowed: no limit).
+///
+/// # Errors
+/// [`DesignError::InvalidAntiWindup`] otherwise.
+pub fn check_anti_windup(name: &'static str, value: f64) -> Result<f64, DesignError> {
+    if value > 0.0 {
+        Ok(value)
+    } else {
+        Err(DesignError::InvalidAntiWindup { name, value })
+    }
+}
+
+/// One step of an integrator with anti-windup, paper eq. (37): `U_n+1 = U_n + T e_n`, frozen
+/// (conditional integration) while `|e_n| > window`, and clamped to `±limit`.
+#[inline]
+pub fn integrate(previous: f64, error: f64, period: f64, window: f64, limit: f64) -> f64 {
+    let next = if error.abs() <= window {
+        previous + period * error
+    } else {
+        previous
+    };
+    next.clamp(-limit, limit)
+}
+
 /// Checks a sampling period: finite and positive.
 ///
 /// # Errors

@@ -1,4 +1,4 @@
-// integral action is not derived yet
+// integral action of order 2 is not derived yet
 labc::labc_model! {
     pub struct Robot;
     params { }
@@ -11,7 +11,7 @@ labc::labc_model! {
     }
     tracked { x, y }
     sacrificed { theta }
-    integral = 1;
+    integral = 2;
 }
 
 fn main() {}

@@ -1,0 +1,200 @@
+//! Integral action of order 1 (paper eq. (37)): on the design model the error obeys
+//! `e_{n+1} = (1 + k − K_I T) e_n − k e_{n−1}`; a constant model mismatch is rejected; the gain
+//! is checked against the error poles; the anti-windup freezes and clamps the integral.
+
+use labc::codegen::interpret::Interpreter;
+use labc::codegen::{derive, find_models};
+use labc::prelude::*;
+
+labc::labc_model! {
+    /// `ẋ = u` with integral action on x.
+    pub struct Integrator;
+    params { }
+    states { x }
+    inputs { u }
+    dynamics {
+        der(x) = u;
+    }
+    tracked { x }
+    sacrificed { }
+    integral = 1;
+}
+
+labc::labc_model! {
+    /// The unicycle with integral action on x and y.
+    pub struct IntegralUnicycle;
+    params { }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    integral = 1;
+}
+
+const T: f64 = 0.1;
+
+fn reference(t: f64) -> f64 {
+    1.0 + 0.5 * (0.4 * t).sin()
+}
+
+#[test]
+fn on_the_design_model_the_error_follows_the_second_order_recursion() {
+    let (k, ki) = (0.6, 2.0);
+    let mut c = IntegratorController::new(
+        Integrator {},
+        IntegratorGains::uniform(k),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    c.set_integral(IntegratorIntegralGains::uniform(ki, 10.0))
+        .unwrap();
+    let mut x = 3.0;
+    let mut errors = Vec::new();
+    for n in 0..100 {
+        let t = n as f64 * T;
+        let u = c.step(&[x], &[reference(t)], &[reference(t + T)]).unwrap();
+        errors.push(reference(t) - x);
+        x += T * u[0];
+    }
+    for n in 1..errors.len() - 1 {
+        let want = (1.0 + k - ki * T) * errors[n] - k * errors[n - 1];
+        assert!((errors[n + 1] - want).abs() < 1e-12, "step {n}");
+    }
+}
+
+#[test]
+fn a_constant_mismatch_is_rejected_with_integral_action_only() {
+    let (k, ki, bias) = (0.6, 2.0, 0.5);
+    let run = |integral: bool| {
+        let mut c = IntegratorController::new(
+            Integrator {},
+            IntegratorGains::uniform(k),
+            T,
+            Extrapolation::Zero,
+        )
+        .unwrap();
+        if integral {
+            c.set_integral(IntegratorIntegralGains::uniform(ki, 10.0))
+                .unwrap();
+        }
+        let mut x = 0.0;
+        for _ in 0..600 {
+            let u = c.step(&[x], &[2.0], &[2.0]).unwrap();
+            // The true plant has a bias the design model does not know.
+            x += T * (u[0] + bias);
+        }
+        2.0 - x
+    };
+    // Without: e = k e − T b, so e → −T b / (1 − k).
+    assert!((run(false) + T * bias / (1.0 - k)).abs() < 1e-9);
+    assert!(run(true).abs() < 1e-9, "{}", run(true));
+}
+
+#[test]
+fn integral_gains_are_checked_against_the_error_poles() {
+    let k = 0.5;
+    let mut c = IntegralUnicycleController::new(
+        IntegralUnicycle {},
+        IntegralUnicycleGains::uniform(k),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    // 0 ≤ K_I T < 2 (1 + k) = 3.
+    assert!(c
+        .set_integral(IntegralUnicycleIntegralGains::uniform(29.9, 1.0))
+        .is_ok());
+    for bad in [30.0, -1.0, f64::NAN] {
+        let e = c
+            .set_integral(IntegralUnicycleIntegralGains::uniform(bad, 1.0))
+            .unwrap_err();
+        assert!(
+            matches!(e, DesignError::UnstableIntegral { state: "x", .. }),
+            "{e}"
+        );
+    }
+    let e = c
+        .set_integral(IntegralUnicycleIntegralGains::uniform(1.0, 0.0))
+        .unwrap_err();
+    assert!(matches!(
+        e,
+        DesignError::InvalidAntiWindup { name: "window", .. }
+    ));
+}
+
+#[test]
+fn anti_windup_freezes_and_clamps_the_integral() {
+    let mut c = IntegratorController::new(
+        Integrator {},
+        IntegratorGains::uniform(0.5),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    c.set_integral(IntegratorIntegralGains {
+        ki: [1.0],
+        window: 0.5,
+        limit: 0.02,
+    })
+    .unwrap();
+    // |e| = 2 > window: frozen.
+    c.step(&[0.0], &[2.0], &[2.0]).unwrap();
+    assert_eq!(c.integrator(), [0.0]);
+    // |e| = 0.4: integrates T e = 0.04, clamped to 0.02.
+    c.step(&[1.6], &[2.0], &[2.0]).unwrap();
+    assert_eq!(c.integrator(), [0.02]);
+    // A failed step leaves the integrator alone; reset clears it.
+    assert!(c.step(&[f64::NAN], &[2.0], &[2.0]).is_err());
+    assert_eq!(c.integrator(), [0.02]);
+    c.reset();
+    assert_eq!(c.integrator(), [0.0]);
+}
+
+#[test]
+fn the_interpreter_runs_integral_action_as_compiled() {
+    let d = find_models(include_str!("integral.rs"))
+        .unwrap()
+        .into_iter()
+        .map(|b| derive(b).unwrap())
+        .find(|d| d.model.name == "IntegralUnicycle")
+        .unwrap();
+    let p = &d.controller.as_ref().unwrap().program;
+    let k = [0.7, 0.6, 0.8];
+    let mut interp = Interpreter::new(&d.model, p, &[], &k, T, Some(Extrapolation::First)).unwrap();
+    interp.set_integral(&[1.5, 2.5], 0.8, 3.0).unwrap();
+    let mut c = IntegralUnicycleController::new(
+        IntegralUnicycle {},
+        IntegralUnicycleGains::from_array(k),
+        T,
+        Extrapolation::First,
+    )
+    .unwrap();
+    c.set_integral(IntegralUnicycleIntegralGains {
+        ki: [1.5, 2.5],
+        window: 0.8,
+        limit: 3.0,
+    })
+    .unwrap();
+    let mut x = [0.3, -0.2, 0.4];
+    for n in 0..300 {
+        let t = n as f64 * T;
+        let (r, rn) = ([reference(t), 0.2 * t], [reference(t + T), 0.2 * (t + T)]);
+        let a = c.step(&x, &r, &rn).unwrap();
+        let b = interp.step(&x, &r, &rn).unwrap();
+        assert_eq!(
+            a.map(f64::to_bits).to_vec(),
+            b.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            "step {n}"
+        );
+        let d = IntegralUnicycle {}.derivative(&x, &a);
+        for i in 0..3 {
+            x[i] += T * (d[i] + 0.05);
+        }
+    }
+}
