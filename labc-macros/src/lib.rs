@@ -25,7 +25,7 @@ use proc_macro::TokenStream;
 ///     tracked { x, y }                 // optional: the controller design (at most one per input)
 ///     sacrificed { theta }             // the states whose references may be decided
 ///     discretization = euler;          // optional, default euler (the only one derived so far)
-///     integral = 0;                    // optional, integral action (only 0 so far)
+///     integral = 0;                    // optional: integral action on the tracked states, 0 or 1
 ///     internal { }                     // optional: sacrificed-like states never decided
 ///     extrapolation = zero;            // optional: zero | first | second (30) | quadratic
 ///     least_squares = reference;       // optional: reference (28) | measured (13)
