@@ -20,6 +20,19 @@ pub struct RowVars {
     pub gain: NodeId,
     /// The sampling period `T`.
     pub period: NodeId,
+    /// The row's present rate `f(x_n) + g(x_n) u_n`, for rules that need it
+    /// ([`Rule::present_rate`]).
+    pub rate: Option<NodeId>,
+}
+
+/// What a decided sacrificed reference stands for under a rule.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Timing {
+    /// The decided value is `z̄_ez,n`; its row aims at the extrapolated `z̄_ez,n+1` (Euler, (30)).
+    Now,
+    /// The decided value is `z̄_ez,n+1` itself; its row starts from the previous decision
+    /// (`z̄_ez,n`, the measured value at the first step): the trapezoidal rule, (33)–(34).
+    Next,
 }
 
 /// One discretisation rule.
@@ -35,6 +48,10 @@ pub struct Rule {
     pub equation: &'static str,
     /// Builds the row's `b`.
     pub target: fn(&mut Arena, &RowVars) -> NodeId,
+    /// Whether the target needs the row's present rate [`RowVars::rate`].
+    pub present_rate: bool,
+    /// What a decided sacrificed reference stands for.
+    pub timing: Timing,
 }
 
 /// Forward Euler (paper eq. (19)) with the desired next value of eq. (21):
@@ -60,12 +77,43 @@ const EULER: Rule = Rule {
     target_text: "b = (z_ref,n+1 - k (z_ref,n - z_n) - z_n) / T",
     equation: "(21)",
     target: euler_target,
+    present_rate: false,
+    timing: Timing::Now,
+};
+
+/// The trapezoidal rule (paper eq. (31)): `x_n+1 = x_n + T/2 (ẋ_n + ẋ_n+1)`, so the row's rate at
+/// `n + 1` must be `2 (z_des,n+1 − z_n) / T − ẋ_n` (33), with `ẋ_n = f(x_n) + g(x_n) u_n`.
+fn trapezoidal_target(arena: &mut Arena, v: &RowVars) -> NodeId {
+    let sub = |arena: &mut Arena, a, b| {
+        let nb = arena.raw(Node::Neg(b));
+        arena.raw(Node::Add(a, nb))
+    };
+    let error = sub(arena, v.now, v.measured);
+    let damped = arena.raw(Node::Mul(v.gain, error));
+    let desired = sub(arena, v.next, damped);
+    let step = sub(arena, desired, v.measured);
+    let two = arena.constant(2.0);
+    let doubled = arena.raw(Node::Mul(two, step));
+    let rate = arena.raw(Node::Div(doubled, v.period));
+    let present = v.rate.expect("the trapezoidal rule needs the present rate");
+    sub(arena, rate, present)
+}
+
+const TRAPEZOIDAL: Rule = Rule {
+    name: "trapezoidal",
+    plant: "x_(n+1) = x_n + T/2 (f(x_n) + g(x_n) u_n + f(x_n+1) + g(x_n+1) u_n+1)  (31)",
+    target_text: "b = 2 (z_ref,n+1 - k (z_ref,n - z_n) - z_n) / T - (f(x_n) + g(x_n) u_n)",
+    equation: "(33)",
+    target: trapezoidal_target,
+    present_rate: true,
+    timing: Timing::Next,
 };
 
 /// The rule of a declared discretisation.
 pub fn rule(d: Discretization) -> &'static Rule {
     match d {
         Discretization::Euler => &EULER,
+        Discretization::Trapezoidal => &TRAPEZOIDAL,
     }
 }
 
@@ -90,6 +138,7 @@ mod tests {
             next: vars[2],
             gain: vars[3],
             period: vars[4],
+            rate: None,
         };
         let b = (rule(Discretization::Euler).target)(&mut a, &rv);
         let vals = [0.3, 1.1, 1.25, 0.7, 0.1];

@@ -314,6 +314,8 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::Shifted(i) => format!("sh{i}"),
         Role::Det(i) => format!("det{i}"),
         Role::ScalarArg(i) => format!("y{i}"),
+        Role::PresentInput(j) => format!("un{j}"),
+        Role::SacrificedPrev(i) => format!("ezp{i}"),
         Role::IntegralGain(i) => format!("ki{i}"),
         Role::Integral(i) => format!("int{i}"),
         Role::Temp(n) => format!("t{n}"),
@@ -382,6 +384,40 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 let m = l(local);
                 let f = &model.params[*param];
                 quote!(let #m: f64 = self.model.#f;)
+            }
+            StmtKind::PresentInputs { locals, measured } => {
+                let lets: Vec<TokenStream> = locals
+                    .iter()
+                    .enumerate()
+                    .map(|(j, u)| {
+                        let u = l(u);
+                        quote! {
+                            let #u: f64 = match measured_inputs[#j] {
+                                #rt::Option::Some(v) if #measured => {
+                                    if !v.is_finite() {
+                                        return #rt::Result::Err(#rt::StepError::NonFinite { what: "measured input", name: Self::INPUT_NAMES[#j], value: v });
+                                    }
+                                    v
+                                }
+                                _ => self.prev_command[#j],
+                            };
+                        }
+                    })
+                    .collect();
+                quote!(#(#lets)*)
+            }
+            StmtKind::PreviousReference {
+                local,
+                measured,
+                slot,
+            } => {
+                let (z, m) = (l(local), l(measured));
+                quote! {
+                    let #z: f64 = match self.history[#slot].last() {
+                        #rt::Option::Some(v) => v,
+                        #rt::Option::None => #m,
+                    };
+                }
             }
             StmtKind::IntegralGain { local, pos } => {
                 let k = l(local);
@@ -583,6 +619,7 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 let valid = (!wi.is_empty()).then(|| quote!(self.warm_valid = true;));
                 let ints: Vec<Ident> = p.integrators.iter().map(l).collect();
                 let integrators = (!ints.is_empty()).then(|| quote!(self.integrator = [#(#ints),*];));
+                let command = p.remembers_command.then(|| quote!(self.prev_command = command;));
                 quote! {
                     #( self.history[#slots].push(#now); )*
                     self.last_now = [#(#now),*];
@@ -590,6 +627,7 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     #( self.warm[#wi] = #wv; )*
                     #valid
                     #integrators
+                    #command
                 }
             }
         });
@@ -803,6 +841,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             last_next: [f64; #nd],
             warm: [f64; #nw],
             warm_valid: bool,
+            prev_command: [f64; #nu],
             #integral_fields
         }
 
@@ -849,6 +888,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     last_next: [0.0; #nd],
                     warm: [0.0; #nw],
                     warm_valid: false,
+                    prev_command: [0.0; #nu],
                     #integral_init
                 })
             }
@@ -884,6 +924,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     h.clear();
                 }
                 self.warm_valid = false;
+                self.prev_command = [0.0; #nu];
                 #integral_reset
             }
 
@@ -900,6 +941,22 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 state: &[f64; #nx],
                 reference_now: &[f64; #nt],
                 reference_next: &[f64; #nt],
+            ) -> #rt::Result<[f64; #nu], #rt::StepError> {
+                self.step_measured(state, reference_now, reference_next, &[#rt::Option::None; #nu])
+            }
+
+            /// [`Self::step`] with the inputs the plant measures (the dynamic robot's actual
+            /// velocities), `None` where it does not: a rule that needs the present inputs
+            /// (trapezoidal) uses them instead of the previous command.
+            ///
+            /// # Errors
+            /// As [`Self::step`], and for a non-finite measured input.
+            pub fn step_measured(
+                &mut self,
+                state: &[f64; #nx],
+                reference_now: &[f64; #nt],
+                reference_next: &[f64; #nt],
+                measured_inputs: &[#rt::Option<f64>; #nu],
             ) -> #rt::Result<[f64; #nu], #rt::StepError> {
                 #(#body)*
                 #rt::Result::Ok(command)
@@ -926,7 +983,8 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 let state = #rt::as_array::<#nx>(input.state, "state");
                 let now = #rt::as_array::<#nt>(input.reference.now, "reference");
                 let next = #rt::as_array::<#nt>(input.reference.next, "reference (next)");
-                let u = #ctrl::step(self, state, now, next)?;
+                let measured: [#rt::Option<f64>; #nu] = ::core::array::from_fn(|j| input.measured_inputs.get(j).copied().flatten());
+                let u = #ctrl::step_measured(self, state, now, next, &measured)?;
                 command.copy_from_slice(&u);
                 #rt::Result::Ok(())
             }

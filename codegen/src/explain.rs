@@ -70,6 +70,22 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                 StmtKind::Param { local, param } => {
                     format!("{} = model.{}", name(local), model.params[*param])
                 }
+                StmtKind::PresentInputs { locals, measured } => format!(
+                    "[{}] = {}the previous command (0 at the first step)",
+                    list(locals),
+                    if *measured {
+                        "the measured inputs where the plant measures them, else "
+                    } else {
+                        ""
+                    }
+                ),
+                StmtKind::PreviousReference {
+                    local, measured, ..
+                } => format!(
+                    "{} = the previous decision ({} at the first step)",
+                    name(local),
+                    name(measured)
+                ),
                 StmtKind::IntegralGain { local, pos } => {
                     format!("{} = integral.ki[{pos}]", name(local))
                 }

@@ -29,6 +29,7 @@ pub struct Interpreter<'a> {
     warm_valid: bool,
     integral: (Vec<f64>, f64, f64),
     integrator: Vec<f64>,
+    prev_command: Vec<f64>,
 }
 
 impl<'a> Interpreter<'a> {
@@ -106,6 +107,7 @@ impl<'a> Interpreter<'a> {
                 f64::INFINITY,
             ),
             integrator: vec![0.0; program.integrators.len()],
+            prev_command: vec![0.0; model.inputs.len()],
         })
     }
 
@@ -124,6 +126,7 @@ impl<'a> Interpreter<'a> {
         self.history.iter_mut().for_each(History::clear);
         self.warm_valid = false;
         self.integrator.iter_mut().for_each(|u| *u = 0.0);
+        self.prev_command.iter_mut().for_each(|u| *u = 0.0);
     }
 
     /// Sets the integral action: `K_I` per tracked state, the window and the limit of the
@@ -174,8 +177,22 @@ impl<'a> Interpreter<'a> {
     /// # Panics
     /// When a slice's length does not match the model.
     pub fn step(&mut self, state: &[f64], now: &[f64], next: &[f64]) -> Result<Vec<f64>, String> {
+        self.step_measured(state, now, next, &[])
+    }
+
+    /// [`Self::step`] with the inputs the plant measures (`None`, or missing, where it does not).
+    ///
+    /// # Errors
+    /// As [`Self::step`], and for a non-finite measured input.
+    pub fn step_measured(
+        &mut self,
+        state: &[f64],
+        now: &[f64],
+        next: &[f64],
+        measured: &[Option<f64>],
+    ) -> Result<Vec<f64>, String> {
         let aliases = std::mem::take(&mut self.aliases);
-        let out = self.run(&aliases, state, now, next);
+        let out = self.run(&aliases, state, now, next, measured);
         self.aliases = aliases;
         out
     }
@@ -186,6 +203,7 @@ impl<'a> Interpreter<'a> {
         state: &[f64],
         now: &[f64],
         next: &[f64],
+        measured_inputs: &[Option<f64>],
     ) -> Result<Vec<f64>, String> {
         let p = self.program;
         let m = self.model;
@@ -221,6 +239,30 @@ impl<'a> Interpreter<'a> {
                 StmtKind::Period(l) => set(&mut self.values, *l, self.period),
                 StmtKind::Param { local, param } => {
                     set(&mut self.values, *local, self.params[*param])
+                }
+                StmtKind::PresentInputs { locals, measured } => {
+                    for (j, &l) in locals.iter().enumerate() {
+                        let v = match measured_inputs.get(j).copied().flatten() {
+                            Some(v) if *measured => {
+                                if !v.is_finite() {
+                                    return Err(format!("measured input `{}` is {v}", m.inputs[j]));
+                                }
+                                v
+                            }
+                            _ => self.prev_command[j],
+                        };
+                        set(&mut self.values, l, v);
+                    }
+                }
+                StmtKind::PreviousReference {
+                    local,
+                    measured,
+                    slot,
+                } => {
+                    let v = self.history[*slot]
+                        .last()
+                        .unwrap_or_else(|| self.value(*measured));
+                    set(&mut self.values, *local, v);
                 }
                 StmtKind::IntegralGain { local, pos } => {
                     set(&mut self.values, *local, self.integral.0[*pos])
@@ -389,6 +431,9 @@ impl<'a> Interpreter<'a> {
                     }
                     for (pos, &u) in p.integrators.iter().enumerate() {
                         self.integrator[pos] = self.value(u);
+                    }
+                    if p.remembers_command {
+                        self.prev_command.clone_from(&command);
                     }
                     for s in &p.stmts {
                         if let StmtKind::Newton {

@@ -15,7 +15,7 @@
 //! use, and later expressions refer to the temporary.
 
 use crate::analysis::{Block, Level, Plan, ScalarFunc, Solution, Unknown};
-use crate::discretize::{self, RowVars, Rule};
+use crate::discretize::{self, RowVars, Rule, Timing};
 use crate::expr::{Arena, Func, Node, NodeId, VarId};
 use crate::model::{ExtrapolationOrder, LeastSquaresAt, Model};
 use std::collections::{HashMap, HashSet};
@@ -63,6 +63,11 @@ pub enum Role {
     Det(usize),
     /// The argument `(b − d)/a` of the inverted function in the row of state `i`.
     ScalarArg(usize),
+    /// The input `u_n` at the present sample (measured, or the previous command).
+    PresentInput(usize),
+    /// The previous decision of the sacrificed reference of state `i` (its `z̄_ez,n` when the
+    /// decided value is `z̄_ez,n+1`).
+    SacrificedPrev(usize),
     /// The integral gain `K_I` of the tracked state at position `pos`.
     IntegralGain(usize),
     /// `U_n+1`, the integral of the tracked error at position `pos` (paper eq. (37)).
@@ -224,6 +229,24 @@ pub enum StmtKind {
         /// The first row, for the error.
         row: usize,
     },
+    /// Bind the present inputs `u_n`: the measured input where the plant measures it (when
+    /// `measured` is true), else the previous command (0 at the first step).
+    PresentInputs {
+        /// One local per input.
+        locals: Vec<Local>,
+        /// Whether measured inputs are used when given.
+        measured: bool,
+    },
+    /// `local = z̄_ez,n`, the previous decision of memory slot `slot` (the measured value at the
+    /// first step), for rules whose decided value is `z̄_ez,n+1`.
+    PreviousReference {
+        /// The local.
+        local: Local,
+        /// The measured state, used at the first step.
+        measured: Local,
+        /// The memory slot.
+        slot: usize,
+    },
     /// Bind the integral gain `K_I` of the tracked state at position `pos`.
     IntegralGain {
         /// The local.
@@ -281,6 +304,8 @@ pub struct Program {
     pub warm: usize,
     /// The integrators of integral action: one per tracked state, or none.
     pub integrators: Vec<Local>,
+    /// Whether the previous command is remembered (rules that need the present inputs).
+    pub remembers_command: bool,
     /// The states that have a gain: the tracked states, then the decided sacrificed states, in the
     /// design's order.
     pub gain_states: Vec<usize>,
@@ -329,7 +354,9 @@ impl Program {
         match &s.kind {
             StmtKind::ReadState(ls) => ls.clone(),
             StmtKind::ReadReferences { now, next } => now.iter().chain(next).copied().collect(),
+            StmtKind::PresentInputs { locals, .. } => locals.clone(),
             StmtKind::Period(l)
+            | StmtKind::PreviousReference { local: l, .. }
             | StmtKind::IntegralGain { local: l, .. }
             | StmtKind::Integrate { local: l, .. }
             | StmtKind::Param { local: l, .. }
@@ -478,6 +505,20 @@ impl Lowering<'_> {
         }
     }
 
+    /// The present inputs `u_n` the rule's targets need.
+    fn present_inputs(&mut self, measured: bool) {
+        let locals: Vec<Local> = (0..self.model.inputs.len())
+            .map(|j| {
+                let name = format!("{}_n", self.model.inputs[j]);
+                self.local(Role::PresentInput(j), name)
+            })
+            .collect();
+        self.push(
+            StmtKind::PresentInputs { locals, measured },
+            note("the present inputs u_n", Some("(31)")),
+        );
+    }
+
     /// Integral action, paper eq. (37): per tracked state its gain `K_I` and the updated sum
     /// `U_n+1`; the row's target then aims at `z_ref,n+1 + K_I U_n+1`.
     fn integral_action(&mut self) {
@@ -525,15 +566,32 @@ impl Lowering<'_> {
                     };
                     (self.node(self.get(Role::RefNow(pos))), next)
                 }
-                None => (
-                    self.node(self.get(Role::SacrificedNow(r))),
-                    self.node(self.get(Role::SacrificedNext(r))),
-                ),
+                None => match rule.timing {
+                    Timing::Now => (
+                        self.node(self.get(Role::SacrificedNow(r))),
+                        self.node(self.get(Role::SacrificedNext(r))),
+                    ),
+                    Timing::Next => (
+                        self.node(self.get(Role::SacrificedPrev(r))),
+                        self.node(self.get(Role::SacrificedNow(r))),
+                    ),
+                },
             };
+            let rate = rule.present_rate.then(|| {
+                // f_r(x_n) + g_r(x_n) u_n with the present inputs.
+                let m = self.model;
+                let present: Vec<(VarId, NodeId)> = (0..m.inputs.len())
+                    .map(|j| (m.input_vars[j], self.node(self.get(Role::PresentInput(j)))))
+                    .collect();
+                self.arena.substitute(m.rhs[r], &|v| {
+                    present.iter().find(|p| p.0 == v).map(|p| p.1)
+                })
+            });
             let vars = RowVars {
                 measured: self.node(self.get(Role::State(r))),
                 now,
                 next,
+                rate,
                 gain: self.node(self.get(Role::Gain(r))),
                 period: self.node(self.get(Role::Period)),
             };
@@ -884,19 +942,47 @@ impl Lowering<'_> {
         }
     }
 
-    /// Extrapolates each reference a level decided to `n + 1`, and declares its memory slot.
-    fn extrapolations(&mut self, lv: usize, level: &Level) {
+    /// Extrapolates each reference a level decided to `n + 1` (or, when the decided value is
+    /// `z̄_ez,n+1` itself, reads the previous decision), and declares its memory slot.
+    fn extrapolations(&mut self, lv: usize, level: &Level, timing: Timing) {
         for block in &level.blocks {
             for u in &block.unknowns {
                 let Unknown::Sacrificed(i) = *u else {
                     continue;
                 };
                 let now = self.now_local(i);
+                let slot = self.slot(i);
+                if timing == Timing::Next {
+                    let prev = self.local(
+                        Role::SacrificedPrev(i),
+                        format!("{}_ez,n", self.state_name(i)),
+                    );
+                    let measured = self.get(Role::State(i));
+                    self.memory.push(MemorySlot {
+                        state: i,
+                        angle: self.is_angle[i],
+                        now,
+                        next: now,
+                    });
+                    self.push(
+                        StmtKind::PreviousReference {
+                            local: prev,
+                            measured,
+                            slot,
+                        },
+                        at(
+                            lv,
+                            None,
+                            format!("previous decision of `{}_ez`", self.state_name(i)),
+                            Some("(33)"),
+                        ),
+                    );
+                    continue;
+                }
                 let next = self.local(
                     Role::SacrificedNext(i),
                     format!("{}_ez,n+1", self.state_name(i)),
                 );
-                let slot = self.slot(i);
                 self.memory.push(MemorySlot {
                     state: i,
                     angle: self.is_angle[i],
@@ -1023,6 +1109,9 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         .copied()
         .collect();
     lw.gains(&gain_states);
+    if rule.present_rate {
+        lw.present_inputs(design.present_input == crate::model::PresentInput::Measured);
+    }
     if design.integral > 0 {
         lw.integral_action();
     }
@@ -1031,7 +1120,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         for (bi, block) in level.blocks.iter().enumerate() {
             lw.block(li + 1, bi, block, &b_node);
         }
-        lw.extrapolations(li + 1, level);
+        lw.extrapolations(li + 1, level, rule.timing);
     }
     lw.exit();
     lw.bind_parameters();
@@ -1049,6 +1138,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         memory,
         warm: lw.warm,
         integrators: lw.integrators,
+        remembers_command: rule.present_rate,
         gain_states,
         internal: plan.internal.clone(),
         extrapolation: design.extrapolation,

@@ -12,6 +12,8 @@ use syn::{Attribute, Ident, Visibility};
 pub enum Discretization {
     /// Forward Euler, paper eq. (19).
     Euler,
+    /// The trapezoidal rule, paper eq. (31).
+    Trapezoidal,
 }
 
 /// Default order of the sacrificed-reference extrapolation, paper eq. (30).
@@ -46,6 +48,18 @@ pub struct DesignSpec {
     pub solve: SolveWith,
     /// The order of integral action on the tracked states (0 or 1), paper eq. (37).
     pub integral: u32,
+    /// Where a rule that needs the present inputs `u_n` (trapezoidal) takes them from.
+    pub present_input: PresentInput,
+}
+
+/// The present inputs `u_n` of the trapezoidal rule (`present_input = measured | command;`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PresentInput {
+    /// The measured input where the plant measures it (the dynamic robot's v, w), else the
+    /// previous command (the default).
+    Measured,
+    /// Always the previous command (the law then has an undamped `(−1)^n` mode).
+    Command,
 }
 
 /// How the blocks of a design are solved (`solve = closed_form | numeric;`).
@@ -178,6 +192,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         extrapolation,
         least_squares,
         solve,
+        present_input,
         krate,
     } = syntax;
     let call_site = name.span();
@@ -254,6 +269,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         extrapolation,
         least_squares,
         solve,
+        present_input,
     };
     let design = match tracked {
         None => {
@@ -290,7 +306,9 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 .as_ref()
                 .and_then(|s| s.value.parse::<u32>().ok())
                 .unwrap_or(0);
+            let present_input = settings.present_input(&mut errors);
             Some(DesignSpec {
+                present_input,
                 integral,
                 least_squares,
                 solve,
@@ -516,6 +534,7 @@ struct Settings {
     extrapolation: Option<crate::parse::Setting>,
     least_squares: Option<crate::parse::Setting>,
     solve: Option<crate::parse::Setting>,
+    present_input: Option<crate::parse::Setting>,
 }
 
 impl Settings {
@@ -526,9 +545,28 @@ impl Settings {
             &self.extrapolation,
             &self.least_squares,
             &self.solve,
+            &self.present_input,
         ]
         .into_iter()
         .flatten()
+    }
+
+    /// `present_input = measured | command;`.
+    fn present_input(&self, errors: &mut Errors) -> PresentInput {
+        match &self.present_input {
+            None => PresentInput::Measured,
+            Some(s) => match s.value.as_str() {
+                "measured" => PresentInput::Measured,
+                "command" => PresentInput::Command,
+                other => {
+                    errors.push(syn::Error::new(
+                        s.value_span,
+                        format!("unknown present_input `{other}`; expected measured or command"),
+                    ));
+                    PresentInput::Measured
+                }
+            },
+        }
     }
 
     /// `solve = closed_form | numeric;`.
@@ -556,10 +594,11 @@ impl Settings {
             None => Discretization::Euler,
             Some(s) => match s.value.as_str() {
                 "euler" => Discretization::Euler,
-                "trapezoidal" | "exact" | "continuous" => {
+                "trapezoidal" => Discretization::Trapezoidal,
+                "exact" | "continuous" => {
                     errors.push(syn::Error::new(
                         s.value_span,
-                        format!("discretization `{}` is not supported yet; this version derives `euler` controllers", s.value),
+                        format!("discretization `{}` is not supported yet; this version derives `euler` and `trapezoidal` controllers", s.value),
                     ));
                     Discretization::Euler
                 }

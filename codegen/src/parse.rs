@@ -139,6 +139,8 @@ pub struct ModelSyntax {
     pub least_squares: Option<Setting>,
     /// `solve = …;`
     pub solve: Option<Setting>,
+    /// `present_input = …;`
+    pub present_input: Option<Setting>,
     /// `crate = path;`: where generated code finds the labc runtime (default `::labc`).
     pub krate: Option<syn::Path>,
 }
@@ -171,7 +173,7 @@ impl Errors {
 }
 
 const SECTIONS: &str =
-    "params, states, inputs, dynamics, tracked, sacrificed, internal, discretization, integral, extrapolation, least_squares, solve";
+    "params, states, inputs, dynamics, tracked, sacrificed, internal, discretization, integral, extrapolation, least_squares, solve, present_input";
 
 /// Parses the macro input.
 pub fn parse_model(tokens: TokenStream) -> syn::Result<ModelSyntax> {
@@ -200,6 +202,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         extrapolation: None,
         least_squares: None,
         solve: None,
+        present_input: None,
         krate: None,
     };
     let mut errors = Errors::default();
@@ -230,10 +233,11 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                 "extrapolation" => &mut m.extrapolation,
                 "least_squares" => &mut m.least_squares,
                 "solve" => &mut m.solve,
+                "present_input" => &mut m.present_input,
                 _ => {
                     errors.push(syn::Error::new(
                         key.span(),
-                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, solve, crate"),
+                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, solve, present_input, crate"),
                     ));
                     continue;
                 }

@@ -15,13 +15,13 @@ const FILES: &[(&str, &str)] = &[
     ("custom", include_str!("../../tests/custom_plant.rs")),
 ];
 
-/// The `step` function of `name`'s controller in a rendered file.
+/// The `step_measured` function (the body of `step`) of `name`'s controller in a rendered file.
 fn step_body<'a>(source: &'a str, name: &str) -> &'a str {
     let imp = source
         .find(&format!("impl {name}Controller {{"))
         .unwrap_or_else(|| panic!("no impl of {name}Controller"));
     let rest = &source[imp..];
-    let start = rest.find("pub fn step(").expect("a step function");
+    let start = rest.find("pub fn step_measured(").expect("a step function");
     let end = rest[start..].find("\n    }\n").expect("end of step");
     &rest[start..start + end]
 }

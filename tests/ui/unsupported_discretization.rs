@@ -11,7 +11,7 @@ labc::labc_model! {
     }
     tracked { x, y }
     sacrificed { theta }
-    discretization = trapezoidal;
+    discretization = exact;
 }
 
 fn main() {}
