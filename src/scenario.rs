@@ -14,8 +14,9 @@ use labc_core::trajectory::{paper, Planar, Sampled, Trajectory};
 use labc_core::{Controller, Extrapolation, Model};
 use labc_models::{
     DynamicPreset, Kanayama, KanayamaGains, PioneerDynamicController, PioneerDynamicGains,
-    PioneerKinematic, PioneerKinematicController, PioneerKinematicGains, Vessel, VesselController,
-    VesselGains, COMMAND_LIMITS, VESSEL_LIMITS,
+    PioneerKinematic, PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
+    PioneerTrapezoidalController, PioneerTrapezoidalGains, Vessel, VesselController, VesselGains,
+    COMMAND_LIMITS, VESSEL_LIMITS,
 };
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -282,6 +283,17 @@ pub enum ControllerSpec {
         /// `zero` (default), `first` or `second`.
         extrapolation: Option<ExtrapolationName>,
     },
+    /// C3: the trapezoidal LABC controller generated from `PioneerTrapezoidal`.
+    LabcC3 {
+        /// Output name.
+        name: String,
+        /// One gain for every state.
+        gain: Option<f64>,
+        /// Per-state gains `{ x, y, theta }`.
+        gains: Option<BTreeMap<String, f64>>,
+        /// `zero` (default), `first` or `second`.
+        extrapolation: Option<ExtrapolationName>,
+    },
     /// The Euler LABC controller generated from the dynamic Pioneer model (14).
     LabcDynamic {
         /// Output name.
@@ -384,6 +396,17 @@ impl ControllerSpec {
                 extrapolation,
                 ..
             } => (gain, gains, extrapolation, "LABC Euler C2, eqs. (24)–(28)"),
+            ControllerSpec::LabcC3 {
+                gain,
+                gains,
+                extrapolation,
+                ..
+            } => (
+                gain,
+                gains,
+                extrapolation,
+                "LABC trapezoidal C3, eqs. (33)–(35)",
+            ),
             ControllerSpec::LabcDynamic {
                 gain,
                 gains,
@@ -436,6 +459,7 @@ impl ControllerSpec {
     fn name(&self) -> &str {
         match self {
             ControllerSpec::LabcC2 { name, .. }
+            | ControllerSpec::LabcC3 { name, .. }
             | ControllerSpec::LabcDynamic { name, .. }
             | ControllerSpec::LabcVessel { name, .. }
             | ControllerSpec::Kanayama { name, .. } => name,
@@ -911,6 +935,18 @@ fn build_controller(
             let ext = l.order(PioneerKinematicController::DEFAULT_EXTRAPOLATION);
             Box::new(
                 PioneerKinematicController::new(PioneerKinematic {}, g, t, ext).map_err(built)?,
+            )
+        }
+        ControllerSpec::LabcC3 { .. } => {
+            let l = labc();
+            let g = PioneerTrapezoidalGains::from_array(
+                l.gains(PioneerTrapezoidalGains::NAMES)
+                    .map_err(|m| err("gains", m))?,
+            );
+            let ext = l.order(PioneerTrapezoidalController::DEFAULT_EXTRAPOLATION);
+            Box::new(
+                PioneerTrapezoidalController::new(PioneerTrapezoidal {}, g, t, ext)
+                    .map_err(built)?,
             )
         }
         ControllerSpec::LabcDynamic { .. } => {

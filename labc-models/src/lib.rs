@@ -11,6 +11,7 @@ pub mod vessel;
 pub use kanayama::{Kanayama, KanayamaGains};
 pub use pioneer::{
     DynamicPreset, PioneerDynamic, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
-    PioneerKinematicController, PioneerKinematicGains, COMMAND_LIMITS,
+    PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
+    PioneerTrapezoidalController, PioneerTrapezoidalGains, COMMAND_LIMITS,
 };
 pub use vessel::{Vessel, VesselController, VesselGains, VESSEL_LIMITS};

@@ -27,6 +27,27 @@ labc_model! {
 }
 
 labc_model! {
+    /// The Pioneer kinematic unicycle (7) designed by the trapezoidal rule (31): its controller
+    /// [`PioneerTrapezoidalController`] is the paper's C3, eqs. (33)–(35). The present velocities
+    /// `V_n, W_n` are the measured ones where the plant measures them (the dynamic robot's `v, w`,
+    /// as the paper's "knowing … its current velocities"), else the previous command.
+    pub struct PioneerTrapezoidal;
+    params { }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    discretization = trapezoidal;
+    present_input = measured;
+    crate = ::labc_core;
+}
+
+labc_model! {
     /// Pioneer dynamic model, paper eq. (14) (De La Cruz & Carelli 2008; Martins et al. 2008).
     ///
     /// The inputs `vc, wc` are the velocity *commands* sent to the robot's internal speed loop and
