@@ -14,7 +14,8 @@
 //! A second table times the generated step of C2, the dynamic Pioneer, the vessel and a plant
 //! only the numeric fallback solves against the runtime-sized generic LABC path
 //! (`labc::core::generic`, `u = A⁺ b` assembled from the `Model` trait and solved by faer) on
-//! the same plant and the same inputs.
+//! the same plant and the same inputs. A third times the generated C3 (trapezoidal) against its
+//! hand-written form.
 
 labc::labc_model! {
     /// A block with no closed form: `der(a) = s + 0.3 sin s`.
@@ -33,7 +34,8 @@ labc::labc_model! {
 use labc::core::generic::GenericLabc;
 use labc::models::{
     DynamicPreset, PioneerDynamic, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
-    PioneerKinematicController, PioneerKinematicGains, Vessel, VesselController, VesselGains,
+    PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
+    PioneerTrapezoidalController, PioneerTrapezoidalGains, Vessel, VesselController, VesselGains,
 };
 use labc::{Extrapolation, StepError};
 use std::f64::consts::{PI, TAU};
@@ -280,6 +282,129 @@ fn main() {
         println!("| {name} | {t:.2} | {:.3} |", t / th);
     }
     generic_table();
+    c3_table(&s);
+}
+
+/// C3 (trapezoidal, eqs. (33)–(35)) by hand, with the generated controller's semantics: finite
+/// checks, the measured velocities where given, the nearest-branch heading held when undetermined,
+/// the previous decision as `θ_ez,n`, the history updated only on success.
+struct HandC3 {
+    prev: Option<f64>,
+    command: [f64; 2],
+}
+
+impl HandC3 {
+    #[inline(never)]
+    fn step(
+        &mut self,
+        x: &[f64; 3],
+        r: &[f64; 2],
+        rn: &[f64; 2],
+        measured: &[Option<f64>; 2],
+    ) -> Result<[f64; 2], StepError> {
+        for i in 0..3 {
+            if !x[i].is_finite() {
+                return Err(StepError::NonFinite {
+                    what: "state",
+                    name: NAMES[i],
+                    value: x[i],
+                });
+            }
+        }
+        for i in 0..2 {
+            if !(r[i].is_finite() && rn[i].is_finite()) {
+                return Err(StepError::NonFinite {
+                    what: "reference",
+                    name: TRACKED[i],
+                    value: r[i],
+                });
+            }
+        }
+        let mut un = [0.0; 2];
+        for j in 0..2 {
+            un[j] = match measured[j] {
+                Some(v) if v.is_finite() => v,
+                Some(v) => {
+                    return Err(StepError::NonFinite {
+                        what: "measured input",
+                        name: "v",
+                        value: v,
+                    })
+                }
+                None => self.command[j],
+            };
+        }
+        let bx = 2.0 / T * (rn[0] - K * (r[0] - x[0]) - x[0]) - un[0] * x[2].cos();
+        let by = 2.0 / T * (rn[1] - K * (r[1] - x[1]) - x[1]) - un[0] * x[2].sin();
+        let near = |a: f64, m: f64| {
+            let d = a - m;
+            if d.abs() < PI {
+                a
+            } else {
+                m + (d - TAU * (d / TAU).round())
+            }
+        };
+        let q = if bx * bx + by * by > 1e-24 {
+            near(by.atan2(bx), x[2])
+        } else {
+            self.prev.map_or(x[2], |p| near(p, x[2]))
+        };
+        let (s, c) = q.sin_cos();
+        let v = bx * c + by * s;
+        let q_prev = self.prev.unwrap_or(x[2]);
+        let w = 2.0 / T * (q - K * (q_prev - x[2]) - x[2]) - un[1];
+        if !(v.is_finite() && w.is_finite()) {
+            return Err(StepError::NonFiniteCommand { input: "v" });
+        }
+        self.prev = Some(q);
+        self.command = [v, w];
+        Ok([v, w])
+    }
+}
+
+fn c3_table(s: &[Sample]) {
+    let mut g = PioneerTrapezoidalController::new(
+        PioneerTrapezoidal {},
+        PioneerTrapezoidalGains::uniform(K),
+        T,
+        Extrapolation::Zero,
+    )
+    .expect("valid design");
+    let mut h = HandC3 {
+        prev: None,
+        command: [0.0; 2],
+    };
+    let measured = |x: &Sample| [Some(0.3 + 0.1 * x.now[0].sin()), Some(0.1 * x.now[1].cos())];
+    for x in s {
+        let a = g
+            .step_measured(&x.state, &x.now, &x.next, &measured(x))
+            .unwrap();
+        let b = h.step(&x.state, &x.now, &x.next, &measured(x)).unwrap();
+        assert!(
+            (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+            "{a:?} vs {b:?}"
+        );
+    }
+    let (mut tg, mut th) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..50 {
+        tg = tg.min(best(20, || {
+            run(s, |x| {
+                g.step_measured(black_box(&x.state), &x.now, &x.next, &measured(x))
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+        th = th.min(best(20, || {
+            run(s, |x| {
+                h.step(black_box(&x.state), &x.now, &x.next, &measured(x))
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+    }
+    println!("\nC3 (trapezoidal) step against its hand-written form (ns per step):");
+    println!("| form | ns/step | ratio |");
+    println!("|---|---:|---:|");
+    println!("| generated C3 | {tg:.2} | {:.3} |", tg / th);
+    println!("| hand-written C3 | {th:.2} | 1.000 |");
 }
 
 /// `n` pseudo-random `(state, now, next)` triples of the given sizes around `scale`.
