@@ -23,6 +23,9 @@ pub struct RowVars {
     /// The row's present rate `f(x_n) + g(x_n) u_n`, for rules that need it
     /// ([`Rule::present_rate`]).
     pub rate: Option<NodeId>,
+    /// The rate of the row's reference (`ż_ref`, or the backward difference of `z̄_ez`), for
+    /// continuous-time rules ([`Rule::reference_rate`]).
+    pub reference_rate: Option<NodeId>,
 }
 
 /// What a decided sacrificed reference stands for under a rule.
@@ -52,6 +55,9 @@ pub struct Rule {
     pub present_rate: bool,
     /// What a decided sacrificed reference stands for.
     pub timing: Timing,
+    /// Whether the rule is in continuous time: its targets use the references' rates instead of
+    /// their next values, and its gains are any `k > 0`.
+    pub reference_rate: bool,
 }
 
 /// Forward Euler (paper eq. (19)) with the desired next value of eq. (21):
@@ -79,6 +85,30 @@ const EULER: Rule = Rule {
     target: euler_target,
     present_rate: false,
     timing: Timing::Now,
+    reference_rate: false,
+};
+
+/// Continuous time (paper eqs. (9), (15)): each row's rate must be
+/// `ż_des = ż_ref + k (z_ref − z)` (`k > 0`), evaluated at every sample.
+fn continuous_target(arena: &mut Arena, v: &RowVars) -> NodeId {
+    let nm = arena.raw(Node::Neg(v.measured));
+    let error = arena.raw(Node::Add(v.now, nm));
+    let damped = arena.raw(Node::Mul(v.gain, error));
+    let rate = v
+        .reference_rate
+        .expect("a continuous-time rule needs the reference rate");
+    arena.raw(Node::Add(rate, damped))
+}
+
+const CONTINUOUS: Rule = Rule {
+    name: "continuous",
+    plant: "ẋ = f(x) + g(x) u, evaluated at each sample",
+    target_text: "b = ż_ref + k (z_ref - z), k > 0",
+    equation: "(9)",
+    target: continuous_target,
+    present_rate: false,
+    timing: Timing::Now,
+    reference_rate: true,
 };
 
 /// The trapezoidal rule (paper eq. (31)): `x_n+1 = x_n + T/2 (ẋ_n + ẋ_n+1)`, so the row's rate at
@@ -107,6 +137,7 @@ const TRAPEZOIDAL: Rule = Rule {
     target: trapezoidal_target,
     present_rate: true,
     timing: Timing::Next,
+    reference_rate: false,
 };
 
 /// The rule of a declared discretisation.
@@ -114,6 +145,7 @@ pub fn rule(d: Discretization) -> &'static Rule {
     match d {
         Discretization::Euler => &EULER,
         Discretization::Trapezoidal => &TRAPEZOIDAL,
+        Discretization::Continuous => &CONTINUOUS,
     }
 }
 
@@ -139,6 +171,7 @@ mod tests {
             gain: vars[3],
             period: vars[4],
             rate: None,
+            reference_rate: None,
         };
         let b = (rule(Discretization::Euler).target)(&mut a, &rv);
         let vals = [0.3, 1.1, 1.25, 0.7, 0.1];

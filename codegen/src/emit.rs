@@ -316,6 +316,7 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::ScalarArg(i) => format!("y{i}"),
         Role::PresentInput(j) => format!("un{j}"),
         Role::SacrificedPrev(i) => format!("ezp{i}"),
+        Role::SacrificedRate(i) => format!("ezr{i}"),
         Role::IntegralGain(i) => format!("ki{i}"),
         Role::Integral(i) => format!("int{i}"),
         Role::Temp(n) => format!("t{n}"),
@@ -360,7 +361,9 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     let [#(#ls),*] = *state;
                 }
             }
-            StmtKind::ReadReferences { now, next } => {
+            StmtKind::ReadReferences { now, next, rates } => {
+                let second = second_reference(*rates);
+                let what = if *rates { "reference rate" } else { "reference (next)" };
                 let now: Vec<Ident> = now.iter().map(l).collect();
                 let next: Vec<Ident> = next.iter().map(l).collect();
                 quote! {
@@ -368,12 +371,12 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                         if !reference_now[i].is_finite() {
                             return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference", name: Self::TRACKED_NAMES[i], value: reference_now[i] });
                         }
-                        if !reference_next[i].is_finite() {
-                            return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference (next)", name: Self::TRACKED_NAMES[i], value: reference_next[i] });
+                        if !#second[i].is_finite() {
+                            return #rt::Result::Err(#rt::StepError::NonFinite { what: #what, name: Self::TRACKED_NAMES[i], value: #second[i] });
                         }
                     }
                     let [#(#now),*] = *reference_now;
-                    let [#(#next),*] = *reference_next;
+                    let [#(#next),*] = *#second;
                 }
             }
             StmtKind::Period(t) => {
@@ -405,6 +408,11 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     })
                     .collect();
                 quote!(#(#lets)*)
+            }
+            StmtKind::ReferenceRate { local, now, slot } => {
+                let (r, z) = (l(local), l(now));
+                let angle = p.memory[*slot].angle;
+                quote!(let #r: f64 = #rt::backward_rate(#z, self.history[#slot].last(), self.period, #angle);)
             }
             StmtKind::PreviousReference {
                 local,
@@ -714,6 +722,18 @@ fn integral_parts(
     (fields, items, init, reset, setter)
 }
 
+/// The name of `step`'s third argument: the next references, or their rates in continuous time.
+fn second_reference(rates: bool) -> Ident {
+    Ident::new(
+        if rates {
+            "reference_rate"
+        } else {
+            "reference_next"
+        },
+        Span::call_site(),
+    )
+}
+
 /// The runtime's name of an inverted function.
 fn inverse_tokens(rt: &TokenStream, f: ScalarFunc) -> TokenStream {
     match f {
@@ -764,6 +784,17 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     let param_strs = name_lits(&model.params);
     let params = &model.params;
     let body = step_body(model, p, opts);
+    let second = second_reference(p.continuous);
+    let second_input = if p.continuous {
+        quote!(input.reference.rate)
+    } else {
+        quote!(input.reference.next)
+    };
+    let check_gain = if p.continuous {
+        quote!(#rt::check_continuous_gain)
+    } else {
+        quote!(#rt::check_gain)
+    };
     let (integral_fields, integral_items, integral_init, integral_reset, integral_setter) =
         integral_parts(model, p, &ctrl);
 
@@ -875,7 +906,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 period: f64,
                 extrapolation: #rt::Extrapolation,
             ) -> #rt::Result<Self, #rt::DesignError> {
-                #( #rt::check_gain(#gain_strs, gains.#gain_fields)?; )*
+                #( #check_gain(#gain_strs, gains.#gain_fields)?; )*
                 #( #rt::check_parameter(#param_strs, model.#params)?; )*
                 #rt::check_period(period)?;
                 #rt::Result::Ok(Self {
@@ -940,9 +971,9 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 &mut self,
                 state: &[f64; #nx],
                 reference_now: &[f64; #nt],
-                reference_next: &[f64; #nt],
+                #second: &[f64; #nt],
             ) -> #rt::Result<[f64; #nu], #rt::StepError> {
-                self.step_measured(state, reference_now, reference_next, &[#rt::Option::None; #nu])
+                self.step_measured(state, reference_now, #second, &[#rt::Option::None; #nu])
             }
 
             /// [`Self::step`] with the inputs the plant measures (the dynamic robot's actual
@@ -955,7 +986,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 &mut self,
                 state: &[f64; #nx],
                 reference_now: &[f64; #nt],
-                reference_next: &[f64; #nt],
+                #second: &[f64; #nt],
                 measured_inputs: &[#rt::Option<f64>; #nu],
             ) -> #rt::Result<[f64; #nu], #rt::StepError> {
                 #(#body)*
@@ -982,7 +1013,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             fn step(&mut self, input: &#rt::StepInput<'_>, command: &mut [f64]) -> #rt::Result<(), #rt::StepError> {
                 let state = #rt::as_array::<#nx>(input.state, "state");
                 let now = #rt::as_array::<#nt>(input.reference.now, "reference");
-                let next = #rt::as_array::<#nt>(input.reference.next, "reference (next)");
+                let next = #rt::as_array::<#nt>(#second_input, "reference (next or rate)");
                 let measured: [#rt::Option<f64>; #nu] = ::core::array::from_fn(|j| input.measured_inputs.get(j).copied().flatten());
                 let u = #ctrl::step_measured(self, state, now, next, &measured)?;
                 command.copy_from_slice(&u);

@@ -61,10 +61,16 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
         .map(|s| {
             let text = match &s.kind {
                 StmtKind::ReadState(ls) => format!("[{}] = x_n (each finite)", list(ls)),
-                StmtKind::ReadReferences { now, next } => format!(
-                    "[{}] = z_ref,n; [{}] = z_ref,n+1 (each finite)",
+                StmtKind::ReadReferences { now, next, rates } => format!(
+                    "[{}] = z_ref,n; [{}] = {} (each finite)",
                     list(now),
-                    list(next)
+                    list(next),
+                    if *rates { "dz_ref/dt at n" } else { "z_ref,n+1" }
+                ),
+                StmtKind::ReferenceRate { local, now, .. } => format!(
+                    "{} = ({} - its previous value) / T (0 at the first step)",
+                    name(local),
+                    name(now)
                 ),
                 StmtKind::Period(l) => format!("{} = period", name(l)),
                 StmtKind::Param { local, param } => {

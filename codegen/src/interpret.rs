@@ -58,9 +58,14 @@ impl<'a> Interpreter<'a> {
             ));
         }
         for (&i, &k) in program.gain_states.iter().zip(gains) {
-            if !(0.0..1.0).contains(&k) {
+            let ok = if program.continuous {
+                k.is_finite() && k > 0.0
+            } else {
+                (0.0..1.0).contains(&k)
+            };
+            if !ok {
                 return Err(format!(
-                    "gain of `{}` is {k}; discrete-time LABC gains must lie in [0, 1)",
+                    "gain of `{}` is {k}; LABC gains must lie in [0, 1) (discrete time) or be positive (continuous time)",
                     model.states[i]
                 ));
             }
@@ -224,7 +229,9 @@ impl<'a> Interpreter<'a> {
                         set(&mut self.values, l, v);
                     }
                 }
-                StmtKind::ReadReferences { now: ln, next: lx } => {
+                StmtKind::ReadReferences {
+                    now: ln, next: lx, ..
+                } => {
                     assert_eq!(now.len(), ln.len(), "reference slice has the wrong length");
                     assert_eq!(next.len(), lx.len(), "reference slice has the wrong length");
                     for (ls, vs) in [(ln, now), (lx, next)] {
@@ -253,6 +260,17 @@ impl<'a> Interpreter<'a> {
                         };
                         set(&mut self.values, l, v);
                     }
+                }
+                StmtKind::ReferenceRate { local, now, slot } => {
+                    let z = self.value(*now);
+                    let angle = p.memory[*slot].angle;
+                    let r = labc_core::model::backward_rate(
+                        z,
+                        self.history[*slot].last(),
+                        self.period,
+                        angle,
+                    );
+                    set(&mut self.values, *local, r);
                 }
                 StmtKind::PreviousReference {
                     local,

@@ -31,8 +31,11 @@ pub enum Role {
     State(usize),
     /// The tracked reference `z_ref,n` at position `pos` of the reference vector.
     RefNow(usize),
-    /// The tracked reference `z_ref,n+1`.
+    /// The tracked reference `z_ref,n+1` (or, for a continuous-time rule, its rate `ż_ref,n`).
     RefNext(usize),
+    /// The backward-difference rate of the sacrificed reference of state `i` (continuous time,
+    /// the paper's Remark 1).
+    SacrificedRate(usize),
     /// The sampling period `T`.
     Period,
     /// Model parameter `p` (an index into the model's parameters).
@@ -116,12 +119,25 @@ pub struct MemorySlot {
 pub enum StmtKind {
     /// Read the measured state into locals (rejecting non-finite values).
     ReadState(Vec<Local>),
-    /// Read the tracked references `z_ref,n` and `z_ref,n+1` (rejecting non-finite values).
+    /// Read the tracked references `z_ref,n` and `z_ref,n+1` (rejecting non-finite values); for a
+    /// continuous-time rule the second vector is the references' rate `ż_ref,n`.
     ReadReferences {
         /// `z_ref,n`, per tracked state.
         now: Vec<Local>,
-        /// `z_ref,n+1`, per tracked state.
+        /// `z_ref,n+1` (or `ż_ref,n`), per tracked state.
         next: Vec<Local>,
+        /// Whether `next` holds rates.
+        rates: bool,
+    },
+    /// `local = (z̄_ez,n − z̄_ez,n−1) / T`, the backward-difference rate of a decided reference
+    /// (wrapped for angles; 0 at the first step), paper Remark 1.
+    ReferenceRate {
+        /// The rate defined.
+        local: Local,
+        /// `z̄_ez,n`.
+        now: Local,
+        /// The memory slot.
+        slot: usize,
     },
     /// Bind the sampling period.
     Period(Local),
@@ -306,6 +322,8 @@ pub struct Program {
     pub integrators: Vec<Local>,
     /// Whether the previous command is remembered (rules that need the present inputs).
     pub remembers_command: bool,
+    /// Whether the design is in continuous time (references' rates read, gains any `k > 0`).
+    pub continuous: bool,
     /// The states that have a gain: the tracked states, then the decided sacrificed states, in the
     /// design's order.
     pub gain_states: Vec<usize>,
@@ -353,10 +371,11 @@ impl Program {
     pub fn defined(&self, s: &Stmt) -> Vec<Local> {
         match &s.kind {
             StmtKind::ReadState(ls) => ls.clone(),
-            StmtKind::ReadReferences { now, next } => now.iter().chain(next).copied().collect(),
+            StmtKind::ReadReferences { now, next, .. } => now.iter().chain(next).copied().collect(),
             StmtKind::PresentInputs { locals, .. } => locals.clone(),
             StmtKind::Period(l)
             | StmtKind::PreviousReference { local: l, .. }
+            | StmtKind::ReferenceRate { local: l, .. }
             | StmtKind::IntegralGain { local: l, .. }
             | StmtKind::Integrate { local: l, .. }
             | StmtKind::Param { local: l, .. }
@@ -460,7 +479,7 @@ impl Lowering<'_> {
     }
 
     /// Reads the measured state, the tracked references and the period.
-    fn entry(&mut self) {
+    fn entry(&mut self, rates: bool) {
         let m = self.model;
         let design = m.design.as_ref().expect("lowering needs a design");
         let states: Vec<Local> = (0..m.states.len())
@@ -479,11 +498,21 @@ impl Lowering<'_> {
         for (pos, &t) in design.tracked.iter().enumerate() {
             let s = self.state_name(t);
             now.push(self.local(Role::RefNow(pos), format!("{s}_ref,n")));
-            next.push(self.local(Role::RefNext(pos), format!("{s}_ref,n+1")));
+            let second = if rates {
+                format!("d{s}_ref,n")
+            } else {
+                format!("{s}_ref,n+1")
+            };
+            next.push(self.local(Role::RefNext(pos), second));
         }
+        let what = if rates {
+            "read the tracked references z_ref,n and their rates"
+        } else {
+            "read the tracked references z_ref,n and z_ref,n+1"
+        };
         self.push(
-            StmtKind::ReadReferences { now, next },
-            note("read the tracked references z_ref,n and z_ref,n+1", None),
+            StmtKind::ReadReferences { now, next, rates },
+            note(what, None),
         );
         let period = self.local(Role::Period, "T".into());
         self.push(StmtKind::Period(period), note("the sampling period", None));
@@ -566,6 +595,10 @@ impl Lowering<'_> {
                     };
                     (self.node(self.get(Role::RefNow(pos))), next)
                 }
+                None if rule.reference_rate => {
+                    let now = self.node(self.get(Role::SacrificedNow(r)));
+                    (now, now)
+                }
                 None => match rule.timing {
                     Timing::Now => (
                         self.node(self.get(Role::SacrificedNow(r))),
@@ -587,11 +620,23 @@ impl Lowering<'_> {
                     present.iter().find(|p| p.0 == v).map(|p| p.1)
                 })
             });
+            // A continuous-time rule aims at the reference's rate: ż_ref (read in place of the next
+            // value) or the backward difference of a decided reference.
+            let (next, reference_rate) = if rule.reference_rate {
+                let rate = match design.tracked.iter().position(|&t| t == r) {
+                    Some(_) => next,
+                    None => self.node(self.get(Role::SacrificedRate(r))),
+                };
+                (now, Some(rate))
+            } else {
+                (next, None)
+            };
             let vars = RowVars {
                 measured: self.node(self.get(Role::State(r))),
                 now,
                 next,
                 rate,
+                reference_rate,
                 gain: self.node(self.get(Role::Gain(r))),
                 period: self.node(self.get(Role::Period)),
             };
@@ -944,7 +989,7 @@ impl Lowering<'_> {
 
     /// Extrapolates each reference a level decided to `n + 1` (or, when the decided value is
     /// `z̄_ez,n+1` itself, reads the previous decision), and declares its memory slot.
-    fn extrapolations(&mut self, lv: usize, level: &Level, timing: Timing) {
+    fn extrapolations(&mut self, lv: usize, level: &Level, timing: Timing, continuous: bool) {
         for block in &level.blocks {
             for u in &block.unknowns {
                 let Unknown::Sacrificed(i) = *u else {
@@ -952,6 +997,32 @@ impl Lowering<'_> {
                 };
                 let now = self.now_local(i);
                 let slot = self.slot(i);
+                if continuous {
+                    let rate = self.local(
+                        Role::SacrificedRate(i),
+                        format!("d{}_ez", self.state_name(i)),
+                    );
+                    self.memory.push(MemorySlot {
+                        state: i,
+                        angle: self.is_angle[i],
+                        now,
+                        next: now,
+                    });
+                    self.push(
+                        StmtKind::ReferenceRate {
+                            local: rate,
+                            now,
+                            slot,
+                        },
+                        at(
+                            lv,
+                            None,
+                            format!("rate of `{}_ez` by backward difference", self.state_name(i)),
+                            Some("Remark 1"),
+                        ),
+                    );
+                    continue;
+                }
                 if timing == Timing::Next {
                     let prev = self.local(
                         Role::SacrificedPrev(i),
@@ -1096,7 +1167,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         integrators: Vec::new(),
         is_angle: vec![false; model.states.len()],
     };
-    lw.entry();
+    lw.entry(rule.reference_rate);
     let gain_states: Vec<usize> = design
         .tracked
         .iter()
@@ -1120,7 +1191,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         for (bi, block) in level.blocks.iter().enumerate() {
             lw.block(li + 1, bi, block, &b_node);
         }
-        lw.extrapolations(li + 1, level, rule.timing);
+        lw.extrapolations(li + 1, level, rule.timing, rule.reference_rate);
     }
     lw.exit();
     lw.bind_parameters();
@@ -1139,6 +1210,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         warm: lw.warm,
         integrators: lw.integrators,
         remembers_command: rule.present_rate,
+        continuous: rule.reference_rate,
         gain_states,
         internal: plan.internal.clone(),
         extrapolation: design.extrapolation,

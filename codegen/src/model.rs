@@ -14,6 +14,8 @@ pub enum Discretization {
     Euler,
     /// The trapezoidal rule, paper eq. (31).
     Trapezoidal,
+    /// Continuous time, paper eqs. (9)–(13): `ż_des = ż_ref + k (z_ref − z)`, `k > 0`.
+    Continuous,
 }
 
 /// Default order of the sacrificed-reference extrapolation, paper eq. (30).
@@ -301,6 +303,14 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             );
             let (discretization, extrapolation, least_squares) = settings.check(&mut errors);
             let solve = settings.solve(&mut errors);
+            if discretization == Discretization::Continuous {
+                if let Some(s) = settings.integral.as_ref().filter(|s| s.value != "0") {
+                    errors.push(syn::Error::new(
+                        s.value_span,
+                        "integral action is not supported yet with `discretization = continuous`",
+                    ));
+                }
+            }
             let integral = settings
                 .integral
                 .as_ref()
@@ -595,10 +605,11 @@ impl Settings {
             Some(s) => match s.value.as_str() {
                 "euler" => Discretization::Euler,
                 "trapezoidal" => Discretization::Trapezoidal,
-                "exact" | "continuous" => {
+                "continuous" => Discretization::Continuous,
+                "exact" => {
                     errors.push(syn::Error::new(
                         s.value_span,
-                        format!("discretization `{}` is not supported yet; this version derives `euler` and `trapezoidal` controllers", s.value),
+                        format!("discretization `{}` is not supported yet; this version derives `euler`, `trapezoidal` and `continuous` controllers", s.value),
                     ));
                     Discretization::Euler
                 }

@@ -92,6 +92,29 @@ pub fn check_gain(state: &'static str, value: f64) -> Result<f64, DesignError> {
     }
 }
 
+/// Checks a continuous-time LABC gain: finite and positive (paper §3: `k > 0`).
+///
+/// # Errors
+/// [`DesignError::GainOutOfRange`] otherwise.
+pub fn check_continuous_gain(state: &'static str, value: f64) -> Result<f64, DesignError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(DesignError::GainOutOfRange { state, value })
+    }
+}
+
+/// The backward-difference rate `(now − previous) / T` of a decided reference (wrapped for
+/// angles), 0 without a previous value (paper Remark 1).
+#[inline]
+pub fn backward_rate(now: f64, previous: Option<f64>, period: f64, angle: bool) -> f64 {
+    match previous {
+        None => 0.0,
+        Some(p) if angle => crate::angle::wrap_pi(now - p) / period,
+        Some(p) => (now - p) / period,
+    }
+}
+
 /// Checks a model parameter: finite.
 ///
 /// # Errors

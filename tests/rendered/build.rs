@@ -67,7 +67,7 @@ fn main() {
                 let ctrl = format_ident!("{name}Controller");
                 let gains = format_ident!("{name}Gains");
                 quote! {
-                    for (k, order) in [(0.6, labc::Extrapolation::Second), (0.0, labc::Extrapolation::First)] {
+                    for (k, order) in [(0.6, labc::Extrapolation::Second), (0.3, labc::Extrapolation::First)] {
                         let mut a = crate::#module::by_macro::#ctrl::new(ma, crate::#module::by_macro::#gains::uniform(k), 0.1, order).unwrap();
                         let mut b = crate::#module::by_source::#ctrl::new(mb, crate::#module::by_source::#gains::uniform(k), 0.1, order).unwrap();
                         crate::same_controller(&mut a, &mut b, #nx, #nt, #nu, &mut rng);

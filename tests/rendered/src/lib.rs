@@ -122,10 +122,12 @@ pub fn robust(c: &mut dyn Controller, nx: usize, nt: usize, nu: usize, rng: &mut
             time: 0.0,
             state: &state,
             measured_inputs: &[],
+            // The same wild values as the next references and as their rates, so that
+            // continuous-time controllers (which read the rates) see them too.
             reference: Reference {
                 now: &now,
                 next: &next,
-                rate: &zeros,
+                rate: &next,
                 accel: &zeros,
             },
         };

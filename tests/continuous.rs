@@ -1,0 +1,107 @@
+//! Continuous time (paper eqs. (9)–(13)): the generated C1 equals its hand-written law, with the
+//! heading reference's rate by backward difference (Remark 1); gains are any `k > 0`.
+
+use labc::core::angle::{unwrap_near, wrap_pi};
+use labc::prelude::*;
+
+labc::labc_model! {
+    /// C1: the kinematic unicycle in continuous time, `V` by least squares at the measured
+    /// heading as in (13).
+    pub struct C1;
+    params { }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    discretization = continuous;
+    least_squares = measured;
+}
+
+struct Lcg(u64);
+
+impl Lcg {
+    fn unit(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()))
+}
+
+#[test]
+fn c1_is_eqs_12_and_13() {
+    let (t, k) = (0.1, [2.0, 1.5, 3.0]);
+    let mut c = C1Controller::new(C1 {}, C1Gains::from_array(k), t, Extrapolation::Zero).unwrap();
+    let mut rng = Lcg(12);
+    let mut prev: Option<f64> = None;
+    for n in 0..300 {
+        let s = [2.0 * rng.unit(), 2.0 * rng.unit(), 6.0 * rng.unit()];
+        let r = [s[0] + 0.3 * rng.unit(), s[1] + 0.3 * rng.unit()];
+        let rate = [0.5 * rng.unit(), 0.5 * rng.unit()];
+        let u = c.step(&s, &r, &rate).unwrap();
+        // (12): θ_ez = atan((ẏ_ref + k_y e_y) / (ẋ_ref + k_x e_x)); (13) at the measured θ.
+        let dx = rate[0] + k[0] * (r[0] - s[0]);
+        let dy = rate[1] + k[1] * (r[1] - s[1]);
+        let th = unwrap_near(dy.atan2(dx), s[2]);
+        let v = dx * s[2].cos() + dy * s[2].sin();
+        let th_rate = prev.map_or(0.0, |p| wrap_pi(th - p) / t);
+        let w = th_rate + k[2] * (th - s[2]);
+        assert!(
+            close(u[0], v) && close(u[1], w),
+            "step {n}: {u:?} vs {:?}",
+            [v, w]
+        );
+        prev = Some(th);
+    }
+}
+
+#[test]
+fn continuous_gains_are_positive_and_may_exceed_one() {
+    assert!(C1Controller::new(C1 {}, C1Gains::uniform(5.0), 0.1, Extrapolation::Zero).is_ok());
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            C1Controller::new(C1 {}, C1Gains::uniform(bad), 0.1, Extrapolation::Zero),
+            Err(DesignError::GainOutOfRange { .. })
+        ));
+    }
+}
+
+#[test]
+fn c1_tracks_a_circle_at_the_rate_its_gains_set() {
+    // On the kinematic model integrated finely, the position error decays like e^(−k t) down to
+    // the sampling floor.
+    let model = C1 {};
+    let mut c = C1Controller::new(model, C1Gains::uniform(2.0), 0.02, Extrapolation::Zero).unwrap();
+    let circle = |t: f64| {
+        (
+            [2.0 * (0.3 * t).cos(), 2.0 * (0.3 * t).sin()],
+            [-0.6 * (0.3 * t).sin(), 0.6 * (0.3 * t).cos()],
+        )
+    };
+    let mut x = [2.5, 0.0, 1.6];
+    let mut last = 0.0;
+    for n in 0..3000 {
+        let t = n as f64 * 0.02;
+        let (r, rate) = circle(t);
+        let u = c.step(&x, &r, &rate).unwrap();
+        for _ in 0..10 {
+            let d = model.derivative(&x, &u);
+            for i in 0..3 {
+                x[i] += 0.002 * d[i];
+            }
+        }
+        let (rn, _) = circle(t + 0.02);
+        last = ((x[0] - rn[0]).powi(2) + (x[1] - rn[1]).powi(2)).sqrt();
+    }
+    assert!(last < 2e-2, "{last}");
+}
