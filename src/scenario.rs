@@ -13,8 +13,9 @@ use labc_core::metrics::{compute, Metrics};
 use labc_core::trajectory::{paper, Planar, Sampled, Trajectory};
 use labc_core::{Controller, Extrapolation, Model};
 use labc_models::{
-    DynamicPreset, Kanayama, KanayamaGains, PioneerDynamicController, PioneerDynamicGains,
-    PioneerKinematic, PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
+    DynamicPreset, Kanayama, KanayamaGains, PioneerContinuous, PioneerContinuousController,
+    PioneerContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
+    PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
     PioneerTrapezoidalController, PioneerTrapezoidalGains, Vessel, VesselController, VesselGains,
     COMMAND_LIMITS, VESSEL_LIMITS,
 };
@@ -283,6 +284,17 @@ pub enum ControllerSpec {
         /// `zero` (default), `first` or `second`.
         extrapolation: Option<ExtrapolationName>,
     },
+    /// C1: the continuous-time LABC controller generated from `PioneerContinuous`.
+    LabcC1 {
+        /// Output name.
+        name: String,
+        /// One gain for every state (any `k > 0`).
+        gain: Option<f64>,
+        /// Per-state gains `{ x, y, theta }`.
+        gains: Option<BTreeMap<String, f64>>,
+        /// Not used in continuous time.
+        extrapolation: Option<ExtrapolationName>,
+    },
     /// C3: the trapezoidal LABC controller generated from `PioneerTrapezoidal`.
     LabcC3 {
         /// Output name.
@@ -407,6 +419,17 @@ impl ControllerSpec {
                 extrapolation,
                 "LABC trapezoidal C3, eqs. (33)–(35)",
             ),
+            ControllerSpec::LabcC1 {
+                gain,
+                gains,
+                extrapolation,
+                ..
+            } => (
+                gain,
+                gains,
+                extrapolation,
+                "LABC continuous-time C1, eqs. (9)–(13)",
+            ),
             ControllerSpec::LabcDynamic {
                 gain,
                 gains,
@@ -460,6 +483,7 @@ impl ControllerSpec {
         match self {
             ControllerSpec::LabcC2 { name, .. }
             | ControllerSpec::LabcC3 { name, .. }
+            | ControllerSpec::LabcC1 { name, .. }
             | ControllerSpec::LabcDynamic { name, .. }
             | ControllerSpec::LabcVessel { name, .. }
             | ControllerSpec::Kanayama { name, .. } => name,
@@ -935,6 +959,17 @@ fn build_controller(
             let ext = l.order(PioneerKinematicController::DEFAULT_EXTRAPOLATION);
             Box::new(
                 PioneerKinematicController::new(PioneerKinematic {}, g, t, ext).map_err(built)?,
+            )
+        }
+        ControllerSpec::LabcC1 { .. } => {
+            let l = labc();
+            let g = PioneerContinuousGains::from_array(
+                l.gains(PioneerContinuousGains::NAMES)
+                    .map_err(|m| err("gains", m))?,
+            );
+            let ext = l.order(PioneerContinuousController::DEFAULT_EXTRAPOLATION);
+            Box::new(
+                PioneerContinuousController::new(PioneerContinuous {}, g, t, ext).map_err(built)?,
             )
         }
         ControllerSpec::LabcC3 { .. } => {

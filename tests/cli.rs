@@ -282,8 +282,9 @@ fn derive_explains_the_shipped_models_and_locates_errors() {
     assert!(!text.contains("PioneerDynamic"));
     let o = labc(&["derive", "labc-models/src/pioneer.rs", "--model", "Nope"]);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr)
-        .contains("found: PioneerKinematic, PioneerTrapezoidal, PioneerDynamic"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains(
+        "found: PioneerKinematic, PioneerContinuous, PioneerTrapezoidal, PioneerDynamic"
+    ));
     let o = labc(&["derive", "tests/ui/unknown_name.rs"]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);

@@ -10,7 +10,8 @@ pub mod vessel;
 
 pub use kanayama::{Kanayama, KanayamaGains};
 pub use pioneer::{
-    DynamicPreset, PioneerDynamic, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
+    DynamicPreset, PioneerContinuous, PioneerContinuousController, PioneerContinuousGains,
+    PioneerDynamic, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
     PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
     PioneerTrapezoidalController, PioneerTrapezoidalGains, COMMAND_LIMITS,
 };

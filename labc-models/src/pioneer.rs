@@ -27,6 +27,28 @@ labc_model! {
 }
 
 labc_model! {
+    /// The Pioneer kinematic unicycle (7) designed in continuous time: its controller
+    /// [`PioneerContinuousController`] is the paper's C1, eqs. (9)–(13): `θ_ez` from (12), `V` by
+    /// least squares at the measured heading (13), `W = θ̇_ez + k_θ (θ_ez − θ)` with `θ̇_ez` by
+    /// backward difference (Remark 1). Its gains are any `k > 0`; its `step` takes the references'
+    /// rates `ż_ref` as the third argument.
+    pub struct PioneerContinuous;
+    params { }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    discretization = continuous;
+    least_squares = measured;
+    crate = ::labc_core;
+}
+
+labc_model! {
     /// The Pioneer kinematic unicycle (7) designed by the trapezoidal rule (31): its controller
     /// [`PioneerTrapezoidalController`] is the paper's C3, eqs. (33)–(35). The present velocities
     /// `V_n, W_n` are the measured ones where the plant measures them (the dynamic robot's `v, w`,
