@@ -14,8 +14,8 @@
 //! A second table times the generated step of C2, the dynamic Pioneer, the vessel and a plant
 //! only the numeric fallback solves against the runtime-sized generic LABC path
 //! (`labc::core::generic`, `u = A⁺ b` assembled from the `Model` trait and solved by faer) on
-//! the same plant and the same inputs. A third times the generated C3 (trapezoidal) against its
-//! hand-written form.
+//! the same plant and the same inputs. Two more time the generated C3 (trapezoidal) and C1
+//! (continuous time) against their hand-written forms.
 
 labc::labc_model! {
     /// A block with no closed form: `der(a) = s + 0.3 sin s`.
@@ -33,7 +33,8 @@ labc::labc_model! {
 
 use labc::core::generic::GenericLabc;
 use labc::models::{
-    DynamicPreset, PioneerDynamic, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
+    DynamicPreset, PioneerContinuous, PioneerContinuousController, PioneerContinuousGains,
+    PioneerDynamic, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
     PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
     PioneerTrapezoidalController, PioneerTrapezoidalGains, Vessel, VesselController, VesselGains,
 };
@@ -283,6 +284,109 @@ fn main() {
     }
     generic_table();
     c3_table(&s);
+    c1_table(&s);
+}
+
+/// C1 (continuous time, eqs. (12)–(13)) by hand, with the generated controller's semantics.
+struct HandC1 {
+    prev: Option<f64>,
+}
+
+impl HandC1 {
+    #[inline(never)]
+    fn step(&mut self, x: &[f64; 3], r: &[f64; 2], rate: &[f64; 2]) -> Result<[f64; 2], StepError> {
+        for i in 0..3 {
+            if !x[i].is_finite() {
+                return Err(StepError::NonFinite {
+                    what: "state",
+                    name: NAMES[i],
+                    value: x[i],
+                });
+            }
+        }
+        for i in 0..2 {
+            if !(r[i].is_finite() && rate[i].is_finite()) {
+                return Err(StepError::NonFinite {
+                    what: "reference",
+                    name: TRACKED[i],
+                    value: r[i],
+                });
+            }
+        }
+        let k = 3.0;
+        let dx = rate[0] + k * (r[0] - x[0]);
+        let dy = rate[1] + k * (r[1] - x[1]);
+        let near = |a: f64, m: f64| {
+            let d = a - m;
+            if d.abs() < PI {
+                a
+            } else {
+                m + (d - TAU * (d / TAU).round())
+            }
+        };
+        let q = if dx * dx + dy * dy > 1e-24 {
+            near(dy.atan2(dx), x[2])
+        } else {
+            self.prev.map_or(x[2], |p| near(p, x[2]))
+        };
+        let (s, c) = x[2].sin_cos();
+        let v = dx * c + dy * s;
+        let q_rate = self.prev.map_or(0.0, |p| {
+            let d = q - p;
+            let d = if d.abs() < PI {
+                d
+            } else {
+                d - TAU * (d / TAU).round()
+            };
+            d / T
+        });
+        let w = q_rate + k * (q - x[2]);
+        if !(v.is_finite() && w.is_finite()) {
+            return Err(StepError::NonFiniteCommand { input: "v" });
+        }
+        self.prev = Some(q);
+        Ok([v, w])
+    }
+}
+
+fn c1_table(s: &[Sample]) {
+    let mut g = PioneerContinuousController::new(
+        PioneerContinuous {},
+        PioneerContinuousGains::uniform(3.0),
+        T,
+        Extrapolation::Zero,
+    )
+    .expect("valid design");
+    let mut h = HandC1 { prev: None };
+    let rate = |x: &Sample| [(x.next[0] - x.now[0]) / T, (x.next[1] - x.now[1]) / T];
+    for x in s {
+        let a = g.step(&x.state, &x.now, &rate(x)).unwrap();
+        let b = h.step(&x.state, &x.now, &rate(x)).unwrap();
+        assert!(
+            (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+            "{a:?} vs {b:?}"
+        );
+    }
+    let (mut tg, mut th) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..50 {
+        tg = tg.min(best(20, || {
+            run(s, |x| {
+                g.step(black_box(&x.state), &x.now, &rate(x))
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+        th = th.min(best(20, || {
+            run(s, |x| {
+                h.step(black_box(&x.state), &x.now, &rate(x))
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+    }
+    println!("\nC1 (continuous time) step against its hand-written form (ns per step):");
+    println!("| form | ns/step | ratio |");
+    println!("|---|---:|---:|");
+    println!("| generated C1 | {tg:.2} | {:.3} |", tg / th);
+    println!("| hand-written C1 | {th:.2} | 1.000 |");
 }
 
 /// C3 (trapezoidal, eqs. (33)–(35)) by hand, with the generated controller's semantics: finite
