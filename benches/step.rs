@@ -97,6 +97,37 @@ struct HandC2 {
 const NAMES: [&str; 3] = ["x", "y", "theta"];
 const TRACKED: [&str; 2] = ["x", "y"];
 
+/// The generated controllers' input checks, by hand: every state and reference finite.
+#[inline(always)]
+fn check_inputs(x: &[f64; 3], r: &[f64; 2], second: &[f64; 2]) -> Result<(), StepError> {
+    for i in 0..3 {
+        if !x[i].is_finite() {
+            return Err(StepError::NonFinite {
+                what: "state",
+                name: NAMES[i],
+                value: x[i],
+            });
+        }
+    }
+    for i in 0..2 {
+        if !r[i].is_finite() {
+            return Err(StepError::NonFinite {
+                what: "reference",
+                name: TRACKED[i],
+                value: r[i],
+            });
+        }
+        if !second[i].is_finite() {
+            return Err(StepError::NonFinite {
+                what: "reference (next)",
+                name: TRACKED[i],
+                value: second[i],
+            });
+        }
+    }
+    Ok(())
+}
+
 impl HandC2 {
     fn new() -> Self {
         HandC2 {
@@ -108,31 +139,7 @@ impl HandC2 {
 
     #[inline(never)]
     fn step(&mut self, x: &[f64; 3], r: &[f64; 2], rn: &[f64; 2]) -> Result<[f64; 2], StepError> {
-        for i in 0..3 {
-            if !x[i].is_finite() {
-                return Err(StepError::NonFinite {
-                    what: "state",
-                    name: NAMES[i],
-                    value: x[i],
-                });
-            }
-        }
-        for i in 0..2 {
-            if !r[i].is_finite() {
-                return Err(StepError::NonFinite {
-                    what: "reference",
-                    name: TRACKED[i],
-                    value: r[i],
-                });
-            }
-            if !rn[i].is_finite() {
-                return Err(StepError::NonFinite {
-                    what: "reference (next)",
-                    name: TRACKED[i],
-                    value: rn[i],
-                });
-            }
-        }
+        check_inputs(x, r, rn)?;
         let bx = (rn[0] - self.k[0] * (r[0] - x[0]) - x[0]) / T;
         let by = (rn[1] - self.k[1] * (r[1] - x[1]) - x[1]) / T;
         let near = |a: f64, m: f64| {
@@ -295,24 +302,7 @@ struct HandC1 {
 impl HandC1 {
     #[inline(never)]
     fn step(&mut self, x: &[f64; 3], r: &[f64; 2], rate: &[f64; 2]) -> Result<[f64; 2], StepError> {
-        for i in 0..3 {
-            if !x[i].is_finite() {
-                return Err(StepError::NonFinite {
-                    what: "state",
-                    name: NAMES[i],
-                    value: x[i],
-                });
-            }
-        }
-        for i in 0..2 {
-            if !(r[i].is_finite() && rate[i].is_finite()) {
-                return Err(StepError::NonFinite {
-                    what: "reference",
-                    name: TRACKED[i],
-                    value: r[i],
-                });
-            }
-        }
+        check_inputs(x, r, rate)?;
         let k = 3.0;
         let dx = rate[0] + k * (r[0] - x[0]);
         let dy = rate[1] + k * (r[1] - x[1]);
@@ -406,24 +396,7 @@ impl HandC3 {
         rn: &[f64; 2],
         measured: &[Option<f64>; 2],
     ) -> Result<[f64; 2], StepError> {
-        for i in 0..3 {
-            if !x[i].is_finite() {
-                return Err(StepError::NonFinite {
-                    what: "state",
-                    name: NAMES[i],
-                    value: x[i],
-                });
-            }
-        }
-        for i in 0..2 {
-            if !(r[i].is_finite() && rn[i].is_finite()) {
-                return Err(StepError::NonFinite {
-                    what: "reference",
-                    name: TRACKED[i],
-                    value: r[i],
-                });
-            }
-        }
+        check_inputs(x, r, rn)?;
         let mut un = [0.0; 2];
         for j in 0..2 {
             un[j] = match measured[j] {
