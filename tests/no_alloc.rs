@@ -8,14 +8,23 @@ use labc::models::{
 };
 use labc::Extrapolation;
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    /// Only allocations of the test's own thread count (the test harness's threads allocate on
+    /// their own schedule).
+    static COUNTED: Cell<bool> = const { Cell::new(false) };
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        if COUNTED.with(Cell::get) {
+            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        }
         System.alloc(layout)
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
@@ -28,6 +37,7 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn step_does_not_allocate() {
+    COUNTED.with(|c| c.set(true));
     let mut c = PioneerKinematicController::new(
         PioneerKinematic {},
         PioneerKinematicGains::uniform(0.9),
