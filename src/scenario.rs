@@ -273,61 +273,17 @@ impl DisturbanceKind {
 #[derive(Debug, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum ControllerSpec {
+    /// C1: the continuous-time LABC controller generated from `PioneerContinuous` (gains any
+    /// `k > 0`; no extrapolation in continuous time).
+    LabcC1(LabcSpec),
     /// C2: the Euler LABC controller generated from `PioneerKinematic`.
-    LabcC2 {
-        /// Output name (file `<name>.csv`).
-        name: String,
-        /// One gain for every state.
-        gain: Option<f64>,
-        /// Per-state gains by state name (`{ x = 0.9, y = 0.9, theta = 0.8 }`).
-        gains: Option<BTreeMap<String, f64>>,
-        /// `zero` (default), `first` or `second`.
-        extrapolation: Option<ExtrapolationName>,
-    },
-    /// C1: the continuous-time LABC controller generated from `PioneerContinuous`.
-    LabcC1 {
-        /// Output name.
-        name: String,
-        /// One gain for every state (any `k > 0`).
-        gain: Option<f64>,
-        /// Per-state gains `{ x, y, theta }`.
-        gains: Option<BTreeMap<String, f64>>,
-        /// Not used in continuous time.
-        extrapolation: Option<ExtrapolationName>,
-    },
+    LabcC2(LabcSpec),
     /// C3: the trapezoidal LABC controller generated from `PioneerTrapezoidal`.
-    LabcC3 {
-        /// Output name.
-        name: String,
-        /// One gain for every state.
-        gain: Option<f64>,
-        /// Per-state gains `{ x, y, theta }`.
-        gains: Option<BTreeMap<String, f64>>,
-        /// `zero` (default), `first` or `second`.
-        extrapolation: Option<ExtrapolationName>,
-    },
+    LabcC3(LabcSpec),
     /// The Euler LABC controller generated from the dynamic Pioneer model (14).
-    LabcDynamic {
-        /// Output name.
-        name: String,
-        /// One gain for every state.
-        gain: Option<f64>,
-        /// Per-state gains `{ x, y, theta, v, w }`.
-        gains: Option<BTreeMap<String, f64>>,
-        /// `zero` (default), `first` or `second`.
-        extrapolation: Option<ExtrapolationName>,
-    },
+    LabcDynamic(LabcSpec),
     /// The Euler LABC controller generated from the surface vessel.
-    LabcVessel {
-        /// Output name.
-        name: String,
-        /// One gain for every state.
-        gain: Option<f64>,
-        /// Per-state gains `{ x, y, psi, u, r }`.
-        gains: Option<BTreeMap<String, f64>>,
-        /// `zero` (default), `first` or `second`.
-        extrapolation: Option<ExtrapolationName>,
-    },
+    LabcVessel(LabcSpec),
     /// C8: Kanayama et al. 1990.
     Kanayama {
         /// Output name.
@@ -342,16 +298,23 @@ pub enum ControllerSpec {
 }
 
 /// The settings of a generated LABC controller, as written in its `[[controller]]`.
-struct LabcSpec<'a> {
-    gain: Option<f64>,
-    gains: &'a Option<BTreeMap<String, f64>>,
-    extrapolation: Option<ExtrapolationName>,
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabcSpec {
+    /// Output name (file `<name>.csv`).
+    pub name: String,
+    /// One gain for every state.
+    pub gain: Option<f64>,
+    /// Per-state gains by state name (`{ x = 0.9, y = 0.9, theta = 0.8 }`).
+    pub gains: Option<BTreeMap<String, f64>>,
+    /// `zero` (default), `first`, `second` or `quadratic`.
+    pub extrapolation: Option<ExtrapolationName>,
 }
 
-impl LabcSpec<'_> {
+impl LabcSpec {
     /// The gains in `names` order.
     fn gains<const N: usize>(&self, names: [&str; N]) -> Result<[f64; N], String> {
-        match (self.gain, self.gains) {
+        match (self.gain, &self.gains) {
             (Some(k), None) => Ok([k; N]),
             (None, Some(map)) => {
                 if let Some(bad) = map.keys().find(|k| !names.contains(&k.as_str())) {
@@ -376,12 +339,8 @@ impl LabcSpec<'_> {
         }
     }
 
-    fn order(&self, default: Extrapolation) -> Extrapolation {
-        self.extrapolation.map_or(default, ExtrapolationName::order)
-    }
-
     fn describe(&self, what: &str) -> String {
-        let g = match (self.gain, self.gains) {
+        let g = match (self.gain, &self.gains) {
             (Some(k), _) => format!("k = {k} for every state"),
             (None, Some(g)) => g
                 .iter()
@@ -396,77 +355,41 @@ impl LabcSpec<'_> {
                 .map_or("zero (default)", ExtrapolationName::name)
         )
     }
+
+    /// The controller: gains by name (`names`, built by `from`), the extrapolation (the design's
+    /// `default` unless given), then `new`.
+    fn build<G, C: Controller + 'static, const N: usize>(
+        &self,
+        names: [&str; N],
+        from: fn([f64; N]) -> G,
+        default: Extrapolation,
+        new: impl FnOnce(G, Extrapolation) -> Result<C, labc_core::DesignError>,
+    ) -> Result<Box<dyn Controller>, String> {
+        let g = from(self.gains(names)?);
+        let order = self.extrapolation.map_or(default, ExtrapolationName::order);
+        Ok(Box::new(new(g, order).map_err(|e| e.to_string())?))
+    }
 }
 
 impl ControllerSpec {
     /// The LABC settings and what the controller is, for the generated kinds.
-    fn labc(&self) -> Option<(LabcSpec<'_>, &'static str)> {
-        let (gain, gains, extrapolation, what) = match self {
-            ControllerSpec::LabcC2 {
-                gain,
-                gains,
-                extrapolation,
-                ..
-            } => (gain, gains, extrapolation, "LABC Euler C2, eqs. (24)–(28)"),
-            ControllerSpec::LabcC3 {
-                gain,
-                gains,
-                extrapolation,
-                ..
-            } => (
-                gain,
-                gains,
-                extrapolation,
-                "LABC trapezoidal C3, eqs. (33)–(35)",
-            ),
-            ControllerSpec::LabcC1 {
-                gain,
-                gains,
-                extrapolation,
-                ..
-            } => (
-                gain,
-                gains,
-                extrapolation,
-                "LABC continuous-time C1, eqs. (9)–(13)",
-            ),
-            ControllerSpec::LabcDynamic {
-                gain,
-                gains,
-                extrapolation,
-                ..
-            } => (
-                gain,
-                gains,
-                extrapolation,
-                "LABC Euler, dynamic Pioneer (14)",
-            ),
-            ControllerSpec::LabcVessel {
-                gain,
-                gains,
-                extrapolation,
-                ..
-            } => (gain, gains, extrapolation, "LABC Euler, surface vessel"),
-            ControllerSpec::Kanayama { .. } => return None,
-        };
-        Some((
-            LabcSpec {
-                gain: *gain,
-                gains,
-                extrapolation: *extrapolation,
-            },
-            what,
-        ))
+    fn labc(&self) -> Option<(&LabcSpec, &'static str)> {
+        match self {
+            ControllerSpec::LabcC1(l) => Some((l, "LABC continuous-time C1, eqs. (9)–(13)")),
+            ControllerSpec::LabcC2(l) => Some((l, "LABC Euler C2, eqs. (24)–(28)")),
+            ControllerSpec::LabcC3(l) => Some((l, "LABC trapezoidal C3, eqs. (33)–(35)")),
+            ControllerSpec::LabcDynamic(l) => Some((l, "LABC Euler, dynamic Pioneer (14)")),
+            ControllerSpec::LabcVessel(l) => Some((l, "LABC Euler, surface vessel")),
+            ControllerSpec::Kanayama { .. } => None,
+        }
     }
 
     /// The controller's kind and the settings it runs with, for reports.
     fn describe(&self) -> String {
         let opt = |v: &Option<f64>, d: f64| v.map_or(format!("{d} (default)"), |v| v.to_string());
-        if let Some((labc, what)) = self.labc() {
-            return labc.describe(what);
-        }
-        match self {
-            ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
+        match (self, self.labc()) {
+            (_, Some((labc, what))) => labc.describe(what),
+            (ControllerSpec::Kanayama { kx, ky, ktheta, .. }, None) => {
                 let d = KanayamaGains::default();
                 format!(
                     "Kanayama et al. 1990 (C8): kx = {}, ky = {}, ktheta = {}",
@@ -475,18 +398,15 @@ impl ControllerSpec {
                     opt(ktheta, d.ktheta)
                 )
             }
-            _ => unreachable!("the generated kinds are described above"),
+            (_, None) => unreachable!("every generated kind has LABC settings"),
         }
     }
 
     fn name(&self) -> &str {
-        match self {
-            ControllerSpec::LabcC2 { name, .. }
-            | ControllerSpec::LabcC3 { name, .. }
-            | ControllerSpec::LabcC1 { name, .. }
-            | ControllerSpec::LabcDynamic { name, .. }
-            | ControllerSpec::LabcVessel { name, .. }
-            | ControllerSpec::Kanayama { name, .. } => name,
+        match (self, self.labc()) {
+            (_, Some((l, _))) => &l.name,
+            (ControllerSpec::Kanayama { name, .. }, None) => name,
+            (_, None) => unreachable!("every generated kind has LABC settings"),
         }
     }
 }
@@ -946,61 +866,48 @@ fn build_controller(
             path.display()
         ))
     };
-    let built = |e: labc_core::DesignError| err("gains", e.to_string());
-    let labc = spec.labc().map(|(l, _)| l);
-    let labc = || labc.as_ref().expect("a generated kind");
+    let gains = |m: String| err("gains", m);
     Ok(match spec {
-        ControllerSpec::LabcC2 { .. } => {
-            let l = labc();
-            let g = PioneerKinematicGains::from_array(
-                l.gains(PioneerKinematicGains::NAMES)
-                    .map_err(|m| err("gains", m))?,
-            );
-            let ext = l.order(PioneerKinematicController::DEFAULT_EXTRAPOLATION);
-            Box::new(
-                PioneerKinematicController::new(PioneerKinematic {}, g, t, ext).map_err(built)?,
+        ControllerSpec::LabcC1(l) => l
+            .build(
+                PioneerContinuousGains::NAMES,
+                PioneerContinuousGains::from_array,
+                PioneerContinuousController::DEFAULT_EXTRAPOLATION,
+                |g, e| PioneerContinuousController::new(PioneerContinuous {}, g, t, e),
             )
-        }
-        ControllerSpec::LabcC1 { .. } => {
-            let l = labc();
-            let g = PioneerContinuousGains::from_array(
-                l.gains(PioneerContinuousGains::NAMES)
-                    .map_err(|m| err("gains", m))?,
-            );
-            let ext = l.order(PioneerContinuousController::DEFAULT_EXTRAPOLATION);
-            Box::new(
-                PioneerContinuousController::new(PioneerContinuous {}, g, t, ext).map_err(built)?,
+            .map_err(gains)?,
+        ControllerSpec::LabcC2(l) => l
+            .build(
+                PioneerKinematicGains::NAMES,
+                PioneerKinematicGains::from_array,
+                PioneerKinematicController::DEFAULT_EXTRAPOLATION,
+                |g, e| PioneerKinematicController::new(PioneerKinematic {}, g, t, e),
             )
-        }
-        ControllerSpec::LabcC3 { .. } => {
-            let l = labc();
-            let g = PioneerTrapezoidalGains::from_array(
-                l.gains(PioneerTrapezoidalGains::NAMES)
-                    .map_err(|m| err("gains", m))?,
-            );
-            let ext = l.order(PioneerTrapezoidalController::DEFAULT_EXTRAPOLATION);
-            Box::new(
-                PioneerTrapezoidalController::new(PioneerTrapezoidal {}, g, t, ext)
-                    .map_err(built)?,
+            .map_err(gains)?,
+        ControllerSpec::LabcC3(l) => l
+            .build(
+                PioneerTrapezoidalGains::NAMES,
+                PioneerTrapezoidalGains::from_array,
+                PioneerTrapezoidalController::DEFAULT_EXTRAPOLATION,
+                |g, e| PioneerTrapezoidalController::new(PioneerTrapezoidal {}, g, t, e),
             )
-        }
-        ControllerSpec::LabcDynamic { .. } => {
-            let l = labc();
-            let g = PioneerDynamicGains::from_array(
-                l.gains(PioneerDynamicGains::NAMES)
-                    .map_err(|m| err("gains", m))?,
-            );
-            let ext = l.order(PioneerDynamicController::DEFAULT_EXTRAPOLATION);
-            let model = DynamicPreset::default().model();
-            Box::new(PioneerDynamicController::new(model, g, t, ext).map_err(built)?)
-        }
-        ControllerSpec::LabcVessel { .. } => {
-            let l = labc();
-            let g =
-                VesselGains::from_array(l.gains(VesselGains::NAMES).map_err(|m| err("gains", m))?);
-            let ext = l.order(VesselController::DEFAULT_EXTRAPOLATION);
-            Box::new(VesselController::new(Vessel::NOMINAL, g, t, ext).map_err(built)?)
-        }
+            .map_err(gains)?,
+        ControllerSpec::LabcDynamic(l) => l
+            .build(
+                PioneerDynamicGains::NAMES,
+                PioneerDynamicGains::from_array,
+                PioneerDynamicController::DEFAULT_EXTRAPOLATION,
+                |g, e| PioneerDynamicController::new(DynamicPreset::default().model(), g, t, e),
+            )
+            .map_err(gains)?,
+        ControllerSpec::LabcVessel(l) => l
+            .build(
+                VesselGains::NAMES,
+                VesselGains::from_array,
+                VesselController::DEFAULT_EXTRAPOLATION,
+                |g, e| VesselController::new(Vessel::NOMINAL, g, t, e),
+            )
+            .map_err(gains)?,
         ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
             let d = KanayamaGains::default();
             let g = KanayamaGains {

@@ -192,6 +192,12 @@ const BAD: &[(&str, &str, &str, &[&str])] = &[
         &["disturbance[0].state", "x, y, theta, v, w"],
     ),
     (
+        "controller-key",
+        "gains = { x = 0.9, y = 0.8, theta = 0.7 }",
+        "gains = { x = 0.9, y = 0.8, theta = 0.7 }\ngian = 0.5",
+        &["unknown field `gian`"],
+    ),
+    (
         "gain-name",
         "gains = { x = 0.9, y = 0.8, theta = 0.7 }",
         "gains = { x = 0.9, y = 0.8, heading = 0.7 }",
