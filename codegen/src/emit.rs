@@ -606,24 +606,8 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 let now: Vec<Ident> = p.memory.iter().map(|m| l(&m.now)).collect();
                 let next: Vec<Ident> = p.memory.iter().map(|m| l(&m.next)).collect();
                 let slots = 0..p.memory.len();
-                let warm: Vec<(usize, Ident)> = p
-                    .stmts
-                    .iter()
-                    .filter_map(|s| match &s.kind {
-                        StmtKind::Newton {
-                            unknowns, offset, ..
-                        } => Some(
-                            unknowns
-                                .iter()
-                                .enumerate()
-                                .map(|(k, u)| (offset + k, l(u)))
-                                .collect::<Vec<_>>(),
-                        ),
-                        _ => None,
-                    })
-                    .flatten()
-                    .collect();
-                let (wi, wv): (Vec<usize>, Vec<Ident>) = warm.into_iter().unzip();
+                let (wi, wv): (Vec<usize>, Vec<Ident>) =
+                    p.warm_slots().iter().map(|(i, u)| (*i, l(u))).unzip();
                 let valid = (!wi.is_empty()).then(|| quote!(self.warm_valid = true;));
                 let ints: Vec<Ident> = p.integrators.iter().map(l).collect();
                 let integrators = (!ints.is_empty()).then(|| quote!(self.integrator = [#(#ints),*];));

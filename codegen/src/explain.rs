@@ -3,7 +3,7 @@
 //! emit. Each statement of the program is one line, with its simplified formula.
 
 use crate::analysis::{Plan, ScalarFunc, Unknown};
-use crate::lower::{Local, Program, Provenance, Role, StmtKind};
+use crate::lower::{Local, Program, Provenance, StmtKind};
 use crate::model::Model;
 use std::fmt::Write;
 
@@ -199,8 +199,8 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                         b.join(", ")
                     )
                 }
-                StmtKind::Extrapolate { local, now, .. } => {
-                    let angle = matches!(p.role(*now), Role::SacrificedNow(i) if p.memory.iter().any(|m| m.state == i && m.angle));
+                StmtKind::Extrapolate { local, now, slot } => {
+                    let angle = p.memory[*slot].angle;
                     format!(
                         "{} = extrapolate({}) from its past values{}",
                         name(local),

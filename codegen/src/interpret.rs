@@ -58,12 +58,13 @@ impl<'a> Interpreter<'a> {
             ));
         }
         for (&i, &k) in program.gain_states.iter().zip(gains) {
-            let ok = if program.continuous {
-                k.is_finite() && k > 0.0
+            // The generated `new`'s checks (the names are only for the message here).
+            let checked = if program.continuous {
+                labc_core::model::check_continuous_gain("", k)
             } else {
-                (0.0..1.0).contains(&k)
+                labc_core::model::check_gain("", k)
             };
-            if !ok {
+            if checked.is_err() {
                 return Err(format!(
                     "gain of `{}` is {k}; LABC gains must lie in [0, 1) (discrete time) or be positive (continuous time)",
                     model.states[i]
@@ -453,17 +454,11 @@ impl<'a> Interpreter<'a> {
                     if p.remembers_command {
                         self.prev_command.clone_from(&command);
                     }
-                    for s in &p.stmts {
-                        if let StmtKind::Newton {
-                            unknowns, offset, ..
-                        } = &s.kind
-                        {
-                            for (k, &u) in unknowns.iter().enumerate() {
-                                self.warm[offset + k] = self.value(u);
-                            }
-                            self.warm_valid = true;
-                        }
+                    let warm = p.warm_slots();
+                    for &(i, u) in &warm {
+                        self.warm[i] = self.value(u);
                     }
+                    self.warm_valid |= !warm.is_empty();
                 }
             }
         }

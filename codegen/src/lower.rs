@@ -367,31 +367,23 @@ impl Program {
         self.locals[l.0 as usize].role
     }
 
-    /// The locals a statement defines.
-    pub fn defined(&self, s: &Stmt) -> Vec<Local> {
-        match &s.kind {
-            StmtKind::ReadState(ls) => ls.clone(),
-            StmtKind::ReadReferences { now, next, .. } => now.iter().chain(next).copied().collect(),
-            StmtKind::PresentInputs { locals, .. } => locals.clone(),
-            StmtKind::Period(l)
-            | StmtKind::PreviousReference { local: l, .. }
-            | StmtKind::ReferenceRate { local: l, .. }
-            | StmtKind::IntegralGain { local: l, .. }
-            | StmtKind::Integrate { local: l, .. }
-            | StmtKind::Param { local: l, .. }
-            | StmtKind::Gain { local: l, .. }
-            | StmtKind::Let { local: l, .. }
-            | StmtKind::PolarAngle { local: l, .. }
-            | StmtKind::Invert { local: l, .. }
-            | StmtKind::Extrapolate { local: l, .. } => vec![*l],
-            StmtKind::RotationOffset {
-                angle, magnitude, ..
-            } => vec![*angle, *magnitude],
-            StmtKind::Newton { unknowns, .. } | StmtKind::LeastSquares { unknowns, .. } => {
-                unknowns.clone()
-            }
-            StmtKind::Guard { .. } | StmtKind::Command(_) | StmtKind::Remember => Vec::new(),
-        }
+    /// Every numeric block's unknowns with their places in the warm-start memory.
+    pub fn warm_slots(&self) -> Vec<(usize, Local)> {
+        self.stmts
+            .iter()
+            .filter_map(|s| match &s.kind {
+                StmtKind::Newton {
+                    unknowns, offset, ..
+                } => Some(
+                    unknowns
+                        .iter()
+                        .enumerate()
+                        .map(move |(k, &u)| (offset + k, u)),
+                ),
+                _ => None,
+            })
+            .flatten()
+            .collect()
     }
 }
 
@@ -664,13 +656,15 @@ impl Lowering<'_> {
         }
     }
 
-    /// `p = Mᵀ (b − d) / c` of a polar pair or a rotation with offset, as two lets.
+    /// The guard on `c` and `p = Mᵀ (b − d) / c` of a polar pair or a rotation with offset, as two
+    /// lets.
     fn rotated_targets(
         &mut self,
         (angle, rows, offsets, rotation, coef): PairParts,
         b_node: &HashMap<usize, NodeId>,
         prov: &dyn Fn(Option<&'static str>) -> Provenance,
     ) -> [Local; 2] {
+        self.guard(coef, rows[0], prov(None));
         let diffs = [
             self.arena.sub(b_node[&rows[0]], offsets[0]),
             self.arena.sub(b_node[&rows[1]], offsets[1]),
@@ -732,7 +726,6 @@ impl Lowering<'_> {
                 offsets,
                 rotation,
             } => {
-                self.guard(*coef, rows[0], prov(None));
                 let [p1, p2] = self.rotated_targets(
                     (*angle, *rows, *offsets, *rotation, *coef),
                     b_node,
@@ -779,7 +772,6 @@ impl Lowering<'_> {
                 shift,
                 lateral,
             } => {
-                self.guard(*coef, rows[0], prov(None));
                 let [p1, p2] = self.rotated_targets(
                     (*angle, *rows, *offsets, *rotation, *coef),
                     b_node,
