@@ -611,7 +611,7 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 let valid = (!wi.is_empty()).then(|| quote!(self.warm_valid = true;));
                 let ints: Vec<Ident> = p.integrators.iter().map(l).collect();
                 let integrators = (!ints.is_empty()).then(|| quote!(self.integrator = [#(#ints),*];));
-                let command = p.remembers_command.then(|| quote!(self.prev_command = command;));
+                let command = p.remembers_command().then(|| quote!(self.prev_command = command;));
                 quote! {
                     #( self.history[#slots].push(#now); )*
                     self.last_now = [#(#now),*];
@@ -768,13 +768,13 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     let param_strs = name_lits(&model.params);
     let params = &model.params;
     let body = step_body(model, p, opts);
-    let second = second_reference(p.continuous);
-    let second_input = if p.continuous {
+    let second = second_reference(p.continuous());
+    let second_input = if p.continuous() {
         quote!(input.reference.rate)
     } else {
         quote!(input.reference.next)
     };
-    let check_gain = if p.continuous {
+    let check_gain = if p.continuous() {
         quote!(#rt::check_continuous_gain)
     } else {
         quote!(#rt::check_gain)
@@ -805,7 +805,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     let explain_lines: Vec<&str> = explain.lines().collect();
     let ctrl_doc = format!(
         "Discrete-time ({}) LABC tracking controller for [`{name}`], derived by `labc_model!`.",
-        p.discretization
+        p.discretization()
     );
     let gains_doc = format!("Gains of [`{ctrl}`]: one per tracked and decided sacrificed state, each in [0, 1) (paper eq. (21)).");
 

@@ -59,7 +59,7 @@ impl<'a> Interpreter<'a> {
         }
         for (&i, &k) in program.gain_states.iter().zip(gains) {
             // The generated `new`'s checks (the names are only for the message here).
-            let checked = if program.continuous {
+            let checked = if program.continuous() {
                 labc_core::model::check_continuous_gain("", k)
             } else {
                 labc_core::model::check_gain("", k)
@@ -451,7 +451,7 @@ impl<'a> Interpreter<'a> {
                     for (pos, &u) in p.integrators.iter().enumerate() {
                         self.integrator[pos] = self.value(u);
                     }
-                    if p.remembers_command {
+                    if p.remembers_command() {
                         self.prev_command.clone_from(&command);
                     }
                     let warm = p.warm_slots();

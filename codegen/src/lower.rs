@@ -320,10 +320,6 @@ pub struct Program {
     pub warm: usize,
     /// The integrators of integral action: one per tracked state, or none.
     pub integrators: Vec<Local>,
-    /// Whether the previous command is remembered (rules that need the present inputs).
-    pub remembers_command: bool,
-    /// Whether the design is in continuous time (references' rates read, gains any `k > 0`).
-    pub continuous: bool,
     /// The states that have a gain: the tracked states, then the decided sacrificed states, in the
     /// design's order.
     pub gain_states: Vec<usize>,
@@ -331,8 +327,8 @@ pub struct Program {
     pub internal: Vec<usize>,
     /// The default extrapolation order.
     pub extrapolation: ExtrapolationOrder,
-    /// The discretisation rule's name.
-    pub discretization: &'static str,
+    /// The discretisation rule.
+    rule: &'static Rule,
     operands: HashMap<VarId, Local>,
 }
 
@@ -365,6 +361,21 @@ impl Program {
     /// The role of a local.
     pub fn role(&self, l: Local) -> Role {
         self.locals[l.0 as usize].role
+    }
+
+    /// The discretisation rule's name.
+    pub fn discretization(&self) -> &'static str {
+        self.rule.name
+    }
+
+    /// Whether the previous command is remembered (rules that need the present inputs).
+    pub fn remembers_command(&self) -> bool {
+        self.rule.present_rate
+    }
+
+    /// Whether the design is in continuous time (references' rates read, gains any `k > 0`).
+    pub fn continuous(&self) -> bool {
+        self.rule.reference_rate
     }
 
     /// Every numeric block's unknowns with their places in the warm-start memory.
@@ -1201,12 +1212,10 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         memory,
         warm: lw.warm,
         integrators: lw.integrators,
-        remembers_command: rule.present_rate,
-        continuous: rule.reference_rate,
         gain_states,
         internal: plan.internal.clone(),
         extrapolation: design.extrapolation,
-        discretization: rule.name,
+        rule,
         operands: lw.operands,
     };
     share_subexpressions(&mut program);
