@@ -4,6 +4,9 @@
 use labc::core::angle::{unwrap_near, wrap_pi};
 use labc::prelude::*;
 
+mod common;
+use common::{close, Lcg};
+
 labc::labc_model! {
     /// C1: the kinematic unicycle in continuous time, `V` by least squares at the measured
     /// heading as in (13).
@@ -20,22 +23,6 @@ labc::labc_model! {
     sacrificed { theta }
     discretization = continuous;
     least_squares = measured;
-}
-
-struct Lcg(u64);
-
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-}
-
-fn close(a: f64, b: f64) -> bool {
-    (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()))
 }
 
 #[test]

@@ -9,17 +9,8 @@ use labc::models::{
 };
 use labc::Extrapolation;
 
-struct Lcg(u64);
-
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-}
+mod common;
+use common::{close, Lcg};
 
 /// First-order extrapolation (30), wrapped for angles, order 0 at the first step.
 fn extrapolate(now: f64, prev: Option<f64>, angle: bool) -> f64 {
@@ -32,10 +23,6 @@ fn extrapolate(now: f64, prev: Option<f64>, angle: bool) -> f64 {
 /// `(z_next − k (z_now − z) − z) / T`, paper eq. (21).
 fn target(next: f64, now: f64, z: f64, k: f64, t: f64) -> f64 {
     (next - k * (now - z) - z) / t
-}
-
-fn close(a: f64, b: f64) -> bool {
-    (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()))
 }
 
 #[test]

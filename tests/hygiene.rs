@@ -4,6 +4,9 @@
 
 use labc::prelude::*;
 
+mod common;
+use common::Lcg;
+
 labc::labc_model! {
     /// The plant whose `next_x` once collided with the extrapolated reference of `x`.
     pub struct Prefixed;
@@ -81,28 +84,15 @@ labc::labc_model! {
     sacrificed { f64 }
 }
 
-/// A deterministic pseudo-random sequence in [-1, 1).
-struct Lcg(u64);
-
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-}
-
 /// Steps two controllers of the same structure on the same random inputs and asserts that
 /// their commands (or errors) are identical to the bit.
 fn same_commands(a: &mut dyn Controller, b: &mut dyn Controller, nx: usize, nt: usize) {
     let mut rng = Lcg(7);
     let zeros = vec![0.0; nt];
     for n in 0..200 {
-        let state: Vec<f64> = (0..nx).map(|_| 3.0 * rng.next()).collect();
-        let now: Vec<f64> = (0..nt).map(|_| 3.0 * rng.next()).collect();
-        let next: Vec<f64> = now.iter().map(|r| r + 0.1 * rng.next()).collect();
+        let state: Vec<f64> = (0..nx).map(|_| 3.0 * rng.unit()).collect();
+        let now: Vec<f64> = (0..nt).map(|_| 3.0 * rng.unit()).collect();
+        let next: Vec<f64> = now.iter().map(|r| r + 0.1 * rng.unit()).collect();
         let input = StepInput {
             time: n as f64 * 0.1,
             state: &state,

@@ -10,17 +10,8 @@ use labc::models::{
 };
 use labc::{Controller, Extrapolation, Reference, StepInput};
 
-struct Lcg(u64);
-
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-}
+mod common;
+use common::Lcg;
 
 fn model(source: &str, name: &str) -> Derived {
     find_models(source)

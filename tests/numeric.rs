@@ -4,6 +4,9 @@
 
 use labc::prelude::*;
 
+mod common;
+use common::Lcg;
+
 labc::labc_model! {
     /// `a` driven by `s + 0.3 sin s`, monotonic in `s` but with no closed-form inverse.
     pub struct Kinked;
@@ -62,18 +65,6 @@ labc::labc_model! {
     }
     tracked { a }
     sacrificed { s }
-}
-
-struct Lcg(u64);
-
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
 }
 
 const T: f64 = 0.1;

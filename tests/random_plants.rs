@@ -9,23 +9,8 @@ use labc::codegen::interpret::Interpreter;
 use labc::codegen::{derive, Derived};
 use proptest::prelude::*;
 
-struct Lcg(u64);
-
-impl Lcg {
-    fn next(&mut self) -> u64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        self.0 >> 11
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-    fn unit(&mut self) -> f64 {
-        (self.next() as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-}
+mod common;
+use common::Lcg;
 
 const NAMES: &[&str] = &[
     "x0", "ez1", "b0", "rn0", "velocity", "q_3", "Ok", "heading", "k0", "t1", "u9", "state", "dt",

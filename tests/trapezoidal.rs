@@ -4,6 +4,9 @@
 use labc::core::angle::unwrap_near;
 use labc::prelude::*;
 
+mod common;
+use common::{close, Lcg};
+
 labc::labc_model! {
     /// C3: the kinematic unicycle by the trapezoidal rule, present inputs measured when given.
     pub struct C3;
@@ -37,18 +40,6 @@ labc::labc_model! {
     present_input = command;
 }
 
-struct Lcg(u64);
-
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-}
-
 /// The hand-written C3, eqs. (33)–(35), from the present inputs `(v_n, w_n)` and the previous
 /// heading decision.
 fn c3(
@@ -68,10 +59,6 @@ fn c3(
     let th_prev = prev.unwrap_or(s[2]);
     let w = 2.0 / t * (th - k[2] * (th_prev - s[2]) - s[2]) - wn;
     ([v, w], th)
-}
-
-fn close(a: f64, b: f64) -> bool {
-    (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()))
 }
 
 #[test]
