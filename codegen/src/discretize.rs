@@ -66,15 +66,22 @@ pub struct Rule {
 /// Built in the equation's own order of operations (no reordering by the simplifier), so that the
 /// generated code computes exactly `(z_ref,n+1 − k (z_ref,n − z_n) − z_n) / T`.
 fn euler_target(arena: &mut Arena, v: &RowVars) -> NodeId {
-    let sub = |arena: &mut Arena, a, b| {
-        let nb = arena.raw(Node::Neg(b));
-        arena.raw(Node::Add(a, nb))
-    };
-    let error = sub(arena, v.now, v.measured);
-    let damped = arena.raw(Node::Mul(v.gain, error));
-    let desired = sub(arena, v.next, damped);
-    let step = sub(arena, desired, v.measured);
+    let step = desired_step(arena, v);
     arena.raw(Node::Div(step, v.period))
+}
+
+/// `a − b` as written (`a + (−b)`, no reordering by the simplifier).
+fn raw_sub(arena: &mut Arena, a: NodeId, b: NodeId) -> NodeId {
+    let nb = arena.raw(Node::Neg(b));
+    arena.raw(Node::Add(a, nb))
+}
+
+/// `z_des,n+1 − z_n = z_ref,n+1 − k (z_ref,n − z_n) − z_n` (eq. (21)) in the equation's order.
+fn desired_step(arena: &mut Arena, v: &RowVars) -> NodeId {
+    let error = raw_sub(arena, v.now, v.measured);
+    let damped = arena.raw(Node::Mul(v.gain, error));
+    let desired = raw_sub(arena, v.next, damped);
+    raw_sub(arena, desired, v.measured)
 }
 
 const EULER: Rule = Rule {
@@ -91,8 +98,7 @@ const EULER: Rule = Rule {
 /// Continuous time (paper eqs. (9), (15)): each row's rate must be
 /// `ż_des = ż_ref + k (z_ref − z)` (`k > 0`), evaluated at every sample.
 fn continuous_target(arena: &mut Arena, v: &RowVars) -> NodeId {
-    let nm = arena.raw(Node::Neg(v.measured));
-    let error = arena.raw(Node::Add(v.now, nm));
+    let error = raw_sub(arena, v.now, v.measured);
     let damped = arena.raw(Node::Mul(v.gain, error));
     let rate = v
         .reference_rate
@@ -114,19 +120,12 @@ const CONTINUOUS: Rule = Rule {
 /// The trapezoidal rule (paper eq. (31)): `x_n+1 = x_n + T/2 (ẋ_n + ẋ_n+1)`, so the row's rate at
 /// `n + 1` must be `2 (z_des,n+1 − z_n) / T − ẋ_n` (33), with `ẋ_n = f(x_n) + g(x_n) u_n`.
 fn trapezoidal_target(arena: &mut Arena, v: &RowVars) -> NodeId {
-    let sub = |arena: &mut Arena, a, b| {
-        let nb = arena.raw(Node::Neg(b));
-        arena.raw(Node::Add(a, nb))
-    };
-    let error = sub(arena, v.now, v.measured);
-    let damped = arena.raw(Node::Mul(v.gain, error));
-    let desired = sub(arena, v.next, damped);
-    let step = sub(arena, desired, v.measured);
+    let step = desired_step(arena, v);
     let two = arena.constant(2.0);
     let doubled = arena.raw(Node::Mul(two, step));
     let rate = arena.raw(Node::Div(doubled, v.period));
     let present = v.rate.expect("the trapezoidal rule needs the present rate");
-    sub(arena, rate, present)
+    raw_sub(arena, rate, present)
 }
 
 const TRAPEZOIDAL: Rule = Rule {
