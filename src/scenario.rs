@@ -14,7 +14,8 @@ use labc_core::trajectory::{paper, Planar, Sampled, Trajectory};
 use labc_core::{Controller, Extrapolation, Model};
 use labc_models::{
     DynamicPreset, Kanayama, KanayamaGains, PioneerContinuous, PioneerContinuousController,
-    PioneerContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
+    PioneerContinuousGains, PioneerDynamicContinuous, PioneerDynamicContinuousController,
+    PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
     PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
     PioneerTrapezoidalController, PioneerTrapezoidalGains, Vessel, VesselController, VesselGains,
     COMMAND_LIMITS, VESSEL_LIMITS,
@@ -280,6 +281,9 @@ pub enum ControllerSpec {
     LabcC2(LabcSpec),
     /// C3: the trapezoidal LABC controller generated from `PioneerTrapezoidal`.
     LabcC3(LabcSpec),
+    /// C4: the continuous-time LABC controller generated from the dynamic Pioneer model (14)
+    /// (`PioneerDynamicContinuous`, eqs. (15)–(18); gains any `k > 0`).
+    LabcC4(LabcSpec),
     /// The Euler LABC controller generated from the dynamic Pioneer model (14).
     LabcDynamic(LabcSpec),
     /// The Euler LABC controller generated from the surface vessel.
@@ -378,6 +382,10 @@ impl ControllerSpec {
             ControllerSpec::LabcC1(l) => Some((l, "LABC continuous-time C1, eqs. (9)–(13)")),
             ControllerSpec::LabcC2(l) => Some((l, "LABC Euler C2, eqs. (24)–(28)")),
             ControllerSpec::LabcC3(l) => Some((l, "LABC trapezoidal C3, eqs. (33)–(35)")),
+            ControllerSpec::LabcC4(l) => Some((
+                l,
+                "LABC continuous-time C4, dynamic Pioneer (14), eqs. (15)–(18)",
+            )),
             ControllerSpec::LabcDynamic(l) => Some((l, "LABC Euler, dynamic Pioneer (14)")),
             ControllerSpec::LabcVessel(l) => Some((l, "LABC Euler, surface vessel")),
             ControllerSpec::Kanayama { .. } => None,
@@ -890,6 +898,17 @@ fn build_controller(
                 PioneerTrapezoidalGains::from_array,
                 PioneerTrapezoidalController::DEFAULT_EXTRAPOLATION,
                 |g, e| PioneerTrapezoidalController::new(PioneerTrapezoidal {}, g, t, e),
+            )
+            .map_err(gains)?,
+        ControllerSpec::LabcC4(l) => l
+            .build(
+                PioneerDynamicContinuousGains::NAMES,
+                PioneerDynamicContinuousGains::from_array,
+                PioneerDynamicContinuousController::DEFAULT_EXTRAPOLATION,
+                |g, e| {
+                    let p: PioneerDynamicContinuous = DynamicPreset::default().model().into();
+                    PioneerDynamicContinuousController::new(p, g, t, e)
+                },
             )
             .map_err(gains)?,
         ControllerSpec::LabcDynamic(l) => l

@@ -92,3 +92,98 @@ fn c1_tracks_a_circle_at_the_rate_its_gains_set() {
     }
     assert!(last < 2e-2, "{last}");
 }
+
+/// A point on the paper's eight (DESIGN: x = sin(t/10), y = sin(t/20)... here any smooth curve)
+/// with its rate.
+fn curve(t: f64) -> ([f64; 2], [f64; 2]) {
+    (
+        [1.5 * (0.2 * t).sin(), 1.0 * (0.1 * t).sin()],
+        [0.3 * (0.2 * t).cos(), 0.1 * (0.1 * t).cos()],
+    )
+}
+
+#[test]
+fn c4_is_eqs_17_and_18() {
+    use labc::models::{
+        DynamicPreset, PioneerDynamicContinuousController as C4, PioneerDynamicContinuousGains as G,
+    };
+    let p: labc::models::PioneerDynamicContinuous = DynamicPreset::P3dxLaser.model().into();
+    let k = [1.2, 0.8, 4.0, 6.0, 7.0];
+    let t = 0.1;
+    let mut c = C4::new(p, G::from_array(k), t, Extrapolation::Zero).unwrap();
+    let mut rng = Lcg(44);
+    let mut prev: Option<[f64; 3]> = None;
+    for n in 0..300 {
+        let s = [
+            2.0 * rng.unit(),
+            2.0 * rng.unit(),
+            6.0 * rng.unit(),
+            0.5 * rng.unit(),
+            rng.unit(),
+        ];
+        let r = [s[0] + 0.3 * rng.unit(), s[1] + 0.3 * rng.unit()];
+        let rate = [0.5 * rng.unit(), 0.5 * rng.unit()];
+        let u = c.step(&s, &r, &rate).unwrap();
+        // (17): θ_ez, V_ez from the x, y rows; W_ez from the θ row.
+        let (ex, ey) = (
+            rate[0] + k[0] * (r[0] - s[0]),
+            rate[1] + k[1] * (r[1] - s[1]),
+        );
+        let th = unwrap_near(ey.atan2(ex), s[2]);
+        let v_ez = ex * th.cos() + ey * th.sin();
+        let dth = prev.map_or(0.0, |p| wrap_pi(th - p[0]) / t);
+        let w_ez = dth + k[2] * (th - s[2]);
+        let dv = prev.map_or(0.0, |p| (v_ez - p[1]) / t);
+        let dw = prev.map_or(0.0, |p| (w_ez - p[2]) / t);
+        // (18), with the measured V, W.
+        let (v, w) = (s[3], s[4]);
+        let uc = p.a1 * (dv + k[3] * (v_ez - v)) - p.a3 * w * w + p.a4 * v;
+        let wc = p.a2 * (dw + k[4] * (w_ez - w)) + p.a5 * v * w + p.a6 * w;
+        assert!(
+            close(u[0], uc) && close(u[1], wc),
+            "step {n}: {u:?} vs {:?}",
+            [uc, wc]
+        );
+        prev = Some([th, v_ez, w_ez]);
+    }
+}
+
+#[test]
+fn c4_tracks_a_smooth_curve_on_its_own_model() {
+    // The dynamic model (14) integrated finely between samples: the continuous design converges
+    // at the rate of its tracked gains, down to the floor its sampling and backward differences
+    // leave.
+    use labc::models::{
+        DynamicPreset, PioneerDynamicContinuousController as C4, PioneerDynamicContinuousGains as G,
+    };
+    let p: labc::models::PioneerDynamicContinuous = DynamicPreset::P3dxLaser.model().into();
+    let t = 0.01;
+    let mut c = C4::new(
+        p,
+        G::from_array([1.0, 1.0, 4.0, 12.0, 12.0]),
+        t,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    let mut x = [0.4, -0.3, 0.5, 0.0, 0.0];
+    let (mut early, mut late) = (0.0, 0.0);
+    for n in 0..6000 {
+        let tn = n as f64 * t;
+        let (r, rate) = curve(tn);
+        let u = c.step(&x, &r, &rate).unwrap();
+        for _ in 0..10 {
+            let d = p.derivative(&x, &u);
+            for i in 0..5 {
+                x[i] += 0.1 * t * d[i];
+            }
+        }
+        let (rn, _) = curve(tn + t);
+        let e = ((x[0] - rn[0]).powi(2) + (x[1] - rn[1]).powi(2)).sqrt();
+        if n == 100 {
+            early = e;
+        }
+        late = e;
+    }
+    assert!(early > 0.05, "{early}");
+    assert!(late < 5e-3, "{late}");
+}

@@ -11,7 +11,8 @@ pub mod vessel;
 pub use kanayama::{Kanayama, KanayamaGains};
 pub use pioneer::{
     DynamicPreset, PioneerContinuous, PioneerContinuousController, PioneerContinuousGains,
-    PioneerDynamic, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
+    PioneerDynamic, PioneerDynamicContinuous, PioneerDynamicContinuousController,
+    PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
     PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
     PioneerTrapezoidalController, PioneerTrapezoidalGains, COMMAND_LIMITS,
 };

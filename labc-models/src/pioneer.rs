@@ -99,6 +99,52 @@ labc_model! {
     crate = ::labc_core;
 }
 
+labc_model! {
+    /// The Pioneer dynamic model (14) designed in continuous time: its controller
+    /// [`PioneerDynamicContinuousController`] is the paper's C4, eqs. (15)–(18). The x, y rows hold
+    /// no input and decide `θ_ez` and `V_ez` as a polar pair (17); the θ row decides
+    /// `W_ez = θ̇_ez + k_θ (θ_ez − θ)`; the v and w rows give the commands (18) with the measured
+    /// `V, W`. The rates `θ̇_ez, V̇_ez, Ẇ_ez` come by backward difference (Remark 1). Its gains are
+    /// any `k > 0`; its `step` takes the references' rates `ż_ref` as the third argument.
+    pub struct PioneerDynamicContinuous;
+    params { a1, a2, a3, a4, a5, a6 }
+    states { x, y, theta, v, w }
+    inputs { vc, wc }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+        der(v) = a3 / a1 * w^2 - a4 / a1 * v + vc / a1;
+        der(w) = -a5 / a2 * v * w - a6 / a2 * w + wc / a2;
+    }
+    tracked { x, y }
+    sacrificed { theta, v, w }
+    discretization = continuous;
+    crate = ::labc_core;
+}
+
+impl From<PioneerDynamic> for PioneerDynamicContinuous {
+    /// The same parameters `(a1 … a6)` for the continuous-time design (C4).
+    fn from(p: PioneerDynamic) -> Self {
+        let PioneerDynamic {
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+        } = p;
+        PioneerDynamicContinuous {
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+        }
+    }
+}
+
 /// The Pioneer's command limits `(|V| ≤ 0.75 m/s, |W| ≤ 1.745 rad/s)`.
 pub const COMMAND_LIMITS: [f64; 2] = [0.75, 1.745];
 
