@@ -56,7 +56,8 @@ fn c3(
     // (34): θ_ez,n+1 from the exact-solution condition; (35): V by least squares.
     let th = unwrap_near(by.atan2(bx), s[2]);
     let v = bx * th.cos() + by * th.sin();
-    let th_prev = prev.unwrap_or(s[2]);
+    // The previous decision on the branch nearest the measured heading (no 2π jump).
+    let th_prev = prev.map_or(s[2], |p| unwrap_near(p, s[2]));
     let w = 2.0 / t * (th - k[2] * (th_prev - s[2]) - s[2]) - wn;
     ([v, w], th)
 }

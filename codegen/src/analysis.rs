@@ -272,6 +272,13 @@ pub enum AnalysisError {
         /// The sacrificed states.
         states: Vec<usize>,
     },
+    /// `discretization = exact`: a row has no exact zero-order-hold map the derivation knows.
+    NoExactMap {
+        /// The row.
+        row: usize,
+        /// Why, with the model's names.
+        reason: String,
+    },
 }
 
 impl AnalysisError {
@@ -284,7 +291,8 @@ impl AnalysisError {
             | AnalysisError::NoPattern { rows, .. } => rows.clone(),
             AnalysisError::Singular { unmatched, .. } => unmatched.clone(),
             AnalysisError::NothingToSteer { row, .. }
-            | AnalysisError::TrackedUnsteerable { row } => vec![*row],
+            | AnalysisError::TrackedUnsteerable { row }
+            | AnalysisError::NoExactMap { row, .. } => vec![*row],
             AnalysisError::Unsteered { states } => states.clone(),
         }
     }
@@ -381,6 +389,14 @@ impl AnalysisError {
                 rows(rs),
                 unk(unknowns)
             ),
+            AnalysisError::NoExactMap { row: r, reason } => format!(
+                "the row {} has no exact zero-order-hold map: {reason}. `discretization = exact` \
+                 derives rows driven by inputs and parameters alone (where the Euler step is exact) \
+                 and the unicycle pair `s cos q`, `s sin q` with `s` an input and `q` turned by \
+                 inputs alone (the chord of an arc, paper (38)–(44)); use `euler`, `trapezoidal` \
+                 or `continuous` for this plant",
+                row(r)
+            ),
             AnalysisError::Unsteered { states } => {
                 let names: Vec<String> = states
                     .iter()
@@ -473,12 +489,121 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
         .filter(|&i| !d.decided[i])
         .collect();
     internal.sort();
-    Ok(Plan {
+    let plan = Plan {
         levels,
         decided: decided_order,
         internal,
         reference_vars: d.ctx.reference_vars,
-    })
+    };
+    if design.discretization == crate::model::Discretization::Exact {
+        check_exact_map(model, &plan, d.ctx.arena)?;
+    }
+    Ok(plan)
+}
+
+/// Checks that every row of the plan has an exact zero-order-hold map (`discretization = exact`):
+/// the rows of a polar pair must be the unicycle's chord of an arc — `c s cos q`, `c s sin q` with
+/// `s` an input, `c` free of states, no other terms, and `q`'s own row driven by inputs and
+/// parameters alone, without `s` (the speed is decided after the turn) — and every other row must be
+/// driven by inputs and parameters alone.
+fn check_exact_map(model: &Model, plan: &Plan, arena: &Arena) -> Result<(), AnalysisError> {
+    let names_of = |e: NodeId| -> Vec<String> {
+        let vars = arena.vars_of(e);
+        model
+            .state_vars
+            .iter()
+            .zip(&model.states)
+            .filter(|(v, _)| vars.contains(v))
+            .map(|(_, n)| format!("`{n}`"))
+            .collect()
+    };
+    let fail = |row: usize, reason: String| Err(AnalysisError::NoExactMap { row, reason });
+    let mut chord_rows = Vec::new();
+    for (li, level) in plan.levels.iter().enumerate() {
+        for block in &level.blocks {
+            match &block.solution {
+                Solution::PolarPair {
+                    rows,
+                    magnitude,
+                    angle,
+                    coef,
+                    offsets,
+                    ..
+                } => {
+                    let Unknown::Input(j) = *magnitude else {
+                        return fail(
+                            rows[0],
+                            "the magnitude of its polar pair is a sacrificed state, not an input held over the sample".into(),
+                        );
+                    };
+                    if let Some(&d) = offsets.iter().find(|&&d| arena.as_const(d) != Some(0.0)) {
+                        return fail(
+                            rows[0],
+                            format!(
+                                "besides `s cos q`, `s sin q` its polar pair has the term `{}`",
+                                arena.display(d)
+                            ),
+                        );
+                    }
+                    let in_coef = names_of(*coef);
+                    if !in_coef.is_empty() {
+                        return fail(
+                            rows[0],
+                            format!(
+                                "the factor `{}` of its polar pair depends on the state ({})",
+                                arena.display(*coef),
+                                in_coef.join(", ")
+                            ),
+                        );
+                    }
+                    let turn = model.rhs[*angle];
+                    let in_turn = names_of(turn);
+                    if !in_turn.is_empty() {
+                        return fail(
+                            *angle,
+                            format!(
+                                "the turn rate of the angle `{}` depends on the state ({})",
+                                model.states[*angle],
+                                in_turn.join(", ")
+                            ),
+                        );
+                    }
+                    // The speed is decided after the next level's rows: none of them may use it.
+                    if let Some(&r) = plan
+                        .levels
+                        .get(li + 1)
+                        .into_iter()
+                        .flat_map(|l| l.blocks.iter().flat_map(|b| &b.rows))
+                        .find(|&&r| arena.vars_of(model.rhs[r]).contains(&model.input_vars[j]))
+                    {
+                        return fail(
+                            r,
+                            format!(
+                                "it contains the speed `{}`, which the chord of an arc decides only after this row's turn",
+                                model.inputs[j]
+                            ),
+                        );
+                    }
+                    chord_rows.extend(rows.iter().copied());
+                }
+                _ => {
+                    for &r in &block.rows {
+                        let in_row = names_of(model.rhs[r]);
+                        if !in_row.is_empty() {
+                            return fail(
+                                r,
+                                format!(
+                                    "its right side depends on the state ({})",
+                                    in_row.join(", ")
+                                ),
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The state of a derivation between levels.

@@ -58,6 +58,10 @@ pub struct Rule {
     /// Whether the rule is in continuous time: its targets use the references' rates instead of
     /// their next values, and its gains are any `k > 0`.
     pub reference_rate: bool,
+    /// Whether the rule is the exact zero-order-hold map: its polar pairs are solved as the chord
+    /// of an arc (paper (41)–(44)), and every other row must be driven by inputs and parameters
+    /// alone (where Euler is exact).
+    pub exact_map: bool,
 }
 
 /// Forward Euler (paper eq. (19)) with the desired next value of eq. (21):
@@ -93,6 +97,7 @@ const EULER: Rule = Rule {
     present_rate: false,
     timing: Timing::Now,
     reference_rate: false,
+    exact_map: false,
 };
 
 /// Continuous time (paper eqs. (9), (15)): each row's rate must be
@@ -115,6 +120,7 @@ const CONTINUOUS: Rule = Rule {
     present_rate: false,
     timing: Timing::Now,
     reference_rate: true,
+    exact_map: false,
 };
 
 /// The trapezoidal rule (paper eq. (31)): `x_n+1 = x_n + T/2 (ẋ_n + ẋ_n+1)`, so the row's rate at
@@ -137,6 +143,24 @@ const TRAPEZOIDAL: Rule = Rule {
     present_rate: true,
     timing: Timing::Next,
     reference_rate: false,
+    exact_map: false,
+};
+
+/// The exact zero-order-hold map (paper eq. (38)): with the inputs held over the sample, a row
+/// driven by inputs and parameters alone moves by exactly `T (f + g u)`, so its target is Euler's
+/// `b = (z_des,n+1 − z_n) / T` (42); the unicycle pair `s cos q, s sin q` moves along the chord of
+/// an arc, which the lowering solves by its own pattern from the same targets. A decided reference
+/// is `z̄_ez,n+1` itself, as in (41)–(43).
+const EXACT: Rule = Rule {
+    name: "exact",
+    plant: "x_(n+1) = the zero-order-hold map of ẋ = f(x) + g(x) u over T  (38)",
+    target_text: "b = (z_ref,n+1 - k (z_ref,n - z_n) - z_n) / T, the displacement (42) per T",
+    equation: "(42)",
+    target: euler_target,
+    present_rate: false,
+    timing: Timing::Next,
+    reference_rate: false,
+    exact_map: true,
 };
 
 /// The rule of a declared discretisation.
@@ -145,6 +169,7 @@ pub fn rule(d: Discretization) -> &'static Rule {
         Discretization::Euler => &EULER,
         Discretization::Trapezoidal => &TRAPEZOIDAL,
         Discretization::Continuous => &CONTINUOUS,
+        Discretization::Exact => &EXACT,
     }
 }
 

@@ -312,6 +312,7 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::Polar { angle, which } => format!("p{which}q{angle}"),
         Role::Lateral(i) => format!("lat{i}"),
         Role::Shifted(i) => format!("sh{i}"),
+        Role::HalfTurn(i) => format!("phi{i}"),
         Role::Det(i) => format!("det{i}"),
         Role::ScalarArg(i) => format!("y{i}"),
         Role::PresentInput(j) => format!("un{j}"),
@@ -418,11 +419,17 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 local,
                 measured,
                 slot,
+                angle,
             } => {
                 let (z, m) = (l(local), l(measured));
+                let v = if *angle {
+                    quote!(#rt::unwrap_near(v, #m))
+                } else {
+                    quote!(v)
+                };
                 quote! {
                     let #z: f64 = match self.history[#slot].last() {
-                        #rt::Option::Some(v) => v,
+                        #rt::Option::Some(v) => #v,
                         #rt::Option::None => #m,
                     };
                 }
@@ -472,6 +479,33 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
             } => {
                 let (q, p1, p2, m) = (l(local), l(p1), l(p2), l(measured));
                 quote!(let #q: f64 = #rt::polar_angle(#p1, #p2, #m, self.history[#slot].last());)
+            }
+            StmtKind::ChordAngle {
+                local,
+                p1,
+                p2,
+                measured,
+                slot,
+            } => {
+                let (q, p1, p2, m) = (l(local), l(p1), l(p2), l(measured));
+                quote!(let #q: f64 = #rt::chord_angle(#p1, #p2, #m, self.history[#slot].last());)
+            }
+            StmtKind::ChordSpeed {
+                local,
+                p1,
+                p2,
+                measured,
+                half_turn,
+                row,
+            } => {
+                let (v, p1, p2, m, h) = (l(local), l(p1), l(p2), l(measured), l(half_turn));
+                let row = lit_str(&format!("der({})", model.states[*row]));
+                quote! {
+                    let #v: f64 = match #rt::chord_speed(#p1, #p2, #m, #h) {
+                        #rt::Option::Some(v) => v,
+                        #rt::Option::None => return #rt::Result::Err(#rt::StepError::OutOfRange { row: #row }),
+                    };
+                }
             }
             StmtKind::RotationOffset {
                 angle,

@@ -2,7 +2,7 @@
 //! examples, written from the same controller [`Program`] that the token and source renderers
 //! emit. Each statement of the program is one line, with its simplified formula.
 
-use crate::analysis::{Plan, ScalarFunc, Unknown};
+use crate::analysis::{Plan, ScalarFunc, Solution, Unknown};
 use crate::lower::{Local, Program, Provenance, StmtKind};
 use crate::model::Model;
 use std::fmt::Write;
@@ -86,10 +86,18 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     }
                 ),
                 StmtKind::PreviousReference {
-                    local, measured, ..
+                    local,
+                    measured,
+                    angle,
+                    ..
                 } => format!(
-                    "{} = the previous decision ({} at the first step)",
+                    "{} = the previous decision{} ({} at the first step)",
                     name(local),
+                    if *angle {
+                        format!(" on the branch nearest {}", name(measured))
+                    } else {
+                        String::new()
+                    },
                     name(measured)
                 ),
                 StmtKind::IntegralGain { local, pos } => {
@@ -126,6 +134,34 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     name(measured),
                     name(p1),
                     name(p2)
+                ),
+                StmtKind::ChordAngle {
+                    local,
+                    p1,
+                    p2,
+                    measured,
+                    ..
+                } => format!(
+                    "{q} = {m} + 2 alpha, alpha = atan2({p2}, {p1}) - {m} in (-pi/2, pi/2]: the heading at the end of the arc with chord ({p1}, {p2}) (held while ({p1}, {p2}) ≈ 0)",
+                    q = name(local),
+                    m = name(measured),
+                    p1 = name(p1),
+                    p2 = name(p2)
+                ),
+                StmtKind::ChordSpeed {
+                    local,
+                    p1,
+                    p2,
+                    measured,
+                    half_turn,
+                    ..
+                } => format!(
+                    "{v} = {h} ({p1}^2 + {p2}^2) / ({p2} cos {m} - {p1} sin {m}) where |sin alpha| >= 1e-2, else the arc-consistent ({p1} cos({m} + {h}) + {p2} sin({m} + {h})) {h} / sin {h}",
+                    v = name(local),
+                    h = name(half_turn),
+                    m = name(measured),
+                    p1 = name(p1),
+                    p2 = name(p2)
                 ),
                 StmtKind::RotationOffset {
                     angle,
@@ -275,12 +311,14 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
     let mut group: Option<Option<usize>> = None;
     let mut level = None;
     let mut block = None;
+    let mut section = None;
     let mut seen_level = false;
     for (text, prov) in statement_lines(model, p) {
         if group != Some(prov.level) {
             group = Some(prov.level);
             level = prov.level;
             block = None;
+            section = None;
             match level {
                 Some(l) => {
                     seen_level = true;
@@ -292,10 +330,12 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
                 }
             }
         }
+        if prov.block.is_none() && (block.is_some() || prov.section != section) {
+            let head = prov.section.unwrap_or("references for the next level");
+            let _ = writeln!(out, "  {head}:");
+        }
+        section = prov.section;
         if prov.block != block {
-            if block.is_some() && prov.block.is_none() {
-                let _ = writeln!(out, "  references for the next level:");
-            }
             block = prov.block;
             if let (Some(l), Some(b)) = (level, block) {
                 let blk = &plan.levels[l - 1].blocks[b - 1];
@@ -310,7 +350,11 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
                     "  block {b}: rows [{}], unknowns [{}]: {}",
                     rows.join(", "),
                     unknowns.join(", "),
-                    blk.solution.pattern_name()
+                    if rule.exact_map && matches!(blk.solution, Solution::PolarPair { .. }) {
+                        crate::lower::CHORD
+                    } else {
+                        blk.solution.pattern_name()
+                    }
                 );
             }
         }

@@ -7,7 +7,7 @@
 use crate::analysis::ScalarFunc;
 use crate::lower::{Program, StmtKind};
 use crate::model::{ExtrapolationOrder, Model};
-use labc_core::angle::{invert, polar_angle, rotation_offset, Inverse};
+use labc_core::angle::{chord_angle, chord_speed, invert, polar_angle, rotation_offset, Inverse};
 use labc_core::solve::{least_squares_slices, levenberg_marquardt, SolveOptions};
 use labc_core::{Extrapolation, History};
 
@@ -277,10 +277,14 @@ impl<'a> Interpreter<'a> {
                     local,
                     measured,
                     slot,
+                    angle,
                 } => {
-                    let v = self.history[*slot]
-                        .last()
-                        .unwrap_or_else(|| self.value(*measured));
+                    let m = self.value(*measured);
+                    let v = match self.history[*slot].last() {
+                        Some(v) if *angle => labc_core::angle::unwrap_near(v, m),
+                        Some(v) => v,
+                        None => m,
+                    };
                     set(&mut self.values, *local, v);
                 }
                 StmtKind::IntegralGain { local, pos } => {
@@ -331,6 +335,33 @@ impl<'a> Interpreter<'a> {
                     let q =
                         polar_angle(get(p1), get(p2), get(measured), self.history[*slot].last());
                     set(&mut self.values, *local, q);
+                }
+                StmtKind::ChordAngle {
+                    local,
+                    p1,
+                    p2,
+                    measured,
+                    slot,
+                } => {
+                    let get = |l: &crate::lower::Local| self.value(*l);
+                    let q =
+                        chord_angle(get(p1), get(p2), get(measured), self.history[*slot].last());
+                    set(&mut self.values, *local, q);
+                }
+                StmtKind::ChordSpeed {
+                    local,
+                    p1,
+                    p2,
+                    measured,
+                    half_turn,
+                    row,
+                } => {
+                    let get = |l: &crate::lower::Local| self.value(*l);
+                    let v = chord_speed(get(p1), get(p2), get(measured), get(half_turn))
+                        .ok_or_else(|| {
+                            format!("row `der({})` has no exact solution", m.states[*row])
+                        })?;
+                    set(&mut self.values, *local, v);
                 }
                 StmtKind::RotationOffset {
                     angle,

@@ -60,6 +60,9 @@ pub enum Role {
     },
     /// The known lateral component `w` of the rotation with offset whose angle is state `i`.
     Lateral(usize),
+    /// Half the turn `φ = T q̇ / 2` over the sample of the chord-of-an-arc pair whose angle is
+    /// state `i` (exact map, paper (44)).
+    HalfTurn(usize),
     /// `s + a` of the rotation with offset whose angle is state `i`.
     Shifted(usize),
     /// The determinant of the linear block whose first row is state `i`'s.
@@ -99,6 +102,9 @@ pub struct Provenance {
     pub note: String,
     /// The paper's equation, when there is one.
     pub equation: Option<&'static str>,
+    /// For a statement of a level outside its blocks, what the group of such statements does
+    /// (`None`: the references for the next level).
+    pub section: Option<&'static str>,
 }
 
 /// A slot of the controller's memory: the history of one decided sacrificed reference.
@@ -202,6 +208,40 @@ pub enum StmtKind {
         /// The memory slot of the angle's history.
         slot: usize,
     },
+    /// `local = measured + 2α`: the heading at the end of the arc from the robot to the chord
+    /// `(p1, p2)`, `α` the angle between the measured heading and the chord in `(−π/2, π/2]`
+    /// (paper eqs. (41), (43)); when the chord is numerically zero the previous decision (memory
+    /// slot `slot`) is held.
+    ChordAngle {
+        /// The angle reference `q_ez,n+1` defined.
+        local: Local,
+        /// `p1`.
+        p1: Local,
+        /// `p2`.
+        p2: Local,
+        /// The measured angle.
+        measured: Local,
+        /// The memory slot of the angle's history.
+        slot: usize,
+    },
+    /// `local` = the speed along the chord `(p1, p2)` of an arc that turns by `2 φ`
+    /// (`φ = half_turn`) from the measured angle: paper eq. (44) where its denominator is
+    /// well-conditioned, else the arc-consistent form; a step error on `row` when the turn leaves
+    /// no chord (a half turn per sample).
+    ChordSpeed {
+        /// The speed defined.
+        local: Local,
+        /// `p1`.
+        p1: Local,
+        /// `p2`.
+        p2: Local,
+        /// The measured angle.
+        measured: Local,
+        /// `φ`.
+        half_turn: Local,
+        /// The angle's row, for the error.
+        row: usize,
+    },
     /// `local = h⁻¹(arg)`, or a step error when `arg` is outside the range of `h`.
     Invert {
         /// The unknown defined.
@@ -254,7 +294,8 @@ pub enum StmtKind {
         measured: bool,
     },
     /// `local = z̄_ez,n`, the previous decision of memory slot `slot` (the measured value at the
-    /// first step), for rules whose decided value is `z̄_ez,n+1`.
+    /// first step), for rules whose decided value is `z̄_ez,n+1`; an angle is taken on the branch
+    /// nearest the measured one, so a plant that wraps its angles causes no 2π jump.
     PreviousReference {
         /// The local.
         local: Local,
@@ -262,6 +303,8 @@ pub enum StmtKind {
         measured: Local,
         /// The memory slot.
         slot: usize,
+        /// Whether the reference is an angle.
+        angle: bool,
     },
     /// Bind the integral gain `K_I` of the tracked state at position `pos`.
     IntegralGain {
@@ -417,6 +460,21 @@ struct Lowering<'a> {
     integrators: Vec<Local>,
     /// Which sacrificed states are decided as the angle of a polar pair.
     is_angle: Vec<bool>,
+    /// The discretisation rule.
+    rule: &'static Rule,
+    /// Chord-of-an-arc pairs whose speed waits for their angle's row.
+    pending_chords: Vec<PendingChord>,
+}
+
+/// The name of the polar-pair pattern under the exact map.
+pub const CHORD: &str = "chord of an arc";
+
+/// A chord-of-an-arc pair whose angle is decided and whose speed is not yet: the speed needs the
+/// turn, which the angle's own row (in the next level) decides.
+struct PendingChord {
+    angle: usize,
+    speed: Unknown,
+    p: [Local; 2],
 }
 
 impl Lowering<'_> {
@@ -727,7 +785,13 @@ impl Lowering<'_> {
 
     /// The statements of one block, by its pattern.
     fn block(&mut self, lv: usize, bi: usize, block: &Block, b_node: &HashMap<usize, NodeId>) {
-        let prov = |eq| at(lv, Some(bi + 1), block.solution.pattern_name(), eq);
+        let pattern = if self.rule.exact_map && matches!(block.solution, Solution::PolarPair { .. })
+        {
+            CHORD
+        } else {
+            block.solution.pattern_name()
+        };
+        let prov = |eq| at(lv, Some(bi + 1), pattern, eq);
         match &block.solution {
             Solution::PolarPair {
                 rows,
@@ -746,6 +810,26 @@ impl Lowering<'_> {
                 let q = self.now_local(*angle);
                 let measured = self.get(Role::State(*angle));
                 let slot = self.slot(*angle);
+                if self.rule.exact_map {
+                    // The chord of an arc (41)–(44): the turn now, the speed once the angle's row
+                    // has decided the turn rate.
+                    self.push(
+                        StmtKind::ChordAngle {
+                            local: q,
+                            p1,
+                            p2,
+                            measured,
+                            slot,
+                        },
+                        prov(Some("(43)")),
+                    );
+                    self.pending_chords.push(PendingChord {
+                        angle: *angle,
+                        speed: *magnitude,
+                        p: [p1, p2],
+                    });
+                    return;
+                }
                 self.push(
                     StmtKind::PolarAngle {
                         local: q,
@@ -990,6 +1074,56 @@ impl Lowering<'_> {
         }
     }
 
+    /// The speeds of the chord-of-an-arc pairs whose angle's row this level solved (paper (44)):
+    /// `φ = T b_q / 2`, half the turn the row decided, then the speed along the chord.
+    fn chord_speeds(&mut self, lv: usize, level: &Level) {
+        let rows: Vec<usize> = level.blocks.iter().flat_map(|b| b.rows.clone()).collect();
+        let (ready, waiting): (Vec<_>, Vec<_>) = std::mem::take(&mut self.pending_chords)
+            .into_iter()
+            .partition(|c| rows.contains(&c.angle));
+        self.pending_chords = waiting;
+        for c in ready {
+            let name = self.state_name(c.angle);
+            let (t, b) = (
+                self.node(self.get(Role::Period)),
+                self.node(self.get(Role::Target(c.angle))),
+            );
+            let turn = self.arena.raw(Node::Mul(t, b));
+            let half = self.arena.constant(0.5);
+            let expr = self.arena.raw(Node::Mul(half, turn));
+            let half_turn = self.local(Role::HalfTurn(c.angle), format!("phi_{name}"));
+            let prov = || Provenance {
+                section: Some("the speed along the chord, once the turn is known"),
+                ..at(
+                    lv,
+                    None,
+                    format!("speed along the chord of `{name}`'s arc"),
+                    Some("(44)"),
+                )
+            };
+            self.push(
+                StmtKind::Let {
+                    local: half_turn,
+                    expr,
+                },
+                prov(),
+            );
+            let local = self.unknown_local(c.speed);
+            let measured = self.get(Role::State(c.angle));
+            self.push(
+                StmtKind::ChordSpeed {
+                    local,
+                    p1: c.p[0],
+                    p2: c.p[1],
+                    measured,
+                    half_turn,
+                    row: c.angle,
+                },
+                prov(),
+            );
+        }
+    }
+
     /// Extrapolates each reference a level decided to `n + 1` (or, when the decided value is
     /// `z̄_ez,n+1` itself, reads the previous decision), and declares its memory slot.
     fn extrapolations(&mut self, lv: usize, level: &Level, timing: Timing, continuous: bool) {
@@ -1043,12 +1177,13 @@ impl Lowering<'_> {
                             local: prev,
                             measured,
                             slot,
+                            angle: self.is_angle[i],
                         },
                         at(
                             lv,
                             None,
                             format!("previous decision of `{}_ez`", self.state_name(i)),
-                            Some("(33)"),
+                            Some(self.rule.equation),
                         ),
                     );
                     continue;
@@ -1137,6 +1272,7 @@ fn at(
         block,
         note: note.into(),
         equation: eq,
+        section: None,
     }
 }
 
@@ -1146,6 +1282,7 @@ fn note(note: impl Into<String>, eq: Option<&'static str>) -> Provenance {
         block: None,
         note: note.into(),
         equation: eq,
+        section: None,
     }
 }
 
@@ -1169,6 +1306,8 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         warm: 0,
         integrators: Vec::new(),
         is_angle: vec![false; model.states.len()],
+        rule,
+        pending_chords: Vec::new(),
     };
     lw.entry(rule.reference_rate);
     let gain_states: Vec<usize> = design
@@ -1194,6 +1333,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         for (bi, block) in level.blocks.iter().enumerate() {
             lw.block(li + 1, bi, block, &b_node);
         }
+        lw.chord_speeds(li + 1, level);
         lw.extrapolations(li + 1, level, rule.timing, rule.reference_rate);
     }
     lw.exit();

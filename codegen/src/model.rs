@@ -16,6 +16,9 @@ pub enum Discretization {
     Trapezoidal,
     /// Continuous time, paper eqs. (9)–(13): `ż_des = ż_ref + k (z_ref − z)`, `k > 0`.
     Continuous,
+    /// The exact zero-order-hold map, paper eq. (38): rows driven by inputs and parameters alone,
+    /// and the unicycle pair by the chord of an arc (41)–(44).
+    Exact,
 }
 
 /// Default order of the sacrificed-reference extrapolation, paper eq. (30).
@@ -606,13 +609,7 @@ impl Settings {
                 "euler" => Discretization::Euler,
                 "trapezoidal" => Discretization::Trapezoidal,
                 "continuous" => Discretization::Continuous,
-                "exact" => {
-                    errors.push(syn::Error::new(
-                        s.value_span,
-                        format!("discretization `{}` is not supported yet; this version derives `euler`, `trapezoidal` and `continuous` controllers", s.value),
-                    ));
-                    Discretization::Euler
-                }
+                "exact" => Discretization::Exact,
                 other => {
                     errors.push(syn::Error::new(
                         s.value_span,
@@ -622,6 +619,41 @@ impl Settings {
                 }
             },
         };
+        let name = match discretization {
+            Discretization::Euler => "euler",
+            Discretization::Trapezoidal => "trapezoidal",
+            Discretization::Continuous => "continuous",
+            Discretization::Exact => "exact",
+        };
+        if let Some(s) = self
+            .extrapolation
+            .as_ref()
+            .filter(|_| discretization != Discretization::Euler)
+        {
+            errors.push(syn::Error::new(
+                s.key.span(),
+                format!(
+                    "`extrapolation` has no effect with `discretization = {name}`: {}",
+                    if discretization == Discretization::Continuous {
+                        "a continuous-time design uses the references' rates, not their next values"
+                    } else {
+                        "its decided references stand for n + 1 themselves; only `euler` extrapolates them (30)"
+                    }
+                ),
+            ));
+        }
+        if let Some(s) = self
+            .present_input
+            .as_ref()
+            .filter(|_| discretization != Discretization::Trapezoidal)
+        {
+            errors.push(syn::Error::new(
+                s.key.span(),
+                format!(
+                    "`present_input` has no effect with `discretization = {name}`: only the trapezoidal rule (31) uses the present inputs"
+                ),
+            ));
+        }
         if let Some(s) = &self.integral {
             match s.value.parse::<u32>() {
                 Ok(0 | 1) => {}

@@ -23,7 +23,9 @@ pub use model::{Controller, Model, Reference, StepInput};
 /// release, and the macro always names the version it was built with.
 #[doc(hidden)]
 pub mod __private_v0 {
-    pub use crate::angle::{invert, polar_angle, rotation_offset, unwrap_near, Inverse};
+    pub use crate::angle::{
+        chord_angle, chord_speed, invert, polar_angle, rotation_offset, unwrap_near, Inverse,
+    };
     pub use crate::error::{DesignError, StepError};
     pub use crate::extrapolation::{Extrapolation, History};
     pub use crate::model::{

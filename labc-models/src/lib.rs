@@ -12,7 +12,8 @@ pub use kanayama::{Kanayama, KanayamaGains};
 pub use pioneer::{
     DynamicPreset, PioneerContinuous, PioneerContinuousController, PioneerContinuousGains,
     PioneerDynamic, PioneerDynamicContinuous, PioneerDynamicContinuousController,
-    PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
+    PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerExact,
+    PioneerExactController, PioneerExactGains, PioneerExactIntegralGains, PioneerKinematic,
     PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
     PioneerTrapezoidalController, PioneerTrapezoidalGains, COMMAND_LIMITS,
 };

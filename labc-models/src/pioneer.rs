@@ -70,6 +70,29 @@ labc_model! {
 }
 
 labc_model! {
+    /// The Pioneer kinematic unicycle (7) designed on its exact zero-order-hold map (38), with
+    /// integral action on x and y: its controller [`PioneerExactController`] is the paper's C5,
+    /// eqs. (40)–(44). The x, y rows are the chord of an arc: the heading the arc ends at,
+    /// `θ_ez,n+1 = θ_n + 2α` (41), (43), then `W = Δθ/T` from the θ row and `V` along the chord
+    /// (44), by the arc-consistent form where (44)'s denominator vanishes (straight lines).
+    /// Integral action is off until [`PioneerExactController::set_integral`].
+    pub struct PioneerExact;
+    params { }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    discretization = exact;
+    integral = 1;
+    crate = ::labc_core;
+}
+
+labc_model! {
     /// Pioneer dynamic model, paper eq. (14) (De La Cruz & Carelli 2008; Martins et al. 2008).
     ///
     /// The inputs `vc, wc` are the velocity *commands* sent to the robot's internal speed loop and
