@@ -174,12 +174,15 @@ fn on_the_exact_unicycle_every_error_shrinks_by_k() {
     contracts_by_k([0.0, 0.3, 0.2], line, 0.6, 0.5);
 }
 
+/// A control law: state, reference now and next → command.
+type Law<'a> = dyn FnMut(&[f64; 3], [f64; 2], [f64; 2]) -> [f64; 2] + 'a;
+
 #[test]
 fn integral_action_removes_the_error_of_a_faster_plant() {
     // The plant drives 10 % faster than the model. On a straight line at 0.2 m/s, C2 settles
     // with a constant lag, as does C5 without integral action; with it, C5's error vanishes.
     let line = |t: f64| [0.2 * t, 0.5];
-    let run = |step: &mut dyn FnMut(&[f64; 3], [f64; 2], [f64; 2]) -> [f64; 2]| {
+    let run = |step: &mut Law| {
         let mut x = [0.0, 0.0, 0.0];
         let mut e = 0.0;
         for n in 0..800 {

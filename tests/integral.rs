@@ -1,6 +1,7 @@
 //! Integral action of order 1 (paper eq. (37)): on the design model the error obeys
 //! `e_{n+1} = (1 + k − K_I T) e_n − k e_{n−1}`; a constant model mismatch is rejected; the gain
-//! is checked against the error poles; the anti-windup freezes and clamps the integral.
+//! is checked against the error poles; the anti-windup freezes and clamps the integral. Orders 2
+//! and 3 follow their repeated-sum recursions and reject ramp and quadratic mismatches.
 
 use labc::codegen::interpret::Interpreter;
 use labc::codegen::{derive, find_models};
@@ -34,6 +35,34 @@ labc::labc_model! {
     tracked { x, y }
     sacrificed { theta }
     integral = 1;
+}
+
+labc::labc_model! {
+    /// `ẋ = u` with integral action of order 2 on x.
+    pub struct Integrator2;
+    params { }
+    states { x }
+    inputs { u }
+    dynamics {
+        der(x) = u;
+    }
+    tracked { x }
+    sacrificed { }
+    integral = 2;
+}
+
+labc::labc_model! {
+    /// `ẋ = u` with integral action of order 3 on x.
+    pub struct Integrator3;
+    params { }
+    states { x }
+    inputs { u }
+    dynamics {
+        der(x) = u;
+    }
+    tracked { x }
+    sacrificed { }
+    integral = 3;
 }
 
 const T: f64 = 0.1;
@@ -197,4 +226,236 @@ fn the_interpreter_runs_integral_action_as_compiled() {
             x[i] += T * (d[i] + 0.05);
         }
     }
+}
+
+/// Runs `step` on `ẋ = u + d(t)` tracking the constant 2 from 0 and returns the errors.
+fn errors_with_drift(
+    step: &mut dyn FnMut(f64) -> f64,
+    drift: impl Fn(f64) -> f64,
+    steps: usize,
+) -> Vec<f64> {
+    let mut x = 0.0;
+    let mut out = Vec::new();
+    for n in 0..steps {
+        out.push(2.0 - x);
+        let u = step(x);
+        x += T * (u + drift(n as f64 * T));
+    }
+    out
+}
+
+#[test]
+fn higher_orders_follow_their_repeated_sums() {
+    // On the design model e_n+1 = k e_n − Σ_j K_j U^(j)_n+1 with U^(1)_n+1 = U^(1)_n + T e_n
+    // and U^(j)_n+1 = U^(j)_n + T U^(j−1)_n.
+    let (k, ki) = (0.6, [1.5, 0.8, 0.3]);
+    let mut c2 = Integrator2Controller::new(
+        Integrator2 {},
+        Integrator2Gains::uniform(k),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    c2.set_integral(Integrator2IntegralGains {
+        ki: [ki[0]],
+        ki2: [ki[1]],
+        window: f64::INFINITY,
+        limit: f64::INFINITY,
+    })
+    .unwrap();
+    let mut c3 = Integrator3Controller::new(
+        Integrator3 {},
+        Integrator3Gains::uniform(k),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    c3.set_integral(Integrator3IntegralGains {
+        ki: [ki[0]],
+        ki2: [ki[1]],
+        ki3: [ki[2]],
+        window: f64::INFINITY,
+        limit: f64::INFINITY,
+    })
+    .unwrap();
+    for (q, errors) in [
+        (
+            2,
+            errors_with_drift(
+                &mut |x| c2.step(&[x], &[2.0], &[2.0]).unwrap()[0],
+                |_| 0.0,
+                200,
+            ),
+        ),
+        (
+            3,
+            errors_with_drift(
+                &mut |x| c3.step(&[x], &[2.0], &[2.0]).unwrap()[0],
+                |_| 0.0,
+                200,
+            ),
+        ),
+    ] {
+        let mut u = [0.0; 3];
+        for n in 0..errors.len() - 1 {
+            let mut next = u;
+            next[0] = u[0] + T * errors[n];
+            for j in 1..q {
+                next[j] = u[j] + T * u[j - 1];
+            }
+            u = next;
+            let want = k * errors[n] - (0..q).map(|j| ki[j] * u[j]).sum::<f64>();
+            assert!((errors[n + 1] - want).abs() < 1e-12, "order {q}, step {n}");
+        }
+    }
+}
+
+#[test]
+fn each_order_rejects_one_more_degree_of_drift() {
+    // A drift d(t) = c t (a ramp mismatch): order 1 leaves an error, order 2 removes it; a
+    // quadratic drift needs order 3.
+    let k = 0.5;
+    let order1 = |drift: &dyn Fn(f64) -> f64| {
+        let mut c = IntegratorController::new(
+            Integrator {},
+            IntegratorGains::uniform(k),
+            T,
+            Extrapolation::Zero,
+        )
+        .unwrap();
+        c.set_integral(IntegratorIntegralGains::uniform(1.0, f64::INFINITY))
+            .unwrap();
+        *errors_with_drift(
+            &mut |x| c.step(&[x], &[2.0], &[2.0]).unwrap()[0],
+            drift,
+            1500,
+        )
+        .last()
+        .unwrap()
+    };
+    let order2 = |drift: &dyn Fn(f64) -> f64| {
+        let mut c = Integrator2Controller::new(
+            Integrator2 {},
+            Integrator2Gains::uniform(k),
+            T,
+            Extrapolation::Zero,
+        )
+        .unwrap();
+        c.set_integral(Integrator2IntegralGains {
+            ki: [1.0],
+            ki2: [0.3],
+            window: f64::INFINITY,
+            limit: f64::INFINITY,
+        })
+        .unwrap();
+        *errors_with_drift(
+            &mut |x| c.step(&[x], &[2.0], &[2.0]).unwrap()[0],
+            drift,
+            1500,
+        )
+        .last()
+        .unwrap()
+    };
+    let order3 = |drift: &dyn Fn(f64) -> f64| {
+        let mut c = Integrator3Controller::new(
+            Integrator3 {},
+            Integrator3Gains::uniform(k),
+            T,
+            Extrapolation::Zero,
+        )
+        .unwrap();
+        c.set_integral(Integrator3IntegralGains {
+            ki: [1.0],
+            ki2: [0.3],
+            ki3: [0.03],
+            window: f64::INFINITY,
+            limit: f64::INFINITY,
+        })
+        .unwrap();
+        *errors_with_drift(
+            &mut |x| c.step(&[x], &[2.0], &[2.0]).unwrap()[0],
+            drift,
+            1500,
+        )
+        .last()
+        .unwrap()
+    };
+    let ramp = |t: f64| 0.01 * t;
+    let quadratic = |t: f64| 0.001 * t * t;
+    assert!(order1(&ramp).abs() > 5e-4, "{}", order1(&ramp));
+    assert!(order2(&ramp).abs() < 1e-8, "{}", order2(&ramp));
+    assert!(order2(&quadratic).abs() > 3e-4, "{}", order2(&quadratic));
+    assert!(order3(&quadratic).abs() < 1e-8, "{}", order3(&quadratic));
+}
+
+#[test]
+fn higher_order_gains_are_checked_against_their_polynomial() {
+    let mut c = Integrator2Controller::new(
+        Integrator2 {},
+        Integrator2Gains::uniform(0.5),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    let gains = |ki, ki2| Integrator2IntegralGains {
+        ki: [ki],
+        ki2: [ki2],
+        window: 1.0,
+        limit: 1.0,
+    };
+    assert!(c.set_integral(gains(1.0, 0.3)).is_ok());
+    // Only a second-order gain: z (z − 1)² − k (z − 1)² + K_2 T² z has a root at z ≥ 1.
+    let e = c.set_integral(gains(0.0, 0.3)).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            DesignError::UnstableIntegrals {
+                state: "x",
+                order: 2,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(c.set_integral(gains(40.0, 0.1)).is_err());
+    assert!(c.set_integral(gains(f64::NAN, 0.1)).is_err());
+}
+
+#[test]
+fn the_interpreter_runs_third_order_integral_action_as_compiled() {
+    let d = find_models(include_str!("integral.rs"))
+        .unwrap()
+        .into_iter()
+        .map(|b| derive(b).unwrap())
+        .find(|d| d.model.name == "Integrator3")
+        .unwrap();
+    let p = &d.controller.as_ref().unwrap().program;
+    let mut interp = Interpreter::new(&d.model, p, &[], &[0.6], T, None).unwrap();
+    interp.set_integral(&[1.5, 0.8, 0.3], 0.5, 0.4).unwrap();
+    let mut c = Integrator3Controller::new(
+        Integrator3 {},
+        Integrator3Gains::uniform(0.6),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    c.set_integral(Integrator3IntegralGains {
+        ki: [1.5],
+        ki2: [0.8],
+        ki3: [0.3],
+        window: 0.5,
+        limit: 0.4,
+    })
+    .unwrap();
+    let mut x = 1.7;
+    for n in 0..300 {
+        let t = n as f64 * T;
+        let a = c.step(&[x], &[reference(t)], &[reference(t + T)]).unwrap();
+        let b = interp
+            .step(&[x], &[reference(t)], &[reference(t + T)])
+            .unwrap();
+        assert_eq!(a[0].to_bits(), b[0].to_bits(), "step {n}");
+        x += T * (a[0] + 0.1 * t);
+    }
+    assert!(c.integrator().iter().all(|u| u.abs() <= 0.4));
 }

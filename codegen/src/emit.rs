@@ -318,8 +318,10 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::PresentInput(j) => format!("un{j}"),
         Role::SacrificedPrev(i) => format!("ezp{i}"),
         Role::SacrificedRate(i) => format!("ezr{i}"),
-        Role::IntegralGain(i) => format!("ki{i}"),
-        Role::Integral(i) => format!("int{i}"),
+        Role::IntegralGain(i, 1) => format!("ki{i}"),
+        Role::IntegralGain(i, j) => format!("ki{j}_{i}"),
+        Role::Integral(i, 1) => format!("int{i}"),
+        Role::Integral(i, j) => format!("int{j}_{i}"),
         Role::Temp(n) => format!("t{n}"),
     };
     Ident::new(&name, Span::mixed_site())
@@ -434,21 +436,39 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     };
                 }
             }
-            StmtKind::IntegralGain { local, pos } => {
+            StmtKind::IntegralGain { local, pos, order } => {
                 let k = l(local);
-                quote!(let #k: f64 = self.integral.ki[#pos];)
+                let field = integral_field(*order);
+                quote!(let #k: f64 = self.integral.#field[#pos];)
             }
-            StmtKind::Integrate { local, error, pos } => {
+            StmtKind::Integrate {
+                local,
+                error,
+                slot,
+                lower,
+            } => {
                 let u = l(local);
                 let e = program_expr(p, *error);
-                quote! {
-                    let #u: f64 = #rt::integrate(
-                        self.integrator[#pos],
-                        #e,
-                        self.period,
-                        self.integral.window,
-                        self.integral.limit,
-                    );
+                match lower {
+                    None => quote! {
+                        let #u: f64 = #rt::integrate(
+                            self.integrator[#slot],
+                            #e,
+                            self.period,
+                            self.integral.window,
+                            self.integral.limit,
+                        );
+                    },
+                    Some(lower) => quote! {
+                        let #u: f64 = #rt::integrate_higher(
+                            self.integrator[#slot],
+                            self.integrator[#lower],
+                            #e,
+                            self.period,
+                            self.integral.window,
+                            self.integral.limit,
+                        );
+                    },
                 }
             }
             StmtKind::Gain { local, state } => {
@@ -684,60 +704,109 @@ fn integral_parts(
     let ty = format_ident!("{}IntegralGains", model.name);
     let tracked_fields: Vec<&Ident> = design.tracked.iter().map(|&i| &model.states[i]).collect();
     let idx = 0..nt;
-    let doc = format!(
-        "Integral action of [`{ctrl}`], paper eq. (37): `K_I` per tracked state (in \
-         `TRACKED_NAMES` order) and the anti-windup: the integral is frozen while the tracked error \
-         exceeds `window` and clamped to `±limit`."
-    );
+    let q = p.integral_order;
+    let ni = nt * q;
+    let doc = if q == 1 {
+        format!(
+            "Integral action of [`{ctrl}`], paper eq. (37): `K_I` per tracked state (in \
+             `TRACKED_NAMES` order) and the anti-windup: the integral is frozen while the tracked \
+             error exceeds `window` and clamped to `±limit`."
+        )
+    } else {
+        format!(
+            "Integral action of order {q} of [`{ctrl}`] (paper eq. (37) and its repeated sums \
+             `U^(j)_n+1 = U^(j)_n + T U^(j−1)_n`): the gains `K_1 … K_{q}` per tracked state (in \
+             `TRACKED_NAMES` order) and the anti-windup: every integral is frozen while the \
+             tracked error exceeds `window` and clamped to `±limit`."
+        )
+    };
+    let orders: Vec<Ident> = (1..=q).map(integral_field).collect();
+    let higher: Vec<&Ident> = orders[1..].iter().collect();
+    let order_docs: Vec<String> = (1..=q)
+        .map(|j| format!("`K_{j}` (order {j}) per tracked state."))
+        .collect();
     let items = quote! {
         #[doc = #doc]
         #[derive(Clone, Copy, Debug, PartialEq)]
         #vis struct #ty {
-            /// `K_I` per tracked state.
-            pub ki: [f64; #nt],
-            /// The integral only accumulates while `|e| ≤ window`.
+            #( #[doc = #order_docs] pub #orders: [f64; #nt], )*
+            /// The integrals only accumulate while `|e| ≤ window`.
             pub window: f64,
             /// `|U| ≤ limit`.
             pub limit: f64,
         }
 
         impl #ty {
-            /// The same `K_I` for every tracked state, integrating while `|e| ≤ window`, no clamp.
+            /// The same first-order `K_I` for every tracked state (higher orders 0), integrating
+            /// while `|e| ≤ window`, no clamp.
             pub const fn uniform(ki: f64, window: f64) -> Self {
-                Self { ki: [ki; #nt], window, limit: f64::INFINITY }
+                Self { ki: [ki; #nt], #( #higher: [0.0; #nt], )* window, limit: f64::INFINITY }
             }
         }
     };
     let fields = quote! {
         integral: #ty,
-        integrator: [f64; #nt],
+        integrator: [f64; #ni],
     };
     let init = quote! {
-        integral: #ty { ki: [0.0; #nt], window: f64::INFINITY, limit: f64::INFINITY },
-        integrator: [0.0; #nt],
+        integral: #ty { #( #orders: [0.0; #nt], )* window: f64::INFINITY, limit: f64::INFINITY },
+        integrator: [0.0; #ni],
     };
-    let reset = quote!(self.integrator = [0.0; #nt];);
-    let setter = quote! {
-        /// Sets the integral action (off until set: every `K_I` 0) and clears the integrators.
-        ///
-        /// # Errors
-        /// `DesignError` when a `K_I` puts an error pole of `z² − (1 + k − K_I T) z + k` outside
-        /// the unit circle, or `window` or `limit` is not positive.
-        pub fn set_integral(&mut self, integral: #ty) -> #rt::Result<(), #rt::DesignError> {
+    let reset = quote!(self.integrator = [0.0; #ni];);
+    let checks = if q == 1 {
+        quote! {
             #( #rt::check_integral(Self::TRACKED_NAMES[#idx], self.gains.#tracked_fields, integral.ki[#idx], self.period)?; )*
+        }
+    } else {
+        let per_state = tracked_fields.iter().enumerate().map(|(i, f)| {
+            quote! {
+                #rt::check_integral_orders(Self::TRACKED_NAMES[#i], self.gains.#f, &[#(integral.#orders[#i]),*], self.period)?;
+            }
+        });
+        quote!(#(#per_state)*)
+    };
+    let (poles, layout) = if q == 1 {
+        (
+            "a `K_I` puts an error pole of `z² − (1 + k − K_I T) z + k` outside the unit circle",
+            "one per tracked state",
+        )
+    } else {
+        (
+            "the gains of a tracked state put a root of `z (z − 1)^q − k (z − 1)^q + z Σ_j K_j T^j (z − 1)^(q − j)` outside the unit circle",
+            "per tracked state its orders 1 … q",
+        )
+    };
+    let set_doc = format!(
+        "Sets the integral action (off until set: every gain 0) and clears the integrators.\n\n\
+         # Errors\n`DesignError` when {poles}, or `window` or `limit` is not positive."
+    );
+    let get_doc = format!("The integrators `U_n`, {layout}.");
+    let setter = quote! {
+        #[doc = #set_doc]
+        pub fn set_integral(&mut self, integral: #ty) -> #rt::Result<(), #rt::DesignError> {
+            #checks
             #rt::check_anti_windup("window", integral.window)?;
             #rt::check_anti_windup("limit", integral.limit)?;
             self.integral = integral;
-            self.integrator = [0.0; #nt];
+            self.integrator = [0.0; #ni];
             #rt::Result::Ok(())
         }
 
-        /// The integrators `U_n`.
-        pub fn integrator(&self) -> [f64; #nt] {
+        #[doc = #get_doc]
+        pub fn integrator(&self) -> [f64; #ni] {
             self.integrator
         }
     };
     (fields, items, init, reset, setter)
+}
+
+/// The field of the integral gains of order `j`: `ki`, `ki2`, `ki3`.
+fn integral_field(j: usize) -> Ident {
+    if j == 1 {
+        Ident::new("ki", Span::call_site())
+    } else {
+        format_ident!("ki{}", j)
+    }
 }
 
 /// The name of `step`'s third argument: the next references, or their rates in continuous time.

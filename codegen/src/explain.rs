@@ -100,15 +100,30 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     },
                     name(measured)
                 ),
-                StmtKind::IntegralGain { local, pos } => {
-                    format!("{} = integral.ki[{pos}]", name(local))
+                StmtKind::IntegralGain { local, pos, order } => {
+                    let field = if *order == 1 {
+                        "ki".to_string()
+                    } else {
+                        format!("ki{order}")
+                    };
+                    format!("{} = integral.{field}[{pos}]", name(local))
                 }
-                StmtKind::Integrate { local, error, .. } => format!(
-                    "{} = U_n + T ({}) while |{}| ≤ window (else U_n), clamped to ±limit",
-                    name(local),
-                    p.arena.display(*error),
-                    p.arena.display(*error)
-                ),
+                StmtKind::Integrate {
+                    local,
+                    error,
+                    lower,
+                    ..
+                } => {
+                    let what = match lower {
+                        None => format!("({})", p.arena.display(*error)),
+                        Some(_) => "(the order below, at n)".to_string(),
+                    };
+                    format!(
+                        "{} = U_n + T {what} while |{}| ≤ window (else U_n), clamped to ±limit",
+                        name(local),
+                        p.arena.display(*error)
+                    )
+                }
                 StmtKind::Gain { local, state } => {
                     format!("{} = gains.{}", name(local), model.states[*state])
                 }

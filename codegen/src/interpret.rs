@@ -135,8 +135,9 @@ impl<'a> Interpreter<'a> {
         self.prev_command.iter_mut().for_each(|u| *u = 0.0);
     }
 
-    /// Sets the integral action: `K_I` per tracked state, the window and the limit of the
-    /// anti-windup (as the generated `set_integral`), and clears the integrators.
+    /// Sets the integral action: the gains per tracked state (for order `q`, its `K_1 … K_q`,
+    /// tracked state after tracked state), the window and the limit of the anti-windup (as the
+    /// generated `set_integral`), and clears the integrators.
     ///
     /// # Errors
     /// A message when the design has no integral action, a `K_I` puts an error pole outside the
@@ -154,16 +155,22 @@ impl<'a> Interpreter<'a> {
                 self.integrator.len()
             ));
         }
-        for (pos, &k_i) in ki.iter().enumerate() {
+        let q = self.program.integral_order;
+        for (pos, k_i) in ki.chunks(q).enumerate() {
             let state = design.tracked[pos];
             let g = self.program.gain_states.iter().position(|&s| s == state);
             let k = g.map_or(0.0, |g| self.gains[g]);
-            labc_core::model::check_integral("", k, k_i, self.period).map_err(|_| {
-                format!(
-                    "integral gain {k_i} of `{}` puts an error pole outside the unit circle",
+            let ok = if q == 1 {
+                labc_core::model::check_integral("", k, k_i[0], self.period).is_ok()
+            } else {
+                labc_core::model::check_integral_orders("", k, k_i, self.period).is_ok()
+            };
+            if !ok {
+                return Err(format!(
+                    "integral gains {k_i:?} of `{}` put an error pole outside the unit circle",
                     self.model.states[state]
-                )
-            })?;
+                ));
+            }
         }
         if !(window > 0.0 && limit > 0.0) {
             return Err("anti-windup window and limit must be positive".into());
@@ -287,19 +294,39 @@ impl<'a> Interpreter<'a> {
                     };
                     set(&mut self.values, *local, v);
                 }
-                StmtKind::IntegralGain { local, pos } => {
-                    set(&mut self.values, *local, self.integral.0[*pos])
+                StmtKind::IntegralGain { local, pos, order } => {
+                    let q = p.integral_order;
+                    set(
+                        &mut self.values,
+                        *local,
+                        self.integral.0[pos * q + order - 1],
+                    )
                 }
-                StmtKind::Integrate { local, error, pos } => {
+                StmtKind::Integrate {
+                    local,
+                    error,
+                    slot,
+                    lower,
+                } => {
                     let e = p.arena.eval(*error, &self.values);
                     let (_, window, limit) = self.integral;
-                    let u = labc_core::model::integrate(
-                        self.integrator[*pos],
-                        e,
-                        self.period,
-                        window,
-                        limit,
-                    );
+                    let u = match lower {
+                        None => labc_core::model::integrate(
+                            self.integrator[*slot],
+                            e,
+                            self.period,
+                            window,
+                            limit,
+                        ),
+                        Some(lower) => labc_core::model::integrate_higher(
+                            self.integrator[*slot],
+                            self.integrator[*lower],
+                            e,
+                            self.period,
+                            window,
+                            limit,
+                        ),
+                    };
                     set(&mut self.values, *local, u);
                 }
                 StmtKind::Gain { local, state } => {

@@ -74,10 +74,11 @@ pub enum Role {
     /// The previous decision of the sacrificed reference of state `i` (its `z̄_ez,n` when the
     /// decided value is `z̄_ez,n+1`).
     SacrificedPrev(usize),
-    /// The integral gain `K_I` of the tracked state at position `pos`.
-    IntegralGain(usize),
-    /// `U_n+1`, the integral of the tracked error at position `pos` (paper eq. (37)).
-    Integral(usize),
+    /// The integral gain `K_j` of order `j` (1 to 3) of the tracked state at position `pos`.
+    IntegralGain(usize, usize),
+    /// `U^(j)_n+1`, the integral of order `j` of the tracked error at position `pos`
+    /// (paper eq. (37) for `j = 1`).
+    Integral(usize, usize),
     /// A shared sub-expression, numbered in order of definition.
     Temp(usize),
 }
@@ -306,22 +307,28 @@ pub enum StmtKind {
         /// Whether the reference is an angle.
         angle: bool,
     },
-    /// Bind the integral gain `K_I` of the tracked state at position `pos`.
+    /// Bind the integral gain `K_j` of order `order` of the tracked state at position `pos`.
     IntegralGain {
         /// The local.
         local: Local,
         /// The tracked position.
         pos: usize,
+        /// The order `j`, 1 to 3.
+        order: usize,
     },
-    /// `local = U_n+1 = U_n + T e_n` for the tracked state at position `pos`, with anti-windup:
-    /// the sum is frozen while `|e_n|` exceeds the window and clamped to the limit.
+    /// `local = U^(1)_n+1 = U^(1)_n + T e_n` (paper eq. (37)), or for a higher order
+    /// `U^(j)_n+1 = U^(j)_n + T U^(j−1)_n` (the integrator of memory slot `lower`), with
+    /// anti-windup: every order is frozen while `|e_n|` exceeds the window, and clamped to the
+    /// limit.
     Integrate {
-        /// `U_n+1`.
+        /// `U^(j)_n+1`.
         local: Local,
         /// `e_n = z_ref,n − z_n`.
         error: NodeId,
-        /// The tracked position (the integrator's memory slot).
-        pos: usize,
+        /// The integrator's memory slot (tracked position × order + order − 1).
+        slot: usize,
+        /// The memory slot of the order below, for orders 2 and 3.
+        lower: Option<usize>,
     },
     /// `local = z̄_ez,n+1` extrapolated from `now` and memory slot `slot` (paper eq. (30)).
     Extrapolate {
@@ -361,8 +368,11 @@ pub struct Program {
     pub memory: Vec<MemorySlot>,
     /// The size of the warm-start memory of the numeric blocks (their last solutions).
     pub warm: usize,
-    /// The integrators of integral action: one per tracked state, or none.
+    /// The integrators of integral action, `order` per tracked state (tracked position first,
+    /// then order), or none.
     pub integrators: Vec<Local>,
+    /// The order of integral action (0: none).
+    pub integral_order: usize,
     /// The states that have a gain: the tracked states, then the decided sacrificed states, in the
     /// design's order.
     pub gain_states: Vec<usize>,
@@ -609,30 +619,45 @@ impl Lowering<'_> {
         );
     }
 
-    /// Integral action, paper eq. (37): per tracked state its gain `K_I` and the updated sum
-    /// `U_n+1`; the row's target then aims at `z_ref,n+1 + K_I U_n+1`.
-    fn integral_action(&mut self) {
+    /// Integral action, paper eq. (37): per tracked state and order `j` its gain `K_j` and the
+    /// updated sum `U^(j)_n+1`; the row's target then aims at `z_ref,n+1 + Σ_j K_j U^(j)_n+1`.
+    fn integral_action(&mut self, order: usize) {
         let design = self.model.design.as_ref().expect("lowering needs a design");
         for (pos, &t) in design.tracked.iter().enumerate() {
             let name = self.state_name(t);
-            let ki = self.local(Role::IntegralGain(pos), format!("ki_{name}"));
-            self.push(
-                StmtKind::IntegralGain { local: ki, pos },
-                note(format!("integral gain of `{name}`"), Some("(37)")),
-            );
             let r = self.node(self.get(Role::RefNow(pos)));
             let x = self.node(self.get(Role::State(t)));
             let error = self.arena.sub(r, x);
-            let u = self.local(Role::Integral(pos), format!("U_{name}"));
-            self.push(
-                StmtKind::Integrate {
-                    local: u,
-                    error,
-                    pos,
-                },
-                note(format!("integral of the error of `{name}`"), Some("(37)")),
-            );
-            self.integrators.push(u);
+            for j in 1..=order {
+                let suffix = if j == 1 { String::new() } else { j.to_string() };
+                let ki = self.local(Role::IntegralGain(pos, j), format!("ki{suffix}_{name}"));
+                self.push(
+                    StmtKind::IntegralGain {
+                        local: ki,
+                        pos,
+                        order: j,
+                    },
+                    note(
+                        format!("integral gain of order {j} of `{name}`"),
+                        Some("(37)"),
+                    ),
+                );
+                let u = self.local(Role::Integral(pos, j), format!("U{suffix}_{name}"));
+                let slot = pos * order + j - 1;
+                self.push(
+                    StmtKind::Integrate {
+                        local: u,
+                        error,
+                        slot,
+                        lower: (j > 1).then(|| slot - 1),
+                    },
+                    note(
+                        format!("integral of order {j} of the error of `{name}`"),
+                        Some("(37)"),
+                    ),
+                );
+                self.integrators.push(u);
+            }
         }
     }
 
@@ -644,16 +669,14 @@ impl Lowering<'_> {
             let (now, next) = match design.tracked.iter().position(|&t| t == r) {
                 Some(pos) => {
                     let next = self.node(self.get(Role::RefNext(pos)));
-                    // With integral action the row aims at z_ref,n+1 + K_I U_n+1 (37).
-                    let next = match self.by_role.get(&Role::Integral(pos)).copied() {
-                        Some(u) => {
-                            let (ki, u) =
-                                (self.node(self.get(Role::IntegralGain(pos))), self.node(u));
-                            let push = self.arena.mul(ki, u);
-                            self.arena.add(next, push)
-                        }
-                        None => next,
-                    };
+                    // With integral action the row aims at z_ref,n+1 + Σ_j K_j U^(j)_n+1 (37).
+                    let mut next = next;
+                    for j in 1..=design.integral as usize {
+                        let u = self.node(self.get(Role::Integral(pos, j)));
+                        let ki = self.node(self.get(Role::IntegralGain(pos, j)));
+                        let push = self.arena.mul(ki, u);
+                        next = self.arena.add(next, push);
+                    }
                     (self.node(self.get(Role::RefNow(pos))), next)
                 }
                 None if rule.reference_rate => {
@@ -1326,7 +1349,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         lw.present_inputs(design.present_input == crate::model::PresentInput::Measured);
     }
     if design.integral > 0 {
-        lw.integral_action();
+        lw.integral_action(design.integral as usize);
     }
     for (li, level) in plan.levels.iter().enumerate() {
         let b_node = lw.row_targets(li + 1, level, rule);
@@ -1352,6 +1375,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         memory,
         warm: lw.warm,
         integrators: lw.integrators,
+        integral_order: design.integral as usize,
         gain_states,
         internal: plan.internal.clone(),
         extrapolation: design.extrapolation,

@@ -51,7 +51,7 @@ pub struct DesignSpec {
     pub least_squares: LeastSquaresAt,
     /// How blocks are solved.
     pub solve: SolveWith,
-    /// The order of integral action on the tracked states (0 or 1), paper eq. (37).
+    /// The order of integral action on the tracked states (0 to 3), paper eq. (37).
     pub integral: u32,
     /// Where a rule that needs the present inputs `u_n` (trapezoidal) takes them from.
     pub present_input: PresentInput,
@@ -601,7 +601,7 @@ impl Settings {
     }
 
     /// The discretisation, the extrapolation order and where the least-squares step evaluates
-    /// `A`; integral action must be of order 0 or 1 for now.
+    /// `A`; integral action must be of order 0 to 3.
     fn check(&self, errors: &mut Errors) -> (Discretization, ExtrapolationOrder, LeastSquaresAt) {
         let discretization = match &self.discretization {
             None => Discretization::Euler,
@@ -656,11 +656,11 @@ impl Settings {
         }
         if let Some(s) = &self.integral {
             match s.value.parse::<u32>() {
-                Ok(0 | 1) => {}
+                Ok(0..=3) => {}
                 Ok(n) => errors.push(syn::Error::new(
                     s.value_span,
                     format!(
-                        "integral action of order {n} is not supported yet; use `integral = 0;` or `integral = 1;`"
+                        "integral action of order {n} is not derived; orders 0 to 3 are (`integral = 0;` … `integral = 3;`)"
                     ),
                 )),
                 Err(_) => errors.push(syn::Error::new(

@@ -29,6 +29,18 @@ pub enum DesignError {
         /// The rejected `K_I`.
         integral: f64,
     },
+    /// Integral gains of order 2 or 3 that put an error pole outside the unit circle: a root of
+    /// `z (z − 1)^q − k (z − 1)^q + z Σ_j K_j T^j (z − 1)^(q − j)`.
+    UnstableIntegrals {
+        /// The tracked state.
+        state: &'static str,
+        /// Its gain `k`.
+        gain: f64,
+        /// The rejected gains `K_1 … K_q`, then zeros.
+        ki: [f64; 3],
+        /// The order `q`.
+        order: usize,
+    },
     /// An anti-windup setting that is not positive (NaN included).
     InvalidAntiWindup {
         /// `window` or `limit`.
@@ -62,6 +74,17 @@ impl fmt::Display for DesignError {
                 f,
                 "integral gain {integral} of `{state}` (with k = {gain}) puts an error pole of \
                  z² − (1 + k − K_I T) z + k outside the unit circle; it needs 0 ≤ K_I T < 2 (1 + k)"
+            ),
+            DesignError::UnstableIntegrals {
+                state,
+                gain,
+                ki,
+                order,
+            } => write!(
+                f,
+                "integral gains {:?} of `{state}` (order {order}, k = {gain}) put an error pole of \
+                 z (z − 1)^q − k (z − 1)^q + z Σ_j K_j T^j (z − 1)^(q − j) outside the unit circle",
+                &ki[..*order]
             ),
             DesignError::InvalidAntiWindup { name, value } => {
                 write!(f, "anti-windup `{name}` is {value}; it must be positive")

@@ -150,6 +150,124 @@ pub fn check_integral(
     }
 }
 
+/// Whether every root of the real polynomial `c[0] zⁿ + c[1] zⁿ⁻¹ + … + c[n]` (`c[0] ≠ 0`,
+/// `n ≤ 7`) lies strictly inside the unit circle, by the Schur–Cohn recursion: with
+/// `a = c[n] / c[0]`, the polynomial is stable iff `|a| < 1` and the degree-`n − 1` polynomial
+/// `c[i] − a c[n − i]` is. NaN coefficients are unstable. Panics for `n > 7` or an empty slice
+/// (programming misuse).
+pub fn schur_stable(c: &[f64]) -> bool {
+    assert!(
+        !c.is_empty() && c.len() <= 8,
+        "schur_stable takes degree 0 to 7"
+    );
+    let mut p = [0.0; 8];
+    p[..c.len()].copy_from_slice(c);
+    let mut n = c.len() - 1;
+    while n > 0 {
+        if !(p[0] != 0.0 && p[..=n].iter().all(|v| v.is_finite())) {
+            return false;
+        }
+        let a = p[n] / p[0];
+        if a.abs() >= 1.0 || a.is_nan() {
+            return false;
+        }
+        let mut q = [0.0; 8];
+        for i in 0..n {
+            q[i] = p[i] - a * p[n - i];
+        }
+        p = q;
+        n -= 1;
+    }
+    true
+}
+
+/// The error polynomial of integral action of order `q = ki.len()` (1 to 3) on the design model:
+/// `z (z − 1)^q − k (z − 1)^q + z Σ_j K_j T^j (z − 1)^(q − j)`, highest power first (degree
+/// `q + 1`). It comes from `e_n+1 = k e_n − Σ_j K_j U^(j)_n+1` with `U^(1)_n+1 = U^(1)_n + T e_n`
+/// and `U^(j)_n+1 = U^(j)_n + T U^(j−1)_n` (so `U^(j) = T^j e / (z − 1)^j`); for `q = 1` it is
+/// `z² − (1 + k − K_I T) z + k` (paper eq. (37)).
+pub fn integral_polynomial(gain: f64, ki: &[f64], period: f64) -> [f64; 5] {
+    let q = ki.len();
+    assert!((1..=3).contains(&q), "integral orders are 1 to 3");
+    // (z − 1)^m, highest first, padded to length 5.
+    let binom = |m: usize| -> [f64; 5] {
+        let mut c = [0.0; 5];
+        c[0] = 1.0;
+        for _ in 0..m {
+            for i in (1..5).rev() {
+                c[i] -= c[i - 1];
+            }
+        }
+        c
+    };
+    let mut p = [0.0; 5];
+    let zq = binom(q); // (z − 1)^q: degree q, coefficients c[0..=q]
+    for i in 0..=q {
+        p[i] += zq[i]; // z (z − 1)^q: degree q + 1
+        p[i + 1] -= gain * zq[i];
+    }
+    let mut t = 1.0;
+    for (j, &k_j) in ki.iter().enumerate() {
+        t *= period;
+        let b = binom(q - (j + 1)); // degree q − j − 1; times z: degree q − j
+        let shift = (q + 1) - (q - (j + 1) + 1);
+        for i in 0..=(q - (j + 1)) {
+            p[shift + i] += k_j * t * b[i];
+        }
+    }
+    p
+}
+
+/// Checks integral gains `K_1 … K_q` of orders 1 to 3 against the state's gain `k` and the
+/// period: every root of [`integral_polynomial`] inside the unit circle (Schur–Cohn). Trailing
+/// zero gains lower the order (their integrators do not act); all zero is no integral action.
+///
+/// # Errors
+/// [`DesignError::UnstableIntegrals`] otherwise (NaN included).
+pub fn check_integral_orders(
+    state: &'static str,
+    gain: f64,
+    ki: &[f64],
+    period: f64,
+) -> Result<(), DesignError> {
+    let order = ki.iter().rposition(|&k| k != 0.0).map_or(0, |i| i + 1);
+    if order == 0 {
+        return Ok(());
+    }
+    let p = integral_polynomial(gain, &ki[..order], period);
+    if schur_stable(&p[..order + 2]) {
+        Ok(())
+    } else {
+        let mut padded = [0.0; 3];
+        padded[..ki.len().min(3)].copy_from_slice(&ki[..ki.len().min(3)]);
+        Err(DesignError::UnstableIntegrals {
+            state,
+            gain,
+            ki: padded,
+            order: ki.len(),
+        })
+    }
+}
+
+/// One step of the integrator of order `j ≥ 2`: `U^(j)_n+1 = U^(j)_n + T U^(j−1)_n`, frozen
+/// while `|e_n| > window` (as the first order, [`integrate`]), and clamped to `±limit`.
+#[inline]
+pub fn integrate_higher(
+    previous: f64,
+    lower: f64,
+    error: f64,
+    period: f64,
+    window: f64,
+    limit: f64,
+) -> f64 {
+    let next = if error.abs() <= window {
+        previous + period * lower
+    } else {
+        previous
+    };
+    next.clamp(-limit, limit)
+}
+
 /// Checks an anti-windup setting: positive (infinity allowed: no limit).
 ///
 /// # Errors
@@ -189,6 +307,60 @@ pub fn check_period(period: f64) -> Result<f64, DesignError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn schur_cohn_agrees_with_known_roots() {
+        // (z − 0.5)(z + 0.9) and (z − 1.1)(z − 0.2), (z² + 1.02) and a stable cubic.
+        assert!(schur_stable(&[1.0, 0.4, -0.45]));
+        assert!(!schur_stable(&[1.0, -1.3, 0.22]));
+        assert!(!schur_stable(&[1.0, 0.0, 1.02]));
+        assert!(schur_stable(&[1.0, -0.6, 0.11, -0.006])); // roots 0.1, 0.2, 0.3
+        assert!(!schur_stable(&[1.0, f64::NAN, 0.1]));
+        assert!(schur_stable(&[2.0]));
+    }
+
+    #[test]
+    fn integral_polynomials_match_their_recursions() {
+        // The error recursion of order q, simulated, decays iff the polynomial is stable, and
+        // the order-1 polynomial is the paper's z² − (1 + k − K_I T) z + k.
+        let mut seen = [false; 2];
+        let p = integral_polynomial(0.6, &[2.0], 0.1);
+        assert_eq!(p[..3], [1.0, -(1.0 + 0.6 - 0.2), 0.6]);
+        for (k, ki) in [
+            (0.6, vec![1.0, 0.5]),
+            (0.6, vec![8.0, 30.0]),
+            (0.3, vec![1.0, 1.0, 0.5]),
+            (0.9, vec![1.0, 2.0, 40.0]),
+            (0.5, vec![30.0, 100.0]),
+        ] {
+            let t = 0.1;
+            let q = ki.len();
+            let mut u = [0.0; 3];
+            let mut e = 1.0f64;
+            let mut peak = 0.0f64;
+            for n in 0..3000 {
+                let mut next = u;
+                next[0] = u[0] + t * e;
+                for j in 1..q {
+                    next[j] = u[j] + t * u[j - 1];
+                }
+                u = next;
+                e = k * e - (0..q).map(|j| ki[j] * u[j]).sum::<f64>();
+                if n > 2000 {
+                    peak = peak.max(e.abs());
+                }
+            }
+            let p = integral_polynomial(k, &ki, t);
+            let stable = schur_stable(&p[..q + 2]);
+            assert_eq!(stable, peak < 1e-6, "{k} {ki:?}: {peak}");
+            seen[stable as usize] = true;
+            let order1 = check_integral("x", k, ki[0], t).is_ok();
+            assert_eq!(check_integral_orders("x", k, &ki[..1], t).is_ok(), order1);
+        }
+        assert_eq!(seen, [true, true], "both stable and unstable cases");
+        assert!(check_integral_orders("x", 0.5, &[0.0, 0.0], 0.1).is_ok());
+        assert!(check_integral_orders("x", 0.5, &[1.0, f64::NAN], 0.1).is_err());
+    }
 
     #[test]
     fn gain_range() {

@@ -1,4 +1,4 @@
-// integral action of order 2 is not derived yet
+// integral action of order 4 is not derived
 labc::labc_model! {
     pub struct Robot;
     params { }
@@ -11,7 +11,7 @@ labc::labc_model! {
     }
     tracked { x, y }
     sacrificed { theta }
-    integral = 2;
+    integral = 4;
 }
 
 fn main() {}
