@@ -15,10 +15,11 @@ use labc_core::{Controller, Extrapolation, Model};
 use labc_models::{
     DynamicPreset, Kanayama, KanayamaGains, PioneerContinuous, PioneerContinuousController,
     PioneerContinuousGains, PioneerDynamicContinuous, PioneerDynamicContinuousController,
-    PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
-    PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
-    PioneerTrapezoidalController, PioneerTrapezoidalGains, Vessel, VesselController, VesselGains,
-    COMMAND_LIMITS, VESSEL_LIMITS,
+    PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerExact,
+    PioneerExactController, PioneerExactGains, PioneerExactIntegralGains, PioneerKinematic,
+    PioneerKinematicController, PioneerKinematicGains, PioneerKinematicIntegralGains,
+    PioneerTrapezoidal, PioneerTrapezoidalController, PioneerTrapezoidalGains, Vessel,
+    VesselController, VesselGains, COMMAND_LIMITS, VESSEL_LIMITS,
 };
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -284,6 +285,9 @@ pub enum ControllerSpec {
     /// C4: the continuous-time LABC controller generated from the dynamic Pioneer model (14)
     /// (`PioneerDynamicContinuous`, eqs. (15)–(18); gains any `k > 0`).
     LabcC4(LabcSpec),
+    /// C5: the exact-map LABC controller with integral action generated from `PioneerExact`
+    /// (eqs. (40)–(44)).
+    LabcC5(LabcSpec),
     /// The Euler LABC controller generated from the dynamic Pioneer model (14).
     LabcDynamic(LabcSpec),
     /// The Euler LABC controller generated from the surface vessel.
@@ -313,6 +317,44 @@ pub struct LabcSpec {
     pub gains: Option<BTreeMap<String, f64>>,
     /// `zero` (default), `first`, `second` or `quadratic`.
     pub extrapolation: Option<ExtrapolationName>,
+    /// Integral action on the tracked states, for the kinds whose design has it (`labc-c2`,
+    /// `labc-c5`).
+    pub integral: Option<IntegralSpec>,
+}
+
+/// `integral = { ki = 0.5, window = 0.3, limit = 1.0, back_calculation = 1.0 }`: the
+/// first-order integral gain `K_I` of every tracked state (paper eq. (37)) and its anti-windup.
+/// `window` (integrate only while `|e| ≤ window`) and `limit` (`|U| ≤ limit`) are in the tracked
+/// states' units and default to no window and no clamp; `back_calculation` (`β ∈ [0, 1]`, from
+/// the command the actuators really applied) defaults to 1.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegralSpec {
+    /// `K_I`.
+    pub ki: f64,
+    /// Conditional-integration window.
+    pub window: Option<f64>,
+    /// Clamp.
+    pub limit: Option<f64>,
+    /// Back-calculation gain.
+    pub back_calculation: Option<f64>,
+}
+
+impl IntegralSpec {
+    /// `(K_I, window, limit, β)` with the defaults.
+    fn values(&self) -> (f64, f64, f64, f64) {
+        (
+            self.ki,
+            self.window.unwrap_or(f64::INFINITY),
+            self.limit.unwrap_or(f64::INFINITY),
+            self.back_calculation.unwrap_or(1.0),
+        )
+    }
+
+    fn describe(&self) -> String {
+        let (ki, w, l, b) = self.values();
+        format!("; integral K_I = {ki}, window {w}, limit {l}, back-calculation {b}")
+    }
 }
 
 impl LabcSpec {
@@ -354,10 +396,22 @@ impl LabcSpec {
             (None, None) => "no gains".into(),
         };
         format!(
-            "{what}: {g}; extrapolation {}",
+            "{what}: {g}; extrapolation {}{}",
             self.extrapolation
-                .map_or("zero (default)", ExtrapolationName::name)
+                .map_or("zero (default)", ExtrapolationName::name),
+            self.integral.map(|i| i.describe()).unwrap_or_default()
         )
+    }
+
+    /// Fails for a kind whose design has no integral action when the file asks for it.
+    fn no_integral(&self) -> Result<(), String> {
+        match self.integral {
+            Some(_) => Err(
+                "this controller has no integral action; `integral` is for labc-c2 and labc-c5"
+                    .into(),
+            ),
+            None => Ok(()),
+        }
     }
 
     /// The controller: gains by name (`names`, built by `from`), the extrapolation (the design's
@@ -369,9 +423,33 @@ impl LabcSpec {
         default: Extrapolation,
         new: impl FnOnce(G, Extrapolation) -> Result<C, labc_core::DesignError>,
     ) -> Result<Box<dyn Controller>, String> {
+        self.no_integral()?;
+        Ok(Box::new(self.build_with_integral(
+            names,
+            from,
+            default,
+            new,
+            |_, _| Ok(()),
+        )?))
+    }
+
+    /// [`LabcSpec::build`] for a design with integral action: `set` applies the file's
+    /// `integral` settings `(K_I, window, limit, β)` when there are any.
+    fn build_with_integral<G, C: Controller + 'static, const N: usize>(
+        &self,
+        names: [&str; N],
+        from: fn([f64; N]) -> G,
+        default: Extrapolation,
+        new: impl FnOnce(G, Extrapolation) -> Result<C, labc_core::DesignError>,
+        set: impl FnOnce(&mut C, (f64, f64, f64, f64)) -> Result<(), labc_core::DesignError>,
+    ) -> Result<C, String> {
         let g = from(self.gains(names)?);
         let order = self.extrapolation.map_or(default, ExtrapolationName::order);
-        Ok(Box::new(new(g, order).map_err(|e| e.to_string())?))
+        let mut c = new(g, order).map_err(|e| e.to_string())?;
+        if let Some(i) = &self.integral {
+            set(&mut c, i.values()).map_err(|e| format!("integral: {e}"))?;
+        }
+        Ok(c)
     }
 }
 
@@ -386,6 +464,9 @@ impl ControllerSpec {
                 l,
                 "LABC continuous-time C4, dynamic Pioneer (14), eqs. (15)–(18)",
             )),
+            ControllerSpec::LabcC5(l) => {
+                Some((l, "LABC exact-map C5 with integral action, eqs. (40)–(44)"))
+            }
             ControllerSpec::LabcDynamic(l) => Some((l, "LABC Euler, dynamic Pioneer (14)")),
             ControllerSpec::LabcVessel(l) => Some((l, "LABC Euler, surface vessel")),
             ControllerSpec::Kanayama { .. } => None,
@@ -884,14 +965,40 @@ fn build_controller(
                 |g, e| PioneerContinuousController::new(PioneerContinuous {}, g, t, e),
             )
             .map_err(gains)?,
-        ControllerSpec::LabcC2(l) => l
-            .build(
+        ControllerSpec::LabcC2(l) => Box::new(
+            l.build_with_integral(
                 PioneerKinematicGains::NAMES,
                 PioneerKinematicGains::from_array,
                 PioneerKinematicController::DEFAULT_EXTRAPOLATION,
                 |g, e| PioneerKinematicController::new(PioneerKinematic {}, g, t, e),
+                |c, (ki, window, limit, back_calculation)| {
+                    c.set_integral(PioneerKinematicIntegralGains {
+                        ki: [ki; 2],
+                        window,
+                        limit,
+                        back_calculation,
+                    })
+                },
             )
             .map_err(gains)?,
+        ),
+        ControllerSpec::LabcC5(l) => Box::new(
+            l.build_with_integral(
+                PioneerExactGains::NAMES,
+                PioneerExactGains::from_array,
+                PioneerExactController::DEFAULT_EXTRAPOLATION,
+                |g, e| PioneerExactController::new(PioneerExact {}, g, t, e),
+                |c, (ki, window, limit, back_calculation)| {
+                    c.set_integral(PioneerExactIntegralGains {
+                        ki: [ki; 2],
+                        window,
+                        limit,
+                        back_calculation,
+                    })
+                },
+            )
+            .map_err(gains)?,
+        ),
         ControllerSpec::LabcC3(l) => l
             .build(
                 PioneerTrapezoidalGains::NAMES,

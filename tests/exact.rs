@@ -85,8 +85,13 @@ fn c5_is_eqs_42_to_44_on_both_sides_of_the_switch() {
         Extrapolation::Zero,
     )
     .unwrap();
-    c.set_integral(PioneerExactIntegralGains { ki, window, limit })
-        .unwrap();
+    c.set_integral(PioneerExactIntegralGains {
+        ki,
+        window,
+        limit,
+        back_calculation: 1.0,
+    })
+    .unwrap();
     let mut rng = Lcg(5);
     let mut integral = [0.0; 2];
     let mut previous: Option<f64> = None;

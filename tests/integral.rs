@@ -170,6 +170,7 @@ fn anti_windup_freezes_and_clamps_the_integral() {
         ki: [1.0],
         window: 0.5,
         limit: 0.02,
+        back_calculation: 1.0,
     })
     .unwrap();
     // |e| = 2 > window: frozen.
@@ -208,6 +209,7 @@ fn the_interpreter_runs_integral_action_as_compiled() {
         ki: [1.5, 2.5],
         window: 0.8,
         limit: 3.0,
+        back_calculation: 1.0,
     })
     .unwrap();
     let mut x = [0.3, -0.2, 0.4];
@@ -261,6 +263,7 @@ fn higher_orders_follow_their_repeated_sums() {
         ki2: [ki[1]],
         window: f64::INFINITY,
         limit: f64::INFINITY,
+        back_calculation: 1.0,
     })
     .unwrap();
     let mut c3 = Integrator3Controller::new(
@@ -276,6 +279,7 @@ fn higher_orders_follow_their_repeated_sums() {
         ki3: [ki[2]],
         window: f64::INFINITY,
         limit: f64::INFINITY,
+        back_calculation: 1.0,
     })
     .unwrap();
     for (q, errors) in [
@@ -346,6 +350,7 @@ fn each_order_rejects_one_more_degree_of_drift() {
             ki2: [0.3],
             window: f64::INFINITY,
             limit: f64::INFINITY,
+            back_calculation: 1.0,
         })
         .unwrap();
         *errors_with_drift(
@@ -370,6 +375,7 @@ fn each_order_rejects_one_more_degree_of_drift() {
             ki3: [0.03],
             window: f64::INFINITY,
             limit: f64::INFINITY,
+            back_calculation: 1.0,
         })
         .unwrap();
         *errors_with_drift(
@@ -402,6 +408,7 @@ fn higher_order_gains_are_checked_against_their_polynomial() {
         ki2: [ki2],
         window: 1.0,
         limit: 1.0,
+        back_calculation: 1.0,
     };
     assert!(c.set_integral(gains(1.0, 0.3)).is_ok());
     // Only a second-order gain: z (z − 1)² − k (z − 1)² + K_2 T² z has a root at z ≥ 1.
@@ -445,6 +452,7 @@ fn the_interpreter_runs_third_order_integral_action_as_compiled() {
         ki3: [0.3],
         window: 0.5,
         limit: 0.4,
+        back_calculation: 1.0,
     })
     .unwrap();
     let mut x = 1.7;
@@ -458,4 +466,80 @@ fn the_interpreter_runs_third_order_integral_action_as_compiled() {
         x += T * (a[0] + 0.1 * t);
     }
     assert!(c.integrator().iter().all(|u| u.abs() <= 0.4));
+}
+
+#[test]
+fn back_calculation_unwinds_the_integral_by_the_undelivered_push() {
+    // T g_z(x) (u_applied − u_n) on the unicycle's x, y rows is T (cos θ, sin θ) ΔV; each
+    // integral moves by β Δz / K_I toward zero, never past it. The interpreter agrees.
+    let d = find_models(include_str!("integral.rs"))
+        .unwrap()
+        .into_iter()
+        .map(|b| derive(b).unwrap())
+        .find(|d| d.model.name == "IntegralUnicycle")
+        .unwrap();
+    let p = &d.controller.as_ref().unwrap().program;
+    let k = [0.5, 0.5, 0.5];
+    let (ki, beta) = (2.0, 0.5);
+    let mut interp = Interpreter::new(&d.model, p, &[], &k, T, None).unwrap();
+    interp.set_integral(&[ki, ki], 1.0, 10.0).unwrap();
+    interp.set_back_calculation(beta).unwrap();
+    let mut c = IntegralUnicycleController::new(
+        IntegralUnicycle {},
+        IntegralUnicycleGains::from_array(k),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    c.set_integral(IntegralUnicycleIntegralGains {
+        ki: [ki, ki],
+        window: 1.0,
+        limit: 10.0,
+        back_calculation: beta,
+    })
+    .unwrap();
+    let theta = 0.4f64;
+    let x = [0.0, 0.0, theta];
+    // Two steps with the robot behind its reference (e > 0 on both axes): U grows positive.
+    for _ in 0..2 {
+        let a = c.step(&x, &[0.5, 0.3], &[0.52, 0.31]).unwrap();
+        let b = interp.step(&x, &[0.5, 0.3], &[0.52, 0.31]).unwrap();
+        assert_eq!(a.to_vec(), b);
+    }
+    let before = c.integrator();
+    assert!(before[0] > 0.0 && before[1] > 0.0, "{before:?}");
+    let u = c.step(&x, &[0.5, 0.3], &[0.52, 0.31]).unwrap();
+    let _ = interp.step(&x, &[0.5, 0.3], &[0.52, 0.31]).unwrap();
+    let before = c.integrator();
+    // The actuator delivers 1 % less speed than commanded: Δz = T (cos θ, sin θ) (−0.01 V).
+    let applied = [0.99 * u[0], u[1]];
+    c.applied(&applied);
+    interp.applied(&applied);
+    let dv = applied[0] - u[0];
+    let want = [
+        (before[0] + beta * T * theta.cos() * dv / ki).max(0.0),
+        (before[1] + beta * T * theta.sin() * dv / ki).max(0.0),
+    ];
+    let got = c.integrator();
+    for i in 0..2 {
+        assert!((got[i] - want[i]).abs() < 1e-15, "{got:?} vs {want:?}");
+        assert!(got[i] < before[i]);
+    }
+    // Told twice, or a push in the integral's own direction: nothing changes.
+    c.applied(&[0.5 * u[0], u[1]]);
+    assert_eq!(c.integrator(), got);
+    let _ = c.step(&x, &[0.5, 0.3], &[0.52, 0.31]).unwrap();
+    let held = c.integrator();
+    c.applied(&[2.0 * u[0], u[1]]);
+    assert_eq!(c.integrator(), held);
+    // A gain outside [0, 1] is rejected.
+    let mut bad = c.integral_gains();
+    bad.back_calculation = 1.5;
+    assert!(matches!(
+        c.set_integral(bad),
+        Err(DesignError::InvalidAntiWindup {
+            name: "back_calculation",
+            ..
+        })
+    ));
 }

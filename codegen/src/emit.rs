@@ -664,7 +664,14 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     p.warm_slots().iter().map(|(i, u)| (*i, l(u))).unzip();
                 let valid = (!wi.is_empty()).then(|| quote!(self.warm_valid = true;));
                 let ints: Vec<Ident> = p.integrators.iter().map(l).collect();
-                let integrators = (!ints.is_empty()).then(|| quote!(self.integrator = [#(#ints),*];));
+                let integrators = (!ints.is_empty()).then(|| {
+                    quote! {
+                        self.integrator = [#(#ints),*];
+                        self.last_state = *state;
+                        self.last_command = command;
+                        self.applied_pending = true;
+                    }
+                });
                 let command = p.remembers_command().then(|| quote!(self.prev_command = command;));
                 quote! {
                     #( self.history[#slots].push(#now); )*
@@ -734,25 +741,43 @@ fn integral_parts(
             pub window: f64,
             /// `|U| ≤ limit`.
             pub limit: f64,
+            /// Back-calculation gain `β ∈ [0, 1]` (0: off): when the controller is told the
+            /// command the actuators really applied, the first-order integral moves by `β` times
+            /// the tracked displacement the difference cost, over `K_I`.
+            pub back_calculation: f64,
         }
 
         impl #ty {
             /// The same first-order `K_I` for every tracked state (higher orders 0), integrating
-            /// while `|e| ≤ window`, no clamp.
+            /// while `|e| ≤ window`, no clamp, full back-calculation (`β = 1`).
             pub const fn uniform(ki: f64, window: f64) -> Self {
-                Self { ki: [ki; #nt], #( #higher: [0.0; #nt], )* window, limit: f64::INFINITY }
+                Self { ki: [ki; #nt], #( #higher: [0.0; #nt], )* window, limit: f64::INFINITY, back_calculation: 1.0 }
             }
         }
     };
+    let nx = model.states.len();
+    let nu = model.inputs.len();
     let fields = quote! {
         integral: #ty,
         integrator: [f64; #ni],
+        last_state: [f64; #nx],
+        last_command: [f64; #nu],
+        applied_pending: bool,
     };
     let init = quote! {
-        integral: #ty { #( #orders: [0.0; #nt], )* window: f64::INFINITY, limit: f64::INFINITY },
+        integral: #ty { #( #orders: [0.0; #nt], )* window: f64::INFINITY, limit: f64::INFINITY, back_calculation: 0.0 },
         integrator: [0.0; #ni],
+        last_state: [0.0; #nx],
+        last_command: [0.0; #nu],
+        applied_pending: false,
     };
-    let reset = quote!(self.integrator = [0.0; #ni];);
+    let reset = quote! {
+        self.integrator = [0.0; #ni];
+        self.applied_pending = false;
+    };
+    let tracked_idx: Vec<usize> = design.tracked.clone();
+    let first_slots: Vec<usize> = (0..nt).map(|pos| pos * q).collect();
+    let pos_idx = 0..nt;
     let checks = if q == 1 {
         quote! {
             #( #rt::check_integral(Self::TRACKED_NAMES[#idx], self.gains.#tracked_fields, integral.ki[#idx], self.period)?; )*
@@ -787,14 +812,59 @@ fn integral_parts(
             #checks
             #rt::check_anti_windup("window", integral.window)?;
             #rt::check_anti_windup("limit", integral.limit)?;
+            #rt::check_back_calculation(integral.back_calculation)?;
             self.integral = integral;
             self.integrator = [0.0; #ni];
+            self.applied_pending = false;
             #rt::Result::Ok(())
+        }
+
+        /// Back-calculation anti-windup: tells the controller the command the actuators really
+        /// applied at the last successful step (after saturation). The tracked displacement the
+        /// difference cost on the design model, `Δz = T g_z(x_n) (u_applied − u_n)`, unwinds
+        /// each first-order integral by `β Δz / K_I`, toward zero and never past it (the
+        /// integral gives back its own share of the push the actuators could not deliver; it
+        /// does not absorb the proportional part's). Tracked rows the inputs do not reach
+        /// directly (cascades) are left alone. Ignored before a step, twice for one step, or for
+        /// a non-finite value.
+        pub fn applied(&mut self, applied: &[f64; #nu]) {
+            if !::core::mem::take(&mut self.applied_pending) || self.integral.back_calculation == 0.0 {
+                return;
+            }
+            if !applied.iter().all(|v| v.is_finite()) {
+                return;
+            }
+            let g = self.model.input_matrix(&self.last_state);
+            let mut du = [0.0; #nu];
+            for j in 0..#nu {
+                du[j] = applied[j] - self.last_command[j];
+            }
+            #(
+                {
+                    let mut dz = 0.0;
+                    for j in 0..#nu {
+                        dz += g[#tracked_idx][j] * du[j];
+                    }
+                    let dz = self.period * dz;
+                    let ki = self.integral.ki[#pos_idx];
+                    if ki != 0.0 && dz.is_finite() {
+                        self.integrator[#first_slots] = #rt::back_calculate(
+                            self.integrator[#first_slots],
+                            self.integral.back_calculation * dz / ki,
+                        );
+                    }
+                }
+            )*
         }
 
         #[doc = #get_doc]
         pub fn integrator(&self) -> [f64; #ni] {
             self.integrator
+        }
+
+        /// The integral action in use (every gain 0 until [`Self::set_integral`]).
+        pub fn integral_gains(&self) -> #ty {
+            self.integral
         }
     };
     (fields, items, init, reset, setter)
@@ -884,6 +954,13 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     };
     let (integral_fields, integral_items, integral_init, integral_reset, integral_setter) =
         integral_parts(model, p, &ctrl);
+    let trait_applied = (!p.integrators.is_empty()).then(|| {
+        quote! {
+            fn applied(&mut self, applied: &[f64]) {
+                #ctrl::applied(self, #rt::as_array::<#nu>(applied, "applied command"))
+            }
+        }
+    });
 
     let default_extrapolation = match p.extrapolation {
         ExtrapolationOrder::Zero => quote!(#rt::Extrapolation::Zero),
@@ -1097,6 +1174,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             fn reset(&mut self) {
                 #ctrl::reset(self)
             }
+            #trait_applied
             fn step(&mut self, input: &#rt::StepInput<'_>, command: &mut [f64]) -> #rt::Result<(), #rt::StepError> {
                 let state = #rt::as_array::<#nx>(input.state, "state");
                 let now = #rt::as_array::<#nt>(input.reference.now, "reference");

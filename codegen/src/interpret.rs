@@ -30,6 +30,13 @@ pub struct Interpreter<'a> {
     integral: (Vec<f64>, f64, f64),
     integrator: Vec<f64>,
     prev_command: Vec<f64>,
+    /// The back-calculation gain β (0: off).
+    back_calculation: f64,
+    /// The state and command of the last successful step, and whether [`Interpreter::applied`]
+    /// may still act on them.
+    last_state: Vec<f64>,
+    last_command: Vec<f64>,
+    applied_pending: bool,
 }
 
 impl<'a> Interpreter<'a> {
@@ -114,6 +121,10 @@ impl<'a> Interpreter<'a> {
             ),
             integrator: vec![0.0; program.integrators.len()],
             prev_command: vec![0.0; model.inputs.len()],
+            back_calculation: 0.0,
+            last_state: vec![0.0; model.states.len()],
+            last_command: vec![0.0; model.inputs.len()],
+            applied_pending: false,
         })
     }
 
@@ -176,8 +187,65 @@ impl<'a> Interpreter<'a> {
             return Err("anti-windup window and limit must be positive".into());
         }
         self.integral = (ki.to_vec(), window, limit);
+        self.back_calculation = 1.0;
+        self.applied_pending = false;
         self.integrator.iter_mut().for_each(|u| *u = 0.0);
         Ok(())
+    }
+
+    /// Sets the back-calculation gain `β ∈ [0, 1]` (0: off; [`Interpreter::set_integral`] sets
+    /// 1), as the generated gains' `back_calculation`.
+    ///
+    /// # Errors
+    /// A message for a value outside [0, 1].
+    pub fn set_back_calculation(&mut self, beta: f64) -> Result<(), String> {
+        labc_core::model::check_back_calculation(beta).map_err(|e| e.to_string())?;
+        self.back_calculation = beta;
+        Ok(())
+    }
+
+    /// Back-calculation anti-windup, as the generated `applied`: the command the actuators really
+    /// applied at the last successful step moves each first-order integral by
+    /// `β T g_z(x_n) (u_applied − u_n) / K_I`, toward zero and never past it.
+    ///
+    /// # Panics
+    /// When `applied` does not have one value per input.
+    pub fn applied(&mut self, applied: &[f64]) {
+        assert_eq!(
+            applied.len(),
+            self.last_command.len(),
+            "applied command has the wrong length"
+        );
+        if !std::mem::take(&mut self.applied_pending) || self.back_calculation == 0.0 {
+            return;
+        }
+        if !applied.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let m = self.model;
+        let mut vals = vec![0.0; m.arena.var_count()];
+        for (v, &x) in m.state_vars.iter().zip(&self.last_state) {
+            vals[v.0 as usize] = x;
+        }
+        for (v, &x) in m.param_vars.iter().zip(&self.params) {
+            vals[v.0 as usize] = x;
+        }
+        let design = m.design.as_ref().expect("a program implies a design");
+        let q = self.program.integral_order;
+        for (pos, &t) in design.tracked.iter().enumerate() {
+            let mut dz = 0.0;
+            for (j, (&a, &c)) in applied.iter().zip(&self.last_command).enumerate() {
+                dz += m.arena.eval(m.g[t][j], &vals) * (a - c);
+            }
+            let dz = self.period * dz;
+            let ki = self.integral.0[pos * q];
+            if ki != 0.0 && dz.is_finite() {
+                self.integrator[pos * q] = labc_core::model::back_calculate(
+                    self.integrator[pos * q],
+                    self.back_calculation * dz / ki,
+                );
+            }
+        }
     }
 
     /// One step: the command from the measured state and the tracked references.
@@ -508,6 +576,11 @@ impl<'a> Interpreter<'a> {
                     }
                     for (pos, &u) in p.integrators.iter().enumerate() {
                         self.integrator[pos] = self.value(u);
+                    }
+                    if !p.integrators.is_empty() {
+                        self.last_state.copy_from_slice(state);
+                        self.last_command.clone_from(&command);
+                        self.applied_pending = true;
                     }
                     if p.remembers_command() {
                         self.prev_command.clone_from(&command);

@@ -41,7 +41,8 @@ pub enum DesignError {
         /// The order `q`.
         order: usize,
     },
-    /// An anti-windup setting that is not positive (NaN included).
+    /// An anti-windup setting that is not positive, or a back-calculation gain outside [0, 1]
+    /// (NaN included).
     InvalidAntiWindup {
         /// `window` or `limit`.
         name: &'static str,
@@ -86,6 +87,9 @@ impl fmt::Display for DesignError {
                  z (z − 1)^q − k (z − 1)^q + z Σ_j K_j T^j (z − 1)^(q − j) outside the unit circle",
                 &ki[..*order]
             ),
+            DesignError::InvalidAntiWindup { name, value } if *name == "back_calculation" => {
+                write!(f, "anti-windup `{name}` is {value}; it must lie in [0, 1] (0 is off)")
+            }
             DesignError::InvalidAntiWindup { name, value } => {
                 write!(f, "anti-windup `{name}` is {value}; it must be positive")
             }

@@ -401,6 +401,7 @@ pub fn simulate(
     let (mut scratch_v, mut scratch_a) = (vec![0.0; nt], vec![0.0; nt]);
     let mut command = vec![0.0; nc];
     let mut applied = vec![0.0; nc];
+    let mut saturated_command = vec![0.0; nc];
     let mut rk = Rk4Scratch::new(x.len());
     controller.reset();
     for n in 0..samples {
@@ -430,6 +431,12 @@ pub fn simulate(
             .map_err(|error| SimError::Controller { time: t, error })?;
         let elapsed = started.elapsed().as_secs_f64();
         let clipped = apply_command(config, t, &command, &mut applied);
+        // What the actuators made of the command: the limits alone (the disturbances are the
+        // plant's, not the controller's), for back-calculation anti-windup.
+        for (j, (s, &c)) in saturated_command.iter_mut().zip(&command).enumerate() {
+            *s = config.limits[j].map_or(c, |l| c.clamp(-l, l));
+        }
+        controller.applied(&saturated_command);
         trace.time.push(t);
         trace.states.push(x.clone());
         trace.reference.push(r_now.clone());

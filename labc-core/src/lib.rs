@@ -29,9 +29,9 @@ pub mod __private_v0 {
     pub use crate::error::{DesignError, StepError};
     pub use crate::extrapolation::{Extrapolation, History};
     pub use crate::model::{
-        backward_rate, check_anti_windup, check_continuous_gain, check_gain, check_integral,
-        check_integral_orders, check_parameter, check_period, integrate, integrate_higher,
-        Controller, Model, StepInput,
+        back_calculate, backward_rate, check_anti_windup, check_back_calculation,
+        check_continuous_gain, check_gain, check_integral, check_integral_orders, check_parameter,
+        check_period, integrate, integrate_higher, Controller, Model, StepInput,
     };
     pub use crate::solve::{least_squares, levenberg_marquardt, SolveOptions};
     pub use core::option::Option;

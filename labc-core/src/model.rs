@@ -78,6 +78,16 @@ pub trait Controller {
     /// # Panics
     /// When a slice has the wrong length.
     fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError>;
+
+    /// Tells the controller the command the plant really received for its last successful
+    /// step, after the actuator limits (one value per command, in command order). Controllers
+    /// with integral action use it for back-calculation anti-windup; the default ignores it.
+    ///
+    /// # Panics
+    /// When the slice has the wrong length (for controllers that read it).
+    fn applied(&mut self, applied: &[f64]) {
+        let _ = applied;
+    }
 }
 
 /// Checks a discrete-time LABC gain: `0 ≤ k < 1` (paper §4 step (4); `k = 0` is deadbeat).
@@ -266,6 +276,35 @@ pub fn integrate_higher(
         previous
     };
     next.clamp(-limit, limit)
+}
+
+/// One back-calculation correction of an integral `u`: `u + c` when `c` moves it toward zero,
+/// stopping at zero; `u` unchanged when `c` would push it further out (the integral gives back
+/// its own share of an undeliverable push, it does not absorb the rest of the command's).
+#[inline]
+pub fn back_calculate(u: f64, c: f64) -> f64 {
+    if u > 0.0 && c < 0.0 {
+        (u + c).max(0.0)
+    } else if u < 0.0 && c > 0.0 {
+        (u + c).min(0.0)
+    } else {
+        u
+    }
+}
+
+/// Checks a back-calculation gain: `0 ≤ β ≤ 1` (0 is off).
+///
+/// # Errors
+/// [`DesignError::InvalidAntiWindup`] otherwise (NaN included).
+pub fn check_back_calculation(value: f64) -> Result<f64, DesignError> {
+    if (0.0..=1.0).contains(&value) {
+        Ok(value)
+    } else {
+        Err(DesignError::InvalidAntiWindup {
+            name: "back_calculation",
+            value,
+        })
+    }
 }
 
 /// Checks an anti-windup setting: positive (infinity allowed: no limit).

@@ -8,7 +8,9 @@ labc_model! {
     /// Pioneer kinematic unicycle, paper eq. (7): `ẋ = V cos θ, ẏ = V sin θ, θ̇ = W`.
     ///
     /// Its controller [`PioneerKinematicController`] is the paper's C2: Euler discretisation (24),
-    /// `θ_ez` from the exact-solution condition (27), `V, W` by least squares (28).
+    /// `θ_ez` from the exact-solution condition (27), `V, W` by least squares (28). It has
+    /// integral action on x and y (37), off until
+    /// [`PioneerKinematicController::set_integral`].
     pub struct PioneerKinematic;
     params { }
     states { x, y, theta }
@@ -21,7 +23,7 @@ labc_model! {
     tracked { x, y }
     sacrificed { theta }
     discretization = euler;
-    integral = 0;
+    integral = 1;
     extrapolation = zero;
     crate = ::labc_core;
 }
