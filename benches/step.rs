@@ -15,7 +15,8 @@
 //! only the numeric fallback solves against the runtime-sized generic LABC path
 //! (`labc::core::generic`, `u = A⁺ b` assembled from the `Model` trait and solved by faer) on
 //! the same plant and the same inputs. Two more time the generated C3 (trapezoidal) and C1
-//! (continuous time) against their hand-written forms.
+//! (continuous time), C4 (the dynamic robot in continuous time) and C5 (the exact map with
+//! integral action) against their hand-written forms.
 
 labc::labc_model! {
     /// A block with no closed form: `der(a) = s + 0.3 sin s`.
@@ -34,7 +35,9 @@ labc::labc_model! {
 use labc::core::generic::GenericLabc;
 use labc::models::{
     DynamicPreset, PioneerContinuous, PioneerContinuousController, PioneerContinuousGains,
-    PioneerDynamic, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
+    PioneerDynamic, PioneerDynamicContinuous, PioneerDynamicContinuousController,
+    PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerExact,
+    PioneerExactController, PioneerExactGains, PioneerExactIntegralGains, PioneerKinematic,
     PioneerKinematicController, PioneerKinematicGains, PioneerTrapezoidal,
     PioneerTrapezoidalController, PioneerTrapezoidalGains, Vessel, VesselController, VesselGains,
 };
@@ -292,6 +295,8 @@ fn main() {
     generic_table();
     c3_table(&s);
     c1_table(&s);
+    c4_table(&s);
+    c5_table(&s);
 }
 
 /// C1 (continuous time, eqs. (12)–(13)) by hand, with the generated controller's semantics.
@@ -428,7 +433,7 @@ impl HandC3 {
         };
         let (s, c) = q.sin_cos();
         let v = bx * c + by * s;
-        let q_prev = self.prev.unwrap_or(x[2]);
+        let q_prev = self.prev.map_or(x[2], |p| near(p, x[2]));
         let w = 2.0 / T * (q - K * (q_prev - x[2]) - x[2]) - un[1];
         if !(v.is_finite() && w.is_finite()) {
             return Err(StepError::NonFiniteCommand { input: "v" });
@@ -584,4 +589,250 @@ fn generic_table() {
         "numeric fallback (s + 0.3 sin s)",
         versus(|x, r, rn| c.step(x, r, rn), &mut g, 1.0),
     );
+}
+
+/// The branch of `a` (mod 2π) nearest `m`.
+#[inline(always)]
+fn near(a: f64, m: f64) -> f64 {
+    let d = a - m;
+    if d.abs() < PI {
+        a
+    } else {
+        m + (d - TAU * (d / TAU).round())
+    }
+}
+
+/// C4 (the dynamic robot in continuous time, eqs. (17)–(18)) by hand, with the generated
+/// controller's semantics: finite checks, the nearest-branch heading held when undetermined,
+/// backward-difference rates of `θ_ez, V_ez, W_ez` (0 at the first step), the history updated
+/// only on success.
+struct HandC4 {
+    p: PioneerDynamicContinuous,
+    k: [f64; 5],
+    prev: Option<[f64; 3]>,
+}
+
+impl HandC4 {
+    #[inline(never)]
+    fn step(&mut self, x: &[f64; 5], r: &[f64; 2], rate: &[f64; 2]) -> Result<[f64; 2], StepError> {
+        for v in x {
+            if !v.is_finite() {
+                return Err(StepError::NonFinite {
+                    what: "state",
+                    name: "x",
+                    value: *v,
+                });
+            }
+        }
+        check_inputs(&[x[0], x[1], x[2]], r, rate)?;
+        let (p, k) = (&self.p, &self.k);
+        let bx = rate[0] + k[0] * (r[0] - x[0]);
+        let by = rate[1] + k[1] * (r[1] - x[1]);
+        let q = if bx * bx + by * by > 1e-24 {
+            near(by.atan2(bx), x[2])
+        } else {
+            self.prev.map_or(x[2], |m| near(m[0], x[2]))
+        };
+        let (s, c) = q.sin_cos();
+        let v_ez = bx * c + by * s;
+        let d = |now: f64, i: usize, angle: bool| {
+            self.prev.map_or(0.0, |m| {
+                let diff = now - m[i];
+                let diff = if angle && diff.abs() >= PI {
+                    diff - TAU * (diff / TAU).round()
+                } else {
+                    diff
+                };
+                diff / T
+            })
+        };
+        let w_ez = d(q, 0, true) + k[2] * (q - x[2]);
+        let vc =
+            p.a1 * (d(v_ez, 1, false) + k[3] * (v_ez - x[3])) - p.a3 * x[4] * x[4] + p.a4 * x[3];
+        let wc =
+            p.a2 * (d(w_ez, 2, false) + k[4] * (w_ez - x[4])) + p.a5 * x[3] * x[4] + p.a6 * x[4];
+        if !(vc.is_finite() && wc.is_finite()) {
+            return Err(StepError::NonFiniteCommand { input: "vc" });
+        }
+        self.prev = Some([q, v_ez, w_ez]);
+        Ok([vc, wc])
+    }
+}
+
+fn c4_table(s: &[Sample]) {
+    let p: PioneerDynamicContinuous = DynamicPreset::default().model().into();
+    let k = [3.0, 3.0, 6.0, 10.0, 10.0];
+    let mut g = PioneerDynamicContinuousController::new(
+        p,
+        PioneerDynamicContinuousGains::from_array(k),
+        T,
+        Extrapolation::Zero,
+    )
+    .expect("valid design");
+    let mut h = HandC4 { p, k, prev: None };
+    let state = |x: &Sample| {
+        [
+            x.state[0],
+            x.state[1],
+            x.state[2],
+            0.3 + 0.1 * x.now[0].sin(),
+            0.1 * x.now[1].cos(),
+        ]
+    };
+    let rate = |x: &Sample| [(x.next[0] - x.now[0]) / T, (x.next[1] - x.now[1]) / T];
+    for x in s {
+        let a = g.step(&state(x), &x.now, &rate(x)).unwrap();
+        let b = h.step(&state(x), &x.now, &rate(x)).unwrap();
+        assert!(
+            (a[0] - b[0]).abs() < 1e-9 * (1.0 + a[0].abs())
+                && (a[1] - b[1]).abs() < 1e-9 * (1.0 + a[1].abs()),
+            "{a:?} vs {b:?}"
+        );
+    }
+    let (mut tg, mut th) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..50 {
+        tg = tg.min(best(20, || {
+            run(s, |x| {
+                g.step(black_box(&state(x)), &x.now, &rate(x))
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+        th = th.min(best(20, || {
+            run(s, |x| {
+                h.step(black_box(&state(x)), &x.now, &rate(x))
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+    }
+    println!(
+        "\nC4 (dynamic robot, continuous time) step against its hand-written form (ns per step):"
+    );
+    println!("| form | ns/step | ratio |");
+    println!("|---|---:|---:|");
+    println!("| generated C4 | {tg:.2} | {:.3} |", tg / th);
+    println!("| hand-written C4 | {th:.2} | 1.000 |");
+}
+
+/// C5 (the exact map with integral action, eqs. (40)–(44)) by hand, with the generated
+/// controller's semantics: finite checks, the integrals with their window and clamp, the heading
+/// at the end of the arc (held when the chord vanishes), `W` from the θ row, `V` by (44) or the
+/// arc-consistent form, the memory updated only on success.
+struct HandC5 {
+    k: f64,
+    ki: f64,
+    window: f64,
+    limit: f64,
+    integral: [f64; 2],
+    prev: Option<f64>,
+}
+
+impl HandC5 {
+    #[inline(never)]
+    fn step(&mut self, x: &[f64; 3], r: &[f64; 2], rn: &[f64; 2]) -> Result<[f64; 2], StepError> {
+        check_inputs(x, r, rn)?;
+        let mut u = self.integral;
+        for i in 0..2 {
+            let e = r[i] - x[i];
+            if e.abs() <= self.window {
+                u[i] += T * e;
+            }
+            u[i] = u[i].clamp(-self.limit, self.limit);
+        }
+        let k = self.k;
+        let px = (rn[0] + self.ki * u[0] - k * (r[0] - x[0]) - x[0]) / T;
+        let py = (rn[1] + self.ki * u[1] - k * (r[1] - x[1]) - x[1]) / T;
+        let q = if px * px + py * py > 1e-24 {
+            let mut alpha = (py.atan2(px) - x[2]) % TAU;
+            if alpha >= PI {
+                alpha -= TAU;
+            } else if alpha < -PI {
+                alpha += TAU;
+            }
+            if alpha > PI / 2.0 {
+                alpha -= PI;
+            } else if alpha <= -PI / 2.0 {
+                alpha += PI;
+            }
+            x[2] + 2.0 * alpha
+        } else {
+            self.prev.map_or(x[2], |p| near(p, x[2]))
+        };
+        let q_prev = self.prev.map_or(x[2], |p| near(p, x[2]));
+        let w = (q - k * (q_prev - x[2]) - x[2]) / T;
+        let phi = 0.5 * (T * w);
+        let (st, ct) = x[2].sin_cos();
+        let den = py * ct - px * st;
+        let n2 = px * px + py * py;
+        let v = if den * den >= 1e-4 * n2 && den != 0.0 {
+            phi * n2 / den
+        } else {
+            let ratio = if phi.abs() < 1e-4 {
+                1.0 + phi * phi / 6.0 + 7.0 * phi.powi(4) / 360.0
+            } else {
+                phi / phi.sin()
+            };
+            let (sa, ca) = (x[2] + phi).sin_cos();
+            (px * ca + py * sa) * ratio
+        };
+        if !(v.is_finite() && w.is_finite()) {
+            return Err(StepError::NonFiniteCommand { input: "v" });
+        }
+        self.prev = Some(q);
+        self.integral = u;
+        Ok([v, w])
+    }
+}
+
+fn c5_table(s: &[Sample]) {
+    let (k, ki, window, limit) = (0.5, 0.2, 0.1, 0.05);
+    let mut g = PioneerExactController::new(
+        PioneerExact {},
+        PioneerExactGains::uniform(k),
+        T,
+        Extrapolation::Zero,
+    )
+    .expect("valid design");
+    g.set_integral(PioneerExactIntegralGains {
+        ki: [ki; 2],
+        window,
+        limit,
+        back_calculation: 1.0,
+    })
+    .expect("valid integral gains");
+    let mut h = HandC5 {
+        k,
+        ki,
+        window,
+        limit,
+        integral: [0.0; 2],
+        prev: None,
+    };
+    for x in s {
+        let a = g.step(&x.state, &x.now, &x.next).unwrap();
+        let b = h.step(&x.state, &x.now, &x.next).unwrap();
+        assert!(
+            (a[0] - b[0]).abs() < 1e-9 * (1.0 + a[0].abs()) && (a[1] - b[1]).abs() < 1e-9,
+            "{a:?} vs {b:?}"
+        );
+    }
+    let (mut tg, mut th) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..50 {
+        tg = tg.min(best(20, || {
+            run(s, |x| {
+                g.step(black_box(&x.state), &x.now, &x.next)
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+        th = th.min(best(20, || {
+            run(s, |x| {
+                h.step(black_box(&x.state), &x.now, &x.next)
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+    }
+    println!("\nC5 (exact map, integral action) step against its hand-written form (ns per step):");
+    println!("| form | ns/step | ratio |");
+    println!("|---|---:|---:|");
+    println!("| generated C5 | {tg:.2} | {:.3} |", tg / th);
+    println!("| hand-written C5 | {th:.2} | 1.000 |");
 }

@@ -17,9 +17,10 @@ use labc_models::{
     PioneerContinuousGains, PioneerDynamicContinuous, PioneerDynamicContinuousController,
     PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerExact,
     PioneerExactController, PioneerExactGains, PioneerExactIntegralGains, PioneerKinematic,
-    PioneerKinematicController, PioneerKinematicGains, PioneerKinematicIntegralGains,
-    PioneerTrapezoidal, PioneerTrapezoidalController, PioneerTrapezoidalGains, Vessel,
-    VesselController, VesselGains, COMMAND_LIMITS, VESSEL_LIMITS,
+    PioneerKinematicController, PioneerKinematicGains, PioneerKinematicIntegral,
+    PioneerKinematicIntegralController, PioneerKinematicIntegralGains,
+    PioneerKinematicIntegralIntegralGains, PioneerTrapezoidal, PioneerTrapezoidalController,
+    PioneerTrapezoidalGains, Vessel, VesselController, VesselGains, COMMAND_LIMITS, VESSEL_LIMITS,
 };
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -317,8 +318,8 @@ pub struct LabcSpec {
     pub gains: Option<BTreeMap<String, f64>>,
     /// `zero` (default), `first`, `second` or `quadratic`.
     pub extrapolation: Option<ExtrapolationName>,
-    /// Integral action on the tracked states, for the kinds whose design has it (`labc-c2`,
-    /// `labc-c5`).
+    /// Integral action on the tracked states, for the kinds whose design has it (`labc-c2`, which
+    /// then runs `PioneerKinematicIntegral`, and `labc-c5`).
     pub integral: Option<IntegralSpec>,
 }
 
@@ -965,14 +966,16 @@ fn build_controller(
                 |g, e| PioneerContinuousController::new(PioneerContinuous {}, g, t, e),
             )
             .map_err(gains)?,
-        ControllerSpec::LabcC2(l) => Box::new(
+        ControllerSpec::LabcC2(l) if l.integral.is_some() => Box::new(
             l.build_with_integral(
-                PioneerKinematicGains::NAMES,
-                PioneerKinematicGains::from_array,
-                PioneerKinematicController::DEFAULT_EXTRAPOLATION,
-                |g, e| PioneerKinematicController::new(PioneerKinematic {}, g, t, e),
+                PioneerKinematicIntegralGains::NAMES,
+                PioneerKinematicIntegralGains::from_array,
+                PioneerKinematicIntegralController::DEFAULT_EXTRAPOLATION,
+                |g, e| {
+                    PioneerKinematicIntegralController::new(PioneerKinematicIntegral {}, g, t, e)
+                },
                 |c, (ki, window, limit, back_calculation)| {
-                    c.set_integral(PioneerKinematicIntegralGains {
+                    c.set_integral(PioneerKinematicIntegralIntegralGains {
                         ki: [ki; 2],
                         window,
                         limit,
@@ -982,6 +985,14 @@ fn build_controller(
             )
             .map_err(gains)?,
         ),
+        ControllerSpec::LabcC2(l) => l
+            .build(
+                PioneerKinematicGains::NAMES,
+                PioneerKinematicGains::from_array,
+                PioneerKinematicController::DEFAULT_EXTRAPOLATION,
+                |g, e| PioneerKinematicController::new(PioneerKinematic {}, g, t, e),
+            )
+            .map_err(gains)?,
         ControllerSpec::LabcC5(l) => Box::new(
             l.build_with_integral(
                 PioneerExactGains::NAMES,

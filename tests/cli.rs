@@ -289,8 +289,8 @@ fn derive_explains_the_shipped_models_and_locates_errors() {
     let o = labc(&["derive", "labc-models/src/pioneer.rs", "--model", "Nope"]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains(
-        "found: PioneerKinematic, PioneerContinuous, PioneerTrapezoidal, PioneerExact, \
-         PioneerDynamic, PioneerDynamicContinuous"
+        "found: PioneerKinematic, PioneerKinematicIntegral, PioneerContinuous, PioneerTrapezoidal, \
+         PioneerExact, PioneerDynamic, PioneerDynamicContinuous"
     ));
     let o = labc(&["derive", "tests/ui/unknown_name.rs"]);
     assert!(!o.status.success());

@@ -123,9 +123,13 @@ mod tests {
         h.push(z(1.0));
         let next = h.extrapolate(z(2.0), Extrapolation::Quadratic, false);
         assert!((next - z(3.0)).abs() < 1e-12, "{next} vs {}", z(3.0));
-        // The paper's second order is not exact here.
+        // The paper's second order (30) is not exact here: its error is half the first order's
+        // (the second difference 2a against a, for z = a n² + …).
         let second = h.extrapolate(z(2.0), Extrapolation::Second, false);
-        assert!((second - z(3.0)).abs() > 0.1);
+        let first = h.extrapolate(z(2.0), Extrapolation::First, false);
+        let (e2, e1) = (z(3.0) - second, z(3.0) - first);
+        assert!((e1 - 2.0 * 0.3).abs() < 1e-12, "{e1}");
+        assert!((e2 - 0.5 * e1).abs() < 1e-12, "{e2} vs {e1}");
     }
 
     #[test]

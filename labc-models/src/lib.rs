@@ -14,7 +14,9 @@ pub use pioneer::{
     PioneerDynamic, PioneerDynamicContinuous, PioneerDynamicContinuousController,
     PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerExact,
     PioneerExactController, PioneerExactGains, PioneerExactIntegralGains, PioneerKinematic,
-    PioneerKinematicController, PioneerKinematicGains, PioneerKinematicIntegralGains,
-    PioneerTrapezoidal, PioneerTrapezoidalController, PioneerTrapezoidalGains, COMMAND_LIMITS,
+    PioneerKinematicController, PioneerKinematicGains, PioneerKinematicIntegral,
+    PioneerKinematicIntegralController, PioneerKinematicIntegralGains,
+    PioneerKinematicIntegralIntegralGains, PioneerTrapezoidal, PioneerTrapezoidalController,
+    PioneerTrapezoidalGains, COMMAND_LIMITS,
 };
 pub use vessel::{Vessel, VesselController, VesselGains, VESSEL_LIMITS};

@@ -8,9 +8,7 @@ labc_model! {
     /// Pioneer kinematic unicycle, paper eq. (7): `ẋ = V cos θ, ẏ = V sin θ, θ̇ = W`.
     ///
     /// Its controller [`PioneerKinematicController`] is the paper's C2: Euler discretisation (24),
-    /// `θ_ez` from the exact-solution condition (27), `V, W` by least squares (28). It has
-    /// integral action on x and y (37), off until
-    /// [`PioneerKinematicController::set_integral`].
+    /// `θ_ez` from the exact-solution condition (27), `V, W` by least squares (28).
     pub struct PioneerKinematic;
     params { }
     states { x, y, theta }
@@ -23,8 +21,28 @@ labc_model! {
     tracked { x, y }
     sacrificed { theta }
     discretization = euler;
-    integral = 1;
+    integral = 0;
     extrapolation = zero;
+    crate = ::labc_core;
+}
+
+labc_model! {
+    /// C2 with integral action on x and y (paper eq. (37)): the same derivation as
+    /// [`PioneerKinematic`], each tracked row aiming at `z_ref,n+1 − k (z_ref,n − z_n) + K_I U_n+1`.
+    /// Integral action is off until [`PioneerKinematicIntegralController::set_integral`].
+    pub struct PioneerKinematicIntegral;
+    params { }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    discretization = euler;
+    integral = 1;
     crate = ::labc_core;
 }
 
