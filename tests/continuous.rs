@@ -25,6 +25,24 @@ labc::labc_model! {
     least_squares = measured;
 }
 
+labc::labc_model! {
+    /// C1 with the heading reference's rate by the chain rule instead of the backward difference.
+    pub struct C1Analytic;
+    params { }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    discretization = continuous;
+    least_squares = measured;
+    reference_rates = analytic;
+}
+
 #[test]
 fn c1_is_eqs_12_and_13() {
     let (t, k) = (0.1, [2.0, 1.5, 3.0]);
@@ -186,4 +204,95 @@ fn c4_tracks_a_smooth_curve_on_its_own_model() {
     }
     assert!(early > 0.05, "{early}");
     assert!(late < 5e-3, "{late}");
+}
+
+#[test]
+fn analytic_rates_are_the_chain_rule_of_eq_12() {
+    // θ_ez = atan2(b_y, b_x), b = ż_ref + k (z_ref − z); with every state moving at its row's
+    // design rate (ż = b), ḃ = z̈_ref + k (ż_ref − b) and θ̇_ez = (b_x ḃ_y − b_y ḃ_x) / |b|².
+    let (t, k) = (0.1, [2.0, 1.5, 3.0]);
+    let mut c = C1AnalyticController::new(
+        C1Analytic {},
+        C1AnalyticGains::from_array(k),
+        t,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    let mut rng = Lcg(31);
+    for n in 0..300 {
+        let s = [2.0 * rng.unit(), 2.0 * rng.unit(), 6.0 * rng.unit()];
+        let r = [s[0] + 0.3 * rng.unit(), s[1] + 0.3 * rng.unit()];
+        let rate = [0.5 * rng.unit(), 0.5 * rng.unit()];
+        let accel = [0.2 * rng.unit(), 0.2 * rng.unit()];
+        let u = c.step(&s, &r, &rate, &accel).unwrap();
+        let b = [
+            rate[0] + k[0] * (r[0] - s[0]),
+            rate[1] + k[1] * (r[1] - s[1]),
+        ];
+        let db = [
+            accel[0] + k[0] * (rate[0] - b[0]),
+            accel[1] + k[1] * (rate[1] - b[1]),
+        ];
+        let th = unwrap_near(b[1].atan2(b[0]), s[2]);
+        let th_rate = (b[0] * db[1] - b[1] * db[0]) / (b[0] * b[0] + b[1] * b[1]);
+        let v = b[0] * s[2].cos() + b[1] * s[2].sin();
+        let w = th_rate + k[2] * (th - s[2]);
+        assert!(
+            close(u[0], v) && close(u[1], w),
+            "step {n}: {u:?} vs {:?}",
+            [v, w]
+        );
+    }
+    // A non-finite acceleration is an error like any other input.
+    assert!(matches!(
+        c.step(&[0.0; 3], &[1.0, 1.0], &[0.1, 0.1], &[f64::NAN, 0.0]),
+        Err(StepError::NonFinite {
+            what: "reference acceleration",
+            ..
+        })
+    ));
+}
+
+#[test]
+fn on_the_reference_the_analytic_turn_rate_is_the_reference_heading_rate() {
+    // The robot exactly on the eight, heading along it: e = 0, so b = ż_ref, ḃ = z̈_ref and the
+    // commanded turn rate is the reference heading's rate (ẋ ÿ − ẏ ẍ) / (ẋ² + ẏ²) at t_n, to
+    // round-off; the backward difference gives the heading's mean rate over the previous sample,
+    // off by about T/2 times its acceleration.
+    let w0 = std::f64::consts::TAU / 60.0;
+    let eight = |t: f64| {
+        (
+            [1.0 + 2.0 * (w0 * t).sin(), -1.0 + (2.0 * w0 * t).sin()],
+            [2.0 * w0 * (w0 * t).cos(), 2.0 * w0 * (2.0 * w0 * t).cos()],
+            [
+                -2.0 * w0 * w0 * (w0 * t).sin(),
+                -4.0 * w0 * w0 * (2.0 * w0 * t).sin(),
+            ],
+        )
+    };
+    let g = C1Gains::uniform(2.0);
+    let mut a = C1AnalyticController::new(
+        C1Analytic {},
+        C1AnalyticGains::uniform(2.0),
+        0.1,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    let mut b = C1Controller::new(C1 {}, g, 0.1, Extrapolation::Zero).unwrap();
+    let (mut worst_a, mut worst_b) = (0.0f64, 0.0f64);
+    for n in 0..600 {
+        let t = n as f64 * 0.1;
+        let (r, rate, accel) = eight(t);
+        let heading = rate[1].atan2(rate[0]);
+        let x = [r[0], r[1], unwrap_near(heading, 0.0)];
+        let want = (rate[0] * accel[1] - rate[1] * accel[0]) / (rate[0].powi(2) + rate[1].powi(2));
+        let ua = a.step(&x, &r, &rate, &accel).unwrap();
+        let ub = b.step(&x, &r, &rate).unwrap();
+        if n > 0 {
+            worst_a = worst_a.max((ua[1] - want).abs());
+            worst_b = worst_b.max((ub[1] - want).abs());
+        }
+    }
+    assert!(worst_a < 1e-12, "{worst_a}");
+    assert!(worst_b > 1e-4, "{worst_b}");
 }

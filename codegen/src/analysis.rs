@@ -272,6 +272,14 @@ pub enum AnalysisError {
         /// The sacrificed states.
         states: Vec<usize>,
     },
+    /// `reference_rates = analytic`: the reference a row decides has no derivative the chain rule
+    /// can take.
+    NoAnalyticRate {
+        /// The row of the decided state.
+        row: usize,
+        /// Why, with the model's names.
+        reason: String,
+    },
     /// `discretization = exact`: a row has no exact zero-order-hold map the derivation knows.
     NoExactMap {
         /// The row.
@@ -292,7 +300,8 @@ impl AnalysisError {
             AnalysisError::Singular { unmatched, .. } => unmatched.clone(),
             AnalysisError::NothingToSteer { row, .. }
             | AnalysisError::TrackedUnsteerable { row }
-            | AnalysisError::NoExactMap { row, .. } => vec![*row],
+            | AnalysisError::NoExactMap { row, .. }
+            | AnalysisError::NoAnalyticRate { row, .. } => vec![*row],
             AnalysisError::Unsteered { states } => states.clone(),
         }
     }
@@ -395,6 +404,12 @@ impl AnalysisError {
                  and the unicycle pair `s cos q`, `s sin q` with `s` an input and `q` turned by \
                  inputs alone (the chord of an arc, paper (38)–(44)); use `euler`, `trapezoidal` \
                  or `continuous` for this plant",
+                row(r)
+            ),
+            AnalysisError::NoAnalyticRate { row: r, reason } => format!(
+                "the rate of the reference of `{}` (decided for the row {}) has no analytic form: \
+                 {reason}; use `reference_rates = backward;` (paper Remark 1)",
+                model.states[*r],
                 row(r)
             ),
             AnalysisError::Unsteered { states } => {

@@ -302,6 +302,7 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::State(i) => format!("x{i}"),
         Role::RefNow(i) => format!("r{i}"),
         Role::RefNext(i) => format!("rn{i}"),
+        Role::RefAccel(i) => format!("ra{i}"),
         Role::Period => "dt".to_string(),
         Role::Param(i) => format!("m{i}"),
         Role::Gain(i) => format!("k{i}"),
@@ -364,12 +365,29 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     let [#(#ls),*] = *state;
                 }
             }
-            StmtKind::ReadReferences { now, next, rates } => {
+            StmtKind::ReadReferences {
+                now,
+                next,
+                rates,
+                accel,
+            } => {
                 let second = second_reference(*rates);
                 let what = if *rates { "reference rate" } else { "reference (next)" };
                 let now: Vec<Ident> = now.iter().map(l).collect();
                 let next: Vec<Ident> = next.iter().map(l).collect();
+                let accel = (!accel.is_empty()).then(|| {
+                    let a: Vec<Ident> = accel.iter().map(l).collect();
+                    quote! {
+                        for i in 0..#nt {
+                            if !reference_accel[i].is_finite() {
+                                return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference acceleration", name: Self::TRACKED_NAMES[i], value: reference_accel[i] });
+                            }
+                        }
+                        let [#(#a),*] = *reference_accel;
+                    }
+                });
                 quote! {
+                    #accel
                     for i in 0..#nt {
                         if !reference_now[i].is_finite() {
                             return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference", name: Self::TRACKED_NAMES[i], value: reference_now[i] });
@@ -947,6 +965,22 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     } else {
         quote!(input.reference.next)
     };
+    let (accel_param, accel_arg, accel_input) = if p.reads_accelerations() {
+        (
+            quote!(reference_accel: &[f64; #nt],),
+            quote!(reference_accel,),
+            quote! {
+                let reference_accel = #rt::as_array::<#nt>(input.reference.accel, "reference acceleration");
+            },
+        )
+    } else {
+        Default::default()
+    };
+    let step_doc = if p.reads_accelerations() {
+        "One control step: the command `u_n` from the measured state `x_n`, the tracked references `z_ref,n`, their rates and their accelerations (the decided references' rates come from these by the chain rule). Allocation-free."
+    } else {
+        "One control step: the command `u_n` from the measured state `x_n` and the tracked references `z_ref,n`, `z_ref,n+1` (their rates in continuous time). Allocation-free."
+    };
     let check_gain = if p.continuous() {
         quote!(#rt::check_continuous_gain)
     } else {
@@ -1125,8 +1159,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
 
             #integral_setter
 
-            /// One control step: the command `u_n` from the measured state `x_n` and the tracked
-            /// references `z_ref,n`, `z_ref,n+1`. Allocation-free.
+            #[doc = #step_doc]
             ///
             /// # Errors
             /// `StepError` when an input is not finite or a pivot vanishes; the
@@ -1136,8 +1169,9 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 state: &[f64; #nx],
                 reference_now: &[f64; #nt],
                 #second: &[f64; #nt],
+                #accel_param
             ) -> #rt::Result<[f64; #nu], #rt::StepError> {
-                self.step_measured(state, reference_now, #second, &[#rt::Option::None; #nu])
+                self.step_measured(state, reference_now, #second, #accel_arg &[#rt::Option::None; #nu])
             }
 
             /// [`Self::step`] with the inputs the plant measures (the dynamic robot's actual
@@ -1151,6 +1185,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 state: &[f64; #nx],
                 reference_now: &[f64; #nt],
                 #second: &[f64; #nt],
+                #accel_param
                 measured_inputs: &[#rt::Option<f64>; #nu],
             ) -> #rt::Result<[f64; #nu], #rt::StepError> {
                 #(#body)*
@@ -1179,8 +1214,9 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 let state = #rt::as_array::<#nx>(input.state, "state");
                 let now = #rt::as_array::<#nt>(input.reference.now, "reference");
                 let next = #rt::as_array::<#nt>(#second_input, "reference (next or rate)");
+                #accel_input
                 let measured: [#rt::Option<f64>; #nu] = ::core::array::from_fn(|j| input.measured_inputs.get(j).copied().flatten());
-                let u = #ctrl::step_measured(self, state, now, next, &measured)?;
+                let u = #ctrl::step_measured(self, state, now, next, #accel_arg &measured)?;
                 command.copy_from_slice(&u);
                 #rt::Result::Ok(())
             }

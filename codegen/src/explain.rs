@@ -61,11 +61,21 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
         .map(|s| {
             let text = match &s.kind {
                 StmtKind::ReadState(ls) => format!("[{}] = x_n (each finite)", list(ls)),
-                StmtKind::ReadReferences { now, next, rates } => format!(
-                    "[{}] = z_ref,n; [{}] = {} (each finite)",
+                StmtKind::ReadReferences {
+                    now,
+                    next,
+                    rates,
+                    accel,
+                } => format!(
+                    "[{}] = z_ref,n; [{}] = {}{} (each finite)",
                     list(now),
                     list(next),
-                    if *rates { "dz_ref/dt at n" } else { "z_ref,n+1" }
+                    if *rates { "dz_ref/dt at n" } else { "z_ref,n+1" },
+                    if accel.is_empty() {
+                        String::new()
+                    } else {
+                        format!("; [{}] = d²z_ref/dt² at n", list(accel))
+                    }
                 ),
                 StmtKind::ReferenceRate { local, now, .. } => format!(
                     "{} = ({} - its previous value) / T (0 at the first step)",

@@ -528,10 +528,16 @@ impl Display<'_> {
         match a.node(id) {
             Node::Const(bits) => {
                 let v = f64::from_bits(bits);
-                if v < 0.0 && parent_prec > 1 {
-                    write!(f, "({v})")?
+                // Very small or large magnitudes in exponent form (1e-300, not 300 zeros).
+                let text = if v != 0.0 && !(1e-6..1e15).contains(&v.abs()) {
+                    format!("{v:e}")
                 } else {
-                    write!(f, "{v}")?
+                    format!("{v}")
+                };
+                if v < 0.0 && parent_prec > 1 {
+                    write!(f, "({text})")?
+                } else {
+                    write!(f, "{text}")?
                 }
             }
             Node::Var(v) => write!(f, "{}", a.var_name(v))?,

@@ -272,8 +272,27 @@ impl<'a> Interpreter<'a> {
         next: &[f64],
         measured: &[Option<f64>],
     ) -> Result<Vec<f64>, String> {
+        self.step_with_accel(state, now, next, &[], measured)
+    }
+
+    /// [`Self::step_measured`] with the references' accelerations, which a continuous-time
+    /// design with `reference_rates = analytic` reads (as the generated step's fourth argument).
+    ///
+    /// # Errors
+    /// As [`Self::step_measured`], and for a non-finite acceleration.
+    ///
+    /// # Panics
+    /// When the design reads accelerations and `accel` does not have one per tracked state.
+    pub fn step_with_accel(
+        &mut self,
+        state: &[f64],
+        now: &[f64],
+        next: &[f64],
+        accel: &[f64],
+        measured: &[Option<f64>],
+    ) -> Result<Vec<f64>, String> {
         let aliases = std::mem::take(&mut self.aliases);
-        let out = self.run(&aliases, state, now, next, measured);
+        let out = self.run(&aliases, state, now, next, accel, measured);
         self.aliases = aliases;
         out
     }
@@ -284,6 +303,7 @@ impl<'a> Interpreter<'a> {
         state: &[f64],
         now: &[f64],
         next: &[f64],
+        accel: &[f64],
         measured_inputs: &[Option<f64>],
     ) -> Result<Vec<f64>, String> {
         let p = self.program;
@@ -306,10 +326,27 @@ impl<'a> Interpreter<'a> {
                     }
                 }
                 StmtKind::ReadReferences {
-                    now: ln, next: lx, ..
+                    now: ln,
+                    next: lx,
+                    accel: la,
+                    ..
                 } => {
                     assert_eq!(now.len(), ln.len(), "reference slice has the wrong length");
                     assert_eq!(next.len(), lx.len(), "reference slice has the wrong length");
+                    assert_eq!(
+                        accel.len(),
+                        la.len(),
+                        "this design reads {} reference accelerations (step_with_accel)",
+                        la.len()
+                    );
+                    for (ls, vs) in [(la, accel)] {
+                        for (&l, &v) in ls.iter().zip(vs) {
+                            if !v.is_finite() {
+                                return Err(format!("a reference acceleration is {v}"));
+                            }
+                            set(&mut self.values, l, v);
+                        }
+                    }
                     for (ls, vs) in [(ln, now), (lx, next)] {
                         for (&l, &v) in ls.iter().zip(vs) {
                             if !v.is_finite() {

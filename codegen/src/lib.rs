@@ -64,10 +64,10 @@ pub fn derive(tokens: TokenStream) -> syn::Result<Derived> {
         Some(_) => {
             let mut arena = model.arena.clone();
             match analysis::derive_plan(&model, &mut arena) {
-                Ok(plan) => {
-                    let program = lower::lower(&model, &plan, &arena);
-                    Some(Controller { plan, program })
-                }
+                Ok(plan) => match lower::lower(&model, &plan, &arena) {
+                    Ok(program) => Some(Controller { plan, program }),
+                    Err(e) => return Err(analysis_error(&model, &e)),
+                },
                 Err(e) => return Err(analysis_error(&model, &e)),
             }
         }

@@ -14,7 +14,7 @@
 //! statement (or twice in one) becomes a [`StmtKind::Let`] of a temporary, placed before its first
 //! use, and later expressions refer to the temporary.
 
-use crate::analysis::{Block, Level, Plan, ScalarFunc, Solution, Unknown};
+use crate::analysis::{AnalysisError, Block, Level, Plan, ScalarFunc, Solution, Unknown};
 use crate::discretize::{self, RowVars, Rule, Timing};
 use crate::expr::{Arena, Func, Node, NodeId, VarId};
 use crate::model::{ExtrapolationOrder, LeastSquaresAt, Model};
@@ -33,6 +33,9 @@ pub enum Role {
     RefNow(usize),
     /// The tracked reference `z_ref,n+1` (or, for a continuous-time rule, its rate `ż_ref,n`).
     RefNext(usize),
+    /// The acceleration `z̈_ref,n` of the tracked reference at position `pos` (continuous time
+    /// with analytic reference rates).
+    RefAccel(usize),
     /// The backward-difference rate of the sacrificed reference of state `i` (continuous time,
     /// the paper's Remark 1).
     SacrificedRate(usize),
@@ -135,6 +138,9 @@ pub enum StmtKind {
         next: Vec<Local>,
         /// Whether `next` holds rates.
         rates: bool,
+        /// `z̈_ref,n`, per tracked state, when the design needs it (analytic reference rates);
+        /// else empty.
+        accel: Vec<Local>,
     },
     /// `local = (z̄_ez,n − z̄_ez,n−1) / T`, the backward-difference rate of a decided reference
     /// (wrapped for angles; 0 at the first step), paper Remark 1.
@@ -426,6 +432,14 @@ impl Program {
         self.rule.present_rate
     }
 
+    /// Whether the step reads the references' accelerations `z̈_ref,n` (continuous time with
+    /// analytic reference rates): its fourth argument.
+    pub fn reads_accelerations(&self) -> bool {
+        self.stmts
+            .iter()
+            .any(|s| matches!(&s.kind, StmtKind::ReadReferences { accel, .. } if !accel.is_empty()))
+    }
+
     /// Whether the design is in continuous time (references' rates read, gains any `k > 0`).
     pub fn continuous(&self) -> bool {
         self.rule.reference_rate
@@ -474,6 +488,10 @@ struct Lowering<'a> {
     rule: &'static Rule,
     /// Chord-of-an-arc pairs whose speed waits for their angle's row.
     pending_chords: Vec<PendingChord>,
+    /// Whether decided references' rates come by the chain rule (continuous time).
+    analytic: bool,
+    /// The first reason the program cannot be lowered (an analytic rate with no derivative).
+    error: Option<AnalysisError>,
 }
 
 /// The name of the polar-pair pattern under the exact map.
@@ -549,8 +567,9 @@ impl Lowering<'_> {
         self.local(Role::SacrificedNow(i), format!("{}_ez", self.state_name(i)))
     }
 
-    /// Reads the measured state, the tracked references and the period.
-    fn entry(&mut self, rates: bool) {
+    /// Reads the measured state, the tracked references (and their accelerations when `accel`)
+    /// and the period.
+    fn entry(&mut self, rates: bool, accel: bool) {
         let m = self.model;
         let design = m.design.as_ref().expect("lowering needs a design");
         let states: Vec<Local> = (0..m.states.len())
@@ -581,8 +600,26 @@ impl Lowering<'_> {
         } else {
             "read the tracked references z_ref,n and z_ref,n+1"
         };
+        let accel: Vec<Local> = if accel {
+            design
+                .tracked
+                .iter()
+                .enumerate()
+                .map(|(pos, &t)| {
+                    let s = self.state_name(t);
+                    self.local(Role::RefAccel(pos), format!("dd{s}_ref,n"))
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         self.push(
-            StmtKind::ReadReferences { now, next, rates },
+            StmtKind::ReadReferences {
+                now,
+                next,
+                rates,
+                accel,
+            },
             note(what, None),
         );
         let period = self.local(Role::Period, "T".into());
@@ -1147,6 +1184,102 @@ impl Lowering<'_> {
         }
     }
 
+    /// The time derivative of a local by the chain rule through the statements so far: the
+    /// references' values move at their rates and their rates at their accelerations (whose own
+    /// rates are taken as zero), every state at the rate its row is designed to have (its target
+    /// `b`, which the blocks meet), periods, parameters and gains not at all; a `Let` by the
+    /// symbolic derivative of its expression, a polar angle by
+    /// `(p1 ṗ2 − p2 ṗ1) / (p1² + p2²)`. Other statements (least squares, numeric solves,
+    /// inverses, rotations, chords) have no derivative here: the error says which.
+    fn tangent(&mut self, l: Local, memo: &mut HashMap<Local, NodeId>) -> Result<NodeId, String> {
+        if let Some(&t) = memo.get(&l) {
+            return Ok(t);
+        }
+        let t = match self.locals[l.0 as usize].role {
+            Role::State(i) => match self.by_role.get(&Role::Target(i)).copied() {
+                Some(b) => self.node(b),
+                None => {
+                    return Err(format!(
+                        "it depends on the measured `{}`, whose rate a later level decides",
+                        self.state_name(i)
+                    ))
+                }
+            },
+            Role::RefNow(pos) => self.node(self.get(Role::RefNext(pos))),
+            Role::RefNext(pos) => self.node(self.get(Role::RefAccel(pos))),
+            Role::RefAccel(_)
+            | Role::Period
+            | Role::Param(_)
+            | Role::Gain(_)
+            | Role::IntegralGain(..) => self.arena.constant(0.0),
+            _ => {
+                let def = self.stmts.iter().rev().find_map(|s| match &s.kind {
+                    StmtKind::Let { local, expr } if *local == l => Some(Ok(*expr)),
+                    StmtKind::PolarAngle { local, p1, p2, .. } if *local == l => {
+                        Some(Err((*p1, *p2)))
+                    }
+                    StmtKind::LeastSquares { unknowns, .. } | StmtKind::Newton { unknowns, .. }
+                        if unknowns.contains(&l) =>
+                    {
+                        Some(Err((l, l)))
+                    }
+                    _ => None,
+                });
+                match def {
+                    Some(Ok(expr)) => self.expr_tangent(expr, memo)?,
+                    Some(Err((p1, p2))) if p1 != l => {
+                        let (t1, t2) = (self.tangent(p1, memo)?, self.tangent(p2, memo)?);
+                        let (a, b) = (self.node(p1), self.node(p2));
+                        let num1 = self.arena.mul(a, t2);
+                        let num2 = self.arena.mul(b, t1);
+                        let num = self.arena.sub(num1, num2);
+                        let (a2, b2) = (self.arena.mul(a, a), self.arena.mul(b, b));
+                        let den = self.arena.add(a2, b2);
+                        // Harmless where the angle is defined (|p|² > 1e-24), and 0/tiny = 0 at
+                        // p = 0 instead of NaN.
+                        let tiny = self.arena.constant(1e-300);
+                        let den = self.arena.add(den, tiny);
+                        self.arena.div(num, den)
+                    }
+                    _ => {
+                        return Err(format!(
+                            "`{}` comes from a step the chain rule does not differentiate (least squares, a numeric solve, an inverse function, a rotation with offset)",
+                            self.arena.var_name(self.locals[l.0 as usize].var)
+                        ))
+                    }
+                }
+            }
+        };
+        memo.insert(l, t);
+        Ok(t)
+    }
+
+    /// `Σ_v ∂e/∂v · v̇` over the variables of `e` (locals, and the model's parameters, which do
+    /// not move).
+    fn expr_tangent(
+        &mut self,
+        e: NodeId,
+        memo: &mut HashMap<Local, NodeId>,
+    ) -> Result<NodeId, String> {
+        let mut sum = self.arena.constant(0.0);
+        for v in self.arena.vars_of(e) {
+            let Some(&l) = self.operands.get(&v) else {
+                if self.model.param_vars.contains(&v) {
+                    continue;
+                }
+                return Err(format!(
+                    "it uses `{}`, which is not a value of the step",
+                    self.arena.var_name(v)
+                ));
+            };
+            let dv = self.tangent(l, memo)?;
+            let de = self.arena.derivative(e, v);
+            let term = self.arena.mul(de, dv);
+            sum = self.arena.add(sum, term);
+        }
+        Ok(sum)
+    }
+
     /// Extrapolates each reference a level decided to `n + 1` (or, when the decided value is
     /// `z̄_ez,n+1` itself, reads the previous decision), and declares its memory slot.
     fn extrapolations(&mut self, lv: usize, level: &Level, timing: Timing, continuous: bool) {
@@ -1168,6 +1301,30 @@ impl Lowering<'_> {
                         now,
                         next: now,
                     });
+                    if self.analytic {
+                        let mut memo = HashMap::new();
+                        match self.tangent(now, &mut memo) {
+                            Ok(expr) => self.push(
+                                StmtKind::Let { local: rate, expr },
+                                at(
+                                    lv,
+                                    None,
+                                    format!(
+                                        "rate of `{}_ez` by the chain rule",
+                                        self.state_name(i)
+                                    ),
+                                    Some("(16)"),
+                                ),
+                            ),
+                            Err(reason) => {
+                                self.error.get_or_insert(AnalysisError::NoAnalyticRate {
+                                    row: i,
+                                    reason,
+                                });
+                            }
+                        }
+                        continue;
+                    }
                     self.push(
                         StmtKind::ReferenceRate {
                             local: rate,
@@ -1314,7 +1471,11 @@ fn note(note: impl Into<String>, eq: Option<&'static str>) -> Provenance {
 /// targets of the discretisation, each block by its pattern and the extrapolation of the
 /// references it decided, then the command and the memory update; finally shared
 /// sub-expressions become temporaries.
-pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
+///
+/// # Errors
+/// [`AnalysisError::NoAnalyticRate`] when `reference_rates = analytic` and a decided reference
+/// comes from a step the chain rule does not differentiate.
+pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, AnalysisError> {
     let design = model.design.as_ref().expect("lowering needs a design");
     let rule = discretize::rule(design.discretization);
     let mut lw = Lowering {
@@ -1331,8 +1492,10 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         is_angle: vec![false; model.states.len()],
         rule,
         pending_chords: Vec::new(),
+        analytic: design.reference_rates == crate::model::ReferenceRates::Analytic,
+        error: None,
     };
-    lw.entry(rule.reference_rate);
+    lw.entry(rule.reference_rate, lw.analytic);
     let gain_states: Vec<usize> = design
         .tracked
         .iter()
@@ -1359,6 +1522,9 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         lw.chord_speeds(li + 1, level);
         lw.extrapolations(li + 1, level, rule.timing, rule.reference_rate);
     }
+    if let Some(e) = lw.error.take() {
+        return Err(e);
+    }
     lw.exit();
     lw.bind_parameters();
     let mut memory = lw.memory;
@@ -1383,7 +1549,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Program {
         operands: lw.operands,
     };
     share_subexpressions(&mut program);
-    program
+    Ok(program)
 }
 
 /// Every expression a statement reads.

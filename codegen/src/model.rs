@@ -55,6 +55,20 @@ pub struct DesignSpec {
     pub integral: u32,
     /// Where a rule that needs the present inputs `u_n` (trapezoidal) takes them from.
     pub present_input: PresentInput,
+    /// How a continuous-time design gets its decided references' rates.
+    pub reference_rates: ReferenceRates,
+}
+
+/// The rates `dz̄_ez/dt` of the decided references in continuous time
+/// (`reference_rates = backward | analytic;`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReferenceRates {
+    /// By backward difference of the decided values (paper Remark 1), 0 at the first step.
+    Backward,
+    /// By the chain rule through the step, from the references' rates and accelerations: every
+    /// state's rate is the one its row is designed to have (its `b`), the references' third
+    /// derivatives are taken as zero.
+    Analytic,
 }
 
 /// The present inputs `u_n` of the trapezoidal rule (`present_input = measured | command;`).
@@ -198,6 +212,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         least_squares,
         solve,
         present_input,
+        reference_rates,
         krate,
     } = syntax;
     let call_site = name.span();
@@ -275,6 +290,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         least_squares,
         solve,
         present_input,
+        reference_rates,
     };
     let design = match tracked {
         None => {
@@ -320,8 +336,10 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 .and_then(|s| s.value.parse::<u32>().ok())
                 .unwrap_or(0);
             let present_input = settings.present_input(&mut errors);
+            let reference_rates = settings.reference_rates(discretization, &mut errors);
             Some(DesignSpec {
                 present_input,
+                reference_rates,
                 integral,
                 least_squares,
                 solve,
@@ -548,9 +566,34 @@ struct Settings {
     least_squares: Option<crate::parse::Setting>,
     solve: Option<crate::parse::Setting>,
     present_input: Option<crate::parse::Setting>,
+    reference_rates: Option<crate::parse::Setting>,
 }
 
 impl Settings {
+    /// `reference_rates = backward | analytic;`, continuous time only.
+    fn reference_rates(&self, d: Discretization, errors: &mut Errors) -> ReferenceRates {
+        let Some(s) = &self.reference_rates else {
+            return ReferenceRates::Backward;
+        };
+        if d != Discretization::Continuous {
+            errors.push(syn::Error::new(
+                s.key.span(),
+                "`reference_rates` has no effect in discrete time: only `discretization = continuous` uses the decided references' rates",
+            ));
+        }
+        match s.value.as_str() {
+            "backward" => ReferenceRates::Backward,
+            "analytic" => ReferenceRates::Analytic,
+            other => {
+                errors.push(syn::Error::new(
+                    s.value_span,
+                    format!("unknown reference_rates `{other}`; expected backward (paper Remark 1) or analytic (the chain rule)"),
+                ));
+                ReferenceRates::Backward
+            }
+        }
+    }
+
     fn all(&self) -> impl Iterator<Item = &crate::parse::Setting> {
         [
             &self.discretization,
@@ -559,6 +602,7 @@ impl Settings {
             &self.least_squares,
             &self.solve,
             &self.present_input,
+            &self.reference_rates,
         ]
         .into_iter()
         .flatten()

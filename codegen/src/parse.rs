@@ -141,6 +141,8 @@ pub struct ModelSyntax {
     pub solve: Option<Setting>,
     /// `present_input = …;`
     pub present_input: Option<Setting>,
+    /// `reference_rates = …;`
+    pub reference_rates: Option<Setting>,
     /// `crate = path;`: where generated code finds the labc runtime (default `::labc`).
     pub krate: Option<syn::Path>,
 }
@@ -173,7 +175,7 @@ impl Errors {
 }
 
 const SECTIONS: &str =
-    "params, states, inputs, dynamics, tracked, sacrificed, internal, discretization, integral, extrapolation, least_squares, solve, present_input";
+    "params, states, inputs, dynamics, tracked, sacrificed, internal, discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates";
 
 /// Parses the macro input.
 pub fn parse_model(tokens: TokenStream) -> syn::Result<ModelSyntax> {
@@ -203,6 +205,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         least_squares: None,
         solve: None,
         present_input: None,
+        reference_rates: None,
         krate: None,
     };
     let mut errors = Errors::default();
@@ -234,10 +237,11 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                 "least_squares" => &mut m.least_squares,
                 "solve" => &mut m.solve,
                 "present_input" => &mut m.present_input,
+                "reference_rates" => &mut m.reference_rates,
                 _ => {
                     errors.push(syn::Error::new(
                         key.span(),
-                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, solve, present_input, crate"),
+                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates, crate"),
                     ));
                     continue;
                 }
