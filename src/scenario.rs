@@ -404,6 +404,15 @@ impl LabcSpec {
         )
     }
 
+    /// Fails for a kind whose decided references are not extrapolated (continuous time, the
+    /// trapezoidal rule, the exact map) when the file sets `extrapolation`.
+    fn no_extrapolation(&self, extrapolates: bool) -> Result<(), String> {
+        match self.extrapolation {
+            Some(_) if !extrapolates => Err("this controller does not extrapolate its decided references (only the Euler designs do, eq. (30)); remove `extrapolation`".into()),
+            _ => Ok(()),
+        }
+    }
+
     /// Fails for a kind whose design has no integral action when the file asks for it.
     fn no_integral(&self) -> Result<(), String> {
         match self.integral {
@@ -424,7 +433,6 @@ impl LabcSpec {
         default: Extrapolation,
         new: impl FnOnce(G, Extrapolation) -> Result<C, labc_core::DesignError>,
     ) -> Result<Box<dyn Controller>, String> {
-        self.no_integral()?;
         Ok(Box::new(self.build_with_integral(
             names,
             from,
@@ -455,6 +463,16 @@ impl LabcSpec {
 }
 
 impl ControllerSpec {
+    /// Whether the kind's design extrapolates its decided references (the Euler designs).
+    fn extrapolates(&self) -> bool {
+        matches!(
+            self,
+            ControllerSpec::LabcC2(_)
+                | ControllerSpec::LabcDynamic(_)
+                | ControllerSpec::LabcVessel(_)
+        )
+    }
+
     /// The LABC settings and what the controller is, for the generated kinds.
     fn labc(&self) -> Option<(&LabcSpec, &'static str)> {
         match self {
@@ -957,6 +975,14 @@ fn build_controller(
         ))
     };
     let gains = |m: String| err("gains", m);
+    if let Some((l, _)) = spec.labc() {
+        l.no_extrapolation(spec.extrapolates())
+            .map_err(|m| err("extrapolation", m))?;
+        let integral = matches!(spec, ControllerSpec::LabcC2(_) | ControllerSpec::LabcC5(_));
+        if !integral {
+            l.no_integral().map_err(|m| err("integral", m))?;
+        }
+    }
     Ok(match spec {
         ControllerSpec::LabcC1(l) => l
             .build(

@@ -220,6 +220,30 @@ const BAD: &[(&str, &str, &str, &[&str])] = &[
         &["unknown variant `third`", "second"],
     ),
     (
+        "extrapolation-unused",
+        "kind = \"labc-c2\"",
+        "kind = \"labc-c3\"\nextrapolation = \"first\"",
+        &["controller[0].extrapolation", "does not extrapolate"],
+    ),
+    (
+        "integral-unsupported",
+        "kind = \"labc-c2\"",
+        "kind = \"labc-c3\"\nintegral = { ki = 0.1 }",
+        &["controller[0].integral", "no integral action"],
+    ),
+    (
+        "integral-unstable",
+        "kind = \"labc-c2\"",
+        "kind = \"labc-c2\"\nintegral = { ki = 90.0 }",
+        &["controller[0].gains", "integral", "unit circle"],
+    ),
+    (
+        "integral-key",
+        "kind = \"labc-c2\"",
+        "kind = \"labc-c2\"\nintegral = { ki = 0.1, windw = 0.2 }",
+        &["unknown field `windw`"],
+    ),
+    (
         "samples",
         "duration = 12.0",
         "duration = 1e15",

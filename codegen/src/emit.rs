@@ -1017,11 +1017,19 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     };
     let explain = crate::explain::explain(model, plan, p);
     let explain_lines: Vec<&str> = explain.lines().collect();
-    let ctrl_doc = format!(
-        "Discrete-time ({}) LABC tracking controller for [`{name}`], derived by `labc_model!`.",
-        p.discretization()
-    );
-    let gains_doc = format!("Gains of [`{ctrl}`]: one per tracked and decided sacrificed state, each in [0, 1) (paper eq. (21)).");
+    let ctrl_doc = if p.continuous() {
+        format!("Continuous-time LABC tracking controller for [`{name}`] (paper eq. (9)), evaluated at each sample, derived by `labc_model!`.")
+    } else {
+        format!(
+            "Discrete-time ({}) LABC tracking controller for [`{name}`], derived by `labc_model!`.",
+            p.discretization()
+        )
+    };
+    let gains_doc = if p.continuous() {
+        format!("Gains of [`{ctrl}`]: one per tracked and decided sacrificed state, each a rate `k > 0` in 1/s (paper eq. (9)).")
+    } else {
+        format!("Gains of [`{ctrl}`]: one per tracked and decided sacrificed state, each in [0, 1) (paper eq. (21)).")
+    };
 
     quote! {
         #[doc = #gains_doc]

@@ -24,12 +24,17 @@ use proc_macro::TokenStream;
 ///     }
 ///     tracked { x, y }                 // optional: the controller design (at most one per input)
 ///     sacrificed { theta }             // the states whose references may be decided
-///     discretization = euler;          // optional, default euler (the only one derived so far)
-///     integral = 0;                    // optional: integral action on the tracked states, 0 or 1
+///     discretization = euler;          // optional: euler (19) | trapezoidal (31) |
+///                                      //   exact (38) | continuous (9)
+///     integral = 0;                    // optional: integral action on the tracked states, 0 to 3
 ///     internal { }                     // optional: sacrificed-like states never decided
-///     extrapolation = zero;            // optional: zero | first | second (30) | quadratic
+///     extrapolation = zero;            // optional, euler only: zero | first | second (30) |
+///                                      //   quadratic
 ///     least_squares = reference;       // optional: reference (28) | measured (13)
 ///     solve = closed_form;             // optional: closed_form (numeric where none) | numeric
+///     present_input = measured;        // optional, trapezoidal only: measured | command
+///     reference_rates = backward;      // optional, continuous only: backward (Remark 1) |
+///                                      //   analytic (the chain rule)
 ///     crate = ::labc;                  // optional: the path of the labc runtime, for crates
 ///                                      // that reach it under another name (e.g. `::labc_core`)
 /// }
@@ -49,8 +54,9 @@ use proc_macro::TokenStream;
 /// - `Name` (parameters as `pub` fields) with `drift`, `input_matrix`, `derivative`, the constants
 ///   `NX`, `NU`, `STATE_NAMES`, `INPUT_NAMES`, `PARAM_NAMES`, and `labc::Model`.
 /// - With a design, `NameGains` (one gain per tracked state and per decided sacrificed state) and
-///   `NameController`, whose `new` validates gains (`0 ≤ k < 1`), parameters and period, and
-///   whose allocation-free `step(x_n, z_ref,n, z_ref,n+1)` returns the command or a `StepError`
+///   `NameController`, whose `new` validates gains (`0 ≤ k < 1`; any `k > 0` in continuous time), parameters and period, and
+///   whose allocation-free `step(x_n, z_ref,n, z_ref,n+1)` (`z_ref,n+1` replaced by the rates in
+///   continuous time) returns the command or a `StepError`
 ///   (never a non-finite command). It implements `labc::Controller`; its rustdoc shows the
 ///   derivation, statement by statement.
 ///
@@ -87,6 +93,36 @@ use proc_macro::TokenStream;
 /// over-actuated base) takes the minimum-norm least-squares solution `A⁺ b`. Structures this
 /// version cannot derive (other non-square or structurally singular levels, blocks an unknown has
 /// no effect on) are compile errors on the `der(…)` rows involved.
+///
+/// # Discretisations and integral action
+///
+/// - `euler`: as above. `trapezoidal`: each row's rate at `n + 1` is
+///   `2 (z_des,n+1 − z_n) / T − (f(x_n) + g(x_n) u_n)` (paper (33)), a decided reference is
+///   `z̄_ez,n+1` itself; `u_n` is the measured input where the plant measures it
+///   (`step_measured`), else the previous command (`present_input = command;` always; the law
+///   then has an undamped `(−1)^n` mode).
+/// - `continuous`: each row's rate is `ż_ref + k (z_ref − z)` with any `k > 0` (paper (9),
+///   (15)); `step`'s third argument is the references' rates. The decided references' rates come
+///   by backward difference (Remark 1), or with `reference_rates = analytic;` by the chain rule
+///   through the step from the references' rates and accelerations (a fourth argument), every
+///   state moving at its row's design rate and the references' third derivatives taken as zero.
+/// - `exact`: the zero-order-hold map (paper (38)). Rows driven by inputs and parameters alone
+///   keep Euler's target, where it is exact; the unicycle pair `s cos q, s sin q` is the *chord
+///   of an arc*: `q_ez,n+1 = q_n + 2α` (α the angle between heading and chord, in (−π/2, π/2]),
+///   the turn rate from `q`'s row, then the speed by (44), or by the arc-consistent
+///   `V = (Δ · e(θ + φ)) / T · φ / sin φ` (`φ = W T / 2`) where `|sin α| < 1e-2`. Any other row is a
+///   compile error.
+/// - `integral = q;` (1 to 3): each tracked row aims at `z_ref,n+1 − k e_n + Σ_j K_j U^(j)_n+1`
+///   with `U^(1)_n+1 = U^(1)_n + T e_n` (paper (37)) and `U^(j)_n+1 = U^(j)_n + T U^(j−1)_n`.
+///   `NameIntegralGains { ki, ki2, ki3, window, limit, back_calculation }` (fields up to the
+///   order) is set by `set_integral`, which checks the error poles (Schur–Cohn); the anti-windup
+///   freezes the integrals while `|e| > window`, clamps them to `±limit`, and `applied(u)` (or
+///   `labc::Controller::applied`, which the harness calls with the command after the actuator
+///   limits) unwinds each first-order integral by `β T g_z(x_n) (u − u_n) / K_I` toward zero.
+///   Integral action in continuous time is not derived.
+///
+/// Keys that have no effect with the chosen discretisation (`extrapolation` outside `euler`,
+/// `present_input` outside `trapezoidal`, `reference_rates` in discrete time) are rejected.
 ///
 /// The same derivation is available as text (`labc derive FILE.rs`) and as formatted source
 /// (`labc_codegen::generate_source`).
