@@ -296,3 +296,39 @@ fn on_the_reference_the_analytic_turn_rate_is_the_reference_heading_rate() {
     assert!(worst_a < 1e-12, "{worst_a}");
     assert!(worst_b > 1e-4, "{worst_b}");
 }
+
+#[test]
+fn c1_converges_at_the_rate_its_gain_sets() {
+    // Displaced along a straight reference, heading along it: θ_ez = θ throughout, and the
+    // position error obeys ė = −k e: sampled with the command held, exactly
+    // e_n+1 = (1 − k T) e_n, which is e(0) e^(−k t) to within n (k T)² / 2 (T = 1 ms).
+    let (t, k) = (0.001, 1.5);
+    let mut c = C1Controller::new(
+        C1 {},
+        C1Gains::from_array([k, k, 2.0]),
+        t,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    let line = |s: f64| ([0.3 * s, 0.0], [0.3, 0.0]);
+    let mut x = [-0.5, 0.0, 0.0];
+    for n in 0..2000 {
+        let s = n as f64 * t;
+        let (r, rate) = line(s);
+        let u = c.step(&x, &r, &rate).unwrap();
+        assert!(u[1].abs() < 1e-12, "no turn needed: {u:?}");
+        let e = r[0] - x[0];
+        x[0] += t * u[0];
+        let (rn, _) = line(s + t);
+        let e_next = rn[0] - x[0];
+        assert!((e_next - (1.0 - k * t) * e).abs() < 1e-13, "step {n}");
+        if n % 500 == 499 {
+            let want = 0.5 * (-k * (s + t)).exp();
+            assert!(
+                (e_next - want).abs() < 5e-3 * want,
+                "t = {}: {e_next} vs {want}",
+                s + t
+            );
+        }
+    }
+}

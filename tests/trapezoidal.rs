@@ -136,3 +136,46 @@ fn c3_with_the_previous_command_is_eqs_33_to_35_and_oscillates() {
         );
     }
 }
+
+#[test]
+fn on_its_own_trapezoidal_map_c3_contracts_by_exactly_k() {
+    // The plant is the trapezoidal map (31) itself, driven by the previous and the new command:
+    // θ_n+1 = θ_n + T/2 (W_n + W_n+1), x_n+1 = x_n + T/2 (V_n cos θ_n + V_n+1 cos θ_n+1). The
+    // heading decision starts consistent (θ_ez,n = θ_n at the first step) and stays so, so every
+    // tracked error shrinks by exactly k per step, also while the (−1)^n mode rings in W.
+    let (t, k) = (0.1, 0.7);
+    let mut c = C3CommandController::new(
+        C3Command {},
+        C3CommandGains::from_array([k, k, 0.5]),
+        t,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    let eight = |s: f64| {
+        let w = std::f64::consts::TAU / 60.0;
+        [1.0 + 2.0 * (w * s).sin(), -1.0 + (2.0 * w * s).sin()]
+    };
+    let mut x = [1.2, -0.7, 0.3];
+    let mut u_prev = [0.0, 0.0];
+    for n in 0..400 {
+        let s = n as f64 * t;
+        let (r, rn) = (eight(s), eight(s + t));
+        let u = c.step(&x, &r, &rn).unwrap();
+        let theta_next = x[2] + t / 2.0 * (u_prev[1] + u[1]);
+        let next = [
+            x[0] + t / 2.0 * (u_prev[0] * x[2].cos() + u[0] * theta_next.cos()),
+            x[1] + t / 2.0 * (u_prev[0] * x[2].sin() + u[0] * theta_next.sin()),
+            theta_next,
+        ];
+        for i in 0..2 {
+            let (e, e_next) = (r[i] - x[i], rn[i] - next[i]);
+            assert!(
+                (e_next - k * e).abs() < 1e-11,
+                "step {n}, axis {i}: {e_next} vs {}",
+                k * e
+            );
+        }
+        x = next;
+        u_prev = u;
+    }
+}
