@@ -1,17 +1,43 @@
 //! The interpreter of the controller program computes, to the bit, what the macro's compiled
-//! controller computes: the paper's models, the vessel and the cascade plants of the tests, on
+//! controller computes: the paper's models in every discretisation (with integral action and
+//! back-calculation where they have it), the vessel and the cascade plants of the tests, on
 //! random states and references, over many steps (so the memory is exercised too).
 
 use labc::codegen::interpret::Interpreter;
 use labc::codegen::{derive, find_models, Derived};
 use labc::models::{
-    DynamicPreset, PioneerDynamicController, PioneerDynamicGains, PioneerKinematic,
-    PioneerKinematicController, PioneerKinematicGains, Vessel, VesselController, VesselGains,
+    DynamicPreset, PioneerContinuous, PioneerContinuousController, PioneerContinuousGains,
+    PioneerDynamicContinuousController, PioneerDynamicContinuousGains, PioneerDynamicController,
+    PioneerDynamicGains, PioneerExact, PioneerExactController, PioneerExactGains,
+    PioneerExactIntegralGains, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains,
+    PioneerKinematicIntegral, PioneerKinematicIntegralController, PioneerKinematicIntegralGains,
+    PioneerKinematicIntegralIntegralGains, PioneerTrapezoidal, PioneerTrapezoidalController,
+    PioneerTrapezoidalGains, Vessel, VesselController, VesselGains,
 };
 use labc::{Controller, Extrapolation, Reference, StepInput};
 
 mod common;
 use common::Lcg;
+
+labc::labc_model! {
+    /// The dynamic robot in continuous time with analytic reference rates (chain rule through
+    /// three levels).
+    pub struct DynamicAnalytic;
+    params { a1, a2, a3, a4, a5, a6 }
+    states { x, y, theta, v, w }
+    inputs { vc, wc }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+        der(v) = a3 / a1 * w^2 - a4 / a1 * v + vc / a1;
+        der(w) = -a5 / a2 * v * w - a6 / a2 * w + wc / a2;
+    }
+    tracked { x, y }
+    sacrificed { theta, v, w }
+    discretization = continuous;
+    reference_rates = analytic;
+}
 
 fn model(source: &str, name: &str) -> Derived {
     find_models(source)
@@ -29,6 +55,20 @@ fn compare(
     gains: &[f64],
     order: Extrapolation,
 ) {
+    compare_with(d, compiled, params, gains, order, None);
+}
+
+/// As [`compare`], with integral action `(K per tracked state and order, window, limit)` set on
+/// the interpreter (the compiled controller has it already), and the commands told back as
+/// applied after a ±0.5 clamp.
+fn compare_with(
+    d: &Derived,
+    compiled: &mut dyn Controller,
+    params: &[f64],
+    gains: &[f64],
+    order: Extrapolation,
+    integral: Option<(&[f64], f64, f64)>,
+) {
     let c = d.controller.as_ref().unwrap();
     let mut interp = Interpreter::new(
         &d.model,
@@ -39,6 +79,11 @@ fn compare(
         Some(order),
     )
     .unwrap();
+    if let Some((ki, window, limit)) = integral {
+        interp.set_integral(ki, window, limit).unwrap();
+    }
+    let continuous = c.program.continuous();
+    let accelerations = c.program.reads_accelerations();
     let (nx, nt, nu) = (
         d.model.states.len(),
         d.model.design.as_ref().unwrap().tracked.len(),
@@ -54,20 +99,36 @@ fn compare(
         }
         let now: Vec<f64> = (0..nt).map(|_| 2.0 * rng.unit()).collect();
         let next: Vec<f64> = now.iter().map(|r| r + 0.1 * rng.unit()).collect();
+        let accel: Vec<f64> = (0..nt).map(|_| 0.3 * rng.unit()).collect();
+        let measured: Vec<Option<f64>> = (0..nu)
+            .map(|j| (n % 3 == 0 && j == 0).then(|| 0.4 * rng.unit()))
+            .collect();
+        // A continuous-time design reads the rates where a discrete one reads the next values.
         let input = StepInput {
             time: 0.0,
             state: &state,
-            measured_inputs: &[],
+            measured_inputs: &measured,
             reference: Reference {
                 now: &now,
                 next: &next,
-                rate: &zeros,
-                accel: &zeros,
+                rate: if continuous { &next } else { &zeros },
+                accel: &accel,
             },
         };
         let mut u = vec![0.0; nu];
         let a = compiled.step(&input, &mut u);
-        let b = interp.step(&state, &now, &next);
+        let b = interp.step_with_accel(
+            &state,
+            &now,
+            &next,
+            if accelerations { &accel } else { &[] },
+            &measured,
+        );
+        if a.is_ok() {
+            let applied: Vec<f64> = u.iter().map(|v| v.clamp(-0.5, 0.5)).collect();
+            compiled.applied(&applied);
+            interp.applied(&applied);
+        }
         match (a, b) {
             (Ok(()), Ok(v)) => {
                 let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
@@ -125,6 +186,118 @@ fn the_interpreter_is_the_compiled_controller() {
         let params = [v.m11, v.m22, v.m33, v.d11, v.d22, v.d33];
         compare(&model(vessel, "Vessel"), &mut c, &params, &k, order);
     }
+}
+
+#[test]
+fn the_interpreter_is_the_compiled_controller_in_every_discretisation() {
+    // C1 (continuous), C3 (trapezoidal, measured inputs), C4 (the dynamic robot in continuous
+    // time), C5 (the exact map with integral action and back-calculation) and C2 with integral
+    // action.
+    let pioneer = include_str!("../labc-models/src/pioneer.rs");
+    let order = Extrapolation::Zero;
+    let k = [2.0, 1.5, 3.0];
+    let mut c = PioneerContinuousController::new(
+        PioneerContinuous {},
+        PioneerContinuousGains::from_array(k),
+        0.1,
+        order,
+    )
+    .unwrap();
+    compare(&model(pioneer, "PioneerContinuous"), &mut c, &[], &k, order);
+    let k = [0.8, 0.7, 0.6];
+    let mut c = PioneerTrapezoidalController::new(
+        PioneerTrapezoidal {},
+        PioneerTrapezoidalGains::from_array(k),
+        0.1,
+        order,
+    )
+    .unwrap();
+    compare(
+        &model(pioneer, "PioneerTrapezoidal"),
+        &mut c,
+        &[],
+        &k,
+        order,
+    );
+    let p = DynamicPreset::P3dx.model();
+    let k = [3.0, 3.0, 6.0, 10.0, 10.0];
+    let mut c = PioneerDynamicContinuousController::new(
+        p.into(),
+        PioneerDynamicContinuousGains::from_array(k),
+        0.1,
+        order,
+    )
+    .unwrap();
+    let params = [p.a1, p.a2, p.a3, p.a4, p.a5, p.a6];
+    compare(
+        &model(pioneer, "PioneerDynamicContinuous"),
+        &mut c,
+        &params,
+        &k,
+        order,
+    );
+    let mut c = DynamicAnalyticController::new(
+        DynamicAnalytic {
+            a1: p.a1,
+            a2: p.a2,
+            a3: p.a3,
+            a4: p.a4,
+            a5: p.a5,
+            a6: p.a6,
+        },
+        DynamicAnalyticGains::from_array(k),
+        0.1,
+        order,
+    )
+    .unwrap();
+    let own = include_str!("interpreter.rs");
+    compare(&model(own, "DynamicAnalytic"), &mut c, &params, &k, order);
+    let k = [0.6, 0.5, 0.4];
+    let mut c = PioneerExactController::new(
+        PioneerExact {},
+        PioneerExactGains::from_array(k),
+        0.1,
+        order,
+    )
+    .unwrap();
+    c.set_integral(PioneerExactIntegralGains {
+        ki: [0.8, 1.2],
+        window: 0.7,
+        limit: 0.3,
+        back_calculation: 1.0,
+    })
+    .unwrap();
+    compare_with(
+        &model(pioneer, "PioneerExact"),
+        &mut c,
+        &[],
+        &k,
+        order,
+        Some((&[0.8, 1.2], 0.7, 0.3)),
+    );
+    let k = [0.9, 0.8, 0.7];
+    let mut c = PioneerKinematicIntegralController::new(
+        PioneerKinematicIntegral {},
+        PioneerKinematicIntegralGains::from_array(k),
+        0.1,
+        order,
+    )
+    .unwrap();
+    c.set_integral(PioneerKinematicIntegralIntegralGains {
+        ki: [0.5, 0.5],
+        window: 0.5,
+        limit: 0.2,
+        back_calculation: 1.0,
+    })
+    .unwrap();
+    compare_with(
+        &model(pioneer, "PioneerKinematicIntegral"),
+        &mut c,
+        &[],
+        &k,
+        order,
+        Some((&[0.5, 0.5], 0.5, 0.2)),
+    );
 }
 
 #[test]
