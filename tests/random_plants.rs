@@ -1,7 +1,8 @@
 //! Randomly generated affine plants (chains of depth 1–4 from each tracked state to an input,
-//! trigonometric and polynomial couplings, an optional polar head, random names): each either
-//! derives, and then every row of its plan satisfies its design equation at every step, or is
-//! rejected with a located error. Derived controllers are run by the program interpreter (which
+//! trigonometric and polynomial couplings, an optional polar head, random names), each designed
+//! with the Euler rule, the trapezoidal rule and in continuous time: each either derives, and then
+//! every row of its plan satisfies its rule's design equation at every step, or is rejected with a
+//! located error. Derived controllers are run by the program interpreter (which
 //! equals the compiled controllers: `tests/interpreter.rs`).
 
 use labc::codegen::analysis::Unknown;
@@ -18,8 +19,17 @@ const NAMES: &[&str] = &[
     "det0", "sh2", "y3", "v_ez", "core",
 ];
 
+/// The discretisations the property covers (the exact map derives only rows driven by inputs
+/// alone, which these plants rarely have).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Rule {
+    Euler,
+    Trapezoidal,
+    Continuous,
+}
+
 /// One random plant as `labc_model!` source.
-fn plant(seed: u64) -> String {
+fn plant(seed: u64, rule: Rule) -> String {
     let mut r = Lcg(seed);
     let m = 1 + r.below(3);
     let polar = m >= 2 && r.below(3) == 0;
@@ -90,8 +100,13 @@ fn plant(seed: u64) -> String {
         .iter()
         .map(|(n, e)| format!("        der({n}) = {e};\n"))
         .collect();
+    let settings = match rule {
+        Rule::Euler => "extrapolation = first;",
+        Rule::Trapezoidal => "discretization = trapezoidal;",
+        Rule::Continuous => "discretization = continuous;",
+    };
     let src = format!(
-        "labc_model! {{\n    pub struct Random;\n    params {{ p0 }}\n    states {{ {} }}\n    inputs {{ {} }}\n    dynamics {{\n{dynamics}    }}\n    tracked {{ {} }}\n    sacrificed {{ {} }}\n    extrapolation = first;\n}}\n",
+        "labc_model! {{\n    pub struct Random;\n    params {{ p0 }}\n    states {{ {} }}\n    inputs {{ {} }}\n    dynamics {{\n{dynamics}    }}\n    tracked {{ {} }}\n    sacrificed {{ {} }}\n    {settings}\n}}\n",
         states.join(", "),
         inputs.join(", "),
         tracked.join(", "),
@@ -101,11 +116,18 @@ fn plant(seed: u64) -> String {
 }
 
 /// Steps the derived controller on random states and references and checks every row of the
-/// plan: `x_r + T f_r(x̃, u) = ref_r,n+1 − k_r (ref_r,n − x_r)`, with `x̃` the measured state
-/// but for the block's own sacrificed unknowns (and, in a block deciding no input, the references
-/// decided earlier in its level), which take their references. Returns how many of the 60 steps
-/// gave a command.
-fn check_identities(d: &Derived, seed: u64) -> usize {
+/// plan against its rule's design equation, with `x̃` the measured state but for the block's own
+/// sacrificed unknowns (and, in a block deciding no input, the references decided earlier in its
+/// level), which take their references:
+///
+/// - Euler: `x_r + T rhs_r(x̃, u) = ref_r,n+1 − k_r (ref_r,n − x_r)`;
+/// - trapezoidal: `rhs_r(x̃, u) = 2 (ref_r,n+1 − k_r (ref_r,n − x_r) − x_r) / T − rhs_r(x, u_prev)`,
+///   a decided reference standing for `n + 1` and its previous decision for `n`;
+/// - continuous: `rhs_r(x̃, u) = ṙef_r + k_r (ref_r − x_r)`, a decided reference's rate its
+///   backward difference.
+///
+/// Returns how many of the 60 steps gave a command.
+fn check_identities(d: &Derived, seed: u64, rule: Rule) -> usize {
     let c = d.controller.as_ref().expect("a design");
     let (model, plan, program) = (&d.model, &c.plan, &c.program);
     let design = model.design.as_ref().unwrap();
@@ -123,6 +145,9 @@ fn check_identities(d: &Derived, seed: u64) -> usize {
     let nx = model.states.len();
     let mut checked = 0;
     let mut commands = 0;
+    let nu = model.inputs.len();
+    let mut u_prev = vec![0.0; nu];
+    let mut z_prev: Option<Vec<f64>> = None;
     for n in 0..60 {
         let x: Vec<f64> = (0..nx).map(|_| 1.5 * r.unit()).collect();
         let now: Vec<f64> = design.tracked.iter().map(|_| 1.5 * r.unit()).collect();
@@ -147,6 +172,22 @@ fn check_identities(d: &Derived, seed: u64) -> usize {
             ctl.sacrificed_reference().to_vec(),
             ctl.sacrificed_reference_next().to_vec(),
         );
+        let wrap = |i: usize, d: f64| {
+            if program.memory[slot(i)].angle {
+                labc::core::angle::wrap_pi(d)
+            } else {
+                d
+            }
+        };
+        // rhs_r(x, u_prev), the trapezoidal rule's present rate.
+        let mut present = vec![0.0; model.arena.var_count()];
+        for (i, &v) in model.state_vars.iter().enumerate() {
+            present[v.0 as usize] = x[i];
+        }
+        for (j, &v) in model.input_vars.iter().enumerate() {
+            present[v.0 as usize] = u_prev[j];
+        }
+        present[model.param_vars[0].0 as usize] = p0;
         let mut vals = vec![0.0; model.arena.var_count()];
         for level in &plan.levels {
             let mut in_level: Vec<usize> = Vec::new();
@@ -174,12 +215,42 @@ fn check_identities(d: &Derived, seed: u64) -> usize {
                 }
                 vals[model.param_vars[0].0 as usize] = p0;
                 for &row in &block.rows {
-                    let (rn, rc) = match design.tracked.iter().position(|&tr| tr == row) {
-                        Some(pos) => (next[pos], now[pos]),
-                        None => (zn[slot(row)], z[slot(row)]),
+                    let tracked = design.tracked.iter().position(|&tr| tr == row);
+                    let rate = model.arena.eval(model.rhs[row], &vals);
+                    let k = gain(row);
+                    let (got, want) = match (rule, tracked) {
+                        (Rule::Euler, Some(pos)) => {
+                            (x[row] + t * rate, next[pos] - k * (now[pos] - x[row]))
+                        }
+                        (Rule::Euler, None) => (
+                            x[row] + t * rate,
+                            zn[slot(row)] - k * (z[slot(row)] - x[row]),
+                        ),
+                        (Rule::Trapezoidal, _) => {
+                            let (rn, rc) = match tracked {
+                                Some(pos) => (next[pos], now[pos]),
+                                None => {
+                                    let prev = z_prev.as_ref().map_or(x[row], |p| {
+                                        let p = p[slot(row)];
+                                        x[row] + wrap(row, p - x[row])
+                                    });
+                                    (z[slot(row)], prev)
+                                }
+                            };
+                            let before = model.arena.eval(model.rhs[row], &present);
+                            (rate, 2.0 * (rn - k * (rc - x[row]) - x[row]) / t - before)
+                        }
+                        (Rule::Continuous, Some(pos)) => {
+                            (rate, next[pos] + k * (now[pos] - x[row]))
+                        }
+                        (Rule::Continuous, None) => {
+                            let zr = z[slot(row)];
+                            let d = z_prev
+                                .as_ref()
+                                .map_or(0.0, |p| wrap(row, zr - p[slot(row)]) / t);
+                            (rate, d + k * (zr - x[row]))
+                        }
                     };
-                    let want = rn - gain(row) * (rc - x[row]);
-                    let got = x[row] + t * model.arena.eval(model.rhs[row], &vals);
                     assert!(
                         (got - want).abs() <= 1e-8 * (1.0 + want.abs()),
                         "step {n}, row der({}): {got} vs {want}",
@@ -194,17 +265,19 @@ fn check_identities(d: &Derived, seed: u64) -> usize {
                 }
             }
         }
+        u_prev = u;
+        z_prev = Some(z);
     }
     assert!(commands == 0 || checked > 0);
     commands
 }
 
 /// The number of steps (of 60) that gave a command, or the rejection.
-fn outcome(seed: u64) -> Result<usize, String> {
-    let src = plant(seed);
+fn outcome(seed: u64, rule: Rule) -> Result<usize, String> {
+    let src = plant(seed, rule);
     let body = labc::codegen::find_models(&src).unwrap().remove(0);
     match derive(body) {
-        Ok(d) => Ok(check_identities(&d, seed)),
+        Ok(d) => Ok(check_identities(&d, seed, rule)),
         Err(e) => {
             let msg = e.to_string();
             // A rejection is located and says what is missing.
@@ -218,30 +291,34 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
     #[test]
     fn random_plants_derive_and_hold_their_identities_or_are_rejected(seed in any::<u64>()) {
-        let _ = outcome(seed);
+        for rule in [Rule::Euler, Rule::Trapezoidal, Rule::Continuous] {
+            let _ = outcome(seed, rule);
+        }
     }
 }
 
 #[test]
 fn most_random_plants_derive() {
-    let (mut derived, mut mostly_commanding) = (0, 0);
-    let mut errors = Vec::new();
-    for seed in 0..200 {
-        match outcome(seed) {
-            Ok(commands) => {
-                derived += 1;
-                mostly_commanding += usize::from(commands >= 30);
+    for rule in [Rule::Euler, Rule::Trapezoidal, Rule::Continuous] {
+        let (mut derived, mut mostly_commanding) = (0, 0);
+        let mut errors = Vec::new();
+        for seed in 0..200 {
+            match outcome(seed, rule) {
+                Ok(commands) => {
+                    derived += 1;
+                    mostly_commanding += usize::from(commands >= 30);
+                }
+                Err(e) => errors.push(e),
             }
-            Err(e) => errors.push(e),
         }
+        let first: Vec<&String> = errors.iter().take(3).collect();
+        assert!(
+            derived >= 120,
+            "{rule:?}: only {derived} of 200 derived; first errors: {first:?}"
+        );
+        assert!(
+            mostly_commanding * 10 >= derived * 8,
+            "{rule:?}: {mostly_commanding} of {derived} derived controllers commanded at most random states"
+        );
     }
-    let first: Vec<&String> = errors.iter().take(3).collect();
-    assert!(
-        derived >= 120,
-        "only {derived} of 200 derived; first errors: {first:?}"
-    );
-    assert!(
-        mostly_commanding * 10 >= derived * 8,
-        "{mostly_commanding} of {derived} derived controllers commanded at most random states"
-    );
 }
