@@ -319,79 +319,75 @@ fn each_order_rejects_one_more_degree_of_drift() {
     // A drift d(t) = c t (a ramp mismatch): order 1 leaves an error, order 2 removes it; a
     // quadratic drift needs order 3.
     let k = 0.5;
-    let order1 = |drift: &dyn Fn(f64) -> f64| {
-        let mut c = IntegratorController::new(
-            Integrator {},
-            IntegratorGains::uniform(k),
-            T,
-            Extrapolation::Zero,
-        )
+    let mut c1 = IntegratorController::new(
+        Integrator {},
+        IntegratorGains::uniform(k),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    c1.set_integral(IntegratorIntegralGains::uniform(1.0, f64::INFINITY))
         .unwrap();
-        c.set_integral(IntegratorIntegralGains::uniform(1.0, f64::INFINITY))
-            .unwrap();
-        *errors_with_drift(
-            &mut |x| c.step(&[x], &[2.0], &[2.0]).unwrap()[0],
-            drift,
-            1500,
-        )
-        .last()
-        .unwrap()
-    };
-    let order2 = |drift: &dyn Fn(f64) -> f64| {
-        let mut c = Integrator2Controller::new(
-            Integrator2 {},
-            Integrator2Gains::uniform(k),
-            T,
-            Extrapolation::Zero,
-        )
-        .unwrap();
-        c.set_integral(Integrator2IntegralGains {
-            ki: [1.0],
-            ki2: [0.3],
-            window: f64::INFINITY,
-            limit: f64::INFINITY,
-            back_calculation: 1.0,
-        })
-        .unwrap();
-        *errors_with_drift(
-            &mut |x| c.step(&[x], &[2.0], &[2.0]).unwrap()[0],
-            drift,
-            1500,
-        )
-        .last()
-        .unwrap()
-    };
-    let order3 = |drift: &dyn Fn(f64) -> f64| {
-        let mut c = Integrator3Controller::new(
-            Integrator3 {},
-            Integrator3Gains::uniform(k),
-            T,
-            Extrapolation::Zero,
-        )
-        .unwrap();
-        c.set_integral(Integrator3IntegralGains {
-            ki: [1.0],
-            ki2: [0.3],
-            ki3: [0.03],
-            window: f64::INFINITY,
-            limit: f64::INFINITY,
-            back_calculation: 1.0,
-        })
-        .unwrap();
-        *errors_with_drift(
-            &mut |x| c.step(&[x], &[2.0], &[2.0]).unwrap()[0],
-            drift,
-            1500,
-        )
-        .last()
-        .unwrap()
+    let mut c2 = Integrator2Controller::new(
+        Integrator2 {},
+        Integrator2Gains::uniform(k),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    c2.set_integral(Integrator2IntegralGains {
+        ki: [1.0],
+        ki2: [0.3],
+        ..Integrator2IntegralGains::uniform(0.0, f64::INFINITY)
+    })
+    .unwrap();
+    let mut c3 = Integrator3Controller::new(
+        Integrator3 {},
+        Integrator3Gains::uniform(k),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    c3.set_integral(Integrator3IntegralGains {
+        ki: [1.0],
+        ki2: [0.3],
+        ki3: [0.03],
+        ..Integrator3IntegralGains::uniform(0.0, f64::INFINITY)
+    })
+    .unwrap();
+    // The error after 150 s under the drift, through the `Controller` trait (reset first).
+    let last = |c: &mut dyn Controller, drift: &dyn Fn(f64) -> f64| {
+        c.reset();
+        let mut step = |x: f64| {
+            let input = StepInput {
+                time: 0.0,
+                state: &[x],
+                measured_inputs: &[],
+                reference: Reference {
+                    now: &[2.0],
+                    next: &[2.0],
+                    rate: &[0.0],
+                    accel: &[0.0],
+                },
+            };
+            let mut u = [0.0];
+            c.step(&input, &mut u).unwrap();
+            u[0]
+        };
+        *errors_with_drift(&mut step, drift, 1500).last().unwrap()
     };
     let ramp = |t: f64| 0.01 * t;
     let quadratic = |t: f64| 0.001 * t * t;
-    assert!(order1(&ramp).abs() > 5e-4, "{}", order1(&ramp));
-    assert!(order2(&ramp).abs() < 1e-8, "{}", order2(&ramp));
-    assert!(order2(&quadratic).abs() > 3e-4, "{}", order2(&quadratic));
-    assert!(order3(&quadratic).abs() < 1e-8, "{}", order3(&quadratic));
+    let (e1, e2) = (last(&mut c1, &ramp), last(&mut c2, &ramp));
+    let (e2q, e3q) = (last(&mut c2, &quadratic), last(&mut c3, &quadratic));
+    assert!(
+        e1.abs() > 5e-4 && e2.abs() < 1e-8,
+        "ramp: order 1 {e1}, order 2 {e2}"
+    );
+    assert!(
+        e2q.abs() > 3e-4 && e3q.abs() < 1e-8,
+        "quadratic: order 2 {e2q}, order 3 {e3q}"
+    );
 }
 
 #[test]

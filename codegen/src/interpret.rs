@@ -462,22 +462,11 @@ impl<'a> Interpreter<'a> {
                     p2,
                     measured,
                     slot,
+                    chord,
                 } => {
                     let get = |l: &crate::lower::Local| self.value(*l);
-                    let q =
-                        polar_angle(get(p1), get(p2), get(measured), self.history[*slot].last());
-                    set(&mut self.values, *local, q);
-                }
-                StmtKind::ChordAngle {
-                    local,
-                    p1,
-                    p2,
-                    measured,
-                    slot,
-                } => {
-                    let get = |l: &crate::lower::Local| self.value(*l);
-                    let q =
-                        chord_angle(get(p1), get(p2), get(measured), self.history[*slot].last());
+                    let angle = if *chord { chord_angle } else { polar_angle };
+                    let q = angle(get(p1), get(p2), get(measured), self.history[*slot].last());
                     set(&mut self.values, *local, q);
                 }
                 StmtKind::ChordSpeed {

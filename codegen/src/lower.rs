@@ -195,6 +195,10 @@ pub enum StmtKind {
         measured: Local,
         /// The memory slot of the angle's history.
         slot: usize,
+        /// The chord of an arc (exact map, paper (41), (43)) instead: `local = measured + 2α`, the
+        /// heading at the end of the arc from the robot to the chord `(p1, p2)`, `α` the angle
+        /// between the measured heading and the chord in `(−π/2, π/2]`, held the same way.
+        chord: bool,
     },
     /// `(angle, magnitude) = rotation_offset(p1, p2, w, measured, previous)`: the angle and the
     /// forward magnitude `√(|p|² − w²)` of a rotation with a known offset (0 when `|p| < |w|`,
@@ -210,22 +214,6 @@ pub enum StmtKind {
         p2: Local,
         /// `w`.
         lateral: Local,
-        /// The measured angle.
-        measured: Local,
-        /// The memory slot of the angle's history.
-        slot: usize,
-    },
-    /// `local = measured + 2α`: the heading at the end of the arc from the robot to the chord
-    /// `(p1, p2)`, `α` the angle between the measured heading and the chord in `(−π/2, π/2]`
-    /// (paper eqs. (41), (43)); when the chord is numerically zero the previous decision (memory
-    /// slot `slot`) is held.
-    ChordAngle {
-        /// The angle reference `q_ez,n+1` defined.
-        local: Local,
-        /// `p1`.
-        p1: Local,
-        /// `p2`.
-        p2: Local,
         /// The measured angle.
         measured: Local,
         /// The memory slot of the angle's history.
@@ -874,12 +862,13 @@ impl Lowering<'_> {
                     // The chord of an arc (41)–(44): the turn now, the speed once the angle's row
                     // has decided the turn rate.
                     self.push(
-                        StmtKind::ChordAngle {
+                        StmtKind::PolarAngle {
                             local: q,
                             p1,
                             p2,
                             measured,
                             slot,
+                            chord: true,
                         },
                         prov(Some("(43)")),
                     );
@@ -897,6 +886,7 @@ impl Lowering<'_> {
                         p2,
                         measured,
                         slot,
+                        chord: false,
                     },
                     prov(Some("(27)")),
                 );
@@ -1215,9 +1205,13 @@ impl Lowering<'_> {
             _ => {
                 let def = self.stmts.iter().rev().find_map(|s| match &s.kind {
                     StmtKind::Let { local, expr } if *local == l => Some(Ok(*expr)),
-                    StmtKind::PolarAngle { local, p1, p2, .. } if *local == l => {
-                        Some(Err((*p1, *p2)))
-                    }
+                    StmtKind::PolarAngle {
+                        local,
+                        p1,
+                        p2,
+                        chord: false,
+                        ..
+                    } if *local == l => Some(Err((*p1, *p2))),
                     StmtKind::LeastSquares { unknowns, .. } | StmtKind::Newton { unknowns, .. }
                         if unknowns.contains(&l) =>
                     {
