@@ -4,6 +4,7 @@
 #![forbid(unsafe_code)]
 
 pub mod angle;
+pub mod constrain;
 pub mod csv_io;
 pub mod error;
 pub mod extrapolation;
