@@ -198,3 +198,272 @@ fn bad_data_is_an_error_not_a_command() {
         Err(ConstraintError::NotANumber { what: "lower", .. })
     ));
 }
+
+mod controllers {
+    use super::Lcg;
+    use labc::core::constrain::{
+        Constrained, ConstrainedStatus, ConstraintError, Fallback, InputConstraints,
+    };
+    use labc::core::harness::{simulate, SimConfig};
+    use labc::core::metrics;
+    use labc::core::trajectory::Planar;
+    use labc::models::{
+        DynamicPreset, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains,
+    };
+    use labc::prelude::*;
+
+    const T: f64 = 0.1;
+    /// Half the Pioneer 3-DX's wheel track (m) and a wheel speed limit (m/s).
+    const TRACK: f64 = 0.33;
+    const WHEEL: f64 = 0.5;
+    /// The wheel speed limit of the eight runs (below 0.3 + 0.165 · 0.8, so that it binds).
+    const EIGHT_WHEEL: f64 = 0.32;
+
+    fn c2() -> PioneerKinematicController {
+        PioneerKinematicController::new(
+            PioneerKinematic {},
+            PioneerKinematicGains::uniform(0.8),
+            T,
+            Extrapolation::Zero,
+        )
+        .unwrap()
+    }
+
+    fn input<'a>(x: &'a [f64], now: &'a [f64], next: &'a [f64]) -> StepInput<'a> {
+        StepInput {
+            time: 0.0,
+            state: x,
+            measured_inputs: &[],
+            reference: Reference {
+                now,
+                next,
+                rate: &[0.0, 0.0],
+                accel: &[0.0, 0.0],
+            },
+        }
+    }
+
+    /// `‖A (u − u*)‖²` with the unicycle's design matrix at heading θ_ez (paper (26)).
+    fn misfit(theta: f64, u: &[f64], star: &[f64]) -> f64 {
+        let (dv, dw) = (u[0] - star[0], u[1] - star[1]);
+        (theta.cos() * dv).powi(2) + (theta.sin() * dv).powi(2) + dw * dw
+    }
+
+    #[test]
+    fn on_the_unicycle_box_bounds_give_the_clipped_command() {
+        // The unicycle's columns are orthogonal (‖A e_V‖ = ‖A e_W‖ = 1 per unit): the box
+        // optimum is the clip, at every state.
+        let limits = [0.3, 0.8];
+        let mut free = c2();
+        let mut boxed =
+            Constrained::new(c2(), InputConstraints::symmetric(&limits), Fallback::Error).unwrap();
+        let mut r = Lcg(8);
+        let mut clipped = 0;
+        for n in 0..500 {
+            let x = [2.0 * r.unit(), 2.0 * r.unit(), 3.0 * r.unit()];
+            let now = [x[0] + 0.5 * r.unit(), x[1] + 0.5 * r.unit()];
+            let next = [now[0] + 0.1 * r.unit(), now[1] + 0.1 * r.unit()];
+            let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
+            Controller::step(&mut free, &input(&x, &now, &next), &mut a).unwrap();
+            boxed.step(&input(&x, &now, &next), &mut b).unwrap();
+            for i in 0..2 {
+                let want = a[i].clamp(-limits[i], limits[i]);
+                assert!(
+                    (b[i] - want).abs() < 1e-12,
+                    "step {n}: {b:?} vs clip of {a:?}"
+                );
+            }
+            clipped += usize::from(boxed.status() == ConstrainedStatus::Constrained);
+        }
+        assert!(clipped > 100, "{clipped}");
+    }
+
+    #[test]
+    fn with_wheel_limits_the_optimum_beats_clipping_then_scaling() {
+        // Coupled columns: |V ± L W / 2| ≤ v_wheel. Clipping each input and then scaling both
+        // into the wheel limits keeps the ratio V/W; the constrained optimum fits A u = b better.
+        let spec = InputConstraints::none(2).wheel_limits(TRACK, WHEEL);
+        let mut free = c2();
+        let mut wheels = Constrained::new(c2(), spec.clone(), Fallback::Error).unwrap();
+        let mut r = Lcg(21);
+        let (mut better, mut active) = (0, 0);
+        for n in 0..300 {
+            let x = [2.0 * r.unit(), 2.0 * r.unit(), 3.0 * r.unit()];
+            let now = [x[0] + 0.5 * r.unit(), x[1] + 0.5 * r.unit()];
+            let next = [now[0] + 0.1 * r.unit(), now[1] + 0.1 * r.unit()];
+            let (mut star, mut u) = ([0.0; 2], [0.0; 2]);
+            Controller::step(&mut free, &input(&x, &now, &next), &mut star).unwrap();
+            wheels.step(&input(&x, &now, &next), &mut u).unwrap();
+            let worst = |v: &[f64]| (v[0].abs() + TRACK / 2.0 * v[1].abs()) - WHEEL;
+            assert!(worst(&u) <= 1e-7, "step {n}: {u:?} breaks the wheel limits");
+            if worst(&star) > 1e-9 {
+                active += 1;
+                let s = WHEEL / (star[0].abs() + TRACK / 2.0 * star[1].abs());
+                let scaled = [s * star[0], s * star[1]];
+                let theta = free.sacrificed_reference()[0];
+                let (mc, ms) = (misfit(theta, &u, &star), misfit(theta, &scaled, &star));
+                assert!(mc <= ms + 1e-9, "step {n}: {mc} vs {ms}");
+                better += usize::from(mc < ms - 1e-9);
+            }
+        }
+        assert!(
+            active > 100 && better * 10 > active * 9,
+            "{better} of {active}"
+        );
+    }
+
+    #[test]
+    fn inconsistent_specifications_are_refused_when_built() {
+        let mut bad = InputConstraints::symmetric(&[0.3, 0.8]);
+        bad.lower[1] = 1.0;
+        assert!(matches!(
+            Constrained::new(c2(), bad, Fallback::Error).unwrap_err(),
+            ConstraintError::EmptyBox { input: 1, .. }
+        ));
+        let mut bad = InputConstraints::symmetric(&[0.3, 0.8]);
+        bad.rate[0] = 0.0;
+        assert!(matches!(
+            Constrained::new(c2(), bad, Fallback::Error).unwrap_err(),
+            ConstraintError::BadRate { input: 0, .. }
+        ));
+        let mut bad = InputConstraints::symmetric(&[0.3, f64::NAN]);
+        bad.lower[1] = -1.0;
+        assert!(matches!(
+            Constrained::new(c2(), bad, Fallback::Error).unwrap_err(),
+            ConstraintError::NotANumber {
+                what: "upper",
+                index: 1
+            }
+        ));
+        // V ≥ 0.2 within |V| ≤ 0.1: empty.
+        let mut bad = InputConstraints::symmetric(&[0.1, 0.8]);
+        bad.rows.push((vec![-1.0, 0.0], -0.2));
+        assert_eq!(
+            Constrained::new(c2(), bad, Fallback::Error).unwrap_err(),
+            ConstraintError::Infeasible
+        );
+        assert!(matches!(
+            Constrained::new(c2(), InputConstraints::symmetric(&[0.3]), Fallback::Error)
+                .unwrap_err(),
+            ConstraintError::Dimension { what: "lower", .. }
+        ));
+    }
+
+    #[test]
+    fn rate_limits_bound_the_step_and_nan_is_an_error_not_a_command() {
+        let mut spec = InputConstraints::symmetric(&[0.75, 1.745]);
+        spec.rate = vec![0.05, 0.2];
+        let mut c = Constrained::new(c2(), spec, Fallback::HoldLast).unwrap();
+        let mut last = [0.0; 2];
+        for n in 0..50 {
+            let s = n as f64 * T;
+            let x = [0.0, 0.0, 0.0];
+            let now = [1.0 + 0.1 * s, 1.0];
+            let next = [1.0 + 0.1 * (s + T), 1.0];
+            let mut u = [0.0; 2];
+            c.step(&input(&x, &now, &next), &mut u).unwrap();
+            if n > 0 {
+                assert!(
+                    (u[0] - last[0]).abs() <= 0.05 + 1e-12 && (u[1] - last[1]).abs() <= 0.2 + 1e-12
+                );
+            }
+            last = u;
+        }
+        // A NaN state is the wrapped controller's error; nothing is output.
+        let mut u = [7.0; 2];
+        assert!(matches!(
+            c.step(
+                &input(&[f64::NAN, 0.0, 0.0], &[1.0, 1.0], &[1.0, 1.0]),
+                &mut u
+            ),
+            Err(StepError::NonFinite { .. })
+        ));
+        assert_eq!(u, [7.0; 2]);
+    }
+
+    /// C2 with its command constrained (or clipped by the plant) on the realistic eight.
+    fn eight_cost(c: &mut dyn Controller, limits: [f64; 2]) -> (f64, f64, Vec<Vec<f64>>) {
+        let plant = DynamicPreset::P3dxLaser.model();
+        let config = SimConfig {
+            duration: 60.0,
+            substeps: 10,
+            limits: limits.iter().map(|&l| Some(l)).collect(),
+            disturbances: vec![],
+        };
+        let trace = simulate(&plant, &[0.0; 5], c, &Planar::paper_eight(), &config).unwrap();
+        let m = metrics::compute(&trace, T, 10.0);
+        (m.cost, m.cost_after_settle, trace.commands)
+    }
+
+    #[test]
+    fn on_the_eight_with_tight_limits_no_command_leaves_them() {
+        let limits = [0.3, 0.8];
+        let (clip_total, clip_after, _) = eight_cost(&mut c2(), limits);
+        let mut boxed =
+            Constrained::new(c2(), InputConstraints::symmetric(&limits), Fallback::Error).unwrap();
+        let (box_total, box_after, commands) = eight_cost(&mut boxed, limits);
+        for u in &commands {
+            assert!(
+                u[0].abs() <= 0.3 + 1e-12 && u[1].abs() <= 0.8 + 1e-12,
+                "{u:?}"
+            );
+        }
+        // With orthogonal columns the box optimum is the clip: the same run.
+        assert!(
+            (box_total - clip_total).abs() < 1e-9,
+            "{box_total} vs {clip_total}"
+        );
+        // Wheel limits on top (|V ± L W / 2| ≤ 0.32 m/s, active in the turns): the optimum
+        // against clip-then-scale.
+        let spec = InputConstraints::symmetric(&limits).wheel_limits(TRACK, EIGHT_WHEEL);
+        let mut wheels = Constrained::new(c2(), spec, Fallback::Error).unwrap();
+        let (wheel_total, wheel_after, commands) = eight_cost(&mut wheels, limits);
+        for u in &commands {
+            assert!(
+                u[0].abs() + TRACK / 2.0 * u[1].abs() <= WHEEL + 1e-7,
+                "{u:?}"
+            );
+        }
+        let mut scaled = ScaleIntoWheels(c2());
+        let (scale_total, scale_after, _) = eight_cost(&mut scaled, limits);
+        eprintln!(
+            "eight, |V| ≤ 0.3, |W| ≤ 0.8 (total / after 10 s): clipped {clip_total:.4} / {clip_after:.4}, \
+             box-constrained {box_total:.4} / {box_after:.4}; with wheel limits 0.32 m/s: \
+             constrained {wheel_total:.4} / {wheel_after:.4}, clipped then scaled {scale_total:.4} / {scale_after:.4}"
+        );
+        assert!(wheel_total.is_finite() && scale_total.is_finite());
+    }
+
+    /// C2 whose command is clipped to the wheel limits by scaling (V, W) together.
+    struct ScaleIntoWheels(PioneerKinematicController);
+
+    impl Controller for ScaleIntoWheels {
+        fn state_names(&self) -> &'static [&'static str] {
+            self.0.state_names()
+        }
+        fn input_names(&self) -> &'static [&'static str] {
+            Controller::input_names(&self.0)
+        }
+        fn tracked_names(&self) -> &'static [&'static str] {
+            self.0.tracked_names()
+        }
+        fn period(&self) -> f64 {
+            T
+        }
+        fn reset(&mut self) {
+            Controller::reset(&mut self.0)
+        }
+        fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
+            Controller::step(&mut self.0, input, command)?;
+            command[0] = command[0].clamp(-0.3, 0.3);
+            command[1] = command[1].clamp(-0.8, 0.8);
+            let need = command[0].abs() + TRACK / 2.0 * command[1].abs();
+            if need > EIGHT_WHEEL {
+                let s = EIGHT_WHEEL / need;
+                command[0] *= s;
+                command[1] *= s;
+            }
+            Ok(())
+        }
+    }
+}

@@ -984,6 +984,13 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     };
     let (integral_fields, integral_items, integral_init, integral_reset, integral_setter) =
         integral_parts(model, p, &ctrl);
+    let decided_idx: Vec<usize> = p.memory.iter().map(|m| m.state).collect();
+    let decided_slot = 0..p.memory.len();
+    let x_binding = if p.memory.is_empty() {
+        quote!(let x = *#rt::as_array::<#nx>(state, "state");)
+    } else {
+        quote!(let mut x = *#rt::as_array::<#nx>(state, "state");)
+    };
     let trait_applied = (!p.integrators.is_empty()).then(|| {
         quote! {
             fn applied(&mut self, applied: &[f64]) {
@@ -1214,6 +1221,15 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 #ctrl::reset(self)
             }
             #trait_applied
+            fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
+                #x_binding
+                #( x[#decided_idx] = self.last_now[#decided_slot]; )*
+                ::core::assert_eq!(a.len(), #nx * #nu, "design-matrix slice has the wrong length");
+                for (row, out) in #name::input_matrix(&self.model, &x).iter().zip(a.chunks_mut(#nu)) {
+                    out.copy_from_slice(row);
+                }
+                true
+            }
             fn step(&mut self, input: &#rt::StepInput<'_>, command: &mut [f64]) -> #rt::Result<(), #rt::StepError> {
                 let state = #rt::as_array::<#nx>(input.state, "state");
                 let now = #rt::as_array::<#nt>(input.reference.now, "reference");

@@ -4,13 +4,15 @@
 //! Two solvers:
 //! - [`solve_box`]: box bounds on up to [`MAX_BOX_INPUTS`] inputs (rate limits are boxes too),
 //!   exact, by an active-set search over the bounds, allocation-free. Emitted code can carry it.
-//! - [`ClarabelLsq`]: any linear inequalities, through the clarabel interior-point solver, built
-//!   once and updated in place each step.
+//! - `ClarabelLsq` (feature `clarabel`): any linear inequalities, through the clarabel
+//!   interior-point solver, built once and updated in place each step.
 
 // Index loops over small fixed-size matrices read as the formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
+#[cfg(feature = "clarabel")]
 use clarabel::algebra::CscMatrix;
+#[cfg(feature = "clarabel")]
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
@@ -388,7 +390,7 @@ fn kkt_point(
     Some(out)
 }
 
-/// What a [`ClarabelLsq`] solve returned.
+/// What a `ClarabelLsq` solve returned.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LsqStatus {
     /// Solved to the requested accuracy.
@@ -397,7 +399,7 @@ pub enum LsqStatus {
     AlmostSolved,
 }
 
-/// `min ‖W (A u − b)‖²` subject to `G u ≤ h` through clarabel, for a fixed number of inputs,
+/// `min ‖W (A u − b)‖²` subject to `G u ≤ h` through clarabel (feature `clarabel`), for a fixed number of inputs,
 /// rows and constraints and a fixed `G` (the command's bounds, wheel limits, …); `A`, `b`, `W`
 /// and `h` change at each solve. The solver is built at the first solve and then updated in
 /// place through clarabel's data-update API (`update_P`, `update_q`, `update_b`), which needs
@@ -408,6 +410,7 @@ pub enum LsqStatus {
 /// fresh one by up to the tolerance times the conditioning), gap and feasibility tolerances 1e-10,
 /// at most 200 iterations (the default) and a time limit of 10 ms per solve. A row with
 /// `h = +∞` is no constraint (it is solved as `h = 1e9`); `h = −∞` is infeasible.
+#[cfg(feature = "clarabel")]
 pub struct ClarabelLsq {
     m: usize,
     /// The caller's constraint rows (0 when there are none, `g` then holds a dummy row).
@@ -419,6 +422,7 @@ pub struct ClarabelLsq {
     u: Vec<f64>,
 }
 
+#[cfg(feature = "clarabel")]
 impl fmt::Debug for ClarabelLsq {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("ClarabelLsq")
@@ -429,6 +433,7 @@ impl fmt::Debug for ClarabelLsq {
     }
 }
 
+#[cfg(feature = "clarabel")]
 impl ClarabelLsq {
     /// A solver for `m` inputs and the constraint matrix `g` (`p × m`, by rows).
     ///
@@ -670,6 +675,7 @@ mod tests {
         ));
     }
 
+    #[cfg(feature = "clarabel")]
     #[test]
     fn clarabel_solves_a_box_and_reports_infeasibility() {
         let (g, h) = box_rows(&[-1.0, -1.0], &[1.0, 1.0]);
@@ -688,5 +694,388 @@ mod tests {
             s.solve(&[1.0], &[0.0], &[], &[-1.0, -1.0]).unwrap_err(),
             ConstraintError::Infeasible
         );
+    }
+}
+
+/// The constraints on a controller's command `u ∈ R^m`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InputConstraints {
+    /// Lower bounds (`−∞` for none).
+    pub lower: Vec<f64>,
+    /// Upper bounds (`+∞` for none).
+    pub upper: Vec<f64>,
+    /// Rate limits `|u_n − u_n−1| ≤ rate` (`+∞` for none), against the previous command.
+    pub rate: Vec<f64>,
+    /// General inequalities `g · u ≤ h`, one `(g, h)` per row.
+    pub rows: Vec<(Vec<f64>, f64)>,
+}
+
+impl InputConstraints {
+    /// No constraint on `m` inputs.
+    pub fn none(m: usize) -> Self {
+        InputConstraints {
+            lower: vec![f64::NEG_INFINITY; m],
+            upper: vec![f64::INFINITY; m],
+            rate: vec![f64::INFINITY; m],
+            rows: Vec::new(),
+        }
+    }
+
+    /// Symmetric bounds `|u_i| ≤ limit_i`.
+    pub fn symmetric(limits: &[f64]) -> Self {
+        InputConstraints {
+            lower: limits.iter().map(|l| -l).collect(),
+            upper: limits.to_vec(),
+            ..Self::none(limits.len())
+        }
+    }
+
+    /// The differential drive's wheel limits on `(V, W)`: `|V ± track W / 2| ≤ wheel`, four rows.
+    pub fn wheel_limits(mut self, track: f64, wheel: f64) -> Self {
+        let c = track / 2.0;
+        for (a, b) in [(1.0, c), (1.0, -c), (-1.0, c), (-1.0, -c)] {
+            self.rows.push((vec![a, b], wheel));
+        }
+        self
+    }
+
+    /// Checks the specification for `m` inputs: lengths, no NaN, `lower ≤ upper`, positive rate
+    /// limits, finite rows, and a set that is not empty.
+    ///
+    /// # Errors
+    /// The first problem found, as a [`ConstraintError`].
+    pub fn check(&self, m: usize) -> Result<(), ConstraintError> {
+        for (what, len) in [
+            ("lower", self.lower.len()),
+            ("upper", self.upper.len()),
+            ("rate", self.rate.len()),
+        ] {
+            if len != m {
+                return Err(ConstraintError::Dimension {
+                    what,
+                    len,
+                    expected: m,
+                });
+            }
+        }
+        check_box(&self.lower, &self.upper)?;
+        for (i, &r) in self.rate.iter().enumerate() {
+            if r.is_nan() {
+                return Err(ConstraintError::NotANumber {
+                    what: "rate",
+                    index: i,
+                });
+            }
+            if r <= 0.0 {
+                return Err(ConstraintError::BadRate { input: i, rate: r });
+            }
+        }
+        for (k, (g, h)) in self.rows.iter().enumerate() {
+            if g.len() != m {
+                return Err(ConstraintError::Dimension {
+                    what: "G row",
+                    len: g.len(),
+                    expected: m,
+                });
+            }
+            if !g.iter().all(|v| v.is_finite()) {
+                return Err(ConstraintError::NotANumber {
+                    what: "G",
+                    index: k,
+                });
+            }
+            if h.is_nan() {
+                return Err(ConstraintError::NotANumber {
+                    what: "h",
+                    index: k,
+                });
+            }
+        }
+        if !self.rows.is_empty() {
+            #[cfg(feature = "clarabel")]
+            {
+                // Empty set? Solve a problem with no objective on the bounds and the rows.
+                let (g, h) = self.stacked(&self.lower, &self.upper);
+                let mut s = ClarabelLsq::new(m, &g)?;
+                s.solve(&vec![0.0; m], &[0.0], &[], &h)?;
+            }
+            #[cfg(not(feature = "clarabel"))]
+            return Err(ConstraintError::NotSolved(
+                "general constraint rows need labc's `clarabel` feature",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Whether the exact box solver handles these constraints (no general rows, `m ≤ 4`).
+    pub fn is_box(&self) -> bool {
+        self.rows.is_empty() && self.lower.len() <= MAX_BOX_INPUTS
+    }
+
+    /// `G` (by rows) and `h` of the given box and the general rows.
+    #[cfg_attr(not(feature = "clarabel"), allow(dead_code))]
+    fn stacked(&self, lower: &[f64], upper: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let (mut g, mut h) = box_rows(lower, upper);
+        for (row, v) in &self.rows {
+            g.extend_from_slice(row);
+            h.push(*v);
+        }
+        (g, h)
+    }
+}
+
+/// What [`Constrained`] does when the constrained solve fails (infeasible data, a solver that
+/// stops without a solution).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Fallback {
+    /// Output the last command that met the constraints (the error when there is none yet).
+    #[default]
+    HoldLast,
+    /// Fail the step with the error.
+    Error,
+}
+
+/// How the last step of a [`Constrained`] controller went.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ConstrainedStatus {
+    /// No step yet.
+    Idle,
+    /// The unconstrained command met the constraints.
+    Inside,
+    /// The constrained optimum replaced it.
+    Constrained,
+    /// The solve failed and the last feasible command was held.
+    Held,
+}
+
+/// A controller whose command is the constrained least-squares optimum
+/// `min ‖W A (u − u*)‖²` over the constraints, where `u*` is the wrapped controller's command and
+/// `A` its design matrix ([`crate::Controller::design_matrix`]): since `u*` solves `A u = b` in
+/// the least-squares sense, this is `min ‖W (A u − b)‖²`, the problem the LABC design poses, with
+/// the constraints. `W` weighs the rows (one weight per state, 1 by default). Box bounds and rate
+/// limits on up to 4 inputs use the exact [`solve_box`]; general rows use one [`ClarabelLsq`],
+/// built once. A failed solve follows the [`Fallback`]; the caller sees [`Constrained::status`].
+/// A controller with no design matrix has its command clipped to the bounds instead (and general
+/// rows are refused).
+pub struct Constrained<C> {
+    inner: C,
+    constraints: InputConstraints,
+    weights: Vec<f64>,
+    fallback: Fallback,
+    #[cfg(feature = "clarabel")]
+    clarabel: Option<ClarabelLsq>,
+    last: Option<Vec<f64>>,
+    status: ConstrainedStatus,
+    a: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl<C: fmt::Debug> fmt::Debug for Constrained<C> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Constrained")
+            .field("inner", &self.inner)
+            .field("constraints", &self.constraints)
+            .field("status", &self.status)
+            .finish()
+    }
+}
+
+impl<C: crate::Controller> Constrained<C> {
+    /// Wraps `inner` with `constraints` (checked for its inputs) and the fallback.
+    ///
+    /// # Errors
+    /// [`ConstraintError`] for an inconsistent specification (wrong lengths, NaN, `lower > upper`,
+    /// a rate limit that is not positive, an empty set).
+    pub fn new(
+        inner: C,
+        constraints: InputConstraints,
+        fallback: Fallback,
+    ) -> Result<Self, ConstraintError> {
+        let m = inner.input_names().len();
+        let nx = inner.state_names().len();
+        constraints.check(m)?;
+        #[cfg(feature = "clarabel")]
+        let clarabel = if constraints.is_box() {
+            None
+        } else {
+            let (g, _) = constraints.stacked(&constraints.lower, &constraints.upper);
+            Some(ClarabelLsq::new(m, &g)?)
+        };
+        Ok(Constrained {
+            inner,
+            constraints,
+            weights: vec![1.0; nx],
+            fallback,
+            #[cfg(feature = "clarabel")]
+            clarabel,
+            last: None,
+            status: ConstrainedStatus::Idle,
+            a: vec![0.0; nx * m],
+            scratch: Vec::with_capacity(nx),
+        })
+    }
+
+    /// Weighs the design rows (one weight per state of the controller's model, each ≥ 0).
+    ///
+    /// # Errors
+    /// [`ConstraintError`] for a wrong length or a negative or NaN weight.
+    pub fn with_weights(mut self, weights: &[f64]) -> Result<Self, ConstraintError> {
+        if weights.len() != self.weights.len() {
+            return Err(ConstraintError::Dimension {
+                what: "weights",
+                len: weights.len(),
+                expected: self.weights.len(),
+            });
+        }
+        if let Some(i) = weights.iter().position(|w| !(*w >= 0.0 && w.is_finite())) {
+            return Err(ConstraintError::NotANumber {
+                what: "weights",
+                index: i,
+            });
+        }
+        self.weights = weights.to_vec();
+        Ok(self)
+    }
+
+    /// How the last step went.
+    pub fn status(&self) -> ConstrainedStatus {
+        self.status
+    }
+
+    /// The wrapped controller.
+    pub fn inner(&self) -> &C {
+        &self.inner
+    }
+
+    /// The constraints.
+    pub fn constraints(&self) -> &InputConstraints {
+        &self.constraints
+    }
+
+    /// The bounds of this step: the box, narrowed by the rate limits around the last command.
+    fn step_box(&self) -> (Vec<f64>, Vec<f64>) {
+        let c = &self.constraints;
+        let m = c.lower.len();
+        let (mut lo, mut hi) = (c.lower.clone(), c.upper.clone());
+        if let Some(last) = &self.last {
+            for i in 0..m {
+                if c.rate[i].is_finite() {
+                    lo[i] = lo[i].max(last[i] - c.rate[i]);
+                    hi[i] = hi[i].min(last[i] + c.rate[i]);
+                }
+            }
+        }
+        (lo, hi)
+    }
+
+    /// The constrained command for the unconstrained `u` at `state`.
+    fn constrain(&mut self, state: &[f64], u: &[f64]) -> Result<Vec<f64>, ConstraintError> {
+        let m = u.len();
+        let (lo, hi) = self.step_box();
+        check_box(&lo, &hi).map_err(|_| ConstraintError::Infeasible)?;
+        let inside = (0..m).all(|i| u[i] >= lo[i] && u[i] <= hi[i])
+            && self
+                .constraints
+                .rows
+                .iter()
+                .all(|(g, h)| g.iter().zip(u).map(|(a, b)| a * b).sum::<f64>() <= *h);
+        if inside {
+            self.status = ConstrainedStatus::Inside;
+            return Ok(u.to_vec());
+        }
+        self.status = ConstrainedStatus::Constrained;
+        if !self.inner.design_matrix(state, &mut self.a) {
+            if !self.constraints.rows.is_empty() {
+                return Err(ConstraintError::NotSolved(
+                    "the controller has no design matrix for general constraints",
+                ));
+            }
+            return Ok((0..m).map(|i| u[i].clamp(lo[i], hi[i])).collect());
+        }
+        // The weighted rows that the inputs reach, and b = A u*.
+        let nx = self.weights.len();
+        let mut rows_a = Vec::with_capacity(nx * m);
+        self.scratch.clear();
+        for r in 0..nx {
+            let row = &self.a[r * m..(r + 1) * m];
+            let w = self.weights[r];
+            if w == 0.0 || row.iter().all(|v| *v == 0.0) {
+                continue;
+            }
+            rows_a.extend(row.iter().map(|v| w * v));
+            self.scratch
+                .push(row.iter().zip(u).map(|(a, b)| w * a * b).sum::<f64>());
+        }
+        if self.scratch.is_empty() {
+            return Ok((0..m).map(|i| u[i].clamp(lo[i], hi[i])).collect());
+        }
+        #[cfg(feature = "clarabel")]
+        if let Some(s) = &mut self.clarabel {
+            let (_, h) = self.constraints.stacked(&lo, &hi);
+            let (v, _) = s.solve(&rows_a, &self.scratch, &[], &h)?;
+            // Within the solver's tolerance of the bounds: onto them.
+            return Ok((0..m).map(|i| v[i].clamp(lo[i], hi[i])).collect());
+        }
+        if self.scratch.len() <= MAX_BOX_ROWS && m <= MAX_BOX_INPUTS {
+            let v = solve_box(&rows_a, &self.scratch, &lo, &hi)?;
+            Ok(v[..m].to_vec())
+        } else {
+            // More rows or inputs than the exact solver takes, and no clarabel: the clip.
+            Ok((0..m).map(|i| u[i].clamp(lo[i], hi[i])).collect())
+        }
+    }
+}
+
+impl<C: crate::Controller> crate::Controller for Constrained<C> {
+    fn state_names(&self) -> &'static [&'static str] {
+        self.inner.state_names()
+    }
+    fn input_names(&self) -> &'static [&'static str] {
+        self.inner.input_names()
+    }
+    fn tracked_names(&self) -> &'static [&'static str] {
+        self.inner.tracked_names()
+    }
+    fn period(&self) -> f64 {
+        self.inner.period()
+    }
+    fn reset(&mut self) {
+        self.inner.reset();
+        self.last = None;
+        self.status = ConstrainedStatus::Idle;
+    }
+    fn applied(&mut self, applied: &[f64]) {
+        self.inner.applied(applied);
+    }
+    fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
+        self.inner.design_matrix(state, a)
+    }
+    /// The wrapped controller's step, then the constrained optimum.
+    ///
+    /// # Errors
+    /// The wrapped controller's errors; with [`Fallback::Error`] (or no feasible command yet), a
+    /// failed constrained solve as [`crate::StepError::Constraint`].
+    fn step(
+        &mut self,
+        input: &crate::StepInput<'_>,
+        command: &mut [f64],
+    ) -> Result<(), crate::StepError> {
+        let mut u = vec![0.0; command.len()];
+        self.inner.step(input, &mut u)?;
+        match self.constrain(input.state, &u) {
+            Ok(v) => {
+                command.copy_from_slice(&v);
+                self.last = Some(v);
+                Ok(())
+            }
+            Err(e) => match (&self.last, self.fallback) {
+                (Some(last), Fallback::HoldLast) => {
+                    command.copy_from_slice(last);
+                    self.status = ConstrainedStatus::Held;
+                    Ok(())
+                }
+                _ => Err(crate::StepError::Constraint(e)),
+            },
+        }
     }
 }

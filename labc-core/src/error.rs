@@ -136,6 +136,9 @@ pub enum StepError {
         /// The input whose command overflowed.
         input: &'static str,
     },
+    /// A constrained solve failed and there is no feasible command to fall back on (or the
+    /// fallback is to fail): [`crate::constrain::Constrained`].
+    Constraint(crate::constrain::ConstraintError),
 }
 
 impl fmt::Display for StepError {
@@ -157,6 +160,7 @@ impl fmt::Display for StepError {
             StepError::NonFiniteCommand { input } => {
                 write!(f, "the command for `{input}` is not finite")
             }
+            StepError::Constraint(e) => write!(f, "constrained command: {e}"),
         }
     }
 }

@@ -88,6 +88,21 @@ pub trait Controller {
     fn applied(&mut self, applied: &[f64]) {
         let _ = applied;
     }
+
+    /// The matrix `A` of the linear system `A u = b` the last successful step solved for its
+    /// command, into `a` (`NX × NU`, by rows; rows the inputs do not reach are zero): the design
+    /// model's input matrix `g(x̃)` at the measured `state` with each decided sacrificed state at
+    /// its reference (the heading reference in the unicycle's x, y rows, paper (26)). Constrained
+    /// solves ([`crate::constrain::Constrained`]) use it: the command was the least-squares
+    /// solution `u*`, so `‖A u − b‖² = ‖A (u − u*)‖² + const`. Returns false when the controller
+    /// has no such system (the default).
+    ///
+    /// # Panics
+    /// When a slice has the wrong length (for controllers that have a system).
+    fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
+        let _ = (state, a);
+        false
+    }
 }
 
 /// Checks a discrete-time LABC gain: `0 ≤ k < 1` (paper §4 step (4); `k = 0` is deadbeat).
