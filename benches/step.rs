@@ -16,7 +16,9 @@
 //! (`labc::core::generic`, `u = A⁺ b` assembled from the `Model` trait and solved by faer) on
 //! the same plant and the same inputs. Two more time the generated C3 (trapezoidal) and C1
 //! (continuous time), C4 (the dynamic robot in continuous time) and C5 (the exact map with
-//! integral action) against their hand-written forms.
+//! integral action) against their hand-written forms. The last times C2 unconstrained, with box
+//! bounds (the exact small-box solver) and with wheel limits (clarabel), through the
+//! `Controller` trait.
 
 labc::labc_model! {
     /// A block with no closed form: `der(a) = s + 0.3 sin s`.
@@ -297,6 +299,7 @@ fn main() {
     c1_table(&s);
     c4_table(&s);
     c5_table(&s);
+    constrained_table(&s);
 }
 
 /// C1 (continuous time, eqs. (12)–(13)) by hand, with the generated controller's semantics.
@@ -835,4 +838,56 @@ fn c5_table(s: &[Sample]) {
     println!("|---|---:|---:|");
     println!("| generated C5 | {tg:.2} | {:.3} |", tg / th);
     println!("| hand-written C5 | {th:.2} | 1.000 |");
+}
+
+fn constrained_table(s: &[Sample]) {
+    use labc::core::constrain::{Constrained, Fallback, InputConstraints};
+    use labc::{Controller, Reference, StepInput};
+    let limits = [0.3, 0.8];
+    let mut plain = generated();
+    let mut boxed = Constrained::new(
+        generated(),
+        InputConstraints::symmetric(&limits),
+        Fallback::HoldLast,
+    )
+    .expect("valid constraints");
+    let mut wheels = Constrained::new(
+        generated(),
+        InputConstraints::symmetric(&limits).wheel_limits(0.33, 0.32),
+        Fallback::HoldLast,
+    )
+    .expect("valid constraints");
+    let zeros = [0.0; 2];
+    let time = |c: &mut dyn Controller| {
+        best(20, || {
+            run(s, |x| {
+                let input = StepInput {
+                    time: 0.0,
+                    state: black_box(&x.state),
+                    measured_inputs: &[],
+                    reference: Reference {
+                        now: &x.now,
+                        next: &x.next,
+                        rate: &zeros,
+                        accel: &zeros,
+                    },
+                };
+                let mut u = [0.0; 2];
+                let _ = c.step(&input, &mut u);
+                u
+            })
+        })
+    };
+    let (mut tp, mut tb, mut tw) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for _ in 0..10 {
+        tp = tp.min(time(&mut plain));
+        tb = tb.min(time(&mut boxed));
+        tw = tw.min(time(&mut wheels));
+    }
+    println!("\nC2 step with constraints (|V| ≤ 0.3, |W| ≤ 0.8; wheel limits 0.32 m/s), through the Controller trait (ns per step):");
+    println!("| form | ns/step | ratio to unconstrained |");
+    println!("|---|---:|---:|");
+    println!("| unconstrained | {tp:.1} | 1.00 |");
+    println!("| small-box solver | {tb:.1} | {:.2} |", tb / tp);
+    println!("| clarabel (wheel limits) | {tw:.1} | {:.2} |", tw / tp);
 }

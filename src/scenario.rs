@@ -5,6 +5,7 @@
 //! Everything is validated and every simulation run in memory before any file is written, so a
 //! bad file or a failing run leaves the output folder as it was.
 
+use labc_core::constrain::{Constrained, Fallback, InputConstraints};
 use labc_core::csv_io::write_atomic;
 use labc_core::harness::{
     simulate, Disturbance, DisturbanceShape, DisturbanceTarget, SimConfig, Trace,
@@ -321,6 +322,117 @@ pub struct LabcSpec {
     /// Integral action on the tracked states, for the kinds whose design has it (`labc-c2`, which
     /// then runs `PioneerKinematicIntegral`, and `labc-c5`).
     pub integral: Option<IntegralSpec>,
+    /// Constraints on the command, solved in the least-squares step.
+    pub constraints: Option<ConstraintSpec>,
+}
+
+/// `constraints = { limits = { v = 0.3, w = 0.8 }, rate = { v = 0.05 }, wheel = { track = 0.33,
+/// speed = 0.32 }, fallback = "hold" }`: symmetric bounds and rate limits per step by command
+/// name, the differential drive's wheel limits `|V ± track W / 2| ≤ speed` (controllers whose
+/// commands are `V, W`), and what to do when the constrained solve fails (`hold` the last
+/// feasible command, the default, or `error`). The command is the constrained least-squares
+/// optimum of the controller's `A u = b` (box bounds by the exact small-box solver, wheel limits
+/// by clarabel).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConstraintSpec {
+    /// `|u_i| ≤ limit` by command name.
+    pub limits: Option<BTreeMap<String, f64>>,
+    /// `|u_i,n − u_i,n−1| ≤ rate` by command name.
+    pub rate: Option<BTreeMap<String, f64>>,
+    /// Wheel limits.
+    pub wheel: Option<WheelSpec>,
+    /// `hold` (default) or `error`.
+    pub fallback: Option<FallbackName>,
+}
+
+/// `wheel = { track = 0.33, speed = 0.32 }`.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WheelSpec {
+    /// Distance between the wheels (m).
+    pub track: f64,
+    /// Wheel speed limit (m/s).
+    pub speed: f64,
+}
+
+/// `constraints.fallback`.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum FallbackName {
+    /// Hold the last feasible command.
+    Hold,
+    /// Fail the run.
+    Error,
+}
+
+impl ConstraintSpec {
+    /// The constraints on commands named `names`.
+    fn constraints(&self, names: &[&str]) -> Result<InputConstraints, String> {
+        let m = names.len();
+        let mut c = InputConstraints::none(m);
+        let index = |n: &str| {
+            names.iter().position(|x| *x == n).ok_or_else(|| {
+                format!(
+                    "unknown command `{n}`; the commands are: {}",
+                    names.join(", ")
+                )
+            })
+        };
+        for (n, &l) in self.limits.iter().flatten() {
+            let i = index(n)?;
+            if l.is_nan() || l <= 0.0 {
+                return Err(format!("limit of `{n}` is {l}; it must be positive"));
+            }
+            c.lower[i] = -l;
+            c.upper[i] = l;
+        }
+        for (n, &r) in self.rate.iter().flatten() {
+            c.rate[index(n)?] = r;
+        }
+        if let Some(w) = self.wheel {
+            if m != 2 {
+                return Err(format!(
+                    "wheel limits are for controllers commanding (V, W); this one commands {}",
+                    names.join(", ")
+                ));
+            }
+            if !(w.track > 0.0 && w.speed > 0.0 && w.track.is_finite()) {
+                return Err("wheel `track` and `speed` must be positive".into());
+            }
+            c = c.wheel_limits(w.track, w.speed);
+        }
+        c.check(m).map_err(|e| e.to_string())?;
+        Ok(c)
+    }
+
+    fn fallback(&self) -> Fallback {
+        match self.fallback {
+            Some(FallbackName::Error) => Fallback::Error,
+            _ => Fallback::HoldLast,
+        }
+    }
+
+    fn describe(&self) -> String {
+        let list = |m: &Option<BTreeMap<String, f64>>| {
+            m.iter()
+                .flatten()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let mut parts = Vec::new();
+        if self.limits.is_some() {
+            parts.push(format!("|u| ≤ ({})", list(&self.limits)));
+        }
+        if self.rate.is_some() {
+            parts.push(format!("rate ≤ ({})", list(&self.rate)));
+        }
+        if let Some(w) = self.wheel {
+            parts.push(format!("wheels |V ± {} W / 2| ≤ {}", w.track, w.speed));
+        }
+        format!("; constrained: {}", parts.join(", "))
+    }
 }
 
 /// `integral = { ki = 0.5, window = 0.3, limit = 1.0, back_calculation = 1.0 }`: the
@@ -401,7 +513,11 @@ impl LabcSpec {
             self.extrapolation
                 .map_or("zero (default)", ExtrapolationName::name),
             self.integral.map(|i| i.describe()).unwrap_or_default()
-        )
+        ) + &self
+            .constraints
+            .as_ref()
+            .map(ConstraintSpec::describe)
+            .unwrap_or_default()
     }
 
     /// Fails for a kind whose decided references are not extrapolated (continuous time, the
@@ -778,6 +894,9 @@ impl Ctx<'_> {
 
 /// The outcome of one controller.
 pub struct RunResult {
+    /// The largest violation of the controller's constraints by its commands (or of the plant's
+    /// limits, for a controller without constraints): 0 when all are met.
+    pub max_violation: f64,
     /// Controller name.
     pub name: String,
     /// The recorded trace.
@@ -887,10 +1006,13 @@ impl Scenario {
                 ))
             })?;
             let metrics = compute(&trace, self.file.period, self.file.settle_time);
+            let limits = constraints_of(spec, c.input_names(), &self.config.limits);
+            let violation = max_violation(&limits, &trace.commands);
             out.push(RunResult {
                 name: spec.name().to_string(),
                 trace,
                 metrics,
+                max_violation: violation,
             });
         }
         Ok(out)
@@ -936,19 +1058,20 @@ impl Scenario {
             f.substeps
         );
         s.push_str(&format!(
-            "| controller | cost (45) | cost t ≥ {} s | max error (m) | effort | saturated | mean step (µs) |\n|---|---:|---:|---:|---:|---:|---:|\n",
+            "| controller | cost (45) | cost t ≥ {} s | max error (m) | effort | saturated | max violation | mean step (µs) |\n|---|---:|---:|---:|---:|---:|---:|---:|\n",
             f.settle_time
         ));
         for r in results {
             let m = &r.metrics;
             s.push_str(&format!(
-                "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.1} % | {:.2} |\n",
+                "| {} | {:.4} | {:.4} | {:.4} | {:.4} | {:.1} % | {:.3e} | {:.2} |\n",
                 r.name,
                 m.cost,
                 m.cost_after_settle,
                 m.max_error,
                 m.effort,
                 100.0 * m.saturated_fraction,
+                r.max_violation,
                 m.mean_step_seconds * 1e6
             ));
         }
@@ -956,13 +1079,80 @@ impl Scenario {
         for c in &f.controller {
             s.push_str(&format!("- `{}`: {}\n", c.name(), c.describe()));
         }
-        s.push_str("\nCost (45) is Σ ½ (e_x² + e_y²) over all samples; step times are wall-clock and vary between runs.\n");
+        s.push_str("\nCost (45) is Σ ½ (e_x² + e_y²) over all samples. The largest violation is of the controller's constraints (`constraints` in the file), or of the plant's limits for a controller without: the plant clips such commands. Step times are wall-clock and vary between runs.\n");
         s
     }
 }
 
-/// Builds the `n`-th controller of a scenario file.
+/// Builds the `n`-th controller of a scenario file, constrained when it says so.
 fn build_controller(
+    spec: &ControllerSpec,
+    n: usize,
+    t: f64,
+    path: &Path,
+) -> Result<Box<dyn Controller>, ScenarioError> {
+    let c = build_unconstrained(spec, n, t, path)?;
+    let Some(cs) = spec.labc().and_then(|(l, _)| l.constraints.as_ref()) else {
+        return Ok(c);
+    };
+    let err = |msg: String| {
+        ScenarioError(format!(
+            "{}: `controller[{n}].constraints`: {msg}",
+            path.display()
+        ))
+    };
+    let ic = cs.constraints(c.input_names()).map_err(err)?;
+    Ok(Box::new(
+        Constrained::new(c, ic, cs.fallback()).map_err(|e| err(e.to_string()))?,
+    ))
+}
+
+/// The constraints a controller runs with: its own (constrained controllers) or the plant's
+/// limits, for the summary's largest violation.
+fn constraints_of(
+    spec: &ControllerSpec,
+    names: &[&str],
+    limits: &[Option<f64>],
+) -> InputConstraints {
+    if let Some(Ok(c)) = spec
+        .labc()
+        .and_then(|(l, _)| l.constraints.as_ref())
+        .map(|cs| cs.constraints(names))
+    {
+        return c;
+    }
+    let mut c = InputConstraints::none(names.len());
+    for (i, l) in limits.iter().enumerate().take(names.len()) {
+        if let Some(l) = l {
+            c.lower[i] = -l;
+            c.upper[i] = *l;
+        }
+    }
+    c
+}
+
+/// The largest violation of `c` by the commands (0 when every command meets it; rate limits
+/// against the previous command).
+pub fn max_violation(c: &InputConstraints, commands: &[Vec<f64>]) -> f64 {
+    let mut worst = 0.0f64;
+    let mut prev: Option<&Vec<f64>> = None;
+    for u in commands {
+        for i in 0..u.len().min(c.lower.len()) {
+            worst = worst.max(c.lower[i] - u[i]).max(u[i] - c.upper[i]);
+            if let Some(p) = prev {
+                worst = worst.max((u[i] - p[i]).abs() - c.rate[i]);
+            }
+        }
+        for (g, h) in &c.rows {
+            worst = worst.max(g.iter().zip(u).map(|(a, b)| a * b).sum::<f64>() - h);
+        }
+        prev = Some(u);
+    }
+    worst
+}
+
+/// Builds the `n`-th controller of a scenario file, before its constraints.
+fn build_unconstrained(
     spec: &ControllerSpec,
     n: usize,
     t: f64,
@@ -1106,7 +1296,16 @@ pub fn summary_csv(results: &[RunResult]) -> String {
             header.push(format!("ise_{n}"));
         }
     }
-    header.extend(["max_error", "effort", "saturated_fraction", "mean_step_us"].map(String::from));
+    header.extend(
+        [
+            "max_error",
+            "effort",
+            "saturated_fraction",
+            "max_violation",
+            "mean_step_us",
+        ]
+        .map(String::from),
+    );
     let mut w = csv::Writer::from_writer(Vec::new());
     w.write_record(&header).expect("memory");
     for r in results {
@@ -1122,6 +1321,7 @@ pub fn summary_csv(results: &[RunResult]) -> String {
                 m.max_error,
                 m.effort,
                 m.saturated_fraction,
+                r.max_violation,
                 m.mean_step_seconds * 1e6,
             ]
             .map(|v| format!("{v:?}")),

@@ -244,6 +244,34 @@ const BAD: &[(&str, &str, &str, &[&str])] = &[
         &["unknown field `windw`"],
     ),
     (
+        "constraint-name",
+        "kind = \"labc-c2\"",
+        "kind = \"labc-c2\"\nconstraints = { limits = { speed = 0.3 } }",
+        &[
+            "controller[0].constraints",
+            "unknown command `speed`",
+            "v, w",
+        ],
+    ),
+    (
+        "constraint-empty",
+        "kind = \"labc-c2\"",
+        "kind = \"labc-c2\"\nconstraints = { limits = { v = -0.3 } }",
+        &["controller[0].constraints", "must be positive"],
+    ),
+    (
+        "constraint-rate",
+        "kind = \"labc-c2\"",
+        "kind = \"labc-c2\"\nconstraints = { rate = { w = 0.0 } }",
+        &["controller[0].constraints", "rate limit 0"],
+    ),
+    (
+        "constraint-key",
+        "kind = \"labc-c2\"",
+        "kind = \"labc-c2\"\nconstraints = { wheel = { track = 0.3, sped = 0.2 } }",
+        &["unknown field `sped`"],
+    ),
+    (
         "samples",
         "duration = 12.0",
         "duration = 1e15",

@@ -381,6 +381,76 @@ mod controllers {
         assert_eq!(u, [7.0; 2]);
     }
 
+    /// C2 whose design matrix turns to NaN after `good` steps (a broken model).
+    struct BrokenMatrix {
+        inner: PioneerKinematicController,
+        steps: usize,
+        good: usize,
+    }
+
+    impl Controller for BrokenMatrix {
+        fn state_names(&self) -> &'static [&'static str] {
+            self.inner.state_names()
+        }
+        fn input_names(&self) -> &'static [&'static str] {
+            Controller::input_names(&self.inner)
+        }
+        fn tracked_names(&self) -> &'static [&'static str] {
+            self.inner.tracked_names()
+        }
+        fn period(&self) -> f64 {
+            T
+        }
+        fn reset(&mut self) {
+            Controller::reset(&mut self.inner)
+        }
+        fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
+            self.steps += 1;
+            Controller::step(&mut self.inner, input, command)
+        }
+        fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
+            self.inner.design_matrix(state, a);
+            if self.steps > self.good {
+                a[0] = f64::NAN;
+            }
+            true
+        }
+    }
+
+    #[test]
+    fn a_failed_constrained_solve_holds_the_last_feasible_command_or_fails() {
+        let spec = InputConstraints::symmetric(&[0.3, 0.8]);
+        let far = input(&[0.0, 0.0, 0.0], &[2.0, 1.0], &[2.1, 1.0]);
+        let broken = |good| BrokenMatrix {
+            inner: c2(),
+            steps: 0,
+            good,
+        };
+        // One good (saturated) step, then NaN data: the last feasible command is held.
+        let mut c = Constrained::new(broken(1), spec.clone(), Fallback::HoldLast).unwrap();
+        let mut first = [0.0; 2];
+        c.step(&far, &mut first).unwrap();
+        assert_eq!(c.status(), ConstrainedStatus::Constrained);
+        let mut u = [9.0; 2];
+        c.step(&far, &mut u).unwrap();
+        assert_eq!(c.status(), ConstrainedStatus::Held);
+        assert_eq!(u, first);
+        // No feasible command yet, or the fallback is to fail: an error, the output untouched.
+        for (good, fallback) in [(0, Fallback::HoldLast), (1, Fallback::Error)] {
+            let mut c = Constrained::new(broken(good), spec.clone(), fallback).unwrap();
+            let mut u = [0.0; 2];
+            if good == 1 {
+                c.step(&far, &mut u).unwrap();
+            }
+            let mut out = [9.0; 2];
+            assert!(matches!(
+                c.step(&far, &mut out),
+                Err(StepError::Constraint(ConstraintError::NotANumber { .. }))
+            ));
+            assert_eq!(out, [9.0; 2]);
+        }
+    }
+
     /// C2 with its command constrained (or clipped by the plant) on the realistic eight.
     fn eight_cost(c: &mut dyn Controller, limits: [f64; 2]) -> (f64, f64, Vec<Vec<f64>>) {
         let plant = DynamicPreset::P3dxLaser.model();
@@ -466,4 +536,20 @@ mod controllers {
             Ok(())
         }
     }
+}
+
+#[test]
+fn the_limits_scenario_reports_no_violation_for_constrained_controllers() {
+    use labc::scenario::Scenario;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/eight-limits.toml");
+    let r = Scenario::load(&path).unwrap().run().unwrap();
+    let by = |n: &str| r.iter().find(|r| r.name == n).unwrap();
+    let (plain, boxed, wheels) = (by("C2"), by("C2-box"), by("C2-wheels"));
+    // The plant clips C2's commands; the constrained ones stay inside.
+    assert!(plain.max_violation > 0.1 && plain.metrics.saturated_fraction > 0.05);
+    assert_eq!(boxed.max_violation, 0.0);
+    assert_eq!(boxed.metrics.saturated_fraction, 0.0);
+    assert!(wheels.max_violation < 1e-9, "{}", wheels.max_violation);
+    // With orthogonal columns the box optimum is the clip: the same run as the plant's clipping.
+    assert!((boxed.metrics.cost - plain.metrics.cost).abs() < 1e-9);
 }

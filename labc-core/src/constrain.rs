@@ -130,6 +130,21 @@ pub fn solve_box(
     lower: &[f64],
     upper: &[f64],
 ) -> Result<[f64; MAX_BOX_INPUTS], ConstraintError> {
+    solve_box_from(a, b, lower, upper, None)
+}
+
+/// [`solve_box`] given the unconstrained least-squares solution when the caller knows it (a
+/// LABC command `u*` with `b = A u*`), which saves the first solve; the result is the same.
+///
+/// # Errors
+/// As [`solve_box`], and a `guess` of the wrong length.
+pub fn solve_box_from(
+    a: &[f64],
+    b: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    guess: Option<&[f64]>,
+) -> Result<[f64; MAX_BOX_INPUTS], ConstraintError> {
     let m = lower.len();
     let rows = b.len();
     if m == 0 || m > MAX_BOX_INPUTS || rows > MAX_BOX_ROWS {
@@ -170,8 +185,29 @@ pub fn solve_box(
         .fold(0.0f64, |s, v| s.max(v.abs()))
         .max(f64::MIN_POSITIVE);
     // The unconstrained solution, clipped: its active bounds are the first guess.
-    let free_all = [Bound::Free; MAX_BOX_INPUTS];
-    let u0 = reduced_solve(&h, &c, m, &free_all, lower, upper, scale);
+    let u0 = match guess {
+        Some(g) if g.len() == m => {
+            let mut u = [0.0; MAX_BOX_INPUTS];
+            u[..m].copy_from_slice(g);
+            u
+        }
+        Some(g) => {
+            return Err(ConstraintError::Dimension {
+                what: "guess",
+                len: g.len(),
+                expected: m,
+            })
+        }
+        None => reduced_solve(
+            &h,
+            &c,
+            m,
+            &[Bound::Free; MAX_BOX_INPUTS],
+            lower,
+            upper,
+            scale,
+        ),
+    };
     let mut first = [Bound::Free; MAX_BOX_INPUTS];
     for i in 0..m {
         first[i] = if u0[i] < lower[i] {
@@ -864,10 +900,18 @@ pub struct Constrained<C> {
     fallback: Fallback,
     #[cfg(feature = "clarabel")]
     clarabel: Option<ClarabelLsq>,
-    last: Option<Vec<f64>>,
+    /// The last command output, when `has_last`.
+    last: Vec<f64>,
+    has_last: bool,
     status: ConstrainedStatus,
+    // Buffers, sized when built so that a box-constrained step allocates nothing.
     a: Vec<f64>,
+    rows_a: Vec<f64>,
     scratch: Vec<f64>,
+    u: Vec<f64>,
+    out: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
 }
 
 impl<C: fmt::Debug> fmt::Debug for Constrained<C> {
@@ -908,10 +952,16 @@ impl<C: crate::Controller> Constrained<C> {
             fallback,
             #[cfg(feature = "clarabel")]
             clarabel,
-            last: None,
+            last: vec![0.0; m],
+            has_last: false,
             status: ConstrainedStatus::Idle,
             a: vec![0.0; nx * m],
+            rows_a: Vec::with_capacity(nx * m),
             scratch: Vec::with_capacity(nx),
+            u: vec![0.0; m],
+            out: vec![0.0; m],
+            lo: vec![0.0; m],
+            hi: vec![0.0; m],
         })
     }
 
@@ -952,27 +1002,29 @@ impl<C: crate::Controller> Constrained<C> {
         &self.constraints
     }
 
-    /// The bounds of this step: the box, narrowed by the rate limits around the last command.
-    fn step_box(&self) -> (Vec<f64>, Vec<f64>) {
+    /// The bounds of this step into `lo`, `hi`: the box, narrowed by the rate limits around the
+    /// last command.
+    fn step_box(&mut self) {
         let c = &self.constraints;
-        let m = c.lower.len();
-        let (mut lo, mut hi) = (c.lower.clone(), c.upper.clone());
-        if let Some(last) = &self.last {
-            for i in 0..m {
+        self.lo.copy_from_slice(&c.lower);
+        self.hi.copy_from_slice(&c.upper);
+        if self.has_last {
+            for i in 0..c.lower.len() {
                 if c.rate[i].is_finite() {
-                    lo[i] = lo[i].max(last[i] - c.rate[i]);
-                    hi[i] = hi[i].min(last[i] + c.rate[i]);
+                    self.lo[i] = self.lo[i].max(self.last[i] - c.rate[i]);
+                    self.hi[i] = self.hi[i].min(self.last[i] + c.rate[i]);
                 }
             }
         }
-        (lo, hi)
     }
 
-    /// The constrained command for the unconstrained `u` at `state`.
-    fn constrain(&mut self, state: &[f64], u: &[f64]) -> Result<Vec<f64>, ConstraintError> {
-        let m = u.len();
-        let (lo, hi) = self.step_box();
-        check_box(&lo, &hi).map_err(|_| ConstraintError::Infeasible)?;
+    /// The constrained command for the unconstrained `self.u` at `state`, into `self.out`.
+    /// Allocation-free on the box path.
+    fn constrain(&mut self, state: &[f64]) -> Result<(), ConstraintError> {
+        let m = self.u.len();
+        self.step_box();
+        let (u, lo, hi) = (&self.u, &self.lo, &self.hi);
+        check_box(lo, hi).map_err(|_| ConstraintError::Infeasible)?;
         let inside = (0..m).all(|i| u[i] >= lo[i] && u[i] <= hi[i])
             && self
                 .constraints
@@ -981,20 +1033,27 @@ impl<C: crate::Controller> Constrained<C> {
                 .all(|(g, h)| g.iter().zip(u).map(|(a, b)| a * b).sum::<f64>() <= *h);
         if inside {
             self.status = ConstrainedStatus::Inside;
-            return Ok(u.to_vec());
+            self.out.copy_from_slice(u);
+            return Ok(());
         }
         self.status = ConstrainedStatus::Constrained;
+        let clip = |out: &mut [f64], u: &[f64], lo: &[f64], hi: &[f64]| {
+            for i in 0..out.len() {
+                out[i] = u[i].clamp(lo[i], hi[i]);
+            }
+        };
         if !self.inner.design_matrix(state, &mut self.a) {
             if !self.constraints.rows.is_empty() {
                 return Err(ConstraintError::NotSolved(
                     "the controller has no design matrix for general constraints",
                 ));
             }
-            return Ok((0..m).map(|i| u[i].clamp(lo[i], hi[i])).collect());
+            clip(&mut self.out, &self.u, &self.lo, &self.hi);
+            return Ok(());
         }
         // The weighted rows that the inputs reach, and b = A u*.
         let nx = self.weights.len();
-        let mut rows_a = Vec::with_capacity(nx * m);
+        self.rows_a.clear();
         self.scratch.clear();
         for r in 0..nx {
             let row = &self.a[r * m..(r + 1) * m];
@@ -1002,27 +1061,36 @@ impl<C: crate::Controller> Constrained<C> {
             if w == 0.0 || row.iter().all(|v| *v == 0.0) {
                 continue;
             }
-            rows_a.extend(row.iter().map(|v| w * v));
+            self.rows_a.extend(row.iter().map(|v| w * v));
             self.scratch
-                .push(row.iter().zip(u).map(|(a, b)| w * a * b).sum::<f64>());
+                .push(row.iter().zip(&self.u).map(|(a, b)| w * a * b).sum::<f64>());
         }
         if self.scratch.is_empty() {
-            return Ok((0..m).map(|i| u[i].clamp(lo[i], hi[i])).collect());
+            clip(&mut self.out, &self.u, &self.lo, &self.hi);
+            return Ok(());
         }
         #[cfg(feature = "clarabel")]
         if let Some(s) = &mut self.clarabel {
-            let (_, h) = self.constraints.stacked(&lo, &hi);
-            let (v, _) = s.solve(&rows_a, &self.scratch, &[], &h)?;
+            let (_, h) = self.constraints.stacked(&self.lo, &self.hi);
+            let (v, _) = s.solve(&self.rows_a, &self.scratch, &[], &h)?;
             // Within the solver's tolerance of the bounds: onto them.
-            return Ok((0..m).map(|i| v[i].clamp(lo[i], hi[i])).collect());
+            clip(&mut self.out, v, &self.lo, &self.hi);
+            return Ok(());
         }
         if self.scratch.len() <= MAX_BOX_ROWS && m <= MAX_BOX_INPUTS {
-            let v = solve_box(&rows_a, &self.scratch, &lo, &hi)?;
-            Ok(v[..m].to_vec())
+            let v = solve_box_from(
+                &self.rows_a,
+                &self.scratch,
+                &self.lo,
+                &self.hi,
+                Some(&self.u),
+            )?;
+            self.out.copy_from_slice(&v[..m]);
         } else {
             // More rows or inputs than the exact solver takes, and no clarabel: the clip.
-            Ok((0..m).map(|i| u[i].clamp(lo[i], hi[i])).collect())
+            clip(&mut self.out, &self.u, &self.lo, &self.hi);
         }
+        Ok(())
     }
 }
 
@@ -1041,7 +1109,7 @@ impl<C: crate::Controller> crate::Controller for Constrained<C> {
     }
     fn reset(&mut self) {
         self.inner.reset();
-        self.last = None;
+        self.has_last = false;
         self.status = ConstrainedStatus::Idle;
     }
     fn applied(&mut self, applied: &[f64]) {
@@ -1060,17 +1128,17 @@ impl<C: crate::Controller> crate::Controller for Constrained<C> {
         input: &crate::StepInput<'_>,
         command: &mut [f64],
     ) -> Result<(), crate::StepError> {
-        let mut u = vec![0.0; command.len()];
-        self.inner.step(input, &mut u)?;
-        match self.constrain(input.state, &u) {
-            Ok(v) => {
-                command.copy_from_slice(&v);
-                self.last = Some(v);
+        self.inner.step(input, &mut self.u)?;
+        match self.constrain(input.state) {
+            Ok(()) => {
+                command.copy_from_slice(&self.out);
+                self.last.copy_from_slice(&self.out);
+                self.has_last = true;
                 Ok(())
             }
-            Err(e) => match (&self.last, self.fallback) {
-                (Some(last), Fallback::HoldLast) => {
-                    command.copy_from_slice(last);
+            Err(e) => match self.fallback {
+                Fallback::HoldLast if self.has_last => {
+                    command.copy_from_slice(&self.last);
                     self.status = ConstrainedStatus::Held;
                     Ok(())
                 }

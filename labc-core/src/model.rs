@@ -358,6 +358,35 @@ pub fn check_period(period: f64) -> Result<f64, DesignError> {
     }
 }
 
+/// A boxed controller is a controller (scenario files build them boxed, and wrappers such as
+/// [`crate::constrain::Constrained`] take them).
+impl<C: Controller + ?Sized> Controller for Box<C> {
+    fn state_names(&self) -> &'static [&'static str] {
+        (**self).state_names()
+    }
+    fn input_names(&self) -> &'static [&'static str] {
+        (**self).input_names()
+    }
+    fn tracked_names(&self) -> &'static [&'static str] {
+        (**self).tracked_names()
+    }
+    fn period(&self) -> f64 {
+        (**self).period()
+    }
+    fn reset(&mut self) {
+        (**self).reset()
+    }
+    fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
+        (**self).step(input, command)
+    }
+    fn applied(&mut self, applied: &[f64]) {
+        (**self).applied(applied)
+    }
+    fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
+        (**self).design_matrix(state, a)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
