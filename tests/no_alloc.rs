@@ -1,5 +1,6 @@
-//! A generated controller step allocates nothing (counted by a global allocator): C2, the dynamic
-//! Pioneer, the vessel (rotation with an offset) and a numeric-fallback block.
+//! A generated controller step allocates nothing (counted by a global allocator, per thread): C2,
+//! the dynamic Pioneer, the vessel (rotation with an offset), a numeric-fallback block, and C2
+//! with box bounds and rate limits solved by the exact small-box solver.
 #![allow(unsafe_code)] // the counting allocator
 
 use labc::models::{
@@ -9,21 +10,34 @@ use labc::models::{
 use labc::Extrapolation;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::Ordering;
 
 struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
 thread_local! {
-    /// Only allocations of the test's own thread count (the test harness's threads allocate on
-    /// their own schedule).
+    /// Only allocations of the test's own thread count (the test harness's threads, and the
+    /// other tests, allocate on their own schedule).
     static COUNTED: Cell<bool> = const { Cell::new(false) };
+    /// This thread's counted allocations.
+    static COUNT: Cell<usize> = const { Cell::new(0) };
 }
+
+/// The counted allocations of this thread so far.
+struct Allocations;
+
+impl Allocations {
+    fn load(&self, _: Ordering) -> usize {
+        COUNT.with(Cell::get)
+    }
+}
+
+static ALLOCATIONS: Allocations = Allocations;
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTED.with(Cell::get) {
-            ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        // `try_with`: the thread-locals may already be gone while a thread shuts down.
+        if COUNTED.try_with(Cell::get).unwrap_or(false) {
+            let _ = COUNT.try_with(|c| c.set(c.get() + 1));
         }
         System.alloc(layout)
     }
@@ -102,8 +116,7 @@ fn allocations<const NX: usize, const NT: usize, const NU: usize>(
     ALLOCATIONS.load(Ordering::SeqCst) - before
 }
 
-/// Part of [`step_does_not_allocate`]: one test, since the counter is process-wide and tests run
-/// in parallel.
+/// Part of [`step_does_not_allocate`] (on the same counted thread).
 fn every_kind_of_generated_step_does_not_allocate() {
     let p = DynamicPreset::P3dxLaser.model();
     let mut d = PioneerDynamicController::new(
@@ -138,4 +151,48 @@ fn every_kind_of_generated_step_does_not_allocate() {
         0,
         "numeric fallback"
     );
+}
+
+#[test]
+fn a_box_constrained_step_does_not_allocate() {
+    use labc::core::constrain::{Constrained, ConstrainedStatus, Fallback, InputConstraints};
+    use labc::{Controller, Reference, StepInput};
+    COUNTED.with(|c| c.set(true));
+    let inner = PioneerKinematicController::new(
+        PioneerKinematic {},
+        PioneerKinematicGains::uniform(0.9),
+        0.1,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    let mut spec = InputConstraints::symmetric(&[0.3, 0.8]);
+    spec.rate = vec![0.1, 0.5];
+    let mut c = Constrained::new(inner, spec, Fallback::HoldLast).unwrap();
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let mut constrained = 0;
+    for n in 0..1000 {
+        let t = n as f64 * 0.1;
+        let (now, next) = (
+            [2.0 + t.sin(), t.cos()],
+            [2.0 + (t + 0.1).sin(), (t + 0.1).cos()],
+        );
+        let input = StepInput {
+            time: t,
+            state: &[0.0, 0.0, 0.3],
+            measured_inputs: &[],
+            reference: Reference {
+                now: &now,
+                next: &next,
+                rate: &[0.0, 0.0],
+                accel: &[0.0, 0.0],
+            },
+        };
+        let mut u = [0.0; 2];
+        c.step(&input, &mut u).unwrap();
+        constrained += usize::from(c.status() == ConstrainedStatus::Constrained);
+    }
+    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    COUNTED.with(|c| c.set(false));
+    assert!(constrained > 500, "{constrained}");
+    assert_eq!(after - before, 0, "the box-constrained step allocated");
 }
