@@ -553,3 +553,126 @@ fn the_limits_scenario_reports_no_violation_for_constrained_controllers() {
     // With orthogonal columns the box optimum is the clip: the same run as the plant's clipping.
     assert!((boxed.metrics.cost - plain.metrics.cost).abs() < 1e-9);
 }
+
+#[test]
+fn bounds_on_decided_references_hold_and_the_interpreter_agrees() {
+    use labc::codegen::interpret::Interpreter;
+    use labc::codegen::{derive, find_models};
+    use labc::models::{DynamicPreset, PioneerDynamicController, PioneerDynamicGains};
+    use labc::prelude::*;
+    let p = DynamicPreset::P3dxLaser.model();
+    let k = [0.8; 5];
+    let mut c = PioneerDynamicController::new(
+        p,
+        PioneerDynamicGains::from_array(k),
+        0.1,
+        Extrapolation::First,
+    )
+    .unwrap();
+    assert_eq!(
+        PioneerDynamicController::SACRIFICED_NAMES,
+        ["theta", "v", "w"]
+    );
+    let (lower, upper) = ([f64::NEG_INFINITY, -0.3, -0.8], [f64::INFINITY, 0.3, 0.8]);
+    c.set_reference_bounds(lower, upper).unwrap();
+    let d = find_models(include_str!("../labc-models/src/pioneer.rs"))
+        .unwrap()
+        .into_iter()
+        .map(|b| derive(b).unwrap())
+        .find(|d| d.model.name == "PioneerDynamic")
+        .unwrap();
+    let program = &d.controller.as_ref().unwrap().program;
+    let params = [p.a1, p.a2, p.a3, p.a4, p.a5, p.a6];
+    let mut interp = Interpreter::new(
+        &d.model,
+        program,
+        &params,
+        &k,
+        0.1,
+        Some(Extrapolation::First),
+    )
+    .unwrap();
+    interp.set_reference_bounds(&lower, &upper).unwrap();
+    let mut r = Lcg(3);
+    let mut bounded = 0;
+    for n in 0..500 {
+        let x = [
+            2.0 * r.unit(),
+            2.0 * r.unit(),
+            3.0 * r.unit(),
+            0.5 * r.unit(),
+            r.unit(),
+        ];
+        let now = [x[0] + r.unit(), x[1] + r.unit()];
+        let next = [now[0] + 0.1 * r.unit(), now[1] + 0.1 * r.unit()];
+        let a = c.step(&x, &now, &next);
+        let b = interp.step(&x, &now, &next);
+        match (a, b) {
+            (Ok(a), Ok(b)) => {
+                assert_eq!(
+                    a.map(f64::to_bits).to_vec(),
+                    b.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "step {n}"
+                );
+                let z = c.sacrificed_reference();
+                assert!(z[1].abs() <= 0.3 && z[2].abs() <= 0.8, "step {n}: {z:?}");
+                bounded += usize::from(z[1].abs() == 0.3);
+            }
+            (Err(_), Err(_)) => {}
+            (a, b) => panic!("step {n}: {a:?} vs {b:?}"),
+        }
+    }
+    assert!(bounded > 50, "{bounded}");
+    assert!(matches!(
+        c.set_reference_bounds([0.0, 1.0, 0.0], [1.0, 0.5, 1.0]),
+        Err(DesignError::InvalidReferenceBounds { state: "v", .. })
+    ));
+}
+
+#[test]
+fn reference_bounds_on_the_dynamic_robot_with_tight_limits() {
+    // The Euler design of the dynamic robot (three levels) on the eight with |vc| ≤ 0.3,
+    // |wc| ≤ 0.8: with V_ez, W_ez bounded to what the actuators allow, the inner levels stop
+    // asking for speeds the robot cannot reach.
+    use labc::core::harness::{simulate, SimConfig};
+    use labc::core::metrics;
+    use labc::core::trajectory::Planar;
+    use labc::models::{DynamicPreset, PioneerDynamicController, PioneerDynamicGains};
+    use labc::prelude::*;
+    let p = DynamicPreset::P3dxLaser.model();
+    let run = |bounds: bool| {
+        let mut c = PioneerDynamicController::new(
+            p,
+            PioneerDynamicGains::uniform(0.8),
+            0.1,
+            Extrapolation::First,
+        )
+        .unwrap();
+        if bounds {
+            c.set_reference_bounds([f64::NEG_INFINITY, -0.3, -0.8], [f64::INFINITY, 0.3, 0.8])
+                .unwrap();
+        }
+        let config = SimConfig {
+            duration: 60.0,
+            substeps: 10,
+            limits: vec![Some(0.3), Some(0.8)],
+            disturbances: vec![],
+        };
+        let trace = simulate(&p, &[0.0; 5], &mut c, &Planar::paper_eight(), &config).unwrap();
+        let m = metrics::compute(&trace, 0.1, 10.0);
+        (m.cost, m.cost_after_settle, m.saturated_fraction)
+    };
+    let (free, bounded) = (run(false), run(true));
+    eprintln!(
+        "dynamic-robot Euler LABC, |vc| ≤ 0.3, |wc| ≤ 0.8 (total / after 10 s / saturated): \
+         unbounded references {:.4} / {:.4} / {:.1} %, V_ez and W_ez bounded {:.4} / {:.4} / {:.1} %",
+        free.0,
+        free.1,
+        100.0 * free.2,
+        bounded.0,
+        bounded.1,
+        100.0 * bounded.2
+    );
+    assert!(free.0.is_finite() && bounded.0.is_finite());
+    assert!(bounded.2 < free.2, "bounded references saturate less: {bounded:?} vs {free:?}");
+}

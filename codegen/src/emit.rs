@@ -454,6 +454,10 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     };
                 }
             }
+            StmtKind::Bound { local, slot } => {
+                let z = l(local);
+                quote!(let #z: f64 = #z.max(self.reference_lower[#slot]).min(self.reference_upper[#slot]);)
+            }
             StmtKind::IntegralGain { local, pos, order } => {
                 let k = l(local);
                 let field = integral_field(*order);
@@ -1082,6 +1086,8 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             warm: [f64; #nw],
             warm_valid: bool,
             prev_command: [f64; #nu],
+            reference_lower: [f64; #nd],
+            reference_upper: [f64; #nd],
             #integral_fields
         }
 
@@ -1129,6 +1135,8 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     warm: [0.0; #nw],
                     warm_valid: false,
                     prev_command: [0.0; #nu],
+                    reference_lower: [f64::NEG_INFINITY; #nd],
+                    reference_upper: [f64::INFINITY; #nd],
                     #integral_init
                 })
             }
@@ -1156,6 +1164,30 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             /// The extrapolated `z̄_ez,n+1` of the last successful step (paper eq. (30)).
             pub fn sacrificed_reference_next(&self) -> [f64; #nd] {
                 self.last_next
+            }
+
+            /// Bounds on the decided sacrificed references, in [`Self::SACRIFICED_NAMES`] order
+            /// (`±∞` for none; all unbounded until set): each decided reference is kept within
+            /// its bounds before any later level uses it (the dynamic robot's `V_ez` within the
+            /// speed the robot can reach). For a reference that is the only unknown of its
+            /// block's least-squares step (the polar pair's magnitude) this is the constrained
+            /// optimum; otherwise a clamp.
+            ///
+            /// # Errors
+            /// `DesignError::InvalidReferenceBounds` for NaN or `lower > upper`.
+            pub fn set_reference_bounds(&mut self, lower: [f64; #nd], upper: [f64; #nd]) -> #rt::Result<(), #rt::DesignError> {
+                for i in 0..#nd {
+                    if lower[i].is_nan() || upper[i].is_nan() || lower[i] > upper[i] {
+                        return #rt::Result::Err(#rt::DesignError::InvalidReferenceBounds {
+                            state: Self::SACRIFICED_NAMES[i],
+                            lower: lower[i],
+                            upper: upper[i],
+                        });
+                    }
+                }
+                self.reference_lower = lower;
+                self.reference_upper = upper;
+                #rt::Result::Ok(())
             }
 
             /// Forgets the sacrificed-reference history (and the numeric blocks' last solutions).

@@ -110,6 +110,11 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     },
                     name(measured)
                 ),
+                StmtKind::Bound { local, slot } => format!(
+                    "{} = {} within the reference bounds [{slot}]",
+                    name(local),
+                    name(local)
+                ),
                 StmtKind::IntegralGain { local, pos, order } => {
                     let field = if *order == 1 {
                         "ki".to_string()

@@ -32,6 +32,8 @@ pub struct Interpreter<'a> {
     prev_command: Vec<f64>,
     /// The back-calculation gain β (0: off).
     back_calculation: f64,
+    /// Bounds on the decided references, per memory slot.
+    reference_bounds: (Vec<f64>, Vec<f64>),
     /// The state and command of the last successful step, and whether [`Interpreter::applied`]
     /// may still act on them.
     last_state: Vec<f64>,
@@ -122,6 +124,7 @@ impl<'a> Interpreter<'a> {
             integrator: vec![0.0; program.integrators.len()],
             prev_command: vec![0.0; model.inputs.len()],
             back_calculation: 0.0,
+            reference_bounds: (vec![f64::NEG_INFINITY; nd], vec![f64::INFINITY; nd]),
             last_state: vec![0.0; model.states.len()],
             last_command: vec![0.0; model.inputs.len()],
             applied_pending: false,
@@ -190,6 +193,28 @@ impl<'a> Interpreter<'a> {
         self.back_calculation = 1.0;
         self.applied_pending = false;
         self.integrator.iter_mut().for_each(|u| *u = 0.0);
+        Ok(())
+    }
+
+    /// Bounds on the decided references, in memory-slot order, as the generated
+    /// `set_reference_bounds`.
+    ///
+    /// # Errors
+    /// A message for a wrong length, NaN or `lower > upper`.
+    pub fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), String> {
+        let nd = self.program.memory.len();
+        if lower.len() != nd || upper.len() != nd {
+            return Err(format!("{nd} bounds expected"));
+        }
+        if let Some(i) =
+            (0..nd).find(|&i| lower[i].is_nan() || upper[i].is_nan() || lower[i] > upper[i])
+        {
+            return Err(format!(
+                "bounds [{}, {}] are not an interval",
+                lower[i], upper[i]
+            ));
+        }
+        self.reference_bounds = (lower.to_vec(), upper.to_vec());
         Ok(())
     }
 
@@ -397,6 +422,13 @@ impl<'a> Interpreter<'a> {
                         Some(v) => v,
                         None => m,
                     };
+                    set(&mut self.values, *local, v);
+                }
+                StmtKind::Bound { local, slot } => {
+                    let v = self
+                        .value(*local)
+                        .max(self.reference_bounds.0[*slot])
+                        .min(self.reference_bounds.1[*slot]);
                     set(&mut self.values, *local, v);
                 }
                 StmtKind::IntegralGain { local, pos, order } => {

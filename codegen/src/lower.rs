@@ -301,6 +301,15 @@ pub enum StmtKind {
         /// Whether the reference is an angle.
         angle: bool,
     },
+    /// `local = local` within the bounds of memory slot `slot` (the controller's reference
+    /// bounds, `±∞` until set): a decided reference kept where it matters (the dynamic robot's
+    /// `V_ez`), before any later block uses it.
+    Bound {
+        /// The decided reference.
+        local: Local,
+        /// Its memory slot (the bounds' index).
+        slot: usize,
+    },
     /// Bind the integral gain `K_j` of order `order` of the tracked state at position `pos`.
     IntegralGain {
         /// The local.
@@ -1124,6 +1133,21 @@ impl Lowering<'_> {
         }
     }
 
+    /// Each reference a block decided, within its bounds.
+    fn bound_references(&mut self, lv: usize, bi: usize, block: &Block) {
+        for u in &block.unknowns {
+            if let Unknown::Sacrificed(i) = *u {
+                let local = self.now_local(i);
+                let slot = self.slot(i);
+                let name = self.state_name(i);
+                self.push(
+                    StmtKind::Bound { local, slot },
+                    at(lv, Some(bi + 1), format!("bounds on `{name}_ez`"), None),
+                );
+            }
+        }
+    }
+
     /// The speeds of the chord-of-an-arc pairs whose angle's row this level solved (paper (44)):
     /// `φ = T b_q / 2`, half the turn the row decided, then the speed along the chord.
     fn chord_speeds(&mut self, lv: usize, level: &Level) {
@@ -1512,6 +1536,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
         let b_node = lw.row_targets(li + 1, level, rule);
         for (bi, block) in level.blocks.iter().enumerate() {
             lw.block(li + 1, bi, block, &b_node);
+            lw.bound_references(li + 1, bi, block);
         }
         lw.chord_speeds(li + 1, level);
         lw.extrapolations(li + 1, level, rule.timing, rule.reference_rate);

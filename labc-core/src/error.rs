@@ -51,6 +51,15 @@ pub enum DesignError {
     },
     /// The sampling period is not a finite positive number.
     InvalidPeriod(f64),
+    /// Bounds on a decided sacrificed reference with NaN or `lower > upper`.
+    InvalidReferenceBounds {
+        /// The sacrificed state.
+        state: &'static str,
+        /// The lower bound.
+        lower: f64,
+        /// The upper bound.
+        upper: f64,
+    },
     /// A parameter of the design model is NaN or infinite.
     NonFiniteParameter {
         /// The parameter's name.
@@ -71,6 +80,10 @@ impl fmt::Display for DesignError {
                 write!(f, "gain `{name}` is {value}; it must be finite and positive")
             }
             DesignError::InvalidPeriod(t) => write!(f, "sampling period {t} must be finite and positive"),
+            DesignError::InvalidReferenceBounds { state, lower, upper } => write!(
+                f,
+                "bounds [{lower}, {upper}] on the reference of `{state}` are not an interval"
+            ),
             DesignError::UnstableIntegral { state, gain, integral } => write!(
                 f,
                 "integral gain {integral} of `{state}` (with k = {gain}) puts an error pole of \
