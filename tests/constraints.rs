@@ -674,5 +674,8 @@ fn reference_bounds_on_the_dynamic_robot_with_tight_limits() {
         100.0 * bounded.2
     );
     assert!(free.0.is_finite() && bounded.0.is_finite());
-    assert!(bounded.2 < free.2, "bounded references saturate less: {bounded:?} vs {free:?}");
+    assert!(
+        bounded.2 < free.2,
+        "bounded references saturate less: {bounded:?} vs {free:?}"
+    );
 }

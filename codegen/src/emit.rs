@@ -402,7 +402,14 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
             }
             StmtKind::Period(t) => {
                 let t = l(t);
-                quote!(let #t: f64 = self.period;)
+                // Whether reference bounds are set, read once for the step's bound statements.
+                let rb = Ident::new("rb", Span::mixed_site());
+                let bounds = (!p.memory.is_empty())
+                    .then(|| quote!(let #rb: bool = self.reference_bounded;));
+                quote! {
+                    let #t: f64 = self.period;
+                    #bounds
+                }
             }
             StmtKind::Param { local, param } => {
                 let m = l(local);
@@ -456,7 +463,14 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
             }
             StmtKind::Bound { local, slot } => {
                 let z = l(local);
-                quote!(let #z: f64 = #z.max(self.reference_lower[#slot]).min(self.reference_upper[#slot]);)
+                let rb = Ident::new("rb", Span::mixed_site());
+                quote! {
+                    let #z: f64 = if #rb {
+                        #z.max(self.reference_lower[#slot]).min(self.reference_upper[#slot])
+                    } else {
+                        #z
+                    };
+                }
             }
             StmtKind::IntegralGain { local, pos, order } => {
                 let k = l(local);
@@ -1088,6 +1102,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             prev_command: [f64; #nu],
             reference_lower: [f64; #nd],
             reference_upper: [f64; #nd],
+            reference_bounded: bool,
             #integral_fields
         }
 
@@ -1137,6 +1152,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     prev_command: [0.0; #nu],
                     reference_lower: [f64::NEG_INFINITY; #nd],
                     reference_upper: [f64::INFINITY; #nd],
+                    reference_bounded: false,
                     #integral_init
                 })
             }
@@ -1187,6 +1203,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 }
                 self.reference_lower = lower;
                 self.reference_upper = upper;
+                self.reference_bounded = true;
                 #rt::Result::Ok(())
             }
 

@@ -1615,6 +1615,11 @@ fn share_subexpressions(p: &mut Program) {
     let mut out = Vec::with_capacity(p.stmts.len());
     let mut temps = 0;
     for mut s in std::mem::take(&mut p.stmts) {
+        // A bound gives its local a new value: what was computed from the old one is stale.
+        if let StmtKind::Bound { local, .. } = &s.kind {
+            let var = p.locals[local.0 as usize].var;
+            bound.retain(|k, _| !p.arena.depends_on(*k, var));
+        }
         if exprs_mut(&mut s.kind).is_some() {
             let mut lets = Vec::new();
             let root = *exprs_mut(&mut s.kind).expect("has an expression");
