@@ -402,14 +402,7 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
             }
             StmtKind::Period(t) => {
                 let t = l(t);
-                // Whether reference bounds are set, read once for the step's bound statements.
-                let rb = Ident::new("rb", Span::mixed_site());
-                let bounds = (!p.memory.is_empty())
-                    .then(|| quote!(let #rb: bool = self.reference_bounded;));
-                quote! {
-                    let #t: f64 = self.period;
-                    #bounds
-                }
+                quote!(let #t: f64 = self.period;)
             }
             StmtKind::Param { local, param } => {
                 let m = l(local);
@@ -463,9 +456,8 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
             }
             StmtKind::Bound { local, slot } => {
                 let z = l(local);
-                let rb = Ident::new("rb", Span::mixed_site());
                 quote! {
-                    let #z: f64 = if #rb {
+                    let #z: f64 = if self.reference_bounded {
                         #z.max(self.reference_lower[#slot]).min(self.reference_upper[#slot])
                     } else {
                         #z
