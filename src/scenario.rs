@@ -324,6 +324,9 @@ pub struct LabcSpec {
     pub integral: Option<IntegralSpec>,
     /// Constraints on the command, solved in the least-squares step.
     pub constraints: Option<ConstraintSpec>,
+    /// Symmetric bounds `|z̄_ez| ≤ b` on decided sacrificed references by state name
+    /// (`{ v = 0.75, w = 1.745 }` for the dynamic robot's `V_ez`, `W_ez`).
+    pub reference_bounds: Option<BTreeMap<String, f64>>,
 }
 
 /// `constraints = { limits = { v = 0.3, w = 0.8 }, rate = { v = 0.05 }, wheel = { track = 0.33,
@@ -518,6 +521,15 @@ impl LabcSpec {
             .as_ref()
             .map(ConstraintSpec::describe)
             .unwrap_or_default()
+            + &self
+                .reference_bounds
+                .as_ref()
+                .map(|b| {
+                    let list: Vec<String> =
+                        b.iter().map(|(k, v)| format!("|{k}_ez| ≤ {v}")).collect();
+                    format!("; reference bounds {}", list.join(", "))
+                })
+                .unwrap_or_default()
     }
 
     /// Fails for a kind whose decided references are not extrapolated (continuous time, the
@@ -1091,7 +1103,41 @@ fn build_controller(
     t: f64,
     path: &Path,
 ) -> Result<Box<dyn Controller>, ScenarioError> {
-    let c = build_unconstrained(spec, n, t, path)?;
+    let mut c = build_unconstrained(spec, n, t, path)?;
+    if let Some(bounds) = spec.labc().and_then(|(l, _)| l.reference_bounds.as_ref()) {
+        let names = c.decided_names();
+        let err = |msg: String| {
+            ScenarioError(format!(
+                "{}: `controller[{n}].reference_bounds`: {msg}",
+                path.display()
+            ))
+        };
+        let (mut lower, mut upper) = (
+            vec![f64::NEG_INFINITY; names.len()],
+            vec![f64::INFINITY; names.len()],
+        );
+        for (name, &b) in bounds {
+            let i = names.iter().position(|x| x == name).ok_or_else(|| {
+                err(format!(
+                    "`{name}` is not a decided reference; they are: {}",
+                    if names.is_empty() {
+                        "(none)".to_string()
+                    } else {
+                        names.join(", ")
+                    }
+                ))
+            })?;
+            if b.is_nan() || b <= 0.0 {
+                return Err(err(format!(
+                    "bound of `{name}` is {b}; it must be positive"
+                )));
+            }
+            lower[i] = -b;
+            upper[i] = b;
+        }
+        c.set_reference_bounds(&lower, &upper)
+            .map_err(|e| err(e.to_string()))?;
+    }
     let Some(cs) = spec.labc().and_then(|(l, _)| l.constraints.as_ref()) else {
         return Ok(c);
     };

@@ -266,6 +266,12 @@ const BAD: &[(&str, &str, &str, &[&str])] = &[
         &["controller[0].constraints", "rate limit 0"],
     ),
     (
+        "reference-bounds",
+        "kind = \"labc-c2\"",
+        "kind = \"labc-c2\"\nreference_bounds = { v = 0.3 }",
+        &["controller[0].reference_bounds", "`v` is not a decided reference", "theta"],
+    ),
+    (
         "constraint-key",
         "kind = \"labc-c2\"",
         "kind = \"labc-c2\"\nconstraints = { wheel = { track = 0.3, sped = 0.2 } }",

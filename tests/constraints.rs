@@ -552,6 +552,9 @@ fn the_limits_scenario_reports_no_violation_for_constrained_controllers() {
     assert!(wheels.max_violation < 1e-9, "{}", wheels.max_violation);
     // With orthogonal columns the box optimum is the clip: the same run as the plant's clipping.
     assert!((boxed.metrics.cost - plain.metrics.cost).abs() < 1e-9);
+    // Bounded references keep the dynamic controller's commands within the actuators' reach.
+    let (free, bounded) = (by("LABC-dynamic"), by("LABC-dynamic-bounded"));
+    assert!(bounded.metrics.saturated_fraction < free.metrics.saturated_fraction);
 }
 
 #[test]

@@ -1262,6 +1262,16 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 #ctrl::reset(self)
             }
             #trait_applied
+            fn decided_names(&self) -> &'static [&'static str] {
+                &Self::SACRIFICED_NAMES
+            }
+            fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> #rt::Result<(), #rt::DesignError> {
+                #ctrl::set_reference_bounds(
+                    self,
+                    *#rt::as_array::<#nd>(lower, "lower bounds"),
+                    *#rt::as_array::<#nd>(upper, "upper bounds"),
+                )
+            }
             fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
                 #x_binding
                 #( x[#decided_idx] = self.last_now[#decided_slot]; )*

@@ -1118,6 +1118,16 @@ impl<C: crate::Controller> crate::Controller for Constrained<C> {
     fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
         self.inner.design_matrix(state, a)
     }
+    fn decided_names(&self) -> &'static [&'static str] {
+        self.inner.decided_names()
+    }
+    fn set_reference_bounds(
+        &mut self,
+        lower: &[f64],
+        upper: &[f64],
+    ) -> Result<(), crate::DesignError> {
+        self.inner.set_reference_bounds(lower, upper)
+    }
     /// The wrapped controller's step, then the constrained optimum.
     ///
     /// # Errors

@@ -103,6 +103,29 @@ pub trait Controller {
         let _ = (state, a);
         false
     }
+
+    /// The sacrificed states whose references the controller decides, in the order of
+    /// [`Controller::set_reference_bounds`] (none by default).
+    fn decided_names(&self) -> &'static [&'static str] {
+        &[]
+    }
+
+    /// Bounds on the decided references (one per [`Controller::decided_names`]; `±∞` for none):
+    /// each decided reference is kept within its bounds before later levels use it.
+    ///
+    /// # Errors
+    /// [`DesignError::InvalidReferenceBounds`] for NaN or `lower > upper`; the default (a
+    /// controller that decides no references, or cannot bound them) refuses any bound.
+    fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), DesignError> {
+        match lower.iter().zip(upper).next() {
+            None => Ok(()),
+            Some((&lower, &upper)) => Err(DesignError::InvalidReferenceBounds {
+                state: "(none: this controller decides no references it can bound)",
+                lower,
+                upper,
+            }),
+        }
+    }
 }
 
 /// Checks a discrete-time LABC gain: `0 ≤ k < 1` (paper §4 step (4); `k = 0` is deadbeat).
@@ -384,6 +407,12 @@ impl<C: Controller + ?Sized> Controller for Box<C> {
     }
     fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
         (**self).design_matrix(state, a)
+    }
+    fn decided_names(&self) -> &'static [&'static str] {
+        (**self).decided_names()
+    }
+    fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), DesignError> {
+        (**self).set_reference_bounds(lower, upper)
     }
 }
 
