@@ -269,7 +269,11 @@ const BAD: &[(&str, &str, &str, &[&str])] = &[
         "reference-bounds",
         "kind = \"labc-c2\"",
         "kind = \"labc-c2\"\nreference_bounds = { v = 0.3 }",
-        &["controller[0].reference_bounds", "`v` is not a decided reference", "theta"],
+        &[
+            "controller[0].reference_bounds",
+            "`v` is not a decided reference",
+            "theta",
+        ],
     ),
     (
         "constraint-key",

@@ -166,9 +166,50 @@ pub fn solve_box_from(
             index: if i < a.len() { i } else { i - a.len() },
         });
     }
+    let guess = match guess {
+        Some(g) if g.len() != m => {
+            return Err(ConstraintError::Dimension {
+                what: "guess",
+                len: g.len(),
+                expected: m,
+            })
+        }
+        g => g,
+    };
+    Ok(solve_box_checked(a, b, lower, upper, guess))
+}
+
+/// [`solve_box_from`] on data the caller has checked (lengths, finite `A` and `b`, a box).
+fn solve_box_checked(
+    a: &[f64],
+    b: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    guess: Option<&[f64]>,
+) -> [f64; MAX_BOX_INPUTS] {
+    // One monomorphised search per input count: the loops unroll.
+    let mut out = [0.0; MAX_BOX_INPUTS];
+    match lower.len() {
+        1 => out[..1].copy_from_slice(&solve_box_n::<1>(a, b, lower, upper, guess)),
+        2 => out[..2].copy_from_slice(&solve_box_n::<2>(a, b, lower, upper, guess)),
+        3 => out[..3].copy_from_slice(&solve_box_n::<3>(a, b, lower, upper, guess)),
+        _ => out.copy_from_slice(&solve_box_n::<4>(a, b, lower, upper, guess)),
+    }
+    out
+}
+
+/// The search of [`solve_box_from`] for `N` inputs, on checked data.
+fn solve_box_n<const N: usize>(
+    a: &[f64],
+    b: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    guess: Option<&[f64]>,
+) -> [f64; N] {
+    let (m, rows) = (N, b.len());
     // H = AᵀA and c = Aᵀb.
-    let mut h = [[0.0; MAX_BOX_INPUTS]; MAX_BOX_INPUTS];
-    let mut c = [0.0; MAX_BOX_INPUTS];
+    let mut h = [[0.0; N]; N];
+    let mut c = [0.0; N];
     for r in 0..rows {
         let row = &a[r * m..(r + 1) * m];
         for i in 0..m {
@@ -178,37 +219,21 @@ pub fn solve_box_from(
             }
         }
     }
-    let scale = h
-        .iter()
-        .flatten()
-        .chain(&c)
-        .fold(0.0f64, |s, v| s.max(v.abs()))
-        .max(f64::MIN_POSITIVE);
+    // |H_ij| ≤ max H_ii (H is positive semidefinite): the diagonal and c give the scale.
+    let mut scale = f64::MIN_POSITIVE;
+    for i in 0..m {
+        scale = scale.max(h[i][i]).max(c[i].abs());
+    }
     // The unconstrained solution, clipped: its active bounds are the first guess.
     let u0 = match guess {
-        Some(g) if g.len() == m => {
-            let mut u = [0.0; MAX_BOX_INPUTS];
-            u[..m].copy_from_slice(g);
+        Some(g) => {
+            let mut u = [0.0; N];
+            u.copy_from_slice(g);
             u
         }
-        Some(g) => {
-            return Err(ConstraintError::Dimension {
-                what: "guess",
-                len: g.len(),
-                expected: m,
-            })
-        }
-        None => reduced_solve(
-            &h,
-            &c,
-            m,
-            &[Bound::Free; MAX_BOX_INPUTS],
-            lower,
-            upper,
-            scale,
-        ),
+        None => reduced_solve(&h, &c, &[Bound::Free; N], lower, upper, scale),
     };
-    let mut first = [Bound::Free; MAX_BOX_INPUTS];
+    let mut first = [Bound::Free; N];
     for i in 0..m {
         first[i] = if u0[i] < lower[i] {
             Bound::Lower
@@ -218,14 +243,14 @@ pub fn solve_box_from(
             Bound::Free
         };
     }
-    if let Some(u) = kkt_point(&h, &c, m, &first, lower, upper, scale) {
-        return Ok(u);
+    if let Some(u) = kkt_point(&h, &c, &first, lower, upper, scale) {
+        return u;
     }
     // Every other assignment, fewest active bounds first.
     let total = 3usize.pow(m as u32);
     for active in 0..=m {
         for code in 0..total {
-            let mut set = [Bound::Free; MAX_BOX_INPUTS];
+            let mut set = [Bound::Free; N];
             let mut k = code;
             let mut n_active = 0;
             for s in set.iter_mut().take(m) {
@@ -240,18 +265,18 @@ pub fn solve_box_from(
             if n_active != active || set == first {
                 continue;
             }
-            if let Some(u) = kkt_point(&h, &c, m, &set, lower, upper, scale) {
-                return Ok(u);
+            if let Some(u) = kkt_point(&h, &c, &set, lower, upper, scale) {
+                return u;
             }
         }
     }
     // Unreachable for a convex problem with finite data (some assignment is the optimum's);
     // rounding at the tolerances could still miss it: the best feasible candidate is the clip.
-    let mut u = [0.0; MAX_BOX_INPUTS];
+    let mut u = [0.0; N];
     for i in 0..m {
         u[i] = u0[i].clamp(lower[i], upper[i]);
     }
-    Ok(u)
+    u
 }
 
 /// Checks box bounds: no NaN, `lower ≤ upper`.
@@ -292,16 +317,17 @@ enum Bound {
 
 /// The inputs fixed at their bounds by `set`, the free ones solving their normal equations
 /// `H_FF u_F = c_F − H_FB u_B`.
-fn reduced_solve(
-    h: &[[f64; MAX_BOX_INPUTS]; MAX_BOX_INPUTS],
-    c: &[f64; MAX_BOX_INPUTS],
-    m: usize,
-    set: &[Bound; MAX_BOX_INPUTS],
+#[inline]
+fn reduced_solve<const N: usize>(
+    h: &[[f64; N]; N],
+    c: &[f64; N],
+    set: &[Bound; N],
     lower: &[f64],
     upper: &[f64],
     scale: f64,
-) -> [f64; MAX_BOX_INPUTS] {
-    let mut u = [0.0; MAX_BOX_INPUTS];
+) -> [f64; N] {
+    let m = N;
+    let mut u = [0.0; N];
     for i in 0..m {
         u[i] = match set[i] {
             Bound::Lower => lower[i],
@@ -310,7 +336,7 @@ fn reduced_solve(
         };
     }
     // The free block and its right-hand side.
-    let mut idx = [0usize; MAX_BOX_INPUTS];
+    let mut idx = [0usize; N];
     let mut nf = 0;
     for i in 0..m {
         if set[i] == Bound::Free {
@@ -318,8 +344,8 @@ fn reduced_solve(
             nf += 1;
         }
     }
-    let mut k = [[0.0; MAX_BOX_INPUTS]; MAX_BOX_INPUTS];
-    let mut r = [0.0; MAX_BOX_INPUTS];
+    let mut k = [[0.0; N]; N];
+    let mut r = [0.0; N];
     for p in 0..nf {
         let i = idx[p];
         let mut rhs = c[i];
@@ -335,8 +361,8 @@ fn reduced_solve(
     }
     // Cholesky K = L Lᵀ, leaving out pivots A does not see (they keep their input at 0).
     let tol = 1e-12 * scale;
-    let mut l = [[0.0; MAX_BOX_INPUTS]; MAX_BOX_INPUTS];
-    let mut kept = [false; MAX_BOX_INPUTS];
+    let mut l = [[0.0; N]; N];
+    let mut kept = [false; N];
     for p in 0..nf {
         let mut d = k[p][p];
         for s in 0..p {
@@ -356,7 +382,7 @@ fn reduced_solve(
         }
     }
     // L y = r, Lᵀ x = y over the kept pivots.
-    let mut y = [0.0; MAX_BOX_INPUTS];
+    let mut y = [0.0; N];
     for p in 0..nf {
         if kept[p] {
             let mut v = r[p];
@@ -366,7 +392,7 @@ fn reduced_solve(
             y[p] = v / l[p][p];
         }
     }
-    let mut x = [0.0; MAX_BOX_INPUTS];
+    let mut x = [0.0; N];
     for p in (0..nf).rev() {
         if kept[p] {
             let mut v = y[p];
@@ -384,15 +410,16 @@ fn reduced_solve(
 
 /// The candidate of an active set when it satisfies the KKT conditions (to a tolerance relative
 /// to the data's scale).
-fn kkt_point(
-    h: &[[f64; MAX_BOX_INPUTS]; MAX_BOX_INPUTS],
-    c: &[f64; MAX_BOX_INPUTS],
-    m: usize,
-    set: &[Bound; MAX_BOX_INPUTS],
+#[inline]
+fn kkt_point<const N: usize>(
+    h: &[[f64; N]; N],
+    c: &[f64; N],
+    set: &[Bound; N],
     lower: &[f64],
     upper: &[f64],
     scale: f64,
-) -> Option<[f64; MAX_BOX_INPUTS]> {
+) -> Option<[f64; N]> {
+    let m = N;
     for i in 0..m {
         if (set[i] == Bound::Lower && !lower[i].is_finite())
             || (set[i] == Bound::Upper && !upper[i].is_finite())
@@ -400,7 +427,7 @@ fn kkt_point(
             return None;
         }
     }
-    let u = reduced_solve(h, c, m, set, lower, upper, scale);
+    let u = reduced_solve(h, c, set, lower, upper, scale);
     let size = u[..m].iter().fold(1.0f64, |s, v| s.max(v.abs()));
     let tol = 1e-9 * scale * size;
     for i in 0..m {
@@ -1024,7 +1051,10 @@ impl<C: crate::Controller> Constrained<C> {
         let m = self.u.len();
         self.step_box();
         let (u, lo, hi) = (&self.u, &self.lo, &self.hi);
-        check_box(lo, hi).map_err(|_| ConstraintError::Infeasible)?;
+        // The bounds were checked when built; only the rate limits can empty the box.
+        if (0..m).any(|i| lo[i] > hi[i]) {
+            return Err(ConstraintError::Infeasible);
+        }
         let inside = (0..m).all(|i| u[i] >= lo[i] && u[i] <= hi[i])
             && self
                 .constraints
@@ -1078,13 +1108,22 @@ impl<C: crate::Controller> Constrained<C> {
             return Ok(());
         }
         if self.scratch.len() <= MAX_BOX_ROWS && m <= MAX_BOX_INPUTS {
-            let v = solve_box_from(
+            // A and b come from a controller's successful step: finite, checked below.
+            // x · 0 is 0 for every finite x and NaN otherwise: one pass, no branch per value.
+            let zero = |v: &[f64]| v.iter().fold(0.0, |s, x| s + x * 0.0) == 0.0;
+            if !(zero(&self.rows_a) && zero(&self.scratch)) {
+                return Err(ConstraintError::NotANumber {
+                    what: "A",
+                    index: 0,
+                });
+            }
+            let v = solve_box_checked(
                 &self.rows_a,
                 &self.scratch,
                 &self.lo,
                 &self.hi,
                 Some(&self.u),
-            )?;
+            );
             self.out.copy_from_slice(&v[..m]);
         } else {
             // More rows or inputs than the exact solver takes, and no clarabel: the clip.
