@@ -457,8 +457,10 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
             StmtKind::Bound { local, slot } => {
                 let z = l(local);
                 quote! {
-                    let #z: f64 = if self.reference_bounded {
-                        #z.max(self.reference_lower[#slot]).min(self.reference_upper[#slot])
+                    let #z: f64 = if #z < self.reference_lower[#slot] {
+                        self.reference_lower[#slot]
+                    } else if #z > self.reference_upper[#slot] {
+                        self.reference_upper[#slot]
                     } else {
                         #z
                     };
@@ -1094,7 +1096,6 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             prev_command: [f64; #nu],
             reference_lower: [f64; #nd],
             reference_upper: [f64; #nd],
-            reference_bounded: bool,
             #integral_fields
         }
 
@@ -1144,7 +1145,6 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     prev_command: [0.0; #nu],
                     reference_lower: [f64::NEG_INFINITY; #nd],
                     reference_upper: [f64::INFINITY; #nd],
-                    reference_bounded: false,
                     #integral_init
                 })
             }
@@ -1195,7 +1195,6 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 }
                 self.reference_lower = lower;
                 self.reference_upper = upper;
-                self.reference_bounded = true;
                 #rt::Result::Ok(())
             }
 

@@ -425,10 +425,19 @@ impl<'a> Interpreter<'a> {
                     set(&mut self.values, *local, v);
                 }
                 StmtKind::Bound { local, slot } => {
-                    let v = self
-                        .value(*local)
-                        .max(self.reference_bounds.0[*slot])
-                        .min(self.reference_bounds.1[*slot]);
+                    // As the generated code: two comparisons (the value itself when within).
+                    let (v, lo, hi) = (
+                        self.value(*local),
+                        self.reference_bounds.0[*slot],
+                        self.reference_bounds.1[*slot],
+                    );
+                    let v = if v < lo {
+                        lo
+                    } else if v > hi {
+                        hi
+                    } else {
+                        v
+                    };
                     set(&mut self.values, *local, v);
                 }
                 StmtKind::IntegralGain { local, pos, order } => {
