@@ -682,3 +682,42 @@ fn reference_bounds_on_the_dynamic_robot_with_tight_limits() {
         "bounded references saturate less: {bounded:?} vs {free:?}"
     );
 }
+
+#[test]
+fn limits_declared_in_the_model_constrain_its_controller() {
+    use labc::core::constrain::Fallback;
+    use labc::models::{
+        PioneerKinematic, PioneerKinematicController, PioneerKinematicGains, COMMAND_LIMITS,
+    };
+    use labc::prelude::*;
+    assert_eq!(PioneerKinematic::INPUT_LIMITS, [0.75, 1.745]);
+    assert_eq!(COMMAND_LIMITS, PioneerKinematic::INPUT_LIMITS);
+    let mut c = PioneerKinematicController::new(
+        PioneerKinematic {},
+        PioneerKinematicGains::uniform(0.5),
+        0.1,
+        Extrapolation::Zero,
+    )
+    .unwrap()
+    .constrained(Fallback::Error)
+    .unwrap();
+    let mut r = Lcg(77);
+    for _ in 0..200 {
+        let x = [2.0 * r.unit(), 2.0 * r.unit(), 3.0 * r.unit()];
+        let now = [x[0] + 3.0 * r.unit(), x[1] + 3.0 * r.unit()];
+        let input = StepInput {
+            time: 0.0,
+            state: &x,
+            measured_inputs: &[],
+            reference: Reference {
+                now: &now,
+                next: &now,
+                rate: &[0.0, 0.0],
+                accel: &[0.0, 0.0],
+            },
+        };
+        let mut u = [0.0; 2];
+        c.step(&input, &mut u).unwrap();
+        assert!(u[0].abs() <= 0.75 && u[1].abs() <= 1.745, "{u:?}");
+    }
+}

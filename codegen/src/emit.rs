@@ -170,6 +170,18 @@ pub(crate) fn emit_model(
     let nu = model.inputs.len();
     let state_strs = name_lits(&model.states);
     let input_strs = name_lits(&model.inputs);
+    let input_limits: Vec<TokenStream> = model
+        .input_limits
+        .iter()
+        .map(|&l| {
+            if l.is_finite() {
+                let lit = proc_macro2::Literal::f64_suffixed(l);
+                quote!(#lit)
+            } else {
+                quote!(f64::INFINITY)
+            }
+        })
+        .collect();
     let param_strs = name_lits(&model.params);
     let params = &model.params;
     let param_docs: Vec<String> = model
@@ -234,6 +246,9 @@ pub(crate) fn emit_model(
             pub const STATE_NAMES: [&'static str; #nx] = [#(#state_strs),*];
             /// Input names, in input-vector order.
             pub const INPUT_NAMES: [&'static str; #nu] = [#(#input_strs),*];
+            /// The actuator limits `|u_j| ≤ INPUT_LIMITS[j]` declared in `limits { … }`
+            /// (`f64::INFINITY` where none is).
+            pub const INPUT_LIMITS: [f64; #nu] = [#(#input_limits),*];
             /// Parameter names (the struct's fields).
             pub const PARAM_NAMES: &'static [&'static str] = &[#(#param_strs),*];
 
@@ -1172,6 +1187,18 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             /// The extrapolated `z̄_ez,n+1` of the last successful step (paper eq. (30)).
             pub fn sacrificed_reference_next(&self) -> [f64; #nd] {
                 self.last_next
+            }
+
+            /// This controller with its command kept within the model's declared actuator limits
+            /// (`limits { … }`, the model's `INPUT_LIMITS`) by the constrained least-squares step:
+            /// `labc::core::constrain::Constrained` with the exact small-box solver. Add rate
+            /// limits or linear rows with `Constrained::new` directly.
+            ///
+            /// # Errors
+            /// `ConstraintError` when the limits are inconsistent (they are checked at compile
+            /// time, so only for inputs beyond the exact solver's reach).
+            pub fn constrained(self, fallback: #rt::Fallback) -> #rt::Result<#rt::Constrained<Self>, #rt::ConstraintError> {
+                #rt::Constrained::new(self, #rt::InputConstraints::symmetric(&#name::INPUT_LIMITS), fallback)
             }
 
             /// Bounds on the decided sacrificed references, in [`Self::SACRIFICED_NAMES`] order

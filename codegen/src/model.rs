@@ -137,6 +137,8 @@ pub struct Model {
     pub row_spans: Vec<SpanRange>,
     /// The path of the labc runtime crate (`crate = path;`), `::labc` when not given.
     pub krate: Option<syn::Path>,
+    /// Symmetric actuator limits `|u_j| ≤ limit` per input (`limits { … }`), `∞` where none.
+    pub input_limits: Vec<f64>,
 }
 
 impl Model {
@@ -213,6 +215,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         solve,
         present_input,
         reference_rates,
+        limits,
         krate,
     } = syntax;
     let call_site = name.span();
@@ -352,6 +355,32 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         }
     };
 
+    // limits { input = value, … }: declared inputs, each once, positive and finite.
+    let mut input_limits = vec![f64::INFINITY; inputs.len()];
+    for (n, v, span) in limits.map(|(_, l)| l).unwrap_or_default() {
+        match inputs.iter().position(|i| *i == n) {
+            None => errors.push(syn::Error::new(
+                n.span(),
+                format!(
+                    "`{n}` in `limits` is not an input; the inputs are: {}",
+                    inputs
+                        .iter()
+                        .map(|i| i.to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            )),
+            Some(j) if input_limits[j].is_finite() => errors.push(syn::Error::new(
+                n.span(),
+                format!("the limit of `{n}` is given twice"),
+            )),
+            Some(_) if !(v.is_finite() && v > 0.0) => errors.push(syn::Error::new(
+                span,
+                format!("the limit of `{n}` must be positive and finite, found {v}"),
+            )),
+            Some(j) => input_limits[j] = v,
+        }
+    }
     errors.finish(())?;
     let rhs: Vec<NodeId> = rhs.into_iter().map(|r| r.expect("checked above")).collect();
     let (f, g) = split_affine(&mut arena, &rhs, &input_vars);
@@ -372,6 +401,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         design,
         row_spans,
         krate,
+        input_limits,
     })
 }
 

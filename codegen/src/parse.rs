@@ -106,6 +106,10 @@ pub struct Setting {
     pub value_span: Span,
 }
 
+/// One `input = value` of a `limits { … }` section: the input's name, the value and where the
+/// value is.
+pub type Limit = (Ident, f64, Span);
+
 /// The parsed body of one `labc_model!` invocation.
 #[derive(Clone, Debug)]
 pub struct ModelSyntax {
@@ -143,6 +147,8 @@ pub struct ModelSyntax {
     pub present_input: Option<Setting>,
     /// `reference_rates = …;`
     pub reference_rates: Option<Setting>,
+    /// `limits { v = 0.75, w = 1.745 }`: symmetric actuator limits by input name.
+    pub limits: Option<(Span, Vec<Limit>)>,
     /// `crate = path;`: where generated code finds the labc runtime (default `::labc`).
     pub krate: Option<syn::Path>,
 }
@@ -175,7 +181,7 @@ impl Errors {
 }
 
 const SECTIONS: &str =
-    "params, states, inputs, dynamics, tracked, sacrificed, internal, discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates";
+    "params, states, inputs, dynamics, tracked, sacrificed, internal, limits, discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates";
 
 /// Parses the macro input.
 pub fn parse_model(tokens: TokenStream) -> syn::Result<ModelSyntax> {
@@ -206,6 +212,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         solve: None,
         present_input: None,
         reference_rates: None,
+        limits: None,
         krate: None,
     };
     let mut errors = Errors::default();
@@ -272,6 +279,33 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                         span,
                         format!("section `{k}` is given twice"),
                     ));
+                }
+            }
+            "limits" => {
+                let mut list = Vec::new();
+                while !content.is_empty() {
+                    let name: Ident = content.call(Ident::parse_any)?;
+                    content.parse::<Token![=]>()?;
+                    let lit: syn::Lit = content.parse()?;
+                    let value = match &lit {
+                        syn::Lit::Float(f) => f.base10_parse::<f64>().ok(),
+                        syn::Lit::Int(i) => i.base10_parse::<f64>().ok(),
+                        _ => None,
+                    };
+                    match value {
+                        Some(v) => list.push((name, v, lit.span())),
+                        None => errors.push(syn::Error::new(
+                            lit.span(),
+                            "a limit is a positive number, e.g. `v = 0.75`",
+                        )),
+                    }
+                    if content.is_empty() {
+                        break;
+                    }
+                    content.parse::<Token![,]>()?;
+                }
+                if m.limits.replace((span, list)).is_some() {
+                    errors.push(syn::Error::new(span, "section `limits` is given twice"));
                 }
             }
             "dynamics" => {

@@ -28,6 +28,7 @@ use proc_macro::TokenStream;
 ///                                      //   exact (38) | continuous (9)
 ///     integral = 0;                    // optional: integral action on the tracked states, 0 to 3
 ///     internal { }                     // optional: sacrificed-like states never decided
+///     limits { v = 0.75, w = 1.745 }   // optional: actuator limits |u| ≤ value by input
 ///     extrapolation = zero;            // optional, euler only: zero | first | second (30) |
 ///                                      //   quadratic
 ///     least_squares = reference;       // optional: reference (28) | measured (13)
@@ -52,7 +53,9 @@ use proc_macro::TokenStream;
 /// # What is generated
 ///
 /// - `Name` (parameters as `pub` fields) with `drift`, `input_matrix`, `derivative`, the constants
-///   `NX`, `NU`, `STATE_NAMES`, `INPUT_NAMES`, `PARAM_NAMES`, and `labc::Model`.
+///   `NX`, `NU`, `STATE_NAMES`, `INPUT_NAMES`, `INPUT_LIMITS` (from `limits { … }`, `∞` where
+///   none), `PARAM_NAMES`, and `labc::Model`. The controller's `constrained(fallback)` keeps its
+///   command within `INPUT_LIMITS` by the constrained least-squares step.
 /// - With a design, `NameGains` (one gain per tracked state and per decided sacrificed state) and
 ///   `NameController`, whose `new` validates gains (`0 ≤ k < 1`; any `k > 0` in continuous time), parameters and period, and
 ///   whose allocation-free `step(x_n, z_ref,n, z_ref,n+1)` (`z_ref,n+1` replaced by the rates in

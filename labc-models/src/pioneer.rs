@@ -20,6 +20,7 @@ labc_model! {
     }
     tracked { x, y }
     sacrificed { theta }
+    limits { v = 0.75, w = 1.745 }
     discretization = euler;
     integral = 0;
     extrapolation = zero;
@@ -188,8 +189,9 @@ impl From<PioneerDynamic> for PioneerDynamicContinuous {
     }
 }
 
-/// The Pioneer's command limits `(|V| ≤ 0.75 m/s, |W| ≤ 1.745 rad/s)`.
-pub const COMMAND_LIMITS: [f64; 2] = [0.75, 1.745];
+/// The Pioneer's command limits `(|V| ≤ 0.75 m/s, |W| ≤ 1.745 rad/s)`, as declared on
+/// [`PioneerKinematic`].
+pub const COMMAND_LIMITS: [f64; 2] = PioneerKinematic::INPUT_LIMITS;
 
 /// Identified parameter sets `(a1 … a6)` of the dynamic model (14).
 ///
