@@ -330,6 +330,21 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
         names(&design.tracked),
         names(&design.sacrificed)
     );
+    let limits: Vec<String> = model
+        .inputs
+        .iter()
+        .zip(&model.input_limits)
+        .filter(|(_, l)| l.is_finite())
+        .map(|(n, l)| format!("|{n}| ≤ {l}"))
+        .collect();
+    if !limits.is_empty() {
+        let _ = writeln!(
+            out,
+            "actuator limits: {} ({}::INPUT_LIMITS; `constrained` keeps the command within them)",
+            limits.join(", "),
+            model.name
+        );
+    }
     let _ = writeln!(
         out,
         "discretisation: {}, {}; each row: {}  {}",
