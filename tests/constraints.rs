@@ -721,3 +721,97 @@ fn limits_declared_in_the_model_constrain_its_controller() {
         assert!(u[0].abs() <= 0.75 && u[1].abs() <= 1.745, "{u:?}");
     }
 }
+
+/// The box optimum by brute force (index loops, as the formulas read): every assignment of the inputs to free / lower / upper, the
+/// free ones by least squares (normal equations, Gaussian elimination; skipped when singular),
+/// the best feasible objective.
+#[allow(clippy::needless_range_loop)]
+fn brute_force(p: &Problem) -> f64 {
+    let m = p.m;
+    let rows = p.b.len();
+    let mut best = f64::INFINITY;
+    for code in 0..3usize.pow(m as u32) {
+        let mut u = vec![0.0; m];
+        let mut free = Vec::new();
+        let mut k = code;
+        let mut ok = true;
+        for i in 0..m {
+            match k % 3 {
+                0 => free.push(i),
+                1 => u[i] = p.lower[i],
+                _ => u[i] = p.upper[i],
+            }
+            ok &= u[i].is_finite();
+            k /= 3;
+        }
+        if !ok {
+            continue;
+        }
+        // Normal equations of the free inputs.
+        let nf = free.len();
+        let mut h = vec![vec![0.0; nf + 1]; nf];
+        for (a, &i) in free.iter().enumerate() {
+            for r in 0..rows {
+                let fixed: f64 = (0..m)
+                    .filter(|j| !free.contains(j))
+                    .map(|j| p.a[r * m + j] * u[j])
+                    .sum();
+                h[a][nf] += p.a[r * m + i] * (p.b[r] - fixed);
+                for (c, &j) in free.iter().enumerate() {
+                    h[a][c] += p.a[r * m + i] * p.a[r * m + j];
+                }
+            }
+        }
+        let mut singular = false;
+        for col in 0..nf {
+            let piv = (col..nf)
+                .max_by(|&x, &y| h[x][col].abs().total_cmp(&h[y][col].abs()))
+                .unwrap();
+            if h[piv][col].abs() < 1e-12 {
+                singular = true;
+                break;
+            }
+            h.swap(col, piv);
+            for row in 0..nf {
+                if row != col {
+                    let f = h[row][col] / h[col][col];
+                    for c in col..=nf {
+                        h[row][c] -= f * h[col][c];
+                    }
+                }
+            }
+        }
+        if singular {
+            continue;
+        }
+        for (a, &i) in free.iter().enumerate() {
+            u[i] = h[a][nf] / h[a][a];
+        }
+        if (0..m).all(|i| u[i] >= p.lower[i] - 1e-12 && u[i] <= p.upper[i] + 1e-12) {
+            best = best.min(objective(p, &u));
+        }
+    }
+    best
+}
+
+#[test]
+fn the_box_solver_reaches_the_brute_force_optimum() {
+    // On full-rank problems (no zero column) the brute-force search over all active sets finds
+    // the optimum independently of both solvers.
+    let mut r = Lcg(4242);
+    let mut checked = 0;
+    for n in 0..3000 {
+        let p = problem(&mut r, n);
+        if p.degenerate {
+            continue;
+        }
+        let exact = solve_box(&p.a, &p.b, &p.lower, &p.upper).unwrap();
+        let (fe, fb) = (objective(&p, &exact[..p.m]), brute_force(&p));
+        assert!(
+            (fe - fb).abs() <= 1e-9 * (1.0 + fb.abs()),
+            "problem {n}: {fe} vs brute force {fb}"
+        );
+        checked += 1;
+    }
+    assert!(checked > 2000, "{checked}");
+}
