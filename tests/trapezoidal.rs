@@ -179,3 +179,33 @@ fn on_its_own_trapezoidal_map_c3_contracts_by_exactly_k() {
         u_prev = u;
     }
 }
+
+#[test]
+fn with_the_previous_command_the_applied_one_is_u_n() {
+    // Told what the actuators applied (clipped), the rule takes that as u_n, not the command it
+    // computed: (33)–(35) with u_n = the applied command.
+    let (t, k) = (0.1, [0.8, 0.7, 0.6]);
+    let mut c = C3CommandController::new(
+        C3Command {},
+        C3CommandGains::from_array(k),
+        t,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    let mut rng = Lcg(15);
+    let (mut prev, mut last) = (None, (0.0, 0.0));
+    for n in 0..200 {
+        let s = [2.0 * rng.unit(), 2.0 * rng.unit(), 6.0 * rng.unit()];
+        let r = [s[0] + 0.2 * rng.unit(), s[1] + 0.2 * rng.unit()];
+        let rn = [r[0] + 0.05 * rng.unit(), r[1] + 0.05 * rng.unit()];
+        let u = c.step(&s, &r, &rn).unwrap();
+        let (want, th) = c3(s, r, rn, k, t, last, prev);
+        assert!(
+            close(u[0], want[0]) && close(u[1], want[1]),
+            "step {n}: {u:?} vs {want:?}"
+        );
+        let applied = [u[0].clamp(-0.75, 0.75), u[1].clamp(-1.745, 1.745)];
+        c.applied(&applied);
+        (prev, last) = (Some(th), (applied[0], applied[1]));
+    }
+}

@@ -860,15 +860,9 @@ fn integral_parts(
             #rt::Result::Ok(())
         }
 
-        /// Back-calculation anti-windup: tells the controller the command the actuators really
-        /// applied at the last successful step (after saturation). The tracked displacement the
-        /// difference cost on the design model, `Δz = T g_z(x_n) (u_applied − u_n)`, unwinds
-        /// each first-order integral by `β Δz / K_I`, toward zero and never past it (the
-        /// integral gives back its own share of the push the actuators could not deliver; it
-        /// does not absorb the proportional part's). Tracked rows the inputs do not reach
-        /// directly (cascades) are left alone. Ignored before a step, twice for one step, or for
-        /// a non-finite value.
-        pub fn applied(&mut self, applied: &[f64; #nu]) {
+        /// Back-calculation anti-windup, from the command the actuators really applied at the
+        /// last successful step (see `applied`).
+        fn back_calculate(&mut self, applied: &[f64; #nu]) {
             if !::core::mem::take(&mut self.applied_pending) || self.integral.back_calculation == 0.0 {
                 return;
             }
@@ -1018,13 +1012,59 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     } else {
         quote!(let mut x = *#rt::as_array::<#nx>(state, "state");)
     };
-    let trait_applied = (!p.integrators.is_empty()).then(|| {
-        quote! {
-            fn applied(&mut self, applied: &[f64]) {
-                #ctrl::applied(self, #rt::as_array::<#nu>(applied, "applied command"))
+    // `applied`: the command the actuators really applied, for back-calculation and, where the
+    // rule uses the previous command as u_n, as that command.
+    let remembers = p.remembers_command();
+    let has_integral = !p.integrators.is_empty();
+    let (trait_applied, inherent_applied) = if remembers || has_integral {
+        let prev = remembers.then(|| {
+            quote! {
+                if applied.iter().all(|v| v.is_finite()) {
+                    self.prev_command = *applied;
+                }
             }
+        });
+        let back = has_integral.then(|| quote!(self.back_calculate(applied);));
+        let mut doc = String::from(
+            "Tells the controller the command the actuators really applied at its last \
+             successful step (after their limits; the harness calls it through \
+             `labc::Controller::applied`).",
+        );
+        if remembers {
+            doc.push_str(
+                " The trapezoidal rule then takes it as the present input `u_n` of the next \
+                 step where the plant does not measure the input (instead of the command it \
+                 computed).",
+            );
         }
-    });
+        if has_integral {
+            doc.push_str(
+                " Back-calculation anti-windup: the tracked displacement the difference cost on \
+                 the design model, `Δz = T g_z(x_n) (u_applied − u_n)`, unwinds each first-order \
+                 integral by `β Δz / K_I`, toward zero and never past it (the integral gives back \
+                 its own share of the push the actuators could not deliver; it does not absorb \
+                 the proportional part's). Tracked rows the inputs do not reach directly \
+                 (cascades) are left alone; ignored before a step, twice for one step, or for a \
+                 non-finite value.",
+            );
+        }
+        (
+            Some(quote! {
+                fn applied(&mut self, applied: &[f64]) {
+                    #ctrl::applied(self, #rt::as_array::<#nu>(applied, "applied command"))
+                }
+            }),
+            Some(quote! {
+                #[doc = #doc]
+                pub fn applied(&mut self, applied: &[f64; #nu]) {
+                    #prev
+                    #back
+                }
+            }),
+        )
+    } else {
+        (None, None)
+    };
 
     let default_extrapolation = match p.extrapolation {
         ExtrapolationOrder::Zero => quote!(#rt::Extrapolation::Zero),
@@ -1236,6 +1276,8 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             }
 
             #integral_setter
+
+            #inherent_applied
 
             #[doc = #step_doc]
             ///

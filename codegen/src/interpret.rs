@@ -229,8 +229,9 @@ impl<'a> Interpreter<'a> {
         Ok(())
     }
 
-    /// Back-calculation anti-windup, as the generated `applied`: the command the actuators really
-    /// applied at the last successful step moves each first-order integral by
+    /// The command the actuators really applied, as the generated `applied`: the trapezoidal
+    /// rule's next present input where it is the previous command, and back-calculation
+    /// anti-windup, which moves each first-order integral by
     /// `β T g_z(x_n) (u_applied − u_n) / K_I`, toward zero and never past it.
     ///
     /// # Panics
@@ -241,6 +242,10 @@ impl<'a> Interpreter<'a> {
             self.last_command.len(),
             "applied command has the wrong length"
         );
+        // The rule's present input u_n, where it is the previous command.
+        if self.program.remembers_command() && applied.iter().all(|v| v.is_finite()) {
+            self.prev_command.copy_from_slice(applied);
+        }
         if !std::mem::take(&mut self.applied_pending) || self.back_calculation == 0.0 {
             return;
         }
