@@ -111,8 +111,7 @@ fn c1_tracks_a_circle_at_the_rate_its_gains_set() {
     assert!(last < 2e-2, "{last}");
 }
 
-/// A point on the paper's eight (DESIGN: x = sin(t/10), y = sin(t/20)... here any smooth curve)
-/// with its rate.
+/// A smooth curve (two sinusoids) and its rate.
 fn curve(t: f64) -> ([f64; 2], [f64; 2]) {
     (
         [1.5 * (0.2 * t).sin(), 1.0 * (0.1 * t).sin()],
