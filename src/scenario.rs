@@ -929,6 +929,8 @@ pub struct Scenario {
     config: SimConfig,
     /// One built controller per `[[controller]]`, in file order.
     controllers: Vec<Box<dyn Controller>>,
+    /// Per controller, its constraints (the plant's limits when it has none of its own).
+    constraints: Vec<InputConstraints>,
 }
 
 impl Scenario {
@@ -973,12 +975,18 @@ impl Scenario {
         let reference = cx.reference(&file.reference)?;
         cx.check_controller_names(&file.controller)?;
         // Build every controller now so that bad gains are reported before anything runs.
-        let controllers = file
+        let built: Vec<_> = file
             .controller
             .iter()
             .enumerate()
             .map(|(n, spec)| build_controller(spec, n, file.period, path))
             .collect::<Result<_, _>>()?;
+        let (controllers, own): (Vec<Box<dyn Controller>>, Vec<_>) = built.into_iter().unzip();
+        let constraints = controllers
+            .iter()
+            .zip(own)
+            .map(|(c, own)| own.unwrap_or_else(|| plant_limits(c.input_names(), &limits)))
+            .collect();
         Ok(Scenario {
             name,
             path: path.to_path_buf(),
@@ -993,6 +1001,7 @@ impl Scenario {
             },
             file,
             controllers,
+            constraints,
         })
     }
 
@@ -1002,7 +1011,8 @@ impl Scenario {
     /// The first controller whose simulation fails, by name.
     pub fn run(&mut self) -> Result<Vec<RunResult>, ScenarioError> {
         let mut out = Vec::new();
-        for (spec, c) in self.file.controller.iter().zip(&mut self.controllers) {
+        let runs = self.file.controller.iter().zip(&mut self.controllers);
+        for ((spec, c), limits) in runs.zip(&self.constraints) {
             let trace = simulate(
                 self.plant.as_ref(),
                 &self.x0,
@@ -1018,8 +1028,7 @@ impl Scenario {
                 ))
             })?;
             let metrics = compute(&trace, self.file.period, self.file.settle_time);
-            let limits = constraints_of(spec, c.input_names(), &self.config.limits);
-            let violation = max_violation(&limits, &trace.commands);
+            let violation = max_violation(limits, &trace.commands);
             out.push(RunResult {
                 name: spec.name().to_string(),
                 trace,
@@ -1096,13 +1105,14 @@ impl Scenario {
     }
 }
 
-/// Builds the `n`-th controller of a scenario file, constrained when it says so.
+/// Builds the `n`-th controller of a scenario file, constrained when it says so (with its
+/// constraints).
 fn build_controller(
     spec: &ControllerSpec,
     n: usize,
     t: f64,
     path: &Path,
-) -> Result<Box<dyn Controller>, ScenarioError> {
+) -> Result<(Box<dyn Controller>, Option<InputConstraints>), ScenarioError> {
     let mut c = build_unconstrained(spec, n, t, path)?;
     if let Some(bounds) = spec.labc().and_then(|(l, _)| l.reference_bounds.as_ref()) {
         let names = c.decided_names();
@@ -1139,7 +1149,7 @@ fn build_controller(
             .map_err(|e| err(e.to_string()))?;
     }
     let Some(cs) = spec.labc().and_then(|(l, _)| l.constraints.as_ref()) else {
-        return Ok(c);
+        return Ok((c, None));
     };
     let err = |msg: String| {
         ScenarioError(format!(
@@ -1148,25 +1158,14 @@ fn build_controller(
         ))
     };
     let ic = cs.constraints(c.input_names()).map_err(err)?;
-    Ok(Box::new(
-        Constrained::new(c, ic, cs.fallback()).map_err(|e| err(e.to_string()))?,
-    ))
+    let constrained =
+        Constrained::new(c, ic.clone(), cs.fallback()).map_err(|e| err(e.to_string()))?;
+    Ok((Box::new(constrained), Some(ic)))
 }
 
-/// The constraints a controller runs with: its own (constrained controllers) or the plant's
-/// limits, for the summary's largest violation.
-fn constraints_of(
-    spec: &ControllerSpec,
-    names: &[&str],
-    limits: &[Option<f64>],
-) -> InputConstraints {
-    if let Some(Ok(c)) = spec
-        .labc()
-        .and_then(|(l, _)| l.constraints.as_ref())
-        .map(|cs| cs.constraints(names))
-    {
-        return c;
-    }
+/// The plant's limits as constraints on commands named `names` (by position), for the summary's
+/// largest violation of controllers that have no constraints of their own.
+fn plant_limits(names: &[&str], limits: &[Option<f64>]) -> InputConstraints {
     let mut c = InputConstraints::none(names.len());
     for (i, l) in limits.iter().enumerate().take(names.len()) {
         if let Some(l) = l {
@@ -1179,19 +1178,11 @@ fn constraints_of(
 
 /// The largest violation of `c` by the commands (0 when every command meets it; rate limits
 /// against the previous command).
-pub fn max_violation(c: &InputConstraints, commands: &[Vec<f64>]) -> f64 {
+fn max_violation(c: &InputConstraints, commands: &[Vec<f64>]) -> f64 {
     let mut worst = 0.0f64;
-    let mut prev: Option<&Vec<f64>> = None;
+    let mut prev: Option<&[f64]> = None;
     for u in commands {
-        for i in 0..u.len().min(c.lower.len()) {
-            worst = worst.max(c.lower[i] - u[i]).max(u[i] - c.upper[i]);
-            if let Some(p) = prev {
-                worst = worst.max((u[i] - p[i]).abs() - c.rate[i]);
-            }
-        }
-        for (g, h) in &c.rows {
-            worst = worst.max(g.iter().zip(u).map(|(a, b)| a * b).sum::<f64>() - h);
-        }
+        worst = worst.max(c.violation(u, prev));
         prev = Some(u);
     }
     worst

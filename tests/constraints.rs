@@ -815,3 +815,51 @@ fn the_box_solver_reaches_the_brute_force_optimum() {
     }
     assert!(checked > 2000, "{checked}");
 }
+
+#[test]
+fn a_rate_limit_on_an_unbounded_input_works_with_general_rows() {
+    // V unbounded but rate-limited, W bounded, and a wheel row: the clarabel path carries a row
+    // for V's rate box although V has no bound of its own.
+    use labc::core::constrain::{Constrained, ConstrainedStatus, Fallback, InputConstraints};
+    use labc::models::{PioneerKinematic, PioneerKinematicController, PioneerKinematicGains};
+    use labc::prelude::*;
+    let mut spec = InputConstraints::none(2).wheel_limits(0.33, 0.6);
+    spec.lower[1] = -0.8;
+    spec.upper[1] = 0.8;
+    spec.rate[0] = 0.05;
+    let inner = PioneerKinematicController::new(
+        PioneerKinematic {},
+        PioneerKinematicGains::uniform(0.8),
+        0.1,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    let mut c = Constrained::new(inner, spec, Fallback::Error).unwrap();
+    let mut last: Option<[f64; 2]> = None;
+    for n in 0..40 {
+        let s = n as f64 * 0.1;
+        let (now, next) = ([1.0 + 0.1 * s, 0.5], [1.0 + 0.1 * (s + 0.1), 0.5]);
+        let input = StepInput {
+            time: s,
+            state: &[0.0, 0.0, 0.0],
+            measured_inputs: &[],
+            reference: Reference {
+                now: &now,
+                next: &next,
+                rate: &[0.0, 0.0],
+                accel: &[0.0, 0.0],
+            },
+        };
+        let mut u = [0.0; 2];
+        c.step(&input, &mut u).unwrap();
+        assert_ne!(c.status(), ConstrainedStatus::Held);
+        if let Some(p) = last {
+            assert!(
+                (u[0] - p[0]).abs() <= 0.05 + 1e-7,
+                "step {n}: {u:?} after {p:?}"
+            );
+        }
+        assert!(u[0].abs() + 0.165 * u[1].abs() <= 0.6 + 1e-7 && u[1].abs() <= 0.8 + 1e-12);
+        last = Some(u);
+    }
+}

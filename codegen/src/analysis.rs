@@ -533,7 +533,6 @@ fn check_exact_map(model: &Model, plan: &Plan, arena: &Arena) -> Result<(), Anal
             .collect()
     };
     let fail = |row: usize, reason: String| Err(AnalysisError::NoExactMap { row, reason });
-    let mut chord_rows = Vec::new();
     for (li, level) in plan.levels.iter().enumerate() {
         for block in &level.blocks {
             match &block.solution {
@@ -599,7 +598,6 @@ fn check_exact_map(model: &Model, plan: &Plan, arena: &Arena) -> Result<(), Anal
                             ),
                         );
                     }
-                    chord_rows.extend(rows.iter().copied());
                 }
                 _ => {
                     for &r in &block.rows {

@@ -174,12 +174,7 @@ impl<'a> Interpreter<'a> {
             let state = design.tracked[pos];
             let g = self.program.gain_states.iter().position(|&s| s == state);
             let k = g.map_or(0.0, |g| self.gains[g]);
-            let ok = if q == 1 {
-                labc_core::model::check_integral("", k, k_i[0], self.period).is_ok()
-            } else {
-                labc_core::model::check_integral_orders("", k, k_i, self.period).is_ok()
-            };
-            if !ok {
+            if labc_core::model::check_integral_orders("", k, k_i, self.period).is_err() {
                 return Err(format!(
                     "integral gains {k_i:?} of `{}` put an error pole outside the unit circle",
                     self.model.states[state]

@@ -1308,107 +1308,72 @@ impl Lowering<'_> {
                 };
                 let now = self.now_local(i);
                 let slot = self.slot(i);
-                if continuous {
-                    let rate = self.local(
-                        Role::SacrificedRate(i),
-                        format!("d{}_ez", self.state_name(i)),
-                    );
-                    self.memory.push(MemorySlot {
-                        state: i,
-                        angle: self.is_angle[i],
-                        now,
-                        next: now,
-                    });
-                    if self.analytic {
+                let name = self.state_name(i);
+                let angle = self.is_angle[i];
+                // What the next level reads of the reference (its rate, its previous decision or
+                // its extrapolation), and the statement that defines it.
+                let (next, stmt) = if continuous {
+                    let rate = self.local(Role::SacrificedRate(i), format!("d{name}_ez"));
+                    let stmt = if self.analytic {
                         let mut memo = HashMap::new();
                         match self.tangent(now, &mut memo) {
-                            Ok(expr) => self.push(
+                            Ok(expr) => Some((
                                 StmtKind::Let { local: rate, expr },
-                                at(
-                                    lv,
-                                    None,
-                                    format!(
-                                        "rate of `{}_ez` by the chain rule",
-                                        self.state_name(i)
-                                    ),
-                                    Some("(16)"),
-                                ),
-                            ),
+                                format!("rate of `{name}_ez` by the chain rule"),
+                                "(16)",
+                            )),
                             Err(reason) => {
                                 self.error.get_or_insert(AnalysisError::NoAnalyticRate {
                                     row: i,
                                     reason,
                                 });
+                                None
                             }
                         }
-                        continue;
-                    }
-                    self.push(
-                        StmtKind::ReferenceRate {
-                            local: rate,
-                            now,
-                            slot,
-                        },
-                        at(
-                            lv,
-                            None,
-                            format!("rate of `{}_ez` by backward difference", self.state_name(i)),
-                            Some("Remark 1"),
-                        ),
-                    );
-                    continue;
-                }
-                if timing == Timing::Next {
-                    let prev = self.local(
-                        Role::SacrificedPrev(i),
-                        format!("{}_ez,n", self.state_name(i)),
-                    );
+                    } else {
+                        Some((
+                            StmtKind::ReferenceRate {
+                                local: rate,
+                                now,
+                                slot,
+                            },
+                            format!("rate of `{name}_ez` by backward difference"),
+                            "Remark 1",
+                        ))
+                    };
+                    (now, stmt)
+                } else if timing == Timing::Next {
+                    let prev = self.local(Role::SacrificedPrev(i), format!("{name}_ez,n"));
                     let measured = self.get(Role::State(i));
-                    self.memory.push(MemorySlot {
-                        state: i,
-                        angle: self.is_angle[i],
-                        now,
-                        next: now,
-                    });
-                    self.push(
-                        StmtKind::PreviousReference {
-                            local: prev,
-                            measured,
-                            slot,
-                            angle: self.is_angle[i],
-                        },
-                        at(
-                            lv,
-                            None,
-                            format!("previous decision of `{}_ez`", self.state_name(i)),
-                            Some(self.rule.equation),
-                        ),
-                    );
-                    continue;
-                }
-                let next = self.local(
-                    Role::SacrificedNext(i),
-                    format!("{}_ez,n+1", self.state_name(i)),
-                );
-                self.memory.push(MemorySlot {
-                    state: i,
-                    angle: self.is_angle[i],
-                    now,
-                    next,
-                });
-                self.push(
-                    StmtKind::Extrapolate {
+                    let stmt = StmtKind::PreviousReference {
+                        local: prev,
+                        measured,
+                        slot,
+                        angle,
+                    };
+                    let what = format!("previous decision of `{name}_ez`");
+                    (now, Some((stmt, what, self.rule.equation)))
+                } else {
+                    let next = self.local(Role::SacrificedNext(i), format!("{name}_ez,n+1"));
+                    let stmt = StmtKind::Extrapolate {
                         local: next,
                         now,
                         slot,
-                    },
-                    at(
-                        lv,
-                        None,
-                        format!("extrapolation of `{}_ez`", self.state_name(i)),
-                        Some("(30)"),
-                    ),
-                );
+                    };
+                    (
+                        next,
+                        Some((stmt, format!("extrapolation of `{name}_ez`"), "(30)")),
+                    )
+                };
+                self.memory.push(MemorySlot {
+                    state: i,
+                    angle,
+                    now,
+                    next,
+                });
+                if let Some((kind, what, eq)) = stmt {
+                    self.push(kind, at(lv, None, what, Some(eq)));
+                }
             }
         }
     }

@@ -472,7 +472,7 @@ pub enum LsqStatus {
 /// updated solver would otherwise keep the first problem's scaling, and answer differently from a
 /// fresh one by up to the tolerance times the conditioning), gap and feasibility tolerances 1e-10,
 /// at most 200 iterations (the default) and a time limit of 10 ms per solve. A row with
-/// `h = +∞` is no constraint (it is solved as `h = 1e9`); `h = −∞` is infeasible.
+/// `h = +∞` is no constraint (it is solved as `h = 1e6`: commands are far smaller); `h = −∞` is infeasible.
 #[cfg(feature = "clarabel")]
 pub struct ClarabelLsq {
     m: usize,
@@ -627,7 +627,7 @@ impl ClarabelLsq {
         let h_finite: Vec<f64> = if self.rows == 0 {
             vec![1.0]
         } else {
-            h.iter().map(|v| v.min(1e9)).collect()
+            h.iter().map(|v| v.min(1e6)).collect()
         };
         let solver = match &mut self.solver {
             Some(s) => {
@@ -858,8 +858,9 @@ impl InputConstraints {
             #[cfg(feature = "clarabel")]
             {
                 // Empty set? Solve a problem with no objective on the bounds and the rows.
-                let (g, h) = self.stacked(&self.lower, &self.upper);
-                let mut s = ClarabelLsq::new(m, &g)?;
+                let mut h = Vec::new();
+                self.fill_h(&self.lower, &self.upper, &mut h);
+                let mut s = ClarabelLsq::new(m, &self.g_matrix())?;
                 s.solve(&vec![0.0; m], &[0.0], &[], &h)?;
             }
             #[cfg(not(feature = "clarabel"))]
@@ -870,20 +871,66 @@ impl InputConstraints {
         Ok(())
     }
 
+    /// The largest amount by which the command `u` breaks the constraints, 0 when it meets them:
+    /// its bounds, the rows, and the rate limits against `previous` (the last command) when
+    /// given.
+    pub fn violation(&self, u: &[f64], previous: Option<&[f64]>) -> f64 {
+        let mut worst = 0.0f64;
+        for i in 0..u.len().min(self.lower.len()) {
+            worst = worst.max(self.lower[i] - u[i]).max(u[i] - self.upper[i]);
+            if let Some(p) = previous {
+                worst = worst.max((u[i] - p[i]).abs() - self.rate[i]);
+            }
+        }
+        for (g, h) in &self.rows {
+            worst = worst.max(g.iter().zip(u).map(|(a, b)| a * b).sum::<f64>() - h);
+        }
+        worst
+    }
+
     /// Whether the exact box solver handles these constraints (no general rows, `m ≤ 4`).
     pub fn is_box(&self) -> bool {
         self.rows.is_empty() && self.lower.len() <= MAX_BOX_INPUTS
     }
 
-    /// `G` (by rows) and `h` of the given box and the general rows.
+    /// Whether input `i`'s side (`upper` or not) can bound a step: a finite bound, or a finite
+    /// rate limit (which bounds every step after the first).
+    fn bounds_side(&self, i: usize, upper: bool) -> bool {
+        let b = if upper { self.upper[i] } else { self.lower[i] };
+        b.is_finite() || self.rate[i].is_finite()
+    }
+
+    /// `G` (by rows) of the clarabel path: `u_i ≤ ·` for each input whose upper side can bound a
+    /// step, `−u_i ≤ ·` likewise for the lower side, then the general rows. Fixed for the
+    /// controller; [`InputConstraints::fill_h`] gives each step's `h`.
     #[cfg_attr(not(feature = "clarabel"), allow(dead_code))]
-    fn stacked(&self, lower: &[f64], upper: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let (mut g, mut h) = box_rows(lower, upper);
-        for (row, v) in &self.rows {
-            g.extend_from_slice(row);
-            h.push(*v);
+    fn g_matrix(&self) -> Vec<f64> {
+        let m = self.lower.len();
+        let mut g = Vec::new();
+        for (sign, upper) in [(1.0, true), (-1.0, false)] {
+            for i in (0..m).filter(|&i| self.bounds_side(i, upper)) {
+                let mut row = vec![0.0; m];
+                row[i] = sign;
+                g.extend(row);
+            }
         }
-        (g, h)
+        for (row, _) in &self.rows {
+            g.extend_from_slice(row);
+        }
+        g
+    }
+
+    /// `h` of [`InputConstraints::g_matrix`] for a step's box `lower ≤ u ≤ upper` (an infinite
+    /// side is a row of `h = +∞`, which the solver treats as no constraint), into `h`.
+    #[cfg_attr(not(feature = "clarabel"), allow(dead_code))]
+    fn fill_h(&self, lower: &[f64], upper: &[f64], h: &mut Vec<f64>) {
+        h.clear();
+        for (sign, up) in [(1.0, true), (-1.0, false)] {
+            for i in (0..lower.len()).filter(|&i| self.bounds_side(i, up)) {
+                h.push(sign * if up { upper[i] } else { lower[i] });
+            }
+        }
+        h.extend(self.rows.iter().map(|(_, v)| *v));
     }
 }
 
@@ -939,6 +986,9 @@ pub struct Constrained<C> {
     out: Vec<f64>,
     lo: Vec<f64>,
     hi: Vec<f64>,
+    /// `h` of the clarabel path.
+    #[cfg_attr(not(feature = "clarabel"), allow(dead_code))]
+    h: Vec<f64>,
 }
 
 impl<C: fmt::Debug> fmt::Debug for Constrained<C> {
@@ -969,8 +1019,7 @@ impl<C: crate::Controller> Constrained<C> {
         let clarabel = if constraints.is_box() {
             None
         } else {
-            let (g, _) = constraints.stacked(&constraints.lower, &constraints.upper);
-            Some(ClarabelLsq::new(m, &g)?)
+            Some(ClarabelLsq::new(m, &constraints.g_matrix())?)
         };
         Ok(Constrained {
             inner,
@@ -989,6 +1038,7 @@ impl<C: crate::Controller> Constrained<C> {
             out: vec![0.0; m],
             lo: vec![0.0; m],
             hi: vec![0.0; m],
+            h: Vec::new(),
         })
     }
 
@@ -1050,20 +1100,14 @@ impl<C: crate::Controller> Constrained<C> {
     fn constrain(&mut self, state: &[f64]) -> Result<(), ConstraintError> {
         let m = self.u.len();
         self.step_box();
-        let (u, lo, hi) = (&self.u, &self.lo, &self.hi);
         // The bounds were checked when built; only the rate limits can empty the box.
-        if (0..m).any(|i| lo[i] > hi[i]) {
+        if (0..m).any(|i| self.lo[i] > self.hi[i]) {
             return Err(ConstraintError::Infeasible);
         }
-        let inside = (0..m).all(|i| u[i] >= lo[i] && u[i] <= hi[i])
-            && self
-                .constraints
-                .rows
-                .iter()
-                .all(|(g, h)| g.iter().zip(u).map(|(a, b)| a * b).sum::<f64>() <= *h);
-        if inside {
+        let last = self.has_last.then_some(&self.last[..]);
+        if self.constraints.violation(&self.u, last) <= 0.0 {
             self.status = ConstrainedStatus::Inside;
-            self.out.copy_from_slice(u);
+            self.out.copy_from_slice(&self.u);
             return Ok(());
         }
         self.status = ConstrainedStatus::Constrained;
@@ -1101,8 +1145,8 @@ impl<C: crate::Controller> Constrained<C> {
         }
         #[cfg(feature = "clarabel")]
         if let Some(s) = &mut self.clarabel {
-            let (_, h) = self.constraints.stacked(&self.lo, &self.hi);
-            let (v, _) = s.solve(&self.rows_a, &self.scratch, &[], &h)?;
+            self.constraints.fill_h(&self.lo, &self.hi, &mut self.h);
+            let (v, _) = s.solve(&self.rows_a, &self.scratch, &[], &self.h)?;
             // Within the solver's tolerance of the bounds: onto them.
             clip(&mut self.out, v, &self.lo, &self.hi);
             return Ok(());

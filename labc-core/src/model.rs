@@ -187,14 +187,14 @@ pub fn check_integral(
     integral: f64,
     period: f64,
 ) -> Result<f64, DesignError> {
-    if integral == 0.0 || (integral > 0.0 && integral * period < 2.0 * (1.0 + gain)) {
-        Ok(integral)
-    } else {
-        Err(DesignError::UnstableIntegral {
+    // The order-1 case of the Schur–Cohn check, with the order-1 error.
+    match check_integral_orders(state, gain, &[integral], period) {
+        Ok(()) => Ok(integral),
+        Err(_) => Err(DesignError::UnstableIntegral {
             state,
             gain,
             integral,
-        })
+        }),
     }
 }
 
@@ -361,12 +361,7 @@ pub fn check_anti_windup(name: &'static str, value: f64) -> Result<f64, DesignEr
 /// (conditional integration) while `|e_n| > window`, and clamped to `±limit`.
 #[inline]
 pub fn integrate(previous: f64, error: f64, period: f64, window: f64, limit: f64) -> f64 {
-    let next = if error.abs() <= window {
-        previous + period * error
-    } else {
-        previous
-    };
-    next.clamp(-limit, limit)
+    integrate_higher(previous, error, error, period, window, limit)
 }
 
 /// Checks a sampling period: finite and positive.
@@ -466,8 +461,18 @@ mod tests {
             let stable = schur_stable(&p[..q + 2]);
             assert_eq!(stable, peak < 1e-6, "{k} {ki:?}: {peak}");
             seen[stable as usize] = true;
-            let order1 = check_integral("x", k, ki[0], t).is_ok();
-            assert_eq!(check_integral_orders("x", k, &ki[..1], t).is_ok(), order1);
+        }
+        // Order 1 against Jury's closed form 0 ≤ K_I T < 2 (1 + k), over a sweep of K_I.
+        for k in [0.0, 0.3, 0.9] {
+            for n in -20..80 {
+                let ki = 0.5 * n as f64;
+                let jury = ki == 0.0 || (ki > 0.0 && ki * 0.1 < 2.0 * (1.0 + k));
+                assert_eq!(
+                    check_integral("x", k, ki, 0.1).is_ok(),
+                    jury,
+                    "k {k}, K_I {ki}"
+                );
+            }
         }
         assert_eq!(seen, [true, true], "both stable and unstable cases");
         assert!(check_integral_orders("x", 0.5, &[0.0, 0.0], 0.1).is_ok());
