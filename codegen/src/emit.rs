@@ -481,6 +481,47 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     };
                 }
             }
+            StmtKind::BoundBlock {
+                unknowns,
+                slots,
+                matrix,
+                rhs,
+            } => {
+                let (nr, nc) = (rhs.len(), unknowns.len());
+                let us: Vec<Ident> = unknowns.iter().map(l).collect();
+                let side = |field: &str, inf: TokenStream| -> Vec<TokenStream> {
+                    let field = Ident::new(field, Span::call_site());
+                    slots
+                        .iter()
+                        .map(|s| match s {
+                            Some(s) => quote!(self.#field[#s]),
+                            None => inf.clone(),
+                        })
+                        .collect()
+                };
+                let lower = side("reference_lower", quote!(f64::NEG_INFINITY));
+                let upper = side("reference_upper", quote!(f64::INFINITY));
+                let a: Vec<TokenStream> = matrix
+                    .iter()
+                    .map(|row| {
+                        let row: Vec<TokenStream> = row.iter().map(|&e| program_expr(p, e)).collect();
+                        quote!([#(#row),*])
+                    })
+                    .collect();
+                let b: Vec<TokenStream> = rhs.iter().map(|&e| program_expr(p, e)).collect();
+                quote! {
+                    let [#(#us),*]: [f64; #nc] = {
+                        let z: [f64; #nc] = [#(#us),*];
+                        let lower: [f64; #nc] = [#(#lower),*];
+                        let upper: [f64; #nc] = [#(#upper),*];
+                        if z.iter().zip(&lower).zip(&upper).all(|((v, lo), hi)| v >= lo && v <= hi) {
+                            z
+                        } else {
+                            #rt::bounded_block::<#nr, #nc>(&[#(#a),*], &[#(#b),*], z, &lower, &upper)
+                        }
+                    };
+                }
+            }
             StmtKind::IntegralGain { local, pos, order } => {
                 let k = l(local);
                 let field = integral_field(*order);
@@ -1244,9 +1285,11 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             /// Bounds on the decided sacrificed references, in [`Self::SACRIFICED_NAMES`] order
             /// (`±∞` for none; all unbounded until set): each decided reference is kept within
             /// its bounds before any later level uses it (the dynamic robot's `V_ez` within the
-            /// speed the robot can reach). For a reference that is the only unknown of its
-            /// block's least-squares step (the polar pair's magnitude) this is the constrained
-            /// optimum; otherwise a clamp.
+            /// speed the robot can reach). A reference that is the only unknown of its block
+            /// (or a polar pair's magnitude) is clamped, which is the bounded optimum there; a
+            /// block of several unknowns linear in them takes the exact bounded least-squares
+            /// solution of the whole block (`labc::core::constrain::bounded_block`), a numeric
+            /// block that of its problem linearised at the unbounded solution.
             ///
             /// # Errors
             /// `DesignError::InvalidReferenceBounds` for NaN or `lower > upper`.

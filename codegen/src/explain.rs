@@ -115,6 +115,36 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     name(local),
                     name(local)
                 ),
+                StmtKind::BoundBlock {
+                    unknowns,
+                    slots,
+                    matrix,
+                    rhs,
+                } => {
+                    let a: Vec<String> = matrix
+                        .iter()
+                        .map(|row| {
+                            let r: Vec<String> =
+                                row.iter().map(|&e| p.arena.display(e).to_string()).collect();
+                            format!("[{}]", r.join(", "))
+                        })
+                        .collect();
+                    let b: Vec<String> = rhs.iter().map(|&e| p.arena.display(e).to_string()).collect();
+                    let bounds: Vec<String> = slots
+                        .iter()
+                        .map(|s| match s {
+                            Some(s) => format!("bounds [{s}]"),
+                            None => "free".to_string(),
+                        })
+                        .collect();
+                    format!(
+                        "[{}] = argmin ‖A z − b‖² within [{}] where the block's solution leaves them (else as it is), A = [{}], b = [{}]",
+                        list(unknowns),
+                        bounds.join(", "),
+                        a.join(", "),
+                        b.join(", ")
+                    )
+                }
                 StmtKind::IntegralGain { local, pos, order } => {
                     let field = if *order == 1 {
                         "ki".to_string()

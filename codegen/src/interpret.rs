@@ -424,6 +424,35 @@ impl<'a> Interpreter<'a> {
                     };
                     set(&mut self.values, *local, v);
                 }
+                StmtKind::BoundBlock {
+                    unknowns,
+                    slots,
+                    matrix,
+                    rhs,
+                } => {
+                    let a: Vec<f64> = matrix
+                        .iter()
+                        .flatten()
+                        .map(|&e| p.arena.eval(e, &self.values))
+                        .collect();
+                    let b: Vec<f64> = rhs.iter().map(|&e| p.arena.eval(e, &self.values)).collect();
+                    let mut z: Vec<f64> = unknowns.iter().map(|&u| self.value(u)).collect();
+                    let side = |bounds: &[f64], inf: f64| -> Vec<f64> {
+                        slots.iter().map(|s| s.map_or(inf, |s| bounds[s])).collect()
+                    };
+                    let lower = side(&self.reference_bounds.0, f64::NEG_INFINITY);
+                    let upper = side(&self.reference_bounds.1, f64::INFINITY);
+                    if !labc_core::constrain::bounded_block_slices(&a, &b, &mut z, &lower, &upper) {
+                        return Err(format!(
+                            "a bounded block of {} unknowns (at most {})",
+                            z.len(),
+                            labc_core::constrain::MAX_BLOCK_UNKNOWNS
+                        ));
+                    }
+                    for (&u, v) in unknowns.iter().zip(z) {
+                        set(&mut self.values, u, v);
+                    }
+                }
                 StmtKind::Bound { local, slot } => {
                     // As the generated code: two comparisons (the value itself when within).
                     let (v, lo, hi) = (

@@ -310,6 +310,21 @@ pub enum StmtKind {
         /// Its memory slot (the bounds' index).
         slot: usize,
     },
+    /// A coupled block's unknowns kept within the reference bounds of their memory slots
+    /// (`±∞` for an input, or until set): where the block's solution leaves the box, the exact
+    /// solution of `min ‖A z − rhs‖²` over it (`labc_core::constrain::bounded_block`), which
+    /// clamping each unknown would not be when `A`'s columns are coupled. For a numeric block
+    /// `A` is the Jacobian at its solution `z*` and `rhs = A z*` (the linearised problem).
+    BoundBlock {
+        /// The unknowns, in the order of `A`'s columns.
+        unknowns: Vec<Local>,
+        /// Per unknown, its memory slot (a decided reference) or `None` (an input).
+        slots: Vec<Option<usize>>,
+        /// `A`, by row.
+        matrix: Vec<Vec<NodeId>>,
+        /// The right-hand side, per row.
+        rhs: Vec<NodeId>,
+    },
     /// Bind the integral gain `K_j` of order `order` of the tracked state at position `pos`.
     IntegralGain {
         /// The local.
@@ -1133,8 +1148,107 @@ impl Lowering<'_> {
         }
     }
 
-    /// Each reference a block decided, within its bounds.
-    fn bound_references(&mut self, lv: usize, bi: usize, block: &Block) {
+    /// Each reference a block decided, within its bounds: one at a time (the clamp, which is the
+    /// bounded optimum for one unknown and for a polar pair's magnitude), or, for a block of
+    /// several unknowns linear in them (or numeric, linearised at its solution), the bounded
+    /// least-squares solution of the whole block.
+    fn bound_references(
+        &mut self,
+        lv: usize,
+        bi: usize,
+        block: &Block,
+        b_node: &HashMap<usize, NodeId>,
+    ) {
+        if !block
+            .unknowns
+            .iter()
+            .any(|u| matches!(u, Unknown::Sacrificed(_)))
+        {
+            return;
+        }
+        let coupled = match &block.solution {
+            Solution::LinearSystem {
+                rows,
+                unknowns,
+                matrix,
+                offsets,
+            }
+            | Solution::LeastSquares {
+                rows,
+                unknowns,
+                matrix,
+                offsets,
+            } if unknowns.len() > 1 => {
+                let rhs: Vec<NodeId> = rows
+                    .iter()
+                    .zip(offsets)
+                    .map(|(r, &d)| self.arena.sub(b_node[r], d))
+                    .collect();
+                let locals: Vec<Local> = unknowns.iter().map(|&u| self.unknown_local(u)).collect();
+                Some((unknowns.clone(), locals, matrix.clone(), rhs))
+            }
+            Solution::Numeric { unknowns, rows, .. } if unknowns.len() > 1 => {
+                let found = self.stmts.iter().rev().find_map(|s| match &s.kind {
+                    StmtKind::Newton {
+                        unknowns: locals,
+                        jacobian,
+                        row,
+                        ..
+                    } if *row == rows[0] => Some((locals.clone(), jacobian.clone())),
+                    _ => None,
+                });
+                found.map(|(locals, jacobian)| {
+                    let rhs: Vec<NodeId> = jacobian
+                        .iter()
+                        .map(|row| {
+                            let mut acc = self.arena.constant(0.0);
+                            for (&j, &l) in row.iter().zip(&locals) {
+                                let z = self.node(l);
+                                let t = self.arena.mul(j, z);
+                                acc = self.arena.add(acc, t);
+                            }
+                            acc
+                        })
+                        .collect();
+                    (unknowns.clone(), locals, jacobian, rhs)
+                })
+            }
+            _ => None,
+        };
+        if let Some((unknowns, locals, matrix, rhs)) = coupled {
+            let slots: Vec<Option<usize>> = unknowns
+                .iter()
+                .map(|u| match *u {
+                    Unknown::Sacrificed(i) => Some(self.slot(i)),
+                    Unknown::Input(_) => None,
+                })
+                .collect();
+            let names: Vec<String> = unknowns
+                .iter()
+                .filter_map(|u| match *u {
+                    Unknown::Sacrificed(i) => Some(format!("`{}_ez`", self.state_name(i))),
+                    Unknown::Input(_) => None,
+                })
+                .collect();
+            self.push(
+                StmtKind::BoundBlock {
+                    unknowns: locals,
+                    slots,
+                    matrix,
+                    rhs,
+                },
+                at(
+                    lv,
+                    Some(bi + 1),
+                    format!(
+                        "bounds on {}: the block's bounded least squares",
+                        names.join(", ")
+                    ),
+                    None,
+                ),
+            );
+            return;
+        }
         for u in &block.unknowns {
             if let Unknown::Sacrificed(i) = *u {
                 let local = self.now_local(i);
@@ -1501,7 +1615,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
         let b_node = lw.row_targets(li + 1, level, rule);
         for (bi, block) in level.blocks.iter().enumerate() {
             lw.block(li + 1, bi, block, &b_node);
-            lw.bound_references(li + 1, bi, block);
+            lw.bound_references(li + 1, bi, block, &b_node);
         }
         lw.chord_speeds(li + 1, level);
         lw.extrapolations(li + 1, level, rule.timing, rule.reference_rate);
@@ -1550,7 +1664,7 @@ pub(crate) fn read_exprs(kind: &StmtKind) -> Vec<NodeId> {
             .chain(jacobian.iter().flatten())
             .copied()
             .collect(),
-        StmtKind::LeastSquares { matrix, rhs, .. } => {
+        StmtKind::LeastSquares { matrix, rhs, .. } | StmtKind::BoundBlock { matrix, rhs, .. } => {
             matrix.iter().flatten().chain(rhs).copied().collect()
         }
         _ => Vec::new(),
@@ -1581,7 +1695,12 @@ fn share_subexpressions(p: &mut Program) {
     let mut temps = 0;
     for mut s in std::mem::take(&mut p.stmts) {
         // A bound gives its local a new value: what was computed from the old one is stale.
-        if let StmtKind::Bound { local, .. } = &s.kind {
+        let changed: &[Local] = match &s.kind {
+            StmtKind::Bound { local, .. } => std::slice::from_ref(local),
+            StmtKind::BoundBlock { unknowns, .. } => unknowns,
+            _ => &[],
+        };
+        for local in changed {
             let var = p.locals[local.0 as usize].var;
             bound.retain(|k, _| !p.arena.depends_on(*k, var));
         }

@@ -60,24 +60,39 @@ pub fn generate_source(source: &str) -> Result<String, SourceError> {
     ))
 }
 
-/// Replaces each `__labc_note!("text");` line by `// text` at the same indentation.
+/// Replaces each `__labc_note!("text");` statement by `// text` at the same indentation (the
+/// formatter may have broken a long one over several lines).
 fn notes_to_comments(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
-    for line in text.lines() {
+    let mut lines = text.lines();
+    while let Some(line) = lines.next() {
         let trimmed = line.trim_start();
-        let comment = trimmed
-            .strip_prefix(NOTE)
-            .and_then(|rest| rest.strip_suffix(");"))
-            .and_then(|lit| syn::parse_str::<syn::LitStr>(lit).ok());
+        // The lines of the call, kept to be written as they are if it is not a note after all.
+        let mut taken = vec![line];
+        let comment = trimmed.strip_prefix(NOTE).and_then(|rest| {
+            let mut call = rest.to_string();
+            while !call.trim_end().ends_with(");") {
+                let next = lines.next()?;
+                taken.push(next);
+                call.push_str(next.trim());
+            }
+            let lit = call.trim_end().strip_suffix(");")?.trim();
+            syn::parse_str::<syn::LitStr>(lit).ok()
+        });
         match comment {
             Some(lit) => {
                 out.push_str(&line[..line.len() - trimmed.len()]);
                 out.push_str("// ");
                 out.push_str(&lit.value());
+                out.push('\n');
             }
-            None => out.push_str(line),
+            None => {
+                for l in taken {
+                    out.push_str(l);
+                    out.push('\n');
+                }
+            }
         }
-        out.push('\n');
     }
     out
 }

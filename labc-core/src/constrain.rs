@@ -206,11 +206,17 @@ fn solve_box_n<const N: usize>(
     upper: &[f64],
     guess: Option<&[f64]>,
 ) -> [f64; N] {
-    let (m, rows) = (N, b.len());
-    // H = AᵀA and c = Aᵀb.
+    let (h, c) = normal_equations::<N>(a, b);
+    solve_box_normal(&h, &c, lower, upper, guess)
+}
+
+/// `H = AᵀA` and `c = Aᵀb` of `a` (`b.len() × N`, by rows).
+#[inline]
+fn normal_equations<const N: usize>(a: &[f64], b: &[f64]) -> ([[f64; N]; N], [f64; N]) {
+    let m = N;
     let mut h = [[0.0; N]; N];
     let mut c = [0.0; N];
-    for r in 0..rows {
+    for r in 0..b.len() {
         let row = &a[r * m..(r + 1) * m];
         for i in 0..m {
             c[i] += row[i] * b[r];
@@ -219,6 +225,18 @@ fn solve_box_n<const N: usize>(
             }
         }
     }
+    (h, c)
+}
+
+/// The active-set search of [`solve_box_from`] on the normal equations `H u = c`.
+fn solve_box_normal<const N: usize>(
+    h: &[[f64; N]; N],
+    c: &[f64; N],
+    lower: &[f64],
+    upper: &[f64],
+    guess: Option<&[f64]>,
+) -> [f64; N] {
+    let m = N;
     // |H_ij| ≤ max H_ii (H is positive semidefinite): the diagonal and c give the scale.
     let mut scale = f64::MIN_POSITIVE;
     for i in 0..m {
@@ -231,7 +249,7 @@ fn solve_box_n<const N: usize>(
             u.copy_from_slice(g);
             u
         }
-        None => reduced_solve(&h, &c, &[Bound::Free; N], lower, upper, scale),
+        None => reduced_solve(h, c, &[Bound::Free; N], lower, upper, scale),
     };
     let mut first = [Bound::Free; N];
     for i in 0..m {
@@ -243,7 +261,7 @@ fn solve_box_n<const N: usize>(
             Bound::Free
         };
     }
-    if let Some(u) = kkt_point(&h, &c, &first, lower, upper, scale) {
+    if let Some(u) = kkt_point(h, c, &first, lower, upper, scale) {
         return u;
     }
     // Every other assignment, fewest active bounds first.
@@ -265,7 +283,7 @@ fn solve_box_n<const N: usize>(
             if n_active != active || set == first {
                 continue;
             }
-            if let Some(u) = kkt_point(&h, &c, &set, lower, upper, scale) {
+            if let Some(u) = kkt_point(h, c, &set, lower, upper, scale) {
                 return u;
             }
         }
@@ -277,6 +295,90 @@ fn solve_box_n<const N: usize>(
         u[i] = u0[i].clamp(lower[i], upper[i]);
     }
     u
+}
+
+/// The most unknowns [`bounded_block_slices`] takes (the generated blocks' limit).
+pub const MAX_BLOCK_UNKNOWNS: usize = crate::solve::MAX_LEAST_SQUARES;
+
+/// A decided block's solution kept within bounds on its unknowns (the controller's reference
+/// bounds on the sacrificed references it decides, `±∞` for inputs): `z` is the block's
+/// unconstrained least-squares solution of `A z = b` (`a` by rows). Where `z` is within
+/// `[lower, upper]` it is returned as it is; else the result is the exact solution of
+/// `min ‖A z − b‖²` over the box, by the active-set search of [`solve_box`] (at most `3^C`
+/// sets). Clamping each unknown gives the same for one unknown or orthogonal columns, and a
+/// worse fit where the columns are coupled. Data that is not finite gives the clamp (the
+/// step's finiteness check then reports it). Allocation-free; for generated code.
+///
+/// # Panics
+/// When `C` exceeds [`MAX_BLOCK_UNKNOWNS`] (generated code never asks for more).
+pub fn bounded_block<const R: usize, const C: usize>(
+    a: &[[f64; C]; R],
+    b: &[f64; R],
+    z: [f64; C],
+    lower: &[f64; C],
+    upper: &[f64; C],
+) -> [f64; C] {
+    assert!(C <= MAX_BLOCK_UNKNOWNS, "a block of {C} unknowns");
+    bounded_block_n(a.as_flattened(), b, z, lower, upper)
+}
+
+/// [`bounded_block`] on slices (the interpreter's form; the same search, so the same bits):
+/// `z` is replaced by the bounded solution. Returns `false`, with `z` untouched, for lengths
+/// that do not match or more than [`MAX_BLOCK_UNKNOWNS`] unknowns.
+pub fn bounded_block_slices(
+    a: &[f64],
+    b: &[f64],
+    z: &mut [f64],
+    lower: &[f64],
+    upper: &[f64],
+) -> bool {
+    let n = z.len();
+    if a.len() != b.len() * n || lower.len() != n || upper.len() != n {
+        return false;
+    }
+    fn go<const N: usize>(a: &[f64], b: &[f64], z: &mut [f64], lower: &[f64], upper: &[f64]) {
+        let mut v = [0.0; N];
+        v.copy_from_slice(z);
+        z.copy_from_slice(&bounded_block_n(a, b, v, lower, upper));
+    }
+    match n {
+        1 => go::<1>(a, b, z, lower, upper),
+        2 => go::<2>(a, b, z, lower, upper),
+        3 => go::<3>(a, b, z, lower, upper),
+        4 => go::<4>(a, b, z, lower, upper),
+        5 => go::<5>(a, b, z, lower, upper),
+        6 => go::<6>(a, b, z, lower, upper),
+        _ => return false,
+    }
+    true
+}
+
+fn bounded_block_n<const C: usize>(
+    a: &[f64],
+    b: &[f64],
+    z: [f64; C],
+    lower: &[f64],
+    upper: &[f64],
+) -> [f64; C] {
+    if (0..C).all(|i| z[i] >= lower[i] && z[i] <= upper[i]) {
+        return z;
+    }
+    let finite = a.iter().chain(b).chain(&z).all(|v| v.is_finite());
+    if C == 1 || !finite {
+        let mut out = z;
+        for i in 0..C {
+            out[i] = if z[i] < lower[i] {
+                lower[i]
+            } else if z[i] > upper[i] {
+                upper[i]
+            } else {
+                z[i]
+            };
+        }
+        return out;
+    }
+    let (h, c) = normal_equations::<C>(a, b);
+    solve_box_normal(&h, &c, lower, upper, Some(&z))
 }
 
 /// Checks box bounds: no NaN, `lower ≤ upper`.
@@ -1104,8 +1206,13 @@ impl<C: crate::Controller> Constrained<C> {
         if (0..m).any(|i| self.lo[i] > self.hi[i]) {
             return Err(ConstraintError::Infeasible);
         }
-        let last = self.has_last.then_some(&self.last[..]);
-        if self.constraints.violation(&self.u, last) <= 0.0 {
+        // Within the bounds of this step (rate limits included) and every row.
+        let inside = (0..m).all(|i| self.u[i] >= self.lo[i] && self.u[i] <= self.hi[i])
+            && (self.constraints.rows.is_empty() || {
+                let last = self.has_last.then_some(&self.last[..]);
+                self.constraints.violation(&self.u, last) <= 0.0
+            });
+        if inside {
             self.status = ConstrainedStatus::Inside;
             self.out.copy_from_slice(&self.u);
             return Ok(());
@@ -1125,8 +1232,63 @@ impl<C: crate::Controller> Constrained<C> {
             clip(&mut self.out, &self.u, &self.lo, &self.hi);
             return Ok(());
         }
-        // The weighted rows that the inputs reach, and b = A u*.
         let nx = self.weights.len();
+        #[cfg(feature = "clarabel")]
+        let box_path = self.clarabel.is_none();
+        #[cfg(not(feature = "clarabel"))]
+        let box_path = true;
+        if box_path && m <= MAX_BOX_INPUTS {
+            // The normal equations straight from A: H = Aᵀ W² A and c = H u* (b = A u*), any
+            // number of rows, on the stack.
+            fn go<const N: usize>(
+                a: &[f64],
+                w: &[f64],
+                u: &[f64],
+                lo: &[f64],
+                hi: &[f64],
+                out: &mut [f64],
+            ) -> bool {
+                let mut h = [[0.0; N]; N];
+                let mut finite = true;
+                for (row, &w) in a.chunks_exact(N).zip(w) {
+                    let w2 = w * w;
+                    for i in 0..N {
+                        finite &= row[i].is_finite();
+                        let wi = w2 * row[i];
+                        for j in 0..N {
+                            h[i][j] += wi * row[j];
+                        }
+                    }
+                }
+                if !finite {
+                    return false;
+                }
+                let mut c = [0.0; N];
+                for i in 0..N {
+                    for j in 0..N {
+                        c[i] += h[i][j] * u[j];
+                    }
+                }
+                out.copy_from_slice(&solve_box_normal(&h, &c, lo, hi, Some(u)));
+                true
+            }
+            let a = &self.a[..nx * m];
+            let (w, u, lo, hi) = (&self.weights[..], &self.u[..], &self.lo[..], &self.hi[..]);
+            let ok = match m {
+                1 => go::<1>(a, w, u, lo, hi, &mut self.out),
+                2 => go::<2>(a, w, u, lo, hi, &mut self.out),
+                3 => go::<3>(a, w, u, lo, hi, &mut self.out),
+                _ => go::<4>(a, w, u, lo, hi, &mut self.out),
+            };
+            if !ok {
+                return Err(ConstraintError::NotANumber {
+                    what: "A",
+                    index: 0,
+                });
+            }
+            return Ok(());
+        }
+        // The weighted rows that the inputs reach, and b = A u*.
         self.rows_a.clear();
         self.scratch.clear();
         for r in 0..nx {
@@ -1151,28 +1313,8 @@ impl<C: crate::Controller> Constrained<C> {
             clip(&mut self.out, v, &self.lo, &self.hi);
             return Ok(());
         }
-        if self.scratch.len() <= MAX_BOX_ROWS && m <= MAX_BOX_INPUTS {
-            // A and b come from a controller's successful step: finite, checked below.
-            // x · 0 is 0 for every finite x and NaN otherwise: one pass, no branch per value.
-            let zero = |v: &[f64]| v.iter().fold(0.0, |s, x| s + x * 0.0) == 0.0;
-            if !(zero(&self.rows_a) && zero(&self.scratch)) {
-                return Err(ConstraintError::NotANumber {
-                    what: "A",
-                    index: 0,
-                });
-            }
-            let v = solve_box_checked(
-                &self.rows_a,
-                &self.scratch,
-                &self.lo,
-                &self.hi,
-                Some(&self.u),
-            );
-            self.out.copy_from_slice(&v[..m]);
-        } else {
-            // More rows or inputs than the exact solver takes, and no clarabel: the clip.
-            clip(&mut self.out, &self.u, &self.lo, &self.hi);
-        }
+        // More inputs than the exact solver takes, and no clarabel: the clip.
+        clip(&mut self.out, &self.u, &self.lo, &self.hi);
         Ok(())
     }
 }

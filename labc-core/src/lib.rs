@@ -27,7 +27,9 @@ pub mod __private_v0 {
     pub use crate::angle::{
         chord_angle, chord_speed, invert, polar_angle, rotation_offset, unwrap_near, Inverse,
     };
-    pub use crate::constrain::{Constrained, ConstraintError, Fallback, InputConstraints};
+    pub use crate::constrain::{
+        bounded_block, Constrained, ConstraintError, Fallback, InputConstraints,
+    };
     pub use crate::error::{DesignError, StepError};
     pub use crate::extrapolation::{Extrapolation, History};
     pub use crate::model::{
