@@ -34,6 +34,24 @@ enum Command {
         #[arg(long)]
         model: Option<String>,
     },
+    /// Emit one model's controller as a standalone Rust file (no labc dependency).
+    Emit {
+        /// A Rust source file containing `labc_model! { … }` items.
+        file: PathBuf,
+        /// The model to emit (needed when the file declares several).
+        #[arg(long)]
+        model: Option<String>,
+        /// Write the file here (default: standard output). Written whole or not at all, and
+        /// left untouched when its content would not change.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The floating-point type of every computation: f64 or f32.
+        #[arg(long, default_value = "f64")]
+        float: labc::codegen::Float,
+        /// Use `core` and the `libm` crate only (for firmware).
+        #[arg(long)]
+        no_std: bool,
+    },
 }
 
 fn main() -> ExitCode {
@@ -46,6 +64,23 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Command::Emit {
+            file,
+            model,
+            out,
+            float,
+            no_std,
+        } => {
+            let opts = labc::codegen::EmitOptions { float, no_std };
+            match emit(&file, model.as_deref(), out.as_deref(), opts) {
+                Ok(Some(text)) => print_out(&text),
+                Ok(None) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {}", e.replace('\n', "\nerror: "));
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Command::Run { scenario, out } => {
             let result = Scenario::load(&scenario).and_then(|mut s| {
                 let out = out.unwrap_or_else(|| PathBuf::from("out").join(&s.name));
@@ -101,6 +136,32 @@ fn derive(file: &std::path::Path, only: Option<&str>) -> Result<String, String> 
         .map(|m| m.text.as_str())
         .collect::<Vec<_>>()
         .join("\n"))
+}
+
+/// `labc emit`: the emitted file's text when there is no `--out` (else it is written there).
+fn emit(
+    file: &std::path::Path,
+    model: Option<&str>,
+    out: Option<&std::path::Path>,
+    opts: labc::codegen::EmitOptions,
+) -> Result<Option<String>, String> {
+    let shown = file.display().to_string();
+    let source = std::fs::read_to_string(file).map_err(|e| format!("{shown}: cannot read: {e}"))?;
+    let emitted = labc::codegen::emit(&source, model, opts).map_err(|e| e.in_file(&shown))?;
+    match out {
+        None => Ok(Some(emitted.source)),
+        Some(path) => {
+            let wrote = labc::codegen::standalone::write_if_changed(path, &emitted.source)
+                .map_err(|e| e.to_string())?;
+            eprintln!(
+                "{} {} ({} controller)",
+                if wrote { "wrote" } else { "unchanged:" },
+                path.display(),
+                emitted.model
+            );
+            Ok(None)
+        }
+    }
 }
 
 /// Prints to stdout; a closed pipe (`labc … | head`) is not an error.

@@ -162,7 +162,7 @@ pub(crate) fn emit_model(
     controller: Option<(&Plan, &Program)>,
     opts: RenderOptions,
 ) -> TokenStream {
-    let rt = model.runtime();
+    let rt = runtime(model, opts);
     let name = &model.name;
     let vis = &model.vis;
     let attrs = &model.attrs;
@@ -225,6 +225,38 @@ pub(crate) fn emit_model(
 
     let controller = controller.map(|(plan, p)| emit_controller(model, plan, p, opts));
 
+    // The labc trait, through which the harness drives any model (not in standalone source).
+    let model_trait = if opts.standalone {
+        TokenStream::new()
+    } else {
+        quote! {
+            impl #rt::Model for #name {
+                fn state_names(&self) -> &'static [&'static str] {
+                    &Self::STATE_NAMES
+                }
+                fn input_names(&self) -> &'static [&'static str] {
+                    &Self::INPUT_NAMES
+                }
+                fn drift(&self, x: &[f64], f: &mut [f64]) {
+                    let x = #rt::as_array::<#nx>(x, "state");
+                    f.copy_from_slice(&#name::drift(self, x));
+                }
+                fn input_matrix(&self, x: &[f64], g: &mut [f64]) {
+                    let x = #rt::as_array::<#nx>(x, "state");
+                    assert_eq!(g.len(), #nx * #nu, "input-matrix slice has the wrong length");
+                    for (row, out) in #name::input_matrix(self, x).iter().zip(g.chunks_mut(#nu)) {
+                        out.copy_from_slice(row);
+                    }
+                }
+                fn derivative(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+                    let x = #rt::as_array::<#nx>(x, "state");
+                    let u = #rt::as_array::<#nu>(u, "input");
+                    dx.copy_from_slice(&#name::derivative(self, x, u));
+                }
+            }
+        }
+    };
+
     quote! {
         #(#attrs)*
         #[doc = ""]
@@ -271,30 +303,7 @@ pub(crate) fn emit_model(
             }
         }
 
-        impl #rt::Model for #name {
-            fn state_names(&self) -> &'static [&'static str] {
-                &Self::STATE_NAMES
-            }
-            fn input_names(&self) -> &'static [&'static str] {
-                &Self::INPUT_NAMES
-            }
-            fn drift(&self, x: &[f64], f: &mut [f64]) {
-                let x = #rt::as_array::<#nx>(x, "state");
-                f.copy_from_slice(&#name::drift(self, x));
-            }
-            fn input_matrix(&self, x: &[f64], g: &mut [f64]) {
-                let x = #rt::as_array::<#nx>(x, "state");
-                assert_eq!(g.len(), #nx * #nu, "input-matrix slice has the wrong length");
-                for (row, out) in #name::input_matrix(self, x).iter().zip(g.chunks_mut(#nu)) {
-                    out.copy_from_slice(row);
-                }
-            }
-            fn derivative(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
-                let x = #rt::as_array::<#nx>(x, "state");
-                let u = #rt::as_array::<#nu>(u, "input");
-                dx.copy_from_slice(&#name::derivative(self, x, u));
-            }
-        }
+        #model_trait
 
         #controller
     }
@@ -306,6 +315,19 @@ pub(crate) struct RenderOptions {
     /// Put each statement group's provenance before it as a `__labc_note!("…");` marker, which
     /// the source renderer turns into a `//` comment (the macro leaves this off).
     pub(crate) notes: bool,
+    /// Standalone source (`labc emit`): the runtime is the file's own `labc_rt` module, and the
+    /// labc traits (`Model`, `Controller`) are not implemented; the controller gets inherent
+    /// `design_matrix` and, with declared limits, `step_within_limits`.
+    pub(crate) standalone: bool,
+}
+
+/// The path generated code names the runtime by.
+fn runtime(model: &Model, opts: RenderOptions) -> TokenStream {
+    if opts.standalone {
+        quote!(labc_rt)
+    } else {
+        model.runtime()
+    }
 }
 
 /// The identifier of a local: built from its role and index only, never from a user's name, so
@@ -353,7 +375,7 @@ fn program_expr(p: &Program, id: NodeId) -> TokenStream {
 
 /// The body of `step`: one group of tokens per statement of the program.
 fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream> {
-    let rt = model.runtime();
+    let rt = runtime(model, opts);
     let design = model.design.as_ref().expect("a program implies a design");
     let nt = design.tracked.len();
     let mut out = Vec::new();
@@ -776,6 +798,7 @@ fn integral_parts(
     model: &Model,
     p: &Program,
     ctrl: &Ident,
+    opts: RenderOptions,
 ) -> (
     TokenStream,
     TokenStream,
@@ -786,7 +809,7 @@ fn integral_parts(
     if p.integrators.is_empty() {
         return Default::default();
     }
-    let rt = model.runtime();
+    let rt = runtime(model, opts);
     let design = model.design.as_ref().expect("a program implies a design");
     let nt = design.tracked.len();
     let vis = &model.vis;
@@ -984,7 +1007,7 @@ fn inverse_tokens(rt: &TokenStream, f: ScalarFunc) -> TokenStream {
 
 /// Emits the gains struct and the controller type rendered from the program.
 fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions) -> TokenStream {
-    let rt = model.runtime();
+    let rt = runtime(model, opts);
     let design = model.design.as_ref().expect("a program implies a design");
     let name = &model.name;
     let vis = &model.vis;
@@ -1045,9 +1068,9 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
         quote!(#rt::check_gain)
     };
     let (integral_fields, integral_items, integral_init, integral_reset, integral_setter) =
-        integral_parts(model, p, &ctrl);
+        integral_parts(model, p, &ctrl, opts);
     let decided_idx: Vec<usize> = p.memory.iter().map(|m| m.state).collect();
-    let decided_slot = 0..p.memory.len();
+    let decided_slot: Vec<usize> = (0..p.memory.len()).collect();
     let x_binding = if p.memory.is_empty() {
         quote!(let x = *#rt::as_array::<#nx>(state, "state");)
     } else {
@@ -1140,6 +1163,124 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
         format!("Gains of [`{ctrl}`]: one per tracked and decided sacrificed state, each a rate `k > 0` in 1/s (paper eq. (9)).")
     } else {
         format!("Gains of [`{ctrl}`]: one per tracked and decided sacrificed state, each in [0, 1) (paper eq. (21)).")
+    };
+
+    let has_limits = model.input_limits.iter().any(|l| l.is_finite());
+    let x_binding_standalone = if p.memory.is_empty() {
+        quote!(let x = *state;)
+    } else {
+        quote!(let mut x = *state;)
+    };
+    let limits_methods = if !opts.standalone {
+        quote! {
+                /// This controller with its command kept within the model's declared actuator limits
+                /// (`limits { … }`, the model's `INPUT_LIMITS`) by the constrained least-squares step:
+                /// `labc::core::constrain::Constrained` with the exact small-box solver. Add rate
+                /// limits or linear rows with `Constrained::new` directly.
+                ///
+                /// # Errors
+                /// `ConstraintError` when the limits are inconsistent (they are checked at compile
+                /// time, so only for inputs beyond the exact solver's reach).
+                pub fn constrained(self, fallback: #rt::Fallback) -> #rt::Result<#rt::Constrained<Self>, #rt::ConstraintError> {
+                    #rt::Constrained::new(self, #rt::InputConstraints::symmetric(&#name::INPUT_LIMITS), fallback)
+                }
+        }
+    } else {
+        let within = has_limits.then(|| {
+            quote! {
+                /// [`Self::step`] with the command kept within the model's declared actuator
+                /// limits (`|u_j| ≤ INPUT_LIMITS[j]`): where the step's command `u*` is outside
+                /// them, the exact solution of `min ‖A (u − u*)‖²` over the limits, `A` the
+                /// design matrix of the step (the least-squares problem the design solved, with
+                /// the limits), by the bounded active-set search of `labc_rt::bounded_block`.
+                /// For orthogonal columns of `A` this is the clipped command.
+                ///
+                /// # Errors
+                /// As [`Self::step`].
+                pub fn step_within_limits(
+                    &mut self,
+                    state: &[f64; #nx],
+                    reference_now: &[f64; #nt],
+                    #second: &[f64; #nt],
+                    #accel_param
+                ) -> #rt::Result<[f64; #nu], #rt::StepError> {
+                    let u = self.step(state, reference_now, #second, #accel_arg)?;
+                    let upper = #name::INPUT_LIMITS;
+                    if u.iter().zip(&upper).all(|(v, hi)| v.abs() <= *hi) {
+                        return #rt::Result::Ok(u);
+                    }
+                    let lower = upper.map(|l| -l);
+                    let a = self.design_matrix(state);
+                    let b = a.map(|row| row.iter().zip(&u).map(|(g, v)| g * v).sum::<f64>());
+                    #rt::Result::Ok(#rt::bounded_block::<#nx, #nu>(&a, &b, u, &lower, &upper))
+                }
+            }
+        });
+        quote! {
+            /// The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state`: the
+            /// input matrix with the decided sacrificed states at their last references (for
+            /// the unicycle, paper eq. (26)).
+            pub fn design_matrix(&self, state: &[f64; #nx]) -> [[f64; #nu]; #nx] {
+                #x_binding_standalone
+                #( x[#decided_idx] = self.last_now[#decided_slot]; )*
+                self.model.input_matrix(&x)
+            }
+
+            #within
+        }
+    };
+    let controller_trait = if opts.standalone {
+        TokenStream::new()
+    } else {
+        quote! {
+            impl #rt::Controller for #ctrl {
+                fn state_names(&self) -> &'static [&'static str] {
+                    &#name::STATE_NAMES
+                }
+                fn input_names(&self) -> &'static [&'static str] {
+                    &#name::INPUT_NAMES
+                }
+                fn tracked_names(&self) -> &'static [&'static str] {
+                    &Self::TRACKED_NAMES
+                }
+                fn period(&self) -> f64 {
+                    self.period
+                }
+                fn reset(&mut self) {
+                    #ctrl::reset(self)
+                }
+                #trait_applied
+                fn decided_names(&self) -> &'static [&'static str] {
+                    &Self::SACRIFICED_NAMES
+                }
+                fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> #rt::Result<(), #rt::DesignError> {
+                    #ctrl::set_reference_bounds(
+                        self,
+                        *#rt::as_array::<#nd>(lower, "lower bounds"),
+                        *#rt::as_array::<#nd>(upper, "upper bounds"),
+                    )
+                }
+                fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
+                    #x_binding
+                    #( x[#decided_idx] = self.last_now[#decided_slot]; )*
+                    ::core::assert_eq!(a.len(), #nx * #nu, "design-matrix slice has the wrong length");
+                    for (row, out) in #name::input_matrix(&self.model, &x).iter().zip(a.chunks_mut(#nu)) {
+                        out.copy_from_slice(row);
+                    }
+                    true
+                }
+                fn step(&mut self, input: &#rt::StepInput<'_>, command: &mut [f64]) -> #rt::Result<(), #rt::StepError> {
+                    let state = #rt::as_array::<#nx>(input.state, "state");
+                    let now = #rt::as_array::<#nt>(input.reference.now, "reference");
+                    let next = #rt::as_array::<#nt>(#second_input, "reference (next or rate)");
+                    #accel_input
+                    let measured: [#rt::Option<f64>; #nu] = ::core::array::from_fn(|j| input.measured_inputs.get(j).copied().flatten());
+                    let u = #ctrl::step_measured(self, state, now, next, #accel_arg &measured)?;
+                    command.copy_from_slice(&u);
+                    #rt::Result::Ok(())
+                }
+            }
+        }
     };
 
     quote! {
@@ -1270,17 +1411,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 self.last_next
             }
 
-            /// This controller with its command kept within the model's declared actuator limits
-            /// (`limits { … }`, the model's `INPUT_LIMITS`) by the constrained least-squares step:
-            /// `labc::core::constrain::Constrained` with the exact small-box solver. Add rate
-            /// limits or linear rows with `Constrained::new` directly.
-            ///
-            /// # Errors
-            /// `ConstraintError` when the limits are inconsistent (they are checked at compile
-            /// time, so only for inputs beyond the exact solver's reach).
-            pub fn constrained(self, fallback: #rt::Fallback) -> #rt::Result<#rt::Constrained<Self>, #rt::ConstraintError> {
-                #rt::Constrained::new(self, #rt::InputConstraints::symmetric(&#name::INPUT_LIMITS), fallback)
-            }
+            #limits_methods
 
             /// Bounds on the decided sacrificed references, in [`Self::SACRIFICED_NAMES`] order
             /// (`±∞` for none; all unbounded until set): each decided reference is kept within
@@ -1356,53 +1487,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             }
         }
 
-        impl #rt::Controller for #ctrl {
-            fn state_names(&self) -> &'static [&'static str] {
-                &#name::STATE_NAMES
-            }
-            fn input_names(&self) -> &'static [&'static str] {
-                &#name::INPUT_NAMES
-            }
-            fn tracked_names(&self) -> &'static [&'static str] {
-                &Self::TRACKED_NAMES
-            }
-            fn period(&self) -> f64 {
-                self.period
-            }
-            fn reset(&mut self) {
-                #ctrl::reset(self)
-            }
-            #trait_applied
-            fn decided_names(&self) -> &'static [&'static str] {
-                &Self::SACRIFICED_NAMES
-            }
-            fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> #rt::Result<(), #rt::DesignError> {
-                #ctrl::set_reference_bounds(
-                    self,
-                    *#rt::as_array::<#nd>(lower, "lower bounds"),
-                    *#rt::as_array::<#nd>(upper, "upper bounds"),
-                )
-            }
-            fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
-                #x_binding
-                #( x[#decided_idx] = self.last_now[#decided_slot]; )*
-                ::core::assert_eq!(a.len(), #nx * #nu, "design-matrix slice has the wrong length");
-                for (row, out) in #name::input_matrix(&self.model, &x).iter().zip(a.chunks_mut(#nu)) {
-                    out.copy_from_slice(row);
-                }
-                true
-            }
-            fn step(&mut self, input: &#rt::StepInput<'_>, command: &mut [f64]) -> #rt::Result<(), #rt::StepError> {
-                let state = #rt::as_array::<#nx>(input.state, "state");
-                let now = #rt::as_array::<#nt>(input.reference.now, "reference");
-                let next = #rt::as_array::<#nt>(#second_input, "reference (next or rate)");
-                #accel_input
-                let measured: [#rt::Option<f64>; #nu] = ::core::array::from_fn(|j| input.measured_inputs.get(j).copied().flatten());
-                let u = #ctrl::step_measured(self, state, now, next, #accel_arg &measured)?;
-                command.copy_from_slice(&u);
-                #rt::Result::Ok(())
-            }
-        }
+        #controller_trait
     }
 }
 

@@ -28,9 +28,11 @@ pub mod model;
 mod parse;
 mod patterns;
 mod source;
+pub mod standalone;
 
 pub use parse::SpanRange;
 pub use source::{generate_source, SourceError};
+pub use standalone::{emit, emit_file, EmitError, EmitOptions, Emitted, Float};
 
 use proc_macro2::TokenStream;
 use quote::quote;

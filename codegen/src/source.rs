@@ -44,7 +44,10 @@ pub fn generate_source(source: &str) -> Result<String, SourceError> {
         items.extend(emit_model(
             &d.model,
             d.controller.as_ref().map(|c| (&c.plan, &c.program)),
-            RenderOptions { notes: true },
+            RenderOptions {
+                notes: true,
+                standalone: false,
+            },
         ));
     }
     let file: syn::File = match syn::parse2(items) {
@@ -62,7 +65,7 @@ pub fn generate_source(source: &str) -> Result<String, SourceError> {
 
 /// Replaces each `__labc_note!("text");` statement by `// text` at the same indentation (the
 /// formatter may have broken a long one over several lines).
-fn notes_to_comments(text: &str) -> String {
+pub(crate) fn notes_to_comments(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     let mut lines = text.lines();
     while let Some(line) = lines.next() {

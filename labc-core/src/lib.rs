@@ -13,6 +13,10 @@ pub mod harness;
 pub mod jet;
 pub mod metrics;
 pub mod model;
+pub mod portable;
+
+/// The text of [`portable`], which `labc emit` copies into standalone controllers.
+pub const PORTABLE_SOURCE: &str = include_str!("portable.rs");
 pub mod solve;
 pub mod trajectory;
 

@@ -35,6 +35,7 @@ pub enum SolveFailure {
 
 /// The largest system [`least_squares`] solves: rows and unknowns each at most this.
 pub const MAX_LEAST_SQUARES: usize = 6;
+const _: () = assert!(MAX_LEAST_SQUARES == crate::portable::MAX_BLOCK_UNKNOWNS);
 
 /// Relative rank tolerance of [`least_squares`]: singular values below it times the largest are
 /// treated as zero.

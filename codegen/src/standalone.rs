@@ -1,0 +1,579 @@
+//! Standalone controller source (`labc emit`): one model's types and controller rendered from the
+//! same controller program as the macro's, with the runtime they call copied into the file's own
+//! `labc_rt` module, so the file needs no labc crate. With `no_std` it uses `core` and the
+//! `libm` crate alone; with `f32` every computation is in `f32`.
+//!
+//! The runtime's functions are the labc runtime crate's own (`labc_core::portable`, whose text is
+//! copied), plus a minimum-norm least-squares solve and the numeric fallback written here against
+//! `core` (the runtime crate uses nalgebra for those). `f32` is a rewrite of the rendered tokens:
+//! every `f64` type and literal suffix becomes `f32`, and the runtime's tolerances take values
+//! suited to single precision.
+
+use crate::emit::{emit_model, RenderOptions};
+use crate::{derive, find_models, located};
+use proc_macro2::{Group, Ident, Literal, TokenStream, TokenTree};
+use quote::quote;
+use std::fmt;
+use std::path::Path;
+use std::str::FromStr;
+
+/// The floating-point type of the emitted controller.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Float {
+    /// Double precision (the macro's controllers).
+    #[default]
+    F64,
+    /// Single precision: every computation, constant and field in `f32`.
+    F32,
+}
+
+impl Float {
+    /// `f64` or `f32`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Float::F64 => "f64",
+            Float::F32 => "f32",
+        }
+    }
+}
+
+impl FromStr for Float {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "f64" => Ok(Float::F64),
+            "f32" => Ok(Float::F32),
+            other => Err(format!("unknown float type `{other}`; use f64 or f32")),
+        }
+    }
+}
+
+/// How a controller is emitted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EmitOptions {
+    /// The floating-point type.
+    pub float: Float,
+    /// Only `core` and the `libm` crate (for firmware): the maths `core` lacks comes from `libm`
+    /// through the file's `labc_rt::Float` trait.
+    pub no_std: bool,
+}
+
+impl EmitOptions {
+    /// The options as `labc emit` flags, for the file's header.
+    pub fn flags(&self) -> String {
+        let mut s = format!("--float {}", self.float.name());
+        if self.no_std {
+            s.push_str(" --no-std");
+        }
+        s
+    }
+}
+
+/// Why nothing was emitted: every message, each on a line, with its `line:column` in the model
+/// file where there is one.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct EmitError(pub String);
+
+impl EmitError {
+    /// The messages with `file:` before each, as a compiler writes them (`file:line:column:
+    /// message`, or `file: message` for a message about the whole file).
+    pub fn in_file(&self, file: &str) -> String {
+        self.0
+            .lines()
+            .map(|l| {
+                let located = l
+                    .split_once(':')
+                    .is_some_and(|(a, _)| !a.is_empty() && a.bytes().all(|b| b.is_ascii_digit()));
+                if located {
+                    format!("{file}:{l}")
+                } else {
+                    format!("{file}: {l}")
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+}
+
+impl fmt::Display for EmitError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for EmitError {}
+
+/// One emitted controller.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Emitted {
+    /// The model's name.
+    pub model: String,
+    /// The formatted file.
+    pub source: String,
+}
+
+/// The model name of a `labc_model!` body (`struct Name;`), before it is checked.
+fn declared_name(tokens: &TokenStream) -> Option<String> {
+    let mut it = tokens.clone().into_iter();
+    while let Some(t) = it.next() {
+        if let TokenTree::Ident(id) = &t {
+            if id == "struct" {
+                if let Some(TokenTree::Ident(name)) = it.next() {
+                    return Some(name.to_string());
+                }
+            }
+        }
+    }
+    None
+}
+
+/// Emits one model of a Rust source file as a standalone file: `model` names it, and may be left
+/// out when the file declares exactly one.
+///
+/// # Errors
+/// [`EmitError`] when the file does not parse, declares no model, several and `model` is not
+/// given, none of that name, or the model is rejected (its messages with `line:column`).
+pub fn emit(source: &str, model: Option<&str>, opts: EmitOptions) -> Result<Emitted, EmitError> {
+    let bodies = find_models(source).map_err(EmitError)?;
+    if bodies.is_empty() {
+        return Err(EmitError("no `labc_model!` invocation found".into()));
+    }
+    let names: Vec<String> = bodies
+        .iter()
+        .map(|b| declared_name(b).unwrap_or_else(|| "?".into()))
+        .collect();
+    let index = match model {
+        Some(m) => names.iter().position(|n| n == m).ok_or_else(|| {
+            EmitError(format!(
+                "no model named `{m}`; the file declares {}",
+                quoted(&names)
+            ))
+        })?,
+        None if bodies.len() == 1 => 0,
+        None => {
+            return Err(EmitError(format!(
+                "the file declares several models ({}); choose one with --model",
+                quoted(&names)
+            )))
+        }
+    };
+    let d = derive(bodies[index].clone()).map_err(|e| EmitError(located(&e)))?;
+    let name = d.model.name.to_string();
+    let mut items = emit_model(
+        &d.model,
+        d.controller.as_ref().map(|c| (&c.plan, &c.program)),
+        RenderOptions {
+            notes: true,
+            standalone: true,
+        },
+    );
+    items.extend(runtime_module(opts));
+    if opts.float == Float::F32 {
+        items = to_f32(items);
+    }
+    let prelude = if opts.no_std {
+        quote! {
+            #[allow(unused_imports)]
+            use labc_rt::Float as _;
+        }
+    } else {
+        TokenStream::new()
+    };
+    let file: syn::File = match syn::parse2(quote!(#prelude #items)) {
+        Ok(f) => f,
+        Err(e) => panic!("labc generated tokens that are not a Rust file: {e}"),
+    };
+    let body = crate::source::notes_to_comments(&prettyplease::unparse(&file));
+    let target = if opts.no_std {
+        "`core` and the `libm` crate only"
+    } else {
+        "the standard library only"
+    };
+    let source = format!(
+        "// @generated by labc {} with `labc emit --model {name} {}`.\n\
+         // The `{name}` model and its LABC controller in {}, standalone: it uses {target}.\n\
+         // Use it as a module (`mod {};`). Do not edit: change the `labc_model!` declaration\n\
+         // and emit again.\n\
+         #![allow(dead_code, non_snake_case, clippy::all)]\n\n{}",
+        env!("CARGO_PKG_VERSION"),
+        opts.flags(),
+        opts.float.name(),
+        module_name(&name),
+        spaced_docs(&body),
+    );
+    Ok(Emitted {
+        model: name,
+        source,
+    })
+}
+
+/// [`emit`] for build scripts: reads `input`, emits, and writes `output` only when its content
+/// changes (so a build that depends on it is not redone for nothing). Returns whether it wrote.
+/// The file is written whole (to a temporary file beside it, then renamed) or not at all.
+///
+/// # Errors
+/// [`EmitError`] with `input:line:column` messages, or the I/O error with its path.
+pub fn emit_file(
+    input: &Path,
+    output: &Path,
+    model: Option<&str>,
+    opts: EmitOptions,
+) -> Result<bool, EmitError> {
+    let shown = input.display().to_string();
+    let text = std::fs::read_to_string(input)
+        .map_err(|e| EmitError(format!("{shown}: cannot read: {e}")))?;
+    let emitted = emit(&text, model, opts).map_err(|e| EmitError(e.in_file(&shown)))?;
+    write_if_changed(output, &emitted.source)
+}
+
+/// Writes `text` to `path` unless it already holds exactly that, through a temporary file in the
+/// same folder renamed over it (nothing half-written). Returns whether it wrote.
+///
+/// # Errors
+/// [`EmitError`] naming the path when it cannot be written.
+pub fn write_if_changed(path: &Path, text: &str) -> Result<bool, EmitError> {
+    if std::fs::read_to_string(path).is_ok_and(|old| old == text) {
+        return Ok(false);
+    }
+    let shown = path.display();
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let file = path
+        .file_name()
+        .ok_or_else(|| EmitError(format!("{shown}: not a file path")))?;
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp",
+        file.to_string_lossy(),
+        std::process::id()
+    ));
+    std::fs::write(&tmp, text).map_err(|e| EmitError(format!("{shown}: cannot write: {e}")))?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        EmitError(format!("{shown}: cannot write: {e}"))
+    })?;
+    Ok(true)
+}
+
+/// `///text` as `/// text` (the macro's doc strings carry no leading space).
+fn spaced_docs(text: &str) -> String {
+    let mut out = String::with_capacity(text.len() + text.len() / 20);
+    for line in text.lines() {
+        let trimmed = line.trim_start();
+        match trimmed.strip_prefix("///") {
+            Some(rest) if !rest.is_empty() && !rest.starts_with(' ') && !rest.starts_with('/') => {
+                out.push_str(&line[..line.len() - trimmed.len()]);
+                out.push_str("/// ");
+                out.push_str(rest);
+            }
+            _ => out.push_str(line),
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn quoted(names: &[String]) -> String {
+    names
+        .iter()
+        .map(|n| format!("`{n}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The module name of an emitted model's file: `PioneerKinematic` → `pioneer_kinematic`.
+pub fn module_name(name: &str) -> String {
+    let mut out = String::new();
+    for (i, c) in name.chars().enumerate() {
+        if c.is_uppercase() {
+            if i > 0 {
+                out.push('_');
+            }
+            out.extend(c.to_lowercase());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// The items of a source file, its inner attributes (`//!` docs) left out.
+fn file_items(text: &str) -> TokenStream {
+    let file: syn::File = match syn::parse_file(text) {
+        Ok(f) => f,
+        Err(e) => panic!("the runtime source does not parse: {e}"),
+    };
+    let items = file.items;
+    quote!(#(#items)*)
+}
+
+/// `mod labc_rt { … }`: the runtime functions, the solvers and, for `no_std`, the `Float` trait
+/// that gives `f64` (or `f32`) the maths `core` lacks, from `libm`.
+fn runtime_module(opts: EmitOptions) -> TokenStream {
+    let portable = file_items(labc_core::PORTABLE_SOURCE);
+    let solvers = file_items(include_str!("standalone_rt.rs"));
+    let float = if opts.no_std {
+        float_trait(opts.float)
+    } else {
+        TokenStream::new()
+    };
+    quote! {
+        /// The runtime the controller calls: angle helpers, the extrapolation of decided
+        /// references (paper eq. (30)), the checks of gains and parameters, the integrators
+        /// (paper eq. (37)), the exact bounded least-squares search, the least-squares and
+        /// numeric solves, and the errors.
+        #[allow(unused_imports, clippy::all)]
+        pub mod labc_rt {
+            #portable
+            #solvers
+            #float
+        }
+    }
+}
+
+/// The `Float` trait: every float method the controller and its runtime call that `core` does
+/// not have, from `libm` (written for `f64`; [`to_f32`] turns it into the `f32` one, whose
+/// `libm` functions end in `f`).
+fn float_trait(float: Float) -> TokenStream {
+    let unary = [
+        ("sin", "sin"),
+        ("cos", "cos"),
+        ("tan", "tan"),
+        ("asin", "asin"),
+        ("acos", "acos"),
+        ("atan", "atan"),
+        ("sqrt", "sqrt"),
+        ("exp", "exp"),
+        ("ln", "log"),
+        ("sinh", "sinh"),
+        ("cosh", "cosh"),
+        ("tanh", "tanh"),
+        ("asinh", "asinh"),
+        ("atanh", "atanh"),
+        ("floor", "floor"),
+        ("round", "round"),
+    ];
+    let suffix = if float == Float::F32 { "f" } else { "" };
+    let lib = |n: &str| Ident::new(&format!("{n}{suffix}"), proc_macro2::Span::call_site());
+    let method = |n: &str| Ident::new(n, proc_macro2::Span::call_site());
+    let decls = unary.iter().map(|(m, _)| {
+        let m = method(m);
+        quote!(fn #m(self) -> Self;)
+    });
+    let impls = unary.iter().map(|(m, l)| {
+        let (m, l) = (method(m), lib(l));
+        quote!(#[inline] fn #m(self) -> f64 { libm::#l(self) })
+    });
+    let (atan2, pow) = (lib("atan2"), lib("pow"));
+    quote! {
+        /// The `f64` functions `core` does not have, from the `libm` crate (in scope in the
+        /// controller's module and here, so `x.sin()` reads as with the standard library).
+        pub trait Float: Sized {
+            #(#decls)*
+            /// `atan2(self, x)`.
+            fn atan2(self, x: Self) -> Self;
+            /// `self^y`.
+            fn powf(self, y: Self) -> Self;
+            /// `self^n` by repeated squaring.
+            fn powi(self, n: i32) -> Self;
+            /// `(sin self, cos self)`.
+            fn sin_cos(self) -> (Self, Self);
+        }
+
+        impl Float for f64 {
+            #(#impls)*
+            #[inline]
+            fn atan2(self, x: f64) -> f64 {
+                libm::#atan2(self, x)
+            }
+            #[inline]
+            fn powf(self, y: f64) -> f64 {
+                libm::#pow(self, y)
+            }
+            #[inline]
+            fn powi(self, n: i32) -> f64 {
+                let mut base = if n < 0 { 1.0 / self } else { self };
+                let mut e = n.unsigned_abs();
+                let mut r = 1.0;
+                while e > 0 {
+                    if e & 1 == 1 {
+                        r *= base;
+                    }
+                    base *= base;
+                    e >>= 1;
+                }
+                r
+            }
+            #[inline]
+            fn sin_cos(self) -> (f64, f64) {
+                (Float::sin(self), Float::cos(self))
+            }
+        }
+    }
+}
+
+/// The runtime's tolerances in single precision (their `f64` values are in the runtime's text).
+const F32_TOLERANCES: [(&str, f32); 5] = [
+    ("PIVOT_TOLERANCE", 1e-6),
+    ("KKT_TOLERANCE", 1e-4),
+    ("BOUND_SLACK", 1e-6),
+    ("LEAST_SQUARES_RANK_TOLERANCE", 1e-5),
+    ("SOLVE_TOLERANCE", 1e-5),
+];
+
+/// Every `f64` of the tokens as `f32`: the type, the literal suffix (values below `f32`'s
+/// smallest normal number become it, so a guard against division by zero stays a guard), and
+/// the single-precision values of the runtime's tolerances.
+pub(crate) fn to_f32(tokens: TokenStream) -> TokenStream {
+    let tokens: Vec<TokenTree> = tokens.into_iter().collect();
+    let mut out = Vec::with_capacity(tokens.len());
+    let mut i = 0;
+    while i < tokens.len() {
+        // `const NAME: f64 = literal;` of a tolerance.
+        if let (TokenTree::Ident(kw), Some(TokenTree::Ident(name))) =
+            (&tokens[i], tokens.get(i + 1))
+        {
+            if kw == "const" {
+                if let Some((_, v)) = F32_TOLERANCES.iter().find(|(n, _)| name == n) {
+                    if let Some(TokenTree::Literal(_)) = tokens.get(i + 5) {
+                        out.push(tokens[i].clone());
+                        out.push(tokens[i + 1].clone());
+                        out.push(tokens[i + 2].clone());
+                        out.push(TokenTree::Ident(Ident::new("f32", name.span())));
+                        out.push(tokens[i + 4].clone());
+                        out.push(TokenTree::Literal(Literal::f32_suffixed(*v)));
+                        i += 6;
+                        continue;
+                    }
+                }
+            }
+        }
+        // `doc = "…"`: the text names the type too.
+        if let (TokenTree::Ident(id), Some(TokenTree::Punct(eq)), Some(TokenTree::Literal(l))) =
+            (&tokens[i], tokens.get(i + 1), tokens.get(i + 2))
+        {
+            if id == "doc" && eq.as_char() == '=' {
+                if let Ok(text) = syn::parse_str::<syn::LitStr>(&l.to_string()) {
+                    out.push(tokens[i].clone());
+                    out.push(tokens[i + 1].clone());
+                    let mut lit = Literal::string(&text.value().replace("f64", "f32"));
+                    lit.set_span(l.span());
+                    out.push(TokenTree::Literal(lit));
+                    i += 3;
+                    continue;
+                }
+            }
+        }
+        out.push(match &tokens[i] {
+            TokenTree::Ident(id) if id == "f64" => TokenTree::Ident(Ident::new("f32", id.span())),
+            TokenTree::Literal(l) => TokenTree::Literal(literal_f32(l)),
+            TokenTree::Group(g) => {
+                let mut ng = Group::new(g.delimiter(), to_f32(g.stream()));
+                ng.set_span(g.span());
+                TokenTree::Group(ng)
+            }
+            other => other.clone(),
+        });
+        i += 1;
+    }
+    out.into_iter().collect()
+}
+
+fn literal_f32(l: &Literal) -> Literal {
+    let text = l.to_string();
+    let Some(digits) = text.strip_suffix("f64") else {
+        return l.clone();
+    };
+    match digits.replace('_', "").parse::<f64>() {
+        Ok(v) if v != 0.0 && v.abs() < f64::from(f32::MIN_POSITIVE) => {
+            Literal::f32_suffixed(f32::MIN_POSITIVE.copysign(v as f32))
+        }
+        Ok(v) => Literal::f32_suffixed(v as f32),
+        Err(_) => l.clone(),
+    }
+}
+
+#[cfg(test)]
+#[path = "standalone_rt.rs"]
+#[allow(dead_code)]
+mod solvers;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn least_squares_is_the_runtime_crates() {
+        // Square, tall, wide and rank-deficient systems against the nalgebra SVD of the runtime.
+        let mut seed = 7u64;
+        let mut r = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for _ in 0..300 {
+            let a3: [[f64; 2]; 3] = [[r(), r()], [r(), r()], [r(), r()]];
+            let b3 = [r(), r(), r()];
+            let x = solvers::least_squares(a3, b3).unwrap();
+            let y = labc_core::solve::least_squares(a3, b3).unwrap();
+            assert!((x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12);
+            let a2: [[f64; 3]; 2] = [[r(), r(), r()], [r(), r(), r()]];
+            let b2 = [r(), r()];
+            let x = solvers::least_squares(a2, b2).unwrap();
+            let y = labc_core::solve::least_squares(a2, b2).unwrap();
+            for k in 0..3 {
+                assert!((x[k] - y[k]).abs() < 1e-12, "{x:?} vs {y:?}");
+            }
+            let c = r();
+            let sing = [[1.0, c], [2.0, 2.0 * c]];
+            let b = [r(), r()];
+            let x = solvers::least_squares(sing, b).unwrap();
+            let y = labc_core::solve::least_squares(sing, b).unwrap();
+            assert!((x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12);
+        }
+        assert_eq!(solvers::least_squares([[0.0; 2]; 2], [1.0, 2.0]), None);
+        assert_eq!(solvers::least_squares([[f64::NAN, 0.0]], [1.0]), None);
+    }
+
+    #[test]
+    fn levenberg_marquardt_solves_what_the_runtime_crates_does() {
+        let f = |z: &[f64; 2]| {
+            (
+                [z[0] + 0.3 * z[1].sin() - 0.4, z[1] + 0.3 * z[0].sin() + 0.2],
+                [[1.0, 0.3 * z[1].cos()], [0.3 * z[0].cos(), 1.0]],
+            )
+        };
+        let x = solvers::levenberg_marquardt([0.0; 2], f, solvers::SolveOptions::DEFAULT).unwrap();
+        let y = labc_core::solve::levenberg_marquardt(
+            [0.0; 2],
+            f,
+            labc_core::solve::SolveOptions::DEFAULT,
+        )
+        .unwrap();
+        assert!((x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12);
+        let none = |z: &[f64; 1]| ([z[0] * z[0] + 1.0], [[2.0 * z[0]]]);
+        assert!(solvers::levenberg_marquardt([0.5], none, solvers::SolveOptions::DEFAULT).is_err());
+    }
+
+    #[test]
+    fn f32_rewrites_types_suffixes_and_tolerances() {
+        let t: TokenStream = "const KKT_TOLERANCE: f64 = 1e-9; let x: f64 = 1e-300f64 + 0.5f64 * f64::INFINITY; const OTHER: f64 = 1e-9;"
+            .parse()
+            .unwrap();
+        let s = to_f32(t).to_string();
+        assert!(s.contains("const KKT_TOLERANCE : f32 = 0.0001f32"), "{s}");
+        assert!(
+            s.contains("let x : f32 = 0.000000000000000000000000000000000000011754944f32"),
+            "{s}"
+        );
+        assert!(s.contains("0.5f32 * f32 :: INFINITY"), "{s}");
+        assert!(s.contains("const OTHER : f32 = 1e-9"), "{s}");
+        assert!(!s.contains("f64"), "{s}");
+    }
+
+    #[test]
+    fn errors_name_the_file() {
+        let e = EmitError("3:5: bad row\nno model".into());
+        assert_eq!(e.in_file("a.rs"), "a.rs:3:5: bad row\na.rs: no model");
+    }
+}

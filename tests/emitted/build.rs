@@ -1,0 +1,282 @@
+//! Declares every emitted controller and the macro's expansion of the same declaration, and
+//! writes for each pair an adapter to `labc::Controller` and an entry of `CONTROLLERS`:
+//!
+//! - labc-models: the golden files (`tests/golden`, std f64), std f32 emitted here, and the
+//!   `no_std` f64 and f32 builds of `labc-emitted-nostd`;
+//! - every model with a controller in the root tests and the examples: std f64 emitted here
+//!   (plants declared outside labc-models, round-tripped).
+
+use labc_codegen::standalone::module_name;
+use labc_codegen::{emit, EmitOptions, Float};
+use proc_macro2::TokenStream;
+use quote::{format_ident, quote};
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+fn sources(root: &Path, dir: &str) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(root.join(dir))
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "rs"))
+                .collect()
+        })
+        .unwrap_or_default();
+    files.sort();
+    files
+}
+
+struct Pair {
+    /// The emitted module's path and its float type.
+    path: TokenStream,
+    float: Float,
+    variant: &'static str,
+}
+
+fn main() {
+    let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap());
+    let root = manifest.join("../..");
+    let out = PathBuf::from(std::env::var("OUT_DIR").unwrap());
+    let mut decls = String::new();
+    let mut items = TokenStream::new();
+    let mut entries = Vec::new();
+    let mut files: Vec<(PathBuf, bool)> = sources(&root, "labc-models/src")
+        .into_iter()
+        .map(|p| (p, true))
+        .collect();
+    files.extend(sources(&root, "tests").into_iter().map(|p| (p, false)));
+    files.extend(sources(&root, "examples").into_iter().map(|p| (p, false)));
+    for (f, (path, from_models)) in files.iter().enumerate() {
+        println!("cargo:rerun-if-changed={}", path.display());
+        let text = std::fs::read_to_string(path).unwrap();
+        let bodies = labc_codegen::find_models(&text).unwrap();
+        if bodies.is_empty() {
+            continue;
+        }
+        let shown = path.strip_prefix(&root).unwrap().display().to_string();
+        let by_macro = format_ident!("m{f}");
+        let macros: Vec<_> = bodies
+            .iter()
+            .map(|b| quote!(labc::labc_model! { #b }))
+            .collect();
+        items.extend(quote! {
+            #[doc = #shown]
+            pub mod #by_macro { #(#macros)* }
+        });
+        for body in bodies {
+            let d = labc_codegen::derive(body).unwrap();
+            let Some(c) = &d.controller else { continue };
+            let name = d.model.name.to_string();
+            let snake = module_name(&name);
+            let mut pairs = Vec::new();
+            if *from_models {
+                let golden = root.join("tests/golden").join(format!("{snake}.rs"));
+                println!("cargo:rerun-if-changed={}", golden.display());
+                let module = format!("golden_{snake}");
+                writeln!(
+                    decls,
+                    "#[path = {:?}]\npub mod {module};",
+                    golden.display().to_string()
+                )
+                .unwrap();
+                let m = format_ident!("{module}");
+                pairs.push(Pair {
+                    path: quote!(crate::emitted::#m),
+                    float: Float::F64,
+                    variant: "std f64 (golden)",
+                });
+                let e = emit(
+                    &text,
+                    Some(&name),
+                    EmitOptions {
+                        float: Float::F32,
+                        no_std: false,
+                    },
+                )
+                .unwrap();
+                let file = out.join(format!("{snake}_f32.rs"));
+                std::fs::write(&file, e.source).unwrap();
+                let module = format!("f32_{snake}");
+                writeln!(
+                    decls,
+                    "#[path = {:?}]\npub mod {module};",
+                    file.display().to_string()
+                )
+                .unwrap();
+                let m = format_ident!("{module}");
+                pairs.push(Pair {
+                    path: quote!(crate::emitted::#m),
+                    float: Float::F32,
+                    variant: "std f32",
+                });
+                let s = format_ident!("{snake}");
+                pairs.push(Pair {
+                    path: quote!(labc_emitted_nostd::double::#s),
+                    float: Float::F64,
+                    variant: "no_std f64",
+                });
+                pairs.push(Pair {
+                    path: quote!(labc_emitted_nostd::single::#s),
+                    float: Float::F32,
+                    variant: "no_std f32",
+                });
+            } else {
+                let e = emit(&text, Some(&name), EmitOptions::default()).unwrap();
+                let file = out.join(format!("m{f}_{snake}.rs"));
+                std::fs::write(&file, e.source).unwrap();
+                let module = format!("m{f}_{snake}");
+                writeln!(
+                    decls,
+                    "#[path = {:?}]\npub mod {module};",
+                    file.display().to_string()
+                )
+                .unwrap();
+                let m = format_ident!("{module}");
+                pairs.push(Pair {
+                    path: quote!(crate::emitted::#m),
+                    float: Float::F64,
+                    variant: "std f64",
+                });
+            }
+            let m = &d.model;
+            let ident = &m.name;
+            let ctrl = format_ident!("{name}Controller");
+            let gains = format_ident!("{name}Gains");
+            let integral_gains = format_ident!("{name}IntegralGains");
+            let params = &m.params;
+            let idx: Vec<usize> = (0..params.len()).collect();
+            let (nx, nu) = (m.states.len(), m.inputs.len());
+            let nt = m.design.as_ref().unwrap().tracked.len();
+            let p = &c.program;
+            let (continuous, accel) = (p.continuous(), p.reads_accelerations());
+            let applied = p.remembers_command() || !p.integrators.is_empty();
+            let integral = !p.integrators.is_empty();
+            let set_integral = |f: &TokenStream, path: &TokenStream| {
+                integral.then(|| {
+                    quote! {
+                        if ki != 0.0 {
+                            c.set_integral(#path::#integral_gains::uniform(ki as #f, 0.5 as #f)).unwrap();
+                        }
+                    }
+                })
+            };
+            let mpath = quote!(crate::by_macro::#by_macro);
+            let f64t = quote!(f64);
+            let macro_integral = set_integral(&f64t, &mpath);
+            let model_doc = format!("{shown}: {name}");
+            let plant_fn = format_ident!("plant_{f}_{snake}");
+            let macro_fn = format_ident!("by_macro_{f}_{snake}");
+            items.extend(quote! {
+                #[doc = #model_doc]
+                #[allow(unused_variables)]
+                pub fn #plant_fn(p: &[f64]) -> Box<dyn labc::Model> {
+                    Box::new(#mpath::#ident { #(#params: p[#idx]),* })
+                }
+                #[doc = #model_doc]
+                #[allow(unused_variables, unused_mut)]
+                pub fn #macro_fn(p: &[f64], k: f64, period: f64, ki: f64) -> Box<dyn labc::Controller> {
+                    let model = #mpath::#ident { #(#params: p[#idx]),* };
+                    let mut c = #mpath::#ctrl::new(model, #mpath::#gains::uniform(k), period, #mpath::#ctrl::DEFAULT_EXTRAPOLATION).unwrap();
+                    #macro_integral
+                    Box::new(c)
+                }
+            });
+            for (v, pair) in pairs.iter().enumerate() {
+                let (path, ft) = (
+                    &pair.path,
+                    match pair.float {
+                        Float::F64 => quote!(f64),
+                        Float::F32 => quote!(f32),
+                    },
+                );
+                let emitted_fn = format_ident!("emitted_{f}_{snake}_{v}");
+                let emitted_integral = set_integral(&ft, path);
+                let second_field = if continuous {
+                    quote!(rate)
+                } else {
+                    quote!(next)
+                };
+                let (accel_let, accel_arg) = if accel {
+                    (
+                        quote!(let accel: [#ft; #nt] = ::core::array::from_fn(|i| input.reference.accel[i] as #ft);),
+                        quote!(&accel,),
+                    )
+                } else {
+                    (TokenStream::new(), TokenStream::new())
+                };
+                let applied_fn = applied.then(|| {
+                    quote! {
+                        fn applied(&mut self, u: &[f64]) {
+                            let a: [#ft; #nu] = ::core::array::from_fn(|j| u[j] as #ft);
+                            self.0.applied(&a);
+                        }
+                    }
+                });
+                items.extend(quote! {
+                    impl labc::Controller for crate::Adapter<#path::#ctrl> {
+                        fn state_names(&self) -> &'static [&'static str] { &#path::#ctrl::STATE_NAMES }
+                        fn input_names(&self) -> &'static [&'static str] { &#path::#ctrl::INPUT_NAMES }
+                        fn tracked_names(&self) -> &'static [&'static str] { &#path::#ctrl::TRACKED_NAMES }
+                        fn period(&self) -> f64 { self.0.period() as f64 }
+                        fn reset(&mut self) { self.0.reset() }
+                        #applied_fn
+                        fn step(&mut self, input: &labc::StepInput<'_>, command: &mut [f64]) -> Result<(), labc::StepError> {
+                            let x: [#ft; #nx] = ::core::array::from_fn(|i| input.state[i] as #ft);
+                            let now: [#ft; #nt] = ::core::array::from_fn(|i| input.reference.now[i] as #ft);
+                            let second: [#ft; #nt] = ::core::array::from_fn(|i| input.reference.#second_field[i] as #ft);
+                            #accel_let
+                            let measured: [Option<#ft>; #nu] = ::core::array::from_fn(|j| input.measured_inputs.get(j).copied().flatten().map(|v| v as #ft));
+                            match self.0.step_measured(&x, &now, &second, #accel_arg &measured) {
+                                Ok(u) => {
+                                    for (c, v) in command.iter_mut().zip(u) {
+                                        *c = v as f64;
+                                    }
+                                    Ok(())
+                                }
+                                Err(e) => Err(crate::step_error(&format!("{e}"))),
+                            }
+                        }
+                    }
+                    #[doc = #model_doc]
+                    #[allow(unused_variables, unused_mut)]
+                    pub fn #emitted_fn(p: &[f64], k: f64, period: f64, ki: f64) -> Box<dyn labc::Controller> {
+                        let model = #path::#ident { #(#params: p[#idx] as #ft),* };
+                        let mut c = #path::#ctrl::new(model, #path::#gains::uniform(k as #ft), period as #ft, #path::#ctrl::DEFAULT_EXTRAPOLATION).unwrap();
+                        #emitted_integral
+                        Box::new(crate::Adapter(c))
+                    }
+                });
+                let variant = pair.variant;
+                let single = pair.float == Float::F32;
+                entries.push(quote! {
+                    crate::Entry {
+                        source: #shown,
+                        model: #name,
+                        variant: #variant,
+                        single: #single,
+                        from_models: #from_models,
+                        dims: (#nx, #nt, #nu),
+                        continuous: #continuous,
+                        plant: crate::by_macro::#plant_fn,
+                        by_macro: crate::by_macro::#macro_fn,
+                        emitted: crate::by_macro::#emitted_fn,
+                    }
+                });
+            }
+        }
+    }
+    let generated = quote! {
+        /// The emitted modules.
+        pub mod emitted {
+            include!(concat!(env!("OUT_DIR"), "/modules.rs"));
+        }
+        /// The macro's expansions of the same declarations, one module per file.
+        pub mod by_macro {
+            #items
+        }
+        /// Every emitted controller beside its macro twin.
+        pub const CONTROLLERS: &[crate::Entry] = &[#(#entries),*];
+    };
+    std::fs::write(out.join("modules.rs"), decls).unwrap();
+    std::fs::write(out.join("generated.rs"), generated.to_string()).unwrap();
+}

@@ -1,0 +1,251 @@
+//! Every emitted controller commands as the macro's controller of the same declaration.
+//!
+//! - labc-models, std and `no_std` in f64: on the paper's eight and sine, in closed loop on the
+//!   design model (the macro's command drives the plant, the emitted controller is stepped on the
+//!   same inputs), every command equal to 1e-12 (relative to the command's size, at least 1).
+//! - labc-models in f32: driving the plant itself, the tracking cost (45) within 1 % of the f64
+//!   controller's.
+//! - The plants declared in the root tests and the examples (round trip: declare, emit, compile):
+//!   on random states and references, the same commands to 1e-9 and the same failures.
+
+use labc::core::harness::{simulate, SimConfig};
+use labc::core::metrics;
+use labc::core::trajectory::Planar;
+use labc::models::{DynamicPreset, Vessel};
+use labc::{Controller, Reference, StepError, StepInput};
+use labc_emitted_check::{Entry, CONTROLLERS};
+
+/// The parameters of a labc-models model, in declaration order.
+fn params(model: &str) -> Vec<f64> {
+    if model.starts_with("PioneerDynamic") {
+        let p = DynamicPreset::P3dxLaser.model();
+        vec![p.a1, p.a2, p.a3, p.a4, p.a5, p.a6]
+    } else if model == "Vessel" {
+        let v = Vessel::NOMINAL;
+        vec![v.m11, v.m22, v.m33, v.d11, v.d22, v.d33]
+    } else {
+        Vec::new()
+    }
+}
+
+/// The plant's actuator limits (the paper's Pioneer; the model ship's, an assumption).
+fn limits(model: &str) -> Vec<Option<f64>> {
+    if model == "Vessel" {
+        labc::models::VESSEL_LIMITS.map(Some).to_vec()
+    } else {
+        labc::models::COMMAND_LIMITS.map(Some).to_vec()
+    }
+}
+
+fn gain(e: &Entry) -> f64 {
+    if e.continuous {
+        2.0
+    } else {
+        0.7
+    }
+}
+
+/// The integral gain of the controllers with integral action (window 0.5, full back-calculation).
+const KI: f64 = 0.2;
+
+/// Steps the macro's controller and the emitted one on the same inputs; the macro's command is
+/// the output. Each is told the command the actuators applied of its own command (its clip to
+/// the plant's limits): back-calculation doubles a difference in the integral at each saturated
+/// step when a controller is told another's.
+struct Lockstep {
+    by_macro: Box<dyn Controller>,
+    emitted: Box<dyn Controller>,
+    limits: Vec<Option<f64>>,
+    last: Vec<f64>,
+    worst: f64,
+    steps: usize,
+    mismatch: Option<String>,
+}
+
+impl Controller for Lockstep {
+    fn state_names(&self) -> &'static [&'static str] {
+        self.by_macro.state_names()
+    }
+    fn input_names(&self) -> &'static [&'static str] {
+        self.by_macro.input_names()
+    }
+    fn tracked_names(&self) -> &'static [&'static str] {
+        self.by_macro.tracked_names()
+    }
+    fn period(&self) -> f64 {
+        self.by_macro.period()
+    }
+    fn reset(&mut self) {
+        self.by_macro.reset();
+        self.emitted.reset();
+    }
+    fn applied(&mut self, applied: &[f64]) {
+        self.by_macro.applied(applied);
+        let own: Vec<f64> = self
+            .last
+            .iter()
+            .zip(&self.limits)
+            .map(|(u, l)| l.map_or(*u, |l| u.clamp(-l, l)))
+            .collect();
+        self.emitted.applied(&own);
+    }
+    fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
+        let mut other = vec![0.0; command.len()];
+        let a = self.by_macro.step(input, command);
+        let b = self.emitted.step(input, &mut other);
+        self.last.clone_from(&other);
+        if a.is_ok() != b.is_ok() && self.mismatch.is_none() {
+            self.mismatch = Some(format!("t = {}: {a:?} vs {b:?}", input.time));
+        }
+        if a.is_ok() && b.is_ok() {
+            self.steps += 1;
+            for (x, y) in command.iter().zip(&other) {
+                self.worst = self.worst.max((x - y).abs() / x.abs().max(1.0));
+            }
+        }
+        a
+    }
+}
+
+fn config(duration: f64, model: &str) -> SimConfig {
+    SimConfig {
+        duration,
+        substeps: 10,
+        limits: limits(model),
+        disturbances: Vec::new(),
+    }
+}
+
+#[test]
+fn labc_models_controllers_command_as_the_macros_on_the_eight_and_the_sine() {
+    let mut checked = 0;
+    for e in CONTROLLERS.iter().filter(|e| e.from_models && !e.single) {
+        let p = params(e.model);
+        let plant = (e.plant)(&p);
+        let x0 = vec![0.0; e.dims.0];
+        for (name, reference) in [
+            ("eight", Planar::paper_eight()),
+            ("sine", Planar::paper_sine()),
+        ] {
+            let mut c = Lockstep {
+                by_macro: (e.by_macro)(&p, gain(e), 0.1, KI),
+                emitted: (e.emitted)(&p, gain(e), 0.1, KI),
+                limits: limits(e.model),
+                last: vec![0.0; e.dims.2],
+                worst: 0.0,
+                steps: 0,
+                mismatch: None,
+            };
+            simulate(
+                plant.as_ref(),
+                &x0,
+                &mut c,
+                &reference,
+                &config(40.0, e.model),
+            )
+            .unwrap();
+            let what = format!("{} {} on the {name}", e.model, e.variant);
+            assert_eq!(c.mismatch, None, "{what}");
+            assert!(c.steps >= 390, "{what}: {} steps", c.steps);
+            eprintln!("{what}: largest relative difference {:e}", c.worst);
+            assert!(c.worst <= 1e-12, "{what}: commands differ by {:e}", c.worst);
+            checked += 1;
+        }
+    }
+    // Eight controllers, std and no_std, two trajectories.
+    assert!(checked >= 32, "{checked}");
+}
+
+#[test]
+fn labc_models_controllers_in_f32_track_within_one_percent_of_f64() {
+    let mut checked = 0;
+    for e in CONTROLLERS.iter().filter(|e| e.from_models && e.single) {
+        let p = params(e.model);
+        let plant = (e.plant)(&p);
+        let x0 = vec![0.0; e.dims.0];
+        for (name, reference) in [
+            ("eight", Planar::paper_eight()),
+            ("sine", Planar::paper_sine()),
+        ] {
+            let cost = |mut c: Box<dyn Controller>| {
+                let trace = simulate(
+                    plant.as_ref(),
+                    &x0,
+                    c.as_mut(),
+                    &reference,
+                    &config(40.0, e.model),
+                )
+                .unwrap();
+                metrics::compute(&trace, 0.1, 10.0).cost
+            };
+            let double = cost((e.by_macro)(&p, gain(e), 0.1, KI));
+            let single = cost((e.emitted)(&p, gain(e), 0.1, KI));
+            let what = format!("{} {} on the {name}", e.model, e.variant);
+            assert!(double.is_finite() && double > 0.0, "{what}: {double}");
+            assert!(
+                (single - double).abs() <= 0.01 * double,
+                "{what}: cost {single} against {double} in f64"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 32, "{checked}");
+}
+
+struct Lcg(u64);
+impl Lcg {
+    fn unit(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+#[test]
+fn plants_of_the_tests_and_examples_round_trip() {
+    let mut rng = Lcg(17);
+    let mut models = 0;
+    for e in CONTROLLERS.iter().filter(|e| !e.from_models) {
+        let (nx, nt, nu) = e.dims;
+        let n_params = 12;
+        let p: Vec<f64> = (0..n_params).map(|_| 0.5 + rng.unit().abs()).collect();
+        let mut a = (e.by_macro)(&p, 0.5, 0.1, 0.0);
+        let mut b = (e.emitted)(&p, 0.5, 0.1, 0.0);
+        let mut ok = 0;
+        for n in 0..300 {
+            let state: Vec<f64> = (0..nx).map(|_| 2.0 * rng.unit()).collect();
+            let now: Vec<f64> = (0..nt).map(|_| 2.0 * rng.unit()).collect();
+            let next: Vec<f64> = now.iter().map(|r| r + 0.1 * rng.unit()).collect();
+            let zeros = vec![0.0; nt];
+            let input = StepInput {
+                time: n as f64 * 0.1,
+                state: &state,
+                measured_inputs: &[],
+                reference: Reference {
+                    now: &now,
+                    next: &next,
+                    rate: &next,
+                    accel: &zeros,
+                },
+            };
+            let (mut ua, mut ub) = (vec![0.0; nu], vec![0.0; nu]);
+            let (ra, rb) = (a.step(&input, &mut ua), b.step(&input, &mut ub));
+            let what = format!("{} ({}) step {n}", e.model, e.source);
+            assert_eq!(ra.is_ok(), rb.is_ok(), "{what}: {ra:?} vs {rb:?}");
+            if ra.is_ok() {
+                for (x, y) in ua.iter().zip(&ub) {
+                    assert!(
+                        (x - y).abs() <= 1e-9 * x.abs().max(1.0),
+                        "{what}: {ua:?} vs {ub:?}"
+                    );
+                }
+                ok += 1;
+            }
+        }
+        assert!(ok >= 100, "{}: only {ok} of 300 steps succeeded", e.model);
+        models += 1;
+    }
+    assert!(models >= 10, "{models}");
+}
