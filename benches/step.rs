@@ -18,7 +18,9 @@
 //! (continuous time), C4 (the dynamic robot in continuous time) and C5 (the exact map with
 //! integral action) against their hand-written forms. The last times C2 unconstrained, with box
 //! bounds (the exact small-box solver) and with wheel limits (clarabel), through the
-//! `Controller` trait.
+//! `Controller` trait. The last compares the controllers `labc emit` writes (the golden std f64
+//! files, and the `no_std` builds in f64 and f32 with `libm`'s maths) with the macro's, and C2's
+//! with the hand-written C2.
 
 labc::labc_model! {
     /// A block with no closed form: `der(a) = s + 0.3 sin s`.
@@ -44,6 +46,14 @@ use labc::models::{
     PioneerTrapezoidalController, PioneerTrapezoidalGains, Vessel, VesselController, VesselGains,
 };
 use labc::{Extrapolation, StepError};
+
+#[path = "../tests/golden/pioneer_kinematic.rs"]
+mod emitted_c2;
+#[path = "../tests/golden/pioneer_dynamic.rs"]
+mod emitted_dynamic;
+#[path = "../tests/golden/vessel.rs"]
+mod emitted_vessel;
+use labc_emitted_nostd::{double, single};
 use std::f64::consts::{PI, TAU};
 use std::hint::black_box;
 use std::time::Instant;
@@ -300,6 +310,259 @@ fn main() {
     c4_table(&s);
     c5_table(&s);
     constrained_table(&s);
+    emitted_table(&s);
+}
+
+/// Best time per step over the data (ns), of `f` summed over it.
+fn per_step<T>(data: &[T], mut f: impl FnMut(&T) -> f64) -> f64 {
+    let total = best(10, || data.iter().map(&mut f).sum());
+    total * N as f64 / data.len() as f64
+}
+
+/// The data of `inputs` as fixed-size arrays, in f64 and in f32.
+#[allow(clippy::type_complexity)]
+fn arrays<const NX: usize, const NT: usize>(
+    scale: f64,
+) -> (
+    Vec<([f64; NX], [f64; NT], [f64; NT])>,
+    Vec<([f32; NX], [f32; NT], [f32; NT])>,
+) {
+    let data = inputs(256, NX, NT, scale);
+    let double: Vec<_> = data
+        .iter()
+        .map(|(x, r, rn)| {
+            (
+                <[f64; NX]>::try_from(x.as_slice()).unwrap(),
+                <[f64; NT]>::try_from(r.as_slice()).unwrap(),
+                <[f64; NT]>::try_from(rn.as_slice()).unwrap(),
+            )
+        })
+        .collect();
+    let single = double
+        .iter()
+        .map(|(x, r, rn)| {
+            (
+                x.map(|v| v as f32),
+                r.map(|v| v as f32),
+                rn.map(|v| v as f32),
+            )
+        })
+        .collect();
+    (double, single)
+}
+
+fn emitted_table(s: &[Sample]) {
+    println!(
+        "\nEmitted controllers (`labc emit`) against the macro's, and C2 against the hand-written C2 (ns per step):"
+    );
+    println!("| controller | macro | emitted std f64 | emitted no_std f64 | emitted no_std f32 | std f64 / macro | no_std f32 / macro | std f64 / hand C2 |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+    // C2 on the bench's samples.
+    let mut by_macro = generated();
+    let mut hand = HandC2::new();
+    let new64 = || {
+        emitted_c2::PioneerKinematicController::new(
+            emitted_c2::PioneerKinematic {},
+            emitted_c2::PioneerKinematicGains::uniform(K),
+            T,
+            emitted_c2::labc_rt::Extrapolation::First,
+        )
+        .unwrap()
+    };
+    let mut std64 = new64();
+    let mut nostd64 = double::pioneer_kinematic::PioneerKinematicController::new(
+        double::pioneer_kinematic::PioneerKinematic {},
+        double::pioneer_kinematic::PioneerKinematicGains::uniform(K),
+        T,
+        double::pioneer_kinematic::labc_rt::Extrapolation::First,
+    )
+    .unwrap();
+    let mut nostd32 = single::pioneer_kinematic::PioneerKinematicController::new(
+        single::pioneer_kinematic::PioneerKinematic {},
+        single::pioneer_kinematic::PioneerKinematicGains::uniform(K as f32),
+        T as f32,
+        single::pioneer_kinematic::labc_rt::Extrapolation::First,
+    )
+    .unwrap();
+    let s32: Vec<([f32; 3], [f32; 2], [f32; 2])> = s
+        .iter()
+        .map(|x| {
+            (
+                x.state.map(|v| v as f32),
+                x.now.map(|v| v as f32),
+                x.next.map(|v| v as f32),
+            )
+        })
+        .collect();
+    let (mut tm, mut th, mut t64, mut tn64, mut tn32) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::INFINITY,
+    );
+    for _ in 0..30 {
+        tm = tm.min(per_step(s, |x| {
+            by_macro
+                .step(black_box(&x.state), &x.now, &x.next)
+                .map_or(0.0, |u| u[0])
+        }));
+        th = th.min(per_step(s, |x| {
+            hand.step(black_box(&x.state), &x.now, &x.next)
+                .map_or(0.0, |u| u[0])
+        }));
+        t64 = t64.min(per_step(s, |x| {
+            std64
+                .step(black_box(&x.state), &x.now, &x.next)
+                .map_or(0.0, |u| u[0])
+        }));
+        tn64 = tn64.min(per_step(s, |x| {
+            nostd64
+                .step(black_box(&x.state), &x.now, &x.next)
+                .map_or(0.0, |u| u[0])
+        }));
+        tn32 = tn32.min(per_step(&s32, |x| {
+            nostd32
+                .step(black_box(&x.0), &x.1, &x.2)
+                .map_or(0.0, |u| f64::from(u[0]))
+        }));
+    }
+    println!(
+        "| C2 | {tm:.1} | {t64:.1} | {tn64:.1} | {tn32:.1} | {:.3} | {:.3} | {:.3} |",
+        t64 / tm,
+        tn32 / tm,
+        t64 / th
+    );
+
+    // The dynamic Pioneer and the vessel on random states (the generic table's inputs).
+    macro_rules! row {
+        ($label:expr, $nx:literal, $scale:expr, $macro_ctrl:expr, $golden:ident, $module:ident, $ty:ident, $gains:ident, $model64:expr, $modeln64:expr, $model32:expr, $k:expr) => {{
+            let (d64, d32) = arrays::<$nx, 2>($scale);
+            let mut m = $macro_ctrl;
+            let mut a = $golden::$ty::new(
+                $model64,
+                $golden::$gains::uniform($k),
+                T,
+                $golden::labc_rt::Extrapolation::First,
+            )
+            .unwrap();
+            let mut b = double::$module::$ty::new(
+                $modeln64,
+                double::$module::$gains::uniform($k),
+                T,
+                double::$module::labc_rt::Extrapolation::First,
+            )
+            .unwrap();
+            let mut c = single::$module::$ty::new(
+                $model32,
+                single::$module::$gains::uniform($k as f32),
+                T as f32,
+                single::$module::labc_rt::Extrapolation::First,
+            )
+            .unwrap();
+            let (mut tm, mut t64, mut tn64, mut tn32) =
+                (f64::INFINITY, f64::INFINITY, f64::INFINITY, f64::INFINITY);
+            for _ in 0..30 {
+                tm = tm.min(per_step(&d64, |x| {
+                    m.step(black_box(&x.0), &x.1, &x.2).map_or(0.0, |u| u[0])
+                }));
+                t64 = t64.min(per_step(&d64, |x| {
+                    a.step(black_box(&x.0), &x.1, &x.2).map_or(0.0, |u| u[0])
+                }));
+                tn64 = tn64.min(per_step(&d64, |x| {
+                    b.step(black_box(&x.0), &x.1, &x.2).map_or(0.0, |u| u[0])
+                }));
+                tn32 = tn32.min(per_step(&d32, |x| {
+                    c.step(black_box(&x.0), &x.1, &x.2)
+                        .map_or(0.0, |u| f64::from(u[0]))
+                }));
+            }
+            println!(
+                "| {} | {tm:.1} | {t64:.1} | {tn64:.1} | {tn32:.1} | {:.3} | {:.3} | – |",
+                $label,
+                t64 / tm,
+                tn32 / tm
+            );
+        }};
+    }
+    let p = DynamicPreset::P3dxLaser.model();
+    row!(
+        "dynamic Pioneer",
+        5,
+        1.0,
+        PioneerDynamicController::new(
+            p,
+            PioneerDynamicGains::uniform(0.5),
+            T,
+            Extrapolation::First
+        )
+        .unwrap(),
+        emitted_dynamic,
+        pioneer_dynamic,
+        PioneerDynamicController,
+        PioneerDynamicGains,
+        emitted_dynamic::PioneerDynamic {
+            a1: p.a1,
+            a2: p.a2,
+            a3: p.a3,
+            a4: p.a4,
+            a5: p.a5,
+            a6: p.a6
+        },
+        double::pioneer_dynamic::PioneerDynamic {
+            a1: p.a1,
+            a2: p.a2,
+            a3: p.a3,
+            a4: p.a4,
+            a5: p.a5,
+            a6: p.a6
+        },
+        single::pioneer_dynamic::PioneerDynamic {
+            a1: p.a1 as f32,
+            a2: p.a2 as f32,
+            a3: p.a3 as f32,
+            a4: p.a4 as f32,
+            a5: p.a5 as f32,
+            a6: p.a6 as f32
+        },
+        0.5
+    );
+    let v = Vessel::NOMINAL;
+    row!(
+        "surface vessel",
+        6,
+        1.0,
+        VesselController::new(v, VesselGains::uniform(0.95), T, Extrapolation::First).unwrap(),
+        emitted_vessel,
+        vessel,
+        VesselController,
+        VesselGains,
+        emitted_vessel::Vessel {
+            m11: v.m11,
+            m22: v.m22,
+            m33: v.m33,
+            d11: v.d11,
+            d22: v.d22,
+            d33: v.d33
+        },
+        double::vessel::Vessel {
+            m11: v.m11,
+            m22: v.m22,
+            m33: v.m33,
+            d11: v.d11,
+            d22: v.d22,
+            d33: v.d33
+        },
+        single::vessel::Vessel {
+            m11: v.m11 as f32,
+            m22: v.m22 as f32,
+            m33: v.m33 as f32,
+            d11: v.d11 as f32,
+            d22: v.d22 as f32,
+            d33: v.d33 as f32
+        },
+        0.95
+    );
 }
 
 /// C1 (continuous time, eqs. (12)–(13)) by hand, with the generated controller's semantics.

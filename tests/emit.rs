@@ -30,6 +30,27 @@ fn golden_files_are_what_emission_writes() {
             let golden = root()
                 .join("tests/golden")
                 .join(format!("{}.rs", module_name(&name)));
+            // No panic path, allocation or unsafe code in what a robot runs (the one `assert!`
+            // is a compile-time bound on a block's size).
+            let code: String = e
+                .source
+                .lines()
+                .filter(|l| !l.trim_start().starts_with("//"))
+                .collect::<Vec<_>>()
+                .join("\n");
+            for banned in [
+                "unwrap(", "expect(", "panic!", "unsafe", "Vec<", "Box<", "vec!", "std::",
+            ] {
+                assert!(
+                    !code.contains(banned),
+                    "{name}: `{banned}` in the emitted code"
+                );
+            }
+            let flat: String = code.split_whitespace().collect::<Vec<_>>().join(" ");
+            assert_eq!(
+                flat.matches("assert!").count(),
+                flat.matches("const { assert!").count()
+            );
             if bless {
                 std::fs::write(&golden, &e.source).unwrap();
             } else if std::fs::read_to_string(&golden).ok().as_deref() != Some(&e.source) {

@@ -825,10 +825,12 @@ pub mod labc_rt {
     /// Whether every root of the real polynomial `c[0] zⁿ + c[1] zⁿ⁻¹ + … + c[n]` (`c[0] ≠ 0`,
     /// `n ≤ 7`) lies strictly inside the unit circle, by the Schur–Cohn recursion: with
     /// `a = c[n] / c[0]`, the polynomial is stable iff `|a| < 1` and the degree-`n − 1` polynomial
-    /// `c[i] − a c[n − i]` is. NaN coefficients are unstable. Panics for `n > 7` or an empty slice
-    /// (programming misuse).
+    /// `c[i] − a c[n − i]` is. NaN coefficients are unstable, and so (not a polynomial it takes) is
+    /// an empty slice or a degree above 7.
     pub fn schur_stable(c: &[f64]) -> bool {
-        assert!(! c.is_empty() && c.len() <= 8, "schur_stable takes degree 0 to 7");
+        if c.is_empty() || c.len() > 8 {
+            return false;
+        }
         let mut p = [0.0; 8];
         p[..c.len()].copy_from_slice(c);
         let mut n = c.len() - 1;
@@ -853,10 +855,13 @@ pub mod labc_rt {
     /// `z (z − 1)^q − k (z − 1)^q + z Σ_j K_j T^j (z − 1)^(q − j)`, highest power first (degree
     /// `q + 1`). It comes from `e_n+1 = k e_n − Σ_j K_j U^(j)_n+1` with `U^(1)_n+1 = U^(1)_n + T e_n`
     /// and `U^(j)_n+1 = U^(j)_n + T U^(j−1)_n` (so `U^(j) = T^j e / (z − 1)^j`); for `q = 1` it is
-    /// `z² − (1 + k − K_I T) z + k` (paper eq. (37)).
+    /// `z² − (1 + k − K_I T) z + k` (paper eq. (37)). Other orders give zeros (no polynomial, which
+    /// [`schur_stable`] calls unstable).
     pub fn integral_polynomial(gain: f64, ki: &[f64], period: f64) -> [f64; 5] {
         let q = ki.len();
-        assert!((1..= 3).contains(& q), "integral orders are 1 to 3");
+        if !(1..=3).contains(&q) {
+            return [0.0; 5];
+        }
         let binom = |m: usize| -> [f64; 5] {
             let mut c = [0.0; 5];
             c[0] = 1.0;
