@@ -36,6 +36,21 @@ labc::labc_model! {
     sacrificed { s }
 }
 
+labc::labc_model! {
+    /// The kinematic unicycle of C2 with the constrained table's limits declared.
+    pub struct TightUnicycle;
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    limits { v = 0.3, w = 0.8 }
+}
+
 use labc::core::generic::GenericLabc;
 use labc::models::{
     DynamicPreset, PioneerContinuous, PioneerContinuousController, PioneerContinuousGains,
@@ -47,10 +62,16 @@ use labc::models::{
 };
 use labc::{Extrapolation, StepError};
 
+// Generated (`labc emit`): compared as written, not reformatted.
+#[rustfmt::skip]
 #[path = "../tests/golden/pioneer_kinematic.rs"]
 mod emitted_c2;
+// Generated (`labc emit`): compared as written, not reformatted.
+#[rustfmt::skip]
 #[path = "../tests/golden/pioneer_dynamic.rs"]
 mod emitted_dynamic;
+// Generated (`labc emit`): compared as written, not reformatted.
+#[rustfmt::skip]
 #[path = "../tests/golden/vessel.rs"]
 mod emitted_vessel;
 use labc_emitted_nostd::{double, single};
@@ -1153,4 +1174,48 @@ fn constrained_table(s: &[Sample]) {
     println!("| unconstrained | {tp:.1} | 1.00 |");
     println!("| small-box solver | {tb:.1} | {:.2} |", tb / tp);
     println!("| clarabel (wheel limits) | {tw:.1} | {:.2} |", tw / tp);
+
+    // The same box declared in the model: the generated `step_within_limits`, no trait, no
+    // slices, against the generated unconstrained step.
+    let tight = || {
+        TightUnicycleController::new(
+            TightUnicycle {},
+            TightUnicycleGains::uniform(K),
+            T,
+            Extrapolation::First,
+        )
+        .unwrap()
+    };
+    let (mut free, mut within) = (tight(), tight());
+    let saturated = s
+        .iter()
+        .filter(|x| {
+            let u = free.step(&x.state, &x.now, &x.next).unwrap_or([0.0; 2]);
+            u[0].abs() > 0.3 || u[1].abs() > 0.8
+        })
+        .count();
+    free.reset();
+    let (mut tf, mut tl) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..30 {
+        tf = tf.min(per_step(s, |x| {
+            free.step(black_box(&x.state), &x.now, &x.next)
+                .map_or(0.0, |u| u[0])
+        }));
+        tl = tl.min(per_step(s, |x| {
+            within
+                .step_within_limits(black_box(&x.state), &x.now, &x.next)
+                .map_or(0.0, |u| u[0])
+        }));
+    }
+    println!(
+        "\nThe same box declared in the model (`limits {{ v = 0.3, w = 0.8 }}`; {:.0} % of the samples' commands outside it), generated inherent steps (ns per step):",
+        100.0 * saturated as f64 / s.len() as f64
+    );
+    println!("| form | ns/step | ratio to unconstrained |");
+    println!("|---|---:|---:|");
+    println!("| unconstrained `step` | {tf:.1} | 1.00 |");
+    println!(
+        "| `step_within_limits` (small-box solver) | {tl:.1} | {:.2} |",
+        tl / tf
+    );
 }

@@ -6,6 +6,8 @@
 //!
 //! Run with `cargo run --example standalone_controller`.
 
+// Generated (`labc emit`): compared as written, not reformatted.
+#[rustfmt::skip]
 #[path = "../tests/golden/pioneer_kinematic.rs"]
 mod pioneer_kinematic;
 

@@ -1166,13 +1166,47 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     };
 
     let has_limits = model.input_limits.iter().any(|l| l.is_finite());
-    let x_binding_standalone = if p.memory.is_empty() {
+    let x_binding_array = if p.memory.is_empty() {
         quote!(let x = *state;)
     } else {
         quote!(let mut x = *state;)
     };
+    let within = has_limits.then(|| {
+        quote! {
+            /// [`Self::step`] with the command kept within the model's declared actuator
+            /// limits (`|u_j| ≤ INPUT_LIMITS[j]`): where the step's command `u*` is outside
+            /// them, the exact solution of `min ‖A (u − u*)‖²` over the limits, `A` the
+            /// design matrix of the step (the least-squares problem the design solved, with
+            /// the limits), by the exact bounded active-set search (`bounded_block`), with no
+            /// allocation. For orthogonal columns of `A` this is the clipped command.
+            ///
+            /// # Errors
+            /// As [`Self::step`].
+            pub fn step_within_limits(
+                &mut self,
+                state: &[f64; #nx],
+                reference_now: &[f64; #nt],
+                #second: &[f64; #nt],
+                #accel_param
+            ) -> #rt::Result<[f64; #nu], #rt::StepError> {
+                let u = self.step(state, reference_now, #second, #accel_arg)?;
+                let upper = #name::INPUT_LIMITS;
+                if u.iter().zip(&upper).all(|(v, hi)| v.abs() <= *hi) {
+                    return #rt::Result::Ok(u);
+                }
+                let lower = upper.map(|l| -l);
+                #x_binding_array
+                #( x[#decided_idx] = self.last_now[#decided_slot]; )*
+                let a = self.model.input_matrix(&x);
+                let b = a.map(|row| row.iter().zip(&u).map(|(g, v)| g * v).sum::<f64>());
+                #rt::Result::Ok(#rt::bounded_block::<#nx, #nu>(&a, &b, u, &lower, &upper))
+            }
+        }
+    });
     let limits_methods = if !opts.standalone {
         quote! {
+            #within
+
                 /// This controller with its command kept within the model's declared actuator limits
                 /// (`limits { … }`, the model's `INPUT_LIMITS`) by the constrained least-squares step:
                 /// `labc::core::constrain::Constrained` with the exact small-box solver. Add rate
@@ -1186,42 +1220,12 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 }
         }
     } else {
-        let within = has_limits.then(|| {
-            quote! {
-                /// [`Self::step`] with the command kept within the model's declared actuator
-                /// limits (`|u_j| ≤ INPUT_LIMITS[j]`): where the step's command `u*` is outside
-                /// them, the exact solution of `min ‖A (u − u*)‖²` over the limits, `A` the
-                /// design matrix of the step (the least-squares problem the design solved, with
-                /// the limits), by the bounded active-set search of `labc_rt::bounded_block`.
-                /// For orthogonal columns of `A` this is the clipped command.
-                ///
-                /// # Errors
-                /// As [`Self::step`].
-                pub fn step_within_limits(
-                    &mut self,
-                    state: &[f64; #nx],
-                    reference_now: &[f64; #nt],
-                    #second: &[f64; #nt],
-                    #accel_param
-                ) -> #rt::Result<[f64; #nu], #rt::StepError> {
-                    let u = self.step(state, reference_now, #second, #accel_arg)?;
-                    let upper = #name::INPUT_LIMITS;
-                    if u.iter().zip(&upper).all(|(v, hi)| v.abs() <= *hi) {
-                        return #rt::Result::Ok(u);
-                    }
-                    let lower = upper.map(|l| -l);
-                    let a = self.design_matrix(state);
-                    let b = a.map(|row| row.iter().zip(&u).map(|(g, v)| g * v).sum::<f64>());
-                    #rt::Result::Ok(#rt::bounded_block::<#nx, #nu>(&a, &b, u, &lower, &upper))
-                }
-            }
-        });
         quote! {
             /// The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state`: the
             /// input matrix with the decided sacrificed states at their last references (for
             /// the unicycle, paper eq. (26)).
             pub fn design_matrix(&self, state: &[f64; #nx]) -> [[f64; #nu]; #nx] {
-                #x_binding_standalone
+                #x_binding_array
                 #( x[#decided_idx] = self.last_now[#decided_slot]; )*
                 self.model.input_matrix(&x)
             }

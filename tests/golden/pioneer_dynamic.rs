@@ -52,14 +52,22 @@ impl PioneerDynamic {
     /// (`f64::INFINITY` where none is).
     pub const INPUT_LIMITS: [f64; 2usize] = [f64::INFINITY, f64::INFINITY];
     /// Parameter names (the struct's fields).
-    pub const PARAM_NAMES: &'static [&'static str] = &["a1", "a2", "a3", "a4", "a5", "a6"];
+    pub const PARAM_NAMES: &'static [&'static str] = &[
+        "a1",
+        "a2",
+        "a3",
+        "a4",
+        "a5",
+        "a6",
+    ];
     /// Drift `f(x)` of `ẋ = f(x) + g(x) u`.
     pub fn drift(&self, x: &[f64; 5usize]) -> [f64; 5usize] {
         [
             (x[3usize] * x[2usize].cos()),
             (x[3usize] * x[2usize].sin()),
             x[4usize],
-            (((self.a3 / self.a1) * x[4usize].powi(2i32)) - (x[3usize] * (self.a4 / self.a1))),
+            (((self.a3 / self.a1) * x[4usize].powi(2i32))
+                - (x[3usize] * (self.a4 / self.a1))),
             ((-(x[4usize] * (x[3usize] * (self.a5 / self.a2))))
                 - (x[4usize] * (self.a6 / self.a2))),
         ]
@@ -80,11 +88,10 @@ impl PioneerDynamic {
             (x[3usize] * x[2usize].cos()),
             (x[3usize] * x[2usize].sin()),
             x[4usize],
-            ((((self.a3 / self.a1) * x[4usize].powi(2i32)) - (x[3usize] * (self.a4 / self.a1)))
-                + (u[0usize] / self.a1)),
+            ((((self.a3 / self.a1) * x[4usize].powi(2i32))
+                - (x[3usize] * (self.a4 / self.a1))) + (u[0usize] / self.a1)),
             (((-(x[4usize] * (x[3usize] * (self.a5 / self.a2))))
-                - (x[4usize] * (self.a6 / self.a2)))
-                + (u[1usize] / self.a2)),
+                - (x[4usize] * (self.a6 / self.a2))) + (u[1usize] / self.a2)),
         ]
     }
 }
@@ -464,7 +471,9 @@ impl PioneerDynamicController {
         let t0: f64 = (1f64 / m0);
         // level 2 · block 2 · linear in one unknown
         if !((t0).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular { row: "der(v)" });
+            return labc_rt::Result::Err(labc_rt::StepError::Singular {
+                row: "der(v)",
+            });
         }
         let u0: f64 = ((b3 - (((m2 / m0) * x4.powi(2i32)) - (x3 * (m3 / m0)))) / t0);
         // level 2 · extrapolation of `w_ez` · (30)
@@ -475,7 +484,9 @@ impl PioneerDynamicController {
         let t1: f64 = (1f64 / m1);
         // level 3 · block 1 · linear in one unknown
         if !((t1).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular { row: "der(w)" });
+            return labc_rt::Result::Err(labc_rt::StepError::Singular {
+                row: "der(w)",
+            });
         }
         let u1: f64 = ((b4 - ((-(x4 * (x3 * (m4 / m1)))) - (x4 * (m5 / m1)))) / t1);
         // the command u_n
@@ -580,41 +591,25 @@ pub mod labc_rt {
                     )
                 }
                 DesignError::InvalidGain { name, value } => {
-                    write!(
-                        f,
-                        "gain `{name}` is {value}; it must be finite and positive"
-                    )
+                    write!(f, "gain `{name}` is {value}; it must be finite and positive")
                 }
                 DesignError::InvalidPeriod(t) => {
                     write!(f, "sampling period {t} must be finite and positive")
                 }
-                DesignError::InvalidReferenceBounds {
-                    state,
-                    lower,
-                    upper,
-                } => {
+                DesignError::InvalidReferenceBounds { state, lower, upper } => {
                     write!(
                         f,
                         "bounds [{lower}, {upper}] on the reference of `{state}` are not an interval"
                     )
                 }
-                DesignError::UnstableIntegral {
-                    state,
-                    gain,
-                    integral,
-                } => {
+                DesignError::UnstableIntegral { state, gain, integral } => {
                     write!(
                         f,
                         "integral gain {integral} of `{state}` (with k = {gain}) puts an error pole of \
                  z² − (1 + k − K_I T) z + k outside the unit circle; it needs 0 ≤ K_I T < 2 (1 + k)"
                     )
                 }
-                DesignError::UnstableIntegrals {
-                    state,
-                    gain,
-                    ki,
-                    order,
-                } => {
+                DesignError::UnstableIntegrals { state, gain, ki, order } => {
                     write!(
                         f,
                         "integral gains {:?} of `{state}` (order {order}, k = {gain}) put an error pole of \
@@ -622,7 +617,10 @@ pub mod labc_rt {
                         & ki[..* order]
                     )
                 }
-                DesignError::InvalidAntiWindup { name, value } if *name == "back_calculation" => {
+                DesignError::InvalidAntiWindup {
+                    name,
+                    value,
+                } if *name == "back_calculation" => {
                     write!(
                         f,
                         "anti-windup `{name}` is {value}; it must lie in [0, 1] (0 is off)"
@@ -649,13 +647,7 @@ pub mod labc_rt {
             a
         } else {
             let w = a - TAU * ((a + PI) / TAU).floor();
-            if w >= PI {
-                w - TAU
-            } else if w < -PI {
-                w + TAU
-            } else {
-                w
-            }
+            if w >= PI { w - TAU } else if w < -PI { w + TAU } else { w }
         }
     }
     /// The representative of `angle` (mod 2π) nearest to `near`: `near + wrap(angle − near)`.
@@ -665,11 +657,7 @@ pub mod labc_rt {
     #[inline]
     pub fn unwrap_near(angle: f64, near: f64) -> f64 {
         let d = angle - near;
-        if (-PI..PI).contains(&d) {
-            angle
-        } else {
-            near + wrap_pi(d)
-        }
+        if (-PI..PI).contains(&d) { angle } else { near + wrap_pi(d) }
     }
     /// The angle `q` of the polar pair `s cos q = p1`, `s sin q = p2` (paper eq. (27)), on the branch
     /// nearest `measured`. When `(p1, p2)` is (numerically) zero the angle is undetermined
@@ -888,7 +876,7 @@ pub mod labc_rt {
                 Extrapolation::First => 1,
                 Extrapolation::Second | Extrapolation::Quadratic => 2,
             }
-            .min(self.len);
+                .min(self.len);
             match available {
                 0 => now,
                 1 => now + diff(now, self.values[0]),
@@ -912,24 +900,38 @@ pub mod labc_rt {
         if (0.0..1.0).contains(&value) {
             Ok(value)
         } else {
-            Err(DesignError::GainOutOfRange { state, value })
+            Err(DesignError::GainOutOfRange {
+                state,
+                value,
+            })
         }
     }
     /// Checks a continuous-time LABC gain: finite and positive (paper §3: `k > 0`).
     ///
     /// # Errors
     /// [`DesignError::GainOutOfRange`] otherwise.
-    pub fn check_continuous_gain(state: &'static str, value: f64) -> Result<f64, DesignError> {
+    pub fn check_continuous_gain(
+        state: &'static str,
+        value: f64,
+    ) -> Result<f64, DesignError> {
         if value.is_finite() && value > 0.0 {
             Ok(value)
         } else {
-            Err(DesignError::GainOutOfRange { state, value })
+            Err(DesignError::GainOutOfRange {
+                state,
+                value,
+            })
         }
     }
     /// The backward-difference rate `(now − previous) / T` of a decided reference (wrapped for
     /// angles), 0 without a previous value (paper Remark 1).
     #[inline]
-    pub fn backward_rate(now: f64, previous: Option<f64>, period: f64, angle: bool) -> f64 {
+    pub fn backward_rate(
+        now: f64,
+        previous: Option<f64>,
+        period: f64,
+        angle: bool,
+    ) -> f64 {
         match previous {
             None => 0.0,
             Some(p) if angle => wrap_pi(now - p) / period,
@@ -944,7 +946,10 @@ pub mod labc_rt {
         if value.is_finite() {
             Ok(value)
         } else {
-            Err(DesignError::NonFiniteParameter { name, value })
+            Err(DesignError::NonFiniteParameter {
+                name,
+                value,
+            })
         }
     }
     /// Checks an integral gain against its state's gain `k` and the period: the error poles, the
@@ -961,11 +966,13 @@ pub mod labc_rt {
     ) -> Result<f64, DesignError> {
         match check_integral_orders(state, gain, &[integral], period) {
             Ok(()) => Ok(integral),
-            Err(_) => Err(DesignError::UnstableIntegral {
-                state,
-                gain,
-                integral,
-            }),
+            Err(_) => {
+                Err(DesignError::UnstableIntegral {
+                    state,
+                    gain,
+                    integral,
+                })
+            }
         }
     }
     /// Whether every root of the real polynomial `c[0] zⁿ + c[1] zⁿ⁻¹ + … + c[n]` (`c[0] ≠ 0`,
@@ -1114,17 +1121,29 @@ pub mod labc_rt {
     ///
     /// # Errors
     /// [`DesignError::InvalidAntiWindup`] otherwise.
-    pub fn check_anti_windup(name: &'static str, value: f64) -> Result<f64, DesignError> {
+    pub fn check_anti_windup(
+        name: &'static str,
+        value: f64,
+    ) -> Result<f64, DesignError> {
         if value > 0.0 {
             Ok(value)
         } else {
-            Err(DesignError::InvalidAntiWindup { name, value })
+            Err(DesignError::InvalidAntiWindup {
+                name,
+                value,
+            })
         }
     }
     /// One step of an integrator with anti-windup, paper eq. (37): `U_n+1 = U_n + T e_n`, frozen
     /// (conditional integration) while `|e_n| > window`, and clamped to `±limit`.
     #[inline]
-    pub fn integrate(previous: f64, error: f64, period: f64, window: f64, limit: f64) -> f64 {
+    pub fn integrate(
+        previous: f64,
+        error: f64,
+        period: f64,
+        window: f64,
+        limit: f64,
+    ) -> f64 {
         integrate_higher(previous, error, error, period, window, limit)
     }
     /// Checks a sampling period: finite and positive.
@@ -1147,7 +1166,10 @@ pub mod labc_rt {
     pub const BOUND_SLACK: f64 = 1e-12;
     /// `H = AᵀA` and `c = Aᵀb` of `a` (`b.len() × N`, by rows).
     #[inline]
-    pub fn normal_equations<const N: usize>(a: &[f64], b: &[f64]) -> ([[f64; N]; N], [f64; N]) {
+    pub fn normal_equations<const N: usize>(
+        a: &[f64],
+        b: &[f64],
+    ) -> ([[f64; N]; N], [f64; N]) {
         let m = N;
         let mut h = [[0.0; N]; N];
         let mut c = [0.0; N];
@@ -1410,8 +1432,7 @@ pub mod labc_rt {
             let ok = match set[i] {
                 Bound::Free => {
                     u[i] >= lower[i] - BOUND_SLACK * size
-                        && u[i] <= upper[i] + BOUND_SLACK * size
-                        && g.abs() <= tol
+                        && u[i] <= upper[i] + BOUND_SLACK * size && g.abs() <= tol
                 }
                 Bound::Lower => g >= -tol,
                 Bound::Upper => g <= tol,
@@ -1476,8 +1497,7 @@ pub mod labc_rt {
                 }
                 StepError::Singular { row } => {
                     write!(
-                        f,
-                        "row `{row}` is singular at this state (its pivot is zero)"
+                        f, "row `{row}` is singular at this state (its pivot is zero)"
                     )
                 }
                 StepError::OutOfRange { row } => {
@@ -1524,7 +1544,9 @@ pub mod labc_rt {
                         beta += row[q] * row[q];
                         gamma += row[p] * row[q];
                     }
-                    if gamma == 0.0 || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt() {
+                    if gamma == 0.0
+                        || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt()
+                    {
                         continue;
                     }
                     rotated = true;
@@ -1601,7 +1623,10 @@ pub mod labc_rt {
         r.iter().fold(0.0f64, |m, v| m.max(v.abs()))
     }
     /// `x` solving `a x = b` by Gaussian elimination with partial pivoting; `None` when singular.
-    fn solve_linear<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option<[f64; N]> {
+    fn solve_linear<const N: usize>(
+        mut a: [[f64; N]; N],
+        mut b: [f64; N],
+    ) -> Option<[f64; N]> {
         for k in 0..N {
             let mut p = k;
             for i in k + 1..N {
@@ -1702,10 +1727,6 @@ pub mod labc_rt {
                 break;
             }
         }
-        if max_abs(&r) <= tol {
-            Ok(z)
-        } else {
-            Err(SolveFailure::NoConvergence)
-        }
+        if max_abs(&r) <= tol { Ok(z) } else { Err(SolveFailure::NoConvergence) }
     }
 }

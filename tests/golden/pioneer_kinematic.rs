@@ -37,19 +37,11 @@ impl PioneerKinematic {
     }
     /// Input matrix `g(x)` of `ẋ = f(x) + g(x) u`, `g[state][input]`.
     pub fn input_matrix(&self, x: &[f64; 3usize]) -> [[f64; 2usize]; 3usize] {
-        [
-            [x[2usize].cos(), 0f64],
-            [x[2usize].sin(), 0f64],
-            [0f64, 1f64],
-        ]
+        [[x[2usize].cos(), 0f64], [x[2usize].sin(), 0f64], [0f64, 1f64]]
     }
     /// `ẋ = f(x) + g(x) u`.
     pub fn derivative(&self, x: &[f64; 3usize], u: &[f64; 2usize]) -> [f64; 3usize] {
-        [
-            (u[0usize] * x[2usize].cos()),
-            (u[0usize] * x[2usize].sin()),
-            u[1usize],
-        ]
+        [(u[0usize] * x[2usize].cos()), (u[0usize] * x[2usize].sin()), u[1usize]]
     }
 }
 /// Gains of [`PioneerKinematicController`]: one per tracked and decided sacrificed state, each in [0, 1) (paper eq. (21)).
@@ -68,11 +60,7 @@ impl PioneerKinematicGains {
     pub const NAMES: [&'static str; 3usize] = ["x", "y", "theta"];
     /// The same gain `k` for every state.
     pub const fn uniform(k: f64) -> Self {
-        Self {
-            x: k,
-            y: k,
-            theta: k,
-        }
+        Self { x: k, y: k, theta: k }
     }
     /// The gains in [`Self::NAMES`] order.
     pub const fn from_array(k: [f64; 3usize]) -> Self {
@@ -219,8 +207,8 @@ impl PioneerKinematicController {
     /// limits (`|u_j| ≤ INPUT_LIMITS[j]`): where the step's command `u*` is outside
     /// them, the exact solution of `min ‖A (u − u*)‖²` over the limits, `A` the
     /// design matrix of the step (the least-squares problem the design solved, with
-    /// the limits), by the bounded active-set search of `labc_rt::bounded_block`.
-    /// For orthogonal columns of `A` this is the clipped command.
+    /// the limits), by the exact bounded active-set search (`bounded_block`), with no
+    /// allocation. For orthogonal columns of `A` this is the clipped command.
     ///
     /// # Errors
     /// As [`Self::step`].
@@ -236,11 +224,13 @@ impl PioneerKinematicController {
             return labc_rt::Result::Ok(u);
         }
         let lower = upper.map(|l| -l);
-        let a = self.design_matrix(state);
+        let mut x = *state;
+        x[2usize] = self.last_now[0usize];
+        let a = self.model.input_matrix(&x);
         let b = a.map(|row| row.iter().zip(&u).map(|(g, v)| g * v).sum::<f64>());
-        labc_rt::Result::Ok(labc_rt::bounded_block::<3usize, 2usize>(
-            &a, &b, u, &lower, &upper,
-        ))
+        labc_rt::Result::Ok(
+            labc_rt::bounded_block::<3usize, 2usize>(&a, &b, u, &lower, &upper),
+        )
     }
     /// Bounds on the decided sacrificed references, in [`Self::SACRIFICED_NAMES`] order
     /// (`±∞` for none; all unbounded until set): each decided reference is kept within
@@ -472,41 +462,25 @@ pub mod labc_rt {
                     )
                 }
                 DesignError::InvalidGain { name, value } => {
-                    write!(
-                        f,
-                        "gain `{name}` is {value}; it must be finite and positive"
-                    )
+                    write!(f, "gain `{name}` is {value}; it must be finite and positive")
                 }
                 DesignError::InvalidPeriod(t) => {
                     write!(f, "sampling period {t} must be finite and positive")
                 }
-                DesignError::InvalidReferenceBounds {
-                    state,
-                    lower,
-                    upper,
-                } => {
+                DesignError::InvalidReferenceBounds { state, lower, upper } => {
                     write!(
                         f,
                         "bounds [{lower}, {upper}] on the reference of `{state}` are not an interval"
                     )
                 }
-                DesignError::UnstableIntegral {
-                    state,
-                    gain,
-                    integral,
-                } => {
+                DesignError::UnstableIntegral { state, gain, integral } => {
                     write!(
                         f,
                         "integral gain {integral} of `{state}` (with k = {gain}) puts an error pole of \
                  z² − (1 + k − K_I T) z + k outside the unit circle; it needs 0 ≤ K_I T < 2 (1 + k)"
                     )
                 }
-                DesignError::UnstableIntegrals {
-                    state,
-                    gain,
-                    ki,
-                    order,
-                } => {
+                DesignError::UnstableIntegrals { state, gain, ki, order } => {
                     write!(
                         f,
                         "integral gains {:?} of `{state}` (order {order}, k = {gain}) put an error pole of \
@@ -514,7 +488,10 @@ pub mod labc_rt {
                         & ki[..* order]
                     )
                 }
-                DesignError::InvalidAntiWindup { name, value } if *name == "back_calculation" => {
+                DesignError::InvalidAntiWindup {
+                    name,
+                    value,
+                } if *name == "back_calculation" => {
                     write!(
                         f,
                         "anti-windup `{name}` is {value}; it must lie in [0, 1] (0 is off)"
@@ -541,13 +518,7 @@ pub mod labc_rt {
             a
         } else {
             let w = a - TAU * ((a + PI) / TAU).floor();
-            if w >= PI {
-                w - TAU
-            } else if w < -PI {
-                w + TAU
-            } else {
-                w
-            }
+            if w >= PI { w - TAU } else if w < -PI { w + TAU } else { w }
         }
     }
     /// The representative of `angle` (mod 2π) nearest to `near`: `near + wrap(angle − near)`.
@@ -557,11 +528,7 @@ pub mod labc_rt {
     #[inline]
     pub fn unwrap_near(angle: f64, near: f64) -> f64 {
         let d = angle - near;
-        if (-PI..PI).contains(&d) {
-            angle
-        } else {
-            near + wrap_pi(d)
-        }
+        if (-PI..PI).contains(&d) { angle } else { near + wrap_pi(d) }
     }
     /// The angle `q` of the polar pair `s cos q = p1`, `s sin q = p2` (paper eq. (27)), on the branch
     /// nearest `measured`. When `(p1, p2)` is (numerically) zero the angle is undetermined
@@ -780,7 +747,7 @@ pub mod labc_rt {
                 Extrapolation::First => 1,
                 Extrapolation::Second | Extrapolation::Quadratic => 2,
             }
-            .min(self.len);
+                .min(self.len);
             match available {
                 0 => now,
                 1 => now + diff(now, self.values[0]),
@@ -804,24 +771,38 @@ pub mod labc_rt {
         if (0.0..1.0).contains(&value) {
             Ok(value)
         } else {
-            Err(DesignError::GainOutOfRange { state, value })
+            Err(DesignError::GainOutOfRange {
+                state,
+                value,
+            })
         }
     }
     /// Checks a continuous-time LABC gain: finite and positive (paper §3: `k > 0`).
     ///
     /// # Errors
     /// [`DesignError::GainOutOfRange`] otherwise.
-    pub fn check_continuous_gain(state: &'static str, value: f64) -> Result<f64, DesignError> {
+    pub fn check_continuous_gain(
+        state: &'static str,
+        value: f64,
+    ) -> Result<f64, DesignError> {
         if value.is_finite() && value > 0.0 {
             Ok(value)
         } else {
-            Err(DesignError::GainOutOfRange { state, value })
+            Err(DesignError::GainOutOfRange {
+                state,
+                value,
+            })
         }
     }
     /// The backward-difference rate `(now − previous) / T` of a decided reference (wrapped for
     /// angles), 0 without a previous value (paper Remark 1).
     #[inline]
-    pub fn backward_rate(now: f64, previous: Option<f64>, period: f64, angle: bool) -> f64 {
+    pub fn backward_rate(
+        now: f64,
+        previous: Option<f64>,
+        period: f64,
+        angle: bool,
+    ) -> f64 {
         match previous {
             None => 0.0,
             Some(p) if angle => wrap_pi(now - p) / period,
@@ -836,7 +817,10 @@ pub mod labc_rt {
         if value.is_finite() {
             Ok(value)
         } else {
-            Err(DesignError::NonFiniteParameter { name, value })
+            Err(DesignError::NonFiniteParameter {
+                name,
+                value,
+            })
         }
     }
     /// Checks an integral gain against its state's gain `k` and the period: the error poles, the
@@ -853,11 +837,13 @@ pub mod labc_rt {
     ) -> Result<f64, DesignError> {
         match check_integral_orders(state, gain, &[integral], period) {
             Ok(()) => Ok(integral),
-            Err(_) => Err(DesignError::UnstableIntegral {
-                state,
-                gain,
-                integral,
-            }),
+            Err(_) => {
+                Err(DesignError::UnstableIntegral {
+                    state,
+                    gain,
+                    integral,
+                })
+            }
         }
     }
     /// Whether every root of the real polynomial `c[0] zⁿ + c[1] zⁿ⁻¹ + … + c[n]` (`c[0] ≠ 0`,
@@ -1006,17 +992,29 @@ pub mod labc_rt {
     ///
     /// # Errors
     /// [`DesignError::InvalidAntiWindup`] otherwise.
-    pub fn check_anti_windup(name: &'static str, value: f64) -> Result<f64, DesignError> {
+    pub fn check_anti_windup(
+        name: &'static str,
+        value: f64,
+    ) -> Result<f64, DesignError> {
         if value > 0.0 {
             Ok(value)
         } else {
-            Err(DesignError::InvalidAntiWindup { name, value })
+            Err(DesignError::InvalidAntiWindup {
+                name,
+                value,
+            })
         }
     }
     /// One step of an integrator with anti-windup, paper eq. (37): `U_n+1 = U_n + T e_n`, frozen
     /// (conditional integration) while `|e_n| > window`, and clamped to `±limit`.
     #[inline]
-    pub fn integrate(previous: f64, error: f64, period: f64, window: f64, limit: f64) -> f64 {
+    pub fn integrate(
+        previous: f64,
+        error: f64,
+        period: f64,
+        window: f64,
+        limit: f64,
+    ) -> f64 {
         integrate_higher(previous, error, error, period, window, limit)
     }
     /// Checks a sampling period: finite and positive.
@@ -1039,7 +1037,10 @@ pub mod labc_rt {
     pub const BOUND_SLACK: f64 = 1e-12;
     /// `H = AᵀA` and `c = Aᵀb` of `a` (`b.len() × N`, by rows).
     #[inline]
-    pub fn normal_equations<const N: usize>(a: &[f64], b: &[f64]) -> ([[f64; N]; N], [f64; N]) {
+    pub fn normal_equations<const N: usize>(
+        a: &[f64],
+        b: &[f64],
+    ) -> ([[f64; N]; N], [f64; N]) {
         let m = N;
         let mut h = [[0.0; N]; N];
         let mut c = [0.0; N];
@@ -1302,8 +1303,7 @@ pub mod labc_rt {
             let ok = match set[i] {
                 Bound::Free => {
                     u[i] >= lower[i] - BOUND_SLACK * size
-                        && u[i] <= upper[i] + BOUND_SLACK * size
-                        && g.abs() <= tol
+                        && u[i] <= upper[i] + BOUND_SLACK * size && g.abs() <= tol
                 }
                 Bound::Lower => g >= -tol,
                 Bound::Upper => g <= tol,
@@ -1368,8 +1368,7 @@ pub mod labc_rt {
                 }
                 StepError::Singular { row } => {
                     write!(
-                        f,
-                        "row `{row}` is singular at this state (its pivot is zero)"
+                        f, "row `{row}` is singular at this state (its pivot is zero)"
                     )
                 }
                 StepError::OutOfRange { row } => {
@@ -1416,7 +1415,9 @@ pub mod labc_rt {
                         beta += row[q] * row[q];
                         gamma += row[p] * row[q];
                     }
-                    if gamma == 0.0 || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt() {
+                    if gamma == 0.0
+                        || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt()
+                    {
                         continue;
                     }
                     rotated = true;
@@ -1493,7 +1494,10 @@ pub mod labc_rt {
         r.iter().fold(0.0f64, |m, v| m.max(v.abs()))
     }
     /// `x` solving `a x = b` by Gaussian elimination with partial pivoting; `None` when singular.
-    fn solve_linear<const N: usize>(mut a: [[f64; N]; N], mut b: [f64; N]) -> Option<[f64; N]> {
+    fn solve_linear<const N: usize>(
+        mut a: [[f64; N]; N],
+        mut b: [f64; N],
+    ) -> Option<[f64; N]> {
         for k in 0..N {
             let mut p = k;
             for i in k + 1..N {
@@ -1594,10 +1598,6 @@ pub mod labc_rt {
                 break;
             }
         }
-        if max_abs(&r) <= tol {
-            Ok(z)
-        } else {
-            Err(SolveFailure::NoConvergence)
-        }
+        if max_abs(&r) <= tol { Ok(z) } else { Err(SolveFailure::NoConvergence) }
     }
 }
