@@ -26,6 +26,28 @@ fn sources(root: &Path, dir: &str) -> Vec<PathBuf> {
     files
 }
 
+/// Emits `name` of `text` into `out/<module>.rs`, declares it in `decls`, and returns its path.
+fn declare(
+    decls: &mut String,
+    out: &Path,
+    text: &str,
+    name: &str,
+    opts: EmitOptions,
+    module: &str,
+) -> TokenStream {
+    let e = emit(text, Some(name), opts).unwrap();
+    let file = out.join(format!("{module}.rs"));
+    std::fs::write(&file, e.source).unwrap();
+    writeln!(
+        decls,
+        "#[path = {:?}]\npub mod {module};",
+        file.display().to_string()
+    )
+    .unwrap();
+    let m = format_ident!("{module}");
+    quote!(crate::emitted::#m)
+}
+
 struct Pair {
     /// The emitted module's path and its float type.
     path: TokenStream,
@@ -85,27 +107,20 @@ fn main() {
                     float: Float::F64,
                     variant: "std f64 (golden)",
                 });
-                let e = emit(
+                let opts = EmitOptions {
+                    float: Float::F32,
+                    no_std: false,
+                };
+                let path = declare(
+                    &mut decls,
+                    &out,
                     &text,
-                    Some(&name),
-                    EmitOptions {
-                        float: Float::F32,
-                        no_std: false,
-                    },
-                )
-                .unwrap();
-                let file = out.join(format!("{snake}_f32.rs"));
-                std::fs::write(&file, e.source).unwrap();
-                let module = format!("f32_{snake}");
-                writeln!(
-                    decls,
-                    "#[path = {:?}]\npub mod {module};",
-                    file.display().to_string()
-                )
-                .unwrap();
-                let m = format_ident!("{module}");
+                    &name,
+                    opts,
+                    &format!("f32_{snake}"),
+                );
                 pairs.push(Pair {
-                    path: quote!(crate::emitted::#m),
+                    path,
                     float: Float::F32,
                     variant: "std f32",
                 });
@@ -121,19 +136,17 @@ fn main() {
                     variant: "no_std f32",
                 });
             } else {
-                let e = emit(&text, Some(&name), EmitOptions::default()).unwrap();
-                let file = out.join(format!("m{f}_{snake}.rs"));
-                std::fs::write(&file, e.source).unwrap();
                 let module = format!("m{f}_{snake}");
-                writeln!(
-                    decls,
-                    "#[path = {:?}]\npub mod {module};",
-                    file.display().to_string()
-                )
-                .unwrap();
-                let m = format_ident!("{module}");
+                let path = declare(
+                    &mut decls,
+                    &out,
+                    &text,
+                    &name,
+                    EmitOptions::default(),
+                    &module,
+                );
                 pairs.push(Pair {
-                    path: quote!(crate::emitted::#m),
+                    path,
                     float: Float::F64,
                     variant: "std f64",
                 });

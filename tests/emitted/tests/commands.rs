@@ -181,6 +181,10 @@ fn labc_models_controllers_in_f32_track_within_one_percent_of_f64() {
             let double = cost((e.by_macro)(&p, gain(e), 0.1, KI));
             let single = cost((e.emitted)(&p, gain(e), 0.1, KI));
             let what = format!("{} {} on the {name}", e.model, e.variant);
+            eprintln!(
+                "{what}: cost {single:.6} against {double:.6} in f64 ({:+.4} %)",
+                100.0 * (single - double) / double
+            );
             assert!(double.is_finite() && double > 0.0, "{what}: {double}");
             assert!(
                 (single - double).abs() <= 0.01 * double,
