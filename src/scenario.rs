@@ -14,14 +14,15 @@ use labc_core::metrics::{compute, Metrics};
 use labc_core::trajectory::{paper, Planar, Sampled, Trajectory};
 use labc_core::{Controller, Extrapolation, Model};
 use labc_models::{
-    DynamicPreset, Kanayama, KanayamaGains, PioneerContinuous, PioneerContinuousController,
-    PioneerContinuousGains, PioneerDynamicContinuous, PioneerDynamicContinuousController,
-    PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerExact,
-    PioneerExactController, PioneerExactGains, PioneerExactIntegralGains, PioneerKinematic,
-    PioneerKinematicController, PioneerKinematicGains, PioneerKinematicIntegral,
-    PioneerKinematicIntegralController, PioneerKinematicIntegralGains,
+    DynamicPreset, Kanayama, KanayamaGains, LosPid, LosPidGains, PioneerContinuous,
+    PioneerContinuousController, PioneerContinuousGains, PioneerDynamicContinuous,
+    PioneerDynamicContinuousController, PioneerDynamicContinuousGains, PioneerDynamicController,
+    PioneerDynamicGains, PioneerExact, PioneerExactController, PioneerExactGains,
+    PioneerExactIntegralGains, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains,
+    PioneerKinematicIntegral, PioneerKinematicIntegralController, PioneerKinematicIntegralGains,
     PioneerKinematicIntegralIntegralGains, PioneerTrapezoidal, PioneerTrapezoidalController,
-    PioneerTrapezoidalGains, Vessel, VesselController, VesselGains, COMMAND_LIMITS, VESSEL_LIMITS,
+    PioneerTrapezoidalGains, PointAhead, PointAheadGains, Vessel, VesselController, VesselGains,
+    Vfo, VfoGains, COMMAND_LIMITS, VESSEL_LIMITS,
 };
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -304,6 +305,45 @@ pub enum ControllerSpec {
         ky: Option<f64>,
         /// `ktheta` (default 6).
         ktheta: Option<f64>,
+    },
+    /// C6: the point-ahead controller with saturated gains.
+    PointAhead {
+        /// Output name.
+        name: String,
+        /// `k` (1/s, default 1).
+        k: Option<f64>,
+        /// `l` (m/s, default 0.5).
+        l: Option<f64>,
+        /// The point-ahead distance `a` (m, default 0.2).
+        a: Option<f64>,
+    },
+    /// C7: the VFO-type controller.
+    Vfo {
+        /// Output name.
+        name: String,
+        /// `kp` (1/s, default 1).
+        kp: Option<f64>,
+        /// `kpsi` (1/s, default 2).
+        kpsi: Option<f64>,
+    },
+    /// Line-of-sight guidance with PID surge and heading control, for the vessel.
+    LosPid {
+        /// Output name.
+        name: String,
+        /// Look-ahead distance (m, default 5).
+        lookahead: Option<f64>,
+        /// Along-track gain (default 0.1).
+        ks: Option<f64>,
+        /// Surge proportional gain (default 1).
+        kpu: Option<f64>,
+        /// Surge integral gain (default 0.1).
+        kiu: Option<f64>,
+        /// Heading proportional gain (default 2).
+        kppsi: Option<f64>,
+        /// Heading integral gain (default 0.02).
+        kipsi: Option<f64>,
+        /// Yaw-rate gain (default 3).
+        kdpsi: Option<f64>,
     },
 }
 
@@ -616,7 +656,10 @@ impl ControllerSpec {
             }
             ControllerSpec::LabcDynamic(l) => Some((l, "LABC Euler, dynamic Pioneer (14)")),
             ControllerSpec::LabcVessel(l) => Some((l, "LABC Euler, surface vessel")),
-            ControllerSpec::Kanayama { .. } => None,
+            ControllerSpec::Kanayama { .. }
+            | ControllerSpec::PointAhead { .. }
+            | ControllerSpec::Vfo { .. }
+            | ControllerSpec::LosPid { .. } => None,
         }
     }
 
@@ -634,14 +677,67 @@ impl ControllerSpec {
                     opt(ktheta, d.ktheta)
                 )
             }
+            (ControllerSpec::PointAhead { k, l, a, .. }, None) => {
+                let d = PointAheadGains::default();
+                format!(
+                    "point-ahead with saturated gains (C6): k = {}, l = {}, a = {}",
+                    opt(k, d.k),
+                    opt(l, d.l),
+                    opt(a, d.a)
+                )
+            }
+            (ControllerSpec::Vfo { kp, kpsi, .. }, None) => {
+                let d = VfoGains::default();
+                format!(
+                    "VFO-type (C7): kp = {}, kpsi = {}",
+                    opt(kp, d.kp),
+                    opt(kpsi, d.kpsi)
+                )
+            }
+            (ControllerSpec::LosPid { .. }, None) => {
+                let g = self.los_gains();
+                format!(
+                    "line-of-sight guidance with PID surge and heading: lookahead = {} m, ks = {}, kpu = {}, kiu = {}, kppsi = {}, kipsi = {}, kdpsi = {}",
+                    g.lookahead, g.ks, g.kpu, g.kiu, g.kppsi, g.kipsi, g.kdpsi
+                )
+            }
             (_, None) => unreachable!("every generated kind has LABC settings"),
+        }
+    }
+
+    /// The gains of a `los-pid` controller, defaults where the file gives none.
+    fn los_gains(&self) -> LosPidGains {
+        let d = LosPidGains::default();
+        match self {
+            ControllerSpec::LosPid {
+                lookahead,
+                ks,
+                kpu,
+                kiu,
+                kppsi,
+                kipsi,
+                kdpsi,
+                ..
+            } => LosPidGains {
+                lookahead: lookahead.unwrap_or(d.lookahead),
+                ks: ks.unwrap_or(d.ks),
+                kpu: kpu.unwrap_or(d.kpu),
+                kiu: kiu.unwrap_or(d.kiu),
+                kppsi: kppsi.unwrap_or(d.kppsi),
+                kipsi: kipsi.unwrap_or(d.kipsi),
+                kdpsi: kdpsi.unwrap_or(d.kdpsi),
+            },
+            _ => d,
         }
     }
 
     fn name(&self) -> &str {
         match (self, self.labc()) {
             (_, Some((l, _))) => &l.name,
-            (ControllerSpec::Kanayama { name, .. }, None) => name,
+            (ControllerSpec::Kanayama { name, .. }, None)
+            | (ControllerSpec::PointAhead { name, .. }, None)
+            | (ControllerSpec::Vfo { name, .. }, None)
+            | (ControllerSpec::LosPid { name, .. }, None) => name,
             (_, None) => unreachable!("every generated kind has LABC settings"),
         }
     }
@@ -1307,6 +1403,27 @@ fn build_unconstrained(
             };
             Box::new(Kanayama::new(g, t).map_err(|e| err("gains", e.to_string()))?)
         }
+        ControllerSpec::PointAhead { k, l, a, .. } => {
+            let d = PointAheadGains::default();
+            let g = PointAheadGains {
+                k: k.unwrap_or(d.k),
+                l: l.unwrap_or(d.l),
+                a: a.unwrap_or(d.a),
+            };
+            Box::new(PointAhead::new(g, t).map_err(|e| err("gains", e.to_string()))?)
+        }
+        ControllerSpec::Vfo { kp, kpsi, .. } => {
+            let d = VfoGains::default();
+            let g = VfoGains {
+                kp: kp.unwrap_or(d.kp),
+                kpsi: kpsi.unwrap_or(d.kpsi),
+            };
+            Box::new(Vfo::new(g, t).map_err(|e| err("gains", e.to_string()))?)
+        }
+        ControllerSpec::LosPid { .. } => Box::new(
+            LosPid::new(Vessel::NOMINAL, spec.los_gains(), t)
+                .map_err(|e| err("gains", e.to_string()))?,
+        ),
     })
 }
 
