@@ -32,6 +32,10 @@
 extern crate self as labc;
 
 #[cfg(feature = "cli")]
+pub mod figures;
+#[cfg(feature = "cli")]
+pub mod paper;
+#[cfg(feature = "cli")]
 pub mod scenario;
 
 pub use labc_codegen as codegen;

@@ -34,6 +34,21 @@ enum Command {
         #[arg(long)]
         model: Option<String>,
     },
+    /// Reproduce the paper's experiments on the realistic plants into a report folder.
+    Paper {
+        /// The report folder.
+        #[arg(long, default_value = "target/paper")]
+        out: PathBuf,
+        /// Shorten every scenario to this many seconds (quick checks).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Gains per axis of the gain-stability map.
+        #[arg(long, default_value_t = 20)]
+        map_size: usize,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Emit one model's controller as a standalone Rust file (no labc dependency).
     Emit {
         /// A Rust source file containing `labc_model! { … }` items.
@@ -64,6 +79,32 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Command::Paper {
+            out,
+            duration,
+            map_size,
+            quiet,
+        } => {
+            let started = std::time::Instant::now();
+            let opts = labc::paper::PaperOptions {
+                out: out.clone(),
+                duration,
+                map_size: map_size.max(2),
+                progress: !quiet,
+            };
+            match labc::paper::run(&opts) {
+                Ok(report) => print_out(&format!(
+                    "{}wrote {} ({:.1} s)\n",
+                    report.table,
+                    out.join("summary.md").display(),
+                    started.elapsed().as_secs_f64()
+                )),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Command::Emit {
             file,
             model,

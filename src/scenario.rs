@@ -1106,6 +1106,17 @@ impl Scenario {
     /// # Errors
     /// The first controller whose simulation fails, by name.
     pub fn run(&mut self) -> Result<Vec<RunResult>, ScenarioError> {
+        self.run_each(|_| {})
+    }
+
+    /// [`Scenario::run`], calling `done` with each controller's name after its run.
+    ///
+    /// # Errors
+    /// As [`Scenario::run`].
+    pub fn run_each(
+        &mut self,
+        mut done: impl FnMut(&str),
+    ) -> Result<Vec<RunResult>, ScenarioError> {
         let mut out = Vec::new();
         let runs = self.file.controller.iter().zip(&mut self.controllers);
         for ((spec, c), limits) in runs.zip(&self.constraints) {
@@ -1131,8 +1142,62 @@ impl Scenario {
                 metrics,
                 max_violation: violation,
             });
+            done(spec.name());
         }
         Ok(out)
+    }
+
+    /// The number of controllers.
+    pub fn controller_count(&self) -> usize {
+        self.controllers.len()
+    }
+
+    /// The sampling period `T` (s).
+    pub fn period(&self) -> f64 {
+        self.file.period
+    }
+
+    /// The time after which the cost "after settling" counts (s).
+    pub fn settle_time(&self) -> f64 {
+        self.file.settle_time
+    }
+
+    /// The simulated time span (s).
+    pub fn duration(&self) -> f64 {
+        self.config.duration
+    }
+
+    /// Shortens (or lengthens) the simulated time span.
+    ///
+    /// # Errors
+    /// When `duration` is not finite and positive.
+    pub fn set_duration(&mut self, duration: f64) -> Result<(), ScenarioError> {
+        positive(&duration).map_err(|m| ScenarioError(format!("duration: {m}")))?;
+        self.config.duration = duration;
+        Ok(())
+    }
+
+    /// The plant's disturbances.
+    pub fn disturbances(&self) -> &[labc_core::harness::Disturbance] {
+        &self.config.disturbances
+    }
+
+    /// Writes `<controller>.csv`, `summary.csv` and `summary.md` of `results` to `out`.
+    ///
+    /// # Errors
+    /// An I/O error, with its path.
+    pub fn write(&self, results: &[RunResult], out: &Path) -> Result<(), ScenarioError> {
+        std::fs::create_dir_all(out)
+            .map_err(|e| ScenarioError(format!("{}: {e}", out.display())))?;
+        let io = |e: labc_core::csv_io::CsvError| ScenarioError(e.0);
+        for r in results {
+            r.trace
+                .to_table()
+                .write(&out.join(format!("{}.csv", r.name)))
+                .map_err(io)?;
+        }
+        write_atomic(&out.join("summary.csv"), summary_csv(results).as_bytes()).map_err(io)?;
+        write_atomic(&out.join("summary.md"), self.summary_md(results).as_bytes()).map_err(io)
     }
 
     /// Runs the scenario and writes `<controller>.csv`, `summary.csv` and `summary.md` to `out`.
@@ -1141,21 +1206,7 @@ impl Scenario {
     /// A failing run (nothing is written then) or an I/O error.
     pub fn run_and_write(&mut self, out: &Path) -> Result<Vec<RunResult>, ScenarioError> {
         let results = self.run()?;
-        std::fs::create_dir_all(out)
-            .map_err(|e| ScenarioError(format!("{}: {e}", out.display())))?;
-        let io = |e: labc_core::csv_io::CsvError| ScenarioError(e.0);
-        for r in &results {
-            r.trace
-                .to_table()
-                .write(&out.join(format!("{}.csv", r.name)))
-                .map_err(io)?;
-        }
-        write_atomic(&out.join("summary.csv"), summary_csv(&results).as_bytes()).map_err(io)?;
-        write_atomic(
-            &out.join("summary.md"),
-            self.summary_md(&results).as_bytes(),
-        )
-        .map_err(io)?;
+        self.write(&results, out)?;
         Ok(results)
     }
 
