@@ -384,3 +384,111 @@ pub fn heat_map(
         (lo, hi, dx, dy)
     ))
 }
+
+/// Box plots, one per group: the box from the 25th to the 75th percentile with the median, the
+/// whiskers to the 5th and 95th, and the worst value as a dot.
+pub fn boxes(
+    stem: &Path,
+    title: &str,
+    y_label: &str,
+    groups: &[(String, RGBColor, Vec<f64>)],
+) -> Result<(), String> {
+    let q = |v: &[f64], p: f64| -> f64 {
+        if v.is_empty() {
+            return f64::NAN;
+        }
+        v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)]
+    };
+    let sorted: Vec<Vec<f64>> = groups
+        .iter()
+        .map(|g| {
+            let mut v: Vec<f64> = g.2.iter().copied().filter(|x| x.is_finite()).collect();
+            v.sort_by(f64::total_cmp);
+            v
+        })
+        .collect();
+    let top = sorted
+        .iter()
+        .filter_map(|v| v.last().copied())
+        .fold(1e-9f64, f64::max)
+        * 1.05;
+    let stats: Vec<[f64; 6]> = sorted
+        .iter()
+        .map(|v| {
+            [
+                q(v, 0.05),
+                q(v, 0.25),
+                q(v, 0.5),
+                q(v, 0.75),
+                q(v, 0.95),
+                q(v, 1.0),
+            ]
+        })
+        .collect();
+    fn draw<DB: DrawingBackend>(
+        root: &DrawingArea<DB, Shift>,
+        title: &str,
+        y_label: &str,
+        groups: &[(String, RGBColor, Vec<f64>)],
+        stats: &[[f64; 6]],
+        top: f64,
+    ) -> Result<(), String> {
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        let n = groups.len() as f64;
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FONT, 22))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(65)
+            .build_cartesian_2d(-0.5..n - 0.5, 0.0..top)
+            .map_err(e)?;
+        let names: Vec<String> = groups.iter().map(|g| g.0.clone()).collect();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(groups.len())
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                if (x - i).abs() < 0.01 && i >= 0.0 && (i as usize) < names.len() {
+                    names[i as usize].clone()
+                } else {
+                    String::new()
+                }
+            })
+            .y_desc(y_label)
+            .label_style((FONT, 14))
+            .axis_desc_style((FONT, 16))
+            .draw()
+            .map_err(e)?;
+        for (g, (grp, st)) in groups.iter().zip(stats).enumerate() {
+            if st.iter().any(|v| !v.is_finite()) {
+                continue;
+            }
+            let x = g as f64;
+            let c = grp.1;
+            let [p5, p25, p50, p75, p95, worst] = *st;
+            chart
+                .draw_series([
+                    Rectangle::new([(x - 0.3, p25), (x + 0.3, p75)], c.mix(0.5).filled()),
+                    Rectangle::new([(x - 0.3, p25), (x + 0.3, p75)], c.stroke_width(2)),
+                ])
+                .map_err(e)?;
+            chart
+                .draw_series([
+                    PathElement::new(vec![(x - 0.3, p50), (x + 0.3, p50)], BLACK.stroke_width(2)),
+                    PathElement::new(vec![(x, p75), (x, p95)], c.stroke_width(2)),
+                    PathElement::new(vec![(x, p25), (x, p5)], c.stroke_width(2)),
+                    PathElement::new(vec![(x - 0.15, p95), (x + 0.15, p95)], c.stroke_width(2)),
+                    PathElement::new(vec![(x - 0.15, p5), (x + 0.15, p5)], c.stroke_width(2)),
+                ])
+                .map_err(e)?;
+            chart
+                .draw_series([Circle::new((x, worst), 4, c.filled())])
+                .map_err(e)?;
+        }
+        Ok(())
+    }
+    both!(stem, |root| draw(
+        &root, title, y_label, groups, &stats, top
+    ))
+}

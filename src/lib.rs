@@ -37,6 +37,10 @@ pub mod figures;
 pub mod paper;
 #[cfg(feature = "cli")]
 pub mod scenario;
+#[cfg(feature = "cli")]
+pub mod sweep;
+#[cfg(feature = "cli")]
+pub mod tune;
 
 pub use labc_codegen as codegen;
 pub use labc_core as core;

@@ -49,6 +49,39 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Tune one controller of a scenario file on a training circle, and write its gains back.
+    Tune {
+        /// The scenario file (its plant, limits, disturbances and timing are used).
+        scenario: PathBuf,
+        /// The `[[controller]]` to tune, by name.
+        #[arg(long)]
+        controller: String,
+        /// At most this many training runs.
+        #[arg(long, default_value_t = 150)]
+        budget: usize,
+        /// Write the file with the tuned gains here (default: the scenario file itself).
+        #[arg(long)]
+        write: Option<PathBuf>,
+    },
+    /// Monte Carlo over plant parameters, initial pose and disturbance size, every controller.
+    Sweep {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// Number of draws.
+        #[arg(long, default_value_t = 100)]
+        runs: usize,
+        /// Half-width of every uniform draw (parameters and disturbances ×[1 ± spread], the
+        /// initial position ± spread m, the heading ± spread rad).
+        #[arg(long, default_value_t = 0.2)]
+        spread: f64,
+        /// The seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output folder for `sweep.md`, `sweep.csv` and the box plot (default:
+        /// `target/sweep/<scenario>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Emit one model's controller as a standalone Rust file (no labc dependency).
     Emit {
         /// A Rust source file containing `labc_model! { … }` items.
@@ -97,6 +130,81 @@ fn main() -> ExitCode {
                     "{}wrote {} ({:.1} s)\n",
                     report.table,
                     out.join("summary.md").display(),
+                    started.elapsed().as_secs_f64()
+                )),
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Tune {
+            scenario,
+            controller,
+            budget,
+            write,
+        } => {
+            let bar = indicatif::ProgressBar::new(budget as u64);
+            if let Ok(style) =
+                indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} training runs")
+            {
+                bar.set_style(style);
+            }
+            let result =
+                labc::tune::tune(&scenario, &controller, budget, write.as_deref(), &|| {
+                    bar.inc(1)
+                });
+            bar.finish_and_clear();
+            match result {
+                Ok(t) => {
+                    let values: Vec<String> =
+                        t.values.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+                    print_out(&format!(
+                        "{} ({}): {} after {} runs; training cost (45) {:.4} -> {:.4}; wrote {}\n",
+                        t.controller,
+                        t.kind,
+                        values.join(", "),
+                        t.evaluations,
+                        t.cost.0,
+                        t.cost.1,
+                        write.as_deref().unwrap_or(&scenario).display()
+                    ))
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Sweep {
+            scenario,
+            runs,
+            spread,
+            seed,
+            out,
+        } => {
+            let opts = labc::sweep::SweepOptions {
+                runs,
+                spread,
+                seed,
+                duration: None,
+            };
+            let started = std::time::Instant::now();
+            let bar = indicatif::ProgressBar::new(runs as u64);
+            if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} draws")
+            {
+                bar.set_style(style);
+            }
+            let result = labc::sweep::sweep(&scenario, &opts, &|| bar.inc(1));
+            bar.finish_and_clear();
+            let stem = scenario
+                .file_stem()
+                .map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
+            let out = out.unwrap_or_else(|| PathBuf::from("target/sweep").join(&stem));
+            match result.and_then(|r| labc::sweep::write(&r, &opts, &out, &stem).map(|t| (t, r))) {
+                Ok((table, _)) => print_out(&format!(
+                    "{table}\nwrote {} ({:.1} s)\n",
+                    out.display(),
                     started.elapsed().as_secs_f64()
                 )),
                 Err(e) => {

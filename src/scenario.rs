@@ -89,6 +89,9 @@ pub struct PlantSpec {
     pub initial: BTreeMap<String, f64>,
     /// Symmetric input limits by plant-input name; when absent, the plant's nominal limits.
     pub limits: Option<BTreeMap<String, f64>>,
+    /// Factors on the plant's parameters by name (`{ a1 = 1.1 }`: 10 % more than the preset's);
+    /// parameters not named keep their value. `labc sweep` draws them.
+    pub scale: Option<BTreeMap<String, f64>>,
 }
 
 /// `plant.model`.
@@ -769,6 +772,36 @@ impl Ctx<'_> {
     }
 
     /// The plant and its nominal input limits.
+    /// `values` (named `names`) times the file's `plant.scale` factors.
+    fn scaled<const N: usize>(
+        &self,
+        spec: &PlantSpec,
+        names: &[&str],
+        mut values: [f64; N],
+    ) -> Result<[f64; N], ScenarioError> {
+        for (k, &f) in spec.scale.iter().flatten() {
+            let key = format!("plant.scale.{k}");
+            let i = names.iter().position(|n| n == k).ok_or_else(|| {
+                self.err(
+                    &key,
+                    format!(
+                        "the plant has no parameter `{k}`; its parameters are: {}",
+                        if names.is_empty() {
+                            "(none)".to_string()
+                        } else {
+                            names.join(", ")
+                        }
+                    ),
+                )
+            })?;
+            if !(f.is_finite() && f > 0.0) {
+                return Err(self.err(&key, format!("{f} must be finite and positive")));
+            }
+            values[i] *= f;
+        }
+        Ok(values)
+    }
+
     fn plant(&self, spec: &PlantSpec) -> Result<PlantAndLimits, ScenarioError> {
         let nominal = COMMAND_LIMITS.iter().map(|&l| Some(l)).collect();
         match spec.model {
@@ -776,7 +809,21 @@ impl Ctx<'_> {
                 let preset = spec
                     .preset
                     .map_or(DynamicPreset::default(), PresetName::preset);
-                Ok((Box::new(preset.model()), nominal))
+                let m = preset.model();
+                let [a1, a2, a3, a4, a5, a6] = self.scaled(
+                    spec,
+                    labc_models::PioneerDynamic::PARAM_NAMES,
+                    [m.a1, m.a2, m.a3, m.a4, m.a5, m.a6],
+                )?;
+                let m = labc_models::PioneerDynamic {
+                    a1,
+                    a2,
+                    a3,
+                    a4,
+                    a5,
+                    a6,
+                };
+                Ok((Box::new(m), nominal))
             }
             PlantModel::PioneerKinematic | PlantModel::Vessel => {
                 if spec.preset.is_some() {
@@ -786,11 +833,30 @@ impl Ctx<'_> {
                     ));
                 }
                 Ok(match spec.model {
-                    PlantModel::Vessel => (
-                        Box::new(Vessel::NOMINAL),
-                        VESSEL_LIMITS.iter().map(|&l| Some(l)).collect(),
-                    ),
-                    _ => (Box::new(PioneerKinematic {}), nominal),
+                    PlantModel::Vessel => {
+                        let v = Vessel::NOMINAL;
+                        let [m11, m22, m33, d11, d22, d33] = self.scaled(
+                            spec,
+                            Vessel::PARAM_NAMES,
+                            [v.m11, v.m22, v.m33, v.d11, v.d22, v.d33],
+                        )?;
+                        let v = Vessel {
+                            m11,
+                            m22,
+                            m33,
+                            d11,
+                            d22,
+                            d33,
+                        };
+                        (
+                            Box::new(v),
+                            VESSEL_LIMITS.iter().map(|&l| Some(l)).collect(),
+                        )
+                    }
+                    _ => {
+                        self.scaled(spec, PioneerKinematic::PARAM_NAMES, [])?;
+                        (Box::new(PioneerKinematic {}), nominal)
+                    }
                 })
             }
         }
@@ -1145,6 +1211,82 @@ impl Scenario {
             done(spec.name());
         }
         Ok(out)
+    }
+
+    /// The tracked and the decided sacrificed state names of controller `name` (the keys of a
+    /// LABC controller's `gains`), or `None` when there is no such controller.
+    pub fn controller_names(&self, name: &str) -> Option<(Vec<String>, Vec<String>)> {
+        let i = self.file.controller.iter().position(|c| c.name() == name)?;
+        let c = &self.controllers[i];
+        let own = |v: &[&str]| v.iter().map(|s| s.to_string()).collect();
+        Some((own(c.tracked_names()), own(c.decided_names())))
+    }
+
+    /// Keeps only controller `name` (all of them when there is none of that name).
+    pub fn retain(&mut self, name: &str) {
+        let Some(i) = self.file.controller.iter().position(|c| c.name() == name) else {
+            return;
+        };
+        let spec = self.file.controller.swap_remove(i);
+        let c = self.controllers.swap_remove(i);
+        let k = self.constraints.swap_remove(i);
+        self.file.controller = vec![spec];
+        self.controllers = vec![c];
+        self.constraints = vec![k];
+    }
+
+    /// Every controller's run on its own: a failing one does not stop the others.
+    pub fn run_all(&mut self) -> Vec<(String, Result<RunResult, ScenarioError>)> {
+        let names: Vec<String> = self
+            .file
+            .controller
+            .iter()
+            .map(|c| c.name().to_string())
+            .collect();
+        let mut out = Vec::new();
+        for (i, name) in names.into_iter().enumerate() {
+            let c = &mut self.controllers[i];
+            let r = simulate(
+                self.plant.as_ref(),
+                &self.x0,
+                c.as_mut(),
+                self.reference.as_ref(),
+                &self.config,
+            )
+            .map(|trace| {
+                let metrics = compute(&trace, self.file.period, self.file.settle_time);
+                let violation = max_violation(&self.constraints[i], &trace.commands);
+                RunResult {
+                    name: name.clone(),
+                    trace,
+                    metrics,
+                    max_violation: violation,
+                }
+            })
+            .map_err(|e| {
+                ScenarioError(format!("{}: controller `{name}`: {e}", self.path.display()))
+            });
+            out.push((name, r));
+        }
+        out
+    }
+
+    /// The names of the true plant's parameters (the keys of `plant.scale`).
+    pub fn plant_parameter_names(&self) -> &'static [&'static str] {
+        match self.file.plant.model {
+            PlantModel::PioneerDynamic => labc_models::PioneerDynamic::PARAM_NAMES,
+            PlantModel::Vessel => Vessel::PARAM_NAMES,
+            PlantModel::PioneerKinematic => PioneerKinematic::PARAM_NAMES,
+        }
+    }
+
+    /// Every controller's name, in file order.
+    pub fn controller_names_all(&self) -> Vec<String> {
+        self.file
+            .controller
+            .iter()
+            .map(|c| c.name().to_string())
+            .collect()
     }
 
     /// The number of controllers.
