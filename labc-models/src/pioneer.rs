@@ -9,6 +9,13 @@ labc_model! {
     ///
     /// Its controller [`PioneerKinematicController`] is the paper's C2: Euler discretisation (24),
     /// `θ_ez` from the exact-solution condition (27), `V, W` by least squares (28).
+    ///
+    /// Gains (measured, `labc paper`'s gain map: 20 × 20 gains in [0, 0.95], from 2.2 m off a
+    /// straight line at 0.2 m/s for 30 s): on its own perfect Euler model every run with the
+    /// heading gain at or below the tracked gain converges; the loop diverges once the heading
+    /// gain exceeds the tracked one by about 0.35 (tracked gain 0) down to 0.05 (tracked 0.9).
+    /// On the realistic plant (the dynamic robot, limited) about half of those runs are within
+    /// 5 cm after 30 s. `labc tune` searches inside heading gain ≤ tracked gain.
     pub struct PioneerKinematic;
     params { }
     states { x, y, theta }
