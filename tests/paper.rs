@@ -190,3 +190,20 @@ fn the_harness_integrates_the_plant_as_an_adaptive_solver_does() {
         }
     }
 }
+
+#[test]
+fn the_documented_gain_region_of_c2_converges_on_its_perfect_model() {
+    // The region the docs state and `labc tune` searches: heading gain at or below the tracked
+    // gain. Outside it, far enough, the perfect model's loop diverges.
+    let map = labc::paper::gain_map(6, None, &|| {});
+    for (j, row) in map.perfect.iter().enumerate() {
+        for (i, cost) in row.iter().enumerate() {
+            let (kt, ks) = (map.gains[i], map.gains[j]);
+            if ks <= kt + 1e-12 {
+                assert!(cost.is_some(), "tracked {kt}, heading {ks} did not converge");
+            }
+        }
+    }
+    assert!(labc::paper::gain_run(0.0, 0.95, false, 30.0).is_none());
+    assert!(labc::paper::gain_run(0.2, 0.1, false, 30.0).is_some());
+}
