@@ -101,7 +101,6 @@ pub struct Claim {
 /// # Errors
 /// A scenario that does not parse or fails, or an I/O or drawing error, with its path.
 pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
-    std::fs::create_dir_all(&opts.out).map_err(|e| format!("{}: {e}", opts.out.display()))?;
     let mut scenarios = Vec::new();
     let mut parsed = Vec::new();
     for (name, text) in SCENARIOS {
@@ -112,6 +111,8 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
         }
         parsed.push(s);
     }
+    // Every scenario is valid before anything is written.
+    std::fs::create_dir_all(&opts.out).map_err(|e| format!("{}: {e}", opts.out.display()))?;
     let runs: u64 = parsed.iter().map(|s| s.controller_count() as u64).sum();
     let cells = (opts.map_size * opts.map_size * 2) as u64;
     let bar = progress(opts.progress, runs + cells);

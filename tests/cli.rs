@@ -362,3 +362,93 @@ fn derive_explains_the_shipped_models_and_locates_errors() {
         "{err}"
     );
 }
+
+#[test]
+fn paper_tune_and_sweep_from_the_command_line() {
+    let dir = temp_dir("paper");
+    let out = dir.join("report");
+    let o = labc(&[
+        "paper",
+        "--out",
+        out.to_str().unwrap(),
+        "--duration",
+        "6",
+        "--map-size",
+        "2",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("claims (total / after settling)"),
+        "{stdout}"
+    );
+    assert!(out.join("summary.md").is_file() && out.join("eight/C5.csv").is_file());
+    let o = labc(&["paper", "--duration=0", "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("duration"));
+
+    // Tune one controller of a short copy of the eight into another file.
+    let text = std::fs::read_to_string("scenarios/eight.toml")
+        .unwrap()
+        .replace("duration = 60.0", "duration = 10.0");
+    let file = dir.join("eight.toml");
+    std::fs::write(&file, &text).unwrap();
+    let tuned = dir.join("tuned.toml");
+    let (f, t) = (file.to_str().unwrap(), tuned.to_str().unwrap());
+    let o = labc(&[
+        "tune",
+        f,
+        "--controller",
+        "C7",
+        "--budget",
+        "12",
+        "--write",
+        t,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("C7 (vfo): kp = "));
+    assert_eq!(
+        std::fs::read_to_string(&file).unwrap(),
+        text,
+        "the input is left"
+    );
+    assert!(std::fs::read_to_string(&tuned)
+        .unwrap()
+        .contains("# Gains tuned by"));
+    for (args, expected) in [
+        (
+            vec!["tune", f, "--controller", "C9"],
+            "no `[[controller]]` named `C9`",
+        ),
+        (
+            vec!["tune", "missing.toml", "--controller", "C2"],
+            "missing.toml",
+        ),
+        (
+            vec!["sweep", f, "--runs", "2", "--spread", "2"],
+            "spread 2 must lie in [0, 1)",
+        ),
+    ] {
+        let o = labc(&args);
+        assert!(!o.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(expected), "{args:?}: {err}");
+    }
+    let sweep_out = dir.join("sweep");
+    let o = labc(&[
+        "sweep",
+        f,
+        "--runs",
+        "4",
+        "--seed",
+        "3",
+        "--out",
+        sweep_out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("| C5 |"));
+    for name in ["sweep.md", "sweep.csv", "sweep.svg", "sweep.png"] {
+        assert!(sweep_out.join(name).is_file(), "{name}");
+    }
+}

@@ -200,7 +200,10 @@ fn the_documented_gain_region_of_c2_converges_on_its_perfect_model() {
         for (i, cost) in row.iter().enumerate() {
             let (kt, ks) = (map.gains[i], map.gains[j]);
             if ks <= kt + 1e-12 {
-                assert!(cost.is_some(), "tracked {kt}, heading {ks} did not converge");
+                assert!(
+                    cost.is_some(),
+                    "tracked {kt}, heading {ks} did not converge"
+                );
             }
         }
     }
