@@ -280,6 +280,9 @@ pub fn heat_map(
     ys: &[f64],
     z: &[Vec<Option<f64>>],
 ) -> Result<(), String> {
+    if xs.is_empty() || ys.is_empty() {
+        return Err(format!("{}: an empty grid", stem.display()));
+    }
     let finite: Vec<f64> = z
         .iter()
         .flatten()

@@ -122,7 +122,7 @@ fn main() -> ExitCode {
             let opts = labc::paper::PaperOptions {
                 out: out.clone(),
                 duration,
-                map_size: map_size.max(2),
+                map_size,
                 progress: !quiet,
             };
             match labc::paper::run(&opts) {

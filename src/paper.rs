@@ -101,6 +101,12 @@ pub struct Claim {
 /// # Errors
 /// A scenario that does not parse or fails, or an I/O or drawing error, with its path.
 pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
+    if opts.map_size < 2 {
+        return Err(format!(
+            "the gain map needs at least 2 gains per axis, not {}",
+            opts.map_size
+        ));
+    }
     let mut scenarios = Vec::new();
     let mut parsed = Vec::new();
     for (name, text) in SCENARIOS {
