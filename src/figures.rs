@@ -185,6 +185,51 @@ pub fn lines(
     ))
 }
 
+/// A chart with one category per name along x (at 0, 1, …) and `0..top` along y, its mesh
+/// drawn.
+fn category_chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    y_label: &str,
+    names: &[String],
+    top: f64,
+) -> Result<
+    ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    String,
+> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let n = names.len() as f64;
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(-0.5..n - 0.5, 0.0..top)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(names.len())
+        .x_label_formatter(&|x| {
+            let i = x.round();
+            if (x - i).abs() < 0.01 && i >= 0.0 && (i as usize) < names.len() {
+                names[i as usize].clone()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc(y_label)
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 16))
+        .draw()
+        .map_err(e)?;
+    Ok(chart)
+}
+
 /// Grouped bars: per group (a controller, with its colour), one bar per measure, each measure a
 /// shade of the group's colour; `values[m][g]` is measure `m` of group `g`.
 pub fn bars(
@@ -210,32 +255,8 @@ pub fn bars(
         top: f64,
     ) -> Result<(), String> {
         let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-        let n = groups.len() as f64;
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 22))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(65)
-            .build_cartesian_2d(-0.5..n - 0.5, 0.0..top)
-            .map_err(e)?;
         let names: Vec<String> = groups.iter().map(|g| g.0.clone()).collect();
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(groups.len())
-            .x_label_formatter(&|x| {
-                let i = x.round();
-                if (x - i).abs() < 0.01 && i >= 0.0 && (i as usize) < names.len() {
-                    names[i as usize].clone()
-                } else {
-                    String::new()
-                }
-            })
-            .y_desc(y_label)
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(e)?;
+        let mut chart = category_chart(root, title, y_label, &names, top)?;
         let k = measures.len().max(1) as f64;
         let width = 0.8 / k;
         for (m, (label, values)) in measures.iter().enumerate() {
@@ -437,32 +458,8 @@ pub fn boxes(
         top: f64,
     ) -> Result<(), String> {
         let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-        let n = groups.len() as f64;
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 22))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(65)
-            .build_cartesian_2d(-0.5..n - 0.5, 0.0..top)
-            .map_err(e)?;
         let names: Vec<String> = groups.iter().map(|g| g.0.clone()).collect();
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(groups.len())
-            .x_label_formatter(&|x| {
-                let i = x.round();
-                if (x - i).abs() < 0.01 && i >= 0.0 && (i as usize) < names.len() {
-                    names[i as usize].clone()
-                } else {
-                    String::new()
-                }
-            })
-            .y_desc(y_label)
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(e)?;
+        let mut chart = category_chart(root, title, y_label, &names, top)?;
         for (g, (grp, st)) in groups.iter().zip(stats).enumerate() {
             if st.iter().any(|v| !v.is_finite()) {
                 continue;

@@ -7,7 +7,7 @@
 //! first and second derivatives.
 
 use labc_core::angle::wrap_pi;
-use labc_core::{Controller, DesignError, StepError, StepInput};
+use labc_core::{DesignError, StepError};
 
 /// Gains of [`Kanayama`] (`k_x` in 1/s, `k_y` in 1/m², `k_θ` in 1/m).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -38,10 +38,6 @@ pub struct Kanayama {
     gains: KanayamaGains,
     period: f64,
 }
-
-const STATES: [&str; 3] = ["x", "y", "theta"];
-const INPUTS: [&str; 2] = ["v", "w"];
-const TRACKED: [&str; 2] = ["x", "y"];
 
 impl Kanayama {
     /// Builds the controller.
@@ -110,33 +106,16 @@ impl Kanayama {
     }
 }
 
-impl Controller for Kanayama {
-    fn state_names(&self) -> &'static [&'static str] {
-        &STATES
-    }
-    fn input_names(&self) -> &'static [&'static str] {
-        &INPUTS
-    }
-    fn tracked_names(&self) -> &'static [&'static str] {
-        &TRACKED
-    }
-    fn period(&self) -> f64 {
-        self.period
-    }
-    fn reset(&mut self) {}
-    fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
-        let s = input.state;
-        let r = input.reference;
-        let u = self.command(
-            [s[0], s[1], s[2]],
-            [r.now[0], r.now[1]],
-            [r.rate[0], r.rate[1]],
-            [r.accel[0], r.accel[1]],
-        )?;
-        command.copy_from_slice(&u);
-        Ok(())
-    }
-}
+unicycle_controller!(
+    Kanayama,
+    |c, s, r| c.command(
+        s,
+        [r.now[0], r.now[1]],
+        [r.rate[0], r.rate[1]],
+        [r.accel[0], r.accel[1]]
+    ),
+    |_| {}
+);
 
 #[cfg(test)]
 mod tests {

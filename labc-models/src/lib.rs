@@ -5,6 +5,44 @@
 
 #![forbid(unsafe_code)]
 
+/// `labc_core::Controller` for a unicycle tracking controller (states `x, y, theta`, commands
+/// `v, w`, tracking `x, y`) from the expression of its command (`|c, s, r|`: the controller,
+/// the pose, the references) and its reset.
+macro_rules! unicycle_controller {
+    ($ty:ty, |$c:ident, $s:ident, $r:ident| $body:expr, $reset:expr) => {
+        impl labc_core::Controller for $ty {
+            fn state_names(&self) -> &'static [&'static str] {
+                &["x", "y", "theta"]
+            }
+            fn input_names(&self) -> &'static [&'static str] {
+                &["v", "w"]
+            }
+            fn tracked_names(&self) -> &'static [&'static str] {
+                &["x", "y"]
+            }
+            fn period(&self) -> f64 {
+                self.period
+            }
+            fn reset(&mut self) {
+                let reset: fn(&mut Self) = $reset;
+                reset(self);
+            }
+            fn step(
+                &mut self,
+                input: &labc_core::StepInput<'_>,
+                command: &mut [f64],
+            ) -> Result<(), labc_core::StepError> {
+                let $c = self;
+                let $s = [input.state[0], input.state[1], input.state[2]];
+                let $r = input.reference;
+                let u = $body?;
+                command.copy_from_slice(&u);
+                Ok(())
+            }
+        }
+    };
+}
+
 pub mod kanayama;
 pub mod literature;
 pub mod marine;

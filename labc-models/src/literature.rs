@@ -16,11 +16,7 @@
 //! Both read the reference's rate (and C7 its acceleration) from the harness, as C8 does.
 
 use labc_core::angle::wrap_pi;
-use labc_core::{Controller, DesignError, StepError, StepInput};
-
-const STATES: [&str; 3] = ["x", "y", "theta"];
-const INPUTS: [&str; 2] = ["v", "w"];
-const TRACKED: [&str; 2] = ["x", "y"];
+use labc_core::{DesignError, StepError};
 
 fn check_positive(name: &'static str, value: f64) -> Result<f64, DesignError> {
     if value.is_finite() && value > 0.0 {
@@ -200,41 +196,6 @@ impl Vfo {
         let w = kpsi * wrap_pi(psi_a - psi) + psi_a_dot;
         Ok([v, w])
     }
-}
-
-macro_rules! unicycle_controller {
-    ($ty:ty, |$c:ident, $s:ident, $r:ident| $body:expr, $reset:expr) => {
-        impl Controller for $ty {
-            fn state_names(&self) -> &'static [&'static str] {
-                &STATES
-            }
-            fn input_names(&self) -> &'static [&'static str] {
-                &INPUTS
-            }
-            fn tracked_names(&self) -> &'static [&'static str] {
-                &TRACKED
-            }
-            fn period(&self) -> f64 {
-                self.period
-            }
-            fn reset(&mut self) {
-                let reset: fn(&mut Self) = $reset;
-                reset(self);
-            }
-            fn step(
-                &mut self,
-                input: &StepInput<'_>,
-                command: &mut [f64],
-            ) -> Result<(), StepError> {
-                let $c = self;
-                let $s = [input.state[0], input.state[1], input.state[2]];
-                let $r = input.reference;
-                let u = $body?;
-                command.copy_from_slice(&u);
-                Ok(())
-            }
-        }
-    };
 }
 
 unicycle_controller!(
