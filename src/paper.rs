@@ -19,7 +19,7 @@ use crate::scenario::{RunResult, Scenario};
 use labc_core::harness::{simulate, DisturbanceTarget, SimConfig};
 use labc_core::metrics;
 use labc_core::trajectory::Planar;
-use labc_core::{Controller, Model};
+use labc_core::Controller;
 use labc_models::{
     DynamicPreset, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains,
     COMMAND_LIMITS,
@@ -391,9 +391,11 @@ pub struct GainMap {
 const CONVERGED: f64 = 0.05;
 
 /// C2 with tracked gain `kt` (x, y) and heading gain `ks` (θ) from 2.2 m off a straight line
-/// (`y = 0` at 0.2 m/s) for `duration` seconds (30 by default), on the perfect Euler model
-/// (the kinematic unicycle, unlimited) or the realistic plant (the dynamic Pioneer with its
-/// command limits): the cost (45), or `None` if it diverged, failed or ended more than 5 cm off.
+/// (`y = 0` at 0.2 m/s) for `duration` seconds (30 by default): on its **perfect model**, the
+/// Euler map `x_n+1 = x_n + T f(x_n, u_n)` its design assumes (not the continuous unicycle: on
+/// that, integrated exactly, the loop differs), unlimited; or on the **realistic plant**, the
+/// dynamic Pioneer with its command limits in the harness. The cost (45), or `None` if it
+/// diverged, failed or ended more than 5 cm off.
 pub fn gain_run(kt: f64, ks: f64, realistic: bool, duration: f64) -> Option<f64> {
     let gains = PioneerKinematicGains {
         x: kt,
@@ -403,28 +405,48 @@ pub fn gain_run(kt: f64, ks: f64, realistic: bool, duration: f64) -> Option<f64>
     let mut c =
         PioneerKinematicController::new(PioneerKinematic {}, gains, 0.1, labc::Extrapolation::Zero)
             .ok()?;
-    let line = Planar::Line {
+    let t = 0.1;
+    let line = |time: f64| [0.2 * time, 0.0];
+    if !realistic {
+        let model = PioneerKinematic {};
+        let mut x = [0.0, -2.2, 0.0];
+        let mut cost = 0.0;
+        let mut error = f64::NAN;
+        let steps = (duration / t).round() as usize;
+        for n in 0..steps {
+            let time = n as f64 * t;
+            let (now, next) = (line(time), line(time + t));
+            error = (now[0] - x[0]).hypot(now[1] - x[1]);
+            cost += 0.5 * error * error;
+            let u = c.step(&x, &now, &next).ok()?;
+            let d = model.derivative(&x, &u);
+            x = [x[0] + t * d[0], x[1] + t * d[1], x[2] + t * d[2]];
+            if !x.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+        }
+        return (error < CONVERGED).then_some(cost);
+    }
+    let reference = Planar::Line {
         start: [0.0, 0.0],
         velocity: [0.2, 0.0],
     };
-    let dynamic = DynamicPreset::P3dxLaser.model();
-    let kinematic = PioneerKinematic {};
-    let (plant, x0, limits): (&dyn Model, Vec<f64>, Vec<Option<f64>>) = if realistic {
-        (
-            &dynamic,
-            vec![0.0, -2.2, 0.0, 0.0, 0.0],
-            COMMAND_LIMITS.map(Some).to_vec(),
-        )
-    } else {
-        (&kinematic, vec![0.0, -2.2, 0.0], vec![None, None])
-    };
+    let plant = DynamicPreset::P3dxLaser.model();
     let config = SimConfig {
         duration,
         substeps: 10,
-        limits,
+        limits: COMMAND_LIMITS.map(Some).to_vec(),
         disturbances: Vec::new(),
     };
-    let trace = simulate(plant, &x0, &mut c as &mut dyn Controller, &line, &config).ok()?;
+    let x0 = [0.0, -2.2, 0.0, 0.0, 0.0];
+    let trace = simulate(
+        &plant,
+        &x0,
+        &mut c as &mut dyn Controller,
+        &reference,
+        &config,
+    )
+    .ok()?;
     let last = trace.states.last()?;
     let z = trace.reference.last()?;
     let e = (z[0] - last[0]).hypot(z[1] - last[1]);
@@ -750,7 +772,7 @@ fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> St
     let (rb, rn) = below(&map.realistic);
     writeln!(
         s,
-        "C2 from 2.2 m off a straight line at 0.2 m/s, 30 s, gains in [0, 0.95] (x = y = tracked, θ = heading); a run converges when its last position error is below 5 cm. Perfect Euler model: {} of {total} converge, {pb} of the {pn} with heading gain ≤ tracked gain. Realistic plant: {} of {total}, {rb} of {rn}. `labc tune` searches inside heading gain ≤ tracked gain.\n\n![perfect](gain-map/perfect.png)\n![realistic](gain-map/realistic.png)",
+        "C2 from 2.2 m off a straight line at 0.2 m/s, 30 s, gains in [0, 0.95] (x = y = tracked, θ = heading); a run converges when its last position error is below 5 cm. The perfect model is the Euler map the design assumes; the realistic plant the dynamic robot with its limits in the harness. Perfect model: {} of {total} converge, {pb} of the {pn} with heading gain ≤ tracked gain. Realistic plant: {} of {total}, {rb} of {rn}. `labc tune` searches inside heading gain ≤ tracked gain.\n\n![perfect](gain-map/perfect.png)\n![realistic](gain-map/realistic.png)",
         count(&map.perfect),
         count(&map.realistic)
     )

@@ -15,7 +15,8 @@
 //! - discrete-time LABC (`labc-c2`, `labc-c3`, `labc-c5`, `labc-dynamic`, `labc-vessel`): the
 //!   tracked gain `k_t ∈ [0, 0.95]` and the sacrificed gains `k_s = ρ k_t`, `ρ ∈ [0, 1]`: the
 //!   search stays where the sacrificed gains are at or below the tracked one, the region where
-//!   every run of C2's gain-stability map converged (see the report's gain map); for `labc-c5`
+//!   every run of C2's gain-stability map on its perfect model converged, deadbeat on both
+//!   aside (see the report's gain map); for `labc-c5`
 //!   also its integral gain `K_I ∈ [0, 2]` (the window, limit and back-calculation as in the
 //!   file);
 //! - continuous-time LABC (`labc-c1`, `labc-c4`): `k_t ∈ [0.2, 10]`, `k_s ∈ [0.2, 30]` (1/s);

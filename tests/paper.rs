@@ -194,12 +194,13 @@ fn the_harness_integrates_the_plant_as_an_adaptive_solver_does() {
 #[test]
 fn the_documented_gain_region_of_c2_converges_on_its_perfect_model() {
     // The region the docs state and `labc tune` searches: heading gain at or below the tracked
-    // gain. Outside it, far enough, the perfect model's loop diverges.
+    // gain. Outside it the perfect model's (the Euler map's) loop diverges.
     let map = labc::paper::gain_map(6, None, &|| {});
     for (j, row) in map.perfect.iter().enumerate() {
         for (i, cost) in row.iter().enumerate() {
             let (kt, ks) = (map.gains[i], map.gains[j]);
-            if ks <= kt + 1e-12 {
+            // Inside the region, deadbeat on both aside.
+            if ks <= kt + 1e-12 && kt > 0.0 {
                 assert!(
                     cost.is_some(),
                     "tracked {kt}, heading {ks} did not converge"
@@ -207,6 +208,8 @@ fn the_documented_gain_region_of_c2_converges_on_its_perfect_model() {
             }
         }
     }
+    // The known case: deadbeat tracking with heading gain 0.3 diverges on the Euler map.
+    assert!(labc::paper::gain_run(0.0, 0.3, false, 30.0).is_none());
     assert!(labc::paper::gain_run(0.0, 0.95, false, 30.0).is_none());
     assert!(labc::paper::gain_run(0.2, 0.1, false, 30.0).is_some());
 }

@@ -11,11 +11,13 @@ labc_model! {
     /// `θ_ez` from the exact-solution condition (27), `V, W` by least squares (28).
     ///
     /// Gains (measured, `labc paper`'s gain map: 20 × 20 gains in [0, 0.95], from 2.2 m off a
-    /// straight line at 0.2 m/s for 30 s): on its own perfect Euler model every run with the
-    /// heading gain at or below the tracked gain converges; the loop diverges once the heading
-    /// gain exceeds the tracked one by about 0.35 (tracked gain 0) down to 0.05 (tracked 0.9).
-    /// On the realistic plant (the dynamic robot, limited) about half of those runs are within
-    /// 5 cm after 30 s. `labc tune` searches inside heading gain ≤ tracked gain.
+    /// straight line at 0.2 m/s for 30 s, zero-order extrapolation): on its own perfect model,
+    /// the Euler map the design assumes, every run with the heading gain at or below the
+    /// tracked gain converges, except deadbeat on both (0, 0); once the heading gain exceeds
+    /// the tracked one by about 0.05 to 0.1 the loop diverges (tracked 0 with heading 0.3
+    /// reaches an error of 1e26 in 300 steps). On the realistic plant (the dynamic robot,
+    /// limited) about half of the runs inside the region are within 5 cm after 30 s.
+    /// `labc tune` searches inside heading gain ≤ tracked gain.
     pub struct PioneerKinematic;
     params { }
     states { x, y, theta }
