@@ -373,6 +373,23 @@ fn program_expr(p: &Program, id: NodeId) -> TokenStream {
     })
 }
 
+/// `A` by rows (each `[a, b, …]`) and `b`, as expressions of the program.
+fn system_tokens(
+    p: &Program,
+    matrix: &[Vec<NodeId>],
+    rhs: &[NodeId],
+) -> (Vec<TokenStream>, Vec<TokenStream>) {
+    let a = matrix
+        .iter()
+        .map(|row| {
+            let row: Vec<TokenStream> = row.iter().map(|&e| program_expr(p, e)).collect();
+            quote!([#(#row),*])
+        })
+        .collect();
+    let b = rhs.iter().map(|&e| program_expr(p, e)).collect();
+    (a, b)
+}
+
 /// The body of `step`: one group of tokens per statement of the program.
 fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream> {
     let rt = runtime(model, opts);
@@ -523,14 +540,7 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 };
                 let lower = side("reference_lower", quote!(f64::NEG_INFINITY));
                 let upper = side("reference_upper", quote!(f64::INFINITY));
-                let a: Vec<TokenStream> = matrix
-                    .iter()
-                    .map(|row| {
-                        let row: Vec<TokenStream> = row.iter().map(|&e| program_expr(p, e)).collect();
-                        quote!([#(#row),*])
-                    })
-                    .collect();
-                let b: Vec<TokenStream> = rhs.iter().map(|&e| program_expr(p, e)).collect();
+                let (a, b) = system_tokens(p, matrix, rhs);
                 quote! {
                     let [#(#us),*]: [f64; #nc] = {
                         let z: [f64; #nc] = [#(#us),*];
@@ -727,14 +737,7 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 let (nr, nc) = (rhs.len(), unknowns.len());
                 let us: Vec<Ident> = unknowns.iter().map(l).collect();
                 let idx: Vec<usize> = (0..nc).collect();
-                let a: Vec<TokenStream> = matrix
-                    .iter()
-                    .map(|row| {
-                        let row: Vec<TokenStream> = row.iter().map(|&e| program_expr(p, e)).collect();
-                        quote!([#(#row),*])
-                    })
-                    .collect();
-                let b: Vec<TokenStream> = rhs.iter().map(|&e| program_expr(p, e)).collect();
+                let (a, b) = system_tokens(p, matrix, rhs);
                 let row = lit_str(&format!("der({})", model.states[*row]));
                 quote! {
                     let solved: [f64; #nc] = match #rt::least_squares::<#nr, #nc>([#(#a),*], [#(#b),*]) {

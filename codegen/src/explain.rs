@@ -3,6 +3,7 @@
 //! emit. Each statement of the program is one line, with its simplified formula.
 
 use crate::analysis::{Plan, ScalarFunc, Solution, Unknown};
+use crate::expr::NodeId;
 use crate::lower::{Local, Program, Provenance, StmtKind};
 use crate::model::Model;
 use std::fmt::Write;
@@ -50,6 +51,25 @@ pub fn provenance_text(p: &Provenance) -> String {
 /// The display name of a local (as in the paper: `theta_ez`, `b_x`, `k_x`, `x_ref,n+1`).
 pub fn local_name(p: &Program, l: Local) -> String {
     p.arena.var_name(p.locals[l.0 as usize].var).to_string()
+}
+
+/// `A` by rows and `b`, as text.
+fn system_text(p: &Program, matrix: &[Vec<NodeId>], rhs: &[NodeId]) -> (Vec<String>, Vec<String>) {
+    let a = matrix
+        .iter()
+        .map(|row| {
+            let r: Vec<String> = row
+                .iter()
+                .map(|&e| p.arena.display(e).to_string())
+                .collect();
+            format!("[{}]", r.join(", "))
+        })
+        .collect();
+    let b = rhs
+        .iter()
+        .map(|&e| p.arena.display(e).to_string())
+        .collect();
+    (a, b)
 }
 
 /// One line per statement of the program: `lhs = formula`, or what the statement checks.
@@ -121,15 +141,7 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     matrix,
                     rhs,
                 } => {
-                    let a: Vec<String> = matrix
-                        .iter()
-                        .map(|row| {
-                            let r: Vec<String> =
-                                row.iter().map(|&e| p.arena.display(e).to_string()).collect();
-                            format!("[{}]", r.join(", "))
-                        })
-                        .collect();
-                    let b: Vec<String> = rhs.iter().map(|&e| p.arena.display(e).to_string()).collect();
+                    let (a, b) = system_text(p, matrix, rhs);
                     let bounds: Vec<String> = slots
                         .iter()
                         .map(|s| match s {
@@ -281,15 +293,7 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     rhs,
                     ..
                 } => {
-                    let a: Vec<String> = matrix
-                        .iter()
-                        .map(|row| {
-                            let r: Vec<String> =
-                                row.iter().map(|&e| p.arena.display(e).to_string()).collect();
-                            format!("[{}]", r.join(", "))
-                        })
-                        .collect();
-                    let b: Vec<String> = rhs.iter().map(|&e| p.arena.display(e).to_string()).collect();
+                    let (a, b) = system_text(p, matrix, rhs);
                     format!(
                         "[{}] = A⁺ b (minimum-norm least squares), A = [{}], b = [{}]",
                         list(unknowns),

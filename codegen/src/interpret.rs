@@ -430,12 +430,8 @@ impl<'a> Interpreter<'a> {
                     matrix,
                     rhs,
                 } => {
-                    let a: Vec<f64> = matrix
-                        .iter()
-                        .flatten()
-                        .map(|&e| p.arena.eval(e, &self.values))
-                        .collect();
-                    let b: Vec<f64> = rhs.iter().map(|&e| p.arena.eval(e, &self.values)).collect();
+                    let a: Vec<f64> = self.eval_all(p, matrix.iter().flatten());
+                    let b: Vec<f64> = self.eval_all(p, rhs);
                     let mut z: Vec<f64> = unknowns.iter().map(|&u| self.value(u)).collect();
                     let side = |bounds: &[f64], inf: f64| -> Vec<f64> {
                         slots.iter().map(|s| s.map_or(inf, |s| bounds[s])).collect()
@@ -637,12 +633,8 @@ impl<'a> Interpreter<'a> {
                     rhs,
                     row,
                 } => {
-                    let a: Vec<f64> = matrix
-                        .iter()
-                        .flatten()
-                        .map(|&e| p.arena.eval(e, &self.values))
-                        .collect();
-                    let b: Vec<f64> = rhs.iter().map(|&e| p.arena.eval(e, &self.values)).collect();
+                    let a: Vec<f64> = self.eval_all(p, matrix.iter().flatten());
+                    let b: Vec<f64> = self.eval_all(p, rhs);
                     let mut out = vec![0.0; unknowns.len()];
                     if !least_squares_slices(&a, b.len(), out.len(), &b, &mut out) {
                         return Err(format!("row `der({})` is singular", m.states[*row]));
@@ -690,6 +682,18 @@ impl<'a> Interpreter<'a> {
             }
         }
         Ok(command)
+    }
+
+    /// The values of expressions of the program, with the locals as they stand.
+    fn eval_all<'e>(
+        &self,
+        p: &Program,
+        exprs: impl IntoIterator<Item = &'e crate::expr::NodeId>,
+    ) -> Vec<f64> {
+        exprs
+            .into_iter()
+            .map(|&e| p.arena.eval(e, &self.values))
+            .collect()
     }
 
     fn value(&self, l: crate::lower::Local) -> f64 {
