@@ -1184,33 +1184,33 @@ impl Scenario {
         mut done: impl FnMut(&str),
     ) -> Result<Vec<RunResult>, ScenarioError> {
         let mut out = Vec::new();
-        let runs = self.file.controller.iter().zip(&mut self.controllers);
-        for ((spec, c), limits) in runs.zip(&self.constraints) {
-            let trace = simulate(
-                self.plant.as_ref(),
-                &self.x0,
-                c.as_mut(),
-                self.reference.as_ref(),
-                &self.config,
-            )
-            .map_err(|e| {
-                ScenarioError(format!(
-                    "{}: controller `{}`: {e}",
-                    self.path.display(),
-                    spec.name()
-                ))
-            })?;
-            let metrics = compute(&trace, self.file.period, self.file.settle_time);
-            let violation = max_violation(limits, &trace.commands);
-            out.push(RunResult {
-                name: spec.name().to_string(),
-                trace,
-                metrics,
-                max_violation: violation,
-            });
-            done(spec.name());
+        for i in 0..self.controllers.len() {
+            let r = self.run_one(i)?;
+            done(&r.name);
+            out.push(r);
         }
         Ok(out)
+    }
+
+    /// The run of controller `i`.
+    fn run_one(&mut self, i: usize) -> Result<RunResult, ScenarioError> {
+        let name = self.file.controller[i].name().to_string();
+        let trace = simulate(
+            self.plant.as_ref(),
+            &self.x0,
+            self.controllers[i].as_mut(),
+            self.reference.as_ref(),
+            &self.config,
+        )
+        .map_err(|e| ScenarioError(format!("{}: controller `{name}`: {e}", self.path.display())))?;
+        let metrics = compute(&trace, self.file.period, self.file.settle_time);
+        let violation = max_violation(&self.constraints[i], &trace.commands);
+        Ok(RunResult {
+            name,
+            trace,
+            metrics,
+            max_violation: violation,
+        })
     }
 
     /// The tracked and the decided sacrificed state names of controller `name` (the keys of a
@@ -1237,38 +1237,9 @@ impl Scenario {
 
     /// Every controller's run on its own: a failing one does not stop the others.
     pub fn run_all(&mut self) -> Vec<(String, Result<RunResult, ScenarioError>)> {
-        let names: Vec<String> = self
-            .file
-            .controller
-            .iter()
-            .map(|c| c.name().to_string())
-            .collect();
-        let mut out = Vec::new();
-        for (i, name) in names.into_iter().enumerate() {
-            let c = &mut self.controllers[i];
-            let r = simulate(
-                self.plant.as_ref(),
-                &self.x0,
-                c.as_mut(),
-                self.reference.as_ref(),
-                &self.config,
-            )
-            .map(|trace| {
-                let metrics = compute(&trace, self.file.period, self.file.settle_time);
-                let violation = max_violation(&self.constraints[i], &trace.commands);
-                RunResult {
-                    name: name.clone(),
-                    trace,
-                    metrics,
-                    max_violation: violation,
-                }
-            })
-            .map_err(|e| {
-                ScenarioError(format!("{}: controller `{name}`: {e}", self.path.display()))
-            });
-            out.push((name, r));
-        }
-        out
+        (0..self.controllers.len())
+            .map(|i| (self.file.controller[i].name().to_string(), self.run_one(i)))
+            .collect()
     }
 
     /// The names of the true plant's parameters (the keys of `plant.scale`).

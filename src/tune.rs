@@ -225,15 +225,6 @@ fn number(item: Option<&Item>) -> Option<f64> {
     v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
 }
 
-/// The LABC kinds' tracked and sacrificed state names, from the built controller.
-fn state_groups(text: &str, path: &Path, name: &str) -> Result<(Vec<String>, Vec<String>), String> {
-    let s = Scenario::parse(text, path).map_err(|e| e.to_string())?;
-    let (tracked, decided) = s
-        .controller_names(name)
-        .ok_or_else(|| format!("{}: no controller `{name}`", path.display()))?;
-    Ok((tracked, decided))
-}
-
 /// Sets the searched values `x` (in `[0, 1]`, mapped onto the ranges) on the controller table.
 fn apply(
     table: &mut Table,
@@ -359,37 +350,30 @@ pub fn tune(
 ) -> Result<Tuned, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     // The file must be a valid scenario as it stands.
-    Scenario::parse(&text, path).map_err(|e| e.to_string())?;
-    let doc: DocumentMut = text
+    let scenario = Scenario::parse(&text, path).map_err(|e| e.to_string())?;
+    let mut doc: DocumentMut = text
         .parse()
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let mut training = doc.clone();
     training.insert("reference", Item::Table(training_reference(&doc)));
-    let kind = {
-        let mut d = doc.clone();
-        let t = controller_table(&mut d, name)
-            .ok_or_else(|| format!("{}: no `[[controller]]` named `{name}`", path.display()))?;
-        t.get("kind")
-            .and_then(|k| k.as_str())
-            .unwrap_or_default()
-            .to_string()
-    };
+    let table = controller_table(&mut doc, name)
+        .ok_or_else(|| format!("{}: no `[[controller]]` named `{name}`", path.display()))?;
+    let kind = table
+        .get("kind")
+        .and_then(|k| k.as_str())
+        .unwrap_or_default()
+        .to_string();
     let params = parameters(&kind)
         .ok_or_else(|| format!("controller `{name}`: the tuner does not know kind `{kind}`"))?;
+    // A LABC controller's gains are keyed by its tracked and decided sacrificed states.
     let groups = if kind.starts_with("labc-") {
-        state_groups(&text, path, name)?
+        scenario
+            .controller_names(name)
+            .ok_or_else(|| format!("{}: no controller `{name}`", path.display()))?
     } else {
         (Vec::new(), Vec::new())
     };
-    let start = {
-        let mut d = doc.clone();
-        current(
-            controller_table(&mut d, name).expect("found above"),
-            &kind,
-            &params,
-            &groups,
-        )
-    };
+    let start = current(table, &kind, &params, &groups);
     let cost_of = |x: &[f64]| -> f64 {
         let mut d = training.clone();
         let t = controller_table(&mut d, name).expect("found above");
@@ -419,8 +403,7 @@ pub fn tune(
     } else {
         (start, before)
     };
-    let mut out = doc;
-    let table = controller_table(&mut out, name).expect("found above");
+    let table = controller_table(&mut doc, name).expect("found above");
     let values = apply(table, &kind, &params, &best, &groups);
     let note = format!(
         "# Gains tuned by `labc tune --controller {name} --budget {budget}`: training circle, cost (45) {before:.4} -> {after:.4}.\n"
@@ -438,7 +421,7 @@ pub fn tune(
         decor.set_prefix(format!("{prefix}{note}"));
     }
     let target = write.unwrap_or(path);
-    labc_core::csv_io::write_atomic(target, out.to_string().as_bytes()).map_err(|e| e.0)?;
+    labc_core::csv_io::write_atomic(target, doc.to_string().as_bytes()).map_err(|e| e.0)?;
     Ok(Tuned {
         controller: name.to_string(),
         kind,

@@ -1073,7 +1073,10 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     let (integral_fields, integral_items, integral_init, integral_reset, integral_setter) =
         integral_parts(model, p, &ctrl, opts);
     let decided_idx: Vec<usize> = p.memory.iter().map(|m| m.state).collect();
-    let decided_slot: Vec<usize> = (0..p.memory.len()).collect();
+    let decided_slot = 0..p.memory.len();
+    // `x̃`: the state with the decided sacrificed states at their last references, where the
+    // design matrix `g(x̃)` is taken (paper (26) for the unicycle).
+    let decided_into_x = quote!(#( x[#decided_idx] = self.last_now[#decided_slot]; )*);
     let x_binding = if p.memory.is_empty() {
         quote!(let x = *#rt::as_array::<#nx>(state, "state");)
     } else {
@@ -1199,7 +1202,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 }
                 let lower = upper.map(|l| -l);
                 #x_binding_array
-                #( x[#decided_idx] = self.last_now[#decided_slot]; )*
+                #decided_into_x
                 let a = self.model.input_matrix(&x);
                 let b = a.map(|row| row.iter().zip(&u).map(|(g, v)| g * v).sum::<f64>());
                 #rt::Result::Ok(#rt::bounded_block::<#nx, #nu>(&a, &b, u, &lower, &upper))
@@ -1229,7 +1232,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             /// the unicycle, paper eq. (26)).
             pub fn design_matrix(&self, state: &[f64; #nx]) -> [[f64; #nu]; #nx] {
                 #x_binding_array
-                #( x[#decided_idx] = self.last_now[#decided_slot]; )*
+                #decided_into_x
                 self.model.input_matrix(&x)
             }
 
@@ -1269,7 +1272,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 }
                 fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
                     #x_binding
-                    #( x[#decided_idx] = self.last_now[#decided_slot]; )*
+                    #decided_into_x
                     ::core::assert_eq!(a.len(), #nx * #nu, "design-matrix slice has the wrong length");
                     for (row, out) in #name::input_matrix(&self.model, &x).iter().zip(a.chunks_mut(#nu)) {
                         out.copy_from_slice(row);

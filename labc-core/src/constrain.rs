@@ -800,7 +800,10 @@ pub struct Constrained<C> {
     status: ConstrainedStatus,
     // Buffers, sized when built so that a box-constrained step allocates nothing.
     a: Vec<f64>,
+    /// The weighted rows and `b` of the clarabel path.
+    #[cfg_attr(not(feature = "clarabel"), allow(dead_code))]
     rows_a: Vec<f64>,
+    #[cfg_attr(not(feature = "clarabel"), allow(dead_code))]
     scratch: Vec<f64>,
     u: Vec<f64>,
     out: Vec<f64>,
@@ -1006,27 +1009,27 @@ impl<C: crate::Controller> Constrained<C> {
             }
             return Ok(());
         }
-        // The weighted rows that the inputs reach, and b = A u*.
-        self.rows_a.clear();
-        self.scratch.clear();
-        for r in 0..nx {
-            let row = &self.a[r * m..(r + 1) * m];
-            let w = self.weights[r];
-            if w == 0.0 || row.iter().all(|v| *v == 0.0) {
-                continue;
-            }
-            self.rows_a.extend(row.iter().map(|v| w * v));
-            self.scratch
-                .push(row.iter().zip(&self.u).map(|(a, b)| w * a * b).sum::<f64>());
-        }
-        if self.scratch.is_empty() {
-            clip(&mut self.out, &self.u, &self.lo, &self.hi);
-            return Ok(());
-        }
         #[cfg(feature = "clarabel")]
-        if let Some(s) = &mut self.clarabel {
+        if let Some(solver) = &mut self.clarabel {
+            // The weighted rows that the inputs reach, and b = A u*.
+            self.rows_a.clear();
+            self.scratch.clear();
+            for r in 0..nx {
+                let row = &self.a[r * m..(r + 1) * m];
+                let w = self.weights[r];
+                if w == 0.0 || row.iter().all(|v| *v == 0.0) {
+                    continue;
+                }
+                self.rows_a.extend(row.iter().map(|v| w * v));
+                self.scratch
+                    .push(row.iter().zip(&self.u).map(|(a, b)| w * a * b).sum::<f64>());
+            }
+            if self.scratch.is_empty() {
+                clip(&mut self.out, &self.u, &self.lo, &self.hi);
+                return Ok(());
+            }
             self.constraints.fill_h(&self.lo, &self.hi, &mut self.h);
-            let (v, _) = s.solve(&self.rows_a, &self.scratch, &[], &self.h)?;
+            let (v, _) = solver.solve(&self.rows_a, &self.scratch, &[], &self.h)?;
             // Within the solver's tolerance of the bounds: onto them.
             clip(&mut self.out, v, &self.lo, &self.hi);
             return Ok(());
