@@ -1,66 +1,381 @@
 //! An interpreter of the controller [`Program`]: the same statements the token and source
-//! renderers emit, executed directly on the program's arena. It runs a derived controller
-//! without compiling it (property tests over generated plants use it; plants read at run time
-//! will too), with the runtime's own angle, inverse and extrapolation functions, so it computes
-//! what the generated code computes.
+//! renderers emit, executed on a flat instruction tape compiled once from the program's arena.
+//! It runs a derived controller without compiling it (plants read from files at run time, the
+//! property tests over generated plants), with the runtime's own angle, inverse, extrapolation
+//! and solve functions, so over `f64` it computes what the generated code computes, to the bit.
+//!
+//! The interpreter is generic over the [`Scalar`] it computes in: `f64`, `f32`, or
+//! [`Dual`](crate::scalar::Dual), whose derivative part carries the directional derivative of
+//! the whole step (for the linearisation of a closed loop). Numeric and least-squares blocks are
+//! solved on the value parts by the runtime's solvers and then differentiated by the
+//! implicit-function theorem (one Newton step, or the normal equations, in dual arithmetic).
+//!
+//! After construction a step allocates nothing (over `f64` and `f32`) unless it fails (the
+//! error message). [`InterpretedModel`] evaluates the declared dynamics `f(x) + g(x) u` from the
+//! same tape, so a declared plant can be the true plant of a simulation.
+
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::ops::Range;
+use std::sync::Arc;
 
 use crate::analysis::ScalarFunc;
-use crate::lower::{Program, StmtKind};
+use crate::expr::{Arena, Func, Node, NodeId};
+use crate::lower::{Local, Program, StmtKind};
 use crate::model::{ExtrapolationOrder, Model};
-use labc_core::angle::{chord_angle, chord_speed, invert, polar_angle, rotation_offset, Inverse};
+use crate::scalar::{self, History, Scalar};
+use labc_core::angle::Inverse;
 use labc_core::solve::{least_squares_slices, levenberg_marquardt, SolveOptions};
-use labc_core::{Extrapolation, History};
+use labc_core::Extrapolation;
 
-/// A derived controller executed by interpretation.
+/// One instruction of a tape: its result is the register of its own index.
+#[derive(Clone, Copy, Debug)]
+enum Ins {
+    Const(f64),
+    Var(u32),
+    Add(u32, u32),
+    Sub(u32, u32),
+    Mul(u32, u32),
+    Div(u32, u32),
+    Neg(u32),
+    Powi(u32, i32),
+    Call(Func, u32),
+    Atan2(u32, u32),
+}
+
+/// A flat list of instructions compiled from arena expressions, in segments: each segment is
+/// evaluated as a whole (its roots' registers then hold the expressions' values).
+#[derive(Clone, Debug, Default)]
+struct Tape {
+    ins: Vec<Ins>,
+    roots: Vec<u32>,
+}
+
+/// A compiled group of expressions: its instructions and the registers of its roots.
+#[derive(Clone, Debug, Default)]
+struct Seg {
+    ins: Range<usize>,
+    roots: Range<usize>,
+}
+
+impl Tape {
+    /// Compiles `exprs` into one segment (common sub-expressions computed once).
+    fn segment<'e>(&mut self, arena: &Arena, exprs: impl IntoIterator<Item = &'e NodeId>) -> Seg {
+        let start = self.ins.len();
+        let root_start = self.roots.len();
+        let mut memo = HashMap::new();
+        for &e in exprs {
+            let r = self.compile(arena, e, &mut memo);
+            self.roots.push(r);
+        }
+        Seg {
+            ins: start..self.ins.len(),
+            roots: root_start..self.roots.len(),
+        }
+    }
+
+    fn compile(&mut self, arena: &Arena, id: NodeId, memo: &mut HashMap<NodeId, u32>) -> u32 {
+        if let Some(&r) = memo.get(&id) {
+            return r;
+        }
+        let mut c = |e: NodeId| self.compile(arena, e, memo);
+        let ins = match arena.node(id) {
+            Node::Const(bits) => Ins::Const(f64::from_bits(bits)),
+            Node::Var(v) => Ins::Var(v.0),
+            // `a + (−b)` is `a − b`: the renderers write the subtraction, the same IEEE operation.
+            Node::Add(a, b) => match arena.node(b) {
+                Node::Neg(nb) => Ins::Sub(c(a), c(nb)),
+                _ => Ins::Add(c(a), c(b)),
+            },
+            Node::Mul(a, b) => Ins::Mul(c(a), c(b)),
+            Node::Div(a, b) => Ins::Div(c(a), c(b)),
+            Node::Neg(a) => Ins::Neg(c(a)),
+            Node::Powi(a, n) => Ins::Powi(c(a), n),
+            Node::Call(f, a) => Ins::Call(f, c(a)),
+            Node::Atan2(y, x) => Ins::Atan2(c(y), c(x)),
+        };
+        self.ins.push(ins);
+        let r = self.ins.len() as u32 - 1;
+        memo.insert(id, r);
+        r
+    }
+
+    /// Evaluates a segment with the variables `vars` into `regs`.
+    #[inline]
+    fn eval<S: Scalar>(&self, seg: &Seg, vars: &[S], regs: &mut [S]) {
+        for i in seg.ins.clone() {
+            let r = |k: u32| regs[k as usize];
+            let v = match self.ins[i] {
+                Ins::Const(c) => S::from_f64(c),
+                Ins::Var(v) => vars[v as usize],
+                Ins::Add(a, b) => r(a) + r(b),
+                Ins::Sub(a, b) => r(a) - r(b),
+                Ins::Mul(a, b) => r(a) * r(b),
+                Ins::Div(a, b) => r(a) / r(b),
+                Ins::Neg(a) => -r(a),
+                Ins::Powi(a, n) => r(a).powi(n),
+                Ins::Atan2(y, x) => r(y).atan2(r(x)),
+                Ins::Call(f, a) => call(f, r(a)),
+            };
+            regs[i] = v;
+        }
+    }
+
+    /// The value of root `k` of a segment after [`Tape::eval`].
+    #[inline]
+    fn root<S: Scalar>(&self, seg: &Seg, k: usize, regs: &[S]) -> S {
+        regs[self.roots[seg.roots.start + k] as usize]
+    }
+}
+
+fn call<S: Scalar>(f: Func, a: S) -> S {
+    match f {
+        Func::Sin => a.sin(),
+        Func::Cos => a.cos(),
+        Func::Tan => a.tan(),
+        Func::Asin => a.asin(),
+        Func::Acos => a.acos(),
+        Func::Atan => a.atan(),
+        Func::Sqrt => a.sqrt(),
+        Func::Exp => a.exp(),
+        Func::Ln => a.ln(),
+        Func::Abs => a.abs(),
+        Func::Tanh => a.tanh(),
+        Func::Sinh => a.sinh(),
+        Func::Cosh => a.cosh(),
+    }
+}
+
+/// The declared dynamics compiled to a tape: `f(x)` and `g(x)` (by row) over the model's arena.
 #[derive(Clone, Debug)]
-pub struct Interpreter<'a> {
-    model: &'a Model,
-    program: &'a Program,
-    params: Vec<f64>,
-    gains: Vec<f64>,
-    period: f64,
+struct Dynamics {
+    tape: Tape,
+    f: Seg,
+    g: Seg,
+    vars: usize,
+    state_vars: Vec<u32>,
+    param_vars: Vec<u32>,
+    nx: usize,
+    nu: usize,
+}
+
+impl Dynamics {
+    fn new(model: &Model) -> Self {
+        let mut tape = Tape::default();
+        let f = tape.segment(&model.arena, &model.f);
+        let g = tape.segment(&model.arena, model.g.iter().flatten());
+        Dynamics {
+            tape,
+            f,
+            g,
+            vars: model.arena.var_count(),
+            state_vars: model.state_vars.iter().map(|v| v.0).collect(),
+            param_vars: model.param_vars.iter().map(|v| v.0).collect(),
+            nx: model.states.len(),
+            nu: model.inputs.len(),
+        }
+    }
+
+    /// Sets the state and parameter variables.
+    fn bind<S: Scalar>(&self, x: &[S], params: &[S], vars: &mut [S]) {
+        for (&v, &x) in self.state_vars.iter().zip(x) {
+            vars[v as usize] = x;
+        }
+        for (&v, &p) in self.param_vars.iter().zip(params) {
+            vars[v as usize] = p;
+        }
+    }
+}
+
+/// Everything an interpreter needs of a derived controller, compiled once and shared (by
+/// [`Arc`]) between interpreters of any scalar type.
+#[derive(Debug)]
+pub struct Code {
+    states: Vec<String>,
+    inputs: Vec<String>,
+    params: Vec<String>,
+    tracked: Vec<usize>,
+    program: Program,
+    tape: Tape,
+    /// Per statement, its compiled expressions (empty for statements without).
+    segs: Vec<Seg>,
+    /// Per local, the arena variables that stand for it.
+    aliases: Vec<Vec<u32>>,
+    /// Per local, its own variable.
+    local_var: Vec<u32>,
+    warm_slots: Vec<(usize, Local)>,
+    dynamics: Dynamics,
+    /// The largest block (rows, columns) of a least-squares, bounded or numeric statement.
+    block: (usize, usize),
+}
+
+impl Code {
+    /// Compiles `program` (derived from `model`).
+    pub fn new(model: &Model, program: &Program) -> Arc<Self> {
+        let mut tape = Tape::default();
+        let arena = &program.arena;
+        let mut block = (0, 0);
+        let segs = program
+            .stmts
+            .iter()
+            .map(|s| match &s.kind {
+                StmtKind::Let { expr, .. } => tape.segment(arena, [expr]),
+                StmtKind::Guard { pivot, .. } => tape.segment(arena, [pivot]),
+                StmtKind::Integrate { error, .. } => tape.segment(arena, [error]),
+                StmtKind::LeastSquares { matrix, rhs, .. }
+                | StmtKind::BoundBlock { matrix, rhs, .. } => {
+                    block.0 = block.0.max(rhs.len());
+                    block.1 = block.1.max(matrix.first().map_or(0, Vec::len));
+                    tape.segment(arena, matrix.iter().flatten().chain(rhs))
+                }
+                StmtKind::Newton {
+                    residuals,
+                    jacobian,
+                    ..
+                } => {
+                    block.0 = block.0.max(residuals.len());
+                    block.1 = block.1.max(residuals.len());
+                    tape.segment(arena, residuals.iter().chain(jacobian.iter().flatten()))
+                }
+                _ => Seg::default(),
+            })
+            .collect();
+        let names = |v: &[syn::Ident]| v.iter().map(|i| i.to_string()).collect();
+        let design = model.design.as_ref();
+        Arc::new(Code {
+            states: names(&model.states),
+            inputs: names(&model.inputs),
+            params: names(&model.params),
+            tracked: design.map_or_else(Vec::new, |d| d.tracked.clone()),
+            program: program.clone(),
+            tape,
+            segs,
+            aliases: program
+                .aliases()
+                .into_iter()
+                .map(|a| a.into_iter().map(|v| v.0).collect())
+                .collect(),
+            local_var: program.locals.iter().map(|l| l.var.0).collect(),
+            warm_slots: program.warm_slots(),
+            dynamics: Dynamics::new(model),
+            block,
+        })
+    }
+
+    /// The program interpreted.
+    pub fn program(&self) -> &Program {
+        &self.program
+    }
+
+    /// The model's state names.
+    pub fn state_names(&self) -> &[String] {
+        &self.states
+    }
+
+    /// The model's input names.
+    pub fn input_names(&self) -> &[String] {
+        &self.inputs
+    }
+
+    /// The model's parameter names.
+    pub fn param_names(&self) -> &[String] {
+        &self.params
+    }
+
+    /// The tracked states (indices into the states).
+    pub fn tracked(&self) -> &[usize] {
+        &self.tracked
+    }
+}
+
+/// A derived controller executed by interpretation, computing in `S`.
+#[derive(Clone, Debug)]
+pub struct Interpreter<S: Scalar = f64> {
+    code: Arc<Code>,
+    params: Vec<S>,
+    gains: Vec<S>,
+    period: S,
     extrapolation: Extrapolation,
-    history: Vec<History>,
-    last_now: Vec<f64>,
-    last_next: Vec<f64>,
-    values: Vec<f64>,
-    aliases: Vec<Vec<crate::expr::VarId>>,
+    history: Vec<History<S>>,
+    last_now: Vec<S>,
+    last_next: Vec<S>,
+    vals: Vec<S>,
+    regs: Vec<S>,
     warm: Vec<f64>,
     warm_valid: bool,
-    integral: (Vec<f64>, f64, f64),
-    integrator: Vec<f64>,
-    prev_command: Vec<f64>,
+    /// `K_I` per tracked state and order, the window and the limit.
+    integral: (Vec<S>, f64, f64),
+    integrator: Vec<S>,
+    prev_command: Vec<S>,
     /// The back-calculation gain β (0: off).
     back_calculation: f64,
     /// Bounds on the decided references, per memory slot.
     reference_bounds: (Vec<f64>, Vec<f64>),
     /// The state and command of the last successful step, and whether [`Interpreter::applied`]
     /// may still act on them.
-    last_state: Vec<f64>,
-    last_command: Vec<f64>,
+    last_state: Vec<S>,
+    last_command: Vec<S>,
     applied_pending: bool,
+    command: Vec<S>,
+    /// Scratch of the block statements (values of `A`, `b`, `z` and the bounds, as `f64`).
+    scratch: Scratch,
+    /// Scratch of the dynamics (variables, registers).
+    dyn_vals: Vec<S>,
+    dyn_regs: Vec<S>,
 }
 
-impl<'a> Interpreter<'a> {
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    z: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+impl Interpreter<f64> {
     /// A controller for `program` (derived from `model`) with the model's parameters (in
     /// declaration order), the gains (in [`Program::gain_states`] order), the period and the
-    /// extrapolation order (the model's default when `None`).
+    /// extrapolation order (the program's default when `None`), computing in `f64`.
     ///
     /// # Errors
     /// A message naming the gain, parameter or period that the generated `new` would reject, or
     /// the slice whose length is wrong.
     pub fn new(
-        model: &'a Model,
-        program: &'a Program,
+        model: &Model,
+        program: &Program,
         params: &[f64],
         gains: &[f64],
         period: f64,
         extrapolation: Option<Extrapolation>,
     ) -> Result<Self, String> {
-        if params.len() != model.params.len() || gains.len() != program.gain_states.len() {
+        Self::with_code(
+            Code::new(model, program),
+            params,
+            gains,
+            period,
+            extrapolation,
+        )
+    }
+}
+
+impl<S: Scalar> Interpreter<S> {
+    /// As [`Interpreter::new`], from compiled code, computing in `S`.
+    ///
+    /// # Errors
+    /// As [`Interpreter::new`].
+    pub fn with_code(
+        code: Arc<Code>,
+        params: &[f64],
+        gains: &[f64],
+        period: f64,
+        extrapolation: Option<Extrapolation>,
+    ) -> Result<Self, String> {
+        let program = &code.program;
+        if params.len() != code.params.len() || gains.len() != program.gain_states.len() {
             return Err(format!(
                 "{} parameters and {} gains expected, {} and {} given",
-                model.params.len(),
+                code.params.len(),
                 program.gain_states.len(),
                 params.len(),
                 gains.len()
@@ -76,16 +391,11 @@ impl<'a> Interpreter<'a> {
             if checked.is_err() {
                 return Err(format!(
                     "gain of `{}` is {k}; LABC gains must lie in [0, 1) (discrete time) or be positive (continuous time)",
-                    model.states[i]
+                    code.states[i]
                 ));
             }
         }
-        if let Some((p, v)) = model
-            .params
-            .iter()
-            .zip(params)
-            .find(|(_, v)| !v.is_finite())
-        {
+        if let Some((p, v)) = code.params.iter().zip(params).find(|(_, v)| !v.is_finite()) {
             return Err(format!(
                 "model parameter `{p}` is {v}; parameters must be finite"
             ));
@@ -102,51 +412,72 @@ impl<'a> Interpreter<'a> {
             ExtrapolationOrder::Quadratic => Extrapolation::Quadratic,
         };
         let nd = program.memory.len();
+        let ni = program.integrators.len();
+        let (nx, nu) = (code.states.len(), code.inputs.len());
+        let zero = S::from_f64(0.0);
+        let lift = |v: &[f64]| v.iter().map(|&x| S::from_f64(x)).collect::<Vec<S>>();
+        let (rows, cols) = code.block;
         Ok(Interpreter {
-            model,
-            program,
-            params: params.to_vec(),
-            gains: gains.to_vec(),
-            period,
+            params: lift(params),
+            gains: lift(gains),
+            period: S::from_f64(period),
             extrapolation: extrapolation.unwrap_or(default),
             history: vec![History::new(); nd],
-            last_now: vec![0.0; nd],
-            last_next: vec![0.0; nd],
-            values: vec![0.0; program.arena.var_count()],
-            aliases: program.aliases(),
+            last_now: vec![zero; nd],
+            last_next: vec![zero; nd],
+            vals: vec![zero; program.arena.var_count()],
+            regs: vec![zero; code.tape.ins.len()],
             warm: vec![0.0; program.warm],
             warm_valid: false,
-            integral: (
-                vec![0.0; program.integrators.len()],
-                f64::INFINITY,
-                f64::INFINITY,
-            ),
-            integrator: vec![0.0; program.integrators.len()],
-            prev_command: vec![0.0; model.inputs.len()],
+            integral: (vec![zero; ni], f64::INFINITY, f64::INFINITY),
+            integrator: vec![zero; ni],
+            prev_command: vec![zero; nu],
             back_calculation: 0.0,
             reference_bounds: (vec![f64::NEG_INFINITY; nd], vec![f64::INFINITY; nd]),
-            last_state: vec![0.0; model.states.len()],
-            last_command: vec![0.0; model.inputs.len()],
+            last_state: vec![zero; nx],
+            last_command: vec![zero; nu],
             applied_pending: false,
+            command: vec![zero; nu],
+            scratch: Scratch {
+                a: vec![0.0; rows * cols],
+                b: vec![0.0; rows],
+                z: vec![0.0; cols],
+                lo: vec![0.0; cols],
+                hi: vec![0.0; cols],
+            },
+            dyn_vals: vec![zero; code.dynamics.vars],
+            dyn_regs: vec![zero; code.dynamics.tape.ins.len()],
+            code,
         })
     }
 
+    /// The compiled code.
+    pub fn code(&self) -> &Arc<Code> {
+        &self.code
+    }
+
+    /// The sampling period.
+    pub fn period(&self) -> f64 {
+        self.period.re()
+    }
+
     /// The decided references `z̄_ez,n` of the last successful step, in memory-slot order.
-    pub fn sacrificed_reference(&self) -> &[f64] {
+    pub fn sacrificed_reference(&self) -> &[S] {
         &self.last_now
     }
 
     /// The extrapolated `z̄_ez,n+1` of the last successful step.
-    pub fn sacrificed_reference_next(&self) -> &[f64] {
+    pub fn sacrificed_reference_next(&self) -> &[S] {
         &self.last_next
     }
 
     /// Forgets the memory.
     pub fn reset(&mut self) {
-        self.history.iter_mut().for_each(History::clear);
+        let zero = S::from_f64(0.0);
+        self.history.iter_mut().for_each(|h| h.len = 0);
         self.warm_valid = false;
-        self.integrator.iter_mut().for_each(|u| *u = 0.0);
-        self.prev_command.iter_mut().for_each(|u| *u = 0.0);
+        self.integrator.iter_mut().for_each(|u| *u = zero);
+        self.prev_command.iter_mut().for_each(|u| *u = zero);
     }
 
     /// Sets the integral action: the gains per tracked state (for order `q`, its `K_1 … K_q`,
@@ -157,11 +488,6 @@ impl<'a> Interpreter<'a> {
     /// A message when the design has no integral action, a `K_I` puts an error pole outside the
     /// unit circle, or `window` or `limit` is not positive.
     pub fn set_integral(&mut self, ki: &[f64], window: f64, limit: f64) -> Result<(), String> {
-        let design = self
-            .model
-            .design
-            .as_ref()
-            .expect("a program implies a design");
         if ki.len() != self.integrator.len() || self.integrator.is_empty() {
             return Err(format!(
                 "{} integral gains given; the design has {}",
@@ -169,25 +495,28 @@ impl<'a> Interpreter<'a> {
                 self.integrator.len()
             ));
         }
-        let q = self.program.integral_order;
+        let program = &self.code.program;
+        let q = program.integral_order;
         for (pos, k_i) in ki.chunks(q).enumerate() {
-            let state = design.tracked[pos];
-            let g = self.program.gain_states.iter().position(|&s| s == state);
-            let k = g.map_or(0.0, |g| self.gains[g]);
-            if labc_core::model::check_integral_orders("", k, k_i, self.period).is_err() {
+            let state = self.code.tracked[pos];
+            let g = program.gain_states.iter().position(|&s| s == state);
+            let k = g.map_or(0.0, |g| self.gains[g].re());
+            if labc_core::model::check_integral_orders("", k, k_i, self.period.re()).is_err() {
                 return Err(format!(
                     "integral gains {k_i:?} of `{}` put an error pole outside the unit circle",
-                    self.model.states[state]
+                    self.code.states[state]
                 ));
             }
         }
         if !(window > 0.0 && limit > 0.0) {
             return Err("anti-windup window and limit must be positive".into());
         }
-        self.integral = (ki.to_vec(), window, limit);
+        self.integral = (ki.iter().map(|&k| S::from_f64(k)).collect(), window, limit);
         self.back_calculation = 1.0;
         self.applied_pending = false;
-        self.integrator.iter_mut().for_each(|u| *u = 0.0);
+        self.integrator
+            .iter_mut()
+            .for_each(|u| *u = S::from_f64(0.0));
         Ok(())
     }
 
@@ -197,7 +526,7 @@ impl<'a> Interpreter<'a> {
     /// # Errors
     /// A message for a wrong length, NaN or `lower > upper`.
     pub fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), String> {
-        let nd = self.program.memory.len();
+        let nd = self.code.program.memory.len();
         if lower.len() != nd || upper.len() != nd {
             return Err(format!("{nd} bounds expected"));
         }
@@ -231,14 +560,15 @@ impl<'a> Interpreter<'a> {
     ///
     /// # Panics
     /// When `applied` does not have one value per input.
-    pub fn applied(&mut self, applied: &[f64]) {
+    pub fn applied(&mut self, applied: &[S]) {
         assert_eq!(
             applied.len(),
             self.last_command.len(),
             "applied command has the wrong length"
         );
-        // The rule's present input u_n, where it is the previous command.
-        if self.program.remembers_command() && applied.iter().all(|v| v.is_finite()) {
+        let code = Arc::clone(&self.code);
+        let program = &code.program;
+        if program.remembers_command() && applied.iter().all(|v| v.is_finite()) {
             self.prev_command.copy_from_slice(applied);
         }
         if !std::mem::take(&mut self.applied_pending) || self.back_calculation == 0.0 {
@@ -247,27 +577,22 @@ impl<'a> Interpreter<'a> {
         if !applied.iter().all(|v| v.is_finite()) {
             return;
         }
-        let m = self.model;
-        let mut vals = vec![0.0; m.arena.var_count()];
-        for (v, &x) in m.state_vars.iter().zip(&self.last_state) {
-            vals[v.0 as usize] = x;
-        }
-        for (v, &x) in m.param_vars.iter().zip(&self.params) {
-            vals[v.0 as usize] = x;
-        }
-        let design = m.design.as_ref().expect("a program implies a design");
-        let q = self.program.integral_order;
-        for (pos, &t) in design.tracked.iter().enumerate() {
-            let mut dz = 0.0;
+        let d = &code.dynamics;
+        d.bind(&self.last_state, &self.params, &mut self.dyn_vals);
+        d.tape.eval(&d.g, &self.dyn_vals, &mut self.dyn_regs);
+        let q = program.integral_order;
+        let nu = d.nu;
+        for (pos, &t) in code.tracked.iter().enumerate() {
+            let mut dz = S::from_f64(0.0);
             for (j, (&a, &c)) in applied.iter().zip(&self.last_command).enumerate() {
-                dz += m.arena.eval(m.g[t][j], &vals) * (a - c);
+                dz = dz + d.tape.root(&d.g, t * nu + j, &self.dyn_regs) * (a - c);
             }
             let dz = self.period * dz;
             let ki = self.integral.0[pos * q];
-            if ki != 0.0 && dz.is_finite() {
-                self.integrator[pos * q] = labc_core::model::back_calculate(
+            if ki.re() != 0.0 && dz.is_finite() {
+                self.integrator[pos * q] = scalar::back_calculate(
                     self.integrator[pos * q],
-                    self.back_calculation * dz / ki,
+                    S::from_f64(self.back_calculation) * dz / ki,
                 );
             }
         }
@@ -282,7 +607,7 @@ impl<'a> Interpreter<'a> {
     ///
     /// # Panics
     /// When a slice's length does not match the model.
-    pub fn step(&mut self, state: &[f64], now: &[f64], next: &[f64]) -> Result<Vec<f64>, String> {
+    pub fn step(&mut self, state: &[S], now: &[S], next: &[S]) -> Result<Vec<S>, String> {
         self.step_measured(state, now, next, &[])
     }
 
@@ -292,11 +617,11 @@ impl<'a> Interpreter<'a> {
     /// As [`Self::step`], and for a non-finite measured input.
     pub fn step_measured(
         &mut self,
-        state: &[f64],
-        now: &[f64],
-        next: &[f64],
-        measured: &[Option<f64>],
-    ) -> Result<Vec<f64>, String> {
+        state: &[S],
+        now: &[S],
+        next: &[S],
+        measured: &[Option<S>],
+    ) -> Result<Vec<S>, String> {
         self.step_with_accel(state, now, next, &[], measured)
     }
 
@@ -310,44 +635,88 @@ impl<'a> Interpreter<'a> {
     /// When the design reads accelerations and `accel` does not have one per tracked state.
     pub fn step_with_accel(
         &mut self,
-        state: &[f64],
-        now: &[f64],
-        next: &[f64],
-        accel: &[f64],
-        measured: &[Option<f64>],
-    ) -> Result<Vec<f64>, String> {
-        let aliases = std::mem::take(&mut self.aliases);
-        let out = self.run(&aliases, state, now, next, accel, measured);
-        self.aliases = aliases;
-        out
+        state: &[S],
+        now: &[S],
+        next: &[S],
+        accel: &[S],
+        measured: &[Option<S>],
+    ) -> Result<Vec<S>, String> {
+        let mut out = vec![S::from_f64(0.0); self.command.len()];
+        self.step_into(state, now, next, accel, measured, &mut out)?;
+        Ok(out)
     }
 
+    /// The step into `command` (one value per input), allocating nothing unless it fails.
+    ///
+    /// # Errors
+    /// As [`Self::step_with_accel`]; `command` is then unchanged.
+    ///
+    /// # Panics
+    /// As [`Self::step_with_accel`], and when `command` does not have one value per input.
+    pub fn step_into(
+        &mut self,
+        state: &[S],
+        now: &[S],
+        next: &[S],
+        accel: &[S],
+        measured: &[Option<S>],
+        command: &mut [S],
+    ) -> Result<(), String> {
+        assert_eq!(command.len(), self.command.len(), "one command per input");
+        let code = Arc::clone(&self.code);
+        self.run(&code, state, now, next, accel, measured)?;
+        command.copy_from_slice(&self.command);
+        Ok(())
+    }
+
+    /// `ẋ = f(x) + g(x) u` of the declared model with this controller's parameters.
+    ///
+    /// # Panics
+    /// When a slice's length does not match the model.
+    pub fn derivative(&mut self, x: &[S], u: &[S], dx: &mut [S]) {
+        let code = Arc::clone(&self.code);
+        dynamics(
+            &code.dynamics,
+            &self.params,
+            x,
+            u,
+            dx,
+            &mut self.dyn_vals,
+            &mut self.dyn_regs,
+        );
+    }
+
+    fn set(&mut self, code: &Code, l: Local, v: S) {
+        for &var in &code.aliases[l.0 as usize] {
+            self.vals[var as usize] = v;
+        }
+    }
+
+    fn value(&self, code: &Code, l: Local) -> S {
+        self.vals[code.local_var[l.0 as usize] as usize]
+    }
+
+    #[allow(clippy::too_many_lines)]
     fn run(
         &mut self,
-        aliases: &[Vec<crate::expr::VarId>],
-        state: &[f64],
-        now: &[f64],
-        next: &[f64],
-        accel: &[f64],
-        measured_inputs: &[Option<f64>],
-    ) -> Result<Vec<f64>, String> {
-        let p = self.program;
-        let m = self.model;
-        let mut command = Vec::new();
-        let set = |values: &mut Vec<f64>, l: crate::lower::Local, v: f64| {
-            for var in &aliases[l.0 as usize] {
-                values[var.0 as usize] = v;
-            }
-        };
-        for s in &p.stmts {
+        code: &Code,
+        state: &[S],
+        now: &[S],
+        next: &[S],
+        accel: &[S],
+        measured_inputs: &[Option<S>],
+    ) -> Result<(), String> {
+        let p = &code.program;
+        let tape = &code.tape;
+        for (s, seg) in p.stmts.iter().zip(&code.segs) {
             match &s.kind {
                 StmtKind::ReadState(ls) => {
                     assert_eq!(state.len(), ls.len(), "state slice has the wrong length");
-                    for ((&l, &v), name) in ls.iter().zip(state).zip(&m.states) {
+                    for ((&l, &v), name) in ls.iter().zip(state).zip(&code.states) {
                         if !v.is_finite() {
-                            return Err(format!("state `{name}` is {v}"));
+                            return Err(format!("state `{name}` is {}", v.re()));
                         }
-                        set(&mut self.values, l, v);
+                        self.set(code, l, v);
                     }
                 }
                 StmtKind::ReadReferences {
@@ -364,51 +733,47 @@ impl<'a> Interpreter<'a> {
                         "this design reads {} reference accelerations (step_with_accel)",
                         la.len()
                     );
-                    for (ls, vs) in [(la, accel)] {
-                        for (&l, &v) in ls.iter().zip(vs) {
-                            if !v.is_finite() {
-                                return Err(format!("a reference acceleration is {v}"));
-                            }
-                            set(&mut self.values, l, v);
+                    for (&l, &v) in la.iter().zip(accel) {
+                        if !v.is_finite() {
+                            return Err(format!("a reference acceleration is {}", v.re()));
                         }
+                        self.set(code, l, v);
                     }
                     for (ls, vs) in [(ln, now), (lx, next)] {
                         for (&l, &v) in ls.iter().zip(vs) {
                             if !v.is_finite() {
-                                return Err(format!("a reference is {v}"));
+                                return Err(format!("a reference is {}", v.re()));
                             }
-                            set(&mut self.values, l, v);
+                            self.set(code, l, v);
                         }
                     }
                 }
-                StmtKind::Period(l) => set(&mut self.values, *l, self.period),
-                StmtKind::Param { local, param } => {
-                    set(&mut self.values, *local, self.params[*param])
-                }
+                StmtKind::Period(l) => self.set(code, *l, self.period),
+                StmtKind::Param { local, param } => self.set(code, *local, self.params[*param]),
                 StmtKind::PresentInputs { locals, measured } => {
                     for (j, &l) in locals.iter().enumerate() {
                         let v = match measured_inputs.get(j).copied().flatten() {
                             Some(v) if *measured => {
                                 if !v.is_finite() {
-                                    return Err(format!("measured input `{}` is {v}", m.inputs[j]));
+                                    return Err(format!(
+                                        "measured input `{}` is {}",
+                                        code.inputs[j],
+                                        v.re()
+                                    ));
                                 }
                                 v
                             }
                             _ => self.prev_command[j],
                         };
-                        set(&mut self.values, l, v);
+                        self.set(code, l, v);
                     }
                 }
                 StmtKind::ReferenceRate { local, now, slot } => {
-                    let z = self.value(*now);
+                    let z = self.value(code, *now);
                     let angle = p.memory[*slot].angle;
-                    let r = labc_core::model::backward_rate(
-                        z,
-                        self.history[*slot].last(),
-                        self.period,
-                        angle,
-                    );
-                    set(&mut self.values, *local, r);
+                    let r =
+                        scalar::backward_rate(z, self.history[*slot].last(), self.period, angle);
+                    self.set(code, *local, r);
                 }
                 StmtKind::PreviousReference {
                     local,
@@ -416,89 +781,45 @@ impl<'a> Interpreter<'a> {
                     slot,
                     angle,
                 } => {
-                    let m = self.value(*measured);
+                    let m = self.value(code, *measured);
                     let v = match self.history[*slot].last() {
-                        Some(v) if *angle => labc_core::angle::unwrap_near(v, m),
+                        Some(v) if *angle => scalar::unwrap_near(v, m),
                         Some(v) => v,
                         None => m,
                     };
-                    set(&mut self.values, *local, v);
+                    self.set(code, *local, v);
                 }
                 StmtKind::BoundBlock {
-                    unknowns,
-                    slots,
-                    matrix,
-                    rhs,
-                } => {
-                    let a: Vec<f64> = self.eval_all(p, matrix.iter().flatten());
-                    let b: Vec<f64> = self.eval_all(p, rhs);
-                    let mut z: Vec<f64> = unknowns.iter().map(|&u| self.value(u)).collect();
-                    let side = |bounds: &[f64], inf: f64| -> Vec<f64> {
-                        slots.iter().map(|s| s.map_or(inf, |s| bounds[s])).collect()
-                    };
-                    let lower = side(&self.reference_bounds.0, f64::NEG_INFINITY);
-                    let upper = side(&self.reference_bounds.1, f64::INFINITY);
-                    if !labc_core::constrain::bounded_block_slices(&a, &b, &mut z, &lower, &upper) {
-                        return Err(format!(
-                            "a bounded block of {} unknowns (at most {})",
-                            z.len(),
-                            labc_core::constrain::MAX_BLOCK_UNKNOWNS
-                        ));
-                    }
-                    for (&u, v) in unknowns.iter().zip(z) {
-                        set(&mut self.values, u, v);
-                    }
-                }
+                    unknowns, slots, ..
+                } => self.bound_block(code, seg, unknowns, slots)?,
                 StmtKind::Bound { local, slot } => {
-                    // As the generated code: two comparisons (the value itself when within).
-                    let (v, lo, hi) = (
-                        self.value(*local),
-                        self.reference_bounds.0[*slot],
-                        self.reference_bounds.1[*slot],
+                    let v = scalar::clamp(
+                        self.value(code, *local),
+                        S::from_f64(self.reference_bounds.0[*slot]),
+                        S::from_f64(self.reference_bounds.1[*slot]),
                     );
-                    let v = if v < lo {
-                        lo
-                    } else if v > hi {
-                        hi
-                    } else {
-                        v
-                    };
-                    set(&mut self.values, *local, v);
+                    self.set(code, *local, v);
                 }
                 StmtKind::IntegralGain { local, pos, order } => {
                     let q = p.integral_order;
-                    set(
-                        &mut self.values,
-                        *local,
-                        self.integral.0[pos * q + order - 1],
-                    )
+                    self.set(code, *local, self.integral.0[pos * q + order - 1]);
                 }
                 StmtKind::Integrate {
-                    local,
-                    error,
-                    slot,
-                    lower,
+                    local, slot, lower, ..
                 } => {
-                    let e = p.arena.eval(*error, &self.values);
+                    tape.eval(seg, &self.vals, &mut self.regs);
+                    let e = tape.root(seg, 0, &self.regs);
                     let (_, window, limit) = self.integral;
-                    let u = match lower {
-                        None => labc_core::model::integrate(
-                            self.integrator[*slot],
-                            e,
-                            self.period,
-                            window,
-                            limit,
-                        ),
-                        Some(lower) => labc_core::model::integrate_higher(
-                            self.integrator[*slot],
-                            self.integrator[*lower],
-                            e,
-                            self.period,
-                            window,
-                            limit,
-                        ),
-                    };
-                    set(&mut self.values, *local, u);
+                    let below = lower.map_or(e, |l| self.integrator[l]);
+                    let u = scalar::integrate_higher(
+                        self.integrator[*slot],
+                        below,
+                        e,
+                        self.period,
+                        window,
+                        limit,
+                    );
+                    self.set(code, *local, u);
                 }
                 StmtKind::Gain { local, state } => {
                     let k = p
@@ -507,19 +828,21 @@ impl<'a> Interpreter<'a> {
                         .position(|g| g == state)
                         .map(|i| self.gains[i])
                         .expect("a gain of the program");
-                    set(&mut self.values, *local, k);
+                    self.set(code, *local, k);
                 }
-                StmtKind::Let { local, expr } => {
-                    let v = p.arena.eval(*expr, &self.values);
-                    set(&mut self.values, *local, v);
+                StmtKind::Let { local, .. } => {
+                    tape.eval(seg, &self.vals, &mut self.regs);
+                    let v = tape.root(seg, 0, &self.regs);
+                    self.set(code, *local, v);
                 }
-                StmtKind::Guard { pivot, row } => {
-                    let v = p.arena.eval(*pivot, &self.values);
+                StmtKind::Guard { row, .. } => {
+                    tape.eval(seg, &self.vals, &mut self.regs);
+                    let v = tape.root(seg, 0, &self.regs).re();
                     // NaN fails the test too.
                     if v.abs().partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
                         != Some(std::cmp::Ordering::Greater)
                     {
-                        return Err(format!("row `der({})` is singular", m.states[*row]));
+                        return Err(format!("row `der({})` is singular", code.states[*row]));
                     }
                 }
                 StmtKind::PolarAngle {
@@ -530,10 +853,14 @@ impl<'a> Interpreter<'a> {
                     slot,
                     chord,
                 } => {
-                    let get = |l: &crate::lower::Local| self.value(*l);
-                    let angle = if *chord { chord_angle } else { polar_angle };
-                    let q = angle(get(p1), get(p2), get(measured), self.history[*slot].last());
-                    set(&mut self.values, *local, q);
+                    let get = |l: &Local| self.value(code, *l);
+                    let prev = self.history[*slot].last();
+                    let q = if *chord {
+                        scalar::chord_angle(get(p1), get(p2), get(measured), prev)
+                    } else {
+                        scalar::polar_angle(get(p1), get(p2), get(measured), prev)
+                    };
+                    self.set(code, *local, q);
                 }
                 StmtKind::ChordSpeed {
                     local,
@@ -543,12 +870,12 @@ impl<'a> Interpreter<'a> {
                     half_turn,
                     row,
                 } => {
-                    let get = |l: &crate::lower::Local| self.value(*l);
-                    let v = chord_speed(get(p1), get(p2), get(measured), get(half_turn))
+                    let get = |l: &Local| self.value(code, *l);
+                    let v = scalar::chord_speed(get(p1), get(p2), get(measured), get(half_turn))
                         .ok_or_else(|| {
-                            format!("row `der({})` has no exact solution", m.states[*row])
+                            format!("row `der({})` has no exact solution", code.states[*row])
                         })?;
-                    set(&mut self.values, *local, v);
+                    self.set(code, *local, v);
                 }
                 StmtKind::RotationOffset {
                     angle,
@@ -559,16 +886,16 @@ impl<'a> Interpreter<'a> {
                     measured,
                     slot,
                 } => {
-                    let get = |l: &crate::lower::Local| self.value(*l);
-                    let (q, s) = rotation_offset(
+                    let get = |l: &Local| self.value(code, *l);
+                    let (q, s) = scalar::rotation_offset(
                         get(p1),
                         get(p2),
                         get(lateral),
                         get(measured),
                         self.history[*slot].last(),
                     );
-                    set(&mut self.values, *angle, q);
-                    set(&mut self.values, *magnitude, s);
+                    self.set(code, *angle, q);
+                    self.set(code, *magnitude, s);
                 }
                 StmtKind::Invert {
                     local,
@@ -577,150 +904,442 @@ impl<'a> Interpreter<'a> {
                     measured,
                     row,
                 } => {
-                    let y = self.value(*arg);
-                    let at = measured.map(|l| self.value(l));
-                    let v = invert(inverse(*func), y, at).ok_or_else(|| {
-                        format!("row `der({})` has no exact solution", m.states[*row])
+                    let y = self.value(code, *arg);
+                    let at = measured.map(|l| self.value(code, l));
+                    let v = scalar::invert(inverse(*func), y, at).ok_or_else(|| {
+                        format!("row `der({})` has no exact solution", code.states[*row])
                     })?;
-                    set(&mut self.values, *local, v);
+                    self.set(code, *local, v);
                 }
                 StmtKind::Newton {
                     unknowns,
-                    residuals,
-                    jacobian,
                     start,
                     offset,
                     row,
-                } => {
-                    let z0: Vec<f64> = start
-                        .iter()
-                        .enumerate()
-                        .map(|(k, s)| match s {
-                            Some(l) => self.value(*l),
-                            None if self.warm_valid => self.warm[offset + k],
-                            None => 0.0,
-                        })
-                        .collect();
-                    let base = self.values.clone();
-                    let eval = |z: &[f64]| {
-                        let mut vals = base.clone();
-                        for (&u, &v) in unknowns.iter().zip(z) {
-                            for var in &aliases[u.0 as usize] {
-                                vals[var.0 as usize] = v;
-                            }
-                        }
-                        let r: Vec<f64> =
-                            residuals.iter().map(|&e| p.arena.eval(e, &vals)).collect();
-                        let j: Vec<Vec<f64>> = jacobian
-                            .iter()
-                            .map(|row| row.iter().map(|&e| p.arena.eval(e, &vals)).collect())
-                            .collect();
-                        (r, j)
-                    };
-                    let solved = solve_dyn(&z0, &eval)?.ok_or_else(|| {
-                        format!(
-                            "the numeric solve of the block of row `der({})` did not converge",
-                            m.states[*row]
-                        )
-                    })?;
-                    for (&u, v) in unknowns.iter().zip(solved) {
-                        set(&mut self.values, u, v);
-                    }
-                }
-                StmtKind::LeastSquares {
-                    unknowns,
-                    matrix,
-                    rhs,
-                    row,
-                } => {
-                    let a: Vec<f64> = self.eval_all(p, matrix.iter().flatten());
-                    let b: Vec<f64> = self.eval_all(p, rhs);
-                    let mut out = vec![0.0; unknowns.len()];
-                    if !least_squares_slices(&a, b.len(), out.len(), &b, &mut out) {
-                        return Err(format!("row `der({})` is singular", m.states[*row]));
-                    }
-                    for (&u, v) in unknowns.iter().zip(out) {
-                        set(&mut self.values, u, v);
-                    }
+                    ..
+                } => self.newton(code, seg, unknowns, start, *offset, *row)?,
+                StmtKind::LeastSquares { unknowns, row, .. } => {
+                    self.least_squares(code, seg, unknowns, *row)?;
                 }
                 StmtKind::Extrapolate { local, now, slot } => {
-                    let z = self.value(*now);
+                    let z = self.value(code, *now);
                     let angle = p.memory[*slot].angle;
                     let v = self.history[*slot].extrapolate(z, self.extrapolation, angle);
-                    set(&mut self.values, *local, v);
+                    self.set(code, *local, v);
                 }
                 StmtKind::Command(us) => {
-                    command = us.iter().map(|&l| self.value(l)).collect();
-                    if let Some(j) = command.iter().position(|v| !v.is_finite()) {
-                        return Err(format!("the command for `{}` is not finite", m.inputs[j]));
+                    for (j, &l) in us.iter().enumerate() {
+                        let v = self.value(code, l);
+                        if !v.is_finite() {
+                            return Err(format!(
+                                "the command for `{}` is not finite",
+                                code.inputs[j]
+                            ));
+                        }
+                        self.command[j] = v;
                     }
                 }
                 StmtKind::Remember => {
                     for (i, slot) in p.memory.iter().enumerate() {
-                        let (now, next) = (self.value(slot.now), self.value(slot.next));
+                        let (now, next) = (self.value(code, slot.now), self.value(code, slot.next));
                         self.history[i].push(now);
                         self.last_now[i] = now;
                         self.last_next[i] = next;
                     }
                     for (pos, &u) in p.integrators.iter().enumerate() {
-                        self.integrator[pos] = self.value(u);
+                        self.integrator[pos] = self.value(code, u);
                     }
                     if !p.integrators.is_empty() {
                         self.last_state.copy_from_slice(state);
-                        self.last_command.clone_from(&command);
+                        self.last_command.copy_from_slice(&self.command);
                         self.applied_pending = true;
                     }
                     if p.remembers_command() {
-                        self.prev_command.clone_from(&command);
+                        self.prev_command.copy_from_slice(&self.command);
                     }
-                    let warm = p.warm_slots();
-                    for &(i, u) in &warm {
-                        self.warm[i] = self.value(u);
+                    for &(i, u) in &code.warm_slots {
+                        self.warm[i] = self.value(code, u).re();
                     }
-                    self.warm_valid |= !warm.is_empty();
+                    self.warm_valid |= !code.warm_slots.is_empty();
                 }
             }
         }
-        Ok(command)
+        Ok(())
     }
 
-    /// The values of expressions of the program, with the locals as they stand.
-    fn eval_all<'e>(
+    /// The values of `A` (row-major) and `b` of a block segment, evaluated, as `f64`.
+    fn block_values(&mut self, code: &Code, seg: &Seg, rows: usize, cols: usize) {
+        code.tape.eval(seg, &self.vals, &mut self.regs);
+        for k in 0..rows * cols {
+            self.scratch.a[k] = code.tape.root(seg, k, &self.regs).re();
+        }
+        for i in 0..rows {
+            self.scratch.b[i] = code.tape.root(seg, rows * cols + i, &self.regs).re();
+        }
+    }
+
+    fn least_squares(
+        &mut self,
+        code: &Code,
+        seg: &Seg,
+        unknowns: &[Local],
+        row: usize,
+    ) -> Result<(), String> {
+        let cols = unknowns.len();
+        let rows = seg.roots.len() / (cols + 1);
+        self.block_values(code, seg, rows, cols);
+        let sc = &mut self.scratch;
+        if !least_squares_slices(
+            &sc.a[..rows * cols],
+            rows,
+            cols,
+            &sc.b[..rows],
+            &mut sc.z[..cols],
+        ) {
+            return Err(format!("row `der({})` is singular", code.states[row]));
+        }
+        if S::DIFFERENTIATES {
+            let all: Vec<usize> = (0..cols).collect();
+            let z = self.scratch.z[..cols].to_vec();
+            let d = self.differentiate_ls(code, seg, rows, cols, &all, &z);
+            for (k, &u) in unknowns.iter().enumerate() {
+                self.set(code, u, d[k]);
+            }
+        } else {
+            for (k, &u) in unknowns.iter().enumerate() {
+                let v = S::from_f64(self.scratch.z[k]);
+                self.set(code, u, v);
+            }
+        }
+        Ok(())
+    }
+
+    /// The least-squares solution of a block over its columns `free` (the others fixed at
+    /// `z`), in `S` by the normal equations, with the value parts `z`: the derivative of the
+    /// solution (a constant where the normal equations are singular).
+    fn differentiate_ls(
         &self,
-        p: &Program,
-        exprs: impl IntoIterator<Item = &'e crate::expr::NodeId>,
-    ) -> Vec<f64> {
-        exprs
-            .into_iter()
-            .map(|&e| p.arena.eval(e, &self.values))
-            .collect()
+        code: &Code,
+        seg: &Seg,
+        rows: usize,
+        cols: usize,
+        free: &[usize],
+        z: &[f64],
+    ) -> Vec<S> {
+        let tape = &code.tape;
+        let a = |i: usize, j: usize| tape.root(seg, i * cols + j, &self.regs);
+        let zero = S::from_f64(0.0);
+        // The right-hand side with the fixed columns moved over.
+        let rhs: Vec<S> = (0..rows)
+            .map(|i| {
+                let mut r = tape.root(seg, rows * cols + i, &self.regs);
+                for j in (0..cols).filter(|j| !free.contains(j)) {
+                    r = r - a(i, j) * S::from_f64(z[j]);
+                }
+                r
+            })
+            .collect();
+        let n = free.len();
+        let mut out: Vec<S> = z.iter().map(|&v| S::from_f64(v)).collect();
+        if n == 0 {
+            return out;
+        }
+        let solved: Option<Vec<S>> = if rows >= n {
+            let mut m = vec![zero; n * n];
+            let mut r = vec![zero; n];
+            for (p, &jp) in free.iter().enumerate() {
+                for (q, &jq) in free.iter().enumerate() {
+                    m[p * n + q] = (0..rows).fold(zero, |s, i| s + a(i, jp) * a(i, jq));
+                }
+                r[p] = (0..rows).fold(zero, |s, i| s + a(i, jp) * rhs[i]);
+            }
+            scalar::solve_square(&mut m, &mut r, n).then_some(r)
+        } else {
+            let mut m = vec![zero; rows * rows];
+            let mut y = rhs.clone();
+            for i in 0..rows {
+                for k in 0..rows {
+                    m[i * rows + k] = free.iter().fold(zero, |s, &j| s + a(i, j) * a(k, j));
+                }
+            }
+            scalar::solve_square(&mut m, &mut y, rows).then(|| {
+                free.iter()
+                    .map(|&j| (0..rows).fold(zero, |s, i| s + a(i, j) * y[i]))
+                    .collect()
+            })
+        };
+        if let Some(s) = solved {
+            for (p, &j) in free.iter().enumerate() {
+                out[j] = s[p].with_re(z[j]);
+            }
+        }
+        out
     }
 
-    fn value(&self, l: crate::lower::Local) -> f64 {
-        self.values[self.program.locals[l.0 as usize].var.0 as usize]
+    fn bound_block(
+        &mut self,
+        code: &Code,
+        seg: &Seg,
+        unknowns: &[Local],
+        slots: &[Option<usize>],
+    ) -> Result<(), String> {
+        let cols = unknowns.len();
+        let rows = seg.roots.len() / (cols + 1);
+        self.block_values(code, seg, rows, cols);
+        for (k, (&u, s)) in unknowns.iter().zip(slots).enumerate() {
+            self.scratch.z[k] = self.value(code, u).re();
+            self.scratch.lo[k] = s.map_or(f64::NEG_INFINITY, |s| self.reference_bounds.0[s]);
+            self.scratch.hi[k] = s.map_or(f64::INFINITY, |s| self.reference_bounds.1[s]);
+        }
+        let sc = &mut self.scratch;
+        let unbounded = S::DIFFERENTIATES.then(|| sc.z[..cols].to_vec());
+        if !labc_core::constrain::bounded_block_slices(
+            &sc.a[..rows * cols],
+            &sc.b[..rows],
+            &mut sc.z[..cols],
+            &sc.lo[..cols],
+            &sc.hi[..cols],
+        ) {
+            return Err(format!(
+                "a bounded block of {cols} unknowns (at most {})",
+                labc_core::constrain::MAX_BLOCK_UNKNOWNS
+            ));
+        }
+        if S::DIFFERENTIATES {
+            let z = self.scratch.z[..cols].to_vec();
+            if unbounded.as_deref() == Some(&z[..]) {
+                // Within the box: the block's own solution (and derivative) stands.
+                return Ok(());
+            }
+            let free: Vec<usize> = (0..cols)
+                .filter(|&k| z[k] > self.scratch.lo[k] && z[k] < self.scratch.hi[k])
+                .collect();
+            let d = self.differentiate_ls(code, seg, rows, cols, &free, &z);
+            for (k, &u) in unknowns.iter().enumerate() {
+                self.set(code, u, d[k]);
+            }
+        } else {
+            for (k, &u) in unknowns.iter().enumerate() {
+                let v = S::from_f64(self.scratch.z[k]);
+                self.set(code, u, v);
+            }
+        }
+        Ok(())
+    }
+
+    fn newton(
+        &mut self,
+        code: &Code,
+        seg: &Seg,
+        unknowns: &[Local],
+        start: &[Option<Local>],
+        offset: usize,
+        row: usize,
+    ) -> Result<(), String> {
+        let n = unknowns.len();
+        for (k, s) in start.iter().enumerate() {
+            self.scratch.z[k] = match s {
+                Some(l) => self.value(code, *l).re(),
+                None if self.warm_valid => self.warm[offset + k],
+                None => 0.0,
+            };
+        }
+        let cell = RefCell::new((
+            std::mem::take(&mut self.vals),
+            std::mem::take(&mut self.regs),
+        ));
+        let solved = {
+            let eval = |z: &[f64], r: &mut [f64], j: &mut [f64]| {
+                let mut guard = cell.borrow_mut();
+                let (vals, regs) = &mut *guard;
+                for (&u, &v) in unknowns.iter().zip(z) {
+                    for &var in &code.aliases[u.0 as usize] {
+                        vals[var as usize] = S::from_f64(v);
+                    }
+                }
+                code.tape.eval(seg, vals, regs);
+                for (i, r) in r.iter_mut().enumerate() {
+                    *r = code.tape.root(seg, i, regs).re();
+                }
+                for (k, j) in j.iter_mut().enumerate() {
+                    *j = code.tape.root(seg, n + k, regs).re();
+                }
+            };
+            solve_dyn(&self.scratch.z[..n], &eval)
+        };
+        let (vals, regs) = cell.into_inner();
+        self.vals = vals;
+        self.regs = regs;
+        let z = solved?.ok_or_else(|| {
+            format!(
+                "the numeric solve of the block of row `der({})` did not converge",
+                code.states[row]
+            )
+        })?;
+        let z = &z[..n];
+        for (&u, &v) in unknowns.iter().zip(z) {
+            let v = S::from_f64(v);
+            self.set(code, u, v);
+        }
+        if S::DIFFERENTIATES {
+            // The implicit-function theorem as one Newton step in dual arithmetic at the
+            // solution: z' = −J⁻¹ ∂r/∂(everything else), the values kept.
+            code.tape.eval(seg, &self.vals, &mut self.regs);
+            let mut m: Vec<S> = (0..n * n)
+                .map(|k| code.tape.root(seg, n + k, &self.regs))
+                .collect();
+            let mut r: Vec<S> = (0..n).map(|i| code.tape.root(seg, i, &self.regs)).collect();
+            if scalar::solve_square(&mut m, &mut r, n) {
+                for (k, &u) in unknowns.iter().enumerate() {
+                    let v = (S::from_f64(z[k]) - r[k]).with_re(z[k]);
+                    self.set(code, u, v);
+                }
+            }
+        }
+        Ok(())
     }
 }
 
-/// Residuals and Jacobian of a numeric block at a point.
-type Residuals<'f> = &'f dyn Fn(&[f64]) -> (Vec<f64>, Vec<Vec<f64>>);
+/// `ẋ = f(x) + g(x) u`.
+fn dynamics<S: Scalar>(
+    d: &Dynamics,
+    params: &[S],
+    x: &[S],
+    u: &[S],
+    dx: &mut [S],
+    vals: &mut [S],
+    regs: &mut [S],
+) {
+    assert!(
+        x.len() == d.nx && u.len() == d.nu && dx.len() == d.nx,
+        "state, input or derivative slice has the wrong length"
+    );
+    d.bind(x, params, vals);
+    d.tape.eval(&d.f, vals, regs);
+    d.tape.eval(&d.g, vals, regs);
+    for (i, dx) in dx.iter_mut().enumerate() {
+        let mut v = d.tape.root(&d.f, i, regs);
+        for (j, &u) in u.iter().enumerate() {
+            v = v + d.tape.root(&d.g, i * d.nu + j, regs) * u;
+        }
+        *dx = v;
+    }
+}
+
+/// A declared model's dynamics `ẋ = f(x) + g(x) u`, interpreted (the true plant of a
+/// simulation, or the design model of a closed-loop analysis).
+#[derive(Clone, Debug)]
+pub struct InterpretedModel<S: Scalar = f64> {
+    dynamics: Arc<Dynamics>,
+    states: Vec<String>,
+    inputs: Vec<String>,
+    params: Vec<String>,
+    values: Vec<S>,
+    vals: RefCell<(Vec<S>, Vec<S>)>,
+}
+
+impl<S: Scalar> InterpretedModel<S> {
+    /// The dynamics of `model` with its parameters `params` (in declaration order).
+    ///
+    /// # Errors
+    /// A message for the wrong number of parameters or a non-finite one.
+    pub fn new(model: &Model, params: &[f64]) -> Result<Self, String> {
+        if params.len() != model.params.len() {
+            return Err(format!(
+                "{} parameters expected, {} given",
+                model.params.len(),
+                params.len()
+            ));
+        }
+        if let Some((p, v)) = model
+            .params
+            .iter()
+            .zip(params)
+            .find(|(_, v)| !v.is_finite())
+        {
+            return Err(format!(
+                "model parameter `{p}` is {v}; parameters must be finite"
+            ));
+        }
+        let d = Dynamics::new(model);
+        let zero = S::from_f64(0.0);
+        let vals = RefCell::new((vec![zero; d.vars], vec![zero; d.tape.ins.len()]));
+        let names = |v: &[syn::Ident]| v.iter().map(|i| i.to_string()).collect();
+        Ok(InterpretedModel {
+            dynamics: Arc::new(d),
+            states: names(&model.states),
+            inputs: names(&model.inputs),
+            params: names(&model.params),
+            values: params.iter().map(|&p| S::from_f64(p)).collect(),
+            vals,
+        })
+    }
+
+    /// The state names.
+    pub fn state_names(&self) -> &[String] {
+        &self.states
+    }
+
+    /// The input names.
+    pub fn input_names(&self) -> &[String] {
+        &self.inputs
+    }
+
+    /// The parameter names.
+    pub fn param_names(&self) -> &[String] {
+        &self.params
+    }
+
+    /// `ẋ = f(x) + g(x) u`.
+    ///
+    /// # Panics
+    /// When a slice's length does not match the model.
+    pub fn derivative(&self, x: &[S], u: &[S], dx: &mut [S]) {
+        let mut guard = self.vals.borrow_mut();
+        let (vals, regs) = &mut *guard;
+        dynamics(&self.dynamics, &self.values, x, u, dx, vals, regs);
+    }
+
+    /// `f(x)`.
+    pub fn drift(&self, x: &[S], f: &mut [S]) {
+        let zero = vec![S::from_f64(0.0); self.inputs.len()];
+        self.derivative(x, &zero, f);
+    }
+
+    /// `g(x)`, row-major (`n × m`).
+    pub fn input_matrix(&self, x: &[S], g: &mut [S]) {
+        let d = &self.dynamics;
+        let mut guard = self.vals.borrow_mut();
+        let (vals, regs) = &mut *guard;
+        d.bind(x, &self.values, vals);
+        d.tape.eval(&d.g, vals, regs);
+        for (k, g) in g.iter_mut().enumerate() {
+            *g = d.tape.root(&d.g, k, regs);
+        }
+    }
+}
+
+/// Residuals and Jacobian (row-major) of a numeric block at a point, into the slices.
+type Residuals<'f> = &'f dyn Fn(&[f64], &mut [f64], &mut [f64]);
 
 /// The runtime's fixed-size solve for a block of runtime size (up to 6 unknowns).
-fn solve_dyn(z0: &[f64], f: Residuals<'_>) -> Result<Option<Vec<f64>>, String> {
-    fn fixed<const N: usize>(z0: &[f64], f: Residuals<'_>) -> Option<Vec<f64>>
+fn solve_dyn(z0: &[f64], f: Residuals<'_>) -> Result<Option<[f64; 6]>, String> {
+    fn fixed<const N: usize>(z0: &[f64], f: Residuals<'_>) -> Option<[f64; 6]>
     where
         nalgebra::Const<N>:
             nalgebra::ToTypenum + nalgebra::DimMin<nalgebra::Const<N>, Output = nalgebra::Const<N>>,
     {
         let start: [f64; N] = z0.try_into().ok()?;
         let g = |z: &[f64; N]| {
-            let (r, j) = f(z);
-            let r: [f64; N] = std::array::from_fn(|i| r[i]);
-            let j: [[f64; N]; N] = std::array::from_fn(|i| std::array::from_fn(|k| j[i][k]));
+            let mut r = [0.0; N];
+            let mut j = [[0.0; N]; N];
+            f(z, &mut r, j.as_flattened_mut());
             (r, j)
         };
-        levenberg_marquardt(start, g, SolveOptions::DEFAULT)
-            .ok()
-            .map(|z| z.to_vec())
+        let z = levenberg_marquardt(start, g, SolveOptions::DEFAULT).ok()?;
+        let mut out = [0.0; 6];
+        out[..N].copy_from_slice(&z);
+        Some(out)
     }
     Ok(match z0.len() {
         1 => fixed::<1>(z0, f),

@@ -27,6 +27,7 @@ pub mod lower;
 pub mod model;
 mod parse;
 mod patterns;
+pub mod scalar;
 mod source;
 pub mod standalone;
 
