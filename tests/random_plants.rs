@@ -155,6 +155,7 @@ fn check_identities(d: &Derived, seed: u64, rule: Rule) -> usize {
         let u = match ctl.step(&x, &now, &next) {
             Ok(u) => u,
             Err(e) => {
+                let e = e.to_string();
                 // A vanishing pivot, a target outside a function's range or a numeric block
                 // with no solution near this random state: a clear error, never a command.
                 assert!(

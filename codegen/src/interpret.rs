@@ -26,7 +26,31 @@ use crate::model::{ExtrapolationOrder, Model};
 use crate::scalar::{self, History, Scalar};
 use labc_core::angle::Inverse;
 use labc_core::solve::{least_squares_slices, levenberg_marquardt, SolveOptions};
-use labc_core::Extrapolation;
+use labc_core::{Extrapolation, StepError};
+
+/// `s` as a `&'static str`, leaked once per distinct name: the harness's traits and
+/// [`StepError`] name states, inputs and rows by `'static` strings, which a model read at run
+/// time has to provide.
+pub fn intern(s: &str) -> &'static str {
+    use std::collections::HashSet;
+    use std::sync::{Mutex, OnceLock};
+    static NAMES: OnceLock<Mutex<HashSet<&'static str>>> = OnceLock::new();
+    let mut names = NAMES
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some(&n) = names.get(s) {
+        return n;
+    }
+    let n: &'static str = Box::leak(s.to_owned().into_boxed_str());
+    names.insert(n);
+    n
+}
+
+/// Interned names.
+fn interned(v: &[String]) -> Vec<&'static str> {
+    v.iter().map(|s| intern(s)).collect()
+}
 
 /// One instruction of a tape: its result is the register of its own index.
 #[derive(Clone, Copy, Debug)]
@@ -192,6 +216,12 @@ impl Dynamics {
 #[derive(Debug)]
 pub struct Code {
     states: Vec<String>,
+    /// The names as `'static` strings (states, inputs, tracked states, rows `der(x)`).
+    state_names: Vec<&'static str>,
+    input_names: Vec<&'static str>,
+    tracked_names: Vec<&'static str>,
+    decided_names: Vec<&'static str>,
+    row_names: Vec<&'static str>,
     inputs: Vec<String>,
     params: Vec<String>,
     tracked: Vec<usize>,
@@ -240,13 +270,24 @@ impl Code {
                 _ => Seg::default(),
             })
             .collect();
-        let names = |v: &[syn::Ident]| v.iter().map(|i| i.to_string()).collect();
+        let names = |v: &[syn::Ident]| v.iter().map(|i| i.to_string()).collect::<Vec<String>>();
         let design = model.design.as_ref();
+        let states = names(&model.states);
+        let tracked: Vec<usize> = design.map_or_else(Vec::new, |d| d.tracked.clone());
         Arc::new(Code {
-            states: names(&model.states),
+            state_names: interned(&states),
+            input_names: interned(&names(&model.inputs)),
+            tracked_names: tracked.iter().map(|&i| intern(&states[i])).collect(),
+            decided_names: program
+                .memory
+                .iter()
+                .map(|m| intern(&states[m.state]))
+                .collect(),
+            row_names: states.iter().map(|s| intern(&format!("der({s})"))).collect(),
+            states,
             inputs: names(&model.inputs),
             params: names(&model.params),
-            tracked: design.map_or_else(Vec::new, |d| d.tracked.clone()),
+            tracked,
             program: program.clone(),
             tape,
             segs,
@@ -285,6 +326,26 @@ impl Code {
     /// The tracked states (indices into the states).
     pub fn tracked(&self) -> &[usize] {
         &self.tracked
+    }
+
+    /// The state names, `'static`.
+    pub fn static_state_names(&self) -> &[&'static str] {
+        &self.state_names
+    }
+
+    /// The input names, `'static`.
+    pub fn static_input_names(&self) -> &[&'static str] {
+        &self.input_names
+    }
+
+    /// The tracked states' names, `'static`, in reference order.
+    pub fn static_tracked_names(&self) -> &[&'static str] {
+        &self.tracked_names
+    }
+
+    /// The decided sacrificed states' names, `'static`, in memory-slot order.
+    pub fn static_decided_names(&self) -> &[&'static str] {
+        &self.decided_names
     }
 }
 
@@ -403,6 +464,19 @@ impl<S: Scalar> Interpreter<S> {
         if !(period.is_finite() && period > 0.0) {
             return Err(format!(
                 "sampling period {period} must be finite and positive"
+            ));
+        }
+        if let Some(n) = program.stmts.iter().find_map(|s| match &s.kind {
+            StmtKind::Newton { unknowns, .. } | StmtKind::BoundBlock { unknowns, .. }
+                if unknowns.len() > labc_core::constrain::MAX_BLOCK_UNKNOWNS =>
+            {
+                Some(unknowns.len())
+            }
+            _ => None,
+        }) {
+            return Err(format!(
+                "a numeric or bounded block of {n} unknowns; the interpreter solves at most {}",
+                labc_core::constrain::MAX_BLOCK_UNKNOWNS
             ));
         }
         let default = match program.extrapolation {
@@ -607,7 +681,7 @@ impl<S: Scalar> Interpreter<S> {
     ///
     /// # Panics
     /// When a slice's length does not match the model.
-    pub fn step(&mut self, state: &[S], now: &[S], next: &[S]) -> Result<Vec<S>, String> {
+    pub fn step(&mut self, state: &[S], now: &[S], next: &[S]) -> Result<Vec<S>, StepError> {
         self.step_measured(state, now, next, &[])
     }
 
@@ -621,7 +695,7 @@ impl<S: Scalar> Interpreter<S> {
         now: &[S],
         next: &[S],
         measured: &[Option<S>],
-    ) -> Result<Vec<S>, String> {
+    ) -> Result<Vec<S>, StepError> {
         self.step_with_accel(state, now, next, &[], measured)
     }
 
@@ -640,7 +714,7 @@ impl<S: Scalar> Interpreter<S> {
         next: &[S],
         accel: &[S],
         measured: &[Option<S>],
-    ) -> Result<Vec<S>, String> {
+    ) -> Result<Vec<S>, StepError> {
         let mut out = vec![S::from_f64(0.0); self.command.len()];
         self.step_into(state, now, next, accel, measured, &mut out)?;
         Ok(out)
@@ -661,7 +735,7 @@ impl<S: Scalar> Interpreter<S> {
         accel: &[S],
         measured: &[Option<S>],
         command: &mut [S],
-    ) -> Result<(), String> {
+    ) -> Result<(), StepError> {
         assert_eq!(command.len(), self.command.len(), "one command per input");
         let code = Arc::clone(&self.code);
         self.run(&code, state, now, next, accel, measured)?;
@@ -705,16 +779,20 @@ impl<S: Scalar> Interpreter<S> {
         next: &[S],
         accel: &[S],
         measured_inputs: &[Option<S>],
-    ) -> Result<(), String> {
+    ) -> Result<(), StepError> {
         let p = &code.program;
         let tape = &code.tape;
         for (s, seg) in p.stmts.iter().zip(&code.segs) {
             match &s.kind {
                 StmtKind::ReadState(ls) => {
                     assert_eq!(state.len(), ls.len(), "state slice has the wrong length");
-                    for ((&l, &v), name) in ls.iter().zip(state).zip(&code.states) {
+                    for ((&l, &v), &name) in ls.iter().zip(state).zip(&code.state_names) {
                         if !v.is_finite() {
-                            return Err(format!("state `{name}` is {}", v.re()));
+                            return Err(StepError::NonFinite {
+                                what: "state",
+                                name,
+                                value: v.re(),
+                            });
                         }
                         self.set(code, l, v);
                     }
@@ -723,7 +801,7 @@ impl<S: Scalar> Interpreter<S> {
                     now: ln,
                     next: lx,
                     accel: la,
-                    ..
+                    rates,
                 } => {
                     assert_eq!(now.len(), ln.len(), "reference slice has the wrong length");
                     assert_eq!(next.len(), lx.len(), "reference slice has the wrong length");
@@ -733,16 +811,26 @@ impl<S: Scalar> Interpreter<S> {
                         "this design reads {} reference accelerations (step_with_accel)",
                         la.len()
                     );
-                    for (&l, &v) in la.iter().zip(accel) {
+                    let names = &code.tracked_names;
+                    for ((&l, &v), &name) in la.iter().zip(accel).zip(names) {
                         if !v.is_finite() {
-                            return Err(format!("a reference acceleration is {}", v.re()));
+                            return Err(StepError::NonFinite {
+                                what: "reference acceleration",
+                                name,
+                                value: v.re(),
+                            });
                         }
                         self.set(code, l, v);
                     }
-                    for (ls, vs) in [(ln, now), (lx, next)] {
-                        for (&l, &v) in ls.iter().zip(vs) {
+                    let second = if *rates { "reference rate" } else { "reference (next)" };
+                    for (ls, vs, what) in [(ln, now, "reference"), (lx, next, second)] {
+                        for ((&l, &v), &name) in ls.iter().zip(vs).zip(names) {
                             if !v.is_finite() {
-                                return Err(format!("a reference is {}", v.re()));
+                                return Err(StepError::NonFinite {
+                                    what,
+                                    name,
+                                    value: v.re(),
+                                });
                             }
                             self.set(code, l, v);
                         }
@@ -755,11 +843,11 @@ impl<S: Scalar> Interpreter<S> {
                         let v = match measured_inputs.get(j).copied().flatten() {
                             Some(v) if *measured => {
                                 if !v.is_finite() {
-                                    return Err(format!(
-                                        "measured input `{}` is {}",
-                                        code.inputs[j],
-                                        v.re()
-                                    ));
+                                    return Err(StepError::NonFinite {
+                                        what: "measured input",
+                                        name: code.input_names[j],
+                                        value: v.re(),
+                                    });
                                 }
                                 v
                             }
@@ -842,7 +930,9 @@ impl<S: Scalar> Interpreter<S> {
                     if v.abs().partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
                         != Some(std::cmp::Ordering::Greater)
                     {
-                        return Err(format!("row `der({})` is singular", code.states[*row]));
+                        return Err(StepError::Singular {
+                            row: code.row_names[*row],
+                        });
                     }
                 }
                 StmtKind::PolarAngle {
@@ -872,8 +962,8 @@ impl<S: Scalar> Interpreter<S> {
                 } => {
                     let get = |l: &Local| self.value(code, *l);
                     let v = scalar::chord_speed(get(p1), get(p2), get(measured), get(half_turn))
-                        .ok_or_else(|| {
-                            format!("row `der({})` has no exact solution", code.states[*row])
+                        .ok_or(StepError::OutOfRange {
+                            row: code.row_names[*row],
                         })?;
                     self.set(code, *local, v);
                 }
@@ -906,8 +996,8 @@ impl<S: Scalar> Interpreter<S> {
                 } => {
                     let y = self.value(code, *arg);
                     let at = measured.map(|l| self.value(code, l));
-                    let v = scalar::invert(inverse(*func), y, at).ok_or_else(|| {
-                        format!("row `der({})` has no exact solution", code.states[*row])
+                    let v = scalar::invert(inverse(*func), y, at).ok_or(StepError::OutOfRange {
+                        row: code.row_names[*row],
                     })?;
                     self.set(code, *local, v);
                 }
@@ -931,10 +1021,9 @@ impl<S: Scalar> Interpreter<S> {
                     for (j, &l) in us.iter().enumerate() {
                         let v = self.value(code, l);
                         if !v.is_finite() {
-                            return Err(format!(
-                                "the command for `{}` is not finite",
-                                code.inputs[j]
-                            ));
+                            return Err(StepError::NonFiniteCommand {
+                                input: code.input_names[j],
+                            });
                         }
                         self.command[j] = v;
                     }
@@ -984,7 +1073,7 @@ impl<S: Scalar> Interpreter<S> {
         seg: &Seg,
         unknowns: &[Local],
         row: usize,
-    ) -> Result<(), String> {
+    ) -> Result<(), StepError> {
         let cols = unknowns.len();
         let rows = seg.roots.len() / (cols + 1);
         self.block_values(code, seg, rows, cols);
@@ -996,7 +1085,9 @@ impl<S: Scalar> Interpreter<S> {
             &sc.b[..rows],
             &mut sc.z[..cols],
         ) {
-            return Err(format!("row `der({})` is singular", code.states[row]));
+            return Err(StepError::Singular {
+                row: code.row_names[row],
+            });
         }
         if S::DIFFERENTIATES {
             let all: Vec<usize> = (0..cols).collect();
@@ -1082,7 +1173,7 @@ impl<S: Scalar> Interpreter<S> {
         seg: &Seg,
         unknowns: &[Local],
         slots: &[Option<usize>],
-    ) -> Result<(), String> {
+    ) -> Result<(), StepError> {
         let cols = unknowns.len();
         let rows = seg.roots.len() / (cols + 1);
         self.block_values(code, seg, rows, cols);
@@ -1093,18 +1184,15 @@ impl<S: Scalar> Interpreter<S> {
         }
         let sc = &mut self.scratch;
         let unbounded = S::DIFFERENTIATES.then(|| sc.z[..cols].to_vec());
-        if !labc_core::constrain::bounded_block_slices(
+        // The block sizes were checked at construction.
+        let sized = labc_core::constrain::bounded_block_slices(
             &sc.a[..rows * cols],
             &sc.b[..rows],
             &mut sc.z[..cols],
             &sc.lo[..cols],
             &sc.hi[..cols],
-        ) {
-            return Err(format!(
-                "a bounded block of {cols} unknowns (at most {})",
-                labc_core::constrain::MAX_BLOCK_UNKNOWNS
-            ));
-        }
+        );
+        debug_assert!(sized, "a bounded block of {cols} unknowns");
         if S::DIFFERENTIATES {
             let z = self.scratch.z[..cols].to_vec();
             if unbounded.as_deref() == Some(&z[..]) {
@@ -1135,7 +1223,7 @@ impl<S: Scalar> Interpreter<S> {
         start: &[Option<Local>],
         offset: usize,
         row: usize,
-    ) -> Result<(), String> {
+    ) -> Result<(), StepError> {
         let n = unknowns.len();
         for (k, s) in start.iter().enumerate() {
             self.scratch.z[k] = match s {
@@ -1170,11 +1258,8 @@ impl<S: Scalar> Interpreter<S> {
         let (vals, regs) = cell.into_inner();
         self.vals = vals;
         self.regs = regs;
-        let z = solved?.ok_or_else(|| {
-            format!(
-                "the numeric solve of the block of row `der({})` did not converge",
-                code.states[row]
-            )
+        let z = solved.ok_or(StepError::NoConvergence {
+            row: code.row_names[row],
         })?;
         let z = &z[..n];
         for (&u, &v) in unknowns.iter().zip(z) {
@@ -1323,7 +1408,7 @@ impl<S: Scalar> InterpretedModel<S> {
 type Residuals<'f> = &'f dyn Fn(&[f64], &mut [f64], &mut [f64]);
 
 /// The runtime's fixed-size solve for a block of runtime size (up to 6 unknowns).
-fn solve_dyn(z0: &[f64], f: Residuals<'_>) -> Result<Option<[f64; 6]>, String> {
+fn solve_dyn(z0: &[f64], f: Residuals<'_>) -> Option<[f64; 6]> {
     fn fixed<const N: usize>(z0: &[f64], f: Residuals<'_>) -> Option<[f64; 6]>
     where
         nalgebra::Const<N>:
@@ -1341,19 +1426,16 @@ fn solve_dyn(z0: &[f64], f: Residuals<'_>) -> Result<Option<[f64; 6]>, String> {
         out[..N].copy_from_slice(&z);
         Some(out)
     }
-    Ok(match z0.len() {
+    // Sizes above 6 are refused at construction.
+    match z0.len() {
         1 => fixed::<1>(z0, f),
         2 => fixed::<2>(z0, f),
         3 => fixed::<3>(z0, f),
         4 => fixed::<4>(z0, f),
         5 => fixed::<5>(z0, f),
         6 => fixed::<6>(z0, f),
-        n => {
-            return Err(format!(
-                "the interpreter solves numeric blocks of at most 6 unknowns, not {n}"
-            ))
-        }
-    })
+        _ => None,
+    }
 }
 
 fn inverse(f: ScalarFunc) -> Inverse {

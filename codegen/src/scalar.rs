@@ -617,7 +617,7 @@ pub fn solve_square<S: Scalar>(m: &mut [S], r: &mut [S], n: usize) -> bool {
         let p = (c..n)
             .max_by(|&i, &j| m[i * n + c].re().abs().total_cmp(&m[j * n + c].re().abs()))
             .unwrap_or(c);
-        if !(m[p * n + c].re().abs() > 1e-300) {
+        if m[p * n + c].re().abs().partial_cmp(&1e-300) != Some(core::cmp::Ordering::Greater) {
             return false;
         }
         if p != c {
@@ -660,7 +660,8 @@ mod tests {
     #[test]
     fn dual_derivatives_match_finite_differences() {
         let x = 0.37;
-        let cases: [(fn(Dual) -> Dual, fn(f64) -> f64); 16] = [
+        type Pair = (fn(Dual) -> Dual, fn(f64) -> f64);
+        let cases: [Pair; 16] = [
             (Scalar::sin, f64::sin),
             (Scalar::cos, f64::cos),
             (Scalar::tan, f64::tan),
@@ -757,9 +758,9 @@ mod tests {
             let det = (2.0 + t) * 3.0 - 1.0;
             [(3.0 - t) / det, ((2.0 + t) * t - 1.0) / det]
         };
-        for i in 0..2 {
-            assert!((r[i].re - x(0.0)[i]).abs() < 1e-15);
-            assert!((r[i].eps - (x(1e-6)[i] - x(-1e-6)[i]) / 2e-6).abs() < 1e-8);
+        for (i, r) in r.iter().enumerate() {
+            assert!((r.re - x(0.0)[i]).abs() < 1e-15);
+            assert!((r.eps - (x(1e-6)[i] - x(-1e-6)[i]) / 2e-6).abs() < 1e-8);
         }
     }
 }
