@@ -33,6 +33,7 @@ extern crate self as labc;
 
 #[cfg(feature = "cli")]
 pub mod figures;
+pub mod interpreted;
 #[cfg(feature = "cli")]
 pub mod paper;
 #[cfg(feature = "cli")]

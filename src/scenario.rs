@@ -80,8 +80,8 @@ fn default_settle() -> f64 {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSpec {
-    /// The plant model.
-    pub model: PlantModel,
+    /// The plant model: a built-in name, or a model declared in a source file.
+    pub model: PlantModelSpec,
     /// Parameter preset of `pioneer-dynamic` (default `p3dx-laser`).
     pub preset: Option<PresetName>,
     /// Initial state by name; unnamed states start at 0.
@@ -94,7 +94,79 @@ pub struct PlantSpec {
     pub scale: Option<BTreeMap<String, f64>>,
 }
 
-/// `plant.model`.
+/// `plant.model`: a built-in plant by name (`"pioneer-dynamic"`), or a `labc_model!` declared
+/// in a Rust source file, interpreted (`{ file = "plants/rover.rs", name = "Rover", params = {
+/// c = 1.3 } }`).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(try_from = "toml::Value")]
+pub enum PlantModelSpec {
+    /// A built-in plant.
+    Builtin(PlantModel),
+    /// A model from a file.
+    File(FileModelSpec),
+}
+
+impl TryFrom<toml::Value> for PlantModelSpec {
+    type Error = String;
+    fn try_from(v: toml::Value) -> Result<Self, String> {
+        match v {
+            toml::Value::Table(_) => FileModelSpec::deserialize(v)
+                .map(PlantModelSpec::File)
+                .map_err(|e| e.to_string().trim_end().to_string()),
+            other => PlantModel::deserialize(other)
+                .map(PlantModelSpec::Builtin)
+                .map_err(|e| e.to_string().trim_end().to_string()),
+        }
+    }
+}
+
+impl PlantModelSpec {
+    /// Its name in reports: the built-in name, or `file:Model`.
+    pub fn name(&self) -> String {
+        match self {
+            PlantModelSpec::Builtin(m) => m.name().to_string(),
+            PlantModelSpec::File(f) => f.describe(),
+        }
+    }
+}
+
+/// A model declared with `labc_model!` in a Rust source file: `{ file = "plants/rover.rs", name
+/// = "Rover", params = { c = 1.3 } }`. The path is relative to the scenario file; `name` may be
+/// left out when the file declares one model; every parameter must be given.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileModelSpec {
+    /// The source file, relative to the scenario file.
+    pub file: PathBuf,
+    /// The model's name (its `struct`), when the file declares several.
+    pub name: Option<String>,
+    /// Every parameter of the model by name.
+    #[serde(default)]
+    pub params: BTreeMap<String, f64>,
+}
+
+impl FileModelSpec {
+    fn describe(&self) -> String {
+        format!(
+            "{}{}",
+            self.file.display(),
+            self.name
+                .as_ref()
+                .map(|n| format!(":{n}"))
+                .unwrap_or_default()
+        )
+    }
+
+    /// Loads the model, its path taken relative to the scenario file `scenario`.
+    fn load(&self, scenario: &Path) -> Result<crate::interpreted::SourceModel, String> {
+        let path = scenario
+            .parent()
+            .map_or_else(|| self.file.clone(), |d| d.join(&self.file));
+        crate::interpreted::SourceModel::load(&path, self.name.as_deref())
+    }
+}
+
+/// A built-in plant.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
 pub enum PlantModel {
@@ -281,6 +353,9 @@ impl DisturbanceKind {
 #[derive(Debug, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum ControllerSpec {
+    /// The LABC controller of a model declared in a source file (`model = { file = …, name =
+    /// …, params = { … } }`), interpreted: any design the macro derives.
+    Labc(LabcSpec),
     /// C1: the continuous-time LABC controller generated from `PioneerContinuous` (gains any
     /// `k > 0`; no extrapolation in continuous time).
     LabcC1(LabcSpec),
@@ -367,6 +442,8 @@ pub struct LabcSpec {
     pub integral: Option<IntegralSpec>,
     /// Constraints on the command, solved in the least-squares step.
     pub constraints: Option<ConstraintSpec>,
+    /// For `kind = "labc"`: the model declared in a source file whose controller runs.
+    pub model: Option<FileModelSpec>,
     /// Symmetric bounds `|z̄_ez| ≤ b` on decided sacrificed references by state name
     /// (`{ v = 0.75, w = 1.745 }` for the dynamic robot's `V_ez`, `W_ez`).
     pub reference_bounds: Option<BTreeMap<String, f64>>,
@@ -519,8 +596,14 @@ impl IntegralSpec {
 impl LabcSpec {
     /// The gains in `names` order.
     fn gains<const N: usize>(&self, names: [&str; N]) -> Result<[f64; N], String> {
+        let v = self.gains_vec(&names)?;
+        Ok(std::array::from_fn(|i| v[i]))
+    }
+
+    /// [`LabcSpec::gains`] for any number of gains.
+    fn gains_vec(&self, names: &[&str]) -> Result<Vec<f64>, String> {
         match (self.gain, &self.gains) {
-            (Some(k), None) => Ok([k; N]),
+            (Some(k), None) => Ok(vec![k; names.len()]),
             (None, Some(map)) => {
                 if let Some(bad) = map.keys().find(|k| !names.contains(&k.as_str())) {
                     return Err(format!(
@@ -528,9 +611,9 @@ impl LabcSpec {
                         names.join(", ")
                     ));
                 }
-                let mut out = [0.0; N];
+                let mut out = vec![0.0; names.len()];
                 for (o, n) in out.iter_mut().zip(names) {
-                    *o = *map.get(n).ok_or_else(|| {
+                    *o = *map.get(*n).ok_or_else(|| {
                         format!("missing gain `{n}`; the gains are: {}", names.join(", "))
                     })?;
                 }
@@ -639,6 +722,7 @@ impl ControllerSpec {
         matches!(
             self,
             ControllerSpec::LabcC2(_)
+                | ControllerSpec::Labc(_)
                 | ControllerSpec::LabcDynamic(_)
                 | ControllerSpec::LabcVessel(_)
         )
@@ -647,6 +731,7 @@ impl ControllerSpec {
     /// The LABC settings and what the controller is, for the generated kinds.
     fn labc(&self) -> Option<(&LabcSpec, &'static str)> {
         match self {
+            ControllerSpec::Labc(l) => Some((l, "LABC, interpreted from a source file")),
             ControllerSpec::LabcC1(l) => Some((l, "LABC continuous-time C1, eqs. (9)–(13)")),
             ControllerSpec::LabcC2(l) => Some((l, "LABC Euler C2, eqs. (24)–(28)")),
             ControllerSpec::LabcC3(l) => Some((l, "LABC trapezoidal C3, eqs. (33)–(35)")),
@@ -777,8 +862,19 @@ impl Ctx<'_> {
         &self,
         spec: &PlantSpec,
         names: &[&str],
-        mut values: [f64; N],
+        values: [f64; N],
     ) -> Result<[f64; N], ScenarioError> {
+        let v = self.scaled_vec(spec, names, values.to_vec())?;
+        Ok(std::array::from_fn(|i| v[i]))
+    }
+
+    /// [`Ctx::scaled`] for any number of parameters.
+    fn scaled_vec(
+        &self,
+        spec: &PlantSpec,
+        names: &[&str],
+        mut values: Vec<f64>,
+    ) -> Result<Vec<f64>, ScenarioError> {
         for (k, &f) in spec.scale.iter().flatten() {
             let key = format!("plant.scale.{k}");
             let i = names.iter().position(|n| n == k).ok_or_else(|| {
@@ -804,7 +900,27 @@ impl Ctx<'_> {
 
     fn plant(&self, spec: &PlantSpec) -> Result<PlantAndLimits, ScenarioError> {
         let nominal = COMMAND_LIMITS.iter().map(|&l| Some(l)).collect();
-        match spec.model {
+        let model = match &spec.model {
+            PlantModelSpec::Builtin(m) => *m,
+            PlantModelSpec::File(f) => {
+                if spec.preset.is_some() {
+                    return Err(self.err(
+                        "plant.preset",
+                        "a plant from a file has no parameter presets; give `params`".into(),
+                    ));
+                }
+                let m = f.load(self.path).map_err(|e| self.err("plant.model", e))?;
+                let names = m.param_names();
+                let values = m
+                    .params_by_name(&f.params)
+                    .map_err(|e| self.err("plant.model.params", e))?;
+                let names: Vec<&str> = names.iter().map(String::as_str).collect();
+                let values = self.scaled_vec(spec, &names, values)?;
+                let plant = m.plant(&values).map_err(|e| self.err("plant.model", e))?;
+                return Ok((Box::new(plant), m.input_limits()));
+            }
+        };
+        match model {
             PlantModel::PioneerDynamic => {
                 let preset = spec
                     .preset
@@ -829,10 +945,10 @@ impl Ctx<'_> {
                 if spec.preset.is_some() {
                     return Err(self.err(
                         "plant.preset",
-                        format!("`{}` has no parameter presets", spec.model.name()),
+                        format!("`{}` has no parameter presets", model.name()),
                     ));
                 }
-                Ok(match spec.model {
+                Ok(match model {
                     PlantModel::Vessel => {
                         let v = Vessel::NOMINAL;
                         let [m11, m22, m33, d11, d22, d33] = self.scaled(
@@ -1086,6 +1202,8 @@ pub struct Scenario {
     file: ScenarioFile,
     path: PathBuf,
     plant: Box<dyn Model>,
+    /// The parameter names of a plant from a file.
+    plant_params: Vec<String>,
     x0: Vec<f64>,
     reference: Box<dyn Trajectory>,
     config: SimConfig,
@@ -1149,10 +1267,15 @@ impl Scenario {
             .zip(own)
             .map(|(c, own)| own.unwrap_or_else(|| plant_limits(c.input_names(), &limits)))
             .collect();
+        let plant_params = match &file.plant.model {
+            PlantModelSpec::File(f) => f.params.keys().cloned().collect(),
+            PlantModelSpec::Builtin(_) => Vec::new(),
+        };
         Ok(Scenario {
             name,
             path: path.to_path_buf(),
             plant,
+            plant_params,
             x0,
             reference,
             config: SimConfig {
@@ -1243,11 +1366,17 @@ impl Scenario {
     }
 
     /// The names of the true plant's parameters (the keys of `plant.scale`).
-    pub fn plant_parameter_names(&self) -> &'static [&'static str] {
-        match self.file.plant.model {
-            PlantModel::PioneerDynamic => labc_models::PioneerDynamic::PARAM_NAMES,
-            PlantModel::Vessel => Vessel::PARAM_NAMES,
-            PlantModel::PioneerKinematic => PioneerKinematic::PARAM_NAMES,
+    pub fn plant_parameter_names(&self) -> Vec<String> {
+        let own = |v: &[&str]| v.iter().map(|s| s.to_string()).collect();
+        match &self.file.plant.model {
+            PlantModelSpec::Builtin(PlantModel::PioneerDynamic) => {
+                own(labc_models::PioneerDynamic::PARAM_NAMES)
+            }
+            PlantModelSpec::Builtin(PlantModel::Vessel) => own(Vessel::PARAM_NAMES),
+            PlantModelSpec::Builtin(PlantModel::PioneerKinematic) => {
+                own(PioneerKinematic::PARAM_NAMES)
+            }
+            PlantModelSpec::File(_) => self.plant_params.clone(),
         }
     }
 
@@ -1465,12 +1594,33 @@ fn build_unconstrained(
     if let Some((l, _)) = spec.labc() {
         l.no_extrapolation(spec.extrapolates())
             .map_err(|m| err("extrapolation", m))?;
-        let integral = matches!(spec, ControllerSpec::LabcC2(_) | ControllerSpec::LabcC5(_));
+        let integral = matches!(
+            spec,
+            ControllerSpec::LabcC2(_) | ControllerSpec::LabcC5(_) | ControllerSpec::Labc(_)
+        );
         if !integral {
             l.no_integral().map_err(|m| err("integral", m))?;
         }
+        match (&l.model, spec) {
+            (None, ControllerSpec::Labc(_)) => {
+                return Err(err(
+                    "model",
+                    "missing: a `labc` controller names its model, `model = { file = \"plants/rover.rs\", name = \"Rover\", params = { … } }`".into(),
+                ))
+            }
+            (Some(_), ControllerSpec::Labc(_)) | (None, _) => {}
+            (Some(_), _) => {
+                return Err(err(
+                    "model",
+                    "only `kind = \"labc\"` controllers take a model from a file; the built-in kinds have their own".into(),
+                ))
+            }
+        }
     }
     Ok(match spec {
+        ControllerSpec::Labc(l) => {
+            Box::new(file_controller(l, t, path).map_err(|(k, m)| err(k, m))?)
+        }
         ControllerSpec::LabcC1(l) => l
             .build(
                 PioneerContinuousGains::NAMES,
@@ -1589,6 +1739,60 @@ fn build_unconstrained(
                 .map_err(|e| err("gains", e.to_string()))?,
         ),
     })
+}
+
+/// The controller of a `kind = "labc"` entry: its model read from the file, its gains by the
+/// design's state names, the extrapolation where the design extrapolates, and integral action
+/// where it has it. Errors name the key.
+fn file_controller(
+    l: &LabcSpec,
+    t: f64,
+    path: &Path,
+) -> Result<crate::interpreted::InterpretedController, (&'static str, String)> {
+    let spec = l.model.as_ref().expect("checked by the caller");
+    let m = spec.load(path).map_err(|e| ("model", e))?;
+    let params = m
+        .params_by_name(&spec.params)
+        .map_err(|e| ("model.params", e))?;
+    let names = m.gain_names().map_err(|e| ("model", e))?;
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    let gains = l.gains_vec(&names).map_err(|e| ("gains", e))?;
+    let program = m.code().expect("a design").program();
+    let extrapolates = program
+        .stmts
+        .iter()
+        .any(|s| matches!(s.kind, labc_codegen::lower::StmtKind::Extrapolate { .. }));
+    l.no_extrapolation(extrapolates)
+        .map_err(|e| ("extrapolation", e))?;
+    let order = l.extrapolation.map(ExtrapolationName::order);
+    let mut c = m
+        .controller(&params, &gains, t, order)
+        .map_err(|e| ("gains", e))?;
+    if let Some(i) = &l.integral {
+        if !c.has_integral() {
+            return Err((
+                "integral",
+                format!(
+                    "model `{}` declares no integral action (`integral = …` in its declaration)",
+                    m.name()
+                ),
+            ));
+        }
+        let program = m.code().expect("a design").program();
+        if program.integral_order != 1 {
+            return Err((
+                "integral",
+                format!(
+                    "the design has integral action of order {}; scenario files set first-order integral gains only",
+                    program.integral_order
+                ),
+            ));
+        }
+        let (ki, window, limit, beta) = i.values();
+        c.set_integral(&vec![ki; program.integrators.len()], window, limit, beta)
+            .map_err(|e| ("integral", e))?;
+    }
+    Ok(c)
 }
 
 fn positive(v: &f64) -> Result<(), String> {

@@ -136,14 +136,15 @@ pub fn sweep(
     }
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let nominal = Scenario::parse(&text, path).map_err(|e| e.to_string())?;
-    let params = nominal.plant_parameter_names();
+    let names = nominal.plant_parameter_names();
+    let params: Vec<&str> = names.iter().map(String::as_str).collect();
     let doc: DocumentMut = text
         .parse()
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let runs: Vec<Vec<(String, Option<f64>)>> = (0..opts.runs)
         .into_par_iter()
         .map(|r| {
-            let text = draw(&doc, params, r, opts);
+            let text = draw(&doc, &params, r, opts);
             let out = match Scenario::parse(&text, path) {
                 Ok(mut s) => {
                     if let Some(d) = opts.duration {

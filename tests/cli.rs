@@ -452,3 +452,44 @@ fn paper_tune_and_sweep_from_the_command_line() {
         assert!(sweep_out.join(name).is_file(), "{name}");
     }
 }
+
+#[test]
+fn a_plant_and_its_controller_read_from_a_source_file_run_from_the_command_line() {
+    // The README's walk-through: a declaration in a file, a scenario naming it, `labc run`.
+    let dir = temp_dir("file-model");
+    std::fs::create_dir_all(dir.join("plants")).unwrap();
+    std::fs::copy("scenarios/plants/rover.rs", dir.join("plants/rover.rs")).unwrap();
+    let text = std::fs::read_to_string("scenarios/rover.toml").unwrap();
+    let (o, out) = run_scenario(&dir, "rover.toml", &text);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for name in ["LABC-rover.csv", "C8.csv", "summary.md", "summary.csv"] {
+        assert!(out.join(name).is_file(), "{name} missing");
+    }
+    let t =
+        Table::from_csv_str(&std::fs::read_to_string(out.join("LABC-rover.csv")).unwrap()).unwrap();
+    let col = |n: &str| t.columns.iter().position(|c| c == n).unwrap();
+    let last = t.rows.last().unwrap();
+    assert_eq!(t.rows.len(), 400);
+    assert!((last[col("x")] - last[col("x_ref")]).abs() < 0.05);
+    assert!((last[col("y")] - last[col("y_ref")]).abs() < 0.05);
+    // A model error in the file: located, exit 1, nothing written.
+    let bad = std::fs::read_to_string("scenarios/plants/rover.rs")
+        .unwrap()
+        .replace("der(theta) = w;", "der(theta) = w * q;");
+    std::fs::write(dir.join("plants/rover.rs"), bad).unwrap();
+    let out2 = dir.join("out2");
+    let o = labc(&[
+        "run",
+        dir.join("rover.toml").to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("rover.rs:16:") && err.contains("unknown name `q`"),
+        "{err}"
+    );
+    assert!(!out2.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

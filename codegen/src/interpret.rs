@@ -176,8 +176,11 @@ struct Dynamics {
     tape: Tape,
     f: Seg,
     g: Seg,
+    /// The right-hand sides as declared (`f + g u` in the declaration's own form).
+    rhs: Seg,
     vars: usize,
     state_vars: Vec<u32>,
+    input_vars: Vec<u32>,
     param_vars: Vec<u32>,
     nx: usize,
     nu: usize,
@@ -188,12 +191,15 @@ impl Dynamics {
         let mut tape = Tape::default();
         let f = tape.segment(&model.arena, &model.f);
         let g = tape.segment(&model.arena, model.g.iter().flatten());
+        let rhs = tape.segment(&model.arena, &model.rhs);
         Dynamics {
             tape,
             f,
             g,
+            rhs,
             vars: model.arena.var_count(),
             state_vars: model.state_vars.iter().map(|v| v.0).collect(),
+            input_vars: model.input_vars.iter().map(|v| v.0).collect(),
             param_vars: model.param_vars.iter().map(|v| v.0).collect(),
             nx: model.states.len(),
             nu: model.inputs.len(),
@@ -283,7 +289,10 @@ impl Code {
                 .iter()
                 .map(|m| intern(&states[m.state]))
                 .collect(),
-            row_names: states.iter().map(|s| intern(&format!("der({s})"))).collect(),
+            row_names: states
+                .iter()
+                .map(|s| intern(&format!("der({s})")))
+                .collect(),
             states,
             inputs: names(&model.inputs),
             params: names(&model.params),
@@ -760,6 +769,29 @@ impl<S: Scalar> Interpreter<S> {
         );
     }
 
+    /// The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state` (row-major
+    /// `NX × NU`): the input matrix with the decided sacrificed states at their last references,
+    /// as the generated `design_matrix`.
+    ///
+    /// # Panics
+    /// When a slice's length does not match the model.
+    pub fn design_matrix(&mut self, state: &[S], a: &mut [S]) {
+        let code = Arc::clone(&self.code);
+        let d = &code.dynamics;
+        assert!(
+            state.len() == d.nx && a.len() == d.nx * d.nu,
+            "state or design-matrix slice has the wrong length"
+        );
+        d.bind(state, &self.params, &mut self.dyn_vals);
+        for (slot, &z) in code.program.memory.iter().zip(&self.last_now) {
+            self.dyn_vals[d.state_vars[slot.state] as usize] = z;
+        }
+        d.tape.eval(&d.g, &self.dyn_vals, &mut self.dyn_regs);
+        for (k, a) in a.iter_mut().enumerate() {
+            *a = d.tape.root(&d.g, k, &self.dyn_regs);
+        }
+    }
+
     fn set(&mut self, code: &Code, l: Local, v: S) {
         for &var in &code.aliases[l.0 as usize] {
             self.vals[var as usize] = v;
@@ -822,7 +854,11 @@ impl<S: Scalar> Interpreter<S> {
                         }
                         self.set(code, l, v);
                     }
-                    let second = if *rates { "reference rate" } else { "reference (next)" };
+                    let second = if *rates {
+                        "reference rate"
+                    } else {
+                        "reference (next)"
+                    };
                     for (ls, vs, what) in [(ln, now, "reference"), (lx, next, second)] {
                         for ((&l, &v), &name) in ls.iter().zip(vs).zip(names) {
                             if !v.is_finite() {
@@ -1300,14 +1336,12 @@ fn dynamics<S: Scalar>(
         "state, input or derivative slice has the wrong length"
     );
     d.bind(x, params, vals);
-    d.tape.eval(&d.f, vals, regs);
-    d.tape.eval(&d.g, vals, regs);
+    for (&v, &u) in d.input_vars.iter().zip(u) {
+        vals[v as usize] = u;
+    }
+    d.tape.eval(&d.rhs, vals, regs);
     for (i, dx) in dx.iter_mut().enumerate() {
-        let mut v = d.tape.root(&d.f, i, regs);
-        for (j, &u) in u.iter().enumerate() {
-            v = v + d.tape.root(&d.g, i * d.nu + j, regs) * u;
-        }
-        *dx = v;
+        *dx = d.tape.root(&d.rhs, i, regs);
     }
 }
 
@@ -1386,9 +1420,18 @@ impl<S: Scalar> InterpretedModel<S> {
     }
 
     /// `f(x)`.
+    ///
+    /// # Panics
+    /// When a slice's length does not match the model.
     pub fn drift(&self, x: &[S], f: &mut [S]) {
-        let zero = vec![S::from_f64(0.0); self.inputs.len()];
-        self.derivative(x, &zero, f);
+        let d = &self.dynamics;
+        let mut guard = self.vals.borrow_mut();
+        let (vals, regs) = &mut *guard;
+        d.bind(x, &self.values, vals);
+        d.tape.eval(&d.f, vals, regs);
+        for (k, f) in f.iter_mut().enumerate() {
+            *f = d.tape.root(&d.f, k, regs);
+        }
     }
 
     /// `g(x)`, row-major (`n × m`).

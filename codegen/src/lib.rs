@@ -33,7 +33,7 @@ pub mod standalone;
 
 pub use parse::SpanRange;
 pub use source::{generate_source, SourceError};
-pub use standalone::{emit, emit_file, EmitError, EmitOptions, Emitted, Float};
+pub use standalone::{derive_source, emit, emit_file, EmitError, EmitOptions, Emitted, Float};
 
 use proc_macro2::TokenStream;
 use quote::quote;

@@ -10,7 +10,7 @@
 //! suited to single precision.
 
 use crate::emit::{emit_model, RenderOptions};
-use crate::{derive, find_models, located};
+use crate::{derive, find_models, located, Derived};
 use proc_macro2::{Group, Ident, Literal, TokenStream, TokenTree};
 use quote::quote;
 use std::fmt;
@@ -134,6 +134,17 @@ fn declared_name(tokens: &TokenStream) -> Option<String> {
 /// [`EmitError`] when the file does not parse, declares no model, several and `model` is not
 /// given, none of that name, or the model is rejected (its messages with `line:column`).
 pub fn emit(source: &str, model: Option<&str>, opts: EmitOptions) -> Result<Emitted, EmitError> {
+    let d = derive_source(source, model)?;
+    emit_derived(&d, opts)
+}
+
+/// Parses a Rust source file and derives one of its models: `model` names it, and may be left
+/// out when the file declares exactly one.
+///
+/// # Errors
+/// [`EmitError`] when the file does not parse, declares no model, several and `model` is not
+/// given, none of that name, or the model is rejected (its messages with `line:column`).
+pub fn derive_source(source: &str, model: Option<&str>) -> Result<Derived, EmitError> {
     let bodies = find_models(source).map_err(EmitError)?;
     if bodies.is_empty() {
         return Err(EmitError("no `labc_model!` invocation found".into()));
@@ -157,7 +168,10 @@ pub fn emit(source: &str, model: Option<&str>, opts: EmitOptions) -> Result<Emit
             )))
         }
     };
-    let d = derive(bodies[index].clone()).map_err(|e| EmitError(located(&e)))?;
+    derive(bodies[index].clone()).map_err(|e| EmitError(located(&e)))
+}
+
+fn emit_derived(d: &Derived, opts: EmitOptions) -> Result<Emitted, EmitError> {
     let name = d.model.name.to_string();
     let mut items = emit_model(
         &d.model,

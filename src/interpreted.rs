@@ -1,0 +1,403 @@
+//! Plants and controllers declared in a Rust source file and read at run time: the
+//! `labc_model!` declaration is derived as the macro derives it, and the controller program and
+//! the dynamics are run by the interpreter ([`labc_codegen::interpret`]), which computes what the
+//! compiled controller computes. A scenario file names such a model with
+//! `model = { file = "plants/rover.rs", name = "Rover", params = { c = 1.3 } }`.
+//!
+//! ```
+//! use labc::interpreted::SourceModel;
+//! let source = r#"
+//!     labc::labc_model! {
+//!         /// A rover whose speed command is scaled by `c`.
+//!         pub struct Rover;
+//!         params { c }
+//!         states { x, y, theta }
+//!         inputs { v, w }
+//!         dynamics {
+//!             der(x) = c * v * cos(theta);
+//!             der(y) = c * v * sin(theta);
+//!             der(theta) = w;
+//!         }
+//!         tracked { x, y }
+//!         sacrificed { theta }
+//!         discretization = euler;
+//!     }
+//! "#;
+//! let m = SourceModel::parse(source, "rover.rs", None).unwrap();
+//! let params = m.params_by_name(&[("c".to_string(), 1.3)].into()).unwrap();
+//! let mut c = m.controller(&params, &[0.8, 0.8, 0.8], 0.1, None).unwrap();
+//! let plant = m.plant(&params).unwrap();
+//! # use labc::{Controller, Model, Reference, StepInput};
+//! let input = StepInput {
+//!     time: 0.0,
+//!     state: &[0.0, 0.0, 0.0],
+//!     measured_inputs: &[],
+//!     reference: Reference { now: &[0.0, 0.0], next: &[0.13, 0.0], rate: &[0.0; 2], accel: &[0.0; 2] },
+//! };
+//! let mut u = [0.0; 2];
+//! c.step(&input, &mut u).unwrap();
+//! assert!((u[0] - 1.0).abs() < 1e-12 && u[1].abs() < 1e-12);
+//! assert_eq!(plant.state_names(), ["x", "y", "theta"]);
+//! ```
+
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Arc;
+
+use labc_codegen::interpret::{intern, Code, InterpretedModel, Interpreter};
+use labc_codegen::Derived;
+use labc_core::{Controller, DesignError, Extrapolation, Model, StepError, StepInput};
+
+/// One model of a source file, derived and ready to be interpreted.
+pub struct SourceModel {
+    derived: Derived,
+    code: Option<Arc<Code>>,
+    label: String,
+}
+
+impl std::fmt::Debug for SourceModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SourceModel")
+            .field("name", &self.name())
+            .field("file", &self.label)
+            .finish()
+    }
+}
+
+impl SourceModel {
+    /// Reads `path` and derives its model `name` (which may be left out when the file declares
+    /// one).
+    ///
+    /// # Errors
+    /// The file cannot be read, does not parse, declares no model, several without `name`, none
+    /// of that name, or the model is rejected: `file:line:column: message`.
+    pub fn load(path: &Path, name: Option<&str>) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Self::parse(&text, &path.display().to_string(), name)
+    }
+
+    /// [`SourceModel::load`] from source text; `label` names the file in messages.
+    ///
+    /// # Errors
+    /// As [`SourceModel::load`].
+    pub fn parse(source: &str, label: &str, name: Option<&str>) -> Result<Self, String> {
+        let derived = labc_codegen::derive_source(source, name).map_err(|e| e.in_file(label))?;
+        let code = derived
+            .controller
+            .as_ref()
+            .map(|c| Code::new(&derived.model, &c.program));
+        Ok(SourceModel {
+            derived,
+            code,
+            label: label.to_string(),
+        })
+    }
+
+    /// The model's name.
+    pub fn name(&self) -> String {
+        self.derived.model.name.to_string()
+    }
+
+    /// The derived model and controller.
+    pub fn derived(&self) -> &Derived {
+        &self.derived
+    }
+
+    /// The compiled controller program, when the model declares a design.
+    pub fn code(&self) -> Option<&Arc<Code>> {
+        self.code.as_ref()
+    }
+
+    /// The parameters' names, in declaration order.
+    pub fn param_names(&self) -> Vec<String> {
+        self.derived
+            .model
+            .params
+            .iter()
+            .map(|p| p.to_string())
+            .collect()
+    }
+
+    /// The states' names.
+    pub fn state_names(&self) -> Vec<String> {
+        self.derived
+            .model
+            .states
+            .iter()
+            .map(|p| p.to_string())
+            .collect()
+    }
+
+    /// The names of the gains, in the order [`SourceModel::controller`] takes them (the tracked
+    /// states, then the decided sacrificed states).
+    ///
+    /// # Errors
+    /// When the model declares no design.
+    pub fn gain_names(&self) -> Result<Vec<String>, String> {
+        let code = self.need_code()?;
+        Ok(code
+            .program()
+            .gain_states
+            .iter()
+            .map(|&i| code.state_names()[i].clone())
+            .collect())
+    }
+
+    /// The parameter values in declaration order from a map by name.
+    ///
+    /// # Errors
+    /// A missing or unknown parameter, or a non-finite value, by name.
+    pub fn params_by_name(&self, map: &BTreeMap<String, f64>) -> Result<Vec<f64>, String> {
+        let names = self.param_names();
+        let list = || {
+            if names.is_empty() {
+                "(none)".to_string()
+            } else {
+                names.join(", ")
+            }
+        };
+        if let Some(bad) = map.keys().find(|k| !names.contains(k)) {
+            return Err(format!(
+                "`{}` has no parameter `{bad}`; its parameters are: {}",
+                self.name(),
+                list()
+            ));
+        }
+        names
+            .iter()
+            .map(|n| {
+                let v = *map.get(n).ok_or_else(|| {
+                    format!(
+                        "missing parameter `{n}` of `{}`; its parameters are: {}",
+                        self.name(),
+                        list()
+                    )
+                })?;
+                if v.is_finite() {
+                    Ok(v)
+                } else {
+                    Err(format!("parameter `{n}` is {v}; it must be finite"))
+                }
+            })
+            .collect()
+    }
+
+    /// The declared symmetric input limits (`limits { … }`), per input.
+    pub fn input_limits(&self) -> Vec<Option<f64>> {
+        let m = &self.derived.model;
+        (0..m.inputs.len())
+            .map(|j| {
+                m.input_limits
+                    .get(j)
+                    .copied()
+                    .filter(|l| l.is_finite() && *l > 0.0)
+            })
+            .collect()
+    }
+
+    /// The model's dynamics as a simulation plant with `params`.
+    ///
+    /// # Errors
+    /// A wrong number of parameters or a non-finite one.
+    pub fn plant(&self, params: &[f64]) -> Result<InterpretedPlant, String> {
+        let m = &self.derived.model;
+        let model = InterpretedModel::new(m, params)?;
+        fn names<T: ToString>(v: &[T]) -> &'static [&'static str] {
+            let v: Vec<&'static str> = v.iter().map(|i| intern(&i.to_string())).collect();
+            intern_list(&v)
+        }
+        Ok(InterpretedPlant {
+            states: names(&m.states),
+            inputs: names(&m.inputs),
+            model,
+        })
+    }
+
+    /// The model's controller with `params`, `gains` (in [`SourceModel::gain_names`] order), the
+    /// period and the extrapolation (the design's default when `None`).
+    ///
+    /// # Errors
+    /// No design, or what the generated `new` would reject (a gain out of range, a bad period),
+    /// by name.
+    pub fn controller(
+        &self,
+        params: &[f64],
+        gains: &[f64],
+        period: f64,
+        extrapolation: Option<Extrapolation>,
+    ) -> Result<InterpretedController, String> {
+        let code = Arc::clone(self.need_code()?);
+        let interp =
+            Interpreter::with_code(Arc::clone(&code), params, gains, period, extrapolation)?;
+        Ok(InterpretedController {
+            states: intern_list(code.static_state_names()),
+            inputs: intern_list(code.static_input_names()),
+            tracked: intern_list(code.static_tracked_names()),
+            decided: intern_list(code.static_decided_names()),
+            continuous: code.program().continuous(),
+            accel: code.program().reads_accelerations(),
+            integral: !code.program().integrators.is_empty(),
+            interp: RefCell::new(interp),
+            measured: vec![None; code.input_names().len()],
+        })
+    }
+
+    fn need_code(&self) -> Result<&Arc<Code>, String> {
+        self.code.as_ref().ok_or_else(|| {
+            format!(
+                "{}: model `{}` declares no design (`tracked`, `sacrificed`, `discretization`): it can be a plant, not a controller",
+                self.label,
+                self.name()
+            )
+        })
+    }
+}
+
+/// A `'static` list of interned names, leaked once per distinct list.
+fn intern_list(names: &[&'static str]) -> &'static [&'static str] {
+    use std::collections::HashSet;
+    use std::sync::{Mutex, OnceLock};
+    static LISTS: OnceLock<Mutex<HashSet<&'static [&'static str]>>> = OnceLock::new();
+    let mut lists = LISTS
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some(&l) = lists.get(names) {
+        return l;
+    }
+    let l: &'static [&'static str] = Box::leak(names.to_vec().into_boxed_slice());
+    lists.insert(l);
+    l
+}
+
+/// A declared model's dynamics as a simulation plant ([`Model`]).
+#[derive(Debug)]
+pub struct InterpretedPlant {
+    states: &'static [&'static str],
+    inputs: &'static [&'static str],
+    model: InterpretedModel<f64>,
+}
+
+impl Model for InterpretedPlant {
+    fn state_names(&self) -> &'static [&'static str] {
+        self.states
+    }
+    fn input_names(&self) -> &'static [&'static str] {
+        self.inputs
+    }
+    fn drift(&self, x: &[f64], f: &mut [f64]) {
+        self.model.drift(x, f);
+    }
+    fn input_matrix(&self, x: &[f64], g: &mut [f64]) {
+        self.model.input_matrix(x, g);
+    }
+    fn derivative(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        self.model.derivative(x, u, dx);
+    }
+}
+
+/// A declared model's controller, interpreted, as the harness drives it ([`Controller`]).
+#[derive(Debug)]
+pub struct InterpretedController {
+    states: &'static [&'static str],
+    inputs: &'static [&'static str],
+    tracked: &'static [&'static str],
+    decided: &'static [&'static str],
+    continuous: bool,
+    accel: bool,
+    integral: bool,
+    interp: RefCell<Interpreter<f64>>,
+    measured: Vec<Option<f64>>,
+}
+
+impl InterpretedController {
+    /// Sets the integral action, as the generated `set_integral`: `ki` per tracked state and
+    /// order, the anti-windup window and limit, and the back-calculation gain β.
+    ///
+    /// # Errors
+    /// When the design has no integral action or a value is refused.
+    pub fn set_integral(
+        &mut self,
+        ki: &[f64],
+        window: f64,
+        limit: f64,
+        beta: f64,
+    ) -> Result<(), String> {
+        let i = self.interp.get_mut();
+        i.set_integral(ki, window, limit)?;
+        i.set_back_calculation(beta)
+    }
+
+    /// Whether the design has integral action.
+    pub fn has_integral(&self) -> bool {
+        self.integral
+    }
+
+    /// The interpreter.
+    pub fn interpreter(&mut self) -> &mut Interpreter<f64> {
+        self.interp.get_mut()
+    }
+}
+
+impl Controller for InterpretedController {
+    fn state_names(&self) -> &'static [&'static str] {
+        self.states
+    }
+    fn input_names(&self) -> &'static [&'static str] {
+        self.inputs
+    }
+    fn tracked_names(&self) -> &'static [&'static str] {
+        self.tracked
+    }
+    fn period(&self) -> f64 {
+        self.interp.borrow().period()
+    }
+    fn reset(&mut self) {
+        self.interp.get_mut().reset();
+    }
+    fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
+        let second = if self.continuous {
+            input.reference.rate
+        } else {
+            input.reference.next
+        };
+        let accel: &[f64] = if self.accel {
+            input.reference.accel
+        } else {
+            &[]
+        };
+        for (j, m) in self.measured.iter_mut().enumerate() {
+            *m = input.measured_inputs.get(j).copied().flatten();
+        }
+        self.interp.get_mut().step_into(
+            input.state,
+            input.reference.now,
+            second,
+            accel,
+            &self.measured,
+            command,
+        )
+    }
+    fn applied(&mut self, applied: &[f64]) {
+        self.interp.get_mut().applied(applied);
+    }
+    fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
+        self.interp.borrow_mut().design_matrix(state, a);
+        true
+    }
+    fn decided_names(&self) -> &'static [&'static str] {
+        self.decided
+    }
+    fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), DesignError> {
+        let (l, u) = (lower.first().copied(), upper.first().copied());
+        self.interp
+            .get_mut()
+            .set_reference_bounds(lower, upper)
+            .map_err(|_| DesignError::InvalidReferenceBounds {
+                state: "(a decided reference)",
+                lower: l.unwrap_or(f64::NAN),
+                upper: u.unwrap_or(f64::NAN),
+            })
+    }
+}
