@@ -20,7 +20,9 @@
 //! bounds (the exact small-box solver) and with wheel limits (clarabel), through the
 //! `Controller` trait. The last compares the controllers `labc emit` writes (the golden std f64
 //! files, and the `no_std` builds in f64 and f32 with `libm`'s maths) with the macro's, and C2's
-//! with the hand-written C2.
+//! with the hand-written C2. The very last times the interpreter of the controller program (a
+//! model read from its declaration at run time) against the compiled step, C2 and the dynamic
+//! Pioneer.
 
 labc::labc_model! {
     /// A block with no closed form: `der(a) = s + 0.3 sin s`.
@@ -302,6 +304,11 @@ fn best(rounds: usize, mut f: impl FnMut() -> f64) -> f64 {
 fn main() {
     // The two forms agree before they are timed.
     let s = samples();
+    // `LABC_BENCH_TABLE=interpreted cargo bench --bench step`: that table alone.
+    if std::env::var("LABC_BENCH_TABLE").as_deref() == Ok("interpreted") {
+        interpreted_table(&s);
+        return;
+    }
     let (mut g, mut h) = (generated(), HandC2::new());
     for x in &s {
         let a = g.step(&x.state, &x.now, &x.next).unwrap();
@@ -332,6 +339,88 @@ fn main() {
     c5_table(&s);
     constrained_table(&s);
     emitted_table(&s);
+    interpreted_table(&s);
+}
+
+/// The interpreted step (the controller program run from its declaration, `labc run` with
+/// `kind = "labc"`) against the compiled one, for C2 and the dynamic Pioneer, on the same inputs.
+fn interpreted_table(s: &[Sample]) {
+    use labc::interpreted::SourceModel;
+    let pioneer = include_str!("../labc-models/src/pioneer.rs");
+    let load = |name| SourceModel::parse(pioneer, "pioneer.rs", Some(name)).expect("declared");
+    let c2 = load("PioneerKinematic");
+    let mut ic2 = c2
+        .controller(&[], &[K; 3], T, Some(Extrapolation::First))
+        .expect("valid");
+    let mut g = generated();
+    let p = DynamicPreset::default().model();
+    let dynm = load("PioneerDynamic");
+    let params = [p.a1, p.a2, p.a3, p.a4, p.a5, p.a6];
+    let mut idyn = dynm
+        .controller(&params, &[0.5; 5], T, Some(Extrapolation::First))
+        .expect("valid");
+    let mut gdyn = PioneerDynamicController::new(
+        p,
+        PioneerDynamicGains::uniform(0.5),
+        T,
+        Extrapolation::First,
+    )
+    .expect("valid");
+    let state5 = |x: &Sample| {
+        [
+            x.state[0],
+            x.state[1],
+            x.state[2],
+            0.3 + 0.1 * x.now[0].sin(),
+            0.1 * x.now[1].cos(),
+        ]
+    };
+    let (i2, id) = (ic2.interpreter(), idyn.interpreter());
+    let mut u = [0.0; 2];
+    for x in s {
+        let a = g.step(&x.state, &x.now, &x.next).unwrap();
+        i2.step_into(&x.state, &x.now, &x.next, &[], &[], &mut u)
+            .unwrap();
+        assert_eq!(a, u, "interpreted C2");
+    }
+    let (mut tc, mut ti, mut tdc, mut tdi) =
+        (f64::INFINITY, f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for _ in 0..20 {
+        tc = tc.min(best(10, || {
+            run(s, |x| {
+                g.step(black_box(&x.state), &x.now, &x.next)
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+        ti = ti.min(best(10, || {
+            run(s, |x| {
+                let mut u = [0.0; 2];
+                let _ = i2.step_into(black_box(&x.state), &x.now, &x.next, &[], &[], &mut u);
+                u
+            })
+        }));
+        tdc = tdc.min(best(10, || {
+            run(s, |x| {
+                gdyn.step(black_box(&state5(x)), &x.now, &x.next)
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+        tdi = tdi.min(best(10, || {
+            run(s, |x| {
+                let mut u = [0.0; 2];
+                let _ = id.step_into(black_box(&state5(x)), &x.now, &x.next, &[], &[], &mut u);
+                u
+            })
+        }));
+    }
+    println!("\nInterpreted controller program against the compiled step (ns per step):");
+    println!("| controller | compiled | interpreted | interpreted / compiled |");
+    println!("|---|---:|---:|---:|");
+    println!("| C2 | {tc:.2} | {ti:.2} | {:.2} |", ti / tc);
+    println!(
+        "| dynamic Pioneer (Euler) | {tdc:.2} | {tdi:.2} | {:.2} |",
+        tdi / tdc
+    );
 }
 
 /// Best time per step over the data (ns), of `f` summed over it.

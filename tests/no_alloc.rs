@@ -151,6 +151,52 @@ fn every_kind_of_generated_step_does_not_allocate() {
         0,
         "numeric fallback"
     );
+    interpreted_steps_do_not_allocate();
+}
+
+/// The interpreter's step (`step_into`) allocates nothing after construction: C2, the dynamic
+/// Pioneer and the numeric-fallback block, read from their declarations.
+fn interpreted_steps_do_not_allocate() {
+    use labc::interpreted::SourceModel;
+    fn interpreted<const NX: usize, const NT: usize, const NU: usize>(
+        m: &SourceModel,
+        params: &[f64],
+        gain: f64,
+    ) -> usize {
+        let n = m.gain_names().unwrap().len();
+        let mut c = m
+            .controller(params, &vec![gain; n], 0.1, Some(Extrapolation::First))
+            .unwrap();
+        let i = c.interpreter();
+        allocations(|x: &[f64; NX], r: &[f64; NT], rn: &[f64; NT]| {
+            let mut u = [0.0; NU];
+            i.step_into(x, r, rn, &[], &[], &mut u).map(|()| u)
+        })
+    }
+    let pioneer = std::fs::read_to_string("labc-models/src/pioneer.rs").unwrap();
+    let load = |name| SourceModel::parse(&pioneer, "pioneer.rs", Some(name)).unwrap();
+    let c2 = load("PioneerKinematic");
+    assert_eq!(interpreted::<3, 2, 2>(&c2, &[], 0.9), 0, "interpreted C2");
+    let p = DynamicPreset::P3dxLaser.model();
+    let d = load("PioneerDynamic");
+    let params = [p.a1, p.a2, p.a3, p.a4, p.a5, p.a6];
+    assert_eq!(
+        interpreted::<5, 2, 2>(&d, &params, 0.5),
+        0,
+        "interpreted dynamic Pioneer"
+    );
+    let kinked = SourceModel::parse(
+        "labc::labc_model! { pub struct Kinked; params { } states { a, s } inputs { u }
+         dynamics { der(a) = s + 0.3 * sin(s); der(s) = u; } tracked { a } sacrificed { s } }",
+        "kinked.rs",
+        None,
+    )
+    .unwrap();
+    assert_eq!(
+        interpreted::<2, 1, 1>(&kinked, &[], 0.6),
+        0,
+        "interpreted numeric fallback"
+    );
 }
 
 #[test]

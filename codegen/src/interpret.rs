@@ -451,20 +451,7 @@ impl<S: Scalar> Interpreter<S> {
                 gains.len()
             ));
         }
-        for (&i, &k) in program.gain_states.iter().zip(gains) {
-            // The generated `new`'s checks (the names are only for the message here).
-            let checked = if program.continuous() {
-                labc_core::model::check_continuous_gain("", k)
-            } else {
-                labc_core::model::check_gain("", k)
-            };
-            if checked.is_err() {
-                return Err(format!(
-                    "gain of `{}` is {k}; LABC gains must lie in [0, 1) (discrete time) or be positive (continuous time)",
-                    code.states[i]
-                ));
-            }
-        }
+        check_gains(&code, gains)?;
         if let Some((p, v)) = code.params.iter().zip(params).find(|(_, v)| !v.is_finite()) {
             return Err(format!(
                 "model parameter `{p}` is {v}; parameters must be finite"
@@ -534,6 +521,26 @@ impl<S: Scalar> Interpreter<S> {
         })
     }
 
+    /// Replaces the gains (in [`Program::gain_states`] order), as a new controller with them
+    /// would have; the memory is kept.
+    ///
+    /// # Errors
+    /// As [`Interpreter::new`] for the gains.
+    pub fn set_gains(&mut self, gains: &[f64]) -> Result<(), String> {
+        if gains.len() != self.gains.len() {
+            return Err(format!(
+                "{} gains expected, {} given",
+                self.gains.len(),
+                gains.len()
+            ));
+        }
+        check_gains(&self.code, gains)?;
+        for (g, &k) in self.gains.iter_mut().zip(gains) {
+            *g = S::from_f64(k);
+        }
+        Ok(())
+    }
+
     /// The compiled code.
     pub fn code(&self) -> &Arc<Code> {
         &self.code
@@ -552,6 +559,88 @@ impl<S: Scalar> Interpreter<S> {
     /// The extrapolated `z̄_ez,n+1` of the last successful step.
     pub fn sacrificed_reference_next(&self) -> &[S] {
         &self.last_next
+    }
+
+    /// The number of values of the controller's dynamic memory ([`Interpreter::memory`]).
+    pub fn memory_len(&self) -> usize {
+        let p = &self.code.program;
+        2 * p.memory.len()
+            + p.integrators.len()
+            + if p.remembers_command() {
+                self.prev_command.len()
+            } else {
+                0
+            }
+    }
+
+    /// What each value of [`Interpreter::memory`] is, e.g. `theta_ez[n-1]`, `integral x`,
+    /// `vc[n-1]`.
+    pub fn memory_labels(&self) -> Vec<String> {
+        let code = &self.code;
+        let p = &code.program;
+        let mut out = Vec::new();
+        for m in &p.memory {
+            let s = &code.states[m.state];
+            out.push(format!("{s}_ez[n-1]"));
+            out.push(format!("{s}_ez[n-2]"));
+        }
+        let q = p.integral_order.max(1);
+        for k in 0..p.integrators.len() {
+            let t = code
+                .tracked
+                .get(k / q)
+                .map_or("?", |&i| code.states[i].as_str());
+            out.push(match q {
+                1 => format!("integral {t}"),
+                _ => format!("integral {t} (order {})", k % q + 1),
+            });
+        }
+        if p.remembers_command() {
+            out.extend(code.inputs.iter().map(|u| format!("{u}[n-1]")));
+        }
+        out
+    }
+
+    /// The controller's dynamic memory, the part of its state a step reads and writes: per
+    /// decided reference its last two values `z̄_ez,n−1`, `z̄_ez,n−2` (the history), the
+    /// integrators, and the previous command where the rule uses it.
+    pub fn memory(&self) -> Vec<S> {
+        let mut out = Vec::with_capacity(self.memory_len());
+        for h in &self.history {
+            out.extend_from_slice(&h.values);
+        }
+        out.extend_from_slice(&self.integrator);
+        if self.code.program.remembers_command() {
+            out.extend_from_slice(&self.prev_command);
+        }
+        out
+    }
+
+    /// Sets the dynamic memory ([`Interpreter::memory`]); the history then counts as full.
+    ///
+    /// # Panics
+    /// When `m` does not have [`Interpreter::memory_len`] values.
+    pub fn set_memory(&mut self, m: &[S]) {
+        assert_eq!(m.len(), self.memory_len(), "memory has the wrong length");
+        let mut it = m.iter().copied();
+        let mut next = || it.next().expect("length checked");
+        for h in &mut self.history {
+            h.values = [next(), next()];
+            h.len = 2;
+        }
+        for u in &mut self.integrator {
+            *u = next();
+        }
+        if self.code.program.remembers_command() {
+            for u in &mut self.prev_command {
+                *u = next();
+            }
+        }
+    }
+
+    /// Whether the history of every decided reference is full (two values).
+    pub fn memory_is_full(&self) -> bool {
+        self.history.iter().all(|h| h.len == 2)
     }
 
     /// Forgets the memory.
@@ -1319,6 +1408,25 @@ impl<S: Scalar> Interpreter<S> {
         }
         Ok(())
     }
+}
+
+/// The generated `new`'s checks of the gains (the names are only for the message here).
+fn check_gains(code: &Code, gains: &[f64]) -> Result<(), String> {
+    let program = &code.program;
+    for (&i, &k) in program.gain_states.iter().zip(gains) {
+        let checked = if program.continuous() {
+            labc_core::model::check_continuous_gain("", k)
+        } else {
+            labc_core::model::check_gain("", k)
+        };
+        if checked.is_err() {
+            return Err(format!(
+                "gain of `{}` is {k}; LABC gains must lie in [0, 1) (discrete time) or be positive (continuous time)",
+                code.states[i]
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// `ẋ = f(x) + g(x) u`.

@@ -29,6 +29,7 @@ mod parse;
 mod patterns;
 pub mod scalar;
 mod source;
+pub mod stability;
 pub mod standalone;
 
 pub use parse::SpanRange;

@@ -1,0 +1,736 @@
+//! Will these gains work? The closed loop of a derived controller on its own design model,
+//! linearised about a steady motion, and its eigenvalues.
+//!
+//! Gains in `[0, 1)` per state do not make a discrete-time LABC design stable: the sacrificed
+//! references of a cascade act one sample later per level, and the loop they close can have
+//! modes outside the unit circle (a unicycle with a tracked gain 0 and a heading gain 0.3; a
+//! unicycle with a lag on its speed at uniform gains 0.7). This module says so before anything
+//! runs.
+//!
+//! The closed loop is the map `z_n = (x_n, m_n) → z_n+1 = (x_n+1, m_n+1)`: the controller's step
+//! from the state `x_n` and its memory `m_n` (the history of its decided references, its
+//! integrators, its previous command where the rule uses it), then the design model under the
+//! command. The design model is the Euler map `x + T (f + g u)` for an Euler design (what the
+//! design assumes, so on it the tracked error contracts exactly at the gains) and the model's
+//! flow over the period otherwise (RK4, 20 substeps; the command held). The nominal motion is a
+//! straight line at a given speed and heading in the first two tracked states (the others held
+//! at 0), found as the fixed point of the map shifted by the line's displacement per sample, by
+//! Newton's method from a short simulation. The Jacobian is exact: the interpreter evaluates the
+//! controller program and the dynamics over [dual numbers](crate::scalar::Dual), one column per
+//! direction (numeric and least-squares blocks differentiated by the implicit-function theorem).
+//! Its eigenvalues come from nalgebra's real Schur form; each mode's eigenvector (by inverse
+//! iteration) says which states and memories it lives in.
+
+use std::fmt;
+use std::sync::Arc;
+
+use nalgebra::{Complex, DMatrix, DVector};
+
+use crate::analysis::Unknown;
+use crate::interpret::{Code, InterpretedModel, Interpreter};
+use crate::scalar::{Dual, Scalar};
+use crate::Derived;
+use labc_core::Extrapolation;
+
+/// RK4 substeps per period for the flow of a non-Euler design model.
+pub const FLOW_SUBSTEPS: usize = 20;
+
+/// The motion the loop is linearised about.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Nominal {
+    /// The first two tracked states move along a straight line at `speed` (units per second)
+    /// in the direction `heading` (rad from the first tracked axis); one tracked state moves at
+    /// `speed`; further tracked states stay at 0.
+    Line {
+        /// The speed.
+        speed: f64,
+        /// The direction.
+        heading: f64,
+    },
+}
+
+impl Default for Nominal {
+    fn default() -> Self {
+        Nominal::Line {
+            speed: 0.3,
+            heading: 0.0,
+        }
+    }
+}
+
+impl Nominal {
+    /// The reference's rate per tracked state.
+    fn rate(&self, nt: usize) -> Vec<f64> {
+        let Nominal::Line { speed, heading } = *self;
+        (0..nt)
+            .map(|i| match (i, nt) {
+                (0, 1) => speed,
+                (0, _) => speed * heading.cos(),
+                (1, _) => speed * heading.sin(),
+                _ => 0.0,
+            })
+            .collect()
+    }
+}
+
+/// The construction arguments of the analysed controller.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    /// The model's parameters, in declaration order.
+    pub params: Vec<f64>,
+    /// The gains, in [`crate::lower::Program::gain_states`] order.
+    pub gains: Vec<f64>,
+    /// The sampling period.
+    pub period: f64,
+    /// The extrapolation (the design's default when `None`).
+    pub extrapolation: Option<Extrapolation>,
+}
+
+/// The closed loop of a derived controller on its design model.
+pub struct ClosedLoop {
+    plain: Interpreter<f64>,
+    dual: Interpreter<Dual>,
+    model: InterpretedModel<f64>,
+    model_dual: InterpretedModel<Dual>,
+    nx: usize,
+    nt: usize,
+    tracked: Vec<usize>,
+    euler: bool,
+    continuous: bool,
+    accel: bool,
+    period: f64,
+    labels: Vec<String>,
+    levels: Vec<LevelLag>,
+}
+
+impl fmt::Debug for ClosedLoop {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("ClosedLoop")
+            .field("labels", &self.labels)
+            .field("euler", &self.euler)
+            .finish()
+    }
+}
+
+/// What the closed-loop map needs to know of the design: the Euler map or the flow, the
+/// period, the state's size, and how many reference accelerations the step reads.
+#[derive(Clone, Copy)]
+struct Shape {
+    euler: bool,
+    period: f64,
+    nx: usize,
+    accel: usize,
+}
+
+/// One level of the design and how many samples its rows lag the tracked states.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LevelLag {
+    /// The level, 1-based (1: the tracked rows).
+    pub level: usize,
+    /// Its rows' states.
+    pub rows: Vec<String>,
+    /// What it decides (sacrificed references and inputs).
+    pub decides: Vec<String>,
+    /// Samples between a decision of this level and its effect on the tracked states: `level −
+    /// 1` for the per-step design.
+    pub lag: usize,
+}
+
+/// One eigenvalue of the linearised loop and where it lives.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mode {
+    /// The eigenvalue.
+    pub eigenvalue: Complex<f64>,
+    /// Its modulus.
+    pub modulus: f64,
+    /// How many times it occurs (a complex pair counts once).
+    pub multiplicity: usize,
+    /// The components of its eigenvector (states and memories) with at least a third of the
+    /// largest weight, largest first, with their weights (largest 1).
+    pub lives_in: Vec<(String, f64)>,
+}
+
+/// What [`ClosedLoop::report`] finds.
+#[derive(Clone, Debug)]
+pub struct StabilityReport {
+    /// The model's name.
+    pub model: String,
+    /// The largest eigenvalue modulus: the loop is stable when it is below 1.
+    pub spectral_radius: f64,
+    /// Every mode, slowest first.
+    pub modes: Vec<Mode>,
+    /// The design's levels with their lags.
+    pub levels: Vec<LevelLag>,
+    /// The Jacobian of the closed-loop map (rows and columns as [`StabilityReport::labels`]).
+    pub jacobian: DMatrix<f64>,
+    /// The closed-loop state: the plant's states, then the controller's memory.
+    pub labels: Vec<String>,
+    /// The nominal closed-loop state (at sample 0 of the line).
+    pub nominal_state: Vec<f64>,
+    /// The nominal motion.
+    pub nominal: Nominal,
+    /// `"Euler map"` or `"flow (RK4, 20 substeps)"`.
+    pub design_map: &'static str,
+}
+
+impl StabilityReport {
+    /// `ρ < 1`.
+    pub fn stable(&self) -> bool {
+        self.spectral_radius < 1.0
+    }
+}
+
+impl fmt::Display for StabilityReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let Nominal::Line { speed, heading } = self.nominal;
+        writeln!(
+            f,
+            "{}: closed loop on its design model ({}), linearised about a straight line at speed {speed} and heading {heading} rad",
+            self.model, self.design_map
+        )?;
+        writeln!(
+            f,
+            "spectral radius ρ = {:.6}: {}",
+            self.spectral_radius,
+            if self.stable() {
+                "stable"
+            } else {
+                "UNSTABLE (ρ ≥ 1: a small error grows)"
+            }
+        )?;
+        writeln!(f, "slowest modes:")?;
+        for m in self.modes.iter().take(4) {
+            let at = m
+                .lives_in
+                .iter()
+                .map(|(l, w)| format!("{l} {w:.2}"))
+                .collect::<Vec<_>>()
+                .join(", ");
+            let e = m.eigenvalue;
+            let value = if e.im.abs() < 1e-12 {
+                format!("{:.6}", e.re)
+            } else {
+                format!("{:.6} ± {:.6}i", e.re, e.im.abs())
+            };
+            let times = if m.multiplicity > 1 {
+                format!(" (×{})", m.multiplicity)
+            } else {
+                String::new()
+            };
+            writeln!(f, "  |λ| = {:.6}  λ = {value}{times}  in: {at}", m.modulus)?;
+        }
+        writeln!(f, "levels:")?;
+        for l in &self.levels {
+            writeln!(
+                f,
+                "  level {} (rows {}; decides {}): {} sample{} behind the tracked states",
+                l.level,
+                l.rows.join(", "),
+                l.decides.join(", "),
+                l.lag,
+                if l.lag == 1 { "" } else { "s" }
+            )?;
+        }
+        Ok(())
+    }
+}
+
+impl ClosedLoop {
+    /// The closed loop of `derived`'s controller with `settings`.
+    ///
+    /// # Errors
+    /// No design, or settings the controller's `new` refuses (by name).
+    pub fn new(derived: &Derived, settings: &Settings) -> Result<Self, String> {
+        let c = derived.controller.as_ref().ok_or_else(|| {
+            format!(
+                "model `{}` declares no design: there is no closed loop to analyse",
+                derived.model.name
+            )
+        })?;
+        let code = Code::new(&derived.model, &c.program);
+        Self::with_code(derived, code, settings)
+    }
+
+    fn with_code(derived: &Derived, code: Arc<Code>, s: &Settings) -> Result<Self, String> {
+        let plain = Interpreter::with_code(
+            Arc::clone(&code),
+            &s.params,
+            &s.gains,
+            s.period,
+            s.extrapolation,
+        )?;
+        let dual = Interpreter::with_code(
+            Arc::clone(&code),
+            &s.params,
+            &s.gains,
+            s.period,
+            s.extrapolation,
+        )?;
+        let m = &derived.model;
+        let program = code.program();
+        let mut labels: Vec<String> = m.states.iter().map(|s| s.to_string()).collect();
+        labels.extend(plain.memory_labels());
+        let plan = &derived.controller.as_ref().expect("a design").plan;
+        let states: Vec<String> = m.states.iter().map(|s| s.to_string()).collect();
+        let levels = plan
+            .levels
+            .iter()
+            .enumerate()
+            .map(|(i, l)| LevelLag {
+                level: i + 1,
+                rows: l
+                    .blocks
+                    .iter()
+                    .flat_map(|b| b.rows.iter().map(|&r| states[r].clone()))
+                    .collect(),
+                decides: l
+                    .blocks
+                    .iter()
+                    .flat_map(|b| {
+                        b.unknowns.iter().map(|u| match *u {
+                            Unknown::Input(j) => m.inputs[j].to_string(),
+                            Unknown::Sacrificed(i) => format!("{}_ez", m.states[i]),
+                        })
+                    })
+                    .collect(),
+                lag: i,
+            })
+            .collect();
+        Ok(ClosedLoop {
+            model: InterpretedModel::new(m, &s.params)?,
+            model_dual: InterpretedModel::new(m, &s.params)?,
+            nx: m.states.len(),
+            nt: code.tracked().len(),
+            tracked: code.tracked().to_vec(),
+            euler: program.discretization() == "euler",
+            continuous: program.continuous(),
+            accel: program.reads_accelerations(),
+            period: s.period,
+            labels,
+            levels,
+            plain,
+            dual,
+        })
+    }
+
+    /// The closed-loop state's dimension: the plant's states and the controller's memory.
+    pub fn dim(&self) -> usize {
+        self.nx + self.plain.memory_len()
+    }
+
+    /// What each component of the closed-loop state is.
+    pub fn labels(&self) -> &[String] {
+        &self.labels
+    }
+
+    /// The references at sample `n` of the line `nominal` (`z_ref,n`, and `z_ref,n+1` or the
+    /// rate for a continuous-time design).
+    fn references(&self, nominal: &Nominal, n: usize) -> (Vec<f64>, Vec<f64>) {
+        let rate = nominal.rate(self.nt);
+        let t = n as f64 * self.period;
+        let now: Vec<f64> = rate.iter().map(|v| v * t).collect();
+        let second = if self.continuous {
+            rate
+        } else {
+            rate.iter().map(|v| v * (t + self.period)).collect()
+        };
+        (now, second)
+    }
+
+    /// One sample of the closed loop over `S`: the controller's step from `z = (x, memory)` at
+    /// sample `n`, then the design model.
+    fn map_in<S: Scalar>(
+        interp: &mut Interpreter<S>,
+        model: &InterpretedModel<S>,
+        shape: Shape,
+        z: &[S],
+        refs: &(Vec<f64>, Vec<f64>),
+    ) -> Result<Vec<S>, String> {
+        let Shape {
+            euler,
+            period,
+            nx,
+            accel,
+        } = shape;
+        let lift = |v: &[f64]| v.iter().map(|&x| S::from_f64(x)).collect::<Vec<S>>();
+        let (x, m) = z.split_at(nx);
+        interp.set_memory(m);
+        let accel = vec![S::from_f64(0.0); accel];
+        let u = interp
+            .step_with_accel(x, &lift(&refs.0), &lift(&refs.1), &accel, &[])
+            .map_err(|e| e.to_string())?;
+        let t = S::from_f64(period);
+        let mut next = if euler {
+            let mut dx = vec![S::from_f64(0.0); nx];
+            model.derivative(x, &u, &mut dx);
+            x.iter().zip(&dx).map(|(&x, &d)| x + t * d).collect()
+        } else {
+            rk4(model, x, &u, period, FLOW_SUBSTEPS)
+        };
+        next.extend(interp.memory());
+        Ok(next)
+    }
+
+    /// The closed-loop map at sample `n` of `nominal`.
+    ///
+    /// # Errors
+    /// The controller's step error, as a message.
+    pub fn map(&mut self, z: &[f64], nominal: &Nominal, n: usize) -> Result<Vec<f64>, String> {
+        let refs = self.references(nominal, n);
+        let accel = if self.accel { self.nt } else { 0 };
+        let shape = Shape {
+            euler: self.euler,
+            period: self.period,
+            nx: self.nx,
+            accel,
+        };
+        Self::map_in(&mut self.plain, &self.model, shape, z, &refs)
+    }
+
+    /// The Jacobian of [`ClosedLoop::map`] at `z`, exactly (dual numbers, one column per
+    /// component).
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::map`].
+    pub fn jacobian(
+        &mut self,
+        z: &[f64],
+        nominal: &Nominal,
+        n: usize,
+    ) -> Result<DMatrix<f64>, String> {
+        let d = self.dim();
+        let refs = self.references(nominal, n);
+        let accel = if self.accel { self.nt } else { 0 };
+        let mut j = DMatrix::zeros(d, d);
+        for c in 0..d {
+            let seeded: Vec<Dual> = z
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| Dual::new(v, f64::from(u8::from(i == c))))
+                .collect();
+            let shape = Shape {
+                euler: self.euler,
+                period: self.period,
+                nx: self.nx,
+                accel,
+            };
+            let out = Self::map_in(&mut self.dual, &self.model_dual, shape, &seeded, &refs)?;
+            for (r, v) in out.iter().enumerate() {
+                j[(r, c)] = v.eps;
+            }
+        }
+        Ok(j)
+    }
+
+    /// The displacement of the nominal closed-loop state per sample (the tracked states move
+    /// along the line; nothing else does).
+    fn shift(&self, nominal: &Nominal) -> Vec<f64> {
+        let rate = nominal.rate(self.nt);
+        let mut s = vec![0.0; self.dim()];
+        for (k, &i) in self.tracked.iter().enumerate() {
+            s[i] = rate[k] * self.period;
+        }
+        s
+    }
+
+    /// The steady motion along `nominal` at sample 0: `z*` with `map(z*) = z* + shift`, found by
+    /// Newton's method (least-squares steps, so that an uncontrolled marginal mode does not stop
+    /// it) from a 40-sample simulation of the loop started on the line.
+    ///
+    /// # Errors
+    /// When the controller fails along the way or the iteration finds no steady motion (a
+    /// design model that is not invariant along the line has none).
+    pub fn steady(&mut self, nominal: &Nominal) -> Result<Vec<f64>, String> {
+        let shift = self.shift(nominal);
+        // Start: the plant on the line at rest, the controller's memory filled by stepping it;
+        // the sample closest to a steady motion (the smallest residual) starts Newton's method.
+        let mut sim = self.plain.clone();
+        sim.reset();
+        let mut x = vec![0.0; self.nx];
+        let accel = vec![0.0; if self.accel { self.nt } else { 0 }];
+        let mut z: Vec<f64> = Vec::new();
+        let mut best = f64::INFINITY;
+        const WARMUP: usize = 40;
+        for n in 0..WARMUP {
+            let refs = self.references(nominal, n);
+            let u = sim
+                .step_with_accel(&x, &refs.0, &refs.1, &accel, &[])
+                .map_err(|e| format!("the controller fails on its design model: {e}"))?;
+            let x_next = if self.euler {
+                let mut dx = vec![0.0; self.nx];
+                self.model.derivative(&x, &u, &mut dx);
+                x.iter()
+                    .zip(&dx)
+                    .map(|(x, d)| x + self.period * d)
+                    .collect()
+            } else {
+                rk4(&self.model, &x, &u, self.period, FLOW_SUBSTEPS)
+            };
+            if x_next.iter().any(|v| !v.is_finite() || v.abs() > 1e6) {
+                break;
+            }
+            if sim.memory_is_full() {
+                let mut c = x_next.clone();
+                c.extend(sim.memory());
+                // Back to sample 0 of the line.
+                for (ci, si) in c.iter_mut().zip(&shift) {
+                    *ci -= (n + 1) as f64 * si;
+                }
+                let r = self.residual(&c, nominal).unwrap_or(f64::INFINITY);
+                if r < best {
+                    best = r;
+                    z = c;
+                }
+            }
+            x = x_next;
+        }
+        if z.is_empty() {
+            z = x.clone();
+            z.extend(sim.memory());
+        }
+        self.newton_from(z, nominal)
+    }
+
+    /// The largest component of `map(z) − z − shift`.
+    fn residual(&mut self, z: &[f64], nominal: &Nominal) -> Result<f64, String> {
+        let shift = self.shift(nominal);
+        let f = self.map(z, nominal, 0)?;
+        Ok((0..z.len()).fold(0.0f64, |m, i| m.max((f[i] - z[i] - shift[i]).abs())))
+    }
+
+    /// Newton's method for the steady motion from `z`.
+    fn newton_from(&mut self, mut z: Vec<f64>, nominal: &Nominal) -> Result<Vec<f64>, String> {
+        let d = self.dim();
+        let shift = self.shift(nominal);
+        let scale = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        for _ in 0..50 {
+            let f = self.map(&z, nominal, 0)?;
+            let g: Vec<f64> = (0..d).map(|i| f[i] - z[i] - shift[i]).collect();
+            if scale(&g) <= 1e-13 * (1.0 + scale(&z)) {
+                return Ok(z);
+            }
+            let j = self.jacobian(&z, nominal, 0)? - DMatrix::identity(d, d);
+            let step = j
+                .svd(true, true)
+                .solve(&DVector::from_vec(g.clone()), 1e-12)
+                .map_err(|e| e.to_string())?;
+            // Damped: the step is halved until the residual falls.
+            let now = scale(&g);
+            let mut t = 1.0;
+            loop {
+                let trial: Vec<f64> = z.iter().zip(step.iter()).map(|(z, s)| z - t * s).collect();
+                match self.residual(&trial, nominal) {
+                    Ok(r) if r < now || t < 1e-3 => {
+                        z = trial;
+                        break;
+                    }
+                    _ if t < 1e-3 => {
+                        z = trial;
+                        break;
+                    }
+                    _ => t *= 0.5,
+                }
+            }
+        }
+        Err("no steady motion along the line (speed and heading as given) was found: the design model may not be invariant along it, or the speed may be out of reach".into())
+    }
+
+    /// The stability report about the steady motion along `nominal`.
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::steady`], and when the Jacobian is not finite.
+    pub fn report(&mut self, model: &str, nominal: &Nominal) -> Result<StabilityReport, String> {
+        let z = self.steady(nominal)?;
+        let j = self.jacobian(&z, nominal, 0)?;
+        if j.iter().any(|v| !v.is_finite()) {
+            return Err("the linearised loop is not finite at the steady motion".into());
+        }
+        let modes = modes(&j, &self.labels)?;
+        Ok(StabilityReport {
+            model: model.to_string(),
+            spectral_radius: modes.first().map_or(0.0, |m| m.modulus),
+            modes,
+            levels: self.levels.clone(),
+            jacobian: j,
+            labels: self.labels.clone(),
+            nominal_state: z,
+            nominal: *nominal,
+            design_map: if self.euler {
+                "Euler map"
+            } else {
+                "flow, RK4 with 20 substeps"
+            },
+        })
+    }
+
+    /// Replaces the gains of the analysed controller.
+    ///
+    /// # Errors
+    /// A gain the controller's `new` refuses.
+    pub fn set_gains(&mut self, gains: &[f64]) -> Result<(), String> {
+        self.plain.set_gains(gains)?;
+        self.dual.set_gains(gains)
+    }
+
+    /// The spectral radius over a grid of gains: `axes.0` (indices into the gains) all at
+    /// `xs[i]` and `axes.1` all at `ys[j]` give `out[j][i]`, the others as set; `None` where
+    /// the gains are refused or the loop has no steady motion. The steady motion along a line
+    /// does not depend on the gains (the error is zero there), so it is found once and only
+    /// checked (and polished by Newton's method where needed) per cell. The gains are restored
+    /// afterwards.
+    ///
+    /// # Errors
+    /// When there is no steady motion at the current gains.
+    pub fn gain_map(
+        &mut self,
+        nominal: &Nominal,
+        base: &[f64],
+        axes: (&[usize], &[usize]),
+        xs: &[f64],
+        ys: &[f64],
+    ) -> Result<Vec<Vec<Option<f64>>>, String> {
+        self.set_gains(base)?;
+        let z0 = self.steady(nominal)?;
+        let mut out = Vec::with_capacity(ys.len());
+        for &y in ys {
+            let mut row = Vec::with_capacity(xs.len());
+            for &x in xs {
+                let mut g = base.to_vec();
+                axes.0.iter().for_each(|&i| g[i] = x);
+                axes.1.iter().for_each(|&i| g[i] = y);
+                let cell = self.set_gains(&g).ok().and_then(|()| {
+                    let z = self.newton_from(z0.clone(), nominal).ok()?;
+                    let j = self.jacobian(&z, nominal, 0).ok()?;
+                    spectral_radius(&j).ok()
+                });
+                row.push(cell);
+            }
+            out.push(row);
+        }
+        self.set_gains(base)?;
+        Ok(out)
+    }
+
+    /// The spectral radius alone (for gain maps).
+    ///
+    /// # Errors
+    /// As [`ClosedLoop::report`].
+    pub fn spectral_radius(&mut self, nominal: &Nominal) -> Result<f64, String> {
+        let z = self.steady(nominal)?;
+        let j = self.jacobian(&z, nominal, 0)?;
+        spectral_radius(&j)
+    }
+}
+
+/// The largest eigenvalue modulus of `j`.
+///
+/// # Errors
+/// When the matrix is not finite or the Schur iteration does not converge.
+pub fn spectral_radius(j: &DMatrix<f64>) -> Result<f64, String> {
+    Ok(eigenvalues(j)?.iter().fold(0.0f64, |m, e| m.max(e.norm())))
+}
+
+fn eigenvalues(j: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, String> {
+    if j.nrows() == 0 {
+        return Ok(Vec::new());
+    }
+    if j.iter().any(|v| !v.is_finite()) {
+        return Err("the linearised loop is not finite".into());
+    }
+    let schur = nalgebra::Schur::try_new(j.clone(), 1e-14, 10_000)
+        .ok_or("the eigenvalue iteration did not converge")?;
+    Ok(schur.complex_eigenvalues().iter().copied().collect())
+}
+
+/// The modes of `j`, slowest first, each with the components its eigenvector lives in.
+fn modes(j: &DMatrix<f64>, labels: &[String]) -> Result<Vec<Mode>, String> {
+    let mut ev = eigenvalues(j)?;
+    ev.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
+    let n = j.nrows();
+    let jc: DMatrix<Complex<f64>> = j.map(|v| Complex::new(v, 0.0));
+    let mut out: Vec<Mode> = Vec::new();
+    for e in ev {
+        // Of a complex pair, the one with the positive imaginary part stands for both; a repeated
+        // eigenvalue counts in the multiplicity of its first occurrence.
+        let tol = 1e-8 * (1.0 + e.norm());
+        let e_up = if e.im < 0.0 { e.conj() } else { e };
+        if let Some(m) = out.iter_mut().find(|m| (m.eigenvalue - e_up).norm() < tol) {
+            // Raw occurrences for now; halved for complex pairs below.
+            m.multiplicity += 1;
+            continue;
+        }
+        // Inverse iteration with a shift just off the eigenvalue.
+        let shift = e + Complex::new(1e-10 * (1.0 + e.norm()), 1e-10);
+        let a = &jc - DMatrix::<Complex<f64>>::identity(n, n) * shift;
+        let lu = a.lu();
+        let mut v = DVector::<Complex<f64>>::from_element(n, Complex::new(1.0, 0.3));
+        for _ in 0..3 {
+            if let Some(w) = lu.solve(&v) {
+                let norm = w.iter().fold(0.0f64, |m, c| m.max(c.norm()));
+                if norm.is_finite() && norm > 0.0 {
+                    v = w / Complex::new(norm, 0.0);
+                }
+            }
+        }
+        let weights: Vec<f64> = v.iter().map(|c| c.norm()).collect();
+        let top = weights.iter().fold(0.0f64, |m, &w| m.max(w));
+        let mut lives_in: Vec<(String, f64)> = weights
+            .iter()
+            .enumerate()
+            .filter(|(_, &w)| top > 0.0 && w >= top / 3.0)
+            .map(|(i, &w)| (labels[i].clone(), w / top))
+            .collect();
+        lives_in.sort_by(|a, b| b.1.total_cmp(&a.1));
+        out.push(Mode {
+            eigenvalue: e_up,
+            modulus: e.norm(),
+            multiplicity: 1,
+            lives_in,
+        });
+    }
+    for m in &mut out {
+        if m.eigenvalue.im.abs() >= 1e-8 * (1.0 + m.modulus) {
+            m.multiplicity = m.multiplicity.div_ceil(2);
+        }
+    }
+    Ok(out)
+}
+
+/// The model's flow over `period` under the held command `u`, by RK4 with `substeps` steps.
+fn rk4<S: Scalar>(
+    model: &InterpretedModel<S>,
+    x: &[S],
+    u: &[S],
+    period: f64,
+    substeps: usize,
+) -> Vec<S> {
+    let n = x.len();
+    let h = S::from_f64(period / substeps as f64);
+    let half = S::from_f64(0.5) * h;
+    let sixth = h / S::from_f64(6.0);
+    let two = S::from_f64(2.0);
+    let mut x = x.to_vec();
+    let zero = S::from_f64(0.0);
+    let (mut k1, mut k2, mut k3, mut k4) =
+        (vec![zero; n], vec![zero; n], vec![zero; n], vec![zero; n]);
+    let mut tmp = vec![zero; n];
+    for _ in 0..substeps {
+        model.derivative(&x, u, &mut k1);
+        for i in 0..n {
+            tmp[i] = x[i] + half * k1[i];
+        }
+        model.derivative(&tmp, u, &mut k2);
+        for i in 0..n {
+            tmp[i] = x[i] + half * k2[i];
+        }
+        model.derivative(&tmp, u, &mut k3);
+        for i in 0..n {
+            tmp[i] = x[i] + h * k3[i];
+        }
+        model.derivative(&tmp, u, &mut k4);
+        for i in 0..n {
+            x[i] = x[i] + sixth * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
+        }
+    }
+    x
+}
