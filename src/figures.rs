@@ -492,3 +492,163 @@ pub fn boxes(
         &root, title, y_label, groups, &stats, top
     ))
 }
+
+/// The segments of the contour `z = level` of `z[j][i]` over the cell centres `xs[i]`, `ys[j]`
+/// (marching squares, linear interpolation along the cell edges; cells with a missing corner
+/// have none).
+pub fn contour(xs: &[f64], ys: &[f64], z: &[Vec<Option<f64>>], level: f64) -> Vec<[(f64, f64); 2]> {
+    let mut out = Vec::new();
+    for j in 0..ys.len().saturating_sub(1) {
+        for i in 0..xs.len().saturating_sub(1) {
+            let corners = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)];
+            let values: Option<Vec<f64>> = corners.iter().map(|&(a, b)| z[b][a]).collect();
+            let Some(v) = values else { continue };
+            // The points where the edges cross the level, in order around the cell.
+            let mut cross = Vec::new();
+            for k in 0..4 {
+                let (p, q) = (corners[k], corners[(k + 1) % 4]);
+                let (a, b) = (v[k] - level, v[(k + 1) % 4] - level);
+                if (a < 0.0) != (b < 0.0) {
+                    let t = a / (a - b);
+                    let at = |c: (usize, usize)| (xs[c.0], ys[c.1]);
+                    let (pa, pb) = (at(p), at(q));
+                    cross.push((pa.0 + t * (pb.0 - pa.0), pa.1 + t * (pb.1 - pa.1)));
+                }
+            }
+            match cross.len() {
+                2 => out.push([cross[0], cross[1]]),
+                // A saddle: two segments, paired by the centre's side.
+                4 => {
+                    let centre = v.iter().sum::<f64>() / 4.0 - level;
+                    if (centre < 0.0) == (v[0] - level < 0.0) {
+                        out.push([cross[0], cross[3]]);
+                        out.push([cross[1], cross[2]]);
+                    } else {
+                        out.push([cross[0], cross[1]]);
+                        out.push([cross[2], cross[3]]);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    out
+}
+
+/// A map of a closed loop's spectral radius `z[j][i]` over two gains `xs[i]`, `ys[j]`: colour
+/// from 0 (dark blue) to 1 (yellow) on a linear scale, red above 1 (unstable) and black where the
+/// loop has no steady motion, with the `ρ = 1` contour in white.
+pub fn rho_map(
+    stem: &Path,
+    title: &str,
+    labels: (&str, &str),
+    xs: &[f64],
+    ys: &[f64],
+    z: &[Vec<Option<f64>>],
+) -> Result<(), String> {
+    if xs.len() < 2 || ys.len() < 2 {
+        return Err(format!(
+            "{}: a map needs at least 2 × 2 cells",
+            stem.display()
+        ));
+    }
+    let dx = xs[1] - xs[0];
+    let dy = ys[1] - ys[0];
+    let lines = contour(xs, ys, z, 1.0);
+    fn shade(rho: f64) -> RGBColor {
+        if rho >= 1.0 {
+            // Unstable: red, darker the faster it grows.
+            let t = ((rho - 1.0) / 0.5).clamp(0.0, 1.0);
+            return RGBColor(220 - (90.0 * t) as u8, 40, 40);
+        }
+        let t = rho.clamp(0.0, 1.0);
+        let (a, b, c) = (
+            (68.0, 1.0, 84.0),
+            (33.0, 145.0, 140.0),
+            (253.0, 231.0, 37.0),
+        );
+        let mix = |p: (f64, f64, f64), q: (f64, f64, f64), s: f64| {
+            RGBColor(
+                (p.0 + (q.0 - p.0) * s) as u8,
+                (p.1 + (q.1 - p.1) * s) as u8,
+                (p.2 + (q.2 - p.2) * s) as u8,
+            )
+        };
+        if t < 0.5 {
+            mix(a, b, 2.0 * t)
+        } else {
+            mix(b, c, 2.0 * t - 1.0)
+        }
+    }
+    #[allow(clippy::too_many_arguments)]
+    fn draw<DB: DrawingBackend>(
+        root: &DrawingArea<DB, Shift>,
+        title: &str,
+        labels: (&str, &str),
+        xs: &[f64],
+        ys: &[f64],
+        z: &[Vec<Option<f64>>],
+        lines: &[[(f64, f64); 2]],
+        (dx, dy): (f64, f64),
+    ) -> Result<(), String> {
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        let (x0, x1) = (xs[0] - dx / 2.0, xs[xs.len() - 1] + dx / 2.0);
+        let (y0, y1) = (ys[0] - dy / 2.0, ys[ys.len() - 1] + dy / 2.0);
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, (FONT, 18))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(65)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(labels.0)
+            .y_desc(labels.1)
+            .label_style((FONT, 14))
+            .axis_desc_style((FONT, 16))
+            .draw()
+            .map_err(e)?;
+        let cells = ys.iter().zip(z).flat_map(|(&y, row)| {
+            xs.iter().zip(row).map(move |(&x, v)| {
+                let color = v.map_or(BLACK, shade);
+                Rectangle::new(
+                    [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
+                    color.filled(),
+                )
+            })
+        });
+        chart.draw_series(cells).map_err(e)?;
+        let mut first = true;
+        for seg in lines {
+            let s = chart
+                .draw_series(LineSeries::new(seg.iter().copied(), WHITE.stroke_width(3)))
+                .map_err(e)?;
+            if std::mem::take(&mut first) {
+                s.label("ρ = 1 (red: unstable, black: no steady motion)")
+                    .legend(|(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], WHITE.stroke_width(3))
+                    });
+            }
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 14).into_font().color(&WHITE))
+            .background_style(BLACK.mix(0.6))
+            .border_style(WHITE)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(e)
+    }
+    both!(stem, |root| draw(
+        &root,
+        title,
+        labels,
+        xs,
+        ys,
+        z,
+        &lines,
+        (dx, dy)
+    ))
+}

@@ -32,12 +32,15 @@
 extern crate self as labc;
 
 #[cfg(feature = "cli")]
+pub mod check;
+#[cfg(feature = "cli")]
 pub mod figures;
 pub mod interpreted;
 #[cfg(feature = "cli")]
 pub mod paper;
 #[cfg(feature = "cli")]
 pub mod scenario;
+pub mod stability;
 #[cfg(feature = "cli")]
 pub mod sweep;
 #[cfg(feature = "cli")]

@@ -1365,6 +1365,64 @@ impl Scenario {
             .collect()
     }
 
+    /// The closed-loop stability of every LABC controller on its own design model, linearised
+    /// about a straight line at the reference's initial speed and direction (without limits or
+    /// constraints): one line per controller, `(name, ρ or the reason it could not be
+    /// analysed)`. See [`crate::stability`].
+    pub fn stability(
+        &self,
+    ) -> Vec<(
+        String,
+        Result<labc_codegen::stability::StabilityReport, String>,
+    )> {
+        let dim = self.reference.dim();
+        let (mut pos, mut vel, mut acc) = (vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]);
+        self.reference.sample(0.0, &mut pos, &mut vel, &mut acc);
+        let speed = vel.iter().take(2).map(|v| v * v).sum::<f64>().sqrt();
+        let nominal = if speed > 1e-9 {
+            labc_codegen::stability::Nominal::Line {
+                speed,
+                heading: if dim >= 2 { vel[1].atan2(vel[0]) } else { 0.0 },
+            }
+        } else {
+            labc_codegen::stability::Nominal::default()
+        };
+        self.file
+            .controller
+            .iter()
+            .filter(|c| c.labc().is_some())
+            .map(|c| {
+                (
+                    c.name().to_string(),
+                    design_stability(c, self.file.period, &self.path, &nominal),
+                )
+            })
+            .collect()
+    }
+
+    /// A warning per LABC controller whose design is not stable on its own model at its gains
+    /// ([`Scenario::stability`]), for `labc run` to print.
+    pub fn stability_warnings(&self) -> Vec<String> {
+        self.stability()
+            .into_iter()
+            .filter_map(|(name, r)| match r {
+                Ok(r) if r.stable() => None,
+                Ok(r) => Some(format!(
+                    "controller `{name}`: its design is not stable on its own model at these gains (ρ = {:.4} about a line at {:.3} m/s, slowest mode in {}); `labc check` explains",
+                    r.spectral_radius,
+                    match r.nominal {
+                        labc_codegen::stability::Nominal::Line { speed, .. } => speed,
+                    },
+                    r.modes
+                        .first()
+                        .map(|m| m.lives_in.iter().map(|(l, _)| l.as_str()).collect::<Vec<_>>().join(", "))
+                        .unwrap_or_default()
+                )),
+                Err(e) => Some(format!("controller `{name}`: stability not analysed: {e}")),
+            })
+            .collect()
+    }
+
     /// The names of the true plant's parameters (the keys of `plant.scale`).
     pub fn plant_parameter_names(&self) -> Vec<String> {
         let own = |v: &[&str]| v.iter().map(|s| s.to_string()).collect();
@@ -1793,6 +1851,94 @@ fn file_controller(
             .map_err(|e| ("integral", e))?;
     }
     Ok(c)
+}
+
+/// The stability report of a LABC controller's design on its own model.
+fn design_stability(
+    spec: &ControllerSpec,
+    period: f64,
+    path: &Path,
+    nominal: &labc_codegen::stability::Nominal,
+) -> Result<labc_codegen::stability::StabilityReport, String> {
+    use labc_models::{PioneerDynamic, PioneerExact as Exact};
+    let (l, _) = spec.labc().ok_or("not a LABC controller")?;
+    let dynamic = || {
+        let m = DynamicPreset::default().model();
+        vec![m.a1, m.a2, m.a3, m.a4, m.a5, m.a6]
+    };
+    let v = Vessel::NOMINAL;
+    let (model, params) = match spec {
+        ControllerSpec::LabcC1(_) => (
+            SourceModelRef::Decl(PioneerContinuous::LABC_DECLARATION),
+            vec![],
+        ),
+        ControllerSpec::LabcC2(_) if l.integral.is_some() => (
+            SourceModelRef::Decl(PioneerKinematicIntegral::LABC_DECLARATION),
+            vec![],
+        ),
+        ControllerSpec::LabcC2(_) => (
+            SourceModelRef::Decl(PioneerKinematic::LABC_DECLARATION),
+            vec![],
+        ),
+        ControllerSpec::LabcC3(_) => (
+            SourceModelRef::Decl(PioneerTrapezoidal::LABC_DECLARATION),
+            vec![],
+        ),
+        ControllerSpec::LabcC4(_) => (
+            SourceModelRef::Decl(PioneerDynamicContinuous::LABC_DECLARATION),
+            dynamic(),
+        ),
+        ControllerSpec::LabcC5(_) => (SourceModelRef::Decl(Exact::LABC_DECLARATION), vec![]),
+        ControllerSpec::LabcDynamic(_) => (
+            SourceModelRef::Decl(PioneerDynamic::LABC_DECLARATION),
+            dynamic(),
+        ),
+        ControllerSpec::LabcVessel(_) => (
+            SourceModelRef::Decl(Vessel::LABC_DECLARATION),
+            vec![v.m11, v.m22, v.m33, v.d11, v.d22, v.d33],
+        ),
+        ControllerSpec::Labc(_) => (SourceModelRef::File, vec![]),
+        _ => return Err("not a LABC controller".into()),
+    };
+    let (m, params) = match model {
+        SourceModelRef::Decl(d) => (
+            crate::interpreted::SourceModel::parse(d, "(declaration)", None)?,
+            params,
+        ),
+        SourceModelRef::File => {
+            let f = l.model.as_ref().ok_or("no model")?;
+            let m = f.load(path)?;
+            let p = m.params_by_name(&f.params)?;
+            (m, p)
+        }
+    };
+    let names = m.gain_names()?;
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    let gains = l.gains_vec(&names)?;
+    let integral = match (&l.integral, m.code()) {
+        (Some(i), Some(code)) if !code.program().integrators.is_empty() => {
+            let (ki, window, limit, _) = i.values();
+            Some((vec![ki; code.program().integrators.len()], window, limit))
+        }
+        _ => None,
+    };
+    let settings = labc_codegen::stability::Settings {
+        params,
+        gains,
+        period,
+        extrapolation: l.extrapolation.map(ExtrapolationName::order),
+        integral,
+    };
+    let mut cl = labc_codegen::stability::ClosedLoop::new(m.derived(), &settings)?;
+    cl.report(&m.name(), nominal)
+}
+
+/// Where a LABC controller's declaration comes from.
+enum SourceModelRef {
+    /// A built-in model's `LABC_DECLARATION`.
+    Decl(&'static str),
+    /// The controller's `model` file.
+    File,
 }
 
 fn positive(v: &f64) -> Result<(), String> {

@@ -493,3 +493,79 @@ fn a_plant_and_its_controller_read_from_a_source_file_run_from_the_command_line(
     assert!(!out2.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn check_gates_on_stability_and_maps_the_spectral_radius() {
+    let file = "labc-models/src/pioneer.rs";
+    let check = |args: &[&str]| {
+        let mut a = vec!["check", file, "--model", "PioneerKinematic"];
+        a.extend_from_slice(args);
+        labc(&a)
+    };
+    // Uniform 0.7 is stable (exit 0); deadbeat tracking with a heading gain 0.3 is not (exit 1).
+    let o = check(&["--gains", "0.7", "--extrapolation", "first"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{text}");
+    assert!(
+        text.contains("stable") && text.contains("level 2"),
+        "{text}"
+    );
+    let o = check(&["--gains", "x=0,theta=0.3", "--extrapolation", "first"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{text}");
+    assert!(
+        text.contains("UNSTABLE") && text.contains("gains: x 0, y 0, theta 0.3"),
+        "{text}"
+    );
+    // Bad input: exit 2 and a message naming the problem.
+    for (args, needle) in [
+        (&["--gains", "x=abc"][..], "not a number"),
+        (&["--gains", "q=0.5"][..], "unknown gain `q`"),
+        (&["--gains", "1.5"][..], "[0, 1)"),
+        (&["--gains", "x=0.5,y=0.6"][..], "no value for gain `theta`"),
+        (&["--extrapolation", "third"][..], "--extrapolation"),
+        (&["--params", "c=1"][..], "no parameter `c`"),
+        (&["--map", "--map-gains", "x,q"][..], "`q` names no gain"),
+    ] {
+        let o = check(args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+    let o = labc(&["check", "no-such-file.rs"]);
+    assert_eq!(o.status.code(), Some(2));
+    // A parameterised model without its parameters.
+    let o = labc(&["check", file, "--model", "PioneerDynamic"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing parameter `a1`"));
+    // The map: CSV, SVG and PNG, with stable and unstable cells.
+    let dir = temp_dir("check-map");
+    let o = check(&[
+        "--gains",
+        "0.7",
+        "--extrapolation",
+        "first",
+        "--map",
+        "--grid",
+        "12",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    for f in ["rho.csv", "rho.svg", "rho.png"] {
+        assert!(dir.join(f).is_file(), "{f}");
+    }
+    let csv = std::fs::read_to_string(dir.join("rho.csv")).unwrap();
+    let rho: Vec<f64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.rsplit(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(rho.len(), 144);
+    assert!(rho.iter().any(|&r| r > 1.0) && rho.iter().any(|&r| r < 1.0));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -39,6 +39,7 @@ fn closed_loop(m: &SourceModel, params: &[f64], gains: &[f64], e: Extrapolation)
             gains: gains.to_vec(),
             period: T,
             extrapolation: Some(e),
+            integral: None,
         },
     )
     .unwrap()

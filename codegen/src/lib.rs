@@ -104,12 +104,26 @@ fn analysis_error(model: &model::Model, e: &analysis::AnalysisError) -> syn::Err
 /// so that the user sees the real errors, not a cascade of "type not found".
 pub fn expand(tokens: TokenStream) -> TokenStream {
     let stub = stub_for(&tokens);
+    let text = tokens.to_string();
     match derive(tokens) {
-        Ok(d) => emit::emit_model(
-            &d.model,
-            d.controller.as_ref().map(|c| (&c.plan, &c.program)),
-            emit::RenderOptions::default(),
-        ),
+        Ok(d) => {
+            let mut out = emit::emit_model(
+                &d.model,
+                d.controller.as_ref().map(|c| (&c.plan, &c.program)),
+                emit::RenderOptions::default(),
+            );
+            let name = &d.model.name;
+            let decl = format!("labc_model! {{ {text} }}");
+            out.extend(quote! {
+                impl #name {
+                    /// The `labc_model!` declaration this type was generated from, as source
+                    /// text: the run-time tools (the interpreter, the stability analysis
+                    /// `labc::stability`) derive it again from this.
+                    pub const LABC_DECLARATION: &'static str = #decl;
+                }
+            });
+            out
+        }
         Err(e) => {
             let err = e.to_compile_error();
             quote!(#err #stub)

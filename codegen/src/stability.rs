@@ -32,6 +32,9 @@ use crate::scalar::{Dual, Scalar};
 use crate::Derived;
 use labc_core::Extrapolation;
 
+/// How close to 1 a spectral radius counts as on the unit circle (marginal, not stable).
+pub const MARGIN: f64 = 1e-9;
+
 /// RK4 substeps per period for the flow of a non-Euler design model.
 pub const FLOW_SUBSTEPS: usize = 20;
 
@@ -84,6 +87,9 @@ pub struct Settings {
     pub period: f64,
     /// The extrapolation (the design's default when `None`).
     pub extrapolation: Option<Extrapolation>,
+    /// Integral action, for a design that has it: `K` per tracked state and order, the
+    /// anti-windup window and limit (as the generated `set_integral`).
+    pub integral: Option<(Vec<f64>, f64, f64)>,
 }
 
 /// The closed loop of a derived controller on its design model.
@@ -174,9 +180,9 @@ pub struct StabilityReport {
 }
 
 impl StabilityReport {
-    /// `ρ < 1`.
+    /// `ρ < 1` (by more than [`MARGIN`]: a loop on the unit circle is not stable).
     pub fn stable(&self) -> bool {
-        self.spectral_radius < 1.0
+        self.spectral_radius < 1.0 - MARGIN
     }
 }
 
@@ -194,8 +200,10 @@ impl fmt::Display for StabilityReport {
             self.spectral_radius,
             if self.stable() {
                 "stable"
+            } else if (self.spectral_radius - 1.0).abs() <= MARGIN {
+                "MARGINAL (ρ = 1: a small error neither decays nor grows)"
             } else {
-                "UNSTABLE (ρ ≥ 1: a small error grows)"
+                "UNSTABLE (ρ > 1: a small error grows)"
             }
         )?;
         writeln!(f, "slowest modes:")?;
@@ -207,7 +215,7 @@ impl fmt::Display for StabilityReport {
                 .collect::<Vec<_>>()
                 .join(", ");
             let e = m.eigenvalue;
-            let value = if e.im.abs() < 1e-12 {
+            let value = if e.im.abs() < 1e-9 * (1.0 + m.modulus) {
                 format!("{:.6}", e.re)
             } else {
                 format!("{:.6} ± {:.6}i", e.re, e.im.abs())
@@ -252,20 +260,24 @@ impl ClosedLoop {
     }
 
     fn with_code(derived: &Derived, code: Arc<Code>, s: &Settings) -> Result<Self, String> {
-        let plain = Interpreter::with_code(
+        let mut plain = Interpreter::with_code(
             Arc::clone(&code),
             &s.params,
             &s.gains,
             s.period,
             s.extrapolation,
         )?;
-        let dual = Interpreter::with_code(
+        let mut dual = Interpreter::with_code(
             Arc::clone(&code),
             &s.params,
             &s.gains,
             s.period,
             s.extrapolation,
         )?;
+        if let Some((ki, window, limit)) = &s.integral {
+            plain.set_integral(ki, *window, *limit)?;
+            dual.set_integral(ki, *window, *limit)?;
+        }
         let m = &derived.model;
         let program = code.program();
         let mut labels: Vec<String> = m.states.iter().map(|s| s.to_string()).collect();

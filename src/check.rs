@@ -1,0 +1,413 @@
+//! `labc check`: will these gains work? The linearised closed loop of a design on its own model
+//! ([`labc_codegen::stability`]), its spectral radius and slowest modes, and a map of the
+//! spectral radius over two gains.
+
+use crate::interpreted::SourceModel;
+use labc_codegen::stability::{ClosedLoop, Nominal, Settings, StabilityReport};
+use labc_core::Extrapolation;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// What `labc check` was asked.
+#[derive(Clone, Debug)]
+pub struct CheckOptions {
+    /// The Rust source file with the declaration.
+    pub file: PathBuf,
+    /// The model (needed when the file declares several).
+    pub model: Option<String>,
+    /// The gains: `0.8` (every gain), `x=0.8,theta=0.5` (by state), `tracked=0.8,sacrificed=0.5`
+    /// (by group), or a mix; see [`parse_gains`].
+    pub gains: Option<String>,
+    /// The model's parameters, `a1=0.24,a2=0.2`.
+    pub params: Option<String>,
+    /// Integral action, for a design that has it: `K[,window=W][,limit=L]` (`K` for every
+    /// integrator; window and limit default to none).
+    pub integral: Option<String>,
+    /// The sampling period.
+    pub period: f64,
+    /// The extrapolation (the design's default when `None`).
+    pub extrapolation: Option<String>,
+    /// The nominal line's speed and heading.
+    pub speed: f64,
+    /// The nominal line's heading (rad).
+    pub heading: f64,
+    /// Write the map of ρ over two gains.
+    pub map: bool,
+    /// The map's axes: two gain names or groups (`tracked,sacrificed` by default).
+    pub map_gains: Option<String>,
+    /// Cells per axis.
+    pub grid: usize,
+    /// The gains' range on both axes (`lo:hi`; default `0:0.98` in discrete time, `0.1:10` in
+    /// continuous time).
+    pub range: Option<String>,
+    /// The map's folder.
+    pub out: Option<PathBuf>,
+}
+
+/// What a check found.
+#[derive(Debug)]
+pub struct CheckResult {
+    /// The report.
+    pub report: StabilityReport,
+    /// The gains used, by name.
+    pub gains: Vec<(String, f64)>,
+    /// Where the map went, when asked.
+    pub map: Option<PathBuf>,
+}
+
+impl CheckResult {
+    /// The text `labc check` prints.
+    pub fn text(&self) -> String {
+        let mut s = String::new();
+        let g: Vec<String> = self.gains.iter().map(|(n, k)| format!("{n} {k}")).collect();
+        let _ = writeln!(s, "gains: {}", g.join(", "));
+        s.push_str(&self.report.to_string());
+        if let Some(m) = &self.map {
+            let _ = writeln!(s, "map of ρ: {}", m.display());
+        }
+        s
+    }
+}
+
+/// The gains from a `--gains` string, in `names` order: a bare number sets every gain not
+/// named; `name=value` sets one gain (a state's name) or a group (`tracked`, `sacrificed`). A
+/// gain neither named nor covered by a bare number or its group takes the value named for
+/// another gain of its group when there is exactly one (`x=0.8,theta=0.5` on a unicycle gives
+/// `y` 0.8); else it is an error. Without a string every gain is `default`.
+///
+/// # Errors
+/// A bad number, an unknown name, or a gain left without a value, by name.
+pub fn parse_gains(
+    spec: Option<&str>,
+    names: &[String],
+    tracked: &[String],
+    default: f64,
+) -> Result<Vec<f64>, String> {
+    let Some(spec) = spec else {
+        return Ok(vec![default; names.len()]);
+    };
+    let number = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("`{}` is not a number", v.trim()))
+    };
+    let mut base = None;
+    let mut groups: BTreeMap<&str, f64> = BTreeMap::new();
+    let mut named: BTreeMap<String, f64> = BTreeMap::new();
+    for item in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        match item.split_once('=') {
+            None => base = Some(number(item)?),
+            Some((n, v)) => {
+                let n = n.trim();
+                let v = number(v)?;
+                match n {
+                    "tracked" | "sacrificed" => {
+                        groups.insert(
+                            if n == "tracked" {
+                                "tracked"
+                            } else {
+                                "sacrificed"
+                            },
+                            v,
+                        );
+                    }
+                    _ if names.iter().any(|m| m == n) => {
+                        named.insert(n.to_string(), v);
+                    }
+                    _ => {
+                        return Err(format!(
+                            "unknown gain `{n}`; the gains are: {} (or `tracked`, `sacrificed`)",
+                            names.join(", ")
+                        ))
+                    }
+                }
+            }
+        }
+    }
+    let group_of = |n: &str| {
+        if tracked.iter().any(|t| t == n) {
+            "tracked"
+        } else {
+            "sacrificed"
+        }
+    };
+    names
+        .iter()
+        .map(|n| {
+            if let Some(&v) = named.get(n) {
+                return Ok(v);
+            }
+            let g = group_of(n);
+            if let Some(&v) = groups.get(g) {
+                return Ok(v);
+            }
+            if let Some(v) = base {
+                return Ok(v);
+            }
+            let mut same: Vec<f64> = named
+                .iter()
+                .filter(|(m, _)| group_of(m) == g)
+                .map(|(_, &v)| v)
+                .collect();
+            same.dedup();
+            match same.as_slice() {
+                [v] => Ok(*v),
+                _ => Err(format!(
+                    "no value for gain `{n}`: name it, give its group (`{g}=…`) or a bare number for every gain not named"
+                )),
+            }
+        })
+        .collect()
+}
+
+/// `K[,window=W][,limit=L]`: `K` for each of `n` integrators, the window and the limit (∞
+/// unless given).
+///
+/// # Errors
+/// A bad number or key.
+pub fn parse_integral(spec: &str, n: usize) -> Result<(Vec<f64>, f64, f64), String> {
+    let mut parts = spec.split(',').map(str::trim);
+    let num = |v: &str| {
+        v.parse::<f64>()
+            .ok()
+            .filter(|v| !v.is_nan())
+            .ok_or_else(|| format!("`{v}` is not a number"))
+    };
+    let k = num(parts.next().unwrap_or(""))?;
+    let (mut window, mut limit) = (f64::INFINITY, f64::INFINITY);
+    for p in parts {
+        match p.split_once('=') {
+            Some(("window", v)) => window = num(v.trim())?,
+            Some(("limit", v)) => limit = num(v.trim())?,
+            _ => return Err(format!("`{p}`: expected window=… or limit=…")),
+        }
+    }
+    Ok((vec![k; n], window, limit))
+}
+
+/// `a=1,b=2` as a map.
+///
+/// # Errors
+/// A malformed item or a bad number.
+pub fn parse_params(spec: Option<&str>) -> Result<BTreeMap<String, f64>, String> {
+    let mut out = BTreeMap::new();
+    for item in spec
+        .unwrap_or("")
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+    {
+        let (n, v) = item
+            .split_once('=')
+            .ok_or_else(|| format!("`{item}`: parameters are given as name=value"))?;
+        let v: f64 = v
+            .trim()
+            .parse()
+            .map_err(|_| format!("`{}` is not a number", v.trim()))?;
+        out.insert(n.trim().to_string(), v);
+    }
+    Ok(out)
+}
+
+/// Runs `labc check`.
+///
+/// # Errors
+/// The file, the model, a bad option or value, no steady motion along the line, or an I/O
+/// error writing the map; each message says which.
+pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
+    let m = SourceModel::load(&o.file, o.model.as_deref())?;
+    let names = m.gain_names()?;
+    let code = m.code().expect("gain_names checked the design");
+    let program = code.program();
+    let continuous = program.continuous();
+    let tracked: Vec<String> = code
+        .tracked()
+        .iter()
+        .map(|&i| code.state_names()[i].clone())
+        .collect();
+    let default = if continuous { 1.0 } else { 0.5 };
+    let gains = parse_gains(o.gains.as_deref(), &names, &tracked, default)
+        .map_err(|e| format!("--gains: {e}"))?;
+    let params = m
+        .params_by_name(&parse_params(o.params.as_deref()).map_err(|e| format!("--params: {e}"))?)
+        .map_err(|e| format!("--params: {e}"))?;
+    let extrapolation = match &o.extrapolation {
+        None => None,
+        Some(e) => Some(Extrapolation::from_name(e).ok_or_else(|| {
+            format!("--extrapolation: `{e}` is not zero, first, second or quadratic")
+        })?),
+    };
+    if !(o.speed.is_finite() && o.heading.is_finite()) {
+        return Err("--speed and --heading must be finite".into());
+    }
+    let integral = match &o.integral {
+        None => None,
+        Some(spec) => {
+            let n = program.integrators.len();
+            if n == 0 {
+                return Err(format!(
+                    "--integral: model `{}` declares no integral action",
+                    m.name()
+                ));
+            }
+            Some(parse_integral(spec, n).map_err(|e| format!("--integral: {e}"))?)
+        }
+    };
+    let settings = Settings {
+        params,
+        gains: gains.clone(),
+        period: o.period,
+        extrapolation,
+        integral,
+    };
+    let mut cl = ClosedLoop::new(m.derived(), &settings)?;
+    let nominal = Nominal::Line {
+        speed: o.speed,
+        heading: o.heading,
+    };
+    let report = cl.report(&m.name(), &nominal)?;
+    let map = if o.map {
+        Some(write_map(
+            o, &m, &mut cl, &nominal, &gains, &names, &tracked, continuous,
+        )?)
+    } else {
+        None
+    };
+    Ok(CheckResult {
+        report,
+        gains: names.into_iter().zip(gains).collect(),
+        map,
+    })
+}
+
+/// The indices of the gains an axis name stands for (a gain or a group).
+fn axis(name: &str, names: &[String], tracked: &[String]) -> Result<Vec<usize>, String> {
+    let pick: Vec<usize> = match name {
+        "tracked" => (0..names.len())
+            .filter(|&i| tracked.contains(&names[i]))
+            .collect(),
+        "sacrificed" => (0..names.len())
+            .filter(|&i| !tracked.contains(&names[i]))
+            .collect(),
+        n => names.iter().position(|m| m == n).into_iter().collect(),
+    };
+    if pick.is_empty() {
+        return Err(format!(
+            "--map-gains: `{name}` names no gain; the gains are: {} (or `tracked`, `sacrificed`)",
+            names.join(", ")
+        ));
+    }
+    Ok(pick)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_map(
+    o: &CheckOptions,
+    m: &SourceModel,
+    cl: &mut ClosedLoop,
+    nominal: &Nominal,
+    gains: &[f64],
+    names: &[String],
+    tracked: &[String],
+    continuous: bool,
+) -> Result<PathBuf, String> {
+    let spec = o.map_gains.as_deref().unwrap_or("tracked,sacrificed");
+    let (a, b) = spec.split_once(',').ok_or_else(|| {
+        format!("--map-gains: `{spec}`: give two names, e.g. `tracked,sacrificed`")
+    })?;
+    let (a, b) = (a.trim(), b.trim());
+    let (ia, ib) = (axis(a, names, tracked)?, axis(b, names, tracked)?);
+    if ia.iter().any(|i| ib.contains(i)) {
+        return Err(format!("--map-gains: `{a}` and `{b}` share a gain"));
+    }
+    if o.grid < 2 || o.grid > 1000 {
+        return Err(format!(
+            "--grid {}: between 2 and 1000 cells per axis",
+            o.grid
+        ));
+    }
+    let (lo, hi) = match &o.range {
+        None if continuous => (0.1, 10.0),
+        None => (0.0, 0.98),
+        Some(r) => {
+            let (l, h) = r
+                .split_once(':')
+                .ok_or_else(|| format!("--range `{r}`: give lo:hi"))?;
+            let p = |v: &str| {
+                v.trim()
+                    .parse::<f64>()
+                    .map_err(|_| format!("--range: `{}` is not a number", v.trim()))
+            };
+            (p(l)?, p(h)?)
+        }
+    };
+    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        return Err(format!("--range {lo}:{hi}: need lo < hi"));
+    }
+    let values: Vec<f64> = (0..o.grid)
+        .map(|i| lo + (hi - lo) * i as f64 / (o.grid - 1) as f64)
+        .collect();
+    let grid = cl.gain_map(nominal, gains, (&ia, &ib), &values, &values)?;
+    let dir = o
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("target/check").join(m.name()));
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let mut csv = format!("{a},{b},rho\n");
+    for (j, row) in grid.iter().enumerate() {
+        for (i, c) in row.iter().enumerate() {
+            let _ = writeln!(
+                csv,
+                "{:?},{:?},{}",
+                values[i],
+                values[j],
+                c.map_or(String::new(), |c| format!("{c:?}"))
+            );
+        }
+    }
+    labc_core::csv_io::write_atomic(&dir.join("rho.csv"), csv.as_bytes()).map_err(|e| e.0)?;
+    crate::figures::rho_map(
+        &dir.join("rho"),
+        &format!(
+            "{}: spectral radius of the linearised loop (line at {} m/s)",
+            m.name(),
+            match nominal {
+                Nominal::Line { speed, .. } => *speed,
+            }
+        ),
+        (&format!("{a} gain"), &format!("{b} gain")),
+        &values,
+        &values,
+        &grid,
+    )?;
+    Ok(dir)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn gains_strings() {
+        let names = s(&["x", "y", "theta"]);
+        let tracked = s(&["x", "y"]);
+        let g = |spec| parse_gains(Some(spec), &names, &tracked, 0.5);
+        assert_eq!(g("0.8").unwrap(), [0.8, 0.8, 0.8]);
+        assert_eq!(g("x=0.8,theta=0.5").unwrap(), [0.8, 0.8, 0.5]);
+        assert_eq!(g("tracked=0.7, sacrificed=0.2").unwrap(), [0.7, 0.7, 0.2]);
+        assert_eq!(g("0.9,theta=0.3").unwrap(), [0.9, 0.9, 0.3]);
+        assert!(g("x=0.8,y=0.7").unwrap_err().contains("`theta`"));
+        assert!(g("q=0.1").unwrap_err().contains("unknown gain `q`"));
+        assert!(g("x=abc").unwrap_err().contains("not a number"));
+        assert_eq!(parse_gains(None, &names, &tracked, 0.5).unwrap(), [0.5; 3]);
+        assert!(parse_params(Some("a=1,b")).is_err());
+        assert_eq!(parse_params(Some("a=1, b=2")).unwrap().len(), 2);
+    }
+}

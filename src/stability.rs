@@ -1,0 +1,40 @@
+//! Will these gains work? The closed loop of a controller the macro generated, on its own design
+//! model, linearised about a straight line: its spectral radius, slowest modes and levels (see
+//! [`labc_codegen::stability`] for the method). Every generated model type carries its
+//! declaration (`LABC_DECLARATION`), which is derived again here and run by the interpreter over
+//! dual numbers.
+//!
+//! ```
+//! use labc::models::PioneerKinematic;
+//! use labc::stability::{of_declaration, Nominal, Settings};
+//! let settings = Settings {
+//!     params: vec![],
+//!     gains: vec![0.0, 0.0, 0.3], // x, y, theta
+//!     period: 0.1,
+//!     extrapolation: Some(labc::Extrapolation::First),
+//!     integral: None,
+//! };
+//! let r = of_declaration(PioneerKinematic::LABC_DECLARATION, &settings, &Nominal::default())
+//!     .unwrap();
+//! assert!(!r.stable()); // deadbeat tracking with a slow heading: unstable
+//! ```
+
+pub use labc_codegen::stability::{
+    ClosedLoop, LevelLag, Mode, Nominal, Settings, StabilityReport, MARGIN,
+};
+
+/// The stability report of the design declared by `declaration` (a generated type's
+/// `LABC_DECLARATION`, or any source text with one `labc_model!`) with `settings`.
+///
+/// # Errors
+/// The declaration does not derive, the settings are refused, or there is no steady motion
+/// along the line.
+pub fn of_declaration(
+    declaration: &str,
+    settings: &Settings,
+    nominal: &Nominal,
+) -> Result<StabilityReport, String> {
+    let d = labc_codegen::derive_source(declaration, None).map_err(|e| e.to_string())?;
+    let mut cl = ClosedLoop::new(&d, settings)?;
+    cl.report(&d.model.name.to_string(), nominal)
+}
