@@ -637,7 +637,7 @@ pub fn rho_map(
             .label_font((FONT, 14).into_font().color(&WHITE))
             .background_style(BLACK.mix(0.6))
             .border_style(WHITE)
-            .position(SeriesLabelPosition::UpperRight)
+            .position(SeriesLabelPosition::LowerLeft)
             .draw()
             .map_err(e)
     }

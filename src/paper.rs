@@ -71,6 +71,9 @@ pub struct ScenarioRuns {
     pub settle_time: f64,
     /// Every controller's run, in file order.
     pub results: Vec<RunResult>,
+    /// Each LABC controller's design on its own model, linearised about a line at the
+    /// reference's initial speed: `(name, Ok((ρ, where the slowest mode lives)) or why not)`.
+    pub stability: Vec<(String, Result<(f64, String), String>)>,
 }
 
 /// What `labc paper` found.
@@ -123,6 +126,23 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
     let cells = (opts.map_size * opts.map_size * 2) as u64;
     let bar = progress(opts.progress, runs + cells);
     for mut s in parsed {
+        let stability = s
+            .stability()
+            .into_iter()
+            .map(|(name, r)| {
+                let r = r.map(|r| {
+                    let at = r.modes.first().map_or(String::new(), |m| {
+                        m.lives_in
+                            .iter()
+                            .map(|(l, _)| l.clone())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    });
+                    (r.spectral_radius, at)
+                });
+                (name, r)
+            })
+            .collect();
         let results = s
             .run_each(|name| {
                 bar.set_message(name.to_string());
@@ -136,6 +156,7 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
             name: s.name.clone(),
             settle_time: s.settle_time(),
             results,
+            stability,
         });
     }
     bar.set_message("gain map");
@@ -777,6 +798,27 @@ fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> St
         count(&map.realistic)
     )
     .expect("a String");
+    s.push_str("\n\n## Stability of the LABC designs on their own models\n\nEach LABC controller's closed loop on its own design model (the Euler map for an Euler design, the model's flow with the command held otherwise), at the scenario's gains, linearised about a straight line at the reference's initial speed (`labc check` gives the details). ρ is the spectral radius: below 1 a small error decays by about ρ per sample, above 1 it grows. The realistic plants' limits bound an unstable loop; its commands then saturate.\n\n| scenario | controller | ρ | verdict | slowest mode in |\n|---|---|---:|---|---|\n");
+    for sc in scenarios {
+        for (name, r) in &sc.stability {
+            match r {
+                Ok((rho, at)) => writeln!(
+                    s,
+                    "| {} | {name} | {rho:.4} | {} | {at} |",
+                    sc.name,
+                    if *rho < 1.0 - labc_codegen::stability::MARGIN {
+                        "stable"
+                    } else if (*rho - 1.0).abs() <= labc_codegen::stability::MARGIN {
+                        "marginal"
+                    } else {
+                        "unstable"
+                    }
+                ),
+                Err(e) => writeln!(s, "| {} | {name} | – | not analysed: {e} | |", sc.name),
+            }
+            .expect("a String");
+        }
+    }
     s
 }
 

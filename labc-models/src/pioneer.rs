@@ -18,6 +18,14 @@ labc_model! {
     /// reaches an error of 1e26 in 300 steps). On the realistic plant (the dynamic robot,
     /// limited) about half of the runs inside the region are within 5 cm after 30 s.
     /// `labc tune` searches inside heading gain ≤ tracked gain.
+    ///
+    /// Stability (`labc check`: the loop on this Euler model linearised about a straight line at
+    /// 0.3 m/s, T = 0.1 s): with uniform gains `k` it is stable for every `k` in (0, 1) with
+    /// zero-order extrapolation (ρ = 1 at `k = 0`: marginal; smallest ρ 0.866 at 0.5) and for
+    /// `k ≥ 0.34` with first-order extrapolation (smallest ρ 0.755 at 0.57). With first-order
+    /// extrapolation and a slow heading gain the tracked gain must exceed about 0.38; tracked 0
+    /// with heading 0.3 has ρ = 1.256 (unstable), zero-order extrapolation puts that case on the
+    /// unit circle.
     pub struct PioneerKinematic;
     params { }
     states { x, y, theta }
@@ -40,6 +48,10 @@ labc_model! {
     /// C2 with integral action on x and y (paper eq. (37)): the same derivation as
     /// [`PioneerKinematic`], each tracked row aiming at `z_ref,n+1 − k (z_ref,n − z_n) + K_I U_n+1`.
     /// Integral action is off until [`PioneerKinematicIntegralController::set_integral`].
+    ///
+    /// Stability (`labc check`, as [`PioneerKinematic`]): with `K_I = 0.1` on both axes, uniform
+    /// gains in [0.02, 0.89] are stable (smallest ρ 0.944 at 0.79); the integrators slow the
+    /// loop, and fast gains near 1 destabilise it.
     pub struct PioneerKinematicIntegral;
     params { }
     states { x, y, theta }
@@ -62,6 +74,10 @@ labc_model! {
     /// least squares at the measured heading (13), `W = θ̇_ez + k_θ (θ_ez − θ)` with `θ̇_ez` by
     /// backward difference (Remark 1). Its gains are any `k > 0`; its `step` takes the references'
     /// rates `ż_ref` as the third argument.
+    ///
+    /// Stability (`labc check`: sampled at T = 0.1 s on the model's flow, linearised about a line
+    /// at 0.3 m/s): uniform gains in [0.2, 11.2] 1/s are stable (smallest ρ 0.689 at 6.4);
+    /// faster gains overshoot within a period.
     pub struct PioneerContinuous;
     params { }
     states { x, y, theta }
@@ -83,6 +99,13 @@ labc_model! {
     /// [`PioneerTrapezoidalController`] is the paper's C3, eqs. (33)–(35). The present velocities
     /// `V_n, W_n` are the measured ones where the plant measures them (the dynamic robot's `v, w`,
     /// as the paper's "knowing … its current velocities"), else the previous command.
+    ///
+    /// Stability (`labc check`: on this model's flow with the command held over each period,
+    /// linearised about a line at 0.3 m/s, T = 0.1 s): unstable at every uniform gain (ρ ≥ 3.0,
+    /// a mode that alternates in sign and lives in the remembered command). The rule averages
+    /// the present and the next velocity, so on a plant that holds the command it asks for
+    /// `u_n+1 = 2 ū − u_n`, which rings; on the dynamic robot the measured velocities lag the
+    /// commands and damp it.
     pub struct PioneerTrapezoidal;
     params { }
     states { x, y, theta }
@@ -106,6 +129,11 @@ labc_model! {
     /// `θ_ez,n+1 = θ_n + 2α` (41), (43), then `W = Δθ/T` from the θ row and `V` along the chord
     /// (44), by the arc-consistent form where (44)'s denominator vanishes (straight lines).
     /// Integral action is off until [`PioneerExactController::set_integral`].
+    ///
+    /// Stability (`labc check`, on the exact flow, linearised about a line at 0.3 m/s, T = 0.1
+    /// s): never asymptotically stable. The chord heading `θ_n + 2α` reflects a heading error
+    /// about the chord, a mode at exactly −1 in `θ` and its references, whatever the gains; with
+    /// `K_I = 0.1` no uniform gain brings ρ below 1.
     pub struct PioneerExact;
     params { }
     states { x, y, theta }
@@ -134,6 +162,13 @@ labc_model! {
     /// three levels: the x, y rows hold no input and decide `θ_ez` and `V_ez` (polar pair, (17));
     /// then the θ row decides `W_ez` and the v row, with the measured `W`, decides `vc`; then the w
     /// row decides `wc` (18).
+    ///
+    /// Stability (`labc check`, on this Euler model with the P3-DX preset, linearised about a
+    /// line at 0.3 m/s, T = 0.1 s): three levels lag the tracked states by 0, 1 and 2 samples,
+    /// so uniform gains must be slow: with first-order extrapolation `k ≥ 0.72` is stable
+    /// (smallest ρ 0.869 at 0.8), with zero-order no uniform gain is. The fast inner gains
+    /// (`θ, v, w` at 0) of `scenarios/eight.toml` give ρ = 1.53: on the robot the limits hold
+    /// that loop, at the price of 70 % saturated commands.
     pub struct PioneerDynamic;
     params { a1, a2, a3, a4, a5, a6 }
     states { x, y, theta, v, w }
@@ -159,6 +194,10 @@ labc_model! {
     /// `W_ez = θ̇_ez + k_θ (θ_ez − θ)`; the v and w rows give the commands (18) with the measured
     /// `V, W`. The rates `θ̇_ez, V̇_ez, Ẇ_ez` come by backward difference (Remark 1). Its gains are
     /// any `k > 0`; its `step` takes the references' rates `ż_ref` as the third argument.
+    ///
+    /// Stability (`labc check`: sampled at T = 0.1 s on the model's flow, linearised about a line
+    /// at 0.3 m/s): uniform gains in [0.2, 5.2] 1/s are stable (smallest ρ 0.788 at 3.4); the
+    /// tuned gains of `scenarios/eight.toml` (4.66 and 10.45) give ρ = 1.22.
     pub struct PioneerDynamicContinuous;
     params { a1, a2, a3, a4, a5, a6 }
     states { x, y, theta, v, w }

@@ -14,6 +14,12 @@ labc_model! {
     /// `|b| < |v|` no exact solution exists and the least-squares best `u_ez = 0` is used).
     /// Level 2: the ψ row decides `r_ez`, the u row decides `τu`. Level 3: the r row decides `τr`.
     /// The sway `v` is internal dynamics: no input reaches it except through states already used.
+    ///
+    /// Stability (`labc check`, on this Euler model with [`Vessel::NOMINAL`], linearised about a
+    /// line at 0.3 m/s, T = 0.1 s, first-order extrapolation): only uniform gains of at least
+    /// 0.95 are stable (smallest ρ 0.979 at 0.97); three levels and the sway's internal dynamics
+    /// leave little room. The gains of `scenarios/vessel.toml` give ρ = 1.035 about its line at
+    /// 1.1 m/s, in the yaw rate and heading: the yaw moment's chatter on that scenario.
     pub struct Vessel;
     params { m11, m22, m33, d11, d22, d33 }
     states { x, y, psi, u, v, r }
