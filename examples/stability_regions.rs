@@ -12,6 +12,17 @@ use labc::stability::{ClosedLoop, Nominal, Settings};
 use labc::Extrapolation;
 use std::time::Instant;
 
+/// A design: its name, declaration, parameters, extrapolation, whether it is in continuous time,
+/// and its integral gain.
+type Design = (
+    &'static str,
+    &'static str,
+    Vec<f64>,
+    Option<Extrapolation>,
+    bool,
+    Option<f64>,
+);
+
 /// The intervals of `ks` where `stable` holds, as text.
 fn intervals(ks: &[f64], stable: &[bool]) -> String {
     let mut out = Vec::new();
@@ -43,7 +54,7 @@ fn main() {
     let vessel = vec![v.m11, v.m22, v.m33, v.d11, v.d22, v.d33];
     let rover = include_str!("../scenarios/plants/rover.rs");
     #[rustfmt::skip]
-    let designs: Vec<(&str, &str, Vec<f64>, Option<Extrapolation>, bool, Option<f64>)> = vec![
+    let designs: Vec<Design> = vec![
         ("C1 (continuous)", PioneerContinuous::LABC_DECLARATION, vec![], None, true, None),
         ("C2, zero extrapolation", PioneerKinematic::LABC_DECLARATION, vec![], Some(Extrapolation::Zero), false, None),
         ("C2, first-order extrapolation", PioneerKinematic::LABC_DECLARATION, vec![], Some(Extrapolation::First), false, None),

@@ -73,8 +73,11 @@ pub struct ScenarioRuns {
     pub results: Vec<RunResult>,
     /// Each LABC controller's design on its own model, linearised about a line at the
     /// reference's initial speed: `(name, Ok((ρ, where the slowest mode lives)) or why not)`.
-    pub stability: Vec<(String, Result<(f64, String), String>)>,
+    pub stability: Vec<(String, DesignStability)>,
 }
+
+/// A design's spectral radius and where its slowest mode lives, or why it was not analysed.
+pub type DesignStability = Result<(f64, String), String>;
 
 /// What `labc paper` found.
 pub struct PaperReport {
