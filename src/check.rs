@@ -32,6 +32,8 @@ pub struct CheckOptions {
     pub speed: f64,
     /// The nominal line's heading (rad).
     pub heading: f64,
+    /// A circle of this radius instead of a line.
+    pub radius: Option<f64>,
     /// Write the map of ρ over two gains.
     pub map: bool,
     /// The map's axes: two gain names or groups (`tracked,sacrificed` by default).
@@ -264,9 +266,15 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
         integral,
     };
     let mut cl = ClosedLoop::new(m.derived(), &settings)?;
-    let nominal = Nominal::Line {
-        speed: o.speed,
-        heading: o.heading,
+    let nominal = match o.radius {
+        None => Nominal::Line {
+            speed: o.speed,
+            heading: o.heading,
+        },
+        Some(radius) => Nominal::Circle {
+            radius,
+            speed: o.speed,
+        },
     };
     let report = cl.report(&m.name(), &nominal)?;
     let map = if o.map {
@@ -372,11 +380,13 @@ fn write_map(
     crate::figures::rho_map(
         &dir.join("rho"),
         &format!(
-            "{}: spectral radius of the linearised loop (line at {} m/s)",
+            "{}: spectral radius of the linearised loop ({} at {:.3} m/s)",
             m.name(),
             match nominal {
-                Nominal::Line { speed, .. } => *speed,
-            }
+                Nominal::Line { .. } => "line",
+                Nominal::Circle { .. } => "circle",
+            },
+            nominal.speed(o.period)
         ),
         (&format!("{a} gain"), &format!("{b} gain")),
         &values,

@@ -114,6 +114,10 @@ enum Command {
         /// The nominal line's heading (rad).
         #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         heading: f64,
+        /// Linearise about a circle of this radius (at `--speed`, adjusted to a whole number of
+        /// samples a lap) instead of a line.
+        #[arg(long)]
+        radius: Option<f64>,
         /// Also write a map of ρ over two gains (rho.csv, rho.svg, rho.png).
         #[arg(long)]
         map: bool,
@@ -163,6 +167,7 @@ fn main() -> ExitCode {
             extrapolation,
             speed,
             heading,
+            radius,
             map,
             map_gains,
             grid,
@@ -179,6 +184,7 @@ fn main() -> ExitCode {
                 extrapolation,
                 speed,
                 heading,
+                radius,
                 map,
                 map_gains,
                 grid,

@@ -1410,9 +1410,7 @@ impl Scenario {
                 Ok(r) => Some(format!(
                     "controller `{name}`: its design is not stable on its own model at these gains (ρ = {:.4} about a line at {:.3} m/s, slowest mode in {}); `labc check` explains",
                     r.spectral_radius,
-                    match r.nominal {
-                        labc_codegen::stability::Nominal::Line { speed, .. } => speed,
-                    },
+                    r.speed,
                     r.modes
                         .first()
                         .map(|m| m.lives_in.iter().map(|(l, _)| l.as_str()).collect::<Vec<_>>().join(", "))

@@ -295,3 +295,51 @@ fn the_rover_scenario_tracks_its_circle() {
         assert!(r.trace.commands.iter().flatten().all(|u| u.is_finite()));
     }
 }
+
+#[test]
+fn the_interpreter_in_f32_follows_f64() {
+    // C2 and the dynamic Pioneer read from their declarations, stepped in f32 and in f64 along
+    // the same closed loop (the f64 commands drive a unicycle): the commands agree to single
+    // precision.
+    use labc::codegen::interpret::Interpreter;
+    let pioneer = std::fs::read_to_string(root().join("labc-models/src/pioneer.rs")).unwrap();
+    let p = DynamicPreset::default().model();
+    for (name, params, nx) in [
+        ("PioneerKinematic", vec![], 3),
+        (
+            "PioneerDynamic",
+            vec![p.a1, p.a2, p.a3, p.a4, p.a5, p.a6],
+            5,
+        ),
+    ] {
+        let m = labc::interpreted::SourceModel::parse(&pioneer, "pioneer.rs", Some(name)).unwrap();
+        let code = m.code().unwrap().clone();
+        let ng = m.gain_names().unwrap().len();
+        let gains = vec![0.8; ng];
+        let mut d =
+            Interpreter::<f64>::with_code(code.clone(), &params, &gains, 0.1, None).unwrap();
+        let mut s = Interpreter::<f32>::with_code(code, &params, &gains, 0.1, None).unwrap();
+        let mut x = vec![0.0f64; nx];
+        let mut worst = 0.0f64;
+        for n in 0..300 {
+            let t = n as f64 * 0.1;
+            let r = |t: f64| [2.0 * (0.2 * t).sin(), 1.0 - (0.2 * t).cos()];
+            let (now, next) = (r(t), r(t + 0.1));
+            let u = d.step(&x, &now, &next).unwrap();
+            let f = |v: &[f64]| v.iter().map(|&v| v as f32).collect::<Vec<f32>>();
+            let us = s.step(&f(&x), &f(&now), &f(&next)).unwrap();
+            for (a, b) in u.iter().zip(&us) {
+                worst = worst.max((a - f64::from(*b)).abs() / a.abs().max(1.0));
+            }
+            let mut dx = vec![0.0; nx];
+            d.derivative(&x, &u, &mut dx);
+            for (x, dx) in x.iter_mut().zip(&dx) {
+                *x += 0.1 * dx;
+            }
+        }
+        assert!(
+            worst < 1e-4 && worst > 0.0,
+            "{name}: f32 differs by {worst:e}"
+        );
+    }
+}

@@ -194,7 +194,7 @@ fn measured_decay(mut step: impl FnMut(usize) -> f64, rho: f64) -> f64 {
 
 /// The reference of the line at sample `n` (`z_ref,n`).
 fn line(n: usize) -> [f64; 2] {
-    let Nominal::Line { speed, heading } = LINE;
+    let (speed, heading): (f64, f64) = (0.3, 0.4); // LINE
     let t = n as f64 * T;
     [speed * heading.cos() * t, speed * heading.sin() * t]
 }
@@ -373,4 +373,67 @@ fn levels_and_lags_are_reported() {
         .lives_in
         .iter()
         .all(|(l, _)| l.starts_with("theta") || l.starts_with('v')));
+}
+
+#[test]
+fn on_a_circle_the_spectral_radius_is_the_simulated_decay_and_a_wide_circle_is_a_line() {
+    let c2 = pioneer("PioneerKinematic");
+    // On a circle the loop is periodic, not constant: the error decays by ρ per sample on
+    // average over a lap (a short lap, 63 samples, so that the error stays well above
+    // round-off over one).
+    let radius = 0.3;
+    for gains in [[0.7, 0.7, 0.7], [0.8, 0.8, 0.5]] {
+        let circle = Nominal::Circle { radius, speed: 0.3 };
+        let mut cl = closed_loop(&c2, &[], &gains, Extrapolation::First);
+        let r = cl.report("C2", &circle).unwrap();
+        let lap = r.samples;
+        assert_eq!(lap, 63);
+        let w = r.speed / radius;
+        let at = |k: usize| {
+            let t = k as f64 * T;
+            [radius * (w * t).sin(), radius * (1.0 - (w * t).cos())]
+        };
+        let mut c = PioneerKinematicController::new(
+            PioneerKinematic {},
+            PioneerKinematicGains::from_array(gains),
+            T,
+            Extrapolation::First,
+        )
+        .unwrap();
+        let z = &r.nominal_state;
+        let mut x = [z[0], z[1], z[2]];
+        let mut sim = |k: usize| {
+            if k == 2 {
+                x[0] += 1e-2;
+                x[2] -= 1e-2;
+            }
+            let u = c.step(&x, &at(k), &at(k + 1)).unwrap();
+            x = [
+                x[0] + T * u[0] * x[2].cos(),
+                x[1] + T * u[0] * x[2].sin(),
+                x[2] + T * u[1],
+            ];
+            let rn = at(k + 1);
+            (x[0] - rn[0]).hypot(x[1] - rn[1])
+        };
+        let start = 52;
+        let e: Vec<f64> = (0..=start + lap).map(&mut sim).collect();
+        let decay = (e[start + lap] / e[start]).powf(1.0 / lap as f64);
+        assert!(
+            (decay - r.spectral_radius).abs() < 1e-3,
+            "circle {gains:?}: ρ = {} but the error decays by {decay}",
+            r.spectral_radius
+        );
+        // A wide circle is nearly a line (ρ differs by 5e-5 at a radius of 20 m).
+        let wide = Nominal::Circle {
+            radius: 20.0,
+            speed: 0.3,
+        };
+        let line = cl.spectral_radius(&LINE).unwrap();
+        let far = cl.spectral_radius(&wide).unwrap();
+        assert!(
+            (far - line).abs() < 1e-4,
+            "{gains:?}: {far} vs the line's {line}"
+        );
+    }
 }

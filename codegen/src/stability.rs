@@ -50,6 +50,17 @@ pub enum Nominal {
         /// The direction.
         heading: f64,
     },
+    /// The first two tracked states go round a circle of `radius` at about `speed`, starting at
+    /// the origin in the direction of the first axis and turning left (further tracked states
+    /// stay at 0). The speed is adjusted so that a lap takes a whole number `N` of samples; the
+    /// steady motion is then periodic (angles gain 2π a lap) and the loop is linearised over a
+    /// lap: ρ is the `N`-th root of the largest eigenvalue modulus of the lap's Jacobian.
+    Circle {
+        /// The radius.
+        radius: f64,
+        /// The speed (before the adjustment).
+        speed: f64,
+    },
 }
 
 impl Default for Nominal {
@@ -62,17 +73,75 @@ impl Default for Nominal {
 }
 
 impl Nominal {
-    /// The reference's rate per tracked state.
-    fn rate(&self, nt: usize) -> Vec<f64> {
-        let Nominal::Line { speed, heading } = *self;
-        (0..nt)
-            .map(|i| match (i, nt) {
-                (0, 1) => speed,
-                (0, _) => speed * heading.cos(),
-                (1, _) => speed * heading.sin(),
-                _ => 0.0,
-            })
-            .collect()
+    /// Samples per period of the steady motion: 1 for a line, a lap for a circle.
+    pub fn samples(&self, period: f64) -> usize {
+        match *self {
+            Nominal::Line { .. } => 1,
+            Nominal::Circle { radius, speed } => {
+                ((std::f64::consts::TAU * radius / (speed * period)).round() as usize).max(8)
+            }
+        }
+    }
+
+    /// The speed along the nominal motion (for a circle, after the adjustment to whole laps).
+    pub fn speed(&self, period: f64) -> f64 {
+        match *self {
+            Nominal::Line { speed, .. } => speed,
+            Nominal::Circle { radius, .. } => {
+                std::f64::consts::TAU * radius / (self.samples(period) as f64 * period)
+            }
+        }
+    }
+
+    /// The reference and its rate per tracked state at time `t`.
+    fn at(&self, nt: usize, t: f64, period: f64) -> (Vec<f64>, Vec<f64>) {
+        let pick = |a: f64, b: f64, i: usize| match (i, nt) {
+            (0, 1) => a.hypot(b),
+            (0, _) => a,
+            (1, _) => b,
+            _ => 0.0,
+        };
+        let (p, v) = match *self {
+            Nominal::Line { speed, heading } => {
+                let (s, c) = heading.sin_cos();
+                ((c * speed * t, s * speed * t), (c * speed, s * speed))
+            }
+            Nominal::Circle { radius, .. } => {
+                let w = self.speed(period) / radius;
+                let (s, c) = (w * t).sin_cos();
+                (
+                    (radius * s, radius * (1.0 - c)),
+                    (radius * w * c, radius * w * s),
+                )
+            }
+        };
+        if nt == 1 {
+            let d = |x: f64, y: f64| x.hypot(y);
+            return (vec![d(p.0, p.1)], vec![d(v.0, v.1)]);
+        }
+        (
+            (0..nt).map(|i| pick(p.0, p.1, i)).collect(),
+            (0..nt).map(|i| pick(v.0, v.1, i)).collect(),
+        )
+    }
+
+    /// Checks the motion's numbers.
+    fn check(&self, nt: usize) -> Result<(), String> {
+        let ok = |v: f64| v.is_finite();
+        match *self {
+            Nominal::Line { speed, heading } if ok(speed) && ok(heading) => Ok(()),
+            Nominal::Circle { radius, speed } if nt < 2 => Err(format!(
+                "a circle (radius {radius}, speed {speed}) needs two tracked states"
+            )),
+            Nominal::Circle { radius, speed }
+                if ok(radius) && ok(speed) && radius > 0.0 && speed > 0.0 =>
+            {
+                Ok(())
+            }
+            other => Err(format!(
+                "{other:?}: the numbers must be finite (radius and speed positive)"
+            )),
+        }
     }
 }
 
@@ -107,6 +176,9 @@ pub struct ClosedLoop {
     period: f64,
     labels: Vec<String>,
     levels: Vec<LevelLag>,
+    /// The components of the closed-loop state that are angles: the plant states whose decided
+    /// references are angles, and those references' history.
+    angles: Vec<usize>,
 }
 
 impl fmt::Debug for ClosedLoop {
@@ -175,6 +247,11 @@ pub struct StabilityReport {
     pub nominal_state: Vec<f64>,
     /// The nominal motion.
     pub nominal: Nominal,
+    /// Its speed (a circle's, adjusted to whole laps).
+    pub speed: f64,
+    /// Samples per period of the nominal motion (1 for a line, a lap for a circle): the
+    /// Jacobian is over that many samples, and the eigenvalues are given per sample.
+    pub samples: usize,
     /// `"Euler map"` or `"flow (RK4, 20 substeps)"`.
     pub design_map: &'static str,
 }
@@ -188,10 +265,18 @@ impl StabilityReport {
 
 impl fmt::Display for StabilityReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let Nominal::Line { speed, heading } = self.nominal;
+        let motion = match self.nominal {
+            Nominal::Line { speed, heading } => {
+                format!("a straight line at speed {speed} and heading {heading} rad")
+            }
+            Nominal::Circle { radius, .. } => format!(
+                "a circle of radius {radius} at speed {:.6} ({} samples a lap; eigenvalues per sample, from the lap's Jacobian)",
+                self.speed, self.samples
+            ),
+        };
         writeln!(
             f,
-            "{}: closed loop on its design model ({}), linearised about a straight line at speed {speed} and heading {heading} rad",
+            "{}: closed loop on its design model ({}), linearised about {motion}",
             self.model, self.design_map
         )?;
         writeln!(
@@ -308,7 +393,15 @@ impl ClosedLoop {
                 lag: i,
             })
             .collect();
+        let nx = m.states.len();
+        let mut angles = Vec::new();
+        for (i, slot) in program.memory.iter().enumerate() {
+            if slot.angle {
+                angles.extend([slot.state, nx + 2 * i, nx + 2 * i + 1]);
+            }
+        }
         Ok(ClosedLoop {
+            angles,
             model: InterpretedModel::new(m, &s.params)?,
             model_dual: InterpretedModel::new(m, &s.params)?,
             nx: m.states.len(),
@@ -338,15 +431,65 @@ impl ClosedLoop {
     /// The references at sample `n` of the line `nominal` (`z_ref,n`, and `z_ref,n+1` or the
     /// rate for a continuous-time design).
     fn references(&self, nominal: &Nominal, n: usize) -> (Vec<f64>, Vec<f64>) {
-        let rate = nominal.rate(self.nt);
         let t = n as f64 * self.period;
-        let now: Vec<f64> = rate.iter().map(|v| v * t).collect();
+        let (now, rate) = nominal.at(self.nt, t, self.period);
         let second = if self.continuous {
             rate
         } else {
-            rate.iter().map(|v| v * (t + self.period)).collect()
+            nominal.at(self.nt, t + self.period, self.period).0
         };
         (now, second)
+    }
+
+    /// The map over one period of the steady motion (`N` samples from sample 0).
+    fn period_map(&mut self, z: &[f64], nominal: &Nominal) -> Result<Vec<f64>, String> {
+        let mut z = z.to_vec();
+        for n in 0..nominal.samples(self.period) {
+            z = self.map(&z, nominal, n)?;
+        }
+        Ok(z)
+    }
+
+    /// The Jacobian of [`ClosedLoop::period_map`]: the product of the samples' Jacobians along
+    /// the orbit from `z`, as `(M, ln s)` with the Jacobian `s M` (rescaled at every sample so
+    /// that a long lap neither underflows nor overflows).
+    fn scaled_period_jacobian(
+        &mut self,
+        z: &[f64],
+        nominal: &Nominal,
+    ) -> Result<(DMatrix<f64>, f64), String> {
+        let d = self.dim();
+        let mut m = DMatrix::identity(d, d);
+        let mut log_scale = 0.0;
+        let mut z = z.to_vec();
+        let n = nominal.samples(self.period);
+        for k in 0..n {
+            let j = self.jacobian(&z, nominal, k)?;
+            m = j * m;
+            if n > 1 {
+                let top = m.amax();
+                if top > 0.0 && top.is_finite() {
+                    m /= top;
+                    log_scale += top.ln();
+                }
+            }
+            if k + 1 < n {
+                z = self.map(&z, nominal, k)?;
+            }
+        }
+        Ok((m, log_scale))
+    }
+
+    /// The Jacobian of [`ClosedLoop::period_map`] (for Newton's method, where only its
+    /// direction matters far from 1 and it is exact near 1).
+    fn period_jacobian(&mut self, z: &[f64], nominal: &Nominal) -> Result<DMatrix<f64>, String> {
+        let (m, log_scale) = self.scaled_period_jacobian(z, nominal)?;
+        let s = log_scale.exp();
+        if s.is_finite() && s > 0.0 {
+            Ok(m * s)
+        } else {
+            Err("the lap's Jacobian over- or underflows: linearise about a smaller circle".into())
+        }
     }
 
     /// One sample of the closed loop over `S`: the controller's step from `z = (x, memory)` at
@@ -437,10 +580,20 @@ impl ClosedLoop {
     /// The displacement of the nominal closed-loop state per sample (the tracked states move
     /// along the line; nothing else does).
     fn shift(&self, nominal: &Nominal) -> Vec<f64> {
-        let rate = nominal.rate(self.nt);
         let mut s = vec![0.0; self.dim()];
-        for (k, &i) in self.tracked.iter().enumerate() {
-            s[i] = rate[k] * self.period;
+        match nominal {
+            Nominal::Line { .. } => {
+                let (p, _) = nominal.at(self.nt, self.period, self.period);
+                for (k, &i) in self.tracked.iter().enumerate() {
+                    s[i] = p[k];
+                }
+            }
+            // A lap: positions come back, angles gain a turn.
+            Nominal::Circle { .. } => {
+                for &i in &self.angles {
+                    s[i] = std::f64::consts::TAU;
+                }
+            }
         }
         s
     }
@@ -462,8 +615,10 @@ impl ClosedLoop {
         let accel = vec![0.0; if self.accel { self.nt } else { 0 }];
         let mut z: Vec<f64> = Vec::new();
         let mut best = f64::INFINITY;
-        const WARMUP: usize = 40;
-        for n in 0..WARMUP {
+        nominal.check(self.nt)?;
+        let lap = nominal.samples(self.period);
+        let warmup = 40.max(2 * lap);
+        for n in 0..warmup {
             let refs = self.references(nominal, n);
             let u = sim
                 .step_with_accel(&x, &refs.0, &refs.1, &accel, &[])
@@ -481,12 +636,12 @@ impl ClosedLoop {
             if x_next.iter().any(|v| !v.is_finite() || v.abs() > 1e6) {
                 break;
             }
-            if sim.memory_is_full() {
+            if sim.memory_is_full() && (n + 1) % lap == 0 {
                 let mut c = x_next.clone();
                 c.extend(sim.memory());
-                // Back to sample 0 of the line.
+                // Back to sample 0 of the motion.
                 for (ci, si) in c.iter_mut().zip(&shift) {
-                    *ci -= (n + 1) as f64 * si;
+                    *ci -= ((n + 1) / lap) as f64 * si;
                 }
                 let r = self.residual(&c, nominal).unwrap_or(f64::INFINITY);
                 if r < best {
@@ -506,7 +661,7 @@ impl ClosedLoop {
     /// The largest component of `map(z) − z − shift`.
     fn residual(&mut self, z: &[f64], nominal: &Nominal) -> Result<f64, String> {
         let shift = self.shift(nominal);
-        let f = self.map(z, nominal, 0)?;
+        let f = self.period_map(z, nominal)?;
         Ok((0..z.len()).fold(0.0f64, |m, i| m.max((f[i] - z[i] - shift[i]).abs())))
     }
 
@@ -515,13 +670,15 @@ impl ClosedLoop {
         let d = self.dim();
         let shift = self.shift(nominal);
         let scale = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        // Round-off grows with the samples of a lap.
+        let tol = 1e-13 * nominal.samples(self.period) as f64;
         for _ in 0..50 {
-            let f = self.map(&z, nominal, 0)?;
+            let f = self.period_map(&z, nominal)?;
             let g: Vec<f64> = (0..d).map(|i| f[i] - z[i] - shift[i]).collect();
-            if scale(&g) <= 1e-13 * (1.0 + scale(&z)) {
+            if scale(&g) <= tol * (1.0 + scale(&z)) {
                 return Ok(z);
             }
-            let j = self.jacobian(&z, nominal, 0)? - DMatrix::identity(d, d);
+            let j = self.period_jacobian(&z, nominal)? - DMatrix::identity(d, d);
             let step = j
                 .svd(true, true)
                 .solve(&DVector::from_vec(g.clone()), 1e-12)
@@ -553,11 +710,11 @@ impl ClosedLoop {
     /// As [`ClosedLoop::steady`], and when the Jacobian is not finite.
     pub fn report(&mut self, model: &str, nominal: &Nominal) -> Result<StabilityReport, String> {
         let z = self.steady(nominal)?;
-        let j = self.jacobian(&z, nominal, 0)?;
+        let (j, log_scale) = self.scaled_period_jacobian(&z, nominal)?;
         if j.iter().any(|v| !v.is_finite()) {
             return Err("the linearised loop is not finite at the steady motion".into());
         }
-        let modes = modes(&j, &self.labels)?;
+        let modes = modes(&j, log_scale, &self.labels, nominal.samples(self.period))?;
         Ok(StabilityReport {
             model: model.to_string(),
             spectral_radius: modes.first().map_or(0.0, |m| m.modulus),
@@ -567,6 +724,8 @@ impl ClosedLoop {
             labels: self.labels.clone(),
             nominal_state: z,
             nominal: *nominal,
+            speed: nominal.speed(self.period),
+            samples: nominal.samples(self.period),
             design_map: if self.euler {
                 "Euler map"
             } else {
@@ -612,8 +771,8 @@ impl ClosedLoop {
                 axes.1.iter().for_each(|&i| g[i] = y);
                 let cell = self.set_gains(&g).ok().and_then(|()| {
                     let z = self.newton_from(z0.clone(), nominal).ok()?;
-                    let j = self.jacobian(&z, nominal, 0).ok()?;
-                    spectral_radius(&j).ok()
+                    let (j, ls) = self.scaled_period_jacobian(&z, nominal).ok()?;
+                    per_sample(spectral_radius(&j).ok()?, ls, nominal.samples(self.period))
                 });
                 row.push(cell);
             }
@@ -629,9 +788,22 @@ impl ClosedLoop {
     /// As [`ClosedLoop::report`].
     pub fn spectral_radius(&mut self, nominal: &Nominal) -> Result<f64, String> {
         let z = self.steady(nominal)?;
-        let j = self.jacobian(&z, nominal, 0)?;
-        spectral_radius(&j)
+        let (j, ls) = self.scaled_period_jacobian(&z, nominal)?;
+        per_sample(spectral_radius(&j)?, ls, nominal.samples(self.period))
+            .ok_or_else(|| "the spectral radius is not finite".into())
     }
+}
+
+/// A modulus `m · e^log_scale` over `n` samples, per sample: its `n`-th root.
+fn per_sample(m: f64, log_scale: f64, n: usize) -> Option<f64> {
+    let r = if n == 1 {
+        m
+    } else if m > 0.0 {
+        ((m.ln() + log_scale) / n as f64).exp()
+    } else {
+        0.0
+    };
+    r.is_finite().then_some(r)
 }
 
 /// The largest eigenvalue modulus of `j`.
@@ -655,13 +827,34 @@ fn eigenvalues(j: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, String> {
 }
 
 /// The modes of `j`, slowest first, each with the components its eigenvector lives in.
-fn modes(j: &DMatrix<f64>, labels: &[String]) -> Result<Vec<Mode>, String> {
-    let mut ev = eigenvalues(j)?;
-    ev.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
+fn modes(
+    j: &DMatrix<f64>,
+    log_scale: f64,
+    labels: &[String],
+    lap: usize,
+) -> Result<Vec<Mode>, String> {
+    let mut raw = eigenvalues(j)?;
+    // Over a lap, eigenvalues far below the largest are lost in its round-off: only those
+    // within 1e-10 of it are kept.
+    if lap > 1 {
+        let top = raw.iter().fold(0.0f64, |m, e| m.max(e.norm()));
+        raw.retain(|e| e.norm() >= 1e-10 * top);
+    }
+    // Per sample: the principal `lap`-th root of each eigenvalue of the lap's Jacobian.
+    let root = |e: Complex<f64>| {
+        if lap == 1 {
+            e
+        } else {
+            let m = per_sample(e.norm(), log_scale, lap).unwrap_or(0.0);
+            Complex::from_polar(m, e.arg() / lap as f64)
+        }
+    };
+    let mut ev: Vec<(Complex<f64>, Complex<f64>)> = raw.into_iter().map(|e| (e, root(e))).collect();
+    ev.sort_by(|a, b| b.0.norm().total_cmp(&a.0.norm()));
     let n = j.nrows();
     let jc: DMatrix<Complex<f64>> = j.map(|v| Complex::new(v, 0.0));
     let mut out: Vec<Mode> = Vec::new();
-    for e in ev {
+    for (raw, e) in ev {
         // Of a complex pair, the one with the positive imaginary part stands for both; a repeated
         // eigenvalue counts in the multiplicity of its first occurrence.
         let tol = 1e-8 * (1.0 + e.norm());
@@ -671,8 +864,8 @@ fn modes(j: &DMatrix<f64>, labels: &[String]) -> Result<Vec<Mode>, String> {
             m.multiplicity += 1;
             continue;
         }
-        // Inverse iteration with a shift just off the eigenvalue.
-        let shift = e + Complex::new(1e-10 * (1.0 + e.norm()), 1e-10);
+        // Inverse iteration with a shift just off the eigenvalue (of the lap's Jacobian).
+        let shift = raw + Complex::new(1e-10 * (1.0 + raw.norm()), 1e-10);
         let a = &jc - DMatrix::<Complex<f64>>::identity(n, n) * shift;
         let lu = a.lu();
         let mut v = DVector::<Complex<f64>>::from_element(n, Complex::new(1.0, 0.3));
