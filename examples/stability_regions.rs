@@ -91,6 +91,7 @@ fn main() {
             period: 0.1,
             extrapolation,
             integral: ki.map(|ki| (vec![ki; ni], f64::INFINITY, f64::INFINITY)),
+            on_flow: false,
         };
         let mut best = (f64::INFINITY, 0.0);
         let stable: Vec<bool> = ks
@@ -120,6 +121,7 @@ fn main() {
         period: 0.1,
         extrapolation: Some(Extrapolation::First),
         integral: None,
+        on_flow: false,
     };
     let t0 = Instant::now();
     let mut cl = ClosedLoop::new(&d, &settings).unwrap();
@@ -155,6 +157,7 @@ fn main() {
         period: 0.1,
         extrapolation: Some(Extrapolation::First),
         integral: None,
+        on_flow: false,
     };
     let mut cl = ClosedLoop::new(&c2, &s2).unwrap();
     let t2 = Instant::now();

@@ -34,6 +34,8 @@ pub struct CheckOptions {
     pub heading: f64,
     /// A circle of this radius instead of a line.
     pub radius: Option<f64>,
+    /// Close the loop on the model's flow even for an Euler design.
+    pub flow: bool,
     /// Write the map of ρ over two gains.
     pub map: bool,
     /// The map's axes: two gain names or groups (`tracked,sacrificed` by default).
@@ -264,6 +266,7 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
         period: o.period,
         extrapolation,
         integral,
+        on_flow: o.flow,
     };
     let mut cl = ClosedLoop::new(m.derived(), &settings)?;
     let nominal = match o.radius {

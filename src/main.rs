@@ -118,6 +118,10 @@ enum Command {
         /// samples a lap) instead of a line.
         #[arg(long)]
         radius: Option<f64>,
+        /// Close the loop on the model's flow (RK4, the command held) even for an Euler design,
+        /// whose own model is otherwise its Euler map.
+        #[arg(long)]
+        flow: bool,
         /// Also write a map of ρ over two gains (rho.csv, rho.svg, rho.png).
         #[arg(long)]
         map: bool,
@@ -168,6 +172,7 @@ fn main() -> ExitCode {
             speed,
             heading,
             radius,
+            flow,
             map,
             map_gains,
             grid,
@@ -185,6 +190,7 @@ fn main() -> ExitCode {
                 speed,
                 heading,
                 radius,
+                flow,
                 map,
                 map_gains,
                 grid,

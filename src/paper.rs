@@ -72,12 +72,14 @@ pub struct ScenarioRuns {
     /// Every controller's run, in file order.
     pub results: Vec<RunResult>,
     /// Each LABC controller's design on its own model, linearised about a line at the
-    /// reference's initial speed: `(name, Ok((ρ, where the slowest mode lives)) or why not)`.
+    /// reference's initial speed: `(name, Ok((ρ, where the slowest mode lives, ρ on the model's
+    /// flow)) or why not)`.
     pub stability: Vec<(String, DesignStability)>,
 }
 
-/// A design's spectral radius and where its slowest mode lives, or why it was not analysed.
-pub type DesignStability = Result<(f64, String), String>;
+/// A design's spectral radius, where its slowest mode lives and its spectral radius on the
+/// model's flow (the same for designs that are not Euler), or why it was not analysed.
+pub type DesignStability = Result<(f64, String, Option<f64>), String>;
 
 /// What `labc paper` found.
 pub struct PaperReport {
@@ -129,10 +131,13 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
     let cells = (opts.map_size * opts.map_size * 2) as u64;
     let bar = progress(opts.progress, runs + cells);
     for mut s in parsed {
+        let on_flow = s.stability_on(true);
         let stability = s
             .stability()
             .into_iter()
-            .map(|(name, r)| {
+            .zip(on_flow)
+            .map(|((name, r), (_, flow))| {
+                let flow = flow.ok().map(|f| f.spectral_radius);
                 let r = r.map(|r| {
                     let at = r.modes.first().map_or(String::new(), |m| {
                         m.lives_in
@@ -141,7 +146,7 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
                             .collect::<Vec<_>>()
                             .join(", ")
                     });
-                    (r.spectral_radius, at)
+                    (r.spectral_radius, at, flow)
                 });
                 (name, r)
             })
@@ -801,13 +806,13 @@ fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> St
         count(&map.realistic)
     )
     .expect("a String");
-    s.push_str("\n\n## Stability of the LABC designs on their own models\n\nEach LABC controller's closed loop on its own design model (the Euler map for an Euler design, the model's flow with the command held otherwise), at the scenario's gains, linearised about a straight line at the reference's initial speed (`labc check` gives the details). ρ is the spectral radius: below 1 a small error decays by about ρ per sample, above 1 it grows. The realistic plants' limits bound an unstable loop; its commands then saturate.\n\n| scenario | controller | ρ | verdict | slowest mode in |\n|---|---|---:|---|---|\n");
+    s.push_str("\n\n## Stability of the LABC designs on their own models\n\nEach LABC controller's closed loop on its own design model (the Euler map for an Euler design, the model's flow with the command held otherwise), at the scenario's gains, linearised about a straight line at the reference's initial speed (`labc check` gives the details). ρ is the spectral radius: below 1 a small error decays by about ρ per sample, above 1 it grows. For the Euler designs, ρ on the model's flow (`labc check --flow`) says how the design fares on the continuous plant its Euler map approximates. The realistic plants' limits bound an unstable loop; its commands then saturate.\n\n| scenario | controller | ρ | verdict | slowest mode in | ρ on the flow |\n|---|---|---:|---|---|---:|\n");
     for sc in scenarios {
         for (name, r) in &sc.stability {
             match r {
-                Ok((rho, at)) => writeln!(
+                Ok((rho, at, flow)) => writeln!(
                     s,
-                    "| {} | {name} | {rho:.4} | {} | {at} |",
+                    "| {} | {name} | {rho:.4} | {} | {at} | {} |",
                     sc.name,
                     if *rho < 1.0 - labc_codegen::stability::MARGIN {
                         "stable"
@@ -815,9 +820,10 @@ fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> St
                         "marginal"
                     } else {
                         "unstable"
-                    }
+                    },
+                    flow.map_or("–".to_string(), |f| format!("{f:.4}"))
                 ),
-                Err(e) => writeln!(s, "| {} | {name} | – | not analysed: {e} | |", sc.name),
+                Err(e) => writeln!(s, "| {} | {name} | – | not analysed: {e} | | |", sc.name),
             }
             .expect("a String");
         }

@@ -1369,12 +1369,13 @@ impl Scenario {
     /// about a straight line at the reference's initial speed and direction (without limits or
     /// constraints): one line per controller, `(name, ρ or the reason it could not be
     /// analysed)`. See [`crate::stability`].
-    pub fn stability(
-        &self,
-    ) -> Vec<(
-        String,
-        Result<labc_codegen::stability::StabilityReport, String>,
-    )> {
+    pub fn stability(&self) -> Vec<(String, DesignReport)> {
+        self.stability_on(false)
+    }
+
+    /// [`Scenario::stability`], with `on_flow` on the design model's flow (RK4, the command
+    /// held) rather than its Euler map for Euler designs.
+    pub fn stability_on(&self, on_flow: bool) -> Vec<(String, DesignReport)> {
         let dim = self.reference.dim();
         let (mut pos, mut vel, mut acc) = (vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]);
         self.reference.sample(0.0, &mut pos, &mut vel, &mut acc);
@@ -1394,7 +1395,7 @@ impl Scenario {
             .map(|c| {
                 (
                     c.name().to_string(),
-                    design_stability(c, self.file.period, &self.path, &nominal),
+                    design_stability(c, self.file.period, &self.path, &nominal, on_flow),
                 )
             })
             .collect()
@@ -1857,7 +1858,8 @@ fn design_stability(
     period: f64,
     path: &Path,
     nominal: &labc_codegen::stability::Nominal,
-) -> Result<labc_codegen::stability::StabilityReport, String> {
+    on_flow: bool,
+) -> DesignReport {
     use labc_models::{PioneerDynamic, PioneerExact as Exact};
     let (l, _) = spec.labc().ok_or("not a LABC controller")?;
     let dynamic = || {
@@ -1926,10 +1928,14 @@ fn design_stability(
         period,
         extrapolation: l.extrapolation.map(ExtrapolationName::order),
         integral,
+        on_flow,
     };
     let mut cl = labc_codegen::stability::ClosedLoop::new(m.derived(), &settings)?;
     cl.report(&m.name(), nominal)
 }
+
+/// A LABC controller's stability report, or why it could not be analysed.
+pub type DesignReport = Result<labc_codegen::stability::StabilityReport, String>;
 
 /// Where a LABC controller's declaration comes from.
 enum SourceModelRef {

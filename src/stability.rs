@@ -13,6 +13,7 @@
 //!     period: 0.1,
 //!     extrapolation: Some(labc::Extrapolation::First),
 //!     integral: None,
+//!     on_flow: false,
 //! };
 //! let r = of_declaration(PioneerKinematic::LABC_DECLARATION, &settings, &Nominal::default())
 //!     .unwrap();

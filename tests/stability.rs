@@ -40,6 +40,7 @@ fn closed_loop(m: &SourceModel, params: &[f64], gains: &[f64], e: Extrapolation)
             period: T,
             extrapolation: Some(e),
             integral: None,
+            on_flow: false,
         },
     )
     .unwrap()

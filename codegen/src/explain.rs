@@ -445,5 +445,8 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
     if !p.internal.is_empty() {
         let _ = writeln!(out, "internal dynamics (measured): {}", names(&p.internal));
     }
+    if rule.name == "euler" {
+        out.push_str(&crate::cascade::structure(model, plan).to_string());
+    }
     out
 }

@@ -57,6 +57,9 @@ pub struct DesignSpec {
     pub present_input: PresentInput,
     /// How a continuous-time design gets its decided references' rates.
     pub reference_rates: ReferenceRates,
+    /// Where `cascade = predictive` was asked for (not derived yet; `per_step`, the paper's
+    /// design, is the default).
+    pub predictive: Option<proc_macro2::Span>,
 }
 
 /// The rates `dz̄_ez/dt` of the decided references in continuous time
@@ -215,6 +218,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         solve,
         present_input,
         reference_rates,
+        cascade,
         limits,
         krate,
     } = syntax;
@@ -294,6 +298,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         solve,
         present_input,
         reference_rates,
+        cascade,
     };
     let design = match tracked {
         None => {
@@ -340,7 +345,9 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 .unwrap_or(0);
             let present_input = settings.present_input(&mut errors);
             let reference_rates = settings.reference_rates(discretization, &mut errors);
+            let predictive = settings.cascade(discretization, &mut errors);
             Some(DesignSpec {
+                predictive,
                 present_input,
                 reference_rates,
                 integral,
@@ -597,9 +604,33 @@ struct Settings {
     solve: Option<crate::parse::Setting>,
     present_input: Option<crate::parse::Setting>,
     reference_rates: Option<crate::parse::Setting>,
+    cascade: Option<crate::parse::Setting>,
 }
 
 impl Settings {
+    /// `cascade = per_step | predictive;`: where `predictive` was asked for (Euler only).
+    fn cascade(&self, d: Discretization, errors: &mut Errors) -> Option<proc_macro2::Span> {
+        let s = self.cascade.as_ref()?;
+        match s.value.as_str() {
+            "per_step" => None,
+            "predictive" if d != Discretization::Euler => {
+                errors.push(syn::Error::new(
+                    s.value_span,
+                    "`cascade = predictive` is for `discretization = euler` designs",
+                ));
+                None
+            }
+            "predictive" => Some(s.value_span),
+            other => {
+                errors.push(syn::Error::new(
+                    s.value_span,
+                    format!("unknown cascade `{other}`; expected per_step (the paper's design, the default) or predictive"),
+                ));
+                None
+            }
+        }
+    }
+
     /// `reference_rates = backward | analytic;`, continuous time only.
     fn reference_rates(&self, d: Discretization, errors: &mut Errors) -> ReferenceRates {
         let Some(s) = &self.reference_rates else {
@@ -633,6 +664,7 @@ impl Settings {
             &self.solve,
             &self.present_input,
             &self.reference_rates,
+            &self.cascade,
         ]
         .into_iter()
         .flatten()

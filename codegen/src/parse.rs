@@ -147,6 +147,8 @@ pub struct ModelSyntax {
     pub present_input: Option<Setting>,
     /// `reference_rates = …;`
     pub reference_rates: Option<Setting>,
+    /// `cascade = …;`
+    pub cascade: Option<Setting>,
     /// `limits { v = 0.75, w = 1.745 }`: symmetric actuator limits by input name.
     pub limits: Option<(Span, Vec<Limit>)>,
     /// `crate = path;`: where generated code finds the labc runtime (default `::labc`).
@@ -181,7 +183,7 @@ impl Errors {
 }
 
 const SECTIONS: &str =
-    "params, states, inputs, dynamics, tracked, sacrificed, internal, limits, discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates";
+    "params, states, inputs, dynamics, tracked, sacrificed, internal, limits, discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates, cascade";
 
 /// Parses the macro input.
 pub fn parse_model(tokens: TokenStream) -> syn::Result<ModelSyntax> {
@@ -212,6 +214,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         solve: None,
         present_input: None,
         reference_rates: None,
+        cascade: None,
         limits: None,
         krate: None,
     };
@@ -245,10 +248,11 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                 "solve" => &mut m.solve,
                 "present_input" => &mut m.present_input,
                 "reference_rates" => &mut m.reference_rates,
+                "cascade" => &mut m.cascade,
                 _ => {
                     errors.push(syn::Error::new(
                         key.span(),
-                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates, crate"),
+                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates, cascade, crate"),
                     ));
                     continue;
                 }

@@ -159,6 +159,10 @@ pub struct Settings {
     /// Integral action, for a design that has it: `K` per tracked state and order, the
     /// anti-windup window and limit (as the generated `set_integral`).
     pub integral: Option<(Vec<f64>, f64, f64)>,
+    /// Close the loop on the model's flow (RK4, the command held over the period) even for an
+    /// Euler design, whose own model is otherwise its Euler map: how the design fares on the
+    /// continuous plant it approximates.
+    pub on_flow: bool,
 }
 
 /// The closed loop of a derived controller on its design model.
@@ -407,7 +411,7 @@ impl ClosedLoop {
             nx: m.states.len(),
             nt: code.tracked().len(),
             tracked: code.tracked().to_vec(),
-            euler: program.discretization() == "euler",
+            euler: program.discretization() == "euler" && !s.on_flow,
             continuous: program.continuous(),
             accel: program.reads_accelerations(),
             period: s.period,
