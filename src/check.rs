@@ -9,43 +9,59 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// What `labc check` was asked.
-#[derive(Clone, Debug)]
+/// What `labc check` was asked (its command-line arguments).
+#[derive(Clone, Debug, clap::Args)]
 pub struct CheckOptions {
-    /// The Rust source file with the declaration.
+    /// A Rust source file containing `labc_model! { … }` items.
     pub file: PathBuf,
     /// The model (needed when the file declares several).
+    #[arg(long)]
     pub model: Option<String>,
-    /// The gains: `0.8` (every gain), `x=0.8,theta=0.5` (by state), `tracked=0.8,sacrificed=0.5`
-    /// (by group), or a mix; see [`parse_gains`].
+    /// The gains: `0.8` (all), `x=0.8,theta=0.5` (by state; an unnamed one takes its group's
+    /// value), `tracked=0.8,sacrificed=0.5`. Default 0.5 (1 in continuous time).
+    #[arg(long, allow_hyphen_values = true)]
     pub gains: Option<String>,
-    /// The model's parameters, `a1=0.24,a2=0.2`.
+    /// The model's parameters, `a1=0.24,a2=0.2,…` (every one).
+    #[arg(long)]
     pub params: Option<String>,
     /// Integral action, for a design that has it: `K[,window=W][,limit=L]` (`K` for every
     /// integrator; window and limit default to none).
+    #[arg(long)]
     pub integral: Option<String>,
-    /// The sampling period.
+    /// The sampling period (s).
+    #[arg(long, default_value_t = 0.1)]
     pub period: f64,
-    /// The extrapolation (the design's default when `None`).
+    /// zero, first, second or quadratic (the design's default when absent).
+    #[arg(long)]
     pub extrapolation: Option<String>,
-    /// The nominal line's speed and heading.
+    /// The speed along the nominal line (in the first two tracked states).
+    #[arg(long, default_value_t = 0.3, allow_hyphen_values = true)]
     pub speed: f64,
     /// The nominal line's heading (rad).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub heading: f64,
-    /// A circle of this radius instead of a line.
+    /// Linearise about a circle of this radius (at `--speed`, adjusted to a whole number of
+    /// samples a lap) instead of a line.
+    #[arg(long)]
     pub radius: Option<f64>,
-    /// Close the loop on the model's flow even for an Euler design.
+    /// Close the loop on the model's flow (RK4, the command held) even for an Euler design,
+    /// whose own model is otherwise its Euler map.
+    #[arg(long)]
     pub flow: bool,
-    /// Write the map of ρ over two gains.
+    /// Also write a map of ρ over two gains (rho.csv, rho.svg, rho.png).
+    #[arg(long)]
     pub map: bool,
-    /// The map's axes: two gain names or groups (`tracked,sacrificed` by default).
+    /// The map's axes: two gains or groups (default `tracked,sacrificed`).
+    #[arg(long)]
     pub map_gains: Option<String>,
-    /// Cells per axis.
+    /// Cells per axis of the map.
+    #[arg(long, default_value_t = 50)]
     pub grid: usize,
-    /// The gains' range on both axes (`lo:hi`; default `0:0.98` in discrete time, `0.1:10` in
-    /// continuous time).
+    /// The map's gain range `lo:hi` (default 0:0.98; 0.1:10 in continuous time).
+    #[arg(long)]
     pub range: Option<String>,
-    /// The map's folder.
+    /// The map's folder (default `target/check/<model>`).
+    #[arg(long)]
     pub out: Option<PathBuf>,
 }
 

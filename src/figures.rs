@@ -83,6 +83,28 @@ macro_rules! both {
     }};
 }
 
+/// A colour ramp over `t ∈ [0, 1]` (clamped): dark blue → teal → yellow.
+fn ramp(t: f64) -> RGBColor {
+    let t = t.clamp(0.0, 1.0);
+    let (a, b, c) = (
+        (68.0, 1.0, 84.0),
+        (33.0, 145.0, 140.0),
+        (253.0, 231.0, 37.0),
+    );
+    let mix = |p: (f64, f64, f64), q: (f64, f64, f64), s: f64| {
+        RGBColor(
+            (p.0 + (q.0 - p.0) * s) as u8,
+            (p.1 + (q.1 - p.1) * s) as u8,
+            (p.2 + (q.2 - p.2) * s) as u8,
+        )
+    };
+    if t < 0.5 {
+        mix(a, b, 2.0 * t)
+    } else {
+        mix(b, c, 2.0 * t - 1.0)
+    }
+}
+
 /// The range of values with a 5 % margin (a unit range around a constant).
 fn span(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
@@ -319,27 +341,6 @@ pub fn heat_map(
         .ln();
     let dx = if xs.len() > 1 { xs[1] - xs[0] } else { 1.0 };
     let dy = if ys.len() > 1 { ys[1] - ys[0] } else { 1.0 };
-    fn shade(t: f64) -> RGBColor {
-        // Dark blue → teal → yellow.
-        let t = t.clamp(0.0, 1.0);
-        let (a, b, c) = (
-            (68.0, 1.0, 84.0),
-            (33.0, 145.0, 140.0),
-            (253.0, 231.0, 37.0),
-        );
-        let mix = |p: (f64, f64, f64), q: (f64, f64, f64), s: f64| {
-            RGBColor(
-                (p.0 + (q.0 - p.0) * s) as u8,
-                (p.1 + (q.1 - p.1) * s) as u8,
-                (p.2 + (q.2 - p.2) * s) as u8,
-            )
-        };
-        if t < 0.5 {
-            mix(a, b, 2.0 * t)
-        } else {
-            mix(b, c, 2.0 * t - 1.0)
-        }
-    }
     #[allow(clippy::too_many_arguments)]
     fn draw<DB: DrawingBackend>(
         root: &DrawingArea<DB, Shift>,
@@ -372,8 +373,8 @@ pub fn heat_map(
         let cells = ys.iter().zip(z).flat_map(|(&y, row)| {
             xs.iter().zip(row).map(move |(&x, v)| {
                 let color = match v {
-                    Some(v) if *v > 0.0 && hi > lo => shade((v.ln() - lo) / (hi - lo)),
-                    Some(_) => shade(0.0),
+                    Some(v) if *v > 0.0 && hi > lo => ramp((v.ln() - lo) / (hi - lo)),
+                    Some(_) => ramp(0.0),
                     None => BLACK,
                 };
                 Rectangle::new(
@@ -561,24 +562,7 @@ pub fn rho_map(
             let t = ((rho - 1.0) / 0.5).clamp(0.0, 1.0);
             return RGBColor(220 - (90.0 * t) as u8, 40, 40);
         }
-        let t = rho.clamp(0.0, 1.0);
-        let (a, b, c) = (
-            (68.0, 1.0, 84.0),
-            (33.0, 145.0, 140.0),
-            (253.0, 231.0, 37.0),
-        );
-        let mix = |p: (f64, f64, f64), q: (f64, f64, f64), s: f64| {
-            RGBColor(
-                (p.0 + (q.0 - p.0) * s) as u8,
-                (p.1 + (q.1 - p.1) * s) as u8,
-                (p.2 + (q.2 - p.2) * s) as u8,
-            )
-        };
-        if t < 0.5 {
-            mix(a, b, 2.0 * t)
-        } else {
-            mix(b, c, 2.0 * t - 1.0)
-        }
+        ramp(rho)
     }
     #[allow(clippy::too_many_arguments)]
     fn draw<DB: DrawingBackend>(

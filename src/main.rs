@@ -85,59 +85,7 @@ enum Command {
     /// Will these gains work? The closed loop of a design on its own model, linearised about a
     /// straight line: its spectral radius, slowest modes and levels. Exit status 0 when stable,
     /// 1 when not, 2 for an error.
-    Check {
-        /// A Rust source file containing `labc_model! { … }` items.
-        file: PathBuf,
-        /// The model (needed when the file declares several).
-        #[arg(long)]
-        model: Option<String>,
-        /// The gains: `0.8` (all), `x=0.8,theta=0.5` (by state; an unnamed one takes its group's
-        /// value), `tracked=0.8,sacrificed=0.5`. Default 0.5 (1 in continuous time).
-        #[arg(long, allow_hyphen_values = true)]
-        gains: Option<String>,
-        /// The model's parameters, `a1=0.24,a2=0.2,…` (every one).
-        #[arg(long)]
-        params: Option<String>,
-        /// Integral action, for a design that has it: `K[,window=W][,limit=L]` (`K` for every
-        /// integrator).
-        #[arg(long)]
-        integral: Option<String>,
-        /// The sampling period (s).
-        #[arg(long, default_value_t = 0.1)]
-        period: f64,
-        /// zero, first, second or quadratic (the design's default when absent).
-        #[arg(long)]
-        extrapolation: Option<String>,
-        /// The speed along the nominal line (in the first two tracked states).
-        #[arg(long, default_value_t = 0.3, allow_hyphen_values = true)]
-        speed: f64,
-        /// The nominal line's heading (rad).
-        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
-        heading: f64,
-        /// Linearise about a circle of this radius (at `--speed`, adjusted to a whole number of
-        /// samples a lap) instead of a line.
-        #[arg(long)]
-        radius: Option<f64>,
-        /// Close the loop on the model's flow (RK4, the command held) even for an Euler design,
-        /// whose own model is otherwise its Euler map.
-        #[arg(long)]
-        flow: bool,
-        /// Also write a map of ρ over two gains (rho.csv, rho.svg, rho.png).
-        #[arg(long)]
-        map: bool,
-        /// The map's axes: two gains or groups (default `tracked,sacrificed`).
-        #[arg(long)]
-        map_gains: Option<String>,
-        /// Cells per axis of the map.
-        #[arg(long, default_value_t = 50)]
-        grid: usize,
-        /// The map's gain range `lo:hi` (default 0:0.98; 0.1:10 in continuous time).
-        #[arg(long)]
-        range: Option<String>,
-        /// The map's folder (default `target/check/<model>`).
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
+    Check(labc::check::CheckOptions),
     /// Emit one model's controller as a standalone Rust file (no labc dependency).
     Emit {
         /// A Rust source file containing `labc_model! { … }` items.
@@ -161,60 +109,23 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Check {
-            file,
-            model,
-            gains,
-            params,
-            integral,
-            period,
-            extrapolation,
-            speed,
-            heading,
-            radius,
-            flow,
-            map,
-            map_gains,
-            grid,
-            range,
-            out,
-        } => {
-            let opts = labc::check::CheckOptions {
-                file,
-                model,
-                gains,
-                params,
-                integral,
-                period,
-                extrapolation,
-                speed,
-                heading,
-                radius,
-                flow,
-                map,
-                map_gains,
-                grid,
-                range,
-                out,
-            };
-            match labc::check::check(&opts) {
-                Ok(r) => {
-                    let code = print_out(&r.text());
-                    if code != ExitCode::SUCCESS {
-                        return ExitCode::from(2);
-                    }
-                    if r.report.stable() {
-                        ExitCode::SUCCESS
-                    } else {
-                        ExitCode::from(1)
-                    }
+        Command::Check(opts) => match labc::check::check(&opts) {
+            Ok(r) => {
+                let code = print_out(&r.text());
+                if code != ExitCode::SUCCESS {
+                    return ExitCode::from(2);
                 }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::from(2)
+                if r.report.stable() {
+                    ExitCode::SUCCESS
+                } else {
+                    ExitCode::from(1)
                 }
             }
-        }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
         Command::Derive { file, model } => match derive(&file, model.as_deref()) {
             Ok(text) => print_out(&text),
             Err(e) => {

@@ -87,6 +87,11 @@ impl Func {
 
     /// Evaluates the function on an `f64`.
     pub fn eval(self, a: f64) -> f64 {
+        self.apply(a)
+    }
+
+    /// The function over any [`Scalar`](crate::scalar::Scalar) (`f64`: the standard library's).
+    pub fn apply<S: crate::scalar::Scalar>(self, a: S) -> S {
         match self {
             Func::Sin => a.sin(),
             Func::Cos => a.cos(),

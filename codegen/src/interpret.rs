@@ -139,7 +139,7 @@ impl Tape {
                 Ins::Neg(a) => -r(a),
                 Ins::Powi(a, n) => r(a).powi(n),
                 Ins::Atan2(y, x) => r(y).atan2(r(x)),
-                Ins::Call(f, a) => call(f, r(a)),
+                Ins::Call(f, a) => f.apply(r(a)),
             };
             regs[i] = v;
         }
@@ -149,24 +149,6 @@ impl Tape {
     #[inline]
     fn root<S: Scalar>(&self, seg: &Seg, k: usize, regs: &[S]) -> S {
         regs[self.roots[seg.roots.start + k] as usize]
-    }
-}
-
-fn call<S: Scalar>(f: Func, a: S) -> S {
-    match f {
-        Func::Sin => a.sin(),
-        Func::Cos => a.cos(),
-        Func::Tan => a.tan(),
-        Func::Asin => a.asin(),
-        Func::Acos => a.acos(),
-        Func::Atan => a.atan(),
-        Func::Sqrt => a.sqrt(),
-        Func::Exp => a.exp(),
-        Func::Ln => a.ln(),
-        Func::Abs => a.abs(),
-        Func::Tanh => a.tanh(),
-        Func::Sinh => a.sinh(),
-        Func::Cosh => a.cosh(),
     }
 }
 
@@ -1214,10 +1196,30 @@ impl<S: Scalar> Interpreter<S> {
                 row: code.row_names[row],
             });
         }
+        let all: Vec<usize> = if S::DIFFERENTIATES {
+            (0..cols).collect()
+        } else {
+            Vec::new()
+        };
+        self.set_block_solution(code, seg, unknowns, rows, &all);
+        Ok(())
+    }
+
+    /// Sets a block's unknowns to the solution in `scratch.z`; for a differentiating scalar,
+    /// with the derivative of the least-squares solution over the columns `free` (the others
+    /// held at their bounds).
+    fn set_block_solution(
+        &mut self,
+        code: &Code,
+        seg: &Seg,
+        unknowns: &[Local],
+        rows: usize,
+        free: &[usize],
+    ) {
+        let cols = unknowns.len();
         if S::DIFFERENTIATES {
-            let all: Vec<usize> = (0..cols).collect();
             let z = self.scratch.z[..cols].to_vec();
-            let d = self.differentiate_ls(code, seg, rows, cols, &all, &z);
+            let d = self.differentiate_ls(code, seg, rows, cols, free, &z);
             for (k, &u) in unknowns.iter().enumerate() {
                 self.set(code, u, d[k]);
             }
@@ -1227,7 +1229,6 @@ impl<S: Scalar> Interpreter<S> {
                 self.set(code, u, v);
             }
         }
-        Ok(())
     }
 
     /// The least-squares solution of a block over its columns `free` (the others fixed at
@@ -1318,25 +1319,19 @@ impl<S: Scalar> Interpreter<S> {
             &sc.hi[..cols],
         );
         debug_assert!(sized, "a bounded block of {cols} unknowns");
-        if S::DIFFERENTIATES {
-            let z = self.scratch.z[..cols].to_vec();
-            if unbounded.as_deref() == Some(&z[..]) {
-                // Within the box: the block's own solution (and derivative) stands.
-                return Ok(());
-            }
-            let free: Vec<usize> = (0..cols)
-                .filter(|&k| z[k] > self.scratch.lo[k] && z[k] < self.scratch.hi[k])
-                .collect();
-            let d = self.differentiate_ls(code, seg, rows, cols, &free, &z);
-            for (k, &u) in unknowns.iter().enumerate() {
-                self.set(code, u, d[k]);
-            }
-        } else {
-            for (k, &u) in unknowns.iter().enumerate() {
-                let v = S::from_f64(self.scratch.z[k]);
-                self.set(code, u, v);
-            }
+        let sc = &self.scratch;
+        if unbounded.as_deref() == Some(&sc.z[..cols]) {
+            // Within the box: the block's own solution (and derivative) stands.
+            return Ok(());
         }
+        let free: Vec<usize> = if S::DIFFERENTIATES {
+            (0..cols)
+                .filter(|&k| sc.z[k] > sc.lo[k] && sc.z[k] < sc.hi[k])
+                .collect()
+        } else {
+            Vec::new()
+        };
+        self.set_block_solution(code, seg, unknowns, rows, &free);
         Ok(())
     }
 

@@ -349,24 +349,21 @@ impl ClosedLoop {
     }
 
     fn with_code(derived: &Derived, code: Arc<Code>, s: &Settings) -> Result<Self, String> {
-        let mut plain = Interpreter::with_code(
-            Arc::clone(&code),
-            &s.params,
-            &s.gains,
-            s.period,
-            s.extrapolation,
-        )?;
-        let mut dual = Interpreter::with_code(
-            Arc::clone(&code),
-            &s.params,
-            &s.gains,
-            s.period,
-            s.extrapolation,
-        )?;
-        if let Some((ki, window, limit)) = &s.integral {
-            plain.set_integral(ki, *window, *limit)?;
-            dual.set_integral(ki, *window, *limit)?;
+        fn build<S: Scalar>(code: &Arc<Code>, s: &Settings) -> Result<Interpreter<S>, String> {
+            let mut i = Interpreter::with_code(
+                Arc::clone(code),
+                &s.params,
+                &s.gains,
+                s.period,
+                s.extrapolation,
+            )?;
+            if let Some((ki, window, limit)) = &s.integral {
+                i.set_integral(ki, *window, *limit)?;
+            }
+            Ok(i)
         }
+        let plain = build::<f64>(&code, s)?;
+        let dual = build::<Dual>(&code, s)?;
         let m = &derived.model;
         let program = code.program();
         let mut labels: Vec<String> = m.states.iter().map(|s| s.to_string()).collect();
