@@ -48,7 +48,7 @@ const fn p(name: &'static str, lower: f64, upper: f64) -> Parameter {
 /// The searched parameters of a controller kind, or `None` for a kind the tuner does not know.
 pub fn parameters(kind: &str) -> Option<Vec<Parameter>> {
     Some(match kind {
-        "labc-c2" | "labc-c3" | "labc-dynamic" | "labc-vessel" => {
+        "labc-c2" | "labc-c3" | "labc-dynamic" | "labc-vessel" | "labc" => {
             vec![p("tracked", 0.0, 0.95), p("ratio", 0.0, 1.0)]
         }
         "labc-c5" => vec![
@@ -239,7 +239,7 @@ fn apply(
         .map(|(p, &u)| p.lower + u.clamp(0.0, 1.0) * (p.upper - p.lower))
         .collect();
     let mut out = Vec::new();
-    if kind.starts_with("labc-") {
+    if is_labc(kind) {
         let (kt, ks) = if params[1].name == "ratio" {
             (real[0], real[0] * real[1])
         } else {
@@ -297,7 +297,7 @@ fn current(
             ((v - p.lower) / (p.upper - p.lower)).clamp(0.0, 1.0)
         })
     };
-    if kind.starts_with("labc-") {
+    if is_labc(kind) {
         let gain = number(table.get("gain"));
         let named = |n: &String| {
             table
@@ -366,7 +366,7 @@ pub fn tune(
     let params = parameters(&kind)
         .ok_or_else(|| format!("controller `{name}`: the tuner does not know kind `{kind}`"))?;
     // A LABC controller's gains are keyed by its tracked and decided sacrificed states.
-    let groups = if kind.starts_with("labc-") {
+    let groups = if is_labc(&kind) {
         scenario
             .controller_names(name)
             .ok_or_else(|| format!("{}: no controller `{name}`", path.display()))?
@@ -429,4 +429,9 @@ pub fn tune(
         cost: (before, after),
         evaluations,
     })
+}
+
+/// Whether a controller kind is a generated LABC controller (built in, or `labc` from a file).
+fn is_labc(kind: &str) -> bool {
+    kind == "labc" || kind.starts_with("labc-")
 }

@@ -472,6 +472,22 @@ fn a_plant_and_its_controller_read_from_a_source_file_run_from_the_command_line(
     assert_eq!(t.rows.len(), 400);
     assert!((last[col("x")] - last[col("x_ref")]).abs() < 0.05);
     assert!((last[col("y")] - last[col("y_ref")]).abs() < 0.05);
+    // The tuner knows a controller from a file: its gains by the design's state names.
+    let tuned = dir.join("tuned.toml");
+    let o = labc(&[
+        "tune",
+        dir.join("rover.toml").to_str().unwrap(),
+        "--controller",
+        "LABC-rover",
+        "--budget",
+        "4",
+        "--write",
+        tuned.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&tuned).unwrap();
+    assert!(text.contains("gains = { x = "), "{text}");
+    assert!(labc::scenario::Scenario::load(&tuned).is_ok());
     // A model error in the file: located, exit 1, nothing written.
     let bad = std::fs::read_to_string("scenarios/plants/rover.rs")
         .unwrap()
