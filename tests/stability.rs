@@ -438,3 +438,35 @@ fn on_a_circle_the_spectral_radius_is_the_simulated_decay_and_a_wide_circle_is_a
         );
     }
 }
+
+#[test]
+fn the_spectral_radii_of_independently_derived_loops() {
+    // The same loops derived and linearised by hand (Euler model, T = 0.1 s, first-order
+    // extrapolation, uniform gains, steady tracking): the kinematic unicycle and a unicycle
+    // with a first-order lag on both velocities (three levels; the lag's time constant cancels
+    // on the design's own model).
+    let c2 = pioneer("PioneerKinematic");
+    let lag = source(
+        "pub struct Lag; params { tau } states { x, y, theta, v, w } inputs { vc, wc }
+         dynamics { der(x) = v * cos(theta); der(y) = v * sin(theta); der(theta) = w;
+                    der(v) = (vc - v) / tau; der(w) = (wc - w) / tau; }
+         tracked { x, y } sacrificed { theta, v, w }",
+        "Lag",
+    );
+    let by_hand = [
+        (0.3, 1.033, 1.514),
+        (0.5, 0.829, 1.279),
+        (0.7, 0.813, 1.016),
+        (0.9, 0.925, 0.928),
+    ];
+    for (k, unicycle, lagged) in by_hand {
+        let rho = |m: &SourceModel, p: &[f64], n: usize| {
+            closed_loop(m, p, &vec![k; n], Extrapolation::First)
+                .spectral_radius(&LINE)
+                .unwrap()
+        };
+        let (a, b) = (rho(&c2, &[], 3), rho(&lag, &[0.3], 5));
+        assert!((a - unicycle).abs() < 6e-4, "unicycle at {k}: {a}");
+        assert!((b - lagged).abs() < 6e-4, "lag unicycle at {k}: {b}");
+    }
+}

@@ -32,8 +32,10 @@ use crate::scalar::{Dual, Scalar};
 use crate::Derived;
 use labc_core::Extrapolation;
 
-/// How close to 1 a spectral radius counts as on the unit circle (marginal, not stable).
-pub const MARGIN: f64 = 1e-9;
+/// How close to 1 a spectral radius counts as on the unit circle (marginal, not stable): a
+/// repeated eigenvalue at 1 (a drag-free plant coasting at zero command) is computed only to
+/// about the cube root of the rounding error.
+pub const MARGIN: f64 = 1e-6;
 
 /// RK4 substeps per period for the flow of a non-Euler design model.
 pub const FLOW_SUBSTEPS: usize = 20;
@@ -267,6 +269,15 @@ impl StabilityReport {
     }
 }
 
+/// A modulus with 6 decimals, or 9 within 1e-4 of the unit circle (where the verdict turns).
+fn modulus(v: f64) -> String {
+    if (v - 1.0).abs() < 1e-4 {
+        format!("{v:.9}")
+    } else {
+        format!("{v:.6}")
+    }
+}
+
 impl fmt::Display for StabilityReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let motion = match self.nominal {
@@ -285,8 +296,8 @@ impl fmt::Display for StabilityReport {
         )?;
         writeln!(
             f,
-            "spectral radius ρ = {:.6}: {}",
-            self.spectral_radius,
+            "spectral radius ρ = {}: {}",
+            modulus(self.spectral_radius),
             if self.stable() {
                 "stable"
             } else if (self.spectral_radius - 1.0).abs() <= MARGIN {
@@ -314,7 +325,11 @@ impl fmt::Display for StabilityReport {
             } else {
                 String::new()
             };
-            writeln!(f, "  |λ| = {:.6}  λ = {value}{times}  in: {at}", m.modulus)?;
+            writeln!(
+                f,
+                "  |λ| = {}  λ = {value}{times}  in: {at}",
+                modulus(m.modulus)
+            )?;
         }
         writeln!(f, "levels:")?;
         for l in &self.levels {
