@@ -62,6 +62,10 @@ enum Command {
         /// Write the file with the tuned gains here (default: the scenario file itself).
         #[arg(long)]
         write: Option<PathBuf>,
+        /// Only gains whose design is stable on its own model (`labc check`), for LABC
+        /// controllers: unstable gains cost +∞.
+        #[arg(long)]
+        stable: bool,
     },
     /// Monte Carlo over plant parameters, initial pose and disturbance size, every controller.
     Sweep {
@@ -164,6 +168,7 @@ fn main() -> ExitCode {
             controller,
             budget,
             write,
+            stable,
         } => {
             let bar = indicatif::ProgressBar::new(budget as u64);
             if let Ok(style) =
@@ -171,10 +176,14 @@ fn main() -> ExitCode {
             {
                 bar.set_style(style);
             }
-            let result =
-                labc::tune::tune(&scenario, &controller, budget, write.as_deref(), &|| {
-                    bar.inc(1)
-                });
+            let result = labc::tune::tune_with(
+                &scenario,
+                &controller,
+                budget,
+                write.as_deref(),
+                stable,
+                &|| bar.inc(1),
+            );
             bar.finish_and_clear();
             match result {
                 Ok(t) => {

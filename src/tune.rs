@@ -348,6 +348,23 @@ pub fn tune(
     write: Option<&Path>,
     tick: &dyn Fn(),
 ) -> Result<Tuned, String> {
+    tune_with(path, name, budget, write, false, tick)
+}
+
+/// [`tune`], with `stable`: a LABC controller's gains count only where its design is stable on
+/// its own model (`labc check`'s spectral radius below 1, linearised about a line at the
+/// training circle's speed); others cost +∞, so the search stays in the stable region.
+///
+/// # Errors
+/// As [`tune`].
+pub fn tune_with(
+    path: &Path,
+    name: &str,
+    budget: usize,
+    write: Option<&Path>,
+    stable: bool,
+    tick: &dyn Fn(),
+) -> Result<Tuned, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     // The file must be a valid scenario as it stands.
     let scenario = Scenario::parse(&text, path).map_err(|e| e.to_string())?;
@@ -382,6 +399,15 @@ pub fn tune(
             return f64::INFINITY;
         };
         s.retain(name);
+        if stable && is_labc(&kind) {
+            let ok = s
+                .stability()
+                .first()
+                .is_some_and(|(_, r)| r.as_ref().is_ok_and(|r| r.stable()));
+            if !ok {
+                return f64::INFINITY;
+            }
+        }
         match s.run() {
             Ok(r) => r.first().map_or(f64::INFINITY, |r| r.metrics.cost),
             Err(_) => f64::INFINITY,
@@ -406,7 +432,8 @@ pub fn tune(
     let table = controller_table(&mut doc, name).expect("found above");
     let values = apply(table, &kind, &params, &best, &groups);
     let note = format!(
-        "# Gains tuned by `labc tune --controller {name} --budget {budget}`: training circle, cost (45) {before:.4} -> {after:.4}.\n"
+        "# Gains tuned by `labc tune --controller {name} --budget {budget}{}`: training circle, cost (45) {before:.4} -> {after:.4}.\n",
+        if stable { " --stable" } else { "" }
     );
     if let Some(mut key) = table.key_mut("name") {
         let decor = key.leaf_decor_mut();

@@ -488,6 +488,30 @@ fn a_plant_and_its_controller_read_from_a_source_file_run_from_the_command_line(
     let text = std::fs::read_to_string(&tuned).unwrap();
     assert!(text.contains("gains = { x = "), "{text}");
     assert!(labc::scenario::Scenario::load(&tuned).is_ok());
+    // With --stable the tuned gains are stable on the design's own model.
+    let o = labc(&[
+        "tune",
+        dir.join("rover.toml").to_str().unwrap(),
+        "--controller",
+        "LABC-rover",
+        "--budget",
+        "8",
+        "--stable",
+        "--write",
+        tuned.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = labc::scenario::Scenario::load(&tuned).unwrap();
+    let st = s.stability();
+    let (_, r) = st.iter().find(|(n, _)| n == "LABC-rover").unwrap();
+    assert!(
+        r.as_ref().unwrap().stable(),
+        "{:?}",
+        r.as_ref().map(|r| r.spectral_radius)
+    );
+    assert!(std::fs::read_to_string(&tuned)
+        .unwrap()
+        .contains("--stable"));
     // A model error in the file: located, exit 1, nothing written.
     let bad = std::fs::read_to_string("scenarios/plants/rover.rs")
         .unwrap()
