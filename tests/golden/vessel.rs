@@ -217,6 +217,12 @@ impl VesselGains {
 ///    u_n = [tau_u, tau_r] (each finite)
 ///    remember [psi_ez, u_ez, r_ez]  (30)
 /// internal dynamics (measured): v
+/// timing: λ₁ = 2 (the tracked rows can only be placed 3 samples ahead); controllability indices: C(psi) = 2, C(u) = 1, C(r) = 1
+///  level 1: block 1 lead 2; in the per-step design its decisions reach the tracked states 0 samples late
+///  level 2: block 1 lead 1, block 2 lead 0; in the per-step design its decisions reach the tracked states 1 sample late
+///  level 3: block 1 lead 0; in the per-step design its decisions reach the tracked states 2 samples late
+///  a lead-shifted design would keep past decisions (psi_ez 1, u_ez 2, r_ez 1) and preview r_n … r_n+3
+///  internal v: this step's command reaches it at sample n+2
 /// ```
 #[derive(Clone, Debug)]
 pub struct VesselController {
