@@ -312,6 +312,78 @@ pub fn bars(
     ))
 }
 
+/// A chart of filled cells `z[j][i]` centred at `xs[i]`, `ys[j]` (a regular grid), coloured by
+/// `color`, with labelled axes; the caller draws its lines and legend on it.
+#[allow(clippy::too_many_arguments)]
+fn cell_chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    caption: u32,
+    labels: (&str, &str),
+    xs: &[f64],
+    ys: &[f64],
+    z: &[Vec<Option<f64>>],
+    color: &dyn Fn(Option<f64>) -> RGBColor,
+) -> Result<
+    ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    String,
+> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let dx = if xs.len() > 1 { xs[1] - xs[0] } else { 1.0 };
+    let dy = if ys.len() > 1 { ys[1] - ys[0] } else { 1.0 };
+    let (x0, x1) = (xs[0] - dx / 2.0, xs[xs.len() - 1] + dx / 2.0);
+    let (y0, y1) = (ys[0] - dy / 2.0, ys[ys.len() - 1] + dy / 2.0);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, (FONT, caption))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(labels.0)
+        .y_desc(labels.1)
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 16))
+        .draw()
+        .map_err(e)?;
+    let cells = ys.iter().zip(z).flat_map(|(&y, row)| {
+        xs.iter().zip(row).map(move |(&x, v)| {
+            Rectangle::new(
+                [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
+                color(*v).filled(),
+            )
+        })
+    });
+    chart.draw_series(cells).map_err(e)?;
+    Ok(chart)
+}
+
+/// The legend of a cell chart: white on a dark box at `position`.
+fn white_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<
+        'a,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    position: SeriesLabelPosition,
+) -> Result<(), String> {
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 14).into_font().color(&WHITE))
+        .background_style(BLACK.mix(0.6))
+        .border_style(WHITE)
+        .position(position)
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
 /// A heat map of `z[j][i]` over `xs[i]`, `ys[j]` (cell centres on a regular grid): colour from
 /// the smallest (dark blue) to the largest (yellow) value on a log scale, black where `None`
 /// (the run diverged). `line` draws `y = x`.
@@ -339,75 +411,28 @@ pub fn heat_map(
         .copied()
         .fold(f64::NEG_INFINITY, f64::max)
         .ln();
-    let dx = if xs.len() > 1 { xs[1] - xs[0] } else { 1.0 };
-    let dy = if ys.len() > 1 { ys[1] - ys[0] } else { 1.0 };
-    #[allow(clippy::too_many_arguments)]
+    let color = move |v: Option<f64>| match v {
+        Some(v) if v > 0.0 && hi > lo => ramp((v.ln() - lo) / (hi - lo)),
+        Some(_) => ramp(0.0),
+        None => BLACK,
+    };
     fn draw<DB: DrawingBackend>(
         root: &DrawingArea<DB, Shift>,
         title: &str,
         labels: (&str, &str),
-        xs: &[f64],
-        ys: &[f64],
-        z: &[Vec<Option<f64>>],
-        (lo, hi, dx, dy): (f64, f64, f64, f64),
+        (xs, ys, z): (&[f64], &[f64], &[Vec<Option<f64>>]),
+        color: &dyn Fn(Option<f64>) -> RGBColor,
     ) -> Result<(), String> {
-        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-        let (x0, x1) = (xs[0] - dx / 2.0, xs[xs.len() - 1] + dx / 2.0);
-        let (y0, y1) = (ys[0] - dy / 2.0, ys[ys.len() - 1] + dy / 2.0);
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 20))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(65)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(e)?;
+        let mut chart = cell_chart(root, title, 20, labels, xs, ys, z, color)?;
+        let (a, b) = (xs[0].max(ys[0]), xs[xs.len() - 1].min(ys[ys.len() - 1]));
         chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc(labels.0)
-            .y_desc(labels.1)
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(e)?;
-        let cells = ys.iter().zip(z).flat_map(|(&y, row)| {
-            xs.iter().zip(row).map(move |(&x, v)| {
-                let color = match v {
-                    Some(v) if *v > 0.0 && hi > lo => ramp((v.ln() - lo) / (hi - lo)),
-                    Some(_) => ramp(0.0),
-                    None => BLACK,
-                };
-                Rectangle::new(
-                    [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
-                    color.filled(),
-                )
-            })
-        });
-        chart.draw_series(cells).map_err(e)?;
-        let diag = [(x0.max(y0), x0.max(y0)), (x1.min(y1), x1.min(y1))];
-        chart
-            .draw_series(LineSeries::new(diag, WHITE.stroke_width(2)))
-            .map_err(e)?
+            .draw_series(LineSeries::new([(a, a), (b, b)], WHITE.stroke_width(2)))
+            .map_err(|e| e.to_string())?
             .label("sacrificed gain = tracked gain")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], WHITE.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .label_font((FONT, 14).into_font().color(&WHITE))
-            .background_style(BLACK.mix(0.6))
-            .border_style(WHITE)
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(e)
+        white_legend(&mut chart, SeriesLabelPosition::LowerRight)
     }
-    both!(stem, |root| draw(
-        &root,
-        title,
-        labels,
-        xs,
-        ys,
-        z,
-        (lo, hi, dx, dy)
-    ))
+    both!(stem, |root| draw(&root, title, labels, (xs, ys, z), &color))
 }
 
 /// Box plots, one per group: the box from the 25th to the 75th percentile with the median, the
@@ -553,62 +578,30 @@ pub fn rho_map(
             stem.display()
         ));
     }
-    let dx = xs[1] - xs[0];
-    let dy = ys[1] - ys[0];
     let lines = contour(xs, ys, z, 1.0);
-    fn shade(rho: f64) -> RGBColor {
-        if rho >= 1.0 {
-            // Unstable: red, darker the faster it grows.
+    let color = |v: Option<f64>| match v {
+        // Unstable: red, darker the faster it grows.
+        Some(rho) if rho >= 1.0 => {
             let t = ((rho - 1.0) / 0.5).clamp(0.0, 1.0);
-            return RGBColor(220 - (90.0 * t) as u8, 40, 40);
+            RGBColor(220 - (90.0 * t) as u8, 40, 40)
         }
-        ramp(rho)
-    }
-    #[allow(clippy::too_many_arguments)]
+        Some(rho) => ramp(rho),
+        None => BLACK,
+    };
     fn draw<DB: DrawingBackend>(
         root: &DrawingArea<DB, Shift>,
         title: &str,
         labels: (&str, &str),
-        xs: &[f64],
-        ys: &[f64],
-        z: &[Vec<Option<f64>>],
+        (xs, ys, z): (&[f64], &[f64], &[Vec<Option<f64>>]),
+        color: &dyn Fn(Option<f64>) -> RGBColor,
         lines: &[[(f64, f64); 2]],
-        (dx, dy): (f64, f64),
     ) -> Result<(), String> {
-        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
-        let (x0, x1) = (xs[0] - dx / 2.0, xs[xs.len() - 1] + dx / 2.0);
-        let (y0, y1) = (ys[0] - dy / 2.0, ys[ys.len() - 1] + dy / 2.0);
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, (FONT, 18))
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(65)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(e)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc(labels.0)
-            .y_desc(labels.1)
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(e)?;
-        let cells = ys.iter().zip(z).flat_map(|(&y, row)| {
-            xs.iter().zip(row).map(move |(&x, v)| {
-                let color = v.map_or(BLACK, shade);
-                Rectangle::new(
-                    [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
-                    color.filled(),
-                )
-            })
-        });
-        chart.draw_series(cells).map_err(e)?;
+        let mut chart = cell_chart(root, title, 18, labels, xs, ys, z, color)?;
         let mut first = true;
         for seg in lines {
             let s = chart
                 .draw_series(LineSeries::new(seg.iter().copied(), WHITE.stroke_width(3)))
-                .map_err(e)?;
+                .map_err(|e| e.to_string())?;
             if std::mem::take(&mut first) {
                 s.label("ρ = 1 (red: unstable, black: no steady motion)")
                     .legend(|(x, y)| {
@@ -616,23 +609,14 @@ pub fn rho_map(
                     });
             }
         }
-        chart
-            .configure_series_labels()
-            .label_font((FONT, 14).into_font().color(&WHITE))
-            .background_style(BLACK.mix(0.6))
-            .border_style(WHITE)
-            .position(SeriesLabelPosition::LowerLeft)
-            .draw()
-            .map_err(e)
+        white_legend(&mut chart, SeriesLabelPosition::LowerLeft)
     }
     both!(stem, |root| draw(
         &root,
         title,
         labels,
-        xs,
-        ys,
-        z,
-        &lines,
-        (dx, dy)
+        (xs, ys, z),
+        &color,
+        &lines
     ))
 }
