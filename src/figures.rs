@@ -365,6 +365,9 @@ fn cell_chart<'a, DB: DrawingBackend>(
     Ok(chart)
 }
 
+/// A grid of cells: the centres on each axis and the values by row.
+type Grid<'a> = (&'a [f64], &'a [f64], &'a [Vec<Option<f64>>]);
+
 /// The legend of a cell chart: white on a dark box at `position`.
 fn white_legend<'a, DB: DrawingBackend + 'a>(
     chart: &mut ChartContext<
@@ -420,7 +423,7 @@ pub fn heat_map(
         root: &DrawingArea<DB, Shift>,
         title: &str,
         labels: (&str, &str),
-        (xs, ys, z): (&[f64], &[f64], &[Vec<Option<f64>>]),
+        (xs, ys, z): Grid<'_>,
         color: &dyn Fn(Option<f64>) -> RGBColor,
     ) -> Result<(), String> {
         let mut chart = cell_chart(root, title, 20, labels, xs, ys, z, color)?;
@@ -592,7 +595,7 @@ pub fn rho_map(
         root: &DrawingArea<DB, Shift>,
         title: &str,
         labels: (&str, &str),
-        (xs, ys, z): (&[f64], &[f64], &[Vec<Option<f64>>]),
+        (xs, ys, z): Grid<'_>,
         color: &dyn Fn(Option<f64>) -> RGBColor,
         lines: &[[(f64, f64); 2]],
     ) -> Result<(), String> {
