@@ -3,7 +3,7 @@
 //! lead-shifted design needs, and when the command reaches internal states, for plants of every
 //! depth.
 
-use labc::codegen::cascade::structure;
+use labc::codegen::cascade::{structure, Prediction};
 use labc::codegen::derive_source;
 
 fn of(decl: &str) -> labc::codegen::cascade::Structure {
@@ -45,6 +45,11 @@ fn leads_of_cascades_of_every_depth() {
     let mut mem = lag.memory.clone();
     mem.sort();
     assert_eq!(mem, [(2, 1), (3, 2), (4, 1)]);
+    // Its predictions: x, y at n+2 rolled out with the emitted speed law (planned); the heading
+    // at n+1 fixed by the measured turn rate.
+    use Prediction::{Fixed, Planned};
+    assert_eq!(lag.predictions[0][0], [(0, Planned), (1, Planned)]);
+    assert_eq!(lag.predictions[1], [vec![(2, Fixed)], vec![]]);
     // A drag-free hovercraft thrusting along its heading: λ₁ = 3.
     let hover = of(
         "pub struct Hover; params { } states { x, y, vx, vy, theta, w }
@@ -70,6 +75,8 @@ fn the_vessels_sway_is_reached_two_samples_ahead() {
     let s = structure(&d.model, &d.controller.unwrap().plan);
     assert_eq!(s.lambda1, 2);
     assert_eq!(s.internal_reach, [(4, Some(2))]);
+    // The sway two samples ahead depends on this step's decisions, which no decision places.
+    assert!(s.predictions[0][0].contains(&(4, Prediction::Circular)));
 }
 
 #[test]

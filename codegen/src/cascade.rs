@@ -45,7 +45,25 @@ pub struct Structure {
     /// Per internal state: the first sample at which this step's command reaches it (`None`:
     /// never).
     pub internal_reach: Vec<(usize, Option<usize>)>,
+    /// Per level, per block: the predictions of the states its rows read at `n + λ` (its row
+    /// states and the states in their right-hand sides, not its own unknowns), each classified
+    /// (empty for a lead of 0: everything is measured).
+    pub predictions: Vec<Vec<Vec<(usize, Prediction)>>>,
     names: Vec<String>,
+}
+
+/// How a lead-shifted design gets a state's value at `n + λ`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Prediction {
+    /// This step's command cannot reach the state by then: the Euler model rolled out from the
+    /// measured state (and past decisions) fixes it.
+    Fixed,
+    /// This step's command reaches it through states whose laws the design decides: rolled out
+    /// with the input laws the step emits.
+    Planned,
+    /// It depends on this step's decisions but no decision places it (an internal state): it
+    /// needs fixed-point passes over the step.
+    Circular,
 }
 
 /// The variables an expression reads.
@@ -159,7 +177,46 @@ pub fn structure(model: &Model, plan: &Plan) -> Structure {
             };
         }
     }
+    // The predictions each block needs at its lead.
+    let mut predictions = Vec::with_capacity(plan.levels.len());
+    for (l, level) in plan.levels.iter().enumerate() {
+        let mut per_block = Vec::with_capacity(level.blocks.len());
+        for (b, block) in level.blocks.iter().enumerate() {
+            let lead = leads[l][b];
+            let mut needed: Vec<usize> = Vec::new();
+            if lead > 0 {
+                for &r in &block.rows {
+                    needed.push(r);
+                    needed.extend(deps[r].1.iter().copied());
+                }
+                needed.retain(|q| !block.unknowns.contains(&Unknown::Sacrificed(*q)));
+                needed.sort_unstable();
+                needed.dedup();
+            }
+            let tracked = model.design.as_ref().map_or(&[][..], |d| &d.tracked[..]);
+            per_block.push(
+                needed
+                    .into_iter()
+                    .map(|q| {
+                        let class = match reach[q] {
+                            Some(r) if r <= lead => {
+                                if plan.decided.contains(&q) || tracked.contains(&q) {
+                                    Prediction::Planned
+                                } else {
+                                    Prediction::Circular
+                                }
+                            }
+                            _ => Prediction::Fixed,
+                        };
+                        (q, class)
+                    })
+                    .collect(),
+            );
+        }
+        predictions.push(per_block);
+    }
     Structure {
+        predictions,
         lambda1: leads
             .first()
             .and_then(|l| l.iter().max().copied())
@@ -192,7 +249,36 @@ impl fmt::Display for Structure {
             let b: Vec<String> = leads
                 .iter()
                 .enumerate()
-                .map(|(b, lead)| format!("block {} lead {lead}", b + 1))
+                .map(|(b, lead)| {
+                    let preds = &self.predictions[l][b];
+                    let of = |c: Prediction| {
+                        preds
+                            .iter()
+                            .filter(|p| p.1 == c)
+                            .map(|p| self.names[p.0].clone())
+                            .collect::<Vec<_>>()
+                    };
+                    let mut parts = Vec::new();
+                    for (c, word) in [
+                        (Prediction::Fixed, "fixed"),
+                        (Prediction::Planned, "planned"),
+                        (Prediction::Circular, "circular"),
+                    ] {
+                        let names = of(c);
+                        if !names.is_empty() {
+                            parts.push(format!("{word} {}", names.join(", ")));
+                        }
+                    }
+                    if parts.is_empty() {
+                        format!("block {} lead {lead}", b + 1)
+                    } else {
+                        format!(
+                            "block {} lead {lead} (predictions at n+{lead}: {})",
+                            b + 1,
+                            parts.join("; ")
+                        )
+                    }
+                })
                 .collect();
             writeln!(
                 f,

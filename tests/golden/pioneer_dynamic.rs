@@ -209,8 +209,8 @@ impl PioneerDynamicGains {
 ///    u_n = [vc, wc] (each finite)
 ///    remember [theta_ez, v_ez, w_ez]  (30)
 /// timing: λ₁ = 2 (the tracked rows can only be placed 3 samples ahead); controllability indices: C(theta) = 2, C(v) = 1, C(w) = 1
-///  level 1: block 1 lead 2; in the per-step design its decisions reach the tracked states 0 samples late
-///  level 2: block 1 lead 1, block 2 lead 0; in the per-step design its decisions reach the tracked states 1 sample late
+///  level 1: block 1 lead 2 (predictions at n+2: planned x, y); in the per-step design its decisions reach the tracked states 0 samples late
+///  level 2: block 1 lead 1 (predictions at n+1: fixed theta), block 2 lead 0; in the per-step design its decisions reach the tracked states 1 sample late
 ///  level 3: block 1 lead 0; in the per-step design its decisions reach the tracked states 2 samples late
 ///  a lead-shifted design would keep past decisions (theta_ez 1, v_ez 2, w_ez 1) and preview r_n … r_n+3
 /// ```

@@ -120,7 +120,7 @@ impl PioneerKinematicIntegralGains {
 ///    u_n = [v, w] (each finite)
 ///    remember [theta_ez]  (30)
 /// timing: λ₁ = 1 (the tracked rows can only be placed 2 samples ahead); controllability indices: C(theta) = 1
-///  level 1: block 1 lead 1; in the per-step design its decisions reach the tracked states 0 samples late
+///  level 1: block 1 lead 1 (predictions at n+1: planned x, y); in the per-step design its decisions reach the tracked states 0 samples late
 ///  level 2: block 1 lead 0; in the per-step design its decisions reach the tracked states 1 sample late
 ///  a lead-shifted design would keep past decisions (theta_ez 1) and preview r_n … r_n+2
 /// ```

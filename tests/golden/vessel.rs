@@ -218,8 +218,8 @@ impl VesselGains {
 ///    remember [psi_ez, u_ez, r_ez]  (30)
 /// internal dynamics (measured): v
 /// timing: λ₁ = 2 (the tracked rows can only be placed 3 samples ahead); controllability indices: C(psi) = 2, C(u) = 1, C(r) = 1
-///  level 1: block 1 lead 2; in the per-step design its decisions reach the tracked states 0 samples late
-///  level 2: block 1 lead 1, block 2 lead 0; in the per-step design its decisions reach the tracked states 1 sample late
+///  level 1: block 1 lead 2 (predictions at n+2: planned x, y; circular v); in the per-step design its decisions reach the tracked states 0 samples late
+///  level 2: block 1 lead 1 (predictions at n+1: fixed psi), block 2 lead 0; in the per-step design its decisions reach the tracked states 1 sample late
 ///  level 3: block 1 lead 0; in the per-step design its decisions reach the tracked states 2 samples late
 ///  a lead-shifted design would keep past decisions (psi_ez 1, u_ez 2, r_ez 1) and preview r_n … r_n+3
 ///  internal v: this step's command reaches it at sample n+2
