@@ -355,7 +355,7 @@ fn interpreted_table(s: &[Sample]) {
     let mut g = generated();
     let p = DynamicPreset::default().model();
     let dynm = load("PioneerDynamic");
-    let params = [p.a1, p.a2, p.a3, p.a4, p.a5, p.a6];
+    let params = p.param_values();
     let mut idyn = dynm
         .controller(&params, &[0.5; 5], T, Some(Extrapolation::First))
         .expect("valid");

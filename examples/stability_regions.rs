@@ -49,9 +49,9 @@ fn intervals(ks: &[f64], stable: &[bool]) -> String {
 
 fn main() {
     let p = DynamicPreset::default().model();
-    let dynamic = vec![p.a1, p.a2, p.a3, p.a4, p.a5, p.a6];
+    let dynamic = p.param_values().to_vec();
     let v = Vessel::NOMINAL;
-    let vessel = vec![v.m11, v.m22, v.m33, v.d11, v.d22, v.d33];
+    let vessel = v.param_values().to_vec();
     let rover = include_str!("../scenarios/plants/rover.rs");
     #[rustfmt::skip]
     let designs: Vec<Design> = vec![
@@ -103,7 +103,7 @@ fn main() {
                 if rho < best.0 {
                     best = (rho, k);
                 }
-                rho < 1.0 - labc::stability::MARGIN
+                labc::stability::Verdict::of(rho) == labc::stability::Verdict::Stable
             })
             .collect();
         println!(

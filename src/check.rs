@@ -243,11 +243,7 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
     let code = m.code().expect("gain_names checked the design");
     let program = code.program();
     let continuous = program.continuous();
-    let tracked: Vec<String> = code
-        .tracked()
-        .iter()
-        .map(|&i| code.state_names()[i].clone())
-        .collect();
+    let tracked: Vec<String> = code.tracked_names().iter().map(|s| s.to_string()).collect();
     let default = if continuous { 1.0 } else { 0.5 };
     let gains = parse_gains(o.gains.as_deref(), &names, &tracked, default)
         .map_err(|e| format!("--gains: {e}"))?;

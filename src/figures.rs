@@ -105,6 +105,13 @@ fn ramp(t: f64) -> RGBColor {
     }
 }
 
+/// A chart over `f64 × f64`.
+type Chart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
 /// The range of values with a 5 % margin (a unit range around a constant).
 fn span(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
@@ -215,14 +222,7 @@ fn category_chart<'a, DB: DrawingBackend>(
     y_label: &str,
     names: &[String],
     top: f64,
-) -> Result<
-    ChartContext<
-        'a,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-    String,
-> {
+) -> Result<Chart<'a, DB>, String> {
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     let n = names.len() as f64;
     let mut chart = ChartBuilder::on(root)
@@ -324,14 +324,7 @@ fn cell_chart<'a, DB: DrawingBackend>(
     ys: &[f64],
     z: &[Vec<Option<f64>>],
     color: &dyn Fn(Option<f64>) -> RGBColor,
-) -> Result<
-    ChartContext<
-        'a,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-    String,
-> {
+) -> Result<Chart<'a, DB>, String> {
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     let dx = if xs.len() > 1 { xs[1] - xs[0] } else { 1.0 };
     let dy = if ys.len() > 1 { ys[1] - ys[0] } else { 1.0 };
@@ -370,11 +363,7 @@ type Grid<'a> = (&'a [f64], &'a [f64], &'a [Vec<Option<f64>>]);
 
 /// The legend of a cell chart: white on a dark box at `position`.
 fn white_legend<'a, DB: DrawingBackend + 'a>(
-    chart: &mut ChartContext<
-        'a,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
+    chart: &mut Chart<'a, DB>,
     position: SeriesLabelPosition,
 ) -> Result<(), String> {
     chart

@@ -45,7 +45,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
-use labc_codegen::interpret::{intern, Code, InterpretedModel, Interpreter};
+use labc_codegen::interpret::{Code, InterpretedModel, Interpreter};
 use labc_codegen::Derived;
 use labc_core::{Controller, DesignError, Extrapolation, Model, StepError, StepInput};
 
@@ -140,7 +140,7 @@ impl SourceModel {
             .program()
             .gain_states
             .iter()
-            .map(|&i| code.state_names()[i].clone())
+            .map(|&i| code.state_names()[i].to_string())
             .collect())
     }
 
@@ -201,15 +201,10 @@ impl SourceModel {
     /// # Errors
     /// A wrong number of parameters or a non-finite one.
     pub fn plant(&self, params: &[f64]) -> Result<InterpretedPlant, String> {
-        let m = &self.derived.model;
-        let model = InterpretedModel::new(m, params)?;
-        fn names<T: ToString>(v: &[T]) -> &'static [&'static str] {
-            let v: Vec<&'static str> = v.iter().map(|i| intern(&i.to_string())).collect();
-            intern_list(&v)
-        }
+        let model = InterpretedModel::new(&self.derived.model, params)?;
         Ok(InterpretedPlant {
-            states: names(&m.states),
-            inputs: names(&m.inputs),
+            states: intern_list(model.state_names()),
+            inputs: intern_list(model.input_names()),
             model,
         })
     }
@@ -231,10 +226,10 @@ impl SourceModel {
         let interp =
             Interpreter::with_code(Arc::clone(&code), params, gains, period, extrapolation)?;
         Ok(InterpretedController {
-            states: intern_list(code.static_state_names()),
-            inputs: intern_list(code.static_input_names()),
-            tracked: intern_list(code.static_tracked_names()),
-            decided: intern_list(code.static_decided_names()),
+            states: intern_list(code.state_names()),
+            inputs: intern_list(code.input_names()),
+            tracked: intern_list(code.tracked_names()),
+            decided: intern_list(code.decided_names()),
             continuous: code.program().continuous(),
             accel: code.program().reads_accelerations(),
             integral: !code.program().integrators.is_empty(),

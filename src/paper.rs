@@ -138,16 +138,7 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
             .zip(on_flow)
             .map(|((name, r), (_, flow))| {
                 let flow = flow.ok().map(|f| f.spectral_radius);
-                let r = r.map(|r| {
-                    let at = r.modes.first().map_or(String::new(), |m| {
-                        m.lives_in
-                            .iter()
-                            .map(|(l, _)| l.clone())
-                            .collect::<Vec<_>>()
-                            .join(", ")
-                    });
-                    (r.spectral_radius, at, flow)
-                });
+                let r = r.map(|r| (r.spectral_radius, r.slowest_in(), flow));
                 (name, r)
             })
             .collect();
@@ -598,6 +589,14 @@ pub fn claims(scenarios: &[ScenarioRuns]) -> Vec<Claim> {
         v.sort_by(|a, b| a.1.total_cmp(&b.1));
         v
     };
+    // The ranking as text, `C4 9.801 < C3 9.807 < …`.
+    let list = |s: &ScenarioRuns, key: fn(&RunResult) -> f64| {
+        rank(s, key)
+            .iter()
+            .map(|(n, v)| format!("{n} {v:.3}"))
+            .collect::<Vec<_>>()
+            .join(" < ")
+    };
     let total = |r: &RunResult| r.metrics.cost;
     let settled = |r: &RunResult| r.metrics.cost_after_settle;
     if let Some(eight) = by_name("eight") {
@@ -619,22 +618,15 @@ pub fn claims(scenarios: &[ScenarioRuns]) -> Vec<Claim> {
                 .collect::<Vec<_>>()
                 .join(", ")
         };
-        let list = |key| {
-            rank(eight, key)
-                .iter()
-                .map(|(n, v)| format!("{n} {v:.3}"))
-                .collect::<Vec<_>>()
-                .join(" < ")
-        };
         out.push(Claim {
             claim: "on the eight, C5 has the lowest tracking cost, up to 25 % below C6–C8".into(),
             total: best(total),
             settled: best(settled),
             evidence: format!(
                 "total: {}; C5 against C6–C8: {}. After settling: {}; C5 against C6–C8: {}",
-                list(total),
+                list(eight, total),
                 rel(total),
-                list(settled),
+                list(eight, settled),
                 rel(settled)
             ),
         });
@@ -656,18 +648,15 @@ pub fn claims(scenarios: &[ScenarioRuns]) -> Vec<Claim> {
                 .fold(f64::INFINITY, f64::min);
             labc < lit
         };
-        let list = |key| {
-            rank(sine, key)
-                .iter()
-                .map(|(n, v)| format!("{n} {v:.3}"))
-                .collect::<Vec<_>>()
-                .join(" < ")
-        };
         out.push(Claim {
             claim: "under disturbances (sine-disturbed), C4 and C5 track best".into(),
             total: top2(total),
             settled: top2(settled),
-            evidence: format!("total: {}; after settling: {}", list(total), list(settled)),
+            evidence: format!(
+                "total: {}; after settling: {}",
+                list(sine, total),
+                list(sine, settled)
+            ),
         });
         out.push(Claim {
             claim: "under disturbances, every one of C1–C5 beats every one of C6–C8".into(),
@@ -814,13 +803,7 @@ fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> St
                     s,
                     "| {} | {name} | {rho:.4} | {} | {at} | {} |",
                     sc.name,
-                    if *rho < 1.0 - labc_codegen::stability::MARGIN {
-                        "stable"
-                    } else if (*rho - 1.0).abs() <= labc_codegen::stability::MARGIN {
-                        "marginal"
-                    } else {
-                        "unstable"
-                    },
+                    labc_codegen::stability::Verdict::of(*rho).name(),
                     flow.map_or("–".to_string(), |f| format!("{f:.4}"))
                 ),
                 Err(e) => writeln!(s, "| {} | {name} | – | not analysed: {e} | | |", sc.name),

@@ -929,7 +929,7 @@ impl Ctx<'_> {
                 let [a1, a2, a3, a4, a5, a6] = self.scaled(
                     spec,
                     labc_models::PioneerDynamic::PARAM_NAMES,
-                    [m.a1, m.a2, m.a3, m.a4, m.a5, m.a6],
+                    m.param_values(),
                 )?;
                 let m = labc_models::PioneerDynamic {
                     a1,
@@ -951,11 +951,8 @@ impl Ctx<'_> {
                 Ok(match model {
                     PlantModel::Vessel => {
                         let v = Vessel::NOMINAL;
-                        let [m11, m22, m33, d11, d22, d33] = self.scaled(
-                            spec,
-                            Vessel::PARAM_NAMES,
-                            [v.m11, v.m22, v.m33, v.d11, v.d22, v.d33],
-                        )?;
+                        let [m11, m22, m33, d11, d22, d33] =
+                            self.scaled(spec, Vessel::PARAM_NAMES, v.param_values())?;
                         let v = Vessel {
                             m11,
                             m22,
@@ -1202,8 +1199,6 @@ pub struct Scenario {
     file: ScenarioFile,
     path: PathBuf,
     plant: Box<dyn Model>,
-    /// The parameter names of a plant from a file.
-    plant_params: Vec<String>,
     x0: Vec<f64>,
     reference: Box<dyn Trajectory>,
     config: SimConfig,
@@ -1267,15 +1262,10 @@ impl Scenario {
             .zip(own)
             .map(|(c, own)| own.unwrap_or_else(|| plant_limits(c.input_names(), &limits)))
             .collect();
-        let plant_params = match &file.plant.model {
-            PlantModelSpec::File(f) => f.params.keys().cloned().collect(),
-            PlantModelSpec::Builtin(_) => Vec::new(),
-        };
         Ok(Scenario {
             name,
             path: path.to_path_buf(),
             plant,
-            plant_params,
             x0,
             reference,
             config: SimConfig {
@@ -1412,10 +1402,7 @@ impl Scenario {
                     "controller `{name}`: its design is not stable on its own model at these gains (ρ = {:.4} about a line at {:.3} m/s, slowest mode in {}); `labc check` explains",
                     r.spectral_radius,
                     r.speed,
-                    r.modes
-                        .first()
-                        .map(|m| m.lives_in.iter().map(|(l, _)| l.as_str()).collect::<Vec<_>>().join(", "))
-                        .unwrap_or_default()
+                    r.slowest_in()
                 )),
                 Err(e) => Some(format!("controller `{name}`: stability not analysed: {e}")),
             })
@@ -1433,7 +1420,8 @@ impl Scenario {
             PlantModelSpec::Builtin(PlantModel::PioneerKinematic) => {
                 own(PioneerKinematic::PARAM_NAMES)
             }
-            PlantModelSpec::File(_) => self.plant_params.clone(),
+            // Every parameter is given by name (`params_by_name` checked it).
+            PlantModelSpec::File(f) => f.params.keys().cloned().collect(),
         }
     }
 
@@ -1676,7 +1664,7 @@ fn build_unconstrained(
     }
     Ok(match spec {
         ControllerSpec::Labc(l) => {
-            Box::new(file_controller(l, t, path).map_err(|(k, m)| err(k, m))?)
+            Box::new(file_controller(spec, l, t, path).map_err(|(k, m)| err(k, m))?)
         }
         ControllerSpec::LabcC1(l) => l
             .build(
@@ -1798,23 +1786,108 @@ fn build_unconstrained(
     })
 }
 
+/// A LABC controller's design as a declaration: its model, the parameters in declaration
+/// order, the gains in the design's order and the integral gains (`K_I` per integrator, window,
+/// limit, β) when the entry sets integral action.
+struct Design {
+    model: crate::interpreted::SourceModel,
+    params: Vec<f64>,
+    gains: Vec<f64>,
+    integral: Option<(Vec<f64>, f64, f64, f64)>,
+}
+
+impl Design {
+    /// The design of a LABC entry: a built-in kind's declaration (`LABC_DECLARATION`) with the
+    /// parameters it is built with, or a `kind = "labc"` entry's model read from its file.
+    /// Errors name the key.
+    fn of(spec: &ControllerSpec, path: &Path) -> Result<Self, (&'static str, String)> {
+        use labc_models::{PioneerDynamic, PioneerExact};
+        let (l, _) = spec
+            .labc()
+            .ok_or(("kind", "not a LABC controller".to_string()))?;
+        let dynamic = || DynamicPreset::default().model().param_values().to_vec();
+        let builtin = |decl: &str, params: Vec<f64>| {
+            crate::interpreted::SourceModel::parse(decl, "(declaration)", None)
+                .map(|m| (m, params))
+                .map_err(|e| ("kind", e))
+        };
+        let (model, params) = match spec {
+            ControllerSpec::LabcC1(_) => builtin(PioneerContinuous::LABC_DECLARATION, vec![])?,
+            ControllerSpec::LabcC2(_) if l.integral.is_some() => {
+                builtin(PioneerKinematicIntegral::LABC_DECLARATION, vec![])?
+            }
+            ControllerSpec::LabcC2(_) => builtin(PioneerKinematic::LABC_DECLARATION, vec![])?,
+            ControllerSpec::LabcC3(_) => builtin(PioneerTrapezoidal::LABC_DECLARATION, vec![])?,
+            ControllerSpec::LabcC4(_) => {
+                builtin(PioneerDynamicContinuous::LABC_DECLARATION, dynamic())?
+            }
+            ControllerSpec::LabcC5(_) => builtin(PioneerExact::LABC_DECLARATION, vec![])?,
+            ControllerSpec::LabcDynamic(_) => builtin(PioneerDynamic::LABC_DECLARATION, dynamic())?,
+            ControllerSpec::LabcVessel(_) => builtin(
+                Vessel::LABC_DECLARATION,
+                Vessel::NOMINAL.param_values().to_vec(),
+            )?,
+            _ => {
+                let f = l.model.as_ref().ok_or(("model", "missing".to_string()))?;
+                let m = f.load(path).map_err(|e| ("model", e))?;
+                let p = m
+                    .params_by_name(&f.params)
+                    .map_err(|e| ("model.params", e))?;
+                (m, p)
+            }
+        };
+        let names = model.gain_names().map_err(|e| ("model", e))?;
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        let gains = l.gains_vec(&names).map_err(|e| ("gains", e))?;
+        let integral = match &l.integral {
+            None => None,
+            Some(i) => {
+                let program = model
+                    .code()
+                    .expect("gain_names checked the design")
+                    .program();
+                if program.integrators.is_empty() {
+                    return Err((
+                        "integral",
+                        format!(
+                            "model `{}` declares no integral action (`integral = …` in its declaration)",
+                            model.name()
+                        ),
+                    ));
+                }
+                if program.integral_order != 1 {
+                    return Err((
+                        "integral",
+                        format!(
+                            "the design has integral action of order {}; scenario files set first-order integral gains only",
+                            program.integral_order
+                        ),
+                    ));
+                }
+                let (ki, window, limit, beta) = i.values();
+                Some((vec![ki; program.integrators.len()], window, limit, beta))
+            }
+        };
+        Ok(Design {
+            model,
+            params,
+            gains,
+            integral,
+        })
+    }
+}
+
 /// The controller of a `kind = "labc"` entry: its model read from the file, its gains by the
 /// design's state names, the extrapolation where the design extrapolates, and integral action
 /// where it has it. Errors name the key.
 fn file_controller(
+    spec: &ControllerSpec,
     l: &LabcSpec,
     t: f64,
     path: &Path,
 ) -> Result<crate::interpreted::InterpretedController, (&'static str, String)> {
-    let spec = l.model.as_ref().expect("checked by the caller");
-    let m = spec.load(path).map_err(|e| ("model", e))?;
-    let params = m
-        .params_by_name(&spec.params)
-        .map_err(|e| ("model.params", e))?;
-    let names = m.gain_names().map_err(|e| ("model", e))?;
-    let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    let gains = l.gains_vec(&names).map_err(|e| ("gains", e))?;
-    let program = m.code().expect("a design").program();
+    let d = Design::of(spec, path)?;
+    let program = d.model.code().expect("a design").program();
     let extrapolates = program
         .stmts
         .iter()
@@ -1822,31 +1895,12 @@ fn file_controller(
     l.no_extrapolation(extrapolates)
         .map_err(|e| ("extrapolation", e))?;
     let order = l.extrapolation.map(ExtrapolationName::order);
-    let mut c = m
-        .controller(&params, &gains, t, order)
+    let mut c = d
+        .model
+        .controller(&d.params, &d.gains, t, order)
         .map_err(|e| ("gains", e))?;
-    if let Some(i) = &l.integral {
-        if !c.has_integral() {
-            return Err((
-                "integral",
-                format!(
-                    "model `{}` declares no integral action (`integral = …` in its declaration)",
-                    m.name()
-                ),
-            ));
-        }
-        let program = m.code().expect("a design").program();
-        if program.integral_order != 1 {
-            return Err((
-                "integral",
-                format!(
-                    "the design has integral action of order {}; scenario files set first-order integral gains only",
-                    program.integral_order
-                ),
-            ));
-        }
-        let (ki, window, limit, beta) = i.values();
-        c.set_integral(&vec![ki; program.integrators.len()], window, limit, beta)
+    if let Some((ki, window, limit, beta)) = &d.integral {
+        c.set_integral(ki, *window, *limit, *beta)
             .map_err(|e| ("integral", e))?;
     }
     Ok(c)
@@ -1860,90 +1914,22 @@ fn design_stability(
     nominal: &labc_codegen::stability::Nominal,
     on_flow: bool,
 ) -> DesignReport {
-    use labc_models::{PioneerDynamic, PioneerExact as Exact};
     let (l, _) = spec.labc().ok_or("not a LABC controller")?;
-    let dynamic = || {
-        let m = DynamicPreset::default().model();
-        vec![m.a1, m.a2, m.a3, m.a4, m.a5, m.a6]
-    };
-    let v = Vessel::NOMINAL;
-    let (model, params) = match spec {
-        ControllerSpec::LabcC1(_) => (
-            SourceModelRef::Decl(PioneerContinuous::LABC_DECLARATION),
-            vec![],
-        ),
-        ControllerSpec::LabcC2(_) if l.integral.is_some() => (
-            SourceModelRef::Decl(PioneerKinematicIntegral::LABC_DECLARATION),
-            vec![],
-        ),
-        ControllerSpec::LabcC2(_) => (
-            SourceModelRef::Decl(PioneerKinematic::LABC_DECLARATION),
-            vec![],
-        ),
-        ControllerSpec::LabcC3(_) => (
-            SourceModelRef::Decl(PioneerTrapezoidal::LABC_DECLARATION),
-            vec![],
-        ),
-        ControllerSpec::LabcC4(_) => (
-            SourceModelRef::Decl(PioneerDynamicContinuous::LABC_DECLARATION),
-            dynamic(),
-        ),
-        ControllerSpec::LabcC5(_) => (SourceModelRef::Decl(Exact::LABC_DECLARATION), vec![]),
-        ControllerSpec::LabcDynamic(_) => (
-            SourceModelRef::Decl(PioneerDynamic::LABC_DECLARATION),
-            dynamic(),
-        ),
-        ControllerSpec::LabcVessel(_) => (
-            SourceModelRef::Decl(Vessel::LABC_DECLARATION),
-            vec![v.m11, v.m22, v.m33, v.d11, v.d22, v.d33],
-        ),
-        ControllerSpec::Labc(_) => (SourceModelRef::File, vec![]),
-        _ => return Err("not a LABC controller".into()),
-    };
-    let (m, params) = match model {
-        SourceModelRef::Decl(d) => (
-            crate::interpreted::SourceModel::parse(d, "(declaration)", None)?,
-            params,
-        ),
-        SourceModelRef::File => {
-            let f = l.model.as_ref().ok_or("no model")?;
-            let m = f.load(path)?;
-            let p = m.params_by_name(&f.params)?;
-            (m, p)
-        }
-    };
-    let names = m.gain_names()?;
-    let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    let gains = l.gains_vec(&names)?;
-    let integral = match (&l.integral, m.code()) {
-        (Some(i), Some(code)) if !code.program().integrators.is_empty() => {
-            let (ki, window, limit, _) = i.values();
-            Some((vec![ki; code.program().integrators.len()], window, limit))
-        }
-        _ => None,
-    };
+    let d = Design::of(spec, path).map_err(|(key, e)| format!("`{key}`: {e}"))?;
     let settings = labc_codegen::stability::Settings {
-        params,
-        gains,
+        params: d.params,
+        gains: d.gains,
         period,
         extrapolation: l.extrapolation.map(ExtrapolationName::order),
-        integral,
+        integral: d.integral.map(|(ki, window, limit, _)| (ki, window, limit)),
         on_flow,
     };
-    let mut cl = labc_codegen::stability::ClosedLoop::new(m.derived(), &settings)?;
-    cl.report(&m.name(), nominal)
+    let mut cl = labc_codegen::stability::ClosedLoop::new(d.model.derived(), &settings)?;
+    cl.report(&d.model.name(), nominal)
 }
 
 /// A LABC controller's stability report, or why it could not be analysed.
 pub type DesignReport = Result<labc_codegen::stability::StabilityReport, String>;
-
-/// Where a LABC controller's declaration comes from.
-enum SourceModelRef {
-    /// A built-in model's `LABC_DECLARATION`.
-    Decl(&'static str),
-    /// The controller's `model` file.
-    File,
-}
 
 fn positive(v: &f64) -> Result<(), String> {
     if v.is_finite() && *v > 0.0 {

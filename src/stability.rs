@@ -21,7 +21,7 @@
 //! ```
 
 pub use labc_codegen::stability::{
-    ClosedLoop, LevelLag, Mode, Nominal, Settings, StabilityReport, MARGIN,
+    ClosedLoop, LevelLag, Mode, Nominal, Settings, StabilityReport, Verdict, MARGIN,
 };
 
 /// The stability report of the design declared by `declaration` (a generated type's

@@ -474,32 +474,28 @@ fn a_plant_and_its_controller_read_from_a_source_file_run_from_the_command_line(
     assert!((last[col("y")] - last[col("y_ref")]).abs() < 0.05);
     // The tuner knows a controller from a file: its gains by the design's state names.
     let tuned = dir.join("tuned.toml");
-    let o = labc(&[
-        "tune",
-        dir.join("rover.toml").to_str().unwrap(),
-        "--controller",
-        "LABC-rover",
-        "--budget",
-        "4",
-        "--write",
-        tuned.to_str().unwrap(),
-    ]);
+    let (scenario, out) = (dir.join("rover.toml"), tuned.to_str().unwrap().to_string());
+    let tune = |budget: &str, extra: &[&str]| {
+        let mut args = vec![
+            "tune",
+            scenario.to_str().unwrap(),
+            "--controller",
+            "LABC-rover",
+            "--budget",
+            budget,
+            "--write",
+            &out,
+        ];
+        args.extend_from_slice(extra);
+        labc(&args)
+    };
+    let o = tune("4", &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = std::fs::read_to_string(&tuned).unwrap();
     assert!(text.contains("gains = { x = "), "{text}");
     assert!(labc::scenario::Scenario::load(&tuned).is_ok());
     // With --stable the tuned gains are stable on the design's own model.
-    let o = labc(&[
-        "tune",
-        dir.join("rover.toml").to_str().unwrap(),
-        "--controller",
-        "LABC-rover",
-        "--budget",
-        "8",
-        "--stable",
-        "--write",
-        tuned.to_str().unwrap(),
-    ]);
+    let o = tune("8", &["--stable"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = labc::scenario::Scenario::load(&tuned).unwrap();
     let st = s.stability();

@@ -585,7 +585,7 @@ fn bounds_on_decided_references_hold_and_the_interpreter_agrees() {
         .find(|d| d.model.name == "PioneerDynamic")
         .unwrap();
     let program = &d.controller.as_ref().unwrap().program;
-    let params = [p.a1, p.a2, p.a3, p.a4, p.a5, p.a6];
+    let params = p.param_values();
     let mut interp = Interpreter::new(
         &d.model,
         program,

@@ -12,20 +12,23 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// `params = { name = value, … }` of a model's parameter values.
+fn params_toml(names: &[&str], values: &[f64]) -> String {
+    let items: Vec<String> = names
+        .iter()
+        .zip(values)
+        .map(|(n, v)| format!("{n} = {v:?}"))
+        .collect();
+    format!("params = {{ {} }}", items.join(", "))
+}
+
 fn dynamic_params() -> String {
     let m = DynamicPreset::default().model();
-    format!(
-        "params = {{ a1 = {:?}, a2 = {:?}, a3 = {:?}, a4 = {:?}, a5 = {:?}, a6 = {:?} }}",
-        m.a1, m.a2, m.a3, m.a4, m.a5, m.a6
-    )
+    params_toml(labc::models::PioneerDynamic::PARAM_NAMES, &m.param_values())
 }
 
 fn vessel_params() -> String {
-    let v = Vessel::NOMINAL;
-    format!(
-        "params = {{ m11 = {:?}, m22 = {:?}, m33 = {:?}, d11 = {:?}, d22 = {:?}, d33 = {:?} }}",
-        v.m11, v.m22, v.m33, v.d11, v.d22, v.d33
-    )
+    params_toml(Vessel::PARAM_NAMES, &Vessel::NOMINAL.param_values())
 }
 
 /// The declaration (file, model, parameters) of a built-in LABC kind's controller.
@@ -306,11 +309,7 @@ fn the_interpreter_in_f32_follows_f64() {
     let p = DynamicPreset::default().model();
     for (name, params, nx) in [
         ("PioneerKinematic", vec![], 3),
-        (
-            "PioneerDynamic",
-            vec![p.a1, p.a2, p.a3, p.a4, p.a5, p.a6],
-            5,
-        ),
+        ("PioneerDynamic", p.param_values().to_vec(), 5),
     ] {
         let m = labc::interpreted::SourceModel::parse(&pioneer, "pioneer.rs", Some(name)).unwrap();
         let code = m.code().unwrap().clone();

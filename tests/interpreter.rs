@@ -171,7 +171,7 @@ fn the_interpreter_is_the_compiled_controller() {
         let mut c =
             PioneerDynamicController::new(p, PioneerDynamicGains::from_array(k), 0.1, order)
                 .unwrap();
-        let params = [p.a1, p.a2, p.a3, p.a4, p.a5, p.a6];
+        let params = p.param_values();
         compare(
             &model(pioneer, "PioneerDynamic"),
             &mut c,
@@ -183,7 +183,7 @@ fn the_interpreter_is_the_compiled_controller() {
         let v = Vessel::NOMINAL;
         let k = [0.95, 0.9, 0.85, 0.8, 0.75];
         let mut c = VesselController::new(v, VesselGains::from_array(k), 0.1, order).unwrap();
-        let params = [v.m11, v.m22, v.m33, v.d11, v.d22, v.d33];
+        let params = v.param_values();
         compare(&model(vessel, "Vessel"), &mut c, &params, &k, order);
     }
 }
@@ -228,7 +228,7 @@ fn the_interpreter_is_the_compiled_controller_in_every_discretisation() {
         order,
     )
     .unwrap();
-    let params = [p.a1, p.a2, p.a3, p.a4, p.a5, p.a6];
+    let params = p.param_values();
     compare(
         &model(pioneer, "PioneerDynamicContinuous"),
         &mut c,

@@ -179,7 +179,7 @@ fn interpreted_steps_do_not_allocate() {
     assert_eq!(interpreted::<3, 2, 2>(&c2, &[], 0.9), 0, "interpreted C2");
     let p = DynamicPreset::P3dxLaser.model();
     let d = load("PioneerDynamic");
-    let params = [p.a1, p.a2, p.a3, p.a4, p.a5, p.a6];
+    let params = p.param_values();
     assert_eq!(
         interpreted::<5, 2, 2>(&d, &params, 0.5),
         0,

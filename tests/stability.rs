@@ -88,9 +88,9 @@ fn source(decl: &str, name: &str) -> SourceModel {
 #[test]
 fn the_dual_jacobian_is_a_central_difference_of_the_map() {
     let p = labc::models::DynamicPreset::default().model();
-    let dynamic = [p.a1, p.a2, p.a3, p.a4, p.a5, p.a6];
+    let dynamic = p.param_values();
     let v = labc::models::Vessel::NOMINAL;
-    let vessel = [v.m11, v.m22, v.m33, v.d11, v.d22, v.d33];
+    let vessel = v.param_values();
     let vessel_src = std::fs::read_to_string("labc-models/src/vessel.rs").unwrap();
     let vessel_model = SourceModel::parse(&vessel_src, "vessel.rs", Some("Vessel")).unwrap();
     let kinked = source(
@@ -193,6 +193,15 @@ fn measured_decay(mut step: impl FnMut(usize) -> f64, rho: f64) -> f64 {
     (e[end + 2] / e[start + 2]).powf(1.0 / (end - start) as f64)
 }
 
+/// One sample of the Euler unicycle under the command `u = (V, W)`, written by hand.
+fn unicycle(x: [f64; 3], u: [f64; 2]) -> [f64; 3] {
+    [
+        x[0] + T * u[0] * x[2].cos(),
+        x[1] + T * u[0] * x[2].sin(),
+        x[2] + T * u[1],
+    ]
+}
+
 /// The reference of the line at sample `n` (`z_ref,n`).
 fn line(n: usize) -> [f64; 2] {
     let (speed, heading): (f64, f64) = (0.3, 0.4); // LINE
@@ -238,11 +247,7 @@ fn the_spectral_radius_is_the_decay_rate_of_the_simulated_error() {
             }
             let (r, rn) = (line(k), line(k + 1));
             let u = c.step(&x, &r, &rn).unwrap();
-            x = [
-                x[0] + T * u[0] * x[2].cos(),
-                x[1] + T * u[0] * x[2].sin(),
-                x[2] + T * u[1],
-            ];
+            x = unicycle(x, u);
             let rn = line(k + 1);
             (x[0] - rn[0]).hypot(x[1] - rn[1])
         };
@@ -323,11 +328,7 @@ fn known_cases() {
     for n in 0..300 {
         let (r, rn) = ([0.3 * n as f64 * T, 0.0], [0.3 * (n + 1) as f64 * T, 0.0]);
         let Ok(u) = c.step(&x, &r, &rn) else { break };
-        x = [
-            x[0] + T * u[0] * x[2].cos(),
-            x[1] + T * u[0] * x[2].sin(),
-            x[2] + T * u[1],
-        ];
+        x = unicycle(x, u);
         assert!(x.iter().all(|v| v.is_finite()));
         if n >= 200 {
             error = error.max((x[0] - rn[0]).hypot(x[1] - rn[1]));
@@ -409,11 +410,7 @@ fn on_a_circle_the_spectral_radius_is_the_simulated_decay_and_a_wide_circle_is_a
                 x[2] -= 1e-2;
             }
             let u = c.step(&x, &at(k), &at(k + 1)).unwrap();
-            x = [
-                x[0] + T * u[0] * x[2].cos(),
-                x[1] + T * u[0] * x[2].sin(),
-                x[2] + T * u[1],
-            ];
+            x = unicycle(x, u);
             let rn = at(k + 1);
             (x[0] - rn[0]).hypot(x[1] - rn[1])
         };

@@ -26,7 +26,6 @@ use std::collections::BTreeMap;
 use std::fmt;
 
 use crate::analysis::{Plan, Unknown};
-use crate::expr::{Arena, NodeId};
 use crate::model::Model;
 
 /// The timing structure of a derived design ([`structure`]).
@@ -64,20 +63,6 @@ pub enum Prediction {
     /// It depends on this step's decisions but no decision places it (an internal state): it
     /// needs fixed-point passes over the step.
     Circular,
-}
-
-/// The variables an expression reads.
-fn reads(arena: &Arena, e: NodeId, out: &mut Vec<crate::expr::VarId>) {
-    use crate::expr::Node;
-    match arena.node(e) {
-        Node::Const(_) => {}
-        Node::Var(v) => out.push(v),
-        Node::Add(a, b) | Node::Mul(a, b) | Node::Div(a, b) | Node::Atan2(a, b) => {
-            reads(arena, a, out);
-            reads(arena, b, out);
-        }
-        Node::Neg(a) | Node::Powi(a, _) | Node::Call(_, a) => reads(arena, a, out),
-    }
 }
 
 /// The timing structure of `plan` (derived from `model`).
@@ -148,8 +133,7 @@ pub fn structure(model: &Model, plan: &Plan) -> Structure {
     let input_vars: Vec<u32> = model.input_vars.iter().map(|v| v.0).collect();
     let deps: Vec<(bool, Vec<usize>)> = (0..nx)
         .map(|i| {
-            let mut vars = Vec::new();
-            reads(&model.arena, model.rhs[i], &mut vars);
+            let vars = model.arena.vars_of(model.rhs[i]);
             let direct = vars.iter().any(|v| input_vars.contains(&v.0));
             let states = vars
                 .iter()

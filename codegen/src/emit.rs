@@ -184,6 +184,7 @@ pub(crate) fn emit_model(
         .collect();
     let param_strs = name_lits(&model.params);
     let params = &model.params;
+    let np = params.len();
     let param_docs: Vec<String> = model
         .params
         .iter()
@@ -283,6 +284,11 @@ pub(crate) fn emit_model(
             pub const INPUT_LIMITS: [f64; #nu] = [#(#input_limits),*];
             /// Parameter names (the struct's fields).
             pub const PARAM_NAMES: &'static [&'static str] = &[#(#param_strs),*];
+
+            /// The parameters' values, in [`Self::PARAM_NAMES`] order.
+            pub const fn param_values(&self) -> [f64; #np] {
+                [#(self.#params),*]
+            }
 
             /// Drift `f(x)` of `ẋ = f(x) + g(x) u`.
             pub fn drift(&self, x: &[f64; #nx]) -> [f64; #nx] {

@@ -47,11 +47,6 @@ pub fn intern(s: &str) -> &'static str {
     n
 }
 
-/// Interned names.
-fn interned(v: &[String]) -> Vec<&'static str> {
-    v.iter().map(|s| intern(s)).collect()
-}
-
 /// One instruction of a tape: its result is the register of its own index.
 #[derive(Clone, Copy, Debug)]
 enum Ins {
@@ -188,6 +183,15 @@ impl Dynamics {
         }
     }
 
+    /// Evaluates `seg` (`f`, `g` or the right-hand sides) with the variables as bound, its roots
+    /// into `out`.
+    fn eval_into<S: Scalar>(&self, seg: &Seg, vals: &[S], regs: &mut [S], out: &mut [S]) {
+        self.tape.eval(seg, vals, regs);
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = self.tape.root(seg, k, regs);
+        }
+    }
+
     /// Sets the state and parameter variables.
     fn bind<S: Scalar>(&self, x: &[S], params: &[S], vars: &mut [S]) {
         for (&v, &x) in self.state_vars.iter().zip(x) {
@@ -203,15 +207,14 @@ impl Dynamics {
 /// [`Arc`]) between interpreters of any scalar type.
 #[derive(Debug)]
 pub struct Code {
-    states: Vec<String>,
-    /// The names as `'static` strings (states, inputs, tracked states, rows `der(x)`).
-    state_names: Vec<&'static str>,
-    input_names: Vec<&'static str>,
+    /// The names, interned as `'static` strings (the harness's traits and [`StepError`] need
+    /// them so): states, inputs, parameters, tracked and decided states, rows `der(x)`.
+    states: Vec<&'static str>,
+    inputs: Vec<&'static str>,
+    params: Vec<&'static str>,
     tracked_names: Vec<&'static str>,
     decided_names: Vec<&'static str>,
     row_names: Vec<&'static str>,
-    inputs: Vec<String>,
-    params: Vec<String>,
     tracked: Vec<usize>,
     program: Program,
     tape: Tape,
@@ -258,26 +261,22 @@ impl Code {
                 _ => Seg::default(),
             })
             .collect();
-        let names = |v: &[syn::Ident]| v.iter().map(|i| i.to_string()).collect::<Vec<String>>();
+        let names = |v: &[syn::Ident]| -> Vec<&'static str> {
+            v.iter().map(|i| intern(&i.to_string())).collect()
+        };
         let design = model.design.as_ref();
         let states = names(&model.states);
         let tracked: Vec<usize> = design.map_or_else(Vec::new, |d| d.tracked.clone());
         Arc::new(Code {
-            state_names: interned(&states),
-            input_names: interned(&names(&model.inputs)),
-            tracked_names: tracked.iter().map(|&i| intern(&states[i])).collect(),
-            decided_names: program
-                .memory
-                .iter()
-                .map(|m| intern(&states[m.state]))
-                .collect(),
+            tracked_names: tracked.iter().map(|&i| states[i]).collect(),
+            decided_names: program.memory.iter().map(|m| states[m.state]).collect(),
             row_names: states
                 .iter()
                 .map(|s| intern(&format!("der({s})")))
                 .collect(),
-            states,
             inputs: names(&model.inputs),
             params: names(&model.params),
+            states,
             tracked,
             program: program.clone(),
             tape,
@@ -300,17 +299,17 @@ impl Code {
     }
 
     /// The model's state names.
-    pub fn state_names(&self) -> &[String] {
+    pub fn state_names(&self) -> &[&'static str] {
         &self.states
     }
 
     /// The model's input names.
-    pub fn input_names(&self) -> &[String] {
+    pub fn input_names(&self) -> &[&'static str] {
         &self.inputs
     }
 
     /// The model's parameter names.
-    pub fn param_names(&self) -> &[String] {
+    pub fn param_names(&self) -> &[&'static str] {
         &self.params
     }
 
@@ -319,23 +318,13 @@ impl Code {
         &self.tracked
     }
 
-    /// The state names, `'static`.
-    pub fn static_state_names(&self) -> &[&'static str] {
-        &self.state_names
-    }
-
-    /// The input names, `'static`.
-    pub fn static_input_names(&self) -> &[&'static str] {
-        &self.input_names
-    }
-
-    /// The tracked states' names, `'static`, in reference order.
-    pub fn static_tracked_names(&self) -> &[&'static str] {
+    /// The tracked states' names, in reference order.
+    pub fn tracked_names(&self) -> &[&'static str] {
         &self.tracked_names
     }
 
-    /// The decided sacrificed states' names, `'static`, in memory-slot order.
-    pub fn static_decided_names(&self) -> &[&'static str] {
+    /// The decided sacrificed states' names, in memory-slot order.
+    pub fn decided_names(&self) -> &[&'static str] {
         &self.decided_names
     }
 }
@@ -434,11 +423,7 @@ impl<S: Scalar> Interpreter<S> {
             ));
         }
         check_gains(&code, gains)?;
-        if let Some((p, v)) = code.params.iter().zip(params).find(|(_, v)| !v.is_finite()) {
-            return Err(format!(
-                "model parameter `{p}` is {v}; parameters must be finite"
-            ));
-        }
+        check_params(&code.params, params)?;
         if !(period.is_finite() && period > 0.0) {
             return Err(format!(
                 "sampling period {period} must be finite and positive"
@@ -568,10 +553,7 @@ impl<S: Scalar> Interpreter<S> {
         }
         let q = p.integral_order.max(1);
         for k in 0..p.integrators.len() {
-            let t = code
-                .tracked
-                .get(k / q)
-                .map_or("?", |&i| code.states[i].as_str());
+            let t = code.tracked.get(k / q).map_or("?", |&i| code.states[i]);
             out.push(match q {
                 1 => format!("integral {t}"),
                 _ => format!("integral {t} (order {})", k % q + 1),
@@ -857,10 +839,7 @@ impl<S: Scalar> Interpreter<S> {
         for (slot, &z) in code.program.memory.iter().zip(&self.last_now) {
             self.dyn_vals[d.state_vars[slot.state] as usize] = z;
         }
-        d.tape.eval(&d.g, &self.dyn_vals, &mut self.dyn_regs);
-        for (k, a) in a.iter_mut().enumerate() {
-            *a = d.tape.root(&d.g, k, &self.dyn_regs);
-        }
+        d.eval_into(&d.g, &self.dyn_vals, &mut self.dyn_regs, a);
     }
 
     fn set(&mut self, code: &Code, l: Local, v: S) {
@@ -889,7 +868,7 @@ impl<S: Scalar> Interpreter<S> {
             match &s.kind {
                 StmtKind::ReadState(ls) => {
                     assert_eq!(state.len(), ls.len(), "state slice has the wrong length");
-                    for ((&l, &v), &name) in ls.iter().zip(state).zip(&code.state_names) {
+                    for ((&l, &v), &name) in ls.iter().zip(state).zip(&code.states) {
                         if !v.is_finite() {
                             return Err(StepError::NonFinite {
                                 what: "state",
@@ -952,7 +931,7 @@ impl<S: Scalar> Interpreter<S> {
                                 if !v.is_finite() {
                                     return Err(StepError::NonFinite {
                                         what: "measured input",
-                                        name: code.input_names[j],
+                                        name: code.inputs[j],
                                         value: v.re(),
                                     });
                                 }
@@ -1129,7 +1108,7 @@ impl<S: Scalar> Interpreter<S> {
                         let v = self.value(code, l);
                         if !v.is_finite() {
                             return Err(StepError::NonFiniteCommand {
-                                input: code.input_names[j],
+                                input: code.inputs[j],
                             });
                         }
                         self.command[j] = v;
@@ -1405,6 +1384,16 @@ impl<S: Scalar> Interpreter<S> {
     }
 }
 
+/// The generated `new`'s check of the parameters: finite (by name).
+fn check_params<N: std::fmt::Display>(names: &[N], params: &[f64]) -> Result<(), String> {
+    match names.iter().zip(params).find(|(_, v)| !v.is_finite()) {
+        Some((p, v)) => Err(format!(
+            "model parameter `{p}` is {v}; parameters must be finite"
+        )),
+        None => Ok(()),
+    }
+}
+
 /// The generated `new`'s checks of the gains (the names are only for the message here).
 fn check_gains(code: &Code, gains: &[f64]) -> Result<(), String> {
     let program = &code.program;
@@ -1442,10 +1431,7 @@ fn dynamics<S: Scalar>(
     for (&v, &u) in d.input_vars.iter().zip(u) {
         vals[v as usize] = u;
     }
-    d.tape.eval(&d.rhs, vals, regs);
-    for (i, dx) in dx.iter_mut().enumerate() {
-        *dx = d.tape.root(&d.rhs, i, regs);
-    }
+    d.eval_into(&d.rhs, vals, regs, dx);
 }
 
 /// A declared model's dynamics `ẋ = f(x) + g(x) u`, interpreted (the true plant of a
@@ -1453,9 +1439,9 @@ fn dynamics<S: Scalar>(
 #[derive(Clone, Debug)]
 pub struct InterpretedModel<S: Scalar = f64> {
     dynamics: Arc<Dynamics>,
-    states: Vec<String>,
-    inputs: Vec<String>,
-    params: Vec<String>,
+    states: Vec<&'static str>,
+    inputs: Vec<&'static str>,
+    params: Vec<&'static str>,
     values: Vec<S>,
     vals: RefCell<(Vec<S>, Vec<S>)>,
 }
@@ -1473,20 +1459,11 @@ impl<S: Scalar> InterpretedModel<S> {
                 params.len()
             ));
         }
-        if let Some((p, v)) = model
-            .params
-            .iter()
-            .zip(params)
-            .find(|(_, v)| !v.is_finite())
-        {
-            return Err(format!(
-                "model parameter `{p}` is {v}; parameters must be finite"
-            ));
-        }
+        check_params(&model.params, params)?;
         let d = Dynamics::new(model);
         let zero = S::from_f64(0.0);
         let vals = RefCell::new((vec![zero; d.vars], vec![zero; d.tape.ins.len()]));
-        let names = |v: &[syn::Ident]| v.iter().map(|i| i.to_string()).collect();
+        let names = |v: &[syn::Ident]| v.iter().map(|i| intern(&i.to_string())).collect();
         Ok(InterpretedModel {
             dynamics: Arc::new(d),
             states: names(&model.states),
@@ -1498,17 +1475,17 @@ impl<S: Scalar> InterpretedModel<S> {
     }
 
     /// The state names.
-    pub fn state_names(&self) -> &[String] {
+    pub fn state_names(&self) -> &[&'static str] {
         &self.states
     }
 
     /// The input names.
-    pub fn input_names(&self) -> &[String] {
+    pub fn input_names(&self) -> &[&'static str] {
         &self.inputs
     }
 
     /// The parameter names.
-    pub fn param_names(&self) -> &[String] {
+    pub fn param_names(&self) -> &[&'static str] {
         &self.params
     }
 
@@ -1531,10 +1508,7 @@ impl<S: Scalar> InterpretedModel<S> {
         let mut guard = self.vals.borrow_mut();
         let (vals, regs) = &mut *guard;
         d.bind(x, &self.values, vals);
-        d.tape.eval(&d.f, vals, regs);
-        for (k, f) in f.iter_mut().enumerate() {
-            *f = d.tape.root(&d.f, k, regs);
-        }
+        d.eval_into(&d.f, vals, regs, f);
     }
 
     /// `g(x)`, row-major (`n × m`).
@@ -1543,10 +1517,7 @@ impl<S: Scalar> InterpretedModel<S> {
         let mut guard = self.vals.borrow_mut();
         let (vals, regs) = &mut *guard;
         d.bind(x, &self.values, vals);
-        d.tape.eval(&d.g, vals, regs);
-        for (k, g) in g.iter_mut().enumerate() {
-            *g = d.tape.root(&d.g, k, regs);
-        }
+        d.eval_into(&d.g, vals, regs, g);
     }
 }
 

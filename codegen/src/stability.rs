@@ -37,6 +37,39 @@ use labc_core::Extrapolation;
 /// about the cube root of the rounding error.
 pub const MARGIN: f64 = 1e-6;
 
+/// What a spectral radius says of a loop.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// `ρ < 1 − MARGIN`: a small error decays.
+    Stable,
+    /// `|ρ − 1| ≤ MARGIN`: on the unit circle.
+    Marginal,
+    /// `ρ > 1 + MARGIN`: a small error grows.
+    Unstable,
+}
+
+impl Verdict {
+    /// The verdict on `rho` (with [`MARGIN`]).
+    pub fn of(rho: f64) -> Self {
+        if rho < 1.0 - MARGIN {
+            Verdict::Stable
+        } else if (rho - 1.0).abs() <= MARGIN {
+            Verdict::Marginal
+        } else {
+            Verdict::Unstable
+        }
+    }
+
+    /// `stable`, `marginal` or `unstable`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Verdict::Stable => "stable",
+            Verdict::Marginal => "marginal",
+            Verdict::Unstable => "unstable",
+        }
+    }
+}
+
 /// RK4 substeps per period for the flow of a non-Euler design model.
 pub const FLOW_SUBSTEPS: usize = 20;
 
@@ -265,7 +298,23 @@ pub struct StabilityReport {
 impl StabilityReport {
     /// `ρ < 1` (by more than [`MARGIN`]: a loop on the unit circle is not stable).
     pub fn stable(&self) -> bool {
-        self.spectral_radius < 1.0 - MARGIN
+        self.verdict() == Verdict::Stable
+    }
+
+    /// What ρ says of the loop.
+    pub fn verdict(&self) -> Verdict {
+        Verdict::of(self.spectral_radius)
+    }
+
+    /// The states and memories the slowest mode lives in, largest first, as `a, b, c`.
+    pub fn slowest_in(&self) -> String {
+        self.modes.first().map_or(String::new(), |m| {
+            m.lives_in
+                .iter()
+                .map(|(l, _)| l.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
     }
 }
 
@@ -298,12 +347,10 @@ impl fmt::Display for StabilityReport {
             f,
             "spectral radius ρ = {}: {}",
             modulus(self.spectral_radius),
-            if self.stable() {
-                "stable"
-            } else if (self.spectral_radius - 1.0).abs() <= MARGIN {
-                "MARGINAL (ρ = 1: a small error neither decays nor grows)"
-            } else {
-                "UNSTABLE (ρ > 1: a small error grows)"
+            match self.verdict() {
+                Verdict::Stable => "stable",
+                Verdict::Marginal => "MARGINAL (ρ = 1: a small error neither decays nor grows)",
+                Verdict::Unstable => "UNSTABLE (ρ > 1: a small error grows)",
             }
         )?;
         writeln!(f, "slowest modes:")?;
@@ -523,6 +570,7 @@ impl ClosedLoop {
             nx,
             accel,
         } = shape;
+        debug_assert_eq!(z.len(), nx + interp.memory_len());
         let lift = |v: &[f64]| v.iter().map(|&x| S::from_f64(x)).collect::<Vec<S>>();
         let (x, m) = z.split_at(nx);
         interp.set_memory(m);
@@ -530,16 +578,19 @@ impl ClosedLoop {
         let u = interp
             .step_with_accel(x, &lift(&refs.0), &lift(&refs.1), &accel, &[])
             .map_err(|e| e.to_string())?;
-        let t = S::from_f64(period);
-        let mut next = if euler {
-            let mut dx = vec![S::from_f64(0.0); nx];
-            model.derivative(x, &u, &mut dx);
-            x.iter().zip(&dx).map(|(&x, &d)| x + t * d).collect()
-        } else {
-            rk4(model, x, &u, period, FLOW_SUBSTEPS)
-        };
+        let mut next = plant_step(model, euler, period, x, &u);
         next.extend(interp.memory());
         Ok(next)
+    }
+
+    /// What [`ClosedLoop::map_in`] needs of the design.
+    fn shape(&self) -> Shape {
+        Shape {
+            euler: self.euler,
+            period: self.period,
+            nx: self.nx,
+            accel: if self.accel { self.nt } else { 0 },
+        }
     }
 
     /// The closed-loop map at sample `n` of `nominal`.
@@ -548,13 +599,7 @@ impl ClosedLoop {
     /// The controller's step error, as a message.
     pub fn map(&mut self, z: &[f64], nominal: &Nominal, n: usize) -> Result<Vec<f64>, String> {
         let refs = self.references(nominal, n);
-        let accel = if self.accel { self.nt } else { 0 };
-        let shape = Shape {
-            euler: self.euler,
-            period: self.period,
-            nx: self.nx,
-            accel,
-        };
+        let shape = self.shape();
         Self::map_in(&mut self.plain, &self.model, shape, z, &refs)
     }
 
@@ -571,7 +616,6 @@ impl ClosedLoop {
     ) -> Result<DMatrix<f64>, String> {
         let d = self.dim();
         let refs = self.references(nominal, n);
-        let accel = if self.accel { self.nt } else { 0 };
         let mut j = DMatrix::zeros(d, d);
         for c in 0..d {
             let seeded: Vec<Dual> = z
@@ -579,12 +623,7 @@ impl ClosedLoop {
                 .enumerate()
                 .map(|(i, &v)| Dual::new(v, f64::from(u8::from(i == c))))
                 .collect();
-            let shape = Shape {
-                euler: self.euler,
-                period: self.period,
-                nx: self.nx,
-                accel,
-            };
+            let shape = self.shape();
             let out = Self::map_in(&mut self.dual, &self.model_dual, shape, &seeded, &refs)?;
             for (r, v) in out.iter().enumerate() {
                 j[(r, c)] = v.eps;
@@ -628,7 +667,7 @@ impl ClosedLoop {
         let mut sim = self.plain.clone();
         sim.reset();
         let mut x = vec![0.0; self.nx];
-        let accel = vec![0.0; if self.accel { self.nt } else { 0 }];
+        let accel = vec![0.0; self.shape().accel];
         let mut z: Vec<f64> = Vec::new();
         let mut best = f64::INFINITY;
         nominal.check(self.nt)?;
@@ -639,16 +678,7 @@ impl ClosedLoop {
             let u = sim
                 .step_with_accel(&x, &refs.0, &refs.1, &accel, &[])
                 .map_err(|e| format!("the controller fails on its design model: {e}"))?;
-            let x_next = if self.euler {
-                let mut dx = vec![0.0; self.nx];
-                self.model.derivative(&x, &u, &mut dx);
-                x.iter()
-                    .zip(&dx)
-                    .map(|(x, d)| x + self.period * d)
-                    .collect()
-            } else {
-                rk4(&self.model, &x, &u, self.period, FLOW_SUBSTEPS)
-            };
+            let x_next = plant_step(&self.model, self.euler, self.period, &x, &u);
             if x_next.iter().any(|v| !v.is_finite() || v.abs() > 1e6) {
                 break;
             }
@@ -915,6 +945,25 @@ fn modes(
         }
     }
     Ok(out)
+}
+
+/// The design model over one period from `x` under the held command `u`: the Euler map, or the
+/// flow ([`rk4`] with [`FLOW_SUBSTEPS`]).
+fn plant_step<S: Scalar>(
+    model: &InterpretedModel<S>,
+    euler: bool,
+    period: f64,
+    x: &[S],
+    u: &[S],
+) -> Vec<S> {
+    if euler {
+        let t = S::from_f64(period);
+        let mut dx = vec![S::from_f64(0.0); x.len()];
+        model.derivative(x, u, &mut dx);
+        x.iter().zip(&dx).map(|(&x, &d)| x + t * d).collect()
+    } else {
+        rk4(model, x, u, period, FLOW_SUBSTEPS)
+    }
 }
 
 /// The model's flow over `period` under the held command `u`, by RK4 with `substeps` steps.

@@ -67,6 +67,10 @@ impl PioneerDynamic {
         "a5",
         "a6",
     ];
+    /// The parameters' values, in [`Self::PARAM_NAMES`] order.
+    pub const fn param_values(&self) -> [f64; 6usize] {
+        [self.a1, self.a2, self.a3, self.a4, self.a5, self.a6]
+    }
     /// Drift `f(x)` of `ẋ = f(x) + g(x) u`.
     pub fn drift(&self, x: &[f64; 5usize]) -> [f64; 5usize] {
         [

@@ -34,6 +34,10 @@ impl PioneerKinematicIntegral {
     pub const INPUT_LIMITS: [f64; 2usize] = [f64::INFINITY, f64::INFINITY];
     /// Parameter names (the struct's fields).
     pub const PARAM_NAMES: &'static [&'static str] = &[];
+    /// The parameters' values, in [`Self::PARAM_NAMES`] order.
+    pub const fn param_values(&self) -> [f64; 0usize] {
+        []
+    }
     /// Drift `f(x)` of `ẋ = f(x) + g(x) u`.
     pub fn drift(&self, x: &[f64; 3usize]) -> [f64; 3usize] {
         [0f64, 0f64, 0f64]

@@ -67,6 +67,10 @@ impl Vessel {
         "d22",
         "d33",
     ];
+    /// The parameters' values, in [`Self::PARAM_NAMES`] order.
+    pub const fn param_values(&self) -> [f64; 6usize] {
+        [self.m11, self.m22, self.m33, self.d11, self.d22, self.d33]
+    }
     /// Drift `f(x)` of `ẋ = f(x) + g(x) u`.
     pub fn drift(&self, x: &[f64; 6usize]) -> [f64; 6usize] {
         let t0: f64 = x[2usize].cos();
