@@ -1243,6 +1243,7 @@ fn constrained_table(s: &[Sample]) {
                         next: &x.next,
                         rate: &zeros,
                         accel: &zeros,
+                        preview: &[],
                     },
                 };
                 let mut u = [0.0; 2];

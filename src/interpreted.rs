@@ -32,7 +32,7 @@
 //!     time: 0.0,
 //!     state: &[0.0, 0.0, 0.0],
 //!     measured_inputs: &[],
-//!     reference: Reference { now: &[0.0, 0.0], next: &[0.13, 0.0], rate: &[0.0; 2], accel: &[0.0; 2] },
+//!     reference: Reference { now: &[0.0, 0.0], next: &[0.13, 0.0], rate: &[0.0; 2], accel: &[0.0; 2], preview: &[] },
 //! };
 //! let mut u = [0.0; 2];
 //! c.step(&input, &mut u).unwrap();
@@ -235,6 +235,8 @@ impl SourceModel {
             integral: !code.program().integrators.is_empty(),
             interp: RefCell::new(interp),
             measured: vec![None; code.input_names().len()],
+            ahead: vec![0.0; code.program().ahead() * code.tracked_names().len()],
+            preview: code.program().preview(),
         })
     }
 
@@ -304,6 +306,9 @@ pub struct InterpretedController {
     integral: bool,
     interp: RefCell<Interpreter<f64>>,
     measured: Vec<Option<f64>>,
+    /// `z_ref,n+2 …` of a predictive design (empty otherwise).
+    ahead: Vec<f64>,
+    preview: usize,
 }
 
 impl InterpretedController {
@@ -365,14 +370,19 @@ impl Controller for InterpretedController {
         for (j, m) in self.measured.iter_mut().enumerate() {
             *m = input.measured_inputs.get(j).copied().flatten();
         }
-        self.interp.get_mut().step_into(
+        labc_core::fill_reference_ahead(&input.reference, self.period(), &mut self.ahead);
+        self.interp.get_mut().step_ahead_into(
             input.state,
             input.reference.now,
             second,
             accel,
+            &self.ahead,
             &self.measured,
             command,
         )
+    }
+    fn preview(&self) -> usize {
+        self.preview
     }
     fn applied(&mut self, applied: &[f64]) {
         self.interp.get_mut().applied(applied);

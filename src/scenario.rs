@@ -17,9 +17,10 @@ use labc_models::{
     DynamicPreset, Kanayama, KanayamaGains, LosPid, LosPidGains, PioneerContinuous,
     PioneerContinuousController, PioneerContinuousGains, PioneerDynamicContinuous,
     PioneerDynamicContinuousController, PioneerDynamicContinuousGains, PioneerDynamicController,
-    PioneerDynamicGains, PioneerExact, PioneerExactController, PioneerExactGains,
-    PioneerExactIntegralGains, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains,
-    PioneerKinematicIntegral, PioneerKinematicIntegralController, PioneerKinematicIntegralGains,
+    PioneerDynamicGains, PioneerDynamicPredictiveController, PioneerDynamicPredictiveGains,
+    PioneerExact, PioneerExactController, PioneerExactGains, PioneerExactIntegralGains,
+    PioneerKinematic, PioneerKinematicController, PioneerKinematicGains, PioneerKinematicIntegral,
+    PioneerKinematicIntegralController, PioneerKinematicIntegralGains,
     PioneerKinematicIntegralIntegralGains, PioneerTrapezoidal, PioneerTrapezoidalController,
     PioneerTrapezoidalGains, PointAhead, PointAheadGains, Vessel, VesselController, VesselGains,
     Vfo, VfoGains, COMMAND_LIMITS, VESSEL_LIMITS,
@@ -371,6 +372,9 @@ pub enum ControllerSpec {
     LabcC5(LabcSpec),
     /// The Euler LABC controller generated from the dynamic Pioneer model (14).
     LabcDynamic(LabcSpec),
+    /// The predictive (lead-shifted) Euler LABC controller generated from the dynamic Pioneer
+    /// model (14) (`PioneerDynamicPredictive`; it reads the references three samples ahead).
+    LabcDynamicPredictive(LabcSpec),
     /// The Euler LABC controller generated from the surface vessel.
     LabcVessel(LabcSpec),
     /// C8: Kanayama et al. 1990.
@@ -724,6 +728,7 @@ impl ControllerSpec {
             ControllerSpec::LabcC2(_)
                 | ControllerSpec::Labc(_)
                 | ControllerSpec::LabcDynamic(_)
+                | ControllerSpec::LabcDynamicPredictive(_)
                 | ControllerSpec::LabcVessel(_)
         )
     }
@@ -743,6 +748,9 @@ impl ControllerSpec {
                 Some((l, "LABC exact-map C5 with integral action, eqs. (40)–(44)"))
             }
             ControllerSpec::LabcDynamic(l) => Some((l, "LABC Euler, dynamic Pioneer (14)")),
+            ControllerSpec::LabcDynamicPredictive(l) => {
+                Some((l, "LABC Euler, predictive cascade, dynamic Pioneer (14)"))
+            }
             ControllerSpec::LabcVessel(l) => Some((l, "LABC Euler, surface vessel")),
             ControllerSpec::Kanayama { .. }
             | ControllerSpec::PointAhead { .. }
@@ -1745,6 +1753,17 @@ fn build_unconstrained(
                 |g, e| PioneerDynamicController::new(DynamicPreset::default().model(), g, t, e),
             )
             .map_err(gains)?,
+        ControllerSpec::LabcDynamicPredictive(l) => l
+            .build(
+                PioneerDynamicPredictiveGains::NAMES,
+                PioneerDynamicPredictiveGains::from_array,
+                PioneerDynamicPredictiveController::DEFAULT_EXTRAPOLATION,
+                |g, e| {
+                    let p = DynamicPreset::default().predictive_model();
+                    PioneerDynamicPredictiveController::new(p, g, t, e)
+                },
+            )
+            .map_err(gains)?,
         ControllerSpec::LabcVessel(l) => l
             .build(
                 VesselGains::NAMES,
@@ -1823,6 +1842,10 @@ impl Design {
             }
             ControllerSpec::LabcC5(_) => builtin(PioneerExact::LABC_DECLARATION, vec![])?,
             ControllerSpec::LabcDynamic(_) => builtin(PioneerDynamic::LABC_DECLARATION, dynamic())?,
+            ControllerSpec::LabcDynamicPredictive(_) => builtin(
+                labc_models::PioneerDynamicPredictive::LABC_DECLARATION,
+                dynamic(),
+            )?,
             ControllerSpec::LabcVessel(_) => builtin(
                 Vessel::LABC_DECLARATION,
                 Vessel::NOMINAL.param_values().to_vec(),

@@ -48,7 +48,12 @@ const fn p(name: &'static str, lower: f64, upper: f64) -> Parameter {
 /// The searched parameters of a controller kind, or `None` for a kind the tuner does not know.
 pub fn parameters(kind: &str) -> Option<Vec<Parameter>> {
     Some(match kind {
-        "labc-c2" | "labc-c3" | "labc-dynamic" | "labc-vessel" | "labc" => {
+        "labc-c2"
+        | "labc-c3"
+        | "labc-dynamic"
+        | "labc-dynamic-predictive"
+        | "labc-vessel"
+        | "labc" => {
             vec![p("tracked", 0.0, 0.95), p("ratio", 0.0, 1.0)]
         }
         "labc-c5" => vec![

@@ -93,9 +93,10 @@ fn cascade_per_step_is_the_default_design() {
     let stmts =
         |d: &labc::codegen::Derived| format!("{:?}", d.controller.as_ref().unwrap().program.stmts);
     assert_eq!(stmts(&a), stmts(&b));
-    let Err(e) = derive_source(&decl("cascade = predictive;"), None) else {
-        panic!("cascade = predictive derived")
-    };
-    let e = e.to_string();
-    assert!(e.contains("not derived yet") && e.contains("λ₁ = 1"), "{e}");
+    // The predictive design of the same plant is another program: it reads z_ref,n+2 and keeps
+    // its past decision of the heading.
+    let c = derive_source(&decl("cascade = predictive;"), None).unwrap();
+    let p = &c.controller.as_ref().unwrap().program;
+    assert_eq!((p.lead, p.preview(), p.fifo.len()), (Some(1), 2, 1));
+    assert_ne!(stmts(&a), stmts(&c));
 }

@@ -156,6 +156,7 @@ fn run<C: Controller, M: Model>(
                 next: &rn,
                 rate: &zeros,
                 accel: &zeros,
+                preview: &[],
             },
         };
         let mut u = vec![0.0; nu];
@@ -446,6 +447,7 @@ fn square_input_plants_equal_the_generic_runtime_path() {
                     next: &rn,
                     rate: &zeros,
                     accel: &zeros,
+                    preview: &[],
                 },
             };
             let mut u = vec![0.0; nu];

@@ -352,7 +352,7 @@ fn derive_explains_the_shipped_models_and_locates_errors() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains(
         "found: PioneerKinematic, PioneerKinematicIntegral, PioneerContinuous, PioneerTrapezoidal, \
-         PioneerExact, PioneerDynamic, PioneerDynamicContinuous"
+         PioneerExact, PioneerDynamic, PioneerDynamicPredictive, PioneerDynamicContinuous"
     ));
     let o = labc(&["derive", "tests/ui/unknown_name.rs"]);
     assert!(!o.status.success());

@@ -239,6 +239,7 @@ mod controllers {
                 next,
                 rate: &[0.0, 0.0],
                 accel: &[0.0, 0.0],
+                preview: &[],
             },
         }
     }
@@ -714,6 +715,7 @@ fn limits_declared_in_the_model_constrain_its_controller() {
                 next: &now,
                 rate: &[0.0, 0.0],
                 accel: &[0.0, 0.0],
+                preview: &[],
             },
         };
         let mut u = [0.0; 2];
@@ -848,6 +850,7 @@ fn a_rate_limit_on_an_unbounded_input_works_with_general_rows() {
                 next: &next,
                 rate: &[0.0, 0.0],
                 accel: &[0.0, 0.0],
+                preview: &[],
             },
         };
         let mut u = [0.0; 2];

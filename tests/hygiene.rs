@@ -102,6 +102,7 @@ fn same_commands(a: &mut dyn Controller, b: &mut dyn Controller, nx: usize, nt: 
                 next: &next,
                 rate: &zeros,
                 accel: &zeros,
+                preview: &[],
             },
         };
         let (mut ua, mut ub) = (vec![0.0; 2], vec![0.0; 2]);

@@ -368,6 +368,7 @@ fn each_order_rejects_one_more_degree_of_drift() {
                     next: &[2.0],
                     rate: &[0.0],
                     accel: &[0.0],
+                    preview: &[],
                 },
             };
             let mut u = [0.0];

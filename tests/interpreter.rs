@@ -8,9 +8,10 @@ use labc::codegen::{derive, find_models, Derived};
 use labc::models::{
     DynamicPreset, PioneerContinuous, PioneerContinuousController, PioneerContinuousGains,
     PioneerDynamicContinuousController, PioneerDynamicContinuousGains, PioneerDynamicController,
-    PioneerDynamicGains, PioneerExact, PioneerExactController, PioneerExactGains,
-    PioneerExactIntegralGains, PioneerKinematic, PioneerKinematicController, PioneerKinematicGains,
-    PioneerKinematicIntegral, PioneerKinematicIntegralController, PioneerKinematicIntegralGains,
+    PioneerDynamicGains, PioneerDynamicPredictiveController, PioneerDynamicPredictiveGains,
+    PioneerExact, PioneerExactController, PioneerExactGains, PioneerExactIntegralGains,
+    PioneerKinematic, PioneerKinematicController, PioneerKinematicGains, PioneerKinematicIntegral,
+    PioneerKinematicIntegralController, PioneerKinematicIntegralGains,
     PioneerKinematicIntegralIntegralGains, PioneerTrapezoidal, PioneerTrapezoidalController,
     PioneerTrapezoidalGains, Vessel, VesselController, VesselGains,
 };
@@ -113,17 +114,27 @@ fn compare_with(
                 next: &next,
                 rate: if continuous { &next } else { &zeros },
                 accel: &accel,
+                preview: &[],
             },
         };
         let mut u = vec![0.0; nu];
         let a = compiled.step(&input, &mut u);
-        let b = interp.step_with_accel(
-            &state,
-            &now,
-            &next,
-            if accelerations { &accel } else { &[] },
-            &measured,
-        );
+        // A predictive design reads the references further ahead: here extrapolated from the
+        // value, rate and acceleration, as the compiled step does without a preview.
+        let mut ahead = vec![0.0; c.program.ahead() * nt];
+        labc::core::fill_reference_ahead(&input.reference, compiled.period(), &mut ahead);
+        let mut v = vec![0.0; nu];
+        let b = interp
+            .step_ahead_into(
+                &state,
+                &now,
+                &next,
+                if accelerations { &accel } else { &[] },
+                &ahead,
+                &measured,
+                &mut v,
+            )
+            .map(|()| v);
         if a.is_ok() {
             let applied: Vec<f64> = u.iter().map(|v| v.clamp(-0.5, 0.5)).collect();
             compiled.applied(&applied);
@@ -174,6 +185,23 @@ fn the_interpreter_is_the_compiled_controller() {
         let params = p.param_values();
         compare(
             &model(pioneer, "PioneerDynamic"),
+            &mut c,
+            &params,
+            &k,
+            order,
+        );
+
+        // Its predictive design: predictions, input laws and the memory of past decisions.
+        let p = DynamicPreset::P3dx.predictive_model();
+        let mut c = PioneerDynamicPredictiveController::new(
+            p,
+            PioneerDynamicPredictiveGains::from_array(k),
+            0.1,
+            order,
+        )
+        .unwrap();
+        compare(
+            &model(pioneer, "PioneerDynamicPredictive"),
             &mut c,
             &params,
             &k,

@@ -231,6 +231,7 @@ fn a_box_constrained_step_does_not_allocate() {
                 next: &next,
                 rate: &[0.0, 0.0],
                 accel: &[0.0, 0.0],
+                preview: &[],
             },
         };
         let mut u = [0.0; 2];

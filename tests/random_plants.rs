@@ -323,3 +323,88 @@ fn most_random_plants_derive() {
         );
     }
 }
+
+/// The predictive design of the random cascades (`cascade = predictive` on the Euler plants),
+/// run on their perfect Euler models along a line from a state near it: every one that derives
+/// with a lead (`λ₁ ≥ 1`) and runs 200 samples has its tracked error contract at exactly its gain
+/// once the inner errors have died (`e_{n+1} = k e_n` to 1e-9); the others are refused with a
+/// located error (a circular prediction).
+#[test]
+fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
+    use labc::codegen::interpret::InterpretedModel;
+    let (mut with_lead, mut ran, mut refused) = (0, 0, 0);
+    let k = 0.4;
+    for seed in 0..200 {
+        let src =
+            plant(seed, Rule::Euler).replace("extrapolation = first;", "cascade = predictive;");
+        let body = labc::codegen::find_models(&src).unwrap().remove(0);
+        let d = match derive(body) {
+            Ok(d) => d,
+            Err(e) => {
+                assert!(e.span().start().line > 0, "{src}\n{e}");
+                // Only what the per-step design refuses too, or a circular prediction.
+                let per_step = derive(
+                    labc::codegen::find_models(&plant(seed, Rule::Euler))
+                        .unwrap()
+                        .remove(0),
+                );
+                assert!(
+                    per_step.is_err() || e.to_string().contains("circular prediction"),
+                    "seed {seed}: {e}\n{src}"
+                );
+                refused += 1;
+                continue;
+            }
+        };
+        let c = d.controller.as_ref().unwrap();
+        let Some(lead) = c.program.lead else {
+            continue;
+        };
+        with_lead += 1;
+        let gains = vec![k; c.program.gain_states.len()];
+        let params = [1.1];
+        let mut ctl = Interpreter::new(&d.model, &c.program, &params, &gains, 0.1, None).unwrap();
+        let plant = InterpretedModel::new(&d.model, &params).unwrap();
+        let tracked = d.model.design.as_ref().unwrap().tracked.clone();
+        let (nx, nu, nt) = (d.model.states.len(), d.model.inputs.len(), tracked.len());
+        let reference =
+            |t: f64| -> Vec<f64> { (0..nt).map(|i| 0.2 + 0.05 * (i + 1) as f64 * t).collect() };
+        let mut x = vec![0.05; nx];
+        let mut errors: Vec<Vec<f64>> = Vec::new();
+        for n in 0..200 {
+            let t = n as f64 * 0.1;
+            let (r, rn) = (reference(t), reference(t + 0.1));
+            let ahead: Vec<f64> = (2..lead + 2)
+                .flat_map(|j| reference(t + j as f64 * 0.1))
+                .collect();
+            errors.push(tracked.iter().zip(&r).map(|(&i, r)| r - x[i]).collect());
+            let mut u = vec![0.0; nu];
+            if ctl
+                .step_ahead_into(&x, &r, &rn, &[], &ahead, &[], &mut u)
+                .is_err()
+            {
+                break;
+            }
+            let mut dx = vec![0.0; nx];
+            plant.derivative(&x, &u, &mut dx);
+            x = x.iter().zip(&dx).map(|(a, d)| a + 0.1 * d).collect();
+            if x.iter().any(|v| !v.is_finite() || v.abs() > 1e3) {
+                break;
+            }
+        }
+        if errors.len() < 200 {
+            continue;
+        }
+        ran += 1;
+        let defect = (150..199)
+            .flat_map(|n| (0..nt).map(move |i| (n, i)))
+            .map(|(n, i)| (errors[n + 1][i] - k * errors[n][i]).abs())
+            .fold(0.0, f64::max);
+        assert!(defect < 1e-9, "seed {seed}: defect {defect:e}\n{src}");
+    }
+    println!("{with_lead} with a lead, {ran} ran 200 samples, {refused} refused");
+    assert!(
+        ran >= 20,
+        "{with_lead} with a lead, {ran} ran, {refused} refused"
+    );
+}

@@ -280,6 +280,14 @@ pub enum AnalysisError {
         /// Why, with the model's names.
         reason: String,
     },
+    /// `cascade = predictive`: the lead-shifted design of a row needs something this step decides
+    /// in order to decide it (a circular prediction), or a decision later than its decider makes.
+    NoPredictive {
+        /// The row.
+        row: usize,
+        /// Why, with the model's names.
+        reason: String,
+    },
     /// `discretization = exact`: a row has no exact zero-order-hold map the derivation knows.
     NoExactMap {
         /// The row.
@@ -301,6 +309,7 @@ impl AnalysisError {
             AnalysisError::NothingToSteer { row, .. }
             | AnalysisError::TrackedUnsteerable { row }
             | AnalysisError::NoExactMap { row, .. }
+            | AnalysisError::NoPredictive { row, .. }
             | AnalysisError::NoAnalyticRate { row, .. } => vec![*row],
             AnalysisError::Unsteered { states } => states.clone(),
         }
@@ -397,6 +406,13 @@ impl AnalysisError {
                  unknowns {}, and the numeric fallback cannot solve it (an unknown has no effect on the rows)",
                 rows(rs),
                 unk(unknowns)
+            ),
+            AnalysisError::NoPredictive { row: r, reason } => format!(
+                "the predictive (lead-shifted) design of the row {} cannot be derived: {reason}. \
+                 It plans each step from the present state, the past decisions and the model's \
+                 predictions; this plant needs fixed-point passes over the step, which are not \
+                 derived. Use `cascade = per_step` (the paper's design) for it",
+                row(r)
             ),
             AnalysisError::NoExactMap { row: r, reason } => format!(
                 "the row {} has no exact zero-order-hold map: {reason}. `discretization = exact` \

@@ -367,6 +367,15 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::Integral(i, 1) => format!("int{i}"),
         Role::Integral(i, j) => format!("int{j}_{i}"),
         Role::Temp(n) => format!("t{n}"),
+        Role::Ahead(i, k) => format!("rh{i}_{k}"),
+        Role::Predicted(i, k) => format!("xp{i}_{k}"),
+        Role::Recalled(i, k) => format!("ezm{i}_{k}"),
+    };
+    // A predictive design solves a block at several samples: each instance's locals carry its
+    // number (no other name contains `_s`).
+    let name = match p.locals[l.0 as usize].stage {
+        0 => name,
+        s => format!("{name}_s{s}"),
     };
     Ident::new(&name, Span::mixed_site())
 }
@@ -459,6 +468,41 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     let [#(#now),*] = *reference_now;
                     let [#(#next),*] = *#second;
                 }
+            }
+            StmtKind::ReadAhead(samples) => {
+                let na = samples.len();
+                let rows: Vec<TokenStream> = samples
+                    .iter()
+                    .enumerate()
+                    .map(|(k, row)| {
+                        let ls: Vec<Ident> = row.iter().map(l).collect();
+                        quote!(let [#(#ls),*] = reference_ahead[#k];)
+                    })
+                    .collect();
+                quote! {
+                    for k in 0..#na {
+                        for i in 0..#nt {
+                            if !reference_ahead[k][i].is_finite() {
+                                return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference (ahead)", name: Self::TRACKED_NAMES[i], value: reference_ahead[k][i] });
+                            }
+                        }
+                    }
+                    #(#rows)*
+                }
+            }
+            StmtKind::Recall {
+                local,
+                measured,
+                entry,
+                angle,
+            } => {
+                let (z, m) = (l(local), l(measured));
+                let v = if *angle {
+                    quote!(#rt::unwrap_near(self.fifo[#entry], #m))
+                } else {
+                    quote!(self.fifo[#entry])
+                };
+                quote!(let #z: f64 = if self.fifo_valid { #v } else { #m };)
             }
             StmtKind::Period(t) => {
                 let t = l(t);
@@ -786,7 +830,15 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     }
                 });
                 let command = p.remembers_command().then(|| quote!(self.prev_command = command;));
+                let fifo = (!p.fifo.is_empty()).then(|| {
+                    let src: Vec<Ident> = p.fifo.iter().map(|e| l(&e.source)).collect();
+                    quote! {
+                        self.fifo = [#(#src),*];
+                        self.fifo_valid = true;
+                    }
+                });
                 quote! {
+                    #fifo
                     #( self.history[#slots].push(#now); )*
                     self.last_now = [#(#now),*];
                     self.last_next = [#(#next),*];
@@ -1027,6 +1079,9 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     let nt = design.tracked.len();
     let nd = p.memory.len();
     let nw = p.warm;
+    let nf = p.fifo.len();
+    let na = p.ahead();
+    let preview = p.preview();
 
     let gain_fields: Vec<&Ident> = p.gain_states.iter().map(|&i| &model.states[i]).collect();
     let gain_strs = name_lits(gain_fields.iter().copied());
@@ -1063,13 +1118,24 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 let reference_accel = #rt::as_array::<#nt>(input.reference.accel, "reference acceleration");
             },
         )
+    } else if na > 0 {
+        (
+            quote!(reference_ahead: &[[f64; #nt]; #na],),
+            quote!(reference_ahead,),
+            quote! {
+                let reference_ahead: [[f64; #nt]; #na] = #rt::reference_ahead::<#nt, #na>(&input.reference, self.period);
+                let reference_ahead = &reference_ahead;
+            },
+        )
     } else {
         Default::default()
     };
-    let step_doc = if p.reads_accelerations() {
-        "One control step: the command `u_n` from the measured state `x_n`, the tracked references `z_ref,n`, their rates and their accelerations (the decided references' rates come from these by the chain rule). Allocation-free."
+    let step_doc = if na > 0 {
+        format!("One control step of the predictive (lead-shifted) design: the command `u_n` from the measured state `x_n` and the tracked references `z_ref,n`, `z_ref,n+1` and `reference_ahead` = `z_ref,n+2 … z_ref,n+{preview}` (the preview the design reads, [`Self::PREVIEW`] samples ahead). Allocation-free.")
+    } else if p.reads_accelerations() {
+        "One control step: the command `u_n` from the measured state `x_n`, the tracked references `z_ref,n`, their rates and their accelerations (the decided references' rates come from these by the chain rule). Allocation-free.".to_string()
     } else {
-        "One control step: the command `u_n` from the measured state `x_n` and the tracked references `z_ref,n`, `z_ref,n+1` (their rates in continuous time). Allocation-free."
+        "One control step: the command `u_n` from the measured state `x_n` and the tracked references `z_ref,n`, `z_ref,n+1` (their rates in continuous time). Allocation-free.".to_string()
     };
     let check_gain = if p.continuous() {
         quote!(#rt::check_continuous_gain)
@@ -1082,8 +1148,14 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     let decided_slot = 0..p.memory.len();
     // `x̃`: the state with the decided sacrificed states at their last references, where the
     // design matrix `g(x̃)` is taken (paper (26) for the unicycle).
-    let decided_into_x = quote!(#( x[#decided_idx] = self.last_now[#decided_slot]; )*);
-    let x_binding = if p.memory.is_empty() {
+    // A predictive design solves its command at the measured state (its slower unknowns at their
+    // measured values): `x̃ = x`.
+    let decided_into_x = if p.lead.is_some() {
+        TokenStream::new()
+    } else {
+        quote!(#( x[#decided_idx] = self.last_now[#decided_slot]; )*)
+    };
+    let x_binding = if p.memory.is_empty() || p.lead.is_some() {
         quote!(let x = *#rt::as_array::<#nx>(state, "state");)
     } else {
         quote!(let mut x = *#rt::as_array::<#nx>(state, "state");)
@@ -1178,7 +1250,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     };
 
     let has_limits = model.input_limits.iter().any(|l| l.is_finite());
-    let x_binding_array = if p.memory.is_empty() {
+    let x_binding_array = if p.memory.is_empty() || p.lead.is_some() {
         quote!(let x = *state;)
     } else {
         quote!(let mut x = *state;)
@@ -1269,6 +1341,9 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 fn decided_names(&self) -> &'static [&'static str] {
                     &Self::SACRIFICED_NAMES
                 }
+                fn preview(&self) -> usize {
+                    Self::PREVIEW
+                }
                 fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> #rt::Result<(), #rt::DesignError> {
                     #ctrl::set_reference_bounds(
                         self,
@@ -1346,6 +1421,8 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             last_next: [f64; #nd],
             warm: [f64; #nw],
             warm_valid: bool,
+            fifo: [f64; #nf],
+            fifo_valid: bool,
             prev_command: [f64; #nu],
             reference_lower: [f64; #nd],
             reference_upper: [f64; #nd],
@@ -1370,6 +1447,9 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             pub const SACRIFICED_NAMES: [&'static str; #nd] = [#(#decided_strs),*];
             /// The extrapolation order declared in the model.
             pub const DEFAULT_EXTRAPOLATION: #rt::Extrapolation = #default_extrapolation;
+            /// How many samples ahead of `z_ref,n` the step reads the tracked references: 1
+            /// (`z_ref,n+1`) for the per-step design, `λ₁ + 1` for a predictive one.
+            pub const PREVIEW: usize = #preview;
 
             /// Builds the controller.
             ///
@@ -1395,6 +1475,8 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     last_next: [0.0; #nd],
                     warm: [0.0; #nw],
                     warm_valid: false,
+                    fifo: [0.0; #nf],
+                    fifo_valid: false,
                     prev_command: [0.0; #nu],
                     reference_lower: [f64::NEG_INFINITY; #nd],
                     reference_upper: [f64::INFINITY; #nd],
@@ -1461,6 +1543,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     h.clear();
                 }
                 self.warm_valid = false;
+                self.fifo_valid = false;
                 self.prev_command = [0.0; #nu];
                 #integral_reset
             }

@@ -102,6 +102,29 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     name(local),
                     name(now)
                 ),
+                StmtKind::ReadAhead(samples) => {
+                    let rows: Vec<String> = samples
+                        .iter()
+                        .enumerate()
+                        .map(|(k, row)| format!("[{}] = z_ref,n+{}", list(row), k + 2))
+                        .collect();
+                    format!("{} (each finite)", rows.join("; "))
+                }
+                StmtKind::Recall {
+                    local,
+                    measured,
+                    angle,
+                    ..
+                } => format!(
+                    "{} = the decision remembered for it{} ({} until the memory is filled)",
+                    name(local),
+                    if *angle {
+                        format!(" on the branch nearest {}", name(measured))
+                    } else {
+                        String::new()
+                    },
+                    name(measured)
+                ),
                 StmtKind::Period(l) => format!("{} = period", name(l)),
                 StmtKind::Param { local, param } => {
                     format!("{} = model.{}", name(local), model.params[*param])
@@ -318,7 +341,13 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     } else {
                         ""
                     };
-                    format!("remember [{}]{warm}", ms.join(", "))
+                    let fifo = if p.fifo.is_empty() {
+                        String::new()
+                    } else {
+                        let f: Vec<String> = p.fifo.iter().map(|e| name(&e.source)).collect();
+                        format!("; the past decisions become [{}]", f.join(", "))
+                    };
+                    format!("remember [{}]{warm}{fifo}", ms.join(", "))
                 }
             };
             (text, &s.provenance)

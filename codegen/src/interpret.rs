@@ -344,6 +344,9 @@ pub struct Interpreter<S: Scalar = f64> {
     regs: Vec<S>,
     warm: Vec<f64>,
     warm_valid: bool,
+    /// A predictive design's past decisions ([`Program::fifo`]) and whether they are set.
+    fifo: Vec<S>,
+    fifo_valid: bool,
     /// `K_I` per tracked state and order, the window and the limit.
     integral: (Vec<S>, f64, f64),
     integrator: Vec<S>,
@@ -466,6 +469,8 @@ impl<S: Scalar> Interpreter<S> {
             regs: vec![zero; code.tape.ins.len()],
             warm: vec![0.0; program.warm],
             warm_valid: false,
+            fifo: vec![zero; program.fifo.len()],
+            fifo_valid: false,
             integral: (vec![zero; ni], f64::INFINITY, f64::INFINITY),
             integrator: vec![zero; ni],
             prev_command: vec![zero; nu],
@@ -532,6 +537,7 @@ impl<S: Scalar> Interpreter<S> {
     pub fn memory_len(&self) -> usize {
         let p = &self.code.program;
         2 * p.memory.len()
+            + p.fifo.len()
             + p.integrators.len()
             + if p.remembers_command() {
                 self.prev_command.len()
@@ -551,6 +557,12 @@ impl<S: Scalar> Interpreter<S> {
             out.push(format!("{s}_ez[n-1]"));
             out.push(format!("{s}_ez[n-2]"));
         }
+        for e in &p.fifo {
+            out.push(format!(
+                "{}_ez,n+{} (decided)",
+                code.states[e.state], e.ahead
+            ));
+        }
         let q = p.integral_order.max(1);
         for k in 0..p.integrators.len() {
             let t = code.tracked.get(k / q).map_or("?", |&i| code.states[i]);
@@ -566,13 +578,14 @@ impl<S: Scalar> Interpreter<S> {
     }
 
     /// The controller's dynamic memory, the part of its state a step reads and writes: per
-    /// decided reference its last two values `z̄_ez,n−1`, `z̄_ez,n−2` (the history), the
-    /// integrators, and the previous command where the rule uses it.
+    /// decided reference its last two values `z̄_ez,n−1`, `z̄_ez,n−2` (the history), a predictive
+    /// design's past decisions, the integrators, and the previous command where the rule uses it.
     pub fn memory(&self) -> Vec<S> {
         let mut out = Vec::with_capacity(self.memory_len());
         for h in &self.history {
             out.extend_from_slice(&h.values);
         }
+        out.extend_from_slice(&self.fifo);
         out.extend_from_slice(&self.integrator);
         if self.code.program.remembers_command() {
             out.extend_from_slice(&self.prev_command);
@@ -592,6 +605,10 @@ impl<S: Scalar> Interpreter<S> {
             h.values = [next(), next()];
             h.len = 2;
         }
+        for f in &mut self.fifo {
+            *f = next();
+        }
+        self.fifo_valid = true;
         for u in &mut self.integrator {
             *u = next();
         }
@@ -604,7 +621,7 @@ impl<S: Scalar> Interpreter<S> {
 
     /// Whether the history of every decided reference is full (two values).
     pub fn memory_is_full(&self) -> bool {
-        self.history.iter().all(|h| h.len == 2)
+        self.history.iter().all(|h| h.len == 2) && (self.fifo.is_empty() || self.fifo_valid)
     }
 
     /// Forgets the memory.
@@ -612,6 +629,7 @@ impl<S: Scalar> Interpreter<S> {
         let zero = S::from_f64(0.0);
         self.history.iter_mut().for_each(|h| h.len = 0);
         self.warm_valid = false;
+        self.fifo_valid = false;
         self.integrator.iter_mut().for_each(|u| *u = zero);
         self.prev_command.iter_mut().for_each(|u| *u = zero);
     }
@@ -799,8 +817,32 @@ impl<S: Scalar> Interpreter<S> {
         command: &mut [S],
     ) -> Result<(), StepError> {
         assert_eq!(command.len(), self.command.len(), "one command per input");
+        self.step_ahead_into(state, now, next, accel, &[], measured, command)
+    }
+
+    /// [`Self::step_into`] for a predictive design, with `ahead` = `z_ref,n+2 … z_ref,n+λ₁+1`,
+    /// sample after sample ([`Program::ahead`] samples of one value per tracked state; empty
+    /// for the per-step design).
+    ///
+    /// # Errors
+    /// As [`Self::step_into`], and for a non-finite reference ahead.
+    ///
+    /// # Panics
+    /// As [`Self::step_into`], and when `ahead` has the wrong length.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step_ahead_into(
+        &mut self,
+        state: &[S],
+        now: &[S],
+        next: &[S],
+        accel: &[S],
+        ahead: &[S],
+        measured: &[Option<S>],
+        command: &mut [S],
+    ) -> Result<(), StepError> {
+        assert_eq!(command.len(), self.command.len(), "one command per input");
         let code = Arc::clone(&self.code);
-        self.run(&code, state, now, next, accel, measured)?;
+        self.run(&code, state, (now, next, accel, ahead), measured)?;
         command.copy_from_slice(&self.command);
         Ok(())
     }
@@ -836,8 +878,11 @@ impl<S: Scalar> Interpreter<S> {
             "state or design-matrix slice has the wrong length"
         );
         d.bind(state, &self.params, &mut self.dyn_vals);
-        for (slot, &z) in code.program.memory.iter().zip(&self.last_now) {
-            self.dyn_vals[d.state_vars[slot.state] as usize] = z;
+        // A predictive design solves its command at the measured state.
+        if code.program.lead.is_none() {
+            for (slot, &z) in code.program.memory.iter().zip(&self.last_now) {
+                self.dyn_vals[d.state_vars[slot.state] as usize] = z;
+            }
         }
         d.eval_into(&d.g, &self.dyn_vals, &mut self.dyn_regs, a);
     }
@@ -857,9 +902,7 @@ impl<S: Scalar> Interpreter<S> {
         &mut self,
         code: &Code,
         state: &[S],
-        now: &[S],
-        next: &[S],
-        accel: &[S],
+        (now, next, accel, ahead): (&[S], &[S], &[S], &[S]),
         measured_inputs: &[Option<S>],
     ) -> Result<(), StepError> {
         let p = &code.program;
@@ -921,6 +964,47 @@ impl<S: Scalar> Interpreter<S> {
                             self.set(code, l, v);
                         }
                     }
+                }
+                StmtKind::ReadAhead(samples) => {
+                    let nt = code.tracked_names.len();
+                    assert_eq!(
+                        ahead.len(),
+                        samples.len() * nt,
+                        "this design reads {} reference samples ahead (step_ahead_into)",
+                        samples.len()
+                    );
+                    for (k, row) in samples.iter().enumerate() {
+                        for (i, &l) in row.iter().enumerate() {
+                            let v = ahead[k * nt + i];
+                            if !v.is_finite() {
+                                return Err(StepError::NonFinite {
+                                    what: "reference (ahead)",
+                                    name: code.tracked_names[i],
+                                    value: v.re(),
+                                });
+                            }
+                            self.set(code, l, v);
+                        }
+                    }
+                }
+                StmtKind::Recall {
+                    local,
+                    measured,
+                    entry,
+                    angle,
+                } => {
+                    let m = self.value(code, *measured);
+                    let v = if self.fifo_valid {
+                        let v = self.fifo[*entry];
+                        if *angle {
+                            scalar::unwrap_near(v, m)
+                        } else {
+                            v
+                        }
+                    } else {
+                        m
+                    };
+                    self.set(code, *local, v);
                 }
                 StmtKind::Period(l) => self.set(code, *l, self.period),
                 StmtKind::Param { local, param } => self.set(code, *local, self.params[*param]),
@@ -1135,6 +1219,10 @@ impl<S: Scalar> Interpreter<S> {
                     for &(i, u) in &code.warm_slots {
                         self.warm[i] = self.value(code, u).re();
                     }
+                    for (k, e) in p.fifo.iter().enumerate() {
+                        self.fifo[k] = self.value(code, e.source);
+                    }
+                    self.fifo_valid |= !p.fifo.is_empty();
                     self.warm_valid |= !code.warm_slots.is_empty();
                 }
             }

@@ -69,19 +69,6 @@ pub fn derive(tokens: TokenStream) -> syn::Result<Derived> {
         Some(_) => {
             let mut arena = model.arena.clone();
             match analysis::derive_plan(&model, &mut arena) {
-                Ok(plan) if model.design.as_ref().and_then(|d| d.predictive).is_some() => {
-                    let span = model.design.as_ref().and_then(|d| d.predictive);
-                    let s = cascade::structure(&model, &plan);
-                    return Err(syn::Error::new(
-                        span.unwrap_or_else(proc_macro2::Span::call_site),
-                        format!(
-                            "`cascade = predictive` is not derived yet: remove it for the paper's per-step design (`labc check` says whether its gains are stable). This design's timing: λ₁ = {}, so the predictive design would aim the tracked rows {} samples ahead and keep {} past decisions",
-                            s.lambda1,
-                            s.lambda1 + 1,
-                            s.memory.iter().map(|m| m.1).sum::<usize>()
-                        ),
-                    ));
-                }
                 Ok(plan) => match lower::lower(&model, &plan, &arena) {
                     Ok(program) => Some(Controller { plan, program }),
                     Err(e) => return Err(analysis_error(&model, &e)),

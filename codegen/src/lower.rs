@@ -20,6 +20,8 @@ use crate::expr::{Arena, Func, Node, NodeId, VarId};
 use crate::model::{ExtrapolationOrder, LeastSquaresAt, Model};
 use std::collections::{HashMap, HashSet};
 
+mod predictive;
+
 /// A local value of the controller step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct Local(pub u32);
@@ -84,6 +86,14 @@ pub enum Role {
     Integral(usize, usize),
     /// A shared sub-expression, numbered in order of definition.
     Temp(usize),
+    /// The tracked reference `z_ref,n+k` at position `pos`, `k ≥ 2` (the preview of a
+    /// predictive design).
+    Ahead(usize, usize),
+    /// The Euler model's prediction `x̂_n+k` of state `i` (predictive design).
+    Predicted(usize, usize),
+    /// The decision `z̄_ez,n+k` of state `i` made at an earlier step and recalled (predictive
+    /// design).
+    Recalled(usize, usize),
 }
 
 /// A local's role and the arena variable that stands for it in expressions.
@@ -93,6 +103,25 @@ pub struct LocalInfo {
     pub role: Role,
     /// Its variable in [`Program::arena`].
     pub var: VarId,
+    /// The instance of a block it belongs to (0: the design's only one). A predictive design
+    /// solves a block at several samples; each instance's locals get their own number so that
+    /// names stay unique.
+    pub stage: u32,
+}
+
+/// One value of a predictive design's memory of past decisions: the decision `z̄_ez,n+ahead` of
+/// `state`, made at an earlier step.
+#[derive(Clone, Copy, Debug)]
+pub struct FifoEntry {
+    /// The decided state.
+    pub state: usize,
+    /// The sample it is for, counted from the present one.
+    pub ahead: usize,
+    /// Whether it is an angle (recalled on the branch nearest the measured one).
+    pub angle: bool,
+    /// The local whose value the entry takes at the end of a successful step (the decision for
+    /// `n+1+ahead`, which the next step reads as its `n+ahead`).
+    pub source: Local,
 }
 
 /// Where a statement comes from.
@@ -357,6 +386,22 @@ pub enum StmtKind {
         /// The memory slot.
         slot: usize,
     },
+    /// Read the preview of the tracked references `z_ref,n+2 … z_ref,n+λ₁+1` of a predictive
+    /// design (rejecting non-finite values): per sample, one local per tracked state.
+    ReadAhead(Vec<Vec<Local>>),
+    /// `local = z̄_ez,n+ahead`, a decision made at an earlier step (memory entry `entry`), or the
+    /// measured value while the memory is empty (the first step holds); an angle is taken on the
+    /// branch nearest the measured one.
+    Recall {
+        /// The local.
+        local: Local,
+        /// The measured state, used at the first step.
+        measured: Local,
+        /// The memory entry ([`Program::fifo`]).
+        entry: usize,
+        /// Whether the reference is an angle.
+        angle: bool,
+    },
     /// The command `u_n` (rejected when not finite).
     Command(Vec<Local>),
     /// Store the decided references in the memory (only once the step has succeeded).
@@ -401,9 +446,26 @@ pub struct Program {
     /// The discretisation rule.
     rule: &'static Rule,
     operands: HashMap<VarId, Local>,
+    /// A predictive design's memory of past decisions (empty for the per-step design).
+    pub fifo: Vec<FifoEntry>,
+    /// A predictive design's `λ₁`: it reads the references up to `z_ref,n+λ₁+1` (`None`: the
+    /// per-step design, which reads `z_ref,n` and `z_ref,n+1`).
+    pub lead: Option<usize>,
 }
 
 impl Program {
+    /// How many samples ahead of `z_ref,n` the step reads: 1 (`z_ref,n+1`) for the per-step
+    /// design, `λ₁ + 1` for a predictive one.
+    pub fn preview(&self) -> usize {
+        self.lead.map_or(1, |l| l + 1)
+    }
+
+    /// The number of reference samples the step reads beyond `z_ref,n+1` (its `reference_ahead`
+    /// argument): `λ₁` for a predictive design, 0 otherwise.
+    pub fn ahead(&self) -> usize {
+        self.lead.unwrap_or(0)
+    }
+
     /// The local an expression variable stands for. Panics for a variable that is not a local
     /// (a lowering bug).
     pub fn local_of(&self, v: VarId) -> Local {
@@ -504,6 +566,8 @@ struct Lowering<'a> {
     analytic: bool,
     /// The first reason the program cannot be lowered (an analytic rate with no derivative).
     error: Option<AnalysisError>,
+    /// The block instance being lowered (see [`LocalInfo::stage`]).
+    stage: u32,
 }
 
 /// The name of the polar-pair pattern under the exact map.
@@ -521,7 +585,11 @@ impl Lowering<'_> {
     fn local(&mut self, role: Role, display: String) -> Local {
         let var = self.arena.new_var(display);
         let l = Local(self.locals.len() as u32);
-        self.locals.push(LocalInfo { role, var });
+        self.locals.push(LocalInfo {
+            role,
+            var,
+            stage: self.stage,
+        });
         self.operands.insert(var, l);
         self.by_role.insert(role, l);
         l
@@ -1515,6 +1583,7 @@ impl Lowering<'_> {
             self.locals.push(LocalInfo {
                 role: Role::Param(p),
                 var,
+                stage: 0,
             });
             self.operands.insert(var, local);
             bound.push(Stmt {
@@ -1591,6 +1660,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
         pending_chords: Vec::new(),
         analytic: design.reference_rates == crate::model::ReferenceRates::Analytic,
         error: None,
+        stage: 0,
     };
     lw.entry(rule.reference_rate, lw.analytic);
     let gain_states: Vec<usize> = design
@@ -1611,14 +1681,21 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
     if design.integral > 0 {
         lw.integral_action(design.integral as usize);
     }
-    for (li, level) in plan.levels.iter().enumerate() {
-        let b_node = lw.row_targets(li + 1, level, rule);
-        for (bi, block) in level.blocks.iter().enumerate() {
-            lw.block(li + 1, bi, block, &b_node);
-            lw.bound_references(li + 1, bi, block, &b_node);
+    let structure = crate::cascade::structure(model, plan);
+    let predictive = design.predictive.is_some() && structure.lambda1 > 0;
+    let mut fifo = Vec::new();
+    if predictive {
+        fifo = lw.predictive(&structure)?;
+    } else {
+        for (li, level) in plan.levels.iter().enumerate() {
+            let b_node = lw.row_targets(li + 1, level, rule);
+            for (bi, block) in level.blocks.iter().enumerate() {
+                lw.block(li + 1, bi, block, &b_node);
+                lw.bound_references(li + 1, bi, block, &b_node);
+            }
+            lw.chord_speeds(li + 1, level);
+            lw.extrapolations(li + 1, level, rule.timing, rule.reference_rate);
         }
-        lw.chord_speeds(li + 1, level);
-        lw.extrapolations(li + 1, level, rule.timing, rule.reference_rate);
     }
     if let Some(e) = lw.error.take() {
         return Err(e);
@@ -1645,6 +1722,8 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
         extrapolation: design.extrapolation,
         rule,
         operands: lw.operands,
+        fifo,
+        lead: predictive.then_some(structure.lambda1),
     };
     share_subexpressions(&mut program);
     Ok(program)
@@ -1815,6 +1894,7 @@ fn rewrite(
         p.locals.push(LocalInfo {
             role: Role::Temp(*temps),
             var,
+            stage: 0,
         });
         p.operands.insert(var, l);
         *temps += 1;

@@ -57,8 +57,8 @@ pub struct DesignSpec {
     pub present_input: PresentInput,
     /// How a continuous-time design gets its decided references' rates.
     pub reference_rates: ReferenceRates,
-    /// Where `cascade = predictive` was asked for (not derived yet; `per_step`, the paper's
-    /// design, is the default).
+    /// Where `cascade = predictive` was asked for: the lead-shifted design of the cascade
+    /// (`per_step`, the paper's design, is the default).
     pub predictive: Option<proc_macro2::Span>,
 }
 

@@ -212,6 +212,8 @@ pub struct ClosedLoop {
     euler: bool,
     continuous: bool,
     accel: bool,
+    /// The reference samples beyond `z_ref,n+1` the step reads (a predictive design's `λ₁`).
+    ahead: usize,
     period: f64,
     labels: Vec<String>,
     levels: Vec<LevelLag>,
@@ -228,6 +230,9 @@ impl fmt::Debug for ClosedLoop {
             .finish()
     }
 }
+
+/// The references of one sample: `z_ref,n`, `z_ref,n+1` (or the rate), `z_ref,n+2 …`.
+type Refs = (Vec<f64>, Vec<f64>, Vec<f64>);
 
 /// What the closed-loop map needs to know of the design: the Euler map or the flow, the
 /// period, the state's size, and how many reference accelerations the step reads.
@@ -463,6 +468,14 @@ impl ClosedLoop {
                 angles.extend([slot.state, nx + 2 * i, nx + 2 * i + 1]);
             }
         }
+        let past = nx + 2 * program.memory.len();
+        for (k, e) in program.fifo.iter().enumerate() {
+            if e.angle {
+                angles.push(past + k);
+            }
+        }
+        angles.sort_unstable();
+        angles.dedup();
         Ok(ClosedLoop {
             angles,
             model: InterpretedModel::new(m, &s.params)?,
@@ -473,6 +486,7 @@ impl ClosedLoop {
             euler: program.discretization() == "euler" && !s.on_flow,
             continuous: program.continuous(),
             accel: program.reads_accelerations(),
+            ahead: program.ahead(),
             period: s.period,
             labels,
             levels,
@@ -493,7 +507,7 @@ impl ClosedLoop {
 
     /// The references at sample `n` of the line `nominal` (`z_ref,n`, and `z_ref,n+1` or the
     /// rate for a continuous-time design).
-    fn references(&self, nominal: &Nominal, n: usize) -> (Vec<f64>, Vec<f64>) {
+    fn references(&self, nominal: &Nominal, n: usize) -> Refs {
         let t = n as f64 * self.period;
         let (now, rate) = nominal.at(self.nt, t, self.period);
         let second = if self.continuous {
@@ -501,7 +515,15 @@ impl ClosedLoop {
         } else {
             nominal.at(self.nt, t + self.period, self.period).0
         };
-        (now, second)
+        // A predictive design reads the references further ahead.
+        let ahead = (2..self.ahead + 2)
+            .flat_map(|k| {
+                nominal
+                    .at(self.nt, t + k as f64 * self.period, self.period)
+                    .0
+            })
+            .collect();
+        (now, second, ahead)
     }
 
     /// The map over one period of the steady motion (`N` samples from sample 0).
@@ -562,7 +584,7 @@ impl ClosedLoop {
         model: &InterpretedModel<S>,
         shape: Shape,
         z: &[S],
-        refs: &(Vec<f64>, Vec<f64>),
+        refs: &Refs,
     ) -> Result<Vec<S>, String> {
         let Shape {
             euler,
@@ -575,8 +597,17 @@ impl ClosedLoop {
         let (x, m) = z.split_at(nx);
         interp.set_memory(m);
         let accel = vec![S::from_f64(0.0); accel];
-        let u = interp
-            .step_with_accel(x, &lift(&refs.0), &lift(&refs.1), &accel, &[])
+        let mut u = vec![S::from_f64(0.0); model.input_names().len()];
+        interp
+            .step_ahead_into(
+                x,
+                &lift(&refs.0),
+                &lift(&refs.1),
+                &accel,
+                &lift(&refs.2),
+                &[],
+                &mut u,
+            )
             .map_err(|e| e.to_string())?;
         let mut next = plant_step(model, euler, period, x, &u);
         next.extend(interp.memory());
@@ -675,8 +706,8 @@ impl ClosedLoop {
         let warmup = 40.max(2 * lap);
         for n in 0..warmup {
             let refs = self.references(nominal, n);
-            let u = sim
-                .step_with_accel(&x, &refs.0, &refs.1, &accel, &[])
+            let mut u = vec![0.0; self.model.input_names().len()];
+            sim.step_ahead_into(&x, &refs.0, &refs.1, &accel, &refs.2, &[], &mut u)
                 .map_err(|e| format!("the controller fails on its design model: {e}"))?;
             let x_next = plant_step(&self.model, self.euler, self.period, &x, &u);
             if x_next.iter().any(|v| !v.is_finite() || v.abs() > 1e6) {

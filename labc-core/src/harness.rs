@@ -399,6 +399,10 @@ pub fn simulate(
     let (mut r_now, mut r_next, mut r_rate, mut r_acc) =
         (vec![0.0; nt], vec![0.0; nt], vec![0.0; nt], vec![0.0; nt]);
     let (mut scratch_v, mut scratch_a) = (vec![0.0; nt], vec![0.0; nt]);
+    // A controller that reads further ahead gets `z_ref,n … z_ref,n+P` from the trajectory
+    // (exact for analytic references, interpolated for sampled ones).
+    let ahead = controller.preview();
+    let mut r_preview = vec![0.0; if ahead > 1 { (ahead + 1) * nt } else { 0 }];
     let mut command = vec![0.0; nc];
     let mut applied = vec![0.0; nc];
     let mut saturated_command = vec![0.0; nc];
@@ -414,6 +418,9 @@ pub fn simulate(
         }
         reference.sample(t, &mut r_now, &mut r_rate, &mut r_acc);
         reference.sample(t + period, &mut r_next, &mut scratch_v, &mut scratch_a);
+        for (k, chunk) in r_preview.chunks_mut(nt.max(1)).enumerate() {
+            reference.sample(t + k as f64 * period, chunk, &mut scratch_v, &mut scratch_a);
+        }
         let input = StepInput {
             time: t,
             state: &meas,
@@ -423,6 +430,7 @@ pub fn simulate(
                 next: &r_next,
                 rate: &r_rate,
                 accel: &r_acc,
+                preview: &r_preview,
             },
         };
         let started = Instant::now();

@@ -30,7 +30,8 @@ pub trait Model {
 }
 
 /// The tracked references handed to a controller at sample `n`: values at `t_n` and `t_{n+1}`,
-/// and first and second time derivatives at `t_n`, one entry per tracked state.
+/// first and second time derivatives at `t_n`, one entry per tracked state, and (for a controller
+/// that reads further ahead, [`Controller::preview`]) the samples `z_ref,n … z_ref,n+P`.
 #[derive(Clone, Copy, Debug)]
 pub struct Reference<'a> {
     /// `z_ref,n`.
@@ -41,6 +42,68 @@ pub struct Reference<'a> {
     pub rate: &'a [f64],
     /// `z̈_ref(t_n)`.
     pub accel: &'a [f64],
+    /// `z_ref,n … z_ref,n+P`, sample after sample (`preview[k * nt + i]` is tracked state `i` at
+    /// `t_n + k T`), as far as the harness supplies them; empty when it does not (a controller then
+    /// extrapolates, [`reference_ahead`]).
+    pub preview: &'a [f64],
+}
+
+/// `z_ref,n+2 … z_ref,n+NA+1` for a controller that reads `NA` samples beyond `z_ref,n+1`, as
+/// [`fill_reference_ahead`] gives them.
+///
+/// # Panics
+/// When `reference.now` does not have `NT` values (programming misuse).
+pub fn reference_ahead<const NT: usize, const NA: usize>(
+    reference: &Reference<'_>,
+    period: f64,
+) -> [[f64; NT]; NA] {
+    assert_eq!(
+        reference.now.len(),
+        NT,
+        "reference slice has the wrong length"
+    );
+    let mut out = [[0.0; NT]; NA];
+    fill_reference_ahead(reference, period, out.as_flattened_mut());
+    out
+}
+
+/// `out` = `z_ref,n+2 … z_ref,n+NA+1`, sample after sample (`NA = out.len() / nt`, `nt` the
+/// number of tracked states): from `reference.preview` when it holds them, else extrapolated
+/// quadratically from the value, rate and acceleration at `t_n`,
+/// `z_ref(t_n + kT) ≈ z + kT ż + (kT)²/2 z̈` (exact for a quadratic reference); with no rates
+/// given, along the line through `z_ref,n` and `z_ref,n+1`.
+///
+/// # Panics
+/// When `out`'s length is not a multiple of the number of tracked states (programming misuse).
+pub fn fill_reference_ahead(reference: &Reference<'_>, period: f64, out: &mut [f64]) {
+    let nt = reference.now.len();
+    if nt == 0 {
+        return;
+    }
+    assert_eq!(
+        out.len() % nt,
+        0,
+        "reference-ahead slice has the wrong length"
+    );
+    let na = out.len() / nt;
+    if reference.preview.len() >= (na + 2) * nt {
+        out.copy_from_slice(&reference.preview[2 * nt..(na + 2) * nt]);
+        return;
+    }
+    let given = reference.rate.len() == nt && reference.accel.len() == nt;
+    for (k, row) in out.chunks_mut(nt).enumerate() {
+        let steps = (k + 2) as f64;
+        let h = steps * period;
+        for (i, v) in row.iter_mut().enumerate() {
+            let z = reference.now[i];
+            *v = if given {
+                z + h * reference.rate[i] + 0.5 * h * h * reference.accel[i]
+            } else {
+                let next = reference.next.get(i).copied().unwrap_or(z);
+                z + (next - z) * steps
+            };
+        }
+    }
 }
 
 /// Everything a controller receives at one sample.
@@ -78,6 +141,13 @@ pub trait Controller {
     /// # Panics
     /// When a slice has the wrong length.
     fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError>;
+
+    /// How many samples ahead of `z_ref,n` the controller reads the references: 1 (`z_ref,n+1`,
+    /// the default) or, for a predictive design, `λ₁ + 1`. The harness then hands it
+    /// `z_ref,n … z_ref,n+preview` in [`Reference::preview`].
+    fn preview(&self) -> usize {
+        1
+    }
 
     /// Tells the controller the command the plant really received for its last successful
     /// step, after the actuator limits (one value per command, in command order). Controllers
@@ -163,6 +233,9 @@ impl<C: Controller + ?Sized> Controller for Box<C> {
     }
     fn decided_names(&self) -> &'static [&'static str] {
         (**self).decided_names()
+    }
+    fn preview(&self) -> usize {
+        (**self).preview()
     }
     fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), DesignError> {
         (**self).set_reference_bounds(lower, upper)

@@ -55,9 +55,10 @@ pub use marine::{LosPid, LosPidGains};
 pub use pioneer::{
     DynamicPreset, PioneerContinuous, PioneerContinuousController, PioneerContinuousGains,
     PioneerDynamic, PioneerDynamicContinuous, PioneerDynamicContinuousController,
-    PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains, PioneerExact,
-    PioneerExactController, PioneerExactGains, PioneerExactIntegralGains, PioneerKinematic,
-    PioneerKinematicController, PioneerKinematicGains, PioneerKinematicIntegral,
+    PioneerDynamicContinuousGains, PioneerDynamicController, PioneerDynamicGains,
+    PioneerDynamicPredictive, PioneerDynamicPredictiveController, PioneerDynamicPredictiveGains,
+    PioneerExact, PioneerExactController, PioneerExactGains, PioneerExactIntegralGains,
+    PioneerKinematic, PioneerKinematicController, PioneerKinematicGains, PioneerKinematicIntegral,
     PioneerKinematicIntegralController, PioneerKinematicIntegralGains,
     PioneerKinematicIntegralIntegralGains, PioneerTrapezoidal, PioneerTrapezoidalController,
     PioneerTrapezoidalGains, COMMAND_LIMITS,

@@ -188,6 +188,36 @@ labc_model! {
 }
 
 labc_model! {
+    /// The Pioneer dynamic model (14) with the predictive (lead-shifted) Euler design of the same
+    /// three levels as [`PioneerDynamic`]: its controller [`PioneerDynamicPredictiveController`]
+    /// aims the x, y rows at `n + 3` from the model's prediction of the position at `n + 2` (the
+    /// first sample at which this step's command can still move the heading and the speed), the
+    /// θ row at `n + 2`, the v and w rows at `n + 1`, and keeps its past decisions of `θ_ez`,
+    /// `V_ez` and `W_ez` instead of extrapolating them. It reads the references up to `z_ref,n+3`
+    /// (`PREVIEW = 3`; the harness supplies them, else they are extrapolated quadratically).
+    ///
+    /// On the perfect Euler model the tracked error shrinks by exactly the tracked gain per
+    /// sample (`e_{n+3} = k e_{n+2}`) once the memory is filled, and the inner gains do not
+    /// matter; on the real robot (model mismatch, limits) they do again.
+    pub struct PioneerDynamicPredictive;
+    params { a1, a2, a3, a4, a5, a6 }
+    states { x, y, theta, v, w }
+    inputs { vc, wc }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+        der(v) = a3 / a1 * w^2 - a4 / a1 * v + vc / a1;
+        der(w) = -a5 / a2 * v * w - a6 / a2 * w + wc / a2;
+    }
+    tracked { x, y }
+    sacrificed { theta, v, w }
+    discretization = euler;
+    cascade = predictive;
+    crate = ::labc_core;
+}
+
+labc_model! {
     /// The Pioneer dynamic model (14) designed in continuous time: its controller
     /// [`PioneerDynamicContinuousController`] is the paper's C4, eqs. (15)–(18). The x, y rows hold
     /// no input and decide `θ_ez` and `V_ez` as a polar pair (17); the θ row decides
@@ -286,6 +316,25 @@ impl DynamicPreset {
             DynamicPreset::Pioneer2Pc => [0.3037, 0.2768, -0.0004018, 0.9835, 0.003818, 1.0725],
         };
         PioneerDynamic {
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+        }
+    }
+    /// The identified parameters, for the predictive design [`PioneerDynamicPredictive`].
+    pub fn predictive_model(self) -> PioneerDynamicPredictive {
+        let PioneerDynamic {
+            a1,
+            a2,
+            a3,
+            a4,
+            a5,
+            a6,
+        } = self.model();
+        PioneerDynamicPredictive {
             a1,
             a2,
             a3,

@@ -214,9 +214,19 @@ fn main() {
                         quote!(let accel: [#ft; #nt] = ::core::array::from_fn(|i| input.reference.accel[i] as #ft);),
                         quote!(&accel,),
                     )
+                } else if p.ahead() > 0 {
+                    let na = p.ahead();
+                    (
+                        quote! {
+                            let ahead64: [[f64; #nt]; #na] = labc::core::model::reference_ahead::<#nt, #na>(&input.reference, self.0.period() as f64);
+                            let ahead: [[#ft; #nt]; #na] = ::core::array::from_fn(|k| ::core::array::from_fn(|i| ahead64[k][i] as #ft));
+                        },
+                        quote!(&ahead,),
+                    )
                 } else {
                     (TokenStream::new(), TokenStream::new())
                 };
+                let preview = p.preview();
                 let applied_fn = applied.then(|| {
                     quote! {
                         fn applied(&mut self, u: &[f64]) {
@@ -232,6 +242,7 @@ fn main() {
                         fn tracked_names(&self) -> &'static [&'static str] { &#path::#ctrl::TRACKED_NAMES }
                         fn period(&self) -> f64 { self.0.period() as f64 }
                         fn reset(&mut self) { self.0.reset() }
+                        fn preview(&self) -> usize { #preview }
                         #applied_fn
                         fn step(&mut self, input: &labc::StepInput<'_>, command: &mut [f64]) -> Result<(), labc::StepError> {
                             let x: [#ft; #nx] = ::core::array::from_fn(|i| input.state[i] as #ft);

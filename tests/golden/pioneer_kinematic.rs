@@ -150,6 +150,8 @@ pub struct PioneerKinematicController {
     last_next: [f64; 1usize],
     warm: [f64; 0usize],
     warm_valid: bool,
+    fifo: [f64; 0usize],
+    fifo_valid: bool,
     prev_command: [f64; 2usize],
     reference_lower: [f64; 1usize],
     reference_upper: [f64; 1usize],
@@ -170,6 +172,9 @@ impl PioneerKinematicController {
     pub const SACRIFICED_NAMES: [&'static str; 1usize] = ["theta"];
     /// The extrapolation order declared in the model.
     pub const DEFAULT_EXTRAPOLATION: labc_rt::Extrapolation = labc_rt::Extrapolation::Zero;
+    /// How many samples ahead of `z_ref,n` the step reads the tracked references: 1
+    /// (`z_ref,n+1`) for the per-step design, `λ₁ + 1` for a predictive one.
+    pub const PREVIEW: usize = 1usize;
     /// Builds the controller.
     ///
     /// # Errors
@@ -195,6 +200,8 @@ impl PioneerKinematicController {
             last_next: [0.0; 1usize],
             warm: [0.0; 0usize],
             warm_valid: false,
+            fifo: [0.0; 0usize],
+            fifo_valid: false,
             prev_command: [0.0; 2usize],
             reference_lower: [f64::NEG_INFINITY; 1usize],
             reference_upper: [f64::INFINITY; 1usize],
@@ -292,6 +299,7 @@ impl PioneerKinematicController {
             h.clear();
         }
         self.warm_valid = false;
+        self.fifo_valid = false;
         self.prev_command = [0.0; 2usize];
     }
     /// One control step: the command `u_n` from the measured state `x_n` and the tracked references `z_ref,n`, `z_ref,n+1` (their rates in continuous time). Allocation-free.

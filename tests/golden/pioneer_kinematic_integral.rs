@@ -139,6 +139,8 @@ pub struct PioneerKinematicIntegralController {
     last_next: [f64; 1usize],
     warm: [f64; 0usize],
     warm_valid: bool,
+    fifo: [f64; 0usize],
+    fifo_valid: bool,
     prev_command: [f64; 2usize],
     reference_lower: [f64; 1usize],
     reference_upper: [f64; 1usize],
@@ -190,6 +192,9 @@ impl PioneerKinematicIntegralController {
     pub const SACRIFICED_NAMES: [&'static str; 1usize] = ["theta"];
     /// The extrapolation order declared in the model.
     pub const DEFAULT_EXTRAPOLATION: labc_rt::Extrapolation = labc_rt::Extrapolation::Zero;
+    /// How many samples ahead of `z_ref,n` the step reads the tracked references: 1
+    /// (`z_ref,n+1`) for the per-step design, `λ₁ + 1` for a predictive one.
+    pub const PREVIEW: usize = 1usize;
     /// Builds the controller.
     ///
     /// # Errors
@@ -215,6 +220,8 @@ impl PioneerKinematicIntegralController {
             last_next: [0.0; 1usize],
             warm: [0.0; 0usize],
             warm_valid: false,
+            fifo: [0.0; 0usize],
+            fifo_valid: false,
             prev_command: [0.0; 2usize],
             reference_lower: [f64::NEG_INFINITY; 1usize],
             reference_upper: [f64::INFINITY; 1usize],
@@ -293,6 +300,7 @@ impl PioneerKinematicIntegralController {
             h.clear();
         }
         self.warm_valid = false;
+        self.fifo_valid = false;
         self.prev_command = [0.0; 2usize];
         self.integrator = [0.0; 2usize];
         self.applied_pending = false;

@@ -1,19 +1,22 @@
-// `cascade = predictive` is not derived yet: the error says so and gives the design's timing;
-// an unknown cascade is an error too.
+// `cascade = predictive` of a ship whose sway is internal: the sway two samples ahead depends on
+// this step's decisions and no decision places it (a circular prediction), which the derivation
+// refuses with the chain; an unknown cascade is an error too.
 labc::labc_model! {
-    pub struct LagRover;
-    params { tau }
-    states { x, y, theta, v, w }
-    inputs { vc, wc }
+    pub struct Ship;
+    params { m11, m22, m33, d11, d22, d33 }
+    states { x, y, psi, u, v, r }
+    inputs { tau_u, tau_r }
     dynamics {
-        der(x) = v * cos(theta);
-        der(y) = v * sin(theta);
-        der(theta) = w;
-        der(v) = (vc - v) / tau;
-        der(w) = (wc - w) / tau;
+        der(x) = u * cos(psi) - v * sin(psi);
+        der(y) = u * sin(psi) + v * cos(psi);
+        der(psi) = r;
+        der(u) = (m22 * v * r - d11 * u + tau_u) / m11;
+        der(v) = (-m11 * u * r - d22 * v) / m22;
+        der(r) = ((m11 - m22) * u * v - d33 * r + tau_r) / m33;
     }
     tracked { x, y }
-    sacrificed { theta, v, w }
+    sacrificed { psi, u, r }
+    internal { v }
     cascade = predictive;
 }
 

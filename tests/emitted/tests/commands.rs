@@ -232,6 +232,7 @@ fn plants_of_the_tests_and_examples_round_trip() {
                     next: &next,
                     rate: &next,
                     accel: &zeros,
+                    preview: &[],
                 },
             };
             let (mut ua, mut ub) = (vec![0.0; nu], vec![0.0; nu]);

@@ -48,6 +48,7 @@ fn step_within_limits_is_the_runtimes_constrained_step() {
                 next: &next,
                 rate: &zeros,
                 accel: &zeros,
+                preview: &[],
             },
         };
         let mut a = [0.0; 2];

@@ -79,6 +79,7 @@ pub fn same_controller(
                 next: &next,
                 rate: &zeros,
                 accel: &zeros,
+                preview: &[],
             },
         };
         let (mut ua, mut ub) = (vec![0.0; nu], vec![0.0; nu]);
@@ -129,6 +130,7 @@ pub fn robust(c: &mut dyn Controller, nx: usize, nt: usize, nu: usize, rng: &mut
                 next: &next,
                 rate: &next,
                 accel: &zeros,
+                preview: &[],
             },
         };
         let finite = state.iter().chain(&now).chain(&next).all(|v| v.is_finite());

@@ -1,0 +1,727 @@
+//! The predictive (lead-shifted) lowering of an Euler design (`cascade = predictive`).
+//!
+//! With the Euler rule `x_n+1` depends only on `x_n`, so a block whose unknowns this step's command
+//! can only place `λ` samples ahead (its *lead*, [`crate::cascade::structure`]) is solved at the
+//! sample its rows really reach: its rows aim at `n + λ + 1`, evaluated at the Euler model's
+//! prediction `x̂_n+λ`. Each sacrificed reference is decided once, by its decider at the decider's
+//! lead, and kept in a memory of past decisions until the rows that need it are reached; nothing
+//! is extrapolated. The tracked rows read the references `z_ref,n … z_ref,n+λ₁+1`.
+//!
+//! Everything is derived on demand from the levels and blocks, for any plant:
+//!
+//! - a **prediction** `x̂_i,n+k` is the Euler model rolled out from `x_n` with the inputs the step
+//!   plans: the command `u_n` it emits, and for later samples the same input laws at the predicted
+//!   state with the remembered decisions;
+//! - an **input law** at sample `n + k` is the block that holds the input, solved at `x̂_n+k` (a
+//!   block whose unknowns are inputs alone) or, for a block that also decides slower sacrificed
+//!   states, the least-squares solution over its inputs with those states at their predicted
+//!   values;
+//! - a **decision** `z̄_ez,n+k` is made this step when `k` is its decider's lead, recalled from the
+//!   memory when `k` is earlier (the measured value while the memory is empty: the first steps
+//!   hold), and planned when later (the decider solved at `n + k` with the predicted state: what
+//!   a later step will decide, which an input law of a later sample needs).
+//!
+//! Statements are emitted in the order these demands resolve, so each value is computed before its
+//! first use. A demand that depends on itself (a prediction that needs a decision of this step that
+//! needs the prediction: an internal state placed at a lead of its own index) is refused with
+//! [`AnalysisError::NoPredictive`]; such plants need fixed-point passes, which are not derived.
+
+use super::{at, note, Lowering, MemorySlot, Role, StmtKind};
+use crate::analysis::{AnalysisError, Block, Solution, Unknown};
+use crate::cascade::Structure;
+use crate::discretize::RowVars;
+use crate::expr::{NodeId, VarId};
+use crate::lower::{FifoEntry, Local};
+use std::collections::{HashMap, HashSet};
+
+/// A value the schedule computes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum Key {
+    State(usize, usize),
+    Decision(usize, usize),
+    /// A block at a sample; `true`: solved for all its unknowns, `false`: its input law.
+    Block(usize, usize, usize, bool),
+}
+
+struct Schedule {
+    leads: Vec<Vec<usize>>,
+    lambda1: usize,
+    /// Per state: the block that decides it and that block's lead.
+    decider: Vec<Option<(usize, usize, usize)>>,
+    /// Per input: the block whose unknowns hold it.
+    input_block: Vec<Option<(usize, usize)>>,
+    /// Per state: decided as the angle of a pair.
+    angle: Vec<bool>,
+    /// `z_ref,n+k` for `k ≥ 2`, per sample then tracked position.
+    ahead: Vec<Vec<Local>>,
+    states: HashMap<(usize, usize), Local>,
+    inputs: HashMap<(usize, usize), Local>,
+    decisions: HashMap<(usize, usize), Local>,
+    /// Memory entries: state, sample, the local it is recalled into, the local it is stored from.
+    fifo: Vec<(usize, usize, Local, Option<Local>)>,
+    busy: Vec<Key>,
+    done: HashSet<Key>,
+    stages: u32,
+}
+
+/// Every expression of a solution.
+fn solution_nodes(sol: &Solution) -> Vec<NodeId> {
+    match sol {
+        Solution::PolarPair { coef, offsets, .. } => vec![*coef, offsets[0], offsets[1]],
+        Solution::RotationOffset {
+            coef,
+            offsets,
+            shift,
+            lateral,
+            ..
+        } => vec![*coef, offsets[0], offsets[1], *shift, *lateral],
+        Solution::Linear { coef, offset, .. } | Solution::Scalar { coef, offset, .. } => {
+            vec![*coef, *offset]
+        }
+        Solution::LinearSystem {
+            matrix, offsets, ..
+        }
+        | Solution::LeastSquares {
+            matrix, offsets, ..
+        } => matrix.iter().flatten().chain(offsets).copied().collect(),
+        Solution::Numeric {
+            exprs, jacobian, ..
+        } => exprs
+            .iter()
+            .chain(jacobian.iter().flatten())
+            .copied()
+            .collect(),
+    }
+}
+
+/// `sol` with `f` applied to each of its expressions.
+fn map_solution(sol: &Solution, f: &mut dyn FnMut(NodeId) -> NodeId) -> Solution {
+    let mut s = sol.clone();
+    match &mut s {
+        Solution::PolarPair { coef, offsets, .. } => {
+            *coef = f(*coef);
+            offsets.iter_mut().for_each(|o| *o = f(*o));
+        }
+        Solution::RotationOffset {
+            coef,
+            offsets,
+            shift,
+            lateral,
+            ..
+        } => {
+            *coef = f(*coef);
+            offsets.iter_mut().for_each(|o| *o = f(*o));
+            *shift = f(*shift);
+            *lateral = f(*lateral);
+        }
+        Solution::Linear { coef, offset, .. } | Solution::Scalar { coef, offset, .. } => {
+            *coef = f(*coef);
+            *offset = f(*offset);
+        }
+        Solution::LinearSystem {
+            matrix, offsets, ..
+        }
+        | Solution::LeastSquares {
+            matrix, offsets, ..
+        } => {
+            matrix.iter_mut().flatten().for_each(|e| *e = f(*e));
+            offsets.iter_mut().for_each(|e| *e = f(*e));
+        }
+        Solution::Numeric {
+            exprs, jacobian, ..
+        } => {
+            exprs.iter_mut().for_each(|e| *e = f(*e));
+            jacobian.iter_mut().flatten().for_each(|e| *e = f(*e));
+        }
+    }
+    s
+}
+
+impl Lowering<'_> {
+    /// The predictive design's statements (after the entry and the gains): the preview, then
+    /// every value the command and this step's decisions need, on demand; returns the memory of
+    /// past decisions.
+    pub(super) fn predictive(&mut self, st: &Structure) -> Result<Vec<FifoEntry>, AnalysisError> {
+        let model = self.model;
+        let plan = self.plan;
+        let design = model.design.as_ref().expect("lowering needs a design");
+        if design.integral > 0 {
+            return Err(AnalysisError::NoPredictive {
+                row: design.tracked[0],
+                reason: "integral action is not derived for the predictive design".into(),
+            });
+        }
+        let nx = model.states.len();
+        let mut sc = Schedule {
+            leads: st.leads.clone(),
+            lambda1: st.lambda1,
+            decider: vec![None; nx],
+            input_block: vec![None; model.inputs.len()],
+            angle: vec![false; nx],
+            ahead: Vec::new(),
+            states: HashMap::new(),
+            inputs: HashMap::new(),
+            decisions: HashMap::new(),
+            fifo: Vec::new(),
+            busy: Vec::new(),
+            done: HashSet::new(),
+            stages: 0,
+        };
+        for (l, level) in plan.levels.iter().enumerate() {
+            for (b, block) in level.blocks.iter().enumerate() {
+                for u in &block.unknowns {
+                    match *u {
+                        Unknown::Input(j) => sc.input_block[j] = Some((l, b)),
+                        Unknown::Sacrificed(s) => sc.decider[s] = Some((l, b, st.leads[l][b])),
+                    }
+                }
+                if let Solution::PolarPair { angle, .. } | Solution::RotationOffset { angle, .. } =
+                    block.solution
+                {
+                    sc.angle[angle] = true;
+                }
+            }
+        }
+        for k in 2..=st.lambda1 + 1 {
+            let row: Vec<Local> = design
+                .tracked
+                .iter()
+                .enumerate()
+                .map(|(pos, &t)| {
+                    let name = format!("{}_ref,n+{k}", self.state_name(t));
+                    self.local(Role::Ahead(pos, k), name)
+                })
+                .collect();
+            sc.ahead.push(row);
+        }
+        self.push(
+            StmtKind::ReadAhead(sc.ahead.clone()),
+            note(
+                format!(
+                    "read the preview z_ref,n+2 … z_ref,n+{} of the tracked references (λ₁ = {})",
+                    st.lambda1 + 1,
+                    st.lambda1
+                ),
+                None,
+            ),
+        );
+        for j in 0..model.inputs.len() {
+            self.input_at(&mut sc, j, 0)?;
+        }
+        for &s in &plan.decided {
+            let lead = sc.decider[s].map_or(0, |d| d.2);
+            self.decision_at(&mut sc, s, lead)?;
+        }
+        // Each memory entry takes the decision one sample later at the end of the step; those
+        // may be recalled values whose entries are new.
+        let mut i = 0;
+        while i < sc.fifo.len() {
+            let (s, a) = (sc.fifo[i].0, sc.fifo[i].1);
+            let src = self.decision_at(&mut sc, s, a + 1)?;
+            sc.fifo[i].3 = Some(src);
+            i += 1;
+        }
+        for &s in &plan.decided {
+            let now = self.now_local(s);
+            self.is_angle[s] = sc.angle[s];
+            self.memory.push(MemorySlot {
+                state: s,
+                angle: sc.angle[s],
+                now,
+                next: now,
+            });
+        }
+        Ok(sc
+            .fifo
+            .iter()
+            .map(|&(state, ahead, _, source)| FifoEntry {
+                state,
+                ahead,
+                angle: sc.angle[state],
+                source: source.expect("every entry has a source"),
+            })
+            .collect())
+    }
+
+    /// Marks `key` as being computed; `Ok(false)` when it already is computed, an error when it
+    /// depends on itself.
+    fn enter(&self, sc: &mut Schedule, key: Key) -> Result<bool, AnalysisError> {
+        if sc.done.contains(&key) {
+            return Ok(false);
+        }
+        if let Some(pos) = sc.busy.iter().position(|k| *k == key) {
+            let chain: Vec<String> = sc.busy[pos..]
+                .iter()
+                .chain(std::iter::once(&key))
+                .map(|k| self.describe(*k))
+                .collect();
+            let row = sc.busy[pos..]
+                .iter()
+                .find_map(|k| match *k {
+                    Key::State(i, _) | Key::Decision(i, _) => Some(i),
+                    Key::Block(l, b, ..) => self.plan.levels[l].blocks[b].rows.first().copied(),
+                })
+                .unwrap_or(0);
+            return Err(AnalysisError::NoPredictive {
+                row,
+                reason: format!("a circular prediction: {}", chain.join(" needs ")),
+            });
+        }
+        sc.busy.push(key);
+        Ok(true)
+    }
+
+    fn leave(sc: &mut Schedule, key: Key) {
+        sc.busy.retain(|k| *k != key);
+        sc.done.insert(key);
+    }
+
+    fn describe(&self, key: Key) -> String {
+        match key {
+            Key::State(i, k) => format!("the prediction of `{}` at n+{k}", self.state_name(i)),
+            Key::Decision(i, k) => format!("`{}_ez` for n+{k}", self.state_name(i)),
+            Key::Block(l, b, k, all) => {
+                let rows: Vec<String> = self.plan.levels[l].blocks[b]
+                    .rows
+                    .iter()
+                    .map(|&r| format!("der({})", self.state_name(r)))
+                    .collect();
+                format!(
+                    "the {} of the block of {} at n+{k}",
+                    if all { "solution" } else { "input law" },
+                    rows.join(", ")
+                )
+            }
+        }
+    }
+
+    /// `x̂_i,n+k`: the measured state for `k = 0`, else one Euler step of the model from the
+    /// predictions at `n + k − 1` with the inputs planned for that sample.
+    fn state_at(&mut self, sc: &mut Schedule, i: usize, k: usize) -> Result<Local, AnalysisError> {
+        if k == 0 {
+            return Ok(self.get(Role::State(i)));
+        }
+        if let Some(&l) = sc.states.get(&(i, k)) {
+            return Ok(l);
+        }
+        let key = Key::State(i, k);
+        self.enter(sc, key)?;
+        let rhs = self.model.rhs[i];
+        let map = self.bind_vars(sc, &self.arena.vars_of(rhs), k - 1, &[], &[])?;
+        let e = self.arena.substitute(rhs, &|v| map.get(&v).copied());
+        let prev = self.state_at(sc, i, k - 1)?;
+        let t = self.node(self.get(Role::Period));
+        let step = self.arena.mul(t, e);
+        let prev = self.node(prev);
+        let expr = self.arena.add(prev, step);
+        let name = self.state_name(i);
+        let l = self.local(Role::Predicted(i, k), format!("{name}^_n+{k}"));
+        self.push(
+            StmtKind::Let { local: l, expr },
+            note(
+                format!(
+                    "prediction of `{name}` at n+{k}: one Euler step of the model with the inputs the design plans"
+                ),
+                None,
+            ),
+        );
+        sc.states.insert((i, k), l);
+        Self::leave(sc, key);
+        Ok(l)
+    }
+
+    /// The expressions standing for `vars` at sample `n + k`: states by their predictions, inputs
+    /// by their laws (except `free_inputs`, left as they are), decided references by the
+    /// decisions for `n + k`; `keep` states are left as they are (a block's own unknowns).
+    fn bind_vars(
+        &mut self,
+        sc: &mut Schedule,
+        vars: &[VarId],
+        k: usize,
+        keep: &[usize],
+        free_inputs: &[usize],
+    ) -> Result<HashMap<VarId, NodeId>, AnalysisError> {
+        let m = self.model;
+        let mut map = HashMap::new();
+        for &v in vars {
+            if let Some(q) = m.state_vars.iter().position(|&w| w == v) {
+                if !keep.contains(&q) {
+                    let l = self.state_at(sc, q, k)?;
+                    map.insert(v, self.node(l));
+                }
+            } else if let Some(j) = m.input_vars.iter().position(|&w| w == v) {
+                if !free_inputs.contains(&j) {
+                    let l = self.input_at(sc, j, k)?;
+                    map.insert(v, self.node(l));
+                }
+            } else if let Some(&(i, _)) = self.plan.reference_vars.iter().find(|r| r.1 == v) {
+                let l = self.decision_at(sc, i, k)?;
+                map.insert(v, self.node(l));
+            }
+        }
+        Ok(map)
+    }
+
+    /// `u_j,n+k`: the command for `k = 0`, else the input law the step plans for that sample.
+    fn input_at(&mut self, sc: &mut Schedule, j: usize, k: usize) -> Result<Local, AnalysisError> {
+        if let Some(&l) = sc.inputs.get(&(j, k)) {
+            return Ok(l);
+        }
+        let (l, b) = sc.input_block[j].expect("every input is an unknown of a block");
+        let mixed = self.plan.levels[l].blocks[b]
+            .unknowns
+            .iter()
+            .any(|u| matches!(u, Unknown::Sacrificed(_)));
+        if mixed {
+            self.input_law(sc, l, b, k)?;
+        } else {
+            self.instance(sc, l, b, k)?;
+        }
+        Ok(sc.inputs[&(j, k)])
+    }
+
+    /// `z̄_ez,i,n+k`: decided this step when `k` is its decider's lead, else recalled.
+    fn decision_at(
+        &mut self,
+        sc: &mut Schedule,
+        i: usize,
+        k: usize,
+    ) -> Result<Local, AnalysisError> {
+        if let Some(&l) = sc.decisions.get(&(i, k)) {
+            return Ok(l);
+        }
+        let (l, b, lead) = sc.decider[i].expect("a decided state has a decider");
+        if k == lead {
+            self.instance(sc, l, b, lead)?;
+            return Ok(sc.decisions[&(i, k)]);
+        }
+        if k > lead {
+            // A later step's decision, planned now: the decider solved at that sample.
+            self.instance(sc, l, b, k)?;
+            return Ok(sc.decisions[&(i, k)]);
+        }
+        let name = self.state_name(i);
+        let key = Key::Decision(i, k);
+        self.enter(sc, key)?;
+        let local = self.local(Role::Recalled(i, k), format!("{name}_ez,n+{k}"));
+        let measured = self.get(Role::State(i));
+        let entry = sc.fifo.len();
+        sc.fifo.push((i, k, local, None));
+        self.push(
+            StmtKind::Recall {
+                local,
+                measured,
+                entry,
+                angle: sc.angle[i],
+            },
+            note(
+                format!(
+                    "`{name}_ez` for n+{k}, decided {} step{} ago (the measured `{name}` until then)",
+                    lead - k,
+                    if lead - k == 1 { "" } else { "s" }
+                ),
+                None,
+            ),
+        );
+        sc.decisions.insert((i, k), local);
+        Self::leave(sc, key);
+        Ok(local)
+    }
+
+    /// `z_ref,n+k` of tracked position `pos`.
+    fn reference_at(&mut self, sc: &Schedule, pos: usize, k: usize) -> NodeId {
+        let l = match k {
+            0 => self.get(Role::RefNow(pos)),
+            1 => self.get(Role::RefNext(pos)),
+            _ => sc.ahead[k - 2][pos],
+        };
+        self.node(l)
+    }
+
+    /// The target `b` of the row of state `p` solved at `n + m`: the Euler rule's, aiming at
+    /// `n + m + 1` from the prediction at `n + m`.
+    fn target_at(
+        &mut self,
+        sc: &mut Schedule,
+        lv: usize,
+        p: usize,
+        m: usize,
+    ) -> Result<NodeId, AnalysisError> {
+        let design = self.model.design.as_ref().expect("lowering needs a design");
+        let (now, next) = match design.tracked.iter().position(|&t| t == p) {
+            Some(pos) if m < sc.lambda1 + 1 => (
+                self.reference_at(sc, pos, m),
+                self.reference_at(sc, pos, m + 1),
+            ),
+            Some(_) => unreachable!("a block of the tracked rows is solved at its lead ≤ λ₁"),
+            None => {
+                let now = self.decision_at(sc, p, m)?;
+                let next = self.decision_at(sc, p, m + 1)?;
+                (self.node(now), self.node(next))
+            }
+        };
+        let measured = self.state_at(sc, p, m)?;
+        let vars = RowVars {
+            measured: self.node(measured),
+            now,
+            next,
+            rate: None,
+            reference_rate: None,
+            gain: self.node(self.get(Role::Gain(p))),
+            period: self.node(self.get(Role::Period)),
+        };
+        let expr = (self.rule.target)(&mut self.arena, &vars);
+        let name = self.state_name(p);
+        let b = self.local(Role::Target(p), format!("b_{name},n+{m}"));
+        let node = self.node(b);
+        self.push(
+            StmtKind::Let { local: b, expr },
+            at(
+                lv,
+                None,
+                format!(
+                    "target of row der({name}) at n+{m} (aims at n+{}), {}",
+                    m + 1,
+                    self.rule.name
+                ),
+                Some(self.rule.equation),
+            ),
+        );
+        Ok(node)
+    }
+
+    /// A fresh instance number for the locals of one block solved at one sample.
+    fn next_stage(sc: &mut Schedule) -> u32 {
+        sc.stages += 1;
+        sc.stages
+    }
+
+    /// Block `(l, b)` solved for all its unknowns at `n + m` by its own pattern, at the predicted
+    /// state: its decisions (when `m` is its lead) or, for a block of inputs alone, the input law
+    /// for that sample (the command for `m = 0`).
+    fn instance(
+        &mut self,
+        sc: &mut Schedule,
+        l: usize,
+        b: usize,
+        m: usize,
+    ) -> Result<(), AnalysisError> {
+        let key = Key::Block(l, b, m, true);
+        if !self.enter(sc, key)? {
+            return Ok(());
+        }
+        let block: Block = self.plan.levels[l].blocks[b].clone();
+        let lead = sc.leads[l][b];
+        let sac: Vec<usize> = block
+            .unknowns
+            .iter()
+            .filter_map(|u| match *u {
+                Unknown::Sacrificed(s) => Some(s),
+                Unknown::Input(_) => None,
+            })
+            .collect();
+        let inp: Vec<usize> = block
+            .unknowns
+            .iter()
+            .filter_map(|u| match *u {
+                Unknown::Input(j) => Some(j),
+                Unknown::Sacrificed(_) => None,
+            })
+            .collect();
+        debug_assert!(
+            sac.is_empty() || m >= lead,
+            "decisions are made at the lead"
+        );
+        // Solved later than its lead: the decisions a later step will make, planned now.
+        let future = !sac.is_empty() && m > lead;
+        let mut b_node = HashMap::new();
+        for &r in &block.rows {
+            let t = self.target_at(sc, l + 1, r, m)?;
+            b_node.insert(r, t);
+        }
+        let mut vars: Vec<VarId> = Vec::new();
+        for e in solution_nodes(&block.solution) {
+            vars.extend(self.arena.vars_of(e));
+        }
+        vars.sort();
+        vars.dedup();
+        let mut map = self.bind_vars(sc, &vars, m, &sac, &inp)?;
+        // Branches and numeric starts nearest the previous decision.
+        let mut near = Vec::new();
+        for &s in &sac {
+            let prev = if m > 0 {
+                self.decision_at(sc, s, m - 1)?
+            } else {
+                self.get(Role::State(s))
+            };
+            near.push((s, prev));
+        }
+        let stage = Self::next_stage(sc);
+        let saved: Vec<(Role, Option<Local>)> = sac
+            .iter()
+            .map(|&s| Role::State(s))
+            .chain(inp.iter().map(|&j| Role::Input(j)))
+            .chain(
+                sac.iter()
+                    .filter(|_| future)
+                    .map(|&s| Role::SacrificedNow(s)),
+            )
+            .map(|r| (r, self.by_role.get(&r).copied()))
+            .collect();
+        for &(s, prev) in &near {
+            self.by_role.insert(Role::State(s), prev);
+        }
+        self.stage = stage;
+        if future {
+            for &s in &sac {
+                let name = format!("{}_ez,n+{m}", self.state_name(s));
+                self.local(Role::SacrificedNow(s), name);
+            }
+        }
+        for &j in &inp {
+            let u = if m == 0 && sac.is_empty() {
+                self.unknown_local(Unknown::Input(j))
+            } else {
+                let name = format!("{}_n+{m}", self.model.inputs[j]);
+                self.local(Role::Input(j), name)
+            };
+            map.insert(self.model.input_vars[j], self.node(u));
+            if sac.is_empty() {
+                sc.inputs.insert((j, m), u);
+            }
+        }
+        let mapped = Block {
+            solution: map_solution(&block.solution, &mut |e| {
+                self.arena.substitute(e, &|v| map.get(&v).copied())
+            }),
+            ..block.clone()
+        };
+        let before = self.stmts.len();
+        self.block(l + 1, b, &mapped, &b_node);
+        if !sac.is_empty() {
+            self.bound_references(l + 1, b, &mapped, &b_node);
+        }
+        for s in &mut self.stmts[before..] {
+            s.provenance.note = format!(
+                "{} (solved at n+{m}, aiming at n+{})",
+                s.provenance.note,
+                m + 1
+            );
+        }
+        self.stage = 0;
+        for &s in &sac {
+            sc.decisions.insert((s, m), self.now_local(s));
+        }
+        for (role, prev) in saved {
+            let keep_command = m == 0 && sac.is_empty() && matches!(role, Role::Input(_));
+            if keep_command {
+                continue;
+            }
+            match prev {
+                Some(p) => self.by_role.insert(role, p),
+                None => self.by_role.remove(&role),
+            };
+        }
+        Self::leave(sc, key);
+        Ok(())
+    }
+
+    /// The input law at `n + k` of block `(l, b)`, which decides inputs and slower sacrificed
+    /// states: the least-squares solution of its rows over its inputs alone, at the predicted
+    /// state (its sacrificed unknowns at their predicted values).
+    fn input_law(
+        &mut self,
+        sc: &mut Schedule,
+        l: usize,
+        b: usize,
+        k: usize,
+    ) -> Result<(), AnalysisError> {
+        let key = Key::Block(l, b, k, false);
+        if !self.enter(sc, key)? {
+            return Ok(());
+        }
+        let block: Block = self.plan.levels[l].blocks[b].clone();
+        let inp: Vec<usize> = block
+            .unknowns
+            .iter()
+            .filter_map(|u| match *u {
+                Unknown::Input(j) => Some(j),
+                Unknown::Sacrificed(_) => None,
+            })
+            .collect();
+        let mut b_node = HashMap::new();
+        for &r in &block.rows {
+            let t = self.target_at(sc, l + 1, r, k)?;
+            b_node.insert(r, t);
+        }
+        let m = self.model;
+        let mut matrix = Vec::with_capacity(block.rows.len());
+        let mut rhs = Vec::with_capacity(block.rows.len());
+        for &r in &block.rows {
+            let e = m.rhs[r];
+            let map = self.bind_vars(sc, &self.arena.vars_of(e), k, &[], &inp)?;
+            let zero = self.arena.constant(0.0);
+            let sub = |lw: &mut Self, x: NodeId| {
+                lw.arena.substitute(x, &|v| {
+                    map.get(&v)
+                        .copied()
+                        .or_else(|| inp.iter().any(|&j| m.input_vars[j] == v).then_some(zero))
+                })
+            };
+            let mut row = Vec::with_capacity(inp.len());
+            for &j in &inp {
+                let d = self.arena.derivative(e, m.input_vars[j]);
+                row.push(sub(self, d));
+            }
+            let d = sub(self, e);
+            rhs.push(self.arena.sub(b_node[&r], d));
+            matrix.push(row);
+        }
+        let saved: Vec<(usize, Option<Local>)> = inp
+            .iter()
+            .map(|&j| (j, self.by_role.get(&Role::Input(j)).copied()))
+            .collect();
+        self.stage = Self::next_stage(sc);
+        let unknowns: Vec<Local> = inp
+            .iter()
+            .map(|&j| {
+                let u = if k == 0 {
+                    self.unknown_local(Unknown::Input(j))
+                } else {
+                    let name = format!("{}_n+{k}", m.inputs[j]);
+                    self.local(Role::Input(j), name)
+                };
+                sc.inputs.insert((j, k), u);
+                u
+            })
+            .collect();
+        self.push(
+            StmtKind::LeastSquares {
+                unknowns,
+                matrix,
+                rhs,
+                row: block.rows[0],
+            },
+            at(
+                l + 1,
+                Some(b + 1),
+                format!(
+                    "input law at n+{k}: least squares over the block's inputs, its slower unknowns at their predicted values (aiming at n+{})",
+                    k + 1
+                ),
+                None,
+            ),
+        );
+        self.stage = 0;
+        if k > 0 {
+            for (j, prev) in saved {
+                match prev {
+                    Some(p) => self.by_role.insert(Role::Input(j), p),
+                    None => self.by_role.remove(&Role::Input(j)),
+                };
+            }
+        }
+        Self::leave(sc, key);
+        Ok(())
+    }
+}

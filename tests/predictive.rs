@@ -1,0 +1,463 @@
+//! The predictive (lead-shifted) cascade, `cascade = predictive`: on the perfect Euler model the
+//! tracked error shrinks by exactly the tracked gain per sample once the start-up is over
+//! (`e_{n+λ+1} = k e_{n+λ}`), for plants of every lead (the lag rover λ₁ = 2, the hovercraft 3,
+//! the dynamic Pioneer 2, random cascades); the per-step design of the lag rover, at the same
+//! gains, diverges at 0.7. A design of lead 0 is the per-step design. The harness's preview and the
+//! controller's own quadratic extrapolation give the same commands on a quadratic reference.
+
+use labc::core::harness::{simulate, SimConfig};
+use labc::core::trajectory::Trajectory;
+use labc::prelude::*;
+use labc_models::{
+    DynamicPreset, PioneerDynamicPredictiveController, PioneerDynamicPredictiveGains,
+};
+
+labc::labc_model! {
+    /// A unicycle whose velocities follow their commands with a first-order lag (λ₁ = 2).
+    pub struct LagRover;
+    params { tau }
+    states { x, y, theta, v, w }
+    inputs { vc, wc }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+        der(v) = (vc - v) / tau;
+        der(w) = (wc - w) / tau;
+    }
+    tracked { x, y }
+    sacrificed { theta, v, w }
+    cascade = predictive;
+}
+
+labc::labc_model! {
+    /// The same rover, the paper's per-step design.
+    pub struct LagRoverPerStep;
+    params { tau }
+    states { x, y, theta, v, w }
+    inputs { vc, wc }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+        der(v) = (vc - v) / tau;
+        der(w) = (wc - w) / tau;
+    }
+    tracked { x, y }
+    sacrificed { theta, v, w }
+    extrapolation = first;
+}
+
+labc::labc_model! {
+    /// A drag-free hovercraft thrusting along its heading (λ₁ = 3): the thrust shares its block
+    /// with the heading, which the command reaches two samples later.
+    pub struct Hovercraft;
+    params { m, j }
+    states { x, y, vx, vy, theta, omega }
+    inputs { f, torque }
+    dynamics {
+        der(x) = vx;
+        der(y) = vy;
+        der(vx) = f * cos(theta) / m;
+        der(vy) = f * sin(theta) / m;
+        der(theta) = omega;
+        der(omega) = torque / j;
+    }
+    tracked { x, y }
+    sacrificed { vx, vy, theta, omega }
+    cascade = predictive;
+}
+
+labc::labc_model! {
+    /// The unicycle's point ahead of the axle: the tracked rows are square in the inputs (λ₁ = 0).
+    pub struct PointAheadPredictive;
+    params { a }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta) - a * w * sin(theta);
+        der(y) = v * sin(theta) + a * w * cos(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+    cascade = predictive;
+}
+
+labc::labc_model! {
+    /// The same, per step.
+    pub struct PointAheadPerStep;
+    params { a }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = v * cos(theta) - a * w * sin(theta);
+        der(y) = v * sin(theta) + a * w * cos(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+}
+
+const T: f64 = 0.1;
+
+type Reference1 = dyn Fn(f64) -> Vec<f64>;
+
+/// The tracked errors `r_n − z_n` of up to `steps` samples of `c` on its perfect Euler model from
+/// `x0` (fewer when the step fails or the state leaves ±1e6), and the commands; the references
+/// come from `reference`, with the preview the controller asks for.
+fn run<C: Controller + ?Sized, M: Model>(
+    c: &mut C,
+    model: &M,
+    x0: &[f64],
+    tracked: &[usize],
+    reference: &Reference1,
+    steps: usize,
+) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let nu = model.input_names().len();
+    let p = c.preview();
+    let mut x = x0.to_vec();
+    let (mut errors, mut commands) = (Vec::new(), Vec::new());
+    for n in 0..steps {
+        let t = n as f64 * T;
+        let (r, rn) = (reference(t), reference(t + T));
+        let zeros = vec![0.0; r.len()];
+        let preview: Vec<f64> = (0..=p).flat_map(|k| reference(t + k as f64 * T)).collect();
+        errors.push(tracked.iter().zip(&r).map(|(&i, r)| r - x[i]).collect());
+        let input = StepInput {
+            time: t,
+            state: &x,
+            measured_inputs: &[],
+            reference: Reference {
+                now: &r,
+                next: &rn,
+                rate: &zeros,
+                accel: &zeros,
+                preview: &preview,
+            },
+        };
+        let mut u = vec![0.0; nu];
+        if c.step(&input, &mut u).is_err() {
+            break;
+        }
+        let mut dx = vec![0.0; x.len()];
+        model.derivative(&x, &u, &mut dx);
+        x = x.iter().zip(&dx).map(|(a, d)| a + T * d).collect();
+        commands.push(u);
+        if x.iter().any(|v| !v.is_finite() || v.abs() > 1e6) {
+            break;
+        }
+    }
+    (errors, commands)
+}
+
+fn line(t: f64) -> Vec<f64> {
+    vec![1.0 + 0.4 * t, -0.5 + 0.3 * t]
+}
+
+fn circle(t: f64) -> Vec<f64> {
+    let w = 0.2;
+    vec![2.0 * (w * t).cos(), 2.0 * (w * t).sin()]
+}
+
+/// The largest `|e_{n+1} − k e_n|` over samples `from..to` (the errors start at about 1 m).
+fn contraction_defect(e: &[Vec<f64>], k: f64, from: usize, to: usize) -> f64 {
+    assert!(e.len() > to, "the run stopped at sample {}", e.len());
+    (from..to)
+        .flat_map(|n| (0..e[n].len()).map(move |i| (e[n + 1][i] - k * e[n][i]).abs()))
+        .fold(0.0, f64::max)
+}
+
+fn references() -> [(&'static str, &'static Reference1); 2] {
+    [("line", &line), ("circle", &circle)]
+}
+
+#[test]
+fn lag_rover_contracts_at_exactly_its_gain_where_the_per_step_design_diverges() {
+    assert_eq!(LagRoverController::PREVIEW, 3);
+    let model = LagRover { tau: 0.3 };
+    for k in [0.3, 0.5, 0.7, 0.9] {
+        for (name, r) in references() {
+            let gains = LagRoverGains::uniform(k);
+            let mut c = LagRoverController::new(model, gains, T, Extrapolation::First).unwrap();
+            // At rest with a heading: the inner states start where their held decisions are.
+            let (e, _) = run(&mut c, &model, &[0.0, 0.0, 0.3, 0.2, 0.0], &[0, 1], r, 300);
+            // Start-up: the first λ₁ + 1 samples act on held decisions.
+            let defect = contraction_defect(&e, k, 3, 120);
+            assert!(defect < 1e-12, "{name}, k = {k}: defect {defect:e}");
+            let last = e[299].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            assert!(
+                last < 1e-9 || k == 0.9 && last < 1e-6,
+                "{name}, k = {k}: {last:e}"
+            );
+            // From any inner state the inner errors die at their gains, and then the tracked
+            // error contracts at exactly k again.
+            let mut c = LagRoverController::new(model, gains, T, Extrapolation::First).unwrap();
+            // By the sample where k^n is 1e-13 the inner errors are round-off.
+            let from = (-13.0 * 10f64.ln() / k.ln()) as usize;
+            let (e, _) = run(
+                &mut c,
+                &model,
+                &[0.3, -0.2, 1.0, 0.5, -0.4],
+                &[0, 1],
+                r,
+                from + 30,
+            );
+            let defect = contraction_defect(&e, k, from, from + 20);
+            assert!(defect < 1e-12, "{name}, k = {k}, general start: {defect:e}");
+            let early = contraction_defect(&e, k, 3, 10);
+            assert!(
+                early > 1e-6,
+                "{name}, k = {k}: the inner errors should show at first"
+            );
+        }
+    }
+    // The per-step design (ρ = 1.514, 1.279, 1.016 at 0.3, 0.5, 0.7 on this model): from 1 cm off
+    // the line a small error grows; at 0.9 (ρ = 0.928) it converges.
+    let per_step = LagRoverPerStep { tau: 0.3 };
+    let size = |v: &[f64]| v.iter().fold(0.0_f64, |a, x| a.max(x.abs()));
+    for k in [0.3, 0.5, 0.7, 0.9] {
+        let gains = LagRoverPerStepGains::uniform(k);
+        let mut c =
+            LagRoverPerStepController::new(per_step, gains, T, Extrapolation::First).unwrap();
+        let x0 = [1.01, -0.5, 0.6435, 0.5, 0.0];
+        let (e, _) = run(&mut c, &per_step, &x0, &[0, 1], &line, 1500);
+        let late = e.iter().skip(800).map(|v| size(v)).fold(0.0, f64::max);
+        if k < 0.8 {
+            assert!(
+                e.len() < 1500 || late > 10.0 * size(&e[50]),
+                "k = {k}: the per-step design should diverge: {late:e} after {:e}",
+                size(&e[50])
+            );
+        } else {
+            assert!(e.len() == 1500 && late < 1e-10, "k = {k}: {late:e}");
+        }
+    }
+}
+
+#[test]
+fn hovercraft_contracts_at_exactly_its_gain() {
+    assert_eq!(HovercraftController::PREVIEW, 4);
+    let model = Hovercraft { m: 2.0, j: 0.5 };
+    for k in [0.3, 0.5, 0.7, 0.9] {
+        for (name, r) in references() {
+            let mut c = HovercraftController::new(
+                model,
+                HovercraftGains::uniform(k),
+                T,
+                Extrapolation::First,
+            )
+            .unwrap();
+            // Moving along its heading, not turning.
+            let x0 = [0.0, 0.0, 0.2, 0.1, 0.1f64.atan2(0.2), 0.0];
+            let (e, _) = run(&mut c, &model, &x0, &[0, 1], r, 300);
+            let defect = contraction_defect(&e, k, 6, 100);
+            assert!(defect < 1e-11, "{name}, k = {k}: defect {defect:e}");
+            let last = e[299].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            assert!(last < 1e-6, "{name}, k = {k}: {last:e}");
+        }
+    }
+}
+
+#[test]
+fn dynamic_pioneer_contracts_at_exactly_its_gain() {
+    assert_eq!(PioneerDynamicPredictiveController::PREVIEW, 3);
+    let model = DynamicPreset::P3dx.predictive_model();
+    for k in [0.3, 0.5, 0.7, 0.9] {
+        for (name, r) in references() {
+            let mut c = PioneerDynamicPredictiveController::new(
+                model,
+                PioneerDynamicPredictiveGains::uniform(k),
+                T,
+                Extrapolation::First,
+            )
+            .unwrap();
+            let (e, _) = run(&mut c, &model, &[0.0, 0.0, 0.3, 0.2, 0.0], &[0, 1], r, 300);
+            let defect = contraction_defect(&e, k, 3, 100);
+            assert!(defect < 1e-12, "{name}, k = {k}: defect {defect:e}");
+        }
+    }
+}
+
+#[test]
+fn a_design_of_lead_zero_is_the_per_step_design() {
+    assert_eq!(PointAheadPredictiveController::PREVIEW, 1);
+    let (pa, ps) = (
+        PointAheadPredictive { a: 0.2 },
+        PointAheadPerStep { a: 0.2 },
+    );
+    for (_, r) in references() {
+        let mut a = PointAheadPredictiveController::new(
+            pa,
+            PointAheadPredictiveGains::uniform(0.6),
+            T,
+            Extrapolation::First,
+        )
+        .unwrap();
+        let mut b = PointAheadPerStepController::new(
+            ps,
+            PointAheadPerStepGains::uniform(0.6),
+            T,
+            Extrapolation::First,
+        )
+        .unwrap();
+        let (_, ua) = run(&mut a, &pa, &[0.3, -0.2, 1.0], &[0, 1], r, 200);
+        let (_, ub) = run(&mut b, &ps, &[0.3, -0.2, 1.0], &[0, 1], r, 200);
+        assert_eq!(ua.len(), 200);
+        assert_eq!(ua, ub);
+    }
+}
+
+/// `z(t) = c0 + c1 t + c2 t²` per component.
+struct Quadratic([[f64; 3]; 2]);
+
+impl Trajectory for Quadratic {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn sample(&self, t: f64, pos: &mut [f64], vel: &mut [f64], acc: &mut [f64]) {
+        for (i, [c0, c1, c2]) in self.0.iter().enumerate() {
+            pos[i] = c0 + c1 * t + c2 * t * t;
+            vel[i] = c1 + 2.0 * c2 * t;
+            acc[i] = 2.0 * c2;
+        }
+    }
+}
+
+#[test]
+fn the_preview_equals_the_quadratic_extrapolation_on_a_quadratic_reference() {
+    let q = Quadratic([[0.5, 0.3, 0.01], [-0.2, 0.1, -0.004]]);
+    let model = LagRover { tau: 0.3 };
+    let make = || {
+        LagRoverController::new(model, LagRoverGains::uniform(0.6), T, Extrapolation::First)
+            .unwrap()
+    };
+    // The harness hands the controller z_ref,n … z_ref,n+3.
+    let x0 = [0.0, 0.0, 0.3, 0.2, 0.0];
+    let config = SimConfig {
+        duration: 20.0,
+        substeps: 4,
+        limits: vec![None, None],
+        disturbances: Vec::new(),
+    };
+    let mut c = make();
+    let trace = simulate(&model, &x0, &mut c, &q, &config).unwrap();
+    // The same states, the controller given z_ref,n, z_ref,n+1 and the rate and acceleration.
+    let mut c = make();
+    let (mut worst, mut scale) = (0.0_f64, 0.0_f64);
+    for (n, x) in trace.states.iter().enumerate().take(trace.commands.len()) {
+        let t = n as f64 * T;
+        let (mut r, mut rn, mut v, mut a, mut s1, mut s2) =
+            ([0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2], [0.0; 2]);
+        q.sample(t, &mut r, &mut v, &mut a);
+        q.sample(t + T, &mut rn, &mut s1, &mut s2);
+        let input = StepInput {
+            time: t,
+            state: x,
+            measured_inputs: &[],
+            reference: Reference {
+                now: &r,
+                next: &rn,
+                rate: &v,
+                accel: &a,
+                preview: &[],
+            },
+        };
+        let mut u = [0.0; 2];
+        Controller::step(&mut c, &input, &mut u).unwrap();
+        for (a, b) in u.iter().zip(&trace.commands[n]) {
+            worst = worst.max((a - b).abs());
+            scale = scale.max(b.abs());
+        }
+    }
+    assert!(trace.commands.len() == 200);
+    assert!(
+        worst <= 1e-12 * scale.max(1.0),
+        "worst difference {worst:e} of {scale}"
+    );
+}
+
+/// The interpreter of the controller program, over this file's declarations, is the compiled
+/// predictive controller to the bit (the hovercraft's input law at n+1, the memory, the preview).
+#[test]
+fn the_interpreter_is_the_compiled_predictive_controller() {
+    use labc::codegen::interpret::Interpreter;
+    let source = include_str!("predictive.rs");
+    let derived = |name: &str| {
+        labc::codegen::find_models(source)
+            .unwrap()
+            .into_iter()
+            .map(|b| labc::codegen::derive(b).unwrap())
+            .find(|d| d.model.name == name)
+            .unwrap()
+    };
+    let check = |name: &str,
+                 compiled: &mut dyn Controller,
+                 model: &dyn Model,
+                 params: &[f64],
+                 x0: &[f64]| {
+        let d = derived(name);
+        let p = &d.controller.as_ref().unwrap().program;
+        let gains = vec![0.6; p.gain_states.len()];
+        let mut interp = Interpreter::new(&d.model, p, params, &gains, T, None).unwrap();
+        let nt = 2;
+        let mut x = x0.to_vec();
+        for n in 0..150 {
+            let t = n as f64 * T;
+            let preview: Vec<f64> = (0..=compiled.preview())
+                .flat_map(|k| circle(t + k as f64 * T))
+                .collect();
+            let (r, rn) = (circle(t), circle(t + T));
+            let zeros = [0.0; 2];
+            let input = StepInput {
+                time: t,
+                state: &x,
+                measured_inputs: &[],
+                reference: Reference {
+                    now: &r,
+                    next: &rn,
+                    rate: &zeros,
+                    accel: &zeros,
+                    preview: &preview,
+                },
+            };
+            let mut a = vec![0.0; 2];
+            compiled.step(&input, &mut a).unwrap();
+            let mut b = vec![0.0; 2];
+            interp
+                .step_ahead_into(&x, &r, &rn, &[], &preview[2 * nt..], &[], &mut b)
+                .unwrap();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b), "{name} step {n}");
+            let mut dx = vec![0.0; x.len()];
+            model.derivative(&x, &a, &mut dx);
+            x = x.iter().zip(&dx).map(|(a, d)| a + T * d).collect();
+        }
+    };
+    let rover = LagRover { tau: 0.3 };
+    let mut c =
+        LagRoverController::new(rover, LagRoverGains::uniform(0.6), T, Extrapolation::First)
+            .unwrap();
+    check(
+        "LagRover",
+        &mut c,
+        &rover,
+        &[0.3],
+        &[0.3, -0.2, 1.0, 0.5, -0.4],
+    );
+    let hover = Hovercraft { m: 2.0, j: 0.5 };
+    let mut c = HovercraftController::new(
+        hover,
+        HovercraftGains::uniform(0.6),
+        T,
+        Extrapolation::First,
+    )
+    .unwrap();
+    check(
+        "Hovercraft",
+        &mut c,
+        &hover,
+        &[2.0, 0.5],
+        &[0.3, -0.2, 0.1, 0.0, 0.4, 0.2],
+    );
+}
