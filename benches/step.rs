@@ -309,6 +309,11 @@ fn main() {
         interpreted_table(&s);
         return;
     }
+    // `LABC_BENCH_TABLE=predictive cargo bench --bench step`: the predictive cascades alone.
+    if std::env::var("LABC_BENCH_TABLE").as_deref() == Ok("predictive") {
+        predictive_table(&s);
+        return;
+    }
     let (mut g, mut h) = (generated(), HandC2::new());
     for x in &s {
         let a = g.step(&x.state, &x.now, &x.next).unwrap();
@@ -340,6 +345,128 @@ fn main() {
     constrained_table(&s);
     emitted_table(&s);
     interpreted_table(&s);
+    predictive_table(&s);
+}
+
+labc::labc_model! {
+    /// A unicycle with a first-order lag on both velocities, the paper's per-step design.
+    pub struct BenchLagRover;
+    params { tau }
+    states { x, y, theta, v, w }
+    inputs { vc, wc }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+        der(v) = (vc - v) / tau;
+        der(w) = (wc - w) / tau;
+    }
+    tracked { x, y }
+    sacrificed { theta, v, w }
+    extrapolation = first;
+}
+
+labc::labc_model! {
+    /// The same rover, predictive cascade.
+    pub struct BenchLagRoverPredictive;
+    params { tau }
+    states { x, y, theta, v, w }
+    inputs { vc, wc }
+    dynamics {
+        der(x) = v * cos(theta);
+        der(y) = v * sin(theta);
+        der(theta) = w;
+        der(v) = (vc - v) / tau;
+        der(w) = (wc - w) / tau;
+    }
+    tracked { x, y }
+    sacrificed { theta, v, w }
+    cascade = predictive;
+}
+
+/// The predictive (lead-shifted) step against the per-step one of the same plant, for the lag
+/// rover and the dynamic Pioneer, on the same states and references (the predictive step's
+/// `z_ref,n+2 …` extrapolated along the line through `z_ref,n` and `z_ref,n+1`).
+fn predictive_table(s: &[Sample]) {
+    use labc_models::{PioneerDynamicPredictiveController, PioneerDynamicPredictiveGains};
+    let rover = BenchLagRover { tau: 0.3 };
+    let mut rp = BenchLagRoverController::new(
+        rover,
+        BenchLagRoverGains::uniform(0.6),
+        T,
+        Extrapolation::First,
+    )
+    .expect("valid");
+    let mut rq = BenchLagRoverPredictiveController::new(
+        BenchLagRoverPredictive { tau: 0.3 },
+        BenchLagRoverPredictiveGains::uniform(0.6),
+        T,
+        Extrapolation::First,
+    )
+    .expect("valid");
+    let p = DynamicPreset::default().model();
+    let mut dp =
+        PioneerDynamicController::new(p, PioneerDynamicGains::uniform(0.6), T, Extrapolation::First)
+            .expect("valid");
+    let mut dq = PioneerDynamicPredictiveController::new(
+        DynamicPreset::default().predictive_model(),
+        PioneerDynamicPredictiveGains::uniform(0.6),
+        T,
+        Extrapolation::First,
+    )
+    .expect("valid");
+    let state5 = |x: &Sample| {
+        [
+            x.state[0],
+            x.state[1],
+            x.state[2],
+            0.3 + 0.1 * x.now[0].sin(),
+            0.1 * x.now[1].cos(),
+        ]
+    };
+    let ahead = |x: &Sample| {
+        let d = [x.next[0] - x.now[0], x.next[1] - x.now[1]];
+        [
+            [x.now[0] + 2.0 * d[0], x.now[1] + 2.0 * d[1]],
+            [x.now[0] + 3.0 * d[0], x.now[1] + 3.0 * d[1]],
+        ]
+    };
+    let (mut trp, mut trq, mut tdp, mut tdq) =
+        (f64::INFINITY, f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for _ in 0..20 {
+        trp = trp.min(best(10, || {
+            run(s, |x| {
+                rp.step(black_box(&state5(x)), &x.now, &x.next)
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+        trq = trq.min(best(10, || {
+            run(s, |x| {
+                rq.step(black_box(&state5(x)), &x.now, &x.next, &ahead(x))
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+        tdp = tdp.min(best(10, || {
+            run(s, |x| {
+                dp.step(black_box(&state5(x)), &x.now, &x.next)
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+        tdq = tdq.min(best(10, || {
+            run(s, |x| {
+                dq.step(black_box(&state5(x)), &x.now, &x.next, &ahead(x))
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+    }
+    println!("\nPredictive cascade against the per-step design of the same plant (ns per step):");
+    println!("| plant | per-step | predictive | predictive / per-step |");
+    println!("|---|---:|---:|---:|");
+    println!("| lag rover | {trp:.2} | {trq:.2} | {:.2} |", trq / trp);
+    println!(
+        "| dynamic Pioneer | {tdp:.2} | {tdq:.2} | {:.2} |",
+        tdq / tdp
+    );
 }
 
 /// The interpreted step (the controller program run from its declaration, `labc run` with

@@ -63,6 +63,11 @@ pub struct CheckOptions {
     /// The map's folder (default `target/check/<model>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Also the other cascade design of the same declaration, at the same gains: the
+    /// predictive (lead-shifted) one for a per-step design, the per-step one for a predictive
+    /// design (Euler designs); both spectral radii side by side.
+    #[arg(long)]
+    pub cascades: bool,
 }
 
 /// What a check found.
@@ -74,6 +79,9 @@ pub struct CheckResult {
     pub gains: Vec<(String, f64)>,
     /// Where the map went, when asked.
     pub map: Option<PathBuf>,
+    /// With `--cascades`: the report of the declared design and of the other cascade design,
+    /// each with its name (`per-step`, `predictive`), the declared one first.
+    pub cascades: Option<[(String, StabilityReport); 2]>,
 }
 
 impl CheckResult {
@@ -85,6 +93,18 @@ impl CheckResult {
         s.push_str(&self.report.to_string());
         if let Some(m) = &self.map {
             let _ = writeln!(s, "map of ρ: {}", m.display());
+        }
+        if let Some(both) = &self.cascades {
+            let _ = writeln!(s, "cascade designs at these gains:");
+            for (i, (name, r)) in both.iter().enumerate() {
+                let _ = writeln!(
+                    s,
+                    "  {name:<11} ρ = {:.6}  {}{}",
+                    r.spectral_radius,
+                    r.verdict().name(),
+                    if i == 0 { "  (declared)" } else { "" }
+                );
+            }
         }
         s
     }
@@ -292,6 +312,28 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
         },
     };
     let report = cl.report(&m.name(), &nominal)?;
+    let cascades = if o.cascades {
+        let other = labc_codegen::with_other_cascade(m.derived())
+            .map_err(|e| format!("--cascades: {e}"))?;
+        let mut other_cl = ClosedLoop::new(&other, &settings)?;
+        let other_report = other_cl
+            .report(&m.name(), &nominal)
+            .map_err(|e| format!("--cascades: the other design: {e}"))?;
+        let name =
+            |predictive: bool| if predictive { "predictive" } else { "per-step" }.to_string();
+        let declared = program.lead.is_some()
+            || m.derived()
+                .model
+                .design
+                .as_ref()
+                .is_some_and(|d| d.predictive.is_some());
+        Some([
+            (name(declared), report.clone()),
+            (name(!declared), other_report),
+        ])
+    } else {
+        None
+    };
     let map = if o.map {
         Some(write_map(
             o, &m, &mut cl, &nominal, &gains, &names, &tracked, continuous,
@@ -303,6 +345,7 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
         report,
         gains: names.into_iter().zip(gains).collect(),
         map,
+        cascades,
     })
 }
 

@@ -553,6 +553,32 @@ fn check_gates_on_stability_and_maps_the_spectral_radius() {
         text.contains("UNSTABLE") && text.contains("gains: x 0, y 0, theta 0.3"),
         "{text}"
     );
+    // Both cascade designs of the lag rover at uniform 0.6: the predictive one contracts at
+    // exactly its gain.
+    let o = labc(&[
+        "check",
+        "scenarios/plants/rover.rs",
+        "--params",
+        "tau=0.3",
+        "--gains",
+        "0.6",
+        "--cascades",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{text}");
+    let line = |name: &str| {
+        let l = text
+            .lines()
+            .find(|l| l.trim_start().starts_with(name))
+            .unwrap();
+        l.split("ρ = ").nth(1).unwrap()[..8].parse::<f64>().unwrap()
+    };
+    assert!((line("predictive") - 0.6).abs() < 1e-3, "{text}");
+    assert!(line("per-step") > 0.65, "{text}");
+    // A continuous-time design has no cascade designs.
+    let o = labc(&["check", file, "--model", "PioneerContinuous", "--cascades"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("euler"));
     // Bad input: exit 2 and a message naming the problem.
     for (args, needle) in [
         (&["--gains", "x=abc"][..], "not a number"),

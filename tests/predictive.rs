@@ -461,3 +461,41 @@ fn the_interpreter_is_the_compiled_predictive_controller() {
         &[0.3, -0.2, 0.1, 0.0, 0.4, 0.2],
     );
 }
+
+/// Linearised about steady tracking (`labc check`'s closed loop), the predictive design's spectral
+/// radius is its gain (a repeated eigenvalue, so to the 1e-3 that splitting leaves), where the
+/// per-step design of the lag rover has 1.514, 1.279, 1.016 and 0.928. The drag-free hovercraft is
+/// linearised on a circle: on a line it coasts with no thrust, which leaves its heading free
+/// (a mode at 1 for either design).
+#[test]
+fn the_predictive_closed_loop_has_the_spectral_radius_of_its_gain() {
+    use labc::stability::{ClosedLoop, Nominal, Settings};
+    let source = include_str!("predictive.rs");
+    let line = Nominal::default();
+    let circle = Nominal::Circle {
+        radius: 3.0,
+        speed: 0.3,
+    };
+    let rho = |name: &str, params: Vec<f64>, k: f64, nominal: &Nominal| {
+        let d = labc::codegen::derive_source(source, Some(name)).unwrap();
+        let n = d.controller.as_ref().unwrap().program.gain_states.len();
+        let settings = Settings {
+            params,
+            gains: vec![k; n],
+            period: T,
+            extrapolation: Some(Extrapolation::First),
+            integral: None,
+            on_flow: false,
+        };
+        let mut cl = ClosedLoop::new(&d, &settings).unwrap();
+        cl.report(name, nominal).unwrap().spectral_radius
+    };
+    for (k, per_step) in [(0.3, 1.514), (0.5, 1.279), (0.7, 1.016), (0.9, 0.928)] {
+        let r = rho("LagRover", vec![0.3], k, &line);
+        assert!((r - k).abs() < 1e-3, "lag rover, k = {k}: ρ = {r}");
+        let r = rho("Hovercraft", vec![2.0, 0.5], k, &circle);
+        assert!((r - k).abs() < 2e-3, "hovercraft, k = {k}: ρ = {r}");
+        let r = rho("LagRoverPerStep", vec![0.3], k, &line);
+        assert!((r - per_step).abs() < 1e-3, "per-step, k = {k}: ρ = {r}");
+    }
+}

@@ -435,8 +435,13 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
                     let _ = writeln!(out, "level {l}:");
                 }
                 None => {
-                    let head = if seen_level { "finish:" } else { "start:" };
-                    let _ = writeln!(out, "{head}");
+                    let head = match prov.section {
+                        Some(s) => s,
+                        None if seen_level => "finish",
+                        None => "start",
+                    };
+                    let _ = writeln!(out, "{head}:");
+                    section = prov.section;
                 }
             }
         }
@@ -475,7 +480,56 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
         let _ = writeln!(out, "internal dynamics (measured): {}", names(&p.internal));
     }
     if rule.name == "euler" {
-        out.push_str(&crate::cascade::structure(model, plan).to_string());
+        let st = crate::cascade::structure(model, plan);
+        out.push_str(&st.to_string());
+        if let Some(lead) = p.lead {
+            let _ = writeln!(
+                out,
+                "predictive design (cascade = predictive): it reads r_n … r_n+{}; each block aims at the sample it reaches, from the model's predictions, and its decisions are kept, not extrapolated:",
+                lead + 1
+            );
+            for (l, level) in plan.levels.iter().enumerate() {
+                let aims: Vec<String> = st.leads[l]
+                    .iter()
+                    .enumerate()
+                    .map(|(b, lead)| {
+                        format!("block {} at n+{lead} (aims at n+{})", b + 1, lead + 1)
+                    })
+                    .collect();
+                // The past decisions of the states this level decides.
+                let mut kept: Vec<String> = Vec::new();
+                for blk in &level.blocks {
+                    for u in &blk.unknowns {
+                        if let Unknown::Sacrificed(s) = *u {
+                            let samples: Vec<String> = p
+                                .fifo
+                                .iter()
+                                .filter(|e| e.state == s)
+                                .map(|e| format!("n+{}", e.ahead))
+                                .collect();
+                            if !samples.is_empty() {
+                                kept.push(format!(
+                                    "{}_ez for {}",
+                                    model.states[s],
+                                    samples.join(", ")
+                                ));
+                            }
+                        }
+                    }
+                }
+                let _ = writeln!(
+                    out,
+                    "  level {}: {}; keeps {}",
+                    l + 1,
+                    aims.join(", "),
+                    if kept.is_empty() {
+                        "nothing".to_string()
+                    } else {
+                        kept.join("; ")
+                    }
+                );
+            }
+        }
     }
     out
 }

@@ -80,6 +80,34 @@ pub fn derive(tokens: TokenStream) -> syn::Result<Derived> {
     Ok(Derived { model, controller })
 }
 
+/// The same declaration with the other cascade design: the predictive one for a per-step
+/// design and the per-step one for a predictive design (Euler designs only), derived again.
+///
+/// # Errors
+/// The model declares no Euler design, or the other design cannot be derived (the message says
+/// why, with the model's names).
+pub fn with_other_cascade(d: &Derived) -> Result<Derived, String> {
+    let mut model = d.model.clone();
+    let design = model
+        .design
+        .as_mut()
+        .ok_or("the model declares no design")?;
+    if design.discretization != model::Discretization::Euler {
+        return Err("the cascade designs are for `discretization = euler` designs".into());
+    }
+    design.predictive = match design.predictive {
+        Some(_) => None,
+        None => Some(proc_macro2::Span::call_site()),
+    };
+    let mut arena = model.arena.clone();
+    let plan = analysis::derive_plan(&model, &mut arena).map_err(|e| e.message(&model))?;
+    let program = lower::lower(&model, &plan, &arena).map_err(|e| e.message(&model))?;
+    Ok(Derived {
+        model,
+        controller: Some(Controller { plan, program }),
+    })
+}
+
 /// A derivation error on the rows (or input names) it is about: the full message on the first,
 /// a pointer to it on the others.
 fn analysis_error(model: &model::Model, e: &analysis::AnalysisError) -> syn::Error {

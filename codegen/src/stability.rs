@@ -254,7 +254,8 @@ pub struct LevelLag {
     /// What it decides (sacrificed references and inputs).
     pub decides: Vec<String>,
     /// Samples between a decision of this level and its effect on the tracked states: `level −
-    /// 1` for the per-step design.
+    /// 1` for the per-step design, 0 for the predictive one (each row aims at the sample it
+    /// reaches).
     pub lag: usize,
 }
 
@@ -458,7 +459,7 @@ impl ClosedLoop {
                         })
                     })
                     .collect(),
-                lag: i,
+                lag: if program.lead.is_some() { 0 } else { i },
             })
             .collect();
         let nx = m.states.len();

@@ -172,6 +172,7 @@ impl PioneerDynamicPredictiveGains {
 ///    k_v = gains.v  (21)
 ///    k_w = gains.w  (21)
 ///    [x_ref,n+2, y_ref,n+2] = z_ref,n+2; [x_ref,n+3, y_ref,n+3] = z_ref,n+3 (each finite)
+///  predictions and past decisions:
 ///    v_ez,n+0 = the decision remembered for it (v until the memory is filled)
 ///    v_ez,n+1 = the decision remembered for it (v until the memory is filled)
 /// level 2:
@@ -181,7 +182,7 @@ impl PioneerDynamicPredictiveGains {
 ///    check |t0| > 1e-12, else the row der(v) is singular
 ///    t1 = a3 / a1 * w^2 - a4 / a1 * v
 ///    vc = (b_v,n+0 - t1) / t0
-/// finish:
+/// predictions and past decisions:
 ///    w_ez,n+0 = the decision remembered for it (w until the memory is filled)
 ///    theta_ez,n+1 = the decision remembered for it on the branch nearest theta (theta until the memory is filled)
 ///    theta^_n+1 = T * w + theta
@@ -190,7 +191,7 @@ impl PioneerDynamicPredictiveGains {
 ///    x^_n+2 = T * (v^_n+1 * cos(theta^_n+1)) + x^_n+1
 /// level 1:
 ///    b_x,n+2 = (x_ref,n+3 - k_x * (x_ref,n+2 - x^_n+2) - x^_n+2) / T  (21)
-/// finish:
+/// predictions and past decisions:
 ///    y^_n+1 = T * (v * sin(theta)) + y
 ///    y^_n+2 = T * (v^_n+1 * sin(theta^_n+1)) + y^_n+1
 /// level 1:
@@ -221,6 +222,10 @@ impl PioneerDynamicPredictiveGains {
 ///  level 2: block 1 lead 1 (predictions at n+1: fixed theta), block 2 lead 0; in the per-step design its decisions reach the tracked states 1 sample late
 ///  level 3: block 1 lead 0; in the per-step design its decisions reach the tracked states 2 samples late
 ///  a lead-shifted design would keep past decisions (theta_ez 1, v_ez 2, w_ez 1) and preview r_n … r_n+3
+/// predictive design (cascade = predictive): it reads r_n … r_n+3; each block aims at the sample it reaches, from the model's predictions, and its decisions are kept, not extrapolated:
+///  level 1: block 1 at n+2 (aims at n+3); keeps theta_ez for n+1; v_ez for n+0, n+1
+///  level 2: block 1 at n+1 (aims at n+2), block 2 at n+0 (aims at n+1); keeps w_ez for n+0
+///  level 3: block 1 at n+0 (aims at n+1); keeps nothing
 /// ```
 #[derive(Clone, Debug)]
 pub struct PioneerDynamicPredictiveController {

@@ -26,7 +26,10 @@
 //! needs the prediction: an internal state placed at a lead of its own index) is refused with
 //! [`AnalysisError::NoPredictive`]; such plants need fixed-point passes, which are not derived.
 
-use super::{at, note, Lowering, MemorySlot, Role, StmtKind};
+use super::{at, note, Lowering, MemorySlot, Provenance, Role, StmtKind};
+
+/// The section of the predictions and the recalled decisions in explanations.
+const PREDICTIONS: &str = "predictions and past decisions";
 use crate::analysis::{AnalysisError, Block, Solution, Unknown};
 use crate::cascade::Structure;
 use crate::discretize::RowVars;
@@ -318,12 +321,15 @@ impl Lowering<'_> {
         let l = self.local(Role::Predicted(i, k), format!("{name}^_n+{k}"));
         self.push(
             StmtKind::Let { local: l, expr },
-            note(
-                format!(
-                    "prediction of `{name}` at n+{k}: one Euler step of the model with the inputs the design plans"
-                ),
-                None,
-            ),
+            Provenance {
+                section: Some(PREDICTIONS),
+                ..note(
+                    format!(
+                        "prediction of `{name}` at n+{k}: one Euler step of the model with the inputs the design plans"
+                    ),
+                    None,
+                )
+            },
         );
         sc.states.insert((i, k), l);
         Self::leave(sc, key);
@@ -414,14 +420,17 @@ impl Lowering<'_> {
                 entry,
                 angle: sc.angle[i],
             },
-            note(
-                format!(
-                    "`{name}_ez` for n+{k}, decided {} step{} ago (the measured `{name}` until then)",
-                    lead - k,
-                    if lead - k == 1 { "" } else { "s" }
-                ),
-                None,
-            ),
+            Provenance {
+                section: Some(PREDICTIONS),
+                ..note(
+                    format!(
+                        "`{name}_ez` for n+{k}, decided {} step{} ago (the measured `{name}` until then)",
+                        lead - k,
+                        if lead - k == 1 { "" } else { "s" }
+                    ),
+                    None,
+                )
+            },
         );
         sc.decisions.insert((i, k), local);
         Self::leave(sc, key);
