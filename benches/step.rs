@@ -405,9 +405,13 @@ fn predictive_table(s: &[Sample]) {
     )
     .expect("valid");
     let p = DynamicPreset::default().model();
-    let mut dp =
-        PioneerDynamicController::new(p, PioneerDynamicGains::uniform(0.6), T, Extrapolation::First)
-            .expect("valid");
+    let mut dp = PioneerDynamicController::new(
+        p,
+        PioneerDynamicGains::uniform(0.6),
+        T,
+        Extrapolation::First,
+    )
+    .expect("valid");
     let mut dq = PioneerDynamicPredictiveController::new(
         DynamicPreset::default().predictive_model(),
         PioneerDynamicPredictiveGains::uniform(0.6),

@@ -7,7 +7,8 @@
 //! model.
 //!
 //! Run with `cargo run --release --example predictive_cascade`. Prints, per scenario and
-//! controller: the cost (45), the largest error, the peak commands and the saturated fraction.
+//! controller: the cost (45), its part after the scenario's settle time, the largest error, the
+//! peak commands and the saturated fraction.
 
 use labc::scenario::Scenario;
 use std::path::Path;
@@ -28,8 +29,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut scenario = Scenario::parse(&text, path)?;
         println!("{file}");
         println!(
-            "{:<32} {:>9} {:>9} {:>9} {:>9} {:>9}",
-            "controller", "cost", "max err", "peak vc", "peak wc", "saturated"
+            "{:<32} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}",
+            "controller", "cost", "settled", "max err", "peak vc", "peak wc", "saturated"
         );
         for (name, result) in scenario.run_all() {
             if !(name.starts_with("predictive") || name == "LABC-dynamic" || name == "C4") {
@@ -45,9 +46,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                             .fold(0.0, f64::max)
                     };
                     println!(
-                        "{:<32} {:>9.4} {:>9.4} {:>9.3} {:>9.3} {:>8.1}%",
+                        "{:<32} {:>9.4} {:>9.4} {:>9.4} {:>9.3} {:>9.3} {:>8.1}%",
                         name,
                         r.metrics.cost,
+                        r.metrics.cost_after_settle,
                         r.metrics.max_error,
                         peak(0),
                         peak(1),

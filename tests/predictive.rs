@@ -99,7 +99,39 @@ labc::labc_model! {
     sacrificed { theta }
 }
 
+labc::labc_model! {
+    /// A ship with unactuated sway (internal): the sway two samples ahead depends on this step's
+    /// decisions, a circular prediction, solved by fixed-point passes.
+    pub struct Ship;
+    params { m11, m22, m33, d11, d22, d33 }
+    states { x, y, psi, u, v, r }
+    inputs { tau_u, tau_r }
+    dynamics {
+        der(x) = u * cos(psi) - v * sin(psi);
+        der(y) = u * sin(psi) + v * cos(psi);
+        der(psi) = r;
+        der(u) = (m22 * v * r - d11 * u + tau_u) / m11;
+        der(v) = (-m11 * u * r - d22 * v) / m22;
+        der(r) = ((m11 - m22) * u * v - d33 * r + tau_r) / m33;
+    }
+    tracked { x, y }
+    sacrificed { psi, u, r }
+    internal { v }
+    cascade = predictive;
+}
+
 const T: f64 = 0.1;
+
+/// The ship's parameters (those of `labc_models::Vessel::NOMINAL`): its sway decays by
+/// `1 − T d22 / (m22 − m11) = 0.8` per sample along a line, the floor of any design's ρ.
+const SHIP: Ship = Ship {
+    m11: 200.0,
+    m22: 250.0,
+    m33: 80.0,
+    d11: 70.0,
+    d22: 100.0,
+    d33: 50.0,
+};
 
 type Reference1 = dyn Fn(f64) -> Vec<f64>;
 
@@ -460,6 +492,87 @@ fn the_interpreter_is_the_compiled_predictive_controller() {
         &[2.0, 0.5],
         &[0.3, -0.2, 0.1, 0.0, 0.4, 0.2],
     );
+}
+
+/// The ship's circular prediction by fixed-point passes: ten of them (the default), the first from
+/// the previous command. Linearised about a line its loop's ρ is the floor of its sway dynamics,
+/// 0.8, at gains 0.5 and 0.7 (k at 0.9), where the per-step design of the same ship is unstable;
+/// on its perfect Euler model it tracks a line; the interpreter is the compiled step to the bit.
+#[test]
+fn the_ships_circular_prediction_takes_fixed_point_passes() {
+    use labc::stability::{ClosedLoop, Nominal, Settings};
+    let source = include_str!("predictive.rs");
+    let d = labc::codegen::derive_source(source, Some("Ship")).unwrap();
+    let program = &d.controller.as_ref().unwrap().program;
+    assert_eq!(program.passes, labc::codegen::lower::FIXED_POINT_PASSES);
+    let per_step = labc::codegen::with_other_cascade(&d).unwrap();
+    let params = SHIP.param_values().to_vec();
+    for (k, floor) in [(0.5, 0.8), (0.7, 0.8), (0.9, 0.9)] {
+        let settings = Settings {
+            params: params.clone(),
+            gains: vec![k; 5],
+            period: T,
+            extrapolation: Some(Extrapolation::First),
+            integral: None,
+            on_flow: false,
+        };
+        let rho = |d| {
+            let mut cl = ClosedLoop::new(d, &settings).unwrap();
+            cl.report("Ship", &Nominal::default())
+                .unwrap()
+                .spectral_radius
+        };
+        let (a, b) = (rho(&d), rho(&per_step));
+        assert!((a - floor).abs() < 2e-3, "k = {k}: predictive ρ = {a}");
+        assert!(b > 1.0, "k = {k}: per-step ρ = {b}");
+    }
+    // Tracking a line on its perfect Euler model, from 0.5 m off it.
+    let mut c =
+        ShipController::new(SHIP, ShipGains::uniform(0.7), T, Extrapolation::First).unwrap();
+    let ship_line = |t: f64| vec![0.5 + 0.8 * t, 0.3 * t];
+    let (e, commands) = run(
+        &mut c,
+        &SHIP,
+        &[0.0, 0.0, 0.3, 0.8, 0.0, 0.0],
+        &[0, 1],
+        &ship_line,
+        600,
+    );
+    assert_eq!(commands.len(), 600);
+    let last = e[599].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    assert!(last < 1e-9, "{last:e}");
+    // The interpreter runs the same ten passes, to the bit.
+    let mut interp =
+        labc::codegen::interpret::Interpreter::new(&d.model, program, &params, &[0.7; 5], T, None)
+            .unwrap();
+    let mut c =
+        ShipController::new(SHIP, ShipGains::uniform(0.7), T, Extrapolation::First).unwrap();
+    let mut x = vec![0.0, 0.0, 0.3, 0.8, 0.0, 0.0];
+    for n in 0..100 {
+        let t = n as f64 * T;
+        let (r, rn) = (ship_line(t), ship_line(t + T));
+        let ahead = [ship_line(t + 2.0 * T), ship_line(t + 3.0 * T)];
+        let a = c
+            .step(
+                &x.clone().try_into().unwrap(),
+                &[r[0], r[1]],
+                &[rn[0], rn[1]],
+                &[[ahead[0][0], ahead[0][1]], [ahead[1][0], ahead[1][1]]],
+            )
+            .unwrap();
+        let mut b = vec![0.0; 2];
+        interp
+            .step_ahead_into(&x, &r, &rn, &[], &ahead.concat(), &[], &mut b)
+            .unwrap();
+        assert_eq!(
+            a.map(f64::to_bits).to_vec(),
+            b.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            "step {n}"
+        );
+        let mut dx = vec![0.0; 6];
+        Model::derivative(&SHIP, &x, &a, &mut dx);
+        x = x.iter().zip(&dx).map(|(a, d)| a + T * d).collect();
+    }
 }
 
 /// Linearised about steady tracking (`labc check`'s closed loop), the predictive design's spectral

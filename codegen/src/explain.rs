@@ -488,6 +488,13 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
                 "predictive design (cascade = predictive): it reads r_n … r_n+{}; each block aims at the sample it reaches, from the model's predictions, and its decisions are kept, not extrapolated:",
                 lead + 1
             );
+            if p.passes > 1 {
+                let _ = writeln!(
+                    out,
+                    "  a circular prediction (a state this step's command moves where no decision places it): {} fixed-point passes over the step, the first from the previous command (`passes = N`)",
+                    p.passes
+                );
+            }
             for (l, level) in plan.levels.iter().enumerate() {
                 let aims: Vec<String> = st.leads[l]
                     .iter()

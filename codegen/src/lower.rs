@@ -21,6 +21,7 @@ use crate::model::{ExtrapolationOrder, LeastSquaresAt, Model};
 use std::collections::{HashMap, HashSet};
 
 mod predictive;
+pub use predictive::FIXED_POINT_PASSES;
 
 /// A local value of the controller step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -451,6 +452,9 @@ pub struct Program {
     /// A predictive design's `λ₁`: it reads the references up to `z_ref,n+λ₁+1` (`None`: the
     /// per-step design, which reads `z_ref,n` and `z_ref,n+1`).
     pub lead: Option<usize>,
+    /// The passes over the step: more than 1 for a predictive design with a circular
+    /// prediction (its fixed-point passes, `passes = N`), else 1.
+    pub passes: usize,
 }
 
 impl Program {
@@ -501,9 +505,14 @@ impl Program {
         self.rule.name
     }
 
-    /// Whether the previous command is remembered (rules that need the present inputs).
+    /// Whether the previous command is remembered (rules that need the present inputs, and a
+    /// predictive design's first guess of an input that depends on itself).
     pub fn remembers_command(&self) -> bool {
         self.rule.present_rate
+            || self
+                .stmts
+                .iter()
+                .any(|s| matches!(s.kind, StmtKind::PresentInputs { .. }))
     }
 
     /// Whether the step reads the references' accelerations `z̈_ref,n` (continuous time with
@@ -1683,9 +1692,9 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
     }
     let structure = crate::cascade::structure(model, plan);
     let predictive = design.predictive.is_some() && structure.lambda1 > 0;
-    let mut fifo = Vec::new();
+    let (mut fifo, mut passes) = (Vec::new(), 1);
     if predictive {
-        fifo = lw.predictive(&structure)?;
+        (fifo, passes) = lw.predictive(&structure)?;
     } else {
         for (li, level) in plan.levels.iter().enumerate() {
             let b_node = lw.row_targets(li + 1, level, rule);
@@ -1724,6 +1733,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
         operands: lw.operands,
         fifo,
         lead: predictive.then_some(structure.lambda1),
+        passes,
     };
     share_subexpressions(&mut program);
     Ok(program)

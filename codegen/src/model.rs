@@ -60,6 +60,9 @@ pub struct DesignSpec {
     /// Where `cascade = predictive` was asked for: the lead-shifted design of the cascade
     /// (`per_step`, the paper's design, is the default).
     pub predictive: Option<proc_macro2::Span>,
+    /// `passes = N`: the fixed-point passes of a predictive design with a circular prediction
+    /// (default [`crate::lower::FIXED_POINT_PASSES`]).
+    pub passes: Option<usize>,
 }
 
 /// The rates `dz̄_ez/dt` of the decided references in continuous time
@@ -219,6 +222,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         present_input,
         reference_rates,
         cascade,
+        passes,
         limits,
         krate,
     } = syntax;
@@ -299,6 +303,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         present_input,
         reference_rates,
         cascade,
+        passes,
     };
     let design = match tracked {
         None => {
@@ -346,8 +351,10 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             let present_input = settings.present_input(&mut errors);
             let reference_rates = settings.reference_rates(discretization, &mut errors);
             let predictive = settings.cascade(discretization, &mut errors);
+            let passes = settings.passes(predictive.is_some(), &mut errors);
             Some(DesignSpec {
                 predictive,
+                passes,
                 present_input,
                 reference_rates,
                 integral,
@@ -605,9 +612,33 @@ struct Settings {
     present_input: Option<crate::parse::Setting>,
     reference_rates: Option<crate::parse::Setting>,
     cascade: Option<crate::parse::Setting>,
+    passes: Option<crate::parse::Setting>,
 }
 
 impl Settings {
+    /// `passes = N;` (1 to 50): the fixed-point passes of a predictive design with a circular
+    /// prediction; only with `cascade = predictive`.
+    fn passes(&self, predictive: bool, errors: &mut Errors) -> Option<usize> {
+        let s = self.passes.as_ref()?;
+        if !predictive {
+            errors.push(syn::Error::new(
+                s.value_span,
+                "`passes` is the fixed-point passes of `cascade = predictive`",
+            ));
+            return None;
+        }
+        match s.value.parse::<usize>() {
+            Ok(n) if (1..=50).contains(&n) => Some(n),
+            _ => {
+                errors.push(syn::Error::new(
+                    s.value_span,
+                    format!("`passes = {}`: a whole number from 1 to 50", s.value),
+                ));
+                None
+            }
+        }
+    }
+
     /// `cascade = per_step | predictive;`: where `predictive` was asked for (Euler only).
     fn cascade(&self, d: Discretization, errors: &mut Errors) -> Option<proc_macro2::Span> {
         let s = self.cascade.as_ref()?;
@@ -665,6 +696,7 @@ impl Settings {
             &self.present_input,
             &self.reference_rates,
             &self.cascade,
+            &self.passes,
         ]
         .into_iter()
         .flatten()

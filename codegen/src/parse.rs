@@ -149,6 +149,8 @@ pub struct ModelSyntax {
     pub reference_rates: Option<Setting>,
     /// `cascade = …;`
     pub cascade: Option<Setting>,
+    /// `passes = …;`
+    pub passes: Option<Setting>,
     /// `limits { v = 0.75, w = 1.745 }`: symmetric actuator limits by input name.
     pub limits: Option<(Span, Vec<Limit>)>,
     /// `crate = path;`: where generated code finds the labc runtime (default `::labc`).
@@ -215,6 +217,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         present_input: None,
         reference_rates: None,
         cascade: None,
+        passes: None,
         limits: None,
         krate: None,
     };
@@ -249,10 +252,11 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                 "present_input" => &mut m.present_input,
                 "reference_rates" => &mut m.reference_rates,
                 "cascade" => &mut m.cascade,
+                "passes" => &mut m.passes,
                 _ => {
                     errors.push(syn::Error::new(
                         key.span(),
-                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates, cascade, crate"),
+                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates, cascade, passes, crate"),
                     ));
                     continue;
                 }

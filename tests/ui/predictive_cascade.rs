@@ -1,6 +1,6 @@
-// `cascade = predictive` of a ship whose sway is internal: the sway two samples ahead depends on
-// this step's decisions and no decision places it (a circular prediction), which the derivation
-// refuses with the chain; an unknown cascade is an error too.
+// `passes` (the fixed-point passes of a predictive design with a circular prediction, here a
+// ship's sway) must be a whole number from 1 to 50, and only with `cascade = predictive`; an
+// unknown cascade is an error too.
 labc::labc_model! {
     pub struct Ship;
     params { m11, m22, m33, d11, d22, d33 }
@@ -18,6 +18,20 @@ labc::labc_model! {
     sacrificed { psi, u, r }
     internal { v }
     cascade = predictive;
+    passes = 0;
+}
+
+labc::labc_model! {
+    pub struct PerStep;
+    states { a, b }
+    inputs { u }
+    dynamics {
+        der(a) = b;
+        der(b) = u;
+    }
+    tracked { a }
+    sacrificed { b }
+    passes = 3;
 }
 
 labc::labc_model! {

@@ -31,7 +31,7 @@ use super::{at, note, Lowering, MemorySlot, Provenance, Role, StmtKind};
 /// The section of the predictions and the recalled decisions in explanations.
 const PREDICTIONS: &str = "predictions and past decisions";
 use crate::analysis::{AnalysisError, Block, Solution, Unknown};
-use crate::cascade::Structure;
+use crate::cascade::{Prediction, Structure};
 use crate::discretize::RowVars;
 use crate::expr::{NodeId, VarId};
 use crate::lower::{FifoEntry, Local};
@@ -65,7 +65,27 @@ struct Schedule {
     busy: Vec<Key>,
     done: HashSet<Key>,
     stages: u32,
+    /// Recalled decisions (shared by every pass).
+    recalled: HashMap<(usize, usize), Local>,
+    /// The passes over the step ([`FIXED_POINT_PASSES`] for a plant with a circular prediction,
+    /// else 1), the one being lowered, and the inputs of the pass before it.
+    passes: usize,
+    pass: usize,
+    previous: HashMap<(usize, usize), Local>,
+    /// `u_n−1`, the first pass's guess of an input that depends on itself.
+    present: Option<Vec<Local>>,
 }
+
+/// The default number of passes over the step of a design with a circular prediction (a state
+/// this step's command moves, which a block needs at a sample where no decision places it, like
+/// a ship's sway), `passes = N` in the declaration: the first pass takes the previous command for
+/// the inputs the prediction needs, each later pass the inputs of the pass before; the command
+/// and the decisions are the last pass's. The passes are a fixed-point iteration whose error the
+/// loop feeds back: on the ship of the tests (linearised about a line, T = 0.1 s) ρ with 4, 6, 8
+/// and 10 passes is 1.13, 0.975, 0.834 and 0.800 at uniform gains 0.5 (0.800 is the floor of its
+/// sway dynamics, `1 − T d22 / (m22 − m11)`), and 0.999, 0.900, 0.900, 0.900 at 0.9. Ten passes
+/// make the step ten times as long.
+pub const FIXED_POINT_PASSES: usize = 10;
 
 /// Every expression of a solution.
 fn solution_nodes(sol: &Solution) -> Vec<NodeId> {
@@ -144,7 +164,10 @@ impl Lowering<'_> {
     /// The predictive design's statements (after the entry and the gains): the preview, then
     /// every value the command and this step's decisions need, on demand; returns the memory of
     /// past decisions.
-    pub(super) fn predictive(&mut self, st: &Structure) -> Result<Vec<FifoEntry>, AnalysisError> {
+    pub(super) fn predictive(
+        &mut self,
+        st: &Structure,
+    ) -> Result<(Vec<FifoEntry>, usize), AnalysisError> {
         let model = self.model;
         let plan = self.plan;
         let design = model.design.as_ref().expect("lowering needs a design");
@@ -169,7 +192,21 @@ impl Lowering<'_> {
             busy: Vec::new(),
             done: HashSet::new(),
             stages: 0,
+            recalled: HashMap::new(),
+            passes: 1,
+            pass: 0,
+            previous: HashMap::new(),
+            present: None,
         };
+        if st
+            .predictions
+            .iter()
+            .flatten()
+            .flatten()
+            .any(|p| p.1 == Prediction::Circular)
+        {
+            sc.passes = design.passes.unwrap_or(FIXED_POINT_PASSES);
+        }
         for (l, level) in plan.levels.iter().enumerate() {
             for (b, block) in level.blocks.iter().enumerate() {
                 for u in &block.unknowns {
@@ -208,12 +245,21 @@ impl Lowering<'_> {
                 None,
             ),
         );
-        for j in 0..model.inputs.len() {
-            self.input_at(&mut sc, j, 0)?;
-        }
-        for &s in &plan.decided {
-            let lead = sc.decider[s].map_or(0, |d| d.2);
-            self.decision_at(&mut sc, s, lead)?;
+        for pass in 0..sc.passes {
+            // Every pass but the last computes into fresh locals; the last one's are the
+            // command and the decisions.
+            sc.pass = pass;
+            sc.previous = std::mem::take(&mut sc.inputs);
+            sc.states.clear();
+            sc.decisions.clear();
+            sc.done.clear();
+            for j in 0..model.inputs.len() {
+                self.input_at(&mut sc, j, 0)?;
+            }
+            for &s in &plan.decided {
+                let lead = sc.decider[s].map_or(0, |d| d.2);
+                self.decision_at(&mut sc, s, lead)?;
+            }
         }
         // Each memory entry takes the decision one sample later at the end of the step; those
         // may be recalled values whose entries are new.
@@ -234,7 +280,7 @@ impl Lowering<'_> {
                 next: now,
             });
         }
-        Ok(sc
+        let fifo = sc
             .fifo
             .iter()
             .map(|&(state, ahead, _, source)| FifoEntry {
@@ -243,7 +289,8 @@ impl Lowering<'_> {
                 angle: sc.angle[state],
                 source: source.expect("every entry has a source"),
             })
-            .collect())
+            .collect();
+        Ok((fifo, sc.passes))
     }
 
     /// Marks `key` as being computed; `Ok(false)` when it already is computed, an error when it
@@ -378,6 +425,25 @@ impl Lowering<'_> {
             .unknowns
             .iter()
             .any(|u| matches!(u, Unknown::Sacrificed(_)));
+        // An input that depends on itself (a circular prediction): the previous pass's value,
+        // or for the first pass the previous command.
+        if sc.passes > 1 && sc.busy.contains(&Key::Block(l, b, k, !mixed)) {
+            if let Some(&u) = sc.previous.get(&(j, k)) {
+                return Ok(u);
+            }
+            let present = match &sc.present {
+                Some(p) => p.clone(),
+                None => {
+                    self.present_inputs(false);
+                    let p: Vec<Local> = (0..self.model.inputs.len())
+                        .map(|j| self.get(Role::PresentInput(j)))
+                        .collect();
+                    sc.present = Some(p.clone());
+                    p
+                }
+            };
+            return Ok(present[j]);
+        }
         if mixed {
             self.input_law(sc, l, b, k)?;
         } else {
@@ -393,7 +459,11 @@ impl Lowering<'_> {
         i: usize,
         k: usize,
     ) -> Result<Local, AnalysisError> {
-        if let Some(&l) = sc.decisions.get(&(i, k)) {
+        if let Some(&l) = sc
+            .decisions
+            .get(&(i, k))
+            .or_else(|| sc.recalled.get(&(i, k)))
+        {
             return Ok(l);
         }
         let (l, b, lead) = sc.decider[i].expect("a decided state has a decider");
@@ -432,7 +502,7 @@ impl Lowering<'_> {
                 )
             },
         );
-        sc.decisions.insert((i, k), local);
+        sc.recalled.insert((i, k), local);
         Self::leave(sc, key);
         Ok(local)
     }
@@ -541,8 +611,10 @@ impl Lowering<'_> {
             sac.is_empty() || m >= lead,
             "decisions are made at the lead"
         );
-        // Solved later than its lead: the decisions a later step will make, planned now.
-        let future = !sac.is_empty() && m > lead;
+        // Solved later than its lead: the decisions a later step will make, planned now; or an
+        // earlier pass than the last: into fresh locals too.
+        let last = sc.pass + 1 == sc.passes;
+        let future = !sac.is_empty() && (m > lead || !last);
         let mut b_node = HashMap::new();
         for &r in &block.rows {
             let t = self.target_at(sc, l + 1, r, m)?;
@@ -588,7 +660,7 @@ impl Lowering<'_> {
             }
         }
         for &j in &inp {
-            let u = if m == 0 && sac.is_empty() {
+            let u = if m == 0 && sac.is_empty() && last {
                 self.unknown_local(Unknown::Input(j))
             } else {
                 let name = format!("{}_n+{m}", self.model.inputs[j]);
@@ -622,7 +694,7 @@ impl Lowering<'_> {
             sc.decisions.insert((s, m), self.now_local(s));
         }
         for (role, prev) in saved {
-            let keep_command = m == 0 && sac.is_empty() && matches!(role, Role::Input(_));
+            let keep_command = m == 0 && sac.is_empty() && last && matches!(role, Role::Input(_));
             if keep_command {
                 continue;
             }
@@ -691,10 +763,11 @@ impl Lowering<'_> {
             .map(|&j| (j, self.by_role.get(&Role::Input(j)).copied()))
             .collect();
         self.stage = Self::next_stage(sc);
+        let last = sc.pass + 1 == sc.passes;
         let unknowns: Vec<Local> = inp
             .iter()
             .map(|&j| {
-                let u = if k == 0 {
+                let u = if k == 0 && last {
                     self.unknown_local(Unknown::Input(j))
                 } else {
                     let name = format!("{}_n+{k}", m.inputs[j]);
@@ -722,7 +795,7 @@ impl Lowering<'_> {
             ),
         );
         self.stage = 0;
-        if k > 0 {
+        if k > 0 || !last {
             for (j, prev) in saved {
                 match prev {
                     Some(p) => self.by_role.insert(Role::Input(j), p),
