@@ -139,6 +139,24 @@ fn every_kind_of_generated_step_does_not_allocate() {
     )
     .unwrap();
     assert_eq!(allocations(|x, r, rn| v.step(x, r, rn)), 0, "vessel");
+    // The predictive design, with its preview and memory of past decisions.
+    let mut q = labc::models::PioneerDynamicPredictiveController::new(
+        DynamicPreset::P3dxLaser.predictive_model(),
+        labc::models::PioneerDynamicPredictiveGains::uniform(0.5),
+        0.1,
+        Extrapolation::First,
+    )
+    .unwrap();
+    assert_eq!(
+        allocations(|x, r, rn| q.step(
+            x,
+            r,
+            rn,
+            &[[r[0] + 0.02, r[1] + 0.02], [r[0] + 0.03, r[1] + 0.03]]
+        )),
+        0,
+        "predictive dynamic Pioneer"
+    );
     let mut k = KinkedController::new(
         Kinked {},
         KinkedGains::uniform(0.6),
@@ -168,9 +186,14 @@ fn interpreted_steps_do_not_allocate() {
             .controller(params, &vec![gain; n], 0.1, Some(Extrapolation::First))
             .unwrap();
         let i = c.interpreter();
+        let mut ahead = vec![0.0; i.code().program().ahead() * NT];
         allocations(|x: &[f64; NX], r: &[f64; NT], rn: &[f64; NT]| {
             let mut u = [0.0; NU];
-            i.step_into(x, r, rn, &[], &[], &mut u).map(|()| u)
+            for (k, a) in ahead.iter_mut().enumerate() {
+                *a = r[k % NT] + 0.01 * (2 + k / NT) as f64;
+            }
+            i.step_ahead_into(x, r, rn, &[], &ahead, &[], &mut u)
+                .map(|()| u)
         })
     }
     let pioneer = std::fs::read_to_string("labc-models/src/pioneer.rs").unwrap();
@@ -184,6 +207,12 @@ fn interpreted_steps_do_not_allocate() {
         interpreted::<5, 2, 2>(&d, &params, 0.5),
         0,
         "interpreted dynamic Pioneer"
+    );
+    let d = load("PioneerDynamicPredictive");
+    assert_eq!(
+        interpreted::<5, 2, 2>(&d, &params, 0.5),
+        0,
+        "interpreted predictive dynamic Pioneer"
     );
     let kinked = SourceModel::parse(
         "labc::labc_model! { pub struct Kinked; params { } states { a, s } inputs { u }

@@ -612,3 +612,46 @@ fn the_predictive_closed_loop_has_the_spectral_radius_of_its_gain() {
         assert!((r - per_step).abs() < 1e-3, "per-step, k = {k}: ρ = {r}");
     }
 }
+
+/// On the realistic robot (the paper's eight: the dynamic-model plant with the velocity limits,
+/// from 1.41 m off the path), the predictive design of the dynamic Pioneer beside the per-step
+/// one (its tuned gains) and C4: it settles onto the eight as closely, saturating its commands far
+/// less often. Prints the cost, peak commands and saturated fraction of each.
+#[test]
+fn on_the_realistic_robot_the_predictive_design_saturates_less() {
+    use labc::scenario::Scenario;
+    let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/eight.toml"));
+    let mut text = std::fs::read_to_string(path).unwrap();
+    text.push_str(
+        "\n[[controller]]\nname = \"predictive\"\nkind = \"labc-dynamic-predictive\"\ngains = { x = 0.7, y = 0.7, theta = 0.0, v = 0.0, w = 0.0 }\n",
+    );
+    let mut s = Scenario::parse(&text, path).unwrap();
+    s.retain("predictive");
+    let mut s2 = Scenario::parse(&text, path).unwrap();
+    s2.retain("LABC-dynamic");
+    let mut s3 = Scenario::parse(&text, path).unwrap();
+    s3.retain("C4");
+    let run = |s: &mut Scenario| s.run().unwrap().remove(0);
+    let (p, d, c4) = (run(&mut s), run(&mut s2), run(&mut s3));
+    for r in [&p, &d, &c4] {
+        let peak = |j: usize| {
+            r.trace
+                .commands
+                .iter()
+                .map(|u| u[j].abs())
+                .fold(0.0, f64::max)
+        };
+        println!(
+            "{}: cost {:.4} (after settling {:.5}), peak commands {:.2}, {:.2}, saturated {:.1} %",
+            r.name,
+            r.metrics.cost,
+            r.metrics.cost_after_settle,
+            peak(0),
+            peak(1),
+            100.0 * r.metrics.saturated_fraction
+        );
+    }
+    assert!(p.metrics.cost_after_settle < 1e-3, "{:?}", p.metrics);
+    assert!(p.metrics.saturated_fraction * 4.0 < d.metrics.saturated_fraction);
+    assert!(p.metrics.saturated_fraction * 4.0 < c4.metrics.saturated_fraction);
+}
