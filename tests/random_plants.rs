@@ -326,9 +326,11 @@ fn most_random_plants_derive() {
 
 /// The predictive design of the random cascades (`cascade = predictive` on the Euler plants),
 /// run on their perfect Euler models along a line from a state near it: every one that derives
-/// with a lead (`λ₁ ≥ 1`) and runs 200 samples has its tracked error contract at exactly its gain
-/// once the inner errors have died (`e_{n+1} = k e_n` to 1e-9); the others are refused with a
-/// located error (a circular prediction).
+/// with a lead (`λ₁ ≥ 1`) and no circular prediction (whose fixed-point passes are approximate)
+/// and runs 200 samples has its tracked error contract at exactly its gain once the inner errors
+/// have died (`e_{n+1} = k e_n` to 1e-9); the others are refused with a located error (the
+/// per-step design's reasons, or one of the predictive design's own). Over 3000 seeds: 1414 run,
+/// all exact.
 #[test]
 fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
     use labc::codegen::interpret::InterpretedModel;
@@ -349,7 +351,7 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
                         .remove(0),
                 );
                 assert!(
-                    per_step.is_err() || e.to_string().contains("circular prediction"),
+                    per_step.is_err() || e.to_string().contains("predictive (lead-shifted) design"),
                     "seed {seed}: {e}\n{src}"
                 );
                 refused += 1;
@@ -357,9 +359,11 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
             }
         };
         let c = d.controller.as_ref().unwrap();
-        let Some(lead) = c.program.lead else {
+        // A circular prediction takes fixed-point passes: approximate by design.
+        if c.program.lead.is_none() || c.program.passes > 1 {
             continue;
-        };
+        }
+        let preview = c.program.preview();
         with_lead += 1;
         let gains = vec![k; c.program.gain_states.len()];
         let params = [1.1];
@@ -374,7 +378,7 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
         for n in 0..200 {
             let t = n as f64 * 0.1;
             let (r, rn) = (reference(t), reference(t + 0.1));
-            let ahead: Vec<f64> = (2..lead + 2)
+            let ahead: Vec<f64> = (2..=preview)
                 .flat_map(|j| reference(t + j as f64 * 0.1))
                 .collect();
             errors.push(tracked.iter().zip(&r).map(|(&i, r)| r - x[i]).collect());

@@ -410,8 +410,7 @@ impl AnalysisError {
             AnalysisError::NoPredictive { row: r, reason } => format!(
                 "the predictive (lead-shifted) design of the row {} cannot be derived: {reason}. \
                  It plans each step from the present state, the past decisions and the model's \
-                 predictions; this plant needs fixed-point passes over the step, which are not \
-                 derived. Use `cascade = per_step` (the paper's design) for it",
+                 predictions. Use `cascade = per_step` (the paper's design) for this plant",
                 row(r)
             ),
             AnalysisError::NoExactMap { row: r, reason } => format!(

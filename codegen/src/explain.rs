@@ -110,21 +110,6 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                         .collect();
                     format!("{} (each finite)", rows.join("; "))
                 }
-                StmtKind::Recall {
-                    local,
-                    measured,
-                    angle,
-                    ..
-                } => format!(
-                    "{} = the decision remembered for it{} ({} until the memory is filled)",
-                    name(local),
-                    if *angle {
-                        format!(" on the branch nearest {}", name(measured))
-                    } else {
-                        String::new()
-                    },
-                    name(measured)
-                ),
                 StmtKind::Period(l) => format!("{} = period", name(l)),
                 StmtKind::Param { local, param } => {
                     format!("{} = model.{}", name(local), model.params[*param])
@@ -143,16 +128,30 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     measured,
                     angle,
                     ..
-                } => format!(
-                    "{} = the previous decision{} ({} at the first step)",
-                    name(local),
-                    if *angle {
-                        format!(" on the branch nearest {}", name(measured))
-                    } else {
-                        String::new()
-                    },
-                    name(measured)
-                ),
+                }
+                | StmtKind::Recall {
+                    local,
+                    measured,
+                    angle,
+                    ..
+                } => {
+                    let (what, until) = match s.kind {
+                        StmtKind::Recall { .. } => {
+                            ("the decision remembered for it", "until the memory is filled")
+                        }
+                        _ => ("the previous decision", "at the first step"),
+                    };
+                    format!(
+                        "{} = {what}{} ({} {until})",
+                        name(local),
+                        if *angle {
+                            format!(" on the branch nearest {}", name(measured))
+                        } else {
+                            String::new()
+                        },
+                        name(measured)
+                    )
+                }
                 StmtKind::Bound { local, slot } => format!(
                     "{} = {} within the reference bounds [{slot}]",
                     name(local),
@@ -482,11 +481,11 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
     if rule.name == "euler" {
         let st = crate::cascade::structure(model, plan);
         out.push_str(&st.to_string());
-        if let Some(lead) = p.lead {
+        if p.lead.is_some() {
             let _ = writeln!(
                 out,
                 "predictive design (cascade = predictive): it reads r_n … r_n+{}; each block aims at the sample it reaches, from the model's predictions, and its decisions are kept, not extrapolated:",
-                lead + 1
+                p.preview()
             );
             if p.passes > 1 {
                 let _ = writeln!(

@@ -455,19 +455,22 @@ pub struct Program {
     /// The passes over the step: more than 1 for a predictive design with a circular
     /// prediction (its fixed-point passes, `passes = N`), else 1.
     pub passes: usize,
+    /// How many samples ahead of `z_ref,n` the step reads: 1 for the per-step design, at least
+    /// `λ₁ + 1` for a predictive one (more where a later step's plan needs them).
+    preview: usize,
 }
 
 impl Program {
     /// How many samples ahead of `z_ref,n` the step reads: 1 (`z_ref,n+1`) for the per-step
-    /// design, `λ₁ + 1` for a predictive one.
+    /// design, at least `λ₁ + 1` for a predictive one.
     pub fn preview(&self) -> usize {
-        self.lead.map_or(1, |l| l + 1)
+        self.preview
     }
 
     /// The number of reference samples the step reads beyond `z_ref,n+1` (its `reference_ahead`
-    /// argument): `λ₁` for a predictive design, 0 otherwise.
+    /// argument): `preview() − 1`.
     pub fn ahead(&self) -> usize {
-        self.lead.unwrap_or(0)
+        self.preview - 1
     }
 
     /// The local an expression variable stands for. Panics for a variable that is not a local
@@ -1692,9 +1695,9 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
     }
     let structure = crate::cascade::structure(model, plan);
     let predictive = design.predictive.is_some() && structure.lambda1 > 0;
-    let (mut fifo, mut passes) = (Vec::new(), 1);
+    let (mut fifo, mut passes, mut preview) = (Vec::new(), 1, 1);
     if predictive {
-        (fifo, passes) = lw.predictive(&structure)?;
+        (fifo, passes, preview) = lw.predictive(&structure)?;
     } else {
         for (li, level) in plan.levels.iter().enumerate() {
             let b_node = lw.row_targets(li + 1, level, rule);
@@ -1734,6 +1737,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
         fifo,
         lead: predictive.then_some(structure.lambda1),
         passes,
+        preview,
     };
     share_subexpressions(&mut program);
     Ok(program)

@@ -199,6 +199,11 @@ labc_model! {
     /// On the perfect Euler model the tracked error shrinks by exactly the tracked gain per
     /// sample (`e_{n+3} = k e_{n+2}`) once the memory is filled, and the inner gains do not
     /// matter; on the real robot (model mismatch, limits) they do again.
+    ///
+    /// Stability (`labc check --cascades`, the P3-DX preset, a line at 0.3 m/s, T = 0.1 s): on
+    /// its Euler model ρ = 0.300, 0.500, 0.700 at uniform gains 0.3, 0.5, 0.7, where the
+    /// per-step design's ρ is 1.221, 1.118, 1.044; on the model's flow (`--flow`) uniform 0.5
+    /// gives 0.926.
     pub struct PioneerDynamicPredictive;
     params { a1, a2, a3, a4, a5, a6 }
     states { x, y, theta, v, w }

@@ -48,7 +48,6 @@ enum Key {
 
 struct Schedule {
     leads: Vec<Vec<usize>>,
-    lambda1: usize,
     /// Per state: the block that decides it and that block's lead.
     decider: Vec<Option<(usize, usize, usize)>>,
     /// Per input: the block whose unknowns hold it.
@@ -86,6 +85,18 @@ struct Schedule {
 /// sway dynamics, `1 − T d22 / (m22 − m11)`), and 0.999, 0.900, 0.900, 0.900 at 0.9. Ten passes
 /// make the step ten times as long.
 pub const FIXED_POINT_PASSES: usize = 10;
+
+/// A block's sacrificed unknowns and its inputs.
+fn split(block: &Block) -> (Vec<usize>, Vec<usize>) {
+    let (mut sac, mut inp) = (Vec::new(), Vec::new());
+    for u in &block.unknowns {
+        match *u {
+            Unknown::Sacrificed(s) => sac.push(s),
+            Unknown::Input(j) => inp.push(j),
+        }
+    }
+    (sac, inp)
+}
 
 /// Every expression of a solution.
 fn solution_nodes(sol: &Solution) -> Vec<NodeId> {
@@ -167,7 +178,7 @@ impl Lowering<'_> {
     pub(super) fn predictive(
         &mut self,
         st: &Structure,
-    ) -> Result<(Vec<FifoEntry>, usize), AnalysisError> {
+    ) -> Result<(Vec<FifoEntry>, usize, usize), AnalysisError> {
         let model = self.model;
         let plan = self.plan;
         let design = model.design.as_ref().expect("lowering needs a design");
@@ -180,7 +191,6 @@ impl Lowering<'_> {
         let nx = model.states.len();
         let mut sc = Schedule {
             leads: st.leads.clone(),
-            lambda1: st.lambda1,
             decider: vec![None; nx],
             input_block: vec![None; model.inputs.len()],
             angle: vec![false; nx],
@@ -222,29 +232,12 @@ impl Lowering<'_> {
                 }
             }
         }
+        // The preview: at least z_ref,n+λ₁+1; further where a later step's plan needs it. Its
+        // statement is written once the step is (see below).
         for k in 2..=st.lambda1 + 1 {
-            let row: Vec<Local> = design
-                .tracked
-                .iter()
-                .enumerate()
-                .map(|(pos, &t)| {
-                    let name = format!("{}_ref,n+{k}", self.state_name(t));
-                    self.local(Role::Ahead(pos, k), name)
-                })
-                .collect();
-            sc.ahead.push(row);
+            self.reference_at(&mut sc, 0, k);
         }
-        self.push(
-            StmtKind::ReadAhead(sc.ahead.clone()),
-            note(
-                format!(
-                    "read the preview z_ref,n+2 … z_ref,n+{} of the tracked references (λ₁ = {})",
-                    st.lambda1 + 1,
-                    st.lambda1
-                ),
-                None,
-            ),
-        );
+        let read_at = self.stmts.len();
         for pass in 0..sc.passes {
             // Every pass but the last computes into fresh locals; the last one's are the
             // command and the decisions.
@@ -270,6 +263,20 @@ impl Lowering<'_> {
             sc.fifo[i].3 = Some(src);
             i += 1;
         }
+        let last = sc.ahead.len() + 1;
+        self.stmts.insert(
+            read_at,
+            super::Stmt {
+                kind: StmtKind::ReadAhead(sc.ahead.clone()),
+                provenance: note(
+                    format!(
+                        "read the preview z_ref,n+2 … z_ref,n+{last} of the tracked references (λ₁ = {})",
+                        st.lambda1
+                    ),
+                    None,
+                ),
+            },
+        );
         for &s in &plan.decided {
             let now = self.now_local(s);
             self.is_angle[s] = sc.angle[s];
@@ -290,7 +297,7 @@ impl Lowering<'_> {
                 source: source.expect("every entry has a source"),
             })
             .collect();
-        Ok((fifo, sc.passes))
+        Ok((fifo, sc.passes, last))
     }
 
     /// Marks `key` as being computed; `Ok(false)` when it already is computed, an error when it
@@ -507,8 +514,22 @@ impl Lowering<'_> {
         Ok(local)
     }
 
-    /// `z_ref,n+k` of tracked position `pos`.
-    fn reference_at(&mut self, sc: &Schedule, pos: usize, k: usize) -> NodeId {
+    /// `z_ref,n+k` of tracked position `pos` (the preview extended to `k` if need be).
+    fn reference_at(&mut self, sc: &mut Schedule, pos: usize, k: usize) -> NodeId {
+        let design = self.model.design.as_ref().expect("lowering needs a design");
+        while sc.ahead.len() + 1 < k {
+            let j = sc.ahead.len() + 2;
+            let row: Vec<Local> = design
+                .tracked
+                .iter()
+                .enumerate()
+                .map(|(pos, &t)| {
+                    let name = format!("{}_ref,n+{j}", self.state_name(t));
+                    self.local(Role::Ahead(pos, j), name)
+                })
+                .collect();
+            sc.ahead.push(row);
+        }
         let l = match k {
             0 => self.get(Role::RefNow(pos)),
             1 => self.get(Role::RefNext(pos)),
@@ -528,11 +549,10 @@ impl Lowering<'_> {
     ) -> Result<NodeId, AnalysisError> {
         let design = self.model.design.as_ref().expect("lowering needs a design");
         let (now, next) = match design.tracked.iter().position(|&t| t == p) {
-            Some(pos) if m < sc.lambda1 + 1 => (
+            Some(pos) => (
                 self.reference_at(sc, pos, m),
                 self.reference_at(sc, pos, m + 1),
             ),
-            Some(_) => unreachable!("a block of the tracked rows is solved at its lead ≤ λ₁"),
             None => {
                 let now = self.decision_at(sc, p, m)?;
                 let next = self.decision_at(sc, p, m + 1)?;
@@ -569,6 +589,16 @@ impl Lowering<'_> {
         Ok(node)
     }
 
+    /// Puts back the locals of roles an instance took over (or forgets those it created).
+    fn restore(&mut self, saved: impl IntoIterator<Item = (Role, Option<Local>)>) {
+        for (role, prev) in saved {
+            match prev {
+                Some(p) => self.by_role.insert(role, p),
+                None => self.by_role.remove(&role),
+            };
+        }
+    }
+
     /// A fresh instance number for the locals of one block solved at one sample.
     fn next_stage(sc: &mut Schedule) -> u32 {
         sc.stages += 1;
@@ -591,22 +621,7 @@ impl Lowering<'_> {
         }
         let block: Block = self.plan.levels[l].blocks[b].clone();
         let lead = sc.leads[l][b];
-        let sac: Vec<usize> = block
-            .unknowns
-            .iter()
-            .filter_map(|u| match *u {
-                Unknown::Sacrificed(s) => Some(s),
-                Unknown::Input(_) => None,
-            })
-            .collect();
-        let inp: Vec<usize> = block
-            .unknowns
-            .iter()
-            .filter_map(|u| match *u {
-                Unknown::Input(j) => Some(j),
-                Unknown::Sacrificed(_) => None,
-            })
-            .collect();
+        let (sac, inp) = split(&block);
         debug_assert!(
             sac.is_empty() || m >= lead,
             "decisions are made at the lead"
@@ -693,16 +708,13 @@ impl Lowering<'_> {
         for &s in &sac {
             sc.decisions.insert((s, m), self.now_local(s));
         }
-        for (role, prev) in saved {
-            let keep_command = m == 0 && sac.is_empty() && last && matches!(role, Role::Input(_));
-            if keep_command {
-                continue;
-            }
-            match prev {
-                Some(p) => self.by_role.insert(role, p),
-                None => self.by_role.remove(&role),
-            };
-        }
+        // The command's locals stay (the program's exit reads them).
+        let keep_command = m == 0 && sac.is_empty() && last;
+        self.restore(
+            saved
+                .into_iter()
+                .filter(|(role, _)| !(keep_command && matches!(role, Role::Input(_)))),
+        );
         Self::leave(sc, key);
         Ok(())
     }
@@ -722,14 +734,7 @@ impl Lowering<'_> {
             return Ok(());
         }
         let block: Block = self.plan.levels[l].blocks[b].clone();
-        let inp: Vec<usize> = block
-            .unknowns
-            .iter()
-            .filter_map(|u| match *u {
-                Unknown::Input(j) => Some(j),
-                Unknown::Sacrificed(_) => None,
-            })
-            .collect();
+        let (_, inp) = split(&block);
         let mut b_node = HashMap::new();
         for &r in &block.rows {
             let t = self.target_at(sc, l + 1, r, k)?;
@@ -758,9 +763,9 @@ impl Lowering<'_> {
             rhs.push(self.arena.sub(b_node[&r], d));
             matrix.push(row);
         }
-        let saved: Vec<(usize, Option<Local>)> = inp
+        let saved: Vec<(Role, Option<Local>)> = inp
             .iter()
-            .map(|&j| (j, self.by_role.get(&Role::Input(j)).copied()))
+            .map(|&j| (Role::Input(j), self.by_role.get(&Role::Input(j)).copied()))
             .collect();
         self.stage = Self::next_stage(sc);
         let last = sc.pass + 1 == sc.passes;
@@ -796,12 +801,7 @@ impl Lowering<'_> {
         );
         self.stage = 0;
         if k > 0 || !last {
-            for (j, prev) in saved {
-                match prev {
-                    Some(p) => self.by_role.insert(Role::Input(j), p),
-                    None => self.by_role.remove(&Role::Input(j)),
-                };
-            }
+            self.restore(saved);
         }
         Self::leave(sc, key);
         Ok(())
