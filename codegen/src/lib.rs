@@ -6,7 +6,7 @@
 //! Data flows one way: tokens → parse → [`model::check`] (arena, affine split) →
 //! [`analysis::derive_plan`] (levels, blocks, patterns) → [`lower::lower`] (each row's target for
 //! the discretisation, then the typed statements of one step) → three renderers
-//! of the same program: tokens for the macro ([`expand`], [`emit`]), text for `labc derive`
+//! of the same program: tokens for the macro ([`expand`], [`emit`](mod@emit)), text for `labc derive`
 //! ([`explain_source`], [`explain`]) and formatted Rust source ([`generate_source`]).
 //!
 //! The public surface is what the macro, the CLI and build scripts use: [`expand`], [`derive()`],

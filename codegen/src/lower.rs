@@ -1,7 +1,7 @@
 //! Lowering: a derived [`Plan`] plus the declared discretisation become one [`Program`], the
 //! ordered list of typed statements that one controller step executes.
 //!
-//! Every output renders this one program: tokens for the macro ([`crate::emit`]), text for
+//! Every output renders this one program: tokens for the macro ([`crate::emit`](mod@crate::emit)), text for
 //! `labc derive` ([`crate::explain`]) and formatted source ([`crate::generate_source`]). A statement knows
 //! where it comes from ([`Provenance`]: level, block, pattern, the paper's equation), and the
 //! controller's memory is declared by the program ([`Program::memory`]), not by the renderers.

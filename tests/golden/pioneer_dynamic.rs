@@ -1208,7 +1208,7 @@ pub mod labc_rt {
         }
         (h, c)
     }
-    /// The active-set search of [`solve_box_from`] on the normal equations `H u = c`.
+    /// The active-set search of `solve_box_from` on the normal equations `H u = c`.
     pub fn solve_box_normal<const N: usize>(
         h: &[[f64; N]; N],
         c: &[f64; N],
@@ -1271,13 +1271,13 @@ pub mod labc_rt {
         }
         u
     }
-    /// The most unknowns [`bounded_block_slices`] takes (the generated blocks' limit).
+    /// The most unknowns `bounded_block_slices` takes (the generated blocks' limit).
     pub const MAX_BLOCK_UNKNOWNS: usize = 6;
     /// A decided block's solution kept within bounds on its unknowns (the controller's reference
     /// bounds on the sacrificed references it decides, `±∞` for inputs): `z` is the block's
     /// unconstrained least-squares solution of `A z = b` (`a` by rows). Where `z` is within
     /// `[lower, upper]` it is returned as it is; else the result is the exact solution of
-    /// `min ‖A z − b‖²` over the box, by the active-set search of [`solve_box`] (at most `3^C`
+    /// `min ‖A z − b‖²` over the box, by the active-set search of `solve_box` (at most `3^C`
     /// sets). Clamping each unknown gives the same for one unknown or orthogonal columns, and a
     /// worse fit where the columns are coupled. Data that is not finite gives the clamp (the
     /// step's finiteness check then reports it). Allocation-free; for generated code.
