@@ -1304,10 +1304,13 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 }
         }
     } else {
+        let doc = if p.lead.is_some() {
+            "The design matrix `A = g(x)` of the step's problem `A u = b` at `state`: the input matrix at the measured state, where the predictive design solves its command."
+        } else {
+            "The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state`: the input matrix with the decided sacrificed states at their last references (for the unicycle, paper eq. (26))."
+        };
         quote! {
-            /// The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state`: the
-            /// input matrix with the decided sacrificed states at their last references (for
-            /// the unicycle, paper eq. (26)).
+            #[doc = #doc]
             pub fn design_matrix(&self, state: &[f64; #nx]) -> [[f64; #nu]; #nx] {
                 #x_binding_array
                 #decided_into_x

@@ -328,9 +328,7 @@ impl PioneerDynamicPredictiveController {
     pub fn sacrificed_reference_next(&self) -> [f64; 3usize] {
         self.last_next
     }
-    /// The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state`: the
-    /// input matrix with the decided sacrificed states at their last references (for
-    /// the unicycle, paper eq. (26)).
+    /// The design matrix `A = g(x)` of the step's problem `A u = b` at `state`: the input matrix at the measured state, where the predictive design solves its command.
     pub fn design_matrix(&self, state: &[f64; 5usize]) -> [[f64; 2usize]; 5usize] {
         let x = *state;
         self.model.input_matrix(&x)

@@ -227,9 +227,7 @@ impl PioneerKinematicController {
     pub fn sacrificed_reference_next(&self) -> [f64; 1usize] {
         self.last_next
     }
-    /// The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state`: the
-    /// input matrix with the decided sacrificed states at their last references (for
-    /// the unicycle, paper eq. (26)).
+    /// The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state`: the input matrix with the decided sacrificed states at their last references (for the unicycle, paper eq. (26)).
     pub fn design_matrix(&self, state: &[f64; 3usize]) -> [[f64; 2usize]; 3usize] {
         let mut x = *state;
         x[2usize] = self.last_now[0usize];

@@ -324,9 +324,7 @@ impl VesselController {
     pub fn sacrificed_reference_next(&self) -> [f64; 3usize] {
         self.last_next
     }
-    /// The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state`: the
-    /// input matrix with the decided sacrificed states at their last references (for
-    /// the unicycle, paper eq. (26)).
+    /// The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state`: the input matrix with the decided sacrificed states at their last references (for the unicycle, paper eq. (26)).
     pub fn design_matrix(&self, state: &[f64; 6usize]) -> [[f64; 2usize]; 6usize] {
         let mut x = *state;
         x[2usize] = self.last_now[0usize];
