@@ -22,20 +22,23 @@
 //!   a later step will decide, which an input law of a later sample needs).
 //!
 //! Statements are emitted in the order these demands resolve, so each value is computed before its
-//! first use. A demand that depends on itself (a prediction that needs a decision of this step that
-//! needs the prediction: an internal state placed at a lead of its own index) is refused with
-//! [`AnalysisError::NoPredictive`]; such plants need fixed-point passes, which are not derived.
+//! first use; the preview grows to the furthest reference a demand reads. An input that depends on
+//! itself (a **circular prediction**: a state this step's command moves, read where no decision
+//! places it, like a ship's sway two samples ahead) is taken from a guess, and the whole step is
+//! computed in [`FIXED_POINT_PASSES`] passes (`passes = N`), each from the inputs of the pass
+//! before. Any other demand that depends on itself is refused with
+//! [`AnalysisError::NoPredictive`], the chain in the message.
 
 use super::{at, note, Lowering, MemorySlot, Provenance, Role, StmtKind};
-
-/// The section of the predictions and the recalled decisions in explanations.
-const PREDICTIONS: &str = "predictions and past decisions";
 use crate::analysis::{AnalysisError, Block, Solution, Unknown};
 use crate::cascade::{Prediction, Structure};
 use crate::discretize::RowVars;
 use crate::expr::{NodeId, VarId};
 use crate::lower::{FifoEntry, Local};
 use std::collections::{HashMap, HashSet};
+
+/// The section of the predictions and the recalled decisions in explanations.
+const PREDICTIONS: &str = "predictions and past decisions";
 
 /// A value the schedule computes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
