@@ -655,3 +655,66 @@ fn on_the_realistic_robot_the_predictive_design_saturates_less() {
     assert!(p.metrics.saturated_fraction * 4.0 < d.metrics.saturated_fraction);
     assert!(p.metrics.saturated_fraction * 4.0 < c4.metrics.saturated_fraction);
 }
+
+/// Started at rest on the eight itself (the realistic robot, its limits), the predictive design
+/// stays within 0.1 m of the reference, while the per-step design with its tuned gains (ρ = 1.53
+/// on its model) falls into a metre-wide cycle it never leaves, and C4 swings 1.4 m out before it
+/// settles.
+#[test]
+fn started_on_the_eight_the_predictive_design_stays_on_it() {
+    use labc::scenario::Scenario;
+    let text = r#"
+name = "on-the-eight"
+period = 0.1
+duration = 30.0
+substeps = 10
+settle_time = 10.0
+
+[plant]
+model = "pioneer-dynamic"
+preset = "p3dx-laser"
+initial = { x = 1.0, y = -1.0, theta = 0.0, v = 0.0, w = 0.0 }
+limits = { vc = 0.75, wc = 1.745 }
+
+[reference]
+kind = "eight"
+center = [1.0, -1.0]
+amplitude = [2.0, 1.0]
+omega = 0.1
+
+[[controller]]
+name = "predictive"
+kind = "labc-dynamic-predictive"
+gains = { x = 0.7, y = 0.7, theta = 0.0, v = 0.0, w = 0.0 }
+
+[[controller]]
+name = "per-step"
+kind = "labc-dynamic"
+extrapolation = "first"
+gains = { x = 0.5336, y = 0.5336, theta = 0.0, v = 0.0, w = 0.0 }
+
+[[controller]]
+name = "C4"
+kind = "labc-c4"
+gains = { x = 4.661, y = 4.661, theta = 10.45, v = 10.45, w = 10.45 }
+"#;
+    let path = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/on-the-eight.toml"
+    ));
+    let mut s = Scenario::parse(text, path).unwrap();
+    let runs = s.run().unwrap();
+    for r in &runs {
+        println!(
+            "{}: cost {:.4}, after settling {:.4}, max error {:.4} m",
+            r.name, r.metrics.cost, r.metrics.cost_after_settle, r.metrics.max_error
+        );
+    }
+    let (p, d, c4) = (&runs[0].metrics, &runs[1].metrics, &runs[2].metrics);
+    assert!(p.max_error < 0.1 && p.cost_after_settle < 1e-3, "{p:?}");
+    assert!(
+        d.cost_after_settle > 1.0,
+        "the per-step design settled: {d:?}"
+    );
+    assert!(c4.max_error > 1.0 && c4.cost_after_settle < 1e-3, "{c4:?}");
+}
