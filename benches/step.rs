@@ -384,9 +384,31 @@ labc::labc_model! {
     cascade = predictive;
 }
 
+labc::labc_model! {
+    /// The surface vessel of `labc_models::Vessel`, predictive cascade: its sway is a circular
+    /// prediction (ten fixed-point passes).
+    pub struct BenchShipPredictive;
+    params { m11, m22, m33, d11, d22, d33 }
+    states { x, y, psi, u, v, r }
+    inputs { tau_u, tau_r }
+    dynamics {
+        der(x) = u * cos(psi) - v * sin(psi);
+        der(y) = u * sin(psi) + v * cos(psi);
+        der(psi) = r;
+        der(u) = (m22 * v * r - d11 * u + tau_u) / m11;
+        der(v) = (-m11 * u * r - d22 * v) / m22;
+        der(r) = ((m11 - m22) * u * v - d33 * r + tau_r) / m33;
+    }
+    tracked { x, y }
+    sacrificed { psi, u, r }
+    internal { v }
+    cascade = predictive;
+}
+
 /// The predictive (lead-shifted) step against the per-step one of the same plant, for the lag
-/// rover and the dynamic Pioneer, on the same states and references (the predictive step's
-/// `z_ref,n+2 …` extrapolated along the line through `z_ref,n` and `z_ref,n+1`).
+/// rover, the dynamic Pioneer and the vessel (whose circular prediction takes fixed-point
+/// passes), on the same states and references (the predictive step's `z_ref,n+2 …` extrapolated
+/// along the line through `z_ref,n` and `z_ref,n+1`).
 fn predictive_table(s: &[Sample]) {
     use labc_models::{PioneerDynamicPredictiveController, PioneerDynamicPredictiveGains};
     let rover = BenchLagRover { tau: 0.3 };
@@ -428,6 +450,33 @@ fn predictive_table(s: &[Sample]) {
             0.1 * x.now[1].cos(),
         ]
     };
+    let v = Vessel::NOMINAL;
+    let mut vp = VesselController::new(v, VesselGains::uniform(0.8), T, Extrapolation::First)
+        .expect("valid");
+    let mut vq = BenchShipPredictiveController::new(
+        BenchShipPredictive {
+            m11: v.m11,
+            m22: v.m22,
+            m33: v.m33,
+            d11: v.d11,
+            d22: v.d22,
+            d33: v.d33,
+        },
+        BenchShipPredictiveGains::uniform(0.8),
+        T,
+        Extrapolation::First,
+    )
+    .expect("valid");
+    let state6 = |x: &Sample| {
+        [
+            x.state[0],
+            x.state[1],
+            x.state[2],
+            1.0 + 0.1 * x.now[0].sin(),
+            0.05 * x.now[1].cos(),
+            0.02 * x.now[0].cos(),
+        ]
+    };
     let ahead = |x: &Sample| {
         let d = [x.next[0] - x.now[0], x.next[1] - x.now[1]];
         [
@@ -437,7 +486,20 @@ fn predictive_table(s: &[Sample]) {
     };
     let (mut trp, mut trq, mut tdp, mut tdq) =
         (f64::INFINITY, f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    let (mut tvp, mut tvq) = (f64::INFINITY, f64::INFINITY);
     for _ in 0..20 {
+        tvp = tvp.min(best(10, || {
+            run(s, |x| {
+                vp.step(black_box(&state6(x)), &x.now, &x.next)
+                    .unwrap_or([0.0; 2])
+            })
+        }));
+        tvq = tvq.min(best(10, || {
+            run(s, |x| {
+                vq.step(black_box(&state6(x)), &x.now, &x.next, &ahead(x))
+                    .unwrap_or([0.0; 2])
+            })
+        }));
         trp = trp.min(best(10, || {
             run(s, |x| {
                 rp.step(black_box(&state5(x)), &x.now, &x.next)
@@ -470,6 +532,10 @@ fn predictive_table(s: &[Sample]) {
     println!(
         "| dynamic Pioneer | {tdp:.2} | {tdq:.2} | {:.2} |",
         tdq / tdp
+    );
+    println!(
+        "| vessel (10 passes) | {tvp:.2} | {tvq:.2} | {:.2} |",
+        tvq / tvp
     );
 }
 
