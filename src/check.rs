@@ -321,12 +321,12 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
             .map_err(|e| format!("--cascades: the other design: {e}"))?;
         let name =
             |predictive: bool| if predictive { "predictive" } else { "per-step" }.to_string();
-        let declared = program.lead.is_some()
-            || m.derived()
-                .model
-                .design
-                .as_ref()
-                .is_some_and(|d| d.predictive.is_some());
+        let declared = m
+            .derived()
+            .model
+            .design
+            .as_ref()
+            .is_some_and(|d| d.predictive.is_some());
         Some([
             (name(declared), report.clone()),
             (name(!declared), other_report),

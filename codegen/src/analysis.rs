@@ -136,6 +136,60 @@ pub enum Solution {
 }
 
 impl Solution {
+    /// The solution with `f` applied to each of its expressions (coefficients, offsets,
+    /// matrices, a numeric block's residuals and Jacobian), in a fixed order.
+    pub fn map_exprs(&self, f: &mut dyn FnMut(NodeId) -> NodeId) -> Solution {
+        let mut s = self.clone();
+        match &mut s {
+            Solution::PolarPair { coef, offsets, .. } => {
+                *coef = f(*coef);
+                offsets.iter_mut().for_each(|o| *o = f(*o));
+            }
+            Solution::RotationOffset {
+                coef,
+                offsets,
+                shift,
+                lateral,
+                ..
+            } => {
+                *coef = f(*coef);
+                offsets.iter_mut().for_each(|o| *o = f(*o));
+                *shift = f(*shift);
+                *lateral = f(*lateral);
+            }
+            Solution::Linear { coef, offset, .. } | Solution::Scalar { coef, offset, .. } => {
+                *coef = f(*coef);
+                *offset = f(*offset);
+            }
+            Solution::LinearSystem {
+                matrix, offsets, ..
+            }
+            | Solution::LeastSquares {
+                matrix, offsets, ..
+            } => {
+                matrix.iter_mut().flatten().for_each(|e| *e = f(*e));
+                offsets.iter_mut().for_each(|e| *e = f(*e));
+            }
+            Solution::Numeric {
+                exprs, jacobian, ..
+            } => {
+                exprs.iter_mut().for_each(|e| *e = f(*e));
+                jacobian.iter_mut().flatten().for_each(|e| *e = f(*e));
+            }
+        }
+        s
+    }
+
+    /// Every expression of the solution ([`Solution::map_exprs`]'s order).
+    pub fn exprs(&self) -> Vec<NodeId> {
+        let mut out = Vec::new();
+        self.map_exprs(&mut |e| {
+            out.push(e);
+            e
+        });
+        out
+    }
+
     /// The pattern's name, as used in explanations and generated comments.
     pub fn pattern_name(&self) -> &'static str {
         match self {

@@ -1144,18 +1144,13 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     };
     let (integral_fields, integral_items, integral_init, integral_reset, integral_setter) =
         integral_parts(model, p, &ctrl, opts);
-    let decided_idx: Vec<usize> = p.memory.iter().map(|m| m.state).collect();
-    let decided_slot = 0..p.memory.len();
+    let at_references = p.design_matrix_slots();
+    let decided_idx: Vec<usize> = at_references.iter().map(|m| m.state).collect();
+    let decided_slot = 0..at_references.len();
     // `x̃`: the state with the decided sacrificed states at their last references, where the
-    // design matrix `g(x̃)` is taken (paper (26) for the unicycle).
-    // A predictive design solves its command at the measured state (its slower unknowns at their
-    // measured values): `x̃ = x`.
-    let decided_into_x = if p.lead.is_some() {
-        TokenStream::new()
-    } else {
-        quote!(#( x[#decided_idx] = self.last_now[#decided_slot]; )*)
-    };
-    let x_binding = if p.memory.is_empty() || p.lead.is_some() {
+    // design matrix `g(x̃)` is taken (paper (26) for the unicycle; `x` for a predictive design).
+    let decided_into_x = quote!(#( x[#decided_idx] = self.last_now[#decided_slot]; )*);
+    let x_binding = if at_references.is_empty() {
         quote!(let x = *#rt::as_array::<#nx>(state, "state");)
     } else {
         quote!(let mut x = *#rt::as_array::<#nx>(state, "state");)
@@ -1250,7 +1245,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
     };
 
     let has_limits = model.input_limits.iter().any(|l| l.is_finite());
-    let x_binding_array = if p.memory.is_empty() || p.lead.is_some() {
+    let x_binding_array = if at_references.is_empty() {
         quote!(let x = *state;)
     } else {
         quote!(let mut x = *state;)

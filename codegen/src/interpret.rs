@@ -816,11 +816,10 @@ impl<S: Scalar> Interpreter<S> {
         measured: &[Option<S>],
         command: &mut [S],
     ) -> Result<(), StepError> {
-        assert_eq!(command.len(), self.command.len(), "one command per input");
         self.step_ahead_into(state, now, next, accel, &[], measured, command)
     }
 
-    /// [`Self::step_into`] for a predictive design, with `ahead` = `z_ref,n+2 … z_ref,n+λ₁+1`,
+    /// [`Self::step_into`] for a predictive design, with `ahead` = `z_ref,n+2 … z_ref,n+P`,
     /// sample after sample ([`Program::ahead`] samples of one value per tracked state; empty
     /// for the per-step design).
     ///
@@ -878,11 +877,13 @@ impl<S: Scalar> Interpreter<S> {
             "state or design-matrix slice has the wrong length"
         );
         d.bind(state, &self.params, &mut self.dyn_vals);
-        // A predictive design solves its command at the measured state.
-        if code.program.lead.is_none() {
-            for (slot, &z) in code.program.memory.iter().zip(&self.last_now) {
-                self.dyn_vals[d.state_vars[slot.state] as usize] = z;
-            }
+        for (slot, &z) in code
+            .program
+            .design_matrix_slots()
+            .iter()
+            .zip(&self.last_now)
+        {
+            self.dyn_vals[d.state_vars[slot.state] as usize] = z;
         }
         d.eval_into(&d.g, &self.dyn_vals, &mut self.dyn_regs, a);
     }

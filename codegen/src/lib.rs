@@ -66,18 +66,17 @@ pub fn derive(tokens: TokenStream) -> syn::Result<Derived> {
     let model = model::check(syntax)?;
     let controller = match &model.design {
         None => None,
-        Some(_) => {
-            let mut arena = model.arena.clone();
-            match analysis::derive_plan(&model, &mut arena) {
-                Ok(plan) => match lower::lower(&model, &plan, &arena) {
-                    Ok(program) => Some(Controller { plan, program }),
-                    Err(e) => return Err(analysis_error(&model, &e)),
-                },
-                Err(e) => return Err(analysis_error(&model, &e)),
-            }
-        }
+        Some(_) => Some(derive_controller(&model).map_err(|e| analysis_error(&model, &e))?),
     };
     Ok(Derived { model, controller })
+}
+
+/// The controller of a checked model that declares a design: its plan, then its program.
+fn derive_controller(model: &model::Model) -> Result<Controller, analysis::AnalysisError> {
+    let mut arena = model.arena.clone();
+    let plan = analysis::derive_plan(model, &mut arena)?;
+    let program = lower::lower(model, &plan, &arena)?;
+    Ok(Controller { plan, program })
 }
 
 /// The same declaration with the other cascade design: the predictive one for a per-step
@@ -99,12 +98,10 @@ pub fn with_other_cascade(d: &Derived) -> Result<Derived, String> {
         Some(_) => None,
         None => Some(proc_macro2::Span::call_site()),
     };
-    let mut arena = model.arena.clone();
-    let plan = analysis::derive_plan(&model, &mut arena).map_err(|e| e.message(&model))?;
-    let program = lower::lower(&model, &plan, &arena).map_err(|e| e.message(&model))?;
+    let controller = derive_controller(&model).map_err(|e| e.message(&model))?;
     Ok(Derived {
         model,
-        controller: Some(Controller { plan, program }),
+        controller: Some(controller),
     })
 }
 

@@ -387,8 +387,9 @@ pub enum StmtKind {
         /// The memory slot.
         slot: usize,
     },
-    /// Read the preview of the tracked references `z_ref,n+2 … z_ref,n+λ₁+1` of a predictive
-    /// design (rejecting non-finite values): per sample, one local per tracked state.
+    /// Read the preview of the tracked references `z_ref,n+2 … z_ref,n+P` of a predictive
+    /// design (rejecting non-finite values; `P` is [`Program::preview`]): per sample, one local
+    /// per tracked state.
     ReadAhead(Vec<Vec<Local>>),
     /// `local = z̄_ez,n+ahead`, a decision made at an earlier step (memory entry `entry`), or the
     /// measured value while the memory is empty (the first step holds); an angle is taken on the
@@ -458,6 +459,8 @@ pub struct Program {
     /// How many samples ahead of `z_ref,n` the step reads: 1 for the per-step design, at least
     /// `λ₁ + 1` for a predictive one (more where a later step's plan needs them).
     preview: usize,
+    /// Whether a statement reads the present inputs ([`Program::remembers_command`]).
+    keeps_command: bool,
 }
 
 impl Program {
@@ -511,11 +514,18 @@ impl Program {
     /// Whether the previous command is remembered (rules that need the present inputs, and a
     /// predictive design's first guess of an input that depends on itself).
     pub fn remembers_command(&self) -> bool {
-        self.rule.present_rate
-            || self
-                .stmts
-                .iter()
-                .any(|s| matches!(s.kind, StmtKind::PresentInputs { .. }))
+        self.keeps_command
+    }
+
+    /// The memory slots whose decided states take their last references in the design matrix
+    /// `g(x̃)` (paper (26)): every slot for the per-step design, none for a predictive one, which
+    /// solves its command at the measured state.
+    pub fn design_matrix_slots(&self) -> &[MemorySlot] {
+        if self.lead.is_some() {
+            &[]
+        } else {
+            &self.memory
+        }
     }
 
     /// Whether the step reads the references' accelerations `z̈_ref,n` (continuous time with
@@ -594,7 +604,16 @@ struct PendingChord {
 }
 
 impl Lowering<'_> {
+    /// A new local of `role`, the one later statements find by that role.
     fn local(&mut self, role: Role, display: String) -> Local {
+        let l = self.fresh(role, display);
+        self.by_role.insert(role, l);
+        l
+    }
+
+    /// A new local of `role` that does not replace the one found by that role (a predictive
+    /// design's planned values).
+    fn fresh(&mut self, role: Role, display: String) -> Local {
         let var = self.arena.new_var(display);
         let l = Local(self.locals.len() as u32);
         self.locals.push(LocalInfo {
@@ -603,7 +622,6 @@ impl Lowering<'_> {
             stage: self.stage,
         });
         self.operands.insert(var, l);
-        self.by_role.insert(role, l);
         l
     }
 
@@ -1693,11 +1711,15 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
     if design.integral > 0 {
         lw.integral_action(design.integral as usize);
     }
-    let structure = crate::cascade::structure(model, plan);
-    let predictive = design.predictive.is_some() && structure.lambda1 > 0;
+    // The predictive design where asked for and the tracked rows have a lead (with none it is the
+    // per-step design).
+    let structure = design
+        .predictive
+        .map(|_| crate::cascade::structure(model, plan))
+        .filter(|s| s.lambda1 > 0);
     let (mut fifo, mut passes, mut preview) = (Vec::new(), 1, 1);
-    if predictive {
-        (fifo, passes, preview) = lw.predictive(&structure)?;
+    if let Some(structure) = &structure {
+        (fifo, passes, preview) = lw.predictive(structure)?;
     } else {
         for (li, level) in plan.levels.iter().enumerate() {
             let b_node = lw.row_targets(li + 1, level, rule);
@@ -1735,10 +1757,16 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
         rule,
         operands: lw.operands,
         fifo,
-        lead: predictive.then_some(structure.lambda1),
+        lead: structure.map(|s| s.lambda1),
         passes,
         preview,
+        keeps_command: false,
     };
+    program.keeps_command = rule.present_rate
+        || program
+            .stmts
+            .iter()
+            .any(|s| matches!(s.kind, StmtKind::PresentInputs { .. }));
     share_subexpressions(&mut program);
     Ok(program)
 }

@@ -418,8 +418,12 @@ pub fn simulate(
         }
         reference.sample(t, &mut r_now, &mut r_rate, &mut r_acc);
         reference.sample(t + period, &mut r_next, &mut scratch_v, &mut scratch_a);
-        for (k, chunk) in r_preview.chunks_mut(nt.max(1)).enumerate() {
-            reference.sample(t + k as f64 * period, chunk, &mut scratch_v, &mut scratch_a);
+        if !r_preview.is_empty() {
+            r_preview[..nt].copy_from_slice(&r_now);
+            r_preview[nt..2 * nt].copy_from_slice(&r_next);
+            for (k, chunk) in r_preview.chunks_mut(nt).enumerate().skip(2) {
+                reference.sample(t + k as f64 * period, chunk, &mut scratch_v, &mut scratch_a);
+            }
         }
         let input = StepInput {
             time: t,

@@ -44,7 +44,6 @@ const PREDICTIONS: &str = "predictions and past decisions";
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Key {
     State(usize, usize),
-    Decision(usize, usize),
     /// A block at a sample; `true`: solved for all its unknowns, `false`: its input law.
     Block(usize, usize, usize, bool),
 }
@@ -55,15 +54,14 @@ struct Schedule {
     decider: Vec<Option<(usize, usize, usize)>>,
     /// Per input: the block whose unknowns hold it.
     input_block: Vec<Option<(usize, usize)>>,
-    /// Per state: decided as the angle of a pair.
-    angle: Vec<bool>,
     /// `z_ref,n+k` for `k ≥ 2`, per sample then tracked position.
     ahead: Vec<Vec<Local>>,
     states: HashMap<(usize, usize), Local>,
     inputs: HashMap<(usize, usize), Local>,
     decisions: HashMap<(usize, usize), Local>,
-    /// Memory entries: state, sample, the local it is recalled into, the local it is stored from.
-    fifo: Vec<(usize, usize, Local, Option<Local>)>,
+    /// Memory entries: state, sample, and the local stored into it at the end of the step
+    /// (known once the step is lowered).
+    fifo: Vec<(usize, usize, Option<Local>)>,
     busy: Vec<Key>,
     done: HashSet<Key>,
     stages: u32,
@@ -74,8 +72,6 @@ struct Schedule {
     passes: usize,
     pass: usize,
     previous: HashMap<(usize, usize), Local>,
-    /// `u_n−1`, the first pass's guess of an input that depends on itself.
-    present: Option<Vec<Local>>,
 }
 
 /// The default number of passes over the step of a design with a circular prediction (a state
@@ -101,79 +97,6 @@ fn split(block: &Block) -> (Vec<usize>, Vec<usize>) {
     (sac, inp)
 }
 
-/// Every expression of a solution.
-fn solution_nodes(sol: &Solution) -> Vec<NodeId> {
-    match sol {
-        Solution::PolarPair { coef, offsets, .. } => vec![*coef, offsets[0], offsets[1]],
-        Solution::RotationOffset {
-            coef,
-            offsets,
-            shift,
-            lateral,
-            ..
-        } => vec![*coef, offsets[0], offsets[1], *shift, *lateral],
-        Solution::Linear { coef, offset, .. } | Solution::Scalar { coef, offset, .. } => {
-            vec![*coef, *offset]
-        }
-        Solution::LinearSystem {
-            matrix, offsets, ..
-        }
-        | Solution::LeastSquares {
-            matrix, offsets, ..
-        } => matrix.iter().flatten().chain(offsets).copied().collect(),
-        Solution::Numeric {
-            exprs, jacobian, ..
-        } => exprs
-            .iter()
-            .chain(jacobian.iter().flatten())
-            .copied()
-            .collect(),
-    }
-}
-
-/// `sol` with `f` applied to each of its expressions.
-fn map_solution(sol: &Solution, f: &mut dyn FnMut(NodeId) -> NodeId) -> Solution {
-    let mut s = sol.clone();
-    match &mut s {
-        Solution::PolarPair { coef, offsets, .. } => {
-            *coef = f(*coef);
-            offsets.iter_mut().for_each(|o| *o = f(*o));
-        }
-        Solution::RotationOffset {
-            coef,
-            offsets,
-            shift,
-            lateral,
-            ..
-        } => {
-            *coef = f(*coef);
-            offsets.iter_mut().for_each(|o| *o = f(*o));
-            *shift = f(*shift);
-            *lateral = f(*lateral);
-        }
-        Solution::Linear { coef, offset, .. } | Solution::Scalar { coef, offset, .. } => {
-            *coef = f(*coef);
-            *offset = f(*offset);
-        }
-        Solution::LinearSystem {
-            matrix, offsets, ..
-        }
-        | Solution::LeastSquares {
-            matrix, offsets, ..
-        } => {
-            matrix.iter_mut().flatten().for_each(|e| *e = f(*e));
-            offsets.iter_mut().for_each(|e| *e = f(*e));
-        }
-        Solution::Numeric {
-            exprs, jacobian, ..
-        } => {
-            exprs.iter_mut().for_each(|e| *e = f(*e));
-            jacobian.iter_mut().flatten().for_each(|e| *e = f(*e));
-        }
-    }
-    s
-}
-
 impl Lowering<'_> {
     /// The predictive design's statements (after the entry and the gains): the preview, then
     /// every value the command and this step's decisions need, on demand; returns the memory of
@@ -196,7 +119,6 @@ impl Lowering<'_> {
             leads: st.leads.clone(),
             decider: vec![None; nx],
             input_block: vec![None; model.inputs.len()],
-            angle: vec![false; nx],
             ahead: Vec::new(),
             states: HashMap::new(),
             inputs: HashMap::new(),
@@ -209,7 +131,6 @@ impl Lowering<'_> {
             passes: 1,
             pass: 0,
             previous: HashMap::new(),
-            present: None,
         };
         if st
             .predictions
@@ -231,7 +152,7 @@ impl Lowering<'_> {
                 if let Solution::PolarPair { angle, .. } | Solution::RotationOffset { angle, .. } =
                     block.solution
                 {
-                    sc.angle[angle] = true;
+                    self.is_angle[angle] = true;
                 }
             }
         }
@@ -261,9 +182,9 @@ impl Lowering<'_> {
         // may be recalled values whose entries are new.
         let mut i = 0;
         while i < sc.fifo.len() {
-            let (s, a) = (sc.fifo[i].0, sc.fifo[i].1);
+            let (s, a, _) = sc.fifo[i];
             let src = self.decision_at(&mut sc, s, a + 1)?;
-            sc.fifo[i].3 = Some(src);
+            sc.fifo[i].2 = Some(src);
             i += 1;
         }
         let last = sc.ahead.len() + 1;
@@ -282,10 +203,9 @@ impl Lowering<'_> {
         );
         for &s in &plan.decided {
             let now = self.now_local(s);
-            self.is_angle[s] = sc.angle[s];
             self.memory.push(MemorySlot {
                 state: s,
-                angle: sc.angle[s],
+                angle: self.is_angle[s],
                 now,
                 next: now,
             });
@@ -293,10 +213,10 @@ impl Lowering<'_> {
         let fifo = sc
             .fifo
             .iter()
-            .map(|&(state, ahead, _, source)| FifoEntry {
+            .map(|&(state, ahead, source)| FifoEntry {
                 state,
                 ahead,
-                angle: sc.angle[state],
+                angle: self.is_angle[state],
                 source: source.expect("every entry has a source"),
             })
             .collect();
@@ -318,7 +238,7 @@ impl Lowering<'_> {
             let row = sc.busy[pos..]
                 .iter()
                 .find_map(|k| match *k {
-                    Key::State(i, _) | Key::Decision(i, _) => Some(i),
+                    Key::State(i, _) => Some(i),
                     Key::Block(l, b, ..) => self.plan.levels[l].blocks[b].rows.first().copied(),
                 })
                 .unwrap_or(0);
@@ -339,7 +259,6 @@ impl Lowering<'_> {
     fn describe(&self, key: Key) -> String {
         match key {
             Key::State(i, k) => format!("the prediction of `{}` at n+{k}", self.state_name(i)),
-            Key::Decision(i, k) => format!("`{}_ez` for n+{k}", self.state_name(i)),
             Key::Block(l, b, k, all) => {
                 let rows: Vec<String> = self.plan.levels[l].blocks[b]
                     .rows
@@ -441,18 +360,10 @@ impl Lowering<'_> {
             if let Some(&u) = sc.previous.get(&(j, k)) {
                 return Ok(u);
             }
-            let present = match &sc.present {
-                Some(p) => p.clone(),
-                None => {
-                    self.present_inputs(false);
-                    let p: Vec<Local> = (0..self.model.inputs.len())
-                        .map(|j| self.get(Role::PresentInput(j)))
-                        .collect();
-                    sc.present = Some(p.clone());
-                    p
-                }
-            };
-            return Ok(present[j]);
+            if !self.by_role.contains_key(&Role::PresentInput(j)) {
+                self.present_inputs(false);
+            }
+            return Ok(self.get(Role::PresentInput(j)));
         }
         if mixed {
             self.input_law(sc, l, b, k)?;
@@ -477,28 +388,24 @@ impl Lowering<'_> {
             return Ok(l);
         }
         let (l, b, lead) = sc.decider[i].expect("a decided state has a decider");
-        if k == lead {
-            self.instance(sc, l, b, lead)?;
-            return Ok(sc.decisions[&(i, k)]);
-        }
-        if k > lead {
-            // A later step's decision, planned now: the decider solved at that sample.
+        if k >= lead {
+            // This step's decision, or a later step's planned now: the decider solved at that
+            // sample.
             self.instance(sc, l, b, k)?;
             return Ok(sc.decisions[&(i, k)]);
         }
+        // A past decision depends on nothing this step computes.
         let name = self.state_name(i);
-        let key = Key::Decision(i, k);
-        self.enter(sc, key)?;
         let local = self.local(Role::Recalled(i, k), format!("{name}_ez,n+{k}"));
         let measured = self.get(Role::State(i));
         let entry = sc.fifo.len();
-        sc.fifo.push((i, k, local, None));
+        sc.fifo.push((i, k, None));
         self.push(
             StmtKind::Recall {
                 local,
                 measured,
                 entry,
-                angle: sc.angle[i],
+                angle: self.is_angle[i],
             },
             Provenance {
                 section: Some(PREDICTIONS),
@@ -513,7 +420,6 @@ impl Lowering<'_> {
             },
         );
         sc.recalled.insert((i, k), local);
-        Self::leave(sc, key);
         Ok(local)
     }
 
@@ -639,7 +545,7 @@ impl Lowering<'_> {
             b_node.insert(r, t);
         }
         let mut vars: Vec<VarId> = Vec::new();
-        for e in solution_nodes(&block.solution) {
+        for e in block.solution.exprs() {
             vars.extend(self.arena.vars_of(e));
         }
         vars.sort();
@@ -690,9 +596,9 @@ impl Lowering<'_> {
             }
         }
         let mapped = Block {
-            solution: map_solution(&block.solution, &mut |e| {
-                self.arena.substitute(e, &|v| map.get(&v).copied())
-            }),
+            solution: block
+                .solution
+                .map_exprs(&mut |e| self.arena.substitute(e, &|v| map.get(&v).copied())),
             ..block.clone()
         };
         let before = self.stmts.len();
@@ -766,20 +672,17 @@ impl Lowering<'_> {
             rhs.push(self.arena.sub(b_node[&r], d));
             matrix.push(row);
         }
-        let saved: Vec<(Role, Option<Local>)> = inp
-            .iter()
-            .map(|&j| (Role::Input(j), self.by_role.get(&Role::Input(j)).copied()))
-            .collect();
         self.stage = Self::next_stage(sc);
         let last = sc.pass + 1 == sc.passes;
         let unknowns: Vec<Local> = inp
             .iter()
             .map(|&j| {
+                // The command itself, or a planned input no later statement looks up by role.
                 let u = if k == 0 && last {
                     self.unknown_local(Unknown::Input(j))
                 } else {
                     let name = format!("{}_n+{k}", m.inputs[j]);
-                    self.local(Role::Input(j), name)
+                    self.fresh(Role::Input(j), name)
                 };
                 sc.inputs.insert((j, k), u);
                 u
@@ -803,9 +706,6 @@ impl Lowering<'_> {
             ),
         );
         self.stage = 0;
-        if k > 0 || !last {
-            self.restore(saved);
-        }
         Self::leave(sc, key);
         Ok(())
     }
