@@ -62,10 +62,14 @@ enum Command {
         /// Write the file with the tuned gains here (default: the scenario file itself).
         #[arg(long)]
         write: Option<PathBuf>,
-        /// Only gains whose design is stable on its own model (`labc check`), for LABC
-        /// controllers: unstable gains cost +∞.
-        #[arg(long)]
-        stable: bool,
+        /// What to minimise: `constrained` (cost (45) over the gains that keep a LABC design's
+        /// ρ on its own model ≤ 0.97 and every controller's saturation ≤ 5 % and chatter index
+        /// ≤ 0.05 after settling) or `paper` (cost (45) alone).
+        #[arg(long, value_enum, default_value_t = labc::tune::Objective::Constrained)]
+        objective: labc::tune::Objective,
+        /// The seed of the draws tried when the file's gains do not meet the constraints.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
     /// Monte Carlo over plant parameters, initial pose and disturbance size, every controller.
     Sweep {
@@ -168,7 +172,8 @@ fn main() -> ExitCode {
             controller,
             budget,
             write,
-            stable,
+            objective,
+            seed,
         } => {
             let bar = indicatif::ProgressBar::new(budget as u64);
             if let Ok(style) =
@@ -176,27 +181,38 @@ fn main() -> ExitCode {
             {
                 bar.set_style(style);
             }
-            let result = labc::tune::tune_with(
-                &scenario,
-                &controller,
+            let opts = labc::tune::TuneOptions {
                 budget,
-                write.as_deref(),
-                stable,
-                &|| bar.inc(1),
-            );
+                objective,
+                seed,
+                write: write.as_deref(),
+            };
+            let result = labc::tune::tune_with(&scenario, &controller, &opts, &|| bar.inc(1));
             bar.finish_and_clear();
             match result {
+                Ok(t) if t.infeasible.is_some() => {
+                    print_out(&format!(
+                        "{} ({}): not tuned after {} runs: no gain in its range meets the constraints: {}; its gains are unchanged; wrote the note into {}\n",
+                        t.controller,
+                        t.kind,
+                        t.evaluations,
+                        t.infeasible.as_deref().unwrap_or_default(),
+                        write.as_deref().unwrap_or(&scenario).display()
+                    ));
+                    ExitCode::from(1)
+                }
                 Ok(t) => {
                     let values: Vec<String> =
                         t.values.iter().map(|(k, v)| format!("{k} = {v}")).collect();
                     print_out(&format!(
-                        "{} ({}): {} after {} runs; training cost (45) {:.4} -> {:.4}; wrote {}\n",
+                        "{} ({}): {} after {} runs; training cost (45) {:.4} -> {:.4}; {}; wrote {}\n",
                         t.controller,
                         t.kind,
                         values.join(", "),
                         t.evaluations,
                         t.cost.0,
                         t.cost.1,
+                        t.after.describe(),
                         write.as_deref().unwrap_or(&scenario).display()
                     ))
                 }

@@ -1374,18 +1374,7 @@ impl Scenario {
     /// [`Scenario::stability`], with `on_flow` on the design model's flow (RK4, the command
     /// held) rather than its Euler map for Euler designs.
     pub fn stability_on(&self, on_flow: bool) -> Vec<(String, DesignReport)> {
-        let dim = self.reference.dim();
-        let (mut pos, mut vel, mut acc) = (vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]);
-        self.reference.sample(0.0, &mut pos, &mut vel, &mut acc);
-        let speed = vel.iter().take(2).map(|v| v * v).sum::<f64>().sqrt();
-        let nominal = if speed > 1e-9 {
-            labc_codegen::stability::Nominal::Line {
-                speed,
-                heading: if dim >= 2 { vel[1].atan2(vel[0]) } else { 0.0 },
-            }
-        } else {
-            labc_codegen::stability::Nominal::default()
-        };
+        let line = self.nominal_motions()[0];
         self.file
             .controller
             .iter()
@@ -1393,10 +1382,96 @@ impl Scenario {
             .map(|c| {
                 (
                     c.name().to_string(),
-                    design_stability(c, self.file.period, &self.path, &nominal, on_flow),
+                    design_stability(c, self.file.period, &self.path, &line, on_flow),
                 )
             })
             .collect()
+    }
+
+    /// The steady motions a design of this scenario is judged about: first a straight line at
+    /// the reference's initial speed and direction (0.3 m/s along the first axis when the
+    /// reference starts at rest), then, when the reference is a circle, that circle (its radius,
+    /// at its speed, turning left).
+    pub fn nominal_motions(&self) -> Vec<labc_codegen::stability::Nominal> {
+        use labc_codegen::stability::Nominal;
+        let dim = self.reference.dim();
+        let (mut pos, mut vel, mut acc) = (vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]);
+        self.reference.sample(0.0, &mut pos, &mut vel, &mut acc);
+        let speed = vel.iter().take(2).map(|v| v * v).sum::<f64>().sqrt();
+        let mut out = vec![if speed > 1e-9 {
+            Nominal::Line {
+                speed,
+                heading: if dim >= 2 { vel[1].atan2(vel[0]) } else { 0.0 },
+            }
+        } else {
+            Nominal::default()
+        }];
+        if let ReferenceSpec::Circle { radius, omega, .. } = self.file.reference {
+            if radius > 0.0 && omega != 0.0 {
+                out.push(Nominal::Circle {
+                    radius,
+                    speed: radius * omega.abs(),
+                });
+            }
+        }
+        out
+    }
+
+    /// The closed-loop spectral radii of controller `name`'s design on its own model about
+    /// each of `motions`: on the design model (the Euler map of an Euler design, the flow
+    /// otherwise) and, for an Euler design, also on the model's flow. `Ok(None)` for a
+    /// controller that is not a LABC design; an error when one of the analyses fails (no
+    /// steady motion, a loop that is not finite), with the motion it was about.
+    pub fn design_radii(
+        &self,
+        name: &str,
+        motions: &[labc_codegen::stability::Nominal],
+    ) -> Result<Option<Vec<DesignRadius>>, String> {
+        let Some(spec) = self.file.controller.iter().find(|c| c.name() == name) else {
+            return Err(format!("no controller `{name}`"));
+        };
+        let Some((l, _)) = spec.labc() else {
+            return Ok(None);
+        };
+        let d = Design::of(spec, &self.path).map_err(|(key, e)| format!("`{key}`: {e}"))?;
+        let euler = d
+            .model
+            .code()
+            .is_some_and(|c| c.program().discretization() == "euler");
+        let mut out = Vec::new();
+        for on_flow in [false, true] {
+            if on_flow && !euler {
+                continue;
+            }
+            let settings = labc_codegen::stability::Settings {
+                params: d.params.clone(),
+                gains: d.gains.clone(),
+                period: self.file.period,
+                extrapolation: l.extrapolation.map(ExtrapolationName::order),
+                integral: d
+                    .integral
+                    .clone()
+                    .map(|(ki, window, limit, _)| (ki, window, limit)),
+                on_flow,
+            };
+            let mut cl = labc_codegen::stability::ClosedLoop::new(d.model.derived(), &settings)?;
+            for m in motions {
+                let r = cl.report(&d.model.name(), m).map_err(|e| {
+                    format!(
+                        "{}{}: {e}",
+                        describe_motion(m),
+                        if on_flow { " on the flow" } else { "" }
+                    )
+                })?;
+                out.push(DesignRadius {
+                    motion: *m,
+                    on_flow,
+                    spectral_radius: r.spectral_radius,
+                    slowest_in: r.slowest_in(),
+                });
+            }
+        }
+        Ok(Some(out))
     }
 
     /// A warning per LABC controller whose design is not stable on its own model at its gains
@@ -1951,6 +2026,49 @@ fn design_stability(
     cl.report(&d.model.name(), nominal)
 }
 
+/// One spectral radius of a design ([`Scenario::design_radii`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DesignRadius {
+    /// The steady motion.
+    pub motion: labc_codegen::stability::Nominal,
+    /// On the model's flow (an Euler design), rather than the design model.
+    pub on_flow: bool,
+    /// ρ.
+    pub spectral_radius: f64,
+    /// Where the slowest mode lives ([`labc_codegen::stability::StabilityReport::slowest_in`]).
+    pub slowest_in: String,
+}
+
+/// `a line at 0.3 m/s` or `a circle of radius 1 at 0.15 m/s`.
+pub fn describe_motion(m: &labc_codegen::stability::Nominal) -> String {
+    match *m {
+        labc_codegen::stability::Nominal::Line { speed, .. } => {
+            format!("a line at {}", round_sig(speed))
+        }
+        labc_codegen::stability::Nominal::Circle { radius, speed } => {
+            format!(
+                "a circle of radius {} at {}",
+                round_sig(radius),
+                round_sig(speed)
+            )
+        }
+    }
+}
+
+/// `v` rounded to four significant digits, as text.
+fn round_sig(v: f64) -> String {
+    format!("{}", round4(v))
+}
+
+/// `v` rounded to four significant digits (0 and non-finite values as they are).
+pub(crate) fn round4(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let scale = 10f64.powi(3 - v.abs().log10().floor() as i32);
+    (v * scale).round() / scale
+}
+
 /// A LABC controller's stability report, or why it could not be analysed.
 pub type DesignReport = Result<labc_codegen::stability::StabilityReport, String>;
 
@@ -1982,6 +2100,8 @@ pub fn summary_csv(results: &[RunResult]) -> String {
             "max_error",
             "effort",
             "saturated_fraction",
+            "saturated_after_settle",
+            "chatter",
             "max_violation",
             "mean_step_us",
         ]
@@ -2002,6 +2122,8 @@ pub fn summary_csv(results: &[RunResult]) -> String {
                 m.max_error,
                 m.effort,
                 m.saturated_fraction,
+                m.saturated_after_settle,
+                m.chatter,
                 r.max_violation,
                 m.mean_step_seconds * 1e6,
             ]

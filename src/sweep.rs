@@ -58,7 +58,7 @@ impl ControllerSweep {
 }
 
 /// SplitMix64: a small, well-mixed stream; run `r` starts from `seed ⊕ r`.
-struct Stream(u64);
+pub(crate) struct Stream(pub(crate) u64);
 
 impl Stream {
     fn next(&mut self) -> u64 {
@@ -69,7 +69,7 @@ impl Stream {
         z ^ (z >> 31)
     }
     /// Uniform in `[−1, 1]`.
-    fn unit(&mut self) -> f64 {
+    pub(crate) fn unit(&mut self) -> f64 {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
     }
 }

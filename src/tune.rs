@@ -1,88 +1,209 @@
-//! `labc tune`: the same derivative-free search for every controller.
+//! `labc tune`: the same derivative-free search for every controller, under the constraints a
+//! control engineer ships a design by.
 //!
 //! One controller of a scenario file is run on a **training** trajectory that is not an
-//! evaluation scenario: a circle that starts where the plant starts (the robot: centre (0, 1),
+//! evaluation scenario: a circle that starts where the plant starts (the robot: centre (0, 2),
 //! radius 1 m, 0.15 rad/s; the vessel: centre (0, 30), radius 30 m, 1/30 rad/s), with the file's
-//! plant, limits, disturbances, period and duration. Its gains are searched by Nelder–Mead
-//! ([`nelder_mead`]) within the documented ranges of its kind ([`parameters`]) for the smallest
-//! cost (45); a run that fails or diverges costs `+∞`. The search is deterministic: it starts
-//! from the file's gains (clamped into the ranges), with a simplex of a fifth of each range.
-//! The tuned gains are written back into the scenario file (its other text, comments included,
-//! unchanged) with a comment giving their provenance.
+//! plant, limits, disturbances, period, duration and settling time. Its gains are searched by
+//! Nelder–Mead ([`nelder_mead`]) within the documented ranges of its kind ([`parameters`]) for
+//! the smallest cost (45). The tuned gains are written back into the scenario file (its other
+//! text, comments included, unchanged) with a comment giving their provenance and the
+//! constraints that held.
 //!
-//! Ranges, per kind:
+//! # Objectives
 //!
-//! - discrete-time LABC (`labc-c2`, `labc-c3`, `labc-c5`, `labc-dynamic`, `labc-vessel`): the
-//!   tracked gain `k_t ∈ [0, 0.95]` and the sacrificed gains `k_s = ρ k_t`, `ρ ∈ [0, 1]`: the
-//!   search stays where the sacrificed gains are at or below the tracked one, the region where
-//!   every run of C2's gain-stability map on its perfect model converged, deadbeat on both
-//!   aside (see the report's gain map); for `labc-c5`
-//!   also its integral gain `K_I ∈ [0, 2]` (the window, limit and back-calculation as in the
-//!   file);
-//! - continuous-time LABC (`labc-c1`, `labc-c4`): `k_t ∈ [0.2, 10]`, `k_s ∈ [0.2, 30]` (1/s);
+//! - [`Objective::Constrained`] (the default): the cost (45) over the gains that meet every
+//!   constraint; any other candidate is **rejected** (it counts as `+∞`, so the search never
+//!   moves to it), not penalised:
+//!   - for a LABC design, its closed loop's spectral radius on its own model ρ ≤ [`RHO_BOUND`]
+//!     (0.97), about each of the scenario's nominal motions ([`Scenario::nominal_motions`]: a
+//!     line at the reference's initial speed, and the reference's circle when it is one) and
+//!     about the training circle; for an Euler design both on its Euler map and on the model's
+//!     flow (`labc check` and `labc check --flow`);
+//!   - for every controller, on the training run after the settling time: at most
+//!     [`SATURATED_BOUND`] (5 %) of the samples saturated, and the chatter index
+//!     ([`labc_core::metrics`]) at most [`CHATTER_BOUND`] (0.05).
+//!
+//!   The search starts from the file's gains. When they do not meet the constraints, seeded
+//!   uniform draws over the ranges are tried first until one does, and the search starts there.
+//!   When no candidate of the whole budget meets them, the design is reported infeasible with
+//!   the reason (the smallest ρ found and where its slowest mode lives, or the least
+//!   saturation, or the least chatter), and its gains are left as the file has them.
+//! - [`Objective::Paper`]: the cost (45) alone, as the paper's comparison implies; every run
+//!   that does not fail counts. On a plant with command limits this can prefer designs that are
+//!   unstable on their own model and held up only by the limits.
+//!
+//! # Ranges
+//!
+//! With the constrained objective:
+//!
+//! - discrete-time LABC (`labc-c2`, `labc-c3`, `labc-c5`, `labc-dynamic`,
+//!   `labc-dynamic-predictive`, `labc-vessel`, `labc-vessel-predictive`, `labc`): one tracked
+//!   gain `k_t ∈ [0, 0.95]` for every tracked state, and each decided sacrificed state's gain in
+//!   `[0, 0.95]` of its own (the spectral-radius constraint, not a rule of thumb, keeps the
+//!   search where the loop is stable); for `labc-c5` also its integral gain `K_I ∈ [0, 2]` (the
+//!   window, limit and back-calculation as in the file);
+//! - continuous-time LABC (`labc-c1`, `labc-c4`): `k_t ∈ [0.2, 10]` and each sacrificed gain in
+//!   `[0.2, 30]` (1/s).
+//!
+//! With the paper's objective, the discrete-time LABC kinds search `k_t ∈ [0, 0.95]` and one
+//! sacrificed gain `k_s = r k_t`, `r ∈ [0, 1]`, for every sacrificed state: at or below the
+//! tracked gain, the region where every run of C2's gain-stability map on its perfect model
+//! converged, deadbeat on both aside (see the report's gain map); the continuous-time kinds one
+//! sacrificed gain in `[0.2, 30]`. Either way:
+//!
 //! - `kanayama`: `kx ∈ [0.1, 10]`, `ky ∈ [0.1, 50]`, `ktheta ∈ [0.1, 20]`;
 //! - `point-ahead`: `k ∈ [0.1, 5]`, `l ∈ [0.05, 1]`, `a ∈ [0.05, 0.5]`;
 //! - `vfo`: `kp ∈ [0.1, 5]`, `kpsi ∈ [0.1, 10]`;
 //! - `los-pid`: `lookahead ∈ [1, 30]`, `ks ∈ [0, 1]`, `kppsi ∈ [0.2, 5]`, `kdpsi ∈ [0.2, 8]`
 //!   (the surge loop and the heading integral as in the file).
+//!
+//! Every value is rounded to four significant digits before it is evaluated, so the written
+//! gains are exactly the ones that met the constraints.
 
-use crate::scenario::Scenario;
+use crate::scenario::{describe_motion, round4, DesignRadius, Scenario};
+use crate::sweep::Stream;
+use labc_codegen::stability::Nominal;
+pub use labc_core::metrics::CHATTER_BOUND;
 use std::path::Path;
 use toml_edit::{value, DocumentMut, InlineTable, Item, Table};
+
+/// The largest spectral radius on its own model a tuned LABC design may have.
+pub const RHO_BOUND: f64 = 0.97;
+
+/// The largest fraction of the samples after the settling time a tuned controller may spend
+/// saturated.
+pub const SATURATED_BOUND: f64 = 0.05;
+
+/// What the tuner minimises.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Objective {
+    /// The cost (45) over the gains that meet the constraints (see the module's documentation).
+    #[default]
+    Constrained,
+    /// The cost (45) alone.
+    Paper,
+}
+
+impl Objective {
+    fn flag(self) -> &'static str {
+        match self {
+            Objective::Constrained => "",
+            Objective::Paper => " --objective paper",
+        }
+    }
+}
+
+/// How to tune.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TuneOptions<'a> {
+    /// At most this many training runs (the file's own gains count as one).
+    pub budget: usize,
+    /// What to minimise.
+    pub objective: Objective,
+    /// The seed of the draws tried when the file's gains do not meet the constraints.
+    pub seed: u64,
+    /// Write the file with the tuned gains here (the scenario file itself when `None`).
+    pub write: Option<&'a Path>,
+}
+
+impl TuneOptions<'_> {
+    /// `budget` runs, the constrained objective, seed 1, the scenario file rewritten.
+    pub fn new(budget: usize) -> Self {
+        TuneOptions {
+            budget,
+            objective: Objective::Constrained,
+            seed: 1,
+            write: None,
+        }
+    }
+}
 
 /// One searched parameter: its name and range.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Parameter {
-    /// The key (or `tracked`, `ratio` for the LABC kinds).
-    pub name: &'static str,
+    /// The key: `tracked` (every tracked gain), a sacrificed state's name, `ratio` (the
+    /// paper objective's sacrificed gains over the tracked one), `sacrificed` (every sacrificed
+    /// gain), `ki`, or a non-LABC kind's key.
+    pub name: String,
     /// Smallest value.
     pub lower: f64,
     /// Largest value.
     pub upper: f64,
 }
 
-const fn p(name: &'static str, lower: f64, upper: f64) -> Parameter {
-    Parameter { name, lower, upper }
+fn p(name: &str, lower: f64, upper: f64) -> Parameter {
+    Parameter {
+        name: name.to_string(),
+        lower,
+        upper,
+    }
 }
 
-/// The searched parameters of a controller kind, or `None` for a kind the tuner does not know.
-pub fn parameters(kind: &str) -> Option<Vec<Parameter>> {
-    Some(match kind {
+/// The searched parameters of a controller kind with `objective`, whose decided sacrificed
+/// states (for a LABC kind) are `sacrificed`; `None` for a kind the tuner does not know.
+pub fn parameters(
+    kind: &str,
+    objective: Objective,
+    sacrificed: &[String],
+) -> Option<Vec<Parameter>> {
+    let discrete = matches!(
+        kind,
         "labc-c2"
-        | "labc-c3"
-        | "labc-dynamic"
-        | "labc-dynamic-predictive"
-        | "labc-vessel"
-        | "labc" => {
-            vec![p("tracked", 0.0, 0.95), p("ratio", 0.0, 1.0)]
+            | "labc-c3"
+            | "labc-c5"
+            | "labc-dynamic"
+            | "labc-dynamic-predictive"
+            | "labc-vessel"
+            | "labc-vessel-predictive"
+            | "labc"
+    );
+    let continuous = matches!(kind, "labc-c1" | "labc-c4");
+    let mut out = if discrete || continuous {
+        let (tracked, inner) = if discrete {
+            ((0.0, 0.95), (0.0, 0.95))
+        } else {
+            ((0.2, 10.0), (0.2, 30.0))
+        };
+        let mut v = vec![p("tracked", tracked.0, tracked.1)];
+        match objective {
+            Objective::Constrained => {
+                v.extend(sacrificed.iter().map(|n| p(n, inner.0, inner.1)));
+            }
+            Objective::Paper if discrete => v.push(p("ratio", 0.0, 1.0)),
+            Objective::Paper => v.push(p("sacrificed", inner.0, inner.1)),
         }
-        "labc-c5" => vec![
-            p("tracked", 0.0, 0.95),
-            p("ratio", 0.0, 1.0),
-            p("ki", 0.0, 2.0),
-        ],
-        "labc-c1" | "labc-c4" => vec![p("tracked", 0.2, 10.0), p("sacrificed", 0.2, 30.0)],
-        "kanayama" => vec![
-            p("kx", 0.1, 10.0),
-            p("ky", 0.1, 50.0),
-            p("ktheta", 0.1, 20.0),
-        ],
-        "point-ahead" => vec![p("k", 0.1, 5.0), p("l", 0.05, 1.0), p("a", 0.05, 0.5)],
-        "vfo" => vec![p("kp", 0.1, 5.0), p("kpsi", 0.1, 10.0)],
-        "los-pid" => vec![
-            p("lookahead", 1.0, 30.0),
-            p("ks", 0.0, 1.0),
-            p("kppsi", 0.2, 5.0),
-            p("kdpsi", 0.2, 8.0),
-        ],
-        _ => return None,
-    })
+        v
+    } else {
+        match kind {
+            "kanayama" => vec![
+                p("kx", 0.1, 10.0),
+                p("ky", 0.1, 50.0),
+                p("ktheta", 0.1, 20.0),
+            ],
+            "point-ahead" => vec![p("k", 0.1, 5.0), p("l", 0.05, 1.0), p("a", 0.05, 0.5)],
+            "vfo" => vec![p("kp", 0.1, 5.0), p("kpsi", 0.1, 10.0)],
+            "los-pid" => vec![
+                p("lookahead", 1.0, 30.0),
+                p("ks", 0.0, 1.0),
+                p("kppsi", 0.2, 5.0),
+                p("kdpsi", 0.2, 8.0),
+            ],
+            _ => return None,
+        }
+    };
+    if kind == "labc-c5" {
+        out.push(p("ki", 0.0, 2.0));
+    }
+    Some(out)
 }
 
 /// Nelder–Mead minimisation of `f` over the box `[0, 1]^d` (points outside are clamped onto
 /// it), from `x0`, with an initial simplex of step `0.2` along each axis, for at most `budget`
-/// evaluations of `f` (counting the simplex's first `d + 1`). Returns the best point and its value. Reflection 1, expansion 2, contraction ½,
-/// shrink ½ (the standard coefficients).
+/// evaluations of `f` (counting the simplex's first `d + 1`). Returns the best point and its
+/// value. Reflection 1, expansion 2, contraction ½, shrink ½ (the standard coefficients). A
+/// point where `f` is `+∞` (or NaN) is never moved to: that is how the constrained objective
+/// rejects a candidate.
 pub fn nelder_mead(f: &mut dyn FnMut(&[f64]) -> f64, x0: &[f64], budget: usize) -> (Vec<f64>, f64) {
     let d = x0.len();
     let clamp = |x: Vec<f64>| -> Vec<f64> { x.into_iter().map(|v| v.clamp(0.0, 1.0)).collect() };
@@ -178,6 +299,55 @@ pub fn nelder_mead(f: &mut dyn FnMut(&[f64]) -> f64, x0: &[f64], budget: usize) 
     (x, v)
 }
 
+/// What one candidate's training run and design analysis found.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Evaluation {
+    /// The training cost (45); `+∞` when the run failed.
+    pub cost: f64,
+    /// The largest spectral radius of a LABC design on its own model over the motions and maps
+    /// analysed, with where: the motion, the map and the slowest mode's states (`None` for
+    /// other controllers, or when it was not reached).
+    pub rho: Option<(f64, String)>,
+    /// The fraction of the training run's samples after settling that were saturated.
+    pub saturated: f64,
+    /// The training run's chatter index after settling.
+    pub chatter: f64,
+    /// Why the candidate does not meet the constraints (`None`: it does, or they were not
+    /// asked for).
+    pub violation: Option<String>,
+}
+
+impl Evaluation {
+    fn failed(why: String) -> Self {
+        Evaluation {
+            cost: f64::INFINITY,
+            rho: None,
+            saturated: f64::NAN,
+            chatter: f64::NAN,
+            violation: Some(why),
+        }
+    }
+
+    /// Whether it meets the constraints.
+    pub fn feasible(&self) -> bool {
+        self.violation.is_none() && self.cost.is_finite()
+    }
+
+    /// `ρ 0.851 (a line at 0.3, Euler map), saturated 0.0 %, chatter 0.004` for notes.
+    pub fn describe(&self) -> String {
+        let rho = self
+            .rho
+            .as_ref()
+            .map(|(r, at)| format!("ρ {r:.3} ({at}), "))
+            .unwrap_or_default();
+        format!(
+            "{rho}saturated {:.1} % and chatter {:.4} after settling",
+            100.0 * self.saturated,
+            self.chatter
+        )
+    }
+}
+
 /// What a tuning run found.
 #[derive(Clone, Debug)]
 pub struct Tuned {
@@ -185,12 +355,21 @@ pub struct Tuned {
     pub controller: String,
     /// Its kind.
     pub kind: String,
-    /// The keys and values written into the file.
+    /// What was minimised.
+    pub objective: Objective,
+    /// The keys and values written into the file (the file's own when the design is
+    /// infeasible).
     pub values: Vec<(String, f64)>,
     /// The training cost (45) with the file's gains, and with the tuned ones.
     pub cost: (f64, f64),
-    /// Evaluations made.
+    /// The file's gains evaluated.
+    pub before: Evaluation,
+    /// The written gains evaluated.
+    pub after: Evaluation,
+    /// Training runs made.
     pub evaluations: usize,
+    /// Why no gain in the ranges met the constraints (the file's gains are then kept).
+    pub infeasible: Option<String>,
 }
 
 /// The training circle of a scenario (by its plant), as a `[reference]` table.
@@ -230,122 +409,293 @@ fn number(item: Option<&Item>) -> Option<f64> {
     v.as_float().or_else(|| v.as_integer().map(|i| i as f64))
 }
 
-/// Sets the searched values `x` (in `[0, 1]`, mapped onto the ranges) on the controller table.
-fn apply(
-    table: &mut Table,
-    kind: &str,
-    params: &[Parameter],
-    x: &[f64],
-    groups: &(Vec<String>, Vec<String>),
-) -> Vec<(String, f64)> {
+/// The tracked and the decided sacrificed gains' keys of a LABC controller.
+type Groups = (Vec<String>, Vec<String>);
+
+/// A searched point `x` (in `[0, 1]`) as the values it sets, each rounded to four
+/// significant digits: `(key, value)` with the keys of the file (`integral.ki` for `K_I`).
+fn values_of(params: &[Parameter], x: &[f64], labc: bool, groups: &Groups) -> Vec<(String, f64)> {
     let real: Vec<f64> = params
         .iter()
         .zip(x)
-        .map(|(p, &u)| p.lower + u.clamp(0.0, 1.0) * (p.upper - p.lower))
+        .map(|(p, &u)| round4(p.lower + u.clamp(0.0, 1.0) * (p.upper - p.lower)))
         .collect();
-    let mut out = Vec::new();
-    if is_labc(kind) {
-        let (kt, ks) = if params[1].name == "ratio" {
-            (real[0], real[0] * real[1])
-        } else {
-            (real[0], real[1])
-        };
-        let mut gains = InlineTable::new();
-        for n in &groups.0 {
-            gains.insert(n, round(kt).into());
-            out.push((n.clone(), round(kt)));
-        }
-        for n in &groups.1 {
-            gains.insert(n, round(ks).into());
-            out.push((n.clone(), round(ks)));
-        }
-        table.remove("gain");
-        table.insert("gains", value(gains));
-        if let Some(i) = params.iter().position(|p| p.name == "ki") {
-            let ki = round(real[i]);
-            let mut integral = table
-                .get("integral")
-                .and_then(|t| t.as_inline_table())
-                .cloned()
-                .unwrap_or_default();
-            integral.insert("ki", ki.into());
-            table.insert("integral", value(integral));
-            out.push(("integral.ki".into(), ki));
-        }
-    } else {
-        for (p, v) in params.iter().zip(&real) {
-            table.insert(p.name, value(round(*v)));
-            out.push((p.name.to_string(), round(*v)));
-        }
+    let get = |name: &str| params.iter().position(|p| p.name == name).map(|i| real[i]);
+    if !labc {
+        return params.iter().map(|p| p.name.clone()).zip(real).collect();
+    }
+    let kt = get("tracked").unwrap_or(0.0);
+    let mut out: Vec<(String, f64)> = groups.0.iter().map(|n| (n.clone(), kt)).collect();
+    for n in &groups.1 {
+        let k = get(n)
+            .or_else(|| get("ratio").map(|r| round4(kt * r)))
+            .or_else(|| get("sacrificed"))
+            .unwrap_or(kt);
+        out.push((n.clone(), k));
+    }
+    if let Some(ki) = get("ki") {
+        out.push(("integral.ki".into(), ki));
     }
     out
 }
 
-/// Four significant digits: the file stays readable, and the search's resolution is coarser.
-fn round(v: f64) -> f64 {
-    if v == 0.0 || !v.is_finite() {
-        return v;
+/// Sets `values` ([`values_of`]) on the controller table.
+fn apply(table: &mut Table, values: &[(String, f64)], labc: bool) {
+    if !labc {
+        for (k, v) in values {
+            table.insert(k, value(*v));
+        }
+        return;
     }
-    let scale = 10f64.powi(3 - v.abs().log10().floor() as i32);
-    (v * scale).round() / scale
+    let mut gains = InlineTable::new();
+    for (k, v) in values.iter().filter(|(k, _)| k != "integral.ki") {
+        gains.insert(k, (*v).into());
+    }
+    table.remove("gain");
+    table.insert("gains", value(gains));
+    if let Some((_, ki)) = values.iter().find(|(k, _)| k == "integral.ki") {
+        let mut integral = table
+            .get("integral")
+            .and_then(|t| t.as_inline_table())
+            .cloned()
+            .unwrap_or_default();
+        integral.insert("ki", (*ki).into());
+        table.insert("integral", value(integral));
+    }
 }
 
-/// The file's current values of the searched parameters, in `[0, 1]`.
-fn current(
-    table: &Table,
-    kind: &str,
-    params: &[Parameter],
-    groups: &(Vec<String>, Vec<String>),
-) -> Vec<f64> {
+/// The file's value of each key of a LABC controller's gains (a `gains` table, inline, dotted
+/// or a sub-table, or one `gain` for all), or of a non-LABC kind's key.
+fn file_value(table: &Table, key: &str, labc: bool) -> Option<f64> {
+    if !labc {
+        return number(table.get(key));
+    }
+    if key == "integral.ki" {
+        return number(table.get("integral")?.as_table_like()?.get("ki"));
+    }
+    table
+        .get("gains")
+        .and_then(|g| g.as_table_like())
+        .and_then(|g| number(g.get(key)))
+        .or_else(|| number(table.get("gain")))
+}
+
+/// The file's values as a point of the search box.
+fn current(table: &Table, params: &[Parameter], labc: bool, groups: &Groups) -> Vec<f64> {
     let unit = |p: &Parameter, v: Option<f64>| {
         v.map_or(0.5, |v| {
             ((v - p.lower) / (p.upper - p.lower)).clamp(0.0, 1.0)
         })
     };
-    if is_labc(kind) {
-        let gain = number(table.get("gain"));
-        let named = |n: &String| {
-            table
-                .get("gains")
-                .and_then(|g| g.as_inline_table())
-                .and_then(|g| g.get(n))
-                .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
-                .or(gain)
-        };
-        let kt = groups.0.first().and_then(named);
-        let ks = groups.1.first().and_then(named);
-        let mut x = if params[1].name == "ratio" {
-            let ratio = match (kt, ks) {
-                (Some(t), Some(s)) if t > 0.0 => Some(s / t),
-                _ => None,
+    let tracked = groups.0.first().and_then(|n| file_value(table, n, labc));
+    let first_sacrificed = groups.1.first().and_then(|n| file_value(table, n, labc));
+    params
+        .iter()
+        .map(|p| {
+            let v = match p.name.as_str() {
+                "tracked" if labc => tracked,
+                "ratio" => match (tracked, first_sacrificed) {
+                    (Some(t), Some(s)) if t > 0.0 => Some(s / t),
+                    _ => None,
+                },
+                "sacrificed" if labc => first_sacrificed,
+                "ki" if labc => file_value(table, "integral.ki", labc),
+                other => file_value(table, other, labc),
             };
-            vec![unit(&params[0], kt), unit(&params[1], ratio)]
-        } else {
-            vec![unit(&params[0], kt), unit(&params[1], ks)]
+            unit(p, v)
+        })
+        .collect()
+}
+
+/// The constraint checks of one controller: its training scenario text is built per candidate.
+struct Judge<'a> {
+    path: &'a Path,
+    name: &'a str,
+    objective: Objective,
+    /// The motions ρ is judged about: the scenario's own lines and circles, then the training
+    /// circle.
+    lines: Vec<Nominal>,
+    circles: Vec<Nominal>,
+}
+
+impl Judge<'_> {
+    /// Evaluates the training scenario `text`. Unless `whole`, a candidate that is unstable
+    /// about the lines is not run (the cheap analyses first).
+    fn evaluate(&self, text: &str, whole: bool) -> Evaluation {
+        let mut s = match Scenario::parse(text, self.path) {
+            Ok(s) => s,
+            Err(e) => return Evaluation::failed(format!("refused: {e}")),
         };
-        if let Some(p) = params.iter().find(|p| p.name == "ki") {
-            let ki = table
-                .get("integral")
-                .and_then(|t| t.as_inline_table())
-                .and_then(|t| t.get("ki"))
-                .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
-            x.push(unit(p, ki));
+        s.retain(self.name);
+        let constrained = self.objective == Objective::Constrained;
+        let mut rho: Option<(f64, String)> = None;
+        let mut violation = self.radii(&s, &self.lines, &mut rho);
+        if let (Some(why), true, false) = (&violation, constrained, whole) {
+            return Evaluation {
+                rho,
+                ..Evaluation::failed(why.clone())
+            };
         }
-        x
-    } else {
-        params
-            .iter()
-            .map(|p| unit(p, number(table.get(p.name))))
-            .collect()
+        let run = match s.run() {
+            Ok(mut r) if !r.is_empty() => r.swap_remove(0),
+            Ok(_) => return Evaluation::failed("no run".into()),
+            Err(e) => {
+                return Evaluation {
+                    rho,
+                    ..Evaluation::failed(format!("the training run failed: {e}"))
+                }
+            }
+        };
+        let m = &run.metrics;
+        if violation.is_none() && m.saturated_after_settle > SATURATED_BOUND {
+            violation = Some(format!(
+                "saturated on {:.1} % of the samples after settling (> {:.0} %)",
+                100.0 * m.saturated_after_settle,
+                100.0 * SATURATED_BOUND
+            ));
+        }
+        if violation.is_none() && m.chatter > CHATTER_BOUND {
+            violation = Some(format!(
+                "chatter index {:.4} after settling (> {CHATTER_BOUND})",
+                m.chatter
+            ));
+        }
+        if violation.is_none() || whole {
+            let circles = self.radii(&s, &self.circles, &mut rho);
+            violation = violation.or(circles);
+        }
+        Evaluation {
+            cost: if m.cost.is_finite() {
+                m.cost
+            } else {
+                f64::INFINITY
+            },
+            rho,
+            saturated: m.saturated_after_settle,
+            chatter: m.chatter,
+            violation: if constrained { violation } else { None },
+        }
+    }
+
+    /// Updates `rho` with the design's spectral radii about `motions`; why they break the
+    /// bound, if they do (or could not be analysed).
+    fn radii(
+        &self,
+        s: &Scenario,
+        motions: &[Nominal],
+        rho: &mut Option<(f64, String)>,
+    ) -> Option<String> {
+        if motions.is_empty() {
+            return None;
+        }
+        match s.design_radii(self.name, motions) {
+            Ok(None) => None,
+            Ok(Some(list)) => {
+                for r in list {
+                    if rho.as_ref().is_none_or(|(v, _)| r.spectral_radius > *v) {
+                        *rho = Some((r.spectral_radius, where_(&r)));
+                    }
+                }
+                match rho {
+                    Some((v, at)) if *v > RHO_BOUND => {
+                        Some(format!("ρ {v:.4} > {RHO_BOUND} ({at})"))
+                    }
+                    _ => None,
+                }
+            }
+            Err(e) => Some(format!("not analysed: {e}")),
+        }
     }
 }
 
-/// Tunes controller `name` of the scenario file `path` with at most `budget` runs, and writes
-/// the tuned gains into `write` (the scenario file itself when `None`); `tick` after each run.
+/// `a line at 0.3, Euler map; slowest mode in x, y`.
+fn where_(r: &DesignRadius) -> String {
+    format!(
+        "{}{}; slowest mode in {}",
+        describe_motion(&r.motion),
+        if r.on_flow { ", on the flow" } else { "" },
+        r.slowest_in
+    )
+}
+
+/// Why no candidate met the constraints: the constraint the best candidates still missed.
+fn infeasibility(log: &[Evaluation], labc: bool) -> String {
+    let n = log.len();
+    // Stable on its own model (a controller that is not a LABC design always is).
+    let rho_ok = |e: &&Evaluation| {
+        !labc
+            || (e.rho.as_ref().is_some_and(|(r, _)| *r <= RHO_BOUND)
+                && !e
+                    .violation
+                    .as_deref()
+                    .is_some_and(|v| v.starts_with("not analysed")))
+    };
+    let analysed: Vec<&Evaluation> = log.iter().filter(|e| e.rho.is_some()).collect();
+    if !analysed.is_empty() && !log.iter().any(|e| rho_ok(&e)) {
+        let best = analysed
+            .iter()
+            .min_by(|a, b| {
+                let r = |e: &Evaluation| e.rho.as_ref().map_or(f64::INFINITY, |r| r.0);
+                r(a).total_cmp(&r(b))
+            })
+            .expect("not empty");
+        let (r, at) = best.rho.as_ref().expect("analysed");
+        let unanalysed = n - analysed.len();
+        return format!(
+            "its spectral radius on its own model is above {RHO_BOUND} at every one of the {n} gains tried: at least {r:.4} (about {at}){}",
+            if unanalysed > 0 {
+                format!("; {unanalysed} could not be analysed")
+            } else {
+                String::new()
+            }
+        );
+    }
+    let ran: Vec<&Evaluation> = log
+        .iter()
+        .filter(rho_ok)
+        .filter(|e| e.saturated.is_finite())
+        .collect();
+    if ran.is_empty() {
+        return format!(
+            "no training run of the {n} gains tried completed: {}",
+            log.first()
+                .and_then(|e| e.violation.clone())
+                .unwrap_or_default()
+        );
+    }
+    let least = |f: fn(&Evaluation) -> f64| ran.iter().map(|e| f(e)).fold(f64::INFINITY, f64::min);
+    let sat = least(|e| e.saturated);
+    if sat > SATURATED_BOUND {
+        return format!(
+            "at every one of the {n} gains tried it is saturated on more than {:.0} % of the samples after settling (at least {:.1} %)",
+            100.0 * SATURATED_BOUND,
+            100.0 * sat
+        );
+    }
+    let calm: Vec<&&Evaluation> = ran
+        .iter()
+        .filter(|e| e.saturated <= SATURATED_BOUND)
+        .collect();
+    let chatter = calm.iter().map(|e| e.chatter).fold(f64::INFINITY, f64::min);
+    if chatter > CHATTER_BOUND {
+        return format!(
+            "at every one of the {n} gains tried that saturates little its chatter index is above {CHATTER_BOUND} (at least {chatter:.4})"
+        );
+    }
+    format!(
+        "every one of the {n} gains tried misses a constraint: {}",
+        log.iter()
+            .find_map(|e| e.violation.clone())
+            .unwrap_or_default()
+    )
+}
+
+/// Tunes controller `name` of the scenario file `path` with `budget` training runs, the
+/// constrained objective, and writes the tuned gains into `write` (the scenario file itself
+/// when `None`); `tick` after each run.
 ///
 /// # Errors
-/// A file that does not read or parse, an unknown controller or a kind the tuner does not know,
-/// or an I/O error writing the result (the file is then unchanged).
+/// As [`tune_with`].
 pub fn tune(
     path: &Path,
     name: &str,
@@ -353,23 +703,33 @@ pub fn tune(
     write: Option<&Path>,
     tick: &dyn Fn(),
 ) -> Result<Tuned, String> {
-    tune_with(path, name, budget, write, false, tick)
+    tune_with(
+        path,
+        name,
+        &TuneOptions {
+            write,
+            ..TuneOptions::new(budget)
+        },
+        tick,
+    )
 }
 
-/// [`tune`], with `stable`: a LABC controller's gains count only where its design is stable on
-/// its own model (`labc check`'s spectral radius below 1, linearised about a line at the
-/// training circle's speed); others cost +∞, so the search stays in the stable region.
+/// Tunes controller `name` of the scenario file `path` as `opts` say; `tick` after each run.
+/// An infeasible design (no candidate met the constraints) is `Ok` with
+/// [`Tuned::infeasible`] set: its gains are left, and the note says why.
 ///
 /// # Errors
-/// As [`tune`].
+/// A file that does not read or parse, an unknown controller or a kind the tuner does not know,
+/// a budget of 0, or an I/O error writing the result (the file is then unchanged).
 pub fn tune_with(
     path: &Path,
     name: &str,
-    budget: usize,
-    write: Option<&Path>,
-    stable: bool,
+    opts: &TuneOptions,
     tick: &dyn Fn(),
 ) -> Result<Tuned, String> {
+    if opts.budget == 0 {
+        return Err("a budget of 0 runs tunes nothing: give at least 1".into());
+    }
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     // The file must be a valid scenario as it stands.
     let scenario = Scenario::parse(&text, path).map_err(|e| e.to_string())?;
@@ -385,61 +745,126 @@ pub fn tune_with(
         .and_then(|k| k.as_str())
         .unwrap_or_default()
         .to_string();
-    let params = parameters(&kind)
-        .ok_or_else(|| format!("controller `{name}`: the tuner does not know kind `{kind}`"))?;
+    let labc = kind == "labc" || kind.starts_with("labc-");
     // A LABC controller's gains are keyed by its tracked and decided sacrificed states.
-    let groups = if is_labc(&kind) {
+    let groups: Groups = if labc {
         scenario
             .controller_names(name)
             .ok_or_else(|| format!("{}: no controller `{name}`", path.display()))?
     } else {
         (Vec::new(), Vec::new())
     };
-    let start = current(table, &kind, &params, &groups);
-    let cost_of = |x: &[f64]| -> f64 {
+    let params = parameters(&kind, opts.objective, &groups.1)
+        .ok_or_else(|| format!("controller `{name}`: the tuner does not know kind `{kind}`"))?;
+    let start = current(table, &params, labc, &groups);
+    let file_values: Vec<(String, f64)> = values_of(&params, &start, labc, &groups)
+        .into_iter()
+        .map(|(k, v)| (k.clone(), file_value(table, &k, labc).unwrap_or(v)))
+        .collect();
+    let training_scenario =
+        Scenario::parse(&training.to_string(), path).map_err(|e| e.to_string())?;
+    let circles: Vec<Nominal> = scenario
+        .nominal_motions()
+        .into_iter()
+        .chain(training_scenario.nominal_motions())
+        .filter(|m| matches!(m, Nominal::Circle { .. }))
+        .collect();
+    let judge = Judge {
+        path,
+        name,
+        objective: opts.objective,
+        lines: vec![scenario.nominal_motions()[0]],
+        circles,
+    };
+    let mut log: Vec<Evaluation> = Vec::new();
+    let evaluate = |values: &[(String, f64)], log: &mut Vec<Evaluation>| -> f64 {
+        tick();
         let mut d = training.clone();
-        let t = controller_table(&mut d, name).expect("found above");
-        apply(t, &kind, &params, x, &groups);
-        let Ok(mut s) = Scenario::parse(&d.to_string(), path) else {
-            return f64::INFINITY;
+        apply(
+            controller_table(&mut d, name).expect("found above"),
+            values,
+            labc,
+        );
+        let e = judge.evaluate(&d.to_string(), log.is_empty());
+        let v = if e.feasible() || (opts.objective == Objective::Paper && e.cost.is_finite()) {
+            e.cost
+        } else {
+            f64::INFINITY
         };
-        s.retain(name);
-        if stable && is_labc(&kind) {
-            let ok = s
-                .stability()
-                .first()
-                .is_some_and(|(_, r)| r.as_ref().is_ok_and(|r| r.stable()));
-            if !ok {
-                return f64::INFINITY;
-            }
-        }
-        match s.run() {
-            Ok(r) => r.first().map_or(f64::INFINITY, |r| r.metrics.cost),
-            Err(_) => f64::INFINITY,
-        }
+        log.push(e);
+        v
     };
-    let before = cost_of(&start);
-    let mut evaluations = 0;
-    let (best, after) = nelder_mead(
-        &mut |x| {
-            evaluations += 1;
-            tick();
-            cost_of(x)
-        },
-        &start,
-        budget.max(params.len() + 2),
-    );
-    let (best, after) = if after <= before {
-        (best, after)
+    // The file's gains as they are.
+    let before_cost = evaluate(&file_values, &mut log);
+    let before = log[0].clone();
+    // Where the search starts: the file's gains when they meet the constraints, else the first
+    // seeded draw that does.
+    let mut from = start.clone();
+    let mut from_cost = before_cost;
+    let mut rng = Stream(opts.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x5eed);
+    while !from_cost.is_finite() && log.len() < opts.budget {
+        let x: Vec<f64> = params.iter().map(|_| 0.5 * (rng.unit() + 1.0)).collect();
+        from_cost = evaluate(&values_of(&params, &x, labc, &groups), &mut log);
+        from = x;
+    }
+    let (best, best_cost) = if from_cost.is_finite() && log.len() < opts.budget {
+        let left = opts.budget - log.len();
+        let (x, v) = nelder_mead(
+            &mut |x| evaluate(&values_of(&params, x, labc, &groups), &mut log),
+            &from,
+            left,
+        );
+        if v < from_cost {
+            (x, v)
+        } else {
+            (from, from_cost)
+        }
     } else {
-        (start, before)
+        (from, from_cost)
     };
+    let evaluations = log.len();
+    let feasible = best_cost.is_finite();
+    let (values, after) = if !feasible || before_cost <= best_cost {
+        (file_values.clone(), before.clone())
+    } else {
+        let v = values_of(&params, &best, labc, &groups);
+        let e = log
+            .iter()
+            .rev()
+            .find(|e| e.cost == best_cost)
+            .cloned()
+            .unwrap_or_else(|| before.clone());
+        (v, e)
+    };
+    let infeasible = (!feasible).then(|| infeasibility(&log, labc));
     let table = controller_table(&mut doc, name).expect("found above");
-    let values = apply(table, &kind, &params, &best, &groups);
-    let note = format!(
-        "# Gains tuned by `labc tune --controller {name} --budget {budget}{}`: training circle, cost (45) {before:.4} -> {after:.4}.\n",
-        if stable { " --stable" } else { "" }
+    let command = format!(
+        "`labc tune --controller {name} --budget {}{}`",
+        opts.budget,
+        opts.objective.flag()
     );
+    let note = match (&infeasible, opts.objective) {
+        (Some(why), _) => format!(
+            "# Not tuned: {command} found no gain in its range that meets the constraints (ρ ≤ {RHO_BOUND} on its own model; saturated at most {:.0} % and chatter at most {CHATTER_BOUND} after settling): {why}. Its gains are the documented ones above.\n",
+            100.0 * SATURATED_BOUND
+        ),
+        (None, Objective::Constrained) => format!(
+            "# Gains tuned by {command}: training circle, cost (45) {:.4} -> {:.4}; held: ρ ≤ {RHO_BOUND} on its own model, saturated at most {:.0} % and chatter at most {CHATTER_BOUND} after settling ({}).\n",
+            before.cost,
+            after.cost,
+            100.0 * SATURATED_BOUND,
+            after.describe()
+        ),
+        (None, Objective::Paper) => format!(
+            "# Gains tuned by {command}: training circle, cost (45) {:.4} -> {:.4}; unconstrained ({}).\n",
+            before.cost,
+            after.cost,
+            after.describe()
+        ),
+    };
+    if infeasible.is_none() {
+        apply(table, &values, labc);
+    }
     if let Some(mut key) = table.key_mut("name") {
         let decor = key.leaf_decor_mut();
         let prefix = decor
@@ -447,23 +872,25 @@ pub fn tune_with(
             .and_then(|p| p.as_str())
             .unwrap_or("")
             .lines()
-            .filter(|l| !l.trim_start().starts_with("# Gains tuned by"))
+            .filter(|l| {
+                let l = l.trim_start();
+                !l.starts_with("# Gains tuned by") && !l.starts_with("# Not tuned:")
+            })
             .map(|l| format!("{l}\n"))
             .collect::<String>();
         decor.set_prefix(format!("{prefix}{note}"));
     }
-    let target = write.unwrap_or(path);
+    let target = opts.write.unwrap_or(path);
     labc_core::csv_io::write_atomic(target, doc.to_string().as_bytes()).map_err(|e| e.0)?;
     Ok(Tuned {
         controller: name.to_string(),
         kind,
+        objective: opts.objective,
         values,
-        cost: (before, after),
+        cost: (before.cost, after.cost),
+        before,
+        after,
         evaluations,
+        infeasible,
     })
-}
-
-/// Whether a controller kind is a generated LABC controller (built in, or `labc` from a file).
-fn is_labc(kind: &str) -> bool {
-    kind == "labc" || kind.starts_with("labc-")
 }

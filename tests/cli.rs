@@ -494,8 +494,8 @@ fn a_plant_and_its_controller_read_from_a_source_file_run_from_the_command_line(
     let text = std::fs::read_to_string(&tuned).unwrap();
     assert!(text.contains("gains = { x = "), "{text}");
     assert!(labc::scenario::Scenario::load(&tuned).is_ok());
-    // With --stable the tuned gains are stable on the design's own model.
-    let o = tune("8", &["--stable"]);
+    // Tuned under the default constraints, the gains are stable on the design's own model.
+    let o = tune("8", &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = labc::scenario::Scenario::load(&tuned).unwrap();
     let st = s.stability();
@@ -507,7 +507,7 @@ fn a_plant_and_its_controller_read_from_a_source_file_run_from_the_command_line(
     );
     assert!(std::fs::read_to_string(&tuned)
         .unwrap()
-        .contains("--stable"));
+        .contains("; held: ρ ≤ 0.97 on its own model"));
     // A model error in the file: located, exit 1, nothing written.
     let bad = std::fs::read_to_string("scenarios/plants/rover.rs")
         .unwrap()

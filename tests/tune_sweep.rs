@@ -1,11 +1,15 @@
 //! `labc tune` and `labc sweep`: the search reaches a known minimiser, tuning writes gains that
-//! lower the training cost back into the file (the rest of it unchanged), and a sweep is
-//! reproducible and, with spread 0, the nominal run.
+//! lower the training cost back into the file (the rest of it unchanged), the tuner never returns
+//! gains that break its constraints (checked here from the written file, by the stability
+//! analysis and a training run of our own), an infeasible design is reported and keeps its gains,
+//! and a sweep is reproducible and, with spread 0, the nominal run.
 
 use labc::scenario::Scenario;
+use labc::stability::{of_declaration, Nominal, Settings};
 use labc::sweep::{sweep, SweepOptions};
-use labc::tune::{nelder_mead, tune};
-use std::path::PathBuf;
+use labc::tune::{nelder_mead, tune, tune_with, Objective, TuneOptions, RHO_BOUND};
+use proptest::prelude::*;
+use std::path::{Path, PathBuf};
 
 fn scratch(name: &str, text: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("labc-tune-{}-{name}", std::process::id()));
@@ -76,9 +80,11 @@ fn tuning_lowers_the_training_cost_and_writes_the_gains_back() {
     for (k, _) in &t.values {
         assert!(gains[0].contains(&format!("{k} = ")), "{gains:?}");
     }
-    // The sacrificed gain at or below the tracked one (the search's region).
-    let v: std::collections::HashMap<_, _> = t.values.iter().cloned().collect();
-    assert!(v["theta"] <= v["x"], "{v:?}");
+    assert!(t.infeasible.is_none() && t.after.feasible(), "{t:?}");
+    assert!(
+        after.contains("; held: ρ ≤ 0.97 on its own model"),
+        "{after}"
+    );
     // Every other controller's lines as they were.
     let other = |text: &str| -> String {
         text.lines()
@@ -142,4 +148,170 @@ fn a_sweep_is_reproducible_and_with_spread_zero_the_nominal_run() {
         &|| {}
     )
     .is_err());
+}
+
+/// The gains of controller `name` in the scenario file's text, by key.
+fn gains_in(text: &str, name: &str) -> Vec<(String, f64)> {
+    let doc: toml::Table = text.parse().unwrap();
+    let c = doc["controller"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"].as_str() == Some(name))
+        .unwrap();
+    c["gains"]
+        .as_table()
+        .unwrap()
+        .iter()
+        .map(|(k, v)| (k.clone(), v.as_float().unwrap()))
+        .collect()
+}
+
+/// The tuner's training run of controller `name` of the scenario at `path`, built here from its
+/// documented circle (centre (0, 2), radius 1 m, 0.15 rad/s, from the robot's start): the
+/// fraction of the samples after the settling time at which an applied input sits at its limit,
+/// and the largest mean `|ū_n − ū_n−1| / L` (the commands clipped to the limits) after settling.
+fn training_measures(path: &Path, name: &str) -> (f64, f64) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut doc: toml::Table = text.parse().unwrap();
+    let circle: toml::Table = "kind = \"circle\"\ncenter = [0.0, 2.0]\nradius = 1.0\nomega = 0.15\nphase = -1.5707963267948966"
+        .parse()
+        .unwrap();
+    doc.insert("reference".into(), toml::Value::Table(circle));
+    let mut s = Scenario::parse(&toml::to_string(&doc).unwrap(), path).unwrap();
+    s.retain(name);
+    let r = s.run().unwrap().swap_remove(0);
+    let t = &r.trace;
+    let limits = [0.75, 1.745];
+    let after: Vec<usize> = (1..t.time.len()).filter(|&k| t.time[k] >= 10.0).collect();
+    let saturated = after
+        .iter()
+        .filter(|&&k| t.applied[k].iter().zip(limits).any(|(u, l)| u.abs() >= l))
+        .count() as f64
+        / after.len() as f64;
+    let chatter = (0..2)
+        .map(|j| {
+            let c = |k: usize| t.commands[k][j].clamp(-limits[j], limits[j]);
+            after.iter().map(|&k| (c(k) - c(k - 1)).abs()).sum::<f64>()
+                / after.len() as f64
+                / limits[j]
+        })
+        .fold(0.0, f64::max);
+    (saturated, chatter)
+}
+
+/// ρ of C2's or the dynamic Pioneer's design with `gains` (by key) about the eight's initial
+/// line and the training circle, on the design model and on the flow: the largest.
+fn largest_rho(name: &str, gains: &[(String, f64)]) -> f64 {
+    let g = |k: &str| gains.iter().find(|(n, _)| n == k).unwrap().1;
+    let (declaration, params, keys, extrapolation) = if name == "C2" {
+        (
+            labc::models::PioneerKinematic::LABC_DECLARATION,
+            vec![],
+            vec!["x", "y", "theta"],
+            labc::Extrapolation::Zero,
+        )
+    } else {
+        (
+            labc::models::PioneerDynamic::LABC_DECLARATION,
+            labc::models::DynamicPreset::default()
+                .model()
+                .param_values()
+                .to_vec(),
+            vec!["x", "y", "theta", "v", "w"],
+            labc::Extrapolation::First,
+        )
+    };
+    // The eight starts at (2ω, 2ω) m/s, ω = 2π/60.
+    let w = std::f64::consts::TAU / 60.0;
+    let motions = [
+        Nominal::Line {
+            speed: (2.0 * w) * std::f64::consts::SQRT_2,
+            heading: std::f64::consts::FRAC_PI_4,
+        },
+        Nominal::Circle {
+            radius: 1.0,
+            speed: 0.15,
+        },
+    ];
+    let mut worst = 0.0f64;
+    for on_flow in [false, true] {
+        let settings = Settings {
+            params: params.clone(),
+            gains: keys.iter().map(|k| g(k)).collect(),
+            period: 0.1,
+            extrapolation: Some(extrapolation),
+            integral: None,
+            on_flow,
+        };
+        for m in &motions {
+            let r = of_declaration(declaration, &settings, m).unwrap();
+            worst = worst.max(r.spectral_radius);
+        }
+    }
+    worst
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 8, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Whatever its budget and seed, the tuner writes only gains that meet its constraints,
+    /// or reports the design infeasible and leaves its gains.
+    #[test]
+    fn the_tuner_never_returns_gains_that_break_its_constraints(
+        budget in 2usize..12,
+        seed in 0u64..10_000,
+        dynamic in any::<bool>(),
+    ) {
+        let name = if dynamic { "LABC-dynamic" } else { "C2" };
+        let path = eight(&format!("prop-{name}-{budget}-{seed}"));
+        let before = std::fs::read_to_string(&path).unwrap();
+        let opts = TuneOptions { seed, ..TuneOptions::new(budget) };
+        let t = tune_with(&path, name, &opts, &|| {}).unwrap();
+        prop_assert!(t.evaluations <= budget, "{} runs for a budget of {budget}", t.evaluations);
+        let after = std::fs::read_to_string(&path).unwrap();
+        if let Some(why) = &t.infeasible {
+            prop_assert_eq!(gains_in(&after, name), gains_in(&before, name));
+            prop_assert!(after.contains("# Not tuned:"), "{}", why);
+        } else {
+            let gains = gains_in(&after, name);
+            let rho = largest_rho(name, &gains);
+            prop_assert!(rho <= RHO_BOUND, "{name} {gains:?}: ρ {rho}");
+            let (saturated, chatter) = training_measures(&path, name);
+            prop_assert!(saturated <= labc::tune::SATURATED_BOUND, "{name} {gains:?}: saturated {saturated}");
+            prop_assert!(chatter <= labc::tune::CHATTER_BOUND, "{name} {gains:?}: chatter {chatter}");
+        }
+    }
+}
+
+#[test]
+fn a_design_unstable_at_every_gain_is_reported_infeasible_and_keeps_its_gains() {
+    // C3 on its own model: the trapezoidal rule with its previous command held rings.
+    let path = eight("c3");
+    let before = std::fs::read_to_string(&path).unwrap();
+    let t = tune(&path, "C3", 12, None, &|| {}).unwrap();
+    let why = t.infeasible.as_deref().expect("infeasible");
+    assert!(
+        why.contains("spectral radius on its own model is above 0.97"),
+        "{why}"
+    );
+    assert!(why.contains("w[n-1]"), "{why}");
+    let after = std::fs::read_to_string(&path).unwrap();
+    assert_eq!(gains_in(&after, "C3"), gains_in(&before, "C3"));
+    assert!(after.contains("# Not tuned: `labc tune --controller C3 --budget 12`"));
+    // The unconstrained search tunes it.
+    let t = tune_with(
+        &path,
+        "C3",
+        &TuneOptions {
+            objective: Objective::Paper,
+            ..TuneOptions::new(12)
+        },
+        &|| {},
+    )
+    .unwrap();
+    assert!(t.infeasible.is_none());
+    assert!(std::fs::read_to_string(&path)
+        .unwrap()
+        .contains("--objective paper`: training circle"));
 }

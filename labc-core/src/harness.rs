@@ -185,6 +185,9 @@ pub struct Trace {
     pub applied: Vec<Vec<f64>>,
     /// Whether any applied input was clipped.
     pub saturated: Vec<bool>,
+    /// The plant's symmetric input limits `|u_j| ≤ L_j` the run had (`None`: unlimited), by
+    /// plant input.
+    pub limits: Vec<Option<f64>>,
     /// Wall-clock seconds of each controller step (not written to CSV: not reproducible).
     pub step_seconds: Vec<f64>,
 }
@@ -195,6 +198,7 @@ impl Trace {
         plant: &dyn Model,
         controller: &dyn Controller,
         tracked_index: Vec<usize>,
+        limits: Vec<Option<f64>>,
         samples: usize,
     ) -> Self {
         let owned = |names: &[&str]| names.iter().map(|s| s.to_string()).collect();
@@ -210,6 +214,7 @@ impl Trace {
             commands: Vec::with_capacity(samples),
             applied: Vec::with_capacity(samples),
             saturated: Vec::with_capacity(samples),
+            limits,
             step_seconds: Vec::with_capacity(samples),
         }
     }
@@ -392,7 +397,13 @@ pub fn simulate(
     let samples = check_config(plant, x0, config, period)?;
     let wiring = Wiring::new(plant, controller, reference)?;
     let (nc, nt) = (wiring.inputs.len(), wiring.tracked.len());
-    let mut trace = Trace::empty(plant, controller, wiring.tracked.clone(), samples);
+    let mut trace = Trace::empty(
+        plant,
+        controller,
+        wiring.tracked.clone(),
+        config.limits.clone(),
+        samples,
+    );
     let mut x = x0.to_vec();
     let mut meas = vec![0.0; wiring.states.len()];
     let mut meas_u: Vec<Option<f64>> = vec![None; nc];

@@ -1,5 +1,14 @@
 //! Tracking metrics of a trace: the paper's cost (45), IAE and ISE per axis, maximum error,
-//! control effort, saturated fraction and compute time.
+//! control effort, saturated fractions, the chatter index and compute time.
+//!
+//! **Chatter index.** For each command `j` with limit `L_j` (an unlimited one is scaled by its
+//! largest magnitude over the run instead), the mean over the samples after the settling time of
+//! `|ū_j,n − ū_j,n−1| / L_j`, where `ū` is the command clipped to the limits (what the actuator
+//! is asked for; the plant's own disturbances are not counted); the index is the largest over
+//! the commands. It is the average fraction of the actuator's range the command jumps by per
+//! sample: a command that tracks a smooth reference moves by well under 1 % of its range a
+//! sample (the paper's robot on the eight: about 0.002), one that switches between its limits
+//! every sample scores 2. [`CHATTER_BOUND`] is the bound the tuner holds designs to.
 
 use crate::harness::Trace;
 
@@ -20,11 +29,24 @@ pub struct Metrics {
     pub effort: f64,
     /// Fraction of samples where an applied input was clipped.
     pub saturated_fraction: f64,
+    /// The same fraction over the samples with `t ≥ settle_time` (0 when there are none).
+    pub saturated_after_settle: f64,
+    /// Per plant input, the fraction of the samples with `t ≥ settle_time` at which the applied
+    /// input sits at its limit (0 for an unlimited input).
+    pub saturated_inputs_after_settle: Vec<f64>,
+    /// The chatter index (see the module's documentation): the largest over the commands of the
+    /// mean `|ū_n − ū_n−1|` after settling, relative to the command's limit.
+    pub chatter: f64,
     /// Mean controller step time (s).
     pub mean_step_seconds: f64,
     /// Largest controller step time (s).
     pub max_step_seconds: f64,
 }
+
+/// The chatter index a design may reach after settling (5 % of the actuator's range a sample,
+/// on average): twenty times the robot's smooth tracking of the eight, a fortieth of a command
+/// switching between its limits every sample.
+pub const CHATTER_BOUND: f64 = 0.05;
 
 /// Computes the metrics of a trace sampled with period `period`.
 pub fn compute(trace: &Trace, period: f64, settle_time: f64) -> Metrics {
@@ -37,6 +59,9 @@ pub fn compute(trace: &Trace, period: f64, settle_time: f64) -> Metrics {
         max_error: 0.0,
         effort: 0.0,
         saturated_fraction: 0.0,
+        saturated_after_settle: 0.0,
+        saturated_inputs_after_settle: vec![0.0; trace.limits.len()],
+        chatter: 0.0,
         mean_step_seconds: 0.0,
         max_step_seconds: 0.0,
     };
@@ -62,12 +87,54 @@ pub fn compute(trace: &Trace, period: f64, settle_time: f64) -> Metrics {
                 .sum::<f64>();
         }
     }
+    let settled: Vec<usize> = (0..n).filter(|&k| trace.time[k] >= settle_time).collect();
+    if !settled.is_empty() {
+        let share = |hit: &dyn Fn(usize) -> bool| {
+            settled.iter().filter(|&&k| hit(k)).count() as f64 / settled.len() as f64
+        };
+        m.saturated_after_settle = share(&|k| trace.saturated[k]);
+        for (j, l) in trace.limits.iter().enumerate() {
+            if let Some(l) = *l {
+                m.saturated_inputs_after_settle[j] = share(&|k| trace.applied[k][j].abs() >= l);
+            }
+        }
+        m.chatter = chatter(trace, &settled);
+    }
     if n > 0 {
         m.saturated_fraction = trace.saturated.iter().filter(|s| **s).count() as f64 / n as f64;
         m.mean_step_seconds = trace.step_seconds.iter().sum::<f64>() / n as f64;
         m.max_step_seconds = trace.step_seconds.iter().copied().fold(0.0, f64::max);
     }
     m
+}
+
+/// The chatter index over the samples `settled` (see the module's documentation).
+fn chatter(trace: &Trace, settled: &[usize]) -> f64 {
+    let nc = trace.commands.first().map_or(0, Vec::len);
+    let mut worst = 0.0f64;
+    for j in 0..nc {
+        let limit = trace.limits.get(j).copied().flatten();
+        let clip = |v: f64| limit.map_or(v, |l| v.clamp(-l, l));
+        let scale = limit.unwrap_or_else(|| {
+            trace
+                .commands
+                .iter()
+                .map(|c| c[j].abs())
+                .fold(0.0, f64::max)
+        });
+        if !(scale > 0.0 && scale.is_finite()) {
+            continue;
+        }
+        let (mut sum, mut count) = (0.0, 0usize);
+        for &k in settled.iter().filter(|&&k| k > 0) {
+            sum += (clip(trace.commands[k][j]) - clip(trace.commands[k - 1][j])).abs();
+            count += 1;
+        }
+        if count > 0 {
+            worst = worst.max(sum / count as f64 / scale);
+        }
+    }
+    worst
 }
 
 #[cfg(test)]
@@ -94,6 +161,7 @@ mod tests {
             commands: vec![v(&[1.0]), v(&[3.0]), v(&[0.0])],
             applied: vec![v(&[1.0]), v(&[2.0]), v(&[0.0])],
             saturated: vec![false, true, false],
+            limits: vec![Some(2.0)],
             step_seconds: vec![1e-6, 3e-6, 2e-6],
         };
         // errors: (3,4), (0,−1), (0,0.5)
@@ -105,6 +173,11 @@ mod tests {
         assert_eq!(m.max_error, 5.0);
         assert_eq!(m.effort, 4.0 + 9.0);
         assert!((m.saturated_fraction - 1.0 / 3.0).abs() < 1e-15);
+        // After settling (t ≥ 0.5): samples 1 and 2, the first saturated.
+        assert_eq!(m.saturated_after_settle, 0.5);
+        assert_eq!(m.saturated_inputs_after_settle, vec![0.5]);
+        // Commands clipped to ±2: 1, 2, 0; after settling |2 − 1| and |0 − 2|, mean 1.5, over 2.
+        assert_eq!(m.chatter, 0.75);
         assert!((m.mean_step_seconds - 2e-6).abs() < 1e-18);
         assert_eq!(m.max_step_seconds, 3e-6);
     }
