@@ -757,6 +757,10 @@ impl ClosedLoop {
                 return Ok(z);
             }
             let j = self.period_jacobian(&z, nominal)? - DMatrix::identity(d, d);
+            // nalgebra's SVD does not return on a matrix with NaN or ∞ in it.
+            if j.iter().chain(&g).any(|v| !v.is_finite()) {
+                return Err("no steady motion along the line was found: the loop is not finite on the way to it".into());
+            }
             let step = j
                 .svd(true, true)
                 .solve(&DVector::from_vec(g.clone()), 1e-12)
