@@ -48,6 +48,17 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Perturbed runs of each scenario: the medians and 5–95 % ranges of the tables and the
+        /// claims come from them.
+        #[arg(long, default_value_t = 32)]
+        runs: usize,
+        /// Half-width of the perturbations (plant parameters ×[1 ± spread], initial position
+        /// ± spread m and heading ± spread rad, disturbance size and phase).
+        #[arg(long, default_value_t = 0.05)]
+        spread: f64,
+        /// The perturbations' seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
     /// Tune one controller of a scenario file on a training circle, and write its gains back.
     Tune {
@@ -146,6 +157,9 @@ fn main() -> ExitCode {
             duration,
             map_size,
             quiet,
+            runs,
+            spread,
+            seed,
         } => {
             let started = std::time::Instant::now();
             let opts = labc::paper::PaperOptions {
@@ -153,6 +167,9 @@ fn main() -> ExitCode {
                 duration,
                 map_size,
                 progress: !quiet,
+                runs,
+                spread,
+                seed,
             };
             match labc::paper::run(&opts) {
                 Ok(report) => print_out(&format!(

@@ -1,22 +1,36 @@
 //! `labc paper`: the paper's experiments on the realistic plants, into one report folder.
 //!
-//! Runs the scenarios **eight** and **sine-disturbed** (C1–C8 and the dynamic-model LABC on the
-//! dynamic Pioneer with its command limits) and **vessel** (the generated vessel controller and
-//! line-of-sight PID guidance), the files as in `scenarios/` (built into the binary), and a
-//! gain-stability map of C2. It writes, under the output folder:
+//! Runs the scenarios **eight** and **sine-disturbed** (C1–C8, the dynamic-model LABC and its
+//! predictive cascade on the dynamic Pioneer with its command limits) and **vessel** (the
+//! generated vessel controller, its predictive cascade and line-of-sight PID guidance), the
+//! files as in `scenarios/` (built into the binary), and a gain-stability map of C2.
 //!
-//! - `summary.md`: per scenario the metrics table (cost (45), the cost for `t ≥` the settling
-//!   time, IAE x/y, max error, effort, saturated fraction, mean and max step time), C5's cost
-//!   relative to C6–C8, and which of the paper's claims hold here, stated from the numbers;
-//! - `summary.csv`: the same metrics, one row per scenario and controller;
-//! - `<scenario>/<controller>.csv` (the time series) and `<scenario>/summary.{md,csv}`;
-//! - figures as SVG and PNG: `<scenario>/trajectories`, `<scenario>/error_x`, `error_y`,
-//!   `<scenario>/cost`, `sine-disturbed/disturbance`, `vessel/path`, `vessel/heading`,
-//!   `vessel/thrust`, and `gain-map/perfect`, `gain-map/realistic` (with `gain-map.csv`).
+//! Every scenario is run once as it is (the **nominal** run: the figures and the time series)
+//! and [`PaperOptions::runs`] times more with the seeded perturbations of `labc sweep`
+//! ([`crate::sweep::draw`], spread [`PaperOptions::spread`]: the true plant's parameters ×[1 ±
+//! 5 %], the initial position ±5 cm and heading ±0.05 rad, each disturbance's size ×[1 ± 5 %]
+//! and its phase). The tables give each measure's median over the perturbed runs with its 5–95 %
+//! range, printed to the digits that range supports ([`Spread::show`]); the paper's claims are
+//! judged on them, and a ranking whose ranges overlap is a tie ([`Outcome::Tie`]).
+//!
+//! It writes, under the output folder:
+//!
+//! - `summary.md`: the claims, then per scenario the table of cost (45), cost after the
+//!   settling time, largest error after settling, ρ of a LABC design on its own model,
+//!   saturated fraction (whole run and after settling), effort and chatter index
+//!   ([`labc_core::metrics`]), C5's cost relative to C6–C8, and the stability of every LABC
+//!   design;
+//! - `summary.csv`: the same measures, one row per scenario and controller: the nominal run's
+//!   value, the median and the 5th and 95th percentiles of each;
+//! - `<scenario>/<controller>.csv` (the nominal time series) and `<scenario>/summary.{md,csv}`;
+//! - figures as SVG and PNG: `<scenario>/trajectories` (`vessel/path`), `<scenario>/error_x`,
+//!   `error_y`, `<scenario>/cost`, `<scenario>/disturbance`, `vessel/heading`, `vessel/thrust`,
+//!   and `gain-map/perfect`, `gain-map/realistic` (with `gain-map.csv`).
 
-use crate::figures::{self, color, Series};
+use crate::figures::{self, color, Panel, Series};
 use crate::scenario::{RunResult, Scenario};
-use labc_core::harness::{simulate, DisturbanceTarget, SimConfig};
+use crate::sweep::{run_draws, SweepOptions};
+use labc_core::harness::{simulate, DisturbanceShape, DisturbanceTarget, SimConfig};
 use labc_core::metrics;
 use labc_core::trajectory::Planar;
 use labc_core::Controller;
@@ -49,17 +63,179 @@ pub struct PaperOptions {
     pub map_size: usize,
     /// A progress bar on standard error.
     pub progress: bool,
+    /// Perturbed runs of each scenario (at least 1).
+    pub runs: usize,
+    /// Half-width of the perturbations (`labc sweep`'s spread).
+    pub spread: f64,
+    /// The perturbations' seed.
+    pub seed: u64,
 }
 
 impl PaperOptions {
-    /// The report in `out`, full length, a 20 × 20 gain map, with a progress bar.
+    /// The report in `out`, full length, a 20 × 20 gain map, with a progress bar, 32 perturbed
+    /// runs of spread 0.05 and seed 1.
     pub fn new(out: PathBuf) -> Self {
         PaperOptions {
             out,
             duration: None,
             map_size: 20,
             progress: true,
+            runs: 32,
+            spread: 0.05,
+            seed: 1,
         }
+    }
+}
+
+/// One perturbed run's measures of one controller.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measures {
+    /// Cost (45).
+    pub cost: f64,
+    /// Cost (45) for `t ≥` the settling time.
+    pub settled_cost: f64,
+    /// The largest position error for `t ≥` the settling time (m).
+    pub settled_error: f64,
+    /// Fraction of the samples saturated.
+    pub saturated: f64,
+    /// The same after settling.
+    pub saturated_after: f64,
+    /// Control effort `Σ ‖u_n − u_n−1‖²`.
+    pub effort: f64,
+    /// Chatter index after settling.
+    pub chatter: f64,
+}
+
+impl Measures {
+    /// The measures of a run.
+    pub fn of(r: &RunResult, settle: f64) -> Self {
+        let m = &r.metrics;
+        Measures {
+            cost: m.cost,
+            settled_cost: m.cost_after_settle,
+            settled_error: settled_max_error(r, settle),
+            saturated: m.saturated_fraction,
+            saturated_after: m.saturated_after_settle,
+            effort: m.effort,
+            chatter: m.chatter,
+        }
+    }
+
+    /// Every measure `+∞`: a run that failed counts as the worst.
+    const FAILED: Measures = Measures {
+        cost: f64::INFINITY,
+        settled_cost: f64::INFINITY,
+        settled_error: f64::INFINITY,
+        saturated: f64::INFINITY,
+        saturated_after: f64::INFINITY,
+        effort: f64::INFINITY,
+        chatter: f64::INFINITY,
+    };
+}
+
+/// A measure's median over the perturbed runs and its 5–95 % range.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Spread {
+    /// The median.
+    pub median: f64,
+    /// The 5th percentile.
+    pub low: f64,
+    /// The 95th percentile.
+    pub high: f64,
+}
+
+impl Spread {
+    /// The spread of `values` (nearest-rank percentiles; `+∞` for failed runs sorts last). All
+    /// `NaN` for no values.
+    pub fn of(values: &[f64]) -> Self {
+        if values.is_empty() {
+            return Spread {
+                median: f64::NAN,
+                low: f64::NAN,
+                high: f64::NAN,
+            };
+        }
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+        Spread {
+            median: q(0.5),
+            low: q(0.05),
+            high: q(0.95),
+        }
+    }
+
+    /// Whether this is clearly below `other`: its 95th percentile under the other's 5th.
+    pub fn beats(&self, other: &Spread) -> bool {
+        self.high < other.low
+    }
+
+    /// Decimals the range supports: the last digit printed is that of the leading digit of the
+    /// range's half width; four significant digits when there is no spread.
+    fn decimals(&self) -> usize {
+        let half = 0.5 * (self.high - self.low);
+        let lead = |v: f64| -(v.abs() * (1.0 + 1e-9)).log10().floor();
+        let d = if half > 0.0 && half.is_finite() {
+            lead(half)
+        } else if self.median != 0.0 && self.median.is_finite() {
+            lead(self.median) + 3.0
+        } else {
+            0.0
+        };
+        d.clamp(0.0, 12.0) as usize
+    }
+
+    /// `median (low–high)` with the digits the range supports (the range left out when there is
+    /// none), `scale` times each value (100 for percentages).
+    pub fn show(&self, scale: f64) -> String {
+        let s = Spread {
+            median: scale * self.median,
+            low: scale * self.low,
+            high: scale * self.high,
+        };
+        if !s.median.is_finite() {
+            return "failed".into();
+        }
+        let d = s.decimals();
+        let f = |v: f64| {
+            if v.is_finite() {
+                let t = format!("{v:.d$}");
+                // No "-0.0".
+                if t.trim_start_matches('-')
+                    .chars()
+                    .all(|c| c == '0' || c == '.')
+                {
+                    t.trim_start_matches('-').to_string()
+                } else {
+                    t
+                }
+            } else {
+                "∞".into()
+            }
+        };
+        if s.high > s.low {
+            format!("{} ({}–{})", f(s.median), f(s.low), f(s.high))
+        } else {
+            f(s.median)
+        }
+    }
+}
+
+/// One controller's perturbed runs.
+#[derive(Clone, Debug)]
+pub struct Perturbed {
+    /// The controller.
+    pub name: String,
+    /// Each run's measures ([`Measures::FAILED`]'s `+∞` for a run that failed).
+    pub runs: Vec<Measures>,
+    /// Runs that failed (the controller erred or the plant diverged).
+    pub failed: usize,
+}
+
+impl Perturbed {
+    /// The spread of one measure.
+    pub fn spread(&self, measure: fn(&Measures) -> f64) -> Spread {
+        Spread::of(&self.runs.iter().map(measure).collect::<Vec<_>>())
     }
 }
 
@@ -67,14 +243,31 @@ impl PaperOptions {
 pub struct ScenarioRuns {
     /// The scenario's name.
     pub name: String,
-    /// The settling time of its "after settling" cost (s).
+    /// The settling time of its "after settling" measures (s).
     pub settle_time: f64,
-    /// Every controller's run, in file order.
+    /// Every controller's nominal run, in file order.
     pub results: Vec<RunResult>,
+    /// Every controller's perturbed runs, in file order.
+    pub perturbed: Vec<Perturbed>,
     /// Each LABC controller's design on its own model, linearised about a line at the
     /// reference's initial speed: `(name, Ok((ρ, where the slowest mode lives, ρ on the model's
     /// flow)) or why not)`.
     pub stability: Vec<(String, DesignStability)>,
+}
+
+impl ScenarioRuns {
+    fn perturbed(&self, name: &str) -> Option<&Perturbed> {
+        self.perturbed.iter().find(|p| p.name == name)
+    }
+
+    /// ρ of controller `name`'s design on its own model, when it is a LABC design analysed.
+    pub fn rho(&self, name: &str) -> Option<f64> {
+        self.stability
+            .iter()
+            .find(|(n, _)| n == name)
+            .and_then(|(_, r)| r.as_ref().ok())
+            .map(|r| r.0)
+    }
 }
 
 /// A design's spectral radius, where its slowest mode lives and its spectral radius on the
@@ -91,15 +284,37 @@ pub struct PaperReport {
     pub table: String,
 }
 
+/// Whether the numbers support a claim.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// It holds beyond the spread of the perturbed runs.
+    Holds,
+    /// It fails beyond the spread.
+    DoesNotHold,
+    /// The ranges of what it compares overlap: the runs do not decide it.
+    Tie,
+}
+
+impl Outcome {
+    /// `holds`, `does not hold` or `tie (ranges overlap)`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Holds => "holds",
+            Outcome::DoesNotHold => "does not hold",
+            Outcome::Tie => "tie (ranges overlap)",
+        }
+    }
+}
+
 /// One of the paper's claims and whether the numbers here support it.
 #[derive(Clone, Debug)]
 pub struct Claim {
     /// The claim.
     pub claim: String,
-    /// Whether it holds on the total cost (45).
-    pub total: bool,
-    /// Whether it holds on the cost after settling.
-    pub settled: bool,
+    /// On the total cost (45).
+    pub total: Outcome,
+    /// On the cost after settling.
+    pub settled: Outcome,
     /// The numbers behind it.
     pub evidence: String,
 }
@@ -107,13 +322,20 @@ pub struct Claim {
 /// Runs everything and writes the report.
 ///
 /// # Errors
-/// A scenario that does not parse or fails, or an I/O or drawing error, with its path.
+/// A scenario that does not parse or fails, bad options, or an I/O or drawing error, with its
+/// path.
 pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
     if opts.map_size < 2 {
         return Err(format!(
             "the gain map needs at least 2 gains per axis, not {}",
             opts.map_size
         ));
+    }
+    if opts.runs == 0 {
+        return Err("the report needs at least 1 perturbed run of each scenario".into());
+    }
+    if !(0.0..1.0).contains(&opts.spread) {
+        return Err(format!("spread {} must lie in [0, 1)", opts.spread));
     }
     let mut scenarios = Vec::new();
     let mut parsed = Vec::new();
@@ -123,14 +345,17 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
         if let Some(d) = opts.duration {
             s.set_duration(d).map_err(|e| e.to_string())?;
         }
-        parsed.push(s);
+        parsed.push((s, text, path));
     }
     // Every scenario is valid before anything is written.
     std::fs::create_dir_all(&opts.out).map_err(|e| format!("{}: {e}", opts.out.display()))?;
-    let runs: u64 = parsed.iter().map(|s| s.controller_count() as u64).sum();
+    let runs: u64 = parsed
+        .iter()
+        .map(|s| s.0.controller_count() as u64 + opts.runs as u64)
+        .sum();
     let cells = (opts.map_size * opts.map_size * 2) as u64;
     let bar = progress(opts.progress, runs + cells);
-    for mut s in parsed {
+    for (mut s, text, path) in parsed {
         let on_flow = s.stability_on(true);
         let stability = s
             .stability()
@@ -148,13 +373,38 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
                 bar.inc(1);
             })
             .map_err(|e| e.to_string())?;
+        bar.set_message(format!("{}: perturbed runs", s.name));
+        let settle = s.settle_time();
+        let draws = SweepOptions {
+            runs: opts.runs,
+            spread: opts.spread,
+            seed: opts.seed,
+            duration: opts.duration,
+        };
+        let (names, per_draw) =
+            run_draws(text, &path, &draws, &|r| Measures::of(r, settle), &|| {
+                bar.inc(1)
+            })?;
+        let perturbed = names
+            .into_iter()
+            .enumerate()
+            .map(|(i, name)| {
+                let runs: Vec<Measures> = per_draw
+                    .iter()
+                    .map(|d| d[i].unwrap_or(Measures::FAILED))
+                    .collect();
+                let failed = per_draw.iter().filter(|d| d[i].is_none()).count();
+                Perturbed { name, runs, failed }
+            })
+            .collect();
         let dir = opts.out.join(&s.name);
         s.write(&results, &dir).map_err(|e| e.to_string())?;
         scenario_figures(&s, &results, &dir)?;
         scenarios.push(ScenarioRuns {
             name: s.name.clone(),
-            settle_time: s.settle_time(),
+            settle_time: settle,
             results,
+            perturbed,
             stability,
         });
     }
@@ -163,7 +413,7 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
     write_gain_map(&map, &opts.out.join("gain-map"))?;
     bar.finish_and_clear();
     let claims = claims(&scenarios);
-    let md = summary_md(&scenarios, &claims, &map);
+    let md = summary_md(&scenarios, &claims, &map, opts);
     labc_core::csv_io::write_atomic(&opts.out.join("summary.md"), md.as_bytes())
         .map_err(|e| e.0)?;
     labc_core::csv_io::write_atomic(
@@ -215,6 +465,112 @@ fn state_series(r: &RunResult, name: &str) -> Option<Vec<(f64, f64)>> {
     )
 }
 
+/// The unit of a built-in plant's state or input, for axis labels (`None` for a name the report
+/// does not know).
+fn unit(name: &str) -> Option<&'static str> {
+    Some(match name {
+        "x" | "y" => "m",
+        "theta" | "psi" => "rad",
+        "v" | "u" | "vc" => "m/s",
+        "w" | "r" | "wc" => "rad/s",
+        "tau_u" => "N",
+        "tau_r" => "N·m",
+        _ => return None,
+    })
+}
+
+/// The unit of the derivative of state `name` (`m/s` for a position, `m/s²` for a speed …).
+fn rate_unit(name: &str) -> Option<&'static str> {
+    Some(match unit(name)? {
+        "m" => "m/s",
+        "rad" => "rad/s",
+        "m/s" => "m/s²",
+        "rad/s" => "rad/s²",
+        _ => return None,
+    })
+}
+
+/// `name (unit)`, or the name alone.
+fn with_unit(name: &str, unit: Option<&str>) -> String {
+    match unit {
+        Some(u) => format!("{name} ({u})"),
+        None => name.to_string(),
+    }
+}
+
+/// The points of a disturbance profile from `t0` to `t1`: the pulses as steps (a vertical jump at
+/// each edge), the sines sampled finely.
+fn profile(shapes: &[&DisturbanceShape], t0: f64, t1: f64) -> Vec<(f64, f64)> {
+    let value = |t: f64| shapes.iter().map(|d| d.value(t)).sum::<f64>();
+    let mut times: Vec<f64> = Vec::new();
+    let n = 2000;
+    for k in 0..=n {
+        times.push(t0 + (t1 - t0) * k as f64 / n as f64);
+    }
+    let mut edges = Vec::new();
+    for d in shapes {
+        let (start, end) = match **d {
+            DisturbanceShape::Pulse { start, end, .. }
+            | DisturbanceShape::Sine { start, end, .. } => (start, end),
+        };
+        for e in [start, end] {
+            if e.is_finite() && e > t0 && e < t1 {
+                edges.push(e);
+            }
+        }
+    }
+    times.extend(edges.iter().copied());
+    times.sort_by(f64::total_cmp);
+    times.dedup();
+    let mut out = Vec::with_capacity(times.len() + edges.len());
+    for t in times {
+        if edges.contains(&t) {
+            // The value just before the edge, then at it.
+            let before = shapes
+                .iter()
+                .map(|d| match **d {
+                    DisturbanceShape::Pulse { value, start, end } => {
+                        if start < t && t <= end {
+                            value
+                        } else {
+                            0.0
+                        }
+                    }
+                    _ => d.value(t),
+                })
+                .sum::<f64>();
+            out.push((t, before));
+        }
+        out.push((t, value(t)));
+    }
+    out
+}
+
+/// A zoom window over the paths after the settling time, where the paths and the reference are
+/// apart the most: `[x range, y range]` around that point, or `None` when they never are apart
+/// by more than a millimetre.
+fn zoom_window(results: &[RunResult], settle: f64) -> Option<[(f64, f64); 2]> {
+    let mut worst: Option<(f64, f64, f64)> = None;
+    for r in results {
+        let t = &r.trace;
+        for ((&time, x), z) in t.time.iter().zip(&t.states).zip(&t.reference) {
+            if time < settle {
+                continue;
+            }
+            let e = (z[0] - x[t.tracked_index[0]]).hypot(z[1] - x[t.tracked_index[1]]);
+            if e.is_finite() && worst.is_none_or(|w| e > w.0) {
+                worst = Some((e, z[0], z[1]));
+            }
+        }
+    }
+    let (e, cx, cy) = worst?;
+    if e < 1e-3 {
+        return None;
+    }
+    let half = (3.0 * e).max(0.05);
+    Some([(cx - half, cx + half), (cy - half, cy + half)])
+}
+
 fn scenario_figures(s: &Scenario, results: &[RunResult], dir: &Path) -> Result<(), String> {
     let Some(first) = results.first() else {
         return Ok(());
@@ -223,7 +579,7 @@ fn scenario_figures(s: &Scenario, results: &[RunResult], dir: &Path) -> Result<(
     let name = &s.name;
     let reference = Series {
         name: "reference".into(),
-        color: plotters::style::BLACK,
+        color: figures::REFERENCE,
         points: t.reference.iter().map(|z| (z[0], z[1])).collect(),
         dashed: true,
     };
@@ -248,15 +604,20 @@ fn scenario_figures(s: &Scenario, results: &[RunResult], dir: &Path) -> Result<(
     } else {
         "trajectories"
     };
-    figures::lines(
+    // Where the lag matters (a disturbance, or a long run), a zoomed second panel after settling.
+    let zoom = if !s.disturbances().is_empty() {
+        zoom_window(results, s.settle_time())
+    } else {
+        None
+    };
+    figures::paths(
         &dir.join(stem),
         &format!("{name}: paths over the reference"),
-        "x (m)",
-        "y (m)",
+        ("x (m)", "y (m)"),
         &paths,
-        true,
+        zoom,
     )?;
-    for (i, axis) in ["x", "y"].iter().enumerate() {
+    for (i, axis) in t.tracked_names.iter().enumerate().take(2) {
         let series: Vec<Series> = results
             .iter()
             .enumerate()
@@ -271,9 +632,8 @@ fn scenario_figures(s: &Scenario, results: &[RunResult], dir: &Path) -> Result<(
             &dir.join(format!("error_{axis}")),
             &format!("{name}: e_{axis} = {axis}_ref − {axis}"),
             "t (s)",
-            &format!("e_{axis} (m)"),
+            &with_unit(&format!("e_{axis}"), unit(axis)),
             &series,
-            false,
         )?;
     }
     let groups: Vec<(String, plotters::style::RGBColor)> = results
@@ -286,64 +646,61 @@ fn scenario_figures(s: &Scenario, results: &[RunResult], dir: &Path) -> Result<(
         .iter()
         .map(|r| r.metrics.cost_after_settle)
         .collect();
-    let settle_label = format!("cost for t ≥ {} s", s.settle_time());
-    figures::bars(
+    figures::cost_bars(
         &dir.join("cost"),
         &format!("{name}: tracking cost (45), Σ ½ (e_x² + e_y²)"),
-        "cost (m²)",
         &groups,
-        &[("total cost (45)", total), (settle_label.as_str(), settled)],
+        ("total (m²)", &total),
+        (
+            &format!("for t ≥ {} s (m², log scale)", s.settle_time()),
+            &settled,
+        ),
     )?;
     if !s.disturbances().is_empty() {
-        // One series per target: the sum of its disturbances.
+        // One panel per target: the sum of its disturbances, in its own unit.
         let mut targets: Vec<DisturbanceTarget> = Vec::new();
         for d in s.disturbances() {
             if !targets.contains(&d.target) {
                 targets.push(d.target);
             }
         }
-        let series: Vec<Series> = targets
+        let end = t.time.last().copied().unwrap_or(0.0) + s.period();
+        let panels: Vec<Panel> = targets
             .iter()
             .enumerate()
             .map(|(k, &target)| {
-                let name = match target {
-                    DisturbanceTarget::Input(j) => format!(
-                        "on the command {}",
-                        t.plant_input_names.get(j).map_or("?", String::as_str)
-                    ),
-                    DisturbanceTarget::State(i) => format!(
-                        "on d{}/dt",
-                        t.state_names.get(i).map_or("?", String::as_str)
-                    ),
+                let label = match target {
+                    DisturbanceTarget::Input(j) => {
+                        let n = t.plant_input_names.get(j).map_or("?", String::as_str);
+                        with_unit(&format!("δ{n}"), unit(n))
+                    }
+                    DisturbanceTarget::State(i) => {
+                        let n = t.state_names.get(i).map_or("?", String::as_str);
+                        with_unit(&format!("δ d{n}/dt"), rate_unit(n))
+                    }
                 };
-                let points = t
-                    .time
+                let shapes: Vec<&DisturbanceShape> = s
+                    .disturbances()
                     .iter()
-                    .map(|&time| {
-                        let v: f64 = s
-                            .disturbances()
-                            .iter()
-                            .filter(|d| d.target == target)
-                            .map(|d| d.shape.value(time))
-                            .sum();
-                        (time, v)
-                    })
+                    .filter(|d| d.target == target)
+                    .map(|d| &d.shape)
                     .collect();
-                Series {
-                    name,
-                    color: color(k),
-                    points,
-                    dashed: false,
+                Panel {
+                    y_label: label.clone(),
+                    series: vec![Series {
+                        name: label,
+                        color: color(k),
+                        points: profile(&shapes, 0.0, end),
+                        dashed: false,
+                    }],
                 }
             })
             .collect();
-        figures::lines(
+        figures::panels(
             &dir.join("disturbance"),
             &format!("{name}: disturbance profile"),
             "t (s)",
-            "disturbance (input or state-rate units)",
-            &series,
-            false,
+            &panels,
         )?;
     }
     if name == "vessel" {
@@ -365,46 +722,59 @@ fn scenario_figures(s: &Scenario, results: &[RunResult], dir: &Path) -> Result<(
             "t (s)",
             "ψ (rad)",
             &heading,
-            false,
         )?;
-        let mut thrust = Vec::new();
-        for (k, r) in results.iter().enumerate() {
-            for (j, input) in r.trace.plant_input_names.iter().enumerate() {
-                thrust.push(Series {
-                    name: format!("{} {input}", r.name),
-                    color: color(2 * k + j),
-                    points: r
-                        .trace
-                        .time
-                        .iter()
-                        .zip(&r.trace.applied)
-                        .map(|(&time, u)| (time, u[j]))
-                        .collect(),
-                    dashed: j == 1,
-                });
-            }
-        }
-        figures::lines(
+        let panels: Vec<Panel> = t
+            .plant_input_names
+            .iter()
+            .enumerate()
+            .map(|(j, input)| Panel {
+                y_label: with_unit(&format!("applied {input}"), unit(input)),
+                series: results
+                    .iter()
+                    .enumerate()
+                    .map(|(k, r)| Series {
+                        name: r.name.clone(),
+                        color: color(k),
+                        points: r
+                            .trace
+                            .time
+                            .iter()
+                            .zip(&r.trace.applied)
+                            .map(|(&time, u)| (time, u[j]))
+                            .collect(),
+                        dashed: false,
+                    })
+                    .collect(),
+            })
+            .collect();
+        figures::panels(
             &dir.join("thrust"),
-            "vessel: applied surge force τ_u (N) and yaw moment τ_r (N·m)",
+            "vessel: applied surge force and yaw moment",
             "t (s)",
-            "τ_u (N), τ_r (N·m)",
-            &thrust,
-            false,
+            &panels,
         )?;
     }
     Ok(())
 }
 
-/// The gain-stability map of C2: per (tracked gain, sacrificed gain) the cost of a run, or
-/// `None` where it diverged or failed.
+/// One run of the gain map: its cost (45) and whether it converged.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GainRun {
+    /// Cost (45) of the run.
+    pub cost: f64,
+    /// Whether it ended within 5 cm of the reference.
+    pub converged: bool,
+}
+
+/// The gain-stability map of C2: per (tracked gain, sacrificed gain) the run, or `None` where it
+/// failed or diverged (a state that is not finite).
 pub struct GainMap {
     /// The gains of each axis.
     pub gains: Vec<f64>,
-    /// On the perfect model: `cost[sacrificed][tracked]`.
-    pub perfect: Vec<Vec<Option<f64>>>,
+    /// On the perfect model: `run[sacrificed][tracked]`.
+    pub perfect: Vec<Vec<Option<GainRun>>>,
     /// On the realistic plant.
-    pub realistic: Vec<Vec<Option<f64>>>,
+    pub realistic: Vec<Vec<Option<GainRun>>>,
 }
 
 /// Whether a run of the map converged: the last position error below 5 cm, every state finite.
@@ -414,9 +784,9 @@ const CONVERGED: f64 = 0.05;
 /// (`y = 0` at 0.2 m/s) for `duration` seconds (30 by default): on its **perfect model**, the
 /// Euler map `x_n+1 = x_n + T f(x_n, u_n)` its design assumes (not the continuous unicycle: on
 /// that, integrated exactly, the loop differs), unlimited; or on the **realistic plant**, the
-/// dynamic Pioneer with its command limits in the harness. The cost (45), or `None` if it
-/// diverged, failed or ended more than 5 cm off.
-pub fn gain_run(kt: f64, ks: f64, realistic: bool, duration: f64) -> Option<f64> {
+/// dynamic Pioneer with its command limits in the harness. The cost (45) and whether it ended
+/// within 5 cm of the line, or `None` if it failed or diverged.
+pub fn gain_run(kt: f64, ks: f64, realistic: bool, duration: f64) -> Option<GainRun> {
     let gains = PioneerKinematicGains {
         x: kt,
         y: kt,
@@ -427,6 +797,12 @@ pub fn gain_run(kt: f64, ks: f64, realistic: bool, duration: f64) -> Option<f64>
             .ok()?;
     let t = 0.1;
     let line = |time: f64| [0.2 * time, 0.0];
+    let run = |cost: f64, error: f64| {
+        (cost.is_finite() && error.is_finite()).then_some(GainRun {
+            cost,
+            converged: error < CONVERGED,
+        })
+    };
     if !realistic {
         let model = PioneerKinematic {};
         let mut x = [0.0, -2.2, 0.0];
@@ -445,7 +821,7 @@ pub fn gain_run(kt: f64, ks: f64, realistic: bool, duration: f64) -> Option<f64>
                 return None;
             }
         }
-        return (error < CONVERGED).then_some(cost);
+        return run(cost, error);
     }
     let reference = Planar::Line {
         start: [0.0, 0.0],
@@ -470,10 +846,7 @@ pub fn gain_run(kt: f64, ks: f64, realistic: bool, duration: f64) -> Option<f64>
     let last = trace.states.last()?;
     let z = trace.reference.last()?;
     let e = (z[0] - last[0]).hypot(z[1] - last[1]);
-    if e.is_nan() || e >= CONVERGED {
-        return None;
-    }
-    Some(metrics::compute(&trace, 0.1, 0.0).cost)
+    run(metrics::compute(&trace, 0.1, 0.0).cost, e)
 }
 
 /// The map over `size × size` gains in `[0, 0.95]`, in parallel; `tick` after each run.
@@ -488,7 +861,7 @@ pub fn gain_map(size: usize, duration: Option<f64>, tick: &(dyn Fn() + Sync)) ->
         })
         .collect();
     let duration = duration.unwrap_or(30.0).min(30.0);
-    let grid = |realistic: bool| -> Vec<Vec<Option<f64>>> {
+    let grid = |realistic: bool| -> Vec<Vec<Option<GainRun>>> {
         gains
             .par_iter()
             .map(|&ks| {
@@ -518,16 +891,24 @@ fn write_gain_map(map: &GainMap, dir: &Path) -> Result<(), String> {
             for (i, c) in row.iter().enumerate() {
                 let (kt, ks) = (map.gains[i], map.gains[j]);
                 match c {
-                    Some(c) => writeln!(csv, "{plant},{kt},{ks},true,{c:?}"),
+                    Some(c) => writeln!(csv, "{plant},{kt},{ks},{},{:?}", c.converged, c.cost),
                     None => writeln!(csv, "{plant},{kt},{ks},false,"),
                 }
                 .expect("a String");
             }
         }
+        let converged: Vec<Vec<Option<f64>>> = grid
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .map(|c| c.filter(|c| c.converged).map(|c| c.cost))
+                    .collect()
+            })
+            .collect();
         figures::heat_map(
             &dir.join(plant),
             &format!(
-                "C2 2.2 m off a line, {}: log cost (45), black = diverged",
+                "C2 2.2 m off a line, {}: cost (45)",
                 if plant == "perfect" {
                     "perfect Euler model"
                 } else {
@@ -537,14 +918,11 @@ fn write_gain_map(map: &GainMap, dir: &Path) -> Result<(), String> {
             ("tracked gain k (x, y)", "heading gain k (θ)"),
             &map.gains,
             &map.gains,
-            grid,
+            &converged,
+            "black: ended more than 5 cm off, or failed",
         )?;
     }
     labc_core::csv_io::write_atomic(&dir.join("gain-map.csv"), csv.as_bytes()).map_err(|e| e.0)
-}
-
-fn find<'a>(s: &'a ScenarioRuns, name: &str) -> Option<&'a RunResult> {
-    s.results.iter().find(|r| r.name == name)
 }
 
 /// The largest position error for `t ≥ settle` (s).
@@ -559,60 +937,98 @@ pub fn settled_max_error(r: &RunResult, settle: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// The paper's claims, checked against the runs.
+/// The paper's controllers C1–C8 of a scenario, with one measure's spread each.
+fn paper_controllers(s: &ScenarioRuns, key: fn(&Measures) -> f64) -> Vec<(String, Spread)> {
+    s.perturbed
+        .iter()
+        .filter(|p| is_paper_controller(&p.name))
+        .map(|p| (p.name.clone(), p.spread(key)))
+        .collect()
+}
+
+/// C1 … C8.
+fn is_paper_controller(name: &str) -> bool {
+    let b = name.as_bytes();
+    b.len() == 2 && b[0] == b'C' && (b'1'..=b'8').contains(&b[1])
+}
+
+/// The ranking by median, as text: `C4 9.80 (9.79–9.81) < C3 … ≈ C7 …`, `<` where the one
+/// before is clearly below (its range under the next one's), `≈` where the ranges overlap.
+fn ranking(mut v: Vec<(String, Spread)>) -> String {
+    v.sort_by(|a, b| a.1.median.total_cmp(&b.1.median));
+    let mut s = String::new();
+    for (i, (n, sp)) in v.iter().enumerate() {
+        if i > 0 {
+            s.push_str(if v[i - 1].1.beats(sp) { " < " } else { " ≈ " });
+        }
+        write!(s, "{n} {}", sp.show(1.0)).expect("a String");
+    }
+    s
+}
+
+/// Whether every one of `better` beats every one of `worse`: holds when each clearly does, fails
+/// when one of `worse` clearly beats one of `better`, a tie otherwise.
+fn all_beat(better: &[&Spread], worse: &[&Spread]) -> Outcome {
+    if better.is_empty() || worse.is_empty() {
+        return Outcome::Tie;
+    }
+    if better.iter().all(|b| worse.iter().all(|w| b.beats(w))) {
+        Outcome::Holds
+    } else if worse.iter().any(|w| better.iter().any(|b| w.beats(b))) {
+        Outcome::DoesNotHold
+    } else {
+        Outcome::Tie
+    }
+}
+
+/// The paper's claims, judged on the perturbed runs' spreads.
 pub fn claims(scenarios: &[ScenarioRuns]) -> Vec<Claim> {
     let mut out = Vec::new();
     let by_name = |n: &str| scenarios.iter().find(|s| s.name == n);
     // 1. Every controller reaches and follows the references.
     let mut worst = Vec::new();
-    let mut all = true;
+    let mut above = 0usize;
+    let mut unsure = 0usize;
     for s in scenarios.iter().filter(|s| s.name != "vessel") {
-        for r in &s.results {
-            let e = settled_max_error(r, s.settle_time);
-            all &= e < 0.1;
-            worst.push(format!("{} {}: {:.3} m", s.name, r.name, e));
+        for p in s.perturbed.iter().filter(|p| is_paper_controller(&p.name)) {
+            let e = p.spread(|m| m.settled_error);
+            if e.low >= 0.1 {
+                above += 1;
+            } else if e.high >= 0.1 {
+                unsure += 1;
+            }
+            worst.push(format!("{} {}: {} m", s.name, p.name, e.show(1.0)));
         }
     }
+    let follow = if above > 0 {
+        Outcome::DoesNotHold
+    } else if unsure > 0 {
+        Outcome::Tie
+    } else {
+        Outcome::Holds
+    };
     out.push(Claim {
         claim: "every controller reaches and follows the references (position error below 0.1 m after the settling time)".into(),
-        total: all,
-        settled: all,
+        total: follow,
+        settled: follow,
         evidence: format!("largest error after settling: {}", worst.join("; ")),
     });
-    let rank = |s: &ScenarioRuns, key: fn(&RunResult) -> f64| -> Vec<(String, f64)> {
-        let mut v: Vec<(String, f64)> = s
-            .results
-            .iter()
-            .filter(|r| r.name.starts_with('C'))
-            .map(|r| (r.name.clone(), key(r)))
-            .collect();
-        v.sort_by(|a, b| a.1.total_cmp(&b.1));
-        v
-    };
-    // The ranking as text, `C4 9.801 < C3 9.807 < …`.
-    let list = |s: &ScenarioRuns, key: fn(&RunResult) -> f64| {
-        rank(s, key)
-            .iter()
-            .map(|(n, v)| format!("{n} {v:.3}"))
-            .collect::<Vec<_>>()
-            .join(" < ")
-    };
-    let total = |r: &RunResult| r.metrics.cost;
-    let settled = |r: &RunResult| r.metrics.cost_after_settle;
+    let total = |m: &Measures| m.cost;
+    let settled = |m: &Measures| m.settled_cost;
     if let Some(eight) = by_name("eight") {
-        let best = |key| {
-            rank(eight, key)
-                .first()
-                .map(|b| b.0 == "C5")
-                .unwrap_or(false)
+        let best = |key: fn(&Measures) -> f64| {
+            let v = paper_controllers(eight, key);
+            let c5: Vec<&Spread> = v.iter().filter(|x| x.0 == "C5").map(|x| &x.1).collect();
+            let others: Vec<&Spread> = v.iter().filter(|x| x.0 != "C5").map(|x| &x.1).collect();
+            all_beat(&c5, &others)
         };
-        let rel = |key: fn(&RunResult) -> f64| -> String {
-            let c5 = find(eight, "C5").map(key);
+        let rel = |key: fn(&Measures) -> f64| -> String {
+            let c5 = eight.perturbed("C5").map(|p| p.spread(key).median);
             ["C6", "C7", "C8"]
                 .iter()
-                .filter_map(|n| Some((n, find(eight, n).map(key)?)))
+                .filter_map(|n| Some((n, eight.perturbed(n)?.spread(key).median)))
                 .map(|(n, v)| match c5 {
-                    Some(c5) => format!("{n} {:+.1} %", 100.0 * (c5 - v) / v),
+                    Some(c5) => format!("{n} {:+.0} %", 100.0 * (c5 - v) / v),
                     None => format!("{n} (no C5)"),
                 })
                 .collect::<Vec<_>>()
@@ -623,30 +1039,45 @@ pub fn claims(scenarios: &[ScenarioRuns]) -> Vec<Claim> {
             total: best(total),
             settled: best(settled),
             evidence: format!(
-                "total: {}; C5 against C6–C8: {}. After settling: {}; C5 against C6–C8: {}",
-                list(eight, total),
+                "total: {}; C5's median against C6–C8: {}. After settling: {}; C5's median against C6–C8: {}",
+                ranking(paper_controllers(eight, total)),
                 rel(total),
-                list(eight, settled),
+                ranking(paper_controllers(eight, settled)),
                 rel(settled)
             ),
         });
     }
     if let Some(sine) = by_name("sine-disturbed") {
-        let top2 = |key| {
-            let r = rank(sine, key);
-            let top: Vec<&str> = r.iter().take(2).map(|x| x.0.as_str()).collect();
-            top.contains(&"C4") && top.contains(&"C5")
+        let top2 = |key: fn(&Measures) -> f64| {
+            let v = paper_controllers(sine, key);
+            let best: Vec<&Spread> = v
+                .iter()
+                .filter(|x| x.0 == "C4" || x.0 == "C5")
+                .map(|x| &x.1)
+                .collect();
+            let others: Vec<&Spread> = v
+                .iter()
+                .filter(|x| x.0 != "C4" && x.0 != "C5")
+                .map(|x| &x.1)
+                .collect();
+            all_beat(&best, &others)
         };
-        let beat = |key: fn(&RunResult) -> f64| {
-            let labc = ["C1", "C2", "C3", "C4", "C5"]
-                .iter()
-                .filter_map(|n| find(sine, n).map(key))
-                .fold(f64::NEG_INFINITY, f64::max);
-            let lit = ["C6", "C7", "C8"]
-                .iter()
-                .filter_map(|n| find(sine, n).map(key))
-                .fold(f64::INFINITY, f64::min);
-            labc < lit
+        let beat = |key: fn(&Measures) -> f64| {
+            let v = paper_controllers(sine, key);
+            let pick = |names: &[&str]| -> Vec<Spread> {
+                v.iter()
+                    .filter(|x| names.contains(&x.0.as_str()))
+                    .map(|x| x.1)
+                    .collect()
+            };
+            let (labc, lit) = (
+                pick(&["C1", "C2", "C3", "C4", "C5"]),
+                pick(&["C6", "C7", "C8"]),
+            );
+            all_beat(
+                &labc.iter().collect::<Vec<_>>(),
+                &lit.iter().collect::<Vec<_>>(),
+            )
         };
         out.push(Claim {
             claim: "under disturbances (sine-disturbed), C4 and C5 track best".into(),
@@ -654,31 +1085,55 @@ pub fn claims(scenarios: &[ScenarioRuns]) -> Vec<Claim> {
             settled: top2(settled),
             evidence: format!(
                 "total: {}; after settling: {}",
-                list(sine, total),
-                list(sine, settled)
+                ranking(paper_controllers(sine, total)),
+                ranking(paper_controllers(sine, settled))
             ),
         });
         out.push(Claim {
             claim: "under disturbances, every one of C1–C5 beats every one of C6–C8".into(),
             total: beat(total),
             settled: beat(settled),
-            evidence:
-                "the largest cost of C1–C5 against the smallest of C6–C8, in the ranking above"
-                    .into(),
+            evidence: "every range of C1–C5 against every range of C6–C8, in the ranking above"
+                .into(),
         });
     }
     out
 }
 
-fn yes(b: bool) -> &'static str {
-    if b {
-        "holds"
-    } else {
-        "does not hold"
+/// The table of one scenario's measures (medians with their 5–95 % ranges).
+fn scenario_table(sc: &ScenarioRuns) -> String {
+    let mut s = format!(
+        "| controller | cost (45) | cost t ≥ {0} s | max error t ≥ {0} s (m) | ρ | saturated (%) | saturated t ≥ {0} s (%) | effort | chatter | failed runs |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        sc.settle_time
+    );
+    for p in &sc.perturbed {
+        let rho = sc
+            .rho(&p.name)
+            .map_or("–".to_string(), |r| format!("{r:.3}"));
+        writeln!(
+            s,
+            "| {} | {} | {} | {} | {rho} | {} | {} | {} | {} | {} |",
+            p.name,
+            p.spread(|m| m.cost).show(1.0),
+            p.spread(|m| m.settled_cost).show(1.0),
+            p.spread(|m| m.settled_error).show(1.0),
+            p.spread(|m| m.saturated).show(100.0),
+            p.spread(|m| m.saturated_after).show(100.0),
+            p.spread(|m| m.effort).show(1.0),
+            p.spread(|m| m.chatter).show(1.0),
+            p.failed
+        )
+        .expect("a String");
     }
+    s
 }
 
-fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> String {
+fn summary_md(
+    scenarios: &[ScenarioRuns],
+    claims: &[Claim],
+    map: &GainMap,
+    opts: &PaperOptions,
+) -> String {
     let mut s = String::from(
         "# labc paper: the paper's experiments on the realistic plants\n\n\
          Robot scenarios: the true plant is the dynamic Pioneer 3-DX (with laser) with its command \
@@ -686,11 +1141,30 @@ fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> St
          T = 0.1 s, starting at rest at the origin. The cost (45) is Σ ½ (e_x² + e_y²) over the \
          samples; the total is dominated by the first seconds from the 1.4 m initial error, where \
          every controller is limited by the speed saturation, so the cost after settling is shown \
-         beside it. Each scenario's folder holds its time series, its own summary and its figures.\n\n",
+         beside it. Each scenario's folder holds its nominal run's time series, its own summary \
+         and its figures.\n\n",
     );
+    writeln!(
+        s,
+        "Every number below is the median over {} perturbed runs of the scenario (seed {}), with its 5–95 % range in parentheses, printed to the digits that range supports: the true plant's parameters ×[1 ± {p} %], the initial position ± {} m and heading ± {} rad, each disturbance's size ×[1 ± {p} %] and its phase (a pulse shifted by up to {p} % of its length, a sine by up to {} rad). A ranking whose ranges overlap is a tie. ρ is the spectral radius of a LABC design's closed loop on its own model (see the last section); saturated is the share of the samples at which a command was clipped, and chatter the mean jump of the clipped command per sample after settling, relative to its limit.\n",
+        opts.runs,
+        opts.seed,
+        opts.spread,
+        opts.spread,
+        round3(opts.spread * std::f64::consts::PI),
+        p = round3(100.0 * opts.spread),
+    )
+    .expect("a String");
     s.push_str("## The paper's claims here\n\n| claim | on the total cost | after settling |\n|---|---|---|\n");
     for c in claims {
-        writeln!(s, "| {} | {} | {} |", c.claim, yes(c.total), yes(c.settled)).expect("a String");
+        writeln!(
+            s,
+            "| {} | {} | {} |",
+            c.claim,
+            c.total.name(),
+            c.settled.name()
+        )
+        .expect("a String");
     }
     s.push('\n');
     for c in claims {
@@ -698,62 +1172,27 @@ fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> St
     }
     for sc in scenarios {
         writeln!(s, "\n## {}\n", sc.name).expect("a String");
-        let names = sc
-            .results
-            .first()
-            .map(|r| r.trace.tracked_names.clone())
-            .unwrap_or_default();
-        write!(
-            s,
-            "| controller | cost (45) | cost t ≥ {} s |",
-            sc.settle_time
-        )
-        .expect("a String");
-        for n in &names {
-            write!(s, " IAE {n} (m·s) |").expect("a String");
-        }
-        s.push_str(" max error (m) | effort | saturated | mean step (µs) | max step (µs) |\n|---|");
-        for _ in 0..(names.len() + 7) {
-            s.push_str("---:|");
-        }
-        s.push('\n');
-        for r in &sc.results {
-            let m = &r.metrics;
-            write!(
-                s,
-                "| {} | {:.4} | {:.4} |",
-                r.name, m.cost, m.cost_after_settle
-            )
-            .expect("a String");
-            for v in &m.iae {
-                write!(s, " {v:.3} |").expect("a String");
-            }
-            writeln!(
-                s,
-                " {:.3} | {:.4} | {:.1} % | {:.2} | {:.2} |",
-                m.max_error,
-                m.effort,
-                100.0 * m.saturated_fraction,
-                m.mean_step_seconds * 1e6,
-                m.max_step_seconds * 1e6
-            )
-            .expect("a String");
-        }
-        if let Some(c5) = find(sc, "C5") {
+        s.push_str(&scenario_table(sc));
+        if let Some(c5) = sc.perturbed("C5") {
+            let key = |m: &Measures| m.cost;
             let rel: Vec<String> = ["C6", "C7", "C8"]
                 .iter()
-                .filter_map(|n| find(sc, n).map(|r| (n, r)))
+                .filter_map(|n| sc.perturbed(n).map(|r| (n, r)))
                 .map(|(n, r)| {
+                    let (a, b) = (c5.spread(key), r.spread(key));
+                    let (sa, sb) = (c5.spread(|m| m.settled_cost), r.spread(|m| m.settled_cost));
                     format!(
-                        "{n}: {:+.1} % total, {:+.1} % after settling",
-                        100.0 * (c5.metrics.cost - r.metrics.cost) / r.metrics.cost,
-                        100.0 * (c5.metrics.cost_after_settle - r.metrics.cost_after_settle)
-                            / r.metrics.cost_after_settle
+                        "{n}: {:+.0} % total{}, {:+.0} % after settling{}",
+                        100.0 * (a.median - b.median) / b.median,
+                        tie_note(&a, &b),
+                        100.0 * (sa.median - sb.median) / sb.median,
+                        tie_note(&sa, &sb)
                     )
                 })
                 .collect();
             if !rel.is_empty() {
-                writeln!(s, "\nC5's cost relative to {}.", rel.join("; ")).expect("a String");
+                writeln!(s, "\nC5's median cost relative to {}.", rel.join("; "))
+                    .expect("a String");
             }
         }
         let figs = if sc.name == "vessel" {
@@ -763,7 +1202,12 @@ fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> St
         } else {
             "trajectories, error_x, error_y, cost"
         };
-        writeln!(s, "\nFigures (`{}/`, SVG and PNG): {figs}.", sc.name).expect("a String");
+        writeln!(
+            s,
+            "\nFigures of the nominal run (`{}/`, SVG and PNG): {figs}.",
+            sc.name
+        )
+        .expect("a String");
         let stem = if sc.name == "vessel" {
             "path"
         } else {
@@ -772,15 +1216,20 @@ fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> St
         writeln!(s, "\n![{}]({}/{stem}.png)", sc.name, sc.name).expect("a String");
     }
     s.push_str("\n## Gain-stability map of C2\n\n");
-    let count = |g: &Vec<Vec<Option<f64>>>| g.iter().flatten().filter(|c| c.is_some()).count();
+    let count = |g: &Vec<Vec<Option<GainRun>>>| {
+        g.iter()
+            .flatten()
+            .filter(|c| c.is_some_and(|c| c.converged))
+            .count()
+    };
     let total = map.gains.len() * map.gains.len();
-    let below = |g: &Vec<Vec<Option<f64>>>| {
+    let below = |g: &Vec<Vec<Option<GainRun>>>| {
         let (mut ok, mut n) = (0, 0);
         for (j, row) in g.iter().enumerate() {
             for (i, c) in row.iter().enumerate() {
                 if map.gains[j] <= map.gains[i] + 1e-12 {
                     n += 1;
-                    ok += usize::from(c.is_some());
+                    ok += usize::from(c.is_some_and(|c| c.converged));
                 }
             }
         }
@@ -790,12 +1239,12 @@ fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> St
     let (rb, rn) = below(&map.realistic);
     writeln!(
         s,
-        "C2 from 2.2 m off a straight line at 0.2 m/s, 30 s, gains in [0, 0.95] (x = y = tracked, θ = heading); a run converges when its last position error is below 5 cm. The perfect model is the Euler map the design assumes; the realistic plant the dynamic robot with its limits in the harness. Perfect model: {} of {total} converge, {pb} of the {pn} with heading gain ≤ tracked gain. Realistic plant: {} of {total}, {rb} of {rn}. `labc tune` searches inside heading gain ≤ tracked gain.\n\n![perfect](gain-map/perfect.png)\n![realistic](gain-map/realistic.png)",
+        "C2 from 2.2 m off a straight line at 0.2 m/s, 30 s, gains in [0, 0.95] (x = y = tracked, θ = heading); a run converges when its last position error is below 5 cm (black cells: it did not). The perfect model is the Euler map the design assumes; the realistic plant the dynamic robot with its limits in the harness. Perfect model: {} of {total} converge, {pb} of the {pn} with heading gain ≤ tracked gain. Realistic plant: {} of {total}, {rb} of {rn}. `gain-map.csv` holds every cell's cost.\n\n![perfect](gain-map/perfect.png)\n![realistic](gain-map/realistic.png)",
         count(&map.perfect),
         count(&map.realistic)
     )
     .expect("a String");
-    s.push_str("\n\n## Stability of the LABC designs on their own models\n\nEach LABC controller's closed loop on its own design model (the Euler map for an Euler design, the model's flow with the command held otherwise), at the scenario's gains, linearised about a straight line at the reference's initial speed (`labc check` gives the details). ρ is the spectral radius: below 1 a small error decays by about ρ per sample, above 1 it grows. For the Euler designs, ρ on the model's flow (`labc check --flow`) says how the design fares on the continuous plant its Euler map approximates. The realistic plants' limits bound an unstable loop; its commands then saturate.\n\n| scenario | controller | ρ | verdict | slowest mode in | ρ on the flow |\n|---|---|---:|---|---|---:|\n");
+    s.push_str("\n\n## Stability of the LABC designs on their own models\n\nEach LABC controller's closed loop on its own design model (the Euler map for an Euler design, the model's flow with the command held otherwise), at the scenario's gains, linearised about a straight line at the reference's initial speed (`labc check` gives the details). ρ is the spectral radius: below 1 a small error decays by about ρ per sample, above 1 it grows. For the Euler designs, ρ on the model's flow (`labc check --flow`) says how the design fares on the continuous plant its Euler map approximates. `labc tune` keeps both at or below 0.97; a design that no gain of its range brings there is reported infeasible in its scenario file and keeps documented gains.\n\n| scenario | controller | ρ | verdict | slowest mode in | ρ on the flow |\n|---|---|---:|---|---|---:|\n");
     for sc in scenarios {
         for (name, r) in &sc.stability {
             match r {
@@ -814,27 +1263,79 @@ fn summary_md(scenarios: &[ScenarioRuns], claims: &[Claim], map: &GainMap) -> St
     s
 }
 
+/// `v` to three significant digits.
+fn round3(v: f64) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    let scale = 10f64.powi(2 - v.abs().log10().floor() as i32);
+    (v * scale).round() / scale
+}
+
+/// ` (a tie)` when the two ranges overlap.
+fn tie_note(a: &Spread, b: &Spread) -> &'static str {
+    if a.beats(b) || b.beats(a) {
+        ""
+    } else {
+        " (a tie)"
+    }
+}
+
 fn summary_csv(scenarios: &[ScenarioRuns]) -> String {
-    let mut s = String::from(
-        "scenario,controller,cost,cost_after_settle,iae_x,iae_y,max_error,effort,saturated_fraction,mean_step_us,max_step_us\n",
-    );
+    type Measure = (&'static str, fn(&Measures) -> f64);
+    let measures: [Measure; 7] = [
+        ("cost", |m| m.cost),
+        ("cost_after_settle", |m| m.settled_cost),
+        ("max_error_after_settle", |m| m.settled_error),
+        ("saturated_fraction", |m| m.saturated),
+        ("saturated_after_settle", |m| m.saturated_after),
+        ("effort", |m| m.effort),
+        ("chatter", |m| m.chatter),
+    ];
+    let mut s = String::from("scenario,controller,rho,rho_flow");
+    for (m, _) in &measures {
+        write!(s, ",{m},{m}_median,{m}_p5,{m}_p95").expect("a String");
+    }
+    s.push_str(",iae_x,iae_y,max_error,mean_step_us,failed_runs\n");
     for sc in scenarios {
-        for r in &sc.results {
+        for (r, p) in sc.results.iter().zip(&sc.perturbed) {
+            let stab = sc
+                .stability
+                .iter()
+                .find(|(n, _)| *n == r.name)
+                .and_then(|(_, s)| s.as_ref().ok());
+            let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:?}"));
+            write!(
+                s,
+                "{},{},{},{}",
+                sc.name,
+                r.name,
+                opt(stab.map(|s| s.0)),
+                opt(stab.and_then(|s| s.2))
+            )
+            .expect("a String");
+            let nominal = Measures::of(r, sc.settle_time);
+            for (_, f) in &measures {
+                let sp = p.spread(*f);
+                write!(
+                    s,
+                    ",{:?},{:?},{:?},{:?}",
+                    f(&nominal),
+                    sp.median,
+                    sp.low,
+                    sp.high
+                )
+                .expect("a String");
+            }
             let m = &r.metrics;
             writeln!(
                 s,
-                "{},{},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?},{:?}",
-                sc.name,
-                r.name,
-                m.cost,
-                m.cost_after_settle,
+                ",{:?},{:?},{:?},{:?},{}",
                 m.iae.first().copied().unwrap_or(f64::NAN),
                 m.iae.get(1).copied().unwrap_or(f64::NAN),
                 m.max_error,
-                m.effort,
-                m.saturated_fraction,
                 m.mean_step_seconds * 1e6,
-                m.max_step_seconds * 1e6
+                p.failed
             )
             .expect("a String");
         }
@@ -845,23 +1346,98 @@ fn summary_csv(scenarios: &[ScenarioRuns]) -> String {
 fn console_table(scenarios: &[ScenarioRuns], claims: &[Claim]) -> String {
     let mut s = String::new();
     for sc in scenarios {
-        writeln!(s, "{}", sc.name).expect("a String");
-        for r in &sc.results {
+        writeln!(
+            s,
+            "{} (medians over the perturbed runs, 5–95 % range)",
+            sc.name
+        )
+        .expect("a String");
+        for p in &sc.perturbed {
             writeln!(
                 s,
-                "  {:<13} cost (45) {:>12.4}   t ≥ {:>3} s {:>10.4}   max error {:.3} m",
-                r.name,
-                r.metrics.cost,
+                "  {:<24} cost (45) {:<24} t ≥ {:>3} s {}",
+                p.name,
+                p.spread(|m| m.cost).show(1.0),
                 sc.settle_time,
-                r.metrics.cost_after_settle,
-                r.metrics.max_error
+                p.spread(|m| m.settled_cost).show(1.0),
             )
             .expect("a String");
         }
     }
     s.push_str("claims (total / after settling):\n");
     for c in claims {
-        writeln!(s, "  {} / {}: {}", yes(c.total), yes(c.settled), c.claim).expect("a String");
+        writeln!(
+            s,
+            "  {} / {}: {}",
+            c.total.name(),
+            c.settled.name(),
+            c.claim
+        )
+        .expect("a String");
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_spread_prints_the_digits_its_range_supports() {
+        let s = Spread {
+            median: 9.8012,
+            low: 9.71,
+            high: 9.93,
+        };
+        assert_eq!(s.show(1.0), "9.8 (9.7–9.9)");
+        let s = Spread {
+            median: 0.012345,
+            low: 0.0118,
+            high: 0.0129,
+        };
+        assert_eq!(s.show(1.0), "0.0123 (0.0118–0.0129)");
+        // No spread: four significant digits.
+        let s = Spread::of(&[9.80153; 5]);
+        assert_eq!(s.show(1.0), "9.802");
+        // Percentages.
+        let s = Spread {
+            median: 0.035,
+            low: 0.03,
+            high: 0.04,
+        };
+        assert_eq!(s.show(100.0), "3.5 (3.0–4.0)");
+        // No "-0".
+        let s = Spread {
+            median: -0.0001,
+            low: -0.3,
+            high: 0.3,
+        };
+        assert_eq!(s.show(1.0), "0.0 (-0.3–0.3)");
+    }
+
+    #[test]
+    fn overlapping_ranges_are_ties() {
+        let a = Spread {
+            median: 1.0,
+            low: 0.9,
+            high: 1.1,
+        };
+        let b = Spread {
+            median: 1.05,
+            low: 1.0,
+            high: 1.2,
+        };
+        let c = Spread {
+            median: 2.0,
+            low: 1.9,
+            high: 2.1,
+        };
+        assert_eq!(all_beat(&[&a], &[&b]), Outcome::Tie);
+        assert_eq!(all_beat(&[&a, &b], &[&c]), Outcome::Holds);
+        assert_eq!(all_beat(&[&c], &[&a]), Outcome::DoesNotHold);
+        assert_eq!(
+            ranking(vec![("B".into(), b), ("C".into(), c), ("A".into(), a)]),
+            "A 1.0 (0.9–1.1) ≈ B 1.1 (1.0–1.2) < C 2.0 (1.9–2.1)"
+        );
+    }
 }

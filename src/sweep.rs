@@ -8,7 +8,8 @@
 //! - the initial position moved by up to `spread` metres in x and y and the initial heading
 //!   (`theta` or `psi`) by up to `spread` radians;
 //! - every disturbance's size (`value` or `amplitude`) scaled by a factor in
-//!   `[1 − spread, 1 + spread]`,
+//!   `[1 − spread, 1 + spread]`, and its phase moved: a sine's by up to `spread · π` rad, a
+//!   pulse with a start and an end shifted in time by up to `spread` times its length,
 //!
 //! all uniform. Every controller of the file runs on each draw; a run fails when the controller
 //! errs or the plant diverges, or when it ends more than 1 m off the reference. The runs go in
@@ -74,8 +75,8 @@ impl Stream {
     }
 }
 
-/// The scenario text of draw `r`.
-fn draw(doc: &DocumentMut, names: &[&str], r: usize, opts: &SweepOptions) -> String {
+/// The scenario text of draw `r` of `doc`, whose true plant has the parameters `names`.
+pub fn draw(doc: &DocumentMut, names: &[&str], r: usize, opts: &SweepOptions) -> String {
     let mut d = doc.clone();
     let mut rng = Stream(opts.seed ^ (r as u64).wrapping_mul(0x2545_f491_4f6c_dd1d));
     let s = opts.spread;
@@ -117,9 +118,73 @@ fn draw(doc: &DocumentMut, names: &[&str], r: usize, opts: &SweepOptions) -> Str
                     t[key] = value(v * f);
                 }
             }
+            let num = |t: &toml_edit::Table, key: &str| {
+                t.get(key)
+                    .and_then(|v| v.as_value())
+                    .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+            };
+            let shift = rng.unit();
+            if t.get("kind").and_then(|k| k.as_str()) == Some("sine") {
+                let phase = num(t, "phase").unwrap_or(0.0);
+                t["phase"] = value(phase + s * std::f64::consts::PI * shift);
+            } else if let (Some(a), Some(b)) = (num(t, "start"), num(t, "end")) {
+                let dt = s * (b - a) * shift;
+                t["start"] = value(a + dt);
+                t["end"] = value(b + dt);
+            }
         }
     }
     d.to_string()
+}
+
+/// The controllers' names and, per draw, per controller, a run's summary (`None`: it failed).
+pub type Draws<T> = (Vec<String>, Vec<Vec<Option<T>>>);
+
+/// Every controller's run on each of the `opts.runs` draws of the scenario `text` (read from
+/// `path`), in parallel: per draw, per controller in file order, `summarise` of its run, or
+/// `None` when it failed (the controller erred or the plant diverged); `tick` after each draw.
+/// Returns the controllers' names and the draws.
+///
+/// # Errors
+/// A text that does not parse, or a spread outside `[0, 1)`.
+pub fn run_draws<T: Send>(
+    text: &str,
+    path: &Path,
+    opts: &SweepOptions,
+    summarise: &(dyn Fn(&crate::scenario::RunResult) -> T + Sync),
+    tick: &(dyn Fn() + Sync),
+) -> Result<Draws<T>, String> {
+    if !(0.0..1.0).contains(&opts.spread) {
+        return Err(format!("spread {} must lie in [0, 1)", opts.spread));
+    }
+    let nominal = Scenario::parse(text, path).map_err(|e| e.to_string())?;
+    let names = nominal.plant_parameter_names();
+    let params: Vec<&str> = names.iter().map(String::as_str).collect();
+    let doc: DocumentMut = text
+        .parse()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let controllers = nominal.controller_names_all();
+    let runs = (0..opts.runs)
+        .into_par_iter()
+        .map(|r| {
+            let text = draw(&doc, &params, r, opts);
+            let out = match Scenario::parse(&text, path) {
+                Ok(mut s) => {
+                    if let Some(d) = opts.duration {
+                        let _ = s.set_duration(d);
+                    }
+                    s.run_all()
+                        .into_iter()
+                        .map(|(_, r)| r.ok().map(|r| summarise(&r)))
+                        .collect()
+                }
+                Err(_) => controllers.iter().map(|_| None).collect(),
+            };
+            tick();
+            out
+        })
+        .collect();
+    Ok((controllers, runs))
 }
 
 /// Runs the sweep of the scenario file at `path`; `tick` after each draw.
@@ -135,43 +200,19 @@ pub fn sweep(
         return Err(format!("spread {} must lie in [0, 1)", opts.spread));
     }
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let nominal = Scenario::parse(&text, path).map_err(|e| e.to_string())?;
-    let names = nominal.plant_parameter_names();
-    let params: Vec<&str> = names.iter().map(String::as_str).collect();
-    let doc: DocumentMut = text
-        .parse()
-        .map_err(|e| format!("{}: {e}", path.display()))?;
-    let runs: Vec<Vec<(String, Option<f64>)>> = (0..opts.runs)
-        .into_par_iter()
-        .map(|r| {
-            let text = draw(&doc, &params, r, opts);
-            let out = match Scenario::parse(&text, path) {
-                Ok(mut s) => {
-                    if let Some(d) = opts.duration {
-                        let _ = s.set_duration(d);
-                    }
-                    s.run_all()
-                        .into_iter()
-                        .map(|(name, r)| {
-                            let cost = r.ok().and_then(|r| {
-                                let t = &r.trace;
-                                let (x, z) = (t.states.last()?, t.reference.last()?);
-                                let e = (z[0] - x[t.tracked_index[0]])
-                                    .hypot(z[1] - x[t.tracked_index[1]]);
-                                (e <= 1.0 && r.metrics.cost.is_finite()).then_some(r.metrics.cost)
-                            });
-                            (name, cost)
-                        })
-                        .collect()
-                }
-                Err(_) => Vec::new(),
-            };
-            tick();
-            out
-        })
-        .collect();
-    let mut out: Vec<ControllerSweep> = nominal
-        .controller_names_all()
+    let (names, runs) = run_draws(
+        &text,
+        path,
+        opts,
+        &|r| {
+            let t = &r.trace;
+            let (x, z) = (t.states.last()?, t.reference.last()?);
+            let e = (z[0] - x[t.tracked_index[0]]).hypot(z[1] - x[t.tracked_index[1]]);
+            (e <= 1.0 && r.metrics.cost.is_finite()).then_some(r.metrics.cost)
+        },
+        tick,
+    )?;
+    let mut out: Vec<ControllerSweep> = names
         .into_iter()
         .map(|name| ControllerSweep {
             name,
@@ -180,8 +221,8 @@ pub fn sweep(
         })
         .collect();
     for run in &runs {
-        for c in out.iter_mut() {
-            match run.iter().find(|(n, _)| *n == c.name).and_then(|x| x.1) {
+        for (c, cost) in out.iter_mut().zip(run) {
+            match cost.flatten() {
                 Some(v) => c.costs.push(v),
                 None => c.failed += 1,
             }

@@ -1,24 +1,40 @@
-//! `labc paper` on shortened scenarios writes every promised file (PNG figures decode, SVG
-//! figures parse, CSVs have their documented columns), its cost (45) is what the written time
-//! series give, and the harness's RK4 integration of the true plant agrees with an adaptive
-//! eighth-order solver (ode_solvers' DOP853 at tolerances 1e-10 relative, 1e-12 absolute) on the paper's scenarios.
+//! `labc paper` on shortened scenarios writes every promised file (PNG figures decode and are not
+//! blank, SVG figures parse, CSVs have their documented columns), its cost (45) is what the
+//! written time series give, its perturbed runs are reproducible by seed and with a spread of 0
+//! are the nominal run, every LABC row prints its ρ, the figures' legends show the series'
+//! colours outside the data, the costs after settling are on a log axis, and the harness's RK4
+//! integration of the true plant agrees with an adaptive eighth-order solver (ode_solvers'
+//! DOP853 at tolerances 1e-10 relative, 1e-12 absolute) on the paper's scenarios.
 
 use labc::paper::{run, PaperOptions, SCENARIOS};
 use labc::scenario::Scenario;
 use ode_solvers::{Dop853, OutputType, SVector, System};
 use std::path::{Path, PathBuf};
 
-fn report(dir: &str) -> (PathBuf, labc::paper::PaperReport) {
+fn options(dir: &str) -> PaperOptions {
     let out = std::env::temp_dir().join(format!("labc-paper-{}-{dir}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let opts = PaperOptions {
-        out: out.clone(),
+    PaperOptions {
         duration: Some(12.0),
         map_size: 3,
         progress: false,
-    };
+        runs: 4,
+        ..PaperOptions::new(out)
+    }
+}
+
+fn report(dir: &str) -> (PathBuf, labc::paper::PaperReport) {
+    let opts = options(dir);
     let r = run(&opts).unwrap();
-    (out, r)
+    (opts.out, r)
+}
+
+/// The controllers of every paper scenario.
+fn controllers() -> usize {
+    SCENARIOS
+        .iter()
+        .map(|(n, t)| Scenario::parse(t, Path::new(n)).unwrap().controller_count())
+        .sum()
 }
 
 fn check_png(path: &Path) {
@@ -72,14 +88,24 @@ fn the_report_has_every_file_and_its_costs_are_the_series() {
     // The time series: documented columns, and the reported cost (45) recomputed from them.
     let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
     let mut rows = summary.lines();
-    assert_eq!(
-        rows.next().unwrap(),
-        "scenario,controller,cost,cost_after_settle,iae_x,iae_y,max_error,effort,saturated_fraction,mean_step_us,max_step_us"
-    );
+    let mut header = "scenario,controller,rho,rho_flow".to_string();
+    for m in [
+        "cost",
+        "cost_after_settle",
+        "max_error_after_settle",
+        "saturated_fraction",
+        "saturated_after_settle",
+        "effort",
+        "chatter",
+    ] {
+        header += &format!(",{m},{m}_median,{m}_p5,{m}_p95");
+    }
+    header += ",iae_x,iae_y,max_error,mean_step_us,failed_runs";
+    assert_eq!(rows.next().unwrap(), header);
     let mut checked = 0;
     for row in rows {
         let f: Vec<&str> = row.split(',').collect();
-        let (scenario, controller, cost) = (f[0], f[1], f[2].parse::<f64>().unwrap());
+        let (scenario, controller, cost) = (f[0], f[1], f[4].parse::<f64>().unwrap());
         let csv =
             std::fs::read_to_string(out.join(scenario).join(format!("{controller}.csv"))).unwrap();
         let mut lines = csv.lines();
@@ -107,15 +133,216 @@ fn the_report_has_every_file_and_its_costs_are_the_series() {
         );
         checked += 1;
     }
-    assert_eq!(checked, 9 + 9 + 2);
+    assert_eq!(checked, controllers());
     assert_eq!(report.scenarios.len(), 3);
     // The claims are stated in the summary from the numbers.
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     for c in &report.claims {
         assert!(md.contains(&c.claim), "{}", c.claim);
     }
-    assert!(md.contains("C5's cost relative to C6"));
+    assert!(md.contains("C5's median cost relative to C6"));
     assert!(md.contains("![eight](eight/trajectories.png)"));
+    // Every LABC row of the scenario tables prints its ρ, the others a dash.
+    for sc in &report.scenarios {
+        let section = md
+            .split(&format!("\n## {}\n", sc.name))
+            .nth(1)
+            .unwrap()
+            .split("\n## ")
+            .next()
+            .unwrap();
+        for p in &sc.perturbed {
+            let row = section
+                .lines()
+                .find(|l| l.starts_with(&format!("| {} |", p.name)))
+                .unwrap_or_else(|| panic!("{}: no row for {}", sc.name, p.name));
+            let rho = row.split('|').nth(5).unwrap().trim();
+            if sc.stability.iter().any(|(n, _)| *n == p.name) {
+                let v: f64 = rho
+                    .parse()
+                    .unwrap_or_else(|_| panic!("{} {}: ρ `{rho}`", sc.name, p.name));
+                assert_eq!(
+                    Some(v),
+                    sc.rho(&p.name).map(|r| (r * 1000.0).round() / 1000.0)
+                );
+            } else {
+                assert_eq!(rho, "–", "{row}");
+            }
+        }
+    }
+}
+
+/// The polylines of an SVG figure: `(stroke, stroke width, first point)`.
+fn polylines(path: &Path) -> Vec<(String, String, (f64, f64))> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    doc.descendants()
+        .filter(|n| n.has_tag_name("polyline"))
+        .map(|n| {
+            let points = n.attribute("points").unwrap_or("");
+            let first = points.split_whitespace().next().unwrap_or("0,0");
+            let (x, y) = first.split_once(',').unwrap();
+            (
+                n.attribute("stroke").unwrap_or("").to_string(),
+                n.attribute("stroke-width").unwrap_or("").to_string(),
+                (x.parse().unwrap(), y.parse().unwrap()),
+            )
+        })
+        .collect()
+}
+
+/// Every text of an SVG figure.
+fn texts(path: &Path) -> Vec<(String, (f64, f64))> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    doc.descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .map(|n| {
+            let at = |a: &str| n.attribute(a).and_then(|v| v.parse().ok()).unwrap_or(0.0);
+            (
+                n.text().unwrap_or("").trim().to_string(),
+                (at("x"), at("y")),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_figures_read_legends_outside_the_data_log_costs_and_clean_labels() {
+    let (out, report) = report("figures");
+    let hex = |c: plotters::style::RGBColor| format!("#{:02X}{:02X}{:02X}", c.0, c.1, c.2);
+    for sc in &report.scenarios {
+        let path_stem = if sc.name == "vessel" {
+            "path"
+        } else {
+            "trajectories"
+        };
+        let mut line_figures = vec![path_stem, "error_x", "error_y"];
+        if sc.name == "vessel" {
+            line_figures.extend(["heading", "thrust"]);
+        }
+        // The controllers' colours in file order, then the reference's on the path figure.
+        let expected: Vec<String> = (0..sc.results.len())
+            .map(|k| hex(labc::figures::color(k)))
+            .collect();
+        for f in line_figures {
+            let svg = out.join(&sc.name).join(format!("{f}.svg"));
+            let lines = polylines(&svg);
+            // Data lines (width 2) lie left of the legend column, the swatches (width 3) in it.
+            let legend: Vec<&(String, String, (f64, f64))> =
+                lines.iter().filter(|l| l.1 == "3").collect();
+            let data: Vec<&(String, String, (f64, f64))> =
+                lines.iter().filter(|l| l.1 == "2").collect();
+            assert!(legend.iter().all(|l| l.2 .0 >= 700.0), "{}", svg.display());
+            assert!(data.iter().all(|l| l.2 .0 < 700.0), "{}", svg.display());
+            let mut swatches: Vec<String> = Vec::new();
+            for l in &legend {
+                if !swatches.contains(&l.0) {
+                    swatches.push(l.0.clone());
+                }
+            }
+            let mut want = expected.clone();
+            if f == path_stem {
+                want.push(hex(labc::figures::REFERENCE));
+            }
+            assert_eq!(swatches, want, "{}: legend colours", svg.display());
+            let mut drawn: Vec<String> = data.iter().map(|l| l.0.clone()).collect();
+            drawn.sort();
+            drawn.dedup();
+            let mut sorted = want.clone();
+            sorted.sort();
+            assert_eq!(drawn, sorted, "{}: series colours", svg.display());
+        }
+        // The costs after settling on a log axis: its labels are successive powers of ten.
+        let cost = texts(&out.join(&sc.name).join("cost.svg"));
+        let powers: Vec<i32> = cost
+            .iter()
+            .filter_map(|(t, _)| t.strip_prefix("1e").and_then(|k| k.parse().ok()))
+            .collect();
+        assert!(powers.len() >= 2, "{}: {cost:?}", sc.name);
+        assert!(powers.windows(2).all(|w| w[1] == w[0] + 1), "{powers:?}");
+    }
+    // Every figure: no "-0.0" label, no double space, one-line axis labels.
+    let mut svgs = Vec::new();
+    for entry in walk(&out) {
+        if entry.extension().is_some_and(|e| e == "svg") {
+            svgs.push(entry);
+        }
+    }
+    assert!(svgs.len() >= 18, "{svgs:?}");
+    for svg in &svgs {
+        check_png(&svg.with_extension("png"));
+        for (t, _) in texts(svg) {
+            let negative_zero = t.starts_with("-0")
+                && t.trim_start_matches('-')
+                    .chars()
+                    .all(|c| c == '0' || c == '.');
+            assert!(!negative_zero, "{}: tick `{t}`", svg.display());
+            assert!(!t.contains("  "), "{}: `{t}`", svg.display());
+            assert!(!t.contains('\n'), "{}: `{t}`", svg.display());
+        }
+    }
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
+
+#[test]
+fn perturbed_runs_are_reproducible_by_seed_and_with_no_spread_the_nominal_run() {
+    // The table without its wall-clock column (step times are not reproducible).
+    let csv = |opts: &PaperOptions| {
+        run(opts).unwrap();
+        let text = std::fs::read_to_string(opts.out.join("summary.csv")).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        let clock = header.iter().position(|h| *h == "mean_step_us").unwrap();
+        text.lines()
+            .map(|l| {
+                let mut f: Vec<&str> = l.split(',').collect();
+                f.remove(clock);
+                f.join(",")
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    };
+    let a = csv(&options("seed-a"));
+    let b = csv(&options("seed-b"));
+    assert_eq!(a, b);
+    let c = csv(&PaperOptions {
+        seed: 2,
+        ..options("seed-c")
+    });
+    assert_ne!(a, c);
+    // Spread 0: every perturbed run is the nominal one, so each median and percentile is it.
+    let zero = csv(&PaperOptions {
+        spread: 0.0,
+        ..options("spread-zero")
+    });
+    let mut lines = zero.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let mut rows = 0;
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        for (i, h) in header.iter().enumerate() {
+            for suffix in ["_median", "_p5", "_p95"] {
+                if let Some(m) = h.strip_suffix(suffix) {
+                    let nominal = header.iter().position(|x| *x == m).unwrap();
+                    assert_eq!(f[i], f[nominal], "{} {}: {h}", f[0], f[1]);
+                }
+            }
+        }
+        rows += 1;
+    }
+    assert_eq!(rows, controllers());
 }
 
 /// The dynamic Pioneer (14) with a command held over each period.
@@ -197,7 +424,8 @@ fn the_documented_gain_region_of_c2_converges_on_its_perfect_model() {
     // gain. Outside it the perfect model's (the Euler map's) loop diverges.
     let map = labc::paper::gain_map(6, None, &|| {});
     for (j, row) in map.perfect.iter().enumerate() {
-        for (i, cost) in row.iter().enumerate() {
+        for (i, run) in row.iter().enumerate() {
+            let cost = run.filter(|r| r.converged);
             let (kt, ks) = (map.gains[i], map.gains[j]);
             // Inside the region, deadbeat on both aside.
             if ks <= kt + 1e-12 && kt > 0.0 {
@@ -209,7 +437,9 @@ fn the_documented_gain_region_of_c2_converges_on_its_perfect_model() {
         }
     }
     // The known case: deadbeat tracking with heading gain 0.3 diverges on the Euler map.
-    assert!(labc::paper::gain_run(0.0, 0.3, false, 30.0).is_none());
-    assert!(labc::paper::gain_run(0.0, 0.95, false, 30.0).is_none());
-    assert!(labc::paper::gain_run(0.2, 0.1, false, 30.0).is_some());
+    let converged =
+        |kt, ks| labc::paper::gain_run(kt, ks, false, 30.0).is_some_and(|r| r.converged);
+    assert!(!converged(0.0, 0.3));
+    assert!(!converged(0.0, 0.95));
+    assert!(converged(0.2, 0.1));
 }
