@@ -384,30 +384,9 @@ labc::labc_model! {
     cascade = predictive;
 }
 
-labc::labc_model! {
-    /// The surface vessel of `labc_models::Vessel`, predictive cascade: its sway is a circular
-    /// prediction (ten fixed-point passes).
-    pub struct BenchShipPredictive;
-    params { m11, m22, m33, d11, d22, d33 }
-    states { x, y, psi, u, v, r }
-    inputs { tau_u, tau_r }
-    dynamics {
-        der(x) = u * cos(psi) - v * sin(psi);
-        der(y) = u * sin(psi) + v * cos(psi);
-        der(psi) = r;
-        der(u) = (m22 * v * r - d11 * u + tau_u) / m11;
-        der(v) = (-m11 * u * r - d22 * v) / m22;
-        der(r) = ((m11 - m22) * u * v - d33 * r + tau_r) / m33;
-    }
-    tracked { x, y }
-    sacrificed { psi, u, r }
-    internal { v }
-    cascade = predictive;
-}
-
 /// The predictive (lead-shifted) step against the per-step one of the same plant, for the lag
-/// rover, the dynamic Pioneer and the vessel (whose circular prediction takes fixed-point
-/// passes), on the same states and references (the predictive step's `z_ref,n+2 …` extrapolated
+/// rover, the dynamic Pioneer and the vessel (whose circular prediction takes three passes with a
+/// Newton step between them), on the same states and references (the predictive step's `z_ref,n+2 …` extrapolated
 /// along the line through `z_ref,n` and `z_ref,n+1`).
 fn predictive_table(s: &[Sample]) {
     use labc_models::{PioneerDynamicPredictiveController, PioneerDynamicPredictiveGains};
@@ -453,16 +432,9 @@ fn predictive_table(s: &[Sample]) {
     let v = Vessel::NOMINAL;
     let mut vp = VesselController::new(v, VesselGains::uniform(0.8), T, Extrapolation::First)
         .expect("valid");
-    let mut vq = BenchShipPredictiveController::new(
-        BenchShipPredictive {
-            m11: v.m11,
-            m22: v.m22,
-            m33: v.m33,
-            d11: v.d11,
-            d22: v.d22,
-            d33: v.d33,
-        },
-        BenchShipPredictiveGains::uniform(0.8),
+    let mut vq = labc_models::VesselPredictiveController::new(
+        v.predictive(),
+        labc_models::VesselPredictiveGains::uniform(0.8),
         T,
         Extrapolation::First,
     )
@@ -534,7 +506,7 @@ fn predictive_table(s: &[Sample]) {
         tdq / tdp
     );
     println!(
-        "| vessel (10 passes) | {tvp:.2} | {tvq:.2} | {:.2} |",
+        "| vessel (3 passes, Newton) | {tvp:.2} | {tvq:.2} | {:.2} |",
         tvq / tvp
     );
 }

@@ -219,8 +219,11 @@ fn main() -> ExitCode {
                     ExitCode::from(1)
                 }
                 Ok(t) => {
-                    let values: Vec<String> =
+                    let mut values: Vec<String> =
                         t.values.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+                    if values.is_empty() {
+                        values.push("its gains as the file has them".into());
+                    }
                     print_out(&format!(
                         "{} ({}): {} after {} runs; training cost (45) {:.4} -> {:.4}; {}; wrote {}\n",
                         t.controller,

@@ -377,6 +377,9 @@ pub enum ControllerSpec {
     LabcDynamicPredictive(LabcSpec),
     /// The Euler LABC controller generated from the surface vessel.
     LabcVessel(LabcSpec),
+    /// The predictive (lead-shifted) Euler LABC controller of the surface vessel
+    /// (`VesselPredictive`; it reads the references three samples ahead).
+    LabcVesselPredictive(LabcSpec),
     /// C8: Kanayama et al. 1990.
     Kanayama {
         /// Output name.
@@ -730,6 +733,7 @@ impl ControllerSpec {
                 | ControllerSpec::LabcDynamic(_)
                 | ControllerSpec::LabcDynamicPredictive(_)
                 | ControllerSpec::LabcVessel(_)
+                | ControllerSpec::LabcVesselPredictive(_)
         )
     }
 
@@ -752,6 +756,9 @@ impl ControllerSpec {
                 Some((l, "LABC Euler, predictive cascade, dynamic Pioneer (14)"))
             }
             ControllerSpec::LabcVessel(l) => Some((l, "LABC Euler, surface vessel")),
+            ControllerSpec::LabcVesselPredictive(l) => {
+                Some((l, "LABC Euler, predictive cascade, surface vessel"))
+            }
             ControllerSpec::Kanayama { .. }
             | ControllerSpec::PointAhead { .. }
             | ControllerSpec::Vfo { .. }
@@ -1847,6 +1854,21 @@ fn build_unconstrained(
                 |g, e| VesselController::new(Vessel::NOMINAL, g, t, e),
             )
             .map_err(gains)?,
+        ControllerSpec::LabcVesselPredictive(l) => l
+            .build(
+                labc_models::VesselPredictiveGains::NAMES,
+                labc_models::VesselPredictiveGains::from_array,
+                labc_models::VesselPredictiveController::DEFAULT_EXTRAPOLATION,
+                |g, e| {
+                    labc_models::VesselPredictiveController::new(
+                        Vessel::NOMINAL.predictive(),
+                        g,
+                        t,
+                        e,
+                    )
+                },
+            )
+            .map_err(gains)?,
         ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
             let d = KanayamaGains::default();
             let g = KanayamaGains {
@@ -1923,6 +1945,10 @@ impl Design {
             )?,
             ControllerSpec::LabcVessel(_) => builtin(
                 Vessel::LABC_DECLARATION,
+                Vessel::NOMINAL.param_values().to_vec(),
+            )?,
+            ControllerSpec::LabcVesselPredictive(_) => builtin(
+                labc_models::VesselPredictive::LABC_DECLARATION,
                 Vessel::NOMINAL.param_values().to_vec(),
             )?,
             _ => {

@@ -24,8 +24,11 @@
 //!     [`SATURATED_BOUND`] (5 %) of the samples saturated, and the chatter index
 //!     ([`labc_core::metrics`]) at most [`CHATTER_BOUND`] (0.05).
 //!
-//!   The search starts from the file's gains. When they do not meet the constraints, seeded
-//!   uniform draws over the ranges are tried first until one does, and the search starts there.
+//!   The search starts from the file's gains. When they do not meet the constraints, it first
+//!   looks for a point that does: Nelder–Mead on how far a candidate is from them (the sum of
+//!   what ρ, the saturated fraction and the chatter index exceed their bounds by,
+//!   [`Evaluation::shortfall`]) from the file's gains, then from seeded uniform draws over the
+//!   ranges when a search stalls; the cost is minimised from the first point that does.
 //!   When no candidate of the whole budget meets them, the design is reported infeasible with
 //!   the reason (the smallest ρ found and where its slowest mode lives, or the least
 //!   saturation, or the least chatter), and its gains are left as the file has them.
@@ -205,6 +208,16 @@ pub fn parameters(
 /// point where `f` is `+∞` (or NaN) is never moved to: that is how the constrained objective
 /// rejects a candidate.
 pub fn nelder_mead(f: &mut dyn FnMut(&[f64]) -> f64, x0: &[f64], budget: usize) -> (Vec<f64>, f64) {
+    nelder_mead_until(f, x0, budget, f64::NEG_INFINITY)
+}
+
+/// [`nelder_mead`], stopping as soon as a value at or below `enough` is found.
+pub fn nelder_mead_until(
+    f: &mut dyn FnMut(&[f64]) -> f64,
+    x0: &[f64],
+    budget: usize,
+    enough: f64,
+) -> (Vec<f64>, f64) {
     let d = x0.len();
     let clamp = |x: Vec<f64>| -> Vec<f64> { x.into_iter().map(|v| v.clamp(0.0, 1.0)).collect() };
     let mut evals = 0;
@@ -237,6 +250,9 @@ pub fn nelder_mead(f: &mut dyn FnMut(&[f64]) -> f64, x0: &[f64], budget: usize) 
     }
     while evals < budget {
         simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+        if simplex[0].1 <= enough {
+            break;
+        }
         let worst = simplex[d].clone();
         let centroid: Vec<f64> = (0..d)
             .map(|k| simplex[..d].iter().map(|s| s.0[k]).sum::<f64>() / d as f64)
@@ -325,6 +341,35 @@ impl Evaluation {
             saturated: f64::NAN,
             chatter: f64::NAN,
             violation: Some(why),
+        }
+    }
+
+    /// How far it is from meeting the constraints: the sum of what ρ, the saturated fraction and
+    /// the chatter index exceed their bounds by (0 when it meets them), `+∞` when it could not
+    /// be analysed or run.
+    pub fn shortfall(&self) -> f64 {
+        if self.feasible() {
+            return 0.0;
+        }
+        let over = |v: f64, bound: f64| {
+            if v.is_finite() {
+                (v - bound).max(0.0)
+            } else {
+                0.0
+            }
+        };
+        let rho = self.rho.as_ref().map_or(0.0, |r| over(r.0, RHO_BOUND));
+        let total = rho + over(self.saturated, SATURATED_BOUND) + over(self.chatter, CHATTER_BOUND);
+        let unexplained = self.violation.as_deref().is_some_and(|v| {
+            v.starts_with("not analysed")
+                || v.starts_with("refused")
+                || v.starts_with("the training run failed")
+                || v == "no run"
+        });
+        if unexplained || total == 0.0 {
+            f64::INFINITY
+        } else {
+            total
         }
     }
 
@@ -757,9 +802,10 @@ pub fn tune_with(
     let params = parameters(&kind, opts.objective, &groups.1)
         .ok_or_else(|| format!("controller `{name}`: the tuner does not know kind `{kind}`"))?;
     let start = current(table, &params, labc, &groups);
+    // The values the file gives (a key it leaves out takes the kind's default).
     let file_values: Vec<(String, f64)> = values_of(&params, &start, labc, &groups)
         .into_iter()
-        .map(|(k, v)| (k.clone(), file_value(table, &k, labc).unwrap_or(v)))
+        .filter_map(|(k, _)| Some((k.clone(), file_value(table, &k, labc)?)))
         .collect();
     let training_scenario =
         Scenario::parse(&training.to_string(), path).map_err(|e| e.to_string())?;
@@ -777,14 +823,17 @@ pub fn tune_with(
         circles,
     };
     let mut log: Vec<Evaluation> = Vec::new();
-    let evaluate = |values: &[(String, f64)], log: &mut Vec<Evaluation>| -> f64 {
+    // `None`: the file's gains as they are (keys it leaves out at their defaults).
+    let evaluate = |values: Option<&[(String, f64)]>, log: &mut Vec<Evaluation>| -> f64 {
         tick();
         let mut d = training.clone();
-        apply(
-            controller_table(&mut d, name).expect("found above"),
-            values,
-            labc,
-        );
+        if let Some(values) = values {
+            apply(
+                controller_table(&mut d, name).expect("found above"),
+                values,
+                labc,
+            );
+        }
         let e = judge.evaluate(&d.to_string(), log.is_empty());
         let v = if e.feasible() || (opts.objective == Objective::Paper && e.cost.is_finite()) {
             e.cost
@@ -795,22 +844,41 @@ pub fn tune_with(
         v
     };
     // The file's gains as they are.
-    let before_cost = evaluate(&file_values, &mut log);
+    let before_cost = evaluate(None, &mut log);
     let before = log[0].clone();
     // Where the search starts: the file's gains when they meet the constraints, else the first
-    // seeded draw that does.
+    // point that does, found by minimising how far a candidate is from them (Nelder–Mead from the
+    // file's gains, then from seeded draws when a search stalls).
     let mut from = start.clone();
     let mut from_cost = before_cost;
     let mut rng = Stream(opts.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x5eed);
+    let mut origin = start.clone();
     while !from_cost.is_finite() && log.len() < opts.budget {
-        let x: Vec<f64> = params.iter().map(|_| 0.5 * (rng.unit() + 1.0)).collect();
-        from_cost = evaluate(&values_of(&params, &x, labc, &groups), &mut log);
-        from = x;
+        let mut found: Option<(Vec<f64>, f64)> = None;
+        let left = opts.budget - log.len();
+        nelder_mead_until(
+            &mut |x| {
+                let cost = evaluate(Some(&values_of(&params, x, labc, &groups)), &mut log);
+                if cost.is_finite() && found.is_none() {
+                    found = Some((x.to_vec(), cost));
+                }
+                log.last().map_or(f64::INFINITY, Evaluation::shortfall)
+            },
+            &origin,
+            left,
+            0.0,
+        );
+        if let Some((x, cost)) = found {
+            from = x;
+            from_cost = cost;
+        } else {
+            origin = params.iter().map(|_| 0.5 * (rng.unit() + 1.0)).collect();
+        }
     }
     let (best, best_cost) = if from_cost.is_finite() && log.len() < opts.budget {
         let left = opts.budget - log.len();
         let (x, v) = nelder_mead(
-            &mut |x| evaluate(&values_of(&params, x, labc, &groups), &mut log),
+            &mut |x| evaluate(Some(&values_of(&params, x, labc, &groups)), &mut log),
             &from,
             left,
         );
@@ -824,7 +892,9 @@ pub fn tune_with(
     };
     let evaluations = log.len();
     let feasible = best_cost.is_finite();
-    let (values, after) = if !feasible || before_cost <= best_cost {
+    // The file's gains stay (as its text has them) unless the search found better ones.
+    let keep = !feasible || before_cost <= best_cost;
+    let (values, after) = if keep {
         (file_values.clone(), before.clone())
     } else {
         let v = values_of(&params, &best, labc, &groups);
@@ -862,7 +932,7 @@ pub fn tune_with(
             after.describe()
         ),
     };
-    if infeasible.is_none() {
+    if !keep {
         apply(table, &values, labc);
     }
     if let Some(mut key) = table.key_mut("name") {

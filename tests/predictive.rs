@@ -494,17 +494,31 @@ fn the_interpreter_is_the_compiled_predictive_controller() {
     );
 }
 
-/// The ship's circular prediction by fixed-point passes: ten of them (the default), the first from
-/// the previous command. Linearised about a line its loop's ρ is the floor of its sway dynamics,
-/// 0.8, at gains 0.5 and 0.7 (k at 0.9), where the per-step design of the same ship is unstable;
-/// on its perfect Euler model it tracks a line; the interpreter is the compiled step to the bit.
+/// The ship's circular prediction by passes with a Newton step between them: three (the
+/// default), the first from the previous command. Linearised about a line its loop's ρ is the
+/// fixed point's already (the same with 2, 3 and 30 passes, where plain fixed-point passes need
+/// ten): the floor of its sway dynamics, 0.8, at gains 0.5 and 0.7 (k at 0.9), where the per-step
+/// design of the same ship is unstable; on its perfect Euler model it tracks a line; from the same
+/// memory its command is the converged fixed point's (30 passes) to 1e-11 once it tracks (to 1e-3
+/// in the start-up transient from 0.5 m off); the interpreter is the compiled step to the bit.
 #[test]
-fn the_ships_circular_prediction_takes_fixed_point_passes() {
+fn the_ships_circular_prediction_takes_newton_steps() {
     use labc::stability::{ClosedLoop, Nominal, Settings};
     let source = include_str!("predictive.rs");
     let d = labc::codegen::derive_source(source, Some("Ship")).unwrap();
     let program = &d.controller.as_ref().unwrap().program;
-    assert_eq!(program.passes, labc::codegen::lower::FIXED_POINT_PASSES);
+    assert_eq!(program.passes, labc::codegen::lower::NEWTON_PASSES);
+    assert!(program.newton);
+    let with_passes = |n: usize| {
+        let text = source.replacen(
+            "    cascade = predictive;\n}\n\nconst T",
+            &format!("    cascade = predictive;\n    passes = {n};\n}}\n\nconst T"),
+            1,
+        );
+        assert_ne!(text, source);
+        labc::codegen::derive_source(&text, Some("Ship")).unwrap()
+    };
+    let (two, thirty) = (with_passes(2), with_passes(30));
     let per_step = labc::codegen::with_other_cascade(&d).unwrap();
     let params = SHIP.param_values().to_vec();
     for (k, floor) in [(0.5, 0.8), (0.7, 0.8), (0.9, 0.9)] {
@@ -523,7 +537,13 @@ fn the_ships_circular_prediction_takes_fixed_point_passes() {
                 .spectral_radius
         };
         let (a, b) = (rho(&d), rho(&per_step));
-        assert!((a - floor).abs() < 2e-3, "k = {k}: predictive ρ = {a}");
+        // A repeated eigenvalue at k = 0.9 is split by about 1e-5 in the computation.
+        assert!((a - floor).abs() < 1e-4, "k = {k}: predictive ρ = {a}");
+        let (a2, a30) = (rho(&two), rho(&thirty));
+        assert!(
+            (a - a30).abs() < 1e-4 && (a2 - a30).abs() < 1e-4,
+            "{a2} {a} {a30}"
+        );
         assert!(b > 1.0, "k = {k}: per-step ρ = {b}");
     }
     // Tracking a line on its perfect Euler model, from 0.5 m off it.
@@ -541,9 +561,14 @@ fn the_ships_circular_prediction_takes_fixed_point_passes() {
     assert_eq!(commands.len(), 600);
     let last = e[599].iter().fold(0.0_f64, |a, v| a.max(v.abs()));
     assert!(last < 1e-9, "{last:e}");
-    // The interpreter runs the same ten passes, to the bit.
+    // The interpreter runs the same passes, to the bit; thirty passes (the converged fixed point)
+    // give the same command.
     let mut interp =
         labc::codegen::interpret::Interpreter::new(&d.model, program, &params, &[0.7; 5], T, None)
+            .unwrap();
+    let p30 = &thirty.controller.as_ref().unwrap().program;
+    let mut converged =
+        labc::codegen::interpret::Interpreter::new(&thirty.model, p30, &params, &[0.7; 5], T, None)
             .unwrap();
     let mut c =
         ShipController::new(SHIP, ShipGains::uniform(0.7), T, Extrapolation::First).unwrap();
@@ -561,6 +586,7 @@ fn the_ships_circular_prediction_takes_fixed_point_passes() {
             )
             .unwrap();
         let mut b = vec![0.0; 2];
+        let memory = interp.memory();
         interp
             .step_ahead_into(&x, &r, &rn, &[], &ahead.concat(), &[], &mut b)
             .unwrap();
@@ -569,6 +595,18 @@ fn the_ships_circular_prediction_takes_fixed_point_passes() {
             b.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
             "step {n}"
         );
+        let mut f = vec![0.0; 2];
+        converged.set_memory(&memory);
+        converged
+            .step_ahead_into(&x, &r, &rn, &[], &ahead.concat(), &[], &mut f)
+            .unwrap();
+        // From the same memory (the first step's holds aside): close during the start-up, where
+        // three passes stop short of a far fixed point, the same once it tracks.
+        let bound = if n < 50 { 1e-3 } else { 1e-11 };
+        for (a, f) in a.iter().zip(&f).filter(|_| n > 0) {
+            let d = (a - f).abs() / a.abs().max(1.0);
+            assert!(d <= bound, "step {n}: {a} against {f} from thirty passes");
+        }
         let mut dx = vec![0.0; 6];
         Model::derivative(&SHIP, &x, &a, &mut dx);
         x = x.iter().zip(&dx).map(|(a, d)| a + T * d).collect();
@@ -615,22 +653,25 @@ fn the_predictive_closed_loop_has_the_spectral_radius_of_its_gain() {
 
 /// On the realistic robot (the paper's eight: the dynamic-model plant with the velocity limits,
 /// from 1.41 m off the path), the predictive design of the dynamic Pioneer beside the per-step
-/// one (its tuned gains) and C4: it settles onto the eight as closely, saturating its commands far
-/// less often. Prints the cost, peak commands and saturated fraction of each.
+/// one and C4 at the gains the unconstrained search (`labc tune --objective paper`) gives them:
+/// it settles onto the eight as closely, saturating its commands far less often. Prints the cost,
+/// peak commands and saturated fraction of each.
 #[test]
 fn on_the_realistic_robot_the_predictive_design_saturates_less() {
     use labc::scenario::Scenario;
     let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/eight.toml"));
     let mut text = std::fs::read_to_string(path).unwrap();
     text.push_str(
-        "\n[[controller]]\nname = \"predictive\"\nkind = \"labc-dynamic-predictive\"\ngains = { x = 0.7, y = 0.7, theta = 0.0, v = 0.0, w = 0.0 }\n",
+        "\n[[controller]]\nname = \"predictive\"\nkind = \"labc-dynamic-predictive\"\ngains = { x = 0.7, y = 0.7, theta = 0.0, v = 0.0, w = 0.0 }\n\
+         \n[[controller]]\nname = \"per-step\"\nkind = \"labc-dynamic\"\nextrapolation = \"first\"\ngains = { x = 0.5336, y = 0.5336, theta = 0.0, v = 0.0, w = 0.0 }\n\
+         \n[[controller]]\nname = \"C4-unconstrained\"\nkind = \"labc-c4\"\ngains = { x = 4.661, y = 4.661, theta = 10.45, v = 10.45, w = 10.45 }\n",
     );
     let mut s = Scenario::parse(&text, path).unwrap();
     s.retain("predictive");
     let mut s2 = Scenario::parse(&text, path).unwrap();
-    s2.retain("LABC-dynamic");
+    s2.retain("per-step");
     let mut s3 = Scenario::parse(&text, path).unwrap();
-    s3.retain("C4");
+    s3.retain("C4-unconstrained");
     let run = |s: &mut Scenario| s.run().unwrap().remove(0);
     let (p, d, c4) = (run(&mut s), run(&mut s2), run(&mut s3));
     for r in [&p, &d, &c4] {
@@ -657,9 +698,9 @@ fn on_the_realistic_robot_the_predictive_design_saturates_less() {
 }
 
 /// Started at rest on the eight itself (the realistic robot, its limits), the predictive design
-/// stays within 0.1 m of the reference, while the per-step design with its tuned gains (ρ = 1.53
-/// on its model) falls into a metre-wide cycle it never leaves, and C4 swings 1.4 m out before it
-/// settles.
+/// stays within 0.1 m of the reference, while the per-step design with the gains of the
+/// unconstrained search (ρ = 1.53 on its model) falls into a metre-wide cycle it never leaves, and
+/// C4 with its unconstrained gains swings 1.4 m out before it settles.
 #[test]
 fn started_on_the_eight_the_predictive_design_stays_on_it() {
     use labc::scenario::Scenario;

@@ -68,7 +68,10 @@ fn tuning_lowers_the_training_cost_and_writes_the_gains_back() {
     let after = std::fs::read_to_string(&path).unwrap();
     // Still a scenario, with the tuned gains and their provenance.
     let s = Scenario::parse(&after, &path).unwrap();
-    assert_eq!(s.controller_count(), 9);
+    assert_eq!(
+        s.controller_count(),
+        Scenario::parse(&before, &path).unwrap().controller_count()
+    );
     assert!(after.contains("# Gains tuned by `labc tune --controller C2 --budget 30`"));
     let gains: Vec<&str> = after
         .lines()

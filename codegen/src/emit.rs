@@ -370,6 +370,9 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::Ahead(i, k) => format!("rh{i}_{k}"),
         Role::Predicted(i, k) => format!("xp{i}_{k}"),
         Role::Recalled(i, k) => format!("ezm{i}_{k}"),
+        Role::Guess(j, k, p) => format!("gs{j}_{k}_{p}"),
+        Role::NewtonStep(c, p) => format!("nst{c}_{p}"),
+        Role::Tangent(n) => format!("tan{n}"),
     };
     // A predictive design solves a block at several samples: each instance's locals carry its
     // number (no other name contains `_s`).

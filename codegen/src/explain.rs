@@ -487,10 +487,16 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
                 "predictive design (cascade = predictive): it reads r_n … r_n+{}; each block aims at the sample it reaches, from the model's predictions, and its decisions are kept, not extrapolated:",
                 p.preview()
             );
-            if p.passes > 1 {
+            if p.passes > 1 && p.newton {
                 let _ = writeln!(
                     out,
-                    "  a circular prediction (a state this step's command moves where no decision places it): {} fixed-point passes over the step, the first from the previous command (`passes = N`)",
+                    "  a circular prediction (a state this step's command moves where no decision places it): {} passes over the step, the first from the previous command, each but the last followed by a Newton step on the circular inputs (the pass's derivative by forward-mode tangents; `passes = N`)",
+                    p.passes
+                );
+            } else if p.passes > 1 {
+                let _ = writeln!(
+                    out,
+                    "  a circular prediction (a state this step's command moves where no decision places it): {} fixed-point passes over the step, the first from the previous command (a statement on the circular chain has no tangent, so no Newton step; `passes = N`)",
                     p.passes
                 );
             }

@@ -21,7 +21,7 @@ use crate::model::{ExtrapolationOrder, LeastSquaresAt, Model};
 use std::collections::{HashMap, HashSet};
 
 mod predictive;
-pub use predictive::FIXED_POINT_PASSES;
+pub use predictive::{FIXED_POINT_PASSES, NEWTON_PASSES};
 
 /// A local value of the controller step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -95,6 +95,14 @@ pub enum Role {
     /// The decision `z̄_ez,n+k` of state `i` made at an earlier step and recalled (predictive
     /// design).
     Recalled(usize, usize),
+    /// The guess of input `j` at `n + k` a pass over a predictive step with a circular
+    /// prediction starts from (the previous command, or the last Newton step), pass `p`.
+    Guess(usize, usize, usize),
+    /// The Newton step of circular input `c` after pass `p`.
+    NewtonStep(usize, usize),
+    /// A forward-mode tangent (a derivative of a pass along one of its guesses), numbered in
+    /// order of definition.
+    Tangent(usize),
 }
 
 /// A local's role and the arena variable that stands for it in expressions.
@@ -456,6 +464,9 @@ pub struct Program {
     /// The passes over the step: more than 1 for a predictive design with a circular
     /// prediction (its fixed-point passes, `passes = N`), else 1.
     pub passes: usize,
+    /// Whether each pass but the last is followed by a Newton step on the circular inputs (the
+    /// derivative of the pass by forward-mode tangents), not a plain fixed-point update.
+    pub newton: bool,
     /// How many samples ahead of `z_ref,n` the step reads: 1 for the per-step design, at least
     /// `λ₁ + 1` for a predictive one (more where a later step's plan needs them).
     preview: usize,
@@ -1717,9 +1728,9 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
         .predictive
         .map(|_| crate::cascade::structure(model, plan))
         .filter(|s| s.lambda1 > 0);
-    let (mut fifo, mut passes, mut preview) = (Vec::new(), 1, 1);
+    let (mut fifo, mut passes, mut newton, mut preview) = (Vec::new(), 1, false, 1);
     if let Some(structure) = &structure {
-        (fifo, passes, preview) = lw.predictive(structure)?;
+        (fifo, passes, newton, preview) = lw.predictive(structure)?;
     } else {
         for (li, level) in plan.levels.iter().enumerate() {
             let b_node = lw.row_targets(li + 1, level, rule);
@@ -1759,6 +1770,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
         fifo,
         lead: structure.map(|s| s.lambda1),
         passes,
+        newton,
         preview,
         keeps_command: false,
     };

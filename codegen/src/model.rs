@@ -60,8 +60,9 @@ pub struct DesignSpec {
     /// Where `cascade = predictive` was asked for: the lead-shifted design of the cascade
     /// (`per_step`, the paper's design, is the default).
     pub predictive: Option<proc_macro2::Span>,
-    /// `passes = N`: the fixed-point passes of a predictive design with a circular prediction
-    /// (default [`crate::lower::FIXED_POINT_PASSES`]).
+    /// `passes = N`: the passes of a predictive design with a circular prediction (default
+    /// [`crate::lower::NEWTON_PASSES`], or [`crate::lower::FIXED_POINT_PASSES`] where no Newton
+    /// step is taken).
     pub passes: Option<usize>,
 }
 

@@ -210,6 +210,8 @@ pub struct ClosedLoop {
     nt: usize,
     tracked: Vec<usize>,
     euler: bool,
+    /// An Euler design (analysed on its Euler map, or on the flow with `on_flow`).
+    euler_design: bool,
     continuous: bool,
     accel: bool,
     /// The reference samples beyond `z_ref,n+1` the step reads (a predictive design's `λ₁`).
@@ -485,6 +487,7 @@ impl ClosedLoop {
             nt: code.tracked().len(),
             tracked: code.tracked().to_vec(),
             euler: program.discretization() == "euler" && !s.on_flow,
+            euler_design: program.discretization() == "euler",
             continuous: program.continuous(),
             accel: program.reads_accelerations(),
             ahead: program.ahead(),
@@ -687,30 +690,58 @@ impl ClosedLoop {
 
     /// The steady motion along `nominal` at sample 0: `z*` with `map(z*) = z* + shift`, found by
     /// Newton's method (least-squares steps, so that an uncontrolled marginal mode does not stop
-    /// it) from a 40-sample simulation of the loop started on the line.
+    /// it) from a simulation of the loop (40 samples, or two laps of a circle) started at rest on
+    /// the line with its decided angles along it (an Euler design on its Euler map even when it
+    /// is analysed on the flow).
     ///
     /// # Errors
     /// When the controller fails along the way or the iteration finds no steady motion (a
     /// design model that is not invariant along the line has none).
     pub fn steady(&mut self, nominal: &Nominal) -> Result<Vec<f64>, String> {
+        // Started with the decided angles (a heading) along the line, else at 0: an unstable
+        // loop's simulation diverges, and which start leaves it nearest a steady motion varies.
+        let along = match *nominal {
+            Nominal::Line { heading, .. } => heading,
+            Nominal::Circle { .. } => 0.0,
+        };
+        match self.steady_from(nominal, along) {
+            Err(_) if along != 0.0 => self.steady_from(nominal, 0.0),
+            found => found,
+        }
+    }
+
+    /// [`ClosedLoop::steady`] from the line's start at rest, the decided angles at `angle`.
+    fn steady_from(&mut self, nominal: &Nominal, angle: f64) -> Result<Vec<f64>, String> {
         let shift = self.shift(nominal);
         // Start: the plant on the line at rest, the controller's memory filled by stepping it;
         // the sample closest to a steady motion (the smallest residual) starts Newton's method.
         let mut sim = self.plain.clone();
         sim.reset();
         let mut x = vec![0.0; self.nx];
+        for &i in self.angles.iter().filter(|&&i| i < self.nx) {
+            x[i] = angle;
+        }
         let accel = vec![0.0; self.shape().accel];
         let mut z: Vec<f64> = Vec::new();
         let mut best = f64::INFINITY;
         nominal.check(self.nt)?;
         let lap = nominal.samples(self.period);
         let warmup = 40.max(2 * lap);
+        // An Euler design warms up on its Euler map even when it is analysed on the flow: the
+        // two steady motions differ by little, and the start from rest, far from steady, is what
+        // the design is made for (on the flow it can blow up before it settles).
         for n in 0..warmup {
             let refs = self.references(nominal, n);
             let mut u = vec![0.0; self.model.input_names().len()];
             sim.step_ahead_into(&x, &refs.0, &refs.1, &accel, &refs.2, &[], &mut u)
                 .map_err(|e| format!("the controller fails on its design model: {e}"))?;
-            let x_next = plant_step(&self.model, self.euler, self.period, &x, &u);
+            let x_next = plant_step(
+                &self.model,
+                self.euler || self.euler_design,
+                self.period,
+                &x,
+                &u,
+            );
             if x_next.iter().any(|v| !v.is_finite() || v.abs() > 1e6) {
                 break;
             }

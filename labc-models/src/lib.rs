@@ -63,4 +63,7 @@ pub use pioneer::{
     PioneerKinematicIntegralIntegralGains, PioneerTrapezoidal, PioneerTrapezoidalController,
     PioneerTrapezoidalGains, COMMAND_LIMITS,
 };
-pub use vessel::{Vessel, VesselController, VesselGains, VESSEL_LIMITS};
+pub use vessel::{
+    Vessel, VesselController, VesselGains, VesselPredictive, VesselPredictiveController,
+    VesselPredictiveGains, VESSEL_LIMITS,
+};

@@ -40,7 +40,61 @@ labc_model! {
     crate = ::labc_core;
 }
 
+labc_model! {
+    /// The surface vessel of [`Vessel`] with the predictive (lead-shifted) Euler design of the
+    /// same three levels: its controller [`VesselPredictiveController`] aims the x, y rows at
+    /// `n + 3` from the model's prediction of the position at `n + 2` (the first sample at which
+    /// this step's moment can still turn the heading), the ψ and u rows at `n + 2` and `n + 1`,
+    /// the r row at `n + 1`, and keeps its past decisions instead of extrapolating them. The
+    /// sway two samples ahead depends on this step's own decisions (a circular prediction): it
+    /// is solved by fixed-point passes from the previous command. It reads the references up to
+    /// `z_ref,n+3` (`PREVIEW = 3`).
+    ///
+    /// Stability (`labc check`, on this Euler model with [`Vessel::NOMINAL`], linearised about a
+    /// line): ρ is the larger of the gains and the floor of the sway's own decay,
+    /// `1 − T d22 / (m22 − m11) = 0.8` at T = 0.1 s, which no design of this kind moves; the
+    /// per-step design [`Vessel`] is stable only from uniform gains of about 0.95.
+    pub struct VesselPredictive;
+    params { m11, m22, m33, d11, d22, d33 }
+    states { x, y, psi, u, v, r }
+    inputs { tau_u, tau_r }
+    dynamics {
+        der(x) = u * cos(psi) - v * sin(psi);
+        der(y) = u * sin(psi) + v * cos(psi);
+        der(psi) = r;
+        der(u) = (m22 * v * r - d11 * u + tau_u) / m11;
+        der(v) = (-m11 * u * r - d22 * v) / m22;
+        der(r) = ((m11 - m22) * u * v - d33 * r + tau_r) / m33;
+    }
+    tracked { x, y }
+    sacrificed { psi, u, r }
+    internal { v }
+    discretization = euler;
+    cascade = predictive;
+    crate = ::labc_core;
+}
+
 impl Vessel {
+    /// The same parameters for the predictive design [`VesselPredictive`].
+    pub fn predictive(self) -> VesselPredictive {
+        let Vessel {
+            m11,
+            m22,
+            m33,
+            d11,
+            d22,
+            d33,
+        } = self;
+        VesselPredictive {
+            m11,
+            m22,
+            m33,
+            d11,
+            d22,
+            d33,
+        }
+    }
+
     /// A model ship: m11 = 200 kg, m22 = 250 kg, m33 = 80 kg·m², d11 = 70 kg/s, d22 = 100 kg/s,
     /// d33 = 50 kg·m²/s.
     pub const NOMINAL: Vessel = Vessel {

@@ -187,9 +187,14 @@ fn main() {
                 }
                 #[doc = #model_doc]
                 #[allow(unused_variables, unused_mut)]
-                pub fn #macro_fn(p: &[f64], k: f64, period: f64, ki: f64) -> Box<dyn labc::Controller> {
+                pub fn #macro_fn(p: &[f64], k: &[f64], period: f64, ki: f64) -> Box<dyn labc::Controller> {
                     let model = #mpath::#ident { #(#params: p[#idx]),* };
-                    let mut c = #mpath::#ctrl::new(model, #mpath::#gains::uniform(k), period, #mpath::#ctrl::DEFAULT_EXTRAPOLATION).unwrap();
+                    let gains = if k.len() == 1 {
+                        #mpath::#gains::uniform(k[0])
+                    } else {
+                        #mpath::#gains::from_array(::core::array::from_fn(|i| k[i]))
+                    };
+                    let mut c = #mpath::#ctrl::new(model, gains, period, #mpath::#ctrl::DEFAULT_EXTRAPOLATION).unwrap();
                     #macro_integral
                     Box::new(c)
                 }
@@ -263,9 +268,14 @@ fn main() {
                     }
                     #[doc = #model_doc]
                     #[allow(unused_variables, unused_mut)]
-                    pub fn #emitted_fn(p: &[f64], k: f64, period: f64, ki: f64) -> Box<dyn labc::Controller> {
+                    pub fn #emitted_fn(p: &[f64], k: &[f64], period: f64, ki: f64) -> Box<dyn labc::Controller> {
                         let model = #path::#ident { #(#params: p[#idx] as #ft),* };
-                        let mut c = #path::#ctrl::new(model, #path::#gains::uniform(k as #ft), period as #ft, #path::#ctrl::DEFAULT_EXTRAPOLATION).unwrap();
+                        let gains = if k.len() == 1 {
+                            #path::#gains::uniform(k[0] as #ft)
+                        } else {
+                            #path::#gains::from_array(::core::array::from_fn(|i| k[i] as #ft))
+                        };
+                        let mut c = #path::#ctrl::new(model, gains, period as #ft, #path::#ctrl::DEFAULT_EXTRAPOLATION).unwrap();
                         #emitted_integral
                         Box::new(crate::Adapter(c))
                     }

@@ -25,9 +25,11 @@
 //! first use; the preview grows to the furthest reference a demand reads. An input that depends on
 //! itself (a **circular prediction**: a state this step's command moves, read where no decision
 //! places it, like a ship's sway two samples ahead) is taken from a guess, and the whole step is
-//! computed in [`FIXED_POINT_PASSES`] passes (`passes = N`), each from the inputs of the pass
-//! before. Any other demand that depends on itself is refused with
-//! [`AnalysisError::NoPredictive`], the chain in the message.
+//! computed in [`NEWTON_PASSES`] passes (`passes = N`): the first from the previous command, each
+//! later one from a Newton step on the circular inputs, with the derivative of the pass by
+//! forward-mode tangents of its statements (plain fixed-point passes, [`FIXED_POINT_PASSES`] of
+//! them, where a statement on the chain has no tangent rule). Any other demand that depends on
+//! itself is refused with [`AnalysisError::NoPredictive`], the chain in the message.
 
 use super::{at, note, Lowering, MemorySlot, Provenance, Role, StmtKind};
 use crate::analysis::{AnalysisError, Block, Solution, Unknown};
@@ -67,23 +69,75 @@ struct Schedule {
     stages: u32,
     /// Recalled decisions (shared by every pass).
     recalled: HashMap<(usize, usize), Local>,
-    /// The passes over the step ([`FIXED_POINT_PASSES`] for a plant with a circular prediction,
-    /// else 1), the one being lowered, and the inputs of the pass before it.
+    /// The passes over the step ([`NEWTON_PASSES`] or [`FIXED_POINT_PASSES`] for a plant with a
+    /// circular prediction, else 1), the one being lowered, and the inputs of the pass before it.
     passes: usize,
     pass: usize,
     previous: HashMap<(usize, usize), Local>,
+    /// The circular inputs `(j, k)` (input `j` at `n + k`, read before the step computes it), in
+    /// the order the first pass reads them.
+    circular: Vec<(usize, usize)>,
+    /// This pass's guess of each circular input (by position in `circular`).
+    guesses: Vec<Option<Local>>,
+    /// The guesses the last Newton step computed for the next pass.
+    newton: HashMap<(usize, usize), Local>,
+    /// Tangents so far.
+    tangents: usize,
 }
 
-/// The default number of passes over the step of a design with a circular prediction (a state
-/// this step's command moves, which a block needs at a sample where no decision places it, like
-/// a ship's sway), `passes = N` in the declaration: the first pass takes the previous command for
-/// the inputs the prediction needs, each later pass the inputs of the pass before; the command
-/// and the decisions are the last pass's. The passes are a fixed-point iteration whose error the
-/// loop feeds back: on the ship of the tests (linearised about a line, T = 0.1 s) ρ with 4, 6, 8
-/// and 10 passes is 1.13, 0.975, 0.834 and 0.800 at uniform gains 0.5 (0.800 is the floor of its
-/// sway dynamics, `1 − T d22 / (m22 − m11)`), and 0.999, 0.900, 0.900, 0.900 at 0.9. Ten passes
-/// make the step ten times as long.
+/// The default number of plain fixed-point passes over the step of a design with a circular
+/// prediction (a state this step's command moves, which a block needs at a sample where no
+/// decision places it, like a ship's sway) when a statement on the circular chain has no tangent
+/// rule, so that no Newton step can be taken (`passes = N` in the declaration): the first pass
+/// takes the previous command for the inputs the prediction needs, each later pass the inputs of
+/// the pass before; the command and the decisions are the last pass's. The passes are a
+/// fixed-point iteration whose error the loop feeds back: on the ship of the tests (linearised
+/// about a line, T = 0.1 s) plain passes give ρ 1.13, 0.975, 0.834 and 0.800 with 4, 6, 8 and 10
+/// passes at uniform gains 0.5 (0.800 is the floor of its sway dynamics,
+/// `1 − T d22 / (m22 − m11)`), where the Newton passes give 0.800 with 2 or 3.
 pub const FIXED_POINT_PASSES: usize = 10;
+
+/// The default number of passes over the step of a design with a circular prediction when every
+/// statement on the circular chain has a tangent: each pass but the last is followed by a Newton
+/// step on the circular inputs (see [`Lowering::newton_step`]), which converges quadratically,
+/// so the loop linearised about a steady motion is the fixed point's already after one step.
+pub const NEWTON_PASSES: usize = 3;
+
+/// The locals a statement reads other than through its expressions.
+fn stmt_locals(kind: &StmtKind) -> Vec<Local> {
+    match kind {
+        StmtKind::PolarAngle {
+            p1, p2, measured, ..
+        } => vec![*p1, *p2, *measured],
+        StmtKind::RotationOffset {
+            p1,
+            p2,
+            lateral,
+            measured,
+            ..
+        } => vec![*p1, *p2, *lateral, *measured],
+        StmtKind::ChordSpeed {
+            p1,
+            p2,
+            measured,
+            half_turn,
+            ..
+        } => vec![*p1, *p2, *measured, *half_turn],
+        StmtKind::Invert { arg, measured, .. } => {
+            let mut v = vec![*arg];
+            v.extend(*measured);
+            v
+        }
+        StmtKind::Bound { local, .. } | StmtKind::Extrapolate { now: local, .. } => vec![*local],
+        StmtKind::ReferenceRate { now, .. } => vec![*now],
+        StmtKind::PreviousReference { measured, .. } | StmtKind::Recall { measured, .. } => {
+            vec![*measured]
+        }
+        StmtKind::BoundBlock { unknowns, .. } | StmtKind::Command(unknowns) => unknowns.clone(),
+        StmtKind::Newton { start, .. } => start.iter().flatten().copied().collect(),
+        _ => Vec::new(),
+    }
+}
 
 /// A block's sacrificed unknowns and its inputs.
 fn split(block: &Block) -> (Vec<usize>, Vec<usize>) {
@@ -104,7 +158,7 @@ impl Lowering<'_> {
     pub(super) fn predictive(
         &mut self,
         st: &Structure,
-    ) -> Result<(Vec<FifoEntry>, usize, usize), AnalysisError> {
+    ) -> Result<(Vec<FifoEntry>, usize, bool, usize), AnalysisError> {
         let model = self.model;
         let plan = self.plan;
         let design = model.design.as_ref().expect("lowering needs a design");
@@ -131,6 +185,10 @@ impl Lowering<'_> {
             passes: 1,
             pass: 0,
             previous: HashMap::new(),
+            circular: Vec::new(),
+            guesses: Vec::new(),
+            newton: HashMap::new(),
+            tangents: 0,
         };
         if st
             .predictions
@@ -139,7 +197,7 @@ impl Lowering<'_> {
             .flatten()
             .any(|p| p.1 == Prediction::Circular)
         {
-            sc.passes = design.passes.unwrap_or(FIXED_POINT_PASSES);
+            sc.passes = design.passes.unwrap_or(NEWTON_PASSES);
         }
         for (l, level) in plan.levels.iter().enumerate() {
             for (b, block) in level.blocks.iter().enumerate() {
@@ -162,7 +220,12 @@ impl Lowering<'_> {
             self.reference_at(&mut sc, 0, k);
         }
         let read_at = self.stmts.len();
-        for pass in 0..sc.passes {
+        // With a circular prediction every pass but the last is followed by a Newton step on
+        // the circular inputs; where a statement on the circular chain has no tangent rule, the
+        // passes are a plain fixed-point iteration (more of them by default).
+        let mut newton = sc.passes > 1;
+        let mut pass = 0;
+        while pass < sc.passes {
             // Every pass but the last computes into fresh locals; the last one's are the
             // command and the decisions.
             sc.pass = pass;
@@ -170,6 +233,8 @@ impl Lowering<'_> {
             sc.states.clear();
             sc.decisions.clear();
             sc.done.clear();
+            sc.guesses = vec![None; sc.circular.len()];
+            let start = self.stmts.len();
             for j in 0..model.inputs.len() {
                 self.input_at(&mut sc, j, 0)?;
             }
@@ -177,6 +242,18 @@ impl Lowering<'_> {
                 let lead = sc.decider[s].map_or(0, |d| d.2);
                 self.decision_at(&mut sc, s, lead)?;
             }
+            if newton && pass + 1 < sc.passes && !self.newton_step(&mut sc, start) {
+                // No tangent for some statement of the chain: start again without Newton.
+                newton = false;
+                self.stmts.truncate(read_at);
+                sc.passes = design.passes.unwrap_or(FIXED_POINT_PASSES);
+                sc.inputs.clear();
+                sc.newton.clear();
+                sc.circular.clear();
+                pass = 0;
+                continue;
+            }
+            pass += 1;
         }
         // Each memory entry takes the decision one sample later at the end of the step; those
         // may be recalled values whose entries are new.
@@ -220,7 +297,345 @@ impl Lowering<'_> {
                 source: source.expect("every entry has a source"),
             })
             .collect();
-        Ok((fifo, sc.passes, last))
+        Ok((fifo, sc.passes, newton, last))
+    }
+
+    /// After a pass whose statements start at `start`: the Newton step on the circular inputs.
+    /// With `g` the pass's guesses and `P(g)` the inputs it computed, the tangents `J = ∂P/∂g`
+    /// come by forward-mode differentiation of the pass's statements (a `Let` by the symbolic
+    /// derivative of its expression, a polar angle and a rotation with offset by their own
+    /// rules, a reference bound as the identity: where a bound is active the step is then only
+    /// approximate, its fixed point the same); then `(I − J) δ = P(g) − g` is solved by least
+    /// squares (in closed form for up to three circular inputs, no step where `I − J` is
+    /// singular; minimum norm beyond) and the next pass starts from `g + δ`.
+    /// `false` (nothing emitted) when a statement on the chain has no tangent rule.
+    fn newton_step(&mut self, sc: &mut Schedule, start: usize) -> bool {
+        let n = sc.circular.len();
+        let guesses: Vec<Local> = match sc.guesses.iter().copied().collect::<Option<Vec<_>>>() {
+            Some(g) if n > 0 => g,
+            _ => return false,
+        };
+        let end = self.stmts.len();
+        let zero = self.arena.constant(0.0);
+        let one = self.arena.constant(1.0);
+        // Per variable, its derivative along each guess.
+        let mut tangent: HashMap<VarId, Vec<NodeId>> = HashMap::new();
+        for (c, g) in guesses.iter().enumerate() {
+            let v = self.locals[g.0 as usize].var;
+            tangent.insert(v, (0..n).map(|d| if d == c { one } else { zero }).collect());
+        }
+        let pass: Vec<super::Stmt> = self.stmts[start..end].to_vec();
+        for s in &pass {
+            if !self.tangent_of(sc, &s.kind, &mut tangent) {
+                self.stmts.truncate(end);
+                return false;
+            }
+        }
+        // (I − J) δ = P(g) − g.
+        let mut matrix = Vec::with_capacity(n);
+        let mut rhs = Vec::with_capacity(n);
+        for (a, &(j, k)) in sc.circular.iter().enumerate() {
+            let value = sc.inputs[&(j, k)];
+            let var = self.locals[value.0 as usize].var;
+            let row: Vec<NodeId> = (0..n)
+                .map(|b| {
+                    let jab = tangent.get(&var).map_or(zero, |t| t[b]);
+                    let id = if a == b { one } else { zero };
+                    self.arena.sub(id, jab)
+                })
+                .collect();
+            matrix.push(row);
+            let (p, g) = (self.node(value), self.node(guesses[a]));
+            rhs.push(self.arena.sub(p, g));
+        }
+        let steps: Vec<Local> = (0..n)
+            .map(|c| {
+                let (j, k) = sc.circular[c];
+                let name = self.model.inputs[j].to_string();
+                self.fresh(
+                    Role::NewtonStep(c, sc.pass),
+                    format!("δ{name}_n+{k} (Newton {})", sc.pass + 1),
+                )
+            })
+            .collect();
+        let row = self.model.design.as_ref().map_or(0, |d| d.tracked[0]);
+        let prov = |note_text: String| Provenance {
+            section: Some(PREDICTIONS),
+            ..note(note_text, None)
+        };
+        let what = format!(
+            "Newton step {} on the circular inputs: (I − J) δ = P(g) − g, J the derivative of the pass by its tangents",
+            sc.pass + 1
+        );
+        if n <= 3 {
+            // Small systems in closed form, by the same arithmetic in every rendering: δ =
+            // adj(A) r · det / (det² + tiny), A⁻¹ r where A is regular and no step (0) where it
+            // is singular.
+            let (det, adj) = self.adjugate(&matrix);
+            let tiny = self.arena.constant(1e-30);
+            let d2 = self.arena.mul(det, det);
+            let d2 = self.arena.add(d2, tiny);
+            let scale = self.arena.div(det, d2);
+            let scale = self.tangent_local(sc, scale, steps[0], 0);
+            for (c, &step) in steps.iter().enumerate() {
+                let mut sum = self.arena.constant(0.0);
+                for (k, &r) in rhs.iter().enumerate() {
+                    let t = self.arena.mul(adj[c][k], r);
+                    sum = self.arena.add(sum, t);
+                }
+                let expr = self.arena.mul(sum, scale);
+                self.push(StmtKind::Let { local: step, expr }, prov(what.clone()));
+            }
+        } else {
+            self.push(
+                StmtKind::LeastSquares {
+                    unknowns: steps.clone(),
+                    matrix,
+                    rhs,
+                    row,
+                },
+                prov(what),
+            );
+        }
+        sc.newton.clear();
+        for (c, &(j, k)) in sc.circular.clone().iter().enumerate() {
+            let name = self.model.inputs[j].to_string();
+            let next = self.fresh(
+                Role::Guess(j, k, sc.pass + 1),
+                format!("{name}_n+{k} (Newton {})", sc.pass + 1),
+            );
+            let (g, d) = (self.node(guesses[c]), self.node(steps[c]));
+            let expr = self.arena.add(g, d);
+            self.push(
+                StmtKind::Let { local: next, expr },
+                prov(format!(
+                    "the guess of `{name}` at n+{k} after the Newton step"
+                )),
+            );
+            sc.newton.insert((j, k), next);
+        }
+        true
+    }
+
+    /// The determinant and the adjugate of a square matrix of at most 3 × 3 expressions.
+    fn adjugate(&mut self, m: &[Vec<NodeId>]) -> (NodeId, Vec<Vec<NodeId>>) {
+        let n = m.len();
+        let one = self.arena.constant(1.0);
+        match n {
+            1 => (m[0][0], vec![vec![one]]),
+            2 => {
+                let (a, b, c, d) = (m[0][0], m[0][1], m[1][0], m[1][1]);
+                let ad = self.arena.mul(a, d);
+                let bc = self.arena.mul(b, c);
+                let det = self.arena.sub(ad, bc);
+                let (nb, nc) = (self.arena.neg(b), self.arena.neg(c));
+                (det, vec![vec![d, nb], vec![nc, a]])
+            }
+            _ => {
+                // Cofactor C_ij = (−1)^(i+j) M_ij; adj = Cᵀ.
+                let mut cof = vec![vec![one; 3]; 3];
+                for (i, row) in cof.iter_mut().enumerate() {
+                    for (j, c) in row.iter_mut().enumerate() {
+                        let r: Vec<usize> = (0..3).filter(|&x| x != i).collect();
+                        let s: Vec<usize> = (0..3).filter(|&x| x != j).collect();
+                        let p = self.arena.mul(m[r[0]][s[0]], m[r[1]][s[1]]);
+                        let q = self.arena.mul(m[r[0]][s[1]], m[r[1]][s[0]]);
+                        let minor = self.arena.sub(p, q);
+                        *c = if (i + j) % 2 == 0 {
+                            minor
+                        } else {
+                            self.arena.neg(minor)
+                        };
+                    }
+                }
+                let mut det = self.arena.constant(0.0);
+                for j in 0..3 {
+                    let t = self.arena.mul(m[0][j], cof[0][j]);
+                    det = self.arena.add(det, t);
+                }
+                let adj = (0..3)
+                    .map(|i| (0..3).map(|j| cof[j][i]).collect())
+                    .collect();
+                (det, adj)
+            }
+        }
+    }
+
+    /// Adds the tangents of the locals `kind` defines to `tangent` (and emits their `Let`s);
+    /// `false` when it reads a variable with a tangent and has no tangent rule.
+    fn tangent_of(
+        &mut self,
+        sc: &mut Schedule,
+        kind: &StmtKind,
+        tangent: &mut HashMap<VarId, Vec<NodeId>>,
+    ) -> bool {
+        let n = sc.circular.len();
+        let var = |lw: &Self, l: Local| lw.locals[l.0 as usize].var;
+        let moving = |lw: &Self, e: NodeId, t: &HashMap<VarId, Vec<NodeId>>| {
+            lw.arena.vars_of(e).into_iter().any(|v| t.contains_key(&v))
+        };
+        match kind {
+            StmtKind::Let { local, expr } => {
+                if !moving(self, *expr, tangent) {
+                    return true;
+                }
+                // Each moving variable's partial derivative, with its tangents.
+                let partials: Vec<(NodeId, Vec<NodeId>)> = self
+                    .arena
+                    .vars_of(*expr)
+                    .into_iter()
+                    .filter_map(|v| {
+                        let t = tangent.get(&v)?.clone();
+                        Some((self.arena.derivative(*expr, v), t))
+                    })
+                    .collect();
+                let mut out = Vec::with_capacity(n);
+                for c in 0..n {
+                    let mut sum = self.arena.constant(0.0);
+                    for (de, t) in &partials {
+                        if self.arena.as_const(t[c]) == Some(0.0) {
+                            continue;
+                        }
+                        let term = self.arena.mul(*de, t[c]);
+                        sum = self.arena.add(sum, term);
+                    }
+                    out.push(self.tangent_local(sc, sum, *local, c));
+                }
+                tangent.insert(var(self, *local), out);
+                true
+            }
+            StmtKind::RotationOffset {
+                angle,
+                magnitude,
+                p1,
+                p2,
+                lateral,
+                ..
+            } => {
+                let ins = [*p1, *p2, *lateral].map(|l| tangent.get(&var(self, l)).cloned());
+                if ins.iter().all(Option::is_none) {
+                    return true;
+                }
+                let zero = self.arena.constant(0.0);
+                let d = |i: usize, c: usize| ins[i].as_ref().map_or(zero, |t| t[c]);
+                let (a, b, w, m) = (
+                    self.node(*p1),
+                    self.node(*p2),
+                    self.node(*lateral),
+                    self.node(*magnitude),
+                );
+                // |p|² (+ a tiny, so that p = 0 gives 0 and not NaN), and m / (m² + tiny),
+                // which is 1/m on the exact branch and 0 on the least-squares one (m = 0).
+                let tiny = self.arena.constant(1e-30);
+                let (a2, b2) = (self.arena.mul(a, a), self.arena.mul(b, b));
+                let r2 = self.arena.add(a2, b2);
+                let r2 = self.arena.add(r2, tiny);
+                let m2 = self.arena.mul(m, m);
+                let m2 = self.arena.add(m2, tiny);
+                let inv_m = self.arena.div(m, m2);
+                let (mut dm, mut da) = (Vec::new(), Vec::new());
+                for c in 0..n {
+                    let (da1, db1, dw1) = (d(0, c), d(1, c), d(2, c));
+                    // dm = (p1 dp1 + p2 dp2 − w dw) / m
+                    let t1 = self.arena.mul(a, da1);
+                    let t2 = self.arena.mul(b, db1);
+                    let t3 = self.arena.mul(w, dw1);
+                    let s12 = self.arena.add(t1, t2);
+                    let num = self.arena.sub(s12, t3);
+                    let dmc = self.arena.mul(num, inv_m);
+                    let dmc = self.tangent_local(sc, dmc, *magnitude, c);
+                    // dangle = (p1 dp2 − p2 dp1)/|p|² − (m dw − w dm)/|p|²  (w² + m² = |p|²)
+                    let u1 = self.arena.mul(a, db1);
+                    let u2 = self.arena.mul(b, da1);
+                    let turn = self.arena.sub(u1, u2);
+                    let v1 = self.arena.mul(m, dw1);
+                    let v2 = self.arena.mul(w, dmc);
+                    let off = self.arena.sub(v1, v2);
+                    let diff = self.arena.sub(turn, off);
+                    let dac = self.arena.div(diff, r2);
+                    da.push(self.tangent_local(sc, dac, *angle, c));
+                    dm.push(dmc);
+                }
+                tangent.insert(var(self, *magnitude), dm);
+                tangent.insert(var(self, *angle), da);
+                true
+            }
+            StmtKind::PolarAngle {
+                local,
+                p1,
+                p2,
+                chord: false,
+                ..
+            } => {
+                let ins = [*p1, *p2].map(|l| tangent.get(&var(self, l)).cloned());
+                if ins.iter().all(Option::is_none) {
+                    return true;
+                }
+                let zero = self.arena.constant(0.0);
+                let (a, b) = (self.node(*p1), self.node(*p2));
+                let tiny = self.arena.constant(1e-30);
+                let (a2, b2) = (self.arena.mul(a, a), self.arena.mul(b, b));
+                let r2 = self.arena.add(a2, b2);
+                let r2 = self.arena.add(r2, tiny);
+                let mut out = Vec::new();
+                for c in 0..n {
+                    let da1 = ins[0].as_ref().map_or(zero, |t| t[c]);
+                    let db1 = ins[1].as_ref().map_or(zero, |t| t[c]);
+                    let u1 = self.arena.mul(a, db1);
+                    let u2 = self.arena.mul(b, da1);
+                    let turn = self.arena.sub(u1, u2);
+                    let e = self.arena.div(turn, r2);
+                    out.push(self.tangent_local(sc, e, *local, c));
+                }
+                tangent.insert(var(self, *local), out);
+                true
+            }
+            // A bound is taken as the identity (exact while it is not active).
+            StmtKind::Bound { .. } | StmtKind::Guard { .. } => true,
+            other => {
+                let mut read: Vec<VarId> = super::read_exprs(other)
+                    .into_iter()
+                    .flat_map(|e| self.arena.vars_of(e))
+                    .collect();
+                read.extend(
+                    stmt_locals(other)
+                        .into_iter()
+                        .map(|l| self.locals[l.0 as usize].var),
+                );
+                !read.iter().any(|v| tangent.contains_key(v))
+            }
+        }
+    }
+
+    /// A tangent as a node: a constant or a variable as it is, anything else bound to a new
+    /// local `d<of>/dg_c`.
+    fn tangent_local(&mut self, sc: &mut Schedule, e: NodeId, of: Local, c: usize) -> NodeId {
+        if matches!(
+            self.arena.node(e),
+            crate::expr::Node::Const(_) | crate::expr::Node::Var(_)
+        ) {
+            return e;
+        }
+        let (j, k) = sc.circular[c];
+        let name = format!(
+            "d[{}]/d[{}_n+{k} (guess {})]",
+            self.arena.var_name(self.locals[of.0 as usize].var),
+            self.model.inputs[j],
+            sc.pass + 1
+        );
+        let l = self.fresh(Role::Tangent(sc.tangents), name);
+        sc.tangents += 1;
+        self.push(
+            StmtKind::Let { local: l, expr: e },
+            Provenance {
+                section: Some(PREDICTIONS),
+                ..note(
+                    "tangent of the pass (forward-mode derivative along a guess)",
+                    None,
+                )
+            },
+        );
+        self.node(l)
     }
 
     /// Marks `key` as being computed; `Ok(false)` when it already is computed, an error when it
@@ -354,16 +769,61 @@ impl Lowering<'_> {
             .unknowns
             .iter()
             .any(|u| matches!(u, Unknown::Sacrificed(_)));
-        // An input that depends on itself (a circular prediction): the previous pass's value,
-        // or for the first pass the previous command.
+        // An input that depends on itself (a circular prediction): this pass's guess, the last
+        // Newton step's, else the previous pass's value, or for the first pass the previous
+        // command.
         if sc.passes > 1 && sc.busy.contains(&Key::Block(l, b, k, !mixed)) {
-            if let Some(&u) = sc.previous.get(&(j, k)) {
-                return Ok(u);
+            let c = match sc.circular.iter().position(|&x| x == (j, k)) {
+                Some(c) => c,
+                None => {
+                    sc.circular.push((j, k));
+                    sc.guesses.push(None);
+                    sc.circular.len() - 1
+                }
+            };
+            if let Some(g) = sc.guesses[c] {
+                return Ok(g);
             }
-            if !self.by_role.contains_key(&Role::PresentInput(j)) {
-                self.present_inputs(false);
-            }
-            return Ok(self.get(Role::PresentInput(j)));
+            let source = if let Some(&u) = sc.newton.get(&(j, k)) {
+                u
+            } else if let Some(&u) = sc.previous.get(&(j, k)) {
+                u
+            } else {
+                if !self.by_role.contains_key(&Role::PresentInput(j)) {
+                    self.present_inputs(false);
+                }
+                self.get(Role::PresentInput(j))
+            };
+            // A local of its own per circular input and pass: the seed of the pass's tangents.
+            let name = self.model.inputs[j].to_string();
+            let g = self.fresh(
+                Role::Guess(j, k, sc.pass),
+                format!("{name}_n+{k} (guess {})", sc.pass + 1),
+            );
+            let expr = self.node(source);
+            self.push(
+                StmtKind::Let { local: g, expr },
+                Provenance {
+                    section: Some(PREDICTIONS),
+                    ..note(
+                        format!(
+                            "pass {} of {} starts from this guess of `{name}` at n+{k} ({})",
+                            sc.pass + 1,
+                            sc.passes,
+                            if sc.pass == 0 {
+                                "the previous command"
+                            } else if sc.newton.contains_key(&(j, k)) {
+                                "the Newton step"
+                            } else {
+                                "the previous pass"
+                            }
+                        ),
+                        None,
+                    )
+                },
+            );
+            sc.guesses[c] = Some(g);
+            return Ok(g);
         }
         if mixed {
             self.input_law(sc, l, b, k)?;

@@ -42,8 +42,9 @@ pub struct Entry {
     pub continuous: bool,
     /// The model as a plant, from its parameters.
     pub plant: fn(&[f64]) -> Box<dyn labc::Model>,
-    /// The macro's controller from parameters, uniform gain, period and integral gain.
-    pub by_macro: fn(&[f64], f64, f64, f64) -> Box<dyn labc::Controller>,
+    /// The macro's controller from parameters, gains (one: the same for every state; else in
+    /// the gains' order), period and integral gain.
+    pub by_macro: fn(&[f64], &[f64], f64, f64) -> Box<dyn labc::Controller>,
     /// The emitted controller, the same way.
-    pub emitted: fn(&[f64], f64, f64, f64) -> Box<dyn labc::Controller>,
+    pub emitted: fn(&[f64], &[f64], f64, f64) -> Box<dyn labc::Controller>,
 }

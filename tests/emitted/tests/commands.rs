@@ -2,7 +2,9 @@
 //!
 //! - labc-models, std and `no_std` in f64: on the paper's eight and sine, in closed loop on the
 //!   design model (the macro's command drives the plant, the emitted controller is stepped on the
-//!   same inputs), every command equal to 1e-12 (relative to the command's size, at least 1).
+//!   same inputs), every command equal to 1e-12 (relative to the command's size, or its actuator
+//!   limit where that is larger, at least 1: a ship's yaw moment is a small difference of large
+//!   terms).
 //! - labc-models in f32: driving the plant itself, the tracking cost (45) within 1 % of the f64
 //!   controller's.
 //! - The plants declared in the root tests and the examples (round trip: declare, emit, compile):
@@ -20,7 +22,7 @@ fn params(model: &str) -> Vec<f64> {
     if model.starts_with("PioneerDynamic") {
         let p = DynamicPreset::P3dxLaser.model();
         vec![p.a1, p.a2, p.a3, p.a4, p.a5, p.a6]
-    } else if model == "Vessel" {
+    } else if model.starts_with("Vessel") {
         let v = Vessel::NOMINAL;
         vec![v.m11, v.m22, v.m33, v.d11, v.d22, v.d33]
     } else {
@@ -30,19 +32,72 @@ fn params(model: &str) -> Vec<f64> {
 
 /// The plant's actuator limits (the paper's Pioneer; the model ship's, an assumption).
 fn limits(model: &str) -> Vec<Option<f64>> {
-    if model == "Vessel" {
+    if model.starts_with("Vessel") {
         labc::models::VESSEL_LIMITS.map(Some).to_vec()
     } else {
         labc::models::COMMAND_LIMITS.map(Some).to_vec()
     }
 }
 
-fn gain(e: &Entry) -> f64 {
-    if e.continuous {
-        2.0
+/// The gains the lockstep runs use: one for every state, 2 1/s in continuous time and 0.7 in
+/// discrete time, except the predictive vessel, whose uniform gains are all unstable on the
+/// model's flow (the plant here), where ulp differences would grow into different runs: a set
+/// stable on it (ρ 0.82 about a line at 1 m/s, `labc check --flow`), in `x, y, psi, u, r` order.
+fn gain(e: &Entry) -> &'static [f64] {
+    if e.model == "VesselPredictive" {
+        &[0.55, 0.55, 0.14, 0.5, 0.06]
+    } else if e.continuous {
+        &[2.0]
     } else {
-        0.7
+        &[0.7]
     }
+}
+
+/// The references a model's controllers run on: the paper's eight and sine, except the
+/// predictive vessel, which runs on ship-sized paths (the vessel scenario's sine, 10 m across at
+/// 1 m/s, and a line at 1 m/s): on the robot's 2 m eight its rotation with offset works next
+/// to the edge of its domain (`|b| ≈ |v|`, where the magnitude's slope is unbounded) and an
+/// ulp's difference grows.
+fn references(e: &Entry) -> [(&'static str, Planar); 2] {
+    if e.model == "VesselPredictive" {
+        [
+            (
+                "ship's sine",
+                Planar::Sine {
+                    start: [0.0, 0.0],
+                    speed: 1.0,
+                    amplitude: 10.0,
+                    omega: 0.05,
+                },
+            ),
+            (
+                "ship's line",
+                Planar::Line {
+                    start: [0.0, 0.0],
+                    velocity: [0.8, 0.6],
+                },
+            ),
+        ]
+    } else {
+        [
+            ("eight", Planar::paper_eight()),
+            ("sine", Planar::paper_sine()),
+        ]
+    }
+}
+
+/// Where a run starts: at rest at the origin, except the predictive vessel, which starts half a
+/// metre off the reference at its speed and heading. From rest 1.4 m off it commands many times its limits and
+/// the saturated loop is chaotic: differences of an ulp (the `no_std` build's `libm`) grow.
+fn start(e: &Entry, reference: &Planar) -> Vec<f64> {
+    let mut x0 = vec![0.0; e.dims.0];
+    if e.model == "VesselPredictive" {
+        use labc::core::trajectory::Trajectory;
+        let (mut p, mut v, mut a) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        reference.sample(0.0, &mut p, &mut v, &mut a);
+        x0[..4].copy_from_slice(&[p[0], p[1] - 0.5, v[1].atan2(v[0]), v[0].hypot(v[1])]);
+    }
+    x0
 }
 
 /// The integral gain of the controllers with integral action (window 0.5, full back-calculation).
@@ -99,8 +154,9 @@ impl Controller for Lockstep {
         }
         if a.is_ok() && b.is_ok() {
             self.steps += 1;
-            for (x, y) in command.iter().zip(&other) {
-                self.worst = self.worst.max((x - y).abs() / x.abs().max(1.0));
+            for ((x, y), l) in command.iter().zip(&other).zip(&self.limits) {
+                let scale = x.abs().max(1.0).max(l.unwrap_or(0.0));
+                self.worst = self.worst.max((x - y).abs() / scale);
             }
         }
         a
@@ -122,11 +178,8 @@ fn labc_models_controllers_command_as_the_macros_on_the_eight_and_the_sine() {
     for e in CONTROLLERS.iter().filter(|e| e.from_models && !e.single) {
         let p = params(e.model);
         let plant = (e.plant)(&p);
-        let x0 = vec![0.0; e.dims.0];
-        for (name, reference) in [
-            ("eight", Planar::paper_eight()),
-            ("sine", Planar::paper_sine()),
-        ] {
+        for (name, reference) in references(e) {
+            let x0 = start(e, &reference);
             let mut c = Lockstep {
                 by_macro: (e.by_macro)(&p, gain(e), 0.1, KI),
                 emitted: (e.emitted)(&p, gain(e), 0.1, KI),
@@ -162,11 +215,8 @@ fn labc_models_controllers_in_f32_track_within_one_percent_of_f64() {
     for e in CONTROLLERS.iter().filter(|e| e.from_models && e.single) {
         let p = params(e.model);
         let plant = (e.plant)(&p);
-        let x0 = vec![0.0; e.dims.0];
-        for (name, reference) in [
-            ("eight", Planar::paper_eight()),
-            ("sine", Planar::paper_sine()),
-        ] {
+        for (name, reference) in references(e) {
+            let x0 = start(e, &reference);
             let cost = |mut c: Box<dyn Controller>| {
                 let trace = simulate(
                     plant.as_ref(),
@@ -215,8 +265,8 @@ fn plants_of_the_tests_and_examples_round_trip() {
         let (nx, nt, nu) = e.dims;
         let n_params = 12;
         let p: Vec<f64> = (0..n_params).map(|_| 0.5 + rng.unit().abs()).collect();
-        let mut a = (e.by_macro)(&p, 0.5, 0.1, 0.0);
-        let mut b = (e.emitted)(&p, 0.5, 0.1, 0.0);
+        let mut a = (e.by_macro)(&p, &[0.5], 0.1, 0.0);
+        let mut b = (e.emitted)(&p, &[0.5], 0.1, 0.0);
         let mut ok = 0;
         for n in 0..300 {
             let state: Vec<f64> = (0..nx).map(|_| 2.0 * rng.unit()).collect();
