@@ -1,10 +1,10 @@
 //! The predictive (lead-shifted) cascade of the dynamic Pioneer on the realistic robot: the
 //! paper's eight and the disturbed sine (`scenarios/eight.toml`, `scenarios/sine-disturbed.toml`,
 //! dynamic-model plant with the robot's velocity limits), the predictive design
-//! (`labc-dynamic-predictive`) beside the per-step one (`LABC-dynamic`, its tuned gains) and C4.
-//! The predictive design is run at several tracked gains, with deadbeat inner levels (the
-//! per-step design's tuning) and with slower ones, to see whether they help off the perfect
-//! model.
+//! (`LABC-dynamic-predictive`, the scenario's constrained tuning) beside the per-step one
+//! (`LABC-dynamic`, likewise) and C4. The predictive design is also run at several uniform
+//! tracked gains, with deadbeat inner levels and with slower ones, to see whether they help off
+//! the perfect model.
 //!
 //! Run with `cargo run --release --example predictive_cascade`. Prints, per scenario and
 //! controller: the cost (45), its part after the scenario's settle time, the largest error, the
@@ -33,7 +33,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "controller", "cost", "settled", "max err", "peak vc", "peak wc", "saturated"
         );
         for (name, result) in scenario.run_all() {
-            if !(name.starts_with("predictive") || name == "LABC-dynamic" || name == "C4") {
+            if !(name.starts_with("predictive") || name.starts_with("LABC-dynamic") || name == "C4")
+            {
                 continue;
             }
             match result {

@@ -37,7 +37,7 @@ pub fn color(i: usize) -> RGBColor {
 const SIZE: (u32, u32) = (900, 600);
 const FONT: &str = "sans-serif";
 /// The width of the legend column at the right of a figure.
-const LEGEND_WIDTH: u32 = 200;
+const LEGEND_WIDTH: u32 = 215;
 
 fn register_font() {
     static ONCE: Once = Once::new();
@@ -201,7 +201,7 @@ fn legend<DB: DrawingBackend>(
         area.draw(&Text::new(
             name.clone(),
             (42, y - 8),
-            (FONT, 15).into_font().color(&BLACK),
+            (FONT, 14).into_font().color(&BLACK),
         ))
         .map_err(e)?;
         y += row;
@@ -266,8 +266,23 @@ fn line_chart<'a, DB: DrawingBackend>(
                 .draw_series(DashedLineSeries::new(s.points.iter().copied(), 8, 5, style))
                 .map_err(e)?;
         } else {
+            // A sharp turn of a thick line is drawn with a mitre that can reach far outside
+            // the chart (a command switching between its limits every sample): the line is cut
+            // at every turn of more than a right angle, so that no joint is sharp.
+            let px: Vec<(i32, i32)> = s.points.iter().map(|p| chart.backend_coord(p)).collect();
+            let mut from = 0;
+            for k in 1..s.points.len().saturating_sub(1) {
+                let (a, b, c) = (px[k - 1], px[k], px[k + 1]);
+                let (u, v) = ((b.0 - a.0, b.1 - a.1), (c.0 - b.0, c.1 - b.1));
+                if i64::from(u.0) * i64::from(v.0) + i64::from(u.1) * i64::from(v.1) < 0 {
+                    chart
+                        .draw_series(LineSeries::new(s.points[from..=k].iter().copied(), style))
+                        .map_err(e)?;
+                    from = k;
+                }
+            }
             chart
-                .draw_series(LineSeries::new(s.points.iter().copied(), style))
+                .draw_series(LineSeries::new(s.points[from..].iter().copied(), style))
                 .map_err(e)?;
         }
     }

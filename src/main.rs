@@ -81,6 +81,11 @@ enum Command {
         /// The seed of the draws tried when the file's gains do not meet the constraints.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Perturbed copies of the training run each candidate also runs on (plant parameters,
+        /// start, disturbances ±5 %): the cost is their mean with the nominal run's, and the
+        /// saturation and chatter constraints hold on each.
+        #[arg(long, default_value_t = labc::tune::DEFAULT_ROBUST)]
+        robust: usize,
     },
     /// Monte Carlo over plant parameters, initial pose and disturbance size, every controller.
     Sweep {
@@ -191,6 +196,7 @@ fn main() -> ExitCode {
             write,
             objective,
             seed,
+            robust,
         } => {
             let bar = indicatif::ProgressBar::new(budget as u64);
             if let Ok(style) =
@@ -202,6 +208,7 @@ fn main() -> ExitCode {
                 budget,
                 objective,
                 seed,
+                robust,
                 write: write.as_deref(),
             };
             let result = labc::tune::tune_with(&scenario, &controller, &opts, &|| bar.inc(1));

@@ -88,7 +88,7 @@ impl PaperOptions {
 }
 
 /// One perturbed run's measures of one controller.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Measures {
     /// Cost (45).
     pub cost: f64,
@@ -104,6 +104,9 @@ pub struct Measures {
     pub effort: f64,
     /// Chatter index after settling.
     pub chatter: f64,
+    /// Per plant input, the fraction of the samples after settling at which it sits at its
+    /// limit.
+    pub saturated_inputs: Vec<f64>,
 }
 
 impl Measures {
@@ -118,19 +121,23 @@ impl Measures {
             saturated_after: m.saturated_after_settle,
             effort: m.effort,
             chatter: m.chatter,
+            saturated_inputs: m.saturated_inputs_after_settle.clone(),
         }
     }
 
     /// Every measure `+∞`: a run that failed counts as the worst.
-    const FAILED: Measures = Measures {
-        cost: f64::INFINITY,
-        settled_cost: f64::INFINITY,
-        settled_error: f64::INFINITY,
-        saturated: f64::INFINITY,
-        saturated_after: f64::INFINITY,
-        effort: f64::INFINITY,
-        chatter: f64::INFINITY,
-    };
+    fn failed(inputs: usize) -> Measures {
+        Measures {
+            cost: f64::INFINITY,
+            settled_cost: f64::INFINITY,
+            settled_error: f64::INFINITY,
+            saturated: f64::INFINITY,
+            saturated_after: f64::INFINITY,
+            effort: f64::INFINITY,
+            chatter: f64::INFINITY,
+            saturated_inputs: vec![f64::INFINITY; inputs],
+        }
+    }
 }
 
 /// A measure's median over the perturbed runs and its 5–95 % range.
@@ -226,7 +233,7 @@ impl Spread {
 pub struct Perturbed {
     /// The controller.
     pub name: String,
-    /// Each run's measures ([`Measures::FAILED`]'s `+∞` for a run that failed).
+    /// Each run's measures (every one `+∞` for a run that failed).
     pub runs: Vec<Measures>,
     /// Runs that failed (the controller erred or the plant diverged).
     pub failed: usize,
@@ -234,7 +241,7 @@ pub struct Perturbed {
 
 impl Perturbed {
     /// The spread of one measure.
-    pub fn spread(&self, measure: fn(&Measures) -> f64) -> Spread {
+    pub fn spread(&self, measure: impl Fn(&Measures) -> f64) -> Spread {
         Spread::of(&self.runs.iter().map(measure).collect::<Vec<_>>())
     }
 }
@@ -385,13 +392,14 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
             run_draws(text, &path, &draws, &|r| Measures::of(r, settle), &|| {
                 bar.inc(1)
             })?;
+        let inputs = results.first().map_or(0, |r| r.trace.limits.len());
         let perturbed = names
             .into_iter()
             .enumerate()
             .map(|(i, name)| {
                 let runs: Vec<Measures> = per_draw
                     .iter()
-                    .map(|d| d[i].unwrap_or(Measures::FAILED))
+                    .map(|d| d[i].clone().unwrap_or_else(|| Measures::failed(inputs)))
                     .collect();
                 let failed = per_draw.iter().filter(|d| d[i].is_none()).count();
                 Perturbed { name, runs, failed }
@@ -1103,7 +1111,7 @@ pub fn claims(scenarios: &[ScenarioRuns]) -> Vec<Claim> {
 /// The table of one scenario's measures (medians with their 5–95 % ranges).
 fn scenario_table(sc: &ScenarioRuns) -> String {
     let mut s = format!(
-        "| controller | cost (45) | cost t ≥ {0} s | max error t ≥ {0} s (m) | ρ | saturated (%) | saturated t ≥ {0} s (%) | effort | chatter | failed runs |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| controller | cost (45) | cost t ≥ {0} s | max error t ≥ {0} s (m) | ρ (model / flow) | saturated (%) | saturated t ≥ {0} s (%) | effort | chatter | failed runs |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
         sc.settle_time
     );
     for p in &sc.perturbed {
@@ -1146,7 +1154,7 @@ fn summary_md(
     );
     writeln!(
         s,
-        "Every number below is the median over {} perturbed runs of the scenario (seed {}), with its 5–95 % range in parentheses, printed to the digits that range supports: the true plant's parameters ×[1 ± {p} %], the initial position ± {} m and heading ± {} rad, each disturbance's size ×[1 ± {p} %] and its phase (a pulse shifted by up to {p} % of its length, a sine by up to {} rad). A ranking whose ranges overlap is a tie. ρ is the spectral radius of a LABC design's closed loop on its own model (see the last section); saturated is the share of the samples at which a command was clipped, and chatter the mean jump of the clipped command per sample after settling, relative to its limit.\n",
+        "Every number below is the median over {} perturbed runs of the scenario (seed {}), with its 5–95 % range in parentheses, printed to the digits that range supports: the true plant's parameters ×[1 ± {p} %], the initial position ± {} m and heading ± {} rad, each disturbance's size ×[1 ± {p} %] and its phase (a pulse shifted by up to {p} % of its length, a sine by up to {} rad). A ranking whose ranges overlap is a tie. ρ is the spectral radius of a LABC design's closed loop on its own model (for an Euler design on its Euler map, then on the model's flow; see the last section); saturated is the share of the samples at which a command was clipped, and chatter the mean jump of the clipped command per sample after settling, relative to its limit.\n",
         opts.runs,
         opts.seed,
         opts.spread,
@@ -1173,6 +1181,32 @@ fn summary_md(
     for sc in scenarios {
         writeln!(s, "\n## {}\n", sc.name).expect("a String");
         s.push_str(&scenario_table(sc));
+        let inputs = sc
+            .results
+            .first()
+            .map(|r| r.trace.plant_input_names.clone())
+            .unwrap_or_default();
+        let per_input: Vec<String> = sc
+            .perturbed
+            .iter()
+            .map(|p| {
+                let each: Vec<String> = inputs
+                    .iter()
+                    .enumerate()
+                    .map(|(j, n)| {
+                        let sp = p.spread(|m| m.saturated_inputs.get(j).copied().unwrap_or(0.0));
+                        format!("{n} {}", sp.show(100.0))
+                    })
+                    .collect();
+                format!("{} {}", p.name, each.join(", "))
+            })
+            .collect();
+        writeln!(
+            s,
+            "\nSaturated after settling, per input (%): {}.",
+            per_input.join("; ")
+        )
+        .expect("a String");
         if let Some(c5) = sc.perturbed("C5") {
             let key = |m: &Measures| m.cost;
             let rel: Vec<String> = ["C6", "C7", "C8"]

@@ -1395,6 +1395,21 @@ impl Scenario {
             .collect()
     }
 
+    /// The reference's mean speed over the run: the mean of `|(ż_1, ż_2)|` of its first two
+    /// tracked components at the samples.
+    pub fn mean_reference_speed(&self) -> f64 {
+        let dim = self.reference.dim();
+        let (mut pos, mut vel, mut acc) = (vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]);
+        let n = ((self.config.duration / self.file.period).round() as usize).max(1);
+        let mut sum = 0.0;
+        for k in 0..n {
+            self.reference
+                .sample(k as f64 * self.file.period, &mut pos, &mut vel, &mut acc);
+            sum += vel.iter().take(2).map(|v| v * v).sum::<f64>().sqrt();
+        }
+        sum / n as f64
+    }
+
     /// The steady motions a design of this scenario is judged about: first a straight line at
     /// the reference's initial speed and direction (0.3 m/s along the first axis when the
     /// reference starts at rest), then, when the reference is a circle, that circle (its radius,

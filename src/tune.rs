@@ -2,9 +2,11 @@
 //! control engineer ships a design by.
 //!
 //! One controller of a scenario file is run on a **training** trajectory that is not an
-//! evaluation scenario: a circle that starts where the plant starts (the robot: centre (0, 2),
-//! radius 1 m, 0.15 rad/s; the vessel: centre (0, 30), radius 30 m, 1/30 rad/s), with the file's
-//! plant, limits, disturbances, period, duration and settling time. Its gains are searched by
+//! evaluation scenario: a circle at the scenario reference's mean speed
+//! ([`Scenario::mean_reference_speed`], rounded to four digits in the angular rate), starting
+//! near where the plant starts (the robot: centre (0, 2), radius 1 m; the vessel: centre (0, 30),
+//! radius 30 m; phase −π/2), with the file's plant, limits, disturbances, period, duration and
+//! settling time. Its gains are searched by
 //! Nelder–Mead ([`nelder_mead`]) within the documented ranges of its kind ([`parameters`]) for
 //! the smallest cost (45). The tuned gains are written back into the scenario file (its other
 //! text, comments included, unchanged) with a comment giving their provenance and the
@@ -22,13 +24,20 @@
 //!     flow (`labc check` and `labc check --flow`);
 //!   - for every controller, on the training run after the settling time: at most
 //!     [`SATURATED_BOUND`] (5 %) of the samples saturated, and the chatter index
-//!     ([`labc_core::metrics`]) at most [`CHATTER_BOUND`] (0.05).
+//!     ([`labc_core::metrics`]) at most [`CHATTER_BOUND`] (0.05);
+//!   - and the same on [`TuneOptions::robust`] perturbed copies of the training run (the true
+//!     plant's parameters ×[1 ± 5 %], the start ± 5 cm and ± 0.05 rad, the disturbances' size
+//!     and phase: `labc sweep`'s draws, [`ROBUST_SPREAD`]), none of which may fail; the cost is
+//!     the mean over the nominal and the perturbed runs. A design that only works from the one
+//!     start it was tuned on is not shipped.
 //!
 //!   The search starts from the file's gains. When they do not meet the constraints, it first
-//!   looks for a point that does: Nelder–Mead on how far a candidate is from them (the sum of
-//!   what ρ, the saturated fraction and the chatter index exceed their bounds by,
-//!   [`Evaluation::shortfall`]) from the file's gains, then from seeded uniform draws over the
-//!   ranges when a search stalls; the cost is minimised from the first point that does.
+//!   looks for a point that does: a fifth of the budget in seeded uniform draws over the ranges,
+//!   the best of those that meet them (more draws, up to half the budget, until one does), else
+//!   Nelder–Mead on how far a candidate is from the constraints (the sum of what ρ, the
+//!   saturated fraction and the chatter index exceed their bounds by,
+//!   [`Evaluation::shortfall`]) from the nearest point so far; the cost is minimised from the
+//!   first point that meets them.
 //!   When no candidate of the whole budget meets them, the design is reported infeasible with
 //!   the reason (the smallest ρ found and where its slowest mode lives, or the least
 //!   saturation, or the least chatter), and its gains are left as the file has them.
@@ -71,6 +80,9 @@ pub use labc_core::metrics::CHATTER_BOUND;
 use std::path::Path;
 use toml_edit::{value, DocumentMut, InlineTable, Item, Table};
 
+/// Perturbed copies of the training run by default ([`TuneOptions::robust`]).
+pub const DEFAULT_ROBUST: usize = 4;
+
 /// The largest spectral radius on its own model a tuned LABC design may have.
 pub const RHO_BOUND: f64 = 0.97;
 
@@ -106,17 +118,23 @@ pub struct TuneOptions<'a> {
     pub objective: Objective,
     /// The seed of the draws tried when the file's gains do not meet the constraints.
     pub seed: u64,
+    /// Perturbed copies of the training run each candidate also runs on ([`ROBUST_SPREAD`]):
+    /// its cost is the mean over all the runs, and the saturation and chatter constraints hold on
+    /// each.
+    pub robust: usize,
     /// Write the file with the tuned gains here (the scenario file itself when `None`).
     pub write: Option<&'a Path>,
 }
 
 impl TuneOptions<'_> {
-    /// `budget` runs, the constrained objective, seed 1, the scenario file rewritten.
+    /// `budget` runs, the constrained objective, seed 1, [`DEFAULT_ROBUST`] perturbed copies of
+    /// the training run, the scenario file rewritten.
     pub fn new(budget: usize) -> Self {
         TuneOptions {
             budget,
             objective: Objective::Constrained,
             seed: 1,
+            robust: DEFAULT_ROBUST,
             write: None,
         }
     }
@@ -417,8 +435,9 @@ pub struct Tuned {
     pub infeasible: Option<String>,
 }
 
-/// The training circle of a scenario (by its plant), as a `[reference]` table.
-fn training_reference(doc: &DocumentMut) -> Table {
+/// The training circle of a scenario (by its plant, at the scenario's mean reference speed
+/// `speed`), as a `[reference]` table.
+fn training_reference(doc: &DocumentMut, speed: f64) -> Table {
     let vessel = doc
         .get("plant")
         .and_then(|p| p.get("model"))
@@ -426,11 +445,20 @@ fn training_reference(doc: &DocumentMut) -> Table {
         == Some("vessel");
     let mut t = Table::new();
     t.insert("kind", value("circle"));
-    let (center, radius, omega) = if vessel {
-        ([0.0, 30.0], 30.0, 1.0 / 30.0)
+    let (center, radius) = if vessel {
+        ([0.0, 30.0], 30.0)
     } else {
-        ([0.0, 2.0], 1.0, 0.15)
+        ([0.0, 2.0], 1.0)
     };
+    // A reference at rest: the robot's 0.15 m/s, the vessel's 1 m/s.
+    let speed = if speed > 1e-6 {
+        speed
+    } else if vessel {
+        1.0
+    } else {
+        0.15
+    };
+    let omega = crate::scenario::round4(speed / radius);
     let mut c = toml_edit::Array::new();
     c.push(center[0]);
     c.push(center[1]);
@@ -561,7 +589,15 @@ struct Judge<'a> {
     /// circle.
     lines: Vec<Nominal>,
     circles: Vec<Nominal>,
+    /// Perturbed copies of the training run each candidate also runs on, and the true plant's
+    /// parameters they scale.
+    robust: usize,
+    plant_params: Vec<String>,
 }
+
+/// The spread of the perturbed training runs (the plant's parameters ×[1 ± 5 %], the start ± 5
+/// cm and ± 0.05 rad, the disturbances' size and phase), as `labc paper`'s.
+pub const ROBUST_SPREAD: f64 = 0.05;
 
 impl Judge<'_> {
     /// Evaluates the training scenario `text`. Unless `whole`, a candidate that is unstable
@@ -591,7 +627,51 @@ impl Judge<'_> {
                 }
             }
         };
-        let m = &run.metrics;
+        let mut m = run.metrics.clone();
+        // The perturbed copies (for the constrained objective): the mean cost, the worst
+        // saturation and chatter.
+        if self.robust > 0 && constrained {
+            let doc: Result<DocumentMut, _> = text.parse();
+            let names: Vec<&str> = self.plant_params.iter().map(String::as_str).collect();
+            let draws = crate::sweep::SweepOptions {
+                runs: self.robust,
+                spread: ROBUST_SPREAD,
+                seed: 0x7e57,
+                duration: None,
+            };
+            let mut total = m.cost;
+            for r in 0..self.robust {
+                let run = doc
+                    .as_ref()
+                    .map_err(|e| e.to_string())
+                    .map(|d| crate::sweep::draw(d, &names, r, &draws))
+                    .and_then(|t| Scenario::parse(&t, self.path).map_err(|e| e.to_string()))
+                    .and_then(|mut p| {
+                        p.retain(self.name);
+                        p.run().map_err(|e| e.to_string())
+                    });
+                match run {
+                    Ok(mut runs) if !runs.is_empty() => {
+                        let q = runs.swap_remove(0).metrics;
+                        total += q.cost;
+                        m.saturated_after_settle =
+                            m.saturated_after_settle.max(q.saturated_after_settle);
+                        m.chatter = m.chatter.max(q.chatter);
+                    }
+                    other => {
+                        let why = other.err().unwrap_or_else(|| "no run".into());
+                        return Evaluation {
+                            rho,
+                            ..Evaluation::failed(format!(
+                                "the training run failed: perturbed copy {}: {why}",
+                                r + 1
+                            ))
+                        };
+                    }
+                }
+            }
+            m.cost = total / (self.robust + 1) as f64;
+        }
         if violation.is_none() && m.saturated_after_settle > SATURATED_BOUND {
             violation = Some(format!(
                 "saturated on {:.1} % of the samples after settling (> {:.0} %)",
@@ -782,7 +862,10 @@ pub fn tune_with(
         .parse()
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let mut training = doc.clone();
-    training.insert("reference", Item::Table(training_reference(&doc)));
+    training.insert(
+        "reference",
+        Item::Table(training_reference(&doc, scenario.mean_reference_speed())),
+    );
     let table = controller_table(&mut doc, name)
         .ok_or_else(|| format!("{}: no `[[controller]]` named `{name}`", path.display()))?;
     let kind = table
@@ -821,6 +904,8 @@ pub fn tune_with(
         objective: opts.objective,
         lines: vec![scenario.nominal_motions()[0]],
         circles,
+        robust: opts.robust,
+        plant_params: scenario.plant_parameter_names(),
     };
     let mut log: Vec<Evaluation> = Vec::new();
     // `None`: the file's gains as they are (keys it leaves out at their defaults).
@@ -846,14 +931,30 @@ pub fn tune_with(
     // The file's gains as they are.
     let before_cost = evaluate(None, &mut log);
     let before = log[0].clone();
-    // Where the search starts: the file's gains when they meet the constraints, else the first
-    // point that does, found by minimising how far a candidate is from them (Nelder–Mead from the
-    // file's gains, then from seeded draws when a search stalls).
+    // Where the search starts: the file's gains when they meet the constraints, else the best of
+    // a fifth of the budget in seeded draws (more, up to half the budget, until one meets them),
+    // else the first point Nelder–Mead finds by minimising how far a candidate is from them,
+    // from the nearest of the file's gains and the draws.
     let mut from = start.clone();
     let mut from_cost = before_cost;
     let mut rng = Stream(opts.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x5eed);
-    let mut origin = start.clone();
-    while !from_cost.is_finite() && log.len() < opts.budget {
+    let mut nearest = (start.clone(), log[0].shortfall());
+    if !from_cost.is_finite() {
+        let (few, most) = (opts.budget / 5, opts.budget.div_ceil(2));
+        while log.len() < most && (log.len() < few || !from_cost.is_finite()) {
+            let x: Vec<f64> = params.iter().map(|_| 0.5 * (rng.unit() + 1.0)).collect();
+            let cost = evaluate(Some(&values_of(&params, &x, labc, &groups)), &mut log);
+            let short = log.last().map_or(f64::INFINITY, Evaluation::shortfall);
+            if short < nearest.1 {
+                nearest = (x.clone(), short);
+            }
+            if cost < from_cost {
+                from = x;
+                from_cost = cost;
+            }
+        }
+    }
+    if !from_cost.is_finite() && log.len() < opts.budget {
         let mut found: Option<(Vec<f64>, f64)> = None;
         let left = opts.budget - log.len();
         nelder_mead_until(
@@ -864,15 +965,13 @@ pub fn tune_with(
                 }
                 log.last().map_or(f64::INFINITY, Evaluation::shortfall)
             },
-            &origin,
+            &nearest.0,
             left,
             0.0,
         );
         if let Some((x, cost)) = found {
             from = x;
             from_cost = cost;
-        } else {
-            origin = params.iter().map(|_| 0.5 * (rng.unit() + 1.0)).collect();
         }
     }
     let (best, best_cost) = if from_cost.is_finite() && log.len() < opts.budget {
@@ -913,16 +1012,29 @@ pub fn tune_with(
         opts.budget,
         opts.objective.flag()
     );
+    // The constraints that apply to this controller, and where the runs were.
+    let rho_part = if labc {
+        format!("ρ ≤ {RHO_BOUND} on its own model, ")
+    } else {
+        String::new()
+    };
+    let constraints = format!(
+        "{rho_part}saturated at most {:.0} % and chatter at most {CHATTER_BOUND} after settling",
+        100.0 * SATURATED_BOUND
+    );
+    let training = match opts.robust {
+        0 => "training circle".to_string(),
+        1 => "training circle and 1 perturbed copy".to_string(),
+        n => format!("training circle and {n} perturbed copies"),
+    };
     let note = match (&infeasible, opts.objective) {
         (Some(why), _) => format!(
-            "# Not tuned: {command} found no gain in its range that meets the constraints (ρ ≤ {RHO_BOUND} on its own model; saturated at most {:.0} % and chatter at most {CHATTER_BOUND} after settling): {why}. Its gains are the documented ones above.\n",
-            100.0 * SATURATED_BOUND
+            "# Not tuned: {command} found no gain in its range that meets the constraints ({constraints}, on the {training}): {why}. Its gains are the documented ones above.\n"
         ),
         (None, Objective::Constrained) => format!(
-            "# Gains tuned by {command}: training circle, cost (45) {:.4} -> {:.4}; held: ρ ≤ {RHO_BOUND} on its own model, saturated at most {:.0} % and chatter at most {CHATTER_BOUND} after settling ({}).\n",
+            "# Gains tuned by {command}: {training}, cost (45) {:.4} -> {:.4}; held: {constraints} ({}).\n",
             before.cost,
             after.cost,
-            100.0 * SATURATED_BOUND,
             after.describe()
         ),
         (None, Objective::Paper) => format!(

@@ -44,6 +44,11 @@ fn declaration(kind: &str, integral: bool) -> Option<String> {
         "labc-dynamic" => (pioneer, "PioneerDynamic", dynamic_params()),
         "labc-dynamic-predictive" => (pioneer, "PioneerDynamicPredictive", dynamic_params()),
         "labc-vessel" => ("../labc-models/src/vessel.rs", "Vessel", vessel_params()),
+        "labc-vessel-predictive" => (
+            "../labc-models/src/vessel.rs",
+            "VesselPredictive",
+            vessel_params(),
+        ),
         _ => return None,
     };
     let sep = if params.is_empty() { "" } else { ", " };
@@ -52,16 +57,10 @@ fn declaration(kind: &str, integral: bool) -> Option<String> {
     ))
 }
 
-/// The scenario `name` with only its LABC controllers (and, on the robot's scenarios, the
-/// predictive design of the dynamic Pioneer), each followed by its twin read from the
-/// declaration in labc-models (named `<name>-file`).
+/// The scenario `name` with only its LABC controllers (the predictive designs among them), each
+/// followed by its twin read from the declaration in labc-models (named `<name>-file`).
 fn with_twins(name: &str) -> (String, usize) {
-    let mut text = std::fs::read_to_string(root().join(format!("scenarios/{name}.toml"))).unwrap();
-    if name != "vessel" {
-        text.push_str(
-            "\n[[controller]]\nname = \"LABC-predictive\"\nkind = \"labc-dynamic-predictive\"\ngains = { x = 0.7, y = 0.7, theta = 0.0, v = 0.0, w = 0.0 }\n",
-        );
-    }
+    let text = std::fs::read_to_string(root().join(format!("scenarios/{name}.toml"))).unwrap();
     let mut parts = text.split("[[controller]]");
     let mut out = parts.next().unwrap().to_string();
     let mut pairs = 0;

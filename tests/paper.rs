@@ -158,7 +158,11 @@ fn the_report_has_every_file_and_its_costs_are_the_series() {
                 .unwrap_or_else(|| panic!("{}: no row for {}", sc.name, p.name));
             let rho = row.split('|').nth(5).unwrap().trim();
             if sc.stability.iter().any(|(n, _)| *n == p.name) {
+                // ρ on the design model (then, for an Euler design, on the flow).
                 let v: f64 = rho
+                    .split(" / ")
+                    .next()
+                    .unwrap()
                     .parse()
                     .unwrap_or_else(|_| panic!("{} {}: ρ `{rho}`", sc.name, p.name));
                 assert_eq!(
@@ -228,13 +232,14 @@ fn the_figures_read_legends_outside_the_data_log_costs_and_clean_labels() {
         for f in line_figures {
             let svg = out.join(&sc.name).join(format!("{f}.svg"));
             let lines = polylines(&svg);
-            // Data lines (width 2) lie left of the legend column, the swatches (width 3) in it.
+            // Data lines (width 2) lie left of the legend column (its last 215 px), the swatches
+            // (width 3) in it.
             let legend: Vec<&(String, String, (f64, f64))> =
                 lines.iter().filter(|l| l.1 == "3").collect();
             let data: Vec<&(String, String, (f64, f64))> =
                 lines.iter().filter(|l| l.1 == "2").collect();
-            assert!(legend.iter().all(|l| l.2 .0 >= 700.0), "{}", svg.display());
-            assert!(data.iter().all(|l| l.2 .0 < 700.0), "{}", svg.display());
+            assert!(legend.iter().all(|l| l.2 .0 >= 680.0), "{}", svg.display());
+            assert!(data.iter().all(|l| l.2 .0 < 680.0), "{}", svg.display());
             let mut swatches: Vec<String> = Vec::new();
             for l in &legend {
                 if !swatches.contains(&l.0) {

@@ -170,42 +170,79 @@ fn gains_in(text: &str, name: &str) -> Vec<(String, f64)> {
         .collect()
 }
 
+/// `v` to four significant digits.
+fn round4(v: f64) -> f64 {
+    let scale = 10f64.powi(3 - v.abs().log10().floor() as i32);
+    (v * scale).round() / scale
+}
+
+/// The tuner's documented training circle of the scenario at `path`: its centre, radius and
+/// angular rate (the robot: centre (0, 2), radius 1 m; the vessel: centre (0, 30), radius 30 m;
+/// at the scenario reference's mean speed).
+fn training_circle(path: &Path) -> ([f64; 2], f64, f64) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let s = Scenario::parse(&text, path).unwrap();
+    let (center, radius) = if text.contains("model = \"vessel\"") {
+        ([0.0, 30.0], 30.0)
+    } else {
+        ([0.0, 2.0], 1.0)
+    };
+    (center, radius, round4(s.mean_reference_speed() / radius))
+}
+
 /// The tuner's training run of controller `name` of the scenario at `path`, built here from its
-/// documented circle (centre (0, 2), radius 1 m, 0.15 rad/s, from the robot's start): the
-/// fraction of the samples after the settling time at which an applied input sits at its limit,
-/// and the largest mean `|ū_n − ū_n−1| / L` (the commands clipped to the limits) after settling.
+/// documented circle ([`training_circle`], from phase −π/2): the fraction of the samples after
+/// the settling time at which an applied input sits at its limit, and the largest mean
+/// `|ū_n − ū_n−1| / L` (the commands clipped to the limits) after settling.
 fn training_measures(path: &Path, name: &str) -> (f64, f64) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut doc: toml::Table = text.parse().unwrap();
-    let circle: toml::Table = "kind = \"circle\"\ncenter = [0.0, 2.0]\nradius = 1.0\nomega = 0.15\nphase = -1.5707963267948966"
-        .parse()
-        .unwrap();
+    let (center, radius, omega) = training_circle(path);
+    let circle: toml::Table = format!(
+        "kind = \"circle\"\ncenter = [{:?}, {:?}]\nradius = {radius:?}\nomega = {omega:?}\nphase = -1.5707963267948966",
+        center[0], center[1]
+    )
+    .parse()
+    .unwrap();
+    let settle = doc
+        .get("settle_time")
+        .and_then(|v| v.as_float())
+        .unwrap_or(10.0);
     doc.insert("reference".into(), toml::Value::Table(circle));
     let mut s = Scenario::parse(&toml::to_string(&doc).unwrap(), path).unwrap();
     s.retain(name);
     let r = s.run().unwrap().swap_remove(0);
     let t = &r.trace;
-    let limits = [0.75, 1.745];
-    let after: Vec<usize> = (1..t.time.len()).filter(|&k| t.time[k] >= 10.0).collect();
+    let after: Vec<usize> = (1..t.time.len()).filter(|&k| t.time[k] >= settle).collect();
     let saturated = after
         .iter()
-        .filter(|&&k| t.applied[k].iter().zip(limits).any(|(u, l)| u.abs() >= l))
+        .filter(|&&k| {
+            t.applied[k]
+                .iter()
+                .zip(&t.limits)
+                .any(|(u, l)| l.is_some_and(|l| u.abs() >= l))
+        })
         .count() as f64
         / after.len() as f64;
-    let chatter = (0..2)
-        .map(|j| {
-            let c = |k: usize| t.commands[k][j].clamp(-limits[j], limits[j]);
-            after.iter().map(|&k| (c(k) - c(k - 1)).abs()).sum::<f64>()
-                / after.len() as f64
-                / limits[j]
+    let chatter = (0..t.commands[0].len())
+        .filter_map(|j| {
+            let l = t.limits[j]?;
+            let c = |k: usize| t.commands[k][j].clamp(-l, l);
+            Some(
+                after.iter().map(|&k| (c(k) - c(k - 1)).abs()).sum::<f64>()
+                    / after.len() as f64
+                    / l,
+            )
         })
         .fold(0.0, f64::max);
     (saturated, chatter)
 }
 
 /// ρ of C2's or the dynamic Pioneer's design with `gains` (by key) about the eight's initial
-/// line and the training circle, on the design model and on the flow: the largest.
-fn largest_rho(name: &str, gains: &[(String, f64)]) -> f64 {
+/// line and the training circle of the scenario at `path`, on the design model and on the flow:
+/// the largest.
+fn largest_rho(path: &Path, name: &str, gains: &[(String, f64)]) -> f64 {
+    let (_, radius, omega) = training_circle(path);
     let g = |k: &str| gains.iter().find(|(n, _)| n == k).unwrap().1;
     let (declaration, params, keys, extrapolation) = if name == "C2" {
         (
@@ -233,8 +270,8 @@ fn largest_rho(name: &str, gains: &[(String, f64)]) -> f64 {
             heading: std::f64::consts::FRAC_PI_4,
         },
         Nominal::Circle {
-            radius: 1.0,
-            speed: 0.15,
+            radius,
+            speed: radius * omega,
         },
     ];
     let mut worst = 0.0f64;
@@ -259,7 +296,8 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 8, failure_persistence: None, ..ProptestConfig::default() })]
 
     /// Whatever its budget and seed, the tuner writes only gains that meet its constraints,
-    /// or reports the design infeasible and leaves its gains.
+    /// or reports the design infeasible and leaves its gains (one perturbed copy of the training
+    /// run, for time).
     #[test]
     fn the_tuner_never_returns_gains_that_break_its_constraints(
         budget in 2usize..12,
@@ -269,7 +307,7 @@ proptest! {
         let name = if dynamic { "LABC-dynamic" } else { "C2" };
         let path = eight(&format!("prop-{name}-{budget}-{seed}"));
         let before = std::fs::read_to_string(&path).unwrap();
-        let opts = TuneOptions { seed, ..TuneOptions::new(budget) };
+        let opts = TuneOptions { seed, robust: 1, ..TuneOptions::new(budget) };
         let t = tune_with(&path, name, &opts, &|| {}).unwrap();
         prop_assert!(t.evaluations <= budget, "{} runs for a budget of {budget}", t.evaluations);
         let after = std::fs::read_to_string(&path).unwrap();
@@ -278,7 +316,7 @@ proptest! {
             prop_assert!(after.contains("# Not tuned:"), "{}", why);
         } else {
             let gains = gains_in(&after, name);
-            let rho = largest_rho(name, &gains);
+            let rho = largest_rho(&path, name, &gains);
             prop_assert!(rho <= RHO_BOUND, "{name} {gains:?}: ρ {rho}");
             let (saturated, chatter) = training_measures(&path, name);
             prop_assert!(saturated <= labc::tune::SATURATED_BOUND, "{name} {gains:?}: saturated {saturated}");
@@ -317,4 +355,71 @@ fn a_design_unstable_at_every_gain_is_reported_infeasible_and_keeps_its_gains() 
     assert!(std::fs::read_to_string(&path)
         .unwrap()
         .contains("--objective paper`: training circle"));
+}
+
+/// Every controller of the scenario files meets the tuner's constraints at its gains, but those
+/// the file reports infeasible (`# Not tuned:`, with the reason): its design's ρ on its own model
+/// (the Euler map and the flow) about the scenario's motions and the training circle at most
+/// 0.97, and on the training run, built here, at most 5 % saturated and a chatter index of at most
+/// 0.05 after settling.
+#[test]
+fn the_scenario_files_gains_meet_the_constraints() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut infeasible = Vec::new();
+    let mut checked = 0;
+    for file in ["eight", "sine-disturbed", "vessel", "eight-limits", "rover"] {
+        let path = root.join(format!("{file}.toml"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let s = Scenario::parse(&text, &path).unwrap();
+        let mut motions = s.nominal_motions();
+        let (_, radius, omega) = training_circle(&path);
+        motions.push(Nominal::Circle {
+            radius,
+            speed: radius * omega,
+        });
+        for block in text.split("[[controller]]").skip(1) {
+            let name = block
+                .lines()
+                .find_map(|l| l.strip_prefix("name = \""))
+                .and_then(|l| l.strip_suffix('"'))
+                .unwrap();
+            if block.contains("# Not tuned:") {
+                infeasible.push(format!("{file}/{name}"));
+                continue;
+            }
+            if let Some(radii) = s.design_radii(name, &motions).unwrap() {
+                for r in radii {
+                    assert!(
+                        r.spectral_radius <= RHO_BOUND,
+                        "{file} {name}: ρ {} about {:?} (flow: {})",
+                        r.spectral_radius,
+                        r.motion,
+                        r.on_flow
+                    );
+                }
+            }
+            let (saturated, chatter) = training_measures(&path, name);
+            assert!(
+                saturated <= labc::tune::SATURATED_BOUND,
+                "{file} {name}: saturated {saturated}"
+            );
+            assert!(
+                chatter <= labc::tune::CHATTER_BOUND,
+                "{file} {name}: chatter {chatter}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 25, "{checked}");
+    // The designs no gain brings there: the trapezoidal C3 (its held command rings) and C5 (the
+    // chord heading's mode at −1), on both robot scenarios.
+    assert_eq!(
+        infeasible,
+        [
+            "eight/C3",
+            "eight/C5",
+            "sine-disturbed/C3",
+            "sine-disturbed/C5"
+        ]
+    );
 }

@@ -166,9 +166,11 @@ labc_model! {
     /// Stability (`labc check`, on this Euler model with the P3-DX preset, linearised about a
     /// line at 0.3 m/s, T = 0.1 s): three levels lag the tracked states by 0, 1 and 2 samples,
     /// so uniform gains must be slow: with first-order extrapolation `k ≥ 0.72` is stable
-    /// (smallest ρ 0.869 at 0.8), with zero-order no uniform gain is. The fast inner gains
-    /// (`θ, v, w` at 0) of `scenarios/eight.toml` give ρ = 1.53: on the robot the limits hold
-    /// that loop, at the price of 70 % saturated commands.
+    /// (smallest ρ 0.869 at 0.8), with zero-order no uniform gain is. Gains tuned for the cost
+    /// alone (`labc tune --objective paper`: `θ, v, w` at 0 under `x = y = 0.53`) give ρ = 1.53:
+    /// on the robot the limits hold that loop, at the price of 70 % saturated commands. The
+    /// scenario files' gains are tuned under the constraint ρ ≤ 0.97 (on this model and its
+    /// flow), with slower inner levels.
     pub struct PioneerDynamic;
     params { a1, a2, a3, a4, a5, a6 }
     states { x, y, theta, v, w }
@@ -231,8 +233,9 @@ labc_model! {
     /// any `k > 0`; its `step` takes the references' rates `ż_ref` as the third argument.
     ///
     /// Stability (`labc check`: sampled at T = 0.1 s on the model's flow, linearised about a line
-    /// at 0.3 m/s): uniform gains in [0.2, 5.2] 1/s are stable (smallest ρ 0.788 at 3.4); the
-    /// tuned gains of `scenarios/eight.toml` (4.66 and 10.45) give ρ = 1.22.
+    /// at 0.3 m/s): uniform gains in [0.2, 5.2] 1/s are stable (smallest ρ 0.788 at 3.4); gains
+    /// tuned for the cost alone (4.66 and 10.45) give ρ = 1.22, the scenario files' constrained
+    /// ones at most 0.97.
     pub struct PioneerDynamicContinuous;
     params { a1, a2, a3, a4, a5, a6 }
     states { x, y, theta, v, w }

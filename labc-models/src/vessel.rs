@@ -18,8 +18,10 @@ labc_model! {
     /// Stability (`labc check`, on this Euler model with [`Vessel::NOMINAL`], linearised about a
     /// line at 0.3 m/s, T = 0.1 s, first-order extrapolation): only uniform gains of at least
     /// 0.95 are stable (smallest ρ 0.979 at 0.97); three levels and the sway's internal dynamics
-    /// leave little room. The gains of `scenarios/vessel.toml` give ρ = 1.035 about its line at
-    /// 1.1 m/s, in the yaw rate and heading: the yaw moment's chatter on that scenario.
+    /// leave little room. About the vessel scenario's line at 1.1 m/s no gain up to 0.95 brings
+    /// ρ to 0.97 with first-order extrapolation (gains tuned for the cost alone give 1.035, and
+    /// the yaw moment chatters between its limits); with zero-order extrapolation a fast
+    /// heading gain over a slow yaw-rate gain does, and `scenarios/vessel.toml` uses that.
     pub struct Vessel;
     params { m11, m22, m33, d11, d22, d33 }
     states { x, y, psi, u, v, r }

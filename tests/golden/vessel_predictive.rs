@@ -256,7 +256,7 @@ impl VesselPredictiveGains {
 ///    t14 = 1 - d[tau_r_n+0]/d[tau_r_n+0 (guess 1)]
 ///    d[δtau_r_n+0 (Newton 1)]/d[tau_r_n+0 (guess 1)] = t14 / (1e-30 + t14^2)
 ///    δtau_r_n+0 (Newton 1) = (tau_r_n+0 - tau_r_n+0 (guess 1)) * d[δtau_r_n+0 (Newton 1)]/d[tau_r_n+0 (guess 1)]
-///    tau_r_n+0 (Newton 1) = tau_r_n+0 (guess 1) + δtau_r_n+0 (Newton 1)
+///    tau_r_n+0 (guess 2, Newton) = tau_r_n+0 (guess 1) + δtau_r_n+0 (Newton 1)
 /// level 2:
 ///    b_u,n+0 = b_u,n+0  (21)
 ///  block 2: rows [der(u)], unknowns [tau_u]: linear in one unknown
@@ -278,8 +278,7 @@ impl VesselPredictiveGains {
 /// level 1:
 ///    b_y,n+2 = (y_ref,n+3 - k_y * (y_ref,n+2 - y^_n+2) - y^_n+2) / T  (21)
 /// predictions and past decisions:
-///    tau_r_n+0 (guess 2) = tau_r_n+0 (Newton 1)
-///    r^_n+1 = r + T * ((t7 + tau_r_n+0 (guess 2)) / m33)
+///    r^_n+1 = r + T * ((t7 + tau_r_n+0 (guess 2, Newton)) / m33)
 ///    t17 = m11 * u^_n+1
 ///    v^_n+2 = v^_n+1 + T * ((-(r^_n+1 * t17) - d22 * v^_n+1) / m22)
 /// level 1:
@@ -310,8 +309,8 @@ impl VesselPredictiveGains {
 ///    d[tau_r_n+0]/d[tau_r_n+0 (guess 2)] = t13 * d[b_r,n+0]/d[tau_r_n+0 (guess 2)]
 ///    t18 = 1 - d[tau_r_n+0]/d[tau_r_n+0 (guess 2)]
 ///    d[δtau_r_n+0 (Newton 2)]/d[tau_r_n+0 (guess 2)] = t18 / (1e-30 + t18^2)
-///    δtau_r_n+0 (Newton 2) = (tau_r_n+0 - tau_r_n+0 (guess 2)) * d[δtau_r_n+0 (Newton 2)]/d[tau_r_n+0 (guess 2)]
-///    tau_r_n+0 (Newton 2) = tau_r_n+0 (guess 2) + δtau_r_n+0 (Newton 2)
+///    δtau_r_n+0 (Newton 2) = (tau_r_n+0 - tau_r_n+0 (guess 2, Newton)) * d[δtau_r_n+0 (Newton 2)]/d[tau_r_n+0 (guess 2)]
+///    tau_r_n+0 (guess 3, Newton) = tau_r_n+0 (guess 2, Newton) + δtau_r_n+0 (Newton 2)
 /// level 2:
 ///    b_u,n+0 = b_u,n+0  (21)
 ///  block 2: rows [der(u)], unknowns [tau_u]: linear in one unknown
@@ -333,8 +332,7 @@ impl VesselPredictiveGains {
 /// level 1:
 ///    b_y,n+2 = (y_ref,n+3 - k_y * (y_ref,n+2 - y^_n+2) - y^_n+2) / T  (21)
 /// predictions and past decisions:
-///    tau_r_n+0 (guess 3) = tau_r_n+0 (Newton 2)
-///    r^_n+1 = r + T * ((t7 + tau_r_n+0 (guess 3)) / m33)
+///    r^_n+1 = r + T * ((t7 + tau_r_n+0 (guess 3, Newton)) / m33)
 ///    v^_n+2 = v^_n+1 + T * ((-(r^_n+1 * (m11 * u^_n+1)) - d22 * v^_n+1) / m22)
 /// level 1:
 ///  block 1: rows [der(x), der(y)], unknowns [psi_ez, u_ez]: rotation with a known offset
@@ -817,8 +815,6 @@ impl VesselPredictiveController {
         let xp1_2: f64 = ((dt * ((xp3_1 * t16) + (xp4_1 * t15))) + xp1_1);
         // level 1 · target of row der(y) at n+2 (aims at n+3), euler · (21)
         let b1: f64 = (((rh1_3 - (k1 * (rh1_2 - xp1_2))) - xp1_2) / dt);
-        // pass 2 of 3 starts from this guess of `tau_r` at n+0 (the Newton step)
-        let gs1_0_1: f64 = gs1_0_1;
         // prediction of `r` at n+1: one Euler step of the model with the inputs the design plans
         let xp5_1: f64 = (x5 + (dt * ((t7 + gs1_0_1) / m2)));
         // shared sub-expression
@@ -924,8 +920,6 @@ impl VesselPredictiveController {
         let xp1_2: f64 = ((dt * ((xp3_1 * t20) + (xp4_1 * t19))) + xp1_1);
         // level 1 · target of row der(y) at n+2 (aims at n+3), euler · (21)
         let b1: f64 = (((rh1_3 - (k1 * (rh1_2 - xp1_2))) - xp1_2) / dt);
-        // pass 3 of 3 starts from this guess of `tau_r` at n+0 (the Newton step)
-        let gs1_0_2: f64 = gs1_0_2;
         // prediction of `r` at n+1: one Euler step of the model with the inputs the design plans
         let xp5_1: f64 = (x5 + (dt * ((t7 + gs1_0_2) / m2)));
         // prediction of `v` at n+2: one Euler step of the model with the inputs the design plans

@@ -402,7 +402,7 @@ impl Lowering<'_> {
             let name = self.model.inputs[j].to_string();
             let next = self.fresh(
                 Role::Guess(j, k, sc.pass + 1),
-                format!("{name}_n+{k} (Newton {})", sc.pass + 1),
+                format!("{name}_n+{k} (guess {}, Newton)", sc.pass + 2),
             );
             let (g, d) = (self.node(guesses[c]), self.node(steps[c]));
             let expr = self.arena.add(g, d);
@@ -784,9 +784,12 @@ impl Lowering<'_> {
             if let Some(g) = sc.guesses[c] {
                 return Ok(g);
             }
-            let source = if let Some(&u) = sc.newton.get(&(j, k)) {
-                u
-            } else if let Some(&u) = sc.previous.get(&(j, k)) {
+            // After a Newton step its result is the guess (a local of its own already).
+            if let Some(&u) = sc.newton.get(&(j, k)) {
+                sc.guesses[c] = Some(u);
+                return Ok(u);
+            }
+            let source = if let Some(&u) = sc.previous.get(&(j, k)) {
                 u
             } else {
                 if !self.by_role.contains_key(&Role::PresentInput(j)) {
@@ -812,8 +815,6 @@ impl Lowering<'_> {
                             sc.passes,
                             if sc.pass == 0 {
                                 "the previous command"
-                            } else if sc.newton.contains_key(&(j, k)) {
-                                "the Newton step"
                             } else {
                                 "the previous pass"
                             }
