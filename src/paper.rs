@@ -579,6 +579,26 @@ fn zoom_window(results: &[RunResult], settle: f64) -> Option<[(f64, f64); 2]> {
     Some([(cx - half, cx + half), (cy - half, cy + half)])
 }
 
+/// One line per controller, in its colour (by its place in the file): the points `points` gives
+/// of its run (a controller it gives none for is left out).
+fn per_controller(
+    results: &[RunResult],
+    points: impl Fn(&RunResult) -> Option<Vec<(f64, f64)>>,
+) -> Vec<Series> {
+    results
+        .iter()
+        .enumerate()
+        .filter_map(|(k, r)| {
+            Some(Series {
+                name: r.name.clone(),
+                color: color(k),
+                points: points(r)?,
+                dashed: false,
+            })
+        })
+        .collect()
+}
+
 fn scenario_figures(s: &Scenario, results: &[RunResult], dir: &Path) -> Result<(), String> {
     let Some(first) = results.first() else {
         return Ok(());
@@ -591,22 +611,16 @@ fn scenario_figures(s: &Scenario, results: &[RunResult], dir: &Path) -> Result<(
         points: t.reference.iter().map(|z| (z[0], z[1])).collect(),
         dashed: true,
     };
-    let paths: Vec<Series> = results
-        .iter()
-        .enumerate()
-        .map(|(k, r)| Series {
-            name: r.name.clone(),
-            color: color(k),
-            points: r
-                .trace
-                .states
+    let mut paths = per_controller(results, |r| {
+        let t = &r.trace;
+        Some(
+            t.states
                 .iter()
-                .map(|x| (x[r.trace.tracked_index[0]], x[r.trace.tracked_index[1]]))
+                .map(|x| (x[t.tracked_index[0]], x[t.tracked_index[1]]))
                 .collect(),
-            dashed: false,
-        })
-        .chain(std::iter::once(reference))
-        .collect();
+        )
+    });
+    paths.push(reference);
     let stem = if name == "vessel" {
         "path"
     } else {
@@ -626,16 +640,7 @@ fn scenario_figures(s: &Scenario, results: &[RunResult], dir: &Path) -> Result<(
         zoom,
     )?;
     for (i, axis) in t.tracked_names.iter().enumerate().take(2) {
-        let series: Vec<Series> = results
-            .iter()
-            .enumerate()
-            .map(|(k, r)| Series {
-                name: r.name.clone(),
-                color: color(k),
-                points: errors(r, i),
-                dashed: false,
-            })
-            .collect();
+        let series = per_controller(results, |r| Some(errors(r, i)));
         figures::lines(
             &dir.join(format!("error_{axis}")),
             &format!("{name}: e_{axis} = {axis}_ref − {axis}"),
@@ -712,18 +717,7 @@ fn scenario_figures(s: &Scenario, results: &[RunResult], dir: &Path) -> Result<(
         )?;
     }
     if name == "vessel" {
-        let heading: Vec<Series> = results
-            .iter()
-            .enumerate()
-            .filter_map(|(k, r)| {
-                Some(Series {
-                    name: r.name.clone(),
-                    color: color(k),
-                    points: state_series(r, "psi")?,
-                    dashed: false,
-                })
-            })
-            .collect();
+        let heading = per_controller(results, |r| state_series(r, "psi"));
         figures::lines(
             &dir.join("heading"),
             "vessel: heading ψ",
@@ -737,22 +731,16 @@ fn scenario_figures(s: &Scenario, results: &[RunResult], dir: &Path) -> Result<(
             .enumerate()
             .map(|(j, input)| Panel {
                 y_label: with_unit(&format!("applied {input}"), unit(input)),
-                series: results
-                    .iter()
-                    .enumerate()
-                    .map(|(k, r)| Series {
-                        name: r.name.clone(),
-                        color: color(k),
-                        points: r
-                            .trace
-                            .time
+                series: per_controller(results, |r| {
+                    let t = &r.trace;
+                    Some(
+                        t.time
                             .iter()
-                            .zip(&r.trace.applied)
+                            .zip(&t.applied)
                             .map(|(&time, u)| (time, u[j]))
                             .collect(),
-                        dashed: false,
-                    })
-                    .collect(),
+                    )
+                }),
             })
             .collect();
         figures::panels(

@@ -349,6 +349,9 @@ pub struct Evaluation {
     /// Why the candidate does not meet the constraints (`None`: it does, or they were not
     /// asked for).
     pub violation: Option<String>,
+    /// It could not be judged: its gains were refused, a run failed, or its design could not be
+    /// analysed (`violation` says which).
+    pub broken: bool,
 }
 
 impl Evaluation {
@@ -359,6 +362,7 @@ impl Evaluation {
             saturated: f64::NAN,
             chatter: f64::NAN,
             violation: Some(why),
+            broken: true,
         }
     }
 
@@ -378,13 +382,7 @@ impl Evaluation {
         };
         let rho = self.rho.as_ref().map_or(0.0, |r| over(r.0, RHO_BOUND));
         let total = rho + over(self.saturated, SATURATED_BOUND) + over(self.chatter, CHATTER_BOUND);
-        let unexplained = self.violation.as_deref().is_some_and(|v| {
-            v.starts_with("not analysed")
-                || v.starts_with("refused")
-                || v.starts_with("the training run failed")
-                || v == "no run"
-        });
-        if unexplained || total == 0.0 {
+        if self.broken || total == 0.0 {
             f64::INFINITY
         } else {
             total
@@ -610,10 +608,19 @@ impl Judge<'_> {
         s.retain(self.name);
         let constrained = self.objective == Objective::Constrained;
         let mut rho: Option<(f64, String)> = None;
-        let mut violation = self.radii(&s, &self.lines, &mut rho);
+        let mut broken = false;
+        let mut judge = |r: Result<Option<String>, String>| match r {
+            Ok(v) => v,
+            Err(e) => {
+                broken = true;
+                Some(e)
+            }
+        };
+        let mut violation = judge(self.radii(&s, &self.lines, &mut rho));
         if let (Some(why), true, false) = (&violation, constrained, whole) {
             return Evaluation {
                 rho,
+                broken,
                 ..Evaluation::failed(why.clone())
             };
         }
@@ -686,7 +693,7 @@ impl Judge<'_> {
             ));
         }
         if violation.is_none() || whole {
-            let circles = self.radii(&s, &self.circles, &mut rho);
+            let circles = judge(self.radii(&s, &self.circles, &mut rho));
             violation = violation.or(circles);
         }
         Evaluation {
@@ -699,21 +706,22 @@ impl Judge<'_> {
             saturated: m.saturated_after_settle,
             chatter: m.chatter,
             violation: if constrained { violation } else { None },
+            broken: constrained && broken,
         }
     }
 
     /// Updates `rho` with the design's spectral radii about `motions`; why they break the
-    /// bound, if they do (or could not be analysed).
+    /// bound, if they do, or why they could not be analysed.
     fn radii(
         &self,
         s: &Scenario,
         motions: &[Nominal],
         rho: &mut Option<(f64, String)>,
-    ) -> Option<String> {
+    ) -> Result<Option<String>, String> {
         if motions.is_empty() {
-            return None;
+            return Ok(None);
         }
-        match s.design_radii(self.name, motions) {
+        Ok(match s.design_radii(self.name, motions) {
             Ok(None) => None,
             Ok(Some(list)) => {
                 for r in list {
@@ -728,8 +736,8 @@ impl Judge<'_> {
                     _ => None,
                 }
             }
-            Err(e) => Some(format!("not analysed: {e}")),
-        }
+            Err(e) => return Err(format!("not analysed: {e}")),
+        })
     }
 }
 
@@ -748,12 +756,7 @@ fn infeasibility(log: &[Evaluation], labc: bool) -> String {
     let n = log.len();
     // Stable on its own model (a controller that is not a LABC design always is).
     let rho_ok = |e: &&Evaluation| {
-        !labc
-            || (e.rho.as_ref().is_some_and(|(r, _)| *r <= RHO_BOUND)
-                && !e
-                    .violation
-                    .as_deref()
-                    .is_some_and(|v| v.starts_with("not analysed")))
+        !labc || (e.rho.as_ref().is_some_and(|(r, _)| *r <= RHO_BOUND) && !e.broken)
     };
     let analysed: Vec<&Evaluation> = log.iter().filter(|e| e.rho.is_some()).collect();
     if !analysed.is_empty() && !log.iter().any(|e| rho_ok(&e)) {
