@@ -267,6 +267,44 @@ fn the_figures_read_legends_outside_the_data_log_costs_and_clean_labels() {
         assert!(powers.len() >= 2, "{}: {cost:?}", sc.name);
         assert!(powers.windows(2).all(|w| w[1] == w[0] + 1), "{powers:?}");
     }
+    // The disturbance's pulses are steps: somewhere a line jumps at one time.
+    let svg = out.join("sine-disturbed/disturbance.svg");
+    let text = std::fs::read_to_string(&svg).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let jumps = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("polyline") && n.attribute("stroke-width") == Some("2"))
+        .any(|n| {
+            let pts: Vec<(f64, f64)> = n
+                .attribute("points")
+                .unwrap()
+                .split_whitespace()
+                .map(|p| {
+                    let (x, y) = p.split_once(',').unwrap();
+                    (x.parse().unwrap(), y.parse().unwrap())
+                })
+                .collect();
+            pts.windows(2)
+                .any(|w| w[0].0 == w[1].0 && (w[0].1 - w[1].1).abs() > 20.0)
+        });
+    assert!(
+        jumps,
+        "{}: the pulses are not drawn as steps",
+        svg.display()
+    );
+    // The gain map's CSV has every cell's cost, converged or not.
+    let csv = std::fs::read_to_string(out.join("gain-map/gain-map.csv")).unwrap();
+    let unconverged_with_cost = csv
+        .lines()
+        .skip(1)
+        .filter(|l| l.contains(",false,"))
+        .filter(|l| {
+            l.split(',')
+                .nth(4)
+                .is_some_and(|c| c.parse::<f64>().is_ok())
+        })
+        .count();
+    assert!(unconverged_with_cost > 0, "{csv}");
     // Every figure: no "-0.0" label, no double space, one-line axis labels.
     let mut svgs = Vec::new();
     for entry in walk(&out) {
