@@ -101,7 +101,7 @@ labc::labc_model! {
 
 labc::labc_model! {
     /// A ship with unactuated sway (internal): the sway two samples ahead depends on this step's
-    /// decisions, a circular prediction, solved by fixed-point passes.
+    /// decisions, a circular prediction, solved by passes with a Newton step.
     pub struct Ship;
     params { m11, m22, m33, d11, d22, d33 }
     states { x, y, psi, u, v, r }

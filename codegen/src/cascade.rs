@@ -61,7 +61,7 @@ pub enum Prediction {
     /// with the input laws the step emits.
     Planned,
     /// It depends on this step's decisions but no decision places it (an internal state): it
-    /// needs fixed-point passes over the step.
+    /// needs passes over the step (with Newton steps between them).
     Circular,
 }
 

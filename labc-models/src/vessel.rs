@@ -49,8 +49,8 @@ labc_model! {
     /// this step's moment can still turn the heading), the ψ and u rows at `n + 2` and `n + 1`,
     /// the r row at `n + 1`, and keeps its past decisions instead of extrapolating them. The
     /// sway two samples ahead depends on this step's own decisions (a circular prediction): it
-    /// is solved by fixed-point passes from the previous command. It reads the references up to
-    /// `z_ref,n+3` (`PREVIEW = 3`).
+    /// is solved by passes over the step with a Newton step between them, the first from the
+    /// previous command. It reads the references up to `z_ref,n+3` (`PREVIEW = 3`).
     ///
     /// Stability (`labc check`, on this Euler model with [`Vessel::NOMINAL`], linearised about a
     /// line): ρ is the larger of the gains and the floor of the sway's own decay,
