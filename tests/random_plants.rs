@@ -326,17 +326,18 @@ fn most_random_plants_derive() {
 
 /// The predictive design of the random cascades (`cascade = predictive` on the Euler plants),
 /// run on their perfect Euler models along a line from a state near it: every one that derives
-/// with a lead (`λ₁ ≥ 1`) and no circular prediction (whose fixed-point passes are approximate)
-/// and runs 200 samples has its tracked error contract at exactly its gain once the inner errors
-/// have died (`e_{n+1} = k e_n` to 1e-9); the others are refused with a located error (the
-/// per-step design's reasons, or one of the predictive design's own). Over 3000 seeds: 1414 run,
-/// all exact.
+/// with a lead (`λ₁ ≥ 1`) and runs 200 samples has its tracked error contract at exactly its gain
+/// once the inner errors have died (`e_{n+1} = k e_n` to 1e-9), those with a circular prediction
+/// too (their passes take Newton steps: seeds 836, 1579 and 2023, the three of the first 3000
+/// seeds that run, are added; 1579 missed by 0.18 with ten plain fixed-point passes); the others
+/// are refused with a located error (the per-step design's reasons, or one of the predictive
+/// design's own). Over 3000 seeds: 1417 run, all exact.
 #[test]
 fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
     use labc::codegen::interpret::InterpretedModel;
-    let (mut with_lead, mut ran, mut refused) = (0, 0, 0);
+    let (mut with_lead, mut ran, mut refused, mut circular) = (0, 0, 0, 0);
     let k = 0.4;
-    for seed in 0..200 {
+    for seed in (0..200).chain([836, 1579, 2023]) {
         let src =
             plant(seed, Rule::Euler).replace("extrapolation = first;", "cascade = predictive;");
         let body = labc::codegen::find_models(&src).unwrap().remove(0);
@@ -359,8 +360,8 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
             }
         };
         let c = d.controller.as_ref().unwrap();
-        // A circular prediction takes fixed-point passes: approximate by design.
-        if c.program.lead.is_none() || c.program.passes > 1 {
+        // Plain fixed-point passes over a circular prediction are approximate by design.
+        if c.program.lead.is_none() || (c.program.passes > 1 && !c.program.newton) {
             continue;
         }
         let preview = c.program.preview();
@@ -405,10 +406,14 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
             .map(|(n, i)| (errors[n + 1][i] - k * errors[n][i]).abs())
             .fold(0.0, f64::max);
         assert!(defect < 1e-9, "seed {seed}: defect {defect:e}\n{src}");
+        circular += usize::from(c.program.passes > 1);
     }
-    println!("{with_lead} with a lead, {ran} ran 200 samples, {refused} refused");
+    println!(
+        "{with_lead} with a lead, {ran} ran 200 samples ({circular} with a circular prediction), {refused} refused"
+    );
     assert!(
         ran >= 20,
         "{with_lead} with a lead, {ran} ran, {refused} refused"
     );
+    assert_eq!(circular, 3);
 }
