@@ -1103,9 +1103,14 @@ fn scenario_table(sc: &ScenarioRuns) -> String {
         sc.settle_time
     );
     for p in &sc.perturbed {
-        let rho = sc
-            .rho(&p.name)
-            .map_or("–".to_string(), |r| format!("{r:.3}"));
+        // An Euler design's ρ on its Euler map, then on the model's flow.
+        let rho = match sc.stability.iter().find(|(n, _)| *n == p.name) {
+            Some((_, Ok((r, _, Some(f))))) if (r - f).abs() >= 5e-4 => {
+                format!("{r:.3} / {f:.3}")
+            }
+            Some((_, Ok((r, _, _)))) => format!("{r:.3}"),
+            _ => "–".to_string(),
+        };
         writeln!(
             s,
             "| {} | {} | {} | {} | {rho} | {} | {} | {} | {} | {} |",
