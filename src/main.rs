@@ -86,6 +86,10 @@ enum Command {
         /// saturation and chatter constraints hold on each.
         #[arg(long, default_value_t = labc::tune::DEFAULT_ROBUST)]
         robust: usize,
+        /// Half-width of the perturbed copies' draws: plant parameters ×[1 ± spread], the start
+        /// ± spread m and rad, disturbance size and phase.
+        #[arg(long, default_value_t = labc::tune::ROBUST_SPREAD)]
+        robust_spread: f64,
     },
     /// Monte Carlo over plant parameters, initial pose and disturbance size, every controller.
     Sweep {
@@ -197,6 +201,7 @@ fn main() -> ExitCode {
             objective,
             seed,
             robust,
+            robust_spread,
         } => {
             let bar = indicatif::ProgressBar::new(budget as u64);
             if let Ok(style) =
@@ -209,6 +214,7 @@ fn main() -> ExitCode {
                 objective,
                 seed,
                 robust,
+                robust_spread,
                 write: write.as_deref(),
             };
             let result = labc::tune::tune_with(&scenario, &controller, &opts, &|| bar.inc(1));

@@ -107,6 +107,8 @@ pub struct Measures {
     /// Per plant input, the fraction of the samples after settling at which it sits at its
     /// limit.
     pub saturated_inputs: Vec<f64>,
+    /// Whether the run is lost ([`crate::sweep::lost`]: it ended more than 1 m off).
+    pub lost: bool,
 }
 
 impl Measures {
@@ -122,6 +124,7 @@ impl Measures {
             effort: m.effort,
             chatter: m.chatter,
             saturated_inputs: m.saturated_inputs_after_settle.clone(),
+            lost: crate::sweep::lost(r),
         }
     }
 
@@ -136,6 +139,7 @@ impl Measures {
             effort: f64::INFINITY,
             chatter: f64::INFINITY,
             saturated_inputs: vec![f64::INFINITY; inputs],
+            lost: true,
         }
     }
 }
@@ -237,6 +241,14 @@ pub struct Perturbed {
     pub runs: Vec<Measures>,
     /// Runs that failed (the controller erred or the plant diverged).
     pub failed: usize,
+}
+
+impl Perturbed {
+    /// Runs lost: failed, or ended more than [`crate::sweep::LOST_DISTANCE`] off the reference
+    /// (what `labc sweep` counts as failed).
+    pub fn lost(&self) -> usize {
+        self.runs.iter().filter(|m| m.lost).count()
+    }
 }
 
 impl Perturbed {
@@ -1099,7 +1111,7 @@ pub fn claims(scenarios: &[ScenarioRuns]) -> Vec<Claim> {
 /// The table of one scenario's measures (medians with their 5–95 % ranges).
 fn scenario_table(sc: &ScenarioRuns) -> String {
     let mut s = format!(
-        "| controller | cost (45) | cost t ≥ {0} s | max error t ≥ {0} s (m) | ρ (model / flow) | saturated (%) | saturated t ≥ {0} s (%) | effort | chatter | failed runs |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| controller | cost (45) | cost t ≥ {0} s | max error t ≥ {0} s (m) | ρ (model / flow) | saturated (%) | saturated t ≥ {0} s (%) | effort | chatter | runs lost |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
         sc.settle_time
     );
     for p in &sc.perturbed {
@@ -1122,7 +1134,7 @@ fn scenario_table(sc: &ScenarioRuns) -> String {
             p.spread(|m| m.saturated_after).show(100.0),
             p.spread(|m| m.effort).show(1.0),
             p.spread(|m| m.chatter).show(1.0),
-            p.failed
+            p.lost()
         )
         .expect("a String");
     }
@@ -1147,12 +1159,13 @@ fn summary_md(
     );
     writeln!(
         s,
-        "Every number below is the median over {} perturbed runs of the scenario (seed {}), with its 5–95 % range in parentheses, printed to the digits that range supports: the true plant's parameters ×[1 ± {p} %], the initial position ± {} m and heading ± {} rad, each disturbance's size ×[1 ± {p} %] and its phase (a pulse shifted by up to {p} % of its length, a sine by up to {} rad). A ranking whose ranges overlap is a tie. ρ is the spectral radius of a LABC design's closed loop on its own model (for an Euler design on its Euler map, then on the model's flow; see the last section); saturated is the share of the samples at which a command was clipped, and chatter the mean jump of the clipped command per sample after settling, relative to its limit.\n",
+        "Every number below is the median over {} perturbed runs of the scenario (seed {}), with its 5–95 % range in parentheses, printed to the digits that range supports: the true plant's parameters ×[1 ± {p} %], the initial position ± {} m and heading ± {} rad, each disturbance's size ×[1 ± {p} %] and its phase (a pulse shifted by up to {p} % of its length, a sine by up to {} rad). A ranking whose ranges overlap is a tie. ρ is the spectral radius of a LABC design's closed loop on its own model (for an Euler design on its Euler map, then on the model's flow; see the last section); saturated is the share of the samples at which a command was clipped, and chatter the mean jump of the clipped command per sample after settling, relative to its limit. A run is lost when the controller erred, the plant diverged or the run ended more than {} m off the reference (a loop caught in a cycle at its limits); the last column counts them.\n",
         opts.runs,
         opts.seed,
         opts.spread,
         opts.spread,
         round3(opts.spread * std::f64::consts::PI),
+        crate::sweep::LOST_DISTANCE,
         p = round3(100.0 * opts.spread),
     )
     .expect("a String");
@@ -1323,7 +1336,7 @@ fn summary_csv(scenarios: &[ScenarioRuns]) -> String {
     for (m, _) in &measures {
         write!(s, ",{m},{m}_median,{m}_p5,{m}_p95").expect("a String");
     }
-    s.push_str(",iae_x,iae_y,max_error,mean_step_us,failed_runs\n");
+    s.push_str(",iae_x,iae_y,max_error,mean_step_us,failed_runs,lost_runs\n");
     for sc in scenarios {
         for (r, p) in sc.results.iter().zip(&sc.perturbed) {
             let stab = sc
@@ -1357,12 +1370,13 @@ fn summary_csv(scenarios: &[ScenarioRuns]) -> String {
             let m = &r.metrics;
             writeln!(
                 s,
-                ",{:?},{:?},{:?},{:?},{}",
+                ",{:?},{:?},{:?},{:?},{},{}",
                 m.iae.first().copied().unwrap_or(f64::NAN),
                 m.iae.get(1).copied().unwrap_or(f64::NAN),
                 m.max_error,
                 m.mean_step_seconds * 1e6,
-                p.failed
+                p.failed,
+                p.lost()
             )
             .expect("a String");
         }

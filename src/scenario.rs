@@ -1635,7 +1635,7 @@ impl Scenario {
                 m.mean_step_seconds * 1e6
             ));
         }
-        s.push_str("\nControllers (gains as given in the scenario file; not tuned by a common procedure yet):\n\n");
+        s.push_str("\nControllers (gains as the scenario file gives them; its comments say how they were tuned):\n\n");
         for c in &f.controller {
             s.push_str(&format!("- `{}`: {}\n", c.name(), c.describe()));
         }

@@ -187,6 +187,26 @@ pub fn run_draws<T: Send>(
     Ok((controllers, runs))
 }
 
+/// A run ending farther than this from its reference (m) is lost: it did not reach the
+/// reference, or it fell into a cycle (a ship spinning at its thrust limits) instead of following
+/// it.
+pub const LOST_DISTANCE: f64 = 1.0;
+
+/// The position error at a run's last sample (m; `+∞` for a run without samples).
+pub fn final_error(r: &crate::scenario::RunResult) -> f64 {
+    let t = &r.trace;
+    match (t.states.last(), t.reference.last()) {
+        (Some(x), Some(z)) => (z[0] - x[t.tracked_index[0]]).hypot(z[1] - x[t.tracked_index[1]]),
+        _ => f64::INFINITY,
+    }
+}
+
+/// Whether a run is lost: it ended more than [`LOST_DISTANCE`] off its reference, or its cost
+/// is not finite.
+pub fn lost(r: &crate::scenario::RunResult) -> bool {
+    !(final_error(r) <= LOST_DISTANCE && r.metrics.cost.is_finite())
+}
+
 /// Runs the sweep of the scenario file at `path`; `tick` after each draw.
 ///
 /// # Errors
@@ -204,12 +224,7 @@ pub fn sweep(
         &text,
         path,
         opts,
-        &|r| {
-            let t = &r.trace;
-            let (x, z) = (t.states.last()?, t.reference.last()?);
-            let e = (z[0] - x[t.tracked_index[0]]).hypot(z[1] - x[t.tracked_index[1]]);
-            (e <= 1.0 && r.metrics.cost.is_finite()).then_some(r.metrics.cost)
-        },
+        &|r| (!lost(r)).then_some(r.metrics.cost),
         tick,
     )?;
     let mut out: Vec<ControllerSweep> = names

@@ -27,9 +27,11 @@
 //!     ([`labc_core::metrics`]) at most [`CHATTER_BOUND`] (0.05);
 //!   - and the same on [`TuneOptions::robust`] perturbed copies of the training run (the true
 //!     plant's parameters ×[1 ± 5 %], the start ± 5 cm and ± 0.05 rad, the disturbances' size
-//!     and phase: `labc sweep`'s draws, [`ROBUST_SPREAD`]), none of which may fail; the cost is
-//!     the mean over the nominal and the perturbed runs. A design that only works from the one
-//!     start it was tuned on is not shipped.
+//!     and phase: `labc sweep`'s draws at [`ROBUST_SPREAD`], or the wider
+//!     [`TuneOptions::robust_spread`]), none of which may fail or end more than
+//!     [`crate::sweep::LOST_DISTANCE`] off its reference; the cost is the mean over the nominal
+//!     and the perturbed runs. A design that only works from the one start it was tuned on is
+//!     not shipped.
 //!
 //!   The search starts from the file's gains. When they do not meet the constraints, it first
 //!   looks for a point that does: a fifth of the budget in seeded uniform draws over the ranges,
@@ -122,6 +124,11 @@ pub struct TuneOptions<'a> {
     /// its cost is the mean over all the runs, and the saturation and chatter constraints hold on
     /// each.
     pub robust: usize,
+    /// Half-width of the perturbed copies' draws ([`ROBUST_SPREAD`] by default): the plant's
+    /// parameters ×[1 ± spread], the start ± spread m and rad, the disturbances' size and phase.
+    /// A wider envelope than the report's asks the design to recover from starts it was not
+    /// tuned at.
+    pub robust_spread: f64,
     /// Write the file with the tuned gains here (the scenario file itself when `None`).
     pub write: Option<&'a Path>,
 }
@@ -135,6 +142,7 @@ impl TuneOptions<'_> {
             objective: Objective::Constrained,
             seed: 1,
             robust: DEFAULT_ROBUST,
+            robust_spread: ROBUST_SPREAD,
             write: None,
         }
     }
@@ -590,11 +598,12 @@ struct Judge<'a> {
     /// Perturbed copies of the training run each candidate also runs on, and the true plant's
     /// parameters they scale.
     robust: usize,
+    robust_spread: f64,
     plant_params: Vec<String>,
 }
 
-/// The spread of the perturbed training runs (the plant's parameters ×[1 ± 5 %], the start ± 5
-/// cm and ± 0.05 rad, the disturbances' size and phase), as `labc paper`'s.
+/// The default spread of the perturbed training runs (the plant's parameters ×[1 ± 5 %], the
+/// start ± 5 cm and ± 0.05 rad, the disturbances' size and phase), as `labc paper`'s.
 pub const ROBUST_SPREAD: f64 = 0.05;
 
 impl Judge<'_> {
@@ -642,7 +651,7 @@ impl Judge<'_> {
             let names: Vec<&str> = self.plant_params.iter().map(String::as_str).collect();
             let draws = crate::sweep::SweepOptions {
                 runs: self.robust,
-                spread: ROBUST_SPREAD,
+                spread: self.robust_spread,
                 seed: 0x7e57,
                 duration: None,
             };
@@ -659,7 +668,18 @@ impl Judge<'_> {
                     });
                 match run {
                     Ok(mut runs) if !runs.is_empty() => {
-                        let q = runs.swap_remove(0).metrics;
+                        let copy = runs.swap_remove(0);
+                        if crate::sweep::lost(&copy) {
+                            return Evaluation {
+                                rho,
+                                ..Evaluation::failed(format!(
+                                    "the training run failed: perturbed copy {} ended {:.2} m off",
+                                    r + 1,
+                                    crate::sweep::final_error(&copy)
+                                ))
+                            };
+                        }
+                        let q = copy.metrics;
                         total += q.cost;
                         m.saturated_after_settle =
                             m.saturated_after_settle.max(q.saturated_after_settle);
@@ -755,9 +775,7 @@ fn where_(r: &DesignRadius) -> String {
 fn infeasibility(log: &[Evaluation], labc: bool) -> String {
     let n = log.len();
     // Stable on its own model (a controller that is not a LABC design always is).
-    let rho_ok = |e: &&Evaluation| {
-        !labc || (e.rho.as_ref().is_some_and(|(r, _)| *r <= RHO_BOUND) && !e.broken)
-    };
+    let rho_ok = |e: &&Evaluation| !labc || e.rho.as_ref().is_some_and(|(r, _)| *r <= RHO_BOUND);
     let analysed: Vec<&Evaluation> = log.iter().filter(|e| e.rho.is_some()).collect();
     if !analysed.is_empty() && !log.iter().any(|e| rho_ok(&e)) {
         let best = analysed
@@ -781,14 +799,18 @@ fn infeasibility(log: &[Evaluation], labc: bool) -> String {
     let ran: Vec<&Evaluation> = log
         .iter()
         .filter(rho_ok)
-        .filter(|e| e.saturated.is_finite())
+        .filter(|e| !e.broken && e.saturated.is_finite())
         .collect();
     if ran.is_empty() {
+        let first = log.iter().find(rho_ok).or(log.first());
         return format!(
-            "no training run of the {n} gains tried completed: {}",
-            log.first()
-                .and_then(|e| e.violation.clone())
-                .unwrap_or_default()
+            "at every one of the {n} gains tried{} a training run failed, ended off its reference or could not be judged (the first: {})",
+            if labc {
+                " whose spectral radius on its own model met the bound"
+            } else {
+                ""
+            },
+            first.and_then(|e| e.violation.clone()).unwrap_or_default()
         );
     }
     let least = |f: fn(&Evaluation) -> f64| ran.iter().map(|e| f(e)).fold(f64::INFINITY, f64::min);
@@ -858,6 +880,12 @@ pub fn tune_with(
     if opts.budget == 0 {
         return Err("a budget of 0 runs tunes nothing: give at least 1".into());
     }
+    if !(0.0..1.0).contains(&opts.robust_spread) {
+        return Err(format!(
+            "--robust-spread {} must lie in [0, 1)",
+            opts.robust_spread
+        ));
+    }
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     // The file must be a valid scenario as it stands.
     let scenario = Scenario::parse(&text, path).map_err(|e| e.to_string())?;
@@ -908,6 +936,7 @@ pub fn tune_with(
         lines: vec![scenario.nominal_motions()[0]],
         circles,
         robust: opts.robust,
+        robust_spread: opts.robust_spread,
         plant_params: scenario.plant_parameter_names(),
     };
     let mut log: Vec<Evaluation> = Vec::new();
@@ -1010,10 +1039,19 @@ pub fn tune_with(
     };
     let infeasible = (!feasible).then(|| infeasibility(&log, labc));
     let table = controller_table(&mut doc, name).expect("found above");
+    let mut flags = opts.objective.flag().to_string();
+    if opts.objective == Objective::Constrained && opts.robust != DEFAULT_ROBUST {
+        flags += &format!(" --robust {}", opts.robust);
+    }
+    if opts.objective == Objective::Constrained
+        && opts.robust > 0
+        && opts.robust_spread != ROBUST_SPREAD
+    {
+        flags += &format!(" --robust-spread {}", opts.robust_spread);
+    }
     let command = format!(
-        "`labc tune --controller {name} --budget {}{}`",
+        "`labc tune --controller {name} --budget {}{flags}`",
         opts.budget,
-        opts.objective.flag()
     );
     // The constraints that apply to this controller, and where the runs were.
     let rho_part = if labc {
@@ -1029,6 +1067,11 @@ pub fn tune_with(
         0 => "training circle".to_string(),
         1 => "training circle and 1 perturbed copy".to_string(),
         n => format!("training circle and {n} perturbed copies"),
+    };
+    let training = if opts.robust > 0 && opts.robust_spread != ROBUST_SPREAD {
+        format!("{training} (spread {})", opts.robust_spread)
+    } else {
+        training
     };
     let note = match (&infeasible, opts.objective) {
         (Some(why), _) => format!(

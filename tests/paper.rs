@@ -100,7 +100,7 @@ fn the_report_has_every_file_and_its_costs_are_the_series() {
     ] {
         header += &format!(",{m},{m}_median,{m}_p5,{m}_p95");
     }
-    header += ",iae_x,iae_y,max_error,mean_step_us,failed_runs";
+    header += ",iae_x,iae_y,max_error,mean_step_us,failed_runs,lost_runs";
     assert_eq!(rows.next().unwrap(), header);
     let mut checked = 0;
     for row in rows {
@@ -485,4 +485,38 @@ fn the_documented_gain_region_of_c2_converges_on_its_perfect_model() {
     assert!(!converged(0.0, 0.3));
     assert!(!converged(0.0, 0.95));
     assert!(converged(0.2, 0.1));
+}
+
+#[test]
+fn the_reports_lost_runs_are_the_runs_labc_sweep_counts_as_failed() {
+    let opts = options("lost");
+    let report = run(&opts).unwrap();
+    let dir = opts.out.join("scenario-files");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut lost_somewhere = 0;
+    for ((name, text), sc) in SCENARIOS.iter().zip(&report.scenarios) {
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let sweep = labc::sweep::sweep(
+            &path,
+            &labc::sweep::SweepOptions {
+                runs: opts.runs,
+                spread: opts.spread,
+                seed: opts.seed,
+                duration: opts.duration,
+            },
+            &|| {},
+        )
+        .unwrap();
+        assert_eq!(sweep.len(), sc.perturbed.len());
+        for (s, p) in sweep.iter().zip(&sc.perturbed) {
+            assert_eq!(s.name, p.name);
+            assert_eq!(s.failed, p.lost(), "{name} {}", p.name);
+            assert!(p.lost() >= p.failed, "{name} {}", p.name);
+            lost_somewhere += p.lost();
+        }
+    }
+    // Shortened to 12 s, the vessel (7 m off at the start) has not reached its path yet: the
+    // count is not vacuous.
+    assert!(lost_somewhere > 0);
 }
