@@ -394,6 +394,9 @@ impl Controller for InterpretedController {
     fn decided_names(&self) -> &'static [&'static str] {
         self.decided
     }
+    fn clamped(&self) -> bool {
+        self.interp.borrow().clamped()
+    }
     fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), DesignError> {
         let (l, u) = (lower.first().copied(), upper.first().copied());
         self.interp

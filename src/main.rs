@@ -326,6 +326,13 @@ fn main() -> ExitCode {
                             "{:<12} cost (45) = {:>10.4}   after settling = {:>8.4}   max error = {:.4} m\n",
                             r.name, r.metrics.cost, r.metrics.cost_after_settle, r.metrics.max_error
                         ));
+                        if r.metrics.clamped_fraction > 0.0 {
+                            text.push_str(&format!(
+                                "{:<12} took a closed form's least-squares best (an inverse's argument outside its range) on {:.1} % of the samples\n",
+                                "",
+                                100.0 * r.metrics.clamped_fraction
+                            ));
+                        }
                     }
                     text.push_str(&format!("wrote {}\n", out.display()));
                     print_out(&text)

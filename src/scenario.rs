@@ -2143,6 +2143,7 @@ pub fn summary_csv(results: &[RunResult]) -> String {
             "saturated_fraction",
             "saturated_after_settle",
             "chatter",
+            "clamped_fraction",
             "max_violation",
             "mean_step_us",
         ]
@@ -2165,6 +2166,7 @@ pub fn summary_csv(results: &[RunResult]) -> String {
                 m.saturated_fraction,
                 m.saturated_after_settle,
                 m.chatter,
+                m.clamped_fraction,
                 r.max_violation,
                 m.mean_step_seconds * 1e6,
             ]

@@ -144,7 +144,7 @@ fn check_identities(d: &Derived, seed: u64, rule: Rule) -> usize {
     let slot = |i: usize| program.memory.iter().position(|m| m.state == i).unwrap();
     let nx = model.states.len();
     let mut checked = 0;
-    let mut commands = 0;
+    let (mut commands, mut clamped) = (0, 0);
     let nu = model.inputs.len();
     let mut u_prev = vec![0.0; nu];
     let mut z_prev: Option<Vec<f64>> = None;
@@ -173,6 +173,14 @@ fn check_identities(d: &Derived, seed: u64, rule: Rule) -> usize {
             ctl.sacrificed_reference().to_vec(),
             ctl.sacrificed_reference_next().to_vec(),
         );
+        if ctl.clamped() {
+            // A range-limited inverse took its least-squares best: its row holds only as
+            // closely as the function's range lets it, so the identities are not exact.
+            clamped += 1;
+            u_prev = u;
+            z_prev = Some(z);
+            continue;
+        }
         let wrap = |i: usize, d: f64| {
             if program.memory[slot(i)].angle {
                 labc::core::angle::wrap_pi(d)
@@ -269,7 +277,7 @@ fn check_identities(d: &Derived, seed: u64, rule: Rule) -> usize {
         u_prev = u;
         z_prev = Some(z);
     }
-    assert!(commands == 0 || checked > 0);
+    assert!(commands == clamped || checked > 0);
     commands
 }
 

@@ -414,6 +414,10 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
     let design = model.design.as_ref().expect("a program implies a design");
     let nt = design.tracked.len();
     let mut out = Vec::new();
+    if p.saturates() {
+        // Set by a range-limited inverse that took its least-squares best.
+        out.push(quote!(let mut clamped = false;));
+    }
     let mut last_note = String::new();
     for s in &p.stmts {
         if opts.notes {
@@ -725,8 +729,11 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 };
                 let row = lit_str(&format!("der({})", model.states[*row]));
                 quote! {
-                    let #v: f64 = match #rt::invert(#h, #a, #m) {
-                        #rt::Option::Some(v) => v,
+                    let #v: f64 = match #rt::invert_saturating(#h, #a, #m) {
+                        #rt::Option::Some((v, moved)) => {
+                            clamped |= moved;
+                            v
+                        }
                         #rt::Option::None => return #rt::Result::Err(#rt::StepError::OutOfRange { row: #row }),
                     };
                 }
@@ -840,8 +847,14 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                         self.fifo_valid = true;
                     }
                 });
+                let clamped = if p.saturates() {
+                    quote!(self.clamped = clamped;)
+                } else {
+                    quote!(self.clamped = false;)
+                };
                 quote! {
                     #fifo
+                    #clamped
                     #( self.history[#slots].push(#now); )*
                     self.last_now = [#(#now),*];
                     self.last_next = [#(#next),*];
@@ -1345,6 +1358,9 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 fn preview(&self) -> usize {
                     Self::PREVIEW
                 }
+                fn clamped(&self) -> bool {
+                    #ctrl::clamped(self)
+                }
                 fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> #rt::Result<(), #rt::DesignError> {
                     #ctrl::set_reference_bounds(
                         self,
@@ -1425,6 +1441,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             fifo: [f64; #nf],
             fifo_valid: bool,
             prev_command: [f64; #nu],
+            clamped: bool,
             reference_lower: [f64; #nd],
             reference_upper: [f64; #nd],
             #integral_fields
@@ -1479,6 +1496,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     fifo: [0.0; #nf],
                     fifo_valid: false,
                     prev_command: [0.0; #nu],
+                    clamped: false,
                     reference_lower: [f64::NEG_INFINITY; #nd],
                     reference_upper: [f64::INFINITY; #nd],
                     #integral_init
@@ -1546,7 +1564,15 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 self.warm_valid = false;
                 self.fifo_valid = false;
                 self.prev_command = [0.0; #nu];
+                self.clamped = false;
                 #integral_reset
+            }
+
+            /// Whether the last successful step took a closed form's least-squares best: a
+            /// range-limited inverse (`asin`, `atanh`, `ln`, …) whose argument was outside its
+            /// function's range was moved to the nearest value inside it.
+            pub fn clamped(&self) -> bool {
+                self.clamped
             }
 
             #integral_setter

@@ -283,7 +283,7 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     row,
                     ..
                 } => format!(
-                    "{} = {} (else the row der({}) has no exact solution)",
+                    "{} = {} (outside it, der({}) has no exact solution: the argument's nearest value inside, its least-squares best, and the step is flagged as clamped)",
                     name(local),
                     inverse_text(*func, &name(arg)),
                     model.states[*row]

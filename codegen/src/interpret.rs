@@ -361,6 +361,10 @@ pub struct Interpreter<S: Scalar = f64> {
     last_command: Vec<S>,
     applied_pending: bool,
     command: Vec<S>,
+    /// Whether the step under way, and the last successful one, took a range-limited inverse's
+    /// least-squares best ([`labc_core::Controller::clamped`]).
+    clamping: bool,
+    clamped: bool,
     /// Scratch of the block statements (values of `A`, `b`, `z` and the bounds, as `f64`).
     scratch: Scratch,
     /// Scratch of the dynamics (variables, registers).
@@ -480,6 +484,8 @@ impl<S: Scalar> Interpreter<S> {
             last_command: vec![zero; nu],
             applied_pending: false,
             command: vec![zero; nu],
+            clamping: false,
+            clamped: false,
             scratch: Scratch {
                 a: vec![0.0; rows * cols],
                 b: vec![0.0; rows],
@@ -632,6 +638,13 @@ impl<S: Scalar> Interpreter<S> {
         self.fifo_valid = false;
         self.integrator.iter_mut().for_each(|u| *u = zero);
         self.prev_command.iter_mut().for_each(|u| *u = zero);
+        self.clamped = false;
+    }
+
+    /// Whether the last successful step moved a range-limited inverse's argument into its
+    /// function's range (its least-squares best; [`labc_core::Controller::clamped`]).
+    pub fn clamped(&self) -> bool {
+        self.clamped
     }
 
     /// Sets the integral action: the gains per tracked state (for order `q`, its `K_1 … K_q`,
@@ -908,6 +921,7 @@ impl<S: Scalar> Interpreter<S> {
     ) -> Result<(), StepError> {
         let p = &code.program;
         let tape = &code.tape;
+        self.clamping = false;
         for (s, seg) in p.stmts.iter().zip(&code.segs) {
             match &s.kind {
                 StmtKind::ReadState(ls) => {
@@ -1167,9 +1181,12 @@ impl<S: Scalar> Interpreter<S> {
                 } => {
                     let y = self.value(code, *arg);
                     let at = measured.map(|l| self.value(code, l));
-                    let v = scalar::invert(inverse(*func), y, at).ok_or(StepError::OutOfRange {
-                        row: code.row_names[*row],
-                    })?;
+                    let (v, moved) = scalar::invert_saturating(inverse(*func), y, at).ok_or(
+                        StepError::OutOfRange {
+                            row: code.row_names[*row],
+                        },
+                    )?;
+                    self.clamping |= moved;
                     self.set(code, *local, v);
                 }
                 StmtKind::Newton {
@@ -1225,6 +1242,7 @@ impl<S: Scalar> Interpreter<S> {
                     }
                     self.fifo_valid |= !p.fifo.is_empty();
                     self.warm_valid |= !code.warm_slots.is_empty();
+                    self.clamped = self.clamping;
                 }
             }
         }

@@ -528,6 +528,15 @@ impl Program {
         self.keeps_command
     }
 
+    /// Whether a step can take a closed form's least-squares best: the program inverts a
+    /// range-limited function ([`StmtKind::Invert`]), whose argument is then moved into the
+    /// range and the step flagged ([`labc_core::Controller::clamped`]).
+    pub fn saturates(&self) -> bool {
+        self.stmts
+            .iter()
+            .any(|s| matches!(s.kind, StmtKind::Invert { .. }))
+    }
+
     /// The memory slots whose decided states take their last references in the design matrix
     /// `g(x̃)` (paper (26)): every slot for the per-step design, none for a predictive one, which
     /// solves its command at the measured state.

@@ -501,6 +501,24 @@ pub fn invert<S: Scalar>(h: labc_core::angle::Inverse, y: S, measured: Option<S>
     v.is_finite().then_some(v)
 }
 
+/// [`labc_core::angle::invert_saturating`] over any scalar: where `y` is moved into the range
+/// of `h`, the result is that edge's inverse, a constant (its derivative is zero, as the
+/// saturated map's is).
+pub fn invert_saturating<S: Scalar>(
+    h: labc_core::angle::Inverse,
+    y: S,
+    measured: Option<S>,
+) -> Option<(S, bool)> {
+    let (v, moved) = labc_core::angle::invert_saturating(h, y.re(), measured.map(|m| m.re()))?;
+    if moved {
+        return Some((S::from_f64(v), true));
+    }
+    match invert(h, y, measured) {
+        Some(v) => Some((v, false)),
+        None => Some((S::from_f64(v), true)),
+    }
+}
+
 /// [`labc_core::model::backward_rate`] over any scalar.
 pub fn backward_rate<S: Scalar>(now: S, previous: Option<S>, period: S, angle: bool) -> S {
     match previous {

@@ -89,10 +89,11 @@ fn source_and_explanation_show_the_same_statements() {
                 })
                 .collect();
             let step = step_body(&source, &d.model.name.to_string());
-            // Loop variables, the command array and a solver's result array are not program locals.
+            // Loop variables, the command array, a solver's result array and the step's clamped
+            // flag (`let mut clamped`) are not program locals.
             let from_source: Vec<String> = source_lets(step)
                 .into_iter()
-                .filter(|n| !["command", "solved", "start"].contains(&n.as_str()))
+                .filter(|n| !["command", "solved", "start", "mut"].contains(&n.as_str()))
                 .map(|n| {
                     names
                         .get(&n)

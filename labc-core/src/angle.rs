@@ -1,8 +1,8 @@
 //! Angles: wrapping, unwrapping to a branch, and the angle of a polar pair.
 
 pub use crate::portable::{
-    chord_angle, chord_speed, invert, polar_angle, rotation_offset, unwrap_near, wrap_pi, Inverse,
-    CHORD_SIN_MIN,
+    chord_angle, chord_speed, invert, invert_saturating, polar_angle, rotation_offset, unwrap_near,
+    wrap_pi, Inverse, CHORD_SIN_MIN,
 };
 
 #[cfg(test)]
@@ -71,6 +71,38 @@ mod tests {
         assert_eq!(invert(Inverse::Exp, 0.0, None), None);
         assert!((invert(Inverse::OddPower(3), -8.0, None).unwrap() + 2.0).abs() < 1e-12);
         assert_eq!(invert(Inverse::Ln, 1e6, None), None);
+    }
+
+    #[test]
+    fn saturating_inverses_take_the_nearest_value_in_range() {
+        use core::f64::consts::FRAC_PI_2;
+        let sat = |h, y| invert_saturating(h, y, None).unwrap();
+        // Inside the range: the exact inverse, not flagged.
+        assert_eq!(sat(Inverse::Sin, 0.5), (0.5f64.asin(), false));
+        assert_eq!(sat(Inverse::Exp, 2.0), (2.0f64.ln(), false));
+        // Outside: the inverse at the nearest edge, flagged; the residual |h(s) − y| is the
+        // least possible.
+        assert_eq!(sat(Inverse::Sin, 1.5), (FRAC_PI_2, true));
+        assert_eq!(sat(Inverse::Sin, -7.0), (-FRAC_PI_2, true));
+        assert_eq!(sat(Inverse::Asin, 2.0), (1.0, true));
+        for (h, y) in [
+            (Inverse::Tanh, 1.0),
+            (Inverse::Tanh, -3.0),
+            (Inverse::Exp, 0.0),
+            (Inverse::Exp, -1.0),
+            (Inverse::Atan, 2.0),
+            (Inverse::Atan, -FRAC_PI_2),
+            (Inverse::Ln, 1e6),
+        ] {
+            let (s, moved) = sat(h, y);
+            assert!(moved && s.is_finite(), "{h:?} {y}: {s}");
+        }
+        let (s, _) = sat(Inverse::Tanh, 1.0);
+        assert!(s > 18.0 && s.tanh() < 1.0);
+        assert!(sat(Inverse::Atan, 2.0).0 > 1e15);
+        assert!(sat(Inverse::Atan, -2.0).0 < -1e15);
+        assert_eq!(invert_saturating(Inverse::Sin, f64::NAN, None), None);
+        assert_eq!(invert_saturating(Inverse::Sin, f64::INFINITY, None), None);
     }
 
     #[test]

@@ -1067,6 +1067,9 @@ impl<C: crate::Controller> crate::Controller for Constrained<C> {
     fn decided_names(&self) -> &'static [&'static str] {
         self.inner.decided_names()
     }
+    fn clamped(&self) -> bool {
+        self.inner.clamped()
+    }
     fn preview(&self) -> usize {
         self.inner.preview()
     }

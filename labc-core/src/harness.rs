@@ -185,6 +185,9 @@ pub struct Trace {
     pub applied: Vec<Vec<f64>>,
     /// Whether any applied input was clipped.
     pub saturated: Vec<bool>,
+    /// Whether the controller's step took a closed form's least-squares best
+    /// ([`Controller::clamped`]).
+    pub clamped: Vec<bool>,
     /// The plant's symmetric input limits `|u_j| ≤ L_j` the run had (`None`: unlimited), by
     /// plant input.
     pub limits: Vec<Option<f64>>,
@@ -214,6 +217,7 @@ impl Trace {
             commands: Vec::with_capacity(samples),
             applied: Vec::with_capacity(samples),
             saturated: Vec::with_capacity(samples),
+            clamped: Vec::with_capacity(samples),
             limits,
             step_seconds: Vec::with_capacity(samples),
         }
@@ -466,6 +470,7 @@ pub fn simulate(
         trace.commands.push(command.clone());
         trace.applied.push(applied.clone());
         trace.saturated.push(clipped);
+        trace.clamped.push(controller.clamped());
         trace.step_seconds.push(elapsed);
         integrate_disturbed(plant, &mut x, &applied, t, period, config, &mut rk);
         if x.iter().any(|v| !v.is_finite()) {

@@ -29,7 +29,8 @@ pub use model::{fill_reference_ahead, Controller, Model, Reference, StepInput};
 #[doc(hidden)]
 pub mod __private_v0 {
     pub use crate::angle::{
-        chord_angle, chord_speed, invert, polar_angle, rotation_offset, unwrap_near, Inverse,
+        chord_angle, chord_speed, invert, invert_saturating, polar_angle, rotation_offset,
+        unwrap_near, Inverse,
     };
     pub use crate::constrain::{
         bounded_block, Constrained, ConstraintError, Fallback, InputConstraints,

@@ -34,6 +34,9 @@ pub struct Metrics {
     /// Per plant input, the fraction of the samples with `t ≥ settle_time` at which the applied
     /// input sits at its limit (0 for an unlimited input).
     pub saturated_inputs_after_settle: Vec<f64>,
+    /// Fraction of samples at which the controller took a closed form's least-squares best
+    /// instead of an exact solution ([`crate::Controller::clamped`]).
+    pub clamped_fraction: f64,
     /// The chatter index (see the module's documentation): the largest over the commands of the
     /// mean `|ū_n − ū_n−1|` after settling, relative to the command's limit.
     pub chatter: f64,
@@ -61,6 +64,7 @@ pub fn compute(trace: &Trace, period: f64, settle_time: f64) -> Metrics {
         saturated_fraction: 0.0,
         saturated_after_settle: 0.0,
         saturated_inputs_after_settle: vec![0.0; trace.limits.len()],
+        clamped_fraction: 0.0,
         chatter: 0.0,
         mean_step_seconds: 0.0,
         max_step_seconds: 0.0,
@@ -102,6 +106,7 @@ pub fn compute(trace: &Trace, period: f64, settle_time: f64) -> Metrics {
     }
     if n > 0 {
         m.saturated_fraction = trace.saturated.iter().filter(|s| **s).count() as f64 / n as f64;
+        m.clamped_fraction = trace.clamped.iter().filter(|s| **s).count() as f64 / n as f64;
         m.mean_step_seconds = trace.step_seconds.iter().sum::<f64>() / n as f64;
         m.max_step_seconds = trace.step_seconds.iter().copied().fold(0.0, f64::max);
     }
@@ -161,11 +166,13 @@ mod tests {
             commands: vec![v(&[1.0]), v(&[3.0]), v(&[0.0])],
             applied: vec![v(&[1.0]), v(&[2.0]), v(&[0.0])],
             saturated: vec![false, true, false],
+            clamped: vec![true, false, false],
             limits: vec![Some(2.0)],
             step_seconds: vec![1e-6, 3e-6, 2e-6],
         };
         // errors: (3,4), (0,−1), (0,0.5)
         let m = compute(&trace, 0.5, 0.5);
+        assert_eq!(m.clamped_fraction, 1.0 / 3.0);
         assert_eq!(m.cost, 0.5 * (25.0 + 1.0 + 0.25));
         assert_eq!(m.cost_after_settle, 0.5 * (1.0 + 0.25));
         assert_eq!(m.iae, vec![3.0 * 0.5, (4.0 + 1.0 + 0.5) * 0.5]);

@@ -180,6 +180,15 @@ pub trait Controller {
         &[]
     }
 
+    /// Whether the last successful step took a closed form's least-squares best instead of its
+    /// exact solution: a range-limited inverse (`asin`, `atanh`, `ln`, …) whose argument was
+    /// outside its function's range was moved to the nearest value inside it. The command is
+    /// then the best the design can do at this state, not an exact solution of its rows; the
+    /// harness counts such samples as it counts saturated ones. False by default.
+    fn clamped(&self) -> bool {
+        false
+    }
+
     /// Bounds on the decided references (one per [`Controller::decided_names`]; `±∞` for none):
     /// each decided reference is kept within its bounds before later levels use it.
     ///
@@ -233,6 +242,9 @@ impl<C: Controller + ?Sized> Controller for Box<C> {
     }
     fn decided_names(&self) -> &'static [&'static str] {
         (**self).decided_names()
+    }
+    fn clamped(&self) -> bool {
+        (**self).clamped()
     }
     fn preview(&self) -> usize {
         (**self).preview()

@@ -314,6 +314,49 @@ pub fn invert(h: Inverse, y: f64, measured: Option<f64>) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
+/// `h⁻¹` at the value of `h`'s range nearest `y`, and whether `y` had to be moved there: the
+/// least-squares best of `h(s) = y` when it has no exact solution (`sin s = 1.5` gives `s = π/2`,
+/// flagged), instead of no command. Where the range is open (`tanh`, `exp`, `atan`), the nearest
+/// value is the last representable one inside it, so the result stays finite (`exp s = −1` gives
+/// `s = ln(f64::MIN_POSITIVE)`); the actuator limits then clip such a command. `None` only for a
+/// `y` that is not finite. `measured` picks the branch of `tan`'s inverse, as in [`invert`].
+pub fn invert_saturating(h: Inverse, y: f64, measured: Option<f64>) -> Option<(f64, bool)> {
+    use core::f64::consts::FRAC_PI_2;
+    if !y.is_finite() {
+        return None;
+    }
+    let clamp = |lo: f64, hi: f64| {
+        if y < lo {
+            (lo, true)
+        } else if y > hi {
+            (hi, true)
+        } else {
+            (y, false)
+        }
+    };
+    let (y, moved) = match h {
+        Inverse::Sin => clamp(-1.0, 1.0),
+        Inverse::Asin => clamp(-FRAC_PI_2, FRAC_PI_2),
+        Inverse::Atan => {
+            let top = FRAC_PI_2 * (1.0 - f64::EPSILON);
+            clamp(-top, top)
+        }
+        Inverse::Tanh => {
+            let top = 1.0 - 0.5 * f64::EPSILON;
+            clamp(-top, top)
+        }
+        Inverse::Exp => clamp(f64::MIN_POSITIVE, f64::MAX),
+        Inverse::Ln => clamp(f64::MIN, f64::MAX.ln()),
+        Inverse::Tan | Inverse::Sinh | Inverse::OddPower(_) => (y, false),
+    };
+    match invert(h, y, measured) {
+        Some(v) => Some((v, moved)),
+        // At the edge of the range the inverse itself can round out of it (`exp` of
+        // `ln f64::MAX`): the largest finite value of that sign.
+        None => Some((if y < 0.0 { f64::MIN } else { f64::MAX }, true)),
+    }
+}
+
 /// Order of the extrapolation of eq. (30).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Extrapolation {

@@ -246,6 +246,7 @@ pub struct PioneerDynamicPredictiveController {
     fifo: [f64; 4usize],
     fifo_valid: bool,
     prev_command: [f64; 2usize],
+    clamped: bool,
     reference_lower: [f64; 3usize],
     reference_upper: [f64; 3usize],
 }
@@ -304,6 +305,7 @@ impl PioneerDynamicPredictiveController {
             fifo: [0.0; 4usize],
             fifo_valid: false,
             prev_command: [0.0; 2usize],
+            clamped: false,
             reference_lower: [f64::NEG_INFINITY; 3usize],
             reference_upper: [f64::INFINITY; 3usize],
         })
@@ -370,6 +372,13 @@ impl PioneerDynamicPredictiveController {
         self.warm_valid = false;
         self.fifo_valid = false;
         self.prev_command = [0.0; 2usize];
+        self.clamped = false;
+    }
+    /// Whether the last successful step took a closed form's least-squares best: a
+    /// range-limited inverse (`asin`, `atanh`, `ln`, …) whose argument was outside its
+    /// function's range was moved to the nearest value inside it.
+    pub fn clamped(&self) -> bool {
+        self.clamped
     }
     /// One control step of the predictive (lead-shifted) design: the command `u_n` from the measured state `x_n` and the tracked references `z_ref,n`, `z_ref,n+1` and `reference_ahead` = `z_ref,n+2 … z_ref,n+3` (the preview the design reads, [`Self::PREVIEW`] samples ahead). Allocation-free.
     ///
@@ -577,6 +586,7 @@ impl PioneerDynamicPredictiveController {
         // remember the decided references · (30)
         self.fifo = [ezm3_1, ez3, ez4, ez2];
         self.fifo_valid = true;
+        self.clamped = false;
         self.history[0usize].push(ez2);
         self.history[1usize].push(ez3);
         self.history[2usize].push(ez4);
@@ -882,6 +892,44 @@ pub mod labc_rt {
             _ => return None,
         };
         v.is_finite().then_some(v)
+    }
+    /// `h⁻¹` at the value of `h`'s range nearest `y`, and whether `y` had to be moved there: the
+    /// least-squares best of `h(s) = y` when it has no exact solution (`sin s = 1.5` gives `s = π/2`,
+    /// flagged), instead of no command. Where the range is open (`tanh`, `exp`, `atan`), the nearest
+    /// value is the last representable one inside it, so the result stays finite (`exp s = −1` gives
+    /// `s = ln(f64::MIN_POSITIVE)`); the actuator limits then clip such a command. `None` only for a
+    /// `y` that is not finite. `measured` picks the branch of `tan`'s inverse, as in [`invert`].
+    pub fn invert_saturating(
+        h: Inverse,
+        y: f64,
+        measured: Option<f64>,
+    ) -> Option<(f64, bool)> {
+        use core::f64::consts::FRAC_PI_2;
+        if !y.is_finite() {
+            return None;
+        }
+        let clamp = |lo: f64, hi: f64| {
+            if y < lo { (lo, true) } else if y > hi { (hi, true) } else { (y, false) }
+        };
+        let (y, moved) = match h {
+            Inverse::Sin => clamp(-1.0, 1.0),
+            Inverse::Asin => clamp(-FRAC_PI_2, FRAC_PI_2),
+            Inverse::Atan => {
+                let top = FRAC_PI_2 * (1.0 - f64::EPSILON);
+                clamp(-top, top)
+            }
+            Inverse::Tanh => {
+                let top = 1.0 - 0.5 * f64::EPSILON;
+                clamp(-top, top)
+            }
+            Inverse::Exp => clamp(f64::MIN_POSITIVE, f64::MAX),
+            Inverse::Ln => clamp(f64::MIN, f64::MAX.ln()),
+            Inverse::Tan | Inverse::Sinh | Inverse::OddPower(_) => (y, false),
+        };
+        match invert(h, y, measured) {
+            Some(v) => Some((v, moved)),
+            None => Some((if y < 0.0 { f64::MIN } else { f64::MAX }, true)),
+        }
     }
     /// Order of the extrapolation of eq. (30).
     #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

@@ -144,6 +144,7 @@ pub struct PioneerExactController {
     fifo: [f64; 0usize],
     fifo_valid: bool,
     prev_command: [f64; 2usize],
+    clamped: bool,
     reference_lower: [f64; 1usize],
     reference_upper: [f64; 1usize],
     integral: PioneerExactIntegralGains,
@@ -225,6 +226,7 @@ impl PioneerExactController {
             fifo: [0.0; 0usize],
             fifo_valid: false,
             prev_command: [0.0; 2usize],
+            clamped: false,
             reference_lower: [f64::NEG_INFINITY; 1usize],
             reference_upper: [f64::INFINITY; 1usize],
             integral: PioneerExactIntegralGains {
@@ -302,8 +304,15 @@ impl PioneerExactController {
         self.warm_valid = false;
         self.fifo_valid = false;
         self.prev_command = [0.0; 2usize];
+        self.clamped = false;
         self.integrator = [0.0; 2usize];
         self.applied_pending = false;
+    }
+    /// Whether the last successful step took a closed form's least-squares best: a
+    /// range-limited inverse (`asin`, `atanh`, `ln`, …) whose argument was outside its
+    /// function's range was moved to the nearest value inside it.
+    pub fn clamped(&self) -> bool {
+        self.clamped
     }
     /**Sets the integral action (off until set: every gain 0) and clears the integrators.
 
@@ -525,6 +534,7 @@ impl PioneerExactController {
             }
         }
         // remember the decided references · (30)
+        self.clamped = false;
         self.history[0usize].push(ez2);
         self.last_now = [ez2];
         self.last_next = [ez2];
@@ -832,6 +842,44 @@ pub mod labc_rt {
             _ => return None,
         };
         v.is_finite().then_some(v)
+    }
+    /// `h⁻¹` at the value of `h`'s range nearest `y`, and whether `y` had to be moved there: the
+    /// least-squares best of `h(s) = y` when it has no exact solution (`sin s = 1.5` gives `s = π/2`,
+    /// flagged), instead of no command. Where the range is open (`tanh`, `exp`, `atan`), the nearest
+    /// value is the last representable one inside it, so the result stays finite (`exp s = −1` gives
+    /// `s = ln(f64::MIN_POSITIVE)`); the actuator limits then clip such a command. `None` only for a
+    /// `y` that is not finite. `measured` picks the branch of `tan`'s inverse, as in [`invert`].
+    pub fn invert_saturating(
+        h: Inverse,
+        y: f64,
+        measured: Option<f64>,
+    ) -> Option<(f64, bool)> {
+        use core::f64::consts::FRAC_PI_2;
+        if !y.is_finite() {
+            return None;
+        }
+        let clamp = |lo: f64, hi: f64| {
+            if y < lo { (lo, true) } else if y > hi { (hi, true) } else { (y, false) }
+        };
+        let (y, moved) = match h {
+            Inverse::Sin => clamp(-1.0, 1.0),
+            Inverse::Asin => clamp(-FRAC_PI_2, FRAC_PI_2),
+            Inverse::Atan => {
+                let top = FRAC_PI_2 * (1.0 - f64::EPSILON);
+                clamp(-top, top)
+            }
+            Inverse::Tanh => {
+                let top = 1.0 - 0.5 * f64::EPSILON;
+                clamp(-top, top)
+            }
+            Inverse::Exp => clamp(f64::MIN_POSITIVE, f64::MAX),
+            Inverse::Ln => clamp(f64::MIN, f64::MAX.ln()),
+            Inverse::Tan | Inverse::Sinh | Inverse::OddPower(_) => (y, false),
+        };
+        match invert(h, y, measured) {
+            Some(v) => Some((v, moved)),
+            None => Some((if y < 0.0 { f64::MIN } else { f64::MAX }, true)),
+        }
     }
     /// Order of the extrapolation of eq. (30).
     #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]

@@ -1,0 +1,179 @@
+//! Closed forms whose exact solution can leave their domain take their least-squares best: a
+//! trailer whose level 2 inverts with `asin` commands from 0.5 m off (where the yaw rate it needs
+//! is beyond what its articulation can give, `|h| > 1`) instead of stopping, flags those steps,
+//! and converges on its own Euler model; the first command is the hand-written one with the
+//! `asin` at its edge; the interpreter computes the same commands and flags to the bit.
+
+use labc::codegen::interpret::Interpreter;
+use labc::codegen::{derive, find_models};
+use labc::Extrapolation;
+
+const SOURCE: &str = r#"
+labc::labc_model! {
+    /// A trailer of drawbar length `d`, pulled at speed `v` by a tractor turning at `w`; the
+    /// trailer's axle (px, py) is tracked, its heading `tt` and the articulation angle `ph`
+    /// (the tractor's heading minus the trailer's) are sacrificed.
+    pub struct Trailer;
+    params { d }
+    states { px, py, tt, ph }
+    inputs { v, w }
+    dynamics {
+        der(px) = v * cos(tt);
+        der(py) = v * sin(tt);
+        der(tt) = v / d * sin(ph);
+        der(ph) = w - v / d * sin(ph);
+    }
+    tracked { px, py }
+    sacrificed { tt, ph }
+    discretization = euler;
+}
+"#;
+
+labc::labc_model! {
+    /// A trailer of drawbar length `d`, pulled at speed `v` by a tractor turning at `w`; the
+    /// trailer's axle (px, py) is tracked, its heading `tt` and the articulation angle `ph`
+    /// (the tractor's heading minus the trailer's) are sacrificed.
+    pub struct Trailer;
+    params { d }
+    states { px, py, tt, ph }
+    inputs { v, w }
+    dynamics {
+        der(px) = v * cos(tt);
+        der(py) = v * sin(tt);
+        der(tt) = v / d * sin(ph);
+        der(ph) = w - v / d * sin(ph);
+    }
+    tracked { px, py }
+    sacrificed { tt, ph }
+    discretization = euler;
+}
+
+const T: f64 = 0.1;
+const D: f64 = 1.0;
+
+/// The trailer's Euler map (its own design model).
+fn euler(x: [f64; 4], u: [f64; 2]) -> [f64; 4] {
+    let [px, py, tt, ph] = x;
+    let [v, w] = u;
+    [
+        px + T * v * tt.cos(),
+        py + T * v * tt.sin(),
+        tt + T * v / D * ph.sin(),
+        ph + T * (w - v / D * ph.sin()),
+    ]
+}
+
+fn controller() -> TrailerController {
+    TrailerController::new(
+        Trailer { d: D },
+        TrailerGains::uniform(0.9),
+        T,
+        Extrapolation::First,
+    )
+    .unwrap()
+}
+
+/// A reference: its position at time `t`.
+type Path = fn(f64) -> [f64; 2];
+
+/// Runs the controller in closed loop on its Euler model from `x0` for `seconds`, the
+/// interpreter stepped beside it on the same states; returns the largest position error after
+/// 30 s and the number of clamped steps. Every command and flag of the two must be the same.
+fn closed_loop(x0: [f64; 4], path: Path, seconds: f64) -> (f64, usize) {
+    let d = find_models(SOURCE)
+        .unwrap()
+        .into_iter()
+        .map(|b| derive(b).unwrap())
+        .next()
+        .unwrap();
+    let program = &d.controller.as_ref().unwrap().program;
+    assert!(program.saturates());
+    let mut interp = Interpreter::new(
+        &d.model,
+        program,
+        &[D],
+        &[0.9; 4],
+        T,
+        Some(Extrapolation::First),
+    )
+    .unwrap();
+    let mut c = controller();
+    let mut x = x0;
+    let (mut worst, mut clamped) = (0.0f64, 0);
+    let steps = (seconds / T).round() as usize;
+    for n in 0..steps {
+        let t = n as f64 * T;
+        let (now, next) = (path(t), path(t + T));
+        let u = c
+            .step(&x, &now, &next)
+            .unwrap_or_else(|e| panic!("t = {t}: {e}"));
+        let mut v = [0.0; 2];
+        interp
+            .step_into(&x, &now, &next, &[], &[None, None], &mut v)
+            .unwrap();
+        assert_eq!(u.map(f64::to_bits), v.map(f64::to_bits), "t = {t}");
+        assert_eq!(c.clamped(), interp.clamped(), "t = {t}");
+        assert!(u.iter().all(|u| u.is_finite()));
+        clamped += usize::from(c.clamped());
+        x = euler(x, u);
+        if t >= 30.0 {
+            let z = path(t + T);
+            worst = worst.max((z[0] - x[0]).hypot(z[1] - x[1]));
+        }
+    }
+    (worst, clamped)
+}
+
+fn line(t: f64) -> [f64; 2] {
+    [0.5 * t, 0.0]
+}
+
+fn circle(t: f64) -> [f64; 2] {
+    let w = 0.5 / 3.0;
+    [3.0 * (w * t).sin(), 3.0 - 3.0 * (w * t).cos()]
+}
+
+#[test]
+fn the_first_step_from_half_a_metre_off_takes_the_asin_at_its_edge() {
+    let mut c = controller();
+    let x = [0.0, -0.5, 0.0, 0.0];
+    let u = c.step(&x, &line(0.0), &line(T)).unwrap();
+    // Level 1 (polar pair): b = ((0.05 − 0 − 0)/T, (0 − 0.9 (0 + 0.5) + 0.5)/T) = (0.5, 0.5),
+    // so tt_ez = π/4 and v = |b| = √2/2.
+    let v = 0.5f64.hypot(0.5);
+    // Level 2: b_tt = (π/4 − 0.9 π/4)/T = π/4 and h = b_tt d / v = 1.11 > 1: no articulation
+    // turns the trailer that fast; its least-squares best is ph_ez = asin(1) = π/2.
+    let h = std::f64::consts::FRAC_PI_4 * D / v;
+    assert!(h > 1.0);
+    let ph_ez = std::f64::consts::FRAC_PI_2;
+    // Level 3: w = (ph_ez − 0.9 (ph_ez − 0))/T + v/d sin(0).
+    let w = (ph_ez - 0.9 * ph_ez) / T;
+    assert!((u[0] - v).abs() < 1e-12, "{u:?}");
+    assert!((u[1] - w).abs() < 1e-12, "{u:?}");
+    assert!(c.clamped());
+    // On the line, at rest relative to it, nothing is clamped.
+    let mut c = controller();
+    c.step(&[0.0, 0.0, 0.0, 0.0], &line(0.0), &line(T)).unwrap();
+    assert!(!c.clamped());
+}
+
+#[test]
+fn the_trailer_converges_from_half_a_metre_off_and_from_on_the_path() {
+    for (x0, what) in [
+        ([0.0, -0.5, 0.0, 0.0], "0.5 m off a line"),
+        ([0.0, 0.0, 0.0, 0.0], "on the line"),
+    ] {
+        let (worst, clamped) = closed_loop(x0, line, 60.0);
+        assert!(worst < 1e-6, "{what}: {worst}");
+        if x0[1] != 0.0 {
+            assert!(clamped > 0, "{what}: nothing clamped");
+        }
+    }
+    for (x0, what) in [
+        ([0.0, -0.5, 0.0, 0.0], "0.5 m off a circle"),
+        ([0.0, 0.0, 0.0, 0.0], "on the circle"),
+    ] {
+        let (worst, _) = closed_loop(x0, circle, 60.0);
+        assert!(worst < 1e-6, "{what}: {worst}");
+    }
+}
