@@ -82,6 +82,9 @@ pub struct CheckResult {
     /// With `--cascades`: the report of the declared design and of the other cascade design,
     /// each with its name (`per-step`, `predictive`), the declared one first.
     pub cascades: Option<[(String, StabilityReport); 2]>,
+    /// Where the design's first step fails from rest with these parameters
+    /// ([`labc_codegen::rest::rest_warnings`]).
+    pub warnings: Vec<String>,
 }
 
 impl CheckResult {
@@ -93,6 +96,9 @@ impl CheckResult {
         s.push_str(&self.report.to_string());
         if let Some(m) = &self.map {
             let _ = writeln!(s, "map of ρ: {}", m.display());
+        }
+        for w in &self.warnings {
+            let _ = writeln!(s, "warning: {w}");
         }
         if let Some(both) = &self.cascades {
             let _ = writeln!(s, "cascade designs at these gains:");
@@ -292,6 +298,7 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
             Some(parse_integral(spec, n).map_err(|e| format!("--integral: {e}"))?)
         }
     };
+    let warnings = labc_codegen::rest::rest_warnings(m.derived(), Some(&params));
     let settings = Settings {
         params,
         gains: gains.clone(),
@@ -311,7 +318,9 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
             speed: o.speed,
         },
     };
-    let report = cl.report(&m.name(), &nominal)?;
+    let report = cl
+        .report(&m.name(), &nominal)
+        .map_err(|e| warnings.iter().fold(e, |e, w| format!("{e}\nwarning: {w}")))?;
     let cascades = if o.cascades {
         let other = labc_codegen::with_other_cascade(m.derived())
             .map_err(|e| format!("--cascades: {e}"))?;
@@ -346,6 +355,7 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
         gains: names.into_iter().zip(gains).collect(),
         map,
         cascades,
+        warnings,
     })
 }
 

@@ -2,7 +2,8 @@
 //! trailer whose level 2 inverts with `asin` commands from 0.5 m off (where the yaw rate it needs
 //! is beyond what its articulation can give, `|h| > 1`) instead of stopping, flags those steps,
 //! and converges on its own Euler model; the first command is the hand-written one with the
-//! `asin` at its edge; the interpreter computes the same commands and flags to the bit.
+//! `asin` at its edge; the interpreter computes the same commands and flags to the bit. A design
+//! whose pivot vanishes at rest is reported before any run.
 
 use labc::codegen::interpret::Interpreter;
 use labc::codegen::{derive, find_models};
@@ -176,4 +177,73 @@ fn the_trailer_converges_from_half_a_metre_off_and_from_on_the_path() {
         let (worst, _) = closed_loop(x0, circle, 60.0);
         assert!(worst < 1e-6, "{what}: {worst}");
     }
+}
+
+/// A ship whose sway is declared sacrificed decides it through the yaw rate with the pivot
+/// `−m11 u / m22`, which vanishes at rest: `labc derive`'s text and the rest check say so before
+/// any run, and the step from rest fails on exactly that row. Declared `internal`, the same ship
+/// and the trailer above have no such warning.
+#[test]
+fn a_pivot_that_vanishes_at_rest_is_reported_before_a_run() {
+    let ship = |sway: &str| {
+        format!(
+            r#"
+labc::labc_model! {{
+    pub struct Ship;
+    params {{ m11, m22, m33, d11, d22, d33 }}
+    states {{ x, y, psi, u, v, r }}
+    inputs {{ tau_u, tau_r }}
+    dynamics {{
+        der(x) = u * cos(psi) - v * sin(psi);
+        der(y) = u * sin(psi) + v * cos(psi);
+        der(psi) = r;
+        der(u) = (m22 * v * r - d11 * u + tau_u) / m11;
+        der(v) = (-m11 * u * r - d22 * v) / m22;
+        der(r) = ((m11 - m22) * u * v - d33 * r + tau_r) / m33;
+    }}
+    tracked {{ x, y }}
+    {sway}
+    discretization = euler;
+}}
+"#
+        )
+    };
+    let derived = |src: &str| {
+        let body = find_models(src).unwrap().remove(0);
+        derive(body).unwrap()
+    };
+    let params = [200.0, 250.0, 80.0, 70.0, 100.0, 50.0];
+    let sacrificed = ship("sacrificed { psi, u, v, r }");
+    let d = derived(&sacrificed);
+    let w = labc::codegen::rest::rest_warnings(&d, Some(&params));
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(w[0].contains("row `der(v)` vanishes from rest"), "{}", w[0]);
+    let text = &labc::codegen::explain_source(&sacrificed).unwrap()[0].text;
+    assert!(
+        text.contains("warning: the pivot of row `der(v)` vanishes"),
+        "{text}"
+    );
+    // The step it warns of: from rest, that row's pivot is zero.
+    let c = d.controller.as_ref().unwrap();
+    let mut interp = Interpreter::new(&d.model, &c.program, &params, &[0.5; 5], T, None).unwrap();
+    let mut u = [0.0; 2];
+    let e = interp
+        .step_into(
+            &[0.0; 6],
+            &[0.0, 0.0],
+            &[0.1, 0.05],
+            &[],
+            &[None, None],
+            &mut u,
+        )
+        .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "row `der(v)` is singular at this state (its pivot is zero)"
+    );
+    // Declared internal, no warning; nor for the trailer.
+    let internal = derived(&ship("sacrificed { psi, u, r }\n    internal { v }"));
+    assert!(labc::codegen::rest::rest_warnings(&internal, Some(&params)).is_empty());
+    let trailer = find_models(SOURCE).unwrap().remove(0);
+    assert!(labc::codegen::rest::rest_warnings(&derive(trailer).unwrap(), Some(&[D])).is_empty());
 }

@@ -28,6 +28,7 @@ pub mod lower;
 pub mod model;
 mod parse;
 mod patterns;
+pub mod rest;
 pub mod scalar;
 mod source;
 pub mod stability;
@@ -189,10 +190,13 @@ pub fn explain_source(source: &str) -> Result<Vec<Explained>, String> {
     let mut out = Vec::new();
     for tokens in find_models(source)? {
         let d = derive(tokens).map_err(|e| located(&e))?;
-        let text = match &d.controller {
+        let mut text = match &d.controller {
             Some(c) => explain::explain(&d.model, &c.plan, &c.program),
             None => explain::explain_model(&d.model),
         };
+        for w in rest::rest_warnings(&d, None) {
+            text.push_str(&format!("warning: {w}\n"));
+        }
         out.push(Explained {
             name: d.model.name.to_string(),
             text,
