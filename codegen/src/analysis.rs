@@ -314,6 +314,16 @@ pub enum AnalysisError {
         /// The rows left without an unknown.
         unmatched: Vec<usize>,
     },
+    /// A block is matched structurally (each row to its own unknown) but its Jacobian is
+    /// singular at every generic point: its unknowns reach its rows only in combination.
+    RankDeficient {
+        /// The block's rows.
+        rows: Vec<usize>,
+        /// The block's unknowns.
+        unknowns: Vec<Unknown>,
+        /// The Jacobian's generic rank.
+        rank: usize,
+    },
     /// No closed-form pattern solves a block.
     NoPattern {
         /// The block's rows.
@@ -358,7 +368,8 @@ impl AnalysisError {
             AnalysisError::UndeterminedInputs { rows, .. }
             | AnalysisError::NotSquare { rows, .. }
             | AnalysisError::TooFewUnknowns { rows, .. }
-            | AnalysisError::NoPattern { rows, .. } => rows.clone(),
+            | AnalysisError::NoPattern { rows, .. }
+            | AnalysisError::RankDeficient { rows, .. } => rows.clone(),
             AnalysisError::Singular { unmatched, .. } => unmatched.clone(),
             AnalysisError::NothingToSteer { row, .. }
             | AnalysisError::TrackedUnsteerable { row }
@@ -454,6 +465,16 @@ impl AnalysisError {
                 rows(rs),
                 unk(unknowns),
                 rows(unmatched)
+            ),
+            AnalysisError::RankDeficient {
+                rows: rs,
+                unknowns,
+                rank,
+            } => format!(
+                "the block of rows {} in unknowns {} is matched row for row, but its Jacobian has rank {rank} of {} at every generic point (random states and parameters): the unknowns reach these rows only in combination (dependent columns, such as two inputs that enter only through their sum), so no step can solve it. Declare the combinations that reach them as the inputs (for a drive commanded by its wheel speeds, their mean and their difference), so that a sacrificed state can supply the missing rank",
+                rows(rs),
+                unk(unknowns),
+                unknowns.len()
             ),
             AnalysisError::NoPattern { rows: rs, unknowns } => format!(
                 "no closed-form pattern (linear in one unknown, linear system, invertible scalar function, polar pair, rotation with a known offset) matches the block of rows {} in \

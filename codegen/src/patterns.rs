@@ -40,12 +40,75 @@ pub(crate) fn solve_block(
         }
     }
     if let Some(sol) = numeric(ctx, rows, exprs, unknowns) {
+        if let Solution::Numeric { jacobian, .. } = &sol {
+            if let Some(rank) = generic_rank(ctx.arena, jacobian) {
+                if rank < unknowns.len() {
+                    return Err(AnalysisError::RankDeficient {
+                        rows: rows.to_vec(),
+                        unknowns: unknowns.to_vec(),
+                        rank,
+                    });
+                }
+            }
+        }
         return Ok(sol);
     }
     Err(AnalysisError::NoPattern {
         rows: rows.to_vec(),
         unknowns: unknowns.to_vec(),
     })
+}
+
+/// Sample points of the generic-rank test.
+const RANK_POINTS: usize = 6;
+
+/// Singular values below this fraction of the largest count as zero in the generic-rank test.
+const RANK_TOLERANCE: f64 = 1e-9;
+
+/// The generic numeric rank of a block's Jacobian (`jacobian[row][unknown]`): the largest rank
+/// of its values at [`RANK_POINTS`] seeded random points of every variable (states, references,
+/// parameters and earlier decisions, each `±[0.3, 1.7]`), by SVD with the relative threshold
+/// [`RANK_TOLERANCE`]. A structurally perfect matching can still be generically singular (two
+/// inputs that reach the rows only through their sum); this finds it. `None` when the Jacobian
+/// is not finite at any point.
+pub(crate) fn generic_rank(arena: &Arena, jacobian: &[Vec<NodeId>]) -> Option<usize> {
+    let (rows, cols) = (jacobian.len(), jacobian.first().map_or(0, Vec::len));
+    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut unit = move || {
+        seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((seed >> 11) as f64) / ((1u64 << 53) as f64)
+    };
+    let mut best: Option<usize> = None;
+    for _ in 0..RANK_POINTS {
+        let values: Vec<f64> = (0..arena.var_count())
+            .map(|_| {
+                let m = 0.3 + 1.4 * unit();
+                if unit() < 0.5 {
+                    -m
+                } else {
+                    m
+                }
+            })
+            .collect();
+        let m = nalgebra::DMatrix::from_fn(rows, cols, |i, j| arena.eval(jacobian[i][j], &values));
+        if !m.iter().all(|v| v.is_finite()) {
+            continue;
+        }
+        let sv = m.singular_values();
+        let top = sv.max();
+        let rank = if top > 0.0 {
+            sv.iter().filter(|&&s| s > RANK_TOLERANCE * top).count()
+        } else {
+            0
+        };
+        best = Some(best.map_or(rank, |b: usize| b.max(rank)));
+        if rank == rows.min(cols) {
+            break;
+        }
+    }
+    best
 }
 
 /// The numeric fallback: any block whose every unknown affects some row (a Jacobian column not

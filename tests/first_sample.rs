@@ -1,9 +1,13 @@
-//! Closed forms whose exact solution can leave their domain take their least-squares best: a
-//! trailer whose level 2 inverts with `asin` commands from 0.5 m off (where the yaw rate it needs
-//! is beyond what its articulation can give, `|h| > 1`) instead of stopping, flags those steps,
-//! and converges on its own Euler model; the first command is the hand-written one with the
-//! `asin` at its edge; the interpreter computes the same commands and flags to the bit. A design
-//! whose pivot vanishes at rest is reported before any run.
+//! Plants that derive and then could not command at their first sample.
+//!
+//! - Closed forms whose exact solution can leave their domain take their least-squares best: a
+//!   trailer whose level 2 inverts with `asin` commands from 0.5 m off (where the yaw rate it
+//!   needs is beyond what its articulation can give, `|h| > 1`) instead of stopping, flags those
+//!   steps, and converges on its own Euler model; the first command is the hand-written one with
+//!   the `asin` at its edge; the interpreter computes the same commands and flags to the bit.
+//! - A design whose pivot vanishes at rest is reported before any run.
+//! - Blocks matched row for row whose Jacobian is singular at every generic point (inputs that
+//!   reach the tracked rows only in combination) are refused at derivation, with the rank.
 
 use labc::codegen::interpret::Interpreter;
 use labc::codegen::{derive, find_models};
@@ -246,4 +250,84 @@ labc::labc_model! {{
     assert!(labc::codegen::rest::rest_warnings(&internal, Some(&params)).is_empty());
     let trailer = find_models(SOURCE).unwrap().remove(0);
     assert!(labc::codegen::rest::rest_warnings(&derive(trailer).unwrap(), Some(&[D])).is_empty());
+}
+
+/// The error of deriving `src`'s first model.
+fn derive_error(src: &str) -> String {
+    let body = find_models(src).unwrap().remove(0);
+    match derive(body) {
+        Ok(_) => panic!("derived:\n{src}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn inputs_that_reach_the_rows_only_in_combination_are_refused_with_the_rank() {
+    // Wheel speeds: both columns of the tracked rows are r/2 (cos, sin).
+    let drive = r#"
+labc::labc_model! {
+    pub struct WheelDrive;
+    params { r, b }
+    states { px, py, yaw }
+    inputs { wl, wr }
+    dynamics {
+        der(px) = r * (wl + wr) / 2 * cos(yaw);
+        der(py) = r * (wl + wr) / 2 * sin(yaw);
+        der(yaw) = r * (wr - wl) / b;
+    }
+    tracked { px, py }
+    sacrificed { yaw }
+    discretization = euler;
+}
+"#;
+    let e = derive_error(drive);
+    assert!(e.contains("rank 1 of 2"), "{e}");
+    assert!(
+        e.contains("`der(px)`, `der(py)`") && e.contains("`wl`") && e.contains("`wr`"),
+        "{e}"
+    );
+    // Scaled copies: the second input's column is k times the first's.
+    let scaled = r#"
+labc::labc_model! {
+    pub struct Scaled;
+    params { k }
+    states { x, y }
+    inputs { u1, u2 }
+    dynamics {
+        der(x) = x * y + u1 + k * u2;
+        der(y) = sin(x) * (u1 + k * u2);
+    }
+    tracked { x, y }
+    discretization = euler;
+}
+"#;
+    let e = derive_error(scaled);
+    assert!(e.contains("rank 1 of 2"), "{e}");
+    // Three inputs whose input matrix has rank 2.
+    let three = r#"
+labc::labc_model! {
+    pub struct ThreeInputs;
+    params { a }
+    states { x, y, z }
+    inputs { u1, u2, u3 }
+    dynamics {
+        der(x) = cos(z) * (u1 + u2) + a * u3;
+        der(y) = sin(z) * (u1 + u2) + u3;
+        der(z) = (u1 + u2) * x + (a + y) * u3;
+    }
+    tracked { x, y, z }
+    discretization = euler;
+}
+"#;
+    let e = derive_error(three);
+    assert!(e.contains("rank 2 of 3"), "{e}");
+    // With the combinations as inputs, the drive derives (a polar pair, then the heading) and
+    // has no warning from rest.
+    let combined = drive
+        .replace("inputs { wl, wr }", "inputs { s, d }")
+        .replace("r * (wl + wr) / 2", "s")
+        .replace("r * (wr - wl) / b", "d");
+    let body = find_models(&combined).unwrap().remove(0);
+    let d = derive(body).unwrap();
+    assert!(labc::codegen::rest::rest_warnings(&d, None).is_empty());
 }
