@@ -13,26 +13,8 @@ use labc::codegen::interpret::Interpreter;
 use labc::codegen::{derive, find_models};
 use labc::Extrapolation;
 
-const SOURCE: &str = r#"
-labc::labc_model! {
-    /// A trailer of drawbar length `d`, pulled at speed `v` by a tractor turning at `w`; the
-    /// trailer's axle (px, py) is tracked, its heading `tt` and the articulation angle `ph`
-    /// (the tractor's heading minus the trailer's) are sacrificed.
-    pub struct Trailer;
-    params { d }
-    states { px, py, tt, ph }
-    inputs { v, w }
-    dynamics {
-        der(px) = v * cos(tt);
-        der(py) = v * sin(tt);
-        der(tt) = v / d * sin(ph);
-        der(ph) = w - v / d * sin(ph);
-    }
-    tracked { px, py }
-    sacrificed { tt, ph }
-    discretization = euler;
-}
-"#;
+/// This file: its one top-level `labc_model!`, the trailer below, read by the interpreter.
+const SOURCE: &str = include_str!("first_sample.rs");
 
 labc::labc_model! {
     /// A trailer of drawbar length `d`, pulled at speed `v` by a tractor turning at `w`; the
