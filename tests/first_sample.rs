@@ -165,7 +165,7 @@ fn the_trailer_converges_from_half_a_metre_off_and_from_on_the_path() {
     }
 }
 
-/// A ship whose sway is declared sacrificed decides it through the yaw rate with the pivot
+/// A ship whose sway is declared `decided` decides it through the yaw rate with the pivot
 /// `−m11 u / m22`, which vanishes at rest: `labc derive`'s text and the rest check say so before
 /// any run, and the step from rest fails on exactly that row. Declared `internal`, the same ship
 /// and the trailer above have no such warning.
@@ -199,7 +199,8 @@ labc::labc_model! {{
         derive(body).unwrap()
     };
     let params = [200.0, 250.0, 80.0, 70.0, 100.0, 50.0];
-    let sacrificed = ship("sacrificed { psi, u, v, r }");
+    // Kept decided (`decided { v }`: the structure choice would make it internal, see below).
+    let sacrificed = ship("sacrificed { psi, u, r }\n    decided { v }");
     let d = derived(&sacrificed);
     let w = labc::codegen::rest::rest_warnings(&d, Some(&params));
     assert_eq!(w.len(), 1, "{w:?}");
@@ -312,4 +313,102 @@ labc::labc_model! {
     let body = find_models(&combined).unwrap().remove(0);
     let d = derive(body).unwrap();
     assert!(labc::codegen::rest::rest_warnings(&d, None).is_empty());
+}
+
+labc::labc_model! {
+    /// A model ship with its sway declared sacrificed: deciding the sway needs the pivot
+    /// `−m11 u / m22` of row `der(v)`, zero at rest, so the structure choice makes it internal.
+    pub struct SwayShip;
+    params { m11, m22, m33, d11, d22, d33 }
+    states { x, y, psi, u, v, r }
+    inputs { tau_u, tau_r }
+    dynamics {
+        der(x) = u * cos(psi) - v * sin(psi);
+        der(y) = u * sin(psi) + v * cos(psi);
+        der(psi) = r;
+        der(u) = (m22 * v * r - d11 * u + tau_u) / m11;
+        der(v) = (-m11 * u * r - d22 * v) / m22;
+        der(r) = ((m11 - m22) * u * v - d33 * r + tau_r) / m33;
+    }
+    tracked { x, y }
+    sacrificed { psi, u, v, r }
+    discretization = euler;
+    extrapolation = zero;
+}
+
+/// The ship's Euler map.
+fn ship_euler(s: &SwayShip, x: [f64; 6], tau: [f64; 2]) -> [f64; 6] {
+    let [px, py, psi, u, v, r] = x;
+    [
+        px + T * (u * psi.cos() - v * psi.sin()),
+        py + T * (u * psi.sin() + v * psi.cos()),
+        psi + T * r,
+        u + T * (s.m22 * v * r - s.d11 * u + tau[0]) / s.m11,
+        v + T * (-s.m11 * u * r - s.d22 * v) / s.m22,
+        r + T * ((s.m11 - s.m22) * u * v - s.d33 * r + tau[1]) / s.m33,
+    ]
+}
+
+#[test]
+fn a_sacrificed_sway_decided_through_a_pivot_zero_at_rest_becomes_internal() {
+    // The compiled design is the structure chosen: the sway is measured, not decided.
+    assert_eq!(SwayShipController::SACRIFICED_NAMES, ["psi", "u", "r"]);
+    let d = derive(find_models(SOURCE).unwrap().remove(1)).unwrap();
+    let text = labc::codegen::explain::explain(
+        &d.model,
+        &d.controller.as_ref().unwrap().plan,
+        &d.controller.as_ref().unwrap().program,
+    );
+    assert!(text.contains("internal dynamics (measured): v"), "{text}");
+    assert!(
+        text.contains("structure: v: internal (deciding it needs the pivot of row der(v), which vanishes at rest"),
+        "{text}"
+    );
+    assert!(labc::codegen::rest::rest_warnings(&d, None).is_empty());
+    // From rest, on a line at 1 m/s and on a circle of 30 m at 1 m/s, started on them and 0.5 m
+    // off: the ship commands from its first sample and converges on its Euler model (the gains
+    // the vessel scenario's per-step design has, ρ ≈ 0.97 on its own model).
+    let ship = SwayShip {
+        m11: 200.0,
+        m22: 250.0,
+        m33: 80.0,
+        d11: 70.0,
+        d22: 100.0,
+        d33: 50.0,
+    };
+    let gains = SwayShipGains {
+        x: 0.938,
+        y: 0.938,
+        psi: 0.3455,
+        u: 0.6362,
+        r: 0.04946,
+    };
+    let line = |t: f64| [t, 0.0];
+    let circle = |t: f64| {
+        let w = 1.0 / 30.0;
+        [30.0 * (w * t).sin(), 30.0 - 30.0 * (w * t).cos()]
+    };
+    let paths: [(&str, &dyn Fn(f64) -> [f64; 2]); 2] = [("line", &line), ("circle", &circle)];
+    for (what, path) in paths {
+        for y0 in [0.0, -0.5] {
+            let mut c = SwayShipController::new(ship, gains, T, Extrapolation::Zero).unwrap();
+            let mut x = [0.0, y0, 0.0, 0.0, 0.0, 0.0];
+            let mut worst = 0.0f64;
+            for n in 0..3000 {
+                let t = n as f64 * T;
+                let tau = c
+                    .step(&x, &path(t), &path(t + T))
+                    .unwrap_or_else(|e| panic!("{what} from y {y0}, t = {t}: {e}"));
+                x = ship_euler(&ship, x, tau);
+                if t >= 200.0 {
+                    let z = path(t + T);
+                    worst = worst.max((z[0] - x[0]).hypot(z[1] - x[1]));
+                }
+            }
+            // Zero-order extrapolation holds each decided reference for a sample: exact on the
+            // line, a steady lag of millimetres on the circle, whose references keep turning.
+            let bound = if what == "line" { 1e-6 } else { 1e-2 };
+            assert!(worst < bound, "{what} from y {y0}: {worst}");
+        }
+    }
 }

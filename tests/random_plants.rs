@@ -337,7 +337,8 @@ fn most_random_plants_derive() {
 /// with a lead (`λ₁ ≥ 1`) and runs 200 samples has its tracked error contract at exactly its gain
 /// once the inner errors have died (`e_{n+1} = k e_n` to 1e-9), those with a circular prediction
 /// too (their passes take Newton steps: seeds 836, 1579 and 2023, the three of the first 3000
-/// seeds that run, are added; 1579 missed by 0.18 with ten plain fixed-point passes); the others
+/// seeds that ran before the pivot-aware structure choice, are added; 1579 missed by 0.18 with ten
+/// plain fixed-point passes); the others
 /// are refused with a located error (the per-step design's reasons, or one of the predictive
 /// design's own). Over 3000 seeds: 1417 run, all exact.
 #[test]
@@ -423,5 +424,8 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
         ran >= 20,
         "{with_lead} with a lead, {ran} ran, {refused} refused"
     );
-    assert_eq!(circular, 3);
+    // 836's declared structure decides a state through a pivot that vanishes at rest; the
+    // structure choice makes that state internal, and the circular prediction left has no
+    // tangent (plain fixed-point passes, not asserted exact). 1579 and 2023 run with Newton passes.
+    assert_eq!(circular, 2);
 }

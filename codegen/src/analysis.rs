@@ -257,6 +257,10 @@ pub struct Plan {
     /// Arena variables standing for `z̄_ez,n` of a sacrificed state in the blocks of the level that
     /// decides it, after the block deciding it (there the reference, not the measurement, holds).
     pub reference_vars: Vec<(usize, VarId)>,
+    /// The structure choice's notes: each declared-sacrificed state made internal dynamics
+    /// because deciding it needs a pivot that vanishes at rest, or kept decided despite that
+    /// (see [`crate::derive`]); empty when the declared structure was kept as it is.
+    pub structure: Vec<String>,
 }
 
 /// Why a plan cannot be derived. Each variant names the rows (state indices) and unknowns
@@ -599,6 +603,7 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
         decided: decided_order,
         internal,
         reference_vars: d.ctx.reference_vars,
+        structure: Vec::new(),
     };
     if design.discretization == crate::model::Discretization::Exact {
         check_exact_map(model, &plan, d.ctx.arena)?;

@@ -478,6 +478,9 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
     if !p.internal.is_empty() {
         let _ = writeln!(out, "internal dynamics (measured): {}", names(&p.internal));
     }
+    for note in &plan.structure {
+        let _ = writeln!(out, "structure: {note}");
+    }
     if rule.name == "euler" {
         let st = crate::cascade::structure(model, plan);
         out.push_str(&st.to_string());

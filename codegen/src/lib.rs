@@ -69,7 +69,67 @@ pub fn derive(tokens: TokenStream) -> syn::Result<Derived> {
         None => None,
         Some(_) => Some(derive_controller(&model).map_err(|e| analysis_error(&model, &e))?),
     };
-    Ok(Derived { model, controller })
+    Ok(choose_structure(Derived { model, controller }))
+}
+
+/// The pivot-aware structure choice. The declared structure is derived first; when its first
+/// step from rest ([`rest::first_step_failure`]) stops on a row whose pivot vanishes there, and
+/// that row's state is a declared-sacrificed state, the design is derived again with that state
+/// as internal dynamics (measured, as if declared `internal`), and so on while such rows remain.
+/// A state declared `decided { … }` is kept decided; a structure that does not derive is not
+/// taken. The plan's [`analysis::Plan::structure`] says what was considered and chosen.
+fn choose_structure(mut d: Derived) -> Derived {
+    let mut notes = Vec::new();
+    for _ in 0..d.model.states.len() {
+        let Some(labc_core::StepError::Singular { row }) = rest::first_step_failure(&d, None)
+        else {
+            break;
+        };
+        let state = rest::row_state(row);
+        let Some(i) = d.model.states.iter().position(|s| s == state) else {
+            break;
+        };
+        let design = d
+            .model
+            .design
+            .as_ref()
+            .expect("a derived controller has a design");
+        if design.decided.contains(&i) {
+            notes.push(format!(
+                "{state}: decided, as declared (`decided`), although deciding it needs the pivot of row {row}, which vanishes at rest"
+            ));
+            break;
+        }
+        if !design.sacrificed.contains(&i) {
+            break;
+        }
+        let mut model = d.model.clone();
+        let g = model.design.as_mut().expect("cloned with its design");
+        g.sacrificed.retain(|&s| s != i);
+        g.internal.push(i);
+        match derive_controller(&model) {
+            Ok(c) => {
+                notes.push(format!(
+                    "{state}: internal (deciding it needs the pivot of row {row}, which vanishes at rest; the declared structure was considered and set aside; `decided {{ {state} }}` keeps it decided)"
+                ));
+                d = Derived {
+                    model,
+                    controller: Some(c),
+                };
+            }
+            Err(e) => {
+                notes.push(format!(
+                    "{state}: decided, as declared, although the pivot of row {row} vanishes at rest: with {state} internal the design does not derive ({})",
+                    e.message(&model)
+                ));
+                break;
+            }
+        }
+    }
+    if let Some(c) = d.controller.as_mut() {
+        c.plan.structure = notes;
+    }
+    d
 }
 
 /// The controller of a checked model that declares a design: its plan, then its program.

@@ -43,6 +43,10 @@ pub struct DesignSpec {
     pub sacrificed: Vec<usize>,
     /// Indices of states declared `internal`: never decided, their measured values are used.
     pub internal: Vec<usize>,
+    /// Indices of sacrificed states declared `decided`: the structure choice keeps them decided
+    /// even where deciding them needs a pivot that vanishes at rest (each is also in
+    /// `sacrificed`).
+    pub decided: Vec<usize>,
     /// The discretisation rule.
     pub discretization: Discretization,
     /// The default extrapolation order.
@@ -215,6 +219,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         tracked,
         sacrificed,
         internal,
+        decided,
         discretization,
         integral,
         extrapolation,
@@ -314,7 +319,11 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                     format!("`{}` needs a controller design: add `tracked {{ … }}` and `sacrificed {{ … }}`", setting.key),
                 ));
             }
-            for (section, what) in [(&sacrificed, "sacrificed"), (&internal, "internal")] {
+            for (section, what) in [
+                (&sacrificed, "sacrificed"),
+                (&internal, "internal"),
+                (&decided, "decided"),
+            ] {
                 if let Some((span, _)) = section {
                     errors.push(syn::Error::new(
                         *span,
@@ -329,6 +338,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 tracked,
                 sacrificed,
                 internal,
+                decided,
                 &states,
                 inputs.len(),
                 &lookup,
@@ -364,6 +374,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 tracked: roles.tracked,
                 sacrificed: roles.sacrificed,
                 internal: roles.internal,
+                decided: roles.decided,
                 discretization,
                 extrapolation,
             })
@@ -496,6 +507,7 @@ fn check_roles(
     (tracked_span, tracked_list): (Span, Vec<Ident>),
     sacrificed: Option<(Span, Vec<Ident>)>,
     internal: Option<(Span, Vec<Ident>)>,
+    decided: Option<(Span, Vec<Ident>)>,
     states: &[Ident],
     n_inputs: usize,
     lookup: &HashMap<String, NameKind>,
@@ -555,8 +567,11 @@ fn check_roles(
         }
         out
     };
-    let sacrificed_idx = other_role(&sacrificed, "sacrificed");
+    let mut sacrificed_idx = other_role(&sacrificed, "sacrificed");
     let internal_idx = other_role(&internal, "internal");
+    // `decided` states are sacrificed states the structure choice may not make internal.
+    let decided_idx = other_role(&decided, "decided");
+    sacrificed_idx.extend(&decided_idx);
     if tracked_list.is_empty() {
         errors.push(syn::Error::new(
             tracked_span,
@@ -593,6 +608,7 @@ fn check_roles(
         tracked,
         sacrificed: sacrificed_idx,
         internal: internal_idx,
+        decided: decided_idx,
     }
 }
 
@@ -601,6 +617,7 @@ struct Roles {
     tracked: Vec<usize>,
     sacrificed: Vec<usize>,
     internal: Vec<usize>,
+    decided: Vec<usize>,
 }
 
 /// The design's `key = value;` settings.

@@ -133,6 +133,9 @@ pub struct ModelSyntax {
     pub sacrificed: Option<(Span, Vec<Ident>)>,
     /// `internal { … }`: sacrificed states forced to be internal dynamics.
     pub internal: Option<(Span, Vec<Ident>)>,
+    /// `decided { … }`: sacrificed states forced to be decided (never made internal dynamics by
+    /// the structure choice).
+    pub decided: Option<(Span, Vec<Ident>)>,
     /// `discretization = …;`
     pub discretization: Option<Setting>,
     /// `integral = …;`
@@ -185,7 +188,7 @@ impl Errors {
 }
 
 const SECTIONS: &str =
-    "params, states, inputs, dynamics, tracked, sacrificed, internal, limits, discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates, cascade";
+    "params, states, inputs, dynamics, tracked, sacrificed, internal, decided, limits, discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates, cascade";
 
 /// Parses the macro input.
 pub fn parse_model(tokens: TokenStream) -> syn::Result<ModelSyntax> {
@@ -209,6 +212,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         tracked: None,
         sacrificed: None,
         internal: None,
+        decided: None,
         discretization: None,
         integral: None,
         extrapolation: None,
@@ -271,7 +275,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         syn::braced!(content in input);
         let span = key.span();
         match k.as_str() {
-            "params" | "states" | "inputs" | "tracked" | "sacrificed" | "internal" => {
+            "params" | "states" | "inputs" | "tracked" | "sacrificed" | "internal" | "decided" => {
                 let list = content.parse_terminated(Ident::parse_any, Token![,])?;
                 let list: Vec<Ident> = list.into_iter().collect();
                 let dup = match k.as_str() {
@@ -280,6 +284,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                     "inputs" => m.inputs.replace((span, list)).is_some(),
                     "tracked" => m.tracked.replace((span, list)).is_some(),
                     "internal" => m.internal.replace((span, list)).is_some(),
+                    "decided" => m.decided.replace((span, list)).is_some(),
                     _ => m.sacrificed.replace((span, list)).is_some(),
                 };
                 if dup {

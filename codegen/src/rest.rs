@@ -22,16 +22,38 @@ fn generic_params(n: usize) -> Vec<f64> {
 /// no controller. `params` are the model's parameters in declaration order (generic values
 /// when `None`).
 pub fn rest_warnings(d: &Derived, params: Option<&[f64]>) -> Vec<String> {
-    let Some(c) = &d.controller else {
-        return Vec::new();
-    };
+    let from = "from rest (every state 0) onto a moving reference";
+    match first_step_failure(d, params) {
+        None => Vec::new(),
+        Some(StepError::Singular { row }) => {
+            let state = row_state(row);
+            vec![format!(
+                "the pivot of row `{row}` vanishes {from}: the design cannot command a plant that starts at rest (declared `internal {{ {state} }}`, {state} is measured instead of decided there)"
+            )]
+        }
+        Some(StepError::NoConvergence { row }) => vec![format!(
+            "the numeric solve of the block of row `{row}` does not converge {from}"
+        )],
+        Some(e) => vec![format!("its first step {from} fails: {e}")],
+    }
+}
+
+/// The state of a row's name: `v` of `der(v)`.
+pub fn row_state(row: &str) -> &str {
+    row.strip_prefix("der(")
+        .and_then(|r| r.strip_suffix(')'))
+        .unwrap_or(row)
+}
+
+/// Why the design's first step from rest fails ([`rest_warnings`]), or `None` when it commands
+/// there (or there is no controller to step).
+pub fn first_step_failure(d: &Derived, params: Option<&[f64]>) -> Option<StepError> {
+    let c = d.controller.as_ref()?;
     let p = &c.program;
     let params = params.map_or_else(|| generic_params(d.model.params.len()), <[f64]>::to_vec);
     let gain = if p.continuous() { 1.0 } else { 0.5 };
     let gains = vec![gain; p.gain_states.len()];
-    let Ok(mut interp) = Interpreter::new(&d.model, p, &params, &gains, 0.1, None) else {
-        return Vec::new();
-    };
+    let mut interp = Interpreter::new(&d.model, p, &params, &gains, 0.1, None).ok()?;
     let (nx, nu) = (d.model.states.len(), d.model.inputs.len());
     let nt = d.model.design.as_ref().map_or(0, |g| g.tracked.len());
     let state = vec![0.0; nx];
@@ -52,29 +74,15 @@ pub fn rest_warnings(d: &Derived, params: Option<&[f64]>) -> Vec<String> {
         .flat_map(|k| rate.iter().map(move |r| 0.1 * r * (k + 2) as f64))
         .collect();
     let mut command = vec![0.0; nu];
-    let from = "from rest (every state 0) onto a moving reference";
-    match interp.step_ahead_into(
-        &state,
-        &now,
-        &next,
-        &accel,
-        &ahead,
-        &vec![None; nu],
-        &mut command,
-    ) {
-        Ok(()) => Vec::new(),
-        Err(StepError::Singular { row }) => {
-            let state = row
-                .strip_prefix("der(")
-                .and_then(|r| r.strip_suffix(')'))
-                .unwrap_or(row);
-            vec![format!(
-                "the pivot of row `{row}` vanishes {from}: the design cannot command a plant that starts at rest (declared `internal {{ {state} }}`, {state} is measured instead of decided there)"
-            )]
-        }
-        Err(StepError::NoConvergence { row }) => vec![format!(
-            "the numeric solve of the block of row `{row}` does not converge {from}"
-        )],
-        Err(e) => vec![format!("its first step {from} fails: {e}")],
-    }
+    interp
+        .step_ahead_into(
+            &state,
+            &now,
+            &next,
+            &accel,
+            &ahead,
+            &vec![None; nu],
+            &mut command,
+        )
+        .err()
 }
