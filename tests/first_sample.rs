@@ -383,12 +383,13 @@ fn a_sacrificed_sway_decided_through_a_pivot_zero_at_rest_becomes_internal() {
         u: 0.6362,
         r: 0.04946,
     };
-    let line = |t: f64| [t, 0.0];
-    let circle = |t: f64| {
-        let w = 1.0 / 30.0;
-        [30.0 * (w * t).sin(), 30.0 - 30.0 * (w * t).cos()]
-    };
-    let paths: [(&str, &dyn Fn(f64) -> [f64; 2]); 2] = [("line", &line), ("circle", &circle)];
+    let paths: [(&str, Path); 2] = [
+        ("line", |t| [t, 0.0]),
+        ("circle", |t| {
+            let w = 1.0 / 30.0;
+            [30.0 * (w * t).sin(), 30.0 - 30.0 * (w * t).cos()]
+        }),
+    ];
     for (what, path) in paths {
         for y0 in [0.0, -0.5] {
             let mut c = SwayShipController::new(ship, gains, T, Extrapolation::Zero).unwrap();

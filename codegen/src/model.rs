@@ -336,9 +336,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         Some(tracked) => {
             let roles = check_roles(
                 tracked,
-                sacrificed,
-                internal,
-                decided,
+                [sacrificed, internal, decided],
                 &states,
                 inputs.len(),
                 &lookup,
@@ -501,13 +499,14 @@ fn check_dynamics(
     (rhs, row_spans)
 }
 
-/// The tracked, sacrificed and internal states: each a declared state, listed once, in one role;
-/// every state assigned; at most one tracked state per input.
+/// A role section as parsed: where it was and the states it lists.
+type Section = Option<(Span, Vec<Ident>)>;
+
+/// The tracked, sacrificed, internal and decided states: each a declared state, listed once, in
+/// one role; every state assigned; at most one tracked state per input.
 fn check_roles(
     (tracked_span, tracked_list): (Span, Vec<Ident>),
-    sacrificed: Option<(Span, Vec<Ident>)>,
-    internal: Option<(Span, Vec<Ident>)>,
-    decided: Option<(Span, Vec<Ident>)>,
+    [sacrificed, internal, decided]: [Section; 3],
     states: &[Ident],
     n_inputs: usize,
     lookup: &HashMap<String, NameKind>,
