@@ -1511,6 +1511,24 @@ impl Scenario {
                 )),
                 Err(e) => Some(format!("controller `{name}`: stability not analysed: {e}")),
             })
+            .chain(self.rest_warnings())
+            .collect()
+    }
+
+    /// For each LABC controller whose first step from rest fails on its own design (a pivot
+    /// that vanishes there: [`labc_codegen::rest::rest_warnings`], with the entry's parameters),
+    /// a warning naming the controller and the row.
+    pub fn rest_warnings(&self) -> Vec<String> {
+        self.file
+            .controller
+            .iter()
+            .filter(|c| c.labc().is_some())
+            .filter_map(|c| Design::of(c, &self.path).ok().map(|d| (c.name(), d)))
+            .flat_map(|(name, d)| {
+                labc_codegen::rest::rest_warnings(d.model.derived(), Some(&d.params))
+                    .into_iter()
+                    .map(move |w| format!("controller `{name}`: {w}"))
+            })
             .collect()
     }
 

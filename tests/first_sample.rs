@@ -413,3 +413,57 @@ fn a_sacrificed_sway_decided_through_a_pivot_zero_at_rest_becomes_internal() {
         }
     }
 }
+
+/// `labc run`'s warnings name a scenario's LABC controller whose pivot vanishes at rest, before
+/// the run stops at its first sample.
+#[test]
+fn a_scenario_warns_of_a_controller_whose_pivot_vanishes_at_rest() {
+    let dir = std::env::temp_dir().join(format!("labc-first-sample-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ship = SOURCE[SOURCE
+        .rfind("labc::labc_model! {\n    /// A model ship")
+        .unwrap()..]
+        .split("\n}\n")
+        .next()
+        .unwrap()
+        .to_string()
+        + "\n}\n";
+    let ship = ship.replace(
+        "sacrificed { psi, u, v, r }",
+        "sacrificed { psi, u, r }\n    decided { v }",
+    );
+    std::fs::write(dir.join("ship.rs"), ship).unwrap();
+    let params = "{ m11 = 200.0, m22 = 250.0, m33 = 80.0, d11 = 70.0, d22 = 100.0, d33 = 50.0 }";
+    let scenario = format!(
+        r#"name = "ship"
+period = 0.1
+duration = 5.0
+
+[plant]
+model = {{ file = "ship.rs", name = "SwayShip", params = {params} }}
+
+[reference]
+kind = "line"
+start = [0.0, 0.0]
+velocity = [1.0, 0.0]
+
+[[controller]]
+name = "LABC-ship"
+kind = "labc"
+model = {{ file = "ship.rs", name = "SwayShip", params = {params} }}
+gain = 0.9
+"#
+    );
+    let path = dir.join("ship.toml");
+    std::fs::write(&path, scenario).unwrap();
+    let s = labc::scenario::Scenario::load(&path).unwrap();
+    let w = s.rest_warnings();
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].starts_with("controller `LABC-ship`: the pivot of row `der(v)` vanishes from rest"),
+        "{}",
+        w[0]
+    );
+    assert!(s.stability_warnings().contains(&w[0]));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
