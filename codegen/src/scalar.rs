@@ -509,13 +509,19 @@ pub fn invert_saturating<S: Scalar>(
     y: S,
     measured: Option<S>,
 ) -> Option<(S, bool)> {
-    let (v, moved) = labc_core::angle::invert_saturating(h, y.re(), measured.map(|m| m.re()))?;
+    let (edge, moved) = labc_core::portable::saturate_argument(h, y.re())?;
     if moved {
+        // The inverse at the edge, a constant.
+        let (v, _) = labc_core::angle::invert_saturating(h, edge, measured.map(|m| m.re()))?;
         return Some((S::from_f64(v), true));
     }
     match invert(h, y, measured) {
         Some(v) => Some((v, false)),
-        None => Some((S::from_f64(v), true)),
+        // Rounded out of the range at its edge: as the f64 inverse does.
+        None => Some((
+            S::from_f64(if edge < 0.0 { f64::MIN } else { f64::MAX }),
+            true,
+        )),
     }
 }
 

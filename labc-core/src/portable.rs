@@ -321,6 +321,18 @@ pub fn invert(h: Inverse, y: f64, measured: Option<f64>) -> Option<f64> {
 /// `s = ln(f64::MIN_POSITIVE)`); the actuator limits then clip such a command. `None` only for a
 /// `y` that is not finite. `measured` picks the branch of `tan`'s inverse, as in [`invert`].
 pub fn invert_saturating(h: Inverse, y: f64, measured: Option<f64>) -> Option<(f64, bool)> {
+    let (y, moved) = saturate_argument(h, y)?;
+    match invert(h, y, measured) {
+        Some(v) => Some((v, moved)),
+        // At the edge of the range the inverse itself can round out of it (`exp` of
+        // `ln f64::MAX`): the largest finite value of that sign.
+        None => Some((if y < 0.0 { f64::MIN } else { f64::MAX }, true)),
+    }
+}
+
+/// The value of `h`'s range nearest `y` ([`invert_saturating`]'s argument), and whether `y` had
+/// to be moved there; `None` for a `y` that is not finite.
+pub fn saturate_argument(h: Inverse, y: f64) -> Option<(f64, bool)> {
     use core::f64::consts::FRAC_PI_2;
     if !y.is_finite() {
         return None;
@@ -334,7 +346,7 @@ pub fn invert_saturating(h: Inverse, y: f64, measured: Option<f64>) -> Option<(f
             (y, false)
         }
     };
-    let (y, moved) = match h {
+    Some(match h {
         Inverse::Sin => clamp(-1.0, 1.0),
         Inverse::Asin => clamp(-FRAC_PI_2, FRAC_PI_2),
         Inverse::Atan => {
@@ -348,13 +360,7 @@ pub fn invert_saturating(h: Inverse, y: f64, measured: Option<f64>) -> Option<(f
         Inverse::Exp => clamp(f64::MIN_POSITIVE, f64::MAX),
         Inverse::Ln => clamp(f64::MIN, f64::MAX.ln()),
         Inverse::Tan | Inverse::Sinh | Inverse::OddPower(_) => (y, false),
-    };
-    match invert(h, y, measured) {
-        Some(v) => Some((v, moved)),
-        // At the edge of the range the inverse itself can round out of it (`exp` of
-        // `ln f64::MAX`): the largest finite value of that sign.
-        None => Some((if y < 0.0 { f64::MIN } else { f64::MAX }, true)),
-    }
+    })
 }
 
 /// Order of the extrapolation of eq. (30).

@@ -904,6 +904,15 @@ pub mod labc_rt {
         y: f64,
         measured: Option<f64>,
     ) -> Option<(f64, bool)> {
+        let (y, moved) = saturate_argument(h, y)?;
+        match invert(h, y, measured) {
+            Some(v) => Some((v, moved)),
+            None => Some((if y < 0.0 { f64::MIN } else { f64::MAX }, true)),
+        }
+    }
+    /// The value of `h`'s range nearest `y` ([`invert_saturating`]'s argument), and whether `y` had
+    /// to be moved there; `None` for a `y` that is not finite.
+    pub fn saturate_argument(h: Inverse, y: f64) -> Option<(f64, bool)> {
         use core::f64::consts::FRAC_PI_2;
         if !y.is_finite() {
             return None;
@@ -911,25 +920,23 @@ pub mod labc_rt {
         let clamp = |lo: f64, hi: f64| {
             if y < lo { (lo, true) } else if y > hi { (hi, true) } else { (y, false) }
         };
-        let (y, moved) = match h {
-            Inverse::Sin => clamp(-1.0, 1.0),
-            Inverse::Asin => clamp(-FRAC_PI_2, FRAC_PI_2),
-            Inverse::Atan => {
-                let top = FRAC_PI_2 * (1.0 - f64::EPSILON);
-                clamp(-top, top)
-            }
-            Inverse::Tanh => {
-                let top = 1.0 - 0.5 * f64::EPSILON;
-                clamp(-top, top)
-            }
-            Inverse::Exp => clamp(f64::MIN_POSITIVE, f64::MAX),
-            Inverse::Ln => clamp(f64::MIN, f64::MAX.ln()),
-            Inverse::Tan | Inverse::Sinh | Inverse::OddPower(_) => (y, false),
-        };
-        match invert(h, y, measured) {
-            Some(v) => Some((v, moved)),
-            None => Some((if y < 0.0 { f64::MIN } else { f64::MAX }, true)),
-        }
+        Some(
+            match h {
+                Inverse::Sin => clamp(-1.0, 1.0),
+                Inverse::Asin => clamp(-FRAC_PI_2, FRAC_PI_2),
+                Inverse::Atan => {
+                    let top = FRAC_PI_2 * (1.0 - f64::EPSILON);
+                    clamp(-top, top)
+                }
+                Inverse::Tanh => {
+                    let top = 1.0 - 0.5 * f64::EPSILON;
+                    clamp(-top, top)
+                }
+                Inverse::Exp => clamp(f64::MIN_POSITIVE, f64::MAX),
+                Inverse::Ln => clamp(f64::MIN, f64::MAX.ln()),
+                Inverse::Tan | Inverse::Sinh | Inverse::OddPower(_) => (y, false),
+            },
+        )
     }
     /// Order of the extrapolation of eq. (30).
     #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
