@@ -6,8 +6,12 @@
 //!   steps, and converges on its own Euler model; the first command is the hand-written one with
 //!   the `asin` at its edge; the interpreter computes the same commands and flags to the bit.
 //! - A design whose pivot vanishes at rest is reported before any run.
-//! - Blocks matched row for row whose Jacobian is singular at every generic point (inputs that
-//!   reach the tracked rows only in combination) are refused at derivation, with the rank.
+//! - Inputs that reach the tracked rows only in combination (wheel speeds, scaled copies, three
+//!   inputs of rank 2) are derived in combined input coordinates, the sacrificed heading supplying
+//!   the missing rank; each tracks a line and a circle on its Euler model to 1e-6 from rest and
+//!   from 0.5 m off, the interpreter to the bit. Without a sacrificed state to supply it, a block
+//!   matched row for row whose Jacobian is singular at every generic point is refused at
+//!   derivation, with the rank.
 
 use labc::codegen::interpret::Interpreter;
 use labc::codegen::{derive, find_models};
@@ -245,30 +249,9 @@ fn derive_error(src: &str) -> String {
 }
 
 #[test]
-fn inputs_that_reach_the_rows_only_in_combination_are_refused_with_the_rank() {
-    // Wheel speeds: both columns of the tracked rows are r/2 (cos, sin).
-    let drive = r#"
-labc::labc_model! {
-    pub struct WheelDrive;
-    params { r, b }
-    states { px, py, yaw }
-    inputs { wl, wr }
-    dynamics {
-        der(px) = r * (wl + wr) / 2 * cos(yaw);
-        der(py) = r * (wl + wr) / 2 * sin(yaw);
-        der(yaw) = r * (wr - wl) / b;
-    }
-    tracked { px, py }
-    sacrificed { yaw }
-    discretization = euler;
-}
-"#;
-    let e = derive_error(drive);
-    assert!(e.contains("rank 1 of 2"), "{e}");
-    assert!(
-        e.contains("`der(px)`, `der(py)`") && e.contains("`wl`") && e.contains("`wr`"),
-        "{e}"
-    );
+fn inputs_that_reach_tracked_rows_only_in_combination_without_a_sacrificed_state_are_refused() {
+    // With no sacrificed state to supply the missing rank, no change of input coordinates helps:
+    // the derivation is refused with the rank.
     // Scaled copies: the second input's column is k times the first's.
     let scaled = r#"
 labc::labc_model! {
@@ -304,8 +287,12 @@ labc::labc_model! {
 "#;
     let e = derive_error(three);
     assert!(e.contains("rank 2 of 3"), "{e}");
-    // With the combinations as inputs, the drive derives (a polar pair, then the heading) and
-    // has no warning from rest.
+    // With the combinations declared as inputs, the wheel drive below derives (a polar pair,
+    // then the heading) and has no warning from rest.
+    let start = SOURCE
+        .find("labc::labc_model! {\n    /// A drive commanded by its wheel speeds")
+        .unwrap();
+    let drive = &SOURCE[start..start + SOURCE[start..].find("\n}\n").unwrap() + 3];
     let combined = drive
         .replace("inputs { wl, wr }", "inputs { s, d }")
         .replace("r * (wl + wr) / 2", "s")
@@ -466,4 +453,234 @@ gain = 0.9
     );
     assert!(s.stability_warnings().contains(&w[0]));
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+labc::labc_model! {
+    /// A drive commanded by its wheel speeds: both columns of the tracked rows are
+    /// `r/2 (cos yaw, sin yaw)`, so the design is derived in their sum and difference.
+    pub struct WheelDrive;
+    params { r, b }
+    states { px, py, yaw }
+    inputs { wl, wr }
+    dynamics {
+        der(px) = r * (wl + wr) / 2 * cos(yaw);
+        der(py) = r * (wl + wr) / 2 * sin(yaw);
+        der(yaw) = r * (wr - wl) / b;
+    }
+    tracked { px, py }
+    sacrificed { yaw }
+    discretization = euler;
+}
+
+labc::labc_model! {
+    /// A unicycle whose inputs enter its speed as scaled copies, `u1 + k u2`: the multiple is a
+    /// parameter.
+    pub struct ScaledCopies;
+    params { k }
+    states { px, py, th }
+    inputs { u1, u2 }
+    dynamics {
+        der(px) = (u1 + k * u2) * cos(th);
+        der(py) = (u1 + k * u2) * sin(th);
+        der(th) = u1 - u2;
+    }
+    tracked { px, py }
+    sacrificed { th }
+    discretization = euler;
+}
+
+labc::labc_model! {
+    /// Three inputs whose input matrix has rank 2: `u1` and `u2` act only through their sum.
+    pub struct ThreeInputs;
+    params { a }
+    states { px, py, th }
+    inputs { u1, u2, u3 }
+    dynamics {
+        der(px) = (u1 + u2) * cos(th);
+        der(py) = (u1 + u2) * sin(th);
+        der(th) = u3 + a * (u1 + u2);
+    }
+    tracked { px, py }
+    sacrificed { th }
+    discretization = euler;
+}
+
+/// The explanation of the model of this file named `name`.
+fn explanation(name: &str) -> String {
+    labc::codegen::explain_source(SOURCE)
+        .unwrap()
+        .into_iter()
+        .find(|e| e.name == name)
+        .unwrap()
+        .text
+}
+
+/// Runs a three-state design with its heading `x[2]` sacrificed on its own Euler map
+/// `x + T f(x, u)` from `x0` for 60 s, the interpreter of the model named `name` (with `params`)
+/// stepped beside the compiled `step` to the bit; returns the largest position error after 30 s.
+fn combined_loop(
+    name: &str,
+    params: &[f64],
+    mut step: impl FnMut(&[f64; 3], &[f64; 2], &[f64; 2]) -> Vec<f64>,
+    rate: impl Fn(&[f64; 3], &[f64]) -> [f64; 3],
+    x0: [f64; 3],
+    path: Path,
+) -> f64 {
+    let d = find_models(SOURCE)
+        .unwrap()
+        .into_iter()
+        .map(|b| derive(b).unwrap())
+        .find(|d| d.model.name == name)
+        .unwrap();
+    let program = &d.controller.as_ref().unwrap().program;
+    let mut interp = Interpreter::new(
+        &d.model,
+        program,
+        params,
+        &[0.9; 3],
+        T,
+        Some(Extrapolation::First),
+    )
+    .unwrap();
+    let mut x = x0;
+    let mut worst = 0.0f64;
+    for n in 0..600 {
+        let t = n as f64 * T;
+        let (now, next) = (path(t), path(t + T));
+        let u = step(&x, &now, &next);
+        let mut v = vec![0.0; u.len()];
+        let none = vec![None; u.len()];
+        interp
+            .step_into(&x, &now, &next, &[], &none, &mut v)
+            .unwrap_or_else(|e| panic!("{name}, t = {t}: {e}"));
+        assert_eq!(
+            u.iter().map(|u| u.to_bits()).collect::<Vec<_>>(),
+            v.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            "{name}, t = {t}"
+        );
+        assert!(u.iter().all(|u| u.is_finite()));
+        let f = rate(&x, &u);
+        x = [x[0] + T * f[0], x[1] + T * f[1], x[2] + T * f[2]];
+        if t >= 30.0 {
+            let z = path(t + T);
+            worst = worst.max((z[0] - x[0]).hypot(z[1] - x[1]));
+        }
+    }
+    worst
+}
+
+/// From rest on the path and 0.5 m off it, on the line and on the circle.
+const STARTS: [[f64; 3]; 2] = [[0.0, 0.0, 0.0], [0.0, -0.5, 0.0]];
+
+#[test]
+fn a_wheel_speed_drive_derives_in_the_sum_and_difference_of_its_wheels() {
+    let text = explanation("WheelDrive");
+    for line in [
+        "change of input coordinates: the tracked rows `der(px)`, `der(py)` have rank 1 in the inputs `wl`, `wr`: the column of `wr` equals that of `wl`",
+        "  sum_wl_wr = wl + wr (reaches the tracked rows)",
+        "  diff_wr_wl = wr - wl (does not reach them)",
+        "  wl = 0.5 * sum_wl_wr - 0.5 * diff_wr_wl (the command)",
+        "  wr = 0.5 * sum_wl_wr + 0.5 * diff_wr_wl (the command)",
+        "    der(px) = r / 2 * cos(yaw) * sum_wl_wr",
+        "    der(yaw) = r / b * diff_wr_wl",
+        "  block 1: rows [der(px), der(py)], unknowns [sum_wl_wr, yaw_ez]: polar pair",
+        "  block 1: rows [der(yaw)], unknowns [diff_wr_wl]: linear in one unknown",
+    ] {
+        assert!(text.contains(line), "missing {line:?} in\n{text}");
+    }
+    let (r, b) = (0.1, 0.5);
+    let rate = |x: &[f64; 3], u: &[f64]| {
+        let s = r * (u[0] + u[1]) / 2.0;
+        [s * x[2].cos(), s * x[2].sin(), r * (u[1] - u[0]) / b]
+    };
+    for (what, path, bound) in [("line", line as Path, 1e-6), ("circle", circle, 1e-6)] {
+        for x0 in STARTS {
+            let mut c = WheelDriveController::new(
+                WheelDrive { r, b },
+                WheelDriveGains::uniform(0.9),
+                T,
+                Extrapolation::First,
+            )
+            .unwrap();
+            let step = |x: &[f64; 3], now: &[f64; 2], next: &[f64; 2]| {
+                c.step(x, now, next).unwrap().to_vec()
+            };
+            let worst = combined_loop("WheelDrive", &[r, b], step, rate, x0, path);
+            assert!(worst < bound, "{what} from {x0:?}: {worst}");
+        }
+    }
+}
+
+#[test]
+fn inputs_entering_as_scaled_copies_derive_in_their_combination() {
+    let text = explanation("ScaledCopies");
+    for line in [
+        "the column of `u2` is k times that of `u1`",
+        "  comb_u1_u2 = u1 + k * u2 (reaches the tracked rows)",
+        "  diff_u2_u1 = u2 - k * u1 (does not reach them)",
+        "unknowns [comb_u1_u2, th_ez]: polar pair",
+        "unknowns [diff_u2_u1]: linear in one unknown",
+    ] {
+        assert!(text.contains(line), "missing {line:?} in\n{text}");
+    }
+    let k = 2.0;
+    let rate = |x: &[f64; 3], u: &[f64]| {
+        let s = u[0] + k * u[1];
+        [s * x[2].cos(), s * x[2].sin(), u[0] - u[1]]
+    };
+    for (what, path) in [("line", line as Path), ("circle", circle)] {
+        for x0 in STARTS {
+            let mut c = ScaledCopiesController::new(
+                ScaledCopies { k },
+                ScaledCopiesGains::uniform(0.9),
+                T,
+                Extrapolation::First,
+            )
+            .unwrap();
+            let step = |x: &[f64; 3], now: &[f64; 2], next: &[f64; 2]| {
+                c.step(x, now, next).unwrap().to_vec()
+            };
+            let worst = combined_loop("ScaledCopies", &[k], step, rate, x0, path);
+            assert!(worst < 1e-6, "{what} from {x0:?}: {worst}");
+        }
+    }
+}
+
+#[test]
+fn three_inputs_of_rank_two_set_the_combination_that_reaches_no_row_to_zero() {
+    let text = explanation("ThreeInputs");
+    for line in [
+        "  sum_u1_u2 = u1 + u2 (reaches the tracked rows)",
+        "  diff_u2_u1 = 0 (reaches no row: the minimum-norm choice)",
+        "  u1 = 0.5 * sum_u1_u2 (the command)",
+        "  u2 = 0.5 * sum_u1_u2 (the command)",
+        "unknowns [sum_u1_u2, th_ez]: polar pair",
+        "unknowns [u3]: linear in one unknown",
+    ] {
+        assert!(text.contains(line), "missing {line:?} in\n{text}");
+    }
+    let a = 0.3;
+    let rate = |x: &[f64; 3], u: &[f64]| {
+        let s = u[0] + u[1];
+        [s * x[2].cos(), s * x[2].sin(), u[2] + a * s]
+    };
+    for (what, path) in [("line", line as Path), ("circle", circle)] {
+        for x0 in STARTS {
+            let mut c = ThreeInputsController::new(
+                ThreeInputs { a },
+                ThreeInputsGains::uniform(0.9),
+                T,
+                Extrapolation::First,
+            )
+            .unwrap();
+            let step = |x: &[f64; 3], now: &[f64; 2], next: &[f64; 2]| {
+                let u = c.step(x, now, next).unwrap();
+                // The minimum-norm command: the two inputs that act through their sum share it.
+                assert_eq!(u[0], u[1]);
+                u.to_vec()
+            };
+            let worst = combined_loop("ThreeInputs", &[a], step, rate, x0, path);
+            assert!(worst < 1e-6, "{what} from {x0:?}: {worst}");
+        }
+    }
 }

@@ -261,6 +261,18 @@ pub struct Plan {
     /// because deciding it needs a pivot that vanishes at rest, or kept decided despite that
     /// (see [`crate::derive`]); empty when the declared structure was kept as it is.
     pub structure: Vec<String>,
+    /// The change of input coordinates the plan was derived in, when the declared inputs reach
+    /// the tracked rows only in combination ([`crate::combine`]); its unknowns `Input(k)` are
+    /// then the combinations.
+    pub inputs: Option<Box<crate::combine::InputChange>>,
+}
+
+impl Plan {
+    /// The model the plan was derived in: the declared one, or the one in combined input
+    /// coordinates ([`Plan::inputs`]).
+    pub fn design_model<'a>(&'a self, declared: &'a Model) -> &'a Model {
+        self.inputs.as_ref().map_or(declared, |c| &c.model)
+    }
 }
 
 /// Why a plan cannot be derived. Each variant names the rows (state indices) and unknowns
@@ -604,6 +616,7 @@ pub fn derive_plan(model: &Model, arena: &mut Arena) -> Result<Plan, AnalysisErr
         internal,
         reference_vars: d.ctx.reference_vars,
         structure: Vec::new(),
+        inputs: None,
     };
     if design.discretization == crate::model::Discretization::Exact {
         check_exact_map(model, &plan, d.ctx.arena)?;

@@ -373,6 +373,8 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::Guess(j, k, p) => format!("gs{j}_{k}_{p}"),
         Role::NewtonStep(c, p) => format!("nst{c}_{p}"),
         Role::Tangent(n) => format!("tan{n}"),
+        Role::Combination(k) => format!("w{k}"),
+        Role::PresentCombination(k) => format!("wn{k}"),
     };
     // A predictive design solves a block at several samples: each instance's locals carry its
     // number (no other name contains `_s`).

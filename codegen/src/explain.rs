@@ -412,6 +412,19 @@ pub fn explain(model: &Model, plan: &Plan, p: &Program) -> String {
         "discretisation: {}, {}; each row: {}  {}",
         rule.name, rule.plant, rule.target_text, rule.equation
     );
+    if let Some(change) = &plan.inputs {
+        let _ = writeln!(
+            out,
+            "change of input coordinates: {}",
+            change.lines.join("\n")
+        );
+        let _ = writeln!(out, "  the rows in the combined inputs:");
+        let m = &change.model;
+        for (i, s) in m.states.iter().enumerate() {
+            let _ = writeln!(out, "    der({s}) = {}", m.arena.display(m.rhs[i]));
+        }
+    }
+    let model = plan.design_model(model);
     let unk = |u: Unknown| match u {
         Unknown::Input(j) => format!("{}", model.inputs[j]),
         Unknown::Sacrificed(i) => format!("{}_ez", model.states[i]),

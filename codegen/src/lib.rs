@@ -18,6 +18,7 @@
 pub mod analysis;
 mod blt;
 pub mod cascade;
+pub mod combine;
 mod diff;
 mod discretize;
 pub mod emit;
@@ -133,11 +134,41 @@ fn choose_structure(mut d: Derived) -> Derived {
 }
 
 /// The controller of a checked model that declares a design: its plan, then its program.
+///
+/// When the declared inputs reach the tracked rows only in combination and the declared
+/// structure does not derive, the design is derived again in combined input coordinates
+/// ([`combine`]); the declared structure's error stands when that does not derive either, or
+/// meets some rows only in least squares.
 fn derive_controller(model: &model::Model) -> Result<Controller, analysis::AnalysisError> {
     let mut arena = model.arena.clone();
-    let plan = analysis::derive_plan(model, &mut arena)?;
-    let program = lower::lower(model, &plan, &arena)?;
-    Ok(Controller { plan, program })
+    let declared = analysis::derive_plan(model, &mut arena)
+        .and_then(|plan| Ok((lower::lower(model, &plan, &arena)?, plan)));
+    match declared {
+        Ok((program, plan)) => Ok(Controller { plan, program }),
+        Err(e) => {
+            let Some(change) = combine::separate(model) else {
+                return Err(e);
+            };
+            let combined = change.model.clone();
+            let mut arena = combined.arena.clone();
+            let Ok(mut plan) = analysis::derive_plan(&combined, &mut arena) else {
+                return Err(e);
+            };
+            // A combined design that could only meet its rows in least squares tracks no better
+            // than the refusal says: the declared structure's error stands.
+            let overdetermined = plan.levels.iter().flat_map(|l| &l.blocks).any(|b| {
+                matches!(&b.solution, analysis::Solution::LeastSquares { rows, unknowns, .. } if rows.len() > unknowns.len())
+            });
+            if overdetermined {
+                return Err(e);
+            }
+            plan.inputs = Some(Box::new(change));
+            match lower::lower(&combined, &plan, &arena) {
+                Ok(program) => Ok(Controller { plan, program }),
+                Err(_) => Err(e),
+            }
+        }
+    }
 }
 
 /// The same declaration with the other cascade design: the predictive one for a per-step

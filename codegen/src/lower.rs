@@ -103,6 +103,11 @@ pub enum Role {
     /// A forward-mode tangent (a derivative of a pass along one of its guesses), numbered in
     /// order of definition.
     Tangent(usize),
+    /// Combined input `k` of a design derived in combined input coordinates
+    /// ([`crate::combine`]); the command's inputs are then computed from these.
+    Combination(usize),
+    /// Combined input `k` at the present sample, from the present inputs.
+    PresentCombination(usize),
 }
 
 /// A local's role and the arena variable that stands for it in expressions.
@@ -678,10 +683,15 @@ impl Lowering<'_> {
     fn unknown_local(&mut self, u: Unknown) -> Local {
         match u {
             Unknown::Input(j) => {
-                if let Some(&l) = self.by_role.get(&Role::Input(j)) {
+                let role = if self.plan.inputs.is_some() {
+                    Role::Combination(j)
+                } else {
+                    Role::Input(j)
+                };
+                if let Some(&l) = self.by_role.get(&role) {
                     return l;
                 }
-                let l = self.local(Role::Input(j), self.model.inputs[j].to_string());
+                let l = self.local(role, self.model.inputs[j].to_string());
                 // Rows of later levels refer to the solved input through its model variable.
                 self.operands.insert(self.model.input_vars[j], l);
                 l
@@ -774,16 +784,62 @@ impl Lowering<'_> {
 
     /// The present inputs `u_n` the rule's targets need.
     fn present_inputs(&mut self, measured: bool) {
-        let locals: Vec<Local> = (0..self.model.inputs.len())
+        let plan = self.plan;
+        let declared = plan
+            .inputs
+            .as_ref()
+            .map_or(&self.model.inputs, |c| &c.declared);
+        let locals: Vec<Local> = (0..declared.len())
             .map(|j| {
-                let name = format!("{}_n", self.model.inputs[j]);
+                let name = format!("{}_n", declared[j]);
                 self.local(Role::PresentInput(j), name)
             })
             .collect();
         self.push(
-            StmtKind::PresentInputs { locals, measured },
+            StmtKind::PresentInputs {
+                locals: locals.clone(),
+                measured,
+            },
             note("the present inputs u_n", Some("(31)")),
         );
+        if let Some(change) = &plan.inputs {
+            for (k, coefs) in change.forward.iter().enumerate() {
+                let terms: Vec<(NodeId, NodeId)> = coefs
+                    .iter()
+                    .zip(&locals)
+                    .map(|(&c, &l)| (c, self.node(l)))
+                    .collect();
+                let expr = self.linear_combination(&terms);
+                let name = format!("{}_n", self.model.inputs[k]);
+                let local = self.local(Role::PresentCombination(k), name);
+                self.push(
+                    StmtKind::Let { local, expr },
+                    note(
+                        format!("the combined input `{}` at present", self.model.inputs[k]),
+                        None,
+                    ),
+                );
+            }
+        }
+    }
+
+    /// `Σ c_k x_k`, the terms with a zero coefficient left out.
+    fn linear_combination(&mut self, terms: &[(NodeId, NodeId)]) -> NodeId {
+        let mut sum = self.arena.constant(0.0);
+        for &(c, x) in terms {
+            match self.arena.as_const(c) {
+                Some(v) if v < 0.0 => {
+                    let m = self.arena.constant(-v);
+                    let t = self.arena.mul(m, x);
+                    sum = self.arena.sub(sum, t);
+                }
+                _ => {
+                    let t = self.arena.mul(c, x);
+                    sum = self.arena.add(sum, t);
+                }
+            }
+        }
+        sum
     }
 
     /// Integral action, paper eq. (37): per tracked state and order `j` its gain `K_j` and the
@@ -864,8 +920,16 @@ impl Lowering<'_> {
             let rate = rule.present_rate.then(|| {
                 // f_r(x_n) + g_r(x_n) u_n with the present inputs.
                 let m = self.model;
+                let combined = self.plan.inputs.is_some();
                 let present: Vec<(VarId, NodeId)> = (0..m.inputs.len())
-                    .map(|j| (m.input_vars[j], self.node(self.get(Role::PresentInput(j)))))
+                    .map(|j| {
+                        let role = if combined {
+                            Role::PresentCombination(j)
+                        } else {
+                            Role::PresentInput(j)
+                        };
+                        (m.input_vars[j], self.node(self.get(role)))
+                    })
                     .collect();
                 self.arena.substitute(m.rhs[r], &|v| {
                     present.iter().find(|p| p.0 == v).map(|p| p.1)
@@ -1646,9 +1710,36 @@ impl Lowering<'_> {
 
     /// The command, then the memory update.
     fn exit(&mut self) {
-        let command: Vec<Local> = (0..self.model.inputs.len())
-            .map(|j| self.get(Role::Input(j)))
-            .collect();
+        let plan = self.plan;
+        if let Some(change) = &plan.inputs {
+            let combined: Vec<Local> = (0..self.model.inputs.len())
+                .map(|k| self.get(Role::Combination(k)))
+                .collect();
+            for (j, coefs) in change.back.iter().enumerate() {
+                let terms: Vec<(NodeId, NodeId)> = coefs
+                    .iter()
+                    .zip(&combined)
+                    .map(|(&c, &l)| (c, self.node(l)))
+                    .collect();
+                let expr = self.linear_combination(&terms);
+                let local = self.local(Role::Input(j), change.declared[j].to_string());
+                self.push(
+                    StmtKind::Let { local, expr },
+                    note(
+                        format!(
+                            "the declared input `{}` from the combined ones",
+                            change.declared[j]
+                        ),
+                        None,
+                    ),
+                );
+            }
+        }
+        let count = plan
+            .inputs
+            .as_ref()
+            .map_or(self.model.inputs.len(), |c| c.declared.len());
+        let command: Vec<Local> = (0..count).map(|j| self.get(Role::Input(j))).collect();
         self.push(StmtKind::Command(command), note("the command u_n", None));
         self.push(
             StmtKind::Remember,

@@ -582,7 +582,7 @@ fn replace_node(arena: &mut Arena, e: NodeId, target: NodeId, with: NodeId) -> N
 
 /// Sample points for the identity tests: every variable in ±[0.35, 1.85], the first half of the
 /// points positive only (so that `sqrt`, `ln` of variables have values), deterministic.
-fn samples(n_vars: usize) -> Vec<Vec<f64>> {
+pub(crate) fn samples(n_vars: usize) -> Vec<Vec<f64>> {
     let mut state = 0x9e37_79b9_7f4a_7c15_u64;
     let mut next = move || {
         state = state
@@ -608,7 +608,7 @@ fn samples(n_vars: usize) -> Vec<Vec<f64>> {
 
 /// Whether `a` and `b` are the same function: equal at every sample point where both are finite,
 /// and there are at least four such points.
-fn same_function(arena: &Arena, a: NodeId, b: NodeId) -> bool {
+pub(crate) fn same_function(arena: &Arena, a: NodeId, b: NodeId) -> bool {
     if a == b {
         return true;
     }
@@ -632,7 +632,7 @@ fn identically_zero(arena: &mut Arena, e: NodeId) -> bool {
 }
 
 /// The value of an expression that is constant (at every sample point), if it is.
-fn constant_value(arena: &Arena, e: NodeId) -> Option<f64> {
+pub(crate) fn constant_value(arena: &Arena, e: NodeId) -> Option<f64> {
     if let Some(c) = arena.as_const(e) {
         return Some(c);
     }

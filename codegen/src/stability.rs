@@ -456,7 +456,7 @@ impl ClosedLoop {
                     .iter()
                     .flat_map(|b| {
                         b.unknowns.iter().map(|u| match *u {
-                            Unknown::Input(j) => m.inputs[j].to_string(),
+                            Unknown::Input(j) => plan.design_model(m).inputs[j].to_string(),
                             Unknown::Sacrificed(i) => format!("{}_ez", m.states[i]),
                         })
                     })
