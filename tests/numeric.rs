@@ -1,6 +1,7 @@
 //! The numeric fallback: a block no closed form solves, tracked on its perfect model; the same
-//! solutions as the closed forms where both apply (`solve = numeric;`); non-convergence as a
-//! step error.
+//! solutions as the closed forms where both apply (`solve = numeric;`); where a block has no
+//! exact solution, its least-squares best with the step flagged (the default), or a step error
+//! (`no_solution = error;`).
 
 use labc::prelude::*;
 
@@ -65,6 +66,21 @@ labc::labc_model! {
     }
     tracked { a }
     sacrificed { s }
+}
+
+labc::labc_model! {
+    /// [`Square`] with `no_solution = error;`.
+    pub struct SquareStrict;
+    params { }
+    states { a, s }
+    inputs { u }
+    dynamics {
+        der(a) = s^2 + 1.0;
+        der(s) = u;
+    }
+    tracked { a }
+    sacrificed { s }
+    no_solution = error;
 }
 
 const T: f64 = 0.1;
@@ -137,9 +153,14 @@ fn the_numeric_fallback_equals_the_closed_form() {
 }
 
 #[test]
-fn an_unsolvable_block_is_a_step_error_and_leaves_the_memory_alone() {
-    let mut c = SquareController::new(Square {}, SquareGains::uniform(0.5), T, Extrapolation::Zero)
-        .unwrap();
+fn with_no_solution_error_an_unsolvable_block_is_a_step_error_and_leaves_the_memory_alone() {
+    let mut c = SquareStrictController::new(
+        SquareStrict {},
+        SquareStrictGains::uniform(0.5),
+        T,
+        Extrapolation::Zero,
+    )
+    .unwrap();
     // Target rate b = 3: s² + 1 = 3, s = ±√2, the branch nearest the measured s = 1.
     let u = c.step(&[0.0, 1.0], &[0.0], &[0.3]).unwrap();
     assert!(
@@ -153,4 +174,47 @@ fn an_unsolvable_block_is_a_step_error_and_leaves_the_memory_alone() {
         Err(StepError::NoConvergence { row: "der(a)" })
     );
     assert_eq!(c.sacrificed_reference(), before);
+}
+
+#[test]
+fn an_unsolvable_block_takes_its_least_squares_best_and_flags_the_step() {
+    let d = labc::codegen::derive(
+        labc::codegen::find_models(include_str!("numeric.rs"))
+            .unwrap()
+            .remove(3),
+    )
+    .unwrap();
+    assert_eq!(d.model.name, "Square");
+    let program = &d.controller.as_ref().unwrap().program;
+    assert!(program.saturates());
+    let mut interp = labc::codegen::interpret::Interpreter::new(
+        &d.model,
+        program,
+        &[],
+        &[0.5, 0.5],
+        T,
+        Some(Extrapolation::Zero),
+    )
+    .unwrap();
+    let mut c = SquareController::new(Square {}, SquareGains::uniform(0.5), T, Extrapolation::Zero)
+        .unwrap();
+    let mut v = [0.0];
+    // Solvable (b = 3): exact, not flagged.
+    let u = c.step(&[0.0, 1.0], &[0.0], &[0.3]).unwrap();
+    interp
+        .step_into(&[0.0, 1.0], &[0.0], &[0.3], &[], &[None], &mut v)
+        .unwrap();
+    assert_eq!(u[0].to_bits(), v[0].to_bits());
+    assert!(!c.clamped() && !interp.clamped());
+    // b = 0.5 < 1 = min (s² + 1): the least-squares best is s = 0, where the residual is 0.5;
+    // the iteration ends near it, the command is finite, and the step is flagged.
+    let u = c.step(&[0.0, 1.0], &[0.0], &[0.05]).unwrap();
+    interp
+        .step_into(&[0.0, 1.0], &[0.0], &[0.05], &[], &[None], &mut v)
+        .unwrap();
+    assert_eq!(u[0].to_bits(), v[0].to_bits());
+    assert!(c.clamped() && interp.clamped());
+    let s = c.sacrificed_reference()[0];
+    assert!(s.abs() < 1e-3, "{s}");
+    assert!(u[0].is_finite());
 }

@@ -393,9 +393,12 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
                 .collect();
             errors.push(tracked.iter().zip(&r).map(|(&i, r)| r - x[i]).collect());
             let mut u = vec![0.0; nu];
+            // A step error, or a step that took a least-squares best (a numeric block with no
+            // exact solution, flagged), ends the run: exactness is claimed for exact steps.
             if ctl
                 .step_ahead_into(&x, &r, &rn, &[], &ahead, &[], &mut u)
                 .is_err()
+                || ctl.clamped()
             {
                 break;
             }

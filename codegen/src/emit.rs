@@ -774,19 +774,43 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     })
                     .collect();
                 let row = lit_str(&format!("der({})", model.states[*row]));
+                let solve = if p.no_solution == crate::model::NoSolution::Best {
+                    // Where there is no exact solution, the least-squares best it reached,
+                    // flagged.
+                    quote! {
+                        match #rt::levenberg_marquardt_best::<#n>(
+                            start,
+                            |z: &[f64; #n]| {
+                                #( let #us: f64 = z[#idx]; )*
+                                ([#(#r),*], [#(#j),*])
+                            },
+                            #rt::SolveOptions::DEFAULT,
+                        ) {
+                            #rt::Result::Ok(s) => {
+                                clamped |= !s.converged;
+                                s.z
+                            }
+                            #rt::Result::Err(_) => return #rt::Result::Err(#rt::StepError::NoConvergence { row: #row }),
+                        }
+                    }
+                } else {
+                    quote! {
+                        match #rt::levenberg_marquardt::<#n>(
+                            start,
+                            |z: &[f64; #n]| {
+                                #( let #us: f64 = z[#idx]; )*
+                                ([#(#r),*], [#(#j),*])
+                            },
+                            #rt::SolveOptions::DEFAULT,
+                        ) {
+                            #rt::Result::Ok(z) => z,
+                            #rt::Result::Err(_) => return #rt::Result::Err(#rt::StepError::NoConvergence { row: #row }),
+                        }
+                    }
+                };
                 quote! {
                     let start: [f64; #n] = [#(#first),*];
-                    let solved: [f64; #n] = match #rt::levenberg_marquardt::<#n>(
-                        start,
-                        |z: &[f64; #n]| {
-                            #( let #us: f64 = z[#idx]; )*
-                            ([#(#r),*], [#(#j),*])
-                        },
-                        #rt::SolveOptions::DEFAULT,
-                    ) {
-                        #rt::Result::Ok(z) => z,
-                        #rt::Result::Err(_) => return #rt::Result::Err(#rt::StepError::NoConvergence { row: #row }),
-                    };
+                    let solved: [f64; #n] = #solve;
                     #( let #us: f64 = solved[#idx]; )*
                 }
             }

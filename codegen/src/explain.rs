@@ -302,8 +302,12 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                         .iter()
                         .map(|&e| p.arena.display(e).to_string())
                         .collect();
+                    let otherwise = match p.no_solution {
+                        crate::model::NoSolution::Best => "where it finds no exact solution, the least-squares best it reached, and the step is flagged as clamped (`no_solution = best`)",
+                        crate::model::NoSolution::Error => "where it finds no exact solution, a step error (`no_solution = error`)",
+                    };
                     format!(
-                        "[{}] solve [{}] = 0 by Levenberg–Marquardt with the symbolic Jacobian, from [{}] (inputs from the previous solution, 0 at first); no convergence is a step error",
+                        "[{}] solve [{}] = 0 by Levenberg–Marquardt with the symbolic Jacobian, from [{}] (inputs from the previous solution, 0 at first); {otherwise}",
                         list(unknowns),
                         r.join(", "),
                         first.join(", ")

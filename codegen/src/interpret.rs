@@ -25,7 +25,7 @@ use crate::lower::{Local, Program, StmtKind};
 use crate::model::{ExtrapolationOrder, Model};
 use crate::scalar::{self, History, Scalar};
 use labc_core::angle::Inverse;
-use labc_core::solve::{least_squares_slices, levenberg_marquardt, SolveOptions};
+use labc_core::solve::{least_squares_slices, levenberg_marquardt_best, SolveOptions};
 use labc_core::{Extrapolation, StepError};
 
 /// `s` as a `&'static str`, leaked once per distinct name: the harness's traits and
@@ -1464,9 +1464,17 @@ impl<S: Scalar> Interpreter<S> {
         let (vals, regs) = cell.into_inner();
         self.vals = vals;
         self.regs = regs;
-        let z = solved.ok_or(StepError::NoConvergence {
+        let no_convergence = StepError::NoConvergence {
             row: code.row_names[row],
-        })?;
+        };
+        let (z, converged) = solved.ok_or(no_convergence.clone())?;
+        if !converged {
+            if code.program.no_solution == crate::model::NoSolution::Error {
+                return Err(no_convergence);
+            }
+            // The least-squares best it reached, flagged.
+            self.clamping = true;
+        }
         let z = &z[..n];
         for (&u, &v) in unknowns.iter().zip(z) {
             let v = S::from_f64(v);
@@ -1632,8 +1640,10 @@ impl<S: Scalar> InterpretedModel<S> {
 type Residuals<'f> = &'f dyn Fn(&[f64], &mut [f64], &mut [f64]);
 
 /// The runtime's fixed-size solve for a block of runtime size (up to 6 unknowns).
-fn solve_dyn(z0: &[f64], f: Residuals<'_>) -> Option<[f64; 6]> {
-    fn fixed<const N: usize>(z0: &[f64], f: Residuals<'_>) -> Option<[f64; 6]>
+/// The numeric block's solve: the point reached and whether it is an exact solution; `None`
+/// when a value at the start is not finite.
+fn solve_dyn(z0: &[f64], f: Residuals<'_>) -> Option<([f64; 6], bool)> {
+    fn fixed<const N: usize>(z0: &[f64], f: Residuals<'_>) -> Option<([f64; 6], bool)>
     where
         nalgebra::Const<N>:
             nalgebra::ToTypenum + nalgebra::DimMin<nalgebra::Const<N>, Output = nalgebra::Const<N>>,
@@ -1645,10 +1655,10 @@ fn solve_dyn(z0: &[f64], f: Residuals<'_>) -> Option<[f64; 6]> {
             f(z, &mut r, j.as_flattened_mut());
             (r, j)
         };
-        let z = levenberg_marquardt(start, g, SolveOptions::DEFAULT).ok()?;
+        let s = levenberg_marquardt_best(start, g, SolveOptions::DEFAULT).ok()?;
         let mut out = [0.0; 6];
-        out[..N].copy_from_slice(&z);
-        Some(out)
+        out[..N].copy_from_slice(&s.z);
+        Some((out, s.converged))
     }
     // Sizes above 6 are refused at construction.
     match z0.len() {

@@ -477,6 +477,8 @@ pub struct Program {
     preview: usize,
     /// Whether a statement reads the present inputs ([`Program::remembers_command`]).
     keeps_command: bool,
+    /// What a numeric block ([`StmtKind::Newton`]) does where it finds no exact solution.
+    pub no_solution: crate::model::NoSolution,
 }
 
 impl Program {
@@ -533,13 +535,17 @@ impl Program {
         self.keeps_command
     }
 
-    /// Whether a step can take a closed form's least-squares best: the program inverts a
-    /// range-limited function ([`StmtKind::Invert`]), whose argument is then moved into the
-    /// range and the step flagged ([`labc_core::Controller::clamped`]).
+    /// Whether a step can take a least-squares best and flag it
+    /// ([`labc_core::Controller::clamped`]): the program inverts a range-limited function
+    /// ([`StmtKind::Invert`]), whose argument is then moved into the range, or has a numeric
+    /// block ([`StmtKind::Newton`]) that takes the best it reached where it finds no exact
+    /// solution (`no_solution = best`, the default).
     pub fn saturates(&self) -> bool {
-        self.stmts
-            .iter()
-            .any(|s| matches!(s.kind, StmtKind::Invert { .. }))
+        self.stmts.iter().any(|s| match s.kind {
+            StmtKind::Invert { .. } => true,
+            StmtKind::Newton { .. } => self.no_solution == crate::model::NoSolution::Best,
+            _ => false,
+        })
     }
 
     /// The memory slots whose decided states take their last references in the design matrix
@@ -1873,6 +1879,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
         newton,
         preview,
         keeps_command: false,
+        no_solution: design.no_solution,
     };
     program.keeps_command = rule.present_rate
         || program

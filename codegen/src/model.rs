@@ -55,6 +55,8 @@ pub struct DesignSpec {
     pub least_squares: LeastSquaresAt,
     /// How blocks are solved.
     pub solve: SolveWith,
+    /// What a numeric block does where it finds no exact solution.
+    pub no_solution: NoSolution,
     /// The order of integral action on the tracked states (0 to 3), paper eq. (37).
     pub integral: u32,
     /// Where a rule that needs the present inputs `u_n` (trapezoidal) takes them from.
@@ -99,6 +101,17 @@ pub enum SolveWith {
     ClosedForm,
     /// Every block by the numeric fallback (to compare it with the closed forms).
     Numeric,
+}
+
+/// What a numeric block does at a state where Levenberg–Marquardt finds no exact solution
+/// (`no_solution = best | error;`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NoSolution {
+    /// The least-squares best it reached (the smallest residual), with the step flagged
+    /// ([`labc_core::Controller::clamped`]); the default.
+    Best,
+    /// A step error (`StepError::NoConvergence`).
+    Error,
 }
 
 /// Where the least-squares step evaluates `A` once a sacrificed angle is decided
@@ -225,6 +238,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         extrapolation,
         least_squares,
         solve,
+        no_solution,
         present_input,
         reference_rates,
         cascade,
@@ -306,6 +320,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         extrapolation,
         least_squares,
         solve,
+        no_solution,
         present_input,
         reference_rates,
         cascade,
@@ -344,6 +359,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             );
             let (discretization, extrapolation, least_squares) = settings.check(&mut errors);
             let solve = settings.solve(&mut errors);
+            let no_solution = settings.no_solution(&mut errors);
             if discretization == Discretization::Continuous {
                 if let Some(s) = settings.integral.as_ref().filter(|s| s.value != "0") {
                     errors.push(syn::Error::new(
@@ -369,6 +385,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 integral,
                 least_squares,
                 solve,
+                no_solution,
                 tracked: roles.tracked,
                 sacrificed: roles.sacrificed,
                 internal: roles.internal,
@@ -626,6 +643,7 @@ struct Settings {
     extrapolation: Option<crate::parse::Setting>,
     least_squares: Option<crate::parse::Setting>,
     solve: Option<crate::parse::Setting>,
+    no_solution: Option<crate::parse::Setting>,
     present_input: Option<crate::parse::Setting>,
     reference_rates: Option<crate::parse::Setting>,
     cascade: Option<crate::parse::Setting>,
@@ -710,6 +728,7 @@ impl Settings {
             &self.extrapolation,
             &self.least_squares,
             &self.solve,
+            &self.no_solution,
             &self.present_input,
             &self.reference_rates,
             &self.cascade,
@@ -732,6 +751,24 @@ impl Settings {
                         format!("unknown present_input `{other}`; expected measured or command"),
                     ));
                     PresentInput::Measured
+                }
+            },
+        }
+    }
+
+    /// `no_solution = best | error;`.
+    fn no_solution(&self, errors: &mut Errors) -> NoSolution {
+        match &self.no_solution {
+            None => NoSolution::Best,
+            Some(s) => match s.value.as_str() {
+                "best" => NoSolution::Best,
+                "error" => NoSolution::Error,
+                other => {
+                    errors.push(syn::Error::new(
+                        s.value_span,
+                        format!("unknown no_solution `{other}`; expected best or error"),
+                    ));
+                    NoSolution::Best
                 }
             },
         }

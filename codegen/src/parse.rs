@@ -146,6 +146,8 @@ pub struct ModelSyntax {
     pub least_squares: Option<Setting>,
     /// `solve = …;`
     pub solve: Option<Setting>,
+    /// `no_solution = …;`
+    pub no_solution: Option<Setting>,
     /// `present_input = …;`
     pub present_input: Option<Setting>,
     /// `reference_rates = …;`
@@ -188,7 +190,7 @@ impl Errors {
 }
 
 const SECTIONS: &str =
-    "params, states, inputs, dynamics, tracked, sacrificed, internal, decided, limits, discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates, cascade";
+    "params, states, inputs, dynamics, tracked, sacrificed, internal, decided, limits, discretization, integral, extrapolation, least_squares, solve, no_solution, present_input, reference_rates, cascade";
 
 /// Parses the macro input.
 pub fn parse_model(tokens: TokenStream) -> syn::Result<ModelSyntax> {
@@ -218,6 +220,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
         extrapolation: None,
         least_squares: None,
         solve: None,
+        no_solution: None,
         present_input: None,
         reference_rates: None,
         cascade: None,
@@ -253,6 +256,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                 "extrapolation" => &mut m.extrapolation,
                 "least_squares" => &mut m.least_squares,
                 "solve" => &mut m.solve,
+                "no_solution" => &mut m.no_solution,
                 "present_input" => &mut m.present_input,
                 "reference_rates" => &mut m.reference_rates,
                 "cascade" => &mut m.cascade,
@@ -260,7 +264,7 @@ fn parse_body(input: ParseStream) -> syn::Result<ModelSyntax> {
                 _ => {
                     errors.push(syn::Error::new(
                         key.span(),
-                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, solve, present_input, reference_rates, cascade, passes, crate"),
+                        format!("unknown setting `{k}`; expected one of: discretization, integral, extrapolation, least_squares, solve, no_solution, present_input, reference_rates, cascade, passes, crate"),
                     ));
                     continue;
                 }

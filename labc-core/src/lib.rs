@@ -42,7 +42,9 @@ pub mod __private_v0 {
         check_continuous_gain, check_gain, check_integral, check_integral_orders, check_parameter,
         check_period, integrate, integrate_higher, reference_ahead, Controller, Model, StepInput,
     };
-    pub use crate::solve::{least_squares, levenberg_marquardt, SolveOptions};
+    pub use crate::solve::{
+        least_squares, levenberg_marquardt, levenberg_marquardt_best, SolveOptions, Solved,
+    };
     pub use core::option::Option;
     pub use core::result::Result;
 

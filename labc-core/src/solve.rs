@@ -100,6 +100,18 @@ fn norm<const N: usize>(r: &[f64; N]) -> f64 {
     r.iter().fold(0.0_f64, |m, v| m.max(v.abs()))
 }
 
+/// The point a [`levenberg_marquardt_best`] iteration ended at.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Solved<const N: usize> {
+    /// The point with the smallest residual found (every accepted step shrinks it).
+    pub z: [f64; N],
+    /// Whether `z` meets the tolerance (an exact solution); otherwise it is the least-squares
+    /// best the iteration reached.
+    pub converged: bool,
+    /// `max |r_i|` at `z`.
+    pub residual: f64,
+}
+
 /// Solves `r(z) = 0` for `N` unknowns from `z0`. `f` returns the residuals and the Jacobian
 /// `J[i][j] = ∂r_i/∂z_j` at a point. Each iteration solves `(JᵀJ + λ D) δ = −Jᵀ r`
 /// (`D` the diagonal of `JᵀJ`, floored at 1e-12), accepts the step when the residual shrinks
@@ -117,6 +129,32 @@ pub fn levenberg_marquardt<const N: usize>(
 where
     Const<N>: ToTypenum + DimMin<Const<N>, Output = Const<N>>,
 {
+    let s = levenberg_marquardt_best(z0, f, opts)?;
+    if s.converged {
+        Ok(s.z)
+    } else {
+        Err(SolveFailure::NoConvergence {
+            residual: s.residual,
+        })
+    }
+}
+
+/// [`levenberg_marquardt`] that also returns where it stopped when it finds no exact solution:
+/// the point of smallest residual it reached, its least-squares best, with `converged` false.
+/// The damping keeps each step the smallest one (in the scaling `D`) that reduces the
+/// linearised residual, so on a Jacobian singular at the state the step moves only along the
+/// directions that change the residuals.
+///
+/// # Errors
+/// [`SolveFailure::NonFinite`] when a residual or Jacobian entry at `z0` is not finite.
+pub fn levenberg_marquardt_best<const N: usize>(
+    z0: [f64; N],
+    f: impl Fn(&[f64; N]) -> ([f64; N], [[f64; N]; N]),
+    opts: SolveOptions,
+) -> Result<Solved<N>, SolveFailure>
+where
+    Const<N>: ToTypenum + DimMin<Const<N>, Output = Const<N>>,
+{
     let finite = |r: &[f64; N], j: &[[f64; N]; N]| {
         r.iter().all(|v| v.is_finite()) && j.iter().flatten().all(|v| v.is_finite())
     };
@@ -129,7 +167,7 @@ where
     let mut lambda = 1e-3;
     for _ in 0..opts.max_iterations {
         if norm(&r) <= tol {
-            return Ok(z);
+            break;
         }
         let jm = SMatrix::<f64, N, N>::from_fn(|a, b| j[a][b]);
         let rv = SVector::<f64, N>::from_fn(|a, _| r[a]);
@@ -164,11 +202,11 @@ where
             break;
         }
     }
-    if norm(&r) <= tol {
-        Ok(z)
-    } else {
-        Err(SolveFailure::NoConvergence { residual: norm(&r) })
-    }
+    Ok(Solved {
+        z,
+        converged: norm(&r) <= tol,
+        residual: norm(&r),
+    })
 }
 
 #[cfg(test)]

@@ -33,6 +33,8 @@ use proc_macro::TokenStream;
 ///                                      //   quadratic
 ///     least_squares = reference;       // optional: reference (28) | measured (13)
 ///     solve = closed_form;             // optional: closed_form (numeric where none) | numeric
+///     no_solution = best;              // optional: a numeric block without an exact solution
+///                                      //   takes its least-squares best, flagged | error
 ///     present_input = measured;        // optional, trapezoidal only: measured | command
 ///     reference_rates = backward;      // optional, continuous only: backward (Remark 1) |
 ///                                      //   analytic (the chain rule)
@@ -89,8 +91,10 @@ use proc_macro::TokenStream;
 ///   sway): `s + a = √(|p|² − w²)`, the least-squares best `0` when `|p| < |w|`.
 ///
 /// Any other block is solved numerically (Levenberg–Marquardt on its symbolic Jacobian, sacrificed
-/// unknowns started at their measured values, inputs at the previous solution; no convergence is
-/// a `StepError::NoConvergence`); `solve = numeric;` does so for every block.
+/// unknowns started at their measured values, inputs at the previous solution). Where it finds no
+/// exact solution it takes the least-squares best it reached and flags the step
+/// (`Controller::clamped`); `no_solution = error;` makes that a `StepError::NoConvergence`
+/// instead. `solve = numeric;` solves every block numerically.
 /// `least_squares = measured;` evaluates the polar pair's magnitude at the measured angle (paper
 /// (13)) instead of the reference (28). A non-square level linear in its unknowns (an
 /// over-actuated base) takes the minimum-norm least-squares solution `A⁺ b`. Structures this

@@ -2200,10 +2200,18 @@ pub mod labc_rt {
         }
         x.iter().all(|v| v.is_finite()).then_some(x)
     }
+    /// The point a [`levenberg_marquardt_best`] iteration ended at.
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct Solved<const N: usize> {
+        /// The point with the smallest residual found.
+        pub z: [f64; N],
+        /// Whether `z` meets the tolerance; otherwise it is the least-squares best reached.
+        pub converged: bool,
+        /// `max |r_i|` at `z`.
+        pub residual: f64,
+    }
     /// Solves `r(z) = 0` for `N` unknowns from `z0`; `f` returns the residuals and the Jacobian
-    /// `J[i][j] = ∂r_i/∂z_j`. Each iteration solves `(JᵀJ + λ D) δ = −Jᵀ r` (`D` the diagonal of
-    /// `JᵀJ`, floored), accepts the step when the residual shrinks (then `λ /= 3`) and otherwise
-    /// raises `λ` fourfold; a square nonsingular `J` makes it Newton's method near the solution.
+    /// `J[i][j] = ∂r_i/∂z_j`. See [`levenberg_marquardt_best`].
     ///
     /// # Errors
     /// [`SolveFailure`] when the tolerance is not met within the iteration limit or a value is not
@@ -2213,6 +2221,22 @@ pub mod labc_rt {
         f: impl Fn(&[f64; N]) -> ([f64; N], [[f64; N]; N]),
         opts: SolveOptions,
     ) -> Result<[f64; N], SolveFailure> {
+        let s = levenberg_marquardt_best(z0, f, opts)?;
+        if s.converged { Ok(s.z) } else { Err(SolveFailure::NoConvergence) }
+    }
+    /// Each iteration solves `(JᵀJ + λ D) δ = −Jᵀ r` (`D` the diagonal of `JᵀJ`, floored), accepts
+    /// the step when the residual shrinks (then `λ /= 3`) and otherwise raises `λ` fourfold; a
+    /// square nonsingular `J` makes it Newton's method near the solution. Where the tolerance is not
+    /// met, the point of smallest residual reached is returned with `converged` false (the
+    /// least-squares best).
+    ///
+    /// # Errors
+    /// [`SolveFailure::NonFinite`] when a value at `z0` is not finite.
+    pub fn levenberg_marquardt_best<const N: usize>(
+        z0: [f64; N],
+        f: impl Fn(&[f64; N]) -> ([f64; N], [[f64; N]; N]),
+        opts: SolveOptions,
+    ) -> Result<Solved<N>, SolveFailure> {
         let finite = |r: &[f64; N], j: &[[f64; N]; N]| {
             r.iter().all(|v| v.is_finite()) && j.iter().flatten().all(|v| v.is_finite())
         };
@@ -2225,7 +2249,7 @@ pub mod labc_rt {
         let mut lambda = 1e-3;
         for _ in 0..opts.max_iterations {
             if max_abs(&r) <= tol {
-                return Ok(z);
+                break;
             }
             let mut jtj = [[0.0; N]; N];
             let mut g = [0.0; N];
@@ -2270,6 +2294,10 @@ pub mod labc_rt {
                 break;
             }
         }
-        if max_abs(&r) <= tol { Ok(z) } else { Err(SolveFailure::NoConvergence) }
+        Ok(Solved {
+            z,
+            converged: max_abs(&r) <= tol,
+            residual: max_abs(&r),
+        })
     }
 }
