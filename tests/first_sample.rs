@@ -684,3 +684,84 @@ fn three_inputs_of_rank_two_set_the_combination_that_reaches_no_row_to_zero() {
         }
     }
 }
+
+/// A double integrator and a triple integrator whose inputs enter through a constant rotation:
+/// the declared structure is singular (level 2 has both inputs in one row and none in the
+/// other), and the design derives in the rotation's directions.
+const ROTATED: &str = r#"
+labc::labc_model! {
+    pub struct Rotated;
+    params { }
+    states { x, vx, y, vy, wy }
+    inputs { a, b }
+    dynamics {
+        der(x) = vx;
+        der(vx) = 0.8 * a - 0.6 * b;
+        der(y) = vy;
+        der(vy) = wy;
+        der(wy) = 0.6 * a + 0.8 * b;
+    }
+    tracked { x, y }
+    sacrificed { vx, vy, wy }
+    discretization = euler;
+}
+"#;
+
+#[test]
+fn inputs_entering_through_a_constant_rotation_derive_in_its_directions() {
+    let rotated = derive(find_models(ROTATED).unwrap().remove(0)).unwrap();
+    let text = labc::codegen::explain::explain(
+        &rotated.model,
+        &rotated.controller.as_ref().unwrap().plan,
+        &rotated.controller.as_ref().unwrap().program,
+    );
+    for line in [
+        "every row reaches the inputs through one fixed combination (`der(vx)` through 0.8 * a - 0.6 * b; `der(wy)` through 0.6 * a + 0.8 * b), and the declared inputs mix them",
+        "  w_vx = 0.8 * a - 0.6 * b (reaches `der(vx)`)",
+        "  w_wy = 0.6 * a + 0.8 * b (reaches `der(wy)`)",
+        "  a = 0.8 * w_vx + 0.6 * w_wy (the command)",
+        "  b = -0.6 * w_vx + 0.8 * w_wy (the command)",
+    ] {
+        assert!(text.contains(line), "missing {line:?} in\n{text}");
+    }
+    // The same plant declared in the rotated inputs p = 0.8 a − 0.6 b, q = 0.6 a + 0.8 b.
+    let plain_src = ROTATED
+        .replace("inputs { a, b }", "inputs { p, q }")
+        .replace("0.8 * a - 0.6 * b", "p")
+        .replace("0.6 * a + 0.8 * b", "q");
+    let plain = derive(find_models(&plain_src).unwrap().remove(0)).unwrap();
+    let gains = [0.9, 0.9, 0.6, 0.7, 0.5];
+    let interp = |d: &labc::codegen::Derived| {
+        let p = &d.controller.as_ref().unwrap().program;
+        Interpreter::new(&d.model, p, &[], &gains, T, Some(Extrapolation::First)).unwrap()
+    };
+    let (mut ir, mut ip) = (interp(&rotated), interp(&plain));
+    let mut rng = labc_rng(7);
+    for n in 0..200 {
+        let x: Vec<f64> = (0..5).map(|_| rng() * 2.0).collect();
+        let (now, next) = ([rng(), rng()], [rng(), rng()]);
+        let (mut ab, mut pq) = ([0.0; 2], [0.0; 2]);
+        ir.step_into(&x, &now, &next, &[], &[None, None], &mut ab)
+            .unwrap();
+        ip.step_into(&x, &now, &next, &[], &[None, None], &mut pq)
+            .unwrap();
+        let p = 0.8 * ab[0] - 0.6 * ab[1];
+        let q = 0.6 * ab[0] + 0.8 * ab[1];
+        assert!(
+            (p - pq[0]).abs() <= 1e-12 * (1.0 + pq[0].abs())
+                && (q - pq[1]).abs() <= 1e-12 * (1.0 + pq[1].abs()),
+            "step {n}: ({p}, {q}) vs {pq:?}"
+        );
+    }
+}
+
+/// A uniform draw in [−1, 1) (a 64-bit LCG).
+fn labc_rng(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        2.0 * ((s >> 11) as f64 / (1u64 << 53) as f64) - 1.0
+    }
+}

@@ -3,7 +3,10 @@
 //! with the Euler rule, the trapezoidal rule and in continuous time: each either derives, and then
 //! every row of its plan satisfies its rule's design equation at every step, or is rejected with a
 //! located error. Derived controllers are run by the program interpreter (which
-//! equals the compiled controllers: `tests/interpreter.rs`).
+//! equals the compiled controllers: `tests/interpreter.rs`). Mixed plants add range-limited
+//! inverses, inputs that reach the tracked rows only in combination and inputs through a constant
+//! rotation or a sum; every plant that derives commands at every random state, a least-squares
+//! best (flagged) where a closed form's range or a numeric block leaves no exact solution.
 
 use labc::codegen::analysis::Unknown;
 use labc::codegen::interpret::Interpreter;
@@ -28,9 +31,16 @@ enum Rule {
     Continuous,
 }
 
-/// One random plant as `labc_model!` source.
-fn plant(seed: u64, rule: Rule) -> String {
+/// One random plant as `labc_model!` source. `mixed` adds, on a second random stream (so the
+/// plain plant of a seed stays the same), the kinds of plant the plain generator never makes:
+/// range-limited inverses (a chain's next state inside `sin`, `tanh` or `exp`), a wheel head
+/// (two tracked rows `(in0 + K in1)·(cos q, sin q)`, `q` driven by `in1 − in0`: inputs that
+/// reach the tracked rows only in combination) and inputs entering through a constant rotation
+/// or a sum of two of them.
+fn plant(seed: u64, rule: Rule, mixed: bool) -> String {
     let mut r = Lcg(seed);
+    let mut extra = Lcg(seed.wrapping_mul(0x9e37_79b9).wrapping_add(0xa5a5));
+    let inverses = mixed && extra.below(3) == 0;
     let m = 1 + r.below(3);
     let polar = m >= 2 && r.below(3) == 0;
     // Chains: state names per chain, the last row holding the chain's input.
@@ -44,7 +54,7 @@ fn plant(seed: u64, rule: Rule) -> String {
     }
     let mut rows: Vec<(String, String)> = Vec::new();
     let all: Vec<String> = chains.iter().flatten().cloned().collect();
-    let mut tracked: Vec<String> = chains.iter().map(|c| c[0].clone()).collect();
+    let tracked: Vec<String> = chains.iter().map(|c| c[0].clone()).collect();
     let mut sacrificed: Vec<String> = chains.iter().flat_map(|c| c[1..].to_vec()).collect();
     let pick = |r: &mut Lcg| all[r.below(all.len())].clone();
     let coef = |r: &mut Lcg| -> String {
@@ -73,6 +83,12 @@ fn plant(seed: u64, rule: Rule) -> String {
                 inputs[i].clone()
             };
             let d = drift(&mut r, s);
+            let next = if inverses && j + 1 < c.len() && extra.below(2) == 0 {
+                let f = ["sin", "tanh", "exp"][extra.below(3)];
+                format!("{f}({next})")
+            } else {
+                next
+            };
             rows.push((s.clone(), format!("{} * {next}{d}", coef(&mut r))));
         }
     }
@@ -82,6 +98,19 @@ fn plant(seed: u64, rule: Rule) -> String {
         let (z1, z2) = (tracked[0].clone(), tracked[1].clone());
         let (c1, c2) = (chains[0].get(1).cloned(), chains[1].get(1).cloned());
         rows.retain(|(n, _)| *n != z1 && *n != z2);
+        if mixed && c1.is_none() && c2.is_none() && extra.below(2) == 0 {
+            // A wheel head: no speed state, the inputs reach the tracked rows only through
+            // `in0 + K in1`.
+            let k = ["1.0", "2.0", "p0"][extra.below(3)];
+            let speed = format!("(in0 + {k} * in1)");
+            rows.push((z1.clone(), format!("{speed} * cos({q})")));
+            rows.push((z2.clone(), format!("{speed} * sin({q})")));
+            rows.push((q.clone(), "in1 - in0".into()));
+            sacrificed.push(q);
+            return finish(
+                rows, &all, tracked, &inputs, sacrificed, rule, mixed, &mut extra,
+            );
+        }
         rows.push((z1.clone(), format!("{s} * cos({q})")));
         rows.push((z2.clone(), format!("{s} * sin({q})")));
         rows.push((
@@ -93,6 +122,44 @@ fn plant(seed: u64, rule: Rule) -> String {
             c2.map_or(inputs[1].clone(), |n| format!("(-1.0) * {n}")),
         ));
         sacrificed.extend([s, q]);
+    }
+    finish(
+        rows, &all, tracked, &inputs, sacrificed, rule, mixed, &mut extra,
+    )
+}
+
+/// The source of a random plant from its rows; for a mixed plant, two inputs enter through a
+/// constant rotation or a sum, one time in three.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    mut rows: Vec<(String, String)>,
+    all: &[String],
+    mut tracked: Vec<String>,
+    inputs: &[String],
+    sacrificed: Vec<String>,
+    rule: Rule,
+    mixed: bool,
+    extra: &mut Lcg,
+) -> String {
+    if mixed && inputs.len() >= 2 && extra.below(3) == 0 {
+        let (a, b) = (&inputs[0], &inputs[1]);
+        let (ea, eb) = if extra.below(2) == 0 {
+            let angle = 0.3 + 0.9 * extra.unit().abs();
+            let (c, s) = (angle.cos(), angle.sin());
+            (
+                format!("({c} * {a} - {s} * {b})"),
+                format!("({s} * {a} + {c} * {b})"),
+            )
+        } else {
+            (format!("({a} + {b})"), b.clone())
+        };
+        for (_, e) in rows.iter_mut() {
+            *e = e
+                .replace(a.as_str(), "@A@")
+                .replace(b.as_str(), "@B@")
+                .replace("@A@", &ea)
+                .replace("@B@", &eb);
+        }
     }
     tracked.sort_by_key(|t| all.iter().position(|a| a == t));
     let states: Vec<String> = rows.iter().map(|(n, _)| n.clone()).collect();
@@ -127,7 +194,7 @@ fn plant(seed: u64, rule: Rule) -> String {
 ///   backward difference.
 ///
 /// Returns how many of the 60 steps gave a command.
-fn check_identities(d: &Derived, seed: u64, rule: Rule) -> usize {
+fn check_identities(d: &Derived, seed: u64, rule: Rule) -> Run {
     let c = d.controller.as_ref().expect("a design");
     let (model, plan, program) = (&d.model, &c.plan, &c.program);
     let design = model.design.as_ref().unwrap();
@@ -278,12 +345,26 @@ fn check_identities(d: &Derived, seed: u64, rule: Rule) -> usize {
         z_prev = Some(z);
     }
     assert!(commands == clamped || checked > 0);
-    commands
+    Run {
+        commands,
+        clamped,
+        combined: plan.inputs.is_some(),
+    }
 }
 
-/// The number of steps (of 60) that gave a command, or the rejection.
-fn outcome(seed: u64, rule: Rule) -> Result<usize, String> {
-    let src = plant(seed, rule);
+/// What [`check_identities`] saw.
+struct Run {
+    /// Steps (of 60) that gave a command.
+    commands: usize,
+    /// Of those, steps that took a least-squares best (flagged).
+    clamped: usize,
+    /// Whether the design was derived in combined input coordinates.
+    combined: bool,
+}
+
+/// The run on 60 random states, or the rejection.
+fn outcome(seed: u64, rule: Rule, mixed: bool) -> Result<Run, String> {
+    let src = plant(seed, rule, mixed);
     let body = labc::codegen::find_models(&src).unwrap().remove(0);
     match derive(body) {
         Ok(d) => Ok(check_identities(&d, seed, rule)),
@@ -301,34 +382,59 @@ proptest! {
     #[test]
     fn random_plants_derive_and_hold_their_identities_or_are_rejected(seed in any::<u64>()) {
         for rule in [Rule::Euler, Rule::Trapezoidal, Rule::Continuous] {
-            let _ = outcome(seed, rule);
+            let _ = outcome(seed, rule, false);
+            let _ = outcome(seed, rule, true);
         }
     }
 }
 
+/// Of the plain and the mixed plants of seeds 0–199, per rule: how many derive, and of those how
+/// many command at every one of the 60 random states (the others stop at some state on a
+/// vanishing pivot; a least-squares best is a command, flagged).
 #[test]
-fn most_random_plants_derive() {
-    for rule in [Rule::Euler, Rule::Trapezoidal, Rule::Continuous] {
-        let (mut derived, mut mostly_commanding) = (0, 0);
-        let mut errors = Vec::new();
-        for seed in 0..200 {
-            match outcome(seed, rule) {
-                Ok(commands) => {
-                    derived += 1;
-                    mostly_commanding += usize::from(commands >= 30);
+fn most_random_plants_derive_and_command_everywhere() {
+    for mixed in [false, true] {
+        for rule in [Rule::Euler, Rule::Trapezoidal, Rule::Continuous] {
+            let (mut derived, mut everywhere, mut mostly) = (0, 0, 0);
+            let (mut flagged, mut combined) = (0, 0);
+            let mut errors = Vec::new();
+            for seed in 0..200 {
+                match outcome(seed, rule, mixed) {
+                    Ok(run) => {
+                        derived += 1;
+                        everywhere += usize::from(run.commands == 60);
+                        mostly += usize::from(run.commands >= 30);
+                        flagged += usize::from(run.clamped > 0);
+                        combined += usize::from(run.combined);
+                    }
+                    Err(e) => errors.push(e),
                 }
-                Err(e) => errors.push(e),
             }
+            println!(
+                "{} {rule:?}: {derived} of 200 derive ({combined} in combined inputs), {everywhere} of them command at all 60 states ({flagged} with some steps at a least-squares best, flagged), {mostly} at half or more",
+                if mixed { "mixed" } else { "plain" }
+            );
+            if mixed {
+                for e in &errors {
+                    println!("  refused: {}", e.lines().next().unwrap_or(""));
+                }
+            }
+            // Every plant that derives commands at every random state (a least-squares best
+            // where there is no exact solution, flagged): at least 95 % is the bar.
+            assert!(
+                everywhere * 100 >= derived * 95,
+                "{rule:?}: {everywhere} of {derived} commanded at every state"
+            );
+            let first: Vec<&String> = errors.iter().take(3).collect();
+            assert!(
+                derived >= 120,
+                "{rule:?}: only {derived} of 200 derived; first errors: {first:?}"
+            );
+            assert!(
+                mostly * 10 >= derived * 8,
+                "{rule:?}: {mostly} of {derived} derived controllers commanded at most random states"
+            );
         }
-        let first: Vec<&String> = errors.iter().take(3).collect();
-        assert!(
-            derived >= 120,
-            "{rule:?}: only {derived} of 200 derived; first errors: {first:?}"
-        );
-        assert!(
-            mostly_commanding * 10 >= derived * 8,
-            "{rule:?}: {mostly_commanding} of {derived} derived controllers commanded at most random states"
-        );
     }
 }
 
@@ -347,8 +453,8 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
     let (mut with_lead, mut ran, mut refused, mut circular) = (0, 0, 0, 0);
     let k = 0.4;
     for seed in (0..200).chain([836, 1579, 2023]) {
-        let src =
-            plant(seed, Rule::Euler).replace("extrapolation = first;", "cascade = predictive;");
+        let src = plant(seed, Rule::Euler, false)
+            .replace("extrapolation = first;", "cascade = predictive;");
         let body = labc::codegen::find_models(&src).unwrap().remove(0);
         let d = match derive(body) {
             Ok(d) => d,
@@ -356,7 +462,7 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
                 assert!(e.span().start().line > 0, "{src}\n{e}");
                 // Only what the per-step design refuses too, or a circular prediction.
                 let per_step = derive(
-                    labc::codegen::find_models(&plant(seed, Rule::Euler))
+                    labc::codegen::find_models(&plant(seed, Rule::Euler, false))
                         .unwrap()
                         .remove(0),
                 );

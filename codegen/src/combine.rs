@@ -16,6 +16,12 @@
 //! - back: `uᵢ = (wᵢ − Σⱼ cⱼ wⱼ)/s`, `uⱼ = cⱼ wᵢ / s + wⱼ − cⱼ Σₘ cₘ wₘ / s`.
 //!
 //! A combination that then reaches no row at all is set to zero, the minimum-norm choice.
+//!
+//! The other change ([`by_directions`]) is for inputs that enter every row through one fixed
+//! combination, as after a constant rotation of a plant's inputs: the rows' input vectors are
+//! state-dependent multiples of as many constant (or parameter) directions as there are inputs,
+//! and in the coordinates of those directions each row reaches one combination, so the levels
+//! see the plant as if it had been declared in them.
 
 use crate::expr::{Arena, Node, NodeId, VarId};
 use crate::model::Model;
@@ -131,75 +137,182 @@ pub(crate) fn separate(model: &Model) -> Option<InputChange> {
             }
         }
     }
-    // The input matrix in the new coordinates, row by row.
+    // Rows where every dependent column is its multiple reach only `w_i`, by `g_i`.
     let n = model.states.len();
+    let shortcut: Vec<Option<Vec<NodeId>>> = (0..n)
+        .map(|r| {
+            let related = deps.iter().enumerate().all(|(l, &j)| {
+                let scaled = arena.mul(cs[l], model.g[r][i]);
+                same_function(&arena, model.g[r][j], scaled)
+            });
+            related.then(|| {
+                (0..nu)
+                    .map(|k| {
+                        if k == i {
+                            model.g[r][i]
+                        } else if pos(k).is_some() {
+                            zero
+                        } else {
+                            model.g[r][k]
+                        }
+                    })
+                    .collect()
+            })
+        })
+        .collect();
+    let all_one = cs.iter().all(|&c| arena.as_const(c) == Some(1.0));
+    let names: Vec<String> = (0..nu)
+        .map(|k| {
+            if k == i {
+                let parts: Vec<String> = std::iter::once(i)
+                    .chain(deps.iter().copied())
+                    .map(|j| model.inputs[j].to_string())
+                    .collect();
+                let kind = if all_one { "sum" } else { "comb" };
+                format!("{kind}_{}", parts.join("_"))
+            } else if pos(k).is_some() {
+                format!("diff_{}_{}", model.inputs[k], model.inputs[i])
+            } else {
+                model.inputs[k].to_string()
+            }
+        })
+        .collect();
+    let notes: Vec<Option<String>> = (0..nu)
+        .map(|k| {
+            if k == i {
+                Some("reaches the tracked rows".into())
+            } else if pos(k).is_some() {
+                Some("does not reach them".into())
+            } else {
+                None
+            }
+        })
+        .collect();
+    let rows: Vec<String> = tracked
+        .iter()
+        .map(|&t| format!("`der({})`", model.states[t]))
+        .collect();
+    let cols: Vec<String> = appearing
+        .iter()
+        .map(|&j| format!("`{}`", model.inputs[j]))
+        .collect();
+    let lines = vec![
+        format!(
+            "the tracked rows {} have rank 1 in the inputs {}: {}",
+            rows.join(", "),
+            cols.join(", "),
+            deps.iter()
+                .enumerate()
+                .map(|(l, &j)| match arena.as_const(cs[l]) {
+                    Some(1.0) => format!(
+                        "the column of `{}` equals that of `{}`",
+                        model.inputs[j], model.inputs[i]
+                    ),
+                    _ => format!(
+                        "the column of `{}` is {} times that of `{}`",
+                        model.inputs[j],
+                        arena.display(cs[l]),
+                        model.inputs[i]
+                    ),
+                })
+                .collect::<Vec<_>>()
+                .join("; ")
+        ),
+        "derived in combined inputs, so that the sacrificed states supply the missing rank:".into(),
+    ];
+    Some(assemble(
+        model,
+        arena,
+        Spec {
+            forward,
+            back,
+            names,
+            notes,
+            shortcut,
+            lines,
+        },
+    ))
+}
+
+/// A change of input coordinates, before it is applied to the model.
+struct Spec {
+    /// `w_k = Σ_j forward[k][j] u_j`, per position `k` (all declared positions).
+    forward: Vec<Vec<NodeId>>,
+    /// `u_j = Σ_k back[j][k] w_k`.
+    back: Vec<Vec<NodeId>>,
+    /// The combination's name at each position (made unique against the model's names).
+    names: Vec<String>,
+    /// Per position, what the combination does, or `None` where it is the declared input.
+    notes: Vec<Option<String>>,
+    /// Per row, the row's input matrix in the new coordinates where it is known in closed form.
+    shortcut: Vec<Option<Vec<NodeId>>>,
+    /// Why the change was made.
+    lines: Vec<String>,
+}
+
+/// Applies a change of input coordinates: the input matrix `g B` row by row (terms gathered,
+/// entries zero at every sample point dropped), a combination that reaches no row set to zero,
+/// and the explanation.
+fn assemble(model: &Model, mut arena: Arena, spec: Spec) -> InputChange {
+    let Spec {
+        forward,
+        back,
+        names,
+        notes,
+        shortcut,
+        mut lines,
+    } = spec;
+    let nu = model.inputs.len();
+    let n = model.states.len();
+    let (zero, one) = (arena.constant(0.0), arena.constant(1.0));
     let mut g2 = vec![vec![zero; nu]; n];
     for (r, g2_row) in g2.iter_mut().enumerate() {
-        let related = deps.iter().enumerate().all(|(l, &j)| {
-            let scaled = arena.mul(cs[l], model.g[r][i]);
-            same_function(&arena, model.g[r][j], scaled)
-        });
+        if let Some(known) = &shortcut[r] {
+            g2_row.clone_from(known);
+            continue;
+        }
         for (k, entry) in g2_row.iter_mut().enumerate() {
-            *entry = if related && (k == i || pos(k).is_some()) {
-                if k == i {
-                    model.g[r][i]
-                } else {
-                    zero
-                }
+            let terms: Vec<(NodeId, NodeId)> =
+                (0..nu).map(|j| (model.g[r][j], back[j][k])).collect();
+            let e = collect(&mut arena, &terms);
+            *entry = if same_function(&arena, e, zero) {
+                zero
             } else {
-                let terms: Vec<(NodeId, NodeId)> =
-                    (0..nu).map(|j| (model.g[r][j], back[j][k])).collect();
-                let e = collect(&mut arena, &terms);
-                if same_function(&arena, e, zero) {
-                    zero
-                } else {
-                    e
-                }
+                e
             };
         }
     }
     let kept: Vec<usize> = (0..nu)
         .filter(|&k| (0..n).any(|r| arena.as_const(g2[r][k]) != Some(0.0)))
         .collect();
-    let names: Vec<String> = model
+    let taken: Vec<String> = model
         .states
         .iter()
         .chain(&model.inputs)
         .chain(&model.params)
         .map(|x| x.to_string())
         .collect();
-    let fresh = |base: String| {
-        let mut name = base;
-        while names.contains(&name) {
-            name.push('_');
-        }
-        name
-    };
-    let all_one = cs.iter().all(|&c| arena.as_const(c) == Some(1.0));
-    let combo_name = |k: usize| -> String {
-        if k == i {
-            let parts: Vec<String> = std::iter::once(i)
-                .chain(deps.iter().copied())
-                .map(|j| model.inputs[j].to_string())
-                .collect();
-            let kind = if all_one { "sum" } else { "comb" };
-            fresh(format!("{kind}_{}", parts.join("_")))
-        } else if pos(k).is_some() {
-            fresh(format!("diff_{}_{}", model.inputs[k], model.inputs[i]))
-        } else {
-            model.inputs[k].to_string()
-        }
-    };
+    let names: Vec<String> = names
+        .into_iter()
+        .enumerate()
+        .map(|(k, base)| {
+            let mut name = base;
+            if notes[k].is_some() {
+                while taken.contains(&name) {
+                    name.push('_');
+                }
+            }
+            name
+        })
+        .collect();
     let mut m2 = model.clone();
     let mut input_vars: Vec<VarId> = Vec::new();
     let mut inputs = Vec::new();
     let mut limits = Vec::new();
     for &k in &kept {
-        let name = combo_name(k);
-        input_vars.push(arena.new_var(name.clone()));
-        inputs.push(proc_macro2::Ident::new(&name, model.inputs[k].span()));
-        let changed = k == i || pos(k).is_some();
-        limits.push(if changed {
+        input_vars.push(arena.new_var(names[k].clone()));
+        inputs.push(proc_macro2::Ident::new(&names[k], model.inputs[k].span()));
+        limits.push(if notes[k].is_some() {
             f64::INFINITY
         } else {
             model.input_limits[k]
@@ -218,110 +331,43 @@ pub(crate) fn separate(model: &Model) -> Option<InputChange> {
         rhs.push(e);
         g.push(row);
     }
+    let declared: Vec<String> = model.inputs.iter().map(|x| x.to_string()).collect();
+    let combined: Vec<String> = kept.iter().map(|&k| names[k].clone()).collect();
     let forward: Vec<Vec<NodeId>> = kept.iter().map(|&k| forward[k].clone()).collect();
     let back: Vec<Vec<NodeId>> = back
         .iter()
         .map(|row| kept.iter().map(|&k| row[k]).collect())
         .collect();
-    // The explanation.
-    let rows: Vec<String> = tracked
-        .iter()
-        .map(|&t| format!("`der({})`", model.states[t]))
-        .collect();
-    let cols: Vec<String> = appearing
-        .iter()
-        .map(|&j| format!("`{}`", model.inputs[j]))
-        .collect();
-    let mut lines = vec![format!(
-        "the tracked rows {} have rank 1 in the inputs {}: {}",
-        rows.join(", "),
-        cols.join(", "),
-        deps.iter()
-            .enumerate()
-            .map(|(l, &j)| match arena.as_const(cs[l]) {
-                Some(1.0) => format!(
-                    "the column of `{}` equals that of `{}`",
-                    model.inputs[j], model.inputs[i]
-                ),
-                _ => format!(
-                    "the column of `{}` is {} times that of `{}`",
-                    model.inputs[j],
-                    arena.display(cs[l]),
-                    model.inputs[i]
-                ),
-            })
-            .collect::<Vec<_>>()
-            .join("; ")
-    )];
-    lines.push(
-        "derived in combined inputs, so that the sacrificed states supply the missing rank:".into(),
-    );
-    // `Σ c_k n_k` as text, the term at `first` written first.
-    let combination = |arena: &Arena, coefs: &[NodeId], names: &[String], first: usize| {
-        let mut order: Vec<usize> = (0..coefs.len()).collect();
-        if first < order.len() {
-            order.retain(|&k| k != first);
-            order.insert(0, first);
-        }
-        let mut text = String::new();
-        for k in order {
-            let (c, n) = (coefs[k], &names[k]);
-            let (negative, c) = match arena.node(c) {
-                Node::Neg(inner) => (true, inner),
-                _ => (false, c),
-            };
-            let (negative, term) = match arena.as_const(c) {
-                Some(0.0) => continue,
-                Some(v) if v.abs() == 1.0 => (negative != (v < 0.0), n.clone()),
-                Some(v) => (negative != (v < 0.0), format!("{} * {n}", v.abs())),
-                None => {
-                    let shown = arena.display(c).to_string();
-                    if shown.contains(' ') {
-                        (negative, format!("({shown}) * {n}"))
-                    } else {
-                        (negative, format!("{shown} * {n}"))
-                    }
-                }
-            };
-            text = match (text.is_empty(), negative) {
-                (true, false) => term,
-                (true, true) => format!("-{term}"),
-                (false, false) => format!("{text} + {term}"),
-                (false, true) => format!("{text} - {term}"),
-            };
-        }
-        if text.is_empty() {
-            "0".into()
-        } else {
-            text
-        }
-    };
-    let declared: Vec<String> = model.inputs.iter().map(|x| x.to_string()).collect();
-    let combined: Vec<String> = inputs.iter().map(|x| x.to_string()).collect();
     for (k, &d) in kept.iter().enumerate() {
-        if d == i || pos(d).is_some() {
-            let reach = if d == i {
-                "reaches the tracked rows"
-            } else {
-                "does not reach them"
-            };
+        if let Some(note) = &notes[d] {
             lines.push(format!(
-                "  {} = {} ({reach})",
+                "  {} = {} ({note})",
                 combined[k],
-                combination(&arena, &forward[k], &declared, d)
+                combination(
+                    &arena,
+                    &forward[k],
+                    &declared,
+                    if forward[k][d] == one { d } else { usize::MAX }
+                )
             ));
         }
     }
-    for &k in deps.iter().chain(std::iter::once(&i)) {
-        if !kept.contains(&k) {
+    for k in 0..nu {
+        if notes[k].is_some() && !kept.contains(&k) {
             lines.push(format!(
                 "  {} = 0 (reaches no row: the minimum-norm choice)",
-                combo_name(k)
+                names[k]
             ));
         }
     }
     for (j, row) in back.iter().enumerate() {
-        if j == i || pos(j).is_some() {
+        if notes[j].is_some()
+            || row
+                .iter()
+                .filter(|&&c| arena.as_const(c) != Some(0.0))
+                .count()
+                > 1
+        {
             lines.push(format!(
                 "  {} = {} (the command)",
                 declared[j],
@@ -335,13 +381,271 @@ pub(crate) fn separate(model: &Model) -> Option<InputChange> {
     m2.input_limits = limits;
     m2.rhs = rhs;
     m2.g = g;
-    Some(InputChange {
+    InputChange {
         model: m2,
         forward,
         back,
         declared: model.inputs.clone(),
         lines,
-    })
+    }
+}
+
+/// `Σ c_k n_k` as text, the term at `first` written first.
+fn combination(arena: &Arena, coefs: &[NodeId], names: &[String], first: usize) -> String {
+    let mut order: Vec<usize> = (0..coefs.len()).collect();
+    if first < order.len() {
+        order.retain(|&k| k != first);
+        order.insert(0, first);
+    }
+    let mut text = String::new();
+    for k in order {
+        let (c, n) = (coefs[k], &names[k]);
+        let (negative, c) = match arena.node(c) {
+            Node::Neg(inner) => (true, inner),
+            _ => (false, c),
+        };
+        let (negative, term) = match arena.as_const(c) {
+            Some(0.0) => continue,
+            Some(v) if v.abs() == 1.0 => (negative != (v < 0.0), n.clone()),
+            Some(v) => (negative != (v < 0.0), format!("{} * {n}", v.abs())),
+            None => {
+                let shown = arena.display(c).to_string();
+                if shown.contains(' ') {
+                    (negative, format!("({shown}) * {n}"))
+                } else {
+                    (negative, format!("{shown} * {n}"))
+                }
+            }
+        };
+        text = match (text.is_empty(), negative) {
+            (true, false) => term,
+            (true, true) => format!("-{term}"),
+            (false, false) => format!("{text} + {term}"),
+            (false, true) => format!("{text} - {term}"),
+        };
+    }
+    if text.is_empty() {
+        "0".into()
+    } else {
+        text
+    }
+}
+
+/// The change of input coordinates of a design whose every row reaches the inputs through one
+/// fixed combination (its input vector a state-dependent multiple of a constant or parameter
+/// direction), with as many distinct directions as inputs and not all of them single inputs:
+/// inputs that enter through a constant rotation, or a sum of two of them. In the coordinates
+/// of those directions each row reaches one combination, as if the plant had been declared in
+/// them. `None` when some row mixes the inputs in a state-dependent way, or the directions are
+/// fewer or more than the inputs, or dependent (at most 3 inputs).
+pub(crate) fn by_directions(model: &Model) -> Option<InputChange> {
+    let design = model.design.as_ref()?;
+    let nu = model.inputs.len();
+    if design.predictive.is_some() || !(2..=3).contains(&nu) {
+        return None;
+    }
+    let mut arena = model.arena.clone();
+    let (zero, one) = (arena.constant(0.0), arena.constant(1.0));
+    let moving: Vec<VarId> = model
+        .state_vars
+        .iter()
+        .chain(&model.input_vars)
+        .copied()
+        .collect();
+    let n = model.states.len();
+    // Per distinct direction: its representative (as the first row with it writes it) and that
+    // representative normalised to 1 at its first nonzero entry (for comparisons).
+    let mut dirs: Vec<Vec<NodeId>> = Vec::new();
+    let mut normalised: Vec<Vec<NodeId>> = Vec::new();
+    let mut first_row: Vec<usize> = Vec::new();
+    // Per row: its direction and the multiplier `a_r(x)` with `g_r = a_r d`.
+    let mut row_dir: Vec<Option<(usize, NodeId)>> = Vec::new();
+    for r in 0..n {
+        let nz: Vec<usize> = (0..nu)
+            .filter(|&j| arena.as_const(model.g[r][j]) != Some(0.0))
+            .collect();
+        let Some(&j0) = nz.first() else {
+            row_dir.push(None);
+            continue;
+        };
+        let mut unit = vec![zero; nu];
+        unit[j0] = one;
+        for &j in &nz[1..] {
+            let c = ratio(&mut arena, model.g[r][j], model.g[r][j0]);
+            if arena.depends_on_any(c, &|v| moving.contains(&v)) {
+                return None;
+            }
+            let scaled = arena.mul(c, model.g[r][j0]);
+            if !same_function(&arena, model.g[r][j], scaled) {
+                return None;
+            }
+            unit[j] = match constant_value(&arena, c) {
+                Some(v) => arena.constant(v),
+                None => c,
+            };
+        }
+        // The row as written: constant coefficients times one common factor, when it is so.
+        let split: Vec<(f64, NodeId)> = nz
+            .iter()
+            .map(|&j| split_constant(&mut arena, model.g[r][j]))
+            .collect();
+        let written = split.iter().all(|(_, rest)| *rest == split[0].1).then(|| {
+            let mut d = vec![zero; nu];
+            for (&j, &(c, _)) in nz.iter().zip(&split) {
+                d[j] = arena.constant(c);
+            }
+            (d, split[0].1)
+        });
+        match normalised
+            .iter()
+            .position(|e| (0..nu).all(|j| same_function(&arena, e[j], unit[j])))
+        {
+            Some(i) => {
+                // g_r = (g_r[j0] / d_i[j0]) d_i.
+                let a = arena.div(model.g[r][j0], dirs[i][j0]);
+                row_dir.push(Some((i, a)));
+            }
+            None => {
+                // A single input stays itself; a mix is kept as the row writes it.
+                let (d, a) = match written {
+                    Some(w) if nz.len() > 1 => w,
+                    _ => (unit.clone(), model.g[r][j0]),
+                };
+                dirs.push(d);
+                normalised.push(unit);
+                first_row.push(r);
+                row_dir.push(Some((dirs.len() - 1, a)));
+            }
+        }
+    }
+    if dirs.len() != nu {
+        return None;
+    }
+    let unit = |d: &[NodeId]| -> Option<usize> {
+        let nz: Vec<usize> = (0..nu).filter(|&j| d[j] != zero).collect();
+        (nz.len() == 1 && d[nz[0]] == one).then(|| nz[0])
+    };
+    // Each direction at a position: a single input at its own, the others in order.
+    let mut position: Vec<Option<usize>> = vec![None; nu];
+    for (k, d) in dirs.iter().enumerate() {
+        if let Some(j) = unit(d) {
+            position[j] = Some(k);
+        }
+    }
+    if position.iter().all(Option::is_some) {
+        return None;
+    }
+    let mut rest = (0..nu).filter(|&k| unit(&dirs[k]).is_none());
+    for p in position.iter_mut().filter(|p| p.is_none()) {
+        *p = rest.next();
+    }
+    let order: Vec<usize> = position.iter().map(|p| p.expect("one each")).collect();
+    let forward: Vec<Vec<NodeId>> = order.iter().map(|&k| dirs[k].clone()).collect();
+    let back = inverse(&mut arena, &forward)?;
+    let place = |k: usize| order.iter().position(|&o| o == k).expect("placed");
+    let shortcut: Vec<Option<Vec<NodeId>>> = (0..n)
+        .map(|r| {
+            row_dir[r].map(|(k, a)| {
+                let mut row = vec![zero; nu];
+                row[place(k)] = a;
+                row
+            })
+        })
+        .collect();
+    let mut names = Vec::new();
+    let mut notes = Vec::new();
+    let mut reached = Vec::new();
+    for (p, &k) in order.iter().enumerate() {
+        let rows: Vec<String> = (0..n)
+            .filter(|&r| row_dir[r].is_some_and(|(d, _)| d == k))
+            .map(|r| format!("`der({})`", model.states[r]))
+            .collect();
+        if unit(&dirs[k]).is_some() {
+            names.push(model.inputs[p].to_string());
+            notes.push(None);
+        } else {
+            names.push(format!("w_{}", model.states[first_row[k]]));
+            notes.push(Some(format!("reaches {}", rows.join(", "))));
+        }
+        reached.push(rows);
+    }
+    let declared: Vec<String> = model.inputs.iter().map(|x| x.to_string()).collect();
+    let through: Vec<String> = order
+        .iter()
+        .zip(&reached)
+        .map(|(&k, rows)| {
+            format!(
+                "{} through {}",
+                rows.join(", "),
+                combination(&arena, &dirs[k], &declared, usize::MAX)
+            )
+        })
+        .collect();
+    let lines = vec![
+        format!(
+            "every row reaches the inputs through one fixed combination ({}), and the declared inputs mix them",
+            through.join("; ")
+        ),
+        "derived in those combinations:".into(),
+    ];
+    Some(assemble(
+        model,
+        arena,
+        Spec {
+            forward,
+            back,
+            names,
+            notes,
+            shortcut,
+            lines,
+        },
+    ))
+}
+
+/// The inverse of a 2×2 or 3×3 matrix of expressions by its adjugate, each entry a constant
+/// where it is one; `None` when its determinant is zero at every sample point.
+fn inverse(arena: &mut Arena, m: &[Vec<NodeId>]) -> Option<Vec<Vec<NodeId>>> {
+    let n = m.len();
+    let minor = |arena: &mut Arena, skip_r: usize, skip_c: usize| -> NodeId {
+        let rows: Vec<usize> = (0..n).filter(|&r| r != skip_r).collect();
+        let cols: Vec<usize> = (0..n).filter(|&c| c != skip_c).collect();
+        match rows.len() {
+            1 => m[rows[0]][cols[0]],
+            _ => {
+                let a = arena.mul(m[rows[0]][cols[0]], m[rows[1]][cols[1]]);
+                let b = arena.mul(m[rows[0]][cols[1]], m[rows[1]][cols[0]]);
+                arena.sub(a, b)
+            }
+        }
+    };
+    let mut det = arena.constant(0.0);
+    let mut cof = vec![vec![det; n]; n];
+    for (r, row) in cof.iter_mut().enumerate() {
+        for (c, entry) in row.iter_mut().enumerate() {
+            let mi = minor(arena, r, c);
+            *entry = if (r + c) % 2 == 0 { mi } else { arena.neg(mi) };
+        }
+    }
+    for c in 0..n {
+        let t = arena.mul(m[0][c], cof[0][c]);
+        det = arena.add(det, t);
+    }
+    let zero = arena.constant(0.0);
+    if same_function(arena, det, zero) {
+        return None;
+    }
+    // inverse[j][k] = cof[k][j] / det
+    let mut inv = vec![vec![zero; n]; n];
+    for (j, row) in inv.iter_mut().enumerate() {
+        for (k, entry) in row.iter_mut().enumerate() {
+            let e = arena.div(cof[k][j], det);
+            *entry = match constant_value(arena, e) {
+                Some(v) => arena.constant(v),
+                None => e,
+            };
+        }
+    }
+    Some(inv)
 }
 
 /// The generic rank of the tracked rows' columns `cols` of the input matrix: the largest rank
@@ -424,6 +728,22 @@ fn ratio(arena: &mut Arena, num: NodeId, den: NodeId) -> NodeId {
         e = arena.div(e, f);
     }
     e
+}
+
+/// `e` as a constant times the rest of its product (`1` when it is a constant).
+fn split_constant(arena: &mut Arena, e: NodeId) -> (f64, NodeId) {
+    let (mut top, mut bottom, mut coef) = (Vec::new(), Vec::new(), 1.0);
+    factors(arena, e, false, &mut top, &mut bottom, &mut coef);
+    top.sort();
+    bottom.sort();
+    let mut rest = arena.constant(1.0);
+    for f in top {
+        rest = arena.mul(rest, f);
+    }
+    for f in bottom {
+        rest = arena.div(rest, f);
+    }
+    (coef, rest)
 }
 
 /// The factors of a product (numerator and denominator lists) and its constant coefficient.

@@ -146,29 +146,32 @@ fn derive_controller(model: &model::Model) -> Result<Controller, analysis::Analy
     match declared {
         Ok((program, plan)) => Ok(Controller { plan, program }),
         Err(e) => {
-            let Some(change) = combine::separate(model) else {
-                return Err(e);
-            };
-            let combined = change.model.clone();
-            let mut arena = combined.arena.clone();
-            let Ok(mut plan) = analysis::derive_plan(&combined, &mut arena) else {
-                return Err(e);
-            };
-            // A combined design that could only meet its rows in least squares tracks no better
-            // than the refusal says: the declared structure's error stands.
-            let overdetermined = plan.levels.iter().flat_map(|l| &l.blocks).any(|b| {
-                matches!(&b.solution, analysis::Solution::LeastSquares { rows, unknowns, .. } if rows.len() > unknowns.len())
-            });
-            if overdetermined {
-                return Err(e);
-            }
-            plan.inputs = Some(Box::new(change));
-            match lower::lower(&combined, &plan, &arena) {
-                Ok(program) => Ok(Controller { plan, program }),
-                Err(_) => Err(e),
-            }
+            let changes = [combine::separate(model), combine::by_directions(model)];
+            changes
+                .into_iter()
+                .flatten()
+                .find_map(derive_combined)
+                .ok_or(e)
         }
     }
+}
+
+/// The controller derived in the combined input coordinates of `change`, unless its plan does
+/// not derive, meets some rows only in least squares (it would track no better than the
+/// declared structure's refusal says) or does not lower.
+fn derive_combined(change: combine::InputChange) -> Option<Controller> {
+    let combined = change.model.clone();
+    let mut arena = combined.arena.clone();
+    let mut plan = analysis::derive_plan(&combined, &mut arena).ok()?;
+    let overdetermined = plan.levels.iter().flat_map(|l| &l.blocks).any(|b| {
+        matches!(&b.solution, analysis::Solution::LeastSquares { rows, unknowns, .. } if rows.len() > unknowns.len())
+    });
+    if overdetermined {
+        return None;
+    }
+    plan.inputs = Some(Box::new(change));
+    let program = lower::lower(&combined, &plan, &arena).ok()?;
+    Some(Controller { plan, program })
 }
 
 /// The same declaration with the other cascade design: the predictive one for a per-step

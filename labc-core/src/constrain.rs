@@ -291,7 +291,8 @@ pub enum LsqStatus {
 /// Settings: verbose off, presolve off, `input_sparse_dropzeros` off, equilibration off (an
 /// updated solver would otherwise keep the first problem's scaling, and answer differently from a
 /// fresh one by up to the tolerance times the conditioning), gap and feasibility tolerances 1e-10,
-/// at most 200 iterations (the default) and a time limit of 10 ms per solve. A row with
+/// at most 200 iterations (the default) and no time limit: a wall-clock limit would make the
+/// same problem answer differently on a loaded machine, so the iteration limit bounds it. A row with
 /// `h = +∞` is no constraint (it is solved as `h = 1e6`: commands are far smaller); `h = −∞` is infeasible.
 #[cfg(feature = "clarabel")]
 pub struct ClarabelLsq {
@@ -376,7 +377,7 @@ impl ClarabelLsq {
             .tol_gap_abs(1e-10)
             .tol_gap_rel(1e-10)
             .tol_feas(1e-10)
-            .time_limit(0.01)
+            .max_iter(200)
             .build()
             .expect("valid clarabel settings")
     }
