@@ -538,3 +538,15 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
     // tangent (plain fixed-point passes, not asserted exact). 1579 and 2023 run with Newton passes.
     assert_eq!(circular, 2);
 }
+
+/// A plant whose numeric block starts far from its solution: the solver's tolerance is relative
+/// to the start's residual, and the identities hold only because it polishes past it.
+#[test]
+fn a_numeric_block_started_far_off_still_holds_its_row_to_round_off() {
+    let seed = 13456231370351614316;
+    for mixed in [false, true] {
+        for rule in [Rule::Euler, Rule::Trapezoidal, Rule::Continuous] {
+            let _ = outcome(seed, rule, mixed);
+        }
+    }
+}

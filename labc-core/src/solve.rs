@@ -139,6 +139,11 @@ where
     }
 }
 
+/// Newton steps [`levenberg_marquardt_best`] takes past its tolerance while they still reduce
+/// the residual: the tolerance is relative to the residual at the start, and a far start would
+/// otherwise leave an answer accurate only to that.
+pub const POLISH: usize = 2;
+
 /// [`levenberg_marquardt`] that also returns where it stopped when it finds no exact solution:
 /// the point of smallest residual it reached, its least-squares best, with `converged` false.
 /// The damping keeps each step the smallest one (in the scaling `D`) that reduces the
@@ -165,16 +170,23 @@ where
     }
     let tol = opts.tolerance * (1.0 + norm(&r));
     let mut lambda = 1e-3;
+    // Past the tolerance (which is relative to the start's residual, so loose after a far
+    // start), up to POLISH more steps, one trial each, while they still reduce the residual.
+    let mut polished = 0;
     for _ in 0..opts.max_iterations {
-        if norm(&r) <= tol {
-            break;
+        let met = norm(&r) <= tol;
+        if met {
+            if polished == POLISH || norm(&r) == 0.0 {
+                break;
+            }
+            polished += 1;
         }
         let jm = SMatrix::<f64, N, N>::from_fn(|a, b| j[a][b]);
         let rv = SVector::<f64, N>::from_fn(|a, _| r[a]);
         let jtj = jm.transpose() * jm;
         let g = jm.transpose() * rv;
         let mut accepted = false;
-        for _ in 0..8 {
+        for _ in 0..if met { 1 } else { 8 } {
             let mut a = jtj;
             for k in 0..N {
                 a[(k, k)] += lambda * jtj[(k, k)].max(1e-12);

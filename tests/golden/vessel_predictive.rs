@@ -2224,6 +2224,10 @@ pub mod labc_rt {
         let s = levenberg_marquardt_best(z0, f, opts)?;
         if s.converged { Ok(s.z) } else { Err(SolveFailure::NoConvergence) }
     }
+    /// Newton steps [`levenberg_marquardt_best`] takes past its tolerance while they still reduce
+    /// the residual: the tolerance is relative to the residual at the start, and a far start would
+    /// otherwise leave an answer accurate only to that.
+    pub const POLISH: usize = 2;
     /// Each iteration solves `(JᵀJ + λ D) δ = −Jᵀ r` (`D` the diagonal of `JᵀJ`, floored), accepts
     /// the step when the residual shrinks (then `λ /= 3`) and otherwise raises `λ` fourfold; a
     /// square nonsingular `J` makes it Newton's method near the solution. Where the tolerance is not
@@ -2247,9 +2251,14 @@ pub mod labc_rt {
         }
         let tol = opts.tolerance * (1.0 + max_abs(&r));
         let mut lambda = 1e-3;
+        let mut polished = 0;
         for _ in 0..opts.max_iterations {
-            if max_abs(&r) <= tol {
-                break;
+            let met = max_abs(&r) <= tol;
+            if met {
+                if polished == POLISH || max_abs(&r) == 0.0 {
+                    break;
+                }
+                polished += 1;
             }
             let mut jtj = [[0.0; N]; N];
             let mut g = [0.0; N];
@@ -2262,7 +2271,7 @@ pub mod labc_rt {
                 }
             }
             let mut accepted = false;
-            for _ in 0..8 {
+            for _ in 0..if met { 1 } else { 8 } {
                 let mut a = jtj;
                 for k in 0..N {
                     a[k][k] += lambda * jtj[k][k].max(1e-12);
