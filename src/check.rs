@@ -81,7 +81,7 @@ pub struct CheckResult {
     pub map: Option<PathBuf>,
     /// With `--cascades`: the report of the declared design and of the other cascade design,
     /// each with its name (`per-step`, `predictive`), the declared one first.
-    pub cascades: Option<[(String, StabilityReport); 2]>,
+    pub cascades: Option<[(String, Result<StabilityReport, String>); 2]>,
     /// Where the design's first step fails from rest with these parameters
     /// ([`labc_codegen::rest::rest_warnings`]).
     pub warnings: Vec<String>,
@@ -103,13 +103,16 @@ impl CheckResult {
         if let Some(both) = &self.cascades {
             let _ = writeln!(s, "cascade designs at these gains:");
             for (i, (name, r)) in both.iter().enumerate() {
-                let _ = writeln!(
-                    s,
-                    "  {name:<11} ρ = {:.6}  {}{}",
-                    r.spectral_radius,
-                    r.verdict().name(),
-                    if i == 0 { "  (declared)" } else { "" }
-                );
+                let declared = if i == 0 { "  (declared)" } else { "" };
+                let _ = match r {
+                    Ok(r) => writeln!(
+                        s,
+                        "  {name:<11} ρ = {:.6}  {}{declared}",
+                        r.spectral_radius,
+                        r.verdict().name(),
+                    ),
+                    Err(e) => writeln!(s, "  {name:<11} not analysed: {e}{declared}"),
+                };
             }
         }
         s
@@ -322,12 +325,12 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
         .report(&m.name(), &nominal)
         .map_err(|e| warnings.iter().fold(e, |e, w| format!("{e}\nwarning: {w}")))?;
     let cascades = if o.cascades {
-        let other = labc_codegen::with_other_cascade(m.derived())
-            .map_err(|e| format!("--cascades: {e}"))?;
-        let mut other_cl = ClosedLoop::new(&other, &settings)?;
-        let other_report = other_cl
-            .report(&m.name(), &nominal)
-            .map_err(|e| format!("--cascades: the other design: {e}"))?;
+        // The other design may be refused (or fail its analysis): the declared one's ρ is
+        // still printed, beside the reason.
+        let other_report = labc_codegen::with_other_cascade(m.derived())
+            .map_err(|e| format!("the design is refused: {e}"))
+            .and_then(|other| ClosedLoop::new(&other, &settings))
+            .and_then(|mut other_cl| other_cl.report(&m.name(), &nominal));
         let name =
             |predictive: bool| if predictive { "predictive" } else { "per-step" }.to_string();
         let declared = m
@@ -337,7 +340,7 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
             .as_ref()
             .is_some_and(|d| d.predictive.is_some());
         Some([
-            (name(declared), report.clone()),
+            (name(declared), Ok(report.clone())),
             (name(!declared), other_report),
         ])
     } else {

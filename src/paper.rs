@@ -350,8 +350,12 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
             opts.map_size
         ));
     }
-    if opts.runs == 0 {
-        return Err("the report needs at least 1 perturbed run of each scenario".into());
+    if !(1..=crate::sweep::MAX_RUNS).contains(&opts.runs) {
+        return Err(format!(
+            "--runs {}: the report needs from 1 to {} perturbed runs of each scenario",
+            opts.runs,
+            crate::sweep::MAX_RUNS
+        ));
     }
     if !(0.0..1.0).contains(&opts.spread) {
         return Err(format!("spread {} must lie in [0, 1)", opts.spread));

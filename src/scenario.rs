@@ -6,7 +6,6 @@
 //! bad file or a failing run leaves the output folder as it was.
 
 use labc_core::constrain::{Constrained, Fallback, InputConstraints};
-use labc_core::csv_io::write_atomic;
 use labc_core::harness::{
     simulate, Disturbance, DisturbanceShape, DisturbanceTarget, SimConfig, Trace,
 };
@@ -55,7 +54,8 @@ pub struct ScenarioFile {
     /// RK4 substeps per period (default 10).
     #[serde(default = "default_substeps")]
     pub substeps: usize,
-    /// Start of the "after settling" cost window (s, default 10).
+    /// Start of the "after settling" cost window (s, default 10, or half the duration when the
+    /// run is shorter than 20 s); in `[0, duration)`.
     #[serde(default = "default_settle")]
     pub settle_time: f64,
     /// The true plant.
@@ -73,8 +73,14 @@ fn default_substeps() -> usize {
     10
 }
 
+/// Not given in the file: resolved against the duration by [`Ctx::check_timing`].
 fn default_settle() -> f64 {
-    10.0
+    f64::NAN
+}
+
+/// The default start of the "after settling" window of a run of `duration` seconds.
+fn default_settle_for(duration: f64) -> f64 {
+    10.0f64.min(0.5 * duration)
 }
 
 /// `[plant]`.
@@ -859,16 +865,88 @@ impl Ctx<'_> {
         ScenarioError(format!("{}: `{key}`: {msg}", self.path.display()))
     }
 
-    fn check_timing(&self, file: &ScenarioFile) -> Result<(), ScenarioError> {
+    /// The period, duration, substeps and settling time, before any work: the sample count
+    /// is checked here, not when the run starts (a stability analysis comes first).
+    fn check_timing(&self, file: &mut ScenarioFile) -> Result<(), ScenarioError> {
         positive(&file.period).map_err(|m| self.err("period", m))?;
         positive(&file.duration).map_err(|m| self.err("duration", m))?;
         if file.substeps == 0 {
             return Err(self.err("substeps", "must be at least 1".into()));
         }
-        if !file.settle_time.is_finite() {
-            return Err(self.err("settle_time", "must be finite".into()));
+        let samples = (file.duration / file.period).round();
+        if samples < 1.0 {
+            return Err(self.err(
+                "period",
+                format!(
+                    "{} s is longer than the run ({} s): the run would have no sample",
+                    file.period, file.duration
+                ),
+            ));
+        }
+        let max = labc_core::harness::MAX_SAMPLES;
+        if samples > max as f64 {
+            return Err(self.err(
+                "duration",
+                format!(
+                    "{} s at a period of {} s is {samples:e} samples, more than one run records ({max})",
+                    file.duration, file.period
+                ),
+            ));
+        }
+        let most = labc_core::harness::MAX_SUBSTEPS;
+        if file.substeps > most {
+            return Err(self.err(
+                "substeps",
+                format!("{} is more than {most} per period", file.substeps),
+            ));
+        }
+        if file.settle_time.is_nan() {
+            file.settle_time = default_settle_for(file.duration);
+        } else if !(0.0..file.duration).contains(&file.settle_time) {
+            return Err(self.err(
+                "settle_time",
+                format!(
+                    "{} must lie in [0, duration) = [0, {}): the cost after settling would cover no sample",
+                    file.settle_time, file.duration
+                ),
+            ));
         }
         Ok(())
+    }
+
+    /// The scenario's name: `name` when given (letters, digits, `-` and `_`: it names the
+    /// output folder, so it cannot reach outside it), else the file's stem with any other
+    /// character replaced by `_`.
+    fn scenario_name(&self, given: Option<&str>) -> Result<String, ScenarioError> {
+        if let Some(nm) = given {
+            if !plain_name(nm) {
+                return Err(self.err(
+                    "name",
+                    format!("`{nm}` must be non-empty and use only letters, digits, `-` and `_` (it names the output folder)"),
+                ));
+            }
+            return Ok(nm.to_string());
+        }
+        let stem = self
+            .path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let clean: String = stem
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        Ok(if clean.chars().all(|c| c == '_') {
+            "scenario".into()
+        } else {
+            clean
+        })
     }
 
     /// The plant and its nominal input limits.
@@ -1008,8 +1086,11 @@ impl Ctx<'_> {
                     ),
                 )
             })?;
-            if !v.is_finite() {
-                return Err(self.err(&key, "must be finite".into()));
+            if !v.is_finite() || v.abs() > MAX_INITIAL {
+                return Err(self.err(
+                    &key,
+                    format!("{v} must be finite and at most {MAX_INITIAL:e} in size"),
+                ));
             }
             x0[i] = *v;
         }
@@ -1084,6 +1165,18 @@ impl Ctx<'_> {
             };
         let start = d.start.unwrap_or(0.0);
         let end = d.end.unwrap_or(f64::INFINITY);
+        if !start.is_finite() {
+            return Err(self.err(&key("start"), format!("{start} must be finite")));
+        }
+        if end.is_nan() || end <= start {
+            return Err(self.err(
+                &key("end"),
+                format!("{end} must come after `start` ({start}): the disturbance would never act"),
+            ));
+        }
+        if let Some(p) = d.phase.filter(|p| !p.is_finite()) {
+            return Err(self.err(&key("phase"), format!("{p} must be finite")));
+        }
         let need = |v: Option<f64>, f: &str| {
             v.filter(|v| v.is_finite()).ok_or_else(|| {
                 self.err(
@@ -1109,7 +1202,82 @@ impl Ctx<'_> {
         Ok(Disturbance { target, shape })
     }
 
-    fn reference(&self, spec: &ReferenceSpec) -> Result<Box<dyn Trajectory>, ScenarioError> {
+    /// Every number of an analytic reference finite, and its sizes not negative.
+    fn check_reference(&self, spec: &ReferenceSpec) -> Result<(), ScenarioError> {
+        let mut numbers: Vec<(&str, f64)> = Vec::new();
+        let mut sizes: Vec<(&str, f64)> = Vec::new();
+        let pair = |v: &Option<[f64; 2]>| v.map_or([0.0; 2], |v| v);
+        match spec {
+            ReferenceSpec::Eight {
+                center,
+                amplitude,
+                omega,
+            } => {
+                numbers.extend(pair(center).map(|v| ("center", v)));
+                numbers.extend(pair(amplitude).map(|v| ("amplitude", v)));
+                numbers.push(("omega", omega.unwrap_or(0.0)));
+            }
+            ReferenceSpec::Sine {
+                start,
+                speed,
+                amplitude,
+                omega,
+            } => {
+                numbers.extend(pair(start).map(|v| ("start", v)));
+                numbers.push(("speed", speed.unwrap_or(0.0)));
+                numbers.push(("amplitude", amplitude.unwrap_or(0.0)));
+                numbers.push(("omega", omega.unwrap_or(0.0)));
+            }
+            ReferenceSpec::Circle {
+                center,
+                radius,
+                omega,
+                phase,
+            } => {
+                numbers.extend(center.map(|v| ("center", v)));
+                numbers.push(("omega", *omega));
+                numbers.push(("phase", phase.unwrap_or(0.0)));
+                sizes.push(("radius", *radius));
+            }
+            ReferenceSpec::Line { start, velocity } => {
+                numbers.extend(start.map(|v| ("start", v)));
+                numbers.extend(velocity.map(|v| ("velocity", v)));
+            }
+            ReferenceSpec::Lemniscate {
+                center,
+                size,
+                omega,
+            } => {
+                numbers.extend(center.map(|v| ("center", v)));
+                numbers.push(("omega", *omega));
+                sizes.push(("size", *size));
+            }
+            ReferenceSpec::Csv { .. } => {}
+        }
+        for (k, v) in numbers.iter().chain(&sizes) {
+            if !v.is_finite() {
+                return Err(self.err(&format!("reference.{k}"), format!("{v} must be finite")));
+            }
+        }
+        for (k, v) in sizes {
+            if v < 0.0 {
+                return Err(self.err(
+                    &format!("reference.{k}"),
+                    format!("{v} must not be negative"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The reference; a CSV reference that does not cover the run adds a note to `notes`.
+    fn reference(
+        &self,
+        spec: &ReferenceSpec,
+        duration: f64,
+        notes: &mut Vec<String>,
+    ) -> Result<Box<dyn Trajectory>, ScenarioError> {
+        self.check_reference(spec)?;
         Ok(match spec {
             ReferenceSpec::Eight {
                 center,
@@ -1157,7 +1325,17 @@ impl Ctx<'_> {
             }),
             ReferenceSpec::Csv { path: rel } => {
                 let full = self.path.parent().unwrap_or(Path::new(".")).join(rel);
-                Box::new(Sampled::from_csv(&full).map_err(|e| self.err("reference.path", e.0))?)
+                let sampled =
+                    Sampled::from_csv(&full).map_err(|e| self.err("reference.path", e.0))?;
+                let (first, last) = sampled.span();
+                if first > 0.0 || last < duration {
+                    notes.push(format!(
+                        "{}: `reference.path`: {} covers t = {first} to {last} s of a run of {duration} s: outside that the reference is held at its end values",
+                        self.path.display(),
+                        rel.display()
+                    ));
+                }
+                Box::new(sampled)
             }
         })
     }
@@ -1173,11 +1351,7 @@ impl Ctx<'_> {
         for (n, c) in controllers.iter().enumerate() {
             let key = format!("controller[{n}].name");
             let nm = c.name();
-            if nm.is_empty()
-                || !nm
-                    .chars()
-                    .all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
-            {
+            if !plain_name(nm) {
                 return Err(self.err(
                     &key,
                     format!("`{nm}` must be non-empty and use only letters, digits, `-` and `_`"),
@@ -1221,6 +1395,9 @@ pub struct Scenario {
     controllers: Vec<Box<dyn Controller>>,
     /// Per controller, its constraints (the plant's limits when it has none of its own).
     constraints: Vec<InputConstraints>,
+    /// What the file asks that works but may not be what was meant (a CSV reference shorter
+    /// than the run).
+    notes: Vec<String>,
 }
 
 impl Scenario {
@@ -1232,7 +1409,8 @@ impl Scenario {
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ScenarioError(format!("{}: {e}", path.display())))?;
-        Self::parse(&text, path)
+        // A byte-order mark (as some editors write) is not part of the TOML.
+        Self::parse(text.strip_prefix('\u{feff}').unwrap_or(&text), path)
     }
 
     /// Parses and validates scenario text; `path` is used for messages and relative paths.
@@ -1240,16 +1418,15 @@ impl Scenario {
     /// # Errors
     /// As [`Scenario::load`].
     pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
-        let file: ScenarioFile = toml::from_str(text).map_err(|e| {
-            ScenarioError(format!("{}: {}", path.display(), e.to_string().trim_end()))
+        let mut file: ScenarioFile = toml::from_str(text).map_err(|e| {
+            ScenarioError(match locate_error(text) {
+                Some(found) => format!("{}: {found}", path.display()),
+                None => format!("{}: {}", path.display(), e.to_string().trim_end()),
+            })
         })?;
         let cx = Ctx { path };
-        let name = file
-            .name
-            .clone()
-            .or_else(|| path.file_stem().map(|s| s.to_string_lossy().into_owned()))
-            .unwrap_or_else(|| "scenario".into());
-        cx.check_timing(&file)?;
+        let name = cx.scenario_name(file.name.as_deref())?;
+        cx.check_timing(&mut file)?;
         let (plant, default_limits) = cx.plant(&file.plant)?;
         let x0 = cx.initial_state(plant.as_ref(), &file.plant.initial)?;
         let limits = match &file.plant.limits {
@@ -1262,7 +1439,8 @@ impl Scenario {
             .enumerate()
             .map(|(n, d)| cx.disturbance(plant.as_ref(), n, d))
             .collect::<Result<_, _>>()?;
-        let reference = cx.reference(&file.reference)?;
+        let mut notes = Vec::new();
+        let reference = cx.reference(&file.reference, file.duration, &mut notes)?;
         cx.check_controller_names(&file.controller)?;
         // Build every controller now so that bad gains are reported before anything runs.
         let built: Vec<_> = file
@@ -1292,6 +1470,7 @@ impl Scenario {
             file,
             controllers,
             constraints,
+            notes,
         })
     }
 
@@ -1496,20 +1675,51 @@ impl Scenario {
         Ok(Some(out))
     }
 
+    /// What `labc run` prints before it runs: the file's notes (a CSV reference shorter than
+    /// the run) and [`Scenario::stability_warnings`].
+    pub fn warnings(&self) -> Vec<String> {
+        self.notes
+            .iter()
+            .cloned()
+            .chain(self.stability_warnings())
+            .collect()
+    }
+
     /// A warning per LABC controller whose design is not stable on its own model at its gains
-    /// ([`Scenario::stability`]), for `labc run` to print.
+    /// ([`Scenario::stability`]), for `labc run` to print. An Euler design is judged on its
+    /// Euler map and on the model's flow (what the plant runs), and the warning gives both.
     pub fn stability_warnings(&self) -> Vec<String> {
+        let line = self.nominal_motions()[0];
         self.stability()
             .into_iter()
-            .filter_map(|(name, r)| match r {
-                Ok(r) if r.stable() => None,
-                Ok(r) => Some(format!(
-                    "controller `{name}`: its design is not stable on its own model at these gains (ρ = {:.4} about a line at {:.3} m/s, slowest mode in {}); `labc check` explains",
-                    r.spectral_radius,
-                    r.speed,
-                    r.slowest_in()
-                )),
-                Err(e) => Some(format!("controller `{name}`: stability not analysed: {e}")),
+            .filter_map(|(name, r)| {
+                let euler = r.as_ref().is_ok_and(|r| r.design_map == "Euler map");
+                let f = self
+                    .file
+                    .controller
+                    .iter()
+                    .find(|c| euler && c.name() == name)
+                    .and_then(|c| {
+                        design_stability(c, self.file.period, &self.path, &line, true).ok()
+                    });
+                match r {
+                    Ok(r) if r.stable() && f.as_ref().is_none_or(|f| f.stable()) => None,
+                    Ok(r) => {
+                        let radius = match &f {
+                            Some(f) => format!(
+                                "ρ = {:.4} on its Euler map and {:.4} on the model's flow, which the plant runs",
+                                r.spectral_radius, f.spectral_radius
+                            ),
+                            None => format!("ρ = {:.4}", r.spectral_radius),
+                        };
+                        Some(format!(
+                            "controller `{name}`: its design is not stable on its own model at these gains ({radius}, about a line at {:.3} m/s, slowest mode in {}); `labc check` explains",
+                            r.speed,
+                            r.slowest_in()
+                        ))
+                    }
+                    Err(e) => Some(format!("controller `{name}`: stability not analysed: {e}")),
+                }
             })
             .chain(self.rest_warnings())
             .collect()
@@ -1597,17 +1807,18 @@ impl Scenario {
     /// # Errors
     /// An I/O error, with its path.
     pub fn write(&self, results: &[RunResult], out: &Path) -> Result<(), ScenarioError> {
-        std::fs::create_dir_all(out)
-            .map_err(|e| ScenarioError(format!("{}: {e}", out.display())))?;
-        let io = |e: labc_core::csv_io::CsvError| ScenarioError(e.0);
-        for r in results {
-            r.trace
-                .to_table()
-                .write(&out.join(format!("{}.csv", r.name)))
-                .map_err(io)?;
-        }
-        write_atomic(&out.join("summary.csv"), summary_csv(results).as_bytes()).map_err(io)?;
-        write_atomic(&out.join("summary.md"), self.summary_md(results).as_bytes()).map_err(io)
+        let mut files: Vec<(String, Vec<u8>)> = results
+            .iter()
+            .map(|r| {
+                (
+                    format!("{}.csv", r.name),
+                    r.trace.to_table().to_csv_string().into_bytes(),
+                )
+            })
+            .collect();
+        files.push(("summary.csv".into(), summary_csv(results).into_bytes()));
+        files.push(("summary.md".into(), self.summary_md(results).into_bytes()));
+        write_folder(out, &files).map_err(ScenarioError)
     }
 
     /// Runs the scenario and writes `<controller>.csv`, `summary.csv` and `summary.md` to `out`.
@@ -2130,6 +2341,111 @@ pub(crate) fn round4(v: f64) -> f64 {
 
 /// A LABC controller's stability report, or why it could not be analysed.
 pub type DesignReport = Result<labc_codegen::stability::StabilityReport, String>;
+
+/// Which table of a file that is valid TOML but not a valid scenario is wrong, and why: a
+/// `[[controller]]` (by index and name), a `[[disturbance]]` or the `[reference]`, each read on
+/// its own (the whole file's error, with its line, is kept for the rest). The whole file's error cannot say: a table whose `kind` chooses its fields
+/// is read as a whole, and its error points at the first one of its kind.
+fn locate_error(text: &str) -> Option<String> {
+    let doc: toml::Table = toml::from_str(text).ok()?;
+    let clean = |e: toml::de::Error| e.message().trim_end().to_string();
+    if let Some(list) = doc.get("controller").and_then(toml::Value::as_array) {
+        for (n, c) in list.iter().enumerate() {
+            if let Err(e) = c.clone().try_into::<ControllerSpec>() {
+                let name = c
+                    .get("name")
+                    .and_then(toml::Value::as_str)
+                    .map(|s| format!(" ({s})"))
+                    .unwrap_or_default();
+                return Some(format!("`controller[{n}]`{name}: {}", clean(e)));
+            }
+        }
+    }
+    if let Some(list) = doc.get("disturbance").and_then(toml::Value::as_array) {
+        for (n, d) in list.iter().enumerate() {
+            if let Err(e) = d.clone().try_into::<DisturbanceSpec>() {
+                return Some(format!("`disturbance[{n}]`: {}", clean(e)));
+            }
+        }
+    }
+    if let Some(r) = doc.get("reference") {
+        if let Err(e) = r.clone().try_into::<ReferenceSpec>() {
+            return Some(format!("`reference`: {}", clean(e)));
+        }
+    }
+    None
+}
+
+/// Writes `files` (name, content) into the folder `out`, all or nothing: they are written into
+/// a staging folder beside `out` first, then moved into place (the staging folder becomes `out`
+/// when there is none). An error names `out` or the file, never the staging folder.
+///
+/// # Errors
+/// `out` exists and is not a folder, or an I/O error.
+pub fn write_folder(out: &Path, files: &[(String, Vec<u8>)]) -> Result<(), String> {
+    let shown = out.display();
+    if out.exists() && !out.is_dir() {
+        return Err(format!("{shown}: exists and is not a folder"));
+    }
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&parent)
+        .map_err(|e| format!("{}: cannot create the folder: {e}", parent.display()))?;
+    let leaf = out
+        .file_name()
+        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
+    let stage = parent.join(format!(".{leaf}.labc-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&stage);
+    let staged = (|| -> Result<(), String> {
+        std::fs::create_dir(&stage).map_err(|e| format!("{shown}: cannot write: {e}"))?;
+        for (name, bytes) in files {
+            std::fs::write(stage.join(name), bytes)
+                .map_err(|e| format!("{}: cannot write: {e}", out.join(name).display()))?;
+        }
+        Ok(())
+    })();
+    if let Err(e) = staged {
+        let _ = std::fs::remove_dir_all(&stage);
+        return Err(e);
+    }
+    if !out.exists() && std::fs::rename(&stage, out).is_ok() {
+        return Ok(());
+    }
+    let moved = (|| -> Result<(), String> {
+        std::fs::create_dir_all(out).map_err(|e| format!("{shown}: cannot create: {e}"))?;
+        // Every target must be free to take a file before any is replaced.
+        for (name, _) in files {
+            let target = out.join(name);
+            if target.is_dir() {
+                return Err(format!(
+                    "{}: is a folder, where a file is to be written",
+                    target.display()
+                ));
+            }
+        }
+        for (name, _) in files {
+            std::fs::rename(stage.join(name), out.join(name))
+                .map_err(|e| format!("{}: cannot write: {e}", out.join(name).display()))?;
+        }
+        Ok(())
+    })();
+    let _ = std::fs::remove_dir_all(&stage);
+    moved
+}
+
+/// The largest initial state a file may give: beyond it a run's squared errors overflow, and
+/// no plant in metres, radians or their rates starts there.
+const MAX_INITIAL: f64 = 1e9;
+
+/// A name that can be a file or folder name anywhere: non-empty, letters, digits, `-`, `_`.
+fn plain_name(nm: &str) -> bool {
+    !nm.is_empty()
+        && nm
+            .chars()
+            .all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_')
+}
 
 fn positive(v: &f64) -> Result<(), String> {
     if v.is_finite() && *v > 0.0 {

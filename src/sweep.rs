@@ -146,7 +146,8 @@ pub type Draws<T> = (Vec<String>, Vec<Vec<Option<T>>>);
 /// Returns the controllers' names and the draws.
 ///
 /// # Errors
-/// A text that does not parse, or a spread outside `[0, 1)`.
+/// A text that does not parse, a spread outside `[0, 1)` or a count of runs outside `[1,
+/// MAX_RUNS]`.
 pub fn run_draws<T: Send>(
     text: &str,
     path: &Path,
@@ -154,9 +155,7 @@ pub fn run_draws<T: Send>(
     summarise: &(dyn Fn(&crate::scenario::RunResult) -> T + Sync),
     tick: &(dyn Fn() + Sync),
 ) -> Result<Draws<T>, String> {
-    if !(0.0..1.0).contains(&opts.spread) {
-        return Err(format!("spread {} must lie in [0, 1)", opts.spread));
-    }
+    check_options(opts)?;
     let nominal = Scenario::parse(text, path).map_err(|e| e.to_string())?;
     let names = nominal.plant_parameter_names();
     let params: Vec<&str> = names.iter().map(String::as_str).collect();
@@ -187,6 +186,21 @@ pub fn run_draws<T: Send>(
     Ok((controllers, runs))
 }
 
+/// Most draws one sweep runs: its costs are kept for the percentiles and `sweep.csv` (a few
+/// bytes per controller and draw).
+pub const MAX_RUNS: usize = 1_000_000;
+
+/// `runs` in `[1, MAX_RUNS]` and `spread` in `[0, 1)`.
+fn check_options(opts: &SweepOptions) -> Result<(), String> {
+    if !(1..=MAX_RUNS).contains(&opts.runs) {
+        return Err(format!("--runs {} must lie in [1, {MAX_RUNS}]", opts.runs));
+    }
+    if !(0.0..1.0).contains(&opts.spread) {
+        return Err(format!("spread {} must lie in [0, 1)", opts.spread));
+    }
+    Ok(())
+}
+
 /// A run ending farther than this from its reference (m) is lost: it did not reach the
 /// reference, or it fell into a cycle (a ship spinning at its thrust limits) instead of following
 /// it.
@@ -210,15 +224,14 @@ pub fn lost(r: &crate::scenario::RunResult) -> bool {
 /// Runs the sweep of the scenario file at `path`; `tick` after each draw.
 ///
 /// # Errors
-/// A file that does not read or parse, or a spread outside `[0, 1)`.
+/// A file that does not read or parse, a spread outside `[0, 1)` or a count of runs outside
+/// `[1, MAX_RUNS]`.
 pub fn sweep(
     path: &Path,
     opts: &SweepOptions,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Vec<ControllerSweep>, String> {
-    if !(0.0..1.0).contains(&opts.spread) {
-        return Err(format!("spread {} must lie in [0, 1)", opts.spread));
-    }
+    check_options(opts)?;
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let (names, runs) = run_draws(
         &text,

@@ -522,24 +522,62 @@ fn values_of(params: &[Parameter], x: &[f64], labc: bool, groups: &Groups) -> Ve
 fn apply(table: &mut Table, values: &[(String, f64)], labc: bool) {
     if !labc {
         for (k, v) in values {
-            table.insert(k, value(*v));
+            set_number(table, k, *v);
         }
         return;
     }
-    let mut gains = InlineTable::new();
-    for (k, v) in values.iter().filter(|(k, _)| k != "integral.ki") {
-        gains.insert(k, (*v).into());
+    let gains: Vec<&(String, f64)> = values.iter().filter(|(k, _)| k != "integral.ki").collect();
+    match table.get_mut("gains").and_then(Item::as_table_like_mut) {
+        // The file's own `gains` (inline, dotted or a sub-table): values replaced in place, so
+        // that its layout and comments stay.
+        Some(existing) => {
+            for (k, v) in gains {
+                set_number(existing, k, *v);
+            }
+            table.remove("gain");
+        }
+        None => {
+            let mut inline = InlineTable::new();
+            for (k, v) in gains {
+                inline.insert(k, (*v).into());
+            }
+            // One `gain` for all becomes the table, keeping the line's comments.
+            let decor = table
+                .get("gain")
+                .and_then(Item::as_value)
+                .map(|v| v.decor().clone());
+            table.remove("gain");
+            let mut item = toml_edit::Value::InlineTable(inline);
+            if let Some(d) = decor {
+                *item.decor_mut() = d;
+            }
+            table.insert("gains", Item::Value(item));
+        }
     }
-    table.remove("gain");
-    table.insert("gains", value(gains));
     if let Some((_, ki)) = values.iter().find(|(k, _)| k == "integral.ki") {
-        let mut integral = table
-            .get("integral")
-            .and_then(|t| t.as_inline_table())
-            .cloned()
-            .unwrap_or_default();
-        integral.insert("ki", (*ki).into());
-        table.insert("integral", value(integral));
+        match table.get_mut("integral").and_then(Item::as_table_like_mut) {
+            Some(integral) => set_number(integral, "ki", *ki),
+            None => {
+                let mut integral = InlineTable::new();
+                integral.insert("ki", (*ki).into());
+                table.insert("integral", value(integral));
+            }
+        }
+    }
+}
+
+/// Sets `key` of `table` to `v`, keeping the old value's comments and spacing where there is
+/// one.
+fn set_number(table: &mut dyn toml_edit::TableLike, key: &str, v: f64) {
+    match table.get_mut(key).and_then(Item::as_value_mut) {
+        Some(old) => {
+            let decor = old.decor().clone();
+            *old = v.into();
+            *old.decor_mut() = decor;
+        }
+        None => {
+            table.insert(key, value(v));
+        }
     }
 }
 
@@ -886,9 +924,25 @@ pub fn tune_with(
             opts.robust_spread
         ));
     }
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let raw = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    // A byte-order mark and CRLF line ends are put back on the tuned file.
+    let (bom, text) = match raw.strip_prefix('\u{feff}') {
+        Some(rest) => ("\u{feff}", rest.to_string()),
+        None => ("", raw.clone()),
+    };
+    let crlf = text.contains("\r\n");
     // The file must be a valid scenario as it stands.
     let scenario = Scenario::parse(&text, path).map_err(|e| e.to_string())?;
+    // Refused before the work, not after: a file it may not rewrite.
+    if opts.write.is_none() {
+        let meta = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        if meta.permissions().readonly() {
+            return Err(format!(
+                "{}: the file is read-only, so its gains cannot be written back; give --write OUT, or make it writable",
+                path.display()
+            ));
+        }
+    }
     let mut doc: DocumentMut = text
         .parse()
         .map_err(|e| format!("{}: {e}", path.display()))?;
@@ -1108,8 +1162,18 @@ pub fn tune_with(
             .collect::<String>();
         decor.set_prefix(format!("{prefix}{note}"));
     }
-    let target = opts.write.unwrap_or(path);
-    labc_core::csv_io::write_atomic(target, doc.to_string().as_bytes()).map_err(|e| e.0)?;
+    let mut out = doc.to_string();
+    if crlf {
+        out = out.replace("\r\n", "\n").replace('\n', "\r\n");
+    }
+    let out = format!("{bom}{out}");
+    match opts.write {
+        // Into the scenario file itself: its links, mode and owner stay.
+        None => labc_core::csv_io::rewrite(path, out.as_bytes()).map_err(|e| e.0)?,
+        Some(target) => {
+            labc_core::csv_io::write_atomic(target, out.as_bytes()).map_err(|e| e.0)?;
+        }
+    }
     Ok(Tuned {
         controller: name.to_string(),
         kind,

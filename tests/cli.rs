@@ -285,7 +285,85 @@ const BAD: &[(&str, &str, &str, &[&str])] = &[
         "samples",
         "duration = 12.0",
         "duration = 1e15",
-        &["samples"],
+        &["`duration`", "samples", "more than one run records"],
+    ),
+    (
+        "typo-in-a-later-controller",
+        "name = \"C8\"\nkind = \"kanayama\"",
+        "name = \"C8\"\nkind = \"kanayama\"\nkyy = 1.0",
+        &["`controller[1]` (C8)", "unknown field `kyy`"],
+    ),
+    (
+        "reference-key",
+        "kind = \"eight\"",
+        "kind = \"eight\"\nomgea = 0.1",
+        &["`reference`", "unknown field `omgea`"],
+    ),
+    (
+        "no-sample",
+        "period = 0.1",
+        "period = 1e300",
+        &["`period`", "no sample"],
+    ),
+    (
+        "name-escape",
+        "period = 0.1",
+        "name = \"../../escape\"\nperiod = 0.1",
+        &["`name`", "only letters, digits"],
+    ),
+    (
+        "name-absolute",
+        "period = 0.1",
+        "name = \"/tmp/x\"\nperiod = 0.1",
+        &["`name`", "only letters, digits"],
+    ),
+    (
+        "name-empty",
+        "period = 0.1",
+        "name = \"\"\nperiod = 0.1",
+        &["`name`", "non-empty"],
+    ),
+    (
+        "settle-late",
+        "duration = 12.0",
+        "duration = 12.0\nsettle_time = 12.0",
+        &["`settle_time`", "[0, duration)"],
+    ),
+    (
+        "settle-negative",
+        "duration = 12.0",
+        "duration = 12.0\nsettle_time = -1.0",
+        &["`settle_time`", "[0, duration)"],
+    ),
+    (
+        "disturbance-start",
+        "[reference]",
+        "[[disturbance]]\ninput = \"vc\"\nvalue = 0.1\nstart = nan\n[reference]",
+        &["disturbance[0].start", "finite"],
+    ),
+    (
+        "disturbance-end",
+        "[reference]",
+        "[[disturbance]]\ninput = \"vc\"\nvalue = 0.1\nstart = 5.0\nend = 2.0\n[reference]",
+        &["disturbance[0].end", "never act"],
+    ),
+    (
+        "initial-huge",
+        "preset = \"p3dx\"",
+        "preset = \"p3dx\"\ninitial = { x = 1e300 }",
+        &["plant.initial.x", "at most"],
+    ),
+    (
+        "radius",
+        "kind = \"eight\"",
+        "kind = \"circle\"\ncenter = [0.0, 0.0]\nradius = -1.0\nomega = 0.1",
+        &["reference.radius", "negative"],
+    ),
+    (
+        "reference-nan",
+        "kind = \"eight\"",
+        "kind = \"line\"\nstart = [0.0, nan]\nvelocity = [0.1, 0.0]",
+        &["reference.start", "finite"],
     ),
 ];
 
@@ -322,6 +400,26 @@ fn a_csv_reference_relative_to_the_scenario_is_tracked() {
     assert!(
         (last[x_ref] - 0.2 * t).abs() < 1e-9,
         "x_ref column is the spline of the samples"
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("held at its end values"), "{err}");
+    // Samples that end before the run does: it runs, and says the reference is held.
+    let short: String = std::fs::read_to_string(dir.join("ref.csv"))
+        .unwrap()
+        .lines()
+        .take(52)
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(dir.join("ref.csv"), short).unwrap();
+    let (o, _) = run_scenario(&dir, "s.toml", &scenario);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("warning:")
+            && err.contains("reference.path")
+            && err.contains("t = 0 to 5 s of a run of 12 s")
+            && err.contains("held at its end values"),
+        "{err}"
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -391,7 +489,7 @@ fn paper_tune_and_sweep_from_the_command_line() {
     // Tune one controller of a short copy of the eight into another file.
     let text = std::fs::read_to_string("scenarios/eight.toml")
         .unwrap()
-        .replace("duration = 60.0", "duration = 10.0");
+        .replace("duration = 60.0", "duration = 12.0");
     let file = dir.join("eight.toml");
     std::fs::write(&file, &text).unwrap();
     let tuned = dir.join("tuned.toml");
@@ -575,10 +673,27 @@ fn check_gates_on_stability_and_maps_the_spectral_radius() {
     };
     assert!((line("predictive") - 0.6).abs() < 1e-3, "{text}");
     assert!(line("per-step") > 0.65, "{text}");
-    // A continuous-time design has no cascade designs.
+    // A continuous-time design has no other cascade design: its own ρ is printed, and why the
+    // other is not.
     let o = labc(&["check", file, "--model", "PioneerContinuous", "--cascades"]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("euler"));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_ne!(o.status.code(), Some(2), "{text}");
+    let declared = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("per-step"))
+        .unwrap_or_default();
+    assert!(
+        declared.contains("ρ = ") && declared.contains("(declared)"),
+        "{text}"
+    );
+    let other = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("predictive"))
+        .unwrap_or_default();
+    assert!(
+        other.contains("not analysed") && other.contains("euler"),
+        "{text}"
+    );
     // Bad input: exit 2 and a message naming the problem.
     for (args, needle) in [
         (&["--gains", "x=abc"][..], "not a number"),
@@ -630,4 +745,387 @@ fn check_gates_on_stability_and_maps_the_spectral_radius() {
     assert_eq!(rho.len(), 144);
     assert!(rho.iter().any(|&r| r > 1.0) && rho.iter().any(|&r| r < 1.0));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `labc args…`, killed (and the test failed) when it has not ended after `secs` seconds.
+fn labc_within(args: &[&str], secs: u64) -> std::process::Output {
+    let child = Command::new(env!("CARGO_BIN_EXE_labc"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = child.id();
+    // The output is read while it runs (a full pipe would stall it).
+    let (send, receive) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = send.send(child.wait_with_output());
+    });
+    match receive.recv_timeout(std::time::Duration::from_secs(secs)) {
+        Ok(out) => out.unwrap(),
+        Err(_) => {
+            let _ = Command::new("kill").args(["-9", &pid.to_string()]).status();
+            panic!("`labc {}` did not end within {secs} s", args.join(" "));
+        }
+    }
+}
+
+/// A rover whose heading row adds `extra` (an expression in `theta`).
+fn rover(name: &str, extra: &str) -> String {
+    format!(
+        "labc::labc_model! {{\n    pub struct {name};\n    states {{ x, y, theta }}\n    inputs {{ v, w }}\n    dynamics {{\n        der(x) = v * cos(theta);\n        der(y) = v * sin(theta);\n        der(theta) = w + {extra};\n    }}\n    tracked {{ x, y }}\n    sacrificed {{ theta }}\n}}\n"
+    )
+}
+
+/// The deepest nesting of parentheses in the code of `text` (comments left out).
+fn paren_depth(text: &str) -> usize {
+    let (mut d, mut most) = (0usize, 0usize);
+    let code: String = text
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("//"))
+        .collect();
+    for c in code.chars() {
+        match c {
+            '(' => {
+                d += 1;
+                most = most.max(d);
+            }
+            ')' => d = d.saturating_sub(1),
+            _ => {}
+        }
+    }
+    most
+}
+
+#[test]
+fn non_finite_loops_and_extreme_periods_end_with_an_error_not_a_hang() {
+    let dir = temp_dir("hang");
+    for (tag, extra) in [("sqrt", "sqrt(theta)"), ("cube", "theta^-3")] {
+        let file = dir.join(format!("{tag}.rs"));
+        std::fs::write(&file, rover("Odd", extra)).unwrap();
+        let f = file.to_str().unwrap();
+        let o = labc_within(&["check", f, "--gains", "0.85"], 120);
+        assert_eq!(o.status.code(), Some(2), "{tag}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("not finite"), "{tag}: {err}");
+    }
+    let f = dir.join("sqrt.rs");
+    let f = f.to_str().unwrap();
+    let o = labc_within(&["check", f, "--period", "1e-300"], 60);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("period 1e-300 s") && err.contains("from 1e-9"),
+        "{err}"
+    );
+    // A circle of radius 0 is refused in words, not in Rust's debug form.
+    let o = labc_within(&["check", f, "--radius", "0"], 60);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("a circle of radius 0") && !err.contains("Circle {"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn deep_expressions_are_refused_at_their_token_and_long_rows_derive_into_shallow_code() {
+    let dir = temp_dir("deep");
+    let deep = [
+        (
+            "parens",
+            format!("{}theta{}", "(".repeat(8000), ")".repeat(8000)),
+        ),
+        (
+            "calls",
+            format!("{}theta{}", "sin(".repeat(5000), ")".repeat(5000)),
+        ),
+        (
+            "sum",
+            (0..20_000)
+                .map(|k| format!("{}.0 * theta", k % 7 + 1))
+                .collect::<Vec<_>>()
+                .join(" + "),
+        ),
+    ];
+    for (tag, extra) in &deep {
+        let file = dir.join(format!("{tag}.rs"));
+        std::fs::write(&file, rover("Deep", extra)).unwrap();
+        let f = file.to_str().unwrap();
+        for cmd in ["derive", "check", "emit"] {
+            let o = labc_within(&[cmd, f], 120);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(
+                o.status.code().is_some_and(|c| c == 1 || c == 2),
+                "{tag} {cmd}: {:?} {err}",
+                o.status
+            );
+            assert!(
+                err.contains(&format!("{tag}.rs:8:")) && err.contains("deep"),
+                "{tag} {cmd}: {err}"
+            );
+        }
+    }
+    // Just inside the limit: they derive, and the emitted file nests no deeper than the cut.
+    let within = [
+        (
+            "parens",
+            format!("{}theta{}", "(".repeat(990), ")".repeat(990)),
+        ),
+        (
+            "calls",
+            format!("{}theta{}", "sin(".repeat(990), ")".repeat(990)),
+        ),
+        (
+            "sum",
+            (0..990)
+                .map(|k| format!("{}.0 * theta^{}", k % 7 + 1, k % 5 + 1))
+                .collect::<Vec<_>>()
+                .join(" + "),
+        ),
+    ];
+    for (tag, extra) in &within {
+        let file = dir.join(format!("ok-{tag}.rs"));
+        std::fs::write(&file, rover("Long", extra)).unwrap();
+        let f = file.to_str().unwrap();
+        let o = labc_within(&["derive", f], 120);
+        assert!(
+            o.status.success(),
+            "{tag}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let o = labc_within(&["emit", f], 120);
+        assert!(
+            o.status.success(),
+            "{tag}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            paren_depth(&text) < 40,
+            "{tag}: nested {}",
+            paren_depth(&text)
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn model_names_that_would_not_compile_and_duplicate_models_are_refused() {
+    let dir = temp_dir("names");
+    for name in ["f64", "bool", "str", "usize", "labc_rt", "Option"] {
+        let file = dir.join("m.rs");
+        std::fs::write(&file, rover(name, "0.0")).unwrap();
+        let o = labc(&["emit", file.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && o.stdout.is_empty(), "{name}: {err}");
+        assert!(
+            err.contains(&format!("`{name}`")) && err.contains("cannot name a model"),
+            "{name}: {err}"
+        );
+        assert!(err.contains("m.rs:2:16"), "{name}: not at its span: {err}");
+    }
+    // A divisor that is the constant 0 is refused where it is written, not at run time.
+    let file = dir.join("zero.rs");
+    std::fs::write(&file, rover("Zero", "theta / (2.0 - 2.0)")).unwrap();
+    let o = labc(&["derive", file.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("zero.rs:8:") && err.contains("division by zero"),
+        "{err}"
+    );
+    let file = dir.join("two.rs");
+    std::fs::write(
+        &file,
+        format!("{}{}", rover("Twin", "0.0"), rover("Twin", "theta")),
+    )
+    .unwrap();
+    for cmd in ["emit", "check"] {
+        let o = labc(&[cmd, file.to_str().unwrap(), "--model", "Twin"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{cmd}: {err}");
+        assert!(err.contains("two models named `Twin`"), "{cmd}: {err}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn emit_keeps_hand_written_files_and_creates_missing_folders() {
+    let dir = temp_dir("emit-out");
+    let model = dir.join("m.rs");
+    std::fs::write(&model, rover("Plain", "0.0")).unwrap();
+    let m = model.to_str().unwrap();
+    let mine = dir.join("mine.rs");
+    std::fs::write(&mine, "// my own code\nfn main() {}\n").unwrap();
+    let o = labc(&["emit", m, "--out", mine.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--force"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(&mine).unwrap(),
+        "// my own code\nfn main() {}\n"
+    );
+    let o = labc(&["emit", m, "--out", mine.to_str().unwrap(), "--force"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::read_to_string(&mine)
+        .unwrap()
+        .starts_with("// @generated by labc"));
+    // Emitted once, it is labc's: emitting again needs no --force.
+    let o = labc(&["emit", m, "--out", mine.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let nested = dir.join("a/b/c.rs");
+    let o = labc(&["emit", m, "--out", nested.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(nested.is_file());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn run_output_is_written_all_or_nothing_and_names_its_target() {
+    let dir = temp_dir("out-safety");
+    let file = dir.join("s.toml");
+    std::fs::write(&file, GOOD).unwrap();
+    let f = file.to_str().unwrap();
+    // `--out` naming a file.
+    let plain = dir.join("plain");
+    std::fs::write(&plain, "x").unwrap();
+    let o = labc(&["run", f, "--out", plain.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("is not a folder"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&plain).unwrap(), "x");
+    // One output path blocked (a folder where `C8.csv` goes): nothing is written.
+    let out = dir.join("out");
+    std::fs::create_dir_all(out.join("C8.csv")).unwrap();
+    let o = labc(&["run", f, "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("C8.csv") && !err.contains(".labc-"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(&out).unwrap().collect();
+    assert_eq!(left.len(), 1, "files written despite the error");
+    let staged = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .unwrap()
+                .file_name()
+                .to_string_lossy()
+                .contains(".labc-")
+        })
+        .count();
+    assert_eq!(staged, 0, "a staging folder was left behind");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn sweep_refuses_a_count_of_runs_it_cannot_honour() {
+    let dir = temp_dir("sweep-runs");
+    let file = dir.join("s.toml");
+    std::fs::write(&file, GOOD).unwrap();
+    for runs in ["0", "100000000"] {
+        let o = labc(&["sweep", file.to_str().unwrap(), "--runs", runs]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{runs}: {err}");
+        assert!(
+            err.contains(&format!("--runs {runs} must lie in [1, ")),
+            "{err}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// GOOD with a comment on C2's gains, dotted gain keys, a BOM and CRLF line ends as asked.
+fn tunable(bom: bool, crlf: bool) -> String {
+    let text = GOOD
+        .replace(
+            "gains = { x = 0.9, y = 0.8, theta = 0.7 }",
+            "gains.x = 0.9 # my x gain\ngains.y = 0.8\ngains.theta = 0.7",
+        )
+        .replace("duration = 12.0", "duration = 4.0");
+    let text = if crlf {
+        text.replace('\n', "\r\n")
+    } else {
+        text
+    };
+    if bom {
+        format!("\u{feff}{text}")
+    } else {
+        text
+    }
+}
+
+fn tune(file: &Path) -> std::process::Output {
+    labc(&[
+        "tune",
+        file.to_str().unwrap(),
+        "--controller",
+        "C2",
+        "--budget",
+        "3",
+        "--robust",
+        "0",
+        "--objective",
+        "paper",
+    ])
+}
+
+#[cfg(unix)]
+#[test]
+fn tune_rewrites_a_scenario_in_place_keeping_its_links_mode_comments_and_line_ends() {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    let dir = temp_dir("tune-safety");
+    // Comments, dotted keys, CRLF and a byte-order mark survive; the dotted gains are read.
+    let file = dir.join("s.toml");
+    std::fs::write(&file, tunable(true, true)).unwrap();
+    std::fs::set_permissions(&file, std::fs::Permissions::from_mode(0o600)).unwrap();
+    let o = tune(&file);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let after = std::fs::read_to_string(&file).unwrap();
+    assert!(after.starts_with('\u{feff}'), "the BOM was dropped");
+    assert!(
+        !after.replace("\r\n", "").contains('\n'),
+        "a line lost its CR"
+    );
+    assert!(after.contains("# my x gain"), "{after}");
+    assert!(after.contains("gains.x = "), "{after}");
+    assert!(after.contains("# Gains tuned by"), "{after}");
+    assert_eq!(
+        std::fs::metadata(&file).unwrap().permissions().mode() & 0o777,
+        0o600
+    );
+    // A read-only file is refused and left as it was.
+    let ro = dir.join("ro.toml");
+    std::fs::write(&ro, GOOD).unwrap();
+    std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o444)).unwrap();
+    let o = tune(&ro);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("read-only"), "{err}");
+    assert_eq!(std::fs::read_to_string(&ro).unwrap(), GOOD);
+    // A symbolic link stays a link, and its target gets the gains.
+    let target = dir.join("target.toml");
+    std::fs::write(&target, tunable(false, false)).unwrap();
+    let link = dir.join("link.toml");
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    let o = tune(&link);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert!(std::fs::read_to_string(&target)
+        .unwrap()
+        .contains("# Gains tuned by"));
+    // Hard links stay one file.
+    let hard = dir.join("hard.toml");
+    std::fs::hard_link(&target, &hard).unwrap();
+    let o = tune(&hard);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::metadata(&hard).unwrap().ino(),
+        std::fs::metadata(&target).unwrap().ino()
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

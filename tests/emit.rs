@@ -187,11 +187,16 @@ fn bad_input_is_a_clear_error_and_nothing_is_written() {
     let out = labc(&["emit", &broken]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains(&format!("{broken}:5:")), "{err}");
-    // An unwritable output path.
+    // An unwritable output path: its folder would be inside a file.
     let src = write(&dir, "ok.rs", ONE);
-    let out = labc(&["emit", &src, "--out", "/nonexistent-dir/x/y.rs"]);
+    let blocked = format!("{src}/x/y.rs");
+    let out = labc(&["emit", &src, "--out", &blocked]);
+    let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent-dir/x/y.rs: cannot write"));
+    assert!(
+        err.contains(&format!("{src}/x: cannot create the folder")),
+        "{err}"
+    );
     let out = labc(&["emit", &src, "--float", "f16"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown float type `f16`"));

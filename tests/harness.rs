@@ -400,3 +400,41 @@ impl labc::core::trajectory::Trajectory for OneAxis {
         acc[0] = a[0];
     }
 }
+
+#[test]
+fn trace_columns_stay_distinct_when_a_plain_name_looks_derived() {
+    let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<String>>();
+    let trace = labc::core::harness::Trace {
+        state_names: names(&["x", "x_ref"]),
+        tracked_names: names(&["x"]),
+        command_names: names(&["speed"]),
+        plant_input_names: names(&["speed", "speed_cmd"]),
+        time: vec![0.0],
+        states: vec![vec![1.0, 2.0]],
+        reference: vec![vec![3.0]],
+        tracked_index: vec![0],
+        commands: vec![vec![4.0]],
+        applied: vec![vec![5.0, 6.0]],
+        saturated: vec![false],
+        clamped: vec![false],
+        limits: vec![None, None],
+        step_seconds: vec![0.0],
+    };
+    let t = trace.to_table();
+    assert_eq!(
+        t.columns,
+        [
+            "t",
+            "x",
+            "x_ref",
+            "x__ref",
+            "speed__cmd",
+            "speed",
+            "speed_cmd"
+        ]
+    );
+    assert_eq!(t.rows[0], [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+    // Read back, every column is where its name says.
+    let back = Table::from_csv_str(&t.to_csv_string()).unwrap();
+    assert_eq!(back, t);
+}

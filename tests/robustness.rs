@@ -129,3 +129,30 @@ fn robot_exactly_on_a_stationary_reference_gets_a_finite_command() {
     assert!(u.iter().all(|v| v.is_finite()));
     assert!((c.sacrificed_reference()[0] - (held + 2.0 * PI)).abs() < 1e-12);
 }
+
+#[path = "common/fuzz.rs"]
+mod fuzz;
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+    /// Random expressions up to 1500 deep (past the parser's limit of 1000) and random tokens:
+    /// a clear error or a controller with finite commands, on the stack a compiler has.
+    #[test]
+    fn hostile_model_sources_give_an_error_or_a_finite_controller(
+        seed in proptest::prelude::any::<u64>(),
+        depth in 1usize..1500,
+    ) {
+        let broken = fuzz::with_compiler_stack(move || fuzz::derivation_case(seed, depth));
+        proptest::prop_assert!(broken.is_ok(), "{}", broken.unwrap_err());
+    }
+
+    /// Random edits of every shipped scenario parse or give an error.
+    #[test]
+    fn edited_scenarios_parse_or_give_an_error(seed in proptest::prelude::any::<u64>()) {
+        for name in ["eight", "eight-limits", "rover", "sine-disturbed", "vessel"] {
+            let path = std::path::PathBuf::from(format!("scenarios/{name}.toml"));
+            let text = std::fs::read_to_string(&path).unwrap();
+            fuzz::scenario_case(seed, &text, &path);
+        }
+    }
+}

@@ -3,24 +3,59 @@
 use crate::expr::{Arena, Func, Node, NodeId, VarId};
 use std::collections::HashMap;
 
+/// One derivative's memory: the derivative of each sub-expression done, and whether each
+/// refers to the variable.
+#[derive(Default)]
+struct Memo {
+    done: HashMap<NodeId, NodeId>,
+    depends: HashMap<NodeId, bool>,
+}
+
 impl Arena {
     /// `∂e/∂v`, simplified. Results are memoised per call, so shared sub-expressions are
     /// differentiated once.
     pub fn derivative(&mut self, e: NodeId, v: VarId) -> NodeId {
-        let mut memo = HashMap::new();
+        let mut memo = Memo::default();
         self.derivative_memo(e, v, &mut memo)
     }
 
-    fn derivative_memo(
-        &mut self,
-        e: NodeId,
-        v: VarId,
-        memo: &mut HashMap<NodeId, NodeId>,
-    ) -> NodeId {
-        if let Some(&d) = memo.get(&e) {
+    /// Whether `e` refers to `v`, every node visited once per derivative (the answers of its
+    /// sub-expressions are kept in `memo`): linear in the expression's size, not quadratic.
+    fn depends_memo(&self, e: NodeId, v: VarId, memo: &mut Memo) -> bool {
+        if let Some(&d) = memo.depends.get(&e) {
             return d;
         }
-        let d = if !self.depends_on(e, v) {
+        // Post-order without recursion: a node is decided once its children are.
+        let mut stack = vec![(e, false)];
+        while let Some((n, expanded)) = stack.pop() {
+            if memo.depends.contains_key(&n) {
+                continue;
+            }
+            let children = self.children(n);
+            if expanded || children.is_empty() {
+                let d = match self.node(n) {
+                    Node::Var(w) => w == v,
+                    _ => children.iter().any(|c| memo.depends[c]),
+                };
+                memo.depends.insert(n, d);
+            } else {
+                stack.push((n, true));
+                stack.extend(
+                    children
+                        .into_iter()
+                        .filter(|c| !memo.depends.contains_key(c))
+                        .map(|c| (c, false)),
+                );
+            }
+        }
+        memo.depends[&e]
+    }
+
+    fn derivative_memo(&mut self, e: NodeId, v: VarId, memo: &mut Memo) -> NodeId {
+        if let Some(&d) = memo.done.get(&e) {
+            return d;
+        }
+        let d = if !self.depends_memo(e, v, memo) {
             self.constant(0.0)
         } else {
             match self.node(e) {
@@ -48,18 +83,12 @@ impl Arena {
                 Node::Atan2(y, x) => self.d_atan2(y, x, v, memo),
             }
         };
-        memo.insert(e, d);
+        memo.done.insert(e, d);
         d
     }
 
     /// Product rule: `(a b)' = a' b + a b'`.
-    fn d_mul(
-        &mut self,
-        a: NodeId,
-        b: NodeId,
-        v: VarId,
-        memo: &mut HashMap<NodeId, NodeId>,
-    ) -> NodeId {
+    fn d_mul(&mut self, a: NodeId, b: NodeId, v: VarId, memo: &mut Memo) -> NodeId {
         let da = self.derivative_memo(a, v, memo);
         let db = self.derivative_memo(b, v, memo);
         let l = self.mul(da, b);
@@ -68,13 +97,7 @@ impl Arena {
     }
 
     /// Quotient rule: `(a / b)' = a' / b − a b' / b²`.
-    fn d_div(
-        &mut self,
-        a: NodeId,
-        b: NodeId,
-        v: VarId,
-        memo: &mut HashMap<NodeId, NodeId>,
-    ) -> NodeId {
+    fn d_div(&mut self, a: NodeId, b: NodeId, v: VarId, memo: &mut Memo) -> NodeId {
         let da = self.derivative_memo(a, v, memo);
         let db = self.derivative_memo(b, v, memo);
         let l = self.div(da, b);
@@ -85,13 +108,7 @@ impl Arena {
     }
 
     /// Power rule: `(a^n)' = n a^(n−1) a'`.
-    fn d_powi(
-        &mut self,
-        a: NodeId,
-        n: i32,
-        v: VarId,
-        memo: &mut HashMap<NodeId, NodeId>,
-    ) -> NodeId {
+    fn d_powi(&mut self, a: NodeId, n: i32, v: VarId, memo: &mut Memo) -> NodeId {
         let da = self.derivative_memo(a, v, memo);
         let c = self.constant(n as f64);
         let p = self.powi(a, n - 1);
@@ -153,13 +170,7 @@ impl Arena {
     }
 
     /// `atan2(y, x)' = (x y' − y x') / (x² + y²)`.
-    fn d_atan2(
-        &mut self,
-        y: NodeId,
-        x: NodeId,
-        v: VarId,
-        memo: &mut HashMap<NodeId, NodeId>,
-    ) -> NodeId {
+    fn d_atan2(&mut self, y: NodeId, x: NodeId, v: VarId, memo: &mut Memo) -> NodeId {
         let dy = self.derivative_memo(y, v, memo);
         let dx = self.derivative_memo(x, v, memo);
         let l = self.mul(x, dy);

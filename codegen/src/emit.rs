@@ -22,6 +22,8 @@ pub(crate) struct ExprEmitter<'a> {
     uses: HashMap<NodeId, usize>,
     bound: HashMap<NodeId, Ident>,
     lets: Vec<TokenStream>,
+    /// The height of the tree [`Self::expr`] last returned inline.
+    last_height: usize,
 }
 
 impl<'a> ExprEmitter<'a> {
@@ -38,6 +40,7 @@ impl<'a> ExprEmitter<'a> {
             uses: use_counts(arena, roots),
             bound: HashMap::new(),
             lets: Vec::new(),
+            last_height: 0,
         }
     }
 
@@ -51,27 +54,39 @@ impl<'a> ExprEmitter<'a> {
     }
 
     /// The expression for `id`; shared sub-expressions are bound to `let`s (see [`Self::take_lets`]).
+    /// A sub-expression whose inline tree would reach [`crate::lower::SPLIT_HEIGHT`] is bound
+    /// to a `let` too, so that the emitted code stays shallow whatever the length of a row.
     pub(crate) fn expr(&mut self, id: NodeId) -> TokenStream {
         if let Some(name) = self.bound.get(&id) {
+            self.last_height = 1;
             return quote!(#name);
         }
-        let tokens = self.expr_inline(id);
-        if !self.is_leaf(id) && self.uses.get(&id).copied().unwrap_or(0) > 1 {
+        let (tokens, height) = self.expr_inline(id);
+        let shared = self.uses.get(&id).copied().unwrap_or(0) > 1;
+        if !self.is_leaf(id) && (shared || height >= crate::lower::SPLIT_HEIGHT) {
             let name = format_ident!("t{}", self.bound.len());
             self.lets.push(quote!(let #name: f64 = #tokens;));
             self.bound.insert(id, name.clone());
+            self.last_height = 1;
             return quote!(#name);
         }
+        self.last_height = height;
         tokens
     }
 
-    fn expr_inline(&mut self, id: NodeId) -> TokenStream {
+    /// The tokens of `id` and the height of their tree.
+    fn expr_inline(&mut self, id: NodeId) -> (TokenStream, usize) {
         let arena = self.arena;
         let names = self.names.clone();
-        node_tokens(
+        let mut tallest = 0;
+        let tokens = node_tokens(
             arena,
             id,
-            &mut |c| self.expr(c),
+            &mut |c| {
+                let t = self.expr(c);
+                tallest = tallest.max(self.last_height);
+                t
+            },
             &mut |v| match names.get(&v) {
                 Some(t) => t.clone(),
                 None => panic!(
@@ -79,7 +94,8 @@ impl<'a> ExprEmitter<'a> {
                     arena.var_name(v)
                 ),
             },
-        )
+        );
+        (tokens, tallest + 1)
     }
 }
 

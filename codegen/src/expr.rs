@@ -210,7 +210,8 @@ impl Arena {
         }
     }
 
-    fn is_const(&self, id: NodeId, value: f64) -> bool {
+    /// Whether node `id` is the constant `value` (`-0.0` equals `0.0`).
+    pub fn is_const(&self, id: NodeId, value: f64) -> bool {
         self.as_const(id) == Some(value)
     }
 

@@ -2006,8 +2006,14 @@ pub(crate) fn use_counts(arena: &Arena, roots: &[NodeId]) -> HashMap<NodeId, usi
     uses
 }
 
-/// `id` with every shared node replaced by its temporary; new temporaries are appended to
-/// `lets` in dependency order.
+/// The tallest expression a statement keeps inline: a taller one is cut into temporaries, so
+/// that emitted code nests no deeper than this (a compiler, like every pass here, recurses
+/// along an expression), whatever the length of a row.
+pub const SPLIT_HEIGHT: usize = 24;
+
+/// `id` with every shared node replaced by its temporary, and every node whose inline tree would
+/// be [`SPLIT_HEIGHT`] tall bound to one too; new temporaries are appended to `lets` in
+/// dependency order.
 fn rewrite(
     p: &mut Program,
     id: NodeId,
@@ -2017,39 +2023,55 @@ fn rewrite(
     lets: &mut Vec<(Local, NodeId)>,
     temps: &mut usize,
 ) -> NodeId {
+    rewrite_tall(p, id, is_root, uses, bound, lets, temps).0
+}
+
+/// [`rewrite`], and the height of the tree it leaves inline.
+fn rewrite_tall(
+    p: &mut Program,
+    id: NodeId,
+    is_root: bool,
+    uses: &HashMap<NodeId, usize>,
+    bound: &mut HashMap<NodeId, NodeId>,
+    lets: &mut Vec<(Local, NodeId)>,
+    temps: &mut usize,
+) -> (NodeId, usize) {
     if let Some(&t) = bound.get(&id) {
-        return t;
+        return (t, 1);
     }
     let node = p.arena.node(id);
-    let rebuilt = match node {
-        Node::Const(_) | Node::Var(_) => return id,
+    let mut one = |p: &mut Program, a: NodeId| rewrite_tall(p, a, false, uses, bound, lets, temps);
+    let (rebuilt, height) = match node {
+        Node::Const(_) | Node::Var(_) => return (id, 1),
         Node::Add(a, b) | Node::Mul(a, b) | Node::Div(a, b) | Node::Atan2(a, b) => {
-            let a2 = rewrite(p, a, false, uses, bound, lets, temps);
-            let b2 = rewrite(p, b, false, uses, bound, lets, temps);
-            p.arena.raw(match node {
+            let (a2, ha) = one(p, a);
+            let (b2, hb) = one(p, b);
+            let n = p.arena.raw(match node {
                 Node::Add(..) => Node::Add(a2, b2),
                 Node::Mul(..) => Node::Mul(a2, b2),
                 Node::Div(..) => Node::Div(a2, b2),
                 _ => Node::Atan2(a2, b2),
-            })
+            });
+            (n, 1 + ha.max(hb))
         }
         Node::Neg(a) => {
-            let a2 = rewrite(p, a, false, uses, bound, lets, temps);
-            p.arena.raw(Node::Neg(a2))
+            let (a2, h) = one(p, a);
+            (p.arena.raw(Node::Neg(a2)), 1 + h)
         }
         Node::Powi(a, n) => {
-            let a2 = rewrite(p, a, false, uses, bound, lets, temps);
-            p.arena.raw(Node::Powi(a2, n))
+            let (a2, h) = one(p, a);
+            (p.arena.raw(Node::Powi(a2, n)), 1 + h)
         }
         Node::Call(f, a) => {
-            let a2 = rewrite(p, a, false, uses, bound, lets, temps);
-            p.arena.raw(Node::Call(f, a2))
+            let (a2, h) = one(p, a);
+            (p.arena.raw(Node::Call(f, a2)), 1 + h)
         }
     };
     // A negated leaf costs nothing to repeat and reads better inline.
     let trivial =
         matches!(node, Node::Neg(a) if matches!(p.arena.node(a), Node::Var(_) | Node::Const(_)));
-    if !is_root && !trivial && uses.get(&id).copied().unwrap_or(0) > 1 {
+    let shared = uses.get(&id).copied().unwrap_or(0) > 1;
+    if !is_root && !trivial && (shared || height >= SPLIT_HEIGHT) {
         let var = p.arena.new_var(format!("t{}", *temps));
         let l = Local(p.locals.len() as u32);
         p.locals.push(LocalInfo {
@@ -2061,8 +2083,9 @@ fn rewrite(
         *temps += 1;
         lets.push((l, rebuilt));
         let t = p.arena.var(var);
+        // Only a shared node is looked up again; a cut is where the tree was.
         bound.insert(id, t);
-        return t;
+        return (t, 1);
     }
-    rebuilt
+    (rebuilt, height)
 }

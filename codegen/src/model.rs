@@ -214,6 +214,62 @@ fn unusable_name(name: &str) -> Option<&'static str> {
     }
 }
 
+/// Why a model's name cannot be used: a keyword ([`unusable_name`]), a Rust primitive type, a
+/// crate root, a name of the prelude that the generated code relies on, or the emitted
+/// runtime's module (`labc_rt`): the struct would shadow it in the file it is emitted into.
+fn unusable_model_name(name: &str) -> Option<&'static str> {
+    const PRIMITIVES: &[&str] = &[
+        "f32", "f64", "bool", "char", "str", "u8", "u16", "u32", "u64", "u128", "usize", "i8",
+        "i16", "i32", "i64", "i128", "isize",
+    ];
+    const TAKEN: &[&str] = &[
+        "labc_rt",
+        "labc",
+        "core",
+        "std",
+        "alloc",
+        "libm",
+        "Option",
+        "Some",
+        "None",
+        "Result",
+        "Ok",
+        "Err",
+        "Vec",
+        "String",
+        "Box",
+        "Default",
+        "Clone",
+        "Copy",
+        "Send",
+        "Sync",
+        "Sized",
+        "Drop",
+        "Fn",
+        "FnMut",
+        "FnOnce",
+        "Iterator",
+        "IntoIterator",
+        "From",
+        "Into",
+        "AsRef",
+        "PartialEq",
+        "Eq",
+        "PartialOrd",
+        "Ord",
+        "ToString",
+    ];
+    if let Some(why) = unusable_name(name) {
+        Some(why)
+    } else if PRIMITIVES.contains(&name) {
+        Some("is a Rust primitive type")
+    } else if TAKEN.contains(&name) {
+        Some("is a name the generated code uses")
+    } else {
+        None
+    }
+}
+
 /// Checks a parsed declaration and builds the model, reporting every problem found: the
 /// sections and names, then the dynamics (lowered into the arena), then the design.
 pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
@@ -247,6 +303,15 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         krate,
     } = syntax;
     let call_site = name.span();
+    if let Some(why) = unusable_model_name(&name.to_string()) {
+        errors.push(syn::Error::new(
+            call_site,
+            format!(
+                "`{name}` {why} and cannot name a model (it becomes the name of a struct beside \
+                 the code that uses it); choose another name"
+            ),
+        ));
+    }
     let (states, inputs) = match (states, inputs) {
         (Some((sspan, states)), Some((ispan, inputs))) => {
             if states.is_empty() {
@@ -970,6 +1035,11 @@ fn lower(
                 BinOp::Add => arena.add(a, b),
                 BinOp::Sub => arena.sub(a, b),
                 BinOp::Mul => arena.mul(a, b),
+                BinOp::Div if arena.is_const(b, 0.0) => {
+                    return Err(r.span().error(
+                        "division by zero: this divisor is 0 wherever the row is evaluated",
+                    ));
+                }
                 BinOp::Div => arena.div(a, b),
             }
         }

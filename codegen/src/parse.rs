@@ -385,8 +385,22 @@ fn parse_equations(input: ParseStream, errors: &mut Errors) -> syn::Result<Vec<E
 }
 
 /// Parses an expression from a token list (Pratt parser: `+ −` < `* /` < unary `−` < `^`).
+///
+/// # Errors
+/// A syntax error, or an expression whose tree is more than [`MAX_DEPTH`] deep (nested
+/// parentheses, calls or signs, or a long chain of one operator), at the token that crosses the
+/// limit.
 pub fn parse_expr(tokens: &[TokenTree]) -> syn::Result<Ast> {
-    let mut p = ExprParser { tokens, pos: 0 };
+    parse_expr_at(tokens, 0).map(|(e, _)| e)
+}
+
+/// [`parse_expr`] of a group nested `depth` deep; the expression and the height of its tree.
+fn parse_expr_at(tokens: &[TokenTree], depth: usize) -> syn::Result<(Ast, usize)> {
+    let mut p = ExprParser {
+        tokens,
+        pos: 0,
+        depth,
+    };
     let e = p.expr(0)?;
     if let Some(t) = p.peek() {
         return Err(syn::Error::new(
@@ -400,12 +414,35 @@ pub fn parse_expr(tokens: &[TokenTree]) -> syn::Result<Ast> {
 /// Largest exponent magnitude accepted after `^`.
 pub const MAX_EXPONENT: u32 = 64;
 
+/// The deepest expression tree accepted: parentheses, calls and signs nested this deep, or a
+/// chain of this many terms of one operator (`a + b + …`, which is a tree of that height). Every
+/// pass over an expression (differentiation, simplification, lowering, emission) recurses
+/// along its tree, and this bound keeps them well inside a thread's stack.
+pub const MAX_DEPTH: usize = 1000;
+
 struct ExprParser<'a> {
     tokens: &'a [TokenTree],
     pos: usize,
+    /// How deep the group being parsed is nested.
+    depth: usize,
 }
 
 impl ExprParser<'_> {
+    /// An error at the token before `pos` when `height` passes [`MAX_DEPTH`].
+    fn check_height(&self, height: usize) -> syn::Result<()> {
+        if height > MAX_DEPTH {
+            return Err(syn::Error::new(
+                self.last_span(),
+                format!(
+                    "this expression's tree is more than {MAX_DEPTH} levels deep (nested \
+                     parentheses, calls or signs, or a chain of about {MAX_DEPTH} terms of one \
+                     operator); split it into shorter rows"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     fn peek(&self) -> Option<&TokenTree> {
         self.tokens.get(self.pos)
     }
@@ -423,8 +460,8 @@ impl ExprParser<'_> {
         }
     }
 
-    fn expr(&mut self, min_prec: u8) -> syn::Result<Ast> {
-        let mut lhs = self.unary()?;
+    fn expr(&mut self, min_prec: u8) -> syn::Result<(Ast, usize)> {
+        let (mut lhs, mut height) = self.unary()?;
         loop {
             let (op, prec) = match self.peek_op() {
                 Some('+') => (BinOp::Add, 1),
@@ -444,22 +481,28 @@ impl ExprParser<'_> {
                 break;
             }
             self.pos += 1;
-            let rhs = self.expr(prec + 1)?;
+            let (rhs, h) = self.expr(prec + 1)?;
             let span = lhs.span().to(rhs.span());
             lhs = Ast::Binary(op, Box::new(lhs), Box::new(rhs), span);
+            height = height.max(h) + 1;
+            self.check_height(self.depth + height)?;
         }
-        Ok(lhs)
+        Ok((lhs, height))
     }
 
-    fn unary(&mut self) -> syn::Result<Ast> {
+    fn unary(&mut self) -> syn::Result<(Ast, usize)> {
         if self.peek_op() == Some('-') {
             let start = self.peek().expect("peeked").span();
             self.pos += 1;
-            let inner = self.unary()?;
+            self.depth += 1;
+            self.check_height(self.depth)?;
+            let inner = self.unary();
+            self.depth -= 1;
+            let (inner, h) = inner?;
             let span = SpanRange::single(start).to(inner.span());
-            return Ok(Ast::Neg(Box::new(inner), span));
+            return Ok((Ast::Neg(Box::new(inner), span), h + 1));
         }
-        let base = self.primary()?;
+        let (base, h) = self.primary()?;
         if self.peek_op() == Some('^') {
             self.pos += 1;
             let (n, end) = self.integer_exponent()?;
@@ -471,9 +514,10 @@ impl ExprParser<'_> {
                 ));
             }
             let span = base.span().to(SpanRange::single(end));
-            return Ok(Ast::Pow(Box::new(base), n, span));
+            self.check_height(self.depth + h + 1)?;
+            return Ok((Ast::Pow(Box::new(base), n, span), h + 1));
         }
-        Ok(base)
+        Ok((base, h))
     }
 
     /// The exponent after `^`, at most [`MAX_EXPONENT`] in magnitude.
@@ -544,7 +588,7 @@ impl ExprParser<'_> {
         }
     }
 
-    fn primary(&mut self) -> syn::Result<Ast> {
+    fn primary(&mut self) -> syn::Result<(Ast, usize)> {
         let Some(tok) = self.peek().cloned() else {
             return Err(syn::Error::new(self.last_span(), "expected an expression"));
         };
@@ -555,13 +599,14 @@ impl ExprParser<'_> {
                 let value = parse_float(&text).ok_or_else(|| {
                     syn::Error::new(l.span(), format!("`{text}` is not a number"))
                 })?;
-                Ok(Ast::Num(value, SpanRange::single(l.span())))
+                Ok((Ast::Num(value, SpanRange::single(l.span())), 1))
             }
             TokenTree::Ident(id) => {
                 if let Some(TokenTree::Group(g)) = self.peek().cloned() {
                     if g.delimiter() == Delimiter::Parenthesis {
                         self.pos += 1;
-                        let args = split_args(g.stream())?;
+                        self.check_height(self.depth + 1)?;
+                        let (args, h) = split_args(g.stream(), self.depth + 1)?;
                         let span = SpanRange::single(id.span()).to(SpanRange::single(g.span()));
                         if args.is_empty() {
                             return Err(syn::Error::new(
@@ -569,17 +614,26 @@ impl ExprParser<'_> {
                                 format!("`{id}` needs an argument"),
                             ));
                         }
-                        return Ok(Ast::Call(id, args, span));
+                        return Ok((Ast::Call(id, args, span), h + 1));
                     }
                 }
-                Ok(Ast::Name(id))
+                Ok((Ast::Name(id), 1))
             }
             TokenTree::Group(g) if g.delimiter() == Delimiter::Parenthesis => {
                 let inner: Vec<TokenTree> = g.stream().into_iter().collect();
                 if inner.is_empty() {
                     return Err(syn::Error::new(g.span(), "empty parentheses"));
                 }
-                parse_expr(&inner)
+                if self.depth + 1 > MAX_DEPTH {
+                    return Err(syn::Error::new(
+                        g.span(),
+                        format!(
+                            "parentheses nested more than {MAX_DEPTH} deep; split the expression \
+                             into shorter rows"
+                        ),
+                    ));
+                }
+                parse_expr_at(&inner, self.depth + 1)
             }
             other => Err(syn::Error::new(
                 other.span(),
@@ -589,13 +643,17 @@ impl ExprParser<'_> {
     }
 }
 
-fn split_args(stream: TokenStream) -> syn::Result<Vec<Ast>> {
+/// A call's arguments, nested `depth` deep, and the height of the tallest.
+fn split_args(stream: TokenStream, depth: usize) -> syn::Result<(Vec<Ast>, usize)> {
     let mut args = Vec::new();
     let mut cur: Vec<TokenTree> = Vec::new();
+    let mut height = 0;
     for t in stream {
         if let TokenTree::Punct(p) = &t {
             if p.as_char() == ',' {
-                args.push(parse_expr(&cur)?);
+                let (a, h) = parse_expr_at(&cur, depth)?;
+                args.push(a);
+                height = height.max(h);
                 cur.clear();
                 continue;
             }
@@ -603,9 +661,11 @@ fn split_args(stream: TokenStream) -> syn::Result<Vec<Ast>> {
         cur.push(t);
     }
     if !cur.is_empty() {
-        args.push(parse_expr(&cur)?);
+        let (a, h) = parse_expr_at(&cur, depth)?;
+        args.push(a);
+        height = height.max(h);
     }
-    Ok(args)
+    Ok((args, height))
 }
 
 fn parse_int(text: &str) -> Option<i64> {

@@ -173,8 +173,11 @@ impl Nominal {
             {
                 Ok(())
             }
-            other => Err(format!(
-                "{other:?}: the numbers must be finite (radius and speed positive)"
+            Nominal::Line { speed, heading } => Err(format!(
+                "a line at speed {speed} and heading {heading}: both must be finite"
+            )),
+            Nominal::Circle { radius, speed } => Err(format!(
+                "a circle of radius {radius} at speed {speed}: both must be finite and positive"
             )),
         }
     }
@@ -402,6 +405,15 @@ impl fmt::Display for StabilityReport {
     }
 }
 
+/// The shortest sampling period analysed (s): below it the sampled design's steps lose every
+/// digit to round-off.
+pub const MIN_PERIOD: f64 = 1e-9;
+/// The longest sampling period analysed (s).
+pub const MAX_PERIOD: f64 = 1e6;
+/// The most samples of one lap of a circle that the analysis steps through (its period map
+/// composes that many steps, and Newton's method evaluates it many times).
+pub const MAX_LAP: usize = 100_000;
+
 impl ClosedLoop {
     /// The closed loop of `derived`'s controller with `settings`.
     ///
@@ -419,6 +431,12 @@ impl ClosedLoop {
     }
 
     fn with_code(derived: &Derived, code: Arc<Code>, s: &Settings) -> Result<Self, String> {
+        if !(s.period.is_finite() && (MIN_PERIOD..=MAX_PERIOD).contains(&s.period)) {
+            return Err(format!(
+                "period {:e} s: the analysis takes periods from {MIN_PERIOD:e} to {MAX_PERIOD:e} s",
+                s.period
+            ));
+        }
         fn build<S: Scalar>(code: &Arc<Code>, s: &Settings) -> Result<Interpreter<S>, String> {
             let mut i = Interpreter::with_code(
                 Arc::clone(code),
@@ -726,6 +744,11 @@ impl ClosedLoop {
         let mut best = f64::INFINITY;
         nominal.check(self.nt)?;
         let lap = nominal.samples(self.period);
+        if lap > MAX_LAP {
+            return Err(format!(
+                "one lap of the circle takes {lap} samples, more than the {MAX_LAP} the analysis steps through: give a smaller radius, a higher speed or a longer period"
+            ));
+        }
         let warmup = 40.max(2 * lap);
         // An Euler design warms up on its Euler map even when it is analysed on the flow: the
         // two steady motions differ by little, and the start from rest, far from steady, is what

@@ -153,6 +153,17 @@ pub fn derive_source(source: &str, model: Option<&str>) -> Result<Derived, EmitE
         .iter()
         .map(|b| declared_name(b).unwrap_or_else(|| "?".into()))
         .collect();
+    if let Some((k, n)) = names
+        .iter()
+        .enumerate()
+        .find(|(k, n)| *n != "?" && names[..*k].contains(n))
+    {
+        return Err(EmitError(format!(
+            "the file declares two models named `{n}` (the {} and the {} `labc_model!`): give each its own name",
+            ordinal(names.iter().position(|m| m == n).unwrap_or(0) + 1),
+            ordinal(k + 1)
+        )));
+    }
     let index = match model {
         Some(m) => names.iter().position(|n| n == m).ok_or_else(|| {
             EmitError(format!(
@@ -169,6 +180,17 @@ pub fn derive_source(source: &str, model: Option<&str>) -> Result<Derived, EmitE
         }
     };
     derive(bodies[index].clone()).map_err(|e| EmitError(located(&e)))
+}
+
+/// `1st`, `2nd`, `3rd`, `4th`, …
+fn ordinal(n: usize) -> String {
+    let suffix = match (n % 10, n % 100) {
+        (1, r) if r != 11 => "st",
+        (2, r) if r != 12 => "nd",
+        (3, r) if r != 13 => "rd",
+        _ => "th",
+    };
+    format!("{n}{suffix}")
 }
 
 fn emit_derived(d: &Derived, opts: EmitOptions) -> Result<Emitted, EmitError> {

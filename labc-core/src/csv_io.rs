@@ -83,17 +83,83 @@ impl Table {
     }
 }
 
-/// Writes bytes to `path` via a temporary sibling file and a rename.
+/// Writes bytes to `path` via a temporary sibling file and a rename: a reader sees the old file
+/// or the new one, never a part.
 ///
 /// # Errors
-/// Any I/O error, with the path.
+/// Any I/O error, with `path` (not the temporary file's).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CsvError> {
-    let tmp = path.with_extension("tmp-labc");
-    std::fs::write(&tmp, bytes).map_err(|e| CsvError(format!("{}: {e}", tmp.display())))?;
+    let shown = path.display();
+    let name = path
+        .file_name()
+        .ok_or_else(|| CsvError(format!("{shown}: not a file path")))?;
+    let tmp = path.with_file_name(format!(
+        ".{}.{}.tmp-labc",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    std::fs::write(&tmp, bytes).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        CsvError(format!("{shown}: cannot write: {e}"))
+    })?;
     std::fs::rename(&tmp, path).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        CsvError(format!("{}: {e}", path.display()))
+        CsvError(format!("{shown}: cannot write: {e}"))
     })
+}
+
+/// Replaces the content of an existing file the user owns, keeping what makes it that file: a
+/// symbolic link is written through (the link stays a link), a file with several hard links is
+/// rewritten in place (the links stay one file), and otherwise a temporary sibling takes the
+/// file's permissions (and, where allowed, its owner) before it is renamed over it. A read-only
+/// file is refused, not replaced.
+///
+/// # Errors
+/// A file that does not exist or is read-only, or any I/O error, with `path`.
+pub fn rewrite(path: &Path, bytes: &[u8]) -> Result<(), CsvError> {
+    let shown = path.display();
+    let target = std::fs::canonicalize(path)
+        .map_err(|e| CsvError(format!("{shown}: cannot rewrite: {e}")))?;
+    let meta = std::fs::metadata(&target)
+        .map_err(|e| CsvError(format!("{shown}: cannot rewrite: {e}")))?;
+    if !meta.is_file() {
+        return Err(CsvError(format!("{shown}: not a regular file")));
+    }
+    if meta.permissions().readonly() {
+        return Err(CsvError(format!(
+            "{shown}: the file is read-only; it is left as it is (write the result elsewhere, or make it writable)"
+        )));
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if meta.nlink() > 1 {
+            // Renaming would split the links: write into the file itself.
+            return std::fs::write(&target, bytes)
+                .map_err(|e| CsvError(format!("{shown}: cannot write: {e}")));
+        }
+    }
+    let name = target
+        .file_name()
+        .ok_or_else(|| CsvError(format!("{shown}: not a file path")))?;
+    let tmp = target.with_file_name(format!(
+        ".{}.{}.tmp-labc",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let fail = |e: std::io::Error| {
+        let _ = std::fs::remove_file(&tmp);
+        CsvError(format!("{shown}: cannot write: {e}"))
+    };
+    std::fs::write(&tmp, bytes).map_err(fail)?;
+    std::fs::set_permissions(&tmp, meta.permissions()).map_err(fail)?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        // Only root may give a file away; an ordinary user's file is theirs already.
+        let _ = std::os::unix::fs::chown(&tmp, Some(meta.uid()), Some(meta.gid()));
+    }
+    std::fs::rename(&tmp, &target).map_err(fail)
 }
 
 #[cfg(all(test, feature = "csv"))]

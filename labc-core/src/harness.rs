@@ -225,10 +225,37 @@ impl Trace {
 
     /// The trace as a table: `t`, plant states, `<tracked>_ref`, `<command>_cmd`, plant inputs.
     pub fn to_table(&self) -> Table {
+        // The plain names first; a derived name (`x_ref`, `v_cmd`) that one of them already
+        // takes gets one more `_` before its suffix until it is free (`speed__cmd` beside an
+        // input named `speed_cmd`).
+        let mut taken: std::collections::HashSet<String> = std::iter::once("t".to_string())
+            .chain(self.state_names.iter().cloned())
+            .chain(self.plant_input_names.iter().cloned())
+            .collect();
+        let mut derived = |n: &str, suffix: &str| {
+            let mut sep = "_".to_string();
+            loop {
+                let name = format!("{n}{sep}{suffix}");
+                if taken.insert(name.clone()) {
+                    return name;
+                }
+                sep.push('_');
+            }
+        };
+        let refs: Vec<String> = self
+            .tracked_names
+            .iter()
+            .map(|n| derived(n, "ref"))
+            .collect();
+        let cmds: Vec<String> = self
+            .command_names
+            .iter()
+            .map(|n| derived(n, "cmd"))
+            .collect();
         let mut columns = vec!["t".to_string()];
         columns.extend(self.state_names.iter().cloned());
-        columns.extend(self.tracked_names.iter().map(|n| format!("{n}_ref")));
-        columns.extend(self.command_names.iter().map(|n| format!("{n}_cmd")));
+        columns.extend(refs);
+        columns.extend(cmds);
         columns.extend(self.plant_input_names.iter().cloned());
         let rows = (0..self.time.len())
             .map(|n| {

@@ -249,6 +249,12 @@ impl Sampled {
         Ok(Sampled { names, t, columns })
     }
 
+    /// The first and the last sample time: outside them the reference is held at its end
+    /// values.
+    pub fn span(&self) -> (f64, f64) {
+        (self.t[0], self.t[self.t.len() - 1])
+    }
+
     /// Reads `t,<name>,…` columns from a CSV file with a header row (feature `csv`).
     ///
     /// # Errors
