@@ -1807,17 +1807,25 @@ impl Scenario {
     /// # Errors
     /// An I/O error, with its path.
     pub fn write(&self, results: &[RunResult], out: &Path) -> Result<(), ScenarioError> {
-        let mut files: Vec<(String, Vec<u8>)> = results
+        let summary = summary_csv(results);
+        let md = self.summary_md(results);
+        let mut files: Vec<FileWriter<'_>> = results
             .iter()
-            .map(|r| {
+            .map(|r| -> FileWriter<'_> {
                 (
                     format!("{}.csv", r.name),
-                    r.trace.to_table().to_csv_string().into_bytes(),
+                    Box::new(move |w: &mut dyn std::io::Write| r.trace.write_csv(w)),
                 )
             })
             .collect();
-        files.push(("summary.csv".into(), summary_csv(results).into_bytes()));
-        files.push(("summary.md".into(), self.summary_md(results).into_bytes()));
+        files.push((
+            "summary.csv".into(),
+            Box::new(|w: &mut dyn std::io::Write| w.write_all(summary.as_bytes())),
+        ));
+        files.push((
+            "summary.md".into(),
+            Box::new(|w: &mut dyn std::io::Write| w.write_all(md.as_bytes())),
+        ));
         write_folder(out, &files).map_err(ScenarioError)
     }
 
@@ -2376,13 +2384,20 @@ fn locate_error(text: &str) -> Option<String> {
     None
 }
 
-/// Writes `files` (name, content) into the folder `out`, all or nothing: they are written into
+/// One file of [`write_folder`]: its name, and what writes its content (a trace is streamed,
+/// not copied into memory).
+pub type FileWriter<'a> = (
+    String,
+    Box<dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()> + 'a>,
+);
+
+/// Writes `files` (name, what writes the content) into the folder `out`, all or nothing: they are written into
 /// a staging folder beside `out` first, then moved into place (the staging folder becomes `out`
 /// when there is none). An error names `out` or the file, never the staging folder.
 ///
 /// # Errors
 /// `out` exists and is not a folder, or an I/O error.
-pub fn write_folder(out: &Path, files: &[(String, Vec<u8>)]) -> Result<(), String> {
+pub fn write_folder(out: &Path, files: &[FileWriter<'_>]) -> Result<(), String> {
     let shown = out.display();
     if out.exists() && !out.is_dir() {
         return Err(format!("{shown}: exists and is not a folder"));
@@ -2400,9 +2415,11 @@ pub fn write_folder(out: &Path, files: &[(String, Vec<u8>)]) -> Result<(), Strin
     let _ = std::fs::remove_dir_all(&stage);
     let staged = (|| -> Result<(), String> {
         std::fs::create_dir(&stage).map_err(|e| format!("{shown}: cannot write: {e}"))?;
-        for (name, bytes) in files {
-            std::fs::write(stage.join(name), bytes)
-                .map_err(|e| format!("{}: cannot write: {e}", out.join(name).display()))?;
+        for (name, write) in files {
+            let fail =
+                |e: std::io::Error| format!("{}: cannot write: {e}", out.join(name).display());
+            let mut file = std::fs::File::create(stage.join(name)).map_err(fail)?;
+            write(&mut file).map_err(fail)?;
         }
         Ok(())
     })();

@@ -225,6 +225,40 @@ impl Trace {
 
     /// The trace as a table: `t`, plant states, `<tracked>_ref`, `<command>_cmd`, plant inputs.
     pub fn to_table(&self) -> Table {
+        let columns = self.columns();
+        let rows = (0..self.time.len()).map(|n| self.row(n)).collect();
+        Table { columns, rows }
+    }
+
+    /// Sample `n` as a row of [`Trace::to_table`].
+    fn row(&self, n: usize) -> Vec<f64> {
+        let mut r = vec![self.time[n]];
+        r.extend(&self.states[n]);
+        r.extend(&self.reference[n]);
+        r.extend(&self.commands[n]);
+        r.extend(&self.applied[n]);
+        r
+    }
+
+    /// [`Trace::to_table`]'s CSV text (as [`Table::to_csv_string`] writes it), written to `out`
+    /// a row at a time: no copy of the trace is made.
+    ///
+    /// # Errors
+    /// An I/O error of `out`.
+    #[cfg(feature = "csv")]
+    pub fn write_csv(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
+        let mut w = csv::Writer::from_writer(std::io::BufWriter::new(out));
+        let io = |e: csv::Error| std::io::Error::other(e.to_string());
+        w.write_record(self.columns()).map_err(io)?;
+        for n in 0..self.time.len() {
+            w.write_record(self.row(n).iter().map(|v| format!("{v:?}")))
+                .map_err(io)?;
+        }
+        w.flush()
+    }
+
+    /// The column names of [`Trace::to_table`].
+    fn columns(&self) -> Vec<String> {
         // The plain names first; a derived name (`x_ref`, `v_cmd`) that one of them already
         // takes gets one more `_` before its suffix until it is free (`speed__cmd` beside an
         // input named `speed_cmd`).
@@ -257,17 +291,7 @@ impl Trace {
         columns.extend(refs);
         columns.extend(cmds);
         columns.extend(self.plant_input_names.iter().cloned());
-        let rows = (0..self.time.len())
-            .map(|n| {
-                let mut r = vec![self.time[n]];
-                r.extend(&self.states[n]);
-                r.extend(&self.reference[n]);
-                r.extend(&self.commands[n]);
-                r.extend(&self.applied[n]);
-                r
-            })
-            .collect();
-        Table { columns, rows }
+        columns
     }
 }
 
