@@ -831,6 +831,7 @@ fn non_finite_loops_and_extreme_periods_end_with_an_error_not_a_hang() {
 
 #[test]
 fn deep_expressions_are_refused_at_their_token_and_long_rows_derive_into_shallow_code() {
+    // Refused: nesting and operator chains past 1000 levels (a sum is balanced, not a chain).
     let dir = temp_dir("deep");
     let deep = [
         (
@@ -841,13 +842,7 @@ fn deep_expressions_are_refused_at_their_token_and_long_rows_derive_into_shallow
             "calls",
             format!("{}theta{}", "sin(".repeat(5000), ")".repeat(5000)),
         ),
-        (
-            "sum",
-            (0..20_000)
-                .map(|k| format!("{}.0 * theta", k % 7 + 1))
-                .collect::<Vec<_>>()
-                .join(" + "),
-        ),
+        ("product", vec!["cos(theta)"; 2000].join(" * ")),
     ];
     for (tag, extra) in &deep {
         let file = dir.join(format!("{tag}.rs"));
@@ -877,12 +872,14 @@ fn deep_expressions_are_refused_at_their_token_and_long_rows_derive_into_shallow
             "calls",
             format!("{}theta{}", "sin(".repeat(990), ")".repeat(990)),
         ),
+        ("product", vec!["cos(theta)"; 990].join(" * ")),
+        // A sum of any length is built balanced: 10,000 distinct terms.
         (
             "sum",
-            (0..990)
-                .map(|k| format!("{}.0 * theta^{}", k % 7 + 1, k % 5 + 1))
+            (0..10_000)
+                .map(|k| format!("{:.3} * sin({}.0 * theta)", (k + 1) as f64 * 1e-3, k + 1))
                 .collect::<Vec<_>>()
-                .join(" + "),
+                .join(" - "),
         ),
     ];
     for (tag, extra) in &within {

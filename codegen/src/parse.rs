@@ -415,7 +415,8 @@ fn parse_expr_at(tokens: &[TokenTree], depth: usize) -> syn::Result<(Ast, usize)
 pub const MAX_EXPONENT: u32 = 64;
 
 /// The deepest expression tree accepted: parentheses, calls and signs nested this deep, or a
-/// chain of this many terms of one operator (`a + b + …`, which is a tree of that height). Every
+/// chain of this many products or quotients (`a * b * …`, a tree of that height; a long sum is
+/// built balanced, see [`BALANCE_FROM`]). Every
 /// pass over an expression (differentiation, simplification, lowering, emission) recurses
 /// along its tree, and this bound keeps them well inside a thread's stack.
 pub const MAX_DEPTH: usize = 1000;
@@ -435,8 +436,8 @@ impl ExprParser<'_> {
                 self.last_span(),
                 format!(
                     "this expression's tree is more than {MAX_DEPTH} levels deep (nested \
-                     parentheses, calls or signs, or a chain of about {MAX_DEPTH} terms of one \
-                     operator); split it into shorter rows"
+                     parentheses, calls or signs, or a chain of about {MAX_DEPTH} products or \
+                     quotients); split it into shorter rows"
                 ),
             ));
         }
@@ -462,6 +463,8 @@ impl ExprParser<'_> {
 
     fn expr(&mut self, min_prec: u8) -> syn::Result<(Ast, usize)> {
         let (mut lhs, mut height) = self.unary()?;
+        // The terms of a sum after the first, with their signs: a long sum is built balanced.
+        let mut terms: Vec<(BinOp, Ast, usize)> = Vec::new();
         loop {
             let (op, prec) = match self.peek_op() {
                 Some('+') => (BinOp::Add, 1),
@@ -482,12 +485,30 @@ impl ExprParser<'_> {
             }
             self.pos += 1;
             let (rhs, h) = self.expr(prec + 1)?;
+            if prec == 1 {
+                // After a `+` or `−` every `*` and `/` belongs to a term (`expr(2)` takes them).
+                terms.push((op, rhs, h));
+                continue;
+            }
             let span = lhs.span().to(rhs.span());
             lhs = Ast::Binary(op, Box::new(lhs), Box::new(rhs), span);
             height = height.max(h) + 1;
             self.check_height(self.depth + height)?;
         }
-        Ok((lhs, height))
+        if terms.len() + 1 < BALANCE_FROM {
+            for (op, rhs, h) in terms {
+                let span = lhs.span().to(rhs.span());
+                lhs = Ast::Binary(op, Box::new(lhs), Box::new(rhs), span);
+                height = height.max(h) + 1;
+                self.check_height(self.depth + height)?;
+            }
+            return Ok((lhs, height));
+        }
+        let mut all = vec![(BinOp::Add, lhs, height)];
+        all.extend(terms);
+        let (sum, height) = balanced_sum(all);
+        self.check_height(self.depth + height)?;
+        Ok((sum, height))
     }
 
     fn unary(&mut self) -> syn::Result<(Ast, usize)> {
@@ -643,6 +664,52 @@ impl ExprParser<'_> {
     }
 }
 
+/// Sums of this many terms or more are built as a balanced tree (`(a + b) + (c + d)`), shorter
+/// ones left to right as written: a row of 10,000 terms is then a tree about 14 levels deep,
+/// not 10,000, for every pass that recurses along it.
+pub const BALANCE_FROM: usize = 64;
+
+/// The signed terms `(±, term, height)` (the first `+`) as a balanced tree, and its height. A
+/// half that starts with `−` is subtracted with its signs flipped: `L + (−c + d)` is
+/// `L − (c − d)`, the same sum.
+fn balanced_sum(mut terms: Vec<(BinOp, Ast, usize)>) -> (Ast, usize) {
+    if terms.len() == 1 {
+        let (op, t, h) = terms.pop().expect("one term");
+        return match op {
+            BinOp::Sub => {
+                let span = t.span();
+                (Ast::Neg(Box::new(t), span), h + 1)
+            }
+            _ => (t, h),
+        };
+    }
+    let right = terms.split_off(terms.len() / 2);
+    let (l, hl) = balanced_sum(terms);
+    let (op, right) = match right[0].0 {
+        BinOp::Sub => (
+            BinOp::Sub,
+            right
+                .into_iter()
+                .map(|(o, t, h)| {
+                    let flipped = if o == BinOp::Sub {
+                        BinOp::Add
+                    } else {
+                        BinOp::Sub
+                    };
+                    (flipped, t, h)
+                })
+                .collect(),
+        ),
+        _ => (BinOp::Add, right),
+    };
+    let (r, hr) = balanced_sum(right);
+    let span = l.span().to(r.span());
+    (
+        Ast::Binary(op, Box::new(l), Box::new(r), span),
+        1 + hl.max(hr),
+    )
+}
+
 /// A call's arguments, nested `depth` deep, and the height of the tallest.
 fn split_args(stream: TokenStream, depth: usize) -> syn::Result<(Vec<Ast>, usize)> {
     let mut args = Vec::new();
@@ -722,6 +789,52 @@ mod tests {
             show(&parse(quote!(atan2(y, x + 1.5)))),
             "atan2(y,(x Add 1.5))"
         );
+    }
+
+    /// The value of a parsed expression of numbers, `+`, `−` and unary minus.
+    fn value(a: &Ast) -> f64 {
+        match a {
+            Ast::Num(v, _) => *v,
+            Ast::Neg(e, _) => -value(e),
+            Ast::Binary(BinOp::Add, l, r, _) => value(l) + value(r),
+            Ast::Binary(BinOp::Sub, l, r, _) => value(l) - value(r),
+            other => panic!("not a sum: {}", show(other)),
+        }
+    }
+
+    fn height(a: &Ast) -> usize {
+        match a {
+            Ast::Neg(e, _) => 1 + height(e),
+            Ast::Binary(_, l, r, _) => 1 + height(l).max(height(r)),
+            _ => 1,
+        }
+    }
+
+    #[test]
+    fn long_sums_are_balanced_with_their_signs_kept() {
+        // Terms 1, 2, 4, … with every third subtracted: exact in binary, whatever the grouping.
+        for n in [BALANCE_FROM - 1, BALANCE_FROM, 100, 1001, 5000] {
+            let mut text = String::from("1.0");
+            let mut want = 1.0;
+            for k in 1..n {
+                let t = (k % 40) as f64;
+                let minus = k % 3 == 0;
+                text.push_str(&format!(" {} {t:.1}", if minus { '-' } else { '+' }));
+                want += if minus { -t } else { t };
+            }
+            let ts: TokenStream = text.parse().unwrap();
+            let a = parse(ts);
+            assert_eq!(value(&a), want, "{n} terms");
+            let h = height(&a);
+            if n < BALANCE_FROM {
+                assert_eq!(h, n, "{n} terms are folded left to right");
+            } else {
+                assert!(
+                    h <= 2 + (n as f64).log2().ceil() as usize,
+                    "{n} terms: height {h}"
+                );
+            }
+        }
     }
 
     #[test]
