@@ -1830,12 +1830,39 @@ impl Scenario {
     }
 
     /// Runs the scenario and writes `<controller>.csv`, `summary.csv` and `summary.md` to `out`.
+    /// Each controller's trace is written as soon as its run ends and then dropped (the results'
+    /// traces keep their names, not their samples), so a long run holds one trace at a time.
     ///
     /// # Errors
     /// A failing run (nothing is written then) or an I/O error.
     pub fn run_and_write(&mut self, out: &Path) -> Result<Vec<RunResult>, ScenarioError> {
-        let results = self.run()?;
-        self.write(&results, out)?;
+        let mut stage = Staging::new(out).map_err(ScenarioError)?;
+        let mut results = Vec::new();
+        for i in 0..self.controllers.len() {
+            let mut r = self.run_one(i)?;
+            stage
+                .add(&format!("{}.csv", r.name), |w| r.trace.write_csv(w))
+                .map_err(ScenarioError)?;
+            let t = &mut r.trace;
+            t.time = Vec::new();
+            t.states = Vec::new();
+            t.reference = Vec::new();
+            t.commands = Vec::new();
+            t.applied = Vec::new();
+            t.saturated = Vec::new();
+            t.clamped = Vec::new();
+            t.step_seconds = Vec::new();
+            results.push(r);
+        }
+        let summary = summary_csv(&results);
+        stage
+            .add("summary.csv", |w| w.write_all(summary.as_bytes()))
+            .map_err(ScenarioError)?;
+        let md = self.summary_md(&results);
+        stage
+            .add("summary.md", |w| w.write_all(md.as_bytes()))
+            .map_err(ScenarioError)?;
+        stage.commit().map_err(ScenarioError)?;
         Ok(results)
     }
 
@@ -2391,49 +2418,88 @@ pub type FileWriter<'a> = (
     Box<dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()> + 'a>,
 );
 
-/// Writes `files` (name, what writes the content) into the folder `out`, all or nothing: they are written into
-/// a staging folder beside `out` first, then moved into place (the staging folder becomes `out`
-/// when there is none). An error names `out` or the file, never the staging folder.
+/// Writes `files` (name, what writes the content) into the folder `out`, all or nothing
+/// ([`Staging`]).
 ///
 /// # Errors
 /// `out` exists and is not a folder, or an I/O error.
 pub fn write_folder(out: &Path, files: &[FileWriter<'_>]) -> Result<(), String> {
-    let shown = out.display();
-    if out.exists() && !out.is_dir() {
-        return Err(format!("{shown}: exists and is not a folder"));
+    let mut stage = Staging::new(out)?;
+    for (name, write) in files {
+        stage.add(name, |w| write(w))?;
     }
-    let parent = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&parent)
-        .map_err(|e| format!("{}: cannot create the folder: {e}", parent.display()))?;
-    let leaf = out
-        .file_name()
-        .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
-    let stage = parent.join(format!(".{leaf}.labc-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&stage);
-    let staged = (|| -> Result<(), String> {
-        std::fs::create_dir(&stage).map_err(|e| format!("{shown}: cannot write: {e}"))?;
-        for (name, write) in files {
-            let fail =
-                |e: std::io::Error| format!("{}: cannot write: {e}", out.join(name).display());
-            let mut file = std::fs::File::create(stage.join(name)).map_err(fail)?;
-            write(&mut file).map_err(fail)?;
+    stage.commit()
+}
+
+/// Files on their way into the folder `out`, all or nothing: they are written into a staging
+/// folder beside `out`, then moved into place by [`Staging::commit`] (the staging folder becomes
+/// `out` when there is none); dropped without a commit, nothing of them is left. An error names
+/// `out` or the file, never the staging folder.
+pub struct Staging {
+    out: PathBuf,
+    stage: PathBuf,
+    names: Vec<String>,
+}
+
+impl Staging {
+    /// An empty staging folder for `out`.
+    ///
+    /// # Errors
+    /// `out` exists and is not a folder, or an I/O error.
+    pub fn new(out: &Path) -> Result<Self, String> {
+        let shown = out.display();
+        if out.exists() && !out.is_dir() {
+            return Err(format!("{shown}: exists and is not a folder"));
         }
-        Ok(())
-    })();
-    if let Err(e) = staged {
+        let parent = match out.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        std::fs::create_dir_all(&parent)
+            .map_err(|e| format!("{}: cannot create the folder: {e}", parent.display()))?;
+        let leaf = out
+            .file_name()
+            .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
+        let stage = parent.join(format!(".{leaf}.labc-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&stage);
-        return Err(e);
+        std::fs::create_dir(&stage).map_err(|e| format!("{shown}: cannot write: {e}"))?;
+        Ok(Staging {
+            out: out.to_path_buf(),
+            stage,
+            names: Vec::new(),
+        })
     }
-    if !out.exists() && std::fs::rename(&stage, out).is_ok() {
-        return Ok(());
+
+    /// Writes file `name` of the folder through `write`.
+    ///
+    /// # Errors
+    /// An I/O error, naming the file in `out`.
+    pub fn add(
+        &mut self,
+        name: &str,
+        write: impl FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>,
+    ) -> Result<(), String> {
+        let fail =
+            |e: std::io::Error| format!("{}: cannot write: {e}", self.out.join(name).display());
+        let mut file = std::fs::File::create(self.stage.join(name)).map_err(fail)?;
+        write(&mut file).map_err(fail)?;
+        self.names.push(name.to_string());
+        Ok(())
     }
-    let moved = (|| -> Result<(), String> {
-        std::fs::create_dir_all(out).map_err(|e| format!("{shown}: cannot create: {e}"))?;
-        // Every target must be free to take a file before any is replaced.
-        for (name, _) in files {
+
+    /// Moves every file into `out`: checked first that each can go there, so that a blocked
+    /// path replaces nothing.
+    ///
+    /// # Errors
+    /// A target that is a folder, or an I/O error.
+    pub fn commit(self) -> Result<(), String> {
+        let out = &self.out;
+        if !out.exists() && std::fs::rename(&self.stage, out).is_ok() {
+            return Ok(());
+        }
+        std::fs::create_dir_all(out)
+            .map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
+        for name in &self.names {
             let target = out.join(name);
             if target.is_dir() {
                 return Err(format!(
@@ -2442,14 +2508,18 @@ pub fn write_folder(out: &Path, files: &[FileWriter<'_>]) -> Result<(), String> 
                 ));
             }
         }
-        for (name, _) in files {
-            std::fs::rename(stage.join(name), out.join(name))
+        for name in &self.names {
+            std::fs::rename(self.stage.join(name), out.join(name))
                 .map_err(|e| format!("{}: cannot write: {e}", out.join(name).display()))?;
         }
         Ok(())
-    })();
-    let _ = std::fs::remove_dir_all(&stage);
-    moved
+    }
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.stage);
+    }
 }
 
 /// The largest initial state a file may give: beyond it a run's squared errors overflow, and
