@@ -378,7 +378,12 @@ fn outcome(seed: u64, rule: Rule, mixed: bool) -> Result<Run, String> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    // A fixed stream of 64 plants, so that the gate is the same on every run; other streams
+    // are tried with `PROPTEST_RNG_SEED=<n> cargo test --test random_plants`.
+    #![proptest_config(ProptestConfig {
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x1ab0_0020),
+        ..ProptestConfig::with_cases(64)
+    })]
     #[test]
     fn random_plants_derive_and_hold_their_identities_or_are_rejected(seed in any::<u64>()) {
         for rule in [Rule::Euler, Rule::Trapezoidal, Rule::Continuous] {
@@ -543,10 +548,11 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
 /// to the start's residual, and the identities hold only because it polishes past it.
 #[test]
 fn a_numeric_block_started_far_off_still_holds_its_row_to_round_off() {
-    let seed = 13456231370351614316;
-    for mixed in [false, true] {
-        for rule in [Rule::Euler, Rule::Trapezoidal, Rule::Continuous] {
-            let _ = outcome(seed, rule, mixed);
+    for seed in [13456231370351614316u64] {
+        for mixed in [false, true] {
+            for rule in [Rule::Euler, Rule::Trapezoidal, Rule::Continuous] {
+                let _ = outcome(seed, rule, mixed);
+            }
         }
     }
 }

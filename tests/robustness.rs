@@ -134,7 +134,11 @@ fn robot_exactly_on_a_stationary_reference_gets_a_finite_command() {
 mod fuzz;
 
 proptest::proptest! {
-    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+    // A fixed stream of cases (the same gate on every run); `examples/fuzz.rs` explores more.
+    #![proptest_config(proptest::prelude::ProptestConfig {
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0xf022),
+        ..proptest::prelude::ProptestConfig::with_cases(256)
+    })]
     /// Random expressions up to 1500 deep (past the parser's limit of 1000) and random tokens:
     /// a clear error or a controller with finite commands, on the stack a compiler has.
     #[test]
