@@ -378,8 +378,8 @@ fn outcome(seed: u64, rule: Rule, mixed: bool) -> Result<Run, String> {
 }
 
 proptest! {
-    // A fixed stream of 64 plants, so that the gate is the same on every run; other streams
-    // are tried with `PROPTEST_RNG_SEED=<n> cargo test --test random_plants`.
+    // A fixed stream of 64 plants, so that the gate is the same on every run (change the seed
+    // to explore others; a random stream finds the open cases listed for issue 20).
     #![proptest_config(ProptestConfig {
         rng_seed: proptest::test_runner::RngSeed::Fixed(0x1ab0_0020),
         ..ProptestConfig::with_cases(64)
