@@ -271,24 +271,7 @@ pub fn write_if_changed(path: &Path, text: &str) -> Result<bool, EmitError> {
     if std::fs::read_to_string(path).is_ok_and(|old| old == text) {
         return Ok(false);
     }
-    let shown = path.display();
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let file = path
-        .file_name()
-        .ok_or_else(|| EmitError(format!("{shown}: not a file path")))?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        file.to_string_lossy(),
-        std::process::id()
-    ));
-    std::fs::write(&tmp, text).map_err(|e| EmitError(format!("{shown}: cannot write: {e}")))?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        EmitError(format!("{shown}: cannot write: {e}"))
-    })?;
+    labc_core::csv_io::write_atomic(path, text.as_bytes()).map_err(|e| EmitError(e.0))?;
     Ok(true)
 }
 

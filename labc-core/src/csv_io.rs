@@ -83,6 +83,18 @@ impl Table {
     }
 }
 
+/// The temporary file beside `path` that [`write_atomic`] and [`rewrite`] write first.
+fn temp_sibling(path: &Path) -> Result<std::path::PathBuf, CsvError> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| CsvError(format!("{}: not a file path", path.display())))?;
+    Ok(path.with_file_name(format!(
+        ".{}.{}.tmp-labc",
+        name.to_string_lossy(),
+        std::process::id()
+    )))
+}
+
 /// Writes bytes to `path` via a temporary sibling file and a rename: a reader sees the old file
 /// or the new one, never a part.
 ///
@@ -90,14 +102,7 @@ impl Table {
 /// Any I/O error, with `path` (not the temporary file's).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CsvError> {
     let shown = path.display();
-    let name = path
-        .file_name()
-        .ok_or_else(|| CsvError(format!("{shown}: not a file path")))?;
-    let tmp = path.with_file_name(format!(
-        ".{}.{}.tmp-labc",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let tmp = temp_sibling(path)?;
     std::fs::write(&tmp, bytes).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
         CsvError(format!("{shown}: cannot write: {e}"))
@@ -139,14 +144,7 @@ pub fn rewrite(path: &Path, bytes: &[u8]) -> Result<(), CsvError> {
                 .map_err(|e| CsvError(format!("{shown}: cannot write: {e}")));
         }
     }
-    let name = target
-        .file_name()
-        .ok_or_else(|| CsvError(format!("{shown}: not a file path")))?;
-    let tmp = target.with_file_name(format!(
-        ".{}.{}.tmp-labc",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+    let tmp = temp_sibling(&target)?;
     let fail = |e: std::io::Error| {
         let _ = std::fs::remove_file(&tmp);
         CsvError(format!("{shown}: cannot write: {e}"))
