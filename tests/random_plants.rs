@@ -223,12 +223,15 @@ fn check_identities(d: &Derived, seed: u64, rule: Rule) -> Run {
             Ok(u) => u,
             Err(e) => {
                 let e = e.to_string();
-                // A vanishing pivot, a target outside a function's range or a numeric block
-                // with no solution near this random state: a clear error, never a command.
+                // A vanishing pivot, a target outside a function's range, a numeric block
+                // with no solution near this random state, or a command beyond f64 (a decided
+                // reference of 60 inside an `exp`, remembered into the next step): a clear error,
+                // never a command.
                 assert!(
                     e.contains("singular")
                         || e.contains("no exact solution")
-                        || e.contains("did not converge"),
+                        || e.contains("did not converge")
+                        || e.contains("is not finite"),
                     "{e}"
                 );
                 continue;
@@ -293,6 +296,7 @@ fn check_identities(d: &Derived, seed: u64, rule: Rule) -> Run {
                 for &row in &block.rows {
                     let tracked = design.tracked.iter().position(|&tr| tr == row);
                     let rate = model.arena.eval(model.rhs[row], &vals);
+                    let mut noise = roundoff(model, model.rhs[row], &vals);
                     let k = gain(row);
                     let (got, want) = match (rule, tracked) {
                         (Rule::Euler, Some(pos)) => {
@@ -314,6 +318,7 @@ fn check_identities(d: &Derived, seed: u64, rule: Rule) -> Run {
                                 }
                             };
                             let before = model.arena.eval(model.rhs[row], &present);
+                            noise += roundoff(model, model.rhs[row], &present);
                             (rate, 2.0 * (rn - k * (rc - x[row]) - x[row]) / t - before)
                         }
                         (Rule::Continuous, Some(pos)) => {
@@ -327,8 +332,11 @@ fn check_identities(d: &Derived, seed: u64, rule: Rule) -> Run {
                             (rate, d + k * (zr - x[row]))
                         }
                     };
+                    if rule == Rule::Euler {
+                        noise *= t;
+                    }
                     assert!(
-                        (got - want).abs() <= 1e-8 * (1.0 + want.abs()),
+                        (got - want).abs() <= 1e-8 * (1.0 + want.abs()) + noise,
                         "step {n}, row der({}): {got} vs {want}",
                         model.states[row]
                     );
@@ -350,6 +358,29 @@ fn check_identities(d: &Derived, seed: u64, rule: Rule) -> Run {
         clamped,
         combined: plan.inputs.is_some(),
     }
+}
+
+/// How far round-off alone can move the row `rhs` evaluated at `vals`: about 1e4 ulps of each
+/// variable's share `|∂rhs/∂v · v|` (by a relative difference of 1e-6), summed. At ordinary states
+/// this is far below the identities' tolerance; where a decision is huge (a reference of 60 inside
+/// an `exp`, terms of 1e26 that cancel to a rate of 1) it is what the rate can be trusted to.
+fn roundoff(
+    model: &labc::codegen::model::Model,
+    rhs: labc::codegen::expr::NodeId,
+    vals: &[f64],
+) -> f64 {
+    let base = model.arena.eval(rhs, vals);
+    let mut shifted = vals.to_vec();
+    let mut share = 0.0;
+    for i in 0..vals.len() {
+        if vals[i] == 0.0 {
+            continue;
+        }
+        shifted[i] = vals[i] * (1.0 + 1e-6);
+        share += (model.arena.eval(rhs, &shifted) - base).abs() / 1e-6;
+        shifted[i] = vals[i];
+    }
+    1e-12 * share
 }
 
 /// What [`check_identities`] saw.
@@ -545,10 +576,13 @@ fn random_cascades_contract_at_exactly_their_gain_when_predictive() {
 }
 
 /// A plant whose numeric block starts far from its solution: the solver's tolerance is relative
-/// to the start's residual, and the identities hold only because it polishes past it.
+/// to the start's residual, and the identities hold only because it polishes past it
+/// (13456231370351614316); and one whose decisions reach 1e26 at a random state, terms that
+/// cancel to a rate of 1, where a row holds only to the round-off of its terms
+/// (15116804305612425139).
 #[test]
 fn a_numeric_block_started_far_off_still_holds_its_row_to_round_off() {
-    for seed in [13456231370351614316u64] {
+    for seed in [13456231370351614316u64, 15116804305612425139] {
         for mixed in [false, true] {
             for rule in [Rule::Euler, Rule::Trapezoidal, Rule::Continuous] {
                 let _ = outcome(seed, rule, mixed);
