@@ -1,5 +1,6 @@
-//! Emits every controller of labc-models with `--no-std`, in f64 and f32, into `OUT_DIR`, and a
-//! `modules.rs` that declares them (`double::pioneer_kinematic` (f64), `single::pioneer_kinematic` (f32), …).
+//! Emits every controller of labc-models, the root tests and the examples with `--no-std`, in f64
+//! and f32, into `OUT_DIR`, and a `modules.rs` that declares them (`double::pioneer_kinematic`
+//! (f64), `single::pioneer_kinematic` (f32), `double::tests_first_sample_trailer`, …).
 
 use labc_codegen::standalone::module_name;
 use labc_codegen::{emit, EmitOptions, Float};
@@ -8,15 +9,29 @@ use std::path::PathBuf;
 
 fn main() {
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap());
-    let models = manifest.join("../../labc-models/src");
+    let root = manifest.join("../..");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap());
-    let mut files: Vec<PathBuf> = std::fs::read_dir(&models)
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|x| x == "rs"))
-        .collect();
-    files.sort();
+    // (file, prefix of its modules): labc-models by model name alone, the plants of the root
+    // tests and the examples by `<dir>_<file>_<model>` (as `labc-emitted-check` names them).
+    let mut files: Vec<(PathBuf, String)> = Vec::new();
+    for dir in ["labc-models/src", "tests", "examples"] {
+        let mut here: Vec<PathBuf> = std::fs::read_dir(root.join(dir))
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.extension().is_some_and(|x| x == "rs"))
+            .collect();
+        here.sort();
+        for path in here {
+            let prefix = if dir == "labc-models/src" {
+                String::new()
+            } else {
+                let stem = path.file_stem().unwrap().to_string_lossy();
+                format!("{dir}_{stem}_")
+            };
+            files.push((path, prefix));
+        }
+    }
     let mut decls = String::new();
     for (float, module) in [(Float::F64, "double"), (Float::F32, "single")] {
         writeln!(
@@ -25,7 +40,7 @@ fn main() {
             float.name()
         )
         .unwrap();
-        for path in &files {
+        for (path, prefix) in &files {
             println!("cargo:rerun-if-changed={}", path.display());
             let text = std::fs::read_to_string(path).unwrap();
             for body in labc_codegen::find_models(&text).unwrap() {
@@ -39,13 +54,14 @@ fn main() {
                     no_std: true,
                 };
                 let e = emit(&text, Some(&name), opts).unwrap();
-                let file = out.join(format!("{}_{module}.rs", module_name(&name)));
+                let snake = format!("{prefix}{}", module_name(&name));
+                let file = out.join(format!("{snake}_{module}.rs"));
                 std::fs::write(&file, e.source).unwrap();
                 writeln!(
                     decls,
                     "    #[path = {:?}]\n    pub mod {};",
                     file.display().to_string(),
-                    module_name(&name)
+                    snake
                 )
                 .unwrap();
             }

@@ -3,8 +3,9 @@
 //!
 //! - labc-models: the golden files (`tests/golden`, std f64), std f32 emitted here, and the
 //!   `no_std` f64 and f32 builds of `labc-emitted-nostd`;
-//! - every model with a controller in the root tests and the examples: std f64 emitted here
-//!   (plants declared outside labc-models, round-tripped).
+//! - every model with a controller in the root tests and the examples: std f64 emitted here and
+//!   the `no_std` f64 build of `labc-emitted-nostd` (plants declared outside labc-models,
+//!   round-tripped).
 
 use labc_codegen::standalone::module_name;
 use labc_codegen::{emit, EmitOptions, Float};
@@ -68,14 +69,14 @@ fn main() {
         .collect();
     files.extend(sources(&root, "tests").into_iter().map(|p| (p, false)));
     files.extend(sources(&root, "examples").into_iter().map(|p| (p, false)));
-    for (f, (path, from_models)) in files.iter().enumerate() {
-        println!("cargo:rerun-if-changed={}", path.display());
-        let text = std::fs::read_to_string(path).unwrap();
+    for (f, (file, from_models)) in files.iter().enumerate() {
+        println!("cargo:rerun-if-changed={}", file.display());
+        let text = std::fs::read_to_string(file).unwrap();
         let bodies = labc_codegen::find_models(&text).unwrap();
         if bodies.is_empty() {
             continue;
         }
-        let shown = path.strip_prefix(&root).unwrap().display().to_string();
+        let shown = file.strip_prefix(&root).unwrap().display().to_string();
         let by_macro = format_ident!("m{f}");
         let macros: Vec<_> = bodies
             .iter()
@@ -136,6 +137,15 @@ fn main() {
                     variant: "no_std f32",
                 });
             } else {
+                // `labc-emitted-nostd` names the plants of the tests and the examples
+                // `<dir>_<file>_<model>`.
+                let dir = if shown.starts_with("tests") {
+                    "tests"
+                } else {
+                    "examples"
+                };
+                let stem = file.file_stem().unwrap().to_string_lossy();
+                let nostd = format!("{dir}_{stem}_{snake}");
                 let module = format!("m{f}_{snake}");
                 let path = declare(
                     &mut decls,
@@ -149,6 +159,12 @@ fn main() {
                     path,
                     float: Float::F64,
                     variant: "std f64",
+                });
+                let s = format_ident!("{nostd}");
+                pairs.push(Pair {
+                    path: quote!(labc_emitted_nostd::double::#s),
+                    float: Float::F64,
+                    variant: "no_std f64",
                 });
             }
             let m = &d.model;

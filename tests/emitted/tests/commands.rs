@@ -7,8 +7,9 @@
 //!   terms).
 //! - labc-models in f32: driving the plant itself, the tracking cost (45) within 1 % of the f64
 //!   controller's.
-//! - The plants declared in the root tests and the examples (round trip: declare, emit, compile):
-//!   on random states and references, the same commands to 1e-9 and the same failures.
+//! - The plants declared in the root tests and the examples (round trip: declare, emit, compile),
+//!   std and `no_std` in f64: on random states and references, the same commands to 1e-9 and the
+//!   same failures.
 
 use labc::core::harness::{simulate, SimConfig};
 use labc::core::metrics;
