@@ -351,6 +351,13 @@ fn a_sacrificed_sway_decided_through_a_pivot_zero_at_rest_becomes_internal() {
         text.contains("structure: v: internal (deciding it needs the pivot of row der(v), which vanishes at rest"),
         "{text}"
     );
+    // Both structures considered, each screened, the chosen one marked.
+    for line in [
+        "structure: considered the declared structure: from the zero state it stops: the pivot of row der(v) vanishes; from rest away from the origin it stops: the pivot of row der(v) vanishes; it commands at 20 of 20 random states\n",
+        "structure: considered with v internal: from the zero state it commands; from rest away from the origin it commands; it commands at 20 of 20 random states (chosen)\n",
+    ] {
+        assert!(text.contains(line), "missing {line:?} in\n{text}");
+    }
     assert!(labc::codegen::rest::rest_warnings(&d, None).is_empty());
     // From rest, on a line at 1 m/s and on a circle of 30 m at 1 m/s, started on them and 0.5 m
     // off: the ship commands from its first sample and converges on its Euler model (the gains
@@ -576,6 +583,7 @@ const STARTS: [[f64; 3]; 2] = [[0.0, 0.0, 0.0], [0.0, -0.5, 0.0]];
 fn a_wheel_speed_drive_derives_in_the_sum_and_difference_of_its_wheels() {
     let text = explanation("WheelDrive");
     for line in [
+        "structure: the declared structure: from the zero state it commands; from rest away from the origin it commands; it commands at 20 of 20 random states; no other was considered",
         "change of input coordinates: the tracked rows `der(px)`, `der(py)` have rank 1 in the inputs `wl`, `wr`: the column of `wr` equals that of `wl`",
         "  sum_wl_wr = wl + wr (reaches the tracked rows)",
         "  diff_wr_wl = wr - wl (does not reach them)",

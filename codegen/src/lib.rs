@@ -73,24 +73,33 @@ pub fn derive(tokens: TokenStream) -> syn::Result<Derived> {
     Ok(choose_structure(Derived { model, controller }))
 }
 
-/// The pivot-aware structure choice. The declared structure is derived first; when its first
-/// step from rest ([`rest::first_step_failure`]) stops on a row whose pivot vanishes there, and
-/// that row's state is a declared-sacrificed state, the design is derived again with that state
-/// as internal dynamics (measured, as if declared `internal`), and so on while such rows remain.
-/// A state declared `decided { … }` is kept decided; a structure that does not derive is not
-/// taken. The plan's [`analysis::Plan::structure`] says what was considered and chosen.
-fn choose_structure(mut d: Derived) -> Derived {
+/// The pivot-aware structure choice. The declared structure is derived first and screened
+/// ([`rest::screen`]): its first step from the zero state, from rest away from the origin and
+/// from random states. While the first step from the zero state stops on a row whose pivot
+/// vanishes there, and that row's state is a declared-sacrificed state, the design is derived
+/// again with that state as internal dynamics (measured, as if declared `internal`), and
+/// screened. Of the structures considered, the one with the fewest failures from the zero state
+/// and from rest, then at random states, is chosen; a tie keeps the structure closest to the
+/// declared one. A state declared `decided { … }` is kept decided; a structure that does not
+/// derive is not taken. The plan's [`analysis::Plan::structure`] lists every structure
+/// considered, how it fared and which was chosen.
+fn choose_structure(d: Derived) -> Derived {
+    let Some(screening) = rest::screen(&d, None) else {
+        return d;
+    };
+    // (the design, its screening, the states made internal, the note on the last of them)
+    let mut considered = vec![(d, screening, Vec::<String>::new(), None::<String>)];
     let mut notes = Vec::new();
-    for _ in 0..d.model.states.len() {
-        let Some(labc_core::StepError::Singular { row }) = rest::first_step_failure(&d, None)
-        else {
+    for _ in 0..considered[0].0.model.states.len() {
+        let (last, screening, internal, _) = considered.last().expect("the declared structure");
+        let Some(labc_core::StepError::Singular { row }) = &screening.zero else {
             break;
         };
         let state = rest::row_state(row);
-        let Some(i) = d.model.states.iter().position(|s| s == state) else {
+        let Some(i) = last.model.states.iter().position(|s| s == state) else {
             break;
         };
-        let design = d
+        let design = last
             .model
             .design
             .as_ref()
@@ -104,19 +113,23 @@ fn choose_structure(mut d: Derived) -> Derived {
         if !design.sacrificed.contains(&i) {
             break;
         }
-        let mut model = d.model.clone();
+        let mut model = last.model.clone();
         let g = model.design.as_mut().expect("cloned with its design");
         g.sacrificed.retain(|&s| s != i);
         g.internal.push(i);
         match derive_controller(&model) {
             Ok(c) => {
-                notes.push(format!(
-                    "{state}: internal (deciding it needs the pivot of row {row}, which vanishes at rest; the declared structure was considered and set aside; `decided {{ {state} }}` keeps it decided)"
-                ));
-                d = Derived {
+                let note = format!(
+                    "{state}: internal (deciding it needs the pivot of row {row}, which vanishes at rest; `decided {{ {state} }}` keeps it decided)"
+                );
+                let mut internal = internal.clone();
+                internal.push(state.to_string());
+                let d = Derived {
                     model,
                     controller: Some(c),
                 };
+                let screening = rest::screen(&d, None).expect("a derived controller");
+                considered.push((d, screening, internal, Some(note)));
             }
             Err(e) => {
                 notes.push(format!(
@@ -127,6 +140,39 @@ fn choose_structure(mut d: Derived) -> Derived {
             }
         }
     }
+    // The first of the best scores: the fewest changes among equals.
+    let best = (0..considered.len())
+        .min_by_key(|&k| considered[k].1.score())
+        .expect("the declared structure");
+    let mut lines = Vec::new();
+    for (k, (_, screening, internal, note)) in considered.iter().enumerate() {
+        if k <= best {
+            if let Some(note) = note {
+                notes.push(note.clone());
+            }
+        }
+        let which = if internal.is_empty() {
+            "the declared structure".to_string()
+        } else {
+            format!("with {} internal", internal.join(", "))
+        };
+        if considered.len() == 1 {
+            lines.push(format!(
+                "{which}: {screening}; no other was considered (others are, when a pivot of the declared one vanishes at the zero state)"
+            ));
+        } else {
+            let chosen = if k == best { " (chosen)" } else { "" };
+            lines.push(format!("considered {which}: {screening}{chosen}"));
+        }
+    }
+    if considered.len() > 1 && best == 0 {
+        notes.push(
+            "the declared structure is kept: no other considered fares better from rest and at random states"
+                .to_string(),
+        );
+    }
+    notes.extend(lines);
+    let (mut d, ..) = considered.swap_remove(best);
     if let Some(c) = d.controller.as_mut() {
         c.plan.structure = notes;
     }

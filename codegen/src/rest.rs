@@ -5,7 +5,8 @@
 //! ship whose sway is decided through its surge, `−m11 u / m22`, cannot command from rest. The
 //! check here steps the design once, by interpretation, from every state at 0 (at rest) onto a
 //! reference leaving the origin in a generic direction, and reports the row whose pivot
-//! vanishes or whose numeric block does not converge there.
+//! vanishes or whose numeric block does not converge there. [`screen`] steps it from rest away
+//! from the origin and from random states too: what the structure choice compares.
 
 use crate::interpret::Interpreter;
 use crate::Derived;
@@ -48,22 +49,38 @@ pub fn row_state(row: &str) -> &str {
 /// Why the design's first step from rest fails ([`rest_warnings`]), or `None` when it commands
 /// there (or there is no controller to step).
 pub fn first_step_failure(d: &Derived, params: Option<&[f64]>) -> Option<StepError> {
-    let c = d.controller.as_ref()?;
+    let nx = d.model.states.len();
+    first_step(d, params, &vec![0.0; nx], None).err()
+}
+
+/// The design's first step (a fresh controller, gains 0.5, or 1/s in continuous time) from
+/// `state`, onto tracked references that leave `from` (the origin when `None`) in a generic
+/// direction at small rates. `Ok` when it commands, and when there is no controller to step.
+fn first_step(
+    d: &Derived,
+    params: Option<&[f64]>,
+    state: &[f64],
+    from: Option<&[f64]>,
+) -> Result<(), StepError> {
+    let Some(c) = d.controller.as_ref() else {
+        return Ok(());
+    };
     let p = &c.program;
     let params = params.map_or_else(|| generic_params(d.model.params.len()), <[f64]>::to_vec);
     let gain = if p.continuous() { 1.0 } else { 0.5 };
     let gains = vec![gain; p.gain_states.len()];
-    let mut interp = Interpreter::new(&d.model, p, &params, &gains, 0.1, None).ok()?;
-    let (nx, nu) = (d.model.states.len(), d.model.inputs.len());
+    let Ok(mut interp) = Interpreter::new(&d.model, p, &params, &gains, 0.1, None) else {
+        return Ok(());
+    };
+    let nu = d.model.inputs.len();
     let nt = d.model.design.as_ref().map_or(0, |g| g.tracked.len());
-    let state = vec![0.0; nx];
-    let now = vec![0.0; nt];
+    let now = from.map_or_else(|| vec![0.0; nt], <[f64]>::to_vec);
     // The next references (a continuous design reads them as rates): a generic direction.
     let rate: Vec<f64> = (0..nt).map(|i| 0.031 - 0.013 * i as f64).collect();
     let next: Vec<f64> = if p.continuous() {
         rate.clone()
     } else {
-        rate.iter().map(|r| 0.1 * r).collect()
+        now.iter().zip(&rate).map(|(z, r)| z + 0.1 * r).collect()
     };
     let accel = if p.reads_accelerations() {
         vec![0.0; nt]
@@ -71,18 +88,103 @@ pub fn first_step_failure(d: &Derived, params: Option<&[f64]>) -> Option<StepErr
         Vec::new()
     };
     let ahead: Vec<f64> = (0..p.ahead())
-        .flat_map(|k| rate.iter().map(move |r| 0.1 * r * (k + 2) as f64))
+        .flat_map(|k| {
+            let now = &now;
+            rate.iter()
+                .enumerate()
+                .map(move |(i, r)| now[i] + 0.1 * r * (k + 2) as f64)
+        })
         .collect();
     let mut command = vec![0.0; nu];
-    interp
-        .step_ahead_into(
-            &state,
-            &now,
-            &next,
-            &accel,
-            &ahead,
-            &vec![None; nu],
-            &mut command,
+    interp.step_ahead_into(
+        state,
+        &now,
+        &next,
+        &accel,
+        &ahead,
+        &vec![None; nu],
+        &mut command,
+    )
+}
+
+/// How many random states [`screen`] steps a design from.
+pub const RANDOM_STATES: usize = 20;
+
+/// How a design's first step fares where a plant may start: what the structure choice compares.
+#[derive(Clone, Debug)]
+pub struct Screening {
+    /// Why the first step from the zero state (every state 0) fails, if it does.
+    pub zero: Option<StepError>,
+    /// Why the first step from rest away from the origin fails, if it does: the tracked states
+    /// at generic positions, every other state 0.
+    pub rest: Option<StepError>,
+    /// Of [`RANDOM_STATES`] random states (each state in ±1.5, the references leaving the
+    /// tracked states' values), how many the first step fails at.
+    pub random_failures: usize,
+}
+
+impl Screening {
+    /// Lower is better: failures from the zero state and from rest, then at random states.
+    pub fn score(&self) -> (usize, usize) {
+        (
+            usize::from(self.zero.is_some()) + usize::from(self.rest.is_some()),
+            self.random_failures,
         )
-        .err()
+    }
+}
+
+impl std::fmt::Display for Screening {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let at = |e: &Option<StepError>| match e {
+            None => "commands".to_string(),
+            Some(StepError::Singular { row }) => format!("stops: the pivot of row {row} vanishes"),
+            Some(StepError::NoConvergence { row }) => {
+                format!("stops: the block of row {row} does not converge")
+            }
+            Some(e) => format!("stops: {e}"),
+        };
+        write!(
+            f,
+            "from the zero state it {}; from rest away from the origin it {}; it commands at {} of {RANDOM_STATES} random states",
+            at(&self.zero),
+            at(&self.rest),
+            RANDOM_STATES - self.random_failures
+        )
+    }
+}
+
+/// Steps a design's first step from the zero state, from rest away from the origin and from
+/// [`RANDOM_STATES`] random states (a fixed stream, so that the choice is the same on every
+/// build); `None` when there is no controller. `params` as for [`rest_warnings`].
+pub fn screen(d: &Derived, params: Option<&[f64]>) -> Option<Screening> {
+    d.controller.as_ref()?;
+    let nx = d.model.states.len();
+    let tracked = d.model.design.as_ref().map_or(&[][..], |g| &g.tracked[..]);
+    let zero = first_step(d, params, &vec![0.0; nx], None).err();
+    let mut state = vec![0.0; nx];
+    let from: Vec<f64> = (0..tracked.len()).map(|k| 0.71 - 0.43 * k as f64).collect();
+    for (k, &i) in tracked.iter().enumerate() {
+        state[i] = from[k];
+    }
+    let rest = first_step(d, params, &state, Some(&from)).err();
+    let mut seed = 0x1abc_u64;
+    let mut unit = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    };
+    let mut random_failures = 0;
+    for _ in 0..RANDOM_STATES {
+        let state: Vec<f64> = (0..nx).map(|_| 1.5 * unit()).collect();
+        let from: Vec<f64> = tracked.iter().map(|&i| state[i] + 0.2 * unit()).collect();
+        if first_step(d, params, &state, Some(&from)).is_err() {
+            random_failures += 1;
+        }
+    }
+    Some(Screening {
+        zero,
+        rest,
+        random_failures,
+    })
 }

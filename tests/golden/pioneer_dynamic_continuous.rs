@@ -205,6 +205,7 @@ impl PioneerDynamicContinuousGains {
 /// finish:
 ///    u_n = [vc, wc] (each finite)
 ///    remember [theta_ez, v_ez, w_ez]  (30)
+/// structure: the declared structure: from the zero state it commands; from rest away from the origin it commands; it commands at 20 of 20 random states; no other was considered (others are, when a pivot of the declared one vanishes at the zero state)
 /// ```
 #[derive(Clone, Debug)]
 pub struct PioneerDynamicContinuousController {

@@ -222,6 +222,7 @@ impl PioneerDynamicPredictiveGains {
 /// finish:
 ///    u_n = [vc, wc] (each finite)
 ///    remember [theta_ez, v_ez, w_ez]; the past decisions become [v_ez,n+1, v_ez, w_ez, theta_ez]  (30)
+/// structure: the declared structure: from the zero state it commands; from rest away from the origin it commands; it commands at 20 of 20 random states; no other was considered (others are, when a pivot of the declared one vanishes at the zero state)
 /// timing: λ₁ = 2 (the tracked rows can only be placed 3 samples ahead); controllability indices: C(theta) = 2, C(v) = 1, C(w) = 1
 ///  level 1: block 1 lead 2 (predictions at n+2: planned x, y); in the per-step design its decisions reach the tracked states 0 samples late
 ///  level 2: block 1 lead 1 (predictions at n+1: fixed theta), block 2 lead 0; in the per-step design its decisions reach the tracked states 1 sample late

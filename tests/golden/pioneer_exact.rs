@@ -129,6 +129,7 @@ impl PioneerExactGains {
 /// finish:
 ///    u_n = [v, w] (each finite)
 ///    remember [theta_ez]  (30)
+/// structure: the declared structure: from the zero state it commands; from rest away from the origin it commands; it commands at 20 of 20 random states; no other was considered (others are, when a pivot of the declared one vanishes at the zero state)
 /// ```
 #[derive(Clone, Debug)]
 pub struct PioneerExactController {

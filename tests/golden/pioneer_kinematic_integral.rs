@@ -123,6 +123,7 @@ impl PioneerKinematicIntegralGains {
 /// finish:
 ///    u_n = [v, w] (each finite)
 ///    remember [theta_ez]  (30)
+/// structure: the declared structure: from the zero state it commands; from rest away from the origin it commands; it commands at 20 of 20 random states; no other was considered (others are, when a pivot of the declared one vanishes at the zero state)
 /// timing: λ₁ = 1 (the tracked rows can only be placed 2 samples ahead); controllability indices: C(theta) = 1
 ///  level 1: block 1 lead 1 (predictions at n+1: planned x, y); in the per-step design its decisions reach the tracked states 0 samples late
 ///  level 2: block 1 lead 0; in the per-step design its decisions reach the tracked states 1 sample late

@@ -356,6 +356,7 @@ impl VesselPredictiveGains {
 ///    u_n = [tau_u, tau_r] (each finite)
 ///    remember [psi_ez, u_ez, r_ez]; the past decisions become [u_ez,n+1, u_ez, r_ez, psi_ez]  (30)
 /// internal dynamics (measured): v
+/// structure: the declared structure: from the zero state it commands; from rest away from the origin it commands; it commands at 20 of 20 random states; no other was considered (others are, when a pivot of the declared one vanishes at the zero state)
 /// timing: λ₁ = 2 (the tracked rows can only be placed 3 samples ahead); controllability indices: C(psi) = 2, C(u) = 1, C(r) = 1
 ///  level 1: block 1 lead 2 (predictions at n+2: planned x, y; circular v); in the per-step design its decisions reach the tracked states 0 samples late
 ///  level 2: block 1 lead 1 (predictions at n+1: fixed psi), block 2 lead 0; in the per-step design its decisions reach the tracked states 1 sample late
