@@ -113,10 +113,11 @@ pub struct Solved<const N: usize> {
 }
 
 /// Solves `r(z) = 0` for `N` unknowns from `z0`. `f` returns the residuals and the Jacobian
-/// `J[i][j] = ∂r_i/∂z_j` at a point. Each iteration solves `(JᵀJ + λ D) δ = −Jᵀ r`
-/// (`D` the diagonal of `JᵀJ`, floored at 1e-12), accepts the step when the residual shrinks
-/// (then `λ /= 3`) and otherwise raises `λ` fourfold; a square nonsingular `J` makes it Newton's
-/// method near the solution.
+/// `J[i][j] = ∂r_i/∂z_j` at a point. Each iteration solves `(JᵀJ + λ s I) δ = −Jᵀ r`
+/// (`s` the largest diagonal entry of `JᵀJ`, floored at 1e-12), accepts the step when the
+/// residual shrinks (then `λ /= 3`, down to 1e-12) and otherwise raises `λ` fourfold; a square
+/// nonsingular `J` makes it Newton's method near the solution, and a rank-deficient one takes
+/// the minimum-norm (Euclidean) step, with no part along the directions no residual sees.
 ///
 /// # Errors
 /// [`SolveFailure`] when the tolerance is not met within the iteration limit (the block has no
@@ -146,9 +147,10 @@ pub const POLISH: usize = 2;
 
 /// [`levenberg_marquardt`] that also returns where it stopped when it finds no exact solution:
 /// the point of smallest residual it reached, its least-squares best, with `converged` false.
-/// The damping keeps each step the smallest one (in the scaling `D`) that reduces the
+/// The damping keeps each step the smallest one (in the Euclidean norm) that reduces the
 /// linearised residual, so on a Jacobian singular at the state the step moves only along the
-/// directions that change the residuals.
+/// directions that change the residuals. A start where the residuals' gradient vanishes
+/// although they do not (a maximum of `|r|²`) is not left: no step is accepted there.
 ///
 /// # Errors
 /// [`SolveFailure::NonFinite`] when a residual or Jacobian entry at `z0` is not finite.
@@ -185,11 +187,15 @@ where
         let rv = SVector::<f64, N>::from_fn(|a, _| r[a]);
         let jtj = jm.transpose() * jm;
         let g = jm.transpose() * rv;
+        // One damping for every unknown, relative to the largest curvature: the step is the
+        // smallest one in the Euclidean norm, so on a rank-deficient Jacobian it has no part
+        // along the directions that change no residual.
+        let scale = (0..N).fold(1e-12_f64, |m, k| m.max(jtj[(k, k)]));
         let mut accepted = false;
         for _ in 0..if met { 1 } else { 8 } {
             let mut a = jtj;
             for k in 0..N {
-                a[(k, k)] += lambda * jtj[(k, k)].max(1e-12);
+                a[(k, k)] += lambda * scale;
             }
             let Some(delta) = a.lu().solve(&(-g)) else {
                 lambda *= 4.0;
@@ -262,6 +268,43 @@ mod tests {
         assert_eq!(
             levenberg_marquardt([0.0], h, SolveOptions::DEFAULT),
             Err(SolveFailure::NonFinite)
+        );
+    }
+
+    #[test]
+    fn a_rank_deficient_block_takes_the_minimum_norm_step_to_a_solution() {
+        // Rank 1 everywhere, consistent: z0 + 2 z1 = 3 (twice). From (10, 10) the nearest
+        // solution is (10, 10) − 27/5 (1, 2) = (4.6, −0.8), the minimum-norm step.
+        let f = |z: &[f64; 2]| {
+            let a = z[0] + 2.0 * z[1] - 3.0;
+            ([a, 2.0 * a], [[1.0, 2.0], [2.0, 4.0]])
+        };
+        let s = levenberg_marquardt_best([10.0, 10.0], f, SolveOptions::DEFAULT).unwrap();
+        assert!(s.converged, "{s:?}");
+        assert!(
+            (s.z[0] - 4.6).abs() < 1e-9 && (s.z[1] + 0.8).abs() < 1e-9,
+            "{s:?}"
+        );
+        // Nonlinear, rank 1 everywhere: z0² + z1 = 1 (twice). From (100, −3) the solutions
+        // nearest are about 98 away (z0 ≈ 2); the iteration ends within 2 % of that, not
+        // thousands away along z1.
+        let g = |z: &[f64; 2]| {
+            let a = z[0] * z[0] + z[1] - 1.0;
+            ([a, 2.0 * a], [[2.0 * z[0], 1.0], [4.0 * z[0], 2.0]])
+        };
+        let z0 = [100.0, -3.0];
+        let s = levenberg_marquardt_best(z0, g, SolveOptions::DEFAULT).unwrap();
+        assert!(s.converged, "{s:?}");
+        let nearest = (0..=20_000)
+            .map(|k| {
+                let x = -100.0 + 0.01 * k as f64;
+                (x - z0[0]).hypot(1.0 - x * x - z0[1])
+            })
+            .fold(f64::INFINITY, f64::min);
+        let moved = (s.z[0] - z0[0]).hypot(s.z[1] - z0[1]);
+        assert!(
+            moved <= 1.02 * nearest,
+            "moved {moved}, nearest {nearest}: {s:?}"
         );
     }
 }

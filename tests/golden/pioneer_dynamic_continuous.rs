@@ -1766,9 +1766,10 @@ pub mod labc_rt {
     /// the residual: the tolerance is relative to the residual at the start, and a far start would
     /// otherwise leave an answer accurate only to that.
     pub const POLISH: usize = 2;
-    /// Each iteration solves `(JᵀJ + λ D) δ = −Jᵀ r` (`D` the diagonal of `JᵀJ`, floored), accepts
-    /// the step when the residual shrinks (then `λ /= 3`) and otherwise raises `λ` fourfold; a
-    /// square nonsingular `J` makes it Newton's method near the solution. Where the tolerance is not
+    /// Each iteration solves `(JᵀJ + λ s I) δ = −Jᵀ r` (`s` the largest diagonal entry of `JᵀJ`,
+    /// floored), accepts the step when the residual shrinks (then `λ /= 3`) and otherwise raises `λ`
+    /// fourfold; a square nonsingular `J` makes it Newton's method near the solution, a
+    /// rank-deficient one takes the minimum-norm step. Where the tolerance is not
     /// met, the point of smallest residual reached is returned with `converged` false (the
     /// least-squares best).
     ///
@@ -1808,11 +1809,17 @@ pub mod labc_rt {
                     }
                 }
             }
+            let mut scale = 1e-12;
+            for (k, row) in jtj.iter().enumerate() {
+                if row[k] > scale {
+                    scale = row[k];
+                }
+            }
             let mut accepted = false;
             for _ in 0..if met { 1 } else { 8 } {
                 let mut a = jtj;
                 for k in 0..N {
-                    a[k][k] += lambda * jtj[k][k].max(1e-12);
+                    a[k][k] += lambda * scale;
                 }
                 let mut rhs = g;
                 for v in rhs.iter_mut() {
