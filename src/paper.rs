@@ -966,16 +966,32 @@ fn is_paper_controller(name: &str) -> bool {
 
 /// The ranking by median, as text: `C4 9.80 (9.79–9.81) < C3 … ≈ C7 …`, `<` where the one
 /// before is clearly below (its range under the next one's), `≈` where the ranges overlap.
-fn ranking(mut v: Vec<(String, Spread)>) -> String {
+/// `mark` gives what to say after a name (a design not stable on its own model).
+fn ranking(mut v: Vec<(String, Spread)>, mark: impl Fn(&str) -> Option<String>) -> String {
     v.sort_by(|a, b| a.1.median.total_cmp(&b.1.median));
     let mut s = String::new();
     for (i, (n, sp)) in v.iter().enumerate() {
         if i > 0 {
             s.push_str(if v[i - 1].1.beats(sp) { " < " } else { " ≈ " });
         }
-        write!(s, "{n} {}", sp.show(1.0)).expect("a String");
+        match mark(n) {
+            Some(m) => write!(s, "{n} ({m}) {}", sp.show(1.0)),
+            None => write!(s, "{n} {}", sp.show(1.0)),
+        }
+        .expect("a String");
     }
     s
+}
+
+/// What a ranking says of a LABC design of `s` that is not stable on its own model: `unstable
+/// on its own model, ρ 3.63` (a cost it wins is no reason to ship it); `None` for a stable
+/// design and for controllers that are not LABC designs.
+fn stability_mark(s: &ScenarioRuns, name: &str) -> Option<String> {
+    let rho = s.rho(name)?;
+    match labc_codegen::stability::Verdict::of(rho) {
+        labc_codegen::stability::Verdict::Stable => None,
+        v => Some(format!("{} on its own model, ρ {rho:.2}", v.name())),
+    }
 }
 
 /// Whether every one of `better` beats every one of `worse`: holds when each clearly does, fails
@@ -1052,9 +1068,9 @@ pub fn claims(scenarios: &[ScenarioRuns]) -> Vec<Claim> {
             settled: best(settled),
             evidence: format!(
                 "total: {}; C5's median against C6–C8: {}. After settling: {}; C5's median against C6–C8: {}",
-                ranking(paper_controllers(eight, total)),
+                ranking(paper_controllers(eight, total), |n| stability_mark(eight, n)),
                 rel(total),
-                ranking(paper_controllers(eight, settled)),
+                ranking(paper_controllers(eight, settled), |n| stability_mark(eight, n)),
                 rel(settled)
             ),
         });
@@ -1097,8 +1113,10 @@ pub fn claims(scenarios: &[ScenarioRuns]) -> Vec<Claim> {
             settled: top2(settled),
             evidence: format!(
                 "total: {}; after settling: {}",
-                ranking(paper_controllers(sine, total)),
-                ranking(paper_controllers(sine, settled))
+                ranking(paper_controllers(sine, total), |n| stability_mark(sine, n)),
+                ranking(paper_controllers(sine, settled), |n| stability_mark(
+                    sine, n
+                ))
             ),
         });
         out.push(Claim {
@@ -1481,8 +1499,17 @@ mod tests {
         assert_eq!(all_beat(&[&a, &b], &[&c]), Outcome::Holds);
         assert_eq!(all_beat(&[&c], &[&a]), Outcome::DoesNotHold);
         assert_eq!(
-            ranking(vec![("B".into(), b), ("C".into(), c), ("A".into(), a)]),
+            ranking(
+                vec![("B".into(), b), ("C".into(), c), ("A".into(), a)],
+                |_| None
+            ),
             "A 1.0 (0.9–1.1) ≈ B 1.1 (1.0–1.2) < C 2.0 (1.9–2.1)"
+        );
+        assert_eq!(
+            ranking(vec![("B".into(), b), ("A".into(), a)], |n| {
+                (n == "B").then(|| "unstable on its own model, ρ 3.63".to_string())
+            }),
+            "A 1.0 (0.9–1.1) ≈ B (unstable on its own model, ρ 3.63) 1.1 (1.0–1.2)"
         );
     }
 }

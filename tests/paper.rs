@@ -174,6 +174,29 @@ fn the_report_has_every_file_and_its_costs_are_the_series() {
             }
         }
     }
+    // A ranking never offers a design that is not stable on its own model without saying so:
+    // every paper controller ranked in a claim's evidence carries its verdict when ρ ≥ 1
+    // (which scenario's ρ a claim ranks is in the report; here only that the mark is there).
+    for c in &report.claims {
+        for sc in &report.scenarios {
+            for (name, _) in &sc.stability {
+                let Some(rho) = sc.rho(name) else { continue };
+                let ranked = format!(" {name} ");
+                if rho < 1.0 - labc::codegen::stability::MARGIN || !c.evidence.contains(&ranked) {
+                    continue;
+                }
+                assert!(
+                    c.evidence
+                        .contains(&format!("{name} (unstable on its own model, ρ "))
+                        || c.evidence
+                            .contains(&format!("{name} (marginal on its own model, ρ ")),
+                    "{}: {name} (ρ {rho}) unmarked in {}",
+                    sc.name,
+                    c.evidence
+                );
+            }
+        }
+    }
 }
 
 /// The polylines of an SVG figure: `(stroke, stroke width, first point)`.
