@@ -1953,7 +1953,7 @@ fn share_subexpressions(p: &mut Program) {
                 _ => None,
             };
             let e = exprs_mut(&mut s.kind).expect("has an expression");
-            *e = rewrite(
+            *e = rewrite_tall(
                 p,
                 root,
                 defines.is_some(),
@@ -1961,7 +1961,8 @@ fn share_subexpressions(p: &mut Program) {
                 &mut bound,
                 &mut lets,
                 &mut temps,
-            );
+            )
+            .0;
             // Later uses of a `Let`'s value read its local, unless the value is a bare variable or
             // constant (then the original reads better and costs the same).
             let leaf = matches!(p.arena.node(root), Node::Var(_) | Node::Const(_));
@@ -2012,21 +2013,8 @@ pub(crate) fn use_counts(arena: &Arena, roots: &[NodeId]) -> HashMap<NodeId, usi
 pub const SPLIT_HEIGHT: usize = 24;
 
 /// `id` with every shared node replaced by its temporary, and every node whose inline tree would
-/// be [`SPLIT_HEIGHT`] tall bound to one too; new temporaries are appended to `lets` in
-/// dependency order.
-fn rewrite(
-    p: &mut Program,
-    id: NodeId,
-    is_root: bool,
-    uses: &HashMap<NodeId, usize>,
-    bound: &mut HashMap<NodeId, NodeId>,
-    lets: &mut Vec<(Local, NodeId)>,
-    temps: &mut usize,
-) -> NodeId {
-    rewrite_tall(p, id, is_root, uses, bound, lets, temps).0
-}
-
-/// [`rewrite`], and the height of the tree it leaves inline.
+/// be [`SPLIT_HEIGHT`] tall bound to one too, and the height of the tree it leaves inline; new
+/// temporaries are appended to `lets` in dependency order.
 fn rewrite_tall(
     p: &mut Program,
     id: NodeId,

@@ -580,16 +580,21 @@ fn replace_node(arena: &mut Arena, e: NodeId, target: NodeId, with: NodeId) -> N
     go(arena, e, target, with, &mut HashMap::new())
 }
 
+/// A deterministic stream of numbers in [0, 1) (a 64-bit linear congruential generator, its top
+/// 53 bits) from `seed`: sample points that are the same on every build.
+pub(crate) fn unit_stream(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// Sample points for the identity tests: every variable in ±[0.35, 1.85], the first half of the
 /// points positive only (so that `sqrt`, `ln` of variables have values), deterministic.
 pub(crate) fn samples(n_vars: usize) -> Vec<Vec<f64>> {
-    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
-    let mut next = move || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = unit_stream(0x9e37_79b9_7f4a_7c15);
     (0..16)
         .map(|k| {
             (0..n_vars)

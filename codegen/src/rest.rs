@@ -167,13 +167,8 @@ pub fn screen(d: &Derived, params: Option<&[f64]>) -> Option<Screening> {
         state[i] = from[k];
     }
     let rest = first_step(d, params, &state, Some(&from)).err();
-    let mut seed = 0x1abc_u64;
-    let mut unit = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    };
+    let mut stream = crate::patterns::unit_stream(0x1abc);
+    let mut unit = move || stream() * 2.0 - 1.0;
     let mut random_failures = 0;
     for _ in 0..RANDOM_STATES {
         let state: Vec<f64> = (0..nx).map(|_| 1.5 * unit()).collect();
