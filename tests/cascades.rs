@@ -410,12 +410,19 @@ fn fully_actuated_plants_shrink_every_error_by_exactly_k() {
         },
     );
     assert!(err < 1e-6, "{err}");
-    // c = −1 makes the cyclic block singular (det = 1 + c³ = 0): an error, not a command.
+    // c = −1 makes the cyclic block singular (det = 1 + c³ = 0, rank 2): the step takes the
+    // minimum-norm least-squares best, flagged. On the references every target is 0, so
+    // b − d = (0, 0, −a) = (0, 0, −1) and A = [[1, −1, 0], [0, 1, −1], [−1, 0, 1]], whose range
+    // is the plane ⟂ (1, 1, 1) and whose null space is (1, 1, 1): A⁺ (b − d) solves
+    // A u = (1/3, 1/3, −2/3) (the projection) with u ⟂ (1, 1, 1), u = (1/3, 0, −1/3).
     let mut c = CyclicController::new(Cyclic { c: -1.0 }, gains, T, Extrapolation::Zero).unwrap();
-    assert!(matches!(
-        c.step(&[0.0; 3], &[1.0; 3], &[1.0; 3]),
-        Err(StepError::Singular { .. })
-    ));
+    let x = [1.0, 0.0, 0.0];
+    let u = c.step(&x, &[1.0, 0.0, 0.0], &[1.0, 0.0, 0.0]).unwrap();
+    let want = [1.0 / 3.0, 0.0, -1.0 / 3.0];
+    for (g, w) in u.iter().zip(want) {
+        assert!((g - w).abs() < 1e-12, "{u:?}");
+    }
+    assert!(labc::Controller::clamped(&c));
 }
 
 /// Where the tracked rows are square and nonsingular in the inputs, the generated controller is

@@ -88,7 +88,7 @@ fn model_split_into_f_and_g() {
 }
 
 #[test]
-fn a_negative_pivot_still_tracks_and_a_zero_pivot_is_an_error() {
+fn a_negative_pivot_still_tracks_and_a_zero_pivot_holds_the_cart_flagged() {
     // c = gain < 0: the cart drives "backwards" along its heading; the polar pair divides by c.
     let model = Cart { gain: -1.5 };
     let mut c = CartController::new(
@@ -100,17 +100,35 @@ fn a_negative_pivot_still_tracks_and_a_zero_pivot_is_an_error() {
     .unwrap();
     let e = final_error_on_circle(model, &mut c);
     assert!(e < 0.01, "final error {e}");
+    // Where the pivot vanishes every speed is a least-squares best of the position rows: the
+    // cart is held (speed 0, the heading reference held, at first where the heading is
+    // measured, its drift 0.1·heading cancelled by turn = 0.05·heading), and the step is
+    // flagged, not failed.
+    for heading in [0.0, 0.3] {
+        let mut c = CartController::new(
+            Cart { gain: 0.0 },
+            CartGains::uniform(0.6),
+            0.05,
+            labc::Extrapolation::Zero,
+        )
+        .unwrap();
+        let u = c
+            .step(&[0.0, 0.0, heading], &[1.0, 0.0], &[1.0, 0.1])
+            .unwrap();
+        assert_eq!(u[0], 0.0);
+        assert!((u[1] - 0.05 * heading).abs() < 1e-15, "{u:?}");
+        assert!(labc::Controller::clamped(&c));
+    }
+    // A usable pivot again: exact, unflagged.
     let mut c = CartController::new(
-        Cart { gain: 0.0 },
+        Cart { gain: 1.0 },
         CartGains::uniform(0.6),
         0.05,
         labc::Extrapolation::Zero,
     )
     .unwrap();
-    assert_eq!(
-        c.step(&[0.0; 3], &[1.0, 0.0], &[1.0, 0.1]),
-        Err(labc::StepError::Singular { row: "der(px)" })
-    );
+    c.step(&[0.0; 3], &[1.0, 0.0], &[1.0, 0.1]).unwrap();
+    assert!(!labc::Controller::clamped(&c));
 }
 
 #[test]

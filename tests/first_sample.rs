@@ -5,7 +5,8 @@
 //!   needs is beyond what its articulation can give, `|h| > 1`) instead of stopping, flags those
 //!   steps, and converges on its own Euler model; the first command is the hand-written one with
 //!   the `asin` at its edge; the interpreter computes the same commands and flags to the bit.
-//! - A design whose pivot vanishes at rest is reported before any run.
+//! - A design whose pivot vanishes at rest is reported before any run; its step there takes the
+//!   row's least-squares best, flagged, instead of stopping.
 //! - Inputs that reach the tracked rows only in combination (wheel speeds, scaled copies, three
 //!   inputs of rank 2) are derived in combined input coordinates, the sacrificed heading supplying
 //!   the missing rank; each tracks a line and a circle on its Euler model to 1e-6 from rest and
@@ -171,7 +172,8 @@ fn the_trailer_converges_from_half_a_metre_off_and_from_on_the_path() {
 
 /// A ship whose sway is declared `decided` decides it through the yaw rate with the pivot
 /// `−m11 u / m22`, which vanishes at rest: `labc derive`'s text and the rest check say so before
-/// any run, and the step from rest fails on exactly that row. Declared `internal`, the same ship
+/// any run. The step from rest takes that row's least-squares best (the sway reference held
+/// where the sway is), flagged; declared `no_solution = error`, it fails on exactly that row. Declared `internal`, the same ship
 /// and the trailer above have no such warning.
 #[test]
 fn a_pivot_that_vanishes_at_rest_is_reported_before_a_run() {
@@ -214,10 +216,66 @@ labc::labc_model! {{
         text.contains("warning: the pivot of row `der(v)` vanishes"),
         "{text}"
     );
-    // The step it warns of: from rest, that row's pivot is zero.
+    assert!(
+        w[0].contains("there the row's unknown takes its least-squares best"),
+        "{}",
+        w[0]
+    );
+    // The step it warns of: from rest, that row's pivot is zero. Every sway reference is then a
+    // least-squares best of the row: it is held where the sway is measured, the step flagged.
     let c = d.controller.as_ref().unwrap();
     let mut interp = Interpreter::new(&d.model, &c.program, &params, &[0.5; 5], T, None).unwrap();
     let mut u = [0.0; 2];
+    interp
+        .step_into(
+            &[0.0; 6],
+            &[0.0, 0.0],
+            &[0.1, 0.05],
+            &[],
+            &[None, None],
+            &mut u,
+        )
+        .unwrap();
+    assert!(u.iter().all(|v| v.is_finite()), "{u:?}");
+    assert!(interp.clamped());
+    let s = SwayShip {
+        m11: params[0],
+        m22: params[1],
+        m33: params[2],
+        d11: params[3],
+        d22: params[4],
+        d33: params[5],
+    };
+    // From rest onto a line at 0.3 m/s along x: only that first step is flagged; then the surge
+    // is no longer zero, the pivot is usable and the line is tracked exactly.
+    let mut interp = Interpreter::new(&d.model, &c.program, &params, &[0.5; 5], T, None).unwrap();
+    let mut x = [0.0; 6];
+    let (mut flagged, mut last_flagged) = (0, 0);
+    let mut worst = 0.0f64;
+    for n in 0..3000 {
+        let t = n as f64 * T;
+        let (z, zn) = ([0.3 * t, 0.0], [0.3 * (t + T), 0.0]);
+        interp
+            .step_into(&x, &z, &zn, &[], &[None, None], &mut u)
+            .unwrap_or_else(|e| panic!("t = {t}: {e}"));
+        if interp.clamped() {
+            flagged += 1;
+            last_flagged = n;
+        }
+        x = ship_euler(&s, x, u);
+        if t >= 200.0 {
+            worst = worst.max((zn[0] - x[0]).hypot(zn[1] - x[1]));
+        }
+    }
+    assert_eq!((flagged, last_flagged), (1, 0));
+    assert!(worst < 1e-9, "{worst}");
+    // Declared `no_solution = error`, the same step fails on that row instead.
+    let strict = derived(&ship(
+        "sacrificed { psi, u, r }\n    decided { v }\n    no_solution = error;",
+    ));
+    let c = strict.controller.as_ref().unwrap();
+    let mut interp =
+        Interpreter::new(&strict.model, &c.program, &params, &[0.5; 5], T, None).unwrap();
     let e = interp
         .step_into(
             &[0.0; 6],

@@ -40,6 +40,38 @@ labc::labc_model! {
     reference_rates = analytic;
 }
 
+labc::labc_model! {
+    /// A unicycle whose speed is scaled by `g`: the pivot of its polar pair.
+    pub struct ScaledDrive;
+    params { g }
+    states { x, y, theta }
+    inputs { v, w }
+    dynamics {
+        der(x) = g * v * cos(theta);
+        der(y) = g * v * sin(theta);
+        der(theta) = w;
+    }
+    tracked { x, y }
+    sacrificed { theta }
+}
+
+labc::labc_model! {
+    /// A row reached through `sinh` of a sacrificed state scaled by `g` (a scalar block), and a
+    /// row coupling two inputs through `c` (a square block whose determinant is `1 − c²`).
+    pub struct Vanishing;
+    params { g, c }
+    states { x, s, p, q }
+    inputs { u, a, b }
+    dynamics {
+        der(x) = g * sinh(s) + 0.1 * x;
+        der(s) = u;
+        der(p) = a + c * b;
+        der(q) = c * a + b + p;
+    }
+    tracked { x, p, q }
+    sacrificed { s }
+}
+
 fn model(source: &str, name: &str) -> Derived {
     find_models(source)
         .unwrap()
@@ -147,6 +179,12 @@ fn compare_with(
                     bits(&u),
                     bits(&v),
                     "{} step {n}: {u:?} vs {v:?}",
+                    d.model.name
+                );
+                assert_eq!(
+                    compiled.clamped(),
+                    interp.clamped(),
+                    "{} step {n}: the flag",
                     d.model.name
                 );
                 ok += 1;
@@ -326,6 +364,52 @@ fn the_interpreter_is_the_compiled_controller_in_every_discretisation() {
         order,
         Some((&[0.5, 0.5], 0.5, 0.2)),
     );
+}
+
+/// Where a pivot vanishes both take the same least-squares best and flag it, to the bit: a polar
+/// pair's pivot (`g = 0`: the heading held, the speed 0), a scalar block's (`g = 0`: the
+/// sacrificed state held where it is measured) and a square block's determinant (`c = ±1`:
+/// `A⁺ b`); and with usable pivots the same exact commands, unflagged.
+#[test]
+fn a_vanishing_pivot_takes_the_same_fallback_in_the_interpreter() {
+    let own = include_str!("interpreter.rs");
+    for order in [Extrapolation::Zero, Extrapolation::First] {
+        for g in [0.0, 1.3] {
+            let k = [0.6, 0.5, 0.4];
+            let mut c = ScaledDriveController::new(
+                ScaledDrive { g },
+                ScaledDriveGains::from_array(k),
+                0.1,
+                order,
+            )
+            .unwrap();
+            compare(&model(own, "ScaledDrive"), &mut c, &[g], &k, order);
+        }
+        for (g, cc) in [(0.0, 0.4), (1.2, 1.0), (0.7, -1.0), (0.9, 0.3)] {
+            let k = [0.6, 0.5, 0.4, 0.7];
+            let mut c = VanishingController::new(
+                Vanishing { g, c: cc },
+                VanishingGains::from_array(k),
+                0.1,
+                order,
+            )
+            .unwrap();
+            compare(&model(own, "Vanishing"), &mut c, &[g, cc], &k, order);
+        }
+    }
+    // The fallbacks are what they say: a fresh drive with g = 0 holds the measured heading and
+    // commands speed 0, flagged.
+    let mut c = ScaledDriveController::new(
+        ScaledDrive { g: 0.0 },
+        ScaledDriveGains::uniform(0.5),
+        0.1,
+        Extrapolation::Zero,
+    )
+    .unwrap();
+    let u = c.step(&[0.2, -0.1, 0.4], &[1.0, 1.0], &[1.1, 1.0]).unwrap();
+    assert_eq!(u, [0.0, 0.0]);
+    assert!(c.clamped());
+    assert_eq!(c.sacrificed_reference(), [0.4]);
 }
 
 #[test]

@@ -374,6 +374,8 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
         Role::Shifted(i) => format!("sh{i}"),
         Role::HalfTurn(i) => format!("phi{i}"),
         Role::Det(i) => format!("det{i}"),
+        Role::Pivot(i) => format!("piv{i}"),
+        Role::HeldArg(i) => format!("hy{i}"),
         Role::ScalarArg(i) => format!("y{i}"),
         Role::PresentInput(j) => format!("un{j}"),
         Role::SacrificedPrev(i) => format!("ezp{i}"),
@@ -674,12 +676,38 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 let e = program_expr(p, *expr);
                 quote!(let #v: f64 = #e;)
             }
-            StmtKind::Guard { pivot, row } => {
-                let g = program_expr(p, *pivot);
-                let row = lit_str(&format!("der({})", model.states[*row]));
-                quote! {
-                    if !((#g).abs() > #rt::PIVOT_EPS) {
-                        return #rt::Result::Err(#rt::StepError::Singular { row: #row });
+            StmtKind::Divide {
+                local,
+                num,
+                den,
+                fallback,
+                row,
+            } => {
+                let (v, d) = (l(local), l(den));
+                let n = program_expr(p, *num);
+                if p.no_solution == crate::model::NoSolution::Best {
+                    let f = match fallback {
+                        Some(f) => {
+                            let f = l(f);
+                            quote!(#f)
+                        }
+                        None => quote!(0.0),
+                    };
+                    quote! {
+                        let #v: f64 = if #d.abs() > #rt::PIVOT_EPS {
+                            (#n) / #d
+                        } else {
+                            clamped = true;
+                            #f
+                        };
+                    }
+                } else {
+                    let row = lit_str(&format!("der({})", model.states[*row]));
+                    quote! {
+                        if !(#d.abs() > #rt::PIVOT_EPS) {
+                            return #rt::Result::Err(#rt::StepError::Singular { row: #row });
+                        }
+                        let #v: f64 = (#n) / #d;
                     }
                 }
             }
@@ -847,6 +875,39 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                         #rt::Option::None => return #rt::Result::Err(#rt::StepError::Singular { row: #row }),
                     };
                     #( let #us: f64 = solved[#idx]; )*
+                }
+            }
+            StmtKind::SingularBlock {
+                det,
+                unknowns,
+                matrix,
+                rhs,
+                row,
+            } => {
+                let (nr, nc) = (rhs.len(), unknowns.len());
+                let us: Vec<Ident> = unknowns.iter().map(l).collect();
+                let d = l(det);
+                let (a, b) = system_tokens(p, matrix, rhs);
+                let row = lit_str(&format!("der({})", model.states[*row]));
+                let singular = quote!(#rt::StepError::Singular { row: #row });
+                if p.no_solution == crate::model::NoSolution::Best {
+                    quote! {
+                        let [#(#us),*]: [f64; #nc] = if #d.abs() > #rt::PIVOT_EPS {
+                            [#(#us),*]
+                        } else {
+                            clamped = true;
+                            match #rt::least_squares::<#nr, #nc>([#(#a),*], [#(#b),*]) {
+                                #rt::Option::Some(z) => z,
+                                #rt::Option::None => return #rt::Result::Err(#singular),
+                            }
+                        };
+                    }
+                } else {
+                    quote! {
+                        if !(#d.abs() > #rt::PIVOT_EPS) {
+                            return #rt::Result::Err(#singular);
+                        }
+                    }
                 }
             }
             StmtKind::Extrapolate { local, now, slot } => {

@@ -209,11 +209,36 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                 StmtKind::Let { local, expr } => {
                     format!("{} = {}", name(local), p.arena.display(*expr))
                 }
-                StmtKind::Guard { pivot, row } => format!(
-                    "check |{}| > 1e-12, else the row der({}) is singular",
-                    p.arena.display(*pivot),
-                    model.states[*row]
-                ),
+                StmtKind::Divide {
+                    local,
+                    num,
+                    den,
+                    fallback,
+                    row,
+                } => {
+                    let otherwise = match p.no_solution {
+                        crate::model::NoSolution::Best => format!(
+                            "else {} (the pivot of row der({}) vanishes: flagged as clamped)",
+                            fallback.map_or_else(|| "0".to_string(), |f| name(&f)),
+                            model.states[*row]
+                        ),
+                        crate::model::NoSolution::Error => {
+                            format!("else the row der({}) is singular", model.states[*row])
+                        }
+                    };
+                    let num = match p.arena.node(*num) {
+                        crate::expr::Node::Var(_) | crate::expr::Node::Const(_) => {
+                            p.arena.display(*num).to_string()
+                        }
+                        _ => format!("({})", p.arena.display(*num)),
+                    };
+                    format!(
+                        "{} = {num} / {} while |{}| > 1e-12, {otherwise}",
+                        name(local),
+                        name(den),
+                        name(den),
+                    )
+                }
                 StmtKind::PolarAngle {
                     local,
                     p1,
@@ -327,6 +352,30 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                         b.join(", ")
                     )
                 }
+                StmtKind::SingularBlock {
+                    det,
+                    unknowns,
+                    matrix,
+                    rhs,
+                    row,
+                } => match p.no_solution {
+                    crate::model::NoSolution::Best => {
+                        let (a, b) = system_text(p, matrix, rhs);
+                        format!(
+                            "[{}] = A⁺ b where |{}| ≤ 1e-12 (the block of row der({}) is singular: minimum-norm least squares, flagged as clamped), else as they are, A = [{}], b = [{}]",
+                            list(unknowns),
+                            name(det),
+                            model.states[*row],
+                            a.join(", "),
+                            b.join(", ")
+                        )
+                    }
+                    crate::model::NoSolution::Error => format!(
+                        "check |{}| > 1e-12, else the block of row der({}) is singular",
+                        name(det),
+                        model.states[*row]
+                    ),
+                },
                 StmtKind::Extrapolate { local, now, slot } => {
                     let angle = p.memory[*slot].angle;
                     format!(

@@ -241,10 +241,11 @@ impl Code {
             .iter()
             .map(|s| match &s.kind {
                 StmtKind::Let { expr, .. } => tape.segment(arena, [expr]),
-                StmtKind::Guard { pivot, .. } => tape.segment(arena, [pivot]),
+                StmtKind::Divide { num, .. } => tape.segment(arena, [num]),
                 StmtKind::Integrate { error, .. } => tape.segment(arena, [error]),
                 StmtKind::LeastSquares { matrix, rhs, .. }
-                | StmtKind::BoundBlock { matrix, rhs, .. } => {
+                | StmtKind::BoundBlock { matrix, rhs, .. }
+                | StmtKind::SingularBlock { matrix, rhs, .. } => {
                     block.0 = block.0.max(rhs.len());
                     block.1 = block.1.max(matrix.first().map_or(0, Vec::len));
                     tape.segment(arena, matrix.iter().flatten().chain(rhs))
@@ -365,6 +366,9 @@ pub struct Interpreter<S: Scalar = f64> {
     /// least-squares best ([`labc_core::Controller::clamped`]).
     clamping: bool,
     clamped: bool,
+    /// Whether a vanishing pivot fails the step whatever the design's `no_solution` (what the
+    /// structure screening and the warnings before a run look for).
+    strict_pivots: bool,
     /// Scratch of the block statements (values of `A`, `b`, `z` and the bounds, as `f64`).
     scratch: Scratch,
     /// Scratch of the dynamics (variables, registers).
@@ -486,6 +490,7 @@ impl<S: Scalar> Interpreter<S> {
             command: vec![zero; nu],
             clamping: false,
             clamped: false,
+            strict_pivots: false,
             scratch: Scratch {
                 a: vec![0.0; rows * cols],
                 b: vec![0.0; rows],
@@ -901,6 +906,13 @@ impl<S: Scalar> Interpreter<S> {
         d.eval_into(&d.g, &self.dyn_vals, &mut self.dyn_regs, a);
     }
 
+    /// Makes a vanishing pivot fail the step (a singular-row error) even where the design takes
+    /// the least-squares best: how the structure screening and the warnings before a run find
+    /// the pivots that vanish where a plant starts.
+    pub(crate) fn set_strict_pivots(&mut self, on: bool) {
+        self.strict_pivots = on;
+    }
+
     fn set(&mut self, code: &Code, l: Local, v: S) {
         for &var in &code.aliases[l.0 as usize] {
             self.vals[var as usize] = v;
@@ -1108,17 +1120,34 @@ impl<S: Scalar> Interpreter<S> {
                     let v = tape.root(seg, 0, &self.regs);
                     self.set(code, *local, v);
                 }
-                StmtKind::Guard { row, .. } => {
-                    tape.eval(seg, &self.vals, &mut self.regs);
-                    let v = tape.root(seg, 0, &self.regs).re();
+                StmtKind::Divide {
+                    local,
+                    den,
+                    fallback,
+                    row,
+                    ..
+                } => {
+                    let d = self.value(code, *den);
                     // NaN fails the test too.
-                    if v.abs().partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
-                        != Some(std::cmp::Ordering::Greater)
+                    let v = if d
+                        .re()
+                        .abs()
+                        .partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
+                        == Some(std::cmp::Ordering::Greater)
+                    {
+                        tape.eval(seg, &self.vals, &mut self.regs);
+                        tape.root(seg, 0, &self.regs) / d
+                    } else if code.program.no_solution == crate::model::NoSolution::Error
+                        || self.strict_pivots
                     {
                         return Err(StepError::Singular {
                             row: code.row_names[*row],
                         });
-                    }
+                    } else {
+                        self.clamping = true;
+                        fallback.map_or(S::from_f64(0.0), |f| self.value(code, f))
+                    };
+                    self.set(code, *local, v);
                 }
                 StmtKind::PolarAngle {
                     local,
@@ -1196,6 +1225,25 @@ impl<S: Scalar> Interpreter<S> {
                     row,
                     ..
                 } => self.newton(code, seg, unknowns, start, *offset, *row)?,
+                StmtKind::SingularBlock {
+                    det, unknowns, row, ..
+                } => {
+                    let d = self.value(code, *det).re();
+                    // NaN fails the test too.
+                    if d.abs().partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
+                        != Some(std::cmp::Ordering::Greater)
+                    {
+                        if code.program.no_solution == crate::model::NoSolution::Error
+                            || self.strict_pivots
+                        {
+                            return Err(StepError::Singular {
+                                row: code.row_names[*row],
+                            });
+                        }
+                        self.clamping = true;
+                        self.least_squares(code, seg, unknowns, *row)?;
+                    }
+                }
                 StmtKind::LeastSquares { unknowns, row, .. } => {
                     self.least_squares(code, seg, unknowns, *row)?;
                 }

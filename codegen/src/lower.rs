@@ -73,6 +73,11 @@ pub enum Role {
     Shifted(usize),
     /// The determinant of the linear block whose first row is state `i`'s.
     Det(usize),
+    /// The pivot (the unknown's coefficient) of the row of state `i`.
+    Pivot(usize),
+    /// `h` of the fallback of the unknown inverted in the row of state `i`: the argument taken
+    /// where the row's pivot vanishes.
+    HeldArg(usize),
     /// The argument `(b − d)/a` of the inverted function in the row of state `i`.
     ScalarArg(usize),
     /// The input `u_n` at the present sample (measured, or the previous command).
@@ -218,10 +223,20 @@ pub enum StmtKind {
         /// Its value.
         expr: NodeId,
     },
-    /// Fail the step with a singular-row error unless `|pivot| > PIVOT_EPS`.
-    Guard {
-        /// The pivot expression.
-        pivot: NodeId,
+    /// `local = num / den` where the pivot is usable, `|den| > PIVOT_EPS`. Where it vanishes (or
+    /// is not finite) every value of the unknown is a least-squares best of its row, and the
+    /// step takes `fallback` (the measured value of a sacrificed state, 0 for an input), flagged
+    /// as clamped (`no_solution = best`), or fails with a singular-row error on `row`
+    /// (`no_solution = error`).
+    Divide {
+        /// The quotient defined.
+        local: Local,
+        /// The numerator.
+        num: NodeId,
+        /// The pivot.
+        den: Local,
+        /// The value taken where the pivot vanishes (`None`: 0).
+        fallback: Option<Local>,
         /// The row whose pivot it is.
         row: usize,
     },
@@ -278,6 +293,22 @@ pub enum StmtKind {
         /// `φ`.
         half_turn: Local,
         /// The angle's row, for the error.
+        row: usize,
+    },
+    /// After Cramer's rule for a square block: where its determinant vanishes (or is not
+    /// finite), `unknowns = A⁺ rhs`, the minimum-norm least-squares best, flagged as clamped
+    /// (`no_solution = best`), or a singular-row error on `row` (`no_solution = error`); where
+    /// it does not, the unknowns are kept as they are.
+    SingularBlock {
+        /// The determinant of `A`.
+        det: Local,
+        /// The block's unknowns, in the order of `A`'s columns.
+        unknowns: Vec<Local>,
+        /// `A`, by row.
+        matrix: Vec<Vec<NodeId>>,
+        /// `b − d`, per row.
+        rhs: Vec<NodeId>,
+        /// The first row, for the error.
         row: usize,
     },
     /// `local = h⁻¹(arg)`, or a step error when `arg` is outside the range of `h`.
@@ -539,11 +570,14 @@ impl Program {
     /// ([`labc_core::Controller::clamped`]): the program inverts a range-limited function
     /// ([`StmtKind::Invert`]), whose argument is then moved into the range, or has a numeric
     /// block ([`StmtKind::Newton`]) that takes the best it reached where it finds no exact
-    /// solution (`no_solution = best`, the default).
+    /// solution or a quotient ([`StmtKind::Divide`]) that takes its fallback where its pivot
+    /// vanishes (`no_solution = best`, the default).
     pub fn saturates(&self) -> bool {
         self.stmts.iter().any(|s| match s.kind {
             StmtKind::Invert { .. } => true,
-            StmtKind::Newton { .. } => self.no_solution == crate::model::NoSolution::Best,
+            StmtKind::Newton { .. } | StmtKind::Divide { .. } | StmtKind::SingularBlock { .. } => {
+                self.no_solution == crate::model::NoSolution::Best
+            }
             _ => false,
         })
     }
@@ -621,6 +655,31 @@ struct Lowering<'a> {
     error: Option<AnalysisError>,
     /// The block instance being lowered (see [`LocalInfo::stage`]).
     stage: u32,
+}
+
+/// A divisor of a block's closed form ([`Lowering::pivot`]).
+#[derive(Clone, Copy)]
+enum Pivot {
+    /// A constant (the analysis chose it nonzero): a plain division.
+    Const(NodeId),
+    /// The local holding the pivot of the row, guarded at every division.
+    Guarded(Local, usize),
+}
+
+/// `h(s)` in the arena: the function a scalar block inverts, applied forward.
+fn forward(arena: &mut Arena, func: ScalarFunc, s: NodeId) -> NodeId {
+    let f = match func {
+        ScalarFunc::Tan => Func::Tan,
+        ScalarFunc::Atan => Func::Atan,
+        ScalarFunc::Sin => Func::Sin,
+        ScalarFunc::Asin => Func::Asin,
+        ScalarFunc::Exp => Func::Exp,
+        ScalarFunc::Ln => Func::Ln,
+        ScalarFunc::Sinh => Func::Sinh,
+        ScalarFunc::Tanh => Func::Tanh,
+        ScalarFunc::OddPower(n) => return arena.powi(s, n),
+    };
+    arena.call(f, s)
 }
 
 /// The name of the polar-pair pattern under the exact map.
@@ -978,10 +1037,60 @@ impl Lowering<'_> {
         b_node
     }
 
-    /// A guard on a pivot that is not a constant.
-    fn guard(&mut self, pivot: NodeId, row: usize, prov: Provenance) {
-        if self.arena.as_const(pivot).is_none() {
-            self.push(StmtKind::Guard { pivot, row }, prov);
+    /// The pivot `den` of row `row` as a divisor: a constant as it is, anything else bound to a
+    /// local (a variable's own) that [`Self::quotient`] guards.
+    fn pivot(&mut self, den: NodeId, row: usize, prov: Provenance) -> Pivot {
+        if self.arena.as_const(den).is_some() {
+            return Pivot::Const(den);
+        }
+        if let Node::Var(v) = self.arena.node(den) {
+            if let Some(&l) = self.operands.get(&v) {
+                return Pivot::Guarded(l, row);
+            }
+        }
+        let l = self.local(Role::Pivot(row), format!("c_{}", self.state_name(row)));
+        self.push(
+            StmtKind::Let {
+                local: l,
+                expr: den,
+            },
+            prov,
+        );
+        Pivot::Guarded(l, row)
+    }
+
+    /// `local = num / pivot`: a `Let` for a constant pivot, else a [`StmtKind::Divide`] that
+    /// takes `fallback` (0 when `None`) where the pivot vanishes.
+    fn quotient(
+        &mut self,
+        local: Local,
+        num: NodeId,
+        pivot: Pivot,
+        fallback: Option<Local>,
+        prov: Provenance,
+    ) {
+        let kind = match pivot {
+            Pivot::Const(c) => StmtKind::Let {
+                local,
+                expr: self.arena.div(num, c),
+            },
+            Pivot::Guarded(den, row) => StmtKind::Divide {
+                local,
+                num,
+                den,
+                fallback,
+                row,
+            },
+        };
+        self.push(kind, prov);
+    }
+
+    /// What an unknown takes where its pivot vanishes: a sacrificed state its measured value
+    /// (the reference holds the state where it is), an input 0 (the minimum-norm command).
+    fn fallback(&self, u: Unknown) -> Option<Local> {
+        match u {
+            Unknown::Sacrificed(i) => Some(self.get(Role::State(i))),
+            Unknown::Input(_) => None,
         }
     }
 
@@ -993,7 +1102,7 @@ impl Lowering<'_> {
         b_node: &HashMap<usize, NodeId>,
         prov: &dyn Fn(Option<&'static str>) -> Provenance,
     ) -> [Local; 2] {
-        self.guard(coef, rows[0], prov(None));
+        let pivot = self.pivot(coef, rows[0], prov(None));
         let diffs = [
             self.arena.sub(b_node[&rows[0]], offsets[0]),
             self.arena.sub(b_node[&rows[1]], offsets[1]),
@@ -1006,11 +1115,11 @@ impl Lowering<'_> {
                 let t = self.arena.mul(w, d);
                 acc = self.arena.add(acc, t);
             }
-            let expr = self.arena.div(acc, coef);
             let which = i as u8 + 1;
             let name = format!("p{which}_{}", self.state_name(angle));
             let l = self.local(Role::Polar { angle, which }, name);
-            self.push(StmtKind::Let { local: l, expr }, prov(Some("(27)")));
+            // Where the pivot vanishes, p = 0: the angle is held and the magnitude is 0.
+            self.quotient(l, acc, pivot, None, prov(Some("(27)")));
             *slot = l;
         }
         out
@@ -1183,11 +1292,11 @@ impl Lowering<'_> {
                 coef,
                 offset,
             } => {
-                self.guard(*coef, *row, prov(None));
+                let pivot = self.pivot(*coef, *row, prov(None));
                 let n = self.arena.sub(b_node[row], *offset);
-                let expr = self.arena.div(n, *coef);
                 let local = self.unknown_local(*unknown);
-                self.push(StmtKind::Let { local, expr }, prov(None));
+                let fallback = self.fallback(*unknown);
+                self.quotient(local, n, pivot, fallback, prov(None));
             }
             Solution::LinearSystem {
                 rows,
@@ -1216,7 +1325,6 @@ impl Lowering<'_> {
                     prov(None),
                 );
                 let det_node = self.node(det_local);
-                self.guard(det_node, rows[0], prov(None));
                 let rhs: Vec<NodeId> = rows
                     .iter()
                     .zip(offsets)
@@ -1237,6 +1345,19 @@ impl Lowering<'_> {
                     let expr = self.arena.div(num, det_node);
                     let local = self.unknown_local(u);
                     self.push(StmtKind::Let { local, expr }, prov(None));
+                }
+                if self.arena.as_const(det).is_none() {
+                    let unknowns = unknowns.iter().map(|&u| self.unknown_local(u)).collect();
+                    self.push(
+                        StmtKind::SingularBlock {
+                            det: det_local,
+                            unknowns,
+                            matrix: matrix.clone(),
+                            rhs,
+                            row: rows[0],
+                        },
+                        prov(None),
+                    );
                 }
             }
             Solution::LeastSquares {
@@ -1309,18 +1430,50 @@ impl Lowering<'_> {
                 coef,
                 offset,
             } => {
-                self.guard(*coef, *row, prov(None));
+                let pivot = self.pivot(*coef, *row, prov(None));
                 let n = self.arena.sub(b_node[row], *offset);
-                let expr = self.arena.div(n, *coef);
-                let arg = self.local(
-                    Role::ScalarArg(*row),
-                    format!("h_{}", self.state_name(*row)),
-                );
-                self.push(StmtKind::Let { local: arg, expr }, prov(None));
                 let measured = match unknown {
                     Unknown::Sacrificed(i) => Some(self.get(Role::State(*i))),
                     Unknown::Input(_) => None,
                 };
+                // Where the pivot vanishes the argument is h of the unknown's fallback (the
+                // measured value, or 0 for an input; an input's ln takes its argument 0), so
+                // that the inverse returns it.
+                let fallback = match (pivot, measured) {
+                    (Pivot::Const(_), _) | (Pivot::Guarded(..), None) => None,
+                    (Pivot::Guarded(..), Some(m)) => {
+                        let m = self.node(m);
+                        let expr = forward(&mut self.arena, *func, m);
+                        let l = self
+                            .local(Role::HeldArg(*row), format!("hm_{}", self.state_name(*row)));
+                        self.push(StmtKind::Let { local: l, expr }, prov(None));
+                        Some(l)
+                    }
+                };
+                let fallback = match (fallback, func) {
+                    (None, ScalarFunc::Ln) => None,
+                    (None, _) if matches!(pivot, Pivot::Guarded(..)) => {
+                        let zero = self.arena.constant(0.0);
+                        let expr = forward(&mut self.arena, *func, zero);
+                        match self.arena.as_const(expr) {
+                            Some(0.0) | None => None,
+                            Some(_) => {
+                                let l = self.local(
+                                    Role::HeldArg(*row),
+                                    format!("hm_{}", self.state_name(*row)),
+                                );
+                                self.push(StmtKind::Let { local: l, expr }, prov(None));
+                                Some(l)
+                            }
+                        }
+                    }
+                    (f, _) => f,
+                };
+                let arg = self.local(
+                    Role::ScalarArg(*row),
+                    format!("h_{}", self.state_name(*row)),
+                );
+                self.quotient(arg, n, pivot, fallback, prov(None));
                 let local = self.unknown_local(*unknown);
                 self.push(
                     StmtKind::Invert {
@@ -1504,7 +1657,7 @@ impl Lowering<'_> {
     /// references' values move at their rates and their rates at their accelerations (whose own
     /// rates are taken as zero), every state at the rate its row is designed to have (its target
     /// `b`, which the blocks meet), periods, parameters and gains not at all; a `Let` by the
-    /// symbolic derivative of its expression, a polar angle by
+    /// symbolic derivative of its expression (a quotient by its division's), a polar angle by
     /// `(p1 ṗ2 − p2 ṗ1) / (p1² + p2²)`. Other statements (least squares, numeric solves,
     /// inverses, rotations, chords) have no derivative here: the error says which.
     fn tangent(&mut self, l: Local, memo: &mut HashMap<Local, NodeId>) -> Result<NodeId, String> {
@@ -1529,21 +1682,36 @@ impl Lowering<'_> {
             | Role::Gain(_)
             | Role::IntegralGain(..) => self.arena.constant(0.0),
             _ => {
-                let def = self.stmts.iter().rev().find_map(|s| match &s.kind {
-                    StmtKind::Let { local, expr } if *local == l => Some(Ok(*expr)),
-                    StmtKind::PolarAngle {
-                        local,
-                        p1,
-                        p2,
-                        chord: false,
-                        ..
-                    } if *local == l => Some(Err((*p1, *p2))),
-                    StmtKind::LeastSquares { unknowns, .. } | StmtKind::Newton { unknowns, .. }
-                        if unknowns.contains(&l) =>
-                    {
-                        Some(Err((l, l)))
-                    }
+                // A quotient's rate is its division's (its fallback is held, at rate 0 where
+                // the pivot vanishes: the step is flagged then).
+                let quotient = self.stmts.iter().rev().find_map(|s| match &s.kind {
+                    StmtKind::Divide {
+                        local, num, den, ..
+                    } if *local == l => Some((*num, *den)),
                     _ => None,
+                });
+                let quotient = quotient.map(|(num, den)| {
+                    let d = self.node(den);
+                    self.arena.div(num, d)
+                });
+                let def = quotient.map(Ok).or_else(|| {
+                    self.stmts.iter().rev().find_map(|s| match &s.kind {
+                        StmtKind::Let { local, expr } if *local == l => Some(Ok(*expr)),
+                        StmtKind::PolarAngle {
+                            local,
+                            p1,
+                            p2,
+                            chord: false,
+                            ..
+                        } if *local == l => Some(Err((*p1, *p2))),
+                        StmtKind::LeastSquares { unknowns, .. }
+                        | StmtKind::Newton { unknowns, .. }
+                            if unknowns.contains(&l) =>
+                        {
+                            Some(Err((l, l)))
+                        }
+                        _ => None,
+                    })
                 });
                 match def {
                     Some(Ok(expr)) => self.expr_tangent(expr, memo)?,
@@ -1894,7 +2062,7 @@ pub fn lower(model: &Model, plan: &Plan, plan_arena: &Arena) -> Result<Program, 
 pub(crate) fn read_exprs(kind: &StmtKind) -> Vec<NodeId> {
     match kind {
         StmtKind::Let { expr, .. } | StmtKind::Integrate { error: expr, .. } => vec![*expr],
-        StmtKind::Guard { pivot, .. } => vec![*pivot],
+        StmtKind::Divide { num, .. } => vec![*num],
         StmtKind::Newton {
             residuals,
             jacobian,
@@ -1904,7 +2072,9 @@ pub(crate) fn read_exprs(kind: &StmtKind) -> Vec<NodeId> {
             .chain(jacobian.iter().flatten())
             .copied()
             .collect(),
-        StmtKind::LeastSquares { matrix, rhs, .. } | StmtKind::BoundBlock { matrix, rhs, .. } => {
+        StmtKind::LeastSquares { matrix, rhs, .. }
+        | StmtKind::BoundBlock { matrix, rhs, .. }
+        | StmtKind::SingularBlock { matrix, rhs, .. } => {
             matrix.iter().flatten().chain(rhs).copied().collect()
         }
         _ => Vec::new(),
@@ -1916,7 +2086,7 @@ pub(crate) fn read_exprs(kind: &StmtKind) -> Vec<NodeId> {
 fn exprs_mut(kind: &mut StmtKind) -> Option<&mut NodeId> {
     match kind {
         StmtKind::Let { expr, .. } => Some(expr),
-        StmtKind::Guard { pivot, .. } => Some(pivot),
+        StmtKind::Divide { num, .. } => Some(num),
         _ => None,
     }
 }
@@ -1937,7 +2107,9 @@ fn share_subexpressions(p: &mut Program) {
         // A bound gives its local a new value: what was computed from the old one is stale.
         let changed: &[Local] = match &s.kind {
             StmtKind::Bound { local, .. } => std::slice::from_ref(local),
-            StmtKind::BoundBlock { unknowns, .. } => unknowns,
+            StmtKind::BoundBlock { unknowns, .. } | StmtKind::SingularBlock { unknowns, .. } => {
+                unknowns
+            }
             _ => &[],
         };
         for local in changed {
@@ -1947,7 +2119,7 @@ fn share_subexpressions(p: &mut Program) {
         if exprs_mut(&mut s.kind).is_some() {
             let mut lets = Vec::new();
             let root = *exprs_mut(&mut s.kind).expect("has an expression");
-            // A `Let`'s own value is its local; a guard's pivot is shared like any node.
+            // A `Let`'s own value is its local; a quotient's numerator is shared like any node.
             let defines = match &s.kind {
                 StmtKind::Let { local, .. } => Some(*local),
                 _ => None,

@@ -1,12 +1,14 @@
-//! Warnings before a run: where a derived design's very first step fails from rest.
+//! Warnings before a run: where a derived design's very first step meets a vanishing pivot or
+//! fails from rest.
 //!
-//! A design can derive and still be unable to command the plant it is meant for, because a
-//! pivot it divides by (the coefficient of a row's unknown) vanishes where the plant starts: a
-//! ship whose sway is decided through its surge, `−m11 u / m22`, cannot command from rest. The
-//! check here steps the design once, by interpretation, from every state at 0 (at rest) onto a
-//! reference leaving the origin in a generic direction, and reports the row whose pivot
-//! vanishes or whose numeric block does not converge there. [`screen`] steps it from rest away
-//! from the origin and from random states too: what the structure choice compares.
+//! A design can derive and still be unable to decide what it is meant to, because a pivot it
+//! divides by (the coefficient of a row's unknown) vanishes where the plant starts: a ship whose
+//! sway is decided through its surge, `−m11 u / m22`, cannot decide its sway from rest (the step
+//! holds it, flagged, or fails with `no_solution = error`). The check here steps the design
+//! once, by interpretation, from every state at 0 (at rest) onto a reference leaving the origin in
+//! a generic direction, and reports the row whose pivot vanishes or whose numeric block does not
+//! converge there. [`screen`] steps it from rest away from the origin and from random states too:
+//! what the structure choice compares.
 
 use crate::interpret::Interpreter;
 use crate::Derived;
@@ -28,8 +30,14 @@ pub fn rest_warnings(d: &Derived, params: Option<&[f64]>) -> Vec<String> {
         None => Vec::new(),
         Some(StepError::Singular { row }) => {
             let state = row_state(row);
+            let there = match d.controller.as_ref().map(|c| c.program.no_solution) {
+                Some(crate::model::NoSolution::Error) => {
+                    "the design cannot command a plant that starts at rest".to_string()
+                }
+                _ => "there the row's unknown takes its least-squares best (a sacrificed state is held where it is measured, an input is 0) and the step is flagged as clamped".to_string(),
+            };
             vec![format!(
-                "the pivot of row `{row}` vanishes {from}: the design cannot command a plant that starts at rest (declared `internal {{ {state} }}`, {state} is measured instead of decided there)"
+                "the pivot of row `{row}` vanishes {from}: {there} (declared `internal {{ {state} }}`, {state} is measured instead of decided there)"
             )]
         }
         Some(StepError::NoConvergence { row }) => vec![format!(
@@ -72,6 +80,8 @@ fn first_step(
     let Ok(mut interp) = Interpreter::new(&d.model, p, &params, &gains, 0.1, None) else {
         return Ok(());
     };
+    // A vanishing pivot is what is looked for, even where the design would take its fallback.
+    interp.set_strict_pivots(true);
     let nu = d.model.inputs.len();
     let nt = d.model.design.as_ref().map_or(0, |g| g.tracked.len());
     let now = from.map_or_else(|| vec![0.0; nt], <[f64]>::to_vec);

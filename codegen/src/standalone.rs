@@ -572,6 +572,18 @@ mod tests {
         assert!((x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12);
         let none = |z: &[f64; 1]| ([z[0] * z[0] + 1.0], [[2.0 * z[0]]]);
         assert!(solvers::levenberg_marquardt([0.5], none, solvers::SolveOptions::DEFAULT).is_err());
+        // A start where the gradient vanishes (cos s = 0.5 from s = 0) is left by the same
+        // nudge: both reach the same solution.
+        let flat = |z: &[f64; 1]| ([z[0].cos() - 0.5], [[-z[0].sin()]]);
+        let x = solvers::levenberg_marquardt([0.0], flat, solvers::SolveOptions::DEFAULT).unwrap();
+        let y = labc_core::solve::levenberg_marquardt(
+            [0.0],
+            flat,
+            labc_core::solve::SolveOptions::DEFAULT,
+        )
+        .unwrap();
+        assert!((x[0].cos() - 0.5).abs() < 1e-12, "{x:?}");
+        assert!((x[0] - y[0]).abs() < 1e-12, "{x:?} vs {y:?}");
     }
 
     #[test]

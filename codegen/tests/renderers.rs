@@ -50,10 +50,8 @@ fn explained_defs(text: &str) -> (Vec<String>, usize) {
     let mut checks = 0;
     for line in text.lines().filter(|l| l.starts_with("    ")) {
         let line = line.trim();
-        if line.starts_with("check |") {
-            checks += 1;
-            continue;
-        }
+        // A guarded quotient defines its local too.
+        checks += line.matches("1e-12").count();
         for part in line.split("; ") {
             let Some((lhs, _)) = part.split_once(" = ") else {
                 continue;
@@ -140,16 +138,35 @@ fn a_parameter_pivot_is_guarded_in_every_rendering() {
     let d = derive(find_models(text).unwrap().remove(0)).unwrap();
     let c = d.controller.as_ref().unwrap();
     let explanation = explain(&d.model, &c.plan, &c.program);
-    assert!(
-        explanation.contains("check |g| > 1e-12, else the row der(x) is singular"),
-        "{explanation}"
-    );
-    assert!(explanation.contains("p1_theta = b_x / g"), "{explanation}");
+    for i in [1, 2] {
+        let line = format!("p{i}_theta = b_{} / c_x while |c_x| > 1e-12, else 0 (the pivot of row der(x) vanishes: flagged as clamped)", ["x", "y"][i - 1]);
+        assert!(explanation.contains(&line), "{line}\n{explanation}");
+    }
     let source = generate_source(text).unwrap();
     let step = step_body(&source, "Scaled");
     assert!(step.contains("let m0: f64 = self.model.g;"), "{step}");
+    assert!(step.contains("let piv0: f64 = m0;"), "{step}");
     assert!(
-        step.contains("if !((m0).abs() > ::labc::__private_v0::PIVOT_EPS)"),
+        step.contains("let p1q2: f64 = if piv0.abs() > ::labc::__private_v0::PIVOT_EPS {"),
+        "{step}"
+    );
+    assert!(step.contains("clamped = true;"), "{step}");
+    // Declared `no_solution = error`, a vanishing pivot fails the step instead.
+    let strict = text.replace(
+        "sacrificed { theta }",
+        "sacrificed { theta }\n        no_solution = error;",
+    );
+    let d = derive(find_models(&strict).unwrap().remove(0)).unwrap();
+    let c = d.controller.as_ref().unwrap();
+    let explanation = explain(&d.model, &c.plan, &c.program);
+    assert!(
+        explanation
+            .contains("p1_theta = b_x / c_x while |c_x| > 1e-12, else the row der(x) is singular"),
+        "{explanation}"
+    );
+    let step = step_body(&generate_source(&strict).unwrap(), "Scaled").to_string();
+    assert!(
+        step.contains("if !(piv0.abs() > ::labc::__private_v0::PIVOT_EPS) {"),
         "{step}"
     );
     assert!(step.contains("// level 1 · block 1 · polar pair"), "{step}");

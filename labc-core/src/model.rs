@@ -182,7 +182,9 @@ pub trait Controller {
 
     /// Whether the last successful step took a closed form's least-squares best instead of its
     /// exact solution: a range-limited inverse (`asin`, `atanh`, `ln`, …) whose argument was
-    /// outside its function's range was moved to the nearest value inside it. The command is
+    /// outside its function's range was moved to the nearest value inside it, a pivot vanished
+    /// (the row's unknown held, or a singular square block solved by least squares), or a
+    /// numeric block found no exact solution. The command is
     /// then the best the design can do at this state, not an exact solution of its rows; the
     /// harness counts such samples as it counts saturated ones. False by default.
     fn clamped(&self) -> bool {

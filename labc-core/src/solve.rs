@@ -145,12 +145,18 @@ where
 /// otherwise leave an answer accurate only to that.
 pub const POLISH: usize = 2;
 
+/// The relative size of the nudge [`levenberg_marquardt_best`] takes off a point where the
+/// residuals' gradient vanishes although they do not.
+pub const NUDGE: f64 = 0.1;
+
 /// [`levenberg_marquardt`] that also returns where it stopped when it finds no exact solution:
 /// the point of smallest residual it reached, its least-squares best, with `converged` false.
 /// The damping keeps each step the smallest one (in the Euclidean norm) that reduces the
 /// linearised residual, so on a Jacobian singular at the state the step moves only along the
-/// directions that change the residuals. A start where the residuals' gradient vanishes
-/// although they do not (a maximum of `|r|²`) is not left: no step is accepted there.
+/// directions that change the residuals. A point no damped step leaves short of the tolerance
+/// (where the residuals' gradient vanishes although they do not: a maximum or saddle of `|r|²`)
+/// is left by nudging one unknown at a time by `±NUDGE (1 + |z_k|)` to the first point of
+/// smaller residual; where none is smaller, the point is the least-squares best.
 ///
 /// # Errors
 /// [`SolveFailure::NonFinite`] when a residual or Jacobian entry at `z0` is not finite.
@@ -216,6 +222,29 @@ where
             }
             lambda *= 4.0;
         }
+        // No damped step reduces the residual short of the tolerance: where the residuals'
+        // gradient vanishes although they do not (a maximum or a saddle of |r|², as z² = 1
+        // from z = 0), or along an unknown whose residual dominates the largest one while its
+        // own gradient is zero. Each unknown in turn is nudged by ±NUDGE (1 + |z_k|) and the
+        // iteration goes on from the first point with a smaller residual; at a true minimum
+        // none is, and the point stays the least-squares best.
+        if !accepted && !met {
+            'nudge: for k in 0..N {
+                for sign in [1.0, -1.0] {
+                    let mut trial = z;
+                    trial[k] += sign * NUDGE * (1.0 + z[k].abs());
+                    let (rt, jt) = f(&trial);
+                    if finite(&rt, &jt) && norm(&rt) < norm(&r) {
+                        z = trial;
+                        r = rt;
+                        j = jt;
+                        lambda = 1e-3;
+                        accepted = true;
+                        break 'nudge;
+                    }
+                }
+            }
+        }
         if !accepted {
             break;
         }
@@ -269,6 +298,30 @@ mod tests {
             levenberg_marquardt([0.0], h, SolveOptions::DEFAULT),
             Err(SolveFailure::NonFinite)
         );
+    }
+
+    #[test]
+    fn a_start_where_the_gradient_vanishes_is_left_for_a_solution() {
+        // z² = 1 from z = 0: J = 0 there, so no damped step moves; the nudge does, to z = 1.
+        let f = |z: &[f64; 1]| ([z[0] * z[0] - 1.0], [[2.0 * z[0]]]);
+        let s = levenberg_marquardt_best([0.0], f, SolveOptions::DEFAULT).unwrap();
+        assert!(s.converged && (s.z[0] - 1.0).abs() < 1e-12, "{s:?}");
+        // cos s = 0.5 and t = 2 from (0, 0): the gradient of the first residual vanishes at
+        // s = 0, the second is linear; both are met.
+        let g = |z: &[f64; 2]| {
+            (
+                [z[0].cos() - 0.5, z[1] - 2.0],
+                [[-z[0].sin(), 0.0], [0.0, 1.0]],
+            )
+        };
+        let s = levenberg_marquardt_best([0.0, 0.0], g, SolveOptions::DEFAULT).unwrap();
+        assert!(s.converged, "{s:?}");
+        assert!((s.z[0].cos() - 0.5).abs() < 1e-12, "{s:?}");
+        assert!((s.z[1] - 2.0).abs() < 1e-12, "{s:?}");
+        // A minimum with no solution (z² + 1 = 0.5 at z = 0) stays the least-squares best.
+        let h = |z: &[f64; 1]| ([z[0] * z[0] + 0.5], [[2.0 * z[0]]]);
+        let s = levenberg_marquardt_best([0.0], h, SolveOptions::DEFAULT).unwrap();
+        assert!(!s.converged && s.z[0] == 0.0, "{s:?}");
     }
 
     #[test]

@@ -200,17 +200,15 @@ impl PioneerDynamicGains {
 ///    w_ez = b_theta
 ///    w_ez = w_ez within the reference bounds [2]
 ///  block 2: rows [der(v)], unknowns [vc]: linear in one unknown
-///    t0 = 1 / a1
-///    check |t0| > 1e-12, else the row der(v) is singular
-///    vc = (b_v - (a3 / a1 * w^2 - v * (a4 / a1))) / t0
+///    c_v = 1 / a1
+///    vc = (b_v - (a3 / a1 * w^2 - v * (a4 / a1))) / c_v while |c_v| > 1e-12, else 0 (the pivot of row der(v) vanishes: flagged as clamped)
 ///  references for the next level:
 ///    w_ez,n+1 = extrapolate(w_ez) from its past values  (30)
 /// level 3:
 ///    b_w = (w_ez,n+1 - k_w * (w_ez - w) - w) / T  (21)
 ///  block 1: rows [der(w)], unknowns [wc]: linear in one unknown
-///    t1 = 1 / a2
-///    check |t1| > 1e-12, else the row der(w) is singular
-///    wc = (b_w - (-(w * (v * (a5 / a2))) - w * (a6 / a2))) / t1
+///    c_w = 1 / a2
+///    wc = (b_w - (-(w * (v * (a5 / a2))) - w * (a6 / a2))) / c_w while |c_w| > 1e-12, else 0 (the pivot of row der(w) vanishes: flagged as clamped)
 /// finish:
 ///    u_n = [vc, wc] (each finite)
 ///    remember [theta_ez, v_ez, w_ez]  (30)
@@ -403,6 +401,7 @@ impl PioneerDynamicController {
         reference_next: &[f64; 2usize],
         measured_inputs: &[labc_rt::Option<f64>; 2usize],
     ) -> labc_rt::Result<[f64; 2usize], labc_rt::StepError> {
+        let mut clamped = false;
         // read the measured state x_n
         for (i, v) in state.iter().enumerate() {
             if !v.is_finite() {
@@ -501,28 +500,26 @@ impl PioneerDynamicController {
         } else {
             ez4
         };
-        // level 2 · block 2 · shared sub-expression
-        let t0: f64 = (1f64 / m0);
         // level 2 · block 2 · linear in one unknown
-        if !((t0).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(v)",
-            });
-        }
-        let u0: f64 = ((b3 - (((m2 / m0) * x4.powi(2i32)) - (x3 * (m3 / m0)))) / t0);
+        let piv3: f64 = (1f64 / m0);
+        let u0: f64 = if piv3.abs() > labc_rt::PIVOT_EPS {
+            ((b3 - (((m2 / m0) * x4.powi(2i32)) - (x3 * (m3 / m0))))) / piv3
+        } else {
+            clamped = true;
+            0.0
+        };
         // level 2 · extrapolation of `w_ez` · (30)
         let ezn4: f64 = self.history[2usize].extrapolate(ez4, self.extrapolation, false);
         // level 3 · target of row der(w), euler · (21)
         let b4: f64 = (((ezn4 - (k4 * (ez4 - x4))) - x4) / dt);
-        // level 3 · block 1 · shared sub-expression
-        let t1: f64 = (1f64 / m1);
         // level 3 · block 1 · linear in one unknown
-        if !((t1).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(w)",
-            });
-        }
-        let u1: f64 = ((b4 - ((-(x4 * (x3 * (m4 / m1)))) - (x4 * (m5 / m1)))) / t1);
+        let piv4: f64 = (1f64 / m1);
+        let u1: f64 = if piv4.abs() > labc_rt::PIVOT_EPS {
+            ((b4 - ((-(x4 * (x3 * (m4 / m1)))) - (x4 * (m5 / m1))))) / piv4
+        } else {
+            clamped = true;
+            0.0
+        };
         // the command u_n
         let command: [f64; Self::NU] = [u0, u1];
         for (j, v) in command.iter().enumerate() {
@@ -533,7 +530,7 @@ impl PioneerDynamicController {
             }
         }
         // remember the decided references · (30)
-        self.clamped = false;
+        self.clamped = clamped;
         self.history[0usize].push(ez2);
         self.history[1usize].push(ez3);
         self.history[2usize].push(ez4);
@@ -1765,12 +1762,17 @@ pub mod labc_rt {
     /// the residual: the tolerance is relative to the residual at the start, and a far start would
     /// otherwise leave an answer accurate only to that.
     pub const POLISH: usize = 2;
+    /// The relative size of the nudge [`levenberg_marquardt_best`] takes off a point where the
+    /// residuals' gradient vanishes although they do not.
+    pub const NUDGE: f64 = 0.1;
     /// Each iteration solves `(JᵀJ + λ s I) δ = −Jᵀ r` (`s` the largest diagonal entry of `JᵀJ`,
     /// floored), accepts the step when the residual shrinks (then `λ /= 3`) and otherwise raises `λ`
     /// fourfold; a square nonsingular `J` makes it Newton's method near the solution, a
     /// rank-deficient one takes the minimum-norm step. Where the tolerance is not
     /// met, the point of smallest residual reached is returned with `converged` false (the
-    /// least-squares best).
+    /// least-squares best). A point no damped step leaves short of the tolerance (where the
+    /// gradient `Jᵀ r` vanishes although `r` does not) is left by nudging one unknown at a time by
+    /// `±NUDGE (1 + |z_k|)` to the first point of smaller residual.
     ///
     /// # Errors
     /// [`SolveFailure::NonFinite`] when a value at `z0` is not finite.
@@ -1842,6 +1844,23 @@ pub mod labc_rt {
                     break;
                 }
                 lambda *= 4.0;
+            }
+            if !accepted && !met {
+                'nudge: for k in 0..N {
+                    for sign in [1.0, -1.0] {
+                        let mut trial = z;
+                        trial[k] += sign * NUDGE * (1.0 + z[k].abs());
+                        let (rt, jt) = f(&trial);
+                        if finite(&rt, &jt) && max_abs(&rt) < max_abs(&r) {
+                            z = trial;
+                            r = rt;
+                            j = jt;
+                            lambda = 1e-3;
+                            accepted = true;
+                            break 'nudge;
+                        }
+                    }
+                }
             }
             if !accepted {
                 break;

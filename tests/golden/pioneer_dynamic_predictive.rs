@@ -183,15 +183,14 @@ impl PioneerDynamicPredictiveGains {
 /// level 2:
 ///    b_v,n+0 = (v_ez,n+1 - k_v * (v_ez,n+0 - v) - v) / T  (21)
 ///  block 2: rows [der(v)], unknowns [vc]: linear in one unknown
-///    t0 = 1 / a1
-///    check |t0| > 1e-12, else the row der(v) is singular
-///    t1 = a3 / a1 * w^2 - a4 / a1 * v
-///    vc = (b_v,n+0 - t1) / t0
+///    c_v = 1 / a1
+///    t0 = a3 / a1 * w^2 - a4 / a1 * v
+///    vc = (b_v,n+0 - t0) / c_v while |c_v| > 1e-12, else 0 (the pivot of row der(v) vanishes: flagged as clamped)
 /// predictions and past decisions:
 ///    w_ez,n+0 = the decision remembered for it (w until the memory is filled)
 ///    theta_ez,n+1 = the decision remembered for it on the branch nearest theta (theta until the memory is filled)
 ///    theta^_n+1 = T * w + theta
-///    v^_n+1 = v + T * (t1 + vc / a1)
+///    v^_n+1 = v + T * (t0 + vc / a1)
 ///    x^_n+1 = T * (v * cos(theta)) + x
 ///    x^_n+2 = T * (v^_n+1 * cos(theta^_n+1)) + x^_n+1
 /// level 1:
@@ -216,9 +215,8 @@ impl PioneerDynamicPredictiveGains {
 /// level 3:
 ///    b_w,n+0 = (w_ez - k_w * (w_ez,n+0 - w) - w) / T  (21)
 ///  block 1: rows [der(w)], unknowns [wc]: linear in one unknown
-///    t2 = 1 / a2
-///    check |t2| > 1e-12, else the row der(w) is singular
-///    wc = (b_w,n+0 - (-(w * (a5 / a2 * v)) - a6 / a2 * w)) / t2
+///    c_w = 1 / a2
+///    wc = (b_w,n+0 - (-(w * (a5 / a2 * v)) - a6 / a2 * w)) / c_w while |c_w| > 1e-12, else 0 (the pivot of row der(w) vanishes: flagged as clamped)
 /// finish:
 ///    u_n = [vc, wc] (each finite)
 ///    remember [theta_ez, v_ez, w_ez]; the past decisions become [v_ez,n+1, v_ez, w_ez, theta_ez]  (30)
@@ -415,6 +413,7 @@ impl PioneerDynamicPredictiveController {
         reference_ahead: &[[f64; 2usize]; 2usize],
         measured_inputs: &[labc_rt::Option<f64>; 2usize],
     ) -> labc_rt::Result<[f64; 2usize], labc_rt::StepError> {
+        let mut clamped = false;
         // read the measured state x_n
         for (i, v) in state.iter().enumerate() {
             if !v.is_finite() {
@@ -489,18 +488,17 @@ impl PioneerDynamicPredictiveController {
         let ezm3_1: f64 = if self.fifo_valid { self.fifo[1usize] } else { x3 };
         // level 2 · target of row der(v) at n+0 (aims at n+1), euler · (21)
         let b3: f64 = (((ezm3_1 - (k3 * (ezm3_0 - x3))) - x3) / dt);
-        // level 2 · block 2 · shared sub-expression
-        let t0: f64 = (1f64 / m0);
         // level 2 · block 2 · linear in one unknown (solved at n+0, aiming at n+1)
-        if !((t0).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(v)",
-            });
-        }
+        let piv3_s1: f64 = (1f64 / m0);
         // level 2 · block 2 · shared sub-expression
-        let t1: f64 = (((m2 / m0) * x4.powi(2i32)) - ((m3 / m0) * x3));
+        let t0: f64 = (((m2 / m0) * x4.powi(2i32)) - ((m3 / m0) * x3));
         // level 2 · block 2 · linear in one unknown (solved at n+0, aiming at n+1)
-        let u0_s1: f64 = ((b3 - t1) / t0);
+        let u0_s1: f64 = if piv3_s1.abs() > labc_rt::PIVOT_EPS {
+            ((b3 - t0)) / piv3_s1
+        } else {
+            clamped = true;
+            0.0
+        };
         // `w_ez` for n+0, decided 1 step ago (the measured `w` until then)
         let ezm4_0: f64 = if self.fifo_valid { self.fifo[2usize] } else { x4 };
         // `theta_ez` for n+1, decided 1 step ago (the measured `theta` until then)
@@ -512,7 +510,7 @@ impl PioneerDynamicPredictiveController {
         // prediction of `theta` at n+1: one Euler step of the model with the inputs the design plans
         let xp2_1: f64 = ((dt * x4) + x2);
         // prediction of `v` at n+1: one Euler step of the model with the inputs the design plans
-        let xp3_1: f64 = (x3 + (dt * (t1 + (u0_s1 / m0))));
+        let xp3_1: f64 = (x3 + (dt * (t0 + (u0_s1 / m0))));
         // prediction of `x` at n+1: one Euler step of the model with the inputs the design plans
         let xp0_1: f64 = ((dt * (x3 * x2.cos())) + x0);
         // prediction of `x` at n+2: one Euler step of the model with the inputs the design plans
@@ -566,15 +564,14 @@ impl PioneerDynamicPredictiveController {
         };
         // level 3 · target of row der(w) at n+0 (aims at n+1), euler · (21)
         let b4: f64 = (((ez4 - (k4 * (ezm4_0 - x4))) - x4) / dt);
-        // level 3 · block 1 · shared sub-expression
-        let t2: f64 = (1f64 / m1);
         // level 3 · block 1 · linear in one unknown (solved at n+0, aiming at n+1)
-        if !((t2).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(w)",
-            });
-        }
-        let u1_s4: f64 = ((b4 - ((-(x4 * ((m4 / m1) * x3))) - ((m5 / m1) * x4))) / t2);
+        let piv4_s4: f64 = (1f64 / m1);
+        let u1_s4: f64 = if piv4_s4.abs() > labc_rt::PIVOT_EPS {
+            ((b4 - ((-(x4 * ((m4 / m1) * x3))) - ((m5 / m1) * x4)))) / piv4_s4
+        } else {
+            clamped = true;
+            0.0
+        };
         // the command u_n
         let command: [f64; Self::NU] = [u0_s1, u1_s4];
         for (j, v) in command.iter().enumerate() {
@@ -587,7 +584,7 @@ impl PioneerDynamicPredictiveController {
         // remember the decided references · (30)
         self.fifo = [ezm3_1, ez3, ez4, ez2];
         self.fifo_valid = true;
-        self.clamped = false;
+        self.clamped = clamped;
         self.history[0usize].push(ez2);
         self.history[1usize].push(ez3);
         self.history[2usize].push(ez4);
@@ -1819,12 +1816,17 @@ pub mod labc_rt {
     /// the residual: the tolerance is relative to the residual at the start, and a far start would
     /// otherwise leave an answer accurate only to that.
     pub const POLISH: usize = 2;
+    /// The relative size of the nudge [`levenberg_marquardt_best`] takes off a point where the
+    /// residuals' gradient vanishes although they do not.
+    pub const NUDGE: f64 = 0.1;
     /// Each iteration solves `(JᵀJ + λ s I) δ = −Jᵀ r` (`s` the largest diagonal entry of `JᵀJ`,
     /// floored), accepts the step when the residual shrinks (then `λ /= 3`) and otherwise raises `λ`
     /// fourfold; a square nonsingular `J` makes it Newton's method near the solution, a
     /// rank-deficient one takes the minimum-norm step. Where the tolerance is not
     /// met, the point of smallest residual reached is returned with `converged` false (the
-    /// least-squares best).
+    /// least-squares best). A point no damped step leaves short of the tolerance (where the
+    /// gradient `Jᵀ r` vanishes although `r` does not) is left by nudging one unknown at a time by
+    /// `±NUDGE (1 + |z_k|)` to the first point of smaller residual.
     ///
     /// # Errors
     /// [`SolveFailure::NonFinite`] when a value at `z0` is not finite.
@@ -1896,6 +1898,23 @@ pub mod labc_rt {
                     break;
                 }
                 lambda *= 4.0;
+            }
+            if !accepted && !met {
+                'nudge: for k in 0..N {
+                    for sign in [1.0, -1.0] {
+                        let mut trial = z;
+                        trial[k] += sign * NUDGE * (1.0 + z[k].abs());
+                        let (rt, jt) = f(&trial);
+                        if finite(&rt, &jt) && max_abs(&rt) < max_abs(&r) {
+                            z = trial;
+                            r = rt;
+                            j = jt;
+                            lambda = 1e-3;
+                            accepted = true;
+                            break 'nudge;
+                        }
+                    }
+                }
             }
             if !accepted {
                 break;

@@ -1769,12 +1769,17 @@ pub mod labc_rt {
     /// the residual: the tolerance is relative to the residual at the start, and a far start would
     /// otherwise leave an answer accurate only to that.
     pub const POLISH: usize = 2;
+    /// The relative size of the nudge [`levenberg_marquardt_best`] takes off a point where the
+    /// residuals' gradient vanishes although they do not.
+    pub const NUDGE: f64 = 0.1;
     /// Each iteration solves `(JᵀJ + λ s I) δ = −Jᵀ r` (`s` the largest diagonal entry of `JᵀJ`,
     /// floored), accepts the step when the residual shrinks (then `λ /= 3`) and otherwise raises `λ`
     /// fourfold; a square nonsingular `J` makes it Newton's method near the solution, a
     /// rank-deficient one takes the minimum-norm step. Where the tolerance is not
     /// met, the point of smallest residual reached is returned with `converged` false (the
-    /// least-squares best).
+    /// least-squares best). A point no damped step leaves short of the tolerance (where the
+    /// gradient `Jᵀ r` vanishes although `r` does not) is left by nudging one unknown at a time by
+    /// `±NUDGE (1 + |z_k|)` to the first point of smaller residual.
     ///
     /// # Errors
     /// [`SolveFailure::NonFinite`] when a value at `z0` is not finite.
@@ -1846,6 +1851,23 @@ pub mod labc_rt {
                     break;
                 }
                 lambda *= 4.0;
+            }
+            if !accepted && !met {
+                'nudge: for k in 0..N {
+                    for sign in [1.0, -1.0] {
+                        let mut trial = z;
+                        trial[k] += sign * NUDGE * (1.0 + z[k].abs());
+                        let (rt, jt) = f(&trial);
+                        if finite(&rt, &jt) && max_abs(&rt) < max_abs(&r) {
+                            z = trial;
+                            r = rt;
+                            j = jt;
+                            lambda = 1e-3;
+                            accepted = true;
+                            break 'nudge;
+                        }
+                    }
+                }
             }
             if !accepted {
                 break;

@@ -208,17 +208,15 @@ impl VesselGains {
 ///    r_ez = b_psi
 ///    r_ez = r_ez within the reference bounds [2]
 ///  block 2: rows [der(u)], unknowns [tau_u]: linear in one unknown
-///    t0 = 1 / m11
-///    check |t0| > 1e-12, else the row der(u) is singular
-///    tau_u = (b_u - (r * (v * m22) - u * d11) / m11) / t0
+///    c_u = 1 / m11
+///    tau_u = (b_u - (r * (v * m22) - u * d11) / m11) / c_u while |c_u| > 1e-12, else 0 (the pivot of row der(u) vanishes: flagged as clamped)
 ///  references for the next level:
 ///    r_ez,n+1 = extrapolate(r_ez) from its past values  (30)
 /// level 3:
 ///    b_r = (r_ez,n+1 - k_r * (r_ez - r) - r) / T  (21)
 ///  block 1: rows [der(r)], unknowns [tau_r]: linear in one unknown
-///    t1 = 1 / m33
-///    check |t1| > 1e-12, else the row der(r) is singular
-///    tau_r = (b_r - (v * (u * (m11 - m22)) - r * d33) / m33) / t1
+///    c_r = 1 / m33
+///    tau_r = (b_r - (v * (u * (m11 - m22)) - r * d33) / m33) / c_r while |c_r| > 1e-12, else 0 (the pivot of row der(r) vanishes: flagged as clamped)
 /// finish:
 ///    u_n = [tau_u, tau_r] (each finite)
 ///    remember [psi_ez, u_ez, r_ez]  (30)
@@ -413,6 +411,7 @@ impl VesselController {
         reference_next: &[f64; 2usize],
         measured_inputs: &[labc_rt::Option<f64>; 2usize],
     ) -> labc_rt::Result<[f64; 2usize], labc_rt::StepError> {
+        let mut clamped = false;
         // read the measured state x_n
         for (i, v) in state.iter().enumerate() {
             if !v.is_finite() {
@@ -515,28 +514,26 @@ impl VesselController {
         } else {
             ez5
         };
-        // level 2 · block 2 · shared sub-expression
-        let t0: f64 = (1f64 / m0);
         // level 2 · block 2 · linear in one unknown
-        if !((t0).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(u)",
-            });
-        }
-        let u0: f64 = ((b3 - (((x5 * (x4 * m1)) - (x3 * m3)) / m0)) / t0);
+        let piv3: f64 = (1f64 / m0);
+        let u0: f64 = if piv3.abs() > labc_rt::PIVOT_EPS {
+            ((b3 - (((x5 * (x4 * m1)) - (x3 * m3)) / m0))) / piv3
+        } else {
+            clamped = true;
+            0.0
+        };
         // level 2 · extrapolation of `r_ez` · (30)
         let ezn5: f64 = self.history[2usize].extrapolate(ez5, self.extrapolation, false);
         // level 3 · target of row der(r), euler · (21)
         let b5: f64 = (((ezn5 - (k5 * (ez5 - x5))) - x5) / dt);
-        // level 3 · block 1 · shared sub-expression
-        let t1: f64 = (1f64 / m2);
         // level 3 · block 1 · linear in one unknown
-        if !((t1).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(r)",
-            });
-        }
-        let u1: f64 = ((b5 - (((x4 * (x3 * (m0 - m1))) - (x5 * m5)) / m2)) / t1);
+        let piv5: f64 = (1f64 / m2);
+        let u1: f64 = if piv5.abs() > labc_rt::PIVOT_EPS {
+            ((b5 - (((x4 * (x3 * (m0 - m1))) - (x5 * m5)) / m2))) / piv5
+        } else {
+            clamped = true;
+            0.0
+        };
         // the command u_n
         let command: [f64; Self::NU] = [u0, u1];
         for (j, v) in command.iter().enumerate() {
@@ -547,7 +544,7 @@ impl VesselController {
             }
         }
         // remember the decided references · (30)
-        self.clamped = false;
+        self.clamped = clamped;
         self.history[0usize].push(ez2);
         self.history[1usize].push(ez3);
         self.history[2usize].push(ez5);
@@ -1779,12 +1776,17 @@ pub mod labc_rt {
     /// the residual: the tolerance is relative to the residual at the start, and a far start would
     /// otherwise leave an answer accurate only to that.
     pub const POLISH: usize = 2;
+    /// The relative size of the nudge [`levenberg_marquardt_best`] takes off a point where the
+    /// residuals' gradient vanishes although they do not.
+    pub const NUDGE: f64 = 0.1;
     /// Each iteration solves `(JᵀJ + λ s I) δ = −Jᵀ r` (`s` the largest diagonal entry of `JᵀJ`,
     /// floored), accepts the step when the residual shrinks (then `λ /= 3`) and otherwise raises `λ`
     /// fourfold; a square nonsingular `J` makes it Newton's method near the solution, a
     /// rank-deficient one takes the minimum-norm step. Where the tolerance is not
     /// met, the point of smallest residual reached is returned with `converged` false (the
-    /// least-squares best).
+    /// least-squares best). A point no damped step leaves short of the tolerance (where the
+    /// gradient `Jᵀ r` vanishes although `r` does not) is left by nudging one unknown at a time by
+    /// `±NUDGE (1 + |z_k|)` to the first point of smaller residual.
     ///
     /// # Errors
     /// [`SolveFailure::NonFinite`] when a value at `z0` is not finite.
@@ -1856,6 +1858,23 @@ pub mod labc_rt {
                     break;
                 }
                 lambda *= 4.0;
+            }
+            if !accepted && !met {
+                'nudge: for k in 0..N {
+                    for sign in [1.0, -1.0] {
+                        let mut trial = z;
+                        trial[k] += sign * NUDGE * (1.0 + z[k].abs());
+                        let (rt, jt) = f(&trial);
+                        if finite(&rt, &jt) && max_abs(&rt) < max_abs(&r) {
+                            z = trial;
+                            r = rt;
+                            j = jt;
+                            lambda = 1e-3;
+                            accepted = true;
+                            break 'nudge;
+                        }
+                    }
+                }
             }
             if !accepted {
                 break;

@@ -190,38 +190,37 @@ impl VesselPredictiveGains {
 /// level 2:
 ///    b_u,n+0 = (u_ez,n+1 - k_u * (u_ez,n+0 - u) - u) / T  (21)
 ///  block 2: rows [der(u)], unknowns [tau_u]: linear in one unknown
-///    t0 = 1 / m11
-///    check |t0| > 1e-12, else the row der(u) is singular
-///    t1 = r * (m22 * v) - d11 * u
-///    t2 = -(t1 / m11)
-///    tau_u_n+0 = (b_u,n+0 + t2) / t0
+///    c_u = 1 / m11
+///    t0 = r * (m22 * v) - d11 * u
+///    t1 = -(t0 / m11)
+///    tau_u_n+0 = (b_u,n+0 + t1) / c_u while |c_u| > 1e-12, else 0 (the pivot of row der(u) vanishes: flagged as clamped)
 /// predictions and past decisions:
 ///    r_ez,n+0 = the decision remembered for it (r until the memory is filled)
 ///    psi_ez,n+1 = the decision remembered for it on the branch nearest psi (psi until the memory is filled)
 ///    psi^_n+1 = T * r + psi
-///    u^_n+1 = u + T * ((tau_u_n+0 + t1) / m11)
+///    u^_n+1 = u + T * ((tau_u_n+0 + t0) / m11)
 ///    v^_n+1 = v + T * ((-(r * (m11 * u)) - d22 * v) / m22)
-///    t3 = cos(psi)
-///    t4 = sin(psi)
-///    x^_n+1 = T * (u * t3 - v * t4) + x
-///    t5 = cos(psi^_n+1)
-///    t6 = sin(psi^_n+1)
-///    x^_n+2 = T * (u^_n+1 * t5 - v^_n+1 * t6) + x^_n+1
+///    t2 = cos(psi)
+///    t3 = sin(psi)
+///    x^_n+1 = T * (u * t2 - v * t3) + x
+///    t4 = cos(psi^_n+1)
+///    t5 = sin(psi^_n+1)
+///    x^_n+2 = T * (u^_n+1 * t4 - v^_n+1 * t5) + x^_n+1
 /// level 1:
 ///    b_x,n+2 = (x_ref,n+3 - k_x * (x_ref,n+2 - x^_n+2) - x^_n+2) / T  (21)
 /// predictions and past decisions:
-///    y^_n+1 = T * (u * t4 + v * t3) + y
-///    y^_n+2 = T * (u^_n+1 * t6 + v^_n+1 * t5) + y^_n+1
+///    y^_n+1 = T * (u * t3 + v * t2) + y
+///    y^_n+2 = T * (u^_n+1 * t5 + v^_n+1 * t4) + y^_n+1
 /// level 1:
 ///    b_y,n+2 = (y_ref,n+3 - k_y * (y_ref,n+2 - y^_n+2) - y^_n+2) / T  (21)
 /// finish:
 ///    [tau_u_n, tau_r_n] = the previous command (0 at the first step)  (31)
 ///  predictions and past decisions:
 ///    tau_r_n+0 (guess 1) = tau_r_n
-///    t7 = v * ((m11 - m22) * u) - d33 * r
-///    r^_n+1 = r + T * ((tau_r_n+0 (guess 1) + t7) / m33)
-///    t8 = m11 * u^_n+1
-///    v^_n+2 = v^_n+1 + T * ((-(r^_n+1 * t8) - d22 * v^_n+1) / m22)
+///    t6 = v * ((m11 - m22) * u) - d33 * r
+///    r^_n+1 = r + T * ((tau_r_n+0 (guess 1) + t6) / m33)
+///    t7 = m11 * u^_n+1
+///    v^_n+2 = v^_n+1 + T * ((-(r^_n+1 * t7) - d22 * v^_n+1) / m22)
 /// level 1:
 ///  block 1: rows [der(x), der(y)], unknowns [psi_ez, u_ez]: rotation with a known offset
 ///    p1_psi = b_x,n+2  (27)
@@ -236,51 +235,49 @@ impl VesselPredictiveGains {
 ///    r_ez,n+1 = b_psi,n+1
 ///    r_ez,n+1 = r_ez,n+1 within the reference bounds [2]
 /// level 3:
-///    t9 = -(k_r * (r_ez,n+0 - r))
-///    b_r,n+0 = (r_ez,n+1 + t9 - r) / T  (21)
+///    t8 = -(k_r * (r_ez,n+0 - r))
+///    b_r,n+0 = (r_ez,n+1 + t8 - r) / T  (21)
 ///  block 1: rows [der(r)], unknowns [tau_r]: linear in one unknown
-///    t10 = 1 / m33
-///    check |t10| > 1e-12, else the row der(r) is singular
-///    t11 = -(t7 / m33)
-///    tau_r_n+0 = (b_r,n+0 + t11) / t10
+///    c_r = 1 / m33
+///    t9 = -(t6 / m33)
+///    tau_r_n+0 = (b_r,n+0 + t9) / c_r while |c_r| > 1e-12, else 0 (the pivot of row der(r) vanishes: flagged as clamped)
 /// predictions and past decisions:
-///    d[r^_n+1]/d[tau_r_n+0 (guess 1)] = t10 * T
-///    d[v^_n+2]/d[tau_r_n+0 (guess 1)] = -(d[r^_n+1]/d[tau_r_n+0 (guess 1)] * (T * (t8 / m22)))
+///    d[r^_n+1]/d[tau_r_n+0 (guess 1)] = c_r * T
+///    d[v^_n+2]/d[tau_r_n+0 (guess 1)] = -(d[r^_n+1]/d[tau_r_n+0 (guess 1)] * (T * (t7 / m22)))
 ///    d[u_ez,n+2]/d[tau_r_n+0 (guess 1)] = -(u_ez,n+2 / (1e-30 + u_ez,n+2^2) * (d[v^_n+2]/d[tau_r_n+0 (guess 1)] * w_psi))
 ///    d[psi_ez,n+2]/d[tau_r_n+0 (guess 1)] = -((d[v^_n+2]/d[tau_r_n+0 (guess 1)] * u_ez,n+2 - w_psi * d[u_ez,n+2]/d[tau_r_n+0 (guess 1)]) / (1e-30 + p1_psi^2 + p2_psi^2))
-///    t12 = 1 / T
-///    d[b_psi,n+1]/d[tau_r_n+0 (guess 1)] = d[psi_ez,n+2]/d[tau_r_n+0 (guess 1)] * t12
-///    d[b_r,n+0]/d[tau_r_n+0 (guess 1)] = t12 * d[b_psi,n+1]/d[tau_r_n+0 (guess 1)]
-///    t13 = 1 / t10
-///    d[tau_r_n+0]/d[tau_r_n+0 (guess 1)] = d[b_r,n+0]/d[tau_r_n+0 (guess 1)] * t13
-///    t14 = 1 - d[tau_r_n+0]/d[tau_r_n+0 (guess 1)]
-///    d[δtau_r_n+0 (Newton 1)]/d[tau_r_n+0 (guess 1)] = t14 / (1e-30 + t14^2)
+///    t10 = 1 / T
+///    d[b_psi,n+1]/d[tau_r_n+0 (guess 1)] = d[psi_ez,n+2]/d[tau_r_n+0 (guess 1)] * t10
+///    d[b_r,n+0]/d[tau_r_n+0 (guess 1)] = t10 * d[b_psi,n+1]/d[tau_r_n+0 (guess 1)]
+///    d[tau_r_n+0]/d[tau_r_n+0 (guess 1)] = d[b_r,n+0]/d[tau_r_n+0 (guess 1)] * (1 / c_r)
+///    t11 = 1 - d[tau_r_n+0]/d[tau_r_n+0 (guess 1)]
+///    d[δtau_r_n+0 (Newton 1)]/d[tau_r_n+0 (guess 1)] = t11 / (1e-30 + t11^2)
 ///    δtau_r_n+0 (Newton 1) = (tau_r_n+0 - tau_r_n+0 (guess 1)) * d[δtau_r_n+0 (Newton 1)]/d[tau_r_n+0 (guess 1)]
 ///    tau_r_n+0 (guess 2, Newton) = tau_r_n+0 (guess 1) + δtau_r_n+0 (Newton 1)
 /// level 2:
 ///    b_u,n+0 = b_u,n+0  (21)
 ///  block 2: rows [der(u)], unknowns [tau_u]: linear in one unknown
-///    check |t0| > 1e-12, else the row der(u) is singular
-///    tau_u_n+0 = (t2 + b_u,n+0) / t0
+///    c_u = c_u
+///    tau_u_n+0 = (t1 + b_u,n+0) / c_u while |c_u| > 1e-12, else 0 (the pivot of row der(u) vanishes: flagged as clamped)
 /// predictions and past decisions:
 ///    psi^_n+1 = psi^_n+1
-///    u^_n+1 = u + T * ((t1 + tau_u_n+0) / m11)
+///    u^_n+1 = u + T * ((t0 + tau_u_n+0) / m11)
 ///    v^_n+1 = v^_n+1
 ///    x^_n+1 = x^_n+1
-///    t15 = cos(psi^_n+1)
-///    t16 = sin(psi^_n+1)
-///    x^_n+2 = T * (u^_n+1 * t15 - v^_n+1 * t16) + x^_n+1
+///    t12 = cos(psi^_n+1)
+///    t13 = sin(psi^_n+1)
+///    x^_n+2 = T * (u^_n+1 * t12 - v^_n+1 * t13) + x^_n+1
 /// level 1:
 ///    b_x,n+2 = (x_ref,n+3 - k_x * (x_ref,n+2 - x^_n+2) - x^_n+2) / T  (21)
 /// predictions and past decisions:
 ///    y^_n+1 = y^_n+1
-///    y^_n+2 = T * (u^_n+1 * t16 + v^_n+1 * t15) + y^_n+1
+///    y^_n+2 = T * (u^_n+1 * t13 + v^_n+1 * t12) + y^_n+1
 /// level 1:
 ///    b_y,n+2 = (y_ref,n+3 - k_y * (y_ref,n+2 - y^_n+2) - y^_n+2) / T  (21)
 /// predictions and past decisions:
-///    r^_n+1 = r + T * ((t7 + tau_r_n+0 (guess 2, Newton)) / m33)
-///    t17 = m11 * u^_n+1
-///    v^_n+2 = v^_n+1 + T * ((-(r^_n+1 * t17) - d22 * v^_n+1) / m22)
+///    r^_n+1 = r + T * ((t6 + tau_r_n+0 (guess 2, Newton)) / m33)
+///    t14 = m11 * u^_n+1
+///    v^_n+2 = v^_n+1 + T * ((-(r^_n+1 * t14) - d22 * v^_n+1) / m22)
 /// level 1:
 ///  block 1: rows [der(x), der(y)], unknowns [psi_ez, u_ez]: rotation with a known offset
 ///    p1_psi = b_x,n+2  (27)
@@ -295,44 +292,44 @@ impl VesselPredictiveGains {
 ///    r_ez,n+1 = b_psi,n+1
 ///    r_ez,n+1 = r_ez,n+1 within the reference bounds [2]
 /// level 3:
-///    b_r,n+0 = (r_ez,n+1 + t9 - r) / T  (21)
+///    b_r,n+0 = (r_ez,n+1 + t8 - r) / T  (21)
 ///  block 1: rows [der(r)], unknowns [tau_r]: linear in one unknown
-///    check |t10| > 1e-12, else the row der(r) is singular
-///    tau_r_n+0 = (t11 + b_r,n+0) / t10
+///    c_r = c_r
+///    tau_r_n+0 = (t9 + b_r,n+0) / c_r while |c_r| > 1e-12, else 0 (the pivot of row der(r) vanishes: flagged as clamped)
 /// predictions and past decisions:
 ///    d[r^_n+1]/d[tau_r_n+0 (guess 2)] = d[r^_n+1]/d[tau_r_n+0 (guess 1)]
-///    d[v^_n+2]/d[tau_r_n+0 (guess 2)] = -(d[r^_n+1]/d[tau_r_n+0 (guess 2)] * (T * (t17 / m22)))
+///    d[v^_n+2]/d[tau_r_n+0 (guess 2)] = -(d[r^_n+1]/d[tau_r_n+0 (guess 2)] * (T * (t14 / m22)))
 ///    d[u_ez,n+2]/d[tau_r_n+0 (guess 2)] = -(u_ez,n+2 / (1e-30 + u_ez,n+2^2) * (d[v^_n+2]/d[tau_r_n+0 (guess 2)] * w_psi))
 ///    d[psi_ez,n+2]/d[tau_r_n+0 (guess 2)] = -((d[v^_n+2]/d[tau_r_n+0 (guess 2)] * u_ez,n+2 - w_psi * d[u_ez,n+2]/d[tau_r_n+0 (guess 2)]) / (1e-30 + p1_psi^2 + p2_psi^2))
-///    d[b_psi,n+1]/d[tau_r_n+0 (guess 2)] = t12 * d[psi_ez,n+2]/d[tau_r_n+0 (guess 2)]
-///    d[b_r,n+0]/d[tau_r_n+0 (guess 2)] = t12 * d[b_psi,n+1]/d[tau_r_n+0 (guess 2)]
-///    d[tau_r_n+0]/d[tau_r_n+0 (guess 2)] = t13 * d[b_r,n+0]/d[tau_r_n+0 (guess 2)]
-///    t18 = 1 - d[tau_r_n+0]/d[tau_r_n+0 (guess 2)]
-///    d[δtau_r_n+0 (Newton 2)]/d[tau_r_n+0 (guess 2)] = t18 / (1e-30 + t18^2)
+///    d[b_psi,n+1]/d[tau_r_n+0 (guess 2)] = t10 * d[psi_ez,n+2]/d[tau_r_n+0 (guess 2)]
+///    d[b_r,n+0]/d[tau_r_n+0 (guess 2)] = t10 * d[b_psi,n+1]/d[tau_r_n+0 (guess 2)]
+///    d[tau_r_n+0]/d[tau_r_n+0 (guess 2)] = d[b_r,n+0]/d[tau_r_n+0 (guess 2)] * (1 / c_r)
+///    t15 = 1 - d[tau_r_n+0]/d[tau_r_n+0 (guess 2)]
+///    d[δtau_r_n+0 (Newton 2)]/d[tau_r_n+0 (guess 2)] = t15 / (1e-30 + t15^2)
 ///    δtau_r_n+0 (Newton 2) = (tau_r_n+0 - tau_r_n+0 (guess 2, Newton)) * d[δtau_r_n+0 (Newton 2)]/d[tau_r_n+0 (guess 2)]
 ///    tau_r_n+0 (guess 3, Newton) = tau_r_n+0 (guess 2, Newton) + δtau_r_n+0 (Newton 2)
 /// level 2:
 ///    b_u,n+0 = b_u,n+0  (21)
 ///  block 2: rows [der(u)], unknowns [tau_u]: linear in one unknown
-///    check |t0| > 1e-12, else the row der(u) is singular
-///    tau_u = (t2 + b_u,n+0) / t0
+///    c_u = c_u
+///    tau_u = (t1 + b_u,n+0) / c_u while |c_u| > 1e-12, else 0 (the pivot of row der(u) vanishes: flagged as clamped)
 /// predictions and past decisions:
 ///    psi^_n+1 = psi^_n+1
-///    u^_n+1 = u + T * ((t1 + tau_u) / m11)
+///    u^_n+1 = u + T * ((t0 + tau_u) / m11)
 ///    v^_n+1 = v^_n+1
 ///    x^_n+1 = x^_n+1
-///    t19 = cos(psi^_n+1)
-///    t20 = sin(psi^_n+1)
-///    x^_n+2 = T * (u^_n+1 * t19 - v^_n+1 * t20) + x^_n+1
+///    t16 = cos(psi^_n+1)
+///    t17 = sin(psi^_n+1)
+///    x^_n+2 = T * (u^_n+1 * t16 - v^_n+1 * t17) + x^_n+1
 /// level 1:
 ///    b_x,n+2 = (x_ref,n+3 - k_x * (x_ref,n+2 - x^_n+2) - x^_n+2) / T  (21)
 /// predictions and past decisions:
 ///    y^_n+1 = y^_n+1
-///    y^_n+2 = T * (u^_n+1 * t20 + v^_n+1 * t19) + y^_n+1
+///    y^_n+2 = T * (u^_n+1 * t17 + v^_n+1 * t16) + y^_n+1
 /// level 1:
 ///    b_y,n+2 = (y_ref,n+3 - k_y * (y_ref,n+2 - y^_n+2) - y^_n+2) / T  (21)
 /// predictions and past decisions:
-///    r^_n+1 = r + T * ((t7 + tau_r_n+0 (guess 3, Newton)) / m33)
+///    r^_n+1 = r + T * ((t6 + tau_r_n+0 (guess 3, Newton)) / m33)
 ///    v^_n+2 = v^_n+1 + T * ((-(r^_n+1 * (m11 * u^_n+1)) - d22 * v^_n+1) / m22)
 /// level 1:
 ///  block 1: rows [der(x), der(y)], unknowns [psi_ez, u_ez]: rotation with a known offset
@@ -348,10 +345,10 @@ impl VesselPredictiveGains {
 ///    r_ez = b_psi,n+1
 ///    r_ez = r_ez within the reference bounds [2]
 /// level 3:
-///    b_r,n+0 = (r_ez + t9 - r) / T  (21)
+///    b_r,n+0 = (r_ez + t8 - r) / T  (21)
 ///  block 1: rows [der(r)], unknowns [tau_r]: linear in one unknown
-///    check |t10| > 1e-12, else the row der(r) is singular
-///    tau_r = (t11 + b_r,n+0) / t10
+///    c_r = c_r
+///    tau_r = (t9 + b_r,n+0) / c_r while |c_r| > 1e-12, else 0 (the pivot of row der(r) vanishes: flagged as clamped)
 /// finish:
 ///    u_n = [tau_u, tau_r] (each finite)
 ///    remember [psi_ez, u_ez, r_ez]; the past decisions become [u_ez,n+1, u_ez, r_ez, psi_ez]  (30)
@@ -557,6 +554,7 @@ impl VesselPredictiveController {
         reference_ahead: &[[f64; 2usize]; 2usize],
         measured_inputs: &[labc_rt::Option<f64>; 2usize],
     ) -> labc_rt::Result<[f64; 2usize], labc_rt::StepError> {
+        let mut clamped = false;
         // read the measured state x_n
         for (i, v) in state.iter().enumerate() {
             if !v.is_finite() {
@@ -631,19 +629,18 @@ impl VesselPredictiveController {
         let ezm3_1: f64 = if self.fifo_valid { self.fifo[1usize] } else { x3 };
         // level 2 · target of row der(u) at n+0 (aims at n+1), euler · (21)
         let b3: f64 = (((ezm3_1 - (k3 * (ezm3_0 - x3))) - x3) / dt);
-        // level 2 · block 2 · shared sub-expression
-        let t0: f64 = (1f64 / m0);
         // level 2 · block 2 · linear in one unknown (solved at n+0, aiming at n+1)
-        if !((t0).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(u)",
-            });
-        }
+        let piv3_s1: f64 = (1f64 / m0);
         // level 2 · block 2 · shared sub-expression
-        let t1: f64 = ((x5 * (m1 * x4)) - (m3 * x3));
-        let t2: f64 = (-(t1 / m0));
+        let t0: f64 = ((x5 * (m1 * x4)) - (m3 * x3));
+        let t1: f64 = (-(t0 / m0));
         // level 2 · block 2 · linear in one unknown (solved at n+0, aiming at n+1)
-        let u0_s1: f64 = ((b3 + t2) / t0);
+        let u0_s1: f64 = if piv3_s1.abs() > labc_rt::PIVOT_EPS {
+            ((b3 + t1)) / piv3_s1
+        } else {
+            clamped = true;
+            0.0
+        };
         // `r_ez` for n+0, decided 1 step ago (the measured `r` until then)
         let ezm5_0: f64 = if self.fifo_valid { self.fifo[2usize] } else { x5 };
         // `psi_ez` for n+1, decided 1 step ago (the measured `psi` until then)
@@ -655,25 +652,25 @@ impl VesselPredictiveController {
         // prediction of `psi` at n+1: one Euler step of the model with the inputs the design plans
         let xp2_1: f64 = ((dt * x5) + x2);
         // prediction of `u` at n+1: one Euler step of the model with the inputs the design plans
-        let xp3_1: f64 = (x3 + (dt * ((u0_s1 + t1) / m0)));
+        let xp3_1: f64 = (x3 + (dt * ((u0_s1 + t0) / m0)));
         // prediction of `v` at n+1: one Euler step of the model with the inputs the design plans
         let xp4_1: f64 = (x4 + (dt * (((-(x5 * (m0 * x3))) - (m4 * x4)) / m1)));
         // shared sub-expression
-        let t3: f64 = x2.cos();
-        let t4: f64 = x2.sin();
+        let t2: f64 = x2.cos();
+        let t3: f64 = x2.sin();
         // prediction of `x` at n+1: one Euler step of the model with the inputs the design plans
-        let xp0_1: f64 = ((dt * ((x3 * t3) - (x4 * t4))) + x0);
+        let xp0_1: f64 = ((dt * ((x3 * t2) - (x4 * t3))) + x0);
         // shared sub-expression
-        let t5: f64 = xp2_1.cos();
-        let t6: f64 = xp2_1.sin();
+        let t4: f64 = xp2_1.cos();
+        let t5: f64 = xp2_1.sin();
         // prediction of `x` at n+2: one Euler step of the model with the inputs the design plans
-        let xp0_2: f64 = ((dt * ((xp3_1 * t5) - (xp4_1 * t6))) + xp0_1);
+        let xp0_2: f64 = ((dt * ((xp3_1 * t4) - (xp4_1 * t5))) + xp0_1);
         // level 1 · target of row der(x) at n+2 (aims at n+3), euler · (21)
         let b0: f64 = (((rh0_3 - (k0 * (rh0_2 - xp0_2))) - xp0_2) / dt);
         // prediction of `y` at n+1: one Euler step of the model with the inputs the design plans
-        let xp1_1: f64 = ((dt * ((x3 * t4) + (x4 * t3))) + x1);
+        let xp1_1: f64 = ((dt * ((x3 * t3) + (x4 * t2))) + x1);
         // prediction of `y` at n+2: one Euler step of the model with the inputs the design plans
-        let xp1_2: f64 = ((dt * ((xp3_1 * t6) + (xp4_1 * t5))) + xp1_1);
+        let xp1_2: f64 = ((dt * ((xp3_1 * t5) + (xp4_1 * t4))) + xp1_1);
         // level 1 · target of row der(y) at n+2 (aims at n+3), euler · (21)
         let b1: f64 = (((rh1_3 - (k1 * (rh1_2 - xp1_2))) - xp1_2) / dt);
         // the present inputs u_n · (31)
@@ -706,13 +703,13 @@ impl VesselPredictiveController {
         // pass 1 of 3 starts from this guess of `tau_r` at n+0 (the previous command)
         let gs1_0_0: f64 = un1;
         // shared sub-expression
-        let t7: f64 = ((x4 * ((m0 - m1) * x3)) - (m5 * x5));
+        let t6: f64 = ((x4 * ((m0 - m1) * x3)) - (m5 * x5));
         // prediction of `r` at n+1: one Euler step of the model with the inputs the design plans
-        let xp5_1: f64 = (x5 + (dt * ((gs1_0_0 + t7) / m2)));
+        let xp5_1: f64 = (x5 + (dt * ((gs1_0_0 + t6) / m2)));
         // shared sub-expression
-        let t8: f64 = (m0 * xp3_1);
+        let t7: f64 = (m0 * xp3_1);
         // prediction of `v` at n+2: one Euler step of the model with the inputs the design plans
-        let xp4_2: f64 = (xp4_1 + (dt * (((-(xp5_1 * t8)) - (m4 * xp4_1)) / m1)));
+        let xp4_2: f64 = (xp4_1 + (dt * (((-(xp5_1 * t7)) - (m4 * xp4_1)) / m1)));
         // level 1 · block 1 · rotation with a known offset (solved at n+2, aiming at n+3) · (27)
         let p1q2_s2: f64 = b0;
         let p2q2_s2: f64 = b1;
@@ -754,24 +751,23 @@ impl VesselPredictiveController {
             ez5_s3
         };
         // level 3 · shared sub-expression
-        let t9: f64 = (-(k5 * (ezm5_0 - x5)));
+        let t8: f64 = (-(k5 * (ezm5_0 - x5)));
         // level 3 · target of row der(r) at n+0 (aims at n+1), euler · (21)
-        let b5: f64 = (((ez5_s3 + t9) - x5) / dt);
-        // level 3 · block 1 · shared sub-expression
-        let t10: f64 = (1f64 / m2);
+        let b5: f64 = (((ez5_s3 + t8) - x5) / dt);
         // level 3 · block 1 · linear in one unknown (solved at n+0, aiming at n+1)
-        if !((t10).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(r)",
-            });
-        }
+        let piv5_s4: f64 = (1f64 / m2);
         // level 3 · block 1 · shared sub-expression
-        let t11: f64 = (-(t7 / m2));
+        let t9: f64 = (-(t6 / m2));
         // level 3 · block 1 · linear in one unknown (solved at n+0, aiming at n+1)
-        let u1_s4: f64 = ((b5 + t11) / t10);
+        let u1_s4: f64 = if piv5_s4.abs() > labc_rt::PIVOT_EPS {
+            ((b5 + t9)) / piv5_s4
+        } else {
+            clamped = true;
+            0.0
+        };
         // tangent of the pass (forward-mode derivative along a guess)
-        let tan0: f64 = (t10 * dt);
-        let tan1: f64 = (-(tan0 * (dt * (t8 / m1))));
+        let tan0: f64 = (piv5_s4 * dt);
+        let tan1: f64 = (-(tan0 * (dt * (t7 / m1))));
         let tan2: f64 = (-((ez3_s2
             / (0.000000000000000000000000000001f64 + ez3_s2.powi(2i32)))
             * (tan1 * lat2_s2)));
@@ -779,18 +775,15 @@ impl VesselPredictiveController {
             / (0.000000000000000000000000000001f64
                 + (p1q2_s2.powi(2i32) + p2q2_s2.powi(2i32)))));
         // shared sub-expression
-        let t12: f64 = (1f64 / dt);
+        let t10: f64 = (1f64 / dt);
         // tangent of the pass (forward-mode derivative along a guess)
-        let tan4: f64 = (tan3 * t12);
-        let tan5: f64 = (t12 * tan4);
+        let tan4: f64 = (tan3 * t10);
+        let tan5: f64 = (t10 * tan4);
+        let tan6: f64 = (tan5 * (1f64 / piv5_s4));
         // shared sub-expression
-        let t13: f64 = (1f64 / t10);
+        let t11: f64 = (1f64 - tan6);
         // tangent of the pass (forward-mode derivative along a guess)
-        let tan6: f64 = (tan5 * t13);
-        // shared sub-expression
-        let t14: f64 = (1f64 - tan6);
-        // tangent of the pass (forward-mode derivative along a guess)
-        let tan7: f64 = (t14 / (0.000000000000000000000000000001f64 + t14.powi(2i32)));
+        let tan7: f64 = (t11 / (0.000000000000000000000000000001f64 + t11.powi(2i32)));
         // Newton step 1 on the circular inputs: (I − J) δ = P(g) − g, J the derivative of the pass by its tangents
         let nst0_0: f64 = ((u1_s4 - gs1_0_0) * tan7);
         // the guess of `tau_r` at n+0 after the Newton step
@@ -798,39 +791,40 @@ impl VesselPredictiveController {
         // level 2 · target of row der(u) at n+0 (aims at n+1), euler · (21)
         let b3: f64 = b3;
         // level 2 · block 2 · linear in one unknown (solved at n+0, aiming at n+1)
-        if !((t0).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(u)",
-            });
-        }
-        let u0_s5: f64 = ((t2 + b3) / t0);
+        let piv3_s5: f64 = piv3_s1;
+        let u0_s5: f64 = if piv3_s5.abs() > labc_rt::PIVOT_EPS {
+            ((t1 + b3)) / piv3_s5
+        } else {
+            clamped = true;
+            0.0
+        };
         // prediction of `psi` at n+1: one Euler step of the model with the inputs the design plans
         let xp2_1: f64 = xp2_1;
         // prediction of `u` at n+1: one Euler step of the model with the inputs the design plans
-        let xp3_1: f64 = (x3 + (dt * ((t1 + u0_s5) / m0)));
+        let xp3_1: f64 = (x3 + (dt * ((t0 + u0_s5) / m0)));
         // prediction of `v` at n+1: one Euler step of the model with the inputs the design plans
         let xp4_1: f64 = xp4_1;
         // prediction of `x` at n+1: one Euler step of the model with the inputs the design plans
         let xp0_1: f64 = xp0_1;
         // shared sub-expression
-        let t15: f64 = xp2_1.cos();
-        let t16: f64 = xp2_1.sin();
+        let t12: f64 = xp2_1.cos();
+        let t13: f64 = xp2_1.sin();
         // prediction of `x` at n+2: one Euler step of the model with the inputs the design plans
-        let xp0_2: f64 = ((dt * ((xp3_1 * t15) - (xp4_1 * t16))) + xp0_1);
+        let xp0_2: f64 = ((dt * ((xp3_1 * t12) - (xp4_1 * t13))) + xp0_1);
         // level 1 · target of row der(x) at n+2 (aims at n+3), euler · (21)
         let b0: f64 = (((rh0_3 - (k0 * (rh0_2 - xp0_2))) - xp0_2) / dt);
         // prediction of `y` at n+1: one Euler step of the model with the inputs the design plans
         let xp1_1: f64 = xp1_1;
         // prediction of `y` at n+2: one Euler step of the model with the inputs the design plans
-        let xp1_2: f64 = ((dt * ((xp3_1 * t16) + (xp4_1 * t15))) + xp1_1);
+        let xp1_2: f64 = ((dt * ((xp3_1 * t13) + (xp4_1 * t12))) + xp1_1);
         // level 1 · target of row der(y) at n+2 (aims at n+3), euler · (21)
         let b1: f64 = (((rh1_3 - (k1 * (rh1_2 - xp1_2))) - xp1_2) / dt);
         // prediction of `r` at n+1: one Euler step of the model with the inputs the design plans
-        let xp5_1: f64 = (x5 + (dt * ((t7 + gs1_0_1) / m2)));
+        let xp5_1: f64 = (x5 + (dt * ((t6 + gs1_0_1) / m2)));
         // shared sub-expression
-        let t17: f64 = (m0 * xp3_1);
+        let t14: f64 = (m0 * xp3_1);
         // prediction of `v` at n+2: one Euler step of the model with the inputs the design plans
-        let xp4_2: f64 = (xp4_1 + (dt * (((-(xp5_1 * t17)) - (m4 * xp4_1)) / m1)));
+        let xp4_2: f64 = (xp4_1 + (dt * (((-(xp5_1 * t14)) - (m4 * xp4_1)) / m1)));
         // level 1 · block 1 · rotation with a known offset (solved at n+2, aiming at n+3) · (27)
         let p1q2_s6: f64 = b0;
         let p2q2_s6: f64 = b1;
@@ -872,30 +866,31 @@ impl VesselPredictiveController {
             ez5_s7
         };
         // level 3 · target of row der(r) at n+0 (aims at n+1), euler · (21)
-        let b5: f64 = (((ez5_s7 + t9) - x5) / dt);
+        let b5: f64 = (((ez5_s7 + t8) - x5) / dt);
         // level 3 · block 1 · linear in one unknown (solved at n+0, aiming at n+1)
-        if !((t10).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(r)",
-            });
-        }
-        let u1_s8: f64 = ((t11 + b5) / t10);
+        let piv5_s8: f64 = piv5_s4;
+        let u1_s8: f64 = if piv5_s8.abs() > labc_rt::PIVOT_EPS {
+            ((t9 + b5)) / piv5_s8
+        } else {
+            clamped = true;
+            0.0
+        };
         // tangent of the pass (forward-mode derivative along a guess)
         let tan8: f64 = tan0;
-        let tan9: f64 = (-(tan8 * (dt * (t17 / m1))));
+        let tan9: f64 = (-(tan8 * (dt * (t14 / m1))));
         let tan10: f64 = (-((ez3_s6
             / (0.000000000000000000000000000001f64 + ez3_s6.powi(2i32)))
             * (tan9 * lat2_s6)));
         let tan11: f64 = (-(((tan9 * ez3_s6) - (lat2_s6 * tan10))
             / (0.000000000000000000000000000001f64
                 + (p1q2_s6.powi(2i32) + p2q2_s6.powi(2i32)))));
-        let tan12: f64 = (t12 * tan11);
-        let tan13: f64 = (t12 * tan12);
-        let tan14: f64 = (t13 * tan13);
+        let tan12: f64 = (t10 * tan11);
+        let tan13: f64 = (t10 * tan12);
+        let tan14: f64 = (tan13 * (1f64 / piv5_s8));
         // shared sub-expression
-        let t18: f64 = (1f64 - tan14);
+        let t15: f64 = (1f64 - tan14);
         // tangent of the pass (forward-mode derivative along a guess)
-        let tan15: f64 = (t18 / (0.000000000000000000000000000001f64 + t18.powi(2i32)));
+        let tan15: f64 = (t15 / (0.000000000000000000000000000001f64 + t15.powi(2i32)));
         // Newton step 2 on the circular inputs: (I − J) δ = P(g) − g, J the derivative of the pass by its tangents
         let nst0_1: f64 = ((u1_s8 - gs1_0_1) * tan15);
         // the guess of `tau_r` at n+0 after the Newton step
@@ -903,35 +898,36 @@ impl VesselPredictiveController {
         // level 2 · target of row der(u) at n+0 (aims at n+1), euler · (21)
         let b3: f64 = b3;
         // level 2 · block 2 · linear in one unknown (solved at n+0, aiming at n+1)
-        if !((t0).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(u)",
-            });
-        }
-        let u0_s9: f64 = ((t2 + b3) / t0);
+        let piv3_s9: f64 = piv3_s1;
+        let u0_s9: f64 = if piv3_s9.abs() > labc_rt::PIVOT_EPS {
+            ((t1 + b3)) / piv3_s9
+        } else {
+            clamped = true;
+            0.0
+        };
         // prediction of `psi` at n+1: one Euler step of the model with the inputs the design plans
         let xp2_1: f64 = xp2_1;
         // prediction of `u` at n+1: one Euler step of the model with the inputs the design plans
-        let xp3_1: f64 = (x3 + (dt * ((t1 + u0_s9) / m0)));
+        let xp3_1: f64 = (x3 + (dt * ((t0 + u0_s9) / m0)));
         // prediction of `v` at n+1: one Euler step of the model with the inputs the design plans
         let xp4_1: f64 = xp4_1;
         // prediction of `x` at n+1: one Euler step of the model with the inputs the design plans
         let xp0_1: f64 = xp0_1;
         // shared sub-expression
-        let t19: f64 = xp2_1.cos();
-        let t20: f64 = xp2_1.sin();
+        let t16: f64 = xp2_1.cos();
+        let t17: f64 = xp2_1.sin();
         // prediction of `x` at n+2: one Euler step of the model with the inputs the design plans
-        let xp0_2: f64 = ((dt * ((xp3_1 * t19) - (xp4_1 * t20))) + xp0_1);
+        let xp0_2: f64 = ((dt * ((xp3_1 * t16) - (xp4_1 * t17))) + xp0_1);
         // level 1 · target of row der(x) at n+2 (aims at n+3), euler · (21)
         let b0: f64 = (((rh0_3 - (k0 * (rh0_2 - xp0_2))) - xp0_2) / dt);
         // prediction of `y` at n+1: one Euler step of the model with the inputs the design plans
         let xp1_1: f64 = xp1_1;
         // prediction of `y` at n+2: one Euler step of the model with the inputs the design plans
-        let xp1_2: f64 = ((dt * ((xp3_1 * t20) + (xp4_1 * t19))) + xp1_1);
+        let xp1_2: f64 = ((dt * ((xp3_1 * t17) + (xp4_1 * t16))) + xp1_1);
         // level 1 · target of row der(y) at n+2 (aims at n+3), euler · (21)
         let b1: f64 = (((rh1_3 - (k1 * (rh1_2 - xp1_2))) - xp1_2) / dt);
         // prediction of `r` at n+1: one Euler step of the model with the inputs the design plans
-        let xp5_1: f64 = (x5 + (dt * ((t7 + gs1_0_2) / m2)));
+        let xp5_1: f64 = (x5 + (dt * ((t6 + gs1_0_2) / m2)));
         // prediction of `v` at n+2: one Euler step of the model with the inputs the design plans
         let xp4_2: f64 = (xp4_1
             + (dt * (((-(xp5_1 * (m0 * xp3_1))) - (m4 * xp4_1)) / m1)));
@@ -976,14 +972,15 @@ impl VesselPredictiveController {
             ez5
         };
         // level 3 · target of row der(r) at n+0 (aims at n+1), euler · (21)
-        let b5: f64 = (((ez5 + t9) - x5) / dt);
+        let b5: f64 = (((ez5 + t8) - x5) / dt);
         // level 3 · block 1 · linear in one unknown (solved at n+0, aiming at n+1)
-        if !((t10).abs() > labc_rt::PIVOT_EPS) {
-            return labc_rt::Result::Err(labc_rt::StepError::Singular {
-                row: "der(r)",
-            });
-        }
-        let u1_s12: f64 = ((t11 + b5) / t10);
+        let piv5_s12: f64 = piv5_s4;
+        let u1_s12: f64 = if piv5_s12.abs() > labc_rt::PIVOT_EPS {
+            ((t9 + b5)) / piv5_s12
+        } else {
+            clamped = true;
+            0.0
+        };
         // the command u_n
         let command: [f64; Self::NU] = [u0_s9, u1_s12];
         for (j, v) in command.iter().enumerate() {
@@ -996,7 +993,7 @@ impl VesselPredictiveController {
         // remember the decided references · (30)
         self.fifo = [ezm3_1, ez3, ez5, ez2];
         self.fifo_valid = true;
-        self.clamped = false;
+        self.clamped = clamped;
         self.history[0usize].push(ez2);
         self.history[1usize].push(ez3);
         self.history[2usize].push(ez5);
@@ -2229,12 +2226,17 @@ pub mod labc_rt {
     /// the residual: the tolerance is relative to the residual at the start, and a far start would
     /// otherwise leave an answer accurate only to that.
     pub const POLISH: usize = 2;
+    /// The relative size of the nudge [`levenberg_marquardt_best`] takes off a point where the
+    /// residuals' gradient vanishes although they do not.
+    pub const NUDGE: f64 = 0.1;
     /// Each iteration solves `(JᵀJ + λ s I) δ = −Jᵀ r` (`s` the largest diagonal entry of `JᵀJ`,
     /// floored), accepts the step when the residual shrinks (then `λ /= 3`) and otherwise raises `λ`
     /// fourfold; a square nonsingular `J` makes it Newton's method near the solution, a
     /// rank-deficient one takes the minimum-norm step. Where the tolerance is not
     /// met, the point of smallest residual reached is returned with `converged` false (the
-    /// least-squares best).
+    /// least-squares best). A point no damped step leaves short of the tolerance (where the
+    /// gradient `Jᵀ r` vanishes although `r` does not) is left by nudging one unknown at a time by
+    /// `±NUDGE (1 + |z_k|)` to the first point of smaller residual.
     ///
     /// # Errors
     /// [`SolveFailure::NonFinite`] when a value at `z0` is not finite.
@@ -2306,6 +2308,23 @@ pub mod labc_rt {
                     break;
                 }
                 lambda *= 4.0;
+            }
+            if !accepted && !met {
+                'nudge: for k in 0..N {
+                    for sign in [1.0, -1.0] {
+                        let mut trial = z;
+                        trial[k] += sign * NUDGE * (1.0 + z[k].abs());
+                        let (rt, jt) = f(&trial);
+                        if finite(&rt, &jt) && max_abs(&rt) < max_abs(&r) {
+                            z = trial;
+                            r = rt;
+                            j = jt;
+                            lambda = 1e-3;
+                            accepted = true;
+                            break 'nudge;
+                        }
+                    }
+                }
             }
             if !accepted {
                 break;

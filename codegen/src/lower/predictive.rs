@@ -135,6 +135,16 @@ fn stmt_locals(kind: &StmtKind) -> Vec<Local> {
         }
         StmtKind::BoundBlock { unknowns, .. } | StmtKind::Command(unknowns) => unknowns.clone(),
         StmtKind::Newton { start, .. } => start.iter().flatten().copied().collect(),
+        StmtKind::SingularBlock { det, unknowns, .. } => {
+            let mut v = vec![*det];
+            v.extend(unknowns);
+            v
+        }
+        StmtKind::Divide { den, fallback, .. } => {
+            let mut v = vec![*den];
+            v.extend(*fallback);
+            v
+        }
         _ => Vec::new(),
     }
 }
@@ -591,7 +601,20 @@ impl Lowering<'_> {
                 true
             }
             // A bound is taken as the identity (exact while it is not active).
-            StmtKind::Bound { .. } | StmtKind::Guard { .. } => true,
+            // A quotient is the division while its pivot is usable; its fallback is held.
+            StmtKind::Divide {
+                local, num, den, ..
+            } => {
+                let d = self.node(*den);
+                let expr = self.arena.div(*num, d);
+                let as_let = StmtKind::Let {
+                    local: *local,
+                    expr,
+                };
+                self.tangent_of(sc, &as_let, tangent)
+            }
+            // So is a singular block's fallback (exact while the determinant is usable).
+            StmtKind::Bound { .. } | StmtKind::SingularBlock { .. } => true,
             other => {
                 let mut read: Vec<VarId> = super::read_exprs(other)
                     .into_iter()
