@@ -73,13 +73,7 @@ const RANK_TOLERANCE: f64 = 1e-9;
 /// is not finite at any point.
 pub(crate) fn generic_rank(arena: &Arena, jacobian: &[Vec<NodeId>]) -> Option<usize> {
     let (rows, cols) = (jacobian.len(), jacobian.first().map_or(0, Vec::len));
-    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
-    let mut unit = move || {
-        seed = seed
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        ((seed >> 11) as f64) / ((1u64 << 53) as f64)
-    };
+    let mut unit = unit_stream(0x9e37_79b9_7f4a_7c15);
     let mut best: Option<usize> = None;
     for _ in 0..RANK_POINTS {
         let values: Vec<f64> = (0..arena.var_count())
