@@ -1725,18 +1725,50 @@ impl Scenario {
             .collect()
     }
 
-    /// For each LABC controller whose first step from rest fails on its own design (a pivot
-    /// that vanishes there: [`labc_codegen::rest::rest_warnings`], with the entry's parameters),
-    /// a warning naming the controller and the row.
+    /// For each LABC controller whose first step from rest, or from the plant's initial state
+    /// (where that is not rest), meets a vanishing pivot or fails on its own design
+    /// ([`labc_codegen::rest::rest_warnings`], [`labc_codegen::rest::start_warnings`], with the
+    /// entry's parameters), a warning naming the controller and the row.
     pub fn rest_warnings(&self) -> Vec<String> {
+        let dim = self.reference.dim();
+        let (mut pos, mut vel, mut acc) = (vec![0.0; dim], vec![0.0; dim], vec![0.0; dim]);
+        self.reference.sample(0.0, &mut pos, &mut vel, &mut acc);
+        let plant_states = self.plant.state_names();
         self.file
             .controller
             .iter()
             .filter(|c| c.labc().is_some())
             .filter_map(|c| Design::of(c, &self.path).ok().map(|d| (c.name(), d)))
             .flat_map(|(name, d)| {
-                labc_codegen::rest::rest_warnings(d.model.derived(), Some(&d.params))
-                    .into_iter()
+                let derived = d.model.derived();
+                let mut out = labc_codegen::rest::rest_warnings(derived, Some(&d.params));
+                // From the plant's initial state too, where it is not at rest: the design's
+                // states found in the plant's by name (none missing), the references where the
+                // run's start.
+                let start: Option<Vec<f64>> = derived
+                    .model
+                    .states
+                    .iter()
+                    .map(|s| {
+                        let s = s.to_string();
+                        plant_states
+                            .iter()
+                            .position(|p| *p == s)
+                            .map(|i| self.x0[i])
+                    })
+                    .collect();
+                let tracked = derived.model.design.as_ref().map_or(0, |g| g.tracked.len());
+                if let Some(start) = start {
+                    if start.iter().any(|v| *v != 0.0) && tracked <= dim {
+                        out.extend(labc_codegen::rest::start_warnings(
+                            derived,
+                            Some(&d.params),
+                            &start,
+                            &pos[..tracked],
+                        ));
+                    }
+                }
+                out.into_iter()
                     .map(move |w| format!("controller `{name}`: {w}"))
             })
             .collect()

@@ -507,7 +507,7 @@ gain = 0.9
 "#
     );
     let path = dir.join("ship.toml");
-    std::fs::write(&path, scenario).unwrap();
+    std::fs::write(&path, &scenario).unwrap();
     let s = labc::scenario::Scenario::load(&path).unwrap();
     let w = s.rest_warnings();
     assert_eq!(w.len(), 1, "{w:?}");
@@ -517,6 +517,36 @@ gain = 0.9
         w[0]
     );
     assert!(s.stability_warnings().contains(&w[0]));
+    // Started 0.5 m off (not at rest), the run's own start is checked too: the surge is still
+    // zero there, so the same pivot vanishes.
+    let off = scenario.replacen(
+        "\n\n[reference]",
+        "\ninitial = { y = -0.5 }\n\n[reference]",
+        1,
+    );
+    std::fs::write(&path, &off).unwrap();
+    let s = labc::scenario::Scenario::load(&path).unwrap();
+    let w = s.rest_warnings();
+    assert_eq!(w.len(), 2, "{w:?}\n{off}");
+    assert!(
+        w[1].starts_with(
+            "controller `LABC-ship`: the pivot of row `der(v)` vanishes at the initial state"
+        ),
+        "{}",
+        w[1]
+    );
+    // The structure the choice makes (sway internal) has no such pivot, at rest or there.
+    let internal = SOURCE[SOURCE
+        .rfind("labc::labc_model! {\n    /// A model ship")
+        .unwrap()..]
+        .split("\n}\n")
+        .next()
+        .unwrap()
+        .to_string()
+        + "\n}\n";
+    std::fs::write(dir.join("ship.rs"), internal).unwrap();
+    let s = labc::scenario::Scenario::load(&path).unwrap();
+    assert!(s.rest_warnings().is_empty(), "{:?}", s.rest_warnings());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -47,6 +47,33 @@ pub fn rest_warnings(d: &Derived, params: Option<&[f64]>) -> Vec<String> {
     }
 }
 
+/// The warnings of a design's first step from a given start (a scenario's initial state, in the
+/// design model's state order) onto tracked references that leave `from` (their values at the
+/// start) at generic, small rates: one line when a pivot vanishes or the numeric block does not
+/// converge there, empty when it commands (or there is no controller). `params` as for
+/// [`rest_warnings`].
+pub fn start_warnings(
+    d: &Derived,
+    params: Option<&[f64]>,
+    state: &[f64],
+    from: &[f64],
+) -> Vec<String> {
+    let at = "at the initial state";
+    match first_step(d, params, state, Some(from)).err() {
+        None => Vec::new(),
+        Some(StepError::Singular { row }) => {
+            let state = row_state(row);
+            vec![format!(
+                "the pivot of row `{row}` vanishes {at}: {state} cannot be decided there (the step holds it where it is measured, flagged, or fails with `no_solution = error`)"
+            )]
+        }
+        Some(StepError::NoConvergence { row }) => vec![format!(
+            "the numeric solve of the block of row `{row}` does not converge {at}"
+        )],
+        Some(e) => vec![format!("its first step {at} fails: {e}")],
+    }
+}
+
 /// The state of a row's name: `v` of `der(v)`.
 pub fn row_state(row: &str) -> &str {
     row.strip_prefix("der(")
