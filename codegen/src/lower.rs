@@ -1436,38 +1436,29 @@ impl Lowering<'_> {
                     Unknown::Sacrificed(i) => Some(self.get(Role::State(*i))),
                     Unknown::Input(_) => None,
                 };
-                // Where the pivot vanishes the argument is h of the unknown's fallback (the
-                // measured value, or 0 for an input; an input's ln takes its argument 0), so
-                // that the inverse returns it.
+                // Where the pivot vanishes the argument is h of the unknown's fallback, so that
+                // the inverse returns it: a sacrificed state's measured value; for an input, 0
+                // (h(0) = 0 but exp(0) = 1), or 1 under ln (whose argument is then 0).
                 let fallback = match (pivot, measured) {
-                    (Pivot::Const(_), _) | (Pivot::Guarded(..), None) => None,
-                    (Pivot::Guarded(..), Some(m)) => {
-                        let m = self.node(m);
-                        let expr = forward(&mut self.arena, *func, m);
-                        let l = self
-                            .local(Role::HeldArg(*row), format!("hm_{}", self.state_name(*row)));
-                        self.push(StmtKind::Let { local: l, expr }, prov(None));
-                        Some(l)
-                    }
-                };
-                let fallback = match (fallback, func) {
-                    (None, ScalarFunc::Ln) => None,
-                    (None, _) if matches!(pivot, Pivot::Guarded(..)) => {
-                        let zero = self.arena.constant(0.0);
-                        let expr = forward(&mut self.arena, *func, zero);
-                        match self.arena.as_const(expr) {
-                            Some(0.0) | None => None,
-                            Some(_) => {
-                                let l = self.local(
-                                    Role::HeldArg(*row),
-                                    format!("hm_{}", self.state_name(*row)),
-                                );
-                                self.push(StmtKind::Let { local: l, expr }, prov(None));
-                                Some(l)
+                    (Pivot::Const(_), _) => None,
+                    (Pivot::Guarded(..), m) => {
+                        let expr = match (m, func) {
+                            (Some(m), _) => {
+                                let m = self.node(m);
+                                Some(forward(&mut self.arena, *func, m))
                             }
-                        }
+                            (None, ScalarFunc::Exp) => Some(self.arena.constant(1.0)),
+                            (None, _) => None,
+                        };
+                        expr.map(|expr| {
+                            let l = self.local(
+                                Role::HeldArg(*row),
+                                format!("hm_{}", self.state_name(*row)),
+                            );
+                            self.push(StmtKind::Let { local: l, expr }, prov(None));
+                            l
+                        })
                     }
-                    (f, _) => f,
                 };
                 let arg = self.local(
                     Role::ScalarArg(*row),
