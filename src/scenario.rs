@@ -1499,6 +1499,59 @@ impl Scenario {
         Ok(out)
     }
 
+    /// The run of controller `i` with its samples streamed to `out` as CSV (as
+    /// [`Trace::write_csv`] writes them) and its metrics accumulated as it goes: memory
+    /// independent of the duration. The result's trace holds no samples; the CSV's own error is
+    /// the second value.
+    fn run_streamed(
+        &mut self,
+        i: usize,
+        out: &mut dyn std::io::Write,
+    ) -> Result<(RunResult, std::io::Result<()>), ScenarioError> {
+        let name = self.file.controller[i].name().to_string();
+        let (period, settle) = (self.file.period, self.file.settle_time);
+        let constraints = &self.constraints[i];
+        // The samples come before the trace that describes them: the header is made from the
+        // same wiring first (an empty run of no samples), then each sample is written.
+        let head = labc_core::harness::describe(
+            self.plant.as_ref(),
+            self.controllers[i].as_ref(),
+            self.reference.as_ref(),
+            &self.config,
+        )
+        .map_err(|e| ScenarioError(format!("{}: controller `{name}`: {e}", self.path.display())))?;
+        let mut csv = head.csv_stream(out);
+        let mut acc = labc_core::metrics::Accumulator::new(&head, period, settle);
+        let (mut violation, mut previous) = (0.0f64, None::<Vec<f64>>);
+        let trace = labc_core::harness::simulate_each(
+            self.plant.as_ref(),
+            &self.x0,
+            self.controllers[i].as_mut(),
+            self.reference.as_ref(),
+            &self.config,
+            &mut |s| {
+                csv.row(s);
+                acc.push(s);
+                violation = violation.max(constraints.violation(s.command, previous.as_deref()));
+                match &mut previous {
+                    Some(p) => p.copy_from_slice(s.command),
+                    None => previous = Some(s.command.to_vec()),
+                }
+            },
+        )
+        .map_err(|e| ScenarioError(format!("{}: controller `{name}`: {e}", self.path.display())))?;
+        let written = csv.finish();
+        Ok((
+            RunResult {
+                name,
+                trace,
+                metrics: acc.finish(),
+                max_violation: violation,
+            },
+            written,
+        ))
+    }
+
     /// The run of controller `i`.
     fn run_one(&mut self, i: usize) -> Result<RunResult, ScenarioError> {
         let name = self.file.controller[i].name().to_string();
@@ -1871,20 +1924,24 @@ impl Scenario {
         let mut stage = Staging::new(out).map_err(ScenarioError)?;
         let mut results = Vec::new();
         for i in 0..self.controllers.len() {
-            let mut r = self.run_one(i)?;
+            let name = self.file.controller[i].name().to_string();
+            let mut run = None;
             stage
-                .add(&format!("{}.csv", r.name), |w| r.trace.write_csv(w))
+                .add(&format!("{name}.csv"), |w| {
+                    let r = self.run_streamed(i, w);
+                    let io = match &r {
+                        Ok((_, Err(e))) => Some(std::io::Error::new(e.kind(), e.to_string())),
+                        _ => None,
+                    };
+                    run = Some(r);
+                    io.map_or(Ok(()), Err)
+                })
                 .map_err(ScenarioError)?;
-            let t = &mut r.trace;
-            t.time = Vec::new();
-            t.states = Vec::new();
-            t.reference = Vec::new();
-            t.commands = Vec::new();
-            t.applied = Vec::new();
-            t.saturated = Vec::new();
-            t.clamped = Vec::new();
-            t.step_seconds = Vec::new();
-            results.push(r);
+            match run {
+                Some(Ok((r, _))) => results.push(r),
+                Some(Err(e)) => return Err(e),
+                None => unreachable!("the stage writes every file it is given"),
+            }
         }
         let summary = summary_csv(&results);
         stage

@@ -438,3 +438,36 @@ fn trace_columns_stay_distinct_when_a_plain_name_looks_derived() {
     let back = Table::from_csv_str(&t.to_csv_string()).unwrap();
     assert_eq!(back, t);
 }
+
+/// `labc run` streams each controller's samples to its CSV and accumulates its metrics as the
+/// run goes (memory independent of the duration): the files and the metrics are those of the
+/// run kept in memory, to the bit.
+#[test]
+fn a_streamed_run_writes_what_the_run_in_memory_holds() {
+    let path = std::path::Path::new("scenarios/eight-limits.toml");
+    let mut kept = labc::scenario::Scenario::load(path).unwrap();
+    let kept = kept.run().unwrap();
+    let dir = std::env::temp_dir().join(format!("labc-streamed-{}", std::process::id()));
+    let mut streamed = labc::scenario::Scenario::load(path).unwrap();
+    let streamed = streamed.run_and_write(&dir).unwrap();
+    assert_eq!(kept.len(), streamed.len());
+    assert!(kept.len() >= 2);
+    let no_clock = |m: &labc::core::metrics::Metrics| {
+        let mut m = m.clone();
+        m.mean_step_seconds = 0.0;
+        m.max_step_seconds = 0.0;
+        m
+    };
+    for (k, s) in kept.iter().zip(&streamed) {
+        assert_eq!(k.name, s.name);
+        assert!(s.trace.is_empty() && !k.trace.is_empty());
+        let mut csv = Vec::new();
+        k.trace.write_csv(&mut csv).unwrap();
+        let written = std::fs::read(dir.join(format!("{}.csv", k.name))).unwrap();
+        assert!(written == csv, "{}: the CSV differs", k.name);
+        assert_eq!(no_clock(&k.metrics), no_clock(&s.metrics), "{}", k.name);
+        assert_eq!(k.max_violation.to_bits(), s.max_violation.to_bits());
+        assert!(s.metrics.max_step_seconds > 0.0);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

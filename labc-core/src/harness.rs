@@ -247,14 +247,24 @@ impl Trace {
     /// An I/O error of `out`.
     #[cfg(feature = "csv")]
     pub fn write_csv(&self, out: &mut dyn std::io::Write) -> std::io::Result<()> {
-        let mut w = csv::Writer::from_writer(std::io::BufWriter::new(out));
-        let io = |e: csv::Error| std::io::Error::other(e.to_string());
-        w.write_record(self.columns()).map_err(io)?;
+        let mut w = self.csv_stream(out);
         for n in 0..self.time.len() {
-            w.write_record(self.row(n).iter().map(|v| format!("{v:?}")))
-                .map_err(io)?;
+            w.row(&self.sample(n));
         }
-        w.flush()
+        w.finish()
+    }
+
+    /// A writer of [`Trace::write_csv`]'s text that takes the samples one at a time (from
+    /// [`simulate_each`]), its header (this trace's columns) written first.
+    #[cfg(feature = "csv")]
+    pub fn csv_stream<'w>(&self, out: &'w mut dyn std::io::Write) -> CsvStream<'w> {
+        let mut w = csv::Writer::from_writer(std::io::BufWriter::new(out));
+        let error = w.write_record(self.columns()).err();
+        CsvStream {
+            w,
+            error,
+            row: Vec::new(),
+        }
     }
 
     /// The column names of [`Trace::to_table`].
@@ -295,7 +305,49 @@ impl Trace {
     }
 }
 
-/// Most samples one simulation records (the trace is kept in memory).
+/// [`Trace::csv_stream`]: CSV rows written as the samples come; the first error is kept and
+/// reported by [`CsvStream::finish`] (rows after it are not written).
+#[cfg(feature = "csv")]
+pub struct CsvStream<'w> {
+    w: csv::Writer<std::io::BufWriter<&'w mut dyn std::io::Write>>,
+    error: Option<csv::Error>,
+    row: Vec<String>,
+}
+
+#[cfg(feature = "csv")]
+impl CsvStream<'_> {
+    /// Writes one sample as a row: `t`, the state, the references, the command, the applied
+    /// inputs, each as Rust's shortest round-trip form.
+    pub fn row(&mut self, s: &Sample<'_>) {
+        if self.error.is_some() {
+            return;
+        }
+        self.row.clear();
+        let values = std::iter::once(&s.time)
+            .chain(s.state)
+            .chain(s.reference)
+            .chain(s.command)
+            .chain(s.applied);
+        self.row.extend(values.map(|v| format!("{v:?}")));
+        if let Err(e) = self.w.write_record(&self.row) {
+            self.error = Some(e);
+        }
+    }
+
+    /// Flushes the rows; the first error of any write.
+    ///
+    /// # Errors
+    /// An I/O error of the output.
+    pub fn finish(mut self) -> std::io::Result<()> {
+        if let Some(e) = self.error {
+            return Err(std::io::Error::other(e.to_string()));
+        }
+        self.w.flush()
+    }
+}
+
+/// Most samples one simulation runs ([`simulate`] keeps them all in memory; [`simulate_each`] streams
+/// them, and `labc run` writes them to its CSV files as they come, in memory that does not grow).
 pub const MAX_SAMPLES: usize = 10_000_000;
 /// Most RK4 substeps per sampling period.
 pub const MAX_SUBSTEPS: usize = 100_000;
@@ -433,6 +485,53 @@ fn integrate_disturbed(
     }
 }
 
+/// One sample of a run as [`simulate_each`] hands it over: what a [`Trace`] records of it.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample<'a> {
+    /// The sample time `t_n`.
+    pub time: f64,
+    /// The plant state `x_n`.
+    pub state: &'a [f64],
+    /// The tracked references `z_ref,n`.
+    pub reference: &'a [f64],
+    /// The controller's command `u_n`.
+    pub command: &'a [f64],
+    /// The inputs applied to the plant (after disturbance and saturation).
+    pub applied: &'a [f64],
+    /// Whether any applied input was clipped.
+    pub saturated: bool,
+    /// Whether the step took a least-squares best ([`Controller::clamped`]).
+    pub clamped: bool,
+    /// Wall-clock seconds of the controller's step.
+    pub step_seconds: f64,
+}
+
+impl Trace {
+    /// Sample `n` of the trace.
+    pub fn sample(&self, n: usize) -> Sample<'_> {
+        Sample {
+            time: self.time[n],
+            state: &self.states[n],
+            reference: &self.reference[n],
+            command: &self.commands[n],
+            applied: &self.applied[n],
+            saturated: self.saturated[n],
+            clamped: self.clamped[n],
+            step_seconds: self.step_seconds[n],
+        }
+    }
+
+    /// The number of samples held.
+    pub fn len(&self) -> usize {
+        self.time.len()
+    }
+
+    /// Whether no sample is held.
+    pub fn is_empty(&self) -> bool {
+        self.time.is_empty()
+    }
+}
+
 /// Runs `controller` against the true plant `plant` from `x0`, tracking `reference`.
 ///
 /// The controller's states are read from the plant's states of the same names; its input names,
@@ -448,16 +547,82 @@ pub fn simulate(
     reference: &dyn Trajectory,
     config: &SimConfig,
 ) -> Result<Trace, SimError> {
+    let mut samples = Vec::new();
+    let mut trace = simulate_each(plant, x0, controller, reference, config, &mut |s| {
+        samples.push((
+            s.time,
+            s.state.to_vec(),
+            s.reference.to_vec(),
+            s.command.to_vec(),
+            s.applied.to_vec(),
+            s.saturated,
+            s.clamped,
+            s.step_seconds,
+        ));
+    })?;
+    let n = samples.len();
+    trace.time.reserve_exact(n);
+    for (time, state, r, c, a, saturated, clamped, step_seconds) in samples {
+        trace.time.push(time);
+        trace.states.push(state);
+        trace.reference.push(r);
+        trace.commands.push(c);
+        trace.applied.push(a);
+        trace.saturated.push(saturated);
+        trace.clamped.push(clamped);
+        trace.step_seconds.push(step_seconds);
+    }
+    Ok(trace)
+}
+
+/// The trace a run of `controller` on `plant` would return, without its samples: its names,
+/// the tracked states' places in the plant's state and the limits (a header for samples that
+/// [`simulate_each`] streams).
+///
+/// # Errors
+/// [`SimError`] for mismatched names or sizes, as [`simulate`].
+pub fn describe(
+    plant: &dyn Model,
+    controller: &dyn Controller,
+    reference: &dyn Trajectory,
+    config: &SimConfig,
+) -> Result<Trace, SimError> {
+    let wiring = Wiring::new(plant, controller, reference)?;
+    Ok(Trace::empty(
+        plant,
+        controller,
+        wiring.tracked,
+        config.limits.clone(),
+        0,
+    ))
+}
+
+/// [`simulate`] without keeping the samples: each is handed to `on_sample` as it is made, and
+/// the trace returned holds the run's names, wiring and limits but no samples, so that a run's
+/// memory does not grow with its duration (stream the samples to a file, accumulate metrics
+/// with [`crate::metrics::Accumulator`]).
+///
+/// # Errors
+/// As [`simulate`]; the samples before a controller error or a divergence have been handed
+/// over.
+pub fn simulate_each(
+    plant: &dyn Model,
+    x0: &[f64],
+    controller: &mut dyn Controller,
+    reference: &dyn Trajectory,
+    config: &SimConfig,
+    on_sample: &mut dyn FnMut(&Sample<'_>),
+) -> Result<Trace, SimError> {
     let period = controller.period();
     let samples = check_config(plant, x0, config, period)?;
     let wiring = Wiring::new(plant, controller, reference)?;
     let (nc, nt) = (wiring.inputs.len(), wiring.tracked.len());
-    let mut trace = Trace::empty(
+    let trace = Trace::empty(
         plant,
         controller,
         wiring.tracked.clone(),
         config.limits.clone(),
-        samples,
+        0,
     );
     let mut x = x0.to_vec();
     let mut meas = vec![0.0; wiring.states.len()];
@@ -515,14 +680,16 @@ pub fn simulate(
             *s = config.limits[j].map_or(c, |l| c.clamp(-l, l));
         }
         controller.applied(&saturated_command);
-        trace.time.push(t);
-        trace.states.push(x.clone());
-        trace.reference.push(r_now.clone());
-        trace.commands.push(command.clone());
-        trace.applied.push(applied.clone());
-        trace.saturated.push(clipped);
-        trace.clamped.push(controller.clamped());
-        trace.step_seconds.push(elapsed);
+        on_sample(&Sample {
+            time: t,
+            state: &x,
+            reference: &r_now,
+            command: &command,
+            applied: &applied,
+            saturated: clipped,
+            clamped: controller.clamped(),
+            step_seconds: elapsed,
+        });
         integrate_disturbed(plant, &mut x, &applied, t, period, config, &mut rk);
         if x.iter().any(|v| !v.is_finite()) {
             return Err(SimError::Diverged { time: t + period });

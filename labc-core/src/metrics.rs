@@ -10,7 +10,7 @@
 //! sample (the paper's robot on the eight: about 0.002), one that switches between its limits
 //! every sample scores 2. [`CHATTER_BOUND`] is the bound the tuner holds designs to.
 
-use crate::harness::Trace;
+use crate::harness::{Sample, Trace};
 
 /// Metrics of one run.
 #[derive(Clone, Debug, PartialEq)]
@@ -53,93 +53,158 @@ pub const CHATTER_BOUND: f64 = 0.05;
 
 /// Computes the metrics of a trace sampled with period `period`.
 pub fn compute(trace: &Trace, period: f64, settle_time: f64) -> Metrics {
-    let nt = trace.tracked_names.len();
-    let mut m = Metrics {
-        cost: 0.0,
-        cost_after_settle: 0.0,
-        iae: vec![0.0; nt],
-        ise: vec![0.0; nt],
-        max_error: 0.0,
-        effort: 0.0,
-        saturated_fraction: 0.0,
-        saturated_after_settle: 0.0,
-        saturated_inputs_after_settle: vec![0.0; trace.limits.len()],
-        clamped_fraction: 0.0,
-        chatter: 0.0,
-        mean_step_seconds: 0.0,
-        max_step_seconds: 0.0,
-    };
-    let n = trace.time.len();
-    for k in 0..n {
+    let mut acc = Accumulator::new(trace, period, settle_time);
+    for n in 0..trace.len() {
+        acc.push(&trace.sample(n));
+    }
+    acc.finish()
+}
+
+/// [`compute`] a sample at a time, in memory independent of the run's length: feed it the
+/// samples of [`crate::harness::simulate_each`] (or of a trace) in order.
+#[derive(Clone, Debug)]
+pub struct Accumulator {
+    m: Metrics,
+    period: f64,
+    settle_time: f64,
+    tracked_index: Vec<usize>,
+    limits: Vec<Option<f64>>,
+    n: usize,
+    previous: Vec<f64>,
+    settled: usize,
+    settled_saturated: usize,
+    at_limit: Vec<usize>,
+    saturated: usize,
+    clamped: usize,
+    step_sum: f64,
+    /// Per command: the sum of `|ū_n − ū_n−1|` after settling, its count, the largest
+    /// magnitude over the run (the scale of an unlimited command).
+    jumps: Vec<(f64, usize, f64)>,
+}
+
+impl Accumulator {
+    /// An accumulator for the samples of a run described by `trace` (its names, tracked
+    /// indices and limits; its samples are not read), sampled with period `period`.
+    pub fn new(trace: &Trace, period: f64, settle_time: f64) -> Self {
+        let nt = trace.tracked_names.len();
+        Accumulator {
+            m: Metrics {
+                cost: 0.0,
+                cost_after_settle: 0.0,
+                iae: vec![0.0; nt],
+                ise: vec![0.0; nt],
+                max_error: 0.0,
+                effort: 0.0,
+                saturated_fraction: 0.0,
+                saturated_after_settle: 0.0,
+                saturated_inputs_after_settle: vec![0.0; trace.limits.len()],
+                clamped_fraction: 0.0,
+                chatter: 0.0,
+                mean_step_seconds: 0.0,
+                max_step_seconds: 0.0,
+            },
+            period,
+            settle_time,
+            tracked_index: trace.tracked_index.clone(),
+            limits: trace.limits.clone(),
+            n: 0,
+            previous: Vec::new(),
+            settled: 0,
+            settled_saturated: 0,
+            at_limit: vec![0; trace.limits.len()],
+            saturated: 0,
+            clamped: 0,
+            step_sum: 0.0,
+            jumps: Vec::new(),
+        }
+    }
+
+    /// Takes the next sample.
+    pub fn push(&mut self, s: &Sample<'_>) {
+        let m = &mut self.m;
         let mut sq = 0.0;
-        for i in 0..nt {
-            let e = trace.reference[k][i] - trace.states[k][trace.tracked_index[i]];
+        for (i, &ti) in self.tracked_index.iter().enumerate() {
+            let e = s.reference[i] - s.state[ti];
             sq += e * e;
-            m.iae[i] += e.abs() * period;
-            m.ise[i] += e * e * period;
+            m.iae[i] += e.abs() * self.period;
+            m.ise[i] += e * e * self.period;
         }
         m.cost += 0.5 * sq;
-        if trace.time[k] >= settle_time {
+        let settled = s.time >= self.settle_time;
+        if settled {
             m.cost_after_settle += 0.5 * sq;
         }
         m.max_error = m.max_error.max(sq.sqrt());
-        if k > 0 {
-            m.effort += trace.commands[k]
+        if self.n > 0 {
+            m.effort += s
+                .command
                 .iter()
-                .zip(&trace.commands[k - 1])
+                .zip(&self.previous)
                 .map(|(a, b)| (a - b) * (a - b))
                 .sum::<f64>();
         }
-    }
-    let settled: Vec<usize> = (0..n).filter(|&k| trace.time[k] >= settle_time).collect();
-    if !settled.is_empty() {
-        let share = |hit: &dyn Fn(usize) -> bool| {
-            settled.iter().filter(|&&k| hit(k)).count() as f64 / settled.len() as f64
-        };
-        m.saturated_after_settle = share(&|k| trace.saturated[k]);
-        for (j, l) in trace.limits.iter().enumerate() {
-            if let Some(l) = *l {
-                m.saturated_inputs_after_settle[j] = share(&|k| trace.applied[k][j].abs() >= l);
+        if self.jumps.is_empty() {
+            self.jumps = vec![(0.0, 0, 0.0); s.command.len()];
+        }
+        for (j, (&c, jump)) in s.command.iter().zip(&mut self.jumps).enumerate() {
+            let limit = self.limits.get(j).copied().flatten();
+            let clip = |v: f64| limit.map_or(v, |l| v.clamp(-l, l));
+            jump.2 = jump.2.max(c.abs());
+            if settled && self.n > 0 {
+                jump.0 += (clip(c) - clip(self.previous[j])).abs();
+                jump.1 += 1;
             }
         }
-        m.chatter = chatter(trace, &settled);
+        if settled {
+            self.settled += 1;
+            self.settled_saturated += usize::from(s.saturated);
+            for (j, l) in self.limits.iter().enumerate() {
+                if let Some(l) = *l {
+                    self.at_limit[j] += usize::from(s.applied[j].abs() >= l);
+                }
+            }
+        }
+        self.saturated += usize::from(s.saturated);
+        self.clamped += usize::from(s.clamped);
+        self.step_sum += s.step_seconds;
+        m.max_step_seconds = m.max_step_seconds.max(s.step_seconds);
+        self.previous.clear();
+        self.previous.extend_from_slice(s.command);
+        self.n += 1;
     }
-    if n > 0 {
-        m.saturated_fraction = trace.saturated.iter().filter(|s| **s).count() as f64 / n as f64;
-        m.clamped_fraction = trace.clamped.iter().filter(|s| **s).count() as f64 / n as f64;
-        m.mean_step_seconds = trace.step_seconds.iter().sum::<f64>() / n as f64;
-        m.max_step_seconds = trace.step_seconds.iter().copied().fold(0.0, f64::max);
-    }
-    m
-}
 
-/// The chatter index over the samples `settled` (see the module's documentation).
-fn chatter(trace: &Trace, settled: &[usize]) -> f64 {
-    let nc = trace.commands.first().map_or(0, Vec::len);
-    let mut worst = 0.0f64;
-    for j in 0..nc {
-        let limit = trace.limits.get(j).copied().flatten();
-        let clip = |v: f64| limit.map_or(v, |l| v.clamp(-l, l));
-        let scale = limit.unwrap_or_else(|| {
-            trace
-                .commands
-                .iter()
-                .map(|c| c[j].abs())
-                .fold(0.0, f64::max)
-        });
-        if !(scale > 0.0 && scale.is_finite()) {
-            continue;
+    /// The metrics of the samples taken.
+    pub fn finish(self) -> Metrics {
+        let mut m = self.m;
+        if self.settled > 0 {
+            let share = |count: usize| count as f64 / self.settled as f64;
+            m.saturated_after_settle = share(self.settled_saturated);
+            for (j, l) in self.limits.iter().enumerate() {
+                if l.is_some() {
+                    m.saturated_inputs_after_settle[j] = share(self.at_limit[j]);
+                }
+            }
+            // The chatter index: per command, the mean jump after settling over its limit (an
+            // unlimited one over its largest magnitude), the largest over the commands.
+            let mut worst = 0.0f64;
+            for (j, &(sum, count, largest)) in self.jumps.iter().enumerate() {
+                let scale = self.limits.get(j).copied().flatten().unwrap_or(largest);
+                if !(scale > 0.0 && scale.is_finite()) {
+                    continue;
+                }
+                if count > 0 {
+                    worst = worst.max(sum / count as f64 / scale);
+                }
+            }
+            m.chatter = worst;
         }
-        let (mut sum, mut count) = (0.0, 0usize);
-        for &k in settled.iter().filter(|&&k| k > 0) {
-            sum += (clip(trace.commands[k][j]) - clip(trace.commands[k - 1][j])).abs();
-            count += 1;
+        if self.n > 0 {
+            m.saturated_fraction = self.saturated as f64 / self.n as f64;
+            m.clamped_fraction = self.clamped as f64 / self.n as f64;
+            m.mean_step_seconds = self.step_sum / self.n as f64;
         }
-        if count > 0 {
-            worst = worst.max(sum / count as f64 / scale);
-        }
+        m
     }
-    worst
 }
 
 #[cfg(test)]
