@@ -26,25 +26,22 @@ fn generic_params(n: usize) -> Vec<f64> {
 /// when `None`).
 pub fn rest_warnings(d: &Derived, params: Option<&[f64]>) -> Vec<String> {
     let from = "from rest (every state 0) onto a moving reference";
-    match first_step_failure(d, params) {
-        None => Vec::new(),
-        Some(StepError::Singular { row }) => {
-            let state = row_state(row);
-            let there = match d.controller.as_ref().map(|c| c.program.no_solution) {
-                Some(crate::model::NoSolution::Error) => {
-                    "the design cannot command a plant that starts at rest".to_string()
-                }
-                _ => "there the row's unknown takes its least-squares best (a sacrificed state is held where it is measured, an input is 0) and the step is flagged as clamped".to_string(),
-            };
-            vec![format!(
-                "the pivot of row `{row}` vanishes {from}: {there} (declared `internal {{ {state} }}`, {state} is measured instead of decided there)"
-            )]
-        }
-        Some(StepError::NoConvergence { row }) => vec![format!(
-            "the numeric solve of the block of row `{row}` does not converge {from}"
-        )],
-        Some(e) => vec![format!("its first step {from} fails: {e}")],
-    }
+    first_step_failure(d, params)
+        .map(|e| {
+            failure_line(&e, from, |row, state| {
+                let there = match d.controller.as_ref().map(|c| c.program.no_solution) {
+                    Some(crate::model::NoSolution::Error) => {
+                        "the design cannot command a plant that starts at rest".to_string()
+                    }
+                    _ => "there the row's unknown takes its least-squares best (a sacrificed state is held where it is measured, an input is 0) and the step is flagged as clamped".to_string(),
+                };
+                format!(
+                    "the pivot of row `{row}` vanishes {from}: {there} (declared `internal {{ {state} }}`, {state} is measured instead of decided there)"
+                )
+            })
+        })
+        .into_iter()
+        .collect()
 }
 
 /// The warnings of a design's first step from a given start (a scenario's initial state, in the
@@ -59,18 +56,28 @@ pub fn start_warnings(
     from: &[f64],
 ) -> Vec<String> {
     let at = "at the initial state";
-    match first_step(d, params, state, Some(from)).err() {
-        None => Vec::new(),
-        Some(StepError::Singular { row }) => {
-            let state = row_state(row);
-            vec![format!(
-                "the pivot of row `{row}` vanishes {at}: {state} cannot be decided there (the step holds it where it is measured, flagged, or fails with `no_solution = error`)"
-            )]
+    first_step(d, params, state, Some(from))
+        .err()
+        .map(|e| {
+            failure_line(&e, at, |row, state| {
+                format!(
+                    "the pivot of row `{row}` vanishes {at}: {state} cannot be decided there (the step holds it where it is measured, flagged, or fails with `no_solution = error`)"
+                )
+            })
+        })
+        .into_iter()
+        .collect()
+}
+
+/// One warning line for a first step that failed `at` somewhere: `vanishes(row, state)` words a
+/// vanishing pivot, the other failures are worded alike for every start.
+fn failure_line(e: &StepError, at: &str, vanishes: impl FnOnce(&str, &str) -> String) -> String {
+    match e {
+        StepError::Singular { row } => vanishes(row, row_state(row)),
+        StepError::NoConvergence { row } => {
+            format!("the numeric solve of the block of row `{row}` does not converge {at}")
         }
-        Some(StepError::NoConvergence { row }) => vec![format!(
-            "the numeric solve of the block of row `{row}` does not converge {at}"
-        )],
-        Some(e) => vec![format!("its first step {at} fails: {e}")],
+        e => format!("its first step {at} fails: {e}"),
     }
 }
 
