@@ -859,51 +859,27 @@ pub fn heat_map(
     ))
 }
 
-/// Box plots, one per group: the box from the 25th to the 75th percentile with the median, the
-/// whiskers to the 5th and 95th, and the worst value as a dot.
+/// Box plots, one per group (its name, colour and `[p5, p25, median, p75, p95, worst]`): the box
+/// from the 25th to the 75th percentile with the median, the whiskers to the 5th and 95th, and
+/// the worst value as a dot; a group with a value that is not finite is left empty.
 pub fn boxes(
     stem: &Path,
     title: &str,
     y_label: &str,
-    groups: &[(String, RGBColor, Vec<f64>)],
+    groups: &[(String, RGBColor, [f64; 6])],
 ) -> Result<(), String> {
-    let q = |v: &[f64], p: f64| -> f64 {
-        if v.is_empty() {
-            return f64::NAN;
-        }
-        v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)]
-    };
-    let sorted: Vec<Vec<f64>> = groups
+    let stats: Vec<[f64; 6]> = groups.iter().map(|g| g.2).collect();
+    let top = stats
         .iter()
-        .map(|g| {
-            let mut v: Vec<f64> = g.2.iter().copied().filter(|x| x.is_finite()).collect();
-            v.sort_by(f64::total_cmp);
-            v
-        })
-        .collect();
-    let top = sorted
-        .iter()
-        .filter_map(|v| v.last().copied())
+        .map(|s| s[5])
+        .filter(|v| v.is_finite())
         .fold(1e-9f64, f64::max)
         * 1.05;
-    let stats: Vec<[f64; 6]> = sorted
-        .iter()
-        .map(|v| {
-            [
-                q(v, 0.05),
-                q(v, 0.25),
-                q(v, 0.5),
-                q(v, 0.75),
-                q(v, 0.95),
-                q(v, 1.0),
-            ]
-        })
-        .collect();
     fn draw<DB: DrawingBackend>(
         root: &DrawingArea<DB, Shift>,
         title: &str,
         y_label: &str,
-        groups: &[(String, RGBColor, Vec<f64>)],
+        groups: &[(String, RGBColor, [f64; 6])],
         stats: &[[f64; 6]],
         top: f64,
     ) -> Result<(), String> {

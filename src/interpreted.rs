@@ -43,6 +43,7 @@
 use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::rc::Rc;
 use std::sync::Arc;
 
 use labc_codegen::interpret::{Code, InterpretedModel, Interpreter};
@@ -51,7 +52,7 @@ use labc_core::{Controller, DesignError, Extrapolation, Model, StepError, StepIn
 
 /// One model of a source file, derived and ready to be interpreted.
 pub struct SourceModel {
-    derived: Derived,
+    derived: Rc<Derived>,
     code: Option<Arc<Code>>,
     label: String,
 }
@@ -82,11 +83,7 @@ impl SourceModel {
     /// # Errors
     /// As [`SourceModel::load`].
     pub fn parse(source: &str, label: &str, name: Option<&str>) -> Result<Self, String> {
-        let derived = labc_codegen::derive_source(source, name).map_err(|e| e.in_file(label))?;
-        let code = derived
-            .controller
-            .as_ref()
-            .map(|c| Code::new(&derived.model, &c.program));
+        let (derived, code) = derive_cached(source, name).map_err(|e| e.in_file(label))?;
         Ok(SourceModel {
             derived,
             code,
@@ -251,6 +248,48 @@ impl SourceModel {
     }
 }
 
+/// A derived model and its compiled controller program.
+type Cached = (Rc<Derived>, Option<Arc<Code>>);
+
+/// The most distinct declarations [`derive_cached`] keeps.
+const CACHED_DECLARATIONS: usize = 64;
+
+/// `source`'s model `name` derived and its controller compiled, once per distinct source text
+/// and name on each thread (a derived model holds the parser's tokens, which stay on their
+/// thread; at most [`CACHED_DECLARATIONS`] are kept, and the cache starts afresh when full). A
+/// sweep or a tuner loads a scenario's file model once per run: derivation is done once per
+/// thread, and the parser's source map (which keeps every text it has parsed on the thread, for
+/// line and column numbers) does not grow with the runs. Errors are not kept.
+fn derive_cached(
+    source: &str,
+    name: Option<&str>,
+) -> Result<Cached, labc_codegen::standalone::EmitError> {
+    use std::cell::RefCell;
+    use std::collections::HashMap;
+    type Key = (String, Option<String>);
+    thread_local! {
+        static CACHE: RefCell<HashMap<Key, Cached>> = RefCell::new(HashMap::new());
+    }
+    let key = (source.to_string(), name.map(str::to_string));
+    if let Some(hit) = CACHE.with(|c| c.borrow().get(&key).cloned()) {
+        return Ok(hit);
+    }
+    let derived = labc_codegen::derive_source(source, name)?;
+    let code = derived
+        .controller
+        .as_ref()
+        .map(|c| Code::new(&derived.model, &c.program));
+    let entry = (Rc::new(derived), code);
+    CACHE.with(|c| {
+        let mut map = c.borrow_mut();
+        if map.len() >= CACHED_DECLARATIONS {
+            map.clear();
+        }
+        map.insert(key, entry.clone());
+    });
+    Ok(entry)
+}
+
 /// A `'static` list of interned names, leaked once per distinct list.
 fn intern_list(names: &[&'static str]) -> &'static [&'static str] {
     use std::collections::HashSet;
@@ -407,5 +446,30 @@ impl Controller for InterpretedController {
                 lower: l.unwrap_or(f64::NAN),
                 upper: u.unwrap_or(f64::NAN),
             })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A declaration parsed again on the same thread is the same derivation (one compiled
+    /// program, not a second one), another name or text is derived afresh, and an error is
+    /// reported each time.
+    #[test]
+    fn a_declaration_is_derived_once_per_thread() {
+        let source = labc_models::PioneerKinematic::LABC_DECLARATION;
+        let a = SourceModel::parse(source, "a.rs", None).unwrap();
+        let b = SourceModel::parse(source, "b.rs", None).unwrap();
+        assert!(Rc::ptr_eq(&a.derived, &b.derived));
+        assert!(Arc::ptr_eq(a.code().unwrap(), b.code().unwrap()));
+        assert_eq!(b.label, "b.rs");
+        let other = format!("{source}\n");
+        let c = SourceModel::parse(&other, "c.rs", None).unwrap();
+        assert!(!Rc::ptr_eq(&a.derived, &c.derived));
+        for label in ["x.rs", "y.rs"] {
+            let e = SourceModel::parse("labc_model! { oops }", label, None).unwrap_err();
+            assert!(e.starts_with(label), "{e}");
+        }
     }
 }

@@ -96,7 +96,7 @@ enum Command {
     Sweep {
         /// The scenario file.
         scenario: PathBuf,
-        /// Number of draws.
+        /// Number of draws, in [1, 10⁸] (memory does not grow with it).
         #[arg(long, default_value_t = 100)]
         runs: usize,
         /// Half-width of every uniform draw (parameters and disturbances ×[1 ± spread], the

@@ -338,6 +338,10 @@ pub struct Claim {
     pub evidence: String,
 }
 
+/// Most perturbed runs of each scenario the report makes: it keeps every run's measures (a few
+/// hundred bytes per controller) for their spreads.
+pub const MAX_RUNS: usize = 1_000_000;
+
 /// Runs everything and writes the report.
 ///
 /// # Errors
@@ -350,11 +354,10 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
             opts.map_size
         ));
     }
-    if !(1..=crate::sweep::MAX_RUNS).contains(&opts.runs) {
+    if !(1..=MAX_RUNS).contains(&opts.runs) {
         return Err(format!(
-            "--runs {}: the report needs from 1 to {} perturbed runs of each scenario",
-            opts.runs,
-            crate::sweep::MAX_RUNS
+            "--runs {}: the report needs from 1 to {MAX_RUNS} perturbed runs of each scenario",
+            opts.runs
         ));
     }
     if !(0.0..1.0).contains(&opts.spread) {

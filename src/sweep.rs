@@ -33,28 +33,187 @@ pub struct SweepOptions {
     pub duration: Option<f64>,
 }
 
-/// One controller's costs over the draws.
+/// One controller's costs over the draws, summarised exactly without holding them (see
+/// [`Sweep`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControllerSweep {
     /// The controller's name.
     pub name: String,
-    /// The cost (45) of every run that did not fail, in draw order.
-    pub costs: Vec<f64>,
+    /// The costs (45) of the runs that did not fail.
+    pub costs: CostSummary,
     /// Runs that failed (an error, divergence, or more than 1 m off at the end).
     pub failed: usize,
+}
+
+/// The distribution of a controller's costs over the runs that did not fail: its count, mean and
+/// order statistics, each an exact value of the runs (the `p`-quantile is the value of rank
+/// `round(p (n − 1))` among the `n` costs in increasing order); NaN for a controller every run
+/// of which failed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CostSummary {
+    /// The runs that did not fail.
+    pub runs: usize,
+    /// Mean.
+    pub mean: f64,
+    /// 5th percentile.
+    pub p05: f64,
+    /// First quartile.
+    pub p25: f64,
+    /// Median.
+    pub median: f64,
+    /// Third quartile.
+    pub p75: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Largest.
+    pub worst: f64,
 }
 
 impl ControllerSweep {
     /// Mean, median, 95th percentile and worst cost (NaN when every run failed).
     pub fn stats(&self) -> [f64; 4] {
-        let mut v = self.costs.clone();
-        if v.is_empty() {
-            return [f64::NAN; 4];
+        let c = &self.costs;
+        [c.mean, c.median, c.p95, c.worst]
+    }
+}
+
+/// A sweep's result: each controller's summary, and the runs' costs spilled to temporary files
+/// as they came (the memory a sweep needs does not grow with its runs).
+#[derive(Debug)]
+pub struct Sweep {
+    /// Per controller, in file order.
+    pub controllers: Vec<ControllerSweep>,
+    /// `sweep.csv`'s rows (`run,controller,cost`), in draw order.
+    rows: std::fs::File,
+    /// Per controller, its successful costs in draw order, 8 bytes each.
+    spills: Vec<std::fs::File>,
+}
+
+impl Sweep {
+    /// Controller `k`'s costs of the runs that did not fail, in draw order, read back from the
+    /// sweep's spill file (this is the one place that holds them all).
+    ///
+    /// # Errors
+    /// An I/O error reading the spill file.
+    pub fn costs(&self, k: usize) -> Result<Vec<f64>, String> {
+        let mut out = Vec::new();
+        each_cost(&self.spills[k], |v| out.push(v)).map_err(|e| format!("sweep spill: {e}"))?;
+        Ok(out)
+    }
+}
+
+/// The order-preserving key of `x`'s bit pattern: `a < b ⇔ key(a) < key(b)` for non-NaN values.
+fn order_key(x: f64) -> u64 {
+    let b = x.to_bits();
+    if b >> 63 == 1 {
+        !b
+    } else {
+        b | (1 << 63)
+    }
+}
+
+/// The value of an [`order_key`].
+fn from_order_key(k: u64) -> f64 {
+    if k >> 63 == 1 {
+        f64::from_bits(k & !(1 << 63))
+    } else {
+        f64::from_bits(!k)
+    }
+}
+
+/// Calls `f` on every value of a spill file, from its start.
+fn each_cost(file: &std::fs::File, mut f: impl FnMut(f64)) -> std::io::Result<()> {
+    use std::io::{Read, Seek};
+    let mut file = file;
+    file.seek(std::io::SeekFrom::Start(0))?;
+    let mut r = std::io::BufReader::with_capacity(1 << 16, file);
+    let mut buf = [0u8; 8];
+    loop {
+        match r.read_exact(&mut buf) {
+            Ok(()) => f(f64::from_le_bytes(buf)),
+            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(()),
+            Err(e) => return Err(e),
         }
-        v.sort_by(f64::total_cmp);
-        let q = |p: f64| v[((p * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
-        let mean = v.iter().sum::<f64>() / v.len() as f64;
-        [mean, q(0.5), q(0.95), v[v.len() - 1]]
+    }
+}
+
+/// The value of rank `rank` (0-based, increasing) among the values of a spill file, exactly, by
+/// a radix selection on their [`order_key`]s: four passes over the file, each fixing 16 more
+/// bits of the key, with 65,536 counters.
+fn select(file: &std::fs::File, rank: usize) -> std::io::Result<f64> {
+    let (mut prefix, mut rank) = (0u64, rank as u64);
+    let mut hist = vec![0u64; 1 << 16];
+    for level in 0..4u32 {
+        let shift = 48 - 16 * level;
+        hist.iter_mut().for_each(|h| *h = 0);
+        each_cost(file, |v| {
+            let k = order_key(v);
+            if level == 0 || k >> (shift + 16) == prefix {
+                hist[((k >> shift) & 0xffff) as usize] += 1;
+            }
+        })?;
+        let mut b = 0;
+        while b + 1 < hist.len() && rank >= hist[b] {
+            rank -= hist[b];
+            b += 1;
+        }
+        prefix = (prefix << 16) | b as u64;
+    }
+    Ok(from_order_key(prefix))
+}
+
+/// A controller's costs as they come: appended to its spill file, with their running mean and
+/// largest value.
+struct Spill {
+    file: std::io::BufWriter<std::fs::File>,
+    runs: usize,
+    mean: f64,
+    worst: f64,
+    failed: usize,
+}
+
+impl Spill {
+    fn new() -> std::io::Result<Self> {
+        Ok(Spill {
+            file: std::io::BufWriter::new(tempfile::tempfile()?),
+            runs: 0,
+            mean: 0.0,
+            worst: f64::NEG_INFINITY,
+            failed: 0,
+        })
+    }
+
+    fn push(&mut self, v: f64) -> std::io::Result<()> {
+        use std::io::Write;
+        self.file.write_all(&v.to_le_bytes())?;
+        self.runs += 1;
+        // A running mean: exact when every cost is the same.
+        self.mean += (v - self.mean) / self.runs as f64;
+        self.worst = self.worst.max(v);
+        Ok(())
+    }
+
+    /// The summary, by [`select`] on the spill file, and the file.
+    fn finish(self) -> std::io::Result<(CostSummary, usize, std::fs::File)> {
+        let file = self.file.into_inner().map_err(|e| e.into_error())?;
+        let n = self.runs;
+        let q = |p: f64| -> std::io::Result<f64> {
+            if n == 0 {
+                return Ok(f64::NAN);
+            }
+            select(&file, ((p * (n - 1) as f64).round() as usize).min(n - 1))
+        };
+        let summary = CostSummary {
+            runs: n,
+            mean: if n == 0 { f64::NAN } else { self.mean },
+            p05: q(0.05)?,
+            p25: q(0.25)?,
+            median: q(0.5)?,
+            p75: q(0.75)?,
+            p95: q(0.95)?,
+            worst: if n == 0 { f64::NAN } else { self.worst },
+        };
+        Ok((summary, self.failed, file))
     }
 }
 
@@ -140,6 +299,10 @@ pub fn draw(doc: &DocumentMut, names: &[&str], r: usize, opts: &SweepOptions) ->
 /// The controllers' names and, per draw, per controller, a run's summary (`None`: it failed).
 pub type Draws<T> = (Vec<String>, Vec<Vec<Option<T>>>);
 
+/// Draws run at once: a chunk's runs go in parallel and are handed over in draw order, so a
+/// sweep holds one chunk's results, not all of them.
+const CHUNK: usize = 256;
+
 /// Every controller's run on each of the `opts.runs` draws of the scenario `text` (read from
 /// `path`), in parallel: per draw, per controller in file order, `summarise` of its run, or
 /// `None` when it failed (the controller erred or the plant diverged); `tick` after each draw.
@@ -155,6 +318,35 @@ pub fn run_draws<T: Send>(
     summarise: &(dyn Fn(&crate::scenario::RunResult) -> T + Sync),
     tick: &(dyn Fn() + Sync),
 ) -> Result<Draws<T>, String> {
+    let mut runs = Vec::new();
+    let names = for_each_draw(
+        text,
+        path,
+        opts,
+        summarise,
+        &mut |_, run| {
+            runs.push(run);
+            Ok(())
+        },
+        tick,
+    )?;
+    Ok((names, runs))
+}
+
+/// As [`run_draws`], but each draw's summaries go to `sink` (with the draw's index, in draw
+/// order) as the draws complete, [`CHUNK`] at a time in parallel; returns the controllers'
+/// names.
+///
+/// # Errors
+/// As [`run_draws`], and the first error `sink` returns (the sweep stops there).
+pub fn for_each_draw<T: Send>(
+    text: &str,
+    path: &Path,
+    opts: &SweepOptions,
+    summarise: &(dyn Fn(&crate::scenario::RunResult) -> T + Sync),
+    sink: &mut dyn FnMut(usize, Vec<Option<T>>) -> Result<(), String>,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Vec<String>, String> {
     check_options(opts)?;
     let nominal = Scenario::parse(text, path).map_err(|e| e.to_string())?;
     let names = nominal.plant_parameter_names();
@@ -163,32 +355,37 @@ pub fn run_draws<T: Send>(
         .parse()
         .map_err(|e| format!("{}: {e}", path.display()))?;
     let controllers = nominal.controller_names_all();
-    let runs = (0..opts.runs)
-        .into_par_iter()
-        .map(|r| {
-            let text = draw(&doc, &params, r, opts);
-            let out = match Scenario::parse(&text, path) {
-                Ok(mut s) => {
-                    if let Some(d) = opts.duration {
-                        let _ = s.set_duration(d);
+    for start in (0..opts.runs).step_by(CHUNK) {
+        let chunk: Vec<Vec<Option<T>>> = (start..(start + CHUNK).min(opts.runs))
+            .into_par_iter()
+            .map(|r| {
+                let text = draw(&doc, &params, r, opts);
+                let out = match Scenario::parse(&text, path) {
+                    Ok(mut s) => {
+                        if let Some(d) = opts.duration {
+                            let _ = s.set_duration(d);
+                        }
+                        s.run_all()
+                            .into_iter()
+                            .map(|(_, r)| r.ok().map(|r| summarise(&r)))
+                            .collect()
                     }
-                    s.run_all()
-                        .into_iter()
-                        .map(|(_, r)| r.ok().map(|r| summarise(&r)))
-                        .collect()
-                }
-                Err(_) => controllers.iter().map(|_| None).collect(),
-            };
-            tick();
-            out
-        })
-        .collect();
-    Ok((controllers, runs))
+                    Err(_) => controllers.iter().map(|_| None).collect(),
+                };
+                tick();
+                out
+            })
+            .collect();
+        for (k, run) in chunk.into_iter().enumerate() {
+            sink(start + k, run)?;
+        }
+    }
+    Ok(controllers)
 }
 
-/// Most draws one sweep runs: its costs are kept for the percentiles and `sweep.csv` (a few
-/// bytes per controller and draw).
-pub const MAX_RUNS: usize = 1_000_000;
+/// Most draws one sweep runs (its costs are spilled to temporary files, 8 bytes per controller
+/// and draw, and `sweep.csv` holds a row for each).
+pub const MAX_RUNS: usize = 100_000_000;
 
 /// `runs` in `[1, MAX_RUNS]` and `spread` in `[0, 1)`.
 fn check_options(opts: &SweepOptions) -> Result<(), String> {
@@ -221,42 +418,65 @@ pub fn lost(r: &crate::scenario::RunResult) -> bool {
     !(final_error(r) <= LOST_DISTANCE && r.metrics.cost.is_finite())
 }
 
-/// Runs the sweep of the scenario file at `path`; `tick` after each draw.
+/// Runs the sweep of the scenario file at `path`; `tick` after each draw. Memory stays that of
+/// one chunk of draws whatever the count of runs: each run's cost goes to its controller's spill
+/// file and to `sweep.csv`'s rows as it comes, and the percentiles are selected exactly from the
+/// spill files at the end.
 ///
 /// # Errors
-/// A file that does not read or parse, a spread outside `[0, 1)` or a count of runs outside
-/// `[1, MAX_RUNS]`.
-pub fn sweep(
-    path: &Path,
-    opts: &SweepOptions,
-    tick: &(dyn Fn() + Sync),
-) -> Result<Vec<ControllerSweep>, String> {
+/// A file that does not read or parse, a spread outside `[0, 1)`, a count of runs outside
+/// `[1, MAX_RUNS]`, or an I/O error on the temporary files.
+pub fn sweep(path: &Path, opts: &SweepOptions, tick: &(dyn Fn() + Sync)) -> Result<Sweep, String> {
+    use std::io::Write;
     check_options(opts)?;
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let (names, runs) = run_draws(
+    let io = |e: std::io::Error| format!("sweep's temporary files: {e}");
+    let nominal = Scenario::parse(&text, path).map_err(|e| e.to_string())?;
+    let names = nominal.controller_names_all();
+    let mut spills = names
+        .iter()
+        .map(|_| Spill::new())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(io)?;
+    let mut rows = std::io::BufWriter::new(tempfile::tempfile().map_err(io)?);
+    for_each_draw(
         &text,
         path,
         opts,
         &|r| (!lost(r)).then_some(r.metrics.cost),
+        &mut |r, run| {
+            for ((spill, name), cost) in spills.iter_mut().zip(&names).zip(run) {
+                match cost.flatten() {
+                    Some(v) => {
+                        spill.push(v).map_err(io)?;
+                        writeln!(rows, "{r},{name},{v:?}").map_err(io)?;
+                    }
+                    None => {
+                        spill.failed += 1;
+                        writeln!(rows, "{r},{name},").map_err(io)?;
+                    }
+                }
+            }
+            Ok(())
+        },
         tick,
     )?;
-    let mut out: Vec<ControllerSweep> = names
-        .into_iter()
-        .map(|name| ControllerSweep {
+    let mut controllers = Vec::new();
+    let mut files = Vec::new();
+    for (name, spill) in names.into_iter().zip(spills) {
+        let (costs, failed, file) = spill.finish().map_err(io)?;
+        controllers.push(ControllerSweep {
             name,
-            costs: Vec::new(),
-            failed: 0,
-        })
-        .collect();
-    for run in &runs {
-        for (c, cost) in out.iter_mut().zip(run) {
-            match cost.flatten() {
-                Some(v) => c.costs.push(v),
-                None => c.failed += 1,
-            }
-        }
+            costs,
+            failed,
+        });
+        files.push(file);
     }
-    Ok(out)
+    Ok(Sweep {
+        controllers,
+        rows: rows.into_inner().map_err(|e| io(e.into_error()))?,
+        spills: files,
+    })
 }
 
 /// The sweep as a Markdown table.
@@ -275,35 +495,39 @@ pub fn table(results: &[ControllerSweep], opts: &SweepOptions) -> String {
     s
 }
 
-/// Writes `sweep.md`, `sweep.csv` (one row per controller and run, empty cost for a failed
-/// run) and the box plot `sweep.{svg,png}` into `out`; returns the table.
+/// Writes `sweep.md`, `sweep.csv` (a header and one row per run and controller, in draw order:
+/// `run,controller,cost`, the cost empty for a failed run) and the box plot `sweep.{svg,png}`
+/// into `out`; returns the table. `sweep.csv` is copied from the sweep's spilled rows into a
+/// temporary sibling and renamed into place.
 ///
 /// # Errors
 /// An I/O or drawing error, with its path.
-pub fn write(
-    results: &[ControllerSweep],
-    opts: &SweepOptions,
-    out: &Path,
-    name: &str,
-) -> Result<String, String> {
+pub fn write(sweep: &Sweep, opts: &SweepOptions, out: &Path, name: &str) -> Result<String, String> {
+    use std::io::{Seek, Write};
+    let results = &sweep.controllers;
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let table = table(results, opts);
     let md = format!("# Sweep of `{name}`\n\n{table}");
     labc_core::csv_io::write_atomic(&out.join("sweep.md"), md.as_bytes()).map_err(|e| e.0)?;
-    let mut csv = String::from("controller,cost\n");
-    for c in results {
-        for v in &c.costs {
-            csv.push_str(&format!("{},{v:?}\n", c.name));
-        }
-        for _ in 0..c.failed {
-            csv.push_str(&format!("{},\n", c.name));
-        }
-    }
-    labc_core::csv_io::write_atomic(&out.join("sweep.csv"), csv.as_bytes()).map_err(|e| e.0)?;
+    let target = out.join("sweep.csv");
+    let err = |e: std::io::Error| format!("{}: cannot write: {e}", target.display());
+    let mut csv = tempfile::NamedTempFile::new_in(out).map_err(err)?;
+    csv.write_all(b"run,controller,cost\n").map_err(err)?;
+    let mut rows = &sweep.rows;
+    rows.seek(std::io::SeekFrom::Start(0)).map_err(err)?;
+    std::io::copy(&mut rows, &mut csv).map_err(err)?;
+    csv.persist(&target).map_err(|e| err(e.error))?;
     let groups: Vec<_> = results
         .iter()
         .enumerate()
-        .map(|(k, c)| (c.name.clone(), crate::figures::color(k), c.costs.clone()))
+        .map(|(k, c)| {
+            let s = &c.costs;
+            (
+                c.name.clone(),
+                crate::figures::color(k),
+                [s.p05, s.p25, s.median, s.p75, s.p95, s.worst],
+            )
+        })
         .collect();
     crate::figures::boxes(
         &out.join("sweep"),
@@ -315,4 +539,63 @@ pub fn write(
         &groups,
     )?;
     Ok(table)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The radix selection returns, for every rank, the value a sort puts there: duplicates,
+    /// negatives, zeros of both signs, subnormals and values a few ulps apart included.
+    #[test]
+    fn selection_from_a_spill_file_equals_sorting() {
+        let mut rng = Stream(7);
+        let mut values: Vec<f64> = (0..3000)
+            .map(|k| match k % 5 {
+                0 => rng.unit() * 1e6,
+                1 => (rng.unit() * 4.0).round(),
+                2 => 1.0 + f64::EPSILON * (rng.unit() * 8.0).round(),
+                3 => f64::MIN_POSITIVE * rng.unit(),
+                _ => -0.0,
+            })
+            .collect();
+        values.push(0.0);
+        let mut spill = Spill::new().unwrap();
+        for &v in &values {
+            spill.push(v).unwrap();
+        }
+        let file = spill.file.into_inner().unwrap();
+        let mut sorted = values.clone();
+        sorted.sort_by(f64::total_cmp);
+        for rank in (0..sorted.len()).step_by(37).chain([sorted.len() - 1]) {
+            let got = select(&file, rank).unwrap();
+            assert_eq!(got.to_bits(), sorted[rank].to_bits(), "rank {rank}");
+        }
+    }
+
+    /// The summary's order statistics are the sorted costs' at `round(p (n − 1))`.
+    #[test]
+    fn a_summary_takes_the_documented_ranks() {
+        let mut spill = Spill::new().unwrap();
+        for v in [5.0, 1.0, 4.0, 2.0, 3.0] {
+            spill.push(v).unwrap();
+        }
+        let (s, failed, _) = spill.finish().unwrap();
+        assert_eq!(failed, 0);
+        assert_eq!(
+            [
+                s.runs as f64,
+                s.mean,
+                s.p05,
+                s.p25,
+                s.median,
+                s.p75,
+                s.p95,
+                s.worst
+            ],
+            [5.0, 3.0, 1.0, 2.0, 3.0, 4.0, 5.0, 5.0]
+        );
+        let (empty, _, _) = Spill::new().unwrap().finish().unwrap();
+        assert!(empty.median.is_nan() && empty.mean.is_nan() && empty.runs == 0);
+    }
 }

@@ -1022,7 +1022,7 @@ fn sweep_refuses_a_count_of_runs_it_cannot_honour() {
     let dir = temp_dir("sweep-runs");
     let file = dir.join("s.toml");
     std::fs::write(&file, GOOD).unwrap();
-    for runs in ["0", "100000000"] {
+    for runs in ["0", "100000001"] {
         let o = labc(&["sweep", file.to_str().unwrap(), "--runs", runs]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{runs}: {err}");

@@ -531,8 +531,8 @@ fn the_reports_lost_runs_are_the_runs_labc_sweep_counts_as_failed() {
             &|| {},
         )
         .unwrap();
-        assert_eq!(sweep.len(), sc.perturbed.len());
-        for (s, p) in sweep.iter().zip(&sc.perturbed) {
+        assert_eq!(sweep.controllers.len(), sc.perturbed.len());
+        for (s, p) in sweep.controllers.iter().zip(&sc.perturbed) {
             assert_eq!(s.name, p.name);
             assert_eq!(s.failed, p.lost(), "{name} {}", p.name);
             assert!(p.lost() >= p.failed, "{name} {}", p.name);

@@ -124,10 +124,17 @@ fn a_sweep_is_reproducible_and_with_spread_zero_the_nominal_run() {
         duration: None,
     };
     let r = sweep(&path, &zero, &|| {}).unwrap();
-    assert_eq!(r.len(), costs.len());
-    for (c, nominal) in r.iter().zip(&costs) {
+    assert_eq!(r.controllers.len(), costs.len());
+    for (k, (c, nominal)) in r.controllers.iter().zip(&costs).enumerate() {
         assert_eq!(c.failed, 0);
-        assert_eq!(c.costs, vec![*nominal; 3], "{}", c.name);
+        assert_eq!(r.costs(k).unwrap(), vec![*nominal; 3], "{}", c.name);
+        let s = c.costs;
+        assert_eq!(
+            [s.mean, s.p05, s.p25, s.median, s.p75, s.p95, s.worst],
+            [*nominal; 7],
+            "{}",
+            c.name
+        );
     }
     let opts = SweepOptions {
         runs: 6,
@@ -137,11 +144,18 @@ fn a_sweep_is_reproducible_and_with_spread_zero_the_nominal_run() {
     };
     let a = sweep(&path, &opts, &|| {}).unwrap();
     let b = sweep(&path, &opts, &|| {}).unwrap();
-    assert_eq!(a, b);
+    assert_eq!(a.controllers, b.controllers);
+    for k in 0..a.controllers.len() {
+        assert_eq!(a.costs(k).unwrap(), b.costs(k).unwrap());
+    }
     let c = sweep(&path, &SweepOptions { seed: 12, ..opts }, &|| {}).unwrap();
-    assert_ne!(a, c);
+    assert_ne!(a.controllers, c.controllers);
     // The draws do change the runs.
-    assert!(a[0].costs.iter().any(|v| (v - costs[0]).abs() > 1e-6));
+    assert!(a
+        .costs(0)
+        .unwrap()
+        .iter()
+        .any(|v| (v - costs[0]).abs() > 1e-6));
     assert!(sweep(
         &path,
         &SweepOptions {
