@@ -2,7 +2,7 @@
 //! deep, random tokens) through the derivation and the interpreter, and random edits of the
 //! shipped scenarios through the scenario reader. Every case must end in a clear error or a
 //! controller with finite commands; a panic, a non-finite command or a stack overflow is a
-//! failure (the seed is printed, and `tests/robustness.rs` runs the same cases).
+//! failure (the seed is printed, and `tests/it/robustness.rs` runs the same cases).
 //!
 //! ```text
 //! cargo run --release --example fuzz -- 600     # ten minutes

@@ -12,9 +12,9 @@ fn main() {
     let root = manifest.join("../..");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap());
     // (file, prefix of its modules): labc-models by model name alone, the plants of the root
-    // tests and the examples by `<dir>_<file>_<model>` (as `labc-emitted-check` names them).
+    // tests (`tests/it`) and the examples by `<dir>_<file>_<model>` (as `labc-emitted-check` names them).
     let mut files: Vec<(PathBuf, String)> = Vec::new();
-    for dir in ["labc-models/src", "tests", "examples"] {
+    for dir in ["labc-models/src", "tests/it", "examples"] {
         let mut here: Vec<PathBuf> = std::fs::read_dir(root.join(dir))
             .unwrap()
             .flatten()
@@ -27,6 +27,7 @@ fn main() {
                 String::new()
             } else {
                 let stem = path.file_stem().unwrap().to_string_lossy();
+                let dir = dir.split('/').next().unwrap_or(dir);
                 format!("{dir}_{stem}_")
             };
             files.push((path, prefix));

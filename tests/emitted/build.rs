@@ -67,7 +67,7 @@ fn main() {
         .into_iter()
         .map(|p| (p, true))
         .collect();
-    files.extend(sources(&root, "tests").into_iter().map(|p| (p, false)));
+    files.extend(sources(&root, "tests/it").into_iter().map(|p| (p, false)));
     files.extend(sources(&root, "examples").into_iter().map(|p| (p, false)));
     for (f, (file, from_models)) in files.iter().enumerate() {
         println!("cargo:rerun-if-changed={}", file.display());

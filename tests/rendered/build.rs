@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 fn sources(root: &Path) -> Vec<PathBuf> {
     let mut files = Vec::new();
-    for dir in ["labc-models/src", "tests", "examples"] {
+    for dir in ["labc-models/src", "tests/it", "examples"] {
         let Ok(entries) = std::fs::read_dir(root.join(dir)) else {
             continue;
         };

@@ -13,7 +13,7 @@ use labc::codegen::interpret::Interpreter;
 use labc::codegen::{derive, Derived};
 use proptest::prelude::*;
 
-mod common;
+use crate::common;
 use common::Lcg;
 
 const NAMES: &[&str] = &[

@@ -130,7 +130,7 @@ fn robot_exactly_on_a_stationary_reference_gets_a_finite_command() {
     assert!((c.sacrificed_reference()[0] - (held + 2.0 * PI)).abs() < 1e-12);
 }
 
-#[path = "common/fuzz.rs"]
+#[path = "../common/fuzz.rs"]
 mod fuzz;
 
 proptest::proptest! {

@@ -9,7 +9,7 @@ use labc::models::{
 };
 use labc::Extrapolation;
 
-mod common;
+use crate::common;
 use common::{close, Lcg};
 
 /// First-order extrapolation (30), wrapped for angles, order 0 at the first step.

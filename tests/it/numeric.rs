@@ -5,7 +5,7 @@
 
 use labc::prelude::*;
 
-mod common;
+use crate::common;
 use common::Lcg;
 
 labc::labc_model! {

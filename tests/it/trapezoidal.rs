@@ -4,7 +4,7 @@
 use labc::core::angle::unwrap_near;
 use labc::prelude::*;
 
-mod common;
+use crate::common;
 use common::{close, Lcg};
 
 labc::labc_model! {

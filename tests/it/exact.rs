@@ -12,7 +12,7 @@ use labc::models::{
 };
 use labc::prelude::*;
 
-mod common;
+use crate::common;
 use common::Lcg;
 
 const T: f64 = 0.1;

@@ -178,7 +178,7 @@ fn setup(dir: &Path, plant: &str, scenario: &str) -> PathBuf {
     path
 }
 
-const ROVER: &str = include_str!("../scenarios/plants/rover.rs");
+const ROVER: &str = include_str!("../../scenarios/plants/rover.rs");
 
 fn scenario(plant_params: &str, controller: &str) -> String {
     format!(

@@ -17,7 +17,7 @@ use labc::models::{
 };
 use labc::{Controller, Extrapolation, Reference, StepInput};
 
-mod common;
+use crate::common;
 use common::Lcg;
 
 labc::labc_model! {
@@ -198,8 +198,8 @@ fn compare_with(
 
 #[test]
 fn the_interpreter_is_the_compiled_controller() {
-    let pioneer = include_str!("../labc-models/src/pioneer.rs");
-    let vessel = include_str!("../labc-models/src/vessel.rs");
+    let pioneer = include_str!("../../labc-models/src/pioneer.rs");
+    let vessel = include_str!("../../labc-models/src/vessel.rs");
     for order in [
         Extrapolation::Zero,
         Extrapolation::First,
@@ -259,7 +259,7 @@ fn the_interpreter_is_the_compiled_controller_in_every_discretisation() {
     // C1 (continuous), C3 (trapezoidal, measured inputs), C4 (the dynamic robot in continuous
     // time), C5 (the exact map with integral action and back-calculation) and C2 with integral
     // action.
-    let pioneer = include_str!("../labc-models/src/pioneer.rs");
+    let pioneer = include_str!("../../labc-models/src/pioneer.rs");
     let order = Extrapolation::Zero;
     let k = [2.0, 1.5, 3.0];
     let mut c = PioneerContinuousController::new(
@@ -415,7 +415,7 @@ fn a_vanishing_pivot_takes_the_same_fallback_in_the_interpreter() {
 #[test]
 fn the_interpreter_rejects_what_new_rejects() {
     let d = model(
-        include_str!("../labc-models/src/pioneer.rs"),
+        include_str!("../../labc-models/src/pioneer.rs"),
         "PioneerKinematic",
     );
     let p = &d.controller.as_ref().unwrap().program;

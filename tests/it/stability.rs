@@ -9,7 +9,7 @@ use labc::interpreted::SourceModel;
 use labc::models::{PioneerKinematic, PioneerKinematicController, PioneerKinematicGains};
 use labc::Extrapolation;
 
-include!("../scenarios/plants/rover.rs");
+include!("../../scenarios/plants/rover.rs");
 
 const T: f64 = 0.1;
 const LINE: Nominal = Nominal::Line {
@@ -24,7 +24,7 @@ fn pioneer(name: &str) -> SourceModel {
 
 fn rover() -> SourceModel {
     SourceModel::parse(
-        include_str!("../scenarios/plants/rover.rs"),
+        include_str!("../../scenarios/plants/rover.rs"),
         "rover.rs",
         Some("LagRover"),
     )

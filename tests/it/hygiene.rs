@@ -4,7 +4,7 @@
 
 use labc::prelude::*;
 
-mod common;
+use crate::common;
 use common::Lcg;
 
 labc::labc_model! {
@@ -195,13 +195,9 @@ fn adversarial_names_give_the_plain_controller() {
     assert_eq!(PreludeController::STATE_NAMES, ["Ok", "Result", "f64"]);
 }
 
-/// The runtime reached through a path of the user's own (`crate = path;`), as a crate that
-/// re-exports labc would do.
+/// The runtime reached through a path of the user's own (`crate = path;`, the test crate's
+/// `crate::reexport::runtime`), as a crate that re-exports labc would do.
 mod reexport {
-    pub mod runtime {
-        pub use labc::*;
-    }
-
     labc::labc_model! {
         /// The unicycle, its generated code naming `crate::reexport::runtime`.
         pub struct Elsewhere;

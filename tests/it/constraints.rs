@@ -5,7 +5,7 @@
 
 use labc::core::constrain::{box_rows, solve_box, ClarabelLsq, ConstraintError};
 
-mod common;
+use crate::common;
 use common::Lcg;
 
 /// One random problem: `A` (by rows), `b`, the box.
@@ -579,7 +579,7 @@ fn bounds_on_decided_references_hold_and_the_interpreter_agrees() {
     );
     let (lower, upper) = ([f64::NEG_INFINITY, -0.3, -0.8], [f64::INFINITY, 0.3, 0.8]);
     c.set_reference_bounds(lower, upper).unwrap();
-    let d = find_models(include_str!("../labc-models/src/pioneer.rs"))
+    let d = find_models(include_str!("../../labc-models/src/pioneer.rs"))
         .unwrap()
         .into_iter()
         .map(|b| derive(b).unwrap())
