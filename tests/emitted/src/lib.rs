@@ -7,7 +7,7 @@
 
 include!(concat!(env!("OUT_DIR"), "/generated.rs"));
 
-/// The runtime path that `tests/hygiene.rs` gives its `Elsewhere` model (`crate = path;`).
+/// The runtime path that `tests/it/hygiene.rs` gives its `Elsewhere` model (`crate = path;`).
 pub mod reexport {
     /// The labc facade under another name.
     pub mod runtime {

@@ -10,7 +10,7 @@ use labc::{Controller, Model};
 
 include!(concat!(env!("OUT_DIR"), "/models.rs"));
 
-/// The runtime path that `tests/hygiene.rs` gives its `Elsewhere` model (`crate = path;`).
+/// The runtime path that `tests/it/hygiene.rs` gives its `Elsewhere` model (`crate = path;`).
 pub mod reexport {
     /// The labc facade under another name.
     pub mod runtime {
