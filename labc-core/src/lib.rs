@@ -8,6 +8,7 @@ pub mod constrain;
 pub mod csv_io;
 pub mod error;
 pub mod extrapolation;
+#[cfg(feature = "generic")]
 pub mod generic;
 pub mod harness;
 pub mod jet;

@@ -428,6 +428,7 @@ fn fully_actuated_plants_shrink_every_error_by_exactly_k() {
 /// Where the tracked rows are square and nonsingular in the inputs, the generated controller is
 /// the generic runtime LABC step (`u = A⁺ b` from the model at run time).
 #[test]
+#[cfg(feature = "generic")]
 fn square_input_plants_equal_the_generic_runtime_path() {
     use labc::core::generic::GenericLabc;
     fn compare<C: Controller>(c: &mut C, model: &dyn Model, tracked: &[usize], gains: &[f64]) {

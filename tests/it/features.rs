@@ -1,20 +1,13 @@
-//! A crate that only declares models does not compile the command-line tool's dependencies.
+//! A crate that only declares models does not compile the command-line tool's dependencies, nor
+//! the solvers only the runtime paths use.
 
-#[test]
-fn without_default_features_labc_pulls_in_no_cli_dependency() {
+/// The distinct crates of `cargo tree -p <package> <args> --edges normal`.
+fn crates_of(package: &str, args: &[&str]) -> Vec<String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = std::process::Command::new(cargo)
-        .args([
-            "tree",
-            "-p",
-            "labc",
-            "--no-default-features",
-            "--edges",
-            "normal",
-            "--prefix",
-            "none",
-            "--offline",
-        ])
+        .args(["tree", "-p", package])
+        .args(args)
+        .args(["--edges", "normal", "--prefix", "none", "--offline"])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .expect("cargo runs");
@@ -23,16 +16,38 @@ fn without_default_features_labc_pulls_in_no_cli_dependency() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let tree = String::from_utf8_lossy(&out.stdout);
-    let crates: Vec<&str> = tree
+    let mut crates: Vec<String> = String::from_utf8_lossy(&out.stdout)
         .lines()
         .filter_map(|l| l.split_whitespace().next())
+        .map(str::to_string)
         .collect();
-    assert!(crates.contains(&"labc-macros"), "{tree}");
-    for cli_only in ["clap", "toml", "serde", "csv"] {
+    crates.sort();
+    crates.dedup();
+    crates
+}
+
+#[test]
+fn without_default_features_labc_pulls_in_no_cli_dependency() {
+    let crates = crates_of("labc", &["--no-default-features"]);
+    assert!(crates.iter().any(|c| c == "labc-macros"), "{crates:?}");
+    for heavy in [
+        "clap", "toml", "serde", "csv", "faer", "gemm", "clarabel", "rayon",
+    ] {
         assert!(
-            !crates.contains(&cli_only),
-            "`{cli_only}` is compiled without the `cli` feature:\n{tree}"
+            !crates.iter().any(|c| c == heavy),
+            "`{heavy}` is compiled without the default features: {crates:?}"
+        );
+    }
+    assert!(crates.len() <= 30, "{} crates: {crates:?}", crates.len());
+}
+
+#[test]
+fn the_macro_compiles_no_runtime_solver() {
+    let crates = crates_of("labc-macros", &[]);
+    for heavy in ["faer", "gemm", "clarabel", "rayon", "clap", "toml", "serde"] {
+        assert!(
+            !crates.iter().any(|c| c == heavy),
+            "the macro compiles `{heavy}`: {crates:?}"
         );
     }
 }
