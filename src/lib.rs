@@ -40,6 +40,7 @@ pub mod interpreted;
 pub mod paper;
 #[cfg(feature = "cli")]
 pub mod scenario;
+#[cfg(feature = "stability")]
 pub mod stability;
 #[cfg(feature = "cli")]
 pub mod sweep;

@@ -27,9 +27,6 @@ use crate::expr::{Arena, Node, NodeId, VarId};
 use crate::model::Model;
 use crate::patterns::{constant_value, same_function, samples};
 
-/// Singular values below this fraction of the largest count as zero.
-const RANK_TOLERANCE: f64 = 1e-9;
-
 /// How a design's inputs were changed before its derivation.
 #[derive(Clone, Debug)]
 pub struct InputChange {
@@ -653,16 +650,16 @@ fn inverse(arena: &mut Arena, m: &[Vec<NodeId>]) -> Option<Vec<Vec<NodeId>>> {
 fn column_rank(arena: &Arena, model: &Model, tracked: &[usize], cols: &[usize]) -> usize {
     let mut best = 0;
     for vals in samples(arena.var_count()) {
-        let m = nalgebra::DMatrix::from_fn(tracked.len(), cols.len(), |r, c| {
-            arena.eval(model.g[tracked[r]][cols[c]], &vals)
-        });
-        if !m.iter().all(|v| v.is_finite()) {
-            continue;
-        }
-        let sv = m.singular_values();
-        let top = sv.max();
-        if top > 0.0 {
-            best = best.max(sv.iter().filter(|&&s| s > RANK_TOLERANCE * top).count());
+        let m: Vec<Vec<f64>> = tracked
+            .iter()
+            .map(|&r| {
+                cols.iter()
+                    .map(|&c| arena.eval(model.g[r][c], &vals))
+                    .collect()
+            })
+            .collect();
+        if let Some(rank) = crate::patterns::numeric_rank(&m) {
+            best = best.max(rank);
         }
     }
     best

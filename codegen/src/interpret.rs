@@ -1691,11 +1691,7 @@ type Residuals<'f> = &'f dyn Fn(&[f64], &mut [f64], &mut [f64]);
 /// The numeric block's solve: the point reached and whether it is an exact solution; `None`
 /// when a value at the start is not finite.
 fn solve_dyn(z0: &[f64], f: Residuals<'_>) -> Option<([f64; 6], bool)> {
-    fn fixed<const N: usize>(z0: &[f64], f: Residuals<'_>) -> Option<([f64; 6], bool)>
-    where
-        nalgebra::Const<N>:
-            nalgebra::ToTypenum + nalgebra::DimMin<nalgebra::Const<N>, Output = nalgebra::Const<N>>,
-    {
+    fn fixed<const N: usize>(z0: &[f64], f: Residuals<'_>) -> Option<([f64; 6], bool)> {
         let start: [f64; N] = z0.try_into().ok()?;
         let g = |z: &[f64; N]| {
             let mut r = [0.0; N];

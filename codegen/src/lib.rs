@@ -32,6 +32,7 @@ mod patterns;
 pub mod rest;
 pub mod scalar;
 mod source;
+#[cfg(feature = "stability")]
 pub mod stability;
 pub mod standalone;
 

@@ -86,16 +86,15 @@ pub(crate) fn generic_rank(arena: &Arena, jacobian: &[Vec<NodeId>]) -> Option<us
                 }
             })
             .collect();
-        let m = nalgebra::DMatrix::from_fn(rows, cols, |i, j| arena.eval(jacobian[i][j], &values));
-        if !m.iter().all(|v| v.is_finite()) {
+        let m: Vec<Vec<f64>> = (0..rows)
+            .map(|i| {
+                (0..cols)
+                    .map(|j| arena.eval(jacobian[i][j], &values))
+                    .collect()
+            })
+            .collect();
+        let Some(rank) = numeric_rank(&m) else {
             continue;
-        }
-        let sv = m.singular_values();
-        let top = sv.max();
-        let rank = if top > 0.0 {
-            sv.iter().filter(|&&s| s > RANK_TOLERANCE * top).count()
-        } else {
-            0
         };
         best = Some(best.map_or(rank, |b: usize| b.max(rank)));
         if rank == rows.min(cols) {
@@ -652,6 +651,59 @@ pub(crate) fn constant_value(arena: &Arena, e: NodeId) -> Option<f64> {
     (count >= 4).then_some(value?)
 }
 
+/// The numeric rank of the matrix `m` (rows of equal length): its singular values above
+/// [`RANK_TOLERANCE`] times the largest, by a one-sided Jacobi SVD (columns rotated until
+/// orthogonal; their norms are then the singular values). `None` when an entry is not finite.
+pub(crate) fn numeric_rank(m: &[Vec<f64>]) -> Option<usize> {
+    if !m.iter().flatten().all(|v| v.is_finite()) {
+        return None;
+    }
+    let cols = m.first().map_or(0, Vec::len);
+    let mut w: Vec<Vec<f64>> = m.to_vec();
+    for _sweep in 0..60 {
+        let mut rotated = false;
+        for p in 0..cols {
+            for q in p + 1..cols {
+                let (mut alpha, mut beta, mut gamma) = (0.0f64, 0.0f64, 0.0f64);
+                for row in &w {
+                    alpha += row[p] * row[p];
+                    beta += row[q] * row[q];
+                    gamma += row[p] * row[q];
+                }
+                if gamma == 0.0 || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt() {
+                    continue;
+                }
+                rotated = true;
+                let zeta = (beta - alpha) / (2.0 * gamma);
+                let t = if zeta == 0.0 {
+                    1.0
+                } else {
+                    zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt())
+                };
+                let c = 1.0 / (1.0 + t * t).sqrt();
+                let s = c * t;
+                for row in w.iter_mut() {
+                    let (x, y) = (row[p], row[q]);
+                    row[p] = c * x - s * y;
+                    row[q] = s * x + c * y;
+                }
+            }
+        }
+        if !rotated {
+            break;
+        }
+    }
+    let sv: Vec<f64> = (0..cols)
+        .map(|j| w.iter().map(|row| row[j] * row[j]).sum::<f64>().sqrt())
+        .collect();
+    let top = sv.iter().fold(0.0f64, |a, &b| a.max(b));
+    Some(if top > 0.0 {
+        sv.iter().filter(|&&s| s > RANK_TOLERANCE * top).count()
+    } else {
+        0
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -749,5 +801,28 @@ mod tests {
         let r = replace_node(&mut a, e, tan, v[2].1);
         assert!(!a.depends_on(r, v[0].0));
         assert_eq!(a.eval(r, &[9.0, 2.0, 3.0]), 8.0);
+    }
+
+    /// The numeric rank of full, deficient, wide, tall, zero and non-finite matrices.
+    #[test]
+    fn numeric_rank_counts_the_singular_values_that_matter() {
+        let r = |m: &[&[f64]]| numeric_rank(&m.iter().map(|r| r.to_vec()).collect::<Vec<_>>());
+        assert_eq!(r(&[&[1.0, 2.0], &[3.0, 4.0]]), Some(2));
+        assert_eq!(r(&[&[1.0, 2.0], &[2.0, 4.0]]), Some(1));
+        assert_eq!(r(&[&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0 + 1e-6]]), Some(2));
+        assert_eq!(r(&[&[1.0, 2.0, 3.0], &[2.0, 4.0, 6.0 + 1e-13]]), Some(1));
+        assert_eq!(r(&[&[1.0], &[2.0], &[3.0]]), Some(1));
+        assert_eq!(r(&[&[0.0, 0.0], &[0.0, 0.0]]), Some(0));
+        assert_eq!(r(&[&[f64::NAN, 0.0]]), None);
+        // Columns in a plane, scaled far apart: rank 2 while the smaller singular value is
+        // above 1e-9 of the larger (here about 1e-6 of it), 1 below.
+        assert_eq!(
+            r(&[&[1e3, 0.0, 1e3], &[0.0, 1e-3, 1e-3], &[0.0, 0.0, 0.0]]),
+            Some(2)
+        );
+        assert_eq!(
+            r(&[&[1e6, 0.0, 1e6], &[0.0, 1e-4, 1e-4], &[0.0, 0.0, 0.0]]),
+            Some(1)
+        );
     }
 }

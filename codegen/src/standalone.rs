@@ -3,9 +3,9 @@
 //! `labc_rt` module, so the file needs no labc crate. With `no_std` it uses `core` and the
 //! `libm` crate alone; with `f32` every computation is in `f32`.
 //!
-//! The runtime's functions are the labc runtime crate's own (`labc_core::portable`, whose text is
-//! copied), plus a minimum-norm least-squares solve and the numeric fallback written here against
-//! `core` (the runtime crate uses nalgebra for those). `f32` is a rewrite of the rendered tokens:
+//! The runtime's functions, its least-squares and numeric solves included, are the labc runtime
+//! crate's own (`labc_core::portable`, whose text is copied), with the step error and the pivot
+//! tolerance (`standalone_rt.rs`). `f32` is a rewrite of the rendered tokens:
 //! every `f64` type and literal suffix becomes `f32`, and the runtime's tolerances take values
 //! suited to single precision.
 
@@ -514,76 +514,23 @@ fn literal_f32(l: &Literal) -> Literal {
 }
 
 #[cfg(test)]
-#[path = "standalone_rt.rs"]
-#[allow(dead_code)]
-mod solvers;
-
-#[cfg(test)]
 mod tests {
     use super::*;
 
+    /// The emitted runtime carries the runtime crate's solvers themselves (the portable text),
+    /// not a copy of its own.
     #[test]
-    fn least_squares_is_the_runtime_crates() {
-        // Square, tall, wide and rank-deficient systems against the nalgebra SVD of the runtime.
-        let mut seed = 7u64;
-        let mut r = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
-        for _ in 0..300 {
-            let a3: [[f64; 2]; 3] = [[r(), r()], [r(), r()], [r(), r()]];
-            let b3 = [r(), r(), r()];
-            let x = solvers::least_squares(a3, b3).unwrap();
-            let y = labc_core::solve::least_squares(a3, b3).unwrap();
-            assert!((x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12);
-            let a2: [[f64; 3]; 2] = [[r(), r(), r()], [r(), r(), r()]];
-            let b2 = [r(), r()];
-            let x = solvers::least_squares(a2, b2).unwrap();
-            let y = labc_core::solve::least_squares(a2, b2).unwrap();
-            for k in 0..3 {
-                assert!((x[k] - y[k]).abs() < 1e-12, "{x:?} vs {y:?}");
-            }
-            let c = r();
-            let sing = [[1.0, c], [2.0, 2.0 * c]];
-            let b = [r(), r()];
-            let x = solvers::least_squares(sing, b).unwrap();
-            let y = labc_core::solve::least_squares(sing, b).unwrap();
-            assert!((x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12);
+    fn the_standalone_runtime_is_the_portable_text() {
+        let rt = runtime_module(EmitOptions::default()).to_string();
+        let portable = file_items(labc_core::PORTABLE_SOURCE).to_string();
+        assert!(rt.contains(&portable));
+        for item in [
+            "fn least_squares",
+            "fn levenberg_marquardt_best",
+            "enum SolveFailure",
+        ] {
+            assert_eq!(rt.matches(item).count(), 1, "{item}");
         }
-        assert_eq!(solvers::least_squares([[0.0; 2]; 2], [1.0, 2.0]), None);
-        assert_eq!(solvers::least_squares([[f64::NAN, 0.0]], [1.0]), None);
-    }
-
-    #[test]
-    fn levenberg_marquardt_solves_what_the_runtime_crates_does() {
-        let f = |z: &[f64; 2]| {
-            (
-                [z[0] + 0.3 * z[1].sin() - 0.4, z[1] + 0.3 * z[0].sin() + 0.2],
-                [[1.0, 0.3 * z[1].cos()], [0.3 * z[0].cos(), 1.0]],
-            )
-        };
-        let x = solvers::levenberg_marquardt([0.0; 2], f, solvers::SolveOptions::DEFAULT).unwrap();
-        let y = labc_core::solve::levenberg_marquardt(
-            [0.0; 2],
-            f,
-            labc_core::solve::SolveOptions::DEFAULT,
-        )
-        .unwrap();
-        assert!((x[0] - y[0]).abs() < 1e-12 && (x[1] - y[1]).abs() < 1e-12);
-        let none = |z: &[f64; 1]| ([z[0] * z[0] + 1.0], [[2.0 * z[0]]]);
-        assert!(solvers::levenberg_marquardt([0.5], none, solvers::SolveOptions::DEFAULT).is_err());
-        // A start where the gradient vanishes (cos s = 0.5 from s = 0) is left by the same
-        // nudge: both reach the same solution.
-        let flat = |z: &[f64; 1]| ([z[0].cos() - 0.5], [[-z[0].sin()]]);
-        let x = solvers::levenberg_marquardt([0.0], flat, solvers::SolveOptions::DEFAULT).unwrap();
-        let y = labc_core::solve::levenberg_marquardt(
-            [0.0],
-            flat,
-            labc_core::solve::SolveOptions::DEFAULT,
-        )
-        .unwrap();
-        assert!((x[0].cos() - 0.5).abs() < 1e-12, "{x:?}");
-        assert!((x[0] - y[0]).abs() < 1e-12, "{x:?} vs {y:?}");
     }
 
     #[test]

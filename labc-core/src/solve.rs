@@ -1,63 +1,24 @@
-//! The numeric fallback for a block no closed-form pattern solves: a damped Gauss–Newton
-//! (Levenberg–Marquardt) iteration on the block's residuals with their symbolic Jacobian, in
-//! fixed sizes (no allocation).
+//! The numeric fallback for a block no closed-form pattern solves: the minimum-norm least
+//! squares `A⁺ b` and a damped Gauss–Newton (Levenberg–Marquardt) iteration on the block's
+//! residuals with their symbolic Jacobian, in fixed sizes (no allocation). Both are the portable
+//! runtime's ([`crate::portable`], written against `core` alone), so the macro's controllers, the
+//! interpreter and the standalone files (which copy that text) solve alike, to the bit.
 
-use nalgebra::{Const, DimMin, SMatrix, SVector, ToTypenum};
+pub use crate::portable::{
+    least_squares, levenberg_marquardt, levenberg_marquardt_best, SolveFailure, SolveOptions,
+    Solved, LEAST_SQUARES_RANK_TOLERANCE, NUDGE, POLISH, SOLVE_TOLERANCE,
+};
 
-/// Iteration limits and tolerances of [`levenberg_marquardt`].
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SolveOptions {
-    /// At most this many Jacobian evaluations.
-    pub max_iterations: usize,
-    /// Converged when `max |r_i| ≤ tolerance · (1 + max |r_i(z0)|)`.
-    pub tolerance: f64,
-}
-
-impl SolveOptions {
-    /// 60 iterations, relative tolerance 1e-12.
-    pub const DEFAULT: SolveOptions = SolveOptions {
-        max_iterations: 60,
-        tolerance: 1e-12,
-    };
-}
-
-/// Why the iteration stopped without a solution.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum SolveFailure {
-    /// The iteration limit was reached; the smallest residual norm found.
-    NoConvergence {
-        /// `max |r_i|` at the best point found.
-        residual: f64,
-    },
-    /// A residual or Jacobian entry was not finite.
-    NonFinite,
-}
-
-/// The largest system [`least_squares`] solves: rows and unknowns each at most this.
+/// The largest system [`least_squares`] solves in generated code and [`least_squares_slices`]
+/// solves at all: rows and unknowns each at most this.
 pub const MAX_LEAST_SQUARES: usize = 6;
 const _: () = assert!(MAX_LEAST_SQUARES == crate::portable::MAX_BLOCK_UNKNOWNS);
 
-/// Relative rank tolerance of [`least_squares`]: singular values below it times the largest are
-/// treated as zero.
-pub const LEAST_SQUARES_RANK_TOLERANCE: f64 = 1e-10;
-
-/// The minimum-norm least-squares solution `u = A⁺ b` of a non-square (or square) system with at
-/// most [`MAX_LEAST_SQUARES`] rows and unknowns, by an SVD of fixed size (the system padded with
-/// zeros), singular values below [`LEAST_SQUARES_RANK_TOLERANCE`] times the largest treated as
-/// zero. `None` when an entry is not finite or `A` is zero.
-///
-/// # Panics
-/// When `R` or `C` exceeds [`MAX_LEAST_SQUARES`] (generated code never asks for more).
-pub fn least_squares<const R: usize, const C: usize>(
-    a: [[f64; C]; R],
-    b: [f64; R],
-) -> Option<[f64; C]> {
-    let mut out = [0.0; C];
-    least_squares_slices(a.as_flattened(), R, C, &b, &mut out).then_some(out)
-}
-
 /// [`least_squares`] on slices: `a` row-major `rows × cols`, the solution written to `out`;
-/// false when there is none. No allocation.
+/// false when there is none. No allocation. The system is padded with zeros to
+/// [`MAX_LEAST_SQUARES`] square, which changes no bit of the solution (zero rows add exact zeros
+/// to every sum, zero columns are never rotated and their singular values are cut), so it equals
+/// `least_squares::<rows, cols>`.
 ///
 /// # Panics
 /// When a size exceeds [`MAX_LEAST_SQUARES`] or a slice's length does not match.
@@ -71,189 +32,19 @@ pub fn least_squares_slices(
     const M: usize = MAX_LEAST_SQUARES;
     assert!(rows <= M && cols <= M, "least squares of at most {M}×{M}");
     assert!(a.len() == rows * cols && b.len() == rows && out.len() == cols);
-    if a.iter().chain(b).any(|v| !v.is_finite()) {
-        return false;
+    let mut am = [[0.0; M]; M];
+    let mut bm = [0.0; M];
+    for i in 0..rows {
+        am[i][..cols].copy_from_slice(&a[i * cols..(i + 1) * cols]);
+        bm[i] = b[i];
     }
-    let am = SMatrix::<f64, M, M>::from_fn(|i, j| {
-        if i < rows && j < cols {
-            a[i * cols + j]
-        } else {
-            0.0
+    match least_squares::<M, M>(am, bm) {
+        Some(x) => {
+            out.copy_from_slice(&x[..cols]);
+            true
         }
-    });
-    let bm = SVector::<f64, M>::from_fn(|i, _| if i < rows { b[i] } else { 0.0 });
-    let svd = am.svd(true, true);
-    let smax = svd.singular_values.max();
-    if smax <= 0.0 {
-        return false;
+        None => false,
     }
-    let Ok(x) = svd.solve(&bm, LEAST_SQUARES_RANK_TOLERANCE * smax) else {
-        return false;
-    };
-    for (o, v) in out.iter_mut().zip(x.iter()) {
-        *o = *v;
-    }
-    out.iter().all(|v| v.is_finite())
-}
-
-fn norm<const N: usize>(r: &[f64; N]) -> f64 {
-    r.iter().fold(0.0_f64, |m, v| m.max(v.abs()))
-}
-
-/// The point a [`levenberg_marquardt_best`] iteration ended at.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Solved<const N: usize> {
-    /// The point with the smallest residual found (every accepted step shrinks it).
-    pub z: [f64; N],
-    /// Whether `z` meets the tolerance (an exact solution); otherwise it is the least-squares
-    /// best the iteration reached.
-    pub converged: bool,
-    /// `max |r_i|` at `z`.
-    pub residual: f64,
-}
-
-/// Solves `r(z) = 0` for `N` unknowns from `z0`. `f` returns the residuals and the Jacobian
-/// `J[i][j] = ∂r_i/∂z_j` at a point. Each iteration solves `(JᵀJ + λ s I) δ = −Jᵀ r`
-/// (`s` the largest diagonal entry of `JᵀJ`, floored at 1e-12), accepts the step when the
-/// residual shrinks (then `λ /= 3`, down to 1e-12) and otherwise raises `λ` fourfold; a square
-/// nonsingular `J` makes it Newton's method near the solution, and a rank-deficient one takes
-/// the minimum-norm (Euclidean) step, with no part along the directions no residual sees.
-///
-/// # Errors
-/// [`SolveFailure`] when the tolerance is not met within the iteration limit (the block has no
-/// exact solution near `z0`) or a value is not finite.
-pub fn levenberg_marquardt<const N: usize>(
-    z0: [f64; N],
-    f: impl Fn(&[f64; N]) -> ([f64; N], [[f64; N]; N]),
-    opts: SolveOptions,
-) -> Result<[f64; N], SolveFailure>
-where
-    Const<N>: ToTypenum + DimMin<Const<N>, Output = Const<N>>,
-{
-    let s = levenberg_marquardt_best(z0, f, opts)?;
-    if s.converged {
-        Ok(s.z)
-    } else {
-        Err(SolveFailure::NoConvergence {
-            residual: s.residual,
-        })
-    }
-}
-
-/// Newton steps [`levenberg_marquardt_best`] takes past its tolerance while they still reduce
-/// the residual: the tolerance is relative to the residual at the start, and a far start would
-/// otherwise leave an answer accurate only to that.
-pub const POLISH: usize = 2;
-
-/// The relative size of the nudge [`levenberg_marquardt_best`] takes off a point where the
-/// residuals' gradient vanishes although they do not.
-pub const NUDGE: f64 = 0.1;
-
-/// [`levenberg_marquardt`] that also returns where it stopped when it finds no exact solution:
-/// the point of smallest residual it reached, its least-squares best, with `converged` false.
-/// The damping keeps each step the smallest one (in the Euclidean norm) that reduces the
-/// linearised residual, so on a Jacobian singular at the state the step moves only along the
-/// directions that change the residuals. A point no damped step leaves short of the tolerance
-/// (where the residuals' gradient vanishes although they do not: a maximum or saddle of `|r|²`)
-/// is left by nudging one unknown at a time by `±NUDGE (1 + |z_k|)` to the first point of
-/// smaller residual; where none is smaller, the point is the least-squares best.
-///
-/// # Errors
-/// [`SolveFailure::NonFinite`] when a residual or Jacobian entry at `z0` is not finite.
-pub fn levenberg_marquardt_best<const N: usize>(
-    z0: [f64; N],
-    f: impl Fn(&[f64; N]) -> ([f64; N], [[f64; N]; N]),
-    opts: SolveOptions,
-) -> Result<Solved<N>, SolveFailure>
-where
-    Const<N>: ToTypenum + DimMin<Const<N>, Output = Const<N>>,
-{
-    let finite = |r: &[f64; N], j: &[[f64; N]; N]| {
-        r.iter().all(|v| v.is_finite()) && j.iter().flatten().all(|v| v.is_finite())
-    };
-    let mut z = z0;
-    let (mut r, mut j) = f(&z);
-    if !finite(&r, &j) {
-        return Err(SolveFailure::NonFinite);
-    }
-    let tol = opts.tolerance * (1.0 + norm(&r));
-    let mut lambda = 1e-3;
-    // Past the tolerance (which is relative to the start's residual, so loose after a far
-    // start), up to POLISH more steps, one trial each, while they still reduce the residual.
-    let mut polished = 0;
-    for _ in 0..opts.max_iterations {
-        let met = norm(&r) <= tol;
-        if met {
-            if polished == POLISH || norm(&r) == 0.0 {
-                break;
-            }
-            polished += 1;
-        }
-        let jm = SMatrix::<f64, N, N>::from_fn(|a, b| j[a][b]);
-        let rv = SVector::<f64, N>::from_fn(|a, _| r[a]);
-        let jtj = jm.transpose() * jm;
-        let g = jm.transpose() * rv;
-        // One damping for every unknown, relative to the largest curvature: the step is the
-        // smallest one in the Euclidean norm, so on a rank-deficient Jacobian it has no part
-        // along the directions that change no residual.
-        let scale = (0..N).fold(1e-12_f64, |m, k| m.max(jtj[(k, k)]));
-        let mut accepted = false;
-        for _ in 0..if met { 1 } else { 8 } {
-            let mut a = jtj;
-            for k in 0..N {
-                a[(k, k)] += lambda * scale;
-            }
-            let Some(delta) = a.lu().solve(&(-g)) else {
-                lambda *= 4.0;
-                continue;
-            };
-            let mut trial = z;
-            for (t, d) in trial.iter_mut().zip(delta.iter()) {
-                *t += d;
-            }
-            let (rt, jt) = f(&trial);
-            if finite(&rt, &jt) && norm(&rt) < norm(&r) {
-                z = trial;
-                r = rt;
-                j = jt;
-                lambda = (lambda / 3.0).max(1e-12);
-                accepted = true;
-                break;
-            }
-            lambda *= 4.0;
-        }
-        // No damped step reduces the residual short of the tolerance: where the residuals'
-        // gradient vanishes although they do not (a maximum or a saddle of |r|², as z² = 1
-        // from z = 0), or along an unknown whose residual dominates the largest one while its
-        // own gradient is zero. Each unknown in turn is nudged by ±NUDGE (1 + |z_k|) and the
-        // iteration goes on from the first point with a smaller residual; at a true minimum
-        // none is, and the point stays the least-squares best.
-        if !accepted && !met {
-            'nudge: for k in 0..N {
-                for sign in [1.0, -1.0] {
-                    let mut trial = z;
-                    trial[k] += sign * NUDGE * (1.0 + z[k].abs());
-                    let (rt, jt) = f(&trial);
-                    if finite(&rt, &jt) && norm(&rt) < norm(&r) {
-                        z = trial;
-                        r = rt;
-                        j = jt;
-                        lambda = 1e-3;
-                        accepted = true;
-                        break 'nudge;
-                    }
-                }
-            }
-        }
-        if !accepted {
-            break;
-        }
-    }
-    Ok(Solved {
-        z,
-        converged: norm(&r) <= tol,
-        residual: norm(&r),
-    })
 }
 
 #[cfg(test)]
@@ -359,5 +150,67 @@ mod tests {
             moved <= 1.02 * nearest,
             "moved {moved}, nearest {nearest}: {s:?}"
         );
+    }
+
+    /// Padding to the largest size changes no bit: random systems of every size, full rank and
+    /// rank-deficient, solved both ways.
+    #[test]
+    fn the_padded_solve_equals_the_fixed_size_one() {
+        let mut seed = 11u64;
+        let mut r = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for _ in 0..200 {
+            let a23 = [[r(), r(), r()], [r(), r(), r()]];
+            let b2 = [r(), r()];
+            let mut out = [0.0; 3];
+            assert!(least_squares_slices(
+                a23.as_flattened(),
+                2,
+                3,
+                &b2,
+                &mut out
+            ));
+            let x = least_squares(a23, b2).unwrap();
+            assert_eq!(x.map(f64::to_bits), out.map(f64::to_bits));
+            let c = r();
+            let a42 = [[1.0, c], [2.0, 2.0 * c], [r(), r() * 0.0], [0.5, 0.5 * c]];
+            let b4 = [r(), r(), r(), r()];
+            let mut out = [0.0; 2];
+            assert!(least_squares_slices(
+                a42.as_flattened(),
+                4,
+                2,
+                &b4,
+                &mut out
+            ));
+            let x = least_squares(a42, b4).unwrap();
+            assert_eq!(x.map(f64::to_bits), out.map(f64::to_bits));
+        }
+    }
+
+    /// The Jacobi SVD's least squares is the pseudo-inverse: on random tall systems it meets
+    /// the normal equations `Aᵀ (A x − b) = 0`.
+    #[test]
+    fn least_squares_meets_the_normal_equations() {
+        let mut seed = 5u64;
+        let mut r = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for _ in 0..200 {
+            let a: [[f64; 3]; 5] = core::array::from_fn(|_| [r(), r(), r()]);
+            let b: [f64; 5] = core::array::from_fn(|_| r());
+            let x = least_squares(a, b).unwrap();
+            for j in 0..3 {
+                let g: f64 = (0..5)
+                    .map(|i| {
+                        a[i][j] * (a[i].iter().zip(&x).map(|(p, q)| p * q).sum::<f64>() - b[i])
+                    })
+                    .sum();
+                assert!(g.abs() < 1e-12, "{g}");
+            }
+        }
     }
 }

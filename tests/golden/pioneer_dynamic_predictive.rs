@@ -1578,77 +1578,11 @@ pub mod labc_rt {
         }
         Some(out)
     }
-    pub use core::option::Option;
-    pub use core::result::Result;
-    /// Smallest magnitude a pivot (`a` of `a·s = b`, a determinant, `c` of a polar pair) may have.
-    pub const PIVOT_EPS: f64 = 1e-12;
     /// Relative rank tolerance of [`least_squares`]: singular values below it times the largest
     /// are treated as zero.
     pub const LEAST_SQUARES_RANK_TOLERANCE: f64 = 1e-10;
     /// Relative residual tolerance of [`levenberg_marquardt`].
     pub const SOLVE_TOLERANCE: f64 = 1e-12;
-    /// Why a control step produced no command. The controller's memory is unchanged.
-    #[derive(Clone, Debug, PartialEq)]
-    pub enum StepError {
-        /// An input to the step is not finite.
-        NonFinite {
-            /// What kind of input (`"state"`, `"reference"`, …).
-            what: &'static str,
-            /// Its name.
-            name: &'static str,
-            /// Its value.
-            value: f64,
-        },
-        /// A pivot of the row's closed form vanished at this state.
-        Singular {
-            /// The row, as `der(state)`.
-            row: &'static str,
-        },
-        /// The row's function has no inverse at this value.
-        OutOfRange {
-            /// The row, as `der(state)`.
-            row: &'static str,
-        },
-        /// The numeric solve of the row's block did not converge.
-        NoConvergence {
-            /// The block's first row, as `der(state)`.
-            row: &'static str,
-        },
-        /// The command came out not finite.
-        NonFiniteCommand {
-            /// The input.
-            input: &'static str,
-        },
-    }
-    impl core::fmt::Display for StepError {
-        fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-            match self {
-                StepError::NonFinite { what, name, value } => {
-                    write!(f, "{what} `{name}` is {value}")
-                }
-                StepError::Singular { row } => {
-                    write!(
-                        f, "row `{row}` is singular at this state (its pivot is zero)"
-                    )
-                }
-                StepError::OutOfRange { row } => {
-                    write!(
-                        f,
-                        "row `{row}` has no exact solution at this state (outside its function's range)"
-                    )
-                }
-                StepError::NoConvergence { row } => {
-                    write!(
-                        f,
-                        "the numeric solve of the block of row `{row}` did not converge"
-                    )
-                }
-                StepError::NonFiniteCommand { input } => {
-                    write!(f, "the command for `{input}` is not finite")
-                }
-            }
-        }
-    }
     /// The minimum-norm least-squares solution `z = A⁺ b` by a one-sided Jacobi SVD of `A`
     /// (columns rotated until orthogonal, `A V = U Σ`), singular values below
     /// [`LEAST_SQUARES_RANK_TOLERANCE`] times the largest treated as zero. `None` when an entry is
@@ -1745,8 +1679,11 @@ pub mod labc_rt {
     /// Why the iteration stopped without a solution.
     #[derive(Clone, Copy, Debug, PartialEq)]
     pub enum SolveFailure {
-        /// The iteration limit was reached.
-        NoConvergence,
+        /// The iteration limit was reached; the smallest residual found.
+        NoConvergence {
+            /// `max |r_i|` at the best point found.
+            residual: f64,
+        },
         /// A residual or Jacobian entry was not finite.
         NonFinite,
     }
@@ -1810,7 +1747,13 @@ pub mod labc_rt {
         opts: SolveOptions,
     ) -> Result<[f64; N], SolveFailure> {
         let s = levenberg_marquardt_best(z0, f, opts)?;
-        if s.converged { Ok(s.z) } else { Err(SolveFailure::NoConvergence) }
+        if s.converged {
+            Ok(s.z)
+        } else {
+            Err(SolveFailure::NoConvergence {
+                residual: s.residual,
+            })
+        }
     }
     /// Newton steps [`levenberg_marquardt_best`] takes past its tolerance while they still reduce
     /// the residual: the tolerance is relative to the residual at the start, and a far start would
@@ -1925,5 +1868,71 @@ pub mod labc_rt {
             converged: max_abs(&r) <= tol,
             residual: max_abs(&r),
         })
+    }
+    pub use core::option::Option;
+    pub use core::result::Result;
+    /// Smallest magnitude a pivot (`a` of `a·s = b`, a determinant, `c` of a polar pair) may have.
+    pub const PIVOT_EPS: f64 = 1e-12;
+    /// Why a control step produced no command. The controller's memory is unchanged.
+    #[derive(Clone, Debug, PartialEq)]
+    pub enum StepError {
+        /// An input to the step is not finite.
+        NonFinite {
+            /// What kind of input (`"state"`, `"reference"`, …).
+            what: &'static str,
+            /// Its name.
+            name: &'static str,
+            /// Its value.
+            value: f64,
+        },
+        /// A pivot of the row's closed form vanished at this state.
+        Singular {
+            /// The row, as `der(state)`.
+            row: &'static str,
+        },
+        /// The row's function has no inverse at this value.
+        OutOfRange {
+            /// The row, as `der(state)`.
+            row: &'static str,
+        },
+        /// The numeric solve of the row's block did not converge.
+        NoConvergence {
+            /// The block's first row, as `der(state)`.
+            row: &'static str,
+        },
+        /// The command came out not finite.
+        NonFiniteCommand {
+            /// The input.
+            input: &'static str,
+        },
+    }
+    impl core::fmt::Display for StepError {
+        fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+            match self {
+                StepError::NonFinite { what, name, value } => {
+                    write!(f, "{what} `{name}` is {value}")
+                }
+                StepError::Singular { row } => {
+                    write!(
+                        f, "row `{row}` is singular at this state (its pivot is zero)"
+                    )
+                }
+                StepError::OutOfRange { row } => {
+                    write!(
+                        f,
+                        "row `{row}` has no exact solution at this state (outside its function's range)"
+                    )
+                }
+                StepError::NoConvergence { row } => {
+                    write!(
+                        f,
+                        "the numeric solve of the block of row `{row}` did not converge"
+                    )
+                }
+                StepError::NonFiniteCommand { input } => {
+                    write!(f, "the command for `{input}` is not finite")
+                }
+            }
+        }
     }
 }

@@ -42,12 +42,15 @@ fn without_default_features_labc_pulls_in_no_cli_dependency() {
 }
 
 #[test]
-fn the_macro_compiles_no_runtime_solver() {
+fn the_macro_compiles_no_linear_algebra_and_no_runtime_solver() {
     let crates = crates_of("labc-macros", &[]);
-    for heavy in ["faer", "gemm", "clarabel", "rayon", "clap", "toml", "serde"] {
+    for heavy in [
+        "nalgebra", "faer", "gemm", "clarabel", "rayon", "clap", "toml", "serde",
+    ] {
         assert!(
             !crates.iter().any(|c| c == heavy),
             "the macro compiles `{heavy}`: {crates:?}"
         );
     }
+    assert!(crates.len() <= 20, "{} crates: {crates:?}", crates.len());
 }
