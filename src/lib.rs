@@ -69,3 +69,13 @@ pub use labc_core::__private_v0;
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 struct ReadmeDoctests;
+
+/// The guide's examples too.
+#[cfg(doctest)]
+#[doc = include_str!("../docs/guide.md")]
+struct GuideDoctests;
+
+/// And the scenario reference's.
+#[cfg(doctest)]
+#[doc = include_str!("../docs/scenarios.md")]
+struct ScenarioDoctests;

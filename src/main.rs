@@ -20,7 +20,7 @@ struct Cli {
 enum Command {
     /// Run a scenario file: simulate every controller it lists and write CSV traces and a summary.
     Run {
-        /// The scenario file (TOML; see README.md, "Scenario files").
+        /// The scenario file (TOML; see docs/scenarios.md).
         scenario: PathBuf,
         /// Output folder (default: `out/<scenario name>`).
         #[arg(long)]

@@ -1,5 +1,5 @@
 //! Scenario files: the true plant, the reference, disturbances, limits, duration and the
-//! controllers to compare, as TOML. The format is documented in README.md ("Scenario files")
+//! controllers to compare, as TOML. The format is documented in docs/scenarios.md
 //! and exemplified under `scenarios/`.
 //!
 //! Everything is validated and every simulation run in memory before any file is written, so a

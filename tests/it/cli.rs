@@ -553,7 +553,7 @@ fn paper_tune_and_sweep_from_the_command_line() {
 
 #[test]
 fn a_plant_and_its_controller_read_from_a_source_file_run_from_the_command_line() {
-    // The README's walk-through: a declaration in a file, a scenario naming it, `labc run`.
+    // The guide's walk-through (docs/guide.md): a declaration in a file, a scenario naming it, `labc run`.
     let dir = temp_dir("file-model");
     std::fs::create_dir_all(dir.join("plants")).unwrap();
     std::fs::copy("scenarios/plants/rover.rs", dir.join("plants/rover.rs")).unwrap();
