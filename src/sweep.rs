@@ -334,7 +334,7 @@ pub fn run_draws<T: Send>(
 }
 
 /// As [`run_draws`], but each draw's summaries go to `sink` (with the draw's index, in draw
-/// order) as the draws complete, [`CHUNK`] at a time in parallel; returns the controllers'
+/// order) as the draws complete, 256 at a time in parallel; returns the controllers'
 /// names.
 ///
 /// # Errors
