@@ -38,6 +38,7 @@ mod integral;
 mod interpreter;
 mod numeric;
 mod paper;
+mod patterns;
 mod predictive;
 mod random_plants;
 mod robustness;
