@@ -24,7 +24,6 @@ fn kinds(decl: &str) -> Vec<&'static str> {
             Solution::LeastSquares { .. } => "least squares",
             Solution::Numeric { .. } => "numeric",
             Solution::Scalar { .. } => "scalar",
-            _ => "other",
         })
         .collect()
 }
