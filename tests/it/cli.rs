@@ -452,11 +452,11 @@ fn derive_explains_the_shipped_models_and_locates_errors() {
         "found: PioneerKinematic, PioneerKinematicIntegral, PioneerContinuous, PioneerTrapezoidal, \
          PioneerExact, PioneerDynamic, PioneerDynamicPredictive, PioneerDynamicContinuous"
     ));
-    let o = labc(&["derive", "tests/ui/unknown_name.rs"]);
+    let o = labc(&["derive", "tests/ui-check/tests/ui/unknown_name.rs"]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("tests/ui/unknown_name.rs:8:18: unknown name `speed`"),
+        err.contains("tests/ui-check/tests/ui/unknown_name.rs:8:18: unknown name `speed`"),
         "{err}"
     );
 }

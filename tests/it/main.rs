@@ -20,7 +20,6 @@ mod cascade_structure;
 mod cascades;
 #[cfg(feature = "cli")]
 mod cli;
-mod compile_fail;
 mod constraints;
 mod continuous;
 mod custom_plant;
