@@ -324,7 +324,7 @@ pub fn run_draws<T: Send>(
         path,
         opts,
         summarise,
-        &mut |_, run| {
+        &mut |_, _, run| {
             runs.push(run);
             Ok(())
         },
@@ -333,9 +333,13 @@ pub fn run_draws<T: Send>(
     Ok((names, runs))
 }
 
-/// As [`run_draws`], but each draw's summaries go to `sink` (with the draw's index, in draw
-/// order) as the draws complete, 256 at a time in parallel; returns the controllers'
-/// names.
+/// What [`for_each_draw`] hands each draw to: the controllers' names, the draw's index and its
+/// summaries per controller (`None`: the run failed); an error stops the sweep.
+pub type DrawSink<'a, T> = dyn FnMut(&[String], usize, Vec<Option<T>>) -> Result<(), String> + 'a;
+
+/// As [`run_draws`], but each draw's summaries go to `sink` (with the controllers' names and
+/// the draw's index, in draw order) as the draws complete, 256 at a time in parallel; returns
+/// the controllers' names.
 ///
 /// # Errors
 /// As [`run_draws`], and the first error `sink` returns (the sweep stops there).
@@ -344,7 +348,7 @@ pub fn for_each_draw<T: Send>(
     path: &Path,
     opts: &SweepOptions,
     summarise: &(dyn Fn(&crate::scenario::RunResult) -> T + Sync),
-    sink: &mut dyn FnMut(usize, Vec<Option<T>>) -> Result<(), String>,
+    sink: &mut DrawSink<'_, T>,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Vec<String>, String> {
     check_options(opts)?;
@@ -377,7 +381,7 @@ pub fn for_each_draw<T: Send>(
             })
             .collect();
         for (k, run) in chunk.into_iter().enumerate() {
-            sink(start + k, run)?;
+            sink(&controllers, start + k, run)?;
         }
     }
     Ok(controllers)
@@ -431,21 +435,23 @@ pub fn sweep(path: &Path, opts: &SweepOptions, tick: &(dyn Fn() + Sync)) -> Resu
     check_options(opts)?;
     let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let io = |e: std::io::Error| format!("sweep's temporary files: {e}");
-    let nominal = Scenario::parse(&text, path).map_err(|e| e.to_string())?;
-    let names = nominal.controller_names_all();
-    let mut spills = names
-        .iter()
-        .map(|_| Spill::new())
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(io)?;
+    // One spill file per controller, made with the first draw (there is at least one).
+    let mut spills: Vec<Spill> = Vec::new();
     let mut rows = std::io::BufWriter::new(tempfile::tempfile().map_err(io)?);
-    for_each_draw(
+    let names = for_each_draw(
         &text,
         path,
         opts,
         &|r| (!lost(r)).then_some(r.metrics.cost),
-        &mut |r, run| {
-            for ((spill, name), cost) in spills.iter_mut().zip(&names).zip(run) {
+        &mut |names, r, run| {
+            if spills.is_empty() {
+                spills = names
+                    .iter()
+                    .map(|_| Spill::new())
+                    .collect::<Result<_, _>>()
+                    .map_err(io)?;
+            }
+            for ((spill, name), cost) in spills.iter_mut().zip(names).zip(run) {
                 match cost.flatten() {
                     Some(v) => {
                         spill.push(v).map_err(io)?;
