@@ -626,7 +626,7 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                         if z.iter().zip(&lower).zip(&upper).all(|((v, lo), hi)| v >= lo && v <= hi) {
                             z
                         } else {
-                            #rt::bounded_block::<#nr, #nc>(&[#(#a),*], &[#(#b),*], z, &lower, &upper)
+                            #rt::bounded_block::<_, #nr, #nc>(&[#(#a),*], &[#(#b),*], z, &lower, &upper)
                         }
                     };
                 }
@@ -822,7 +822,7 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     // Where there is no exact solution, the least-squares best it reached,
                     // flagged.
                     quote! {
-                        match #rt::levenberg_marquardt_best::<#n>(
+                        match #rt::levenberg_marquardt_best::<_, #n>(
                             start,
                             |z: &[f64; #n]| {
                                 #( let #us: f64 = z[#idx]; )*
@@ -839,7 +839,7 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                     }
                 } else {
                     quote! {
-                        match #rt::levenberg_marquardt::<#n>(
+                        match #rt::levenberg_marquardt::<_, #n>(
                             start,
                             |z: &[f64; #n]| {
                                 #( let #us: f64 = z[#idx]; )*
@@ -870,7 +870,7 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 let (a, b) = system_tokens(p, matrix, rhs);
                 let row = lit_str(&format!("der({})", model.states[*row]));
                 quote! {
-                    let solved: [f64; #nc] = match #rt::least_squares::<#nr, #nc>([#(#a),*], [#(#b),*]) {
+                    let solved: [f64; #nc] = match #rt::least_squares::<_, #nr, #nc>([#(#a),*], [#(#b),*]) {
                         #rt::Option::Some(z) => z,
                         #rt::Option::None => return #rt::Result::Err(#rt::StepError::Singular { row: #row }),
                     };
@@ -896,7 +896,7 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                             [#(#us),*]
                         } else {
                             clamped = true;
-                            match #rt::least_squares::<#nr, #nc>([#(#a),*], [#(#b),*]) {
+                            match #rt::least_squares::<_, #nr, #nc>([#(#a),*], [#(#b),*]) {
                                 #rt::Option::Some(z) => z,
                                 #rt::Option::None => return #rt::Result::Err(#singular),
                             }
@@ -1397,7 +1397,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                 #decided_into_x
                 let a = self.model.input_matrix(&x);
                 let b = a.map(|row| row.iter().zip(&u).map(|(g, v)| g * v).sum::<f64>());
-                #rt::Result::Ok(#rt::bounded_block::<#nx, #nu>(&a, &b, u, &lower, &upper))
+                #rt::Result::Ok(#rt::bounded_block::<_, #nx, #nu>(&a, &b, u, &lower, &upper))
             }
         }
     });
@@ -1536,7 +1536,7 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
             gains: #gains_ty,
             period: f64,
             extrapolation: #rt::Extrapolation,
-            history: [#rt::History; #nd],
+            history: [#rt::History<f64>; #nd],
             last_now: [f64; #nd],
             last_next: [f64; #nd],
             warm: [f64; #nw],
@@ -1649,8 +1649,8 @@ fn emit_controller(model: &Model, plan: &Plan, p: &Program, opts: RenderOptions)
                     if lower[i].is_nan() || upper[i].is_nan() || lower[i] > upper[i] {
                         return #rt::Result::Err(#rt::DesignError::InvalidReferenceBounds {
                             state: Self::SACRIFICED_NAMES[i],
-                            lower: lower[i],
-                            upper: upper[i],
+                            lower: #rt::Real::to_f64(lower[i]),
+                            upper: #rt::Real::to_f64(upper[i]),
                         });
                     }
                 }

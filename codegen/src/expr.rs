@@ -90,8 +90,8 @@ impl Func {
         self.apply(a)
     }
 
-    /// The function over any [`Scalar`](crate::scalar::Scalar) (`f64`: the standard library's).
-    pub fn apply<S: crate::scalar::Scalar>(self, a: S) -> S {
+    /// The function over any [`Real`](labc_core::Real) (`f64`: the standard library's).
+    pub fn apply<S: labc_core::Real>(self, a: S) -> S {
         match self {
             Func::Sin => a.sin(),
             Func::Cos => a.cos(),

@@ -23,8 +23,9 @@ use crate::analysis::ScalarFunc;
 use crate::expr::{Arena, Func, Node, NodeId};
 use crate::lower::{Local, Program, StmtKind};
 use crate::model::{ExtrapolationOrder, Model};
-use crate::scalar::{self, History, Scalar};
+use crate::scalar::Scalar;
 use labc_core::angle::Inverse;
+use labc_core::portable::{self as rt, History};
 use labc_core::solve::{least_squares_slices, levenberg_marquardt_best, SolveOptions};
 use labc_core::{Extrapolation, StepError};
 
@@ -594,7 +595,7 @@ impl<S: Scalar> Interpreter<S> {
     pub fn memory(&self) -> Vec<S> {
         let mut out = Vec::with_capacity(self.memory_len());
         for h in &self.history {
-            out.extend_from_slice(&h.values);
+            out.extend_from_slice(&h.values());
         }
         out.extend_from_slice(&self.fifo);
         out.extend_from_slice(&self.integrator);
@@ -613,8 +614,7 @@ impl<S: Scalar> Interpreter<S> {
         let mut it = m.iter().copied();
         let mut next = || it.next().expect("length checked");
         for h in &mut self.history {
-            h.values = [next(), next()];
-            h.len = 2;
+            *h = History::full([next(), next()]);
         }
         for f in &mut self.fifo {
             *f = next();
@@ -632,13 +632,13 @@ impl<S: Scalar> Interpreter<S> {
 
     /// Whether the history of every decided reference is full (two values).
     pub fn memory_is_full(&self) -> bool {
-        self.history.iter().all(|h| h.len == 2) && (self.fifo.is_empty() || self.fifo_valid)
+        self.history.iter().all(|h| h.known() == 2) && (self.fifo.is_empty() || self.fifo_valid)
     }
 
     /// Forgets the memory.
     pub fn reset(&mut self) {
         let zero = S::from_f64(0.0);
-        self.history.iter_mut().for_each(|h| h.len = 0);
+        self.history.iter_mut().for_each(History::clear);
         self.warm_valid = false;
         self.fifo_valid = false;
         self.integrator.iter_mut().for_each(|u| *u = zero);
@@ -757,12 +757,12 @@ impl<S: Scalar> Interpreter<S> {
         for (pos, &t) in code.tracked.iter().enumerate() {
             let mut dz = S::from_f64(0.0);
             for (j, (&a, &c)) in applied.iter().zip(&self.last_command).enumerate() {
-                dz = dz + d.tape.root(&d.g, t * nu + j, &self.dyn_regs) * (a - c);
+                dz += d.tape.root(&d.g, t * nu + j, &self.dyn_regs) * (a - c);
             }
             let dz = self.period * dz;
             let ki = self.integral.0[pos * q];
             if ki.re() != 0.0 && dz.is_finite() {
-                self.integrator[pos * q] = scalar::back_calculate(
+                self.integrator[pos * q] = rt::back_calculate(
                     self.integrator[pos * q],
                     S::from_f64(self.back_calculation) * dz / ki,
                 );
@@ -1024,7 +1024,7 @@ impl<S: Scalar> Interpreter<S> {
                     let v = if self.fifo_valid {
                         let v = self.fifo[*entry];
                         if *angle {
-                            scalar::unwrap_near(v, m)
+                            rt::unwrap_near(v, m)
                         } else {
                             v
                         }
@@ -1056,8 +1056,7 @@ impl<S: Scalar> Interpreter<S> {
                 StmtKind::ReferenceRate { local, now, slot } => {
                     let z = self.value(code, *now);
                     let angle = p.memory[*slot].angle;
-                    let r =
-                        scalar::backward_rate(z, self.history[*slot].last(), self.period, angle);
+                    let r = rt::backward_rate(z, self.history[*slot].last(), self.period, angle);
                     self.set(code, *local, r);
                 }
                 StmtKind::PreviousReference {
@@ -1068,7 +1067,7 @@ impl<S: Scalar> Interpreter<S> {
                 } => {
                     let m = self.value(code, *measured);
                     let v = match self.history[*slot].last() {
-                        Some(v) if *angle => scalar::unwrap_near(v, m),
+                        Some(v) if *angle => rt::unwrap_near(v, m),
                         Some(v) => v,
                         None => m,
                     };
@@ -1078,8 +1077,7 @@ impl<S: Scalar> Interpreter<S> {
                     unknowns, slots, ..
                 } => self.bound_block(code, seg, unknowns, slots)?,
                 StmtKind::Bound { local, slot } => {
-                    let v = scalar::clamp(
-                        self.value(code, *local),
+                    let v = self.value(code, *local).clamp(
                         S::from_f64(self.reference_bounds.0[*slot]),
                         S::from_f64(self.reference_bounds.1[*slot]),
                     );
@@ -1096,13 +1094,13 @@ impl<S: Scalar> Interpreter<S> {
                     let e = tape.root(seg, 0, &self.regs);
                     let (_, window, limit) = self.integral;
                     let below = lower.map_or(e, |l| self.integrator[l]);
-                    let u = scalar::integrate_higher(
+                    let u = rt::integrate_higher(
                         self.integrator[*slot],
                         below,
                         e,
                         self.period,
-                        window,
-                        limit,
+                        S::from_f64(window),
+                        S::from_f64(limit),
                     );
                     self.set(code, *local, u);
                 }
@@ -1160,9 +1158,9 @@ impl<S: Scalar> Interpreter<S> {
                     let get = |l: &Local| self.value(code, *l);
                     let prev = self.history[*slot].last();
                     let q = if *chord {
-                        scalar::chord_angle(get(p1), get(p2), get(measured), prev)
+                        rt::chord_angle(get(p1), get(p2), get(measured), prev)
                     } else {
-                        scalar::polar_angle(get(p1), get(p2), get(measured), prev)
+                        rt::polar_angle(get(p1), get(p2), get(measured), prev)
                     };
                     self.set(code, *local, q);
                 }
@@ -1175,7 +1173,7 @@ impl<S: Scalar> Interpreter<S> {
                     row,
                 } => {
                     let get = |l: &Local| self.value(code, *l);
-                    let v = scalar::chord_speed(get(p1), get(p2), get(measured), get(half_turn))
+                    let v = rt::chord_speed(get(p1), get(p2), get(measured), get(half_turn))
                         .ok_or(StepError::OutOfRange {
                             row: code.row_names[*row],
                         })?;
@@ -1191,7 +1189,7 @@ impl<S: Scalar> Interpreter<S> {
                     slot,
                 } => {
                     let get = |l: &Local| self.value(code, *l);
-                    let (q, s) = scalar::rotation_offset(
+                    let (q, s) = rt::rotation_offset(
                         get(p1),
                         get(p2),
                         get(lateral),
@@ -1210,7 +1208,7 @@ impl<S: Scalar> Interpreter<S> {
                 } => {
                     let y = self.value(code, *arg);
                     let at = measured.map(|l| self.value(code, l));
-                    let (v, moved) = scalar::invert_saturating(inverse(*func), y, at).ok_or(
+                    let (v, moved) = rt::invert_saturating(inverse(*func), y, at).ok_or(
                         StepError::OutOfRange {
                             row: code.row_names[*row],
                         },
@@ -1385,7 +1383,7 @@ impl<S: Scalar> Interpreter<S> {
             .map(|i| {
                 let mut r = tape.root(seg, rows * cols + i, &self.regs);
                 for j in (0..cols).filter(|j| !free.contains(j)) {
-                    r = r - a(i, j) * S::from_f64(z[j]);
+                    r -= a(i, j) * S::from_f64(z[j]);
                 }
                 r
             })
@@ -1404,7 +1402,7 @@ impl<S: Scalar> Interpreter<S> {
                 }
                 r[p] = (0..rows).fold(zero, |s, i| s + a(i, jp) * rhs[i]);
             }
-            scalar::solve_square(&mut m, &mut r, n).then_some(r)
+            crate::scalar::solve_square(&mut m, &mut r, n).then_some(r)
         } else {
             let mut m = vec![zero; rows * rows];
             let mut y = rhs.clone();
@@ -1413,7 +1411,7 @@ impl<S: Scalar> Interpreter<S> {
                     m[i * rows + k] = free.iter().fold(zero, |s, &j| s + a(i, j) * a(k, j));
                 }
             }
-            scalar::solve_square(&mut m, &mut y, rows).then(|| {
+            crate::scalar::solve_square(&mut m, &mut y, rows).then(|| {
                 free.iter()
                     .map(|&j| (0..rows).fold(zero, |s, i| s + a(i, j) * y[i]))
                     .collect()
@@ -1536,7 +1534,7 @@ impl<S: Scalar> Interpreter<S> {
                 .map(|k| code.tape.root(seg, n + k, &self.regs))
                 .collect();
             let mut r: Vec<S> = (0..n).map(|i| code.tape.root(seg, i, &self.regs)).collect();
-            if scalar::solve_square(&mut m, &mut r, n) {
+            if crate::scalar::solve_square(&mut m, &mut r, n) {
                 for (k, &u) in unknowns.iter().enumerate() {
                     let v = (S::from_f64(z[k]) - r[k]).with_re(z[k]);
                     self.set(code, u, v);

@@ -1089,7 +1089,7 @@ fn rk4<S: Scalar>(
         }
         model.derivative(&tmp, u, &mut k4);
         for i in 0..n {
-            x[i] = x[i] + sixth * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
+            x[i] += sixth * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
         }
     }
     x

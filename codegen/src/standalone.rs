@@ -5,9 +5,10 @@
 //!
 //! The runtime's functions, its least-squares and numeric solves included, are the labc runtime
 //! crate's own (`labc_core::portable`, whose text is copied), with the step error and the pivot
-//! tolerance (`standalone_rt.rs`). `f32` is a rewrite of the rendered tokens:
-//! every `f64` type and literal suffix becomes `f32`, and the runtime's tolerances take values
-//! suited to single precision.
+//! tolerance (`standalone_rt.rs`). The runtime is generic over its number type
+//! ([`labc_core::Real`], whose tolerances are the type's own); `f32` is a rewrite of the
+//! controller's rendered tokens and the step error: every `f64` type and literal suffix becomes
+//! `f32`.
 
 use crate::emit::{emit_model, RenderOptions};
 use crate::{derive, find_models, located, Derived};
@@ -54,7 +55,7 @@ pub struct EmitOptions {
     /// The floating-point type.
     pub float: Float,
     /// Only `core` and the `libm` crate (for firmware): the maths `core` lacks comes from `libm`
-    /// through the file's `labc_rt::Float` trait.
+    /// through the methods of the file's `labc_rt::Real` trait.
     pub no_std: bool,
 }
 
@@ -203,14 +204,15 @@ fn emit_derived(d: &Derived, opts: EmitOptions) -> Result<Emitted, EmitError> {
             standalone: true,
         },
     );
-    items.extend(runtime_module(opts));
     if opts.float == Float::F32 {
         items = to_f32(items);
     }
+    items.extend(runtime_module(opts));
+    // Without the standard library the maths `core` lacks is the runtime's `Real` methods.
     let prelude = if opts.no_std {
         quote! {
             #[allow(unused_imports)]
-            use labc_rt::Float as _;
+            use labc_rt::Real as _;
         }
     } else {
         TokenStream::new()
@@ -317,26 +319,37 @@ pub fn module_name(name: &str) -> String {
     out
 }
 
-/// The items of a source file, its inner attributes (`//!` docs) left out.
-fn file_items(text: &str) -> TokenStream {
+/// The items of a source file, its inner attributes (`//!` docs) left out; a module declared
+/// without a body (`mod math;`) is replaced by `replace`'s items in a body of that name.
+fn file_items(text: &str, replace: Option<(&str, TokenStream)>) -> TokenStream {
     let file: syn::File = match syn::parse_file(text) {
         Ok(f) => f,
         Err(e) => panic!("the runtime source does not parse: {e}"),
     };
-    let items = file.items;
+    let items = file.items.into_iter().map(|item| match (&item, &replace) {
+        (syn::Item::Mod(m), Some((name, body))) if m.content.is_none() && m.ident == name => {
+            let ident = &m.ident;
+            quote!(mod #ident { #body })
+        }
+        _ => quote!(#item),
+    });
     quote!(#(#items)*)
 }
 
-/// `mod labc_rt { … }`: the runtime functions, the solvers and, for `no_std`, the `Float` trait
-/// that gives `f64` (or `f32`) the maths `core` lacks, from `libm`.
+/// `mod labc_rt { … }`: the runtime functions and solvers (generic over their number type, so
+/// the same text serves `f64` and `f32`), the elementary functions they take from the platform
+/// (the standard library's, or `libm`'s for `no_std`), the step error and the pivot tolerance.
 fn runtime_module(opts: EmitOptions) -> TokenStream {
-    let portable = file_items(labc_core::PORTABLE_SOURCE);
-    let solvers = file_items(include_str!("standalone_rt.rs"));
-    let float = if opts.no_std {
-        float_trait(opts.float)
+    let math = if opts.no_std {
+        libm_math()
     } else {
-        TokenStream::new()
+        file_items(labc_core::PORTABLE_MATH_SOURCE, None)
     };
+    let portable = file_items(labc_core::PORTABLE_SOURCE, Some(("math", math)));
+    let mut solvers = file_items(include_str!("standalone_rt.rs"), None);
+    if opts.float == Float::F32 {
+        solvers = to_f32(solvers);
+    }
     quote! {
         /// The runtime the controller calls: angle helpers, the extrapolation of decided
         /// references (paper eq. (30)), the checks of gains and parameters, the integrators
@@ -346,128 +359,85 @@ fn runtime_module(opts: EmitOptions) -> TokenStream {
         pub mod labc_rt {
             #portable
             #solvers
-            #float
         }
     }
 }
 
-/// The `Float` trait: every float method the controller and its runtime call that `core` does
-/// not have, from `libm` (written for `f64`; [`to_f32`] turns it into the `f32` one, whose
-/// `libm` functions end in `f`).
-fn float_trait(float: Float) -> TokenStream {
-    let unary = [
-        ("sin", "sin"),
-        ("cos", "cos"),
-        ("tan", "tan"),
-        ("asin", "asin"),
-        ("acos", "acos"),
-        ("atan", "atan"),
-        ("sqrt", "sqrt"),
-        ("exp", "exp"),
-        ("ln", "log"),
-        ("sinh", "sinh"),
-        ("cosh", "cosh"),
-        ("tanh", "tanh"),
-        ("asinh", "asinh"),
-        ("atanh", "atanh"),
-        ("floor", "floor"),
-        ("round", "round"),
-    ];
-    let suffix = if float == Float::F32 { "f" } else { "" };
-    let lib = |n: &str| Ident::new(&format!("{n}{suffix}"), proc_macro2::Span::call_site());
-    let method = |n: &str| Ident::new(n, proc_macro2::Span::call_site());
-    let decls = unary.iter().map(|(m, _)| {
-        let m = method(m);
-        quote!(fn #m(self) -> Self;)
-    });
-    let impls = unary.iter().map(|(m, l)| {
-        let (m, l) = (method(m), lib(l));
-        quote!(#[inline] fn #m(self) -> f64 { libm::#l(self) })
-    });
-    let (atan2, pow) = (lib("atan2"), lib("pow"));
-    quote! {
-        /// The `f64` functions `core` does not have, from the `libm` crate (in scope in the
-        /// controller's module and here, so `x.sin()` reads as with the standard library).
-        pub trait Float: Sized {
-            #(#decls)*
-            /// `atan2(self, x)`.
-            fn atan2(self, x: Self) -> Self;
-            /// `self^y`.
-            fn powf(self, y: Self) -> Self;
-            /// `self^n` by repeated squaring.
-            fn powi(self, n: i32) -> Self;
-            /// `(sin self, cos self)`.
-            fn sin_cos(self) -> (Self, Self);
-        }
-
-        impl Float for f64 {
-            #(#impls)*
-            #[inline]
-            fn atan2(self, x: f64) -> f64 {
-                libm::#atan2(self, x)
-            }
-            #[inline]
-            fn powf(self, y: f64) -> f64 {
-                libm::#pow(self, y)
-            }
-            #[inline]
-            fn powi(self, n: i32) -> f64 {
-                let mut base = if n < 0 { 1.0 / self } else { self };
-                let mut e = n.unsigned_abs();
-                let mut r = 1.0;
-                while e > 0 {
-                    if e & 1 == 1 {
-                        r *= base;
-                    }
-                    base *= base;
-                    e >>= 1;
-                }
-                r
-            }
-            #[inline]
-            fn sin_cos(self) -> (f64, f64) {
-                (Float::sin(self), Float::cos(self))
-            }
-        }
-    }
-}
-
-/// The runtime's tolerances in single precision (their `f64` values are in the runtime's text).
-const F32_TOLERANCES: [(&str, f32); 5] = [
-    ("PIVOT_TOLERANCE", 1e-6),
-    ("KKT_TOLERANCE", 1e-4),
-    ("BOUND_SLACK", 1e-6),
-    ("LEAST_SQUARES_RANK_TOLERANCE", 1e-5),
-    ("SOLVE_TOLERANCE", 1e-5),
+/// The platform functions of the runtime's number types (`labc_core`'s `portable/math.rs`, for
+/// `core` alone): each from `libm` (whose `f32` functions end in `f`), `powi` by repeated
+/// squaring.
+pub(crate) const LIBM_FUNCTIONS: [(&str, &str); 18] = [
+    ("sin", "sin"),
+    ("cos", "cos"),
+    ("tan", "tan"),
+    ("asin", "asin"),
+    ("acos", "acos"),
+    ("atan", "atan"),
+    ("sqrt", "sqrt"),
+    ("exp", "exp"),
+    ("ln", "log"),
+    ("sinh", "sinh"),
+    ("cosh", "cosh"),
+    ("tanh", "tanh"),
+    ("asinh", "asinh"),
+    ("atanh", "atanh"),
+    ("floor", "floor"),
+    ("round", "round"),
+    ("atan2", "atan2"),
+    ("powf", "pow"),
 ];
 
+/// The `no_std` module `math` of the portable runtime: [`LIBM_FUNCTIONS`] on `f64` (`m64`) and
+/// `f32` (`m32`).
+fn libm_math() -> TokenStream {
+    let span = proc_macro2::Span::call_site();
+    let module = |m: &str, t: &str, suffix: &str| {
+        let (m, t) = (Ident::new(m, span), Ident::new(t, span));
+        let fns = LIBM_FUNCTIONS.iter().map(|(name, lib)| {
+            let (name, lib) = (
+                Ident::new(name, span),
+                Ident::new(&format!("{lib}{suffix}"), span),
+            );
+            if matches!(name.to_string().as_str(), "atan2" | "powf") {
+                quote!(#[inline] pub fn #name(x: #t, y: #t) -> #t { libm::#lib(x, y) })
+            } else {
+                quote!(#[inline] pub fn #name(x: #t) -> #t { libm::#lib(x) })
+            }
+        });
+        quote! {
+            /// The functions on one floating-point type, from `libm`.
+            pub mod #m {
+                #(#fns)*
+                /// `xⁿ` by repeated squaring.
+                #[inline]
+                pub fn powi(x: #t, n: i32) -> #t {
+                    let mut base = if n < 0 { 1.0 / x } else { x };
+                    let mut e = n.unsigned_abs();
+                    let mut r = 1.0;
+                    while e > 0 {
+                        if e & 1 == 1 {
+                            r *= base;
+                        }
+                        base *= base;
+                        e >>= 1;
+                    }
+                    r
+                }
+            }
+        }
+    };
+    let (m64, m32) = (module("m64", "f64", ""), module("m32", "f32", "f"));
+    quote!(#m64 #m32)
+}
+
 /// Every `f64` of the tokens as `f32`: the type, the literal suffix (values below `f32`'s
-/// smallest normal number become it, so a guard against division by zero stays a guard), and
-/// the single-precision values of the runtime's tolerances.
+/// smallest normal number become it, so a guard against division by zero stays a guard). The
+/// controller's own items take it; the runtime is generic over its number type.
 pub(crate) fn to_f32(tokens: TokenStream) -> TokenStream {
     let tokens: Vec<TokenTree> = tokens.into_iter().collect();
     let mut out = Vec::with_capacity(tokens.len());
     let mut i = 0;
     while i < tokens.len() {
-        // `const NAME: f64 = literal;` of a tolerance.
-        if let (TokenTree::Ident(kw), Some(TokenTree::Ident(name))) =
-            (&tokens[i], tokens.get(i + 1))
-        {
-            if kw == "const" {
-                if let Some((_, v)) = F32_TOLERANCES.iter().find(|(n, _)| name == n) {
-                    if let Some(TokenTree::Literal(_)) = tokens.get(i + 5) {
-                        out.push(tokens[i].clone());
-                        out.push(tokens[i + 1].clone());
-                        out.push(tokens[i + 2].clone());
-                        out.push(TokenTree::Ident(Ident::new("f32", name.span())));
-                        out.push(tokens[i + 4].clone());
-                        out.push(TokenTree::Literal(Literal::f32_suffixed(*v)));
-                        i += 6;
-                        continue;
-                    }
-                }
-            }
-        }
         // `doc = "…"`: the text names the type too.
         if let (TokenTree::Ident(id), Some(TokenTree::Punct(eq)), Some(TokenTree::Literal(l))) =
             (&tokens[i], tokens.get(i + 1), tokens.get(i + 2))
@@ -517,29 +487,60 @@ fn literal_f32(l: &Literal) -> Literal {
 mod tests {
     use super::*;
 
-    /// The emitted runtime carries the runtime crate's solvers themselves (the portable text),
-    /// not a copy of its own.
+    /// The emitted runtime carries the runtime crate's functions and solvers themselves (the
+    /// portable text, untouched for either number type), not a copy of its own.
     #[test]
     fn the_standalone_runtime_is_the_portable_text() {
-        let rt = runtime_module(EmitOptions::default()).to_string();
-        let portable = file_items(labc_core::PORTABLE_SOURCE).to_string();
-        assert!(rt.contains(&portable));
-        for item in [
-            "fn least_squares",
-            "fn levenberg_marquardt_best",
-            "enum SolveFailure",
-        ] {
-            assert_eq!(rt.matches(item).count(), 1, "{item}");
+        for float in [Float::F64, Float::F32] {
+            for no_std in [false, true] {
+                let rt = runtime_module(EmitOptions { float, no_std }).to_string();
+                let portable = file_items(labc_core::PORTABLE_SOURCE, None).to_string();
+                let (before, after) = portable
+                    .split_once("mod math ;")
+                    .expect("the portable runtime declares its platform module");
+                assert!(rt.contains(before) && rt.contains(after));
+                for item in [
+                    "fn least_squares",
+                    "fn levenberg_marquardt_best",
+                    "enum SolveFailure",
+                    "trait Real",
+                ] {
+                    assert_eq!(rt.matches(item).count(), 1, "{item}");
+                }
+            }
         }
     }
 
+    /// The `no_std` platform module has every function the standard library's has, and no other.
     #[test]
-    fn f32_rewrites_types_suffixes_and_tolerances() {
-        let t: TokenStream = "const KKT_TOLERANCE: f64 = 1e-9; let x: f64 = 1e-300f64 + 0.5f64 * f64::INFINITY; const OTHER: f64 = 1e-9;"
-            .parse()
-            .unwrap();
+    fn the_libm_module_mirrors_the_standard_one() {
+        let names = |text: &str| {
+            let mut v: Vec<String> = text
+                .split("pub fn ")
+                .skip(1)
+                .map(|t| t.split('(').next().unwrap_or("").trim().to_string())
+                .collect();
+            v.sort();
+            v.dedup();
+            v
+        };
+        let std_names = names(labc_core::PORTABLE_MATH_SOURCE);
+        let libm = names(&libm_math().to_string());
+        assert_eq!(std_names, libm);
+        assert_eq!(
+            std_names.len(),
+            LIBM_FUNCTIONS.len() + 1,
+            "powi besides the table"
+        );
+    }
+
+    #[test]
+    fn f32_rewrites_types_and_suffixes() {
+        let t: TokenStream =
+            "let x: f64 = 1e-300f64 + 0.5f64 * f64::INFINITY; const OTHER: f64 = 1e-9;"
+                .parse()
+                .unwrap();
         let s = to_f32(t).to_string();
-        assert!(s.contains("const KKT_TOLERANCE : f32 = 0.0001f32"), "{s}");
         assert!(
             s.contains("let x : f32 = 0.000000000000000000000000000000000000011754944f32"),
             "{s}"

@@ -13,7 +13,7 @@ mod tests {
     #[test]
     fn wrap_and_unwrap() {
         assert!((wrap_pi(3.0 * PI) + PI).abs() < 1e-12);
-        assert!((wrap_pi(0.5) - 0.5).abs() < 1e-15);
+        assert!((wrap_pi(0.5f64) - 0.5).abs() < 1e-15);
         let near = 1000.0 * PI + 0.1;
         let a = unwrap_near(0.2, near);
         assert!((a - near).abs() <= PI);
@@ -69,7 +69,7 @@ mod tests {
         assert_eq!(invert(Inverse::Sin, 1.5, None), None);
         assert_eq!(invert(Inverse::Tanh, -1.0, None), None);
         assert_eq!(invert(Inverse::Exp, 0.0, None), None);
-        assert!((invert(Inverse::OddPower(3), -8.0, None).unwrap() + 2.0).abs() < 1e-12);
+        assert!((invert(Inverse::OddPower(3), -8.0f64, None).unwrap() + 2.0).abs() < 1e-12);
         assert_eq!(invert(Inverse::Ln, 1e6, None), None);
     }
 

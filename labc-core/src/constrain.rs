@@ -209,7 +209,7 @@ fn solve_box_n<const N: usize>(
     upper: &[f64],
     guess: Option<&[f64]>,
 ) -> [f64; N] {
-    let (h, c) = normal_equations::<N>(a, b);
+    let (h, c) = normal_equations::<f64, N>(a, b);
     solve_box_normal(&h, &c, lower, upper, guess)
 }
 

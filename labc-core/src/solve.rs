@@ -4,9 +4,10 @@
 //! runtime's ([`crate::portable`], written against `core` alone), so the macro's controllers, the
 //! interpreter and the standalone files (which copy that text) solve alike, to the bit.
 
+use crate::portable::Real;
 pub use crate::portable::{
     least_squares, levenberg_marquardt, levenberg_marquardt_best, SolveFailure, SolveOptions,
-    Solved, LEAST_SQUARES_RANK_TOLERANCE, NUDGE, POLISH, SOLVE_TOLERANCE,
+    Solved, NUDGE, POLISH,
 };
 
 /// The largest system [`least_squares`] solves in generated code and [`least_squares_slices`]
@@ -18,27 +19,27 @@ const _: () = assert!(MAX_LEAST_SQUARES == crate::portable::MAX_BLOCK_UNKNOWNS);
 /// false when there is none. No allocation. The system is padded with zeros to
 /// [`MAX_LEAST_SQUARES`] square, which changes no bit of the solution (zero rows add exact zeros
 /// to every sum, zero columns are never rotated and their singular values are cut), so it equals
-/// `least_squares::<rows, cols>`.
+/// `least_squares::<R, rows, cols>`.
 ///
 /// # Panics
 /// When a size exceeds [`MAX_LEAST_SQUARES`] or a slice's length does not match.
-pub fn least_squares_slices(
-    a: &[f64],
+pub fn least_squares_slices<R: Real>(
+    a: &[R],
     rows: usize,
     cols: usize,
-    b: &[f64],
-    out: &mut [f64],
+    b: &[R],
+    out: &mut [R],
 ) -> bool {
     const M: usize = MAX_LEAST_SQUARES;
     assert!(rows <= M && cols <= M, "least squares of at most {M}×{M}");
     assert!(a.len() == rows * cols && b.len() == rows && out.len() == cols);
-    let mut am = [[0.0; M]; M];
-    let mut bm = [0.0; M];
+    let mut am = [[R::ZERO; M]; M];
+    let mut bm = [R::ZERO; M];
     for i in 0..rows {
         am[i][..cols].copy_from_slice(&a[i * cols..(i + 1) * cols]);
         bm[i] = b[i];
     }
-    match least_squares::<M, M>(am, bm) {
+    match least_squares::<R, M, M>(am, bm) {
         Some(x) => {
             out.copy_from_slice(&x[..cols]);
             true
@@ -54,16 +55,16 @@ mod tests {
     #[test]
     fn least_squares_is_the_pseudo_inverse() {
         // Over-actuated: u1 + u2 = 2 → the minimum-norm (1, 1).
-        let u = least_squares::<1, 2>([[1.0, 1.0]], [2.0]).unwrap();
+        let u = least_squares::<f64, 1, 2>([[1.0, 1.0]], [2.0]).unwrap();
         assert!((u[0] - 1.0).abs() < 1e-12 && (u[1] - 1.0).abs() < 1e-12);
         // Over-determined: u = 1, u = 3 → 2.
-        let u = least_squares::<2, 1>([[1.0], [1.0]], [1.0, 3.0]).unwrap();
+        let u = least_squares::<f64, 2, 1>([[1.0], [1.0]], [1.0, 3.0]).unwrap();
         assert!((u[0] - 2.0).abs() < 1e-12);
         // Rank-deficient 2×2: the minimum-norm solution of u1 + u2 = 4, 2u1 + 2u2 = 8.
-        let u = least_squares::<2, 2>([[1.0, 1.0], [2.0, 2.0]], [4.0, 8.0]).unwrap();
+        let u = least_squares::<f64, 2, 2>([[1.0, 1.0], [2.0, 2.0]], [4.0, 8.0]).unwrap();
         assert!((u[0] - 2.0).abs() < 1e-12 && (u[1] - 2.0).abs() < 1e-12);
-        assert_eq!(least_squares::<1, 1>([[0.0]], [1.0]), None);
-        assert_eq!(least_squares::<1, 1>([[f64::NAN]], [1.0]), None);
+        assert_eq!(least_squares::<f64, 1, 1>([[0.0]], [1.0]), None);
+        assert_eq!(least_squares::<f64, 1, 1>([[f64::NAN]], [1.0]), None);
     }
 
     #[test]

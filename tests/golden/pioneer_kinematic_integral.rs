@@ -135,7 +135,7 @@ pub struct PioneerKinematicIntegralController {
     gains: PioneerKinematicIntegralGains,
     period: f64,
     extrapolation: labc_rt::Extrapolation,
-    history: [labc_rt::History; 1usize],
+    history: [labc_rt::History<f64>; 1usize],
     last_now: [f64; 1usize],
     last_next: [f64; 1usize],
     warm: [f64; 0usize],
@@ -286,8 +286,8 @@ impl PioneerKinematicIntegralController {
             if lower[i].is_nan() || upper[i].is_nan() || lower[i] > upper[i] {
                 return labc_rt::Result::Err(labc_rt::DesignError::InvalidReferenceBounds {
                     state: Self::SACRIFICED_NAMES[i],
-                    lower: lower[i],
-                    upper: upper[i],
+                    lower: labc_rt::Real::to_f64(lower[i]),
+                    upper: labc_rt::Real::to_f64(upper[i]),
                 });
             }
         }
@@ -538,8 +538,187 @@ impl PioneerKinematicIntegralController {
 /// numeric solves, and the errors.
 #[allow(unused_imports, clippy::all)]
 pub mod labc_rt {
-    use core::f64::consts::{PI, TAU};
     use core::fmt;
+    use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+    mod math {
+        macro_rules! platform {
+            ($m:ident, $t:ident) => {
+                #[doc = " The functions on one floating-point type."] pub mod $m { #[doc
+                = " `sin x`."] #[inline] pub fn sin(x : $t) -> $t { x.sin() } #[doc =
+                " `cos x`."] #[inline] pub fn cos(x : $t) -> $t { x.cos() } #[doc =
+                " `tan x`."] #[inline] pub fn tan(x : $t) -> $t { x.tan() } #[doc =
+                " `asin x`."] #[inline] pub fn asin(x : $t) -> $t { x.asin() } #[doc =
+                " `acos x`."] #[inline] pub fn acos(x : $t) -> $t { x.acos() } #[doc =
+                " `atan x`."] #[inline] pub fn atan(x : $t) -> $t { x.atan() } #[doc =
+                " `atan2(y, x)`."] #[inline] pub fn atan2(y : $t, x : $t) -> $t { y
+                .atan2(x) } #[doc = " `√x`."] #[inline] pub fn sqrt(x : $t) -> $t { x
+                .sqrt() } #[doc = " `eˣ`."] #[inline] pub fn exp(x : $t) -> $t { x.exp()
+                } #[doc = " `ln x`."] #[inline] pub fn ln(x : $t) -> $t { x.ln() } #[doc
+                = " `sinh x`."] #[inline] pub fn sinh(x : $t) -> $t { x.sinh() } #[doc =
+                " `cosh x`."] #[inline] pub fn cosh(x : $t) -> $t { x.cosh() } #[doc =
+                " `tanh x`."] #[inline] pub fn tanh(x : $t) -> $t { x.tanh() } #[doc =
+                " `asinh x`."] #[inline] pub fn asinh(x : $t) -> $t { x.asinh() } #[doc =
+                " `atanh x`."] #[inline] pub fn atanh(x : $t) -> $t { x.atanh() } #[doc =
+                " `⌊x⌋`."] #[inline] pub fn floor(x : $t) -> $t { x.floor() } #[doc =
+                " `x` rounded to the nearest integer, halves away from zero."] #[inline]
+                pub fn round(x : $t) -> $t { x.round() } #[doc = " `xʸ`."] #[inline] pub
+                fn powf(x : $t, y : $t) -> $t { x.powf(y) } #[doc = " `xⁿ`."] #[inline]
+                pub fn powi(x : $t, n : i32) -> $t { x.powi(n) } }
+            };
+        }
+        platform!(m64, f64);
+        platform!(m32, f32);
+    }
+    /// The number type the runtime computes in: `f64` (the macro's controllers), `f32` (standalone
+    /// single-precision controllers), or a dual number (the linearisation of a closed loop).
+    ///
+    /// Every decision the runtime takes (a branch, a wrap by 2π, a clamp) is a comparison of two
+    /// numbers; a dual number compares its value parts, so it follows the branch the plain value
+    /// takes and its derivative is that branch's. The tolerances of the solvers are the type's own
+    /// (single precision cannot meet double precision's).
+    pub trait Real: Copy + PartialOrd + Add<
+            Output = Self,
+        > + Sub<
+            Output = Self,
+        > + Mul<
+            Output = Self,
+        > + Div<
+            Output = Self,
+        > + Neg<Output = Self> + AddAssign + SubAssign + MulAssign + DivAssign {
+        /// 0.
+        const ZERO: Self;
+        /// 1.
+        const ONE: Self;
+        /// π.
+        const PI: Self;
+        /// 2π.
+        const TAU: Self;
+        /// π/2.
+        const FRAC_PI_2: Self;
+        /// The machine epsilon.
+        const EPSILON: Self;
+        /// The smallest positive normal number.
+        const MIN_POSITIVE: Self;
+        /// The most negative finite number.
+        const MIN: Self;
+        /// The largest finite number.
+        const MAX: Self;
+        /// Relative size below which a pivot of the bounded search's Cholesky factorisation is a
+        /// direction `A` does not see.
+        const PIVOT_TOLERANCE: Self;
+        /// Relative tolerance of the bounded search's KKT check on the gradient.
+        const KKT_TOLERANCE: Self;
+        /// Relative slack of the bounded search's KKT check on a free unknown's bounds.
+        const BOUND_SLACK: Self;
+        /// Relative rank tolerance of [`least_squares`]: singular values below it times the largest
+        /// are treated as zero.
+        const LEAST_SQUARES_RANK_TOLERANCE: Self;
+        /// Relative residual tolerance of [`levenberg_marquardt`].
+        const SOLVE_TOLERANCE: Self;
+        /// The constant `v` (rounded to the type; a nonzero `v` below the type's smallest normal
+        /// number becomes that number, so that a guard against a division by zero stays a guard).
+        fn lit(v: f64) -> Self;
+        /// The value as `f64` (exact for `f32`; the value part of a dual number).
+        fn to_f64(self) -> f64;
+        /// `sin`.
+        fn sin(self) -> Self;
+        /// `cos`.
+        fn cos(self) -> Self;
+        /// `(sin, cos)`.
+        #[inline]
+        fn sin_cos(self) -> (Self, Self) {
+            (self.sin(), self.cos())
+        }
+        /// `tan`.
+        fn tan(self) -> Self;
+        /// `asin`.
+        fn asin(self) -> Self;
+        /// `acos`.
+        fn acos(self) -> Self;
+        /// `atan`.
+        fn atan(self) -> Self;
+        /// `atan2(self, x)`.
+        fn atan2(self, x: Self) -> Self;
+        /// `√self`.
+        fn sqrt(self) -> Self;
+        /// `exp`.
+        fn exp(self) -> Self;
+        /// The natural logarithm.
+        fn ln(self) -> Self;
+        /// `sinh`.
+        fn sinh(self) -> Self;
+        /// `cosh`.
+        fn cosh(self) -> Self;
+        /// `tanh`.
+        fn tanh(self) -> Self;
+        /// `asinh`.
+        fn asinh(self) -> Self;
+        /// `atanh`.
+        fn atanh(self) -> Self;
+        /// `⌊self⌋` (a constant: its derivative is zero).
+        fn floor(self) -> Self;
+        /// The nearest integer, halves away from zero (a constant).
+        fn round(self) -> Self;
+        /// `self^y`.
+        fn powf(self, y: Self) -> Self;
+        /// `self^n`.
+        fn powi(self, n: i32) -> Self;
+        /// `|self|`.
+        fn abs(self) -> Self;
+        /// The sign, `±1` (NaN for NaN; a constant).
+        fn signum(self) -> Self;
+        /// The larger of the two (the other when one is NaN).
+        fn max(self, other: Self) -> Self;
+        /// The smaller of the two (the other when one is NaN).
+        fn min(self, other: Self) -> Self;
+        /// `self` within `[lo, hi]` (NaN passing through).
+        fn clamp(self, lo: Self, hi: Self) -> Self;
+        /// Whether the value is finite.
+        fn is_finite(self) -> bool;
+        /// Whether the value is NaN.
+        fn is_nan(self) -> bool;
+    }
+    /// [`Real`] for a floating-point type, its elementary functions from the platform's module.
+    macro_rules! float_real {
+        (
+            $t:ident, $m:ident, $consts:path, [$pivot:expr, $kkt:expr, $slack:expr,
+            $rank:expr, $solve:expr]
+        ) => {
+            impl Real for $t { const ZERO : $t = 0.0; const ONE : $t = 1.0; const PI : $t
+            = { use $consts as c; c::PI }; const TAU : $t = { use $consts as c; c::TAU };
+            const FRAC_PI_2 : $t = { use $consts as c; c::FRAC_PI_2 }; const EPSILON : $t
+            = $t ::EPSILON; const MIN_POSITIVE : $t = $t ::MIN_POSITIVE; const MIN : $t =
+            $t ::MIN; const MAX : $t = $t ::MAX; const PIVOT_TOLERANCE : $t = $pivot;
+            const KKT_TOLERANCE : $t = $kkt; const BOUND_SLACK : $t = $slack; const
+            LEAST_SQUARES_RANK_TOLERANCE : $t = $rank; const SOLVE_TOLERANCE : $t =
+            $solve; #[inline] fn lit(v : f64) -> $t { let x = v as $t; if v != 0.0 && $t
+            ::abs(x) < $t ::MIN_POSITIVE { if v > 0.0 { $t ::MIN_POSITIVE } else { -$t
+            ::MIN_POSITIVE } } else { x } } #[inline] fn to_f64(self) -> f64 { self as
+            f64 } #[inline] fn sin(self) -> $t { math::$m ::sin(self) } #[inline] fn
+            cos(self) -> $t { math::$m ::cos(self) } #[inline] fn tan(self) -> $t {
+            math::$m ::tan(self) } #[inline] fn asin(self) -> $t { math::$m ::asin(self)
+            } #[inline] fn acos(self) -> $t { math::$m ::acos(self) } #[inline] fn
+            atan(self) -> $t { math::$m ::atan(self) } #[inline] fn atan2(self, x : $t)
+            -> $t { math::$m ::atan2(self, x) } #[inline] fn sqrt(self) -> $t { math::$m
+            ::sqrt(self) } #[inline] fn exp(self) -> $t { math::$m ::exp(self) }
+            #[inline] fn ln(self) -> $t { math::$m ::ln(self) } #[inline] fn sinh(self)
+            -> $t { math::$m ::sinh(self) } #[inline] fn cosh(self) -> $t { math::$m
+            ::cosh(self) } #[inline] fn tanh(self) -> $t { math::$m ::tanh(self) }
+            #[inline] fn asinh(self) -> $t { math::$m ::asinh(self) } #[inline] fn
+            atanh(self) -> $t { math::$m ::atanh(self) } #[inline] fn floor(self) -> $t {
+            math::$m ::floor(self) } #[inline] fn round(self) -> $t { math::$m
+            ::round(self) } #[inline] fn powf(self, y : $t) -> $t { math::$m ::powf(self,
+            y) } #[inline] fn powi(self, n : i32) -> $t { math::$m ::powi(self, n) }
+            #[inline] fn abs(self) -> $t { $t ::abs(self) } #[inline] fn signum(self) ->
+            $t { $t ::signum(self) } #[inline] fn max(self, other : $t) -> $t { $t
+            ::max(self, other) } #[inline] fn min(self, other : $t) -> $t { $t
+            ::min(self, other) } #[inline] fn clamp(self, lo : $t, hi : $t) -> $t { $t
+            ::clamp(self, lo, hi) } #[inline] fn is_finite(self) -> bool { $t
+            ::is_finite(self) } #[inline] fn is_nan(self) -> bool { $t ::is_nan(self) } }
+        };
+    }
+    float_real!(f64, m64, core::f64::consts, [1e-12, 1e-9, 1e-12, 1e-10, 1e-12]);
+    float_real!(f32, m32, core::f32::consts, [1e-6, 1e-4, 1e-6, 1e-5, 1e-5]);
     /// A controller cannot be built with the given settings.
     #[derive(Clone, Debug, PartialEq)]
     pub enum DesignError {
@@ -667,12 +846,12 @@ pub mod labc_rt {
     /// others are shifted by the whole number of turns `floor((a + π) / 2π)`, which is cheaper than a
     /// floating-point remainder and lands on the same branch.
     #[inline]
-    pub fn wrap_pi(a: f64) -> f64 {
-        if (-PI..PI).contains(&a) {
+    pub fn wrap_pi<R: Real>(a: R) -> R {
+        if a >= -R::PI && a < R::PI {
             a
         } else {
-            let w = a - TAU * ((a + PI) / TAU).floor();
-            if w >= PI { w - TAU } else if w < -PI { w + TAU } else { w }
+            let w = a - R::TAU * ((a + R::PI) / R::TAU).floor();
+            if w >= R::PI { w - R::TAU } else if w < -R::PI { w + R::TAU } else { w }
         }
     }
     /// The representative of `angle` (mod 2π) nearest to `near`: `near + wrap(angle − near)`.
@@ -680,9 +859,9 @@ pub mod labc_rt {
     /// Used so that a sacrificed angle reference never jumps by 2π, however many turns the
     /// measured angle has wound.
     #[inline]
-    pub fn unwrap_near(angle: f64, near: f64) -> f64 {
+    pub fn unwrap_near<R: Real>(angle: R, near: R) -> R {
         let d = angle - near;
-        if (-PI..PI).contains(&d) { angle } else { near + wrap_pi(d) }
+        if d >= -R::PI && d < R::PI { angle } else { near + wrap_pi(d) }
     }
     /// The angle `q` of the polar pair `s cos q = p1`, `s sin q = p2` (paper eq. (27)), on the branch
     /// nearest `measured`. When `(p1, p2)` is (numerically) zero the angle is undetermined
@@ -691,9 +870,9 @@ pub mod labc_rt {
     /// the squared norm (no square root; the same decision as `hypot` except within rounding of the
     /// threshold itself).
     #[inline]
-    pub fn polar_angle(p1: f64, p2: f64, measured: f64, previous: Option<f64>) -> f64 {
-        const TINY: f64 = 1e-12;
-        if p1 * p1 + p2 * p2 > TINY * TINY {
+    pub fn polar_angle<R: Real>(p1: R, p2: R, measured: R, previous: Option<R>) -> R {
+        let tiny = R::lit(1e-12);
+        if p1 * p1 + p2 * p2 > tiny * tiny {
             unwrap_near(p2.atan2(p1), measured)
         } else {
             previous.map_or(measured, |p| unwrap_near(p, measured))
@@ -707,21 +886,21 @@ pub mod labc_rt {
     /// returned. When `p` and `w` are both numerically zero the angle is undetermined and the previous
     /// reference (else the measured angle) is held, as in [`polar_angle`].
     #[inline]
-    pub fn rotation_offset(
-        p1: f64,
-        p2: f64,
-        w: f64,
-        measured: f64,
-        previous: Option<f64>,
-    ) -> (f64, f64) {
-        const TINY: f64 = 1e-12;
+    pub fn rotation_offset<R: Real>(
+        p1: R,
+        p2: R,
+        w: R,
+        measured: R,
+        previous: Option<R>,
+    ) -> (R, R) {
+        let tiny = R::lit(1e-12);
         let r2 = p1 * p1 + p2 * p2;
         let w2 = w * w;
-        if r2 <= TINY * TINY && w2 <= TINY * TINY {
+        if r2 <= tiny * tiny && w2 <= tiny * tiny {
             let q = previous.map_or(measured, |p| unwrap_near(p, measured));
-            return (q, 0.0);
+            return (q, R::ZERO);
         }
-        let s = if r2 > w2 { (r2 - w2).sqrt() } else { 0.0 };
+        let s = if r2 > w2 { (r2 - w2).sqrt() } else { R::ZERO };
         let q = p2.atan2(p1) - w.atan2(s);
         (unwrap_near(q, measured), s)
     }
@@ -734,19 +913,18 @@ pub mod labc_rt {
     /// (`|p| ≤ 1e-12`) every heading is consistent with standing still: the previous decision is held
     /// (the measured heading when there is none), as in [`polar_angle`].
     #[inline]
-    pub fn chord_angle(p1: f64, p2: f64, measured: f64, previous: Option<f64>) -> f64 {
-        use core::f64::consts::FRAC_PI_2;
-        const TINY: f64 = 1e-12;
-        if p1 * p1 + p2 * p2 <= TINY * TINY {
+    pub fn chord_angle<R: Real>(p1: R, p2: R, measured: R, previous: Option<R>) -> R {
+        let tiny = R::lit(1e-12);
+        if p1 * p1 + p2 * p2 <= tiny * tiny {
             return previous.map_or(measured, |p| unwrap_near(p, measured));
         }
         let mut alpha = wrap_pi(p2.atan2(p1) - measured);
-        if alpha > FRAC_PI_2 {
-            alpha -= PI;
-        } else if alpha <= -FRAC_PI_2 {
-            alpha += PI;
+        if alpha > R::FRAC_PI_2 {
+            alpha -= R::PI;
+        } else if alpha <= -R::FRAC_PI_2 {
+            alpha += R::PI;
         }
-        measured + 2.0 * alpha
+        measured + R::lit(2.0) * alpha
     }
     /// Below this `|sin α|` (the sine of the angle between the heading and the chord, about 0.57°)
     /// [`chord_speed`] uses the arc-consistent form instead of paper eq. (44).
@@ -764,19 +942,20 @@ pub mod labc_rt {
     /// the arc of turn `2φ`, `s = (p1 cos(θ + φ) + p2 sin(θ + φ)) · φ / sin φ` (a series near `φ = 0`),
     /// which is `|p| φ / sin φ` when the chord lies along the arc and equals (44) whenever `φ = α`.
     #[inline]
-    pub fn chord_speed(p1: f64, p2: f64, theta: f64, phi: f64) -> Option<f64> {
+    pub fn chord_speed<R: Real>(p1: R, p2: R, theta: R, phi: R) -> Option<R> {
         let (sin_t, cos_t) = theta.sin_cos();
         let den = p2 * cos_t - p1 * sin_t;
         let n2 = p1 * p1 + p2 * p2;
-        if den * den >= CHORD_SIN_MIN * CHORD_SIN_MIN * n2 && den != 0.0 {
+        let min = R::lit(CHORD_SIN_MIN);
+        if den * den >= min * min * n2 && den != R::ZERO {
             return Some(phi * n2 / den);
         }
-        let ratio = if phi.abs() < 1e-4 {
+        let ratio = if phi.abs() < R::lit(1e-4) {
             let p2 = phi * phi;
-            1.0 + p2 / 6.0 + 7.0 * p2 * p2 / 360.0
+            R::ONE + p2 / R::lit(6.0) + R::lit(7.0) * p2 * p2 / R::lit(360.0)
         } else {
             let s = phi.sin();
-            if s.abs() < 1e-9 {
+            if s.abs() < R::lit(1e-9) {
                 return None;
             }
             phi / s
@@ -808,24 +987,23 @@ pub mod labc_rt {
     }
     /// `h⁻¹(y)`, or `None` when `y` is outside the range of `h` (or the result is not finite).
     /// `measured` (when the unknown is a measured state) picks the branch of `tan`'s inverse.
-    pub fn invert(h: Inverse, y: f64, measured: Option<f64>) -> Option<f64> {
-        use core::f64::consts::FRAC_PI_2;
+    pub fn invert<R: Real>(h: Inverse, y: R, measured: Option<R>) -> Option<R> {
         let v = match h {
             Inverse::Tan => {
                 let a = y.atan();
                 match measured {
-                    Some(m) => a + PI * ((m - a) / PI).round(),
+                    Some(m) => a + R::PI * ((m - a) / R::PI).round(),
                     None => a,
                 }
             }
-            Inverse::Atan if y.abs() < FRAC_PI_2 => y.tan(),
-            Inverse::Sin if y.abs() <= 1.0 => y.asin(),
-            Inverse::Asin if y.abs() <= FRAC_PI_2 => y.sin(),
-            Inverse::Exp if y > 0.0 => y.ln(),
+            Inverse::Atan if y.abs() < R::FRAC_PI_2 => y.tan(),
+            Inverse::Sin if y.abs() <= R::ONE => y.asin(),
+            Inverse::Asin if y.abs() <= R::FRAC_PI_2 => y.sin(),
+            Inverse::Exp if y > R::ZERO => y.ln(),
             Inverse::Ln => y.exp(),
             Inverse::Sinh => y.asinh(),
-            Inverse::Tanh if y.abs() < 1.0 => y.atanh(),
-            Inverse::OddPower(n) => y.signum() * y.abs().powf(1.0 / n as f64),
+            Inverse::Tanh if y.abs() < R::ONE => y.atanh(),
+            Inverse::OddPower(n) => odd_root(y, n),
             _ => return None,
         };
         v.is_finite().then_some(v)
@@ -836,41 +1014,45 @@ pub mod labc_rt {
     /// value is the last representable one inside it, so the result stays finite (`exp s = −1` gives
     /// `s = ln(f64::MIN_POSITIVE)`); the actuator limits then clip such a command. `None` only for a
     /// `y` that is not finite. `measured` picks the branch of `tan`'s inverse, as in [`invert`].
-    pub fn invert_saturating(
+    pub fn invert_saturating<R: Real>(
         h: Inverse,
-        y: f64,
-        measured: Option<f64>,
-    ) -> Option<(f64, bool)> {
+        y: R,
+        measured: Option<R>,
+    ) -> Option<(R, bool)> {
         let (y, moved) = saturate_argument(h, y)?;
         match invert(h, y, measured) {
             Some(v) => Some((v, moved)),
-            None => Some((if y < 0.0 { f64::MIN } else { f64::MAX }, true)),
+            None => Some((if y < R::ZERO { R::MIN } else { R::MAX }, true)),
         }
+    }
+    /// The real odd root `sign(y) |y|^(1/n)`.
+    #[inline]
+    pub fn odd_root<R: Real>(y: R, n: i32) -> R {
+        y.signum() * y.abs().powf(R::ONE / R::lit(f64::from(n)))
     }
     /// The value of `h`'s range nearest `y` ([`invert_saturating`]'s argument), and whether `y` had
     /// to be moved there; `None` for a `y` that is not finite.
-    pub fn saturate_argument(h: Inverse, y: f64) -> Option<(f64, bool)> {
-        use core::f64::consts::FRAC_PI_2;
+    pub fn saturate_argument<R: Real>(h: Inverse, y: R) -> Option<(R, bool)> {
         if !y.is_finite() {
             return None;
         }
-        let clamp = |lo: f64, hi: f64| {
+        let clamp = |lo: R, hi: R| {
             if y < lo { (lo, true) } else if y > hi { (hi, true) } else { (y, false) }
         };
         Some(
             match h {
-                Inverse::Sin => clamp(-1.0, 1.0),
-                Inverse::Asin => clamp(-FRAC_PI_2, FRAC_PI_2),
+                Inverse::Sin => clamp(-R::ONE, R::ONE),
+                Inverse::Asin => clamp(-R::FRAC_PI_2, R::FRAC_PI_2),
                 Inverse::Atan => {
-                    let top = FRAC_PI_2 * (1.0 - f64::EPSILON);
+                    let top = R::FRAC_PI_2 * (R::ONE - R::EPSILON);
                     clamp(-top, top)
                 }
                 Inverse::Tanh => {
-                    let top = 1.0 - 0.5 * f64::EPSILON;
+                    let top = R::ONE - R::lit(0.5) * R::EPSILON;
                     clamp(-top, top)
                 }
-                Inverse::Exp => clamp(f64::MIN_POSITIVE, f64::MAX),
-                Inverse::Ln => clamp(f64::MIN, f64::MAX.ln()),
+                Inverse::Exp => clamp(R::MIN_POSITIVE, R::MAX),
+                Inverse::Ln => clamp(R::MIN, R::MAX.ln()),
                 Inverse::Tan | Inverse::Sinh | Inverse::OddPower(_) => (y, false),
             },
         )
@@ -907,27 +1089,32 @@ pub mod labc_rt {
     ///
     /// Until enough values are known, a lower order is used (order 0 at the first step). For angles
     /// the differences are wrapped, so values on different 2π branches extrapolate correctly.
-    #[derive(Clone, Copy, Debug, Default, PartialEq)]
-    pub struct History {
-        values: [f64; 2],
+    #[derive(Clone, Copy, Debug, PartialEq)]
+    pub struct History<R = f64> {
+        values: [R; 2],
         len: u8,
     }
-    impl History {
+    impl<R: Real> Default for History<R> {
+        fn default() -> Self {
+            Self::new()
+        }
+    }
+    impl<R: Real> History<R> {
         /// An empty history.
         pub const fn new() -> Self {
             History {
-                values: [0.0; 2],
+                values: [R::ZERO; 2],
                 len: 0,
             }
         }
         /// The most recent value, if any.
         #[inline]
-        pub fn last(&self) -> Option<f64> {
+        pub fn last(&self) -> Option<R> {
             (self.len > 0).then_some(self.values[0])
         }
         /// Records `z̄_ez,n` once the step has succeeded.
         #[inline]
-        pub fn push(&mut self, value: f64) {
+        pub fn push(&mut self, value: R) {
             self.values[1] = self.values[0];
             self.values[0] = value;
             self.len = (self.len + 1).min(2);
@@ -937,10 +1124,25 @@ pub mod labc_rt {
         pub fn clear(&mut self) {
             self.len = 0;
         }
+        /// A full history of `z̄_ez,n−1 = values[0]` and `z̄_ez,n−2 = values[1]`.
+        #[inline]
+        pub const fn full(values: [R; 2]) -> Self {
+            History { values, len: 2 }
+        }
+        /// The stored values, the most recent first (those not yet known are zero).
+        #[inline]
+        pub fn values(&self) -> [R; 2] {
+            self.values
+        }
+        /// How many values are known (0 to 2).
+        #[inline]
+        pub fn known(&self) -> u8 {
+            self.len
+        }
         /// `z̄_ez,n+1` from `z̄_ez,n = now` and the stored past values, eq. (30).
         #[inline]
-        pub fn extrapolate(&self, now: f64, order: Extrapolation, angle: bool) -> f64 {
-            let diff = |a: f64, b: f64| if angle { wrap_pi(a - b) } else { a - b };
+        pub fn extrapolate(&self, now: R, order: Extrapolation, angle: bool) -> R {
+            let diff = |a: R, b: R| if angle { wrap_pi(a - b) } else { a - b };
             let available = match order {
                 Extrapolation::Zero => 0,
                 Extrapolation::First => 1,
@@ -956,7 +1158,7 @@ pub mod labc_rt {
                     if order == Extrapolation::Quadratic {
                         now + d1 + (d1 - d0)
                     } else {
-                        now + d1 + (d1 - d0) / 2.0
+                        now + d1 + (d1 - d0) / R::lit(2.0)
                     }
                 }
             }
@@ -966,13 +1168,13 @@ pub mod labc_rt {
     ///
     /// # Errors
     /// [`DesignError::GainOutOfRange`] for `k < 0`, `k ≥ 1` or NaN.
-    pub fn check_gain(state: &'static str, value: f64) -> Result<f64, DesignError> {
-        if (0.0..1.0).contains(&value) {
+    pub fn check_gain<R: Real>(state: &'static str, value: R) -> Result<R, DesignError> {
+        if value >= R::ZERO && value < R::ONE {
             Ok(value)
         } else {
             Err(DesignError::GainOutOfRange {
                 state,
-                value,
+                value: value.to_f64(),
             })
         }
     }
@@ -980,30 +1182,30 @@ pub mod labc_rt {
     ///
     /// # Errors
     /// [`DesignError::GainOutOfRange`] otherwise.
-    pub fn check_continuous_gain(
+    pub fn check_continuous_gain<R: Real>(
         state: &'static str,
-        value: f64,
-    ) -> Result<f64, DesignError> {
-        if value.is_finite() && value > 0.0 {
+        value: R,
+    ) -> Result<R, DesignError> {
+        if value.is_finite() && value > R::ZERO {
             Ok(value)
         } else {
             Err(DesignError::GainOutOfRange {
                 state,
-                value,
+                value: value.to_f64(),
             })
         }
     }
     /// The backward-difference rate `(now − previous) / T` of a decided reference (wrapped for
     /// angles), 0 without a previous value (paper Remark 1).
     #[inline]
-    pub fn backward_rate(
-        now: f64,
-        previous: Option<f64>,
-        period: f64,
+    pub fn backward_rate<R: Real>(
+        now: R,
+        previous: Option<R>,
+        period: R,
         angle: bool,
-    ) -> f64 {
+    ) -> R {
         match previous {
-            None => 0.0,
+            None => R::ZERO,
             Some(p) if angle => wrap_pi(now - p) / period,
             Some(p) => (now - p) / period,
         }
@@ -1012,13 +1214,16 @@ pub mod labc_rt {
     ///
     /// # Errors
     /// [`DesignError::NonFiniteParameter`] otherwise.
-    pub fn check_parameter(name: &'static str, value: f64) -> Result<f64, DesignError> {
+    pub fn check_parameter<R: Real>(
+        name: &'static str,
+        value: R,
+    ) -> Result<R, DesignError> {
         if value.is_finite() {
             Ok(value)
         } else {
             Err(DesignError::NonFiniteParameter {
                 name,
-                value,
+                value: value.to_f64(),
             })
         }
     }
@@ -1028,19 +1233,19 @@ pub mod labc_rt {
     ///
     /// # Errors
     /// [`DesignError::UnstableIntegral`] otherwise (NaN included).
-    pub fn check_integral(
+    pub fn check_integral<R: Real>(
         state: &'static str,
-        gain: f64,
-        integral: f64,
-        period: f64,
-    ) -> Result<f64, DesignError> {
+        gain: R,
+        integral: R,
+        period: R,
+    ) -> Result<R, DesignError> {
         match check_integral_orders(state, gain, &[integral], period) {
             Ok(()) => Ok(integral),
             Err(_) => {
                 Err(DesignError::UnstableIntegral {
                     state,
-                    gain,
-                    integral,
+                    gain: gain.to_f64(),
+                    integral: integral.to_f64(),
                 })
             }
         }
@@ -1050,22 +1255,22 @@ pub mod labc_rt {
     /// `a = c[n] / c[0]`, the polynomial is stable iff `|a| < 1` and the degree-`n − 1` polynomial
     /// `c[i] − a c[n − i]` is. NaN coefficients are unstable, and so (not a polynomial it takes) is
     /// an empty slice or a degree above 7.
-    pub fn schur_stable(c: &[f64]) -> bool {
+    pub fn schur_stable<R: Real>(c: &[R]) -> bool {
         if c.is_empty() || c.len() > 8 {
             return false;
         }
-        let mut p = [0.0; 8];
+        let mut p = [R::ZERO; 8];
         p[..c.len()].copy_from_slice(c);
         let mut n = c.len() - 1;
         while n > 0 {
-            if !(p[0] != 0.0 && p[..=n].iter().all(|v| v.is_finite())) {
+            if !(p[0] != R::ZERO && p[..=n].iter().all(|v| v.is_finite())) {
                 return false;
             }
             let a = p[n] / p[0];
-            if a.abs() >= 1.0 || a.is_nan() {
+            if a.abs() >= R::ONE || a.is_nan() {
                 return false;
             }
-            let mut q = [0.0; 8];
+            let mut q = [R::ZERO; 8];
             for i in 0..n {
                 q[i] = p[i] - a * p[n - i];
             }
@@ -1080,28 +1285,29 @@ pub mod labc_rt {
     /// and `U^(j)_n+1 = U^(j)_n + T U^(j−1)_n` (so `U^(j) = T^j e / (z − 1)^j`); for `q = 1` it is
     /// `z² − (1 + k − K_I T) z + k` (paper eq. (37)). Other orders give zeros (no polynomial, which
     /// [`schur_stable`] calls unstable).
-    pub fn integral_polynomial(gain: f64, ki: &[f64], period: f64) -> [f64; 5] {
+    pub fn integral_polynomial<R: Real>(gain: R, ki: &[R], period: R) -> [R; 5] {
         let q = ki.len();
         if !(1..=3).contains(&q) {
-            return [0.0; 5];
+            return [R::ZERO; 5];
         }
-        let binom = |m: usize| -> [f64; 5] {
-            let mut c = [0.0; 5];
-            c[0] = 1.0;
+        let binom = |m: usize| -> [R; 5] {
+            let mut c = [R::ZERO; 5];
+            c[0] = R::ONE;
             for _ in 0..m {
                 for i in (1..5).rev() {
-                    c[i] -= c[i - 1];
+                    let prev = c[i - 1];
+                    c[i] -= prev;
                 }
             }
             c
         };
-        let mut p = [0.0; 5];
+        let mut p = [R::ZERO; 5];
         let zq = binom(q);
         for i in 0..=q {
             p[i] += zq[i];
             p[i + 1] -= gain * zq[i];
         }
-        let mut t = 1.0;
+        let mut t = R::ONE;
         for (j, &k_j) in ki.iter().enumerate() {
             t *= period;
             let b = binom(q - (j + 1));
@@ -1118,13 +1324,13 @@ pub mod labc_rt {
     ///
     /// # Errors
     /// [`DesignError::UnstableIntegrals`] otherwise (NaN included).
-    pub fn check_integral_orders(
+    pub fn check_integral_orders<R: Real>(
         state: &'static str,
-        gain: f64,
-        ki: &[f64],
-        period: f64,
+        gain: R,
+        ki: &[R],
+        period: R,
     ) -> Result<(), DesignError> {
-        let order = ki.iter().rposition(|&k| k != 0.0).map_or(0, |i| i + 1);
+        let order = ki.iter().rposition(|&k| k != R::ZERO).map_or(0, |i| i + 1);
         if order == 0 {
             return Ok(());
         }
@@ -1133,10 +1339,12 @@ pub mod labc_rt {
             Ok(())
         } else {
             let mut padded = [0.0; 3];
-            padded[..ki.len().min(3)].copy_from_slice(&ki[..ki.len().min(3)]);
+            for (d, k) in padded.iter_mut().zip(ki) {
+                *d = k.to_f64();
+            }
             Err(DesignError::UnstableIntegrals {
                 state,
-                gain,
+                gain: gain.to_f64(),
                 ki: padded,
                 order: ki.len(),
             })
@@ -1145,14 +1353,14 @@ pub mod labc_rt {
     /// One step of the integrator of order `j ≥ 2`: `U^(j)_n+1 = U^(j)_n + T U^(j−1)_n`, frozen
     /// while `|e_n| > window` (as the first order, [`integrate`]), and clamped to `±limit`.
     #[inline]
-    pub fn integrate_higher(
-        previous: f64,
-        lower: f64,
-        error: f64,
-        period: f64,
-        window: f64,
-        limit: f64,
-    ) -> f64 {
+    pub fn integrate_higher<R: Real>(
+        previous: R,
+        lower: R,
+        error: R,
+        period: R,
+        window: R,
+        limit: R,
+    ) -> R {
         let next = if error.abs() <= window {
             previous + period * lower
         } else {
@@ -1164,11 +1372,11 @@ pub mod labc_rt {
     /// stopping at zero; `u` unchanged when `c` would push it further out (the integral gives back
     /// its own share of an undeliverable push, it does not absorb the rest of the command's).
     #[inline]
-    pub fn back_calculate(u: f64, c: f64) -> f64 {
-        if u > 0.0 && c < 0.0 {
-            (u + c).max(0.0)
-        } else if u < 0.0 && c > 0.0 {
-            (u + c).min(0.0)
+    pub fn back_calculate<R: Real>(u: R, c: R) -> R {
+        if u > R::ZERO && c < R::ZERO {
+            (u + c).max(R::ZERO)
+        } else if u < R::ZERO && c > R::ZERO {
+            (u + c).min(R::ZERO)
         } else {
             u
         }
@@ -1177,13 +1385,13 @@ pub mod labc_rt {
     ///
     /// # Errors
     /// [`DesignError::InvalidAntiWindup`] otherwise (NaN included).
-    pub fn check_back_calculation(value: f64) -> Result<f64, DesignError> {
-        if (0.0..=1.0).contains(&value) {
+    pub fn check_back_calculation<R: Real>(value: R) -> Result<R, DesignError> {
+        if value >= R::ZERO && value <= R::ONE {
             Ok(value)
         } else {
             Err(DesignError::InvalidAntiWindup {
                 name: "back_calculation",
-                value,
+                value: value.to_f64(),
             })
         }
     }
@@ -1191,58 +1399,51 @@ pub mod labc_rt {
     ///
     /// # Errors
     /// [`DesignError::InvalidAntiWindup`] otherwise.
-    pub fn check_anti_windup(
+    pub fn check_anti_windup<R: Real>(
         name: &'static str,
-        value: f64,
-    ) -> Result<f64, DesignError> {
-        if value > 0.0 {
+        value: R,
+    ) -> Result<R, DesignError> {
+        if value > R::ZERO {
             Ok(value)
         } else {
             Err(DesignError::InvalidAntiWindup {
                 name,
-                value,
+                value: value.to_f64(),
             })
         }
     }
     /// One step of an integrator with anti-windup, paper eq. (37): `U_n+1 = U_n + T e_n`, frozen
     /// (conditional integration) while `|e_n| > window`, and clamped to `±limit`.
     #[inline]
-    pub fn integrate(
-        previous: f64,
-        error: f64,
-        period: f64,
-        window: f64,
-        limit: f64,
-    ) -> f64 {
+    pub fn integrate<R: Real>(
+        previous: R,
+        error: R,
+        period: R,
+        window: R,
+        limit: R,
+    ) -> R {
         integrate_higher(previous, error, error, period, window, limit)
     }
     /// Checks a sampling period: finite and positive.
     ///
     /// # Errors
     /// [`DesignError::InvalidPeriod`] otherwise.
-    pub fn check_period(period: f64) -> Result<f64, DesignError> {
-        if period.is_finite() && period > 0.0 {
+    pub fn check_period<R: Real>(period: R) -> Result<R, DesignError> {
+        if period.is_finite() && period > R::ZERO {
             Ok(period)
         } else {
-            Err(DesignError::InvalidPeriod(period))
+            Err(DesignError::InvalidPeriod(period.to_f64()))
         }
     }
-    /// Relative size below which a pivot of the bounded search's Cholesky factorisation is a
-    /// direction `A` does not see.
-    pub const PIVOT_TOLERANCE: f64 = 1e-12;
-    /// Relative tolerance of the bounded search's KKT check on the gradient.
-    pub const KKT_TOLERANCE: f64 = 1e-9;
-    /// Relative slack of the bounded search's KKT check on a free unknown's bounds.
-    pub const BOUND_SLACK: f64 = 1e-12;
     /// `H = AᵀA` and `c = Aᵀb` of `a` (`b.len() × N`, by rows).
     #[inline]
-    pub fn normal_equations<const N: usize>(
-        a: &[f64],
-        b: &[f64],
-    ) -> ([[f64; N]; N], [f64; N]) {
+    pub fn normal_equations<R: Real, const N: usize>(
+        a: &[R],
+        b: &[R],
+    ) -> ([[R; N]; N], [R; N]) {
         let m = N;
-        let mut h = [[0.0; N]; N];
-        let mut c = [0.0; N];
+        let mut h = [[R::ZERO; N]; N];
+        let mut c = [R::ZERO; N];
         for r in 0..b.len() {
             let row = &a[r * m..(r + 1) * m];
             for i in 0..m {
@@ -1255,21 +1456,21 @@ pub mod labc_rt {
         (h, c)
     }
     /// The active-set search of `solve_box_from` on the normal equations `H u = c`.
-    pub fn solve_box_normal<const N: usize>(
-        h: &[[f64; N]; N],
-        c: &[f64; N],
-        lower: &[f64],
-        upper: &[f64],
-        guess: Option<&[f64]>,
-    ) -> [f64; N] {
+    pub fn solve_box_normal<R: Real, const N: usize>(
+        h: &[[R; N]; N],
+        c: &[R; N],
+        lower: &[R],
+        upper: &[R],
+        guess: Option<&[R]>,
+    ) -> [R; N] {
         let m = N;
-        let mut scale = f64::MIN_POSITIVE;
+        let mut scale = R::MIN_POSITIVE;
         for i in 0..m {
             scale = scale.max(h[i][i]).max(c[i].abs());
         }
         let u0 = match guess {
             Some(g) => {
-                let mut u = [0.0; N];
+                let mut u = [R::ZERO; N];
                 u.copy_from_slice(g);
                 u
             }
@@ -1311,7 +1512,7 @@ pub mod labc_rt {
                 }
             }
         }
-        let mut u = [0.0; N];
+        let mut u = [R::ZERO; N];
         for i in 0..m {
             u[i] = u0[i].clamp(lower[i], upper[i]);
         }
@@ -1330,13 +1531,13 @@ pub mod labc_rt {
     ///
     /// # Panics
     /// When `C` exceeds [`MAX_BLOCK_UNKNOWNS`] (generated code never asks for more).
-    pub fn bounded_block<const R: usize, const C: usize>(
-        a: &[[f64; C]; R],
-        b: &[f64; R],
-        z: [f64; C],
-        lower: &[f64; C],
-        upper: &[f64; C],
-    ) -> [f64; C] {
+    pub fn bounded_block<T: Real, const R: usize, const C: usize>(
+        a: &[[T; C]; R],
+        b: &[T; R],
+        z: [T; C],
+        lower: &[T; C],
+        upper: &[T; C],
+    ) -> [T; C] {
         const {
             assert!(
                 C <= MAX_BLOCK_UNKNOWNS,
@@ -1346,13 +1547,13 @@ pub mod labc_rt {
         bounded_block_n(a.as_flattened(), b, z, lower, upper)
     }
     /// [`bounded_block`] on `a` by rows as one slice (`b.len() × C`).
-    pub fn bounded_block_n<const C: usize>(
-        a: &[f64],
-        b: &[f64],
-        z: [f64; C],
-        lower: &[f64],
-        upper: &[f64],
-    ) -> [f64; C] {
+    pub fn bounded_block_n<R: Real, const C: usize>(
+        a: &[R],
+        b: &[R],
+        z: [R; C],
+        lower: &[R],
+        upper: &[R],
+    ) -> [R; C] {
         if (0..C).all(|i| z[i] >= lower[i] && z[i] <= upper[i]) {
             return z;
         }
@@ -1370,7 +1571,7 @@ pub mod labc_rt {
             }
             return out;
         }
-        let (h, c) = normal_equations::<C>(a, b);
+        let (h, c) = normal_equations::<R, C>(a, b);
         solve_box_normal(&h, &c, lower, upper, Some(&z))
     }
     /// Where the bounded search puts an unknown.
@@ -1386,21 +1587,21 @@ pub mod labc_rt {
     /// The inputs fixed at their bounds by `set`, the free ones solving their normal equations
     /// `H_FF u_F = c_F − H_FB u_B`.
     #[inline]
-    pub fn reduced_solve<const N: usize>(
-        h: &[[f64; N]; N],
-        c: &[f64; N],
+    pub fn reduced_solve<R: Real, const N: usize>(
+        h: &[[R; N]; N],
+        c: &[R; N],
         set: &[Bound; N],
-        lower: &[f64],
-        upper: &[f64],
-        scale: f64,
-    ) -> [f64; N] {
+        lower: &[R],
+        upper: &[R],
+        scale: R,
+    ) -> [R; N] {
         let m = N;
-        let mut u = [0.0; N];
+        let mut u = [R::ZERO; N];
         for i in 0..m {
             u[i] = match set[i] {
                 Bound::Lower => lower[i],
                 Bound::Upper => upper[i],
-                Bound::Free => 0.0,
+                Bound::Free => R::ZERO,
             };
         }
         let mut idx = [0usize; N];
@@ -1411,8 +1612,8 @@ pub mod labc_rt {
                 nf += 1;
             }
         }
-        let mut k = [[0.0; N]; N];
-        let mut r = [0.0; N];
+        let mut k = [[R::ZERO; N]; N];
+        let mut r = [R::ZERO; N];
         for p in 0..nf {
             let i = idx[p];
             let mut rhs = c[i];
@@ -1426,8 +1627,8 @@ pub mod labc_rt {
                 k[p][q] = h[i][idx[q]];
             }
         }
-        let tol = PIVOT_TOLERANCE * scale;
-        let mut l = [[0.0; N]; N];
+        let tol = R::PIVOT_TOLERANCE * scale;
+        let mut l = [[R::ZERO; N]; N];
         let mut kept = [false; N];
         for p in 0..nf {
             let mut d = k[p][p];
@@ -1447,7 +1648,7 @@ pub mod labc_rt {
                 }
             }
         }
-        let mut y = [0.0; N];
+        let mut y = [R::ZERO; N];
         for p in 0..nf {
             if kept[p] {
                 let mut v = r[p];
@@ -1457,7 +1658,7 @@ pub mod labc_rt {
                 y[p] = v / l[p][p];
             }
         }
-        let mut x = [0.0; N];
+        let mut x = [R::ZERO; N];
         for p in (0..nf).rev() {
             if kept[p] {
                 let mut v = y[p];
@@ -1475,14 +1676,14 @@ pub mod labc_rt {
     /// The candidate of an active set when it satisfies the KKT conditions (to a tolerance relative
     /// to the data's scale).
     #[inline]
-    pub fn kkt_point<const N: usize>(
-        h: &[[f64; N]; N],
-        c: &[f64; N],
+    pub fn kkt_point<R: Real, const N: usize>(
+        h: &[[R; N]; N],
+        c: &[R; N],
         set: &[Bound; N],
-        lower: &[f64],
-        upper: &[f64],
-        scale: f64,
-    ) -> Option<[f64; N]> {
+        lower: &[R],
+        upper: &[R],
+        scale: R,
+    ) -> Option<[R; N]> {
         let m = N;
         for i in 0..m {
             if (set[i] == Bound::Lower && !lower[i].is_finite())
@@ -1492,8 +1693,8 @@ pub mod labc_rt {
             }
         }
         let u = reduced_solve(h, c, set, lower, upper, scale);
-        let size = u[..m].iter().fold(1.0f64, |s, v| s.max(v.abs()));
-        let tol = KKT_TOLERANCE * scale * size;
+        let size = u[..m].iter().fold(R::ONE, |s, v| s.max(v.abs()));
+        let tol = R::KKT_TOLERANCE * scale * size;
         for i in 0..m {
             let mut g = -c[i];
             for j in 0..m {
@@ -1501,8 +1702,8 @@ pub mod labc_rt {
             }
             let ok = match set[i] {
                 Bound::Free => {
-                    u[i] >= lower[i] - BOUND_SLACK * size
-                        && u[i] <= upper[i] + BOUND_SLACK * size && g.abs() <= tol
+                    u[i] >= lower[i] - R::BOUND_SLACK * size
+                        && u[i] <= upper[i] + R::BOUND_SLACK * size && g.abs() <= tol
                 }
                 Bound::Lower => g >= -tol,
                 Bound::Upper => g <= tol,
@@ -1517,47 +1718,42 @@ pub mod labc_rt {
         }
         Some(out)
     }
-    /// Relative rank tolerance of [`least_squares`]: singular values below it times the largest
-    /// are treated as zero.
-    pub const LEAST_SQUARES_RANK_TOLERANCE: f64 = 1e-10;
-    /// Relative residual tolerance of [`levenberg_marquardt`].
-    pub const SOLVE_TOLERANCE: f64 = 1e-12;
     /// The minimum-norm least-squares solution `z = A⁺ b` by a one-sided Jacobi SVD of `A`
     /// (columns rotated until orthogonal, `A V = U Σ`), singular values below
-    /// [`LEAST_SQUARES_RANK_TOLERANCE`] times the largest treated as zero. `None` when an entry is
+    /// [`Real::LEAST_SQUARES_RANK_TOLERANCE`] times the largest treated as zero. `None` when an entry is
     /// not finite or `A` is zero.
-    pub fn least_squares<const R: usize, const C: usize>(
-        a: [[f64; C]; R],
-        b: [f64; R],
-    ) -> Option<[f64; C]> {
+    pub fn least_squares<T: Real, const R: usize, const C: usize>(
+        a: [[T; C]; R],
+        b: [T; R],
+    ) -> Option<[T; C]> {
         if a.iter().flatten().chain(b.iter()).any(|v| !v.is_finite()) {
             return None;
         }
         let mut w = a;
-        let mut v = [[0.0; C]; C];
+        let mut v = [[T::ZERO; C]; C];
         for (i, row) in v.iter_mut().enumerate() {
-            row[i] = 1.0;
+            row[i] = T::ONE;
         }
         for _sweep in 0..60 {
             let mut rotated = false;
             for p in 0..C {
                 for q in p + 1..C {
-                    let (mut alpha, mut beta, mut gamma) = (0.0, 0.0, 0.0);
+                    let (mut alpha, mut beta, mut gamma) = (T::ZERO, T::ZERO, T::ZERO);
                     for row in &w {
                         alpha += row[p] * row[p];
                         beta += row[q] * row[q];
                         gamma += row[p] * row[q];
                     }
-                    if gamma == 0.0
-                        || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt()
+                    if gamma == T::ZERO
+                        || gamma.abs() <= T::EPSILON * (alpha * beta).sqrt()
                     {
                         continue;
                     }
                     rotated = true;
-                    let zeta = (beta - alpha) / (2.0 * gamma);
-                    let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
-                    let t = if zeta == 0.0 { 1.0 } else { t };
-                    let c = 1.0 / (1.0 + t * t).sqrt();
+                    let zeta = (beta - alpha) / (T::lit(2.0) * gamma);
+                    let t = zeta.signum() / (zeta.abs() + (T::ONE + zeta * zeta).sqrt());
+                    let t = if zeta == T::ZERO { T::ONE } else { t };
+                    let c = T::ONE / (T::ONE + t * t).sqrt();
                     let s = c * t;
                     for row in w.iter_mut() {
                         let (x, y) = (row[p], row[q]);
@@ -1575,23 +1771,28 @@ pub mod labc_rt {
                 break;
             }
         }
-        let mut sigma2 = [0.0; C];
+        let mut sigma2 = [T::ZERO; C];
         for (j, s) in sigma2.iter_mut().enumerate() {
-            *s = w.iter().map(|row| row[j] * row[j]).sum();
+            let mut sum = T::ZERO;
+            for row in &w {
+                sum += row[j] * row[j];
+            }
+            *s = sum;
         }
-        let largest = sigma2.iter().fold(0.0f64, |m, s| m.max(*s));
-        if largest <= 0.0 {
+        let largest = sigma2.iter().fold(T::ZERO, |m, s| m.max(*s));
+        if largest <= T::ZERO {
             return None;
         }
-        let cut = LEAST_SQUARES_RANK_TOLERANCE * LEAST_SQUARES_RANK_TOLERANCE * largest;
-        let mut z = [0.0; C];
+        let cut = T::LEAST_SQUARES_RANK_TOLERANCE * T::LEAST_SQUARES_RANK_TOLERANCE
+            * largest;
+        let mut z = [T::ZERO; C];
         for j in 0..C {
             if sigma2[j] <= cut {
                 continue;
             }
-            let mut wb = 0.0;
+            let mut wb = T::ZERO;
             for (row, bi) in w.iter().zip(b.iter()) {
-                wb += row[j] * bi;
+                wb += row[j] * *bi;
             }
             let scale = wb / sigma2[j];
             for (zi, vrow) in z.iter_mut().zip(v.iter()) {
@@ -1602,17 +1803,17 @@ pub mod labc_rt {
     }
     /// Iteration limits and tolerances of [`levenberg_marquardt`].
     #[derive(Clone, Copy, Debug, PartialEq)]
-    pub struct SolveOptions {
+    pub struct SolveOptions<R = f64> {
         /// At most this many Jacobian evaluations.
         pub max_iterations: usize,
         /// Converged when `max |r_i| ≤ tolerance · (1 + max |r_i(z0)|)`.
-        pub tolerance: f64,
+        pub tolerance: R,
     }
-    impl SolveOptions {
-        /// 60 iterations, relative tolerance [`SOLVE_TOLERANCE`].
-        pub const DEFAULT: SolveOptions = SolveOptions {
+    impl<R: Real> SolveOptions<R> {
+        /// 60 iterations, relative tolerance [`Real::SOLVE_TOLERANCE`].
+        pub const DEFAULT: SolveOptions<R> = SolveOptions {
             max_iterations: 60,
-            tolerance: SOLVE_TOLERANCE,
+            tolerance: R::SOLVE_TOLERANCE,
         };
     }
     /// Why the iteration stopped without a solution.
@@ -1626,14 +1827,14 @@ pub mod labc_rt {
         /// A residual or Jacobian entry was not finite.
         NonFinite,
     }
-    fn max_abs<const N: usize>(r: &[f64; N]) -> f64 {
-        r.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+    fn max_abs<R: Real, const N: usize>(r: &[R; N]) -> R {
+        r.iter().fold(R::ZERO, |m, v| m.max(v.abs()))
     }
     /// `x` solving `a x = b` by Gaussian elimination with partial pivoting; `None` when singular.
-    fn solve_linear<const N: usize>(
-        mut a: [[f64; N]; N],
-        mut b: [f64; N],
-    ) -> Option<[f64; N]> {
+    fn solve_linear<R: Real, const N: usize>(
+        mut a: [[R; N]; N],
+        mut b: [R; N],
+    ) -> Option<[R; N]> {
         for k in 0..N {
             let mut p = k;
             for i in k + 1..N {
@@ -1641,7 +1842,7 @@ pub mod labc_rt {
                     p = i;
                 }
             }
-            if a[p][k] == 0.0 || !a[p][k].is_finite() {
+            if a[p][k] == R::ZERO || !a[p][k].is_finite() {
                 return None;
             }
             a.swap(k, p);
@@ -1649,12 +1850,14 @@ pub mod labc_rt {
             for i in k + 1..N {
                 let f = a[i][k] / a[k][k];
                 for j in k..N {
-                    a[i][j] -= f * a[k][j];
+                    let akj = a[k][j];
+                    a[i][j] -= f * akj;
                 }
-                b[i] -= f * b[k];
+                let bk = b[k];
+                b[i] -= f * bk;
             }
         }
-        let mut x = [0.0; N];
+        let mut x = [R::ZERO; N];
         for k in (0..N).rev() {
             let mut s = b[k];
             for j in k + 1..N {
@@ -1666,13 +1869,13 @@ pub mod labc_rt {
     }
     /// The point a [`levenberg_marquardt_best`] iteration ended at.
     #[derive(Clone, Copy, Debug, PartialEq)]
-    pub struct Solved<const N: usize> {
+    pub struct Solved<R, const N: usize> {
         /// The point with the smallest residual found.
-        pub z: [f64; N],
+        pub z: [R; N],
         /// Whether `z` meets the tolerance; otherwise it is the least-squares best reached.
         pub converged: bool,
         /// `max |r_i|` at `z`.
-        pub residual: f64,
+        pub residual: R,
     }
     /// Solves `r(z) = 0` for `N` unknowns from `z0`; `f` returns the residuals and the Jacobian
     /// `J[i][j] = ∂r_i/∂z_j`. See [`levenberg_marquardt_best`].
@@ -1680,17 +1883,17 @@ pub mod labc_rt {
     /// # Errors
     /// [`SolveFailure`] when the tolerance is not met within the iteration limit or a value is not
     /// finite.
-    pub fn levenberg_marquardt<const N: usize>(
-        z0: [f64; N],
-        f: impl Fn(&[f64; N]) -> ([f64; N], [[f64; N]; N]),
-        opts: SolveOptions,
-    ) -> Result<[f64; N], SolveFailure> {
+    pub fn levenberg_marquardt<R: Real, const N: usize>(
+        z0: [R; N],
+        f: impl Fn(&[R; N]) -> ([R; N], [[R; N]; N]),
+        opts: SolveOptions<R>,
+    ) -> Result<[R; N], SolveFailure> {
         let s = levenberg_marquardt_best(z0, f, opts)?;
         if s.converged {
             Ok(s.z)
         } else {
             Err(SolveFailure::NoConvergence {
-                residual: s.residual,
+                residual: s.residual.to_f64(),
             })
         }
     }
@@ -1712,12 +1915,12 @@ pub mod labc_rt {
     ///
     /// # Errors
     /// [`SolveFailure::NonFinite`] when a value at `z0` is not finite.
-    pub fn levenberg_marquardt_best<const N: usize>(
-        z0: [f64; N],
-        f: impl Fn(&[f64; N]) -> ([f64; N], [[f64; N]; N]),
-        opts: SolveOptions,
-    ) -> Result<Solved<N>, SolveFailure> {
-        let finite = |r: &[f64; N], j: &[[f64; N]; N]| {
+    pub fn levenberg_marquardt_best<R: Real, const N: usize>(
+        z0: [R; N],
+        f: impl Fn(&[R; N]) -> ([R; N], [[R; N]; N]),
+        opts: SolveOptions<R>,
+    ) -> Result<Solved<R, N>, SolveFailure> {
+        let finite = |r: &[R; N], j: &[[R; N]; N]| {
             r.iter().all(|v| v.is_finite()) && j.iter().flatten().all(|v| v.is_finite())
         };
         let mut z = z0;
@@ -1725,20 +1928,20 @@ pub mod labc_rt {
         if !finite(&r, &j) {
             return Err(SolveFailure::NonFinite);
         }
-        let tol = opts.tolerance * (1.0 + max_abs(&r));
-        let mut lambda = 1e-3;
+        let tol = opts.tolerance * (R::ONE + max_abs(&r));
+        let mut lambda = R::lit(1e-3);
         let mut polished = 0;
         for _ in 0..opts.max_iterations {
             let met = max_abs(&r) <= tol;
             if met {
-                if polished == POLISH || max_abs(&r) == 0.0 {
+                if polished == POLISH || max_abs(&r) == R::ZERO {
                     break;
                 }
                 polished += 1;
             }
-            let mut jtj = [[0.0; N]; N];
-            let mut g = [0.0; N];
-            for (row, ri) in j.iter().zip(r.iter()) {
+            let mut jtj = [[R::ZERO; N]; N];
+            let mut g = [R::ZERO; N];
+            for (row, &ri) in j.iter().zip(r.iter()) {
                 for a in 0..N {
                     g[a] += row[a] * ri;
                     for b in 0..N {
@@ -1746,7 +1949,7 @@ pub mod labc_rt {
                     }
                 }
             }
-            let mut scale = 1e-12;
+            let mut scale = R::lit(1e-12);
             for (k, row) in jtj.iter().enumerate() {
                 if row[k] > scale {
                     scale = row[k];
@@ -1763,11 +1966,11 @@ pub mod labc_rt {
                     *v = -*v;
                 }
                 let Some(delta) = solve_linear(a, rhs) else {
-                    lambda *= 4.0;
+                    lambda *= R::lit(4.0);
                     continue;
                 };
                 let mut trial = z;
-                for (t, d) in trial.iter_mut().zip(delta.iter()) {
+                for (t, &d) in trial.iter_mut().zip(delta.iter()) {
                     *t += d;
                 }
                 let (rt, jt) = f(&trial);
@@ -1775,23 +1978,23 @@ pub mod labc_rt {
                     z = trial;
                     r = rt;
                     j = jt;
-                    lambda = (lambda / 3.0).max(1e-12);
+                    lambda = (lambda / R::lit(3.0)).max(R::lit(1e-12));
                     accepted = true;
                     break;
                 }
-                lambda *= 4.0;
+                lambda *= R::lit(4.0);
             }
             if !accepted && !met {
                 'nudge: for k in 0..N {
-                    for sign in [1.0, -1.0] {
+                    for sign in [R::ONE, -R::ONE] {
                         let mut trial = z;
-                        trial[k] += sign * NUDGE * (1.0 + z[k].abs());
+                        trial[k] += sign * R::lit(NUDGE) * (R::ONE + z[k].abs());
                         let (rt, jt) = f(&trial);
                         if finite(&rt, &jt) && max_abs(&rt) < max_abs(&r) {
                             z = trial;
                             r = rt;
                             j = jt;
-                            lambda = 1e-3;
+                            lambda = R::lit(1e-3);
                             accepted = true;
                             break 'nudge;
                         }

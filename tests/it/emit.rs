@@ -121,7 +121,17 @@ fn the_cli_prints_or_writes_and_says_what() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("wrote"));
     let written = std::fs::read_to_string(&target).unwrap();
     assert!(written.contains("--float f32 --no-std") && written.contains("libm::"));
-    assert!(!written.contains("f64"), "f32 all through");
+    // The controller computes in f32 all through (an error keeps its value as f64); its
+    // runtime is generic over the number type (its `f64` items are the other instance).
+    let (controller, runtime) = written
+        .split_once("pub mod labc_rt")
+        .expect("a runtime module");
+    let controller = controller.replace("Real::to_f64(", "");
+    assert!(
+        !controller.contains("f64"),
+        "f32 all through:\n{controller}"
+    );
+    assert!(runtime.contains("impl Real for f32") || runtime.contains("float_real!(f32"));
     // The same again: left as it is.
     let out = labc(&["emit", &src, "--out", &t, "--float", "f32", "--no-std"]);
     assert!(out.status.success());
