@@ -3,6 +3,7 @@
 //! spectral radius over two gains.
 
 use crate::interpreted::SourceModel;
+use labc_codegen::interpret::IntegralSettings;
 use labc_codegen::stability::{ClosedLoop, Nominal, Settings, StabilityReport};
 use labc_core::Extrapolation;
 use std::collections::BTreeMap;
@@ -217,7 +218,7 @@ pub fn parse_gains(
 ///
 /// # Errors
 /// A bad number or key.
-pub fn parse_integral(spec: &str, n: usize) -> Result<(Vec<f64>, f64, f64), String> {
+pub fn parse_integral(spec: &str, n: usize) -> Result<IntegralSettings, String> {
     let mut parts = spec.split(',').map(str::trim);
     let num = |v: &str| {
         v.parse::<f64>()
@@ -234,7 +235,11 @@ pub fn parse_integral(spec: &str, n: usize) -> Result<(Vec<f64>, f64, f64), Stri
             _ => return Err(format!("`{p}`: expected window=… or limit=…")),
         }
     }
-    Ok((vec![k; n], window, limit))
+    Ok(IntegralSettings {
+        window,
+        limit,
+        ..IntegralSettings::new(vec![k; n])
+    })
 }
 
 /// `a=1,b=2` as a map.

@@ -46,7 +46,7 @@ use std::path::Path;
 use std::rc::Rc;
 use std::sync::Arc;
 
-use labc_codegen::interpret::{Code, InterpretedModel, Interpreter};
+use labc_codegen::interpret::{Code, IntegralSettings, InterpretedModel, Interpreter};
 use labc_codegen::Derived;
 use labc_core::{Controller, DesignError, Extrapolation, Model, StepError, StepInput};
 
@@ -351,21 +351,12 @@ pub struct InterpretedController {
 }
 
 impl InterpretedController {
-    /// Sets the integral action, as the generated `set_integral`: `ki` per tracked state and
-    /// order, the anti-windup window and limit, and the back-calculation gain β.
+    /// Sets the integral action, as the generated `set_integral`.
     ///
     /// # Errors
     /// When the design has no integral action or a value is refused.
-    pub fn set_integral(
-        &mut self,
-        ki: &[f64],
-        window: f64,
-        limit: f64,
-        beta: f64,
-    ) -> Result<(), String> {
-        let i = self.interp.get_mut();
-        i.set_integral(ki, window, limit)?;
-        i.set_back_calculation(beta)
+    pub fn set_integral(&mut self, settings: &IntegralSettings) -> Result<(), String> {
+        self.interp.get_mut().set_integral(settings)
     }
 
     /// Whether the design has integral action.

@@ -59,6 +59,10 @@ enum Command {
         /// The perturbations' seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Also write the results (`results.md`, the summary without its figures) to this file:
+        /// the repository's `docs/results.md`.
+        #[arg(long)]
+        results: Option<PathBuf>,
     },
     /// Tune one controller of a scenario file on a training circle, and write its gains back.
     Tune {
@@ -174,6 +178,7 @@ fn main() -> ExitCode {
             runs,
             spread,
             seed,
+            results,
         } => {
             let started = std::time::Instant::now();
             let opts = labc::paper::PaperOptions {
@@ -184,6 +189,7 @@ fn main() -> ExitCode {
                 runs,
                 spread,
                 seed,
+                results,
             };
             match labc::paper::run(&opts) {
                 Ok(report) => print_out(&format!(

@@ -717,15 +717,19 @@ fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<TokenStream
                 p2,
                 measured,
                 slot,
-                chord,
             } => {
                 let (q, p1, p2, m) = (l(local), l(p1), l(p2), l(measured));
-                let f = if *chord {
-                    quote!(chord_angle)
-                } else {
-                    quote!(polar_angle)
-                };
-                quote!(let #q: f64 = #rt::#f(#p1, #p2, #m, self.history[#slot].last());)
+                quote!(let #q: f64 = #rt::polar_angle(#p1, #p2, #m, self.history[#slot].last());)
+            }
+            StmtKind::ChordAngle {
+                local,
+                p1,
+                p2,
+                measured,
+                slot,
+            } => {
+                let (q, p1, p2, m) = (l(local), l(p1), l(p2), l(measured));
+                quote!(let #q: f64 = #rt::chord_angle(#p1, #p2, #m, self.history[#slot].last());)
             }
             StmtKind::ChordSpeed {
                 local,

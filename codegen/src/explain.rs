@@ -244,7 +244,6 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     p1,
                     p2,
                     measured,
-                    chord: false,
                     ..
                 } => format!(
                     "{} = atan2({}, {}) on the branch nearest {} (held while ({}, {}) ≈ 0)",
@@ -255,12 +254,11 @@ pub fn statement_lines<'p>(model: &Model, p: &'p Program) -> Vec<(String, &'p Pr
                     name(p1),
                     name(p2)
                 ),
-                StmtKind::PolarAngle {
+                StmtKind::ChordAngle {
                     local,
                     p1,
                     p2,
                     measured,
-                    chord: true,
                     ..
                 } => format!(
                     "{q} = {m} + 2 alpha, alpha = atan2({p2}, {p1}) - {m} in (-pi/2, pi/2]: the heading at the end of the arc with chord ({p1}, {p2}) (held while ({p1}, {p2}) ≈ 0)",

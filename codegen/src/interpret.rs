@@ -331,6 +331,33 @@ impl Code {
     }
 }
 
+/// A design's integral action (paper eq. (37)), as the generated `…IntegralGains`: the gains, the
+/// anti-windup window and limit, and the back-calculation gain.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IntegralSettings {
+    /// The gains per tracked state (for order `q`, its `K_1 … K_q`, tracked state after tracked
+    /// state).
+    pub ki: Vec<f64>,
+    /// The integrals are frozen while `|e| > window`.
+    pub window: f64,
+    /// The integrals are clamped to `±limit`.
+    pub limit: f64,
+    /// The back-calculation gain `β ∈ [0, 1]` (0: off).
+    pub back_calculation: f64,
+}
+
+impl IntegralSettings {
+    /// `ki` with no window or limit and full back-calculation (`β = 1`).
+    pub fn new(ki: Vec<f64>) -> Self {
+        IntegralSettings {
+            ki,
+            window: f64::INFINITY,
+            limit: f64::INFINITY,
+            back_calculation: 1.0,
+        }
+    }
+}
+
 /// A derived controller executed by interpretation, computing in `S`.
 #[derive(Clone, Debug)]
 pub struct Interpreter<S: Scalar = f64> {
@@ -349,8 +376,11 @@ pub struct Interpreter<S: Scalar = f64> {
     /// A predictive design's past decisions ([`Program::fifo`]) and whether they are set.
     fifo: Vec<S>,
     fifo_valid: bool,
-    /// `K_I` per tracked state and order, the window and the limit.
-    integral: (Vec<S>, f64, f64),
+    /// `K_I` per tracked state and order.
+    integral_gains: Vec<S>,
+    /// The anti-windup window and limit.
+    window: f64,
+    limit: f64,
     integrator: Vec<S>,
     prev_command: Vec<S>,
     /// The back-calculation gain β (0: off).
@@ -480,7 +510,9 @@ impl<S: Scalar> Interpreter<S> {
             warm_valid: false,
             fifo: vec![zero; program.fifo.len()],
             fifo_valid: false,
-            integral: (vec![zero; ni], f64::INFINITY, f64::INFINITY),
+            integral_gains: vec![zero; ni],
+            window: f64::INFINITY,
+            limit: f64::INFINITY,
             integrator: vec![zero; ni],
             prev_command: vec![zero; nu],
             back_calculation: 0.0,
@@ -652,14 +684,19 @@ impl<S: Scalar> Interpreter<S> {
         self.clamped
     }
 
-    /// Sets the integral action: the gains per tracked state (for order `q`, its `K_1 … K_q`,
-    /// tracked state after tracked state), the window and the limit of the anti-windup (as the
-    /// generated `set_integral`), and clears the integrators.
+    /// Sets the integral action (as the generated `set_integral`) and clears the integrators.
     ///
     /// # Errors
     /// A message when the design has no integral action, a `K_I` puts an error pole outside the
-    /// unit circle, or `window` or `limit` is not positive.
-    pub fn set_integral(&mut self, ki: &[f64], window: f64, limit: f64) -> Result<(), String> {
+    /// unit circle, `window` or `limit` is not positive, or β is outside [0, 1].
+    pub fn set_integral(&mut self, settings: &IntegralSettings) -> Result<(), String> {
+        let IntegralSettings {
+            ki,
+            window,
+            limit,
+            back_calculation,
+        } = settings;
+        let (window, limit) = (*window, *limit);
         if ki.len() != self.integrator.len() || self.integrator.is_empty() {
             return Err(format!(
                 "{} integral gains given; the design has {}",
@@ -683,8 +720,11 @@ impl<S: Scalar> Interpreter<S> {
         if !(window > 0.0 && limit > 0.0) {
             return Err("anti-windup window and limit must be positive".into());
         }
-        self.integral = (ki.iter().map(|&k| S::from_f64(k)).collect(), window, limit);
-        self.back_calculation = 1.0;
+        labc_core::model::check_back_calculation(*back_calculation).map_err(|e| e.to_string())?;
+        self.integral_gains = ki.iter().map(|&k| S::from_f64(k)).collect();
+        self.window = window;
+        self.limit = limit;
+        self.back_calculation = *back_calculation;
         self.applied_pending = false;
         self.integrator
             .iter_mut()
@@ -714,8 +754,8 @@ impl<S: Scalar> Interpreter<S> {
         Ok(())
     }
 
-    /// Sets the back-calculation gain `β ∈ [0, 1]` (0: off; [`Interpreter::set_integral`] sets
-    /// 1), as the generated gains' `back_calculation`.
+    /// Sets the back-calculation gain `β ∈ [0, 1]` (0: off), as the generated gains'
+    /// `back_calculation`.
     ///
     /// # Errors
     /// A message for a value outside [0, 1].
@@ -760,7 +800,7 @@ impl<S: Scalar> Interpreter<S> {
                 dz += d.tape.root(&d.g, t * nu + j, &self.dyn_regs) * (a - c);
             }
             let dz = self.period * dz;
-            let ki = self.integral.0[pos * q];
+            let ki = self.integral_gains[pos * q];
             if ki.re() != 0.0 && dz.is_finite() {
                 self.integrator[pos * q] = rt::back_calculate(
                     self.integrator[pos * q],
@@ -1085,14 +1125,14 @@ impl<S: Scalar> Interpreter<S> {
                 }
                 StmtKind::IntegralGain { local, pos, order } => {
                     let q = p.integral_order;
-                    self.set(code, *local, self.integral.0[pos * q + order - 1]);
+                    self.set(code, *local, self.integral_gains[pos * q + order - 1]);
                 }
                 StmtKind::Integrate {
                     local, slot, lower, ..
                 } => {
                     tape.eval(seg, &self.vals, &mut self.regs);
                     let e = tape.root(seg, 0, &self.regs);
-                    let (_, window, limit) = self.integral;
+                    let (window, limit) = (self.window, self.limit);
                     let below = lower.map_or(e, |l| self.integrator[l]);
                     let u = rt::integrate_higher(
                         self.integrator[*slot],
@@ -1153,15 +1193,22 @@ impl<S: Scalar> Interpreter<S> {
                     p2,
                     measured,
                     slot,
-                    chord,
                 } => {
                     let get = |l: &Local| self.value(code, *l);
                     let prev = self.history[*slot].last();
-                    let q = if *chord {
-                        rt::chord_angle(get(p1), get(p2), get(measured), prev)
-                    } else {
-                        rt::polar_angle(get(p1), get(p2), get(measured), prev)
-                    };
+                    let q = rt::polar_angle(get(p1), get(p2), get(measured), prev);
+                    self.set(code, *local, q);
+                }
+                StmtKind::ChordAngle {
+                    local,
+                    p1,
+                    p2,
+                    measured,
+                    slot,
+                } => {
+                    let get = |l: &Local| self.value(code, *l);
+                    let prev = self.history[*slot].last();
+                    let q = rt::chord_angle(get(p1), get(p2), get(measured), prev);
                     self.set(code, *local, q);
                 }
                 StmtKind::ChordSpeed {

@@ -253,10 +253,22 @@ pub enum StmtKind {
         measured: Local,
         /// The memory slot of the angle's history.
         slot: usize,
-        /// The chord of an arc (exact map, paper (41), (43)) instead: `local = measured + 2α`, the
-        /// heading at the end of the arc from the robot to the chord `(p1, p2)`, `α` the angle
-        /// between the measured heading and the chord in `(−π/2, π/2]`, held the same way.
-        chord: bool,
+    },
+    /// The chord of an arc (exact map, paper (41), (43)): `local = measured + 2α`, the heading at
+    /// the end of the arc from the robot to the chord `(p1, p2)`, `α` the angle between the
+    /// measured heading and the chord in `(−π/2, π/2]`; when the chord is numerically zero the
+    /// previous reference (memory slot `slot`) is held.
+    ChordAngle {
+        /// The angle reference defined.
+        local: Local,
+        /// `p1`.
+        p1: Local,
+        /// `p2`.
+        p2: Local,
+        /// The measured angle.
+        measured: Local,
+        /// The memory slot of the angle's history.
+        slot: usize,
     },
     /// `(angle, magnitude) = rotation_offset(p1, p2, w, measured, previous)`: the angle and the
     /// forward magnitude `√(|p|² − w²)` of a rotation with a known offset (0 when `|p| < |w|`,
@@ -564,6 +576,14 @@ impl Program {
     /// predictive design's first guess of an input that depends on itself).
     pub fn remembers_command(&self) -> bool {
         self.keeps_command
+    }
+
+    /// Whether a decided reference is extrapolated to `n + 1` (paper eq. (30)), so that the
+    /// extrapolation order is a setting of the design.
+    pub fn extrapolates(&self) -> bool {
+        self.stmts
+            .iter()
+            .any(|s| matches!(s.kind, StmtKind::Extrapolate { .. }))
     }
 
     /// Whether a step can take a least-squares best and flag it
@@ -1183,13 +1203,12 @@ impl Lowering<'_> {
                     // The chord of an arc (41)–(44): the turn now, the speed once the angle's row
                     // has decided the turn rate.
                     self.push(
-                        StmtKind::PolarAngle {
+                        StmtKind::ChordAngle {
                             local: q,
                             p1,
                             p2,
                             measured,
                             slot,
-                            chord: true,
                         },
                         prov(Some("(43)")),
                     );
@@ -1207,7 +1226,6 @@ impl Lowering<'_> {
                         p2,
                         measured,
                         slot,
-                        chord: false,
                     },
                     prov(Some("(27)")),
                 );
@@ -1688,13 +1706,9 @@ impl Lowering<'_> {
                 let def = quotient.map(Ok).or_else(|| {
                     self.stmts.iter().rev().find_map(|s| match &s.kind {
                         StmtKind::Let { local, expr } if *local == l => Some(Ok(*expr)),
-                        StmtKind::PolarAngle {
-                            local,
-                            p1,
-                            p2,
-                            chord: false,
-                            ..
-                        } if *local == l => Some(Err((*p1, *p2))),
+                        StmtKind::PolarAngle { local, p1, p2, .. } if *local == l => {
+                            Some(Err((*p1, *p2)))
+                        }
                         StmtKind::LeastSquares { unknowns, .. }
                         | StmtKind::Newton { unknowns, .. }
                             if unknowns.contains(&l) =>

@@ -194,9 +194,8 @@ pub struct Settings {
     pub period: f64,
     /// The extrapolation (the design's default when `None`).
     pub extrapolation: Option<Extrapolation>,
-    /// Integral action, for a design that has it: `K` per tracked state and order, the
-    /// anti-windup window and limit (as the generated `set_integral`).
-    pub integral: Option<(Vec<f64>, f64, f64)>,
+    /// Integral action, for a design that has it (as the generated `set_integral`).
+    pub integral: Option<crate::interpret::IntegralSettings>,
     /// Close the loop on the model's flow (RK4, the command held over the period) even for an
     /// Euler design, whose own model is otherwise its Euler map: how the design fares on the
     /// continuous plant it approximates.
@@ -445,8 +444,8 @@ impl ClosedLoop {
                 s.period,
                 s.extrapolation,
             )?;
-            if let Some((ki, window, limit)) = &s.integral {
-                i.set_integral(ki, *window, *limit)?;
+            if let Some(integral) = &s.integral {
+                i.set_integral(integral)?;
             }
             Ok(i)
         }

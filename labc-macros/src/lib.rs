@@ -28,6 +28,7 @@ use proc_macro::TokenStream;
 ///                                      //   exact (38) | continuous (9)
 ///     integral = 0;                    // optional: integral action on the tracked states, 0 to 3
 ///     internal { }                     // optional: sacrificed-like states never decided
+///     decided { }                      // optional: sacrificed states to decide regardless
 ///     limits { v = 0.75, w = 1.745 }   // optional: actuator limits |u| ≤ value by input
 ///     extrapolation = zero;            // optional, euler only: zero | first | second (30) |
 ///                                      //   quadratic
@@ -38,19 +39,27 @@ use proc_macro::TokenStream;
 ///     present_input = measured;        // optional, trapezoidal only: measured | command
 ///     reference_rates = backward;      // optional, continuous only: backward (Remark 1) |
 ///                                      //   analytic (the chain rule)
+///     cascade = per_step;              // optional, euler only: per_step (the paper's) |
+///                                      //   predictive (lead-shifted levels)
 ///     crate = ::labc;                  // optional: the path of the labc runtime, for crates
 ///                                      // that reach it under another name (e.g. `::labc_core`)
 /// }
 /// ```
 ///
-/// Sections may come in any order after the struct. Names are identifiers that are not Rust
-/// keywords (`type`, `fn`, `self`, … are rejected) and not raw identifiers; they become fields and
-/// string constants of the generated code, never its local variables, so any other name is safe.
+/// Sections may come in any order after the struct; `discretization` defaults to `euler`,
+/// `extrapolation` to `zero`. Without `tracked`/`sacrificed` only the plant is declared. Names are
+/// identifiers that are not Rust keywords (`type`, `fn`, `self`, … are rejected) and not raw
+/// identifiers; they become fields and string constants of the generated code, never its local
+/// variables, so any other name is safe. The model's own name cannot be a primitive type (`f64`,
+/// `bool`, …), a prelude name the generated code uses (`Option`, `Vec`, …) or `labc_rt`.
 ///
 /// Expressions: f64 literals, names, `+ - * /`, unary minus, `^` with an integer exponent (binding
 /// tighter than `*`), and `sin cos tan asin acos atan atan2 sqrt exp ln abs tanh sinh cosh`. Each
 /// row must be affine in the inputs; the macro splits it into `f + g u` and rejects anything else
-/// with an error on the offending term.
+/// with an error on the offending term. An expression nests at most 1000 deep (parentheses,
+/// calls, signs, or a chain of about 1000 products or quotients); a deeper one is an error at the
+/// token that crosses the limit. A sum of 64 terms or more is built as a balanced tree, so a row
+/// of 10,000 terms derives and its code stays shallow.
 ///
 /// # What is generated
 ///
@@ -76,28 +85,45 @@ use proc_macro::TokenStream;
 /// reaches an input in the fewest levels (then declaration order). A row without an input decides
 /// references of the sacrificed states in it (cascades may be uneven). A sacrificed state no level
 /// needs, and every state listed in `internal { … }`, is internal dynamics: its measured value is
-/// used. Within a level the rows and unknowns are put in block-triangular order (a matching, then
-/// strongly connected components). A block that decides an input uses measured values for every
+/// used. Where several structures are possible (a sacrificed state decided, or left as internal
+/// dynamics, such as a ship's sway decidable only through a pivot `−m11 u / m22` that vanishes at
+/// rest), each is stepped from the zero state, from rest away from the origin and from 20 random
+/// states, and the one that fails least is taken; `decided { … }` keeps states decided regardless
+/// (`labc derive` lists the structures considered). Inputs that reach the tracked rows only in
+/// fixed combinations (a drive commanded by its wheel speeds, whose rows see `r (wl + wr) / 2`)
+/// are derived in those combinations and their orthogonal complements, and the command mapped
+/// back; a combination no row reaches is set to zero (the minimum-norm choice). A block whose
+/// Jacobian is singular at every generic point is refused, with its rank. Within a level the rows
+/// and unknowns are put in block-triangular order (a matching, then strongly connected
+/// components). A block that decides an input uses measured values for every
 /// other state (paper (18)); a block deciding only references uses the references decided before
 /// it in the level. Each block is solved in closed form by a pattern:
 ///
 /// - *linear in one unknown*: `a·s + d = b`, guarded for `a ≈ 0`;
 /// - *linear system* (2×2, 3×3): `A(x) s + d = b` by Cramer's rule, the determinant guarded;
 /// - *invertible scalar function*: `a·h(s) + d = b`, `h` among tan, atan, sin, asin, exp, ln, sinh,
-///   tanh and odd powers of the unknown itself; out of range is a `StepError::OutOfRange`;
+///   tanh and odd powers of the unknown itself; where `(b − d) / a` leaves the range of `h` at run
+///   time, the nearest value inside is taken (the row's least-squares best) and the step flagged
+///   (`Controller::clamped`);
 /// - *polar pair*: `c·s·M·[cos q; sin q] + d = b` with `M` constant orthogonal (signs, a swap, a
 ///   fixed rotation): `q = atan2` on the branch nearest the measured angle, eqs. (27)–(28);
 /// - *rotation with a known offset*: `c·M·R(q)·[s + a; w] + d = b` with `w` known (the vessel's
 ///   sway): `s + a = √(|p|² − w²)`, the least-squares best `0` when `|p| < |w|`.
 ///
+/// A pivot (a row's coefficient or a block's determinant, `|·| ≤ 1e-12`) that vanishes at run
+/// time gives the unknowns' least-squares best instead of a failure: a sacrificed reference is
+/// held where its state is measured, an input is 0, a singular square block takes `A⁺ b`, and the
+/// step is flagged (`no_solution = error;` makes it a `StepError::Singular`).
+///
 /// Any other block is solved numerically (Levenberg–Marquardt on its symbolic Jacobian, sacrificed
-/// unknowns started at their measured values, inputs at the previous solution). Where it finds no
-/// exact solution it takes the least-squares best it reached and flags the step
-/// (`Controller::clamped`); `no_solution = error;` makes that a `StepError::NoConvergence`
-/// instead. `solve = numeric;` solves every block numerically.
+/// unknowns started at their measured values, inputs at the previous solution; a point where no
+/// damped step helps is left by nudging one unknown at a time). Where it finds no exact solution
+/// it takes the least-squares best it reached and flags the step (`Controller::clamped`);
+/// `no_solution = error;` makes that a `StepError::NoConvergence` instead. `solve = numeric;` solves every block numerically.
 /// `least_squares = measured;` evaluates the polar pair's magnitude at the measured angle (paper
 /// (13)) instead of the reference (28). A non-square level linear in its unknowns (an
-/// over-actuated base) takes the minimum-norm least-squares solution `A⁺ b`. Structures this
+/// over-actuated base) takes the minimum-norm least-squares solution `A⁺ b` (a fixed-size SVD,
+/// singular values below 1e-10 of the largest treated as zero, at most 6 × 6). Structures this
 /// version cannot derive (other non-square or structurally singular levels, blocks an unknown has
 /// no effect on) are compile errors on the `der(…)` rows involved.
 ///
@@ -127,6 +153,15 @@ use proc_macro::TokenStream;
 ///   `labc::Controller::applied`, which the harness calls with the command after the actuator
 ///   limits) unwinds each first-order integral by `β T g_z(x_n) (u − u_n) / K_I` toward zero.
 ///   Integral action in continuous time is not derived.
+///
+/// # Cascades
+///
+/// In the per-step design (the paper's) a state decided at level L reaches the tracked states
+/// L − 1 samples later, so deep plants need gains near 1 and first-order extrapolation.
+/// `cascade = predictive;` (Euler) derives the lead-shifted design instead: each level is aimed
+/// at the sample its command can still reach, from remembered past decisions and a preview of
+/// the references (`step`'s `reference_ahead`, `NameController::PREVIEW` samples beyond
+/// `n + 1`). Integral action and rules other than Euler are refused for it.
 ///
 /// Keys that have no effect with the chosen discretisation (`extrapolation` outside `euler`,
 /// `present_input` outside `trapezoidal`, `reference_rates` in discrete time) are rejected.

@@ -283,7 +283,7 @@ pub(super) struct Design {
     pub(super) model: crate::interpreted::SourceModel,
     pub(super) params: Vec<f64>,
     pub(super) gains: Vec<f64>,
-    pub(super) integral: Option<(Vec<f64>, f64, f64, f64)>,
+    pub(super) integral: Option<labc_codegen::interpret::IntegralSettings>,
 }
 
 impl Design {
@@ -362,8 +362,13 @@ impl Design {
                         ),
                     ));
                 }
-                let (ki, window, limit, beta) = i.values();
-                Some((vec![ki; program.integrators.len()], window, limit, beta))
+                let (ki, window, limit, back_calculation) = i.values();
+                Some(labc_codegen::interpret::IntegralSettings {
+                    ki: vec![ki; program.integrators.len()],
+                    window,
+                    limit,
+                    back_calculation,
+                })
             }
         };
         Ok(Design {
@@ -386,20 +391,15 @@ pub(super) fn file_controller(
 ) -> Result<crate::interpreted::InterpretedController, (&'static str, String)> {
     let d = Design::of(spec, path)?;
     let program = d.model.code().expect("a design").program();
-    let extrapolates = program
-        .stmts
-        .iter()
-        .any(|s| matches!(s.kind, labc_codegen::lower::StmtKind::Extrapolate { .. }));
-    l.no_extrapolation(extrapolates)
+    l.no_extrapolation(program.extrapolates())
         .map_err(|e| ("extrapolation", e))?;
     let order = l.extrapolation.map(ExtrapolationName::order);
     let mut c = d
         .model
         .controller(&d.params, &d.gains, t, order)
         .map_err(|e| ("gains", e))?;
-    if let Some((ki, window, limit, beta)) = &d.integral {
-        c.set_integral(ki, *window, *limit, *beta)
-            .map_err(|e| ("integral", e))?;
+    if let Some(integral) = &d.integral {
+        c.set_integral(integral).map_err(|e| ("integral", e))?;
     }
     Ok(c)
 }
@@ -419,7 +419,7 @@ pub(super) fn design_stability(
         gains: d.gains,
         period,
         extrapolation: l.extrapolation.map(ExtrapolationName::order),
-        integral: d.integral.map(|(ki, window, limit, _)| (ki, window, limit)),
+        integral: d.integral,
         on_flow,
     };
     let mut cl = labc_codegen::stability::ClosedLoop::new(d.model.derived(), &settings)?;

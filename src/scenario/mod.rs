@@ -385,10 +385,7 @@ impl Scenario {
                 gains: d.gains.clone(),
                 period: self.file.period,
                 extrapolation: l.extrapolation.map(ExtrapolationName::order),
-                integral: d
-                    .integral
-                    .clone()
-                    .map(|(ki, window, limit, _)| (ki, window, limit)),
+                integral: d.integral.clone(),
                 on_flow,
             };
             let mut cl = labc_codegen::stability::ClosedLoop::new(d.model.derived(), &settings)?;

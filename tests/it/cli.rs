@@ -465,6 +465,8 @@ fn derive_explains_the_shipped_models_and_locates_errors() {
 fn paper_tune_and_sweep_from_the_command_line() {
     let dir = temp_dir("paper");
     let out = dir.join("report");
+    let results = dir.join("docs/results.md");
+    std::fs::create_dir_all(dir.join("docs")).unwrap();
     let o = labc(&[
         "paper",
         "--out",
@@ -474,8 +476,15 @@ fn paper_tune_and_sweep_from_the_command_line() {
         "--map-size",
         "2",
         "--quiet",
+        "--results",
+        results.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // `--results` writes the report's results document there too.
+    assert_eq!(
+        std::fs::read_to_string(&results).unwrap(),
+        std::fs::read_to_string(out.join("results.md")).unwrap()
+    );
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         stdout.contains("claims (total / after settling)"),

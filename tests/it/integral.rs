@@ -197,7 +197,14 @@ fn the_interpreter_runs_integral_action_as_compiled() {
     let p = &d.controller.as_ref().unwrap().program;
     let k = [0.7, 0.6, 0.8];
     let mut interp = Interpreter::new(&d.model, p, &[], &k, T, Some(Extrapolation::First)).unwrap();
-    interp.set_integral(&[1.5, 2.5], 0.8, 3.0).unwrap();
+    interp
+        .set_integral(&labc::codegen::interpret::IntegralSettings {
+            ki: vec![1.5, 2.5],
+            window: 0.8,
+            limit: 3.0,
+            back_calculation: 1.0,
+        })
+        .unwrap();
     let mut c = IntegralUnicycleController::new(
         IntegralUnicycle {},
         IntegralUnicycleGains::from_array(k),
@@ -435,7 +442,14 @@ fn the_interpreter_runs_third_order_integral_action_as_compiled() {
         .unwrap();
     let p = &d.controller.as_ref().unwrap().program;
     let mut interp = Interpreter::new(&d.model, p, &[], &[0.6], T, None).unwrap();
-    interp.set_integral(&[1.5, 0.8, 0.3], 0.5, 0.4).unwrap();
+    interp
+        .set_integral(&labc::codegen::interpret::IntegralSettings {
+            ki: vec![1.5, 0.8, 0.3],
+            window: 0.5,
+            limit: 0.4,
+            back_calculation: 1.0,
+        })
+        .unwrap();
     let mut c = Integrator3Controller::new(
         Integrator3 {},
         Integrator3Gains::uniform(0.6),
@@ -479,7 +493,14 @@ fn back_calculation_unwinds_the_integral_by_the_undelivered_push() {
     let k = [0.5, 0.5, 0.5];
     let (ki, beta) = (2.0, 0.5);
     let mut interp = Interpreter::new(&d.model, p, &[], &k, T, None).unwrap();
-    interp.set_integral(&[ki, ki], 1.0, 10.0).unwrap();
+    interp
+        .set_integral(&labc::codegen::interpret::IntegralSettings {
+            ki: vec![ki, ki],
+            window: 1.0,
+            limit: 10.0,
+            back_calculation: 1.0,
+        })
+        .unwrap();
     interp.set_back_calculation(beta).unwrap();
     let mut c = IntegralUnicycleController::new(
         IntegralUnicycle {},

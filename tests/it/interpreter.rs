@@ -113,7 +113,14 @@ fn compare_with(
     )
     .unwrap();
     if let Some((ki, window, limit)) = integral {
-        interp.set_integral(ki, window, limit).unwrap();
+        interp
+            .set_integral(&labc::codegen::interpret::IntegralSettings {
+                ki: ki.to_vec(),
+                window,
+                limit,
+                back_calculation: 1.0,
+            })
+            .unwrap();
     }
     let continuous = c.program.continuous();
     let accelerations = c.program.reads_accelerations();

@@ -142,6 +142,23 @@ fn the_report_has_every_file_and_its_costs_are_the_series() {
     }
     assert!(md.contains("C5's median cost relative to C6"));
     assert!(md.contains("![eight](eight/trajectories.png)"));
+    // The table of stable gains.
+    let regions = labc::paper::stable_gain_regions().unwrap();
+    assert!(md.contains("## Stable uniform gains of the designs"));
+    assert!(md.contains(&labc::paper::regions_table(&regions)));
+    // The results document is the summary with each figure named instead of shown, and every
+    // other line as it is.
+    let results = std::fs::read_to_string(out.join("results.md")).unwrap();
+    assert_eq!(results, labc::paper::results_md(&md));
+    assert!(results.starts_with("<!-- Written by `labc paper`"));
+    assert!(!results.contains("!["));
+    assert!(results.contains("Figure (eight): `eight/trajectories.png` in the report folder."));
+    let figures = md.lines().filter(|l| l.starts_with("![")).count();
+    assert!(figures >= 4);
+    assert_eq!(results.matches("Figure (").count(), figures);
+    for line in md.lines().filter(|l| !l.starts_with("![")) {
+        assert!(results.lines().any(|r| r == line), "{line}");
+    }
     // Every LABC row of the scenario tables prints its ρ, the others a dash.
     for sc in &report.scenarios {
         let section = md
@@ -542,4 +559,33 @@ fn the_reports_lost_runs_are_the_runs_labc_sweep_counts_as_failed() {
     // Shortened to 12 s, the vessel (7 m off at the start) has not reached its path yet: the
     // count is not vacuous.
     assert!(lost_somewhere > 0);
+}
+
+/// The stable-gain table holds what the designs' structure implies: the trapezoidal rule's
+/// held command rings (ρ > 1 at every gain), the exact map's chord heading has a mode on the
+/// unit circle at every gain, and C2 with zero-order extrapolation is stable over the open
+/// interval of gains (its error shrinks by k per sample on the design model, its heading loop
+/// too).
+#[test]
+fn the_stable_gain_table_holds_what_the_structures_imply() {
+    let regions = labc::paper::stable_gain_regions().unwrap();
+    let get = |name: &str| {
+        regions
+            .iter()
+            .find(|r| r.design.starts_with(name))
+            .unwrap_or_else(|| panic!("{name}"))
+    };
+    let c3 = get("C3");
+    assert!(c3.rho.iter().all(|&r| r > 1.5), "{:?}", c3.rho);
+    assert_eq!(c3.intervals(), "none");
+    let c5 = get("C5");
+    assert!(
+        c5.rho.iter().all(|&r| (r - 1.0).abs() < 1e-6),
+        "{:?}",
+        c5.rho
+    );
+    let c2 = get("C2, zero");
+    assert_eq!(c2.intervals(), "[0.01, 0.99]");
+    // Continuous-time designs are read as rates.
+    assert!(get("C1").intervals().ends_with(" 1/s"));
 }

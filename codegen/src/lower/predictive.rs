@@ -108,6 +108,9 @@ fn stmt_locals(kind: &StmtKind) -> Vec<Local> {
     match kind {
         StmtKind::PolarAngle {
             p1, p2, measured, ..
+        }
+        | StmtKind::ChordAngle {
+            p1, p2, measured, ..
         } => vec![*p1, *p2, *measured],
         StmtKind::RotationOffset {
             p1,
@@ -570,13 +573,7 @@ impl Lowering<'_> {
                 tangent.insert(var(self, *angle), da);
                 true
             }
-            StmtKind::PolarAngle {
-                local,
-                p1,
-                p2,
-                chord: false,
-                ..
-            } => {
+            StmtKind::PolarAngle { local, p1, p2, .. } => {
                 let ins = [*p1, *p2].map(|l| tangent.get(&var(self, l)).cloned());
                 if ins.iter().all(Option::is_none) {
                     return true;
