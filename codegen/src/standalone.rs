@@ -320,18 +320,22 @@ pub fn module_name(name: &str) -> String {
 }
 
 /// The items of a source file, its inner attributes (`//!` docs) left out; a module declared
-/// without a body (`mod math;`) is replaced by `replace`'s items in a body of that name.
-fn file_items(text: &str, replace: Option<(&str, TokenStream)>) -> TokenStream {
+/// without a body (`mod math;`) is replaced by the items `replace` gives for its name, in a body.
+fn file_items(text: &str, replace: &[(&str, TokenStream)]) -> TokenStream {
     let file: syn::File = match syn::parse_file(text) {
         Ok(f) => f,
         Err(e) => panic!("the runtime source does not parse: {e}"),
     };
-    let items = file.items.into_iter().map(|item| match (&item, &replace) {
-        (syn::Item::Mod(m), Some((name, body))) if m.content.is_none() && m.ident == name => {
-            let ident = &m.ident;
-            quote!(mod #ident { #body })
+    let items = file.items.into_iter().map(|item| {
+        if let syn::Item::Mod(m) = &item {
+            if let (None, Some((_, body))) =
+                (&m.content, replace.iter().find(|(name, _)| m.ident == name))
+            {
+                let ident = &m.ident;
+                return quote!(mod #ident { #body });
+            }
         }
-        _ => quote!(#item),
+        quote!(#item)
     });
     quote!(#(#items)*)
 }
@@ -343,10 +347,20 @@ fn runtime_module(opts: EmitOptions) -> TokenStream {
     let math = if opts.no_std {
         libm_math()
     } else {
-        file_items(labc_core::PORTABLE_MATH_SOURCE, None)
+        file_items(labc_core::PORTABLE_MATH_SOURCE, &[])
     };
-    let portable = file_items(labc_core::PORTABLE_SOURCE, Some(("math", math)));
-    let mut solvers = file_items(include_str!("standalone_rt.rs"), None);
+    let portable = file_items(
+        labc_core::PORTABLE_SOURCE,
+        &[
+            ("math", math),
+            (
+                "bounded",
+                file_items(labc_core::PORTABLE_BOUNDED_SOURCE, &[]),
+            ),
+            ("solve", file_items(labc_core::PORTABLE_SOLVE_SOURCE, &[])),
+        ],
+    );
+    let mut solvers = file_items(include_str!("standalone_rt.rs"), &[]);
     if opts.float == Float::F32 {
         solvers = to_f32(solvers);
     }
@@ -494,11 +508,19 @@ mod tests {
         for float in [Float::F64, Float::F32] {
             for no_std in [false, true] {
                 let rt = runtime_module(EmitOptions { float, no_std }).to_string();
-                let portable = file_items(labc_core::PORTABLE_SOURCE, None).to_string();
-                let (before, after) = portable
-                    .split_once("mod math ;")
-                    .expect("the portable runtime declares its platform module");
-                assert!(rt.contains(before) && rt.contains(after));
+                let portable = file_items(labc_core::PORTABLE_SOURCE, &[]).to_string();
+                let marked = ["mod bounded ;", "mod math ;", "mod solve ;"]
+                    .iter()
+                    .fold(portable, |t, m| t.replace(m, "\u{0}"));
+                for part in marked.split('\u{0}') {
+                    assert!(rt.contains(part.trim()), "{part}");
+                }
+                for text in [
+                    labc_core::PORTABLE_BOUNDED_SOURCE,
+                    labc_core::PORTABLE_SOLVE_SOURCE,
+                ] {
+                    assert!(rt.contains(&file_items(text, &[]).to_string()));
+                }
                 for item in [
                     "fn least_squares",
                     "fn levenberg_marquardt_best",

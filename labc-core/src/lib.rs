@@ -21,6 +21,10 @@ pub const PORTABLE_SOURCE: &str = include_str!("portable.rs");
 /// The text of the standard library's elementary functions [`portable`] computes with, which
 /// `labc emit` copies into standalone controllers that use the standard library.
 pub const PORTABLE_MATH_SOURCE: &str = include_str!("portable/math.rs");
+/// The text of [`portable`]'s bounded least-squares search, copied into standalone controllers.
+pub const PORTABLE_BOUNDED_SOURCE: &str = include_str!("portable/bounded.rs");
+/// The text of [`portable`]'s numeric solves, copied into standalone controllers.
+pub const PORTABLE_SOLVE_SOURCE: &str = include_str!("portable/solve.rs");
 pub mod solve;
 pub mod trajectory;
 

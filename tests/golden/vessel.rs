@@ -561,6 +561,292 @@ impl VesselController {
 pub mod labc_rt {
     use core::fmt;
     use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
+    mod bounded {
+        use super::Real;
+        /// `H = AᵀA` and `c = Aᵀb` of `a` (`b.len() × N`, by rows).
+        #[inline]
+        pub fn normal_equations<R: Real, const N: usize>(
+            a: &[R],
+            b: &[R],
+        ) -> ([[R; N]; N], [R; N]) {
+            let m = N;
+            let mut h = [[R::ZERO; N]; N];
+            let mut c = [R::ZERO; N];
+            for r in 0..b.len() {
+                let row = &a[r * m..(r + 1) * m];
+                for i in 0..m {
+                    c[i] += row[i] * b[r];
+                    for j in 0..m {
+                        h[i][j] += row[i] * row[j];
+                    }
+                }
+            }
+            (h, c)
+        }
+        /// The active-set search of `solve_box_from` on the normal equations `H u = c`.
+        pub fn solve_box_normal<R: Real, const N: usize>(
+            h: &[[R; N]; N],
+            c: &[R; N],
+            lower: &[R],
+            upper: &[R],
+            guess: Option<&[R]>,
+        ) -> [R; N] {
+            let m = N;
+            let mut scale = R::MIN_POSITIVE;
+            for i in 0..m {
+                scale = scale.max(h[i][i]).max(c[i].abs());
+            }
+            let u0 = match guess {
+                Some(g) => {
+                    let mut u = [R::ZERO; N];
+                    u.copy_from_slice(g);
+                    u
+                }
+                None => reduced_solve(h, c, &[Bound::Free; N], lower, upper, scale),
+            };
+            let mut first = [Bound::Free; N];
+            for i in 0..m {
+                first[i] = if u0[i] < lower[i] {
+                    Bound::Lower
+                } else if u0[i] > upper[i] {
+                    Bound::Upper
+                } else {
+                    Bound::Free
+                };
+            }
+            if let Some(u) = kkt_point(h, c, &first, lower, upper, scale) {
+                return u;
+            }
+            let total = 3usize.pow(m as u32);
+            for active in 0..=m {
+                for code in 0..total {
+                    let mut set = [Bound::Free; N];
+                    let mut k = code;
+                    let mut n_active = 0;
+                    for s in set.iter_mut().take(m) {
+                        *s = match k % 3 {
+                            0 => Bound::Free,
+                            1 => Bound::Lower,
+                            _ => Bound::Upper,
+                        };
+                        n_active += usize::from(*s != Bound::Free);
+                        k /= 3;
+                    }
+                    if n_active != active || set == first {
+                        continue;
+                    }
+                    if let Some(u) = kkt_point(h, c, &set, lower, upper, scale) {
+                        return u;
+                    }
+                }
+            }
+            let mut u = [R::ZERO; N];
+            for i in 0..m {
+                u[i] = u0[i].clamp(lower[i], upper[i]);
+            }
+            u
+        }
+        /// The most unknowns `bounded_block_slices` takes (the generated blocks' limit).
+        pub const MAX_BLOCK_UNKNOWNS: usize = 6;
+        /// A decided block's solution kept within bounds on its unknowns (the controller's reference
+        /// bounds on the sacrificed references it decides, `±∞` for inputs): `z` is the block's
+        /// unconstrained least-squares solution of `A z = b` (`a` by rows). Where `z` is within
+        /// `[lower, upper]` it is returned as it is; else the result is the exact solution of
+        /// `min ‖A z − b‖²` over the box, by the active-set search of `solve_box` (at most `3^C`
+        /// sets). Clamping each unknown gives the same for one unknown or orthogonal columns, and a
+        /// worse fit where the columns are coupled. Data that is not finite gives the clamp (the
+        /// step's finiteness check then reports it). Allocation-free; for generated code.
+        ///
+        /// # Panics
+        /// When `C` exceeds [`MAX_BLOCK_UNKNOWNS`] (generated code never asks for more).
+        pub fn bounded_block<T: Real, const R: usize, const C: usize>(
+            a: &[[T; C]; R],
+            b: &[T; R],
+            z: [T; C],
+            lower: &[T; C],
+            upper: &[T; C],
+        ) -> [T; C] {
+            const {
+                assert!(
+                    C <= MAX_BLOCK_UNKNOWNS,
+                    "a block of more unknowns than generated code has"
+                )
+            };
+            bounded_block_n(a.as_flattened(), b, z, lower, upper)
+        }
+        /// [`bounded_block`] on `a` by rows as one slice (`b.len() × C`).
+        pub fn bounded_block_n<R: Real, const C: usize>(
+            a: &[R],
+            b: &[R],
+            z: [R; C],
+            lower: &[R],
+            upper: &[R],
+        ) -> [R; C] {
+            if (0..C).all(|i| z[i] >= lower[i] && z[i] <= upper[i]) {
+                return z;
+            }
+            let finite = a.iter().chain(b).chain(&z).all(|v| v.is_finite());
+            if C == 1 || !finite {
+                let mut out = z;
+                for i in 0..C {
+                    out[i] = if z[i] < lower[i] {
+                        lower[i]
+                    } else if z[i] > upper[i] {
+                        upper[i]
+                    } else {
+                        z[i]
+                    };
+                }
+                return out;
+            }
+            let (h, c) = normal_equations::<R, C>(a, b);
+            solve_box_normal(&h, &c, lower, upper, Some(&z))
+        }
+        /// Where the bounded search puts an unknown.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        pub enum Bound {
+            /// Between its bounds.
+            Free,
+            /// At its lower bound.
+            Lower,
+            /// At its upper bound.
+            Upper,
+        }
+        /// The inputs fixed at their bounds by `set`, the free ones solving their normal equations
+        /// `H_FF u_F = c_F − H_FB u_B`.
+        #[inline]
+        pub fn reduced_solve<R: Real, const N: usize>(
+            h: &[[R; N]; N],
+            c: &[R; N],
+            set: &[Bound; N],
+            lower: &[R],
+            upper: &[R],
+            scale: R,
+        ) -> [R; N] {
+            let m = N;
+            let mut u = [R::ZERO; N];
+            for i in 0..m {
+                u[i] = match set[i] {
+                    Bound::Lower => lower[i],
+                    Bound::Upper => upper[i],
+                    Bound::Free => R::ZERO,
+                };
+            }
+            let mut idx = [0usize; N];
+            let mut nf = 0;
+            for i in 0..m {
+                if set[i] == Bound::Free {
+                    idx[nf] = i;
+                    nf += 1;
+                }
+            }
+            let mut k = [[R::ZERO; N]; N];
+            let mut r = [R::ZERO; N];
+            for p in 0..nf {
+                let i = idx[p];
+                let mut rhs = c[i];
+                for j in 0..m {
+                    if set[j] != Bound::Free {
+                        rhs -= h[i][j] * u[j];
+                    }
+                }
+                r[p] = rhs;
+                for q in 0..nf {
+                    k[p][q] = h[i][idx[q]];
+                }
+            }
+            let tol = R::PIVOT_TOLERANCE * scale;
+            let mut l = [[R::ZERO; N]; N];
+            let mut kept = [false; N];
+            for p in 0..nf {
+                let mut d = k[p][p];
+                for s in 0..p {
+                    d -= l[p][s] * l[p][s];
+                }
+                if d > tol {
+                    kept[p] = true;
+                    let root = d.sqrt();
+                    l[p][p] = root;
+                    for q in p + 1..nf {
+                        let mut v = k[q][p];
+                        for s in 0..p {
+                            v -= l[q][s] * l[p][s];
+                        }
+                        l[q][p] = v / root;
+                    }
+                }
+            }
+            let mut y = [R::ZERO; N];
+            for p in 0..nf {
+                if kept[p] {
+                    let mut v = r[p];
+                    for s in 0..p {
+                        v -= l[p][s] * y[s];
+                    }
+                    y[p] = v / l[p][p];
+                }
+            }
+            let mut x = [R::ZERO; N];
+            for p in (0..nf).rev() {
+                if kept[p] {
+                    let mut v = y[p];
+                    for s in p + 1..nf {
+                        v -= l[s][p] * x[s];
+                    }
+                    x[p] = v / l[p][p];
+                }
+            }
+            for p in 0..nf {
+                u[idx[p]] = x[p];
+            }
+            u
+        }
+        /// The candidate of an active set when it satisfies the KKT conditions (to a tolerance relative
+        /// to the data's scale).
+        #[inline]
+        pub fn kkt_point<R: Real, const N: usize>(
+            h: &[[R; N]; N],
+            c: &[R; N],
+            set: &[Bound; N],
+            lower: &[R],
+            upper: &[R],
+            scale: R,
+        ) -> Option<[R; N]> {
+            let m = N;
+            for i in 0..m {
+                if (set[i] == Bound::Lower && !lower[i].is_finite())
+                    || (set[i] == Bound::Upper && !upper[i].is_finite())
+                {
+                    return None;
+                }
+            }
+            let u = reduced_solve(h, c, set, lower, upper, scale);
+            let size = u[..m].iter().fold(R::ONE, |s, v| s.max(v.abs()));
+            let tol = R::KKT_TOLERANCE * scale * size;
+            for i in 0..m {
+                let mut g = -c[i];
+                for j in 0..m {
+                    g += h[i][j] * u[j];
+                }
+                let ok = match set[i] {
+                    Bound::Free => {
+                        u[i] >= lower[i] - R::BOUND_SLACK * size
+                            && u[i] <= upper[i] + R::BOUND_SLACK * size && g.abs() <= tol
+                    }
+                    Bound::Lower => g >= -tol,
+                    Bound::Upper => g <= tol,
+                };
+                if !ok {
+                    return None;
+                }
+            }
+            let mut out = u;
+            for i in 0..m {
+                out[i] = out[i].clamp(lower[i], upper[i]);
+            }
+            Some(out)
+        }
+    }
     mod math {
         macro_rules! platform {
             ($m:ident, $t:ident) => {
@@ -590,6 +876,310 @@ pub mod labc_rt {
         platform!(m64, f64);
         platform!(m32, f32);
     }
+    mod solve {
+        use super::Real;
+        /// The minimum-norm least-squares solution `z = A⁺ b` by a one-sided Jacobi SVD of `A`
+        /// (columns rotated until orthogonal, `A V = U Σ`), singular values below
+        /// [`Real::LEAST_SQUARES_RANK_TOLERANCE`] times the largest treated as zero. `None` when an entry is
+        /// not finite or `A` is zero.
+        pub fn least_squares<T: Real, const R: usize, const C: usize>(
+            a: [[T; C]; R],
+            b: [T; R],
+        ) -> Option<[T; C]> {
+            if a.iter().flatten().chain(b.iter()).any(|v| !v.is_finite()) {
+                return None;
+            }
+            let mut w = a;
+            let mut v = [[T::ZERO; C]; C];
+            for (i, row) in v.iter_mut().enumerate() {
+                row[i] = T::ONE;
+            }
+            for _sweep in 0..60 {
+                let mut rotated = false;
+                for p in 0..C {
+                    for q in p + 1..C {
+                        let (mut alpha, mut beta, mut gamma) = (
+                            T::ZERO,
+                            T::ZERO,
+                            T::ZERO,
+                        );
+                        for row in &w {
+                            alpha += row[p] * row[p];
+                            beta += row[q] * row[q];
+                            gamma += row[p] * row[q];
+                        }
+                        if gamma == T::ZERO
+                            || gamma.abs() <= T::EPSILON * (alpha * beta).sqrt()
+                        {
+                            continue;
+                        }
+                        rotated = true;
+                        let zeta = (beta - alpha) / (T::lit(2.0) * gamma);
+                        let t = zeta.signum()
+                            / (zeta.abs() + (T::ONE + zeta * zeta).sqrt());
+                        let t = if zeta == T::ZERO { T::ONE } else { t };
+                        let c = T::ONE / (T::ONE + t * t).sqrt();
+                        let s = c * t;
+                        for row in w.iter_mut() {
+                            let (x, y) = (row[p], row[q]);
+                            row[p] = c * x - s * y;
+                            row[q] = s * x + c * y;
+                        }
+                        for row in v.iter_mut() {
+                            let (x, y) = (row[p], row[q]);
+                            row[p] = c * x - s * y;
+                            row[q] = s * x + c * y;
+                        }
+                    }
+                }
+                if !rotated {
+                    break;
+                }
+            }
+            let mut sigma2 = [T::ZERO; C];
+            for (j, s) in sigma2.iter_mut().enumerate() {
+                let mut sum = T::ZERO;
+                for row in &w {
+                    sum += row[j] * row[j];
+                }
+                *s = sum;
+            }
+            let largest = sigma2.iter().fold(T::ZERO, |m, s| m.max(*s));
+            if largest <= T::ZERO {
+                return None;
+            }
+            let cut = T::LEAST_SQUARES_RANK_TOLERANCE * T::LEAST_SQUARES_RANK_TOLERANCE
+                * largest;
+            let mut z = [T::ZERO; C];
+            for j in 0..C {
+                if sigma2[j] <= cut {
+                    continue;
+                }
+                let mut wb = T::ZERO;
+                for (row, bi) in w.iter().zip(b.iter()) {
+                    wb += row[j] * *bi;
+                }
+                let scale = wb / sigma2[j];
+                for (zi, vrow) in z.iter_mut().zip(v.iter()) {
+                    *zi += vrow[j] * scale;
+                }
+            }
+            z.iter().all(|x| x.is_finite()).then_some(z)
+        }
+        /// Iteration limits and tolerances of [`levenberg_marquardt`].
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub struct SolveOptions<R = f64> {
+            /// At most this many Jacobian evaluations.
+            pub max_iterations: usize,
+            /// Converged when `max |r_i| ≤ tolerance · (1 + max |r_i(z0)|)`.
+            pub tolerance: R,
+        }
+        impl<R: Real> SolveOptions<R> {
+            /// 60 iterations, relative tolerance [`Real::SOLVE_TOLERANCE`].
+            pub const DEFAULT: SolveOptions<R> = SolveOptions {
+                max_iterations: 60,
+                tolerance: R::SOLVE_TOLERANCE,
+            };
+        }
+        /// Why the iteration stopped without a solution.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub enum SolveFailure {
+            /// The iteration limit was reached; the smallest residual found.
+            NoConvergence {
+                /// `max |r_i|` at the best point found.
+                residual: f64,
+            },
+            /// A residual or Jacobian entry was not finite.
+            NonFinite,
+        }
+        fn max_abs<R: Real, const N: usize>(r: &[R; N]) -> R {
+            r.iter().fold(R::ZERO, |m, v| m.max(v.abs()))
+        }
+        /// `x` solving `a x = b` by Gaussian elimination with partial pivoting; `None` when singular.
+        fn solve_linear<R: Real, const N: usize>(
+            mut a: [[R; N]; N],
+            mut b: [R; N],
+        ) -> Option<[R; N]> {
+            for k in 0..N {
+                let mut p = k;
+                for i in k + 1..N {
+                    if a[i][k].abs() > a[p][k].abs() {
+                        p = i;
+                    }
+                }
+                if a[p][k] == R::ZERO || !a[p][k].is_finite() {
+                    return None;
+                }
+                a.swap(k, p);
+                b.swap(k, p);
+                for i in k + 1..N {
+                    let f = a[i][k] / a[k][k];
+                    for j in k..N {
+                        let akj = a[k][j];
+                        a[i][j] -= f * akj;
+                    }
+                    let bk = b[k];
+                    b[i] -= f * bk;
+                }
+            }
+            let mut x = [R::ZERO; N];
+            for k in (0..N).rev() {
+                let mut s = b[k];
+                for j in k + 1..N {
+                    s -= a[k][j] * x[j];
+                }
+                x[k] = s / a[k][k];
+            }
+            x.iter().all(|v| v.is_finite()).then_some(x)
+        }
+        /// The point a [`levenberg_marquardt_best`] iteration ended at.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub struct Solved<R, const N: usize> {
+            /// The point with the smallest residual found.
+            pub z: [R; N],
+            /// Whether `z` meets the tolerance; otherwise it is the least-squares best reached.
+            pub converged: bool,
+            /// `max |r_i|` at `z`.
+            pub residual: R,
+        }
+        /// Solves `r(z) = 0` for `N` unknowns from `z0`; `f` returns the residuals and the Jacobian
+        /// `J[i][j] = ∂r_i/∂z_j`. See [`levenberg_marquardt_best`].
+        ///
+        /// # Errors
+        /// [`SolveFailure`] when the tolerance is not met within the iteration limit or a value is not
+        /// finite.
+        pub fn levenberg_marquardt<R: Real, const N: usize>(
+            z0: [R; N],
+            f: impl Fn(&[R; N]) -> ([R; N], [[R; N]; N]),
+            opts: SolveOptions<R>,
+        ) -> Result<[R; N], SolveFailure> {
+            let s = levenberg_marquardt_best(z0, f, opts)?;
+            if s.converged {
+                Ok(s.z)
+            } else {
+                Err(SolveFailure::NoConvergence {
+                    residual: s.residual.to_f64(),
+                })
+            }
+        }
+        /// Newton steps [`levenberg_marquardt_best`] takes past its tolerance while they still reduce
+        /// the residual: the tolerance is relative to the residual at the start, and a far start would
+        /// otherwise leave an answer accurate only to that.
+        pub const POLISH: usize = 2;
+        /// The relative size of the nudge [`levenberg_marquardt_best`] takes off a point where the
+        /// residuals' gradient vanishes although they do not.
+        pub const NUDGE: f64 = 0.1;
+        /// Each iteration solves `(JᵀJ + λ s I) δ = −Jᵀ r` (`s` the largest diagonal entry of `JᵀJ`,
+        /// floored), accepts the step when the residual shrinks (then `λ /= 3`) and otherwise raises `λ`
+        /// fourfold; a square nonsingular `J` makes it Newton's method near the solution, a
+        /// rank-deficient one takes the minimum-norm step. Where the tolerance is not
+        /// met, the point of smallest residual reached is returned with `converged` false (the
+        /// least-squares best). A point no damped step leaves short of the tolerance (where the
+        /// gradient `Jᵀ r` vanishes although `r` does not) is left by nudging one unknown at a time by
+        /// `±NUDGE (1 + |z_k|)` to the first point of smaller residual.
+        ///
+        /// # Errors
+        /// [`SolveFailure::NonFinite`] when a value at `z0` is not finite.
+        pub fn levenberg_marquardt_best<R: Real, const N: usize>(
+            z0: [R; N],
+            f: impl Fn(&[R; N]) -> ([R; N], [[R; N]; N]),
+            opts: SolveOptions<R>,
+        ) -> Result<Solved<R, N>, SolveFailure> {
+            let finite = |r: &[R; N], j: &[[R; N]; N]| {
+                r.iter().all(|v| v.is_finite())
+                    && j.iter().flatten().all(|v| v.is_finite())
+            };
+            let mut z = z0;
+            let (mut r, mut j) = f(&z);
+            if !finite(&r, &j) {
+                return Err(SolveFailure::NonFinite);
+            }
+            let tol = opts.tolerance * (R::ONE + max_abs(&r));
+            let mut lambda = R::lit(1e-3);
+            let mut polished = 0;
+            for _ in 0..opts.max_iterations {
+                let met = max_abs(&r) <= tol;
+                if met {
+                    if polished == POLISH || max_abs(&r) == R::ZERO {
+                        break;
+                    }
+                    polished += 1;
+                }
+                let mut jtj = [[R::ZERO; N]; N];
+                let mut g = [R::ZERO; N];
+                for (row, &ri) in j.iter().zip(r.iter()) {
+                    for a in 0..N {
+                        g[a] += row[a] * ri;
+                        for b in 0..N {
+                            jtj[a][b] += row[a] * row[b];
+                        }
+                    }
+                }
+                let mut scale = R::lit(1e-12);
+                for (k, row) in jtj.iter().enumerate() {
+                    if row[k] > scale {
+                        scale = row[k];
+                    }
+                }
+                let mut accepted = false;
+                for _ in 0..if met { 1 } else { 8 } {
+                    let mut a = jtj;
+                    for k in 0..N {
+                        a[k][k] += lambda * scale;
+                    }
+                    let mut rhs = g;
+                    for v in rhs.iter_mut() {
+                        *v = -*v;
+                    }
+                    let Some(delta) = solve_linear(a, rhs) else {
+                        lambda *= R::lit(4.0);
+                        continue;
+                    };
+                    let mut trial = z;
+                    for (t, &d) in trial.iter_mut().zip(delta.iter()) {
+                        *t += d;
+                    }
+                    let (rt, jt) = f(&trial);
+                    if finite(&rt, &jt) && max_abs(&rt) < max_abs(&r) {
+                        z = trial;
+                        r = rt;
+                        j = jt;
+                        lambda = (lambda / R::lit(3.0)).max(R::lit(1e-12));
+                        accepted = true;
+                        break;
+                    }
+                    lambda *= R::lit(4.0);
+                }
+                if !accepted && !met {
+                    'nudge: for k in 0..N {
+                        for sign in [R::ONE, -R::ONE] {
+                            let mut trial = z;
+                            trial[k] += sign * R::lit(NUDGE) * (R::ONE + z[k].abs());
+                            let (rt, jt) = f(&trial);
+                            if finite(&rt, &jt) && max_abs(&rt) < max_abs(&r) {
+                                z = trial;
+                                r = rt;
+                                j = jt;
+                                lambda = R::lit(1e-3);
+                                accepted = true;
+                                break 'nudge;
+                            }
+                        }
+                    }
+                }
+                if !accepted {
+                    break;
+                }
+            }
+            Ok(Solved {
+                z,
+                converged: max_abs(&r) <= tol,
+                residual: max_abs(&r),
+            })
+        }
+    }
+    pub use bounded::*;
+    pub use solve::*;
     /// The number type the runtime computes in: `f64` (the macro's controllers), `f32` (standalone
     /// single-precision controllers), or a dual number (the linearisation of a closed loop).
     ///
@@ -1455,582 +2045,6 @@ pub mod labc_rt {
         } else {
             Err(DesignError::InvalidPeriod(period.to_f64()))
         }
-    }
-    /// `H = AᵀA` and `c = Aᵀb` of `a` (`b.len() × N`, by rows).
-    #[inline]
-    pub fn normal_equations<R: Real, const N: usize>(
-        a: &[R],
-        b: &[R],
-    ) -> ([[R; N]; N], [R; N]) {
-        let m = N;
-        let mut h = [[R::ZERO; N]; N];
-        let mut c = [R::ZERO; N];
-        for r in 0..b.len() {
-            let row = &a[r * m..(r + 1) * m];
-            for i in 0..m {
-                c[i] += row[i] * b[r];
-                for j in 0..m {
-                    h[i][j] += row[i] * row[j];
-                }
-            }
-        }
-        (h, c)
-    }
-    /// The active-set search of `solve_box_from` on the normal equations `H u = c`.
-    pub fn solve_box_normal<R: Real, const N: usize>(
-        h: &[[R; N]; N],
-        c: &[R; N],
-        lower: &[R],
-        upper: &[R],
-        guess: Option<&[R]>,
-    ) -> [R; N] {
-        let m = N;
-        let mut scale = R::MIN_POSITIVE;
-        for i in 0..m {
-            scale = scale.max(h[i][i]).max(c[i].abs());
-        }
-        let u0 = match guess {
-            Some(g) => {
-                let mut u = [R::ZERO; N];
-                u.copy_from_slice(g);
-                u
-            }
-            None => reduced_solve(h, c, &[Bound::Free; N], lower, upper, scale),
-        };
-        let mut first = [Bound::Free; N];
-        for i in 0..m {
-            first[i] = if u0[i] < lower[i] {
-                Bound::Lower
-            } else if u0[i] > upper[i] {
-                Bound::Upper
-            } else {
-                Bound::Free
-            };
-        }
-        if let Some(u) = kkt_point(h, c, &first, lower, upper, scale) {
-            return u;
-        }
-        let total = 3usize.pow(m as u32);
-        for active in 0..=m {
-            for code in 0..total {
-                let mut set = [Bound::Free; N];
-                let mut k = code;
-                let mut n_active = 0;
-                for s in set.iter_mut().take(m) {
-                    *s = match k % 3 {
-                        0 => Bound::Free,
-                        1 => Bound::Lower,
-                        _ => Bound::Upper,
-                    };
-                    n_active += usize::from(*s != Bound::Free);
-                    k /= 3;
-                }
-                if n_active != active || set == first {
-                    continue;
-                }
-                if let Some(u) = kkt_point(h, c, &set, lower, upper, scale) {
-                    return u;
-                }
-            }
-        }
-        let mut u = [R::ZERO; N];
-        for i in 0..m {
-            u[i] = u0[i].clamp(lower[i], upper[i]);
-        }
-        u
-    }
-    /// The most unknowns `bounded_block_slices` takes (the generated blocks' limit).
-    pub const MAX_BLOCK_UNKNOWNS: usize = 6;
-    /// A decided block's solution kept within bounds on its unknowns (the controller's reference
-    /// bounds on the sacrificed references it decides, `±∞` for inputs): `z` is the block's
-    /// unconstrained least-squares solution of `A z = b` (`a` by rows). Where `z` is within
-    /// `[lower, upper]` it is returned as it is; else the result is the exact solution of
-    /// `min ‖A z − b‖²` over the box, by the active-set search of `solve_box` (at most `3^C`
-    /// sets). Clamping each unknown gives the same for one unknown or orthogonal columns, and a
-    /// worse fit where the columns are coupled. Data that is not finite gives the clamp (the
-    /// step's finiteness check then reports it). Allocation-free; for generated code.
-    ///
-    /// # Panics
-    /// When `C` exceeds [`MAX_BLOCK_UNKNOWNS`] (generated code never asks for more).
-    pub fn bounded_block<T: Real, const R: usize, const C: usize>(
-        a: &[[T; C]; R],
-        b: &[T; R],
-        z: [T; C],
-        lower: &[T; C],
-        upper: &[T; C],
-    ) -> [T; C] {
-        const {
-            assert!(
-                C <= MAX_BLOCK_UNKNOWNS,
-                "a block of more unknowns than generated code has"
-            )
-        };
-        bounded_block_n(a.as_flattened(), b, z, lower, upper)
-    }
-    /// [`bounded_block`] on `a` by rows as one slice (`b.len() × C`).
-    pub fn bounded_block_n<R: Real, const C: usize>(
-        a: &[R],
-        b: &[R],
-        z: [R; C],
-        lower: &[R],
-        upper: &[R],
-    ) -> [R; C] {
-        if (0..C).all(|i| z[i] >= lower[i] && z[i] <= upper[i]) {
-            return z;
-        }
-        let finite = a.iter().chain(b).chain(&z).all(|v| v.is_finite());
-        if C == 1 || !finite {
-            let mut out = z;
-            for i in 0..C {
-                out[i] = if z[i] < lower[i] {
-                    lower[i]
-                } else if z[i] > upper[i] {
-                    upper[i]
-                } else {
-                    z[i]
-                };
-            }
-            return out;
-        }
-        let (h, c) = normal_equations::<R, C>(a, b);
-        solve_box_normal(&h, &c, lower, upper, Some(&z))
-    }
-    /// Where the bounded search puts an unknown.
-    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-    pub enum Bound {
-        /// Between its bounds.
-        Free,
-        /// At its lower bound.
-        Lower,
-        /// At its upper bound.
-        Upper,
-    }
-    /// The inputs fixed at their bounds by `set`, the free ones solving their normal equations
-    /// `H_FF u_F = c_F − H_FB u_B`.
-    #[inline]
-    pub fn reduced_solve<R: Real, const N: usize>(
-        h: &[[R; N]; N],
-        c: &[R; N],
-        set: &[Bound; N],
-        lower: &[R],
-        upper: &[R],
-        scale: R,
-    ) -> [R; N] {
-        let m = N;
-        let mut u = [R::ZERO; N];
-        for i in 0..m {
-            u[i] = match set[i] {
-                Bound::Lower => lower[i],
-                Bound::Upper => upper[i],
-                Bound::Free => R::ZERO,
-            };
-        }
-        let mut idx = [0usize; N];
-        let mut nf = 0;
-        for i in 0..m {
-            if set[i] == Bound::Free {
-                idx[nf] = i;
-                nf += 1;
-            }
-        }
-        let mut k = [[R::ZERO; N]; N];
-        let mut r = [R::ZERO; N];
-        for p in 0..nf {
-            let i = idx[p];
-            let mut rhs = c[i];
-            for j in 0..m {
-                if set[j] != Bound::Free {
-                    rhs -= h[i][j] * u[j];
-                }
-            }
-            r[p] = rhs;
-            for q in 0..nf {
-                k[p][q] = h[i][idx[q]];
-            }
-        }
-        let tol = R::PIVOT_TOLERANCE * scale;
-        let mut l = [[R::ZERO; N]; N];
-        let mut kept = [false; N];
-        for p in 0..nf {
-            let mut d = k[p][p];
-            for s in 0..p {
-                d -= l[p][s] * l[p][s];
-            }
-            if d > tol {
-                kept[p] = true;
-                let root = d.sqrt();
-                l[p][p] = root;
-                for q in p + 1..nf {
-                    let mut v = k[q][p];
-                    for s in 0..p {
-                        v -= l[q][s] * l[p][s];
-                    }
-                    l[q][p] = v / root;
-                }
-            }
-        }
-        let mut y = [R::ZERO; N];
-        for p in 0..nf {
-            if kept[p] {
-                let mut v = r[p];
-                for s in 0..p {
-                    v -= l[p][s] * y[s];
-                }
-                y[p] = v / l[p][p];
-            }
-        }
-        let mut x = [R::ZERO; N];
-        for p in (0..nf).rev() {
-            if kept[p] {
-                let mut v = y[p];
-                for s in p + 1..nf {
-                    v -= l[s][p] * x[s];
-                }
-                x[p] = v / l[p][p];
-            }
-        }
-        for p in 0..nf {
-            u[idx[p]] = x[p];
-        }
-        u
-    }
-    /// The candidate of an active set when it satisfies the KKT conditions (to a tolerance relative
-    /// to the data's scale).
-    #[inline]
-    pub fn kkt_point<R: Real, const N: usize>(
-        h: &[[R; N]; N],
-        c: &[R; N],
-        set: &[Bound; N],
-        lower: &[R],
-        upper: &[R],
-        scale: R,
-    ) -> Option<[R; N]> {
-        let m = N;
-        for i in 0..m {
-            if (set[i] == Bound::Lower && !lower[i].is_finite())
-                || (set[i] == Bound::Upper && !upper[i].is_finite())
-            {
-                return None;
-            }
-        }
-        let u = reduced_solve(h, c, set, lower, upper, scale);
-        let size = u[..m].iter().fold(R::ONE, |s, v| s.max(v.abs()));
-        let tol = R::KKT_TOLERANCE * scale * size;
-        for i in 0..m {
-            let mut g = -c[i];
-            for j in 0..m {
-                g += h[i][j] * u[j];
-            }
-            let ok = match set[i] {
-                Bound::Free => {
-                    u[i] >= lower[i] - R::BOUND_SLACK * size
-                        && u[i] <= upper[i] + R::BOUND_SLACK * size && g.abs() <= tol
-                }
-                Bound::Lower => g >= -tol,
-                Bound::Upper => g <= tol,
-            };
-            if !ok {
-                return None;
-            }
-        }
-        let mut out = u;
-        for i in 0..m {
-            out[i] = out[i].clamp(lower[i], upper[i]);
-        }
-        Some(out)
-    }
-    /// The minimum-norm least-squares solution `z = A⁺ b` by a one-sided Jacobi SVD of `A`
-    /// (columns rotated until orthogonal, `A V = U Σ`), singular values below
-    /// [`Real::LEAST_SQUARES_RANK_TOLERANCE`] times the largest treated as zero. `None` when an entry is
-    /// not finite or `A` is zero.
-    pub fn least_squares<T: Real, const R: usize, const C: usize>(
-        a: [[T; C]; R],
-        b: [T; R],
-    ) -> Option<[T; C]> {
-        if a.iter().flatten().chain(b.iter()).any(|v| !v.is_finite()) {
-            return None;
-        }
-        let mut w = a;
-        let mut v = [[T::ZERO; C]; C];
-        for (i, row) in v.iter_mut().enumerate() {
-            row[i] = T::ONE;
-        }
-        for _sweep in 0..60 {
-            let mut rotated = false;
-            for p in 0..C {
-                for q in p + 1..C {
-                    let (mut alpha, mut beta, mut gamma) = (T::ZERO, T::ZERO, T::ZERO);
-                    for row in &w {
-                        alpha += row[p] * row[p];
-                        beta += row[q] * row[q];
-                        gamma += row[p] * row[q];
-                    }
-                    if gamma == T::ZERO
-                        || gamma.abs() <= T::EPSILON * (alpha * beta).sqrt()
-                    {
-                        continue;
-                    }
-                    rotated = true;
-                    let zeta = (beta - alpha) / (T::lit(2.0) * gamma);
-                    let t = zeta.signum() / (zeta.abs() + (T::ONE + zeta * zeta).sqrt());
-                    let t = if zeta == T::ZERO { T::ONE } else { t };
-                    let c = T::ONE / (T::ONE + t * t).sqrt();
-                    let s = c * t;
-                    for row in w.iter_mut() {
-                        let (x, y) = (row[p], row[q]);
-                        row[p] = c * x - s * y;
-                        row[q] = s * x + c * y;
-                    }
-                    for row in v.iter_mut() {
-                        let (x, y) = (row[p], row[q]);
-                        row[p] = c * x - s * y;
-                        row[q] = s * x + c * y;
-                    }
-                }
-            }
-            if !rotated {
-                break;
-            }
-        }
-        let mut sigma2 = [T::ZERO; C];
-        for (j, s) in sigma2.iter_mut().enumerate() {
-            let mut sum = T::ZERO;
-            for row in &w {
-                sum += row[j] * row[j];
-            }
-            *s = sum;
-        }
-        let largest = sigma2.iter().fold(T::ZERO, |m, s| m.max(*s));
-        if largest <= T::ZERO {
-            return None;
-        }
-        let cut = T::LEAST_SQUARES_RANK_TOLERANCE * T::LEAST_SQUARES_RANK_TOLERANCE
-            * largest;
-        let mut z = [T::ZERO; C];
-        for j in 0..C {
-            if sigma2[j] <= cut {
-                continue;
-            }
-            let mut wb = T::ZERO;
-            for (row, bi) in w.iter().zip(b.iter()) {
-                wb += row[j] * *bi;
-            }
-            let scale = wb / sigma2[j];
-            for (zi, vrow) in z.iter_mut().zip(v.iter()) {
-                *zi += vrow[j] * scale;
-            }
-        }
-        z.iter().all(|x| x.is_finite()).then_some(z)
-    }
-    /// Iteration limits and tolerances of [`levenberg_marquardt`].
-    #[derive(Clone, Copy, Debug, PartialEq)]
-    pub struct SolveOptions<R = f64> {
-        /// At most this many Jacobian evaluations.
-        pub max_iterations: usize,
-        /// Converged when `max |r_i| ≤ tolerance · (1 + max |r_i(z0)|)`.
-        pub tolerance: R,
-    }
-    impl<R: Real> SolveOptions<R> {
-        /// 60 iterations, relative tolerance [`Real::SOLVE_TOLERANCE`].
-        pub const DEFAULT: SolveOptions<R> = SolveOptions {
-            max_iterations: 60,
-            tolerance: R::SOLVE_TOLERANCE,
-        };
-    }
-    /// Why the iteration stopped without a solution.
-    #[derive(Clone, Copy, Debug, PartialEq)]
-    pub enum SolveFailure {
-        /// The iteration limit was reached; the smallest residual found.
-        NoConvergence {
-            /// `max |r_i|` at the best point found.
-            residual: f64,
-        },
-        /// A residual or Jacobian entry was not finite.
-        NonFinite,
-    }
-    fn max_abs<R: Real, const N: usize>(r: &[R; N]) -> R {
-        r.iter().fold(R::ZERO, |m, v| m.max(v.abs()))
-    }
-    /// `x` solving `a x = b` by Gaussian elimination with partial pivoting; `None` when singular.
-    fn solve_linear<R: Real, const N: usize>(
-        mut a: [[R; N]; N],
-        mut b: [R; N],
-    ) -> Option<[R; N]> {
-        for k in 0..N {
-            let mut p = k;
-            for i in k + 1..N {
-                if a[i][k].abs() > a[p][k].abs() {
-                    p = i;
-                }
-            }
-            if a[p][k] == R::ZERO || !a[p][k].is_finite() {
-                return None;
-            }
-            a.swap(k, p);
-            b.swap(k, p);
-            for i in k + 1..N {
-                let f = a[i][k] / a[k][k];
-                for j in k..N {
-                    let akj = a[k][j];
-                    a[i][j] -= f * akj;
-                }
-                let bk = b[k];
-                b[i] -= f * bk;
-            }
-        }
-        let mut x = [R::ZERO; N];
-        for k in (0..N).rev() {
-            let mut s = b[k];
-            for j in k + 1..N {
-                s -= a[k][j] * x[j];
-            }
-            x[k] = s / a[k][k];
-        }
-        x.iter().all(|v| v.is_finite()).then_some(x)
-    }
-    /// The point a [`levenberg_marquardt_best`] iteration ended at.
-    #[derive(Clone, Copy, Debug, PartialEq)]
-    pub struct Solved<R, const N: usize> {
-        /// The point with the smallest residual found.
-        pub z: [R; N],
-        /// Whether `z` meets the tolerance; otherwise it is the least-squares best reached.
-        pub converged: bool,
-        /// `max |r_i|` at `z`.
-        pub residual: R,
-    }
-    /// Solves `r(z) = 0` for `N` unknowns from `z0`; `f` returns the residuals and the Jacobian
-    /// `J[i][j] = ∂r_i/∂z_j`. See [`levenberg_marquardt_best`].
-    ///
-    /// # Errors
-    /// [`SolveFailure`] when the tolerance is not met within the iteration limit or a value is not
-    /// finite.
-    pub fn levenberg_marquardt<R: Real, const N: usize>(
-        z0: [R; N],
-        f: impl Fn(&[R; N]) -> ([R; N], [[R; N]; N]),
-        opts: SolveOptions<R>,
-    ) -> Result<[R; N], SolveFailure> {
-        let s = levenberg_marquardt_best(z0, f, opts)?;
-        if s.converged {
-            Ok(s.z)
-        } else {
-            Err(SolveFailure::NoConvergence {
-                residual: s.residual.to_f64(),
-            })
-        }
-    }
-    /// Newton steps [`levenberg_marquardt_best`] takes past its tolerance while they still reduce
-    /// the residual: the tolerance is relative to the residual at the start, and a far start would
-    /// otherwise leave an answer accurate only to that.
-    pub const POLISH: usize = 2;
-    /// The relative size of the nudge [`levenberg_marquardt_best`] takes off a point where the
-    /// residuals' gradient vanishes although they do not.
-    pub const NUDGE: f64 = 0.1;
-    /// Each iteration solves `(JᵀJ + λ s I) δ = −Jᵀ r` (`s` the largest diagonal entry of `JᵀJ`,
-    /// floored), accepts the step when the residual shrinks (then `λ /= 3`) and otherwise raises `λ`
-    /// fourfold; a square nonsingular `J` makes it Newton's method near the solution, a
-    /// rank-deficient one takes the minimum-norm step. Where the tolerance is not
-    /// met, the point of smallest residual reached is returned with `converged` false (the
-    /// least-squares best). A point no damped step leaves short of the tolerance (where the
-    /// gradient `Jᵀ r` vanishes although `r` does not) is left by nudging one unknown at a time by
-    /// `±NUDGE (1 + |z_k|)` to the first point of smaller residual.
-    ///
-    /// # Errors
-    /// [`SolveFailure::NonFinite`] when a value at `z0` is not finite.
-    pub fn levenberg_marquardt_best<R: Real, const N: usize>(
-        z0: [R; N],
-        f: impl Fn(&[R; N]) -> ([R; N], [[R; N]; N]),
-        opts: SolveOptions<R>,
-    ) -> Result<Solved<R, N>, SolveFailure> {
-        let finite = |r: &[R; N], j: &[[R; N]; N]| {
-            r.iter().all(|v| v.is_finite()) && j.iter().flatten().all(|v| v.is_finite())
-        };
-        let mut z = z0;
-        let (mut r, mut j) = f(&z);
-        if !finite(&r, &j) {
-            return Err(SolveFailure::NonFinite);
-        }
-        let tol = opts.tolerance * (R::ONE + max_abs(&r));
-        let mut lambda = R::lit(1e-3);
-        let mut polished = 0;
-        for _ in 0..opts.max_iterations {
-            let met = max_abs(&r) <= tol;
-            if met {
-                if polished == POLISH || max_abs(&r) == R::ZERO {
-                    break;
-                }
-                polished += 1;
-            }
-            let mut jtj = [[R::ZERO; N]; N];
-            let mut g = [R::ZERO; N];
-            for (row, &ri) in j.iter().zip(r.iter()) {
-                for a in 0..N {
-                    g[a] += row[a] * ri;
-                    for b in 0..N {
-                        jtj[a][b] += row[a] * row[b];
-                    }
-                }
-            }
-            let mut scale = R::lit(1e-12);
-            for (k, row) in jtj.iter().enumerate() {
-                if row[k] > scale {
-                    scale = row[k];
-                }
-            }
-            let mut accepted = false;
-            for _ in 0..if met { 1 } else { 8 } {
-                let mut a = jtj;
-                for k in 0..N {
-                    a[k][k] += lambda * scale;
-                }
-                let mut rhs = g;
-                for v in rhs.iter_mut() {
-                    *v = -*v;
-                }
-                let Some(delta) = solve_linear(a, rhs) else {
-                    lambda *= R::lit(4.0);
-                    continue;
-                };
-                let mut trial = z;
-                for (t, &d) in trial.iter_mut().zip(delta.iter()) {
-                    *t += d;
-                }
-                let (rt, jt) = f(&trial);
-                if finite(&rt, &jt) && max_abs(&rt) < max_abs(&r) {
-                    z = trial;
-                    r = rt;
-                    j = jt;
-                    lambda = (lambda / R::lit(3.0)).max(R::lit(1e-12));
-                    accepted = true;
-                    break;
-                }
-                lambda *= R::lit(4.0);
-            }
-            if !accepted && !met {
-                'nudge: for k in 0..N {
-                    for sign in [R::ONE, -R::ONE] {
-                        let mut trial = z;
-                        trial[k] += sign * R::lit(NUDGE) * (R::ONE + z[k].abs());
-                        let (rt, jt) = f(&trial);
-                        if finite(&rt, &jt) && max_abs(&rt) < max_abs(&r) {
-                            z = trial;
-                            r = rt;
-                            j = jt;
-                            lambda = R::lit(1e-3);
-                            accepted = true;
-                            break 'nudge;
-                        }
-                    }
-                }
-            }
-            if !accepted {
-                break;
-            }
-        }
-        Ok(Solved {
-            z,
-            converged: max_abs(&r) <= tol,
-            residual: max_abs(&r),
-        })
     }
     pub use core::option::Option;
     pub use core::result::Result;
