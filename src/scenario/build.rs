@@ -103,11 +103,7 @@ pub(super) fn build_unconstrained(
     if let Some((l, _)) = spec.labc() {
         l.no_extrapolation(spec.extrapolates())
             .map_err(|m| err("extrapolation", m))?;
-        let integral = matches!(
-            spec,
-            ControllerSpec::LabcC2(_) | ControllerSpec::LabcC5(_) | ControllerSpec::Labc(_)
-        );
-        if !integral {
+        if !spec.builtin().is_some_and(|(_, k)| k.integral) {
             l.no_integral().map_err(|m| err("integral", m))?;
         }
         match (&l.model, spec) {
@@ -130,119 +126,6 @@ pub(super) fn build_unconstrained(
         ControllerSpec::Labc(l) => {
             Box::new(file_controller(spec, l, t, path).map_err(|(k, m)| err(k, m))?)
         }
-        ControllerSpec::LabcC1(l) => l
-            .build(
-                PioneerContinuousGains::NAMES,
-                PioneerContinuousGains::from_array,
-                PioneerContinuousController::DEFAULT_EXTRAPOLATION,
-                |g, e| PioneerContinuousController::new(PioneerContinuous {}, g, t, e),
-            )
-            .map_err(gains)?,
-        ControllerSpec::LabcC2(l) if l.integral.is_some() => Box::new(
-            l.build_with_integral(
-                PioneerKinematicIntegralGains::NAMES,
-                PioneerKinematicIntegralGains::from_array,
-                PioneerKinematicIntegralController::DEFAULT_EXTRAPOLATION,
-                |g, e| {
-                    PioneerKinematicIntegralController::new(PioneerKinematicIntegral {}, g, t, e)
-                },
-                |c, (ki, window, limit, back_calculation)| {
-                    c.set_integral(PioneerKinematicIntegralIntegralGains {
-                        ki: [ki; 2],
-                        window,
-                        limit,
-                        back_calculation,
-                    })
-                },
-            )
-            .map_err(gains)?,
-        ),
-        ControllerSpec::LabcC2(l) => l
-            .build(
-                PioneerKinematicGains::NAMES,
-                PioneerKinematicGains::from_array,
-                PioneerKinematicController::DEFAULT_EXTRAPOLATION,
-                |g, e| PioneerKinematicController::new(PioneerKinematic {}, g, t, e),
-            )
-            .map_err(gains)?,
-        ControllerSpec::LabcC5(l) => Box::new(
-            l.build_with_integral(
-                PioneerExactGains::NAMES,
-                PioneerExactGains::from_array,
-                PioneerExactController::DEFAULT_EXTRAPOLATION,
-                |g, e| PioneerExactController::new(PioneerExact {}, g, t, e),
-                |c, (ki, window, limit, back_calculation)| {
-                    c.set_integral(PioneerExactIntegralGains {
-                        ki: [ki; 2],
-                        window,
-                        limit,
-                        back_calculation,
-                    })
-                },
-            )
-            .map_err(gains)?,
-        ),
-        ControllerSpec::LabcC3(l) => l
-            .build(
-                PioneerTrapezoidalGains::NAMES,
-                PioneerTrapezoidalGains::from_array,
-                PioneerTrapezoidalController::DEFAULT_EXTRAPOLATION,
-                |g, e| PioneerTrapezoidalController::new(PioneerTrapezoidal {}, g, t, e),
-            )
-            .map_err(gains)?,
-        ControllerSpec::LabcC4(l) => l
-            .build(
-                PioneerDynamicContinuousGains::NAMES,
-                PioneerDynamicContinuousGains::from_array,
-                PioneerDynamicContinuousController::DEFAULT_EXTRAPOLATION,
-                |g, e| {
-                    let p: PioneerDynamicContinuous = DynamicPreset::default().model().into();
-                    PioneerDynamicContinuousController::new(p, g, t, e)
-                },
-            )
-            .map_err(gains)?,
-        ControllerSpec::LabcDynamic(l) => l
-            .build(
-                PioneerDynamicGains::NAMES,
-                PioneerDynamicGains::from_array,
-                PioneerDynamicController::DEFAULT_EXTRAPOLATION,
-                |g, e| PioneerDynamicController::new(DynamicPreset::default().model(), g, t, e),
-            )
-            .map_err(gains)?,
-        ControllerSpec::LabcDynamicPredictive(l) => l
-            .build(
-                PioneerDynamicPredictiveGains::NAMES,
-                PioneerDynamicPredictiveGains::from_array,
-                PioneerDynamicPredictiveController::DEFAULT_EXTRAPOLATION,
-                |g, e| {
-                    let p = DynamicPreset::default().predictive_model();
-                    PioneerDynamicPredictiveController::new(p, g, t, e)
-                },
-            )
-            .map_err(gains)?,
-        ControllerSpec::LabcVessel(l) => l
-            .build(
-                VesselGains::NAMES,
-                VesselGains::from_array,
-                VesselController::DEFAULT_EXTRAPOLATION,
-                |g, e| VesselController::new(Vessel::NOMINAL, g, t, e),
-            )
-            .map_err(gains)?,
-        ControllerSpec::LabcVesselPredictive(l) => l
-            .build(
-                labc_models::VesselPredictiveGains::NAMES,
-                labc_models::VesselPredictiveGains::from_array,
-                labc_models::VesselPredictiveController::DEFAULT_EXTRAPOLATION,
-                |g, e| {
-                    labc_models::VesselPredictiveController::new(
-                        Vessel::NOMINAL.predictive(),
-                        g,
-                        t,
-                        e,
-                    )
-                },
-            )
-            .map_err(gains)?,
         ControllerSpec::Kanayama { kx, ky, ktheta, .. } => {
             let d = KanayamaGains::default();
             let g = KanayamaGains {
@@ -273,6 +156,13 @@ pub(super) fn build_unconstrained(
             LosPid::new(Vessel::NOMINAL, spec.los_gains(), t)
                 .map_err(|e| err("gains", e.to_string()))?,
         ),
+        // The built-in LABC kinds: one table.
+        other => {
+            let (l, k) = other
+                .builtin()
+                .ok_or_else(|| err("kind", "not a controller kind".into()))?;
+            k.build(l, t).map_err(gains)?
+        }
     })
 }
 
@@ -291,40 +181,18 @@ impl Design {
     /// parameters it is built with, or a `kind = "labc"` entry's model read from its file.
     /// Errors name the key.
     pub(super) fn of(spec: &ControllerSpec, path: &Path) -> Result<Self, (&'static str, String)> {
-        use labc_models::{PioneerDynamic, PioneerExact};
         let (l, _) = spec
             .labc()
             .ok_or(("kind", "not a LABC controller".to_string()))?;
-        let dynamic = || DynamicPreset::default().model().param_values().to_vec();
         let builtin = |decl: &str, params: Vec<f64>| {
             crate::interpreted::SourceModel::parse(decl, "(declaration)", None)
                 .map(|m| (m, params))
                 .map_err(|e| ("kind", e))
         };
-        let (model, params) = match spec {
-            ControllerSpec::LabcC1(_) => builtin(PioneerContinuous::LABC_DECLARATION, vec![])?,
-            ControllerSpec::LabcC2(_) if l.integral.is_some() => {
-                builtin(PioneerKinematicIntegral::LABC_DECLARATION, vec![])?
+        let (model, params) = match spec.builtin() {
+            Some((l, k)) if !matches!(spec, ControllerSpec::Labc(_)) => {
+                builtin(k.declaration(l), k.params())?
             }
-            ControllerSpec::LabcC2(_) => builtin(PioneerKinematic::LABC_DECLARATION, vec![])?,
-            ControllerSpec::LabcC3(_) => builtin(PioneerTrapezoidal::LABC_DECLARATION, vec![])?,
-            ControllerSpec::LabcC4(_) => {
-                builtin(PioneerDynamicContinuous::LABC_DECLARATION, dynamic())?
-            }
-            ControllerSpec::LabcC5(_) => builtin(PioneerExact::LABC_DECLARATION, vec![])?,
-            ControllerSpec::LabcDynamic(_) => builtin(PioneerDynamic::LABC_DECLARATION, dynamic())?,
-            ControllerSpec::LabcDynamicPredictive(_) => builtin(
-                labc_models::PioneerDynamicPredictive::LABC_DECLARATION,
-                dynamic(),
-            )?,
-            ControllerSpec::LabcVessel(_) => builtin(
-                Vessel::LABC_DECLARATION,
-                Vessel::NOMINAL.param_values().to_vec(),
-            )?,
-            ControllerSpec::LabcVesselPredictive(_) => builtin(
-                labc_models::VesselPredictive::LABC_DECLARATION,
-                Vessel::NOMINAL.param_values().to_vec(),
-            )?,
             _ => {
                 let f = l.model.as_ref().ok_or(("model", "missing".to_string()))?;
                 let m = f.load(path).map_err(|e| ("model", e))?;

@@ -30,11 +30,13 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 mod build;
+mod kinds;
 mod parse;
 mod report;
 mod spec;
 
 use build::*;
+pub use kinds::{BuiltinKind, BUILTIN_KINDS};
 use parse::*;
 pub use report::*;
 pub use spec::*;

@@ -693,44 +693,12 @@ impl LabcSpec {
 impl ControllerSpec {
     /// Whether the kind's design extrapolates its decided references (the Euler designs).
     pub(super) fn extrapolates(&self) -> bool {
-        matches!(
-            self,
-            ControllerSpec::LabcC2(_)
-                | ControllerSpec::Labc(_)
-                | ControllerSpec::LabcDynamic(_)
-                | ControllerSpec::LabcDynamicPredictive(_)
-                | ControllerSpec::LabcVessel(_)
-                | ControllerSpec::LabcVesselPredictive(_)
-        )
+        self.builtin().is_some_and(|(_, k)| k.extrapolates)
     }
 
     /// The LABC settings and what the controller is, for the generated kinds.
     pub(super) fn labc(&self) -> Option<(&LabcSpec, &'static str)> {
-        match self {
-            ControllerSpec::Labc(l) => Some((l, "LABC, interpreted from a source file")),
-            ControllerSpec::LabcC1(l) => Some((l, "LABC continuous-time C1, eqs. (9)–(13)")),
-            ControllerSpec::LabcC2(l) => Some((l, "LABC Euler C2, eqs. (24)–(28)")),
-            ControllerSpec::LabcC3(l) => Some((l, "LABC trapezoidal C3, eqs. (33)–(35)")),
-            ControllerSpec::LabcC4(l) => Some((
-                l,
-                "LABC continuous-time C4, dynamic Pioneer (14), eqs. (15)–(18)",
-            )),
-            ControllerSpec::LabcC5(l) => {
-                Some((l, "LABC exact-map C5 with integral action, eqs. (40)–(44)"))
-            }
-            ControllerSpec::LabcDynamic(l) => Some((l, "LABC Euler, dynamic Pioneer (14)")),
-            ControllerSpec::LabcDynamicPredictive(l) => {
-                Some((l, "LABC Euler, predictive cascade, dynamic Pioneer (14)"))
-            }
-            ControllerSpec::LabcVessel(l) => Some((l, "LABC Euler, surface vessel")),
-            ControllerSpec::LabcVesselPredictive(l) => {
-                Some((l, "LABC Euler, predictive cascade, surface vessel"))
-            }
-            ControllerSpec::Kanayama { .. }
-            | ControllerSpec::PointAhead { .. }
-            | ControllerSpec::Vfo { .. }
-            | ControllerSpec::LosPid { .. } => None,
-        }
+        self.builtin().map(|(l, k)| (l, k.description))
     }
 
     /// The controller's kind and the settings it runs with, for reports.
