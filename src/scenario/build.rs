@@ -103,7 +103,9 @@ pub(super) fn build_unconstrained(
     if let Some((l, _)) = spec.labc() {
         l.no_extrapolation(spec.extrapolates())
             .map_err(|m| err("extrapolation", m))?;
-        if !spec.builtin().is_some_and(|(_, k)| k.integral) {
+        let integral = matches!(spec, ControllerSpec::Labc(_))
+            || spec.builtin().is_some_and(|(_, k)| k.integral);
+        if !integral {
             l.no_integral().map_err(|m| err("integral", m))?;
         }
         match (&l.model, spec) {
@@ -190,10 +192,8 @@ impl Design {
                 .map_err(|e| ("kind", e))
         };
         let (model, params) = match spec.builtin() {
-            Some((l, k)) if !matches!(spec, ControllerSpec::Labc(_)) => {
-                builtin(k.declaration(l), k.params())?
-            }
-            _ => {
+            Some((l, k)) => builtin(k.declaration(l), k.params())?,
+            None => {
                 let f = l.model.as_ref().ok_or(("model", "missing".to_string()))?;
                 let m = f.load(path).map_err(|e| ("model", e))?;
                 let p = m

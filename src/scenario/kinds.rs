@@ -57,8 +57,8 @@ fn vessel_params() -> Vec<f64> {
     Vessel::NOMINAL.param_values().to_vec()
 }
 
-/// Every built-in LABC kind.
-pub const BUILTIN_KINDS: [BuiltinKind; 10] = [
+/// Every built-in LABC kind (a `kind = "labc"` entry is not one: its model comes from its file).
+pub const BUILTIN_KINDS: [BuiltinKind; 9] = [
     BuiltinKind {
         kind: "labc-c1",
         description: "LABC continuous-time C1, eqs. (9)–(13)",
@@ -251,24 +251,13 @@ pub const BUILTIN_KINDS: [BuiltinKind; 10] = [
             )
         },
     },
-    BuiltinKind {
-        kind: "labc",
-        description: "LABC, interpreted from a source file",
-        extrapolates: true,
-        integral: true,
-        // Not built from the table: its model comes from its file (`file_controller`).
-        declaration: |_| "",
-        params: no_params,
-        build: |_, _| Err("a `labc` controller is built from its model file".into()),
-    },
 ];
 
 impl ControllerSpec {
-    /// The LABC settings and the table's entry of a LABC kind (`kind = "labc"` included, whose
-    /// model comes from its file).
+    /// The LABC settings and the table's entry of a built-in LABC kind (not `kind = "labc"`,
+    /// whose model comes from its file).
     pub fn builtin(&self) -> Option<(&LabcSpec, &'static BuiltinKind)> {
         let (l, kind) = match self {
-            ControllerSpec::Labc(l) => (l, "labc"),
             ControllerSpec::LabcC1(l) => (l, "labc-c1"),
             ControllerSpec::LabcC2(l) => (l, "labc-c2"),
             ControllerSpec::LabcC3(l) => (l, "labc-c3"),

@@ -693,12 +693,16 @@ impl LabcSpec {
 impl ControllerSpec {
     /// Whether the kind's design extrapolates its decided references (the Euler designs).
     pub(super) fn extrapolates(&self) -> bool {
-        self.builtin().is_some_and(|(_, k)| k.extrapolates)
+        matches!(self, ControllerSpec::Labc(_))
+            || self.builtin().is_some_and(|(_, k)| k.extrapolates)
     }
 
     /// The LABC settings and what the controller is, for the generated kinds.
     pub(super) fn labc(&self) -> Option<(&LabcSpec, &'static str)> {
-        self.builtin().map(|(l, k)| (l, k.description))
+        match self {
+            ControllerSpec::Labc(l) => Some((l, "LABC, interpreted from a source file")),
+            _ => self.builtin().map(|(l, k)| (l, k.description)),
+        }
     }
 
     /// The controller's kind and the settings it runs with, for reports.

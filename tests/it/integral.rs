@@ -498,10 +498,9 @@ fn back_calculation_unwinds_the_integral_by_the_undelivered_push() {
             ki: vec![ki, ki],
             window: 1.0,
             limit: 10.0,
-            back_calculation: 1.0,
+            back_calculation: beta,
         })
         .unwrap();
-    interp.set_back_calculation(beta).unwrap();
     let mut c = IntegralUnicycleController::new(
         IntegralUnicycle {},
         IntegralUnicycleGains::from_array(k),

@@ -479,17 +479,6 @@ impl<S: Scalar> Interpreter<S> {
         Ok(())
     }
 
-    /// Sets the back-calculation gain `β ∈ [0, 1]` (0: off), as the generated gains'
-    /// `back_calculation`.
-    ///
-    /// # Errors
-    /// A message for a value outside [0, 1].
-    pub fn set_back_calculation(&mut self, beta: f64) -> Result<(), String> {
-        labc_core::model::check_back_calculation(beta).map_err(|e| e.to_string())?;
-        self.back_calculation = beta;
-        Ok(())
-    }
-
     /// The command the actuators really applied, as the generated `applied`: the trapezoidal
     /// rule's next present input where it is the previous command, and back-calculation
     /// anti-windup, which moves each first-order integral by
