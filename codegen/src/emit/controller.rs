@@ -3,6 +3,83 @@
 
 use super::*;
 
+/// What the controller's pieces are rendered against: the names, sizes and reference
+/// arguments every method of the controller shares.
+struct Ctl<'a> {
+    model: &'a Model,
+    p: &'a Program,
+    rt: TokenStream,
+    name: &'a Ident,
+    ctrl: Ident,
+    gains_ty: Ident,
+    nx: usize,
+    nu: usize,
+    nt: usize,
+    nd: usize,
+    /// The second reference argument: `reference_next`, or `reference_rate` in continuous time.
+    second: Ident,
+    /// The extra reference parameter of `step` (accelerations or samples ahead), its argument
+    /// and its reading from a `StepInput`.
+    accel_param: TokenStream,
+    accel_arg: TokenStream,
+    accel_input: TokenStream,
+    /// `x̃`: the state with the decided sacrificed states at their last references, where the
+    /// design matrix `g(x̃)` is taken (paper (26) for the unicycle; `x` for a predictive design).
+    decided_into_x: TokenStream,
+    /// Whether `x` must be mutable for [`Self::decided_into_x`].
+    x_mut: bool,
+}
+
+impl<'a> Ctl<'a> {
+    fn new(model: &'a Model, p: &'a Program, opts: RenderOptions) -> Self {
+        let rt = runtime(model, opts);
+        let design = model.design.as_ref().expect("a program implies a design");
+        let nt = design.tracked.len();
+        let na = p.ahead();
+        let (accel_param, accel_arg, accel_input) = if p.reads_accelerations() {
+            (
+                quote!(reference_accel: &[f64; #nt],),
+                quote!(reference_accel,),
+                quote! {
+                    let reference_accel = #rt::as_array::<#nt>(input.reference.accel, "reference acceleration");
+                },
+            )
+        } else if na > 0 {
+            (
+                quote!(reference_ahead: &[[f64; #nt]; #na],),
+                quote!(reference_ahead,),
+                quote! {
+                    let reference_ahead: [[f64; #nt]; #na] = #rt::reference_ahead::<#nt, #na>(&input.reference, self.period);
+                    let reference_ahead = &reference_ahead;
+                },
+            )
+        } else {
+            Default::default()
+        };
+        let at_references = p.design_matrix_slots();
+        let decided_idx: Vec<usize> = at_references.iter().map(|m| m.state).collect();
+        let decided_slot = 0..at_references.len();
+        Ctl {
+            model,
+            p,
+            name: &model.name,
+            ctrl: format_ident!("{}Controller", model.name),
+            gains_ty: format_ident!("{}Gains", model.name),
+            nx: model.states.len(),
+            nu: model.inputs.len(),
+            nt,
+            nd: p.memory.len(),
+            second: second_reference(p.continuous()),
+            accel_param,
+            accel_arg,
+            accel_input,
+            decided_into_x: quote!(#( x[#decided_idx] = self.last_now[#decided_slot]; )*),
+            x_mut: !at_references.is_empty(),
+            rt,
+        }
+    }
+}
+
 /// Emits the gains struct and the controller type rendered from the program.
 pub(super) fn emit_controller(
     model: &Model,
@@ -10,21 +87,122 @@ pub(super) fn emit_controller(
     p: &Program,
     opts: RenderOptions,
 ) -> TokenStream {
-    let rt = runtime(model, opts);
+    let c = Ctl::new(model, p, opts);
+    let Ctl {
+        rt,
+        name,
+        ctrl,
+        gains_ty,
+        nx,
+        nu,
+        nt,
+        nd,
+        ..
+    } = &c;
     let design = model.design.as_ref().expect("a program implies a design");
-    let name = &model.name;
-    let vis = &model.vis;
-    let ctrl = format_ident!("{}Controller", name);
-    let gains_ty = format_ident!("{}Gains", name);
-    let nx = model.states.len();
-    let nu = model.inputs.len();
-    let nt = design.tracked.len();
-    let nd = p.memory.len();
-    let nw = p.warm;
-    let nf = p.fifo.len();
-    let na = p.ahead();
     let preview = p.preview();
+    let tracked_strs = name_lits(design.tracked.iter().map(|&i| &model.states[i]));
+    let decided_strs = name_lits(p.memory.iter().map(|m| &model.states[m.state]));
+    let integral = integral_parts(model, p, ctrl, opts);
+    let default_extrapolation = match p.extrapolation {
+        ExtrapolationOrder::Zero => quote!(#rt::Extrapolation::Zero),
+        ExtrapolationOrder::First => quote!(#rt::Extrapolation::First),
+        ExtrapolationOrder::Second => quote!(#rt::Extrapolation::Second),
+        ExtrapolationOrder::Quadratic => quote!(#rt::Extrapolation::Quadratic),
+    };
+    let gains = gains_type(&c);
+    let strukt = controller_struct(&c, plan, integral.fields);
+    let constructor = constructor(&c, integral.init);
+    let limits_methods = limits_methods(&c, opts);
+    let settings = settings_methods(&c, integral.reset);
+    let (trait_applied, inherent_applied) = applied_methods(&c);
+    let steps = step_methods(&c, step_body(model, p, opts));
+    let (integral_items, integral_setter) = (integral.items, integral.setter);
+    let controller_trait = if opts.standalone {
+        TokenStream::new()
+    } else {
+        controller_trait(&c, trait_applied)
+    };
+    quote! {
+        #gains
 
+        #strukt
+
+        #integral_items
+
+        #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
+        impl #ctrl {
+            /// Number of states of the design model.
+            pub const NX: usize = #nx;
+            /// Number of inputs (the command's length).
+            pub const NU: usize = #nu;
+            /// State names, in state-vector order.
+            pub const STATE_NAMES: [&'static str; #nx] = #name::STATE_NAMES;
+            /// Input names, in command order.
+            pub const INPUT_NAMES: [&'static str; #nu] = #name::INPUT_NAMES;
+            /// Tracked state names, in the order of the references.
+            pub const TRACKED_NAMES: [&'static str; #nt] = [#(#tracked_strs),*];
+            /// Sacrificed states whose references the controller decides, in decision order.
+            pub const SACRIFICED_NAMES: [&'static str; #nd] = [#(#decided_strs),*];
+            /// The extrapolation order declared in the model.
+            pub const DEFAULT_EXTRAPOLATION: #rt::Extrapolation = #default_extrapolation;
+            /// How many samples ahead of `z_ref,n` the step reads the tracked references: 1
+            /// (`z_ref,n+1`) for the per-step design, `λ₁ + 1` for a predictive one.
+            pub const PREVIEW: usize = #preview;
+
+            #constructor
+
+            /// The design model.
+            pub fn model(&self) -> &#name {
+                &self.model
+            }
+
+            /// The gains.
+            pub fn gains(&self) -> &#gains_ty {
+                &self.gains
+            }
+
+            /// The sampling period `T`.
+            pub fn period(&self) -> f64 {
+                self.period
+            }
+
+            /// `z̄_ez,n` of the last successful step, in [`Self::SACRIFICED_NAMES`] order.
+            pub fn sacrificed_reference(&self) -> [f64; #nd] {
+                self.last_now
+            }
+
+            /// The extrapolated `z̄_ez,n+1` of the last successful step (paper eq. (30)).
+            pub fn sacrificed_reference_next(&self) -> [f64; #nd] {
+                self.last_next
+            }
+
+            #limits_methods
+
+            #settings
+
+            #integral_setter
+
+            #inherent_applied
+
+            #steps
+        }
+
+        #controller_trait
+    }
+}
+
+/// The gains struct: one gain per tracked and decided sacrificed state (paper eq. (21)).
+fn gains_type(c: &Ctl) -> TokenStream {
+    let Ctl {
+        model,
+        p,
+        ctrl,
+        gains_ty,
+        ..
+    } = c;
+    let vis = &model.vis;
+    let design = model.design.as_ref().expect("a program implies a design");
     let gain_fields: Vec<&Ident> = p.gain_states.iter().map(|&i| &model.states[i]).collect();
     let gain_strs = name_lits(gain_fields.iter().copied());
     let ng = gain_fields.len();
@@ -41,67 +219,321 @@ pub(super) fn emit_controller(
             format!("Gain `k` of {role} state `{}`, in [0, 1).", model.states[i])
         })
         .collect();
-    let tracked_strs = name_lits(design.tracked.iter().map(|&i| &model.states[i]));
-    let decided_strs = name_lits(p.memory.iter().map(|m| &model.states[m.state]));
+    let gains_doc = if p.continuous() {
+        format!("Gains of [`{ctrl}`]: one per tracked and decided sacrificed state, each a rate `k > 0` in 1/s (paper eq. (9)).")
+    } else {
+        format!("Gains of [`{ctrl}`]: one per tracked and decided sacrificed state, each in [0, 1) (paper eq. (21)).")
+    };
+    quote! {
+        #[doc = #gains_doc]
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        #[allow(non_snake_case)]
+        #vis struct #gains_ty {
+            #( #[doc = #gain_docs] pub #gain_fields: f64, )*
+        }
+
+        impl #gains_ty {
+            /// The gains' names (their states), in field order.
+            pub const NAMES: [&'static str; #ng] = [#(#gain_strs),*];
+
+            /// The same gain `k` for every state.
+            pub const fn uniform(k: f64) -> Self {
+                Self { #(#gain_fields: k),* }
+            }
+
+            /// The gains in [`Self::NAMES`] order.
+            pub const fn from_array(k: [f64; #ng]) -> Self {
+                Self { #(#gain_fields: k[#gain_idx]),* }
+            }
+
+            /// The gains in [`Self::NAMES`] order.
+            pub const fn to_array(&self) -> [f64; #ng] {
+                [#(self.#gain_fields),*]
+            }
+        }
+    }
+}
+
+/// The controller's struct, documented with its derivation.
+fn controller_struct(c: &Ctl, plan: &Plan, integral_fields: TokenStream) -> TokenStream {
+    let Ctl {
+        model,
+        p,
+        rt,
+        name,
+        ctrl,
+        gains_ty,
+        nu,
+        nd,
+        ..
+    } = c;
+    let vis = &model.vis;
+    let (nw, nf) = (p.warm, p.fifo.len());
+    let internal_doc = if p.internal.is_empty() {
+        String::new()
+    } else {
+        let n: Vec<String> = p
+            .internal
+            .iter()
+            .map(|&i| format!("`{}`", model.states[i]))
+            .collect();
+        format!(
+            "Internal dynamics (measured values used): {}.",
+            n.join(", ")
+        )
+    };
+    let explain = crate::explain::explain(model, plan, p);
+    let explain_lines: Vec<&str> = explain.lines().collect();
+    let ctrl_doc = if p.continuous() {
+        format!("Continuous-time LABC tracking controller for [`{name}`] (paper eq. (9)), evaluated at each sample, derived by `labc_model!`.")
+    } else {
+        format!(
+            "Discrete-time ({}) LABC tracking controller for [`{name}`], derived by `labc_model!`.",
+            p.discretization()
+        )
+    };
+    quote! {
+        #[doc = #ctrl_doc]
+        #[doc = ""]
+        #[doc = #internal_doc]
+        #[doc = ""]
+        #[doc = "Derivation:"]
+        #[doc = "```text"]
+        #(#[doc = #explain_lines])*
+        #[doc = "```"]
+        #[derive(Clone, Debug)]
+        #vis struct #ctrl {
+            model: #name,
+            gains: #gains_ty,
+            period: f64,
+            extrapolation: #rt::Extrapolation,
+            history: [#rt::History<f64>; #nd],
+            last_now: [f64; #nd],
+            last_next: [f64; #nd],
+            warm: [f64; #nw],
+            warm_valid: bool,
+            fifo: [f64; #nf],
+            fifo_valid: bool,
+            prev_command: [f64; #nu],
+            clamped: bool,
+            reference_lower: [f64; #nd],
+            reference_upper: [f64; #nd],
+            #integral_fields
+        }
+    }
+}
+
+/// `new`: the gains, parameters and period checked, the memory empty.
+fn constructor(c: &Ctl, integral_init: TokenStream) -> TokenStream {
+    let Ctl {
+        model,
+        p,
+        rt,
+        name,
+        gains_ty,
+        nu,
+        nd,
+        ..
+    } = c;
+    let (nw, nf) = (p.warm, p.fifo.len());
+    let gain_fields: Vec<&Ident> = p.gain_states.iter().map(|&i| &model.states[i]).collect();
+    let gain_strs = name_lits(gain_fields.iter().copied());
     let param_strs = name_lits(&model.params);
     let params = &model.params;
-    let body = step_body(model, p, opts);
-    let second = second_reference(p.continuous());
-    let second_input = if p.continuous() {
-        quote!(input.reference.rate)
-    } else {
-        quote!(input.reference.next)
-    };
-    let (accel_param, accel_arg, accel_input) = if p.reads_accelerations() {
-        (
-            quote!(reference_accel: &[f64; #nt],),
-            quote!(reference_accel,),
-            quote! {
-                let reference_accel = #rt::as_array::<#nt>(input.reference.accel, "reference acceleration");
-            },
-        )
-    } else if na > 0 {
-        (
-            quote!(reference_ahead: &[[f64; #nt]; #na],),
-            quote!(reference_ahead,),
-            quote! {
-                let reference_ahead: [[f64; #nt]; #na] = #rt::reference_ahead::<#nt, #na>(&input.reference, self.period);
-                let reference_ahead = &reference_ahead;
-            },
-        )
-    } else {
-        Default::default()
-    };
-    let step_doc = if na > 0 {
-        format!("One control step of the predictive (lead-shifted) design: the command `u_n` from the measured state `x_n` and the tracked references `z_ref,n`, `z_ref,n+1` and `reference_ahead` = `z_ref,n+2 … z_ref,n+{preview}` (the preview the design reads, [`Self::PREVIEW`] samples ahead). Allocation-free.")
-    } else if p.reads_accelerations() {
-        "One control step: the command `u_n` from the measured state `x_n`, the tracked references `z_ref,n`, their rates and their accelerations (the decided references' rates come from these by the chain rule). Allocation-free.".to_string()
-    } else {
-        "One control step: the command `u_n` from the measured state `x_n` and the tracked references `z_ref,n`, `z_ref,n+1` (their rates in continuous time). Allocation-free.".to_string()
-    };
     let check_gain = if p.continuous() {
         quote!(#rt::check_continuous_gain)
     } else {
         quote!(#rt::check_gain)
     };
-    let (integral_fields, integral_items, integral_init, integral_reset, integral_setter) =
-        integral_parts(model, p, &ctrl, opts);
-    let at_references = p.design_matrix_slots();
-    let decided_idx: Vec<usize> = at_references.iter().map(|m| m.state).collect();
-    let decided_slot = 0..at_references.len();
-    // `x̃`: the state with the decided sacrificed states at their last references, where the
-    // design matrix `g(x̃)` is taken (paper (26) for the unicycle; `x` for a predictive design).
-    let decided_into_x = quote!(#( x[#decided_idx] = self.last_now[#decided_slot]; )*);
-    let x_binding = if at_references.is_empty() {
-        quote!(let x = *#rt::as_array::<#nx>(state, "state");)
+    quote! {
+            /// Builds the controller.
+            ///
+            /// # Errors
+            /// `DesignError` when a gain is outside `[0, 1)` (or NaN), a model parameter is not
+            /// finite, or the period is not finite and positive.
+            pub fn new(
+                model: #name,
+                gains: #gains_ty,
+                period: f64,
+                extrapolation: #rt::Extrapolation,
+            ) -> #rt::Result<Self, #rt::DesignError> {
+                #( #check_gain(#gain_strs, gains.#gain_fields)?; )*
+                #( #rt::check_parameter(#param_strs, model.#params)?; )*
+                #rt::check_period(period)?;
+                #rt::Result::Ok(Self {
+                    model,
+                    gains,
+                    period,
+                    extrapolation,
+                    history: [#rt::History::new(); #nd],
+                    last_now: [0.0; #nd],
+                    last_next: [0.0; #nd],
+                    warm: [0.0; #nw],
+                    warm_valid: false,
+                    fifo: [0.0; #nf],
+                    fifo_valid: false,
+                    prev_command: [0.0; #nu],
+                    clamped: false,
+                    reference_lower: [f64::NEG_INFINITY; #nd],
+                    reference_upper: [f64::INFINITY; #nd],
+                    #integral_init
+                })
+            }
+    }
+}
+
+/// The methods that keep the command within the actuator limits (and, in standalone source,
+/// the design matrix they use).
+fn limits_methods(c: &Ctl, opts: RenderOptions) -> TokenStream {
+    let Ctl {
+        model,
+        p,
+        rt,
+        name,
+        nx,
+        nu,
+        nt,
+        second,
+        accel_param,
+        accel_arg,
+        decided_into_x,
+        x_mut,
+        ..
+    } = c;
+    let x_binding_array = if *x_mut {
+        quote!(let mut x = *state;)
     } else {
-        quote!(let mut x = *#rt::as_array::<#nx>(state, "state");)
+        quote!(let x = *state;)
     };
-    // `applied`: the command the actuators really applied, for back-calculation and, where the
-    // rule uses the previous command as u_n, as that command.
+    let has_limits = model.input_limits.iter().any(|l| l.is_finite());
+    let within = has_limits.then(|| {
+        quote! {
+            /// [`Self::step`] with the command kept within the model's declared actuator
+            /// limits (`|u_j| ≤ INPUT_LIMITS[j]`): where the step's command `u*` is outside
+            /// them, the exact solution of `min ‖A (u − u*)‖²` over the limits, `A` the
+            /// design matrix of the step (the least-squares problem the design solved, with
+            /// the limits), by the exact bounded active-set search (`bounded_block`), with no
+            /// allocation. For orthogonal columns of `A` this is the clipped command.
+            ///
+            /// # Errors
+            /// As [`Self::step`].
+            pub fn step_within_limits(
+                &mut self,
+                state: &[f64; #nx],
+                reference_now: &[f64; #nt],
+                #second: &[f64; #nt],
+                #accel_param
+            ) -> #rt::Result<[f64; #nu], #rt::StepError> {
+                let u = self.step(state, reference_now, #second, #accel_arg)?;
+                let upper = #name::INPUT_LIMITS;
+                if u.iter().zip(&upper).all(|(v, hi)| v.abs() <= *hi) {
+                    return #rt::Result::Ok(u);
+                }
+                let lower = upper.map(|l| -l);
+                #x_binding_array
+                #decided_into_x
+                let a = self.model.input_matrix(&x);
+                let b = a.map(|row| row.iter().zip(&u).map(|(g, v)| g * v).sum::<f64>());
+                #rt::Result::Ok(#rt::bounded_block::<_, #nx, #nu>(&a, &b, u, &lower, &upper))
+            }
+        }
+    });
+    if !opts.standalone {
+        quote! {
+            #within
+
+                /// This controller with its command kept within the model's declared actuator limits
+                /// (`limits { … }`, the model's `INPUT_LIMITS`) by the constrained least-squares step:
+                /// `labc::core::constrain::Constrained` with the exact small-box solver. Add rate
+                /// limits or linear rows with `Constrained::new` directly.
+                ///
+                /// # Errors
+                /// `ConstraintError` when the limits are inconsistent (they are checked at compile
+                /// time, so only for inputs beyond the exact solver's reach).
+                pub fn constrained(self, fallback: #rt::Fallback) -> #rt::Result<#rt::Constrained<Self>, #rt::ConstraintError> {
+                    #rt::Constrained::new(self, #rt::InputConstraints::symmetric(&#name::INPUT_LIMITS), fallback)
+                }
+        }
+    } else {
+        let doc = if p.lead.is_some() {
+            "The design matrix `A = g(x)` of the step's problem `A u = b` at `state`: the input matrix at the measured state, where the predictive design solves its command."
+        } else {
+            "The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state`: the input matrix with the decided sacrificed states at their last references (for the unicycle, paper eq. (26))."
+        };
+        quote! {
+            #[doc = #doc]
+            pub fn design_matrix(&self, state: &[f64; #nx]) -> [[f64; #nu]; #nx] {
+                #x_binding_array
+                #decided_into_x
+                self.model.input_matrix(&x)
+            }
+
+            #within
+        }
+    }
+}
+
+/// The reference bounds' setter, `reset` and `clamped`.
+fn settings_methods(c: &Ctl, integral_reset: TokenStream) -> TokenStream {
+    let Ctl { rt, nu, nd, .. } = c;
+    quote! {
+            /// Bounds on the decided sacrificed references, in [`Self::SACRIFICED_NAMES`] order
+            /// (`±∞` for none; all unbounded until set): each decided reference is kept within
+            /// its bounds before any later level uses it (the dynamic robot's `V_ez` within the
+            /// speed the robot can reach). A reference that is the only unknown of its block
+            /// (or a polar pair's magnitude) is clamped, which is the bounded optimum there; a
+            /// block of several unknowns linear in them takes the exact bounded least-squares
+            /// solution of the whole block (`labc::core::constrain::bounded_block`), a numeric
+            /// block that of its problem linearised at the unbounded solution.
+            ///
+            /// # Errors
+            /// `DesignError::InvalidReferenceBounds` for NaN or `lower > upper`.
+            pub fn set_reference_bounds(&mut self, lower: [f64; #nd], upper: [f64; #nd]) -> #rt::Result<(), #rt::DesignError> {
+                for i in 0..#nd {
+                    if lower[i].is_nan() || upper[i].is_nan() || lower[i] > upper[i] {
+                        return #rt::Result::Err(#rt::DesignError::InvalidReferenceBounds {
+                            state: Self::SACRIFICED_NAMES[i],
+                            lower: #rt::Real::to_f64(lower[i]),
+                            upper: #rt::Real::to_f64(upper[i]),
+                        });
+                    }
+                }
+                self.reference_lower = lower;
+                self.reference_upper = upper;
+                #rt::Result::Ok(())
+            }
+
+            /// Forgets the sacrificed-reference history (and the numeric blocks' last solutions).
+            pub fn reset(&mut self) {
+                for h in &mut self.history {
+                    h.clear();
+                }
+                self.warm_valid = false;
+                self.fifo_valid = false;
+                self.prev_command = [0.0; #nu];
+                self.clamped = false;
+                #integral_reset
+            }
+
+            /// Whether the last successful step took a closed form's least-squares best: a
+            /// range-limited inverse (`asin`, `atanh`, `ln`, …) whose argument was outside its
+            /// function's range was moved to the nearest value inside it.
+            pub fn clamped(&self) -> bool {
+                self.clamped
+            }
+    }
+}
+
+/// `applied`: the command the actuators really applied, for back-calculation and, where the
+/// rule uses the previous command as u_n, as that command; the trait's method and the
+/// inherent one (none when the design uses neither).
+fn applied_methods(c: &Ctl) -> (Option<TokenStream>, Option<TokenStream>) {
+    let Ctl {
+        p, rt, ctrl, nu, ..
+    } = c;
     let remembers = p.remembers_command();
     let has_integral = !p.integrators.is_empty();
-    let (trait_applied, inherent_applied) = if remembers || has_integral {
+    if remembers || has_integral {
         let prev = remembers.then(|| {
             quote! {
                 if applied.iter().all(|v| v.is_finite()) {
@@ -149,362 +581,32 @@ pub(super) fn emit_controller(
         )
     } else {
         (None, None)
-    };
+    }
+}
 
-    let default_extrapolation = match p.extrapolation {
-        ExtrapolationOrder::Zero => quote!(#rt::Extrapolation::Zero),
-        ExtrapolationOrder::First => quote!(#rt::Extrapolation::First),
-        ExtrapolationOrder::Second => quote!(#rt::Extrapolation::Second),
-        ExtrapolationOrder::Quadratic => quote!(#rt::Extrapolation::Quadratic),
-    };
-    let internal_doc = if p.internal.is_empty() {
-        String::new()
+/// `step` and `step_measured`, whose body is the program's statements.
+fn step_methods(c: &Ctl, body: Vec<TokenStream>) -> TokenStream {
+    let Ctl {
+        p,
+        rt,
+        nx,
+        nu,
+        nt,
+        second,
+        accel_param,
+        accel_arg,
+        ..
+    } = c;
+    let na = p.ahead();
+    let preview = p.preview();
+    let step_doc = if na > 0 {
+        format!("One control step of the predictive (lead-shifted) design: the command `u_n` from the measured state `x_n` and the tracked references `z_ref,n`, `z_ref,n+1` and `reference_ahead` = `z_ref,n+2 … z_ref,n+{preview}` (the preview the design reads, [`Self::PREVIEW`] samples ahead). Allocation-free.")
+    } else if p.reads_accelerations() {
+        "One control step: the command `u_n` from the measured state `x_n`, the tracked references `z_ref,n`, their rates and their accelerations (the decided references' rates come from these by the chain rule). Allocation-free.".to_string()
     } else {
-        let n: Vec<String> = p
-            .internal
-            .iter()
-            .map(|&i| format!("`{}`", model.states[i]))
-            .collect();
-        format!(
-            "Internal dynamics (measured values used): {}.",
-            n.join(", ")
-        )
+        "One control step: the command `u_n` from the measured state `x_n` and the tracked references `z_ref,n`, `z_ref,n+1` (their rates in continuous time). Allocation-free.".to_string()
     };
-    let explain = crate::explain::explain(model, plan, p);
-    let explain_lines: Vec<&str> = explain.lines().collect();
-    let ctrl_doc = if p.continuous() {
-        format!("Continuous-time LABC tracking controller for [`{name}`] (paper eq. (9)), evaluated at each sample, derived by `labc_model!`.")
-    } else {
-        format!(
-            "Discrete-time ({}) LABC tracking controller for [`{name}`], derived by `labc_model!`.",
-            p.discretization()
-        )
-    };
-    let gains_doc = if p.continuous() {
-        format!("Gains of [`{ctrl}`]: one per tracked and decided sacrificed state, each a rate `k > 0` in 1/s (paper eq. (9)).")
-    } else {
-        format!("Gains of [`{ctrl}`]: one per tracked and decided sacrificed state, each in [0, 1) (paper eq. (21)).")
-    };
-
-    let has_limits = model.input_limits.iter().any(|l| l.is_finite());
-    let x_binding_array = if at_references.is_empty() {
-        quote!(let x = *state;)
-    } else {
-        quote!(let mut x = *state;)
-    };
-    let within = has_limits.then(|| {
-        quote! {
-            /// [`Self::step`] with the command kept within the model's declared actuator
-            /// limits (`|u_j| ≤ INPUT_LIMITS[j]`): where the step's command `u*` is outside
-            /// them, the exact solution of `min ‖A (u − u*)‖²` over the limits, `A` the
-            /// design matrix of the step (the least-squares problem the design solved, with
-            /// the limits), by the exact bounded active-set search (`bounded_block`), with no
-            /// allocation. For orthogonal columns of `A` this is the clipped command.
-            ///
-            /// # Errors
-            /// As [`Self::step`].
-            pub fn step_within_limits(
-                &mut self,
-                state: &[f64; #nx],
-                reference_now: &[f64; #nt],
-                #second: &[f64; #nt],
-                #accel_param
-            ) -> #rt::Result<[f64; #nu], #rt::StepError> {
-                let u = self.step(state, reference_now, #second, #accel_arg)?;
-                let upper = #name::INPUT_LIMITS;
-                if u.iter().zip(&upper).all(|(v, hi)| v.abs() <= *hi) {
-                    return #rt::Result::Ok(u);
-                }
-                let lower = upper.map(|l| -l);
-                #x_binding_array
-                #decided_into_x
-                let a = self.model.input_matrix(&x);
-                let b = a.map(|row| row.iter().zip(&u).map(|(g, v)| g * v).sum::<f64>());
-                #rt::Result::Ok(#rt::bounded_block::<_, #nx, #nu>(&a, &b, u, &lower, &upper))
-            }
-        }
-    });
-    let limits_methods = if !opts.standalone {
-        quote! {
-            #within
-
-                /// This controller with its command kept within the model's declared actuator limits
-                /// (`limits { … }`, the model's `INPUT_LIMITS`) by the constrained least-squares step:
-                /// `labc::core::constrain::Constrained` with the exact small-box solver. Add rate
-                /// limits or linear rows with `Constrained::new` directly.
-                ///
-                /// # Errors
-                /// `ConstraintError` when the limits are inconsistent (they are checked at compile
-                /// time, so only for inputs beyond the exact solver's reach).
-                pub fn constrained(self, fallback: #rt::Fallback) -> #rt::Result<#rt::Constrained<Self>, #rt::ConstraintError> {
-                    #rt::Constrained::new(self, #rt::InputConstraints::symmetric(&#name::INPUT_LIMITS), fallback)
-                }
-        }
-    } else {
-        let doc = if p.lead.is_some() {
-            "The design matrix `A = g(x)` of the step's problem `A u = b` at `state`: the input matrix at the measured state, where the predictive design solves its command."
-        } else {
-            "The design matrix `A = g(x̃)` of the step's problem `A u = b` at `state`: the input matrix with the decided sacrificed states at their last references (for the unicycle, paper eq. (26))."
-        };
-        quote! {
-            #[doc = #doc]
-            pub fn design_matrix(&self, state: &[f64; #nx]) -> [[f64; #nu]; #nx] {
-                #x_binding_array
-                #decided_into_x
-                self.model.input_matrix(&x)
-            }
-
-            #within
-        }
-    };
-    let controller_trait = if opts.standalone {
-        TokenStream::new()
-    } else {
-        quote! {
-            impl #rt::Controller for #ctrl {
-                fn state_names(&self) -> &'static [&'static str] {
-                    &#name::STATE_NAMES
-                }
-                fn input_names(&self) -> &'static [&'static str] {
-                    &#name::INPUT_NAMES
-                }
-                fn tracked_names(&self) -> &'static [&'static str] {
-                    &Self::TRACKED_NAMES
-                }
-                fn period(&self) -> f64 {
-                    self.period
-                }
-                fn reset(&mut self) {
-                    #ctrl::reset(self)
-                }
-                #trait_applied
-                fn decided_names(&self) -> &'static [&'static str] {
-                    &Self::SACRIFICED_NAMES
-                }
-                fn preview(&self) -> usize {
-                    Self::PREVIEW
-                }
-                fn clamped(&self) -> bool {
-                    #ctrl::clamped(self)
-                }
-                fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> #rt::Result<(), #rt::DesignError> {
-                    #ctrl::set_reference_bounds(
-                        self,
-                        *#rt::as_array::<#nd>(lower, "lower bounds"),
-                        *#rt::as_array::<#nd>(upper, "upper bounds"),
-                    )
-                }
-                fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
-                    #x_binding
-                    #decided_into_x
-                    ::core::assert_eq!(a.len(), #nx * #nu, "design-matrix slice has the wrong length");
-                    for (row, out) in #name::input_matrix(&self.model, &x).iter().zip(a.chunks_mut(#nu)) {
-                        out.copy_from_slice(row);
-                    }
-                    true
-                }
-                fn step(&mut self, input: &#rt::StepInput<'_>, command: &mut [f64]) -> #rt::Result<(), #rt::StepError> {
-                    let state = #rt::as_array::<#nx>(input.state, "state");
-                    let now = #rt::as_array::<#nt>(input.reference.now, "reference");
-                    let next = #rt::as_array::<#nt>(#second_input, "reference (next or rate)");
-                    #accel_input
-                    let measured: [#rt::Option<f64>; #nu] = ::core::array::from_fn(|j| input.measured_inputs.get(j).copied().flatten());
-                    let u = #ctrl::step_measured(self, state, now, next, #accel_arg &measured)?;
-                    command.copy_from_slice(&u);
-                    #rt::Result::Ok(())
-                }
-            }
-        }
-    };
-
     quote! {
-        #[doc = #gains_doc]
-        #[derive(Clone, Copy, Debug, PartialEq)]
-        #[allow(non_snake_case)]
-        #vis struct #gains_ty {
-            #( #[doc = #gain_docs] pub #gain_fields: f64, )*
-        }
-
-        impl #gains_ty {
-            /// The gains' names (their states), in field order.
-            pub const NAMES: [&'static str; #ng] = [#(#gain_strs),*];
-
-            /// The same gain `k` for every state.
-            pub const fn uniform(k: f64) -> Self {
-                Self { #(#gain_fields: k),* }
-            }
-
-            /// The gains in [`Self::NAMES`] order.
-            pub const fn from_array(k: [f64; #ng]) -> Self {
-                Self { #(#gain_fields: k[#gain_idx]),* }
-            }
-
-            /// The gains in [`Self::NAMES`] order.
-            pub const fn to_array(&self) -> [f64; #ng] {
-                [#(self.#gain_fields),*]
-            }
-        }
-
-        #[doc = #ctrl_doc]
-        #[doc = ""]
-        #[doc = #internal_doc]
-        #[doc = ""]
-        #[doc = "Derivation:"]
-        #[doc = "```text"]
-        #(#[doc = #explain_lines])*
-        #[doc = "```"]
-        #[derive(Clone, Debug)]
-        #vis struct #ctrl {
-            model: #name,
-            gains: #gains_ty,
-            period: f64,
-            extrapolation: #rt::Extrapolation,
-            history: [#rt::History<f64>; #nd],
-            last_now: [f64; #nd],
-            last_next: [f64; #nd],
-            warm: [f64; #nw],
-            warm_valid: bool,
-            fifo: [f64; #nf],
-            fifo_valid: bool,
-            prev_command: [f64; #nu],
-            clamped: bool,
-            reference_lower: [f64; #nd],
-            reference_upper: [f64; #nd],
-            #integral_fields
-        }
-
-        #integral_items
-
-        #[allow(unused_variables, unused_parens, non_snake_case, clippy::all)]
-        impl #ctrl {
-            /// Number of states of the design model.
-            pub const NX: usize = #nx;
-            /// Number of inputs (the command's length).
-            pub const NU: usize = #nu;
-            /// State names, in state-vector order.
-            pub const STATE_NAMES: [&'static str; #nx] = #name::STATE_NAMES;
-            /// Input names, in command order.
-            pub const INPUT_NAMES: [&'static str; #nu] = #name::INPUT_NAMES;
-            /// Tracked state names, in the order of the references.
-            pub const TRACKED_NAMES: [&'static str; #nt] = [#(#tracked_strs),*];
-            /// Sacrificed states whose references the controller decides, in decision order.
-            pub const SACRIFICED_NAMES: [&'static str; #nd] = [#(#decided_strs),*];
-            /// The extrapolation order declared in the model.
-            pub const DEFAULT_EXTRAPOLATION: #rt::Extrapolation = #default_extrapolation;
-            /// How many samples ahead of `z_ref,n` the step reads the tracked references: 1
-            /// (`z_ref,n+1`) for the per-step design, `λ₁ + 1` for a predictive one.
-            pub const PREVIEW: usize = #preview;
-
-            /// Builds the controller.
-            ///
-            /// # Errors
-            /// `DesignError` when a gain is outside `[0, 1)` (or NaN), a model parameter is not
-            /// finite, or the period is not finite and positive.
-            pub fn new(
-                model: #name,
-                gains: #gains_ty,
-                period: f64,
-                extrapolation: #rt::Extrapolation,
-            ) -> #rt::Result<Self, #rt::DesignError> {
-                #( #check_gain(#gain_strs, gains.#gain_fields)?; )*
-                #( #rt::check_parameter(#param_strs, model.#params)?; )*
-                #rt::check_period(period)?;
-                #rt::Result::Ok(Self {
-                    model,
-                    gains,
-                    period,
-                    extrapolation,
-                    history: [#rt::History::new(); #nd],
-                    last_now: [0.0; #nd],
-                    last_next: [0.0; #nd],
-                    warm: [0.0; #nw],
-                    warm_valid: false,
-                    fifo: [0.0; #nf],
-                    fifo_valid: false,
-                    prev_command: [0.0; #nu],
-                    clamped: false,
-                    reference_lower: [f64::NEG_INFINITY; #nd],
-                    reference_upper: [f64::INFINITY; #nd],
-                    #integral_init
-                })
-            }
-
-            /// The design model.
-            pub fn model(&self) -> &#name {
-                &self.model
-            }
-
-            /// The gains.
-            pub fn gains(&self) -> &#gains_ty {
-                &self.gains
-            }
-
-            /// The sampling period `T`.
-            pub fn period(&self) -> f64 {
-                self.period
-            }
-
-            /// `z̄_ez,n` of the last successful step, in [`Self::SACRIFICED_NAMES`] order.
-            pub fn sacrificed_reference(&self) -> [f64; #nd] {
-                self.last_now
-            }
-
-            /// The extrapolated `z̄_ez,n+1` of the last successful step (paper eq. (30)).
-            pub fn sacrificed_reference_next(&self) -> [f64; #nd] {
-                self.last_next
-            }
-
-            #limits_methods
-
-            /// Bounds on the decided sacrificed references, in [`Self::SACRIFICED_NAMES`] order
-            /// (`±∞` for none; all unbounded until set): each decided reference is kept within
-            /// its bounds before any later level uses it (the dynamic robot's `V_ez` within the
-            /// speed the robot can reach). A reference that is the only unknown of its block
-            /// (or a polar pair's magnitude) is clamped, which is the bounded optimum there; a
-            /// block of several unknowns linear in them takes the exact bounded least-squares
-            /// solution of the whole block (`labc::core::constrain::bounded_block`), a numeric
-            /// block that of its problem linearised at the unbounded solution.
-            ///
-            /// # Errors
-            /// `DesignError::InvalidReferenceBounds` for NaN or `lower > upper`.
-            pub fn set_reference_bounds(&mut self, lower: [f64; #nd], upper: [f64; #nd]) -> #rt::Result<(), #rt::DesignError> {
-                for i in 0..#nd {
-                    if lower[i].is_nan() || upper[i].is_nan() || lower[i] > upper[i] {
-                        return #rt::Result::Err(#rt::DesignError::InvalidReferenceBounds {
-                            state: Self::SACRIFICED_NAMES[i],
-                            lower: #rt::Real::to_f64(lower[i]),
-                            upper: #rt::Real::to_f64(upper[i]),
-                        });
-                    }
-                }
-                self.reference_lower = lower;
-                self.reference_upper = upper;
-                #rt::Result::Ok(())
-            }
-
-            /// Forgets the sacrificed-reference history (and the numeric blocks' last solutions).
-            pub fn reset(&mut self) {
-                for h in &mut self.history {
-                    h.clear();
-                }
-                self.warm_valid = false;
-                self.fifo_valid = false;
-                self.prev_command = [0.0; #nu];
-                self.clamped = false;
-                #integral_reset
-            }
-
-            /// Whether the last successful step took a closed form's least-squares best: a
-            /// range-limited inverse (`asin`, `atanh`, `ln`, …) whose argument was outside its
-            /// function's range was moved to the nearest value inside it.
-            pub fn clamped(&self) -> bool {
-                self.clamped
-            }
-
-            #integral_setter
-
-            #inherent_applied
-
             #[doc = #step_doc]
             ///
             /// # Errors
@@ -537,8 +639,89 @@ pub(super) fn emit_controller(
                 #(#body)*
                 #rt::Result::Ok(command)
             }
-        }
+    }
+}
 
-        #controller_trait
+/// The `labc::Controller` implementation, through which the harness drives the controller.
+fn controller_trait(c: &Ctl, trait_applied: Option<TokenStream>) -> TokenStream {
+    let Ctl {
+        p,
+        rt,
+        name,
+        ctrl,
+        nx,
+        nu,
+        nt,
+        nd,
+        accel_arg,
+        accel_input,
+        decided_into_x,
+        x_mut,
+        ..
+    } = c;
+    let second_input = if p.continuous() {
+        quote!(input.reference.rate)
+    } else {
+        quote!(input.reference.next)
+    };
+    let x_binding = if *x_mut {
+        quote!(let mut x = *#rt::as_array::<#nx>(state, "state");)
+    } else {
+        quote!(let x = *#rt::as_array::<#nx>(state, "state");)
+    };
+    quote! {
+        impl #rt::Controller for #ctrl {
+            fn state_names(&self) -> &'static [&'static str] {
+                &#name::STATE_NAMES
+            }
+            fn input_names(&self) -> &'static [&'static str] {
+                &#name::INPUT_NAMES
+            }
+            fn tracked_names(&self) -> &'static [&'static str] {
+                &Self::TRACKED_NAMES
+            }
+            fn period(&self) -> f64 {
+                self.period
+            }
+            fn reset(&mut self) {
+                #ctrl::reset(self)
+            }
+            #trait_applied
+            fn decided_names(&self) -> &'static [&'static str] {
+                &Self::SACRIFICED_NAMES
+            }
+            fn preview(&self) -> usize {
+                Self::PREVIEW
+            }
+            fn clamped(&self) -> bool {
+                #ctrl::clamped(self)
+            }
+            fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> #rt::Result<(), #rt::DesignError> {
+                #ctrl::set_reference_bounds(
+                    self,
+                    *#rt::as_array::<#nd>(lower, "lower bounds"),
+                    *#rt::as_array::<#nd>(upper, "upper bounds"),
+                )
+            }
+            fn design_matrix(&self, state: &[f64], a: &mut [f64]) -> bool {
+                #x_binding
+                #decided_into_x
+                ::core::assert_eq!(a.len(), #nx * #nu, "design-matrix slice has the wrong length");
+                for (row, out) in #name::input_matrix(&self.model, &x).iter().zip(a.chunks_mut(#nu)) {
+                    out.copy_from_slice(row);
+                }
+                true
+            }
+            fn step(&mut self, input: &#rt::StepInput<'_>, command: &mut [f64]) -> #rt::Result<(), #rt::StepError> {
+                let state = #rt::as_array::<#nx>(input.state, "state");
+                let now = #rt::as_array::<#nt>(input.reference.now, "reference");
+                let next = #rt::as_array::<#nt>(#second_input, "reference (next or rate)");
+                #accel_input
+                let measured: [#rt::Option<f64>; #nu] = ::core::array::from_fn(|j| input.measured_inputs.get(j).copied().flatten());
+                let u = #ctrl::step_measured(self, state, now, next, #accel_arg &measured)?;
+                command.copy_from_slice(&u);
+                #rt::Result::Ok(())
+            }
+        }
     }
 }

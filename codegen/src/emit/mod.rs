@@ -16,11 +16,13 @@ use quote::{format_ident, quote};
 use std::collections::HashMap;
 
 mod controller;
+mod integral;
 mod model;
 mod step;
 use controller::emit_controller;
+use integral::integral_parts;
 pub(crate) use model::emit_model;
-use step::{integral_parts, second_reference, step_body};
+use step::{integral_field, second_reference, step_body};
 
 /// Emits expressions of one arena into `let` statements and inline expressions.
 pub(crate) struct ExprEmitter<'a> {

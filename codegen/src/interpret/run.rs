@@ -14,7 +14,6 @@ impl<S: Scalar> Interpreter<S> {
         self.vals[code.local_var[l.0 as usize] as usize]
     }
 
-    #[allow(clippy::too_many_lines)]
     pub(super) fn run(
         &mut self,
         code: &Code,
@@ -27,142 +26,22 @@ impl<S: Scalar> Interpreter<S> {
         self.clamping = false;
         for (s, seg) in p.stmts.iter().zip(&code.segs) {
             match &s.kind {
-                StmtKind::ReadState(ls) => {
-                    assert_eq!(state.len(), ls.len(), "state slice has the wrong length");
-                    for ((&l, &v), &name) in ls.iter().zip(state).zip(&code.states) {
-                        if !v.is_finite() {
-                            return Err(StepError::NonFinite {
-                                what: "state",
-                                name,
-                                value: v.re(),
-                            });
-                        }
-                        self.set(code, l, v);
-                    }
-                }
+                StmtKind::ReadState(ls) => self.read_state(code, ls, state)?,
                 StmtKind::ReadReferences {
                     now: ln,
                     next: lx,
                     accel: la,
                     rates,
-                } => {
-                    assert_eq!(now.len(), ln.len(), "reference slice has the wrong length");
-                    assert_eq!(next.len(), lx.len(), "reference slice has the wrong length");
-                    assert_eq!(
-                        accel.len(),
-                        la.len(),
-                        "this design reads {} reference accelerations (step_with_accel)",
-                        la.len()
-                    );
-                    let names = &code.tracked_names;
-                    for ((&l, &v), &name) in la.iter().zip(accel).zip(names) {
-                        if !v.is_finite() {
-                            return Err(StepError::NonFinite {
-                                what: "reference acceleration",
-                                name,
-                                value: v.re(),
-                            });
-                        }
-                        self.set(code, l, v);
-                    }
-                    let second = if *rates {
-                        "reference rate"
-                    } else {
-                        "reference (next)"
-                    };
-                    for (ls, vs, what) in [(ln, now, "reference"), (lx, next, second)] {
-                        for ((&l, &v), &name) in ls.iter().zip(vs).zip(names) {
-                            if !v.is_finite() {
-                                return Err(StepError::NonFinite {
-                                    what,
-                                    name,
-                                    value: v.re(),
-                                });
-                            }
-                            self.set(code, l, v);
-                        }
-                    }
-                }
-                StmtKind::ReadAhead(samples) => {
-                    let nt = code.tracked_names.len();
-                    assert_eq!(
-                        ahead.len(),
-                        samples.len() * nt,
-                        "this design reads {} reference samples ahead (step_ahead_into)",
-                        samples.len()
-                    );
-                    for (k, row) in samples.iter().enumerate() {
-                        for (i, &l) in row.iter().enumerate() {
-                            let v = ahead[k * nt + i];
-                            if !v.is_finite() {
-                                return Err(StepError::NonFinite {
-                                    what: "reference (ahead)",
-                                    name: code.tracked_names[i],
-                                    value: v.re(),
-                                });
-                            }
-                            self.set(code, l, v);
-                        }
-                    }
-                }
-                StmtKind::Recall {
-                    local,
-                    measured,
-                    entry,
-                    angle,
-                } => {
-                    let m = self.value(code, *measured);
-                    let v = if self.fifo_valid {
-                        let v = self.fifo[*entry];
-                        if *angle {
-                            rt::unwrap_near(v, m)
-                        } else {
-                            v
-                        }
-                    } else {
-                        m
-                    };
-                    self.set(code, *local, v);
-                }
+                } => self.read_references(code, (ln, lx, la), (now, next, accel), *rates)?,
+                StmtKind::ReadAhead(samples) => self.read_ahead(code, samples, ahead)?,
+                StmtKind::Recall { .. }
+                | StmtKind::PreviousReference { .. }
+                | StmtKind::ReferenceRate { .. }
+                | StmtKind::Extrapolate { .. } => self.remembered(code, &s.kind),
                 StmtKind::Period(l) => self.set(code, *l, self.period),
                 StmtKind::Param { local, param } => self.set(code, *local, self.params[*param]),
                 StmtKind::PresentInputs { locals, measured } => {
-                    for (j, &l) in locals.iter().enumerate() {
-                        let v = match measured_inputs.get(j).copied().flatten() {
-                            Some(v) if *measured => {
-                                if !v.is_finite() {
-                                    return Err(StepError::NonFinite {
-                                        what: "measured input",
-                                        name: code.inputs[j],
-                                        value: v.re(),
-                                    });
-                                }
-                                v
-                            }
-                            _ => self.prev_command[j],
-                        };
-                        self.set(code, l, v);
-                    }
-                }
-                StmtKind::ReferenceRate { local, now, slot } => {
-                    let z = self.value(code, *now);
-                    let angle = p.memory[*slot].angle;
-                    let r = rt::backward_rate(z, self.history[*slot].last(), self.period, angle);
-                    self.set(code, *local, r);
-                }
-                StmtKind::PreviousReference {
-                    local,
-                    measured,
-                    slot,
-                    angle,
-                } => {
-                    let m = self.value(code, *measured);
-                    let v = match self.history[*slot].last() {
-                        Some(v) if *angle => rt::unwrap_near(v, m),
-                        Some(v) => v,
-                        None => m,
-                    };
-                    self.set(code, *local, v);
+                    self.present_inputs(code, locals, *measured, measured_inputs)?
                 }
                 StmtKind::BoundBlock {
                     unknowns, slots, ..
@@ -174,26 +53,8 @@ impl<S: Scalar> Interpreter<S> {
                     );
                     self.set(code, *local, v);
                 }
-                StmtKind::IntegralGain { local, pos, order } => {
-                    let q = p.integral_order;
-                    self.set(code, *local, self.integral_gains[pos * q + order - 1]);
-                }
-                StmtKind::Integrate {
-                    local, slot, lower, ..
-                } => {
-                    tape.eval(seg, &self.vals, &mut self.regs);
-                    let e = tape.root(seg, 0, &self.regs);
-                    let (window, limit) = (self.window, self.limit);
-                    let below = lower.map_or(e, |l| self.integrator[l]);
-                    let u = rt::integrate_higher(
-                        self.integrator[*slot],
-                        below,
-                        e,
-                        self.period,
-                        S::from_f64(window),
-                        S::from_f64(limit),
-                    );
-                    self.set(code, *local, u);
+                StmtKind::IntegralGain { .. } | StmtKind::Integrate { .. } => {
+                    self.integral(code, seg, &s.kind)
                 }
                 StmtKind::Gain { local, state } => {
                     let k = p
@@ -215,105 +76,12 @@ impl<S: Scalar> Interpreter<S> {
                     fallback,
                     row,
                     ..
-                } => {
-                    let d = self.value(code, *den);
-                    // NaN fails the test too.
-                    let v = if d
-                        .re()
-                        .abs()
-                        .partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
-                        == Some(std::cmp::Ordering::Greater)
-                    {
-                        tape.eval(seg, &self.vals, &mut self.regs);
-                        tape.root(seg, 0, &self.regs) / d
-                    } else if code.program.no_solution == crate::model::NoSolution::Error
-                        || self.strict_pivots
-                    {
-                        return Err(StepError::Singular {
-                            row: code.row_names[*row],
-                        });
-                    } else {
-                        self.clamping = true;
-                        fallback.map_or(S::from_f64(0.0), |f| self.value(code, f))
-                    };
-                    self.set(code, *local, v);
-                }
-                StmtKind::PolarAngle {
-                    local,
-                    p1,
-                    p2,
-                    measured,
-                    slot,
-                } => {
-                    let get = |l: &Local| self.value(code, *l);
-                    let prev = self.history[*slot].last();
-                    let q = rt::polar_angle(get(p1), get(p2), get(measured), prev);
-                    self.set(code, *local, q);
-                }
-                StmtKind::ChordAngle {
-                    local,
-                    p1,
-                    p2,
-                    measured,
-                    slot,
-                } => {
-                    let get = |l: &Local| self.value(code, *l);
-                    let prev = self.history[*slot].last();
-                    let q = rt::chord_angle(get(p1), get(p2), get(measured), prev);
-                    self.set(code, *local, q);
-                }
-                StmtKind::ChordSpeed {
-                    local,
-                    p1,
-                    p2,
-                    measured,
-                    half_turn,
-                    row,
-                } => {
-                    let get = |l: &Local| self.value(code, *l);
-                    let v = rt::chord_speed(get(p1), get(p2), get(measured), get(half_turn))
-                        .ok_or(StepError::OutOfRange {
-                            row: code.row_names[*row],
-                        })?;
-                    self.set(code, *local, v);
-                }
-                StmtKind::RotationOffset {
-                    angle,
-                    magnitude,
-                    p1,
-                    p2,
-                    lateral,
-                    measured,
-                    slot,
-                } => {
-                    let get = |l: &Local| self.value(code, *l);
-                    let (q, s) = rt::rotation_offset(
-                        get(p1),
-                        get(p2),
-                        get(lateral),
-                        get(measured),
-                        self.history[*slot].last(),
-                    );
-                    self.set(code, *angle, q);
-                    self.set(code, *magnitude, s);
-                }
-                StmtKind::Invert {
-                    local,
-                    func,
-                    arg,
-                    measured,
-                    row,
-                } => {
-                    let y = self.value(code, *arg);
-                    let at = measured.map(|l| self.value(code, l));
-                    let (v, moved) = rt::invert_saturating(inverse(*func), y, at).ok_or(
-                        StepError::OutOfRange {
-                            row: code.row_names[*row],
-                        },
-                    )?;
-                    self.clamping |= moved;
-                    self.set(code, *local, v);
-                }
+                } => self.divide(code, seg, *local, *den, *fallback, *row)?,
+                StmtKind::PolarAngle { .. }
+                | StmtKind::ChordAngle { .. }
+                | StmtKind::ChordSpeed { .. }
+                | StmtKind::RotationOffset { .. }
+                | StmtKind::Invert { .. } => self.geometry(code, &s.kind)?,
                 StmtKind::Newton {
                     unknowns,
                     start,
@@ -323,74 +91,406 @@ impl<S: Scalar> Interpreter<S> {
                 } => self.newton(code, seg, unknowns, start, *offset, *row)?,
                 StmtKind::SingularBlock {
                     det, unknowns, row, ..
-                } => {
-                    let d = self.value(code, *det).re();
-                    // NaN fails the test too.
-                    if d.abs().partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
-                        != Some(std::cmp::Ordering::Greater)
-                    {
-                        if code.program.no_solution == crate::model::NoSolution::Error
-                            || self.strict_pivots
-                        {
-                            return Err(StepError::Singular {
-                                row: code.row_names[*row],
-                            });
-                        }
-                        self.clamping = true;
-                        self.least_squares(code, seg, unknowns, *row)?;
-                    }
-                }
+                } => self.singular_block(code, seg, *det, unknowns, *row)?,
                 StmtKind::LeastSquares { unknowns, row, .. } => {
                     self.least_squares(code, seg, unknowns, *row)?;
                 }
-                StmtKind::Extrapolate { local, now, slot } => {
-                    let z = self.value(code, *now);
-                    let angle = p.memory[*slot].angle;
-                    let v = self.history[*slot].extrapolate(z, self.extrapolation, angle);
-                    self.set(code, *local, v);
-                }
-                StmtKind::Command(us) => {
-                    for (j, &l) in us.iter().enumerate() {
-                        let v = self.value(code, l);
-                        if !v.is_finite() {
-                            return Err(StepError::NonFiniteCommand {
-                                input: code.inputs[j],
-                            });
-                        }
-                        self.command[j] = v;
-                    }
-                }
-                StmtKind::Remember => {
-                    for (i, slot) in p.memory.iter().enumerate() {
-                        let (now, next) = (self.value(code, slot.now), self.value(code, slot.next));
-                        self.history[i].push(now);
-                        self.last_now[i] = now;
-                        self.last_next[i] = next;
-                    }
-                    for (pos, &u) in p.integrators.iter().enumerate() {
-                        self.integrator[pos] = self.value(code, u);
-                    }
-                    if !p.integrators.is_empty() {
-                        self.last_state.copy_from_slice(state);
-                        self.last_command.copy_from_slice(&self.command);
-                        self.applied_pending = true;
-                    }
-                    if p.remembers_command() {
-                        self.prev_command.copy_from_slice(&self.command);
-                    }
-                    for &(i, u) in &code.warm_slots {
-                        self.warm[i] = self.value(code, u).re();
-                    }
-                    for (k, e) in p.fifo.iter().enumerate() {
-                        self.fifo[k] = self.value(code, e.source);
-                    }
-                    self.fifo_valid |= !p.fifo.is_empty();
-                    self.warm_valid |= !code.warm_slots.is_empty();
-                    self.clamped = self.clamping;
-                }
+                StmtKind::Command(us) => self.command(code, us)?,
+                StmtKind::Remember => self.remember(code, state),
             }
         }
         Ok(())
+    }
+
+    /// The geometric statements and the saturating inverses: one call of the runtime function each.
+    fn geometry(&mut self, code: &Code, kind: &StmtKind) -> Result<(), StepError> {
+        match kind {
+            StmtKind::PolarAngle {
+                local,
+                p1,
+                p2,
+                measured,
+                slot,
+            } => {
+                let get = |l: &Local| self.value(code, *l);
+                let prev = self.history[*slot].last();
+                let q = rt::polar_angle(get(p1), get(p2), get(measured), prev);
+                self.set(code, *local, q);
+            }
+            StmtKind::ChordAngle {
+                local,
+                p1,
+                p2,
+                measured,
+                slot,
+            } => {
+                let get = |l: &Local| self.value(code, *l);
+                let prev = self.history[*slot].last();
+                let q = rt::chord_angle(get(p1), get(p2), get(measured), prev);
+                self.set(code, *local, q);
+            }
+            StmtKind::ChordSpeed {
+                local,
+                p1,
+                p2,
+                measured,
+                half_turn,
+                row,
+            } => {
+                let get = |l: &Local| self.value(code, *l);
+                let v = rt::chord_speed(get(p1), get(p2), get(measured), get(half_turn)).ok_or(
+                    StepError::OutOfRange {
+                        row: code.row_names[*row],
+                    },
+                )?;
+                self.set(code, *local, v);
+            }
+            StmtKind::RotationOffset {
+                angle,
+                magnitude,
+                p1,
+                p2,
+                lateral,
+                measured,
+                slot,
+            } => {
+                let get = |l: &Local| self.value(code, *l);
+                let (q, s) = rt::rotation_offset(
+                    get(p1),
+                    get(p2),
+                    get(lateral),
+                    get(measured),
+                    self.history[*slot].last(),
+                );
+                self.set(code, *angle, q);
+                self.set(code, *magnitude, s);
+            }
+            StmtKind::Invert {
+                local,
+                func,
+                arg,
+                measured,
+                row,
+            } => {
+                let y = self.value(code, *arg);
+                let at = measured.map(|l| self.value(code, l));
+                let (v, moved) =
+                    rt::invert_saturating(inverse(*func), y, at).ok_or(StepError::OutOfRange {
+                        row: code.row_names[*row],
+                    })?;
+                self.clamping |= moved;
+                self.set(code, *local, v);
+            }
+            _ => unreachable!("not a statement of this group"),
+        }
+        Ok(())
+    }
+
+    /// The statements that read what earlier steps remembered.
+    fn remembered(&mut self, code: &Code, kind: &StmtKind) {
+        let p = &code.program;
+        match kind {
+            StmtKind::Recall {
+                local,
+                measured,
+                entry,
+                angle,
+            } => {
+                let m = self.value(code, *measured);
+                let v = if self.fifo_valid {
+                    let v = self.fifo[*entry];
+                    if *angle {
+                        rt::unwrap_near(v, m)
+                    } else {
+                        v
+                    }
+                } else {
+                    m
+                };
+                self.set(code, *local, v);
+            }
+            StmtKind::ReferenceRate { local, now, slot } => {
+                let z = self.value(code, *now);
+                let angle = p.memory[*slot].angle;
+                let r = rt::backward_rate(z, self.history[*slot].last(), self.period, angle);
+                self.set(code, *local, r);
+            }
+            StmtKind::PreviousReference {
+                local,
+                measured,
+                slot,
+                angle,
+            } => {
+                let m = self.value(code, *measured);
+                let v = match self.history[*slot].last() {
+                    Some(v) if *angle => rt::unwrap_near(v, m),
+                    Some(v) => v,
+                    None => m,
+                };
+                self.set(code, *local, v);
+            }
+            StmtKind::Extrapolate { local, now, slot } => {
+                let z = self.value(code, *now);
+                let angle = p.memory[*slot].angle;
+                let v = self.history[*slot].extrapolate(z, self.extrapolation, angle);
+                self.set(code, *local, v);
+            }
+            _ => unreachable!("not a statement of this group"),
+        }
+    }
+
+    /// The integral action's gains and integrators.
+    fn integral(&mut self, code: &Code, seg: &Seg, kind: &StmtKind) {
+        let p = &code.program;
+        let tape = &code.tape;
+        match kind {
+            StmtKind::IntegralGain { local, pos, order } => {
+                let q = p.integral_order;
+                self.set(code, *local, self.integral_gains[pos * q + order - 1]);
+            }
+            StmtKind::Integrate {
+                local, slot, lower, ..
+            } => {
+                tape.eval(seg, &self.vals, &mut self.regs);
+                let e = tape.root(seg, 0, &self.regs);
+                let (window, limit) = (self.window, self.limit);
+                let below = lower.map_or(e, |l| self.integrator[l]);
+                let u = rt::integrate_higher(
+                    self.integrator[*slot],
+                    below,
+                    e,
+                    self.period,
+                    S::from_f64(window),
+                    S::from_f64(limit),
+                );
+                self.set(code, *local, u);
+            }
+            _ => unreachable!("not a statement of this group"),
+        }
+    }
+
+    /// Reads the measured state ([`StmtKind::ReadState`]).
+    fn read_state(&mut self, code: &Code, ls: &[Local], state: &[S]) -> Result<(), StepError> {
+        assert_eq!(state.len(), ls.len(), "state slice has the wrong length");
+        for ((&l, &v), &name) in ls.iter().zip(state).zip(&code.states) {
+            if !v.is_finite() {
+                return Err(StepError::NonFinite {
+                    what: "state",
+                    name,
+                    value: v.re(),
+                });
+            }
+            self.set(code, l, v);
+        }
+        Ok(())
+    }
+
+    /// Reads the references now, next (or their rate) and their accelerations ([`StmtKind::ReadReferences`]).
+    fn read_references(
+        &mut self,
+        code: &Code,
+        (ln, lx, la): (&[Local], &[Local], &[Local]),
+        (now, next, accel): (&[S], &[S], &[S]),
+        rates: bool,
+    ) -> Result<(), StepError> {
+        assert_eq!(now.len(), ln.len(), "reference slice has the wrong length");
+        assert_eq!(next.len(), lx.len(), "reference slice has the wrong length");
+        assert_eq!(
+            accel.len(),
+            la.len(),
+            "this design reads {} reference accelerations (step_with_accel)",
+            la.len()
+        );
+        let names = &code.tracked_names;
+        for ((&l, &v), &name) in la.iter().zip(accel).zip(names) {
+            if !v.is_finite() {
+                return Err(StepError::NonFinite {
+                    what: "reference acceleration",
+                    name,
+                    value: v.re(),
+                });
+            }
+            self.set(code, l, v);
+        }
+        let second = if rates {
+            "reference rate"
+        } else {
+            "reference (next)"
+        };
+        for (ls, vs, what) in [(ln, now, "reference"), (lx, next, second)] {
+            for ((&l, &v), &name) in ls.iter().zip(vs).zip(names) {
+                if !v.is_finite() {
+                    return Err(StepError::NonFinite {
+                        what,
+                        name,
+                        value: v.re(),
+                    });
+                }
+                self.set(code, l, v);
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads the references further ahead ([`StmtKind::ReadAhead`]).
+    fn read_ahead(
+        &mut self,
+        code: &Code,
+        samples: &[Vec<Local>],
+        ahead: &[S],
+    ) -> Result<(), StepError> {
+        let nt = code.tracked_names.len();
+        assert_eq!(
+            ahead.len(),
+            samples.len() * nt,
+            "this design reads {} reference samples ahead (step_ahead_into)",
+            samples.len()
+        );
+        for (k, row) in samples.iter().enumerate() {
+            for (i, &l) in row.iter().enumerate() {
+                let v = ahead[k * nt + i];
+                if !v.is_finite() {
+                    return Err(StepError::NonFinite {
+                        what: "reference (ahead)",
+                        name: code.tracked_names[i],
+                        value: v.re(),
+                    });
+                }
+                self.set(code, l, v);
+            }
+        }
+        Ok(())
+    }
+
+    /// The present inputs: measured where the plant measures them, else the previous command ([`StmtKind::PresentInputs`]).
+    fn present_inputs(
+        &mut self,
+        code: &Code,
+        locals: &[Local],
+        measured: bool,
+        measured_inputs: &[Option<S>],
+    ) -> Result<(), StepError> {
+        for (j, &l) in locals.iter().enumerate() {
+            let v = match measured_inputs.get(j).copied().flatten() {
+                Some(v) if measured => {
+                    if !v.is_finite() {
+                        return Err(StepError::NonFinite {
+                            what: "measured input",
+                            name: code.inputs[j],
+                            value: v.re(),
+                        });
+                    }
+                    v
+                }
+                _ => self.prev_command[j],
+            };
+            self.set(code, l, v);
+        }
+        Ok(())
+    }
+
+    /// A closed-form quotient, guarded by its pivot ([`StmtKind::Divide`]).
+    fn divide(
+        &mut self,
+        code: &Code,
+        seg: &Seg,
+        local: Local,
+        den: Local,
+        fallback: Option<Local>,
+        row: usize,
+    ) -> Result<(), StepError> {
+        let tape = &code.tape;
+        let d = self.value(code, den);
+        // NaN fails the test too.
+        let v = if d
+            .re()
+            .abs()
+            .partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
+            == Some(std::cmp::Ordering::Greater)
+        {
+            tape.eval(seg, &self.vals, &mut self.regs);
+            tape.root(seg, 0, &self.regs) / d
+        } else if code.program.no_solution == crate::model::NoSolution::Error || self.strict_pivots
+        {
+            return Err(StepError::Singular {
+                row: code.row_names[row],
+            });
+        } else {
+            self.clamping = true;
+            fallback.map_or(S::from_f64(0.0), |f| self.value(code, f))
+        };
+        self.set(code, local, v);
+        Ok(())
+    }
+
+    /// A closed-form block's singular fallback ([`StmtKind::SingularBlock`]).
+    fn singular_block(
+        &mut self,
+        code: &Code,
+        seg: &Seg,
+        det: Local,
+        unknowns: &[Local],
+        row: usize,
+    ) -> Result<(), StepError> {
+        let d = self.value(code, det).re();
+        // NaN fails the test too.
+        if d.abs().partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
+            != Some(std::cmp::Ordering::Greater)
+        {
+            if code.program.no_solution == crate::model::NoSolution::Error || self.strict_pivots {
+                return Err(StepError::Singular {
+                    row: code.row_names[row],
+                });
+            }
+            self.clamping = true;
+            self.least_squares(code, seg, unknowns, row)?;
+        }
+        Ok(())
+    }
+
+    /// The command, each finite ([`StmtKind::Command`]).
+    fn command(&mut self, code: &Code, us: &[Local]) -> Result<(), StepError> {
+        for (j, &l) in us.iter().enumerate() {
+            let v = self.value(code, l);
+            if !v.is_finite() {
+                return Err(StepError::NonFiniteCommand {
+                    input: code.inputs[j],
+                });
+            }
+            self.command[j] = v;
+        }
+        Ok(())
+    }
+
+    /// What the next step needs ([`StmtKind::Remember`]).
+    fn remember(&mut self, code: &Code, state: &[S]) {
+        let p = &code.program;
+        for (i, slot) in p.memory.iter().enumerate() {
+            let (now, next) = (self.value(code, slot.now), self.value(code, slot.next));
+            self.history[i].push(now);
+            self.last_now[i] = now;
+            self.last_next[i] = next;
+        }
+        for (pos, &u) in p.integrators.iter().enumerate() {
+            self.integrator[pos] = self.value(code, u);
+        }
+        if !p.integrators.is_empty() {
+            self.last_state.copy_from_slice(state);
+            self.last_command.copy_from_slice(&self.command);
+            self.applied_pending = true;
+        }
+        if p.remembers_command() {
+            self.prev_command.copy_from_slice(&self.command);
+        }
+        for &(i, u) in &code.warm_slots {
+            self.warm[i] = self.value(code, u).re();
+        }
+        for (k, e) in p.fifo.iter().enumerate() {
+            self.fifo[k] = self.value(code, e.source);
+        }
+        self.fifo_valid |= !p.fifo.is_empty();
+        self.warm_valid |= !code.warm_slots.is_empty();
+        self.clamped = self.clamping;
     }
 
     /// The values of `A` (row-major) and `b` of a block segment, evaluated, as `f64`.
