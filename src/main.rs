@@ -16,6 +16,72 @@ struct Cli {
     command: Command,
 }
 
+/// `labc paper`'s options.
+#[derive(clap::Args)]
+struct PaperArgs {
+    /// The report folder.
+    #[arg(long, default_value = "target/paper")]
+    out: PathBuf,
+    /// Shorten every scenario to this many seconds (quick checks).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Gains per axis of the gain-stability map.
+    #[arg(long, default_value_t = 20)]
+    map_size: usize,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Perturbed runs of each scenario: the medians and 5–95 % ranges of the tables and the
+    /// claims come from them.
+    #[arg(long, default_value_t = 32)]
+    runs: usize,
+    /// Half-width of the perturbations (plant parameters ×[1 ± spread], initial position
+    /// ± spread m and heading ± spread rad, disturbance size and phase).
+    #[arg(long, default_value_t = 0.05)]
+    spread: f64,
+    /// The perturbations' seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Also write the results (`results.md`, the summary without its figures) to this file:
+    /// the repository's `docs/results.md`.
+    #[arg(long)]
+    results: Option<PathBuf>,
+}
+
+/// `labc tune`'s options.
+#[derive(clap::Args)]
+struct TuneArgs {
+    /// The scenario file (its plant, limits, disturbances and timing are used).
+    scenario: PathBuf,
+    /// The `[[controller]]` to tune, by name.
+    #[arg(long)]
+    controller: String,
+    /// At most this many candidate gains, at least 1 (each is one training run, plus its
+    /// `--robust` perturbed copies under the constrained objective).
+    #[arg(long, default_value_t = 150)]
+    budget: usize,
+    /// Write the file with the tuned gains here (default: the scenario file itself).
+    #[arg(long)]
+    write: Option<PathBuf>,
+    /// What to minimise: `constrained` (cost (45) over the gains that keep a LABC design's
+    /// ρ on its own model ≤ 0.97 and every controller's saturation ≤ 5 % and chatter index
+    /// ≤ 0.05 after settling) or `paper` (cost (45) alone).
+    #[arg(long, value_enum, default_value_t = labc::tune::Objective::Constrained)]
+    objective: labc::tune::Objective,
+    /// The seed of the draws tried when the file's gains do not meet the constraints.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Perturbed copies of the training run each candidate also runs on (plant parameters,
+    /// start, disturbances ±5 %): the cost is their mean with the nominal run's, and the
+    /// saturation and chatter constraints hold on each.
+    #[arg(long, default_value_t = labc::tune::DEFAULT_ROBUST)]
+    robust: usize,
+    /// Half-width of the perturbed copies' draws: plant parameters ×[1 ± spread], the start
+    /// ± spread m and rad, disturbance size and phase.
+    #[arg(long, default_value_t = labc::tune::ROBUST_SPREAD)]
+    robust_spread: f64,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Run a scenario file: simulate every controller it lists and write CSV traces and a summary.
@@ -35,67 +101,9 @@ enum Command {
         model: Option<String>,
     },
     /// Reproduce the paper's experiments on the realistic plants into a report folder.
-    Paper {
-        /// The report folder.
-        #[arg(long, default_value = "target/paper")]
-        out: PathBuf,
-        /// Shorten every scenario to this many seconds (quick checks).
-        #[arg(long)]
-        duration: Option<f64>,
-        /// Gains per axis of the gain-stability map.
-        #[arg(long, default_value_t = 20)]
-        map_size: usize,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-        /// Perturbed runs of each scenario: the medians and 5–95 % ranges of the tables and the
-        /// claims come from them.
-        #[arg(long, default_value_t = 32)]
-        runs: usize,
-        /// Half-width of the perturbations (plant parameters ×[1 ± spread], initial position
-        /// ± spread m and heading ± spread rad, disturbance size and phase).
-        #[arg(long, default_value_t = 0.05)]
-        spread: f64,
-        /// The perturbations' seed.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Also write the results (`results.md`, the summary without its figures) to this file:
-        /// the repository's `docs/results.md`.
-        #[arg(long)]
-        results: Option<PathBuf>,
-    },
+    Paper(PaperArgs),
     /// Tune one controller of a scenario file on a training circle, and write its gains back.
-    Tune {
-        /// The scenario file (its plant, limits, disturbances and timing are used).
-        scenario: PathBuf,
-        /// The `[[controller]]` to tune, by name.
-        #[arg(long)]
-        controller: String,
-        /// At most this many candidate gains, at least 1 (each is one training run, plus its
-        /// `--robust` perturbed copies under the constrained objective).
-        #[arg(long, default_value_t = 150)]
-        budget: usize,
-        /// Write the file with the tuned gains here (default: the scenario file itself).
-        #[arg(long)]
-        write: Option<PathBuf>,
-        /// What to minimise: `constrained` (cost (45) over the gains that keep a LABC design's
-        /// ρ on its own model ≤ 0.97 and every controller's saturation ≤ 5 % and chatter index
-        /// ≤ 0.05 after settling) or `paper` (cost (45) alone).
-        #[arg(long, value_enum, default_value_t = labc::tune::Objective::Constrained)]
-        objective: labc::tune::Objective,
-        /// The seed of the draws tried when the file's gains do not meet the constraints.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Perturbed copies of the training run each candidate also runs on (plant parameters,
-        /// start, disturbances ±5 %): the cost is their mean with the nominal run's, and the
-        /// saturation and chatter constraints hold on each.
-        #[arg(long, default_value_t = labc::tune::DEFAULT_ROBUST)]
-        robust: usize,
-        /// Half-width of the perturbed copies' draws: plant parameters ×[1 ± spread], the start
-        /// ± spread m and rad, disturbance size and phase.
-        #[arg(long, default_value_t = labc::tune::ROBUST_SPREAD)]
-        robust_spread: f64,
-    },
+    Tune(TuneArgs),
     /// Monte Carlo over plant parameters, initial pose and disturbance size, every controller.
     Sweep {
         /// The scenario file.
@@ -146,23 +154,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Check(opts) => match labc::check::check(&opts) {
-            Ok(r) => {
-                let code = print_out(&r.text());
-                if code != ExitCode::SUCCESS {
-                    return ExitCode::from(2);
-                }
-                if r.report.stable() {
-                    ExitCode::SUCCESS
-                } else {
-                    ExitCode::from(1)
-                }
-            }
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::from(2)
-            }
-        },
+        Command::Check(opts) => check(&opts),
         Command::Derive { file, model } => match derive(&file, model.as_deref()) {
             Ok(text) => print_out(&text),
             Err(e) => {
@@ -170,139 +162,15 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
-        Command::Paper {
-            out,
-            duration,
-            map_size,
-            quiet,
-            runs,
-            spread,
-            seed,
-            results,
-        } => {
-            let started = std::time::Instant::now();
-            let opts = labc::paper::PaperOptions {
-                out: out.clone(),
-                duration,
-                map_size,
-                progress: !quiet,
-                runs,
-                spread,
-                seed,
-                results,
-            };
-            match labc::paper::run(&opts) {
-                Ok(report) => print_out(&format!(
-                    "{}wrote {} ({:.1} s)\n",
-                    report.table,
-                    out.join("summary.md").display(),
-                    started.elapsed().as_secs_f64()
-                )),
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::FAILURE
-                }
-            }
-        }
-        Command::Tune {
-            scenario,
-            controller,
-            budget,
-            write,
-            objective,
-            seed,
-            robust,
-            robust_spread,
-        } => {
-            let bar = indicatif::ProgressBar::new(budget as u64);
-            if let Ok(style) =
-                indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} training runs")
-            {
-                bar.set_style(style);
-            }
-            let opts = labc::tune::TuneOptions {
-                budget,
-                objective,
-                seed,
-                robust,
-                robust_spread,
-                write: write.as_deref(),
-            };
-            let result = labc::tune::tune_with(&scenario, &controller, &opts, &|| bar.inc(1));
-            bar.finish_and_clear();
-            match result {
-                Ok(t) if t.infeasible.is_some() => {
-                    print_out(&format!(
-                        "{} ({}): not tuned after {} runs: no gain in its range meets the constraints: {}; its gains are unchanged; wrote the note into {}\n",
-                        t.controller,
-                        t.kind,
-                        t.evaluations,
-                        t.infeasible.as_deref().unwrap_or_default(),
-                        write.as_deref().unwrap_or(&scenario).display()
-                    ));
-                    ExitCode::from(1)
-                }
-                Ok(t) => {
-                    let mut values: Vec<String> =
-                        t.values.iter().map(|(k, v)| format!("{k} = {v}")).collect();
-                    if values.is_empty() {
-                        values.push("its gains as the file has them".into());
-                    }
-                    print_out(&format!(
-                        "{} ({}): {} after {} runs; training cost (45) {:.4} -> {:.4}; {}; wrote {}\n",
-                        t.controller,
-                        t.kind,
-                        values.join(", "),
-                        t.evaluations,
-                        t.cost.0,
-                        t.cost.1,
-                        t.after.describe(),
-                        write.as_deref().unwrap_or(&scenario).display()
-                    ))
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::FAILURE
-                }
-            }
-        }
+        Command::Paper(args) => paper(args),
+        Command::Tune(args) => tune(args),
         Command::Sweep {
             scenario,
             runs,
             spread,
             seed,
             out,
-        } => {
-            let opts = labc::sweep::SweepOptions {
-                runs,
-                spread,
-                seed,
-                duration: None,
-            };
-            let started = std::time::Instant::now();
-            let bar = indicatif::ProgressBar::new(runs as u64);
-            if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} draws")
-            {
-                bar.set_style(style);
-            }
-            let result = labc::sweep::sweep(&scenario, &opts, &|| bar.inc(1));
-            bar.finish_and_clear();
-            let stem = scenario
-                .file_stem()
-                .map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
-            let out = out.unwrap_or_else(|| PathBuf::from("target/sweep").join(&stem));
-            match result.and_then(|r| labc::sweep::write(&r, &opts, &out, &stem).map(|t| (t, r))) {
-                Ok((table, _)) => print_out(&format!(
-                    "{table}\nwrote {} ({:.1} s)\n",
-                    out.display(),
-                    started.elapsed().as_secs_f64()
-                )),
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::FAILURE
-                }
-            }
-        }
+        } => sweep(scenario, runs, spread, seed, out),
         Command::Emit {
             file,
             model,
@@ -321,39 +189,196 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Command::Run { scenario, out } => {
-            let result = Scenario::load(&scenario).and_then(|mut s| {
-                for w in s.warnings() {
-                    eprintln!("warning: {w}");
-                }
-                let out = out.unwrap_or_else(|| PathBuf::from("out").join(&s.name));
-                let results = s.run_and_write(&out)?;
-                Ok((out, results))
-            });
-            match result {
-                Ok((out, results)) => {
-                    let mut text = String::new();
-                    for r in &results {
-                        text.push_str(&format!(
-                            "{:<12} cost (45) = {:>10.4}   after settling = {:>8.4}   max error = {:.4} m\n",
-                            r.name, r.metrics.cost, r.metrics.cost_after_settle, r.metrics.max_error
-                        ));
-                        if r.metrics.clamped_fraction > 0.0 {
-                            text.push_str(&format!(
-                                "{:<12} took a closed form's least-squares best (an inverse's argument outside its range) on {:.1} % of the samples\n",
-                                "",
-                                100.0 * r.metrics.clamped_fraction
-                            ));
-                        }
-                    }
-                    text.push_str(&format!("wrote {}\n", out.display()));
-                    print_out(&text)
-                }
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    ExitCode::FAILURE
+        Command::Run { scenario, out } => run(scenario, out),
+    }
+}
+
+/// The closed-loop check of a design (`labc check`): exit 1 when unstable, 2 on an error.
+fn check(opts: &labc::check::CheckOptions) -> ExitCode {
+    match labc::check::check(opts) {
+        Ok(r) => {
+            let code = print_out(&r.text());
+            if code != ExitCode::SUCCESS {
+                return ExitCode::from(2);
+            }
+            if r.report.stable() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            }
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// The paper's experiments into the report folder (`labc paper`).
+fn paper(args: PaperArgs) -> ExitCode {
+    let PaperArgs {
+        out,
+        duration,
+        map_size,
+        quiet,
+        runs,
+        spread,
+        seed,
+        results,
+    } = args;
+    let started = std::time::Instant::now();
+    let opts = labc::paper::PaperOptions {
+        out: out.clone(),
+        duration,
+        map_size,
+        progress: !quiet,
+        runs,
+        spread,
+        seed,
+        results,
+    };
+    match labc::paper::run(&opts) {
+        Ok(report) => print_out(&format!(
+            "{}wrote {} ({:.1} s)\n",
+            report.table,
+            out.join("summary.md").display(),
+            started.elapsed().as_secs_f64()
+        )),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// One controller tuned and its gains written back (`labc tune`).
+fn tune(args: TuneArgs) -> ExitCode {
+    let TuneArgs {
+        scenario,
+        controller,
+        budget,
+        write,
+        objective,
+        seed,
+        robust,
+        robust_spread,
+    } = args;
+    let bar = indicatif::ProgressBar::new(budget as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} training runs")
+    {
+        bar.set_style(style);
+    }
+    let opts = labc::tune::TuneOptions {
+        budget,
+        objective,
+        seed,
+        robust,
+        robust_spread,
+        write: write.as_deref(),
+    };
+    let result = labc::tune::tune_with(&scenario, &controller, &opts, &|| bar.inc(1));
+    bar.finish_and_clear();
+    match result {
+        Ok(t) if t.infeasible.is_some() => {
+            print_out(&format!(
+                "{} ({}): not tuned after {} runs: no gain in its range meets the constraints: {}; its gains are unchanged; wrote the note into {}\n",
+                t.controller,
+                t.kind,
+                t.evaluations,
+                t.infeasible.as_deref().unwrap_or_default(),
+                write.as_deref().unwrap_or(&scenario).display()
+            ));
+            ExitCode::from(1)
+        }
+        Ok(t) => {
+            let mut values: Vec<String> =
+                t.values.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+            if values.is_empty() {
+                values.push("its gains as the file has them".into());
+            }
+            print_out(&format!(
+                "{} ({}): {} after {} runs; training cost (45) {:.4} -> {:.4}; {}; wrote {}\n",
+                t.controller,
+                t.kind,
+                values.join(", "),
+                t.evaluations,
+                t.cost.0,
+                t.cost.1,
+                t.after.describe(),
+                write.as_deref().unwrap_or(&scenario).display()
+            ))
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The Monte Carlo sweep of a scenario (`labc sweep`).
+fn sweep(scenario: PathBuf, runs: usize, spread: f64, seed: u64, out: Option<PathBuf>) -> ExitCode {
+    let opts = labc::sweep::SweepOptions {
+        runs,
+        spread,
+        seed,
+        duration: None,
+    };
+    let started = std::time::Instant::now();
+    let bar = indicatif::ProgressBar::new(runs as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} draws") {
+        bar.set_style(style);
+    }
+    let result = labc::sweep::sweep(&scenario, &opts, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let stem = scenario
+        .file_stem()
+        .map_or("scenario".into(), |s| s.to_string_lossy().into_owned());
+    let out = out.unwrap_or_else(|| PathBuf::from("target/sweep").join(&stem));
+    match result.and_then(|r| labc::sweep::write(&r, &opts, &out, &stem).map(|t| (t, r))) {
+        Ok((table, _)) => print_out(&format!(
+            "{table}\nwrote {} ({:.1} s)\n",
+            out.display(),
+            started.elapsed().as_secs_f64()
+        )),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// A scenario file run and written (`labc run`).
+fn run(scenario: PathBuf, out: Option<PathBuf>) -> ExitCode {
+    let result = Scenario::load(&scenario).and_then(|mut s| {
+        for w in s.warnings() {
+            eprintln!("warning: {w}");
+        }
+        let out = out.unwrap_or_else(|| PathBuf::from("out").join(&s.name));
+        let results = s.run_and_write(&out)?;
+        Ok((out, results))
+    });
+    match result {
+        Ok((out, results)) => {
+            let mut text = String::new();
+            for r in &results {
+                text.push_str(&format!(
+                    "{:<12} cost (45) = {:>10.4}   after settling = {:>8.4}   max error = {:.4} m\n",
+                    r.name, r.metrics.cost, r.metrics.cost_after_settle, r.metrics.max_error
+                ));
+                if r.metrics.clamped_fraction > 0.0 {
+                    text.push_str(&format!(
+                        "{:<12} took a closed form's least-squares best (an inverse's argument outside its range) on {:.1} % of the samples\n",
+                        "",
+                        100.0 * r.metrics.clamped_fraction
+                    ));
                 }
             }
+            text.push_str(&format!("wrote {}\n", out.display()));
+            print_out(&text)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
         }
     }
 }

@@ -1017,64 +1017,12 @@ pub fn tune_with(
     // The file's gains as they are.
     let before_cost = evaluate(None, &mut log);
     let before = log[0].clone();
-    // Where the search starts: the file's gains when they meet the constraints, else the best of
-    // a fifth of the budget in seeded draws (more, up to half the budget, until one meets them),
-    // else the first point Nelder–Mead finds by minimising how far a candidate is from them,
-    // from the nearest of the file's gains and the draws.
-    let mut from = start.clone();
-    let mut from_cost = before_cost;
-    let mut rng = Stream(opts.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x5eed);
-    let mut nearest = (start.clone(), log[0].shortfall());
-    if !from_cost.is_finite() {
-        let (few, most) = (opts.budget / 5, opts.budget.div_ceil(2));
-        while log.len() < most && (log.len() < few || !from_cost.is_finite()) {
-            let x: Vec<f64> = params.iter().map(|_| 0.5 * (rng.unit() + 1.0)).collect();
-            let cost = evaluate(Some(&values_of(&params, &x, labc, &groups)), &mut log);
-            let short = log.last().map_or(f64::INFINITY, Evaluation::shortfall);
-            if short < nearest.1 {
-                nearest = (x.clone(), short);
-            }
-            if cost < from_cost {
-                from = x;
-                from_cost = cost;
-            }
-        }
-    }
-    if !from_cost.is_finite() && log.len() < opts.budget {
-        let mut found: Option<(Vec<f64>, f64)> = None;
-        let left = opts.budget - log.len();
-        nelder_mead_until(
-            &mut |x| {
-                let cost = evaluate(Some(&values_of(&params, x, labc, &groups)), &mut log);
-                if cost.is_finite() && found.is_none() {
-                    found = Some((x.to_vec(), cost));
-                }
-                log.last().map_or(f64::INFINITY, Evaluation::shortfall)
-            },
-            &nearest.0,
-            left,
-            0.0,
-        );
-        if let Some((x, cost)) = found {
-            from = x;
-            from_cost = cost;
-        }
-    }
-    let (best, best_cost) = if from_cost.is_finite() && log.len() < opts.budget {
-        let left = opts.budget - log.len();
-        let (x, v) = nelder_mead(
-            &mut |x| evaluate(Some(&values_of(&params, x, labc, &groups)), &mut log),
-            &from,
-            left,
-        );
-        if v < from_cost {
-            (x, v)
-        } else {
-            (from, from_cost)
-        }
-    } else {
-        (from, from_cost)
-    };
+    let (best, best_cost) = search(
+        &mut |x, log| evaluate(Some(&values_of(&params, x, labc, &groups)), log),
+        &mut log,
+        (start.clone(), before_cost),
+        opts,
+    );
     let evaluations = log.len();
     let feasible = best_cost.is_finite();
     // The file's gains stay (as its text has them) unless the search found better ones.
@@ -1093,6 +1041,139 @@ pub fn tune_with(
     };
     let infeasible = (!feasible).then(|| infeasibility(&log, labc));
     let table = controller_table(&mut doc, name).expect("found above");
+    let note = tune_note(name, opts, labc, infeasible.as_deref(), (&before, &after));
+    if !keep {
+        apply(table, &values, labc);
+    }
+    set_note(table, &note);
+    write_back(&doc, path, opts.write, (bom, crlf))?;
+    Ok(Tuned {
+        controller: name.to_string(),
+        kind,
+        objective: opts.objective,
+        values,
+        cost: (before.cost, after.cost),
+        before,
+        after,
+        evaluations,
+        infeasible,
+    })
+}
+
+/// Puts `note` above the controller's `name` key, in place of an earlier tuner's note.
+fn set_note(table: &mut Table, note: &str) {
+    if let Some(mut key) = table.key_mut("name") {
+        let decor = key.leaf_decor_mut();
+        let prefix = decor
+            .prefix()
+            .and_then(|p| p.as_str())
+            .unwrap_or("")
+            .lines()
+            .filter(|l| {
+                let l = l.trim_start();
+                !l.starts_with("# Gains tuned by") && !l.starts_with("# Not tuned:")
+            })
+            .map(|l| format!("{l}\n"))
+            .collect::<String>();
+        decor.set_prefix(format!("{prefix}{note}"));
+    }
+}
+
+/// Writes the tuned document into the scenario file (its links, mode and owner stay) or into
+/// `write`, with the file's byte-order mark and line ends.
+fn write_back(
+    doc: &DocumentMut,
+    path: &Path,
+    write: Option<&Path>,
+    (bom, crlf): (&str, bool),
+) -> Result<(), String> {
+    let mut out = doc.to_string();
+    if crlf {
+        out = out.replace("\r\n", "\n").replace('\n', "\r\n");
+    }
+    let out = format!("{bom}{out}");
+    match write {
+        // Into the scenario file itself: its links, mode and owner stay.
+        None => labc_core::csv_io::rewrite(path, out.as_bytes()).map_err(|e| e.0),
+        Some(target) => labc_core::csv_io::write_atomic(target, out.as_bytes()).map_err(|e| e.0),
+    }
+}
+
+/// The search: from the file's gains (`start`, with its cost) when they meet the constraints,
+/// else from draws or the first feasible point a shortfall minimisation finds, then
+/// Nelder–Mead with what is left of the budget. `cost_at` runs one evaluation and logs it.
+fn search(
+    cost_at: &mut dyn FnMut(&[f64], &mut Vec<Evaluation>) -> f64,
+    log: &mut Vec<Evaluation>,
+    start: (Vec<f64>, f64),
+    opts: &TuneOptions,
+) -> (Vec<f64>, f64) {
+    // Where the search starts: the file's gains when they meet the constraints, else the best of
+    // a fifth of the budget in seeded draws (more, up to half the budget, until one meets them),
+    // else the first point Nelder–Mead finds by minimising how far a candidate is from them,
+    // from the nearest of the file's gains and the draws.
+    let (mut from, mut from_cost) = (start.0.clone(), start.1);
+    let mut rng = Stream(opts.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x5eed);
+    let mut nearest = (start.0, log[0].shortfall());
+    if !from_cost.is_finite() {
+        let (few, most) = (opts.budget / 5, opts.budget.div_ceil(2));
+        while log.len() < most && (log.len() < few || !from_cost.is_finite()) {
+            let x: Vec<f64> = (0..nearest.0.len())
+                .map(|_| 0.5 * (rng.unit() + 1.0))
+                .collect();
+            let cost = cost_at(&x, log);
+            let short = log.last().map_or(f64::INFINITY, Evaluation::shortfall);
+            if short < nearest.1 {
+                nearest = (x.clone(), short);
+            }
+            if cost < from_cost {
+                from = x;
+                from_cost = cost;
+            }
+        }
+    }
+    if !from_cost.is_finite() && log.len() < opts.budget {
+        let mut found: Option<(Vec<f64>, f64)> = None;
+        let left = opts.budget - log.len();
+        nelder_mead_until(
+            &mut |x| {
+                let cost = cost_at(x, log);
+                if cost.is_finite() && found.is_none() {
+                    found = Some((x.to_vec(), cost));
+                }
+                log.last().map_or(f64::INFINITY, Evaluation::shortfall)
+            },
+            &nearest.0,
+            left,
+            0.0,
+        );
+        if let Some((x, cost)) = found {
+            from = x;
+            from_cost = cost;
+        }
+    }
+    if from_cost.is_finite() && log.len() < opts.budget {
+        let left = opts.budget - log.len();
+        let (x, v) = nelder_mead(&mut |x| cost_at(x, log), &from, left);
+        if v < from_cost {
+            (x, v)
+        } else {
+            (from, from_cost)
+        }
+    } else {
+        (from, from_cost)
+    }
+}
+
+/// The comment the tuner writes above the controller: the command, the training, the cost
+/// before and after and the constraints held, or why it found nothing.
+fn tune_note(
+    name: &str,
+    opts: &TuneOptions,
+    labc: bool,
+    infeasible: Option<&str>,
+    (before, after): (&Evaluation, &Evaluation),
+) -> String {
     let mut flags = opts.objective.flag().to_string();
     if opts.objective == Objective::Constrained && opts.robust != DEFAULT_ROBUST {
         flags += &format!(" --robust {}", opts.robust);
@@ -1127,7 +1208,7 @@ pub fn tune_with(
     } else {
         training
     };
-    let note = match (&infeasible, opts.objective) {
+    match (infeasible, opts.objective) {
         (Some(why), _) => format!(
             "# Not tuned: {command} found no gain in its range that meets the constraints ({constraints}, on the {training}): {why}. Its gains are the documented ones above.\n"
         ),
@@ -1143,46 +1224,5 @@ pub fn tune_with(
             after.cost,
             after.describe()
         ),
-    };
-    if !keep {
-        apply(table, &values, labc);
     }
-    if let Some(mut key) = table.key_mut("name") {
-        let decor = key.leaf_decor_mut();
-        let prefix = decor
-            .prefix()
-            .and_then(|p| p.as_str())
-            .unwrap_or("")
-            .lines()
-            .filter(|l| {
-                let l = l.trim_start();
-                !l.starts_with("# Gains tuned by") && !l.starts_with("# Not tuned:")
-            })
-            .map(|l| format!("{l}\n"))
-            .collect::<String>();
-        decor.set_prefix(format!("{prefix}{note}"));
-    }
-    let mut out = doc.to_string();
-    if crlf {
-        out = out.replace("\r\n", "\n").replace('\n', "\r\n");
-    }
-    let out = format!("{bom}{out}");
-    match opts.write {
-        // Into the scenario file itself: its links, mode and owner stay.
-        None => labc_core::csv_io::rewrite(path, out.as_bytes()).map_err(|e| e.0)?,
-        Some(target) => {
-            labc_core::csv_io::write_atomic(target, out.as_bytes()).map_err(|e| e.0)?;
-        }
-    }
-    Ok(Tuned {
-        controller: name.to_string(),
-        kind,
-        objective: opts.objective,
-        values,
-        cost: (before.cost, after.cost),
-        before,
-        after,
-        evaluations,
-        infeasible,
-    })
 }

@@ -468,7 +468,7 @@ impl AnalysisError {
                 rows(rs),
                 unknowns.len(),
                 unk(unknowns),
-                labc_core::solve::MAX_LEAST_SQUARES
+                labc_core::portable::MAX_BLOCK_UNKNOWNS
             ),
             AnalysisError::Singular {
                 level,
@@ -952,7 +952,7 @@ impl Derivation<'_> {
             | AnalysisError::TooFewUnknowns { unknowns, .. } => unknowns.clone(),
             _ => return None,
         };
-        let max = labc_core::solve::MAX_LEAST_SQUARES;
+        let max = labc_core::portable::MAX_BLOCK_UNKNOWNS;
         if unknowns.is_empty() || rows.len() > max || unknowns.len() > max {
             return None;
         }

@@ -88,6 +88,57 @@ pub(crate) fn separate(model: &Model) -> Option<InputChange> {
     }
     let nu = model.inputs.len();
     let pos = |j: usize| deps.iter().position(|&d| d == j);
+    let (forward, back) = separating_matrices(&mut arena, (i, &deps), &cs, s, nu, (one, zero));
+    // Rows where every dependent column is its multiple reach only `w_i`, by `g_i`.
+    let n = model.states.len();
+    let shortcut: Vec<Option<Vec<NodeId>>> = (0..n)
+        .map(|r| {
+            let related = deps.iter().enumerate().all(|(l, &j)| {
+                let scaled = arena.mul(cs[l], model.g[r][i]);
+                same_function(&arena, model.g[r][j], scaled)
+            });
+            related.then(|| {
+                (0..nu)
+                    .map(|k| {
+                        if k == i {
+                            model.g[r][i]
+                        } else if pos(k).is_some() {
+                            zero
+                        } else {
+                            model.g[r][k]
+                        }
+                    })
+                    .collect()
+            })
+        })
+        .collect();
+    let (names, notes, lines) =
+        separating_text(model, &arena, (i, &deps), &cs, tracked, &appearing);
+    Some(assemble(
+        model,
+        arena,
+        Spec {
+            forward,
+            back,
+            names,
+            notes,
+            shortcut,
+            lines,
+        },
+    ))
+}
+
+/// The change of inputs that separates the column `i` from its multiples `deps` (`c_l` times
+/// it): `forward[k][j]` (w = forward · u) and `back[j][k]` (u = back · w), `s = 1 + Σ c_l²`.
+fn separating_matrices(
+    arena: &mut Arena,
+    (i, deps): (usize, &[usize]),
+    cs: &[NodeId],
+    s: NodeId,
+    nu: usize,
+    (one, zero): (NodeId, NodeId),
+) -> (Vec<Vec<NodeId>>, Vec<Vec<NodeId>>) {
+    let pos = |j: usize| deps.iter().position(|&d| d == j);
     // forward[k][j] and back[j][k] over all declared positions first.
     let mut forward = vec![vec![zero; nu]; nu];
     let mut back = vec![vec![zero; nu]; nu];
@@ -129,34 +180,25 @@ pub(crate) fn separate(model: &Model) -> Option<InputChange> {
             row[j] = one;
         }
         for e in row.iter_mut() {
-            if let Some(v) = constant_value(&arena, *e) {
+            if let Some(v) = constant_value(arena, *e) {
                 *e = arena.constant(v);
             }
         }
     }
-    // Rows where every dependent column is its multiple reach only `w_i`, by `g_i`.
-    let n = model.states.len();
-    let shortcut: Vec<Option<Vec<NodeId>>> = (0..n)
-        .map(|r| {
-            let related = deps.iter().enumerate().all(|(l, &j)| {
-                let scaled = arena.mul(cs[l], model.g[r][i]);
-                same_function(&arena, model.g[r][j], scaled)
-            });
-            related.then(|| {
-                (0..nu)
-                    .map(|k| {
-                        if k == i {
-                            model.g[r][i]
-                        } else if pos(k).is_some() {
-                            zero
-                        } else {
-                            model.g[r][k]
-                        }
-                    })
-                    .collect()
-            })
-        })
-        .collect();
+    (forward, back)
+}
+
+/// The combined inputs' names and notes, and the lines that explain the change.
+fn separating_text(
+    model: &Model,
+    arena: &Arena,
+    (i, deps): (usize, &[usize]),
+    cs: &[NodeId],
+    tracked: &[usize],
+    appearing: &[usize],
+) -> (Vec<String>, Vec<Option<String>>, Vec<String>) {
+    let nu = model.inputs.len();
+    let pos = |j: usize| deps.iter().position(|&d| d == j);
     let all_one = cs.iter().all(|&c| arena.as_const(c) == Some(1.0));
     let names: Vec<String> = (0..nu)
         .map(|k| {
@@ -217,18 +259,7 @@ pub(crate) fn separate(model: &Model) -> Option<InputChange> {
         ),
         "derived in combined inputs, so that the sacrificed states supply the missing rank:".into(),
     ];
-    Some(assemble(
-        model,
-        arena,
-        Spec {
-            forward,
-            back,
-            names,
-            notes,
-            shortcut,
-            lines,
-        },
-    ))
+    (names, notes, lines)
 }
 
 /// A change of input coordinates, before it is applied to the model.
@@ -443,78 +474,12 @@ pub(crate) fn by_directions(model: &Model) -> Option<InputChange> {
     }
     let mut arena = model.arena.clone();
     let (zero, one) = (arena.constant(0.0), arena.constant(1.0));
-    let moving: Vec<VarId> = model
-        .state_vars
-        .iter()
-        .chain(&model.input_vars)
-        .copied()
-        .collect();
+    let RowDirections {
+        dirs,
+        first_row,
+        row_dir,
+    } = row_directions(&mut arena, model, (zero, one))?;
     let n = model.states.len();
-    // Per distinct direction: its representative (as the first row with it writes it) and that
-    // representative normalised to 1 at its first nonzero entry (for comparisons).
-    let mut dirs: Vec<Vec<NodeId>> = Vec::new();
-    let mut normalised: Vec<Vec<NodeId>> = Vec::new();
-    let mut first_row: Vec<usize> = Vec::new();
-    // Per row: its direction and the multiplier `a_r(x)` with `g_r = a_r d`.
-    let mut row_dir: Vec<Option<(usize, NodeId)>> = Vec::new();
-    for r in 0..n {
-        let nz: Vec<usize> = (0..nu)
-            .filter(|&j| arena.as_const(model.g[r][j]) != Some(0.0))
-            .collect();
-        let Some(&j0) = nz.first() else {
-            row_dir.push(None);
-            continue;
-        };
-        let mut unit = vec![zero; nu];
-        unit[j0] = one;
-        for &j in &nz[1..] {
-            let c = ratio(&mut arena, model.g[r][j], model.g[r][j0]);
-            if arena.depends_on_any(c, &|v| moving.contains(&v)) {
-                return None;
-            }
-            let scaled = arena.mul(c, model.g[r][j0]);
-            if !same_function(&arena, model.g[r][j], scaled) {
-                return None;
-            }
-            unit[j] = match constant_value(&arena, c) {
-                Some(v) => arena.constant(v),
-                None => c,
-            };
-        }
-        // The row as written: constant coefficients times one common factor, when it is so.
-        let split: Vec<(f64, NodeId)> = nz
-            .iter()
-            .map(|&j| split_constant(&mut arena, model.g[r][j]))
-            .collect();
-        let written = split.iter().all(|(_, rest)| *rest == split[0].1).then(|| {
-            let mut d = vec![zero; nu];
-            for (&j, &(c, _)) in nz.iter().zip(&split) {
-                d[j] = arena.constant(c);
-            }
-            (d, split[0].1)
-        });
-        match normalised
-            .iter()
-            .position(|e| (0..nu).all(|j| same_function(&arena, e[j], unit[j])))
-        {
-            Some(i) => {
-                // g_r = (g_r[j0] / d_i[j0]) d_i.
-                let a = arena.div(model.g[r][j0], dirs[i][j0]);
-                row_dir.push(Some((i, a)));
-            }
-            None => {
-                // A single input stays itself; a mix is kept as the row writes it.
-                let (d, a) = match written {
-                    Some(w) if nz.len() > 1 => w,
-                    _ => (unit.clone(), model.g[r][j0]),
-                };
-                dirs.push(d);
-                normalised.push(unit);
-                first_row.push(r);
-                row_dir.push(Some((dirs.len() - 1, a)));
-            }
-        }
-    }
     if dirs.len() != nu {
         return None;
     }
@@ -597,6 +562,104 @@ pub(crate) fn by_directions(model: &Model) -> Option<InputChange> {
             lines,
         },
     ))
+}
+
+/// The distinct directions the rows of `g` reach the inputs through.
+struct RowDirections {
+    /// Each direction's representative, as the first row with it writes it.
+    dirs: Vec<Vec<NodeId>>,
+    /// The first row of each direction.
+    first_row: Vec<usize>,
+    /// Per row: its direction and the multiplier `a_r(x)` with `g_r = a_r d` (`None` for a row
+    /// no input reaches).
+    row_dir: Vec<Option<(usize, NodeId)>>,
+}
+
+/// Each row's direction in input space, `None` when a row's entries are not one fixed
+/// combination times a common factor.
+fn row_directions(
+    arena: &mut Arena,
+    model: &Model,
+    (zero, one): (NodeId, NodeId),
+) -> Option<RowDirections> {
+    let nu = model.inputs.len();
+    let moving: Vec<VarId> = model
+        .state_vars
+        .iter()
+        .chain(&model.input_vars)
+        .copied()
+        .collect();
+    let n = model.states.len();
+    // Per distinct direction: its representative (as the first row with it writes it) and that
+    // representative normalised to 1 at its first nonzero entry (for comparisons).
+    let mut dirs: Vec<Vec<NodeId>> = Vec::new();
+    let mut normalised: Vec<Vec<NodeId>> = Vec::new();
+    let mut first_row: Vec<usize> = Vec::new();
+    // Per row: its direction and the multiplier `a_r(x)` with `g_r = a_r d`.
+    let mut row_dir: Vec<Option<(usize, NodeId)>> = Vec::new();
+    for r in 0..n {
+        let nz: Vec<usize> = (0..nu)
+            .filter(|&j| arena.as_const(model.g[r][j]) != Some(0.0))
+            .collect();
+        let Some(&j0) = nz.first() else {
+            row_dir.push(None);
+            continue;
+        };
+        let mut unit = vec![zero; nu];
+        unit[j0] = one;
+        for &j in &nz[1..] {
+            let c = ratio(arena, model.g[r][j], model.g[r][j0]);
+            if arena.depends_on_any(c, &|v| moving.contains(&v)) {
+                return None;
+            }
+            let scaled = arena.mul(c, model.g[r][j0]);
+            if !same_function(arena, model.g[r][j], scaled) {
+                return None;
+            }
+            unit[j] = match constant_value(arena, c) {
+                Some(v) => arena.constant(v),
+                None => c,
+            };
+        }
+        // The row as written: constant coefficients times one common factor, when it is so.
+        let split: Vec<(f64, NodeId)> = nz
+            .iter()
+            .map(|&j| split_constant(arena, model.g[r][j]))
+            .collect();
+        let written = split.iter().all(|(_, rest)| *rest == split[0].1).then(|| {
+            let mut d = vec![zero; nu];
+            for (&j, &(c, _)) in nz.iter().zip(&split) {
+                d[j] = arena.constant(c);
+            }
+            (d, split[0].1)
+        });
+        match normalised
+            .iter()
+            .position(|e| (0..nu).all(|j| same_function(arena, e[j], unit[j])))
+        {
+            Some(i) => {
+                // g_r = (g_r[j0] / d_i[j0]) d_i.
+                let a = arena.div(model.g[r][j0], dirs[i][j0]);
+                row_dir.push(Some((i, a)));
+            }
+            None => {
+                // A single input stays itself; a mix is kept as the row writes it.
+                let (d, a) = match written {
+                    Some(w) if nz.len() > 1 => w,
+                    _ => (unit.clone(), model.g[r][j0]),
+                };
+                dirs.push(d);
+                normalised.push(unit);
+                first_row.push(r);
+                row_dir.push(Some((dirs.len() - 1, a)));
+            }
+        }
+    }
+    Some(RowDirections {
+        dirs,
+        first_row,
+        row_dir,
+    })
 }
 
 /// The inverse of a 2×2 or 3×3 matrix of expressions by its adjugate, each entry a constant

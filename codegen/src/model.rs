@@ -312,29 +312,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             ),
         ));
     }
-    let (states, inputs) = match (states, inputs) {
-        (Some((sspan, states)), Some((ispan, inputs))) => {
-            if states.is_empty() {
-                errors.push(syn::Error::new(sspan, "a model needs at least one state"));
-            }
-            if inputs.is_empty() {
-                errors.push(syn::Error::new(ispan, "a model needs at least one input"));
-            }
-            (states, inputs)
-        }
-        (states, inputs) => {
-            if states.is_none() {
-                errors.push(syn::Error::new(call_site, "missing section `states { … }`"));
-            }
-            if inputs.is_none() {
-                errors.push(syn::Error::new(call_site, "missing section `inputs { … }`"));
-            }
-            (
-                states.map(|s| s.1).unwrap_or_default(),
-                inputs.map(|s| s.1).unwrap_or_default(),
-            )
-        }
-    };
+    let (states, inputs) = states_and_inputs(states, inputs, call_site, &mut errors);
     let params = params.unwrap_or_default();
 
     let mut declare =
@@ -391,7 +369,87 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
         cascade,
         passes,
     };
-    let design = match tracked {
+    let design = check_design(
+        tracked,
+        [sacrificed, internal, decided],
+        &settings,
+        (&states, inputs.len()),
+        &lookup,
+        &mut errors,
+    );
+
+    let input_limits = check_limits(
+        limits.map(|(_, l)| l).unwrap_or_default(),
+        &inputs,
+        &mut errors,
+    );
+    errors.finish(())?;
+    let rhs: Vec<NodeId> = rhs.into_iter().map(|r| r.expect("checked above")).collect();
+    let (f, g) = split_affine(&mut arena, &rhs, &input_vars);
+    Ok(Model {
+        attrs,
+        vis,
+        name,
+        arena,
+        states,
+        inputs,
+        params,
+        state_vars,
+        input_vars,
+        param_vars,
+        rhs,
+        f,
+        g,
+        design,
+        row_spans,
+        krate,
+        input_limits,
+    })
+}
+
+/// The `states` and `inputs` lists, each required and nonempty.
+fn states_and_inputs(
+    states: Option<(Span, Vec<Ident>)>,
+    inputs: Option<(Span, Vec<Ident>)>,
+    call_site: Span,
+    errors: &mut Errors,
+) -> (Vec<Ident>, Vec<Ident>) {
+    match (states, inputs) {
+        (Some((sspan, states)), Some((ispan, inputs))) => {
+            if states.is_empty() {
+                errors.push(syn::Error::new(sspan, "a model needs at least one state"));
+            }
+            if inputs.is_empty() {
+                errors.push(syn::Error::new(ispan, "a model needs at least one input"));
+            }
+            (states, inputs)
+        }
+        (states, inputs) => {
+            if states.is_none() {
+                errors.push(syn::Error::new(call_site, "missing section `states { … }`"));
+            }
+            if inputs.is_none() {
+                errors.push(syn::Error::new(call_site, "missing section `inputs { … }`"));
+            }
+            (
+                states.map(|s| s.1).unwrap_or_default(),
+                inputs.map(|s| s.1).unwrap_or_default(),
+            )
+        }
+    }
+}
+
+/// The controller design: the roles of the states and the settings, checked; `None` (with an
+/// error on every design-only section or setting given) for a model without `tracked`.
+fn check_design(
+    tracked: Option<(Span, Vec<Ident>)>,
+    sections: [Section; 3],
+    settings: &Settings,
+    (states, n_inputs): (&[Ident], usize),
+    lookup: &HashMap<String, NameKind>,
+    errors: &mut Errors,
+) -> Option<DesignSpec> {
+    match tracked {
         None => {
             for setting in settings.all() {
                 errors.push(syn::Error::new(
@@ -399,11 +457,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                     format!("`{}` needs a controller design: add `tracked {{ … }}` and `sacrificed {{ … }}`", setting.key),
                 ));
             }
-            for (section, what) in [
-                (&sacrificed, "sacrificed"),
-                (&internal, "internal"),
-                (&decided, "decided"),
-            ] {
+            for (section, what) in sections.iter().zip(["sacrificed", "internal", "decided"]) {
                 if let Some((span, _)) = section {
                     errors.push(syn::Error::new(
                         *span,
@@ -414,17 +468,10 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             None
         }
         Some(tracked) => {
-            let roles = check_roles(
-                tracked,
-                [sacrificed, internal, decided],
-                &states,
-                inputs.len(),
-                &lookup,
-                &mut errors,
-            );
-            let (discretization, extrapolation, least_squares) = settings.check(&mut errors);
-            let solve = settings.solve(&mut errors);
-            let no_solution = settings.no_solution(&mut errors);
+            let roles = check_roles(tracked, sections, states, n_inputs, lookup, errors);
+            let (discretization, extrapolation, least_squares) = settings.check(errors);
+            let solve = settings.solve(errors);
+            let no_solution = settings.no_solution(errors);
             if discretization == Discretization::Continuous {
                 if let Some(s) = settings.integral.as_ref().filter(|s| s.value != "0") {
                     errors.push(syn::Error::new(
@@ -438,10 +485,10 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 .as_ref()
                 .and_then(|s| s.value.parse::<u32>().ok())
                 .unwrap_or(0);
-            let present_input = settings.present_input(&mut errors);
-            let reference_rates = settings.reference_rates(discretization, &mut errors);
-            let predictive = settings.cascade(discretization, &mut errors);
-            let passes = settings.passes(predictive.is_some(), &mut errors);
+            let present_input = settings.present_input(errors);
+            let reference_rates = settings.reference_rates(discretization, errors);
+            let predictive = settings.cascade(discretization, errors);
+            let passes = settings.passes(predictive.is_some(), errors);
             Some(DesignSpec {
                 predictive,
                 passes,
@@ -459,11 +506,18 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
                 extrapolation,
             })
         }
-    };
+    }
+}
 
-    // limits { input = value, … }: declared inputs, each once, positive and finite.
+/// `limits { input = value, … }`: declared inputs, each once, positive and finite; infinite
+/// where none is given.
+fn check_limits(
+    limits: Vec<(Ident, f64, Span)>,
+    inputs: &[Ident],
+    errors: &mut Errors,
+) -> Vec<f64> {
     let mut input_limits = vec![f64::INFINITY; inputs.len()];
-    for (n, v, span) in limits.map(|(_, l)| l).unwrap_or_default() {
+    for (n, v, span) in limits {
         match inputs.iter().position(|i| *i == n) {
             None => errors.push(syn::Error::new(
                 n.span(),
@@ -487,28 +541,7 @@ pub fn check(syntax: ModelSyntax) -> syn::Result<Model> {
             Some(j) => input_limits[j] = v,
         }
     }
-    errors.finish(())?;
-    let rhs: Vec<NodeId> = rhs.into_iter().map(|r| r.expect("checked above")).collect();
-    let (f, g) = split_affine(&mut arena, &rhs, &input_vars);
-    Ok(Model {
-        attrs,
-        vis,
-        name,
-        arena,
-        states,
-        inputs,
-        params,
-        state_vars,
-        input_vars,
-        param_vars,
-        rhs,
-        f,
-        g,
-        design,
-        row_spans,
-        krate,
-        input_limits,
-    })
+    input_limits
 }
 
 /// Lowers one `der(state) = …;` row per state into the arena: the right-hand sides and the rows'

@@ -165,7 +165,7 @@ fn linear_system(
     unknowns: &[Unknown],
 ) -> Option<Solution> {
     let n = rows.len();
-    if !(2..=labc_core::solve::MAX_LEAST_SQUARES).contains(&n) {
+    if !(2..=labc_core::portable::MAX_BLOCK_UNKNOWNS).contains(&n) {
         return None;
     }
     let vars: Vec<VarId> = unknowns.iter().map(|&u| ctx.var_of(u)).collect();

@@ -47,6 +47,7 @@ pub fn generate_source(source: &str) -> Result<String, SourceError> {
             RenderOptions {
                 notes: true,
                 standalone: false,
+                float: crate::Float::F64,
             },
         ));
     }

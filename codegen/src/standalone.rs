@@ -12,7 +12,7 @@
 
 use crate::emit::{emit_model, RenderOptions};
 use crate::{derive, find_models, located, Derived};
-use proc_macro2::{Group, Ident, Literal, TokenStream, TokenTree};
+use proc_macro2::{Ident, TokenStream, TokenTree};
 use quote::quote;
 use std::fmt;
 use std::path::Path;
@@ -202,11 +202,9 @@ fn emit_derived(d: &Derived, opts: EmitOptions) -> Result<Emitted, EmitError> {
         RenderOptions {
             notes: true,
             standalone: true,
+            float: opts.float,
         },
     );
-    if opts.float == Float::F32 {
-        items = to_f32(items);
-    }
     items.extend(runtime_module(opts));
     // Without the standard library the maths `core` lacks is the runtime's `Real` methods.
     let prelude = if opts.no_std {
@@ -360,10 +358,7 @@ fn runtime_module(opts: EmitOptions) -> TokenStream {
             ("solve", file_items(labc_core::PORTABLE_SOLVE_SOURCE, &[])),
         ],
     );
-    let mut solvers = file_items(include_str!("standalone_rt.rs"), &[]);
-    if opts.float == Float::F32 {
-        solvers = to_f32(solvers);
-    }
+    let solvers = file_items(include_str!("standalone_rt.rs"), &[]);
     quote! {
         /// The runtime the controller calls: angle helpers, the extrapolation of decided
         /// references (paper eq. (30)), the checks of gains and parameters, the integrators
@@ -444,59 +439,6 @@ fn libm_math() -> TokenStream {
     quote!(#m64 #m32)
 }
 
-/// Every `f64` of the tokens as `f32`: the type, the literal suffix (values below `f32`'s
-/// smallest normal number become it, so a guard against division by zero stays a guard). The
-/// controller's own items take it; the runtime is generic over its number type.
-pub(crate) fn to_f32(tokens: TokenStream) -> TokenStream {
-    let tokens: Vec<TokenTree> = tokens.into_iter().collect();
-    let mut out = Vec::with_capacity(tokens.len());
-    let mut i = 0;
-    while i < tokens.len() {
-        // `doc = "…"`: the text names the type too.
-        if let (TokenTree::Ident(id), Some(TokenTree::Punct(eq)), Some(TokenTree::Literal(l))) =
-            (&tokens[i], tokens.get(i + 1), tokens.get(i + 2))
-        {
-            if id == "doc" && eq.as_char() == '=' {
-                if let Ok(text) = syn::parse_str::<syn::LitStr>(&l.to_string()) {
-                    out.push(tokens[i].clone());
-                    out.push(tokens[i + 1].clone());
-                    let mut lit = Literal::string(&text.value().replace("f64", "f32"));
-                    lit.set_span(l.span());
-                    out.push(TokenTree::Literal(lit));
-                    i += 3;
-                    continue;
-                }
-            }
-        }
-        out.push(match &tokens[i] {
-            TokenTree::Ident(id) if id == "f64" => TokenTree::Ident(Ident::new("f32", id.span())),
-            TokenTree::Literal(l) => TokenTree::Literal(literal_f32(l)),
-            TokenTree::Group(g) => {
-                let mut ng = Group::new(g.delimiter(), to_f32(g.stream()));
-                ng.set_span(g.span());
-                TokenTree::Group(ng)
-            }
-            other => other.clone(),
-        });
-        i += 1;
-    }
-    out.into_iter().collect()
-}
-
-fn literal_f32(l: &Literal) -> Literal {
-    let text = l.to_string();
-    let Some(digits) = text.strip_suffix("f64") else {
-        return l.clone();
-    };
-    match digits.replace('_', "").parse::<f64>() {
-        Ok(v) if v != 0.0 && v.abs() < f64::from(f32::MIN_POSITIVE) => {
-            Literal::f32_suffixed(f32::MIN_POSITIVE.copysign(v as f32))
-        }
-        Ok(v) => Literal::f32_suffixed(v as f32),
-        Err(_) => l.clone(),
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -554,22 +496,6 @@ mod tests {
             LIBM_FUNCTIONS.len() + 1,
             "powi besides the table"
         );
-    }
-
-    #[test]
-    fn f32_rewrites_types_and_suffixes() {
-        let t: TokenStream =
-            "let x: f64 = 1e-300f64 + 0.5f64 * f64::INFINITY; const OTHER: f64 = 1e-9;"
-                .parse()
-                .unwrap();
-        let s = to_f32(t).to_string();
-        assert!(
-            s.contains("let x : f32 = 0.000000000000000000000000000000000000011754944f32"),
-            "{s}"
-        );
-        assert!(s.contains("0.5f32 * f32 :: INFINITY"), "{s}");
-        assert!(s.contains("const OTHER : f32 = 1e-9"), "{s}");
-        assert!(!s.contains("f64"), "{s}");
     }
 
     #[test]

@@ -1,13 +1,10 @@
 //! The part of a standalone controller's runtime that the labc runtime crate defines with its
-//! own error types: the step error, the pivot tolerance, and `Option`/`Result` under the names
+//! own error types: the step error and `Option`/`Result` under the names
 //! generated code uses. Written against `core` alone; `labc emit` copies it after the portable
 //! runtime (whose solvers the controller calls), with `f32` for `f64` where asked.
 
 pub use core::option::Option;
 pub use core::result::Result;
-
-/// Smallest magnitude a pivot (`a` of `a·s = b`, a determinant, `c` of a polar pair) may have.
-pub const PIVOT_EPS: f64 = 1e-12;
 
 /// Why a control step produced no command. The controller's memory is unchanged.
 #[derive(Clone, Debug, PartialEq)]

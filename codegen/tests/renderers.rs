@@ -107,7 +107,7 @@ fn source_and_explanation_show_the_same_statements() {
                 d.model.name
             );
             assert_eq!(
-                step.matches("PIVOT_EPS").count(),
+                step.matches("PIVOT_TOLERANCE").count(),
                 checks,
                 "{file}: {}",
                 d.model.name
@@ -146,8 +146,10 @@ fn a_parameter_pivot_is_guarded_in_every_rendering() {
     let step = step_body(&source, "Scaled");
     assert!(step.contains("let m0: f64 = self.model.g;"), "{step}");
     assert!(step.contains("let piv0: f64 = m0;"), "{step}");
+    // The formatter may break the guard over lines.
+    let flat = |s: &str| s.split_whitespace().collect::<Vec<_>>().join(" ");
     assert!(
-        step.contains("let p1q2: f64 = if piv0.abs() > ::labc::__private_v0::PIVOT_EPS {"),
+        flat(step).contains("let p1q2: f64 = if piv0.abs() > <f64 as ::labc::__private_v0::Real>::PIVOT_TOLERANCE {"),
         "{step}"
     );
     assert!(step.contains("clamped = true;"), "{step}");
@@ -166,7 +168,8 @@ fn a_parameter_pivot_is_guarded_in_every_rendering() {
     );
     let step = step_body(&generate_source(&strict).unwrap(), "Scaled").to_string();
     assert!(
-        step.contains("if !(piv0.abs() > ::labc::__private_v0::PIVOT_EPS) {"),
+        flat(&step)
+            .contains("if !(piv0.abs() > <f64 as ::labc::__private_v0::Real>::PIVOT_TOLERANCE) {"),
         "{step}"
     );
     assert!(step.contains("// level 1 · block 1 · polar pair"), "{step}");

@@ -67,7 +67,4 @@ pub mod __private_v0 {
             Err(_) => panic!("{what} slice has {} values, expected {N}", slice.len()),
         }
     }
-
-    /// Smallest magnitude a pivot (`a` of `a·s = b`, `c` of a polar pair) may have.
-    pub const PIVOT_EPS: f64 = 1e-12;
 }

@@ -228,85 +228,106 @@ pub(super) fn scenario_figures(
         ),
     )?;
     if !s.disturbances().is_empty() {
-        // One panel per target: the sum of its disturbances, in its own unit.
-        let mut targets: Vec<DisturbanceTarget> = Vec::new();
-        for d in s.disturbances() {
-            if !targets.contains(&d.target) {
-                targets.push(d.target);
-            }
-        }
-        let end = t.time.last().copied().unwrap_or(0.0) + s.period();
-        let panels: Vec<Panel> = targets
-            .iter()
-            .enumerate()
-            .map(|(k, &target)| {
-                let label = match target {
-                    DisturbanceTarget::Input(j) => {
-                        let n = t.plant_input_names.get(j).map_or("?", String::as_str);
-                        with_unit(&format!("δ{n}"), unit(n))
-                    }
-                    DisturbanceTarget::State(i) => {
-                        let n = t.state_names.get(i).map_or("?", String::as_str);
-                        with_unit(&format!("δ d{n}/dt"), rate_unit(n))
-                    }
-                };
-                let shapes: Vec<&DisturbanceShape> = s
-                    .disturbances()
-                    .iter()
-                    .filter(|d| d.target == target)
-                    .map(|d| &d.shape)
-                    .collect();
-                Panel {
-                    y_label: label.clone(),
-                    series: vec![Series {
-                        name: label,
-                        color: color(k),
-                        points: profile(&shapes, 0.0, end),
-                        dashed: false,
-                    }],
-                }
-            })
-            .collect();
-        figures::panels(
-            &dir.join("disturbance"),
-            &format!("{name}: disturbance profile"),
-            "t (s)",
-            &panels,
-        )?;
+        disturbance_figure(s, t, dir)?;
     }
     if name == "vessel" {
-        let heading = per_controller(results, |r| state_series(r, "psi"));
-        figures::lines(
-            &dir.join("heading"),
-            "vessel: heading ψ",
-            "t (s)",
-            "ψ (rad)",
-            &heading,
-        )?;
-        let panels: Vec<Panel> = t
-            .plant_input_names
-            .iter()
-            .enumerate()
-            .map(|(j, input)| Panel {
-                y_label: with_unit(&format!("applied {input}"), unit(input)),
-                series: per_controller(results, |r| {
-                    let t = &r.trace;
-                    Some(
-                        t.time
-                            .iter()
-                            .zip(&t.applied)
-                            .map(|(&time, u)| (time, u[j]))
-                            .collect(),
-                    )
-                }),
-            })
-            .collect();
-        figures::panels(
-            &dir.join("thrust"),
-            "vessel: applied surge force and yaw moment",
-            "t (s)",
-            &panels,
-        )?;
+        vessel_figures(results, t, dir)?;
     }
+    Ok(())
+}
+
+/// The disturbance profile: one panel per target, the sum of its disturbances in its unit.
+fn disturbance_figure(
+    s: &Scenario,
+    t: &labc_core::harness::Trace,
+    dir: &Path,
+) -> Result<(), String> {
+    let name = &s.name;
+    // One panel per target: the sum of its disturbances, in its own unit.
+    let mut targets: Vec<DisturbanceTarget> = Vec::new();
+    for d in s.disturbances() {
+        if !targets.contains(&d.target) {
+            targets.push(d.target);
+        }
+    }
+    let end = t.time.last().copied().unwrap_or(0.0) + s.period();
+    let panels: Vec<Panel> = targets
+        .iter()
+        .enumerate()
+        .map(|(k, &target)| {
+            let label = match target {
+                DisturbanceTarget::Input(j) => {
+                    let n = t.plant_input_names.get(j).map_or("?", String::as_str);
+                    with_unit(&format!("δ{n}"), unit(n))
+                }
+                DisturbanceTarget::State(i) => {
+                    let n = t.state_names.get(i).map_or("?", String::as_str);
+                    with_unit(&format!("δ d{n}/dt"), rate_unit(n))
+                }
+            };
+            let shapes: Vec<&DisturbanceShape> = s
+                .disturbances()
+                .iter()
+                .filter(|d| d.target == target)
+                .map(|d| &d.shape)
+                .collect();
+            Panel {
+                y_label: label.clone(),
+                series: vec![Series {
+                    name: label,
+                    color: color(k),
+                    points: profile(&shapes, 0.0, end),
+                    dashed: false,
+                }],
+            }
+        })
+        .collect();
+    figures::panels(
+        &dir.join("disturbance"),
+        &format!("{name}: disturbance profile"),
+        "t (s)",
+        &panels,
+    )?;
+    Ok(())
+}
+
+/// The vessel's heading and applied forces.
+fn vessel_figures(
+    results: &[RunResult],
+    t: &labc_core::harness::Trace,
+    dir: &Path,
+) -> Result<(), String> {
+    let heading = per_controller(results, |r| state_series(r, "psi"));
+    figures::lines(
+        &dir.join("heading"),
+        "vessel: heading ψ",
+        "t (s)",
+        "ψ (rad)",
+        &heading,
+    )?;
+    let panels: Vec<Panel> = t
+        .plant_input_names
+        .iter()
+        .enumerate()
+        .map(|(j, input)| Panel {
+            y_label: with_unit(&format!("applied {input}"), unit(input)),
+            series: per_controller(results, |r| {
+                let t = &r.trace;
+                Some(
+                    t.time
+                        .iter()
+                        .zip(&t.applied)
+                        .map(|(&time, u)| (time, u[j]))
+                        .collect(),
+                )
+            }),
+        })
+        .collect();
+    figures::panels(
+        &dir.join("thrust"),
+        "vessel: applied surge force and yaw moment",
+        "t (s)",
+        &panels,
+    )?;
     Ok(())
 }

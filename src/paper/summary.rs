@@ -268,76 +268,97 @@ pub(super) fn summary_md(
         writeln!(s, "- {}: {}", c.claim, c.evidence).expect("a String");
     }
     for sc in scenarios {
-        writeln!(s, "\n## {}\n", sc.name).expect("a String");
-        s.push_str(&scenario_table(sc));
-        let inputs = sc
-            .results
-            .first()
-            .map(|r| r.trace.plant_input_names.clone())
-            .unwrap_or_default();
-        let per_input: Vec<String> = sc
-            .perturbed
-            .iter()
-            .map(|p| {
-                let each: Vec<String> = inputs
-                    .iter()
-                    .enumerate()
-                    .map(|(j, n)| {
-                        let sp = p.spread(|m| m.saturated_inputs.get(j).copied().unwrap_or(0.0));
-                        format!("{n} {}", sp.show(100.0))
-                    })
-                    .collect();
-                format!("{} {}", p.name, each.join(", "))
-            })
-            .collect();
-        writeln!(
-            s,
-            "\nSaturated after settling, per input (%): {}.",
-            per_input.join("; ")
-        )
-        .expect("a String");
-        if let Some(c5) = sc.perturbed("C5") {
-            let key = |m: &Measures| m.cost;
-            let rel: Vec<String> = ["C6", "C7", "C8"]
+        s.push_str(&scenario_section(sc));
+    }
+    s.push_str(&gain_map_section(map));
+    s.push_str(&stability_section(scenarios));
+    write!(
+        s,
+        "\n## Stable uniform gains of the designs\n\nEvery gain of a design set to the same `k` (T = {REGION_PERIOD} s), the closed loop on the design's own model linearised about a straight line at {REGION_SPEED} m/s as above; the gains tried are 0, 0.01, …, 0.99 (0.2, 0.4, …, 20 1/s in continuous time). A design with no stable gain cannot be made stable by tuning its gains alone.\n\n{}",
+        regions_table(regions)
+    )
+    .expect("a String");
+    s
+}
+
+/// One scenario's section: its table, the saturation per input, C5 against the literature
+/// controllers and its figures.
+fn scenario_section(sc: &ScenarioRuns) -> String {
+    let mut s = String::new();
+    writeln!(s, "\n## {}\n", sc.name).expect("a String");
+    s.push_str(&scenario_table(sc));
+    let inputs = sc
+        .results
+        .first()
+        .map(|r| r.trace.plant_input_names.clone())
+        .unwrap_or_default();
+    let per_input: Vec<String> = sc
+        .perturbed
+        .iter()
+        .map(|p| {
+            let each: Vec<String> = inputs
                 .iter()
-                .filter_map(|n| sc.perturbed(n).map(|r| (n, r)))
-                .map(|(n, r)| {
-                    let (a, b) = (c5.spread(key), r.spread(key));
-                    let (sa, sb) = (c5.spread(|m| m.settled_cost), r.spread(|m| m.settled_cost));
-                    format!(
-                        "{n}: {:+.0} % total{}, {:+.0} % after settling{}",
-                        100.0 * (a.median - b.median) / b.median,
-                        tie_note(&a, &b),
-                        100.0 * (sa.median - sb.median) / sb.median,
-                        tie_note(&sa, &sb)
-                    )
+                .enumerate()
+                .map(|(j, n)| {
+                    let sp = p.spread(|m| m.saturated_inputs.get(j).copied().unwrap_or(0.0));
+                    format!("{n} {}", sp.show(100.0))
                 })
                 .collect();
-            if !rel.is_empty() {
-                writeln!(s, "\nC5's median cost relative to {}.", rel.join("; "))
-                    .expect("a String");
-            }
+            format!("{} {}", p.name, each.join(", "))
+        })
+        .collect();
+    writeln!(
+        s,
+        "\nSaturated after settling, per input (%): {}.",
+        per_input.join("; ")
+    )
+    .expect("a String");
+    if let Some(c5) = sc.perturbed("C5") {
+        let key = |m: &Measures| m.cost;
+        let rel: Vec<String> = ["C6", "C7", "C8"]
+            .iter()
+            .filter_map(|n| sc.perturbed(n).map(|r| (n, r)))
+            .map(|(n, r)| {
+                let (a, b) = (c5.spread(key), r.spread(key));
+                let (sa, sb) = (c5.spread(|m| m.settled_cost), r.spread(|m| m.settled_cost));
+                format!(
+                    "{n}: {:+.0} % total{}, {:+.0} % after settling{}",
+                    100.0 * (a.median - b.median) / b.median,
+                    tie_note(&a, &b),
+                    100.0 * (sa.median - sb.median) / sb.median,
+                    tie_note(&sa, &sb)
+                )
+            })
+            .collect();
+        if !rel.is_empty() {
+            writeln!(s, "\nC5's median cost relative to {}.", rel.join("; ")).expect("a String");
         }
-        let figs = if sc.name == "vessel" {
-            "path, error_x, error_y, cost, disturbance, heading, thrust"
-        } else if sc.name == "sine-disturbed" {
-            "trajectories, error_x, error_y, cost, disturbance"
-        } else {
-            "trajectories, error_x, error_y, cost"
-        };
-        writeln!(
-            s,
-            "\nFigures of the nominal run (`{}/`, SVG and PNG): {figs}.",
-            sc.name
-        )
-        .expect("a String");
-        let stem = if sc.name == "vessel" {
-            "path"
-        } else {
-            "trajectories"
-        };
-        writeln!(s, "\n![{}]({}/{stem}.png)", sc.name, sc.name).expect("a String");
     }
+    let figs = if sc.name == "vessel" {
+        "path, error_x, error_y, cost, disturbance, heading, thrust"
+    } else if sc.name == "sine-disturbed" {
+        "trajectories, error_x, error_y, cost, disturbance"
+    } else {
+        "trajectories, error_x, error_y, cost"
+    };
+    writeln!(
+        s,
+        "\nFigures of the nominal run (`{}/`, SVG and PNG): {figs}.",
+        sc.name
+    )
+    .expect("a String");
+    let stem = if sc.name == "vessel" {
+        "path"
+    } else {
+        "trajectories"
+    };
+    writeln!(s, "\n![{}]({}/{stem}.png)", sc.name, sc.name).expect("a String");
+    s
+}
+
+/// The gain-stability map's section.
+fn gain_map_section(map: &GainMap) -> String {
+    let mut s = String::new();
     s.push_str("\n## Gain-stability map of C2\n\n");
     let count = |g: &Vec<Vec<Option<GainRun>>>| {
         g.iter()
@@ -367,6 +388,12 @@ pub(super) fn summary_md(
         count(&map.realistic)
     )
     .expect("a String");
+    s
+}
+
+/// The stability of every LABC design on its own model.
+fn stability_section(scenarios: &[ScenarioRuns]) -> String {
+    let mut s = String::new();
     s.push_str("\n\n## Stability of the LABC designs on their own models\n\nEach LABC controller's closed loop on its own design model (the Euler map for an Euler design, the model's flow with the command held otherwise), at the scenario's gains, linearised about a straight line at the reference's initial speed (`labc check` gives the details). ρ is the spectral radius: below 1 a small error decays by about ρ per sample, above 1 it grows. For the Euler designs, ρ on the model's flow (`labc check --flow`) says how the design fares on the continuous plant its Euler map approximates. `labc tune` keeps both at or below 0.97; a design that no gain of its range brings there is reported infeasible in its scenario file and keeps documented gains.\n\n| scenario | controller | ρ | verdict | slowest mode in | ρ on the flow |\n|---|---|---:|---|---|---:|\n");
     for sc in scenarios {
         for (name, r) in &sc.stability {
@@ -383,12 +410,6 @@ pub(super) fn summary_md(
             .expect("a String");
         }
     }
-    write!(
-        s,
-        "\n## Stable uniform gains of the designs\n\nEvery gain of a design set to the same `k` (T = {REGION_PERIOD} s), the closed loop on the design's own model linearised about a straight line at {REGION_SPEED} m/s as above; the gains tried are 0, 0.01, …, 0.99 (0.2, 0.4, …, 20 1/s in continuous time). A design with no stable gain cannot be made stable by tuning its gains alone.\n\n{}",
-        regions_table(regions)
-    )
-    .expect("a String");
     s
 }
 

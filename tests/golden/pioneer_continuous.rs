@@ -301,7 +301,7 @@ impl PioneerContinuousController {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "state",
                     name: Self::STATE_NAMES[i],
-                    value: *v,
+                    value: labc_rt::Real::to_f64(*v),
                 });
             }
         }
@@ -312,14 +312,14 @@ impl PioneerContinuousController {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "reference",
                     name: Self::TRACKED_NAMES[i],
-                    value: reference_now[i],
+                    value: labc_rt::Real::to_f64(reference_now[i]),
                 });
             }
             if !reference_rate[i].is_finite() {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "reference rate",
                     name: Self::TRACKED_NAMES[i],
-                    value: reference_rate[i],
+                    value: labc_rt::Real::to_f64(reference_rate[i]),
                 });
             }
         }
@@ -1874,8 +1874,6 @@ pub mod labc_rt {
     }
     pub use core::option::Option;
     pub use core::result::Result;
-    /// Smallest magnitude a pivot (`a` of `a·s = b`, a determinant, `c` of a polar pair) may have.
-    pub const PIVOT_EPS: f64 = 1e-12;
     /// Why a control step produced no command. The controller's memory is unchanged.
     #[derive(Clone, Debug, PartialEq)]
     pub enum StepError {

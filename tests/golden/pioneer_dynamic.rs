@@ -408,7 +408,7 @@ impl PioneerDynamicController {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "state",
                     name: Self::STATE_NAMES[i],
-                    value: *v,
+                    value: labc_rt::Real::to_f64(*v),
                 });
             }
         }
@@ -419,14 +419,14 @@ impl PioneerDynamicController {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "reference",
                     name: Self::TRACKED_NAMES[i],
-                    value: reference_now[i],
+                    value: labc_rt::Real::to_f64(reference_now[i]),
                 });
             }
             if !reference_next[i].is_finite() {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "reference (next)",
                     name: Self::TRACKED_NAMES[i],
-                    value: reference_next[i],
+                    value: labc_rt::Real::to_f64(reference_next[i]),
                 });
             }
         }
@@ -502,7 +502,7 @@ impl PioneerDynamicController {
         };
         // level 2 · block 2 · linear in one unknown
         let piv3: f64 = (1f64 / m0);
-        let u0: f64 = if piv3.abs() > labc_rt::PIVOT_EPS {
+        let u0: f64 = if piv3.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((b3 - (((m2 / m0) * x4.powi(2i32)) - (x3 * (m3 / m0))))) / piv3
         } else {
             clamped = true;
@@ -514,7 +514,7 @@ impl PioneerDynamicController {
         let b4: f64 = (((ezn4 - (k4 * (ez4 - x4))) - x4) / dt);
         // level 3 · block 1 · linear in one unknown
         let piv4: f64 = (1f64 / m1);
-        let u1: f64 = if piv4.abs() > labc_rt::PIVOT_EPS {
+        let u1: f64 = if piv4.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((b4 - ((-(x4 * (x3 * (m4 / m1)))) - (x4 * (m5 / m1))))) / piv4
         } else {
             clamped = true;
@@ -2034,8 +2034,6 @@ pub mod labc_rt {
     }
     pub use core::option::Option;
     pub use core::result::Result;
-    /// Smallest magnitude a pivot (`a` of `a·s = b`, a determinant, `c` of a polar pair) may have.
-    pub const PIVOT_EPS: f64 = 1e-12;
     /// Why a control step produced no command. The controller's memory is unchanged.
     #[derive(Clone, Debug, PartialEq)]
     pub enum StepError {

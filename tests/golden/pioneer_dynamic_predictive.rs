@@ -420,7 +420,7 @@ impl PioneerDynamicPredictiveController {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "state",
                     name: Self::STATE_NAMES[i],
-                    value: *v,
+                    value: labc_rt::Real::to_f64(*v),
                 });
             }
         }
@@ -431,14 +431,14 @@ impl PioneerDynamicPredictiveController {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "reference",
                     name: Self::TRACKED_NAMES[i],
-                    value: reference_now[i],
+                    value: labc_rt::Real::to_f64(reference_now[i]),
                 });
             }
             if !reference_next[i].is_finite() {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "reference (next)",
                     name: Self::TRACKED_NAMES[i],
-                    value: reference_next[i],
+                    value: labc_rt::Real::to_f64(reference_next[i]),
                 });
             }
         }
@@ -475,7 +475,7 @@ impl PioneerDynamicPredictiveController {
                     return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                         what: "reference (ahead)",
                         name: Self::TRACKED_NAMES[i],
-                        value: reference_ahead[k][i],
+                        value: labc_rt::Real::to_f64(reference_ahead[k][i]),
                     });
                 }
             }
@@ -493,7 +493,7 @@ impl PioneerDynamicPredictiveController {
         // level 2 · block 2 · shared sub-expression
         let t0: f64 = (((m2 / m0) * x4.powi(2i32)) - ((m3 / m0) * x3));
         // level 2 · block 2 · linear in one unknown (solved at n+0, aiming at n+1)
-        let u0_s1: f64 = if piv3_s1.abs() > labc_rt::PIVOT_EPS {
+        let u0_s1: f64 = if piv3_s1.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((b3 - t0)) / piv3_s1
         } else {
             clamped = true;
@@ -566,7 +566,7 @@ impl PioneerDynamicPredictiveController {
         let b4: f64 = (((ez4 - (k4 * (ezm4_0 - x4))) - x4) / dt);
         // level 3 · block 1 · linear in one unknown (solved at n+0, aiming at n+1)
         let piv4_s4: f64 = (1f64 / m1);
-        let u1_s4: f64 = if piv4_s4.abs() > labc_rt::PIVOT_EPS {
+        let u1_s4: f64 = if piv4_s4.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((b4 - ((-(x4 * ((m4 / m1) * x3))) - ((m5 / m1) * x4)))) / piv4_s4
         } else {
             clamped = true;
@@ -2088,8 +2088,6 @@ pub mod labc_rt {
     }
     pub use core::option::Option;
     pub use core::result::Result;
-    /// Smallest magnitude a pivot (`a` of `a·s = b`, a determinant, `c` of a polar pair) may have.
-    pub const PIVOT_EPS: f64 = 1e-12;
     /// Why a control step produced no command. The controller's memory is unchanged.
     #[derive(Clone, Debug, PartialEq)]
     pub enum StepError {

@@ -418,7 +418,7 @@ impl VesselController {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "state",
                     name: Self::STATE_NAMES[i],
-                    value: *v,
+                    value: labc_rt::Real::to_f64(*v),
                 });
             }
         }
@@ -429,14 +429,14 @@ impl VesselController {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "reference",
                     name: Self::TRACKED_NAMES[i],
-                    value: reference_now[i],
+                    value: labc_rt::Real::to_f64(reference_now[i]),
                 });
             }
             if !reference_next[i].is_finite() {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "reference (next)",
                     name: Self::TRACKED_NAMES[i],
-                    value: reference_next[i],
+                    value: labc_rt::Real::to_f64(reference_next[i]),
                 });
             }
         }
@@ -516,7 +516,7 @@ impl VesselController {
         };
         // level 2 · block 2 · linear in one unknown
         let piv3: f64 = (1f64 / m0);
-        let u0: f64 = if piv3.abs() > labc_rt::PIVOT_EPS {
+        let u0: f64 = if piv3.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((b3 - (((x5 * (x4 * m1)) - (x3 * m3)) / m0))) / piv3
         } else {
             clamped = true;
@@ -528,7 +528,7 @@ impl VesselController {
         let b5: f64 = (((ezn5 - (k5 * (ez5 - x5))) - x5) / dt);
         // level 3 · block 1 · linear in one unknown
         let piv5: f64 = (1f64 / m2);
-        let u1: f64 = if piv5.abs() > labc_rt::PIVOT_EPS {
+        let u1: f64 = if piv5.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((b5 - (((x4 * (x3 * (m0 - m1))) - (x5 * m5)) / m2))) / piv5
         } else {
             clamped = true;
@@ -2048,8 +2048,6 @@ pub mod labc_rt {
     }
     pub use core::option::Option;
     pub use core::result::Result;
-    /// Smallest magnitude a pivot (`a` of `a·s = b`, a determinant, `c` of a polar pair) may have.
-    pub const PIVOT_EPS: f64 = 1e-12;
     /// Why a control step produced no command. The controller's memory is unchanged.
     #[derive(Clone, Debug, PartialEq)]
     pub enum StepError {

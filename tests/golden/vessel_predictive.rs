@@ -561,7 +561,7 @@ impl VesselPredictiveController {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "state",
                     name: Self::STATE_NAMES[i],
-                    value: *v,
+                    value: labc_rt::Real::to_f64(*v),
                 });
             }
         }
@@ -572,14 +572,14 @@ impl VesselPredictiveController {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "reference",
                     name: Self::TRACKED_NAMES[i],
-                    value: reference_now[i],
+                    value: labc_rt::Real::to_f64(reference_now[i]),
                 });
             }
             if !reference_next[i].is_finite() {
                 return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                     what: "reference (next)",
                     name: Self::TRACKED_NAMES[i],
-                    value: reference_next[i],
+                    value: labc_rt::Real::to_f64(reference_next[i]),
                 });
             }
         }
@@ -616,7 +616,7 @@ impl VesselPredictiveController {
                     return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                         what: "reference (ahead)",
                         name: Self::TRACKED_NAMES[i],
-                        value: reference_ahead[k][i],
+                        value: labc_rt::Real::to_f64(reference_ahead[k][i]),
                     });
                 }
             }
@@ -635,7 +635,7 @@ impl VesselPredictiveController {
         let t0: f64 = ((x5 * (m1 * x4)) - (m3 * x3));
         let t1: f64 = (-(t0 / m0));
         // level 2 · block 2 · linear in one unknown (solved at n+0, aiming at n+1)
-        let u0_s1: f64 = if piv3_s1.abs() > labc_rt::PIVOT_EPS {
+        let u0_s1: f64 = if piv3_s1.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((b3 + t1)) / piv3_s1
         } else {
             clamped = true;
@@ -680,7 +680,7 @@ impl VesselPredictiveController {
                     return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                         what: "measured input",
                         name: Self::INPUT_NAMES[0usize],
-                        value: v,
+                        value: labc_rt::Real::to_f64(v),
                     });
                 }
                 v
@@ -693,7 +693,7 @@ impl VesselPredictiveController {
                     return labc_rt::Result::Err(labc_rt::StepError::NonFinite {
                         what: "measured input",
                         name: Self::INPUT_NAMES[1usize],
-                        value: v,
+                        value: labc_rt::Real::to_f64(v),
                     });
                 }
                 v
@@ -759,7 +759,7 @@ impl VesselPredictiveController {
         // level 3 · block 1 · shared sub-expression
         let t9: f64 = (-(t6 / m2));
         // level 3 · block 1 · linear in one unknown (solved at n+0, aiming at n+1)
-        let u1_s4: f64 = if piv5_s4.abs() > labc_rt::PIVOT_EPS {
+        let u1_s4: f64 = if piv5_s4.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((b5 + t9)) / piv5_s4
         } else {
             clamped = true;
@@ -792,7 +792,7 @@ impl VesselPredictiveController {
         let b3: f64 = b3;
         // level 2 · block 2 · linear in one unknown (solved at n+0, aiming at n+1)
         let piv3_s5: f64 = piv3_s1;
-        let u0_s5: f64 = if piv3_s5.abs() > labc_rt::PIVOT_EPS {
+        let u0_s5: f64 = if piv3_s5.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((t1 + b3)) / piv3_s5
         } else {
             clamped = true;
@@ -869,7 +869,7 @@ impl VesselPredictiveController {
         let b5: f64 = (((ez5_s7 + t8) - x5) / dt);
         // level 3 · block 1 · linear in one unknown (solved at n+0, aiming at n+1)
         let piv5_s8: f64 = piv5_s4;
-        let u1_s8: f64 = if piv5_s8.abs() > labc_rt::PIVOT_EPS {
+        let u1_s8: f64 = if piv5_s8.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((t9 + b5)) / piv5_s8
         } else {
             clamped = true;
@@ -899,7 +899,7 @@ impl VesselPredictiveController {
         let b3: f64 = b3;
         // level 2 · block 2 · linear in one unknown (solved at n+0, aiming at n+1)
         let piv3_s9: f64 = piv3_s1;
-        let u0_s9: f64 = if piv3_s9.abs() > labc_rt::PIVOT_EPS {
+        let u0_s9: f64 = if piv3_s9.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((t1 + b3)) / piv3_s9
         } else {
             clamped = true;
@@ -975,7 +975,7 @@ impl VesselPredictiveController {
         let b5: f64 = (((ez5 + t8) - x5) / dt);
         // level 3 · block 1 · linear in one unknown (solved at n+0, aiming at n+1)
         let piv5_s12: f64 = piv5_s4;
-        let u1_s12: f64 = if piv5_s12.abs() > labc_rt::PIVOT_EPS {
+        let u1_s12: f64 = if piv5_s12.abs() > <f64 as labc_rt::Real>::PIVOT_TOLERANCE {
             ((t9 + b5)) / piv5_s12
         } else {
             clamped = true;
@@ -2498,8 +2498,6 @@ pub mod labc_rt {
     }
     pub use core::option::Option;
     pub use core::result::Result;
-    /// Smallest magnitude a pivot (`a` of `a·s = b`, a determinant, `c` of a polar pair) may have.
-    pub const PIVOT_EPS: f64 = 1e-12;
     /// Why a control step produced no command. The controller's memory is unchanged.
     #[derive(Clone, Debug, PartialEq)]
     pub enum StepError {

@@ -28,17 +28,20 @@ struct Ctl<'a> {
     decided_into_x: TokenStream,
     /// Whether `x` must be mutable for [`Self::decided_into_x`].
     x_mut: bool,
+    /// The number type.
+    fl: Ident,
 }
 
 impl<'a> Ctl<'a> {
     fn new(model: &'a Model, p: &'a Program, opts: RenderOptions) -> Self {
         let rt = runtime(model, opts);
+        let fl = float_ident(opts.float);
         let design = model.design.as_ref().expect("a program implies a design");
         let nt = design.tracked.len();
         let na = p.ahead();
         let (accel_param, accel_arg, accel_input) = if p.reads_accelerations() {
             (
-                quote!(reference_accel: &[f64; #nt],),
+                quote!(reference_accel: &[#fl; #nt],),
                 quote!(reference_accel,),
                 quote! {
                     let reference_accel = #rt::as_array::<#nt>(input.reference.accel, "reference acceleration");
@@ -46,10 +49,10 @@ impl<'a> Ctl<'a> {
             )
         } else if na > 0 {
             (
-                quote!(reference_ahead: &[[f64; #nt]; #na],),
+                quote!(reference_ahead: &[[#fl; #nt]; #na],),
                 quote!(reference_ahead,),
                 quote! {
-                    let reference_ahead: [[f64; #nt]; #na] = #rt::reference_ahead::<#nt, #na>(&input.reference, self.period);
+                    let reference_ahead: [[#fl; #nt]; #na] = #rt::reference_ahead::<#nt, #na>(&input.reference, self.period);
                     let reference_ahead = &reference_ahead;
                 },
             )
@@ -75,6 +78,7 @@ impl<'a> Ctl<'a> {
             accel_input,
             decided_into_x: quote!(#( x[#decided_idx] = self.last_now[#decided_slot]; )*),
             x_mut: !at_references.is_empty(),
+            fl,
             rt,
         }
     }
@@ -97,6 +101,7 @@ pub(super) fn emit_controller(
         nu,
         nt,
         nd,
+        fl,
         ..
     } = &c;
     let design = model.design.as_ref().expect("a program implies a design");
@@ -163,17 +168,17 @@ pub(super) fn emit_controller(
             }
 
             /// The sampling period `T`.
-            pub fn period(&self) -> f64 {
+            pub fn period(&self) -> #fl {
                 self.period
             }
 
             /// `z̄_ez,n` of the last successful step, in [`Self::SACRIFICED_NAMES`] order.
-            pub fn sacrificed_reference(&self) -> [f64; #nd] {
+            pub fn sacrificed_reference(&self) -> [#fl; #nd] {
                 self.last_now
             }
 
             /// The extrapolated `z̄_ez,n+1` of the last successful step (paper eq. (30)).
-            pub fn sacrificed_reference_next(&self) -> [f64; #nd] {
+            pub fn sacrificed_reference_next(&self) -> [#fl; #nd] {
                 self.last_next
             }
 
@@ -199,6 +204,7 @@ fn gains_type(c: &Ctl) -> TokenStream {
         p,
         ctrl,
         gains_ty,
+        fl,
         ..
     } = c;
     let vis = &model.vis;
@@ -229,7 +235,7 @@ fn gains_type(c: &Ctl) -> TokenStream {
         #[derive(Clone, Copy, Debug, PartialEq)]
         #[allow(non_snake_case)]
         #vis struct #gains_ty {
-            #( #[doc = #gain_docs] pub #gain_fields: f64, )*
+            #( #[doc = #gain_docs] pub #gain_fields: #fl, )*
         }
 
         impl #gains_ty {
@@ -237,17 +243,17 @@ fn gains_type(c: &Ctl) -> TokenStream {
             pub const NAMES: [&'static str; #ng] = [#(#gain_strs),*];
 
             /// The same gain `k` for every state.
-            pub const fn uniform(k: f64) -> Self {
+            pub const fn uniform(k: #fl) -> Self {
                 Self { #(#gain_fields: k),* }
             }
 
             /// The gains in [`Self::NAMES`] order.
-            pub const fn from_array(k: [f64; #ng]) -> Self {
+            pub const fn from_array(k: [#fl; #ng]) -> Self {
                 Self { #(#gain_fields: k[#gain_idx]),* }
             }
 
             /// The gains in [`Self::NAMES`] order.
-            pub const fn to_array(&self) -> [f64; #ng] {
+            pub const fn to_array(&self) -> [#fl; #ng] {
                 [#(self.#gain_fields),*]
             }
         }
@@ -265,6 +271,7 @@ fn controller_struct(c: &Ctl, plan: &Plan, integral_fields: TokenStream) -> Toke
         gains_ty,
         nu,
         nd,
+        fl,
         ..
     } = c;
     let vis = &model.vis;
@@ -305,19 +312,19 @@ fn controller_struct(c: &Ctl, plan: &Plan, integral_fields: TokenStream) -> Toke
         #vis struct #ctrl {
             model: #name,
             gains: #gains_ty,
-            period: f64,
+            period: #fl,
             extrapolation: #rt::Extrapolation,
-            history: [#rt::History<f64>; #nd],
-            last_now: [f64; #nd],
-            last_next: [f64; #nd],
-            warm: [f64; #nw],
+            history: [#rt::History<#fl>; #nd],
+            last_now: [#fl; #nd],
+            last_next: [#fl; #nd],
+            warm: [#fl; #nw],
             warm_valid: bool,
-            fifo: [f64; #nf],
+            fifo: [#fl; #nf],
             fifo_valid: bool,
-            prev_command: [f64; #nu],
+            prev_command: [#fl; #nu],
             clamped: bool,
-            reference_lower: [f64; #nd],
-            reference_upper: [f64; #nd],
+            reference_lower: [#fl; #nd],
+            reference_upper: [#fl; #nd],
             #integral_fields
         }
     }
@@ -333,6 +340,7 @@ fn constructor(c: &Ctl, integral_init: TokenStream) -> TokenStream {
         gains_ty,
         nu,
         nd,
+        fl,
         ..
     } = c;
     let (nw, nf) = (p.warm, p.fifo.len());
@@ -354,7 +362,7 @@ fn constructor(c: &Ctl, integral_init: TokenStream) -> TokenStream {
             pub fn new(
                 model: #name,
                 gains: #gains_ty,
-                period: f64,
+                period: #fl,
                 extrapolation: #rt::Extrapolation,
             ) -> #rt::Result<Self, #rt::DesignError> {
                 #( #check_gain(#gain_strs, gains.#gain_fields)?; )*
@@ -374,8 +382,8 @@ fn constructor(c: &Ctl, integral_init: TokenStream) -> TokenStream {
                     fifo_valid: false,
                     prev_command: [0.0; #nu],
                     clamped: false,
-                    reference_lower: [f64::NEG_INFINITY; #nd],
-                    reference_upper: [f64::INFINITY; #nd],
+                    reference_lower: [#fl::NEG_INFINITY; #nd],
+                    reference_upper: [#fl::INFINITY; #nd],
                     #integral_init
                 })
             }
@@ -398,6 +406,7 @@ fn limits_methods(c: &Ctl, opts: RenderOptions) -> TokenStream {
         accel_arg,
         decided_into_x,
         x_mut,
+        fl,
         ..
     } = c;
     let x_binding_array = if *x_mut {
@@ -419,11 +428,11 @@ fn limits_methods(c: &Ctl, opts: RenderOptions) -> TokenStream {
             /// As [`Self::step`].
             pub fn step_within_limits(
                 &mut self,
-                state: &[f64; #nx],
-                reference_now: &[f64; #nt],
-                #second: &[f64; #nt],
+                state: &[#fl; #nx],
+                reference_now: &[#fl; #nt],
+                #second: &[#fl; #nt],
                 #accel_param
-            ) -> #rt::Result<[f64; #nu], #rt::StepError> {
+            ) -> #rt::Result<[#fl; #nu], #rt::StepError> {
                 let u = self.step(state, reference_now, #second, #accel_arg)?;
                 let upper = #name::INPUT_LIMITS;
                 if u.iter().zip(&upper).all(|(v, hi)| v.abs() <= *hi) {
@@ -433,7 +442,7 @@ fn limits_methods(c: &Ctl, opts: RenderOptions) -> TokenStream {
                 #x_binding_array
                 #decided_into_x
                 let a = self.model.input_matrix(&x);
-                let b = a.map(|row| row.iter().zip(&u).map(|(g, v)| g * v).sum::<f64>());
+                let b = a.map(|row| row.iter().zip(&u).map(|(g, v)| g * v).sum::<#fl>());
                 #rt::Result::Ok(#rt::bounded_block::<_, #nx, #nu>(&a, &b, u, &lower, &upper))
             }
         }
@@ -462,7 +471,7 @@ fn limits_methods(c: &Ctl, opts: RenderOptions) -> TokenStream {
         };
         quote! {
             #[doc = #doc]
-            pub fn design_matrix(&self, state: &[f64; #nx]) -> [[f64; #nu]; #nx] {
+            pub fn design_matrix(&self, state: &[#fl; #nx]) -> [[#fl; #nu]; #nx] {
                 #x_binding_array
                 #decided_into_x
                 self.model.input_matrix(&x)
@@ -475,7 +484,7 @@ fn limits_methods(c: &Ctl, opts: RenderOptions) -> TokenStream {
 
 /// The reference bounds' setter, `reset` and `clamped`.
 fn settings_methods(c: &Ctl, integral_reset: TokenStream) -> TokenStream {
-    let Ctl { rt, nu, nd, .. } = c;
+    let Ctl { rt, nu, nd, fl, .. } = c;
     quote! {
             /// Bounds on the decided sacrificed references, in [`Self::SACRIFICED_NAMES`] order
             /// (`±∞` for none; all unbounded until set): each decided reference is kept within
@@ -488,7 +497,7 @@ fn settings_methods(c: &Ctl, integral_reset: TokenStream) -> TokenStream {
             ///
             /// # Errors
             /// `DesignError::InvalidReferenceBounds` for NaN or `lower > upper`.
-            pub fn set_reference_bounds(&mut self, lower: [f64; #nd], upper: [f64; #nd]) -> #rt::Result<(), #rt::DesignError> {
+            pub fn set_reference_bounds(&mut self, lower: [#fl; #nd], upper: [#fl; #nd]) -> #rt::Result<(), #rt::DesignError> {
                 for i in 0..#nd {
                     if lower[i].is_nan() || upper[i].is_nan() || lower[i] > upper[i] {
                         return #rt::Result::Err(#rt::DesignError::InvalidReferenceBounds {
@@ -529,7 +538,12 @@ fn settings_methods(c: &Ctl, integral_reset: TokenStream) -> TokenStream {
 /// inherent one (none when the design uses neither).
 fn applied_methods(c: &Ctl) -> (Option<TokenStream>, Option<TokenStream>) {
     let Ctl {
-        p, rt, ctrl, nu, ..
+        p,
+        rt,
+        ctrl,
+        nu,
+        fl,
+        ..
     } = c;
     let remembers = p.remembers_command();
     let has_integral = !p.integrators.is_empty();
@@ -567,13 +581,13 @@ fn applied_methods(c: &Ctl) -> (Option<TokenStream>, Option<TokenStream>) {
         }
         (
             Some(quote! {
-                fn applied(&mut self, applied: &[f64]) {
+                fn applied(&mut self, applied: &[#fl]) {
                     #ctrl::applied(self, #rt::as_array::<#nu>(applied, "applied command"))
                 }
             }),
             Some(quote! {
                 #[doc = #doc]
-                pub fn applied(&mut self, applied: &[f64; #nu]) {
+                pub fn applied(&mut self, applied: &[#fl; #nu]) {
                     #prev
                     #back
                 }
@@ -595,6 +609,7 @@ fn step_methods(c: &Ctl, body: Vec<TokenStream>) -> TokenStream {
         second,
         accel_param,
         accel_arg,
+        fl,
         ..
     } = c;
     let na = p.ahead();
@@ -614,11 +629,11 @@ fn step_methods(c: &Ctl, body: Vec<TokenStream>) -> TokenStream {
             /// controller's memory is then unchanged.
             pub fn step(
                 &mut self,
-                state: &[f64; #nx],
-                reference_now: &[f64; #nt],
-                #second: &[f64; #nt],
+                state: &[#fl; #nx],
+                reference_now: &[#fl; #nt],
+                #second: &[#fl; #nt],
                 #accel_param
-            ) -> #rt::Result<[f64; #nu], #rt::StepError> {
+            ) -> #rt::Result<[#fl; #nu], #rt::StepError> {
                 self.step_measured(state, reference_now, #second, #accel_arg &[#rt::Option::None; #nu])
             }
 
@@ -630,12 +645,12 @@ fn step_methods(c: &Ctl, body: Vec<TokenStream>) -> TokenStream {
             /// As [`Self::step`], and for a non-finite measured input.
             pub fn step_measured(
                 &mut self,
-                state: &[f64; #nx],
-                reference_now: &[f64; #nt],
-                #second: &[f64; #nt],
+                state: &[#fl; #nx],
+                reference_now: &[#fl; #nt],
+                #second: &[#fl; #nt],
                 #accel_param
-                measured_inputs: &[#rt::Option<f64>; #nu],
-            ) -> #rt::Result<[f64; #nu], #rt::StepError> {
+                measured_inputs: &[#rt::Option<#fl>; #nu],
+            ) -> #rt::Result<[#fl; #nu], #rt::StepError> {
                 #(#body)*
                 #rt::Result::Ok(command)
             }

@@ -32,6 +32,7 @@ pub(super) fn integral_parts(
     let design = model.design.as_ref().expect("a program implies a design");
     let nt = design.tracked.len();
     let ty = format_ident!("{}IntegralGains", model.name);
+    let fl = float_ident(opts.float);
     let q = p.integral_order;
     let ni = nt * q;
     let orders: Vec<Ident> = (1..=q).map(integral_field).collect();
@@ -39,13 +40,13 @@ pub(super) fn integral_parts(
     let nu = model.inputs.len();
     let fields = quote! {
         integral: #ty,
-        integrator: [f64; #ni],
-        last_state: [f64; #nx],
-        last_command: [f64; #nu],
+        integrator: [#fl; #ni],
+        last_state: [#fl; #nx],
+        last_command: [#fl; #nu],
         applied_pending: bool,
     };
     let init = quote! {
-        integral: #ty { #( #orders: [0.0; #nt], )* window: f64::INFINITY, limit: f64::INFINITY, back_calculation: 0.0 },
+        integral: #ty { #( #orders: [0.0; #nt], )* window: #fl::INFINITY, limit: #fl::INFINITY, back_calculation: 0.0 },
         integrator: [0.0; #ni],
         last_state: [0.0; #nx],
         last_command: [0.0; #nu],
@@ -57,7 +58,7 @@ pub(super) fn integral_parts(
     };
     IntegralParts {
         fields,
-        items: integral_gains_type(model, p, ctrl, &ty),
+        items: integral_gains_type(model, p, ctrl, (&ty, &fl)),
         init,
         reset,
         setter: integral_methods(model, p, &ty, opts),
@@ -65,7 +66,12 @@ pub(super) fn integral_parts(
 }
 
 /// The integral gains type: `K_1 … K_q` per tracked state and the anti-windup settings.
-fn integral_gains_type(model: &Model, p: &Program, ctrl: &Ident, ty: &Ident) -> TokenStream {
+fn integral_gains_type(
+    model: &Model,
+    p: &Program,
+    ctrl: &Ident,
+    (ty, fl): (&Ident, &Ident),
+) -> TokenStream {
     let design = model.design.as_ref().expect("a program implies a design");
     let nt = design.tracked.len();
     let vis = &model.vis;
@@ -93,22 +99,22 @@ fn integral_gains_type(model: &Model, p: &Program, ctrl: &Ident, ty: &Ident) -> 
         #[doc = #doc]
         #[derive(Clone, Copy, Debug, PartialEq)]
         #vis struct #ty {
-            #( #[doc = #order_docs] pub #orders: [f64; #nt], )*
+            #( #[doc = #order_docs] pub #orders: [#fl; #nt], )*
             /// The integrals only accumulate while `|e| ≤ window`.
-            pub window: f64,
+            pub window: #fl,
             /// `|U| ≤ limit`.
-            pub limit: f64,
+            pub limit: #fl,
             /// Back-calculation gain `β ∈ [0, 1]` (0: off): when the controller is told the
             /// command the actuators really applied, the first-order integral moves by `β` times
             /// the tracked displacement the difference cost, over `K_I`.
-            pub back_calculation: f64,
+            pub back_calculation: #fl,
         }
 
         impl #ty {
             /// The same first-order `K_I` for every tracked state (higher orders 0), integrating
             /// while `|e| ≤ window`, no clamp, full back-calculation (`β = 1`).
-            pub const fn uniform(ki: f64, window: f64) -> Self {
-                Self { ki: [ki; #nt], #( #higher: [0.0; #nt], )* window, limit: f64::INFINITY, back_calculation: 1.0 }
+            pub const fn uniform(ki: #fl, window: #fl) -> Self {
+                Self { ki: [ki; #nt], #( #higher: [0.0; #nt], )* window, limit: #fl::INFINITY, back_calculation: 1.0 }
             }
         }
     }
@@ -118,6 +124,7 @@ fn integral_gains_type(model: &Model, p: &Program, ctrl: &Ident, ty: &Ident) -> 
 /// getters.
 fn integral_methods(model: &Model, p: &Program, ty: &Ident, opts: RenderOptions) -> TokenStream {
     let rt = runtime(model, opts);
+    let fl = float_ident(opts.float);
     let design = model.design.as_ref().expect("a program implies a design");
     let nt = design.tracked.len();
     let nu = model.inputs.len();
@@ -172,7 +179,7 @@ fn integral_methods(model: &Model, p: &Program, ty: &Ident, opts: RenderOptions)
 
         /// Back-calculation anti-windup, from the command the actuators really applied at the
         /// last successful step (see `applied`).
-        fn back_calculate(&mut self, applied: &[f64; #nu]) {
+        fn back_calculate(&mut self, applied: &[#fl; #nu]) {
             if !::core::mem::take(&mut self.applied_pending) || self.integral.back_calculation == 0.0 {
                 return;
             }
@@ -203,7 +210,7 @@ fn integral_methods(model: &Model, p: &Program, ty: &Ident, opts: RenderOptions)
         }
 
         #[doc = #get_doc]
-        pub fn integrator(&self) -> [f64; #ni] {
+        pub fn integrator(&self) -> [#fl; #ni] {
             self.integrator
         }
 

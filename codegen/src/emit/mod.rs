@@ -11,6 +11,7 @@ use crate::analysis::{Plan, ScalarFunc};
 use crate::expr::{Arena, Func, Node, NodeId, VarId};
 use crate::lower::{use_counts, Local, Program, Role, StmtKind};
 use crate::model::{ExtrapolationOrder, Model};
+use crate::standalone::Float;
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 use std::collections::HashMap;
@@ -33,6 +34,8 @@ pub(crate) struct ExprEmitter<'a> {
     lets: Vec<TokenStream>,
     /// The height of the tree [`Self::expr`] last returned inline.
     last_height: usize,
+    /// The number type of the `let`s and constants.
+    float: Float,
 }
 
 impl<'a> ExprEmitter<'a> {
@@ -42,9 +45,11 @@ impl<'a> ExprEmitter<'a> {
         arena: &'a Arena,
         names: HashMap<VarId, TokenStream>,
         roots: &[NodeId],
+        float: Float,
     ) -> Self {
         ExprEmitter {
             arena,
+            float,
             names,
             uses: use_counts(arena, roots),
             bound: HashMap::new(),
@@ -74,7 +79,8 @@ impl<'a> ExprEmitter<'a> {
         let shared = self.uses.get(&id).copied().unwrap_or(0) > 1;
         if !self.is_leaf(id) && (shared || height >= crate::lower::SPLIT_HEIGHT) {
             let name = format_ident!("t{}", self.bound.len());
-            self.lets.push(quote!(let #name: f64 = #tokens;));
+            let fl = float_ident(self.float);
+            self.lets.push(quote!(let #name: #fl = #tokens;));
             self.bound.insert(id, name.clone());
             self.last_height = 1;
             return quote!(#name);
@@ -91,6 +97,7 @@ impl<'a> ExprEmitter<'a> {
         let tokens = node_tokens(
             arena,
             id,
+            self.float,
             &mut |c| {
                 let t = self.expr(c);
                 tallest = tallest.max(self.last_height);
@@ -112,13 +119,14 @@ impl<'a> ExprEmitter<'a> {
 fn node_tokens(
     arena: &Arena,
     id: NodeId,
+    float: Float,
     child: &mut dyn FnMut(NodeId) -> TokenStream,
     var: &mut dyn FnMut(VarId) -> TokenStream,
 ) -> TokenStream {
     match arena.node(id) {
         Node::Const(bits) => {
             let v = f64::from_bits(bits);
-            let lit = Literal::f64_suffixed(v.abs());
+            let lit = float_literal(v.abs(), float);
             if v < 0.0 {
                 quote!((-#lit))
             } else {
@@ -191,6 +199,26 @@ pub(crate) struct RenderOptions {
     /// labc traits (`Model`, `Controller`) are not implemented; the controller gets inherent
     /// `design_matrix` and, with declared limits, `step_within_limits`.
     pub(crate) standalone: bool,
+    /// The number type of every computation, constant and field (`f64`, or `f32` for an
+    /// emitted single-precision controller).
+    pub(crate) float: Float,
+}
+
+/// The number type's name, `f64` or `f32`.
+fn float_ident(float: Float) -> Ident {
+    Ident::new(float.name(), Span::call_site())
+}
+
+/// A constant as a literal of the number type: `f32` rounds, and a nonzero value below its
+/// smallest normal becomes that (as the runtime's `Real::lit` does).
+fn float_literal(v: f64, float: Float) -> Literal {
+    match float {
+        Float::F64 => Literal::f64_suffixed(v),
+        Float::F32 if v != 0.0 && v.abs() < f64::from(f32::MIN_POSITIVE) => {
+            Literal::f32_suffixed(f32::MIN_POSITIVE.copysign(v as f32))
+        }
+        Float::F32 => Literal::f32_suffixed(v as f32),
+    }
 }
 
 /// The path generated code names the runtime by.
@@ -254,11 +282,17 @@ pub fn local_ident(p: &Program, l: Local) -> Ident {
 }
 
 /// An expression of the program, its variables written as the locals' identifiers.
-fn program_expr(p: &Program, id: NodeId) -> TokenStream {
-    node_tokens(&p.arena, id, &mut |c| program_expr(p, c), &mut |v| {
-        let id = local_ident(p, p.local_of(v));
-        quote!(#id)
-    })
+fn program_expr(p: &Program, id: NodeId, float: Float) -> TokenStream {
+    node_tokens(
+        &p.arena,
+        id,
+        float,
+        &mut |c| program_expr(p, c, float),
+        &mut |v| {
+            let id = local_ident(p, p.local_of(v));
+            quote!(#id)
+        },
+    )
 }
 
 /// `A` by rows (each `[a, b, …]`) and `b`, as expressions of the program.
@@ -266,21 +300,40 @@ fn system_tokens(
     p: &Program,
     matrix: &[Vec<NodeId>],
     rhs: &[NodeId],
+    float: Float,
 ) -> (Vec<TokenStream>, Vec<TokenStream>) {
     let a = matrix
         .iter()
         .map(|row| {
-            let row: Vec<TokenStream> = row.iter().map(|&e| program_expr(p, e)).collect();
+            let row: Vec<TokenStream> = row.iter().map(|&e| program_expr(p, e, float)).collect();
             quote!([#(#row),*])
         })
         .collect();
-    let b = rhs.iter().map(|&e| program_expr(p, e)).collect();
+    let b = rhs.iter().map(|&e| program_expr(p, e, float)).collect();
     (a, b)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A constant becomes a literal of the number type; in `f32` a nonzero value below its
+    /// smallest normal becomes that normal, so a guard against division by zero stays one.
+    #[test]
+    fn constants_are_literals_of_the_number_type() {
+        assert_eq!(float_literal(0.5, Float::F64).to_string(), "0.5f64");
+        assert_eq!(float_literal(0.5, Float::F32).to_string(), "0.5f32");
+        assert_eq!(float_literal(0.0, Float::F32).to_string(), "0f32");
+        let tiny = float_literal(1e-300, Float::F32).to_string();
+        let v: f32 = tiny.trim_end_matches("f32").parse().unwrap();
+        assert_eq!(v, f32::MIN_POSITIVE, "{tiny}");
+        let tiny = float_literal(-1e-300, Float::F32).to_string();
+        let v: f32 = tiny.trim_end_matches("f32").parse().unwrap();
+        assert_eq!(v, -f32::MIN_POSITIVE, "{tiny}");
+        let tiny = float_literal(1e-300, Float::F64).to_string();
+        let v: f64 = tiny.trim_end_matches("f64").parse().unwrap();
+        assert_eq!(v, 1e-300, "{tiny}");
+    }
     use crate::expr::{Arena, Func};
 
     #[test]
@@ -294,7 +347,7 @@ mod tests {
         let e1 = a.add(p, s);
         let e2 = a.div(s, y);
         let names = HashMap::from([(xv, quote!(x)), (yv, quote!(y))]);
-        let mut em = ExprEmitter::new(&a, names, &[e1, e2]);
+        let mut em = ExprEmitter::new(&a, names, &[e1, e2], Float::F64);
         let t1 = em.expr(e1).to_string();
         let t2 = em.expr(e2).to_string();
         let lets: Vec<String> = em.take_lets().iter().map(|t| t.to_string()).collect();

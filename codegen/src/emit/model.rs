@@ -10,6 +10,8 @@ pub(crate) fn emit_model(
     opts: RenderOptions,
 ) -> TokenStream {
     let rt = runtime(model, opts);
+    let fl = float_ident(opts.float);
+    let limits_doc = format!(" (`{fl}::INFINITY` where none is).");
     let name = &model.name;
     let vis = &model.vis;
     let attrs = &model.attrs;
@@ -22,10 +24,10 @@ pub(crate) fn emit_model(
         .iter()
         .map(|&l| {
             if l.is_finite() {
-                let lit = proc_macro2::Literal::f64_suffixed(l);
+                let lit = float_literal(l, opts.float);
                 quote!(#lit)
             } else {
-                quote!(f64::INFINITY)
+                quote!(#fl::INFINITY)
             }
         })
         .collect();
@@ -50,7 +52,7 @@ pub(crate) fn emit_model(
     }
     let arena = &model.arena;
     let body = |roots: &[NodeId], names: &HashMap<VarId, TokenStream>| {
-        let mut e = ExprEmitter::new(arena, names.clone(), roots);
+        let mut e = ExprEmitter::new(arena, names.clone(), roots, opts.float);
         let exprs: Vec<TokenStream> = roots.iter().map(|&r| e.expr(r)).collect();
         (e.take_lets(), exprs)
     };
@@ -73,36 +75,10 @@ pub(crate) fn emit_model(
 
     let controller = controller.map(|(plan, p)| emit_controller(model, plan, p, opts));
 
-    // The labc trait, through which the harness drives any model (not in standalone source).
     let model_trait = if opts.standalone {
         TokenStream::new()
     } else {
-        quote! {
-            impl #rt::Model for #name {
-                fn state_names(&self) -> &'static [&'static str] {
-                    &Self::STATE_NAMES
-                }
-                fn input_names(&self) -> &'static [&'static str] {
-                    &Self::INPUT_NAMES
-                }
-                fn drift(&self, x: &[f64], f: &mut [f64]) {
-                    let x = #rt::as_array::<#nx>(x, "state");
-                    f.copy_from_slice(&#name::drift(self, x));
-                }
-                fn input_matrix(&self, x: &[f64], g: &mut [f64]) {
-                    let x = #rt::as_array::<#nx>(x, "state");
-                    assert_eq!(g.len(), #nx * #nu, "input-matrix slice has the wrong length");
-                    for (row, out) in #name::input_matrix(self, x).iter().zip(g.chunks_mut(#nu)) {
-                        out.copy_from_slice(row);
-                    }
-                }
-                fn derivative(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
-                    let x = #rt::as_array::<#nx>(x, "state");
-                    let u = #rt::as_array::<#nu>(u, "input");
-                    dx.copy_from_slice(&#name::derivative(self, x, u));
-                }
-            }
-        }
+        model_trait(model, &rt)
     };
 
     quote! {
@@ -113,7 +89,7 @@ pub(crate) fn emit_model(
         #[derive(Clone, Copy, Debug, Default, PartialEq)]
         #[allow(non_snake_case)]
         #vis struct #name {
-            #( #[doc = #param_docs] pub #params: f64, )*
+            #( #[doc = #param_docs] pub #params: #fl, )*
         }
 
         #[allow(unused_variables, unused_parens, clippy::all)]
@@ -127,30 +103,30 @@ pub(crate) fn emit_model(
             /// Input names, in input-vector order.
             pub const INPUT_NAMES: [&'static str; #nu] = [#(#input_strs),*];
             /// The actuator limits `|u_j| ≤ INPUT_LIMITS[j]` declared in `limits { … }`
-            /// (`f64::INFINITY` where none is).
-            pub const INPUT_LIMITS: [f64; #nu] = [#(#input_limits),*];
+            #[doc = #limits_doc]
+            pub const INPUT_LIMITS: [#fl; #nu] = [#(#input_limits),*];
             /// Parameter names (the struct's fields).
             pub const PARAM_NAMES: &'static [&'static str] = &[#(#param_strs),*];
 
             /// The parameters' values, in [`Self::PARAM_NAMES`] order.
-            pub const fn param_values(&self) -> [f64; #np] {
+            pub const fn param_values(&self) -> [#fl; #np] {
                 [#(self.#params),*]
             }
 
             /// Drift `f(x)` of `ẋ = f(x) + g(x) u`.
-            pub fn drift(&self, x: &[f64; #nx]) -> [f64; #nx] {
+            pub fn drift(&self, x: &[#fl; #nx]) -> [#fl; #nx] {
                 #(#f_lets)*
                 [#(#f_exprs),*]
             }
 
             /// Input matrix `g(x)` of `ẋ = f(x) + g(x) u`, `g[state][input]`.
-            pub fn input_matrix(&self, x: &[f64; #nx]) -> [[f64; #nu]; #nx] {
+            pub fn input_matrix(&self, x: &[#fl; #nx]) -> [[#fl; #nu]; #nx] {
                 #(#g_lets)*
                 [#(#g_rows),*]
             }
 
             /// `ẋ = f(x) + g(x) u`.
-            pub fn derivative(&self, x: &[f64; #nx], u: &[f64; #nu]) -> [f64; #nx] {
+            pub fn derivative(&self, x: &[#fl; #nx], u: &[#fl; #nu]) -> [#fl; #nx] {
                 #(#d_lets)*
                 [#(#d_exprs),*]
             }
@@ -159,5 +135,39 @@ pub(crate) fn emit_model(
         #model_trait
 
         #controller
+    }
+}
+
+/// The `labc::Model` implementation, through which the harness drives any model (not in
+/// standalone source).
+fn model_trait(model: &Model, rt: &TokenStream) -> TokenStream {
+    let name = &model.name;
+    let nx = model.states.len();
+    let nu = model.inputs.len();
+    quote! {
+        impl #rt::Model for #name {
+            fn state_names(&self) -> &'static [&'static str] {
+                &Self::STATE_NAMES
+            }
+            fn input_names(&self) -> &'static [&'static str] {
+                &Self::INPUT_NAMES
+            }
+            fn drift(&self, x: &[f64], f: &mut [f64]) {
+                let x = #rt::as_array::<#nx>(x, "state");
+                f.copy_from_slice(&#name::drift(self, x));
+            }
+            fn input_matrix(&self, x: &[f64], g: &mut [f64]) {
+                let x = #rt::as_array::<#nx>(x, "state");
+                assert_eq!(g.len(), #nx * #nu, "input-matrix slice has the wrong length");
+                for (row, out) in #name::input_matrix(self, x).iter().zip(g.chunks_mut(#nu)) {
+                    out.copy_from_slice(row);
+                }
+            }
+            fn derivative(&self, x: &[f64], u: &[f64], dx: &mut [f64]) {
+                let x = #rt::as_array::<#nx>(x, "state");
+                let u = #rt::as_array::<#nu>(u, "input");
+                dx.copy_from_slice(&#name::derivative(self, x, u));
+            }
+        }
     }
 }

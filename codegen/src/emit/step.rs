@@ -11,6 +11,8 @@ pub(super) fn step_body(model: &Model, p: &Program, opts: RenderOptions) -> Vec<
         p,
         rt: runtime(model, opts),
         nt: design.tracked.len(),
+        float: opts.float,
+        fl: float_ident(opts.float),
     };
     let mut out = Vec::new();
     if p.saturates() {
@@ -74,6 +76,8 @@ struct Step<'a> {
     p: &'a Program,
     rt: TokenStream,
     nt: usize,
+    float: Float,
+    fl: Ident,
 }
 
 impl Step<'_> {
@@ -204,7 +208,7 @@ impl Step<'_> {
         quote! {
             for (i, v) in state.iter().enumerate() {
                 if !v.is_finite() {
-                    return #rt::Result::Err(#rt::StepError::NonFinite { what: "state", name: Self::STATE_NAMES[i], value: *v });
+                    return #rt::Result::Err(#rt::StepError::NonFinite { what: "state", name: Self::STATE_NAMES[i], value: #rt::Real::to_f64(*v) });
                 }
             }
             let [#(#ls),*] = *state;
@@ -235,7 +239,7 @@ impl Step<'_> {
             quote! {
                 for i in 0..#nt {
                     if !reference_accel[i].is_finite() {
-                        return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference acceleration", name: Self::TRACKED_NAMES[i], value: reference_accel[i] });
+                        return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference acceleration", name: Self::TRACKED_NAMES[i], value: #rt::Real::to_f64(reference_accel[i]) });
                     }
                 }
                 let [#(#a),*] = *reference_accel;
@@ -245,10 +249,10 @@ impl Step<'_> {
             #accel
             for i in 0..#nt {
                 if !reference_now[i].is_finite() {
-                    return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference", name: Self::TRACKED_NAMES[i], value: reference_now[i] });
+                    return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference", name: Self::TRACKED_NAMES[i], value: #rt::Real::to_f64(reference_now[i]) });
                 }
                 if !#second[i].is_finite() {
-                    return #rt::Result::Err(#rt::StepError::NonFinite { what: #what, name: Self::TRACKED_NAMES[i], value: #second[i] });
+                    return #rt::Result::Err(#rt::StepError::NonFinite { what: #what, name: Self::TRACKED_NAMES[i], value: #rt::Real::to_f64(#second[i]) });
                 }
             }
             let [#(#now),*] = *reference_now;
@@ -274,7 +278,7 @@ impl Step<'_> {
             for k in 0..#na {
                 for i in 0..#nt {
                     if !reference_ahead[k][i].is_finite() {
-                        return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference (ahead)", name: Self::TRACKED_NAMES[i], value: reference_ahead[k][i] });
+                        return #rt::Result::Err(#rt::StepError::NonFinite { what: "reference (ahead)", name: Self::TRACKED_NAMES[i], value: #rt::Real::to_f64(reference_ahead[k][i]) });
                     }
                 }
             }
@@ -284,6 +288,7 @@ impl Step<'_> {
 
     /// [`StmtKind::Recall`].
     fn recall(&self, local: Local, measured: Local, entry: usize, angle: bool) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let (z, m) = (l(&local), l(&measured));
@@ -292,27 +297,30 @@ impl Step<'_> {
         } else {
             quote!(self.fifo[#entry])
         };
-        quote!(let #z: f64 = if self.fifo_valid { #v } else { #m };)
+        quote!(let #z: #fl = if self.fifo_valid { #v } else { #m };)
     }
 
     /// [`StmtKind::Period`].
     fn period(&self, t: Local) -> TokenStream {
+        let fl = &self.fl;
         let l = |l: &Local| local_ident(self.p, *l);
         let t = l(&t);
-        quote!(let #t: f64 = self.period;)
+        quote!(let #t: #fl = self.period;)
     }
 
     /// [`StmtKind::Param`].
     fn param(&self, local: Local, param: usize) -> TokenStream {
+        let fl = &self.fl;
         let l = |l: &Local| local_ident(self.p, *l);
         let model = self.model;
         let m = l(&local);
         let f = &model.params[param];
-        quote!(let #m: f64 = self.model.#f;)
+        quote!(let #m: #fl = self.model.#f;)
     }
 
     /// [`StmtKind::PresentInputs`].
     fn present_inputs(&self, locals: &[Local], measured: bool) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let lets: Vec<TokenStream> = locals
@@ -321,10 +329,10 @@ impl Step<'_> {
             .map(|(j, u)| {
                 let u = l(u);
                 quote! {
-                    let #u: f64 = match measured_inputs[#j] {
+                    let #u: #fl = match measured_inputs[#j] {
                         #rt::Option::Some(v) if #measured => {
                             if !v.is_finite() {
-                                return #rt::Result::Err(#rt::StepError::NonFinite { what: "measured input", name: Self::INPUT_NAMES[#j], value: v });
+                                return #rt::Result::Err(#rt::StepError::NonFinite { what: "measured input", name: Self::INPUT_NAMES[#j], value: #rt::Real::to_f64(v) });
                             }
                             v
                         }
@@ -338,12 +346,13 @@ impl Step<'_> {
 
     /// [`StmtKind::ReferenceRate`].
     fn reference_rate(&self, local: Local, now: Local, slot: usize) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let p = self.p;
         let (r, z) = (l(&local), l(&now));
         let angle = p.memory[slot].angle;
-        quote!(let #r: f64 = #rt::backward_rate(#z, self.history[#slot].last(), self.period, #angle);)
+        quote!(let #r: #fl = #rt::backward_rate(#z, self.history[#slot].last(), self.period, #angle);)
     }
 
     /// [`StmtKind::PreviousReference`].
@@ -354,6 +363,7 @@ impl Step<'_> {
         slot: usize,
         angle: bool,
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let (z, m) = (l(&local), l(&measured));
@@ -363,7 +373,7 @@ impl Step<'_> {
             quote!(v)
         };
         quote! {
-            let #z: f64 = match self.history[#slot].last() {
+            let #z: #fl = match self.history[#slot].last() {
                 #rt::Option::Some(v) => #v,
                 #rt::Option::None => #m,
             };
@@ -372,10 +382,11 @@ impl Step<'_> {
 
     /// [`StmtKind::Bound`].
     fn bound(&self, local: Local, slot: usize) -> TokenStream {
+        let fl = &self.fl;
         let l = |l: &Local| local_ident(self.p, *l);
         let z = l(&local);
         quote! {
-            let #z: f64 = if #z < self.reference_lower[#slot] {
+            let #z: #fl = if #z < self.reference_lower[#slot] {
                 self.reference_lower[#slot]
             } else if #z > self.reference_upper[#slot] {
                 self.reference_upper[#slot]
@@ -393,6 +404,7 @@ impl Step<'_> {
         matrix: &[Vec<NodeId>],
         rhs: &[NodeId],
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let p = self.p;
@@ -408,14 +420,14 @@ impl Step<'_> {
                 })
                 .collect()
         };
-        let lower = side("reference_lower", quote!(f64::NEG_INFINITY));
-        let upper = side("reference_upper", quote!(f64::INFINITY));
-        let (a, b) = system_tokens(p, matrix, rhs);
+        let lower = side("reference_lower", quote!(#fl::NEG_INFINITY));
+        let upper = side("reference_upper", quote!(#fl::INFINITY));
+        let (a, b) = system_tokens(p, matrix, rhs, self.float);
         quote! {
-            let [#(#us),*]: [f64; #nc] = {
-                let z: [f64; #nc] = [#(#us),*];
-                let lower: [f64; #nc] = [#(#lower),*];
-                let upper: [f64; #nc] = [#(#upper),*];
+            let [#(#us),*]: [#fl; #nc] = {
+                let z: [#fl; #nc] = [#(#us),*];
+                let lower: [#fl; #nc] = [#(#lower),*];
+                let upper: [#fl; #nc] = [#(#upper),*];
                 if z.iter().zip(&lower).zip(&upper).all(|((v, lo), hi)| v >= lo && v <= hi) {
                     z
                 } else {
@@ -427,10 +439,11 @@ impl Step<'_> {
 
     /// [`StmtKind::IntegralGain`].
     fn integral_gain(&self, local: Local, pos: usize, order: usize) -> TokenStream {
+        let fl = &self.fl;
         let l = |l: &Local| local_ident(self.p, *l);
         let k = l(&local);
         let field = integral_field(order);
-        quote!(let #k: f64 = self.integral.#field[#pos];)
+        quote!(let #k: #fl = self.integral.#field[#pos];)
     }
 
     /// [`StmtKind::Integrate`].
@@ -441,14 +454,15 @@ impl Step<'_> {
         slot: usize,
         lower: Option<usize>,
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let p = self.p;
         let u = l(&local);
-        let e = program_expr(p, error);
+        let e = program_expr(p, error, self.float);
         match lower {
             None => quote! {
-                let #u: f64 = #rt::integrate(
+                let #u: #fl = #rt::integrate(
                     self.integrator[#slot],
                     #e,
                     self.period,
@@ -457,7 +471,7 @@ impl Step<'_> {
                 );
             },
             Some(lower) => quote! {
-                let #u: f64 = #rt::integrate_higher(
+                let #u: #fl = #rt::integrate_higher(
                     self.integrator[#slot],
                     self.integrator[#lower],
                     #e,
@@ -471,20 +485,22 @@ impl Step<'_> {
 
     /// [`StmtKind::Gain`].
     fn gain(&self, local: Local, state: usize) -> TokenStream {
+        let fl = &self.fl;
         let l = |l: &Local| local_ident(self.p, *l);
         let model = self.model;
         let k = l(&local);
         let f = &model.states[state];
-        quote!(let #k: f64 = self.gains.#f;)
+        quote!(let #k: #fl = self.gains.#f;)
     }
 
     /// [`StmtKind::Let`].
     fn let_(&self, local: Local, expr: NodeId) -> TokenStream {
+        let fl = &self.fl;
         let l = |l: &Local| local_ident(self.p, *l);
         let p = self.p;
         let v = l(&local);
-        let e = program_expr(p, expr);
-        quote!(let #v: f64 = #e;)
+        let e = program_expr(p, expr, self.float);
+        quote!(let #v: #fl = #e;)
     }
 
     /// [`StmtKind::Divide`].
@@ -496,12 +512,13 @@ impl Step<'_> {
         fallback: Option<Local>,
         row: usize,
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let p = self.p;
         let model = self.model;
         let (v, d) = (l(&local), l(&den));
-        let n = program_expr(p, num);
+        let n = program_expr(p, num, self.float);
         if p.no_solution == crate::model::NoSolution::Best {
             let f = match fallback {
                 Some(f) => {
@@ -511,7 +528,7 @@ impl Step<'_> {
                 None => quote!(0.0),
             };
             quote! {
-                let #v: f64 = if #d.abs() > #rt::PIVOT_EPS {
+                let #v: #fl = if #d.abs() > <#fl as #rt::Real>::PIVOT_TOLERANCE {
                     (#n) / #d
                 } else {
                     clamped = true;
@@ -521,10 +538,10 @@ impl Step<'_> {
         } else {
             let row = lit_str(&format!("der({})", model.states[row]));
             quote! {
-                if !(#d.abs() > #rt::PIVOT_EPS) {
+                if !(#d.abs() > <#fl as #rt::Real>::PIVOT_TOLERANCE) {
                     return #rt::Result::Err(#rt::StepError::Singular { row: #row });
                 }
-                let #v: f64 = (#n) / #d;
+                let #v: #fl = (#n) / #d;
             }
         }
     }
@@ -538,10 +555,11 @@ impl Step<'_> {
         measured: Local,
         slot: usize,
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let (q, p1, p2, m) = (l(&local), l(&p1), l(&p2), l(&measured));
-        quote!(let #q: f64 = #rt::polar_angle(#p1, #p2, #m, self.history[#slot].last());)
+        quote!(let #q: #fl = #rt::polar_angle(#p1, #p2, #m, self.history[#slot].last());)
     }
 
     /// [`StmtKind::ChordAngle`].
@@ -553,10 +571,11 @@ impl Step<'_> {
         measured: Local,
         slot: usize,
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let (q, p1, p2, m) = (l(&local), l(&p1), l(&p2), l(&measured));
-        quote!(let #q: f64 = #rt::chord_angle(#p1, #p2, #m, self.history[#slot].last());)
+        quote!(let #q: #fl = #rt::chord_angle(#p1, #p2, #m, self.history[#slot].last());)
     }
 
     /// [`StmtKind::ChordSpeed`].
@@ -569,13 +588,14 @@ impl Step<'_> {
         half_turn: Local,
         row: usize,
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let model = self.model;
         let (v, p1, p2, m, h) = (l(&local), l(&p1), l(&p2), l(&measured), l(&half_turn));
         let row = lit_str(&format!("der({})", model.states[row]));
         quote! {
-            let #v: f64 = match #rt::chord_speed(#p1, #p2, #m, #h) {
+            let #v: #fl = match #rt::chord_speed(#p1, #p2, #m, #h) {
                 #rt::Option::Some(v) => v,
                 #rt::Option::None => return #rt::Result::Err(#rt::StepError::OutOfRange { row: #row }),
             };
@@ -594,6 +614,7 @@ impl Step<'_> {
         measured: Local,
         slot: usize,
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let (q, m, p1, p2, w, x) = (
@@ -604,7 +625,7 @@ impl Step<'_> {
             l(&lateral),
             l(&measured),
         );
-        quote!(let (#q, #m): (f64, f64) = #rt::rotation_offset(#p1, #p2, #w, #x, self.history[#slot].last());)
+        quote!(let (#q, #m): (#fl, #fl) = #rt::rotation_offset(#p1, #p2, #w, #x, self.history[#slot].last());)
     }
 
     /// [`StmtKind::Invert`].
@@ -616,6 +637,7 @@ impl Step<'_> {
         measured: Option<Local>,
         row: usize,
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let model = self.model;
@@ -630,7 +652,7 @@ impl Step<'_> {
         };
         let row = lit_str(&format!("der({})", model.states[row]));
         quote! {
-            let #v: f64 = match #rt::invert_saturating(#h, #a, #m) {
+            let #v: #fl = match #rt::invert_saturating(#h, #a, #m) {
                 #rt::Option::Some((v, moved)) => {
                     clamped |= moved;
                     v
@@ -650,6 +672,7 @@ impl Step<'_> {
         offset: usize,
         row: usize,
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let p = self.p;
@@ -671,11 +694,17 @@ impl Step<'_> {
                 None => quote!(if self.warm_valid { self.warm[#w] } else { 0.0 }),
             })
             .collect();
-        let r: Vec<TokenStream> = residuals.iter().map(|&e| program_expr(p, e)).collect();
+        let r: Vec<TokenStream> = residuals
+            .iter()
+            .map(|&e| program_expr(p, e, self.float))
+            .collect();
         let j: Vec<TokenStream> = jacobian
             .iter()
             .map(|row| {
-                let row: Vec<TokenStream> = row.iter().map(|&e| program_expr(p, e)).collect();
+                let row: Vec<TokenStream> = row
+                    .iter()
+                    .map(|&e| program_expr(p, e, self.float))
+                    .collect();
                 quote!([#(#row),*])
             })
             .collect();
@@ -686,8 +715,8 @@ impl Step<'_> {
             quote! {
                 match #rt::levenberg_marquardt_best::<_, #n>(
                     start,
-                    |z: &[f64; #n]| {
-                        #( let #us: f64 = z[#idx]; )*
+                    |z: &[#fl; #n]| {
+                        #( let #us: #fl = z[#idx]; )*
                         ([#(#r),*], [#(#j),*])
                     },
                     #rt::SolveOptions::DEFAULT,
@@ -703,8 +732,8 @@ impl Step<'_> {
             quote! {
                 match #rt::levenberg_marquardt::<_, #n>(
                     start,
-                    |z: &[f64; #n]| {
-                        #( let #us: f64 = z[#idx]; )*
+                    |z: &[#fl; #n]| {
+                        #( let #us: #fl = z[#idx]; )*
                         ([#(#r),*], [#(#j),*])
                     },
                     #rt::SolveOptions::DEFAULT,
@@ -715,9 +744,9 @@ impl Step<'_> {
             }
         };
         quote! {
-            let start: [f64; #n] = [#(#first),*];
-            let solved: [f64; #n] = #solve;
-            #( let #us: f64 = solved[#idx]; )*
+            let start: [#fl; #n] = [#(#first),*];
+            let solved: [#fl; #n] = #solve;
+            #( let #us: #fl = solved[#idx]; )*
         }
     }
 
@@ -729,6 +758,7 @@ impl Step<'_> {
         rhs: &[NodeId],
         row: usize,
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let p = self.p;
@@ -736,14 +766,14 @@ impl Step<'_> {
         let (nr, nc) = (rhs.len(), unknowns.len());
         let us: Vec<Ident> = unknowns.iter().map(l).collect();
         let idx: Vec<usize> = (0..nc).collect();
-        let (a, b) = system_tokens(p, matrix, rhs);
+        let (a, b) = system_tokens(p, matrix, rhs, self.float);
         let row = lit_str(&format!("der({})", model.states[row]));
         quote! {
-            let solved: [f64; #nc] = match #rt::least_squares::<_, #nr, #nc>([#(#a),*], [#(#b),*]) {
+            let solved: [#fl; #nc] = match #rt::least_squares::<_, #nr, #nc>([#(#a),*], [#(#b),*]) {
                 #rt::Option::Some(z) => z,
                 #rt::Option::None => return #rt::Result::Err(#rt::StepError::Singular { row: #row }),
             };
-            #( let #us: f64 = solved[#idx]; )*
+            #( let #us: #fl = solved[#idx]; )*
         }
     }
 
@@ -756,6 +786,7 @@ impl Step<'_> {
         rhs: &[NodeId],
         row: usize,
     ) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let p = self.p;
@@ -763,12 +794,12 @@ impl Step<'_> {
         let (nr, nc) = (rhs.len(), unknowns.len());
         let us: Vec<Ident> = unknowns.iter().map(l).collect();
         let d = l(&det);
-        let (a, b) = system_tokens(p, matrix, rhs);
+        let (a, b) = system_tokens(p, matrix, rhs, self.float);
         let row = lit_str(&format!("der({})", model.states[row]));
         let singular = quote!(#rt::StepError::Singular { row: #row });
         if p.no_solution == crate::model::NoSolution::Best {
             quote! {
-                let [#(#us),*]: [f64; #nc] = if #d.abs() > #rt::PIVOT_EPS {
+                let [#(#us),*]: [#fl; #nc] = if #d.abs() > <#fl as #rt::Real>::PIVOT_TOLERANCE {
                     [#(#us),*]
                 } else {
                     clamped = true;
@@ -780,7 +811,7 @@ impl Step<'_> {
             }
         } else {
             quote! {
-                if !(#d.abs() > #rt::PIVOT_EPS) {
+                if !(#d.abs() > <#fl as #rt::Real>::PIVOT_TOLERANCE) {
                     return #rt::Result::Err(#singular);
                 }
             }
@@ -789,20 +820,22 @@ impl Step<'_> {
 
     /// [`StmtKind::Extrapolate`].
     fn extrapolate(&self, local: Local, now: Local, slot: usize) -> TokenStream {
+        let fl = &self.fl;
         let l = |l: &Local| local_ident(self.p, *l);
         let p = self.p;
         let (n, z) = (l(&local), l(&now));
         let angle = p.memory[slot].angle;
-        quote!(let #n: f64 = self.history[#slot].extrapolate(#z, self.extrapolation, #angle);)
+        quote!(let #n: #fl = self.history[#slot].extrapolate(#z, self.extrapolation, #angle);)
     }
 
     /// [`StmtKind::Command`].
     fn command(&self, us: &[Local]) -> TokenStream {
+        let fl = &self.fl;
         let rt = &self.rt;
         let l = |l: &Local| local_ident(self.p, *l);
         let us: Vec<Ident> = us.iter().map(l).collect();
         quote! {
-            let command: [f64; Self::NU] = [#(#us),*];
+            let command: [#fl; Self::NU] = [#(#us),*];
             for (j, v) in command.iter().enumerate() {
                 if !v.is_finite() {
                     return #rt::Result::Err(#rt::StepError::NonFiniteCommand { input: Self::INPUT_NAMES[j] });

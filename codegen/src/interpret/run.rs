@@ -405,7 +405,7 @@ impl<S: Scalar> Interpreter<S> {
         let v = if d
             .re()
             .abs()
-            .partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
+            .partial_cmp(&<f64 as labc_core::Real>::PIVOT_TOLERANCE)
             == Some(std::cmp::Ordering::Greater)
         {
             tape.eval(seg, &self.vals, &mut self.regs);
@@ -434,7 +434,8 @@ impl<S: Scalar> Interpreter<S> {
     ) -> Result<(), StepError> {
         let d = self.value(code, det).re();
         // NaN fails the test too.
-        if d.abs().partial_cmp(&labc_core::__private_v0::PIVOT_EPS)
+        if d.abs()
+            .partial_cmp(&<f64 as labc_core::Real>::PIVOT_TOLERANCE)
             != Some(std::cmp::Ordering::Greater)
         {
             if code.program.no_solution == crate::model::NoSolution::Error || self.strict_pivots {

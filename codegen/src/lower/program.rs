@@ -207,7 +207,7 @@ pub enum StmtKind {
         /// Its value.
         expr: NodeId,
     },
-    /// `local = num / den` where the pivot is usable, `|den| > PIVOT_EPS`. Where it vanishes (or
+    /// `local = num / den` where the pivot is usable, `|den| > PIVOT_TOLERANCE` (the scalar type's). Where it vanishes (or
     /// is not finite) every value of the unknown is a least-squares best of its row, and the
     /// step takes `fallback` (the measured value of a sacrificed state, 0 for an input), flagged
     /// as clamped (`no_solution = best`), or fails with a singular-row error on `row`
