@@ -36,8 +36,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let emitted = emit(PLANT, Some("Rover"), firmware)?;
     match std::env::args().nth(1) {
         Some(path) => {
-            let wrote =
-                labc::codegen::standalone::write_if_changed(path.as_ref(), &emitted.source)?;
+            let wrote = labc::codegen::write_if_changed(path.as_ref(), &emitted.source)?;
             println!(
                 "{} {path}: {} lines",
                 if wrote { "wrote" } else { "unchanged" },

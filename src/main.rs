@@ -452,7 +452,7 @@ fn emit(
                 std::fs::create_dir_all(dir)
                     .map_err(|e| format!("{}: cannot create the folder: {e}", dir.display()))?;
             }
-            let wrote = labc::codegen::standalone::write_if_changed(path, &emitted.source)
+            let wrote = labc::codegen::write_if_changed(path, &emitted.source)
                 .map_err(|e| e.to_string())?;
             eprintln!(
                 "{} {} ({} controller)",

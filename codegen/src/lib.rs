@@ -24,6 +24,7 @@ mod discretize;
 pub mod emit;
 pub mod explain;
 pub mod expr;
+mod files;
 pub mod interpret;
 pub mod lower;
 pub mod model;
@@ -36,9 +37,10 @@ mod source;
 pub mod stability;
 pub mod standalone;
 
+pub use files::{derive_source, emit, emit_file, generate_source, write_if_changed};
 pub use parse::SpanRange;
-pub use source::{generate_source, SourceError};
-pub use standalone::{derive_source, emit, emit_file, EmitError, EmitOptions, Emitted, Float};
+pub use source::{render_source, SourceError};
+pub use standalone::{render_standalone, EmitError, EmitOptions, Emitted, Float};
 
 use proc_macro2::TokenStream;
 use quote::quote;

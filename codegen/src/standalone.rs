@@ -4,18 +4,16 @@
 //! `libm` crate alone; with `f32` every computation is in `f32`.
 //!
 //! The runtime's functions, its least-squares and numeric solves included, are the labc runtime
-//! crate's own (`labc_core::portable`, whose text is copied), with the step error and the pivot
-//! tolerance (`standalone_rt.rs`). The runtime is generic over its number type
-//! ([`labc_core::Real`], whose tolerances are the type's own); `f32` is a rewrite of the
-//! controller's rendered tokens and the step error: every `f64` type and literal suffix becomes
-//! `f32`.
+//! crate's own (`labc_core::portable`, whose text is copied), with the step error
+//! (`standalone_rt.rs`). The runtime is generic over its number type ([`labc_core::Real`], whose
+//! tolerances are the type's own), so the same text serves both precisions; the controller's
+//! own items are rendered in the chosen type (its errors keep their values as `f64`).
 
 use crate::emit::{emit_model, RenderOptions};
-use crate::{derive, find_models, located, Derived};
-use proc_macro2::{Ident, TokenStream, TokenTree};
+use crate::Derived;
+use proc_macro2::{Ident, TokenStream};
 use quote::quote;
 use std::fmt;
-use std::path::Path;
 use std::str::FromStr;
 
 /// The floating-point type of the emitted controller.
@@ -113,88 +111,12 @@ pub struct Emitted {
     pub source: String,
 }
 
-/// The model name of a `labc_model!` body (`struct Name;`), before it is checked.
-fn declared_name(tokens: &TokenStream) -> Option<String> {
-    let mut it = tokens.clone().into_iter();
-    while let Some(t) = it.next() {
-        if let TokenTree::Ident(id) = &t {
-            if id == "struct" {
-                if let Some(TokenTree::Ident(name)) = it.next() {
-                    return Some(name.to_string());
-                }
-            }
-        }
-    }
-    None
-}
-
-/// Emits one model of a Rust source file as a standalone file: `model` names it, and may be left
-/// out when the file declares exactly one.
+/// Renders a derived model as a standalone file: the model, its controller and the runtime it
+/// calls, with no labc dependency (`labc emit`).
 ///
 /// # Errors
-/// [`EmitError`] when the file does not parse, declares no model, several and `model` is not
-/// given, none of that name, or the model is rejected (its messages with `line:column`).
-pub fn emit(source: &str, model: Option<&str>, opts: EmitOptions) -> Result<Emitted, EmitError> {
-    let d = derive_source(source, model)?;
-    emit_derived(&d, opts)
-}
-
-/// Parses a Rust source file and derives one of its models: `model` names it, and may be left
-/// out when the file declares exactly one.
-///
-/// # Errors
-/// [`EmitError`] when the file does not parse, declares no model, several and `model` is not
-/// given, none of that name, or the model is rejected (its messages with `line:column`).
-pub fn derive_source(source: &str, model: Option<&str>) -> Result<Derived, EmitError> {
-    let bodies = find_models(source).map_err(EmitError)?;
-    if bodies.is_empty() {
-        return Err(EmitError("no `labc_model!` invocation found".into()));
-    }
-    let names: Vec<String> = bodies
-        .iter()
-        .map(|b| declared_name(b).unwrap_or_else(|| "?".into()))
-        .collect();
-    if let Some((k, n)) = names
-        .iter()
-        .enumerate()
-        .find(|(k, n)| *n != "?" && names[..*k].contains(n))
-    {
-        return Err(EmitError(format!(
-            "the file declares two models named `{n}` (the {} and the {} `labc_model!`): give each its own name",
-            ordinal(names.iter().position(|m| m == n).unwrap_or(0) + 1),
-            ordinal(k + 1)
-        )));
-    }
-    let index = match model {
-        Some(m) => names.iter().position(|n| n == m).ok_or_else(|| {
-            EmitError(format!(
-                "no model named `{m}`; the file declares {}",
-                quoted(&names)
-            ))
-        })?,
-        None if bodies.len() == 1 => 0,
-        None => {
-            return Err(EmitError(format!(
-                "the file declares several models ({}); choose one with --model",
-                quoted(&names)
-            )))
-        }
-    };
-    derive(bodies[index].clone()).map_err(|e| EmitError(located(&e)))
-}
-
-/// `1st`, `2nd`, `3rd`, `4th`, …
-fn ordinal(n: usize) -> String {
-    let suffix = match (n % 10, n % 100) {
-        (1, r) if r != 11 => "st",
-        (2, r) if r != 12 => "nd",
-        (3, r) if r != 13 => "rd",
-        _ => "th",
-    };
-    format!("{n}{suffix}")
-}
-
-fn emit_derived(d: &Derived, opts: EmitOptions) -> Result<Emitted, EmitError> {
+/// [`EmitError`] when the model declares no controller.
+pub fn render_standalone(d: &Derived, opts: EmitOptions) -> Result<Emitted, EmitError> {
     let name = d.model.name.to_string();
     let mut items = emit_model(
         &d.model,
@@ -243,38 +165,6 @@ fn emit_derived(d: &Derived, opts: EmitOptions) -> Result<Emitted, EmitError> {
     })
 }
 
-/// [`emit`] for build scripts: reads `input`, emits, and writes `output` only when its content
-/// changes (so a build that depends on it is not redone for nothing). Returns whether it wrote.
-/// The file is written whole (to a temporary file beside it, then renamed) or not at all.
-///
-/// # Errors
-/// [`EmitError`] with `input:line:column` messages, or the I/O error with its path.
-pub fn emit_file(
-    input: &Path,
-    output: &Path,
-    model: Option<&str>,
-    opts: EmitOptions,
-) -> Result<bool, EmitError> {
-    let shown = input.display().to_string();
-    let text = std::fs::read_to_string(input)
-        .map_err(|e| EmitError(format!("{shown}: cannot read: {e}")))?;
-    let emitted = emit(&text, model, opts).map_err(|e| EmitError(e.in_file(&shown)))?;
-    write_if_changed(output, &emitted.source)
-}
-
-/// Writes `text` to `path` unless it already holds exactly that, through a temporary file in the
-/// same folder renamed over it (nothing half-written). Returns whether it wrote.
-///
-/// # Errors
-/// [`EmitError`] naming the path when it cannot be written.
-pub fn write_if_changed(path: &Path, text: &str) -> Result<bool, EmitError> {
-    if std::fs::read_to_string(path).is_ok_and(|old| old == text) {
-        return Ok(false);
-    }
-    labc_core::csv_io::write_atomic(path, text.as_bytes()).map_err(|e| EmitError(e.0))?;
-    Ok(true)
-}
-
 /// `///text` as `/// text` (the macro's doc strings carry no leading space).
 fn spaced_docs(text: &str) -> String {
     let mut out = String::with_capacity(text.len() + text.len() / 20);
@@ -291,14 +181,6 @@ fn spaced_docs(text: &str) -> String {
         out.push('\n');
     }
     out
-}
-
-fn quoted(names: &[String]) -> String {
-    names
-        .iter()
-        .map(|n| format!("`{n}`"))
-        .collect::<Vec<_>>()
-        .join(", ")
 }
 
 /// The module name of an emitted model's file: `PioneerKinematic` → `pioneer_kinematic`.
@@ -340,7 +222,7 @@ fn file_items(text: &str, replace: &[(&str, TokenStream)]) -> TokenStream {
 
 /// `mod labc_rt { … }`: the runtime functions and solvers (generic over their number type, so
 /// the same text serves `f64` and `f32`), the elementary functions they take from the platform
-/// (the standard library's, or `libm`'s for `no_std`), the step error and the pivot tolerance.
+/// (the standard library's, or `libm`'s for `no_std`) and the step error.
 fn runtime_module(opts: EmitOptions) -> TokenStream {
     let math = if opts.no_std {
         libm_math()

@@ -139,7 +139,7 @@ pub fn stable_gain_regions() -> Result<Vec<GainRegion>, String> {
     designs()
         .into_par_iter()
         .map(|design| {
-            let d = labc_codegen::standalone::derive_source(design.declaration, None)
+            let d = labc_codegen::derive_source(design.declaration, None)
                 .map_err(|e| format!("{}: {e}", design.name))?;
             let program = &d
                 .controller
