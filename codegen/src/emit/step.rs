@@ -141,14 +141,14 @@ impl Step<'_> {
                 p2,
                 measured,
                 slot,
-            } => self.polar_angle(*local, *p1, *p2, *measured, *slot),
+            } => self.heading("polar_angle", *local, (*p1, *p2), *measured, *slot),
             StmtKind::ChordAngle {
                 local,
                 p1,
                 p2,
                 measured,
                 slot,
-            } => self.chord_angle(*local, *p1, *p2, *measured, *slot),
+            } => self.heading("chord_angle", *local, (*p1, *p2), *measured, *slot),
             StmtKind::ChordSpeed {
                 local,
                 p1,
@@ -546,36 +546,23 @@ impl Step<'_> {
         }
     }
 
-    /// [`StmtKind::PolarAngle`].
-    fn polar_angle(
+    /// [`StmtKind::PolarAngle`] and [`StmtKind::ChordAngle`]: the heading the runtime's `func`
+    /// (`polar_angle` or `chord_angle`) takes from the pair, on the branch nearest the measured
+    /// angle, held from the last step while the pair vanishes.
+    fn heading(
         &self,
+        func: &str,
         local: Local,
-        p1: Local,
-        p2: Local,
+        (p1, p2): (Local, Local),
         measured: Local,
         slot: usize,
     ) -> TokenStream {
         let fl = &self.fl;
         let rt = &self.rt;
+        let func = Ident::new(func, Span::call_site());
         let l = |l: &Local| local_ident(self.p, *l);
         let (q, p1, p2, m) = (l(&local), l(&p1), l(&p2), l(&measured));
-        quote!(let #q: #fl = #rt::polar_angle(#p1, #p2, #m, self.history[#slot].last());)
-    }
-
-    /// [`StmtKind::ChordAngle`].
-    fn chord_angle(
-        &self,
-        local: Local,
-        p1: Local,
-        p2: Local,
-        measured: Local,
-        slot: usize,
-    ) -> TokenStream {
-        let fl = &self.fl;
-        let rt = &self.rt;
-        let l = |l: &Local| local_ident(self.p, *l);
-        let (q, p1, p2, m) = (l(&local), l(&p1), l(&p2), l(&measured));
-        quote!(let #q: #fl = #rt::chord_angle(#p1, #p2, #m, self.history[#slot].last());)
+        quote!(let #q: #fl = #rt::#func(#p1, #p2, #m, self.history[#slot].last());)
     }
 
     /// [`StmtKind::ChordSpeed`].

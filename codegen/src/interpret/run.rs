@@ -111,22 +111,22 @@ impl<S: Scalar> Interpreter<S> {
                 p2,
                 measured,
                 slot,
-            } => {
-                let get = |l: &Local| self.value(code, *l);
-                let prev = self.history[*slot].last();
-                let q = rt::polar_angle(get(p1), get(p2), get(measured), prev);
-                self.set(code, *local, q);
             }
-            StmtKind::ChordAngle {
+            | StmtKind::ChordAngle {
                 local,
                 p1,
                 p2,
                 measured,
                 slot,
             } => {
+                let heading = if matches!(kind, StmtKind::PolarAngle { .. }) {
+                    rt::polar_angle::<S>
+                } else {
+                    rt::chord_angle::<S>
+                };
                 let get = |l: &Local| self.value(code, *l);
                 let prev = self.history[*slot].last();
-                let q = rt::chord_angle(get(p1), get(p2), get(measured), prev);
+                let q = heading(get(p1), get(p2), get(measured), prev);
                 self.set(code, *local, q);
             }
             StmtKind::ChordSpeed {
