@@ -315,7 +315,7 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
         integral,
         on_flow: o.flow,
     };
-    let mut cl = ClosedLoop::new(m.derived(), &settings)?;
+    let mut cl = ClosedLoop::new(m.derived(), &settings).map_err(|e| e.to_string())?;
     let nominal = match o.radius {
         None => Nominal::Line {
             speed: o.speed,
@@ -326,16 +326,21 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
             speed: o.speed,
         },
     };
-    let report = cl
-        .report(&m.name(), &nominal)
-        .map_err(|e| warnings.iter().fold(e, |e, w| format!("{e}\nwarning: {w}")))?;
+    let report = cl.report(&m.name(), &nominal).map_err(|e| {
+        warnings
+            .iter()
+            .fold(e.to_string(), |e, w| format!("{e}\nwarning: {w}"))
+    })?;
     let cascades = if o.cascades {
         // The other design may be refused (or fail its analysis): the declared one's ρ is
         // still printed, beside the reason.
         let other_report = labc_codegen::with_other_cascade(m.derived())
             .map_err(|e| format!("the design is refused: {e}"))
-            .and_then(|other| ClosedLoop::new(&other, &settings))
-            .and_then(|mut other_cl| other_cl.report(&m.name(), &nominal));
+            .and_then(|other| {
+                ClosedLoop::new(&other, &settings)
+                    .and_then(|mut other_cl| other_cl.report(&m.name(), &nominal))
+                    .map_err(|e| e.to_string())
+            });
         let name =
             |predictive: bool| if predictive { "predictive" } else { "per-step" }.to_string();
         let declared = m
@@ -434,7 +439,9 @@ fn write_map(
     let values: Vec<f64> = (0..o.grid)
         .map(|i| lo + (hi - lo) * i as f64 / (o.grid - 1) as f64)
         .collect();
-    let grid = cl.gain_map(nominal, gains, (&ia, &ib), &values, &values)?;
+    let grid = cl
+        .gain_map(nominal, gains, (&ia, &ib), &values, &values)
+        .map_err(|e| e.to_string())?;
     let dir = o
         .out
         .clone()

@@ -46,9 +46,9 @@ use std::path::Path;
 use std::rc::Rc;
 use std::sync::Arc;
 
-use labc_codegen::interpret::{Code, IntegralSettings, InterpretedModel, Interpreter};
+use labc_codegen::interpret::{Code, IntegralSettings, InterpretedModel, Interpreter, SetupError};
 use labc_codegen::Derived;
-use labc_core::{Controller, DesignError, Extrapolation, Model, StepError, StepInput};
+use labc_core::{ControlError, Controller, DesignError, Extrapolation, Model, StepInput};
 
 /// One model of a source file, derived and ready to be interpreted.
 pub struct SourceModel {
@@ -198,7 +198,8 @@ impl SourceModel {
     /// # Errors
     /// A wrong number of parameters or a non-finite one.
     pub fn plant(&self, params: &[f64]) -> Result<InterpretedPlant, String> {
-        let model = InterpretedModel::new(&self.derived.model, params)?;
+        let model =
+            InterpretedModel::new(&self.derived.model, params).map_err(|e| e.to_string())?;
         Ok(InterpretedPlant {
             states: intern_list(model.state_names()),
             inputs: intern_list(model.input_names()),
@@ -221,7 +222,8 @@ impl SourceModel {
     ) -> Result<InterpretedController, String> {
         let code = Arc::clone(self.need_code()?);
         let interp =
-            Interpreter::with_code(Arc::clone(&code), params, gains, period, extrapolation)?;
+            Interpreter::with_code(Arc::clone(&code), params, gains, period, extrapolation)
+                .map_err(|e| e.to_string())?;
         Ok(InterpretedController {
             states: intern_list(code.state_names()),
             inputs: intern_list(code.input_names()),
@@ -354,8 +356,8 @@ impl InterpretedController {
     /// Sets the integral action, as the generated `set_integral`.
     ///
     /// # Errors
-    /// When the design has no integral action or a value is refused.
-    pub fn set_integral(&mut self, settings: &IntegralSettings) -> Result<(), String> {
+    /// [`SetupError`] when the design has no integral action or a value is refused.
+    pub fn set_integral(&mut self, settings: &IntegralSettings) -> Result<(), SetupError> {
         self.interp.get_mut().set_integral(settings)
     }
 
@@ -386,7 +388,7 @@ impl Controller for InterpretedController {
     fn reset(&mut self) {
         self.interp.get_mut().reset();
     }
-    fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
+    fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), ControlError> {
         let second = if self.continuous {
             input.reference.rate
         } else {
@@ -409,7 +411,8 @@ impl Controller for InterpretedController {
             &self.ahead,
             &self.measured,
             command,
-        )
+        )?;
+        Ok(())
     }
     fn preview(&self) -> usize {
         self.preview

@@ -50,7 +50,7 @@ pub mod tune;
 pub use labc_codegen as codegen;
 pub use labc_core as core;
 pub use labc_core::{
-    Controller, DesignError, Extrapolation, Model, Reference, StepError, StepInput,
+    ControlError, Controller, DesignError, Extrapolation, Model, Reference, StepError, StepInput,
 };
 pub use labc_macros::labc_model;
 pub use labc_models as models;
@@ -58,7 +58,8 @@ pub use labc_models as models;
 /// What a user of generated controllers writes: `use labc::prelude::*;`.
 pub mod prelude {
     pub use crate::{
-        labc_model, Controller, DesignError, Extrapolation, Model, Reference, StepError, StepInput,
+        labc_model, ControlError, Controller, DesignError, Extrapolation, Model, Reference,
+        StepError, StepInput,
     };
 }
 

@@ -21,21 +21,54 @@
 //! ```
 
 pub use labc_codegen::stability::{
-    ClosedLoop, LevelLag, Mode, Nominal, Settings, StabilityReport, Verdict, MARGIN,
+    ClosedLoop, LevelLag, Mode, Nominal, Settings, StabilityError, StabilityReport, Verdict, MARGIN,
 };
+
+use std::fmt;
+
+/// Why [`of_declaration`] has no report: the declaration does not derive, or its closed loop
+/// cannot be analysed.
+#[derive(Debug)]
+pub enum OfDeclarationError {
+    /// The declaration does not derive (its message names the span).
+    Declaration(labc_codegen::EmitError),
+    /// The analysis failed.
+    Stability(StabilityError),
+}
+
+impl fmt::Display for OfDeclarationError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            OfDeclarationError::Declaration(e) => e.fmt(f),
+            OfDeclarationError::Stability(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for OfDeclarationError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            OfDeclarationError::Declaration(_) => None,
+            OfDeclarationError::Stability(e) => Some(e),
+        }
+    }
+}
 
 /// The stability report of the design declared by `declaration` (a generated type's
 /// `LABC_DECLARATION`, or any source text with one `labc_model!`) with `settings`.
 ///
 /// # Errors
-/// The declaration does not derive, the settings are refused, or there is no steady motion
-/// along the line.
+/// [`OfDeclarationError::Declaration`] when the declaration does not derive;
+/// [`OfDeclarationError::Stability`] when the settings are refused or there is no steady
+/// motion along the line.
 pub fn of_declaration(
     declaration: &str,
     settings: &Settings,
     nominal: &Nominal,
-) -> Result<StabilityReport, String> {
-    let d = labc_codegen::derive_source(declaration, None).map_err(|e| e.to_string())?;
-    let mut cl = ClosedLoop::new(&d, settings)?;
-    cl.report(&d.model.name.to_string(), nominal)
+) -> Result<StabilityReport, OfDeclarationError> {
+    let d =
+        labc_codegen::derive_source(declaration, None).map_err(OfDeclarationError::Declaration)?;
+    ClosedLoop::new(&d, settings)
+        .and_then(|mut cl| cl.report(&d.model.name.to_string(), nominal))
+        .map_err(OfDeclarationError::Stability)
 }

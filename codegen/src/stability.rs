@@ -27,10 +27,10 @@ use std::sync::Arc;
 use nalgebra::{Complex, DMatrix, DVector};
 
 use crate::analysis::Unknown;
-use crate::interpret::{Code, InterpretedModel, Interpreter};
+use crate::interpret::{Code, InterpretedModel, Interpreter, SetupError};
 use crate::scalar::{Dual, Scalar};
 use crate::Derived;
-use labc_core::Extrapolation;
+use labc_core::{Extrapolation, StepError};
 
 /// How close to 1 a spectral radius counts as on the unit circle (marginal, not stable): a
 /// repeated eigenvalue at 1 (a drag-free plant coasting at zero command) is computed only to
@@ -161,24 +161,24 @@ impl Nominal {
     }
 
     /// Checks the motion's numbers.
-    fn check(&self, nt: usize) -> Result<(), String> {
+    fn check(&self, nt: usize) -> Result<(), StabilityError> {
         let ok = |v: f64| v.is_finite();
         match *self {
             Nominal::Line { speed, heading } if ok(speed) && ok(heading) => Ok(()),
-            Nominal::Circle { radius, speed } if nt < 2 => Err(format!(
+            Nominal::Circle { radius, speed } if nt < 2 => Err(StabilityError::Nominal(format!(
                 "a circle (radius {radius}, speed {speed}) needs two tracked states"
-            )),
+            ))),
             Nominal::Circle { radius, speed }
                 if ok(radius) && ok(speed) && radius > 0.0 && speed > 0.0 =>
             {
                 Ok(())
             }
-            Nominal::Line { speed, heading } => Err(format!(
+            Nominal::Line { speed, heading } => Err(StabilityError::Nominal(format!(
                 "a line at speed {speed} and heading {heading}: both must be finite"
-            )),
-            Nominal::Circle { radius, speed } => Err(format!(
+            ))),
+            Nominal::Circle { radius, speed } => Err(StabilityError::Nominal(format!(
                 "a circle of radius {radius} at speed {speed}: both must be finite and positive"
-            )),
+            ))),
         }
     }
 }
@@ -418,25 +418,25 @@ impl ClosedLoop {
     ///
     /// # Errors
     /// No design, or settings the controller's `new` refuses (by name).
-    pub fn new(derived: &Derived, settings: &Settings) -> Result<Self, String> {
-        let c = derived.controller.as_ref().ok_or_else(|| {
-            format!(
-                "model `{}` declares no design: there is no closed loop to analyse",
-                derived.model.name
-            )
-        })?;
+    pub fn new(derived: &Derived, settings: &Settings) -> Result<Self, StabilityError> {
+        let c = derived
+            .controller
+            .as_ref()
+            .ok_or_else(|| StabilityError::NoDesign {
+                model: derived.model.name.to_string(),
+            })?;
         let code = Code::new(&derived.model, &c.program);
         Self::with_code(derived, code, settings)
     }
 
-    fn with_code(derived: &Derived, code: Arc<Code>, s: &Settings) -> Result<Self, String> {
+    fn with_code(derived: &Derived, code: Arc<Code>, s: &Settings) -> Result<Self, StabilityError> {
         if !(s.period.is_finite() && (MIN_PERIOD..=MAX_PERIOD).contains(&s.period)) {
-            return Err(format!(
-                "period {:e} s: the analysis takes periods from {MIN_PERIOD:e} to {MAX_PERIOD:e} s",
-                s.period
-            ));
+            return Err(StabilityError::Period { period: s.period });
         }
-        fn build<S: Scalar>(code: &Arc<Code>, s: &Settings) -> Result<Interpreter<S>, String> {
+        fn build<S: Scalar>(
+            code: &Arc<Code>,
+            s: &Settings,
+        ) -> Result<Interpreter<S>, StabilityError> {
             let mut i = Interpreter::with_code(
                 Arc::clone(code),
                 &s.params,
@@ -548,7 +548,7 @@ impl ClosedLoop {
     }
 
     /// The map over one period of the steady motion (`N` samples from sample 0).
-    fn period_map(&mut self, z: &[f64], nominal: &Nominal) -> Result<Vec<f64>, String> {
+    fn period_map(&mut self, z: &[f64], nominal: &Nominal) -> Result<Vec<f64>, StabilityError> {
         let mut z = z.to_vec();
         for n in 0..nominal.samples(self.period) {
             z = self.map(&z, nominal, n)?;
@@ -563,7 +563,7 @@ impl ClosedLoop {
         &mut self,
         z: &[f64],
         nominal: &Nominal,
-    ) -> Result<(DMatrix<f64>, f64), String> {
+    ) -> Result<(DMatrix<f64>, f64), StabilityError> {
         let d = self.dim();
         let mut m = DMatrix::identity(d, d);
         let mut log_scale = 0.0;
@@ -588,13 +588,19 @@ impl ClosedLoop {
 
     /// The Jacobian of [`ClosedLoop::period_map`] (for Newton's method, where only its
     /// direction matters far from 1 and it is exact near 1).
-    fn period_jacobian(&mut self, z: &[f64], nominal: &Nominal) -> Result<DMatrix<f64>, String> {
+    fn period_jacobian(
+        &mut self,
+        z: &[f64],
+        nominal: &Nominal,
+    ) -> Result<DMatrix<f64>, StabilityError> {
         let (m, log_scale) = self.scaled_period_jacobian(z, nominal)?;
         let s = log_scale.exp();
         if s.is_finite() && s > 0.0 {
             Ok(m * s)
         } else {
-            Err("the lap's Jacobian over- or underflows: linearise about a smaller circle".into())
+            Err(StabilityError::NotFinite(
+                "the lap's Jacobian (it over- or underflows: linearise about a smaller circle)",
+            ))
         }
     }
 
@@ -606,7 +612,7 @@ impl ClosedLoop {
         shape: Shape,
         z: &[S],
         refs: &Refs,
-    ) -> Result<Vec<S>, String> {
+    ) -> Result<Vec<S>, StabilityError> {
         let Shape {
             euler,
             period,
@@ -629,7 +635,7 @@ impl ClosedLoop {
                 &[],
                 &mut u,
             )
-            .map_err(|e| e.to_string())?;
+            .map_err(StabilityError::Step)?;
         let mut next = plant_step(model, euler, period, x, &u);
         next.extend(interp.memory());
         Ok(next)
@@ -649,7 +655,12 @@ impl ClosedLoop {
     ///
     /// # Errors
     /// The controller's step error, as a message.
-    pub fn map(&mut self, z: &[f64], nominal: &Nominal, n: usize) -> Result<Vec<f64>, String> {
+    pub fn map(
+        &mut self,
+        z: &[f64],
+        nominal: &Nominal,
+        n: usize,
+    ) -> Result<Vec<f64>, StabilityError> {
         let refs = self.references(nominal, n);
         let shape = self.shape();
         Self::map_in(&mut self.plain, &self.model, shape, z, &refs)
@@ -665,7 +676,7 @@ impl ClosedLoop {
         z: &[f64],
         nominal: &Nominal,
         n: usize,
-    ) -> Result<DMatrix<f64>, String> {
+    ) -> Result<DMatrix<f64>, StabilityError> {
         let d = self.dim();
         let refs = self.references(nominal, n);
         let mut j = DMatrix::zeros(d, d);
@@ -714,7 +725,7 @@ impl ClosedLoop {
     /// # Errors
     /// When the controller fails along the way or the iteration finds no steady motion (a
     /// design model that is not invariant along the line has none).
-    pub fn steady(&mut self, nominal: &Nominal) -> Result<Vec<f64>, String> {
+    pub fn steady(&mut self, nominal: &Nominal) -> Result<Vec<f64>, StabilityError> {
         // Started with the decided angles (a heading) along the line, else at 0: an unstable
         // loop's simulation diverges, and which start leaves it nearest a steady motion varies.
         let along = match *nominal {
@@ -728,7 +739,7 @@ impl ClosedLoop {
     }
 
     /// [`ClosedLoop::steady`] from the line's start at rest, the decided angles at `angle`.
-    fn steady_from(&mut self, nominal: &Nominal, angle: f64) -> Result<Vec<f64>, String> {
+    fn steady_from(&mut self, nominal: &Nominal, angle: f64) -> Result<Vec<f64>, StabilityError> {
         let shift = self.shift(nominal);
         // Start: the plant on the line at rest, the controller's memory filled by stepping it;
         // the sample closest to a steady motion (the smallest residual) starts Newton's method.
@@ -744,9 +755,7 @@ impl ClosedLoop {
         nominal.check(self.nt)?;
         let lap = nominal.samples(self.period);
         if lap > MAX_LAP {
-            return Err(format!(
-                "one lap of the circle takes {lap} samples, more than the {MAX_LAP} the analysis steps through: give a smaller radius, a higher speed or a longer period"
-            ));
+            return Err(StabilityError::LapTooLong { samples: lap });
         }
         let warmup = 40.max(2 * lap);
         // An Euler design warms up on its Euler map even when it is analysed on the flow: the
@@ -756,7 +765,7 @@ impl ClosedLoop {
             let refs = self.references(nominal, n);
             let mut u = vec![0.0; self.model.input_names().len()];
             sim.step_ahead_into(&x, &refs.0, &refs.1, &accel, &refs.2, &[], &mut u)
-                .map_err(|e| format!("the controller fails on its design model: {e}"))?;
+                .map_err(StabilityError::Step)?;
             let x_next = plant_step(
                 &self.model,
                 self.euler || self.euler_design,
@@ -790,14 +799,18 @@ impl ClosedLoop {
     }
 
     /// The largest component of `map(z) − z − shift`.
-    fn residual(&mut self, z: &[f64], nominal: &Nominal) -> Result<f64, String> {
+    fn residual(&mut self, z: &[f64], nominal: &Nominal) -> Result<f64, StabilityError> {
         let shift = self.shift(nominal);
         let f = self.period_map(z, nominal)?;
         Ok((0..z.len()).fold(0.0f64, |m, i| m.max((f[i] - z[i] - shift[i]).abs())))
     }
 
     /// Newton's method for the steady motion from `z`.
-    fn newton_from(&mut self, mut z: Vec<f64>, nominal: &Nominal) -> Result<Vec<f64>, String> {
+    fn newton_from(
+        &mut self,
+        mut z: Vec<f64>,
+        nominal: &Nominal,
+    ) -> Result<Vec<f64>, StabilityError> {
         let d = self.dim();
         let shift = self.shift(nominal);
         let scale = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
@@ -812,12 +825,14 @@ impl ClosedLoop {
             let j = self.period_jacobian(&z, nominal)? - DMatrix::identity(d, d);
             // nalgebra's SVD does not return on a matrix with NaN or ∞ in it.
             if j.iter().chain(&g).any(|v| !v.is_finite()) {
-                return Err("no steady motion along the line was found: the loop is not finite on the way to it".into());
+                return Err(StabilityError::NoSteadyMotion(
+                    "the loop is not finite on the way to it",
+                ));
             }
             let step = j
                 .svd(true, true)
                 .solve(&DVector::from_vec(g.clone()), 1e-12)
-                .map_err(|e| e.to_string())?;
+                .map_err(|_| StabilityError::NoSteadyMotion("Newton's step has no solution"))?;
             // Damped: the step is halved until the residual falls.
             let now = scale(&g);
             let mut t = 1.0;
@@ -836,18 +851,26 @@ impl ClosedLoop {
                 }
             }
         }
-        Err("no steady motion along the line (speed and heading as given) was found: the design model may not be invariant along it, or the speed may be out of reach".into())
+        Err(StabilityError::NoSteadyMotion(
+            "the design model may not be invariant along it, or the speed may be out of reach",
+        ))
     }
 
     /// The stability report about the steady motion along `nominal`.
     ///
     /// # Errors
     /// As [`ClosedLoop::steady`], and when the Jacobian is not finite.
-    pub fn report(&mut self, model: &str, nominal: &Nominal) -> Result<StabilityReport, String> {
+    pub fn report(
+        &mut self,
+        model: &str,
+        nominal: &Nominal,
+    ) -> Result<StabilityReport, StabilityError> {
         let z = self.steady(nominal)?;
         let (j, log_scale) = self.scaled_period_jacobian(&z, nominal)?;
         if j.iter().any(|v| !v.is_finite()) {
-            return Err("the linearised loop is not finite at the steady motion".into());
+            return Err(StabilityError::NotFinite(
+                "the linearised loop at the steady motion",
+            ));
         }
         let modes = modes(&j, log_scale, &self.labels, nominal.samples(self.period))?;
         Ok(StabilityReport {
@@ -873,9 +896,10 @@ impl ClosedLoop {
     ///
     /// # Errors
     /// A gain the controller's `new` refuses.
-    pub fn set_gains(&mut self, gains: &[f64]) -> Result<(), String> {
+    pub fn set_gains(&mut self, gains: &[f64]) -> Result<(), StabilityError> {
         self.plain.set_gains(gains)?;
-        self.dual.set_gains(gains)
+        self.dual.set_gains(gains)?;
+        Ok(())
     }
 
     /// The spectral radius over a grid of gains: `axes.0` (indices into the gains) all at
@@ -894,7 +918,7 @@ impl ClosedLoop {
         axes: (&[usize], &[usize]),
         xs: &[f64],
         ys: &[f64],
-    ) -> Result<Vec<Vec<Option<f64>>>, String> {
+    ) -> Result<Vec<Vec<Option<f64>>>, StabilityError> {
         self.set_gains(base)?;
         let z0 = self.steady(nominal)?;
         let mut out = Vec::with_capacity(ys.len());
@@ -921,11 +945,89 @@ impl ClosedLoop {
     ///
     /// # Errors
     /// As [`ClosedLoop::report`].
-    pub fn spectral_radius(&mut self, nominal: &Nominal) -> Result<f64, String> {
+    pub fn spectral_radius(&mut self, nominal: &Nominal) -> Result<f64, StabilityError> {
         let z = self.steady(nominal)?;
         let (j, ls) = self.scaled_period_jacobian(&z, nominal)?;
         per_sample(spectral_radius(&j)?, ls, nominal.samples(self.period))
-            .ok_or_else(|| "the spectral radius is not finite".into())
+            .ok_or(StabilityError::NotFinite("the spectral radius"))
+    }
+}
+
+/// Why a closed loop cannot be analysed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StabilityError {
+    /// The model declares no design: there is no closed loop.
+    NoDesign {
+        /// The model's name.
+        model: String,
+    },
+    /// The period is outside [`MIN_PERIOD`, `MAX_PERIOD`].
+    Period {
+        /// The period given.
+        period: f64,
+    },
+    /// The controller refuses the settings (parameters, gains, integral action).
+    Setup(SetupError),
+    /// The nominal motion is not one the analysis can follow (the reason).
+    Nominal(String),
+    /// One lap of the circle takes more samples than the analysis steps through.
+    LapTooLong {
+        /// The samples of one lap.
+        samples: usize,
+    },
+    /// The controller's step fails on its design model.
+    Step(StepError),
+    /// No steady motion along the nominal one was found (the likely reason).
+    NoSteadyMotion(&'static str),
+    /// A value the analysis needs is not finite (which).
+    NotFinite(&'static str),
+    /// The eigenvalue iteration did not converge.
+    NoConvergence,
+}
+
+impl From<SetupError> for StabilityError {
+    fn from(e: SetupError) -> Self {
+        StabilityError::Setup(e)
+    }
+}
+
+impl fmt::Display for StabilityError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StabilityError::NoDesign { model } => write!(
+                f,
+                "model `{model}` declares no design: there is no closed loop to analyse"
+            ),
+            StabilityError::Period { period } => write!(
+                f,
+                "period {period:e} s: the analysis takes periods from {MIN_PERIOD:e} to {MAX_PERIOD:e} s"
+            ),
+            StabilityError::Setup(e) => e.fmt(f),
+            StabilityError::Nominal(why) => f.write_str(why),
+            StabilityError::LapTooLong { samples } => write!(
+                f,
+                "one lap of the circle takes {samples} samples, more than the {MAX_LAP} the analysis steps through: give a smaller radius, a higher speed or a longer period"
+            ),
+            StabilityError::Step(e) => write!(f, "the controller fails on its design model: {e}"),
+            StabilityError::NoSteadyMotion(why) => write!(
+                f,
+                "no steady motion along the nominal motion (speed and heading as given) was found: {why}"
+            ),
+            StabilityError::NotFinite(what) => write!(f, "{what} is not finite"),
+            StabilityError::NoConvergence => {
+                write!(f, "the eigenvalue iteration did not converge")
+            }
+        }
+    }
+}
+
+impl std::error::Error for StabilityError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            StabilityError::Setup(e) => Some(e),
+            StabilityError::Step(e) => Some(e),
+            _ => None,
+        }
     }
 }
 
@@ -945,19 +1047,19 @@ fn per_sample(m: f64, log_scale: f64, n: usize) -> Option<f64> {
 ///
 /// # Errors
 /// When the matrix is not finite or the Schur iteration does not converge.
-pub fn spectral_radius(j: &DMatrix<f64>) -> Result<f64, String> {
+pub fn spectral_radius(j: &DMatrix<f64>) -> Result<f64, StabilityError> {
     Ok(eigenvalues(j)?.iter().fold(0.0f64, |m, e| m.max(e.norm())))
 }
 
-fn eigenvalues(j: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, String> {
+fn eigenvalues(j: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, StabilityError> {
     if j.nrows() == 0 {
         return Ok(Vec::new());
     }
     if j.iter().any(|v| !v.is_finite()) {
-        return Err("the linearised loop is not finite".into());
+        return Err(StabilityError::NotFinite("the linearised loop"));
     }
-    let schur = nalgebra::Schur::try_new(j.clone(), 1e-14, 10_000)
-        .ok_or("the eigenvalue iteration did not converge")?;
+    let schur =
+        nalgebra::Schur::try_new(j.clone(), 1e-14, 10_000).ok_or(StabilityError::NoConvergence)?;
     Ok(schur.complex_eigenvalues().iter().copied().collect())
 }
 
@@ -967,7 +1069,7 @@ fn modes(
     log_scale: f64,
     labels: &[String],
     lap: usize,
-) -> Result<Vec<Mode>, String> {
+) -> Result<Vec<Mode>, StabilityError> {
     let mut raw = eigenvalues(j)?;
     // Over a lap, eigenvalues far below the largest are lost in its round-off: only those
     // within 1e-10 of it are kept.

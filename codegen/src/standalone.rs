@@ -4,8 +4,8 @@
 //! `libm` crate alone; with `f32` every computation is in `f32`.
 //!
 //! The runtime's functions, its least-squares and numeric solves included, are the labc runtime
-//! crate's own (`labc_core::portable`, whose text is copied), with the step error
-//! (`standalone_rt.rs`). The runtime is generic over its number type ([`labc_core::Real`], whose
+//! crate's own (`labc_core::portable`, whose text is copied), the step and design errors
+//! included. The runtime is generic over its number type ([`labc_core::Real`], whose
 //! tolerances are the type's own), so the same text serves both precisions; the controller's
 //! own items are rendered in the chosen type (its errors keep their values as `f64`).
 
@@ -240,7 +240,6 @@ fn runtime_module(opts: EmitOptions) -> TokenStream {
             ("solve", file_items(labc_core::PORTABLE_SOLVE_SOURCE, &[])),
         ],
     );
-    let solvers = file_items(include_str!("standalone_rt.rs"), &[]);
     quote! {
         /// The runtime the controller calls: angle helpers, the extrapolation of decided
         /// references (paper eq. (30)), the checks of gains and parameters, the integrators
@@ -249,7 +248,8 @@ fn runtime_module(opts: EmitOptions) -> TokenStream {
         #[allow(unused_imports, clippy::all)]
         pub mod labc_rt {
             #portable
-            #solvers
+            pub use core::option::Option;
+            pub use core::result::Result;
         }
     }
 }

@@ -1085,12 +1085,12 @@ impl<C: crate::Controller> crate::Controller for Constrained<C> {
     ///
     /// # Errors
     /// The wrapped controller's errors; with [`Fallback::Error`] (or no feasible command yet), a
-    /// failed constrained solve as [`crate::StepError::Constraint`].
+    /// failed constrained solve as [`crate::ControlError::Constraint`].
     fn step(
         &mut self,
         input: &crate::StepInput<'_>,
         command: &mut [f64],
-    ) -> Result<(), crate::StepError> {
+    ) -> Result<(), crate::ControlError> {
         self.inner.step(input, &mut self.u)?;
         match self.constrain(input.state) {
             Ok(()) => {
@@ -1105,7 +1105,7 @@ impl<C: crate::Controller> crate::Controller for Constrained<C> {
                     self.status = ConstrainedStatus::Held;
                     Ok(())
                 }
-                _ => Err(crate::StepError::Constraint(e)),
+                _ => Err(crate::ControlError::Constraint(e)),
             },
         }
     }

@@ -2,71 +2,55 @@
 
 use core::fmt;
 
-pub use crate::portable::DesignError;
+pub use crate::portable::{DesignError, StepError};
+
+use crate::constrain::ConstraintError;
 
 impl std::error::Error for DesignError {}
 
-/// A controller step could not produce a command; the controller's memory is left unchanged.
+impl std::error::Error for StepError {}
+
+/// Why a [`crate::Controller`] produced no command at a sample: its own step failed, or a
+/// wrapper's constrained solve did ([`crate::constrain::Constrained`]). In both cases `command`
+/// is left untouched and the controller's memory unchanged.
+///
+/// A generated controller's own `step` returns the narrower [`StepError`] (the one its
+/// standalone source carries too); the trait widens it with `?` or [`From`].
 #[derive(Clone, Debug, PartialEq)]
-pub enum StepError {
-    /// A measured value or a reference is NaN or infinite.
-    NonFinite {
-        /// What was non-finite: `"state"`, `"reference"`, `"reference (next)"`, ….
-        what: &'static str,
-        /// The name of the quantity.
-        name: &'static str,
-        /// The value.
-        value: f64,
-    },
-    /// The pivot of a row (the coefficient of its unknown) vanished at this state.
-    Singular {
-        /// The row, e.g. `der(theta)`.
-        row: &'static str,
-    },
-    /// A row has no exact solution at this state: the value its function must take is outside
-    /// the function's range (e.g. `sin s = 1.5`).
-    OutOfRange {
-        /// The row, e.g. `der(theta)`.
-        row: &'static str,
-    },
-    /// The numeric solve of a block did not converge: the block has no exact solution near the
-    /// previous one (or a value was not finite).
-    NoConvergence {
-        /// The block's first row, e.g. `der(a)`.
-        row: &'static str,
-    },
-    /// The computed command was not finite (an overflow); nothing is output.
-    NonFiniteCommand {
-        /// The input whose command overflowed.
-        input: &'static str,
-    },
+pub enum ControlError {
+    /// The controller's step failed.
+    Step(StepError),
     /// A constrained solve failed and there is no feasible command to fall back on (or the
-    /// fallback is to fail): [`crate::constrain::Constrained`].
-    Constraint(crate::constrain::ConstraintError),
+    /// fallback is to fail).
+    Constraint(ConstraintError),
 }
 
-impl fmt::Display for StepError {
+impl From<StepError> for ControlError {
+    fn from(e: StepError) -> Self {
+        ControlError::Step(e)
+    }
+}
+
+impl From<ConstraintError> for ControlError {
+    fn from(e: ConstraintError) -> Self {
+        ControlError::Constraint(e)
+    }
+}
+
+impl fmt::Display for ControlError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            StepError::NonFinite { what, name, value } => write!(f, "{what} `{name}` is {value}"),
-            StepError::Singular { row } => write!(
-                f,
-                "row `{row}` is singular at this state (its pivot is zero)"
-            ),
-            StepError::OutOfRange { row } => write!(
-                f,
-                "row `{row}` has no exact solution at this state (outside its function's range)"
-            ),
-            StepError::NoConvergence { row } => write!(
-                f,
-                "the numeric solve of the block of row `{row}` did not converge"
-            ),
-            StepError::NonFiniteCommand { input } => {
-                write!(f, "the command for `{input}` is not finite")
-            }
-            StepError::Constraint(e) => write!(f, "constrained command: {e}"),
+            ControlError::Step(e) => e.fmt(f),
+            ControlError::Constraint(e) => write!(f, "constrained command: {e}"),
         }
     }
 }
 
-impl std::error::Error for StepError {}
+impl std::error::Error for ControlError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ControlError::Step(e) => Some(e),
+            ControlError::Constraint(e) => Some(e),
+        }
+    }
+}

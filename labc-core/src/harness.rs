@@ -127,7 +127,7 @@ pub enum SimError {
         /// Sample time.
         time: f64,
         /// The error.
-        error: crate::StepError,
+        error: crate::ControlError,
     },
     /// The plant state became non-finite (the simulation diverged).
     Diverged {

@@ -28,7 +28,7 @@ pub const PORTABLE_SOLVE_SOURCE: &str = include_str!("portable/solve.rs");
 pub mod solve;
 pub mod trajectory;
 
-pub use error::{DesignError, StepError};
+pub use error::{ControlError, DesignError, StepError};
 pub use extrapolation::{Extrapolation, History};
 pub use model::{fill_reference_ahead, Controller, Model, Reference, StepInput};
 pub use portable::Real;
@@ -44,7 +44,7 @@ pub mod __private_v0 {
     pub use crate::constrain::{
         bounded_block, Constrained, ConstraintError, Fallback, InputConstraints,
     };
-    pub use crate::error::{DesignError, StepError};
+    pub use crate::error::{ControlError, DesignError, StepError};
     pub use crate::extrapolation::{Extrapolation, History};
     pub use crate::model::{
         back_calculate, backward_rate, check_anti_windup, check_back_calculation,

@@ -31,7 +31,7 @@ macro_rules! unicycle_controller {
                 &mut self,
                 input: &labc_core::StepInput<'_>,
                 command: &mut [f64],
-            ) -> Result<(), labc_core::StepError> {
+            ) -> Result<(), labc_core::ControlError> {
                 let $c = self;
                 let $s = [input.state[0], input.state[1], input.state[2]];
                 let $r = input.reference;

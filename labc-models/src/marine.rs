@@ -14,7 +14,7 @@
 
 use crate::vessel::{Vessel, VESSEL_LIMITS};
 use labc_core::angle::wrap_pi;
-use labc_core::{Controller, DesignError, StepError, StepInput};
+use labc_core::{ControlError, Controller, DesignError, StepError, StepInput};
 
 const STATES: [&str; 6] = ["x", "y", "psi", "u", "v", "r"];
 const INPUTS: [&str; 2] = ["tau_u", "tau_r"];
@@ -178,7 +178,7 @@ impl Controller for LosPid {
         self.int_u = 0.0;
         self.int_psi = 0.0;
     }
-    fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
+    fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), ControlError> {
         let r = input.reference;
         let u = self.command(input.state, [r.now[0], r.now[1]], [r.rate[0], r.rate[1]])?;
         command.copy_from_slice(&u);

@@ -267,7 +267,8 @@ pub(super) fn file_controller(
         .controller(&d.params, &d.gains, t, order)
         .map_err(|e| ("gains", e))?;
     if let Some(integral) = &d.integral {
-        c.set_integral(integral).map_err(|e| ("integral", e))?;
+        c.set_integral(integral)
+            .map_err(|e| ("integral", e.to_string()))?;
     }
     Ok(c)
 }
@@ -290,6 +291,7 @@ pub(super) fn design_stability(
         integral: d.integral,
         on_flow,
     };
-    let mut cl = labc_codegen::stability::ClosedLoop::new(d.model.derived(), &settings)?;
-    cl.report(&d.model.name(), nominal)
+    labc_codegen::stability::ClosedLoop::new(d.model.derived(), &settings)
+        .and_then(|mut cl| cl.report(&d.model.name(), nominal))
+        .map_err(|e| e.to_string())
 }

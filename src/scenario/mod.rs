@@ -390,7 +390,8 @@ impl Scenario {
                 integral: d.integral.clone(),
                 on_flow,
             };
-            let mut cl = labc_codegen::stability::ClosedLoop::new(d.model.derived(), &settings)?;
+            let mut cl = labc_codegen::stability::ClosedLoop::new(d.model.derived(), &settings)
+                .map_err(|e| e.to_string())?;
             for m in motions {
                 let r = cl.report(&d.model.name(), m).map_err(|e| {
                     format!(

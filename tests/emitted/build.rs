@@ -265,7 +265,7 @@ fn main() {
                         fn reset(&mut self) { self.0.reset() }
                         fn preview(&self) -> usize { #preview }
                         #applied_fn
-                        fn step(&mut self, input: &labc::StepInput<'_>, command: &mut [f64]) -> Result<(), labc::StepError> {
+                        fn step(&mut self, input: &labc::StepInput<'_>, command: &mut [f64]) -> Result<(), labc::ControlError> {
                             let x: [#ft; #nx] = ::core::array::from_fn(|i| input.state[i] as #ft);
                             let now: [#ft; #nt] = ::core::array::from_fn(|i| input.reference.now[i] as #ft);
                             let second: [#ft; #nt] = ::core::array::from_fn(|i| input.reference.#second_field[i] as #ft);
@@ -278,7 +278,7 @@ fn main() {
                                     }
                                     Ok(())
                                 }
-                                Err(e) => Err(crate::step_error(&format!("{e}"))),
+                                Err(e) => Err(crate::step_error(&format!("{e}")).into()),
                             }
                         }
                     }

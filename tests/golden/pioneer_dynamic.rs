@@ -1439,6 +1439,70 @@ pub mod labc_rt {
             }
         }
     }
+    /// A controller step could not produce a command; the controller's memory is left unchanged.
+    #[derive(Clone, Debug, PartialEq)]
+    pub enum StepError {
+        /// A measured value or a reference is NaN or infinite.
+        NonFinite {
+            /// What was non-finite: `"state"`, `"reference"`, `"reference (next)"`, ….
+            what: &'static str,
+            /// The name of the quantity.
+            name: &'static str,
+            /// The value.
+            value: f64,
+        },
+        /// The pivot of a row (the coefficient of its unknown) vanished at this state.
+        Singular {
+            /// The row, e.g. `der(theta)`.
+            row: &'static str,
+        },
+        /// A row has no exact solution at this state: the value its function must take is outside
+        /// the function's range (e.g. `sin s = 1.5`).
+        OutOfRange {
+            /// The row, e.g. `der(theta)`.
+            row: &'static str,
+        },
+        /// The numeric solve of a block did not converge: the block has no exact solution near the
+        /// previous one (or a value was not finite).
+        NoConvergence {
+            /// The block's first row, e.g. `der(a)`.
+            row: &'static str,
+        },
+        /// The computed command was not finite (an overflow); nothing is output.
+        NonFiniteCommand {
+            /// The input whose command overflowed.
+            input: &'static str,
+        },
+    }
+    impl fmt::Display for StepError {
+        fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            match self {
+                StepError::NonFinite { what, name, value } => {
+                    write!(f, "{what} `{name}` is {value}")
+                }
+                StepError::Singular { row } => {
+                    write!(
+                        f, "row `{row}` is singular at this state (its pivot is zero)"
+                    )
+                }
+                StepError::OutOfRange { row } => {
+                    write!(
+                        f,
+                        "row `{row}` has no exact solution at this state (outside its function's range)"
+                    )
+                }
+                StepError::NoConvergence { row } => {
+                    write!(
+                        f,
+                        "the numeric solve of the block of row `{row}` did not converge"
+                    )
+                }
+                StepError::NonFiniteCommand { input } => {
+                    write!(f, "the command for `{input}` is not finite")
+                }
+            }
+        }
+    }
     /// Wraps an angle into `[−π, π)`. An angle already in range is returned unchanged (to the bit);
     /// others are shifted by the whole number of turns `floor((a + π) / 2π)`, which is cheaper than a
     /// floating-point remainder and lands on the same branch.
@@ -2034,66 +2098,4 @@ pub mod labc_rt {
     }
     pub use core::option::Option;
     pub use core::result::Result;
-    /// Why a control step produced no command. The controller's memory is unchanged.
-    #[derive(Clone, Debug, PartialEq)]
-    pub enum StepError {
-        /// An input to the step is not finite.
-        NonFinite {
-            /// What kind of input (`"state"`, `"reference"`, …).
-            what: &'static str,
-            /// Its name.
-            name: &'static str,
-            /// Its value.
-            value: f64,
-        },
-        /// A pivot of the row's closed form vanished at this state.
-        Singular {
-            /// The row, as `der(state)`.
-            row: &'static str,
-        },
-        /// The row's function has no inverse at this value.
-        OutOfRange {
-            /// The row, as `der(state)`.
-            row: &'static str,
-        },
-        /// The numeric solve of the row's block did not converge.
-        NoConvergence {
-            /// The block's first row, as `der(state)`.
-            row: &'static str,
-        },
-        /// The command came out not finite.
-        NonFiniteCommand {
-            /// The input.
-            input: &'static str,
-        },
-    }
-    impl core::fmt::Display for StepError {
-        fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-            match self {
-                StepError::NonFinite { what, name, value } => {
-                    write!(f, "{what} `{name}` is {value}")
-                }
-                StepError::Singular { row } => {
-                    write!(
-                        f, "row `{row}` is singular at this state (its pivot is zero)"
-                    )
-                }
-                StepError::OutOfRange { row } => {
-                    write!(
-                        f,
-                        "row `{row}` has no exact solution at this state (outside its function's range)"
-                    )
-                }
-                StepError::NoConvergence { row } => {
-                    write!(
-                        f,
-                        "the numeric solve of the block of row `{row}` did not converge"
-                    )
-                }
-                StepError::NonFiniteCommand { input } => {
-                    write!(f, "the command for `{input}` is not finite")
-                }
-            }
-        }
-    }
 }

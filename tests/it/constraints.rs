@@ -377,7 +377,7 @@ mod controllers {
                 &input(&[f64::NAN, 0.0, 0.0], &[1.0, 1.0], &[1.0, 1.0]),
                 &mut u
             ),
-            Err(StepError::NonFinite { .. })
+            Err(ControlError::Step(StepError::NonFinite { .. }))
         ));
         assert_eq!(u, [7.0; 2]);
     }
@@ -405,7 +405,7 @@ mod controllers {
         fn reset(&mut self) {
             Controller::reset(&mut self.inner)
         }
-        fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
+        fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), ControlError> {
             self.steps += 1;
             Controller::step(&mut self.inner, input, command)
         }
@@ -446,7 +446,7 @@ mod controllers {
             let mut out = [9.0; 2];
             assert!(matches!(
                 c.step(&far, &mut out),
-                Err(StepError::Constraint(ConstraintError::NotANumber { .. }))
+                Err(ControlError::Constraint(ConstraintError::NotANumber { .. }))
             ));
             assert_eq!(out, [9.0; 2]);
         }
@@ -524,7 +524,7 @@ mod controllers {
         fn reset(&mut self) {
             Controller::reset(&mut self.0)
         }
-        fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
+        fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), ControlError> {
             Controller::step(&mut self.0, input, command)?;
             command[0] = command[0].clamp(-0.3, 0.3);
             command[1] = command[1].clamp(-0.8, 0.8);

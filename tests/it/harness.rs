@@ -198,7 +198,7 @@ impl labc::Controller for Probe {
         &mut self,
         input: &labc::core::StepInput<'_>,
         command: &mut [f64],
-    ) -> Result<(), labc::StepError> {
+    ) -> Result<(), labc::ControlError> {
         self.seen
             .push((input.state.to_vec(), input.measured_inputs.to_vec()));
         command.copy_from_slice(&[0.3, 0.2]);
@@ -317,7 +317,7 @@ impl labc::Controller for Idle {
         &mut self,
         _: &labc::StepInput<'_>,
         command: &mut [f64],
-    ) -> Result<(), labc::StepError> {
+    ) -> Result<(), labc::ControlError> {
         command[0] = 0.0;
         Ok(())
     }

@@ -3,7 +3,7 @@
 //! back-calculation where they have it), the vessel and the cascade plants of the tests, on
 //! random states and references, over many steps (so the memory is exercised too).
 
-use labc::codegen::interpret::Interpreter;
+use labc::codegen::interpret::{Interpreter, SetupError};
 use labc::codegen::{derive, find_models, Derived};
 use labc::models::{
     DynamicPreset, PioneerContinuous, PioneerContinuousController, PioneerContinuousGains,
@@ -426,13 +426,37 @@ fn the_interpreter_rejects_what_new_rejects() {
         "PioneerKinematic",
     );
     let p = &d.controller.as_ref().unwrap().program;
-    for (gains, period, what) in [
-        ([0.5, 1.0, 0.5], 0.1, "gain of `y`"),
-        ([0.5, 0.5, f64::NAN], 0.1, "gain of `theta`"),
-        ([0.5, 0.5, 0.5], 0.0, "sampling period"),
+    // The same error as the generated constructor's, variant, name and value (NaN compared by
+    // its text).
+    for (gains, period) in [
+        ([0.5, 1.0, 0.5], 0.1),
+        ([0.5, 0.5, f64::NAN], 0.1),
+        ([0.5, 0.5, 0.5], 0.0),
+        ([-0.1, 0.5, 0.5], 0.1),
     ] {
         let e = Interpreter::new(&d.model, p, &[], &gains, period, None).unwrap_err();
-        assert!(e.contains(what), "{e}");
+        let generated = labc::models::PioneerKinematicController::new(
+            labc::models::PioneerKinematic {},
+            labc::models::PioneerKinematicGains {
+                x: gains[0],
+                y: gains[1],
+                theta: gains[2],
+            },
+            period,
+            Extrapolation::First,
+        )
+        .expect_err("the generated constructor refuses it too");
+        let SetupError::Design(e) = e else {
+            panic!("not a design error: {e}");
+        };
+        assert_eq!(format!("{e:?}"), format!("{generated:?}"));
     }
-    assert!(Interpreter::new(&d.model, p, &[], &[0.5], 0.1, None).is_err());
+    assert_eq!(
+        Interpreter::new(&d.model, p, &[], &[0.5], 0.1, None).unwrap_err(),
+        SetupError::Count {
+            what: "gains",
+            expected: 3,
+            given: 1
+        }
+    );
 }

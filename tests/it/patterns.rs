@@ -79,6 +79,19 @@ fn one_linear_unknown_and_a_square_system_and_their_near_misses() {
         ),
         ["linear"]
     );
+    // A sacrificed reference linear in its row: linear; also inside a sine: no closed form
+    // (the inputs are affine by declaration, so a near miss needs a sacrificed unknown).
+    let cascade = |x: &str| {
+        format!(
+            "pub struct N; params {{ }} states {{ x, p }} inputs {{ a }}
+             dynamics {{ der(x) = {x}; der(p) = a; }} tracked {{ x }} sacrificed {{ p }}"
+        )
+    };
+    assert_eq!(kinds(&cascade("2 * p + x")), ["linear", "linear"]);
+    assert_eq!(
+        kinds(&cascade("2 * p + 0.5 * sin(p) + x")),
+        ["numeric", "linear"]
+    );
     // Two rows, two inputs, coupled: a 2×2 system by Cramer's rule.
     assert_eq!(
         kinds(
@@ -114,6 +127,9 @@ fn a_scalar_row_is_inverted_through_its_function_unless_the_unknown_appears_twic
     assert_eq!(kinds(&row("2 * exp(s)")), ["scalar", "linear"]);
     // s outside the function too: no inverse of one function gives it.
     assert_eq!(kinds(&row("exp(s) + s")), ["numeric", "linear"]);
+    // An even power has no single inverse: declined.
+    assert_eq!(kinds(&row("2 * s^3")), ["scalar", "linear"]);
+    assert_eq!(kinds(&row("2 * s^2")), ["numeric", "linear"]);
 }
 
 #[test]

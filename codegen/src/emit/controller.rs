@@ -727,7 +727,7 @@ fn controller_trait(c: &Ctl, trait_applied: Option<TokenStream>) -> TokenStream 
                 }
                 true
             }
-            fn step(&mut self, input: &#rt::StepInput<'_>, command: &mut [f64]) -> #rt::Result<(), #rt::StepError> {
+            fn step(&mut self, input: &#rt::StepInput<'_>, command: &mut [f64]) -> #rt::Result<(), #rt::ControlError> {
                 let state = #rt::as_array::<#nx>(input.state, "state");
                 let now = #rt::as_array::<#nt>(input.reference.now, "reference");
                 let next = #rt::as_array::<#nt>(#second_input, "reference (next or rate)");

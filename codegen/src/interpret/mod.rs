@@ -27,13 +27,15 @@ use crate::scalar::Scalar;
 use labc_core::angle::Inverse;
 use labc_core::portable::{self as rt, History};
 use labc_core::solve::{least_squares_slices, levenberg_marquardt_best, SolveOptions};
-use labc_core::{Extrapolation, StepError};
+use labc_core::{DesignError, Extrapolation, StepError};
 
 mod code;
+mod error;
 mod model;
 mod run;
 pub use code::Code;
 use code::*;
+pub use error::SetupError;
 pub use model::InterpretedModel;
 use model::{dynamics, Residuals};
 
@@ -147,8 +149,9 @@ impl Interpreter<f64> {
     /// extrapolation order (the program's default when `None`), computing in `f64`.
     ///
     /// # Errors
-    /// A message naming the gain, parameter or period that the generated `new` would reject, or
-    /// the slice whose length is wrong.
+    /// [`SetupError::Design`] for the gain, parameter or period that the generated `new` would
+    /// reject, [`SetupError::Count`] for a slice whose length is wrong, and
+    /// [`SetupError::BlockTooLarge`] for a block the runtime cannot solve.
     pub fn new(
         model: &Model,
         program: &Program,
@@ -156,7 +159,7 @@ impl Interpreter<f64> {
         gains: &[f64],
         period: f64,
         extrapolation: Option<Extrapolation>,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, SetupError> {
         Self::with_code(
             Code::new(model, program),
             params,
@@ -178,24 +181,13 @@ impl<S: Scalar> Interpreter<S> {
         gains: &[f64],
         period: f64,
         extrapolation: Option<Extrapolation>,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, SetupError> {
         let program = &code.program;
-        if params.len() != code.params.len() || gains.len() != program.gain_states.len() {
-            return Err(format!(
-                "{} parameters and {} gains expected, {} and {} given",
-                code.params.len(),
-                program.gain_states.len(),
-                params.len(),
-                gains.len()
-            ));
-        }
+        count("parameters", code.params.len(), params.len())?;
+        count("gains", program.gain_states.len(), gains.len())?;
         check_gains(&code, gains)?;
         check_params(&code.params, params)?;
-        if !(period.is_finite() && period > 0.0) {
-            return Err(format!(
-                "sampling period {period} must be finite and positive"
-            ));
-        }
+        labc_core::model::check_period(period)?;
         if let Some(n) = program.stmts.iter().find_map(|s| match &s.kind {
             StmtKind::Newton { unknowns, .. } | StmtKind::BoundBlock { unknowns, .. }
                 if unknowns.len() > labc_core::constrain::MAX_BLOCK_UNKNOWNS =>
@@ -204,10 +196,10 @@ impl<S: Scalar> Interpreter<S> {
             }
             _ => None,
         }) {
-            return Err(format!(
-                "a numeric or bounded block of {n} unknowns; the interpreter solves at most {}",
-                labc_core::constrain::MAX_BLOCK_UNKNOWNS
-            ));
+            return Err(SetupError::BlockTooLarge {
+                unknowns: n,
+                limit: labc_core::constrain::MAX_BLOCK_UNKNOWNS,
+            });
         }
         let default = match program.extrapolation {
             ExtrapolationOrder::Zero => Extrapolation::Zero,
@@ -267,14 +259,8 @@ impl<S: Scalar> Interpreter<S> {
     ///
     /// # Errors
     /// As [`Interpreter::new`] for the gains.
-    pub fn set_gains(&mut self, gains: &[f64]) -> Result<(), String> {
-        if gains.len() != self.gains.len() {
-            return Err(format!(
-                "{} gains expected, {} given",
-                self.gains.len(),
-                gains.len()
-            ));
-        }
+    pub fn set_gains(&mut self, gains: &[f64]) -> Result<(), SetupError> {
+        count("gains", self.gains.len(), gains.len())?;
         check_gains(&self.code, gains)?;
         for (g, &k) in self.gains.iter_mut().zip(gains) {
             *g = S::from_f64(k);
@@ -412,9 +398,10 @@ impl<S: Scalar> Interpreter<S> {
     /// Sets the integral action (as the generated `set_integral`) and clears the integrators.
     ///
     /// # Errors
-    /// A message when the design has no integral action, a `K_I` puts an error pole outside the
-    /// unit circle, `window` or `limit` is not positive, or β is outside [0, 1].
-    pub fn set_integral(&mut self, settings: &IntegralSettings) -> Result<(), String> {
+    /// [`SetupError::NoIntegralAction`] when the design has none, [`SetupError::Count`] for the
+    /// wrong number of gains, and [`SetupError::Design`] when a `K_I` puts an error pole outside
+    /// the unit circle, `window` or `limit` is not positive, or β is outside [0, 1].
+    pub fn set_integral(&mut self, settings: &IntegralSettings) -> Result<(), SetupError> {
         let IntegralSettings {
             ki,
             window,
@@ -422,30 +409,26 @@ impl<S: Scalar> Interpreter<S> {
             back_calculation,
         } = settings;
         let (window, limit) = (*window, *limit);
-        if ki.len() != self.integrator.len() || self.integrator.is_empty() {
-            return Err(format!(
-                "{} integral gains given; the design has {}",
-                ki.len(),
-                self.integrator.len()
-            ));
+        if self.integrator.is_empty() {
+            return Err(SetupError::NoIntegralAction);
         }
+        count("integral gains", self.integrator.len(), ki.len())?;
         let program = &self.code.program;
         let q = program.integral_order;
         for (pos, k_i) in ki.chunks(q).enumerate() {
             let state = self.code.tracked[pos];
             let g = program.gain_states.iter().position(|&s| s == state);
             let k = g.map_or(0.0, |g| self.gains[g].re());
-            if labc_core::model::check_integral_orders("", k, k_i, self.period.re()).is_err() {
-                return Err(format!(
-                    "integral gains {k_i:?} of `{}` put an error pole outside the unit circle",
-                    self.code.states[state]
-                ));
-            }
+            labc_core::model::check_integral_orders(
+                self.code.states[state],
+                k,
+                k_i,
+                self.period.re(),
+            )?;
         }
-        if !(window > 0.0 && limit > 0.0) {
-            return Err("anti-windup window and limit must be positive".into());
-        }
-        labc_core::model::check_back_calculation(*back_calculation).map_err(|e| e.to_string())?;
+        labc_core::model::check_anti_windup("window", window)?;
+        labc_core::model::check_anti_windup("limit", limit)?;
+        labc_core::model::check_back_calculation(*back_calculation)?;
         self.integral_gains = ki.iter().map(|&k| S::from_f64(k)).collect();
         self.window = window;
         self.limit = limit;
@@ -461,19 +444,20 @@ impl<S: Scalar> Interpreter<S> {
     /// `set_reference_bounds`.
     ///
     /// # Errors
-    /// A message for a wrong length, NaN or `lower > upper`.
-    pub fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), String> {
+    /// [`SetupError::Count`] for a wrong length, [`DesignError::InvalidReferenceBounds`] (as
+    /// [`SetupError::Design`]) for NaN or `lower > upper`.
+    pub fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) -> Result<(), SetupError> {
         let nd = self.code.program.memory.len();
-        if lower.len() != nd || upper.len() != nd {
-            return Err(format!("{nd} bounds expected"));
-        }
+        count("lower bounds", nd, lower.len())?;
+        count("upper bounds", nd, upper.len())?;
         if let Some(i) =
             (0..nd).find(|&i| lower[i].is_nan() || upper[i].is_nan() || lower[i] > upper[i])
         {
-            return Err(format!(
-                "bounds [{}, {}] are not an interval",
-                lower[i], upper[i]
-            ));
+            return Err(SetupError::Design(DesignError::InvalidReferenceBounds {
+                state: self.code.decided_names[i],
+                lower: lower[i],
+                upper: upper[i],
+            }));
         }
         self.reference_bounds = (lower.to_vec(), upper.to_vec());
         Ok(())
@@ -668,30 +652,35 @@ impl<S: Scalar> Interpreter<S> {
     }
 }
 
-/// The generated `new`'s check of the parameters: finite (by name).
-fn check_params<N: std::fmt::Display>(names: &[N], params: &[f64]) -> Result<(), String> {
-    match names.iter().zip(params).find(|(_, v)| !v.is_finite()) {
-        Some((p, v)) => Err(format!(
-            "model parameter `{p}` is {v}; parameters must be finite"
-        )),
-        None => Ok(()),
+/// `given` values where the design needs `expected`.
+pub(crate) fn count(what: &'static str, expected: usize, given: usize) -> Result<(), SetupError> {
+    if expected == given {
+        Ok(())
+    } else {
+        Err(SetupError::Count {
+            what,
+            expected,
+            given,
+        })
     }
 }
 
-/// The generated `new`'s checks of the gains (the names are only for the message here).
-fn check_gains(code: &Code, gains: &[f64]) -> Result<(), String> {
+/// The generated `new`'s check of the parameters: finite (by name).
+pub(crate) fn check_params(names: &[&'static str], params: &[f64]) -> Result<(), SetupError> {
+    for (&name, &value) in names.iter().zip(params) {
+        labc_core::model::check_parameter(name, value)?;
+    }
+    Ok(())
+}
+
+/// The generated `new`'s checks of the gains (by the states they belong to).
+fn check_gains(code: &Code, gains: &[f64]) -> Result<(), SetupError> {
     let program = &code.program;
     for (&i, &k) in program.gain_states.iter().zip(gains) {
-        let checked = if program.continuous() {
-            labc_core::model::check_continuous_gain("", k)
+        if program.continuous() {
+            labc_core::model::check_continuous_gain(code.states[i], k)?;
         } else {
-            labc_core::model::check_gain("", k)
-        };
-        if checked.is_err() {
-            return Err(format!(
-                "gain of `{}` is {k}; LABC gains must lie in [0, 1) (discrete time) or be positive (continuous time)",
-                code.states[i]
-            ));
+            labc_core::model::check_gain(code.states[i], k)?;
         }
     }
     Ok(())

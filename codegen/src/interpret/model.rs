@@ -39,25 +39,23 @@ impl<S: Scalar> InterpretedModel<S> {
     /// The dynamics of `model` with its parameters `params` (in declaration order).
     ///
     /// # Errors
-    /// A message for the wrong number of parameters or a non-finite one.
-    pub fn new(model: &Model, params: &[f64]) -> Result<Self, String> {
-        if params.len() != model.params.len() {
-            return Err(format!(
-                "{} parameters expected, {} given",
-                model.params.len(),
-                params.len()
-            ));
-        }
-        check_params(&model.params, params)?;
+    /// [`SetupError::Count`] for the wrong number of parameters, [`SetupError::Design`] for a
+    /// non-finite one.
+    pub fn new(model: &Model, params: &[f64]) -> Result<Self, SetupError> {
+        let names = |v: &[syn::Ident]| -> Vec<&'static str> {
+            v.iter().map(|i| intern(&i.to_string())).collect()
+        };
+        let param_names = names(&model.params);
+        count("parameters", param_names.len(), params.len())?;
+        check_params(&param_names, params)?;
         let d = Dynamics::new(model);
         let zero = S::from_f64(0.0);
         let vals = RefCell::new((vec![zero; d.vars], vec![zero; d.tape.ins.len()]));
-        let names = |v: &[syn::Ident]| v.iter().map(|i| intern(&i.to_string())).collect();
         Ok(InterpretedModel {
             dynamics: Arc::new(d),
             states: names(&model.states),
             inputs: names(&model.inputs),
-            params: names(&model.params),
+            params: param_names,
             values: params.iter().map(|&p| S::from_f64(p)).collect(),
             vals,
         })

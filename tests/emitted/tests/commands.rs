@@ -15,7 +15,7 @@ use labc::core::harness::{simulate, SimConfig};
 use labc::core::metrics;
 use labc::core::trajectory::Planar;
 use labc::models::{DynamicPreset, Vessel};
-use labc::{Controller, Reference, StepError, StepInput};
+use labc::{ControlError, Controller, Reference, StepInput};
 use labc_emitted_check::{Entry, CONTROLLERS};
 
 /// The parameters of a labc-models model, in declaration order.
@@ -145,7 +145,7 @@ impl Controller for Lockstep {
             .collect();
         self.emitted.applied(&own);
     }
-    fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), StepError> {
+    fn step(&mut self, input: &StepInput<'_>, command: &mut [f64]) -> Result<(), ControlError> {
         let mut other = vec![0.0; command.len()];
         let a = self.by_macro.step(input, command);
         let b = self.emitted.step(input, &mut other);
