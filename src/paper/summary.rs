@@ -533,7 +533,7 @@ pub(super) fn console_table(scenarios: &[ScenarioRuns], claims: &[Claim]) -> Str
 pub const RESULTS_COMMAND: &str = "cargo run --release -- paper --results docs/results.md";
 
 /// `summary.md` as a document that stands outside the report folder (the repository's
-/// `docs/results.md`, which `.ci/run` holds to what `labc paper` writes): headed by the command
+/// `docs/results.md`, which a test holds to what `labc paper` writes): headed by the command
 /// that writes it, each figure named by its path in the report folder instead of shown.
 pub fn results_md(summary: &str) -> String {
     let mut out = format!(

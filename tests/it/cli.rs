@@ -461,6 +461,34 @@ fn derive_explains_the_shipped_models_and_locates_errors() {
     );
 }
 
+/// The README's main job, `labc paper` with its defaults (every scenario, 32 perturbed runs, the
+/// full gain map), writes the whole report, and the repository's `docs/results.md` is what it
+/// writes: the committed results are never typed by hand or left stale.
+#[test]
+fn the_full_report_writes_every_figure_and_the_committed_results() {
+    let dir = temp_dir("full-paper");
+    let out = dir.join("report");
+    let o = labc(&["paper", "--quiet", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for file in [
+        "summary.md",
+        "summary.csv",
+        "eight/trajectories.png",
+        "vessel/thrust.png",
+    ] {
+        let len = std::fs::metadata(out.join(file)).map_or(0, |m| m.len());
+        assert!(len > 0, "{file} is missing or empty");
+    }
+    let written = std::fs::read_to_string(out.join("results.md")).unwrap();
+    let committed = std::fs::read_to_string("docs/results.md").unwrap();
+    assert!(
+        written == committed,
+        "docs/results.md is not what `labc paper` writes: run `{}`",
+        labc::paper::RESULTS_COMMAND
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn paper_tune_and_sweep_from_the_command_line() {
     let dir = temp_dir("paper");
