@@ -272,8 +272,8 @@ pub fn parse_params(spec: Option<&str>) -> Result<BTreeMap<String, f64>, String>
 /// The file, the model, a bad option or value, no steady motion along the line, or an I/O
 /// error writing the map; each message says which.
 pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
-    let m = SourceModel::load(&o.file, o.model.as_deref())?;
-    let names = m.gain_names()?;
+    let m = SourceModel::load(&o.file, o.model.as_deref()).map_err(|e| e.to_string())?;
+    let names = m.gain_names().map_err(|e| e.to_string())?;
     let code = m.code().expect("gain_names checked the design");
     let program = code.program();
     let continuous = program.continuous();

@@ -71,10 +71,14 @@ impl SourceModel {
     /// one).
     ///
     /// # Errors
-    /// The file cannot be read, does not parse, declares no model, several without `name`, none
-    /// of that name, or the model is rejected: `file:line:column: message`.
-    pub fn load(path: &Path, name: Option<&str>) -> Result<Self, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    /// [`ModelError::Read`] when the file cannot be read; [`ModelError::Declaration`] when it
+    /// does not parse, declares no model, several without `name`, none of that name, or the
+    /// model is rejected (each message at its `file:line:column`).
+    pub fn load(path: &Path, name: Option<&str>) -> Result<Self, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::Read {
+            path: path.to_path_buf(),
+            error: e.to_string(),
+        })?;
         Self::parse(&text, &path.display().to_string(), name)
     }
 
@@ -82,8 +86,9 @@ impl SourceModel {
     ///
     /// # Errors
     /// As [`SourceModel::load`].
-    pub fn parse(source: &str, label: &str, name: Option<&str>) -> Result<Self, String> {
-        let (derived, code) = derive_cached(source, name).map_err(|e| e.in_file(label))?;
+    pub fn parse(source: &str, label: &str, name: Option<&str>) -> Result<Self, ModelError> {
+        let (derived, code) =
+            derive_cached(source, name).map_err(|e| ModelError::Declaration(e.in_file(label)))?;
         Ok(SourceModel {
             derived,
             code,
@@ -130,8 +135,8 @@ impl SourceModel {
     /// states, then the decided sacrificed states).
     ///
     /// # Errors
-    /// When the model declares no design.
-    pub fn gain_names(&self) -> Result<Vec<String>, String> {
+    /// [`ModelError::NoDesign`] when the model declares no design.
+    pub fn gain_names(&self) -> Result<Vec<String>, ModelError> {
         let code = self.need_code()?;
         Ok(code
             .program()
@@ -144,40 +149,34 @@ impl SourceModel {
     /// The parameter values in declaration order from a map by name.
     ///
     /// # Errors
-    /// A missing or unknown parameter, or a non-finite value, by name.
-    pub fn params_by_name(&self, map: &BTreeMap<String, f64>) -> Result<Vec<f64>, String> {
+    /// [`ModelError::UnknownParameter`] or [`ModelError::MissingParameter`] by name, and a
+    /// non-finite value as [`DesignError::NonFiniteParameter`] (in [`ModelError::Setup`]).
+    pub fn params_by_name(&self, map: &BTreeMap<String, f64>) -> Result<Vec<f64>, ModelError> {
         let names = self.param_names();
-        let list = || {
-            if names.is_empty() {
-                "(none)".to_string()
-            } else {
-                names.join(", ")
-            }
-        };
         if let Some(bad) = map.keys().find(|k| !names.contains(k)) {
-            return Err(format!(
-                "`{}` has no parameter `{bad}`; its parameters are: {}",
-                self.name(),
-                list()
-            ));
+            return Err(ModelError::UnknownParameter {
+                model: self.name(),
+                name: bad.clone(),
+                known: names,
+            });
         }
-        names
+        let values = names
             .iter()
             .map(|n| {
-                let v = *map.get(n).ok_or_else(|| {
-                    format!(
-                        "missing parameter `{n}` of `{}`; its parameters are: {}",
-                        self.name(),
-                        list()
-                    )
-                })?;
-                if v.is_finite() {
-                    Ok(v)
-                } else {
-                    Err(format!("parameter `{n}` is {v}; it must be finite"))
-                }
+                map.get(n)
+                    .copied()
+                    .ok_or_else(|| ModelError::MissingParameter {
+                        model: self.name(),
+                        name: n.clone(),
+                        known: names.clone(),
+                    })
             })
-            .collect()
+            .collect::<Result<Vec<f64>, ModelError>>()?;
+        for (n, &v) in names.iter().zip(&values) {
+            labc_core::model::check_parameter(labc_codegen::interpret::intern(n), v)
+                .map_err(|e| ModelError::Setup(SetupError::Design(e)))?;
+        }
+        Ok(values)
     }
 
     /// The declared symmetric input limits (`limits { … }`), per input.
@@ -196,10 +195,9 @@ impl SourceModel {
     /// The model's dynamics as a simulation plant with `params`.
     ///
     /// # Errors
-    /// A wrong number of parameters or a non-finite one.
-    pub fn plant(&self, params: &[f64]) -> Result<InterpretedPlant, String> {
-        let model =
-            InterpretedModel::new(&self.derived.model, params).map_err(|e| e.to_string())?;
+    /// [`ModelError::Setup`] for a wrong number of parameters or a non-finite one.
+    pub fn plant(&self, params: &[f64]) -> Result<InterpretedPlant, ModelError> {
+        let model = InterpretedModel::new(&self.derived.model, params)?;
         Ok(InterpretedPlant {
             states: intern_list(model.state_names()),
             inputs: intern_list(model.input_names()),
@@ -211,19 +209,18 @@ impl SourceModel {
     /// period and the extrapolation (the design's default when `None`).
     ///
     /// # Errors
-    /// No design, or what the generated `new` would reject (a gain out of range, a bad period),
-    /// by name.
+    /// [`ModelError::NoDesign`], or what the generated `new` would reject (a gain out of range,
+    /// a bad period) as [`ModelError::Setup`].
     pub fn controller(
         &self,
         params: &[f64],
         gains: &[f64],
         period: f64,
         extrapolation: Option<Extrapolation>,
-    ) -> Result<InterpretedController, String> {
+    ) -> Result<InterpretedController, ModelError> {
         let code = Arc::clone(self.need_code()?);
         let interp =
-            Interpreter::with_code(Arc::clone(&code), params, gains, period, extrapolation)
-                .map_err(|e| e.to_string())?;
+            Interpreter::with_code(Arc::clone(&code), params, gains, period, extrapolation)?;
         Ok(InterpretedController {
             states: intern_list(code.state_names()),
             inputs: intern_list(code.input_names()),
@@ -239,14 +236,99 @@ impl SourceModel {
         })
     }
 
-    fn need_code(&self) -> Result<&Arc<Code>, String> {
-        self.code.as_ref().ok_or_else(|| {
-            format!(
-                "{}: model `{}` declares no design (`tracked`, `sacrificed`, `discretization`): it can be a plant, not a controller",
-                self.label,
-                self.name()
-            )
+    fn need_code(&self) -> Result<&Arc<Code>, ModelError> {
+        self.code.as_ref().ok_or_else(|| ModelError::NoDesign {
+            file: self.label.clone(),
+            model: self.name(),
         })
+    }
+}
+
+/// Why a model read at run time cannot be used as asked.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ModelError {
+    /// The file cannot be read.
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The system's message.
+        error: String,
+    },
+    /// The declaration does not parse or derive: every message at its `file:line:column`.
+    Declaration(labc_codegen::EmitError),
+    /// The model declares no design, so it has no controller.
+    NoDesign {
+        /// The file (as it was named).
+        file: String,
+        /// The model.
+        model: String,
+    },
+    /// A parameter map names a parameter the model does not have.
+    UnknownParameter {
+        /// The model.
+        model: String,
+        /// The name given.
+        name: String,
+        /// The model's parameters.
+        known: Vec<String>,
+    },
+    /// A parameter map lacks one of the model's parameters.
+    MissingParameter {
+        /// The model.
+        model: String,
+        /// The missing parameter.
+        name: String,
+        /// The model's parameters.
+        known: Vec<String>,
+    },
+    /// The controller or the plant refuses a setting (as the generated code would).
+    Setup(SetupError),
+}
+
+impl From<SetupError> for ModelError {
+    fn from(e: SetupError) -> Self {
+        ModelError::Setup(e)
+    }
+}
+
+impl std::fmt::Display for ModelError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let list = |names: &[String]| {
+            if names.is_empty() {
+                "(none)".to_string()
+            } else {
+                names.join(", ")
+            }
+        };
+        match self {
+            ModelError::Read { path, error } => write!(f, "{}: {error}", path.display()),
+            ModelError::Declaration(e) => e.fmt(f),
+            ModelError::NoDesign { file, model } => write!(
+                f,
+                "{file}: model `{model}` declares no design (`tracked`, `sacrificed`, `discretization`): it can be a plant, not a controller"
+            ),
+            ModelError::UnknownParameter { model, name, known } => write!(
+                f,
+                "`{model}` has no parameter `{name}`; its parameters are: {}",
+                list(known)
+            ),
+            ModelError::MissingParameter { model, name, known } => write!(
+                f,
+                "missing parameter `{name}` of `{model}`; its parameters are: {}",
+                list(known)
+            ),
+            ModelError::Setup(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for ModelError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ModelError::Declaration(e) => Some(e),
+            ModelError::Setup(e) => Some(e),
+            _ => None,
+        }
     }
 }
 
@@ -463,7 +545,14 @@ mod tests {
         assert!(!Rc::ptr_eq(&a.derived, &c.derived));
         for label in ["x.rs", "y.rs"] {
             let e = SourceModel::parse("labc_model! { oops }", label, None).unwrap_err();
-            assert!(e.starts_with(label), "{e}");
+            let ModelError::Declaration(d) = &e else {
+                panic!("{e}");
+            };
+            assert!(d
+                .diagnostics
+                .iter()
+                .all(|d| d.file.as_deref() == Some(label)));
+            assert!(e.to_string().starts_with(label), "{e}");
         }
     }
 }

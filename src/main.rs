@@ -385,12 +385,8 @@ fn run(scenario: PathBuf, out: Option<PathBuf>) -> ExitCode {
 
 fn derive(file: &std::path::Path, only: Option<&str>) -> Result<String, String> {
     let source = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
-    let models = labc::codegen::explain_source(&source).map_err(|e| {
-        e.lines()
-            .map(|l| format!("{}:{l}", file.display()))
-            .collect::<Vec<_>>()
-            .join("\n")
-    })?;
+    let models = labc::codegen::explain_source(&source)
+        .map_err(|e| e.in_file(&file.display().to_string()).to_string())?;
     let picked: Vec<_> = models
         .iter()
         .filter(|m| only.is_none_or(|n| m.name == n))
@@ -424,7 +420,8 @@ fn emit(
 ) -> Result<Option<String>, String> {
     let shown = file.display().to_string();
     let source = std::fs::read_to_string(file).map_err(|e| format!("{shown}: cannot read: {e}"))?;
-    let emitted = labc::codegen::emit(&source, model, opts).map_err(|e| e.in_file(&shown))?;
+    let emitted =
+        labc::codegen::emit(&source, model, opts).map_err(|e| e.in_file(&shown).to_string())?;
     match out {
         None => Ok(Some(emitted.source)),
         Some(path) => {

@@ -4,7 +4,7 @@
 
 use crate::source::{render_source, SourceError};
 use crate::standalone::{render_standalone, EmitError, EmitOptions, Emitted};
-use crate::{derive, find_models, located, Derived};
+use crate::{derive, find_models, Derived};
 use proc_macro2::{TokenStream, TokenTree};
 use std::path::Path;
 
@@ -16,13 +16,13 @@ use std::path::Path;
 /// [`SourceError`] with `line:column` messages when the file does not parse, holds no model, or
 /// a model is rejected.
 pub fn generate_source(source: &str) -> Result<String, SourceError> {
-    let models = find_models(source).map_err(SourceError)?;
+    let models = find_models(source)?;
     if models.is_empty() {
-        return Err(SourceError("no `labc_model!` invocation found".into()));
+        return Err(SourceError::message("no `labc_model!` invocation found"));
     }
     let derived = models
         .into_iter()
-        .map(|tokens| derive(tokens).map_err(|e| SourceError(located(&e))))
+        .map(|tokens| derive(tokens).map_err(|e| SourceError::from_syn(&e)))
         .collect::<Result<Vec<Derived>, SourceError>>()?;
     Ok(render_source(&derived))
 }
@@ -60,9 +60,9 @@ pub fn emit(source: &str, model: Option<&str>, opts: EmitOptions) -> Result<Emit
 /// [`EmitError`] when the file does not parse, declares no model, several and `model` is not
 /// given, none of that name, or the model is rejected (its messages with `line:column`).
 pub fn derive_source(source: &str, model: Option<&str>) -> Result<Derived, EmitError> {
-    let bodies = find_models(source).map_err(EmitError)?;
+    let bodies = find_models(source)?;
     if bodies.is_empty() {
-        return Err(EmitError("no `labc_model!` invocation found".into()));
+        return Err(EmitError::message("no `labc_model!` invocation found"));
     }
     let names: Vec<String> = bodies
         .iter()
@@ -73,7 +73,7 @@ pub fn derive_source(source: &str, model: Option<&str>) -> Result<Derived, EmitE
         .enumerate()
         .find(|(k, n)| *n != "?" && names[..*k].contains(n))
     {
-        return Err(EmitError(format!(
+        return Err(EmitError::message(format!(
             "the file declares two models named `{n}` (the {} and the {} `labc_model!`): give each its own name",
             ordinal(names.iter().position(|m| m == n).unwrap_or(0) + 1),
             ordinal(k + 1)
@@ -81,20 +81,20 @@ pub fn derive_source(source: &str, model: Option<&str>) -> Result<Derived, EmitE
     }
     let index = match model {
         Some(m) => names.iter().position(|n| n == m).ok_or_else(|| {
-            EmitError(format!(
+            EmitError::message(format!(
                 "no model named `{m}`; the file declares {}",
                 quoted(&names)
             ))
         })?,
         None if bodies.len() == 1 => 0,
         None => {
-            return Err(EmitError(format!(
+            return Err(EmitError::message(format!(
                 "the file declares several models ({}); choose one with --model",
                 quoted(&names)
             )))
         }
     };
-    derive(bodies[index].clone()).map_err(|e| EmitError(located(&e)))
+    derive(bodies[index].clone()).map_err(|e| EmitError::from_syn(&e))
 }
 
 /// `1st`, `2nd`, `3rd`, `4th`, …
@@ -131,8 +131,8 @@ pub fn emit_file(
 ) -> Result<bool, EmitError> {
     let shown = input.display().to_string();
     let text = std::fs::read_to_string(input)
-        .map_err(|e| EmitError(format!("{shown}: cannot read: {e}")))?;
-    let emitted = emit(&text, model, opts).map_err(|e| EmitError(e.in_file(&shown)))?;
+        .map_err(|e| EmitError::message(format!("cannot read: {e}")).in_file(&shown))?;
+    let emitted = emit(&text, model, opts).map_err(|e| e.in_file(&shown))?;
     write_if_changed(output, &emitted.source)
 }
 
@@ -145,6 +145,6 @@ pub fn write_if_changed(path: &Path, text: &str) -> Result<bool, EmitError> {
     if std::fs::read_to_string(path).is_ok_and(|old| old == text) {
         return Ok(false);
     }
-    labc_core::csv_io::write_atomic(path, text.as_bytes()).map_err(|e| EmitError(e.0))?;
+    labc_core::csv_io::write_atomic(path, text.as_bytes()).map_err(|e| EmitError::message(e.0))?;
     Ok(true)
 }

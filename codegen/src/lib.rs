@@ -40,7 +40,7 @@ pub mod standalone;
 pub use files::{derive_source, emit, emit_file, generate_source, write_if_changed};
 pub use parse::SpanRange;
 pub use source::{render_source, SourceError};
-pub use standalone::{render_standalone, EmitError, EmitOptions, Emitted, Float};
+pub use standalone::{render_standalone, Diagnostic, EmitError, EmitOptions, Emitted, Float};
 
 use proc_macro2::TokenStream;
 use quote::quote;
@@ -328,11 +328,12 @@ pub struct Explained {
 /// its derivation.
 ///
 /// # Errors
-/// A message with `line:column` when the file does not parse or a model is rejected.
-pub fn explain_source(source: &str) -> Result<Vec<Explained>, String> {
+/// [`EmitError`] with `line:column` messages when the file does not parse or a model is
+/// rejected.
+pub fn explain_source(source: &str) -> Result<Vec<Explained>, EmitError> {
     let mut out = Vec::new();
     for tokens in find_models(source)? {
-        let d = derive(tokens).map_err(|e| located(&e))?;
+        let d = derive(tokens).map_err(|e| EmitError::from_syn(&e))?;
         let mut text = match &d.controller {
             Some(c) => explain::explain(&d.model, &c.plan, &c.program),
             None => explain::explain_model(&d.model),
@@ -352,9 +353,9 @@ pub fn explain_source(source: &str) -> Result<Vec<Explained>, String> {
 /// order, each ready for [`derive()`].
 ///
 /// # Errors
-/// A message with `line:column` when the file does not parse.
-pub fn find_models(source: &str) -> Result<Vec<TokenStream>, String> {
-    let file = syn::parse_file(source).map_err(|e| located(&e))?;
+/// [`EmitError`] with `line:column` messages when the file does not parse.
+pub fn find_models(source: &str) -> Result<Vec<TokenStream>, EmitError> {
+    let file = syn::parse_file(source).map_err(|e| EmitError::from_syn(&e))?;
     let mut macros = Vec::new();
     collect_models(&file.items, &mut macros);
     Ok(macros)
@@ -380,15 +381,4 @@ fn collect_models(items: &[syn::Item], out: &mut Vec<TokenStream>) {
             _ => {}
         }
     }
-}
-
-/// Every message of a (combined) error with its `line:column`.
-fn located(e: &syn::Error) -> String {
-    e.into_iter()
-        .map(|e| {
-            let start = e.span().start();
-            format!("{}:{}: {e}", start.line, start.column + 1)
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
 }

@@ -8,19 +8,10 @@
 use crate::emit::{emit_model, RenderOptions};
 use crate::Derived;
 use proc_macro2::TokenStream;
-use std::fmt;
 
-/// Why a source file could not be rendered: every message with its `line:column`.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct SourceError(pub String);
-
-impl fmt::Display for SourceError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for SourceError {}
+/// Why a source file could not be rendered: every message with its `line:column` (the same
+/// error as [`crate::EmitError`]).
+pub type SourceError = crate::EmitError;
 
 const NOTE: &str = "__labc_note!(";
 

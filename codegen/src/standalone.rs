@@ -68,35 +68,87 @@ impl EmitOptions {
     }
 }
 
-/// Why nothing was emitted: every message, each on a line, with its `line:column` in the model
-/// file where there is one.
+/// One message about a declaration: the file and the place (line, 1-based column) it is
+/// about, where it is about one.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct EmitError(pub String);
+pub struct Diagnostic {
+    /// The file, once the caller has named it ([`EmitError::in_file`]).
+    pub file: Option<String>,
+    /// The line and (1-based) column, for a message about a place in the declaration.
+    pub at: Option<(usize, usize)>,
+    /// The message.
+    pub message: String,
+}
+
+impl fmt::Display for Diagnostic {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match (&self.file, self.at) {
+            (Some(file), Some((line, column))) => write!(f, "{file}:{line}:{column}: ")?,
+            (Some(file), None) => write!(f, "{file}: ")?,
+            (None, Some((line, column))) => write!(f, "{line}:{column}: ")?,
+            (None, None) => {}
+        }
+        f.write_str(&self.message)
+    }
+}
+
+/// Why a declaration could not be read, derived, emitted or written: every message, each
+/// where it is (displayed one per line, as a compiler writes them: `file:line:column: message`,
+/// or `file: message` for a message about the whole file).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct EmitError {
+    /// The messages, in source order.
+    pub diagnostics: Vec<Diagnostic>,
+}
 
 impl EmitError {
-    /// The messages with `file:` before each, as a compiler writes them (`file:line:column:
-    /// message`, or `file: message` for a message about the whole file).
-    pub fn in_file(&self, file: &str) -> String {
-        self.0
-            .lines()
-            .map(|l| {
-                let located = l
-                    .split_once(':')
-                    .is_some_and(|(a, _)| !a.is_empty() && a.bytes().all(|b| b.is_ascii_digit()));
-                if located {
-                    format!("{file}:{l}")
-                } else {
-                    format!("{file}: {l}")
-                }
-            })
-            .collect::<Vec<_>>()
-            .join("\n")
+    /// One message about the whole file (or about no file).
+    pub fn message(message: impl Into<String>) -> Self {
+        EmitError {
+            diagnostics: vec![Diagnostic {
+                file: None,
+                at: None,
+                message: message.into(),
+            }],
+        }
+    }
+
+    /// Every message of a (combined) `syn` error, at its span's start.
+    pub(crate) fn from_syn(e: &syn::Error) -> Self {
+        EmitError {
+            diagnostics: e
+                .into_iter()
+                .map(|e| {
+                    let start = e.span().start();
+                    Diagnostic {
+                        file: None,
+                        at: Some((start.line, start.column + 1)),
+                        message: e.to_string(),
+                    }
+                })
+                .collect(),
+        }
+    }
+
+    /// The same messages, each in `file` (unless it already names one).
+    #[must_use]
+    pub fn in_file(mut self, file: &str) -> Self {
+        for d in &mut self.diagnostics {
+            d.file.get_or_insert_with(|| file.to_string());
+        }
+        self
     }
 }
 
 impl fmt::Display for EmitError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
+        for (i, d) in self.diagnostics.iter().enumerate() {
+            if i > 0 {
+                f.write_str("\n")?;
+            }
+            d.fmt(f)?;
+        }
+        Ok(())
     }
 }
 
@@ -382,7 +434,22 @@ mod tests {
 
     #[test]
     fn errors_name_the_file() {
-        let e = EmitError("3:5: bad row\nno model".into());
-        assert_eq!(e.in_file("a.rs"), "a.rs:3:5: bad row\na.rs: no model");
+        let mut e = EmitError::message("no model");
+        e.diagnostics.insert(
+            0,
+            Diagnostic {
+                file: None,
+                at: Some((3, 5)),
+                message: "bad row".into(),
+            },
+        );
+        assert_eq!(e.to_string(), "3:5: bad row\nno model");
+        let e = e.in_file("a.rs");
+        assert_eq!(e.to_string(), "a.rs:3:5: bad row\na.rs: no model");
+        // A file already named is kept.
+        assert_eq!(
+            e.in_file("b.rs").to_string(),
+            "a.rs:3:5: bad row\na.rs: no model"
+        );
     }
 }

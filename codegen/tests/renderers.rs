@@ -182,10 +182,14 @@ fn source_errors_are_located() {
         "labc_model! { pub struct A; states { x } inputs { u } dynamics { der(x) = u * q; } }",
     )
     .unwrap_err();
-    assert!(e.0.starts_with("1:"), "{e}");
-    assert!(e.0.contains("unknown name `q`"), "{e}");
+    // The message is at the unknown name: line 1, the column of `q` (1-based).
+    let d = &e.diagnostics[0];
+    assert_eq!(d.at, Some((1, 79)), "{e}");
+    assert!(d.message.contains("unknown name `q`"), "{e}");
+    assert_eq!(e.to_string(), format!("1:79: {}", d.message));
     let e = generate_source("fn main() {}").unwrap_err();
-    assert!(e.0.contains("no `labc_model!`"), "{e}");
+    assert_eq!(e.diagnostics[0].at, None);
+    assert!(e.to_string().contains("no `labc_model!`"), "{e}");
     let e = generate_source("fn main( {}").unwrap_err();
-    assert!(e.0.starts_with("1:"), "{e}");
+    assert!(e.to_string().starts_with("1:"), "{e}");
 }

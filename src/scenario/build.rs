@@ -189,7 +189,7 @@ impl Design {
         let builtin = |decl: &str, params: Vec<f64>| {
             crate::interpreted::SourceModel::parse(decl, "(declaration)", None)
                 .map(|m| (m, params))
-                .map_err(|e| ("kind", e))
+                .map_err(|e| ("kind", e.to_string()))
         };
         let (model, params) = match spec.builtin() {
             Some((l, k)) => builtin(k.declaration(l), k.params())?,
@@ -198,11 +198,11 @@ impl Design {
                 let m = f.load(path).map_err(|e| ("model", e))?;
                 let p = m
                     .params_by_name(&f.params)
-                    .map_err(|e| ("model.params", e))?;
+                    .map_err(|e| ("model.params", e.to_string()))?;
                 (m, p)
             }
         };
-        let names = model.gain_names().map_err(|e| ("model", e))?;
+        let names = model.gain_names().map_err(|e| ("model", e.to_string()))?;
         let names: Vec<&str> = names.iter().map(String::as_str).collect();
         let gains = l.gains_vec(&names).map_err(|e| ("gains", e))?;
         let integral = match &l.integral {
@@ -265,7 +265,7 @@ pub(super) fn file_controller(
     let mut c = d
         .model
         .controller(&d.params, &d.gains, t, order)
-        .map_err(|e| ("gains", e))?;
+        .map_err(|e| ("gains", e.to_string()))?;
     if let Some(integral) = &d.integral {
         c.set_integral(integral)
             .map_err(|e| ("integral", e.to_string()))?;

@@ -157,10 +157,12 @@ impl Ctx<'_> {
                 let names = m.param_names();
                 let values = m
                     .params_by_name(&f.params)
-                    .map_err(|e| self.err("plant.model.params", e))?;
+                    .map_err(|e| self.err("plant.model.params", e.to_string()))?;
                 let names: Vec<&str> = names.iter().map(String::as_str).collect();
                 let values = self.scaled_vec(spec, &names, values)?;
-                let plant = m.plant(&values).map_err(|e| self.err("plant.model", e))?;
+                let plant = m
+                    .plant(&values)
+                    .map_err(|e| self.err("plant.model", e.to_string()))?;
                 return Ok((Box::new(plant), m.input_limits()));
             }
         };

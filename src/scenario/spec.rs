@@ -131,6 +131,7 @@ impl FileModelSpec {
             .parent()
             .map_or_else(|| self.file.clone(), |d| d.join(&self.file));
         crate::interpreted::SourceModel::load(&path, self.name.as_deref())
+            .map_err(|e| e.to_string())
     }
 }
 
