@@ -13,8 +13,8 @@
 //!
 //! A second table times the generated step of C2, the dynamic Pioneer, the vessel and a plant
 //! only the numeric fallback solves against the runtime-sized generic LABC path
-//! (`labc::core::generic`, `u = A⁺ b` assembled from the `Model` trait and solved by faer) on
-//! the same plant and the same inputs. Two more time the generated C3 (trapezoidal) and C1
+//! (`labc::core::generic`, `u = A⁺ b` assembled from the `Model` trait and solved by an SVD:
+//! nalgebra's, or faer's with `--features faer`) on the same plant and the same inputs. Two more time the generated C3 (trapezoidal) and C1
 //! (continuous time), C4 (the dynamic robot in continuous time) and C5 (the exact map with
 //! integral action) against their hand-written forms. The last times C2 unconstrained, with box
 //! bounds (the exact small-box solver) and with wheel limits (clarabel), through the

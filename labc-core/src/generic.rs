@@ -1,6 +1,7 @@
 //! A runtime-sized, generic LABC step for any [`Model`]: Euler targets for the tracked rows
 //! (paper eq. (21)), `A = g(x)` restricted to those rows, `b = target − f(x)`, and `u = A⁺ b`
-//! by a thin SVD (faer) with singular values below `RANK_TOLERANCE · σ_max` treated as zero.
+//! by a thin SVD (nalgebra's, or faer's with the `faer` feature) with singular values below
+//! `RANK_TOLERANCE · σ_max` treated as zero.
 //!
 //! It knows nothing of sacrificed references: for plants whose tracked rows are square and
 //! nonsingular in the inputs it is the LABC controller itself (a reference for the generated
@@ -9,7 +10,6 @@
 
 use crate::error::{DesignError, StepError};
 use crate::model::{check_gain, check_period, Model};
-use faer::Mat;
 
 /// Relative rank tolerance of the pseudo-inverse.
 pub const RANK_TOLERANCE: f64 = 1e-10;
@@ -80,26 +80,17 @@ impl<'m> GenericLabc<'m> {
         self.model.drift(x, &mut self.f);
         self.model.input_matrix(x, &mut self.g);
         let nt = self.tracked.len();
-        let a = Mat::from_fn(nt, nu, |r, c| self.g[self.tracked[r] * nu + c]);
-        let b = Mat::from_fn(nt, 1, |r, _| {
-            let i = self.tracked[r];
-            let target = next[r] - self.gains[r] * (now[r] - x[i]);
-            (target - x[i]) / self.period - self.f[i]
-        });
-        let svd = a.thin_svd().map_err(|_| StepError::Singular {
+        let b: Vec<f64> = (0..nt)
+            .map(|r| {
+                let i = self.tracked[r];
+                let target = next[r] - self.gains[r] * (now[r] - x[i]);
+                (target - x[i]) / self.period - self.f[i]
+            })
+            .collect();
+        let a = |r: usize, c: usize| self.g[self.tracked[r] * nu + c];
+        let out = pseudo_inverse_solve(nt, nu, a, &b).ok_or(StepError::Singular {
             row: "tracked rows",
         })?;
-        let (u, s, v) = (svd.U(), svd.S().column_vector(), svd.V());
-        let smax = (0..s.nrows()).map(|k| s[k]).fold(0.0_f64, f64::max);
-        let mut out = vec![0.0; nu];
-        for k in 0..s.nrows() {
-            if s[k] > RANK_TOLERANCE * smax && s[k] > 0.0 {
-                let coef: f64 = (0..nt).map(|r| u[(r, k)] * b[(r, 0)]).sum::<f64>() / s[k];
-                for (j, o) in out.iter_mut().enumerate() {
-                    *o += v[(j, k)] * coef;
-                }
-            }
-        }
         if let Some(j) = out.iter().position(|v| !v.is_finite()) {
             return Err(StepError::NonFiniteCommand {
                 input: self.model.input_names()[j],
@@ -107,4 +98,67 @@ impl<'m> GenericLabc<'m> {
         }
         Ok(out)
     }
+}
+
+/// `x = A⁺ b` for the `rows × cols` matrix `a(r, c)`; `None` when the decomposition fails.
+#[cfg(not(feature = "faer"))]
+fn pseudo_inverse_solve(
+    rows: usize,
+    cols: usize,
+    a: impl Fn(usize, usize) -> f64,
+    b: &[f64],
+) -> Option<Vec<f64>> {
+    let m = nalgebra::DMatrix::from_fn(rows, cols, a);
+    if m.iter().any(|v| !v.is_finite()) {
+        return None; // nalgebra's SVD does not return on a matrix with NaN or ∞ in it
+    }
+    let svd = m.svd(true, true);
+    let (u, v_t) = (svd.u.as_ref()?, svd.v_t.as_ref()?);
+    let s: Vec<f64> = svd.singular_values.iter().copied().collect();
+    Some(from_svd(&s, |r, k| u[(r, k)], |j, k| v_t[(k, j)], b, cols))
+}
+
+/// `x = A⁺ b` for the `rows × cols` matrix `a(r, c)`, by faer's thin SVD; `None` when the
+/// decomposition fails.
+#[cfg(feature = "faer")]
+fn pseudo_inverse_solve(
+    rows: usize,
+    cols: usize,
+    a: impl Fn(usize, usize) -> f64,
+    b: &[f64],
+) -> Option<Vec<f64>> {
+    let m = faer::Mat::from_fn(rows, cols, a);
+    let svd = m.thin_svd().ok()?;
+    let (u, v) = (svd.U(), svd.V());
+    let s: Vec<f64> = (0..svd.S().column_vector().nrows())
+        .map(|k| svd.S().column_vector()[k])
+        .collect();
+    Some(from_svd(&s, |r, k| u[(r, k)], |j, k| v[(j, k)], b, cols))
+}
+
+/// `Σ_k v_k (u_kᵀ b) / σ_k` over the singular values `s` above `RANK_TOLERANCE · σ_max`, from
+/// the left and right singular vectors `u(r, k)` and `v(j, k)`.
+fn from_svd(
+    s: &[f64],
+    u: impl Fn(usize, usize) -> f64,
+    v: impl Fn(usize, usize) -> f64,
+    b: &[f64],
+    cols: usize,
+) -> Vec<f64> {
+    let smax = s.iter().copied().fold(0.0_f64, f64::max);
+    let mut out = vec![0.0; cols];
+    for (k, &sk) in s.iter().enumerate() {
+        if sk > RANK_TOLERANCE * smax && sk > 0.0 {
+            let coef: f64 = b
+                .iter()
+                .enumerate()
+                .map(|(r, &br)| u(r, k) * br)
+                .sum::<f64>()
+                / sk;
+            for (j, o) in out.iter_mut().enumerate() {
+                *o += v(j, k) * coef;
+            }
+        }
+    }
+    out
 }

@@ -54,3 +54,16 @@ fn the_macro_compiles_no_linear_algebra_and_no_runtime_solver() {
     }
     assert!(crates.len() <= 20, "{} crates: {crates:?}", crates.len());
 }
+
+#[test]
+fn faer_is_compiled_only_when_asked_for() {
+    let default = crates_of("labc", &[]);
+    for heavy in ["faer", "gemm"] {
+        assert!(
+            !default.iter().any(|c| c == heavy),
+            "the default features compile `{heavy}`"
+        );
+    }
+    let asked = crates_of("labc", &["--features", "faer"]);
+    assert!(asked.iter().any(|c| c == "faer"), "{asked:?}");
+}
