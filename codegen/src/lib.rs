@@ -227,27 +227,50 @@ fn derive_combined(change: combine::InputChange) -> Option<Controller> {
 /// design and the per-step one for a predictive design (Euler designs only), derived again.
 ///
 /// # Errors
-/// The model declares no Euler design, or the other design cannot be derived (the message says
-/// why, with the model's names).
-pub fn with_other_cascade(d: &Derived) -> Result<Derived, String> {
+/// [`CascadeError::NoDesign`] or [`CascadeError::NotEuler`] when the model declares no Euler
+/// design, [`CascadeError::Derivation`] when the other design cannot be derived.
+pub fn with_other_cascade(d: &Derived) -> Result<Derived, CascadeError> {
     let mut model = d.model.clone();
-    let design = model
-        .design
-        .as_mut()
-        .ok_or("the model declares no design")?;
+    let design = model.design.as_mut().ok_or(CascadeError::NoDesign)?;
     if design.discretization != model::Discretization::Euler {
-        return Err("the cascade designs are for `discretization = euler` designs".into());
+        return Err(CascadeError::NotEuler);
     }
     design.predictive = match design.predictive {
         Some(_) => None,
         None => Some(proc_macro2::Span::call_site()),
     };
-    let controller = derive_controller(&model).map_err(|e| e.message(&model))?;
+    let controller =
+        derive_controller(&model).map_err(|e| CascadeError::Derivation(e.message(&model)))?;
     Ok(Derived {
         model,
         controller: Some(controller),
     })
 }
+
+/// Why [`with_other_cascade`] has no other design.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum CascadeError {
+    /// The model declares no design.
+    NoDesign,
+    /// The design is not an Euler one: the cascade designs are Euler designs.
+    NotEuler,
+    /// The other design does not derive (the analysis's message, with the model's names).
+    Derivation(String),
+}
+
+impl std::fmt::Display for CascadeError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CascadeError::NoDesign => f.write_str("the model declares no design"),
+            CascadeError::NotEuler => {
+                f.write_str("the cascade designs are for `discretization = euler` designs")
+            }
+            CascadeError::Derivation(message) => f.write_str(message),
+        }
+    }
+}
+
+impl std::error::Error for CascadeError {}
 
 /// A derivation error on the rows (or input names) it is about: the full message on the first,
 /// a pointer to it on the others.
