@@ -5,7 +5,7 @@
 //! and solve functions, so over `f64` it computes what the generated code computes, to the bit.
 //!
 //! The interpreter is generic over the [`Scalar`] it computes in: `f64`, `f32`, or
-//! [`Dual`](crate::scalar::Dual), whose derivative part carries the directional derivative of
+//! `Dual` (with the `stability` feature), whose derivative part carries the directional derivative of
 //! the whole step (for the linearisation of a closed loop). Numeric and least-squares blocks are
 //! solved on the value parts by the runtime's solvers and then differentiated by the
 //! implicit-function theorem (one Newton step, or the normal equations, in dual arithmetic).
