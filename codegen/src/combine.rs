@@ -17,7 +17,7 @@
 //!
 //! A combination that then reaches no row at all is set to zero, the minimum-norm choice.
 //!
-//! The other change ([`by_directions`]) is for inputs that enter every row through one fixed
+//! The other change (`by_directions`) is for inputs that enter every row through one fixed
 //! combination, as after a constant rotation of a plant's inputs: the rows' input vectors are
 //! state-dependent multiples of as many constant (or parameter) directions as there are inputs,
 //! and in the coordinates of those directions each row reaches one combination, so the levels

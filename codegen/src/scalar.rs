@@ -5,7 +5,7 @@
 //!
 //! Their arithmetic, elementary functions and the runtime functions of a step (angle branches,
 //! extrapolation, anti-windup, the solvers) are the runtime's own, written once over
-//! [`Real`](labc_core::Real) in `labc_core::portable`: the interpreter calls the very functions
+//! [`Real`] in `labc_core::portable`: the interpreter calls the very functions
 //! the generated code calls. [`Scalar`] adds what only the interpreter needs: the value part,
 //! on which every decision is taken (a dual number follows the same branch as the plain value,
 //! and its derivative is that branch's), and whether solutions must be differentiated.

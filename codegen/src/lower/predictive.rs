@@ -99,7 +99,7 @@ pub const FIXED_POINT_PASSES: usize = 10;
 
 /// The default number of passes over the step of a design with a circular prediction when every
 /// statement on the circular chain has a tangent: each pass but the last is followed by a Newton
-/// step on the circular inputs (see [`Lowering::newton_step`]), which converges quadratically,
+/// step on the circular inputs (see `Lowering::newton_step`), which converges quadratically,
 /// so the loop linearised about a steady motion is the fixed point's already after one step.
 pub const NEWTON_PASSES: usize = 3;
 
