@@ -475,7 +475,8 @@ fn write_map(
         &values,
         &values,
         &grid,
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     Ok(dir)
 }
 

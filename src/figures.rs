@@ -7,7 +7,7 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 /// One colour per controller, by its position in the scenario file (the same controller keeps
@@ -80,25 +80,55 @@ pub struct Panel {
 macro_rules! both {
     ($stem:expr, |$root:ident| $body:expr) => {{
         register_font();
+        let fail = |message: String| FigureError {
+            figure: $stem.to_path_buf(),
+            message,
+        };
         let svg = $stem.with_extension("svg");
         {
             let $root = SVGBackend::new(&svg, SIZE).into_drawing_area();
-            $root.fill(&WHITE).map_err(|e| e.to_string())?;
-            $body?;
+            $root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
+            $body.map_err(fail)?;
             $root
                 .present()
-                .map_err(|e| format!("{}: {e}", svg.display()))?;
+                .map_err(|e| fail(format!("cannot write {}: {e}", svg.display())))?;
         }
         let png = $stem.with_extension("png");
         let $root = BitMapBackend::new(&png, SIZE).into_drawing_area();
-        $root.fill(&WHITE).map_err(|e| e.to_string())?;
-        $body?;
+        $root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
+        $body.map_err(fail)?;
         $root
             .present()
-            .map_err(|e| format!("{}: {e}", png.display()))?;
+            .map_err(|e| fail(format!("cannot write {}: {e}", png.display())))?;
         Ok(())
     }};
 }
+
+/// A figure could not be drawn or written.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FigureError {
+    /// The figure: its path without the extension (it is written as `.svg` and `.png`).
+    pub figure: PathBuf,
+    /// What went wrong.
+    pub message: String,
+}
+
+impl FigureError {
+    fn new(figure: &Path, message: &str) -> Self {
+        FigureError {
+            figure: figure.to_path_buf(),
+            message: message.to_string(),
+        }
+    }
+}
+
+impl std::fmt::Display for FigureError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.figure.display(), self.message)
+    }
+}
+
+impl std::error::Error for FigureError {}
 
 /// A colour ramp over `t ∈ [0, 1]` (clamped): dark blue → teal → yellow.
 fn ramp(t: f64) -> RGBColor {
@@ -310,7 +340,7 @@ pub fn lines(
     x_label: &str,
     y_label: &str,
     series: &[Series],
-) -> Result<(), String> {
+) -> Result<(), FigureError> {
     let x = span(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
     let y = span(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
     fn draw<DB: DrawingBackend>(
@@ -359,7 +389,7 @@ pub fn paths(
     labels: (&str, &str),
     series: &[Series],
     zoom: Option<[(f64, f64); 2]>,
-) -> Result<(), String> {
+) -> Result<(), FigureError> {
     let x = span(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
     let y = span(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
     fn draw<DB: DrawingBackend>(
@@ -438,9 +468,14 @@ pub fn paths(
 /// Panels stacked over a shared x axis (`x_label` under the lowest), each with its own y axis
 /// in one unit; the legend at the right unless every panel holds a single line (its y label
 /// then names it).
-pub fn panels(stem: &Path, title: &str, x_label: &str, panels: &[Panel]) -> Result<(), String> {
+pub fn panels(
+    stem: &Path,
+    title: &str,
+    x_label: &str,
+    panels: &[Panel],
+) -> Result<(), FigureError> {
     if panels.is_empty() {
-        return Err(format!("{}: no panels", stem.display()));
+        return Err(FigureError::new(stem, "no panels"));
     }
     let all = || panels.iter().flat_map(|p| p.series.iter());
     let x = span(all().flat_map(|s| s.points.iter().map(|p| p.0)));
@@ -494,7 +529,7 @@ pub fn cost_bars(
     groups: &[(String, RGBColor)],
     total: (&str, &[f64]),
     settled: (&str, &[f64]),
-) -> Result<(), String> {
+) -> Result<(), FigureError> {
     fn draw<DB: DrawingBackend>(
         root: &DrawingArea<DB, Shift>,
         title: &str,
@@ -619,7 +654,7 @@ pub fn cost_bars(
         Ok(())
     }
     if total.1.len() != groups.len() || settled.1.len() != groups.len() {
-        return Err(format!("{}: one value per bar", stem.display()));
+        return Err(FigureError::new(stem, "one value per bar"));
     }
     both!(stem, |root| draw(&root, title, groups, total, settled))
 }
@@ -800,9 +835,9 @@ pub fn heat_map(
     ys: &[f64],
     z: &[Vec<Option<f64>>],
     missing: &str,
-) -> Result<(), String> {
+) -> Result<(), FigureError> {
     if xs.is_empty() || ys.is_empty() {
-        return Err(format!("{}: an empty grid", stem.display()));
+        return Err(FigureError::new(stem, "an empty grid"));
     }
     let finite: Vec<f64> = z
         .iter()
@@ -867,7 +902,7 @@ pub fn boxes(
     title: &str,
     y_label: &str,
     groups: &[(String, RGBColor, [f64; 6])],
-) -> Result<(), String> {
+) -> Result<(), FigureError> {
     let stats: Vec<[f64; 6]> = groups.iter().map(|g| g.2).collect();
     let top = stats
         .iter()
@@ -999,12 +1034,9 @@ pub fn rho_map(
     xs: &[f64],
     ys: &[f64],
     z: &[Vec<Option<f64>>],
-) -> Result<(), String> {
+) -> Result<(), FigureError> {
     if xs.len() < 2 || ys.len() < 2 {
-        return Err(format!(
-            "{}: a map needs at least 2 × 2 cells",
-            stem.display()
-        ));
+        return Err(FigureError::new(stem, "a map needs at least 2 × 2 cells"));
     }
     let lines = contour(xs, ys, z, 1.0);
     let color = |v: Option<f64>| match v {

@@ -543,7 +543,8 @@ pub fn write(sweep: &Sweep, opts: &SweepOptions, out: &Path, name: &str) -> Resu
         ),
         "cost (m²)",
         &groups,
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     Ok(table)
 }
 

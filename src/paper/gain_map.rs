@@ -166,7 +166,8 @@ pub(super) fn write_gain_map(map: &GainMap, dir: &Path) -> Result<(), String> {
             &map.gains,
             &converged,
             "black: ended more than 5 cm off, or failed",
-        )?;
+        )
+        .map_err(|e| e.to_string())?;
     }
     labc_core::csv_io::write_atomic(&dir.join("gain-map.csv"), csv.as_bytes()).map_err(|e| e.0)
 }

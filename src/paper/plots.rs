@@ -196,7 +196,8 @@ pub(super) fn scenario_figures(
         ("x (m)", "y (m)"),
         &paths,
         zoom,
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     for (i, axis) in t.tracked_names.iter().enumerate().take(2) {
         let series = per_controller(results, |r| Some(errors(r, i)));
         figures::lines(
@@ -205,7 +206,8 @@ pub(super) fn scenario_figures(
             "t (s)",
             &with_unit(&format!("e_{axis}"), unit(axis)),
             &series,
-        )?;
+        )
+        .map_err(|e| e.to_string())?;
     }
     let groups: Vec<(String, plotters::style::RGBColor)> = results
         .iter()
@@ -226,7 +228,8 @@ pub(super) fn scenario_figures(
             &format!("for t ≥ {} s (m², log scale)", s.settle_time()),
             &settled,
         ),
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     if !s.disturbances().is_empty() {
         disturbance_figure(s, t, dir)?;
     }
@@ -287,7 +290,8 @@ fn disturbance_figure(
         &format!("{name}: disturbance profile"),
         "t (s)",
         &panels,
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     Ok(())
 }
 
@@ -304,7 +308,8 @@ fn vessel_figures(
         "t (s)",
         "ψ (rad)",
         &heading,
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     let panels: Vec<Panel> = t
         .plant_input_names
         .iter()
@@ -328,6 +333,7 @@ fn vessel_figures(
         "vessel: applied surge force and yaw moment",
         "t (s)",
         &panels,
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     Ok(())
 }

@@ -53,6 +53,12 @@ impl fmt::Display for ScenarioError {
 
 impl std::error::Error for ScenarioError {}
 
+impl From<report::WriteError> for ScenarioError {
+    fn from(e: report::WriteError) -> Self {
+        ScenarioError(e.to_string())
+    }
+}
+
 /// The outcome of one controller.
 pub struct RunResult {
     /// The largest violation of the controller's constraints by its commands (or of the plant's
@@ -594,7 +600,7 @@ impl Scenario {
             "summary.md".into(),
             Box::new(|w: &mut dyn std::io::Write| w.write_all(md.as_bytes())),
         ));
-        write_folder(out, &files).map_err(ScenarioError)
+        write_folder(out, &files).map_err(ScenarioError::from)
     }
 
     /// Runs the scenario and writes `<controller>.csv`, `summary.csv` and `summary.md` to `out`.
@@ -604,7 +610,7 @@ impl Scenario {
     /// # Errors
     /// A failing run (nothing is written then) or an I/O error.
     pub fn run_and_write(&mut self, out: &Path) -> Result<Vec<RunResult>, ScenarioError> {
-        let mut stage = Staging::new(out).map_err(ScenarioError)?;
+        let mut stage = Staging::new(out).map_err(ScenarioError::from)?;
         let mut results = Vec::new();
         for i in 0..self.controllers.len() {
             let name = self.file.controller[i].name().to_string();
@@ -619,7 +625,7 @@ impl Scenario {
                     run = Some(r);
                     io.map_or(Ok(()), Err)
                 })
-                .map_err(ScenarioError)?;
+                .map_err(ScenarioError::from)?;
             match run {
                 Some(Ok((r, _))) => results.push(r),
                 Some(Err(e)) => return Err(e),
@@ -629,12 +635,12 @@ impl Scenario {
         let summary = summary_csv(&results);
         stage
             .add("summary.csv", |w| w.write_all(summary.as_bytes()))
-            .map_err(ScenarioError)?;
+            .map_err(ScenarioError::from)?;
         let md = self.summary_md(&results);
         stage
             .add("summary.md", |w| w.write_all(md.as_bytes()))
-            .map_err(ScenarioError)?;
-        stage.commit().map_err(ScenarioError)?;
+            .map_err(ScenarioError::from)?;
+        stage.commit().map_err(ScenarioError::from)?;
         Ok(results)
     }
 

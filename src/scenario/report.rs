@@ -94,8 +94,8 @@ pub type FileWriter<'a> = (
 /// ([`Staging`]).
 ///
 /// # Errors
-/// `out` exists and is not a folder, or an I/O error.
-pub fn write_folder(out: &Path, files: &[FileWriter<'_>]) -> Result<(), String> {
+/// [`WriteError`]: `out` exists and is not a folder, or an I/O error.
+pub fn write_folder(out: &Path, files: &[FileWriter<'_>]) -> Result<(), WriteError> {
     let mut stage = Staging::new(out)?;
     for (name, write) in files {
         stage.add(name, |w| write(w))?;
@@ -117,24 +117,24 @@ impl Staging {
     /// An empty staging folder for `out`.
     ///
     /// # Errors
-    /// `out` exists and is not a folder, or an I/O error.
-    pub fn new(out: &Path) -> Result<Self, String> {
-        let shown = out.display();
+    /// [`WriteError`]: `out` exists and is not a folder, or an I/O error.
+    pub fn new(out: &Path) -> Result<Self, WriteError> {
         if out.exists() && !out.is_dir() {
-            return Err(format!("{shown}: exists and is not a folder"));
+            return Err(WriteError::new(out, "exists and is not a folder"));
         }
         let parent = match out.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
             _ => PathBuf::from("."),
         };
         std::fs::create_dir_all(&parent)
-            .map_err(|e| format!("{}: cannot create the folder: {e}", parent.display()))?;
+            .map_err(|e| WriteError::new(&parent, format!("cannot create the folder: {e}")))?;
         let leaf = out
             .file_name()
             .map_or_else(|| "out".into(), |n| n.to_string_lossy().into_owned());
         let stage = parent.join(format!(".{leaf}.labc-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&stage);
-        std::fs::create_dir(&stage).map_err(|e| format!("{shown}: cannot write: {e}"))?;
+        std::fs::create_dir(&stage)
+            .map_err(|e| WriteError::new(out, format!("cannot write: {e}")))?;
         Ok(Staging {
             out: out.to_path_buf(),
             stage,
@@ -145,14 +145,14 @@ impl Staging {
     /// Writes file `name` of the folder through `write`.
     ///
     /// # Errors
-    /// An I/O error, naming the file in `out`.
+    /// [`WriteError`] for an I/O error, naming the file in `out`.
     pub fn add(
         &mut self,
         name: &str,
         write: impl FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>,
-    ) -> Result<(), String> {
+    ) -> Result<(), WriteError> {
         let fail =
-            |e: std::io::Error| format!("{}: cannot write: {e}", self.out.join(name).display());
+            |e: std::io::Error| WriteError::new(&self.out.join(name), format!("cannot write: {e}"));
         let mut file = std::fs::File::create(self.stage.join(name)).map_err(fail)?;
         write(&mut file).map_err(fail)?;
         self.names.push(name.to_string());
@@ -163,30 +163,57 @@ impl Staging {
     /// path replaces nothing.
     ///
     /// # Errors
-    /// A target that is a folder, or an I/O error.
-    pub fn commit(self) -> Result<(), String> {
+    /// [`WriteError`]: a target that is a folder, or an I/O error.
+    pub fn commit(self) -> Result<(), WriteError> {
         let out = &self.out;
         if !out.exists() && std::fs::rename(&self.stage, out).is_ok() {
             return Ok(());
         }
         std::fs::create_dir_all(out)
-            .map_err(|e| format!("{}: cannot create: {e}", out.display()))?;
+            .map_err(|e| WriteError::new(out, format!("cannot create: {e}")))?;
         for name in &self.names {
             let target = out.join(name);
             if target.is_dir() {
-                return Err(format!(
-                    "{}: is a folder, where a file is to be written",
-                    target.display()
+                return Err(WriteError::new(
+                    &target,
+                    "is a folder, where a file is to be written",
                 ));
             }
         }
         for name in &self.names {
             std::fs::rename(self.stage.join(name), out.join(name))
-                .map_err(|e| format!("{}: cannot write: {e}", out.join(name).display()))?;
+                .map_err(|e| WriteError::new(&out.join(name), format!("cannot write: {e}")))?;
         }
         Ok(())
     }
 }
+
+/// A file or folder of a report could not be written: its path (never the staging folder's) and
+/// what went wrong.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct WriteError {
+    /// The file or folder.
+    pub path: PathBuf,
+    /// What went wrong.
+    pub message: String,
+}
+
+impl WriteError {
+    fn new(path: &Path, message: impl Into<String>) -> Self {
+        WriteError {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for WriteError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.path.display(), self.message)
+    }
+}
+
+impl std::error::Error for WriteError {}
 
 impl Drop for Staging {
     fn drop(&mut self) {
