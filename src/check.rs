@@ -2,9 +2,11 @@
 //! ([`labc_codegen::stability`]), its spectral radius and slowest modes, and a map of the
 //! spectral radius over two gains.
 
-use crate::interpreted::SourceModel;
+use crate::figures::FigureError;
+use crate::interpreted::{ModelError, SourceModel};
+use crate::scenario::WriteError;
 use labc_codegen::interpret::IntegralSettings;
-use labc_codegen::stability::{ClosedLoop, Nominal, Settings, StabilityReport};
+use labc_codegen::stability::{ClosedLoop, Nominal, Settings, StabilityError, StabilityReport};
 use labc_core::Extrapolation;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -266,44 +268,116 @@ pub fn parse_params(spec: Option<&str>) -> Result<BTreeMap<String, f64>, String>
     Ok(out)
 }
 
+/// Why `labc check` has no result.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CheckError {
+    /// The model file cannot be read, does not derive, or its model has no design.
+    Model(ModelError),
+    /// An option's value is refused: the option (`--gains`, `--params`, …) and why.
+    Option {
+        /// The option.
+        option: &'static str,
+        /// Why its value is refused.
+        message: String,
+    },
+    /// The closed loop cannot be analysed, with the design's warnings about its first steps
+    /// (which often say why).
+    Stability {
+        /// The analysis's error.
+        error: StabilityError,
+        /// The warnings.
+        warnings: Vec<String>,
+    },
+    /// The map's table could not be written.
+    Write(WriteError),
+    /// The map's figure could not be drawn or written.
+    Figure(FigureError),
+}
+
+impl CheckError {
+    fn option(option: &'static str, message: impl Into<String>) -> Self {
+        CheckError::Option {
+            option,
+            message: message.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for CheckError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CheckError::Model(e) => e.fmt(f),
+            CheckError::Option { option, message } => write!(f, "{option}: {message}"),
+            CheckError::Stability { error, warnings } => {
+                error.fmt(f)?;
+                warnings
+                    .iter()
+                    .try_for_each(|w| write!(f, "\nwarning: {w}"))
+            }
+            CheckError::Write(e) => e.fmt(f),
+            CheckError::Figure(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for CheckError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            CheckError::Model(e) => Some(e),
+            CheckError::Stability { error, .. } => Some(error),
+            CheckError::Write(e) => Some(e),
+            CheckError::Figure(e) => Some(e),
+            CheckError::Option { .. } => None,
+        }
+    }
+}
+
 /// Runs `labc check`.
 ///
 /// # Errors
-/// The file, the model, a bad option or value, no steady motion along the line, or an I/O
-/// error writing the map; each message says which.
-pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
-    let m = SourceModel::load(&o.file, o.model.as_deref()).map_err(|e| e.to_string())?;
-    let names = m.gain_names().map_err(|e| e.to_string())?;
+/// [`CheckError`]: the file or the model, a bad option or value, no steady motion along the
+/// line, or an I/O error writing the map.
+pub fn check(o: &CheckOptions) -> Result<CheckResult, CheckError> {
+    let m = SourceModel::load(&o.file, o.model.as_deref()).map_err(CheckError::Model)?;
+    let names = m.gain_names().map_err(CheckError::Model)?;
     let code = m.code().expect("gain_names checked the design");
     let program = code.program();
     let continuous = program.continuous();
     let tracked: Vec<String> = code.tracked_names().iter().map(|s| s.to_string()).collect();
     let default = if continuous { 1.0 } else { 0.5 };
     let gains = parse_gains(o.gains.as_deref(), &names, &tracked, default)
-        .map_err(|e| format!("--gains: {e}"))?;
+        .map_err(|e| CheckError::option("--gains", e))?;
     let params = m
-        .params_by_name(&parse_params(o.params.as_deref()).map_err(|e| format!("--params: {e}"))?)
-        .map_err(|e| format!("--params: {e}"))?;
+        .params_by_name(
+            &parse_params(o.params.as_deref()).map_err(|e| CheckError::option("--params", e))?,
+        )
+        .map_err(|e| CheckError::option("--params", e.to_string()))?;
     let extrapolation = match &o.extrapolation {
         None => None,
         Some(e) => Some(Extrapolation::from_name(e).ok_or_else(|| {
-            format!("--extrapolation: `{e}` is not zero, first, second or quadratic")
+            CheckError::option(
+                "--extrapolation",
+                format!("`{e}` is not zero, first, second or quadratic"),
+            )
         })?),
     };
     if !(o.speed.is_finite() && o.heading.is_finite()) {
-        return Err("--speed and --heading must be finite".into());
+        return Err(CheckError::option(
+            "--speed and --heading",
+            "both must be finite",
+        ));
     }
     let integral = match &o.integral {
         None => None,
         Some(spec) => {
             let n = program.integrators.len();
             if n == 0 {
-                return Err(format!(
-                    "--integral: model `{}` declares no integral action",
-                    m.name()
+                return Err(CheckError::option(
+                    "--integral",
+                    format!("model `{}` declares no integral action", m.name()),
                 ));
             }
-            Some(parse_integral(spec, n).map_err(|e| format!("--integral: {e}"))?)
+            Some(parse_integral(spec, n).map_err(|e| CheckError::option("--integral", e))?)
         }
     };
     let warnings = labc_codegen::rest::rest_warnings(m.derived(), Some(&params));
@@ -315,7 +389,11 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
         integral,
         on_flow: o.flow,
     };
-    let mut cl = ClosedLoop::new(m.derived(), &settings).map_err(|e| e.to_string())?;
+    let mut cl =
+        ClosedLoop::new(m.derived(), &settings).map_err(|error| CheckError::Stability {
+            error,
+            warnings: warnings.clone(),
+        })?;
     let nominal = match o.radius {
         None => Nominal::Line {
             speed: o.speed,
@@ -326,11 +404,12 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
             speed: o.speed,
         },
     };
-    let report = cl.report(&m.name(), &nominal).map_err(|e| {
-        warnings
-            .iter()
-            .fold(e.to_string(), |e, w| format!("{e}\nwarning: {w}"))
-    })?;
+    let report = cl
+        .report(&m.name(), &nominal)
+        .map_err(|error| CheckError::Stability {
+            error,
+            warnings: warnings.clone(),
+        })?;
     let cascades = if o.cascades {
         // The other design may be refused (or fail its analysis): the declared one's ρ is
         // still printed, beside the reason.
@@ -373,7 +452,7 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, String> {
 }
 
 /// The indices of the gains an axis name stands for (a gain or a group).
-fn axis(name: &str, names: &[String], tracked: &[String]) -> Result<Vec<usize>, String> {
+fn axis(name: &str, names: &[String], tracked: &[String]) -> Result<Vec<usize>, CheckError> {
     let pick: Vec<usize> = match name {
         "tracked" => (0..names.len())
             .filter(|&i| tracked.contains(&names[i]))
@@ -384,9 +463,12 @@ fn axis(name: &str, names: &[String], tracked: &[String]) -> Result<Vec<usize>, 
         n => names.iter().position(|m| m == n).into_iter().collect(),
     };
     if pick.is_empty() {
-        return Err(format!(
-            "--map-gains: `{name}` names no gain; the gains are: {} (or `tracked`, `sacrificed`)",
-            names.join(", ")
+        return Err(CheckError::option(
+            "--map-gains",
+            format!(
+                "`{name}` names no gain; the gains are: {} (or `tracked`, `sacrificed`)",
+                names.join(", ")
+            ),
         ));
     }
     Ok(pick)
@@ -402,20 +484,26 @@ fn write_map(
     names: &[String],
     tracked: &[String],
     continuous: bool,
-) -> Result<PathBuf, String> {
+) -> Result<PathBuf, CheckError> {
     let spec = o.map_gains.as_deref().unwrap_or("tracked,sacrificed");
     let (a, b) = spec.split_once(',').ok_or_else(|| {
-        format!("--map-gains: `{spec}`: give two names, e.g. `tracked,sacrificed`")
+        CheckError::option(
+            "--map-gains",
+            format!("`{spec}`: give two names, e.g. `tracked,sacrificed`"),
+        )
     })?;
     let (a, b) = (a.trim(), b.trim());
     let (ia, ib) = (axis(a, names, tracked)?, axis(b, names, tracked)?);
     if ia.iter().any(|i| ib.contains(i)) {
-        return Err(format!("--map-gains: `{a}` and `{b}` share a gain"));
+        return Err(CheckError::option(
+            "--map-gains",
+            format!("`{a}` and `{b}` share a gain"),
+        ));
     }
     if o.grid < 2 || o.grid > 1000 {
-        return Err(format!(
-            "--grid {}: between 2 and 1000 cells per axis",
-            o.grid
+        return Err(CheckError::option(
+            "--grid",
+            format!("{}: between 2 and 1000 cells per axis", o.grid),
         ));
     }
     let (lo, hi) = match &o.range {
@@ -424,29 +512,36 @@ fn write_map(
         Some(r) => {
             let (l, h) = r
                 .split_once(':')
-                .ok_or_else(|| format!("--range `{r}`: give lo:hi"))?;
+                .ok_or_else(|| CheckError::option("--range", format!("`{r}`: give lo:hi")))?;
             let p = |v: &str| {
-                v.trim()
-                    .parse::<f64>()
-                    .map_err(|_| format!("--range: `{}` is not a number", v.trim()))
+                v.trim().parse::<f64>().map_err(|_| {
+                    CheckError::option("--range", format!("`{}` is not a number", v.trim()))
+                })
             };
             (p(l)?, p(h)?)
         }
     };
     if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-        return Err(format!("--range {lo}:{hi}: need lo < hi"));
+        return Err(CheckError::option(
+            "--range",
+            format!("{lo}:{hi}: need lo < hi"),
+        ));
     }
     let values: Vec<f64> = (0..o.grid)
         .map(|i| lo + (hi - lo) * i as f64 / (o.grid - 1) as f64)
         .collect();
     let grid = cl
         .gain_map(nominal, gains, (&ia, &ib), &values, &values)
-        .map_err(|e| e.to_string())?;
+        .map_err(|error| CheckError::Stability {
+            error,
+            warnings: Vec::new(),
+        })?;
     let dir = o
         .out
         .clone()
         .unwrap_or_else(|| Path::new("target/check").join(m.name()));
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| CheckError::Write(WriteError::new(&dir, e.to_string())))?;
     let mut csv = format!("{a},{b},rho\n");
     for (j, row) in grid.iter().enumerate() {
         for (i, c) in row.iter().enumerate() {
@@ -459,7 +554,13 @@ fn write_map(
             );
         }
     }
-    labc_core::csv_io::write_atomic(&dir.join("rho.csv"), csv.as_bytes()).map_err(|e| e.0)?;
+    let table = dir.join("rho.csv");
+    labc_core::csv_io::write_atomic(&table, csv.as_bytes()).map_err(|e| {
+        // The table's own error names the path: the write error names it once.
+        let shown = format!("{}: ", table.display());
+        let message = e.0.strip_prefix(&shown).unwrap_or(&e.0).to_string();
+        CheckError::Write(WriteError::new(&table, message))
+    })?;
     crate::figures::rho_map(
         &dir.join("rho"),
         &format!(
@@ -476,7 +577,7 @@ fn write_map(
         &values,
         &grid,
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(CheckError::Figure)?;
     Ok(dir)
 }
 

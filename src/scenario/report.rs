@@ -199,7 +199,7 @@ pub struct WriteError {
 }
 
 impl WriteError {
-    fn new(path: &Path, message: impl Into<String>) -> Self {
+    pub(crate) fn new(path: &Path, message: impl Into<String>) -> Self {
         WriteError {
             path: path.to_path_buf(),
             message: message.into(),

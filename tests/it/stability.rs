@@ -467,3 +467,43 @@ fn the_spectral_radii_of_independently_derived_loops() {
         assert!((b - lagged).abs() < 6e-4, "lag unicycle at {k}: {b}");
     }
 }
+
+/// `labc check`'s errors are typed: the model's own (a file that cannot be read), an option
+/// named with why it is refused, and the analysis's error with the design's warnings.
+#[test]
+fn check_errors_say_which_option_or_model_and_why() {
+    use labc::check::{check, CheckError, CheckOptions};
+    use labc::interpreted::ModelError;
+    let options = |file: &str, gains: Option<&str>| CheckOptions {
+        file: file.into(),
+        model: Some("PioneerKinematic".into()),
+        gains: gains.map(str::to_string),
+        params: None,
+        integral: None,
+        period: 0.1,
+        extrapolation: None,
+        speed: 0.3,
+        heading: 0.0,
+        radius: None,
+        flow: false,
+        map: false,
+        map_gains: None,
+        grid: 50,
+        range: None,
+        out: None,
+        cascades: false,
+    };
+    let missing = check(&options("no/such/file.rs", None)).unwrap_err();
+    assert!(
+        matches!(&missing, CheckError::Model(ModelError::Read { path, .. }) if path.ends_with("file.rs")),
+        "{missing}"
+    );
+    let pioneer = "labc-models/src/pioneer.rs";
+    let bad = check(&options(pioneer, Some("x=2"))).unwrap_err();
+    let CheckError::Option { option, message } = &bad else {
+        panic!("{bad}");
+    };
+    assert_eq!(*option, "--gains");
+    assert_eq!(bad.to_string(), format!("--gains: {message}"));
+    assert!(check(&options(pioneer, Some("0.5"))).is_ok());
+}
