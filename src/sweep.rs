@@ -15,7 +15,7 @@
 //! errs or the plant diverges, or when it ends more than 1 m off the reference. The runs go in
 //! parallel (rayon). With `spread = 0` every run is the nominal scenario.
 
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, ScenarioError};
 use rayon::prelude::*;
 use std::path::Path;
 use toml_edit::{value, DocumentMut, InlineTable, Item};
@@ -94,10 +94,10 @@ impl Sweep {
     /// sweep's spill file (this is the one place that holds them all).
     ///
     /// # Errors
-    /// An I/O error reading the spill file.
-    pub fn costs(&self, k: usize) -> Result<Vec<f64>, String> {
+    /// [`SweepError::Spill`] for an I/O error reading the spill file.
+    pub fn costs(&self, k: usize) -> Result<Vec<f64>, SweepError> {
         let mut out = Vec::new();
-        each_cost(&self.spills[k], |v| out.push(v)).map_err(|e| format!("sweep spill: {e}"))?;
+        each_cost(&self.spills[k], |v| out.push(v)).map_err(SweepError::spill)?;
         Ok(out)
     }
 }
@@ -317,7 +317,7 @@ pub fn run_draws<T: Send>(
     opts: &SweepOptions,
     summarise: &(dyn Fn(&crate::scenario::RunResult) -> T + Sync),
     tick: &(dyn Fn() + Sync),
-) -> Result<Draws<T>, String> {
+) -> Result<Draws<T>, SweepError> {
     let mut runs = Vec::new();
     let names = for_each_draw(
         text,
@@ -335,7 +335,8 @@ pub fn run_draws<T: Send>(
 
 /// What [`for_each_draw`] hands each draw to: the controllers' names, the draw's index and its
 /// summaries per controller (`None`: the run failed); an error stops the sweep.
-pub type DrawSink<'a, T> = dyn FnMut(&[String], usize, Vec<Option<T>>) -> Result<(), String> + 'a;
+pub type DrawSink<'a, T> =
+    dyn FnMut(&[String], usize, Vec<Option<T>>) -> Result<(), SweepError> + 'a;
 
 /// As [`run_draws`], but each draw's summaries go to `sink` (with the controllers' names and
 /// the draw's index, in draw order) as the draws complete, 256 at a time in parallel; returns
@@ -350,14 +351,14 @@ pub fn for_each_draw<T: Send>(
     summarise: &(dyn Fn(&crate::scenario::RunResult) -> T + Sync),
     sink: &mut DrawSink<'_, T>,
     tick: &(dyn Fn() + Sync),
-) -> Result<Vec<String>, String> {
+) -> Result<Vec<String>, SweepError> {
     check_options(opts)?;
-    let nominal = Scenario::parse(text, path).map_err(|e| e.to_string())?;
+    let nominal = Scenario::parse(text, path).map_err(SweepError::Scenario)?;
     let names = nominal.plant_parameter_names();
     let params: Vec<&str> = names.iter().map(String::as_str).collect();
     let doc: DocumentMut = text
         .parse()
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(|e| SweepError::Scenario(ScenarioError(format!("{}: {e}", path.display()))))?;
     let controllers = nominal.controller_names_all();
     for start in (0..opts.runs).step_by(CHUNK) {
         let chunk: Vec<Vec<Option<T>>> = (start..(start + CHUNK).min(opts.runs))
@@ -392,14 +393,77 @@ pub fn for_each_draw<T: Send>(
 pub const MAX_RUNS: usize = 100_000_000;
 
 /// `runs` in `[1, MAX_RUNS]` and `spread` in `[0, 1)`.
-fn check_options(opts: &SweepOptions) -> Result<(), String> {
+fn check_options(opts: &SweepOptions) -> Result<(), SweepError> {
     if !(1..=MAX_RUNS).contains(&opts.runs) {
-        return Err(format!("--runs {} must lie in [1, {MAX_RUNS}]", opts.runs));
+        return Err(SweepError::Option {
+            option: "--runs",
+            message: format!("{} must lie in [1, {MAX_RUNS}]", opts.runs),
+        });
     }
     if !(0.0..1.0).contains(&opts.spread) {
-        return Err(format!("spread {} must lie in [0, 1)", opts.spread));
+        return Err(SweepError::Option {
+            option: "spread",
+            message: format!("{} must lie in [0, 1)", opts.spread),
+        });
     }
     Ok(())
+}
+
+/// Why a sweep has no result.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SweepError {
+    /// An option is out of range: which, and why.
+    Option {
+        /// The option (`--runs`, `spread`).
+        option: &'static str,
+        /// Why its value is refused.
+        message: String,
+    },
+    /// The scenario file cannot be read.
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The system's message.
+        error: String,
+    },
+    /// The scenario does not parse or is refused.
+    Scenario(ScenarioError),
+    /// The sweep's temporary files failed (the system's message).
+    Spill(String),
+    /// A result file could not be written.
+    Write(crate::scenario::WriteError),
+    /// The box plot could not be drawn or written.
+    Figure(crate::figures::FigureError),
+}
+
+impl SweepError {
+    fn spill(e: std::io::Error) -> Self {
+        SweepError::Spill(e.to_string())
+    }
+}
+
+impl std::fmt::Display for SweepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SweepError::Option { option, message } => write!(f, "{option} {message}"),
+            SweepError::Read { path, error } => write!(f, "{}: {error}", path.display()),
+            SweepError::Scenario(e) => e.fmt(f),
+            SweepError::Spill(e) => write!(f, "sweep's temporary files: {e}"),
+            SweepError::Write(e) => e.fmt(f),
+            SweepError::Figure(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for SweepError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            SweepError::Scenario(e) => Some(e),
+            SweepError::Write(e) => Some(e),
+            SweepError::Figure(e) => Some(e),
+            _ => None,
+        }
+    }
 }
 
 /// A run ending farther than this from its reference (m) is lost: it did not reach the
@@ -430,11 +494,18 @@ pub fn lost(r: &crate::scenario::RunResult) -> bool {
 /// # Errors
 /// A file that does not read or parse, a spread outside `[0, 1)`, a count of runs outside
 /// `[1, MAX_RUNS]`, or an I/O error on the temporary files.
-pub fn sweep(path: &Path, opts: &SweepOptions, tick: &(dyn Fn() + Sync)) -> Result<Sweep, String> {
+pub fn sweep(
+    path: &Path,
+    opts: &SweepOptions,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Sweep, SweepError> {
     use std::io::Write;
     check_options(opts)?;
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let io = |e: std::io::Error| format!("sweep's temporary files: {e}");
+    let text = std::fs::read_to_string(path).map_err(|e| SweepError::Read {
+        path: path.to_path_buf(),
+        error: e.to_string(),
+    })?;
+    let io = SweepError::spill;
     // One spill file per controller, made with the first draw (there is at least one).
     let mut spills: Vec<Spill> = Vec::new();
     let mut rows = std::io::BufWriter::new(tempfile::tempfile().map_err(io)?);
@@ -507,16 +578,30 @@ pub fn table(results: &[ControllerSweep], opts: &SweepOptions) -> String {
 /// temporary sibling and renamed into place.
 ///
 /// # Errors
-/// An I/O or drawing error, with its path.
-pub fn write(sweep: &Sweep, opts: &SweepOptions, out: &Path, name: &str) -> Result<String, String> {
+/// [`SweepError::Write`] or [`SweepError::Figure`], with its path.
+pub fn write(
+    sweep: &Sweep,
+    opts: &SweepOptions,
+    out: &Path,
+    name: &str,
+) -> Result<String, SweepError> {
+    use crate::scenario::WriteError;
     use std::io::{Seek, Write};
     let results = &sweep.controllers;
-    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| SweepError::Write(WriteError::new(out, format!("cannot create: {e}"))))?;
     let table = table(results, opts);
     let md = format!("# Sweep of `{name}`\n\n{table}");
-    labc_core::csv_io::write_atomic(&out.join("sweep.md"), md.as_bytes()).map_err(|e| e.0)?;
+    let summary = out.join("sweep.md");
+    labc_core::csv_io::write_atomic(&summary, md.as_bytes()).map_err(|e| {
+        let shown = format!("{}: ", summary.display());
+        let message = e.0.strip_prefix(&shown).unwrap_or(&e.0).to_string();
+        SweepError::Write(WriteError::new(&summary, message))
+    })?;
     let target = out.join("sweep.csv");
-    let err = |e: std::io::Error| format!("{}: cannot write: {e}", target.display());
+    let err = |e: std::io::Error| {
+        SweepError::Write(WriteError::new(&target, format!("cannot write: {e}")))
+    };
     let mut csv = tempfile::NamedTempFile::new_in(out).map_err(err)?;
     csv.write_all(b"run,controller,cost\n").map_err(err)?;
     let mut rows = &sweep.rows;
@@ -544,7 +629,7 @@ pub fn write(sweep: &Sweep, opts: &SweepOptions, out: &Path, name: &str) -> Resu
         "cost (m²)",
         &groups,
     )
-    .map_err(|e| e.to_string())?;
+    .map_err(SweepError::Figure)?;
     Ok(table)
 }
 

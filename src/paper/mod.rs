@@ -428,7 +428,8 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
         let (names, per_draw) =
             run_draws(text, &path, &draws, &|r| Measures::of(r, settle), &|| {
                 bar.inc(1)
-            })?;
+            })
+            .map_err(|e| e.to_string())?;
         let inputs = results.first().map_or(0, |r| r.trace.limits.len());
         let perturbed = names
             .into_iter()

@@ -42,7 +42,7 @@ pub use report::*;
 pub use spec::*;
 
 /// A scenario could not be loaded or run. The message names the file, the key and the problem.
-#[derive(Debug)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct ScenarioError(pub String);
 
 impl fmt::Display for ScenarioError {

@@ -437,3 +437,36 @@ fn the_scenario_files_gains_meet_the_constraints() {
         ]
     );
 }
+
+/// A sweep's errors are typed: an option out of range names the option, a missing file its
+/// path; nothing runs.
+#[test]
+fn sweep_errors_name_the_option_or_the_file() {
+    use labc::sweep::SweepError;
+    let path = eight("sweep-errors");
+    let opts = |runs, spread| SweepOptions {
+        runs,
+        spread,
+        seed: 1,
+        duration: None,
+    };
+    let e = sweep(&path, &opts(0, 0.0), &|| {}).unwrap_err();
+    assert!(
+        matches!(
+            &e,
+            SweepError::Option {
+                option: "--runs",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let e = sweep(&path, &opts(2, 1.5), &|| {}).unwrap_err();
+    assert_eq!(e.to_string(), "spread 1.5 must lie in [0, 1)");
+    let missing = path.with_file_name("missing.toml");
+    let e = sweep(&missing, &opts(2, 0.0), &|| {}).unwrap_err();
+    assert!(
+        matches!(&e, SweepError::Read { path, .. } if path == &missing),
+        "{e}"
+    );
+}
