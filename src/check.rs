@@ -555,12 +555,7 @@ fn write_map(
         }
     }
     let table = dir.join("rho.csv");
-    labc_core::csv_io::write_atomic(&table, csv.as_bytes()).map_err(|e| {
-        // The table's own error names the path: the write error names it once.
-        let shown = format!("{}: ", table.display());
-        let message = e.0.strip_prefix(&shown).unwrap_or(&e.0).to_string();
-        CheckError::Write(WriteError::new(&table, message))
-    })?;
+    crate::scenario::write_file(&table, csv.as_bytes()).map_err(CheckError::Write)?;
     crate::figures::rho_map(
         &dir.join("rho"),
         &format!(

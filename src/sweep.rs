@@ -593,11 +593,7 @@ pub fn write(
     let table = table(results, opts);
     let md = format!("# Sweep of `{name}`\n\n{table}");
     let summary = out.join("sweep.md");
-    labc_core::csv_io::write_atomic(&summary, md.as_bytes()).map_err(|e| {
-        let shown = format!("{}: ", summary.display());
-        let message = e.0.strip_prefix(&shown).unwrap_or(&e.0).to_string();
-        SweepError::Write(WriteError::new(&summary, message))
-    })?;
+    crate::scenario::write_file(&summary, md.as_bytes()).map_err(SweepError::Write)?;
     let target = out.join("sweep.csv");
     let err = |e: std::io::Error| {
         SweepError::Write(WriteError::new(&target, format!("cannot write: {e}")))

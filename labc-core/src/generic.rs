@@ -129,10 +129,8 @@ fn pseudo_inverse_solve(
 ) -> Option<Vec<f64>> {
     let m = faer::Mat::from_fn(rows, cols, a);
     let svd = m.thin_svd().ok()?;
-    let (u, v) = (svd.U(), svd.V());
-    let s: Vec<f64> = (0..svd.S().column_vector().nrows())
-        .map(|k| svd.S().column_vector()[k])
-        .collect();
+    let (u, v, sv) = (svd.U(), svd.V(), svd.S().column_vector());
+    let s: Vec<f64> = (0..sv.nrows()).map(|k| sv[k]).collect();
     Some(from_svd(&s, |r, k| u[(r, k)], |j, k| v[(j, k)], b, cols))
 }
 

@@ -207,6 +207,16 @@ impl WriteError {
     }
 }
 
+/// Writes `bytes` to `path` through a temporary file renamed over it
+/// ([`labc_core::csv_io::write_atomic`]), failing with a [`WriteError`] on that path.
+pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
+    labc_core::csv_io::write_atomic(path, bytes).map_err(|e| {
+        // The runtime's message starts with the path: the write error names it once.
+        let shown = format!("{}: ", path.display());
+        WriteError::new(path, e.0.strip_prefix(&shown).unwrap_or(&e.0))
+    })
+}
+
 impl std::fmt::Display for WriteError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "{}: {}", self.path.display(), self.message)
