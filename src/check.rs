@@ -135,7 +135,7 @@ pub fn parse_gains(
     names: &[String],
     tracked: &[String],
     default: f64,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, SpecError> {
     let Some(spec) = spec else {
         return Ok(vec![default; names.len()]);
     };
@@ -144,7 +144,7 @@ pub fn parse_gains(
             .parse::<f64>()
             .ok()
             .filter(|v| v.is_finite())
-            .ok_or_else(|| format!("`{}` is not a number", v.trim()))
+            .ok_or_else(|| SpecError::NotANumber(v.trim().to_string()))
     };
     let mut base = None;
     let mut groups: BTreeMap<&str, f64> = BTreeMap::new();
@@ -170,10 +170,10 @@ pub fn parse_gains(
                         named.insert(n.to_string(), v);
                     }
                     _ => {
-                        return Err(format!(
-                            "unknown gain `{n}`; the gains are: {} (or `tracked`, `sacrificed`)",
-                            names.join(", ")
-                        ))
+                        return Err(SpecError::UnknownGain {
+                            gain: n.to_string(),
+                            gains: names.to_vec(),
+                        })
                     }
                 }
             }
@@ -207,9 +207,10 @@ pub fn parse_gains(
             same.dedup();
             match same.as_slice() {
                 [v] => Ok(*v),
-                _ => Err(format!(
-                    "no value for gain `{n}`: name it, give its group (`{g}=…`) or a bare number for every gain not named"
-                )),
+                _ => Err(SpecError::NoValue {
+                    gain: n.clone(),
+                    group: g,
+                }),
             }
         })
         .collect()
@@ -220,13 +221,13 @@ pub fn parse_gains(
 ///
 /// # Errors
 /// A bad number or key.
-pub fn parse_integral(spec: &str, n: usize) -> Result<IntegralSettings, String> {
+pub fn parse_integral(spec: &str, n: usize) -> Result<IntegralSettings, SpecError> {
     let mut parts = spec.split(',').map(str::trim);
     let num = |v: &str| {
         v.parse::<f64>()
             .ok()
             .filter(|v| !v.is_nan())
-            .ok_or_else(|| format!("`{v}` is not a number"))
+            .ok_or_else(|| SpecError::NotANumber(v.to_string()))
     };
     let k = num(parts.next().unwrap_or(""))?;
     let (mut window, mut limit) = (f64::INFINITY, f64::INFINITY);
@@ -234,7 +235,7 @@ pub fn parse_integral(spec: &str, n: usize) -> Result<IntegralSettings, String> 
         match p.split_once('=') {
             Some(("window", v)) => window = num(v.trim())?,
             Some(("limit", v)) => limit = num(v.trim())?,
-            _ => return Err(format!("`{p}`: expected window=… or limit=…")),
+            _ => return Err(SpecError::UnknownKey(p.to_string())),
         }
     }
     Ok(IntegralSettings {
@@ -248,7 +249,7 @@ pub fn parse_integral(spec: &str, n: usize) -> Result<IntegralSettings, String> 
 ///
 /// # Errors
 /// A malformed item or a bad number.
-pub fn parse_params(spec: Option<&str>) -> Result<BTreeMap<String, f64>, String> {
+pub fn parse_params(spec: Option<&str>) -> Result<BTreeMap<String, f64>, SpecError> {
     let mut out = BTreeMap::new();
     for item in spec
         .unwrap_or("")
@@ -258,15 +259,63 @@ pub fn parse_params(spec: Option<&str>) -> Result<BTreeMap<String, f64>, String>
     {
         let (n, v) = item
             .split_once('=')
-            .ok_or_else(|| format!("`{item}`: parameters are given as name=value"))?;
+            .ok_or_else(|| SpecError::NotNameValue(item.to_string()))?;
         let v: f64 = v
             .trim()
             .parse()
-            .map_err(|_| format!("`{}` is not a number", v.trim()))?;
+            .map_err(|_| SpecError::NotANumber(v.trim().to_string()))?;
         out.insert(n.trim().to_string(), v);
     }
     Ok(out)
 }
+
+/// Why a `--gains`, `--params` or `--integral` string is refused.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum SpecError {
+    /// A value that is not a (finite, for a gain) number, as given.
+    NotANumber(String),
+    /// A gain that is neither a state's nor a group's name, with the gains there are.
+    UnknownGain {
+        /// The name given.
+        gain: String,
+        /// The model's gains.
+        gains: Vec<String>,
+    },
+    /// A gain left without a value.
+    NoValue {
+        /// The gain.
+        gain: String,
+        /// Its group, `tracked` or `sacrificed`.
+        group: &'static str,
+    },
+    /// An `--integral` item that is neither `window=…` nor `limit=…`.
+    UnknownKey(String),
+    /// A `--params` item that is not `name=value`.
+    NotNameValue(String),
+}
+
+impl std::fmt::Display for SpecError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SpecError::NotANumber(v) => write!(f, "`{v}` is not a number"),
+            SpecError::UnknownGain { gain, gains } => write!(
+                f,
+                "unknown gain `{gain}`; the gains are: {} (or `tracked`, `sacrificed`)",
+                gains.join(", ")
+            ),
+            SpecError::NoValue { gain, group } => write!(
+                f,
+                "no value for gain `{gain}`: name it, give its group (`{group}=…`) or a bare number for every gain not named"
+            ),
+            SpecError::UnknownKey(p) => write!(f, "`{p}`: expected window=… or limit=…"),
+            SpecError::NotNameValue(item) => {
+                write!(f, "`{item}`: parameters are given as name=value")
+            }
+        }
+    }
+}
+
+impl std::error::Error for SpecError {}
 
 /// Why `labc check` has no result.
 #[derive(Clone, Debug, PartialEq)]
@@ -346,10 +395,11 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, CheckError> {
     let tracked: Vec<String> = code.tracked_names().iter().map(|s| s.to_string()).collect();
     let default = if continuous { 1.0 } else { 0.5 };
     let gains = parse_gains(o.gains.as_deref(), &names, &tracked, default)
-        .map_err(|e| CheckError::option("--gains", e))?;
+        .map_err(|e| CheckError::option("--gains", e.to_string()))?;
     let params = m
         .params_by_name(
-            &parse_params(o.params.as_deref()).map_err(|e| CheckError::option("--params", e))?,
+            &parse_params(o.params.as_deref())
+                .map_err(|e| CheckError::option("--params", e.to_string()))?,
         )
         .map_err(|e| CheckError::option("--params", e.to_string()))?;
     let extrapolation = match &o.extrapolation {
@@ -377,7 +427,10 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, CheckError> {
                     format!("model `{}` declares no integral action", m.name()),
                 ));
             }
-            Some(parse_integral(spec, n).map_err(|e| CheckError::option("--integral", e))?)
+            Some(
+                parse_integral(spec, n)
+                    .map_err(|e| CheckError::option("--integral", e.to_string()))?,
+            )
         }
     };
     let warnings = labc_codegen::rest::rest_warnings(m.derived(), Some(&params));
@@ -593,11 +646,31 @@ mod tests {
         assert_eq!(g("x=0.8,theta=0.5").unwrap(), [0.8, 0.8, 0.5]);
         assert_eq!(g("tracked=0.7, sacrificed=0.2").unwrap(), [0.7, 0.7, 0.2]);
         assert_eq!(g("0.9,theta=0.3").unwrap(), [0.9, 0.9, 0.3]);
-        assert!(g("x=0.8,y=0.7").unwrap_err().contains("`theta`"));
-        assert!(g("q=0.1").unwrap_err().contains("unknown gain `q`"));
-        assert!(g("x=abc").unwrap_err().contains("not a number"));
+        assert_eq!(
+            g("x=0.8,y=0.7").unwrap_err(),
+            SpecError::NoValue {
+                gain: "theta".into(),
+                group: "sacrificed"
+            }
+        );
+        let e = g("q=0.1").unwrap_err();
+        assert!(
+            matches!(&e, SpecError::UnknownGain { gain, gains } if gain == "q" && gains == &names)
+        );
+        assert!(e.to_string().contains("unknown gain `q`"));
+        assert_eq!(g("x=abc").unwrap_err(), SpecError::NotANumber("abc".into()));
+        assert_eq!(g("x=inf").unwrap_err(), SpecError::NotANumber("inf".into()));
         assert_eq!(parse_gains(None, &names, &tracked, 0.5).unwrap(), [0.5; 3]);
-        assert!(parse_params(Some("a=1,b")).is_err());
+        assert_eq!(
+            parse_params(Some("a=1,b")).unwrap_err(),
+            SpecError::NotNameValue("b".into())
+        );
         assert_eq!(parse_params(Some("a=1, b=2")).unwrap().len(), 2);
+        assert_eq!(
+            parse_integral("0.1,window=5,hold=2", 2).unwrap_err(),
+            SpecError::UnknownKey("hold=2".into())
+        );
+        let i = parse_integral("0.1, limit=3", 2).unwrap();
+        assert_eq!((i.window, i.limit), (f64::INFINITY, 3.0));
     }
 }

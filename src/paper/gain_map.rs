@@ -129,8 +129,8 @@ pub fn gain_map(size: usize, duration: Option<f64>, tick: &(dyn Fn() + Sync)) ->
     }
 }
 
-pub(super) fn write_gain_map(map: &GainMap, dir: &Path) -> Result<(), String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+pub(super) fn write_gain_map(map: &GainMap, dir: &Path) -> Result<(), PaperError> {
+    std::fs::create_dir_all(dir).map_err(|e| WriteError::new(dir, e.to_string()))?;
     let mut csv = String::from("plant,tracked_gain,heading_gain,converged,cost\n");
     for (plant, grid) in [("perfect", &map.perfect), ("realistic", &map.realistic)] {
         for (j, row) in grid.iter().enumerate() {
@@ -166,10 +166,9 @@ pub(super) fn write_gain_map(map: &GainMap, dir: &Path) -> Result<(), String> {
             &map.gains,
             &converged,
             "black: ended more than 5 cm off, or failed",
-        )
-        .map_err(|e| e.to_string())?;
+        )?;
     }
-    labc_core::csv_io::write_atomic(&dir.join("gain-map.csv"), csv.as_bytes()).map_err(|e| e.0)
+    Ok(write_file(&dir.join("gain-map.csv"), csv.as_bytes())?)
 }
 
 /// The largest position error for `t ≥ settle` (s).

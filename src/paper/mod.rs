@@ -27,9 +27,9 @@
 //!   `error_y`, `<scenario>/cost`, `<scenario>/disturbance`, `vessel/heading`, `vessel/thrust`,
 //!   and `gain-map/perfect`, `gain-map/realistic` (with `gain-map.csv`).
 
-use crate::figures::{self, color, Panel, Series};
-use crate::scenario::{RunResult, Scenario};
-use crate::sweep::{run_draws, SweepOptions};
+use crate::figures::{self, color, FigureError, Panel, Series};
+use crate::scenario::{write_file, RunResult, Scenario, ScenarioError, WriteError};
+use crate::sweep::{run_draws, SweepError, SweepOptions};
 use labc_core::harness::{simulate, DisturbanceShape, DisturbanceTarget, SimConfig};
 use labc_core::metrics;
 use labc_core::trajectory::Planar;
@@ -50,7 +50,9 @@ mod summary;
 use gain_map::write_gain_map;
 pub use gain_map::{gain_map, gain_run, settled_max_error, GainMap, GainRun};
 use plots::scenario_figures;
-pub use regions::{regions_table, stable_gain_regions, GainRegion, REGION_PERIOD, REGION_SPEED};
+pub use regions::{
+    regions_table, stable_gain_regions, GainRegion, RegionError, REGION_PERIOD, REGION_SPEED,
+};
 #[cfg(test)]
 use summary::{all_beat, ranking};
 pub use summary::{claims, results_md, RESULTS_COMMAND};
@@ -363,36 +365,46 @@ pub const MAX_RUNS: usize = 1_000_000;
 /// Runs everything and writes the report.
 ///
 /// # Errors
-/// A scenario that does not parse or fails, bad options, or an I/O or drawing error, with its
-/// path.
-pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
+/// An option out of range, a scenario that does not parse or fails, its perturbed runs, a
+/// design of the stability table that does not derive, or a file or figure that cannot be
+/// written, with its path.
+pub fn run(opts: &PaperOptions) -> Result<PaperReport, PaperError> {
     if opts.map_size < 2 {
-        return Err(format!(
-            "the gain map needs at least 2 gains per axis, not {}",
-            opts.map_size
+        return Err(PaperError::option(
+            "--map-size",
+            format!(
+                "{}: the gain map needs at least 2 gains per axis",
+                opts.map_size
+            ),
         ));
     }
     if !(1..=MAX_RUNS).contains(&opts.runs) {
-        return Err(format!(
-            "--runs {}: the report needs from 1 to {MAX_RUNS} perturbed runs of each scenario",
-            opts.runs
+        return Err(PaperError::option(
+            "--runs",
+            format!(
+                "{}: the report needs from 1 to {MAX_RUNS} perturbed runs of each scenario",
+                opts.runs
+            ),
         ));
     }
     if !(0.0..1.0).contains(&opts.spread) {
-        return Err(format!("spread {} must lie in [0, 1)", opts.spread));
+        return Err(PaperError::option(
+            "--spread",
+            format!("{} must lie in [0, 1)", opts.spread),
+        ));
     }
     let mut scenarios = Vec::new();
     let mut parsed = Vec::new();
     for (name, text) in SCENARIOS {
         let path = PathBuf::from(format!("scenarios/{name}.toml"));
-        let mut s = Scenario::parse(text, &path).map_err(|e| e.to_string())?;
+        let mut s = Scenario::parse(text, &path)?;
         if let Some(d) = opts.duration {
-            s.set_duration(d).map_err(|e| e.to_string())?;
+            s.set_duration(d)?;
         }
         parsed.push((s, text, path));
     }
     // Every scenario is valid before anything is written.
-    std::fs::create_dir_all(&opts.out).map_err(|e| format!("{}: {e}", opts.out.display()))?;
+    std::fs::create_dir_all(&opts.out).map_err(|e| WriteError::new(&opts.out, e.to_string()))?;
     let runs: u64 = parsed
         .iter()
         .map(|s| s.0.controller_count() as u64 + opts.runs as u64)
@@ -411,12 +423,10 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
                 (name, r)
             })
             .collect();
-        let results = s
-            .run_each(|name| {
-                bar.set_message(name.to_string());
-                bar.inc(1);
-            })
-            .map_err(|e| e.to_string())?;
+        let results = s.run_each(|name| {
+            bar.set_message(name.to_string());
+            bar.inc(1);
+        })?;
         bar.set_message(format!("{}: perturbed runs", s.name));
         let settle = s.settle_time();
         let draws = SweepOptions {
@@ -428,8 +438,7 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
         let (names, per_draw) =
             run_draws(text, &path, &draws, &|r| Measures::of(r, settle), &|| {
                 bar.inc(1)
-            })
-            .map_err(|e| e.to_string())?;
+            })?;
         let inputs = results.first().map_or(0, |r| r.trace.limits.len());
         let perturbed = names
             .into_iter()
@@ -444,7 +453,7 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
             })
             .collect();
         let dir = opts.out.join(&s.name);
-        s.write(&results, &dir).map_err(|e| e.to_string())?;
+        s.write(&results, &dir)?;
         scenario_figures(&s, &results, &dir)?;
         scenarios.push(ScenarioRuns {
             name: s.name.clone(),
@@ -462,19 +471,16 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
     bar.finish_and_clear();
     let claims = claims(&scenarios);
     let md = summary_md(&scenarios, &claims, &map, &regions, opts);
-    labc_core::csv_io::write_atomic(&opts.out.join("summary.md"), md.as_bytes())
-        .map_err(|e| e.0)?;
+    write_file(&opts.out.join("summary.md"), md.as_bytes())?;
     let results = results_md(&md);
-    labc_core::csv_io::write_atomic(&opts.out.join("results.md"), results.as_bytes())
-        .map_err(|e| e.0)?;
+    write_file(&opts.out.join("results.md"), results.as_bytes())?;
     if let Some(path) = &opts.results {
-        labc_core::csv_io::write_atomic(path, results.as_bytes()).map_err(|e| e.0)?;
+        write_file(path, results.as_bytes())?;
     }
-    labc_core::csv_io::write_atomic(
+    write_file(
         &opts.out.join("summary.csv"),
         summary_csv(&scenarios).as_bytes(),
-    )
-    .map_err(|e| e.0)?;
+    )?;
     let table = console_table(&scenarios, &claims);
     Ok(PaperReport {
         scenarios,
@@ -482,6 +488,66 @@ pub fn run(opts: &PaperOptions) -> Result<PaperReport, String> {
         table,
     })
 }
+
+/// Why `labc paper` wrote no complete report.
+#[derive(Clone, Debug, PartialEq)]
+pub enum PaperError {
+    /// An option is out of range: which, and why.
+    Option {
+        /// The option (`--runs`, `--spread`, `--map-size`).
+        option: &'static str,
+        /// Why its value is refused.
+        message: String,
+    },
+    /// A scenario does not parse, its nominal runs fail, or its files cannot be written.
+    Scenario(ScenarioError),
+    /// A scenario's perturbed runs failed.
+    Sweep(SweepError),
+    /// A design of the stability table does not derive.
+    Region(RegionError),
+    /// A report file or folder cannot be written.
+    Write(WriteError),
+    /// A figure cannot be drawn or written.
+    Figure(FigureError),
+}
+
+impl PaperError {
+    fn option(option: &'static str, message: String) -> Self {
+        PaperError::Option { option, message }
+    }
+}
+
+impl std::fmt::Display for PaperError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PaperError::Option { option, message } => write!(f, "{option} {message}"),
+            PaperError::Scenario(e) => e.fmt(f),
+            PaperError::Sweep(e) => e.fmt(f),
+            PaperError::Region(e) => e.fmt(f),
+            PaperError::Write(e) => e.fmt(f),
+            PaperError::Figure(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for PaperError {}
+
+macro_rules! paper_error_from {
+    ($($variant:ident($ty:ty)),*) => {$(
+        impl From<$ty> for PaperError {
+            fn from(e: $ty) -> Self {
+                PaperError::$variant(e)
+            }
+        }
+    )*};
+}
+paper_error_from!(
+    Scenario(ScenarioError),
+    Sweep(SweepError),
+    Region(RegionError),
+    Write(WriteError),
+    Figure(FigureError)
+);
 
 fn progress(on: bool, total: u64) -> indicatif::ProgressBar {
     if !on {

@@ -2,6 +2,7 @@
 //! vessel's heading and thrusts.
 
 use super::*;
+use crate::figures::FigureError;
 
 /// The tracking error `z_ref − z` of tracked state `i` over the run.
 pub(super) fn errors(r: &RunResult, i: usize) -> Vec<(f64, f64)> {
@@ -157,7 +158,7 @@ pub(super) fn scenario_figures(
     s: &Scenario,
     results: &[RunResult],
     dir: &Path,
-) -> Result<(), String> {
+) -> Result<(), FigureError> {
     let Some(first) = results.first() else {
         return Ok(());
     };
@@ -196,8 +197,7 @@ pub(super) fn scenario_figures(
         ("x (m)", "y (m)"),
         &paths,
         zoom,
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     for (i, axis) in t.tracked_names.iter().enumerate().take(2) {
         let series = per_controller(results, |r| Some(errors(r, i)));
         figures::lines(
@@ -206,8 +206,7 @@ pub(super) fn scenario_figures(
             "t (s)",
             &with_unit(&format!("e_{axis}"), unit(axis)),
             &series,
-        )
-        .map_err(|e| e.to_string())?;
+        )?;
     }
     let groups: Vec<(String, plotters::style::RGBColor)> = results
         .iter()
@@ -228,8 +227,7 @@ pub(super) fn scenario_figures(
             &format!("for t ≥ {} s (m², log scale)", s.settle_time()),
             &settled,
         ),
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     if !s.disturbances().is_empty() {
         disturbance_figure(s, t, dir)?;
     }
@@ -244,7 +242,7 @@ fn disturbance_figure(
     s: &Scenario,
     t: &labc_core::harness::Trace,
     dir: &Path,
-) -> Result<(), String> {
+) -> Result<(), FigureError> {
     let name = &s.name;
     // One panel per target: the sum of its disturbances, in its own unit.
     let mut targets: Vec<DisturbanceTarget> = Vec::new();
@@ -290,8 +288,7 @@ fn disturbance_figure(
         &format!("{name}: disturbance profile"),
         "t (s)",
         &panels,
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     Ok(())
 }
 
@@ -300,7 +297,7 @@ fn vessel_figures(
     results: &[RunResult],
     t: &labc_core::harness::Trace,
     dir: &Path,
-) -> Result<(), String> {
+) -> Result<(), FigureError> {
     let heading = per_controller(results, |r| state_series(r, "psi"));
     figures::lines(
         &dir.join("heading"),
@@ -308,8 +305,7 @@ fn vessel_figures(
         "t (s)",
         "ψ (rad)",
         &heading,
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     let panels: Vec<Panel> = t
         .plant_input_names
         .iter()
@@ -333,7 +329,6 @@ fn vessel_figures(
         "vessel: applied surge force and yaw moment",
         "t (s)",
         &panels,
-    )
-    .map_err(|e| e.to_string())?;
+    )?;
     Ok(())
 }

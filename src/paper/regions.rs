@@ -130,8 +130,8 @@ fn designs() -> Vec<RegionDesign> {
 /// the order they finish in.
 ///
 /// # Errors
-/// A message when a design does not derive (a programming error in the shipped designs).
-pub fn stable_gain_regions() -> Result<Vec<GainRegion>, String> {
+/// A design that does not derive (a programming error in the shipped designs).
+pub fn stable_gain_regions() -> Result<Vec<GainRegion>, RegionError> {
     let nominal = Nominal::Line {
         speed: REGION_SPEED,
         heading: 0.0,
@@ -139,12 +139,18 @@ pub fn stable_gain_regions() -> Result<Vec<GainRegion>, String> {
     designs()
         .into_par_iter()
         .map(|design| {
-            let d = labc_codegen::derive_source(design.declaration, None)
-                .map_err(|e| format!("{}: {e}", design.name))?;
+            let d =
+                labc_codegen::derive_source(design.declaration, None).map_err(|e| RegionError {
+                    design: design.name,
+                    error: Some(e),
+                })?;
             let program = &d
                 .controller
                 .as_ref()
-                .ok_or_else(|| format!("{}: no controller", design.name))?
+                .ok_or(RegionError {
+                    design: design.name,
+                    error: None,
+                })?
                 .program;
             let (ng, ni) = (program.gain_states.len(), program.integrators.len());
             let gains: Vec<f64> = if design.continuous {
@@ -179,6 +185,26 @@ pub fn stable_gain_regions() -> Result<Vec<GainRegion>, String> {
         })
         .collect()
 }
+
+/// A design of [`stable_gain_regions`]'s table that does not derive a controller.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RegionError {
+    /// The design's name in the table.
+    pub design: &'static str,
+    /// Why its declaration does not derive; `None` when it derives but has no controller.
+    pub error: Option<labc_codegen::EmitError>,
+}
+
+impl std::fmt::Display for RegionError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.error {
+            Some(e) => write!(f, "{}: {e}", self.design),
+            None => write!(f, "{}: no controller", self.design),
+        }
+    }
+}
+
+impl std::error::Error for RegionError {}
 
 /// The table of [`stable_gain_regions`] in Markdown.
 pub fn regions_table(regions: &[GainRegion]) -> String {

@@ -371,14 +371,15 @@ impl Scenario {
         &self,
         name: &str,
         motions: &[labc_codegen::stability::Nominal],
-    ) -> Result<Option<Vec<DesignRadius>>, String> {
+    ) -> Result<Option<Vec<DesignRadius>>, RadiiError> {
         let Some(spec) = self.file.controller.iter().find(|c| c.name() == name) else {
-            return Err(format!("no controller `{name}`"));
+            return Err(RadiiError::NoController(name.to_string()));
         };
         let Some((l, _)) = spec.labc() else {
             return Ok(None);
         };
-        let d = Design::of(spec, &self.path).map_err(|(key, e)| format!("`{key}`: {e}"))?;
+        let d = Design::of(spec, &self.path)
+            .map_err(|(key, message)| RadiiError::Design { key, message })?;
         let euler = d
             .model
             .code()
@@ -397,15 +398,18 @@ impl Scenario {
                 on_flow,
             };
             let mut cl = labc_codegen::stability::ClosedLoop::new(d.model.derived(), &settings)
-                .map_err(|e| e.to_string())?;
+                .map_err(|error| RadiiError::Stability { about: None, error })?;
             for m in motions {
-                let r = cl.report(&d.model.name(), m).map_err(|e| {
-                    format!(
-                        "{}{}: {e}",
-                        describe_motion(m),
-                        if on_flow { " on the flow" } else { "" }
-                    )
-                })?;
+                let r = cl
+                    .report(&d.model.name(), m)
+                    .map_err(|error| RadiiError::Stability {
+                        about: Some(format!(
+                            "{}{}",
+                            describe_motion(m),
+                            if on_flow { " on the flow" } else { "" }
+                        )),
+                        error,
+                    })?;
                 out.push(DesignRadius {
                     motion: *m,
                     on_flow,
@@ -685,3 +689,41 @@ impl Scenario {
         s
     }
 }
+
+/// Why [`Scenario::design_radii`] has no radii.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RadiiError {
+    /// The scenario has no controller of that name.
+    NoController(String),
+    /// The controller's design is refused: the key at fault and why.
+    Design {
+        /// The controller's key (`gains`, `integral`, …).
+        key: &'static str,
+        /// Why.
+        message: String,
+    },
+    /// The closed loop cannot be analysed: about which motion (and whether on the flow), when
+    /// the analysis got that far, and why.
+    Stability {
+        /// `a line at 0.3 m/s on the flow`, or `None` when the loop could not be set up.
+        about: Option<String>,
+        /// The analysis's error.
+        error: labc_codegen::stability::StabilityError,
+    },
+}
+
+impl fmt::Display for RadiiError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RadiiError::NoController(name) => write!(f, "no controller `{name}`"),
+            RadiiError::Design { key, message } => write!(f, "`{key}`: {message}"),
+            RadiiError::Stability { about: None, error } => error.fmt(f),
+            RadiiError::Stability {
+                about: Some(about),
+                error,
+            } => write!(f, "{about}: {error}"),
+        }
+    }
+}
+
+impl std::error::Error for RadiiError {}

@@ -79,7 +79,9 @@ mod search;
 use search::search;
 pub use search::{nelder_mead, nelder_mead_until};
 
-use crate::scenario::{describe_motion, round4, DesignRadius, Scenario};
+use crate::scenario::{
+    describe_motion, round4, write_file, DesignRadius, Scenario, ScenarioError, WriteError,
+};
 use labc_codegen::stability::Nominal;
 pub use labc_core::metrics::CHATTER_BOUND;
 use std::path::Path;
@@ -779,7 +781,7 @@ pub fn tune(
     budget: usize,
     write: Option<&Path>,
     tick: &dyn Fn(),
-) -> Result<Tuned, String> {
+) -> Result<Tuned, TuneError> {
     tune_with(
         path,
         name,
@@ -803,17 +805,24 @@ pub fn tune_with(
     name: &str,
     opts: &TuneOptions,
     tick: &dyn Fn(),
-) -> Result<Tuned, String> {
+) -> Result<Tuned, TuneError> {
     if opts.budget == 0 {
-        return Err("a budget of 0 runs tunes nothing: give at least 1".into());
+        return Err(TuneError::Option {
+            option: "--budget",
+            message: "0 tunes nothing: give at least 1 run".into(),
+        });
     }
     if !(0.0..1.0).contains(&opts.robust_spread) {
-        return Err(format!(
-            "--robust-spread {} must lie in [0, 1)",
-            opts.robust_spread
-        ));
+        return Err(TuneError::Option {
+            option: "--robust-spread",
+            message: format!("{} must lie in [0, 1)", opts.robust_spread),
+        });
     }
-    let raw = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let file_error = |e: &dyn std::fmt::Display| TuneError::File {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let raw = std::fs::read_to_string(path).map_err(|e| file_error(&e))?;
     // A byte-order mark and CRLF line ends are put back on the tuned file.
     let (bom, text) = match raw.strip_prefix('\u{feff}') {
         Some(rest) => ("\u{feff}", rest.to_string()),
@@ -821,27 +830,24 @@ pub fn tune_with(
     };
     let crlf = text.contains("\r\n");
     // The file must be a valid scenario as it stands.
-    let scenario = Scenario::parse(&text, path).map_err(|e| e.to_string())?;
+    let scenario = Scenario::parse(&text, path)?;
     // Refused before the work, not after: a file it may not rewrite.
     if opts.write.is_none() {
-        let meta = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let meta = std::fs::metadata(path).map_err(|e| file_error(&e))?;
         if meta.permissions().readonly() {
-            return Err(format!(
-                "{}: the file is read-only, so its gains cannot be written back; give --write OUT, or make it writable",
-                path.display()
+            return Err(file_error(
+                &"the file is read-only, so its gains cannot be written back; give --write OUT, or make it writable",
             ));
         }
     }
-    let mut doc: DocumentMut = text
-        .parse()
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut doc: DocumentMut = text.parse().map_err(|e| file_error(&e))?;
     let mut training = doc.clone();
     training.insert(
         "reference",
         Item::Table(training_reference(&doc, scenario.mean_reference_speed())),
     );
     let table = controller_table(&mut doc, name)
-        .ok_or_else(|| format!("{}: no `[[controller]]` named `{name}`", path.display()))?;
+        .ok_or_else(|| file_error(&format_args!("no `[[controller]]` named `{name}`")))?;
     let kind = table
         .get("kind")
         .and_then(|k| k.as_str())
@@ -852,20 +858,22 @@ pub fn tune_with(
     let groups: Groups = if labc {
         scenario
             .controller_names(name)
-            .ok_or_else(|| format!("{}: no controller `{name}`", path.display()))?
+            .ok_or_else(|| file_error(&format_args!("no controller `{name}`")))?
     } else {
         (Vec::new(), Vec::new())
     };
-    let params = parameters(&kind, opts.objective, &groups.1)
-        .ok_or_else(|| format!("controller `{name}`: the tuner does not know kind `{kind}`"))?;
+    let params =
+        parameters(&kind, opts.objective, &groups.1).ok_or_else(|| TuneError::UnknownKind {
+            controller: name.to_string(),
+            kind: kind.clone(),
+        })?;
     let start = current(table, &params, labc, &groups);
     // The values the file gives (a key it leaves out takes the kind's default).
     let file_values: Vec<(String, f64)> = values_of(&params, &start, labc, &groups)
         .into_iter()
         .filter_map(|(k, _)| Some((k.clone(), file_value(table, &k, labc)?)))
         .collect();
-    let training_scenario =
-        Scenario::parse(&training.to_string(), path).map_err(|e| e.to_string())?;
+    let training_scenario = Scenario::parse(&training.to_string(), path)?;
     let circles: Vec<Nominal> = scenario
         .nominal_motions()
         .into_iter()
@@ -949,6 +957,66 @@ pub fn tune_with(
     })
 }
 
+/// Why `labc tune` tuned nothing (the scenario file is then unchanged).
+#[derive(Clone, Debug, PartialEq)]
+pub enum TuneError {
+    /// An option is out of range: which, and why.
+    Option {
+        /// The option (`--budget`, `--robust-spread`).
+        option: &'static str,
+        /// Why its value is refused.
+        message: String,
+    },
+    /// The scenario file cannot be read, is not TOML, may not be rewritten or has no such
+    /// controller.
+    File {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// The scenario (or its training copy) does not parse or is refused.
+    Scenario(ScenarioError),
+    /// The controller's kind has no tunable parameters.
+    UnknownKind {
+        /// The controller's name.
+        controller: String,
+        /// Its kind.
+        kind: String,
+    },
+    /// The tuned file cannot be written.
+    Write(WriteError),
+}
+
+impl std::fmt::Display for TuneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TuneError::Option { option, message } => write!(f, "{option} {message}"),
+            TuneError::File { path, message } => write!(f, "{}: {message}", path.display()),
+            TuneError::Scenario(e) => e.fmt(f),
+            TuneError::UnknownKind { controller, kind } => write!(
+                f,
+                "controller `{controller}`: the tuner does not know kind `{kind}`"
+            ),
+            TuneError::Write(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for TuneError {}
+
+impl From<ScenarioError> for TuneError {
+    fn from(e: ScenarioError) -> Self {
+        TuneError::Scenario(e)
+    }
+}
+
+impl From<WriteError> for TuneError {
+    fn from(e: WriteError) -> Self {
+        TuneError::Write(e)
+    }
+}
+
 /// Puts `note` above the controller's `name` key, in place of an earlier tuner's note.
 fn set_note(table: &mut Table, note: &str) {
     if let Some(mut key) = table.key_mut("name") {
@@ -975,7 +1043,7 @@ fn write_back(
     path: &Path,
     write: Option<&Path>,
     (bom, crlf): (&str, bool),
-) -> Result<(), String> {
+) -> Result<(), TuneError> {
     let mut out = doc.to_string();
     if crlf {
         out = out.replace("\r\n", "\n").replace('\n', "\r\n");
@@ -983,8 +1051,14 @@ fn write_back(
     let out = format!("{bom}{out}");
     match write {
         // Into the scenario file itself: its links, mode and owner stay.
-        None => labc_core::csv_io::rewrite(path, out.as_bytes()).map_err(|e| e.0),
-        Some(target) => labc_core::csv_io::write_atomic(target, out.as_bytes()).map_err(|e| e.0),
+        None => labc_core::csv_io::rewrite(path, out.as_bytes()).map_err(|e| {
+            let shown = format!("{}: ", path.display());
+            TuneError::Write(WriteError::new(
+                path,
+                e.0.strip_prefix(&shown).unwrap_or(&e.0),
+            ))
+        }),
+        Some(target) => Ok(write_file(target, out.as_bytes())?),
     }
 }
 

@@ -102,7 +102,10 @@ fn tuning_lowers_the_training_cost_and_writes_the_gains_back() {
     // Unknown controllers are refused, the file untouched.
     let kept = std::fs::read_to_string(&path).unwrap();
     let e = tune(&path, "C9", 10, None, &|| {}).unwrap_err();
-    assert!(e.contains("no `[[controller]]` named `C9`"), "{e}");
+    assert!(
+        e.to_string().contains("no `[[controller]]` named `C9`"),
+        "{e}"
+    );
     assert_eq!(std::fs::read_to_string(&path).unwrap(), kept);
 }
 
@@ -469,4 +472,87 @@ fn sweep_errors_name_the_option_or_the_file() {
         matches!(&e, SweepError::Read { path, .. } if path == &missing),
         "{e}"
     );
+}
+
+#[test]
+fn tune_and_radii_errors_name_the_option_the_file_or_the_controller() {
+    use labc::scenario::RadiiError;
+    use labc::tune::TuneError;
+    let path = eight("tune-errors");
+    let e = tune(&path, "C2", 0, None, &|| {}).unwrap_err();
+    assert!(
+        matches!(
+            &e,
+            TuneError::Option {
+                option: "--budget",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let e = tune(&path, "C9", 1, None, &|| {}).unwrap_err();
+    assert!(
+        matches!(&e, TuneError::File { path: p, message } if p == &path && message.contains("`C9`")),
+        "{e}"
+    );
+    let missing = path.with_file_name("missing.toml");
+    let e = tune(&missing, "C2", 1, None, &|| {}).unwrap_err();
+    assert!(
+        matches!(&e, TuneError::File { path: p, .. } if p == &missing),
+        "{e}"
+    );
+    // Nothing was written by a refused tuning.
+    assert_eq!(
+        std::fs::read_to_string(&path).unwrap(),
+        labc::paper::SCENARIOS[0]
+            .1
+            .replace("duration = 60.0", "duration = 20.0")
+    );
+    let s = Scenario::load(&path).unwrap();
+    let line = [Nominal::Line {
+        speed: 0.3,
+        heading: 0.0,
+    }];
+    assert_eq!(
+        s.design_radii("C9", &line).unwrap_err(),
+        RadiiError::NoController("C9".into())
+    );
+    assert_eq!(s.design_radii("C6", &line).unwrap(), None);
+}
+
+#[test]
+fn the_report_refuses_its_options_before_it_writes() {
+    use labc::paper::{PaperError, PaperOptions};
+    let out = std::env::temp_dir().join(format!("labc-paper-refused-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    for (opts, option) in [
+        (
+            PaperOptions {
+                map_size: 1,
+                ..PaperOptions::new(out.clone())
+            },
+            "--map-size",
+        ),
+        (
+            PaperOptions {
+                runs: 0,
+                ..PaperOptions::new(out.clone())
+            },
+            "--runs",
+        ),
+        (
+            PaperOptions {
+                spread: 1.0,
+                ..PaperOptions::new(out.clone())
+            },
+            "--spread",
+        ),
+    ] {
+        let e = labc::paper::run(&opts).err().expect("refused");
+        assert!(
+            matches!(&e, PaperError::Option { option: o, .. } if *o == option),
+            "{e}"
+        );
+        assert!(!out.exists(), "{option}: nothing is written");
+    }
 }
