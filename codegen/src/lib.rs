@@ -17,6 +17,7 @@
 
 pub mod analysis;
 mod blt;
+pub mod c;
 pub mod cascade;
 pub mod combine;
 mod diff;

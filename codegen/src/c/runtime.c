@@ -1,0 +1,436 @@
+/* The runtime the controller calls, file-local: the angle helpers, the extrapolation of decided
+ * references (paper eq. (30)), the checks of gains, parameters and integral action, and the
+ * integrators (paper eq. (37)). Each function does, operation for operation, what the Rust
+ * runtime's function of the same name does, so the C and Rust controllers agree to rounding. */
+
+/* `x^n` by repeated squaring (the order of the Rust runtime's `powi`). */
+static inline labc_real labc_powi(labc_real x, int n) {
+    const bool recip = n < 0;
+    labc_real r = LABC_LIT(1.0);
+    unsigned int m = recip ? (unsigned int)(-(n + 1)) + 1u : (unsigned int)n;
+    for (;;) {
+        if (m & 1u) {
+            r *= x;
+        }
+        m /= 2u;
+        if (m == 0u) {
+            break;
+        }
+        x *= x;
+    }
+    return recip ? LABC_LIT(1.0) / r : r;
+}
+
+/* Records the decided value of a successful step. */
+static inline void labc_history_push(labc_history *h, labc_real value) {
+    h->values[1] = h->values[0];
+    h->values[0] = value;
+    h->known = h->known < 2u ? (unsigned char)(h->known + 1u) : 2u;
+}
+
+/* An angle wrapped into [-pi, pi); one already in range is returned unchanged. */
+static inline labc_real labc_wrap_pi(labc_real a) {
+    if (a >= -LABC_PI && a < LABC_PI) {
+        return a;
+    } else {
+        const labc_real w = a - LABC_TAU * LABC_M(floor)((a + LABC_PI) / LABC_TAU);
+        if (w >= LABC_PI) {
+            return w - LABC_TAU;
+        } else if (w < -LABC_PI) {
+            return w + LABC_TAU;
+        }
+        return w;
+    }
+}
+
+/* The representative of `angle` (mod 2 pi) nearest to `near`. */
+static inline labc_real labc_unwrap_near(labc_real angle, labc_real near) {
+    const labc_real d = angle - near;
+    if (d >= -LABC_PI && d < LABC_PI) {
+        return angle;
+    }
+    return near + labc_wrap_pi(d);
+}
+
+/* The last decision held where the angle is undetermined: the previous reference (the last of
+ * `h`) on the branch nearest the measured angle, else the measured angle. */
+static inline labc_real labc_held(labc_real measured, const labc_history *h) {
+    return h->known > 0u ? labc_unwrap_near(h->values[0], measured) : measured;
+}
+
+/* The angle q of the polar pair s cos q = p1, s sin q = p2 (paper eq. (27)), on the branch
+ * nearest `measured`; held while (p1, p2) is numerically zero. */
+static inline labc_real labc_polar_angle(labc_real p1, labc_real p2, labc_real measured,
+                                         const labc_history *h) {
+    const labc_real tiny = LABC_LIT(1e-12);
+    if (p1 * p1 + p2 * p2 > tiny * tiny) {
+        return labc_unwrap_near(LABC_M(atan2)(p2, p1), measured);
+    }
+    return labc_held(measured, h);
+}
+
+/* The angle and the forward magnitude s >= 0 of a rotation with a known offset w:
+ * s cos q - w sin q = p1, s sin q + w cos q = p2 (s = 0 when |p| < |w|, the least-squares
+ * best); the magnitude goes to `*magnitude`. */
+static inline labc_real labc_rotation_offset(labc_real p1, labc_real p2, labc_real w,
+                                             labc_real measured, const labc_history *h,
+                                             labc_real *magnitude) {
+    const labc_real tiny = LABC_LIT(1e-12);
+    const labc_real r2 = p1 * p1 + p2 * p2;
+    const labc_real w2 = w * w;
+    labc_real s;
+    if (r2 <= tiny * tiny && w2 <= tiny * tiny) {
+        *magnitude = LABC_LIT(0.0);
+        return labc_held(measured, h);
+    }
+    s = r2 > w2 ? LABC_M(sqrt)(r2 - w2) : LABC_LIT(0.0);
+    *magnitude = s;
+    return labc_unwrap_near(LABC_M(atan2)(p2, p1) - LABC_M(atan2)(w, s), measured);
+}
+
+/* The heading at the end of the arc from the robot to the chord (p1, p2) (paper eqs. (41),
+ * (43)): measured + 2 alpha, alpha in (-pi/2, pi/2]; held while the chord is numerically zero. */
+static inline labc_real labc_chord_angle(labc_real p1, labc_real p2, labc_real measured,
+                                         const labc_history *h) {
+    const labc_real tiny = LABC_LIT(1e-12);
+    labc_real alpha;
+    if (p1 * p1 + p2 * p2 <= tiny * tiny) {
+        return labc_held(measured, h);
+    }
+    alpha = labc_wrap_pi(LABC_M(atan2)(p2, p1) - measured);
+    if (alpha > LABC_FRAC_PI_2) {
+        alpha -= LABC_PI;
+    } else if (alpha <= -LABC_FRAC_PI_2) {
+        alpha += LABC_PI;
+    }
+    return measured + LABC_LIT(2.0) * alpha;
+}
+
+/* The speed along the chord (p1, p2) of an arc that turns by 2 phi from heading theta (paper
+ * eq. (44) where it is well-conditioned, else the arc-consistent form); false when the turn
+ * leaves no chord. */
+static inline bool labc_chord_speed(labc_real p1, labc_real p2, labc_real theta, labc_real phi,
+                                    labc_real *speed) {
+    const labc_real sin_t = LABC_M(sin)(theta);
+    const labc_real cos_t = LABC_M(cos)(theta);
+    const labc_real den = p2 * cos_t - p1 * sin_t;
+    const labc_real n2 = p1 * p1 + p2 * p2;
+    const labc_real min = LABC_CHORD_SIN_MIN;
+    labc_real ratio;
+    if (den * den >= min * min * n2 && den != LABC_LIT(0.0)) {
+        *speed = phi * n2 / den;
+        return true;
+    }
+    if (LABC_M(fabs)(phi) < LABC_LIT(1e-4)) {
+        const labc_real q = phi * phi;
+        ratio = LABC_LIT(1.0) + q / LABC_LIT(6.0) + LABC_LIT(7.0) * q * q / LABC_LIT(360.0);
+    } else {
+        const labc_real s = LABC_M(sin)(phi);
+        if (LABC_M(fabs)(s) < LABC_LIT(1e-9)) {
+            return false;
+        }
+        ratio = phi / s;
+    }
+    *speed = (p1 * LABC_M(cos)(theta + phi) + p2 * LABC_M(sin)(theta + phi)) * ratio;
+    return true;
+}
+
+/* The functions a controller inverts (`a h(s) + d = b`). */
+enum labc_inverse {
+    LABC_INV_TAN,
+    LABC_INV_ATAN,
+    LABC_INV_SIN,
+    LABC_INV_ASIN,
+    LABC_INV_EXP,
+    LABC_INV_LN,
+    LABC_INV_SINH,
+    LABC_INV_TANH,
+    LABC_INV_ODD_POWER
+};
+
+/* The real odd root sign(y) |y|^(1/n). */
+static inline labc_real labc_odd_root(labc_real y, int n) {
+    return LABC_M(copysign)(LABC_LIT(1.0), y) *
+           LABC_M(pow)(LABC_M(fabs)(y), LABC_LIT(1.0) / (labc_real)n);
+}
+
+/* h^-1(y) into `*out`, false when y is outside the range of h or the result is not finite;
+ * `has_measured`/`measured` pick the branch of tan's inverse. */
+static inline bool labc_invert(enum labc_inverse h, int n, labc_real y, bool has_measured,
+                               labc_real measured, labc_real *out) {
+    labc_real v;
+    switch (h) {
+    case LABC_INV_TAN: {
+        const labc_real a = LABC_M(atan)(y);
+        v = has_measured ? a + LABC_PI * LABC_M(round)((measured - a) / LABC_PI) : a;
+        break;
+    }
+    case LABC_INV_ATAN:
+        if (!(LABC_M(fabs)(y) < LABC_FRAC_PI_2)) {
+            return false;
+        }
+        v = LABC_M(tan)(y);
+        break;
+    case LABC_INV_SIN:
+        if (!(LABC_M(fabs)(y) <= LABC_LIT(1.0))) {
+            return false;
+        }
+        v = LABC_M(asin)(y);
+        break;
+    case LABC_INV_ASIN:
+        if (!(LABC_M(fabs)(y) <= LABC_FRAC_PI_2)) {
+            return false;
+        }
+        v = LABC_M(sin)(y);
+        break;
+    case LABC_INV_EXP:
+        if (!(y > LABC_LIT(0.0))) {
+            return false;
+        }
+        v = LABC_M(log)(y);
+        break;
+    case LABC_INV_LN:
+        v = LABC_M(exp)(y);
+        break;
+    case LABC_INV_SINH:
+        v = LABC_M(asinh)(y);
+        break;
+    case LABC_INV_TANH:
+        if (!(LABC_M(fabs)(y) < LABC_LIT(1.0))) {
+            return false;
+        }
+        v = LABC_M(atanh)(y);
+        break;
+    default:
+        v = labc_odd_root(y, n);
+        break;
+    }
+    if (!isfinite(v)) {
+        return false;
+    }
+    *out = v;
+    return true;
+}
+
+/* y moved to the nearest value of h's range (`*moved` says whether it had to be); false for a y
+ * that is not finite. */
+static inline bool labc_saturate_argument(enum labc_inverse h, labc_real y, labc_real *out,
+                                          bool *moved) {
+    labc_real lo, hi;
+    if (!isfinite(y)) {
+        return false;
+    }
+    switch (h) {
+    case LABC_INV_SIN:
+        lo = -LABC_LIT(1.0);
+        hi = LABC_LIT(1.0);
+        break;
+    case LABC_INV_ASIN:
+        lo = -LABC_FRAC_PI_2;
+        hi = LABC_FRAC_PI_2;
+        break;
+    case LABC_INV_ATAN:
+        hi = LABC_FRAC_PI_2 * (LABC_LIT(1.0) - LABC_EPSILON);
+        lo = -hi;
+        break;
+    case LABC_INV_TANH:
+        hi = LABC_LIT(1.0) - LABC_LIT(0.5) * LABC_EPSILON;
+        lo = -hi;
+        break;
+    case LABC_INV_EXP:
+        lo = LABC_MIN_POSITIVE;
+        hi = LABC_MAX;
+        break;
+    case LABC_INV_LN:
+        lo = -LABC_MAX;
+        hi = LABC_M(log)(LABC_MAX);
+        break;
+    default:
+        *out = y;
+        *moved = false;
+        return true;
+    }
+    if (y < lo) {
+        *out = lo;
+        *moved = true;
+    } else if (y > hi) {
+        *out = hi;
+        *moved = true;
+    } else {
+        *out = y;
+        *moved = false;
+    }
+    return true;
+}
+
+/* h^-1 at the value of h's range nearest y, and whether y had to be moved there (the
+ * least-squares best of h(s) = y where it has no exact solution); false for a y that is not
+ * finite. */
+static inline bool labc_invert_saturating(enum labc_inverse h, int n, labc_real y,
+                                          bool has_measured, labc_real measured, labc_real *out,
+                                          bool *moved) {
+    labc_real arg;
+    if (!labc_saturate_argument(h, y, &arg, moved)) {
+        return false;
+    }
+    if (!labc_invert(h, n, arg, has_measured, measured, out)) {
+        *out = arg < LABC_LIT(0.0) ? -LABC_MAX : LABC_MAX;
+        *moved = true;
+    }
+    return true;
+}
+
+/* A difference of decided values, wrapped for angles. */
+static inline labc_real labc_difference(labc_real a, labc_real b, bool angle) {
+    return angle ? labc_wrap_pi(a - b) : a - b;
+}
+
+/* The next decided reference from the present one and the stored past values, paper eq. (30):
+ * order 0 (zero), 1 (first), 2 (second) or 3 (quadratic), lower until enough values are known. */
+static inline labc_real labc_history_extrapolate(const labc_history *h, labc_real now, int order,
+                                                 bool angle) {
+    int available = order >= 2 ? 2 : order;
+    if (available > (int)h->known) {
+        available = (int)h->known;
+    }
+    if (available == 0) {
+        return now;
+    } else if (available == 1) {
+        return now + labc_difference(now, h->values[0], angle);
+    } else {
+        const labc_real d1 = labc_difference(now, h->values[0], angle);
+        const labc_real d0 = labc_difference(h->values[0], h->values[1], angle);
+        if (order == 3) {
+            return now + d1 + (d1 - d0);
+        }
+        return now + d1 + (d1 - d0) / LABC_LIT(2.0);
+    }
+}
+
+/* The backward-difference rate of a decided reference (wrapped for angles), 0 without a
+ * previous value (paper Remark 1). */
+static inline labc_real labc_backward_rate(labc_real now, const labc_history *h,
+                                           labc_real period, bool angle) {
+    if (h->known == 0u) {
+        return LABC_LIT(0.0);
+    }
+    return labc_difference(now, h->values[0], angle) / period;
+}
+
+/* v within [lo, hi] (NaN passing through). */
+static inline labc_real labc_clamp(labc_real v, labc_real lo, labc_real hi) {
+    if (v < lo) {
+        return lo;
+    }
+    if (v > hi) {
+        return hi;
+    }
+    return v;
+}
+
+/* One step of an integrator of order j >= 2, U_n+1 = U_n + T U^(j-1)_n (of order 1 with
+ * lower = error, paper eq. (37)): frozen while |error| > window, clamped to +-limit. */
+static inline labc_real labc_integrate_higher(labc_real previous, labc_real lower,
+                                              labc_real error, labc_real period,
+                                              labc_real window, labc_real limit) {
+    const labc_real next = LABC_M(fabs)(error) <= window ? previous + period * lower : previous;
+    return labc_clamp(next, -limit, limit);
+}
+
+/* One back-calculation correction of an integral u: u + c when c moves it toward zero, stopping
+ * at zero; u unchanged otherwise. */
+static inline labc_real labc_back_calculate(labc_real u, labc_real c) {
+    if (u > LABC_LIT(0.0) && c < LABC_LIT(0.0)) {
+        return LABC_M(fmax)(u + c, LABC_LIT(0.0));
+    } else if (u < LABC_LIT(0.0) && c > LABC_LIT(0.0)) {
+        return LABC_M(fmin)(u + c, LABC_LIT(0.0));
+    }
+    return u;
+}
+
+/* Whether every root of c[0] z^n + ... + c[n] (n = len - 1 <= 4) lies strictly inside the unit
+ * circle (the Schur-Cohn recursion). */
+static inline bool labc_schur_stable(const labc_real *c, int len) {
+    labc_real p[5] = {0};
+    int n = len - 1;
+    int i;
+    if (len < 1 || len > 5) {
+        return false;
+    }
+    for (i = 0; i < len; i++) {
+        p[i] = c[i];
+    }
+    while (n > 0) {
+        labc_real q[5] = {0};
+        labc_real a;
+        if (!(p[0] != LABC_LIT(0.0))) {
+            return false;
+        }
+        for (i = 0; i <= n; i++) {
+            if (!isfinite(p[i])) {
+                return false;
+            }
+        }
+        a = p[n] / p[0];
+        if (LABC_M(fabs)(a) >= LABC_LIT(1.0) || isnan(a)) {
+            return false;
+        }
+        for (i = 0; i < n; i++) {
+            q[i] = p[i] - a * p[n - i];
+        }
+        for (i = 0; i < 5; i++) {
+            p[i] = q[i];
+        }
+        n -= 1;
+    }
+    return true;
+}
+
+/* (z - 1)^m, highest power first, padded to 5 coefficients. */
+static inline void labc_binomial(int m, labc_real c[5]) {
+    int i, k;
+    for (i = 0; i < 5; i++) {
+        c[i] = LABC_LIT(0.0);
+    }
+    c[0] = LABC_LIT(1.0);
+    for (k = 0; k < m; k++) {
+        for (i = 4; i >= 1; i--) {
+            c[i] -= c[i - 1];
+        }
+    }
+}
+
+/* Whether integral gains K_1 ... K_q (q = 1 to 3) put every error pole of
+ * z (z - 1)^q - k (z - 1)^q + z sum_j K_j T^j (z - 1)^(q - j) inside the unit circle (paper
+ * eq. (37) for q = 1); trailing zero gains lower the order, all zero is no integral action. */
+static inline bool labc_integral_stable(labc_real gain, const labc_real *ki, int q,
+                                        labc_real period) {
+    labc_real p[5] = {0};
+    labc_real zq[5];
+    labc_real t = LABC_LIT(1.0);
+    int order = 0;
+    int i, j;
+    for (i = 0; i < q; i++) {
+        if (ki[i] != LABC_LIT(0.0)) {
+            order = i + 1;
+        }
+    }
+    if (order == 0) {
+        return true;
+    }
+    labc_binomial(order, zq);
+    for (i = 0; i <= order; i++) {
+        p[i] += zq[i];
+        p[i + 1] -= gain * zq[i];
+    }
+    for (j = 0; j < order; j++) {
+        labc_real b[5];
+        const int shift = (order + 1) - (order - (j + 1) + 1);
+        t *= period;
+        labc_binomial(order - (j + 1), b);
+        for (i = 0; i <= order - (j + 1); i++) {
+            p[shift + i] += ki[j] * t * b[i];
+        }
+    }
+    return labc_schur_stable(p, order + 2);
+}
