@@ -149,6 +149,10 @@ enum Command {
         /// Use `core` and the `libm` crate only (for firmware).
         #[arg(long)]
         no_std: bool,
+        /// `--lang c`: the prefix of every name the C files declare (default: the model's name
+        /// in snake case), to keep two models with one name apart.
+        #[arg(long)]
+        prefix: Option<String>,
         /// Overwrite `--out` even when it is not a file labc emitted (one without the
         /// `@generated` header).
         #[arg(long)]
@@ -183,12 +187,23 @@ fn main() -> ExitCode {
             lang,
             float,
             no_std,
+            prefix,
             force,
         } => {
             let opts = labc::codegen::EmitOptions { float, no_std };
             let result = match lang {
+                Lang::Rust if prefix.is_some() => {
+                    Err("--prefix names C output: it needs --lang c".to_string())
+                }
                 Lang::Rust => emit(&file, model.as_deref(), out.as_deref(), opts, force),
-                Lang::C => emit_c(&file, model.as_deref(), out.as_deref(), opts, force),
+                Lang::C => {
+                    let c = CTarget {
+                        out: out.as_deref(),
+                        prefix: prefix.as_deref(),
+                        force,
+                    };
+                    emit_c(&file, model.as_deref(), &c, opts)
+                }
             };
             match result {
                 Ok(Some(text)) => print_out(&text),
@@ -428,15 +443,22 @@ enum Lang {
     C,
 }
 
+/// Where and how `labc emit --lang c` writes.
+struct CTarget<'a> {
+    out: Option<&'a std::path::Path>,
+    prefix: Option<&'a str>,
+    force: bool,
+}
+
 /// `labc emit --lang c`: the `.c` file at `out` and its header beside it (`.h`), each written
 /// whole or not at all, each kept when it exists and labc did not emit it (unless `force`).
 fn emit_c(
     file: &std::path::Path,
     model: Option<&str>,
-    out: Option<&std::path::Path>,
+    target: &CTarget<'_>,
     opts: labc::codegen::EmitOptions,
-    force: bool,
 ) -> Result<Option<String>, String> {
+    let (out, force) = (target.out, target.force);
     if opts.no_std {
         return Err("--no-std is for Rust output; C output only uses <math.h>, <stdint.h>, <stdbool.h> and <stddef.h> already".into());
     }
@@ -457,7 +479,7 @@ fn emit_c(
         .to_string();
     let shown = file.display().to_string();
     let source = std::fs::read_to_string(file).map_err(|e| format!("{shown}: cannot read: {e}"))?;
-    let files = labc::codegen::c::emit_c(&source, model, opts.float, &header_name)
+    let files = labc::codegen::c::emit_c(&source, model, opts.float, &header_name, target.prefix)
         .map_err(|e| e.in_file(&shown).to_string())?;
     for path in [out, header.as_path()] {
         refuse_foreign(path, force)?;

@@ -7,6 +7,8 @@
 //!   the `no_std` f64 build of `labc-emitted-nostd` (plants declared outside labc-models,
 //!   round-tripped).
 
+mod build_c;
+
 use labc_codegen::standalone::module_name;
 use labc_codegen::{emit, EmitOptions, Float};
 use proc_macro2::TokenStream;
@@ -63,6 +65,10 @@ fn main() {
     let mut decls = String::new();
     let mut items = TokenStream::new();
     let mut entries = Vec::new();
+    let c_dir = out.join("c");
+    std::fs::create_dir_all(&c_dir).unwrap();
+    let mut c_models = Vec::new();
+    let mut c_refused = Vec::new();
     let mut files: Vec<(PathBuf, bool)> = sources(&root, "labc-models/src")
         .into_iter()
         .map(|p| (p, true))
@@ -313,8 +319,72 @@ fn main() {
                     }
                 });
             }
+            // The C99 renderings, double and float, of the same controller.
+            for (float, tag, variant) in [(Float::F64, "d", "C f64"), (Float::F32, "s", "C f32")] {
+                let prefix = format!("c{f}_{snake}_{tag}");
+                let cm = build_c::render(&d, float, &prefix, &c_dir);
+                match &cm.rendered {
+                    Ok(()) => {
+                        let fns = format_ident!("{}", prefix.to_ascii_uppercase());
+                        let c_fn = format_ident!("c_{prefix}");
+                        let states: Vec<String> =
+                            m.states.iter().map(ToString::to_string).collect();
+                        let inputs: Vec<String> =
+                            m.inputs.iter().map(ToString::to_string).collect();
+                        let tracked: Vec<String> = m
+                            .design
+                            .as_ref()
+                            .unwrap()
+                            .tracked
+                            .iter()
+                            .map(|&i| m.states[i].to_string())
+                            .collect();
+                        let ng = p.gain_states.len();
+                        let single = float == Float::F32;
+                        let ahead = p.ahead();
+                        let preview = p.preview();
+                        items.extend(quote! {
+                            #[doc = #model_doc]
+                            pub fn #c_fn(p: &[f64], k: &[f64], period: f64, ki: f64) -> Box<dyn labc::Controller> {
+                                Box::new(crate::CController::new(&crate::c::#fns, crate::CMeta {
+                                    states: &[#(#states),*],
+                                    inputs: &[#(#inputs),*],
+                                    tracked: &[#(#tracked),*],
+                                    gains: #ng,
+                                    preview: #preview,
+                                    ahead: #ahead,
+                                    accel: #accel,
+                                    continuous: #continuous,
+                                    single: #single,
+                                }, p, k, period, ki))
+                            }
+                        });
+                        entries.push(quote! {
+                            crate::Entry {
+                                source: #shown,
+                                model: #name,
+                                variant: #variant,
+                                single: #single,
+                                from_models: #from_models,
+                                dims: (#nx, #nt, #nu),
+                                continuous: #continuous,
+                                plant: crate::by_macro::#plant_fn,
+                                by_macro: crate::by_macro::#macro_fn,
+                                emitted: crate::by_macro::#c_fn,
+                            }
+                        });
+                    }
+                    Err(why) => {
+                        if float == Float::F64 {
+                            c_refused.push(quote!((#shown, #name, #why)));
+                        }
+                    }
+                }
+                c_models.push(cm);
+            }
         }
     }
+    let c_dir_shown = c_dir.display().to_string();
     let generated = quote! {
         /// The emitted modules.
         pub mod emitted {
@@ -326,7 +396,22 @@ fn main() {
         }
         /// Every emitted controller beside its macro twin.
         pub const CONTROLLERS: &[crate::Entry] = &[#(#entries),*];
+        /// The C shims.
+        pub mod c {
+            include!(concat!(env!("OUT_DIR"), "/c_decls.rs"));
+        }
+        /// The controllers the C renderer refuses: declaring file, model, message.
+        pub const C_REFUSED: &[(&str, &str, &str)] = &[#(#c_refused),*];
+        /// The folder of the emitted C files.
+        pub const C_DIR: &str = #c_dir_shown;
     };
+    build_c::compile(&c_models, &c_dir);
+    let decls_c: String = c_models
+        .iter()
+        .filter(|m| m.rendered.is_ok())
+        .map(build_c::declarations)
+        .collect();
+    std::fs::write(out.join("c_decls.rs"), decls_c).unwrap();
     std::fs::write(out.join("modules.rs"), decls).unwrap();
     std::fs::write(out.join("generated.rs"), generated.to_string()).unwrap();
 }

@@ -53,12 +53,19 @@ const RESERVED: &[&str] = &[
 ];
 
 /// Renders a derived model and its controller as C99 (`header_name` is the name the source
-/// file includes the header by).
+/// file includes the header by; `prefix` that of every name the files declare, by default the
+/// model's name in snake case).
 ///
 /// # Errors
-/// [`EmitError`] when the model declares no design, a name is reserved in C, or the program has
-/// a block the C renderer does not render yet (a numeric or bounded block).
-pub fn render_c(d: &Derived, float: Float, header_name: &str) -> Result<CFiles, EmitError> {
+/// [`EmitError`] when the model declares no design, a name is reserved in C, the prefix is not
+/// a lower-case C identifier, or the program has a block the C renderer does not render yet (a
+/// numeric or bounded block).
+pub fn render_c(
+    d: &Derived,
+    float: Float,
+    header_name: &str,
+    prefix: Option<&str>,
+) -> Result<CFiles, EmitError> {
     let model = &d.model;
     let Some(c) = d.controller.as_ref() else {
         return Err(EmitError::message(format!(
@@ -69,7 +76,23 @@ pub fn render_c(d: &Derived, float: Float, header_name: &str) -> Result<CFiles, 
     let p = &c.program;
     check_names(model)?;
     check_supported(model, p)?;
-    let prefix = snake(&model.name.to_string());
+    let prefix = match prefix {
+        Some(given) => {
+            let ok = given.chars().next().is_some_and(|c| c.is_ascii_lowercase())
+                && given
+                    .chars()
+                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+                && !given.starts_with("labc")
+                && !RESERVED.contains(&given);
+            if !ok {
+                return Err(EmitError::message(format!(
+                    "prefix `{given}`: give a lower-case C identifier (letters, digits, `_`, starting with a letter, not `labc…` or a keyword)"
+                )));
+            }
+            given.to_string()
+        }
+        None => snake(&model.name.to_string()),
+    };
     let r = Renderer::new(model, p, float, prefix.clone());
     Ok(CFiles {
         model: model.name.to_string(),
@@ -88,9 +111,10 @@ pub fn emit_c(
     model: Option<&str>,
     float: Float,
     header_name: &str,
+    prefix: Option<&str>,
 ) -> Result<CFiles, EmitError> {
     let d = crate::derive_source(source, model)?;
-    render_c(&d, float, header_name)
+    render_c(&d, float, header_name, prefix)
 }
 
 fn check_names(model: &Model) -> Result<(), EmitError> {
@@ -115,23 +139,22 @@ fn check_names(model: &Model) -> Result<(), EmitError> {
 fn check_supported(model: &Model, p: &Program) -> Result<(), EmitError> {
     for s in &p.stmts {
         let (what, row) = match &s.kind {
-            StmtKind::Newton { row, .. } => ("a numeric block (Levenberg–Marquardt)", *row),
-            StmtKind::LeastSquares { row, .. } => ("a least-squares block", *row),
+            StmtKind::Newton { row, .. } => ("a numeric block (Levenberg–Marquardt)", Some(*row)),
+            StmtKind::LeastSquares { row, .. } => ("a least-squares block", Some(*row)),
             StmtKind::SingularBlock { row, .. } if p.no_solution == NoSolution::Best => {
-                ("a square block's least-squares fallback", *row)
+                ("a square block's least-squares fallback", Some(*row))
             }
-            StmtKind::BoundBlock { unknowns, .. } => {
-                let row = unknowns.first().map_or(0, |_| 0);
-                (
-                    "a bounded block (reference bounds on coupled unknowns)",
-                    row,
-                )
-            }
+            StmtKind::BoundBlock { .. } => (
+                "a bounded block (reference bounds on coupled unknowns)",
+                None,
+            ),
             _ => continue,
         };
+        let place = row
+            .and_then(|r| model.states.get(r))
+            .map_or_else(String::new, |x| format!(" (the block of row der({x}))"));
         return Err(EmitError::message(format!(
-            "the C renderer does not render {what} yet (the block of row der({})): emit this controller as Rust (`--lang rust`){}",
-            model.states.get(row).map_or_else(String::new, ToString::to_string),
+            "the C renderer does not render {what} yet{place}: emit this controller as Rust (`--lang rust`){}",
             if matches!(s.kind, StmtKind::SingularBlock { .. }) {
                 ", or declare `no_solution = error;` to fail the step where the block is singular"
             } else {
@@ -583,8 +606,17 @@ impl<'a> Renderer<'a> {
         }
         if self.ni() > 0 {
             let _ = writeln!(h, "/* Sets the integral action (off until set: every gain 0) and clears the integrators;\n * {up}_UNSTABLE_INTEGRAL or {up}_INVALID_ANTI_WINDUP leave it unchanged. */\n{pre}_status {pre}_set_integral({pre}_controller *ctl, const {pre}_integral *integral);\n");
-            let _ = writeln!(h, "/* The command the actuators really applied at the last successful step (after their limits):\n * back-calculation anti-windup. Ignored before a step, twice for one step, or when not finite. */\nvoid {pre}_applied({pre}_controller *ctl, const {real} applied[{up}_NU]);\n");
             let _ = writeln!(h, "/* The integrators U_n, per tracked state its orders 1 ... q. */\nvoid {pre}_integrator(const {pre}_controller *ctl, {real} out[{up}_NI]);\n");
+        }
+        if self.ni() > 0 || self.p.remembers_command() {
+            let mut doc = String::from("The command the actuators really applied at the last successful step (after\n * their limits); ignored when not finite.");
+            if self.p.remembers_command() {
+                doc.push_str(" The trapezoidal rule takes it as the present input u_n of the\n * next step where the plant does not measure the input.");
+            }
+            if self.ni() > 0 {
+                doc.push_str(" Back-calculation anti-windup: it unwinds each first-order\n * integral by the displacement the undelivered command cost (ignored before a step or twice\n * for one step).");
+            }
+            let _ = writeln!(h, "/* {doc} */\nvoid {pre}_applied({pre}_controller *ctl, const {real} applied[{up}_NU]);\n");
         }
         let second = self.second();
         let second_doc = if self.p.continuous() {

@@ -130,6 +130,9 @@ impl Renderer<'_> {
         if self.ni() > 0 {
             self.integral_functions(s);
         }
+        if self.ni() > 0 || self.p.remembers_command() {
+            self.applied_function(s);
+        }
     }
 
     /// `set_integral`, `applied` (back-calculation) and `integrator`.
@@ -157,23 +160,44 @@ impl Renderer<'_> {
             s,
             "    if (!(integral->window > LABC_LIT(0.0)) || !(integral->limit > LABC_LIT(0.0)) ||\n        !(integral->back_calculation >= LABC_LIT(0.0) && integral->back_calculation <= LABC_LIT(1.0))) {{\n        return {up}_INVALID_ANTI_WINDUP;\n    }}\n    ctl->integral = *integral;\n    for (i = 0; i < {up}_NI; i++) {{\n        ctl->integrator[i] = LABC_LIT(0.0);\n    }}\n    ctl->applied_pending = false;\n    return {up}_OK;\n}}\n"
         );
-        let model_arg = if self.np() > 0 { "&ctl->model, " } else { "" };
-        let _ = writeln!(
-            s,
-            "void {pre}_applied({pre}_controller *ctl, const {real} applied[{up}_NU]) {{\n    labc_real g[{up}_NX][{up}_NU];\n    labc_real du[{up}_NU];\n    int j;\n    const bool pending = ctl->applied_pending;\n    ctl->applied_pending = false;\n    if (!pending || ctl->integral.back_calculation == LABC_LIT(0.0)) {{\n        return;\n    }}\n    for (j = 0; j < {up}_NU; j++) {{\n        if (!isfinite(applied[j])) {{\n            return;\n        }}\n    }}\n    {pre}_input_matrix({model_arg}ctl->last_state, g);\n    for (j = 0; j < {up}_NU; j++) {{\n        du[j] = applied[j] - ctl->last_command[j];\n    }}"
-        );
-        for (pos, &state) in d.tracked.iter().enumerate() {
-            let slot = pos * q;
-            let _ = writeln!(
-                s,
-                "    {{\n        labc_real dz = LABC_LIT(0.0);\n        labc_real ki;\n        for (j = 0; j < {up}_NU; j++) {{\n            dz += g[{state}][j] * du[j];\n        }}\n        dz = ctl->period * dz;\n        ki = ctl->integral.ki[{pos}];\n        if (ki != LABC_LIT(0.0) && isfinite(dz)) {{\n            ctl->integrator[{slot}] = labc_back_calculate(ctl->integrator[{slot}], ctl->integral.back_calculation * dz / ki);\n        }}\n    }}"
-            );
-        }
-        s.push_str("}\n\n");
         let _ = writeln!(
             s,
             "void {pre}_integrator(const {pre}_controller *ctl, {real} out[{up}_NI]) {{\n    int i;\n    for (i = 0; i < {up}_NI; i++) {{\n        out[i] = ctl->integrator[i];\n    }}\n}}\n"
         );
+    }
+
+    /// `applied`: the command the actuators applied (the trapezoidal rule's present input, the
+    /// back-calculation anti-windup).
+    fn applied_function(&self, s: &mut String) {
+        let (pre, up, real) = (&self.prefix, &self.upper, &self.real);
+        let _ = writeln!(
+            s,
+            "void {pre}_applied({pre}_controller *ctl, const {real} applied[{up}_NU]) {{\n    int j;\n    bool finite = true;\n    for (j = 0; j < {up}_NU; j++) {{\n        finite = finite && isfinite(applied[j]);\n    }}"
+        );
+        if self.p.remembers_command() {
+            let _ = writeln!(
+                s,
+                "    for (j = 0; j < {up}_NU && finite; j++) {{\n        ctl->prev_command[j] = applied[j];\n    }}"
+            );
+        }
+        if self.ni() > 0 {
+            let d = self.design();
+            let q = self.p.integral_order;
+            let model_arg = if self.np() > 0 { "&ctl->model, " } else { "" };
+            let _ = writeln!(
+                s,
+                "    {{\n    labc_real g[{up}_NX][{up}_NU];\n    labc_real du[{up}_NU];\n    const bool pending = ctl->applied_pending;\n    ctl->applied_pending = false;\n    if (!pending || ctl->integral.back_calculation == LABC_LIT(0.0) || !finite) {{\n        return;\n    }}\n    {pre}_input_matrix({model_arg}ctl->last_state, g);\n    for (j = 0; j < {up}_NU; j++) {{\n        du[j] = applied[j] - ctl->last_command[j];\n    }}"
+            );
+            for (pos, &state) in d.tracked.iter().enumerate() {
+                let slot = pos * q;
+                let _ = writeln!(
+                    s,
+                    "    {{\n        labc_real dz = LABC_LIT(0.0);\n        labc_real ki;\n        for (j = 0; j < {up}_NU; j++) {{\n            dz += g[{state}][j] * du[j];\n        }}\n        dz = ctl->period * dz;\n        ki = ctl->integral.ki[{pos}];\n        if (ki != LABC_LIT(0.0) && isfinite(dz)) {{\n            ctl->integrator[{slot}] = labc_back_calculate(ctl->integrator[{slot}], ctl->integral.back_calculation * dz / ki);\n        }}\n    }}"
+                );
+            }
+            s.push_str("    }\n");
+        }
+        s.push_str("}\n\n");
     }
 
     /// The step's implementation and its public entry points.

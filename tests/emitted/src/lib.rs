@@ -48,3 +48,194 @@ pub struct Entry {
     /// The emitted controller, the same way.
     pub emitted: fn(&[f64], &[f64], f64, f64) -> Box<dyn labc::Controller>,
 }
+
+/// The entry points of one C controller's test shim (doubles in and out; see `build_c.rs`).
+pub struct CFns {
+    /// Init (and the integral action): parameters, gains (one per gain), period, integral gain,
+    /// status out; NULL on failure.
+    pub new:
+        unsafe extern "C" fn(*const f64, *const f64, f64, f64, *mut i32) -> *mut core::ffi::c_void,
+    /// One step: state, z_ref,n, z_ref,n+1 (or the rates), accelerations or the samples ahead,
+    /// measured inputs and which are measured, command out; the status.
+    pub step: unsafe extern "C" fn(
+        *mut core::ffi::c_void,
+        *const f64,
+        *const f64,
+        *const f64,
+        *const f64,
+        *const f64,
+        *const u8,
+        *mut f64,
+    ) -> i32,
+    /// Forget the memory.
+    pub reset: unsafe extern "C" fn(*mut core::ffi::c_void),
+    /// The command applied.
+    pub applied: unsafe extern "C" fn(*mut core::ffi::c_void, *const f64),
+    /// Free the controller.
+    pub free: unsafe extern "C" fn(*mut core::ffi::c_void),
+    /// A status code's name.
+    pub status_name: unsafe extern "C" fn(i32) -> *const core::ffi::c_char,
+}
+
+/// What the Rust side knows of a C controller.
+pub struct CMeta {
+    pub states: &'static [&'static str],
+    pub inputs: &'static [&'static str],
+    pub tracked: &'static [&'static str],
+    /// Number of gains.
+    pub gains: usize,
+    pub preview: usize,
+    /// Samples beyond z_ref,n+1 the step reads (predictive designs).
+    pub ahead: usize,
+    /// The step reads the references' accelerations.
+    pub accel: bool,
+    /// A continuous-time design (it reads the references' rates, not z_ref,n+1).
+    pub continuous: bool,
+    /// Emitted in float: its period is the float nearest the one given (the sample time the
+    /// harness runs it at, and that of the samples ahead, as with the Rust float adapter).
+    pub single: bool,
+}
+
+/// An emitted C controller seen through `labc::Controller`.
+pub struct CController {
+    fns: &'static CFns,
+    meta: CMeta,
+    handle: *mut core::ffi::c_void,
+    period: f64,
+}
+
+impl CController {
+    /// Builds the C controller as the Rust twins are built (one gain: the same for every
+    /// state); panics when the C init refuses the settings.
+    pub fn new(
+        fns: &'static CFns,
+        meta: CMeta,
+        p: &[f64],
+        k: &[f64],
+        period: f64,
+        ki: f64,
+    ) -> Self {
+        let gains: Vec<f64> = if k.len() == 1 {
+            vec![k[0]; meta.gains]
+        } else {
+            k.to_vec()
+        };
+        assert_eq!(gains.len(), meta.gains, "gains");
+        let params: Vec<f64> = if p.is_empty() { vec![0.0] } else { p.to_vec() };
+        let mut status = -1;
+        // SAFETY: the shim reads as many parameters and gains as the model has (`p` holds at
+        // least as many: the callers pass a model's parameters or 12 values) and writes status.
+        let handle = unsafe { (fns.new)(params.as_ptr(), gains.as_ptr(), period, ki, &mut status) };
+        assert!(
+            !handle.is_null(),
+            "C init failed: {}",
+            Self::name(fns, status)
+        );
+        let period = if meta.single {
+            f64::from(period as f32)
+        } else {
+            period
+        };
+        CController {
+            fns,
+            meta,
+            handle,
+            period,
+        }
+    }
+
+    /// A status code's name.
+    pub fn name(fns: &CFns, status: i32) -> String {
+        // SAFETY: the shim returns a static NUL-terminated string for every code.
+        unsafe { core::ffi::CStr::from_ptr((fns.status_name)(status)) }
+            .to_string_lossy()
+            .into_owned()
+    }
+}
+
+impl Drop for CController {
+    fn drop(&mut self) {
+        // SAFETY: the handle came from `new` and is freed once.
+        unsafe { (self.fns.free)(self.handle) }
+    }
+}
+
+impl labc::Controller for CController {
+    fn state_names(&self) -> &'static [&'static str] {
+        self.meta.states
+    }
+    fn input_names(&self) -> &'static [&'static str] {
+        self.meta.inputs
+    }
+    fn tracked_names(&self) -> &'static [&'static str] {
+        self.meta.tracked
+    }
+    fn period(&self) -> f64 {
+        self.period
+    }
+    fn reset(&mut self) {
+        // SAFETY: a live handle.
+        unsafe { (self.fns.reset)(self.handle) }
+    }
+    fn preview(&self) -> usize {
+        self.meta.preview
+    }
+    fn applied(&mut self, applied: &[f64]) {
+        assert_eq!(applied.len(), self.meta.inputs.len());
+        // SAFETY: a live handle and NU values.
+        unsafe { (self.fns.applied)(self.handle, applied.as_ptr()) }
+    }
+    fn step(
+        &mut self,
+        input: &labc::StepInput<'_>,
+        command: &mut [f64],
+    ) -> Result<(), labc::ControlError> {
+        let (nx, nt, nu) = (
+            self.meta.states.len(),
+            self.meta.tracked.len(),
+            self.meta.inputs.len(),
+        );
+        assert!(input.state.len() == nx && input.reference.now.len() == nt && command.len() == nu);
+        let extra: Vec<f64> = if self.meta.ahead > 0 {
+            let mut out = vec![0.0; self.meta.ahead * nt];
+            labc::core::model::fill_reference_ahead(&input.reference, self.period, &mut out);
+            out
+        } else if self.meta.accel {
+            input.reference.accel.to_vec()
+        } else {
+            vec![0.0]
+        };
+        let mut measured = vec![0.0; nu];
+        let mut has = vec![0u8; nu];
+        for j in 0..nu {
+            if let Some(Some(v)) = input.measured_inputs.get(j) {
+                measured[j] = *v;
+                has[j] = 1;
+            }
+        }
+        let mut u = vec![0.0; nu];
+        // SAFETY: a live handle; every array has the length the shim reads.
+        let status = unsafe {
+            (self.fns.step)(
+                self.handle,
+                input.state.as_ptr(),
+                input.reference.now.as_ptr(),
+                if self.meta.continuous {
+                    input.reference.rate.as_ptr()
+                } else {
+                    input.reference.next.as_ptr()
+                },
+                extra.as_ptr(),
+                measured.as_ptr(),
+                has.as_ptr(),
+                u.as_mut_ptr(),
+            )
+        };
+        if status == 0 {
+            command.copy_from_slice(&u);
+            Ok(())
+        } else {
+            Err(step_error(&Self::name(self.fns, status)).into())
+        }
+    }
+}

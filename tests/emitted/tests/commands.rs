@@ -1,12 +1,12 @@
 //! Every emitted controller commands as the macro's controller of the same declaration.
 //!
-//! - labc-models, std and `no_std` in f64: on the paper's eight and sine, in closed loop on the
+//! - labc-models, std, `no_std` and C99 in f64: on the paper's eight and sine, in closed loop on the
 //!   design model (the macro's command drives the plant, the emitted controller is stepped on the
 //!   same inputs), every command equal to 1e-12 (relative to the command's size, or its actuator
 //!   limit where that is larger, at least 1: a ship's yaw moment is a small difference of large
 //!   terms).
 //! - labc-models in f32: driving the plant itself, the tracking cost (45) within 1 % of the f64
-//!   controller's.
+//!   controller's (0.2 % for the C99 float builds).
 //! - The plants declared in the root tests and the examples (round trip: declare, emit, compile),
 //!   std and `no_std` in f64: on random states and references, the same commands to 1e-9 and the
 //!   same failures.
@@ -206,8 +206,8 @@ fn labc_models_controllers_command_as_the_macros_on_the_eight_and_the_sine() {
             checked += 1;
         }
     }
-    // Eight controllers, std and no_std, two trajectories.
-    assert!(checked >= 32, "{checked}");
+    // Ten controllers; std, no_std and C; two trajectories.
+    assert!(checked >= 60, "{checked}");
 }
 
 #[test]
@@ -237,14 +237,21 @@ fn labc_models_controllers_in_f32_track_within_one_percent_of_f64() {
                 100.0 * (single - double) / double
             );
             assert!(double.is_finite() && double > 0.0, "{what}: {double}");
+            // The C float builds are held to 0.2 % (the Rust ones are the same commands bit for
+            // bit, `c.rs`; the `no_std` builds' `libm` differs by ulps).
+            let tolerance = if e.variant.starts_with("C ") {
+                0.002
+            } else {
+                0.01
+            };
             assert!(
-                (single - double).abs() <= 0.01 * double,
+                (single - double).abs() <= tolerance * double,
                 "{what}: cost {single} against {double} in f64"
             );
             checked += 1;
         }
     }
-    assert!(checked >= 32, "{checked}");
+    assert!(checked >= 60, "{checked}");
 }
 
 struct Lcg(u64);
@@ -262,7 +269,7 @@ impl Lcg {
 fn plants_of_the_tests_and_examples_round_trip() {
     let mut rng = Lcg(17);
     let mut models = 0;
-    for e in CONTROLLERS.iter().filter(|e| !e.from_models) {
+    for e in CONTROLLERS.iter().filter(|e| !e.from_models && !e.single) {
         let (nx, nt, nu) = e.dims;
         let n_params = 12;
         let p: Vec<f64> = (0..n_params).map(|_| 0.5 + rng.unit().abs()).collect();

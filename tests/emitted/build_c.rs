@@ -1,0 +1,204 @@
+//! The C side of the check: every controller emitted as C99 (double and float), a test shim
+//! per controller that gives the Rust side one calling convention (doubles in and out, the
+//! settings the Rust twins use), all compiled with warnings as errors into one static library,
+//! and the Rust declarations of the shims.
+
+use labc_codegen::c::render_c;
+use labc_codegen::{Derived, Float};
+use std::fmt::Write;
+use std::path::Path;
+
+/// One controller rendered as C and its shim, or why the C renderer refused it.
+pub struct CModel {
+    /// The prefix of every C name (unique across the check).
+    pub prefix: String,
+    pub float: Float,
+    /// The Rust item (`CFns` static) that calls the shim, or the refusal.
+    pub rendered: Result<(), String>,
+}
+
+/// The compiler flags every emitted file must compile clean with.
+pub fn strict_flags(float: Float) -> Vec<&'static str> {
+    let mut flags = vec![
+        "-std=c99",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        "-pedantic",
+        "-Wshadow",
+    ];
+    if float == Float::F32 {
+        flags.push("-Wdouble-promotion");
+    }
+    flags
+}
+
+/// Renders `d` as C into `dir` (`<prefix>.c`, `<prefix>.h`, `<prefix>_shim.c`).
+pub fn render(d: &Derived, float: Float, prefix: &str, dir: &Path) -> CModel {
+    let header_name = format!("{prefix}.h");
+    let rendered = match render_c(d, float, &header_name, Some(prefix)) {
+        Ok(files) => {
+            std::fs::write(dir.join(&header_name), &files.header).unwrap();
+            std::fs::write(dir.join(format!("{prefix}.c")), &files.source).unwrap();
+            std::fs::write(
+                dir.join(format!("{prefix}_shim.c")),
+                shim(d, prefix, &files.header),
+            )
+            .unwrap();
+            Ok(())
+        }
+        Err(e) => Err(e.to_string()),
+    };
+    CModel {
+        prefix: prefix.to_string(),
+        float,
+        rendered,
+    }
+}
+
+/// The shim: `new` (init, and the integral action the Rust twins get), `step` from doubles,
+/// `reset`, `applied`, `free`.
+fn shim(d: &Derived, pre: &str, header: &str) -> String {
+    let up = pre.to_ascii_uppercase();
+    let p = &d.controller.as_ref().unwrap().program;
+    let np = d.model.params.len();
+    let measures = header.contains(&format!("{pre}_step_measured("));
+    let applied = header.contains(&format!("void {pre}_applied("));
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "/* Test shim of the lockstep check (allocates: never in a robot). */\n#include <math.h>\n#include <stdlib.h>\n#include <string.h>\n#include \"{pre}.h\"\n\ntypedef {pre}_real R;\n#define AT_LEAST_1(n) ((n) > 0 ? (n) : 1)\n"
+    );
+    let _ = writeln!(
+        s,
+        "void *{pre}_shim_new(const double *p, const double *k, double period, double ki, int *status) {{\n    {pre}_controller *c = malloc(sizeof *c);\n    {pre}_gains gains;\n    R *g = (R *)&gains;\n    int i;\n    for (i = 0; i < {up}_NG; i++) {{\n        g[i] = (R)k[i];\n    }}"
+    );
+    if np > 0 {
+        let _ = writeln!(
+            s,
+            "    {pre}_params params;\n    R *q = (R *)&params;\n    for (i = 0; i < {up}_NP; i++) {{\n        q[i] = (R)p[i];\n    }}\n    *status = (int){pre}_init(c, &params, &gains, (R)period, {up}_DEFAULT_EXTRAPOLATION);"
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "    (void)p;\n    *status = (int){pre}_init(c, &gains, (R)period, {up}_DEFAULT_EXTRAPOLATION);"
+        );
+    }
+    if p.integrators.is_empty() {
+        s.push_str("    (void)ki;\n");
+    } else {
+        let _ = writeln!(
+            s,
+            "    if (*status == 0 && ki != 0.0) {{\n        {pre}_integral integral;\n        memset(&integral, 0, sizeof integral);\n        for (i = 0; i < {up}_NT; i++) {{\n            integral.ki[i] = (R)ki;\n        }}\n        integral.window = (R)0.5;\n        integral.limit = (R)INFINITY;\n        integral.back_calculation = (R)1.0;\n        *status = (int){pre}_set_integral(c, &integral);\n    }}"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "    if (*status != 0) {{\n        free(c);\n        return NULL;\n    }}\n    return c;\n}}\n"
+    );
+    let second = if p.continuous() {
+        "ref_rate"
+    } else {
+        "ref_next"
+    };
+    let (extra_len, extra_arg) = if p.ahead() > 0 {
+        (format!("{up}_AHEAD * {up}_NT"), "extra_r, ")
+    } else if p.reads_accelerations() {
+        (format!("{up}_NT"), "extra_r, ")
+    } else {
+        ("0".to_string(), "")
+    };
+    let _ = writeln!(
+        s,
+        "int {pre}_shim_step(void *ctl, const double *x, const double *now, const double *{second}, const double *extra,\n    const double *measured, const unsigned char *has_measured, double *u) {{\n    {pre}_controller *c = ctl;\n    R x_r[{up}_NX], now_r[{up}_NT], second_r[{up}_NT], u_r[{up}_NU];\n    R extra_r[AT_LEAST_1({extra_len})];\n    R measured_r[{up}_NU];\n    int i, n = 0, status;\n    for (i = 0; i < {up}_NX; i++) {{\n        x_r[i] = (R)x[i];\n    }}\n    for (i = 0; i < {up}_NT; i++) {{\n        now_r[i] = (R)now[i];\n        second_r[i] = (R){second}[i];\n    }}\n    for (i = 0; i < {extra_len}; i++) {{\n        extra_r[i] = (R)extra[i];\n    }}\n    for (i = 0; i < {up}_NU; i++) {{\n        measured_r[i] = has_measured[i] ? (R)measured[i] : (R)0.0;\n        n += has_measured[i] ? 1 : 0;\n    }}\n    (void)extra_r;\n    (void)measured_r;\n    (void)n;"
+    );
+    if measures {
+        // A plant that measures some inputs only: the others are the last command applied.
+        let _ = writeln!(
+            s,
+            "    for (i = 0; i < {up}_NU; i++) {{\n        if (!has_measured[i]) {{\n            measured_r[i] = c->prev_command[i];\n        }}\n    }}\n    status = (int){pre}_step_measured(c, x_r, now_r, second_r, {extra_arg}n > 0 ? measured_r : NULL, u_r);"
+        );
+    } else {
+        let _ = writeln!(
+            s,
+            "    status = (int){pre}_step(c, x_r, now_r, second_r, {extra_arg}u_r);"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "    if (status == 0) {{\n        for (i = 0; i < {up}_NU; i++) {{\n            u[i] = (double)u_r[i];\n        }}\n    }}\n    return status;\n}}\n"
+    );
+    let _ = writeln!(
+        s,
+        "void {pre}_shim_reset(void *ctl) {{\n    {pre}_reset(ctl);\n}}\n\nvoid {pre}_shim_free(void *ctl) {{\n    free(ctl);\n}}\n"
+    );
+    let _ = writeln!(
+        s,
+        "void {pre}_shim_applied(void *ctl, const double *applied) {{\n    R a[{up}_NU];\n    int i;\n    for (i = 0; i < {up}_NU; i++) {{\n        a[i] = (R)applied[i];\n    }}"
+    );
+    if applied {
+        let _ = writeln!(s, "    {pre}_applied(ctl, a);");
+    } else {
+        s.push_str("    (void)ctl;\n    (void)a;\n");
+    }
+    s.push_str("}\n\n");
+    let _ = writeln!(
+        s,
+        "const char *{pre}_shim_status_name(int status) {{\n    return {pre}_status_name(({pre}_status)status);\n}}"
+    );
+    s
+}
+
+/// Compiles every rendered controller (warnings as errors) and the shims into `liblabc_c.a`.
+pub fn compile(models: &[CModel], dir: &Path) {
+    let rendered: Vec<&CModel> = models.iter().filter(|m| m.rendered.is_ok()).collect();
+    for float in [Float::F64, Float::F32] {
+        let mut b = cc::Build::new();
+        b.warnings(false).cargo_warnings(false);
+        for f in strict_flags(float) {
+            b.flag(f);
+        }
+        let mut any = false;
+        for m in rendered.iter().filter(|m| m.float == float) {
+            b.file(dir.join(format!("{}.c", m.prefix)));
+            any = true;
+        }
+        if any {
+            b.compile(match float {
+                Float::F64 => "labc_c_double",
+                Float::F32 => "labc_c_single",
+            });
+        }
+    }
+    let mut b = cc::Build::new();
+    b.warnings(false).cargo_warnings(false).flag("-std=c99");
+    for m in &rendered {
+        b.file(dir.join(format!("{}_shim.c", m.prefix)));
+    }
+    b.compile("labc_c_shims");
+}
+
+/// The Rust declarations of one controller's shim and its `CFns`.
+pub fn declarations(m: &CModel) -> String {
+    let pre = &m.prefix;
+    format!(
+        "extern \"C\" {{
+    fn {pre}_shim_new(p: *const f64, k: *const f64, period: f64, ki: f64, status: *mut i32) -> *mut core::ffi::c_void;
+    fn {pre}_shim_step(c: *mut core::ffi::c_void, x: *const f64, now: *const f64, second: *const f64, extra: *const f64, measured: *const f64, has_measured: *const u8, u: *mut f64) -> i32;
+    fn {pre}_shim_reset(c: *mut core::ffi::c_void);
+    fn {pre}_shim_applied(c: *mut core::ffi::c_void, applied: *const f64);
+    fn {pre}_shim_free(c: *mut core::ffi::c_void);
+    fn {pre}_shim_status_name(status: i32) -> *const core::ffi::c_char;
+}}
+pub static {up}: crate::CFns = crate::CFns {{
+    new: {pre}_shim_new,
+    step: {pre}_shim_step,
+    reset: {pre}_shim_reset,
+    applied: {pre}_shim_applied,
+    free: {pre}_shim_free,
+    status_name: {pre}_shim_status_name,
+}};
+",
+        up = pre.to_ascii_uppercase()
+    )
+}
