@@ -322,3 +322,30 @@ fn emit_lang_c_writes_a_source_and_its_header_or_says_why_not() {
         "int main(void) { return 0; }\n"
     );
 }
+
+#[test]
+fn the_c_example_builds_with_make_and_joins_the_circle() {
+    let dir = scratch("example");
+    let out = Command::new("make")
+        .arg("--no-print-directory")
+        .arg("-C")
+        .arg(root().join("examples/c"))
+        .arg(format!("OUT={}", dir.display()))
+        .arg(format!("LABC={}", env!("CARGO_BIN_EXE_labc")))
+        .output()
+        .expect("`make` (and a C compiler) must be installed to build examples/c");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Its own check passed (within 5 mm after 60 s); the printed distance agrees.
+    let distance: f64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("distance to the reference after 60 s: "))
+        .and_then(|s| s.strip_suffix(" m"))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(distance < 5e-3, "{text}");
+}
