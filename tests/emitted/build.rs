@@ -69,6 +69,7 @@ fn main() {
     std::fs::create_dir_all(&c_dir).unwrap();
     let mut c_models = Vec::new();
     let mut c_refused = Vec::new();
+    let mut c_double = Vec::new();
     let mut files: Vec<(PathBuf, bool)> = sources(&root, "labc-models/src")
         .into_iter()
         .map(|p| (p, true))
@@ -327,6 +328,12 @@ fn main() {
                     Ok(()) => {
                         let fns = format_ident!("{}", prefix.to_ascii_uppercase());
                         let c_fn = format_ident!("c_{prefix}");
+                        let c_new = format_ident!("c_new_{prefix}");
+                        if *from_models && float == Float::F64 {
+                            c_double.push(
+                                quote!(#name => Some(crate::by_macro::#c_new(p, k, period, ki)),),
+                            );
+                        }
                         let states: Vec<String> =
                             m.states.iter().map(ToString::to_string).collect();
                         let inputs: Vec<String> =
@@ -346,7 +353,11 @@ fn main() {
                         items.extend(quote! {
                             #[doc = #model_doc]
                             pub fn #c_fn(p: &[f64], k: &[f64], period: f64, ki: f64) -> Box<dyn labc::Controller> {
-                                Box::new(crate::CController::new(&crate::c::#fns, crate::CMeta {
+                                Box::new(#c_new(p, k, period, ki))
+                            }
+                            #[doc = #model_doc]
+                            pub fn #c_new(p: &[f64], k: &[f64], period: f64, ki: f64) -> crate::CController {
+                                crate::CController::new(&crate::c::#fns, crate::CMeta {
                                     states: &[#(#states),*],
                                     inputs: &[#(#inputs),*],
                                     tracked: &[#(#tracked),*],
@@ -356,7 +367,7 @@ fn main() {
                                     accel: #accel,
                                     continuous: #continuous,
                                     single: #single,
-                                }, p, k, period, ki))
+                                }, p, k, period, ki)
                             }
                         });
                         entries.push(quote! {
@@ -402,6 +413,14 @@ fn main() {
         }
         /// The controllers the C renderer refuses: declaring file, model, message.
         pub const C_REFUSED: &[(&str, &str, &str)] = &[#(#c_refused),*];
+        /// A labc-models controller's C double build, by the model's name, as the `emitted`
+        /// functions build it.
+        pub fn c_double(model: &str, p: &[f64], k: &[f64], period: f64, ki: f64) -> Option<crate::CController> {
+            match model {
+                #(#c_double)*
+                _ => None,
+            }
+        }
         /// The folder of the emitted C files.
         pub const C_DIR: &str = #c_dir_shown;
     };

@@ -13,8 +13,10 @@ pub struct CModel {
     /// The prefix of every C name (unique across the check).
     pub prefix: String,
     pub float: Float,
-    /// The Rust item (`CFns` static) that calls the shim, or the refusal.
+    /// Rendered, or the refusal.
     pub rendered: Result<(), String>,
+    /// The shim has a bench loop.
+    pub bench: bool,
 }
 
 /// The compiler flags every emitted file must compile clean with.
@@ -36,15 +38,17 @@ pub fn strict_flags(float: Float) -> Vec<&'static str> {
 /// Renders `d` as C into `dir` (`<prefix>.c`, `<prefix>.h`, `<prefix>_shim.c`).
 pub fn render(d: &Derived, float: Float, prefix: &str, dir: &Path) -> CModel {
     let header_name = format!("{prefix}.h");
+    let mut bench = false;
     let rendered = match render_c(d, float, &header_name, Some(prefix)) {
         Ok(files) => {
             std::fs::write(dir.join(&header_name), &files.header).unwrap();
             std::fs::write(dir.join(format!("{prefix}.c")), &files.source).unwrap();
-            std::fs::write(
-                dir.join(format!("{prefix}_shim.c")),
-                shim(d, prefix, &files.header),
-            )
-            .unwrap();
+            let mut text = shim(d, prefix, &files.header);
+            if bench_loop(d, float, &files.header, prefix) {
+                text.push_str(&bench_shim(prefix));
+                bench = true;
+            }
+            std::fs::write(dir.join(format!("{prefix}_shim.c")), text).unwrap();
             Ok(())
         }
         Err(e) => Err(e.to_string()),
@@ -53,6 +57,7 @@ pub fn render(d: &Derived, float: Float, prefix: &str, dir: &Path) -> CModel {
         prefix: prefix.to_string(),
         float,
         rendered,
+        bench,
     }
 }
 
@@ -149,12 +154,32 @@ fn shim(d: &Derived, pre: &str, header: &str) -> String {
     s
 }
 
+/// Whether the shim has a bench loop: double, and a step of the plain form (state, `z_ref,n`,
+/// `z_ref,n+1` or the rates).
+fn bench_loop(d: &Derived, float: Float, header: &str, pre: &str) -> bool {
+    let p = &d.controller.as_ref().unwrap().program;
+    float == Float::F64
+        && p.ahead() == 0
+        && !p.reads_accelerations()
+        && !header.contains(&format!("{pre}_step_measured("))
+}
+
+/// `bench`: `n` steps over sample arrays, called in C as a C user calls the step; returns the
+/// sum of the first command (so that nothing is optimised away).
+fn bench_shim(pre: &str) -> String {
+    let up = pre.to_ascii_uppercase();
+    format!(
+        "\ndouble {pre}_shim_bench(void *ctl, int n, const double *x, const double *now, const double *second) {{\n    {pre}_controller *c = ctl;\n    double u[{up}_NU];\n    double sum = 0.0;\n    int i;\n    for (i = 0; i < n; i++) {{\n        if ({pre}_step(c, x + i * {up}_NX, now + i * {up}_NT, second + i * {up}_NT, u) == {up}_OK) {{\n            sum += u[0];\n        }}\n    }}\n    return sum;\n}}\n"
+    )
+}
+
 /// Compiles every rendered controller (warnings as errors) and the shims into `liblabc_c.a`.
 pub fn compile(models: &[CModel], dir: &Path) {
     let rendered: Vec<&CModel> = models.iter().filter(|m| m.rendered.is_ok()).collect();
     for float in [Float::F64, Float::F32] {
         let mut b = cc::Build::new();
-        b.warnings(false).cargo_warnings(false);
+        // -O2 in every profile: the bench times it, and the tests run faster.
+        b.warnings(false).cargo_warnings(false).opt_level(2);
         for f in strict_flags(float) {
             b.flag(f);
         }
@@ -171,7 +196,10 @@ pub fn compile(models: &[CModel], dir: &Path) {
         }
     }
     let mut b = cc::Build::new();
-    b.warnings(false).cargo_warnings(false).flag("-std=c99");
+    b.warnings(false)
+        .cargo_warnings(false)
+        .opt_level(2)
+        .flag("-std=c99");
     for m in &rendered {
         b.file(dir.join(format!("{}_shim.c", m.prefix)));
     }
@@ -181,6 +209,14 @@ pub fn compile(models: &[CModel], dir: &Path) {
 /// The Rust declarations of one controller's shim and its `CFns`.
 pub fn declarations(m: &CModel) -> String {
     let pre = &m.prefix;
+    let (bench_decl, bench) = if m.bench {
+        (
+            format!("    fn {pre}_shim_bench(c: *mut core::ffi::c_void, n: i32, x: *const f64, now: *const f64, second: *const f64) -> f64;\n"),
+            format!("Some({pre}_shim_bench)"),
+        )
+    } else {
+        (String::new(), "None".to_string())
+    };
     format!(
         "extern \"C\" {{
     fn {pre}_shim_new(p: *const f64, k: *const f64, period: f64, ki: f64, status: *mut i32) -> *mut core::ffi::c_void;
@@ -189,7 +225,7 @@ pub fn declarations(m: &CModel) -> String {
     fn {pre}_shim_applied(c: *mut core::ffi::c_void, applied: *const f64);
     fn {pre}_shim_free(c: *mut core::ffi::c_void);
     fn {pre}_shim_status_name(status: i32) -> *const core::ffi::c_char;
-}}
+{bench_decl}}}
 pub static {up}: crate::CFns = crate::CFns {{
     new: {pre}_shim_new,
     step: {pre}_shim_step,
@@ -197,6 +233,7 @@ pub static {up}: crate::CFns = crate::CFns {{
     applied: {pre}_shim_applied,
     free: {pre}_shim_free,
     status_name: {pre}_shim_status_name,
+    bench: {bench},
 }};
 ",
         up = pre.to_ascii_uppercase()

@@ -75,6 +75,17 @@ pub struct CFns {
     pub free: unsafe extern "C" fn(*mut core::ffi::c_void),
     /// A status code's name.
     pub status_name: unsafe extern "C" fn(i32) -> *const core::ffi::c_char,
+    /// Double, plain step form: `n` steps over `n` states, `z_ref,n` and `z_ref,n+1` (or rates)
+    /// in a C loop, the sum of the first commands.
+    pub bench: Option<
+        unsafe extern "C" fn(
+            *mut core::ffi::c_void,
+            i32,
+            *const f64,
+            *const f64,
+            *const f64,
+        ) -> f64,
+    >,
 }
 
 /// What the Rust side knows of a C controller.
@@ -142,6 +153,16 @@ impl CController {
             handle,
             period,
         }
+    }
+
+    /// Its shim's entry points.
+    pub fn fns(&self) -> &'static CFns {
+        self.fns
+    }
+
+    /// The C controller (for the bench's loop).
+    pub fn handle(&self) -> *mut core::ffi::c_void {
+        self.handle
     }
 
     /// A status code's name.
