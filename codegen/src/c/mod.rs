@@ -140,10 +140,6 @@ fn check_supported(model: &Model, p: &Program) -> Result<(), EmitError> {
     for s in &p.stmts {
         let (what, row) = match &s.kind {
             StmtKind::Newton { row, .. } => ("a numeric block (Levenberg–Marquardt)", Some(*row)),
-            StmtKind::LeastSquares { row, .. } => ("a least-squares block", Some(*row)),
-            StmtKind::SingularBlock { row, .. } if p.no_solution == NoSolution::Best => {
-                ("a square block's least-squares fallback", Some(*row))
-            }
             StmtKind::BoundBlock { .. } => (
                 "a bounded block (reference bounds on coupled unknowns)",
                 None,
@@ -154,12 +150,7 @@ fn check_supported(model: &Model, p: &Program) -> Result<(), EmitError> {
             .and_then(|r| model.states.get(r))
             .map_or_else(String::new, |x| format!(" (the block of row der({x}))"));
         return Err(EmitError::message(format!(
-            "the C renderer does not render {what} yet{place}: emit this controller as Rust (`--lang rust`){}",
-            if matches!(s.kind, StmtKind::SingularBlock { .. }) {
-                ", or declare `no_solution = error;` to fail the step where the block is singular"
-            } else {
-                ""
-            }
+            "the C renderer does not render {what} yet{place}: emit this controller as Rust (`--lang rust`)"
         )));
     }
     Ok(())
@@ -706,6 +697,11 @@ impl<'a> Renderer<'a> {
                 ("MIN_POSITIVE", self.lit(<f64 as Real>::MIN_POSITIVE)),
                 ("MAX", self.lit(<f64 as Real>::MAX)),
                 ("PIVOT_TOLERANCE", self.lit(<f64 as Real>::PIVOT_TOLERANCE)),
+                (
+                    "LEAST_SQUARES_RANK_TOLERANCE",
+                    self.lit(<f64 as Real>::LEAST_SQUARES_RANK_TOLERANCE),
+                ),
+                ("SOLVE_TOLERANCE", self.lit(<f64 as Real>::SOLVE_TOLERANCE)),
                 ("CHORD_SIN_MIN", self.lit(chord)),
             ],
             Float::F32 => vec![
@@ -721,6 +717,14 @@ impl<'a> Renderer<'a> {
                 (
                     "PIVOT_TOLERANCE",
                     self.lit(f64::from(<f32 as Real>::PIVOT_TOLERANCE)),
+                ),
+                (
+                    "LEAST_SQUARES_RANK_TOLERANCE",
+                    self.lit(f64::from(<f32 as Real>::LEAST_SQUARES_RANK_TOLERANCE)),
+                ),
+                (
+                    "SOLVE_TOLERANCE",
+                    self.lit(f64::from(<f32 as Real>::SOLVE_TOLERANCE)),
                 ),
                 (
                     "CHORD_SIN_MIN",

@@ -578,14 +578,39 @@ impl StepC<'_> {
                     self.status("OUT_OF_RANGE")
                 ));
             }
-            StmtKind::SingularBlock { det, .. } => {
-                // Only with `no_solution = error` (checked before rendering).
+            StmtKind::SingularBlock {
+                det,
+                unknowns,
+                matrix,
+                rhs,
+                ..
+            } => {
                 let d = self.l(*det);
                 let fabs = self.r.math("fabs");
-                self.line(format!(
-                    "if (!({fabs}({d}) > LABC_PIVOT_TOLERANCE)) {{ {} }}",
-                    self.status("SINGULAR")
-                ));
+                if p.no_solution == NoSolution::Best {
+                    // Where the pivot vanishes, the least-squares best, flagged.
+                    let solve = self.least_squares_block(unknowns, matrix, rhs);
+                    self.line(format!(
+                        "if (!({fabs}({d}) > LABC_PIVOT_TOLERANCE)) {{\n        clamped = true;\n        {solve}\n    }}"
+                    ));
+                } else {
+                    self.line(format!(
+                        "if (!({fabs}({d}) > LABC_PIVOT_TOLERANCE)) {{ {} }}",
+                        self.status("SINGULAR")
+                    ));
+                }
+            }
+            StmtKind::LeastSquares {
+                unknowns,
+                matrix,
+                rhs,
+                ..
+            } => {
+                for &u in unknowns {
+                    self.declare(u);
+                }
+                let solve = self.least_squares_block(unknowns, matrix, rhs);
+                self.line(solve);
             }
             StmtKind::Extrapolate { local, now, slot } => {
                 let angle = p.memory[*slot].angle;
@@ -607,12 +632,37 @@ impl StepC<'_> {
                 ));
             }
             StmtKind::Remember => self.remember(),
-            StmtKind::Newton { .. }
-            | StmtKind::LeastSquares { .. }
-            | StmtKind::BoundBlock { .. } => {
+            StmtKind::Newton { .. } | StmtKind::BoundBlock { .. } => {
                 unreachable!("refused before rendering")
             }
         }
+    }
+
+    /// `{ A, b; unknowns = A⁺ b }` (the unknowns declared already): a braced block that returns
+    /// `SINGULAR` where the solve fails.
+    fn least_squares_block(
+        &mut self,
+        unknowns: &[Local],
+        matrix: &[Vec<NodeId>],
+        rhs: &[NodeId],
+    ) -> String {
+        let (nr, nc) = (rhs.len(), unknowns.len());
+        let a: Vec<String> = matrix.iter().flatten().map(|&e| self.expr(e)).collect();
+        let b: Vec<String> = rhs.iter().map(|&e| self.expr(e)).collect();
+        let assign: Vec<String> = unknowns
+            .iter()
+            .enumerate()
+            .map(|(k, &u)| format!("{} = labc_z[{k}];", self.l(u)))
+            .collect();
+        format!(
+            "{{\n        labc_real labc_a[{}] = {{{}}};\n        const labc_real labc_b[{nr}] = {{{}}};\n        labc_real labc_v[{}];\n        labc_real labc_s2[{nc}];\n        labc_real labc_z[{nc}];\n        if (!labc_least_squares({nr}, {nc}, labc_a, labc_b, labc_v, labc_s2, labc_z)) {{ {} }}\n        {}\n    }}",
+            nr * nc,
+            a.join(", "),
+            b.join(", "),
+            nc * nc,
+            self.status("SINGULAR"),
+            assign.join(" ")
+        )
     }
 
     /// [`StmtKind::Remember`]: the memory, written only once the step has succeeded.

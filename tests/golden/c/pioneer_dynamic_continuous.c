@@ -18,6 +18,8 @@ typedef pioneer_dynamic_continuous_history labc_history;
 #define LABC_MIN_POSITIVE 2.2250738585072014e-308
 #define LABC_MAX 1.7976931348623157e308
 #define LABC_PIVOT_TOLERANCE 1e-12
+#define LABC_LEAST_SQUARES_RANK_TOLERANCE 1e-10
+#define LABC_SOLVE_TOLERANCE 1e-12
 #define LABC_CHORD_SIN_MIN 0.01
 
 /* The runtime the controller calls, file-local: the angle helpers, the extrapolation of decided
@@ -41,6 +43,19 @@ static inline labc_real labc_powi(labc_real x, int n) {
         x *= x;
     }
     return recip ? LABC_LIT(1.0) / r : r;
+}
+
+/* asinh and atanh by the formulas of Rust's standard library (through log1p and hypot), so
+ * that the C and the Rust controllers agree to the bit where <math.h>'s own would differ by an
+ * ulp. */
+static inline labc_real labc_asinh(labc_real x) {
+    const labc_real ax = LABC_M(fabs)(x);
+    const labc_real ix = LABC_LIT(1.0) / ax;
+    return LABC_M(copysign)(LABC_M(log1p)(ax + ax / (LABC_M(hypot)(LABC_LIT(1.0), ix) + ix)), x);
+}
+
+static inline labc_real labc_atanh(labc_real x) {
+    return LABC_LIT(0.5) * LABC_M(log1p)((LABC_LIT(2.0) * x) / (LABC_LIT(1.0) - x));
 }
 
 /* Records the decided value of a successful step. */
@@ -215,13 +230,13 @@ static inline bool labc_invert(enum labc_inverse h, int n, labc_real y, bool has
         v = LABC_M(exp)(y);
         break;
     case LABC_INV_SINH:
-        v = LABC_M(asinh)(y);
+        v = labc_asinh(y);
         break;
     case LABC_INV_TANH:
         if (!(LABC_M(fabs)(y) < LABC_LIT(1.0))) {
             return false;
         }
-        v = LABC_M(atanh)(y);
+        v = labc_atanh(y);
         break;
     default:
         v = labc_odd_root(y, n);
@@ -455,6 +470,114 @@ static inline bool labc_integral_stable(labc_real gain, const labc_real *ki, int
         }
     }
     return labc_schur_stable(p, order + 2);
+}
+
+/* The sign, +-1 (NaN for NaN). */
+static inline labc_real labc_signum(labc_real x) {
+    return isnan(x) ? x : LABC_M(copysign)(LABC_LIT(1.0), x);
+}
+
+/* The minimum-norm least-squares solution z = A+ b of a rows x cols system (a by row; it is
+ * overwritten, v is cols x cols workspace) by a one-sided Jacobi SVD, singular values below
+ * LABC_LEAST_SQUARES_RANK_TOLERANCE times the largest treated as zero. false when an entry is
+ * not finite, A is zero or the solution is not finite (z then undefined). */
+static inline bool labc_least_squares(int rows, int cols, labc_real *a, const labc_real *b,
+                                      labc_real *v, labc_real *sigma2, labc_real *z) {
+    int i, j, p, q, sweep;
+    labc_real largest = LABC_LIT(0.0);
+    labc_real cut;
+    for (i = 0; i < rows * cols; i++) {
+        if (!isfinite(a[i])) {
+            return false;
+        }
+    }
+    for (i = 0; i < rows; i++) {
+        if (!isfinite(b[i])) {
+            return false;
+        }
+    }
+    for (i = 0; i < cols * cols; i++) {
+        v[i] = LABC_LIT(0.0);
+    }
+    for (i = 0; i < cols; i++) {
+        v[i * cols + i] = LABC_LIT(1.0);
+    }
+    for (sweep = 0; sweep < 60; sweep++) {
+        bool rotated = false;
+        for (p = 0; p < cols; p++) {
+            for (q = p + 1; q < cols; q++) {
+                labc_real alpha = LABC_LIT(0.0), beta = LABC_LIT(0.0), gamma = LABC_LIT(0.0);
+                labc_real zeta, t, c, s;
+                for (i = 0; i < rows; i++) {
+                    alpha += a[i * cols + p] * a[i * cols + p];
+                    beta += a[i * cols + q] * a[i * cols + q];
+                    gamma += a[i * cols + p] * a[i * cols + q];
+                }
+                if (gamma == LABC_LIT(0.0) ||
+                    LABC_M(fabs)(gamma) <= LABC_EPSILON * LABC_M(sqrt)(alpha * beta)) {
+                    continue;
+                }
+                rotated = true;
+                zeta = (beta - alpha) / (LABC_LIT(2.0) * gamma);
+                t = labc_signum(zeta) /
+                    (LABC_M(fabs)(zeta) + LABC_M(sqrt)(LABC_LIT(1.0) + zeta * zeta));
+                if (zeta == LABC_LIT(0.0)) {
+                    t = LABC_LIT(1.0);
+                }
+                c = LABC_LIT(1.0) / LABC_M(sqrt)(LABC_LIT(1.0) + t * t);
+                s = c * t;
+                for (i = 0; i < rows; i++) {
+                    const labc_real x = a[i * cols + p], y = a[i * cols + q];
+                    a[i * cols + p] = c * x - s * y;
+                    a[i * cols + q] = s * x + c * y;
+                }
+                for (i = 0; i < cols; i++) {
+                    const labc_real x = v[i * cols + p], y = v[i * cols + q];
+                    v[i * cols + p] = c * x - s * y;
+                    v[i * cols + q] = s * x + c * y;
+                }
+            }
+        }
+        if (!rotated) {
+            break;
+        }
+    }
+    /* Column j of A is now sigma_j u_j: z = sum_j v_j (a_j . b) / sigma_j^2 over the kept ones. */
+    for (j = 0; j < cols; j++) {
+        labc_real sum = LABC_LIT(0.0);
+        for (i = 0; i < rows; i++) {
+            sum += a[i * cols + j] * a[i * cols + j];
+        }
+        sigma2[j] = sum;
+        largest = LABC_M(fmax)(largest, sum);
+    }
+    if (largest <= LABC_LIT(0.0)) {
+        return false;
+    }
+    cut = LABC_LEAST_SQUARES_RANK_TOLERANCE * LABC_LEAST_SQUARES_RANK_TOLERANCE * largest;
+    for (i = 0; i < cols; i++) {
+        z[i] = LABC_LIT(0.0);
+    }
+    for (j = 0; j < cols; j++) {
+        labc_real wb = LABC_LIT(0.0);
+        labc_real scale;
+        if (sigma2[j] <= cut) {
+            continue;
+        }
+        for (i = 0; i < rows; i++) {
+            wb += a[i * cols + j] * b[i];
+        }
+        scale = wb / sigma2[j];
+        for (i = 0; i < cols; i++) {
+            z[i] += v[i * cols + j] * scale;
+        }
+    }
+    for (i = 0; i < cols; i++) {
+        if (!isfinite(z[i])) {
+            return false;
+        }
+    }
+    return true;
 }
 
 const char *const pioneer_dynamic_continuous_state_names[PIONEER_DYNAMIC_CONTINUOUS_NX] = {"x", "y", "theta", "v", "w"};
