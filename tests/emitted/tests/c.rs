@@ -102,7 +102,6 @@ fn c_double_commands_as_the_macro_on_random_states() {
             for (x, y) in ua.iter().zip(ub) {
                 let d = (x - y).abs() / x.abs().max(1.0);
                 worst = worst.max(d);
-
                 assert!(d <= 1e-12, "{what} step {n}: {ua:?} vs {ub:?}");
             }
         });
