@@ -139,7 +139,14 @@ fn check_names(model: &Model) -> Result<(), EmitError> {
 fn check_supported(model: &Model, p: &Program) -> Result<(), EmitError> {
     for s in &p.stmts {
         let (what, row) = match &s.kind {
-            StmtKind::Newton { row, .. } => ("a numeric block (Levenberg–Marquardt)", Some(*row)),
+            StmtKind::Newton { row, unknowns, .. }
+                if unknowns.len() > labc_core::portable::MAX_BLOCK_UNKNOWNS =>
+            {
+                (
+                    "a numeric block of more than 6 unknowns (Levenberg–Marquardt)",
+                    Some(*row),
+                )
+            }
             StmtKind::BoundBlock { .. } => (
                 "a bounded block (reference bounds on coupled unknowns)",
                 None,
@@ -513,6 +520,13 @@ impl<'a> Renderer<'a> {
         if self.p.remembers_command() {
             let _ = writeln!(h, "    {real} prev_command[{up}_NU];");
         }
+        if self.p.warm > 0 {
+            let _ = writeln!(
+                h,
+                "    {real} warm[{}];\n    bool warm_valid;",
+                self.p.warm
+            );
+        }
         if self.ni() > 0 {
             let _ = writeln!(
                 h,
@@ -686,8 +700,24 @@ impl<'a> Renderer<'a> {
 
     /// The runtime's constants of the number type, from the Rust runtime's.
     fn constants(&self) -> Vec<(&'static str, String)> {
-        use labc_core::Real;
         let chord = labc_core::portable::CHORD_SIN_MIN;
+        let solve = labc_core::portable::SolveOptions::<f64>::DEFAULT;
+        let mut v = vec![
+            (
+                "MAX_BLOCK",
+                labc_core::portable::MAX_BLOCK_UNKNOWNS.to_string(),
+            ),
+            ("MAX_ITERATIONS", solve.max_iterations.to_string()),
+            ("POLISH", labc_core::portable::POLISH.to_string()),
+            ("NUDGE", self.lit(labc_core::portable::NUDGE)),
+        ];
+        v.extend(self.real_constants(chord));
+        v
+    }
+
+    /// The runtime's constants of the number type that are numbers of that type.
+    fn real_constants(&self, chord: f64) -> Vec<(&'static str, String)> {
+        use labc_core::Real;
         match self.float {
             Float::F64 => vec![
                 ("PI", self.lit(<f64 as Real>::PI)),

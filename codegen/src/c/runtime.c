@@ -555,3 +555,183 @@ static inline bool labc_least_squares(int rows, int cols, labc_real *a, const la
     }
     return true;
 }
+
+/* The residuals r(z) and the Jacobian J[i][k] = dr_i/dz_k (row-major, n x n) of a numeric
+ * block; env holds the values the block reads besides its unknowns. */
+typedef void (*labc_residuals)(const labc_real *env, const labc_real *z, labc_real *r,
+                               labc_real *j);
+
+static inline labc_real labc_max_abs(int n, const labc_real *r) {
+    labc_real m = LABC_LIT(0.0);
+    int i;
+    for (i = 0; i < n; i++) {
+        m = LABC_M(fmax)(m, LABC_M(fabs)(r[i]));
+    }
+    return m;
+}
+
+static inline bool labc_all_finite(int n, const labc_real *v) {
+    int i;
+    for (i = 0; i < n; i++) {
+        if (!isfinite(v[i])) {
+            return false;
+        }
+    }
+    return true;
+}
+
+/* x solving a x = b (n x n, row-major; a and b are overwritten) by Gaussian elimination with
+ * partial pivoting; false when singular or the solution is not finite. */
+static inline bool labc_solve_linear(int n, labc_real *a, labc_real *b, labc_real *x) {
+    int i, j, k;
+    for (k = 0; k < n; k++) {
+        int p = k;
+        for (i = k + 1; i < n; i++) {
+            if (LABC_M(fabs)(a[i * n + k]) > LABC_M(fabs)(a[p * n + k])) {
+                p = i;
+            }
+        }
+        if (a[p * n + k] == LABC_LIT(0.0) || !isfinite(a[p * n + k])) {
+            return false;
+        }
+        if (p != k) {
+            labc_real t;
+            for (j = 0; j < n; j++) {
+                t = a[k * n + j];
+                a[k * n + j] = a[p * n + j];
+                a[p * n + j] = t;
+            }
+            t = b[k];
+            b[k] = b[p];
+            b[p] = t;
+        }
+        for (i = k + 1; i < n; i++) {
+            const labc_real f = a[i * n + k] / a[k * n + k];
+            for (j = k; j < n; j++) {
+                a[i * n + j] -= f * a[k * n + j];
+            }
+            b[i] -= f * b[k];
+        }
+    }
+    for (k = n - 1; k >= 0; k--) {
+        labc_real s = b[k];
+        for (j = k + 1; j < n; j++) {
+            s -= a[k * n + j] * x[j];
+        }
+        x[k] = s / a[k * n + k];
+    }
+    return labc_all_finite(n, x);
+}
+
+/* Levenberg-Marquardt on r(z) = 0 from z (n <= LABC_MAX_BLOCK unknowns; z is the start and
+ * then the point of smallest residual reached), the iteration of the Rust runtime step for step:
+ * (J'J + lambda s I) delta = -J' r with s the largest diagonal entry of J'J (floored), a step
+ * accepted when the residual shrinks (lambda / 3, else 4 lambda), up to LABC_POLISH steps past
+ * the tolerance, and a nudge of one unknown at a time where no damped step helps. false when a
+ * value at the start is not finite; *converged whether z meets the tolerance. */
+static inline bool labc_levenberg_marquardt(int n, labc_residuals f, const labc_real *env,
+                                            labc_real *z, bool *converged) {
+    labc_real r[LABC_MAX_BLOCK], j[LABC_MAX_BLOCK * LABC_MAX_BLOCK];
+    labc_real rt[LABC_MAX_BLOCK], jt[LABC_MAX_BLOCK * LABC_MAX_BLOCK];
+    labc_real jtj[LABC_MAX_BLOCK * LABC_MAX_BLOCK], g[LABC_MAX_BLOCK];
+    labc_real a[LABC_MAX_BLOCK * LABC_MAX_BLOCK], rhs[LABC_MAX_BLOCK];
+    labc_real delta[LABC_MAX_BLOCK], trial[LABC_MAX_BLOCK];
+    labc_real tol, lambda = LABC_LIT(1e-3);
+    int polished = 0, iteration, i, k, c, attempt;
+    f(env, z, r, j);
+    if (!labc_all_finite(n, r) || !labc_all_finite(n * n, j)) {
+        return false;
+    }
+    tol = LABC_SOLVE_TOLERANCE * (LABC_LIT(1.0) + labc_max_abs(n, r));
+    for (iteration = 0; iteration < LABC_MAX_ITERATIONS; iteration++) {
+        const bool met = labc_max_abs(n, r) <= tol;
+        labc_real scale = LABC_LIT(1e-12);
+        bool accepted = false;
+        if (met) {
+            if (polished == LABC_POLISH || labc_max_abs(n, r) == LABC_LIT(0.0)) {
+                break;
+            }
+            polished += 1;
+        }
+        for (k = 0; k < n * n; k++) {
+            jtj[k] = LABC_LIT(0.0);
+        }
+        for (k = 0; k < n; k++) {
+            g[k] = LABC_LIT(0.0);
+        }
+        for (i = 0; i < n; i++) {
+            for (k = 0; k < n; k++) {
+                g[k] += j[i * n + k] * r[i];
+                for (c = 0; c < n; c++) {
+                    jtj[k * n + c] += j[i * n + k] * j[i * n + c];
+                }
+            }
+        }
+        for (k = 0; k < n; k++) {
+            if (jtj[k * n + k] > scale) {
+                scale = jtj[k * n + k];
+            }
+        }
+        for (attempt = 0; attempt < (met ? 1 : 8); attempt++) {
+            for (k = 0; k < n * n; k++) {
+                a[k] = jtj[k];
+            }
+            for (k = 0; k < n; k++) {
+                a[k * n + k] += lambda * scale;
+                rhs[k] = -g[k];
+            }
+            if (!labc_solve_linear(n, a, rhs, delta)) {
+                lambda *= LABC_LIT(4.0);
+                continue;
+            }
+            for (k = 0; k < n; k++) {
+                trial[k] = z[k] + delta[k];
+            }
+            f(env, trial, rt, jt);
+            if (labc_all_finite(n, rt) && labc_all_finite(n * n, jt) &&
+                labc_max_abs(n, rt) < labc_max_abs(n, r)) {
+                for (k = 0; k < n; k++) {
+                    z[k] = trial[k];
+                    r[k] = rt[k];
+                }
+                for (k = 0; k < n * n; k++) {
+                    j[k] = jt[k];
+                }
+                lambda = LABC_M(fmax)(lambda / LABC_LIT(3.0), LABC_LIT(1e-12));
+                accepted = true;
+                break;
+            }
+            lambda *= LABC_LIT(4.0);
+        }
+        /* No damped step reduces the residual short of the tolerance: each unknown in turn is
+         * nudged by +-LABC_NUDGE (1 + |z_k|), going on from the first point of smaller residual. */
+        for (k = 0; k < n && !accepted && !met; k++) {
+            int side;
+            for (side = 0; side < 2 && !accepted; side++) {
+                const labc_real sign = side == 0 ? LABC_LIT(1.0) : -LABC_LIT(1.0);
+                for (c = 0; c < n; c++) {
+                    trial[c] = z[c];
+                }
+                trial[k] += sign * LABC_NUDGE * (LABC_LIT(1.0) + LABC_M(fabs)(z[k]));
+                f(env, trial, rt, jt);
+                if (labc_all_finite(n, rt) && labc_all_finite(n * n, jt) &&
+                    labc_max_abs(n, rt) < labc_max_abs(n, r)) {
+                    for (c = 0; c < n; c++) {
+                        z[c] = trial[c];
+                        r[c] = rt[c];
+                    }
+                    for (c = 0; c < n * n; c++) {
+                        j[c] = jt[c];
+                    }
+                    lambda = LABC_LIT(1e-3);
+                    accepted = true;
+                }
+            }
+        }
+        if (!accepted) {
+            break;
+        }
+    }
+    *converged = labc_max_abs(n, r) <= tol;
+    return true;
+}

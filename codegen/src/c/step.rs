@@ -68,6 +68,13 @@ impl Renderer<'_> {
                 "    for (i = 0; i < {up}_NU; i++) {{\n        c.prev_command[i] = LABC_LIT(0.0);\n    }}"
             );
         }
+        if self.p.warm > 0 {
+            let _ = writeln!(
+                s,
+                "    for (i = 0; i < {}; i++) {{\n        c.warm[i] = LABC_LIT(0.0);\n    }}\n    c.warm_valid = false;",
+                self.p.warm
+            );
+        }
         if self.ni() > 0 {
             let q = self.p.integral_order;
             let _ = writeln!(s, "    for (i = 0; i < {up}_NT; i++) {{");
@@ -101,6 +108,9 @@ impl Renderer<'_> {
         }
         if !self.p.fifo.is_empty() {
             body.push_str("    ctl->fifo_valid = false;\n");
+        }
+        if self.p.warm > 0 {
+            body.push_str("    ctl->warm_valid = false;\n");
         }
         if self.p.remembers_command() {
             let _ = writeln!(body, "    for (i = 0; i < {up}_NU; i++) {{\n        ctl->prev_command[i] = LABC_LIT(0.0);\n    }}");
@@ -218,11 +228,15 @@ impl Renderer<'_> {
         } else {
             String::new()
         };
+        let (body, functions) = self.step_body();
+        for f in functions {
+            s.push_str(&f);
+        }
         let _ = writeln!(
             s,
             "static {pre}_status {pre}_run({pre}_controller *ctl, const {real} state[{up}_NX],\n    const {real} ref_now[{up}_NT], const {real} {second}[{up}_NT], {extra_param}{measured_param}{real} u_out[{up}_NU]) {{"
         );
-        let body = drop_unused(self.step_body());
+        let body = drop_unused(body);
         if body.iter().any(|l| l.contains("(i = 0")) {
             s.push_str("    int i;\n");
         }
@@ -262,17 +276,19 @@ impl Renderer<'_> {
         }
     }
 
-    /// The statements of the step, one C line each (blocks on one line).
-    fn step_body(&self) -> Vec<String> {
+    /// The step's statements, one C line each (blocks on one line), and the functions they
+    /// call (numeric blocks' residuals).
+    fn step_body(&self) -> (Vec<String>, Vec<String>) {
         let mut st = StepC {
             r: self,
             lines: Vec::new(),
             declared: HashSet::new(),
+            functions: Vec::new(),
         };
         for stmt in &self.p.stmts {
             st.statement(&stmt.kind);
         }
-        st.lines
+        (st.lines, st.functions)
     }
 }
 
@@ -283,6 +299,8 @@ struct StepC<'a> {
     /// By name: a predictive design's later stage may rebind a name (Rust shadows it; here it
     /// is assigned).
     declared: HashSet<String>,
+    /// The static functions the step calls, rendered before it.
+    functions: Vec<String>,
 }
 
 impl StepC<'_> {
@@ -632,10 +650,115 @@ impl StepC<'_> {
                 ));
             }
             StmtKind::Remember => self.remember(),
-            StmtKind::Newton { .. } | StmtKind::BoundBlock { .. } => {
+            StmtKind::Newton {
+                unknowns,
+                residuals,
+                jacobian,
+                start,
+                offset,
+                ..
+            } => self.newton(unknowns, residuals, jacobian, start, *offset),
+            StmtKind::BoundBlock { .. } => {
                 unreachable!("refused before rendering")
             }
         }
+    }
+
+    /// [`StmtKind::Newton`]: the residuals and Jacobian as a static function of the block's
+    /// unknowns and the values it reads, and Levenberg–Marquardt on it from the measured values
+    /// (sacrificed unknowns) or the last solution (inputs).
+    fn newton(
+        &mut self,
+        unknowns: &[Local],
+        residuals: &[NodeId],
+        jacobian: &[Vec<NodeId>],
+        start: &[Option<Local>],
+        offset: usize,
+    ) {
+        let p = self.r.p;
+        let n = unknowns.len();
+        let name = format!("{}_block{}", self.r.prefix, self.functions.len());
+        let unknown_vars: Vec<_> = unknowns.iter().map(|u| p.locals[u.0 as usize].var).collect();
+        let roots: Vec<NodeId> = residuals
+            .iter()
+            .chain(jacobian.iter().flatten())
+            .copied()
+            .collect();
+        let mut read = Vec::new();
+        for &r in &roots {
+            for v in p.arena.vars_of(r) {
+                if !read.contains(&v) {
+                    read.push(v);
+                }
+            }
+        }
+        let captured: Vec<String> = read
+            .iter()
+            .filter(|v| !unknown_vars.contains(v))
+            .map(|&v| local_c(p, p.local_of(v)))
+            .collect();
+        let mut f = format!(
+            "/* The residuals and Jacobian of a numeric block of the step. */\nstatic void {name}(const labc_real *env, const labc_real *z, labc_real *r, labc_real *j) {{\n"
+        );
+        if captured.is_empty() {
+            f.push_str("    (void)env;\n");
+        }
+        for (k, c) in captured.iter().enumerate() {
+            let _ = writeln!(f, "    const labc_real {c} = env[{k}];");
+        }
+        for (k, (u, v)) in unknowns.iter().zip(&unknown_vars).enumerate() {
+            if read.contains(v) {
+                let _ = writeln!(f, "    const labc_real {} = z[{k}];", self.l(*u));
+            } else {
+                let _ = writeln!(f, "    (void)z[{k}];");
+            }
+        }
+        for (i, &e) in residuals.iter().enumerate() {
+            let _ = writeln!(f, "    r[{i}] = {};", self.expr(e));
+        }
+        for (i, row) in jacobian.iter().enumerate() {
+            for (k, &e) in row.iter().enumerate() {
+                let _ = writeln!(f, "    j[{}] = {};", i * n + k, self.expr(e));
+            }
+        }
+        f.push_str("}\n\n");
+        self.functions.push(f);
+        let first: Vec<String> = start
+            .iter()
+            .enumerate()
+            .map(|(k, s)| match s {
+                Some(m) => self.l(*m),
+                None => format!(
+                    "(ctl->warm_valid ? ctl->warm[{}] : LABC_LIT(0.0))",
+                    offset + k
+                ),
+            })
+            .collect();
+        for &u in unknowns {
+            self.declare(u);
+        }
+        let env = if captured.is_empty() {
+            "LABC_LIT(0.0)".to_string()
+        } else {
+            captured.join(", ")
+        };
+        let on_miss = if p.no_solution == NoSolution::Best {
+            "clamped = clamped || !labc_converged;".to_string()
+        } else {
+            format!("if (!labc_converged) {{ {} }}", self.status("NO_CONVERGENCE"))
+        };
+        let assign: Vec<String> = unknowns
+            .iter()
+            .enumerate()
+            .map(|(k, &u)| format!("{} = labc_z[{k}];", self.l(u)))
+            .collect();
+        self.line(format!(
+            "{{\n        const labc_real labc_env[{}] = {{{env}}};\n        labc_real labc_z[{n}] = {{{}}};\n        bool labc_converged = false;\n        if (!labc_levenberg_marquardt({n}, {name}, labc_env, labc_z, &labc_converged)) {{ {} }}\n        {on_miss}\n        {}\n    }}",
+            captured.len().max(1),
+            first.join(", "),
+            self.status("NO_CONVERGENCE"),
+            assign.join(" ")
+        ));
     }
 
     /// `{ A, b; unknowns = A⁺ b }` (the unknowns declared already): a braced block that returns
@@ -686,6 +809,14 @@ impl StepC<'_> {
             self.line(format!("labc_history_push(&ctl->history[{k}], {now});"));
             self.line(format!("ctl->last_now[{k}] = {now};"));
             self.line(format!("ctl->last_next[{k}] = {next};"));
+        }
+        let warm = p.warm_slots();
+        for (k, u) in &warm {
+            let v = self.l(*u);
+            self.line(format!("ctl->warm[{k}] = {v};"));
+        }
+        if !warm.is_empty() {
+            self.line("ctl->warm_valid = true;");
         }
         for (k, &u) in p.integrators.iter().enumerate() {
             let v = self.l(u);
