@@ -183,6 +183,7 @@ fn main() {
             let idx: Vec<usize> = (0..params.len()).collect();
             let (nx, nu) = (m.states.len(), m.inputs.len());
             let nt = m.design.as_ref().unwrap().tracked.len();
+            let nd = c.program.memory.len();
             let p = &c.program;
             let (continuous, accel) = (p.continuous(), p.reads_accelerations());
             let applied = p.remembers_command() || !p.integrators.is_empty();
@@ -317,6 +318,9 @@ fn main() {
                         plant: crate::by_macro::#plant_fn,
                         by_macro: crate::by_macro::#macro_fn,
                         emitted: crate::by_macro::#emitted_fn,
+                        bounded: None,
+                        within: None,
+                        decided: #nd,
                     }
                 });
             }
@@ -370,6 +374,51 @@ fn main() {
                                 }, p, k, period, ki)
                             }
                         });
+                        let bounded = if cm.bounds {
+                            let mb = format_ident!("bounded_macro_{prefix}");
+                            let cb = format_ident!("bounded_c_{prefix}");
+                            items.extend(quote! {
+                                #[doc = #model_doc]
+                                #[allow(unused_variables)]
+                                pub fn #mb(p: &[f64], k: &[f64], period: f64, lower: &[f64], upper: &[f64]) -> Box<dyn labc::Controller> {
+                                    let model = #mpath::#ident { #(#params: p[#idx]),* };
+                                    let gains = #mpath::#gains::uniform(k[0]);
+                                    let mut c = #mpath::#ctrl::new(model, gains, period, #mpath::#ctrl::DEFAULT_EXTRAPOLATION).unwrap();
+                                    c.set_reference_bounds(::core::array::from_fn(|i| lower[i]), ::core::array::from_fn(|i| upper[i])).unwrap();
+                                    Box::new(c)
+                                }
+                                #[doc = #model_doc]
+                                pub fn #cb(p: &[f64], k: &[f64], period: f64, lower: &[f64], upper: &[f64]) -> Box<dyn labc::Controller> {
+                                    let mut c = #c_new(p, k, period, 0.0);
+                                    c.set_reference_bounds(lower, upper);
+                                    Box::new(c)
+                                }
+                            });
+                            quote!(Some((crate::by_macro::#mb, crate::by_macro::#cb)))
+                        } else {
+                            quote!(None)
+                        };
+                        let within = if cm.within {
+                            let mw = format_ident!("within_macro_{prefix}");
+                            let cw = format_ident!("within_c_{prefix}");
+                            items.extend(quote! {
+                                #[doc = #model_doc]
+                                #[allow(unused_variables)]
+                                pub fn #mw(p: &[f64], k: &[f64], period: f64) -> Box<dyn labc::Controller> {
+                                    let model = #mpath::#ident { #(#params: p[#idx]),* };
+                                    let gains = #mpath::#gains::uniform(k[0]);
+                                    let c = #mpath::#ctrl::new(model, gains, period, #mpath::#ctrl::DEFAULT_EXTRAPOLATION).unwrap();
+                                    Box::new(c.constrained(labc::core::constrain::Fallback::HoldLast).unwrap())
+                                }
+                                #[doc = #model_doc]
+                                pub fn #cw(p: &[f64], k: &[f64], period: f64) -> Box<dyn labc::Controller> {
+                                    Box::new(#c_new(p, k, period, 0.0).within_limits())
+                                }
+                            });
+                            quote!(Some((crate::by_macro::#mw, crate::by_macro::#cw)))
+                        } else {
+                            quote!(None)
+                        };
                         entries.push(quote! {
                             crate::Entry {
                                 source: #shown,
@@ -382,6 +431,9 @@ fn main() {
                                 plant: crate::by_macro::#plant_fn,
                                 by_macro: crate::by_macro::#macro_fn,
                                 emitted: crate::by_macro::#c_fn,
+                                bounded: #bounded,
+                                within: #within,
+                                decided: #nd,
                             }
                         });
                     }

@@ -17,6 +17,10 @@ pub struct CModel {
     pub rendered: Result<(), String>,
     /// The shim has a bench loop.
     pub bench: bool,
+    /// The controller has `step_within_limits`.
+    pub within: bool,
+    /// The controller has `set_reference_bounds`.
+    pub bounds: bool,
 }
 
 /// The compiler flags every emitted file must compile clean with.
@@ -39,10 +43,17 @@ pub fn strict_flags(float: Float) -> Vec<&'static str> {
 pub fn render(d: &Derived, float: Float, prefix: &str, dir: &Path) -> CModel {
     let header_name = format!("{prefix}.h");
     let mut bench = false;
+    let (mut within, mut bounds) = (false, false);
     let rendered = match render_c(d, float, &header_name, Some(prefix)) {
         Ok(files) => {
             std::fs::write(dir.join(&header_name), &files.header).unwrap();
             std::fs::write(dir.join(format!("{prefix}.c")), &files.source).unwrap();
+            within = files
+                .header
+                .contains(&format!("{prefix}_step_within_limits("));
+            bounds = files
+                .header
+                .contains(&format!("{prefix}_set_reference_bounds("));
             let mut text = shim(d, prefix, &files.header);
             if bench_loop(d, float, &files.header, prefix) {
                 text.push_str(&bench_shim(prefix));
@@ -58,6 +69,8 @@ pub fn render(d: &Derived, float: Float, prefix: &str, dir: &Path) -> CModel {
         float,
         rendered,
         bench,
+        within,
+        bounds,
     }
 }
 
@@ -151,6 +164,18 @@ fn shim(d: &Derived, pre: &str, header: &str) -> String {
         s,
         "const char *{pre}_shim_status_name(int status) {{\n    return {pre}_status_name(({pre}_status)status);\n}}"
     );
+    if header.contains(&format!("{pre}_step_within_limits(")) {
+        let _ = writeln!(
+            s,
+            "\nint {pre}_shim_within(void *ctl, const double *x, const double *now, const double *second, const double *extra,\n    const double *measured, const unsigned char *has_measured, double *u) {{\n    R x_r[{up}_NX], now_r[{up}_NT], second_r[{up}_NT], u_r[{up}_NU];\n    R extra_r[AT_LEAST_1({extra_len})];\n    int i, status;\n    (void)measured;\n    (void)has_measured;\n    for (i = 0; i < {up}_NX; i++) {{\n        x_r[i] = (R)x[i];\n    }}\n    for (i = 0; i < {up}_NT; i++) {{\n        now_r[i] = (R)now[i];\n        second_r[i] = (R)second[i];\n    }}\n    for (i = 0; i < {extra_len}; i++) {{\n        extra_r[i] = (R)extra[i];\n    }}\n    (void)extra_r;\n    status = (int){pre}_step_within_limits(ctl, x_r, now_r, second_r, {extra_arg}u_r);\n    if (status == 0) {{\n        for (i = 0; i < {up}_NU; i++) {{\n            u[i] = (double)u_r[i];\n        }}\n    }}\n    return status;\n}}"
+        );
+    }
+    if header.contains(&format!("{pre}_set_reference_bounds(")) {
+        let _ = writeln!(
+            s,
+            "\nint {pre}_shim_set_bounds(void *ctl, const double *lower, const double *upper) {{\n    R lo[{up}_ND], hi[{up}_ND];\n    int i;\n    for (i = 0; i < {up}_ND; i++) {{\n        lo[i] = (R)lower[i];\n        hi[i] = (R)upper[i];\n    }}\n    return (int){pre}_set_reference_bounds(ctl, lo, hi);\n}}"
+        );
+    }
     s
 }
 
@@ -209,6 +234,22 @@ pub fn compile(models: &[CModel], dir: &Path) {
 /// The Rust declarations of one controller's shim and its `CFns`.
 pub fn declarations(m: &CModel) -> String {
     let pre = &m.prefix;
+    let (within_decl, within) = if m.within {
+        (
+            format!("    fn {pre}_shim_within(c: *mut core::ffi::c_void, x: *const f64, now: *const f64, second: *const f64, extra: *const f64, measured: *const f64, has_measured: *const u8, u: *mut f64) -> i32;\n"),
+            format!("Some({pre}_shim_within)"),
+        )
+    } else {
+        (String::new(), "None".to_string())
+    };
+    let (bounds_decl, bounds) = if m.bounds {
+        (
+            format!("    fn {pre}_shim_set_bounds(c: *mut core::ffi::c_void, lower: *const f64, upper: *const f64) -> i32;\n"),
+            format!("Some({pre}_shim_set_bounds)"),
+        )
+    } else {
+        (String::new(), "None".to_string())
+    };
     let (bench_decl, bench) = if m.bench {
         (
             format!("    fn {pre}_shim_bench(c: *mut core::ffi::c_void, n: i32, x: *const f64, now: *const f64, second: *const f64) -> f64;\n"),
@@ -225,7 +266,7 @@ pub fn declarations(m: &CModel) -> String {
     fn {pre}_shim_applied(c: *mut core::ffi::c_void, applied: *const f64);
     fn {pre}_shim_free(c: *mut core::ffi::c_void);
     fn {pre}_shim_status_name(status: i32) -> *const core::ffi::c_char;
-{bench_decl}}}
+{bench_decl}{within_decl}{bounds_decl}}}
 pub static {up}: crate::CFns = crate::CFns {{
     new: {pre}_shim_new,
     step: {pre}_shim_step,
@@ -234,6 +275,8 @@ pub static {up}: crate::CFns = crate::CFns {{
     free: {pre}_shim_free,
     status_name: {pre}_shim_status_name,
     bench: {bench},
+    within: {within},
+    set_bounds: {bounds},
 }};
 ",
         up = pre.to_ascii_uppercase()

@@ -279,7 +279,21 @@ fn emit_lang_c_writes_a_source_and_its_header_or_says_why_not() {
     let out = labc(&["emit", &src, "--lang", "c", "--out", &c]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("unchanged"));
 
+    // A numeric block renders (Levenberg–Marquardt in the C runtime).
     let numeric = write(&dir, "kinked.rs", NUMERIC);
+    let k = dir.join("kinked.c").display().to_string();
+    let out = labc(&["emit", &numeric, "--lang", "c", "--out", &k]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let source = std::fs::read_to_string(&k).unwrap();
+    assert!(
+        source.contains("labc_levenberg_marquardt(1, kinked_block0"),
+        "{source}"
+    );
+    let reserved = write(&dir, "reserved.rs", &ONE.replace('x', "float"));
     let never = dir.join("never.c").display().to_string();
     let foreign = dir.join("mine.c");
     std::fs::write(&foreign, "int main(void) { return 0; }\n").unwrap();
@@ -300,8 +314,8 @@ fn emit_lang_c_writes_a_source_and_its_header_or_says_why_not() {
             "prefix `Bad-Name`",
         ),
         (
-            vec![&numeric, "--lang", "c", "--out", &never],
-            "does not render a numeric block",
+            vec![&reserved, "--lang", "c", "--out", &never],
+            "state `float` cannot be named so in C",
         ),
         (
             vec![&src, "--lang", "c", "--out", &mine],

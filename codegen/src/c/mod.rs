@@ -58,8 +58,8 @@ const RESERVED: &[&str] = &[
 ///
 /// # Errors
 /// [`EmitError`] when the model declares no design, a name is reserved in C, the prefix is not
-/// a lower-case C identifier, or the program has a block the C renderer does not render yet (a
-/// numeric or bounded block).
+/// a lower-case C identifier, or a numeric or bounded block has more unknowns than the C
+/// runtime's fixed workspace (six, as the Rust runtime's bounded search).
 pub fn render_c(
     d: &Derived,
     float: Float,
@@ -138,26 +138,20 @@ fn check_names(model: &Model) -> Result<(), EmitError> {
 
 fn check_supported(model: &Model, p: &Program) -> Result<(), EmitError> {
     for s in &p.stmts {
-        let (what, row) = match &s.kind {
-            StmtKind::Newton { row, unknowns, .. }
-                if unknowns.len() > labc_core::portable::MAX_BLOCK_UNKNOWNS =>
-            {
-                (
-                    "a numeric block of more than 6 unknowns (Levenberg–Marquardt)",
-                    Some(*row),
-                )
-            }
-            StmtKind::BoundBlock { .. } => (
-                "a bounded block (reference bounds on coupled unknowns)",
-                None,
-            ),
+        let (n, row) = match &s.kind {
+            StmtKind::Newton { row, unknowns, .. } => (unknowns.len(), Some(*row)),
+            StmtKind::BoundBlock { unknowns, .. } => (unknowns.len(), None),
             _ => continue,
         };
+        if n <= labc_core::portable::MAX_BLOCK_UNKNOWNS {
+            continue;
+        }
         let place = row
             .and_then(|r| model.states.get(r))
             .map_or_else(String::new, |x| format!(" (the block of row der({x}))"));
         return Err(EmitError::message(format!(
-            "the C renderer does not render {what} yet{place}: emit this controller as Rust (`--lang rust`)"
+            "the C renderer does not render a block of {n} unknowns{place}: at most {} (emit this controller as Rust, `--lang rust`)",
+            labc_core::portable::MAX_BLOCK_UNKNOWNS
         )));
     }
     Ok(())
@@ -349,6 +343,13 @@ impl<'a> Renderer<'a> {
         }
     }
     /// Whether the step takes measured inputs (a rule that needs the present inputs).
+    /// Whether the model declares an actuator limit (and so `step_within_limits` exists: at
+    /// most six inputs, the bounded search's limit).
+    pub(crate) fn has_limits(&self) -> bool {
+        self.model.input_limits.iter().any(|l| l.is_finite())
+            && self.model.inputs.len() <= labc_core::portable::MAX_BLOCK_UNKNOWNS
+    }
+
     pub(crate) fn measures(&self) -> bool {
         self.p
             .stmts
@@ -521,11 +522,7 @@ impl<'a> Renderer<'a> {
             let _ = writeln!(h, "    {real} prev_command[{up}_NU];");
         }
         if self.p.warm > 0 {
-            let _ = writeln!(
-                h,
-                "    {real} warm[{}];\n    bool warm_valid;",
-                self.p.warm
-            );
+            let _ = writeln!(h, "    {real} warm[{}];\n    bool warm_valid;", self.p.warm);
         }
         if self.ni() > 0 {
             let _ = writeln!(
@@ -650,6 +647,12 @@ impl<'a> Renderer<'a> {
                 "/* {pre}_step with the inputs the plant measures (measured, NU values; NULL: none): the rule,\n * which needs the present inputs, uses them instead of the previous command. */\n{pre}_status {pre}_step_measured({pre}_controller *ctl, const {real} state[{up}_NX],\n    const {real} ref_now[{up}_NT], const {real} {second}[{up}_NT], {extra}const {real} *measured,\n    {real} u_out[{up}_NU]);\n"
             );
         }
+        if self.has_limits() {
+            let _ = writeln!(
+                h,
+                "/* {pre}_step with the command kept within the declared actuator limits\n * (|u_j| <= {pre}_input_limits[j]): where the step's command u* is outside them, the exact\n * solution of min |A (u - u*)|^2 over the limits, A the design matrix of the step, by the exact\n * bounded active-set search (for orthogonal columns of A, the clipped command). */\n{pre}_status {pre}_step_within_limits({pre}_controller *ctl, const {real} state[{up}_NX], const {real} ref_now[{up}_NT],\n    const {real} {second}[{up}_NT], {extra}{real} u_out[{up}_NU]);\n"
+            );
+        }
         h
     }
 
@@ -732,6 +735,8 @@ impl<'a> Renderer<'a> {
                     self.lit(<f64 as Real>::LEAST_SQUARES_RANK_TOLERANCE),
                 ),
                 ("SOLVE_TOLERANCE", self.lit(<f64 as Real>::SOLVE_TOLERANCE)),
+                ("KKT_TOLERANCE", self.lit(<f64 as Real>::KKT_TOLERANCE)),
+                ("BOUND_SLACK", self.lit(<f64 as Real>::BOUND_SLACK)),
                 ("CHORD_SIN_MIN", self.lit(chord)),
             ],
             Float::F32 => vec![
@@ -755,6 +760,14 @@ impl<'a> Renderer<'a> {
                 (
                     "SOLVE_TOLERANCE",
                     self.lit(f64::from(<f32 as Real>::SOLVE_TOLERANCE)),
+                ),
+                (
+                    "KKT_TOLERANCE",
+                    self.lit(f64::from(<f32 as Real>::KKT_TOLERANCE)),
+                ),
+                (
+                    "BOUND_SLACK",
+                    self.lit(f64::from(<f32 as Real>::BOUND_SLACK)),
                 ),
                 (
                     "CHORD_SIN_MIN",

@@ -735,3 +735,201 @@ static inline bool labc_levenberg_marquardt(int n, labc_residuals f, const labc_
     *converged = labc_max_abs(n, r) <= tol;
     return true;
 }
+
+/* Where the bounded search puts an unknown. */
+enum labc_bound { LABC_FREE = 0, LABC_LOWER = 1, LABC_UPPER = 2 };
+
+/* The unknowns fixed at their bounds by set, the free ones solving their normal equations
+ * H_FF u_F = c_F - H_FB u_B by a Cholesky factorisation that leaves out pivots the system does
+ * not see (their unknowns stay 0). h is m x m, row-major. */
+static inline void labc_reduced_solve(int m, const labc_real *h, const labc_real *c,
+                                      const unsigned char *set, const labc_real *lower,
+                                      const labc_real *upper, labc_real scale, labc_real *u) {
+    int idx[LABC_MAX_BLOCK];
+    labc_real k[LABC_MAX_BLOCK * LABC_MAX_BLOCK], l[LABC_MAX_BLOCK * LABC_MAX_BLOCK];
+    labc_real r[LABC_MAX_BLOCK], y[LABC_MAX_BLOCK], x[LABC_MAX_BLOCK];
+    bool kept[LABC_MAX_BLOCK];
+    const labc_real tol = LABC_PIVOT_TOLERANCE * scale;
+    int i, j, p, q, s, nf = 0;
+    for (i = 0; i < m; i++) {
+        u[i] = set[i] == LABC_LOWER ? lower[i] : (set[i] == LABC_UPPER ? upper[i] : LABC_LIT(0.0));
+        if (set[i] == LABC_FREE) {
+            idx[nf] = i;
+            nf += 1;
+        }
+    }
+    for (p = 0; p < nf; p++) {
+        labc_real rhs = c[idx[p]];
+        for (j = 0; j < m; j++) {
+            if (set[j] != LABC_FREE) {
+                rhs -= h[idx[p] * m + j] * u[j];
+            }
+        }
+        r[p] = rhs;
+        for (q = 0; q < nf; q++) {
+            k[p * m + q] = h[idx[p] * m + idx[q]];
+            l[p * m + q] = LABC_LIT(0.0);
+        }
+        kept[p] = false;
+        y[p] = LABC_LIT(0.0);
+        x[p] = LABC_LIT(0.0);
+    }
+    for (p = 0; p < nf; p++) {
+        labc_real d = k[p * m + p];
+        for (s = 0; s < p; s++) {
+            d -= l[p * m + s] * l[p * m + s];
+        }
+        if (d > tol) {
+            const labc_real root = LABC_M(sqrt)(d);
+            kept[p] = true;
+            l[p * m + p] = root;
+            for (q = p + 1; q < nf; q++) {
+                labc_real v = k[q * m + p];
+                for (s = 0; s < p; s++) {
+                    v -= l[q * m + s] * l[p * m + s];
+                }
+                l[q * m + p] = v / root;
+            }
+        }
+    }
+    for (p = 0; p < nf; p++) {
+        if (kept[p]) {
+            labc_real v = r[p];
+            for (s = 0; s < p; s++) {
+                v -= l[p * m + s] * y[s];
+            }
+            y[p] = v / l[p * m + p];
+        }
+    }
+    for (p = nf - 1; p >= 0; p--) {
+        if (kept[p]) {
+            labc_real v = y[p];
+            for (s = p + 1; s < nf; s++) {
+                v -= l[s * m + p] * x[s];
+            }
+            x[p] = v / l[p * m + p];
+        }
+    }
+    for (p = 0; p < nf; p++) {
+        u[idx[p]] = x[p];
+    }
+}
+
+/* The candidate of an active set into out when it satisfies the KKT conditions (to a tolerance
+ * relative to the data's scale). */
+static inline bool labc_kkt_point(int m, const labc_real *h, const labc_real *c,
+                                  const unsigned char *set, const labc_real *lower,
+                                  const labc_real *upper, labc_real scale, labc_real *out) {
+    labc_real u[LABC_MAX_BLOCK];
+    labc_real size = LABC_LIT(1.0), tol;
+    int i, j;
+    for (i = 0; i < m; i++) {
+        if ((set[i] == LABC_LOWER && !isfinite(lower[i])) ||
+            (set[i] == LABC_UPPER && !isfinite(upper[i]))) {
+            return false;
+        }
+    }
+    labc_reduced_solve(m, h, c, set, lower, upper, scale, u);
+    for (i = 0; i < m; i++) {
+        size = LABC_M(fmax)(size, LABC_M(fabs)(u[i]));
+    }
+    tol = LABC_KKT_TOLERANCE * scale * size;
+    for (i = 0; i < m; i++) {
+        labc_real g = -c[i];
+        bool ok;
+        for (j = 0; j < m; j++) {
+            g += h[i * m + j] * u[j];
+        }
+        if (set[i] == LABC_FREE) {
+            ok = u[i] >= lower[i] - LABC_BOUND_SLACK * size &&
+                 u[i] <= upper[i] + LABC_BOUND_SLACK * size && LABC_M(fabs)(g) <= tol;
+        } else if (set[i] == LABC_LOWER) {
+            ok = g >= -tol;
+        } else {
+            ok = g <= tol;
+        }
+        if (!ok) {
+            return false;
+        }
+    }
+    for (i = 0; i < m; i++) {
+        out[i] = labc_clamp(u[i], lower[i], upper[i]);
+    }
+    return true;
+}
+
+/* A block's solution z kept within [lower, upper] (a by rows, rows x cols): z itself where it
+ * is inside; else the exact solution of min |A z - b|^2 over the box, by the active-set search
+ * on the normal equations from z's active bounds, then every other assignment, fewest active
+ * bounds first (at most 3^cols sets); the clamp for one unknown or data that is not finite. */
+static inline void labc_bounded_block(int rows, int cols, const labc_real *a, const labc_real *b,
+                                      const labc_real *z, const labc_real *lower,
+                                      const labc_real *upper, labc_real *out) {
+    labc_real h[LABC_MAX_BLOCK * LABC_MAX_BLOCK], c[LABC_MAX_BLOCK];
+    unsigned char first[LABC_MAX_BLOCK], set[LABC_MAX_BLOCK];
+    labc_real scale = LABC_MIN_POSITIVE;
+    bool inside = true, finite = true;
+    int i, j, r, active, code, total = 1;
+    for (i = 0; i < cols; i++) {
+        inside = inside && z[i] >= lower[i] && z[i] <= upper[i];
+        finite = finite && isfinite(z[i]);
+    }
+    if (inside) {
+        for (i = 0; i < cols; i++) {
+            out[i] = z[i];
+        }
+        return;
+    }
+    finite = finite && labc_all_finite(rows * cols, a) && labc_all_finite(rows, b);
+    if (cols == 1 || !finite) {
+        for (i = 0; i < cols; i++) {
+            out[i] = z[i] < lower[i] ? lower[i] : (z[i] > upper[i] ? upper[i] : z[i]);
+        }
+        return;
+    }
+    for (i = 0; i < cols * cols; i++) {
+        h[i] = LABC_LIT(0.0);
+    }
+    for (i = 0; i < cols; i++) {
+        c[i] = LABC_LIT(0.0);
+    }
+    for (r = 0; r < rows; r++) {
+        for (i = 0; i < cols; i++) {
+            c[i] += a[r * cols + i] * b[r];
+            for (j = 0; j < cols; j++) {
+                h[i * cols + j] += a[r * cols + i] * a[r * cols + j];
+            }
+        }
+    }
+    for (i = 0; i < cols; i++) {
+        scale = LABC_M(fmax)(LABC_M(fmax)(scale, h[i * cols + i]), LABC_M(fabs)(c[i]));
+        first[i] = z[i] < lower[i] ? LABC_LOWER : (z[i] > upper[i] ? LABC_UPPER : LABC_FREE);
+        total *= 3;
+    }
+    if (labc_kkt_point(cols, h, c, first, lower, upper, scale, out)) {
+        return;
+    }
+    for (active = 0; active <= cols; active++) {
+        for (code = 0; code < total; code++) {
+            int k = code, n_active = 0;
+            bool same = true;
+            for (i = 0; i < cols; i++) {
+                set[i] = (unsigned char)(k % 3);
+                n_active += set[i] != LABC_FREE ? 1 : 0;
+                same = same && set[i] == first[i];
+                k /= 3;
+            }
+            if (n_active != active || same) {
+                continue;
+            }
+            if (labc_kkt_point(cols, h, c, set, lower, upper, scale, out)) {
+                return;
+            }
+        }
+    }
+    /* Unreachable for a convex problem with finite data; rounding at the tolerances could still
+     * miss the optimum's set: the clip. */
+    for (i = 0; i < cols; i++) {
+        out[i] = labc_clamp(z[i], lower[i], upper[i]);
+    }
+}

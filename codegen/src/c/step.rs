@@ -267,6 +267,20 @@ impl Renderer<'_> {
             null_checks(false),
             if self.measures() { "NULL, " } else { "" }
         );
+        if self.has_limits() {
+            let model_arg = if self.np() > 0 { "&ctl->model, " } else { "" };
+            let decided: String = self
+                .p
+                .design_matrix_slots()
+                .iter()
+                .enumerate()
+                .map(|(k, m)| format!("    x[{}] = ctl->last_now[{k}];\n", m.state))
+                .collect();
+            let _ = writeln!(
+                s,
+                "{pre}_status {pre}_step_within_limits({pre}_controller *ctl, const {real} state[{up}_NX], const {real} ref_now[{up}_NT],\n    const {real} {second}[{up}_NT], {extra_param}{real} u_out[{up}_NU]) {{\n    labc_real u[{up}_NU], lower[{up}_NU], out[{up}_NU], x[{up}_NX], b[{up}_NX];\n    labc_real g[{up}_NX][{up}_NU];\n    bool inside = true;\n    int i, j;\n    const {pre}_status status = {pre}_step(ctl, state, ref_now, {second}, {extra_arg}u);\n    if (status != {up}_OK) {{\n        return status;\n    }}\n    for (j = 0; j < {up}_NU; j++) {{\n        inside = inside && LABC_M(fabs)(u[j]) <= {pre}_input_limits[j];\n        lower[j] = -{pre}_input_limits[j];\n    }}\n    if (inside) {{\n        for (j = 0; j < {up}_NU; j++) {{\n            u_out[j] = u[j];\n        }}\n        return {up}_OK;\n    }}\n    for (i = 0; i < {up}_NX; i++) {{\n        x[i] = state[i];\n    }}\n{decided}    {pre}_input_matrix({model_arg}x, g);\n    for (i = 0; i < {up}_NX; i++) {{\n        b[i] = -LABC_LIT(0.0);\n        for (j = 0; j < {up}_NU; j++) {{\n            b[i] += g[i][j] * u[j];\n        }}\n    }}\n    labc_bounded_block({up}_NX, {up}_NU, &g[0][0], b, u, lower, {pre}_input_limits, out);\n    for (j = 0; j < {up}_NU; j++) {{\n        u_out[j] = out[j];\n    }}\n    return {up}_OK;\n}}\n"
+            );
+        }
         if self.measures() {
             let _ = writeln!(
                 s,
@@ -658,9 +672,12 @@ impl StepC<'_> {
                 offset,
                 ..
             } => self.newton(unknowns, residuals, jacobian, start, *offset),
-            StmtKind::BoundBlock { .. } => {
-                unreachable!("refused before rendering")
-            }
+            StmtKind::BoundBlock {
+                unknowns,
+                slots,
+                matrix,
+                rhs,
+            } => self.bound_block(unknowns, slots, matrix, rhs),
         }
     }
 
@@ -678,24 +695,26 @@ impl StepC<'_> {
         let p = self.r.p;
         let n = unknowns.len();
         let name = format!("{}_block{}", self.r.prefix, self.functions.len());
-        let unknown_vars: Vec<_> = unknowns.iter().map(|u| p.locals[u.0 as usize].var).collect();
+        let unknown_names: Vec<String> = unknowns.iter().map(|&u| self.l(u)).collect();
         let roots: Vec<NodeId> = residuals
             .iter()
             .chain(jacobian.iter().flatten())
             .copied()
             .collect();
-        let mut read = Vec::new();
+        // The values the block reads, by their locals' names (the unknowns apart).
+        let mut read: Vec<String> = Vec::new();
         for &r in &roots {
             for v in p.arena.vars_of(r) {
-                if !read.contains(&v) {
-                    read.push(v);
+                let name = local_c(p, p.local_of(v));
+                if !read.contains(&name) {
+                    read.push(name);
                 }
             }
         }
         let captured: Vec<String> = read
             .iter()
-            .filter(|v| !unknown_vars.contains(v))
-            .map(|&v| local_c(p, p.local_of(v)))
+            .filter(|v| !unknown_names.contains(v))
+            .cloned()
             .collect();
         let mut f = format!(
             "/* The residuals and Jacobian of a numeric block of the step. */\nstatic void {name}(const labc_real *env, const labc_real *z, labc_real *r, labc_real *j) {{\n"
@@ -706,9 +725,9 @@ impl StepC<'_> {
         for (k, c) in captured.iter().enumerate() {
             let _ = writeln!(f, "    const labc_real {c} = env[{k}];");
         }
-        for (k, (u, v)) in unknowns.iter().zip(&unknown_vars).enumerate() {
-            if read.contains(v) {
-                let _ = writeln!(f, "    const labc_real {} = z[{k}];", self.l(*u));
+        for (k, u) in unknown_names.iter().enumerate() {
+            if read.contains(u) {
+                let _ = writeln!(f, "    const labc_real {u} = z[{k}];");
             } else {
                 let _ = writeln!(f, "    (void)z[{k}];");
             }
@@ -745,7 +764,10 @@ impl StepC<'_> {
         let on_miss = if p.no_solution == NoSolution::Best {
             "clamped = clamped || !labc_converged;".to_string()
         } else {
-            format!("if (!labc_converged) {{ {} }}", self.status("NO_CONVERGENCE"))
+            format!(
+                "if (!labc_converged) {{ {} }}",
+                self.status("NO_CONVERGENCE")
+            )
         };
         let assign: Vec<String> = unknowns
             .iter()
@@ -757,6 +779,47 @@ impl StepC<'_> {
             captured.len().max(1),
             first.join(", "),
             self.status("NO_CONVERGENCE"),
+            assign.join(" ")
+        ));
+    }
+
+    /// [`StmtKind::BoundBlock`]: the block's solution kept within the decided references'
+    /// bounds by the exact bounded search where it is outside them.
+    fn bound_block(
+        &mut self,
+        unknowns: &[Local],
+        slots: &[Option<usize>],
+        matrix: &[Vec<NodeId>],
+        rhs: &[NodeId],
+    ) {
+        let (nr, nc) = (rhs.len(), unknowns.len());
+        let side = |field: &str, inf: &str| -> Vec<String> {
+            slots
+                .iter()
+                .map(|s| match s {
+                    Some(s) => format!("ctl->{field}[{s}]"),
+                    None => inf.to_string(),
+                })
+                .collect()
+        };
+        let lower = side("reference_lower", "-(labc_real)INFINITY");
+        let upper = side("reference_upper", "(labc_real)INFINITY");
+        let us: Vec<String> = unknowns.iter().map(|&u| self.l(u)).collect();
+        let a: Vec<String> = matrix.iter().flatten().map(|&e| self.expr(e)).collect();
+        let b: Vec<String> = rhs.iter().map(|&e| self.expr(e)).collect();
+        let assign: Vec<String> = us
+            .iter()
+            .enumerate()
+            .map(|(k, u)| format!("{u} = labc_out[{k}];"))
+            .collect();
+        self.line(format!(
+            "{{\n        const labc_real labc_zz[{nc}] = {{{}}};\n        const labc_real labc_lo[{nc}] = {{{}}};\n        const labc_real labc_hi[{nc}] = {{{}}};\n        bool labc_inside = true;\n        int labc_k;\n        for (labc_k = 0; labc_k < {nc}; labc_k++) {{ labc_inside = labc_inside && labc_zz[labc_k] >= labc_lo[labc_k] && labc_zz[labc_k] <= labc_hi[labc_k]; }}\n        if (!labc_inside) {{\n            const labc_real labc_a[{}] = {{{}}};\n            const labc_real labc_b[{nr}] = {{{}}};\n            labc_real labc_out[{nc}];\n            labc_bounded_block({nr}, {nc}, labc_a, labc_b, labc_zz, labc_lo, labc_hi, labc_out);\n            {}\n        }}\n    }}",
+            us.join(", "),
+            lower.join(", "),
+            upper.join(", "),
+            nr * nc,
+            a.join(", "),
+            b.join(", "),
             assign.join(" ")
         ));
     }

@@ -47,7 +47,22 @@ pub struct Entry {
     pub by_macro: fn(&[f64], &[f64], f64, f64) -> Box<dyn labc::Controller>,
     /// The emitted controller, the same way.
     pub emitted: fn(&[f64], &[f64], f64, f64) -> Box<dyn labc::Controller>,
+    /// C entries whose design decides references: the macro's controller and the C one, from
+    /// parameters, gains, period and the decided references' lower and upper bounds.
+    pub bounded: Option<(Bounded, Bounded)>,
+    /// C entries of models that declare limits: the macro's controller constrained to them
+    /// (`constrained(Fallback::HoldLast)`) and the C one's `step_within_limits`, from
+    /// parameters, gains and period.
+    pub within: Option<(Within, Within)>,
+    /// The number of decided references.
+    pub decided: usize,
 }
+
+/// A controller with bounds on its decided references.
+pub type Bounded = fn(&[f64], &[f64], f64, &[f64], &[f64]) -> Box<dyn labc::Controller>;
+
+/// A controller kept within its actuator limits.
+pub type Within = fn(&[f64], &[f64], f64) -> Box<dyn labc::Controller>;
 
 /// The entry points of one C controller's test shim (doubles in and out; see `build_c.rs`).
 pub struct CFns {
@@ -86,6 +101,23 @@ pub struct CFns {
             *const f64,
         ) -> f64,
     >,
+    /// `step_within_limits`, called as `step` (the measured inputs ignored), where the model
+    /// declares limits.
+    pub within: Option<
+        unsafe extern "C" fn(
+            *mut core::ffi::c_void,
+            *const f64,
+            *const f64,
+            *const f64,
+            *const f64,
+            *const f64,
+            *const u8,
+            *mut f64,
+        ) -> i32,
+    >,
+    /// `set_reference_bounds`, where the design decides references.
+    pub set_bounds:
+        Option<unsafe extern "C" fn(*mut core::ffi::c_void, *const f64, *const f64) -> i32>,
 }
 
 /// What the Rust side knows of a C controller.
@@ -113,6 +145,7 @@ pub struct CController {
     meta: CMeta,
     handle: *mut core::ffi::c_void,
     period: f64,
+    within: bool,
 }
 
 impl CController {
@@ -152,7 +185,23 @@ impl CController {
             meta,
             handle,
             period,
+            within: false,
         }
+    }
+
+    /// Steps by `step_within_limits` from now on; panics where the model declares no limits.
+    pub fn within_limits(mut self) -> Self {
+        assert!(self.fns.within.is_some(), "no step_within_limits");
+        self.within = true;
+        self
+    }
+
+    /// `set_reference_bounds`; panics where the C controller refuses them.
+    pub fn set_reference_bounds(&mut self, lower: &[f64], upper: &[f64]) {
+        let f = self.fns.set_bounds.expect("no decided references");
+        // SAFETY: a live handle and ND values each (the callers pass as many).
+        let status = unsafe { f(self.handle, lower.as_ptr(), upper.as_ptr()) };
+        assert_eq!(status, 0, "{}", Self::name(self.fns, status));
     }
 
     /// Its shim's entry points.
@@ -236,8 +285,13 @@ impl labc::Controller for CController {
         }
         let mut u = vec![0.0; nu];
         // SAFETY: a live handle; every array has the length the shim reads.
+        let step = if self.within {
+            self.fns.within.expect("checked in within_limits")
+        } else {
+            self.fns.step
+        };
         let status = unsafe {
-            (self.fns.step)(
+            (step)(
                 self.handle,
                 input.state.as_ptr(),
                 input.reference.now.as_ptr(),

@@ -7,8 +7,10 @@
 //!   closed-loop runs on the eight, the sine and the ship's paths are in `commands.rs`);
 //! - in float, on the same states, the same commands as the Rust float emission, bit for bit
 //!   (the loop costs against double are in `commands.rs`);
-//! - the only controllers it refuses are those with numeric blocks, and the files use no
-//!   allocation, no headers beyond the four freestanding-friendly ones and no mutable globals.
+//! - `step_within_limits` gives the macro's constrained step, and reference bounds the macro's
+//!   bounded decisions (the exact bounded search of coupled blocks included);
+//! - it renders every controller, and the files use no allocation, no headers beyond the four
+//!   freestanding-friendly ones and no mutable globals.
 
 use labc::{Controller, Reference, StepInput};
 use labc_emitted_check::{Entry, CONTROLLERS, C_DIR, C_REFUSED};
@@ -144,19 +146,8 @@ fn c_float_commands_as_the_rust_float_emission() {
 }
 
 #[test]
-fn c_refuses_only_numeric_blocks_and_every_labc_models_controller_is_rendered() {
-    for (source, model, why) in C_REFUSED {
-        assert!(
-            !source.starts_with("labc-models"),
-            "{model}: the C renderer refused a labc-models controller: {why}"
-        );
-        assert!(
-            why.contains("numeric block")
-                || why.contains("least-squares")
-                || why.contains("bounded block"),
-            "{model} ({source}): {why}"
-        );
-    }
+fn c_renders_every_controller() {
+    assert!(C_REFUSED.is_empty(), "{C_REFUSED:?}");
     let models = CONTROLLERS
         .iter()
         .filter(|e| e.from_models && e.variant == "C f64")
@@ -202,7 +193,13 @@ fn emitted_c_allocates_nothing_and_has_no_mutable_globals() {
         for line in text.lines() {
             let t = line.trim_start();
             let is_comment = t.starts_with("/*") || t.starts_with('*') || t.starts_with("//");
-            if depth == 0 && !is_comment && !t.starts_with('#') && line.contains(" = ") {
+            let declaration = t.starts_with("enum ") || t.starts_with("typedef ");
+            if depth == 0
+                && !is_comment
+                && !declaration
+                && !t.starts_with('#')
+                && line.contains(" = ")
+            {
                 assert!(line.contains("const"), "{name}: a mutable global: {line}");
             }
             if !is_comment {
@@ -212,4 +209,108 @@ fn emitted_c_allocates_nothing_and_has_no_mutable_globals() {
         files += 1;
     }
     assert!(files >= 80, "{files}");
+}
+
+/// Random states far enough from the references that the limits and bounds are met.
+fn wide_lockstep(
+    e: &Entry,
+    a: &mut dyn Controller,
+    b: &mut dyn Controller,
+    free: &mut dyn Controller,
+    rng: &mut Lcg,
+) -> (usize, usize) {
+    let (nx, nt, nu) = e.dims;
+    let (mut ok, mut active) = (0, 0);
+    for n in 0..300 {
+        let state: Vec<f64> = (0..nx).map(|_| 3.0 * rng.unit()).collect();
+        let now: Vec<f64> = (0..nt)
+            .map(|i| state[i.min(nx - 1)] + 2.0 * rng.unit())
+            .collect();
+        let next: Vec<f64> = now.iter().map(|r| r + 0.2 * rng.unit()).collect();
+        let accel: Vec<f64> = (0..nt).map(|_| rng.unit()).collect();
+        let input = StepInput {
+            time: n as f64 * 0.1,
+            state: &state,
+            measured_inputs: &[],
+            reference: Reference {
+                now: &now,
+                next: &next,
+                rate: &next,
+                accel: &accel,
+                preview: &[],
+            },
+        };
+        let (mut ua, mut ub, mut uf) = (vec![0.0; nu], vec![0.0; nu], vec![0.0; nu]);
+        let (ra, rb) = (a.step(&input, &mut ua), b.step(&input, &mut ub));
+        let rf = free.step(&input, &mut uf);
+        let what = format!("{} ({}) step {n}", e.model, e.source);
+        assert_eq!(ra.is_ok(), rb.is_ok(), "{what}: {ra:?} vs {rb:?}");
+        if ra.is_ok() {
+            for (x, y) in ua.iter().zip(&ub) {
+                assert!(
+                    (x - y).abs() <= 1e-12 * x.abs().max(1.0),
+                    "{what}: {ua:?} vs {ub:?}"
+                );
+            }
+            ok += 1;
+            active += usize::from(rf.is_ok() && uf != ua);
+        }
+    }
+    (ok, active)
+}
+
+#[test]
+fn c_step_within_limits_is_the_macros_constrained_step() {
+    let mut rng = Lcg(37);
+    let mut checked = 0;
+    for e in CONTROLLERS.iter().filter(|e| e.variant == "C f64") {
+        let Some((by_macro, c)) = e.within else {
+            continue;
+        };
+        let p = params(e, &mut rng);
+        let k = if e.continuous { 2.0 } else { 0.6 };
+        let (mut a, mut b) = (by_macro(&p, &[k], 0.1), c(&p, &[k], 0.1));
+        let mut free = (e.by_macro)(&p, &[k], 0.1, 0.0);
+        let (ok, active) = wide_lockstep(e, a.as_mut(), b.as_mut(), free.as_mut(), &mut rng);
+        eprintln!("{}: {ok} steps, {active} with a limit active", e.model);
+        assert!(
+            ok >= 100 && active >= 20,
+            "{}: {ok} steps, {active} limited",
+            e.model
+        );
+        checked += 1;
+    }
+    // The models that declare limits: PioneerKinematic and the test plants that do.
+    eprintln!("{checked} C controllers with limits");
+    assert!(checked >= 1, "{checked}");
+}
+
+#[test]
+fn c_reference_bounds_keep_the_decided_references_as_the_macro_does() {
+    let mut rng = Lcg(41);
+    let mut checked = 0;
+    let mut coupled = 0;
+    for e in CONTROLLERS.iter().filter(|e| e.variant == "C f64") {
+        let Some((by_macro, c)) = e.bounded else {
+            continue;
+        };
+        let p = params(e, &mut rng);
+        let k = if e.continuous { 2.0 } else { 0.6 };
+        let lower = vec![-0.4; e.decided];
+        let upper = vec![0.5; e.decided];
+        let (mut a, mut b) = (
+            by_macro(&p, &[k], 0.1, &lower, &upper),
+            c(&p, &[k], 0.1, &lower, &upper),
+        );
+        let mut free = (e.by_macro)(&p, &[k], 0.1, 0.0);
+        let (ok, active) = wide_lockstep(e, a.as_mut(), b.as_mut(), free.as_mut(), &mut rng);
+        assert!(ok >= 50, "{}: {ok} steps", e.model);
+        checked += 1;
+        coupled += usize::from(e.source.contains("bounded_blocks") && active > 0);
+    }
+    eprintln!("{checked} C controllers with reference bounds, {coupled} coupled blocks active");
+    assert!(checked >= 20, "{checked}");
+    // The models whose decided references are coupled in a bounded block (the exact bounded
+    // search, not a clamp) had the bounds active.
+    assert!(coupled >= 1, "{coupled}");
 }

@@ -11,6 +11,10 @@ typedef pioneer_kinematic_history labc_history;
 
 #define LABC_LIT(v) v
 #define LABC_M(name) name
+#define LABC_MAX_BLOCK 6
+#define LABC_MAX_ITERATIONS 60
+#define LABC_POLISH 2
+#define LABC_NUDGE 0.1
 #define LABC_PI 3.141592653589793
 #define LABC_TAU 6.283185307179586
 #define LABC_FRAC_PI_2 1.5707963267948966
@@ -20,6 +24,8 @@ typedef pioneer_kinematic_history labc_history;
 #define LABC_PIVOT_TOLERANCE 1e-12
 #define LABC_LEAST_SQUARES_RANK_TOLERANCE 1e-10
 #define LABC_SOLVE_TOLERANCE 1e-12
+#define LABC_KKT_TOLERANCE 1e-9
+#define LABC_BOUND_SLACK 1e-12
 #define LABC_CHORD_SIN_MIN 0.01
 
 /* The runtime the controller calls, file-local: the angle helpers, the extrapolation of decided
@@ -580,6 +586,384 @@ static inline bool labc_least_squares(int rows, int cols, labc_real *a, const la
     return true;
 }
 
+/* The residuals r(z) and the Jacobian J[i][k] = dr_i/dz_k (row-major, n x n) of a numeric
+ * block; env holds the values the block reads besides its unknowns. */
+typedef void (*labc_residuals)(const labc_real *env, const labc_real *z, labc_real *r,
+                               labc_real *j);
+
+static inline labc_real labc_max_abs(int n, const labc_real *r) {
+    labc_real m = LABC_LIT(0.0);
+    int i;
+    for (i = 0; i < n; i++) {
+        m = LABC_M(fmax)(m, LABC_M(fabs)(r[i]));
+    }
+    return m;
+}
+
+static inline bool labc_all_finite(int n, const labc_real *v) {
+    int i;
+    for (i = 0; i < n; i++) {
+        if (!isfinite(v[i])) {
+            return false;
+        }
+    }
+    return true;
+}
+
+/* x solving a x = b (n x n, row-major; a and b are overwritten) by Gaussian elimination with
+ * partial pivoting; false when singular or the solution is not finite. */
+static inline bool labc_solve_linear(int n, labc_real *a, labc_real *b, labc_real *x) {
+    int i, j, k;
+    for (k = 0; k < n; k++) {
+        int p = k;
+        for (i = k + 1; i < n; i++) {
+            if (LABC_M(fabs)(a[i * n + k]) > LABC_M(fabs)(a[p * n + k])) {
+                p = i;
+            }
+        }
+        if (a[p * n + k] == LABC_LIT(0.0) || !isfinite(a[p * n + k])) {
+            return false;
+        }
+        if (p != k) {
+            labc_real t;
+            for (j = 0; j < n; j++) {
+                t = a[k * n + j];
+                a[k * n + j] = a[p * n + j];
+                a[p * n + j] = t;
+            }
+            t = b[k];
+            b[k] = b[p];
+            b[p] = t;
+        }
+        for (i = k + 1; i < n; i++) {
+            const labc_real f = a[i * n + k] / a[k * n + k];
+            for (j = k; j < n; j++) {
+                a[i * n + j] -= f * a[k * n + j];
+            }
+            b[i] -= f * b[k];
+        }
+    }
+    for (k = n - 1; k >= 0; k--) {
+        labc_real s = b[k];
+        for (j = k + 1; j < n; j++) {
+            s -= a[k * n + j] * x[j];
+        }
+        x[k] = s / a[k * n + k];
+    }
+    return labc_all_finite(n, x);
+}
+
+/* Levenberg-Marquardt on r(z) = 0 from z (n <= LABC_MAX_BLOCK unknowns; z is the start and
+ * then the point of smallest residual reached), the iteration of the Rust runtime step for step:
+ * (J'J + lambda s I) delta = -J' r with s the largest diagonal entry of J'J (floored), a step
+ * accepted when the residual shrinks (lambda / 3, else 4 lambda), up to LABC_POLISH steps past
+ * the tolerance, and a nudge of one unknown at a time where no damped step helps. false when a
+ * value at the start is not finite; *converged whether z meets the tolerance. */
+static inline bool labc_levenberg_marquardt(int n, labc_residuals f, const labc_real *env,
+                                            labc_real *z, bool *converged) {
+    labc_real r[LABC_MAX_BLOCK], j[LABC_MAX_BLOCK * LABC_MAX_BLOCK];
+    labc_real rt[LABC_MAX_BLOCK], jt[LABC_MAX_BLOCK * LABC_MAX_BLOCK];
+    labc_real jtj[LABC_MAX_BLOCK * LABC_MAX_BLOCK], g[LABC_MAX_BLOCK];
+    labc_real a[LABC_MAX_BLOCK * LABC_MAX_BLOCK], rhs[LABC_MAX_BLOCK];
+    labc_real delta[LABC_MAX_BLOCK], trial[LABC_MAX_BLOCK];
+    labc_real tol, lambda = LABC_LIT(1e-3);
+    int polished = 0, iteration, i, k, c, attempt;
+    f(env, z, r, j);
+    if (!labc_all_finite(n, r) || !labc_all_finite(n * n, j)) {
+        return false;
+    }
+    tol = LABC_SOLVE_TOLERANCE * (LABC_LIT(1.0) + labc_max_abs(n, r));
+    for (iteration = 0; iteration < LABC_MAX_ITERATIONS; iteration++) {
+        const bool met = labc_max_abs(n, r) <= tol;
+        labc_real scale = LABC_LIT(1e-12);
+        bool accepted = false;
+        if (met) {
+            if (polished == LABC_POLISH || labc_max_abs(n, r) == LABC_LIT(0.0)) {
+                break;
+            }
+            polished += 1;
+        }
+        for (k = 0; k < n * n; k++) {
+            jtj[k] = LABC_LIT(0.0);
+        }
+        for (k = 0; k < n; k++) {
+            g[k] = LABC_LIT(0.0);
+        }
+        for (i = 0; i < n; i++) {
+            for (k = 0; k < n; k++) {
+                g[k] += j[i * n + k] * r[i];
+                for (c = 0; c < n; c++) {
+                    jtj[k * n + c] += j[i * n + k] * j[i * n + c];
+                }
+            }
+        }
+        for (k = 0; k < n; k++) {
+            if (jtj[k * n + k] > scale) {
+                scale = jtj[k * n + k];
+            }
+        }
+        for (attempt = 0; attempt < (met ? 1 : 8); attempt++) {
+            for (k = 0; k < n * n; k++) {
+                a[k] = jtj[k];
+            }
+            for (k = 0; k < n; k++) {
+                a[k * n + k] += lambda * scale;
+                rhs[k] = -g[k];
+            }
+            if (!labc_solve_linear(n, a, rhs, delta)) {
+                lambda *= LABC_LIT(4.0);
+                continue;
+            }
+            for (k = 0; k < n; k++) {
+                trial[k] = z[k] + delta[k];
+            }
+            f(env, trial, rt, jt);
+            if (labc_all_finite(n, rt) && labc_all_finite(n * n, jt) &&
+                labc_max_abs(n, rt) < labc_max_abs(n, r)) {
+                for (k = 0; k < n; k++) {
+                    z[k] = trial[k];
+                    r[k] = rt[k];
+                }
+                for (k = 0; k < n * n; k++) {
+                    j[k] = jt[k];
+                }
+                lambda = LABC_M(fmax)(lambda / LABC_LIT(3.0), LABC_LIT(1e-12));
+                accepted = true;
+                break;
+            }
+            lambda *= LABC_LIT(4.0);
+        }
+        /* No damped step reduces the residual short of the tolerance: each unknown in turn is
+         * nudged by +-LABC_NUDGE (1 + |z_k|), going on from the first point of smaller residual. */
+        for (k = 0; k < n && !accepted && !met; k++) {
+            int side;
+            for (side = 0; side < 2 && !accepted; side++) {
+                const labc_real sign = side == 0 ? LABC_LIT(1.0) : -LABC_LIT(1.0);
+                for (c = 0; c < n; c++) {
+                    trial[c] = z[c];
+                }
+                trial[k] += sign * LABC_NUDGE * (LABC_LIT(1.0) + LABC_M(fabs)(z[k]));
+                f(env, trial, rt, jt);
+                if (labc_all_finite(n, rt) && labc_all_finite(n * n, jt) &&
+                    labc_max_abs(n, rt) < labc_max_abs(n, r)) {
+                    for (c = 0; c < n; c++) {
+                        z[c] = trial[c];
+                        r[c] = rt[c];
+                    }
+                    for (c = 0; c < n * n; c++) {
+                        j[c] = jt[c];
+                    }
+                    lambda = LABC_LIT(1e-3);
+                    accepted = true;
+                }
+            }
+        }
+        if (!accepted) {
+            break;
+        }
+    }
+    *converged = labc_max_abs(n, r) <= tol;
+    return true;
+}
+
+/* Where the bounded search puts an unknown. */
+enum labc_bound { LABC_FREE = 0, LABC_LOWER = 1, LABC_UPPER = 2 };
+
+/* The unknowns fixed at their bounds by set, the free ones solving their normal equations
+ * H_FF u_F = c_F - H_FB u_B by a Cholesky factorisation that leaves out pivots the system does
+ * not see (their unknowns stay 0). h is m x m, row-major. */
+static inline void labc_reduced_solve(int m, const labc_real *h, const labc_real *c,
+                                      const unsigned char *set, const labc_real *lower,
+                                      const labc_real *upper, labc_real scale, labc_real *u) {
+    int idx[LABC_MAX_BLOCK];
+    labc_real k[LABC_MAX_BLOCK * LABC_MAX_BLOCK], l[LABC_MAX_BLOCK * LABC_MAX_BLOCK];
+    labc_real r[LABC_MAX_BLOCK], y[LABC_MAX_BLOCK], x[LABC_MAX_BLOCK];
+    bool kept[LABC_MAX_BLOCK];
+    const labc_real tol = LABC_PIVOT_TOLERANCE * scale;
+    int i, j, p, q, s, nf = 0;
+    for (i = 0; i < m; i++) {
+        u[i] = set[i] == LABC_LOWER ? lower[i] : (set[i] == LABC_UPPER ? upper[i] : LABC_LIT(0.0));
+        if (set[i] == LABC_FREE) {
+            idx[nf] = i;
+            nf += 1;
+        }
+    }
+    for (p = 0; p < nf; p++) {
+        labc_real rhs = c[idx[p]];
+        for (j = 0; j < m; j++) {
+            if (set[j] != LABC_FREE) {
+                rhs -= h[idx[p] * m + j] * u[j];
+            }
+        }
+        r[p] = rhs;
+        for (q = 0; q < nf; q++) {
+            k[p * m + q] = h[idx[p] * m + idx[q]];
+            l[p * m + q] = LABC_LIT(0.0);
+        }
+        kept[p] = false;
+        y[p] = LABC_LIT(0.0);
+        x[p] = LABC_LIT(0.0);
+    }
+    for (p = 0; p < nf; p++) {
+        labc_real d = k[p * m + p];
+        for (s = 0; s < p; s++) {
+            d -= l[p * m + s] * l[p * m + s];
+        }
+        if (d > tol) {
+            const labc_real root = LABC_M(sqrt)(d);
+            kept[p] = true;
+            l[p * m + p] = root;
+            for (q = p + 1; q < nf; q++) {
+                labc_real v = k[q * m + p];
+                for (s = 0; s < p; s++) {
+                    v -= l[q * m + s] * l[p * m + s];
+                }
+                l[q * m + p] = v / root;
+            }
+        }
+    }
+    for (p = 0; p < nf; p++) {
+        if (kept[p]) {
+            labc_real v = r[p];
+            for (s = 0; s < p; s++) {
+                v -= l[p * m + s] * y[s];
+            }
+            y[p] = v / l[p * m + p];
+        }
+    }
+    for (p = nf - 1; p >= 0; p--) {
+        if (kept[p]) {
+            labc_real v = y[p];
+            for (s = p + 1; s < nf; s++) {
+                v -= l[s * m + p] * x[s];
+            }
+            x[p] = v / l[p * m + p];
+        }
+    }
+    for (p = 0; p < nf; p++) {
+        u[idx[p]] = x[p];
+    }
+}
+
+/* The candidate of an active set into out when it satisfies the KKT conditions (to a tolerance
+ * relative to the data's scale). */
+static inline bool labc_kkt_point(int m, const labc_real *h, const labc_real *c,
+                                  const unsigned char *set, const labc_real *lower,
+                                  const labc_real *upper, labc_real scale, labc_real *out) {
+    labc_real u[LABC_MAX_BLOCK];
+    labc_real size = LABC_LIT(1.0), tol;
+    int i, j;
+    for (i = 0; i < m; i++) {
+        if ((set[i] == LABC_LOWER && !isfinite(lower[i])) ||
+            (set[i] == LABC_UPPER && !isfinite(upper[i]))) {
+            return false;
+        }
+    }
+    labc_reduced_solve(m, h, c, set, lower, upper, scale, u);
+    for (i = 0; i < m; i++) {
+        size = LABC_M(fmax)(size, LABC_M(fabs)(u[i]));
+    }
+    tol = LABC_KKT_TOLERANCE * scale * size;
+    for (i = 0; i < m; i++) {
+        labc_real g = -c[i];
+        bool ok;
+        for (j = 0; j < m; j++) {
+            g += h[i * m + j] * u[j];
+        }
+        if (set[i] == LABC_FREE) {
+            ok = u[i] >= lower[i] - LABC_BOUND_SLACK * size &&
+                 u[i] <= upper[i] + LABC_BOUND_SLACK * size && LABC_M(fabs)(g) <= tol;
+        } else if (set[i] == LABC_LOWER) {
+            ok = g >= -tol;
+        } else {
+            ok = g <= tol;
+        }
+        if (!ok) {
+            return false;
+        }
+    }
+    for (i = 0; i < m; i++) {
+        out[i] = labc_clamp(u[i], lower[i], upper[i]);
+    }
+    return true;
+}
+
+/* A block's solution z kept within [lower, upper] (a by rows, rows x cols): z itself where it
+ * is inside; else the exact solution of min |A z - b|^2 over the box, by the active-set search
+ * on the normal equations from z's active bounds, then every other assignment, fewest active
+ * bounds first (at most 3^cols sets); the clamp for one unknown or data that is not finite. */
+static inline void labc_bounded_block(int rows, int cols, const labc_real *a, const labc_real *b,
+                                      const labc_real *z, const labc_real *lower,
+                                      const labc_real *upper, labc_real *out) {
+    labc_real h[LABC_MAX_BLOCK * LABC_MAX_BLOCK], c[LABC_MAX_BLOCK];
+    unsigned char first[LABC_MAX_BLOCK], set[LABC_MAX_BLOCK];
+    labc_real scale = LABC_MIN_POSITIVE;
+    bool inside = true, finite = true;
+    int i, j, r, active, code, total = 1;
+    for (i = 0; i < cols; i++) {
+        inside = inside && z[i] >= lower[i] && z[i] <= upper[i];
+        finite = finite && isfinite(z[i]);
+    }
+    if (inside) {
+        for (i = 0; i < cols; i++) {
+            out[i] = z[i];
+        }
+        return;
+    }
+    finite = finite && labc_all_finite(rows * cols, a) && labc_all_finite(rows, b);
+    if (cols == 1 || !finite) {
+        for (i = 0; i < cols; i++) {
+            out[i] = z[i] < lower[i] ? lower[i] : (z[i] > upper[i] ? upper[i] : z[i]);
+        }
+        return;
+    }
+    for (i = 0; i < cols * cols; i++) {
+        h[i] = LABC_LIT(0.0);
+    }
+    for (i = 0; i < cols; i++) {
+        c[i] = LABC_LIT(0.0);
+    }
+    for (r = 0; r < rows; r++) {
+        for (i = 0; i < cols; i++) {
+            c[i] += a[r * cols + i] * b[r];
+            for (j = 0; j < cols; j++) {
+                h[i * cols + j] += a[r * cols + i] * a[r * cols + j];
+            }
+        }
+    }
+    for (i = 0; i < cols; i++) {
+        scale = LABC_M(fmax)(LABC_M(fmax)(scale, h[i * cols + i]), LABC_M(fabs)(c[i]));
+        first[i] = z[i] < lower[i] ? LABC_LOWER : (z[i] > upper[i] ? LABC_UPPER : LABC_FREE);
+        total *= 3;
+    }
+    if (labc_kkt_point(cols, h, c, first, lower, upper, scale, out)) {
+        return;
+    }
+    for (active = 0; active <= cols; active++) {
+        for (code = 0; code < total; code++) {
+            int k = code, n_active = 0;
+            bool same = true;
+            for (i = 0; i < cols; i++) {
+                set[i] = (unsigned char)(k % 3);
+                n_active += set[i] != LABC_FREE ? 1 : 0;
+                same = same && set[i] == first[i];
+                k /= 3;
+            }
+            if (n_active != active || same) {
+                continue;
+            }
+            if (labc_kkt_point(cols, h, c, set, lower, upper, scale, out)) {
+                return;
+            }
+        }
+    }
+    /* Unreachable for a convex problem with finite data; rounding at the tolerances could still
+     * miss the optimum's set: the clip. */
+    for (i = 0; i < cols; i++) {
+        out[i] = labc_clamp(z[i], lower[i], upper[i]);
+    }
+}
+
 const char *const pioneer_kinematic_state_names[PIONEER_KINEMATIC_NX] = {"x", "y", "theta"};
 const char *const pioneer_kinematic_input_names[PIONEER_KINEMATIC_NU] = {"v", "w"};
 const char *const pioneer_kinematic_tracked_names[PIONEER_KINEMATIC_NT] = {"x", "y"};
@@ -765,5 +1149,43 @@ pioneer_kinematic_status pioneer_kinematic_step(pioneer_kinematic_controller *ct
         return PIONEER_KINEMATIC_NULL_ARGUMENT;
     }
     return pioneer_kinematic_run(ctl, state, ref_now, ref_next, u_out);
+}
+
+pioneer_kinematic_status pioneer_kinematic_step_within_limits(pioneer_kinematic_controller *ctl, const pioneer_kinematic_real state[PIONEER_KINEMATIC_NX], const pioneer_kinematic_real ref_now[PIONEER_KINEMATIC_NT],
+    const pioneer_kinematic_real ref_next[PIONEER_KINEMATIC_NT], pioneer_kinematic_real u_out[PIONEER_KINEMATIC_NU]) {
+    labc_real u[PIONEER_KINEMATIC_NU], lower[PIONEER_KINEMATIC_NU], out[PIONEER_KINEMATIC_NU], x[PIONEER_KINEMATIC_NX], b[PIONEER_KINEMATIC_NX];
+    labc_real g[PIONEER_KINEMATIC_NX][PIONEER_KINEMATIC_NU];
+    bool inside = true;
+    int i, j;
+    const pioneer_kinematic_status status = pioneer_kinematic_step(ctl, state, ref_now, ref_next, u);
+    if (status != PIONEER_KINEMATIC_OK) {
+        return status;
+    }
+    for (j = 0; j < PIONEER_KINEMATIC_NU; j++) {
+        inside = inside && LABC_M(fabs)(u[j]) <= pioneer_kinematic_input_limits[j];
+        lower[j] = -pioneer_kinematic_input_limits[j];
+    }
+    if (inside) {
+        for (j = 0; j < PIONEER_KINEMATIC_NU; j++) {
+            u_out[j] = u[j];
+        }
+        return PIONEER_KINEMATIC_OK;
+    }
+    for (i = 0; i < PIONEER_KINEMATIC_NX; i++) {
+        x[i] = state[i];
+    }
+    x[2] = ctl->last_now[0];
+    pioneer_kinematic_input_matrix(x, g);
+    for (i = 0; i < PIONEER_KINEMATIC_NX; i++) {
+        b[i] = -LABC_LIT(0.0);
+        for (j = 0; j < PIONEER_KINEMATIC_NU; j++) {
+            b[i] += g[i][j] * u[j];
+        }
+    }
+    labc_bounded_block(PIONEER_KINEMATIC_NX, PIONEER_KINEMATIC_NU, &g[0][0], b, u, lower, pioneer_kinematic_input_limits, out);
+    for (j = 0; j < PIONEER_KINEMATIC_NU; j++) {
+        u_out[j] = out[j];
+    }
+    return PIONEER_KINEMATIC_OK;
 }
 

@@ -182,6 +182,13 @@ pioneer_kinematic_status pioneer_kinematic_set_reference_bounds(pioneer_kinemati
 pioneer_kinematic_status pioneer_kinematic_step(pioneer_kinematic_controller *ctl, const pioneer_kinematic_real state[PIONEER_KINEMATIC_NX], const pioneer_kinematic_real ref_now[PIONEER_KINEMATIC_NT],
     const pioneer_kinematic_real ref_next[PIONEER_KINEMATIC_NT], pioneer_kinematic_real u_out[PIONEER_KINEMATIC_NU]);
 
+/* pioneer_kinematic_step with the command kept within the declared actuator limits
+ * (|u_j| <= pioneer_kinematic_input_limits[j]): where the step's command u* is outside them, the exact
+ * solution of min |A (u - u*)|^2 over the limits, A the design matrix of the step, by the exact
+ * bounded active-set search (for orthogonal columns of A, the clipped command). */
+pioneer_kinematic_status pioneer_kinematic_step_within_limits(pioneer_kinematic_controller *ctl, const pioneer_kinematic_real state[PIONEER_KINEMATIC_NX], const pioneer_kinematic_real ref_now[PIONEER_KINEMATIC_NT],
+    const pioneer_kinematic_real ref_next[PIONEER_KINEMATIC_NT], pioneer_kinematic_real u_out[PIONEER_KINEMATIC_NU]);
+
 
 #ifdef __cplusplus
 }
