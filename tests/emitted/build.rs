@@ -477,6 +477,7 @@ fn main() {
         pub const C_DIR: &str = #c_dir_shown;
     };
     build_c::compile(&c_models, &c_dir);
+    build_c::runtime_check(&c_dir);
     let decls_c: String = c_models
         .iter()
         .filter(|m| m.rendered.is_ok())

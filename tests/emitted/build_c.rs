@@ -282,3 +282,145 @@ pub static {up}: crate::CFns = crate::CFns {{
         up = pre.to_ascii_uppercase()
     )
 }
+
+/// The C runtime in double behind exported wrappers (`rc_*`), for the check that each of its
+/// functions computes what the Rust runtime's does (`tests/c_runtime.rs`).
+pub fn runtime_check(dir: &Path) {
+    let mut s = String::from(
+        "/* The C runtime of `labc emit --lang c` behind exported wrappers (a test). */\n#include <math.h>\n#include <stdbool.h>\n#include <string.h>\n\ntypedef double labc_real;\ntypedef struct {\n    labc_real values[2];\n    unsigned char known;\n} labc_history;\n\n",
+    );
+    s.push_str(&labc_codegen::c::runtime_source(Float::F64));
+    s.push_str(RUNTIME_WRAPPERS);
+    let file = dir.join("runtime_check.c");
+    std::fs::write(&file, s).unwrap();
+    let mut b = cc::Build::new();
+    b.warnings(false).cargo_warnings(false).opt_level(2);
+    for f in strict_flags(Float::F64) {
+        b.flag(f);
+    }
+    b.file(file).compile("labc_c_runtime_check");
+}
+
+const RUNTIME_WRAPPERS: &str = r#"
+static labc_history rc_history(int has, double prev) {
+    labc_history h;
+    h.values[0] = prev;
+    h.values[1] = 0.0;
+    h.known = has ? 1u : 0u;
+    return h;
+}
+
+double rc_wrap_pi(double a);
+double rc_wrap_pi(double a) { return labc_wrap_pi(a); }
+double rc_unwrap_near(double a, double near);
+double rc_unwrap_near(double a, double near) { return labc_unwrap_near(a, near); }
+double rc_polar_angle(double p1, double p2, double m, int has, double prev);
+double rc_polar_angle(double p1, double p2, double m, int has, double prev) {
+    const labc_history h = rc_history(has, prev);
+    return labc_polar_angle(p1, p2, m, &h);
+}
+double rc_rotation_offset(double p1, double p2, double w, double m, int has, double prev, double *mag);
+double rc_rotation_offset(double p1, double p2, double w, double m, int has, double prev, double *mag) {
+    const labc_history h = rc_history(has, prev);
+    return labc_rotation_offset(p1, p2, w, m, &h, mag);
+}
+double rc_chord_angle(double p1, double p2, double m, int has, double prev);
+double rc_chord_angle(double p1, double p2, double m, int has, double prev) {
+    const labc_history h = rc_history(has, prev);
+    return labc_chord_angle(p1, p2, m, &h);
+}
+int rc_chord_speed(double p1, double p2, double theta, double phi, double *out);
+int rc_chord_speed(double p1, double p2, double theta, double phi, double *out) {
+    return labc_chord_speed(p1, p2, theta, phi, out) ? 1 : 0;
+}
+int rc_invert(int h, int n, double y, int has, double m, double *out);
+int rc_invert(int h, int n, double y, int has, double m, double *out) {
+    return labc_invert((enum labc_inverse)h, n, y, has != 0, m, out) ? 1 : 0;
+}
+int rc_invert_saturating(int h, int n, double y, int has, double m, double *out, int *moved);
+int rc_invert_saturating(int h, int n, double y, int has, double m, double *out, int *moved) {
+    bool mv = false;
+    const bool ok = labc_invert_saturating((enum labc_inverse)h, n, y, has != 0, m, out, &mv);
+    *moved = mv ? 1 : 0;
+    return ok ? 1 : 0;
+}
+double rc_extrapolate(int count, const double *pushed, double now, int order, int angle);
+double rc_extrapolate(int count, const double *pushed, double now, int order, int angle) {
+    labc_history h;
+    int i;
+    h.values[0] = 0.0;
+    h.values[1] = 0.0;
+    h.known = 0u;
+    for (i = 0; i < count; i++) {
+        labc_history_push(&h, pushed[i]);
+    }
+    return labc_history_extrapolate(&h, now, order, angle != 0);
+}
+double rc_backward_rate(double now, int has, double prev, double period, int angle);
+double rc_backward_rate(double now, int has, double prev, double period, int angle) {
+    const labc_history h = rc_history(has, prev);
+    return labc_backward_rate(now, &h, period, angle != 0);
+}
+double rc_integrate_higher(double previous, double lower, double error, double period, double window, double limit);
+double rc_integrate_higher(double previous, double lower, double error, double period, double window, double limit) {
+    return labc_integrate_higher(previous, lower, error, period, window, limit);
+}
+double rc_back_calculate(double u, double c);
+double rc_back_calculate(double u, double c) { return labc_back_calculate(u, c); }
+int rc_schur_stable(const double *c, int len);
+int rc_schur_stable(const double *c, int len) { return labc_schur_stable(c, len) ? 1 : 0; }
+int rc_least_squares(int rows, int cols, const double *a, const double *b, double *z);
+int rc_least_squares(int rows, int cols, const double *a, const double *b, double *z) {
+    double w[LABC_MAX_BLOCK * LABC_MAX_BLOCK], v[LABC_MAX_BLOCK * LABC_MAX_BLOCK], s2[LABC_MAX_BLOCK];
+    memcpy(w, a, sizeof(double) * (size_t)(rows * cols));
+    return labc_least_squares(rows, cols, w, b, v, s2, z) ? 1 : 0;
+}
+void rc_bounded_block(int rows, int cols, const double *a, const double *b, const double *z,
+    const double *lower, const double *upper, double *out);
+void rc_bounded_block(int rows, int cols, const double *a, const double *b, const double *z,
+    const double *lower, const double *upper, double *out) {
+    labc_bounded_block(rows, cols, a, b, z, lower, upper, out);
+}
+
+/* The test problems of Levenberg-Marquardt: r_i(z) and J (see tests/c_runtime.rs). */
+static void rc_problem_kink(const double *p, const double *z, double *r, double *j) {
+    r[0] = z[0] + p[0] * sin(z[0]) - p[1];
+    j[0] = 1.0 + p[0] * cos(z[0]);
+}
+static void rc_problem_pair(const double *p, const double *z, double *r, double *j) {
+    r[0] = z[0] + p[0] * sin(z[1]) - p[1];
+    r[1] = z[1] * z[1] * z[1] + z[0] - p[2];
+    j[0] = 1.0;
+    j[1] = p[0] * cos(z[1]);
+    j[2] = 1.0;
+    j[3] = 3.0 * (z[1] * z[1]);
+}
+static void rc_problem_none(const double *p, const double *z, double *r, double *j) {
+    r[0] = z[0] * z[0] + p[0];
+    r[1] = z[1] * z[1] + z[0] * z[2] + p[1];
+    r[2] = z[2] - p[2] * z[1];
+    j[0] = 2.0 * z[0];
+    j[1] = 0.0;
+    j[2] = 0.0;
+    j[3] = z[2];
+    j[4] = 2.0 * z[1];
+    j[5] = z[0];
+    j[6] = 0.0;
+    j[7] = -p[2];
+    j[8] = 1.0;
+}
+int rc_levenberg_marquardt(int problem, const double *p, double *z, int *converged);
+int rc_levenberg_marquardt(int problem, const double *p, double *z, int *converged) {
+    bool c = false;
+    bool ok;
+    if (problem == 0) {
+        ok = labc_levenberg_marquardt(1, rc_problem_kink, p, z, &c);
+    } else if (problem == 1) {
+        ok = labc_levenberg_marquardt(2, rc_problem_pair, p, z, &c);
+    } else {
+        ok = labc_levenberg_marquardt(3, rc_problem_none, p, z, &c);
+    }
+    *converged = c ? 1 : 0;
+    return ok ? 1 : 0;
+}
+"#;

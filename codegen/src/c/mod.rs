@@ -674,17 +674,7 @@ impl<'a> Renderer<'a> {
             s,
             "typedef {real} labc_real;\ntypedef {pre}_history labc_history;\n"
         );
-        let (lit, mf) = match self.float {
-            Float::F64 => ("v", "name"),
-            Float::F32 => ("v##f", "name##f"),
-        };
-        let _ = writeln!(s, "#define LABC_LIT(v) {lit}\n#define LABC_M(name) {mf}");
-        let consts = self.constants();
-        for (n, v) in &consts {
-            let _ = writeln!(s, "#define LABC_{n} {v}");
-        }
-        s.push('\n');
-        s.push_str(RUNTIME);
+        s.push_str(&runtime_source(self.float));
         s.push('\n');
         self.name_arrays(&mut s);
         self.model_functions(&mut s);
@@ -699,82 +689,6 @@ impl<'a> Renderer<'a> {
         self.settings_functions(&mut s);
         self.step_functions(&mut s);
         s
-    }
-
-    /// The runtime's constants of the number type, from the Rust runtime's.
-    fn constants(&self) -> Vec<(&'static str, String)> {
-        let chord = labc_core::portable::CHORD_SIN_MIN;
-        let solve = labc_core::portable::SolveOptions::<f64>::DEFAULT;
-        let mut v = vec![
-            (
-                "MAX_BLOCK",
-                labc_core::portable::MAX_BLOCK_UNKNOWNS.to_string(),
-            ),
-            ("MAX_ITERATIONS", solve.max_iterations.to_string()),
-            ("POLISH", labc_core::portable::POLISH.to_string()),
-            ("NUDGE", self.lit(labc_core::portable::NUDGE)),
-        ];
-        v.extend(self.real_constants(chord));
-        v
-    }
-
-    /// The runtime's constants of the number type that are numbers of that type.
-    fn real_constants(&self, chord: f64) -> Vec<(&'static str, String)> {
-        use labc_core::Real;
-        match self.float {
-            Float::F64 => vec![
-                ("PI", self.lit(<f64 as Real>::PI)),
-                ("TAU", self.lit(<f64 as Real>::TAU)),
-                ("FRAC_PI_2", self.lit(<f64 as Real>::FRAC_PI_2)),
-                ("EPSILON", self.lit(<f64 as Real>::EPSILON)),
-                ("MIN_POSITIVE", self.lit(<f64 as Real>::MIN_POSITIVE)),
-                ("MAX", self.lit(<f64 as Real>::MAX)),
-                ("PIVOT_TOLERANCE", self.lit(<f64 as Real>::PIVOT_TOLERANCE)),
-                (
-                    "LEAST_SQUARES_RANK_TOLERANCE",
-                    self.lit(<f64 as Real>::LEAST_SQUARES_RANK_TOLERANCE),
-                ),
-                ("SOLVE_TOLERANCE", self.lit(<f64 as Real>::SOLVE_TOLERANCE)),
-                ("KKT_TOLERANCE", self.lit(<f64 as Real>::KKT_TOLERANCE)),
-                ("BOUND_SLACK", self.lit(<f64 as Real>::BOUND_SLACK)),
-                ("CHORD_SIN_MIN", self.lit(chord)),
-            ],
-            Float::F32 => vec![
-                ("PI", self.lit(f64::from(<f32 as Real>::PI))),
-                ("TAU", self.lit(f64::from(<f32 as Real>::TAU))),
-                ("FRAC_PI_2", self.lit(f64::from(<f32 as Real>::FRAC_PI_2))),
-                ("EPSILON", self.lit(f64::from(<f32 as Real>::EPSILON))),
-                (
-                    "MIN_POSITIVE",
-                    self.lit(f64::from(<f32 as Real>::MIN_POSITIVE)),
-                ),
-                ("MAX", self.lit(f64::from(<f32 as Real>::MAX))),
-                (
-                    "PIVOT_TOLERANCE",
-                    self.lit(f64::from(<f32 as Real>::PIVOT_TOLERANCE)),
-                ),
-                (
-                    "LEAST_SQUARES_RANK_TOLERANCE",
-                    self.lit(f64::from(<f32 as Real>::LEAST_SQUARES_RANK_TOLERANCE)),
-                ),
-                (
-                    "SOLVE_TOLERANCE",
-                    self.lit(f64::from(<f32 as Real>::SOLVE_TOLERANCE)),
-                ),
-                (
-                    "KKT_TOLERANCE",
-                    self.lit(f64::from(<f32 as Real>::KKT_TOLERANCE)),
-                ),
-                (
-                    "BOUND_SLACK",
-                    self.lit(f64::from(<f32 as Real>::BOUND_SLACK)),
-                ),
-                (
-                    "CHORD_SIN_MIN",
-                    self.lit(f64::from(<f32 as Real>::lit(chord))),
-                ),
-            ],
-        }
     }
 
     fn name_arrays(&self, s: &mut String) {
@@ -1070,4 +984,123 @@ pub(crate) fn drop_unused(lines: Vec<String>) -> Vec<String> {
             })
             .collect();
     }
+}
+
+/// The runtime's constants of the number type, from the Rust runtime's.
+fn constants(float: Float) -> Vec<(&'static str, String)> {
+    let chord = labc_core::portable::CHORD_SIN_MIN;
+    let solve = labc_core::portable::SolveOptions::<f64>::DEFAULT;
+    let mut v = vec![
+        (
+            "MAX_BLOCK",
+            labc_core::portable::MAX_BLOCK_UNKNOWNS.to_string(),
+        ),
+        ("MAX_ITERATIONS", solve.max_iterations.to_string()),
+        ("POLISH", labc_core::portable::POLISH.to_string()),
+        ("NUDGE", literal_of(float, labc_core::portable::NUDGE)),
+    ];
+    v.extend(real_constants(float, chord));
+    v
+}
+
+/// The runtime's constants of the number type that are numbers of that type.
+fn real_constants(float: Float, chord: f64) -> Vec<(&'static str, String)> {
+    use labc_core::Real;
+    match float {
+        Float::F64 => vec![
+            ("PI", literal_of(float, <f64 as Real>::PI)),
+            ("TAU", literal_of(float, <f64 as Real>::TAU)),
+            ("FRAC_PI_2", literal_of(float, <f64 as Real>::FRAC_PI_2)),
+            ("EPSILON", literal_of(float, <f64 as Real>::EPSILON)),
+            (
+                "MIN_POSITIVE",
+                literal_of(float, <f64 as Real>::MIN_POSITIVE),
+            ),
+            ("MAX", literal_of(float, <f64 as Real>::MAX)),
+            (
+                "PIVOT_TOLERANCE",
+                literal_of(float, <f64 as Real>::PIVOT_TOLERANCE),
+            ),
+            (
+                "LEAST_SQUARES_RANK_TOLERANCE",
+                literal_of(float, <f64 as Real>::LEAST_SQUARES_RANK_TOLERANCE),
+            ),
+            (
+                "SOLVE_TOLERANCE",
+                literal_of(float, <f64 as Real>::SOLVE_TOLERANCE),
+            ),
+            (
+                "KKT_TOLERANCE",
+                literal_of(float, <f64 as Real>::KKT_TOLERANCE),
+            ),
+            ("BOUND_SLACK", literal_of(float, <f64 as Real>::BOUND_SLACK)),
+            ("CHORD_SIN_MIN", literal_of(float, chord)),
+        ],
+        Float::F32 => vec![
+            ("PI", literal_of(float, f64::from(<f32 as Real>::PI))),
+            ("TAU", literal_of(float, f64::from(<f32 as Real>::TAU))),
+            (
+                "FRAC_PI_2",
+                literal_of(float, f64::from(<f32 as Real>::FRAC_PI_2)),
+            ),
+            (
+                "EPSILON",
+                literal_of(float, f64::from(<f32 as Real>::EPSILON)),
+            ),
+            (
+                "MIN_POSITIVE",
+                literal_of(float, f64::from(<f32 as Real>::MIN_POSITIVE)),
+            ),
+            ("MAX", literal_of(float, f64::from(<f32 as Real>::MAX))),
+            (
+                "PIVOT_TOLERANCE",
+                literal_of(float, f64::from(<f32 as Real>::PIVOT_TOLERANCE)),
+            ),
+            (
+                "LEAST_SQUARES_RANK_TOLERANCE",
+                literal_of(
+                    float,
+                    f64::from(<f32 as Real>::LEAST_SQUARES_RANK_TOLERANCE),
+                ),
+            ),
+            (
+                "SOLVE_TOLERANCE",
+                literal_of(float, f64::from(<f32 as Real>::SOLVE_TOLERANCE)),
+            ),
+            (
+                "KKT_TOLERANCE",
+                literal_of(float, f64::from(<f32 as Real>::KKT_TOLERANCE)),
+            ),
+            (
+                "BOUND_SLACK",
+                literal_of(float, f64::from(<f32 as Real>::BOUND_SLACK)),
+            ),
+            (
+                "CHORD_SIN_MIN",
+                literal_of(float, f64::from(<f32 as Real>::lit(chord))),
+            ),
+        ],
+    }
+}
+
+fn literal_of(float: Float, v: f64) -> String {
+    literal(v, float)
+}
+
+/// The C runtime of one number type: the `LABC_LIT` and `LABC_M` macros, the runtime's
+/// constants (from the Rust runtime's, so that the two share their thresholds) and
+/// [`RUNTIME`]. It needs `labc_real`, `labc_history` (`{ labc_real values[2]; unsigned char
+/// known; }`), `<math.h>` and `<stdbool.h>`.
+pub fn runtime_source(float: Float) -> String {
+    let (lit, mf) = match float {
+        Float::F64 => ("v", "name"),
+        Float::F32 => ("v##f", "name##f"),
+    };
+    let mut s = format!("#define LABC_LIT(v) {lit}\n#define LABC_M(name) {mf}\n");
+    for (n, v) in constants(float) {
+        let _ = writeln!(s, "#define LABC_{n} {v}");
+    }
+    s.push('\n');
+    s.push_str(RUNTIME);
+    s
 }

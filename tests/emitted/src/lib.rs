@@ -314,3 +314,75 @@ impl labc::Controller for CController {
         }
     }
 }
+
+/// The C runtime's functions in double behind exported wrappers (`build_c.rs`), for
+/// `tests/c_runtime.rs`.
+pub mod runtime_c {
+    extern "C" {
+        pub fn rc_wrap_pi(a: f64) -> f64;
+        pub fn rc_unwrap_near(a: f64, near: f64) -> f64;
+        pub fn rc_polar_angle(p1: f64, p2: f64, m: f64, has: i32, prev: f64) -> f64;
+        pub fn rc_rotation_offset(
+            p1: f64,
+            p2: f64,
+            w: f64,
+            m: f64,
+            has: i32,
+            prev: f64,
+            mag: *mut f64,
+        ) -> f64;
+        pub fn rc_chord_angle(p1: f64, p2: f64, m: f64, has: i32, prev: f64) -> f64;
+        pub fn rc_chord_speed(p1: f64, p2: f64, theta: f64, phi: f64, out: *mut f64) -> i32;
+        pub fn rc_invert(h: i32, n: i32, y: f64, has: i32, m: f64, out: *mut f64) -> i32;
+        pub fn rc_invert_saturating(
+            h: i32,
+            n: i32,
+            y: f64,
+            has: i32,
+            m: f64,
+            out: *mut f64,
+            moved: *mut i32,
+        ) -> i32;
+        pub fn rc_extrapolate(
+            count: i32,
+            pushed: *const f64,
+            now: f64,
+            order: i32,
+            angle: i32,
+        ) -> f64;
+        pub fn rc_backward_rate(now: f64, has: i32, prev: f64, period: f64, angle: i32) -> f64;
+        pub fn rc_integrate_higher(
+            previous: f64,
+            lower: f64,
+            error: f64,
+            period: f64,
+            window: f64,
+            limit: f64,
+        ) -> f64;
+        pub fn rc_back_calculate(u: f64, c: f64) -> f64;
+        pub fn rc_schur_stable(c: *const f64, len: i32) -> i32;
+        pub fn rc_least_squares(
+            rows: i32,
+            cols: i32,
+            a: *const f64,
+            b: *const f64,
+            z: *mut f64,
+        ) -> i32;
+        pub fn rc_bounded_block(
+            rows: i32,
+            cols: i32,
+            a: *const f64,
+            b: *const f64,
+            z: *const f64,
+            lower: *const f64,
+            upper: *const f64,
+            out: *mut f64,
+        );
+        pub fn rc_levenberg_marquardt(
+            problem: i32,
+            p: *const f64,
+            z: *mut f64,
+            converged: *mut i32,
+        ) -> i32;
+    }
+}

@@ -161,7 +161,10 @@ fn emitted_c_allocates_nothing_and_has_no_mutable_globals() {
     for entry in std::fs::read_dir(C_DIR).unwrap() {
         let path = entry.unwrap().path();
         let name = path.file_name().unwrap().to_string_lossy().to_string();
-        if name.ends_with("_shim.c") || !(name.ends_with(".c") || name.ends_with(".h")) {
+        if name.ends_with("_shim.c")
+            || name.starts_with("runtime_check")
+            || !(name.ends_with(".c") || name.ends_with(".h"))
+        {
             continue;
         }
         let text = std::fs::read_to_string(&path).unwrap();

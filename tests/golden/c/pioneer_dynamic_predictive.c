@@ -391,20 +391,20 @@ static inline labc_real labc_back_calculate(labc_real u, labc_real c) {
     return u;
 }
 
-/* Whether every root of c[0] z^n + ... + c[n] (n = len - 1 <= 4) lies strictly inside the unit
+/* Whether every root of c[0] z^n + ... + c[n] (n = len - 1 <= 7) lies strictly inside the unit
  * circle (the Schur-Cohn recursion). */
 static inline bool labc_schur_stable(const labc_real *c, int len) {
-    labc_real p[5] = {0};
+    labc_real p[8] = {0};
     int n = len - 1;
     int i;
-    if (len < 1 || len > 5) {
+    if (len < 1 || len > 8) {
         return false;
     }
     for (i = 0; i < len; i++) {
         p[i] = c[i];
     }
     while (n > 0) {
-        labc_real q[5] = {0};
+        labc_real q[8] = {0};
         labc_real a;
         if (!(p[0] != LABC_LIT(0.0))) {
             return false;
@@ -421,7 +421,7 @@ static inline bool labc_schur_stable(const labc_real *c, int len) {
         for (i = 0; i < n; i++) {
             q[i] = p[i] - a * p[n - i];
         }
-        for (i = 0; i < 5; i++) {
+        for (i = 0; i < 8; i++) {
             p[i] = q[i];
         }
         n -= 1;
