@@ -497,6 +497,16 @@ impl<'a> Renderer<'a> {
             h,
             "/* The last two decided values of one sacrificed reference. */\ntypedef struct {{\n    {real} values[2];\n    unsigned char known;\n}} {pre}_history;\n"
         );
+        self.controller_declarations(&mut h);
+        h.push_str(&self.prototypes());
+        h.push_str("\n#ifdef __cplusplus\n}\n#endif\n\n");
+        let _ = writeln!(h, "#endif /* {guard} */");
+        h
+    }
+
+    /// The controller struct, the name arrays and the limits of the header.
+    fn controller_declarations(&self, h: &mut String) {
+        let (pre, up, real) = (&self.prefix, &self.upper, &self.real);
         let _ = writeln!(h, "/* The controller: its settings and memory. Build it with {pre}_init; its fields are\n * private. */\ntypedef struct {{");
         if self.np() > 0 {
             let _ = writeln!(h, "    {pre}_params model;");
@@ -576,10 +586,6 @@ impl<'a> Renderer<'a> {
             h,
             "/* The actuator limits |u_j| <= {pre}_input_limits[j] declared in the model (INFINITY where none is). */\nextern const {real} {pre}_input_limits[{up}_NU];\n"
         );
-        h.push_str(&self.prototypes());
-        h.push_str("\n#ifdef __cplusplus\n}\n#endif\n\n");
-        let _ = writeln!(h, "#endif /* {guard} */");
-        h
     }
 
     /// The public functions' declarations, with their documentation.

@@ -354,7 +354,104 @@ impl StepC<'_> {
         format!("return {}_{name};", self.r.upper)
     }
 
+    /// One statement of the step.
     fn statement(&mut self, kind: &StmtKind) {
+        let p = self.r.p;
+        let up = self.r.upper.clone();
+        match kind {
+            StmtKind::ReadState(_)
+            | StmtKind::ReadReferences { .. }
+            | StmtKind::ReadAhead(_)
+            | StmtKind::Recall { .. }
+            | StmtKind::Period(_)
+            | StmtKind::Param { .. }
+            | StmtKind::PresentInputs { .. }
+            | StmtKind::ReferenceRate { .. }
+            | StmtKind::PreviousReference { .. }
+            | StmtKind::Bound { .. }
+            | StmtKind::IntegralGain { .. }
+            | StmtKind::Integrate { .. }
+            | StmtKind::Gain { .. } => self.read(kind),
+            StmtKind::Let { .. }
+            | StmtKind::Divide { .. }
+            | StmtKind::PolarAngle { .. }
+            | StmtKind::ChordAngle { .. }
+            | StmtKind::ChordSpeed { .. }
+            | StmtKind::RotationOffset { .. }
+            | StmtKind::Invert { .. } => self.closed_form(kind),
+            StmtKind::SingularBlock {
+                det,
+                unknowns,
+                matrix,
+                rhs,
+                ..
+            } => {
+                let d = self.l(*det);
+                let fabs = self.r.math("fabs");
+                if p.no_solution == NoSolution::Best {
+                    // Where the pivot vanishes, the least-squares best, flagged.
+                    let solve = self.least_squares_block(unknowns, matrix, rhs);
+                    self.line(format!(
+                        "if (!({fabs}({d}) > LABC_PIVOT_TOLERANCE)) {{\n        clamped = true;\n        {solve}\n    }}"
+                    ));
+                } else {
+                    self.line(format!(
+                        "if (!({fabs}({d}) > LABC_PIVOT_TOLERANCE)) {{ {} }}",
+                        self.status("SINGULAR")
+                    ));
+                }
+            }
+            StmtKind::LeastSquares {
+                unknowns,
+                matrix,
+                rhs,
+                ..
+            } => {
+                for &u in unknowns {
+                    self.declare(u);
+                }
+                let solve = self.least_squares_block(unknowns, matrix, rhs);
+                self.line(solve);
+            }
+            StmtKind::Extrapolate { local, now, slot } => {
+                let angle = p.memory[*slot].angle;
+                let z = self.l(*now);
+                self.define(
+                    *local,
+                    format!("labc_history_extrapolate(&ctl->history[{slot}], {z}, ctl->extrapolation, {angle})"),
+                );
+            }
+            StmtKind::Command(us) => {
+                let us: Vec<String> = us.iter().map(|&u| self.l(u)).collect();
+                self.line(format!(
+                    "const labc_real command[{up}_NU] = {{{}}};",
+                    us.join(", ")
+                ));
+                self.line(format!(
+                    "for (i = 0; i < {up}_NU; i++) {{ if (!isfinite(command[i])) {{ {} }} }}",
+                    self.status("NON_FINITE_COMMAND")
+                ));
+            }
+            StmtKind::Remember => self.remember(),
+            StmtKind::Newton {
+                unknowns,
+                residuals,
+                jacobian,
+                start,
+                offset,
+                ..
+            } => self.newton(unknowns, residuals, jacobian, start, *offset),
+            StmtKind::BoundBlock {
+                unknowns,
+                slots,
+                matrix,
+                rhs,
+            } => self.bound_block(unknowns, slots, matrix, rhs),
+        }
+    }
+
+    /// A statement that reads the inputs, the settings or the memory.
+    fn read(&mut self, kind: &StmtKind) {
         let p = self.r.p;
         let up = self.r.upper.clone();
         match kind {
@@ -499,6 +596,14 @@ impl StepC<'_> {
                 let g = &self.r.model.states[*state];
                 self.define(*local, format!("ctl->gains.{g}"));
             }
+            _ => unreachable!("not a read"),
+        }
+    }
+
+    /// A closed form of the step.
+    fn closed_form(&mut self, kind: &StmtKind) {
+        let p = self.r.p;
+        match kind {
             StmtKind::Let { local, expr } => {
                 let e = self.expr(*expr);
                 self.define(*local, e);
@@ -610,74 +715,7 @@ impl StepC<'_> {
                     self.status("OUT_OF_RANGE")
                 ));
             }
-            StmtKind::SingularBlock {
-                det,
-                unknowns,
-                matrix,
-                rhs,
-                ..
-            } => {
-                let d = self.l(*det);
-                let fabs = self.r.math("fabs");
-                if p.no_solution == NoSolution::Best {
-                    // Where the pivot vanishes, the least-squares best, flagged.
-                    let solve = self.least_squares_block(unknowns, matrix, rhs);
-                    self.line(format!(
-                        "if (!({fabs}({d}) > LABC_PIVOT_TOLERANCE)) {{\n        clamped = true;\n        {solve}\n    }}"
-                    ));
-                } else {
-                    self.line(format!(
-                        "if (!({fabs}({d}) > LABC_PIVOT_TOLERANCE)) {{ {} }}",
-                        self.status("SINGULAR")
-                    ));
-                }
-            }
-            StmtKind::LeastSquares {
-                unknowns,
-                matrix,
-                rhs,
-                ..
-            } => {
-                for &u in unknowns {
-                    self.declare(u);
-                }
-                let solve = self.least_squares_block(unknowns, matrix, rhs);
-                self.line(solve);
-            }
-            StmtKind::Extrapolate { local, now, slot } => {
-                let angle = p.memory[*slot].angle;
-                let z = self.l(*now);
-                self.define(
-                    *local,
-                    format!("labc_history_extrapolate(&ctl->history[{slot}], {z}, ctl->extrapolation, {angle})"),
-                );
-            }
-            StmtKind::Command(us) => {
-                let us: Vec<String> = us.iter().map(|&u| self.l(u)).collect();
-                self.line(format!(
-                    "const labc_real command[{up}_NU] = {{{}}};",
-                    us.join(", ")
-                ));
-                self.line(format!(
-                    "for (i = 0; i < {up}_NU; i++) {{ if (!isfinite(command[i])) {{ {} }} }}",
-                    self.status("NON_FINITE_COMMAND")
-                ));
-            }
-            StmtKind::Remember => self.remember(),
-            StmtKind::Newton {
-                unknowns,
-                residuals,
-                jacobian,
-                start,
-                offset,
-                ..
-            } => self.newton(unknowns, residuals, jacobian, start, *offset),
-            StmtKind::BoundBlock {
-                unknowns,
-                slots,
-                matrix,
-                rhs,
-            } => self.bound_block(unknowns, slots, matrix, rhs),
+            _ => unreachable!("not a closed form"),
         }
     }
 
