@@ -23,6 +23,16 @@ pub struct CModel {
     pub bounds: bool,
 }
 
+/// -O2 where the profile optimises (the bench times the C step at -O2), -O0 in the tests'
+/// default profile (half the compile time of -O2).
+fn opt_level() -> u32 {
+    if std::env::var("OPT_LEVEL").as_deref() == Ok("0") {
+        0
+    } else {
+        2
+    }
+}
+
 /// The compiler flags every emitted file must compile clean with.
 pub fn strict_flags(float: Float) -> Vec<&'static str> {
     let mut flags = vec![
@@ -203,8 +213,9 @@ pub fn compile(models: &[CModel], dir: &Path) {
     let rendered: Vec<&CModel> = models.iter().filter(|m| m.rendered.is_ok()).collect();
     for float in [Float::F64, Float::F32] {
         let mut b = cc::Build::new();
-        // -O2 in every profile: the bench times it, and the tests run faster.
-        b.warnings(false).cargo_warnings(false).opt_level(2);
+        b.warnings(false)
+            .cargo_warnings(false)
+            .opt_level(opt_level());
         for f in strict_flags(float) {
             b.flag(f);
         }
@@ -223,7 +234,7 @@ pub fn compile(models: &[CModel], dir: &Path) {
     let mut b = cc::Build::new();
     b.warnings(false)
         .cargo_warnings(false)
-        .opt_level(2)
+        .opt_level(opt_level())
         .flag("-std=c99");
     for m in &rendered {
         b.file(dir.join(format!("{}_shim.c", m.prefix)));
@@ -294,7 +305,9 @@ pub fn runtime_check(dir: &Path) {
     let file = dir.join("runtime_check.c");
     std::fs::write(&file, s).unwrap();
     let mut b = cc::Build::new();
-    b.warnings(false).cargo_warnings(false).opt_level(2);
+    b.warnings(false)
+        .cargo_warnings(false)
+        .opt_level(opt_level());
     for f in strict_flags(Float::F64) {
         b.flag(f);
     }
