@@ -401,7 +401,9 @@ impl<'a> Renderer<'a> {
             "/* The number type of every value. */\ntypedef {} {real};\n",
             self.flavour()
         );
-        let doc = doc_text(m);
+        // The Rust controller's methods named in the model's documentation are this file's
+        // functions.
+        let doc = doc_text(m).replace(&format!("{}Controller::", m.name), &format!("{pre}_"));
         if !doc.is_empty() {
             let _ = writeln!(
                 h,

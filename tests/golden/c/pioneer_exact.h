@@ -20,7 +20,7 @@ typedef double pioneer_exact_real;
  * eqs. (40)–(44). The x, y rows are the chord of an arc: the heading the arc ends at,
  * `θ_ez,n+1 = θ_n + 2α` (41), (43), then `W = Δθ/T` from the θ row and `V` along the chord
  * (44), by the arc-consistent form where (44)'s denominator vanishes (straight lines).
- * Integral action is off until `PioneerExactController::set_integral`.
+ * Integral action is off until `pioneer_exact_set_integral`.
  * 
  * Stability (`labc check`, on the exact flow, linearised about a line at 0.3 m/s, T = 0.1
  * s): never asymptotically stable. The chord heading `θ_n + 2α` reflects a heading error

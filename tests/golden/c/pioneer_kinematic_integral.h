@@ -17,7 +17,7 @@ typedef double pioneer_kinematic_integral_real;
 
 /* C2 with integral action on x and y (paper eq. (37)): the same derivation as
  * `PioneerKinematic`, each tracked row aiming at `z_ref,n+1 − k (z_ref,n − z_n) + K_I U_n+1`.
- * Integral action is off until `PioneerKinematicIntegralController::set_integral`.
+ * Integral action is off until `pioneer_kinematic_integral_set_integral`.
  * 
  * Stability (`labc check`, as `PioneerKinematic`): with `K_I = 0.1` on both axes, uniform
  * gains in [0.02, 0.89] are stable (smallest ρ 0.944 at 0.79); the integrators slow the
