@@ -223,6 +223,30 @@ fn main() {
                     Box::new(c)
                 }
             });
+            // One entry of `CONTROLLERS`: this model's macro controller beside `emitted`.
+            let entry = |variant: &str,
+                         single: bool,
+                         emitted: &proc_macro2::Ident,
+                         bounded: TokenStream,
+                         within: TokenStream| {
+                quote! {
+                    crate::Entry {
+                        source: #shown,
+                        model: #name,
+                        variant: #variant,
+                        single: #single,
+                        from_models: #from_models,
+                        dims: (#nx, #nt, #nu),
+                        continuous: #continuous,
+                        plant: crate::by_macro::#plant_fn,
+                        by_macro: crate::by_macro::#macro_fn,
+                        emitted: crate::by_macro::#emitted,
+                        bounded: #bounded,
+                        within: #within,
+                        decided: #nd,
+                    }
+                }
+            };
             for (v, pair) in pairs.iter().enumerate() {
                 let (path, ft) = (
                     &pair.path,
@@ -306,23 +330,13 @@ fn main() {
                 });
                 let variant = pair.variant;
                 let single = pair.float == Float::F32;
-                entries.push(quote! {
-                    crate::Entry {
-                        source: #shown,
-                        model: #name,
-                        variant: #variant,
-                        single: #single,
-                        from_models: #from_models,
-                        dims: (#nx, #nt, #nu),
-                        continuous: #continuous,
-                        plant: crate::by_macro::#plant_fn,
-                        by_macro: crate::by_macro::#macro_fn,
-                        emitted: crate::by_macro::#emitted_fn,
-                        bounded: None,
-                        within: None,
-                        decided: #nd,
-                    }
-                });
+                entries.push(entry(
+                    variant,
+                    single,
+                    &emitted_fn,
+                    quote!(None),
+                    quote!(None),
+                ));
             }
             // The C99 renderings, double and float, of the same controller.
             for (float, tag, variant) in [(Float::F64, "d", "C f64"), (Float::F32, "s", "C f32")] {
@@ -419,23 +433,7 @@ fn main() {
                         } else {
                             quote!(None)
                         };
-                        entries.push(quote! {
-                            crate::Entry {
-                                source: #shown,
-                                model: #name,
-                                variant: #variant,
-                                single: #single,
-                                from_models: #from_models,
-                                dims: (#nx, #nt, #nu),
-                                continuous: #continuous,
-                                plant: crate::by_macro::#plant_fn,
-                                by_macro: crate::by_macro::#macro_fn,
-                                emitted: crate::by_macro::#c_fn,
-                                bounded: #bounded,
-                                within: #within,
-                                decided: #nd,
-                            }
-                        });
+                        entries.push(entry(variant, single, &c_fn, bounded, within));
                     }
                     Err(why) => {
                         if float == Float::F64 {

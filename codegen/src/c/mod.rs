@@ -996,7 +996,6 @@ pub(crate) fn drop_unused(lines: Vec<String>) -> Vec<String> {
 
 /// The runtime's constants of the number type, from the Rust runtime's.
 fn constants(float: Float) -> Vec<(&'static str, String)> {
-    let chord = labc_core::portable::CHORD_SIN_MIN;
     let solve = labc_core::portable::SolveOptions::<f64>::DEFAULT;
     let mut v = vec![
         (
@@ -1005,94 +1004,42 @@ fn constants(float: Float) -> Vec<(&'static str, String)> {
         ),
         ("MAX_ITERATIONS", solve.max_iterations.to_string()),
         ("POLISH", labc_core::portable::POLISH.to_string()),
-        ("NUDGE", literal_of(float, labc_core::portable::NUDGE)),
+        ("NUDGE", literal(labc_core::portable::NUDGE, float)),
     ];
-    v.extend(real_constants(float, chord));
+    v.extend(real_constants(float));
     v
 }
 
 /// The runtime's constants of the number type that are numbers of that type.
-fn real_constants(float: Float, chord: f64) -> Vec<(&'static str, String)> {
-    use labc_core::Real;
+fn real_constants(float: Float) -> Vec<(&'static str, String)> {
     match float {
-        Float::F64 => vec![
-            ("PI", literal_of(float, <f64 as Real>::PI)),
-            ("TAU", literal_of(float, <f64 as Real>::TAU)),
-            ("FRAC_PI_2", literal_of(float, <f64 as Real>::FRAC_PI_2)),
-            ("EPSILON", literal_of(float, <f64 as Real>::EPSILON)),
-            (
-                "MIN_POSITIVE",
-                literal_of(float, <f64 as Real>::MIN_POSITIVE),
-            ),
-            ("MAX", literal_of(float, <f64 as Real>::MAX)),
-            (
-                "PIVOT_TOLERANCE",
-                literal_of(float, <f64 as Real>::PIVOT_TOLERANCE),
-            ),
-            (
-                "LEAST_SQUARES_RANK_TOLERANCE",
-                literal_of(float, <f64 as Real>::LEAST_SQUARES_RANK_TOLERANCE),
-            ),
-            (
-                "SOLVE_TOLERANCE",
-                literal_of(float, <f64 as Real>::SOLVE_TOLERANCE),
-            ),
-            (
-                "KKT_TOLERANCE",
-                literal_of(float, <f64 as Real>::KKT_TOLERANCE),
-            ),
-            ("BOUND_SLACK", literal_of(float, <f64 as Real>::BOUND_SLACK)),
-            ("CHORD_SIN_MIN", literal_of(float, chord)),
-        ],
-        Float::F32 => vec![
-            ("PI", literal_of(float, f64::from(<f32 as Real>::PI))),
-            ("TAU", literal_of(float, f64::from(<f32 as Real>::TAU))),
-            (
-                "FRAC_PI_2",
-                literal_of(float, f64::from(<f32 as Real>::FRAC_PI_2)),
-            ),
-            (
-                "EPSILON",
-                literal_of(float, f64::from(<f32 as Real>::EPSILON)),
-            ),
-            (
-                "MIN_POSITIVE",
-                literal_of(float, f64::from(<f32 as Real>::MIN_POSITIVE)),
-            ),
-            ("MAX", literal_of(float, f64::from(<f32 as Real>::MAX))),
-            (
-                "PIVOT_TOLERANCE",
-                literal_of(float, f64::from(<f32 as Real>::PIVOT_TOLERANCE)),
-            ),
-            (
-                "LEAST_SQUARES_RANK_TOLERANCE",
-                literal_of(
-                    float,
-                    f64::from(<f32 as Real>::LEAST_SQUARES_RANK_TOLERANCE),
-                ),
-            ),
-            (
-                "SOLVE_TOLERANCE",
-                literal_of(float, f64::from(<f32 as Real>::SOLVE_TOLERANCE)),
-            ),
-            (
-                "KKT_TOLERANCE",
-                literal_of(float, f64::from(<f32 as Real>::KKT_TOLERANCE)),
-            ),
-            (
-                "BOUND_SLACK",
-                literal_of(float, f64::from(<f32 as Real>::BOUND_SLACK)),
-            ),
-            (
-                "CHORD_SIN_MIN",
-                literal_of(float, f64::from(<f32 as Real>::lit(chord))),
-            ),
-        ],
+        Float::F64 => real_constants_of::<f64>(float),
+        Float::F32 => real_constants_of::<f32>(float),
     }
 }
 
-fn literal_of(float: Float, v: f64) -> String {
-    literal(v, float)
+/// [`real_constants`] of `R`, each the literal of its value in `R`.
+fn real_constants_of<R: labc_core::Real + Into<f64>>(float: Float) -> Vec<(&'static str, String)> {
+    [
+        ("PI", R::PI),
+        ("TAU", R::TAU),
+        ("FRAC_PI_2", R::FRAC_PI_2),
+        ("EPSILON", R::EPSILON),
+        ("MIN_POSITIVE", R::MIN_POSITIVE),
+        ("MAX", R::MAX),
+        ("PIVOT_TOLERANCE", R::PIVOT_TOLERANCE),
+        (
+            "LEAST_SQUARES_RANK_TOLERANCE",
+            R::LEAST_SQUARES_RANK_TOLERANCE,
+        ),
+        ("SOLVE_TOLERANCE", R::SOLVE_TOLERANCE),
+        ("KKT_TOLERANCE", R::KKT_TOLERANCE),
+        ("BOUND_SLACK", R::BOUND_SLACK),
+        ("CHORD_SIN_MIN", R::lit(labc_core::portable::CHORD_SIN_MIN)),
+    ]
+    .into_iter()
+    .map(|(n, v)| (n, literal(v.into(), float)))
+    .collect()
 }
 
 /// The C runtime of one number type: the `LABC_LIT` and `LABC_M` macros, the runtime's

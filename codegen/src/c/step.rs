@@ -249,13 +249,12 @@ impl Renderer<'_> {
             s.push('\n');
         }
         let _ = writeln!(s, "    return {up}_OK;\n}}\n");
-        let null_checks = |with_measured: bool| {
+        let null_checks = {
             let mut v = vec!["ctl", "state", "ref_now", second];
             if let Some((n, _)) = &extra {
                 v.push(n);
             }
             v.push("u_out");
-            let _ = with_measured;
             v.iter()
                 .map(|n| format!("{n} == NULL"))
                 .collect::<Vec<_>>()
@@ -264,7 +263,7 @@ impl Renderer<'_> {
         let _ = writeln!(
             s,
             "{pre}_status {pre}_step({pre}_controller *ctl, const {real} state[{up}_NX], const {real} ref_now[{up}_NT],\n    const {real} {second}[{up}_NT], {extra_param}{real} u_out[{up}_NU]) {{\n    if ({}) {{\n        return {up}_NULL_ARGUMENT;\n    }}\n    return {pre}_run(ctl, state, ref_now, {second}, {extra_arg}{}u_out);\n}}\n",
-            null_checks(false),
+            null_checks,
             if self.measures() { "NULL, " } else { "" }
         );
         if self.has_limits() {
@@ -285,7 +284,7 @@ impl Renderer<'_> {
             let _ = writeln!(
                 s,
                 "{pre}_status {pre}_step_measured({pre}_controller *ctl, const {real} state[{up}_NX],\n    const {real} ref_now[{up}_NT], const {real} {second}[{up}_NT], {extra_param}const {real} *measured,\n    {real} u_out[{up}_NU]) {{\n    if ({}) {{\n        return {up}_NULL_ARGUMENT;\n    }}\n    return {pre}_run(ctl, state, ref_now, {second}, {extra_arg}measured, u_out);\n}}\n",
-                null_checks(true)
+                null_checks
             );
         }
     }

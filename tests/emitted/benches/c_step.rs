@@ -5,26 +5,15 @@
 //!
 //! `cargo bench -p labc-emitted-check --bench c_step`
 
-use labc_emitted_check::c_double;
 use labc_emitted_check::emitted::{
     golden_pioneer_dynamic, golden_pioneer_exact, golden_pioneer_kinematic, golden_vessel,
 };
+use labc_emitted_check::{c_double, nominal_params, Lcg};
 use std::hint::black_box;
 use std::time::Instant;
 
 const SAMPLES: usize = 256;
 const REPEAT: usize = 40;
-
-struct Lcg(u64);
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-}
 
 /// States in [-1, 1] (speeds positive) and references near them, flat for the C loop.
 fn samples(nx: usize, nt: usize, seed: u64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
@@ -112,12 +101,8 @@ fn c_loop(
 }
 
 fn main() {
-    let dynamic = labc::models::DynamicPreset::P3dxLaser.model();
-    let pd = [
-        dynamic.a1, dynamic.a2, dynamic.a3, dynamic.a4, dynamic.a5, dynamic.a6,
-    ];
-    let v = labc::models::Vessel::NOMINAL;
-    let pv = [v.m11, v.m22, v.m33, v.d11, v.d22, v.d33];
+    let pd = nominal_params("PioneerDynamic");
+    let pv = nominal_params("Vessel");
     println!("| controller | Rust (ns/step) | C (ns/step) | C / Rust |");
     println!("|---|---:|---:|---:|");
     let row = |name: &str, rust: &mut dyn FnMut() -> f64, c: &mut dyn FnMut() -> f64| {

@@ -386,3 +386,32 @@ pub mod runtime_c {
         ) -> i32;
     }
 }
+
+/// The checks' random numbers: a linear congruential generator (seeded, the same on every
+/// machine).
+pub struct Lcg(pub u64);
+
+impl Lcg {
+    /// A number in [-1, 1).
+    pub fn unit(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+}
+
+/// The nominal parameters of a labc-models model, in declaration order (the P3-DX preset for
+/// the dynamic robot, the nominal ship for the vessels, none for the kinematic robot).
+pub fn nominal_params(model: &str) -> Vec<f64> {
+    if model.starts_with("PioneerDynamic") {
+        let p = labc::models::DynamicPreset::P3dxLaser.model();
+        vec![p.a1, p.a2, p.a3, p.a4, p.a5, p.a6]
+    } else if model.starts_with("Vessel") {
+        let v = labc::models::Vessel::NOMINAL;
+        vec![v.m11, v.m22, v.m33, v.d11, v.d22, v.d33]
+    } else {
+        Vec::new()
+    }
+}

@@ -13,27 +13,12 @@
 //!   freestanding-friendly ones and no mutable globals.
 
 use labc::{Controller, Reference, StepInput};
-use labc_emitted_check::{Entry, CONTROLLERS, C_DIR, C_REFUSED};
-
-struct Lcg(u64);
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-}
+use labc_emitted_check::{nominal_params, Entry, Lcg, CONTROLLERS, C_DIR, C_REFUSED};
 
 /// A labc-models model's nominal parameters, or random ones for the other plants.
 fn params(e: &Entry, rng: &mut Lcg) -> Vec<f64> {
-    if e.model.starts_with("PioneerDynamic") {
-        let p = labc::models::DynamicPreset::P3dxLaser.model();
-        vec![p.a1, p.a2, p.a3, p.a4, p.a5, p.a6]
-    } else if e.model.starts_with("Vessel") {
-        let v = labc::models::Vessel::NOMINAL;
-        vec![v.m11, v.m22, v.m33, v.d11, v.d22, v.d33]
+    if e.from_models {
+        nominal_params(e.model)
     } else {
         (0..12).map(|_| 0.5 + rng.unit().abs()).collect()
     }

@@ -9,34 +9,25 @@
 use labc::core::portable::{self as rt, Extrapolation, History, Inverse, SolveOptions};
 
 use labc_emitted_check::runtime_c::*;
+use labc_emitted_check::Lcg;
 
-struct Lcg(u64);
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-    /// Mostly in [-s, s]; now and then a special value (0, ±1e-300, ±1e300, ±∞, NaN).
-    fn value(&mut self, s: f64) -> f64 {
-        let pick = self.unit();
-        if pick > 0.96 {
-            let specials = [
-                0.0,
-                -0.0,
-                1e-300,
-                -1e300,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::NAN,
-                1.0,
-            ];
-            specials[((self.unit().abs() * 8.0) as usize).min(7)]
-        } else {
-            s * self.unit()
-        }
+/// Mostly in [-s, s]; now and then a special value (0, ±1e-300, ±1e300, ±∞, NaN).
+fn value(r: &mut Lcg, s: f64) -> f64 {
+    let pick = r.unit();
+    if pick > 0.96 {
+        let specials = [
+            0.0,
+            -0.0,
+            1e-300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            1.0,
+        ];
+        specials[((r.unit().abs() * 8.0) as usize).min(7)]
+    } else {
+        s * r.unit()
     }
 }
 
@@ -55,8 +46,13 @@ const N: usize = 20_000;
 fn angles_match_the_rust_runtime() {
     let mut r = Lcg(5);
     for _ in 0..N {
-        let (a, b, c, w) = (r.value(20.0), r.value(20.0), r.value(20.0), r.value(3.0));
-        let (has, p) = (r.unit() > 0.0, r.value(10.0));
+        let (a, b, c, w) = (
+            value(&mut r, 20.0),
+            value(&mut r, 20.0),
+            value(&mut r, 20.0),
+            value(&mut r, 3.0),
+        );
+        let (has, p) = (r.unit() > 0.0, value(&mut r, 10.0));
         // SAFETY: plain values and one out-pointer each.
         unsafe {
             assert!(same(rc_wrap_pi(a), rt::wrap_pi(a)), "wrap_pi({a})");
@@ -116,7 +112,7 @@ fn inverses_match_the_rust_runtime() {
     for _ in 0..N {
         let (h, code, n) = kinds[((r.unit().abs() * 11.0) as usize).min(10)];
         let scale = if r.unit() > 0.0 { 1.2 } else { 30.0 };
-        let (y, has, m) = (r.value(scale), r.unit() > 0.0, r.value(10.0));
+        let (y, has, m) = (value(&mut r, scale), r.unit() > 0.0, value(&mut r, 10.0));
         let (mut out, mut moved) = (0.0, 0);
         // SAFETY: plain values and out-pointers.
         let (ok, ok_s, out_s) = unsafe {
@@ -153,9 +149,9 @@ fn memory_and_integrators_match_the_rust_runtime() {
     ];
     for _ in 0..N {
         let count = ((r.unit().abs() * 4.0) as usize).min(3);
-        let pushed: Vec<f64> = (0..count).map(|_| r.value(10.0)).collect();
+        let pushed: Vec<f64> = (0..count).map(|_| value(&mut r, 10.0)).collect();
         let (now, k, angle) = (
-            r.value(10.0),
+            value(&mut r, 10.0),
             ((r.unit().abs() * 4.0) as usize).min(3),
             r.unit() > 0.0,
         );
@@ -163,8 +159,13 @@ fn memory_and_integrators_match_the_rust_runtime() {
         for &v in &pushed {
             h.push(v);
         }
-        let (has, p, period) = (r.unit() > 0.0, r.value(10.0), 0.01 + r.unit().abs());
-        let (a, b, c, d) = (r.value(5.0), r.value(5.0), r.value(5.0), r.value(2.0));
+        let (has, p, period) = (r.unit() > 0.0, value(&mut r, 10.0), 0.01 + r.unit().abs());
+        let (a, b, c, d) = (
+            value(&mut r, 5.0),
+            value(&mut r, 5.0),
+            value(&mut r, 5.0),
+            value(&mut r, 2.0),
+        );
         let (window, limit) = (r.unit().abs() * 3.0, r.unit().abs() * 3.0);
         // SAFETY: plain values and `count` pushed values.
         unsafe {
@@ -207,7 +208,7 @@ fn solves<const R: usize, const C: usize>(r: &mut Lcg, scale: f64) {
         let mut a = [[0.0; C]; R];
         for row in a.iter_mut() {
             for v in row.iter_mut() {
-                *v = if r.unit() > 0.7 { 0.0 } else { r.value(scale) };
+                *v = if r.unit() > 0.7 { 0.0 } else { value(r, scale) };
             }
         }
         // Now and then a rank-deficient matrix: a repeated column.
@@ -216,7 +217,7 @@ fn solves<const R: usize, const C: usize>(r: &mut Lcg, scale: f64) {
                 row[1] = row[0];
             }
         }
-        let b: [f64; R] = std::array::from_fn(|_| r.value(scale));
+        let b: [f64; R] = std::array::from_fn(|_| value(r, scale));
         let flat: Vec<f64> = a.iter().flatten().copied().collect();
         let mut z = [0.0; C];
         // SAFETY: R×C, R and C values.
@@ -237,7 +238,7 @@ fn solves<const R: usize, const C: usize>(r: &mut Lcg, scale: f64) {
                 "least_squares {a:?} {b:?}: {z:?} vs {zr:?}"
             );
         }
-        let guess: [f64; C] = std::array::from_fn(|_| r.value(2.0));
+        let guess: [f64; C] = std::array::from_fn(|_| value(r, 2.0));
         let lower: [f64; C] = std::array::from_fn(|_| {
             if r.unit() > 0.8 {
                 f64::NEG_INFINITY
@@ -292,8 +293,8 @@ fn levenberg_marquardt_matches_the_rust_runtime() {
     let (mut converged, mut best) = (0, 0);
     for n in 0..3000 {
         let problem = n % 3;
-        let p = [r.value(2.0), r.value(4.0), r.value(4.0)];
-        let z0 = [r.value(3.0), r.value(3.0), r.value(3.0)];
+        let p = [value(&mut r, 2.0), value(&mut r, 4.0), value(&mut r, 4.0)];
+        let z0 = [value(&mut r, 3.0), value(&mut r, 3.0), value(&mut r, 3.0)];
         let mut z = z0;
         let mut conv = 0;
         // SAFETY: three parameters and three unknowns (the problems read at most three).

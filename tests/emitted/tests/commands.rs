@@ -14,22 +14,8 @@
 use labc::core::harness::{simulate, SimConfig};
 use labc::core::metrics;
 use labc::core::trajectory::Planar;
-use labc::models::{DynamicPreset, Vessel};
 use labc::{ControlError, Controller, Reference, StepInput};
-use labc_emitted_check::{Entry, CONTROLLERS};
-
-/// The parameters of a labc-models model, in declaration order.
-fn params(model: &str) -> Vec<f64> {
-    if model.starts_with("PioneerDynamic") {
-        let p = DynamicPreset::P3dxLaser.model();
-        vec![p.a1, p.a2, p.a3, p.a4, p.a5, p.a6]
-    } else if model.starts_with("Vessel") {
-        let v = Vessel::NOMINAL;
-        vec![v.m11, v.m22, v.m33, v.d11, v.d22, v.d33]
-    } else {
-        Vec::new()
-    }
-}
+use labc_emitted_check::{nominal_params, Entry, Lcg, CONTROLLERS};
 
 /// The plant's actuator limits (the paper's Pioneer; the model ship's, an assumption).
 fn limits(model: &str) -> Vec<Option<f64>> {
@@ -177,7 +163,7 @@ fn config(duration: f64, model: &str) -> SimConfig {
 fn labc_models_controllers_command_as_the_macros_on_the_eight_and_the_sine() {
     let mut checked = 0;
     for e in CONTROLLERS.iter().filter(|e| e.from_models && !e.single) {
-        let p = params(e.model);
+        let p = nominal_params(e.model);
         let plant = (e.plant)(&p);
         for (name, reference) in references(e) {
             let x0 = start(e, &reference);
@@ -214,7 +200,7 @@ fn labc_models_controllers_command_as_the_macros_on_the_eight_and_the_sine() {
 fn labc_models_controllers_in_f32_track_within_one_percent_of_f64() {
     let mut checked = 0;
     for e in CONTROLLERS.iter().filter(|e| e.from_models && e.single) {
-        let p = params(e.model);
+        let p = nominal_params(e.model);
         let plant = (e.plant)(&p);
         for (name, reference) in references(e) {
             let x0 = start(e, &reference);
@@ -252,17 +238,6 @@ fn labc_models_controllers_in_f32_track_within_one_percent_of_f64() {
         }
     }
     assert!(checked >= 60, "{checked}");
-}
-
-struct Lcg(u64);
-impl Lcg {
-    fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
 }
 
 #[test]
