@@ -387,20 +387,10 @@ pub mod runtime_c {
     }
 }
 
-/// The checks' random numbers: a linear congruential generator (seeded, the same on every
-/// machine).
-pub struct Lcg(pub u64);
-
-impl Lcg {
-    /// A number in [-1, 1).
-    pub fn unit(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-}
+/// The root tests' shared helpers (their random sequence, `Lcg`).
+#[path = "../../common/mod.rs"]
+pub mod common;
+pub use common::Lcg;
 
 /// The nominal parameters of a labc-models model, in declaration order (the P3-DX preset for
 /// the dynamic robot, the nominal ship for the vessels, none for the kinematic robot).
