@@ -388,6 +388,46 @@ impl std::error::Error for CheckError {
 /// line, or an I/O error writing the map.
 pub fn check(o: &CheckOptions) -> Result<CheckResult, CheckError> {
     let m = SourceModel::load(&o.file, o.model.as_deref()).map_err(CheckError::Model)?;
+    check_model(&m, o)
+}
+
+/// [`check`] of a model already read (`o.file` and `o.model` are not read again; the map's
+/// default folder is still named after the model).
+///
+/// # Errors
+/// As [`check`], but for reading the file.
+pub fn check_model(m: &SourceModel, o: &CheckOptions) -> Result<CheckResult, CheckError> {
+    let integral = match &o.integral {
+        None => None,
+        Some(spec) => {
+            let n = m.code().map_or(0, |c| c.program().integrators.len());
+            if n == 0 {
+                return Err(CheckError::option(
+                    "--integral",
+                    format!("model `{}` declares no integral action", m.name()),
+                ));
+            }
+            Some(
+                parse_integral(spec, n)
+                    .map_err(|e| CheckError::option("--integral", e.to_string()))?,
+            )
+        }
+    };
+    check_with_integral(m, o, integral)
+}
+
+/// [`check_model`] with the integral action given as settings (`o.integral` is not read): for a
+/// caller with per-integrator gains or a back-calculation gain, which the option's text does
+/// not carry.
+///
+/// # Errors
+/// As [`check_model`]; integral settings for a design without integral action, or refused by
+/// it.
+pub fn check_with_integral(
+    m: &SourceModel,
+    o: &CheckOptions,
+    integral: Option<IntegralSettings>,
+) -> Result<CheckResult, CheckError> {
     let names = m.gain_names().map_err(CheckError::Model)?;
     let code = m.code().expect("gain_names checked the design");
     let program = code.program();
@@ -417,22 +457,12 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, CheckError> {
             "both must be finite",
         ));
     }
-    let integral = match &o.integral {
-        None => None,
-        Some(spec) => {
-            let n = program.integrators.len();
-            if n == 0 {
-                return Err(CheckError::option(
-                    "--integral",
-                    format!("model `{}` declares no integral action", m.name()),
-                ));
-            }
-            Some(
-                parse_integral(spec, n)
-                    .map_err(|e| CheckError::option("--integral", e.to_string()))?,
-            )
-        }
-    };
+    if integral.is_some() && program.integrators.is_empty() {
+        return Err(CheckError::option(
+            "--integral",
+            format!("model `{}` declares no integral action", m.name()),
+        ));
+    }
     let warnings = labc_codegen::rest::rest_warnings(m.derived(), Some(&params));
     let settings = Settings {
         params,
@@ -490,7 +520,7 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, CheckError> {
     };
     let map = if o.map {
         Some(write_map(
-            o, &m, &mut cl, &nominal, &gains, &names, &tracked, continuous,
+            o, m, &mut cl, &nominal, &gains, &names, &tracked, continuous,
         )?)
     } else {
         None

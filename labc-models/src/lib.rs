@@ -67,3 +67,28 @@ pub use vessel::{
     Vessel, VesselController, VesselGains, VesselPredictive, VesselPredictiveController,
     VesselPredictiveGains, VESSEL_LIMITS,
 };
+
+/// Every model this crate declares with `labc_model!`, by name, with its declaration
+/// (`LABC_DECLARATION`): for tools that read models at run time (the interpreter, the Python
+/// module's `Model.builtin`).
+pub const DECLARATIONS: [(&str, &str); 10] = [
+    ("PioneerKinematic", PioneerKinematic::LABC_DECLARATION),
+    (
+        "PioneerKinematicIntegral",
+        PioneerKinematicIntegral::LABC_DECLARATION,
+    ),
+    ("PioneerContinuous", PioneerContinuous::LABC_DECLARATION),
+    ("PioneerTrapezoidal", PioneerTrapezoidal::LABC_DECLARATION),
+    ("PioneerExact", PioneerExact::LABC_DECLARATION),
+    ("PioneerDynamic", PioneerDynamic::LABC_DECLARATION),
+    (
+        "PioneerDynamicPredictive",
+        PioneerDynamicPredictive::LABC_DECLARATION,
+    ),
+    (
+        "PioneerDynamicContinuous",
+        PioneerDynamicContinuous::LABC_DECLARATION,
+    ),
+    ("Vessel", Vessel::LABC_DECLARATION),
+    ("VesselPredictive", VesselPredictive::LABC_DECLARATION),
+];

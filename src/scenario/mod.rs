@@ -32,6 +32,7 @@ use std::path::{Path, PathBuf};
 mod build;
 mod kinds;
 mod parse;
+pub mod parts;
 mod report;
 mod spec;
 

@@ -1,0 +1,363 @@
+//! `labc.Controller`: a LABC controller interpreted from a declaration, or a controller labc
+//! ships (compiled: the paper's C1–C8 and the vessel's) built from a scenario table.
+
+use crate::convert;
+use crate::{guard, SimulationError, StepError};
+use labc::interpreted::InterpretedController;
+use labc::{Reference, StepInput};
+use numpy::PyArray1;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::Path;
+
+pub(crate) enum Inner {
+    /// A declaration's controller program, run by the interpreter.
+    Interpreted(Box<InterpretedController>),
+    /// A controller labc ships, compiled.
+    Compiled(Box<dyn labc::Controller>),
+}
+
+/// A tracking controller: `step` gives the command for a measured state and the reference.
+///
+/// Made by `Model.controller(…)` (the declaration's LABC controller, interpreted: bit for bit
+/// what the compiled controller computes) or `Controller.from_spec(table, period)` (a
+/// controller labc ships, compiled, from a scenario file's `[[controller]]` table: the paper's
+/// LABC kinds `labc-c1` … `labc-c5`, `labc-dynamic`, `labc-vessel`, … and the literature's
+/// `point-ahead`, `vfo`, `kanayama`, `los-pid`).
+#[pyclass(unsendable, module = "labc")]
+pub struct Controller {
+    pub(crate) inner: Inner,
+    pub(crate) name: String,
+    continuous: bool,
+    accel: bool,
+    state: Vec<f64>,
+    now: Vec<f64>,
+    next: Vec<f64>,
+    rate: Vec<f64>,
+    acc: Vec<f64>,
+    preview: Vec<f64>,
+    measured: Vec<Option<f64>>,
+    u: Vec<f64>,
+}
+
+impl Controller {
+    pub(crate) fn interpreted(mut c: InterpretedController, name: String) -> Self {
+        let code = std::sync::Arc::clone(c.interpreter().code());
+        let program = code.program();
+        let mut s = Controller::with(Inner::Interpreted(Box::new(c)), name);
+        s.continuous = program.continuous();
+        s.accel = program.reads_accelerations();
+        s
+    }
+
+    fn with(inner: Inner, name: String) -> Self {
+        let mut s = Controller {
+            inner,
+            name,
+            continuous: false,
+            accel: false,
+            state: Vec::new(),
+            now: Vec::new(),
+            next: Vec::new(),
+            rate: Vec::new(),
+            acc: Vec::new(),
+            preview: Vec::new(),
+            measured: Vec::new(),
+            u: Vec::new(),
+        };
+        let (ns, nu, nt) = {
+            let c = s.dyn_ref();
+            (
+                c.state_names().len(),
+                c.input_names().len(),
+                c.tracked_names().len(),
+            )
+        };
+        s.state = vec![0.0; ns];
+        s.now = vec![0.0; nt];
+        s.next = vec![0.0; nt];
+        s.rate = vec![0.0; nt];
+        s.acc = vec![0.0; nt];
+        s.measured = vec![None; nu];
+        s.u = vec![0.0; nu];
+        s
+    }
+
+    pub(crate) fn dyn_mut(&mut self) -> &mut dyn labc::Controller {
+        match &mut self.inner {
+            Inner::Interpreted(c) => c.as_mut(),
+            Inner::Compiled(c) => c.as_mut(),
+        }
+    }
+
+    pub(crate) fn dyn_ref(&self) -> &dyn labc::Controller {
+        match &self.inner {
+            Inner::Interpreted(c) => c.as_ref(),
+            Inner::Compiled(c) => c.as_ref(),
+        }
+    }
+
+    fn compiled(&self) -> bool {
+        matches!(self.inner, Inner::Compiled(_))
+    }
+}
+
+#[pymethods]
+impl Controller {
+    /// A controller labc ships, from a scenario file's `[[controller]]` table as a dict
+    /// (`{"kind": "labc-c2", "gains": {"x": 0.85, …}}`, `{"kind": "kanayama", "kx": 10, …}`;
+    /// `name` defaults to the kind), at `period` seconds. A relative model file is read from the
+    /// working folder.
+    #[staticmethod]
+    fn from_spec(spec: &Bound<'_, PyDict>, period: f64) -> PyResult<Controller> {
+        guard(|| {
+            let mut t = convert::table(spec, "spec")?;
+            if !t.contains_key("name") {
+                let kind = t
+                    .get("kind")
+                    .and_then(|k| k.as_str())
+                    .unwrap_or("controller")
+                    .to_string();
+                t.insert("name".into(), toml::Value::String(kind));
+            }
+            let name = t["name"].as_str().unwrap_or("controller").to_string();
+            // A table's `constraints` are already in the controller (its commands are the
+            // constrained optimum).
+            let (c, _) = labc::scenario::parts::controller(t, period, Path::new("<spec>"))
+                .map_err(|e| SimulationError::new_err(e.to_string()))?;
+            Ok(Controller::with(Inner::Compiled(c), name))
+        })
+    }
+
+    /// The command for the measured `state` (the design model's states) and the reference.
+    ///
+    /// `ref_now` is `z_ref,n`, `ref_next` `z_ref,n+1` (tracked states, in the model's
+    /// `tracked` order). Keywords: `rates` (`ż_ref,n`; a continuous-time design reads it instead
+    /// of `ref_next`), `accels` (`z̈_ref,n`, for a design that reads them), `ahead` (rows
+    /// `z_ref,n+2 …` for a predictive design; else extrapolated from the rates, or along
+    /// `ref_now → ref_next`), `measured` (per input, the plant's measured input or None: a
+    /// trapezoidal design's present inputs), `time` (`t_n`, for a controller that reads it). A
+    /// controller from `from_spec` takes `ref_next`, `rates` and `accels` as the harness gives
+    /// them. Returns the command as a float64 array; raises `labc.StepError` when the step
+    /// cannot be taken (the memory is then left as it was).
+    #[pyo3(signature = (state, ref_now, ref_next = None, *, rates = None, accels = None,
+        ahead = None, measured = None, time = 0.0))]
+    #[allow(clippy::too_many_arguments)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        state: &Bound<'py, PyAny>,
+        ref_now: &Bound<'py, PyAny>,
+        ref_next: Option<&Bound<'py, PyAny>>,
+        rates: Option<&Bound<'py, PyAny>>,
+        accels: Option<&Bound<'py, PyAny>>,
+        ahead: Option<&Bound<'py, PyAny>>,
+        measured: Option<&Bound<'py, PyAny>>,
+        time: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        guard(|| {
+            let (ns, nt) = (self.state.len(), self.now.len());
+            convert::fill(state, "state", ns, &mut self.state)?;
+            convert::fill(ref_now, "ref_now", nt, &mut self.now)?;
+            let compiled = self.compiled();
+            let need =
+                |what: &str, why: &str| PyValueError::new_err(format!("`{what}` is needed: {why}"));
+            let have_next = match ref_next.filter(|o| !o.is_none()) {
+                Some(o) => {
+                    convert::fill(o, "ref_next", nt, &mut self.next)?;
+                    true
+                }
+                None if compiled => {
+                    return Err(need("ref_next", "a controller from `from_spec` reads it"))
+                }
+                None if !self.continuous => {
+                    return Err(need("ref_next", "a discrete-time design aims at z_ref,n+1"))
+                }
+                None => false,
+            };
+            let have_rate = match rates.filter(|o| !o.is_none()) {
+                Some(o) => {
+                    convert::fill(o, "rates", nt, &mut self.rate)?;
+                    true
+                }
+                None if compiled => {
+                    return Err(need("rates", "a controller from `from_spec` reads them"))
+                }
+                None if self.continuous => {
+                    return Err(need("rates", "a continuous-time design reads ż_ref,n"))
+                }
+                None => false,
+            };
+            let have_acc = match accels.filter(|o| !o.is_none()) {
+                Some(o) => {
+                    convert::fill(o, "accels", nt, &mut self.acc)?;
+                    true
+                }
+                None if compiled => {
+                    return Err(need("accels", "a controller from `from_spec` reads them"))
+                }
+                None if self.accel => {
+                    return Err(need(
+                        "accels",
+                        "the design reads the reference's accelerations",
+                    ))
+                }
+                None => false,
+            };
+            self.preview.clear();
+            if let Some(a) = ahead.filter(|o| !o.is_none()) {
+                if !have_next {
+                    return Err(need("ref_next", "`ahead` continues from it"));
+                }
+                let rows = convert::rows(a, "ahead", nt)?;
+                self.preview.extend_from_slice(&self.now);
+                self.preview.extend_from_slice(&self.next);
+                self.preview.extend(rows);
+            }
+            for m in self.measured.iter_mut() {
+                *m = None;
+            }
+            if let Some(ms) = measured.filter(|o| !o.is_none()) {
+                let items: Vec<Bound<'_, PyAny>> = ms.try_iter()?.collect::<PyResult<_>>()?;
+                if items.len() != self.measured.len() {
+                    return Err(PyValueError::new_err(format!(
+                        "`measured`: expected {} values (one per input, None where not measured), got {}",
+                        self.measured.len(),
+                        items.len()
+                    )));
+                }
+                for (j, it) in items.iter().enumerate() {
+                    if !it.is_none() {
+                        self.measured[j] = Some(convert::number(it, &format!("measured[{j}]"))?);
+                    }
+                }
+            }
+            if !time.is_finite() {
+                return Err(PyValueError::new_err(format!(
+                    "`time` is {time}: it must be finite"
+                )));
+            }
+            let reference = Reference {
+                now: &self.now,
+                next: if have_next { &self.next } else { &[] },
+                rate: if have_rate { &self.rate } else { &[] },
+                accel: if have_acc { &self.acc } else { &[] },
+                preview: &self.preview,
+            };
+            let input = StepInput {
+                time,
+                state: &self.state,
+                measured_inputs: &self.measured,
+                reference,
+            };
+            let c: &mut dyn labc::Controller = match &mut self.inner {
+                Inner::Interpreted(c) => c.as_mut(),
+                Inner::Compiled(c) => c.as_mut(),
+            };
+            c.step(&input, &mut self.u)
+                .map_err(|e| StepError::new_err(e.to_string()))?;
+            Ok(PyArray1::from_slice(py, &self.u))
+        })
+    }
+
+    /// Tells the controller the input the plant actually received (after limits): a design
+    /// with integral back-calculation or a held command reads it at the next step.
+    fn applied(&mut self, u: &Bound<'_, PyAny>) -> PyResult<()> {
+        guard(|| {
+            let n = self.u.len();
+            let u = convert::vector(u, "u", n)?;
+            self.dyn_mut().applied(&u);
+            Ok(())
+        })
+    }
+
+    /// Clears the memory (past decided references, integrals): the next step is a first step.
+    fn reset(&mut self) {
+        self.dyn_mut().reset();
+    }
+
+    /// The memory by label (past decided references `theta_ez[n-1]`, integrals, the last
+    /// command), as a dict; None for a compiled controller from `from_spec`.
+    #[getter]
+    fn memory<'py>(&mut self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Inner::Interpreted(c) = &mut self.inner else {
+            return Ok(None);
+        };
+        let interp = c.interpreter();
+        let d = PyDict::new(py);
+        for (label, value) in interp.memory_labels().into_iter().zip(interp.memory()) {
+            d.set_item(label, value)?;
+        }
+        Ok(Some(d))
+    }
+
+    /// The decided sacrificed references of the last step (`z̄_ez,n+1`, in `sacrificed` order);
+    /// None for a compiled controller.
+    #[getter]
+    fn sacrificed_reference(&mut self) -> Option<Vec<f64>> {
+        match &mut self.inner {
+            Inner::Interpreted(c) => Some(c.interpreter().sacrificed_reference().to_vec()),
+            Inner::Compiled(_) => None,
+        }
+    }
+
+    /// Whether the last step took a closed form's least-squares best instead of an exact
+    /// solution.
+    #[getter]
+    fn clamped(&self) -> bool {
+        self.dyn_ref().clamped()
+    }
+
+    /// The controller's name (its model's, or the spec's `name`).
+    #[getter]
+    fn name(&self) -> String {
+        self.name.clone()
+    }
+
+    /// The states it reads, in order.
+    #[getter]
+    fn states(&self) -> Vec<&'static str> {
+        self.dyn_ref().state_names().to_vec()
+    }
+
+    /// The commands it outputs, in order.
+    #[getter]
+    fn inputs(&self) -> Vec<&'static str> {
+        self.dyn_ref().input_names().to_vec()
+    }
+
+    /// The tracked states (the references' order).
+    #[getter]
+    fn tracked(&self) -> Vec<&'static str> {
+        self.dyn_ref().tracked_names().to_vec()
+    }
+
+    /// The sacrificed states whose references it decides.
+    #[getter]
+    fn sacrificed(&self) -> Vec<&'static str> {
+        self.dyn_ref().decided_names().to_vec()
+    }
+
+    /// The sampling period (s).
+    #[getter]
+    fn period(&self) -> f64 {
+        self.dyn_ref().period()
+    }
+
+    /// Whether it is a continuous-time design (its step reads `rates` instead of `ref_next`).
+    #[getter]
+    fn continuous(&self) -> bool {
+        self.continuous
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "labc.Controller({:?}: states {:?} -> inputs {:?}, T = {})",
+            self.name,
+            self.states(),
+            self.inputs(),
+            self.period()
+        )
+    }
+}
