@@ -8,6 +8,7 @@
 
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
+use std::collections::BTreeMap;
 
 mod controller;
 mod convert;
@@ -81,6 +82,41 @@ fn builtin_models() -> Vec<&'static str> {
     labc::models::DECLARATIONS.iter().map(|(n, _)| *n).collect()
 }
 
+/// The parameter sets of labc's built-in plants, by plant and preset:
+/// `{"pioneer-dynamic": {"p3dx-laser": {"a1": …, …}, …}, "vessel": {"nominal": {…}}}` (the
+/// values `simulate` uses for a built-in plant, and a declaration's `params` for the same
+/// model).
+#[pyfunction]
+fn plant_presets() -> BTreeMap<&'static str, BTreeMap<&'static str, BTreeMap<&'static str, f64>>> {
+    use labc::models::{DynamicPreset, PioneerDynamic, Vessel};
+    let named = |names: &'static [&'static str], values: &[f64]| {
+        names.iter().copied().zip(values.iter().copied()).collect()
+    };
+    let mut out = BTreeMap::new();
+    out.insert(
+        "pioneer-dynamic",
+        DynamicPreset::ALL
+            .iter()
+            .map(|p| {
+                (
+                    p.name(),
+                    named(PioneerDynamic::PARAM_NAMES, &p.model().param_values()),
+                )
+            })
+            .collect(),
+    );
+    out.insert(
+        "vessel",
+        [(
+            "nominal",
+            named(Vessel::PARAM_NAMES, &Vessel::NOMINAL.param_values()),
+        )]
+        .into_iter()
+        .collect(),
+    );
+    out
+}
+
 #[pymodule]
 #[pyo3(name = "labc")]
 fn labc_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -100,6 +136,7 @@ fn labc_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(emit::emit, m)?)?;
     m.add_function(wrap_pyfunction!(emit::emit_files, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_models, m)?)?;
+    m.add_function(wrap_pyfunction!(plant_presets, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     Ok(())
 }
