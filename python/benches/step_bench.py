@@ -6,6 +6,11 @@ eight, in microseconds per call. Build the module optimised first (`pip install 
     python python/benches/step_bench.py
 """
 
+import json
+import os
+import statistics
+import subprocess
+import sys
 import timeit
 
 import numpy as np
@@ -46,30 +51,86 @@ def samples(ns):
     ]
 
 
-def per_call(c, data, lists=False):
+def per_call(c, data, lists=False, rates=True):
     if lists:
         data = [tuple(a.tolist() for a in d) for d in data]
 
-    def loop():
+    def with_rates():
         for x, now, nxt, rate, acc in data:
             c.step(x, now, nxt, rates=rate, accels=acc)
 
+    def plain():
+        for x, now, nxt, _, _ in data:
+            c.step(x, now, nxt)
+
+    loop = with_rates if rates else plain
     loop()
     return min(timeit.repeat(loop, number=20, repeat=5)) / (20 * N) * 1e6
 
 
-def main():
-    print(f"labc {labc.__version__}: microseconds per Controller.step call (best of 5 x 20 x {N})")
-    print("| controller | interpreted, arrays | interpreted, lists | compiled, arrays |")
-    print("|---|---:|---:|---:|")
+def empty_loop(data):
+    """The Python loop alone (unpacking the samples, calling a no-op)."""
+
+    def f(x, now, nxt):
+        return None
+
+    def loop():
+        for x, now, nxt, _, _ in data:
+            f(x, now, nxt)
+
+    return min(timeit.repeat(loop, number=20, repeat=5)) / (20 * N) * 1e6
+
+
+def measure():
+    """One process's cells: {controller: [cell, …]}."""
+    out = {}
     for label, model, params, kind, gains in CASES:
         m = labc.Model.builtin(model)
         ours = m.controller(params, gains, 0.1)
         compiled = labc.Controller.from_spec({"kind": kind, "gains": gains}, 0.1)
         data = samples(len(m.states))
-        a, b, c = per_call(ours, data), per_call(ours, data, lists=True), per_call(compiled, data)
-        print(f"| {label} | {a:.3f} | {b:.3f} | {c:.3f} |")
+        out[label] = [
+            per_call(ours, data, rates=False),
+            per_call(ours, data),
+            per_call(ours, data, lists=True, rates=False),
+            per_call(compiled, data),
+            empty_loop(data),
+        ]
+    return out
+
+
+def main():
+    # The same calls run in different processes take one of two speeds (about 1.7x apart on
+    # the machine this was written on; the instruction counts are the same): each cell is the
+    # median over fresh processes, with the fastest and slowest beside it.
+    runs = int(sys.argv[1]) if len(sys.argv) > 1 else 7
+    results = []
+    for _ in range(runs):
+        # numpy's OpenBLAS threads, idle here, would otherwise spin beside the loop at start.
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+        done = subprocess.run(
+            [sys.executable, __file__, "--one"], capture_output=True, text=True, check=True, env=env
+        )
+        results.append(json.loads(done.stdout))
+    print(
+        f"labc {labc.__version__}: microseconds per Controller.step call, median over {runs} "
+        f"processes (fastest–slowest), each the best of 5 x 20 x {N} calls"
+    )
+    print(
+        "| controller | `step(x, now, next)` | with `rates=`, `accels=` | lists | "
+        "compiled (`from_spec`, with rates) | the Python loop alone |"
+    )
+    print("|---|---:|---:|---:|---:|---:|")
+    for label in results[0]:
+        cells = []
+        for k in range(len(results[0][label])):
+            v = sorted(r[label][k] for r in results)
+            cells.append(f"{statistics.median(v):.2f} ({v[0]:.2f}–{v[-1]:.2f})")
+        print(f"| {label} | " + " | ".join(cells) + " |")
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:] == ["--one"]:
+        print(json.dumps(measure()))
+    else:
+        main()

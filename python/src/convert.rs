@@ -15,19 +15,29 @@ use std::collections::BTreeMap;
 pub(crate) fn fill(obj: &Bound<'_, PyAny>, what: &str, n: usize, out: &mut [f64]) -> PyResult<()> {
     debug_assert_eq!(out.len(), n);
     if let Ok(a) = obj.cast::<PyArray1<f64>>() {
-        let r = a
-            .try_readonly()
-            .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        if r.len() != n {
-            return Err(length_error(what, n, r.len()));
+        // Element by element under the GIL, any strides: no borrow of the array outlives this
+        // call, so neither the borrow registry (`try_readonly`, which costs more than the step
+        // itself) nor a copy into a new vector is needed.
+        let len = a.len();
+        if len != n {
+            return Err(length_error(what, n, len));
         }
-        match r.as_slice() {
-            Ok(s) => out.copy_from_slice(s),
-            Err(_) => {
-                for (o, v) in out.iter_mut().zip(r.as_array().iter()) {
-                    *o = *v;
-                }
-            }
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = a.get_owned([i]).expect("an index below the length");
+        }
+    } else if let Ok(l) = obj.cast::<PyList>() {
+        if l.len() != n {
+            return Err(length_error(what, n, l.len()));
+        }
+        for (o, item) in out.iter_mut().zip(l.iter()) {
+            *o = element(&item, what)?;
+        }
+    } else if let Ok(t) = obj.cast::<PyTuple>() {
+        if t.len() != n {
+            return Err(length_error(what, n, t.len()));
+        }
+        for (o, item) in out.iter_mut().zip(t.iter()) {
+            *o = element(&item, what)?;
         }
     } else {
         if obj.is_instance_of::<PyString>() {
@@ -51,6 +61,26 @@ pub(crate) fn fill(obj: &Bound<'_, PyAny>, what: &str, n: usize, out: &mut [f64]
         out.copy_from_slice(&v);
     }
     finite(what, out)
+}
+
+/// One element of a list or tuple as a number (a float fast, else anything `float()` takes but
+/// a bool or a string).
+fn element(item: &Bound<'_, PyAny>, what: &str) -> PyResult<f64> {
+    if let Ok(f) = item.cast::<PyFloat>() {
+        return Ok(f.value());
+    }
+    if item.is_instance_of::<PyBool>() || item.is_instance_of::<PyString>() {
+        return Err(PyTypeError::new_err(format!(
+            "`{what}`: expected numbers, got {}",
+            type_name(item)
+        )));
+    }
+    item.extract::<f64>().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "`{what}`: expected numbers, got {}",
+            type_name(item)
+        ))
+    })
 }
 
 /// [`fill`] into a new vector.
