@@ -1,16 +1,25 @@
 //! A crate that only declares models does not compile the command-line tool's dependencies, nor
 //! the solvers only the runtime paths use.
 
-/// The distinct crates of `cargo tree -p <package> <args> --edges normal`.
+/// The distinct crates of `cargo tree -p <package> <args> --edges normal`: offline first, and
+/// when a package of the lock file was never downloaded on this machine (faer's, which no build
+/// here needs), again with cargo fetching it.
 fn crates_of(package: &str, args: &[&str]) -> Vec<String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = std::process::Command::new(cargo)
-        .args(["tree", "-p", package])
-        .args(args)
-        .args(["--edges", "normal", "--prefix", "none", "--offline"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("cargo runs");
+    let tree = |network: &[&str]| {
+        std::process::Command::new(&cargo)
+            .args(["tree", "-p", package])
+            .args(args)
+            .args(["--edges", "normal", "--prefix", "none", "--locked"])
+            .args(network)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .expect("cargo runs")
+    };
+    let mut out = tree(&["--offline"]);
+    if !out.status.success() {
+        out = tree(&[]);
+    }
     assert!(
         out.status.success(),
         "{}",
