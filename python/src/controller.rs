@@ -10,12 +10,13 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::Path;
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 pub(crate) enum Inner {
     /// A declaration's controller program, run by the interpreter.
     Interpreted(Box<InterpretedController>),
     /// A controller labc ships, compiled.
-    Compiled(Box<dyn labc::Controller>),
+    Compiled(Box<dyn labc::Controller + Send>),
 }
 
 /// A tracking controller: `step` gives the command for a measured state and the reference.
@@ -25,12 +26,20 @@ pub(crate) enum Inner {
 /// controller labc ships, compiled, from a scenario file's `[[controller]]` table: the paper's
 /// LABC kinds `labc-c1` … `labc-c5`, `labc-dynamic`, `labc-vessel`, … and the literature's
 /// `point-ahead`, `vfo`, `kanayama`, `los-pid`).
-#[pyclass(unsendable, module = "labc")]
+#[pyclass(module = "labc", frozen)]
 pub struct Controller {
-    pub(crate) inner: Inner,
+    /// The controller and its argument buffers; a lock, so that the object may move between
+    /// threads (one step at a time).
+    core: Mutex<Core>,
     pub(crate) name: String,
     continuous: bool,
     accel: bool,
+    compiled: bool,
+}
+
+/// What a step changes.
+pub(crate) struct Core {
+    pub(crate) inner: Inner,
     state: Vec<f64>,
     now: Vec<f64>,
     next: Vec<f64>,
@@ -52,11 +61,27 @@ impl Controller {
     }
 
     fn with(inner: Inner, name: String) -> Self {
-        let mut s = Controller {
-            inner,
+        let compiled = matches!(inner, Inner::Compiled(_));
+        let core = Core::new(inner);
+        Controller {
+            core: Mutex::new(core),
             name,
             continuous: false,
             accel: false,
+            compiled,
+        }
+    }
+
+    /// The controller, locked for this thread.
+    pub(crate) fn lock(&self) -> MutexGuard<'_, Core> {
+        self.core.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+}
+
+impl Core {
+    fn new(inner: Inner) -> Self {
+        let mut s = Core {
+            inner,
             state: Vec::new(),
             now: Vec::new(),
             next: Vec::new(),
@@ -96,10 +121,6 @@ impl Controller {
             Inner::Interpreted(c) => c.as_ref(),
             Inner::Compiled(c) => c.as_ref(),
         }
-    }
-
-    fn compiled(&self) -> bool {
-        matches!(self.inner, Inner::Compiled(_))
     }
 }
 
@@ -145,7 +166,7 @@ impl Controller {
         ahead = None, measured = None, time = 0.0))]
     #[allow(clippy::too_many_arguments)]
     fn step<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         state: &Bound<'py, PyAny>,
         ref_now: &Bound<'py, PyAny>,
@@ -157,15 +178,17 @@ impl Controller {
         time: f64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         guard(|| {
-            let (ns, nt) = (self.state.len(), self.now.len());
-            convert::fill(state, "state", ns, &mut self.state)?;
-            convert::fill(ref_now, "ref_now", nt, &mut self.now)?;
-            let compiled = self.compiled();
+            let mut core = self.lock();
+            let core = &mut *core;
+            let (ns, nt) = (core.state.len(), core.now.len());
+            convert::fill(state, "state", ns, &mut core.state)?;
+            convert::fill(ref_now, "ref_now", nt, &mut core.now)?;
+            let compiled = self.compiled;
             let need =
                 |what: &str, why: &str| PyValueError::new_err(format!("`{what}` is needed: {why}"));
             let have_next = match ref_next.filter(|o| !o.is_none()) {
                 Some(o) => {
-                    convert::fill(o, "ref_next", nt, &mut self.next)?;
+                    convert::fill(o, "ref_next", nt, &mut core.next)?;
                     true
                 }
                 None if compiled => {
@@ -178,7 +201,7 @@ impl Controller {
             };
             let have_rate = match rates.filter(|o| !o.is_none()) {
                 Some(o) => {
-                    convert::fill(o, "rates", nt, &mut self.rate)?;
+                    convert::fill(o, "rates", nt, &mut core.rate)?;
                     true
                 }
                 None if compiled => {
@@ -191,7 +214,7 @@ impl Controller {
             };
             let have_acc = match accels.filter(|o| !o.is_none()) {
                 Some(o) => {
-                    convert::fill(o, "accels", nt, &mut self.acc)?;
+                    convert::fill(o, "accels", nt, &mut core.acc)?;
                     true
                 }
                 None if compiled => {
@@ -205,31 +228,31 @@ impl Controller {
                 }
                 None => false,
             };
-            self.preview.clear();
+            core.preview.clear();
             if let Some(a) = ahead.filter(|o| !o.is_none()) {
                 if !have_next {
                     return Err(need("ref_next", "`ahead` continues from it"));
                 }
                 let rows = convert::rows(a, "ahead", nt)?;
-                self.preview.extend_from_slice(&self.now);
-                self.preview.extend_from_slice(&self.next);
-                self.preview.extend(rows);
+                core.preview.extend_from_slice(&core.now);
+                core.preview.extend_from_slice(&core.next);
+                core.preview.extend(rows);
             }
-            for m in self.measured.iter_mut() {
+            for m in core.measured.iter_mut() {
                 *m = None;
             }
             if let Some(ms) = measured.filter(|o| !o.is_none()) {
                 let items: Vec<Bound<'_, PyAny>> = ms.try_iter()?.collect::<PyResult<_>>()?;
-                if items.len() != self.measured.len() {
+                if items.len() != core.measured.len() {
                     return Err(PyValueError::new_err(format!(
                         "`measured`: expected {} values (one per input, None where not measured), got {}",
-                        self.measured.len(),
+                        core.measured.len(),
                         items.len()
                     )));
                 }
                 for (j, it) in items.iter().enumerate() {
                     if !it.is_none() {
-                        self.measured[j] = Some(convert::number(it, &format!("measured[{j}]"))?);
+                        core.measured[j] = Some(convert::number(it, &format!("measured[{j}]"))?);
                     }
                 }
             }
@@ -239,49 +262,51 @@ impl Controller {
                 )));
             }
             let reference = Reference {
-                now: &self.now,
-                next: if have_next { &self.next } else { &[] },
-                rate: if have_rate { &self.rate } else { &[] },
-                accel: if have_acc { &self.acc } else { &[] },
-                preview: &self.preview,
+                now: &core.now,
+                next: if have_next { &core.next } else { &[] },
+                rate: if have_rate { &core.rate } else { &[] },
+                accel: if have_acc { &core.acc } else { &[] },
+                preview: &core.preview,
             };
             let input = StepInput {
                 time,
-                state: &self.state,
-                measured_inputs: &self.measured,
+                state: &core.state,
+                measured_inputs: &core.measured,
                 reference,
             };
-            let c: &mut dyn labc::Controller = match &mut self.inner {
+            let c: &mut dyn labc::Controller = match &mut core.inner {
                 Inner::Interpreted(c) => c.as_mut(),
                 Inner::Compiled(c) => c.as_mut(),
             };
-            c.step(&input, &mut self.u)
+            c.step(&input, &mut core.u)
                 .map_err(|e| StepError::new_err(e.to_string()))?;
-            Ok(PyArray1::from_slice(py, &self.u))
+            Ok(PyArray1::from_slice(py, &core.u))
         })
     }
 
     /// Tells the controller the input the plant actually received (after limits): a design
     /// with integral back-calculation or a held command reads it at the next step.
-    fn applied(&mut self, u: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn applied(&self, u: &Bound<'_, PyAny>) -> PyResult<()> {
         guard(|| {
-            let n = self.u.len();
+            let mut core = self.lock();
+            let n = core.u.len();
             let u = convert::vector(u, "u", n)?;
-            self.dyn_mut().applied(&u);
+            core.dyn_mut().applied(&u);
             Ok(())
         })
     }
 
     /// Clears the memory (past decided references, integrals): the next step is a first step.
-    fn reset(&mut self) {
-        self.dyn_mut().reset();
+    fn reset(&self) {
+        self.lock().dyn_mut().reset();
     }
 
     /// The memory by label (past decided references `theta_ez[n-1]`, integrals, the last
     /// command), as a dict; None for a compiled controller from `from_spec`.
     #[getter]
-    fn memory<'py>(&mut self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Inner::Interpreted(c) = &mut self.inner else {
+    fn memory<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let mut core = self.lock();
+        let Inner::Interpreted(c) = &mut core.inner else {
             return Ok(None);
         };
         let interp = c.interpreter();
@@ -295,8 +320,8 @@ impl Controller {
     /// The decided sacrificed references of the last step (`z̄_ez,n+1`, in `sacrificed` order);
     /// None for a compiled controller.
     #[getter]
-    fn sacrificed_reference(&mut self) -> Option<Vec<f64>> {
-        match &mut self.inner {
+    fn sacrificed_reference(&self) -> Option<Vec<f64>> {
+        match &mut self.lock().inner {
             Inner::Interpreted(c) => Some(c.interpreter().sacrificed_reference().to_vec()),
             Inner::Compiled(_) => None,
         }
@@ -306,7 +331,7 @@ impl Controller {
     /// solution.
     #[getter]
     fn clamped(&self) -> bool {
-        self.dyn_ref().clamped()
+        self.lock().dyn_ref().clamped()
     }
 
     /// The controller's name (its model's, or the spec's `name`).
@@ -318,31 +343,31 @@ impl Controller {
     /// The states it reads, in order.
     #[getter]
     fn states(&self) -> Vec<&'static str> {
-        self.dyn_ref().state_names().to_vec()
+        self.lock().dyn_ref().state_names().to_vec()
     }
 
     /// The commands it outputs, in order.
     #[getter]
     fn inputs(&self) -> Vec<&'static str> {
-        self.dyn_ref().input_names().to_vec()
+        self.lock().dyn_ref().input_names().to_vec()
     }
 
     /// The tracked states (the references' order).
     #[getter]
     fn tracked(&self) -> Vec<&'static str> {
-        self.dyn_ref().tracked_names().to_vec()
+        self.lock().dyn_ref().tracked_names().to_vec()
     }
 
     /// The sacrificed states whose references it decides.
     #[getter]
     fn sacrificed(&self) -> Vec<&'static str> {
-        self.dyn_ref().decided_names().to_vec()
+        self.lock().dyn_ref().decided_names().to_vec()
     }
 
     /// The sampling period (s).
     #[getter]
     fn period(&self) -> f64 {
-        self.dyn_ref().period()
+        self.lock().dyn_ref().period()
     }
 
     /// Whether it is a continuous-time design (its step reads `rates` instead of `ref_next`).

@@ -19,9 +19,14 @@ use std::path::PathBuf;
 /// `Model.from_file(path, name=None)` reads a file and `Model.builtin(name)` one of the models
 /// labc ships (`labc.builtin_models()`). A declaration that does not parse or derive raises
 /// `labc.DeclarationError` with the line and column of its first message.
-#[pyclass(unsendable, module = "labc")]
+#[pyclass(module = "labc", frozen)]
 pub struct Model {
-    pub(crate) m: SourceModel,
+    /// The declaration's text.
+    source: String,
+    /// Where it came from, for messages (`<string>`, the file's path, `<builtin …>`).
+    label: String,
+    /// The model asked for.
+    name: Option<String>,
 }
 
 #[pymethods]
@@ -29,10 +34,7 @@ impl Model {
     #[new]
     #[pyo3(signature = (source, name = None))]
     fn new(source: &str, name: Option<&str>) -> PyResult<Self> {
-        guard(|| {
-            let m = SourceModel::parse(source, "<string>", name).map_err(model_error)?;
-            Ok(Model { m })
-        })
+        guard(|| Model::read(source.to_string(), "<string>".into(), name))
     }
 
     /// Reads the model `name` (optional when the file declares one) from the Rust file at
@@ -41,8 +43,14 @@ impl Model {
     #[pyo3(signature = (path, name = None))]
     fn from_file(path: PathBuf, name: Option<&str>) -> PyResult<Self> {
         guard(|| {
-            let m = SourceModel::load(&path, name).map_err(model_error)?;
-            Ok(Model { m })
+            let text = std::fs::read_to_string(&path).map_err(|e| {
+                pyo3::exceptions::PyOSError::new_err(format!("{}: {e}", path.display()))
+            })?;
+            let text = text
+                .strip_prefix('\u{feff}')
+                .map(str::to_string)
+                .unwrap_or(text);
+            Model::read(text, path.display().to_string(), name)
         })
     }
 
@@ -58,85 +66,78 @@ impl Model {
                     known.join(", ")
                 )));
             };
-            let m = SourceModel::parse(source, &format!("<builtin {name}>"), None)
-                .map_err(model_error)?;
-            Ok(Model { m })
+            Model::read(source.to_string(), format!("<builtin {name}>"), None)
         })
     }
 
     /// The model's name.
     #[getter]
-    fn name(&self) -> String {
-        self.m.name()
+    fn name(&self) -> PyResult<String> {
+        Ok(self.m()?.name())
     }
 
     /// The states' names, in declaration order.
     #[getter]
-    fn states(&self) -> Vec<String> {
-        self.m.state_names()
+    fn states(&self) -> PyResult<Vec<String>> {
+        Ok(self.m()?.state_names())
     }
 
     /// The inputs' names.
     #[getter]
-    fn inputs(&self) -> Vec<String> {
-        self.m
-            .derived()
-            .model
-            .inputs
-            .iter()
-            .map(|i| i.to_string())
-            .collect()
+    fn inputs(&self) -> PyResult<Vec<String>> {
+        Ok(input_names(&self.m()?))
     }
 
     /// The parameters' names.
     #[getter]
-    fn params(&self) -> Vec<String> {
-        self.m.param_names()
+    fn params(&self) -> PyResult<Vec<String>> {
+        Ok(self.m()?.param_names())
     }
 
     /// The tracked states (the references' order); empty without a design.
     #[getter]
-    fn tracked(&self) -> Vec<String> {
-        self.design_states(|d| &d.tracked)
+    fn tracked(&self) -> PyResult<Vec<String>> {
+        Ok(design_states(&self.m()?, |d| &d.tracked))
     }
 
     /// The sacrificed states; empty without a design.
     #[getter]
-    fn sacrificed(&self) -> Vec<String> {
-        self.design_states(|d| &d.sacrificed)
+    fn sacrificed(&self) -> PyResult<Vec<String>> {
+        Ok(design_states(&self.m()?, |d| &d.sacrificed))
     }
 
     /// The gains' names, in the order a controller takes them (the tracked states, then the
     /// decided sacrificed states); empty without a design.
     #[getter]
-    fn gains(&self) -> Vec<String> {
-        self.m.gain_names().unwrap_or_default()
+    fn gains(&self) -> PyResult<Vec<String>> {
+        Ok(self.m()?.gain_names().unwrap_or_default())
     }
 
     /// Whether the model declares a design (tracked, sacrificed, discretisation), so that it has a
     /// controller.
     #[getter]
-    fn has_design(&self) -> bool {
-        self.m.code().is_some()
+    fn has_design(&self) -> PyResult<bool> {
+        Ok(self.m()?.code().is_some())
     }
 
     /// Whether the design is in continuous time (its step reads the reference's rate instead of
     /// the next sample).
     #[getter]
-    fn continuous(&self) -> bool {
-        self.m.code().is_some_and(|c| c.program().continuous())
+    fn continuous(&self) -> PyResult<bool> {
+        Ok(self.m()?.code().is_some_and(|c| c.program().continuous()))
     }
 
     /// The declared symmetric input limits per input (`None`: none declared).
     #[getter]
-    fn input_limits(&self) -> Vec<Option<f64>> {
-        self.m.input_limits()
+    fn input_limits(&self) -> PyResult<Vec<Option<f64>>> {
+        Ok(self.m()?.input_limits())
     }
 
     /// The derivation step by step (as `labc explain` prints it), or the model's rows when it
     /// declares no design.
-    fn derive(&self) -> String {
-        let d = self.m.derived();
+    fn derive(&self) -> PyResult<String> {
+        let m = self.m()?;
+        let d = m.derived();
         let mut text = match &d.controller {
             Some(c) => labc::codegen::explain::explain(&d.model, &c.plan, &c.program),
             None => labc::codegen::explain::explain_model(&d.model),
@@ -144,7 +145,7 @@ impl Model {
         for w in labc::codegen::rest::rest_warnings(d, None) {
             text.push_str(&format!("warning: {w}\n"));
         }
-        text
+        Ok(text)
     }
 
     /// `ẋ = f(x) + g(x) u` at state `x`, input `u` and the parameters (a dict by name or a
@@ -159,8 +160,9 @@ impl Model {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         guard(|| {
             use labc::Model as _;
-            let p = convert::params(&self.m, params)?;
-            let plant = self.m.plant(&p).map_err(model_error)?;
+            let m = self.m()?;
+            let p = convert::params(&m, params)?;
+            let plant = m.plant(&p).map_err(model_error)?;
             let x = convert::vector(x, "x", plant.state_names().len())?;
             let u = convert::vector(u, "u", plant.input_names().len())?;
             let mut dx = vec![0.0; x.len()];
@@ -188,24 +190,25 @@ impl Model {
         integral: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Controller> {
         guard(|| {
-            let code = self.m.code().ok_or_else(|| {
+            let m = self.m()?;
+            let code = m.code().ok_or_else(|| {
                 DesignError::new_err(format!(
                     "model `{}` declares no design (`tracked`, `sacrificed`, `discretization`): it can be a plant, not a controller",
-                    self.m.name()
+                    m.name()
                 ))
             })?;
             let period = convert::number(period, "period")?;
-            let p = convert::params(&self.m, params)?;
-            let g = self.gain_values(Some(gains))?;
+            let p = convert::params(&m, params)?;
+            let g = gain_values(&m, Some(gains))?;
             let e = extrapolation_of(extrapolation)?;
             let n = code.program().integrators.len();
             let integral = convert::integral(integral, n)?;
-            let mut c = self.m.controller(&p, &g, period, e).map_err(model_error)?;
+            let mut c = m.controller(&p, &g, period, e).map_err(model_error)?;
             if let Some(s) = &integral {
                 c.set_integral(s)
                     .map_err(|e| DesignError::new_err(e.to_string()))?;
             }
-            Ok(Controller::interpreted(c, self.m.name()))
+            Ok(Controller::interpreted(c, m.name()))
         })
     }
 
@@ -231,17 +234,18 @@ impl Model {
         cascades: bool,
     ) -> PyResult<CheckResult> {
         guard(|| {
-            let code = self.m.code().ok_or_else(|| {
-                DesignError::new_err(format!("model `{}` declares no design", self.m.name()))
+            let m = self.m()?;
+            let code = m.code().ok_or_else(|| {
+                DesignError::new_err(format!("model `{}` declares no design", m.name()))
             })?;
-            let p = convert::params(&self.m, params)?;
+            let p = convert::params(&m, params)?;
             let n = code.program().integrators.len();
             let integral = convert::integral(integral, n)?;
             let o = CheckOptions {
                 file: PathBuf::new(),
                 model: None,
                 gains: convert::gains_spec(gains)?,
-                params: Some(convert::params_spec(&self.m, &p)),
+                params: Some(convert::params_spec(&m, &p)),
                 integral: None,
                 period,
                 extrapolation,
@@ -256,48 +260,80 @@ impl Model {
                 out: None,
                 cascades,
             };
-            let r = labc::check::check_with_integral(&self.m, &o, integral).map_err(check_error)?;
+            let r = labc::check::check_with_integral(&m, &o, integral).map_err(check_error)?;
             Ok(CheckResult::from(r))
         })
     }
 
-    fn __repr__(&self) -> String {
-        format!(
+    fn __repr__(&self) -> PyResult<String> {
+        let m = self.m()?;
+        Ok(format!(
             "labc.Model({:?}: states {:?}, inputs {:?}, params {:?})",
-            self.m.name(),
-            self.m.state_names(),
-            self.inputs(),
-            self.m.param_names()
-        )
+            m.name(),
+            m.state_names(),
+            input_names(&m),
+            m.param_names()
+        ))
     }
 }
 
 impl Model {
-    fn design_states(
-        &self,
-        pick: impl Fn(&labc::codegen::model::DesignSpec) -> &Vec<usize>,
-    ) -> Vec<String> {
-        let m = &self.m.derived().model;
-        m.design
-            .as_ref()
-            .map(|d| pick(d).iter().map(|&i| m.states[i].to_string()).collect())
-            .unwrap_or_default()
+    /// Derives `source`'s model `name` (checking it), kept as text.
+    fn read(source: String, label: String, name: Option<&str>) -> PyResult<Self> {
+        SourceModel::parse(&source, &label, name).map_err(model_error)?;
+        Ok(Model {
+            source,
+            label,
+            name: name.map(str::to_string),
+        })
     }
 
-    /// The gain values in the controller's order.
-    fn gain_values(&self, gains: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<f64>> {
-        let names = self.m.gain_names().map_err(model_error)?;
-        let code = self.m.code().expect("gain_names checked the design");
-        let tracked: Vec<String> = code.tracked_names().iter().map(|s| s.to_string()).collect();
-        let default = if code.program().continuous() {
-            1.0
-        } else {
-            0.5
-        };
-        let spec = convert::gains_spec(gains)?;
-        labc::check::parse_gains(spec.as_deref(), &names, &tracked, default)
-            .map_err(|e| PyValueError::new_err(format!("`gains`: {e}")))
+    /// The derived model: derived once per thread (a derivation holds the parser's tokens,
+    /// which stay on their thread), then taken from the thread's cache.
+    pub(crate) fn m(&self) -> PyResult<SourceModel> {
+        SourceModel::parse(&self.source, &self.label, self.name.as_deref()).map_err(model_error)
     }
+}
+
+fn input_names(m: &SourceModel) -> Vec<String> {
+    m.derived()
+        .model
+        .inputs
+        .iter()
+        .map(|i| i.to_string())
+        .collect()
+}
+
+fn design_states(
+    m: &SourceModel,
+    pick: impl Fn(&labc::codegen::model::DesignSpec) -> &Vec<usize>,
+) -> Vec<String> {
+    let model = &m.derived().model;
+    model
+        .design
+        .as_ref()
+        .map(|d| {
+            pick(d)
+                .iter()
+                .map(|&i| model.states[i].to_string())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The gain values in the controller's order.
+fn gain_values(m: &SourceModel, gains: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<f64>> {
+    let names = m.gain_names().map_err(model_error)?;
+    let code = m.code().expect("gain_names checked the design");
+    let tracked: Vec<String> = code.tracked_names().iter().map(|s| s.to_string()).collect();
+    let default = if code.program().continuous() {
+        1.0
+    } else {
+        0.5
+    };
+    let spec = convert::gains_spec(gains)?;
+    labc::check::parse_gains(spec.as_deref(), &names, &tracked, default)
+        .map_err(|e| PyValueError::new_err(format!("`gains`: {e}")))
 }
 
 pub(crate) fn extrapolation_of(name: Option<&str>) -> PyResult<Option<Extrapolation>> {

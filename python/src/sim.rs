@@ -123,9 +123,9 @@ fn plant_of(
     limits: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<labc::scenario::parts::Plant> {
     if let Ok(m) = plant.cast::<Model>() {
-        let m = m.borrow();
-        let p = convert::params(&m.m, params)?;
-        let model = m.m.plant(&p).map_err(model_error)?;
+        let m = m.get().m()?;
+        let p = convert::params(&m, params)?;
+        let model = m.plant(&p).map_err(model_error)?;
         let states = model.state_names();
         let inputs = model.input_names();
         let initial = match initial.filter(|o| !o.is_none()) {
@@ -136,7 +136,7 @@ fn plant_of(
                 .collect(),
         };
         let limits = match limits.filter(|o| !o.is_none()) {
-            None => m.m.input_limits(),
+            None => m.input_limits(),
             Some(o) => by_name(o, "limits", inputs)?,
         };
         if let Some(l) = limits.iter().flatten().find(|l| **l < 0.0) {
@@ -228,10 +228,10 @@ fn controllers_of<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Vec<(String, Bound<'
         let mut out: Vec<(String, Bound<'py, Controller>)> = Vec::new();
         for v in obj.try_iter()? {
             let c = one(&v?)?;
-            let mut name = c.borrow().name.clone();
+            let mut name = c.get().name.clone();
             let mut k = 2;
             while out.iter().any(|(n, _)| *n == name) {
-                name = format!("{}-{k}", c.borrow().name);
+                name = format!("{}-{k}", c.get().name);
                 k += 1;
             }
             out.push((name, c));
@@ -239,7 +239,7 @@ fn controllers_of<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Vec<(String, Bound<'
         return Ok(out);
     }
     let c = one(obj)?;
-    let name = c.borrow().name.clone();
+    let name = c.get().name.clone();
     Ok(vec![(name, c)])
 }
 
@@ -321,9 +321,7 @@ pub fn simulate<'py>(
         };
         let mut out = BTreeMap::new();
         for (name, c) in controllers_of(controllers)? {
-            let mut c = c.try_borrow_mut().map_err(|_| {
-                PyValueError::new_err(format!("controller `{name}` is in use elsewhere"))
-            })?;
+            let mut c = c.get().lock();
             let period = c.dyn_ref().period();
             let trace = labc::core::harness::simulate(
                 p.model.as_ref(),

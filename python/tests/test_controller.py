@@ -132,3 +132,25 @@ def test_a_singular_block_takes_its_least_squares_best():
     c = model.controller(None, 0.5, 0.1)
     assert c.step([0.0, 0.0], [1.0], [2.0])[0] == 0.0
     assert c.clamped
+
+
+def test_models_and_controllers_move_between_threads():
+    """A notebook's worker thread may take objects made on the main thread."""
+    import threading
+
+    model = labc.Model.builtin("PioneerKinematic")
+    c = model.controller(None, 0.8, 0.1)
+    here = c.step([0, 0, 0], [0, 0], [0.1, 0.02])
+    c.reset()
+    there = {}
+
+    def work():
+        there["u"] = c.step([0, 0, 0], [0, 0], [0.1, 0.02])
+        there["other"] = model.controller(None, 0.8, 0.1).step([0, 0, 0], [0, 0], [0.1, 0.02])
+        there["states"] = model.states
+
+    t = threading.Thread(target=work)
+    t.start()
+    t.join()
+    assert there["u"].tobytes() == here.tobytes() == there["other"].tobytes()
+    assert there["states"] == ["x", "y", "theta"]

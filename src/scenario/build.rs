@@ -10,7 +10,7 @@ pub(super) fn build_controller(
     n: usize,
     t: f64,
     path: &Path,
-) -> Result<(Box<dyn Controller>, Option<InputConstraints>), ScenarioError> {
+) -> Result<(Box<dyn Controller + Send>, Option<InputConstraints>), ScenarioError> {
     let mut c = build_unconstrained(spec, n, t, path)?;
     if let Some(bounds) = spec.labc().and_then(|(l, _)| l.reference_bounds.as_ref()) {
         let names = c.decided_names();
@@ -92,7 +92,7 @@ pub(super) fn build_unconstrained(
     n: usize,
     t: f64,
     path: &Path,
-) -> Result<Box<dyn Controller>, ScenarioError> {
+) -> Result<Box<dyn Controller + Send>, ScenarioError> {
     let err = |key: &str, msg: String| {
         ScenarioError(format!(
             "{}: `controller[{n}].{key}`: {msg}",

@@ -6,7 +6,7 @@ use super::*;
 use labc_models::{PioneerDynamic, VesselPredictive};
 
 /// A kind's constructor: the entry's controller at the period.
-type Build = fn(&LabcSpec, f64) -> Result<Box<dyn Controller>, String>;
+type Build = fn(&LabcSpec, f64) -> Result<Box<dyn Controller + Send>, String>;
 
 /// One built-in LABC kind.
 pub struct BuiltinKind {
@@ -40,7 +40,7 @@ impl BuiltinKind {
     }
 
     /// The entry's controller at period `t`.
-    pub(super) fn build(&self, l: &LabcSpec, t: f64) -> Result<Box<dyn Controller>, String> {
+    pub(super) fn build(&self, l: &LabcSpec, t: f64) -> Result<Box<dyn Controller + Send>, String> {
         (self.build)(l, t)
     }
 }

@@ -84,7 +84,7 @@ pub struct Scenario {
     reference: Box<dyn Trajectory>,
     config: SimConfig,
     /// One built controller per `[[controller]]`, in file order.
-    controllers: Vec<Box<dyn Controller>>,
+    controllers: Vec<Box<dyn Controller + Send>>,
     /// Per controller, its constraints (the plant's limits when it has none of its own).
     constraints: Vec<InputConstraints>,
     /// What the file asks that works but may not be what was meant (a CSV reference shorter
@@ -141,7 +141,8 @@ impl Scenario {
             .enumerate()
             .map(|(n, spec)| build_controller(spec, n, file.period, path))
             .collect::<Result<_, _>>()?;
-        let (controllers, own): (Vec<Box<dyn Controller>>, Vec<_>) = built.into_iter().unzip();
+        let (controllers, own): (Vec<Box<dyn Controller + Send>>, Vec<_>) =
+            built.into_iter().unzip();
         let constraints = controllers
             .iter()
             .zip(own)

@@ -100,7 +100,7 @@ pub fn controller(
     table: toml::Table,
     t: f64,
     at: &Path,
-) -> Result<(Box<dyn Controller>, Option<InputConstraints>), ScenarioError> {
+) -> Result<(Box<dyn Controller + Send>, Option<InputConstraints>), ScenarioError> {
     let spec: ControllerSpec = section(table, "controller", at)?;
     if !(t.is_finite() && t > 0.0) {
         return Err(ScenarioError(format!(

@@ -655,13 +655,13 @@ impl LabcSpec {
 
     /// The controller: gains by name (`names`, built by `from`), the extrapolation (the design's
     /// `default` unless given), then `new`.
-    pub(super) fn build<G, C: Controller + 'static, const N: usize>(
+    pub(super) fn build<G, C: Controller + Send + 'static, const N: usize>(
         &self,
         names: [&str; N],
         from: fn([f64; N]) -> G,
         default: Extrapolation,
         new: impl FnOnce(G, Extrapolation) -> Result<C, labc_core::DesignError>,
-    ) -> Result<Box<dyn Controller>, String> {
+    ) -> Result<Box<dyn Controller + Send>, String> {
         Ok(Box::new(self.build_with_integral(
             names,
             from,
