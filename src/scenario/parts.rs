@@ -15,7 +15,9 @@
 //! let (c, _) = parts::controller(table("name = \"C2\"\nkind = \"labc-c2\"\ngain = 0.8"), 0.1, at)
 //!     .unwrap();
 //! assert_eq!(c.input_names(), ["v", "w"]);
-//! let e = parts::reference(table("kind = \"spiral\""), 60.0, at).unwrap_err();
+//! let Err(e) = parts::reference(table("kind = \"spiral\""), 60.0, at) else {
+//!     panic!("a spiral is no reference kind");
+//! };
 //! assert!(e.to_string().starts_with("<python>: "), "{e}");
 //! ```
 
