@@ -194,7 +194,8 @@ class Run:
     input_names: list[str]
     metrics: dict[str, Any]
     """``cost`` (eq. (45)), ``cost_after_settle``, ``iae``, ``ise``, ``max_error``, ``effort``,
-    ``saturated_fraction``, ``saturated_after_settle``, ``clamped_fraction``, ``chatter``."""
+    ``saturated_fraction``, ``saturated_after_settle``, ``clamped_fraction``, ``chatter``,
+    ``max_violation``."""
 
 def simulate(
     plant: Union[Model, str, Table],

@@ -3,6 +3,7 @@
 
 use crate::convert;
 use crate::{guard, SimulationError, StepError};
+use labc::core::constrain::InputConstraints;
 use labc::interpreted::InterpretedController;
 use labc::{Reference, StepInput};
 use numpy::PyArray1;
@@ -32,6 +33,9 @@ pub struct Controller {
     /// threads (one step at a time).
     core: Mutex<Core>,
     pub(crate) name: String,
+    /// Its own constraints (a scenario table's `constraints`, already applied to its commands),
+    /// for a run's largest violation.
+    pub(crate) constraints: Option<InputConstraints>,
     continuous: bool,
     accel: bool,
     compiled: bool,
@@ -66,6 +70,7 @@ impl Controller {
         Controller {
             core: Mutex::new(core),
             name,
+            constraints: None,
             continuous: false,
             accel: false,
             compiled,
@@ -144,10 +149,13 @@ impl Controller {
             }
             let name = t["name"].as_str().unwrap_or("controller").to_string();
             // A table's `constraints` are already in the controller (its commands are the
-            // constrained optimum).
-            let (c, _) = labc::scenario::parts::controller(t, period, Path::new("<spec>"))
-                .map_err(|e| SimulationError::new_err(e.to_string()))?;
-            Ok(Controller::with(Inner::Compiled(c), name))
+            // constrained optimum); they are kept for a run's largest violation.
+            let (c, constraints) =
+                labc::scenario::parts::controller(t, period, Path::new("<spec>"))
+                    .map_err(|e| SimulationError::new_err(e.to_string()))?;
+            let mut c = Controller::with(Inner::Compiled(c), name);
+            c.constraints = constraints;
+            Ok(c)
         })
     }
 

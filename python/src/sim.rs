@@ -53,7 +53,9 @@ pub struct Run {
     input_names: Vec<String>,
     /// `cost` (paper eq. (45), `Σ ½ Σ e²` over all samples), `cost_after_settle`, `iae` and
     /// `ise` (per tracked state), `max_error`, `effort` (`Σ ‖u_n − u_n−1‖²`),
-    /// `saturated_fraction`, `saturated_after_settle`, `clamped_fraction`, `chatter`.
+    /// `saturated_fraction`, `saturated_after_settle`, `clamped_fraction`, `chatter`,
+    /// `max_violation` (the largest violation of the controller's constraints, or of the
+    /// plant's limits, by its commands).
     #[pyo3(get)]
     metrics: Py<PyDict>,
 }
@@ -83,7 +85,13 @@ fn matrix<'py>(py: Python<'py>, rows: &[Vec<f64>], cols: usize) -> Py<PyArray2<f
         .unbind()
 }
 
-fn run_of(py: Python<'_>, name: String, trace: &Trace, m: &Metrics) -> PyResult<Run> {
+fn run_of(
+    py: Python<'_>,
+    name: String,
+    trace: &Trace,
+    m: &Metrics,
+    violation: f64,
+) -> PyResult<Run> {
     let metrics = PyDict::new(py);
     metrics.set_item("cost", m.cost)?;
     metrics.set_item("cost_after_settle", m.cost_after_settle)?;
@@ -95,6 +103,7 @@ fn run_of(py: Python<'_>, name: String, trace: &Trace, m: &Metrics) -> PyResult<
     metrics.set_item("saturated_after_settle", m.saturated_after_settle)?;
     metrics.set_item("clamped_fraction", m.clamped_fraction)?;
     metrics.set_item("chatter", m.chatter)?;
+    metrics.set_item("max_violation", violation)?;
     Ok(Run {
         name,
         t: PyArray1::from_slice(py, &trace.time).unbind(),
@@ -321,7 +330,8 @@ pub fn simulate<'py>(
         };
         let mut out = BTreeMap::new();
         for (name, c) in controllers_of(controllers)? {
-            let mut c = c.get().lock();
+            let c_ref = c.get();
+            let mut c = c_ref.lock();
             let period = c.dyn_ref().period();
             let trace = labc::core::harness::simulate(
                 p.model.as_ref(),
@@ -332,7 +342,13 @@ pub fn simulate<'py>(
             )
             .map_err(|e| sim_error(format!("controller `{name}`: {e}")))?;
             let m = labc::core::metrics::compute(&trace, period, settle);
-            out.insert(name.clone(), run_of(py, name, &trace, &m)?);
+            let violation = labc::scenario::parts::max_violation(
+                c_ref.constraints.as_ref(),
+                c.dyn_ref().input_names(),
+                &p.limits,
+                &trace.commands,
+            );
+            out.insert(name.clone(), run_of(py, name, &trace, &m, violation)?);
         }
         Ok(out)
     })
@@ -363,7 +379,7 @@ pub fn run_scenario(
         for r in s.run().map_err(sim_error)? {
             out.insert(
                 r.name.clone(),
-                run_of(py, r.name.clone(), &r.trace, &r.metrics)?,
+                run_of(py, r.name.clone(), &r.trace, &r.metrics, r.max_violation)?,
             );
         }
         Ok(out)

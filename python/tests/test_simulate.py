@@ -58,7 +58,7 @@ def test_simulate_equals_labc_run_on_the_eight(cli, tmp_path):
     assert set(runs) == set(controllers)
     for name, run in runs.items():
         row = cli_rows[name]
-        for key in ("cost", "cost_after_settle", "effort", "saturated_fraction"):
+        for key in ("cost", "cost_after_settle", "effort", "saturated_fraction", "max_violation"):
             assert run.metrics[key] == pytest.approx(float(row[key]), rel=1e-12, abs=1e-12), (
                 name,
                 key,
@@ -80,6 +80,7 @@ def test_run_scenario_equals_labc_run(cli, tmp_path):
     assert set(runs) == set(cli_rows)
     for name, run in runs.items():
         assert run.metrics["cost"] == float(cli_rows[name]["cost"])
+        assert run.metrics["max_violation"] == float(cli_rows[name]["max_violation"])
     one = labc.run_scenario(EIGHT, controller="C7")
     assert list(one) == ["C7"]
     with pytest.raises(ValueError, match="no controller `C99`"):
@@ -119,5 +120,24 @@ def test_disturbances_and_limits_reach_the_plant():
     )
     run = runs["pulsed"]
     assert np.all(np.abs(run.applied[:, 0]) <= 0.3) and run.metrics["saturated_fraction"] > 0
+    # The commands beyond the plant's limits, by how much.
+    over = np.max(np.abs(run.commands) - np.array([0.3, 1.0]))
+    assert run.metrics["max_violation"] == pytest.approx(max(over, 0.0), abs=1e-15)
     k = int(5.5 / 0.1)
     assert run.applied[k, 1] == pytest.approx(np.clip(run.commands[k, 1] + 0.5, -1.0, 1.0))
+
+
+def test_a_constrained_controller_meets_its_own_constraints():
+    spec = {"kind": "labc-c2", "gain": 0.8, "constraints": {"limits": {"v": 0.3, "w": 0.8}}}
+    c = labc.Controller.from_spec(spec, 0.1)
+    free = labc.Controller.from_spec({"kind": "labc-c2", "gain": 0.8}, 0.1)
+    runs = labc.simulate(
+        "pioneer-kinematic", {"limited": c, "free": free}, {"kind": "eight"}, 30.0
+    )
+    limited = runs["limited"]
+    assert np.max(np.abs(limited.commands[:, 0])) <= 0.3 + 1e-12
+    assert np.max(np.abs(limited.commands[:, 1])) <= 0.8 + 1e-12
+    assert limited.metrics["max_violation"] <= 1e-12
+    # Without its own constraints a controller is held to the plant's limits (0.75, 1.745).
+    over = np.max(np.abs(runs["free"].commands) - np.array([0.75, 1.745]))
+    assert runs["free"].metrics["max_violation"] == pytest.approx(max(over, 0.0), abs=1e-15)

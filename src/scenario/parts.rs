@@ -112,3 +112,18 @@ pub fn controller(
     }
     build_controller(&spec, 0, t, at)
 }
+
+/// The largest violation of a controller's constraints by its `commands` (its own, as
+/// [`controller`] returns them, else the plant's `limits` on the commands by position), as the
+/// summary's `max_violation`: 0 when every command meets them.
+pub fn max_violation(
+    own: Option<&InputConstraints>,
+    command_names: &[&str],
+    limits: &[Option<f64>],
+    commands: &[Vec<f64>],
+) -> f64 {
+    match own {
+        Some(c) => build::max_violation(c, commands),
+        None => build::max_violation(&plant_limits(command_names, limits), commands),
+    }
+}
