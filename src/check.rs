@@ -146,36 +146,49 @@ pub fn parse_gains(
             .filter(|v| v.is_finite())
             .ok_or_else(|| SpecError::NotANumber(v.trim().to_string()))
     };
+    let items = spec
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|item| match item.split_once('=') {
+            None => Ok((None, number(item)?)),
+            Some((n, v)) => Ok((Some(n.trim()), number(v)?)),
+        })
+        .collect::<Result<Vec<_>, SpecError>>()?;
+    resolve_gains(&items, names, tracked)
+}
+
+/// The gains in `names` order from `(name, value)` items, by [`parse_gains`]'s rules: a
+/// nameless item sets every gain not named, a name is a gain or a group (`tracked`,
+/// `sacrificed`).
+///
+/// # Errors
+/// A non-finite value, an unknown name, or a gain left without a value, by name.
+pub fn resolve_gains(
+    items: &[(Option<&str>, f64)],
+    names: &[String],
+    tracked: &[String],
+) -> Result<Vec<f64>, SpecError> {
     let mut base = None;
     let mut groups: BTreeMap<&str, f64> = BTreeMap::new();
     let mut named: BTreeMap<String, f64> = BTreeMap::new();
-    for item in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-        match item.split_once('=') {
-            None => base = Some(number(item)?),
-            Some((n, v)) => {
-                let n = n.trim();
-                let v = number(v)?;
-                match n {
-                    "tracked" | "sacrificed" => {
-                        groups.insert(
-                            if n == "tracked" {
-                                "tracked"
-                            } else {
-                                "sacrificed"
-                            },
-                            v,
-                        );
-                    }
-                    _ if names.iter().any(|m| m == n) => {
-                        named.insert(n.to_string(), v);
-                    }
-                    _ => {
-                        return Err(SpecError::UnknownGain {
-                            gain: n.to_string(),
-                            gains: names.to_vec(),
-                        })
-                    }
-                }
+    for &(n, v) in items {
+        if !v.is_finite() {
+            return Err(SpecError::NotANumber(v.to_string()));
+        }
+        match n {
+            None => base = Some(v),
+            Some(g @ ("tracked" | "sacrificed")) => {
+                groups.insert(g, v);
+            }
+            Some(n) if names.iter().any(|m| m == n) => {
+                named.insert(n.to_string(), v);
+            }
+            Some(n) => {
+                return Err(SpecError::UnknownGain {
+                    gain: n.to_string(),
+                    gains: names.to_vec(),
+                })
             }
         }
     }
@@ -397,43 +410,14 @@ pub fn check(o: &CheckOptions) -> Result<CheckResult, CheckError> {
 /// # Errors
 /// As [`check`], but for reading the file.
 pub fn check_model(m: &SourceModel, o: &CheckOptions) -> Result<CheckResult, CheckError> {
-    let integral = match &o.integral {
-        None => None,
-        Some(spec) => {
-            let n = m.code().map_or(0, |c| c.program().integrators.len());
-            if n == 0 {
-                return Err(CheckError::option(
-                    "--integral",
-                    format!("model `{}` declares no integral action", m.name()),
-                ));
-            }
-            Some(
-                parse_integral(spec, n)
-                    .map_err(|e| CheckError::option("--integral", e.to_string()))?,
-            )
-        }
-    };
-    check_with_integral(m, o, integral)
-}
-
-/// [`check_model`] with the integral action given as settings (`o.integral` is not read): for a
-/// caller with per-integrator gains or a back-calculation gain, which the option's text does
-/// not carry.
-///
-/// # Errors
-/// As [`check_model`]; integral settings for a design without integral action, or refused by
-/// it.
-pub fn check_with_integral(
-    m: &SourceModel,
-    o: &CheckOptions,
-    integral: Option<IntegralSettings>,
-) -> Result<CheckResult, CheckError> {
     let names = m.gain_names().map_err(CheckError::Model)?;
     let code = m.code().expect("gain_names checked the design");
-    let program = code.program();
-    let continuous = program.continuous();
     let tracked: Vec<String> = code.tracked_names().iter().map(|s| s.to_string()).collect();
-    let default = if continuous { 1.0 } else { 0.5 };
+    let default = if code.program().continuous() {
+        1.0
+    } else {
+        0.5
+    };
     let gains = parse_gains(o.gains.as_deref(), &names, &tracked, default)
         .map_err(|e| CheckError::option("--gains", e.to_string()))?;
     let params = m
@@ -451,27 +435,55 @@ pub fn check_with_integral(
             )
         })?),
     };
+    // Integral settings for a design without integral action are refused by `check_settings`.
+    let integral = match &o.integral {
+        None => None,
+        Some(spec) => Some(
+            parse_integral(spec, code.program().integrators.len())
+                .map_err(|e| CheckError::option("--integral", e.to_string()))?,
+        ),
+    };
+    let settings = Settings {
+        params,
+        gains,
+        period: o.period,
+        extrapolation,
+        integral,
+        on_flow: o.flow,
+    };
+    check_settings(m, o, settings)
+}
+
+/// [`check_model`] with the design's settings given as values (the gains in
+/// [`SourceModel::gain_names`] order): `o`'s gains, parameters, period, extrapolation, integral
+/// action and `flow` are not read; its nominal motion, map and cascades are.
+///
+/// # Errors
+/// As [`check_model`]; integral settings for a design without integral action.
+pub fn check_settings(
+    m: &SourceModel,
+    o: &CheckOptions,
+    settings: Settings,
+) -> Result<CheckResult, CheckError> {
+    let names = m.gain_names().map_err(CheckError::Model)?;
+    let code = m.code().expect("gain_names checked the design");
+    let program = code.program();
+    let continuous = program.continuous();
+    let tracked: Vec<String> = code.tracked_names().iter().map(|s| s.to_string()).collect();
     if !(o.speed.is_finite() && o.heading.is_finite()) {
         return Err(CheckError::option(
             "--speed and --heading",
             "both must be finite",
         ));
     }
-    if integral.is_some() && program.integrators.is_empty() {
+    if settings.integral.is_some() && program.integrators.is_empty() {
         return Err(CheckError::option(
             "--integral",
             format!("model `{}` declares no integral action", m.name()),
         ));
     }
-    let warnings = labc_codegen::rest::rest_warnings(m.derived(), Some(&params));
-    let settings = Settings {
-        params,
-        gains: gains.clone(),
-        period: o.period,
-        extrapolation,
-        integral,
-        on_flow: o.flow,
-    };
+    let gains = settings.gains.clone();
+    let warnings = labc_codegen::rest::rest_warnings(m.derived(), Some(&settings.params));
     let mut cl =
         ClosedLoop::new(m.derived(), &settings).map_err(|error| CheckError::Stability {
             error,

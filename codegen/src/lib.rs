@@ -358,19 +358,25 @@ pub fn explain_source(source: &str) -> Result<Vec<Explained>, EmitError> {
     let mut out = Vec::new();
     for tokens in find_models(source)? {
         let d = derive(tokens).map_err(|e| EmitError::from_syn(&e))?;
-        let mut text = match &d.controller {
-            Some(c) => explain::explain(&d.model, &c.plan, &c.program),
-            None => explain::explain_model(&d.model),
-        };
-        for w in rest::rest_warnings(&d, None) {
-            text.push_str(&format!("warning: {w}\n"));
-        }
         out.push(Explained {
             name: d.model.name.to_string(),
-            text,
+            text: explain_derived(&d),
         });
     }
     Ok(out)
+}
+
+/// The derivation of a derived model step by step (the model's rows when it declares no
+/// design), then where its first step fails from rest, as `labc derive` prints it.
+pub fn explain_derived(d: &Derived) -> String {
+    let mut text = match &d.controller {
+        Some(c) => explain::explain(&d.model, &c.plan, &c.program),
+        None => explain::explain_model(&d.model),
+    };
+    for w in rest::rest_warnings(d, None) {
+        text.push_str(&format!("warning: {w}\n"));
+    }
+    text
 }
 
 /// The bodies of every `labc_model!` item of a Rust source file (also inside inline modules), in

@@ -1,7 +1,7 @@
 //! `labc.Controller`: a LABC controller interpreted from a declaration, or a controller labc
 //! ships (compiled: the paper's C1–C8 and the vessel's) built from a scenario table.
 
-use crate::convert;
+use crate::convert::{self, Name};
 use crate::{guard, SimulationError, StepError};
 use labc::core::constrain::InputConstraints;
 use labc::interpreted::InterpretedController;
@@ -20,6 +20,22 @@ pub(crate) enum Inner {
     Compiled(Box<dyn labc::Controller + Send>),
 }
 
+impl Inner {
+    pub(crate) fn as_dyn(&self) -> &dyn labc::Controller {
+        match self {
+            Inner::Interpreted(c) => c.as_ref(),
+            Inner::Compiled(c) => c.as_ref(),
+        }
+    }
+
+    pub(crate) fn as_dyn_mut(&mut self) -> &mut dyn labc::Controller {
+        match self {
+            Inner::Interpreted(c) => c.as_mut(),
+            Inner::Compiled(c) => c.as_mut(),
+        }
+    }
+}
+
 /// A tracking controller: `step` gives the command for a measured state and the reference.
 ///
 /// Made by `Model.controller(…)` (the declaration's LABC controller, interpreted: bit for bit
@@ -36,12 +52,19 @@ pub struct Controller {
     /// Its own constraints (a scenario table's `constraints`, already applied to its commands),
     /// for a run's largest violation.
     pub(crate) constraints: Option<InputConstraints>,
-    continuous: bool,
-    accel: bool,
-    compiled: bool,
+    /// What a step needs besides the state and `z_ref,n`, and why.
+    needs: Needs,
 }
 
-/// What a step changes.
+/// Why a step needs `ref_next`, `rates` and `accels` (`None`: it does not).
+struct Needs {
+    next: Option<&'static str>,
+    rates: Option<&'static str>,
+    accels: Option<&'static str>,
+}
+
+/// What a step changes: the controller, and the buffers its arguments are read into (sized
+/// once, so that a step allocates nothing but its result).
 pub(crate) struct Core {
     pub(crate) inner: Inner,
     state: Vec<f64>,
@@ -51,29 +74,68 @@ pub(crate) struct Core {
     acc: Vec<f64>,
     preview: Vec<f64>,
     measured: Vec<Option<f64>>,
+    applied: Vec<f64>,
     u: Vec<f64>,
 }
 
 impl Controller {
     pub(crate) fn interpreted(mut c: InterpretedController, name: String) -> Self {
-        let code = std::sync::Arc::clone(c.interpreter().code());
-        let program = code.program();
-        let mut s = Controller::with(Inner::Interpreted(Box::new(c)), name);
-        s.continuous = program.continuous();
-        s.accel = program.reads_accelerations();
-        s
+        let p = c.interpreter().code().program();
+        let needs = Needs {
+            next: (!p.continuous()).then_some("a discrete-time design aims at z_ref,n+1"),
+            rates: p
+                .continuous()
+                .then_some("a continuous-time design reads ż_ref,n"),
+            accels: p
+                .reads_accelerations()
+                .then_some("the design reads the reference's accelerations"),
+        };
+        Controller::with(Inner::Interpreted(Box::new(c)), name, None, needs)
     }
 
-    fn with(inner: Inner, name: String) -> Self {
-        let compiled = matches!(inner, Inner::Compiled(_));
-        let core = Core::new(inner);
+    fn compiled(
+        c: Box<dyn labc::Controller + Send>,
+        name: String,
+        constraints: Option<InputConstraints>,
+    ) -> Self {
+        // As the harness drives it: every reference argument.
+        let needs = Needs {
+            next: Some("a controller from `from_spec` reads it"),
+            rates: Some("a controller from `from_spec` reads them"),
+            accels: Some("a controller from `from_spec` reads them"),
+        };
+        Controller::with(Inner::Compiled(c), name, constraints, needs)
+    }
+
+    fn with(
+        inner: Inner,
+        name: String,
+        constraints: Option<InputConstraints>,
+        needs: Needs,
+    ) -> Self {
+        let c = inner.as_dyn();
+        let (ns, nu, nt) = (
+            c.state_names().len(),
+            c.input_names().len(),
+            c.tracked_names().len(),
+        );
+        let core = Core {
+            inner,
+            state: vec![0.0; ns],
+            now: vec![0.0; nt],
+            next: vec![0.0; nt],
+            rate: vec![0.0; nt],
+            acc: vec![0.0; nt],
+            preview: Vec::new(),
+            measured: vec![None; nu],
+            applied: vec![0.0; nu],
+            u: vec![0.0; nu],
+        };
         Controller {
             core: Mutex::new(core),
             name,
-            constraints: None,
-            continuous: false,
-            accel: false,
-            compiled,
+            constraints,
+            needs,
         }
     }
 
@@ -83,49 +145,21 @@ impl Controller {
     }
 }
 
-impl Core {
-    fn new(inner: Inner) -> Self {
-        let mut s = Core {
-            inner,
-            state: Vec::new(),
-            now: Vec::new(),
-            next: Vec::new(),
-            rate: Vec::new(),
-            acc: Vec::new(),
-            preview: Vec::new(),
-            measured: Vec::new(),
-            u: Vec::new(),
-        };
-        let (ns, nu, nt) = {
-            let c = s.dyn_ref();
-            (
-                c.state_names().len(),
-                c.input_names().len(),
-                c.tracked_names().len(),
-            )
-        };
-        s.state = vec![0.0; ns];
-        s.now = vec![0.0; nt];
-        s.next = vec![0.0; nt];
-        s.rate = vec![0.0; nt];
-        s.acc = vec![0.0; nt];
-        s.measured = vec![None; nu];
-        s.u = vec![0.0; nu];
-        s
-    }
-
-    pub(crate) fn dyn_mut(&mut self) -> &mut dyn labc::Controller {
-        match &mut self.inner {
-            Inner::Interpreted(c) => c.as_mut(),
-            Inner::Compiled(c) => c.as_mut(),
+/// Reads the optional reference argument `obj` into `buf`: whether it was given; `needed` says
+/// why the step cannot go without it.
+fn optional(
+    obj: Option<&Bound<'_, PyAny>>,
+    what: &str,
+    buf: &mut [f64],
+    needed: Option<&str>,
+) -> PyResult<bool> {
+    match (obj.filter(|o| !o.is_none()), needed) {
+        (Some(o), _) => {
+            convert::fill(o, what, buf.len(), buf)?;
+            Ok(true)
         }
-    }
-
-    pub(crate) fn dyn_ref(&self) -> &dyn labc::Controller {
-        match &self.inner {
-            Inner::Interpreted(c) => c.as_ref(),
-            Inner::Compiled(c) => c.as_ref(),
-        }
+        (None, Some(why)) => Err(PyValueError::new_err(format!("`{what}` is needed: {why}"))),
+        (None, None) => Ok(false),
     }
 }
 
@@ -139,23 +173,20 @@ impl Controller {
     fn from_spec(spec: &Bound<'_, PyDict>, period: f64) -> PyResult<Controller> {
         guard(|| {
             let mut t = convert::table(spec, "spec")?;
-            if !t.contains_key("name") {
-                let kind = t
-                    .get("kind")
-                    .and_then(|k| k.as_str())
-                    .unwrap_or("controller")
-                    .to_string();
-                t.insert("name".into(), toml::Value::String(kind));
-            }
-            let name = t["name"].as_str().unwrap_or("controller").to_string();
+            let name = t
+                .get("name")
+                .or_else(|| t.get("kind"))
+                .and_then(|v| v.as_str())
+                .unwrap_or("controller")
+                .to_string();
+            t.entry("name")
+                .or_insert_with(|| toml::Value::String(name.clone()));
             // A table's `constraints` are already in the controller (its commands are the
             // constrained optimum); they are kept for a run's largest violation.
             let (c, constraints) =
                 labc::scenario::parts::controller(t, period, Path::new("<spec>"))
                     .map_err(|e| SimulationError::new_err(e.to_string()))?;
-            let mut c = Controller::with(Inner::Compiled(c), name);
-            c.constraints = constraints;
-            Ok(c)
+            Ok(Controller::compiled(c, name, constraints))
         })
     }
 
@@ -191,77 +222,44 @@ impl Controller {
             let (ns, nt) = (core.state.len(), core.now.len());
             convert::fill(state, "state", ns, &mut core.state)?;
             convert::fill(ref_now, "ref_now", nt, &mut core.now)?;
-            let compiled = self.compiled;
-            let need =
-                |what: &str, why: &str| PyValueError::new_err(format!("`{what}` is needed: {why}"));
-            let have_next = match ref_next.filter(|o| !o.is_none()) {
-                Some(o) => {
-                    convert::fill(o, "ref_next", nt, &mut core.next)?;
-                    true
-                }
-                None if compiled => {
-                    return Err(need("ref_next", "a controller from `from_spec` reads it"))
-                }
-                None if !self.continuous => {
-                    return Err(need("ref_next", "a discrete-time design aims at z_ref,n+1"))
-                }
-                None => false,
-            };
-            let have_rate = match rates.filter(|o| !o.is_none()) {
-                Some(o) => {
-                    convert::fill(o, "rates", nt, &mut core.rate)?;
-                    true
-                }
-                None if compiled => {
-                    return Err(need("rates", "a controller from `from_spec` reads them"))
-                }
-                None if self.continuous => {
-                    return Err(need("rates", "a continuous-time design reads ż_ref,n"))
-                }
-                None => false,
-            };
-            let have_acc = match accels.filter(|o| !o.is_none()) {
-                Some(o) => {
-                    convert::fill(o, "accels", nt, &mut core.acc)?;
-                    true
-                }
-                None if compiled => {
-                    return Err(need("accels", "a controller from `from_spec` reads them"))
-                }
-                None if self.accel => {
-                    return Err(need(
-                        "accels",
-                        "the design reads the reference's accelerations",
-                    ))
-                }
-                None => false,
-            };
+            let have_next = optional(ref_next, "ref_next", &mut core.next, self.needs.next)?;
+            let have_rate = optional(rates, "rates", &mut core.rate, self.needs.rates)?;
+            let have_acc = optional(accels, "accels", &mut core.acc, self.needs.accels)?;
             core.preview.clear();
             if let Some(a) = ahead.filter(|o| !o.is_none()) {
                 if !have_next {
-                    return Err(need("ref_next", "`ahead` continues from it"));
+                    return Err(PyValueError::new_err(
+                        "`ref_next` is needed: `ahead` continues from it",
+                    ));
                 }
-                let rows = convert::rows(a, "ahead", nt)?;
                 core.preview.extend_from_slice(&core.now);
                 core.preview.extend_from_slice(&core.next);
-                core.preview.extend(rows);
-            }
-            for m in core.measured.iter_mut() {
-                *m = None;
-            }
-            if let Some(ms) = measured.filter(|o| !o.is_none()) {
-                let items: Vec<Bound<'_, PyAny>> = ms.try_iter()?.collect::<PyResult<_>>()?;
-                if items.len() != core.measured.len() {
-                    return Err(PyValueError::new_err(format!(
-                        "`measured`: expected {} values (one per input, None where not measured), got {}",
-                        core.measured.len(),
-                        items.len()
-                    )));
+                for (k, row) in a.try_iter()?.enumerate() {
+                    let start = core.preview.len();
+                    core.preview.resize(start + nt, 0.0);
+                    convert::fill(
+                        &row?,
+                        Name::Index("ahead", k),
+                        nt,
+                        &mut core.preview[start..],
+                    )?;
                 }
-                for (j, it) in items.iter().enumerate() {
-                    if !it.is_none() {
-                        core.measured[j] = Some(convert::number(it, &format!("measured[{j}]"))?);
+            }
+            core.measured.fill(None);
+            if let Some(ms) = measured.filter(|o| !o.is_none()) {
+                let nu = core.measured.len();
+                let mut given = 0;
+                for (j, it) in ms.try_iter()?.enumerate() {
+                    let it = it?;
+                    if j < nu && !it.is_none() {
+                        core.measured[j] = Some(convert::number(&it, Name::Index("measured", j))?);
                     }
+                    given = j + 1;
+                }
+                if given != nu {
+                    return Err(PyValueError::new_err(format!(
+                        "`measured`: expected {nu} values (one per input, None where not measured), got {given}"
+                    )));
                 }
             }
             if !time.is_finite() {
@@ -282,11 +280,9 @@ impl Controller {
                 measured_inputs: &core.measured,
                 reference,
             };
-            let c: &mut dyn labc::Controller = match &mut core.inner {
-                Inner::Interpreted(c) => c.as_mut(),
-                Inner::Compiled(c) => c.as_mut(),
-            };
-            c.step(&input, &mut core.u)
+            core.inner
+                .as_dyn_mut()
+                .step(&input, &mut core.u)
                 .map_err(|e| StepError::new_err(e.to_string()))?;
             Ok(PyArray1::from_slice(py, &core.u))
         })
@@ -297,16 +293,17 @@ impl Controller {
     fn applied(&self, u: &Bound<'_, PyAny>) -> PyResult<()> {
         guard(|| {
             let mut core = self.lock();
-            let n = core.u.len();
-            let u = convert::vector(u, "u", n)?;
-            core.dyn_mut().applied(&u);
+            let core = &mut *core;
+            let n = core.applied.len();
+            convert::fill(u, "u", n, &mut core.applied)?;
+            core.inner.as_dyn_mut().applied(&core.applied);
             Ok(())
         })
     }
 
     /// Clears the memory (past decided references, integrals): the next step is a first step.
     fn reset(&self) {
-        self.lock().dyn_mut().reset();
+        self.lock().inner.as_dyn_mut().reset();
     }
 
     /// The memory by label (past decided references `theta_ez[n-1]`, integrals, the last
@@ -339,7 +336,7 @@ impl Controller {
     /// solution.
     #[getter]
     fn clamped(&self) -> bool {
-        self.lock().dyn_ref().clamped()
+        self.lock().inner.as_dyn().clamped()
     }
 
     /// The controller's name (its model's, or the spec's `name`).
@@ -351,37 +348,37 @@ impl Controller {
     /// The states it reads, in order.
     #[getter]
     fn states(&self) -> Vec<&'static str> {
-        self.lock().dyn_ref().state_names().to_vec()
+        self.lock().inner.as_dyn().state_names().to_vec()
     }
 
     /// The commands it outputs, in order.
     #[getter]
     fn inputs(&self) -> Vec<&'static str> {
-        self.lock().dyn_ref().input_names().to_vec()
+        self.lock().inner.as_dyn().input_names().to_vec()
     }
 
     /// The tracked states (the references' order).
     #[getter]
     fn tracked(&self) -> Vec<&'static str> {
-        self.lock().dyn_ref().tracked_names().to_vec()
+        self.lock().inner.as_dyn().tracked_names().to_vec()
     }
 
     /// The sacrificed states whose references it decides.
     #[getter]
     fn sacrificed(&self) -> Vec<&'static str> {
-        self.lock().dyn_ref().decided_names().to_vec()
+        self.lock().inner.as_dyn().decided_names().to_vec()
     }
 
     /// The sampling period (s).
     #[getter]
     fn period(&self) -> f64 {
-        self.lock().dyn_ref().period()
+        self.lock().inner.as_dyn().period()
     }
 
     /// Whether it is a continuous-time design (its step reads `rates` instead of `ref_next`).
     #[getter]
     fn continuous(&self) -> bool {
-        self.continuous
+        self.needs.rates.is_some() && self.needs.next.is_none()
     }
 
     fn __repr__(&self) -> String {

@@ -9,10 +9,36 @@ use pyo3::exceptions::{PyOSError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::collections::BTreeMap;
+use std::fmt;
+
+/// An item of an argument in messages (`ahead[2]`, `params["a1"]`; a whole argument is a
+/// `&str`), formatted only when a message is made: a step reads its arguments without
+/// allocating.
+#[derive(Clone, Copy)]
+pub(crate) enum Name<'a> {
+    /// Item `k` of an argument.
+    Index(&'a str, usize),
+    /// The item of an argument by key.
+    Key(&'a str, &'a str),
+}
+
+impl fmt::Display for Name<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Name::Index(what, k) => write!(f, "{what}[{k}]"),
+            Name::Key(what, key) => write!(f, "{what}[{key:?}]"),
+        }
+    }
+}
 
 /// Fills `out` with the `n` finite numbers of `obj` (a float64 NumPy array, or any sequence of
 /// numbers); `what` names the argument in messages.
-pub(crate) fn fill(obj: &Bound<'_, PyAny>, what: &str, n: usize, out: &mut [f64]) -> PyResult<()> {
+pub(crate) fn fill(
+    obj: &Bound<'_, PyAny>,
+    what: impl fmt::Display + Copy,
+    n: usize,
+    out: &mut [f64],
+) -> PyResult<()> {
     debug_assert_eq!(out.len(), n);
     if let Ok(a) = obj.cast::<PyArray1<f64>>() {
         // Element by element under the GIL, any strides: no borrow of the array outlives this
@@ -26,19 +52,9 @@ pub(crate) fn fill(obj: &Bound<'_, PyAny>, what: &str, n: usize, out: &mut [f64]
             *o = a.get_owned([i]).expect("an index below the length");
         }
     } else if let Ok(l) = obj.cast::<PyList>() {
-        if l.len() != n {
-            return Err(length_error(what, n, l.len()));
-        }
-        for (o, item) in out.iter_mut().zip(l.iter()) {
-            *o = element(&item, what)?;
-        }
+        fill_items(l.iter(), l.len(), what, n, out)?;
     } else if let Ok(t) = obj.cast::<PyTuple>() {
-        if t.len() != n {
-            return Err(length_error(what, n, t.len()));
-        }
-        for (o, item) in out.iter_mut().zip(t.iter()) {
-            *o = element(&item, what)?;
-        }
+        fill_items(t.iter(), t.len(), what, n, out)?;
     } else {
         if obj.is_instance_of::<PyString>() {
             return Err(PyTypeError::new_err(format!(
@@ -63,9 +79,26 @@ pub(crate) fn fill(obj: &Bound<'_, PyAny>, what: &str, n: usize, out: &mut [f64]
     finite(what, out)
 }
 
+/// [`fill`] from the `len` items of a list or a tuple.
+fn fill_items<'py>(
+    items: impl Iterator<Item = Bound<'py, PyAny>>,
+    len: usize,
+    what: impl fmt::Display + Copy,
+    n: usize,
+    out: &mut [f64],
+) -> PyResult<()> {
+    if len != n {
+        return Err(length_error(what, n, len));
+    }
+    for (o, item) in out.iter_mut().zip(items) {
+        *o = element(&item, what)?;
+    }
+    Ok(())
+}
+
 /// One element of a list or tuple as a number (a float fast, else anything `float()` takes but
 /// a bool or a string).
-fn element(item: &Bound<'_, PyAny>, what: &str) -> PyResult<f64> {
+fn element(item: &Bound<'_, PyAny>, what: impl fmt::Display) -> PyResult<f64> {
     if let Ok(f) = item.cast::<PyFloat>() {
         return Ok(f.value());
     }
@@ -84,28 +117,22 @@ fn element(item: &Bound<'_, PyAny>, what: &str) -> PyResult<f64> {
 }
 
 /// [`fill`] into a new vector.
-pub(crate) fn vector(obj: &Bound<'_, PyAny>, what: &str, n: usize) -> PyResult<Vec<f64>> {
+pub(crate) fn vector(
+    obj: &Bound<'_, PyAny>,
+    what: impl fmt::Display + Copy,
+    n: usize,
+) -> PyResult<Vec<f64>> {
     let mut v = vec![0.0; n];
     fill(obj, what, n, &mut v)?;
     Ok(v)
 }
 
-/// Rows of `n` finite numbers each (a 2-D array or a sequence of sequences), flattened.
-pub(crate) fn rows(obj: &Bound<'_, PyAny>, what: &str, n: usize) -> PyResult<Vec<f64>> {
-    let mut out = Vec::new();
-    let seq: Vec<Bound<'_, PyAny>> = obj.try_iter()?.collect::<PyResult<_>>()?;
-    for (k, row) in seq.iter().enumerate() {
-        out.extend(vector(row, &format!("{what}[{k}]"), n)?);
-    }
-    Ok(out)
-}
-
-fn length_error(what: &str, n: usize, got: usize) -> PyErr {
+fn length_error(what: impl fmt::Display, n: usize, got: usize) -> PyErr {
     PyValueError::new_err(format!("`{what}`: expected {n} values, got {got}"))
 }
 
 /// Every value finite, else a `ValueError` naming the first that is not.
-pub(crate) fn finite(what: &str, v: &[f64]) -> PyResult<()> {
+pub(crate) fn finite(what: impl fmt::Display, v: &[f64]) -> PyResult<()> {
     match v.iter().position(|x| !x.is_finite()) {
         None => Ok(()),
         Some(i) => Err(PyValueError::new_err(format!(
@@ -116,7 +143,7 @@ pub(crate) fn finite(what: &str, v: &[f64]) -> PyResult<()> {
 }
 
 /// One finite number.
-pub(crate) fn number(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<f64> {
+pub(crate) fn number(obj: &Bound<'_, PyAny>, what: impl fmt::Display + Copy) -> PyResult<f64> {
     if obj.is_instance_of::<PyBool>() {
         return Err(PyTypeError::new_err(format!(
             "`{what}`: expected a number, got a bool"
@@ -128,8 +155,11 @@ pub(crate) fn number(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<f64> {
             type_name(obj)
         ))
     })?;
-    finite(what, &[v])
-        .map_err(|_| PyValueError::new_err(format!("`{what}` is {v}: it must be finite")))?;
+    if !v.is_finite() {
+        return Err(PyValueError::new_err(format!(
+            "`{what}` is {v}: it must be finite"
+        )));
+    }
     Ok(v)
 }
 
@@ -140,10 +170,13 @@ pub(crate) fn type_name(obj: &Bound<'_, PyAny>) -> String {
         .unwrap_or_else(|_| "an object".to_string())
 }
 
-/// The gains as `labc check --gains` reads them: a number (every gain), a dict by state
-/// name, or by group (`tracked`, `sacrificed`), mixed as the option allows. `None`: the
-/// default.
-pub(crate) fn gains_spec(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<String>> {
+/// Gains by name (`None`: every gain not named), as the user gave them.
+pub(crate) type GainItems = Vec<(Option<String>, f64)>;
+
+/// The gains as items for [`labc::check::resolve_gains`] (`labc check --gains`'s rules): a
+/// number (every gain), or a dict by state name or group (`tracked`, `sacrificed`). `None`:
+/// the default.
+pub(crate) fn gain_items(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<GainItems>> {
     let Some(obj) = obj.filter(|o| !o.is_none()) else {
         return Ok(None);
     };
@@ -156,13 +189,13 @@ pub(crate) fn gains_spec(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Option<Stri
                     type_name(&k)
                 ))
             })?;
-            let value = number(&v, &format!("gains[{name:?}]"))?;
-            items.push(format!("{name}={value}"));
+            let value = number(&v, Name::Key("gains", &name))?;
+            items.push((Some(name), value));
         }
-        return Ok(Some(items.join(",")));
+        return Ok(Some(items));
     }
     if obj.is_instance_of::<PyFloat>() || obj.is_instance_of::<PyInt>() {
-        return Ok(Some(number(obj, "gains")?.to_string()));
+        return Ok(Some(vec![(None, number(obj, "gains")?)]));
     }
     Err(PyTypeError::new_err(format!(
         "`gains`: expected a number or a dict by state name (or `tracked`, `sacrificed`), got {}",
@@ -186,7 +219,7 @@ pub(crate) fn params(m: &SourceModel, obj: Option<&Bound<'_, PyAny>>) -> PyResul
                             type_name(&k)
                         ))
                     })?;
-                    let value = number(&v, &format!("params[{name:?}]"))?;
+                    let value = number(&v, Name::Key("params", &name))?;
                     map.insert(name, value);
                 }
                 map
@@ -197,16 +230,6 @@ pub(crate) fn params(m: &SourceModel, obj: Option<&Bound<'_, PyAny>>) -> PyResul
         }
     };
     m.params_by_name(&map).map_err(model_error)
-}
-
-/// `params` as `labc check --params` reads them.
-pub(crate) fn params_spec(m: &SourceModel, values: &[f64]) -> String {
-    m.param_names()
-        .iter()
-        .zip(values)
-        .map(|(n, v)| format!("{n}={v}"))
-        .collect::<Vec<_>>()
-        .join(",")
 }
 
 /// The integral action: a number (`K` for every integrator) or a dict `{"ki": K or [K…],

@@ -2,32 +2,73 @@
 
 use crate::convert::declaration_error;
 use crate::guard;
-use labc::codegen::{EmitOptions, Float};
+use labc::codegen::{Derived, EmitError, EmitOptions, Float};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::collections::BTreeMap;
 
-fn float_of(name: &str) -> PyResult<Float> {
-    name.parse::<Float>()
-        .map_err(|e| PyValueError::new_err(format!("`float`: {e}")))
-}
+/// The files of one emission, by name.
+type Files = BTreeMap<String, String>;
 
-/// The C files of `source`'s model with the header named `header`.
-fn c_files(
+/// Derives `source`'s model once and renders it: `{"<stem>.rs": …}` for Rust, `{"<stem>.c": …,
+/// "<stem>.h": …}` for C, where `stem` defaults to the C prefix (the model's name in snake case)
+/// and `header` (C) names the header the `.c` file includes (default `<stem>.h`).
+#[allow(clippy::too_many_arguments)]
+fn render(
     source: &str,
     model: Option<&str>,
+    lang: &str,
     float: &str,
     no_std: bool,
     prefix: Option<&str>,
-    header: &str,
-) -> PyResult<labc::codegen::c::CFiles> {
-    if no_std {
+    stem: Option<&str>,
+    header: Option<&str>,
+) -> PyResult<Files> {
+    let float = float
+        .parse::<Float>()
+        .map_err(|e| PyValueError::new_err(format!("`float`: {e}")))?;
+    let rust = match lang {
+        "rust" => true,
+        "c" => false,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "`lang`: `{other}` is not \"rust\" or \"c\""
+            )))
+        }
+    };
+    if rust && (prefix.is_some() || header.is_some()) {
+        return Err(PyValueError::new_err(
+            "`prefix` and `header` are C options (lang=\"c\")",
+        ));
+    }
+    if !rust && no_std {
         return Err(PyValueError::new_err(
             "`no_std` is a Rust option: C output uses only <math.h>, <stdint.h>, <stdbool.h> and <stddef.h>",
         ));
     }
-    labc::codegen::c::emit_c(source, model, float_of(float)?, header, prefix)
-        .map_err(|e| declaration_error(&e.in_file("<string>")))
+    let shown = |e: EmitError| declaration_error(&e.in_file("<string>"));
+    let d: Derived = labc::codegen::derive_source(source, model).map_err(shown)?;
+    let stem = stem.map_or_else(
+        || {
+            prefix.map_or_else(
+                || labc::codegen::c::snake(&d.model.name.to_string()),
+                str::to_string,
+            )
+        },
+        str::to_string,
+    );
+    let mut out = Files::new();
+    if rust {
+        let e =
+            labc::codegen::render_standalone(&d, EmitOptions { float, no_std }).map_err(shown)?;
+        out.insert(format!("{stem}.rs"), e.source);
+    } else {
+        let header = header.map_or_else(|| format!("{stem}.h"), str::to_string);
+        let f = labc::codegen::c::render_c(&d, float, &header, prefix).map_err(shown)?;
+        out.insert(format!("{stem}.c"), f.source);
+        out.insert(header, f.header);
+    }
+    Ok(out)
 }
 
 /// The declaration `source` (a Rust file's text) as one standalone source file, as `labc emit`
@@ -47,50 +88,14 @@ pub fn emit(
     prefix: Option<&str>,
     header: Option<&str>,
 ) -> PyResult<String> {
-    guard(|| match lang {
-        "rust" => {
-            if prefix.is_some() || header.is_some() {
-                return Err(PyValueError::new_err(
-                    "`prefix` and `header` are C options (lang=\"c\")",
-                ));
-            }
-            let opts = EmitOptions {
-                float: float_of(float)?,
-                no_std,
-            };
-            labc::codegen::emit(source, model, opts)
-                .map(|e| e.source)
-                .map_err(|e| declaration_error(&e.in_file("<string>")))
-        }
-        "c" => {
-            let name = header_name(source, model, prefix, header)?;
-            Ok(c_files(source, model, float, no_std, prefix, &name)?.source)
-        }
-        other => Err(PyValueError::new_err(format!(
-            "`lang`: `{other}` is not \"rust\" or \"c\""
-        ))),
+    guard(|| {
+        let files = render(source, model, lang, float, no_std, prefix, None, header)?;
+        let ext = if lang == "c" { ".c" } else { ".rs" };
+        Ok(files
+            .into_iter()
+            .find_map(|(name, text)| name.ends_with(ext).then_some(text))
+            .expect("a rendering has its source file"))
     })
-}
-
-/// The header's name: given, or the prefix's (the model's snake-case name by default).
-fn header_name(
-    source: &str,
-    model: Option<&str>,
-    prefix: Option<&str>,
-    header: Option<&str>,
-) -> PyResult<String> {
-    if let Some(h) = header {
-        return Ok(h.to_string());
-    }
-    if let Some(p) = prefix {
-        return Ok(format!("{p}.h"));
-    }
-    let d = labc::codegen::derive_source(source, model)
-        .map_err(|e| declaration_error(&e.in_file("<string>")))?;
-    Ok(format!(
-        "{}.h",
-        labc::codegen::standalone::module_name(&d.model.name.to_string())
-    ))
 }
 
 /// Every file `labc emit` writes for `source`, by file name: `{"<stem>.rs": …}` for Rust,
@@ -107,28 +112,6 @@ pub fn emit_files(
     no_std: bool,
     prefix: Option<&str>,
     stem: Option<&str>,
-) -> PyResult<BTreeMap<String, String>> {
-    guard(|| {
-        let stem = match stem {
-            Some(s) => s.to_string(),
-            None => header_name(source, model, prefix, None)?
-                .trim_end_matches(".h")
-                .to_string(),
-        };
-        let mut out = BTreeMap::new();
-        match lang {
-            "c" => {
-                let f = c_files(source, model, float, no_std, prefix, &format!("{stem}.h"))?;
-                out.insert(format!("{stem}.c"), f.source);
-                out.insert(format!("{stem}.h"), f.header);
-            }
-            _ => {
-                out.insert(
-                    format!("{stem}.rs"),
-                    emit(source, model, lang, float, no_std, prefix, None)?,
-                );
-            }
-        }
-        Ok(out)
-    })
+) -> PyResult<Files> {
+    guard(|| render(source, model, lang, float, no_std, prefix, stem, None))
 }

@@ -4,6 +4,7 @@ use crate::controller::Controller;
 use crate::convert::{self, model_error};
 use crate::{guard, DesignError};
 use labc::check::{CheckError, CheckOptions};
+use labc::codegen::stability::Settings;
 use labc::interpreted::SourceModel;
 use labc::Extrapolation;
 use numpy::PyArray1;
@@ -44,7 +45,10 @@ impl Model {
     fn from_file(path: PathBuf, name: Option<&str>) -> PyResult<Self> {
         guard(|| {
             let text = std::fs::read_to_string(&path).map_err(|e| {
-                pyo3::exceptions::PyOSError::new_err(format!("{}: {e}", path.display()))
+                model_error(labc::interpreted::ModelError::Read {
+                    path: path.clone(),
+                    error: e.to_string(),
+                })
             })?;
             let text = text
                 .strip_prefix('\u{feff}')
@@ -136,16 +140,7 @@ impl Model {
     /// The derivation step by step (as `labc explain` prints it), or the model's rows when it
     /// declares no design.
     fn derive(&self) -> PyResult<String> {
-        let m = self.m()?;
-        let d = m.derived();
-        let mut text = match &d.controller {
-            Some(c) => labc::codegen::explain::explain(&d.model, &c.plan, &c.program),
-            None => labc::codegen::explain::explain_model(&d.model),
-        };
-        for w in labc::codegen::rest::rest_warnings(d, None) {
-            text.push_str(&format!("warning: {w}\n"));
-        }
-        Ok(text)
+        Ok(labc::codegen::explain_derived(self.m()?.derived()))
     }
 
     /// `ẋ = f(x) + g(x) u` at state `x`, input `u` and the parameters (a dict by name or a
@@ -191,18 +186,12 @@ impl Model {
     ) -> PyResult<Controller> {
         guard(|| {
             let m = self.m()?;
-            let code = m.code().ok_or_else(|| {
-                DesignError::new_err(format!(
-                    "model `{}` declares no design (`tracked`, `sacrificed`, `discretization`): it can be a plant, not a controller",
-                    m.name()
-                ))
-            })?;
             let period = convert::number(period, "period")?;
             let p = convert::params(&m, params)?;
+            // A model without a design is refused here (`NoDesign`, a DesignError).
             let g = gain_values(&m, Some(gains))?;
             let e = extrapolation_of(extrapolation)?;
-            let n = code.program().integrators.len();
-            let integral = convert::integral(integral, n)?;
+            let integral = convert::integral(integral, integrators(&m))?;
             let mut c = m.controller(&p, &g, period, e).map_err(model_error)?;
             if let Some(s) = &integral {
                 c.set_integral(s)
@@ -235,20 +224,26 @@ impl Model {
     ) -> PyResult<CheckResult> {
         guard(|| {
             let m = self.m()?;
-            let code = m.code().ok_or_else(|| {
-                DesignError::new_err(format!("model `{}` declares no design", m.name()))
-            })?;
             let p = convert::params(&m, params)?;
-            let n = code.program().integrators.len();
-            let integral = convert::integral(integral, n)?;
+            // A model without a design is refused here (`NoDesign`, a DesignError).
+            let gains = gain_values(&m, gains)?;
+            let settings = Settings {
+                params: p,
+                gains,
+                period,
+                extrapolation: extrapolation_of(extrapolation.as_deref())?,
+                integral: convert::integral(integral, integrators(&m))?,
+                on_flow: flow,
+            };
+            // The nominal motion and the cascades; the design's settings are in `settings`.
             let o = CheckOptions {
                 file: PathBuf::new(),
                 model: None,
-                gains: convert::gains_spec(gains)?,
-                params: Some(convert::params_spec(&m, &p)),
+                gains: None,
+                params: None,
                 integral: None,
                 period,
-                extrapolation,
+                extrapolation: None,
                 speed,
                 heading,
                 radius,
@@ -260,7 +255,7 @@ impl Model {
                 out: None,
                 cascades,
             };
-            let r = labc::check::check_with_integral(&m, &o, integral).map_err(check_error)?;
+            let r = labc::check::check_settings(&m, &o, settings).map_err(check_error)?;
             Ok(CheckResult::from(r))
         })
     }
@@ -321,19 +316,28 @@ fn design_states(
         .unwrap_or_default()
 }
 
-/// The gain values in the controller's order.
+/// The gain values in the controller's order (the default, 0.5 or 1 in continuous time, when
+/// `None`).
 fn gain_values(m: &SourceModel, gains: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<f64>> {
     let names = m.gain_names().map_err(model_error)?;
     let code = m.code().expect("gain_names checked the design");
-    let tracked: Vec<String> = code.tracked_names().iter().map(|s| s.to_string()).collect();
-    let default = if code.program().continuous() {
-        1.0
-    } else {
-        0.5
+    let Some(items) = convert::gain_items(gains)? else {
+        let default = if code.program().continuous() {
+            1.0
+        } else {
+            0.5
+        };
+        return Ok(vec![default; names.len()]);
     };
-    let spec = convert::gains_spec(gains)?;
-    labc::check::parse_gains(spec.as_deref(), &names, &tracked, default)
+    let items: Vec<(Option<&str>, f64)> = items.iter().map(|(n, v)| (n.as_deref(), *v)).collect();
+    let tracked: Vec<String> = code.tracked_names().iter().map(|s| s.to_string()).collect();
+    labc::check::resolve_gains(&items, &names, &tracked)
         .map_err(|e| PyValueError::new_err(format!("`gains`: {e}")))
+}
+
+/// The number of integrators of the model's design (0 without a design).
+fn integrators(m: &SourceModel) -> usize {
+    m.code().map_or(0, |c| c.program().integrators.len())
 }
 
 pub(crate) fn extrapolation_of(name: Option<&str>) -> PyResult<Option<Extrapolation>> {

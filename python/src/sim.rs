@@ -1,7 +1,7 @@
 //! `labc.simulate` and `labc.run_scenario`: the shared harness, the whole loop in Rust.
 
 use crate::controller::Controller;
-use crate::convert::{self, model_error, type_name};
+use crate::convert::{self, model_error, type_name, Name};
 use crate::model::Model;
 use crate::{guard, SimulationError};
 use labc::core::harness::{SimConfig, Trace};
@@ -135,29 +135,22 @@ fn plant_of(
         let m = m.get().m()?;
         let p = convert::params(&m, params)?;
         let model = m.plant(&p).map_err(model_error)?;
-        let states = model.state_names();
-        let inputs = model.input_names();
         let initial = match initial.filter(|o| !o.is_none()) {
-            None => vec![0.0; states.len()],
-            Some(o) => by_name(o, "initial", states)?
-                .into_iter()
-                .map(|v| v.unwrap_or(0.0))
-                .collect(),
+            None => BTreeMap::new(),
+            Some(o) => by_name(o, "initial", model.state_names())?,
         };
         let limits = match limits.filter(|o| !o.is_none()) {
-            None => m.input_limits(),
-            Some(o) => by_name(o, "limits", inputs)?,
+            None => None,
+            Some(o) => Some(by_name(o, "limits", model.input_names())?),
         };
-        if let Some(l) = limits.iter().flatten().find(|l| **l < 0.0) {
-            return Err(PyValueError::new_err(format!(
-                "`limits`: {l} must be non-negative"
-            )));
-        }
-        return Ok(labc::scenario::parts::Plant {
-            model: Box::new(model),
-            initial,
-            limits,
-        });
+        return labc::scenario::parts::model_plant(
+            Box::new(model),
+            m.input_limits(),
+            &initial,
+            limits.as_ref(),
+            Path::new("<plant>"),
+        )
+        .map_err(sim_error);
     }
     if params.is_some_and(|p| !p.is_none()) {
         return Err(PyValueError::new_err(
@@ -184,19 +177,15 @@ fn plant_of(
     labc::scenario::parts::plant(table, Path::new("<plant>")).map_err(sim_error)
 }
 
-/// Values by name (a dict) or in order (a sequence of numbers or None) for `names`.
-fn by_name(obj: &Bound<'_, PyAny>, what: &str, names: &[&str]) -> PyResult<Vec<Option<f64>>> {
-    let mut out = vec![None; names.len()];
+/// Values by name (a dict; the names are checked with the values) or in order (a sequence of
+/// numbers or None, `names` long; None leaves a name out).
+fn by_name(obj: &Bound<'_, PyAny>, what: &str, names: &[&str]) -> PyResult<BTreeMap<String, f64>> {
+    let mut out = BTreeMap::new();
     if let Ok(d) = obj.cast::<PyDict>() {
         for (k, v) in d.iter() {
             let k: String = k.extract()?;
-            let i = names.iter().position(|n| *n == k).ok_or_else(|| {
-                PyValueError::new_err(format!(
-                    "`{what}`: no `{k}`; the names are: {}",
-                    names.join(", ")
-                ))
-            })?;
-            out[i] = Some(convert::number(&v, &format!("{what}[{k:?}]"))?);
+            let value = convert::number(&v, Name::Key(what, &k))?;
+            out.insert(k, value);
         }
         return Ok(out);
     }
@@ -211,7 +200,10 @@ fn by_name(obj: &Bound<'_, PyAny>, what: &str, names: &[&str]) -> PyResult<Vec<O
     }
     for (i, v) in items.iter().enumerate() {
         if !v.is_none() {
-            out[i] = Some(convert::number(v, &format!("{what}[{i}]"))?);
+            out.insert(
+                names[i].to_string(),
+                convert::number(v, Name::Index(what, i))?,
+            );
         }
     }
     Ok(out)
@@ -263,7 +255,8 @@ fn controllers_of<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Vec<(String, Bound<'
 /// `controllers`: a `labc.Controller`, a list of them, or a dict by name. `reference`: a
 /// scenario file's `[reference]` table (`{"kind": "eight"}`, `{"kind": "circle", "center": [0,
 /// 0], "radius": 1, "speed": 0.2}`, …). `disturbances`: a list of `[[disturbance]]` tables.
-/// `settle_time` defaults to 10 s, or half the duration when it is under 20 s.
+/// `duration`, `substeps` and `settle_time` are checked as a scenario file's; `settle_time`
+/// defaults to 10 s, or half the duration when it is under 20 s.
 #[pyfunction]
 #[pyo3(signature = (plant, controllers, reference, duration, *, params = None, initial = None,
     limits = None, substeps = 10, settle_time = None, disturbances = None))]
@@ -282,21 +275,22 @@ pub fn simulate<'py>(
     disturbances: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<BTreeMap<String, Run>> {
     guard(|| {
-        if !(duration.is_finite() && duration > 0.0) {
-            return Err(PyValueError::new_err(format!(
-                "`duration` is {duration}: it must be finite and positive"
-            )));
-        }
-        let settle = settle_time.unwrap_or(if duration < 20.0 {
-            duration / 2.0
-        } else {
-            10.0
-        });
-        if !(settle.is_finite() && (0.0..duration).contains(&settle)) {
-            return Err(PyValueError::new_err(format!(
-                "`settle_time` is {settle}: it must be in [0, duration)"
-            )));
-        }
+        let controllers = controllers_of(controllers)?;
+        // Each run's timing as a scenario file's, at its controller's period, before any work.
+        let settles = controllers
+            .iter()
+            .map(|(_, c)| {
+                let period = c.get().lock().inner.as_dyn().period();
+                labc::scenario::parts::timing(
+                    period,
+                    duration,
+                    substeps,
+                    settle_time,
+                    Path::new("<simulate>"),
+                )
+                .map_err(|e| PyValueError::new_err(e.to_string()))
+            })
+            .collect::<PyResult<Vec<f64>>>()?;
         let p = plant_of(plant, params, initial, limits)?;
         let reference = labc::scenario::parts::reference(
             convert::table(reference, "reference")?,
@@ -329,14 +323,14 @@ pub fn simulate<'py>(
             disturbances: dist,
         };
         let mut out = BTreeMap::new();
-        for (name, c) in controllers_of(controllers)? {
+        for ((name, c), settle) in controllers.into_iter().zip(settles) {
             let c_ref = c.get();
             let mut c = c_ref.lock();
-            let period = c.dyn_ref().period();
+            let period = c.inner.as_dyn().period();
             let trace = labc::core::harness::simulate(
                 p.model.as_ref(),
                 &p.initial,
-                c.dyn_mut(),
+                c.inner.as_dyn_mut(),
                 reference.as_ref(),
                 &config,
             )
@@ -344,7 +338,7 @@ pub fn simulate<'py>(
             let m = labc::core::metrics::compute(&trace, period, settle);
             let violation = labc::scenario::parts::max_violation(
                 c_ref.constraints.as_ref(),
-                c.dyn_ref().input_names(),
+                c.inner.as_dyn().input_names(),
                 &p.limits,
                 &trace.commands,
             );

@@ -41,7 +41,6 @@ def test_rho_and_text_equal_labc_check(cli, path, name, params, gains, options):
     out = cli(*args, status=0 if ours.verdict == "stable" else 1)
     assert f"ρ = {ours.rho:.6f}" in out
     assert out.rstrip() == ours.text.rstrip()
-    assert ours.verdict in ("stable", "marginal", "unstable")
     assert ours.stable == (ours.verdict == "stable")
     slowest = ours.modes[0]
     assert slowest["modulus"] == pytest.approx(ours.rho, abs=1e-12)

@@ -63,7 +63,8 @@ def test_interpreted_equals_compiled_on_300_random_states(
         if n % 50 == 49:
             ours.reset()
             compiled.reset()
-    assert failures < 300
+    # At least 270 of the 300 steps compared command to command (none fails on these draws).
+    assert failures <= 30, failures
 
 
 def test_gains_by_group_are_gains_by_state():

@@ -150,10 +150,20 @@ def test_simulation_arguments():
         labc.simulate(KIN, c, eight, 10.0, settle_time=20.0)
     with pytest.raises(ValueError, match="params"):
         labc.simulate("pioneer-kinematic", c, eight, 10.0, params={"a": 1})
-    with pytest.raises(ValueError, match="no `z`"):
-        labc.simulate(KIN, c, eight, 10.0, initial={"z": 1.0})
-    with pytest.raises(labc.SimulationError, match="no state `z`"):
-        labc.simulate("pioneer-kinematic", c, eight, 10.0, initial={"z": 1.0})
+    # A Model plant's initial state and limits are checked as a built-in plant's.
+    for plant in (KIN, "pioneer-kinematic"):
+        with pytest.raises(labc.SimulationError, match="no state `z`"):
+            labc.simulate(plant, c, eight, 10.0, initial={"z": 1.0})
+        with pytest.raises(labc.SimulationError, match="initial.x.*at most"):
+            labc.simulate(plant, c, eight, 10.0, initial={"x": 1e30})
+        with pytest.raises(labc.SimulationError, match="no input `q`"):
+            labc.simulate(plant, c, eight, 10.0, limits={"q": 1.0})
+        with pytest.raises(labc.SimulationError, match="non-negative"):
+            labc.simulate(plant, c, eight, 10.0, limits={"v": -1.0})
+    with pytest.raises(ValueError, match="expected 3 values"):
+        labc.simulate(KIN, c, eight, 10.0, initial=[1.0, 2.0])
+    with pytest.raises(ValueError, match="substeps"):
+        labc.simulate(KIN, c, eight, 10.0, substeps=0)
     with pytest.raises(TypeError, match="labc.Controller"):
         labc.simulate(KIN, [c, "C2"], eight, 10.0)
     vessel = labc.Controller.from_spec({"kind": "labc-vessel", "gain": 0.9}, 0.1)

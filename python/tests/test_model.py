@@ -95,6 +95,7 @@ def test_a_model_without_a_design_is_a_plant():
     )
     assert not plant.has_design and plant.tracked == [] and plant.gains == []
     assert plant.derivative([0.0, 2.0], [3.0], {"m": 2.0}).tolist() == [2.0, 1.5]
-    assert "der(v)" in plant.derive() or "v" in plant.derive()
+    text = plant.derive()
+    assert "no controller declared" in text and "der(v) = f / m" in text
     with pytest.raises(labc.DesignError, match="declares no design"):
         plant.controller({"m": 1.0}, 0.5, 0.1)

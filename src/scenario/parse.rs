@@ -19,18 +19,35 @@ impl Ctx<'_> {
     /// The period, duration, substeps and settling time, before any work: the sample count
     /// is checked here, not when the run starts (a stability analysis comes first).
     pub(super) fn check_timing(&self, file: &mut ScenarioFile) -> Result<(), ScenarioError> {
-        positive(&file.period).map_err(|m| self.err("period", m))?;
-        positive(&file.duration).map_err(|m| self.err("duration", m))?;
-        if file.substeps == 0 {
+        file.settle_time = self.timing(
+            file.period,
+            file.duration,
+            file.substeps,
+            Some(file.settle_time).filter(|s| !s.is_nan()),
+        )?;
+        Ok(())
+    }
+
+    /// [`Ctx::check_timing`] of a period, a duration, substeps and a settling time (its default
+    /// when `None`), which it returns.
+    pub(super) fn timing(
+        &self,
+        period: f64,
+        duration: f64,
+        substeps: usize,
+        settle_time: Option<f64>,
+    ) -> Result<f64, ScenarioError> {
+        positive(&period).map_err(|m| self.err("period", m))?;
+        positive(&duration).map_err(|m| self.err("duration", m))?;
+        if substeps == 0 {
             return Err(self.err("substeps", "must be at least 1".into()));
         }
-        let samples = (file.duration / file.period).round();
+        let samples = (duration / period).round();
         if samples < 1.0 {
             return Err(self.err(
                 "period",
                 format!(
-                    "{} s is longer than the run ({} s): the run would have no sample",
-                    file.period, file.duration
+                    "{period} s is longer than the run ({duration} s): the run would have no sample"
                 ),
             ));
         }
@@ -39,30 +56,27 @@ impl Ctx<'_> {
             return Err(self.err(
                 "duration",
                 format!(
-                    "{} s at a period of {} s is {samples:e} samples, more than one run records ({max})",
-                    file.duration, file.period
+                    "{duration} s at a period of {period} s is {samples:e} samples, more than one run records ({max})"
                 ),
             ));
         }
         let most = labc_core::harness::MAX_SUBSTEPS;
-        if file.substeps > most {
+        if substeps > most {
             return Err(self.err(
                 "substeps",
-                format!("{} is more than {most} per period", file.substeps),
+                format!("{substeps} is more than {most} per period"),
             ));
         }
-        if file.settle_time.is_nan() {
-            file.settle_time = default_settle_for(file.duration);
-        } else if !(0.0..file.duration).contains(&file.settle_time) {
-            return Err(self.err(
+        match settle_time {
+            None => Ok(default_settle_for(duration)),
+            Some(settle) if (0.0..duration).contains(&settle) => Ok(settle),
+            Some(settle) => Err(self.err(
                 "settle_time",
                 format!(
-                    "{} must lie in [0, duration) = [0, {}): the cost after settling would cover no sample",
-                    file.settle_time, file.duration
+                    "{settle} must lie in [0, duration) = [0, {duration}): the cost after settling would cover no sample"
                 ),
-            ));
+            )),
         }
-        Ok(())
     }
 
     /// The scenario's name: `name` when given (letters, digits, `-` and `_`: it names the

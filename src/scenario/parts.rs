@@ -52,10 +52,26 @@ fn section<T: serde::de::DeserializeOwned>(
 /// that cannot be read or derived.
 pub fn plant(table: toml::Table, at: &Path) -> Result<Plant, ScenarioError> {
     let spec: PlantSpec = section(table, "plant", at)?;
+    let (model, nominal) = Ctx { path: at }.plant(&spec)?;
+    model_plant(model, nominal, &spec.initial, spec.limits.as_ref(), at)
+}
+
+/// A plant of the caller's `model` (a declaration read at run time, say) with its `nominal`
+/// limits, its initial state by state name (unnamed states 0) and its limits by input name
+/// (the nominal ones when `None`), checked as a `[plant]` table's `initial` and `limits`.
+///
+/// # Errors
+/// An unknown state or input, a value out of range.
+pub fn model_plant(
+    model: Box<dyn Model>,
+    nominal: Vec<Option<f64>>,
+    initial: &BTreeMap<String, f64>,
+    limits: Option<&BTreeMap<String, f64>>,
+    at: &Path,
+) -> Result<Plant, ScenarioError> {
     let cx = Ctx { path: at };
-    let (model, nominal) = cx.plant(&spec)?;
-    let initial = cx.initial_state(model.as_ref(), &spec.initial)?;
-    let limits = match &spec.limits {
+    let initial = cx.initial_state(model.as_ref(), initial)?;
+    let limits = match limits {
         None => nominal,
         Some(map) => cx.limits(model.as_ref(), map)?,
     };
@@ -64,6 +80,23 @@ pub fn plant(table: toml::Table, at: &Path) -> Result<Plant, ScenarioError> {
         initial,
         limits,
     })
+}
+
+/// The settling time of a run of `duration` seconds at `period` with `substeps` RK4 substeps,
+/// checked as a scenario file's `period`, `duration`, `substeps` and `settle_time`: `settle_time`,
+/// or its default (10 s, or half a shorter run).
+///
+/// # Errors
+/// A period or duration not finite and positive, no sample or more than a run records, no or
+/// too many substeps, a settling time outside `[0, duration)`.
+pub fn timing(
+    period: f64,
+    duration: f64,
+    substeps: usize,
+    settle_time: Option<f64>,
+    at: &Path,
+) -> Result<f64, ScenarioError> {
+    Ctx { path: at }.timing(period, duration, substeps, settle_time)
 }
 
 /// The reference of a `[reference]` table over a run of `duration` seconds.
@@ -104,12 +137,7 @@ pub fn controller(
     at: &Path,
 ) -> Result<(Box<dyn Controller + Send>, Option<InputConstraints>), ScenarioError> {
     let spec: ControllerSpec = section(table, "controller", at)?;
-    if !(t.is_finite() && t > 0.0) {
-        return Err(ScenarioError(format!(
-            "{}: `period`: {t} must be finite and positive",
-            at.display()
-        )));
-    }
+    positive(&t).map_err(|m| ScenarioError(format!("{}: `period`: {m}", at.display())))?;
     build_controller(&spec, 0, t, at)
 }
 
