@@ -15,6 +15,7 @@ use proc_macro2::{Ident, TokenStream};
 use quote::quote;
 use std::fmt;
 use std::str::FromStr;
+use std::sync::OnceLock;
 
 /// The floating-point type of the emitted controller.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -170,7 +171,7 @@ pub struct Emitted {
 /// [`EmitError`] when the model declares no controller.
 pub fn render_standalone(d: &Derived, opts: EmitOptions) -> Result<Emitted, EmitError> {
     let name = d.model.name.to_string();
-    let mut items = emit_model(
+    let items = emit_model(
         &d.model,
         d.controller.as_ref().map(|c| (&c.plan, &c.program)),
         RenderOptions {
@@ -179,7 +180,6 @@ pub fn render_standalone(d: &Derived, opts: EmitOptions) -> Result<Emitted, Emit
             float: opts.float,
         },
     );
-    items.extend(runtime_module(opts));
     // Without the standard library the maths `core` lacks is the runtime's `Real` methods.
     let prelude = if opts.no_std {
         quote! {
@@ -193,7 +193,9 @@ pub fn render_standalone(d: &Derived, opts: EmitOptions) -> Result<Emitted, Emit
         Ok(f) => f,
         Err(e) => panic!("labc generated tokens that are not a Rust file: {e}"),
     };
-    let body = crate::source::notes_to_comments(&prettyplease::unparse(&file));
+    let mut body = crate::source::notes_to_comments(&prettyplease::unparse(&file));
+    // The runtime is the same text in every file of one platform: rendered once per process.
+    body.push_str(runtime_text(opts.no_std));
     let target = if opts.no_std {
         "`core` and the `libm` crate only"
     } else {
@@ -272,11 +274,25 @@ fn file_items(text: &str, replace: &[(&str, TokenStream)]) -> TokenStream {
     quote!(#(#items)*)
 }
 
+/// [`runtime_module`] as the file prints it (the text after the model and its controller), for
+/// the standard library or for `core` and `libm`: rendered the first time it is asked for.
+fn runtime_text(no_std: bool) -> &'static str {
+    static TEXT: [OnceLock<String>; 2] = [OnceLock::new(), OnceLock::new()];
+    TEXT[usize::from(no_std)].get_or_init(|| {
+        let module = runtime_module(no_std);
+        let file: syn::File = match syn::parse2(module) {
+            Ok(f) => f,
+            Err(e) => panic!("the runtime module is not a Rust file: {e}"),
+        };
+        crate::source::notes_to_comments(&prettyplease::unparse(&file))
+    })
+}
+
 /// `mod labc_rt { … }`: the runtime functions and solvers (generic over their number type, so
 /// the same text serves `f64` and `f32`), the elementary functions they take from the platform
 /// (the standard library's, or `libm`'s for `no_std`) and the step error.
-fn runtime_module(opts: EmitOptions) -> TokenStream {
-    let math = if opts.no_std {
+fn runtime_module(no_std: bool) -> TokenStream {
+    let math = if no_std {
         libm_math()
     } else {
         file_items(labc_core::PORTABLE_MATH_SOURCE, &[])
@@ -381,30 +397,28 @@ mod tests {
     /// portable text, untouched for either number type), not a copy of its own.
     #[test]
     fn the_standalone_runtime_is_the_portable_text() {
-        for float in [Float::F64, Float::F32] {
-            for no_std in [false, true] {
-                let rt = runtime_module(EmitOptions { float, no_std }).to_string();
-                let portable = file_items(labc_core::PORTABLE_SOURCE, &[]).to_string();
-                let marked = ["mod bounded ;", "mod math ;", "mod solve ;"]
-                    .iter()
-                    .fold(portable, |t, m| t.replace(m, "\u{0}"));
-                for part in marked.split('\u{0}') {
-                    assert!(rt.contains(part.trim()), "{part}");
-                }
-                for text in [
-                    labc_core::PORTABLE_BOUNDED_SOURCE,
-                    labc_core::PORTABLE_SOLVE_SOURCE,
-                ] {
-                    assert!(rt.contains(&file_items(text, &[]).to_string()));
-                }
-                for item in [
-                    "fn least_squares",
-                    "fn levenberg_marquardt_best",
-                    "enum SolveFailure",
-                    "trait Real",
-                ] {
-                    assert_eq!(rt.matches(item).count(), 1, "{item}");
-                }
+        for no_std in [false, true] {
+            let rt = runtime_module(no_std).to_string();
+            let portable = file_items(labc_core::PORTABLE_SOURCE, &[]).to_string();
+            let marked = ["mod bounded ;", "mod math ;", "mod solve ;"]
+                .iter()
+                .fold(portable, |t, m| t.replace(m, "\u{0}"));
+            for part in marked.split('\u{0}') {
+                assert!(rt.contains(part.trim()), "{part}");
+            }
+            for text in [
+                labc_core::PORTABLE_BOUNDED_SOURCE,
+                labc_core::PORTABLE_SOLVE_SOURCE,
+            ] {
+                assert!(rt.contains(&file_items(text, &[]).to_string()));
+            }
+            for item in [
+                "fn least_squares",
+                "fn levenberg_marquardt_best",
+                "enum SolveFailure",
+                "trait Real",
+            ] {
+                assert_eq!(rt.matches(item).count(), 1, "{item}");
             }
         }
     }
