@@ -2,8 +2,13 @@
 //! and f32, into `OUT_DIR`, and a `modules.rs` that declares them (`double::pioneer_kinematic`
 //! (f64), `single::pioneer_kinematic` (f32), `double::tests_first_sample_trailer`, …).
 
+// The runtime each emitted file carries is compiled once (see the module).
+#[path = "../emitted/shared_runtime.rs"]
+mod shared_runtime;
+
 use labc_codegen::standalone::module_name;
-use labc_codegen::{emit, EmitOptions, Float};
+use labc_codegen::{render_standalone, EmitOptions, Float};
+use shared_runtime::Runtimes;
 use std::fmt::Write;
 use std::path::PathBuf;
 
@@ -33,7 +38,21 @@ fn main() {
             files.push((path, prefix));
         }
     }
+    // Each model is derived once and rendered in both floats.
+    let mut derived = Vec::new();
+    for (path, prefix) in &files {
+        println!("cargo:rerun-if-changed={}", path.display());
+        let text = std::fs::read_to_string(path).unwrap();
+        for body in labc_codegen::find_models(&text).unwrap() {
+            let d = labc_codegen::derive(body).unwrap();
+            if d.controller.is_some() {
+                let snake = format!("{prefix}{}", module_name(&d.model.name.to_string()));
+                derived.push((snake, d));
+            }
+        }
+    }
     let mut decls = String::new();
+    let mut runtimes = Runtimes::default();
     for (float, module) in [(Float::F64, "double"), (Float::F32, "single")] {
         writeln!(
             decls,
@@ -41,33 +60,24 @@ fn main() {
             float.name()
         )
         .unwrap();
-        for (path, prefix) in &files {
-            println!("cargo:rerun-if-changed={}", path.display());
-            let text = std::fs::read_to_string(path).unwrap();
-            for body in labc_codegen::find_models(&text).unwrap() {
-                let d = labc_codegen::derive(body).unwrap();
-                if d.controller.is_none() {
-                    continue;
-                }
-                let name = d.model.name.to_string();
-                let opts = EmitOptions {
-                    float,
-                    no_std: true,
-                };
-                let e = emit(&text, Some(&name), opts).unwrap();
-                let snake = format!("{prefix}{}", module_name(&name));
-                let file = out.join(format!("{snake}_{module}.rs"));
-                std::fs::write(&file, e.source).unwrap();
-                writeln!(
-                    decls,
-                    "    #[path = {:?}]\n    pub mod {};",
-                    file.display().to_string(),
-                    snake
-                )
-                .unwrap();
-            }
+        for (snake, d) in &derived {
+            let opts = EmitOptions {
+                float,
+                no_std: true,
+            };
+            let e = render_standalone(d, opts).unwrap();
+            let file = out.join(format!("{snake}_{module}.rs"));
+            runtimes.split(&e.source, &file, "crate");
+            writeln!(
+                decls,
+                "    #[path = {:?}]\n    pub mod {};",
+                file.display().to_string(),
+                snake
+            )
+            .unwrap();
         }
         decls.push_str("}\n");
     }
+    decls.push_str(&runtimes.declarations(&out));
     std::fs::write(out.join("modules.rs"), decls).unwrap();
 }

@@ -8,11 +8,13 @@
 //!   round-tripped).
 
 mod build_c;
+mod shared_runtime;
 
 use labc_codegen::standalone::module_name;
-use labc_codegen::{emit, EmitOptions, Float};
+use labc_codegen::{render_standalone, Derived, EmitOptions, Float};
 use proc_macro2::TokenStream;
 use quote::{format_ident, quote};
+use shared_runtime::Runtimes;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
@@ -29,18 +31,19 @@ fn sources(root: &Path, dir: &str) -> Vec<PathBuf> {
     files
 }
 
-/// Emits `name` of `text` into `out/<module>.rs`, declares it in `decls`, and returns its path.
+/// Renders the derived model `d` as `labc emit` does into `out/<module>.rs` (its runtime shared
+/// through `runtimes`), declares it in `decls`, and returns its path.
 fn declare(
     decls: &mut String,
+    runtimes: &mut Runtimes,
     out: &Path,
-    text: &str,
-    name: &str,
+    d: &Derived,
     opts: EmitOptions,
     module: &str,
 ) -> TokenStream {
-    let e = emit(text, Some(name), opts).unwrap();
+    let e = render_standalone(d, opts).unwrap();
     let file = out.join(format!("{module}.rs"));
-    std::fs::write(&file, e.source).unwrap();
+    runtimes.split(&e.source, &file, "crate::emitted");
     writeln!(
         decls,
         "#[path = {:?}]\npub mod {module};",
@@ -63,6 +66,7 @@ fn main() {
     let root = manifest.join("../..");
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap());
     let mut decls = String::new();
+    let mut runtimes = Runtimes::default();
     let mut items = TokenStream::new();
     let mut entries = Vec::new();
     let c_dir = out.join("c");
@@ -103,10 +107,13 @@ fn main() {
                 let golden = root.join("tests/golden").join(format!("{snake}.rs"));
                 println!("cargo:rerun-if-changed={}", golden.display());
                 let module = format!("golden_{snake}");
+                let file = out.join(format!("{module}.rs"));
+                let text = std::fs::read_to_string(&golden).unwrap();
+                runtimes.split(&text, &file, "crate::emitted");
                 writeln!(
                     decls,
                     "#[path = {:?}]\npub mod {module};",
-                    golden.display().to_string()
+                    file.display().to_string()
                 )
                 .unwrap();
                 let m = format_ident!("{module}");
@@ -121,9 +128,9 @@ fn main() {
                 };
                 let path = declare(
                     &mut decls,
+                    &mut runtimes,
                     &out,
-                    &text,
-                    &name,
+                    &d,
                     opts,
                     &format!("f32_{snake}"),
                 );
@@ -156,9 +163,9 @@ fn main() {
                 let module = format!("m{f}_{snake}");
                 let path = declare(
                     &mut decls,
+                    &mut runtimes,
                     &out,
-                    &text,
-                    &name,
+                    &d,
                     EmitOptions::default(),
                     &module,
                 );
@@ -482,6 +489,7 @@ fn main() {
         .map(build_c::declarations)
         .collect();
     std::fs::write(out.join("c_decls.rs"), decls_c).unwrap();
+    decls.push_str(&runtimes.declarations(&out));
     std::fs::write(out.join("modules.rs"), decls).unwrap();
     std::fs::write(out.join("generated.rs"), generated.to_string()).unwrap();
 }
