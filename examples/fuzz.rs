@@ -1,4 +1,4 @@
-//! The robustness fuzzer for as long as asked: random model sources (expressions up to 1500
+//! The robustness fuzzer for as long as asked: random model sources (expressions up to 400
 //! deep, random tokens) through the derivation and the interpreter, and random edits of the
 //! shipped scenarios through the scenario reader. Every case must end in a clear error or a
 //! controller with finite commands; a panic, a non-finite command or a stack overflow is a
@@ -32,7 +32,7 @@ fn main() {
     let (mut cases, mut failures) = (0u64, 0u64);
     while Instant::now() < end {
         let seed = seeds.bits();
-        let depth = (seed % 1500) as usize + 1;
+        let depth = (seed % 400) as usize + 1;
         let outcome = std::panic::catch_unwind(|| {
             fuzz::with_compiler_stack(move || fuzz::derivation_case(seed, depth))
         });

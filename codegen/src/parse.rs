@@ -418,8 +418,10 @@ pub const MAX_EXPONENT: u32 = 64;
 /// chain of this many products or quotients (`a * b * …`, a tree of that height; a long sum is
 /// built balanced, see [`BALANCE_FROM`]). Every
 /// pass over an expression (differentiation, simplification, lowering, emission) recurses
-/// along its tree, and this bound keeps them well inside a thread's stack.
-pub const MAX_DEPTH: usize = 1000;
+/// along its tree, and this bound keeps them well inside a thread's stack: also unoptimised, as
+/// a project's debug build compiles the macro, where rustc's 8 MiB overflowed at about 1,000
+/// levels.
+pub const MAX_DEPTH: usize = 256;
 
 struct ExprParser<'a> {
     tokens: &'a [TokenTree],

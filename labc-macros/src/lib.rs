@@ -56,8 +56,8 @@ use proc_macro::TokenStream;
 /// Expressions: f64 literals, names, `+ - * /`, unary minus, `^` with an integer exponent (binding
 /// tighter than `*`), and `sin cos tan asin acos atan atan2 sqrt exp ln abs tanh sinh cosh`. Each
 /// row must be affine in the inputs; the macro splits it into `f + g u` and rejects anything else
-/// with an error on the offending term. An expression nests at most 1000 deep (parentheses,
-/// calls, signs, or a chain of about 1000 products or quotients); a deeper one is an error at the
+/// with an error on the offending term. An expression nests at most 256 deep (parentheses,
+/// calls, signs, or a chain of about 256 products or quotients); a deeper one is an error at the
 /// token that crosses the limit. A sum of 64 terms or more is built as a balanced tree, so a row
 /// of 10,000 terms derives and its code stays shallow.
 ///

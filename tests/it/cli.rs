@@ -868,7 +868,7 @@ fn non_finite_loops_and_extreme_periods_end_with_an_error_not_a_hang() {
 
 #[test]
 fn deep_expressions_are_refused_at_their_token_and_long_rows_derive_into_shallow_code() {
-    // Refused: nesting and operator chains past 1000 levels (a sum is balanced, not a chain).
+    // Refused: nesting and operator chains past 256 levels (a sum is balanced, not a chain).
     let dir = temp_dir("deep");
     let deep = [
         (
@@ -880,6 +880,11 @@ fn deep_expressions_are_refused_at_their_token_and_long_rows_derive_into_shallow
             format!("{}theta{}", "sin(".repeat(5000), ")".repeat(5000)),
         ),
         ("product", vec!["cos(theta)"; 2000].join(" * ")),
+        // One past the limit.
+        (
+            "past",
+            format!("{}theta{}", "(".repeat(257), ")".repeat(257)),
+        ),
     ];
     for (tag, extra) in &deep {
         let file = dir.join(format!("{tag}.rs"));
@@ -903,13 +908,13 @@ fn deep_expressions_are_refused_at_their_token_and_long_rows_derive_into_shallow
     let within = [
         (
             "parens",
-            format!("{}theta{}", "(".repeat(990), ")".repeat(990)),
+            format!("{}theta{}", "(".repeat(250), ")".repeat(250)),
         ),
         (
             "calls",
-            format!("{}theta{}", "sin(".repeat(990), ")".repeat(990)),
+            format!("{}theta{}", "sin(".repeat(250), ")".repeat(250)),
         ),
-        ("product", vec!["cos(theta)"; 990].join(" * ")),
+        ("product", vec!["cos(theta)"; 250].join(" * ")),
         // A sum of any length is built balanced: 10,000 distinct terms.
         (
             "sum",

@@ -139,12 +139,12 @@ proptest::proptest! {
         rng_seed: proptest::test_runner::RngSeed::Fixed(0xf022),
         ..proptest::prelude::ProptestConfig::with_cases(256)
     })]
-    /// Random expressions up to 1500 deep (past the parser's limit of 1000) and random tokens:
+    /// Random expressions up to 400 deep (past the parser's limit of 256) and random tokens:
     /// a clear error or a controller with finite commands, on the stack a compiler has.
     #[test]
     fn hostile_model_sources_give_an_error_or_a_finite_controller(
         seed in proptest::prelude::any::<u64>(),
-        depth in 1usize..1500,
+        depth in 1usize..400,
     ) {
         let broken = fuzz::with_compiler_stack(move || fuzz::derivation_case(seed, depth));
         proptest::prop_assert!(broken.is_ok(), "{}", broken.unwrap_err());

@@ -1,7 +1,28 @@
 //! Every rejection of `labc_model!` gives a clear compile error on the user's span.
 
+use std::path::Path;
+
+/// trybuild builds the cases in a project of its own under `<target>/tests/trybuild`, with the
+/// workspace's profiles, so it compiles labc and the macro's pipeline once more. The
+/// workspace optimises those crates for the tests that run them; the cases only expand small
+/// declarations, so a cargo configuration in trybuild's folder (cargo reads it from the
+/// folder trybuild runs in and above) builds them unoptimised, in a third of the time.
+fn unoptimised_trybuild_builds() {
+    let target = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .parent()
+        .expect("the target folder holds `tmp`");
+    let dir = target.join("tests").join("trybuild").join(".cargo");
+    let mut config = String::from("# Written by tests/ui-check/tests/compile_fail.rs.\n");
+    for package in ["labc-codegen", "labc-core", "labc-models"] {
+        config.push_str(&format!("[profile.dev.package.{package}]\nopt-level = 0\n"));
+    }
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("config.toml"), config).unwrap();
+}
+
 #[test]
 fn ui() {
+    unoptimised_trybuild_builds();
     let t = trybuild::TestCases::new();
     t.compile_fail("tests/ui/*.rs");
 }

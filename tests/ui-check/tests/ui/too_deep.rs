@@ -1,4 +1,4 @@
-// an expression nested deeper than the parser's limit of 1000 gives an error on its span, not a
+// an expression nested deeper than the parser's limit of 256 gives an error on its span, not a
 // stack overflow of the compiler
 labc::labc_model! {
     pub struct Deep;
