@@ -6,7 +6,10 @@ use std::path::Path;
 /// workspace's profiles, so it compiles labc and the macro's pipeline once more. The
 /// workspace optimises those crates for the tests that run them; the cases only expand small
 /// declarations, so a cargo configuration in trybuild's folder (cargo reads it from the
-/// folder trybuild runs in and above) builds them unoptimised, in a third of the time.
+/// folder trybuild runs in and above) builds them unoptimised, in about half the time. That
+/// is also how a project's debug build compiles a proc macro (build-override opt-level 0), so
+/// the cases hold for the macro as users get it: unoptimised, deep recursion needs far more
+/// stack (see `deep_within_limit.rs` and `too_deep.rs`).
 fn unoptimised_trybuild_builds() {
     let target = Path::new(env!("CARGO_TARGET_TMPDIR"))
         .parent()
