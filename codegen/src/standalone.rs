@@ -189,11 +189,7 @@ pub fn render_standalone(d: &Derived, opts: EmitOptions) -> Result<Emitted, Emit
     } else {
         TokenStream::new()
     };
-    let file: syn::File = match syn::parse2(quote!(#prelude #items)) {
-        Ok(f) => f,
-        Err(e) => panic!("labc generated tokens that are not a Rust file: {e}"),
-    };
-    let mut body = crate::source::notes_to_comments(&prettyplease::unparse(&file));
+    let mut body = crate::source::print_items(quote!(#prelude #items));
     // The runtime is the same text in every file of one platform: rendered once per process.
     body.push_str(runtime_text(opts.no_std));
     let target = if opts.no_std {
@@ -278,14 +274,7 @@ fn file_items(text: &str, replace: &[(&str, TokenStream)]) -> TokenStream {
 /// the standard library or for `core` and `libm`: rendered the first time it is asked for.
 fn runtime_text(no_std: bool) -> &'static str {
     static TEXT: [OnceLock<String>; 2] = [OnceLock::new(), OnceLock::new()];
-    TEXT[usize::from(no_std)].get_or_init(|| {
-        let module = runtime_module(no_std);
-        let file: syn::File = match syn::parse2(module) {
-            Ok(f) => f,
-            Err(e) => panic!("the runtime module is not a Rust file: {e}"),
-        };
-        crate::source::notes_to_comments(&prettyplease::unparse(&file))
-    })
+    TEXT[usize::from(no_std)].get_or_init(|| crate::source::print_items(runtime_module(no_std)))
 }
 
 /// `mod labc_rt { … }`: the runtime functions and solvers (generic over their number type, so
