@@ -23,8 +23,19 @@ fn unoptimised_trybuild_builds() {
     std::fs::write(dir.join("config.toml"), config).unwrap();
 }
 
+/// `.ci/run` builds the workspace through clippy's driver (`RUSTC_WORKSPACE_WRAPPER` and
+/// `CLIPPY_ARGS`), so that the tests' build is also the lint. trybuild's project is a
+/// workspace of its own, and its cases compile as a user's crate does: with rustc's
+/// diagnostics only, which the `.stderr` files hold.
+fn as_a_users_build() {
+    for var in ["RUSTC_WORKSPACE_WRAPPER", "CLIPPY_ARGS"] {
+        std::env::remove_var(var);
+    }
+}
+
 #[test]
 fn ui() {
+    as_a_users_build();
     unoptimised_trybuild_builds();
     let t = trybuild::TestCases::new();
     t.compile_fail("tests/ui/*.rs");
