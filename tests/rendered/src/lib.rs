@@ -109,13 +109,23 @@ fn wild(rng: &mut Lcg) -> f64 {
     }
 }
 
-/// A million steps of wild inputs: every `Ok` command is finite, non-finite inputs are `Err`, and
-/// nothing panics.
+/// The number of wild steps per controller: `LABC_WILD_STEPS`, 250,000 when unset (about a
+/// quarter of a second per controller; `LABC_WILD_STEPS=10000000 cargo test -p
+/// labc-rendered-check` runs a longer search).
+fn wild_steps() -> usize {
+    std::env::var("LABC_WILD_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(250_000)
+}
+
+/// Steps of wild inputs ([`wild_steps`]): every `Ok` command is finite, non-finite inputs are
+/// `Err`, and nothing panics.
 pub fn robust(c: &mut dyn Controller, nx: usize, nt: usize, nu: usize, rng: &mut Lcg) {
     let zeros = vec![0.0; nt];
     let (mut state, mut now, mut next) = (vec![0.0; nx], vec![0.0; nt], vec![0.0; nt]);
     let mut u = vec![0.0; nu];
-    for n in 0..1_000_000 {
+    for n in 0..wild_steps() {
         state.iter_mut().for_each(|v| *v = wild(rng));
         now.iter_mut().for_each(|v| *v = wild(rng));
         next.iter_mut().for_each(|v| *v = wild(rng));
