@@ -113,10 +113,12 @@ fn wild(rng: &mut Lcg) -> f64 {
 /// quarter of a second per controller; `LABC_WILD_STEPS=10000000 cargo test -p
 /// labc-rendered-check` runs a longer search).
 fn wild_steps() -> usize {
-    std::env::var("LABC_WILD_STEPS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(250_000)
+    match std::env::var("LABC_WILD_STEPS") {
+        Ok(s) => s
+            .parse()
+            .unwrap_or_else(|_| panic!("LABC_WILD_STEPS={s:?}: a number of steps")),
+        Err(_) => 250_000,
+    }
 }
 
 /// Steps of wild inputs ([`wild_steps`]): every `Ok` command is finite, non-finite inputs are
