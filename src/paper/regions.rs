@@ -127,11 +127,20 @@ fn designs() -> Vec<RegionDesign> {
 /// ρ of every design of the table at uniform gains: `0, 0.01, …, 0.99` in discrete time,
 /// `0.2, 0.4, …, 20` 1/s in continuous time, about a straight line at [`REGION_SPEED`] with
 /// `T =` [`REGION_PERIOD`]. The designs are analysed in parallel; the result does not depend on
-/// the order they finish in.
+/// the order they finish in. The table depends on nothing but the shipped designs, so it is
+/// computed once per process (the first call) and every later call returns a copy: each
+/// report, whatever its options, holds the same table.
 ///
 /// # Errors
 /// A design that does not derive (a programming error in the shipped designs).
 pub fn stable_gain_regions() -> Result<Vec<GainRegion>, RegionError> {
+    static TABLE: std::sync::OnceLock<Result<Vec<GainRegion>, RegionError>> =
+        std::sync::OnceLock::new();
+    TABLE.get_or_init(compute_regions).clone()
+}
+
+/// [`stable_gain_regions`]'s table, computed.
+fn compute_regions() -> Result<Vec<GainRegion>, RegionError> {
     let nominal = Nominal::Line {
         speed: REGION_SPEED,
         heading: 0.0,

@@ -9,7 +9,8 @@ use std::path::Path;
 /// folder trybuild runs in and above) builds them unoptimised, in about half the time. That
 /// is also how a project's debug build compiles a proc macro (build-override opt-level 0), so
 /// the cases hold for the macro as users get it: unoptimised, deep recursion needs far more
-/// stack (see `deep_within_limit.rs` and `too_deep.rs`).
+/// stack (see `deep_within_limit.rs` and `too_deep.rs`). The codegen units are the default's
+/// too: the workspace compiles labc-codegen as one unit, which only pays when it is optimised.
 fn unoptimised_trybuild_builds() {
     let target = Path::new(env!("CARGO_TARGET_TMPDIR"))
         .parent()
@@ -17,7 +18,9 @@ fn unoptimised_trybuild_builds() {
     let dir = target.join("tests").join("trybuild").join(".cargo");
     let mut config = String::from("# Written by tests/ui-check/tests/compile_fail.rs.\n");
     for package in ["labc-codegen", "labc-core", "labc-models"] {
-        config.push_str(&format!("[profile.dev.package.{package}]\nopt-level = 0\n"));
+        config.push_str(&format!(
+            "[profile.dev.package.{package}]\nopt-level = 0\ncodegen-units = 256\n"
+        ));
     }
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("config.toml"), config).unwrap();
