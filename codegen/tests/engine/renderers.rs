@@ -7,12 +7,18 @@ use labc_codegen::{derive, find_models, generate_source};
 use std::collections::HashMap;
 
 const FILES: &[(&str, &str)] = &[
-    ("pioneer", include_str!("../../labc-models/src/pioneer.rs")),
-    ("vessel", include_str!("../../labc-models/src/vessel.rs")),
-    ("cascades", include_str!("../../tests/it/cascades.rs")),
-    ("structures", include_str!("../../tests/it/structures.rs")),
-    ("hygiene", include_str!("../../tests/it/hygiene.rs")),
-    ("custom", include_str!("../../tests/it/custom_plant.rs")),
+    (
+        "pioneer",
+        include_str!("../../../labc-models/src/pioneer.rs"),
+    ),
+    ("vessel", include_str!("../../../labc-models/src/vessel.rs")),
+    ("cascades", include_str!("../../../tests/it/cascades.rs")),
+    (
+        "structures",
+        include_str!("../../../tests/it/structures.rs"),
+    ),
+    ("hygiene", include_str!("../../../tests/it/hygiene.rs")),
+    ("custom", include_str!("../../../tests/it/custom_plant.rs")),
 ];
 
 /// The `step_measured` function (the body of `step`) of `name`'s controller in a rendered file.
