@@ -151,6 +151,51 @@ impl TuneOptions<'_> {
             write: None,
         }
     }
+
+    /// Refuses options that cannot tune anything: a zero budget, a spread outside [0, 1).
+    fn check(&self) -> Result<(), TuneError> {
+        if self.budget == 0 {
+            return Err(TuneError::Option {
+                option: "--budget",
+                message: "0 tunes nothing: give at least 1 run".into(),
+            });
+        }
+        if !(0.0..1.0).contains(&self.robust_spread) {
+            return Err(TuneError::Option {
+                option: "--robust-spread",
+                message: format!("{} must lie in [0, 1)", self.robust_spread),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The scenario file's text without its byte-order mark, the mark (`""` when none) and whether
+/// its lines end in CRLF, so that both are put back on the tuned file. When `rewrite`, a
+/// read-only file is refused here, before the work rather than after it.
+fn read_scenario_file(
+    path: &Path,
+    rewrite: bool,
+) -> Result<(String, &'static str, bool), TuneError> {
+    let file_error = |e: &dyn std::fmt::Display| TuneError::File {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let raw = std::fs::read_to_string(path).map_err(|e| file_error(&e))?;
+    let (bom, text) = match raw.strip_prefix('\u{feff}') {
+        Some(rest) => ("\u{feff}", rest.to_string()),
+        None => ("", raw),
+    };
+    let crlf = text.contains("\r\n");
+    if rewrite {
+        let meta = std::fs::metadata(path).map_err(|e| file_error(&e))?;
+        if meta.permissions().readonly() {
+            return Err(file_error(
+                &"the file is read-only, so its gains cannot be written back; give --write OUT, or make it writable",
+            ));
+        }
+    }
+    Ok((text, bom, crlf))
 }
 
 /// One searched parameter: its name and range.
@@ -806,40 +851,14 @@ pub fn tune_with(
     opts: &TuneOptions,
     tick: &dyn Fn(),
 ) -> Result<Tuned, TuneError> {
-    if opts.budget == 0 {
-        return Err(TuneError::Option {
-            option: "--budget",
-            message: "0 tunes nothing: give at least 1 run".into(),
-        });
-    }
-    if !(0.0..1.0).contains(&opts.robust_spread) {
-        return Err(TuneError::Option {
-            option: "--robust-spread",
-            message: format!("{} must lie in [0, 1)", opts.robust_spread),
-        });
-    }
+    opts.check()?;
     let file_error = |e: &dyn std::fmt::Display| TuneError::File {
         path: path.to_path_buf(),
         message: e.to_string(),
     };
-    let raw = std::fs::read_to_string(path).map_err(|e| file_error(&e))?;
-    // A byte-order mark and CRLF line ends are put back on the tuned file.
-    let (bom, text) = match raw.strip_prefix('\u{feff}') {
-        Some(rest) => ("\u{feff}", rest.to_string()),
-        None => ("", raw.clone()),
-    };
-    let crlf = text.contains("\r\n");
+    let (text, bom, crlf) = read_scenario_file(path, opts.write.is_none())?;
     // The file must be a valid scenario as it stands.
     let scenario = Scenario::parse(&text, path)?;
-    // Refused before the work, not after: a file it may not rewrite.
-    if opts.write.is_none() {
-        let meta = std::fs::metadata(path).map_err(|e| file_error(&e))?;
-        if meta.permissions().readonly() {
-            return Err(file_error(
-                &"the file is read-only, so its gains cannot be written back; give --write OUT, or make it writable",
-            ));
-        }
-    }
     let mut doc: DocumentMut = text.parse().map_err(|e| file_error(&e))?;
     let mut training = doc.clone();
     training.insert(

@@ -35,6 +35,7 @@ mod hygiene;
 mod identities;
 mod integral;
 mod interpreter;
+mod layout;
 mod numeric;
 mod paper;
 mod patterns;
