@@ -324,7 +324,7 @@ impl ClarabelLsq {
     /// # Errors
     /// [`ConstraintError`] for a non-finite `G` or a wrong length.
     pub fn new(m: usize, g: &[f64]) -> Result<Self, ConstraintError> {
-        if m == 0 || g.len() % m != 0 {
+        if m == 0 || !g.len().is_multiple_of(m) {
             return Err(ConstraintError::Dimension {
                 what: "G",
                 len: g.len(),

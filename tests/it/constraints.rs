@@ -22,7 +22,7 @@ fn problem(r: &mut Lcg, n: usize) -> Problem {
     let m = 1 + n % 4;
     let rows = m + r.below(8 - m + 1);
     let mut a: Vec<f64> = (0..rows * m).map(|_| r.unit()).collect();
-    let degenerate = n % 5 == 0;
+    let degenerate = n.is_multiple_of(5);
     if degenerate {
         let j = r.below(m);
         for row in 0..rows {
@@ -31,7 +31,7 @@ fn problem(r: &mut Lcg, n: usize) -> Problem {
     }
     let b: Vec<f64> = (0..rows).map(|_| 2.0 * r.unit()).collect();
     // Half the boxes are wide (they often contain the unconstrained optimum), half tight.
-    let width = if n % 2 == 0 { 3.0 } else { 0.3 };
+    let width = if n.is_multiple_of(2) { 3.0 } else { 0.3 };
     let (mut lower, mut upper) = (vec![0.0; m], vec![0.0; m]);
     for i in 0..m {
         let centre = r.unit();
