@@ -1,31 +1,41 @@
 //! A crate that only declares models does not compile the command-line tool's dependencies, nor
 //! the solvers only the runtime paths use.
 
-/// The distinct crates of `cargo tree -p <package> <args> --edges normal`: offline first, and
-/// when a package of the lock file was never downloaded on this machine (faer's, which no build
-/// here needs), again with cargo fetching it.
-fn crates_of(package: &str, args: &[&str]) -> Vec<String> {
+/// The standard output of `cargo <args> --locked`, run in the workspace: offline first, and when
+/// a package of the lock file was never downloaded on this machine (faer's, which no build here
+/// needs), again with cargo fetching it.
+fn cargo_locked(args: &[&str]) -> Vec<u8> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let tree = |network: &[&str]| {
+    let run = |network: &[&str]| {
         std::process::Command::new(&cargo)
-            .args(["tree", "-p", package])
             .args(args)
-            .args(["--edges", "normal", "--prefix", "none", "--locked"])
+            .arg("--locked")
             .args(network)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .output()
             .expect("cargo runs")
     };
-    let mut out = tree(&["--offline"]);
+    let mut out = run(&["--offline"]);
     if !out.status.success() {
-        out = tree(&[]);
+        out = run(&[]);
     }
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let mut crates: Vec<String> = String::from_utf8_lossy(&out.stdout)
+    out.stdout
+}
+
+/// The distinct crates of `cargo tree -p <package> <args> --edges normal`.
+fn crates_of(package: &str, args: &[&str]) -> Vec<String> {
+    let tree = [
+        &["tree", "-p", package],
+        args,
+        &["--edges", "normal", "--prefix", "none"],
+    ]
+    .concat();
+    let mut crates: Vec<String> = String::from_utf8_lossy(&cargo_locked(&tree))
         .lines()
         .filter_map(|l| l.split_whitespace().next())
         .map(str::to_string)
@@ -91,31 +101,8 @@ fn version_triple(v: &str) -> (u64, u64, u64) {
 /// for no newer Rust than the workspace's `rust-version`.
 #[test]
 fn no_dependency_needs_a_newer_rust_than_the_workspace_declares() {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let metadata = |network: &[&str]| {
-        std::process::Command::new(&cargo)
-            .args([
-                "metadata",
-                "--format-version",
-                "1",
-                "--all-features",
-                "--locked",
-            ])
-            .args(network)
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .output()
-            .expect("cargo runs")
-    };
-    let mut out = metadata(&["--offline"]);
-    if !out.status.success() {
-        out = metadata(&[]);
-    }
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let m: serde_json::Value = serde_json::from_slice(&out.stdout).expect("cargo's JSON");
+    let out = cargo_locked(&["metadata", "--format-version", "1", "--all-features"]);
+    let m: serde_json::Value = serde_json::from_slice(&out).expect("cargo's JSON");
     let packages = m["packages"].as_array().expect("packages");
     let package = |id: &str| {
         packages
