@@ -13,11 +13,15 @@ const MAX_FN_LINES: usize = 150;
 fn library_files() -> Vec<PathBuf> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut out = Vec::new();
-    let mut stack: Vec<PathBuf> = ["src", "labc-core/src", "labc-macros/src", "labc-models/src"]
-        .iter()
-        .chain(&["codegen/src", "python/src"])
-        .map(|d| root.join(d))
-        .collect();
+    let folders = [
+        "src",
+        "labc-core/src",
+        "labc-macros/src",
+        "labc-models/src",
+        "codegen/src",
+        "python/src",
+    ];
+    let mut stack: Vec<PathBuf> = folders.iter().map(|d| root.join(d)).collect();
     while let Some(dir) = stack.pop() {
         for entry in std::fs::read_dir(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display())) {
             let path = entry.expect("a directory entry").path();
