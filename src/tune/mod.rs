@@ -87,8 +87,12 @@ pub use labc_core::metrics::CHATTER_BOUND;
 use std::path::Path;
 use toml_edit::{value, DocumentMut, InlineTable, Item, Table};
 
-/// Perturbed copies of the training run by default ([`TuneOptions::robust`]).
-pub const DEFAULT_ROBUST: usize = 4;
+/// Perturbed copies of the training run by default ([`TuneOptions::robust`]). Four copies let
+/// the search settle next to gains that chatter at their limits under a slightly different plant:
+/// the dynamic robot's predictive design, tuned on four, swung its commands across their whole
+/// range after settling in 11 of the report's 32 perturbed runs of the eight; tuned on sixteen,
+/// in none.
+pub const DEFAULT_ROBUST: usize = 16;
 
 /// The largest spectral radius on its own model a tuned LABC design may have.
 pub const RHO_BOUND: f64 = 0.97;
@@ -1091,7 +1095,9 @@ fn tune_note(
     (before, after): (&Evaluation, &Evaluation),
 ) -> String {
     let mut flags = opts.objective.flag().to_string();
-    if opts.objective == Objective::Constrained && opts.robust != DEFAULT_ROBUST {
+    // The copies are written out even at the default, so that the command stays the one that
+    // tuned the gains when the default changes.
+    if opts.objective == Objective::Constrained {
         flags += &format!(" --robust {}", opts.robust);
     }
     if opts.objective == Objective::Constrained
@@ -1128,12 +1134,19 @@ fn tune_note(
         (Some(why), _) => format!(
             "# Not tuned: {command} found no gain in its range that meets the constraints ({constraints}, on the {training}): {why}. Its gains are the documented ones above.\n"
         ),
-        (None, Objective::Constrained) => format!(
-            "# Gains tuned by {command}: {training}, cost (45) {:.4} -> {:.4}; held: {constraints} ({}).\n",
-            before.cost,
-            after.cost,
-            after.describe()
-        ),
+        (None, Objective::Constrained) => {
+            // A file's gains that broke a constraint are why a dearer cost was taken.
+            let broke = match &before.violation {
+                Some(why) => format!(" (the file's gains broke a constraint: {why})"),
+                None => String::new(),
+            };
+            format!(
+                "# Gains tuned by {command}: {training}, cost (45) {:.4}{broke} -> {:.4}; held: {constraints} ({}).\n",
+                before.cost,
+                after.cost,
+                after.describe()
+            )
+        }
         (None, Objective::Paper) => format!(
             "# Gains tuned by {command}: training circle, cost (45) {:.4} -> {:.4}; unconstrained ({}).\n",
             before.cost,

@@ -589,3 +589,49 @@ fn the_stable_gain_table_holds_what_the_structures_imply() {
     // Continuous-time designs are read as rates.
     assert!(get("C1").intervals().ends_with(" 1/s"));
 }
+
+/// The clipped-command jump per sample after settling, relative to the limit, above which a
+/// command is swinging across its range (a bang-bang cycle at the limits): a quarter of the
+/// full swing from −limit to +limit.
+const BANG_BANG_CHATTER: f64 = 0.5;
+
+/// No controller the report ranks chatters at its limits in any of the report's perturbed runs
+/// (its default 32 draws, full length): the chatter index after settling stays below
+/// [`BANG_BANG_CHATTER`] in every run that did not fail. A design tuned on too few perturbed
+/// copies of its training run can settle next to a region where a slightly different plant
+/// swings the command between its limits on every sample (index about 1.8) while the tracking
+/// error stays small, which the medians of the report would hide.
+#[test]
+fn no_ranked_controller_chatters_at_its_limits_in_a_perturbed_run() {
+    let opts = PaperOptions::new(PathBuf::new());
+    let draws = labc::sweep::SweepOptions {
+        runs: opts.runs,
+        spread: opts.spread,
+        seed: opts.seed,
+        duration: None,
+    };
+    let mut checked = 0;
+    let mut chattering = Vec::new();
+    for (name, text) in SCENARIOS {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{name}.toml"));
+        let (names, runs) =
+            labc::sweep::run_draws(text, &path, &draws, &|r| r.metrics.chatter, &|| {}).unwrap();
+        assert_eq!(runs.len(), opts.runs);
+        for (i, controller) in names.iter().enumerate() {
+            let worst = runs.iter().filter_map(|d| d[i]).fold(0.0, f64::max);
+            let over = runs
+                .iter()
+                .filter(|d| d[i].is_some_and(|c| c >= BANG_BANG_CHATTER))
+                .count();
+            if over > 0 {
+                chattering.push(format!(
+                    "{name} {controller}: {over} of {} runs, worst chatter {worst:.3}",
+                    opts.runs
+                ));
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 20, "{checked} controllers");
+    assert!(chattering.is_empty(), "{}", chattering.join("\n"));
+}

@@ -72,7 +72,7 @@ fn tuning_lowers_the_training_cost_and_writes_the_gains_back() {
         s.controller_count(),
         Scenario::parse(&before, &path).unwrap().controller_count()
     );
-    assert!(after.contains("# Gains tuned by `labc tune --controller C2 --budget 30`"));
+    assert!(after.contains("# Gains tuned by `labc tune --controller C2 --budget 30 --robust 16`"));
     let gains: Vec<&str> = after
         .lines()
         .skip_while(|l| !l.contains("name = \"C2\""))
@@ -356,7 +356,7 @@ fn a_design_unstable_at_every_gain_is_reported_infeasible_and_keeps_its_gains() 
     assert!(why.contains("w[n-1]"), "{why}");
     let after = std::fs::read_to_string(&path).unwrap();
     assert_eq!(gains_in(&after, "C3"), gains_in(&before, "C3"));
-    assert!(after.contains("# Not tuned: `labc tune --controller C3 --budget 12`"));
+    assert!(after.contains("# Not tuned: `labc tune --controller C3 --budget 12 --robust 16`"));
     // The unconstrained search tunes it.
     let t = tune_with(
         &path,
