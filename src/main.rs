@@ -322,7 +322,7 @@ fn tune(args: TuneArgs) -> ExitCode {
                 values.push("its gains as the file has them".into());
             }
             print_out(&format!(
-                "{} ({}): {} after {} runs; training cost (45) {:.4} -> {:.4}; {}; wrote {}\n",
+                "{} ({}): {} after {} runs; training cost (45) {:.4} -> {:.4}; {}{}; wrote {}\n",
                 t.controller,
                 t.kind,
                 values.join(", "),
@@ -330,6 +330,7 @@ fn tune(args: TuneArgs) -> ExitCode {
                 t.cost.0,
                 t.cost.1,
                 t.after.describe(),
+                labc::tune::scenario_runs(t.validation.as_ref()),
                 write.as_deref().unwrap_or(&scenario).display()
             ))
         }

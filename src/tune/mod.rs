@@ -76,8 +76,11 @@
 //! gains are exactly the ones that met the constraints.
 
 mod search;
+mod validate;
 use search::search;
 pub use search::{nelder_mead, nelder_mead_until};
+use validate::validate;
+pub use validate::{scenario_runs, Validation, VALIDATION_RUNS};
 
 use crate::scenario::{
     describe_motion, round4, write_file, DesignRadius, Scenario, ScenarioError, WriteError,
@@ -379,6 +382,9 @@ pub struct Tuned {
     pub evaluations: usize,
     /// Why no gain in the ranges met the constraints (the file's gains are then kept).
     pub infeasible: Option<String>,
+    /// The written gains on the scenario's own perturbed runs (`None` for an infeasible
+    /// design).
+    pub validation: Option<Validation>,
 }
 
 /// The training circle of a scenario (by its plant, at the scenario's mean reference speed
@@ -960,12 +966,29 @@ pub fn tune_with(
         (v, e)
     };
     let infeasible = (!feasible).then(|| infeasibility(&log, labc));
-    let table = controller_table(&mut doc, name).expect("found above");
-    let note = tune_note(name, opts, labc, infeasible.as_deref(), (&before, &after));
     if !keep {
-        apply(table, &values, labc);
+        apply(
+            controller_table(&mut doc, name).expect("found above"),
+            &values,
+            labc,
+        );
     }
-    set_note(table, &note);
+    let validation = infeasible
+        .is_none()
+        .then(|| validate(&doc, name, path))
+        .flatten();
+    let note = tune_note(
+        name,
+        opts,
+        labc,
+        infeasible.as_deref(),
+        (&before, &after),
+        validation.as_ref(),
+    );
+    set_note(
+        controller_table(&mut doc, name).expect("found above"),
+        &note,
+    );
     write_back(&doc, path, opts.write, (bom, crlf))?;
     Ok(Tuned {
         controller: name.to_string(),
@@ -977,6 +1000,7 @@ pub fn tune_with(
         after,
         evaluations,
         infeasible,
+        validation,
     })
 }
 
@@ -1093,6 +1117,7 @@ fn tune_note(
     labc: bool,
     infeasible: Option<&str>,
     (before, after): (&Evaluation, &Evaluation),
+    validation: Option<&Validation>,
 ) -> String {
     let mut flags = opts.objective.flag().to_string();
     // The copies are written out even at the default, so that the command stays the one that
@@ -1141,17 +1166,19 @@ fn tune_note(
                 None => String::new(),
             };
             format!(
-                "# Gains tuned by {command}: {training}, cost (45) {:.4}{broke} -> {:.4}; held: {constraints} ({}).\n",
+                "# Gains tuned by {command}: {training}, cost (45) {:.4}{broke} -> {:.4}; held: {constraints} ({}){}.\n",
                 before.cost,
                 after.cost,
-                after.describe()
+                after.describe(),
+                scenario_runs(validation)
             )
         }
         (None, Objective::Paper) => format!(
-            "# Gains tuned by {command}: training circle, cost (45) {:.4} -> {:.4}; unconstrained ({}).\n",
+            "# Gains tuned by {command}: training circle, cost (45) {:.4} -> {:.4}; unconstrained ({}){}.\n",
             before.cost,
             after.cost,
-            after.describe()
+            after.describe(),
+            scenario_runs(validation)
         ),
     }
 }

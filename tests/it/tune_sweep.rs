@@ -556,3 +556,73 @@ fn the_report_refuses_its_options_before_it_writes() {
         assert!(!out.exists(), "{option}: nothing is written");
     }
 }
+
+/// The tune's note says how the written gains fare on the scenario's own perturbed runs, beyond
+/// its training circle: the dynamic robot's predictive design at gains with an almost deadbeat
+/// inner loop (v = 0.003312, w = 0.000234) holds every bound on its training run, yet on the
+/// eight's 32 perturbed runs some swing the turn command across its range after settling. The
+/// note's count is the count of the same draws run with every controller of the file (`labc
+/// sweep`'s and the report's), and the shipped gains are within the bounds in all 32.
+#[test]
+fn the_note_reports_the_gains_on_the_scenarios_own_perturbed_runs() {
+    let shipped = labc::paper::SCENARIOS[0].1;
+    let line = shipped
+        .lines()
+        .skip_while(|l| !l.contains("name = \"LABC-dynamic-predictive\""))
+        .find(|l| l.starts_with("gains = "))
+        .unwrap();
+    let old = "gains = { x = 0.4737, y = 0.4737, theta = 0.2341, v = 0.003312, w = 0.000234 }";
+    let path = scratch("validation", &shipped.replacen(line, old, 1));
+    let only_the_file = |robust| TuneOptions {
+        robust,
+        ..TuneOptions::new(1)
+    };
+    let t = tune_with(&path, "LABC-dynamic-predictive", &only_the_file(0), &|| {}).unwrap();
+    assert!(t.infeasible.is_none(), "{:?}", t.infeasible);
+    assert!(t.after.feasible(), "{:?}", t.after);
+    let v = t.validation.clone().expect("validated");
+    // The same draws with every controller of the file, counted here.
+    let text = std::fs::read_to_string(&path).unwrap();
+    let draws = SweepOptions {
+        runs: labc::tune::VALIDATION_RUNS,
+        spread: labc::tune::ROBUST_SPREAD,
+        seed: 1,
+        duration: None,
+    };
+    let summarise = |r: &labc::scenario::RunResult| {
+        (
+            r.metrics.saturated_after_settle,
+            r.metrics.chatter,
+            labc::sweep::lost(r),
+        )
+    };
+    let (names, runs) = labc::sweep::run_draws(&text, &path, &draws, &summarise, &|| {}).unwrap();
+    let i = names
+        .iter()
+        .position(|n| n == "LABC-dynamic-predictive")
+        .unwrap();
+    let over = runs
+        .iter()
+        .filter_map(|d| d[i])
+        .filter(|&(s, c, lost)| {
+            !lost && (s > labc::tune::SATURATED_BOUND || c > labc::tune::CHATTER_BOUND)
+        })
+        .count();
+    assert!(over > 0 && v.worst_chatter > 1.0, "{v:?}");
+    assert_eq!((v.runs, v.over, v.failed), (32, over, 0), "{v:?}");
+    assert!(std::fs::read_to_string(&path).unwrap().contains(&format!(
+        "on the scenario's own 32 perturbed runs: {over} of 32 over a bound and 0 failed"
+    )));
+    // The shipped gains, checked on the default copies and then on the scenario's runs.
+    let path = scratch("validation-shipped", shipped);
+    let t = tune_with(
+        &path,
+        "LABC-dynamic-predictive",
+        &only_the_file(labc::tune::DEFAULT_ROBUST),
+        &|| {},
+    )
+    .unwrap();
+    let v = t.validation.expect("validated");
+    assert_eq!((v.over, v.failed), (0, 0), "{v:?}");
+    assert!(v.worst_chatter < labc::tune::CHATTER_BOUND, "{v:?}");
+}
