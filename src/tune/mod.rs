@@ -74,6 +74,13 @@
 //!
 //! Every value is rounded to four significant digits before it is evaluated, so the written
 //! gains are exactly the ones that met the constraints.
+//!
+//! # The scenario's own runs
+//!
+//! The search never runs the scenario's own reference. After it, the written gains run alone on
+//! the scenario's [`VALIDATION_RUNS`] perturbed runs (the report's draws), and the note says how
+//! many broke a bound or failed and the worst saturation and chatter ([`Validation`]): reported,
+//! not searched on.
 
 mod search;
 mod validate;
