@@ -278,8 +278,12 @@ fn line_chart<'a, DB: DrawingBackend>(
     let (dx, dy) = (tick_decimals((x0, x1)), tick_decimals((y0, y1)));
     let fx = move |v: &f64| tick_label(*v, dx);
     let fy = move |v: &f64| tick_label(*v, dy);
+    // At most one value label per 18 px of height (the labels are 14 px), so that a short panel
+    // (one of five stacked) does not print its labels on top of each other.
+    let y_labels = (chart.plotting_area().dim_in_pixel().1 as usize / 18).clamp(3, 10);
     chart
         .configure_mesh()
+        .y_labels(y_labels)
         .x_desc(labels.0)
         .y_desc(labels.1)
         .x_label_formatter(&fx)

@@ -2,7 +2,8 @@
 //! blank, SVG figures parse, CSVs have their documented columns), its cost (45) is what the
 //! written time series give, its perturbed runs are reproducible by seed and with a spread of 0
 //! are the nominal run, every LABC row prints its ρ, the figures' legends show the series'
-//! colours outside the data, the costs after settling are on a log axis, and the harness's RK4
+//! colours outside the data, the costs after settling are on a log axis, no axis prints its value
+//! labels over each other, and the harness's RK4
 //! integration of the true plant agrees with an adaptive eighth-order solver (ode_solvers'
 //! DOP853 at tolerances 1e-10 relative, 1e-12 absolute) on the paper's scenarios.
 
@@ -364,7 +365,40 @@ fn the_figures_read_legends_outside_the_data_log_costs_and_clean_labels() {
             assert!(!t.contains("  "), "{}: `{t}`", svg.display());
             assert!(!t.contains('\n'), "{}: `{t}`", svg.display());
         }
+        // The value labels of each vertical axis (right-aligned numbers in one column) are at
+        // least their font's size apart: a short panel prints fewer, not overlapping ones.
+        for (x, mut ys) in value_label_columns(svg) {
+            ys.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for w in ys.windows(2) {
+                assert!(
+                    w[1].0 - w[0].0 >= w[0].1,
+                    "{}: value labels at x = {x} overlap: {ys:?}",
+                    svg.display()
+                );
+            }
+        }
     }
+}
+
+/// The right-aligned numeric labels of an SVG figure by column (x): each label's y and font size.
+fn value_label_columns(path: &Path) -> Vec<(String, Vec<(f64, f64)>)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let mut columns: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for n in doc.descendants().filter(|n| n.has_tag_name("text")) {
+        let number = n.text().is_some_and(|t| t.trim().parse::<f64>().is_ok());
+        if !number || n.attribute("text-anchor") != Some("end") {
+            continue;
+        }
+        let at = |a: &str| n.attribute(a).and_then(|v| v.parse().ok()).unwrap_or(0.0);
+        let x = n.attribute("x").unwrap_or_default().to_string();
+        let label = (at("y"), at("font-size"));
+        match columns.iter_mut().find(|c| c.0 == x) {
+            Some(c) => c.1.push(label),
+            None => columns.push((x, vec![label])),
+        }
+    }
+    columns
 }
 
 fn walk(dir: &Path) -> Vec<PathBuf> {
