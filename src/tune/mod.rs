@@ -191,22 +191,17 @@ fn read_scenario_file(
     path: &Path,
     rewrite: bool,
 ) -> Result<(String, &'static str, bool), TuneError> {
-    let file_error = |e: &dyn std::fmt::Display| TuneError::File {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    };
-    let raw = std::fs::read_to_string(path).map_err(|e| file_error(&e))?;
+    let raw = std::fs::read_to_string(path).map_err(|e| TuneError::file(path, &e))?;
     let (bom, text) = match raw.strip_prefix('\u{feff}') {
         Some(rest) => ("\u{feff}", rest.to_string()),
         None => ("", raw),
     };
     let crlf = text.contains("\r\n");
     if rewrite {
-        let meta = std::fs::metadata(path).map_err(|e| file_error(&e))?;
+        let meta = std::fs::metadata(path).map_err(|e| TuneError::file(path, &e))?;
         if meta.permissions().readonly() {
-            return Err(file_error(
-                &"the file is read-only, so its gains cannot be written back; give --write OUT, or make it writable",
-            ));
+            let why = "the file is read-only, so its gains cannot be written back; give --write OUT, or make it writable";
+            return Err(TuneError::file(path, &why));
         }
     }
     Ok((text, bom, crlf))
@@ -869,21 +864,18 @@ pub fn tune_with(
     tick: &dyn Fn(),
 ) -> Result<Tuned, TuneError> {
     opts.check()?;
-    let file_error = |e: &dyn std::fmt::Display| TuneError::File {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    };
     let (text, bom, crlf) = read_scenario_file(path, opts.write.is_none())?;
     // The file must be a valid scenario as it stands.
     let scenario = Scenario::parse(&text, path)?;
-    let mut doc: DocumentMut = text.parse().map_err(|e| file_error(&e))?;
+    let mut doc: DocumentMut = text.parse().map_err(|e| TuneError::file(path, &e))?;
     let mut training = doc.clone();
     training.insert(
         "reference",
         Item::Table(training_reference(&doc, scenario.mean_reference_speed())),
     );
-    let table = controller_table(&mut doc, name)
-        .ok_or_else(|| file_error(&format_args!("no `[[controller]]` named `{name}`")))?;
+    let table = controller_table(&mut doc, name).ok_or_else(|| {
+        TuneError::file(path, &format_args!("no `[[controller]]` named `{name}`"))
+    })?;
     let kind = table
         .get("kind")
         .and_then(|k| k.as_str())
@@ -894,7 +886,7 @@ pub fn tune_with(
     let groups: Groups = if labc {
         scenario
             .controller_names(name)
-            .ok_or_else(|| file_error(&format_args!("no controller `{name}`")))?
+            .ok_or_else(|| TuneError::file(path, &format_args!("no controller `{name}`")))?
     } else {
         (Vec::new(), Vec::new())
     };
@@ -1040,6 +1032,17 @@ pub enum TuneError {
     },
     /// The tuned file cannot be written.
     Write(WriteError),
+}
+
+impl TuneError {
+    /// The scenario file `path` cannot be read, parsed as TOML, or rewritten, or lacks the
+    /// controller: why.
+    fn file(path: &Path, e: &dyn std::fmt::Display) -> Self {
+        TuneError::File {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        }
+    }
 }
 
 impl std::fmt::Display for TuneError {
